@@ -1,0 +1,56 @@
+cmake_minimum_required(VERSION 3.20)
+project(rasr VERSION 0.1.0 DESCRIPTION "Range-Aware Scale Recovery for metric UAV navigation" LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  # LibTorch and Eigen code is unusably slow unoptimised; Release is the default everywhere.
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(RASR_BUILD_TOOLS "Build the rasr-* tools" ON)
+option(RASR_BUILD_TESTS "Build the Catch2 tests" ON)
+option(RASR_BUILD_BENCH "Build the benchmarks" ON)
+option(RASR_WITH_TORCH "Build the LibTorch backbone, head training and navigator" ON)
+
+find_program(RASR_CCACHE ccache)
+if(RASR_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
+  set(CMAKE_CXX_COMPILER_LAUNCHER ${RASR_CCACHE})
+endif()
+
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/lib)
+set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/lib)
+
+include(GNUInstallDirs)
+include(cmake/rasrDependencies.cmake)
+include(cmake/rasrHelpers.cmake)
+
+# Header-only core: stacker, calibrator, heading, descriptor, heads.
+add_library(rasr INTERFACE)
+add_library(rasr::rasr ALIAS rasr)
+target_include_directories(rasr INTERFACE
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+target_link_libraries(rasr INTERFACE Eigen3::Eigen)
+target_compile_features(rasr INTERFACE cxx_std_17)
+
+# Where the bundled released artifacts live, in the tree and once installed.
+set(RASR_MODELS_SOURCE_DIR ${PROJECT_SOURCE_DIR}/models)
+set(RASR_MODELS_INSTALL_DIR ${CMAKE_INSTALL_DATADIR}/rasr/models)
+
+add_subdirectory(src)
+if(RASR_BUILD_TOOLS)
+  add_subdirectory(tools)
+endif()
+if(RASR_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
+if(RASR_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+include(cmake/rasrInstall.cmake)

@@ -1,0 +1,24 @@
+include(CMakePackageConfigHelpers)
+
+get_property(rasr_libraries GLOBAL PROPERTY RASR_LIBRARIES)
+get_property(rasr_tools GLOBAL PROPERTY RASR_TOOLS)
+
+install(TARGETS rasr ${rasr_libraries} EXPORT rasrTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR}
+  INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+if(rasr_tools)
+  install(TARGETS ${rasr_tools} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()
+install(DIRECTORY include/rasr DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(DIRECTORY models/ DESTINATION ${RASR_MODELS_INSTALL_DIR})
+
+install(EXPORT rasrTargets NAMESPACE rasr:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/rasr)
+configure_package_config_file(cmake/rasrConfig.cmake.in
+  ${PROJECT_BINARY_DIR}/rasrConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/rasr)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/rasrConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/rasrConfig.cmake ${PROJECT_BINARY_DIR}/rasrConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/rasr)

@@ -1,0 +1,10 @@
+# File formats and plumbing without LibTorch: configs, CSV, zip, checkpoints, arrays.
+file(GLOB rasr_io_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+rasr_add_library(io SOURCES ${rasr_io_sources}
+  PUBLIC fmt::fmt nlohmann_json::nlohmann_json Threads::Threads
+  PRIVATE libzip::zip)
+target_compile_definitions(rasr_io PRIVATE
+  RASR_INSTALLED_MODELS_DIR="${CMAKE_INSTALL_PREFIX}/${RASR_MODELS_INSTALL_DIR}")
+
+# The build tree mirrors the install layout so tools find bundled models next to bin/.
+file(COPY ${RASR_MODELS_SOURCE_DIR}/ DESTINATION ${PROJECT_BINARY_DIR}/share/rasr/models)

@@ -2,7 +2,7 @@
 file(GLOB rasr_io_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 rasr_add_library(io SOURCES ${rasr_io_sources}
   PUBLIC fmt::fmt nlohmann_json::nlohmann_json Threads::Threads
-  PRIVATE libzip::zip)
+  PRIVATE PkgConfig::LIBZIP)
 target_compile_definitions(rasr_io PRIVATE
   RASR_INSTALLED_MODELS_DIR="${CMAKE_INSTALL_PREFIX}/${RASR_MODELS_INSTALL_DIR}")
 

@@ -1,0 +1,272 @@
+#include "rasr/io/csv.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cerrno>
+#include <charconv>
+#include <cstring>
+
+#include "rasr/error.hpp"
+
+namespace rasr::io {
+namespace {
+
+std::string_view trim(std::string_view s) noexcept {
+  while (!s.empty() && (s.front() == ' ' || s.front() == '\t')) s.remove_prefix(1);
+  while (!s.empty() && (s.back() == ' ' || s.back() == '\t' || s.back() == '\r')) s.remove_suffix(1);
+  return s;
+}
+
+constexpr std::size_t kChunk = std::size_t{1} << 22;  // 4 MiB reads keep syscalls rare
+
+}  // namespace
+
+bool try_parse_double(std::string_view text, double& out) noexcept {
+  text = trim(text);
+  if (!text.empty() && text.front() == '+') {
+    text.remove_prefix(1);
+    if (!text.empty() && (text.front() == '-' || text.front() == '+')) return false;
+  }
+  if (text.empty()) return false;
+  const char* end = text.data() + text.size();
+  auto [ptr, ec] = std::from_chars(text.data(), end, out);
+  if (ptr != end) return false;
+  // from_chars reports out-of-range values instead of returning +-inf/0 as Python does.
+  if (ec == std::errc::result_out_of_range) {
+    out = std::strtod(std::string(text).c_str(), nullptr);
+    return true;
+  }
+  return ec == std::errc();
+}
+
+double parse_double(std::string_view text, std::string_view context) {
+  double value = 0.0;
+  if (!try_parse_double(text, value)) {
+    throw InputError(fmt::format("{}: '{}' is not a number", context, text));
+  }
+  return value;
+}
+
+long long parse_int(std::string_view text, std::string_view context) {
+  std::string_view t = trim(text);
+  if (!t.empty() && t.front() == '+') t.remove_prefix(1);
+  long long value = 0;
+  const char* end = t.data() + t.size();
+  auto [ptr, ec] = std::from_chars(t.data(), end, value);
+  if (t.empty() || ptr != end || ec != std::errc()) {
+    throw InputError(fmt::format("{}: '{}' is not a whole number", context, text));
+  }
+  return value;
+}
+
+struct CsvReader::State {
+  std::filesystem::path path;
+  std::FILE* file = nullptr;
+  std::vector<std::string> header;
+  std::vector<char> buffer;     // holds [begin, end) of unread bytes
+  std::size_t begin = 0, end = 0;
+  bool eof = false;
+  std::vector<std::string_view> fields;
+  std::string unquoted;         // storage for fields that needed unquoting
+  std::vector<std::pair<std::size_t, std::size_t>> unquoted_spans;
+  std::size_t row = 0, line = 0;
+  std::uint64_t consumed = 0, size = 0;
+
+  ~State() {
+    if (file) std::fclose(file);
+  }
+
+  // Makes sure a whole line (up to '\n' outside quotes) is buffered; returns its length
+  // (without the newline) or npos at the end of the file.
+  bool fill() {
+    if (eof) return false;
+    if (begin > 0) {
+      std::memmove(buffer.data(), buffer.data() + begin, end - begin);
+      end -= begin;
+      begin = 0;
+    }
+    if (buffer.size() - end < kChunk) buffer.resize(end + kChunk);
+    const std::size_t got = std::fread(buffer.data() + end, 1, buffer.size() - end, file);
+    if (got == 0) {
+      if (std::ferror(file)) throw InputError(fmt::format("{}: read error", path.string()));
+      eof = true;
+      return false;
+    }
+    end += got;
+    return true;
+  }
+
+  // Reads the next physical record into `fields`; false at end of file.
+  bool read_record() {
+    for (;;) {
+      // Find the end of the record, honouring quotes only if the line has any.
+      std::size_t scan = begin;
+      for (;;) {
+        const char* base = buffer.data();
+        const void* nl = scan < end ? std::memchr(base + scan, '\n', end - scan) : nullptr;
+        if (nl) {
+          const std::size_t pos = static_cast<const char*>(nl) - base;
+          const std::string_view candidate(base + begin, pos - begin);
+          if (std::count(candidate.begin(), candidate.end(), '"') % 2 == 0) {
+            ++line;
+            consumed += pos + 1 - begin;
+            split(candidate);
+            begin = pos + 1;
+            return true;
+          }
+          scan = pos + 1;  // the newline is inside a quoted field
+          continue;
+        }
+        const std::size_t offset = scan - begin;
+        if (!fill()) {
+          if (begin == end) return false;
+          const std::string_view last(buffer.data() + begin, end - begin);
+          ++line;
+          consumed += end - begin;
+          split(last);
+          begin = end;
+          return true;
+        }
+        scan = begin + offset;
+      }
+    }
+  }
+
+  void split(std::string_view record) {
+    if (!record.empty() && record.back() == '\r') record.remove_suffix(1);
+    fields.clear();
+    if (record.find('"') == std::string_view::npos) {
+      std::size_t start = 0;
+      for (;;) {
+        const std::size_t comma = record.find(',', start);
+        if (comma == std::string_view::npos) {
+          fields.push_back(record.substr(start));
+          return;
+        }
+        fields.push_back(record.substr(start, comma - start));
+        start = comma + 1;
+      }
+    }
+    // Quoted fields: unquote into `unquoted`, then point views at it.
+    unquoted.clear();
+    unquoted_spans.clear();
+    std::size_t i = 0;
+    for (;;) {
+      const std::size_t start = unquoted.size();
+      if (i < record.size() && record[i] == '"') {
+        ++i;
+        for (; i < record.size(); ++i) {
+          if (record[i] == '"') {
+            if (i + 1 < record.size() && record[i + 1] == '"') {
+              unquoted.push_back('"');
+              ++i;
+            } else {
+              ++i;
+              break;
+            }
+          } else {
+            unquoted.push_back(record[i]);
+          }
+        }
+        while (i < record.size() && record[i] != ',') unquoted.push_back(record[i++]);
+      } else {
+        while (i < record.size() && record[i] != ',') unquoted.push_back(record[i++]);
+      }
+      unquoted_spans.emplace_back(start, unquoted.size() - start);
+      if (i >= record.size()) break;
+      ++i;  // the comma
+      if (i == record.size()) {
+        unquoted_spans.emplace_back(unquoted.size(), 0);
+        break;
+      }
+    }
+    for (const auto& [offset, length] : unquoted_spans) {
+      fields.emplace_back(unquoted.data() + offset, length);
+    }
+  }
+};
+
+CsvReader::CsvReader(const std::filesystem::path& path) : state_(std::make_unique<State>()) {
+  state_->path = path;
+  state_->file = std::fopen(path.c_str(), "rb");
+  if (!state_->file) {
+    throw InputError(fmt::format("{}: cannot open for reading: {}", path.string(), std::strerror(errno)));
+  }
+  std::error_code ec;
+  state_->size = std::filesystem::file_size(path, ec);
+  if (ec) state_->size = 0;
+  if (!state_->read_record()) throw InputError(fmt::format("{}: empty file, expected a CSV header", path.string()));
+  for (auto f : state_->fields) state_->header.emplace_back(trim(f));
+  // A UTF-8 byte-order mark is not part of the first column's name.
+  if (!state_->header.empty() && state_->header[0].rfind("\xEF\xBB\xBF", 0) == 0) {
+    state_->header[0].erase(0, 3);
+  }
+  state_->fields.clear();
+}
+
+CsvReader::~CsvReader() = default;
+CsvReader::CsvReader(CsvReader&&) noexcept = default;
+CsvReader& CsvReader::operator=(CsvReader&&) noexcept = default;
+
+const std::filesystem::path& CsvReader::path() const noexcept { return state_->path; }
+const std::vector<std::string>& CsvReader::header() const noexcept { return state_->header; }
+
+std::optional<std::size_t> CsvReader::column(std::string_view name) const noexcept {
+  const auto& h = state_->header;
+  const auto it = std::find(h.begin(), h.end(), name);
+  if (it == h.end()) return std::nullopt;
+  return static_cast<std::size_t>(it - h.begin());
+}
+
+std::size_t CsvReader::require_column(std::string_view name) const {
+  if (auto c = column(name)) return *c;
+  throw InputError(fmt::format("{}: missing column '{}' (header has {} columns)", state_->path.string(), name,
+                               state_->header.size()));
+}
+
+bool CsvReader::next() {
+  for (;;) {
+    if (!state_->read_record()) {
+      state_->fields.clear();
+      return false;
+    }
+    if (state_->fields.size() == 1 && trim(state_->fields[0]).empty()) continue;  // blank line
+    ++state_->row;
+    return true;
+  }
+}
+
+std::size_t CsvReader::fields() const noexcept { return state_->fields.size(); }
+
+std::string_view CsvReader::field(std::size_t i) const {
+  if (i >= state_->fields.size()) {
+    throw InputError(fmt::format("{}: has {} fields, expected at least {}", where(i), state_->fields.size(), i + 1));
+  }
+  return state_->fields[i];
+}
+
+double CsvReader::number(std::size_t i) const {
+  const std::string_view text = field(i);
+  double value = 0.0;
+  if (!try_parse_double(text, value)) throw InputError(fmt::format("{}: '{}' is not a number", where(i), text));
+  return value;
+}
+
+std::size_t CsvReader::row_number() const noexcept { return state_->row; }
+std::size_t CsvReader::line_number() const noexcept { return state_->line; }
+
+std::string CsvReader::where() const {
+  return fmt::format("{}, row {} (line {})", state_->path.string(), state_->row, state_->line);
+}
+
+std::string CsvReader::where(std::size_t column_index) const {
+  const auto& h = state_->header;
+  if (column_index < h.size()) return fmt::format("{}, column '{}'", where(), h[column_index]);
+  return fmt::format("{}, column {}", where(), column_index + 1);
+}
+
+std::uint64_t CsvReader::bytes_read() const noexcept { return state_->consumed; }
+std::uint64_t CsvReader::file_size() const noexcept { return state_->size; }
+
+}  // namespace rasr::io

@@ -1,0 +1,128 @@
+#pragma once
+// The per-pair command calibration of RASR: four distance candidates and the frozen heading
+// value of one pair in, the PairUAV command out. Pure values, no file I/O; load the released
+// configuration with rasr::io::load_calibration() (include/rasr/io/config.hpp).
+//
+//   rasr::Calibration cal = rasr::io::load_calibration(config_json, heading_json);
+//   double c[4] = {c1, c2, c3, c4};
+//   rasr::Command cmd = cal.command(c, phi);               // heading_deg, distance_m
+//   rasr::Command cmd2 = cal.command(c, phi, "a.jpg", "b.jpg");  // with the self-pair rule
+#include <cstddef>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "rasr/calibrator.hpp"
+#include "rasr/command.hpp"
+#include "rasr/error.hpp"
+#include "rasr/heading.hpp"
+#include "rasr/span.hpp"
+#include "rasr/stacker.hpp"
+
+namespace rasr {
+
+// The image id the self-pair rule compares: the basename after turning '\' into '/' and
+// trimming surrounding blanks.
+inline std::string_view image_basename(std::string_view path) noexcept {
+  while (!path.empty() && (path.front() == ' ' || path.front() == '\t')) path.remove_prefix(1);
+  while (!path.empty() && (path.back() == ' ' || path.back() == '\t' || path.back() == '\r' || path.back() == '\n')) {
+    path.remove_suffix(1);
+  }
+  const std::size_t slash = path.find_last_of("/\\");
+  return slash == std::string_view::npos ? path : path.substr(slash + 1);
+}
+
+// Same source and goal image: the command is (0, 0).
+inline bool is_self_pair(std::string_view image_a, std::string_view image_b) noexcept {
+  return image_basename(image_a) == image_basename(image_b);
+}
+
+template <class Scalar = double>
+class BasicCalibration {
+ public:
+  // Everything one pair went through, for --verbose reports and debugging.
+  struct Trace {
+    std::size_t bucket = 0;
+    Scalar gate = 0;
+    Scalar stacked = 0;  // r
+    Scalar spread = 0;   // population std of the candidates
+    typename RegimeCalibrator<Scalar>::Regime regime;
+    Scalar distance = 0;
+    Scalar heading = 0;
+    bool self_pair = false;
+  };
+
+  BasicCalibration() = default;
+  // The stacker and the calibrator must agree on the number of buckets.
+  BasicCalibration(ConvexStacker<Scalar> stacker, RegimeCalibrator<Scalar> regimes, HeadingTransform<Scalar> heading,
+                   std::vector<std::string> head_names = {})
+      : stacker_(std::move(stacker)),
+        regimes_(std::move(regimes)),
+        heading_(std::move(heading)),
+        head_names_(std::move(head_names)) {
+    if (stacker_.buckets() != regimes_.buckets()) {
+      throw ConfigError("stacker has " + std::to_string(stacker_.buckets()) + " buckets but params has " +
+                        std::to_string(regimes_.buckets()));
+    }
+    if (!head_names_.empty() && head_names_.size() != stacker_.heads()) {
+      throw ConfigError("head_names lists " + std::to_string(head_names_.size()) + " heads but the weights have " +
+                        std::to_string(stacker_.heads()) + " columns");
+    }
+  }
+
+  const ConvexStacker<Scalar>& stacker() const noexcept { return stacker_; }
+  const RegimeCalibrator<Scalar>& regimes() const noexcept { return regimes_; }
+  const HeadingTransform<Scalar>& heading_transform() const noexcept { return heading_; }
+  const std::vector<std::string>& head_names() const noexcept { return head_names_; }
+  std::size_t heads() const noexcept { return stacker_.heads(); }
+
+  // Calibrated signed distance (metres, on the command grid) from the candidates.
+  Scalar distance(Span<Scalar> candidates, Trace* trace = nullptr) const {
+    const std::size_t bucket = stacker_.bucket(candidates);
+    const Scalar r = stacker_.combine(candidates, bucket);
+    const Scalar spread = candidate_spread(candidates);
+    typename RegimeCalibrator<Scalar>::Regime regime;
+    const Scalar d = regimes_.rule(bucket, r, spread, &regime)(r);
+    if (trace) {
+      trace->bucket = bucket;
+      trace->gate = stacker_.gate().value(candidates);
+      trace->stacked = r;
+      trace->spread = spread;
+      trace->regime = regime;
+      trace->distance = d;
+    }
+    return d;
+  }
+
+  // Transformed heading (degrees) from the frozen heading estimate phi.
+  Scalar heading(Scalar phi) const noexcept { return heading_(phi); }
+
+  Command command(Span<Scalar> candidates, Scalar phi, Trace* trace = nullptr) const {
+    Command cmd;
+    cmd.distance_m = static_cast<double>(distance(candidates, trace));
+    cmd.heading_deg = static_cast<double>(heading(phi));
+    if (trace) trace->heading = static_cast<Scalar>(cmd.heading_deg);
+    return cmd;
+  }
+
+  // As above, with the self-pair rule: identical image ids give (0, 0).
+  Command command(Span<Scalar> candidates, Scalar phi, std::string_view image_a, std::string_view image_b,
+                  Trace* trace = nullptr) const {
+    Command cmd = command(candidates, phi, trace);
+    if (is_self_pair(image_a, image_b)) {
+      cmd = Command{};
+      if (trace) trace->self_pair = true;
+    }
+    return cmd;
+  }
+
+ private:
+  ConvexStacker<Scalar> stacker_;
+  RegimeCalibrator<Scalar> regimes_;
+  HeadingTransform<Scalar> heading_;
+  std::vector<std::string> head_names_;
+};
+
+using Calibration = BasicCalibration<double>;
+
+}  // namespace rasr

@@ -1,0 +1,262 @@
+#include "rasr/io/config.hpp"
+
+#include <fmt/format.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "rasr/error.hpp"
+#include "rasr/io/atomic_file.hpp"
+#include "rasr/io/paths.hpp"
+
+namespace rasr::io {
+namespace {
+
+using nlohmann::json;
+
+// A cursor into a JSON document that knows its own path, so every error can say where.
+class Node {
+ public:
+  Node(const json& value, std::string source, std::string path = "")
+      : value_(&value), source_(std::move(source)), path_(std::move(path)) {}
+
+  [[noreturn]] void fail(const std::string& what) const {
+    throw ConfigError(fmt::format("{}: {}: {}", source_, path_.empty() ? "/" : path_, what));
+  }
+
+  const json& raw() const { return *value_; }
+  const std::string& path() const { return path_; }
+  bool has(const std::string& key) const { return value_->is_object() && value_->contains(key); }
+
+  Node at(const std::string& key) const {
+    if (!value_->is_object()) fail("expected an object");
+    auto it = value_->find(key);
+    if (it == value_->end()) {
+      throw ConfigError(fmt::format("{}: {}/{}: missing key", source_, path_, key));
+    }
+    return Node(*it, source_, path_ + "/" + key);
+  }
+
+  Node at(std::size_t index) const { return Node((*value_)[index], source_, path_ + "/" + std::to_string(index)); }
+
+  std::size_t array_size() const {
+    if (!value_->is_array()) fail("expected an array");
+    return value_->size();
+  }
+
+  double number() const {
+    if (!value_->is_number()) fail(fmt::format("expected a number, got {}", value_->dump()));
+    return value_->get<double>();
+  }
+
+  double number_or(const std::string& key, double fallback) const { return has(key) ? at(key).number() : fallback; }
+
+  std::string string() const {
+    if (!value_->is_string()) fail(fmt::format("expected a string, got {}", value_->dump()));
+    return value_->get<std::string>();
+  }
+
+  bool boolean() const {
+    if (!value_->is_boolean()) fail(fmt::format("expected true or false, got {}", value_->dump()));
+    return value_->get<bool>();
+  }
+
+  std::vector<double> numbers() const {
+    std::vector<double> out(array_size());
+    for (std::size_t i = 0; i < out.size(); ++i) out[i] = at(i).number();
+    return out;
+  }
+
+ private:
+  const json* value_;
+  std::string source_;
+  std::string path_;
+};
+
+AffineSnap<double> parse_affine(const Node& node) {
+  AffineSnap<double> p;
+  p.scale = node.at("scale").number();
+  p.bias = node.at("bias").number();
+  p.step = node.at("step").number();
+  // The reference accepts either spelling of the grid offset.
+  p.offset = node.has("offset") ? node.at("offset").number() : node.number_or("snap_offset", 0.0);
+  try {
+    p.validate("params");
+  } catch (const ConfigError& e) {
+    node.fail(std::string(e.what()).substr(std::string("params: ").size()));
+  }
+  return p;
+}
+
+// Runs a validating constructor and re-throws its message with the file and JSON path.
+template <class F>
+auto with_context(const Node& node, F&& make) {
+  try {
+    return make();
+  } catch (const ConfigError& e) {
+    node.fail(e.what());
+  }
+}
+
+json affine_to_json(const AffineSnap<double>& p) {
+  json j = {{"scale", p.scale}, {"bias", p.bias}, {"step", p.step}};
+  if (p.offset != 0.0) j["offset"] = p.offset;
+  return j;
+}
+
+}  // namespace
+
+json read_json_file(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw ConfigError(fmt::format("{}: cannot open", path.string()));
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  try {
+    return json::parse(buffer.str());
+  } catch (const json::parse_error& e) {
+    throw ConfigError(fmt::format("{}: invalid JSON at byte {}: {}", path.string(), e.byte, e.what()));
+  }
+}
+
+CalibrationConfig parse_calibration_config(const json& document, const std::string& source) {
+  const Node root(document, source);
+  if (!document.is_object()) root.fail("expected a JSON object");
+  CalibrationConfig config;
+
+  const Node stacker = root.at("stacker_candidate");
+  const Gate gate = with_context(stacker.at("gate"), [&] { return Gate::parse(stacker.at("gate").string()); });
+  std::vector<double> boundaries = stacker.at("boundaries").numbers();
+  const Node weights_node = stacker.at("weights");
+  std::vector<std::vector<double>> weights(weights_node.array_size());
+  for (std::size_t b = 0; b < weights.size(); ++b) weights[b] = weights_node.at(b).numbers();
+  config.stacker = with_context(stacker, [&] { return ConvexStacker<double>(gate, boundaries, weights); });
+
+  const std::size_t buckets = config.stacker.buckets();
+  const Node params = root.at("params");
+  const bool has_segments = root.has("segment_params");
+  typename RegimeCalibrator<double>::Cells cells(buckets);
+  for (std::size_t b = 0; b < buckets; ++b) {
+    const Node bucket = params.at(std::to_string(b));
+    for (int s = 0; s < 2; ++s) {
+      const std::string sign = s == 0 ? "pos" : "neg";
+      cells[b][s].params = parse_affine(bucket.at(sign));
+      const std::string key = fmt::format("{}_{}", b, sign);
+      if (has_segments && root.at("segment_params").has(key)) {
+        const Node seg = root.at("segment_params").at(key);
+        SpreadSegments<double> segments;
+        segments.std_cuts = seg.at("std_cuts").numbers();
+        const Node seg_params = seg.at("params");
+        for (std::size_t i = 0; i < seg_params.array_size(); ++i) segments.params.push_back(parse_affine(seg_params.at(i)));
+        with_context(seg, [&] {
+          segments.validate("segment");
+          return 0;
+        });
+        cells[b][s].segments = std::move(segments);
+      }
+    }
+  }
+  config.regimes = with_context(params, [&] { return RegimeCalibrator<double>(cells); });
+
+  if (root.has("head_names")) {
+    const Node names = root.at("head_names");
+    for (std::size_t i = 0; i < names.array_size(); ++i) config.head_names.push_back(names.at(i).string());
+    if (config.head_names.size() != config.stacker.heads()) {
+      names.fail(fmt::format("lists {} heads but the stacker weights have {} columns", config.head_names.size(),
+                             config.stacker.heads()));
+    }
+  }
+  if (root.has("mode")) config.mode = root.at("mode").string();
+  for (const auto& [key, value] : document.items()) {
+    if (key != "stacker_candidate" && key != "params" && key != "segment_params" && key != "head_names" && key != "mode") {
+      config.metadata[key] = value;
+    }
+  }
+  if (stacker.has("name")) config.stacker_name = stacker.at("name").string();
+  return config;
+}
+
+HeadingTransform<double> parse_heading_transform(const json& document, const std::string& source) {
+  const Node root(document, source);
+  if (!document.is_object()) root.fail("expected a JSON object");
+  HeadingTransform<double> t;
+  // Defaults as in the reference: identity, no snap, wrapped.
+  t.scale = root.number_or("scale", 1.0);
+  t.bias = root.number_or("bias", 0.0);
+  if (root.has("snap_step")) t.snap_step = root.at("snap_step").number();
+  t.snap_offset = root.number_or("snap_offset", 0.0);
+  if (root.has("wrap")) t.wrap = root.at("wrap").boolean();
+  with_context(root, [&] {
+    t.validate("heading transform");
+    return 0;
+  });
+  return t;
+}
+
+CalibrationConfig load_calibration_config(const std::filesystem::path& path) {
+  return parse_calibration_config(read_json_file(path), path.string());
+}
+
+HeadingTransform<double> load_heading_transform(const std::filesystem::path& path) {
+  return parse_heading_transform(read_json_file(path), path.string());
+}
+
+Calibration load_calibration(const std::filesystem::path& config_path, const std::filesystem::path& heading_path) {
+  CalibrationConfig config = load_calibration_config(config_path);
+  HeadingTransform<double> heading = load_heading_transform(heading_path);
+  return Calibration(std::move(config.stacker), std::move(config.regimes), heading, std::move(config.head_names));
+}
+
+Calibration load_release_calibration() {
+  const auto dir = release_dir();
+  return load_calibration(dir / "lastmeter_config.json", dir / "heading_transform.json");
+}
+
+json to_json(const CalibrationConfig& config) {
+  json j = config.metadata;
+  j["mode"] = config.mode;
+  if (!config.head_names.empty()) j["head_names"] = config.head_names;
+  json stacker = {{"gate", config.stacker.gate().name()},
+                  {"boundaries", config.stacker.boundaries()},
+                  {"weights", config.stacker.weights()}};
+  if (!config.stacker_name.empty()) stacker["name"] = config.stacker_name;
+  j["stacker_candidate"] = stacker;
+  json params = json::object();
+  json segments = json::object();
+  const auto& cells = config.regimes.cells();
+  for (std::size_t b = 0; b < cells.size(); ++b) {
+    for (int s = 0; s < 2; ++s) {
+      const std::string sign = s == 0 ? "pos" : "neg";
+      params[std::to_string(b)][sign] = affine_to_json(cells[b][s].params);
+      if (const auto& seg = cells[b][s].segments) {
+        json list = json::array();
+        for (const auto& p : seg->params) list.push_back(affine_to_json(p));
+        segments[fmt::format("{}_{}", b, sign)] = {{"std_cuts", seg->std_cuts}, {"params", list}};
+      }
+    }
+  }
+  j["params"] = params;
+  if (!segments.empty()) j["segment_params"] = segments;
+  return j;
+}
+
+json to_json(const HeadingTransform<double>& t) {
+  json j = {{"scale", t.scale}, {"bias", t.bias}, {"wrap", t.wrap}};
+  if (t.snap_step) {
+    j["snap_step"] = *t.snap_step;
+    j["snap_offset"] = t.snap_offset;
+  }
+  return j;
+}
+
+void save_calibration_config(const std::filesystem::path& path, const CalibrationConfig& config) {
+  write_file_atomically(path, to_json(config).dump(2) + "\n");
+}
+
+void save_heading_transform(const std::filesystem::path& path, const HeadingTransform<double>& transform,
+                            const json& metadata) {
+  json j = metadata.is_object() ? metadata : json::object();
+  j.update(to_json(transform));
+  write_file_atomically(path, j.dump(2) + "\n");
+}
+
+}  // namespace rasr::io

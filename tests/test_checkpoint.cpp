@@ -1,0 +1,239 @@
+// torch.save reader: golden loads of the fixture checkpoints and clear errors for bad files.
+#include <catch2/catch.hpp>
+
+#include <cstdint>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <string>
+#include <vector>
+
+#include <nlohmann/json.hpp>
+
+#include "rasr/error.hpp"
+#include "rasr/io/checkpoint.hpp"
+
+namespace fs = std::filesystem;
+using rasr::io::DType;
+using rasr::io::Tensor;
+using rasr::io::Value;
+using namespace std::string_literals;
+
+namespace {
+
+const fs::path kData = RASR_TEST_DATA;
+const fs::path kRelease = fs::path(RASR_SOURCE_DIR) / "models" / "rasr-pairuav-2026";
+
+std::string read_file(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+fs::path write_temp(const std::string& name, const std::string& bytes) {
+  const fs::path dir = fs::temp_directory_path() / "rasr_test_checkpoint";
+  fs::create_directories(dir);
+  const fs::path p = dir / name;
+  std::ofstream(p, std::ios::binary) << bytes;
+  return p;
+}
+
+// Minimal safetensors reader (header JSON + raw little-endian data) as an independent oracle.
+struct SafeTensor {
+  std::string dtype;
+  std::vector<std::int64_t> shape;
+  std::string bytes;
+};
+std::map<std::string, SafeTensor> read_safetensors(const fs::path& p) {
+  const std::string all = read_file(p);
+  std::uint64_t n = 0;
+  std::memcpy(&n, all.data(), 8);
+  const auto header = nlohmann::json::parse(all.substr(8, n));
+  std::map<std::string, SafeTensor> out;
+  for (const auto& [name, info] : header.items()) {
+    if (name == "__metadata__") continue;
+    SafeTensor t;
+    t.dtype = info.at("dtype").get<std::string>();
+    t.shape = info.at("shape").get<std::vector<std::int64_t>>();
+    const auto off = info.at("data_offsets").get<std::vector<std::uint64_t>>();
+    t.bytes = all.substr(8 + n + off[0], off[1] - off[0]);
+    out.emplace(name, std::move(t));
+  }
+  return out;
+}
+
+// Builds a pickle by hand: protocol 2, then the given body, then STOP.
+std::string pickle(const std::string& body) { return std::string("\x80\x02", 2) + body + "."; }
+
+Value parse(const std::string& pkl) {
+  return rasr::io::parse_torch_pickle(
+      pkl, [](const std::string&) { return std::shared_ptr<const std::vector<unsigned char>>(); },
+      "crafted.pkl");
+}
+
+}  // namespace
+
+TEST_CASE("MASt3R .pth loads with every tensor of the safetensors file beside it", "[checkpoint]") {
+  const Value ckpt = rasr::io::load_torch_checkpoint(kData / "mast3r" / "model.pth");
+  // argparse.Namespace becomes a dict.
+  const std::string model = ckpt.at("args").at("model").as_string();
+  CHECK(model.rfind("AsymmetricMASt3R(", 0) == 0);
+  const Value& state = ckpt.at("model");
+  REQUIRE(state.is_dict());
+
+  const auto reference = read_safetensors(kData / "mast3r" / "model.safetensors");
+  REQUIRE(reference.size() > 100);
+  CHECK(state.size() == reference.size());
+  for (const auto& [name, ref] : reference) {
+    INFO(name);
+    const Value* v = state.find(name);
+    REQUIRE(v != nullptr);
+    const Tensor& t = v->tensor();
+    CHECK(t.shape() == ref.shape);
+    REQUIRE(ref.dtype == "F32");
+    REQUIRE(t.dtype() == DType::float32);
+    REQUIRE(t.nbytes() == ref.bytes.size());
+    CHECK(std::memcmp(t.raw(), ref.bytes.data(), t.nbytes()) == 0);
+    CHECK(v->path() == "model/" + name);
+  }
+}
+
+TEST_CASE("Head checkpoints: tensors, numpy arrays and scalars, namespaces", "[checkpoint]") {
+  const Value c = rasr::io::load_torch_checkpoint(kRelease / "distance_head_c.pt");
+  const Tensor& w = c.at("model_state_dict").at("backbone.0.weight").tensor();
+  CHECK(w.shape() == std::vector<std::int64_t>{256, 422});
+  CHECK(c.at("feature_names").to_strings().size() == 422);
+  CHECK(c.at("feature_names").at(0).as_string() == "pts3d_a_c0_mean");
+  CHECK(c.at("args").at("architecture").as_string() == "bucket_hybrid_head");
+  CHECK(c.at("args").at("depth").as_int() == 4);
+  // mean/std are lists of numpy float32 scalars here.
+  const auto mean = c.at("mean").to_floats();
+  REQUIRE(mean.size() == 422);
+  CHECK(c.at("mean").at(0).kind() == Value::Kind::ndarray);
+  // bucket_centers: a numpy array rebuilt from latin-1 encoded bytes.
+  const Value& centers = c.at("bucket_centers");
+  CHECK(centers.kind() == Value::Kind::ndarray);
+  const auto cv = centers.to_floats();
+  const std::vector<float> expect_centers = {-114, -80, -52, -32, -18, -8.5f, -3.5f, 0,
+                                             3.5f, 8.5f, 18,  32,  52,  80,   114};
+  CHECK(cv == expect_centers);
+  CHECK(c.at("bucket_edges").array({16}).to_float32().front() == -132.0f);
+
+  const Value mlp = rasr::io::load_torch_checkpoint(kData / "heads" / "public_mlp.pt");
+  CHECK(mlp.at("target_scale").as_double() == 132.0);
+  CHECK(mlp.at("feature_mean").to_floats().size() == 422);
+  CHECK(mlp.at("model_state_dict").at("network.1.weight").array({32, 422}).numel() == 32 * 422);
+}
+
+TEST_CASE("Accessor errors name the file and the key path", "[checkpoint][errors]") {
+  const fs::path file = kData / "heads" / "hierarchical.pt";
+  const Value ckpt = rasr::io::load_torch_checkpoint(file);
+  const Value& state = ckpt.at("model_state_dict");
+  try {
+    (void)state.at("no_such.weight");
+    FAIL("expected ConfigError");
+  } catch (const rasr::ConfigError& e) {
+    const std::string msg = e.what();
+    CHECK(msg.find(file.string()) != std::string::npos);
+    CHECK(msg.find("model_state_dict") != std::string::npos);
+    CHECK(msg.find("no_such.weight") != std::string::npos);
+  }
+  try {
+    (void)state.at("proj.weight").array({422, 64});
+    FAIL("expected ConfigError");
+  } catch (const rasr::ConfigError& e) {
+    const std::string msg = e.what();
+    CHECK(msg.find("model_state_dict/proj.weight") != std::string::npos);
+    CHECK(msg.find("[64, 422]") != std::string::npos);
+  }
+  CHECK_THROWS_WITH(ckpt.at("args").at("depth").as_string(),
+                    Catch::Contains("args/depth") && Catch::Contains("expected str"));
+  CHECK_THROWS_AS(ckpt.at("feature_names").tensor(), rasr::ConfigError);
+}
+
+TEST_CASE("Truncated archive and wrong magic are FormatErrors naming the file", "[checkpoint][errors]") {
+  const std::string good = read_file(kData / "heads" / "specialist.pt");
+  REQUIRE(good.size() > 1000);
+  for (std::size_t keep : {good.size() / 2, good.size() - 10, std::size_t{100}}) {
+    INFO(keep);
+    const fs::path p = write_temp("truncated.pt", good.substr(0, keep));
+    CHECK_THROWS_AS(rasr::io::load_torch_checkpoint(p), rasr::FormatError);
+    CHECK_THROWS_WITH(rasr::io::load_torch_checkpoint(p), Catch::Contains(p.string()));
+  }
+  std::string bad = good;
+  bad[0] = 'X';
+  const fs::path p = write_temp("bad_magic.pt", bad);
+  CHECK_THROWS_WITH(rasr::io::load_torch_checkpoint(p),
+                    Catch::Contains(p.string()) && Catch::Contains("bad magic"));
+  CHECK_THROWS_WITH(rasr::io::load_torch_checkpoint(kData / "heads" / "missing.pt"),
+                    Catch::Contains("missing.pt"));
+  // A storage record whose bytes were damaged fails its CRC check.
+  std::string flipped = good;
+  const std::size_t at = flipped.find("data/0");
+  REQUIRE(at != std::string::npos);
+  flipped[at + 6 + 30 + 100] ^= 0x55;  // inside data/0's payload (after its local header)
+  const fs::path pf = write_temp("crc.pt", flipped);
+  CHECK_THROWS_AS(rasr::io::load_torch_checkpoint(pf), rasr::FormatError);
+}
+
+TEST_CASE("Pickle interpreter: containers and strictness", "[checkpoint][pickle]") {
+  // {'a': [1, -2, 3.5, True, None, 'x'], 'b': (300, 70000)}
+  const std::string body = std::string("}(X\x01\x00\x00\x00" "a]q\x00(K\x01J\xfe\xff\xff\xff", 19) +
+                           std::string("G@\x0c\x00\x00\x00\x00\x00\x00\x88N\x8c\x01xeX\x01\x00\x00\x00" "b", 21) +
+                           std::string("M,\x01J\x70\x11\x01\x00\x86u", 10);
+  const Value v = parse(pickle(body));
+  const auto& a = v.at("a").items();
+  REQUIRE(a.size() == 6);
+  CHECK(a[0].as_int() == 1);
+  CHECK(a[1].as_int() == -2);
+  CHECK(a[2].as_double() == 3.5);
+  CHECK(a[3].as_bool());
+  CHECK(a[4].is_none());
+  CHECK(a[5].as_string() == "x");
+  CHECK(v.at("b").at(0).as_int() == 300);
+  CHECK(v.at("b").at(1).as_int() == 70000);
+  CHECK(v.at("b").at(1).path() == "b/1");
+
+  // Unsupported global: named, never executed.
+  CHECK_THROWS_WITH(parse(pickle("cos\nsystem\n)R")),
+                    Catch::Contains("unsupported global 'os.system'") && Catch::Contains("crafted.pkl"));
+  CHECK_THROWS_AS(parse(pickle("cbuiltins\neval\n)R")), rasr::FormatError);
+  // Unsupported opcode: named.
+  CHECK_THROWS_WITH(parse(pickle("\x8f")), Catch::Contains("EMPTY_SET"));
+  CHECK_THROWS_WITH(parse(std::string("\x80\x02}", 3)), Catch::Contains("without STOP"));
+  CHECK_THROWS_WITH(parse(pickle("h\x05")), Catch::Contains("memo entry 5"));
+  CHECK_THROWS_WITH(parse(pickle("a")), Catch::Contains("underflow"));
+  CHECK_THROWS_WITH(parse(pickle("X\xff\xff\xff\x7f")), Catch::Contains("beyond the end"));
+}
+
+TEST_CASE("Tensor rebuild honours strides and offsets", "[checkpoint][pickle]") {
+  // storage '0' = float32 [0..11]; tensor size (3, 2) stride (1, 3) offset 1 -> transposed view.
+  auto storage = std::make_shared<std::vector<unsigned char>>(12 * 4);
+  for (int i = 0; i < 12; ++i) {
+    const float f = static_cast<float>(i);
+    std::memcpy(storage->data() + 4 * i, &f, 4);
+  }
+  const std::string body =
+      "ctorch._utils\n_rebuild_tensor_v2\n("s +
+      "(X\x07\x00\x00\x00storagectorch\nFloatStorage\nX\x01\x00\x00\x00"s + "0X\x03\x00\x00\x00"s +
+      "cpuK\x0c"s + "tQ"s + "K\x01K\x03K\x02\x86K\x01K\x03\x86\x89"s +
+      "ccollections\nOrderedDict\n)RtR"s;
+  const Value v = rasr::io::parse_torch_pickle(
+      pickle(body), [&](const std::string& key) {
+        REQUIRE(key == "0");
+        return std::shared_ptr<const std::vector<unsigned char>>(storage);
+      },
+      "strided.pkl");
+  const Tensor& t = v.tensor();
+  CHECK(t.shape() == std::vector<std::int64_t>{3, 2});
+  CHECK(t.to_float32() == std::vector<float>{1, 4, 2, 5, 3, 6});
+  // The same view reaching past the storage end is rejected.
+  std::string too_far = body;
+  too_far.replace(too_far.find(std::string("K\x01K\x03K\x02", 6)), 6, std::string("K\x07K\x03K\x02", 6));
+  CHECK_THROWS_WITH(rasr::io::parse_torch_pickle(
+                        pickle(too_far), [&](const std::string&) {
+                          return std::shared_ptr<const std::vector<unsigned char>>(storage);
+                        },
+                        "strided.pkl"),
+                    Catch::Contains("beyond its storage"));
+}

@@ -1,1 +1,2 @@
 # Thin command-line tools; each one parses flags with CLI11 and calls the library.
+rasr_add_tool(rasr-calibrate SOURCES calibrate.cpp LIBS rasr::io)

@@ -1,0 +1,47 @@
+#pragma once
+// The file form of the per-pair command calibration (what rasr-calibrate runs): aligned head CSVs
+// and a heading CSV in, distance_col.csv, heading_col.csv, result.txt and result.zip out, with the
+// released reference's formats (%.9f distances, %.6f headings, CRLF CSV lines, "%.6f %.6f"
+// result lines, self-pairs "0.000000 0.000000"). Inputs are streamed row by row.
+#include <cstddef>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "rasr/calibration.hpp"
+
+namespace rasr::io {
+
+struct CalibrateFilesOptions {
+  std::vector<std::filesystem::path> head_csvs;  // one per head, in the config's head order
+  std::filesystem::path heading_csv;
+  std::filesystem::path out_dir;
+  std::string value_column = "range_pred";
+  std::string heading_column = "heading_pred";
+  std::optional<std::size_t> expected_rows;  // checked when set
+  bool write_zip = true;
+  bool progress = true;  // rate on stderr (see rasr::io::Progress)
+};
+
+struct CalibrateFilesReport {
+  std::size_t rows = 0;
+  std::size_t self_pairs = 0;
+  std::filesystem::path distance_csv, heading_csv, result_txt, result_zip;
+  double seconds = 0;
+};
+
+// Throws rasr::InputError naming the file and row on misaligned or unparsable input; on any error
+// no output file is created or replaced.
+CalibrateFilesReport calibrate_files(const Calibration& calibration, const CalibrateFilesOptions& options);
+
+// Writes a zip archive at `zip_path` (atomically) holding `file` at its root under `entry_name`,
+// deflated, with a fixed timestamp so equal inputs give equal archives.
+void write_single_file_zip(const std::filesystem::path& zip_path, const std::filesystem::path& file,
+                           const std::string& entry_name);
+
+// Formats one result line exactly as the reference packager: the distance goes through its %.9f
+// CSV form and the heading through %.6f before both are printed with %.6f.
+std::string format_result_line(double heading_deg, double distance_m);
+
+}  // namespace rasr::io

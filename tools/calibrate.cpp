@@ -1,0 +1,68 @@
+// rasr-calibrate: four distance-head CSVs and a heading CSV in, the PairUAV submission out.
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include <filesystem>
+#include <iostream>
+
+#include "rasr/error.hpp"
+#include "rasr/io/calibrate_files.hpp"
+#include "rasr/io/config.hpp"
+#include "rasr/io/paths.hpp"
+
+int main(int argc, char** argv) {
+  namespace fs = std::filesystem;
+  CLI::App app{
+      "rasr-calibrate: apply the RASR per-pair command calibration (bucketed convex stacker, regime\n"
+      "calibrator, 2.5 m grid snap, heading transform, self-pair rule) to aligned CSV files.\n\n"
+      "Inputs are CSV files with a header; rows are aligned by position and checked on\n"
+      "manifest_index/scene_id/pair_id where present. Each head CSV needs a range_pred column,\n"
+      "the heading CSV a heading_pred column (degrees). Outputs in --out: distance_col.csv,\n"
+      "heading_col.csv, result.txt (\"heading distance\" per line) and result.zip.\n\n"
+      "Example:\n"
+      "  rasr-calibrate --heads a.csv b.csv c.csv d.csv --heading heading_predictions.csv --out out/\n"};
+  std::vector<std::string> heads;
+  std::string heading_csv, config, heading_transform, out_dir;
+  std::size_t expected_rows = 0;
+  bool quiet = false;
+  app.add_option("--heads", heads, "distance head CSVs, in the config's head order (distance_head_a..d)")
+      ->required()
+      ->expected(1, -1)
+      ->check(CLI::ExistingFile);
+  app.add_option("--heading", heading_csv, "heading CSV with a heading_pred column")->required()->check(CLI::ExistingFile);
+  app.add_option("--config", config, "calibration config (default: bundled release lastmeter_config.json)");
+  app.add_option("--heading-transform", heading_transform,
+                 "heading transform (default: bundled release heading_transform.json)");
+  app.add_option("--out", out_dir, "output directory (created if needed)")->required();
+  app.add_option("--expected-rows", expected_rows, "fail unless the inputs have exactly this many rows");
+  app.add_flag("--quiet", quiet, "no progress on stderr");
+  CLI11_PARSE(app, argc, argv);
+
+  try {
+    const fs::path config_path = config.empty() ? rasr::io::release_dir() / "lastmeter_config.json" : fs::path(config);
+    const fs::path heading_path =
+        heading_transform.empty() ? rasr::io::release_dir() / "heading_transform.json" : fs::path(heading_transform);
+    const rasr::Calibration calibration = rasr::io::load_calibration(config_path, heading_path);
+
+    rasr::io::CalibrateFilesOptions options;
+    options.head_csvs.assign(heads.begin(), heads.end());
+    options.heading_csv = heading_csv;
+    options.out_dir = out_dir;
+    if (expected_rows > 0) options.expected_rows = expected_rows;
+    options.progress = !quiet;
+    const auto report = rasr::io::calibrate_files(calibration, options);
+
+    std::cout << fmt::format(
+        "{{\n  \"rows\": {},\n  \"self_pairs\": {},\n  \"seconds\": {:.3f},\n  \"config\": \"{}\",\n"
+        "  \"heading_transform\": \"{}\",\n  \"distance_csv\": \"{}\",\n  \"heading_csv\": \"{}\",\n"
+        "  \"result_txt\": \"{}\",\n  \"result_zip\": \"{}\"\n}}\n",
+        report.rows, report.self_pairs, report.seconds, config_path.string(), heading_path.string(),
+        report.distance_csv.string(), report.heading_csv.string(), report.result_txt.string(),
+        report.result_zip.string());
+    std::cerr << "rasr-calibrate: wrote " << report.result_txt.string() << "\n";
+  } catch (const rasr::Error& e) {
+    std::cerr << "rasr-calibrate: error: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,594 @@
+#pragma once
+// The 422-value pair descriptor: summary statistics of the backbone's point maps, confidences and
+// local descriptors for one ordered pair (a = current view, b = goal view).
+//
+//   rasr::descriptor::PairMaps<float> maps = rasr::descriptor::pair_maps(
+//       out.pred1_pts3d, out.pred2_pts3d_in_other_view, out.pred1_conf, out.pred2_conf,
+//       out.pred1_desc, out.pred2_desc);
+//   rasr::descriptor::Descriptor d = rasr::descriptor::compute(maps, {/*threads=*/2});
+//   // d[i] is the value of feature_names()[i]
+//
+// Semantics reproduce the reference feature extractor (NumPy on float32 inputs) exactly:
+//  - every statistic uses the finite values of its series only; a series without any is NaN,
+//    except the confidence shares, which are then 0;
+//  - mean and population std are computed in float32 with NumPy's pairwise summation, so they
+//    are bit-identical to np.mean / np.std;
+//  - percentiles are NumPy's 'linear' method: virtual index (n-1)*q/100 between the two order
+//    statistics, interpolated with NumPy's _lerp (float32 difference, float64 blend);
+//  - L2 norms are float32, summed in NumPy's order.
+// Order statistics come from an exact two-level radix selection on the float bit patterns (no
+// sort), so the cost is a few linear passes per series; series run in parallel on `threads`.
+#include <algorithm>
+#include <array>
+#include <atomic>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <cstring>
+#include <exception>
+#include <limits>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "rasr/array.hpp"
+#include "rasr/error.hpp"
+
+namespace rasr::descriptor {
+
+inline constexpr std::size_t kPointFeatures = 4 * 4 * 9;             // 144
+inline constexpr std::size_t kConfidenceFeatures = 2 * (9 + 5);      // 28
+inline constexpr std::size_t kDescriptorChannels = 24;
+inline constexpr std::size_t kDescriptorFeatures = 2 * (kDescriptorChannels + 1) * 5;  // 250
+inline constexpr std::size_t kFeatureCount =
+    kPointFeatures + kConfidenceFeatures + kDescriptorFeatures;  // 422
+
+using Descriptor = std::array<double, kFeatureCount>;
+
+namespace detail {
+inline constexpr const char* kPointArrays[4] = {"pts3d_a", "pts3d_b", "pts3d_b_in_a",
+                                                "delta_pts3d_ba"};
+inline constexpr const char* kPointStats[9] = {"mean", "std", "p05", "p25", "p50",
+                                               "p75",  "p95", "min", "max"};
+inline constexpr double kPointPercentiles[5] = {5, 25, 50, 75, 95};
+inline constexpr const char* kConfStats[9] = {"mean", "std", "p10", "p25", "p50",
+                                              "p75",  "p90", "min", "max"};
+inline constexpr double kConfPercentiles[5] = {10, 25, 50, 75, 90};
+inline constexpr double kConfThresholds[5] = {1, 2, 3, 5, 10};
+inline constexpr const char* kConfThresholdNames[5] = {"1p0", "2p0", "3p0", "5p0", "10p0"};
+inline constexpr const char* kDescStats[5] = {"mean", "std", "p10", "p50", "p90"};
+inline constexpr double kDescPercentiles[3] = {10, 50, 90};
+}  // namespace detail
+
+// The 422 column names in order: point maps (pts3d_a, pts3d_b, pts3d_b_in_a, delta_pts3d_ba;
+// each c0, c1, c2, norm; each mean std p05 p25 p50 p75 p95 min max), confidences (conf_a,
+// conf_b; mean std p10 p25 p50 p75 p90 min max, then conf_X_ge_{1p0,2p0,3p0,5p0,10p0}_ratio),
+// descriptors (desc_a, desc_b; c0..c23 then norm; mean std p10 p50 p90).
+inline const std::array<std::string, kFeatureCount>& feature_names() {
+  static const std::array<std::string, kFeatureCount> names = [] {
+    std::array<std::string, kFeatureCount> out;
+    std::size_t i = 0;
+    for (const char* array : detail::kPointArrays)
+      for (const char* series : {"c0", "c1", "c2", "norm"})
+        for (const char* stat : detail::kPointStats)
+          out[i++] = std::string(array) + "_" + series + "_" + stat;
+    for (const char* conf : {"conf_a", "conf_b"}) {
+      for (const char* stat : detail::kConfStats) out[i++] = std::string(conf) + "_" + stat;
+      for (const char* t : detail::kConfThresholdNames)
+        out[i++] = std::string(conf) + "_ge_" + t + "_ratio";
+    }
+    for (const char* desc : {"desc_a", "desc_b"}) {
+      for (std::size_t c = 0; c <= kDescriptorChannels; ++c) {
+        const std::string series = c < kDescriptorChannels ? "c" + std::to_string(c) : "norm";
+        for (const char* stat : detail::kDescStats)
+          out[i++] = std::string(desc) + "_" + series + "_" + stat;
+      }
+    }
+    return out;
+  }();
+  return names;
+}
+
+// A row-major H x W x C map (C = 1 for confidences). `data == nullptr` means "not available":
+// its statistics are NaN, as the reference leaves them empty.
+template <class T>
+struct MapView {
+  const T* data = nullptr;
+  std::size_t height = 0, width = 0, channels = 0;
+
+  std::size_t pixels() const noexcept { return height * width; }
+  bool available() const noexcept { return data != nullptr; }
+};
+
+// The seven maps of one ordered pair (direction a->b of the backbone's symmetric batch).
+template <class T>
+struct PairMaps {
+  MapView<T> pts3d_a;       // pred1_pts3d[0], (H, W, 3)
+  MapView<T> pts3d_b;       // pred1_pts3d[1], (H, W, 3)
+  MapView<T> pts3d_b_in_a;  // pred2_pts3d_in_other_view[0], (H, W, 3)
+  MapView<T> conf_a;        // pred1_conf[0], (H, W)
+  MapView<T> conf_b;        // pred2_conf[0], (H, W)
+  MapView<T> desc_a;        // pred1_desc[0], (H, W, D); the first min(D, 24) channels are used
+  MapView<T> desc_b;        // pred2_desc[0]
+};
+
+struct Options {
+  unsigned threads = 1;  // worker threads (0 = hardware concurrency)
+};
+
+// Batch item `index` of an array shaped (B, H, W, C) (channels_last) or (B, H, W).
+// Throws rasr::InvalidArgument naming `name` when the shape does not fit.
+template <class T>
+MapView<T> batch_view(const Array<T>& array, std::int64_t index, bool has_channels,
+                      const std::string& name) {
+  const std::size_t want = has_channels ? 4 : 3;
+  if (array.ndim() != want || array.dim(0) <= index)
+    throw InvalidArgument("rasr::descriptor: " + name + " must be shaped " +
+                          (has_channels ? "(B, H, W, C)" : "(B, H, W)") + " with B > " +
+                          std::to_string(index) + ", got " + array.shape_string());
+  MapView<T> v;
+  v.height = static_cast<std::size_t>(array.dim(1));
+  v.width = static_cast<std::size_t>(array.dim(2));
+  v.channels = has_channels ? static_cast<std::size_t>(array.dim(3)) : 1;
+  v.data = array.data.data() + static_cast<std::size_t>(index) * v.pixels() * v.channels;
+  return v;
+}
+
+// The reference's mapping from the symmetric batch outputs (batch 0 = a->b, 1 = b->a) to the
+// pair's maps. Descriptor arrays may be empty (no local-feature head): their columns are NaN.
+template <class T>
+PairMaps<T> pair_maps(const Array<T>& pred1_pts3d, const Array<T>& pred2_pts3d_in_other_view,
+                      const Array<T>& pred1_conf, const Array<T>& pred2_conf,
+                      const Array<T>& pred1_desc, const Array<T>& pred2_desc) {
+  PairMaps<T> m;
+  m.pts3d_a = batch_view(pred1_pts3d, 0, true, "pred1_pts3d");
+  m.pts3d_b = batch_view(pred1_pts3d, 1, true, "pred1_pts3d");
+  m.pts3d_b_in_a = batch_view(pred2_pts3d_in_other_view, 0, true, "pred2_pts3d_in_other_view");
+  m.conf_a = batch_view(pred1_conf, 0, false, "pred1_conf");
+  m.conf_b = batch_view(pred2_conf, 0, false, "pred2_conf");
+  if (!pred1_desc.empty()) m.desc_a = batch_view(pred1_desc, 0, true, "pred1_desc");
+  if (!pred2_desc.empty()) m.desc_b = batch_view(pred2_desc, 0, true, "pred2_desc");
+  return m;
+}
+
+// ---------------------------------------------------------------------------------------------
+// NumPy-compatible building blocks.
+
+// np.add.reduce over a contiguous float32 vector: pairwise summation with 8 partial sums in
+// blocks of up to 128 (numpy/core/src/umath/loops_utils.h). `f` maps each element first, so the
+// variance pass can sum squared deviations without storing them.
+template <class F>
+float pairwise_sum(const float* a, std::size_t n, const F& f) {
+  if (n < 8) {
+    float res = 0.0f;
+    for (std::size_t i = 0; i < n; ++i) res += f(a[i]);
+    return res;
+  }
+  if (n <= 128) {
+    float r[8];
+    for (int j = 0; j < 8; ++j) r[j] = f(a[j]);
+    std::size_t i = 8;
+    const std::size_t whole = n - n % 8;
+    for (; i < whole; i += 8)
+      for (int j = 0; j < 8; ++j) r[j] += f(a[i + j]);
+    float res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+    for (; i < n; ++i) res += f(a[i]);
+    return res;
+  }
+  std::size_t n2 = n / 2;
+  n2 -= n2 % 8;
+  return pairwise_sum(a, n2, f) + pairwise_sum(a + n2, n - n2, f);
+}
+
+inline float pairwise_sum(const float* a, std::size_t n) {
+  return pairwise_sum(a, n, [](float x) { return x; });
+}
+
+// np.mean of a float32 vector (float32 sum, divided as NumPy does, rounded to float32).
+inline float numpy_mean(const float* a, std::size_t n) {
+  return static_cast<float>(static_cast<double>(pairwise_sum(a, n)) / static_cast<double>(n));
+}
+
+// np.std (ddof 0) of a float32 vector, given its np.mean.
+inline float numpy_std(const float* a, std::size_t n, float mean) {
+  const float ss = pairwise_sum(a, n, [mean](float x) {
+    const float d = x - mean;
+    return d * d;
+  });
+  return std::sqrt(static_cast<float>(static_cast<double>(ss) / static_cast<double>(n)));
+}
+
+// Where NumPy's 'linear' percentile q (0..100) of n sorted values falls: the lower order
+// statistic `lo`, the upper one `lo + 1` (or lo itself at the top) and the blend weight.
+struct PercentilePosition {
+  std::size_t lo = 0, hi = 0;
+  double t = 0.0;
+};
+
+inline PercentilePosition percentile_position(std::size_t n, double q) {
+  const double virtual_index = static_cast<double>(n - 1) * (q / 100.0);
+  PercentilePosition p;
+  const double lo = std::floor(virtual_index);
+  p.t = virtual_index - lo;
+  if (virtual_index >= static_cast<double>(n - 1)) {
+    p.lo = p.hi = n - 1;
+  } else {
+    p.lo = static_cast<std::size_t>(lo);
+    p.hi = p.lo + 1;
+  }
+  return p;
+}
+
+// NumPy's _lerp(a, b, t) on float32 order statistics: the difference is a float32 subtraction,
+// the blend float64, taken from the nearer end for accuracy.
+inline double numpy_lerp(float a, float b, double t) {
+  const float diff = b - a;
+  if (t >= 0.5) return static_cast<double>(b) - static_cast<double>(diff) * (1.0 - t);
+  return static_cast<double>(a) + static_cast<double>(diff) * t;
+}
+
+// Order-preserving map of a (non-NaN) float onto uint32, and back.
+inline std::uint32_t float_key(float f) noexcept {
+  std::uint32_t u;
+  std::memcpy(&u, &f, sizeof u);
+  return (u & 0x80000000u) ? ~u : (u | 0x80000000u);
+}
+inline float key_float(std::uint32_t k) noexcept {
+  const std::uint32_t u = (k & 0x80000000u) ? (k & 0x7fffffffu) : ~k;
+  float f;
+  std::memcpy(&f, &u, sizeof f);
+  return f;
+}
+
+namespace detail {
+
+// Per-thread buffers of the selection, kept between series so nothing is reallocated.
+struct Workspace {
+  std::vector<float> values;           // the finite values of the current series
+  std::vector<std::uint32_t> counts;   // 65536 bins, all zero between uses
+  std::vector<std::uint8_t> slot;      // bin -> target slot, 0xff between uses
+  std::vector<std::uint16_t> low;      // low key halves of the target bins
+  std::vector<std::uint32_t> counts2;  // 65536 bins for a crowded target bin, zero between uses
+
+  Workspace() : counts(65536, 0), slot(65536, 0xff), counts2(65536, 0) {}
+};
+
+// Exact order statistics of v[0..n) (finite, n >= 1) at `ranks` (ascending, < n), written to
+// `out`: a histogram of the upper 16 key bits locates each rank's bin, one more pass collects the
+// lower 16 bits of the few target bins, which are then ranked directly.
+inline void select_ranks(const float* v, std::size_t n, const std::size_t* ranks,
+                         std::size_t count, float* out, Workspace& ws) {
+  if (n <= 256) {  // tiny series: a sort is cheaper than the histograms
+    std::vector<float> sorted(v, v + n);
+    std::sort(sorted.begin(), sorted.end());
+    for (std::size_t i = 0; i < count; ++i) out[i] = sorted[ranks[i]];
+    return;
+  }
+  std::uint32_t* hist = ws.counts.data();
+  std::uint32_t kmin = 0xffffffffu, kmax = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint32_t k = float_key(v[i]);
+    ++hist[k >> 16];
+    kmin = std::min(kmin, k);
+    kmax = std::max(kmax, k);
+  }
+  const std::uint32_t bin_lo = kmin >> 16, bin_hi = kmax >> 16;
+
+  // Locate each rank: its bin, and its rank inside the bin.
+  constexpr std::size_t kMaxTargets = 32;
+  if (count > kMaxTargets) throw InvalidArgument("rasr::descriptor: too many order statistics");
+  std::uint32_t target_bin[kMaxTargets];
+  std::size_t rank_in_bin[kMaxTargets], rank_slot[kMaxTargets];
+  std::size_t slot_size[kMaxTargets], slot_offset[kMaxTargets];
+  std::size_t slots = 0;
+  {
+    std::size_t below = 0, r = 0;
+    for (std::uint32_t b = bin_lo; b <= bin_hi && r < count; ++b) {
+      const std::size_t c = hist[b];
+      while (r < count && ranks[r] < below + c) {
+        if (slots == 0 || target_bin[slots - 1] != b) {
+          target_bin[slots] = b;
+          slot_size[slots] = c;
+          ++slots;
+        }
+        rank_slot[r] = slots - 1;
+        rank_in_bin[r] = ranks[r] - below;
+        ++r;
+      }
+      below += c;
+    }
+  }
+  std::memset(hist + bin_lo, 0, (bin_hi - bin_lo + 1) * sizeof(std::uint32_t));
+
+  // Collect the low halves of the target bins' keys.
+  std::size_t total = 0;
+  for (std::size_t s = 0; s < slots; ++s) {
+    ws.slot[target_bin[s]] = static_cast<std::uint8_t>(s);
+    slot_offset[s] = total;
+    total += slot_size[s];
+  }
+  ws.low.resize(std::max<std::size_t>(total, 1));
+  std::size_t fill[kMaxTargets];
+  std::copy(slot_offset, slot_offset + slots, fill);
+  const std::uint8_t* slot = ws.slot.data();
+  std::uint16_t* low = ws.low.data();
+  for (std::size_t i = 0; i < n; ++i) {
+    const std::uint32_t k = float_key(v[i]);
+    const std::uint8_t s = slot[k >> 16];
+    if (s != 0xff) low[fill[s]++] = static_cast<std::uint16_t>(k & 0xffffu);
+  }
+  for (std::size_t s = 0; s < slots; ++s) ws.slot[target_bin[s]] = 0xff;
+
+  // Rank inside each target bin.
+  for (std::size_t s = 0; s < slots; ++s) {
+    std::uint16_t* first = low + slot_offset[s];
+    const std::size_t m = slot_size[s];
+    if (m <= 4096) {
+      std::sort(first, first + m);
+      for (std::size_t r = 0; r < count; ++r)
+        if (rank_slot[r] == s)
+          out[r] = key_float((target_bin[s] << 16) | first[rank_in_bin[r]]);
+    } else {
+      std::uint32_t* h2 = ws.counts2.data();
+      for (std::size_t i = 0; i < m; ++i) ++h2[first[i]];
+      std::size_t below = 0;
+      std::uint32_t b = 0;
+      for (std::size_t r = 0; r < count; ++r) {
+        if (rank_slot[r] != s) continue;
+        while (below + h2[b] <= rank_in_bin[r]) below += h2[b++];
+        out[r] = key_float((target_bin[s] << 16) | b);
+      }
+      std::memset(h2, 0, 65536 * sizeof(std::uint32_t));
+    }
+  }
+}
+
+// Statistics of one series, in the order of its names; `percentiles` holds the q values and
+// writes land at out[2 .. 2 + count) between std and min, as every reference stat list has them.
+inline void series_stats(Workspace& ws, std::size_t n, const double* percentiles,
+                         std::size_t percentile_count, bool with_min_max, double* out) {
+  const std::size_t stat_count = 2 + percentile_count + (with_min_max ? 2 : 0);
+  if (n == 0) {
+    std::fill(out, out + stat_count, std::numeric_limits<double>::quiet_NaN());
+    return;
+  }
+  const float* v = ws.values.data();
+  const float mean = numpy_mean(v, n);
+  out[0] = mean;
+  out[1] = numpy_std(v, n, mean);
+
+  std::size_t ranks[16];
+  std::size_t count = 0;
+  PercentilePosition pos[8];
+  for (std::size_t i = 0; i < percentile_count; ++i) {
+    pos[i] = percentile_position(n, percentiles[i]);
+    ranks[count++] = pos[i].lo;
+    ranks[count++] = pos[i].hi;
+  }
+  if (with_min_max) {
+    ranks[count++] = 0;
+    ranks[count++] = n - 1;
+  }
+  // Sort the requested ranks (with their destinations) for the selection.
+  std::size_t order[16];
+  for (std::size_t i = 0; i < count; ++i) order[i] = i;
+  std::sort(order, order + count, [&](std::size_t a, std::size_t b) { return ranks[a] < ranks[b]; });
+  std::size_t sorted_ranks[16];
+  for (std::size_t i = 0; i < count; ++i) sorted_ranks[i] = ranks[order[i]];
+  float sorted_values[16], values[16];
+  select_ranks(v, n, sorted_ranks, count, sorted_values, ws);
+  for (std::size_t i = 0; i < count; ++i) values[order[i]] = sorted_values[i];
+
+  for (std::size_t i = 0; i < percentile_count; ++i)
+    out[2 + i] = numpy_lerp(values[2 * i], values[2 * i + 1], pos[i].t);
+  if (with_min_max) {
+    out[2 + percentile_count] = values[2 * percentile_count];
+    out[3 + percentile_count] = values[2 * percentile_count + 1];
+  }
+}
+
+// Fills ws.values with the finite results of f(i) for i in [0, n); returns their count.
+template <class F>
+std::size_t gather_finite(Workspace& ws, std::size_t n, const F& f) {
+  ws.values.resize(n);
+  float* dst = ws.values.data();
+  std::size_t m = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const float x = f(i);
+    dst[m] = x;
+    m += std::isfinite(x) ? 1 : 0;
+  }
+  return m;
+}
+
+// np.linalg.norm(x, axis=-1) of one float32 pixel: squares summed as NumPy's reduction does.
+inline float l2_norm(const float* x, std::size_t channels) {
+  if (channels == 3) return std::sqrt((x[0] * x[0] + x[1] * x[1]) + x[2] * x[2]);
+  return std::sqrt(pairwise_sum(x, channels, [](float a) { return a * a; }));
+}
+
+// Runs task(i, worker) for i in [0, count) on `threads` workers; rethrows the first failure.
+template <class F>
+void parallel_for(std::size_t count, unsigned threads, const F& task) {
+  threads = std::max(1u, std::min<unsigned>(threads, static_cast<unsigned>(count)));
+  if (threads == 1) {
+    for (std::size_t i = 0; i < count; ++i) task(i, 0u);
+    return;
+  }
+  std::atomic<std::size_t> next{0};
+  std::exception_ptr failure;
+  std::mutex failure_mutex;
+  auto work = [&](unsigned worker) {
+    for (std::size_t i; (i = next.fetch_add(1)) < count;) {
+      try {
+        task(i, worker);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(failure_mutex);
+        if (!failure) failure = std::current_exception();
+        next = count;
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (unsigned w = 1; w < threads; ++w) pool.emplace_back(work, w);
+  work(0);
+  for (auto& t : pool) t.join();
+  if (failure) std::rethrow_exception(failure);
+}
+
+template <class T>
+void check_map(const MapView<T>& m, std::size_t h, std::size_t w, std::size_t channels,
+               const char* name) {
+  if (!m.available())
+    throw InvalidArgument(std::string("rasr::descriptor: ") + name + " is missing");
+  if (m.height != h || m.width != w || (channels && m.channels != channels))
+    throw InvalidArgument(std::string("rasr::descriptor: ") + name + " is " +
+                          std::to_string(m.height) + "x" + std::to_string(m.width) + "x" +
+                          std::to_string(m.channels) + ", expected " + std::to_string(h) + "x" +
+                          std::to_string(w) + (channels ? "x" + std::to_string(channels) : ""));
+}
+
+}  // namespace detail
+
+// Computes the descriptor of one pair. All point and confidence maps must share pts3d_a's H x W
+// (rasr::InvalidArgument names the one that does not); descriptor maps may be absent (NaN
+// columns) and must otherwise have the same H x W.
+template <class T>
+Descriptor compute(const PairMaps<T>& maps, const Options& options = {}) {
+  const std::size_t h = maps.pts3d_a.height, w = maps.pts3d_a.width, n = h * w;
+  detail::check_map(maps.pts3d_a, h, w, 3, "pts3d_a");
+  detail::check_map(maps.pts3d_b, h, w, 3, "pts3d_b");
+  detail::check_map(maps.pts3d_b_in_a, h, w, 3, "pts3d_b_in_a");
+  detail::check_map(maps.conf_a, h, w, 1, "conf_a");
+  detail::check_map(maps.conf_b, h, w, 1, "conf_b");
+  if (maps.desc_a.available()) detail::check_map(maps.desc_a, h, w, 0, "desc_a");
+  if (maps.desc_b.available()) detail::check_map(maps.desc_b, h, w, 0, "desc_b");
+
+  Descriptor out;
+  out.fill(std::numeric_limits<double>::quiet_NaN());
+  const MapView<T>* points[3] = {&maps.pts3d_a, &maps.pts3d_b, &maps.pts3d_b_in_a};
+  const MapView<T>* confs[2] = {&maps.conf_a, &maps.conf_b};
+  const MapView<T>* descs[2] = {&maps.desc_a, &maps.desc_b};
+  auto f32 = [](const T* p, std::size_t i) { return static_cast<float>(p[i]); };
+
+  // Descriptor channels are transposed once into contiguous finite-only planes (24 strided
+  // passes over a 19 MB map would cost far more); every other series is gathered on the fly.
+  struct Plane {
+    std::vector<float> values;
+  };
+  std::vector<Plane> desc_planes[2];
+  std::size_t desc_channels[2] = {0, 0};
+  for (int d = 0; d < 2; ++d) {
+    if (descs[d]->available()) desc_channels[d] = std::min(descs[d]->channels, kDescriptorChannels);
+    desc_planes[d].resize(desc_channels[d] ? desc_channels[d] + 1 : 0);
+  }
+
+  // Tasks, in order: 16 point series, 2 confidences, 2 descriptor transposes; then the
+  // descriptor series, which need the transposes.
+  const unsigned threads =
+      options.threads ? options.threads : std::max(1u, std::thread::hardware_concurrency());
+  std::vector<detail::Workspace> workspaces(threads);
+
+  auto point_task = [&](std::size_t task, detail::Workspace& ws) {
+    const std::size_t array = task / 4, series = task % 4;
+    double* dst = out.data() + (array * 4 + series) * 9;
+    std::size_t m;
+    if (array < 3) {
+      const T* p = points[array]->data;
+      if (series < 3) {
+        m = detail::gather_finite(ws, n, [&](std::size_t i) { return f32(p, 3 * i + series); });
+      } else {
+        m = detail::gather_finite(ws, n, [&](std::size_t i) {
+          const float x[3] = {f32(p, 3 * i), f32(p, 3 * i + 1), f32(p, 3 * i + 2)};
+          return detail::l2_norm(x, 3);
+        });
+      }
+    } else {  // delta_pts3d_ba = pts3d_b_in_a - pts3d_a, in float32
+      const T* a = maps.pts3d_a.data;
+      const T* b = maps.pts3d_b_in_a.data;
+      if (series < 3) {
+        m = detail::gather_finite(ws, n, [&](std::size_t i) {
+          return f32(b, 3 * i + series) - f32(a, 3 * i + series);
+        });
+      } else {
+        m = detail::gather_finite(ws, n, [&](std::size_t i) {
+          const float x[3] = {f32(b, 3 * i) - f32(a, 3 * i), f32(b, 3 * i + 1) - f32(a, 3 * i + 1),
+                              f32(b, 3 * i + 2) - f32(a, 3 * i + 2)};
+          return detail::l2_norm(x, 3);
+        });
+      }
+    }
+    detail::series_stats(ws, m, detail::kPointPercentiles, 5, true, dst);
+  };
+
+  auto conf_task = [&](std::size_t which, detail::Workspace& ws) {
+    double* dst = out.data() + kPointFeatures + which * 14;
+    const T* p = confs[which]->data;
+    const std::size_t m = detail::gather_finite(ws, n, [&](std::size_t i) { return f32(p, i); });
+    detail::series_stats(ws, m, detail::kConfPercentiles, 5, true, dst);
+    const float* v = ws.values.data();
+    for (int t = 0; t < 5; ++t) {
+      const float threshold = static_cast<float>(detail::kConfThresholds[t]);
+      std::size_t above = 0;
+      for (std::size_t i = 0; i < m; ++i) above += v[i] >= threshold ? 1 : 0;
+      dst[9 + t] = static_cast<double>(above) / static_cast<double>(std::max<std::size_t>(m, 1));
+    }
+  };
+
+  auto transpose_task = [&](std::size_t which) {
+    const std::size_t channels = desc_channels[which];
+    if (!channels) return;
+    const T* p = descs[which]->data;
+    const std::size_t stride = descs[which]->channels;
+    std::vector<Plane>& planes = desc_planes[which];
+    std::vector<float*> dst(channels + 1);
+    std::vector<std::size_t> fill(channels + 1, 0);
+    for (std::size_t c = 0; c <= channels; ++c) {
+      planes[c].values.resize(n);
+      dst[c] = planes[c].values.data();
+    }
+    float pixel[kDescriptorChannels];
+    for (std::size_t i = 0; i < n; ++i) {
+      const T* px = p + i * stride;
+      for (std::size_t c = 0; c < channels; ++c) {
+        const float x = static_cast<float>(px[c]);
+        pixel[c] = x;
+        dst[c][fill[c]] = x;
+        fill[c] += std::isfinite(x) ? 1 : 0;
+      }
+      const float norm = detail::l2_norm(pixel, channels);
+      dst[channels][fill[channels]] = norm;
+      fill[channels] += std::isfinite(norm) ? 1 : 0;
+    }
+    for (std::size_t c = 0; c <= channels; ++c) planes[c].values.resize(fill[c]);
+  };
+
+  auto desc_task = [&](std::size_t task, detail::Workspace& ws) {
+    const std::size_t which = task / (kDescriptorChannels + 1);
+    const std::size_t series = task % (kDescriptorChannels + 1);
+    double* dst = out.data() + kPointFeatures + kConfidenceFeatures +
+                  which * (kDescriptorChannels + 1) * 5 + series * 5;
+    const std::size_t channels = desc_channels[which];
+    if (!channels) return;  // no descriptors: NaN
+    // Beyond the available channels the reference has no columns: NaN. The norm is last.
+    const std::size_t plane = series == kDescriptorChannels ? channels : series;
+    if (series != kDescriptorChannels && series >= channels) return;
+    std::swap(ws.values, desc_planes[which][plane].values);
+    detail::series_stats(ws, ws.values.size(), detail::kDescPercentiles, 3, false, dst);
+    std::swap(ws.values, desc_planes[which][plane].values);
+  };
+
+  constexpr std::size_t kFirstPhase = 16 + 2 + 2;
+  detail::parallel_for(kFirstPhase, threads, [&](std::size_t task, unsigned worker) {
+    // Transposes first: the second phase waits on them.
+    if (task < 2) transpose_task(task);
+    else if (task < 18) point_task(task - 2, workspaces[worker]);
+    else conf_task(task - 18, workspaces[worker]);
+  });
+  detail::parallel_for(2 * (kDescriptorChannels + 1), threads,
+                       [&](std::size_t task, unsigned worker) { desc_task(task, workspaces[worker]); });
+  return out;
+}
+
+}  // namespace rasr::descriptor

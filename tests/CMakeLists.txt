@@ -4,3 +4,8 @@ target_link_libraries(rasr_catch_main PUBLIC Catch2::Catch2)
 
 rasr_add_test(checkpoint LIBS rasr::io)
 rasr_add_test(descriptor LIBS rasr::io Threads::Threads)
+rasr_add_test(stacker)
+rasr_add_test(calibrator)
+rasr_add_test(heading)
+rasr_add_test(config LIBS rasr::io)
+rasr_add_test(calibrate_tool LIBS rasr::io PkgConfig::LIBZIP)

@@ -1,0 +1,204 @@
+// Golden test of the per-pair command calibration against the released reference's outputs.
+#include <catch2/catch.hpp>
+#include <zip.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "rasr/io/calibrate_files.hpp"
+#include "rasr/io/config.hpp"
+#include "rasr/io/csv.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+const fs::path kData = fs::path(RASR_TEST_DATA) / "calibration";
+const fs::path kRelease = fs::path(RASR_SOURCE_DIR) / "models" / "rasr-pairuav-2026";
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+rasr::Calibration release() {
+  return rasr::io::load_calibration(kRelease / "lastmeter_config.json", kRelease / "heading_transform.json");
+}
+
+rasr::io::CalibrateFilesOptions options_for(const fs::path& out, const fs::path& data = kData) {
+  rasr::io::CalibrateFilesOptions o;
+  for (const char* h : {"a", "b", "c", "d"}) o.head_csvs.push_back(data / (std::string("distance_head_") + h + ".csv"));
+  o.heading_csv = data / "heading_predictions.csv";
+  o.out_dir = out;
+  o.progress = false;
+  return o;
+}
+
+fs::path fresh_dir(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("rasr_test_" + name);
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+std::string zip_entry(const fs::path& zip_path, std::size_t* entries) {
+  int err = 0;
+  zip_t* z = zip_open(zip_path.c_str(), ZIP_RDONLY, &err);
+  REQUIRE(z != nullptr);
+  *entries = static_cast<std::size_t>(zip_get_num_entries(z, 0));
+  zip_stat_t st;
+  REQUIRE(zip_stat(z, "result.txt", 0, &st) == 0);
+  std::string content(st.size, '\0');
+  zip_file_t* f = zip_fopen(z, "result.txt", 0);
+  REQUIRE(f != nullptr);
+  REQUIRE(zip_fread(f, content.data(), st.size) == static_cast<zip_int64_t>(st.size));
+  zip_fclose(f);
+  zip_close(z);
+  return content;
+}
+
+// Copies the fixture inputs, letting `edit` change one file's text.
+fs::path edited_inputs(const std::string& name, const std::string& file, std::string (*edit)(std::string)) {
+  const fs::path dir = fresh_dir(name);
+  for (const auto& entry : fs::directory_iterator(kData)) {
+    if (entry.is_regular_file()) fs::copy_file(entry.path(), dir / entry.path().filename());
+  }
+  const std::string text = edit(slurp(dir / file));
+  std::ofstream(dir / file, std::ios::binary | std::ios::trunc) << text;
+  return dir;
+}
+}  // namespace
+
+TEST_CASE("golden: the fixture inputs give the reference's outputs byte for byte") {
+  const fs::path out = fresh_dir("golden");
+  const auto report = rasr::io::calibrate_files(release(), options_for(out));
+  CHECK(report.rows == 20118);
+  CHECK(slurp(out / "result.txt") == slurp(kData / "expected" / "result.txt"));
+  CHECK(slurp(out / "distance_col.csv") == slurp(kData / "expected" / "distance_col.csv"));
+  CHECK(slurp(out / "heading_col.csv") == slurp(kData / "expected" / "heading_col.csv"));
+  std::size_t entries = 0;
+  CHECK(zip_entry(out / "result.zip", &entries) == slurp(kData / "expected" / "result.txt"));
+  CHECK(entries == 1);
+  // Nothing but the four outputs is left in the directory (no temporaries).
+  std::size_t files = 0;
+  for (const auto& e : fs::directory_iterator(out)) files += e.is_regular_file() ? 1 : 0;
+  CHECK(files == 4);
+  fs::remove_all(out);
+}
+
+TEST_CASE("golden: the per-pair API gives the same commands as the file path") {
+  const auto cal = release();
+  std::vector<rasr::io::CsvReader> heads;
+  for (const char* h : {"a", "b", "c", "d"}) heads.emplace_back(kData / (std::string("distance_head_") + h + ".csv"));
+  rasr::io::CsvReader heading(kData / "heading_predictions.csv");
+  std::ifstream expected(kData / "expected" / "result.txt");
+  const std::size_t value = heads[0].require_column("range_pred");
+  const std::size_t ia = heads[0].require_column("image_a"), ib = heads[0].require_column("image_b");
+  const std::size_t hv = heading.require_column("heading_pred");
+  std::string line;
+  std::size_t rows = 0, mismatches = 0;
+  while (heading.next()) {
+    double c[4];
+    for (std::size_t h = 0; h < 4; ++h) {
+      REQUIRE(heads[h].next());
+      c[h] = heads[h].number(value);
+    }
+    const rasr::Command cmd =
+        cal.command(rasr::Span<double>(c), heading.number(hv), heads[0].field(ia), heads[0].field(ib));
+    REQUIRE(std::getline(expected, line));
+    const bool self = rasr::is_self_pair(heads[0].field(ia), heads[0].field(ib));
+    const std::string got = self ? "0.000000 0.000000" : rasr::io::format_result_line(cmd.heading_deg, cmd.distance_m);
+    if (got != line && mismatches++ < 5) FAIL_CHECK("row " << rows << ": " << got << " != " << line);
+    ++rows;
+  }
+  CHECK(rows == 20118);
+  CHECK(mismatches == 0);
+}
+
+TEST_CASE("the rasr-calibrate binary produces the golden result") {
+  const fs::path out = fresh_dir("binary");
+  const std::string cmd = std::string(RASR_BIN_DIR) + "/rasr-calibrate --quiet --heads " + (kData / "distance_head_a.csv").string() +
+                          " " + (kData / "distance_head_b.csv").string() + " " + (kData / "distance_head_c.csv").string() +
+                          " " + (kData / "distance_head_d.csv").string() + " --heading " +
+                          (kData / "heading_predictions.csv").string() + " --expected-rows 20118 --out " + out.string() +
+                          " > " + (out / "stdout.json").string();
+  REQUIRE(std::system(cmd.c_str()) == 0);
+  CHECK(slurp(out / "result.txt") == slurp(kData / "expected" / "result.txt"));
+  CHECK_THAT(slurp(out / "stdout.json"), Catch::Contains("\"rows\": 20118") && Catch::Contains("result.txt"));
+  // A wrong --expected-rows fails and names the counts.
+  const std::string bad = std::string(RASR_BIN_DIR) + "/rasr-calibrate --quiet --heads " + (kData / "distance_head_a.csv").string() +
+                          " " + (kData / "distance_head_b.csv").string() + " " + (kData / "distance_head_c.csv").string() +
+                          " " + (kData / "distance_head_d.csv").string() + " --heading " +
+                          (kData / "heading_predictions.csv").string() + " --expected-rows 5 --out " + (out / "x").string() +
+                          " 2> " + (out / "stderr.txt").string();
+  CHECK(std::system(bad.c_str()) != 0);
+  CHECK_THAT(slurp(out / "stderr.txt"), Catch::Contains("has 20118 rows, expected 5"));
+  CHECK_FALSE(fs::exists(out / "x" / "result.txt"));
+  fs::remove_all(out);
+}
+
+TEST_CASE("input errors name the file and row, and leave earlier outputs intact") {
+  const fs::path out = fresh_dir("errors_out");
+  std::ofstream(out / "result.txt") << "previous\n";
+
+  auto run = [&](const fs::path& data) {
+    try {
+      rasr::io::calibrate_files(release(), options_for(out, data));
+    } catch (const rasr::InputError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+
+  // A head file that ends early.
+  auto dir = edited_inputs("short", "distance_head_c.csv", [](std::string t) {
+    return t.substr(0, t.rfind('\n', t.size() - 2) + 1);
+  });
+  CHECK_THAT(run(dir), Catch::Contains("row count mismatch near row 20117"));
+
+  // A heading file that ends early.
+  dir = edited_inputs("short_heading", "heading_predictions.csv", [](std::string t) {
+    return t.substr(0, t.rfind('\n', t.size() - 2) + 1);
+  });
+  CHECK_THAT(run(dir), Catch::Contains("heading_predictions.csv ends after 20117 rows"));
+
+  // Misaligned pair ids.
+  dir = edited_inputs("misaligned", "distance_head_b.csv", [](std::string t) {
+    const auto pos = t.find(",p5,");
+    return t.replace(pos, 4, ",p6,");
+  });
+  CHECK_THAT(run(dir), Catch::Contains("metadata mismatch at row 5") && Catch::Contains("pair_id"));
+
+  // An unparsable value.
+  dir = edited_inputs("nan_text", "distance_head_d.csv", [](std::string t) {
+    const auto line = t.find("\n3,");
+    const auto comma = t.rfind(',', t.find('\n', line + 1));
+    return t.replace(comma + 1, t.find('\r', comma) - comma - 1, "abc");
+  });
+  CHECK_THAT(run(dir), Catch::Contains("distance_head_d.csv, row 4") && Catch::Contains("column 'range_pred'") &&
+                           Catch::Contains("'abc' is not a number"));
+
+  // A missing column.
+  dir = edited_inputs("no_column", "heading_predictions.csv", [](std::string t) {
+    return t.replace(t.find("heading_pred"), 12, "heading_deg");
+  });
+  CHECK_THAT(run(dir), Catch::Contains("heading_predictions.csv: missing column 'heading_pred'"));
+
+  CHECK(slurp(out / "result.txt") == "previous\n");
+  std::size_t files = 0;
+  for (const auto& e : fs::directory_iterator(out)) files += e.is_regular_file() ? 1 : 0;
+  CHECK(files == 1);
+  fs::remove_all(out);
+}
+
+TEST_CASE("result lines follow the reference's double formatting") {
+  CHECK(rasr::io::format_result_line(40.0, 0.0) == "40.000000 0.000000");
+  CHECK(rasr::io::format_result_line(-180.0, 92.5) == "-180.000000 92.500000");
+  // %.9f first, then %.6f: 0.0000004999999 -> "0.000000500" -> 0.0000005 -> "0.000000" (ties to even).
+  CHECK(rasr::io::format_result_line(0.0, 0.0000004999999) == "0.000000 0.000000");
+  CHECK(rasr::io::format_result_line(0.0, 1.0000014999999) == "0.000000 1.000001");
+}

@@ -65,6 +65,13 @@ void check_against(const rd::Descriptor& got, const Expected& expected, const st
   }
   INFO(what << ": " << bad << " of 422 values outside |d| <= 1e-6 + 1e-5|x|");
   CHECK(bad == 0);
+  // Beyond the tolerance: the float32 arithmetic follows NumPy's exactly, so every value is
+  // bit-identical to the reference's.
+  std::size_t different = 0;
+  for (std::size_t i = 0; i < rd::kFeatureCount; ++i)
+    different += (got[i] == expected.values[i] || (std::isnan(got[i]) && std::isnan(expected.values[i]))) ? 0 : 1;
+  INFO(what << ": " << different << " values not bit-identical to the reference");
+  CHECK(different == 0);
 }
 
 // Python's sorted() then NumPy's linear interpolation, written out directly.
@@ -145,6 +152,12 @@ TEST_CASE("mean and std are NumPy's float32 pairwise results", "[descriptor]") {
   CHECK(rd::pairwise_sum(r.data(), 5) == (((r[0] + r[1]) + r[2]) + r[3]) + r[4]);
   const float mean = rd::numpy_mean(r.data(), r.size());
   CHECK(mean == static_cast<float>(static_cast<double>(rd::pairwise_sum(r.data(), r.size())) / 2000.0));
+  // Past NumPy's 8192-element buffer the blocks' pairwise sums accumulate in order.
+  std::vector<float> big(10000);
+  for (auto& x : big) x = normal(rng);
+  const float blocked = rd::pairwise_sum(big.data(), 8192) + rd::pairwise_sum(big.data() + 8192, 1808);
+  CHECK(rd::numpy_mean(big.data(), big.size()) == static_cast<float>(static_cast<double>(blocked) / 10000.0));
+  CHECK(blocked != rd::pairwise_sum(big.data(), big.size()));
   double var = 0;
   for (float x : r) var += (static_cast<double>(x) - mean) * (static_cast<double>(x) - mean);
   CHECK(rd::numpy_std(r.data(), r.size(), mean) == Approx(std::sqrt(var / 2000.0)).epsilon(1e-6));

@@ -185,14 +185,25 @@ inline float pairwise_sum(const float* a, std::size_t n) {
   return pairwise_sum(a, n, [](float x) { return x; });
 }
 
+// np.add.reduce as the ufunc machinery runs it on a long vector: the inner loop sees buffers of
+// NPY_BUFSIZE (8192) elements, each summed pairwise, accumulated in order into the float32 output.
+template <class F>
+float numpy_sum(const float* a, std::size_t n, const F& f) {
+  constexpr std::size_t kBuffer = 8192;
+  float total = 0.0f;
+  for (std::size_t i = 0; i < n; i += kBuffer) total += pairwise_sum(a + i, std::min(kBuffer, n - i), f);
+  return total;
+}
+
 // np.mean of a float32 vector (float32 sum, divided as NumPy does, rounded to float32).
 inline float numpy_mean(const float* a, std::size_t n) {
-  return static_cast<float>(static_cast<double>(pairwise_sum(a, n)) / static_cast<double>(n));
+  const float sum = numpy_sum(a, n, [](float x) { return x; });
+  return static_cast<float>(static_cast<double>(sum) / static_cast<double>(n));
 }
 
 // np.std (ddof 0) of a float32 vector, given its np.mean.
 inline float numpy_std(const float* a, std::size_t n, float mean) {
-  const float ss = pairwise_sum(a, n, [mean](float x) {
+  const float ss = numpy_sum(a, n, [mean](float x) {
     const float d = x - mean;
     return d * d;
   });
@@ -374,7 +385,7 @@ inline void series_stats(Workspace& ws, std::size_t n, const double* percentiles
   std::size_t order[16];
   for (std::size_t i = 0; i < count; ++i) order[i] = i;
   std::sort(order, order + count, [&](std::size_t a, std::size_t b) { return ranks[a] < ranks[b]; });
-  std::size_t sorted_ranks[16];
+  std::size_t sorted_ranks[16] = {};
   for (std::size_t i = 0; i < count; ++i) sorted_ranks[i] = ranks[order[i]];
   float sorted_values[16], values[16];
   select_ranks(v, n, sorted_ranks, count, sorted_values, ws);

@@ -1,0 +1,109 @@
+#pragma once
+// The frozen MASt3R backbone (ViT encoder with 2D RoPE, two cross-attending decoders, per view a
+// DPT point-map head and a local-feature MLP head) on LibTorch, CPU, behind a torch-free API.
+//
+//   auto model = rasr::backbone::Mast3r::load("MASt3R_ViTLarge_BaseDecoder_512_catmlpdpt_metric.pth");
+//   rasr::backbone::PairOutputs out = model.forward_pair(image_a, image_b);  // (1,3,H,W) each
+//   out.pred1_pts3d  // (2,H,W,3): batch 0 is direction a->b, batch 1 is b->a
+//
+// Inputs are preprocessed images, (x/255 - 0.5)/0.5 in RGB, H and W multiples of the patch size.
+#include <array>
+#include <cstdint>
+#include <filesystem>
+#include <limits>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "rasr/array.hpp"
+
+namespace rasr::backbone {
+
+// A post-processing mode as the reference spells it, e.g. ('exp', 1, inf).
+struct RangeMode {
+  std::string kind;  // depth: "exp", "square" or "linear"; confidences: "exp" or "sigmoid"
+  double vmin = -std::numeric_limits<double>::infinity();
+  double vmax = std::numeric_limits<double>::infinity();
+};
+
+// Every size of the network. load() fills it from the checkpoint's configuration (head counts,
+// depths, modes) and its tensors (widths, MLP and DPT sizes).
+struct Mast3rConfig {
+  int patch_size = 16;
+  int enc_embed_dim = 1024, enc_depth = 24, enc_num_heads = 16, enc_mlp_dim = 4096;
+  int dec_embed_dim = 768, dec_depth = 12, dec_num_heads = 12, dec_mlp_dim = 3072;
+  double rope_freq = 100.0;  // "RoPE100"
+  int dpt_feature_dim = 256;
+  std::array<int, 4> dpt_layer_dims{96, 192, 384, 768};
+  int dpt_last_dim = 128;
+  int local_feat_dim = 24;      // descriptor width ("pts3d+desc24")
+  int local_hidden_dim = 7168;  // 4 x (enc_embed_dim + dec_embed_dim)
+  bool two_confs = true;        // a separate desc_conf channel
+  RangeMode depth_mode{"exp"};
+  RangeMode conf_mode{"exp", 1.0};
+  RangeMode desc_conf_mode{"exp", 0.0};
+
+  // The released ViT-L/16 encoder + ViT-B decoder configuration.
+  static Mast3rConfig released();
+  // Decoder layers the DPT head reads: 0 (the encoder output), L/2, 3L/4 and L.
+  std::array<int, 4> dpt_hooks() const;
+  // Multiply-add work of one symmetric pair forward at HxW, counted analytically (2 FLOPs per
+  // multiply-add over every matmul and convolution), in GFLOP.
+  double pair_gflop(int height, int width) const;
+  std::string summary() const;
+};
+
+// Outputs of the symmetrised batch view1 = [a, b], view2 = [b, a]: batch 0 is direction a->b,
+// batch 1 is b->a. Shapes: pts3d (2,H,W,3), conf and desc_conf (2,H,W), desc (2,H,W,D).
+struct PairOutputs {
+  Array<float> pred1_pts3d, pred1_conf, pred1_desc, pred1_desc_conf;
+  Array<float> pred2_pts3d_in_other_view, pred2_conf, pred2_desc, pred2_desc_conf;
+
+  // (fixture name, array) for each output, in a fixed order.
+  std::vector<std::pair<std::string, const Array<float>*>> named() const;
+};
+
+class Mast3r {
+ public:
+  // Loads a checkpoint, detecting its layout:
+  //  - the original torch.save file (.pth): {'args': Namespace(model="AsymmetricMASt3R(...)"),
+  //    'model': state_dict};
+  //  - Hugging Face: a directory holding model.safetensors and config.json, or the
+  //    .safetensors file itself with config.json beside it.
+  // Throws rasr::ConfigError naming the file and key for an unusable configuration, and naming
+  // the tensor (with expected and found shapes) for a missing or misshaped weight.
+  static Mast3r load(const std::filesystem::path& path);
+  // A model of `config` with random weights (benchmarks); deterministic for a given seed.
+  static Mast3r random(const Mast3rConfig& config, std::uint64_t seed = 0);
+
+  Mast3r(Mast3r&&) noexcept;
+  Mast3r& operator=(Mast3r&&) noexcept;
+  ~Mast3r();
+
+  const Mast3rConfig& config() const noexcept;
+  // Where the weights came from (path), for messages.
+  const std::string& source() const noexcept;
+
+  // Symmetric pair inference: each image is encoded once, both directions are decoded in one
+  // batch. Images are (1,3,H,W) or (3,H,W), of the same size. No autograd.
+  // Throws rasr::InvalidArgument for unusable shapes.
+  PairOutputs forward_pair(const Array<float>& image_a, const Array<float>& image_b) const;
+
+ private:
+  struct Impl;
+  explicit Mast3r(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+// Intra-op threads used by LibTorch; n <= 0 means all cores (the default).
+void set_threads(int n);
+int threads();
+
+// Achieved fp32 GFLOP/s of an n x n x n torch::mm on the current threads (best of `repeats`),
+// the practical peak for the backbone's matmuls.
+double measure_matmul_gflops(int n = 2048, int repeats = 3);
+// The LibTorch build configuration (BLAS, MKL-DNN, OpenMP), for benchmark reports.
+std::string torch_config();
+
+}  // namespace rasr::backbone

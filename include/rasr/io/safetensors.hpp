@@ -1,0 +1,71 @@
+#pragma once
+// Hugging Face .safetensors files without LibTorch: an 8-byte little-endian header length, a
+// JSON header {name: {dtype, shape, data_offsets}, "__metadata__": {...}}, then raw
+// little-endian tensor bytes. The file is memory-mapped; tensors are views into it.
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "rasr/array.hpp"
+
+namespace rasr::io {
+
+enum class SafetensorsDtype { F64, F32, F16, BF16, I64, I32, I16, I8, U8, BOOL };
+
+// "F32", "BF16", ... as spelled in the header.
+const char* safetensors_dtype_name(SafetensorsDtype dtype) noexcept;
+std::size_t safetensors_dtype_size(SafetensorsDtype dtype) noexcept;
+
+struct SafetensorsTensor {
+  std::string name;
+  SafetensorsDtype dtype = SafetensorsDtype::F32;
+  std::vector<std::int64_t> shape;
+  const std::byte* data = nullptr;  // valid while the SafetensorsFile lives
+  std::size_t nbytes = 0;
+
+  std::int64_t element_count() const { return Array<float>::element_count(shape); }
+};
+
+class SafetensorsFile {
+ public:
+  // Maps `path` and validates the header: JSON syntax, known dtypes, offsets inside the file and
+  // consistent with shape x dtype. Throws rasr::InputError (cannot open) or rasr::FormatError
+  // naming the file and, where it applies, the tensor.
+  explicit SafetensorsFile(const std::filesystem::path& path);
+  ~SafetensorsFile();
+  SafetensorsFile(SafetensorsFile&&) noexcept;
+  SafetensorsFile& operator=(SafetensorsFile&&) noexcept;
+
+  const std::filesystem::path& path() const noexcept;
+  // Tensor names in header order.
+  const std::vector<std::string>& names() const noexcept;
+  bool contains(const std::string& name) const noexcept;
+  // Throws rasr::FormatError naming the file and the tensor when absent.
+  const SafetensorsTensor& tensor(const std::string& name) const;
+  // Elements converted to float32 (from F32, F64, F16 or BF16); other dtypes are a FormatError.
+  Array<float> read_float(const std::string& name) const;
+  // The optional "__metadata__" string map.
+  const std::map<std::string, std::string>& metadata() const noexcept;
+
+ private:
+  struct State;
+  std::unique_ptr<State> state_;
+};
+
+// A tensor to write: bytes are little-endian, C order, shape x dtype in size.
+struct SafetensorsEntry {
+  std::string name;
+  SafetensorsDtype dtype = SafetensorsDtype::F32;
+  std::vector<std::int64_t> shape;
+  std::vector<std::byte> bytes;
+};
+
+// Writes a .safetensors file atomically (temporary file + rename), tensors in the given order.
+void write_safetensors(const std::filesystem::path& path, const std::vector<SafetensorsEntry>& tensors,
+                       const std::map<std::string, std::string>& metadata = {});
+
+}  // namespace rasr::io

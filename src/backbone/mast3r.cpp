@@ -1,0 +1,568 @@
+// The MASt3R network on ATen (the only LibTorch translation unit of rasr::backbone): weights,
+// encoder with 2D RoPE, the two cross-attending decoders, DPT and local-feature heads, and the
+// symmetric pair forward.
+#include <ATen/ATen.h>
+#include <ATen/CPUGeneratorImpl.h>
+#include <ATen/Parallel.h>
+#include <c10/core/InferenceMode.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <thread>
+
+#include <fmt/format.h>
+
+#include "checkpoint_source.hpp"
+#include "rasr/backbone.hpp"
+#include "rasr/error.hpp"
+
+namespace rasr::backbone {
+namespace {
+
+using at::Tensor;
+constexpr double kNormEps = 1e-6;  // the reference's partial(nn.LayerNorm, eps=1e-6)
+
+std::vector<std::int64_t> dims(const Tensor& t) { return t.sizes().vec(); }
+
+// Where parameters come from: a checkpoint (shape-checked) or a random initialisation.
+class ParameterSource {
+ public:
+  enum class Init { weight, bias, norm_weight, norm_bias };
+
+  explicit ParameterSource(const detail::WeightSource& weights) : weights_(&weights) {
+    // Like the reference's load_state_dict: a checkpoint without a second decoder reuses the first.
+    alias_second_decoder_ = !weights.contains("dec_blocks2.0.norm1.weight");
+  }
+  explicit ParameterSource(std::uint64_t seed) : generator_(at::detail::createCPUGenerator(seed)) {}
+
+  Tensor get(const std::string& name, std::vector<std::int64_t> shape, Init init) {
+    if (!weights_) return random(shape, init);
+    std::string stored = name;
+    if (alias_second_decoder_ && name.rfind("dec_blocks2.", 0) == 0) stored = "dec_blocks." + name.substr(12);
+    if (!weights_->contains(stored))
+      throw ConfigError(fmt::format("{}: missing tensor '{}' (shape {})", weights_->origin(), stored,
+                                    Array<float>::format_shape(shape)));
+    const auto found = weights_->shape(stored);
+    if (found != shape)
+      throw ConfigError(fmt::format("{}: tensor '{}' has shape {}, expected {}", weights_->origin(), stored,
+                                    Array<float>::format_shape(found), Array<float>::format_shape(shape)));
+    Tensor t = at::empty(shape, at::kFloat);
+    weights_->read(stored, t.data_ptr<float>());
+    return t;
+  }
+
+ private:
+  Tensor random(const std::vector<std::int64_t>& shape, Init init) {
+    switch (init) {
+      case Init::bias: return at::zeros(shape, at::kFloat);
+      case Init::norm_weight: return at::ones(shape, at::kFloat);
+      case Init::norm_bias: return at::zeros(shape, at::kFloat);
+      case Init::weight: break;
+    }
+    // Variance-preserving scale over the input fan so activations stay finite through depth.
+    std::int64_t fan_in = 1;
+    for (std::size_t i = 1; i < shape.size(); ++i) fan_in *= shape[i];
+    return at::randn(shape, generator_, at::kFloat) * (0.5 / std::sqrt(static_cast<double>(fan_in)));
+  }
+
+  const detail::WeightSource* weights_ = nullptr;
+  bool alias_second_decoder_ = false;
+  at::Generator generator_;
+};
+using Init = ParameterSource::Init;
+
+struct Linear {
+  Tensor w, b;
+  void load(ParameterSource& p, const std::string& name, std::int64_t out, std::int64_t in, bool bias = true) {
+    w = p.get(name + ".weight", {out, in}, Init::weight);
+    if (bias) b = p.get(name + ".bias", {out}, Init::bias);
+  }
+  // A 1x1 convolution, used on tokens before they are laid out spatially.
+  void load_conv1x1(ParameterSource& p, const std::string& name, std::int64_t out, std::int64_t in) {
+    w = p.get(name + ".weight", {out, in, 1, 1}, Init::weight).view({out, in});
+    b = p.get(name + ".bias", {out}, Init::bias);
+  }
+  Tensor operator()(const Tensor& x) const { return at::linear(x, w, b); }
+};
+
+struct Norm {
+  Tensor w, b;
+  void load(ParameterSource& p, const std::string& name, std::int64_t dim) {
+    w = p.get(name + ".weight", {dim}, Init::norm_weight);
+    b = p.get(name + ".bias", {dim}, Init::norm_bias);
+  }
+  Tensor operator()(const Tensor& x) const { return at::layer_norm(x, {w.size(0)}, w, b, kNormEps); }
+};
+
+struct Conv {
+  Tensor w, b;
+  std::int64_t stride = 1, padding = 0;
+  void load(ParameterSource& p, const std::string& name, std::int64_t out, std::int64_t in, std::int64_t k,
+            bool bias = true, std::int64_t stride_ = 1) {
+    w = p.get(name + ".weight", {out, in, k, k}, Init::weight);
+    if (bias) b = p.get(name + ".bias", {out}, Init::bias);
+    stride = stride_;
+    padding = k / 2;
+  }
+  Tensor operator()(const Tensor& x) const { return at::conv2d(x, w, b, stride, padding); }
+};
+
+// A stride = kernel transposed convolution (no overlap) as one matmul and a reshuffle.
+struct PatchUpsample {
+  Tensor w, b;  // w: (in, out * k * k)
+  std::int64_t out = 0, k = 1;
+  void load(ParameterSource& p, const std::string& name, std::int64_t channels, std::int64_t kernel) {
+    out = channels;
+    k = kernel;
+    w = p.get(name + ".weight", {channels, channels, kernel, kernel}, Init::weight).view({channels, -1});
+    b = p.get(name + ".bias", {channels}, Init::bias).view({1, channels, 1, 1});
+  }
+  // tokens (B, nh*nw, in) -> (B, out, nh*k, nw*k)
+  Tensor operator()(const Tensor& tokens, std::int64_t nh, std::int64_t nw) const {
+    const std::int64_t batch = tokens.size(0);
+    Tensor y = at::matmul(tokens, w).view({batch, nh, nw, out, k, k});
+    return y.permute({0, 3, 1, 4, 2, 5}).reshape({batch, out, nh * k, nw * k}) + b;
+  }
+};
+
+// 2D rotary embedding tables for one token grid: the first half of each head's channels rotates
+// with the row, the second half with the column (RoPE2D of CroCo).
+struct Rope {
+  Tensor cos, sin_signed;  // (N, head_dim), broadcast over batch and heads
+
+  Rope(std::int64_t nh, std::int64_t nw, std::int64_t head_dim, double base) {
+    const std::int64_t d = head_dim / 2;
+    const Tensor inv_freq =
+        1.0 / at::pow(base, at::arange(0, d, 2, at::kLong).to(at::kFloat) / static_cast<double>(d));
+    const Tensor t = at::arange(std::max(nh, nw), at::kFloat);
+    Tensor freqs = at::outer(t, inv_freq);  // (S, d/2)
+    freqs = at::cat({freqs, freqs}, -1);    // (S, d)
+    const Tensor c = freqs.cos(), s = freqs.sin();
+    const Tensor token = at::arange(nh * nw, at::kLong);
+    const Tensor row = at::floor_divide(token, nw), col = token.remainder(nw);
+    cos = at::cat({c.index_select(0, row), c.index_select(0, col)}, -1).contiguous();
+    // rotate_half(x) * sin == swap_quarters(x) * (-sin, +sin) per half.
+    const Tensor sign = at::cat({-at::ones({d / 2}), at::ones({d / 2})}).repeat({2});
+    sin_signed = (at::cat({s.index_select(0, row), s.index_select(0, col)}, -1) * sign).contiguous();
+  }
+
+  // x: (..., N, G, head_dim) with G groups (heads, or q/k x heads) between tokens and channels.
+  Tensor apply(const Tensor& x, int groups_dims) const {
+    std::vector<std::int64_t> shape(cos.sizes().begin(), cos.sizes().end());
+    shape.insert(shape.begin() + 1, groups_dims, 1);  // (N, 1.., hd)
+    const Tensor c = cos.view(shape), s = sin_signed.view(shape);
+    auto quarters = x.sizes().vec();
+    const std::int64_t hd = quarters.back();
+    quarters.back() = 2;
+    quarters.push_back(2);
+    quarters.push_back(hd / 4);
+    const Tensor swapped = x.reshape(quarters).flip({-2}).reshape(x.sizes());
+    return x * c + swapped * s;
+  }
+};
+
+// softmax(q k^T / sqrt(d)) v over (B, heads, N, d).
+Tensor attention(const Tensor& q, const Tensor& k, const Tensor& v) {
+  const double scale = 1.0 / std::sqrt(static_cast<double>(q.size(-1)));
+  Tensor scores = at::matmul(q, k.transpose(-2, -1));
+  scores.mul_(scale);
+  return at::matmul(at::softmax(scores, -1), v);
+}
+
+// Multi-head self-attention with RoPE on q and k.
+struct SelfAttention {
+  Linear qkv, proj;
+  std::int64_t heads = 1;
+  void load(ParameterSource& p, const std::string& name, std::int64_t dim, std::int64_t heads_) {
+    heads = heads_;
+    qkv.load(p, name + ".qkv", 3 * dim, dim);
+    proj.load(p, name + ".proj", dim, dim);
+  }
+  Tensor operator()(const Tensor& x, const Rope& rope) const {
+    const std::int64_t b = x.size(0), n = x.size(1), c = x.size(2), hd = c / heads;
+    Tensor t = qkv(x).view({b, n, 3, heads, hd});
+    Tensor qk = rope.apply(t.narrow(2, 0, 2), 2);  // (B, N, 2, h, hd)
+    Tensor q = qk.select(2, 0).transpose(1, 2), k = qk.select(2, 1).transpose(1, 2);
+    Tensor v = t.select(2, 2).transpose(1, 2);
+    Tensor out = attention(q, k, v).transpose(1, 2).reshape({b, n, c});
+    return proj(out);
+  }
+};
+
+struct CrossAttention {
+  Linear projq, projk, projv, proj;
+  std::int64_t heads = 1;
+  void load(ParameterSource& p, const std::string& name, std::int64_t dim, std::int64_t heads_) {
+    heads = heads_;
+    projq.load(p, name + ".projq", dim, dim);
+    projk.load(p, name + ".projk", dim, dim);
+    projv.load(p, name + ".projv", dim, dim);
+    proj.load(p, name + ".proj", dim, dim);
+  }
+  Tensor operator()(const Tensor& x, const Tensor& y, const Rope& rope) const {
+    const std::int64_t b = x.size(0), n = x.size(1), m = y.size(1), c = x.size(2), hd = c / heads;
+    Tensor q = rope.apply(projq(x).view({b, n, heads, hd}), 1).transpose(1, 2);
+    Tensor k = rope.apply(projk(y).view({b, m, heads, hd}), 1).transpose(1, 2);
+    Tensor v = projv(y).view({b, m, heads, hd}).transpose(1, 2);
+    Tensor out = attention(q, k, v).transpose(1, 2).reshape({b, n, c});
+    return proj(out);
+  }
+};
+
+struct Mlp {
+  Linear fc1, fc2;
+  void load(ParameterSource& p, const std::string& name, std::int64_t dim, std::int64_t hidden, std::int64_t out) {
+    fc1.load(p, name + ".fc1", hidden, dim);
+    fc2.load(p, name + ".fc2", out, hidden);
+  }
+  Tensor operator()(const Tensor& x) const { return fc2(at::gelu(fc1(x))); }
+};
+
+struct EncoderBlock {
+  Norm norm1, norm2;
+  SelfAttention attn;
+  Mlp mlp;
+  void load(ParameterSource& p, const std::string& name, const Mast3rConfig& c) {
+    norm1.load(p, name + ".norm1", c.enc_embed_dim);
+    attn.load(p, name + ".attn", c.enc_embed_dim, c.enc_num_heads);
+    norm2.load(p, name + ".norm2", c.enc_embed_dim);
+    mlp.load(p, name + ".mlp", c.enc_embed_dim, c.enc_mlp_dim, c.enc_embed_dim);
+  }
+  Tensor operator()(Tensor x, const Rope& rope) const {
+    x = x + attn(norm1(x), rope);
+    return x + mlp(norm2(x));
+  }
+};
+
+struct DecoderBlock {
+  Norm norm1, norm2, norm3, norm_y;
+  SelfAttention attn;
+  CrossAttention cross;
+  Mlp mlp;
+  void load(ParameterSource& p, const std::string& name, const Mast3rConfig& c) {
+    const std::int64_t d = c.dec_embed_dim;
+    norm1.load(p, name + ".norm1", d);
+    attn.load(p, name + ".attn", d, c.dec_num_heads);
+    cross.load(p, name + ".cross_attn", d, c.dec_num_heads);
+    norm2.load(p, name + ".norm2", d);
+    norm3.load(p, name + ".norm3", d);
+    norm_y.load(p, name + ".norm_y", d);
+    mlp.load(p, name + ".mlp", d, c.dec_mlp_dim, d);
+  }
+  // x attends to itself, then to the other view's previous-layer tokens y.
+  Tensor operator()(Tensor x, const Tensor& y, const Rope& rope) const {
+    x = x + attn(norm1(x), rope);
+    x = x + cross(norm2(x), norm_y(y), rope);
+    return x + mlp(norm3(x));
+  }
+};
+
+Tensor upsample2x(const Tensor& x) {
+  return at::upsample_bilinear2d(x, {2 * x.size(2), 2 * x.size(3)}, /*align_corners=*/true);
+}
+
+struct ResidualConvUnit {
+  Conv conv1, conv2;
+  void load(ParameterSource& p, const std::string& name, std::int64_t f) {
+    conv1.load(p, name + ".conv1", f, f, 3);
+    conv2.load(p, name + ".conv2", f, f, 3);
+  }
+  Tensor operator()(const Tensor& x) const { return conv2(at::relu(conv1(at::relu(x)))) + x; }
+};
+
+struct FusionBlock {
+  ResidualConvUnit unit1, unit2;
+  Conv out_conv;
+  void load(ParameterSource& p, const std::string& name, std::int64_t f) {
+    out_conv.load(p, name + ".out_conv", f, f, 1);
+    unit1.load(p, name + ".resConfUnit1", f);
+    unit2.load(p, name + ".resConfUnit2", f);
+  }
+  Tensor operator()(Tensor x, const Tensor* skip = nullptr) const {
+    if (skip) x = x + unit1(*skip);
+    return out_conv(upsample2x(unit2(x)));
+  }
+};
+
+// DPT adapter of one head: four token maps -> (B, 3 + conf, H, W).
+struct Dpt {
+  Linear act_in[4];  // the 1x1 convolutions of act_postprocess
+  PatchUpsample up1, up2;
+  Conv down4;
+  Conv layer_rn[4];
+  FusionBlock refine[4];
+  Conv head0, head2, head4;
+
+  void load(ParameterSource& p, const std::string& name, const Mast3rConfig& c) {
+    const auto& L = c.dpt_layer_dims;
+    const std::int64_t in_dims[4] = {c.enc_embed_dim, c.dec_embed_dim, c.dec_embed_dim, c.dec_embed_dim};
+    for (int i = 0; i < 4; ++i)
+      act_in[i].load_conv1x1(p, fmt::format("{}.act_postprocess.{}.0", name, i), L[i], in_dims[i]);
+    up1.load(p, name + ".act_postprocess.0.1", L[0], 4);
+    up2.load(p, name + ".act_postprocess.1.1", L[1], 2);
+    down4.load(p, name + ".act_postprocess.3.1", L[3], L[3], 3, true, 2);
+    const std::int64_t f = c.dpt_feature_dim;
+    for (int i = 0; i < 4; ++i) {
+      layer_rn[i].load(p, fmt::format("{}.scratch.layer_rn.{}", name, i), f, L[i], 3, false);
+      refine[i].load(p, fmt::format("{}.scratch.refinenet{}", name, i + 1), f);
+    }
+    head0.load(p, name + ".head.0", f / 2, f, 3);
+    head2.load(p, name + ".head.2", c.dpt_last_dim, f / 2, 3);
+    head4.load(p, name + ".head.4", 4, c.dpt_last_dim, 1);
+  }
+
+  Tensor operator()(const std::array<Tensor, 4>& tokens, std::int64_t nh, std::int64_t nw) const {
+    const std::int64_t b = tokens[0].size(0);
+    auto spatial = [&](const Tensor& t) { return t.transpose(1, 2).reshape({b, t.size(2), nh, nw}); };
+    std::array<Tensor, 4> maps;
+    maps[0] = up1(act_in[0](tokens[0]), nh, nw);
+    maps[1] = up2(act_in[1](tokens[1]), nh, nw);
+    maps[2] = spatial(act_in[2](tokens[2]));
+    maps[3] = down4(spatial(act_in[3](tokens[3])));
+    for (int i = 0; i < 4; ++i) maps[i] = layer_rn[i](maps[i]);
+    Tensor path = refine[3](maps[3]);
+    path = path.narrow(2, 0, maps[2].size(2)).narrow(3, 0, maps[2].size(3));
+    path = refine[2](path, &maps[2]);
+    path = refine[1](path, &maps[1]);
+    path = refine[0](path, &maps[0]);
+    return head4(at::relu(head2(upsample2x(head0(path)))));
+  }
+};
+
+struct Head {
+  Dpt dpt;
+  Mlp local;
+  void load(ParameterSource& p, const std::string& name, const Mast3rConfig& c) {
+    dpt.load(p, name + ".dpt", c);
+    const std::int64_t idim = c.enc_embed_dim + c.dec_embed_dim;
+    const std::int64_t out = (c.local_feat_dim + (c.two_confs ? 1 : 0)) * c.patch_size * c.patch_size;
+    local.load(p, name + ".head_local_features", idim, c.local_hidden_dim, out);
+  }
+};
+
+Tensor dense_depth(const Tensor& xyz, const RangeMode& mode) {
+  if (mode.kind == "linear") return xyz;
+  const Tensor d = xyz.norm(2, {-1}, /*keepdim=*/true);
+  const Tensor unit = xyz / d.clamp_min(1e-8);
+  if (mode.kind == "square") return unit * d.square();
+  return unit * at::expm1(d);
+}
+
+Tensor dense_conf(const Tensor& x, const RangeMode& mode) {
+  if (mode.kind == "sigmoid") return (mode.vmax - mode.vmin) * at::sigmoid(x) + mode.vmin;
+  Tensor e = x.exp();
+  if (std::isfinite(mode.vmax - mode.vmin)) e = e.clamp_max(mode.vmax - mode.vmin);
+  return mode.vmin + e;
+}
+
+Array<float> to_array(const Tensor& t) {
+  const Tensor c = t.contiguous();
+  Array<float> out;
+  out.shape = dims(c);
+  out.data.resize(static_cast<std::size_t>(c.numel()));
+  std::memcpy(out.data.data(), c.data_ptr<float>(), out.data.size() * sizeof(float));
+  return out;
+}
+
+Tensor from_image(const Array<float>& image, const char* which, int patch) {
+  std::vector<std::int64_t> shape = image.shape;
+  if (shape.size() == 3) shape.insert(shape.begin(), 1);
+  if (shape.size() != 4 || shape[0] != 1 || shape[1] != 3)
+    throw InvalidArgument(fmt::format("Mast3r::forward_pair: image {} has shape {}, expected (1, 3, H, W)", which,
+                                      image.shape_string()));
+  if (shape[2] % patch || shape[3] % patch || shape[2] == 0 || shape[3] == 0)
+    throw InvalidArgument(fmt::format("Mast3r::forward_pair: image {} is {}x{}, H and W must be positive "
+                                      "multiples of the patch size {}", which, shape[2], shape[3], patch));
+  if (image.data.size() != static_cast<std::size_t>(Array<float>::element_count(shape)))
+    throw InvalidArgument(fmt::format("Mast3r::forward_pair: image {} holds {} values for shape {}", which,
+                                      image.data.size(), image.shape_string()));
+  return at::from_blob(const_cast<float*>(image.data.data()), shape, at::kFloat);
+}
+
+bool threads_chosen = false;
+
+void default_threads() {
+  if (!threads_chosen) set_threads(0);
+}
+
+}  // namespace
+
+struct Mast3r::Impl {
+  Mast3rConfig config;
+  std::string source;
+  Tensor patch_w, patch_b;  // patch embedding as a matmul: (enc_dim, 3 p p)
+  std::vector<EncoderBlock> encoder;
+  Norm enc_norm;
+  Linear decoder_embed;
+  std::vector<DecoderBlock> decoder1, decoder2;
+  Norm dec_norm;
+  Head head1, head2;
+
+  void load(ParameterSource& p) {
+    const Mast3rConfig& c = config;
+    const std::int64_t ps = c.patch_size;
+    patch_w = p.get("patch_embed.proj.weight", {c.enc_embed_dim, 3, ps, ps}, Init::weight).view({c.enc_embed_dim, -1});
+    patch_b = p.get("patch_embed.proj.bias", {c.enc_embed_dim}, Init::bias);
+    encoder.resize(c.enc_depth);
+    for (int i = 0; i < c.enc_depth; ++i) encoder[i].load(p, fmt::format("enc_blocks.{}", i), c);
+    enc_norm.load(p, "enc_norm", c.enc_embed_dim);
+    decoder_embed.load(p, "decoder_embed", c.dec_embed_dim, c.enc_embed_dim);
+    decoder1.resize(c.dec_depth);
+    decoder2.resize(c.dec_depth);
+    for (int i = 0; i < c.dec_depth; ++i) {
+      decoder1[i].load(p, fmt::format("dec_blocks.{}", i), c);
+      decoder2[i].load(p, fmt::format("dec_blocks2.{}", i), c);
+    }
+    dec_norm.load(p, "dec_norm", c.dec_embed_dim);
+    head1.load(p, "downstream_head1", c);
+    head2.load(p, "downstream_head2", c);
+  }
+
+  // images (B, 3, H, W) -> normalised tokens (B, N, enc_dim)
+  Tensor encode(const Tensor& images, const Rope& rope) const {
+    const std::int64_t b = images.size(0), ps = config.patch_size;
+    const std::int64_t nh = images.size(2) / ps, nw = images.size(3) / ps;
+    Tensor patches = images.view({b, 3, nh, ps, nw, ps}).permute({0, 2, 4, 1, 3, 5}).reshape({b, nh * nw, -1});
+    Tensor x = at::linear(patches, patch_w, patch_b);
+    for (const auto& block : encoder) x = block(x, rope);
+    return enc_norm(x);
+  }
+
+  // One head on one decoder's outputs: pts3d, conf, desc, desc_conf as (B, H, W[, C]).
+  std::array<Tensor, 4> run_head(const Head& head, const std::array<Tensor, 4>& tokens, std::int64_t nh,
+                                 std::int64_t nw) const {
+    const Mast3rConfig& c = config;
+    const std::int64_t b = tokens[0].size(0), ps = c.patch_size;
+    const Tensor fmap = head.dpt(tokens, nh, nw).permute({0, 2, 3, 1});  // (B, H, W, 4)
+    const std::int64_t channels = c.local_feat_dim + (c.two_confs ? 1 : 0);
+    // Local features: the MLP's per-patch outputs pixel-shuffled into (B, H, W, C).
+    Tensor local = head.local(at::cat({tokens[0], tokens[3]}, -1))
+                       .view({b, nh, nw, channels, ps, ps})
+                       .permute({0, 1, 4, 2, 5, 3})
+                       .reshape({b, nh * ps, nw * ps, channels});
+    Tensor pts3d = dense_depth(fmap.narrow(-1, 0, 3), c.depth_mode);
+    Tensor conf = dense_conf(fmap.select(-1, 3), c.conf_mode);
+    Tensor desc = local.narrow(-1, 0, c.local_feat_dim);
+    desc = desc / desc.norm(2, {-1}, true);
+    Tensor desc_conf = c.two_confs ? dense_conf(local.select(-1, c.local_feat_dim), c.desc_conf_mode) : conf.clone();
+    return {pts3d, conf, desc, desc_conf};
+  }
+
+  PairOutputs forward(const Tensor& image_a, const Tensor& image_b) const {
+    const Mast3rConfig& c = config;
+    const std::int64_t nh = image_a.size(2) / c.patch_size, nw = image_a.size(3) / c.patch_size;
+    const Rope enc_rope(nh, nw, c.enc_embed_dim / c.enc_num_heads, c.rope_freq);
+    const Rope dec_rope(nh, nw, c.dec_embed_dim / c.dec_num_heads, c.rope_freq);
+
+    // Each image is encoded once; view1 = [a, b] and view2 = [b, a] share the results.
+    const Tensor enc1 = encode(at::cat({image_a, image_b}, 0), enc_rope);
+    const Tensor swap = at::tensor(std::vector<std::int64_t>{1, 0}, at::kLong);
+    const Tensor enc2 = enc1.index_select(0, swap);
+    Tensor f1 = decoder_embed(enc1);
+    Tensor f2 = f1.index_select(0, swap);
+
+    const auto hooks = c.dpt_hooks();
+    std::array<Tensor, 4> tokens1{enc1, {}, {}, {}}, tokens2{enc2, {}, {}, {}};
+    for (int layer = 1; layer <= c.dec_depth; ++layer) {
+      Tensor next1 = decoder1[layer - 1](f1, f2, dec_rope);
+      Tensor next2 = decoder2[layer - 1](f2, f1, dec_rope);
+      f1 = std::move(next1);
+      f2 = std::move(next2);
+      if (layer == c.dec_depth) {
+        f1 = dec_norm(f1);
+        f2 = dec_norm(f2);
+      }
+      for (int h = 1; h < 4; ++h)
+        if (hooks[h] == layer) {
+          tokens1[h] = f1;
+          tokens2[h] = f2;
+        }
+    }
+    for (int h = 1; h < 4; ++h)
+      if (hooks[h] == 0) {  // only for dec_depth < 2
+        tokens1[h] = enc1;
+        tokens2[h] = enc2;
+      }
+    const auto r1 = run_head(head1, tokens1, nh, nw);
+    const auto r2 = run_head(head2, tokens2, nh, nw);
+    PairOutputs out;
+    out.pred1_pts3d = to_array(r1[0]);
+    out.pred1_conf = to_array(r1[1]);
+    out.pred1_desc = to_array(r1[2]);
+    out.pred1_desc_conf = to_array(r1[3]);
+    out.pred2_pts3d_in_other_view = to_array(r2[0]);
+    out.pred2_conf = to_array(r2[1]);
+    out.pred2_desc = to_array(r2[2]);
+    out.pred2_desc_conf = to_array(r2[3]);
+    return out;
+  }
+};
+
+Mast3r::Mast3r(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Mast3r::Mast3r(Mast3r&&) noexcept = default;
+Mast3r& Mast3r::operator=(Mast3r&&) noexcept = default;
+Mast3r::~Mast3r() = default;
+
+Mast3r Mast3r::load(const std::filesystem::path& path) {
+  default_threads();
+  detail::Checkpoint ckpt = detail::open_checkpoint(path);
+  auto impl = std::make_unique<Impl>();
+  impl->config = detail::resolve_config(ckpt.args, *ckpt.weights, ckpt.config_origin);
+  impl->source = ckpt.weights->origin();
+  c10::InferenceMode guard;
+  ParameterSource params(*ckpt.weights);
+  impl->load(params);
+  return Mast3r(std::move(impl));
+}
+
+Mast3r Mast3r::random(const Mast3rConfig& config, std::uint64_t seed) {
+  default_threads();
+  auto impl = std::make_unique<Impl>();
+  impl->config = config;
+  impl->source = fmt::format("random weights (seed {})", seed);
+  c10::InferenceMode guard;
+  ParameterSource params(seed);
+  impl->load(params);
+  return Mast3r(std::move(impl));
+}
+
+const Mast3rConfig& Mast3r::config() const noexcept { return impl_->config; }
+const std::string& Mast3r::source() const noexcept { return impl_->source; }
+
+PairOutputs Mast3r::forward_pair(const Array<float>& image_a, const Array<float>& image_b) const {
+  c10::InferenceMode guard;
+  const int ps = impl_->config.patch_size;
+  const Tensor a = from_image(image_a, "a", ps), b = from_image(image_b, "b", ps);
+  if (a.sizes() != b.sizes())
+    throw InvalidArgument(fmt::format("Mast3r::forward_pair: images a {} and b {} differ in size; the symmetric "
+                                      "batch needs equal sizes", image_a.shape_string(), image_b.shape_string()));
+  return impl_->forward(a, b);
+}
+
+void set_threads(int n) {
+  threads_chosen = true;
+  if (n <= 0) n = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  at::set_num_threads(n);
+}
+
+int threads() { return at::get_num_threads(); }
+
+double measure_matmul_gflops(int n, int repeats) {
+  default_threads();
+  c10::InferenceMode guard;
+  const Tensor a = at::randn({n, n}), b = at::randn({n, n});
+  Tensor c = at::mm(a, b);  // warm-up
+  double best = 1e30;
+  for (int i = 0; i < std::max(1, repeats); ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    at::mm_out(c, a, b);
+    const auto t1 = std::chrono::steady_clock::now();
+    best = std::min(best, std::chrono::duration<double>(t1 - t0).count());
+  }
+  return 2.0 * n * static_cast<double>(n) * n / best * 1e-9;
+}
+
+std::string torch_config() { return at::show_config(); }
+
+}  // namespace rasr::backbone

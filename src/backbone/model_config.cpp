@@ -1,0 +1,497 @@
+// Configuration of the MASt3R backbone: the reference's constructor arguments (from a .pth
+// Namespace string or a Hugging Face config.json) plus the sizes its tensors imply. No LibTorch.
+#include <cctype>
+#include <cmath>
+#include <fstream>
+#include <limits>
+#include <sstream>
+
+#include <fmt/format.h>
+
+#include "checkpoint_source.hpp"
+#include "rasr/error.hpp"
+#include "rasr/io/safetensors.hpp"
+
+namespace rasr::backbone {
+namespace detail {
+namespace {
+
+using nlohmann::json;
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// Recursive-descent reader for Python literals and JSON with non-finite literals.
+class LiteralParser {
+ public:
+  LiteralParser(const std::string& text, const std::string& context) : s_(text), context_(context) {}
+
+  json parse_document(bool call) {
+    json v = call ? parse_call_expression() : parse_value();
+    skip();
+    if (pos_ != s_.size()) fail("unexpected trailing text");
+    return v;
+  }
+
+ private:
+  const std::string& s_;
+  const std::string& context_;
+  std::size_t pos_ = 0;
+
+  [[noreturn]] void fail(const std::string& what) const {
+    const std::size_t from = pos_ > 30 ? pos_ - 30 : 0;
+    throw ConfigError(fmt::format("{}: cannot parse model configuration: {} at offset {} (near \"{}\")",
+                                  context_, what, pos_, s_.substr(from, 60)));
+  }
+  void skip() {
+    while (pos_ < s_.size() && std::isspace(static_cast<unsigned char>(s_[pos_]))) ++pos_;
+  }
+  bool accept(char c) {
+    skip();
+    if (pos_ < s_.size() && s_[pos_] == c) { ++pos_; return true; }
+    return false;
+  }
+  void expect(char c) {
+    if (!accept(c)) fail(std::string("expected '") + c + "'");
+  }
+  char peek() {
+    skip();
+    return pos_ < s_.size() ? s_[pos_] : '\0';
+  }
+  std::string identifier() {
+    skip();
+    std::size_t start = pos_;
+    while (pos_ < s_.size() && (std::isalnum(static_cast<unsigned char>(s_[pos_])) || s_[pos_] == '_' ||
+                                s_[pos_] == '.'))
+      ++pos_;
+    return s_.substr(start, pos_ - start);
+  }
+
+  json parse_call_expression() {
+    std::string name = identifier();
+    if (name.empty()) fail("expected a class name");
+    if (peek() != '(') fail("expected '(' after " + name);
+    return parse_call_arguments(name);
+  }
+
+  // After NAME: "(" [value | key=value] {"," ...} ")".
+  json parse_call_arguments(const std::string& name) {
+    expect('(');
+    json kwargs = json::object();
+    json positional = json::array();
+    while (!accept(')')) {
+      std::size_t save = pos_;
+      std::string key = identifier();
+      if (!key.empty() && accept('=')) {
+        kwargs[key] = parse_value();
+      } else {
+        pos_ = save;
+        positional.push_back(parse_value());
+      }
+      if (!accept(',')) { expect(')'); break; }
+    }
+    if (name == "float" && positional.size() == 1 && positional[0].is_string() && kwargs.empty()) {
+      std::string v = positional[0].get<std::string>();
+      for (auto& c : v) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+      if (v == "inf" || v == "+inf" || v == "infinity") return kInf;
+      if (v == "-inf" || v == "-infinity") return -kInf;
+      if (v == "nan") return std::numeric_limits<double>::quiet_NaN();
+      try { return std::stod(v); } catch (...) { fail("bad float() argument"); }
+    }
+    kwargs["__class__"] = name;
+    if (!positional.empty()) kwargs["__args__"] = positional;
+    return kwargs;
+  }
+
+  json parse_string() {
+    const char quote = s_[pos_++];
+    std::string out;
+    while (true) {
+      if (pos_ >= s_.size()) fail("unterminated string");
+      char c = s_[pos_++];
+      if (c == quote) break;
+      if (c == '\\') {
+        if (pos_ >= s_.size()) fail("unterminated string");
+        char e = s_[pos_++];
+        switch (e) {
+          case 'n': out += '\n'; break;
+          case 't': out += '\t'; break;
+          case 'r': out += '\r'; break;
+          case 'u': {
+            if (pos_ + 4 > s_.size()) fail("bad \\u escape");
+            unsigned code = std::stoul(s_.substr(pos_, 4), nullptr, 16);
+            pos_ += 4;
+            if (code < 0x80) out += static_cast<char>(code);
+            else if (code < 0x800) {
+              out += static_cast<char>(0xc0 | (code >> 6));
+              out += static_cast<char>(0x80 | (code & 0x3f));
+            } else {
+              out += static_cast<char>(0xe0 | (code >> 12));
+              out += static_cast<char>(0x80 | ((code >> 6) & 0x3f));
+              out += static_cast<char>(0x80 | (code & 0x3f));
+            }
+            break;
+          }
+          default: out += e;
+        }
+      } else {
+        out += c;
+      }
+    }
+    return out;
+  }
+
+  json parse_sequence(char close) {
+    json arr = json::array();
+    while (!accept(close)) {
+      arr.push_back(parse_value());
+      if (!accept(',')) { expect(close); break; }
+    }
+    return arr;
+  }
+
+  json parse_dict() {
+    json obj = json::object();
+    while (!accept('}')) {
+      json key = parse_value();
+      expect(':');
+      obj[key.is_string() ? key.get<std::string>() : key.dump()] = parse_value();
+      if (!accept(',')) { expect('}'); break; }
+    }
+    return obj;
+  }
+
+  json parse_number() {
+    std::size_t start = pos_;
+    if (s_[pos_] == '-' || s_[pos_] == '+') ++pos_;
+    bool is_float = false;
+    while (pos_ < s_.size()) {
+      char c = s_[pos_];
+      if (std::isdigit(static_cast<unsigned char>(c))) { ++pos_; continue; }
+      if (c == '.' || c == 'e' || c == 'E') { is_float = true; ++pos_; continue; }
+      if ((c == '-' || c == '+') && (s_[pos_ - 1] == 'e' || s_[pos_ - 1] == 'E')) { ++pos_; continue; }
+      break;
+    }
+    const std::string text = s_.substr(start, pos_ - start);
+    try {
+      if (!is_float) return static_cast<std::int64_t>(std::stoll(text));
+      return std::stod(text);
+    } catch (...) {
+      fail("bad number '" + text + "'");
+    }
+  }
+
+  json parse_value() {
+    const char c = peek();
+    if (c == '\0') fail("unexpected end");
+    if (c == '\'' || c == '"') return parse_string();
+    if (c == '(') { ++pos_; return parse_sequence(')'); }
+    if (c == '[') { ++pos_; return parse_sequence(']'); }
+    if (c == '{') { ++pos_; return parse_dict(); }
+    if (c == '-' || c == '+') {
+      const bool negative = c == '-';
+      std::size_t save = pos_++;
+      std::string word = identifier();
+      if (word == "inf" || word == "Infinity") return negative ? -kInf : kInf;
+      if (word == "nan" || word == "NaN") return std::numeric_limits<double>::quiet_NaN();
+      pos_ = save;
+      if (!word.empty() && !std::isdigit(static_cast<unsigned char>(word[0])) && word[0] != '.') {
+        // e.g. -float('inf')
+        ++pos_;
+        json v = parse_value();
+        if (!v.is_number()) fail("cannot negate a non-number");
+        return negative ? json(-v.get<double>()) : v;
+      }
+      return parse_number();
+    }
+    if (std::isdigit(static_cast<unsigned char>(c)) || c == '.') return parse_number();
+    std::string word = identifier();
+    if (word.empty()) fail(std::string("unexpected character '") + c + "'");
+    if (word == "True" || word == "true") return true;
+    if (word == "False" || word == "false") return false;
+    if (word == "None" || word == "null") return nullptr;
+    if (word == "inf" || word == "Infinity") return kInf;
+    if (word == "nan" || word == "NaN") return std::numeric_limits<double>::quiet_NaN();
+    if (peek() == '(') return parse_call_arguments(word);
+    fail("unknown name '" + word + "'");
+  }
+};
+
+// Typed access to the keyword arguments with the reference defaults and key-naming errors.
+struct Args {
+  const json& j;
+  const std::string& origin;
+
+  [[noreturn]] void bad(const std::string& key, const std::string& what) const {
+    throw ConfigError(fmt::format("{}: model configuration key '{}' {}", origin, key, what));
+  }
+  bool has(const std::string& key) const { return j.contains(key) && !j[key].is_null(); }
+  int integer(const std::string& key, int fallback) const {
+    if (!has(key)) return fallback;
+    const json& v = j[key];
+    if (!v.is_number_integer()) bad(key, "must be an integer, found " + v.dump());
+    return v.get<int>();
+  }
+  std::string string(const std::string& key, const std::string& fallback) const {
+    if (!has(key)) return fallback;
+    const json& v = j[key];
+    if (!v.is_string()) bad(key, "must be a string, found " + v.dump());
+    return v.get<std::string>();
+  }
+  bool boolean(const std::string& key, bool fallback) const {
+    if (!has(key)) return fallback;
+    const json& v = j[key];
+    if (!v.is_boolean()) bad(key, "must be True or False, found " + v.dump());
+    return v.get<bool>();
+  }
+  // ('exp', vmin, vmax); `present` says whether the key was given (None counts as absent).
+  RangeMode range(const std::string& key, const RangeMode& fallback, bool* present = nullptr) const {
+    if (present) *present = has(key);
+    if (!has(key)) return fallback;
+    const json& v = j[key];
+    if (!v.is_array() || v.size() != 3 || !v[0].is_string() || !v[1].is_number() || !v[2].is_number())
+      bad(key, "must be (mode, min, max), found " + v.dump());
+    return RangeMode{v[0].get<std::string>(), v[1].get<double>(), v[2].get<double>()};
+  }
+};
+
+std::string read_text(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw ConfigError(path.string() + ": cannot open");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+class SafetensorsSource final : public WeightSource {
+ public:
+  explicit SafetensorsSource(const std::filesystem::path& path) : file_(path), origin_(path.string()) {}
+  const std::string& origin() const override { return origin_; }
+  bool contains(const std::string& name) const override { return file_.contains(name); }
+  std::vector<std::int64_t> shape(const std::string& name) const override {
+    if (!file_.contains(name)) throw ConfigError(origin_ + ": missing tensor '" + name + "'");
+    return file_.tensor(name).shape;
+  }
+  void read(const std::string& name, float* out) const override {
+    const Array<float> values = file_.read_float(name);
+    std::copy(values.data.begin(), values.data.end(), out);
+  }
+
+ private:
+  io::SafetensorsFile file_;
+  std::string origin_;
+};
+
+bool starts_with_zip_magic(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  char magic[4] = {};
+  in.read(magic, 4);
+  return in.gcount() == 4 && magic[0] == 'P' && magic[1] == 'K';
+}
+
+int first_dim(const WeightSource& w, const std::string& name) {
+  const auto s = w.shape(name);
+  if (s.empty()) throw ConfigError(w.origin() + ": tensor '" + name + "' is a scalar");
+  return static_cast<int>(s[0]);
+}
+
+}  // namespace
+
+json parse_python_call(const std::string& text, const std::string& context) {
+  return LiteralParser(text, context).parse_document(true);
+}
+
+json parse_relaxed_json(const std::string& text, const std::string& context) {
+  return LiteralParser(text, context).parse_document(false);
+}
+
+Checkpoint open_checkpoint(const std::filesystem::path& path) {
+  namespace fs = std::filesystem;
+  if (!fs::exists(path)) throw ConfigError(path.string() + ": no such checkpoint file or directory");
+  fs::path weights = path, config;
+  if (fs::is_directory(path)) {
+    weights = path / "model.safetensors";
+    config = path / "config.json";
+    if (!fs::exists(weights)) {
+      throw ConfigError(path.string() +
+                        ": directory holds no model.safetensors (expected the Hugging Face layout "
+                        "model.safetensors + config.json)");
+    }
+  } else if (starts_with_zip_magic(path)) {
+    return open_torch_checkpoint(path);
+  } else {
+    config = path.parent_path() / "config.json";
+  }
+  if (!fs::exists(config))
+    throw ConfigError(weights.string() + ": safetensors weights need a config.json beside them (not found: " +
+                      config.string() + ")");
+  Checkpoint ckpt;
+  ckpt.weights = std::make_unique<SafetensorsSource>(weights);
+  ckpt.config_origin = config.string();
+  ckpt.args = parse_relaxed_json(read_text(config), config.string());
+  if (!ckpt.args.is_object()) throw ConfigError(config.string() + ": expected a JSON object");
+  return ckpt;
+}
+
+Mast3rConfig resolve_config(const json& j, const WeightSource& w, const std::string& origin) {
+  const Args args{j, origin};
+  if (j.contains("__class__")) {
+    const std::string cls = j["__class__"].get<std::string>();
+    if (cls != "AsymmetricMASt3R")
+      throw ConfigError(origin + ": model class '" + cls + "' is not supported (expected AsymmetricMASt3R)");
+  }
+  Mast3rConfig c;
+  // Reference (CroCo / DUSt3R / MASt3R) defaults where a key is absent.
+  c.enc_depth = args.integer("enc_depth", 12);
+  c.enc_num_heads = args.integer("enc_num_heads", 12);
+  c.dec_depth = args.integer("dec_depth", 8);
+  c.dec_num_heads = args.integer("dec_num_heads", 16);
+  const int config_enc_dim = args.integer("enc_embed_dim", 768);
+  const int config_dec_dim = args.integer("dec_embed_dim", 512);
+  const int config_patch = args.integer("patch_size", 16);
+
+  const std::string pos_embed = args.string("pos_embed", "cosine");
+  if (pos_embed.rfind("RoPE", 0) != 0)
+    args.bad("pos_embed", "is '" + pos_embed + "'; only RoPE<freq> (e.g. RoPE100) is supported");
+  try {
+    c.rope_freq = std::stod(pos_embed.substr(4));
+  } catch (...) {
+    args.bad("pos_embed", "has no frequency: '" + pos_embed + "'");
+  }
+  const std::string patch_cls = args.string("patch_embed_cls", "PatchEmbedDust3R");
+  if (patch_cls != "PatchEmbedDust3R" && patch_cls != "ManyAR_PatchEmbed")
+    args.bad("patch_embed_cls", "is '" + patch_cls + "' (expected PatchEmbedDust3R or ManyAR_PatchEmbed)");
+  const std::string head_type = args.string("head_type", "linear");
+  if (head_type != "catmlp+dpt") args.bad("head_type", "is '" + head_type + "'; only 'catmlp+dpt' is supported");
+  const std::string output_mode = args.string("output_mode", "pts3d");
+  if (output_mode.rfind("pts3d+desc", 0) != 0 || output_mode.size() == 10)
+    args.bad("output_mode", "is '" + output_mode + "' (expected pts3d+desc<N>)");
+  try {
+    c.local_feat_dim = std::stoi(output_mode.substr(10));
+  } catch (...) {
+    args.bad("output_mode", "has no descriptor size: '" + output_mode + "'");
+  }
+  if (args.has("desc_mode")) {
+    const json& dm = j["desc_mode"];
+    const std::string mode = dm.is_string() ? dm.get<std::string>() : dm.dump();
+    if (mode.find("norm") == std::string::npos) args.bad("desc_mode", "is " + dm.dump() + "; only 'norm' is supported");
+  }
+  if (args.boolean("norm_im2_in_dec", true) == false)
+    args.bad("norm_im2_in_dec", "is False; only the normalised memory variant is supported");
+  c.two_confs = args.boolean("two_confs", false);
+  c.depth_mode = args.range("depth_mode", RangeMode{"exp", -kInf, kInf});
+  bool has_conf = false;
+  c.conf_mode = args.range("conf_mode", RangeMode{"exp", 1.0, kInf}, &has_conf);
+  if (j.contains("conf_mode") && j["conf_mode"].is_null())
+    args.bad("conf_mode", "is None; models without confidence are not supported");
+  bool has_desc_conf = false;
+  c.desc_conf_mode = args.range("desc_conf_mode", c.conf_mode, &has_desc_conf);
+  for (const auto& [key, mode] : {std::pair<const char*, const RangeMode*>{"depth_mode", &c.depth_mode}}) {
+    if (mode->kind != "exp" && mode->kind != "square" && mode->kind != "linear")
+      args.bad(key, "has unknown mode '" + mode->kind + "'");
+    if (mode->vmin != -kInf || mode->vmax != kInf)
+      args.bad(key, "must be unbounded (-inf, inf), as the reference requires");
+  }
+  for (const auto& [key, mode] : {std::pair<const char*, const RangeMode*>{"conf_mode", &c.conf_mode},
+                                  {"desc_conf_mode", &c.desc_conf_mode}})
+    if (mode->kind != "exp" && mode->kind != "sigmoid") args.bad(key, "has unknown mode '" + mode->kind + "'");
+
+  // Widths and head sizes are read from the tensors.
+  const auto patch_shape = w.shape("patch_embed.proj.weight");
+  if (patch_shape.size() != 4 || patch_shape[1] != 3 || patch_shape[2] != patch_shape[3])
+    throw ConfigError(fmt::format("{}: tensor 'patch_embed.proj.weight' has shape {}, expected (dim, 3, p, p)",
+                                  w.origin(), Array<float>::format_shape(patch_shape)));
+  c.enc_embed_dim = static_cast<int>(patch_shape[0]);
+  c.patch_size = static_cast<int>(patch_shape[2]);
+  c.dec_embed_dim = first_dim(w, "decoder_embed.weight");
+  if (args.has("enc_embed_dim") && config_enc_dim != c.enc_embed_dim)
+    args.bad("enc_embed_dim", fmt::format("is {} but tensor 'patch_embed.proj.weight' has {} channels",
+                                          config_enc_dim, c.enc_embed_dim));
+  if (args.has("dec_embed_dim") && config_dec_dim != c.dec_embed_dim)
+    args.bad("dec_embed_dim", fmt::format("is {} but tensor 'decoder_embed.weight' has {} rows", config_dec_dim,
+                                          c.dec_embed_dim));
+  if (args.has("patch_size") && config_patch != c.patch_size)
+    args.bad("patch_size", fmt::format("is {} but tensor 'patch_embed.proj.weight' has {}x{} kernels",
+                                       config_patch, c.patch_size, c.patch_size));
+  if (c.enc_num_heads <= 0 || c.enc_embed_dim % c.enc_num_heads != 0 || (c.enc_embed_dim / c.enc_num_heads) % 4)
+    args.bad("enc_num_heads", fmt::format("({}) must divide enc_embed_dim {} into heads of a multiple of 4 "
+                                          "channels (2D RoPE)", c.enc_num_heads, c.enc_embed_dim));
+  if (c.dec_num_heads <= 0 || c.dec_embed_dim % c.dec_num_heads != 0 || (c.dec_embed_dim / c.dec_num_heads) % 4)
+    args.bad("dec_num_heads", fmt::format("({}) must divide dec_embed_dim {} into heads of a multiple of 4 "
+                                          "channels (2D RoPE)", c.dec_num_heads, c.dec_embed_dim));
+  if (c.enc_depth < 1) args.bad("enc_depth", "must be at least 1");
+  if (c.dec_depth < 1) args.bad("dec_depth", "must be at least 1");
+  c.enc_mlp_dim = first_dim(w, "enc_blocks.0.mlp.fc1.weight");
+  c.dec_mlp_dim = first_dim(w, "dec_blocks.0.mlp.fc1.weight");
+  const std::string dpt = "downstream_head1.dpt.";
+  for (int i = 0; i < 4; ++i) c.dpt_layer_dims[i] = first_dim(w, fmt::format("{}act_postprocess.{}.0.weight", dpt, i));
+  c.dpt_feature_dim = first_dim(w, dpt + "scratch.layer1_rn.weight");
+  c.dpt_last_dim = first_dim(w, dpt + "head.2.weight");
+  c.local_hidden_dim = first_dim(w, "downstream_head1.head_local_features.fc1.weight");
+  return c;
+}
+
+}  // namespace detail
+
+Mast3rConfig Mast3rConfig::released() { return Mast3rConfig{}; }
+
+std::array<int, 4> Mast3rConfig::dpt_hooks() const {
+  const int l = dec_depth;
+  return {0, l * 2 / 4, l * 3 / 4, l};
+}
+
+double Mast3rConfig::pair_gflop(int height, int width) const {
+  const double nh = height / patch_size, nw = width / patch_size, n = nh * nw;
+  const double ed = enc_embed_dim, dd = dec_embed_dim, F = dpt_feature_dim;
+  const auto& L = dpt_layer_dims;
+  double mac = 0;
+  // Encoder, both images: patch embedding, blocks (linears + attention scores and mixing).
+  mac += 2 * n * 3.0 * patch_size * patch_size * ed;
+  mac += 2 * enc_depth * (n * (4 * ed * ed + 2 * ed * enc_mlp_dim) + 2 * n * n * ed);
+  // Decoder embedding once per image; two decoders on a batch of two.
+  mac += 2 * n * ed * dd;
+  mac += 4 * dec_depth * (n * (8 * dd * dd + 2 * dd * dec_mlp_dim) + 4 * n * n * dd);
+  // Per head and sample (2 x 2): DPT adapter and local-feature MLP.
+  const double h4 = std::ceil(nh / 2), w4 = std::ceil(nw / 2), s4 = h4 * w4;
+  double head = 0;
+  head += n * ed * L[0] + n * L[0] * L[0] * 16;      // act 1: 1x1 + 4x4 stride-4 transpose
+  head += n * dd * L[1] + n * L[1] * L[1] * 4;       // act 2: 1x1 + 2x2 transpose
+  head += n * dd * L[2];                             // act 3: 1x1
+  head += n * dd * L[3] + s4 * L[3] * L[3] * 9;      // act 4: 1x1 + 3x3 stride 2
+  head += 9 * F * (16 * n * L[0] + 4 * n * L[1] + n * L[2] + s4 * L[3]);  // layer_rn
+  const double conv3 = 9 * F * F;
+  head += 2 * s4 * conv3 + 4 * s4 * F * F;           // refinenet4: one residual unit, out_conv
+  head += 4 * n * conv3 + 4 * n * F * F;             // refinenet3
+  head += 4 * 4 * n * conv3 + 16 * n * F * F;        // refinenet2
+  head += 4 * 16 * n * conv3 + 64 * n * F * F;       // refinenet1
+  const double half = F / 2;
+  head += 64 * n * 9 * F * half + 256 * n * (9 * half * dpt_last_dim + dpt_last_dim * 4.0);
+  const double idim = ed + dd;
+  head += n * (idim * local_hidden_dim +
+               local_hidden_dim * (local_feat_dim + (two_confs ? 1 : 0)) * patch_size * patch_size);
+  mac += 4 * head;
+  return 2 * mac * 1e-9;
+}
+
+std::string Mast3rConfig::summary() const {
+  return fmt::format(
+      "MASt3R: patch {}, encoder {}d x {} blocks x {} heads (mlp {}), decoders {}d x {} blocks x {} heads "
+      "(mlp {}), RoPE{}, DPT feature {} layers {}/{}/{}/{} last {}, local features {}+{} (hidden {}), "
+      "depth {} conf {}({},{}) desc_conf {}({},{})",
+      patch_size, enc_embed_dim, enc_depth, enc_num_heads, enc_mlp_dim, dec_embed_dim, dec_depth, dec_num_heads,
+      dec_mlp_dim, rope_freq, dpt_feature_dim, dpt_layer_dims[0], dpt_layer_dims[1], dpt_layer_dims[2],
+      dpt_layer_dims[3], dpt_last_dim, local_feat_dim, two_confs ? 1 : 0, local_hidden_dim, depth_mode.kind,
+      conf_mode.kind, conf_mode.vmin, conf_mode.vmax, desc_conf_mode.kind, desc_conf_mode.vmin,
+      desc_conf_mode.vmax);
+}
+
+std::vector<std::pair<std::string, const Array<float>*>> PairOutputs::named() const {
+  return {{"pred1_pts3d", &pred1_pts3d},
+          {"pred1_conf", &pred1_conf},
+          {"pred1_desc", &pred1_desc},
+          {"pred1_desc_conf", &pred1_desc_conf},
+          {"pred2_pts3d_in_other_view", &pred2_pts3d_in_other_view},
+          {"pred2_conf", &pred2_conf},
+          {"pred2_desc", &pred2_desc},
+          {"pred2_desc_conf", &pred2_desc_conf}};
+}
+
+}  // namespace rasr::backbone

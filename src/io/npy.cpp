@@ -1,0 +1,340 @@
+#include "rasr/io/npy.hpp"
+
+#include <algorithm>
+#include <cctype>
+#include <cstring>
+#include <fstream>
+#include <iterator>
+
+#include "rasr/error.hpp"
+#include "rasr/io/atomic_file.hpp"
+
+namespace rasr::io {
+namespace {
+
+constexpr char kMagic[] = "\x93NUMPY";
+constexpr std::size_t kMagicSize = 6;
+
+std::size_t type_size(NpyType type) {
+  switch (type) {
+    case NpyType::float32: case NpyType::int32: return 4;
+    case NpyType::float64: case NpyType::int64: return 8;
+    case NpyType::boolean: case NpyType::uint8: return 1;
+  }
+  return 1;
+}
+
+const char* type_descr(NpyType type) {
+  switch (type) {
+    case NpyType::float32: return "<f4";
+    case NpyType::float64: return "<f8";
+    case NpyType::int32: return "<i4";
+    case NpyType::int64: return "<i8";
+    case NpyType::boolean: return "|b1";
+    case NpyType::uint8: return "|u1";
+  }
+  return "";
+}
+
+// Minimal reader for the header's Python dict literal: {'descr': '<f4', 'fortran_order': False,
+// 'shape': (2, 3), }.
+struct HeaderParser {
+  const std::string& text;
+  const std::string& name;
+  std::size_t pos = 0;
+
+  [[noreturn]] void fail(const std::string& what) const {
+    throw FormatError(name + ": malformed .npy header (" + what + "): " + text);
+  }
+  void skip() {
+    while (pos < text.size() && std::isspace(static_cast<unsigned char>(text[pos]))) ++pos;
+  }
+  bool accept(char c) {
+    skip();
+    if (pos < text.size() && text[pos] == c) { ++pos; return true; }
+    return false;
+  }
+  void expect(char c) {
+    if (!accept(c)) fail(std::string("expected '") + c + "'");
+  }
+  std::string string_literal() {
+    skip();
+    if (pos >= text.size() || (text[pos] != '\'' && text[pos] != '"')) fail("expected a string");
+    char quote = text[pos++];
+    std::size_t end = text.find(quote, pos);
+    if (end == std::string::npos) fail("unterminated string");
+    std::string out = text.substr(pos, end - pos);
+    pos = end + 1;
+    return out;
+  }
+  std::string word() {
+    skip();
+    std::size_t start = pos;
+    while (pos < text.size() && std::isalnum(static_cast<unsigned char>(text[pos]))) ++pos;
+    return text.substr(start, pos - start);
+  }
+  std::vector<std::int64_t> shape() {
+    expect('(');
+    std::vector<std::int64_t> dims;
+    while (!accept(')')) {
+      std::string digits = word();
+      if (digits.empty() || !std::all_of(digits.begin(), digits.end(), ::isdigit))
+        fail("bad shape entry");
+      dims.push_back(std::stoll(digits));
+      if (!accept(',')) { expect(')'); break; }
+    }
+    return dims;
+  }
+};
+
+struct Header {
+  NpyType type;
+  bool big_endian = false;
+  bool fortran_order = false;
+  std::vector<std::int64_t> shape;
+};
+
+Header parse_header(const std::string& text, const std::string& name) {
+  HeaderParser p{text, name};
+  Header header{};
+  bool have_descr = false, have_order = false, have_shape = false;
+  p.expect('{');
+  while (!p.accept('}')) {
+    std::string key = p.string_literal();
+    p.expect(':');
+    if (key == "descr") {
+      std::string descr = p.string_literal();
+      if (descr.size() < 2) p.fail("bad descr '" + descr + "'");
+      char order = descr[0];
+      std::string kind = descr.substr(1);
+      header.big_endian = order == '>';
+      if (kind == "f4") header.type = NpyType::float32;
+      else if (kind == "f8") header.type = NpyType::float64;
+      else if (kind == "i4") header.type = NpyType::int32;
+      else if (kind == "i8") header.type = NpyType::int64;
+      else if (kind == "b1") header.type = NpyType::boolean;
+      else if (kind == "u1") header.type = NpyType::uint8;
+      else
+        throw FormatError(name + ": unsupported .npy element type '" + descr +
+                          "' (supported: float32, float64, int32, int64, bool, uint8)");
+      have_descr = true;
+    } else if (key == "fortran_order") {
+      std::string value = p.word();
+      if (value != "True" && value != "False") p.fail("bad fortran_order");
+      header.fortran_order = value == "True";
+      have_order = true;
+    } else if (key == "shape") {
+      header.shape = p.shape();
+      have_shape = true;
+    } else {
+      p.fail("unknown key '" + key + "'");
+    }
+    if (!p.accept(',')) { p.expect('}'); break; }
+  }
+  if (!have_descr || !have_order || !have_shape) p.fail("missing descr, fortran_order or shape");
+  for (std::int64_t d : header.shape)
+    if (d < 0) p.fail("negative dimension");
+  return header;
+}
+
+// Reorders Fortran-order elements into C order.
+std::vector<std::byte> fortran_to_c(const std::vector<std::byte>& in,
+                                    const std::vector<std::int64_t>& shape, std::size_t item) {
+  std::vector<std::byte> out(in.size());
+  const std::size_t n = in.size() / item, nd = shape.size();
+  std::vector<std::int64_t> index(nd, 0);
+  std::vector<std::size_t> fstride(nd, 1);
+  for (std::size_t a = 1; a < nd; ++a) fstride[a] = fstride[a - 1] * shape[a - 1];
+  for (std::size_t c = 0; c < n; ++c) {
+    std::size_t f = 0;
+    for (std::size_t a = 0; a < nd; ++a) f += index[a] * fstride[a];
+    std::memcpy(out.data() + c * item, in.data() + f * item, item);
+    for (std::size_t a = nd; a-- > 0;) {
+      if (++index[a] < shape[a]) break;
+      index[a] = 0;
+    }
+  }
+  return out;
+}
+
+template <class To, class From>
+void convert(const NpyArray& in, std::vector<To>& out) {
+  const std::size_t n = in.bytes.size() / sizeof(From);
+  out.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    From v;
+    std::memcpy(&v, in.bytes.data() + i * sizeof(From), sizeof(From));
+    out[i] = static_cast<To>(v);
+  }
+}
+
+[[noreturn]] void wrong_type(const std::filesystem::path& path, NpyType stored, const char* want) {
+  throw FormatError(path.string() + ": .npy holds " + npy_type_name(stored) + ", expected " +
+                    want);
+}
+
+template <class T>
+std::string serialise(const std::vector<std::int64_t>& shape, const T* data, std::size_t count,
+                      NpyType type) {
+  if (static_cast<std::size_t>(Array<float>::element_count(shape)) != count)
+    throw InvalidArgument("write_npy: shape " + Array<float>::format_shape(shape) +
+                          " does not match " + std::to_string(count) + " elements");
+  std::string dict = std::string("{'descr': '") + type_descr(type) +
+                     "', 'fortran_order': False, 'shape': " + Array<float>::format_shape(shape) +
+                     ", }";
+  // Pad so that magic + version + length + dict + '\n' is a multiple of 64 bytes.
+  std::size_t prefix = kMagicSize + 2 + 2;
+  bool v2 = false;
+  std::size_t total = prefix + dict.size() + 1;
+  std::size_t padded = (total + 63) / 64 * 64;
+  if (padded - prefix > 65535) {
+    v2 = true;
+    prefix = kMagicSize + 2 + 4;
+    total = prefix + dict.size() + 1;
+    padded = (total + 63) / 64 * 64;
+  }
+  dict.append(padded - total, ' ');
+  dict.push_back('\n');
+  std::string out(kMagic, kMagicSize);
+  out.push_back(static_cast<char>(v2 ? 2 : 1));
+  out.push_back(0);
+  const std::uint32_t len = static_cast<std::uint32_t>(dict.size());
+  out.push_back(static_cast<char>(len & 0xff));
+  out.push_back(static_cast<char>((len >> 8) & 0xff));
+  if (v2) {
+    out.push_back(static_cast<char>((len >> 16) & 0xff));
+    out.push_back(static_cast<char>((len >> 24) & 0xff));
+  }
+  out += dict;
+  out.append(reinterpret_cast<const char*>(data), count * sizeof(T));
+  return out;
+}
+
+}  // namespace
+
+const char* npy_type_name(NpyType type) noexcept {
+  switch (type) {
+    case NpyType::float32: return "float32";
+    case NpyType::float64: return "float64";
+    case NpyType::int32: return "int32";
+    case NpyType::int64: return "int64";
+    case NpyType::boolean: return "bool";
+    case NpyType::uint8: return "uint8";
+  }
+  return "?";
+}
+
+NpyArray parse_npy(const std::byte* data, std::size_t size, const std::string& name) {
+  if (size < kMagicSize + 4 || std::memcmp(data, kMagic, kMagicSize) != 0)
+    throw FormatError(name + ": not a .npy file (bad magic)");
+  const auto u8 = [&](std::size_t i) { return static_cast<std::uint32_t>(data[i]); };
+  const std::uint32_t major = u8(6);
+  std::size_t header_len = 0, header_start = 0;
+  if (major == 1) {
+    header_len = u8(8) | (u8(9) << 8);
+    header_start = 10;
+  } else if (major == 2 || major == 3) {
+    if (size < 12) throw FormatError(name + ": truncated .npy header");
+    header_len = u8(8) | (u8(9) << 8) | (u8(10) << 16) | (u8(11) << 24);
+    header_start = 12;
+  } else {
+    throw FormatError(name + ": unsupported .npy format version " + std::to_string(major));
+  }
+  if (header_start + header_len > size) throw FormatError(name + ": truncated .npy header");
+  const std::string text(reinterpret_cast<const char*>(data) + header_start, header_len);
+  Header header = parse_header(text, name);
+
+  NpyArray out;
+  out.type = header.type;
+  out.shape = header.shape;
+  const std::size_t item = type_size(header.type);
+  const std::size_t nbytes = static_cast<std::size_t>(out.element_count()) * item;
+  const std::size_t body = header_start + header_len;
+  if (size - body < nbytes)
+    throw FormatError(name + ": truncated .npy data: shape " + Array<float>::format_shape(out.shape) +
+                      " needs " + std::to_string(nbytes) + " bytes, file has " +
+                      std::to_string(size - body));
+  out.bytes.assign(data + body, data + body + nbytes);
+  if (header.big_endian && item > 1)
+    for (std::size_t i = 0; i < nbytes; i += item) std::reverse(&out.bytes[i], &out.bytes[i] + item);
+  if (header.fortran_order && out.shape.size() > 1) out.bytes = fortran_to_c(out.bytes, out.shape, item);
+  return out;
+}
+
+NpyArray read_npy(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError(path.string() + ": cannot open .npy file");
+  std::vector<char> raw((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (in.bad()) throw InputError(path.string() + ": read error");
+  return parse_npy(reinterpret_cast<const std::byte*>(raw.data()), raw.size(), path.string());
+}
+
+Array<float> read_npy_float(const std::filesystem::path& path) {
+  NpyArray raw = read_npy(path);
+  Array<float> out;
+  out.shape = raw.shape;
+  if (raw.type == NpyType::float32) convert<float, float>(raw, out.data);
+  else if (raw.type == NpyType::float64) convert<float, double>(raw, out.data);
+  else wrong_type(path, raw.type, "float32 or float64");
+  return out;
+}
+
+Array<double> read_npy_double(const std::filesystem::path& path) {
+  NpyArray raw = read_npy(path);
+  Array<double> out;
+  out.shape = raw.shape;
+  if (raw.type == NpyType::float32) convert<double, float>(raw, out.data);
+  else if (raw.type == NpyType::float64) convert<double, double>(raw, out.data);
+  else wrong_type(path, raw.type, "float32 or float64");
+  return out;
+}
+
+Array<std::int64_t> read_npy_int64(const std::filesystem::path& path) {
+  NpyArray raw = read_npy(path);
+  Array<std::int64_t> out;
+  out.shape = raw.shape;
+  if (raw.type == NpyType::int64) convert<std::int64_t, std::int64_t>(raw, out.data);
+  else if (raw.type == NpyType::int32) convert<std::int64_t, std::int32_t>(raw, out.data);
+  else wrong_type(path, raw.type, "int32 or int64");
+  return out;
+}
+
+Array<std::uint8_t> read_npy_bool(const std::filesystem::path& path) {
+  NpyArray raw = read_npy(path);
+  if (raw.type != NpyType::boolean) wrong_type(path, raw.type, "bool");
+  Array<std::uint8_t> out;
+  out.shape = raw.shape;
+  out.data.resize(raw.bytes.size());
+  for (std::size_t i = 0; i < raw.bytes.size(); ++i) out.data[i] = raw.bytes[i] != std::byte{0};
+  return out;
+}
+
+std::string npy_bytes(const Array<float>& a) {
+  return serialise(a.shape, a.data.data(), a.data.size(), NpyType::float32);
+}
+std::string npy_bytes(const Array<double>& a) {
+  return serialise(a.shape, a.data.data(), a.data.size(), NpyType::float64);
+}
+std::string npy_bytes(const Array<std::int64_t>& a) {
+  return serialise(a.shape, a.data.data(), a.data.size(), NpyType::int64);
+}
+std::string npy_bytes_bool(const Array<std::uint8_t>& a) {
+  std::vector<std::uint8_t> normalised(a.data.size());
+  for (std::size_t i = 0; i < a.data.size(); ++i) normalised[i] = a.data[i] ? 1 : 0;
+  return serialise(a.shape, normalised.data(), normalised.size(), NpyType::boolean);
+}
+
+void write_npy(const std::filesystem::path& path, const Array<float>& a) {
+  write_file_atomically(path, npy_bytes(a));
+}
+void write_npy(const std::filesystem::path& path, const Array<double>& a) {
+  write_file_atomically(path, npy_bytes(a));
+}
+void write_npy(const std::filesystem::path& path, const Array<std::int64_t>& a) {
+  write_file_atomically(path, npy_bytes(a));
+}
+void write_npy_bool(const std::filesystem::path& path, const Array<std::uint8_t>& a) {
+  write_file_atomically(path, npy_bytes_bool(a));
+}
+
+}  // namespace rasr::io

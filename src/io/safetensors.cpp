@@ -1,0 +1,252 @@
+#include "rasr/io/safetensors.hpp"
+
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <cstring>
+#include <nlohmann/json.hpp>
+#include <unordered_map>
+
+#include "rasr/error.hpp"
+#include "rasr/io/atomic_file.hpp"
+
+namespace rasr::io {
+namespace {
+
+struct DtypeInfo {
+  SafetensorsDtype dtype;
+  const char* name;
+  std::size_t size;
+};
+constexpr DtypeInfo kDtypes[] = {
+    {SafetensorsDtype::F64, "F64", 8},  {SafetensorsDtype::F32, "F32", 4},
+    {SafetensorsDtype::F16, "F16", 2},  {SafetensorsDtype::BF16, "BF16", 2},
+    {SafetensorsDtype::I64, "I64", 8},  {SafetensorsDtype::I32, "I32", 4},
+    {SafetensorsDtype::I16, "I16", 2},  {SafetensorsDtype::I8, "I8", 1},
+    {SafetensorsDtype::U8, "U8", 1},    {SafetensorsDtype::BOOL, "BOOL", 1},
+};
+
+float half_to_float(std::uint16_t h) {
+  const std::uint32_t sign = (h & 0x8000u) << 16;
+  std::uint32_t exponent = (h >> 10) & 0x1f, mantissa = h & 0x3ff, bits;
+  if (exponent == 0) {
+    if (mantissa == 0) {
+      bits = sign;
+    } else {  // subnormal: normalise
+      exponent = 127 - 15 + 1;
+      while (!(mantissa & 0x400)) { mantissa <<= 1; --exponent; }
+      bits = sign | (exponent << 23) | ((mantissa & 0x3ff) << 13);
+    }
+  } else if (exponent == 31) {
+    bits = sign | 0x7f800000u | (mantissa << 13);
+  } else {
+    bits = sign | ((exponent + 127 - 15) << 23) | (mantissa << 13);
+  }
+  float f;
+  std::memcpy(&f, &bits, 4);
+  return f;
+}
+
+}  // namespace
+
+const char* safetensors_dtype_name(SafetensorsDtype dtype) noexcept {
+  for (const auto& d : kDtypes)
+    if (d.dtype == dtype) return d.name;
+  return "?";
+}
+
+std::size_t safetensors_dtype_size(SafetensorsDtype dtype) noexcept {
+  for (const auto& d : kDtypes)
+    if (d.dtype == dtype) return d.size;
+  return 1;
+}
+
+struct SafetensorsFile::State {
+  std::filesystem::path path;
+  void* map = nullptr;
+  std::size_t map_size = 0;
+  std::vector<std::string> names;
+  std::unordered_map<std::string, SafetensorsTensor> tensors;
+  std::map<std::string, std::string> metadata;
+
+  ~State() {
+    if (map && map != MAP_FAILED) munmap(map, map_size);
+  }
+  [[noreturn]] void fail(const std::string& what) const {
+    throw FormatError(path.string() + ": " + what);
+  }
+};
+
+SafetensorsFile::SafetensorsFile(const std::filesystem::path& path) : state_(std::make_unique<State>()) {
+  State& s = *state_;
+  s.path = path;
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) throw InputError(path.string() + ": cannot open safetensors file: " + std::strerror(errno));
+  struct stat st {};
+  if (::fstat(fd, &st) != 0) {
+    ::close(fd);
+    throw InputError(path.string() + ": cannot stat safetensors file");
+  }
+  s.map_size = static_cast<std::size_t>(st.st_size);
+  if (s.map_size < 8) {
+    ::close(fd);
+    s.fail("not a safetensors file (shorter than its 8-byte header length)");
+  }
+  s.map = ::mmap(nullptr, s.map_size, PROT_READ, MAP_PRIVATE, fd, 0);
+  ::close(fd);
+  if (s.map == MAP_FAILED) {
+    s.map = nullptr;
+    throw InputError(path.string() + ": cannot map safetensors file");
+  }
+  const auto* bytes = static_cast<const std::byte*>(s.map);
+  std::uint64_t header_len = 0;
+  for (int i = 7; i >= 0; --i) header_len = (header_len << 8) | static_cast<std::uint8_t>(bytes[i]);
+  if (header_len > s.map_size - 8)
+    s.fail("header length " + std::to_string(header_len) + " exceeds the file size");
+  nlohmann::json header;
+  try {
+    header = nlohmann::json::parse(reinterpret_cast<const char*>(bytes) + 8,
+                                   reinterpret_cast<const char*>(bytes) + 8 + header_len);
+  } catch (const nlohmann::json::exception& e) {
+    s.fail(std::string("header is not valid JSON: ") + e.what());
+  }
+  if (!header.is_object()) s.fail("header is not a JSON object");
+  const std::byte* data = bytes + 8 + header_len;
+  const std::size_t data_size = s.map_size - 8 - header_len;
+
+  for (auto it = header.begin(); it != header.end(); ++it) {
+    const std::string& name = it.key();
+    const nlohmann::json& entry = it.value();
+    if (name == "__metadata__") {
+      if (!entry.is_object()) s.fail("__metadata__ is not an object");
+      for (auto m = entry.begin(); m != entry.end(); ++m)
+        s.metadata[m.key()] = m.value().is_string() ? m.value().get<std::string>() : m.value().dump();
+      continue;
+    }
+    const std::string where = "tensor '" + name + "'";
+    if (!entry.is_object() || !entry.contains("dtype") || !entry.contains("shape") ||
+        !entry.contains("data_offsets"))
+      s.fail(where + ": header entry needs dtype, shape and data_offsets");
+    SafetensorsTensor t;
+    t.name = name;
+    const auto& dtype = entry["dtype"];
+    bool known = false;
+    if (dtype.is_string())
+      for (const auto& d : kDtypes)
+        if (dtype.get<std::string>() == d.name) { t.dtype = d.dtype; known = true; }
+    if (!known) s.fail(where + ": unsupported dtype " + dtype.dump());
+    const auto& shape = entry["shape"];
+    const auto& offsets = entry["data_offsets"];
+    if (!shape.is_array()) s.fail(where + ": shape is not an array");
+    for (const auto& d : shape) {
+      if (!d.is_number_unsigned()) s.fail(where + ": bad shape " + shape.dump());
+      t.shape.push_back(d.get<std::int64_t>());
+    }
+    if (!offsets.is_array() || offsets.size() != 2 || !offsets[0].is_number_unsigned() ||
+        !offsets[1].is_number_unsigned())
+      s.fail(where + ": bad data_offsets " + offsets.dump());
+    const auto begin = offsets[0].get<std::uint64_t>(), end = offsets[1].get<std::uint64_t>();
+    if (begin > end || end > data_size)
+      s.fail(where + ": data_offsets " + offsets.dump() + " outside the data section (" +
+             std::to_string(data_size) + " bytes)");
+    t.nbytes = static_cast<std::size_t>(end - begin);
+    const std::size_t expected = static_cast<std::size_t>(t.element_count()) * safetensors_dtype_size(t.dtype);
+    if (t.nbytes != expected)
+      s.fail(where + ": " + std::to_string(t.nbytes) + " bytes but shape " +
+             Array<float>::format_shape(t.shape) + " of " + safetensors_dtype_name(t.dtype) + " needs " +
+             std::to_string(expected));
+    t.data = data + begin;
+    s.names.push_back(name);
+    s.tensors.emplace(name, std::move(t));
+  }
+}
+
+SafetensorsFile::~SafetensorsFile() = default;
+SafetensorsFile::SafetensorsFile(SafetensorsFile&&) noexcept = default;
+SafetensorsFile& SafetensorsFile::operator=(SafetensorsFile&&) noexcept = default;
+
+const std::filesystem::path& SafetensorsFile::path() const noexcept { return state_->path; }
+const std::vector<std::string>& SafetensorsFile::names() const noexcept { return state_->names; }
+bool SafetensorsFile::contains(const std::string& name) const noexcept {
+  return state_->tensors.count(name) != 0;
+}
+const std::map<std::string, std::string>& SafetensorsFile::metadata() const noexcept {
+  return state_->metadata;
+}
+
+const SafetensorsTensor& SafetensorsFile::tensor(const std::string& name) const {
+  auto it = state_->tensors.find(name);
+  if (it == state_->tensors.end()) state_->fail("no tensor named '" + name + "'");
+  return it->second;
+}
+
+Array<float> SafetensorsFile::read_float(const std::string& name) const {
+  const SafetensorsTensor& t = tensor(name);
+  Array<float> out;
+  out.shape = t.shape;
+  const std::size_t n = static_cast<std::size_t>(t.element_count());
+  out.data.resize(n);
+  switch (t.dtype) {
+    case SafetensorsDtype::F32:
+      std::memcpy(out.data.data(), t.data, n * 4);
+      break;
+    case SafetensorsDtype::F64:
+      for (std::size_t i = 0; i < n; ++i) {
+        double v;
+        std::memcpy(&v, t.data + 8 * i, 8);
+        out.data[i] = static_cast<float>(v);
+      }
+      break;
+    case SafetensorsDtype::F16:
+    case SafetensorsDtype::BF16:
+      for (std::size_t i = 0; i < n; ++i) {
+        std::uint16_t h;
+        std::memcpy(&h, t.data + 2 * i, 2);
+        if (t.dtype == SafetensorsDtype::F16) {
+          out.data[i] = half_to_float(h);
+        } else {
+          const std::uint32_t bits = static_cast<std::uint32_t>(h) << 16;
+          std::memcpy(&out.data[i], &bits, 4);
+        }
+      }
+      break;
+    default:
+      state_->fail("tensor '" + name + "' has dtype " + safetensors_dtype_name(t.dtype) +
+                   ", expected a floating-point type");
+  }
+  return out;
+}
+
+void write_safetensors(const std::filesystem::path& path, const std::vector<SafetensorsEntry>& tensors,
+                       const std::map<std::string, std::string>& metadata) {
+  // ordered_json keeps the caller's tensor order in the header.
+  nlohmann::ordered_json header = nlohmann::ordered_json::object();
+  if (!metadata.empty()) header["__metadata__"] = metadata;
+  std::uint64_t offset = 0;
+  for (const auto& t : tensors) {
+    const std::size_t expected = static_cast<std::size_t>(Array<float>::element_count(t.shape)) *
+                                 safetensors_dtype_size(t.dtype);
+    if (t.bytes.size() != expected)
+      throw InvalidArgument("write_safetensors: tensor '" + t.name + "' has " +
+                            std::to_string(t.bytes.size()) + " bytes, shape needs " +
+                            std::to_string(expected));
+    header[t.name] = {{"dtype", safetensors_dtype_name(t.dtype)},
+                      {"shape", t.shape},
+                      {"data_offsets", {offset, offset + t.bytes.size()}}};
+    offset += t.bytes.size();
+  }
+  std::string text = header.dump();
+  text.append((8 - text.size() % 8) % 8, ' ');  // keeps tensor data 8-byte aligned
+  AtomicFile out(path);
+  char len[8];
+  std::uint64_t n = text.size();
+  for (int i = 0; i < 8; ++i) len[i] = static_cast<char>((n >> (8 * i)) & 0xff);
+  out.write(len, 8);
+  out.write(text);
+  for (const auto& t : tensors) out.write(reinterpret_cast<const char*>(t.bytes.data()), t.bytes.size());
+  out.commit();
+}
+
+}  // namespace rasr::io

@@ -1,0 +1,107 @@
+// rasr-backbone: the symmetric MASt3R forward on one image pair, every output dumped as .npy.
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include <chrono>
+#include <filesystem>
+#include <iostream>
+#include <string>
+
+#include "rasr/array.hpp"
+#include "rasr/backbone.hpp"
+#include "rasr/descriptor.hpp"
+#include "rasr/error.hpp"
+#include "rasr/io/atomic_file.hpp"
+#include "rasr/io/npy.hpp"
+
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+// A preprocessed (1,3,H,W) tensor from .npy; real images need the preprocessing component.
+rasr::Array<float> load_input(const fs::path& path, int image_size) {
+  (void)image_size;
+  if (path.extension() == ".npy") {
+    rasr::Array<float> image = rasr::io::read_npy_float(path);
+    if (image.ndim() == 3) image.shape.insert(image.shape.begin(), 1);
+    if (image.ndim() != 4 || image.dim(0) != 1 || image.dim(1) != 3)
+      throw rasr::InputError(path.string() + ": expected a preprocessed image of shape (1, 3, H, W), found " +
+                             image.shape_string());
+    return image;
+  }
+  throw rasr::InputError(path.string() +
+                         ": only preprocessed .npy inputs are supported in this build (the image "
+                         "preprocessing component is not available yet)");
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "rasr-backbone: run the frozen MASt3R backbone on one ordered image pair (a = current view,\n"
+      "b = goal view) in both directions and dump every output as .npy.\n\n"
+      "The checkpoint is the original .pth (torch.save with args + model) or the Hugging Face\n"
+      "layout (a directory with model.safetensors and config.json, or the .safetensors file with\n"
+      "config.json beside it). An image ending in .npy is an already preprocessed (1,3,H,W)\n"
+      "float tensor ((x/255 - 0.5)/0.5, RGB), so outputs can be compared with the reference on\n"
+      "identical inputs.\n\n"
+      "Writes to --dump: pred1_pts3d, pred1_conf, pred1_desc, pred1_desc_conf,\n"
+      "pred2_pts3d_in_other_view, pred2_conf, pred2_desc, pred2_desc_conf (.npy, batch 0 = a->b,\n"
+      "batch 1 = b->a), input_a.npy, input_b.npy and descriptor.csv (the 422-value pair\n"
+      "descriptor, name,value).\n\n"
+      "Example:\n"
+      "  rasr-backbone --checkpoint MASt3R.pth --image-a a.input.npy --image-b b.input.npy --dump out/\n"};
+  std::string checkpoint, image_a, image_b, dump;
+  int image_size = 512, threads = 0;
+  bool quiet = false;
+  app.add_option("--checkpoint", checkpoint, "MASt3R checkpoint: .pth, .safetensors or a Hugging Face directory")
+      ->required()
+      ->check(CLI::ExistingPath);
+  app.add_option("--image-a", image_a, "current view: preprocessed .npy (1,3,H,W)")->required()->check(CLI::ExistingFile);
+  app.add_option("--image-b", image_b, "goal view: preprocessed .npy (1,3,H,W)")->required()->check(CLI::ExistingFile);
+  app.add_option("--image-size", image_size, "long side images are resized to (real images only)")->capture_default_str();
+  app.add_option("--dump", dump, "output directory (created if needed)")->required();
+  app.add_option("--threads", threads, "LibTorch threads (default: all cores)");
+  app.add_flag("--quiet", quiet, "no progress messages on stderr");
+  CLI11_PARSE(app, argc, argv);
+
+  try {
+    rasr::backbone::set_threads(threads);
+    auto log = [&](const std::string& line) {
+      if (!quiet) std::cerr << "rasr-backbone: " << line << "\n";
+    };
+    auto t0 = Clock::now();
+    const rasr::backbone::Mast3r model = rasr::backbone::Mast3r::load(checkpoint);
+    log(fmt::format("loaded {} in {:.2f} s: {}", model.source(), seconds_since(t0), model.config().summary()));
+
+    const rasr::Array<float> a = load_input(image_a, image_size);
+    const rasr::Array<float> b = load_input(image_b, image_size);
+    log(fmt::format("forward on {}x{} pair, {} threads ...", a.dim(2), a.dim(3), rasr::backbone::threads()));
+    t0 = Clock::now();
+    const rasr::backbone::PairOutputs out = model.forward_pair(a, b);
+    log(fmt::format("forward done in {:.2f} s", seconds_since(t0)));
+
+    const fs::path dir(dump);
+    for (const auto& [name, array] : out.named()) rasr::io::write_npy(dir / (name + ".npy"), *array);
+    rasr::io::write_npy(dir / "input_a.npy", a);
+    rasr::io::write_npy(dir / "input_b.npy", b);
+
+    const auto maps = rasr::descriptor::pair_maps(out.pred1_pts3d, out.pred2_pts3d_in_other_view, out.pred1_conf,
+                                                  out.pred2_conf, out.pred1_desc, out.pred2_desc);
+    const rasr::descriptor::Descriptor values = rasr::descriptor::compute(maps, {0});
+    const auto& names = rasr::descriptor::feature_names();
+    std::string csv = "name,value\n";
+    for (std::size_t i = 0; i < values.size(); ++i) csv += fmt::format("{},{}\n", names[i], values[i]);
+    rasr::io::write_file_atomically(dir / "descriptor.csv", csv);
+    log("wrote " + dir.string());
+  } catch (const rasr::Error& e) {
+    std::cerr << "rasr-backbone: error: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}

@@ -1,0 +1,514 @@
+#pragma once
+// Heading estimators that produce phi, the value the heading transform (rasr/heading.hpp) turns
+// into the commanded heading:
+//
+//  1. Geometric: the relative rotation of the two cameras from the backbone's point maps, by a
+//     confidence-weighted Umeyama similarity fit (Eigen), reduced to the yaw about the camera's
+//     vertical axis; the a->b and b->a estimates are combined with the circular ensemble.
+//  2. The public from-scratch baseline of the RASR release: ridge regression of sin and cos of
+//     the heading on the standardised pair descriptor (xtensor-blas), stored in the release's
+//     JSON format (model_type "public_heading_ridge_sincos").
+//
+// Sign convention of the geometric yaw (OpenCV camera frame: x right, y down, z forward):
+// yaw is the right-handed rotation angle about the vertical axis (+y, pointing down) that turns
+// the current camera a into the goal camera b. Positive yaw means the goal camera looks to the
+// right of the current one (clockwise seen from above, like a compass heading). Values are
+// degrees, in [-180, 180) for single estimates and in [0, 360) for the ensemble.
+//
+//   rasr::heading::GeometricHeading geo = rasr::heading::geometric_heading(
+//       out.pred1_pts3d, out.pred2_pts3d_in_other_view, out.pred1_conf, out.pred2_conf);
+//   double phi = geo.heading_deg;
+//
+//   auto model = rasr::heading::RidgeHeadingModel::fit(x, heading_deg, names);  // x: rows x features
+//   double phi2 = model.predict(descriptor_values);                            // [0, 360)
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <Eigen/SVD>
+#include <nlohmann/json.hpp>
+#include <xtensor-blas/xlinalg.hpp>
+#include <xtensor/xtensor.hpp>
+#include <xtensor/xview.hpp>
+
+#include "rasr/error.hpp"
+#include "rasr/heading.hpp"
+#include "rasr/span.hpp"
+
+namespace rasr::heading {
+
+// ---------------------------------------------------------------------------------------------
+// Geometric heading
+// ---------------------------------------------------------------------------------------------
+
+// dst ~= scale * rotation * src + translation.
+template <class Scalar = double>
+struct SimilarityFit {
+  Eigen::Matrix<Scalar, 3, 3> rotation = Eigen::Matrix<Scalar, 3, 3>::Identity();
+  Eigen::Matrix<Scalar, 3, 1> translation = Eigen::Matrix<Scalar, 3, 1>::Zero();
+  Scalar scale = 1;
+  std::size_t points = 0;     // points with a positive weight in the final fit
+  Scalar rms_residual = 0;    // weighted RMS of |dst - fit(src)| over those points
+};
+
+// Confidence-weighted Umeyama (1991) similarity (or rigid, with_scale = false) between matched
+// 3xN point sets. Weights must be >= 0; points with weight 0 are ignored. Throws
+// rasr::InvalidArgument for mismatched sizes or fewer than 3 weighted points.
+template <class Scalar>
+SimilarityFit<Scalar> weighted_umeyama(const Eigen::Matrix<Scalar, 3, Eigen::Dynamic>& src,
+                                       const Eigen::Matrix<Scalar, 3, Eigen::Dynamic>& dst,
+                                       const Eigen::Matrix<Scalar, Eigen::Dynamic, 1>& weights,
+                                       bool with_scale = true) {
+  using Vec3 = Eigen::Matrix<Scalar, 3, 1>;
+  using Mat3 = Eigen::Matrix<Scalar, 3, 3>;
+  const Eigen::Index n = src.cols();
+  if (dst.cols() != n || weights.size() != n) {
+    throw InvalidArgument("weighted_umeyama: " + std::to_string(n) + " source points, " + std::to_string(dst.cols()) +
+                          " target points and " + std::to_string(weights.size()) + " weights");
+  }
+  Scalar total = 0;
+  std::size_t used = 0;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    if (!(weights[i] >= 0) || !std::isfinite(weights[i])) {
+      throw InvalidArgument("weighted_umeyama: weight " + std::to_string(i) + " must be finite and >= 0");
+    }
+    if (weights[i] > 0) {
+      total += weights[i];
+      ++used;
+    }
+  }
+  if (used < 3 || !(total > 0)) {
+    throw InvalidArgument("weighted_umeyama: needs at least 3 points with a positive weight, got " +
+                          std::to_string(used));
+  }
+  const Vec3 mu_src = (src * weights) / total;
+  const Vec3 mu_dst = (dst * weights) / total;
+  Mat3 cov = Mat3::Zero();
+  Scalar var_src = 0;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    if (weights[i] == 0) continue;
+    const Vec3 ps = src.col(i) - mu_src;
+    const Vec3 pd = dst.col(i) - mu_dst;
+    cov.noalias() += weights[i] * pd * ps.transpose();
+    var_src += weights[i] * ps.squaredNorm();
+  }
+  cov /= total;
+  var_src /= total;
+
+  Eigen::JacobiSVD<Mat3> svd(cov, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Vec3 d = Vec3::Ones();
+  if (svd.matrixU().determinant() * svd.matrixV().determinant() < 0) d[2] = -1;  // no reflections
+  SimilarityFit<Scalar> fit;
+  fit.rotation = svd.matrixU() * d.asDiagonal() * svd.matrixV().transpose();
+  fit.scale = with_scale && var_src > 0 ? svd.singularValues().dot(d) / var_src : Scalar(1);
+  fit.translation = mu_dst - fit.scale * fit.rotation * mu_src;
+  fit.points = used;
+  Scalar sq = 0;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    if (weights[i] == 0) continue;
+    sq += weights[i] * (dst.col(i) - (fit.scale * fit.rotation * src.col(i) + fit.translation)).squaredNorm();
+  }
+  fit.rms_residual = std::sqrt(sq / total);
+  return fit;
+}
+
+// The twist angle (degrees, [-180, 180)) of `rotation` about the unit `axis`: the
+// swing-twist decomposition's right-handed angle. Exact for a rotation about the axis itself.
+template <class Scalar>
+Scalar twist_angle_deg(const Eigen::Matrix<Scalar, 3, 3>& rotation, const Eigen::Matrix<Scalar, 3, 1>& axis) {
+  const Eigen::Quaternion<Scalar> q(rotation);
+  const Scalar along = q.vec().dot(axis.normalized());
+  constexpr Scalar kDegrees = Scalar(180) / Scalar(3.141592653589793238462643383279502884);
+  return wrap180(Scalar(2) * std::atan2(along, q.w()) * kDegrees);
+}
+
+struct GeometricOptions {
+  // The camera's vertical axis in its own frame: +y (down) in the OpenCV convention MASt3R
+  // uses. For nadir cameras use the optical axis (0, 0, 1).
+  Eigen::Vector3d vertical_axis{0.0, 1.0, 0.0};
+  bool with_scale = true;        // the two passes of MASt3R need not share a scale
+  double min_confidence = 0.0;   // points whose confidence (either map) is below are dropped
+  // Robust refinement: after each fit, points whose residual exceeds
+  // max(outlier_sigmas * 1.4826 * median residual, residual_floor * point spread) get weight 0,
+  // and the fit is repeated until the inlier set is stable (or robust_iterations refits).
+  int robust_iterations = 10;
+  double outlier_sigmas = 3.0;
+  double residual_floor = 1e-9;
+  // Ensemble weights of the a->b and b->a estimates (circular_mean_deg, must sum to 1).
+  double weight_ab = 0.5;
+  double weight_ba = 0.5;
+};
+
+// One direction's estimate.
+struct DirectionalYaw {
+  double yaw_deg = 0;             // yaw of the goal camera b relative to a, [-180, 180)
+  SimilarityFit<double> fit;      // src -> dst of that direction
+  std::size_t valid_points = 0;   // finite, above min_confidence
+  std::size_t inliers = 0;        // after robust refinement
+};
+
+struct GeometricHeading {
+  double heading_deg = 0;  // circular ensemble of the two directions, [0, 360)
+  DirectionalYaw ab;       // from b's pixels: pts3d_b (b frame) -> pts3d_b_in_a (a frame)
+  DirectionalYaw ba;       // from a's pixels: pts3d_a (a frame) -> pts3d_a_in_b (b frame)
+};
+
+// Robust weighted similarity between matched float point maps (n points, xyz interleaved) with
+// per-point confidences of the source and the target. The weight is sqrt(conf_src * conf_dst)
+// (null confidences count as 1); non-finite points or confidences are skipped. `what` names the
+// data in error messages. Throws rasr::InputError when fewer than 3 usable points remain.
+template <class T>
+SimilarityFit<double> fit_point_maps(const T* src_xyz, const T* dst_xyz, const T* conf_src, const T* conf_dst,
+                                     std::size_t n, const GeometricOptions& options, const std::string& what,
+                                     std::size_t* valid_points = nullptr, std::size_t* inliers = nullptr) {
+  std::vector<Eigen::Index> keep;
+  keep.reserve(n);
+  std::vector<double> w;
+  w.reserve(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    bool finite = true;
+    for (int c = 0; c < 3; ++c) finite = finite && std::isfinite(src_xyz[3 * i + c]) && std::isfinite(dst_xyz[3 * i + c]);
+    const double cs = conf_src ? static_cast<double>(conf_src[i]) : 1.0;
+    const double cd = conf_dst ? static_cast<double>(conf_dst[i]) : 1.0;
+    if (!finite || !std::isfinite(cs) || !std::isfinite(cd)) continue;
+    if (cs < options.min_confidence || cd < options.min_confidence || cs < 0 || cd < 0) continue;
+    const double weight = std::sqrt(cs * cd);
+    if (!(weight > 0) || !std::isfinite(weight)) continue;
+    keep.push_back(static_cast<Eigen::Index>(i));
+    w.push_back(weight);
+  }
+  if (keep.size() < 3) {
+    throw InputError(what + ": only " + std::to_string(keep.size()) + " of " + std::to_string(n) +
+                     " points are finite and confident enough for a rotation fit (need 3)");
+  }
+  const Eigen::Index m = static_cast<Eigen::Index>(keep.size());
+  Eigen::Matrix<double, 3, Eigen::Dynamic> src(3, m), dst(3, m);
+  Eigen::VectorXd base(m);
+  for (Eigen::Index j = 0; j < m; ++j) {
+    const std::size_t i = static_cast<std::size_t>(keep[static_cast<std::size_t>(j)]);
+    for (int c = 0; c < 3; ++c) {
+      src(c, j) = static_cast<double>(src_xyz[3 * i + c]);
+      dst(c, j) = static_cast<double>(dst_xyz[3 * i + c]);
+    }
+    base[j] = w[static_cast<std::size_t>(j)];
+  }
+  if (valid_points) *valid_points = keep.size();
+
+  // Scale of the target cloud, for the residual floor.
+  const Eigen::Vector3d centre = dst.rowwise().mean();
+  const double spread = std::sqrt((dst.colwise() - centre).colwise().squaredNorm().mean());
+
+  Eigen::VectorXd weights = base;
+  SimilarityFit<double> fit;
+  try {
+    fit = weighted_umeyama<double>(src, dst, weights, options.with_scale);
+    std::vector<bool> inlier(static_cast<std::size_t>(m), true);
+    std::vector<double> residual(static_cast<std::size_t>(m));
+    for (int iteration = 0; iteration < options.robust_iterations; ++iteration) {
+      for (Eigen::Index j = 0; j < m; ++j) {
+        residual[static_cast<std::size_t>(j)] =
+            (dst.col(j) - (fit.scale * fit.rotation * src.col(j) + fit.translation)).norm();
+      }
+      std::vector<double> sorted = residual;
+      const auto mid = sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2);
+      std::nth_element(sorted.begin(), mid, sorted.end());
+      const double threshold =
+          std::max(options.outlier_sigmas * 1.4826 * *mid, options.residual_floor * std::max(spread, 1e-300));
+      bool changed = false;
+      for (Eigen::Index j = 0; j < m; ++j) {
+        const bool keep_point = residual[static_cast<std::size_t>(j)] <= threshold;
+        if (keep_point != inlier[static_cast<std::size_t>(j)]) changed = true;
+        inlier[static_cast<std::size_t>(j)] = keep_point;
+        weights[j] = keep_point ? base[j] : 0.0;
+      }
+      if (!changed) break;
+      fit = weighted_umeyama<double>(src, dst, weights, options.with_scale);
+    }
+  } catch (const InvalidArgument& e) {
+    throw InputError(what + ": " + e.what());
+  }
+  if (inliers) *inliers = fit.points;
+  return fit;
+}
+
+namespace detail {
+template <class ArrayT>
+void check_pair_array(const ArrayT& a, std::size_t rank, const char* name) {
+  if (a.shape.size() != rank || a.shape[0] != 2 || (rank == 4 && a.shape[3] != 3)) {
+    std::string s = "(";
+    for (std::size_t i = 0; i < a.shape.size(); ++i) s += (i ? ", " : "") + std::to_string(a.shape[i]);
+    throw InvalidArgument(std::string("geometric_heading: ") + name + " has shape " + s + "), expected " +
+                          (rank == 4 ? "(2, H, W, 3)" : "(2, H, W)"));
+  }
+}
+}  // namespace detail
+
+// The geometric heading of one pair from the symmetric backbone outputs (batch 0 = a->b,
+// batch 1 = b->a; any type with `shape` and contiguous `data`, e.g. rasr::Array<float>):
+// pred1_pts3d and pred2_pts3d_in_other_view (2,H,W,3), pred1_conf and pred2_conf (2,H,W).
+//   a->b estimate: pts3d_b = pred1_pts3d[1] -> pts3d_b_in_a = pred2_pts3d_in_other_view[0],
+//                  weights from pred1_conf[1] and pred2_conf[0]; yaw = twist(R).
+//   b->a estimate: pts3d_a = pred1_pts3d[0] -> pts3d_a_in_b = pred2_pts3d_in_other_view[1],
+//                  weights from pred1_conf[0] and pred2_conf[1]; yaw = -twist(R).
+template <class ArrayT>
+GeometricHeading geometric_heading(const ArrayT& pred1_pts3d, const ArrayT& pred2_pts3d_in_other_view,
+                                   const ArrayT& pred1_conf, const ArrayT& pred2_conf,
+                                   const GeometricOptions& options = {}) {
+  detail::check_pair_array(pred1_pts3d, 4, "pred1_pts3d");
+  detail::check_pair_array(pred2_pts3d_in_other_view, 4, "pred2_pts3d_in_other_view");
+  detail::check_pair_array(pred1_conf, 3, "pred1_conf");
+  detail::check_pair_array(pred2_conf, 3, "pred2_conf");
+  const auto h = pred1_pts3d.shape[1], w = pred1_pts3d.shape[2];
+  if (pred2_pts3d_in_other_view.shape[1] != h || pred2_pts3d_in_other_view.shape[2] != w ||
+      pred1_conf.shape[1] != h || pred1_conf.shape[2] != w || pred2_conf.shape[1] != h || pred2_conf.shape[2] != w) {
+    throw InvalidArgument("geometric_heading: point maps and confidences differ in height/width");
+  }
+  const std::size_t n = static_cast<std::size_t>(h * w);
+  const auto* p1 = pred1_pts3d.data.data();
+  const auto* p2 = pred2_pts3d_in_other_view.data.data();
+  const auto* c1 = pred1_conf.data.data();
+  const auto* c2 = pred2_conf.data.data();
+  const Eigen::Vector3d axis = options.vertical_axis.normalized();
+
+  GeometricHeading out;
+  out.ab.fit = fit_point_maps(p1 + 3 * n, p2, c1 + n, c2, n, options, "geometric heading (a->b: pts3d_b -> pts3d_b_in_a)",
+                              &out.ab.valid_points, &out.ab.inliers);
+  out.ab.yaw_deg = twist_angle_deg<double>(out.ab.fit.rotation, axis);
+  out.ba.fit = fit_point_maps(p1, p2 + 3 * n, c1, c2 + n, n, options, "geometric heading (b->a: pts3d_a -> pts3d_a_in_b)",
+                              &out.ba.valid_points, &out.ba.inliers);
+  out.ba.yaw_deg = wrap180(-twist_angle_deg<double>(out.ba.fit.rotation, axis));
+  const double yaws[2] = {out.ab.yaw_deg, out.ba.yaw_deg};
+  const double weights[2] = {options.weight_ab, options.weight_ba};
+  out.heading_deg = circular_mean_deg<double>(Span<double>(yaws), Span<double>(weights));
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Ridge sin/cos baseline (public from-scratch path of the release)
+// ---------------------------------------------------------------------------------------------
+
+class RidgeHeadingModel {
+ public:
+  static constexpr const char* kModelType = "public_heading_ridge_sincos";
+  // Standard deviations below this count as 1, as the release does.
+  static constexpr double kMinStd = 1e-8;
+
+  std::vector<std::string> feature_names;
+  std::vector<double> mean, stdev;  // JSON keys "mean" and "std"
+  std::vector<double> sin_weights, cos_weights;  // features + 1 values each, the bias last
+  double ridge_alpha = 1e-2;
+  std::string target_column = "heading_num";
+  std::size_t rows = 0;  // training rows
+  nlohmann::json metadata = nlohmann::json::object();  // other keys of the file, kept on save
+
+  std::size_t features() const noexcept { return feature_names.size(); }
+
+  // Fits on raw (unstandardised) rows x features and headings in degrees: mean and population
+  // std per feature, then ridge (alpha on the weights, not on the bias) for sin and cos, solved
+  // from the normal equations. Throws rasr::InvalidArgument on mismatched sizes, no rows or
+  // non-finite values.
+  static RidgeHeadingModel fit(const xt::xtensor<double, 2>& x, const xt::xtensor<double, 1>& heading_deg,
+                               std::vector<std::string> names, double alpha = 1e-2,
+                               std::string target_column = "heading_num") {
+    const std::size_t n = x.shape(0), p = x.shape(1);
+    if (n == 0) throw InvalidArgument("RidgeHeadingModel::fit: no training rows");
+    if (heading_deg.shape(0) != n) {
+      throw InvalidArgument("RidgeHeadingModel::fit: " + std::to_string(n) + " rows but " +
+                            std::to_string(heading_deg.shape(0)) + " headings");
+    }
+    if (names.size() != p) {
+      throw InvalidArgument("RidgeHeadingModel::fit: " + std::to_string(p) + " feature columns but " +
+                            std::to_string(names.size()) + " names");
+    }
+    if (!std::isfinite(alpha) || alpha < 0) throw InvalidArgument("RidgeHeadingModel::fit: ridge alpha must be >= 0");
+    for (std::size_t i = 0; i < n; ++i) {
+      if (!std::isfinite(heading_deg(i))) throw InvalidArgument("RidgeHeadingModel::fit: heading of row " + std::to_string(i) + " is not finite");
+      for (std::size_t j = 0; j < p; ++j) {
+        if (!std::isfinite(x(i, j))) {
+          throw InvalidArgument("RidgeHeadingModel::fit: row " + std::to_string(i) + ", feature '" + names[j] +
+                                "' is not finite");
+        }
+      }
+    }
+    RidgeHeadingModel model;
+    model.feature_names = std::move(names);
+    model.ridge_alpha = alpha;
+    model.target_column = std::move(target_column);
+    model.rows = n;
+    model.mean.assign(p, 0.0);
+    model.stdev.assign(p, 0.0);
+    for (std::size_t j = 0; j < p; ++j) {
+      double s = 0;
+      for (std::size_t i = 0; i < n; ++i) s += x(i, j);
+      const double mu = s / static_cast<double>(n);
+      double v = 0;
+      for (std::size_t i = 0; i < n; ++i) v += (x(i, j) - mu) * (x(i, j) - mu);
+      model.mean[j] = mu;
+      model.stdev[j] = std::sqrt(v / static_cast<double>(n));
+    }
+    xt::xtensor<double, 2> design = xt::ones<double>({n, p + 1});
+    for (std::size_t i = 0; i < n; ++i) {
+      for (std::size_t j = 0; j < p; ++j) design(i, j) = (x(i, j) - model.mean[j]) / model.effective_std(j);
+    }
+    auto targets = xt::xtensor<double, 2>::from_shape({n, 2});
+    constexpr double kRadians = 3.141592653589793238462643383279502884 / 180.0;
+    for (std::size_t i = 0; i < n; ++i) {
+      targets(i, 0) = std::sin(heading_deg(i) * kRadians);
+      targets(i, 1) = std::cos(heading_deg(i) * kRadians);
+    }
+    const auto design_t = xt::transpose(design);
+    xt::xtensor<double, 2> gram = xt::linalg::dot(design_t, design);
+    for (std::size_t j = 0; j < p; ++j) gram(j, j) += alpha;  // the bias (last) is not penalised
+    const xt::xtensor<double, 2> rhs = xt::linalg::dot(design_t, targets);
+    xt::xtensor<double, 2> solution;
+    try {
+      solution = xt::linalg::solve(gram, rhs);
+    } catch (const std::exception& e) {
+      throw InvalidArgument(std::string("RidgeHeadingModel::fit: the normal equations are singular (") + e.what() +
+                            "); use a ridge alpha > 0");
+    }
+    model.sin_weights.resize(p + 1);
+    model.cos_weights.resize(p + 1);
+    for (std::size_t j = 0; j <= p; ++j) {
+      model.sin_weights[j] = solution(j, 0);
+      model.cos_weights[j] = solution(j, 1);
+    }
+    return model;
+  }
+
+  double effective_std(std::size_t j) const noexcept { return stdev[j] < kMinStd ? 1.0 : stdev[j]; }
+
+  // Predicted sin and cos for one row ordered as feature_names.
+  void predict_sincos(Span<double> row, double& sin_out, double& cos_out) const {
+    if (row.size() != features()) {
+      throw InvalidArgument("RidgeHeadingModel::predict: expected " + std::to_string(features()) + " features, got " +
+                            std::to_string(row.size()));
+    }
+    const std::size_t p = features();
+    double s = 0, c = 0;
+    for (std::size_t j = 0; j < p; ++j) {
+      const double z = (row[j] - mean[j]) / effective_std(j);
+      s += z * sin_weights[j];
+      c += z * cos_weights[j];
+    }
+    sin_out = s + sin_weights[p];
+    cos_out = c + cos_weights[p];
+  }
+
+  // Heading in degrees, [0, 360): atan2 of the predicted sin and cos.
+  double predict(Span<double> row) const {
+    double s = 0, c = 0;
+    predict_sincos(row, s, c);
+    constexpr double kDegrees = 180.0 / 3.141592653589793238462643383279502884;
+    return wrap360(std::atan2(s, c) * kDegrees + 360.0);
+  }
+
+  // Rows x features at once (BLAS).
+  xt::xtensor<double, 1> predict(const xt::xtensor<double, 2>& x) const {
+    const std::size_t n = x.shape(0), p = features();
+    if (x.shape(1) != p) {
+      throw InvalidArgument("RidgeHeadingModel::predict: expected " + std::to_string(p) + " feature columns, got " +
+                            std::to_string(x.shape(1)));
+    }
+    xt::xtensor<double, 2> design = xt::ones<double>({n, p + 1});
+    for (std::size_t i = 0; i < n; ++i) {
+      for (std::size_t j = 0; j < p; ++j) design(i, j) = (x(i, j) - mean[j]) / effective_std(j);
+    }
+    auto weights = xt::xtensor<double, 2>::from_shape({p + 1, 2});
+    for (std::size_t j = 0; j <= p; ++j) {
+      weights(j, 0) = sin_weights[j];
+      weights(j, 1) = cos_weights[j];
+    }
+    const xt::xtensor<double, 2> sc = xt::linalg::dot(design, weights);
+    auto out = xt::xtensor<double, 1>::from_shape({n});
+    constexpr double kDegrees = 180.0 / 3.141592653589793238462643383279502884;
+    for (std::size_t i = 0; i < n; ++i) out(i) = wrap360(std::atan2(sc(i, 0), sc(i, 1)) * kDegrees + 360.0);
+    return out;
+  }
+
+  // Sizes agree, all values finite. `where` names the file in the message.
+  void validate(const std::string& where) const {
+    const std::size_t p = features();
+    if (p == 0) throw ConfigError(where + ": feature_names is empty");
+    auto check = [&](const std::vector<double>& v, const char* key, std::size_t expected) {
+      if (v.size() != expected) {
+        throw ConfigError(where + ": " + key + " has " + std::to_string(v.size()) + " values, expected " +
+                          std::to_string(expected) + (expected == p + 1 ? " (features + bias)" : " (one per feature)"));
+      }
+      for (std::size_t i = 0; i < v.size(); ++i) {
+        if (!std::isfinite(v[i])) throw ConfigError(where + ": " + key + "[" + std::to_string(i) + "] is not finite");
+      }
+    };
+    check(mean, "mean", p);
+    check(stdev, "std", p);
+    check(sin_weights, "sin_weights", p + 1);
+    check(cos_weights, "cos_weights", p + 1);
+  }
+
+  // The release's JSON layout.
+  nlohmann::json to_json() const {
+    nlohmann::json j = metadata.is_object() ? metadata : nlohmann::json::object();
+    j["model_type"] = kModelType;
+    j["target_column"] = target_column;
+    j["feature_names"] = feature_names;
+    j["mean"] = mean;
+    j["std"] = stdev;
+    j["sin_weights"] = sin_weights;
+    j["cos_weights"] = cos_weights;
+    j["ridge_alpha"] = ridge_alpha;
+    j["rows"] = rows;
+    return j;
+  }
+
+  static RidgeHeadingModel from_json(const nlohmann::json& j, const std::string& source) {
+    if (!j.is_object()) throw ConfigError(source + ": expected a JSON object");
+    auto type = j.find("model_type");
+    if (type == j.end() || !type->is_string() || type->get<std::string>() != kModelType) {
+      throw ConfigError(source + ": /model_type must be \"" + std::string(kModelType) + "\"" +
+                        (type != j.end() ? ", found " + type->dump() : ", missing"));
+    }
+    RidgeHeadingModel m;
+    auto numbers = [&](const char* key) {
+      auto it = j.find(key);
+      if (it == j.end()) throw ConfigError(source + ": /" + key + " is missing");
+      if (!it->is_array()) throw ConfigError(source + ": /" + key + " must be an array of numbers");
+      std::vector<double> out;
+      out.reserve(it->size());
+      for (std::size_t i = 0; i < it->size(); ++i) {
+        if (!(*it)[i].is_number()) throw ConfigError(source + ": /" + key + "/" + std::to_string(i) + " is not a number");
+        out.push_back((*it)[i].get<double>());
+      }
+      return out;
+    };
+    auto names = j.find("feature_names");
+    if (names == j.end() || !names->is_array()) throw ConfigError(source + ": /feature_names must be an array of strings");
+    for (std::size_t i = 0; i < names->size(); ++i) {
+      if (!(*names)[i].is_string()) throw ConfigError(source + ": /feature_names/" + std::to_string(i) + " is not a string");
+      m.feature_names.push_back((*names)[i].get<std::string>());
+    }
+    m.mean = numbers("mean");
+    m.stdev = numbers("std");
+    m.sin_weights = numbers("sin_weights");
+    m.cos_weights = numbers("cos_weights");
+    if (auto it = j.find("ridge_alpha"); it != j.end() && it->is_number()) m.ridge_alpha = it->get<double>();
+    if (auto it = j.find("target_column"); it != j.end() && it->is_string()) m.target_column = it->get<std::string>();
+    if (auto it = j.find("rows"); it != j.end() && it->is_number_integer()) m.rows = it->get<std::size_t>();
+    for (auto it = j.begin(); it != j.end(); ++it) {
+      static const char* known[] = {"model_type", "feature_names", "mean", "std", "sin_weights",
+                                    "cos_weights", "ridge_alpha", "target_column", "rows"};
+      if (std::find_if(std::begin(known), std::end(known), [&](const char* k) { return it.key() == k; }) ==
+          std::end(known)) {
+        m.metadata[it.key()] = it.value();
+      }
+    }
+    m.validate(source);
+    return m;
+  }
+};
+
+}  // namespace rasr::heading

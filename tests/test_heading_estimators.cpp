@@ -1,0 +1,397 @@
+// Geometric (Umeyama yaw) and ridge sin/cos heading estimators.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "rasr/array.hpp"
+#include "rasr/heading_estimators.hpp"
+
+using rasr::Array;
+namespace rh = rasr::heading;
+
+namespace {
+
+constexpr double kPi = 3.141592653589793238462643383279502884;
+
+Eigen::Matrix3d yaw_rotation(double degrees) {
+  return Eigen::AngleAxisd(degrees * kPi / 180.0, Eigen::Vector3d::UnitY()).toRotationMatrix();
+}
+
+double angle_gap(double a, double b) { return std::abs(rasr::wrap180(a - b)); }
+
+// A symmetric backbone output for cameras a and b where b's frame maps to a's by
+// x_a = R x_b + t (R a yaw of `yaw_deg`), with per-direction scales like MASt3R's two passes.
+struct SyntheticPair {
+  Array<float> pred1_pts3d, pred2_pts3d_in_other_view, pred1_conf, pred2_conf;
+};
+
+SyntheticPair make_pair(double yaw_deg, int h, int w, unsigned seed, double noise = 0.0, double outlier_share = 0.0) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> lateral(-4.0, 4.0), depth(3.0, 12.0), unit(0.0, 1.0), conf(1.0, 8.0);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  const Eigen::Matrix3d r = yaw_rotation(yaw_deg);
+  const Eigen::Vector3d t(1.5, -0.4, 2.0);
+  const double scale_ab = 0.8, scale_ba = 1.3;  // each pass has its own metric scale
+  const std::int64_t n = static_cast<std::int64_t>(h) * w;
+  SyntheticPair p;
+  p.pred1_pts3d = Array<float>({2, h, w, 3});
+  p.pred2_pts3d_in_other_view = Array<float>({2, h, w, 3});
+  p.pred1_conf = Array<float>({2, h, w});
+  p.pred2_conf = Array<float>({2, h, w});
+  for (std::int64_t i = 0; i < n; ++i) {
+    for (int direction = 0; direction < 2; ++direction) {
+      // direction 0: pixels of b (src in b's frame, dst in a's); direction 1: pixels of a.
+      const Eigen::Vector3d src(lateral(rng), lateral(rng), depth(rng));
+      Eigen::Vector3d dst = direction == 0 ? Eigen::Vector3d(scale_ab * (r * src + t))
+                                           : Eigen::Vector3d(scale_ba * (r.transpose() * (src - t)));
+      if (noise > 0) dst += Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng)) * noise;
+      if (outlier_share > 0 && unit(rng) < outlier_share) dst = Eigen::Vector3d(lateral(rng), lateral(rng), depth(rng)) * 3.0;
+      // pred1_pts3d[1] is b in b's frame, pred2_pts3d_in_other_view[0] is b in a's frame;
+      // pred1_pts3d[0] is a in a's frame, pred2_pts3d_in_other_view[1] is a in b's frame.
+      const std::int64_t src_batch = direction == 0 ? 1 : 0, dst_batch = direction == 0 ? 0 : 1;
+      for (int c = 0; c < 3; ++c) {
+        p.pred1_pts3d.data[static_cast<std::size_t>((src_batch * n + i) * 3 + c)] = static_cast<float>(src[c]);
+        p.pred2_pts3d_in_other_view.data[static_cast<std::size_t>((dst_batch * n + i) * 3 + c)] = static_cast<float>(dst[c]);
+      }
+      p.pred1_conf.data[static_cast<std::size_t>(src_batch * n + i)] = static_cast<float>(conf(rng));
+      p.pred2_conf.data[static_cast<std::size_t>(dst_batch * n + i)] = static_cast<float>(conf(rng));
+    }
+  }
+  return p;
+}
+
+// Antithetic noise: pixels 2k and 2k+1 share src and confidences, dst gets +e and -e, so the
+// noise cancels in the weighted cross-covariance.
+SyntheticPair make_antithetic_pair(double yaw_deg, int h, int w, unsigned seed, double noise) {
+  SyntheticPair p = make_pair(yaw_deg, h, w, seed);
+  std::mt19937_64 rng(seed + 99);
+  std::uniform_real_distribution<double> unit(-1.0, 1.0);
+  const Eigen::Matrix3d r = yaw_rotation(yaw_deg);
+  const Eigen::Vector3d t(1.5, -0.4, 2.0);
+  const std::int64_t n = static_cast<std::int64_t>(h) * w;
+  for (int direction = 0; direction < 2; ++direction) {
+    const std::int64_t src_batch = direction == 0 ? 1 : 0, dst_batch = direction == 0 ? 0 : 1;
+    for (std::int64_t i = 0; i < n; i += 2) {
+      Eigen::Vector3d src;
+      for (int c = 0; c < 3; ++c) src[c] = p.pred1_pts3d.data[static_cast<std::size_t>((src_batch * n + i) * 3 + c)];
+      const Eigen::Vector3d dst = direction == 0 ? Eigen::Vector3d(0.8 * (r * src + t))
+                                                 : Eigen::Vector3d(1.3 * (r.transpose() * (src - t)));
+      const Eigen::Vector3d e = Eigen::Vector3d(unit(rng), unit(rng), unit(rng)) * noise;
+      for (int k = 0; k < 2; ++k) {
+        const std::int64_t j = i + k;
+        for (int c = 0; c < 3; ++c) {
+          p.pred1_pts3d.data[static_cast<std::size_t>((src_batch * n + j) * 3 + c)] = static_cast<float>(src[c]);
+          // Stored in double precision would be needed for exact cancellation; float rounding of
+          // dst +- e is the only residual error left.
+          p.pred2_pts3d_in_other_view.data[static_cast<std::size_t>((dst_batch * n + j) * 3 + c)] =
+              static_cast<float>(k == 0 ? dst[c] + e[c] : dst[c] - e[c]);
+        }
+        p.pred1_conf.data[static_cast<std::size_t>(src_batch * n + j)] = p.pred1_conf.data[static_cast<std::size_t>(src_batch * n + i)];
+        p.pred2_conf.data[static_cast<std::size_t>(dst_batch * n + j)] = p.pred2_conf.data[static_cast<std::size_t>(dst_batch * n + i)];
+      }
+    }
+  }
+  return p;
+}
+
+rh::GeometricHeading run(const SyntheticPair& p, const rh::GeometricOptions& options = {}) {
+  return rh::geometric_heading(p.pred1_pts3d, p.pred2_pts3d_in_other_view, p.pred1_conf, p.pred2_conf, options);
+}
+
+}  // namespace
+
+TEST_CASE("twist angle about the vertical axis is exact for pure yaws", "[heading][geometric]") {
+  for (double deg : {-179.5, -90.0, -33.25, 0.0, 1e-4, 12.5, 90.0, 135.0, 179.75}) {
+    CHECK(angle_gap(rh::twist_angle_deg<double>(yaw_rotation(deg), Eigen::Vector3d::UnitY()), deg) < 1e-10);
+  }
+  // Rotations about other axes have no twist about y.
+  const Eigen::Matrix3d pitch = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  CHECK(std::abs(rh::twist_angle_deg<double>(pitch, Eigen::Vector3d::UnitY())) < 1e-12);
+  // The optical axis can be chosen for nadir cameras.
+  const Eigen::Matrix3d roll = Eigen::AngleAxisd(40.0 * kPi / 180.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  CHECK(std::abs(rh::twist_angle_deg<double>(roll, Eigen::Vector3d::UnitZ()) - 40.0) < 1e-10);
+}
+
+TEST_CASE("weighted Umeyama recovers a general similarity", "[heading][geometric]") {
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> g(0, 3);
+  const Eigen::Matrix3d r = (Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized())).toRotationMatrix();
+  const Eigen::Vector3d t(-2, 5, 1);
+  const double s = 2.25;
+  Eigen::Matrix<double, 3, Eigen::Dynamic> src(3, 50), dst(3, 50);
+  Eigen::VectorXd w(50);
+  for (int i = 0; i < 50; ++i) {
+    src.col(i) = Eigen::Vector3d(g(rng), g(rng), g(rng));
+    dst.col(i) = s * r * src.col(i) + t;
+    w[i] = 0.1 + i;
+  }
+  // A point with zero weight may be anything.
+  dst.col(3) = Eigen::Vector3d(1e6, -1e6, 3);
+  w[3] = 0;
+  const auto fit = rh::weighted_umeyama<double>(src, dst, w, true);
+  CHECK((fit.rotation - r).norm() < 1e-12);
+  CHECK(fit.scale == Approx(s).epsilon(1e-12));
+  CHECK((fit.translation - t).norm() < 1e-10);
+  CHECK(fit.points == 49);
+  CHECK(fit.rms_residual < 1e-10);
+  CHECK(fit.rotation.determinant() == Approx(1.0));
+
+  const auto rigid = rh::weighted_umeyama<double>(src, dst, w, false);
+  CHECK(rigid.scale == 1.0);
+  CHECK((rigid.rotation - r).norm() < 1e-10);  // the rotation does not depend on the scale
+
+  Eigen::VectorXd few = Eigen::VectorXd::Zero(50);
+  few[0] = few[1] = 1;
+  CHECK_THROWS_AS(rh::weighted_umeyama<double>(src, dst, few), rasr::InvalidArgument);
+  Eigen::VectorXd negative = w;
+  negative[5] = -1;
+  CHECK_THROWS_WITH(rh::weighted_umeyama<double>(src, dst, negative), Catch::Contains("weight 5"));
+}
+
+TEST_CASE("geometric heading recovers the yaw of synthetic point maps to 1e-6 degrees", "[heading][geometric]") {
+  for (double yaw : {-170.0, -61.5, -4.0, 0.0, 3.3, 47.0, 120.0, 178.0}) {
+    const auto pair = make_pair(yaw, 24, 32, 11u + static_cast<unsigned>(yaw + 500));
+    const auto geo = run(pair);
+    INFO("yaw " << yaw);
+    CHECK(angle_gap(geo.ab.yaw_deg, yaw) < 1e-6);
+    CHECK(angle_gap(geo.ba.yaw_deg, yaw) < 1e-6);
+    CHECK(angle_gap(geo.heading_deg, yaw) < 1e-6);
+    CHECK(geo.heading_deg >= 0.0);
+    CHECK(geo.heading_deg < 360.0);
+    CHECK(geo.ab.fit.scale == Approx(0.8).epsilon(1e-6));
+    CHECK(geo.ba.fit.scale == Approx(1.3).epsilon(1e-6));
+    CHECK(geo.ab.valid_points == 24u * 32u);
+  }
+}
+
+TEST_CASE("the yaw sign: a goal camera turned right is positive", "[heading][geometric]") {
+  // b's forward axis (0, 0, 1) seen from a: (sin 30, 0, cos 30) has x > 0, i.e. to the right.
+  const Eigen::Matrix3d r = yaw_rotation(30.0);
+  CHECK(r(0, 2) > 0);
+  const auto geo = run(make_pair(30.0, 8, 8, 3));
+  CHECK(geo.heading_deg == Approx(30.0).margin(1e-6));
+  const auto left = run(make_pair(-30.0, 8, 8, 3));
+  CHECK(left.heading_deg == Approx(330.0).margin(1e-6));  // the ensemble is in [0, 360)
+}
+
+TEST_CASE("geometric heading ignores confident gross outliers", "[heading][geometric]") {
+  for (double yaw : {-95.0, 22.0, 160.0}) {
+    const auto pair = make_pair(yaw, 32, 32, 5u + static_cast<unsigned>(yaw + 200), 0.0, 0.15);
+    const auto geo = run(pair);
+    INFO("yaw " << yaw);
+    CHECK(angle_gap(geo.heading_deg, yaw) < 1e-6);
+    CHECK(geo.ab.inliers < geo.ab.valid_points);
+    CHECK(geo.ab.inliers > geo.ab.valid_points * 3 / 4);
+    // Without the robust refinement the outliers pull the estimate away.
+    rh::GeometricOptions plain;
+    plain.robust_iterations = 0;
+    CHECK(angle_gap(run(pair, plain).heading_deg, yaw) > 1e-3);
+  }
+}
+
+TEST_CASE("geometric heading with zero-mean noise", "[heading][geometric]") {
+  // Antithetic noise (each src appears twice, with +e and -e) cancels in the cross-covariance:
+  // only float32 storage rounding remains.
+  const auto sym = make_antithetic_pair(-37.0, 32, 32, 21, 0.05);
+  CHECK(angle_gap(run(sym).heading_deg, -37.0) < 1e-6);
+  // Gaussian noise of 2 cm on points 3-12 m away: the estimate stays within a few hundredths.
+  const auto noisy = make_pair(71.0, 48, 64, 9, 0.02);
+  const auto geo = run(noisy);
+  CHECK(angle_gap(geo.heading_deg, 71.0) < 0.05);
+  CHECK(angle_gap(geo.heading_deg, 71.0) > 0.0);
+  // Noise and 10 % outliers together.
+  const auto both = make_pair(-140.0, 48, 64, 13, 0.02, 0.10);
+  CHECK(angle_gap(run(both).heading_deg, -140.0) < 0.05);
+}
+
+TEST_CASE("geometric heading skips non-finite and unconfident points", "[heading][geometric]") {
+  auto pair = make_pair(65.0, 16, 16, 17);
+  const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
+  // Corrupt some b-pixels of the a->b direction in different ways.
+  pair.pred2_pts3d_in_other_view.data[0] = nan;
+  pair.pred2_pts3d_in_other_view.data[4] = inf;
+  pair.pred1_conf.data[256 + 7] = nan;  // conf of b (batch 1), pixel 7
+  // Low-confidence garbage is removed by min_confidence.
+  for (std::size_t i = 20; i < 60; ++i) {
+    pair.pred2_conf.data[i] = 0.5f;
+    for (int c = 0; c < 3; ++c) pair.pred2_pts3d_in_other_view.data[i * 3 + c] = 100.0f + static_cast<float>(i);
+  }
+  rh::GeometricOptions options;
+  options.min_confidence = 1.0;
+  options.robust_iterations = 0;  // the confidence threshold alone must do it
+  const auto geo = run(pair, options);
+  CHECK(geo.ab.valid_points == 256u - 3u - 40u);
+  CHECK(geo.ba.valid_points == 256u);
+  CHECK(angle_gap(geo.heading_deg, 65.0) < 1e-6);
+}
+
+TEST_CASE("geometric heading: unusable inputs are clear errors", "[heading][geometric]") {
+  auto pair = make_pair(10.0, 4, 4, 1);
+  Array<float> bad({2, 4, 4});
+  CHECK_THROWS_WITH(rh::geometric_heading(bad, pair.pred2_pts3d_in_other_view, pair.pred1_conf, pair.pred2_conf),
+                    Catch::Contains("pred1_pts3d") && Catch::Contains("(2, H, W, 3)"));
+  Array<float> small({2, 2, 2});
+  CHECK_THROWS_AS(rh::geometric_heading(pair.pred1_pts3d, pair.pred2_pts3d_in_other_view, small, pair.pred2_conf),
+                  rasr::InvalidArgument);
+  for (auto& v : pair.pred1_pts3d.data) v = std::numeric_limits<float>::quiet_NaN();
+  CHECK_THROWS_WITH(run(pair), Catch::Contains("a->b") && Catch::Contains("only 0 of 16 points"));
+  CHECK_THROWS_AS(run(pair), rasr::InputError);
+}
+
+// ----- ridge sin/cos baseline -------------------------------------------------------------
+
+namespace {
+
+struct Table {
+  xt::xtensor<double, 2> x;
+  xt::xtensor<double, 1> heading;
+  std::vector<std::string> names;
+};
+
+// Features that hold sin and cos of the heading linearly (plus distractors and a constant), so
+// an unregularised fit must reproduce the headings exactly.
+Table make_table(std::size_t n, unsigned seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> angle(-720.0, 720.0), any(-5.0, 5.0);
+  Table t;
+  t.names = {"f_sin", "f_cos", "noise_a", "constant", "noise_b"};
+  t.x = xt::xtensor<double, 2>::from_shape({n, 5});
+  t.heading = xt::xtensor<double, 1>::from_shape({n});
+  for (std::size_t i = 0; i < n; ++i) {
+    const double h = angle(rng);
+    t.heading(i) = h;
+    t.x(i, 0) = 3.0 * std::sin(h * kPi / 180.0) + 1.0;
+    t.x(i, 1) = -2.0 * std::cos(h * kPi / 180.0) + 4.0;
+    t.x(i, 2) = any(rng);
+    t.x(i, 3) = 7.5;
+    t.x(i, 4) = any(rng) * 100.0;
+  }
+  return t;
+}
+
+}  // namespace
+
+TEST_CASE("ridge baseline: an exactly linear problem is solved exactly", "[heading][ridge]") {
+  const Table t = make_table(300, 3);
+  // A tiny penalty: the constant column standardises to zeros, which alpha = 0 cannot solve.
+  const auto model = rh::RidgeHeadingModel::fit(t.x, t.heading, t.names, 1e-10);
+  REQUIRE(model.sin_weights.size() == 6);
+  CHECK_THROWS_WITH(rh::RidgeHeadingModel::fit(t.x, t.heading, t.names, 0.0), Catch::Contains("singular"));
+  CHECK(model.stdev[3] == 0.0);  // the constant column is kept; its scale counts as 1
+  CHECK(model.effective_std(3) == 1.0);
+  CHECK(model.mean[3] == Approx(7.5));
+  std::vector<double> row(5);
+  for (std::size_t i = 0; i < 300; ++i) {
+    for (std::size_t j = 0; j < 5; ++j) row[j] = t.x(i, j);
+    const double pred = model.predict(rasr::Span<double>(row));
+    CHECK(pred >= 0.0);
+    CHECK(pred < 360.0);
+    CHECK(angle_gap(pred, t.heading(i)) < 1e-8);
+  }
+  const auto batch = model.predict(t.x);
+  for (std::size_t i = 0; i < 300; ++i) {
+    for (std::size_t j = 0; j < 5; ++j) row[j] = t.x(i, j);
+    CHECK(batch(i) == Approx(model.predict(rasr::Span<double>(row))).margin(1e-9));
+  }
+}
+
+TEST_CASE("ridge baseline solves the penalised normal equations, bias unpenalised", "[heading][ridge]") {
+  const Table t = make_table(120, 8);
+  const double alpha = 25.0;
+  const auto model = rh::RidgeHeadingModel::fit(t.x, t.heading, t.names, alpha);
+  // Independent check: the gradient of |X w - y|^2 + alpha |w[:-1]|^2 vanishes, with X the
+  // standardised design (population std, constant columns unscaled) and a ones column last.
+  const std::size_t n = 120, p = 5;
+  for (int target = 0; target < 2; ++target) {
+    const auto& w = target == 0 ? model.sin_weights : model.cos_weights;
+    std::vector<double> residual(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      double pred = w[p];
+      for (std::size_t j = 0; j < p; ++j) pred += (t.x(i, j) - model.mean[j]) / model.effective_std(j) * w[j];
+      const double y = target == 0 ? std::sin(t.heading(i) * kPi / 180.0) : std::cos(t.heading(i) * kPi / 180.0);
+      residual[i] = pred - y;
+    }
+    for (std::size_t j = 0; j <= p; ++j) {
+      double grad = j < p ? alpha * w[j] : 0.0;
+      for (std::size_t i = 0; i < n; ++i) {
+        const double xij = j < p ? (t.x(i, j) - model.mean[j]) / model.effective_std(j) : 1.0;
+        grad += xij * residual[i];
+      }
+      INFO("target " << target << " column " << j);
+      CHECK(std::abs(grad) < 1e-9);
+    }
+  }
+  // The population mean/std of each column.
+  double mean0 = 0;
+  for (std::size_t i = 0; i < n; ++i) mean0 += t.x(i, 0);
+  CHECK(model.mean[0] == Approx(mean0 / n).epsilon(1e-14));
+
+  // A huge penalty leaves only the (unpenalised) bias: the mean of sin and cos.
+  const auto flat = rh::RidgeHeadingModel::fit(t.x, t.heading, t.names, 1e12);
+  double ms = 0, mc = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    ms += std::sin(t.heading(i) * kPi / 180.0) / n;
+    mc += std::cos(t.heading(i) * kPi / 180.0) / n;
+  }
+  CHECK(flat.sin_weights[p] == Approx(ms).margin(1e-12));
+  CHECK(flat.cos_weights[p] == Approx(mc).margin(1e-12));
+  CHECK(std::abs(flat.sin_weights[0]) < 1e-9);
+}
+
+TEST_CASE("ridge baseline: predictions wrap into [0, 360)", "[heading][ridge]") {
+  rh::RidgeHeadingModel m;
+  m.feature_names = {"x"};
+  m.mean = {0.0};
+  m.stdev = {1.0};
+  // sin = x, cos = 1: heading = atan2(x, 1).
+  m.sin_weights = {1.0, 0.0};
+  m.cos_weights = {0.0, 1.0};
+  const double tiny_negative[] = {-1e-17};
+  const double h = m.predict(rasr::Span<double>(tiny_negative));
+  CHECK(h >= 0.0);
+  CHECK(h < 360.0);
+  const double minus_one[] = {-1.0};
+  CHECK(m.predict(rasr::Span<double>(minus_one)) == Approx(315.0));
+  const double plus_one[] = {1.0};
+  CHECK(m.predict(rasr::Span<double>(plus_one)) == Approx(45.0));
+  const double two[] = {1.0, 2.0};
+  CHECK_THROWS_WITH(m.predict(rasr::Span<double>(two)), Catch::Contains("expected 1 features"));
+}
+
+TEST_CASE("ridge baseline: the release's JSON format round-trips and is validated", "[heading][ridge]") {
+  const Table t = make_table(50, 4);
+  auto model = rh::RidgeHeadingModel::fit(t.x, t.heading, t.names, 0.01);
+  const auto j = model.to_json();
+  CHECK(j.at("model_type") == "public_heading_ridge_sincos");
+  CHECK(j.at("feature_names").size() == 5);
+  CHECK(j.at("sin_weights").size() == 6);
+  CHECK(j.at("rows") == 50);
+  CHECK(j.at("ridge_alpha") == 0.01);
+  CHECK(j.at("target_column") == "heading_num");
+  const auto back = rh::RidgeHeadingModel::from_json(nlohmann::json::parse(j.dump()), "m.json");
+  CHECK(back.sin_weights == model.sin_weights);
+  CHECK(back.cos_weights == model.cos_weights);
+  CHECK(back.stdev == model.stdev);
+  CHECK(back.feature_names == model.feature_names);
+
+  auto broken = j;
+  broken["sin_weights"].erase(broken["sin_weights"].size() - 1);
+  CHECK_THROWS_WITH(rh::RidgeHeadingModel::from_json(broken, "m.json"),
+                    Catch::Contains("m.json") && Catch::Contains("sin_weights has 5 values, expected 6"));
+  broken = j;
+  broken["model_type"] = "something_else";
+  CHECK_THROWS_WITH(rh::RidgeHeadingModel::from_json(broken, "m.json"), Catch::Contains("/model_type"));
+  broken = j;
+  broken.erase("cos_weights");
+  CHECK_THROWS_WITH(rh::RidgeHeadingModel::from_json(broken, "m.json"), Catch::Contains("/cos_weights is missing"));
+  broken = j;
+  broken["mean"][2] = "x";
+  CHECK_THROWS_WITH(rh::RidgeHeadingModel::from_json(broken, "m.json"), Catch::Contains("/mean/2"));
+
+  auto bad_x = t.x;
+  bad_x(3, 2) = std::nan("");
+  CHECK_THROWS_WITH(rh::RidgeHeadingModel::fit(bad_x, t.heading, t.names), Catch::Contains("row 3") && Catch::Contains("noise_a"));
+}

@@ -1,0 +1,70 @@
+#pragma once
+// Feature CSVs for the distance heads: rows of the 422 named descriptor values (plus metadata),
+// read in blocks of float32 rows in the order a head asks for, with the reference semantics:
+// - columns are found by name, in any file column order; a missing one is a rasr::InputError
+//   naming the file and the first missing names;
+// - a cell that is empty, unparsable or not finite is 0;
+// - a row whose is_valid is not 1/true/yes (any case) is all zeros (no is_valid column: valid).
+// Several files read as one table, in the order given. The reader streams: memory is one block.
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "rasr/heads.hpp"
+
+namespace rasr::io {
+
+// The metadata columns carried into head outputs when present, in output order:
+// manifest_index, scene_id, pair_id, json_rel_path, image_a, image_b.
+const std::vector<std::string>& head_metadata_columns();
+
+// "1", "true", "yes" in any case, surrounding blanks ignored.
+bool is_valid_flag(std::string_view text) noexcept;
+
+// Python float() of the text, 0 when it does not parse or is not finite, rounded to float32.
+float feature_value(std::string_view text) noexcept;
+
+struct FeatureBlock {
+  rasr::heads::Matrix<float> values;  // rows x features, in the requested feature order
+  std::vector<std::string> metadata;  // rows x metadata columns, row-major ("" when absent)
+  std::size_t metadata_width = 0;
+  std::uint64_t first_row = 0;        // 0-based index of the first row in the whole table
+
+  rasr::heads::Index rows() const { return values.rows(); }
+  const std::string& meta(rasr::heads::Index row, std::size_t column) const {
+    return metadata[static_cast<std::size_t>(row) * metadata_width + column];
+  }
+};
+
+class FeatureTableReader {
+ public:
+  // Checks every file's header up front (missing files or columns fail before any work).
+  FeatureTableReader(std::vector<std::filesystem::path> files, std::vector<std::string> feature_names);
+  ~FeatureTableReader();
+  FeatureTableReader(FeatureTableReader&&) noexcept;
+  FeatureTableReader& operator=(FeatureTableReader&&) noexcept;
+
+  const std::vector<std::string>& feature_names() const;
+  // head_metadata_columns() present in the first file (the reference's rule).
+  const std::vector<std::string>& metadata_columns() const;
+
+  // Reads up to max_rows rows into `block` (resized); false once the table is exhausted.
+  bool read(std::size_t max_rows, FeatureBlock& block);
+
+  std::uint64_t rows_read() const;
+  std::uint64_t bytes_read() const;   // over all files, for progress
+  std::uint64_t total_bytes() const;
+
+ private:
+  struct State;
+  std::unique_ptr<State> state_;
+};
+
+// Reads a whole (small) table at once.
+FeatureBlock read_feature_table(const std::filesystem::path& file,
+                                const std::vector<std::string>& feature_names);
+
+}  // namespace rasr::io

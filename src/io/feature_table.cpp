@@ -1,0 +1,167 @@
+#include "rasr/io/feature_table.hpp"
+
+#include <cctype>
+#include <cmath>
+#include <optional>
+
+#include <fmt/format.h>
+
+#include "rasr/error.hpp"
+#include "rasr/io/csv.hpp"
+
+namespace rasr::io {
+namespace fs = std::filesystem;
+using rasr::heads::Index;
+
+const std::vector<std::string>& head_metadata_columns() {
+  static const std::vector<std::string> columns = {"manifest_index", "scene_id", "pair_id",
+                                                   "json_rel_path",  "image_a",  "image_b"};
+  return columns;
+}
+
+bool is_valid_flag(std::string_view text) noexcept {
+  // str.strip() removes all ASCII whitespace.
+  while (!text.empty() && std::isspace(static_cast<unsigned char>(text.front()))) text.remove_prefix(1);
+  while (!text.empty() && std::isspace(static_cast<unsigned char>(text.back()))) text.remove_suffix(1);
+  if (text.size() > 4) return false;
+  char lower[4];
+  for (std::size_t i = 0; i < text.size(); ++i) {
+    lower[i] = static_cast<char>(std::tolower(static_cast<unsigned char>(text[i])));
+  }
+  const std::string_view t(lower, text.size());
+  return t == "1" || t == "true" || t == "yes";
+}
+
+float feature_value(std::string_view text) noexcept {
+  double v = 0.0;
+  if (!try_parse_double(text, v) || !std::isfinite(v)) return 0.0f;
+  return static_cast<float>(v);
+}
+
+namespace {
+
+struct Columns {
+  std::vector<Index> features;
+  std::vector<std::optional<std::size_t>> metadata;
+  std::optional<std::size_t> is_valid;
+};
+
+Columns columns_of(const CsvReader& csv, const std::vector<std::string>& features,
+                   const std::vector<std::string>& metadata) {
+  Columns c;
+  c.features = rasr::heads::map_features(features, csv.header(), csv.path().string());
+  for (const auto& m : metadata) c.metadata.push_back(csv.column(m));
+  c.is_valid = csv.column("is_valid");
+  return c;
+}
+
+}  // namespace
+
+struct FeatureTableReader::State {
+  std::vector<fs::path> files;
+  std::vector<std::string> features;
+  std::vector<std::string> metadata;
+  std::size_t next_file = 0;
+  std::unique_ptr<CsvReader> csv;
+  Columns columns;
+  std::uint64_t rows = 0, done_bytes = 0, total = 0;
+
+  bool open_next() {
+    if (csv) {
+      done_bytes += csv->file_size();
+      csv.reset();
+    }
+    if (next_file >= files.size()) return false;
+    csv = std::make_unique<CsvReader>(files[next_file++]);
+    columns = columns_of(*csv, features, metadata);
+    return true;
+  }
+};
+
+FeatureTableReader::FeatureTableReader(std::vector<fs::path> files, std::vector<std::string> feature_names)
+    : state_(std::make_unique<State>()) {
+  if (files.empty()) throw InvalidArgument("rasr::io::FeatureTableReader: no feature files given");
+  state_->files = std::move(files);
+  state_->features = std::move(feature_names);
+  for (std::size_t i = 0; i < state_->files.size(); ++i) {
+    CsvReader csv(state_->files[i]);  // throws InputError naming a missing/empty file
+    (void)columns_of(csv, state_->features, {});
+    if (i == 0) {
+      for (const auto& m : head_metadata_columns()) {
+        if (csv.column(m)) state_->metadata.push_back(m);
+      }
+    }
+    state_->total += csv.file_size();
+  }
+}
+
+FeatureTableReader::~FeatureTableReader() = default;
+FeatureTableReader::FeatureTableReader(FeatureTableReader&&) noexcept = default;
+FeatureTableReader& FeatureTableReader::operator=(FeatureTableReader&&) noexcept = default;
+
+const std::vector<std::string>& FeatureTableReader::feature_names() const { return state_->features; }
+const std::vector<std::string>& FeatureTableReader::metadata_columns() const { return state_->metadata; }
+std::uint64_t FeatureTableReader::rows_read() const { return state_->rows; }
+std::uint64_t FeatureTableReader::total_bytes() const { return state_->total; }
+std::uint64_t FeatureTableReader::bytes_read() const {
+  return state_->done_bytes + (state_->csv ? state_->csv->bytes_read() : 0);
+}
+
+bool FeatureTableReader::read(std::size_t max_rows, FeatureBlock& block) {
+  State& s = *state_;
+  const Index nf = static_cast<Index>(s.features.size());
+  const std::size_t nm = s.metadata.size();
+  block.values.resize(static_cast<Index>(max_rows), nf);
+  block.metadata.resize(max_rows * nm);
+  block.metadata_width = nm;
+  block.first_row = s.rows;
+  std::size_t r = 0;
+  while (r < max_rows) {
+    if (!s.csv && !s.open_next()) break;
+    if (!s.csv->next()) {
+      if (!s.open_next()) break;
+      continue;
+    }
+    const CsvReader& csv = *s.csv;
+    const Columns& c = s.columns;
+    float* row = block.values.data() + static_cast<Index>(r) * nf;
+    const bool valid = !c.is_valid || is_valid_flag(csv.field(*c.is_valid));
+    if (valid) {
+      for (Index j = 0; j < nf; ++j) row[j] = feature_value(csv.field(static_cast<std::size_t>(c.features[j])));
+    } else {
+      std::fill(row, row + nf, 0.0f);
+    }
+    for (std::size_t m = 0; m < nm; ++m) {
+      std::string& dst = block.metadata[r * nm + m];
+      if (c.metadata[m]) {
+        const std::string_view v = csv.field(*c.metadata[m]);
+        dst.assign(v.data(), v.size());
+      } else {
+        dst.clear();
+      }
+    }
+    ++r;
+  }
+  if (r < max_rows) {
+    block.values.conservativeResize(static_cast<Index>(r), nf);
+    block.metadata.resize(r * nm);
+  }
+  s.rows += r;
+  return r > 0;
+}
+
+FeatureBlock read_feature_table(const fs::path& file, const std::vector<std::string>& feature_names) {
+  FeatureTableReader reader({file}, feature_names);
+  FeatureBlock all, block;
+  all.values.resize(0, static_cast<Index>(feature_names.size()));
+  all.metadata_width = reader.metadata_columns().size();
+  while (reader.read(4096, block)) {
+    const Index r0 = all.values.rows();
+    all.values.conservativeResize(r0 + block.rows(), Eigen::NoChange);
+    all.values.middleRows(r0, block.rows()) = block.values;
+    all.metadata.insert(all.metadata.end(), block.metadata.begin(), block.metadata.end());
+  }
+  return all;
+}
+
+}  // namespace rasr::io

@@ -1,3 +1,11 @@
 # Thin command-line tools; each one parses flags with CLI11 and calls the library.
 rasr_add_tool(rasr-calibrate SOURCES calibrate.cpp LIBS rasr::io)
+rasr_add_tool(rasr-heads SOURCES heads.cpp LIBS rasr::io)
 rasr_add_tool(rasr-backbone SOURCES backbone.cpp LIBS rasr::backbone)
+rasr_add_tool(rasr-heading SOURCES heading.cpp LIBS rasr::io xtensor-blas)
+if(TARGET rasr::fit)
+  rasr_add_tool(rasr-fit SOURCES fit.cpp LIBS rasr::fit)
+endif()
+if(TARGET rasr::fit)
+  rasr_add_tool(rasr-synth SOURCES synth.cpp LIBS rasr::fit)
+endif()

@@ -1,0 +1,30 @@
+#pragma once
+// Reading labelled calibration tables and writing the synthetic benchmark's files
+// (compiled in rasr::fit, src/fit/table_io.cpp).
+//
+// Calibration CSV columns (any order, extra columns ignored):
+//   scene_id, range_num, heading_num, distance_head_a, distance_head_b, distance_head_c,
+//   distance_head_d, heading_pred
+// Feature CSV (head training): pair_id, scene_id, range_num, heading_num, is_valid, then the
+// feature columns.
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "rasr/fit/synthetic.hpp"
+#include "rasr/fit/table.hpp"
+
+namespace rasr::fit {
+
+// Throws rasr::InputError naming the file, and the row and column of a bad value.
+LabelledTable read_labelled_table(const std::filesystem::path& path,
+                                  const std::vector<std::string>& head_columns = default_head_names());
+
+// Writes the generator's rows as a calibration CSV (atomically; progress on stderr).
+void write_synthetic_csv(const std::filesystem::path& path, const SyntheticGenerator& generator);
+// Writes the generator's feature rows (needs config().feature_count > 0).
+void write_feature_csv(const std::filesystem::path& path, const SyntheticGenerator& generator);
+// Writes a table (e.g. a split part) as a calibration CSV.
+void write_labelled_table(const std::filesystem::path& path, const LabelledTable& table);
+
+}  // namespace rasr::fit

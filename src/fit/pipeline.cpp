@@ -1,0 +1,272 @@
+#include "rasr/fit/pipeline.hpp"
+
+#include <fmt/format.h>
+
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <set>
+
+#include "rasr/fit/cut_points.hpp"
+#include "rasr/io/config.hpp"
+
+namespace rasr::fit {
+namespace {
+
+class Stopwatch {
+ public:
+  explicit Stopwatch(std::vector<StageTiming>& timings) : timings_(timings), start_(clock::now()) {}
+  void lap(const std::string& stage) {
+    const auto now = clock::now();
+    timings_.push_back({stage, std::chrono::duration<double>(now - start_).count()});
+    start_ = now;
+  }
+
+ private:
+  using clock = std::chrono::steady_clock;
+  std::vector<StageTiming>& timings_;
+  clock::time_point start_;
+};
+
+BucketWeights fit_bucket(const WeightProblem& problem, const FitOptions& options) {
+  BucketWeights out;
+  out.rows = problem.rows();
+  const bool run_slsqp = options.solver == WeightSolver::slsqp || options.compare_solvers;
+  const bool run_exact = options.solver == WeightSolver::exact || options.compare_solvers;
+  WeightFit slsqp, exact;
+  if (run_slsqp) {
+    slsqp = fit_weights_slsqp(problem, options.slsqp_max_evaluations);
+    out.slsqp_objective = slsqp.objective;
+    out.slsqp_evaluations = slsqp.evaluations;
+  }
+  if (run_exact) {
+    exact = fit_weights_exact(problem);
+    out.exact_objective = exact.objective;
+    out.exact_iterations = exact.evaluations;
+  }
+  out.weights = options.solver == WeightSolver::exact ? exact.weights : slsqp.weights;
+  return out;
+}
+
+std::size_t count_scenes(const LabelledTable& table) {
+  return std::set<std::uint32_t>(table.scene.begin(), table.scene.end()).size();
+}
+
+}  // namespace
+
+double FitResult::total_seconds() const {
+  double total = 0;
+  for (const auto& t : timings) total += t.seconds;
+  return total;
+}
+
+FitResult fit_calibration(const LabelledTable& table, const FitOptions& options) {
+  table.validate();
+  const std::size_t n = table.rows(), h = table.heads;
+  if (n == 0) throw InvalidArgument("fit_calibration: the calibration table has no rows");
+  if (options.gate.kind == Gate::Kind::head && options.gate.head >= h) {
+    throw InvalidArgument("gate " + options.gate.name() + " names a head beyond the " + std::to_string(h) + " heads");
+  }
+  FitResult fit;
+  fit.rows = n;
+  fit.scenes = count_scenes(table);
+  Stopwatch watch(fit.timings);
+
+  // 1. Range-proxy cut points.
+  std::vector<double> gate(n);
+  for (std::size_t i = 0; i < n; ++i) gate[i] = options.gate.value(table.row_candidates(i));
+  std::vector<double> boundaries = options.boundaries;
+  if (boundaries.empty()) {
+    if (options.buckets < 1) throw InvalidArgument("fit: buckets must be >= 1");
+    boundaries = range_cut_points(gate, options.buckets);
+  } else {
+    check_cut_points(boundaries, "boundaries");
+  }
+  const std::size_t buckets = boundaries.size() + 1;
+  std::vector<std::size_t> bucket(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    bucket[i] = static_cast<std::size_t>(std::upper_bound(boundaries.begin(), boundaries.end(), std::abs(gate[i])) -
+                                         boundaries.begin());
+  }
+  watch.lap("cut_points");
+
+  // 2. Convex weights: all rows, then per bucket (global weights below the minimum count).
+  WeightProblem all{h, table.candidates, table.range};
+  fit.global_weights = fit_bucket(all, options);
+  std::vector<WeightProblem> problems(buckets, WeightProblem{h, {}, {}});
+  for (std::size_t i = 0; i < n; ++i) problems[bucket[i]].add(table.row_candidates(i), table.range[i]);
+  std::vector<std::vector<double>> weights(buckets);
+  for (std::size_t b = 0; b < buckets; ++b) {
+    BucketWeights bw;
+    if (problems[b].rows() < options.min_bucket_rows) {
+      bw = fit.global_weights;
+      bw.rows = problems[b].rows();
+      bw.fallback = true;
+    } else {
+      bw = fit_bucket(problems[b], options);
+    }
+    bw.bucket = b;
+    weights[b] = bw.weights;
+    fit.bucket_weights.push_back(std::move(bw));
+  }
+  fit.config.stacker = ConvexStacker<double>(options.gate, boundaries, weights);
+  fit.config.head_names = table.head_names;
+  fit.config.mode = "bucket_sign_stdseg_snap";
+  fit.config.stacker_name = fmt::format("rasr_fit_{}_{}buckets", solver_name(options.solver), buckets);
+  watch.lap("convex_weights");
+
+  // 3. Regime calibrator on the stacked distances.
+  RegimeRows regime_rows;
+  regime_rows.bucket = bucket;
+  regime_rows.stacked.resize(n);
+  regime_rows.spread.resize(n);
+  regime_rows.truth = table.range;
+  for (std::size_t i = 0; i < n; ++i) {
+    regime_rows.stacked[i] = fit.config.stacker.combine(table.row_candidates(i), bucket[i]);
+    regime_rows.spread[i] = candidate_spread(table.row_candidates(i));
+  }
+  fit.config.regimes = fit_regimes(buckets, regime_rows, options.regimes, &fit.regime_entries);
+  watch.lap("regime_calibrator");
+
+  // 4. Heading transform.
+  fit.heading_fit = fit_heading_transform(table.heading_pred, table.heading, options.heading);
+  fit.heading = fit.heading_fit.transform;
+  watch.lap("heading_transform");
+
+  // 5. Ablation baselines.
+  if (options.fit_baselines) {
+    Baselines& base = fit.baselines;
+    double best = std::numeric_limits<double>::infinity();
+    for (std::size_t m = 0; m < h; ++m) {
+      double total = 0;
+      for (std::size_t i = 0; i < n; ++i) total += relative_distance_error(table.candidate(i, m), table.range[i]);
+      if (total < best) {
+        best = total;
+        base.best_head = m;
+      }
+    }
+    std::vector<double> proxy(n);
+    for (std::size_t i = 0; i < n; ++i) proxy[i] = table.candidate(i, base.best_head);
+    base.global_affine = fit_global_affine(proxy, table.range).map;
+    base.global_snapped = fit_affine_snap(proxy, table.range, options.regimes.affine).rule;
+    base.global_weights = fit.global_weights.weights;
+    base.stacked_snapped = fit_affine_snap(regime_rows.stacked, table.range, options.regimes.affine).rule;
+    watch.lap("baselines");
+  }
+  return fit;
+}
+
+void apply_calibration(const Calibration& calibration, const LabelledTable& table, std::vector<double>& distance,
+                       std::vector<double>& heading) {
+  const std::size_t n = table.rows();
+  distance.resize(n);
+  heading.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const Command c = calibration.command(table.row_candidates(i), table.heading_pred[i]);
+    distance[i] = c.distance_m;
+    heading[i] = c.heading_deg;
+  }
+}
+
+const AblationRow& Ablation::at(const std::string& key) const {
+  for (const auto& m : methods)
+    if (m.key == key) return m;
+  throw InvalidArgument("ablation has no method '" + key + "'");
+}
+
+Ablation evaluate_ablation(const FitResult& fit, const LabelledTable& table) {
+  table.validate();
+  if (table.rows() == 0) throw InvalidArgument("evaluate_ablation: no rows to score");
+  if (fit.baselines.global_weights.size() != table.heads) {
+    throw InvalidArgument("evaluate_ablation: the fit has no baselines (fit_baselines was off) or another head count");
+  }
+  const std::size_t n = table.rows();
+  const Baselines& base = fit.baselines;
+  const ConvexStacker<double>& stacker = fit.config.stacker;
+  Ablation out;
+  out.rows = n;
+  out.scenes = count_scenes(table);
+  auto add = [&](std::string key, std::string description, auto&& distance_of, bool protocol_heading) {
+    AblationRow row;
+    row.key = std::move(key);
+    row.description = std::move(description);
+    row.distance.resize(n);
+    row.heading.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      row.distance[i] = distance_of(i);
+      row.heading[i] = protocol_heading ? fit.heading(table.heading_pred[i]) : table.heading_pred[i];
+    }
+    row.metrics = score(table, row.distance, row.heading);
+    out.methods.push_back(std::move(row));
+  };
+  const std::string best_name = table.head_names[base.best_head];
+  add("best_single_head", "best single head (" + best_name + "), raw heading",
+      [&](std::size_t i) { return table.candidate(i, base.best_head); }, false);
+  add("global_calibration", "global scale calibration: one affine map of " + best_name + ", raw heading",
+      [&](std::size_t i) { return base.global_affine(table.candidate(i, base.best_head)); }, false);
+  add("global_calibration_protocol",
+      "global scale calibration + protocol calibration (snapped affine of " + best_name + ", heading transform)",
+      [&](std::size_t i) { return base.global_snapped(table.candidate(i, base.best_head)); }, true);
+  const auto& gw = base.global_weights;
+  add("global_convex_stacking", "global convex stacking: one mixture for all ranges, raw heading",
+      [&](std::size_t i) {
+        const Span<double> c = table.row_candidates(i);
+        double r = c[0] * gw[0];
+        for (std::size_t m = 1; m < gw.size(); ++m) r += c[m] * gw[m];
+        return r;
+      },
+      false);
+  add("bucketed_stacking", "bucketed convex stacking (range-aware mixture), raw heading",
+      [&](std::size_t i) { return stacker(table.row_candidates(i)).distance; }, false);
+  add("bucketed_stacking_protocol",
+      "bucketed stacking + protocol calibration (one snapped affine, heading transform)",
+      [&](std::size_t i) { return base.stacked_snapped(stacker(table.row_candidates(i)).distance); }, true);
+  const Calibration calibration = fit.calibration();
+  add("full_rasr", "full RASR: bucketed stacking + regime calibrator (bucket x sign x spread) + heading transform",
+      [&](std::size_t i) { return calibration.distance(table.row_candidates(i)); }, true);
+  return out;
+}
+
+BinComparison compare_by_distance(const LabelledTable& table, const std::vector<double>& method,
+                                  const std::vector<double>& baseline, std::vector<double> edges) {
+  if (edges.empty()) edges = {0, 5, 10, 20, 35, 55, 80, 110, 133};
+  BinComparison out;
+  out.edges = edges;
+  const std::size_t bins = edges.size() - 1;
+  out.counts.assign(bins, 0);
+  out.method_error.assign(bins, 0);
+  out.baseline_error.assign(bins, 0);
+  for (std::size_t i = 0; i < table.rows(); ++i) {
+    const double a = std::abs(table.range[i]);
+    const auto it = std::upper_bound(edges.begin(), edges.end(), a);
+    if (it == edges.begin() || it == edges.end()) continue;
+    const std::size_t j = static_cast<std::size_t>(it - edges.begin()) - 1;
+    ++out.counts[j];
+    out.method_error[j] += relative_distance_error(method[i], table.range[i]);
+    out.baseline_error[j] += relative_distance_error(baseline[i], table.range[i]);
+  }
+  out.reduction.assign(bins, 0);
+  for (std::size_t j = 0; j < bins; ++j) {
+    if (out.counts[j] == 0) continue;
+    out.method_error[j] /= static_cast<double>(out.counts[j]);
+    out.baseline_error[j] /= static_cast<double>(out.counts[j]);
+    out.reduction[j] = out.baseline_error[j] > 0 ? 1.0 - out.method_error[j] / out.baseline_error[j] : 0.0;
+  }
+  return out;
+}
+
+void save_fitted_config(const std::filesystem::path& dir, const FitResult& fit, const nlohmann::json& provenance) {
+  io::CalibrationConfig config = fit.config;
+  config.metadata["model_type"] = "rasr_pairuav_protocol_specific_calibration";
+  config.metadata["fitted_by"] = "rasr-fit";
+  config.metadata["fit_rows"] = fit.rows;
+  config.metadata["fit_scenes"] = fit.scenes;
+  if (!provenance.is_null()) config.metadata["provenance"] = provenance;
+  io::save_calibration_config(dir / "lastmeter_config.json", config);
+  nlohmann::json meta = {{"model_type", "rasr_pairuav_heading_output_transform"},
+                         {"name", "rasr_fit_heading_transform"},
+                         {"fit_metrics", {{"angle_rel_error", fit.heading_fit.objective}, {"valid_rows", fit.rows}}}};
+  io::save_heading_transform(dir / "heading_transform.json", fit.heading, meta);
+}
+
+}  // namespace rasr::fit

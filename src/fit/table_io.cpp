@@ -1,0 +1,127 @@
+#include "rasr/fit/table_io.hpp"
+
+#include <fmt/format.h>
+
+#include <cmath>
+#include <functional>
+#include <unordered_map>
+
+#include "rasr/error.hpp"
+#include "rasr/io/atomic_file.hpp"
+#include "rasr/io/csv.hpp"
+#include "rasr/io/progress.hpp"
+
+namespace rasr::fit {
+
+LabelledTable read_labelled_table(const std::filesystem::path& path, const std::vector<std::string>& head_columns) {
+  io::CsvReader csv(path);
+  const std::size_t scene_col = csv.require_column("scene_id");
+  const std::size_t range_col = csv.require_column("range_num");
+  const std::size_t heading_col = csv.require_column("heading_num");
+  const std::size_t phi_col = csv.require_column("heading_pred");
+  std::vector<std::size_t> head_cols;
+  for (const auto& name : head_columns) head_cols.push_back(csv.require_column(name));
+  LabelledTable table;
+  table.heads = head_cols.size();
+  table.head_names = head_columns;
+  std::unordered_map<std::string, std::uint32_t> scenes;
+  io::Progress progress("reading " + path.filename().string(), csv.file_size(), "bytes");
+  auto finite = [&](std::size_t col) {
+    const double v = csv.number(col);
+    if (!std::isfinite(v)) throw InputError(csv.where(col) + ": value must be finite");
+    return v;
+  };
+  while (csv.next()) {
+    const std::string scene(csv.field(scene_col));
+    auto [it, inserted] = scenes.emplace(scene, static_cast<std::uint32_t>(table.scene_names.size()));
+    if (inserted) table.scene_names.push_back(scene);
+    table.scene.push_back(it->second);
+    table.range.push_back(finite(range_col));
+    table.heading.push_back(finite(heading_col));
+    table.heading_pred.push_back(finite(phi_col));
+    for (std::size_t c : head_cols) table.candidates.push_back(finite(c));
+    if ((table.rows() & 0xffff) == 0) progress.update(csv.bytes_read());
+  }
+  progress.update(csv.file_size());
+  progress.finish();
+  if (table.rows() == 0) throw InputError(path.string() + ": no data rows");
+  return table;
+}
+
+namespace {
+
+void write_rows(const std::filesystem::path& path, std::size_t rows, const std::vector<std::string>& heads,
+                const std::function<void(std::size_t, fmt::memory_buffer&)>& row) {
+  io::AtomicFile file(path);
+  fmt::memory_buffer buf;
+  fmt::format_to(std::back_inserter(buf), "pair_id,scene_id,range_num,heading_num");
+  for (const auto& h : heads) fmt::format_to(std::back_inserter(buf), ",{}", h);
+  fmt::format_to(std::back_inserter(buf), ",heading_pred\n");
+  io::Progress progress("writing " + path.filename().string(), rows, "rows");
+  for (std::size_t i = 0; i < rows; ++i) {
+    row(i, buf);
+    if (buf.size() > (1u << 20)) {
+      file.write(buf.data(), buf.size());
+      buf.clear();
+      progress.update(i + 1);
+    }
+  }
+  file.write(buf.data(), buf.size());
+  progress.update(rows);
+  progress.finish();
+  file.commit();
+}
+
+}  // namespace
+
+void write_synthetic_csv(const std::filesystem::path& path, const SyntheticGenerator& generator) {
+  write_rows(path, generator.config().rows, default_head_names(), [&](std::size_t i, fmt::memory_buffer& buf) {
+    const SyntheticRow r = generator.row(i);
+    fmt::format_to(std::back_inserter(buf), "{},{},{},{},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f}\n", i,
+                   SyntheticGenerator::scene_name(r.scene), r.range, r.heading, r.candidates[0], r.candidates[1],
+                   r.candidates[2], r.candidates[3], r.heading_pred);
+  });
+}
+
+void write_labelled_table(const std::filesystem::path& path, const LabelledTable& table) {
+  table.validate();
+  write_rows(path, table.rows(), table.head_names, [&](std::size_t i, fmt::memory_buffer& buf) {
+    fmt::format_to(std::back_inserter(buf), "{},{},{},{}", i, table.scene_names[table.scene[i]], table.range[i],
+                   table.heading[i]);
+    for (std::size_t m = 0; m < table.heads; ++m) fmt::format_to(std::back_inserter(buf), ",{:.6f}", table.candidate(i, m));
+    fmt::format_to(std::back_inserter(buf), ",{:.6f}\n", table.heading_pred[i]);
+  });
+}
+
+void write_feature_csv(const std::filesystem::path& path, const SyntheticGenerator& generator) {
+  const std::size_t features = generator.config().feature_count;
+  if (features == 0) throw InvalidArgument("write_feature_csv: the generator has feature_count = 0");
+  io::AtomicFile file(path);
+  fmt::memory_buffer buf;
+  fmt::format_to(std::back_inserter(buf), "pair_id,scene_id,range_num,heading_num,is_valid");
+  for (std::size_t j = 0; j < features; ++j) fmt::format_to(std::back_inserter(buf), ",{}", SyntheticGenerator::feature_name(j));
+  buf.push_back('\n');
+  std::vector<float> values(features);
+  const std::size_t rows = generator.config().rows;
+  io::Progress progress("writing " + path.filename().string(), rows, "rows");
+  for (std::size_t i = 0; i < rows; ++i) {
+    const SyntheticRow r = generator.row(i);
+    const bool valid = generator.feature_row_valid(i);
+    fmt::format_to(std::back_inserter(buf), "{},{},{},{},{}", i, SyntheticGenerator::scene_name(r.scene), r.range,
+                   r.heading, valid ? "True" : "False");
+    generator.features(i, r, values.data());
+    for (float v : values) fmt::format_to(std::back_inserter(buf), ",{:.6g}", v);
+    buf.push_back('\n');
+    if (buf.size() > (1u << 20)) {
+      file.write(buf.data(), buf.size());
+      buf.clear();
+      progress.update(i + 1);
+    }
+  }
+  file.write(buf.data(), buf.size());
+  progress.update(rows);
+  progress.finish();
+  file.commit();
+}
+
+}  // namespace rasr::fit

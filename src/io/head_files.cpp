@@ -1,12 +1,21 @@
 #include "rasr/io/head_files.hpp"
 
 #include <algorithm>
+#include <chrono>
+#include <future>
+#include <iterator>
 #include <map>
+#include <memory>
 #include <set>
+#include <thread>
+#include <unordered_map>
 
 #include <fmt/format.h>
 
 #include "rasr/error.hpp"
+#include "rasr/io/atomic_file.hpp"
+#include "rasr/io/feature_table.hpp"
+#include "rasr/io/progress.hpp"
 
 namespace rasr::io {
 namespace fs = std::filesystem;
@@ -299,6 +308,141 @@ std::vector<fs::path> resolve_head_files(const fs::path& dir) {
   if (chosen.empty()) throw ConfigError(dir.string() + ": no head checkpoints (*.pt) in the models directory");
   std::sort(chosen.begin(), chosen.end());
   return chosen;
+}
+
+std::string csv_field(std::string_view text) {
+  if (text.find_first_of(",\"\r\n") == std::string_view::npos) return std::string(text);
+  std::string out = "\"";
+  for (char c : text) {
+    if (c == '"') out += '"';
+    out += c;
+  }
+  return out + "\"";
+}
+
+namespace {
+
+double seconds_since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+// How one head takes its inputs from the shared table columns.
+struct HeadInput {
+  std::vector<Index> columns;  // table column of each of the head's features
+  bool leading = false;        // columns are 0..n-1: use the table's left block directly
+};
+
+}  // namespace
+
+HeadRunReport run_heads(const std::vector<DistanceHead>& heads, const std::vector<fs::path>& features,
+                        const fs::path& out_dir, const HeadRunOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  if (heads.empty()) throw InvalidArgument("rasr::io::run_heads: no heads given");
+  if (features.empty()) throw InvalidArgument("rasr::io::run_heads: no feature files given");
+
+  // One table holding every head's features: the first head's order, then any others' extras.
+  std::vector<std::string> table_names;
+  std::unordered_map<std::string, Index> table_index;
+  std::vector<HeadInput> inputs(heads.size());
+  std::set<std::string> names;
+  for (std::size_t h = 0; h < heads.size(); ++h) {
+    if (!names.insert(heads[h].name()).second) {
+      throw InvalidArgument(fmt::format("two heads are named '{}'; both would write {}", heads[h].name(),
+                                        head_output_file(heads[h].name())));
+    }
+    for (const auto& name : heads[h].feature_names()) {
+      auto [it, added] = table_index.emplace(name, static_cast<Index>(table_names.size()));
+      if (added) table_names.push_back(name);
+      inputs[h].columns.push_back(it->second);
+    }
+    inputs[h].leading = true;
+    for (std::size_t j = 0; j < inputs[h].columns.size(); ++j) {
+      if (inputs[h].columns[j] != static_cast<Index>(j)) inputs[h].leading = false;
+    }
+  }
+  FeatureTableReader reader(features, table_names);
+  const auto& meta = reader.metadata_columns();
+
+  std::vector<std::unique_ptr<AtomicFile>> outputs;
+  std::string header;
+  for (const auto& m : meta) header += csv_field(m) + ",";
+  header += "range_pred\r\n";
+  for (const auto& head : heads) {
+    outputs.push_back(std::make_unique<AtomicFile>(out_dir / head_output_file(head.name())));
+    outputs.back()->write(header);
+  }
+
+  const unsigned threads = options.threads ? options.threads : std::max(1u, std::thread::hardware_concurrency());
+  const std::size_t eval_block = std::max<std::size_t>(1, options.block_rows);
+  const std::size_t chunk = eval_block * threads;
+  HeadRunReport report;
+  double read_seconds = 0;
+  auto read_next = [&](FeatureBlock& block) {
+    const auto t0 = std::chrono::steady_clock::now();
+    std::size_t want = chunk;
+    if (options.limit) {
+      const std::uint64_t left = options.limit - std::min(options.limit, reader.rows_read());
+      want = static_cast<std::size_t>(std::min<std::uint64_t>(want, left));
+    }
+    const bool got = want > 0 && reader.read(want, block);
+    read_seconds += seconds_since(t0);
+    return got;
+  };
+
+  std::unique_ptr<Progress> progress;
+  FeatureBlock current, next;
+  Matrix<float> gathered;
+  Vector<float> pred;
+  std::string text;
+  bool have = read_next(current);
+  while (have) {
+    if (!progress && options.progress) {
+      // Rows are estimated from the bytes the first block took.
+      const double per_row = static_cast<double>(reader.bytes_read()) / std::max<double>(1, static_cast<double>(reader.rows_read()));
+      std::uint64_t total = static_cast<std::uint64_t>(static_cast<double>(reader.total_bytes()) / per_row + 0.5);
+      if (options.limit) total = std::min(total, options.limit);
+      progress = std::make_unique<Progress>("rasr-heads", total, "rows");
+    }
+    // Parse the next block while this one is evaluated.
+    std::future<bool> ahead;
+    if (threads >= 2) ahead = std::async(std::launch::async, [&] { return read_next(next); });
+
+    const auto t0 = std::chrono::steady_clock::now();
+    const Index rows = current.rows();
+    pred.resize(rows);
+    for (std::size_t h = 0; h < heads.size(); ++h) {
+      const Index n = heads[h].input_dim();
+      if (inputs[h].leading) {
+        heads[h].predict(current.values.leftCols(n), pred.data(), threads, static_cast<Index>(eval_block));
+      } else {
+        gathered = current.values(Eigen::all, inputs[h].columns);
+        heads[h].predict(gathered, pred.data(), threads, static_cast<Index>(eval_block));
+      }
+      text.clear();
+      for (Index r = 0; r < rows; ++r) {
+        for (std::size_t m = 0; m < meta.size(); ++m) {
+          text += csv_field(current.meta(r, m));
+          text += ',';
+        }
+        fmt::format_to(std::back_inserter(text), "{:.6f}\r\n", static_cast<double>(pred[r]));
+      }
+      outputs[h]->write(text);
+    }
+    report.eval_seconds += seconds_since(t0);
+    report.rows += static_cast<std::uint64_t>(rows);
+    if (progress) progress->update(report.rows);
+
+    have = threads >= 2 ? ahead.get() : read_next(next);
+    std::swap(current, next);
+  }
+  for (auto& out : outputs) {
+    out->commit();
+    report.outputs.push_back(out->target());
+  }
+  if (progress) progress->finish();
+  report.read_seconds = read_seconds;
+  report.seconds = seconds_since(start);
+  return report;
 }
 
 }  // namespace rasr::io

@@ -3,8 +3,10 @@
 // public MLP) turned into rasr::heads::DistanceHead evaluators. The family is recognised from
 // the state-dict keys as the reference does, and every size is read from the weights; a missing
 // or misshapen tensor is a rasr::ConfigError naming the file and the key path.
+#include <cstdint>
 #include <filesystem>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "rasr/heads.hpp"
@@ -34,5 +36,31 @@ std::string head_output_file(const std::string& name);
 // The head checkpoints of a models directory: its distance_head_*.pt files, or when there are
 // none all *.pt files, sorted by name. Throws rasr::ConfigError when it holds neither.
 std::vector<std::filesystem::path> resolve_head_files(const std::filesystem::path& dir);
+
+// Running heads over feature CSVs into distance_head_<name>.csv files (metadata columns kept,
+// range_pred %.6f, CRLF line ends as Python's csv module writes them): what rasr-calibrate reads.
+struct HeadRunOptions {
+  unsigned threads = 0;          // evaluation threads (0: one per core); >= 2 also parses ahead
+  std::size_t block_rows = 1024; // rows per block (one block per thread at a time)
+  std::uint64_t limit = 0;       // stop after this many rows (0: all)
+  bool progress = true;          // rate/ETA on stderr
+};
+
+struct HeadRunReport {
+  std::uint64_t rows = 0;
+  double seconds = 0;       // wall time, reading to committed outputs
+  double read_seconds = 0;  // spent reading/parsing CSV (overlaps evaluation when threads >= 2)
+  double eval_seconds = 0;  // spent evaluating heads and formatting their rows
+  std::vector<std::filesystem::path> outputs;
+};
+
+// Streams `features` (read as one table, in order) through every head, writing
+// out_dir/distance_head_<name>.csv for each. Outputs appear only when all rows succeeded.
+HeadRunReport run_heads(const std::vector<DistanceHead>& heads,
+                        const std::vector<std::filesystem::path>& features,
+                        const std::filesystem::path& out_dir, const HeadRunOptions& options = {});
+
+// One output field as Python's csv writer (QUOTE_MINIMAL) writes it.
+std::string csv_field(std::string_view text);
 
 }  // namespace rasr::io

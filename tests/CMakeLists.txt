@@ -4,6 +4,8 @@ target_link_libraries(rasr_catch_main PUBLIC Catch2::Catch2)
 
 rasr_add_test(checkpoint LIBS rasr::io)
 rasr_add_test(heads LIBS rasr::io Threads::Threads)
+rasr_add_test(heads_tool LIBS rasr::io)
+add_dependencies(test_heads_tool rasr-heads)
 rasr_add_test(descriptor LIBS rasr::io Threads::Threads)
 rasr_add_test(stacker)
 rasr_add_test(calibrator)

@@ -39,18 +39,14 @@ Scalar candidate_mean(Span<Scalar> c) noexcept {
 template <class Scalar>
 Scalar candidate_spread(Span<Scalar> c) noexcept {
   const Scalar mean = candidate_mean(c);
-  Scalar squares[16];
-  std::vector<Scalar> heap;
-  Scalar* sq = squares;
-  if (c.size() > 16) {
-    heap.resize(c.size());
-    sq = heap.data();
+  // Squares summed left to right, as numpy.std does for short rows.
+  Scalar d = c[0] - mean;
+  Scalar total = d * d;
+  for (std::size_t i = 1; i < c.size(); ++i) {
+    d = c[i] - mean;
+    total += d * d;
   }
-  for (std::size_t i = 0; i < c.size(); ++i) {
-    const Scalar d = c[i] - mean;
-    sq[i] = d * d;
-  }
-  return std::sqrt(detail::numpy_sum(sq, c.size()) / static_cast<Scalar>(c.size()));
+  return std::sqrt(total / static_cast<Scalar>(c.size()));
 }
 
 // Median of the candidates, as numpy.median (mean of the two middle values for even counts).

@@ -1,10 +1,16 @@
 #include "rasr/io/calibrate_files.hpp"
 
-#include <fmt/compile.h>
 #include <fmt/format.h>
 #include <zip.h>
 
+#include <algorithm>
 #include <array>
+#include <atomic>
+#include <condition_variable>
+#include <deque>
+#include <mutex>
+#include <thread>
+#include <unistd.h>
 #include <chrono>
 #include <memory>
 #include <string_view>
@@ -12,6 +18,7 @@
 #include "rasr/error.hpp"
 #include "rasr/io/atomic_file.hpp"
 #include "rasr/io/csv.hpp"
+#include "rasr/io/format.hpp"
 #include "rasr/io/progress.hpp"
 
 namespace rasr::io {
@@ -95,39 +102,137 @@ void flush_if_large(fmt::memory_buffer& buffer, AtomicFile& file) {
 
 std::string format_result_line(double heading_deg, double distance_m) {
   char text[64];
-  const char* end = fmt::format_to(text, FMT_COMPILE("{:.9f}"), distance_m);
-  const double distance = reparse(text, end);
-  end = fmt::format_to(text, FMT_COMPILE("{:.6f}"), heading_deg);
-  const double heading = reparse(text, end);
-  return fmt::format(FMT_COMPILE("{:.6f} {:.6f}"), heading, distance);
+  const double distance = reparse(text, format_fixed(text, distance_m, 9));
+  const double heading = reparse(text, format_fixed(text, heading_deg, 6));
+  std::string line(text, format_fixed(text, heading, 6));
+  line.push_back(' ');
+  line.append(text, format_fixed(text, distance, 6));
+  return line;
 }
 
-void write_single_file_zip(const fs::path& zip_path, const fs::path& file, const std::string& entry_name) {
-  fs::path temporary = zip_path;
-  temporary += ".tmp.zip";
-  std::error_code ec;
-  fs::remove(temporary, ec);
+namespace {
+
+// One block of rows handed from the head reader to the heading/result writer.
+struct Block {
+  std::size_t first_row = 0;
+  std::vector<double> distance;  // as written in distance_col.csv (%.9f, parsed back)
+  std::vector<char> self_pair;
+  std::string ids;               // the identity fields of each row, '\0'-separated
+  bool last = false;
+};
+
+constexpr std::size_t kBlockRows = 16384;
+
+// A small bounded queue between the pipeline's threads; close() wakes everyone (used on errors).
+template <class T>
+class Channel {
+ public:
+  explicit Channel(std::size_t capacity) : capacity_(capacity) {}
+  bool push(T item) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    not_full_.wait(lock, [&] { return closed_ || items_.size() < capacity_; });
+    if (closed_) return false;
+    items_.push_back(std::move(item));
+    not_empty_.notify_one();
+    return true;
+  }
+  bool pop(T& item) {
+    std::unique_lock<std::mutex> lock(mutex_);
+    not_empty_.wait(lock, [&] { return closed_ || !items_.empty(); });
+    if (items_.empty()) return false;
+    item = std::move(items_.front());
+    items_.pop_front();
+    not_full_.notify_one();
+    return true;
+  }
+  // No more items; pops drain what is queued, then fail.
+  void finish() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    finished_ = true;
+    closed_ = true;
+    not_empty_.notify_all();
+    not_full_.notify_all();
+  }
+  // Abandon: drop queued items too.
+  void abort() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    closed_ = true;
+    items_.clear();
+    not_empty_.notify_all();
+    not_full_.notify_all();
+  }
+
+ private:
+  std::mutex mutex_;
+  std::condition_variable not_empty_, not_full_;
+  std::deque<T> items_;
+  std::size_t capacity_;
+  bool closed_ = false, finished_ = false;
+};
+
+// Feeds result.txt's bytes to libzip while they are produced, so deflate runs on its own thread.
+struct ZipFeed {
+  Channel<std::string> chunks{64};
+  std::string current;
+  std::size_t offset = 0;
+  std::atomic<bool> failed{false};
+
+  static zip_int64_t callback(void* user, void* data, zip_uint64_t length, zip_source_cmd_t command) {
+    auto* self = static_cast<ZipFeed*>(user);
+    switch (command) {
+      case ZIP_SOURCE_OPEN:
+      case ZIP_SOURCE_CLOSE:
+      case ZIP_SOURCE_FREE:
+        return 0;
+      case ZIP_SOURCE_STAT: {
+        auto* st = static_cast<zip_stat_t*>(data);
+        zip_stat_init(st);
+        return sizeof(zip_stat_t);
+      }
+      case ZIP_SOURCE_ERROR: {
+        auto* codes = static_cast<int*>(data);
+        codes[0] = ZIP_ER_READ;
+        codes[1] = 0;
+        return 2 * sizeof(int);
+      }
+      case ZIP_SOURCE_SUPPORTS:
+        return zip_source_make_command_bitmap(ZIP_SOURCE_OPEN, ZIP_SOURCE_READ, ZIP_SOURCE_CLOSE, ZIP_SOURCE_STAT,
+                                              ZIP_SOURCE_ERROR, ZIP_SOURCE_FREE, -1);
+      case ZIP_SOURCE_READ: {
+        while (self->offset == self->current.size()) {
+          self->current.clear();
+          self->offset = 0;
+          if (!self->chunks.pop(self->current)) return self->failed ? -1 : 0;
+        }
+        const std::size_t n = std::min<std::size_t>(length, self->current.size() - self->offset);
+        std::memcpy(data, self->current.data() + self->offset, n);
+        self->offset += n;
+        return static_cast<zip_int64_t>(n);
+      }
+      default:
+        return -1;
+    }
+  }
+};
+
+zip_t* open_zip(const fs::path& path) {
   int error = 0;
-  zip_t* archive = zip_open(temporary.c_str(), ZIP_CREATE | ZIP_TRUNCATE, &error);
+  zip_t* archive = zip_open(path.c_str(), ZIP_CREATE | ZIP_TRUNCATE, &error);
   if (!archive) {
     zip_error_t ze;
     zip_error_init_with_code(&ze, error);
     const std::string message = zip_error_strerror(&ze);
     zip_error_fini(&ze);
-    throw Error(fmt::format("{}: cannot create zip: {}", temporary.string(), message));
+    throw Error(fmt::format("{}: cannot create zip: {}", path.string(), message));
   }
-  auto fail = [&](const std::string& what) {
-    const std::string message = fmt::format("{}: {}: {}", zip_path.string(), what, zip_strerror(archive));
-    zip_discard(archive);
-    fs::remove(temporary, ec);
-    throw Error(message);
-  };
-  zip_source_t* source = zip_source_file(archive, file.c_str(), 0, -1);
-  if (!source) fail("cannot read " + file.string());
+  return archive;
+}
+
+void add_zip_entry(zip_t* archive, zip_source_t* source, const std::string& entry_name, const fs::path& zip_path) {
   const zip_int64_t index = zip_file_add(archive, entry_name.c_str(), source, ZIP_FL_OVERWRITE | ZIP_FL_ENC_UTF_8);
   if (index < 0) {
     zip_source_free(source);
-    fail("cannot add " + entry_name);
+    throw Error(fmt::format("{}: cannot add {}: {}", zip_path.string(), entry_name, zip_strerror(archive)));
   }
   std::tm when{};
   when.tm_year = kZipYear - 1900;
@@ -139,13 +244,16 @@ void write_single_file_zip(const fs::path& zip_path, const fs::path& file, const
   when.tm_isdst = -1;
   zip_file_set_mtime(archive, static_cast<zip_uint64_t>(index), std::mktime(&when), 0);
   zip_set_file_compression(archive, static_cast<zip_uint64_t>(index), ZIP_CM_DEFLATE, 6);
-  if (zip_close(archive) != 0) fail("cannot write archive");
-  fs::rename(temporary, zip_path, ec);
-  if (ec) {
-    fs::remove(temporary, ec);
-    throw Error(fmt::format("{}: cannot rename from {}", zip_path.string(), temporary.string()));
-  }
 }
+
+std::string_view next_id(const std::string& ids, std::size_t& pos) {
+  const std::size_t end = ids.find('\0', pos);
+  const std::string_view id(ids.data() + pos, end - pos);
+  pos = end + 1;
+  return id;
+}
+
+}  // namespace
 
 CalibrateFilesReport calibrate_files(const Calibration& calibration, const CalibrateFilesOptions& options) {
   const auto start = std::chrono::steady_clock::now();
@@ -165,118 +273,220 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
   AtomicFile distance_file(report.distance_csv);
   AtomicFile heading_file(report.heading_csv);
   AtomicFile result_file(report.result_txt);
+  fs::path zip_temporary = report.result_zip;
+  zip_temporary += fmt::format(".tmp.{}", static_cast<long>(::getpid()));
 
-  const Input& base = *inputs[0];
-  fmt::memory_buffer distance_out, heading_out, result_out;
-  append_header(distance_out, base, "range_pred");
-  append_header(heading_out, heading_input, options.heading_column);
+  // Three stages run concurrently: (1) this thread reads the head CSVs, stacks and calibrates the
+  // distances and writes distance_col.csv; (2) a writer reads the heading CSV, checks alignment
+  // and writes heading_col.csv and result.txt; (3) libzip deflates result.txt as it grows.
+  Channel<Block> blocks(4);
+  ZipFeed feed;
+  zip_t* archive = nullptr;
+  std::exception_ptr writer_error, zip_error;
+  std::atomic<bool> failed{false};
+  std::thread zip_thread;
+  if (options.write_zip) {
+    archive = open_zip(zip_temporary);
+    zip_source_t* source = zip_source_function(archive, &ZipFeed::callback, &feed);
+    add_zip_entry(archive, source, "result.txt", report.result_zip);
+    zip_thread = std::thread([&] {
+      if (zip_close(archive) != 0) {
+        zip_error = std::make_exception_ptr(
+            Error(fmt::format("{}: cannot write archive: {}", report.result_zip.string(), zip_strerror(archive))));
+        zip_discard(archive);
+        failed = true;
+      }
+    });
+  }
 
-  Progress progress("rasr-calibrate", options.expected_rows.value_or(0), "rows");
-  std::vector<double> candidates(heads);
-  std::size_t row = 0;
-  char text[64];
-  for (;;) {
-    std::size_t ended = 0;
-    for (auto& input : inputs) ended += input->reader.next() ? 0 : 1;
-    const bool heading_ended = !heading_input.reader.next();
-    if (ended == heads && heading_ended) break;
-    if (ended != 0) {
-      throw InputError(fmt::format("head CSV row count mismatch near row {}: {} of the {} head files end there (first: {})", row,
-                                   ended, heads, options.head_csvs[0].string()));
-    }
-    if (heading_ended) {
-      throw InputError(fmt::format("heading/distance row mismatch: {} ends after {} rows, the head CSVs go on",
-                                   options.heading_csv.string(), row));
-    }
-    // Aligned rows must name the same pair.
-    for (std::size_t h = 1; h < heads; ++h) {
-      for (std::size_t k = 0; k < kIdentityColumns; ++k) {
-        if (inputs[h]->meta_field(k) != base.meta_field(k)) {
-          throw InputError(fmt::format("metadata mismatch at row {}: {} = '{}' in {} but '{}' in {}", row, kMetadataColumns[k],
-                                       base.meta_field(k), options.head_csvs[0].string(), inputs[h]->meta_field(k),
-                                       options.head_csvs[h].string()));
+  std::size_t heading_rows = 0;
+  std::thread writer([&] {
+    try {
+      fmt::memory_buffer heading_out, result_out;
+      append_header(heading_out, heading_input, options.heading_column);
+      char text[64];
+      Block block;
+      while (blocks.pop(block)) {
+        std::size_t id_pos = 0;
+        for (std::size_t i = 0; i < block.distance.size(); ++i) {
+          const std::size_t row = block.first_row + i;
+          if (!heading_input.reader.next()) {
+            throw InputError(fmt::format("heading/distance row mismatch: {} ends after {} rows, the head CSVs go on",
+                                         options.heading_csv.string(), row));
+          }
+          for (std::size_t k = 0; k < kIdentityColumns; ++k) {
+            const std::string_view id = next_id(block.ids, id_pos);
+            if (heading_input.has(k) && !id.empty() && id != heading_input.meta_field(k)) {
+              throw InputError(fmt::format("metadata mismatch at row {}: {} = '{}' in the head CSVs but '{}' in {}", row,
+                                           kMetadataColumns[k], id, heading_input.meta_field(k),
+                                           options.heading_csv.string()));
+            }
+          }
+          const double heading = calibration.heading(heading_input.reader.number(heading_input.value));
+          if (!std::isfinite(heading)) {
+            throw InputError(fmt::format("{}: heading is not finite", heading_input.reader.where(heading_input.value)));
+          }
+          append_metadata(heading_out, heading_input);
+          const char* heading_end = format_fixed(text, heading, 6);
+          heading_out.append(text, heading_end);
+          heading_out.append(std::string_view("\r\n"));
+          if (block.self_pair[i] || heading_input.self_pair()) {
+            result_out.append(std::string_view("0.000000 0.000000\n"));
+            ++report.self_pairs;
+          } else {
+            // heading_col.csv holds %.6f already, so its text is the result's heading field.
+            result_out.append(text, heading_end);
+            result_out.push_back(' ');
+            result_out.append(text, format_fixed(text, block.distance[i], 6));
+            result_out.push_back('\n');
+          }
+        }
+        heading_rows = block.first_row + block.distance.size();
+        flush_if_large(heading_out, heading_file);
+        if (result_out.size() >= (std::size_t{1} << 20) || block.last) {
+          result_file.write(result_out.data(), result_out.size());
+          if (archive) feed.chunks.push(std::string(result_out.data(), result_out.size()));
+          result_out.clear();
+        }
+        if (block.last && heading_input.reader.next()) {
+          throw InputError(fmt::format("heading/distance row mismatch: {} has more rows than the {} in the head CSVs",
+                                       options.heading_csv.string(), heading_rows));
         }
       }
-    }
-    for (std::size_t k = 0; k < kIdentityColumns; ++k) {
-      if (base.has(k) && heading_input.has(k) && base.meta_field(k) != heading_input.meta_field(k)) {
-        throw InputError(fmt::format("metadata mismatch at row {}: {} = '{}' in the head CSVs but '{}' in {}", row,
-                                     kMetadataColumns[k], base.meta_field(k), heading_input.meta_field(k),
-                                     options.heading_csv.string()));
-      }
-    }
-    for (std::size_t h = 0; h < heads; ++h) candidates[h] = inputs[h]->reader.number(inputs[h]->value);
-    const double phi = heading_input.reader.number(heading_input.value);
-    const double distance = calibration.distance(Span<double>(candidates));
-    const double heading = calibration.heading(phi);
-    if (!std::isfinite(distance)) {
-      throw InputError(fmt::format("{}: the candidates give a non-finite distance", base.reader.where()));
-    }
-    if (!std::isfinite(heading)) {
-      throw InputError(fmt::format("{}: heading is not finite", heading_input.reader.where(heading_input.value)));
-    }
-
-    append_metadata(distance_out, base);
-    const char* distance_end = fmt::format_to(text, FMT_COMPILE("{:.9f}"), distance);
-    distance_out.append(text, distance_end);
-    distance_out.append(std::string_view("\r\n"));
-    const double distance_written = reparse(text, distance_end);
-
-    append_metadata(heading_out, heading_input);
-    const char* heading_end = fmt::format_to(text, FMT_COMPILE("{:.6f}"), heading);
-    heading_out.append(text, heading_end);
-    heading_out.append(std::string_view("\r\n"));
-    const double heading_written = reparse(text, heading_end);
-
-    if (base.self_pair() || heading_input.self_pair()) {
-      result_out.append(std::string_view("0.000000 0.000000\n"));
-      ++report.self_pairs;
-    } else {
-      fmt::format_to(std::back_inserter(result_out), FMT_COMPILE("{:.6f} {:.6f}\n"), heading_written, distance_written);
-    }
-    ++row;
-    flush_if_large(distance_out, distance_file);
-    flush_if_large(heading_out, heading_file);
-    flush_if_large(result_out, result_file);
-    if ((row & 0xFFFF) == 0 && options.progress) progress.update(row);
-  }
-  if (options.expected_rows && row != *options.expected_rows) {
-    throw InputError(fmt::format("row count mismatch: {} has {} rows, expected {}", options.head_csvs[0].string(), row,
-                                 *options.expected_rows));
-  }
-  distance_file.write(distance_out.data(), distance_out.size());
-  heading_file.write(heading_out.data(), heading_out.size());
-  result_file.write(result_out.data(), result_out.size());
-  report.rows = row;
-
-  // Close everything under temporary names first: a failure anywhere leaves no new output.
-  if (options.write_zip) {
-    std::fflush(result_file.stream());
-    fs::path zip_temporary = report.result_zip;
-    zip_temporary += ".tmp.pending";
-    write_single_file_zip(zip_temporary, result_file.temporary(), "result.txt");
-    std::error_code ec;
-    try {
-      distance_file.commit();
-      heading_file.commit();
-      result_file.commit();
+      heading_file.write(heading_out.data(), heading_out.size());
+      result_file.write(result_out.data(), result_out.size());
+      if (archive && result_out.size()) feed.chunks.push(std::string(result_out.data(), result_out.size()));
     } catch (...) {
-      fs::remove(zip_temporary, ec);
-      throw;
+      writer_error = std::current_exception();
+      failed = true;
+      blocks.abort();
     }
-    fs::rename(zip_temporary, report.result_zip, ec);
-    if (ec) throw Error(fmt::format("{}: cannot rename from {}", report.result_zip.string(), zip_temporary.string()));
-  } else {
+    feed.failed = failed.load();
+    feed.chunks.finish();
+  });
+
+  auto stop_pipeline = [&] {
+    blocks.abort();
+    feed.failed = true;
+    feed.chunks.abort();
+    if (writer.joinable()) writer.join();
+    if (zip_thread.joinable()) zip_thread.join();
+    std::error_code ec;
+    fs::remove(zip_temporary, ec);
+  };
+
+  try {
+    const Input& base = *inputs[0];
+    fmt::memory_buffer distance_out;
+    append_header(distance_out, base, "range_pred");
+    Progress progress("rasr-calibrate", options.expected_rows.value_or(0), "rows");
+    std::vector<double> candidates(heads);
+    std::size_t row = 0;
+    char text[64];
+    Block block;
+    block.first_row = 0;
+    for (;;) {
+      if (failed) break;
+      std::size_t ended = 0;
+      for (auto& input : inputs) ended += input->reader.next() ? 0 : 1;
+      if (ended == heads) break;
+      if (ended != 0) {
+        throw InputError(fmt::format("head CSV row count mismatch near row {}: {} of the {} head files end there (first: {})",
+                                     row, ended, heads, options.head_csvs[0].string()));
+      }
+      // Aligned rows must name the same pair.
+      for (std::size_t h = 1; h < heads; ++h) {
+        for (std::size_t k = 0; k < kIdentityColumns; ++k) {
+          if (inputs[h]->meta_field(k) != base.meta_field(k)) {
+            throw InputError(fmt::format("metadata mismatch at row {}: {} = '{}' in {} but '{}' in {}", row,
+                                         kMetadataColumns[k], base.meta_field(k), options.head_csvs[0].string(),
+                                         inputs[h]->meta_field(k), options.head_csvs[h].string()));
+          }
+        }
+      }
+      for (std::size_t h = 0; h < heads; ++h) candidates[h] = inputs[h]->reader.number(inputs[h]->value);
+      const double distance = calibration.distance(Span<double>(candidates));
+      if (!std::isfinite(distance)) {
+        throw InputError(fmt::format("{}: the candidates give a non-finite distance", base.reader.where()));
+      }
+      append_metadata(distance_out, base);
+      const char* distance_end = format_fixed(text, distance, 9);
+      distance_out.append(text, distance_end);
+      distance_out.append(std::string_view("\r\n"));
+      block.distance.push_back(reparse(text, distance_end));
+      block.self_pair.push_back(base.self_pair() ? 1 : 0);
+      for (std::size_t k = 0; k < kIdentityColumns; ++k) {
+        const std::string_view id = base.meta_field(k);
+        block.ids.append(id.data(), id.size());
+        block.ids.push_back('\0');
+      }
+      ++row;
+      if (block.distance.size() == kBlockRows) {
+        const std::size_t next_first = row;
+        if (!blocks.push(std::move(block))) break;
+        block = Block{};
+        block.first_row = next_first;
+      }
+      flush_if_large(distance_out, distance_file);
+      if ((row & 0xFFFF) == 0 && options.progress) progress.update(row);
+    }
+    if (!failed) {
+      block.last = true;
+      blocks.push(std::move(block));
+    }
+    blocks.finish();
+    writer.join();
+    if (zip_thread.joinable()) zip_thread.join();
+    if (writer_error) std::rethrow_exception(writer_error);
+    if (zip_error) std::rethrow_exception(zip_error);
+    if (options.expected_rows && row != *options.expected_rows) {
+      throw InputError(fmt::format("row count mismatch: {} has {} rows, expected {}", options.head_csvs[0].string(), row,
+                                   *options.expected_rows));
+    }
+    distance_file.write(distance_out.data(), distance_out.size());
+    report.rows = row;
+    // Everything is complete under temporary names; only now do the outputs appear.
     distance_file.commit();
     heading_file.commit();
     result_file.commit();
-  }
-  if (options.progress) {
-    progress.update(row);
-    progress.finish();
+    if (archive) {
+      std::error_code ec;
+      fs::rename(zip_temporary, report.result_zip, ec);
+      if (ec) throw Error(fmt::format("{}: cannot rename from {}", report.result_zip.string(), zip_temporary.string()));
+    }
+    if (options.progress) {
+      progress.update(row);
+      progress.finish();
+    }
+  } catch (...) {
+    stop_pipeline();
+    if (writer_error) std::rethrow_exception(writer_error);
+    throw;
   }
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return report;
+}
+
+void write_single_file_zip(const fs::path& zip_path, const fs::path& file, const std::string& entry_name) {
+  fs::path temporary = zip_path;
+  temporary += fmt::format(".tmp.{}", static_cast<long>(::getpid()));
+  std::error_code ec;
+  zip_t* archive = open_zip(temporary);
+  try {
+    zip_source_t* source = zip_source_file(archive, file.c_str(), 0, -1);
+    if (!source) throw Error(fmt::format("{}: cannot read {}: {}", zip_path.string(), file.string(), zip_strerror(archive)));
+    add_zip_entry(archive, source, entry_name, zip_path);
+    if (zip_close(archive) != 0) throw Error(fmt::format("{}: cannot write archive: {}", zip_path.string(), zip_strerror(archive)));
+  } catch (...) {
+    zip_discard(archive);
+    fs::remove(temporary, ec);
+    throw;
+  }
+  fs::rename(temporary, zip_path, ec);
+  if (ec) {
+    fs::remove(temporary, ec);
+    throw Error(fmt::format("{}: cannot rename from {}", zip_path.string(), temporary.string()));
+  }
 }
 
 }  // namespace rasr::io

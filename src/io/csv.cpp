@@ -108,7 +108,9 @@ struct CsvReader::State {
         if (nl) {
           const std::size_t pos = static_cast<const char*>(nl) - base;
           const std::string_view candidate(base + begin, pos - begin);
-          if (std::count(candidate.begin(), candidate.end(), '"') % 2 == 0) {
+          // Most lines have no quotes at all; only those need the quote-aware checks.
+          if (std::memchr(candidate.data(), '"', candidate.size()) == nullptr ||
+              std::count(candidate.begin(), candidate.end(), '"') % 2 == 0) {
             ++line;
             consumed += pos + 1 - begin;
             split(candidate);
@@ -136,17 +138,19 @@ struct CsvReader::State {
   void split(std::string_view record) {
     if (!record.empty() && record.back() == '\r') record.remove_suffix(1);
     fields.clear();
-    if (record.find('"') == std::string_view::npos) {
-      std::size_t start = 0;
-      for (;;) {
-        const std::size_t comma = record.find(',', start);
-        if (comma == std::string_view::npos) {
-          fields.push_back(record.substr(start));
-          return;
+    if (std::memchr(record.data(), '"', record.size()) == nullptr) {
+      // One pass over the bytes beats a search call per (short) field.
+      const char* p = record.data();
+      const char* const stop = p + record.size();
+      const char* field_start = p;
+      for (; p != stop; ++p) {
+        if (*p == ',') {
+          fields.emplace_back(field_start, static_cast<std::size_t>(p - field_start));
+          field_start = p + 1;
         }
-        fields.push_back(record.substr(start, comma - start));
-        start = comma + 1;
       }
+      fields.emplace_back(field_start, static_cast<std::size_t>(stop - field_start));
+      return;
     }
     // Quoted fields: unquote into `unquoted`, then point views at it.
     unquoted.clear();

@@ -1,0 +1,56 @@
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <random>
+#include <string>
+
+#include "rasr/io/format.hpp"
+
+namespace {
+std::string fixed(double v, int p) {
+  char buf[512];
+  char* end = rasr::io::format_fixed(buf, v, p);
+  return std::string(buf, end);
+}
+std::string printf_fixed(double v, int p) {
+  char buf[512];
+  std::snprintf(buf, sizeof buf, "%.*f", p, v);
+  return buf;
+}
+}  // namespace
+
+TEST_CASE("format_fixed: exact values and ties") {
+  CHECK(fixed(92.5, 9) == "92.500000000");
+  CHECK(fixed(-180.0, 6) == "-180.000000");
+  CHECK(fixed(0.0, 6) == "0.000000");
+  CHECK(fixed(-0.0, 6) == "-0.000000");  // like printf and Python
+  CHECK(fixed(2.5, 0) == "2");           // exact tie: half to even
+  CHECK(fixed(3.5, 0) == "4");
+  CHECK(fixed(0.125, 2) == "0.12");
+  CHECK(fixed(0.375, 2) == "0.38");
+  CHECK(fixed(1e-320, 9) == "0.000000000");  // subnormal
+  CHECK(fixed(1e30, 3) == printf_fixed(1e30, 3));
+  CHECK(fixed(INFINITY, 6) == printf_fixed(INFINITY, 6));
+}
+
+TEST_CASE("format_fixed agrees with printf on random doubles") {
+  std::mt19937_64 rng(7);
+  std::size_t mismatches = 0;
+  for (int i = 0; i < 200000; ++i) {
+    double v;
+    if (i % 3 == 0) {
+      const std::uint64_t bits = rng();
+      std::memcpy(&v, &bits, sizeof v);
+      if (!std::isfinite(v) || std::abs(v) > 1e60) continue;
+    } else if (i % 3 == 1) {
+      v = std::ldexp(static_cast<double>(rng() >> 11), -static_cast<int>(rng() % 64)) * ((rng() & 1) ? -1.0 : 1.0);
+    } else {
+      v = static_cast<double>(static_cast<long>(rng() % 2000000) - 1000000) * 0.0000005;
+    }
+    const int p = static_cast<int>(rng() % 18);
+    if (fixed(v, p) != printf_fixed(v, p) && mismatches++ < 5) FAIL_CHECK(v << " p=" << p << ": " << fixed(v, p));
+  }
+  CHECK(mismatches == 0);
+}

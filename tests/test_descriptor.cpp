@@ -103,13 +103,14 @@ TEST_CASE("descriptor names: 422 unique columns in the fixtures' order", "[descr
 }
 
 TEST_CASE("descriptor matches the reference on the fixture pairs", "[descriptor]") {
-  for (const std::string pair : {"pair_48x64", "pair_96x128"}) {
+  rd::Workspace reused;  // carried across pairs of different sizes
+  for (const std::string pair : {"pair_96x128", "pair_48x64"}) {
     const Outputs o = read_outputs(kData / "descriptor", pair + ".");
     const Expected e = read_expected(kData / "descriptor" / (pair + ".expected.csv"));
     const rd::Descriptor one = rd::compute(maps_of(o), {1});
     check_against(one, e, pair);
     // Threads change the schedule only, never a bit of the result.
-    const rd::Descriptor two = rd::compute(maps_of(o), {3});
+    const rd::Descriptor two = rd::compute(maps_of(o), {3}, reused);
     for (std::size_t i = 0; i < rd::kFeatureCount; ++i) {
       INFO(pair << " " << rd::feature_names()[i]);
       CHECK((std::isnan(one[i]) ? std::isnan(two[i]) : one[i] == two[i]));
@@ -186,7 +187,7 @@ TEST_CASE("percentiles use NumPy's linear method", "[descriptor]") {
 
 TEST_CASE("radix selection equals sorting", "[descriptor]") {
   std::mt19937 rng(42);
-  rd::detail::Workspace ws;
+  rd::detail::SeriesScratch ws;
   auto check = [&](std::vector<float> v, const char* what) {
     std::vector<float> sorted = v;
     std::sort(sorted.begin(), sorted.end());

@@ -255,64 +255,70 @@ inline float key_float(std::uint32_t k) noexcept {
 namespace detail {
 
 // Per-thread buffers of the selection, kept between series so nothing is reallocated.
-struct Workspace {
+struct SeriesScratch {
   std::vector<float> values;           // the finite values of the current series
   std::vector<std::uint32_t> counts;   // 65536 bins, all zero between uses
   std::vector<std::uint8_t> slot;      // bin -> target slot, 0xff between uses
   std::vector<std::uint16_t> low;      // low key halves of the target bins
   std::vector<std::uint32_t> counts2;  // 65536 bins for a crowded target bin, zero between uses
 
-  Workspace() : counts(65536, 0), slot(65536, 0xff), counts2(65536, 0) {}
+  SeriesScratch() : counts(65536, 0), slot(65536, 0xff), counts2(65536, 0) {}
 };
 
 // Exact order statistics of v[0..n) (finite, n >= 1) at `ranks` (ascending, < n), written to
 // `out`: a histogram of the upper 16 key bits locates each rank's bin, one more pass collects the
 // lower 16 bits of the few target bins, which are then ranked directly.
 inline void select_ranks(const float* v, std::size_t n, const std::size_t* ranks,
-                         std::size_t count, float* out, Workspace& ws) {
+                         std::size_t count, float* out, SeriesScratch& ws) {
   if (n <= 256) {  // tiny series: a sort is cheaper than the histograms
     std::vector<float> sorted(v, v + n);
     std::sort(sorted.begin(), sorted.end());
     for (std::size_t i = 0; i < count; ++i) out[i] = sorted[ranks[i]];
     return;
   }
-  std::uint32_t* hist = ws.counts.data();
-  std::uint32_t kmin = 0xffffffffu, kmax = 0;
-  for (std::size_t i = 0; i < n; ++i) {
-    const std::uint32_t k = float_key(v[i]);
-    ++hist[k >> 16];
-    kmin = std::min(kmin, k);
-    kmax = std::max(kmax, k);
-  }
-  const std::uint32_t bin_lo = kmin >> 16, bin_hi = kmax >> 16;
-
-  // Locate each rank: its bin, and its rank inside the bin.
   constexpr std::size_t kMaxTargets = 32;
   if (count > kMaxTargets) throw InvalidArgument("rasr::descriptor: too many order statistics");
+  std::uint32_t* hist = ws.counts.data();
+  for (std::size_t i = 0; i < n; ++i) ++hist[float_key(v[i]) >> 16];
+
+  // Locate each rank: its bin, and its rank inside the bin. Blocks of 64 bins are summed first
+  // (vectorised) and skipped whole when no rank falls in them; every block is cleared on the way.
   std::uint32_t target_bin[kMaxTargets];
   std::size_t rank_in_bin[kMaxTargets], rank_slot[kMaxTargets];
   std::size_t slot_size[kMaxTargets], slot_offset[kMaxTargets];
   std::size_t slots = 0;
   {
+    constexpr std::uint32_t kBins = 64;
     std::size_t below = 0, r = 0;
-    for (std::uint32_t b = bin_lo; b <= bin_hi && r < count; ++b) {
-      const std::size_t c = hist[b];
-      while (r < count && ranks[r] < below + c) {
-        if (slots == 0 || target_bin[slots - 1] != b) {
-          target_bin[slots] = b;
-          slot_size[slots] = c;
-          ++slots;
+    for (std::uint32_t block = 0; block < 65536 && below < n; block += kBins) {
+      std::uint32_t* h = hist + block;
+      std::size_t sum = 0;
+      for (std::uint32_t i = 0; i < kBins; ++i) sum += h[i];
+      if (sum == 0) continue;
+      if (r < count && ranks[r] < below + sum) {
+        for (std::uint32_t i = 0; i < kBins; ++i) {
+          const std::size_t c = h[i];
+          while (r < count && ranks[r] < below + c) {
+            if (slots == 0 || target_bin[slots - 1] != block + i) {
+              target_bin[slots] = block + i;
+              slot_size[slots] = c;
+              ++slots;
+            }
+            rank_slot[r] = slots - 1;
+            rank_in_bin[r] = ranks[r] - below;
+            ++r;
+          }
+          below += c;
         }
-        rank_slot[r] = slots - 1;
-        rank_in_bin[r] = ranks[r] - below;
-        ++r;
+      } else {
+        below += sum;
       }
-      below += c;
+      std::memset(h, 0, kBins * sizeof(std::uint32_t));
     }
   }
-  std::memset(hist + bin_lo, 0, (bin_hi - bin_lo + 1) * sizeof(std::uint32_t));
 
-  // Collect the low halves of the target bins' keys.
+  // Collect the low halves of the target bins' keys. Blocks of keys are matched against the
+  // targets with plain comparisons (vectorised), and only blocks with a hit are walked.
   std::size_t total = 0;
   for (std::size_t s = 0; s < slots; ++s) {
     ws.slot[target_bin[s]] = static_cast<std::uint8_t>(s);
@@ -324,22 +330,47 @@ inline void select_ranks(const float* v, std::size_t n, const std::size_t* ranks
   std::copy(slot_offset, slot_offset + slots, fill);
   const std::uint8_t* slot = ws.slot.data();
   std::uint16_t* low = ws.low.data();
-  for (std::size_t i = 0; i < n; ++i) {
-    const std::uint32_t k = float_key(v[i]);
-    const std::uint8_t s = slot[k >> 16];
-    if (s != 0xff) low[fill[s]++] = static_cast<std::uint16_t>(k & 0xffffu);
+  constexpr std::size_t kBlock = 256;
+  alignas(64) std::uint32_t keys[kBlock];
+  alignas(64) std::uint32_t hit[kBlock];  // 32-bit lanes: the comparisons vectorise unpacked
+  for (std::size_t start = 0; start < n; start += kBlock) {
+    const std::size_t m = std::min(kBlock, n - start);
+    for (std::size_t i = 0; i < m; ++i) keys[i] = float_key(v[start + i]);
+    for (std::size_t i = 0; i < m; ++i) hit[i] = 0;
+    for (std::size_t s = 0; s < slots; ++s) {
+      const std::uint32_t t = target_bin[s];
+      for (std::size_t i = 0; i < m; ++i) hit[i] |= (keys[i] >> 16) == t ? 0xffffffffu : 0u;
+    }
+    for (std::size_t i = m; i < (m + 3) / 4 * 4; ++i) hit[i] = 0;
+    for (std::size_t i = 0; i < m; i += 4) {
+      std::uint64_t w0, w1;
+      std::memcpy(&w0, hit + i, 8);
+      std::memcpy(&w1, hit + i + 2, 8);
+      if (!(w0 | w1)) continue;
+      for (std::size_t j = i; j < i + 4; ++j) {
+        if (!hit[j]) continue;
+        const std::uint32_t k = keys[j];
+        low[fill[slot[k >> 16]]++] = static_cast<std::uint16_t>(k & 0xffffu);
+      }
+    }
   }
   for (std::size_t s = 0; s < slots; ++s) ws.slot[target_bin[s]] = 0xff;
 
-  // Rank inside each target bin.
+  // Rank inside each target bin: successive selections for small bins, counts for crowded ones.
   for (std::size_t s = 0; s < slots; ++s) {
     std::uint16_t* first = low + slot_offset[s];
     const std::size_t m = slot_size[s];
-    if (m <= 4096) {
-      std::sort(first, first + m);
-      for (std::size_t r = 0; r < count; ++r)
-        if (rank_slot[r] == s)
-          out[r] = key_float((target_bin[s] << 16) | first[rank_in_bin[r]]);
+    if (m <= 8192) {
+      std::size_t done = 0;  // first[done - 1] is in its sorted place, smaller ones before it
+      for (std::size_t r = 0; r < count; ++r) {
+        if (rank_slot[r] != s) continue;
+        const std::size_t k = rank_in_bin[r];
+        if (k >= done) {
+          std::nth_element(first + done, first + k, first + m);
+          done = k + 1;
+        }
+        out[r] = key_float((target_bin[s] << 16) | first[k]);
+      }
     } else {
       std::uint32_t* h2 = ws.counts2.data();
       for (std::size_t i = 0; i < m; ++i) ++h2[first[i]];
@@ -350,14 +381,14 @@ inline void select_ranks(const float* v, std::size_t n, const std::size_t* ranks
         while (below + h2[b] <= rank_in_bin[r]) below += h2[b++];
         out[r] = key_float((target_bin[s] << 16) | b);
       }
-      std::memset(h2, 0, 65536 * sizeof(std::uint32_t));
+      for (std::size_t i = 0; i < m; ++i) h2[first[i]] = 0;
     }
   }
 }
 
 // Statistics of one series, in the order of its names; `percentiles` holds the q values and
 // writes land at out[2 .. 2 + count) between std and min, as every reference stat list has them.
-inline void series_stats(Workspace& ws, std::size_t n, const double* percentiles,
+inline void series_stats(SeriesScratch& ws, std::size_t n, const double* percentiles,
                          std::size_t percentile_count, bool with_min_max, double* out) {
   const std::size_t stat_count = 2 + percentile_count + (with_min_max ? 2 : 0);
   if (n == 0) {
@@ -401,7 +432,7 @@ inline void series_stats(Workspace& ws, std::size_t n, const double* percentiles
 
 // Fills ws.values with the finite results of f(i) for i in [0, n); returns their count.
 template <class F>
-std::size_t gather_finite(Workspace& ws, std::size_t n, const F& f) {
+std::size_t gather_finite(SeriesScratch& ws, std::size_t n, const F& f) {
   ws.values.resize(n);
   float* dst = ws.values.data();
   std::size_t m = 0;
@@ -413,9 +444,17 @@ std::size_t gather_finite(Workspace& ws, std::size_t n, const F& f) {
   return m;
 }
 
-// np.linalg.norm(x, axis=-1) of one float32 pixel: squares summed as NumPy's reduction does.
+// np.linalg.norm(x, axis=-1) of one float32 pixel: squares summed as NumPy's reduction does
+// (sequentially below 8 channels, else pairwise with 8 partial sums).
 inline float l2_norm(const float* x, std::size_t channels) {
   if (channels == 3) return std::sqrt((x[0] * x[0] + x[1] * x[1]) + x[2] * x[2]);
+  if (channels == 24) {
+    float r[8];
+    for (int j = 0; j < 8; ++j) r[j] = x[j] * x[j];
+    for (int j = 0; j < 8; ++j) r[j] += x[8 + j] * x[8 + j];
+    for (int j = 0; j < 8; ++j) r[j] += x[16 + j] * x[16 + j];
+    return std::sqrt(((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7])));
+  }
   return std::sqrt(pairwise_sum(x, channels, [](float a) { return a * a; }));
 }
 
@@ -462,11 +501,29 @@ void check_map(const MapView<T>& m, std::size_t h, std::size_t w, std::size_t ch
 
 }  // namespace detail
 
+// Reusable buffers of compute(): per-thread selection scratch and the transposed descriptor
+// planes (about 40 MB at 512x384). Keep one per concurrent caller to avoid reallocating and
+// page-faulting them for every pair; it holds no results between calls.
+class Workspace {
+ public:
+  Workspace() = default;
+  Workspace(const Workspace&) = delete;
+  Workspace& operator=(const Workspace&) = delete;
+  Workspace(Workspace&&) = default;
+  Workspace& operator=(Workspace&&) = default;
+
+ private:
+  template <class T>
+  friend Descriptor compute(const PairMaps<T>&, const Options&, Workspace&);
+  std::vector<detail::SeriesScratch> scratch_;
+  std::vector<std::vector<float>> planes_[2];
+};
+
 // Computes the descriptor of one pair. All point and confidence maps must share pts3d_a's H x W
 // (rasr::InvalidArgument names the one that does not); descriptor maps may be absent (NaN
 // columns) and must otherwise have the same H x W.
 template <class T>
-Descriptor compute(const PairMaps<T>& maps, const Options& options = {}) {
+Descriptor compute(const PairMaps<T>& maps, const Options& options, Workspace& workspace) {
   const std::size_t h = maps.pts3d_a.height, w = maps.pts3d_a.width, n = h * w;
   detail::check_map(maps.pts3d_a, h, w, 3, "pts3d_a");
   detail::check_map(maps.pts3d_b, h, w, 3, "pts3d_b");
@@ -485,23 +542,21 @@ Descriptor compute(const PairMaps<T>& maps, const Options& options = {}) {
 
   // Descriptor channels are transposed once into contiguous finite-only planes (24 strided
   // passes over a 19 MB map would cost far more); every other series is gathered on the fly.
-  struct Plane {
-    std::vector<float> values;
-  };
-  std::vector<Plane> desc_planes[2];
+  std::vector<std::vector<float>>* desc_planes = workspace.planes_;
   std::size_t desc_channels[2] = {0, 0};
   for (int d = 0; d < 2; ++d) {
     if (descs[d]->available()) desc_channels[d] = std::min(descs[d]->channels, kDescriptorChannels);
-    desc_planes[d].resize(desc_channels[d] ? desc_channels[d] + 1 : 0);
+    if (desc_planes[d].size() < desc_channels[d] + 1) desc_planes[d].resize(desc_channels[d] + 1);
   }
 
   // Tasks, in order: 16 point series, 2 confidences, 2 descriptor transposes; then the
   // descriptor series, which need the transposes.
   const unsigned threads =
       options.threads ? options.threads : std::max(1u, std::thread::hardware_concurrency());
-  std::vector<detail::Workspace> workspaces(threads);
+  if (workspace.scratch_.size() < threads) workspace.scratch_.resize(threads);
+  std::vector<detail::SeriesScratch>& workspaces = workspace.scratch_;
 
-  auto point_task = [&](std::size_t task, detail::Workspace& ws) {
+  auto point_task = [&](std::size_t task, detail::SeriesScratch& ws) {
     const std::size_t array = task / 4, series = task % 4;
     double* dst = out.data() + (array * 4 + series) * 9;
     std::size_t m;
@@ -533,7 +588,7 @@ Descriptor compute(const PairMaps<T>& maps, const Options& options = {}) {
     detail::series_stats(ws, m, detail::kPointPercentiles, 5, true, dst);
   };
 
-  auto conf_task = [&](std::size_t which, detail::Workspace& ws) {
+  auto conf_task = [&](std::size_t which, detail::SeriesScratch& ws) {
     double* dst = out.data() + kPointFeatures + which * 14;
     const T* p = confs[which]->data;
     const std::size_t m = detail::gather_finite(ws, n, [&](std::size_t i) { return f32(p, i); });
@@ -552,30 +607,50 @@ Descriptor compute(const PairMaps<T>& maps, const Options& options = {}) {
     if (!channels) return;
     const T* p = descs[which]->data;
     const std::size_t stride = descs[which]->channels;
-    std::vector<Plane>& planes = desc_planes[which];
+    std::vector<std::vector<float>>& planes = desc_planes[which];
     std::vector<float*> dst(channels + 1);
     std::vector<std::size_t> fill(channels + 1, 0);
     for (std::size_t c = 0; c <= channels; ++c) {
-      planes[c].values.resize(n);
-      dst[c] = planes[c].values.data();
+      planes[c].resize(n);
+      dst[c] = planes[c].data();
     }
+    // Blocks of pixels that are all finite (the usual case) are copied without compaction.
+    constexpr std::size_t kBlock = 64;
+    float norms[kBlock];
     float pixel[kDescriptorChannels];
-    for (std::size_t i = 0; i < n; ++i) {
-      const T* px = p + i * stride;
-      for (std::size_t c = 0; c < channels; ++c) {
-        const float x = static_cast<float>(px[c]);
-        pixel[c] = x;
-        dst[c][fill[c]] = x;
-        fill[c] += std::isfinite(x) ? 1 : 0;
+    for (std::size_t start = 0; start < n; start += kBlock) {
+      const std::size_t m = std::min(kBlock, n - start);
+      const T* block = p + start * stride;
+      bool finite = true;
+      for (std::size_t i = 0; i < m; ++i) {
+        for (std::size_t c = 0; c < channels; ++c) pixel[c] = static_cast<float>(block[i * stride + c]);
+        norms[i] = detail::l2_norm(pixel, channels);
+        finite &= std::isfinite(norms[i]);  // a non-finite channel makes the norm non-finite
       }
-      const float norm = detail::l2_norm(pixel, channels);
-      dst[channels][fill[channels]] = norm;
-      fill[channels] += std::isfinite(norm) ? 1 : 0;
+      if (finite) {
+        for (std::size_t c = 0; c < channels; ++c) {
+          float* d = dst[c] + fill[c];
+          for (std::size_t i = 0; i < m; ++i) d[i] = static_cast<float>(block[i * stride + c]);
+          fill[c] += m;
+        }
+        std::copy(norms, norms + m, dst[channels] + fill[channels]);
+        fill[channels] += m;
+        continue;
+      }
+      for (std::size_t i = 0; i < m; ++i) {
+        for (std::size_t c = 0; c < channels; ++c) {
+          const float x = static_cast<float>(block[i * stride + c]);
+          dst[c][fill[c]] = x;
+          fill[c] += std::isfinite(x) ? 1 : 0;
+        }
+        dst[channels][fill[channels]] = norms[i];
+        fill[channels] += std::isfinite(norms[i]) ? 1 : 0;
+      }
     }
-    for (std::size_t c = 0; c <= channels; ++c) planes[c].values.resize(fill[c]);
+    for (std::size_t c = 0; c <= channels; ++c) planes[c].resize(fill[c]);
   };
 
-  auto desc_task = [&](std::size_t task, detail::Workspace& ws) {
+  auto desc_task = [&](std::size_t task, detail::SeriesScratch& ws) {
     const std::size_t which = task / (kDescriptorChannels + 1);
     const std::size_t series = task % (kDescriptorChannels + 1);
     double* dst = out.data() + kPointFeatures + kConfidenceFeatures +
@@ -585,9 +660,9 @@ Descriptor compute(const PairMaps<T>& maps, const Options& options = {}) {
     // Beyond the available channels the reference has no columns: NaN. The norm is last.
     const std::size_t plane = series == kDescriptorChannels ? channels : series;
     if (series != kDescriptorChannels && series >= channels) return;
-    std::swap(ws.values, desc_planes[which][plane].values);
+    std::swap(ws.values, desc_planes[which][plane]);
     detail::series_stats(ws, ws.values.size(), detail::kDescPercentiles, 3, false, dst);
-    std::swap(ws.values, desc_planes[which][plane].values);
+    std::swap(ws.values, desc_planes[which][plane]);
   };
 
   constexpr std::size_t kFirstPhase = 16 + 2 + 2;
@@ -600,6 +675,13 @@ Descriptor compute(const PairMaps<T>& maps, const Options& options = {}) {
   detail::parallel_for(2 * (kDescriptorChannels + 1), threads,
                        [&](std::size_t task, unsigned worker) { desc_task(task, workspaces[worker]); });
   return out;
+}
+
+// As above with buffers of its own (allocated for this call).
+template <class T>
+Descriptor compute(const PairMaps<T>& maps, const Options& options = {}) {
+  Workspace workspace;
+  return compute(maps, options, workspace);
 }
 
 }  // namespace rasr::descriptor

@@ -1,0 +1,145 @@
+// rasr-bench-heads: rows/s of a distance head (default: the released distance_head_c.pt) on one
+// and on two threads, evaluation alone (features already parsed) and end to end (CSV parse,
+// evaluation, output formatting and writing, as rasr-heads runs it).
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <random>
+
+#include "rasr/error.hpp"
+#include "rasr/io/feature_table.hpp"
+#include "rasr/io/head_files.hpp"
+#include "rasr/io/paths.hpp"
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+namespace {
+
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// A feature CSV of `rows` rows: metadata columns, is_valid, then the head's features. Values are
+// drawn around the head's training mean/std and printed with 9 significant digits (real files
+// average ~8-18 characters per value).
+void write_synthetic_csv(const fs::path& path, const rasr::io::DistanceHead& head, std::size_t rows) {
+  std::ofstream out(path);
+  out << "manifest_index,scene_id,pair_id,json_rel_path,image_a,image_b,is_valid";
+  for (const auto& n : head.feature_names()) out << ',' << n;
+  out << '\n';
+  std::mt19937 rng(7);
+  std::normal_distribution<float> normal(0.0f, 1.0f);
+  std::string line;
+  for (std::size_t r = 0; r < rows; ++r) {
+    line = fmt::format("{0},{1},{0:04d},{1}/{0:04d}.json,a{0}.jpeg,b{0}.jpeg,True", r, r % 97);
+    for (Eigen::Index j = 0; j < head.input_dim(); ++j) {
+      fmt::format_to(std::back_inserter(line), ",{:.9g}", head.mean()[j] + head.stddev()[j] * normal(rng));
+    }
+    out << line << '\n';
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "rasr-bench-heads: throughput of a distance head in rows/s.\n"
+      "  eval: features already in memory (parse excluded), block sizes 256/512/1024;\n"
+      "  end-to-end: rasr-heads' pipeline on a CSV (parse, evaluation, output) included.\n"
+      "Both on 1 and 2 threads. Timings are the best of --repeats runs.\n"};
+  std::string model, features;
+  std::size_t eval_rows = 200000, csv_rows = 50000;
+  int repeats = 3;
+  app.add_option("--model", model, "head checkpoint (default: bundled release distance_head_c.pt)");
+  app.add_option("--features", features,
+                 "feature CSV for the end-to-end run (default: a synthetic file of --csv-rows rows)");
+  app.add_option("--eval-rows", eval_rows, "rows for the evaluation-only timing (default 200000)");
+  app.add_option("--csv-rows", csv_rows, "rows of the synthetic CSV (default 50000)");
+  app.add_option("--repeats", repeats, "runs per measurement, best kept (default 3)");
+  CLI11_PARSE(app, argc, argv);
+
+  try {
+    const fs::path model_path = model.empty() ? rasr::io::release_dir() / "distance_head_c.pt" : fs::path(model);
+    auto t0 = Clock::now();
+    const auto head = rasr::io::load_distance_head(model_path);
+    const double load_s = since(t0);
+    std::cout << fmt::format("head {} ({}, {} features), loaded in {:.3f} s\n", model_path.string(),
+                             head.family(), head.input_dim(), load_s);
+    std::cout << fmt::format("hardware threads: {}\n", std::thread::hardware_concurrency());
+
+    const fs::path dir = fs::temp_directory_path() / ("rasr_bench_heads_" + std::to_string(::getpid()));
+    fs::create_directories(dir);
+    fs::path csv = features;
+    if (csv.empty()) {
+      csv = dir / "features.csv";
+      t0 = Clock::now();
+      write_synthetic_csv(csv, head, csv_rows);
+      std::cout << fmt::format("synthetic CSV: {} rows, {:.1f} MB ({:.1f} s to write)\n", csv_rows,
+                               static_cast<double>(fs::file_size(csv)) / 1e6, since(t0));
+    }
+
+    // Evaluation alone: the CSV's rows tiled to eval_rows.
+    const auto table = rasr::io::read_feature_table(csv, head.feature_names());
+    if (table.rows() == 0) throw rasr::InputError(csv.string() + ": no rows");
+    rasr::heads::Matrix<float> x(static_cast<Eigen::Index>(eval_rows), head.input_dim());
+    for (Eigen::Index r = 0; r < x.rows(); ++r) x.row(r) = table.values.row(r % table.rows());
+    rasr::heads::Vector<float> out(x.rows());
+    std::cout << "\nevaluation only (parse excluded), " << eval_rows << " rows:\n";
+    for (unsigned threads : {1u, 2u}) {
+      for (Eigen::Index block : {256, 512, 1024}) {
+        double best = 1e30;
+        for (int k = 0; k < repeats; ++k) {
+          t0 = Clock::now();
+          head.predict(x, out.data(), threads, block);
+          best = std::min(best, since(t0));
+        }
+        std::cout << fmt::format("  threads {} block {:4d}: {:9.0f} rows/s ({:.3f} s)\n", threads, block,
+                                 static_cast<double>(eval_rows) / best, best);
+      }
+    }
+
+    std::cout << fmt::format("\nend to end (parse + evaluate + write), {}:\n", csv.string());
+    {
+      double best = 1e30;
+      std::size_t rows = 0;
+      for (int k = 0; k < repeats; ++k) {
+        t0 = Clock::now();
+        rasr::io::FeatureTableReader reader({csv}, head.feature_names());
+        rasr::io::FeatureBlock block;
+        rows = 0;
+        while (reader.read(4096, block)) rows += static_cast<std::size_t>(block.rows());
+        best = std::min(best, since(t0));
+      }
+      std::cout << fmt::format("  parse only, 1 thread: {:9.0f} rows/s ({} rows, {:.3f} s)\n",
+                               static_cast<double>(rows) / best, rows, best);
+    }
+    for (unsigned threads : {1u, 2u}) {
+      double best = 1e30;
+      std::uint64_t rows = 0;
+      rasr::io::HeadRunReport report;
+      for (int k = 0; k < repeats; ++k) {
+        rasr::io::HeadRunOptions options;
+        options.threads = threads;
+        options.progress = false;
+        t0 = Clock::now();
+        report = rasr::io::run_heads({head}, {csv}, dir / "out", options);
+        const double s = since(t0);
+        rows = report.rows;
+        best = std::min(best, s);
+      }
+      std::cout << fmt::format("  threads {}: {:9.0f} rows/s ({} rows, {:.3f} s; last run: read {:.3f} s, eval+write {:.3f} s)\n",
+                               threads, static_cast<double>(rows) / best, rows, best, report.read_seconds,
+                               report.eval_seconds);
+    }
+    fs::remove_all(dir);
+  } catch (const rasr::Error& e) {
+    std::cerr << "rasr-bench-heads: error: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}

@@ -105,11 +105,11 @@ SafetensorsFile::SafetensorsFile(const std::filesystem::path& path) : state_(std
   for (int i = 7; i >= 0; --i) header_len = (header_len << 8) | static_cast<std::uint8_t>(bytes[i]);
   if (header_len > s.map_size - 8)
     s.fail("header length " + std::to_string(header_len) + " exceeds the file size");
-  nlohmann::json header;
+  nlohmann::ordered_json header;  // keeps the file's tensor order
   try {
-    header = nlohmann::json::parse(reinterpret_cast<const char*>(bytes) + 8,
+    header = nlohmann::ordered_json::parse(reinterpret_cast<const char*>(bytes) + 8,
                                    reinterpret_cast<const char*>(bytes) + 8 + header_len);
-  } catch (const nlohmann::json::exception& e) {
+  } catch (const nlohmann::ordered_json::exception& e) {
     s.fail(std::string("header is not valid JSON: ") + e.what());
   }
   if (!header.is_object()) s.fail("header is not a JSON object");
@@ -118,7 +118,7 @@ SafetensorsFile::SafetensorsFile(const std::filesystem::path& path) : state_(std
 
   for (auto it = header.begin(); it != header.end(); ++it) {
     const std::string& name = it.key();
-    const nlohmann::json& entry = it.value();
+    const nlohmann::ordered_json& entry = it.value();
     if (name == "__metadata__") {
       if (!entry.is_object()) s.fail("__metadata__ is not an object");
       for (auto m = entry.begin(); m != entry.end(); ++m)

@@ -1,0 +1,282 @@
+#include <catch2/catch.hpp>
+#include <unistd.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string>
+
+#include "rasr/backbone.hpp"
+#include "rasr/error.hpp"
+#include "rasr/io/npy.hpp"
+#include "rasr/io/safetensors.hpp"
+
+namespace fs = std::filesystem;
+using rasr::Array;
+using rasr::backbone::Mast3r;
+using rasr::backbone::PairOutputs;
+
+namespace {
+
+const fs::path kData = fs::path(RASR_TEST_DATA) / "mast3r";
+
+fs::path temp_dir(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("rasr_test_backbone_" + std::to_string(::getpid())) / name;
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+std::string read_text(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+void write_text(const fs::path& path, const std::string& text) {
+  std::ofstream out(path, std::ios::binary);
+  out << text;
+}
+
+// Largest |got - expected| over the elements whose expected value is finite.
+double max_abs_error(const Array<float>& got, const Array<float>& expected, std::size_t* compared) {
+  REQUIRE(got.shape == expected.shape);
+  double worst = 0;
+  *compared = 0;
+  for (std::size_t i = 0; i < expected.data.size(); ++i) {
+    if (!std::isfinite(expected.data[i])) continue;
+    ++*compared;
+    const double e = std::abs(static_cast<double>(got.data[i]) - expected.data[i]);
+    if (!(e <= worst)) worst = std::isnan(e) ? INFINITY : e;
+  }
+  return worst;
+}
+
+void require_matches_reference(const PairOutputs& out) {
+  for (const auto& [name, array] : out.named()) {
+    INFO(name);
+    const Array<float> expected = rasr::io::read_npy_float(kData / (name + ".npy"));
+    std::size_t compared = 0;
+    const double err = max_abs_error(*array, expected, &compared);
+    CHECK(compared > expected.data.size() / 2);
+    CHECK(err <= 1e-4);
+  }
+}
+
+// A copy of the fixture's Hugging Face layout with `edit` applied to its tensors.
+template <class Edit>
+fs::path edited_checkpoint(const std::string& name, Edit edit) {
+  const fs::path dir = temp_dir(name);
+  const rasr::io::SafetensorsFile source(kData / "model.safetensors");
+  std::vector<rasr::io::SafetensorsEntry> tensors;
+  for (const std::string& tensor : source.names()) {
+    const auto& t = source.tensor(tensor);
+    rasr::io::SafetensorsEntry e{tensor, t.dtype, t.shape, std::vector<std::byte>(t.data, t.data + t.nbytes)};
+    if (edit(e)) tensors.push_back(std::move(e));
+  }
+  rasr::io::write_safetensors(dir / "model.safetensors", tensors);
+  fs::copy_file(kData / "config.json", dir / "config.json");
+  return dir;
+}
+
+std::string load_error(const fs::path& path) {
+  try {
+    Mast3r::load(path);
+  } catch (const rasr::ConfigError& e) {
+    return e.what();
+  }
+  return "no ConfigError";
+}
+
+}  // namespace
+
+TEST_CASE("backbone: both checkpoint layouts load, every size read from the checkpoint") {
+  rasr::backbone::set_threads(2);
+  for (const fs::path& path : {kData / "model.pth", kData / "model.safetensors", kData}) {
+    INFO(path.string());
+    const Mast3r model = Mast3r::load(path);
+    const auto& c = model.config();
+    CHECK(c.patch_size == 16);
+    CHECK(c.enc_embed_dim == 32);
+    CHECK(c.enc_depth == 2);
+    CHECK(c.enc_num_heads == 2);
+    CHECK(c.enc_mlp_dim == 128);
+    CHECK(c.dec_embed_dim == 16);
+    CHECK(c.dec_depth == 10);
+    CHECK(c.dec_num_heads == 2);
+    CHECK(c.dec_mlp_dim == 64);
+    CHECK(c.rope_freq == 100.0);
+    CHECK(c.dpt_feature_dim == 32);
+    CHECK(c.dpt_layer_dims == std::array<int, 4>{16, 32, 64, 128});
+    CHECK(c.dpt_last_dim == 16);
+    CHECK(c.local_feat_dim == 24);
+    CHECK(c.local_hidden_dim == 192);
+    CHECK(c.two_confs);
+    CHECK(c.depth_mode.kind == "exp");
+    CHECK(std::isinf(c.depth_mode.vmin));
+    CHECK(c.depth_mode.vmin < 0);
+    CHECK(c.conf_mode.vmin == 1.0);
+    CHECK(std::isinf(c.conf_mode.vmax));
+    CHECK(c.desc_conf_mode.vmin == 0.0);
+    CHECK(c.dpt_hooks() == std::array<int, 4>{0, 5, 7, 10});
+  }
+}
+
+TEST_CASE("backbone: the symmetric forward reproduces the reference outputs") {
+  rasr::backbone::set_threads(2);
+  const Array<float> a = rasr::io::read_npy_float(kData / "image_a.input.npy");
+  const Array<float> b = rasr::io::read_npy_float(kData / "image_b.input.npy");
+  for (const fs::path& path : {kData / "model.pth", kData / "model.safetensors"}) {
+    INFO(path.string());
+    const Mast3r model = Mast3r::load(path);
+    const PairOutputs out = model.forward_pair(a, b);
+    CHECK(out.pred1_pts3d.shape == std::vector<std::int64_t>{2, 96, 128, 3});
+    CHECK(out.pred1_desc.shape == std::vector<std::int64_t>{2, 96, 128, 24});
+    CHECK(out.pred2_desc_conf.shape == std::vector<std::int64_t>{2, 96, 128});
+    require_matches_reference(out);
+  }
+}
+
+TEST_CASE("backbone: swapping the images swaps the two directions") {
+  rasr::backbone::set_threads(2);
+  const Mast3r model = Mast3r::load(kData);
+  const Array<float> a = rasr::io::read_npy_float(kData / "image_a.input.npy");
+  const Array<float> b = rasr::io::read_npy_float(kData / "image_b.input.npy");
+  const PairOutputs ab = model.forward_pair(a, b), ba = model.forward_pair(b, a);
+  const auto named_ab = ab.named(), named_ba = ba.named();
+  for (std::size_t k = 0; k < named_ab.size(); ++k) {
+    INFO(named_ab[k].first);
+    const Array<float>& x = *named_ab[k].second;
+    const Array<float>& y = *named_ba[k].second;
+    const std::size_t half = x.data.size() / 2;
+    double worst = 0;
+    for (std::size_t i = 0; i < half; ++i) {
+      worst = std::max(worst, std::abs(double(x.data[i]) - y.data[half + i]));
+      worst = std::max(worst, std::abs(double(x.data[half + i]) - y.data[i]));
+    }
+    CHECK(worst <= 1e-5);
+  }
+}
+
+TEST_CASE("backbone: a missing or misshaped tensor is an error naming it") {
+  const std::string missing = "dec_blocks2.3.cross_attn.projk.weight";
+  const fs::path no_tensor = edited_checkpoint("missing", [&](auto& e) { return e.name != missing; });
+  const std::string err1 = load_error(no_tensor);
+  CHECK_THAT(err1, Catch::Contains("'" + missing + "'") && Catch::Contains("missing") &&
+                       Catch::Contains("model.safetensors"));
+
+  const std::string misshaped = "downstream_head2.dpt.scratch.refinenet3.out_conv.weight";
+  const fs::path bad_shape = edited_checkpoint("misshaped", [&](auto& e) {
+    if (e.name == misshaped) e.shape = {32, 32};
+    return true;
+  });
+  CHECK_THAT(load_error(bad_shape), Catch::Contains("'" + misshaped + "'") && Catch::Contains("(32, 32)") &&
+                                        Catch::Contains("expected (32, 32, 1, 1)"));
+
+  // Widths come from the weights: a too-narrow encoder block is caught at its first tensor.
+  const std::string narrow = "enc_blocks.1.attn.qkv.weight";
+  const fs::path narrow_dir = edited_checkpoint("narrow", [&](auto& e) {
+    if (e.name != narrow) return true;
+    e.shape = {48, 32};
+    e.bytes.resize(48 * 32 * 4);
+    return true;
+  });
+  CHECK_THAT(load_error(narrow_dir), Catch::Contains("'" + narrow + "'") && Catch::Contains("(48, 32)") &&
+                                         Catch::Contains("expected (96, 32)"));
+
+  // A checkpoint without the second decoder reuses the first, as the reference's loader does.
+  const fs::path one_decoder =
+      edited_checkpoint("one_decoder", [](auto& e) { return e.name.rfind("dec_blocks2.", 0) != 0; });
+  CHECK_NOTHROW(Mast3r::load(one_decoder));
+}
+
+TEST_CASE("backbone: configuration errors name the file and key") {
+  const std::string config = read_text(kData / "config.json");
+  const auto with_config = [&](const std::string& name, const std::string& from, const std::string& to) {
+    const fs::path dir = temp_dir(name);
+    fs::copy_file(kData / "model.safetensors", dir / "model.safetensors");
+    std::string text = config;
+    const auto at = text.find(from);
+    REQUIRE(at != std::string::npos);
+    text.replace(at, from.size(), to);
+    write_text(dir / "config.json", text);
+    return dir;
+  };
+  CHECK_THAT(load_error(with_config("head", "\"catmlp+dpt\"", "\"linear\"")),
+             Catch::Contains("config.json") && Catch::Contains("'head_type'") && Catch::Contains("linear"));
+  CHECK_THAT(load_error(with_config("heads", "\"enc_num_heads\": 2", "\"enc_num_heads\": 3")),
+             Catch::Contains("'enc_num_heads'"));
+  CHECK_THAT(load_error(with_config("dim", "\"enc_embed_dim\": 32", "\"enc_embed_dim\": 64")),
+             Catch::Contains("'enc_embed_dim'") && Catch::Contains("patch_embed.proj.weight"));
+  CHECK_THAT(load_error(with_config("syntax", "\"exp\",\n    -Infinity", "\"exp\",\n    -Infinit")),
+             Catch::Contains("config.json") && Catch::Contains("offset"));
+  CHECK_THAT(load_error(with_config("rope", "\"RoPE100\"", "\"cosine\"")), Catch::Contains("'pos_embed'"));
+
+  const fs::path no_config = temp_dir("no_config");
+  fs::copy_file(kData / "model.safetensors", no_config / "model.safetensors");
+  CHECK_THAT(load_error(no_config / "model.safetensors"), Catch::Contains("config.json"));
+  CHECK_THAT(load_error(kData / "absent.pth"), Catch::Contains("absent.pth"));
+}
+
+TEST_CASE("backbone: unusable images are rejected with their shapes") {
+  const Mast3r model = Mast3r::load(kData);
+  const Array<float> a = rasr::io::read_npy_float(kData / "image_a.input.npy");
+  CHECK_THROWS_WITH(model.forward_pair(a, Array<float>({1, 3, 90, 128})), Catch::Contains("multiples"));
+  CHECK_THROWS_WITH(model.forward_pair(a, Array<float>({1, 3, 128, 96})), Catch::Contains("differ"));
+  CHECK_THROWS_WITH(model.forward_pair(Array<float>({1, 1, 96, 128}), a), Catch::Contains("(1, 1, 96, 128)"));
+  CHECK_THROWS_AS(model.forward_pair(a, Array<float>({1, 3, 90, 128})), rasr::InvalidArgument);
+}
+
+TEST_CASE("rasr-backbone: dumps every output, the inputs and the descriptor") {
+  const fs::path out = temp_dir("tool");
+  const std::string cmd = std::string(RASR_BIN_DIR) + "/rasr-backbone --quiet --threads 2 --checkpoint " +
+                          (kData / "model.pth").string() + " --image-a " + (kData / "image_a.input.npy").string() +
+                          " --image-b " + (kData / "image_b.input.npy").string() + " --dump " + out.string();
+  REQUIRE(std::system(cmd.c_str()) == 0);
+  PairOutputs dumped;
+  dumped.pred1_pts3d = rasr::io::read_npy_float(out / "pred1_pts3d.npy");
+  dumped.pred1_conf = rasr::io::read_npy_float(out / "pred1_conf.npy");
+  dumped.pred1_desc = rasr::io::read_npy_float(out / "pred1_desc.npy");
+  dumped.pred1_desc_conf = rasr::io::read_npy_float(out / "pred1_desc_conf.npy");
+  dumped.pred2_pts3d_in_other_view = rasr::io::read_npy_float(out / "pred2_pts3d_in_other_view.npy");
+  dumped.pred2_conf = rasr::io::read_npy_float(out / "pred2_conf.npy");
+  dumped.pred2_desc = rasr::io::read_npy_float(out / "pred2_desc.npy");
+  dumped.pred2_desc_conf = rasr::io::read_npy_float(out / "pred2_desc_conf.npy");
+  require_matches_reference(dumped);
+  CHECK(rasr::io::read_npy_float(out / "input_a.npy").data ==
+        rasr::io::read_npy_float(kData / "image_a.input.npy").data);
+  CHECK(rasr::io::read_npy_float(out / "input_b.npy").data ==
+        rasr::io::read_npy_float(kData / "image_b.input.npy").data);
+
+  // descriptor.csv: the reference's 422 names in order, values within the fixture tolerance.
+  std::ifstream got(out / "descriptor.csv"), want(kData / "descriptor.expected.csv");
+  std::string g, w;
+  std::size_t rows = 0;
+  while (std::getline(want, w)) {
+    REQUIRE(std::getline(got, g));
+    const auto gc = g.find(','), wc = w.find(',');
+    REQUIRE(g.substr(0, gc) == w.substr(0, wc));
+    if (rows++ == 0) continue;  // header
+    INFO(w);
+    const double expected = std::stod(w.substr(wc + 1)), value = std::stod(g.substr(gc + 1));
+    if (std::isnan(expected)) {
+      CHECK(std::isnan(value));
+    } else {
+      CHECK(std::abs(value - expected) <= 1e-6 + 1e-5 * std::abs(expected));
+    }
+  }
+  CHECK(rows == 423);
+  CHECK_FALSE(std::getline(got, g));
+
+  // A failing run (bad checkpoint) exits non-zero and names the problem.
+  const std::string bad = std::string(RASR_BIN_DIR) + "/rasr-backbone --quiet --checkpoint " +
+                          (kData / "image_a.png").string() + " --image-a " + (kData / "image_a.input.npy").string() +
+                          " --image-b " + (kData / "image_b.input.npy").string() + " --dump " +
+                          (out / "bad").string() + " 2>/dev/null";
+  CHECK(std::system(bad.c_str()) != 0);
+  CHECK_FALSE(fs::exists(out / "bad" / "pred1_pts3d.npy"));
+}

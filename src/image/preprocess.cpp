@@ -1,0 +1,119 @@
+// Reading images with OpenCV and the reference's resize / crop / normalise geometry.
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <system_error>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "rasr/error.hpp"
+#include "rasr/preprocess.hpp"
+
+namespace rasr::image {
+namespace fs = std::filesystem;
+
+namespace {
+
+// Python's round() of a double: half to even.
+int round_half_even(double v) { return static_cast<int>(std::nearbyint(v)); }
+
+}  // namespace
+
+RgbImage read_rgb(const fs::path& path) {
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec))
+    throw InputError("rasr::image: image file " + path.string() + " does not exist");
+  cv::Mat bgr;
+  try {
+    bgr = cv::imread(path.string(), cv::IMREAD_COLOR);
+  } catch (const cv::Exception& e) {
+    throw InputError("rasr::image: cannot decode image " + path.string() + ": " + e.what());
+  }
+  if (bgr.empty())
+    throw InputError("rasr::image: cannot decode image " + path.string() +
+                     " (unsupported format or corrupt file)");
+  if (bgr.depth() != CV_8U) bgr.convertTo(bgr, CV_8U);
+  RgbImage out(bgr.cols, bgr.rows);
+  cv::Mat rgb(bgr.rows, bgr.cols, CV_8UC3, out.pixels.data());
+  cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+  return out;
+}
+
+RgbImage crop(const RgbImage& image, int left, int top, int right, int bottom) {
+  if (left < 0 || top < 0 || right > image.width || bottom > image.height || left >= right ||
+      top >= bottom)
+    throw InvalidArgument("rasr::image::crop: box (" + std::to_string(left) + ", " +
+                          std::to_string(top) + ", " + std::to_string(right) + ", " +
+                          std::to_string(bottom) + ") is empty or outside the " +
+                          std::to_string(image.width) + "x" + std::to_string(image.height) +
+                          " image");
+  RgbImage out(right - left, bottom - top);
+  for (int y = 0; y < out.height; ++y)
+    std::copy_n(image.row(top + y) + left * 3, out.width * 3, out.row(y));
+  return out;
+}
+
+Geometry plan(int width, int height, const PreprocessOptions& options) {
+  if (width <= 0 || height <= 0 || options.size <= 0 || options.patch_size <= 0)
+    throw InvalidArgument("rasr::image::plan: image " + std::to_string(width) + "x" +
+                          std::to_string(height) + ", size " + std::to_string(options.size) +
+                          " and patch size " + std::to_string(options.patch_size) +
+                          " must all be positive");
+  Geometry g;
+  const int long_side = std::max(width, height);
+  g.filter = long_side > options.size ? Filter::lanczos : Filter::bicubic;
+  // int(round(x * size / S)) in Python: exact products, one correctly rounded division.
+  g.resized_width = round_half_even(static_cast<double>(width) * options.size / long_side);
+  g.resized_height = round_half_even(static_cast<double>(height) * options.size / long_side);
+  g.resize = g.resized_width != width || g.resized_height != height;
+
+  const int w = g.resized_width, h = g.resized_height;
+  const int cx = w / 2, cy = h / 2;
+  const double half_w = ((2 * cx) / options.patch_size) * options.patch_size / 2.0;
+  double half_h = ((2 * cy) / options.patch_size) * options.patch_size / 2.0;
+  if (!options.square_ok && w == h) half_h = 3.0 * half_w / 4.0;
+  // Pillow's crop rounds each coordinate half to even.
+  g.left = round_half_even(cx - half_w);
+  g.top = round_half_even(cy - half_h);
+  g.right = round_half_even(cx + half_w);
+  g.bottom = round_half_even(cy + half_h);
+  if (g.width() <= 0 || g.height() <= 0)
+    throw InvalidArgument("rasr::image::plan: a " + std::to_string(width) + "x" +
+                          std::to_string(height) + " image at working size " +
+                          std::to_string(options.size) + " leaves no whole " +
+                          std::to_string(options.patch_size) + "-pixel patch");
+  return g;
+}
+
+RgbImage prepare_rgb(const RgbImage& image, const PreprocessOptions& options) {
+  const Geometry g = plan(image.width, image.height, options);
+  if (!g.resize) return crop(image, g.left, g.top, g.right, g.bottom);
+  const RgbImage resized = resize(image, g.resized_width, g.resized_height, g.filter);
+  return crop(resized, g.left, g.top, g.right, g.bottom);
+}
+
+Array<float> normalize(const RgbImage& image) {
+  const std::size_t plane = static_cast<std::size_t>(image.width) * image.height;
+  Array<float> out({1, 3, image.height, image.width});
+  float* dst = out.data.data();
+  for (std::size_t i = 0; i < plane; ++i) {
+    for (std::size_t c = 0; c < 3; ++c) {
+      // ToTensor then Normalize(0.5, 0.5), both in float32.
+      const float unit = static_cast<float>(image.pixels[3 * i + c]) / 255.0f;
+      dst[c * plane + i] = (unit - 0.5f) / 0.5f;
+    }
+  }
+  return out;
+}
+
+Array<float> preprocess(const RgbImage& image, const PreprocessOptions& options) {
+  return normalize(prepare_rgb(image, options));
+}
+
+Array<float> load_image(const fs::path& path, const PreprocessOptions& options) {
+  return preprocess(read_rgb(path), options);
+}
+
+}  // namespace rasr::image

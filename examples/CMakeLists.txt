@@ -1,0 +1,12 @@
+# The examples are a separate project that uses rasr the way an embedding application does:
+#   cmake -S examples -B build-examples -DCMAKE_PREFIX_PATH=<rasr install prefix>
+cmake_minimum_required(VERSION 3.20)
+project(rasr_examples LANGUAGES CXX)
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+
+find_package(rasr CONFIG REQUIRED)
+
+# Header-only core + released configs: one pair's command from four candidates and a heading.
+add_executable(calibrate_pair calibrate_pair.cpp)
+target_link_libraries(calibrate_pair PRIVATE rasr::io)

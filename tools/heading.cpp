@@ -135,7 +135,8 @@ xt::xtensor<double, 2> to_matrix(const Table& t) {
   return x;
 }
 
-// heading_predictions.csv: metadata columns, heading_pred (%.6f), optional extra columns.
+// heading_predictions.csv: metadata columns, heading_pred (%.6f), optional extra columns; CRLF
+// line ends and quoting as Python's csv module writes them (the reference files).
 void write_predictions(const fs::path& out, const std::vector<std::string>& metadata_names,
                        const std::vector<std::vector<std::string>>& metadata, const std::vector<double>& heading,
                        const std::vector<std::string>& extra_names = {},
@@ -145,7 +146,7 @@ void write_predictions(const fs::path& out, const std::vector<std::string>& meta
   for (const auto& name : metadata_names) line += name + ",";
   line += "heading_pred";
   for (const auto& name : extra_names) line += "," + name;
-  file.write(line + "\n");
+  file.write(line + "\r\n");
   for (std::size_t i = 0; i < heading.size(); ++i) {
     line.clear();
     for (const auto& v : metadata[i]) {
@@ -162,7 +163,7 @@ void write_predictions(const fs::path& out, const std::vector<std::string>& meta
     if (!extra.empty()) {
       for (const auto& v : extra[i]) line += "," + v;
     }
-    file.write(line + "\n");
+    file.write(line + "\r\n");
   }
   file.commit();
 }

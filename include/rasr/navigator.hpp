@@ -1,0 +1,140 @@
+#pragma once
+// rasr::Navigator: the per-pair API. The current and the goal image in, the command out.
+//
+//   rasr::NavigatorConfig config;
+//   config.backbone = "MASt3R_ViTLarge_BaseDecoder_512_catmlpdpt_metric.pth";
+//   config.heads = {"distance_head_a.pt", "distance_head_b.pt", "distance_head_c.pt", "distance_head_d.pt"};
+//   rasr::Navigator nav(config);                       // loads and cross-checks everything
+//   rasr::Command cmd = nav.navigate(current_bgr, goal_bgr);  // cv::Mat, 8-bit BGR
+//   // cmd.heading_deg in [-180, 180), cmd.distance_m signed metres
+//
+// One call runs: preprocessing (resize, centre crop, normalise), the symmetric MASt3R forward
+// (both directions in one batch), the 422-value descriptor, the distance heads, the bucketed
+// convex stacker, the regime calibrator (or the protocol decoder, when the calibration config
+// selects it), the heading estimate phi and the heading transform.
+//
+// Defaults: the calibration and heading transform are the bundled release artifacts
+// (rasr::io::release_dir(): lastmeter_config.json, heading_transform.json); the heads are the
+// distance_head_*.pt (or all *.pt) files of `models_dir` when `heads` is empty. No backbone
+// checkpoint is bundled: `backbone` (or a MASt3R checkpoint in models_dir, see below) is
+// required. The heading estimate is geometric (rasr/heading_estimators.hpp) unless
+// `heading_model` names a ridge baseline JSON.
+//
+// The constructor validates the parts together and throws rasr::ConfigError naming the file:
+// a missing checkpoint, a head count that differs from the calibration's weight columns, head
+// or heading-model feature names the descriptor does not produce.
+//
+// Consistency with the file pipeline: by default the candidates and phi are rounded to the
+// six decimals the tools write (rasr-heads and rasr-heading print %.6f, rasr-calibrate reads
+// them back), so navigate() returns exactly what rasr-backbone -> rasr-heads -> rasr-heading ->
+// rasr-calibrate produce for the same pair. Set `file_pipeline_rounding = false` to skip it.
+//
+// Thread-safety: a Navigator is immutable after construction; navigate() is const and may be
+// called from several threads at once (each call takes its own scratch buffers). The backbone
+// already uses all LibTorch intra-op threads for one call, so concurrent calls share the cores
+// rather than run faster.
+//
+// Cost of one call: dominated by the backbone forward (about 2 x 95% of the FLOPs of MASt3R
+// ViT-L at 512x384: tens of seconds on a laptop CPU, see `rasr-bench-navigator`); the
+// descriptor is a few linear passes over the maps (tens of milliseconds), heads, stacking,
+// calibration and heading are well under a millisecond each, except the geometric heading
+// (two 3x3 SVD fits over all pixels, a few milliseconds). NavigationTrace::timings reports
+// the split of every call.
+#include <array>
+#include <cstddef>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "rasr/calibration.hpp"
+#include "rasr/command.hpp"
+#include "rasr/heading_estimators.hpp"
+
+namespace rasr {
+
+namespace image {
+struct RgbImage;
+}
+
+struct NavigatorConfig {
+  // Folder searched for what is not given explicitly: head checkpoints (distance_head_*.pt,
+  // else *.pt), lastmeter_config.json, heading_transform.json, heading model
+  // (heading_ridge.json) and a backbone (model.safetensors + config.json, or a single *.pth
+  // under it or its mast3r/ subfolder). Empty: the bundled release folder.
+  std::filesystem::path models_dir;
+  std::filesystem::path backbone;               // MASt3R: .pth, .safetensors or a HF folder
+  std::vector<std::filesystem::path> heads;     // in the calibration's head order (a, b, c, d)
+  std::filesystem::path calibration;            // lastmeter_config.json
+  std::filesystem::path heading_transform;      // heading_transform.json
+  std::filesystem::path heading_model;          // ridge sin/cos JSON; empty: geometric heading
+  heading::GeometricOptions geometric;          // options of the geometric heading
+  int image_size = 512;                         // long side after preprocessing (MASt3R 512)
+  int threads = 0;                              // LibTorch and descriptor threads; 0: all cores
+  bool file_pipeline_rounding = true;           // see the header comment
+};
+
+// Wall-clock seconds of each stage of one navigate() call.
+struct StageTimings {
+  double load_images = 0;   // decoding files (the path forms only)
+  double preprocess = 0;
+  double backbone = 0;
+  double descriptor = 0;
+  double heads = 0;
+  double heading = 0;       // phi
+  double calibration = 0;   // stacker + calibrator (or decoder) + heading transform
+  double total = 0;
+
+  // ("preprocess", seconds) ... in pipeline order, for reports.
+  std::vector<std::pair<std::string, double>> stages() const;
+};
+
+// Everything one pair went through.
+struct NavigationTrace {
+  std::vector<double> candidates;                // c1..c4 as the calibration saw them
+  std::vector<std::string> head_names;
+  double phi = 0;                                // heading estimate before the transform
+  heading::GeometricHeading geometric;           // when the heading is geometric
+  Calibration::Trace calibration;                // bucket, stacked r, spread, regime
+  std::array<int, 2> input_size{0, 0};           // preprocessed height, width
+  StageTimings timings;
+};
+
+class Navigator {
+ public:
+  explicit Navigator(NavigatorConfig config);
+  Navigator(Navigator&&) noexcept;
+  Navigator& operator=(Navigator&&) noexcept;
+  ~Navigator();
+
+  // One pair of decoded images: 8-bit, 1 (grey), 3 (BGR, OpenCV's order) or 4 (BGRA)
+  // channels. Throws rasr::InputError for other types, empty images, or images too small to
+  // give one 16-pixel patch, and when the two preprocess to different sizes.
+  Command navigate(const cv::Mat& current_bgr, const cv::Mat& goal_bgr, NavigationTrace* trace = nullptr) const;
+
+  // Image files (anything OpenCV decodes). Applies the self-pair rule: the same file name
+  // (basename) for both gives (0, 0) without running the model.
+  Command navigate(const std::filesystem::path& current, const std::filesystem::path& goal,
+                   NavigationTrace* trace = nullptr) const;
+
+  // Several pairs, one after the other (the backbone uses every core for each pair).
+  // `traces`, when given, receives one trace per pair.
+  std::vector<Command> navigate(const std::vector<std::pair<std::filesystem::path, std::filesystem::path>>& pairs,
+                                std::vector<NavigationTrace>* traces = nullptr) const;
+
+  const NavigatorConfig& config() const noexcept;  // with the defaults resolved to paths
+  const Calibration& calibration() const noexcept;
+  const std::vector<std::string>& head_names() const noexcept;
+  // "backbone: ...; heads: ...; calibration: ...; heading: ..." for logs and --verbose.
+  std::string summary() const;
+
+ private:
+  Command navigate_rgb(const image::RgbImage& current, const image::RgbImage& goal, NavigationTrace& trace) const;
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace rasr

@@ -1,0 +1,376 @@
+#include "rasr/navigator.hpp"
+
+#include <fmt/format.h>
+
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdlib>
+#include <mutex>
+#include <optional>
+
+#include "rasr/backbone.hpp"
+#include "rasr/descriptor.hpp"
+#include "rasr/error.hpp"
+#include "rasr/heads.hpp"
+#include "rasr/io/config.hpp"
+#include "rasr/io/format.hpp"
+#include "rasr/io/head_files.hpp"
+#include "rasr/io/paths.hpp"
+#include "rasr/preprocess.hpp"
+
+namespace rasr {
+namespace fs = std::filesystem;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+// What the tools write and read back: "%.6f" parsed as a double.
+double like_file(double value) {
+  if (!std::isfinite(value)) return value;
+  char buf[96];
+  char* end = io::format_fixed(buf, value, 6);
+  *end = '\0';
+  return std::strtod(buf, nullptr);
+}
+
+void require_file(const fs::path& path, const std::string& what) {
+  std::error_code ec;
+  if (!fs::exists(path, ec)) throw ConfigError(what + " not found: " + path.string());
+}
+
+// A MASt3R checkpoint under `dir`: model.safetensors (+ config.json), else the only *.pth, in
+// dir or dir/mast3r.
+std::optional<fs::path> find_backbone(const fs::path& dir) {
+  for (const fs::path& d : {dir, dir / "mast3r"}) {
+    std::error_code ec;
+    if (!fs::is_directory(d, ec)) continue;
+    if (fs::exists(d / "model.safetensors") && fs::exists(d / "config.json")) return d;
+    std::vector<fs::path> pth;
+    for (const auto& e : fs::directory_iterator(d, ec)) {
+      if (e.is_regular_file() && e.path().extension() == ".pth") pth.push_back(e.path());
+    }
+    if (pth.size() == 1) return pth.front();
+  }
+  return std::nullopt;
+}
+
+// A cv::Mat as the 8-bit RGB image the reference's PIL convert('RGB') gives.
+image::RgbImage to_rgb(const cv::Mat& mat, const char* which) {
+  if (mat.empty()) throw InputError(std::string(which) + " image is empty");
+  if (mat.depth() != CV_8U) {
+    throw InputError(fmt::format("{} image has an unsupported pixel type (OpenCV depth {}, {} channels): use 8-bit "
+                                 "grey, BGR or BGRA (what cv::imread gives)",
+                                 which, mat.depth(), mat.channels()));
+  }
+  image::RgbImage out(mat.cols, mat.rows);
+  cv::Mat rgb(mat.rows, mat.cols, CV_8UC3, out.pixels.data());
+  switch (mat.channels()) {
+    case 1: cv::cvtColor(mat, rgb, cv::COLOR_GRAY2RGB); break;
+    case 3: cv::cvtColor(mat, rgb, cv::COLOR_BGR2RGB); break;
+    case 4: cv::cvtColor(mat, rgb, cv::COLOR_BGRA2RGB); break;
+    default:
+      throw InputError(fmt::format("{} image has {} channels: use 1 (grey), 3 (BGR) or 4 (BGRA)", which,
+                                   mat.channels()));
+  }
+  return out;
+}
+
+// Decoded exactly as the tools decode it (rasr::image::read_rgb), so both agree.
+image::RgbImage read_image(const fs::path& path, const char* which) {
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) throw InputError(fmt::format("{} image not found: {}", which, path.string()));
+  try {
+    return image::read_rgb(path);
+  } catch (const Error& e) {
+    throw InputError(fmt::format("{} image {} could not be decoded: {}", which, path.string(), e.what()));
+  }
+}
+
+}  // namespace
+
+std::vector<std::pair<std::string, double>> StageTimings::stages() const {
+  return {{"load_images", load_images}, {"preprocess", preprocess}, {"backbone", backbone},
+          {"descriptor", descriptor},   {"heads", heads},           {"heading", heading},
+          {"calibration", calibration}};
+}
+
+struct Navigator::Impl {
+  NavigatorConfig config;
+  backbone::Mast3r model;
+  std::vector<io::DistanceHead> heads;
+  std::vector<std::vector<std::size_t>> head_columns;  // descriptor index per head feature
+  std::vector<std::string> head_names;
+  Calibration calibration;
+  std::optional<heading::RidgeHeadingModel> ridge;
+  std::vector<std::size_t> ridge_columns;
+
+  // Descriptor scratch buffers, one per concurrent call.
+  mutable std::mutex pool_mutex;
+  mutable std::vector<std::unique_ptr<descriptor::Workspace>> pool;
+
+  Impl(NavigatorConfig c, backbone::Mast3r m) : config(std::move(c)), model(std::move(m)) {}
+
+  std::unique_ptr<descriptor::Workspace> acquire() const {
+    std::lock_guard<std::mutex> lock(pool_mutex);
+    if (pool.empty()) return std::make_unique<descriptor::Workspace>();
+    auto w = std::move(pool.back());
+    pool.pop_back();
+    return w;
+  }
+  void release(std::unique_ptr<descriptor::Workspace> w) const {
+    std::lock_guard<std::mutex> lock(pool_mutex);
+    pool.push_back(std::move(w));
+  }
+};
+
+namespace {
+
+// Every default resolved to a concrete path, every file checked to exist.
+NavigatorConfig resolve(NavigatorConfig c) {
+  const bool explicit_dir = !c.models_dir.empty();
+  if (!explicit_dir) c.models_dir = io::release_dir();
+  std::error_code ec;
+  if (explicit_dir && !fs::is_directory(c.models_dir, ec)) {
+    throw ConfigError("models directory not found: " + c.models_dir.string());
+  }
+  auto from_dir_or_release = [&](fs::path& p, const char* file) {
+    if (!p.empty()) return;
+    if (fs::exists(c.models_dir / file, ec)) p = c.models_dir / file;
+    else p = io::release_dir() / file;
+  };
+  from_dir_or_release(c.calibration, "lastmeter_config.json");
+  from_dir_or_release(c.heading_transform, "heading_transform.json");
+  require_file(c.calibration, "calibration config");
+  require_file(c.heading_transform, "heading transform");
+  if (c.heading_model.empty() && fs::exists(c.models_dir / "heading_ridge.json", ec)) {
+    c.heading_model = c.models_dir / "heading_ridge.json";
+  }
+  if (!c.heading_model.empty()) require_file(c.heading_model, "heading model");
+  if (c.heads.empty()) c.heads = io::resolve_head_files(c.models_dir);
+  for (const auto& h : c.heads) require_file(h, "head checkpoint");
+  if (c.backbone.empty()) {
+    if (auto found = find_backbone(c.models_dir)) {
+      c.backbone = *found;
+    } else {
+      throw ConfigError("no backbone checkpoint: none given and none found in " + c.models_dir.string() +
+                        " (model.safetensors + config.json, or one *.pth); pass NavigatorConfig::backbone "
+                        "(rasr-run --backbone), e.g. MASt3R_ViTLarge_BaseDecoder_512_catmlpdpt_metric.pth");
+    }
+  }
+  require_file(c.backbone, "backbone checkpoint");
+  if (c.image_size < 16) throw ConfigError("image_size must be >= 16, got " + std::to_string(c.image_size));
+  return c;
+}
+
+// For each wanted name, its column in the descriptor; a ConfigError names the model file and
+// the first names the descriptor does not produce.
+std::vector<std::size_t> descriptor_columns(const std::vector<std::string>& wanted, const std::string& model) {
+  const auto& names = descriptor::feature_names();
+  std::vector<std::string> available(names.begin(), names.end());
+  try {
+    const auto index = heads::map_features(wanted, available, model);
+    return std::vector<std::size_t>(index.begin(), index.end());
+  } catch (const InputError& e) {
+    throw ConfigError(std::string(e.what()) + " (the 422-value descriptor does not produce them)");
+  }
+}
+
+}  // namespace
+
+Navigator::Navigator(NavigatorConfig config) {
+  config = resolve(std::move(config));
+  if (config.threads > 0) backbone::set_threads(config.threads);
+
+  Calibration calibration = io::load_calibration(config.calibration, config.heading_transform);
+  if (config.heads.size() != calibration.heads()) {
+    std::string list;
+    for (const auto& h : config.heads) list += (list.empty() ? "" : ", ") + h.filename().string();
+    throw ConfigError(fmt::format("{} expects {} distance heads (weight columns), got {}: {}", config.calibration.string(),
+                                  calibration.heads(), config.heads.size(), list.empty() ? "none" : list));
+  }
+  // Heads first: they are cheap to load and the likelier to be wrong.
+  std::vector<io::DistanceHead> heads;
+  std::vector<std::vector<std::size_t>> columns;
+  std::vector<std::string> names;
+  for (const auto& path : config.heads) {
+    heads.push_back(io::load_distance_head(path));
+    columns.push_back(descriptor_columns(heads.back().feature_names(), path.string()));
+    names.push_back(heads.back().name());
+  }
+  std::optional<heading::RidgeHeadingModel> ridge;
+  std::vector<std::size_t> ridge_columns;
+  if (!config.heading_model.empty()) {
+    ridge = heading::RidgeHeadingModel::from_json(io::read_json_file(config.heading_model), config.heading_model.string());
+    ridge_columns = descriptor_columns(ridge->feature_names, config.heading_model.string());
+  }
+  backbone::Mast3r model = backbone::Mast3r::load(config.backbone);
+
+  impl_ = std::make_unique<Impl>(std::move(config), std::move(model));
+  impl_->heads = std::move(heads);
+  impl_->head_columns = std::move(columns);
+  impl_->head_names = std::move(names);
+  impl_->calibration = std::move(calibration);
+  impl_->ridge = std::move(ridge);
+  impl_->ridge_columns = std::move(ridge_columns);
+}
+
+Navigator::Navigator(Navigator&&) noexcept = default;
+Navigator& Navigator::operator=(Navigator&&) noexcept = default;
+Navigator::~Navigator() = default;
+
+const NavigatorConfig& Navigator::config() const noexcept { return impl_->config; }
+const Calibration& Navigator::calibration() const noexcept { return impl_->calibration; }
+const std::vector<std::string>& Navigator::head_names() const noexcept { return impl_->head_names; }
+
+std::string Navigator::summary() const {
+  const auto& c = impl_->config;
+  std::string heads;
+  for (std::size_t i = 0; i < impl_->heads.size(); ++i) {
+    heads += fmt::format("{}{} ({})", i ? ", " : "", impl_->head_names[i], impl_->heads[i].family());
+  }
+  return fmt::format("backbone: {} [{}]; heads: {}; calibration: {} + {}; heading: {}; image size {}",
+                     c.backbone.string(), impl_->model.config().summary(), heads, c.calibration.string(),
+                     c.heading_transform.string(),
+                     impl_->ridge ? "ridge " + c.heading_model.string() : std::string("geometric (point maps)"),
+                     c.image_size);
+}
+
+Command Navigator::navigate(const cv::Mat& current_bgr, const cv::Mat& goal_bgr, NavigationTrace* trace) const {
+  const auto t0 = Clock::now();
+  const image::RgbImage a = to_rgb(current_bgr, "current");
+  const image::RgbImage b = to_rgb(goal_bgr, "goal");
+  const double convert = seconds_since(t0);
+  NavigationTrace local;
+  NavigationTrace& t = trace ? *trace : local;
+  t.timings.load_images = 0;
+  const Command cmd = navigate_rgb(a, b, t);
+  t.timings.preprocess += convert;
+  t.timings.total += convert;
+  return cmd;
+}
+
+Command Navigator::navigate_rgb(const image::RgbImage& rgb_a, const image::RgbImage& rgb_b, NavigationTrace& t) const {
+  const Impl& s = *impl_;
+  const double loading = t.timings.load_images;
+  t = NavigationTrace{};
+  t.timings.load_images = loading;
+  const auto start = Clock::now();
+
+  auto t0 = Clock::now();
+  image::PreprocessOptions prep;
+  prep.size = s.config.image_size;
+  Array<float> input_a, input_b;
+  try {
+    input_a = image::preprocess(rgb_a, prep);
+  } catch (const Error& e) {
+    throw InputError(fmt::format("current image ({}x{}) cannot be preprocessed: {}", rgb_a.width, rgb_a.height, e.what()));
+  }
+  try {
+    input_b = image::preprocess(rgb_b, prep);
+  } catch (const Error& e) {
+    throw InputError(fmt::format("goal image ({}x{}) cannot be preprocessed: {}", rgb_b.width, rgb_b.height, e.what()));
+  }
+  if (input_a.shape != input_b.shape) {
+    throw InputError(fmt::format("current image {}x{} and goal image {}x{} preprocess to different sizes ({} vs {}); "
+                                 "both views must have the same aspect ratio",
+                                 rgb_a.width, rgb_a.height, rgb_b.width, rgb_b.height, input_a.shape_string(),
+                                 input_b.shape_string()));
+  }
+  t.input_size = {static_cast<int>(input_a.dim(input_a.ndim() - 2)), static_cast<int>(input_a.dim(input_a.ndim() - 1))};
+  t.timings.preprocess = seconds_since(t0);
+
+  t0 = Clock::now();
+  const backbone::PairOutputs out = s.model.forward_pair(input_a, input_b);
+  t.timings.backbone = seconds_since(t0);
+
+  t0 = Clock::now();
+  const auto maps = descriptor::pair_maps(out.pred1_pts3d, out.pred2_pts3d_in_other_view, out.pred1_conf,
+                                          out.pred2_conf, out.pred1_desc, out.pred2_desc);
+  descriptor::Options options;
+  options.threads = s.config.threads > 0 ? static_cast<unsigned>(s.config.threads) : 0u;
+  auto workspace = s.acquire();
+  const descriptor::Descriptor values = descriptor::compute(maps, options, *workspace);
+  s.release(std::move(workspace));
+  t.timings.descriptor = seconds_since(t0);
+
+  t0 = Clock::now();
+  t.candidates.resize(s.heads.size());
+  t.head_names = s.head_names;
+  std::vector<float> row;
+  for (std::size_t h = 0; h < s.heads.size(); ++h) {
+    const auto& cols = s.head_columns[h];
+    row.resize(cols.size());
+    // The reference's feature reading: a value that is not finite counts as 0, in float32.
+    for (std::size_t j = 0; j < cols.size(); ++j) {
+      const double v = values[cols[j]];
+      row[j] = std::isfinite(v) ? static_cast<float>(v) : 0.0f;
+      if (!std::isfinite(row[j])) row[j] = 0.0f;
+    }
+    const double c = static_cast<double>(s.heads[h].predict_one(row));
+    t.candidates[h] = s.config.file_pipeline_rounding ? like_file(c) : c;
+  }
+  t.timings.heads = seconds_since(t0);
+
+  t0 = Clock::now();
+  double phi = 0;
+  if (s.ridge) {
+    std::vector<double> x(s.ridge_columns.size());
+    for (std::size_t j = 0; j < x.size(); ++j) {
+      const double v = values[s.ridge_columns[j]];
+      x[j] = std::isfinite(v) ? v : s.ridge->mean[j];  // rasr-heading predict --non-finite mean
+    }
+    phi = s.ridge->predict(Span<double>(x));
+  } else {
+    t.geometric = heading::geometric_heading(out.pred1_pts3d, out.pred2_pts3d_in_other_view, out.pred1_conf,
+                                             out.pred2_conf, s.config.geometric);
+    phi = t.geometric.heading_deg;
+  }
+  t.phi = s.config.file_pipeline_rounding ? like_file(phi) : phi;
+  t.timings.heading = seconds_since(t0);
+
+  t0 = Clock::now();
+  const Command cmd = s.calibration.command(Span<double>(t.candidates), t.phi, &t.calibration);
+  t.timings.calibration = seconds_since(t0);
+  t.timings.total = seconds_since(start) + t.timings.load_images;
+  return cmd;
+}
+
+Command Navigator::navigate(const fs::path& current, const fs::path& goal, NavigationTrace* trace) const {
+  NavigationTrace local;
+  NavigationTrace& t = trace ? *trace : local;
+  if (is_self_pair(current.string(), goal.string())) {
+    // Same image id: (0, 0), as the release's self-pair rule; nothing is run.
+    t = NavigationTrace{};
+    t.calibration.self_pair = true;
+    return Command{};
+  }
+  const auto t0 = Clock::now();
+  const image::RgbImage a = read_image(current, "current");
+  const image::RgbImage b = read_image(goal, "goal");
+  t.timings.load_images = seconds_since(t0);
+  try {
+    return navigate_rgb(a, b, t);
+  } catch (const InputError& e) {
+    throw InputError(fmt::format("{} -> {}: {}", current.string(), goal.string(), e.what()));
+  }
+}
+
+std::vector<Command> Navigator::navigate(const std::vector<std::pair<fs::path, fs::path>>& pairs,
+                                         std::vector<NavigationTrace>* traces) const {
+  std::vector<Command> out;
+  out.reserve(pairs.size());
+  if (traces) traces->assign(pairs.size(), NavigationTrace{});
+  for (std::size_t i = 0; i < pairs.size(); ++i) {
+    out.push_back(navigate(pairs[i].first, pairs[i].second, traces ? &(*traces)[i] : nullptr));
+  }
+  return out;
+}
+
+}  // namespace rasr

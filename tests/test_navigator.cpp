@@ -1,0 +1,249 @@
+// rasr::Navigator: configuration checks, input errors, trace contents, thread-safety.
+#include <catch2/catch.hpp>
+
+#include <zip.h>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "rasr/navigator.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const fs::path kData = RASR_TEST_DATA;
+
+// The fixture model: small random-weight MASt3R, the four test heads as heads a..d, the
+// bundled release calibration.
+rasr::NavigatorConfig fixture_config() {
+  rasr::NavigatorConfig c;
+  c.backbone = kData / "mast3r" / "model.pth";
+  c.heads = {kData / "heads" / "hierarchical.pt", kData / "heads" / "specialist.pt",
+             kData / "heads" / "bucket_hybrid.pt", kData / "heads" / "public_mlp.pt"};
+  c.image_size = 128;
+  c.threads = 2;
+  return c;
+}
+
+const rasr::Navigator& fixture_navigator() {
+  static const rasr::Navigator nav(fixture_config());
+  return nav;
+}
+
+fs::path scratch_dir(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("rasr_test_navigator_" + name);
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  return dir;
+}
+
+// A copy of a head checkpoint whose pickled feature names have `from` replaced by `to` (same
+// length, so the pickle stays valid).
+fs::path patched_head(const fs::path& source, const std::string& from, const std::string& to, const fs::path& dir) {
+  REQUIRE(from.size() == to.size());
+  const fs::path target = dir / source.filename();
+  fs::copy_file(source, target, fs::copy_options::overwrite_existing);
+  int error = 0;
+  zip_t* z = zip_open(target.string().c_str(), 0, &error);
+  REQUIRE(z != nullptr);
+  const zip_int64_t n = zip_get_num_entries(z, 0);
+  bool patched = false;
+  for (zip_int64_t i = 0; i < n; ++i) {
+    const std::string name = zip_get_name(z, static_cast<zip_uint64_t>(i), 0);
+    if (name.size() < 8 || name.substr(name.size() - 8) != "data.pkl") continue;
+    zip_stat_t st;
+    zip_stat_index(z, static_cast<zip_uint64_t>(i), 0, &st);
+    std::string bytes(st.size, '\0');
+    zip_file_t* f = zip_fopen_index(z, static_cast<zip_uint64_t>(i), 0);
+    REQUIRE(zip_fread(f, bytes.data(), st.size) == static_cast<zip_int64_t>(st.size));
+    zip_fclose(f);
+    const auto at = bytes.find(from);
+    REQUIRE(at != std::string::npos);
+    bytes.replace(at, from.size(), to);
+    void* copy = std::malloc(bytes.size());
+    std::memcpy(copy, bytes.data(), bytes.size());
+    zip_source_t* src = zip_source_buffer(z, copy, bytes.size(), 1);
+    REQUIRE(zip_file_replace(z, static_cast<zip_uint64_t>(i), src, 0) == 0);
+    patched = true;
+  }
+  REQUIRE(patched);
+  REQUIRE(zip_close(z) == 0);
+  return target;
+}
+
+cv::Mat fixture_image(const char* name) {
+  cv::Mat m = cv::imread((kData / "mast3r" / name).string(), cv::IMREAD_COLOR);
+  REQUIRE_FALSE(m.empty());
+  return m;
+}
+
+}  // namespace
+
+TEST_CASE("navigator: missing or inconsistent model files are clear configuration errors", "[navigator]") {
+  SECTION("missing backbone checkpoint") {
+    auto c = fixture_config();
+    c.backbone = kData / "mast3r" / "no_such_model.pth";
+    CHECK_THROWS_AS(rasr::Navigator(c), rasr::ConfigError);
+    CHECK_THROWS_WITH(rasr::Navigator(c), Catch::Contains("backbone checkpoint not found") &&
+                                              Catch::Contains("no_such_model.pth"));
+  }
+  SECTION("no backbone given and none bundled") {
+    auto c = fixture_config();
+    c.backbone.clear();
+    CHECK_THROWS_WITH(rasr::Navigator(c), Catch::Contains("no backbone checkpoint") && Catch::Contains("--backbone"));
+  }
+  SECTION("missing head checkpoint") {
+    auto c = fixture_config();
+    c.heads[2] = kData / "heads" / "distance_head_x.pt";
+    CHECK_THROWS_WITH(rasr::Navigator(c), Catch::Contains("head checkpoint not found") &&
+                                              Catch::Contains("distance_head_x.pt"));
+  }
+  SECTION("the bundled release has one head, the calibration needs four") {
+    auto c = fixture_config();
+    c.heads.clear();  // default: the heads of the release folder
+    CHECK_THROWS_WITH(rasr::Navigator(c), Catch::Contains("expects 4 distance heads") &&
+                                              Catch::Contains("got 1: distance_head_c.pt"));
+  }
+  SECTION("three heads for a four-column stacker") {
+    auto c = fixture_config();
+    c.heads.pop_back();
+    CHECK_THROWS_WITH(rasr::Navigator(c), Catch::Contains("lastmeter_config.json") &&
+                                              Catch::Contains("expects 4 distance heads") && Catch::Contains("got 3:"));
+  }
+  SECTION("a models folder that does not exist") {
+    auto c = fixture_config();
+    c.models_dir = kData / "no_such_models";
+    CHECK_THROWS_WITH(rasr::Navigator(c), Catch::Contains("models directory not found"));
+  }
+  SECTION("a missing calibration config") {
+    auto c = fixture_config();
+    c.calibration = kData / "calibration" / "missing_config.json";
+    CHECK_THROWS_WITH(rasr::Navigator(c), Catch::Contains("calibration config not found") &&
+                                              Catch::Contains("missing_config.json"));
+  }
+}
+
+TEST_CASE("navigator: heads whose feature names the descriptor does not produce", "[navigator]") {
+  const fs::path dir = scratch_dir("features");
+  auto c = fixture_config();
+  // "pts3d_a_c0_mean" -> "pts3d_a_c0_MEAN": same length, a name no descriptor column has.
+  c.heads[1] = patched_head(kData / "heads" / "specialist.pt", "pts3d_a_c0_mean", "pts3d_a_c0_MEAN", dir);
+  CHECK_THROWS_AS(rasr::Navigator(c), rasr::ConfigError);
+  CHECK_THROWS_WITH(rasr::Navigator(c), Catch::Contains("specialist.pt") && Catch::Contains("pts3d_a_c0_MEAN") &&
+                                            Catch::Contains("descriptor"));
+
+  // The same for a ridge heading model.
+  auto h = fixture_config();
+  nlohmann::json model = {{"model_type", "public_heading_ridge_sincos"},
+                          {"feature_names", {"pts3d_a_c0_mean", "no_such_feature"}},
+                          {"mean", {0.0, 0.0}},
+                          {"std", {1.0, 1.0}},
+                          {"sin_weights", {0.0, 0.0, 0.0}},
+                          {"cos_weights", {0.0, 0.0, 1.0}}};
+  const fs::path model_path = dir / "heading_ridge.json";
+  std::ofstream(model_path) << model.dump();
+  h.heading_model = model_path;
+  CHECK_THROWS_WITH(rasr::Navigator(h), Catch::Contains("heading_ridge.json") && Catch::Contains("no_such_feature"));
+}
+
+TEST_CASE("navigator: unusable images are input errors, not crashes", "[navigator]") {
+  const auto& nav = fixture_navigator();
+  const cv::Mat a = fixture_image("image_a.png"), b = fixture_image("image_b.png");
+  cv::Mat float_image;
+  a.convertTo(float_image, CV_32FC3, 1.0 / 255);
+  CHECK_THROWS_AS(nav.navigate(float_image, b), rasr::InputError);
+  CHECK_THROWS_WITH(nav.navigate(float_image, b), Catch::Contains("current image") && Catch::Contains("pixel type"));
+  cv::Mat two_channels(240, 320, CV_8UC2, cv::Scalar(1, 2));
+  CHECK_THROWS_WITH(nav.navigate(a, two_channels), Catch::Contains("goal image has 2 channels"));
+  CHECK_THROWS_WITH(nav.navigate(cv::Mat(), b), Catch::Contains("current image is empty"));
+  // Different aspect ratios give different network inputs: the pair cannot be batched.
+  cv::Mat portrait;
+  cv::rotate(b, portrait, cv::ROTATE_90_CLOCKWISE);
+  CHECK_THROWS_WITH(nav.navigate(a, portrait), Catch::Contains("different sizes") && Catch::Contains("320x240"));
+  // So elongated that the 128-pixel long side leaves less than one 16-pixel patch across.
+  cv::Mat strip(4, 400, CV_8UC3, cv::Scalar(10, 20, 30));
+  CHECK_THROWS_AS(nav.navigate(strip, strip), rasr::InputError);
+  CHECK_THROWS_WITH(nav.navigate(a, strip), Catch::Contains("goal image (400x4) cannot be preprocessed"));
+  // Small images are enlarged as the reference does (BICUBIC), not rejected.
+  cv::Mat small;
+  cv::resize(a, small, cv::Size(32, 24), 0, 0, cv::INTER_AREA);
+  CHECK_NOTHROW(nav.navigate(small, small));
+
+  // Files: missing, and not an image.
+  const fs::path dir = scratch_dir("images");
+  CHECK_THROWS_WITH(nav.navigate(dir / "missing.png", kData / "mast3r" / "image_b.png"),
+                    Catch::Contains("current image not found") && Catch::Contains("missing.png"));
+  std::ofstream(dir / "text.png") << "not a png";
+  CHECK_THROWS_WITH(nav.navigate(kData / "mast3r" / "image_a.png", dir / "text.png"),
+                    Catch::Contains("could not be decoded") && Catch::Contains("text.png"));
+}
+
+TEST_CASE("navigator: a command, its trace and the self-pair rule", "[navigator]") {
+  const auto& nav = fixture_navigator();
+  CHECK(nav.head_names() == std::vector<std::string>{"hierarchical", "specialist", "bucket_hybrid", "public_mlp"});
+  CHECK_THAT(nav.summary(), Catch::Contains("model.pth") && Catch::Contains("geometric"));
+
+  const cv::Mat a = fixture_image("image_a.png"), b = fixture_image("image_b.png");
+  rasr::NavigationTrace t;
+  const rasr::Command cmd = nav.navigate(a, b, &t);
+  REQUIRE(t.candidates.size() == 4);
+  CHECK(t.input_size == std::array<int, 2>{96, 128});
+  for (double c : t.candidates) CHECK(std::isfinite(c));
+  // The command is what the calibration makes of the traced candidates and phi.
+  const rasr::Command again = nav.calibration().command(rasr::Span<double>(t.candidates), t.phi);
+  CHECK(cmd.heading_deg == again.heading_deg);
+  CHECK(cmd.distance_m == again.distance_m);
+  CHECK(cmd.heading_deg >= -180.0);
+  CHECK(cmd.heading_deg < 180.0);
+  CHECK(std::fmod(std::abs(cmd.distance_m), 2.5) == 0.0);  // the released 2.5 m grid
+  CHECK(std::fmod(std::abs(cmd.heading_deg), 20.0) == 0.0);  // and 20 degree heading snap
+  CHECK(t.phi == Approx(t.geometric.heading_deg).margin(5e-7));
+  CHECK(t.timings.backbone > 0);
+  CHECK(t.timings.total >= t.timings.backbone + t.timings.descriptor);
+
+  // The same pair from files; and the batch form.
+  const fs::path pa = kData / "mast3r" / "image_a.png", pb = kData / "mast3r" / "image_b.png";
+  const rasr::Command from_files = nav.navigate(pa, pb);
+  CHECK(from_files.heading_deg == cmd.heading_deg);
+  CHECK(from_files.distance_m == cmd.distance_m);
+  std::vector<rasr::NavigationTrace> traces;
+  const auto batch = nav.navigate({{pa, pb}, {pb, pa}, {pa, pa}}, &traces);
+  REQUIRE(batch.size() == 3);
+  CHECK(batch[0].distance_m == cmd.distance_m);
+  CHECK(traces[0].candidates == t.candidates);
+  // Same image id on both sides: (0, 0) without running anything.
+  CHECK(batch[2].heading_deg == 0.0);
+  CHECK(batch[2].distance_m == 0.0);
+  CHECK(traces[2].calibration.self_pair);
+  CHECK(traces[2].timings.backbone == 0.0);
+}
+
+TEST_CASE("navigator: concurrent calls agree with sequential ones", "[navigator][threads]") {
+  const auto& nav = fixture_navigator();
+  const cv::Mat a = fixture_image("image_a.png"), b = fixture_image("image_b.png");
+  rasr::NavigationTrace expected_ab, expected_ba;
+  nav.navigate(a, b, &expected_ab);
+  nav.navigate(b, a, &expected_ba);
+  std::vector<rasr::NavigationTrace> got(4);
+  std::vector<std::thread> pool;
+  for (int i = 0; i < 4; ++i) {
+    pool.emplace_back([&, i] { nav.navigate(i % 2 ? b : a, i % 2 ? a : b, &got[static_cast<std::size_t>(i)]); });
+  }
+  for (auto& th : pool) th.join();
+  for (int i = 0; i < 4; ++i) {
+    const auto& e = i % 2 ? expected_ba : expected_ab;
+    CHECK(got[static_cast<std::size_t>(i)].candidates == e.candidates);
+    CHECK(got[static_cast<std::size_t>(i)].phi == e.phi);
+  }
+}

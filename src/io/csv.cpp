@@ -99,39 +99,74 @@ struct CsvReader::State {
 
   // Reads the next physical record into `fields`; false at end of file.
   bool read_record() {
+    // Fast path: one pass over an unquoted line splits it at commas and finds its end.
     for (;;) {
-      // Find the end of the record, honouring quotes only if the line has any.
-      std::size_t scan = begin;
-      for (;;) {
-        const char* base = buffer.data();
-        const void* nl = scan < end ? std::memchr(base + scan, '\n', end - scan) : nullptr;
-        if (nl) {
-          const std::size_t pos = static_cast<const char*>(nl) - base;
-          const std::string_view candidate(base + begin, pos - begin);
-          // Most lines have no quotes at all; only those need the quote-aware checks.
-          if (std::memchr(candidate.data(), '"', candidate.size()) == nullptr ||
-              std::count(candidate.begin(), candidate.end(), '"') % 2 == 0) {
-            ++line;
-            consumed += pos + 1 - begin;
-            split(candidate);
-            begin = pos + 1;
-            return true;
-          }
-          scan = pos + 1;  // the newline is inside a quoted field
-          continue;
+      const char* const line_start = buffer.data() + begin;
+      const char* const stop = buffer.data() + end;
+      const char* field_start = line_start;
+      fields.clear();
+      const char* p = line_start;
+      bool quoted = false;
+      for (; p != stop; ++p) {
+        const char ch = *p;
+        if (ch == ',') {
+          fields.emplace_back(field_start, static_cast<std::size_t>(p - field_start));
+          field_start = p + 1;
+        } else if (ch == '\n') {
+          break;
+        } else if (ch == '"') {
+          quoted = true;
+          break;
         }
-        const std::size_t offset = scan - begin;
-        if (!fill()) {
-          if (begin == end) return false;
-          const std::string_view last(buffer.data() + begin, end - begin);
+      }
+      if (quoted) break;
+      if (p == stop && !eof) {
+        fill();  // the line goes on in the next chunk (or the file ends): rescan with fresh pointers
+        continue;
+      }
+      if (p == stop && begin == end) return false;
+      const char* line_end = p;
+      if (line_end != line_start && line_end[-1] == '\r') --line_end;
+      fields.emplace_back(field_start, static_cast<std::size_t>(std::max(line_end, field_start) - field_start));
+      ++line;
+      const std::size_t length = static_cast<std::size_t>(p - line_start) + (p == stop ? 0 : 1);
+      consumed += length;
+      begin += length;
+      return true;
+    }
+    return read_quoted_record();
+  }
+
+  // A record with quotes: find its end (a newline outside quotes), then unquote its fields.
+  bool read_quoted_record() {
+    std::size_t scan = begin;
+    for (;;) {
+      const char* base = buffer.data();
+      const void* nl = scan < end ? std::memchr(base + scan, '\n', end - scan) : nullptr;
+      if (nl) {
+        const std::size_t pos = static_cast<const char*>(nl) - base;
+        const std::string_view candidate(base + begin, pos - begin);
+        if (std::count(candidate.begin(), candidate.end(), '"') % 2 == 0) {
           ++line;
-          consumed += end - begin;
-          split(last);
-          begin = end;
+          consumed += pos + 1 - begin;
+          split(candidate);
+          begin = pos + 1;
           return true;
         }
-        scan = begin + offset;
+        scan = pos + 1;  // the newline is inside a quoted field
+        continue;
       }
+      const std::size_t offset = scan - begin;
+      if (!fill()) {
+        if (begin == end) return false;
+        const std::string_view last(buffer.data() + begin, end - begin);
+        ++line;
+        consumed += end - begin;
+        split(last);
+        begin = end;
+        return true;
+      }
+      scan = begin + offset;
     }
   }
 

@@ -1,0 +1,141 @@
+#pragma once
+// The PairUAV dataset layout and the per-pair feature table that rasr-extract writes.
+//
+// Layout: <data-root>/<split>/<scene>/<pair>.json (also under PairUAV/ or pairUAV/), each JSON
+// holding image_a, image_b, heading_num, range_num; images under <split>_tour/ beside the split
+// folder. Pairs are taken in the reference's order (data_processing/02_build_pairs.py): sorted by
+// (scene folder name, its digits as a number, file stem, its digits as a number, file name), with
+// names compared as strings first, so the numeric parts only break ties; remaining ties (the same
+// names in different folders) by relative path. manifest_index is the position in that order.
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <cstdio>
+#include <filesystem>
+#include <limits>
+#include <optional>
+#include <set>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace rasr::io {
+
+struct DatasetLayout {
+  std::filesystem::path split_root;  // the folder of scene folders with the pair JSONs
+  std::filesystem::path image_root;  // <split>_tour beside it
+};
+
+// Finds <root>/PairUAV/<split>, <root>/pairUAV/<split> or <root>/<split> (first that exists), and
+// its image folder (`image_root` when given, else <split>_tour beside the split folder). Throws
+// rasr::InputError listing the places tried.
+DatasetLayout find_layout(const std::filesystem::path& data_root, const std::string& split,
+                          const std::optional<std::filesystem::path>& image_root = std::nullopt);
+
+// One pair file, in walking order.
+struct PairFile {
+  std::size_t manifest_index = 0;
+  std::string scene_id;       // the JSON's folder name
+  std::string pair_id;        // the JSON's file stem
+  std::string json_rel_path;  // relative to the split folder, '/'-separated
+  std::filesystem::path json_path;
+};
+
+// The reference's ordering of two pair files given by their paths relative to the split folder.
+bool pair_order_less(const std::filesystem::path& a, const std::filesystem::path& b);
+
+// Every *.json below `split_root` (any depth) in the reference order. Throws rasr::InputError
+// naming the folder when it cannot be listed.
+std::vector<PairFile> list_pairs(const std::filesystem::path& split_root);
+
+// A pair JSON's contents. heading_num and range_num are NaN when absent.
+struct PairLabels {
+  std::string image_a, image_b;
+  double heading_num = std::numeric_limits<double>::quiet_NaN();
+  double range_num = std::numeric_limits<double>::quiet_NaN();
+};
+
+// Parses a pair JSON. Throws rasr::InputError naming the file (and the key) when it cannot be
+// read, is not valid JSON, lacks image_a/image_b, or has a non-numeric heading_num/range_num.
+PairLabels read_pair_json(const std::filesystem::path& json_path);
+
+// Resolves an image reference as the reference does: <root>/<rel>, then <root>/<name>, then the
+// same stem with .jpeg, .jpg, .png or .webp beside <rel> and directly under <root>. Backslashes
+// count as '/'. Returns nullopt when nothing exists.
+std::optional<std::filesystem::path> resolve_image(const std::filesystem::path& image_root,
+                                                   const std::string& reference);
+// As resolve_image, but throws rasr::InputError "could not resolve image X under DIR".
+std::filesystem::path require_image(const std::filesystem::path& image_root,
+                                    const std::string& reference);
+
+// Rows [begin, end) of shard `shard_id` of `num_shards` over `total` rows (contiguous, sizes
+// differing by at most one). Throws rasr::InvalidArgument for a bad shard id or count.
+struct ShardRange {
+  std::size_t begin = 0, end = 0;
+};
+ShardRange shard_range(std::size_t total, long long shard_id, long long num_shards);
+
+// ---------------------------------------------------------------------------------------------
+// The feature table: the metadata columns below, then one column per feature.
+
+inline const std::array<std::string, 11>& feature_table_metadata_columns() {
+  static const std::array<std::string, 11> columns = {
+      "manifest_index", "scene_id",  "pair_id",  "json_rel_path", "image_a",          "image_b",
+      "heading_num",    "range_num", "is_valid", "failure_reason", "pair_wall_seconds"};
+  return columns;
+}
+
+struct FeatureRow {
+  std::size_t manifest_index = 0;
+  std::string scene_id, pair_id, json_rel_path, image_a, image_b;
+  double heading_num = std::numeric_limits<double>::quiet_NaN();
+  double range_num = std::numeric_limits<double>::quiet_NaN();
+  bool is_valid = false;
+  std::string failure_reason;
+  double pair_wall_seconds = 0.0;
+  std::vector<double> features;  // empty for a failed pair: its feature cells stay empty
+};
+
+// Python's repr() of a float ("0.1", "1e-05", "3.0", "nan", "-inf"): the shortest text that reads
+// back to the same double, as the reference's csv module writes it.
+std::string python_float(double value);
+// A CSV field, quoted (RFC 4180) when it holds a comma, quote or line break.
+std::string csv_field(std::string_view text);
+
+std::string feature_table_header(const std::vector<std::string>& feature_names);
+// One line (ending in '\n') with `feature_count` feature cells.
+std::string feature_table_line(const FeatureRow& row, std::size_t feature_count);
+
+// Appends rows to a feature table in blocks, never leaving a torn file behind.
+//
+// Rows go to "<out>.partial"; flush() appends the pending block and syncs it to disk; commit()
+// renames the finished table onto <out>. A run that is killed leaves the .partial file holding
+// every flushed block; reopening with `resume` continues it (or a finished <out>), dropping a
+// torn last line, and reports the manifest indices already there.
+class FeatureTableWriter {
+ public:
+  // Throws rasr::InputError naming the file when a table to resume has another header.
+  FeatureTableWriter(std::filesystem::path out, std::vector<std::string> feature_names, bool resume);
+  ~FeatureTableWriter();
+  FeatureTableWriter(const FeatureTableWriter&) = delete;
+  FeatureTableWriter& operator=(const FeatureTableWriter&) = delete;
+
+  // Manifest indices already in the table (resume only).
+  const std::set<std::size_t>& existing() const noexcept { return existing_; }
+  void add(const FeatureRow& row);
+  std::size_t pending() const noexcept { return pending_rows_; }
+  void flush();
+  void commit();
+  const std::filesystem::path& partial_path() const noexcept { return partial_; }
+
+ private:
+  std::filesystem::path out_, partial_;
+  std::vector<std::string> names_;
+  std::set<std::size_t> existing_;
+  std::string buffer_;
+  std::size_t pending_rows_ = 0;
+  std::FILE* file_ = nullptr;
+  bool committed_ = false;
+};
+
+}  // namespace rasr::io

@@ -1,0 +1,345 @@
+#include "rasr/io/dataset.hpp"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+#include <system_error>
+
+#include <nlohmann/json.hpp>
+
+#include "rasr/error.hpp"
+
+namespace rasr::io {
+namespace fs = std::filesystem;
+
+DatasetLayout find_layout(const fs::path& data_root, const std::string& split,
+                          const std::optional<fs::path>& image_root) {
+  const fs::path candidates[] = {data_root / "PairUAV" / split, data_root / "pairUAV" / split,
+                                 data_root / split};
+  std::error_code ec;
+  for (const fs::path& c : candidates) {
+    if (!fs::is_directory(c, ec)) continue;
+    DatasetLayout layout;
+    layout.split_root = c;
+    layout.image_root = image_root ? *image_root : c.parent_path() / (split + "_tour");
+    if (!fs::is_directory(layout.image_root, ec))
+      throw InputError("rasr: image folder " + layout.image_root.string() + " for split '" +
+                       split + "' does not exist (pass --image-root)");
+    return layout;
+  }
+  std::string tried;
+  for (const fs::path& c : candidates) tried += " " + c.string();
+  throw InputError("rasr: no '" + split + "' folder of pair JSONs under " + data_root.string() +
+                   "; tried:" + tried);
+}
+
+namespace {
+
+// The digits of a name as a number, compared without overflow: the reference concatenates every
+// digit and parses it, or uses 10**12 when there is none.
+std::string digits_key(const std::string& name) {
+  std::string digits;
+  for (char c : name)
+    if (c >= '0' && c <= '9') digits += c;
+  if (digits.empty()) return "1000000000000";
+  const std::size_t nz = digits.find_first_not_of('0');
+  return nz == std::string::npos ? "0" : digits.substr(nz);
+}
+
+int compare_numbers(const std::string& a, const std::string& b) {
+  if (a.size() != b.size()) return a.size() < b.size() ? -1 : 1;
+  return a.compare(b);
+}
+
+int sign(int v) { return (v > 0) - (v < 0); }
+
+}  // namespace
+
+bool pair_order_less(const fs::path& a, const fs::path& b) {
+  const std::string pa = a.parent_path().filename().string(), pb = b.parent_path().filename().string();
+  if (int c = sign(pa.compare(pb))) return c < 0;
+  if (int c = compare_numbers(digits_key(pa), digits_key(pb))) return c < 0;
+  const std::string sa = a.stem().string(), sb = b.stem().string();
+  if (int c = sign(sa.compare(sb))) return c < 0;
+  if (int c = compare_numbers(digits_key(sa), digits_key(sb))) return c < 0;
+  const std::string na = a.filename().string(), nb = b.filename().string();
+  if (int c = sign(na.compare(nb))) return c < 0;
+  return a.generic_string() < b.generic_string();
+}
+
+std::vector<PairFile> list_pairs(const fs::path& split_root) {
+  std::vector<fs::path> rel;
+  std::error_code ec;
+  // Like the reference's rglob, symlinked folders are not entered.
+  fs::recursive_directory_iterator it(split_root, ec);
+  if (ec) throw InputError("rasr: cannot list " + split_root.string() + ": " + ec.message());
+  for (const fs::recursive_directory_iterator end; it != end; it.increment(ec)) {
+    if (ec) throw InputError("rasr: cannot list " + split_root.string() + ": " + ec.message());
+    const fs::path& p = it->path();
+    if (p.extension() == ".json" && !it->is_directory(ec)) rel.push_back(p.lexically_relative(split_root));
+  }
+  std::sort(rel.begin(), rel.end(), pair_order_less);
+  std::vector<PairFile> out(rel.size());
+  for (std::size_t i = 0; i < rel.size(); ++i) {
+    PairFile& f = out[i];
+    f.manifest_index = i;
+    f.json_path = split_root / rel[i];
+    f.json_rel_path = rel[i].generic_string();
+    f.pair_id = rel[i].stem().string();
+    // A JSON directly in the split folder belongs to the split folder's "scene".
+    f.scene_id = rel[i].has_parent_path() ? rel[i].parent_path().filename().string()
+                                          : split_root.filename().string();
+  }
+  return out;
+}
+
+namespace {
+
+std::string json_text(const nlohmann::json& v) {
+  return v.is_string() ? v.get<std::string>() : v.dump();
+}
+
+// float(payload.get(key, nan)): a number, or a string Python's float() accepts.
+double json_number(const nlohmann::json& payload, const char* key, const fs::path& path) {
+  const auto it = payload.find(key);
+  if (it == payload.end() || it->is_null()) return std::numeric_limits<double>::quiet_NaN();
+  if (it->is_number()) return it->get<double>();
+  if (it->is_string()) {
+    const std::string s = it->get<std::string>();
+    const std::size_t a = s.find_first_not_of(" \t\r\n"), b = s.find_last_not_of(" \t\r\n");
+    if (a != std::string::npos) {
+      std::string t = s.substr(a, b - a + 1);
+      if (!t.empty() && t[0] == '+') t.erase(0, 1);
+      char* end = nullptr;
+      const double v = std::strtod(t.c_str(), &end);
+      if (!t.empty() && end == t.c_str() + t.size()) return v;
+    }
+  }
+  throw InputError("rasr: " + path.string() + ": key '" + key + "' is not a number (" +
+                   it->dump() + ")");
+}
+
+}  // namespace
+
+PairLabels read_pair_json(const fs::path& json_path) {
+  std::ifstream in(json_path, std::ios::binary);
+  if (!in) throw InputError("rasr: cannot open pair file " + json_path.string());
+  std::stringstream text;
+  text << in.rdbuf();
+  nlohmann::json payload;
+  try {
+    payload = nlohmann::json::parse(text.str());
+  } catch (const nlohmann::json::exception& e) {
+    std::string what = e.what();
+    throw InputError("rasr: " + json_path.string() + " is not valid JSON: " + what);
+  }
+  if (!payload.is_object()) throw InputError("rasr: " + json_path.string() + " is not a JSON object");
+  PairLabels labels;
+  for (const char* key : {"image_a", "image_b"}) {
+    const auto it = payload.find(key);
+    if (it == payload.end())
+      throw InputError("rasr: " + json_path.string() + ": missing key '" + key + "'");
+    (std::strcmp(key, "image_a") == 0 ? labels.image_a : labels.image_b) = json_text(*it);
+  }
+  labels.heading_num = json_number(payload, "heading_num", json_path);
+  labels.range_num = json_number(payload, "range_num", json_path);
+  return labels;
+}
+
+std::optional<fs::path> resolve_image(const fs::path& image_root, const std::string& reference) {
+  if (reference.empty()) return std::nullopt;
+  std::string normalised = reference;
+  std::replace(normalised.begin(), normalised.end(), '\\', '/');
+  const fs::path rel(normalised);
+  std::vector<fs::path> candidates = {image_root / rel, image_root / rel.filename()};
+  for (const char* ext : {".jpeg", ".jpg", ".png", ".webp"}) {
+    const std::string name = rel.stem().string() + ext;
+    candidates.push_back(image_root / rel.parent_path() / name);
+    candidates.push_back(image_root / name);
+  }
+  std::error_code ec;
+  for (const fs::path& c : candidates)
+    if (fs::exists(c, ec) && !fs::is_directory(c, ec)) return fs::weakly_canonical(c, ec);
+  return std::nullopt;
+}
+
+fs::path require_image(const fs::path& image_root, const std::string& reference) {
+  if (auto p = resolve_image(image_root, reference)) return *p;
+  throw InputError("could not resolve image " + reference + " under " + image_root.string());
+}
+
+ShardRange shard_range(std::size_t total, long long shard_id, long long num_shards) {
+  if (num_shards <= 0)
+    throw InvalidArgument("rasr: --num-shards must be positive, got " + std::to_string(num_shards));
+  if (shard_id < 0 || shard_id >= num_shards)
+    throw InvalidArgument("rasr: --shard-id must be in [0, " + std::to_string(num_shards) +
+                          "), got " + std::to_string(shard_id));
+  const auto n = static_cast<unsigned long long>(num_shards);
+  const auto id = static_cast<unsigned long long>(shard_id);
+  return {static_cast<std::size_t>(total * id / n), static_cast<std::size_t>(total * (id + 1) / n)};
+}
+
+// ---------------------------------------------------------------------------------------------
+
+std::string python_float(double value) {
+  if (std::isnan(value)) return "nan";
+  if (std::isinf(value)) return value > 0 ? "inf" : "-inf";
+  char buf[64];
+  const auto res = std::to_chars(buf, buf + sizeof buf, value, std::chars_format::scientific);
+  const std::string sci(buf, res.ptr);  // "-d.ddde+XX", shortest round-trip digits
+  const std::size_t e = sci.find('e');
+  std::string mantissa = sci.substr(0, e);
+  const int exponent = std::stoi(sci.substr(e + 1));
+  const bool negative = mantissa[0] == '-';
+  if (negative) mantissa.erase(0, 1);
+  std::string digits;
+  for (char c : mantissa)
+    if (c != '.') digits += c;
+  std::string out = negative ? "-" : "";
+  const int decpt = exponent + 1;  // value = 0.DIGITS * 10^decpt
+  if (decpt <= -4 || decpt > 16) {
+    out += digits.substr(0, 1);
+    if (digits.size() > 1) out += "." + digits.substr(1);
+    char ex[16];
+    std::snprintf(ex, sizeof ex, "e%c%02d", exponent < 0 ? '-' : '+', std::abs(exponent));
+    return out + ex;
+  }
+  if (decpt <= 0) return out + "0." + std::string(static_cast<std::size_t>(-decpt), '0') + digits;
+  if (static_cast<std::size_t>(decpt) >= digits.size())
+    return out + digits + std::string(decpt - digits.size(), '0') + ".0";
+  return out + digits.substr(0, decpt) + "." + digits.substr(decpt);
+}
+
+std::string csv_field(std::string_view text) {
+  if (text.find_first_of(",\"\r\n") == std::string_view::npos) return std::string(text);
+  std::string out = "\"";
+  for (char c : text) {
+    if (c == '"') out += '"';
+    out += c;
+  }
+  return out + "\"";
+}
+
+std::string feature_table_header(const std::vector<std::string>& feature_names) {
+  std::string line;
+  for (const std::string& c : feature_table_metadata_columns()) line += c + ",";
+  for (const std::string& n : feature_names) line += csv_field(n) + ",";
+  line.back() = '\n';
+  return line;
+}
+
+std::string feature_table_line(const FeatureRow& row, std::size_t feature_count) {
+  std::string line;
+  line.reserve(64 + 22 * feature_count);
+  line += std::to_string(row.manifest_index) + ",";
+  for (const std::string* s : {&row.scene_id, &row.pair_id, &row.json_rel_path, &row.image_a, &row.image_b})
+    line += csv_field(*s) + ",";
+  line += python_float(row.heading_num) + "," + python_float(row.range_num) + ",";
+  line += row.is_valid ? "True," : "False,";
+  line += csv_field(row.failure_reason) + "," + python_float(row.pair_wall_seconds);
+  for (std::size_t i = 0; i < feature_count; ++i) {
+    line += ',';
+    if (i < row.features.size()) line += python_float(row.features[i]);
+  }
+  return line + "\n";
+}
+
+FeatureTableWriter::FeatureTableWriter(fs::path out, std::vector<std::string> feature_names, bool resume)
+    : out_(std::move(out)), names_(std::move(feature_names)) {
+  partial_ = out_;
+  partial_ += ".partial";
+  std::error_code ec;
+  if (out_.has_parent_path()) fs::create_directories(out_.parent_path(), ec);
+  const std::string header = feature_table_header(names_);
+  // Resume from the .partial of a killed run, else from a finished table.
+  fs::path source;
+  if (resume) {
+    if (fs::exists(partial_, ec)) source = partial_;
+    else if (fs::exists(out_, ec)) source = out_;
+  }
+  if (!source.empty()) {
+    std::ifstream in(source, std::ios::binary);
+    std::string content((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const std::size_t last_newline = content.rfind('\n');
+    const std::size_t complete = last_newline == std::string::npos ? 0 : last_newline + 1;
+    if (complete > 0) {
+      if (content.compare(0, header.size(), header) != 0)
+        throw InputError("rasr: cannot resume " + source.string() +
+                         ": its header is not this run's feature table header");
+      std::size_t pos = header.size(), line = 1;
+      while (pos < complete) {
+        const std::size_t nl = content.find('\n', pos);
+        ++line;
+        const std::string_view row(content.data() + pos, nl - pos);
+        std::size_t index = 0;
+        const auto r = std::from_chars(row.data(), row.data() + row.size(), index);
+        if (r.ec != std::errc() || r.ptr == row.data() + row.size() || *r.ptr != ',')
+          throw InputError("rasr: cannot resume " + source.string() + ": line " +
+                           std::to_string(line) + " has no manifest_index");
+        existing_.insert(index);
+        pos = nl + 1;
+      }
+    }
+    if (source == out_) {
+      fs::rename(out_, partial_, ec);  // appended to under the temporary name, renamed back at commit
+      if (ec) throw Error("rasr: cannot reopen " + out_.string() + ": " + ec.message());
+    }
+    if (complete != content.size()) fs::resize_file(partial_, complete, ec);  // drop a torn line
+    if (ec) throw Error("rasr: cannot truncate " + partial_.string() + ": " + ec.message());
+  } else {
+    fs::remove(partial_, ec);
+  }
+  file_ = std::fopen(partial_.c_str(), "ab");
+  if (!file_) throw Error("rasr: cannot write " + partial_.string() + ": " + std::strerror(errno));
+  std::fseek(file_, 0, SEEK_END);
+  if (std::ftell(file_) == 0) {
+    buffer_ = header;
+    flush();
+  }
+}
+
+FeatureTableWriter::~FeatureTableWriter() {
+  if (file_) {
+    try {
+      flush();  // complete rows only: the .partial stays resumable
+    } catch (...) {
+    }
+    std::fclose(file_);
+  }
+}
+
+void FeatureTableWriter::add(const FeatureRow& row) {
+  buffer_ += feature_table_line(row, names_.size());
+  ++pending_rows_;
+}
+
+void FeatureTableWriter::flush() {
+  if (!file_) throw Error("rasr: " + partial_.string() + " is already closed");
+  if (!buffer_.empty()) {
+    if (std::fwrite(buffer_.data(), 1, buffer_.size(), file_) != buffer_.size() || std::fflush(file_) != 0)
+      throw Error("rasr: writing " + partial_.string() + " failed: " + std::strerror(errno));
+    ::fsync(fileno(file_));
+  }
+  buffer_.clear();
+  pending_rows_ = 0;
+}
+
+void FeatureTableWriter::commit() {
+  flush();
+  if (std::fclose(file_) != 0) {
+    file_ = nullptr;
+    throw Error("rasr: closing " + partial_.string() + " failed: " + std::strerror(errno));
+  }
+  file_ = nullptr;
+  std::error_code ec;
+  fs::rename(partial_, out_, ec);
+  if (ec) throw Error("rasr: cannot rename " + partial_.string() + " to " + out_.string() + ": " + ec.message());
+  committed_ = true;
+}
+
+}  // namespace rasr::io

@@ -1,7 +1,8 @@
 # Thin command-line tools; each one parses flags with CLI11 and calls the library.
 rasr_add_tool(rasr-calibrate SOURCES calibrate.cpp LIBS rasr::io)
+rasr_add_tool(rasr-eval SOURCES eval.cpp LIBS rasr::io)
 rasr_add_tool(rasr-heads SOURCES heads.cpp LIBS rasr::io)
-rasr_add_tool(rasr-backbone SOURCES backbone.cpp LIBS rasr::backbone)
+rasr_add_tool(rasr-backbone SOURCES backbone.cpp LIBS rasr::backbone rasr::image)
 rasr_add_tool(rasr-heading SOURCES heading.cpp LIBS rasr::io xtensor-blas)
 if(TARGET rasr::navigator)
   rasr_add_tool(rasr-run SOURCES run.cpp LIBS rasr::navigator)

@@ -31,6 +31,34 @@ struct SweepResult {
 
 // `shifted[i]` = s * r_i (the affine value before the bias). `err(i, k)` is row i's error when
 // its output is grid index k (value k*step + offset); it must not depend on c otherwise.
+namespace detail {
+// Sorts (breakpoint, row) pairs whose breakpoints lie in [lo, lo + step] (up to rounding): one
+// counting pass into n bins, then a small sort per bin, so the sweep costs O(n) on average
+// instead of O(n log n).
+inline void sort_first_breakpoints(std::vector<std::pair<double, std::uint32_t>>& v, double lo, double step) {
+  const std::size_t n = v.size();
+  if (n < 64) {
+    std::sort(v.begin(), v.end());
+    return;
+  }
+  const double scale = static_cast<double>(n) / step;
+  auto bin_of = [&](double b) {
+    const double x = (b - lo) * scale;
+    return x <= 0 ? std::size_t{0} : std::min(n - 1, static_cast<std::size_t>(x));
+  };
+  std::vector<std::uint32_t> start(n + 1, 0);
+  for (const auto& e : v) ++start[bin_of(e.first) + 1];
+  for (std::size_t j = 0; j < n; ++j) start[j + 1] += start[j];
+  std::vector<std::pair<double, std::uint32_t>> out(n);
+  std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
+  for (const auto& e : v) out[fill[bin_of(e.first)]++] = e;
+  for (std::size_t j = 0; j < n; ++j) {
+    if (start[j + 1] - start[j] > 1) std::sort(out.begin() + start[j], out.begin() + start[j + 1]);
+  }
+  v.swap(out);
+}
+}  // namespace detail
+
 template <class Err>
 SweepResult sweep_bias(const std::vector<double>& shifted, double step, double offset, double bias_min,
                        double bias_max, Err&& err) {
@@ -47,7 +75,7 @@ SweepResult sweep_bias(const std::vector<double>& shifted, double step, double o
     total += err(i, k0[i]);
     first[i] = {(k + 0.5) * step + offset - shifted[i], static_cast<std::uint32_t>(i)};
   }
-  std::sort(first.begin(), first.end());
+  detail::sort_first_breakpoints(first, bias_min, step);
   double best = total, best_bias = bias_min;
   double current = total;
   const std::size_t periods = static_cast<std::size_t>(std::ceil((bias_max - bias_min) / step)) + 1;

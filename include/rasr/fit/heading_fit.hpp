@@ -24,7 +24,7 @@ struct HeadingFitOptions {
   ScaleGrid scales{0.97, 1.03, 0.002, 0.0005};
   double bias_min = -10.0;
   double bias_max = 10.0;
-  std::vector<double> snap_steps = {0.0, 2.0, 4.0, 5.0, 10.0, 20.0};  // 0: no snapping
+  std::vector<double> snap_steps = {0.0, 4.0, 5.0, 10.0, 20.0};  // 0: no snapping
   double snap_offset = 0.0;
 };
 
@@ -60,9 +60,11 @@ inline HeadingFit fit_heading_transform(const std::vector<double>& phi, const st
     if (step > 0) {
       t.snap_step = step;
       t.snap_offset = options.snap_offset;
+      // wrap180(wrap180(v) - h) equals wrap180(v - h); a floor-based wrap is enough inside the
+      // search (the chosen transform is scored exactly afterwards).
       auto err = [&](std::size_t i, std::int64_t k) {
-        const double out = wrap180(static_cast<double>(k) * step + options.snap_offset);
-        return std::abs(wrap180(out - h[i])) * inv[i];
+        const double e = static_cast<double>(k) * step + options.snap_offset - h[i] + 180.0;
+        return std::abs(e - 360.0 * std::floor(e * (1.0 / 360.0)) - 180.0) * inv[i];
       };
       const auto [scale, result] = options.scales.search([&](double s) {
         for (std::size_t i = 0; i < n; ++i) shifted[i] = phi[i] * s;

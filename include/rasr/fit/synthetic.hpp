@@ -192,7 +192,7 @@ class SyntheticGenerator {
       SplitMix coef = SplitMix::stream(config_.seed, 5, j);  // per-feature shape, same for all rows
       const double a = 0.5 + coef.uniform();
       const double b = coef.normal();
-      const double sigma = 0.05 + 0.5 * coef.uniform();
+      const double sigma = 0.02 + 0.2 * coef.uniform();
       double basis = 0;
       switch (j % 6) {
         case 0: basis = d / 66.0; break;

@@ -1,0 +1,425 @@
+// Head training with LibTorch (CPU). The only LibTorch translation unit of rasr::fit.
+#include "rasr/fit/train_heads.hpp"
+
+#include <fmt/format.h>
+#include <torch/torch.h>
+
+#include <cmath>
+#include <set>
+#include <unordered_map>
+
+#include "rasr/error.hpp"
+#include "rasr/fit/split.hpp"
+#include "rasr/fit/table.hpp"
+#include "rasr/heads.hpp"
+#include "rasr/io/atomic_file.hpp"
+#include "rasr/io/checkpoint_writer.hpp"
+#include "rasr/io/csv.hpp"
+#include "rasr/io/progress.hpp"
+
+namespace rasr::fit {
+namespace {
+
+namespace nn = torch::nn;
+using io::CheckpointValue;
+
+constexpr double kRangeScale = 132.0;
+
+// ---- data -------------------------------------------------------------------------------------
+
+struct FeatureTable {
+  std::vector<std::string> names;
+  std::vector<float> x;  // rows x names
+  std::vector<float> range, heading;
+  std::vector<char> valid;
+  std::vector<std::uint32_t> scene;
+  std::size_t rows() const { return range.size(); }
+};
+
+bool is_metadata(const std::string& c) {
+  static const std::set<std::string> meta = {"manifest_index", "scene_id",   "pair_id",   "json_rel_path", "image_a",
+                                             "image_b",        "range_num",  "heading_num", "is_valid",    "left_image_id",
+                                             "right_image_id", "range_pred", "heading_pred"};
+  return meta.count(c) > 0;
+}
+
+bool truthy(std::string_view v) {
+  std::string s;
+  for (char c : v)
+    if (c != ' ' && c != '\t' && c != '\r') s.push_back(static_cast<char>(std::tolower(static_cast<unsigned char>(c))));
+  return s == "1" || s == "true" || s == "yes";
+}
+
+FeatureTable read_features(const std::filesystem::path& path, bool progress) {
+  io::CsvReader csv(path);
+  FeatureTable t;
+  std::vector<std::size_t> cols;
+  for (std::size_t i = 0; i < csv.header().size(); ++i) {
+    if (!is_metadata(csv.header()[i])) {
+      t.names.push_back(csv.header()[i]);
+      cols.push_back(i);
+    }
+  }
+  if (cols.empty()) throw InputError(path.string() + ": no feature columns (only metadata columns found)");
+  const std::size_t range_col = csv.require_column("range_num");
+  const std::size_t heading_col = csv.require_column("heading_num");
+  const auto valid_col = csv.column("is_valid");
+  const auto scene_col = csv.column("scene_id");
+  std::unordered_map<std::string, std::uint32_t> scenes;
+  io::Progress bar("reading " + path.filename().string(), csv.file_size(), "bytes");
+  while (csv.next()) {
+    const double d = csv.number(range_col), h = csv.number(heading_col);
+    if (!std::isfinite(d) || !std::isfinite(h)) throw InputError(csv.where(range_col) + ": labels must be finite");
+    t.range.push_back(static_cast<float>(d));
+    t.heading.push_back(static_cast<float>(h));
+    t.valid.push_back(valid_col ? truthy(csv.field(*valid_col)) : 1);
+    std::uint32_t s = 0;
+    if (scene_col) s = scenes.emplace(std::string(csv.field(*scene_col)), static_cast<std::uint32_t>(scenes.size())).first->second;
+    t.scene.push_back(s);
+    for (std::size_t c : cols) {
+      double v = 0;
+      // As the reference: a cell that does not parse or is not finite counts as 0.
+      if (!io::try_parse_double(csv.field(c), v) || !std::isfinite(v)) v = 0;
+      t.x.push_back(static_cast<float>(v));
+    }
+    if (progress && (t.rows() & 0x3ff) == 0) bar.update(csv.bytes_read());
+  }
+  if (progress) {
+    bar.update(csv.file_size());
+    bar.finish();
+  }
+  if (t.rows() == 0) throw InputError(path.string() + ": no data rows");
+  return t;
+}
+
+// ---- models (module and parameter names as the released PyTorch modules) ----------------------
+
+nn::Sequential residual_net(int dim, double dropout) {
+  return nn::Sequential(nn::LayerNorm(nn::LayerNormOptions({dim})), nn::Linear(dim, 2 * dim),
+                        nn::GELU(), nn::Dropout(dropout), nn::Linear(2 * dim, dim), nn::Dropout(dropout));
+}
+
+struct ResidualBlockImpl : nn::Module {
+  nn::Sequential net{nullptr};
+  ResidualBlockImpl(int dim, double dropout) { net = register_module("net", residual_net(dim, dropout)); }
+  torch::Tensor forward(const torch::Tensor& x) { return x + net->forward(x); }
+};
+TORCH_MODULE(ResidualBlock);
+
+// proj -> residual blocks -> LayerNorm: the trunk of the hierarchical and specialist families.
+struct Trunk {
+  nn::Linear proj{nullptr};
+  nn::ModuleList blocks{nullptr};
+  nn::LayerNorm norm{nullptr};
+  void build(nn::Module& m, int inputs, int hidden, int depth, double dropout) {
+    proj = m.register_module("proj", nn::Linear(inputs, hidden));
+    blocks = m.register_module("blocks", nn::ModuleList());
+    for (int i = 0; i < depth; ++i) blocks->push_back(ResidualBlock(hidden, dropout));
+    norm = m.register_module("norm", nn::LayerNorm(nn::LayerNormOptions({hidden})));
+  }
+  torch::Tensor forward(torch::Tensor x) {
+    x = proj->forward(x);
+    for (auto& b : *blocks) x = b->as<ResidualBlockImpl>()->forward(x);
+    return norm->forward(x);
+  }
+};
+
+// What every trainable head provides: the training loss on a batch and the distance prediction.
+struct HeadNet : nn::Module {
+  virtual torch::Tensor loss(const torch::Tensor& x, const torch::Tensor& d, const torch::Tensor& h) = 0;
+  virtual torch::Tensor predict(const torch::Tensor& x) = 0;
+};
+
+torch::Tensor huber(const torch::Tensor& a, const torch::Tensor& b) { return torch::smooth_l1_loss(a, b); }
+
+// Index of the bucket of each value among edges (searchsorted right, clamped to [0, K-1]).
+torch::Tensor bucket_index(const torch::Tensor& v, const torch::Tensor& inner_edges, std::int64_t k) {
+  return torch::clamp(torch::searchsorted(inner_edges, v.contiguous(), false, true), 0, k - 1);
+}
+
+struct HierarchicalNet : HeadNet {
+  Trunk trunk;
+  nn::Linear distance_bucket{nullptr}, distance_residual{nullptr}, heading_bucket{nullptr}, heading_residual{nullptr};
+  torch::Tensor centers, inner_edges;
+  HierarchicalNet(int inputs, int hidden, int depth, double dropout) {
+    trunk.build(*this, inputs, hidden, depth, dropout);
+    const auto& edges = heads::hierarchical_distance_edges();
+    const int k = static_cast<int>(edges.size()) - 1;
+    distance_bucket = register_module("distance_bucket", nn::Linear(hidden, k));
+    distance_residual = register_module("distance_residual", nn::Linear(hidden, k));
+    heading_bucket = register_module("heading_bucket", nn::Linear(hidden, 16));
+    heading_residual = register_module("heading_residual", nn::Linear(hidden, 16));
+    std::vector<float> c(k), inner;
+    for (int i = 0; i < k; ++i) c[i] = 0.5f * (static_cast<float>(edges[i]) + static_cast<float>(edges[i + 1]));
+    for (int i = 1; i < k; ++i) inner.push_back(static_cast<float>(edges[i]));
+    centers = torch::tensor(c);
+    inner_edges = torch::tensor(inner);
+  }
+  torch::Tensor expected(const torch::Tensor& hidden, torch::Tensor* logits = nullptr) {
+    const torch::Tensor l = distance_bucket->forward(hidden);
+    if (logits) *logits = l;
+    return (torch::softmax(l, -1) * (centers.unsqueeze(0) + distance_residual->forward(hidden))).sum(-1);
+  }
+  torch::Tensor loss(const torch::Tensor& x, const torch::Tensor& d, const torch::Tensor& h) override {
+    const torch::Tensor hidden = trunk.forward(x);
+    torch::Tensor logits;
+    const torch::Tensor pred = expected(hidden, &logits);
+    const torch::Tensor target = bucket_index(d, inner_edges, centers.size(0));
+    const torch::Tensor heading_target =
+        torch::clamp(torch::floor(torch::remainder(h, 360.0) / 22.5).to(torch::kLong), 0, 15);
+    return torch::cross_entropy_loss(logits, target) + huber(pred / kRangeScale, d / kRangeScale) * 10.0 +
+           0.1 * torch::cross_entropy_loss(heading_bucket->forward(hidden), heading_target) +
+           0.0 * heading_residual->forward(hidden).sum();
+  }
+  torch::Tensor predict(const torch::Tensor& x) override { return expected(trunk.forward(x)); }
+};
+
+struct SpecialistNet : HeadNet {
+  Trunk trunk;
+  nn::Linear head{nullptr};
+  SpecialistNet(int inputs, int hidden, int depth, double dropout) {
+    trunk.build(*this, inputs, hidden, depth, dropout);
+    head = register_module("head", nn::Linear(hidden, 1));
+  }
+  torch::Tensor predict(const torch::Tensor& x) override { return head->forward(trunk.forward(x)).squeeze(-1); }
+  torch::Tensor loss(const torch::Tensor& x, const torch::Tensor& d, const torch::Tensor&) override {
+    return huber(predict(x) / kRangeScale, d / kRangeScale) * 10.0;
+  }
+};
+
+struct BucketHybridNet : HeadNet {
+  nn::Sequential backbone{nullptr};
+  nn::Linear out{nullptr};
+  torch::Tensor centers, inner_edges;
+  std::vector<double> edges;
+  BucketHybridNet(int inputs, int hidden, int depth, double dropout, int buckets) {
+    backbone = nn::Sequential();
+    int dim = inputs;
+    for (int i = 0; i < std::max(depth, 1); ++i) {
+      backbone->push_back(nn::Linear(dim, hidden));
+      backbone->push_back(nn::LayerNorm(nn::LayerNormOptions({hidden})));
+      backbone->push_back(nn::SiLU());
+      if (dropout > 0) backbone->push_back(nn::Dropout(dropout));
+      dim = hidden;
+    }
+    register_module("backbone", backbone);
+    out = register_module("out", nn::Linear(dim, 3 + buckets));
+    std::vector<float> c, inner;
+    for (int i = 0; i <= buckets; ++i) edges.push_back(-kRangeScale + 2.0 * kRangeScale * i / buckets);
+    for (int i = 0; i < buckets; ++i) c.push_back(static_cast<float>(0.5 * (edges[i] + edges[i + 1])));
+    for (int i = 1; i < buckets; ++i) inner.push_back(static_cast<float>(edges[i]));
+    centers = torch::tensor(c);
+    inner_edges = torch::tensor(inner);
+  }
+  torch::Tensor predict(const torch::Tensor& x) override {
+    const torch::Tensor p = out->forward(backbone->forward(x));
+    const torch::Tensor idx = torch::argmax(p.slice(1, 3, 3 + centers.size(0)), 1);
+    return centers.index_select(0, idx) + p.select(1, 2) * kRangeScale;
+  }
+  torch::Tensor loss(const torch::Tensor& x, const torch::Tensor& d, const torch::Tensor& h) override {
+    const torch::Tensor p = out->forward(backbone->forward(x));
+    const torch::Tensor target = bucket_index(d, inner_edges, centers.size(0));
+    const torch::Tensor offset = (d - centers.index_select(0, target)) / kRangeScale;
+    const torch::Tensor rad = h * (M_PI / 180.0);
+    return torch::cross_entropy_loss(p.slice(1, 3, 3 + centers.size(0)), target) +
+           huber(p.select(1, 2), offset) * 10.0 + 0.1 * torch::mse_loss(p.select(1, 0), torch::sin(rad)) +
+           0.1 * torch::mse_loss(p.select(1, 1), torch::cos(rad));
+  }
+};
+
+struct PublicMlpNet : HeadNet {
+  nn::Sequential network{nullptr};
+  double target_scale;
+  PublicMlpNet(int inputs, int hidden, double dropout, double scale) : target_scale(scale) {
+    network = register_module(
+        "network", nn::Sequential(nn::LayerNorm(nn::LayerNormOptions({inputs})), nn::Linear(inputs, hidden), nn::GELU(),
+                                  nn::Dropout(dropout), nn::Linear(hidden, hidden / 2), nn::GELU(),
+                                  nn::Dropout(dropout), nn::Linear(hidden / 2, 1)));
+  }
+  torch::Tensor predict(const torch::Tensor& x) override { return network->forward(x).squeeze(-1) * target_scale; }
+  torch::Tensor loss(const torch::Tensor& x, const torch::Tensor& d, const torch::Tensor&) override {
+    return huber(network->forward(x).squeeze(-1), d / target_scale);
+  }
+};
+
+CheckpointValue state_dict(nn::Module& m) {
+  CheckpointValue state = CheckpointValue::ordered_dict();
+  for (const auto& p : m.named_parameters(true)) {
+    const torch::Tensor t = p.value().detach().to(torch::kFloat32).contiguous();
+    std::vector<std::int64_t> shape(t.sizes().begin(), t.sizes().end());
+    std::vector<float> data(t.data_ptr<float>(), t.data_ptr<float>() + t.numel());
+    state.set(p.key(), CheckpointValue::tensor(std::move(shape), std::move(data)));
+  }
+  return state;
+}
+
+struct HeadSpec {
+  std::string name, family;
+  int hidden, depth;
+  std::uint64_t seed_offset;
+};
+
+}  // namespace
+
+nlohmann::json train_heads_from_csv(const std::filesystem::path& features_csv, const std::filesystem::path& out_dir,
+                                    const HeadTrainingOptions& options) {
+  if (options.epochs < 1 || options.batch_size < 1) throw InvalidArgument("head training: epochs and batch size must be >= 1");
+  const FeatureTable table = read_features(features_csv, options.progress);
+  const std::size_t n = table.rows(), f = table.names.size();
+
+  // Scene-disjoint validation split (optional); invalid rows never train.
+  std::vector<char> is_holdout(n, 0);
+  if (options.holdout_fraction > 0) {
+    const SceneSplit split = split_by_scene(table.scene, options.holdout_fraction, options.split_seed);
+    for (std::size_t i : split.second) is_holdout[i] = 1;
+  }
+  std::vector<std::int64_t> train_rows, holdout_rows;
+  for (std::size_t i = 0; i < n; ++i) {
+    if (is_holdout[i]) holdout_rows.push_back(static_cast<std::int64_t>(i));
+    else if (table.valid[i]) train_rows.push_back(static_cast<std::int64_t>(i));
+  }
+  if (train_rows.size() < 2) throw InputError(features_csv.string() + ": fewer than two valid training rows");
+
+  // Standardisation from the training rows (float64 accumulation, population std).
+  std::vector<double> mean(f, 0.0), stddev(f, 0.0);
+  for (std::int64_t i : train_rows)
+    for (std::size_t j = 0; j < f; ++j) mean[j] += table.x[static_cast<std::size_t>(i) * f + j];
+  for (double& m : mean) m /= static_cast<double>(train_rows.size());
+  for (std::int64_t i : train_rows)
+    for (std::size_t j = 0; j < f; ++j) {
+      const double e = table.x[static_cast<std::size_t>(i) * f + j] - mean[j];
+      stddev[j] += e * e;
+    }
+  for (double& s : stddev) {
+    s = std::sqrt(s / static_cast<double>(train_rows.size()));
+    if (s < 1e-6) s = 1.0;
+  }
+  // Stored as float32 values, so training sees exactly what the evaluators will compute.
+  std::vector<float> mean32(mean.begin(), mean.end()), std32(stddev.begin(), stddev.end());
+  const torch::Tensor raw = torch::from_blob(const_cast<float*>(table.x.data()), {static_cast<std::int64_t>(n),
+                                                                                  static_cast<std::int64_t>(f)},
+                                             torch::kFloat32);
+  torch::Tensor x = (raw - torch::tensor(mean32).unsqueeze(0)) / torch::tensor(std32).unsqueeze(0);
+  // Invalid rows evaluate as all-zero raw features, as the reference does.
+  torch::Tensor valid_mask = torch::from_blob(const_cast<char*>(table.valid.data()), {static_cast<std::int64_t>(n)},
+                                              torch::kInt8).to(torch::kBool);
+  x = torch::where(valid_mask.unsqueeze(1), x,
+                   ((torch::zeros({1, static_cast<std::int64_t>(f)}) - torch::tensor(mean32).unsqueeze(0)) /
+                    torch::tensor(std32).unsqueeze(0)).expand_as(x));
+  const torch::Tensor d = torch::from_blob(const_cast<float*>(table.range.data()), {static_cast<std::int64_t>(n)},
+                                           torch::kFloat32).clone();
+  const torch::Tensor h = torch::from_blob(const_cast<float*>(table.heading.data()), {static_cast<std::int64_t>(n)},
+                                           torch::kFloat32).clone();
+  const torch::Tensor train_index = torch::tensor(train_rows, torch::kLong);
+  double max_abs = 1.0;
+  for (std::int64_t i : train_rows) max_abs = std::max(max_abs, std::abs(static_cast<double>(table.range[i])));
+
+  const std::vector<HeadSpec> specs = {
+      {"distance_head_a", "hierarchical", options.hidden_dim, options.depth, 1},
+      {"distance_head_b", "specialist", options.hidden_dim, options.depth, 2},
+      {"distance_head_c", "bucket_hybrid", options.hidden_dim, options.depth, 3},
+      {"distance_head_d", "specialist", std::max(8, options.hidden_dim / 2), options.depth + 1, 4},
+      {"public_mlp", "public_mlp", 2 * options.hidden_dim, 0, 5},
+  };
+  nlohmann::json summary = nlohmann::json::array();
+  std::filesystem::create_directories(out_dir);
+  for (const auto& spec : specs) {
+    torch::manual_seed(options.seed + spec.seed_offset);
+    std::shared_ptr<HeadNet> net;
+    if (spec.family == "hierarchical") {
+      net = std::make_shared<HierarchicalNet>(static_cast<int>(f), spec.hidden, spec.depth, options.dropout);
+    } else if (spec.family == "specialist") {
+      net = std::make_shared<SpecialistNet>(static_cast<int>(f), spec.hidden, spec.depth, options.dropout);
+    } else if (spec.family == "bucket_hybrid") {
+      net = std::make_shared<BucketHybridNet>(static_cast<int>(f), spec.hidden, spec.depth, options.dropout, 15);
+    } else {
+      net = std::make_shared<PublicMlpNet>(static_cast<int>(f), spec.hidden, options.dropout, max_abs);
+    }
+    torch::optim::AdamW optimizer(net->parameters(), torch::optim::AdamWOptions(options.learning_rate)
+                                                         .weight_decay(options.weight_decay));
+    const std::int64_t rows = train_index.size(0);
+    const std::int64_t batches = (rows + options.batch_size - 1) / options.batch_size;
+    io::Progress bar("training " + spec.name, static_cast<std::uint64_t>(options.epochs * batches), "batches");
+    std::vector<double> epoch_loss;
+    net->train();
+    for (int epoch = 0; epoch < options.epochs; ++epoch) {
+      const torch::Tensor order = train_index.index_select(0, torch::randperm(rows, torch::kLong));
+      double total = 0;
+      for (std::int64_t b = 0; b < batches; ++b) {
+        const torch::Tensor idx = order.slice(0, b * options.batch_size, std::min(rows, (b + 1) * options.batch_size));
+        optimizer.zero_grad();
+        const torch::Tensor loss = net->loss(x.index_select(0, idx), d.index_select(0, idx), h.index_select(0, idx));
+        loss.backward();
+        optimizer.step();
+        total += loss.item<double>();
+        if (options.progress) bar.update(static_cast<std::uint64_t>(epoch * batches + b + 1));
+      }
+      epoch_loss.push_back(total / static_cast<double>(batches));
+    }
+    if (options.progress) bar.finish();
+    net->eval();
+    torch::NoGradGuard no_grad;
+    const torch::Tensor pred = net->predict(x).contiguous();
+    const float* p = pred.data_ptr<float>();
+    double train_err = 0, holdout_err = 0;
+    for (std::int64_t i : train_rows) train_err += relative_distance_error(p[i], table.range[i]);
+    for (std::int64_t i : holdout_rows) holdout_err += relative_distance_error(p[i], table.range[i]);
+
+    // The released layout.
+    CheckpointValue ckpt = CheckpointValue::dict();
+    ckpt.set("model_state_dict", state_dict(*net));
+    ckpt.set("feature_names", CheckpointValue::strings(table.names));
+    const std::vector<double> mean_list(mean32.begin(), mean32.end()), std_list(std32.begin(), std32.end());
+    if (spec.family == "public_mlp") {
+      ckpt.set("head_name", CheckpointValue::string(spec.name));
+      ckpt.set("feature_dim", CheckpointValue::integer(static_cast<std::int64_t>(f)));
+      ckpt.set("hidden_dim", CheckpointValue::integer(spec.hidden));
+      ckpt.set("dropout", CheckpointValue::floating(options.dropout));
+      ckpt.set("target_column", CheckpointValue::string("range_num"));
+      ckpt.set("feature_mean", CheckpointValue::floats(mean_list));
+      ckpt.set("feature_std", CheckpointValue::floats(std_list));
+      ckpt.set("target_scale", CheckpointValue::floating(max_abs));
+      ckpt.set("losses", CheckpointValue::floats(epoch_loss));
+    } else {
+      ckpt.set("mean", CheckpointValue::floats(mean_list));
+      ckpt.set("std", CheckpointValue::floats(std_list));
+      CheckpointValue args = CheckpointValue::dict();
+      args.set("hidden_dim", CheckpointValue::integer(spec.hidden));
+      args.set(spec.family == "specialist" ? "n_blocks" : "depth", CheckpointValue::integer(spec.depth));
+      args.set("dropout", CheckpointValue::floating(options.dropout));
+      args.set("architecture", CheckpointValue::string(spec.family == "specialist" ? "distance_specialist" : spec.family));
+      args.set("epochs", CheckpointValue::integer(options.epochs));
+      args.set("seed", CheckpointValue::integer(static_cast<std::int64_t>(options.seed + spec.seed_offset)));
+      ckpt.set("args", args);
+      if (spec.family == "bucket_hybrid") {
+        const auto& net_c = static_cast<BucketHybridNet&>(*net);
+        std::vector<double> centers;
+        for (std::int64_t i = 0; i < net_c.centers.size(0); ++i) centers.push_back(net_c.centers[i].item<float>());
+        ckpt.set("bucket_centers", CheckpointValue::ndarray({static_cast<std::int64_t>(centers.size())}, centers));
+        ckpt.set("bucket_edges",
+                 CheckpointValue::ndarray({static_cast<std::int64_t>(net_c.edges.size())}, net_c.edges));
+      }
+    }
+    const std::filesystem::path file = out_dir / (spec.name + ".pt");
+    io::save_torch_checkpoint(file, ckpt);
+    if (options.write_predictions) {
+      std::string csv = "row,range_pred\n";
+      for (std::size_t i = 0; i < n; ++i) csv += fmt::format("{},{:.6f}\n", i, p[i]);
+      io::write_file_atomically(out_dir / ("predictions_" + spec.name + ".csv"), csv);
+    }
+    summary.push_back({{"head", spec.name},
+                       {"family", spec.family},
+                       {"checkpoint", file.string()},
+                       {"train_rows", train_rows.size()},
+                       {"holdout_rows", holdout_rows.size()},
+                       {"epochs", options.epochs},
+                       {"first_epoch_loss", epoch_loss.front()},
+                       {"last_epoch_loss", epoch_loss.back()},
+                       {"train_distance_rel_error", train_err / static_cast<double>(train_rows.size())},
+                       {"holdout_distance_rel_error",
+                        holdout_rows.empty() ? nlohmann::json() : nlohmann::json(holdout_err / holdout_rows.size())}});
+  }
+  return summary;
+}
+
+}  // namespace rasr::fit

@@ -1,0 +1,138 @@
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+
+#include "rasr/fit/pipeline.hpp"
+#include "rasr/fit/split.hpp"
+#include "rasr/fit/synthetic.hpp"
+#include "rasr/io/config.hpp"
+
+using namespace rasr::fit;
+namespace fs = std::filesystem;
+
+namespace {
+
+struct Benchmark {
+  LabelledTable fit_rows, holdout;
+  FitResult fit;
+};
+
+const Benchmark& benchmark() {
+  static const Benchmark b = [] {
+    SyntheticConfig config;
+    config.rows = 30000;
+    config.scenes = 60;
+    config.seed = 2026;
+    const LabelledTable all = SyntheticGenerator(config).table();
+    const SceneSplit split = split_by_scene(all.scene, 0.3, 7);
+    Benchmark out;
+    out.fit_rows = all.subset(split.first);
+    out.holdout = all.subset(split.second);
+    out.fit = fit_calibration(out.fit_rows);
+    return out;
+  }();
+  return b;
+}
+
+}  // namespace
+
+TEST_CASE("on the synthetic benchmark full RASR beats global calibration on held-out scenes") {
+  const Benchmark& b = benchmark();
+  const Ablation ab = evaluate_ablation(b.fit, b.holdout);
+  REQUIRE(ab.methods.size() == 7);
+  const double full = ab.at("full_rasr").metrics.distance_rel_error;
+  const double global_protocol = ab.at("global_calibration_protocol").metrics.distance_rel_error;
+  CHECK(full < global_protocol);
+  CHECK(full < ab.at("global_calibration").metrics.distance_rel_error);
+  CHECK(full < ab.at("best_single_head").metrics.distance_rel_error);
+  CHECK(ab.at("bucketed_stacking").metrics.distance_rel_error <
+        ab.at("global_convex_stacking").metrics.distance_rel_error);
+  // The protocol heading transform helps the angle error.
+  CHECK(ab.at("full_rasr").metrics.angle_rel_error < ab.at("bucketed_stacking").metrics.angle_rel_error);
+  // The full_rasr row is the fitted Calibration's output.
+  std::vector<double> d, h;
+  apply_calibration(b.fit.calibration(), b.holdout, d, h);
+  REQUIRE(d == ab.at("full_rasr").distance);
+  REQUIRE(h == ab.at("full_rasr").heading);
+  REQUIRE_THROWS_AS(ab.at("nope"), rasr::InvalidArgument);
+}
+
+TEST_CASE("per bucket the exact objective is never worse than SLSQP's") {
+  const FitResult& fit = benchmark().fit;
+  REQUIRE(fit.bucket_weights.size() == 7);
+  std::size_t rows = 0;
+  for (const auto& b : fit.bucket_weights) {
+    REQUIRE(b.exact_objective >= 0);
+    REQUIRE(b.slsqp_objective >= 0);
+    CHECK(b.exact_objective <= b.slsqp_objective + 1e-12);
+    REQUIRE(b.weights == fit.config.stacker.weights()[b.bucket]);
+    rows += b.rows;
+  }
+  REQUIRE(rows == fit.rows);
+  // Quantile cut points: buckets of (nearly) equal size.
+  for (const auto& b : fit.bucket_weights) CHECK(b.rows == Approx(fit.rows / 7.0).margin(fit.rows * 0.02));
+}
+
+TEST_CASE("fitted configs round-trip through the released JSON format") {
+  const Benchmark& b = benchmark();
+  const fs::path dir = fs::temp_directory_path() / "rasr_test_fit_pipeline";
+  fs::remove_all(dir);
+  save_fitted_config(dir, b.fit, {{"test", true}});
+  const rasr::Calibration loaded =
+      rasr::io::load_calibration(dir / "lastmeter_config.json", dir / "heading_transform.json");
+  const rasr::Calibration direct = b.fit.calibration();
+  for (std::size_t i = 0; i < b.holdout.rows(); ++i) {
+    const auto c = b.holdout.row_candidates(i);
+    const rasr::Command x = loaded.command(c, b.holdout.heading_pred[i]);
+    const rasr::Command y = direct.command(c, b.holdout.heading_pred[i]);
+    REQUIRE(x.distance_m == y.distance_m);
+    REQUIRE(x.heading_deg == y.heading_deg);
+  }
+  // Released keys are present, and re-serialising the loaded config gives the same JSON.
+  const auto json = rasr::io::read_json_file(dir / "lastmeter_config.json");
+  for (const char* key : {"stacker_candidate", "params", "segment_params", "head_names", "mode"}) REQUIRE(json.contains(key));
+  REQUIRE(json["stacker_candidate"]["weights"].size() == 7);
+  REQUIRE(json["segment_params"].contains("3_neg"));
+  const auto reparsed = rasr::io::parse_calibration_config(json, "x");
+  REQUIRE(rasr::io::to_json(reparsed) == json);
+  const auto heading = rasr::io::read_json_file(dir / "heading_transform.json");
+  for (const char* key : {"scale", "bias", "wrap"}) REQUIRE(heading.contains(key));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("explicit boundaries, the SLSQP solver and fallbacks") {
+  SyntheticConfig config;
+  config.rows = 4000;
+  config.scenes = 8;
+  const LabelledTable t = SyntheticGenerator(config).table();
+  FitOptions options;
+  options.boundaries = {10, 50, 200};  // the last bucket stays empty
+  options.solver = WeightSolver::slsqp;
+  options.compare_solvers = false;
+  options.fit_baselines = false;
+  const FitResult fit = fit_calibration(t, options);
+  REQUIRE(fit.config.stacker.boundaries() == options.boundaries);
+  REQUIRE(fit.bucket_weights[3].fallback);
+  REQUIRE(fit.bucket_weights[3].rows == 0);
+  REQUIRE(fit.bucket_weights[3].weights == fit.global_weights.weights);
+  REQUIRE(fit.bucket_weights[0].exact_objective < 0);  // not run
+  REQUIRE_THROWS_WITH(evaluate_ablation(fit, t), Catch::Contains("baselines"));
+  options.boundaries = {10, 5};
+  REQUIRE_THROWS_WITH(fit_calibration(t, options), Catch::Contains("strictly increasing"));
+  options.boundaries.clear();
+  options.gate = rasr::Gate::parse("head7");
+  REQUIRE_THROWS_WITH(fit_calibration(t, options), Catch::Contains("head7"));
+}
+
+TEST_CASE("distance-bin comparison") {
+  const Benchmark& b = benchmark();
+  const Ablation ab = evaluate_ablation(b.fit, b.holdout);
+  const BinComparison bins =
+      compare_by_distance(b.holdout, ab.at("full_rasr").distance, ab.at("global_convex_stacking").distance);
+  std::size_t total = 0;
+  for (std::size_t j = 0; j < bins.counts.size(); ++j) {
+    total += bins.counts[j];
+    if (bins.counts[j]) CHECK(bins.reduction[j] == Approx(1 - bins.method_error[j] / bins.baseline_error[j]));
+  }
+  REQUIRE(total == b.holdout.rows());  // every |d| <= 132 falls in a bin
+}

@@ -1,0 +1,81 @@
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+
+#include "rasr/fit/table_io.hpp"
+
+using namespace rasr::fit;
+namespace fs = std::filesystem;
+
+namespace {
+fs::path temp(const std::string& name) { return fs::temp_directory_path() / ("rasr_test_fit_table_io_" + name); }
+void write(const fs::path& p, const std::string& text) { std::ofstream(p) << text; }
+}  // namespace
+
+TEST_CASE("synthetic CSV round-trips through the calibration reader") {
+  SyntheticConfig config;
+  config.rows = 500;
+  config.scenes = 5;
+  const SyntheticGenerator gen(config);
+  const fs::path p = temp("synth.csv");
+  write_synthetic_csv(p, gen);
+  const LabelledTable t = read_labelled_table(p);
+  REQUIRE(t.rows() == 500);
+  REQUIRE(t.scene_names.size() == 5);
+  REQUIRE(t.scene_names[0] == "synthetic_scene_0");
+  for (std::size_t i = 0; i < t.rows(); i += 37) {
+    const SyntheticRow r = gen.row(i);
+    REQUIRE(t.range[i] == r.range);
+    REQUIRE(t.heading[i] == r.heading);
+    for (std::size_t m = 0; m < 4; ++m) REQUIRE(t.candidate(i, m) == Approx(r.candidates[m]).margin(5e-7));
+    REQUIRE(t.heading_pred[i] == Approx(r.heading_pred).margin(5e-7));
+  }
+  // Subset written and read back keeps the values.
+  const fs::path q = temp("subset.csv");
+  write_labelled_table(q, t.subset({3, 1}));
+  const LabelledTable s = read_labelled_table(q);
+  REQUIRE(s.rows() == 2);
+  REQUIRE(s.range[0] == t.range[3]);
+  REQUIRE(s.candidate(1, 2) == t.candidate(1, 2));
+  fs::remove(p);
+  fs::remove(q);
+}
+
+TEST_CASE("feature CSV has the documented layout") {
+  SyntheticConfig config;
+  config.rows = 20;
+  config.scenes = 2;
+  config.feature_count = 5;
+  const fs::path p = temp("features.csv");
+  write_feature_csv(p, SyntheticGenerator(config));
+  std::ifstream in(p);
+  std::string header, row;
+  std::getline(in, header);
+  REQUIRE(header == "pair_id,scene_id,range_num,heading_num,is_valid,syn_feature_000,syn_feature_001,syn_feature_002,"
+                    "syn_feature_003,syn_feature_004");
+  std::getline(in, row);
+  REQUIRE(std::count(row.begin(), row.end(), ',') == 9);
+  fs::remove(p);
+  config.feature_count = 0;
+  REQUIRE_THROWS_AS(write_feature_csv(p, SyntheticGenerator(config)), rasr::InvalidArgument);
+}
+
+TEST_CASE("bad calibration CSVs name the file, row and column") {
+  const fs::path p = temp("bad.csv");
+  write(p, "scene_id,range_num,heading_num,distance_head_a,distance_head_b,distance_head_c,heading_pred\ns,1,2,3,4,5,6\n");
+  REQUIRE_THROWS_WITH(read_labelled_table(p), Catch::Contains("distance_head_d") && Catch::Contains(p.string()));
+  write(p,
+        "scene_id,range_num,heading_num,distance_head_a,distance_head_b,distance_head_c,distance_head_d,heading_pred\n"
+        "s,1,2,3,4,5,6,7\n"
+        "s,1,2,x3,4,5,6,7\n");
+  REQUIRE_THROWS_WITH(read_labelled_table(p), Catch::Contains("row 2") && Catch::Contains(p.string()));
+  write(p,
+        "scene_id,range_num,heading_num,distance_head_a,distance_head_b,distance_head_c,distance_head_d,heading_pred\n"
+        "s,nan,2,3,4,5,6,7\n");
+  REQUIRE_THROWS_WITH(read_labelled_table(p), Catch::Contains("finite"));
+  write(p, "scene_id,range_num,heading_num,distance_head_a,distance_head_b,distance_head_c,distance_head_d,heading_pred\n");
+  REQUIRE_THROWS_WITH(read_labelled_table(p), Catch::Contains("no data rows"));
+  fs::remove(p);
+}

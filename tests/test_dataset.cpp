@@ -190,9 +190,9 @@ TEST_CASE("feature table: blocks, torn lines, resume and commit", "[dataset]") {
   const std::string partial = read(t.path / "features.csv.partial");
   const std::string header =
       "manifest_index,scene_id,pair_id,json_rel_path,image_a,image_b,heading_num,range_num,"
-      "is_valid,failure_reason,pair_wall_seconds,f0,f1\n";
-  const std::string line0 = "0,9,0002,9/0002.json,a.jpeg,\"b,c.jpeg\",8.0,-0.5,True,,0.25,0.1,nan\n";
-  const std::string line1 = "1,9,,,,,nan,nan,False,record:InputError:could not resolve image x,0.0,,\n";
+      "is_valid,failure_reason,pair_wall_seconds,f0,f1\r\n";
+  const std::string line0 = "0,9,0002,9/0002.json,a.jpeg,\"b,c.jpeg\",8.0,-0.5,True,,0.25,0.1,nan\r\n";
+  const std::string line1 = "1,9,,,,,nan,nan,False,record:InputError:could not resolve image x,0.0,,\r\n";
   CHECK(partial == header + line0 + line1);
 
   // A torn last line (killed mid-write) is dropped on resume.

@@ -229,8 +229,8 @@ std::string feature_table_header(const std::vector<std::string>& feature_names) 
   std::string line;
   for (const std::string& c : feature_table_metadata_columns()) line += c + ",";
   for (const std::string& n : feature_names) line += csv_field(n) + ",";
-  line.back() = '\n';
-  return line;
+  line.pop_back();
+  return line + "\r\n";
 }
 
 std::string feature_table_line(const FeatureRow& row, std::size_t feature_count) {
@@ -246,7 +246,7 @@ std::string feature_table_line(const FeatureRow& row, std::size_t feature_count)
     line += ',';
     if (i < row.features.size()) line += python_float(row.features[i]);
   }
-  return line + "\n";
+  return line + "\r\n";
 }
 
 FeatureTableWriter::FeatureTableWriter(fs::path out, std::vector<std::string> feature_names, bool resume)

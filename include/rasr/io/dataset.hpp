@@ -103,7 +103,8 @@ std::string python_float(double value);
 std::string csv_field(std::string_view text);
 
 std::string feature_table_header(const std::vector<std::string>& feature_names);
-// One line (ending in '\n') with `feature_count` feature cells.
+// One line with `feature_count` feature cells. Lines end in CRLF, as the reference's csv module
+// writes them, so tables are byte-comparable.
 std::string feature_table_line(const FeatureRow& row, std::size_t feature_count);
 
 // Appends rows to a feature table in blocks, never leaving a torn file behind.

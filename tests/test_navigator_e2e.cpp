@@ -1,0 +1,206 @@
+// End to end: two PNG images -> rasr::Navigator -> command, checked against the same pairs run
+// through the separate tools (rasr-backbone -> feature table -> rasr-heads -> rasr-heading ->
+// rasr-calibrate) and against the reference fixtures of the backbone pair.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "rasr/descriptor.hpp"
+#include "rasr/heading_estimators.hpp"
+#include "rasr/io/calibrate_files.hpp"
+#include "rasr/io/csv.hpp"
+#include "rasr/io/format.hpp"
+#include "rasr/io/head_files.hpp"
+#include "rasr/io/npy.hpp"
+#include "rasr/navigator.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const fs::path kData = RASR_TEST_DATA;
+const fs::path kBin = RASR_BIN_DIR;
+
+const std::vector<fs::path>& fixture_heads() {
+  static const std::vector<fs::path> heads = {kData / "heads" / "hierarchical.pt", kData / "heads" / "specialist.pt",
+                                              kData / "heads" / "bucket_hybrid.pt", kData / "heads" / "public_mlp.pt"};
+  return heads;
+}
+
+rasr::NavigatorConfig fixture_config() {
+  rasr::NavigatorConfig c;
+  c.backbone = kData / "mast3r" / "model.pth";
+  c.heads = fixture_heads();
+  c.image_size = 128;
+  c.threads = 2;
+  return c;
+}
+
+std::string fixed(double v, int precision) {
+  char buf[96];
+  return std::string(buf, rasr::io::format_fixed(buf, v, precision));
+}
+
+// Runs a tool; its output goes to a log that is shown when it fails.
+void run(const std::string& command) {
+  const fs::path log = fs::temp_directory_path() / "rasr_test_navigator_e2e.log";
+  const int rc = std::system((command + " > '" + log.string() + "' 2>&1").c_str());
+  std::ifstream in(log);
+  const std::string output((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  INFO(command << "\n" << output);
+  REQUIRE(rc == 0);
+}
+
+std::string q(const fs::path& p) { return "'" + p.string() + "'"; }
+
+std::vector<std::string> lines_of(const fs::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  std::vector<std::string> out;
+  for (std::string line; std::getline(in, line);) {
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    out.push_back(line);
+  }
+  return out;
+}
+
+// Column `name` of a CSV file, every row, as text.
+std::vector<std::string> column(const fs::path& file, const std::string& name) {
+  rasr::io::CsvReader csv(file);
+  const std::size_t c = csv.require_column(name);
+  std::vector<std::string> out;
+  while (csv.next()) out.emplace_back(csv.field(c));
+  return out;
+}
+
+struct Pair {
+  std::string a, b;
+};
+
+}  // namespace
+
+TEST_CASE("navigator end to end: identical to the separate tools", "[navigator][e2e]") {
+  const fs::path work = fs::temp_directory_path() / "rasr_test_navigator_e2e";
+  fs::remove_all(work);
+  fs::create_directories(work);
+  const fs::path images = kData / "mast3r";
+  // Both orders and a self-pair (same image id: the calibration's rule gives 0, 0).
+  const std::vector<Pair> pairs = {{"image_a.png", "image_b.png"}, {"image_b.png", "image_a.png"},
+                                   {"image_a.png", "image_a.png"}};
+
+  // 1. The tools, one stage at a time.
+  const auto& names = rasr::descriptor::feature_names();
+  std::string features = "manifest_index,image_a,image_b";
+  for (const auto& n : names) features += "," + n;
+  features += "\r\n";
+  std::string manifest = "manifest_index,image_a,image_b,pointmaps\r\n";
+  for (std::size_t i = 0; i < pairs.size(); ++i) {
+    const fs::path dump = work / ("dump" + std::to_string(i));
+    run((kBin / "rasr-backbone").string() + " --quiet --threads 2 --image-size 128 --checkpoint " +
+        q(kData / "mast3r" / "model.pth") + " --image-a " + q(images / pairs[i].a) + " --image-b " +
+        q(images / pairs[i].b) + " --dump " + q(dump));
+    // The descriptor row (name,value) becomes one row of the feature table.
+    const auto rows = lines_of(dump / "descriptor.csv");
+    REQUIRE(rows.size() == names.size() + 1);
+    features += std::to_string(i) + "," + pairs[i].a + "," + pairs[i].b;
+    for (std::size_t k = 0; k < names.size(); ++k) {
+      const std::string& row = rows[k + 1];
+      REQUIRE(row.substr(0, names[k].size() + 1) == names[k] + ",");
+      features += "," + row.substr(names[k].size() + 1);
+    }
+    features += "\r\n";
+    manifest += std::to_string(i) + "," + pairs[i].a + "," + pairs[i].b + ",dump" + std::to_string(i) + "\r\n";
+  }
+  std::ofstream(work / "features.csv", std::ios::binary) << features;
+  std::ofstream(work / "pairs.csv", std::ios::binary) << manifest;
+
+  std::string heads_cmd = (kBin / "rasr-heads").string() + " --threads 1 --features " + q(work / "features.csv");
+  for (const auto& h : fixture_heads()) heads_cmd += " --model " + q(h);
+  run(heads_cmd + " --out " + q(work / "heads"));
+  run((kBin / "rasr-heading").string() + " --quiet geometric --manifest " + q(work / "pairs.csv") + " --output " +
+      q(work / "heading_predictions.csv"));
+  std::string cal_cmd = (kBin / "rasr-calibrate").string() + " --quiet --heads";
+  std::vector<fs::path> head_csvs;
+  for (const auto& h : fixture_heads()) {
+    head_csvs.push_back(work / "heads" / rasr::io::head_output_file(rasr::io::head_name(h)));
+    cal_cmd += " " + q(head_csvs.back());
+  }
+  run(cal_cmd + " --heading " + q(work / "heading_predictions.csv") + " --out " + q(work / "calibrated"));
+  const auto result = lines_of(work / "calibrated" / "result.txt");
+  REQUIRE(result.size() == pairs.size());
+
+  // 2. The Navigator on the same files.
+  const rasr::Navigator nav(fixture_config());
+  const auto headings = column(work / "heading_predictions.csv", "heading_pred");
+  std::vector<std::vector<std::string>> candidates;
+  for (const auto& f : head_csvs) candidates.push_back(column(f, "range_pred"));
+  for (std::size_t i = 0; i < pairs.size(); ++i) {
+    INFO("pair " << pairs[i].a << " -> " << pairs[i].b);
+    rasr::NavigationTrace trace;
+    const rasr::Command cmd = nav.navigate(images / pairs[i].a, images / pairs[i].b, &trace);
+    // The command, byte for byte as the packager prints it.
+    CHECK(rasr::io::format_result_line(cmd.heading_deg, cmd.distance_m) == result[i]);
+    if (pairs[i].a == pairs[i].b) {
+      CHECK(trace.calibration.self_pair);
+      CHECK(result[i] == "0.000000 0.000000");
+      continue;
+    }
+    // And every intermediate the files carry.
+    REQUIRE(trace.candidates.size() == 4);
+    for (std::size_t h = 0; h < 4; ++h) CHECK(fixed(trace.candidates[h], 6) == candidates[h][i]);
+    CHECK(fixed(trace.phi, 6) == headings[i]);
+  }
+
+  // 3. rasr-run prints the same command.
+  std::string run_cmd = (kBin / "rasr-run").string() + " --image-size 128 --threads 2 --backbone " +
+                        q(kData / "mast3r" / "model.pth") + " --current " + q(images / pairs[0].a) + " --goal " +
+                        q(images / pairs[0].b) + " --output " + q(work / "run.json") + " --heads";
+  for (const auto& h : fixture_heads()) run_cmd += " " + q(h);
+  run(run_cmd);
+  std::ifstream in(work / "run.json");
+  const auto json = nlohmann::json::parse(in);
+  const auto parts = result[0].find(' ');
+  CHECK(fixed(json.at("heading_deg").get<double>(), 6) == result[0].substr(0, parts));
+  CHECK(fixed(json.at("distance_m").get<double>(), 6) == result[0].substr(parts + 1));
+  CHECK_FALSE(json.contains("candidates"));  // only with --verbose
+}
+
+TEST_CASE("navigator end to end: close to the reference backbone outputs", "[navigator][e2e]") {
+  // The fixture holds the reference's preprocessed inputs, outputs and descriptor for this pair.
+  // Our preprocessing agrees to one 8-bit level and the backbone to ~1e-4, so the candidates
+  // and phi agree closely (not bitwise) with those computed from the reference arrays.
+  const rasr::Navigator nav(fixture_config());
+  rasr::NavigationTrace trace;
+  nav.navigate(kData / "mast3r" / "image_a.png", kData / "mast3r" / "image_b.png", &trace);
+
+  rasr::io::CsvReader expected(kData / "mast3r" / "descriptor.expected.csv");
+  std::vector<std::string> names;
+  std::vector<double> values;
+  while (expected.next()) {
+    names.emplace_back(expected.field(0));
+    double v = 0;
+    if (!rasr::io::try_parse_double(expected.field(1), v)) v = std::nan("");
+    values.push_back(v);
+  }
+  for (std::size_t h = 0; h < 4; ++h) {
+    const auto head = rasr::io::load_distance_head(fixture_heads()[h]);
+    const auto index = rasr::heads::map_features(head.feature_names(), names, "descriptor.expected.csv");
+    std::vector<float> row;
+    for (auto i : index) row.push_back(std::isfinite(values[static_cast<std::size_t>(i)]) ? static_cast<float>(values[static_cast<std::size_t>(i)]) : 0.0f);
+    const double reference = head.predict_one(row);
+    INFO("head " << head.name());
+    CHECK(trace.candidates[h] == Approx(reference).margin(0.05));
+  }
+  const auto p1 = rasr::io::read_npy_float(kData / "mast3r" / "pred1_pts3d.npy");
+  const auto p2 = rasr::io::read_npy_float(kData / "mast3r" / "pred2_pts3d_in_other_view.npy");
+  const auto c1 = rasr::io::read_npy_float(kData / "mast3r" / "pred1_conf.npy");
+  const auto c2 = rasr::io::read_npy_float(kData / "mast3r" / "pred2_conf.npy");
+  const auto geo = rasr::heading::geometric_heading(p1, p2, c1, c2);
+  CHECK(std::abs(rasr::wrap180(trace.phi - geo.heading_deg)) < 0.05);
+}

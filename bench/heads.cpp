@@ -11,6 +11,8 @@
 #include <fstream>
 #include <iostream>
 #include <random>
+#include <thread>
+#include <time.h>
 
 #include "rasr/error.hpp"
 #include "rasr/io/feature_table.hpp"
@@ -23,6 +25,22 @@ using Clock = std::chrono::steady_clock;
 namespace {
 
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// CPU seconds used by the whole process: on a shared, loaded machine rows per CPU-second is the
+// per-core rate that wall time hides.
+double process_cpu_seconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+struct Timing {
+  double wall = 1e30, cpu = 1e30;
+  void keep_best(double w, double c) {
+    wall = std::min(wall, w);
+    cpu = std::min(cpu, c);
+  }
+};
 
 // A feature CSV of `rows` rows: metadata columns, is_valid, then the head's features. Values are
 // drawn around the head's training mean/std and printed with 9 significant digits (real files
@@ -89,37 +107,51 @@ int main(int argc, char** argv) {
     rasr::heads::Matrix<float> x(static_cast<Eigen::Index>(eval_rows), head.input_dim());
     for (Eigen::Index r = 0; r < x.rows(); ++r) x.row(r) = table.values.row(r % table.rows());
     rasr::heads::Vector<float> out(x.rows());
-    std::cout << "\nevaluation only (parse excluded), " << eval_rows << " rows:\n";
-    for (unsigned threads : {1u, 2u}) {
-      for (Eigen::Index block : {256, 512, 1024}) {
-        double best = 1e30;
-        for (int k = 0; k < repeats; ++k) {
-          t0 = Clock::now();
-          head.predict(x, out.data(), threads, block);
-          best = std::min(best, since(t0));
+    std::cout << "\nevaluation only (parse excluded), " << eval_rows
+              << " rows; rows/s by wall time, and per CPU-second of the process:\n";
+    const double n = static_cast<double>(eval_rows);
+    for (auto kernel : {rasr::heads::Kernel::eigen, rasr::heads::Kernel::avx2_fma}) {
+      rasr::heads::set_kernel(kernel);
+      if (rasr::heads::active_kernel() != kernel) {
+        std::cout << "  kernel " << rasr::heads::kernel_name(kernel) << ": not available on this CPU\n";
+        continue;
+      }
+      for (unsigned threads : {1u, 2u}) {
+        for (Eigen::Index block : {256, 512, 1024}) {
+          Timing t;
+          for (int k = 0; k < repeats; ++k) {
+            t0 = Clock::now();
+            const double c0 = process_cpu_seconds();
+            head.predict(x, out.data(), threads, block);
+            t.keep_best(since(t0), process_cpu_seconds() - c0);
+          }
+          std::cout << fmt::format("  kernel {:8s} threads {} block {:4d}: {:9.0f} rows/s wall, {:9.0f} rows/CPU-s\n",
+                                   rasr::heads::kernel_name(kernel), threads, block, n / t.wall, n / t.cpu);
         }
-        std::cout << fmt::format("  threads {} block {:4d}: {:9.0f} rows/s ({:.3f} s)\n", threads, block,
-                                 static_cast<double>(eval_rows) / best, best);
       }
     }
+    rasr::heads::set_kernel(rasr::heads::Kernel::automatic);
+    std::cout << "  (automatic kernel: " << rasr::heads::kernel_name(rasr::heads::active_kernel()) << ")\n";
 
     std::cout << fmt::format("\nend to end (parse + evaluate + write), {}:\n", csv.string());
     {
-      double best = 1e30;
+      Timing t;
       std::size_t rows = 0;
       for (int k = 0; k < repeats; ++k) {
         t0 = Clock::now();
+        const double c0 = process_cpu_seconds();
         rasr::io::FeatureTableReader reader({csv}, head.feature_names());
         rasr::io::FeatureBlock block;
         rows = 0;
         while (reader.read(4096, block)) rows += static_cast<std::size_t>(block.rows());
-        best = std::min(best, since(t0));
+        t.keep_best(since(t0), process_cpu_seconds() - c0);
       }
-      std::cout << fmt::format("  parse only, 1 thread: {:9.0f} rows/s ({} rows, {:.3f} s)\n",
-                               static_cast<double>(rows) / best, rows, best);
+      const double r = static_cast<double>(rows);
+      std::cout << fmt::format("  parse only, 1 thread: {:9.0f} rows/s wall, {:9.0f} rows/CPU-s ({} rows, {:.1f} MB/CPU-s)\n",
+                               r / t.wall, r / t.cpu, rows, static_cast<double>(fs::file_size(csv)) / 1e6 / t.cpu);
     }
     for (unsigned threads : {1u, 2u}) {
-      double best = 1e30;
+      Timing t;
       std::uint64_t rows = 0;
       rasr::io::HeadRunReport report;
       for (int k = 0; k < repeats; ++k) {
@@ -127,14 +159,14 @@ int main(int argc, char** argv) {
         options.threads = threads;
         options.progress = false;
         t0 = Clock::now();
+        const double c0 = process_cpu_seconds();
         report = rasr::io::run_heads({head}, {csv}, dir / "out", options);
-        const double s = since(t0);
+        t.keep_best(since(t0), process_cpu_seconds() - c0);
         rows = report.rows;
-        best = std::min(best, s);
       }
-      std::cout << fmt::format("  threads {}: {:9.0f} rows/s ({} rows, {:.3f} s; last run: read {:.3f} s, eval+write {:.3f} s)\n",
-                               threads, static_cast<double>(rows) / best, rows, best, report.read_seconds,
-                               report.eval_seconds);
+      const double r = static_cast<double>(rows);
+      std::cout << fmt::format("  threads {}: {:9.0f} rows/s wall, {:9.0f} rows/CPU-s ({} rows; last run: read {:.3f} s, eval+write {:.3f} s)\n",
+                               threads, r / t.wall, r / t.cpu, rows, report.read_seconds, report.eval_seconds);
     }
     fs::remove_all(dir);
   } catch (const rasr::Error& e) {

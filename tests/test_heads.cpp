@@ -114,6 +114,13 @@ TEST_CASE("Every fixture head reproduces its expected CSV", "[heads][golden]") {
       {kHeads / "public_mlp.pt", "expected_public_mlp.csv", "public_mlp"},
       {kRelease / "distance_head_c.pt", "expected_release_head_c.csv", "bucket_hybrid"},
   };
+  // Both product kernels: Eigen's everywhere, AVX2/FMA where the CPU has it.
+  const auto kernel = GENERATE(rasr::heads::Kernel::eigen, rasr::heads::Kernel::avx2_fma);
+  rasr::heads::set_kernel(kernel);
+  INFO("kernel " << rasr::heads::kernel_name(rasr::heads::active_kernel()));
+  if (kernel == rasr::heads::Kernel::avx2_fma && rasr::heads::active_kernel() != kernel) {
+    WARN("this CPU has no AVX2/FMA: only the Eigen kernel is tested");
+  }
   for (const auto& c : cases) {
     INFO(c.checkpoint.string());
     const DistanceHead head = rasr::io::load_distance_head(c.checkpoint);
@@ -141,6 +148,7 @@ TEST_CASE("Every fixture head reproduces its expected CSV", "[heads][golden]") {
     CHECK(worst <= kTolerance);
     CHECK(worst_one <= kTolerance);
   }
+  rasr::heads::set_kernel(rasr::heads::Kernel::automatic);
 }
 
 TEST_CASE("bucket_hybrid.pt lists its features in another order than the file", "[heads]") {

@@ -16,15 +16,21 @@
 // in blocks with matrix-matrix products; predict() splits the rows over threads.
 // Loading from checkpoints: rasr/io/head_files.hpp.
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstddef>
 #include <exception>
 #include <iterator>
 #include <string>
 #include <thread>
+#include <type_traits>
 #include <utility>
 #include <variant>
 #include <vector>
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#include <immintrin.h>
+#endif
 
 #include <Eigen/Core>
 #include <unsupported/Eigen/SpecialFunctions>
@@ -54,11 +60,180 @@ inline const std::vector<double>& hierarchical_distance_edges() {
 inline constexpr double kBucketHybridRangeScale = 132.0;
 inline constexpr double kLayerNormEps = 1e-5;
 
+// Matrix-product kernels. Eigen's products are compiled for the build's baseline ISA (SSE2 on
+// x86-64 by default), which caps a core at about half its float throughput; on CPUs with AVX2
+// and FMA a register-blocked kernel (6 rows x 16 outputs per tile) is selected at run time, so
+// the same binary runs everywhere and uses the wide units where they exist.
+enum class Kernel { automatic, eigen, avx2_fma };
+
+namespace detail {
+
+inline std::atomic<Kernel>& kernel_setting() {
+  static std::atomic<Kernel> setting{Kernel::automatic};
+  return setting;
+}
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#define RASR_HEADS_FMA_KERNEL 1
+inline bool cpu_has_avx2_fma() {
+  static const bool has = [] {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  }();
+  return has;
+}
+
+constexpr Index kPanel = 16;  // outputs per packed weight panel (two 8-float registers)
+
+// y[r, 0..cols) = bias + sum_k x[r, k] * panel[k, 0..16) for R rows.
+template <int R>
+__attribute__((target("avx2,fma"))) inline void fma_tile(const float* x, Index ldx, const float* panel,
+                                                         Index in, const float* bias, float* y, Index ldy,
+                                                         Index cols) {
+  __m256 acc0[R], acc1[R];
+  const __m256 b0 = _mm256_loadu_ps(bias), b1 = _mm256_loadu_ps(bias + 8);
+  for (int r = 0; r < R; ++r) {
+    acc0[r] = b0;
+    acc1[r] = b1;
+  }
+  for (Index k = 0; k < in; ++k) {
+    const __m256 w0 = _mm256_loadu_ps(panel + kPanel * k), w1 = _mm256_loadu_ps(panel + kPanel * k + 8);
+    for (int r = 0; r < R; ++r) {
+      const __m256 xb = _mm256_broadcast_ss(x + r * ldx + k);
+      acc0[r] = _mm256_fmadd_ps(xb, w0, acc0[r]);
+      acc1[r] = _mm256_fmadd_ps(xb, w1, acc1[r]);
+    }
+  }
+  for (int r = 0; r < R; ++r) {
+    if (cols == kPanel) {
+      _mm256_storeu_ps(y + r * ldy, acc0[r]);
+      _mm256_storeu_ps(y + r * ldy + 8, acc1[r]);
+    } else {
+      alignas(32) float tmp[kPanel];
+      _mm256_store_ps(tmp, acc0[r]);
+      _mm256_store_ps(tmp + 8, acc1[r]);
+      for (Index c = 0; c < cols; ++c) y[r * ldy + c] = tmp[c];
+    }
+  }
+}
+
+// y (rows x out, leading dimension ldy) = x (rows x in, ldx) * W^T + b with W^T packed in panels.
+__attribute__((target("avx2,fma"))) inline void fma_gemm_bias(const float* x, Index rows, Index ldx,
+                                                              const float* packed, const float* bias,
+                                                              Index in, Index out, float* y, Index ldy) {
+  for (Index p = 0; p * kPanel < out; ++p) {
+    const float* panel = packed + p * kPanel * in;
+    const float* b = bias + p * kPanel;
+    const Index cols = std::min(kPanel, out - p * kPanel);
+    float* yp = y + p * kPanel;
+    Index r = 0;
+    for (; r + 6 <= rows; r += 6) fma_tile<6>(x + r * ldx, ldx, panel, in, b, yp + r * ldy, ldy, cols);
+    switch (rows - r) {
+      case 5: fma_tile<5>(x + r * ldx, ldx, panel, in, b, yp + r * ldy, ldy, cols); break;
+      case 4: fma_tile<4>(x + r * ldx, ldx, panel, in, b, yp + r * ldy, ldy, cols); break;
+      case 3: fma_tile<3>(x + r * ldx, ldx, panel, in, b, yp + r * ldy, ldy, cols); break;
+      case 2: fma_tile<2>(x + r * ldx, ldx, panel, in, b, yp + r * ldy, ldy, cols); break;
+      case 1: fma_tile<1>(x + r * ldx, ldx, panel, in, b, yp + r * ldy, ldy, cols); break;
+      default: break;
+    }
+  }
+}
+
+// exp(x) for 8 floats: Cephes-style range reduction x = n ln2 + r, degree-5 polynomial for
+// e^r, n added to the exponent bits (about 1 ulp, the accuracy of Eigen's and Sleef's expf).
+__attribute__((target("avx2,fma"))) inline __m256 exp8(__m256 x) {
+  x = _mm256_min_ps(_mm256_max_ps(x, _mm256_set1_ps(-87.33654475f)), _mm256_set1_ps(88.0f));  // e^88 < FLT_MAX
+  const __m256 n = _mm256_round_ps(_mm256_mul_ps(x, _mm256_set1_ps(1.44269504088896341f)),
+                                   _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+  __m256 r = _mm256_fnmadd_ps(n, _mm256_set1_ps(0.693359375f), x);
+  r = _mm256_fnmadd_ps(n, _mm256_set1_ps(-2.12194440e-4f), r);
+  __m256 p = _mm256_set1_ps(1.9875691500e-4f);
+  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(1.3981999507e-3f));
+  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(8.3334519073e-3f));
+  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(4.1665795894e-2f));
+  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(1.6666665459e-1f));
+  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(5.0000001201e-1f));
+  p = _mm256_fmadd_ps(p, _mm256_mul_ps(r, r), _mm256_add_ps(r, _mm256_set1_ps(1.0f)));
+  const __m256i e = _mm256_slli_epi32(_mm256_add_epi32(_mm256_cvtps_epi32(n), _mm256_set1_epi32(127)), 23);
+  return _mm256_mul_ps(p, _mm256_castsi256_ps(e));
+}
+
+// erf(x) for 8 floats: the same 13/8-degree rational interpolant as Eigen's float erf.
+__attribute__((target("avx2,fma"))) inline __m256 erf8(__m256 x) {
+  x = _mm256_min_ps(_mm256_max_ps(x, _mm256_set1_ps(-4.0f)), _mm256_set1_ps(4.0f));
+  const __m256 x2 = _mm256_mul_ps(x, x);
+  __m256 p = _mm256_fmadd_ps(x2, _mm256_set1_ps(-2.72614225801306e-10f), _mm256_set1_ps(2.77068142495902e-08f));
+  p = _mm256_fmadd_ps(x2, p, _mm256_set1_ps(-2.10102402082508e-06f));
+  p = _mm256_fmadd_ps(x2, p, _mm256_set1_ps(-5.69250639462346e-05f));
+  p = _mm256_fmadd_ps(x2, p, _mm256_set1_ps(-7.34990630326855e-04f));
+  p = _mm256_fmadd_ps(x2, p, _mm256_set1_ps(-2.95459980854025e-03f));
+  p = _mm256_fmadd_ps(x2, p, _mm256_set1_ps(-1.60960333262415e-02f));
+  p = _mm256_mul_ps(x, p);
+  __m256 q = _mm256_fmadd_ps(x2, _mm256_set1_ps(-1.45660718464996e-05f), _mm256_set1_ps(-2.13374055278905e-04f));
+  q = _mm256_fmadd_ps(x2, q, _mm256_set1_ps(-1.68282697438203e-03f));
+  q = _mm256_fmadd_ps(x2, q, _mm256_set1_ps(-7.37332916720468e-03f));
+  q = _mm256_fmadd_ps(x2, q, _mm256_set1_ps(-1.42647390514189e-02f));
+  return _mm256_div_ps(p, q);
+}
+
+// In place over n floats; the tail (n % 8) goes through a padded register.
+template <class F>
+__attribute__((target("avx2,fma"))) inline void map8(float* v, Index n, F f) {
+  Index i = 0;
+  for (; i + 8 <= n; i += 8) _mm256_storeu_ps(v + i, f(_mm256_loadu_ps(v + i)));
+  if (i < n) {
+    alignas(32) float tmp[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+    for (Index j = i; j < n; ++j) tmp[j - i] = v[j];
+    _mm256_store_ps(tmp, f(_mm256_load_ps(tmp)));
+    for (Index j = i; j < n; ++j) v[j] = tmp[j - i];
+  }
+}
+
+struct Silu8 {
+  __attribute__((target("avx2,fma"))) __m256 operator()(__m256 x) const {
+    const __m256 e = exp8(_mm256_sub_ps(_mm256_setzero_ps(), x));
+    return _mm256_div_ps(x, _mm256_add_ps(_mm256_set1_ps(1.0f), e));
+  }
+};
+struct Gelu8 {
+  __attribute__((target("avx2,fma"))) __m256 operator()(__m256 x) const {
+    const __m256 e = erf8(_mm256_mul_ps(x, _mm256_set1_ps(0.70710678118654752440f)));
+    return _mm256_mul_ps(_mm256_mul_ps(_mm256_set1_ps(0.5f), x), _mm256_add_ps(_mm256_set1_ps(1.0f), e));
+  }
+};
+__attribute__((target("avx2,fma"))) inline void silu8(float* v, Index n) { map8(v, n, Silu8{}); }
+__attribute__((target("avx2,fma"))) inline void gelu8(float* v, Index n) { map8(v, n, Gelu8{}); }
+#else
+inline bool cpu_has_avx2_fma() { return false; }
+#endif
+
+}  // namespace detail
+
+// Forces a kernel (benchmarks, tests); automatic picks AVX2/FMA when the CPU has it.
+inline void set_kernel(Kernel k) { detail::kernel_setting().store(k); }
+inline Kernel active_kernel() {
+  const Kernel k = detail::kernel_setting().load();
+  const bool fma = detail::cpu_has_avx2_fma();
+  if (k == Kernel::eigen || !fma) return Kernel::eigen;
+  return Kernel::avx2_fma;
+}
+inline const char* kernel_name(Kernel k) {
+  switch (k) {
+    case Kernel::automatic: return "automatic";
+    case Kernel::eigen: return "eigen";
+    case Kernel::avx2_fma: return "avx2_fma";
+  }
+  return "?";
+}
+
 // y = x W^T + b, with W stored transposed (in x out) so that rows stream through one GEMM.
 template <class S = float>
 struct Linear {
   Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic> weight_t;  // in x out
   RowVector<S> bias;                                          // out
+  // W^T in panels of 16 outputs (k-major inside a panel) and the bias padded to whole panels,
+  // for the AVX2/FMA kernel; built by pack(), empty for other scalar types.
+  std::vector<float> packed, packed_bias;
 
   Index in() const { return weight_t.rows(); }
   Index out() const { return weight_t.cols(); }
@@ -68,12 +243,41 @@ struct Linear {
     Linear l;
     l.weight_t = Eigen::Map<const Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>>(weight, in, out);
     l.bias = Eigen::Map<const RowVector<S>>(bias, out);
+    l.pack();
     return l;
   }
 
-  template <class In>
-  void forward(const Eigen::MatrixBase<In>& x, Matrix<S>& y) const {
+  // Rebuilds the packed copy after weight_t or bias changed.
+  void pack() {
+    packed.clear();
+    packed_bias.clear();
+#ifdef RASR_HEADS_FMA_KERNEL
+    if constexpr (std::is_same_v<S, float>) {
+      const Index panels = (out() + detail::kPanel - 1) / detail::kPanel;
+      packed.assign(static_cast<std::size_t>(panels * detail::kPanel * in()), 0.0f);
+      packed_bias.assign(static_cast<std::size_t>(panels * detail::kPanel), 0.0f);
+      for (Index j = 0; j < out(); ++j) {
+        const Index p = j / detail::kPanel, c = j % detail::kPanel;
+        packed_bias[static_cast<std::size_t>(j)] = bias[j];
+        for (Index k = 0; k < in(); ++k) {
+          packed[static_cast<std::size_t>((p * in() + k) * detail::kPanel + c)] = weight_t(k, j);
+        }
+      }
+    }
+#endif
+  }
+
+  void forward(const Matrix<S>& x, Matrix<S>& y) const {
     y.resize(x.rows(), out());
+#ifdef RASR_HEADS_FMA_KERNEL
+    if constexpr (std::is_same_v<S, float>) {
+      if (!packed.empty() && x.cols() == in() && active_kernel() == Kernel::avx2_fma) {
+        detail::fma_gemm_bias(x.data(), x.rows(), x.cols(), packed.data(), packed_bias.data(), in(), out(),
+                              y.data(), y.cols());
+        return;
+      }
+    }
+#endif
     y.noalias() = x * weight_t;
     y.rowwise() += bias;
   }
@@ -100,14 +304,26 @@ struct LayerNorm {
   }
 };
 
+// GELU, exact (erf) form: 0.5 x (1 + erf(x / sqrt 2)).
 template <class S>
 void gelu_inplace(Matrix<S>& x) {
+#ifdef RASR_HEADS_FMA_KERNEL
+  if constexpr (std::is_same_v<S, float>) {
+    if (active_kernel() == Kernel::avx2_fma) return detail::gelu8(x.data(), x.size());
+  }
+#endif
   const S inv_sqrt2 = static_cast<S>(0.70710678118654752440);
   x.array() = S(0.5) * x.array() * (S(1) + (x.array() * inv_sqrt2).erf());
 }
 
+// SiLU: x / (1 + exp(-x)).
 template <class S>
 void silu_inplace(Matrix<S>& x) {
+#ifdef RASR_HEADS_FMA_KERNEL
+  if constexpr (std::is_same_v<S, float>) {
+    if (active_kernel() == Kernel::avx2_fma) return detail::silu8(x.data(), x.size());
+  }
+#endif
   x.array() = x.array() / (S(1) + (-x.array()).exp());
 }
 
@@ -129,10 +345,8 @@ struct ResidualBlock {
     norm.apply(ws.t);
     up.forward(ws.t, ws.u);
     gelu_inplace(ws.u);
-    ws.t.resize(h.rows(), down.out());
-    ws.t.noalias() = ws.u * down.weight_t;
+    down.forward(ws.u, ws.t);
     h += ws.t;
-    h.rowwise() += down.bias;
   }
 };
 
@@ -173,8 +387,7 @@ class HierarchicalBucketResidualHead {
                     "hierarchical head layers do not chain");
   }
 
-  template <class In>
-  void predict(const Eigen::MatrixBase<In>& x, S* out, Workspace<S>& ws) const {
+  void predict(const Matrix<S>& x, S* out, Workspace<S>& ws) const {
     proj.forward(x, ws.h);
     for (const auto& b : blocks) b.apply(ws.h, ws);
     norm.apply(ws.h);
@@ -208,8 +421,7 @@ class DirectResidualRegressionHead {
                     "direct regression head layers do not chain");
   }
 
-  template <class In>
-  void predict(const Eigen::MatrixBase<In>& x, S* out, Workspace<S>& ws) const {
+  void predict(const Matrix<S>& x, S* out, Workspace<S>& ws) const {
     proj.forward(x, ws.h);
     for (const auto& b : blocks) b.apply(ws.h, ws);
     norm.apply(ws.h);
@@ -245,8 +457,7 @@ class BucketHybridHead {
                         std::to_string(centers.size()) + " centres (needs 3 + K)");
   }
 
-  template <class In>
-  void predict(const Eigen::MatrixBase<In>& x, S* result, Workspace<S>& ws) const {
+  void predict(const Matrix<S>& x, S* result, Workspace<S>& ws) const {
     const Matrix<S>* cur = nullptr;
     if (stages.empty()) {
       ws.h = x;
@@ -297,8 +508,7 @@ class PublicMlpHead {
     detail::require(dim == 1, "public MLP head must end in one output");
   }
 
-  template <class In>
-  void predict(const Eigen::MatrixBase<In>& x, S* out, Workspace<S>& ws) const {
+  void predict(const Matrix<S>& x, S* out, Workspace<S>& ws) const {
     ws.h = x;
     input_norm.apply(ws.h);
     Matrix<S>* cur = &ws.h;

@@ -97,6 +97,9 @@ int main(int argc, char** argv) {
     rasr::io::ShardRange range = rasr::io::shard_range(pairs.size(), shard_id, num_shards);
     if (limit && range.end - range.begin > limit) range.end = range.begin + limit;
 
+    // The model first: a bad checkpoint fails before any output is touched.
+    rasr::backbone::set_threads(torch_threads);
+    const rasr::backbone::Mast3r model = rasr::backbone::Mast3r::load(checkpoint);
     const auto& names = rasr::descriptor::feature_names();
     rasr::io::FeatureTableWriter writer(out, std::vector<std::string>(names.begin(), names.end()), resume);
     std::size_t todo = 0;
@@ -105,8 +108,6 @@ int main(int argc, char** argv) {
                  pairs.size(), layout.split_root.c_str(), shard_id, num_shards, range.begin, range.end,
                  todo);
 
-    rasr::backbone::set_threads(torch_threads);
-    const rasr::backbone::Mast3r model = rasr::backbone::Mast3r::load(checkpoint);
     rasr::image::PreprocessOptions prep;
     prep.size = image_size;
     prep.patch_size = model.config().patch_size;

@@ -120,7 +120,7 @@ double json_number(const nlohmann::json& payload, const char* key, const fs::pat
       if (!t.empty() && end == t.c_str() + t.size()) return v;
     }
   }
-  throw InputError("rasr: " + path.string() + ": key '" + key + "' is not a number (" +
+  throw InputError(path.string() + ": key '" + key + "' is not a number (" +
                    it->dump() + ")");
 }
 
@@ -128,7 +128,7 @@ double json_number(const nlohmann::json& payload, const char* key, const fs::pat
 
 PairLabels read_pair_json(const fs::path& json_path) {
   std::ifstream in(json_path, std::ios::binary);
-  if (!in) throw InputError("rasr: cannot open pair file " + json_path.string());
+  if (!in) throw InputError("cannot open pair file " + json_path.string());
   std::stringstream text;
   text << in.rdbuf();
   nlohmann::json payload;
@@ -136,14 +136,14 @@ PairLabels read_pair_json(const fs::path& json_path) {
     payload = nlohmann::json::parse(text.str());
   } catch (const nlohmann::json::exception& e) {
     std::string what = e.what();
-    throw InputError("rasr: " + json_path.string() + " is not valid JSON: " + what);
+    throw InputError(json_path.string() + " is not valid JSON: " + what);
   }
-  if (!payload.is_object()) throw InputError("rasr: " + json_path.string() + " is not a JSON object");
+  if (!payload.is_object()) throw InputError(json_path.string() + " is not a JSON object");
   PairLabels labels;
   for (const char* key : {"image_a", "image_b"}) {
     const auto it = payload.find(key);
     if (it == payload.end())
-      throw InputError("rasr: " + json_path.string() + ": missing key '" + key + "'");
+      throw InputError(json_path.string() + ": missing key '" + key + "'");
     (std::strcmp(key, "image_a") == 0 ? labels.image_a : labels.image_b) = json_text(*it);
   }
   labels.heading_num = json_number(payload, "heading_num", json_path);

@@ -259,6 +259,7 @@ struct SeriesScratch {
   std::vector<float> values;           // the finite values of the current series
   std::vector<std::uint32_t> counts;   // 65536 bins, all zero between uses
   std::vector<std::uint8_t> slot;      // bin -> target slot, 0xff between uses
+  std::vector<std::uint16_t> bins;     // upper key half of every value
   std::vector<std::uint16_t> low;      // low key halves of the target bins
   std::vector<std::uint32_t> counts2;  // 65536 bins for a crowded target bin, zero between uses
 
@@ -279,7 +280,13 @@ inline void select_ranks(const float* v, std::size_t n, const std::size_t* ranks
   constexpr std::size_t kMaxTargets = 32;
   if (count > kMaxTargets) throw InvalidArgument("rasr::descriptor: too many order statistics");
   std::uint32_t* hist = ws.counts.data();
-  for (std::size_t i = 0; i < n; ++i) ++hist[float_key(v[i]) >> 16];
+  ws.bins.resize(n);
+  std::uint16_t* bins = ws.bins.data();
+  for (std::size_t i = 0; i < n; ++i) {
+    const auto b = static_cast<std::uint16_t>(float_key(v[i]) >> 16);
+    bins[i] = b;
+    ++hist[b];
+  }
 
   // Locate each rank: its bin, and its rank inside the bin. Blocks of 64 bins are summed first
   // (vectorised) and skipped whole when no rank falls in them; every block is cleared on the way.
@@ -317,8 +324,7 @@ inline void select_ranks(const float* v, std::size_t n, const std::size_t* ranks
     }
   }
 
-  // Collect the low halves of the target bins' keys. Blocks of keys are matched against the
-  // targets with plain comparisons (vectorised), and only blocks with a hit are walked.
+  // Collect the low halves of the target bins' keys.
   std::size_t total = 0;
   for (std::size_t s = 0; s < slots; ++s) {
     ws.slot[target_bin[s]] = static_cast<std::uint8_t>(s);
@@ -330,26 +336,26 @@ inline void select_ranks(const float* v, std::size_t n, const std::size_t* ranks
   std::copy(slot_offset, slot_offset + slots, fill);
   const std::uint8_t* slot = ws.slot.data();
   std::uint16_t* low = ws.low.data();
-  constexpr std::size_t kBlock = 256;
-  alignas(64) std::uint32_t keys[kBlock];
-  alignas(64) std::uint32_t hit[kBlock];  // 32-bit lanes: the comparisons vectorise unpacked
+  // Blocks of bins are matched against the targets with plain 16-bit comparisons (vectorised),
+  // and only groups of 8 with a hit are walked.
+  constexpr std::size_t kBlock = 512;
+  alignas(64) std::uint16_t hit[kBlock];
   for (std::size_t start = 0; start < n; start += kBlock) {
     const std::size_t m = std::min(kBlock, n - start);
-    for (std::size_t i = 0; i < m; ++i) keys[i] = float_key(v[start + i]);
-    for (std::size_t i = 0; i < m; ++i) hit[i] = 0;
+    const std::uint16_t* b = bins + start;
+    for (std::size_t i = 0; i < kBlock; ++i) hit[i] = 0;
     for (std::size_t s = 0; s < slots; ++s) {
-      const std::uint32_t t = target_bin[s];
-      for (std::size_t i = 0; i < m; ++i) hit[i] |= (keys[i] >> 16) == t ? 0xffffffffu : 0u;
+      const auto t = static_cast<std::uint16_t>(target_bin[s]);
+      for (std::size_t i = 0; i < m; ++i) hit[i] |= b[i] == t ? 0xffffu : 0u;
     }
-    for (std::size_t i = m; i < (m + 3) / 4 * 4; ++i) hit[i] = 0;
-    for (std::size_t i = 0; i < m; i += 4) {
+    for (std::size_t i = 0; i < m; i += 8) {
       std::uint64_t w0, w1;
       std::memcpy(&w0, hit + i, 8);
-      std::memcpy(&w1, hit + i + 2, 8);
+      std::memcpy(&w1, hit + i + 4, 8);
       if (!(w0 | w1)) continue;
-      for (std::size_t j = i; j < i + 4; ++j) {
+      for (std::size_t j = i; j < std::min(i + 8, m); ++j) {
         if (!hit[j]) continue;
-        const std::uint32_t k = keys[j];
+        const std::uint32_t k = float_key(v[start + j]);
         low[fill[slot[k >> 16]]++] = static_cast<std::uint16_t>(k & 0xffffu);
       }
     }

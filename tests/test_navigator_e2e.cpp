@@ -1,5 +1,5 @@
 // End to end: two PNG images -> rasr::Navigator -> command, checked against the same pairs run
-// through the separate tools (rasr-backbone -> feature table -> rasr-heads -> rasr-heading ->
+// through the separate tools (rasr-extract -> rasr-heads; rasr-backbone -> rasr-heading;
 // rasr-calibrate) and against the reference fixtures of the backbone pair.
 #include <catch2/catch.hpp>
 
@@ -94,30 +94,37 @@ TEST_CASE("navigator end to end: identical to the separate tools", "[navigator][
   const std::vector<Pair> pairs = {{"image_a.png", "image_b.png"}, {"image_b.png", "image_a.png"},
                                    {"image_a.png", "image_a.png"}};
 
-  // 1. The tools, one stage at a time.
-  const auto& names = rasr::descriptor::feature_names();
-  std::string features = "manifest_index,image_a,image_b";
-  for (const auto& n : names) features += "," + n;
-  features += "\r\n";
-  std::string manifest = "manifest_index,image_a,image_b,pointmaps\r\n";
+  // 1. The tools, one stage at a time. rasr-extract reads a PairUAV layout:
+  // <root>/train/<scene>/<pair>.json naming the images (found by name under --image-root).
   for (std::size_t i = 0; i < pairs.size(); ++i) {
-    const fs::path dump = work / ("dump" + std::to_string(i));
+    const fs::path json = work / "data" / "train" / "scene0" / ("p" + std::to_string(i) + ".json");
+    fs::create_directories(json.parent_path());
+    std::ofstream(json) << nlohmann::json{{"image_a", pairs[i].a}, {"image_b", pairs[i].b}, {"heading_num", 0},
+                                          {"range_num", 0}}
+                               .dump();
+  }
+  run((kBin / "rasr-extract").string() + " --data-root " + q(work / "data") + " --split train --image-root " +
+      q(images) + " --checkpoint " + q(kData / "mast3r" / "model.pth") + " --image-size 128 --threads 2 --out " +
+      q(work / "features.csv") + " 2>&1");
+  REQUIRE(column(work / "features.csv", "image_a") == std::vector<std::string>{"image_a.png", "image_b.png", "image_a.png"});
+  REQUIRE(column(work / "features.csv", "is_valid") == std::vector<std::string>(3, "True"));
+
+  // The geometric heading needs the point maps: rasr-backbone dumps them per pair, and the
+  // manifest for rasr-heading carries the feature table's metadata columns.
+  const std::vector<std::string> meta = {"manifest_index", "scene_id", "pair_id", "json_rel_path", "image_a", "image_b"};
+  std::vector<std::vector<std::string>> meta_values;
+  for (const auto& m : meta) meta_values.push_back(column(work / "features.csv", m));
+  std::string manifest;
+  for (const auto& m : meta) manifest += m + ",";
+  manifest += "pointmaps\r\n";
+  for (std::size_t i = 0; i < pairs.size(); ++i) {
+    const std::string dump = "dump" + std::to_string(i);
     run((kBin / "rasr-backbone").string() + " --quiet --threads 2 --image-size 128 --checkpoint " +
         q(kData / "mast3r" / "model.pth") + " --image-a " + q(images / pairs[i].a) + " --image-b " +
-        q(images / pairs[i].b) + " --dump " + q(dump));
-    // The descriptor row (name,value) becomes one row of the feature table.
-    const auto rows = lines_of(dump / "descriptor.csv");
-    REQUIRE(rows.size() == names.size() + 1);
-    features += std::to_string(i) + "," + pairs[i].a + "," + pairs[i].b;
-    for (std::size_t k = 0; k < names.size(); ++k) {
-      const std::string& row = rows[k + 1];
-      REQUIRE(row.substr(0, names[k].size() + 1) == names[k] + ",");
-      features += "," + row.substr(names[k].size() + 1);
-    }
-    features += "\r\n";
-    manifest += std::to_string(i) + "," + pairs[i].a + "," + pairs[i].b + ",dump" + std::to_string(i) + "\r\n";
+        q(images / pairs[i].b) + " --dump " + q(work / dump));
+    for (std::size_t m = 0; m < meta.size(); ++m) manifest += meta_values[m][i] + ",";
+    manifest += dump + "\r\n";
   }
-  std::ofstream(work / "features.csv", std::ios::binary) << features;
   std::ofstream(work / "pairs.csv", std::ios::binary) << manifest;
 
   std::string heads_cmd = (kBin / "rasr-heads").string() + " --threads 1 --features " + q(work / "features.csv");

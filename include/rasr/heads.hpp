@@ -85,7 +85,20 @@ inline bool cpu_has_avx2_fma() {
 
 constexpr Index kPanel = 16;  // outputs per packed weight panel (two 8-float registers)
 
-// y[r, 0..cols) = bias + sum_k x[r, k] * panel[k, 0..16) for R rows.
+// Writes one tile row; a partial panel (the layer's last) goes through a buffer.
+__attribute__((target("avx2,fma"))) inline void store_tile_row(float* y, __m256 a0, __m256 a1, Index cols) {
+  if (cols == kPanel) {
+    _mm256_storeu_ps(y, a0);
+    _mm256_storeu_ps(y + 8, a1);
+  } else {
+    alignas(32) float tmp[kPanel];
+    _mm256_store_ps(tmp, a0);
+    _mm256_store_ps(tmp + 8, a1);
+    for (Index c = 0; c < cols; ++c) y[c] = tmp[c];
+  }
+}
+
+// y[r, 0..cols) = bias + sum_k x[r, k] * panel[k, 0..16) for R rows (R < 6: the block's tail).
 template <int R>
 __attribute__((target("avx2,fma"))) inline void fma_tile(const float* x, Index ldx, const float* panel,
                                                          Index in, const float* bias, float* y, Index ldy,
@@ -104,38 +117,75 @@ __attribute__((target("avx2,fma"))) inline void fma_tile(const float* x, Index l
       acc1[r] = _mm256_fmadd_ps(xb, w1, acc1[r]);
     }
   }
-  for (int r = 0; r < R; ++r) {
-    if (cols == kPanel) {
-      _mm256_storeu_ps(y + r * ldy, acc0[r]);
-      _mm256_storeu_ps(y + r * ldy + 8, acc1[r]);
-    } else {
-      alignas(32) float tmp[kPanel];
-      _mm256_store_ps(tmp, acc0[r]);
-      _mm256_store_ps(tmp + 8, acc1[r]);
-      for (Index c = 0; c < cols; ++c) y[r * ldy + c] = tmp[c];
-    }
+  for (int r = 0; r < R; ++r) store_tile_row(y + r * ldy, acc0[r], acc1[r], cols);
+}
+
+// The main 6 x 16 tile: twelve named accumulators so that they stay in registers (an array
+// indexed in the store loop makes GCC keep them in memory).
+template <>
+__attribute__((target("avx2,fma"))) inline void fma_tile<6>(const float* x, Index ldx, const float* panel,
+                                                            Index in, const float* bias, float* y, Index ldy,
+                                                            Index cols) {
+  const __m256 b0 = _mm256_loadu_ps(bias), b1 = _mm256_loadu_ps(bias + 8);
+  __m256 a00 = b0, a01 = b1, a10 = b0, a11 = b1, a20 = b0, a21 = b1;
+  __m256 a30 = b0, a31 = b1, a40 = b0, a41 = b1, a50 = b0, a51 = b1;
+  const float *x0 = x, *x1 = x + ldx, *x2 = x + 2 * ldx, *x3 = x + 3 * ldx, *x4 = x + 4 * ldx,
+              *x5 = x + 5 * ldx;
+  for (Index k = 0; k < in; ++k) {
+    const __m256 w0 = _mm256_loadu_ps(panel + kPanel * k), w1 = _mm256_loadu_ps(panel + kPanel * k + 8);
+    __m256 xb = _mm256_broadcast_ss(x0 + k);
+    a00 = _mm256_fmadd_ps(xb, w0, a00);
+    a01 = _mm256_fmadd_ps(xb, w1, a01);
+    xb = _mm256_broadcast_ss(x1 + k);
+    a10 = _mm256_fmadd_ps(xb, w0, a10);
+    a11 = _mm256_fmadd_ps(xb, w1, a11);
+    xb = _mm256_broadcast_ss(x2 + k);
+    a20 = _mm256_fmadd_ps(xb, w0, a20);
+    a21 = _mm256_fmadd_ps(xb, w1, a21);
+    xb = _mm256_broadcast_ss(x3 + k);
+    a30 = _mm256_fmadd_ps(xb, w0, a30);
+    a31 = _mm256_fmadd_ps(xb, w1, a31);
+    xb = _mm256_broadcast_ss(x4 + k);
+    a40 = _mm256_fmadd_ps(xb, w0, a40);
+    a41 = _mm256_fmadd_ps(xb, w1, a41);
+    xb = _mm256_broadcast_ss(x5 + k);
+    a50 = _mm256_fmadd_ps(xb, w0, a50);
+    a51 = _mm256_fmadd_ps(xb, w1, a51);
+  }
+  store_tile_row(y, a00, a01, cols);
+  store_tile_row(y + ldy, a10, a11, cols);
+  store_tile_row(y + 2 * ldy, a20, a21, cols);
+  store_tile_row(y + 3 * ldy, a30, a31, cols);
+  store_tile_row(y + 4 * ldy, a40, a41, cols);
+  store_tile_row(y + 5 * ldy, a50, a51, cols);
+}
+
+// Rows outer, panels inner: a 6-row tile of x stays in L1 while the packed weights (a few
+// hundred KB) stream from L2.
+template <int R>
+__attribute__((target("avx2,fma"))) inline void fma_row_tile(const float* x, Index ldx, const float* packed,
+                                                             const float* bias, Index in, Index out, float* y,
+                                                             Index ldy) {
+  for (Index p = 0; p * kPanel < out; ++p) {
+    fma_tile<R>(x, ldx, packed + p * kPanel * in, in, bias + p * kPanel, y + p * kPanel, ldy,
+                std::min(kPanel, out - p * kPanel));
   }
 }
 
-// y (rows x out, leading dimension ldy) = x (rows x in, ldx) * W^T + b with W^T packed in panels.
 __attribute__((target("avx2,fma"))) inline void fma_gemm_bias(const float* x, Index rows, Index ldx,
                                                               const float* packed, const float* bias,
                                                               Index in, Index out, float* y, Index ldy) {
-  for (Index p = 0; p * kPanel < out; ++p) {
-    const float* panel = packed + p * kPanel * in;
-    const float* b = bias + p * kPanel;
-    const Index cols = std::min(kPanel, out - p * kPanel);
-    float* yp = y + p * kPanel;
-    Index r = 0;
-    for (; r + 6 <= rows; r += 6) fma_tile<6>(x + r * ldx, ldx, panel, in, b, yp + r * ldy, ldy, cols);
-    switch (rows - r) {
-      case 5: fma_tile<5>(x + r * ldx, ldx, panel, in, b, yp + r * ldy, ldy, cols); break;
-      case 4: fma_tile<4>(x + r * ldx, ldx, panel, in, b, yp + r * ldy, ldy, cols); break;
-      case 3: fma_tile<3>(x + r * ldx, ldx, panel, in, b, yp + r * ldy, ldy, cols); break;
-      case 2: fma_tile<2>(x + r * ldx, ldx, panel, in, b, yp + r * ldy, ldy, cols); break;
-      case 1: fma_tile<1>(x + r * ldx, ldx, panel, in, b, yp + r * ldy, ldy, cols); break;
-      default: break;
-    }
+  Index r = 0;
+  for (; r + 6 <= rows; r += 6) fma_row_tile<6>(x + r * ldx, ldx, packed, bias, in, out, y + r * ldy, ldy);
+  const float* xr = x + r * ldx;
+  float* yr = y + r * ldy;
+  switch (rows - r) {
+    case 5: fma_row_tile<5>(xr, ldx, packed, bias, in, out, yr, ldy); break;
+    case 4: fma_row_tile<4>(xr, ldx, packed, bias, in, out, yr, ldy); break;
+    case 3: fma_row_tile<3>(xr, ldx, packed, bias, in, out, yr, ldy); break;
+    case 2: fma_row_tile<2>(xr, ldx, packed, bias, in, out, yr, ldy); break;
+    case 1: fma_row_tile<1>(xr, ldx, packed, bias, in, out, yr, ldy); break;
+    default: break;
   }
 }
 

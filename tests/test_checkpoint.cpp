@@ -10,6 +10,7 @@
 #include <vector>
 
 #include <nlohmann/json.hpp>
+#include <unistd.h>
 
 #include "rasr/error.hpp"
 #include "rasr/io/checkpoint.hpp"
@@ -31,7 +32,7 @@ std::string read_file(const fs::path& p) {
 }
 
 fs::path write_temp(const std::string& name, const std::string& bytes) {
-  const fs::path dir = fs::temp_directory_path() / "rasr_test_checkpoint";
+  const fs::path dir = fs::temp_directory_path() / ("rasr_test_checkpoint_" + std::to_string(::getpid()));
   fs::create_directories(dir);
   const fs::path p = dir / name;
   std::ofstream(p, std::ios::binary) << bytes;
@@ -64,6 +65,49 @@ std::map<std::string, SafeTensor> read_safetensors(const fs::path& p) {
 
 // Builds a pickle by hand: protocol 2, then the given body, then STOP.
 std::string pickle(const std::string& body) { return std::string("\x80\x02", 2) + body + "."; }
+
+std::uint32_t crc32(const std::string& data) {
+  std::uint32_t crc = 0xffffffffu;
+  for (unsigned char c : data) {
+    crc ^= c;
+    for (int k = 0; k < 8; ++k) crc = (crc >> 1) ^ (0xedb88320u & (0u - (crc & 1u)));
+  }
+  return ~crc;
+}
+std::uint32_t le(const std::string& b, std::size_t at, int bytes) {
+  std::uint32_t v = 0;
+  for (int i = bytes - 1; i >= 0; --i) v = (v << 8) | static_cast<unsigned char>(b[at + i]);
+  return v;
+}
+void put_le32(std::string& b, std::size_t at, std::uint32_t v) {
+  for (int i = 0; i < 4; ++i) b[at + i] = static_cast<char>((v >> (8 * i)) & 0xff);
+}
+
+// Rewrites text inside the archive's data.pkl (same length) and fixes the CRCs, so that the
+// archive stays valid and only the pickle is hostile.
+std::string patch_pickle(std::string zip, const std::string& from, const std::string& to) {
+  REQUIRE(from.size() == to.size());
+  REQUIRE(le(zip, 0, 4) == 0x04034b50u);  // data.pkl is the first record torch writes
+  const std::size_t name_len = le(zip, 26, 2), extra_len = le(zip, 28, 2);
+  const std::string name = zip.substr(30, name_len);
+  REQUIRE(name.size() > 8);
+  REQUIRE(name.substr(name.size() - 8) == "data.pkl");
+  const std::size_t data = 30 + name_len + extra_len;
+  const std::size_t cd_name = zip.rfind(name);
+  REQUIRE(cd_name > data);
+  const std::size_t cd = cd_name - 46;
+  REQUIRE(le(zip, cd, 4) == 0x02014b50u);
+  const std::size_t size = le(zip, cd + 20, 4);
+  const std::size_t at = zip.find(from, data);
+  REQUIRE(at + from.size() <= data + size);
+  zip.replace(at, from.size(), to);
+  const std::uint32_t crc = crc32(zip.substr(data, size));
+  put_le32(zip, cd + 16, crc);
+  if (le(zip, 14, 4) != 0) put_le32(zip, 14, crc);
+  const std::size_t desc = data + size;
+  put_le32(zip, le(zip, desc, 4) == 0x08074b50u ? desc + 4 : desc, crc);
+  return zip;
+}
 
 Value parse(const std::string& pkl) {
   return rasr::io::parse_torch_pickle(
@@ -174,6 +218,21 @@ TEST_CASE("Truncated archive and wrong magic are FormatErrors naming the file", 
   flipped[at + 6 + 30 + 100] ^= 0x55;  // inside data/0's payload (after its local header)
   const fs::path pf = write_temp("crc.pt", flipped);
   CHECK_THROWS_AS(rasr::io::load_torch_checkpoint(pf), rasr::FormatError);
+}
+
+TEST_CASE("An archive whose pickle names an unsupported global", "[checkpoint][errors]") {
+  const std::string good = read_file(kData / "heads" / "specialist.pt");
+  // Same-length patch: the archive stays intact, the tensor rebuild function is unknown.
+  const fs::path p = write_temp("bad_global.pt", patch_pickle(good, "_rebuild_tensor_v2", "_rebuild_tensor_v9"));
+  CHECK_THROWS_WITH(rasr::io::load_torch_checkpoint(p),
+                    Catch::Contains(p.string()) &&
+                        Catch::Contains("unsupported global 'torch._utils._rebuild_tensor_v9'"));
+  // The unpatched bytes through the same patcher load fine (the patcher itself is sound).
+  const fs::path same = write_temp("same.pt", patch_pickle(good, "_rebuild_tensor_v2", "_rebuild_tensor_v2"));
+  CHECK(rasr::io::load_torch_checkpoint(same).at("model_state_dict").size() == 24);
+  // An unknown storage type in the persistent id.
+  const fs::path st = write_temp("bad_storage.pt", patch_pickle(good, "FloatStorage", "FloatStorag3"));
+  CHECK_THROWS_WITH(rasr::io::load_torch_checkpoint(st), Catch::Contains("'torch.FloatStorag3'"));
 }
 
 TEST_CASE("Pickle interpreter: containers and strictness", "[checkpoint][pickle]") {

@@ -42,8 +42,10 @@ TEST_CASE("regime fit finds per-sign rules and falls back for small cells") {
   REQUIRE(cal.buckets() == 2);
   const auto& pos = cal.cells()[0][0];
   const auto& neg = cal.cells()[0][1];
-  CHECK(pos.params.scale == Approx(1.04).margin(0.011));
-  CHECK(neg.params.scale == Approx(0.97).margin(0.011));
+  // On a 2.5 m grid several scales snap every row exactly; the two signs must still be told apart.
+  CHECK(pos.params.scale == Approx(1.04).margin(0.025));
+  CHECK(neg.params.scale == Approx(0.97).margin(0.025));
+  CHECK(pos.params.scale - neg.params.scale > 0.03);
   REQUIRE(pos.segments.has_value());
   REQUIRE(pos.segments->std_cuts.size() == 2);
   REQUIRE(pos.segments->params.size() == 3);

@@ -55,7 +55,7 @@ TEST_CASE("trained checkpoints evaluate identically through rasr-heads") {
               " --feature-count 48 --rows 3000 --scenes 20 --seed 4") == 0);
   std::string log;
   const int rc = run(bin + "/rasr-fit --train-heads --features " + features.string() + " --out " +
-                         (dir / "fit").string() + " --epochs 3 --holdout-fraction 0.25 --seed 1",
+                         (dir / "fit").string() + " --epochs 10 --holdout-fraction 0.25 --seed 1",
                      &log);
   INFO(log);
   REQUIRE(rc == 0);
@@ -94,7 +94,7 @@ TEST_CASE("trained checkpoints evaluate identically through rasr-heads") {
   for (const auto& head : summary) {
     INFO(head.dump());
     CHECK(head["last_epoch_loss"].get<double>() < head["first_epoch_loss"].get<double>());
-    CHECK(head["holdout_distance_rel_error"].get<double>() < 0.6);
+    CHECK(head["holdout_distance_rel_error"].get<double>() < 0.5);  // predicting 0 scores about 1
   }
   fs::remove_all(dir);
 }

@@ -81,7 +81,7 @@ int main(int argc, char** argv) {
   std::vector<double> scale_range = {options.regimes.affine.scales.min, options.regimes.affine.scales.max};
   bool no_compare = false, no_plots = false, synthetic = false, no_export = false;
   app.add_option("--calib", calib, "labelled calibration CSV")->check(CLI::ExistingFile);
-  app.add_option("--out", out_dir, "output directory (created if needed)");
+  app.add_option("--out", out_dir, "output directory (created if needed)")->required();
   app.add_option("--solver", solver, "convex-weight solver: exact (LP, GLPK) or slsqp (NLopt, as the paper)")
       ->check(CLI::IsMember({"exact", "slsqp"}))
       ->capture_default_str();
@@ -127,9 +127,9 @@ int main(int argc, char** argv) {
   app.add_option("--epochs", train.epochs, "training epochs per head")->capture_default_str();
   app.add_option("--train-seed", train.seed, "LibTorch seed")->capture_default_str();
 #endif
+  CLI11_PARSE(app, argc, argv);
 
   try {
-    if (out_dir.empty()) throw rasr::InvalidArgument("--out DIR is required");
     const fs::path out(out_dir);
     json summary = json::object();
 #ifdef RASR_FIT_WITH_TRAINING

@@ -128,6 +128,8 @@ struct Trunk {
 struct HeadNet : nn::Module {
   virtual torch::Tensor loss(const torch::Tensor& x, const torch::Tensor& d, const torch::Tensor& h) = 0;
   virtual torch::Tensor predict(const torch::Tensor& x) = 0;
+  // Called once after training, before predictions and export.
+  virtual void finalize() {}
 };
 
 torch::Tensor huber(const torch::Tensor& a, const torch::Tensor& b) { return torch::smooth_l1_loss(a, b); }
@@ -174,16 +176,26 @@ struct HierarchicalNet : HeadNet {
   torch::Tensor predict(const torch::Tensor& x) override { return expected(trunk.forward(x)); }
 };
 
+// Trained on d / 132 (well-scaled gradients); finalize() folds the 132 into the last Linear, so
+// the exported module outputs metres as the released specialist does.
 struct SpecialistNet : HeadNet {
   Trunk trunk;
   nn::Linear head{nullptr};
+  bool in_metres = false;
   SpecialistNet(int inputs, int hidden, int depth, double dropout) {
     trunk.build(*this, inputs, hidden, depth, dropout);
     head = register_module("head", nn::Linear(hidden, 1));
   }
-  torch::Tensor predict(const torch::Tensor& x) override { return head->forward(trunk.forward(x)).squeeze(-1); }
+  torch::Tensor raw(const torch::Tensor& x) { return head->forward(trunk.forward(x)).squeeze(-1); }
+  torch::Tensor predict(const torch::Tensor& x) override { return in_metres ? raw(x) : raw(x) * kRangeScale; }
   torch::Tensor loss(const torch::Tensor& x, const torch::Tensor& d, const torch::Tensor&) override {
-    return huber(predict(x) / kRangeScale, d / kRangeScale) * 10.0;
+    return huber(raw(x), d / kRangeScale) * 10.0;
+  }
+  void finalize() override {
+    torch::NoGradGuard no_grad;
+    head->weight.mul_(kRangeScale);
+    head->bias.mul_(kRangeScale);
+    in_metres = true;
   }
 };
 
@@ -358,6 +370,7 @@ nlohmann::json train_heads_from_csv(const std::filesystem::path& features_csv, c
     }
     if (options.progress) bar.finish();
     net->eval();
+    net->finalize();
     torch::NoGradGuard no_grad;
     const torch::Tensor pred = net->predict(x).contiguous();
     const float* p = pred.data_ptr<float>();
@@ -387,7 +400,10 @@ nlohmann::json train_heads_from_csv(const std::filesystem::path& features_csv, c
       args.set("hidden_dim", CheckpointValue::integer(spec.hidden));
       args.set(spec.family == "specialist" ? "n_blocks" : "depth", CheckpointValue::integer(spec.depth));
       args.set("dropout", CheckpointValue::floating(options.dropout));
-      args.set("architecture", CheckpointValue::string(spec.family == "specialist" ? "distance_specialist" : spec.family));
+      const char* architecture = spec.family == "specialist"      ? "distance_specialist"
+                                 : spec.family == "bucket_hybrid" ? "bucket_hybrid_head"
+                                                                  : "hierarchical_distance_head";
+      args.set("architecture", CheckpointValue::string(architecture));
       args.set("epochs", CheckpointValue::integer(options.epochs));
       args.set("seed", CheckpointValue::integer(static_cast<std::int64_t>(options.seed + spec.seed_offset)));
       ckpt.set("args", args);

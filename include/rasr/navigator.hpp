@@ -44,12 +44,14 @@
 #include <cstddef>
 #include <filesystem>
 #include <memory>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
 
 #include <opencv2/core.hpp>
 
+#include "rasr/backbone.hpp"
 #include "rasr/calibration.hpp"
 #include "rasr/command.hpp"
 #include "rasr/heading_estimators.hpp"
@@ -106,6 +108,10 @@ struct NavigationTrace {
 class Navigator {
  public:
   explicit Navigator(NavigatorConfig config);
+  // With a backbone the caller already holds (config.backbone is then only informational),
+  // e.g. rasr::backbone::Mast3r::random(rasr::backbone::Mast3rConfig::released()) to time the
+  // released architecture without its weights.
+  Navigator(NavigatorConfig config, backbone::Mast3r backbone);
   Navigator(Navigator&&) noexcept;
   Navigator& operator=(Navigator&&) noexcept;
   ~Navigator();
@@ -132,6 +138,7 @@ class Navigator {
   std::string summary() const;
 
  private:
+  Navigator(NavigatorConfig resolved, std::optional<backbone::Mast3r> preloaded);
   Command navigate_rgb(const image::RgbImage& current, const image::RgbImage& goal, NavigationTrace& trace) const;
   struct Impl;
   std::unique_ptr<Impl> impl_;

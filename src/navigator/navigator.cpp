@@ -133,7 +133,7 @@ struct Navigator::Impl {
 namespace {
 
 // Every default resolved to a concrete path, every file checked to exist.
-NavigatorConfig resolve(NavigatorConfig c) {
+NavigatorConfig resolve(NavigatorConfig c, bool need_backbone = true) {
   const bool explicit_dir = !c.models_dir.empty();
   if (!explicit_dir) c.models_dir = io::release_dir();
   std::error_code ec;
@@ -155,7 +155,9 @@ NavigatorConfig resolve(NavigatorConfig c) {
   if (!c.heading_model.empty()) require_file(c.heading_model, "heading model");
   if (c.heads.empty()) c.heads = io::resolve_head_files(c.models_dir);
   for (const auto& h : c.heads) require_file(h, "head checkpoint");
-  if (c.backbone.empty()) {
+  if (!need_backbone) {
+    // the caller supplies the model
+  } else if (c.backbone.empty()) {
     if (auto found = find_backbone(c.models_dir)) {
       c.backbone = *found;
     } else {
@@ -164,7 +166,7 @@ NavigatorConfig resolve(NavigatorConfig c) {
                         "(rasr-run --backbone), e.g. MASt3R_ViTLarge_BaseDecoder_512_catmlpdpt_metric.pth");
     }
   }
-  require_file(c.backbone, "backbone checkpoint");
+  if (need_backbone) require_file(c.backbone, "backbone checkpoint");
   if (c.image_size < 16) throw ConfigError("image_size must be >= 16, got " + std::to_string(c.image_size));
   return c;
 }
@@ -184,8 +186,12 @@ std::vector<std::size_t> descriptor_columns(const std::vector<std::string>& want
 
 }  // namespace
 
-Navigator::Navigator(NavigatorConfig config) {
-  config = resolve(std::move(config));
+Navigator::Navigator(NavigatorConfig config) : Navigator(resolve(std::move(config)), std::nullopt) {}
+
+Navigator::Navigator(NavigatorConfig config, backbone::Mast3r backbone)
+    : Navigator(resolve(std::move(config), false), std::optional<backbone::Mast3r>(std::move(backbone))) {}
+
+Navigator::Navigator(NavigatorConfig config, std::optional<backbone::Mast3r> preloaded) {
   if (config.threads > 0) backbone::set_threads(config.threads);
 
   Calibration calibration = io::load_calibration(config.calibration, config.heading_transform);
@@ -210,7 +216,7 @@ Navigator::Navigator(NavigatorConfig config) {
     ridge = heading::RidgeHeadingModel::from_json(io::read_json_file(config.heading_model), config.heading_model.string());
     ridge_columns = descriptor_columns(ridge->feature_names, config.heading_model.string());
   }
-  backbone::Mast3r model = backbone::Mast3r::load(config.backbone);
+  backbone::Mast3r model = preloaded ? std::move(*preloaded) : backbone::Mast3r::load(config.backbone);
 
   impl_ = std::make_unique<Impl>(std::move(config), std::move(model));
   impl_->heads = std::move(heads);
@@ -236,7 +242,7 @@ std::string Navigator::summary() const {
     heads += fmt::format("{}{} ({})", i ? ", " : "", impl_->head_names[i], impl_->heads[i].family());
   }
   return fmt::format("backbone: {} [{}]; heads: {}; calibration: {} + {}; heading: {}; image size {}",
-                     c.backbone.string(), impl_->model.config().summary(), heads, c.calibration.string(),
+                     c.backbone.empty() ? impl_->model.source() : c.backbone.string(), impl_->model.config().summary(), heads, c.calibration.string(),
                      c.heading_transform.string(),
                      impl_->ridge ? "ridge " + c.heading_model.string() : std::string("geometric (point maps)"),
                      c.image_size);

@@ -1,0 +1,137 @@
+// rasr-bench-navigator: the cost of one rasr::Navigator::navigate() call and the share of each
+// stage (decode, preprocess, backbone, descriptor, heads, heading, calibration).
+//
+//   rasr-bench-navigator                                   # fixture model, 128 px (tests/data)
+//   rasr-bench-navigator --backbone MASt3R_ViTLarge_BaseDecoder_512_catmlpdpt_metric.pth
+//   rasr-bench-navigator --released-random                 # released architecture, random weights
+//
+// With --backbone or --released-random the released configuration is timed: 512 px, the
+// bundled calibration, and the released head c in all four head slots unless --heads is given
+// (the four released heads share one architecture family, so the cost is the same).
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+#include <time.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <iostream>
+#include <map>
+#include <numeric>
+#include <optional>
+#include <chrono>
+#include <string>
+#include <vector>
+
+#include "rasr/backbone.hpp"
+#include "rasr/error.hpp"
+#include "rasr/io/paths.hpp"
+#include "rasr/navigator.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+double process_cpu_seconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const fs::path source_dir = RASR_SOURCE_DIR;
+  CLI::App app{
+      "rasr-bench-navigator: time rasr::Navigator::navigate() on one image pair, per stage.\n\n"
+      "Default: the fixture model (tests/data/mast3r, 128 px) with the four test heads. With\n"
+      "--backbone (a MASt3R checkpoint) or --released-random, the released configuration\n"
+      "(512 px, bundled calibration, released head c in every head slot unless --heads).\n"
+      "Prints a table of median seconds and shares per stage, and a JSON summary line."};
+  std::string backbone, current, goal;
+  std::vector<std::string> heads;
+  bool released_random = false;
+  int repeats = 5, warmup = 1, threads = 0, image_size = 0;
+  app.add_option("--backbone", backbone, "MASt3R checkpoint for the released configuration");
+  app.add_flag("--released-random", released_random,
+               "released ViT-L/ViT-B architecture with random weights (no checkpoint needed; ~2.6 GB RAM)");
+  app.add_option("--heads", heads, "head checkpoints (default: fixture heads, or release head c x 4)");
+  app.add_option("--current", current, "current image (default: tests/data/mast3r/image_a.png)");
+  app.add_option("--goal", goal, "goal image (default: tests/data/mast3r/image_b.png)");
+  app.add_option("--image-size", image_size, "long side (default: 128 fixture, 512 released)");
+  app.add_option("--repeats", repeats, "timed calls")->capture_default_str();
+  app.add_option("--warmup", warmup, "untimed calls first")->capture_default_str();
+  app.add_option("--threads", threads, "LibTorch / descriptor threads (0: all cores)")->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+
+  try {
+    const fs::path data = source_dir / "tests" / "data";
+    const bool released = released_random || !backbone.empty();
+    rasr::NavigatorConfig config;
+    config.threads = threads;
+    config.image_size = image_size > 0 ? image_size : (released ? 512 : 128);
+    if (!heads.empty()) {
+      config.heads.assign(heads.begin(), heads.end());
+    } else if (released) {
+      config.heads.assign(4, rasr::io::release_dir() / "distance_head_c.pt");
+    } else {
+      config.heads = {data / "heads" / "hierarchical.pt", data / "heads" / "specialist.pt",
+                      data / "heads" / "bucket_hybrid.pt", data / "heads" / "public_mlp.pt"};
+    }
+    const fs::path a = current.empty() ? data / "mast3r" / "image_a.png" : fs::path(current);
+    const fs::path b = goal.empty() ? data / "mast3r" / "image_b.png" : fs::path(goal);
+
+    const auto load0 = std::chrono::steady_clock::now();
+    std::optional<rasr::Navigator> nav;
+    if (released_random) {
+      std::cerr << "rasr-bench-navigator: building the released architecture with random weights...\n";
+      nav.emplace(config, rasr::backbone::Mast3r::random(rasr::backbone::Mast3rConfig::released(), 1));
+    } else {
+      config.backbone = released ? fs::path(backbone) : data / "mast3r" / "model.pth";
+      nav.emplace(config);
+    }
+    const double load_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - load0).count();
+    std::cerr << "rasr-bench-navigator: " << nav->summary() << "\n";
+
+    for (int i = 0; i < warmup; ++i) nav->navigate(a, b);
+    std::map<std::string, std::vector<double>> stage_times;
+    std::vector<double> totals, cpu;
+    rasr::NavigationTrace trace;
+    rasr::Command cmd;
+    for (int i = 0; i < repeats; ++i) {
+      const double c0 = process_cpu_seconds();
+      cmd = nav->navigate(a, b, &trace);
+      cpu.push_back(process_cpu_seconds() - c0);
+      for (const auto& [stage, seconds] : trace.timings.stages()) stage_times[stage].push_back(seconds);
+      totals.push_back(trace.timings.total);
+    }
+    const double total = median(totals);
+    std::cout << fmt::format("navigate(): {} timed calls after {} warm-up, {} LibTorch threads, input {}x{}\n", repeats,
+                             warmup, rasr::backbone::threads(), trace.input_size[0], trace.input_size[1]);
+    std::cout << fmt::format("{:<12} {:>12} {:>8}\n", "stage", "median [s]", "share");
+    std::string json = "{";
+    for (const auto& [stage, seconds] : trace.timings.stages()) {
+      (void)seconds;
+      const double m = median(stage_times[stage]);
+      std::cout << fmt::format("{:<12} {:>12.6f} {:>7.2f}%\n", stage, m, total > 0 ? 100.0 * m / total : 0.0);
+      json += fmt::format("\"{}_s\": {:.6f}, ", stage, m);
+    }
+    std::cout << fmt::format("{:<12} {:>12.6f} {:>7.2f}%   (min {:.6f}, max {:.6f}; CPU {:.3f} s per call)\n", "total",
+                             total, 100.0, *std::min_element(totals.begin(), totals.end()),
+                             *std::max_element(totals.begin(), totals.end()), median(cpu));
+    json += fmt::format("\"total_s\": {:.6f}, \"cpu_s\": {:.6f}, \"load_s\": {:.3f}, \"threads\": {}, \"input\": [{}, {}], "
+                        "\"heading_deg\": {:.6f}, \"distance_m\": {:.6f}}}",
+                        total, median(cpu), load_seconds, rasr::backbone::threads(), trace.input_size[0],
+                        trace.input_size[1], cmd.heading_deg, cmd.distance_m);
+    std::cout << json << "\n";
+  } catch (const rasr::Error& e) {
+    std::cerr << "rasr-bench-navigator: error: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}

@@ -6,3 +6,7 @@ rasr_add_bench(rasr-bench-backbone SOURCES ${PROJECT_SOURCE_DIR}/tools/bench_bac
 if(TARGET rasr::fit)
   rasr_add_bench(rasr-bench-fit SOURCES fit.cpp LIBS rasr::fit)
 endif()
+if(TARGET rasr::navigator)
+  rasr_add_bench(rasr-bench-navigator SOURCES navigator.cpp LIBS rasr::navigator)
+  target_compile_definitions(rasr-bench-navigator PRIVATE RASR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+endif()

@@ -161,6 +161,28 @@ TEST_CASE("bucket_hybrid.pt lists its features in another order than the file", 
   CHECK(max_error(hybrid, reversed, expected) <= kTolerance);
 }
 
+TEST_CASE("Single-row path bound to another column layout", "[heads]") {
+  // The per-pair path: rows in the file's column order (not the checkpoint's), bound once.
+  const DistanceHead head = rasr::io::load_distance_head(kHeads / "bucket_hybrid.pt");
+  rasr::io::CsvReader csv(kHeads / "features.csv");
+  const auto binding = head.bind(csv.header());
+  const Expected expected = read_expected(kHeads / "expected_bucket_hybrid.csv");
+  const std::size_t valid = csv.require_column("is_valid");
+  std::vector<float> row(csv.header().size());
+  double worst = 0;
+  for (std::size_t r = 0; csv.next(); ++r) {
+    const bool ok = rasr::io::is_valid_flag(csv.field(valid));
+    for (std::size_t j = 0; j < row.size(); ++j) {
+      double v = 0;
+      // Non-finite values go in as they are: predict_one treats them as 0.
+      row[j] = ok && rasr::io::try_parse_double(csv.field(j), v) ? static_cast<float>(v) : 0.0f;
+    }
+    worst = std::max(worst, std::fabs(head.predict_one(row.data(), binding) - expected.range[r]));
+  }
+  CHECK(worst <= kTolerance);
+  CHECK_THROWS_WITH(head.bind({"pts3d_a_c0_mean"}), Catch::Contains("missing 421 required feature columns"));
+}
+
 TEST_CASE("Feature cells and rows follow the reference semantics", "[heads][features]") {
   using rasr::io::feature_value;
   CHECK(feature_value("1.5") == 1.5f);

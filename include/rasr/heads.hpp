@@ -13,8 +13,10 @@
 //
 // A DistanceHead couples one of them with its input contract: the feature names in checkpoint
 // order and the standardisation x = (x - mean) / std (std == 0 treated as 1). Rows are evaluated
-// in blocks with matrix-matrix products; predict() splits the rows over threads.
-// Loading from checkpoints: rasr/io/head_files.hpp.
+// in blocks with matrix-matrix products; predict() splits the rows over threads, predict_one()
+// serves the per-pair path. Products and activations run on a register-blocked AVX2/FMA kernel
+// when the CPU has one (chosen at run time, see Kernel), else on Eigen's baseline build.
+// Loading from checkpoints: rasr/io/head_files.hpp; feature CSVs: rasr/io/feature_table.hpp.
 #include <algorithm>
 #include <atomic>
 #include <cmath>
@@ -656,9 +658,11 @@ class DistanceHead {
   }
 
   // One row (the per-pair path): `raw` holds input_dim() values in feature_names() order.
+  // Non-finite values count as 0, as they do when read from a feature CSV.
   S predict_one(const S* raw) const {
     Workspace<S> ws;
-    Eigen::Map<const Matrix<S>> row(raw, 1, input_dim());
+    Matrix<S> row(1, input_dim());
+    for (Index j = 0; j < input_dim(); ++j) row(0, j) = std::isfinite(raw[j]) ? raw[j] : S(0);
     S out = 0;
     predict_block(row, &out, ws);
     return out;
@@ -667,6 +671,19 @@ class DistanceHead {
     detail::require(static_cast<Index>(raw.size()) == input_dim(),
                     name_ + ": got " + std::to_string(raw.size()) + " features, needs " +
                         std::to_string(input_dim()));
+    return predict_one(raw.data());
+  }
+
+  // Where each of this head's features sits in another layout (e.g. the descriptor's 422
+  // names in their fixed order); computed once, then used with predict_one(row, binding).
+  // Throws rasr::InputError naming the first missing features.
+  std::vector<Index> bind(const std::vector<std::string>& columns) const {
+    return map_features(features_, columns, name_);
+  }
+  S predict_one(const S* row, const std::vector<Index>& binding) const {
+    detail::require(static_cast<Index>(binding.size()) == input_dim(), name_ + ": binding of the wrong size");
+    std::vector<S> raw(binding.size());
+    for (std::size_t j = 0; j < binding.size(); ++j) raw[j] = row[binding[j]];
     return predict_one(raw.data());
   }
 

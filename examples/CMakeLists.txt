@@ -10,3 +10,11 @@ find_package(rasr CONFIG REQUIRED)
 # Header-only core + released configs: one pair's command from four candidates and a heading.
 add_executable(calibrate_pair calibrate_pair.cpp)
 target_link_libraries(calibrate_pair PRIVATE rasr::io)
+
+# The per-pair navigator (rasr built with LibTorch): one pair, and a simulated closed loop.
+if(TARGET rasr::navigator)
+  add_executable(navigate_pair navigate_pair.cpp)
+  target_link_libraries(navigate_pair PRIVATE rasr::navigator)
+  add_executable(simulated_flight simulated_flight.cpp)
+  target_link_libraries(simulated_flight PRIVATE rasr::navigator)
+endif()

@@ -1,13 +1,22 @@
 // Geometric (Umeyama yaw) and ridge sin/cos heading estimators.
 #include <catch2/catch.hpp>
 
+#include <fmt/format.h>
+
 #include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <random>
 #include <string>
 #include <vector>
 
 #include "rasr/array.hpp"
 #include "rasr/heading_estimators.hpp"
+#include "rasr/io/csv.hpp"
+#include "rasr/io/format.hpp"
+#include "rasr/io/npy.hpp"
 
 using rasr::Array;
 namespace rh = rasr::heading;
@@ -394,4 +403,145 @@ TEST_CASE("ridge baseline: the release's JSON format round-trips and is validate
   auto bad_x = t.x;
   bad_x(3, 2) = std::nan("");
   CHECK_THROWS_WITH(rh::RidgeHeadingModel::fit(bad_x, t.heading, t.names), Catch::Contains("row 3") && Catch::Contains("noise_a"));
+}
+
+// ----- rasr-heading, the tool ---------------------------------------------------------------
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct ToolRun {
+  int rc = 0;
+  std::string output;
+};
+
+ToolRun heading_tool(const std::string& args) {
+  const fs::path log = fs::temp_directory_path() / "rasr_test_heading_tool.log";
+  ToolRun r;
+  r.rc = std::system((std::string(RASR_BIN_DIR) + "/rasr-heading --quiet " + args + " > '" + log.string() + "' 2>&1").c_str());
+  std::ifstream in(log);
+  r.output.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  return r;
+}
+
+std::string fixed6(double v) {
+  char buf[64];
+  return std::string(buf, rasr::io::format_fixed(buf, v, 6));
+}
+
+}  // namespace
+
+TEST_CASE("rasr-heading fit and predict reproduce the library model", "[heading][tool]") {
+  const fs::path dir = fs::temp_directory_path() / "rasr_test_heading_tool";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const Table t = make_table(80, 12);
+  // A labelled feature table as rasr-extract writes it: metadata, labels, then features; row 5
+  // has a non-finite feature and is skipped by fit (as the reference does).
+  std::string csv = "manifest_index,scene_id,pair_id,json_rel_path,image_a,image_b,heading_num,range_num,is_valid,"
+                    "failure_reason,pair_wall_seconds";
+  for (const auto& n : t.names) csv += "," + n;
+  csv += "\r\n";
+  for (std::size_t i = 0; i < 80; ++i) {
+    csv += std::to_string(i) + ",s,p" + std::to_string(i) + ",s/p.json,a" + std::to_string(i) + ".jpg,b.jpg," +
+           fmt::format("{}", t.heading(i)) + ",0,True,,0.5";
+    for (std::size_t j = 0; j < 5; ++j) csv += "," + (i == 5 && j == 2 ? std::string("nan") : fmt::format("{}", t.x(i, j)));
+    csv += "\r\n";
+  }
+  std::ofstream(dir / "train.csv", std::ios::binary) << csv;
+
+  auto fit = heading_tool("fit --features '" + (dir / "train.csv").string() + "' --output '" + (dir / "m.json").string() +
+                          "' --ridge-alpha 0.5");
+  INFO(fit.output);
+  REQUIRE(fit.rc == 0);
+  CHECK_THAT(fit.output, Catch::Contains("\"rows\": 79") && Catch::Contains("\"skipped_rows\": 1"));
+  std::ifstream in(dir / "m.json");
+  const auto model = rh::RidgeHeadingModel::from_json(nlohmann::json::parse(in), "m.json");
+  CHECK(model.feature_names == t.names);  // metadata and label columns are not features
+  CHECK(model.rows == 79);
+  // The same fit in-process, without row 5.
+  auto x = xt::xtensor<double, 2>::from_shape({79, 5});
+  auto y = xt::xtensor<double, 1>::from_shape({79});
+  for (std::size_t i = 0, k = 0; i < 80; ++i) {
+    if (i == 5) continue;
+    for (std::size_t j = 0; j < 5; ++j) x(k, j) = t.x(i, j);
+    y(k++) = t.heading(i);
+  }
+  const auto direct = rh::RidgeHeadingModel::fit(x, y, t.names, 0.5);
+  for (std::size_t j = 0; j < 6; ++j) {
+    CHECK(model.sin_weights[j] == Approx(direct.sin_weights[j]).margin(1e-12));
+    CHECK(model.cos_weights[j] == Approx(direct.cos_weights[j]).margin(1e-12));
+  }
+
+  // predict: heading_pred = %.6f of the model's prediction, metadata carried over.
+  const std::string features = "'" + (dir / "train.csv").string() + "'";
+  auto pred = heading_tool("predict --features " + features + " --model '" + (dir / "m.json").string() + "' --output '" +
+                           (dir / "h.csv").string() + "'");
+  INFO(pred.output);
+  REQUIRE(pred.rc == 0);
+  rasr::io::CsvReader out(dir / "h.csv");
+  CHECK(out.header() == std::vector<std::string>{"manifest_index", "scene_id", "pair_id", "json_rel_path", "image_a",
+                                                 "image_b", "heading_pred"});
+  std::size_t rows = 0;
+  while (out.next()) {
+    const std::size_t i = static_cast<std::size_t>(std::stoul(std::string(out.field(0))));
+    CHECK(i != 5);
+    std::vector<double> row(5);
+    for (std::size_t j = 0; j < 5; ++j) row[j] = t.x(i, j);
+    CHECK(std::string(out.field(6)) == fixed6(model.predict(rasr::Span<double>(row))));
+    ++rows;
+  }
+  CHECK(rows == 79);
+
+  // --non-finite mean keeps every row (aligned with the distance heads); fail names the cell.
+  REQUIRE(heading_tool("predict --features " + features + " --model '" + (dir / "m.json").string() +
+                       "' --non-finite mean --output '" + (dir / "h_all.csv").string() + "'")
+              .rc == 0);
+  std::size_t all = 0;
+  for (rasr::io::CsvReader r(dir / "h_all.csv"); r.next();) ++all;
+  CHECK(all == 80);
+  const auto failed = heading_tool("predict --features " + features + " --model '" + (dir / "m.json").string() +
+                                   "' --non-finite fail --output '" + (dir / "h.csv").string() + "'");
+  CHECK(failed.rc != 0);
+  CHECK_THAT(failed.output, Catch::Contains("train.csv") && Catch::Contains("row 6") && Catch::Contains("noise_a"));
+  // The earlier output is untouched by the failed run.
+  std::size_t kept = 0;
+  for (rasr::io::CsvReader r(dir / "h.csv"); r.next();) ++kept;
+  CHECK(kept == 79);
+
+  // A model whose features the table lacks.
+  auto j = model.to_json();
+  j["feature_names"][1] = "f_missing";
+  std::ofstream(dir / "bad.json") << j.dump();
+  const auto missing = heading_tool("predict --features " + features + " --model '" + (dir / "bad.json").string() +
+                                    "' --output '" + (dir / "x.csv").string() + "'");
+  CHECK(missing.rc != 0);
+  CHECK_THAT(missing.output, Catch::Contains("f_missing"));
+  CHECK_FALSE(fs::exists(dir / "x.csv"));
+}
+
+TEST_CASE("rasr-heading geometric reads rasr-backbone dumps", "[heading][tool]") {
+  const fs::path dir = fs::temp_directory_path() / "rasr_test_heading_geometric";
+  fs::remove_all(dir);
+  const auto pair = make_pair(-75.0, 12, 16, 31, 0.0, 0.1);
+  fs::create_directories(dir / "dump");
+  rasr::io::write_npy(dir / "dump" / "pred1_pts3d.npy", pair.pred1_pts3d);
+  rasr::io::write_npy(dir / "dump" / "pred2_pts3d_in_other_view.npy", pair.pred2_pts3d_in_other_view);
+  rasr::io::write_npy(dir / "dump" / "pred1_conf.npy", pair.pred1_conf);
+  rasr::io::write_npy(dir / "dump" / "pred2_conf.npy", pair.pred2_conf);
+  const auto r = heading_tool("geometric --pointmaps '" + (dir / "dump").string() + "' --diagnostics --output '" +
+                              (dir / "h.csv").string() + "'");
+  INFO(r.output);
+  REQUIRE(r.rc == 0);
+  rasr::io::CsvReader out(dir / "h.csv");
+  REQUIRE(out.next());
+  CHECK(std::string(out.field(*out.column("heading_pred"))) == fixed6(run(pair).heading_deg));
+  CHECK(std::string(out.field(*out.column("heading_pred"))) == "285.000000");
+  CHECK(std::string(out.field(*out.column("yaw_ab_deg"))) == "-75.000000");
+
+  const auto missing = heading_tool("geometric --pointmaps '" + (dir / "nowhere").string() + "' --output '" +
+                                    (dir / "h2.csv").string() + "'");
+  CHECK(missing.rc != 0);
+  CHECK_THAT(missing.output, Catch::Contains("nowhere") && Catch::Contains("pred1_pts3d.npy"));
 }

@@ -283,3 +283,29 @@ TEST_CASE("descriptor rejects maps of mismatched size, naming them", "[descripto
   CHECK_THROWS_WITH(rd::batch_view(flat, 0, true, "pred1_pts3d"),
                     Catch::Contains("pred1_pts3d") && Catch::Contains("(2, 12)"));
 }
+
+TEST_CASE("descriptor channels: the first 24 are used, missing ones are NaN", "[descriptor]") {
+  const std::size_t h = 4, w = 5, n = h * w;
+  std::vector<float> pts(n * 3, 1.0f), conf(n, 2.0f), wide(n * 30), narrow(n * 2);
+  for (std::size_t i = 0; i < wide.size(); ++i) wide[i] = (i % 30) < 24 ? 0.5f : 100.0f;
+  for (std::size_t i = 0; i < narrow.size(); ++i) narrow[i] = i % 2 ? 3.0f : 4.0f;
+  rd::PairMaps<float> m;
+  m.pts3d_a = m.pts3d_b = m.pts3d_b_in_a = {pts.data(), h, w, 3};
+  m.conf_a = m.conf_b = {conf.data(), h, w, 1};
+  m.desc_a = {wide.data(), h, w, 30};
+  m.desc_b = {narrow.data(), h, w, 2};
+  const rd::Descriptor d = rd::compute(m, {2});
+  const auto& names = rd::feature_names();
+  auto at = [&](const std::string& name) {
+    return d[std::find(names.begin(), names.end(), name) - names.begin()];
+  };
+  CHECK(at("desc_a_c23_p50") == 0.5);
+  CHECK(at("desc_a_norm_mean") == Approx(std::sqrt(24 * 0.25)).epsilon(1e-7));  // channels 24+ ignored
+  CHECK(at("desc_b_c0_mean") == 4.0);
+  CHECK(at("desc_b_c1_p90") == 3.0);
+  CHECK(std::isnan(at("desc_b_c2_mean")));
+  CHECK(std::isnan(at("desc_b_c23_p10")));
+  CHECK(at("desc_b_norm_p10") == Approx(5.0).epsilon(1e-7));
+  CHECK(at("delta_pts3d_ba_norm_max") == 0.0);
+  CHECK(at("pts3d_a_norm_std") < 1e-6);  // float32 rounding of the mean, as in NumPy
+}

@@ -165,8 +165,10 @@ int main(int argc, char** argv) {
         rows = report.rows;
       }
       const double r = static_cast<double>(rows);
-      std::cout << fmt::format("  threads {}: {:9.0f} rows/s wall, {:9.0f} rows/CPU-s ({} rows; last run: read {:.3f} s, eval+write {:.3f} s)\n",
-                               threads, r / t.wall, r / t.cpu, rows, report.read_seconds, report.eval_seconds);
+      std::cout << fmt::format(
+          "  threads {}: {:9.0f} rows/s wall, {:9.0f} rows/CPU-s ({} rows; last run: read {:.3f} s, parse {:.3f} s, "
+          "eval+write {:.3f} s)\n",
+          threads, r / t.wall, r / t.cpu, rows, report.read_seconds, report.parse_seconds, report.eval_seconds);
     }
     fs::remove_all(dir);
   } catch (const rasr::Error& e) {

@@ -89,9 +89,11 @@ int main(int argc, char** argv) {
     }
     std::cout << fmt::format(
         "{{\n  \"rows\": {},\n  \"heads\": {},\n  \"seconds\": {:.3f},\n  \"read_seconds\": {:.3f},\n"
-        "  \"eval_seconds\": {:.3f},\n  \"rows_per_second\": {:.0f},\n  \"outputs\": [{}]\n}}\n",
-        report.rows, heads.size(), report.seconds, report.read_seconds, report.eval_seconds,
-        report.seconds > 0 ? static_cast<double>(report.rows) / report.seconds : 0.0, outputs);
+        "  \"parse_seconds\": {:.3f},\n  \"eval_seconds\": {:.3f},\n  \"rows_per_second\": {:.0f},\n"
+        "  \"kernel\": \"{}\",\n  \"outputs\": [{}]\n}}\n",
+        report.rows, heads.size(), report.seconds, report.read_seconds, report.parse_seconds, report.eval_seconds,
+        report.seconds > 0 ? static_cast<double>(report.rows) / report.seconds : 0.0,
+        rasr::heads::kernel_name(rasr::heads::active_kernel()), outputs);
   } catch (const rasr::Error& e) {
     std::cerr << "rasr-heads: error: " << e.what() << "\n";
     return 1;

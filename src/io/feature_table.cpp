@@ -1,5 +1,6 @@
 #include "rasr/io/feature_table.hpp"
 
+#include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <optional>
@@ -65,6 +66,7 @@ struct FeatureTableReader::State {
   std::unique_ptr<CsvReader> csv;
   Columns columns;
   std::uint64_t rows = 0, done_bytes = 0, total = 0;
+  RawFeatureBlock raw;
 
   bool open_next() {
     if (csv) {
@@ -107,14 +109,17 @@ std::uint64_t FeatureTableReader::bytes_read() const {
   return state_->done_bytes + (state_->csv ? state_->csv->bytes_read() : 0);
 }
 
-bool FeatureTableReader::read(std::size_t max_rows, FeatureBlock& block) {
+bool FeatureTableReader::read_raw(std::size_t max_rows, RawFeatureBlock& raw) {
   State& s = *state_;
-  const Index nf = static_cast<Index>(s.features.size());
+  const std::size_t nf = s.features.size();
   const std::size_t nm = s.metadata.size();
-  block.values.resize(static_cast<Index>(max_rows), nf);
-  block.metadata.resize(max_rows * nm);
-  block.metadata_width = nm;
-  block.first_row = s.rows;
+  raw.text.clear();
+  raw.ends.clear();
+  raw.valid.clear();
+  raw.metadata.resize(max_rows * nm);
+  raw.metadata_width = nm;
+  raw.features = nf;
+  raw.first_row = s.rows;
   std::size_t r = 0;
   while (r < max_rows) {
     if (!s.csv && !s.open_next()) break;
@@ -124,15 +129,19 @@ bool FeatureTableReader::read(std::size_t max_rows, FeatureBlock& block) {
     }
     const CsvReader& csv = *s.csv;
     const Columns& c = s.columns;
-    float* row = block.values.data() + static_cast<Index>(r) * nf;
     const bool valid = !c.is_valid || is_valid_flag(csv.field(*c.is_valid));
-    if (valid) {
-      for (Index j = 0; j < nf; ++j) row[j] = feature_value(csv.field(static_cast<std::size_t>(c.features[j])));
-    } else {
-      std::fill(row, row + nf, 0.0f);
+    raw.valid.push_back(valid ? 1 : 0);
+    for (std::size_t j = 0; j < nf; ++j) {
+      // Short rows fail here, naming file, row and column, even when the row is invalid.
+      const std::string_view v = csv.field(static_cast<std::size_t>(c.features[j]));
+      if (valid) raw.text.append(v.data(), v.size());
+      if (raw.text.size() > 0xffffffffu) {
+        throw InvalidArgument("rasr::io::FeatureTableReader: block text over 4 GiB; read fewer rows at once");
+      }
+      raw.ends.push_back(static_cast<std::uint32_t>(raw.text.size()));
     }
     for (std::size_t m = 0; m < nm; ++m) {
-      std::string& dst = block.metadata[r * nm + m];
+      std::string& dst = raw.metadata[r * nm + m];
       if (c.metadata[m]) {
         const std::string_view v = csv.field(*c.metadata[m]);
         dst.assign(v.data(), v.size());
@@ -142,12 +151,45 @@ bool FeatureTableReader::read(std::size_t max_rows, FeatureBlock& block) {
     }
     ++r;
   }
-  if (r < max_rows) {
-    block.values.conservativeResize(static_cast<Index>(r), nf);
-    block.metadata.resize(r * nm);
-  }
+  raw.metadata.resize(r * nm);
   s.rows += r;
   return r > 0;
+}
+
+void RawFeatureBlock::prepare(FeatureBlock& out) {
+  out.values.resize(static_cast<Index>(rows()), static_cast<Index>(features));
+  out.metadata.swap(metadata);
+  out.metadata_width = metadata_width;
+  out.first_row = first_row;
+}
+
+void RawFeatureBlock::convert(std::size_t r0, std::size_t r1, FeatureBlock& out) const {
+  const std::size_t nf = features;
+  for (std::size_t r = r0; r < r1; ++r) {
+    float* row = out.values.data() + r * nf;
+    if (!valid[r]) {
+      std::fill(row, row + nf, 0.0f);
+      continue;
+    }
+    const std::uint32_t* e = ends.data() + r * nf;
+    std::uint32_t start = r == 0 ? 0 : ends[r * nf - 1];
+    for (std::size_t j = 0; j < nf; ++j) {
+      row[j] = feature_value(std::string_view(text.data() + start, e[j] - start));
+      start = e[j];
+    }
+  }
+}
+
+bool FeatureTableReader::read(std::size_t max_rows, FeatureBlock& block) {
+  RawFeatureBlock& raw = state_->raw;  // reused: its buffers keep their capacity
+  if (!read_raw(max_rows, raw)) {
+    block.values.resize(0, static_cast<Index>(state_->features.size()));
+    block.metadata.clear();
+    return false;
+  }
+  raw.prepare(block);
+  raw.convert(0, raw.rows(), block);
+  return true;
 }
 
 FeatureBlock read_feature_table(const fs::path& file, const std::vector<std::string>& feature_names) {

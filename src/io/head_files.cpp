@@ -377,24 +377,44 @@ HeadRunReport run_heads(const std::vector<DistanceHead>& heads, const std::vecto
   const std::size_t chunk = eval_block * threads;
   HeadRunReport report;
   double read_seconds = 0;
-  auto read_next = [&](FeatureBlock& block) {
+  // Reading and splitting the CSV is sequential (one thread, ahead of the others); converting
+  // the cells to numbers is spread over all threads together with the evaluation.
+  auto read_next = [&](RawFeatureBlock& raw) {
     const auto t0 = std::chrono::steady_clock::now();
     std::size_t want = chunk;
     if (options.limit) {
       const std::uint64_t left = options.limit - std::min(options.limit, reader.rows_read());
       want = static_cast<std::size_t>(std::min<std::uint64_t>(want, left));
     }
-    const bool got = want > 0 && reader.read(want, block);
+    const bool got = want > 0 && reader.read_raw(want, raw);
     read_seconds += seconds_since(t0);
     return got;
   };
+  auto convert = [&](RawFeatureBlock& raw, FeatureBlock& block) {
+    raw.prepare(block);
+    const std::size_t rows = raw.rows();
+    const std::size_t parts = std::min<std::size_t>(threads, (rows + 63) / 64);
+    if (parts <= 1) {
+      raw.convert(0, rows, block);
+      return;
+    }
+    std::vector<std::future<void>> done;
+    for (std::size_t p = 1; p < parts; ++p) {
+      done.push_back(std::async(std::launch::async, [&, p] {
+        raw.convert(rows * p / parts, rows * (p + 1) / parts, block);
+      }));
+    }
+    raw.convert(0, rows / parts, block);
+    for (auto& d : done) d.get();
+  };
 
   std::unique_ptr<Progress> progress;
-  FeatureBlock current, next;
+  RawFeatureBlock raw_current, raw_next;
+  FeatureBlock current;
   Matrix<float> gathered;
   Vector<float> pred;
   std::string text;
-  bool have = read_next(current);
+  bool have = read_next(raw_current);
   while (have) {
     if (!progress && options.progress) {
       // Rows are estimated from the bytes the first block took.
@@ -403,9 +423,12 @@ HeadRunReport run_heads(const std::vector<DistanceHead>& heads, const std::vecto
       if (options.limit) total = std::min(total, options.limit);
       progress = std::make_unique<Progress>("rasr-heads", total, "rows");
     }
-    // Parse the next block while this one is evaluated.
+    const auto t_parse = std::chrono::steady_clock::now();
+    convert(raw_current, current);
+    report.parse_seconds += seconds_since(t_parse);
+    // Read the next block while this one is evaluated.
     std::future<bool> ahead;
-    if (threads >= 2) ahead = std::async(std::launch::async, [&] { return read_next(next); });
+    if (threads >= 2) ahead = std::async(std::launch::async, [&] { return read_next(raw_next); });
 
     const auto t0 = std::chrono::steady_clock::now();
     const Index rows = current.rows();
@@ -432,8 +455,8 @@ HeadRunReport run_heads(const std::vector<DistanceHead>& heads, const std::vecto
     report.rows += static_cast<std::uint64_t>(rows);
     if (progress) progress->update(report.rows);
 
-    have = threads >= 2 ? ahead.get() : read_next(next);
-    std::swap(current, next);
+    have = threads >= 2 ? ahead.get() : read_next(raw_next);
+    std::swap(raw_current, raw_next);
   }
   for (auto& out : outputs) {
     out->commit();

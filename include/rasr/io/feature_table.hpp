@@ -39,6 +39,25 @@ struct FeatureBlock {
   }
 };
 
+// A block of rows as text: the feature cells of each row, not yet converted. Reading (one
+// thread, sequential) and converting (any number of threads over disjoint rows) are separate so
+// that a pipeline can spread the conversion, the costly part, over cores.
+struct RawFeatureBlock {
+  std::string text;                  // every feature cell of the block, concatenated
+  std::vector<std::uint32_t> ends;   // rows x features end offsets into text (row-major)
+  std::vector<unsigned char> valid;  // per row: is_valid flag
+  std::vector<std::string> metadata; // rows x metadata columns, row-major
+  std::size_t metadata_width = 0;
+  std::size_t features = 0;
+  std::uint64_t first_row = 0;
+
+  std::size_t rows() const { return valid.size(); }
+  // Converts rows [r0, r1) into out.values (sized by prepare()); thread-safe for disjoint ranges.
+  void convert(std::size_t r0, std::size_t r1, FeatureBlock& out) const;
+  // Sizes `out` for this block and moves the metadata into it.
+  void prepare(FeatureBlock& out);
+};
+
 class FeatureTableReader {
  public:
   // Checks every file's header up front (missing files or columns fail before any work).
@@ -53,6 +72,8 @@ class FeatureTableReader {
 
   // Reads up to max_rows rows into `block` (resized); false once the table is exhausted.
   bool read(std::size_t max_rows, FeatureBlock& block);
+  // The same rows as text, for converting elsewhere (RawFeatureBlock::convert).
+  bool read_raw(std::size_t max_rows, RawFeatureBlock& raw);
 
   std::uint64_t rows_read() const;
   std::uint64_t bytes_read() const;   // over all files, for progress

@@ -49,8 +49,9 @@ struct HeadRunOptions {
 struct HeadRunReport {
   std::uint64_t rows = 0;
   double seconds = 0;       // wall time, reading to committed outputs
-  double read_seconds = 0;  // spent reading/parsing CSV (overlaps evaluation when threads >= 2)
-  double eval_seconds = 0;  // spent evaluating heads and formatting their rows
+  double read_seconds = 0;   // reading and splitting CSV rows (ahead, overlapping the rest, when threads >= 2)
+  double parse_seconds = 0;  // converting cells to numbers (spread over the threads)
+  double eval_seconds = 0;   // evaluating heads, formatting and writing their rows
   std::vector<std::filesystem::path> outputs;
 };
 

@@ -47,10 +47,17 @@ int main(int argc, char** argv) {
     nlohmann::json runs = nlohmann::json::array();
     for (int r = 0; r < repeat; ++r) {
       const auto fit = rasr::fit::fit_calibration(table, options);
-      nlohmann::json stages = nlohmann::json::object();
-      for (const auto& t : fit.timings) stages[t.stage] = t.seconds;
-      runs.push_back({{"total_seconds", fit.total_seconds()}, {"stages", stages}});
-      std::cerr << fmt::format("run {}: {:.2f} s\n", r + 1, fit.total_seconds());
+      nlohmann::json stages = nlohmann::json::object(), cpu = nlohmann::json::object();
+      for (const auto& t : fit.timings) {
+        stages[t.stage] = t.seconds;
+        cpu[t.stage] = t.cpu_seconds;
+      }
+      runs.push_back({{"total_seconds", fit.total_seconds()},
+                      {"total_cpu_seconds", fit.total_cpu_seconds()},
+                      {"stages_seconds", stages},
+                      {"stages_cpu_seconds", cpu}});
+      std::cerr << fmt::format("run {}: {:.2f} s wall, {:.2f} s CPU\n", r + 1, fit.total_seconds(),
+                               fit.total_cpu_seconds());
     }
     const nlohmann::json out = {{"rows", table.rows()},
                                 {"source", calib.empty() ? "synthetic (rasr-synth generator)" : calib},

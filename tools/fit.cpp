@@ -4,6 +4,7 @@
 #include <fmt/format.h>
 
 #include <chrono>
+#include <ctime>
 #include <filesystem>
 #include <iostream>
 #include <optional>
@@ -156,8 +157,10 @@ int main(int argc, char** argv) {
     options.regimes.affine.scales.max = scale_range[1];
 
     const auto t0 = std::chrono::steady_clock::now();
+    const std::clock_t c0 = std::clock();
     const rasr::fit::LabelledTable table = rasr::fit::read_labelled_table(calib);
     const double load_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const double load_cpu = static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
     if (!synthetic && !table.scene_names.empty() && table.scene_names[0].rfind("synthetic_scene_", 0) == 0) synthetic = true;
 
     rasr::fit::LabelledTable fit_rows, holdout_rows;
@@ -172,7 +175,7 @@ int main(int argc, char** argv) {
     std::cerr << fmt::format("rasr-fit: fitting on {} rows{}\n", fit_rows.rows(),
                              has_holdout ? fmt::format(", holding out {} rows", holdout_rows.rows()) : "");
     rasr::fit::FitResult fit = rasr::fit::fit_calibration(fit_rows, options);
-    fit.timings.insert(fit.timings.begin(), {"load_csv", load_seconds});
+    fit.timings.insert(fit.timings.begin(), {"load_csv", load_seconds, load_cpu});
 
     json run = {{"calib", calib},         {"solver", solver}, {"holdout_fraction", holdout_fraction},
                 {"seed", seed},           {"synthetic", synthetic}, {"input_rows", table.rows()},
@@ -213,6 +216,7 @@ int main(int argc, char** argv) {
     if (!no_plots) summary["plots"] = (out / "plots").string();
     summary["fit_rows"] = fit.rows;
     summary["timings_seconds"] = report["timings_seconds"];
+    summary["cpu_seconds"] = report["cpu_seconds"];
     if (ablation) {
       json methods = json::object();
       for (const auto& m : ablation->methods) methods[m.key] = m.metrics.distance_rel_error;

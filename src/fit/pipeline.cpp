@@ -3,6 +3,9 @@
 #include <fmt/format.h>
 
 #include <chrono>
+#include <ctime>
+#include <future>
+#include <time.h>
 #include <cmath>
 #include <limits>
 #include <set>
@@ -13,19 +16,34 @@
 namespace rasr::fit {
 namespace {
 
+double thread_cpu_seconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
+
+// Wall and thread-CPU time per stage of the calling thread.
 class Stopwatch {
  public:
-  explicit Stopwatch(std::vector<StageTiming>& timings) : timings_(timings), start_(clock::now()) {}
-  void lap(const std::string& stage) {
+  explicit Stopwatch(std::vector<StageTiming>& timings)
+      : timings_(timings), start_(clock::now()), cpu_start_(thread_cpu_seconds()) {}
+  void lap(const std::string& stage, bool concurrent = false) {
     const auto now = clock::now();
-    timings_.push_back({stage, std::chrono::duration<double>(now - start_).count()});
+    const double cpu = thread_cpu_seconds();
+    timings_.push_back({stage, std::chrono::duration<double>(now - start_).count(), cpu - cpu_start_, concurrent});
     start_ = now;
+    cpu_start_ = cpu;
+  }
+  void reset() {
+    start_ = clock::now();
+    cpu_start_ = thread_cpu_seconds();
   }
 
  private:
   using clock = std::chrono::steady_clock;
   std::vector<StageTiming>& timings_;
   clock::time_point start_;
+  double cpu_start_;
 };
 
 BucketWeights fit_bucket(const WeightProblem& problem, const FitOptions& options) {
@@ -56,7 +74,14 @@ std::size_t count_scenes(const LabelledTable& table) {
 
 double FitResult::total_seconds() const {
   double total = 0;
-  for (const auto& t : timings) total += t.seconds;
+  for (const auto& t : timings)
+    if (!t.concurrent) total += t.seconds;
+  return total;
+}
+
+double FitResult::total_cpu_seconds() const {
+  double total = 0;
+  for (const auto& t : timings) total += t.cpu_seconds;
   return total;
 }
 
@@ -89,6 +114,17 @@ FitResult fit_calibration(const LabelledTable& table, const FitOptions& options)
                                          boundaries.begin());
   }
   watch.lap("cut_points");
+
+  // The heading transform depends on nothing else: fit it beside the distance stages.
+  std::vector<StageTiming> heading_timing;
+  auto fit_heading = [&] {
+    Stopwatch heading_watch(heading_timing);
+    HeadingFit result = fit_heading_transform(table.heading_pred, table.heading, options.heading);
+    heading_watch.lap("heading_transform", options.parallel);
+    return result;
+  };
+  std::future<HeadingFit> heading_future;
+  if (options.parallel) heading_future = std::async(std::launch::async, fit_heading);
 
   // 2. Convex weights: all rows, then per bucket (global weights below the minimum count).
   WeightProblem all{h, table.candidates, table.range};
@@ -128,12 +164,7 @@ FitResult fit_calibration(const LabelledTable& table, const FitOptions& options)
   fit.config.regimes = fit_regimes(buckets, regime_rows, options.regimes, &fit.regime_entries);
   watch.lap("regime_calibrator");
 
-  // 4. Heading transform.
-  fit.heading_fit = fit_heading_transform(table.heading_pred, table.heading, options.heading);
-  fit.heading = fit.heading_fit.transform;
-  watch.lap("heading_transform");
-
-  // 5. Ablation baselines.
+  // 4. Ablation baselines.
   if (options.fit_baselines) {
     Baselines& base = fit.baselines;
     double best = std::numeric_limits<double>::infinity();
@@ -153,6 +184,17 @@ FitResult fit_calibration(const LabelledTable& table, const FitOptions& options)
     base.stacked_snapped = fit_affine_snap(regime_rows.stacked, table.range, options.regimes.affine).rule;
     watch.lap("baselines");
   }
+  // 5. Heading transform (joined here when it ran on its own thread).
+  if (options.parallel) {
+    fit.heading_fit = heading_future.get();
+    watch.lap("wait_for_heading_transform");
+  } else {
+    fit.heading_fit = fit_heading();
+    watch.reset();
+  }
+  fit.timings.insert(fit.timings.end(), heading_timing.begin(), heading_timing.end());
+  fit.heading = fit.heading_fit.transform;
+
   return fit;
 }
 

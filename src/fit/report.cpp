@@ -50,10 +50,15 @@ json report_json(const FitResult& fit, const Ablation* ablation, const json& run
   for (const auto& [step, objective] : fit.heading_fit.per_step) steps.push_back({{"snap_step", step}, {"objective", objective}});
   j["heading_transform"] = {{"transform", io::to_json(fit.heading)}, {"fit_angle_rel_error", fit.heading_fit.objective},
                             {"per_snap_step", steps}};
-  json timings = json::object();
-  for (const auto& t : fit.timings) timings[t.stage] = t.seconds;
+  json timings = json::object(), cpu = json::object();
+  for (const auto& t : fit.timings) {
+    timings[t.stage] = t.seconds;
+    cpu[t.stage] = t.cpu_seconds;
+  }
   timings["total"] = fit.total_seconds();
+  cpu["total"] = fit.total_cpu_seconds();
   j["timings_seconds"] = timings;
+  j["cpu_seconds"] = cpu;
   if (ablation) {
     json rows = json::array();
     for (const auto& m : ablation->methods) {
@@ -121,9 +126,10 @@ std::string report_markdown(const FitResult& fit, const Ablation* ablation, cons
   for (const auto& [step, obj] : fit.heading_fit.per_step) {
     md += fmt::format("| {} | {:.6f} |\n", step > 0 ? fmt::format("{:g}", step) : std::string("none"), obj);
   }
-  md += "\n## Fit timings (seconds)\n\n| stage | seconds |\n|---|---:|\n";
-  for (const auto& t : fit.timings) md += fmt::format("| {} | {:.3f} |\n", t.stage, t.seconds);
-  md += fmt::format("| total | {:.3f} |\n", fit.total_seconds());
+  md += "\n## Fit timings (seconds; wall clock depends on machine load, CPU time less so)\n\n"
+        "| stage | wall | CPU |\n|---|---:|---:|\n";
+  for (const auto& t : fit.timings) md += fmt::format("| {} | {:.3f} | {:.3f} |\n", t.stage, t.seconds, t.cpu_seconds);
+  md += fmt::format("| total | {:.3f} | {:.3f} |\n", fit.total_seconds(), fit.total_cpu_seconds());
   if (run_info.contains("plots")) {
     md += "\n## Plots\n\n";
     for (const auto& p : run_info["plots"]) md += fmt::format("![{0}]({0})\n\n", p.get<std::string>());

@@ -30,6 +30,7 @@ struct FitOptions {
   RegimeFitOptions regimes;
   HeadingFitOptions heading;
   bool fit_baselines = true;          // the ablation's comparison methods
+  bool parallel = true;               // fit the heading transform on a second thread
 };
 
 struct BucketWeights {
@@ -45,7 +46,9 @@ struct BucketWeights {
 
 struct StageTiming {
   std::string stage;
-  double seconds = 0;
+  double seconds = 0;      // wall clock
+  double cpu_seconds = 0;  // CPU time of the thread that ran it: the honest number on a loaded machine
+  bool concurrent = false; // ran beside the other stages (its wall time is not added to the total)
 };
 
 // Methods the ablation compares, all fitted on the calibration rows.
@@ -73,6 +76,7 @@ struct FitResult {
     return Calibration(config.stacker, config.regimes, heading, config.head_names);
   }
   double total_seconds() const;
+  double total_cpu_seconds() const;
 };
 
 FitResult fit_calibration(const LabelledTable& calibration_rows, const FitOptions& options = {});

@@ -11,6 +11,8 @@
 //
 // Every Value knows its key path ("model_state_dict/proj.weight") and its file, and accessor
 // failures (missing key, wrong kind, wrong shape) throw rasr::ConfigError naming both.
+// Dict keys are str; int keys (optimizer state {0: ...}) become their decimal text. An
+// OrderedDict's attributes (state_dict()._metadata) are not items and are dropped.
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>

@@ -343,3 +343,38 @@ TEST_CASE("Evaluator building blocks match their definitions", "[heads][math]") 
   CHECK(s(0, 0) == Approx(-2.0 / (1 + std::exp(2.0))).epsilon(1e-6));
   CHECK(s(0, 1) == Approx(1.0 / (1 + std::exp(-1.0))).epsilon(1e-6));
 }
+
+TEST_CASE("AVX2/FMA product kernel agrees with Eigen on every tile shape", "[heads][math]") {
+  using rasr::heads::Kernel;
+  using rasr::heads::Matrix;
+  rasr::heads::set_kernel(Kernel::avx2_fma);
+  if (rasr::heads::active_kernel() != Kernel::avx2_fma) {
+    rasr::heads::set_kernel(Kernel::automatic);
+    WARN("no AVX2/FMA on this CPU: kernel comparison skipped");
+    return;
+  }
+  std::srand(3);
+  for (Eigen::Index in : {1, 7, 64, 422}) {
+    for (Eigen::Index out : {1, 15, 16, 17, 18, 33}) {
+      for (Eigen::Index rows : {1, 5, 6, 7, 13}) {
+        INFO("in " << in << " out " << out << " rows " << rows);
+        const Matrix<float> w = Matrix<float>::Random(out, in);
+        const rasr::heads::RowVector<float> b = rasr::heads::RowVector<float>::Random(out);
+        const auto lin = rasr::heads::Linear<float>::from_torch(w.data(), out, in, b.data());
+        const Matrix<float> x = Matrix<float>::Random(rows, in);
+        Matrix<float> fast, ref;
+        rasr::heads::set_kernel(Kernel::avx2_fma);
+        lin.forward(x, fast);
+        rasr::heads::set_kernel(Kernel::eigen);
+        lin.forward(x, ref);
+        const Matrix<double> exact =
+            (x.cast<double>() * w.cast<double>().transpose()).rowwise() + b.cast<double>();
+        REQUIRE(fast.rows() == rows);
+        REQUIRE(fast.cols() == out);
+        CHECK((fast.cast<double>() - exact).cwiseAbs().maxCoeff() <= 1e-5 * (1.0 + static_cast<double>(in)));
+        CHECK((ref.cast<double>() - exact).cwiseAbs().maxCoeff() <= 1e-5 * (1.0 + static_cast<double>(in)));
+      }
+    }
+  }
+  rasr::heads::set_kernel(Kernel::automatic);
+}

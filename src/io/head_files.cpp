@@ -14,6 +14,7 @@
 
 #include "rasr/error.hpp"
 #include "rasr/io/atomic_file.hpp"
+#include "rasr/io/dataset.hpp"  // csv_field: quoting as Python's csv writer
 #include "rasr/io/feature_table.hpp"
 #include "rasr/io/progress.hpp"
 
@@ -308,16 +309,6 @@ std::vector<fs::path> resolve_head_files(const fs::path& dir) {
   if (chosen.empty()) throw ConfigError(dir.string() + ": no head checkpoints (*.pt) in the models directory");
   std::sort(chosen.begin(), chosen.end());
   return chosen;
-}
-
-std::string csv_field(std::string_view text) {
-  if (text.find_first_of(",\"\r\n") == std::string_view::npos) return std::string(text);
-  std::string out = "\"";
-  for (char c : text) {
-    if (c == '"') out += '"';
-    out += c;
-  }
-  return out + "\"";
 }
 
 namespace {

@@ -61,7 +61,4 @@ HeadRunReport run_heads(const std::vector<DistanceHead>& heads,
                         const std::vector<std::filesystem::path>& features,
                         const std::filesystem::path& out_dir, const HeadRunOptions& options = {});
 
-// One output field as Python's csv writer (QUOTE_MINIMAL) writes it.
-std::string csv_field(std::string_view text);
-
 }  // namespace rasr::io

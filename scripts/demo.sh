@@ -4,7 +4,8 @@
 #   ablation report + plots (rasr-fit) -> calibrate the held-out scenes with the fitted files
 #   (rasr-calibrate) -> score result.txt against the labels (rasr-eval).
 # Environment: RASR_BUILD_DIR (default ./build), RASR_DEMO_OUT (default $RASR_BUILD_DIR/demo),
-# RASR_DEMO_ROWS / RASR_DEMO_SCENES / RASR_DEMO_SEED, RASR_JOBS (build parallelism).
+# RASR_DEMO_ROWS / RASR_DEMO_SCENES / RASR_DEMO_SEED, RASR_JOBS (build parallelism),
+# RASR_DEMO_TRAIN_HEADS=1 (also train the heads with LibTorch on synthetic feature rows).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 bash "$root/scripts/build.sh"
@@ -33,6 +34,18 @@ h=$out/fit/holdout
 
 echo "== 4/4 scoring result.txt against the held-out labels (rasr-eval)"
 "$bin/rasr-eval" --result "$out/calibrated/result.txt" --truth "$h/labels.csv" --out "$out/score.json"
+
+if [ "${RASR_DEMO_TRAIN_HEADS:-0}" = 1 ]; then
+  echo "== extra: training the four head families + public MLP on SYNTHETIC 422-value feature rows"
+  "$bin/rasr-synth" --out "$out/heads_calibration.csv" --features "$out/heads_features.csv" --feature-count 422 \
+    --rows 20000 --scenes 80 --seed "$seed" > /dev/null
+  "$bin/rasr-fit" --train-heads --features "$out/heads_features.csv" --out "$out/train" --holdout-fraction 0.25 \
+    --seed 7 > "$out/train_summary.json"
+  models=()
+  for ckpt in "$out"/train/heads/*.pt; do models+=(--model "$ckpt"); done
+  "$bin/rasr-heads" --features "$out/heads_features.csv" "${models[@]}" --out "$out/train/evaluated" > /dev/null
+  echo "  checkpoints: $out/train/heads/*.pt (torch.load-able); rasr-heads outputs: $out/train/evaluated/"
+fi
 
 echo
 sed -n '/## Ablation/,/^Metrics/p' "$out/fit/report.md"

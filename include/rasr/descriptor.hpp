@@ -285,11 +285,9 @@ inline void select_ranks(const float* v, std::size_t n, const std::size_t* ranks
   std::uint32_t* hist = ws.counts.data();
   ws.bins.resize(n);
   std::uint16_t* bins = ws.bins.data();
-  for (std::size_t i = 0; i < n; ++i) {
-    const auto b = static_cast<std::uint16_t>(float_key(v[i]) >> 16);
-    bins[i] = b;
-    ++hist[b];
-  }
+  // Keys first (vectorised), then the counting, which cannot be.
+  for (std::size_t i = 0; i < n; ++i) bins[i] = static_cast<std::uint16_t>(float_key(v[i]) >> 16);
+  for (std::size_t i = 0; i < n; ++i) ++hist[bins[i]];
 
   // Locate each rank: its bin, and its rank inside the bin. Blocks of 64 bins are summed first
   // (vectorised) and skipped whole when no rank falls in them; every block is cleared on the way.

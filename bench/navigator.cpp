@@ -129,6 +129,9 @@ int main(int argc, char** argv) {
                         total, median(cpu), load_seconds, rasr::backbone::threads(), trace.input_size[0],
                         trace.input_size[1], cmd.heading_deg, cmd.distance_m);
     std::cout << json << "\n";
+    const double gflop = nav->backbone_config().pair_gflop(trace.input_size[0], trace.input_size[1]);
+    std::cout << fmt::format("backbone: {:.1f} GFLOP per pair (both directions), {:.1f} GFLOP/s achieved\n", gflop,
+                             gflop / std::max(1e-9, median(stage_times["backbone"])));
   } catch (const rasr::Error& e) {
     std::cerr << "rasr-bench-navigator: error: " << e.what() << "\n";
     return 1;

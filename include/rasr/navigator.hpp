@@ -133,6 +133,7 @@ class Navigator {
 
   const NavigatorConfig& config() const noexcept;  // with the defaults resolved to paths
   const Calibration& calibration() const noexcept;
+  const backbone::Mast3rConfig& backbone_config() const noexcept;
   const std::vector<std::string>& head_names() const noexcept;
   // "backbone: ...; heads: ...; calibration: ...; heading: ..." for logs and --verbose.
   std::string summary() const;

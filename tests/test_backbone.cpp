@@ -63,7 +63,10 @@ void require_matches_reference(const PairOutputs& out) {
     std::size_t compared = 0;
     const double err = max_abs_error(*array, expected, &compared);
     CHECK(compared > expected.data.size() / 2);
-    CHECK(err <= 1e-4);
+    CHECK(err <= 1e-4);  // the bound
+    // This build agrees to ~1.5e-6; the tighter bound catches subtle slips (a LayerNorm eps of
+    // 1e-5 instead of the reference's 1e-6 moves outputs by ~2e-5).
+    CHECK(err <= 1e-5);
   }
 }
 
@@ -279,4 +282,23 @@ TEST_CASE("rasr-backbone: dumps every output, the inputs and the descriptor") {
                           (out / "bad").string() + " 2>/dev/null";
   CHECK(std::system(bad.c_str()) != 0);
   CHECK_FALSE(fs::exists(out / "bad" / "pred1_pts3d.npy"));
+}
+
+TEST_CASE("rasr-backbone: preprocesses image files as the reference does") {
+  const fs::path out = temp_dir("tool_png");
+  const std::string cmd = std::string(RASR_BIN_DIR) + "/rasr-backbone --quiet --threads 2 --image-size 128" +
+                          " --checkpoint " + kData.string() + " --image-a " + (kData / "image_a.png").string() +
+                          " --image-b " + (kData / "image_b.png").string() + " --dump " + out.string();
+  REQUIRE(std::system(cmd.c_str()) == 0);
+  for (const char* view : {"a", "b"}) {
+    INFO(view);
+    const Array<float> got = rasr::io::read_npy_float(out / (std::string("input_") + view + ".npy"));
+    const Array<float> want = rasr::io::read_npy_float(kData / (std::string("image_") + view + ".input.npy"));
+    REQUIRE(got.shape == want.shape);
+    double worst = 0;
+    for (std::size_t i = 0; i < want.data.size(); ++i)
+      worst = std::max(worst, std::abs(double(got.data[i]) - want.data[i]));
+    CHECK(worst <= 1.0 / 127.5 + 1e-6);  // within one 8-bit level
+  }
+  CHECK(rasr::io::read_npy_float(out / "pred2_desc.npy").shape == std::vector<std::int64_t>{2, 96, 128, 24});
 }

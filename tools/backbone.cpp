@@ -13,6 +13,7 @@
 #include "rasr/error.hpp"
 #include "rasr/io/atomic_file.hpp"
 #include "rasr/io/npy.hpp"
+#include "rasr/preprocess.hpp"
 
 namespace {
 
@@ -23,9 +24,9 @@ double seconds_since(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
 }
 
-// A preprocessed (1,3,H,W) tensor from .npy; real images need the preprocessing component.
-rasr::Array<float> load_input(const fs::path& path, int image_size) {
-  (void)image_size;
+// A .npy is taken as already preprocessed (1,3,H,W); anything else is decoded and preprocessed
+// as the reference does (long side to `image_size`, centre crop to multiples of the patch).
+rasr::Array<float> load_input(const fs::path& path, int image_size, int patch_size) {
   if (path.extension() == ".npy") {
     rasr::Array<float> image = rasr::io::read_npy_float(path);
     if (image.ndim() == 3) image.shape.insert(image.shape.begin(), 1);
@@ -34,9 +35,10 @@ rasr::Array<float> load_input(const fs::path& path, int image_size) {
                              image.shape_string());
     return image;
   }
-  throw rasr::InputError(path.string() +
-                         ": only preprocessed .npy inputs are supported in this build (the image "
-                         "preprocessing component is not available yet)");
+  rasr::image::PreprocessOptions options;
+  options.size = image_size;
+  options.patch_size = patch_size;
+  return rasr::image::load_image(path, options);
 }
 
 }  // namespace
@@ -47,24 +49,27 @@ int main(int argc, char** argv) {
       "b = goal view) in both directions and dump every output as .npy.\n\n"
       "The checkpoint is the original .pth (torch.save with args + model) or the Hugging Face\n"
       "layout (a directory with model.safetensors and config.json, or the .safetensors file with\n"
-      "config.json beside it). An image ending in .npy is an already preprocessed (1,3,H,W)\n"
-      "float tensor ((x/255 - 0.5)/0.5, RGB), so outputs can be compared with the reference on\n"
-      "identical inputs.\n\n"
+      "config.json beside it). Images (PNG, JPEG, ...) are preprocessed as the reference does:\n"
+      "long side resized to --image-size (Pillow-compatible LANCZOS/BICUBIC), centre crop to\n"
+      "multiples of 16, square images cropped to 4:3, (x/255 - 0.5)/0.5. An image ending in .npy\n"
+      "is an already preprocessed (1,3,H,W) float tensor, so outputs can be compared with the\n"
+      "reference on identical inputs. Both images must end up the same size.\n\n"
       "Writes to --dump: pred1_pts3d, pred1_conf, pred1_desc, pred1_desc_conf,\n"
       "pred2_pts3d_in_other_view, pred2_conf, pred2_desc, pred2_desc_conf (.npy, batch 0 = a->b,\n"
       "batch 1 = b->a), input_a.npy, input_b.npy and descriptor.csv (the 422-value pair\n"
       "descriptor, name,value).\n\n"
       "Example:\n"
-      "  rasr-backbone --checkpoint MASt3R.pth --image-a a.input.npy --image-b b.input.npy --dump out/\n"};
+      "  rasr-backbone --checkpoint MASt3R.pth --image-a a.jpg --image-b b.jpg --dump out/\n"
+      "  rasr-backbone --checkpoint hf_dir/ --image-a a.input.npy --image-b b.input.npy --dump out/\n"};
   std::string checkpoint, image_a, image_b, dump;
   int image_size = 512, threads = 0;
   bool quiet = false;
   app.add_option("--checkpoint", checkpoint, "MASt3R checkpoint: .pth, .safetensors or a Hugging Face directory")
       ->required()
       ->check(CLI::ExistingPath);
-  app.add_option("--image-a", image_a, "current view: preprocessed .npy (1,3,H,W)")->required()->check(CLI::ExistingFile);
-  app.add_option("--image-b", image_b, "goal view: preprocessed .npy (1,3,H,W)")->required()->check(CLI::ExistingFile);
-  app.add_option("--image-size", image_size, "long side images are resized to (real images only)")->capture_default_str();
+  app.add_option("--image-a", image_a, "current view: an image file, or a preprocessed .npy (1,3,H,W)")->required()->check(CLI::ExistingFile);
+  app.add_option("--image-b", image_b, "goal view: an image file, or a preprocessed .npy (1,3,H,W)")->required()->check(CLI::ExistingFile);
+  app.add_option("--image-size", image_size, "long side image files are resized to (not used for .npy inputs)")->capture_default_str();
   app.add_option("--dump", dump, "output directory (created if needed)")->required();
   app.add_option("--threads", threads, "LibTorch threads (default: all cores)");
   app.add_flag("--quiet", quiet, "no progress messages on stderr");
@@ -79,8 +84,9 @@ int main(int argc, char** argv) {
     const rasr::backbone::Mast3r model = rasr::backbone::Mast3r::load(checkpoint);
     log(fmt::format("loaded {} in {:.2f} s: {}", model.source(), seconds_since(t0), model.config().summary()));
 
-    const rasr::Array<float> a = load_input(image_a, image_size);
-    const rasr::Array<float> b = load_input(image_b, image_size);
+    const int patch = model.config().patch_size;
+    const rasr::Array<float> a = load_input(image_a, image_size, patch);
+    const rasr::Array<float> b = load_input(image_b, image_size, patch);
     log(fmt::format("forward on {}x{} pair, {} threads ...", a.dim(2), a.dim(3), rasr::backbone::threads()));
     t0 = Clock::now();
     const rasr::backbone::PairOutputs out = model.forward_pair(a, b);

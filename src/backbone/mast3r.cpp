@@ -5,10 +5,14 @@
 #include <ATen/CPUGeneratorImpl.h>
 #include <ATen/Parallel.h>
 #include <c10/core/InferenceMode.h>
+#include <dlfcn.h>
+#include <malloc.h>
 
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
+#include <mutex>
 #include <thread>
 
 #include <fmt/format.h>
@@ -63,7 +67,8 @@ class ParameterSource {
     // Variance-preserving scale over the input fan so activations stay finite through depth.
     std::int64_t fan_in = 1;
     for (std::size_t i = 1; i < shape.size(); ++i) fan_in *= shape[i];
-    return at::randn(shape, generator_, at::kFloat) * (0.5 / std::sqrt(static_cast<double>(fan_in)));
+    const double bound = 1.0 / std::sqrt(static_cast<double>(fan_in));
+    return at::empty(shape, at::kFloat).uniform_(-bound, bound, generator_);
   }
 
   const detail::WeightSource* weights_ = nullptr;
@@ -72,18 +77,36 @@ class ParameterSource {
 };
 using Init = ParameterSource::Init;
 
+// y = x W^T + b over the last dimension. With MKL-DNN the product runs as a 1x1 convolution on
+// the (rows, in) matrix viewed as a channels-last image: no copies, and oneDNN's kernels run about
+// twice as fast as the generic BLAS that Debian's LibTorch calls for at::linear.
 struct Linear {
-  Tensor w, b;
+  Tensor w, b;  // w: (out, in)
+  Tensor w_conv;  // (out, in, 1, 1) channels-last, for the oneDNN path
+
   void load(ParameterSource& p, const std::string& name, std::int64_t out, std::int64_t in, bool bias = true) {
-    w = p.get(name + ".weight", {out, in}, Init::weight);
-    if (bias) b = p.get(name + ".bias", {out}, Init::bias);
+    set(p.get(name + ".weight", {out, in}, Init::weight), bias ? p.get(name + ".bias", {out}, Init::bias) : Tensor());
   }
   // A 1x1 convolution, used on tokens before they are laid out spatially.
   void load_conv1x1(ParameterSource& p, const std::string& name, std::int64_t out, std::int64_t in) {
-    w = p.get(name + ".weight", {out, in, 1, 1}, Init::weight).view({out, in});
-    b = p.get(name + ".bias", {out}, Init::bias);
+    set(p.get(name + ".weight", {out, in, 1, 1}, Init::weight).view({out, in}), p.get(name + ".bias", {out}, Init::bias));
   }
-  Tensor operator()(const Tensor& x) const { return at::linear(x, w, b); }
+  void set(Tensor weight, Tensor bias) {
+    w = weight.contiguous();
+    b = bias;
+    if (at::hasMKLDNN())
+      w_conv = w.view({w.size(0), w.size(1), 1, 1}).contiguous(at::MemoryFormat::ChannelsLast);
+  }
+  Tensor operator()(const Tensor& x) const {
+    if (!w_conv.defined()) return at::linear(x, w, b);
+    const std::int64_t in = w.size(1), out = w.size(0);
+    const Tensor rows = x.reshape({-1, in}).contiguous();
+    const std::int64_t m = rows.size(0);
+    const Tensor image = rows.as_strided({1, in, m, 1}, {m * in, 1, in, in});
+    auto shape = x.sizes().vec();
+    shape.back() = out;
+    return at::conv2d(image, w_conv, b).permute({0, 2, 3, 1}).reshape(shape);
+  }
 };
 
 struct Norm {
@@ -110,19 +133,24 @@ struct Conv {
 
 // A stride = kernel transposed convolution (no overlap) as one matmul and a reshuffle.
 struct PatchUpsample {
-  Tensor w, b;  // w: (in, out * k * k)
+  Linear product;  // (out * k * k, in)
+  Tensor b;
   std::int64_t out = 0, k = 1;
   void load(ParameterSource& p, const std::string& name, std::int64_t channels, std::int64_t kernel) {
     out = channels;
     k = kernel;
-    w = p.get(name + ".weight", {channels, channels, kernel, kernel}, Init::weight).view({channels, -1});
+    // ConvTranspose2d weights are (in, out, k, k): out[o, i*k+p, j*k+q] = sum_c x[c, i, j] w[c, o, p, q].
+    const Tensor w = p.get(name + ".weight", {channels, channels, kernel, kernel}, Init::weight);
+    product.set(w.view({channels, -1}).t().contiguous(), Tensor());
     b = p.get(name + ".bias", {channels}, Init::bias).view({1, channels, 1, 1});
   }
-  // tokens (B, nh*nw, in) -> (B, out, nh*k, nw*k)
+  // tokens (B, nh*nw, in) -> (B, out, nh*k, nw*k), channels-last
   Tensor operator()(const Tensor& tokens, std::int64_t nh, std::int64_t nw) const {
     const std::int64_t batch = tokens.size(0);
-    Tensor y = at::matmul(tokens, w).view({batch, nh, nw, out, k, k});
-    return y.permute({0, 3, 1, 4, 2, 5}).reshape({batch, out, nh * k, nw * k}) + b;
+    const Tensor y = product(tokens).view({batch, nh, nw, out, k, k});
+    // (B, nh, k, nw, k, out) in memory is the channels-last layout of (B, out, nh k, nw k).
+    return (y.permute({0, 1, 4, 2, 5, 3}).reshape({batch, nh * k, nw * k, out}).permute({0, 3, 1, 2}) + b)
+        .contiguous(at::MemoryFormat::ChannelsLast);
   }
 };
 
@@ -314,7 +342,8 @@ struct Dpt {
 
   Tensor operator()(const std::array<Tensor, 4>& tokens, std::int64_t nh, std::int64_t nw) const {
     const std::int64_t b = tokens[0].size(0);
-    auto spatial = [&](const Tensor& t) { return t.transpose(1, 2).reshape({b, t.size(2), nh, nw}); };
+    // Token maps are channels-last images already: (B, N, C) is (B, nh, nw, C) in memory.
+    auto spatial = [&](const Tensor& t) { return t.reshape({b, nh, nw, t.size(2)}).permute({0, 3, 1, 2}); };
     std::array<Tensor, 4> maps;
     maps[0] = up1(act_in[0](tokens[0]), nh, nw);
     maps[1] = up2(act_in[1](tokens[1]), nh, nw);
@@ -382,7 +411,23 @@ Tensor from_image(const Array<float>& image, const char* which, int patch) {
 
 bool threads_chosen = false;
 
-void default_threads() {
+// Once per process, before the first model: keep freed memory in the heap instead of returning
+// each large activation buffer to the kernel. Otherwise every op maps fresh pages and pays a
+// page fault per 4 KiB on first touch, which costs more than the arithmetic in softmax,
+// upsampling and elementwise ops (measured 5-10x on those). RASR_KEEP_MALLOC=1 opts out.
+void tune_allocator() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    const char* keep = std::getenv("RASR_KEEP_MALLOC");
+    if (keep && *keep && std::string(keep) != "0") return;
+    mallopt(M_MMAP_MAX, 0);
+    mallopt(M_TRIM_THRESHOLD, 1 << 30);
+    mallopt(M_TOP_PAD, 64 << 20);
+  });
+}
+
+void prepare_runtime() {
+  tune_allocator();
   if (!threads_chosen) set_threads(0);
 }
 
@@ -391,7 +436,7 @@ void default_threads() {
 struct Mast3r::Impl {
   Mast3rConfig config;
   std::string source;
-  Tensor patch_w, patch_b;  // patch embedding as a matmul: (enc_dim, 3 p p)
+  Linear patch_embed;  // the stride-p convolution as a matmul on flattened patches: (enc_dim, 3 p p)
   std::vector<EncoderBlock> encoder;
   Norm enc_norm;
   Linear decoder_embed;
@@ -402,8 +447,8 @@ struct Mast3r::Impl {
   void load(ParameterSource& p) {
     const Mast3rConfig& c = config;
     const std::int64_t ps = c.patch_size;
-    patch_w = p.get("patch_embed.proj.weight", {c.enc_embed_dim, 3, ps, ps}, Init::weight).view({c.enc_embed_dim, -1});
-    patch_b = p.get("patch_embed.proj.bias", {c.enc_embed_dim}, Init::bias);
+    patch_embed.set(p.get("patch_embed.proj.weight", {c.enc_embed_dim, 3, ps, ps}, Init::weight).view({c.enc_embed_dim, -1}),
+                    p.get("patch_embed.proj.bias", {c.enc_embed_dim}, Init::bias));
     encoder.resize(c.enc_depth);
     for (int i = 0; i < c.enc_depth; ++i) encoder[i].load(p, fmt::format("enc_blocks.{}", i), c);
     enc_norm.load(p, "enc_norm", c.enc_embed_dim);
@@ -424,7 +469,7 @@ struct Mast3r::Impl {
     const std::int64_t b = images.size(0), ps = config.patch_size;
     const std::int64_t nh = images.size(2) / ps, nw = images.size(3) / ps;
     Tensor patches = images.view({b, 3, nh, ps, nw, ps}).permute({0, 2, 4, 1, 3, 5}).reshape({b, nh * nw, -1});
-    Tensor x = at::linear(patches, patch_w, patch_b);
+    Tensor x = patch_embed(patches);
     for (const auto& block : encoder) x = block(x, rope);
     return enc_norm(x);
   }
@@ -505,7 +550,7 @@ Mast3r& Mast3r::operator=(Mast3r&&) noexcept = default;
 Mast3r::~Mast3r() = default;
 
 Mast3r Mast3r::load(const std::filesystem::path& path) {
-  default_threads();
+  prepare_runtime();
   detail::Checkpoint ckpt = detail::open_checkpoint(path);
   auto impl = std::make_unique<Impl>();
   impl->config = detail::resolve_config(ckpt.args, *ckpt.weights, ckpt.config_origin);
@@ -517,7 +562,7 @@ Mast3r Mast3r::load(const std::filesystem::path& path) {
 }
 
 Mast3r Mast3r::random(const Mast3rConfig& config, std::uint64_t seed) {
-  default_threads();
+  prepare_runtime();
   auto impl = std::make_unique<Impl>();
   impl->config = config;
   impl->source = fmt::format("random weights (seed {})", seed);
@@ -544,12 +589,15 @@ void set_threads(int n) {
   threads_chosen = true;
   if (n <= 0) n = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   at::set_num_threads(n);
+  // OpenBLAS (attention's batched matmuls) keeps its own pool; give it the same count.
+  using SetThreads = void (*)(int);
+  if (auto set_blas = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) set_blas(n);
 }
 
 int threads() { return at::get_num_threads(); }
 
 double measure_matmul_gflops(int n, int repeats) {
-  default_threads();
+  prepare_runtime();
   c10::InferenceMode guard;
   const Tensor a = at::randn({n, n}), b = at::randn({n, n});
   Tensor c = at::mm(a, b);  // warm-up

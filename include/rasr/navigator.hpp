@@ -26,20 +26,22 @@
 //
 // Consistency with the file pipeline: by default the candidates and phi are rounded to the
 // six decimals the tools write (rasr-heads and rasr-heading print %.6f, rasr-calibrate reads
-// them back), so navigate() returns exactly what rasr-backbone -> rasr-heads -> rasr-heading ->
-// rasr-calibrate produce for the same pair. Set `file_pipeline_rounding = false` to skip it.
+// them back), so navigate() returns exactly what rasr-extract -> rasr-heads, rasr-backbone ->
+// rasr-heading geometric and rasr-calibrate produce for the same pair (tests/test_navigator_e2e).
+// Set `file_pipeline_rounding = false` to skip the rounding.
 //
 // Thread-safety: a Navigator is immutable after construction; navigate() is const and may be
 // called from several threads at once (each call takes its own scratch buffers). The backbone
 // already uses all LibTorch intra-op threads for one call, so concurrent calls share the cores
 // rather than run faster.
 //
-// Cost of one call: dominated by the backbone forward (about 2 x 95% of the FLOPs of MASt3R
-// ViT-L at 512x384: tens of seconds on a laptop CPU, see `rasr-bench-navigator`); the
-// descriptor is a few linear passes over the maps (tens of milliseconds), heads, stacking,
-// calibration and heading are well under a millisecond each, except the geometric heading
-// (two 3x3 SVD fits over all pixels, a few milliseconds). NavigationTrace::timings reports
-// the split of every call.
+// Cost of one call: the backbone forward dominates (two decoder passes over both images'
+// tokens; Mast3rConfig::pair_gflop() counts the work: about 1.3 GFLOP for the 128 px test
+// model, hundreds of GFLOP for the released ViT-L at 512 px, i.e. seconds to tens of seconds
+// on a CPU). The descriptor is a few linear passes over the maps (~25 ms at 96x128), the
+// geometric heading two 3x3 SVD fits over all pixels (~1 ms at 96x128), heads, stacking and
+// calibration well under a millisecond. NavigationTrace::timings reports the split of every
+// call; rasr-bench-navigator measures it.
 #include <array>
 #include <cstddef>
 #include <filesystem>

@@ -46,13 +46,16 @@ TEST_CASE("pairs are walked in the reference order", "[dataset]") {
   const fs::path split = t.path / "train";
   // Names compare as strings first ("10" < "9"); digits only break exact-name ties.
   for (const char* rel : {"9/0002.json", "9/0010.json", "10/0001.json", "9/a.json", "10/0001.txt",
-                          "scene_2/p1.json", "scene_10/p1.json", "9/nested/0001.json"})
+                          "scene_2/p1.json", "scene_10/p1.json", "9/nested/0001.json", "top.json"})
     write(split / rel, "{}");
   const auto pairs = list_pairs(split);
   std::vector<std::string> order;
   for (const auto& p : pairs) order.push_back(p.json_rel_path);
   CHECK(order == std::vector<std::string>{"10/0001.json", "9/0002.json", "9/0010.json", "9/a.json",
-                                          "9/nested/0001.json", "scene_10/p1.json", "scene_2/p1.json"});
+                                          "9/nested/0001.json", "scene_10/p1.json", "scene_2/p1.json",
+                                          "top.json"});
+  // A JSON directly in the split folder belongs to a scene named like the folder ("train").
+  CHECK(pairs[7].scene_id == "train");
   // Only the folder name counts as the scene: 9/nested/0001.json is in scene "nested".
   CHECK(pairs[4].scene_id == "nested");
   CHECK(pairs[4].pair_id == "0001");
@@ -199,7 +202,9 @@ TEST_CASE("feature table: blocks, torn lines, resume and commit", "[dataset]") {
   std::ofstream(t.path / "features.csv.partial", std::ios::app) << "2,9,0003,9/00";
   {
     FeatureTableWriter w(out, names, true);
-    CHECK(w.existing() == std::set<std::size_t>{0, 1});
+    CHECK(w.existing() == std::vector<std::size_t>{0, 1});
+    CHECK(w.has(1));
+    CHECK_FALSE(w.has(2));
     FeatureRow next = ok;
     next.manifest_index = 2;
     w.add(next);

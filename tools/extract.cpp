@@ -103,7 +103,7 @@ int main(int argc, char** argv) {
     const auto& names = rasr::descriptor::feature_names();
     rasr::io::FeatureTableWriter writer(out, std::vector<std::string>(names.begin(), names.end()), resume);
     std::size_t todo = 0;
-    for (std::size_t i = range.begin; i < range.end; ++i) todo += writer.existing().count(i) ? 0 : 1;
+    for (std::size_t i = range.begin; i < range.end; ++i) todo += writer.has(i) ? 0 : 1;
     std::fprintf(stderr, "rasr-extract: %zu pairs in %s, shard %lld/%lld = rows [%zu, %zu), %zu to do\n",
                  pairs.size(), layout.split_root.c_str(), shard_id, num_shards, range.begin, range.end,
                  todo);
@@ -117,7 +117,7 @@ int main(int argc, char** argv) {
     std::size_t done = 0, valid = 0, failed = 0;
     for (std::size_t i = range.begin; i < range.end; ++i) {
       const rasr::io::PairFile& pair = pairs[i];
-      if (writer.existing().count(pair.manifest_index)) continue;
+      if (writer.has(pair.manifest_index)) continue;
       rasr::io::FeatureRow row;
       row.manifest_index = pair.manifest_index;
       row.scene_id = pair.scene_id;

@@ -58,19 +58,31 @@ int compare_numbers(const std::string& a, const std::string& b) {
 
 int sign(int v) { return (v > 0) - (v < 0); }
 
+// The reference's sort key of a relative JSON path, built once per file.
+struct OrderKey {
+  std::string scene, scene_number, stem, stem_number, name, rel;
+  // `top_scene` names the scene of files directly in the split folder (the folder's own name).
+  explicit OrderKey(const fs::path& p, const std::string& top_scene = "")
+      : scene(p.has_parent_path() ? p.parent_path().filename().string() : top_scene),
+        scene_number(digits_key(scene)),
+        stem(p.stem().string()),
+        stem_number(digits_key(stem)),
+        name(p.filename().string()),
+        rel(p.generic_string()) {}
+};
+
+bool key_less(const OrderKey& a, const OrderKey& b) {
+  if (int c = sign(a.scene.compare(b.scene))) return c < 0;
+  if (int c = compare_numbers(a.scene_number, b.scene_number)) return c < 0;
+  if (int c = sign(a.stem.compare(b.stem))) return c < 0;
+  if (int c = compare_numbers(a.stem_number, b.stem_number)) return c < 0;
+  if (int c = sign(a.name.compare(b.name))) return c < 0;
+  return a.rel < b.rel;  // same names in different folders: a fixed order
+}
+
 }  // namespace
 
-bool pair_order_less(const fs::path& a, const fs::path& b) {
-  const std::string pa = a.parent_path().filename().string(), pb = b.parent_path().filename().string();
-  if (int c = sign(pa.compare(pb))) return c < 0;
-  if (int c = compare_numbers(digits_key(pa), digits_key(pb))) return c < 0;
-  const std::string sa = a.stem().string(), sb = b.stem().string();
-  if (int c = sign(sa.compare(sb))) return c < 0;
-  if (int c = compare_numbers(digits_key(sa), digits_key(sb))) return c < 0;
-  const std::string na = a.filename().string(), nb = b.filename().string();
-  if (int c = sign(na.compare(nb))) return c < 0;
-  return a.generic_string() < b.generic_string();
-}
+bool pair_order_less(const fs::path& a, const fs::path& b) { return key_less(OrderKey(a), OrderKey(b)); }
 
 std::vector<PairFile> list_pairs(const fs::path& split_root) {
   std::vector<fs::path> rel;
@@ -83,7 +95,18 @@ std::vector<PairFile> list_pairs(const fs::path& split_root) {
     const fs::path& p = it->path();
     if (p.extension() == ".json" && !it->is_directory(ec)) rel.push_back(p.lexically_relative(split_root));
   }
-  std::sort(rel.begin(), rel.end(), pair_order_less);
+  std::vector<OrderKey> keys;
+  keys.reserve(rel.size());
+  // The split folder's own name, also for "train/" or "." spellings.
+  const std::string top_scene = fs::weakly_canonical(split_root, ec).filename().string();
+  for (const fs::path& p : rel) keys.emplace_back(p, top_scene);
+  std::vector<std::size_t> order(rel.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return key_less(keys[a], keys[b]); });
+  std::vector<fs::path> sorted(rel.size());
+  for (std::size_t i = 0; i < order.size(); ++i) sorted[i] = std::move(rel[order[i]]);
+  rel = std::move(sorted);
+  keys.clear();
   std::vector<PairFile> out(rel.size());
   for (std::size_t i = 0; i < rel.size(); ++i) {
     PairFile& f = out[i];
@@ -92,8 +115,7 @@ std::vector<PairFile> list_pairs(const fs::path& split_root) {
     f.json_rel_path = rel[i].generic_string();
     f.pair_id = rel[i].stem().string();
     // A JSON directly in the split folder belongs to the split folder's "scene".
-    f.scene_id = rel[i].has_parent_path() ? rel[i].parent_path().filename().string()
-                                          : split_root.filename().string();
+    f.scene_id = rel[i].has_parent_path() ? rel[i].parent_path().filename().string() : top_scene;
   }
   return out;
 }
@@ -263,33 +285,38 @@ FeatureTableWriter::FeatureTableWriter(fs::path out, std::vector<std::string> fe
     else if (fs::exists(out_, ec)) source = out_;
   }
   if (!source.empty()) {
+    // Streamed line by line: a table of millions of rows is never held in memory.
     std::ifstream in(source, std::ios::binary);
-    std::string content((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    const std::size_t last_newline = content.rfind('\n');
-    const std::size_t complete = last_newline == std::string::npos ? 0 : last_newline + 1;
-    if (complete > 0) {
-      if (content.compare(0, header.size(), header) != 0)
-        throw InputError("rasr: cannot resume " + source.string() +
-                         ": its header is not this run's feature table header");
-      std::size_t pos = header.size(), line = 1;
-      while (pos < complete) {
-        const std::size_t nl = content.find('\n', pos);
-        ++line;
-        const std::string_view row(content.data() + pos, nl - pos);
+    if (!in) throw InputError("rasr: cannot read " + source.string() + " to resume it");
+    std::string row;
+    std::uint64_t complete = 0;  // bytes up to the end of the last whole line
+    std::size_t line = 0;
+    while (std::getline(in, row)) {
+      if (in.eof()) break;  // no newline: a torn last line
+      ++line;
+      if (line == 1) {
+        if (row + "\n" != header)
+          throw InputError("rasr: cannot resume " + source.string() +
+                           ": its header is not this run's feature table header");
+      } else {
         std::size_t index = 0;
         const auto r = std::from_chars(row.data(), row.data() + row.size(), index);
         if (r.ec != std::errc() || r.ptr == row.data() + row.size() || *r.ptr != ',')
           throw InputError("rasr: cannot resume " + source.string() + ": line " +
                            std::to_string(line) + " has no manifest_index");
-        existing_.insert(index);
-        pos = nl + 1;
+        existing_.push_back(index);
       }
+      complete += row.size() + 1;
     }
+    in.close();
+    std::sort(existing_.begin(), existing_.end());
+    existing_.erase(std::unique(existing_.begin(), existing_.end()), existing_.end());
+    const std::uint64_t size = fs::file_size(source, ec);
     if (source == out_) {
       fs::rename(out_, partial_, ec);  // appended to under the temporary name, renamed back at commit
       if (ec) throw Error("rasr: cannot reopen " + out_.string() + ": " + ec.message());
     }
-    if (complete != content.size()) fs::resize_file(partial_, complete, ec);  // drop a torn line
+    if (complete != size) fs::resize_file(partial_, complete, ec);  // drop a torn line
     if (ec) throw Error("rasr: cannot truncate " + partial_.string() + ": " + ec.message());
   } else {
     fs::remove(partial_, ec);
@@ -301,6 +328,10 @@ FeatureTableWriter::FeatureTableWriter(fs::path out, std::vector<std::string> fe
     buffer_ = header;
     flush();
   }
+}
+
+bool FeatureTableWriter::has(std::size_t manifest_index) const {
+  return std::binary_search(existing_.begin(), existing_.end(), manifest_index);
 }
 
 FeatureTableWriter::~FeatureTableWriter() {

@@ -14,7 +14,6 @@
 #include <filesystem>
 #include <limits>
 #include <optional>
-#include <set>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -121,8 +120,9 @@ class FeatureTableWriter {
   FeatureTableWriter(const FeatureTableWriter&) = delete;
   FeatureTableWriter& operator=(const FeatureTableWriter&) = delete;
 
-  // Manifest indices already in the table (resume only).
-  const std::set<std::size_t>& existing() const noexcept { return existing_; }
+  // Manifest indices already in the table (resume only), ascending and unique.
+  const std::vector<std::size_t>& existing() const noexcept { return existing_; }
+  bool has(std::size_t manifest_index) const;
   void add(const FeatureRow& row);
   std::size_t pending() const noexcept { return pending_rows_; }
   void flush();
@@ -132,7 +132,7 @@ class FeatureTableWriter {
  private:
   std::filesystem::path out_, partial_;
   std::vector<std::string> names_;
-  std::set<std::size_t> existing_;
+  std::vector<std::size_t> existing_;  // 8 bytes a row: millions of rows stay cheap
   std::string buffer_;
   std::size_t pending_rows_ = 0;
   std::FILE* file_ = nullptr;

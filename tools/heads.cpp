@@ -46,7 +46,7 @@ int main(int argc, char** argv) {
   auto* release_opt = app.add_flag("--release", release,
                                    "use the bundled released heads (rasr-pairuav-2026/distance_head_*.pt)");
   app.add_option("--out", out_dir, "output directory (created if needed)")->required();
-  app.add_option("--threads", threads, "evaluation threads (default: one per core; >= 2 also parses ahead)");
+  app.add_option("--threads", threads, "threads (default: one per core); with 2 or more, rows are read ahead on one thread and converted and evaluated on all");
   app.add_option("--block-rows", block_rows, "rows per evaluation block and thread (default 1024)")
       ->check(CLI::Range(1, 1 << 20));
   app.add_option("--limit", limit, "stop after this many rows");

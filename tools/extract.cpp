@@ -52,7 +52,8 @@ int main(int argc, char** argv) {
       "JSON) gets is_valid=False and a failure_reason, and the run goes on.\n\n"
       "Rows are written to <out>.partial in blocks of --flush-every pairs and renamed to <out> when\n"
       "the run completes; after a crash, rerun with --resume to continue where it stopped. Split a\n"
-      "large split over machines with --num-shards/--shard-id (each shard its own --out).\n\n"
+      "large split over machines with --num-shards/--shard-id (each shard its own --out).\n"
+      "Progress (rate, ETA) goes to stderr when it is a terminal, or always with RASR_PROGRESS=1.\n\n"
       "Example:\n"
       "  rasr-extract --data-root /data/uavm --split test \\\n"
       "      --checkpoint MASt3R_ViTLarge_BaseDecoder_512_catmlpdpt_metric.pth --out test_features.csv"};

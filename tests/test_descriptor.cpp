@@ -309,3 +309,17 @@ TEST_CASE("descriptor channels: the first 24 are used, missing ones are NaN", "[
   CHECK(at("delta_pts3d_ba_norm_max") == 0.0);
   CHECK(at("pts3d_a_norm_std") < 1e-6);  // float32 rounding of the mean, as in NumPy
 }
+
+TEST_CASE("descriptor of float64 maps is that of their float32 values", "[descriptor]") {
+  const Outputs o = read_outputs(kData / "descriptor", "pair_48x64.");
+  auto widen = [](const rasr::Array<float>& a) {
+    return rasr::Array<double>(a.shape, std::vector<double>(a.data.begin(), a.data.end()));
+  };
+  const rd::Descriptor from_double = rd::compute(rd::pair_maps(widen(o.pts1), widen(o.pts2), widen(o.conf1),
+                                                               widen(o.conf2), widen(o.desc1), widen(o.desc2)));
+  const rd::Descriptor from_float = rd::compute(maps_of(o));
+  for (std::size_t i = 0; i < rd::kFeatureCount; ++i) {
+    INFO(rd::feature_names()[i]);
+    CHECK((std::isnan(from_float[i]) ? std::isnan(from_double[i]) : from_float[i] == from_double[i]));
+  }
+}

@@ -36,7 +36,8 @@ int main(int argc, char** argv) {
       "768/12/12, DPT 256 with layers 96/192/384/768, local features 24 + conf) is built with\n"
       "random weights. Images are random, --image-size wide and 3/4 of that high (512 -> 512x384).\n"
       "The last line is `seconds_per_pair=<s> gflops=<GFLOP/s>`, the FLOPs of every matmul and\n"
-      "convolution counted analytically; the fp32 rate of a large torch::mm is printed for scale.\n\n"
+      "convolution counted analytically; the fp32 rate of a large matmul (torch::mm and the oneDNN\n"
+      "path the linears use) is printed for scale.\n\n"
       "Example:\n"
       "  rasr-bench-backbone --threads 2 --runs 1\n"};
   std::string checkpoint;
@@ -72,8 +73,11 @@ int main(int argc, char** argv) {
     }
     double peak = 0;
     if (matmul_n > 0) {
-      peak = rasr::backbone::measure_matmul_gflops(matmul_n, 3);
-      std::cout << fmt::format("matmul_peak_gflops={:.1f} (fp32 torch::mm {}^3)\n", peak, matmul_n);
+      const auto rates = rasr::backbone::measure_matmul_gflops(matmul_n, 3);
+      peak = rates.best();
+      std::cout << fmt::format("matmul_gflops: torch::mm {:.1f}, oneDNN {:.1f} (fp32, {}^3)\n", rates.blas,
+                               rates.onednn, matmul_n);
+      std::cout << fmt::format("matmul_peak_gflops={:.1f}\n", peak);
     }
     const double gflop = model.config().pair_gflop(height, width);
     std::cout << fmt::format("work: {:.1f} GFLOP per pair (analytic)\n", gflop);

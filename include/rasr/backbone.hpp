@@ -7,6 +7,11 @@
 //   out.pred1_pts3d  // (2,H,W,3): batch 0 is direction a->b, batch 1 is b->a
 //
 // Inputs are preprocessed images, (x/255 - 0.5)/0.5 in RGB, H and W multiples of the patch size.
+//
+// Process-wide effects, on the first model created: LibTorch (and OpenBLAS) use all cores unless
+// set_threads() was called, and glibc malloc is told to keep freed memory (mallopt M_MMAP_MAX 0,
+// M_TRIM_THRESHOLD 1 GiB) so that large activation buffers are reused instead of being mapped and
+// page-faulted in again by every op; set RASR_KEEP_MALLOC=1 in the environment to skip that.
 #include <array>
 #include <cstdint>
 #include <filesystem>
@@ -100,9 +105,14 @@ class Mast3r {
 void set_threads(int n);
 int threads();
 
-// Achieved fp32 GFLOP/s of an n x n x n torch::mm on the current threads (best of `repeats`),
-// the practical peak for the backbone's matmuls.
-double measure_matmul_gflops(int n = 2048, int repeats = 3);
+// Achieved fp32 GFLOP/s of an n x n x n matmul on the current threads (best of `repeats`): through
+// torch::mm (LibTorch's BLAS) and through the oneDNN path the backbone's linears use (0 when
+// LibTorch lacks MKL-DNN). The larger is the practical peak for the backbone.
+struct MatmulRates {
+  double blas = 0, onednn = 0;
+  double best() const { return blas > onednn ? blas : onednn; }
+};
+MatmulRates measure_matmul_gflops(int n = 2048, int repeats = 3);
 // The LibTorch build configuration (BLAS, MKL-DNN, OpenMP), for benchmark reports.
 std::string torch_config();
 

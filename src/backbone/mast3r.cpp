@@ -81,31 +81,32 @@ using Init = ParameterSource::Init;
 // the (rows, in) matrix viewed as a channels-last image: no copies, and oneDNN's kernels run about
 // twice as fast as the generic BLAS that Debian's LibTorch calls for at::linear.
 struct Linear {
-  Tensor w, b;  // w: (out, in)
-  Tensor w_conv;  // (out, in, 1, 1) channels-last, for the oneDNN path
+  Tensor w, b;  // w: (out, in), or (out, in, 1, 1) channels-last for the oneDNN path
+  std::int64_t in = 0, out = 0;
 
-  void load(ParameterSource& p, const std::string& name, std::int64_t out, std::int64_t in, bool bias = true) {
-    set(p.get(name + ".weight", {out, in}, Init::weight), bias ? p.get(name + ".bias", {out}, Init::bias) : Tensor());
+  void load(ParameterSource& p, const std::string& name, std::int64_t out_, std::int64_t in_, bool bias = true) {
+    set(p.get(name + ".weight", {out_, in_}, Init::weight), bias ? p.get(name + ".bias", {out_}, Init::bias) : Tensor());
   }
   // A 1x1 convolution, used on tokens before they are laid out spatially.
-  void load_conv1x1(ParameterSource& p, const std::string& name, std::int64_t out, std::int64_t in) {
-    set(p.get(name + ".weight", {out, in, 1, 1}, Init::weight).view({out, in}), p.get(name + ".bias", {out}, Init::bias));
+  void load_conv1x1(ParameterSource& p, const std::string& name, std::int64_t out_, std::int64_t in_) {
+    set(p.get(name + ".weight", {out_, in_, 1, 1}, Init::weight).view({out_, in_}),
+        p.get(name + ".bias", {out_}, Init::bias));
   }
-  void set(Tensor weight, Tensor bias) {
-    w = weight.contiguous();
-    b = bias;
-    if (at::hasMKLDNN())
-      w_conv = w.view({w.size(0), w.size(1), 1, 1}).contiguous(at::MemoryFormat::ChannelsLast);
+  void set(const Tensor& weight, Tensor bias) {
+    out = weight.size(0);
+    in = weight.size(1);
+    b = std::move(bias);
+    w = at::hasMKLDNN() ? weight.reshape({out, in, 1, 1}).contiguous(at::MemoryFormat::ChannelsLast)
+                        : weight.contiguous();
   }
   Tensor operator()(const Tensor& x) const {
-    if (!w_conv.defined()) return at::linear(x, w, b);
-    const std::int64_t in = w.size(1), out = w.size(0);
+    if (w.dim() == 2) return at::linear(x, w, b);
     const Tensor rows = x.reshape({-1, in}).contiguous();
     const std::int64_t m = rows.size(0);
     const Tensor image = rows.as_strided({1, in, m, 1}, {m * in, 1, in, in});
     auto shape = x.sizes().vec();
     shape.back() = out;
-    return at::conv2d(image, w_conv, b).permute({0, 2, 3, 1}).reshape(shape);
+    return at::conv2d(image, w, b).permute({0, 2, 3, 1}).reshape(shape);
   }
 };
 
@@ -596,19 +597,29 @@ void set_threads(int n) {
 
 int threads() { return at::get_num_threads(); }
 
-double measure_matmul_gflops(int n, int repeats) {
+MatmulRates measure_matmul_gflops(int n, int repeats) {
   prepare_runtime();
   c10::InferenceMode guard;
   const Tensor a = at::randn({n, n}), b = at::randn({n, n});
-  Tensor c = at::mm(a, b);  // warm-up
-  double best = 1e30;
-  for (int i = 0; i < std::max(1, repeats); ++i) {
-    const auto t0 = std::chrono::steady_clock::now();
-    at::mm_out(c, a, b);
-    const auto t1 = std::chrono::steady_clock::now();
-    best = std::min(best, std::chrono::duration<double>(t1 - t0).count());
+  const auto best_rate = [&](const auto& op) {
+    op();  // warm-up
+    double best = 1e30;
+    for (int i = 0; i < std::max(1, repeats); ++i) {
+      const auto t0 = std::chrono::steady_clock::now();
+      op();
+      best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    }
+    return 2.0 * n * static_cast<double>(n) * n / best * 1e-9;
+  };
+  MatmulRates rates;
+  Tensor c = at::mm(a, b);
+  rates.blas = best_rate([&] { at::mm_out(c, a, b); });
+  if (at::hasMKLDNN()) {
+    Linear product;
+    product.set(b.t(), Tensor());
+    rates.onednn = best_rate([&] { product(a); });
   }
-  return 2.0 * n * static_cast<double>(n) * n / best * 1e-9;
+  return rates;
 }
 
 std::string torch_config() { return at::show_config(); }

@@ -1,12 +1,18 @@
 // Protocol (label-manifold) decoder: nearest admissible PairUAV label under the weighted cost.
 #include <catch2/catch.hpp>
 
+#include <array>
 #include <cmath>
+#include <filesystem>
 #include <random>
 #include <vector>
 
+#include "rasr/calibration.hpp"
 #include "rasr/calibrator.hpp"
 #include "rasr/decoder.hpp"
+#include "rasr/io/config.hpp"
+#include "rasr/io/csv.hpp"
+#include "rasr/io/paths.hpp"
 
 using rasr::DecoderSample;
 using rasr::ProtocolDecoder;
@@ -185,4 +191,111 @@ TEST_CASE("fitting the decoder on a calibration set beats the released snaps", "
   }
   CHECK(decoded.result().final_score < released.result().final_score);
   CHECK_THROWS_AS(rasr::fit_protocol_decoder(std::vector<DecoderSample<double>>{}), rasr::InvalidArgument);
+}
+
+// ----- selected in the calibration config ----------------------------------------------------
+
+
+namespace {
+
+struct FixtureRows {
+  std::vector<std::array<double, 4>> candidates;
+  std::vector<double> phi;
+};
+
+// The calibration fixture's candidates and headings (20,118 rows).
+const FixtureRows& fixture_rows() {
+  static const FixtureRows rows = [] {
+    const std::filesystem::path dir = std::filesystem::path(RASR_TEST_DATA) / "calibration";
+    FixtureRows r;
+    rasr::io::CsvReader heading(dir / "heading_predictions.csv");
+    const std::size_t hc = heading.require_column("heading_pred");
+    std::vector<rasr::io::CsvReader> heads;
+    for (const char* name : {"distance_head_a.csv", "distance_head_b.csv", "distance_head_c.csv", "distance_head_d.csv"}) {
+      heads.emplace_back(dir / name);
+    }
+    while (heading.next()) {
+      std::array<double, 4> c{};
+      for (std::size_t h = 0; h < 4; ++h) {
+        REQUIRE(heads[h].next());
+        c[h] = heads[h].number(heads[h].require_column("range_pred"));
+      }
+      r.candidates.push_back(c);
+      r.phi.push_back(heading.number(hc));
+    }
+    return r;
+  }();
+  return rows;
+}
+
+nlohmann::json release_config() {
+  return rasr::io::read_json_file(rasr::io::release_dir() / "lastmeter_config.json");
+}
+
+rasr::Calibration calibration_from(const nlohmann::json& config) {
+  auto parsed = rasr::io::parse_calibration_config(config, "lastmeter_config.json");
+  const auto heading = rasr::io::load_heading_transform(rasr::io::release_dir() / "heading_transform.json");
+  rasr::Calibration c(parsed.stacker, parsed.regimes, heading, parsed.head_names);
+  c.set_decoder(parsed.decoder);
+  return c;
+}
+
+}  // namespace
+
+TEST_CASE("no decoder entry, or grid_snap, is the released behaviour", "[decoder][config]") {
+  const auto released = rasr::io::load_release_calibration();
+  CHECK_FALSE(released.decoder().enabled());
+  auto j = release_config();
+  j["decoder"] = {{"kind", "grid_snap"}};
+  const auto explicit_snap = calibration_from(j);
+  CHECK_FALSE(explicit_snap.decoder().enabled());
+  const auto& rows = fixture_rows();
+  REQUIRE(rows.phi.size() == 20118);
+  for (std::size_t i = 0; i < rows.phi.size(); ++i) {
+    const auto a = released.command(rasr::Span<double>(rows.candidates[i]), rows.phi[i]);
+    const auto b = explicit_snap.command(rasr::Span<double>(rows.candidates[i]), rows.phi[i]);
+    REQUIRE(a.distance_m == b.distance_m);
+    REQUIRE(a.heading_deg == b.heading_deg);
+  }
+  // The file form round-trips without inventing an entry.
+  const auto config = rasr::io::parse_calibration_config(release_config(), "lastmeter_config.json");
+  CHECK_FALSE(rasr::io::to_json(config).contains("decoder"));
+}
+
+TEST_CASE("a protocol_manifold decoder entry decodes every command onto the label manifold", "[decoder][config]") {
+  auto j = release_config();
+  j["decoder"] = {{"kind", "protocol_manifold"}, {"heading_weight", 3.0}, {"distance_weight", 1.0}};
+  const auto cal = calibration_from(j);
+  REQUIRE(cal.decoder().enabled());
+  const auto released = rasr::io::load_release_calibration();
+  const rasr::ProtocolManifold<double> m;
+  const auto& rows = fixture_rows();
+  std::size_t changed = 0;
+  for (std::size_t i = 0; i < rows.phi.size(); i += 7) {
+    rasr::Calibration::Trace trace;
+    const auto cmd = cal.command(rasr::Span<double>(rows.candidates[i]), rows.phi[i], &trace);
+    REQUIRE(trace.decoded);
+    // On the manifold: heading wrap180(4k), distance -k/2.
+    CHECK(cmd.heading_deg == m.heading(trace.label_step));
+    CHECK(cmd.distance_m == m.range(trace.label_step));
+    // The decoder saw the unsnapped continuous estimate.
+    const auto& rule = cal.regimes().rule(trace.bucket, trace.stacked, trace.spread);
+    const double h = rasr::wrap180(rows.phi[i] * cal.heading_transform().scale + cal.heading_transform().bias);
+    CHECK(trace.label_step == cal.decoder().protocol.decode(h, rule.affine(trace.stacked)).k);
+    const auto r = released.command(rasr::Span<double>(rows.candidates[i]), rows.phi[i]);
+    if (r.distance_m != cmd.distance_m || r.heading_deg != cmd.heading_deg) ++changed;
+  }
+  CHECK(changed > 0);
+  // distance() alone cannot decode: it says so instead of silently snapping.
+  CHECK_THROWS_WITH(cal.distance(rasr::Span<double>(rows.candidates[0])), Catch::Contains("use command("));
+  // Saved configs keep the entry.
+  const auto config = rasr::io::parse_calibration_config(j, "lastmeter_config.json");
+  const auto back = rasr::io::to_json(config);
+  REQUIRE(back.contains("decoder"));
+  CHECK(back["decoder"]["heading_weight"] == 3.0);
+  CHECK_FALSE(config.metadata.contains("decoder"));
+  // A broken entry names the file and the key.
+  j["decoder"]["heading_weight"] = "heavy";
+  CHECK_THROWS_WITH(rasr::io::parse_calibration_config(j, "lastmeter_config.json"),
+                    Catch::Contains("lastmeter_config.json: /decoder/heading_weight"));
 }

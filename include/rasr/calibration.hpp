@@ -10,10 +10,12 @@
 #include <cstddef>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "rasr/calibrator.hpp"
 #include "rasr/command.hpp"
+#include "rasr/decoder.hpp"
 #include "rasr/error.hpp"
 #include "rasr/heading.hpp"
 #include "rasr/span.hpp"
@@ -50,6 +52,8 @@ class BasicCalibration {
     Scalar distance = 0;
     Scalar heading = 0;
     bool self_pair = false;
+    bool decoded = false;  // the protocol decoder chose the command (set_decoder)
+    int label_step = 0;    // its PairUAV step k
   };
 
   BasicCalibration() = default;
@@ -76,22 +80,30 @@ class BasicCalibration {
   const std::vector<std::string>& head_names() const noexcept { return head_names_; }
   std::size_t heads() const noexcept { return stacker_.heads(); }
 
-  // Calibrated signed distance (metres, on the command grid) from the candidates.
+  // The optional protocol decoder (rasr/decoder.hpp, the "decoder" entry of
+  // lastmeter_config.json). Not set, or grid_snap: the released grid snaps.
+  void set_decoder(DecoderChoice decoder) {
+    if (decoder.enabled()) decoder.protocol.validate("decoder");
+    decoder_ = std::move(decoder);
+  }
+  const DecoderChoice& decoder() const noexcept { return decoder_; }
+
+  // Calibrated signed distance (metres, on the command grid) from the candidates. A decoder
+  // needs the heading too: with one selected this throws rasr::ConfigError (use command()).
   Scalar distance(Span<Scalar> candidates, Trace* trace = nullptr) const {
-    const std::size_t bucket = stacker_.bucket(candidates);
-    const Scalar r = stacker_.combine(candidates, bucket);
-    const Scalar spread = candidate_spread(candidates);
-    typename RegimeCalibrator<Scalar>::Regime regime;
-    const Scalar d = regimes_.rule(bucket, r, spread, &regime)(r);
-    if (trace) {
-      trace->bucket = bucket;
-      trace->gate = stacker_.gate().value(candidates);
-      trace->stacked = r;
-      trace->spread = spread;
-      trace->regime = regime;
-      trace->distance = d;
+    if (decoder_.enabled()) {
+      throw ConfigError("the calibration selects the protocol decoder, which decodes distance and heading together: "
+                        "use command(candidates, phi)");
     }
-    return d;
+    return released_distance(candidates, trace);
+  }
+
+  // The continuous (heading, distance) estimate before the snaps: wrap180(scale * phi + bias)
+  // and the regime's affine map of the stacked distance; what the protocol decoder decodes.
+  std::pair<Scalar, Scalar> continuous_estimate(Span<Scalar> candidates, Scalar phi) const {
+    Trace t;
+    released_distance(candidates, &t);
+    return {wrap180(phi * heading_.scale + heading_.bias), regimes_.rule(t.bucket, t.stacked, t.spread).affine(t.stacked)};
   }
 
   // Transformed heading (degrees) from the frozen heading estimate phi.
@@ -99,8 +111,20 @@ class BasicCalibration {
 
   Command command(Span<Scalar> candidates, Scalar phi, Trace* trace = nullptr) const {
     Command cmd;
-    cmd.distance_m = static_cast<double>(distance(candidates, trace));
+    Trace local;
+    Trace* t = trace ? trace : (decoder_.enabled() ? &local : nullptr);
+    cmd.distance_m = static_cast<double>(released_distance(candidates, t));
     cmd.heading_deg = static_cast<double>(heading(phi));
+    if (decoder_.enabled()) {
+      const Scalar d = regimes_.rule(t->bucket, t->stacked, t->spread).affine(t->stacked);
+      const auto r = decoder_.protocol.decode(static_cast<double>(wrap180(phi * heading_.scale + heading_.bias)),
+                                              static_cast<double>(d), cmd.heading_deg, cmd.distance_m);
+      cmd.heading_deg = r.heading;
+      cmd.distance_m = r.distance;
+      t->decoded = r.decoded;
+      t->label_step = r.k;
+      t->distance = static_cast<Scalar>(cmd.distance_m);
+    }
     if (trace) trace->heading = static_cast<Scalar>(cmd.heading_deg);
     return cmd;
   }
@@ -117,10 +141,29 @@ class BasicCalibration {
   }
 
  private:
+  // The released stacker + regime calibrator + grid snap.
+  Scalar released_distance(Span<Scalar> candidates, Trace* trace) const {
+    const std::size_t bucket = stacker_.bucket(candidates);
+    const Scalar r = stacker_.combine(candidates, bucket);
+    const Scalar spread = candidate_spread(candidates);
+    typename RegimeCalibrator<Scalar>::Regime regime;
+    const Scalar d = regimes_.rule(bucket, r, spread, &regime)(r);
+    if (trace) {
+      trace->bucket = bucket;
+      trace->gate = stacker_.gate().value(candidates);
+      trace->stacked = r;
+      trace->spread = spread;
+      trace->regime = regime;
+      trace->distance = d;
+    }
+    return d;
+  }
+
   ConvexStacker<Scalar> stacker_;
   RegimeCalibrator<Scalar> regimes_;
   HeadingTransform<Scalar> heading_;
   std::vector<std::string> head_names_;
+  DecoderChoice decoder_;
 };
 
 using Calibration = BasicCalibration<double>;

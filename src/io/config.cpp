@@ -166,8 +166,10 @@ CalibrationConfig parse_calibration_config(const json& document, const std::stri
     }
   }
   if (root.has("mode")) config.mode = root.at("mode").string();
+  if (root.has("decoder")) config.decoder = parse_decoder(document.at("decoder"), source + ": /decoder");
   for (const auto& [key, value] : document.items()) {
-    if (key != "stacker_candidate" && key != "params" && key != "segment_params" && key != "head_names" && key != "mode") {
+    if (key != "stacker_candidate" && key != "params" && key != "segment_params" && key != "head_names" && key != "mode" &&
+        key != "decoder") {
       config.metadata[key] = value;
     }
   }
@@ -203,7 +205,9 @@ HeadingTransform<double> load_heading_transform(const std::filesystem::path& pat
 Calibration load_calibration(const std::filesystem::path& config_path, const std::filesystem::path& heading_path) {
   CalibrationConfig config = load_calibration_config(config_path);
   HeadingTransform<double> heading = load_heading_transform(heading_path);
-  return Calibration(std::move(config.stacker), std::move(config.regimes), heading, std::move(config.head_names));
+  Calibration calibration(std::move(config.stacker), std::move(config.regimes), heading, std::move(config.head_names));
+  calibration.set_decoder(std::move(config.decoder));
+  return calibration;
 }
 
 Calibration load_release_calibration() {
@@ -236,6 +240,7 @@ json to_json(const CalibrationConfig& config) {
   }
   j["params"] = params;
   if (!segments.empty()) j["segment_params"] = segments;
+  if (config.decoder.enabled()) j["decoder"] = rasr::to_json(config.decoder);
   return j;
 }
 

@@ -18,6 +18,7 @@ struct CalibrationConfig {
   std::vector<std::string> head_names;  // may be empty
   std::string mode = "bucket_sign_stdseg_snap";
   std::string stacker_name;             // stacker_candidate.name, informational
+  DecoderChoice decoder;                // "decoder" (rasr/decoder.hpp); absent: the released snaps
   nlohmann::json metadata = nlohmann::json::object();  // other top-level keys, kept on save
 };
 

@@ -263,6 +263,9 @@ TEST_CASE("Pickle interpreter: containers and strictness", "[checkpoint][pickle]
   CHECK_THROWS_WITH(parse(pickle("h\x05")), Catch::Contains("memo entry 5"));
   CHECK_THROWS_WITH(parse(pickle("a")), Catch::Contains("underflow"));
   CHECK_THROWS_WITH(parse(pickle("X\xff\xff\xff\x7f")), Catch::Contains("beyond the end"));
+  // Hostile nesting (a million tuples deep) and a self-containing list: errors, not crashes.
+  CHECK_THROWS_WITH(parse(pickle("]" + std::string(1000000, '\x85'))), Catch::Contains("nested too deeply"));
+  CHECK_THROWS_WITH(parse(pickle("]q\x00h\x00"s + "a")), Catch::Contains("nested too deeply"));
 }
 
 TEST_CASE("Tensor rebuild honours strides and offsets", "[checkpoint][pickle]") {

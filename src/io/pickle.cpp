@@ -62,6 +62,34 @@ struct Obj {
   std::shared_ptr<const std::vector<unsigned char>> buffer;  // storage bytes
   std::string storage_key;
   std::shared_ptr<Tensor> tensor;
+
+  Obj() = default;
+  Obj(const Obj&) = delete;
+  Obj& operator=(const Obj&) = delete;
+  // Tears nested containers down iteratively: a hostile pickle can nest millions deep, and
+  // recursive destruction would overflow the stack.
+  ~Obj() {
+    std::vector<std::shared_ptr<Obj>> pending;
+    release_children(pending);
+    while (!pending.empty()) {
+      std::shared_ptr<Obj> o = std::move(pending.back());
+      pending.pop_back();
+      if (o.use_count() == 1) o->release_children(pending);
+    }
+  }
+
+ private:
+  void release_children(std::vector<std::shared_ptr<Obj>>& out) {
+    for (auto& r : items) {
+      if (r) out.push_back(std::move(r));
+    }
+    items.clear();
+    for (auto& [k, v] : entries) {
+      if (k) out.push_back(std::move(k));
+      if (v) out.push_back(std::move(v));
+    }
+    entries.clear();
+  }
 };
 
 Ref make(K kind) {

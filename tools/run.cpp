@@ -51,6 +51,10 @@ std::string command_json(const rasr::Command& cmd, const rasr::NavigationTrace& 
       j += fmt::format(",\n  \"regime\": {{\"bucket\": {}, \"sign\": \"{}\", \"segment\": {}}}", c.regime.bucket,
                        c.regime.positive ? "pos" : "neg",
                        c.regime.segment ? std::to_string(*c.regime.segment) : std::string("null"));
+      if (nav.calibration().decoder().enabled()) {
+        j += fmt::format(",\n  \"decoder\": {{\"decoded\": {}, \"label_step\": {}}}", c.decoded ? "true" : "false",
+                         c.label_step);
+      }
       j += fmt::format(",\n  \"input_size\": [{}, {}]", t.input_size[0], t.input_size[1]);
     }
     j += ",\n  \"timings_s\": {";

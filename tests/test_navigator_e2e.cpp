@@ -202,12 +202,12 @@ TEST_CASE("navigator end to end: close to the reference backbone outputs", "[nav
     for (auto i : index) row.push_back(std::isfinite(values[static_cast<std::size_t>(i)]) ? static_cast<float>(values[static_cast<std::size_t>(i)]) : 0.0f);
     const double reference = head.predict_one(row);
     INFO("head " << head.name());
-    CHECK(trace.candidates[h] == Approx(reference).margin(0.05));
+    CHECK(trace.candidates[h] == Approx(reference).margin(1e-3));  // observed: <= 1.1e-5 m
   }
   const auto p1 = rasr::io::read_npy_float(kData / "mast3r" / "pred1_pts3d.npy");
   const auto p2 = rasr::io::read_npy_float(kData / "mast3r" / "pred2_pts3d_in_other_view.npy");
   const auto c1 = rasr::io::read_npy_float(kData / "mast3r" / "pred1_conf.npy");
   const auto c2 = rasr::io::read_npy_float(kData / "mast3r" / "pred2_conf.npy");
   const auto geo = rasr::heading::geometric_heading(p1, p2, c1, c2);
-  CHECK(std::abs(rasr::wrap180(trace.phi - geo.heading_deg)) < 0.05);
+  CHECK(std::abs(rasr::wrap180(trace.phi - geo.heading_deg)) < 1e-3);  // observed: 6e-6 degrees
 }

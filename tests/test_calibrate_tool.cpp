@@ -202,3 +202,48 @@ TEST_CASE("result lines follow the reference's double formatting") {
   CHECK(rasr::io::format_result_line(0.0, 0.0000004999999) == "0.000000 0.000000");
   CHECK(rasr::io::format_result_line(0.0, 1.0000014999999) == "0.000000 1.000001");
 }
+
+TEST_CASE("with the protocol decoder selected, the file path gives the per-pair commands") {
+  const fs::path dir = fresh_dir("decoder");
+  nlohmann::json config = rasr::io::read_json_file(kRelease / "lastmeter_config.json");
+  config["decoder"] = {{"kind", "protocol_manifold"}, {"heading_weight", 1.0}, {"distance_weight", 1.0}};
+  std::ofstream(dir / "lastmeter_config.json") << config.dump(2);
+  const auto cal = rasr::io::load_calibration(dir / "lastmeter_config.json", kRelease / "heading_transform.json");
+  REQUIRE(cal.decoder().enabled());
+  const auto report = rasr::io::calibrate_files(cal, options_for(dir / "out"));
+  CHECK(report.rows == 20118);
+
+  std::vector<rasr::io::CsvReader> heads;
+  for (const char* h : {"a", "b", "c", "d"}) heads.emplace_back(kData / (std::string("distance_head_") + h + ".csv"));
+  rasr::io::CsvReader heading(kData / "heading_predictions.csv");
+  rasr::io::CsvReader distance_col(dir / "out" / "distance_col.csv");
+  std::ifstream result(dir / "out" / "result.txt");
+  const std::size_t value = heads[0].require_column("range_pred");
+  const std::size_t ia = heads[0].require_column("image_a"), ib = heads[0].require_column("image_b");
+  std::size_t mismatches = 0, off_manifold = 0, rows = 0;
+  std::string line;
+  while (heading.next()) {
+    double c[4];
+    for (std::size_t h = 0; h < 4; ++h) {
+      REQUIRE(heads[h].next());
+      c[h] = heads[h].number(value);
+    }
+    REQUIRE(distance_col.next());
+    REQUIRE(std::getline(result, line));
+    const rasr::Command cmd = cal.command(rasr::Span<double>(c), heading.number(heading.require_column("heading_pred")));
+    const bool self = rasr::is_self_pair(heads[0].field(ia), heads[0].field(ib));
+    const std::string expected = self ? "0.000000 0.000000" : rasr::io::format_result_line(cmd.heading_deg, cmd.distance_m);
+    if (line != expected && mismatches++ < 5) FAIL_CHECK("row " << rows << ": " << line << " != " << expected);
+    CHECK(distance_col.number(distance_col.require_column("range_pred")) == Approx(cmd.distance_m).margin(1e-9));
+    // Decoded commands lie on the label manifold: distance = -k/2, heading = wrap180(4k).
+    if (!self) {
+      const double k = -2.0 * cmd.distance_m;
+      if (std::abs(k - std::round(k)) > 1e-9 || std::abs(rasr::wrap180(4.0 * k) - cmd.heading_deg) > 1e-9) ++off_manifold;
+    }
+    ++rows;
+  }
+  CHECK(rows == 20118);
+  CHECK(mismatches == 0);
+  CHECK(off_manifold == 0);
+  fs::remove_all(dir);
+}

@@ -101,9 +101,31 @@ class BasicCalibration {
   // The continuous (heading, distance) estimate before the snaps: wrap180(scale * phi + bias)
   // and the regime's affine map of the stacked distance; what the protocol decoder decodes.
   std::pair<Scalar, Scalar> continuous_estimate(Span<Scalar> candidates, Scalar phi) const {
+    return {continuous_heading(phi), continuous_distance(candidates)};
+  }
+  Scalar continuous_heading(Scalar phi) const noexcept { return wrap180(phi * heading_.scale + heading_.bias); }
+  Scalar continuous_distance(Span<Scalar> candidates) const {
     Trace t;
     released_distance(candidates, &t);
-    return {wrap180(phi * heading_.scale + heading_.bias), regimes_.rule(t.bucket, t.stacked, t.spread).affine(t.stacked)};
+    return regimes_.rule(t.bucket, t.stacked, t.spread).affine(t.stacked);
+  }
+
+  // The released stacker + regime calibrator + grid snap, whatever decoder is selected.
+  Scalar released_distance(Span<Scalar> candidates, Trace* trace = nullptr) const {
+    const std::size_t bucket = stacker_.bucket(candidates);
+    const Scalar r = stacker_.combine(candidates, bucket);
+    const Scalar spread = candidate_spread(candidates);
+    typename RegimeCalibrator<Scalar>::Regime regime;
+    const Scalar d = regimes_.rule(bucket, r, spread, &regime)(r);
+    if (trace) {
+      trace->bucket = bucket;
+      trace->gate = stacker_.gate().value(candidates);
+      trace->stacked = r;
+      trace->spread = spread;
+      trace->regime = regime;
+      trace->distance = d;
+    }
+    return d;
   }
 
   // Transformed heading (degrees) from the frozen heading estimate phi.
@@ -117,8 +139,8 @@ class BasicCalibration {
     cmd.heading_deg = static_cast<double>(heading(phi));
     if (decoder_.enabled()) {
       const Scalar d = regimes_.rule(t->bucket, t->stacked, t->spread).affine(t->stacked);
-      const auto r = decoder_.protocol.decode(static_cast<double>(wrap180(phi * heading_.scale + heading_.bias)),
-                                              static_cast<double>(d), cmd.heading_deg, cmd.distance_m);
+      const auto r = decoder_.protocol.decode(static_cast<double>(continuous_heading(phi)), static_cast<double>(d),
+                                              cmd.heading_deg, cmd.distance_m);
       cmd.heading_deg = r.heading;
       cmd.distance_m = r.distance;
       t->decoded = r.decoded;
@@ -141,24 +163,6 @@ class BasicCalibration {
   }
 
  private:
-  // The released stacker + regime calibrator + grid snap.
-  Scalar released_distance(Span<Scalar> candidates, Trace* trace) const {
-    const std::size_t bucket = stacker_.bucket(candidates);
-    const Scalar r = stacker_.combine(candidates, bucket);
-    const Scalar spread = candidate_spread(candidates);
-    typename RegimeCalibrator<Scalar>::Regime regime;
-    const Scalar d = regimes_.rule(bucket, r, spread, &regime)(r);
-    if (trace) {
-      trace->bucket = bucket;
-      trace->gate = stacker_.gate().value(candidates);
-      trace->stacked = r;
-      trace->spread = spread;
-      trace->regime = regime;
-      trace->distance = d;
-    }
-    return d;
-  }
-
   ConvexStacker<Scalar> stacker_;
   RegimeCalibrator<Scalar> regimes_;
   HeadingTransform<Scalar> heading_;

@@ -118,6 +118,9 @@ struct Block {
   std::vector<double> distance;  // as written in distance_col.csv (%.9f, parsed back)
   std::vector<char> self_pair;
   std::string ids;               // the identity fields of each row, '\0'-separated
+  // With the protocol decoder, which needs the heading, the writer finishes the distances:
+  std::vector<double> continuous;  // the regime's affine distance before the snap
+  std::string distance_meta;       // each row's distance_col.csv metadata prefix, '\0'-ended
   bool last = false;
 };
 
@@ -299,15 +302,19 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
     });
   }
 
+  // The protocol decoder needs each row's heading, so distance_col.csv is then written by the
+  // writer stage (which reads the headings) instead of this thread.
+  const bool decoding = calibration.decoder().enabled();
   std::size_t heading_rows = 0;
   std::thread writer([&] {
     try {
-      fmt::memory_buffer heading_out, result_out;
+      fmt::memory_buffer heading_out, result_out, decoded_distance_out;
       append_header(heading_out, heading_input, options.heading_column);
+      if (decoding) append_header(decoded_distance_out, *inputs[0], "range_pred");
       char text[64];
       Block block;
       while (blocks.pop(block)) {
-        std::size_t id_pos = 0;
+        std::size_t id_pos = 0, meta_pos = 0;
         for (std::size_t i = 0; i < block.distance.size(); ++i) {
           const std::size_t row = block.first_row + i;
           if (!heading_input.reader.next()) {
@@ -322,9 +329,22 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
                                            options.heading_csv.string()));
             }
           }
-          const double heading = calibration.heading(heading_input.reader.number(heading_input.value));
+          const double phi = heading_input.reader.number(heading_input.value);
+          double heading = calibration.heading(phi);
           if (!std::isfinite(heading)) {
             throw InputError(fmt::format("{}: heading is not finite", heading_input.reader.where(heading_input.value)));
+          }
+          if (decoding) {
+            // The decoder picks the (heading, distance) label jointly; the released snaps are its fallback.
+            const auto decoded = calibration.decoder().protocol.decode(calibration.continuous_heading(phi),
+                                                                       block.continuous[i], heading, block.distance[i]);
+            heading = decoded.heading;
+            const std::string_view meta = next_id(block.distance_meta, meta_pos);
+            decoded_distance_out.append(meta.data(), meta.data() + meta.size());
+            const char* distance_end = format_fixed(text, decoded.distance, 9);
+            decoded_distance_out.append(text, distance_end);
+            decoded_distance_out.append(std::string_view("\r\n"));
+            block.distance[i] = reparse(text, distance_end);
           }
           append_metadata(heading_out, heading_input);
           const char* heading_end = format_fixed(text, heading, 6);
@@ -343,6 +363,7 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
         }
         heading_rows = block.first_row + block.distance.size();
         flush_if_large(heading_out, heading_file);
+        if (decoding) flush_if_large(decoded_distance_out, distance_file);
         if (result_out.size() >= (std::size_t{1} << 20) || block.last) {
           result_file.write(result_out.data(), result_out.size());
           if (archive) feed.chunks.push(std::string(result_out.data(), result_out.size()));
@@ -354,6 +375,7 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
         }
       }
       heading_file.write(heading_out.data(), heading_out.size());
+      if (decoding) distance_file.write(decoded_distance_out.data(), decoded_distance_out.size());
       result_file.write(result_out.data(), result_out.size());
       if (archive && result_out.size()) feed.chunks.push(std::string(result_out.data(), result_out.size()));
     } catch (...) {
@@ -378,7 +400,7 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
   try {
     const Input& base = *inputs[0];
     fmt::memory_buffer distance_out;
-    append_header(distance_out, base, "range_pred");
+    if (!decoding) append_header(distance_out, base, "range_pred");
     Progress progress("rasr-calibrate", options.expected_rows.value_or(0), "rows");
     std::vector<double> candidates(heads);
     std::size_t row = 0;
@@ -405,15 +427,25 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
         }
       }
       for (std::size_t h = 0; h < heads; ++h) candidates[h] = inputs[h]->reader.number(inputs[h]->value);
-      const double distance = calibration.distance(Span<double>(candidates));
+      const Span<double> row_candidates(candidates);
+      const double distance = calibration.released_distance(row_candidates);
       if (!std::isfinite(distance)) {
         throw InputError(fmt::format("{}: the candidates give a non-finite distance", base.reader.where()));
       }
-      append_metadata(distance_out, base);
-      const char* distance_end = format_fixed(text, distance, 9);
-      distance_out.append(text, distance_end);
-      distance_out.append(std::string_view("\r\n"));
-      block.distance.push_back(reparse(text, distance_end));
+      if (decoding) {
+        block.distance.push_back(distance);
+        block.continuous.push_back(calibration.continuous_distance(row_candidates));
+        fmt::memory_buffer meta;
+        append_metadata(meta, base);
+        block.distance_meta.append(meta.data(), meta.size());
+        block.distance_meta.push_back('\0');
+      } else {
+        append_metadata(distance_out, base);
+        const char* distance_end = format_fixed(text, distance, 9);
+        distance_out.append(text, distance_end);
+        distance_out.append(std::string_view("\r\n"));
+        block.distance.push_back(reparse(text, distance_end));
+      }
       block.self_pair.push_back(base.self_pair() ? 1 : 0);
       for (std::size_t k = 0; k < kIdentityColumns; ++k) {
         const std::string_view id = base.meta_field(k);

@@ -39,7 +39,7 @@ const Benchmark& benchmark() {
 TEST_CASE("on the synthetic benchmark full RASR beats global calibration on held-out scenes") {
   const Benchmark& b = benchmark();
   const Ablation ab = evaluate_ablation(b.fit, b.holdout);
-  REQUIRE(ab.methods.size() == 7);
+  REQUIRE(ab.methods.size() == 8);  // the seven ablation rows + the protocol decoder
   const double full = ab.at("full_rasr").metrics.distance_rel_error;
   const double global_protocol = ab.at("global_calibration_protocol").metrics.distance_rel_error;
   CHECK(full < global_protocol);
@@ -55,6 +55,31 @@ TEST_CASE("on the synthetic benchmark full RASR beats global calibration on held
   REQUIRE(d == ab.at("full_rasr").distance);
   REQUIRE(h == ab.at("full_rasr").heading);
   REQUIRE_THROWS_AS(ab.at("nope"), rasr::InvalidArgument);
+}
+
+TEST_CASE("the protocol decoder is fitted, reported as an ablation row and saved as a config") {
+  const Benchmark& b = benchmark();
+  REQUIRE(b.fit.decoder_fit.has_value());
+  const auto& d = *b.fit.decoder_fit;
+  CHECK(d.decoded.final_score <= d.released.final_score);
+  const Ablation ab = evaluate_ablation(b.fit, b.holdout);
+  const AblationRow& row = ab.at("full_rasr_protocol_decoder");
+  const rasr::Calibration decoded = b.fit.decoded_calibration();
+  for (std::size_t i = 0; i < b.holdout.rows(); i += 97) {
+    const rasr::Command cmd = decoded.command(b.holdout.row_candidates(i), b.holdout.heading_pred[i]);
+    CHECK(row.distance[i] == cmd.distance_m);
+    CHECK(row.heading[i] == cmd.heading_deg);
+  }
+  const fs::path dir = fs::temp_directory_path() / "rasr_test_fit_decoder";
+  fs::remove_all(dir);
+  save_fitted_config(dir, b.fit, nlohmann::json::object());
+  const auto reloaded = rasr::io::load_calibration(dir / "lastmeter_config_decoder.json", dir / "heading_transform.json");
+  REQUIRE(reloaded.decoder().enabled());
+  CHECK(reloaded.decoder().protocol.heading_weight == d.decoder.heading_weight);
+  CHECK_FALSE(rasr::io::load_calibration(dir / "lastmeter_config.json", dir / "heading_transform.json").decoder().enabled());
+  const nlohmann::json report = report_json(b.fit, &ab, nlohmann::json::object());
+  CHECK(report.contains("protocol_decoder"));
+  fs::remove_all(dir);
 }
 
 TEST_CASE("per bucket the exact objective is never worse than SLSQP's") {

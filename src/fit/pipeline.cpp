@@ -195,6 +195,23 @@ FitResult fit_calibration(const LabelledTable& table, const FitOptions& options)
   fit.timings.insert(fit.timings.end(), heading_timing.begin(), heading_timing.end());
   fit.heading = fit.heading_fit.transform;
 
+  // 6. Protocol decoder (beyond the released method): decodes the continuous estimate of the
+  //    fitted calibration to the nearest PairUAV label; weights by grid search on the final score.
+  if (options.fit_decoder) {
+    watch.reset();
+    const Calibration calibration = fit.calibration();
+    const std::size_t stride = std::max<std::size_t>(1, (n + options.decoder_max_rows - 1) / std::max<std::size_t>(1, options.decoder_max_rows));
+    std::vector<DecoderSample<double>> samples;
+    samples.reserve(n / stride + 1);
+    for (std::size_t i = 0; i < n; i += stride) {
+      const Span<double> c = table.row_candidates(i);
+      const Command released = calibration.command(c, table.heading_pred[i]);
+      const auto [heading, distance] = calibration.continuous_estimate(c, table.heading_pred[i]);
+      samples.push_back({heading, distance, released.heading_deg, released.distance_m, table.heading[i], table.range[i]});
+    }
+    fit.decoder_fit = fit_protocol_decoder(samples);
+    watch.lap("protocol_decoder");
+  }
   return fit;
 }
 
@@ -266,7 +283,33 @@ Ablation evaluate_ablation(const FitResult& fit, const LabelledTable& table) {
   const Calibration calibration = fit.calibration();
   add("full_rasr", "full RASR: bucketed stacking + regime calibrator (bucket x sign x spread) + heading transform",
       [&](std::size_t i) { return calibration.distance(table.row_candidates(i)); }, true);
+  if (fit.decoder_fit) {
+    // Distance and heading are decoded together, so this row fills both itself.
+    const Calibration decoded = fit.decoded_calibration();
+    AblationRow row;
+    row.key = "full_rasr_protocol_decoder";
+    row.description = "full RASR + protocol decoder (nearest PairUAV label instead of the grid snaps)";
+    row.distance.resize(n);
+    row.heading.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      const Command cmd = decoded.command(table.row_candidates(i), table.heading_pred[i]);
+      row.distance[i] = cmd.distance_m;
+      row.heading[i] = cmd.heading_deg;
+    }
+    row.metrics = score(table, row.distance, row.heading);
+    out.methods.push_back(std::move(row));
+  }
   return out;
+}
+
+Calibration FitResult::decoded_calibration() const {
+  if (!decoder_fit) throw InvalidArgument("decoded_calibration: the fit has no protocol decoder (fit_decoder was off)");
+  Calibration calibration = this->calibration();
+  DecoderChoice choice;
+  choice.kind = DecoderChoice::Kind::protocol_manifold;
+  choice.protocol = decoder_fit->decoder;
+  calibration.set_decoder(choice);
+  return calibration;
 }
 
 BinComparison compare_by_distance(const LabelledTable& table, const std::vector<double>& method,
@@ -309,6 +352,12 @@ void save_fitted_config(const std::filesystem::path& dir, const FitResult& fit, 
                          {"name", "rasr_fit_heading_transform"},
                          {"fit_metrics", {{"angle_rel_error", fit.heading_fit.objective}, {"valid_rows", fit.rows}}}};
   io::save_heading_transform(dir / "heading_transform.json", fit.heading, meta);
+  if (fit.decoder_fit) {
+    // The same calibration with the fitted protocol decoder selected, for rasr-calibrate --config.
+    config.decoder.kind = DecoderChoice::Kind::protocol_manifold;
+    config.decoder.protocol = fit.decoder_fit->decoder;
+    io::save_calibration_config(dir / "lastmeter_config_decoder.json", config);
+  }
 }
 
 }  // namespace rasr::fit

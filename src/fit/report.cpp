@@ -50,6 +50,13 @@ json report_json(const FitResult& fit, const Ablation* ablation, const json& run
   for (const auto& [step, objective] : fit.heading_fit.per_step) steps.push_back({{"snap_step", step}, {"objective", objective}});
   j["heading_transform"] = {{"transform", io::to_json(fit.heading)}, {"fit_angle_rel_error", fit.heading_fit.objective},
                             {"per_snap_step", steps}};
+  if (fit.decoder_fit) {
+    const auto& d = *fit.decoder_fit;
+    j["protocol_decoder"] = {{"decoder", rasr::to_json(d.decoder)},
+                             {"calibration_final_decoded", d.decoded.final_score},
+                             {"calibration_final_released", d.released.final_score},
+                             {"calibration_rows_decoded", d.decoded_rows}};
+  }
   json timings = json::object(), cpu = json::object();
   for (const auto& t : fit.timings) {
     timings[t.stage] = t.seconds;
@@ -125,6 +132,15 @@ std::string report_markdown(const FitResult& fit, const Ablation* ablation, cons
   md += "| snap step | best angle_rel_error |\n|---:|---:|\n";
   for (const auto& [step, obj] : fit.heading_fit.per_step) {
     md += fmt::format("| {} | {:.6f} |\n", step > 0 ? fmt::format("{:g}", step) : std::string("none"), obj);
+  }
+  if (fit.decoder_fit) {
+    const auto& d = *fit.decoder_fit;
+    md += fmt::format(
+        "\n## Protocol decoder (beyond the released method)\n\nNearest PairUAV label (heading wrap180(4k), "
+        "range -k/2) under heading_weight {:.4g} x angle error + distance error, used where the cost is at most {:.4g}; "
+        "calibration final score {:.6f} decoded vs {:.6f} with the released snaps ({} of the sampled rows decoded). "
+        "Config: lastmeter_config_decoder.json.\n",
+        d.decoder.heading_weight, d.decoder.max_cost, d.decoded.final_score, d.released.final_score, d.decoded_rows);
   }
   md += "\n## Fit timings (seconds; wall clock depends on machine load, CPU time less so)\n\n"
         "| stage | wall | CPU |\n|---|---:|---:|\n";

@@ -5,6 +5,7 @@
 // Compiled in rasr::fit (src/fit/pipeline.cpp).
 #include <cstddef>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -31,6 +32,10 @@ struct FitOptions {
   HeadingFitOptions heading;
   bool fit_baselines = true;          // the ablation's comparison methods
   bool parallel = true;               // fit the heading transform on a second thread
+  // The optional protocol decoder (rasr/decoder.hpp), fitted on at most this many calibration
+  // rows taken at an even stride (its grid search decodes every row for every weight).
+  bool fit_decoder = true;
+  std::size_t decoder_max_rows = 20000;
 };
 
 struct BucketWeights {
@@ -68,13 +73,17 @@ struct FitResult {
   BucketWeights global_weights;       // the all-rows fit (fallback and ablation)
   std::vector<RegimeFitEntry> regime_entries;
   Baselines baselines;
+  std::optional<DecoderFit> decoder_fit;  // when options.fit_decoder
   std::vector<StageTiming> timings;
   std::size_t rows = 0;
   std::size_t scenes = 0;
 
+  // The fitted calibration with the released grid snaps (the config as written).
   Calibration calibration() const {
     return Calibration(config.stacker, config.regimes, heading, config.head_names);
   }
+  // The same with the fitted protocol decoder selected (requires decoder_fit).
+  Calibration decoded_calibration() const;
   double total_seconds() const;
   double total_cpu_seconds() const;
 };

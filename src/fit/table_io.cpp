@@ -50,13 +50,12 @@ LabelledTable read_labelled_table(const std::filesystem::path& path, const std::
 
 namespace {
 
-void write_rows(const std::filesystem::path& path, std::size_t rows, const std::vector<std::string>& heads,
+// Writes `header` then `rows` lines made by `row`, atomically, with progress.
+void write_rows(const std::filesystem::path& path, std::size_t rows, const std::string& header,
                 const std::function<void(std::size_t, fmt::memory_buffer&)>& row) {
   io::AtomicFile file(path);
   fmt::memory_buffer buf;
-  fmt::format_to(std::back_inserter(buf), "pair_id,scene_id,range_num,heading_num");
-  for (const auto& h : heads) fmt::format_to(std::back_inserter(buf), ",{}", h);
-  fmt::format_to(std::back_inserter(buf), ",heading_pred\n");
+  buf.append(header.data(), header.data() + header.size());
   io::Progress progress("writing " + path.filename().string(), rows, "rows");
   for (std::size_t i = 0; i < rows; ++i) {
     row(i, buf);
@@ -72,10 +71,16 @@ void write_rows(const std::filesystem::path& path, std::size_t rows, const std::
   file.commit();
 }
 
+std::string calibration_header(const std::vector<std::string>& heads) {
+  std::string header = "pair_id,scene_id,range_num,heading_num";
+  for (const auto& h : heads) header += "," + h;
+  return header + ",heading_pred\n";
+}
+
 }  // namespace
 
 void write_synthetic_csv(const std::filesystem::path& path, const SyntheticGenerator& generator) {
-  write_rows(path, generator.config().rows, default_head_names(), [&](std::size_t i, fmt::memory_buffer& buf) {
+  write_rows(path, generator.config().rows, calibration_header(default_head_names()), [&](std::size_t i, fmt::memory_buffer& buf) {
     const SyntheticRow r = generator.row(i);
     fmt::format_to(std::back_inserter(buf), "{},{},{},{},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f}\n", i,
                    SyntheticGenerator::scene_name(r.scene), r.range, r.heading, r.candidates[0], r.candidates[1],
@@ -85,7 +90,7 @@ void write_synthetic_csv(const std::filesystem::path& path, const SyntheticGener
 
 void write_labelled_table(const std::filesystem::path& path, const LabelledTable& table) {
   table.validate();
-  write_rows(path, table.rows(), table.head_names, [&](std::size_t i, fmt::memory_buffer& buf) {
+  write_rows(path, table.rows(), calibration_header(table.head_names), [&](std::size_t i, fmt::memory_buffer& buf) {
     fmt::format_to(std::back_inserter(buf), "{},{},{},{}", i, table.scene_names[table.scene[i]], table.range[i],
                    table.heading[i]);
     for (std::size_t m = 0; m < table.heads; ++m) fmt::format_to(std::back_inserter(buf), ",{:.6f}", table.candidate(i, m));
@@ -96,15 +101,11 @@ void write_labelled_table(const std::filesystem::path& path, const LabelledTable
 void write_feature_csv(const std::filesystem::path& path, const SyntheticGenerator& generator) {
   const std::size_t features = generator.config().feature_count;
   if (features == 0) throw InvalidArgument("write_feature_csv: the generator has feature_count = 0");
-  io::AtomicFile file(path);
-  fmt::memory_buffer buf;
-  fmt::format_to(std::back_inserter(buf), "pair_id,scene_id,range_num,heading_num,is_valid");
-  for (std::size_t j = 0; j < features; ++j) fmt::format_to(std::back_inserter(buf), ",{}", SyntheticGenerator::feature_name(j));
-  buf.push_back('\n');
+  std::string header = "pair_id,scene_id,range_num,heading_num,is_valid";
+  for (std::size_t j = 0; j < features; ++j) header += "," + SyntheticGenerator::feature_name(j);
+  header += "\n";
   std::vector<float> values(features);
-  const std::size_t rows = generator.config().rows;
-  io::Progress progress("writing " + path.filename().string(), rows, "rows");
-  for (std::size_t i = 0; i < rows; ++i) {
+  write_rows(path, generator.config().rows, header, [&](std::size_t i, fmt::memory_buffer& buf) {
     const SyntheticRow r = generator.row(i);
     const bool valid = generator.feature_row_valid(i);
     fmt::format_to(std::back_inserter(buf), "{},{},{},{},{}", i, SyntheticGenerator::scene_name(r.scene), r.range,
@@ -112,16 +113,7 @@ void write_feature_csv(const std::filesystem::path& path, const SyntheticGenerat
     generator.features(i, r, values.data());
     for (float v : values) fmt::format_to(std::back_inserter(buf), ",{:.6g}", v);
     buf.push_back('\n');
-    if (buf.size() > (1u << 20)) {
-      file.write(buf.data(), buf.size());
-      buf.clear();
-      progress.update(i + 1);
-    }
-  }
-  file.write(buf.data(), buf.size());
-  progress.update(rows);
-  progress.finish();
-  file.commit();
+  });
 }
 
 }  // namespace rasr::fit

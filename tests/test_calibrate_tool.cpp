@@ -138,6 +138,13 @@ TEST_CASE("the rasr-calibrate binary produces the golden result") {
   CHECK(std::system(bad.c_str()) != 0);
   CHECK_THAT(slurp(out / "stderr.txt"), Catch::Contains("has 20118 rows, expected 5"));
   CHECK_FALSE(fs::exists(out / "x" / "result.txt"));
+  // The self-pair count check: the fixture has 373 self-pairs.
+  auto options = options_for(out / "y");
+  options.expected_self_pairs = 373;
+  CHECK(rasr::io::calibrate_files(release(), options).self_pairs == 373);
+  options.expected_self_pairs = 51354;
+  CHECK_THROWS_WITH(rasr::io::calibrate_files(release(), options),
+                    Catch::Contains("self-pair count mismatch: 373 rows") && Catch::Contains("expected 51354"));
   fs::remove_all(out);
 }
 

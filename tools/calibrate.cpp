@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <iostream>
+#include <optional>
 
 #include "rasr/error.hpp"
 #include "rasr/io/calibrate_files.hpp"
@@ -24,6 +25,7 @@ int main(int argc, char** argv) {
   std::vector<std::string> heads;
   std::string heading_csv, config, heading_transform, out_dir;
   std::size_t expected_rows = 0;
+  std::optional<std::size_t> expected_self_pairs;
   bool quiet = false;
   app.add_option("--heads", heads, "distance head CSVs, in the config's head order (distance_head_a..d)")
       ->required()
@@ -35,6 +37,8 @@ int main(int argc, char** argv) {
                  "heading transform (default: bundled release heading_transform.json)");
   app.add_option("--out", out_dir, "output directory (created if needed)")->required();
   app.add_option("--expected-rows", expected_rows, "fail unless the inputs have exactly this many rows");
+  app.add_option("--expected-self-pairs", expected_self_pairs,
+                 "fail unless exactly this many rows are self-pairs (the official test set: 51354)");
   app.add_flag("--quiet", quiet, "no progress on stderr");
   CLI11_PARSE(app, argc, argv);
 
@@ -49,6 +53,7 @@ int main(int argc, char** argv) {
     options.heading_csv = heading_csv;
     options.out_dir = out_dir;
     if (expected_rows > 0) options.expected_rows = expected_rows;
+    options.expected_self_pairs = expected_self_pairs;
     options.progress = !quiet;
     const auto report = rasr::io::calibrate_files(calibration, options);
 

@@ -475,6 +475,10 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
       throw InputError(fmt::format("row count mismatch: {} has {} rows, expected {}", options.head_csvs[0].string(), row,
                                    *options.expected_rows));
     }
+    if (options.expected_self_pairs && report.self_pairs != *options.expected_self_pairs) {
+      throw InputError(fmt::format("self-pair count mismatch: {} rows have the same image twice, expected {}",
+                                   report.self_pairs, *options.expected_self_pairs));
+    }
     distance_file.write(distance_out.data(), distance_out.size());
     report.rows = row;
     // Everything is complete under temporary names; only now do the outputs appear.

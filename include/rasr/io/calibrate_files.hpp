@@ -19,7 +19,8 @@ struct CalibrateFilesOptions {
   std::filesystem::path out_dir;
   std::string value_column = "range_pred";
   std::string heading_column = "heading_pred";
-  std::optional<std::size_t> expected_rows;  // checked when set
+  std::optional<std::size_t> expected_rows;        // checked when set
+  std::optional<std::size_t> expected_self_pairs;  // checked when set (the test set has 51,354)
   bool write_zip = true;
   bool progress = true;  // rate on stderr (see rasr::io::Progress)
 };

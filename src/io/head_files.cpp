@@ -156,15 +156,22 @@ Head validated(Head head, const Value& state) {
   return head;
 }
 
-HeadModel<float> hierarchical(StateReader& s, const Value& ckpt) {
-  HierarchicalBucketResidualHead<float> h;
+// The proj -> residual blocks -> LayerNorm trunk of both residual families; `depth_arg` is the
+// args key that records the block count.
+template <class Head>
+void read_residual_trunk(StateReader& s, const Value& ckpt, const char* depth_arg, Head& h) {
   h.proj = s.linear("proj");
   const std::int64_t w = h.proj.out();
   const int depth = s.count_blocks("blocks", "net.0.weight");
-  check_arg(ckpt, "depth", depth);
+  check_arg(ckpt, depth_arg, depth);
   check_arg(ckpt, "hidden_dim", w);
   h.blocks = residual_blocks(s, depth, w);
   h.norm = s.layer_norm("norm", w);
+}
+
+HeadModel<float> hierarchical(StateReader& s, const Value& ckpt) {
+  HierarchicalBucketResidualHead<float> h;
+  read_residual_trunk(s, ckpt, "depth", h);
   h.distance_bucket = s.linear("distance_bucket");
   h.distance_residual = s.linear("distance_residual");
   // The heading outputs are part of the trained module but not of the distance prediction.
@@ -193,13 +200,7 @@ HeadModel<float> direct(StateReader& s, const Value& ckpt) {
         "(bucket hybrid), head.weight (direct regression) or network.0.weight (public MLP)",
         s.value().where()));
   }
-  h.proj = s.linear("proj");
-  const std::int64_t w = h.proj.out();
-  const int depth = s.count_blocks("blocks", "net.0.weight");
-  check_arg(ckpt, "n_blocks", depth);
-  check_arg(ckpt, "hidden_dim", w);
-  h.blocks = residual_blocks(s, depth, w);
-  h.norm = s.layer_norm("norm", w);
+  read_residual_trunk(s, ckpt, "n_blocks", h);
   h.head = s.linear("head");
   return validated(std::move(h), s.value());
 }

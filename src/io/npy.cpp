@@ -269,25 +269,23 @@ NpyArray read_npy(const std::filesystem::path& path) {
   return parse_npy(reinterpret_cast<const std::byte*>(raw.data()), raw.size(), path.string());
 }
 
-Array<float> read_npy_float(const std::filesystem::path& path) {
+namespace {
+// A float32 or float64 .npy file as an array of T.
+template <class T>
+Array<T> read_npy_floating(const std::filesystem::path& path) {
   NpyArray raw = read_npy(path);
-  Array<float> out;
+  Array<T> out;
   out.shape = raw.shape;
-  if (raw.type == NpyType::float32) convert<float, float>(raw, out.data);
-  else if (raw.type == NpyType::float64) convert<float, double>(raw, out.data);
+  if (raw.type == NpyType::float32) convert<T, float>(raw, out.data);
+  else if (raw.type == NpyType::float64) convert<T, double>(raw, out.data);
   else wrong_type(path, raw.type, "float32 or float64");
   return out;
 }
+}  // namespace
 
-Array<double> read_npy_double(const std::filesystem::path& path) {
-  NpyArray raw = read_npy(path);
-  Array<double> out;
-  out.shape = raw.shape;
-  if (raw.type == NpyType::float32) convert<double, float>(raw, out.data);
-  else if (raw.type == NpyType::float64) convert<double, double>(raw, out.data);
-  else wrong_type(path, raw.type, "float32 or float64");
-  return out;
-}
+Array<float> read_npy_float(const std::filesystem::path& path) { return read_npy_floating<float>(path); }
+
+Array<double> read_npy_double(const std::filesystem::path& path) { return read_npy_floating<double>(path); }
 
 Array<std::int64_t> read_npy_int64(const std::filesystem::path& path) {
   NpyArray raw = read_npy(path);

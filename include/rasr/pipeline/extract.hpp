@@ -1,0 +1,74 @@
+#pragma once
+// Extraction of a PairUAV split: the per-pair feature table (backbone + 422-value descriptor)
+// and, optionally, the geometric heading of every pair, in manifest order.
+//
+//   rasr::pipeline::ExtractOptions options;
+//   options.data_root = "/data/uavm";  options.split = "test";
+//   options.checkpoint = "MASt3R_ViTLarge_BaseDecoder_512_catmlpdpt_metric.pth";
+//   options.out = "test_features.csv";  options.heading_out = "heading_predictions.csv";
+//   rasr::pipeline::ExtractSummary s = rasr::pipeline::extract(options);
+//
+// This is what rasr-extract and the extraction stage of rasr-pairuav run. Linking it pulls in
+// rasr::backbone (LibTorch) through the compiled component rasr::pipeline.
+#include <cstddef>
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "rasr/heading_estimators.hpp"
+
+namespace rasr::backbone {
+class Mast3r;
+}
+
+namespace rasr::pipeline {
+
+struct ExtractOptions {
+  // Where the pairs come from: a manifest CSV (the pair table: manifest_index, scene_id,
+  // pair_id, json_rel_path, image_a, image_b, heading_num, range_num) or the JSON walk of
+  // <data_root>/<split>. Images resolve under image_root (default <split>_tour beside the split).
+  std::filesystem::path data_root;
+  std::string split = "train";
+  std::optional<std::filesystem::path> manifest;
+  std::optional<std::filesystem::path> image_root;
+
+  std::filesystem::path checkpoint;  // MASt3R weights (ignored when a model is passed in)
+  std::filesystem::path out;         // the feature table (CSV)
+  // heading_predictions.csv of the geometric heading, same metadata columns; empty: not written.
+  std::optional<std::filesystem::path> heading_out;
+  heading::GeometricOptions geometric;
+
+  int image_size = 512;
+  long long num_shards = 1, shard_id = 0;  // shards keep a scene's pairs together
+  std::size_t flush_every = 100;           // rows per block written to disk
+  std::size_t limit = 0;                   // at most this many rows of the shard (0: all)
+  bool resume = false;
+
+  bool reuse = true;             // encoder cache + one symmetric forward per unordered pair
+  std::size_t cache_mb = 2048;   // bound of the encoder cache (LRU)
+  int threads = 0;               // LibTorch threads, 0: all cores
+  unsigned descriptor_threads = 1;
+  bool progress = true;          // rate and ETA on stderr
+  std::string progress_label = "rasr-extract";
+};
+
+struct ExtractSummary {
+  std::size_t total_pairs = 0;   // in the manifest / split
+  std::size_t shard_rows = 0;    // rows of this shard
+  std::size_t already = 0;       // rows found in the table when resuming
+  std::size_t written = 0;       // rows written by this run
+  std::size_t valid = 0, failed = 0, self_pairs = 0;
+  std::vector<std::size_t> failed_indices;  // manifest_index of each failed row of this run
+  std::size_t encoder_runs = 0, encoder_cache_hits = 0;
+  std::size_t direction_runs = 0;           // decoder + head passes (one direction each)
+  std::size_t cache_peak_bytes = 0;
+  double seconds = 0;
+};
+
+// Runs the extraction. `model`, when given, is used instead of loading options.checkpoint.
+// Throws rasr::Error subclasses for unusable inputs (naming the file, row or key); a pair that
+// fails (missing or unreadable image, bad JSON) becomes an is_valid=False row instead.
+ExtractSummary extract(const ExtractOptions& options, const backbone::Mast3r* model = nullptr);
+
+}  // namespace rasr::pipeline

@@ -19,6 +19,8 @@
 #include "rasr/io/atomic_file.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/io/csv.hpp"
+#include "rasr/io/feature_table.hpp"
+#include "rasr/io/heading_files.hpp"
 #include "rasr/io/format.hpp"
 #include "rasr/io/npy.hpp"
 #include "rasr/io/progress.hpp"
@@ -28,144 +30,9 @@ namespace rh = rasr::heading;
 
 namespace {
 
-// Carried from the input into heading_predictions.csv when present, in this order.
-const std::vector<std::string> kMetadataColumns = {"manifest_index", "scene_id", "pair_id",
-                                                   "json_rel_path",  "image_a",  "image_b"};
-// Never features by default: identifiers, labels and bookkeeping of the feature tables.
-const std::vector<std::string> kNonFeatureColumns = {
-    "manifest_index", "scene_id",   "pair_id",    "json_rel_path", "image_a",        "image_b",          "heading_num",
-    "range_num",      "range_true", "heading_true", "is_valid",    "failure_reason", "pair_wall_seconds"};
-
 std::string fixed6(double v) {
   char buf[80];
   return std::string(buf, rasr::io::format_fixed(buf, v, 6));
-}
-
-// The rows of a feature table, with the reference's rule: a row with a non-finite feature (or
-// target) is skipped, unless `non_finite` says otherwise.
-enum class NonFinite { skip, mean, fail };
-
-struct Table {
-  std::vector<std::string> names;
-  std::vector<std::vector<double>> rows;
-  std::vector<double> targets;
-  std::vector<std::vector<std::string>> metadata;  // kMetadataColumns present, per row
-  std::vector<std::string> metadata_names;
-  std::size_t skipped = 0;
-};
-
-Table read_table(const fs::path& path, std::optional<std::vector<std::string>> feature_names,
-                 const std::string& target_column, const std::set<std::string>& excluded, std::size_t limit,
-                 NonFinite non_finite, const std::vector<double>* means, bool show_progress) {
-  rasr::io::CsvReader csv(path);
-  Table t;
-  std::vector<std::size_t> columns;
-  if (feature_names) {
-    std::vector<std::string> missing;
-    for (const auto& name : *feature_names) {
-      if (auto c = csv.column(name)) columns.push_back(*c);
-      else missing.push_back(name);
-    }
-    if (!missing.empty()) {
-      std::string list;
-      for (std::size_t i = 0; i < missing.size() && i < 5; ++i) list += (i ? ", " : "") + missing[i];
-      throw rasr::InputError(path.string() + ": " + std::to_string(missing.size()) +
-                             " feature columns of the model are missing: " + list + (missing.size() > 5 ? ", ..." : ""));
-    }
-    t.names = *feature_names;
-  } else {
-    for (std::size_t c = 0; c < csv.header().size(); ++c) {
-      const std::string& name = csv.header()[c];
-      if (excluded.count(name) || name == target_column) continue;
-      columns.push_back(c);
-      t.names.push_back(name);
-    }
-    if (columns.empty()) throw rasr::InputError(path.string() + ": no feature columns left after the metadata columns");
-  }
-  std::optional<std::size_t> target;
-  if (!target_column.empty()) target = csv.require_column(target_column);
-  std::vector<std::size_t> meta_columns;
-  for (const auto& name : kMetadataColumns) {
-    if (auto c = csv.column(name)) {
-      meta_columns.push_back(*c);
-      t.metadata_names.push_back(name);
-    }
-  }
-  rasr::io::Progress progress("rasr-heading: " + path.filename().string(), csv.file_size(), "bytes");
-  std::vector<double> values(columns.size());
-  while ((limit == 0 || t.rows.size() + t.skipped < limit) && csv.next()) {
-    bool finite = true;
-    for (std::size_t j = 0; j < columns.size(); ++j) {
-      double v = std::nan("");
-      if (!rasr::io::try_parse_double(csv.field(columns[j]), v)) v = std::nan("");
-      if (!std::isfinite(v)) {
-        if (non_finite == NonFinite::fail) {
-          throw rasr::InputError(csv.where(columns[j]) + ": feature '" + t.names[j] + "' is not a finite number (\"" +
-                                 std::string(csv.field(columns[j])) + "\"); use --non-finite skip or mean");
-        }
-        if (non_finite == NonFinite::mean && means) v = (*means)[j];
-        else finite = false;
-      }
-      values[j] = v;
-    }
-    double y = 0;
-    if (target) {
-      if (!rasr::io::try_parse_double(csv.field(*target), y) || !std::isfinite(y)) finite = false;
-    }
-    if (!finite) {
-      ++t.skipped;
-      continue;
-    }
-    t.rows.push_back(values);
-    if (target) t.targets.push_back(y);
-    std::vector<std::string> meta;
-    for (std::size_t c : meta_columns) meta.emplace_back(csv.field(c));
-    t.metadata.push_back(std::move(meta));
-    if (show_progress) progress.update(csv.bytes_read());
-  }
-  if (show_progress) progress.finish();
-  return t;
-}
-
-xt::xtensor<double, 2> to_matrix(const Table& t) {
-  auto x = xt::xtensor<double, 2>::from_shape({t.rows.size(), t.names.size()});
-  for (std::size_t i = 0; i < t.rows.size(); ++i) {
-    for (std::size_t j = 0; j < t.names.size(); ++j) x(i, j) = t.rows[i][j];
-  }
-  return x;
-}
-
-// heading_predictions.csv: metadata columns, heading_pred (%.6f), optional extra columns; CRLF
-// line ends and quoting as Python's csv module writes them (the reference files).
-void write_predictions(const fs::path& out, const std::vector<std::string>& metadata_names,
-                       const std::vector<std::vector<std::string>>& metadata, const std::vector<double>& heading,
-                       const std::vector<std::string>& extra_names = {},
-                       const std::vector<std::vector<std::string>>& extra = {}) {
-  rasr::io::AtomicFile file(out);
-  std::string line;
-  for (const auto& name : metadata_names) line += name + ",";
-  line += "heading_pred";
-  for (const auto& name : extra_names) line += "," + name;
-  file.write(line + "\r\n");
-  for (std::size_t i = 0; i < heading.size(); ++i) {
-    line.clear();
-    for (const auto& v : metadata[i]) {
-      // Quote like Python's csv module when needed.
-      if (v.find_first_of(",\"\n\r") != std::string::npos) {
-        std::string q = "\"";
-        for (char ch : v) q += ch == '"' ? std::string("\"\"") : std::string(1, ch);
-        line += q + "\",";
-      } else {
-        line += v + ",";
-      }
-    }
-    line += fixed6(heading[i]);
-    if (!extra.empty()) {
-      for (const auto& v : extra[i]) line += "," + v;
-    }
-    file.write(line + "\r\n");
-  }
-  file.commit();
 }
 
 // The four arrays of a rasr-backbone dump: DIR/name.npy, or PREFIX.name.npy for a file prefix
@@ -193,12 +60,6 @@ rh::GeometricHeading geometric_from(const fs::path& source, const rh::GeometricO
   } catch (const rasr::Error& e) {
     throw rasr::InputError(source.string() + ": " + e.what());
   }
-}
-
-NonFinite parse_non_finite(const std::string& s) {
-  if (s == "skip") return NonFinite::skip;
-  if (s == "mean") return NonFinite::mean;
-  return NonFinite::fail;
 }
 
 }  // namespace
@@ -293,14 +154,18 @@ int main(int argc, char** argv) {
 
   try {
     if (*fit) {
-      std::set<std::string> excluded(kNonFeatureColumns.begin(), kNonFeatureColumns.end());
-      if (!metadata_columns.empty()) excluded = std::set<std::string>(metadata_columns.begin(), metadata_columns.end());
-      const Table t = read_table(fit_features, std::nullopt, target_column, excluded, fit_limit, NonFinite::skip,
-                                 nullptr, !quiet);
+      rasr::io::HeadingReadOptions read;
+      const auto& defaults = rasr::io::non_feature_columns();
+      read.excluded = std::set<std::string>(defaults.begin(), defaults.end());
+      if (!metadata_columns.empty()) read.excluded = std::set<std::string>(metadata_columns.begin(), metadata_columns.end());
+      read.target_column = target_column;
+      read.limit = fit_limit;
+      read.progress = !quiet;
+      const rasr::io::HeadingFeatures t = rasr::io::read_heading_features(fit_features, read);
       if (t.rows.empty()) {
         throw rasr::InputError(fit_features + ": no usable rows (every row has a non-finite feature or label)");
       }
-      const auto x = to_matrix(t);
+      const auto x = t.matrix();
       auto y = xt::xtensor<double, 1>::from_shape({t.targets.size()});
       std::copy(t.targets.begin(), t.targets.end(), y.begin());
       auto model = rh::RidgeHeadingModel::fit(x, y, t.names, alpha, target_column);
@@ -309,11 +174,8 @@ int main(int argc, char** argv) {
                                fit_output, t.rows.size(), t.skipped, t.names.size());
     } else if (*predict) {
       const auto model = rh::RidgeHeadingModel::from_json(rasr::io::read_json_file(pred_model), pred_model);
-      const Table t = read_table(pred_features, model.feature_names, "", {}, pred_limit, parse_non_finite(non_finite),
-                                 &model.mean, !quiet);
-      const auto headings = model.predict(to_matrix(t));
-      write_predictions(pred_output, t.metadata_names, t.metadata,
-                        std::vector<double>(headings.begin(), headings.end()));
+      const auto t = rasr::io::predict_ridge_headings(model, pred_features, pred_output,
+                                                      rasr::io::parse_non_finite(non_finite), pred_limit, !quiet);
       if (t.skipped > 0) {
         std::cerr << fmt::format(
             "rasr-heading: warning: {} rows with non-finite features were skipped (as the reference does); the "
@@ -321,7 +183,7 @@ int main(int argc, char** argv) {
             t.skipped, pred_features);
       }
       std::cout << fmt::format("{{\n  \"heading_csv\": \"{}\",\n  \"rows\": {},\n  \"skipped_rows\": {}\n}}\n", pred_output,
-                               t.rows.size(), t.skipped);
+                               t.rows, t.skipped);
     } else {
       if (pointmaps.empty() && manifest.empty()) {
         throw rasr::InvalidArgument("geometric: give --pointmaps DIR... or --manifest pairs.csv");
@@ -336,7 +198,7 @@ int main(int argc, char** argv) {
         rasr::io::CsvReader csv(manifest);
         const std::size_t column = csv.require_column(manifest_column);
         std::vector<std::size_t> meta_columns;
-        for (const auto& name : kMetadataColumns) {
+        for (const auto& name : rasr::io::head_metadata_columns()) {
           if (auto c = csv.column(name)) {
             meta_columns.push_back(*c);
             metadata_names.push_back(name);
@@ -372,7 +234,7 @@ int main(int argc, char** argv) {
       if (!quiet) progress.finish();
       std::vector<std::string> extra_names;
       if (diagnostics) extra_names = {"yaw_ab_deg", "yaw_ba_deg", "scale_ab", "scale_ba", "inliers_ab", "inliers_ba"};
-      write_predictions(geo_output, metadata_names, metadata, headings, extra_names, extra);
+      rasr::io::write_heading_predictions(geo_output, metadata_names, metadata, headings, extra_names, extra);
       std::cout << fmt::format("{{\n  \"heading_csv\": \"{}\",\n  \"rows\": {}\n}}\n", geo_output, headings.size());
     }
   } catch (const rasr::Error& e) {

@@ -81,6 +81,12 @@ struct NavigatorConfig {
   bool file_pipeline_rounding = true;           // see the header comment
 };
 
+// `config` with every default resolved to a concrete, existing file, exactly as the Navigator
+// constructor resolves it (see NavigatorConfig::models_dir): for tools that need the same models
+// without a Navigator (rasr-pairuav). need_backbone = false skips finding the MASt3R checkpoint.
+// Throws rasr::ConfigError naming what is missing.
+NavigatorConfig resolve_navigator_config(NavigatorConfig config, bool need_backbone = true);
+
 // Wall-clock seconds of each stage of one navigate() call.
 struct StageTimings {
   double load_images = 0;   // decoding files (the path forms only)

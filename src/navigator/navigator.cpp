@@ -130,10 +130,8 @@ struct Navigator::Impl {
   }
 };
 
-namespace {
-
 // Every default resolved to a concrete path, every file checked to exist.
-NavigatorConfig resolve(NavigatorConfig c, bool need_backbone = true) {
+NavigatorConfig resolve_navigator_config(NavigatorConfig c, bool need_backbone) {
   const bool explicit_dir = !c.models_dir.empty();
   if (!explicit_dir) c.models_dir = io::release_dir();
   std::error_code ec;
@@ -171,6 +169,8 @@ NavigatorConfig resolve(NavigatorConfig c, bool need_backbone = true) {
   return c;
 }
 
+namespace {
+
 // For each wanted name, its column in the descriptor; a ConfigError names the model file and
 // the first names the descriptor does not produce.
 std::vector<std::size_t> descriptor_columns(const std::vector<std::string>& wanted, const std::string& model) {
@@ -186,10 +186,10 @@ std::vector<std::size_t> descriptor_columns(const std::vector<std::string>& want
 
 }  // namespace
 
-Navigator::Navigator(NavigatorConfig config) : Navigator(resolve(std::move(config)), std::nullopt) {}
+Navigator::Navigator(NavigatorConfig config) : Navigator(resolve_navigator_config(std::move(config)), std::nullopt) {}
 
 Navigator::Navigator(NavigatorConfig config, backbone::Mast3r backbone)
-    : Navigator(resolve(std::move(config), false), std::optional<backbone::Mast3r>(std::move(backbone))) {}
+    : Navigator(resolve_navigator_config(std::move(config), false), std::optional<backbone::Mast3r>(std::move(backbone))) {}
 
 Navigator::Navigator(NavigatorConfig config, std::optional<backbone::Mast3r> preloaded) {
   if (config.threads > 0) backbone::set_threads(config.threads);

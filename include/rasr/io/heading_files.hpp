@@ -1,0 +1,69 @@
+#pragma once
+// heading_predictions.csv and the ridge heading baseline over feature tables (what rasr-heading
+// fit / predict / geometric and the heads stage of rasr-pairuav read and write).
+//
+// heading_predictions.csv: the metadata columns of the input that are present (manifest_index,
+// scene_id, pair_id, json_rel_path, image_a, image_b), heading_pred (%.6f degrees), optional
+// extra columns; CRLF line ends and quoting as Python's csv module writes them.
+#include <cstddef>
+#include <filesystem>
+#include <optional>
+#include <set>
+#include <string>
+#include <vector>
+
+#include "rasr/heading_estimators.hpp"
+
+namespace rasr::io {
+
+// What to do with a row holding a non-finite feature (or target): drop it (the reference),
+// use the model's training mean (keeps rows aligned with the distance heads), or fail.
+enum class NonFinite { skip, mean, fail };
+// "skip", "mean" or "fail"; throws rasr::InvalidArgument otherwise.
+NonFinite parse_non_finite(const std::string& text);
+
+// Identifiers, labels and bookkeeping of the feature tables: never features by default.
+const std::vector<std::string>& non_feature_columns();
+
+// The rows of a feature table, in memory (for fitting).
+struct HeadingFeatures {
+  std::vector<std::string> names;
+  std::vector<std::vector<double>> rows;
+  std::vector<double> targets;
+  std::vector<std::vector<std::string>> metadata;  // per row, metadata_names present
+  std::vector<std::string> metadata_names;
+  std::size_t skipped = 0;
+
+  xt::xtensor<double, 2> matrix() const;
+};
+
+struct HeadingReadOptions {
+  std::optional<std::vector<std::string>> feature_names;  // none: every column not excluded
+  std::string target_column;                              // empty: no target
+  std::set<std::string> excluded;                         // when feature_names is none
+  std::size_t limit = 0;                                  // rows read at most (0: all)
+  NonFinite non_finite = NonFinite::skip;
+  const std::vector<double>* means = nullptr;             // for NonFinite::mean
+  bool progress = true;
+};
+
+// Throws rasr::InputError naming the file (and the missing columns, or the row and column).
+HeadingFeatures read_heading_features(const std::filesystem::path& path, const HeadingReadOptions& options);
+
+// Writes heading_predictions.csv atomically.
+void write_heading_predictions(const std::filesystem::path& out, const std::vector<std::string>& metadata_names,
+                               const std::vector<std::vector<std::string>>& metadata,
+                               const std::vector<double>& heading, const std::vector<std::string>& extra_names = {},
+                               const std::vector<std::vector<std::string>>& extra = {});
+
+struct RidgePredictReport {
+  std::size_t rows = 0, skipped = 0;
+};
+
+// The ridge baseline over a feature table, streamed in blocks of rows, into
+// heading_predictions.csv (written atomically).
+RidgePredictReport predict_ridge_headings(const heading::RidgeHeadingModel& model, const std::filesystem::path& features,
+                                          const std::filesystem::path& out, NonFinite non_finite = NonFinite::skip,
+                                          std::size_t limit = 0, bool progress = true);
+
+}  // namespace rasr::io

@@ -1,0 +1,42 @@
+#pragma once
+// Merging the shards of a split job (rasr-merge): feature tables and heading_predictions.csv
+// files written by `rasr-pairuav --stage extract --num-shards K --shard-id I` (or rasr-extract)
+// joined into the table one process would have written.
+//
+// - Shards may be given in any order: they are ordered by their first manifest_index, not by
+//   name (a shell glob puts shard_10 before shard_2). Shards without rows are allowed.
+// - Every shard must have the same header line, byte for byte.
+// - manifest_index must run 0, 1, ..., N-1 over the merged rows: a gap, a duplicate or a row out
+//   of order is a rasr::InputError naming the shard file and its row and line.
+// - A shard whose last line has no line end (a torn file: the writer was killed) or whose row has
+//   another number of fields than the header is rejected, as is a ".partial" file.
+// - Rows are copied byte for byte (line ends included), so the merged table is identical to
+//   the single-process table; it is written to a temporary name and renamed.
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+#include <vector>
+
+namespace rasr::io {
+
+struct MergeOptions {
+  std::optional<std::size_t> expected_rows;  // when set, N must equal it (catches a missing last shard)
+  bool progress = true;                      // bytes and rate on stderr (rasr::io::Progress)
+};
+
+struct MergeReport {
+  std::size_t rows = 0;
+  std::size_t shards = 0;
+  std::size_t invalid_rows = 0;  // rows whose is_valid is not true (tables with that column)
+  std::uint64_t bytes = 0;       // size of the merged file
+  std::vector<std::filesystem::path> order;  // the shards in merged order
+  double seconds = 0;
+};
+
+// Throws rasr::InputError (naming the shard, row and line) for any of the problems above; on an
+// error `out` is neither created nor replaced.
+MergeReport merge_shards(const std::vector<std::filesystem::path>& shards, const std::filesystem::path& out,
+                         const MergeOptions& options = {});
+
+}  // namespace rasr::io

@@ -1,0 +1,372 @@
+#include "rasr/pipeline/split_job.hpp"
+
+#include <fmt/format.h>
+
+#include <nlohmann/json.hpp>
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <system_error>
+
+#include "rasr/error.hpp"
+#include "rasr/heading_estimators.hpp"
+#include "rasr/io/atomic_file.hpp"
+#include "rasr/io/calibrate_files.hpp"
+#include "rasr/io/config.hpp"
+#include "rasr/io/csv.hpp"
+#include "rasr/io/dataset.hpp"
+#include "rasr/io/feature_table.hpp"
+#include "rasr/io/head_files.hpp"
+#include "rasr/io/heading_files.hpp"
+#include "rasr/pipeline/extract.hpp"
+
+namespace rasr::pipeline {
+namespace fs = std::filesystem;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+constexpr std::size_t kInvalidShown = 10;
+
+double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+bool file_exists(const fs::path& p) {
+  std::error_code ec;
+  return fs::exists(p, ec);
+}
+
+// Make's rule: every output exists and none is older than any input.
+bool up_to_date(const std::vector<fs::path>& outputs, const std::vector<fs::path>& inputs) {
+  std::error_code ec;
+  fs::file_time_type oldest_output = fs::file_time_type::max();
+  for (const auto& o : outputs) {
+    const auto t = fs::last_write_time(o, ec);
+    if (ec) return false;
+    oldest_output = std::min(oldest_output, t);
+  }
+  for (const auto& i : inputs) {
+    const auto t = fs::last_write_time(i, ec);
+    if (!ec && t > oldest_output) return false;
+  }
+  return true;
+}
+
+void require_input(const fs::path& p, const std::string& how) {
+  if (!file_exists(p)) throw InputError(p.string() + " not found: " + how);
+}
+
+void say(const SplitJobOptions& o, const std::string& text) {
+  if (o.progress) std::fprintf(stderr, "rasr-pairuav: %s\n", text.c_str());
+}
+
+// Every row whose is_valid is not true, and the number of rows.
+std::vector<InvalidRow> invalid_rows_of(const fs::path& features, std::size_t& rows) {
+  io::CsvReader csv(features);
+  const std::size_t index = csv.require_column("manifest_index"), valid = csv.require_column("is_valid");
+  const auto rel = csv.column("json_rel_path"), reason = csv.column("failure_reason");
+  std::vector<InvalidRow> out;
+  rows = 0;
+  while (csv.next()) {
+    ++rows;
+    if (io::is_valid_flag(csv.field(valid))) continue;
+    InvalidRow r;
+    r.manifest_index = static_cast<std::size_t>(io::parse_int(csv.field(index), csv.where(index)));
+    if (rel) r.json_rel_path = std::string(csv.field(*rel));
+    if (reason) r.failure_reason = std::string(csv.field(*reason));
+    out.push_back(std::move(r));
+  }
+  return out;
+}
+
+void write_invalid_rows(const fs::path& path, const std::vector<InvalidRow>& rows) {
+  std::string text = "manifest_index,json_rel_path,failure_reason\r\n";
+  for (const auto& r : rows) {
+    text += fmt::format("{},{},{}\r\n", r.manifest_index, io::csv_field(r.json_rel_path), io::csv_field(r.failure_reason));
+  }
+  io::write_file_atomically(path, text);
+}
+
+nlohmann::json stage_json(const StageReport& s) {
+  return {{"selected", s.selected}, {"ran", s.ran}, {"seconds", s.seconds}, {"note", s.note}};
+}
+
+StageReport& stage(SplitJobSummary& s, const std::string& name) {
+  for (auto& st : s.stages) {
+    if (st.name == name) return st;
+  }
+  StageReport report;
+  report.name = name;
+  s.stages.push_back(report);
+  return s.stages.back();
+}
+
+}  // namespace
+
+SplitStages SplitStages::parse(const std::string& text) {
+  SplitStages s{false, false, false};
+  std::size_t start = 0;
+  while (start <= text.size()) {
+    const std::size_t comma = std::min(text.find(',', start), text.size());
+    const std::string name = text.substr(start, comma - start);
+    if (name == "all") s = SplitStages{};
+    else if (name == "extract") s.extract = true;
+    else if (name == "heads") s.heads = true;
+    else if (name == "calibrate") s.calibrate = true;
+    else {
+      throw InvalidArgument("unknown stage \"" + name + "\" in \"" + text +
+                            "\": use extract, heads, calibrate (comma-separated) or all");
+    }
+    start = comma + 1;
+  }
+  return s;
+}
+
+std::string SplitStages::to_string() const {
+  std::string out;
+  for (auto [on, name] : {std::pair{extract, "extract"}, {heads, "heads"}, {calibrate, "calibrate"}}) {
+    if (on) out += (out.empty() ? "" : ",") + std::string(name);
+  }
+  return out;
+}
+
+SplitJobFiles split_job_files(const fs::path& out, long long num_shards, long long shard_id) {
+  SplitJobFiles f;
+  f.features = out / "features.csv";
+  f.heading = out / "heading_predictions.csv";
+  f.heads_dir = out / "heads";
+  f.result_txt = out / "result.txt";
+  f.result_zip = out / "result.zip";
+  f.summary = out / "summary.json";
+  f.invalid_rows = out / "invalid_rows.csv";
+  if (num_shards > 1) {
+    f.shard_features = out / "shards" / fmt::format("features_{}.csv", shard_id);
+    f.shard_heading = out / "shards" / fmt::format("heading_predictions_{}.csv", shard_id);
+    f.shard_summary = out / "shards" / fmt::format("summary_{}.json", shard_id);
+  }
+  return f;
+}
+
+std::string SplitJobSummary::to_json() const {
+  nlohmann::json stages_json = nlohmann::json::object();
+  for (const auto& s : stages) stages_json[s.name] = stage_json(s);
+  nlohmann::json invalid_json = nlohmann::json::array();
+  for (const auto& r : invalid) {
+    invalid_json.push_back(
+        {{"manifest_index", r.manifest_index}, {"json_rel_path", r.json_rel_path}, {"failure_reason", r.failure_reason}});
+  }
+  nlohmann::json j = {{"total_pairs", total_pairs},
+                      {"rows", rows},
+                      {"self_pairs", self_pairs},
+                      {"invalid_rows", invalid_rows},
+                      {"invalid_examples", invalid_json},
+                      {"heading", heading},
+                      {"stages", stages_json},
+                      {"seconds", seconds}};
+  if (!files.result_txt.empty()) {
+    j["result_txt"] = files.result_txt.string();
+    j["result_zip"] = files.result_zip.string();
+  }
+  return j.dump(2) + "\n";
+}
+
+SplitJobSummary run_split_job(const SplitJobOptions& o, const backbone::Mast3r* model) {
+  const auto job_start = Clock::now();
+  if (o.out.empty()) throw InvalidArgument("split job: no output folder given (--out)");
+  const bool sharded = o.num_shards > 1;
+  if (sharded && (o.stages.heads || o.stages.calibrate)) {
+    throw InvalidArgument(fmt::format(
+        "--num-shards {} runs the extract stage of one shard only (--stage extract), not \"{}\": merge the shards with "
+        "rasr-merge, then run --stage heads,calibrate",
+        o.num_shards, o.stages.to_string()));
+  }
+  if (!o.stages.extract && !o.stages.heads && !o.stages.calibrate) throw InvalidArgument("no stage selected");
+
+  // Models first: a missing head or checkpoint fails before hours of extraction.
+  const NavigatorConfig models = resolve_navigator_config(o.models, o.stages.extract && !model);
+  const bool ridge = !models.heading_model.empty();
+  const SplitJobFiles files = split_job_files(o.out, o.num_shards, o.shard_id);
+  std::vector<fs::path> head_csvs;
+  for (const auto& h : models.heads) head_csvs.push_back(files.heads_dir / io::head_output_file(io::head_name(h)));
+  std::optional<Calibration> calibration;
+  if (o.stages.calibrate || o.stages.heads) {
+    calibration = io::load_calibration(models.calibration, models.heading_transform);
+    if (models.heads.size() != calibration->heads()) {
+      throw ConfigError(fmt::format("{} expects {} distance heads, the models give {}", models.calibration.string(),
+                                    calibration->heads(), models.heads.size()));
+    }
+  }
+
+  SplitJobSummary summary;
+  summary.files = files;
+  summary.heading = ridge ? "ridge " + models.heading_model.string() : std::string("geometric");
+  for (const char* name : {"extract", "heads", "calibrate"}) stage(summary, name);
+  stage(summary, "extract").selected = o.stages.extract;
+  stage(summary, "heads").selected = o.stages.heads;
+  stage(summary, "calibrate").selected = o.stages.calibrate;
+  const fs::path summary_path = sharded ? files.shard_summary : files.summary;
+  // What an earlier run found, for the stages this one skips.
+  nlohmann::json previous = nlohmann::json::object();
+  if (file_exists(summary_path)) {
+    std::ifstream in(summary_path);
+    previous = nlohmann::json::parse(in, nullptr, false);
+    if (!previous.is_object()) previous = nlohmann::json::object();
+  }
+  summary.total_pairs = previous.value("total_pairs", std::size_t{0});
+  auto write_summary = [&] {
+    summary.seconds = seconds_since(job_start);
+    io::write_file_atomically(summary_path, summary.to_json());
+  };
+
+  // 1. Extraction (resumes its .partial files).
+  if (o.stages.extract) {
+    StageReport& st = stage(summary, "extract");
+    const auto t0 = Clock::now();
+    ExtractOptions e;
+    e.data_root = o.data_root;
+    e.split = o.split;
+    e.manifest = o.manifest;
+    e.image_root = o.image_root;
+    e.checkpoint = models.backbone;
+    e.out = sharded ? files.shard_features : files.features;
+    if (!ridge) e.heading_out = sharded ? files.shard_heading : files.heading;
+    e.geometric = models.geometric;
+    e.image_size = models.image_size;
+    e.num_shards = o.num_shards;
+    e.shard_id = o.shard_id;
+    e.flush_every = o.flush_every;
+    e.resume = true;
+    e.reuse = o.reuse;
+    e.cache_mb = o.cache_mb;
+    e.threads = models.threads;
+    e.descriptor_threads = models.threads > 0 ? static_cast<unsigned>(models.threads) : 1u;
+    e.progress = o.progress;
+    e.progress_label = "rasr-pairuav extract";
+    std::vector<fs::path> outputs = {e.out};
+    if (e.heading_out) outputs.push_back(*e.heading_out);
+    if (up_to_date(outputs, {})) {
+      st.note = "complete, skipped";
+      say(o, "extract: " + e.out.string() + " is complete, skipped");
+    } else {
+      say(o, fmt::format("extract: {} -> {}{}", o.manifest ? o.manifest->string() : (o.data_root / o.split).string(),
+                         e.out.string(), sharded ? fmt::format(" (shard {} of {})", o.shard_id, o.num_shards) : ""));
+      const ExtractSummary x = extract(e, model);
+      st.ran = true;
+      summary.total_pairs = x.total_pairs;
+      st.note = fmt::format("{} rows in the shard, {} already there, {} written ({} failed), {} encoder runs, {} cache "
+                            "hits, {} direction passes",
+                            x.shard_rows, x.already, x.written, x.failed, x.encoder_runs, x.encoder_cache_hits,
+                            x.direction_runs);
+      for (std::size_t i = 0; i < x.failed_indices.size() && i < kInvalidShown; ++i) {
+        say(o, fmt::format("extract: pair manifest_index {} failed", x.failed_indices[i]));
+      }
+      if (x.failed_indices.size() > kInvalidShown) {
+        say(o, fmt::format("extract: ... {} failed pairs in all", x.failed_indices.size()));
+      }
+    }
+    st.seconds = seconds_since(t0);
+    if (sharded) {
+      std::size_t rows = 0;
+      const auto invalid = invalid_rows_of(files.shard_features, rows);
+      summary.rows = rows;
+      summary.invalid_rows = invalid.size();
+      summary.invalid.assign(invalid.begin(), invalid.begin() + std::min(invalid.size(), kInvalidShown));
+      write_summary();
+      return summary;
+    }
+  }
+
+  // 2. The distance heads (and the ridge heading) over the feature table.
+  if (o.stages.heads) {
+    StageReport& st = stage(summary, "heads");
+    const auto t0 = Clock::now();
+    require_input(files.features, "run the extract stage first (or rasr-merge the extraction shards into it)");
+    std::vector<fs::path> outputs = head_csvs;
+    if (ridge) outputs.push_back(files.heading);
+    std::vector<fs::path> inputs = models.heads;
+    inputs.push_back(files.features);
+    if (ridge) inputs.push_back(models.heading_model);
+    if (up_to_date(outputs, inputs)) {
+      st.note = "complete, skipped";
+      say(o, "heads: " + files.heads_dir.string() + " is up to date, skipped");
+    } else {
+      say(o, fmt::format("heads: {} heads over {}", models.heads.size(), files.features.string()));
+      std::vector<io::DistanceHead> heads;
+      for (const auto& h : models.heads) heads.push_back(io::load_distance_head(h));
+      io::HeadRunOptions h;
+      h.threads = models.threads > 0 ? static_cast<unsigned>(models.threads) : 0u;
+      h.progress = o.progress;
+      const auto report = io::run_heads(heads, {files.features}, files.heads_dir, h);
+      st.note = fmt::format("{} rows", report.rows);
+      if (ridge) {
+        say(o, "heads: ridge heading " + models.heading_model.string());
+        const auto m = heading::RidgeHeadingModel::from_json(io::read_json_file(models.heading_model),
+                                                             models.heading_model.string());
+        // Failed rows keep their place (training means), so the files stay aligned.
+        io::predict_ridge_headings(m, files.features, files.heading, io::NonFinite::mean, 0, o.progress);
+      }
+      st.ran = true;
+    }
+    st.seconds = seconds_since(t0);
+  }
+
+  // 3. Calibration, refused while the table holds failed pairs (unless allowed).
+  if (o.stages.calibrate) {
+    StageReport& st = stage(summary, "calibrate");
+    const auto t0 = Clock::now();
+    require_input(files.features, "run the extract stage first (or rasr-merge the extraction shards into it)");
+    require_input(files.heading, ridge ? "run the heads stage first"
+                                       : "the extract stage writes it (or rasr-merge its shards into it)");
+    for (const auto& h : head_csvs) require_input(h, "run the heads stage first");
+    std::size_t rows = 0;
+    const auto invalid = invalid_rows_of(files.features, rows);
+    summary.rows = rows;
+    summary.invalid_rows = invalid.size();
+    summary.invalid.assign(invalid.begin(), invalid.begin() + std::min(invalid.size(), kInvalidShown));
+    std::error_code ec;
+    if (invalid.empty()) fs::remove(files.invalid_rows, ec);
+    else write_invalid_rows(files.invalid_rows, invalid);
+    for (std::size_t i = 0; i < invalid.size() && i < kInvalidShown; ++i) {
+      say(o, fmt::format("invalid row: manifest_index {} ({}): {}", invalid[i].manifest_index, invalid[i].json_rel_path,
+                         invalid[i].failure_reason));
+    }
+    if (!invalid.empty() && !o.allow_invalid) {
+      st.note = fmt::format("refused: {} invalid rows", invalid.size());
+      write_summary();
+      throw InputError(fmt::format(
+          "{} of {} pairs failed (first: manifest_index {}, {}: {}); all are listed in {}. A submission with "
+          "guesses from zero features for them is worse than none: fix their images and extract again, or pass "
+          "--allow-invalid to package them anyway",
+          invalid.size(), rows, invalid.front().manifest_index, invalid.front().json_rel_path,
+          invalid.front().failure_reason, files.invalid_rows.string()));
+    }
+    std::vector<fs::path> inputs = head_csvs;
+    inputs.insert(inputs.end(), {files.heading, models.calibration, models.heading_transform});
+    if (up_to_date({files.result_txt, files.result_zip}, inputs)) {
+      st.note = "complete, skipped";
+      say(o, files.result_zip.string() + " is up to date, skipped");
+      summary.self_pairs = previous.value("self_pairs", std::size_t{0});  // of the run that wrote it
+    } else {
+      say(o, "calibrate: " + files.result_zip.string());
+      io::CalibrateFilesOptions c;
+      c.head_csvs = head_csvs;
+      c.heading_csv = files.heading;
+      c.out_dir = o.out;
+      c.expected_rows = rows;
+      c.expected_self_pairs = o.expected_self_pairs;
+      c.progress = o.progress;
+      const auto report = io::calibrate_files(*calibration, c);
+      summary.self_pairs = report.self_pairs;
+      st.ran = true;
+      st.note = fmt::format("{} rows, {} self-pairs{}", report.rows, report.self_pairs,
+                            invalid.empty() ? "" : fmt::format(", {} invalid rows packaged (--allow-invalid)",
+                                                               invalid.size()));
+    }
+    st.seconds = seconds_since(t0);
+    if (!invalid.empty()) say(o, fmt::format("warning: {} invalid rows were packaged (--allow-invalid)", invalid.size()));
+  }
+  write_summary();
+  return summary;
+}
+
+}  // namespace rasr::pipeline

@@ -4,7 +4,9 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <system_error>
@@ -77,6 +79,48 @@ std::vector<InvalidRow> invalid_rows_of(const fs::path& features, std::size_t& r
     out.push_back(std::move(r));
   }
   return out;
+}
+
+// Rows of a heading CSV without a finite heading_pred (a failed pair, or a geometric fit that
+// found no rotation), as InvalidRows.
+std::vector<InvalidRow> rows_without_heading(const fs::path& heading) {
+  io::CsvReader csv(heading);
+  const std::size_t index = csv.require_column("manifest_index"), value = csv.require_column("heading_pred");
+  const auto rel = csv.column("json_rel_path");
+  std::vector<InvalidRow> out;
+  while (csv.next()) {
+    double phi = 0;
+    if (io::try_parse_double(csv.field(value), phi) && std::isfinite(phi)) continue;
+    InvalidRow r;
+    r.manifest_index = static_cast<std::size_t>(io::parse_int(csv.field(index), csv.where(index)));
+    if (rel) r.json_rel_path = std::string(csv.field(*rel));
+    r.failure_reason = "heading:no finite heading estimate (\"" + std::string(csv.field(value)) + "\")";
+    out.push_back(std::move(r));
+  }
+  return out;
+}
+
+// A copy of a heading CSV in which a heading_pred that is not finite becomes 0 (what a submission
+// must hold for a pair without an estimate; only with --allow-invalid).
+void write_packaged_heading(const fs::path& heading, const fs::path& out) {
+  io::CsvReader csv(heading);
+  const std::size_t value = csv.require_column("heading_pred");
+  io::AtomicFile file(out);
+  auto line_of = [](const std::vector<std::string>& fields) {
+    std::string line;
+    for (std::size_t i = 0; i < fields.size(); ++i) line += (i ? "," : "") + io::csv_field(fields[i]);
+    return line + "\r\n";
+  };
+  file.write(line_of(csv.header()));
+  std::vector<std::string> fields;
+  while (csv.next()) {
+    fields.assign(csv.fields(), std::string());
+    for (std::size_t i = 0; i < fields.size(); ++i) fields[i] = std::string(csv.field(i));
+    double phi = 0;
+    if (!io::try_parse_double(fields[value], phi) || !std::isfinite(phi)) fields[value] = "0.000000";
+    file.write(line_of(fields));
+  }
+  file.commit();
 }
 
 void write_invalid_rows(const fs::path& path, const std::vector<InvalidRow>& rows) {
@@ -319,7 +363,16 @@ SplitJobSummary run_split_job(const SplitJobOptions& o, const backbone::Mast3r* 
                                        : "the extract stage writes it (or rasr-merge its shards into it)");
     for (const auto& h : head_csvs) require_input(h, "run the heads stage first");
     std::size_t rows = 0;
-    const auto invalid = invalid_rows_of(files.features, rows);
+    auto invalid = invalid_rows_of(files.features, rows);
+    // Valid rows can still lack a heading; they cannot be packaged as they are either.
+    const auto no_heading = rows_without_heading(files.heading);
+    for (const auto& r : no_heading) {
+      const bool listed = std::any_of(invalid.begin(), invalid.end(),
+                                      [&](const InvalidRow& i) { return i.manifest_index == r.manifest_index; });
+      if (!listed) invalid.push_back(r);
+    }
+    std::sort(invalid.begin(), invalid.end(),
+              [](const InvalidRow& a, const InvalidRow& b) { return a.manifest_index < b.manifest_index; });
     summary.rows = rows;
     summary.invalid_rows = invalid.size();
     summary.invalid.assign(invalid.begin(), invalid.begin() + std::min(invalid.size(), kInvalidShown));
@@ -351,6 +404,11 @@ SplitJobSummary run_split_job(const SplitJobOptions& o, const backbone::Mast3r* 
       io::CalibrateFilesOptions c;
       c.head_csvs = head_csvs;
       c.heading_csv = files.heading;
+      if (!no_heading.empty()) {
+        // Pairs without a heading estimate are packaged with phi = 0 (--allow-invalid).
+        c.heading_csv = o.out / "heading_packaged.csv";
+        write_packaged_heading(files.heading, c.heading_csv);
+      }
       c.out_dir = o.out;
       c.expected_rows = rows;
       c.expected_self_pairs = o.expected_self_pairs;

@@ -20,7 +20,9 @@
 //   calibrate  rasr::io::calibrate_files: distance_col.csv, heading_col.csv, result.txt,
 //              result.zip. Refused while features.csv holds invalid rows (failed pairs: they
 //              would be packaged as guesses from zero features) unless allow_invalid is set;
-//              the rows are listed in invalid_rows.csv either way.
+//              the rows are listed in invalid_rows.csv either way. Rows without a finite
+//              heading estimate count as invalid too; when allowed they are packaged with
+//              phi = 0 (through heading_packaged.csv, a copy with those cells set to 0).
 // Every run writes summary.json (rows, self-pairs, invalid rows, seconds per stage).
 //
 // Models are found as rasr::Navigator finds them (rasr::resolve_navigator_config): the

@@ -132,7 +132,27 @@ void write_invalid_rows(const fs::path& path, const std::vector<InvalidRow>& row
 }
 
 nlohmann::json stage_json(const StageReport& s) {
-  return {{"selected", s.selected}, {"ran", s.ran}, {"seconds", s.seconds}, {"note", s.note}};
+  return {{"selected", s.selected}, {"ran", s.ran},           {"seconds", s.seconds},
+          {"note", s.note},         {"settings", s.settings}};
+}
+
+// The settings an earlier run recorded for `stage`; empty when none.
+std::vector<std::string> previous_settings(const nlohmann::json& previous, const std::string& stage) {
+  const auto st = previous.find("stages");
+  if (st == previous.end() || !st->is_object() || !st->contains(stage)) return {};
+  const auto& s = (*st)[stage];
+  if (!s.contains("settings") || !s["settings"].is_array()) return {};
+  std::vector<std::string> out;
+  for (const auto& v : s["settings"]) {
+    if (v.is_string()) out.push_back(v.get<std::string>());
+  }
+  return out;
+}
+
+std::string absolute_text(const fs::path& p) {
+  std::error_code ec;
+  const fs::path a = fs::absolute(p, ec);
+  return (ec ? p : a).lexically_normal().string();
 }
 
 StageReport& stage(SplitJobSummary& s, const std::string& name) {
@@ -257,6 +277,9 @@ SplitJobSummary run_split_job(const SplitJobOptions& o, const backbone::Mast3r* 
     if (!previous.is_object()) previous = nlohmann::json::object();
   }
   summary.total_pairs = previous.value("total_pairs", std::size_t{0});
+  for (auto& st : summary.stages) {
+    if (!st.selected) st.settings = previous_settings(previous, st.name);  // kept for later runs
+  }
   auto write_summary = [&] {
     summary.seconds = seconds_since(job_start);
     io::write_file_atomically(summary_path, summary.to_json());
@@ -288,6 +311,23 @@ SplitJobSummary run_split_job(const SplitJobOptions& o, const backbone::Mast3r* 
     e.progress_label = "rasr-pairuav extract";
     std::vector<fs::path> outputs = {e.out};
     if (e.heading_out) outputs.push_back(*e.heading_out);
+    st.settings = {"pairs=" + (o.manifest ? absolute_text(*o.manifest) : absolute_text(o.data_root) + " split " + o.split),
+                   "backbone=" + (model ? std::string("(in memory)") : absolute_text(models.backbone)),
+                   "image_size=" + std::to_string(models.image_size), "heading=" + summary.heading,
+                   fmt::format("shard={}/{}", o.shard_id, o.num_shards)};
+    const auto before = previous_settings(previous, "extract");
+    if (!before.empty() && before != st.settings) {
+      std::string diff;
+      for (std::size_t i = 0; i < st.settings.size(); ++i) {
+        if (i >= before.size() || before[i] != st.settings[i]) {
+          diff = fmt::format("{} before, {} now", i < before.size() ? before[i] : "(none)", st.settings[i]);
+          break;
+        }
+      }
+      throw ConfigError(fmt::format("{} holds an extraction made with other settings ({}): use another --out, or "
+                                    "remove its features and heading files to start again",
+                                    o.out.string(), diff));
+    }
     if (up_to_date(outputs, {})) {
       st.note = "complete, skipped";
       say(o, "extract: " + e.out.string() + " is complete, skipped");
@@ -330,7 +370,9 @@ SplitJobSummary run_split_job(const SplitJobOptions& o, const backbone::Mast3r* 
     std::vector<fs::path> inputs = models.heads;
     inputs.push_back(files.features);
     if (ridge) inputs.push_back(models.heading_model);
-    if (up_to_date(outputs, inputs)) {
+    for (const auto& h : models.heads) st.settings.push_back("head=" + absolute_text(h));
+    st.settings.push_back("heading=" + summary.heading);
+    if (previous_settings(previous, "heads") == st.settings && up_to_date(outputs, inputs)) {
       st.note = "complete, skipped";
       say(o, "heads: " + files.heads_dir.string() + " is up to date, skipped");
     } else {
@@ -395,7 +437,10 @@ SplitJobSummary run_split_job(const SplitJobOptions& o, const backbone::Mast3r* 
     }
     std::vector<fs::path> inputs = head_csvs;
     inputs.insert(inputs.end(), {files.heading, models.calibration, models.heading_transform});
-    if (up_to_date({files.result_txt, files.result_zip}, inputs)) {
+    st.settings = {"calibration=" + absolute_text(models.calibration),
+                   "heading_transform=" + absolute_text(models.heading_transform),
+                   "allow_invalid=" + std::string(o.allow_invalid ? "yes" : "no")};
+    if (previous_settings(previous, "calibrate") == st.settings && up_to_date({files.result_txt, files.result_zip}, inputs)) {
       st.note = "complete, skipped";
       say(o, files.result_zip.string() + " is up to date, skipped");
       summary.self_pairs = previous.value("self_pairs", std::size_t{0});  // of the run that wrote it

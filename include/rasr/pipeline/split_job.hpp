@@ -84,6 +84,9 @@ struct StageReport {
   bool selected = false;
   double seconds = 0;
   std::string note;      // e.g. "complete, skipped" or "2 of 30 rows resumed"
+  // What the stage's outputs were made from (models, sizes, data). A rerun with other settings
+  // redoes heads and calibrate, and refuses to continue an extraction made with others.
+  std::vector<std::string> settings;
 };
 
 struct InvalidRow {

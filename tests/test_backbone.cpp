@@ -145,7 +145,17 @@ TEST_CASE("backbone: the symmetric forward reproduces the reference outputs") {
   }
 }
 
-TEST_CASE("backbone: swapping the images swaps the two directions") {
+// Batch k (of a batch-2 array) as its own batch-1 array.
+Array<float> batch(const Array<float>& x, int k) {
+  Array<float> out;
+  out.shape = x.shape;
+  out.shape[0] = 1;
+  const std::size_t n = x.data.size() / 2;
+  out.data.assign(x.data.begin() + k * n, x.data.begin() + (k + 1) * n);
+  return out;
+}
+
+TEST_CASE("backbone: swapping the images swaps the two directions, bit for bit") {
   rasr::backbone::set_threads(2);
   const Mast3r model = Mast3r::load(kData);
   const Array<float> a = rasr::io::read_npy_float(kData / "image_a.input.npy");
@@ -156,14 +166,62 @@ TEST_CASE("backbone: swapping the images swaps the two directions") {
     INFO(named_ab[k].first);
     const Array<float>& x = *named_ab[k].second;
     const Array<float>& y = *named_ba[k].second;
-    const std::size_t half = x.data.size() / 2;
-    double worst = 0;
-    for (std::size_t i = 0; i < half; ++i) {
-      worst = std::max(worst, std::abs(double(x.data[i]) - y.data[half + i]));
-      worst = std::max(worst, std::abs(double(x.data[half + i]) - y.data[i]));
-    }
-    CHECK(worst <= 1e-5);
+    REQUIRE(x.shape == y.shape);
+    CHECK(batch(x, 0).data == batch(y, 1).data);
+    CHECK(batch(x, 1).data == batch(y, 0).data);
   }
+}
+
+TEST_CASE("backbone: the pair forward is its batch-1 pieces, bit for bit, however they are reused") {
+  rasr::backbone::set_threads(2);
+  const Mast3r model = Mast3r::load(kData);
+  const Array<float> a = rasr::io::read_npy_float(kData / "image_a.input.npy");
+  const Array<float> b = rasr::io::read_npy_float(kData / "image_b.input.npy");
+  // Encode in another order and decode an unrelated direction in between, as a cache would.
+  const rasr::backbone::EncodedImage eb = model.encode(b);
+  const rasr::backbone::DirectionOutputs bb = model.decode(eb, eb);
+  const rasr::backbone::EncodedImage ea = model.encode(a);
+  CHECK(ea.height() == 96);
+  CHECK(ea.width() == 128);
+  CHECK(ea.bytes() == 6 * 8 * (32 + 16) * sizeof(float));  // 48 tokens of 32 + 16 channels
+  const rasr::backbone::DirectionOutputs ba = model.decode(eb, ea), ab = model.decode(ea, eb);
+  const PairOutputs pieces = PairOutputs::from_directions(ab, ba);
+  const PairOutputs whole = model.forward_pair(a, b);
+  const auto named_whole = whole.named(), named_pieces = pieces.named();
+  for (std::size_t k = 0; k < named_whole.size(); ++k) {
+    INFO(named_whole[k].first);
+    CHECK(named_whole[k].second->shape == named_pieces[k].second->shape);
+    CHECK(named_whole[k].second->data == named_pieces[k].second->data);
+  }
+  require_matches_reference(pieces);
+  // A self-pair's two directions are the same direction.
+  const PairOutputs self = model.forward_pair(b, b);
+  CHECK(batch(self.pred1_pts3d, 0).data == bb.pts3d.data);
+  CHECK(batch(self.pred1_pts3d, 1).data == bb.pts3d.data);
+  CHECK(batch(self.pred2_desc, 1).data == bb.desc2.data);
+
+  // Skipping the local features leaves the point maps and confidences bit-identical.
+  const rasr::backbone::DirectionOutputs quick = model.decode(ea, eb, rasr::backbone::LocalFeatures::skip);
+  CHECK(quick.pts3d.data == ab.pts3d.data);
+  CHECK(quick.conf.data == ab.conf.data);
+  CHECK(quick.pts3d_in_other_view.data == ab.pts3d_in_other_view.data);
+  CHECK(quick.conf2.data == ab.conf2.data);
+  CHECK(quick.pts3d.shape == std::vector<std::int64_t>{1, 96, 128, 3});
+  CHECK(quick.desc.empty());
+  CHECK(quick.desc_conf2.empty());
+  const PairOutputs no_desc = PairOutputs::from_directions(quick, quick);
+  CHECK(no_desc.pred1_desc.empty());
+  CHECK(no_desc.pred2_conf.shape == std::vector<std::int64_t>{2, 96, 128});
+  CHECK_THROWS_AS(PairOutputs::from_directions(ab, quick), rasr::InvalidArgument);
+
+  // Unusable pieces are rejected.
+  CHECK_THROWS_WITH(model.decode(rasr::backbone::EncodedImage(), ea), Catch::Contains("empty"));
+  const rasr::backbone::EncodedImage small = model.encode(Array<float>({1, 3, 64, 128}));
+  CHECK_THROWS_WITH(model.decode(ea, small), Catch::Contains("96x128") && Catch::Contains("64x128"));
+  const Mast3r other = Mast3r::load(kData / "model.pth");
+  CHECK_THROWS_WITH(other.decode(ea, eb), Catch::Contains("another model"));
+  CHECK_THROWS_WITH(model.encode(Array<float>({1, 3, 90, 128})), Catch::Contains("Mast3r::encode") &&
+                                                                     Catch::Contains("multiples"));
 }
 
 TEST_CASE("backbone: a missing or misshaped tensor is an error naming it") {

@@ -6,6 +6,13 @@
 //   rasr::backbone::PairOutputs out = model.forward_pair(image_a, image_b);  // (1,3,H,W) each
 //   out.pred1_pts3d  // (2,H,W,3): batch 0 is direction a->b, batch 1 is b->a
 //
+// The same computation in reusable pieces, for a split where images recur across pairs:
+//   rasr::backbone::EncodedImage ea = model.encode(image_a), eb = model.encode(image_b);
+//   rasr::backbone::DirectionOutputs ab = model.decode(ea, eb), ba = model.decode(eb, ea);
+//   PairOutputs::from_directions(ab, ba)  // bit-identical to forward_pair(image_a, image_b)
+// The canonical computation is batch-1 encoder calls and batch-1 decoder + head calls per
+// direction, so an image or a direction gives the same bits whether computed alone or reused.
+//
 // Inputs are preprocessed images, (x/255 - 0.5)/0.5 in RGB, H and W multiples of the patch size.
 //
 // Process-wide effects, on the first model created: LibTorch (and OpenBLAS) use all cores unless
@@ -59,6 +66,33 @@ struct Mast3rConfig {
   std::string summary() const;
 };
 
+// Direction x->y of the symmetric forward: view1 = x through decoder 1 and head 1, view2 = y
+// through decoder 2 and head 2. Shapes (1,H,W[,C]).
+struct DirectionOutputs {
+  Array<float> pts3d, conf, desc, desc_conf;                   // head 1: x in its own frame
+  Array<float> pts3d_in_other_view, conf2, desc2, desc_conf2;  // head 2: y in x's frame
+};
+
+// skip: the local-feature MLP is not run and the desc/desc_conf arrays stay empty (pts3d and conf
+// are bit-identical to compute; the geometric heading needs only those).
+enum class LocalFeatures { compute, skip };
+
+// Encoder output of one image at one working size (tokens after enc_norm, and their
+// decoder_embed projection). Immutable and cheap to copy: copies share the tensors.
+class EncodedImage {
+ public:
+  EncodedImage();
+  bool empty() const noexcept;
+  int height() const noexcept;  // of the input image, pixels
+  int width() const noexcept;
+  std::size_t bytes() const noexcept;  // memory held by the tensors
+
+ private:
+  friend class Mast3r;
+  struct Impl;
+  std::shared_ptr<const Impl> impl_;
+};
+
 // Outputs of the symmetrised batch view1 = [a, b], view2 = [b, a]: batch 0 is direction a->b,
 // batch 1 is b->a. Shapes: pts3d (2,H,W,3), conf and desc_conf (2,H,W), desc (2,H,W,D).
 struct PairOutputs {
@@ -67,6 +101,9 @@ struct PairOutputs {
 
   // (fixture name, array) for each output, in a fixed order.
   std::vector<std::pair<std::string, const Array<float>*>> named() const;
+
+  // Batch 0 = ab, batch 1 = ba (both of one shape). Throws rasr::InvalidArgument when they differ.
+  static PairOutputs from_directions(const DirectionOutputs& ab, const DirectionOutputs& ba);
 };
 
 class Mast3r {
@@ -90,10 +127,17 @@ class Mast3r {
   // Where the weights came from (path), for messages.
   const std::string& source() const noexcept;
 
-  // Symmetric pair inference: each image is encoded once, both directions are decoded in one
-  // batch. Images are (1,3,H,W) or (3,H,W), of the same size. No autograd.
-  // Throws rasr::InvalidArgument for unusable shapes.
+  // Symmetric pair inference: from_directions(decode(encode(a), encode(b)),
+  // decode(encode(b), encode(a))), each image encoded once. Images are (1,3,H,W) or (3,H,W), of
+  // the same size. No autograd. Throws rasr::InvalidArgument for unusable shapes.
   PairOutputs forward_pair(const Array<float>& image_a, const Array<float>& image_b) const;
+
+  // The encoder on one image, (1,3,H,W) or (3,H,W). Throws rasr::InvalidArgument for bad shapes.
+  EncodedImage encode(const Array<float>& image) const;
+  // Direction x->y (decoders and heads, batch 1). Throws rasr::InvalidArgument when x and y are
+  // empty, of different sizes, or were encoded by another model.
+  DirectionOutputs decode(const EncodedImage& x, const EncodedImage& y,
+                          LocalFeatures local = LocalFeatures::compute) const;
 
  private:
   struct Impl;

@@ -1,6 +1,6 @@
 // The MASt3R network on ATen (the only LibTorch translation unit of rasr::backbone): weights,
 // encoder with 2D RoPE, the two cross-attending decoders, DPT and local-feature heads, and the
-// symmetric pair forward.
+// symmetric pair forward as batch-1 encoder and per-direction decoder calls.
 #include <ATen/ATen.h>
 #include <ATen/CPUGeneratorImpl.h>
 #include <ATen/Parallel.h>
@@ -14,6 +14,7 @@
 #include <cstring>
 #include <mutex>
 #include <thread>
+#include <tuple>
 
 #include <fmt/format.h>
 
@@ -395,18 +396,18 @@ Array<float> to_array(const Tensor& t) {
   return out;
 }
 
-Tensor from_image(const Array<float>& image, const char* which, int patch) {
+// `what` names the image in messages, e.g. "Mast3r::forward_pair: image a".
+Tensor from_image(const Array<float>& image, const std::string& what, int patch) {
   std::vector<std::int64_t> shape = image.shape;
   if (shape.size() == 3) shape.insert(shape.begin(), 1);
   if (shape.size() != 4 || shape[0] != 1 || shape[1] != 3)
-    throw InvalidArgument(fmt::format("Mast3r::forward_pair: image {} has shape {}, expected (1, 3, H, W)", which,
-                                      image.shape_string()));
+    throw InvalidArgument(fmt::format("{} has shape {}, expected (1, 3, H, W)", what, image.shape_string()));
   if (shape[2] % patch || shape[3] % patch || shape[2] == 0 || shape[3] == 0)
-    throw InvalidArgument(fmt::format("Mast3r::forward_pair: image {} is {}x{}, H and W must be positive "
-                                      "multiples of the patch size {}", which, shape[2], shape[3], patch));
+    throw InvalidArgument(fmt::format("{} is {}x{}, H and W must be positive multiples of the patch size {}", what,
+                                      shape[2], shape[3], patch));
   if (image.data.size() != static_cast<std::size_t>(Array<float>::element_count(shape)))
-    throw InvalidArgument(fmt::format("Mast3r::forward_pair: image {} holds {} values for shape {}", which,
-                                      image.data.size(), image.shape_string()));
+    throw InvalidArgument(fmt::format("{} holds {} values for shape {}", what, image.data.size(),
+                                      image.shape_string()));
   return at::from_blob(const_cast<float*>(image.data.data()), shape, at::kFloat);
 }
 
@@ -476,40 +477,47 @@ struct Mast3r::Impl {
   }
 
   // One head on one decoder's outputs: pts3d, conf, desc, desc_conf as (B, H, W[, C]).
+  // Without `local_features` desc and desc_conf are left undefined.
   std::array<Tensor, 4> run_head(const Head& head, const std::array<Tensor, 4>& tokens, std::int64_t nh,
-                                 std::int64_t nw) const {
+                                 std::int64_t nw, bool local_features) const {
     const Mast3rConfig& c = config;
     const std::int64_t b = tokens[0].size(0), ps = c.patch_size;
     const Tensor fmap = head.dpt(tokens, nh, nw).permute({0, 2, 3, 1});  // (B, H, W, 4)
+    Tensor pts3d = dense_depth(fmap.narrow(-1, 0, 3), c.depth_mode);
+    Tensor conf = dense_conf(fmap.select(-1, 3), c.conf_mode);
+    if (!local_features) return {pts3d, conf, {}, {}};
     const std::int64_t channels = c.local_feat_dim + (c.two_confs ? 1 : 0);
     // Local features: the MLP's per-patch outputs pixel-shuffled into (B, H, W, C).
     Tensor local = head.local(at::cat({tokens[0], tokens[3]}, -1))
                        .view({b, nh, nw, channels, ps, ps})
                        .permute({0, 1, 4, 2, 5, 3})
                        .reshape({b, nh * ps, nw * ps, channels});
-    Tensor pts3d = dense_depth(fmap.narrow(-1, 0, 3), c.depth_mode);
-    Tensor conf = dense_conf(fmap.select(-1, 3), c.conf_mode);
     Tensor desc = local.narrow(-1, 0, c.local_feat_dim);
     desc = desc / desc.norm(2, {-1}, true);
     Tensor desc_conf = c.two_confs ? dense_conf(local.select(-1, c.local_feat_dim), c.desc_conf_mode) : conf.clone();
     return {pts3d, conf, desc, desc_conf};
   }
 
-  PairOutputs forward(const Tensor& image_a, const Tensor& image_b) const {
+  // The per-image part of the forward, batch 1: tokens after enc_norm and their decoder_embed.
+  std::pair<Tensor, Tensor> encode_one(const Tensor& image) const {
     const Mast3rConfig& c = config;
-    const std::int64_t nh = image_a.size(2) / c.patch_size, nw = image_a.size(3) / c.patch_size;
+    const std::int64_t nh = image.size(2) / c.patch_size, nw = image.size(3) / c.patch_size;
     const Rope enc_rope(nh, nw, c.enc_embed_dim / c.enc_num_heads, c.rope_freq);
+    Tensor enc = encode(image, enc_rope);
+    Tensor embedded = decoder_embed(enc);
+    return {std::move(enc), std::move(embedded)};
+  }
+
+  // Direction x->y, batch 1: x through decoder 1 and head 1, y through decoder 2 and head 2,
+  // each decoder layer cross-attending to the other's previous layer.
+  DirectionOutputs decode_direction(const Tensor& enc_x, const Tensor& emb_x, const Tensor& enc_y,
+                                    const Tensor& emb_y, std::int64_t nh, std::int64_t nw,
+                                    LocalFeatures local) const {
+    const Mast3rConfig& c = config;
     const Rope dec_rope(nh, nw, c.dec_embed_dim / c.dec_num_heads, c.rope_freq);
-
-    // Each image is encoded once; view1 = [a, b] and view2 = [b, a] share the results.
-    const Tensor enc1 = encode(at::cat({image_a, image_b}, 0), enc_rope);
-    const Tensor swap = at::tensor(std::vector<std::int64_t>{1, 0}, at::kLong);
-    const Tensor enc2 = enc1.index_select(0, swap);
-    Tensor f1 = decoder_embed(enc1);
-    Tensor f2 = f1.index_select(0, swap);
-
+    Tensor f1 = emb_x, f2 = emb_y;
     const auto hooks = c.dpt_hooks();
-    std::array<Tensor, 4> tokens1{enc1, {}, {}, {}}, tokens2{enc2, {}, {}, {}};
+    std::array<Tensor, 4> tokens1{enc_x, {}, {}, {}}, tokens2{enc_y, {}, {}, {}};
     for (int layer = 1; layer <= c.dec_depth; ++layer) {
       Tensor next1 = decoder1[layer - 1](f1, f2, dec_rope);
       Tensor next2 = decoder2[layer - 1](f2, f1, dec_rope);
@@ -527,20 +535,23 @@ struct Mast3r::Impl {
     }
     for (int h = 1; h < 4; ++h)
       if (hooks[h] == 0) {  // only for dec_depth < 2
-        tokens1[h] = enc1;
-        tokens2[h] = enc2;
+        tokens1[h] = enc_x;
+        tokens2[h] = enc_y;
       }
-    const auto r1 = run_head(head1, tokens1, nh, nw);
-    const auto r2 = run_head(head2, tokens2, nh, nw);
-    PairOutputs out;
-    out.pred1_pts3d = to_array(r1[0]);
-    out.pred1_conf = to_array(r1[1]);
-    out.pred1_desc = to_array(r1[2]);
-    out.pred1_desc_conf = to_array(r1[3]);
-    out.pred2_pts3d_in_other_view = to_array(r2[0]);
-    out.pred2_conf = to_array(r2[1]);
-    out.pred2_desc = to_array(r2[2]);
-    out.pred2_desc_conf = to_array(r2[3]);
+    const bool with_local = local == LocalFeatures::compute;
+    const auto r1 = run_head(head1, tokens1, nh, nw, with_local);
+    const auto r2 = run_head(head2, tokens2, nh, nw, with_local);
+    DirectionOutputs out;
+    out.pts3d = to_array(r1[0]);
+    out.conf = to_array(r1[1]);
+    out.pts3d_in_other_view = to_array(r2[0]);
+    out.conf2 = to_array(r2[1]);
+    if (with_local) {
+      out.desc = to_array(r1[2]);
+      out.desc_conf = to_array(r1[3]);
+      out.desc2 = to_array(r2[2]);
+      out.desc_conf2 = to_array(r2[3]);
+    }
     return out;
   }
 };
@@ -576,14 +587,58 @@ Mast3r Mast3r::random(const Mast3rConfig& config, std::uint64_t seed) {
 const Mast3rConfig& Mast3r::config() const noexcept { return impl_->config; }
 const std::string& Mast3r::source() const noexcept { return impl_->source; }
 
-PairOutputs Mast3r::forward_pair(const Array<float>& image_a, const Array<float>& image_b) const {
+struct EncodedImage::Impl {
+  const void* model = nullptr;  // the Mast3r::Impl that encoded it
+  Tensor tokens, embedded;      // (1, N, enc_dim) after enc_norm; decoder_embed of it (1, N, dec_dim)
+  int height = 0, width = 0;
+};
+
+EncodedImage::EncodedImage() = default;
+bool EncodedImage::empty() const noexcept { return !impl_; }
+int EncodedImage::height() const noexcept { return impl_ ? impl_->height : 0; }
+int EncodedImage::width() const noexcept { return impl_ ? impl_->width : 0; }
+std::size_t EncodedImage::bytes() const noexcept {
+  if (!impl_) return 0;
+  return static_cast<std::size_t>(impl_->tokens.nbytes() + impl_->embedded.nbytes());
+}
+
+EncodedImage Mast3r::encode(const Array<float>& image) const {
+  c10::InferenceMode guard;
+  const Tensor input = from_image(image, "Mast3r::encode: image", impl_->config.patch_size);
+  auto impl = std::make_shared<EncodedImage::Impl>();
+  impl->model = impl_.get();
+  std::tie(impl->tokens, impl->embedded) = impl_->encode_one(input);
+  impl->height = static_cast<int>(input.size(2));
+  impl->width = static_cast<int>(input.size(3));
+  EncodedImage out;
+  out.impl_ = std::move(impl);
+  return out;
+}
+
+DirectionOutputs Mast3r::decode(const EncodedImage& x, const EncodedImage& y, LocalFeatures local) const {
+  if (x.empty() || y.empty()) throw InvalidArgument("Mast3r::decode: an encoded image is empty");
+  if (x.impl_->model != impl_.get() || y.impl_->model != impl_.get())
+    throw InvalidArgument("Mast3r::decode: an image was encoded by another model");
+  if (x.height() != y.height() || x.width() != y.width())
+    throw InvalidArgument(fmt::format("Mast3r::decode: images {}x{} and {}x{} differ in size; the decoders need "
+                                      "equal sizes", x.height(), x.width(), y.height(), y.width()));
   c10::InferenceMode guard;
   const int ps = impl_->config.patch_size;
-  const Tensor a = from_image(image_a, "a", ps), b = from_image(image_b, "b", ps);
-  if (a.sizes() != b.sizes())
-    throw InvalidArgument(fmt::format("Mast3r::forward_pair: images a {} and b {} differ in size; the symmetric "
-                                      "batch needs equal sizes", image_a.shape_string(), image_b.shape_string()));
-  return impl_->forward(a, b);
+  return impl_->decode_direction(x.impl_->tokens, x.impl_->embedded, y.impl_->tokens, y.impl_->embedded,
+                                 x.height() / ps, x.width() / ps, local);
+}
+
+PairOutputs Mast3r::forward_pair(const Array<float>& image_a, const Array<float>& image_b) const {
+  {
+    const int ps = impl_->config.patch_size;
+    const Tensor a = from_image(image_a, "Mast3r::forward_pair: image a", ps),
+                 b = from_image(image_b, "Mast3r::forward_pair: image b", ps);
+    if (a.sizes() != b.sizes())
+      throw InvalidArgument(fmt::format("Mast3r::forward_pair: images a {} and b {} differ in size; the symmetric "
+                                        "batch needs equal sizes", image_a.shape_string(), image_b.shape_string()));
+  }
+  const EncodedImage a = encode(image_a), b = encode(image_b);
+  return PairOutputs::from_directions(decode(a, b), decode(b, a));
 }
 
 void set_threads(int n) {

@@ -494,4 +494,39 @@ std::vector<std::pair<std::string, const Array<float>*>> PairOutputs::named() co
           {"pred2_desc_conf", &pred2_desc_conf}};
 }
 
+namespace {
+
+// Stacks two batch-1 arrays of one shape into a batch of 2.
+Array<float> stack_batches(const Array<float>& first, const Array<float>& second, const char* name) {
+  if (first.shape != second.shape || first.shape.empty() || first.shape[0] != 1)
+    throw InvalidArgument(fmt::format("PairOutputs::from_directions: {} has shapes {} and {}, expected one "
+                                      "batch-1 shape", name, first.shape_string(), second.shape_string()));
+  Array<float> out;
+  out.shape = first.shape;
+  out.shape[0] = 2;
+  out.data.reserve(first.data.size() + second.data.size());
+  out.data.insert(out.data.end(), first.data.begin(), first.data.end());
+  out.data.insert(out.data.end(), second.data.begin(), second.data.end());
+  return out;
+}
+
+}  // namespace
+
+PairOutputs PairOutputs::from_directions(const DirectionOutputs& ab, const DirectionOutputs& ba) {
+  PairOutputs out;
+  out.pred1_pts3d = stack_batches(ab.pts3d, ba.pts3d, "pts3d");
+  out.pred1_conf = stack_batches(ab.conf, ba.conf, "conf");
+  out.pred2_pts3d_in_other_view = stack_batches(ab.pts3d_in_other_view, ba.pts3d_in_other_view,
+                                                "pts3d_in_other_view");
+  out.pred2_conf = stack_batches(ab.conf2, ba.conf2, "conf2");
+  // Directions decoded with LocalFeatures::skip carry no descriptors; neither does the pair.
+  if (!ab.desc.empty() || !ba.desc.empty()) {
+    out.pred1_desc = stack_batches(ab.desc, ba.desc, "desc");
+    out.pred1_desc_conf = stack_batches(ab.desc_conf, ba.desc_conf, "desc_conf");
+    out.pred2_desc = stack_batches(ab.desc2, ba.desc2, "desc2");
+    out.pred2_desc_conf = stack_batches(ab.desc_conf2, ba.desc_conf2, "desc_conf2");
+  }
+  return out;
+}
+
 }  // namespace rasr::backbone

@@ -231,12 +231,13 @@ TEST_CASE("rasr-extract resumes a killed run and splits work into shards", "[e2e
   CHECK(read(resumed).substr(0, cut) == text.substr(0, cut));  // earlier rows untouched
   CHECK_THAT(read(work / "resume.log"), Catch::Contains("3 to do"));
 
-  // Two shards cover the table, in order, without overlap.
+  // Two shards of whole scenes (s01: rows 0..3, s02: rows 4..6) cover the table, in order,
+  // without overlap.
   REQUIRE(run(extract_cmd(d, work / "s0.csv", "--num-shards 2 --shard-id 0"), work / "s0.log") == 0);
   REQUIRE(run(extract_cmd(d, work / "s1.csv", "--num-shards 2 --shard-id 1"), work / "s1.log") == 0);
   std::vector<std::string> joined = lines_without_timing(work / "s0.csv");
   const std::vector<std::string> second = lines_without_timing(work / "s1.csv");
-  CHECK(joined.size() == 4);  // header + rows 0..2
+  CHECK(joined.size() == 5);  // header + rows 0..3
   CHECK(second.front() == joined.front());
   joined.insert(joined.end(), second.begin() + 1, second.end());
   CHECK(joined == reference);

@@ -19,7 +19,7 @@
 #include "rasr/io/atomic_file.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/io/csv.hpp"
-#include "rasr/io/format.hpp"
+#include "rasr/io/heading_predictions.hpp"
 #include "rasr/io/npy.hpp"
 #include "rasr/io/progress.hpp"
 
@@ -29,17 +29,13 @@ namespace rh = rasr::heading;
 namespace {
 
 // Carried from the input into heading_predictions.csv when present, in this order.
-const std::vector<std::string> kMetadataColumns = {"manifest_index", "scene_id", "pair_id",
-                                                   "json_rel_path",  "image_a",  "image_b"};
+const std::vector<std::string>& kMetadataColumns = rasr::io::heading_metadata_columns();
 // Never features by default: identifiers, labels and bookkeeping of the feature tables.
 const std::vector<std::string> kNonFeatureColumns = {
     "manifest_index", "scene_id",   "pair_id",    "json_rel_path", "image_a",        "image_b",          "heading_num",
     "range_num",      "range_true", "heading_true", "is_valid",    "failure_reason", "pair_wall_seconds"};
 
-std::string fixed6(double v) {
-  char buf[80];
-  return std::string(buf, rasr::io::format_fixed(buf, v, 6));
-}
+std::string fixed6(double v) { return rasr::io::heading_value(v); }
 
 // The rows of a feature table, with the reference's rule: a row with a non-finite feature (or
 // target) is skipped, unless `non_finite` says otherwise.
@@ -133,39 +129,6 @@ xt::xtensor<double, 2> to_matrix(const Table& t) {
     for (std::size_t j = 0; j < t.names.size(); ++j) x(i, j) = t.rows[i][j];
   }
   return x;
-}
-
-// heading_predictions.csv: metadata columns, heading_pred (%.6f), optional extra columns; CRLF
-// line ends and quoting as Python's csv module writes them (the reference files).
-void write_predictions(const fs::path& out, const std::vector<std::string>& metadata_names,
-                       const std::vector<std::vector<std::string>>& metadata, const std::vector<double>& heading,
-                       const std::vector<std::string>& extra_names = {},
-                       const std::vector<std::vector<std::string>>& extra = {}) {
-  rasr::io::AtomicFile file(out);
-  std::string line;
-  for (const auto& name : metadata_names) line += name + ",";
-  line += "heading_pred";
-  for (const auto& name : extra_names) line += "," + name;
-  file.write(line + "\r\n");
-  for (std::size_t i = 0; i < heading.size(); ++i) {
-    line.clear();
-    for (const auto& v : metadata[i]) {
-      // Quote like Python's csv module when needed.
-      if (v.find_first_of(",\"\n\r") != std::string::npos) {
-        std::string q = "\"";
-        for (char ch : v) q += ch == '"' ? std::string("\"\"") : std::string(1, ch);
-        line += q + "\",";
-      } else {
-        line += v + ",";
-      }
-    }
-    line += fixed6(heading[i]);
-    if (!extra.empty()) {
-      for (const auto& v : extra[i]) line += "," + v;
-    }
-    file.write(line + "\r\n");
-  }
-  file.commit();
 }
 
 // The four arrays of a rasr-backbone dump: DIR/name.npy, or PREFIX.name.npy for a file prefix
@@ -312,7 +275,7 @@ int main(int argc, char** argv) {
       const Table t = read_table(pred_features, model.feature_names, "", {}, pred_limit, parse_non_finite(non_finite),
                                  &model.mean, !quiet);
       const auto headings = model.predict(to_matrix(t));
-      write_predictions(pred_output, t.metadata_names, t.metadata,
+      rasr::io::write_heading_predictions(pred_output, t.metadata_names, t.metadata,
                         std::vector<double>(headings.begin(), headings.end()));
       if (t.skipped > 0) {
         std::cerr << fmt::format(
@@ -372,7 +335,7 @@ int main(int argc, char** argv) {
       if (!quiet) progress.finish();
       std::vector<std::string> extra_names;
       if (diagnostics) extra_names = {"yaw_ab_deg", "yaw_ba_deg", "scale_ab", "scale_ba", "inliers_ab", "inliers_ba"};
-      write_predictions(geo_output, metadata_names, metadata, headings, extra_names, extra);
+      rasr::io::write_heading_predictions(geo_output, metadata_names, metadata, headings, extra_names, extra);
       std::cout << fmt::format("{{\n  \"heading_csv\": \"{}\",\n  \"rows\": {}\n}}\n", geo_output, headings.size());
     }
   } catch (const rasr::Error& e) {

@@ -9,6 +9,7 @@
 #include <fstream>
 #include <sstream>
 #include <system_error>
+#include <unordered_map>
 
 #include <nlohmann/json.hpp>
 
@@ -206,6 +207,33 @@ ShardRange shard_range(std::size_t total, long long shard_id, long long num_shar
   return {static_cast<std::size_t>(total * id / n), static_cast<std::size_t>(total * (id + 1) / n)};
 }
 
+std::vector<std::size_t> scene_shard_rows(const std::vector<std::string>& scene_of_row, long long shard_id,
+                                          long long num_shards) {
+  shard_range(0, shard_id, num_shards);  // validates the id and count
+  std::unordered_map<std::string, std::size_t> scene_index;
+  std::vector<std::size_t> row_scene(scene_of_row.size()), scene_rows;
+  for (std::size_t i = 0; i < scene_of_row.size(); ++i) {
+    const auto [it, fresh] = scene_index.emplace(scene_of_row[i], scene_rows.size());
+    if (fresh) scene_rows.push_back(0);
+    row_scene[i] = it->second;
+    ++scene_rows[it->second];
+  }
+  // Twice the midpoint, in rows: integers throughout, so the rule is exact.
+  const auto total = static_cast<unsigned __int128>(scene_of_row.size());
+  std::vector<char> mine(scene_rows.size());
+  std::size_t before = 0;
+  for (std::size_t s = 0; s < scene_rows.size(); ++s) {
+    const unsigned __int128 twice_mid = 2 * static_cast<unsigned __int128>(before) + scene_rows[s];
+    const auto shard = static_cast<long long>(twice_mid * static_cast<unsigned long long>(num_shards) / (2 * total));
+    mine[s] = std::min(shard, num_shards - 1) == shard_id;
+    before += scene_rows[s];
+  }
+  std::vector<std::size_t> rows;
+  for (std::size_t i = 0; i < row_scene.size(); ++i)
+    if (mine[row_scene[i]]) rows.push_back(i);
+  return rows;
+}
+
 // ---------------------------------------------------------------------------------------------
 
 std::string python_float(double value) {
@@ -271,13 +299,11 @@ std::string feature_table_line(const FeatureRow& row, std::size_t feature_count)
   return line + "\r\n";
 }
 
-FeatureTableWriter::FeatureTableWriter(fs::path out, std::vector<std::string> feature_names, bool resume)
-    : out_(std::move(out)), names_(std::move(feature_names)) {
+TableWriter::TableWriter(fs::path out, std::string header, bool resume) : out_(std::move(out)) {
   partial_ = out_;
   partial_ += ".partial";
   std::error_code ec;
   if (out_.has_parent_path()) fs::create_directories(out_.parent_path(), ec);
-  const std::string header = feature_table_header(names_);
   // Resume from the .partial of a killed run, else from a finished table.
   fs::path source;
   if (resume) {
@@ -297,7 +323,7 @@ FeatureTableWriter::FeatureTableWriter(fs::path out, std::vector<std::string> fe
       if (line == 1) {
         if (row + "\n" != header)
           throw InputError("rasr: cannot resume " + source.string() +
-                           ": its header is not this run's feature table header");
+                           ": its header is not this run's table header");
       } else {
         std::size_t index = 0;
         const auto r = std::from_chars(row.data(), row.data() + row.size(), index);
@@ -330,11 +356,11 @@ FeatureTableWriter::FeatureTableWriter(fs::path out, std::vector<std::string> fe
   }
 }
 
-bool FeatureTableWriter::has(std::size_t manifest_index) const {
+bool TableWriter::has(std::size_t manifest_index) const {
   return std::binary_search(existing_.begin(), existing_.end(), manifest_index);
 }
 
-FeatureTableWriter::~FeatureTableWriter() {
+TableWriter::~TableWriter() {
   if (file_) {
     try {
       flush();  // complete rows only: the .partial stays resumable
@@ -344,12 +370,12 @@ FeatureTableWriter::~FeatureTableWriter() {
   }
 }
 
-void FeatureTableWriter::add(const FeatureRow& row) {
-  buffer_ += feature_table_line(row, names_.size());
+void TableWriter::add_line(std::string_view line) {
+  buffer_ += line;
   ++pending_rows_;
 }
 
-void FeatureTableWriter::flush() {
+void TableWriter::flush() {
   if (!file_) throw Error("rasr: " + partial_.string() + " is already closed");
   if (!buffer_.empty()) {
     if (std::fwrite(buffer_.data(), 1, buffer_.size(), file_) != buffer_.size() || std::fflush(file_) != 0)
@@ -360,7 +386,7 @@ void FeatureTableWriter::flush() {
   pending_rows_ = 0;
 }
 
-void FeatureTableWriter::commit() {
+void TableWriter::commit() {
   flush();
   if (std::fclose(file_) != 0) {
     file_ = nullptr;
@@ -372,5 +398,8 @@ void FeatureTableWriter::commit() {
   if (ec) throw Error("rasr: cannot rename " + partial_.string() + " to " + out_.string() + ": " + ec.message());
   committed_ = true;
 }
+
+FeatureTableWriter::FeatureTableWriter(fs::path out, std::vector<std::string> feature_names, bool resume)
+    : TableWriter(std::move(out), feature_table_header(feature_names), resume), names_(std::move(feature_names)) {}
 
 }  // namespace rasr::io

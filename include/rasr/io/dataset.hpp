@@ -74,6 +74,17 @@ struct ShardRange {
 };
 ShardRange shard_range(std::size_t total, long long shard_id, long long num_shards);
 
+// The rows of shard `shard_id` of `num_shards` when shards keep each scene whole (what
+// rasr-extract does): scenes are taken in order of first appearance, and scene s, holding n_s
+// rows of which c_s come before it, goes to shard floor((c_s + n_s / 2) * num_shards / total),
+// the shard whose equal share of rows holds the scene's midpoint. Shards are contiguous runs of
+// scenes, balanced by pair count; a scene larger than a share leaves a neighbouring shard
+// smaller or empty, and with more shards than scenes some shards are empty. A pure function of
+// the scene column: returns the shard's row positions (0-based, ascending). Throws
+// rasr::InvalidArgument for a bad shard id or count.
+std::vector<std::size_t> scene_shard_rows(const std::vector<std::string>& scene_of_row, long long shard_id,
+                                          long long num_shards);
+
 // ---------------------------------------------------------------------------------------------
 // The feature table: the metadata columns below, then one column per feature.
 
@@ -106,37 +117,51 @@ std::string feature_table_header(const std::vector<std::string>& feature_names);
 // writes them, so tables are byte-comparable.
 std::string feature_table_line(const FeatureRow& row, std::size_t feature_count);
 
-// Appends rows to a feature table in blocks, never leaving a torn file behind.
+// Appends rows to a CSV table keyed by its first column (manifest_index) in blocks, never
+// leaving a torn file behind.
 //
 // Rows go to "<out>.partial"; flush() appends the pending block and syncs it to disk; commit()
 // renames the finished table onto <out>. A run that is killed leaves the .partial file holding
 // every flushed block; reopening with `resume` continues it (or a finished <out>), dropping a
 // torn last line, and reports the manifest indices already there.
-class FeatureTableWriter {
+class TableWriter {
  public:
-  // Throws rasr::InputError naming the file when a table to resume has another header.
-  FeatureTableWriter(std::filesystem::path out, std::vector<std::string> feature_names, bool resume);
-  ~FeatureTableWriter();
-  FeatureTableWriter(const FeatureTableWriter&) = delete;
-  FeatureTableWriter& operator=(const FeatureTableWriter&) = delete;
+  // `header` is the first line, line end included. Throws rasr::InputError naming the file when
+  // a table to resume has another header.
+  TableWriter(std::filesystem::path out, std::string header, bool resume);
+  virtual ~TableWriter();
+  TableWriter(const TableWriter&) = delete;
+  TableWriter& operator=(const TableWriter&) = delete;
 
   // Manifest indices already in the table (resume only), ascending and unique.
   const std::vector<std::size_t>& existing() const noexcept { return existing_; }
   bool has(std::size_t manifest_index) const;
-  void add(const FeatureRow& row);
+  // One whole line, line end included, starting with the manifest_index.
+  void add_line(std::string_view line);
   std::size_t pending() const noexcept { return pending_rows_; }
   void flush();
   void commit();
+  const std::filesystem::path& out_path() const noexcept { return out_; }
   const std::filesystem::path& partial_path() const noexcept { return partial_; }
 
  private:
   std::filesystem::path out_, partial_;
-  std::vector<std::string> names_;
   std::vector<std::size_t> existing_;  // 8 bytes a row: millions of rows stay cheap
   std::string buffer_;
   std::size_t pending_rows_ = 0;
   std::FILE* file_ = nullptr;
   bool committed_ = false;
+};
+
+// The feature table of rasr-extract on a TableWriter.
+class FeatureTableWriter : public TableWriter {
+ public:
+  FeatureTableWriter(std::filesystem::path out, std::vector<std::string> feature_names, bool resume);
+  void add(const FeatureRow& row) { add_line(feature_table_line(row, names_.size())); }
+  std::size_t feature_count() const noexcept { return names_.size(); }
+
+ private:
+  std::vector<std::string> names_;
 };
 
 }  // namespace rasr::io

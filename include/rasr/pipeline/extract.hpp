@@ -59,10 +59,11 @@ struct ExtractSummary {
   std::size_t already = 0;       // rows found in the table when resuming
   std::size_t written = 0;       // rows written by this run
   std::size_t valid = 0, failed = 0, self_pairs = 0;
-  std::vector<std::size_t> failed_indices;  // manifest_index of each failed row of this run
+  std::vector<std::size_t> failed_indices;  // manifest_index of each failed row of this run (ascending)
   std::size_t encoder_runs = 0, encoder_cache_hits = 0;
   std::size_t direction_runs = 0;           // decoder + head passes (one direction each)
   std::size_t cache_peak_bytes = 0;
+  std::size_t heading_failed = 0;           // valid rows whose geometric fit failed (heading_pred nan)
   double seconds = 0;
 };
 

@@ -1,0 +1,31 @@
+#pragma once
+// heading_predictions.csv, the heading estimates (phi, degrees) that rasr-calibrate reads: the
+// metadata columns of the input (manifest_index, scene_id, pair_id, json_rel_path, image_a,
+// image_b, those present), heading_pred with 6 decimals, optional extra columns; CRLF line ends
+// and quoting as Python's csv module writes them (the reference files).
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace rasr::io {
+
+// The metadata columns carried into heading_predictions.csv when present, in this order.
+const std::vector<std::string>& heading_metadata_columns();
+
+// heading_pred as written: %.6f ("nan" for a pair without an estimate).
+std::string heading_value(double phi);
+
+// The header line and one row, line ends included.
+std::string heading_predictions_header(const std::vector<std::string>& metadata_names,
+                                       const std::vector<std::string>& extra_names = {});
+std::string heading_predictions_line(const std::vector<std::string>& metadata, double phi,
+                                     const std::vector<std::string>& extra = {});
+
+// Writes a whole table atomically; metadata[i] and extra[i] (when given) belong to heading[i].
+void write_heading_predictions(const std::filesystem::path& out, const std::vector<std::string>& metadata_names,
+                               const std::vector<std::vector<std::string>>& metadata,
+                               const std::vector<double>& heading,
+                               const std::vector<std::string>& extra_names = {},
+                               const std::vector<std::vector<std::string>>& extra = {});
+
+}  // namespace rasr::io

@@ -1,0 +1,39 @@
+#pragma once
+// The pair manifest: the pair table of a split as CSV, one row per pair in the order the job
+// takes them, with the columns
+//   manifest_index, scene_id, pair_id, json_rel_path, image_a, image_b, heading_num, range_num
+// (any column order; other columns are ignored). rasr-extract --manifest reads the pair order and
+// the image references from it instead of walking the JSON tree, as the reference's production
+// extractor does. heading_num and range_num may be empty (NaN: the test split has no labels).
+#include <array>
+#include <cstddef>
+#include <filesystem>
+#include <limits>
+#include <string>
+#include <vector>
+
+namespace rasr::io {
+
+struct PairRecord {
+  std::size_t manifest_index = 0;
+  std::string scene_id, pair_id, json_rel_path, image_a, image_b;
+  double heading_num = std::numeric_limits<double>::quiet_NaN();
+  double range_num = std::numeric_limits<double>::quiet_NaN();
+};
+
+const std::array<std::string, 8>& manifest_columns();
+
+// Reads a manifest. Throws rasr::InputError naming the file, row and column for a missing
+// column, an unparsable or duplicate manifest_index, an empty image reference or a non-numeric
+// label.
+std::vector<PairRecord> read_manifest(const std::filesystem::path& path);
+
+// Writes `records` as a manifest (atomically; CRLF line ends and Python csv quoting, numbers as
+// Python's repr), readable by read_manifest.
+void write_manifest(const std::filesystem::path& path, const std::vector<PairRecord>& records);
+
+// The manifest of a split folder: list_pairs() in the reference order, each JSON read with
+// read_pair_json(). Throws rasr::InputError naming the JSON that cannot be read.
+std::vector<PairRecord> manifest_from_split(const std::filesystem::path& split_root);
+
+}  // namespace rasr::io

@@ -1,0 +1,400 @@
+// rasr::pipeline::extract: the feature table (and geometric heading) of a split, with the
+// encoder cache and symmetric reuse. See include/rasr/pipeline/extract.hpp.
+#include "rasr/pipeline/extract.hpp"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <exception>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <unordered_map>
+#include <unordered_set>
+#include <vector>
+
+#include "encoder_cache.hpp"
+#include "ordered_table.hpp"
+#include "rasr/backbone.hpp"
+#include "rasr/calibration.hpp"
+#include "rasr/descriptor.hpp"
+#include "rasr/error.hpp"
+#include "rasr/io/dataset.hpp"
+#include "rasr/io/heading_predictions.hpp"
+#include "rasr/io/manifest.hpp"
+#include "rasr/io/progress.hpp"
+#include "rasr/preprocess.hpp"
+
+namespace rasr::pipeline {
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+double seconds_since(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+// "<stage>:<error kind>:<first line of the message>", the reference's failure_reason form.
+std::string failure_reason(const char* stage, const std::exception& e) {
+  const char* kind = "Error";
+  if (dynamic_cast<const InputError*>(&e)) kind = "InputError";
+  else if (dynamic_cast<const FormatError*>(&e)) kind = "FormatError";
+  else if (dynamic_cast<const ConfigError*>(&e)) kind = "ConfigError";
+  else if (dynamic_cast<const InvalidArgument*>(&e)) kind = "InvalidArgument";
+  else if (!dynamic_cast<const Error*>(&e)) kind = "RuntimeError";
+  std::string message = e.what();
+  message = message.substr(0, message.find('\n'));
+  return fmt::format("{}:{}:{}", stage, kind, message);
+}
+
+// One row of the shard: its metadata, and once prepared its resolved images or its failure.
+struct Job {
+  io::FeatureRow row;        // metadata filled; result fields set when computed
+  fs::path json_path;        // JSON walk only: labels and images are read from it
+  bool from_json = false;
+  fs::path path_a, path_b;   // resolved
+  std::string failure;       // set when the record stage failed
+};
+
+// Everything the loop needs, shared by its helpers.
+struct Run {
+  const ExtractOptions& options;
+  const backbone::Mast3r& model;
+  image::PreprocessOptions prep;
+  detail::OrderedTable& features;
+  io::FeatureTableWriter& feature_table;
+  detail::OrderedTable* heading = nullptr;
+  detail::EncoderCache cache;
+  descriptor::Workspace workspace;
+  ExtractSummary& summary;
+  io::Progress* progress = nullptr;
+  std::unordered_set<std::string> unreadable;  // cache keys of images that failed to load
+};
+
+void prepare(Job& job, const fs::path& image_root) {
+  const char* stage = "record";
+  try {
+    if (job.from_json) {
+      const io::PairLabels labels = io::read_pair_json(job.json_path);
+      job.row.image_a = labels.image_a;
+      job.row.image_b = labels.image_b;
+      job.row.heading_num = labels.heading_num;
+      job.row.range_num = labels.range_num;
+    }
+    job.path_a = io::require_image(image_root, job.row.image_a);
+    job.path_b = io::require_image(image_root, job.row.image_b);
+  } catch (const std::exception& e) {
+    job.failure = failure_reason(stage, e);
+  }
+}
+
+std::vector<std::string> heading_metadata(const io::FeatureRow& row) {
+  return {std::to_string(row.manifest_index), row.scene_id, row.pair_id, row.json_rel_path, row.image_a, row.image_b};
+}
+
+// The descriptor (and heading) of one ordered pair's outputs, written to both tables.
+void finish(Run& run, Job& job, const backbone::PairOutputs* outputs, const char* failed_stage = nullptr,
+            const std::exception* error = nullptr) {
+  io::FeatureRow& row = job.row;
+  double phi = std::numeric_limits<double>::quiet_NaN();
+  if (outputs) {
+    try {
+      const descriptor::Descriptor d = descriptor::compute(
+          descriptor::pair_maps(outputs->pred1_pts3d, outputs->pred2_pts3d_in_other_view, outputs->pred1_conf,
+                                outputs->pred2_conf, outputs->pred1_desc, outputs->pred2_desc),
+          {run.options.descriptor_threads}, run.workspace);
+      row.features.assign(d.begin(), d.end());
+      row.is_valid = true;
+    } catch (const std::exception& e) {
+      row.is_valid = false;
+      row.features.clear();
+      row.failure_reason = failure_reason("stats", e);
+    }
+    if (run.heading) {
+      try {
+        phi = heading::geometric_heading(outputs->pred1_pts3d, outputs->pred2_pts3d_in_other_view,
+                                         outputs->pred1_conf, outputs->pred2_conf, run.options.geometric)
+                  .heading_deg;
+      } catch (const std::exception& e) {
+        ++run.summary.heading_failed;
+        std::fprintf(stderr, "%s: manifest_index %zu: no geometric heading: %s\n",
+                     run.options.progress_label.c_str(), row.manifest_index, e.what());
+      }
+    }
+  } else {
+    row.is_valid = false;
+    row.features.clear();
+    row.failure_reason = error ? failure_reason(failed_stage, *error) : job.failure;
+  }
+  if (row.is_valid) {
+    ++run.summary.valid;
+  } else {
+    ++run.summary.failed;
+    run.summary.failed_indices.push_back(row.manifest_index);
+    std::fprintf(stderr, "%s: manifest_index %zu (%s): %s\n", run.options.progress_label.c_str(),
+                 row.manifest_index, row.json_rel_path.c_str(), row.failure_reason.c_str());
+  }
+  if (is_self_pair(row.image_a, row.image_b)) ++run.summary.self_pairs;
+  run.features.put(row.manifest_index, io::feature_table_line(row, run.feature_table.feature_count()));
+  if (run.heading)
+    run.heading->put(row.manifest_index, io::heading_predictions_line(heading_metadata(row), phi));
+  ++run.summary.written;
+}
+
+// The per-pair path: forward_pair on the two images, as rasr-extract always did.
+void run_plain(Run& run, Job& job) {
+  if (!job.failure.empty()) return finish(run, job, nullptr);
+  const char* stage = "prepare";
+  try {
+    const Array<float> input_a = image::load_image(job.path_a, run.prep);
+    const Array<float> input_b = image::load_image(job.path_b, run.prep);
+    stage = "forward";
+    const auto start = Clock::now();
+    const backbone::PairOutputs outputs = run.model.forward_pair(input_a, input_b);
+    job.row.pair_wall_seconds = seconds_since(start);
+    run.summary.encoder_runs += 2;
+    run.summary.direction_runs += 2;
+    finish(run, job, &outputs);
+  } catch (const std::exception& e) {
+    finish(run, job, nullptr, stage, &e);
+  }
+}
+
+std::string cache_key(const fs::path& path, int image_size) { return fmt::format("{}@{}", path.string(), image_size); }
+
+// Encoded image of `path`, from the cache or computed (and cached). Empty when the image cannot
+// be loaded: the caller then takes the per-pair path, which reports the error as it always did.
+backbone::EncodedImage encoded(Run& run, const fs::path& path, double& seconds) {
+  const std::string key = cache_key(path, run.options.image_size);
+  if (backbone::EncodedImage hit = run.cache.find(key); !hit.empty()) {
+    ++run.summary.encoder_cache_hits;
+    return hit;
+  }
+  if (run.unreadable.count(key)) return {};
+  Array<float> input;
+  try {
+    input = image::load_image(path, run.prep);
+  } catch (const std::exception&) {
+    run.unreadable.insert(key);
+    return {};
+  }
+  const auto start = Clock::now();
+  backbone::EncodedImage out = run.model.encode(input);
+  seconds += seconds_since(start);
+  ++run.summary.encoder_runs;
+  run.cache.insert(key, out);
+  return out;
+}
+
+// One unordered pair {x, y}: both directions decoded once, serving every row of `jobs` (rows
+// (x, y) and (y, x), repeats included).
+void run_group(Run& run, const fs::path& x, const fs::path& y, const std::vector<Job*>& jobs) {
+  double seconds = 0;
+  const backbone::EncodedImage ex = encoded(run, x, seconds);
+  const backbone::EncodedImage ey = x == y ? ex : encoded(run, y, seconds);
+  // An unreadable image, or two working sizes: the per-pair path gives each row its usual error.
+  if (ex.empty() || ey.empty() || ex.height() != ey.height() || ex.width() != ey.width()) {
+    for (Job* job : jobs) run_plain(run, *job);
+    return;
+  }
+  std::optional<backbone::PairOutputs> xy, yx;
+  const char* stage = "forward";
+  try {
+    const auto start = Clock::now();
+    const backbone::DirectionOutputs dxy = run.model.decode(ex, ey);
+    const backbone::DirectionOutputs dyx = x == y ? dxy : run.model.decode(ey, ex);
+    seconds += seconds_since(start);
+    run.summary.direction_runs += x == y ? 1 : 2;
+    bool want_xy = false, want_yx = false;
+    for (const Job* job : jobs) (job->path_a == x ? want_xy : want_yx) = true;
+    if (want_xy) xy = backbone::PairOutputs::from_directions(dxy, dyx);
+    if (want_yx) yx = backbone::PairOutputs::from_directions(dyx, dxy);
+  } catch (const std::exception& e) {
+    for (Job* job : jobs) finish(run, *job, nullptr, stage, &e);
+    return;
+  }
+  // The backbone time of the group, shared by the rows it serves.
+  const double share = seconds / static_cast<double>(jobs.size());
+  for (Job* job : jobs) {
+    job->row.pair_wall_seconds = share;
+    finish(run, *job, job->path_a == x ? &*xy : &*yx);
+  }
+}
+
+// The rows of one scene, reused as much as the cache allows: rows are grouped by unordered pair
+// of images; images are numbered in order of first appearance and cut into tiles of half the
+// cache's capacity, and groups are taken tile pair by tile pair, so that every image of the two
+// tiles in use stays cached (one tile: each image is encoded once).
+void run_scene(Run& run, std::vector<Job*>& jobs) {
+  std::unordered_map<std::string, std::size_t> image_number;
+  const auto number = [&](const fs::path& p) {
+    return image_number.emplace(p.string(), image_number.size()).first->second;
+  };
+  std::map<std::pair<std::size_t, std::size_t>, std::vector<Job*>> groups;
+  for (Job* job : jobs) {
+    if (!job->failure.empty()) {
+      finish(run, *job, nullptr);
+      continue;
+    }
+    const std::size_t a = number(job->path_a), b = number(job->path_b);
+    groups[{std::min(a, b), std::max(a, b)}].push_back(job);
+  }
+  const std::size_t entry = std::max<std::size_t>(1, run.cache.largest_entry());
+  const std::size_t tile = std::max<std::size_t>(1, run.cache.capacity() / entry / 2);
+  std::vector<std::pair<std::size_t, std::size_t>> order;
+  for (const auto& g : groups) order.push_back(g.first);
+  std::stable_sort(order.begin(), order.end(), [&](const auto& p, const auto& q) {
+    return std::make_pair(p.first / tile, p.second / tile) < std::make_pair(q.first / tile, q.second / tile);
+  });
+  for (const auto& key : order) {
+    const std::vector<Job*>& group = groups[key];
+    const Job& first = *group.front();
+    const bool forward = number(first.path_a) == key.first;
+    run_group(run, forward ? first.path_a : first.path_b, forward ? first.path_b : first.path_a, group);
+    if (run.features.unsynced() >= run.options.flush_every) {
+      run.features.flush();
+      if (run.heading) run.heading->flush();
+    }
+    if (run.progress) run.progress->update(run.summary.written);
+  }
+}
+
+}  // namespace
+
+ExtractSummary extract(const ExtractOptions& options, const backbone::Mast3r* model) {
+  const auto start = Clock::now();
+  ExtractSummary summary;
+  if (options.flush_every == 0) throw InvalidArgument("rasr::pipeline::extract: flush_every must be positive");
+
+  // The pairs: the manifest, or the JSON walk (whose JSONs are read when their scene comes up).
+  fs::path image_root;
+  std::vector<Job> all;
+  if (options.manifest) {
+    if (options.image_root) {
+      image_root = *options.image_root;
+    } else {
+      if (options.data_root.empty())
+        throw InvalidArgument("rasr::pipeline::extract: a manifest needs the data root or the image root");
+      image_root = io::find_layout(options.data_root, options.split).image_root;
+    }
+    for (io::PairRecord& r : io::read_manifest(*options.manifest)) {
+      Job job;
+      job.row.manifest_index = r.manifest_index;
+      job.row.scene_id = std::move(r.scene_id);
+      job.row.pair_id = std::move(r.pair_id);
+      job.row.json_rel_path = std::move(r.json_rel_path);
+      job.row.image_a = std::move(r.image_a);
+      job.row.image_b = std::move(r.image_b);
+      job.row.heading_num = r.heading_num;
+      job.row.range_num = r.range_num;
+      all.push_back(std::move(job));
+    }
+  } else {
+    const io::DatasetLayout layout = io::find_layout(options.data_root, options.split, options.image_root);
+    image_root = layout.image_root;
+    for (io::PairFile& pair : io::list_pairs(layout.split_root)) {
+      Job job;
+      job.from_json = true;
+      job.json_path = std::move(pair.json_path);
+      job.row.manifest_index = pair.manifest_index;
+      job.row.scene_id = std::move(pair.scene_id);
+      job.row.pair_id = std::move(pair.pair_id);
+      job.row.json_rel_path = std::move(pair.json_rel_path);
+      all.push_back(std::move(job));
+    }
+  }
+  summary.total_pairs = all.size();
+  std::vector<std::string> scenes;
+  scenes.reserve(all.size());
+  for (const Job& job : all) scenes.push_back(job.row.scene_id);
+  std::vector<std::size_t> rows = io::scene_shard_rows(scenes, options.shard_id, options.num_shards);
+  scenes = {};
+  summary.shard_rows = rows.size();
+  if (options.limit && rows.size() > options.limit) rows.resize(options.limit);
+
+  // The model first: a bad checkpoint fails before any output is touched.
+  std::optional<backbone::Mast3r> loaded;
+  if (!model || options.threads > 0) backbone::set_threads(options.threads);
+  if (!model) {
+    loaded.emplace(backbone::Mast3r::load(options.checkpoint));
+    model = &*loaded;
+  }
+  const auto& names = descriptor::feature_names();
+  io::FeatureTableWriter feature_table(options.out, std::vector<std::string>(names.begin(), names.end()),
+                                       options.resume);
+  detail::OrderedTable features(feature_table, options.resume);
+  std::unique_ptr<io::TableWriter> heading_table;
+  std::unique_ptr<detail::OrderedTable> heading;
+  if (options.heading_out) {
+    heading_table = std::make_unique<io::TableWriter>(
+        *options.heading_out, io::heading_predictions_header(io::heading_metadata_columns()), options.resume);
+    heading = std::make_unique<detail::OrderedTable>(*heading_table, options.resume);
+  }
+  summary.already = feature_table.existing().size();
+
+  // This run's rows: those missing from either table, in manifest order.
+  std::vector<std::size_t> todo, feature_order, heading_order;
+  for (std::size_t r : rows) {
+    const std::size_t index = all[r].row.manifest_index;
+    if (!features.has(index) || (heading && !heading->has(index))) todo.push_back(r);
+    // Rows waiting in a .pending file are not computed again but still go into the table.
+    if (!feature_table.has(index)) feature_order.push_back(index);
+    if (heading && !heading_table->has(index)) heading_order.push_back(index);
+  }
+  features.expect(std::move(feature_order));
+  if (heading) heading->expect(std::move(heading_order));
+  std::fprintf(stderr, "%s: %zu pairs, shard %lld/%lld = %zu rows (scenes kept whole), %zu to do, %s\n",
+               options.progress_label.c_str(), all.size(), options.shard_id, options.num_shards,
+               summary.shard_rows, todo.size(), options.reuse ? fmt::format("encoder cache {} MiB", options.cache_mb).c_str()
+                                                                : "no reuse");
+
+  Run run{options, *model, {}, features, feature_table, heading.get(),
+          detail::EncoderCache(options.cache_mb << 20), {}, summary, nullptr, {}};
+  run.prep.size = options.image_size;
+  run.prep.patch_size = model->config().patch_size;
+
+  std::optional<io::Progress> progress;
+  if (options.progress) progress.emplace(options.progress_label, todo.size(), "pairs");
+  run.progress = progress ? &*progress : nullptr;
+  const auto sync = [&] {
+    features.flush();
+    if (heading) heading->flush();
+  };
+  // Scene by scene, in order of first appearance among the rows to do.
+  std::unordered_map<std::string, std::vector<Job*>> by_scene;
+  std::vector<std::string> scene_order;
+  for (std::size_t r : todo) {
+    auto [it, fresh] = by_scene.try_emplace(all[r].row.scene_id);
+    if (fresh) scene_order.push_back(it->first);
+    it->second.push_back(&all[r]);
+  }
+  for (const std::string& scene : scene_order) {
+    std::vector<Job*>& jobs = by_scene[scene];
+    for (Job* job : jobs) prepare(*job, image_root);
+    if (options.reuse) {
+      run_scene(run, jobs);
+    } else {
+      for (Job* job : jobs) {
+        run_plain(run, *job);
+        if (features.unsynced() >= options.flush_every) sync();
+        if (progress) progress->update(summary.written);
+      }
+    }
+    if (progress) progress->update(summary.written);
+    for (Job* job : jobs) *job = Job{};  // the scene's rows are written or waiting on disk
+  }
+  sync();
+  features.commit();
+  if (heading) heading->commit();
+  if (progress) progress->finish();
+  std::sort(summary.failed_indices.begin(), summary.failed_indices.end());
+  summary.cache_peak_bytes = run.cache.peak_bytes();
+  summary.seconds = seconds_since(start);
+  return summary;
+}
+
+}  // namespace rasr::pipeline

@@ -19,9 +19,8 @@
 #include "rasr/io/atomic_file.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/io/csv.hpp"
-#include "rasr/io/feature_table.hpp"
 #include "rasr/io/heading_files.hpp"
-#include "rasr/io/format.hpp"
+#include "rasr/io/heading_predictions.hpp"
 #include "rasr/io/npy.hpp"
 #include "rasr/io/progress.hpp"
 
@@ -30,10 +29,7 @@ namespace rh = rasr::heading;
 
 namespace {
 
-std::string fixed6(double v) {
-  char buf[80];
-  return std::string(buf, rasr::io::format_fixed(buf, v, 6));
-}
+std::string fixed6(double v) { return rasr::io::heading_value(v); }
 
 // The four arrays of a rasr-backbone dump: DIR/name.npy, or PREFIX.name.npy for a file prefix
 // such as tests/data/descriptor/pair_96x128.
@@ -198,7 +194,7 @@ int main(int argc, char** argv) {
         rasr::io::CsvReader csv(manifest);
         const std::size_t column = csv.require_column(manifest_column);
         std::vector<std::size_t> meta_columns;
-        for (const auto& name : rasr::io::head_metadata_columns()) {
+        for (const auto& name : rasr::io::heading_metadata_columns()) {
           if (auto c = csv.column(name)) {
             meta_columns.push_back(*c);
             metadata_names.push_back(name);

@@ -4,21 +4,14 @@
 
 #include "rasr/error.hpp"
 #include "rasr/io/atomic_file.hpp"
-#include "rasr/io/dataset.hpp"
 #include "rasr/io/csv.hpp"
-#include "rasr/io/feature_table.hpp"
-#include "rasr/io/format.hpp"
+#include "rasr/io/heading_predictions.hpp"
 #include "rasr/io/progress.hpp"
 
 namespace rasr::io {
 namespace fs = std::filesystem;
 
 namespace {
-
-std::string fixed6(double v) {
-  char buf[80];
-  return std::string(buf, format_fixed(buf, v, 6));
-}
 
 // The columns of one table a reading needs, and the rule for one row.
 class RowParser {
@@ -48,7 +41,7 @@ class RowParser {
       if (columns_.empty()) throw InputError(path.string() + ": no feature columns left after the metadata columns");
     }
     if (!o.target_column.empty()) target_ = csv.require_column(o.target_column);
-    for (const auto& name : head_metadata_columns()) {
+    for (const auto& name : heading_metadata_columns()) {
       if (auto c = csv.column(name)) {
         meta_columns_.push_back(*c);
         metadata_names.push_back(name);
@@ -95,24 +88,6 @@ class RowParser {
   std::optional<std::size_t> target_;
 };
 
-void append_prediction_line(std::string& out, const std::vector<std::string>& metadata, double heading,
-                            const std::vector<std::string>* extra) {
-  for (const auto& v : metadata) out += csv_field(v) + ",";
-  out += fixed6(heading);
-  if (extra) {
-    for (const auto& v : *extra) out += "," + v;
-  }
-  out += "\r\n";
-}
-
-std::string prediction_header(const std::vector<std::string>& metadata_names, const std::vector<std::string>& extra) {
-  std::string line;
-  for (const auto& name : metadata_names) line += name + ",";
-  line += "heading_pred";
-  for (const auto& name : extra) line += "," + name;
-  return line + "\r\n";
-}
-
 }  // namespace
 
 NonFinite parse_non_finite(const std::string& text) {
@@ -158,21 +133,6 @@ HeadingFeatures read_heading_features(const fs::path& path, const HeadingReadOpt
   return t;
 }
 
-void write_heading_predictions(const fs::path& out, const std::vector<std::string>& metadata_names,
-                               const std::vector<std::vector<std::string>>& metadata, const std::vector<double>& heading,
-                               const std::vector<std::string>& extra_names,
-                               const std::vector<std::vector<std::string>>& extra) {
-  AtomicFile file(out);
-  file.write(prediction_header(metadata_names, extra_names));
-  std::string line;
-  for (std::size_t i = 0; i < heading.size(); ++i) {
-    line.clear();
-    append_prediction_line(line, metadata[i], heading[i], extra.empty() ? nullptr : &extra[i]);
-    file.write(line);
-  }
-  file.commit();
-}
-
 RidgePredictReport predict_ridge_headings(const heading::RidgeHeadingModel& model, const fs::path& features,
                                           const fs::path& out, NonFinite non_finite, std::size_t limit, bool progress) {
   // Blocks keep memory bounded on multi-million-row tables; each row's prediction is its own.
@@ -184,7 +144,7 @@ RidgePredictReport predict_ridge_headings(const heading::RidgeHeadingModel& mode
   CsvReader csv(features);
   RowParser parser(csv, options);
   AtomicFile file(out);
-  file.write(prediction_header(parser.metadata_names, {}));
+  file.write(heading_predictions_header(parser.metadata_names));
   Progress bar("rasr-heading: " + features.filename().string(), csv.file_size(), "bytes");
   RidgePredictReport report;
   std::vector<std::vector<std::string>> metadata;
@@ -197,7 +157,7 @@ RidgePredictReport predict_ridge_headings(const heading::RidgeHeadingModel& mode
     std::copy(block.begin(), block.end(), x.begin());
     const auto headings = model.predict(x);
     text.clear();
-    for (std::size_t i = 0; i < metadata.size(); ++i) append_prediction_line(text, metadata[i], headings(i), nullptr);
+    for (std::size_t i = 0; i < metadata.size(); ++i) text += heading_predictions_line(metadata[i], headings(i));
     file.write(text);
     report.rows += metadata.size();
     metadata.clear();

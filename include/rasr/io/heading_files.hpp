@@ -1,10 +1,7 @@
 #pragma once
-// heading_predictions.csv and the ridge heading baseline over feature tables (what rasr-heading
-// fit / predict / geometric and the heads stage of rasr-pairuav read and write).
-//
-// heading_predictions.csv: the metadata columns of the input that are present (manifest_index,
-// scene_id, pair_id, json_rel_path, image_a, image_b), heading_pred (%.6f degrees), optional
-// extra columns; CRLF line ends and quoting as Python's csv module writes them.
+// Feature tables read for the ridge heading baseline, and the baseline run over a table into
+// heading_predictions.csv (rasr/io/heading_predictions.hpp): what rasr-heading fit / predict
+// and the heads stage of rasr-pairuav run.
 #include <cstddef>
 #include <filesystem>
 #include <optional>
@@ -49,12 +46,6 @@ struct HeadingReadOptions {
 
 // Throws rasr::InputError naming the file (and the missing columns, or the row and column).
 HeadingFeatures read_heading_features(const std::filesystem::path& path, const HeadingReadOptions& options);
-
-// Writes heading_predictions.csv atomically.
-void write_heading_predictions(const std::filesystem::path& out, const std::vector<std::string>& metadata_names,
-                               const std::vector<std::vector<std::string>>& metadata,
-                               const std::vector<double>& heading, const std::vector<std::string>& extra_names = {},
-                               const std::vector<std::vector<std::string>>& extra = {});
 
 struct RidgePredictReport {
   std::size_t rows = 0, skipped = 0;

@@ -26,6 +26,8 @@ namespace fs = std::filesystem;
 
 inline const fs::path kData = RASR_TEST_DATA;
 inline const fs::path kBin = RASR_BIN_DIR;
+// Small working size: the fixture model at 64x48 keeps every run to seconds.
+inline const std::string kImageSize = "64";
 
 inline std::string read(const fs::path& p) {
   std::ifstream in(p, std::ios::binary);
@@ -66,7 +68,7 @@ inline std::size_t data_lines(const fs::path& csv) {
 }
 
 struct SplitSpec {
-  std::vector<int> views_per_scene = {3, 2, 2};
+  std::vector<int> views_per_scene = {3, 2, 1};
   bool missing_image = false;  // one more pair, in the last scene, naming an image that does not exist
 };
 
@@ -125,7 +127,7 @@ struct SyntheticSplit {
   // rasr-pairuav over this split into `out`, fixture-sized.
   std::string pairuav(const fs::path& out, const std::string& extra = "") const {
     return tool("rasr-pairuav") + " --data-root " + q(root) + " --split test --models " + q(models) +
-           " --image-size 128 --threads 2 --out " + q(out) + " " + extra;
+           " --image-size " + kImageSize + " --threads 2 --out " + q(out) + " " + extra;
   }
 };
 

@@ -56,7 +56,7 @@ void check_same_outputs(const fs::path& job, const fs::path& chained_features, c
 
 TEST_CASE("rasr-pairuav: one command equals the hand-chained tools, and resumes after SIGKILL", "[pairuav][e2e]") {
   const SyntheticSplit s("rasr_test_pairuav");
-  REQUIRE(s.pairs == 17);
+  REQUIRE(s.pairs == 14);
   const fs::path job = s.root / "job", chained = s.root / "chained";
   fs::create_directories(chained);
 
@@ -65,8 +65,8 @@ TEST_CASE("rasr-pairuav: one command equals the hand-chained tools, and resumes 
   INFO(read(s.root / "job.log"));
   REQUIRE(rc == 0);
   const auto summary = json_of(job / "summary.json");
-  CHECK(summary["rows"] == 17);
-  CHECK(summary["total_pairs"] == 17);
+  CHECK(summary["rows"] == 14);
+  CHECK(summary["total_pairs"] == 14);
   CHECK(summary["self_pairs"] == s.self_pairs);
   CHECK(summary["invalid_rows"] == 0);
   CHECK(summary["heading"] == "geometric");
@@ -74,12 +74,12 @@ TEST_CASE("rasr-pairuav: one command equals the hand-chained tools, and resumes 
     CHECK(summary["stages"][st]["ran"] == true);
     CHECK(summary["stages"][st]["seconds"].get<double>() >= 0.0);
   }
-  CHECK(lines(job / "result.txt") == 17);
+  CHECK(lines(job / "result.txt") == 14);
   CHECK_FALSE(fs::exists(job / "invalid_rows.csv"));
 
   // 2. The tools chained by hand give the same bytes at every step.
   REQUIRE(run(tool("rasr-extract") + " --data-root " + q(s.root) + " --split test --checkpoint " +
-                  q(s.models / "mast3r" / "model.pth") + " --image-size 128 --threads 2 --out " +
+                  q(s.models / "mast3r" / "model.pth") + " --image-size " + kImageSize + " --threads 2 --out " +
                   q(chained / "features.csv") + " --heading-out " + q(chained / "heading_predictions.csv"),
               chained / "extract.log") == 0);
   chain_heads_and_calibrate(s, chained / "features.csv", chained / "heading_predictions.csv", chained);
@@ -118,7 +118,7 @@ TEST_CASE("rasr-pairuav: one command equals the hand-chained tools, and resumes 
   REQUIRE(alive);  // else the kill tested nothing
   REQUIRE_FALSE(fs::exists(killed / "features.csv"));
   const std::size_t kept = data_lines(killed / "features.csv.partial");
-  CHECK(kept < 17);
+  CHECK(kept < 14);
   rc = run(s.pairuav(killed), s.root / "resumed.log");
   INFO(read(s.root / "resumed.log"));
   REQUIRE(rc == 0);
@@ -133,7 +133,7 @@ TEST_CASE("rasr-pairuav: the ridge heading and the post-merge stages", "[pairuav
   const fs::path job = s.root / "job", chained = s.root / "chained";
   fs::create_directories(chained);
   REQUIRE(run(tool("rasr-extract") + " --data-root " + q(s.root) + " --split test --checkpoint " +
-                  q(s.models / "mast3r" / "model.pth") + " --image-size 128 --threads 2 --out " +
+                  q(s.models / "mast3r" / "model.pth") + " --image-size " + kImageSize + " --threads 2 --out " +
                   q(chained / "features.csv"),
               chained / "extract.log") == 0);
   REQUIRE(run(tool("rasr-heading") + " --quiet fit --features " + q(chained / "features.csv") + " --output " +

@@ -55,7 +55,7 @@ TEST_CASE("Slurm: a 3-task extraction array and the merge job equal the single-p
   // The jobs run in the submitting folder (their logs land there) and find the tools by path.
   const std::string submit = "cd " + q(s.root) + " && " + cluster.env + "RASR_SLURM_WAIT=1 RASR_BIN_DIR=" + q(kBin) +
                              " bash " + q(kScripts / "submit.sh") + " 3 --data-root " + q(s.root) +
-                             " --split test --models " + q(s.models) + " --image-size 128 --out " + q(cluster_out);
+                             " --split test --models " + q(s.models) + " --image-size " + kImageSize + " --out " + q(cluster_out);
   rc = run(submit, s.root / "submit.log");
   std::string logs = read(s.root / "submit.log");
   for (const auto& e : fs::directory_iterator(s.root)) {

@@ -40,7 +40,7 @@ int main(int argc, char** argv) {
       "the bundled release), and heading_ridge.json if present (else the geometric heading). Each\n"
       "can also be given on its own (--backbone, --heads, --config, --heading-transform,\n"
       "--heading-model).\n\n"
-      "On a cluster (scripts/slurm/): one array task per shard runs\n"
+      "On a Slurm cluster (scripts/slurm/): one array task per shard runs\n"
       "  rasr-pairuav --stage extract --num-shards K --shard-id I ... --out OUT\n"
       "writing OUT/shards/features_I.csv, heading_predictions_I.csv and summary_I.json (shards keep\n"
       "a scene's pairs together); then one job merges and finishes:\n"

@@ -243,7 +243,11 @@ void run_scene(Run& run, std::vector<Job*>& jobs) {
     const std::size_t a = number(job->path_a), b = number(job->path_b);
     groups[{std::min(a, b), std::max(a, b)}].push_back(job);
   }
-  const std::size_t entry = std::max<std::size_t>(1, run.cache.largest_entry());
+  // Bytes of one entry: the largest seen, else the analytic bound of a square working size.
+  const backbone::Mast3rConfig& c = run.model.config();
+  const std::size_t side = static_cast<std::size_t>(run.options.image_size / c.patch_size);
+  const std::size_t bound = side * side * static_cast<std::size_t>(c.enc_embed_dim + c.dec_embed_dim) * sizeof(float);
+  const std::size_t entry = std::max<std::size_t>(1, run.cache.largest_entry() ? run.cache.largest_entry() : bound);
   const std::size_t tile = std::max<std::size_t>(1, run.cache.capacity() / entry / 2);
   std::vector<std::pair<std::size_t, std::size_t>> order;
   for (const auto& g : groups) order.push_back(g.first);

@@ -10,6 +10,32 @@
 //
 // This is what rasr-extract and the extraction stage of rasr-pairuav run. Linking it pulls in
 // rasr::backbone (LibTorch) through the compiled component rasr::pipeline.
+//
+// Reuse (options.reuse): encoder outputs are cached per image in an LRU keyed by
+// "<resolved image path>@<image_size>" and bounded by cache_mb (an entry is the encoder tokens
+// and their decoder projection: 5.25 MiB for a 512x384 image with the released model), and the
+// rows of a scene are grouped by unordered pair {a, b}: both directions are decoded once
+// (Mast3r::decode, batch 1) and serve (a, b), (b, a) and any repeats. The computation is the
+// canonical one of Mast3r::forward_pair, so every row is bit-identical to reuse = false; only
+// pair_wall_seconds differs (with reuse: the backbone seconds of the pair's group, encoder
+// misses included, shared equally among the rows it served). A pair whose images cannot be
+// loaded or have different working sizes takes the per-pair path, so its failure_reason is the
+// same as without reuse; a self-pair is computed like any pair (one direction serves both).
+//
+// Order: scenes are processed one at a time in order of first appearance, groups tile by tile
+// so that the cache holds the images in use; rows are written in manifest order. A row finished
+// ahead of the rows before it waits in "<out>.pending" (appended and synced with every block),
+// so a crash loses at most one block of flush_every rows and resume takes the waiting rows back.
+//
+// Shards keep each scene whole: scenes in order of first appearance; a scene with n rows, c
+// rows before it, of T in all, goes to shard floor((c + n/2) * num_shards / T)
+// (rasr::io::scene_shard_rows): contiguous runs of scenes balanced by pair count, a pure
+// function of the pair list. With more shards than scenes some shards are empty.
+//
+// heading_out: heading_predictions.csv with the metadata columns manifest_index, scene_id,
+// pair_id, json_rel_path, image_a, image_b and heading_pred, the value rasr-heading geometric
+// computes from rasr-backbone --dump output of the pair; "nan" for a failed pair or a failed
+// fit (counted in heading_failed). It resumes and stays in manifest order like the table.
 #include <cstddef>
 #include <filesystem>
 #include <optional>
@@ -58,7 +84,7 @@ struct ExtractSummary {
   std::size_t shard_rows = 0;    // rows of this shard
   std::size_t already = 0;       // rows found in the table when resuming
   std::size_t written = 0;       // rows written by this run
-  std::size_t valid = 0, failed = 0, self_pairs = 0;
+  std::size_t valid = 0, failed = 0, self_pairs = 0;  // of the rows written by this run
   std::vector<std::size_t> failed_indices;  // manifest_index of each failed row of this run (ascending)
   std::size_t encoder_runs = 0, encoder_cache_hits = 0;
   std::size_t direction_runs = 0;           // decoder + head passes (one direction each)

@@ -83,6 +83,8 @@ TEST_CASE("golden: the fixture inputs give the reference's outputs byte for byte
   std::size_t entries = 0;
   CHECK(zip_entry(out / "result.zip", &entries) == slurp(kData / "expected" / "result.txt"));
   CHECK(entries == 1);
+  // The reference packager's archive (Python zipfile), byte for byte: the release checks its SHA-256.
+  CHECK(slurp(out / "result.zip") == slurp(kData / "expected" / "result.zip"));
   // Nothing but the four outputs is left in the directory (no temporaries).
   std::size_t files = 0;
   for (const auto& e : fs::directory_iterator(out)) files += e.is_regular_file() ? 1 : 0;
@@ -128,6 +130,7 @@ TEST_CASE("the rasr-calibrate binary produces the golden result") {
                           " > " + (out / "stdout.json").string();
   REQUIRE(std::system(cmd.c_str()) == 0);
   CHECK(slurp(out / "result.txt") == slurp(kData / "expected" / "result.txt"));
+  CHECK(slurp(out / "result.zip") == slurp(kData / "expected" / "result.zip"));
   CHECK_THAT(slurp(out / "stdout.json"), Catch::Contains("\"rows\": 20118") && Catch::Contains("result.txt"));
   // A wrong --expected-rows fails and names the counts.
   const std::string bad = std::string(RASR_BIN_DIR) + "/rasr-calibrate --quiet --heads " + (kData / "distance_head_a.csv").string() +

@@ -1,7 +1,6 @@
 #include "rasr/io/calibrate_files.hpp"
 
 #include <fmt/format.h>
-#include <zip.h>
 
 #include <algorithm>
 #include <array>
@@ -10,9 +9,9 @@
 #include <deque>
 #include <mutex>
 #include <thread>
-#include <unistd.h>
 #include <chrono>
 #include <memory>
+#include <optional>
 #include <string_view>
 
 #include "rasr/error.hpp"
@@ -20,6 +19,7 @@
 #include "rasr/io/csv.hpp"
 #include "rasr/io/format.hpp"
 #include "rasr/io/progress.hpp"
+#include "rasr/io/zip_writer.hpp"
 
 namespace rasr::io {
 namespace fs = std::filesystem;
@@ -31,9 +31,6 @@ constexpr std::array<std::string_view, 6> kMetadataColumns = {"manifest_index", 
 // Columns that identify a row; aligned files must agree on them.
 constexpr std::size_t kIdentityColumns = 3;
 constexpr std::size_t kAbsent = static_cast<std::size_t>(-1);
-
-// The release archive's timestamp, so archives are reproducible.
-constexpr int kZipYear = 2026, kZipMonth = 6, kZipDay = 13, kZipHour = 3, kZipMinute = 9, kZipSecond = 54;
 
 struct Input {
   CsvReader reader;
@@ -173,82 +170,6 @@ class Channel {
   bool closed_ = false, finished_ = false;
 };
 
-// Feeds result.txt's bytes to libzip while they are produced, so deflate runs on its own thread.
-struct ZipFeed {
-  Channel<std::string> chunks{64};
-  std::string current;
-  std::size_t offset = 0;
-  std::atomic<bool> failed{false};
-
-  static zip_int64_t callback(void* user, void* data, zip_uint64_t length, zip_source_cmd_t command) {
-    auto* self = static_cast<ZipFeed*>(user);
-    switch (command) {
-      case ZIP_SOURCE_OPEN:
-      case ZIP_SOURCE_CLOSE:
-      case ZIP_SOURCE_FREE:
-        return 0;
-      case ZIP_SOURCE_STAT: {
-        auto* st = static_cast<zip_stat_t*>(data);
-        zip_stat_init(st);
-        return sizeof(zip_stat_t);
-      }
-      case ZIP_SOURCE_ERROR: {
-        auto* codes = static_cast<int*>(data);
-        codes[0] = ZIP_ER_READ;
-        codes[1] = 0;
-        return 2 * sizeof(int);
-      }
-      case ZIP_SOURCE_SUPPORTS:
-        return zip_source_make_command_bitmap(ZIP_SOURCE_OPEN, ZIP_SOURCE_READ, ZIP_SOURCE_CLOSE, ZIP_SOURCE_STAT,
-                                              ZIP_SOURCE_ERROR, ZIP_SOURCE_FREE, -1);
-      case ZIP_SOURCE_READ: {
-        while (self->offset == self->current.size()) {
-          self->current.clear();
-          self->offset = 0;
-          if (!self->chunks.pop(self->current)) return self->failed ? -1 : 0;
-        }
-        const std::size_t n = std::min<std::size_t>(length, self->current.size() - self->offset);
-        std::memcpy(data, self->current.data() + self->offset, n);
-        self->offset += n;
-        return static_cast<zip_int64_t>(n);
-      }
-      default:
-        return -1;
-    }
-  }
-};
-
-zip_t* open_zip(const fs::path& path) {
-  int error = 0;
-  zip_t* archive = zip_open(path.c_str(), ZIP_CREATE | ZIP_TRUNCATE, &error);
-  if (!archive) {
-    zip_error_t ze;
-    zip_error_init_with_code(&ze, error);
-    const std::string message = zip_error_strerror(&ze);
-    zip_error_fini(&ze);
-    throw Error(fmt::format("{}: cannot create zip: {}", path.string(), message));
-  }
-  return archive;
-}
-
-void add_zip_entry(zip_t* archive, zip_source_t* source, const std::string& entry_name, const fs::path& zip_path) {
-  const zip_int64_t index = zip_file_add(archive, entry_name.c_str(), source, ZIP_FL_OVERWRITE | ZIP_FL_ENC_UTF_8);
-  if (index < 0) {
-    zip_source_free(source);
-    throw Error(fmt::format("{}: cannot add {}: {}", zip_path.string(), entry_name, zip_strerror(archive)));
-  }
-  std::tm when{};
-  when.tm_year = kZipYear - 1900;
-  when.tm_mon = kZipMonth - 1;
-  when.tm_mday = kZipDay;
-  when.tm_hour = kZipHour;
-  when.tm_min = kZipMinute;
-  when.tm_sec = kZipSecond;
-  when.tm_isdst = -1;
-  zip_file_set_mtime(archive, static_cast<zip_uint64_t>(index), std::mktime(&when), 0);
-  zip_set_file_compression(archive, static_cast<zip_uint64_t>(index), ZIP_CM_DEFLATE, 6);
-}
-
 std::string_view next_id(const std::string& ids, std::size_t& pos) {
   const std::size_t end = ids.find('\0', pos);
   const std::string_view id(ids.data() + pos, end - pos);
@@ -276,28 +197,27 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
   AtomicFile distance_file(report.distance_csv);
   AtomicFile heading_file(report.heading_csv);
   AtomicFile result_file(report.result_txt);
-  fs::path zip_temporary = report.result_zip;
-  zip_temporary += fmt::format(".tmp.{}", static_cast<long>(::getpid()));
 
   // Three stages run concurrently: (1) this thread reads the head CSVs, stacks and calibrates the
   // distances and writes distance_col.csv; (2) a writer reads the heading CSV, checks alignment
-  // and writes heading_col.csv and result.txt; (3) libzip deflates result.txt as it grows.
+  // and writes heading_col.csv and result.txt; (3) a zip thread deflates result.txt as it grows.
   Channel<Block> blocks(4);
-  ZipFeed feed;
-  zip_t* archive = nullptr;
+  Channel<std::string> zip_chunks(64);
+  std::optional<ZipEntryWriter> zip;
   std::exception_ptr writer_error, zip_error;
   std::atomic<bool> failed{false};
   std::thread zip_thread;
   if (options.write_zip) {
-    archive = open_zip(zip_temporary);
-    zip_source_t* source = zip_source_function(archive, &ZipFeed::callback, &feed);
-    add_zip_entry(archive, source, "result.txt", report.result_zip);
+    zip.emplace(report.result_zip, "result.txt");
     zip_thread = std::thread([&] {
-      if (zip_close(archive) != 0) {
-        zip_error = std::make_exception_ptr(
-            Error(fmt::format("{}: cannot write archive: {}", report.result_zip.string(), zip_strerror(archive))));
-        zip_discard(archive);
+      try {
+        std::string chunk;
+        while (zip_chunks.pop(chunk)) zip->write(chunk);
+      } catch (...) {
+        zip_error = std::current_exception();
         failed = true;
+        zip_chunks.abort();
+        blocks.abort();
       }
     });
   }
@@ -366,7 +286,7 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
         if (decoding) flush_if_large(decoded_distance_out, distance_file);
         if (result_out.size() >= (std::size_t{1} << 20) || block.last) {
           result_file.write(result_out.data(), result_out.size());
-          if (archive) feed.chunks.push(std::string(result_out.data(), result_out.size()));
+          if (zip) zip_chunks.push(std::string(result_out.data(), result_out.size()));
           result_out.clear();
         }
         if (block.last && heading_input.reader.next()) {
@@ -377,24 +297,22 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
       heading_file.write(heading_out.data(), heading_out.size());
       if (decoding) distance_file.write(decoded_distance_out.data(), decoded_distance_out.size());
       result_file.write(result_out.data(), result_out.size());
-      if (archive && result_out.size()) feed.chunks.push(std::string(result_out.data(), result_out.size()));
+      if (zip && result_out.size()) zip_chunks.push(std::string(result_out.data(), result_out.size()));
     } catch (...) {
       writer_error = std::current_exception();
       failed = true;
       blocks.abort();
+      zip_chunks.abort();
     }
-    feed.failed = failed.load();
-    feed.chunks.finish();
+    zip_chunks.finish();
   });
 
   auto stop_pipeline = [&] {
     blocks.abort();
-    feed.failed = true;
-    feed.chunks.abort();
+    zip_chunks.abort();
     if (writer.joinable()) writer.join();
     if (zip_thread.joinable()) zip_thread.join();
-    std::error_code ec;
-    fs::remove(zip_temporary, ec);
+    zip.reset();  // removes the archive's temporary
   };
 
   try {
@@ -482,14 +400,11 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
     distance_file.write(distance_out.data(), distance_out.size());
     report.rows = row;
     // Everything is complete under temporary names; only now do the outputs appear.
+    // The archive first: its commit still deflates the last bytes, the likeliest step to fail.
+    if (zip) zip->commit();
     distance_file.commit();
     heading_file.commit();
     result_file.commit();
-    if (archive) {
-      std::error_code ec;
-      fs::rename(zip_temporary, report.result_zip, ec);
-      if (ec) throw Error(fmt::format("{}: cannot rename from {}", report.result_zip.string(), zip_temporary.string()));
-    }
     if (options.progress) {
       progress.update(row);
       progress.finish();
@@ -501,28 +416,6 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
   }
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return report;
-}
-
-void write_single_file_zip(const fs::path& zip_path, const fs::path& file, const std::string& entry_name) {
-  fs::path temporary = zip_path;
-  temporary += fmt::format(".tmp.{}", static_cast<long>(::getpid()));
-  std::error_code ec;
-  zip_t* archive = open_zip(temporary);
-  try {
-    zip_source_t* source = zip_source_file(archive, file.c_str(), 0, -1);
-    if (!source) throw Error(fmt::format("{}: cannot read {}: {}", zip_path.string(), file.string(), zip_strerror(archive)));
-    add_zip_entry(archive, source, entry_name, zip_path);
-    if (zip_close(archive) != 0) throw Error(fmt::format("{}: cannot write archive: {}", zip_path.string(), zip_strerror(archive)));
-  } catch (...) {
-    zip_discard(archive);
-    fs::remove(temporary, ec);
-    throw;
-  }
-  fs::rename(temporary, zip_path, ec);
-  if (ec) {
-    fs::remove(temporary, ec);
-    throw Error(fmt::format("{}: cannot rename from {}", zip_path.string(), temporary.string()));
-  }
 }
 
 }  // namespace rasr::io

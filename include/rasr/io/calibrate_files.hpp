@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "rasr/calibration.hpp"
+#include "rasr/io/zip_writer.hpp"  // write_single_file_zip
 
 namespace rasr::io {
 
@@ -35,11 +36,6 @@ struct CalibrateFilesReport {
 // Throws rasr::InputError naming the file and row on misaligned or unparsable input; on any error
 // no output file is created or replaced.
 CalibrateFilesReport calibrate_files(const Calibration& calibration, const CalibrateFilesOptions& options);
-
-// Writes a zip archive at `zip_path` (atomically) holding `file` at its root under `entry_name`,
-// deflated, with a fixed timestamp so equal inputs give equal archives.
-void write_single_file_zip(const std::filesystem::path& zip_path, const std::filesystem::path& file,
-                           const std::string& entry_name);
 
 // Formats one result line exactly as the reference packager: the distance goes through its %.9f
 // CSV form and the heading through %.6f before both are printed with %.6f.

@@ -6,6 +6,7 @@
 #include <random>
 #include <string>
 
+#include "rasr/error.hpp"
 #include "rasr/io/format.hpp"
 
 namespace {
@@ -21,7 +22,7 @@ std::string printf_fixed(double v, int p) {
 }
 }  // namespace
 
-TEST_CASE("format_fixed: exact values and ties") {
+TEST_CASE("format_fixed (std::to_chars): exact values and ties") {
   CHECK(fixed(92.5, 9) == "92.500000000");
   CHECK(fixed(-180.0, 6) == "-180.000000");
   CHECK(fixed(0.0, 6) == "0.000000");
@@ -33,6 +34,14 @@ TEST_CASE("format_fixed: exact values and ties") {
   CHECK(fixed(1e-320, 9) == "0.000000000");  // subnormal
   CHECK(fixed(1e30, 3) == printf_fixed(1e30, 3));
   CHECK(fixed(INFINITY, 6) == printf_fixed(INFINITY, 6));
+  CHECK(fixed(-INFINITY, 6) == printf_fixed(-INFINITY, 6));
+  // The widest doubles fit kFixedChars.
+  CHECK(fixed(-1.7976931348623157e308, rasr::io::kMaxFixedPrecision) ==
+        printf_fixed(-1.7976931348623157e308, rasr::io::kMaxFixedPrecision));
+  CHECK(fixed(-1.7976931348623157e308, rasr::io::kMaxFixedPrecision).size() <= rasr::io::kFixedChars);
+  char buf[rasr::io::kFixedChars];
+  CHECK_THROWS_AS(rasr::io::format_fixed(buf, 1.0, rasr::io::kMaxFixedPrecision + 1), rasr::InvalidArgument);
+  CHECK_THROWS_AS(rasr::io::format_fixed(buf, 1.0, -1), rasr::InvalidArgument);
 }
 
 TEST_CASE("format_fixed agrees with printf on random doubles") {
@@ -43,7 +52,7 @@ TEST_CASE("format_fixed agrees with printf on random doubles") {
     if (i % 3 == 0) {
       const std::uint64_t bits = rng();
       std::memcpy(&v, &bits, sizeof v);
-      if (!std::isfinite(v) || std::abs(v) > 1e60) continue;
+      if (!std::isfinite(v)) continue;
     } else if (i % 3 == 1) {
       v = std::ldexp(static_cast<double>(rng() >> 11), -static_cast<int>(rng() % 64)) * ((rng() & 1) ? -1.0 : 1.0);
     } else {

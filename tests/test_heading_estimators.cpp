@@ -426,7 +426,7 @@ ToolRun heading_tool(const std::string& args) {
 }
 
 std::string fixed6(double v) {
-  char buf[64];
+  char buf[rasr::io::kFixedChars];
   return std::string(buf, rasr::io::format_fixed(buf, v, 6));
 }
 

@@ -44,7 +44,7 @@ rasr::NavigatorConfig fixture_config() {
 }
 
 std::string fixed(double v, int precision) {
-  char buf[96];
+  char buf[rasr::io::kFixedChars];
   return std::string(buf, rasr::io::format_fixed(buf, v, precision));
 }
 

@@ -15,6 +15,7 @@
 #include "rasr/fit/table_io.hpp"
 #include "rasr/io/atomic_file.hpp"
 #include "rasr/io/config.hpp"
+#include "rasr/io/format.hpp"
 #ifdef RASR_FIT_WITH_TRAINING
 #include "rasr/fit/train_heads.hpp"
 #endif
@@ -45,11 +46,11 @@ json export_holdout(const fs::path& dir, const rasr::fit::LabelledTable& t) {
   json heads = json::array();
   for (std::size_t m = 0; m < t.heads; ++m) {
     heads.push_back(write(t.head_names[m] + ".csv", "range_pred",
-                          [&](std::size_t i) { return fmt::format("{:.6f}", t.candidate(i, m)); }));
+                          [&](std::size_t i) { return rasr::io::fixed_string(t.candidate(i, m), 6); }));
   }
   files["heads"] = heads;
   files["heading"] = write("heading_predictions.csv", "heading_pred",
-                           [&](std::size_t i) { return fmt::format("{:.6f}", t.heading_pred[i]); });
+                           [&](std::size_t i) { return rasr::io::fixed_string(t.heading_pred[i], 6); });
   files["labels"] = write("labels.csv", "range_num,heading_num",
                           [&](std::size_t i) { return fmt::format("{},{}", t.range[i], t.heading[i]); });
   return files;

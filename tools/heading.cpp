@@ -36,10 +36,7 @@ const std::vector<std::string> kNonFeatureColumns = {
     "manifest_index", "scene_id",   "pair_id",    "json_rel_path", "image_a",        "image_b",          "heading_num",
     "range_num",      "range_true", "heading_true", "is_valid",    "failure_reason", "pair_wall_seconds"};
 
-std::string fixed6(double v) {
-  char buf[80];
-  return std::string(buf, rasr::io::format_fixed(buf, v, 6));
-}
+std::string fixed6(double v) { return rasr::io::fixed_string(v, 6); }
 
 // The rows of a feature table, with the reference's rule: a row with a non-finite feature (or
 // target) is skipped, unless `non_finite` says otherwise.

@@ -9,6 +9,7 @@
 #include "rasr/error.hpp"
 #include "rasr/io/atomic_file.hpp"
 #include "rasr/io/csv.hpp"
+#include "rasr/io/format.hpp"
 #include "rasr/io/progress.hpp"
 
 namespace rasr::fit {
@@ -82,9 +83,14 @@ std::string calibration_header(const std::vector<std::string>& heads) {
 void write_synthetic_csv(const std::filesystem::path& path, const SyntheticGenerator& generator) {
   write_rows(path, generator.config().rows, calibration_header(default_head_names()), [&](std::size_t i, fmt::memory_buffer& buf) {
     const SyntheticRow r = generator.row(i);
-    fmt::format_to(std::back_inserter(buf), "{},{},{},{},{:.6f},{:.6f},{:.6f},{:.6f},{:.6f}\n", i,
-                   SyntheticGenerator::scene_name(r.scene), r.range, r.heading, r.candidates[0], r.candidates[1],
-                   r.candidates[2], r.candidates[3], r.heading_pred);
+    fmt::format_to(std::back_inserter(buf), "{},{},{},{}", i, SyntheticGenerator::scene_name(r.scene), r.range, r.heading);
+    for (double c : r.candidates) {
+      buf.push_back(',');
+      io::append_fixed(buf, c, 6);
+    }
+    buf.push_back(',');
+    io::append_fixed(buf, r.heading_pred, 6);
+    buf.push_back('\n');
   });
 }
 
@@ -93,8 +99,13 @@ void write_labelled_table(const std::filesystem::path& path, const LabelledTable
   write_rows(path, table.rows(), calibration_header(table.head_names), [&](std::size_t i, fmt::memory_buffer& buf) {
     fmt::format_to(std::back_inserter(buf), "{},{},{},{}", i, table.scene_names[table.scene[i]], table.range[i],
                    table.heading[i]);
-    for (std::size_t m = 0; m < table.heads; ++m) fmt::format_to(std::back_inserter(buf), ",{:.6f}", table.candidate(i, m));
-    fmt::format_to(std::back_inserter(buf), ",{:.6f}\n", table.heading_pred[i]);
+    for (std::size_t m = 0; m < table.heads; ++m) {
+      buf.push_back(',');
+      io::append_fixed(buf, table.candidate(i, m), 6);
+    }
+    buf.push_back(',');
+    io::append_fixed(buf, table.heading_pred[i], 6);
+    buf.push_back('\n');
   });
 }
 

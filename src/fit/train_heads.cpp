@@ -15,6 +15,7 @@
 #include "rasr/io/atomic_file.hpp"
 #include "rasr/io/checkpoint_writer.hpp"
 #include "rasr/io/csv.hpp"
+#include "rasr/io/format.hpp"
 #include "rasr/io/progress.hpp"
 
 namespace rasr::fit {
@@ -420,7 +421,11 @@ nlohmann::json train_heads_from_csv(const std::filesystem::path& features_csv, c
     io::save_torch_checkpoint(file, ckpt);
     if (options.write_predictions) {
       std::string csv = "row,range_pred\n";
-      for (std::size_t i = 0; i < n; ++i) csv += fmt::format("{},{:.6f}\n", i, p[i]);
+      for (std::size_t i = 0; i < n; ++i) {
+        csv += std::to_string(i) + ",";
+        io::append_fixed(csv, p[i], 6);
+        csv += '\n';
+      }
       io::write_file_atomically(out_dir / ("predictions_" + spec.name + ".csv"), csv);
     }
     summary.push_back({{"head", spec.name},

@@ -82,11 +82,14 @@ void append_metadata(fmt::memory_buffer& out, const Input& input) {
 }
 
 // Parses text that this file itself formatted; it is always a valid number.
-double reparse(const char* begin, const char* end) {
+double reparse(std::string_view text) {
   double value = 0;
-  try_parse_double(std::string_view(begin, static_cast<std::size_t>(end - begin)), value);
+  try_parse_double(text, value);
   return value;
 }
+double reparse(const char* begin, const char* end) { return reparse(std::string_view(begin, static_cast<std::size_t>(end - begin))); }
+
+void append(fmt::memory_buffer& out, std::string_view text) { out.append(text.data(), text.data() + text.size()); }
 
 void flush_if_large(fmt::memory_buffer& buffer, AtomicFile& file) {
   if (buffer.size() >= (std::size_t{1} << 20)) {
@@ -98,7 +101,7 @@ void flush_if_large(fmt::memory_buffer& buffer, AtomicFile& file) {
 }  // namespace
 
 std::string format_result_line(double heading_deg, double distance_m) {
-  char text[64];
+  char text[kFixedChars];
   const double distance = reparse(text, format_fixed(text, distance_m, 9));
   const double heading = reparse(text, format_fixed(text, heading_deg, 6));
   std::string line(text, format_fixed(text, heading, 6));
@@ -231,7 +234,8 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
       fmt::memory_buffer heading_out, result_out, decoded_distance_out;
       append_header(heading_out, heading_input, options.heading_column);
       if (decoding) append_header(decoded_distance_out, *inputs[0], "range_pred");
-      char text[64];
+      // The outputs are snapped to grids: their texts repeat, and the caches format each once.
+      CachedFixed fixed6(6), fixed9(9);
       Block block;
       while (blocks.pop(block)) {
         std::size_t id_pos = 0, meta_pos = 0;
@@ -261,23 +265,23 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
             heading = decoded.heading;
             const std::string_view meta = next_id(block.distance_meta, meta_pos);
             decoded_distance_out.append(meta.data(), meta.data() + meta.size());
-            const char* distance_end = format_fixed(text, decoded.distance, 9);
-            decoded_distance_out.append(text, distance_end);
+            const std::string_view distance_text = fixed9(decoded.distance);
+            append(decoded_distance_out, distance_text);
             decoded_distance_out.append(std::string_view("\r\n"));
-            block.distance[i] = reparse(text, distance_end);
+            block.distance[i] = reparse(distance_text);
           }
           append_metadata(heading_out, heading_input);
-          const char* heading_end = format_fixed(text, heading, 6);
-          heading_out.append(text, heading_end);
+          const std::string heading_text(fixed6(heading));
+          append(heading_out, heading_text);
           heading_out.append(std::string_view("\r\n"));
           if (block.self_pair[i] || heading_input.self_pair()) {
             result_out.append(std::string_view("0.000000 0.000000\n"));
             ++report.self_pairs;
           } else {
             // heading_col.csv holds %.6f already, so its text is the result's heading field.
-            result_out.append(text, heading_end);
+            append(result_out, heading_text);
             result_out.push_back(' ');
-            result_out.append(text, format_fixed(text, block.distance[i], 6));
+            append(result_out, fixed6(block.distance[i]));
             result_out.push_back('\n');
           }
         }
@@ -322,7 +326,7 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
     Progress progress("rasr-calibrate", options.expected_rows.value_or(0), "rows");
     std::vector<double> candidates(heads);
     std::size_t row = 0;
-    char text[64];
+    CachedFixed fixed9(9);  // released distances are snapped: their texts repeat
     Block block;
     block.first_row = 0;
     for (;;) {
@@ -359,10 +363,10 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
         block.distance_meta.push_back('\0');
       } else {
         append_metadata(distance_out, base);
-        const char* distance_end = format_fixed(text, distance, 9);
-        distance_out.append(text, distance_end);
+        const std::string_view distance_text = fixed9(distance);
+        append(distance_out, distance_text);
         distance_out.append(std::string_view("\r\n"));
-        block.distance.push_back(reparse(text, distance_end));
+        block.distance.push_back(reparse(distance_text));
       }
       block.self_pair.push_back(base.self_pair() ? 1 : 0);
       for (std::size_t k = 0; k < kIdentityColumns; ++k) {

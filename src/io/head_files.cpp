@@ -16,6 +16,7 @@
 #include "rasr/io/atomic_file.hpp"
 #include "rasr/io/dataset.hpp"  // csv_field: quoting as Python's csv writer
 #include "rasr/io/feature_table.hpp"
+#include "rasr/io/format.hpp"
 #include "rasr/io/progress.hpp"
 
 namespace rasr::io {
@@ -439,7 +440,8 @@ HeadRunReport run_heads(const std::vector<DistanceHead>& heads, const std::vecto
           text += csv_field(current.meta(r, m));
           text += ',';
         }
-        fmt::format_to(std::back_inserter(text), "{:.6f}\r\n", static_cast<double>(pred[r]));
+        append_fixed(text, static_cast<double>(pred[r]), 6);
+        text += "\r\n";
       }
       outputs[h]->write(text);
     }

@@ -34,7 +34,7 @@ double seconds_since(Clock::time_point t0) {
 // What the tools write and read back: "%.6f" parsed as a double.
 double like_file(double value) {
   if (!std::isfinite(value)) return value;
-  char buf[96];
+  char buf[io::kFixedChars];
   char* end = io::format_fixed(buf, value, 6);
   *end = '\0';
   return std::strtod(buf, nullptr);

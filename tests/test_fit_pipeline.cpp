@@ -1,5 +1,8 @@
 #include <catch2/catch.hpp>
 
+#include <fmt/format.h>
+
+#include <cmath>
 #include <filesystem>
 
 #include "rasr/fit/pipeline.hpp"
@@ -39,16 +42,15 @@ const Benchmark& benchmark() {
 TEST_CASE("on the synthetic benchmark full RASR beats global calibration on held-out scenes") {
   const Benchmark& b = benchmark();
   const Ablation ab = evaluate_ablation(b.fit, b.holdout);
-  REQUIRE(ab.methods.size() == 8);  // the seven ablation rows + the protocol decoder
+  REQUIRE(ab.methods.size() == 9);  // five Table 2 rows, three additions, the protocol decoder
   const double full = ab.at("full_rasr").metrics.distance_rel_error;
-  const double global_protocol = ab.at("global_calibration_protocol").metrics.distance_rel_error;
-  CHECK(full < global_protocol);
-  CHECK(full < ab.at("global_calibration").metrics.distance_rel_error);
   CHECK(full < ab.at("best_single_head").metrics.distance_rel_error);
+  CHECK(full < ab.at("global_scale_calibration").metrics.distance_rel_error);
+  CHECK(full < ab.at("uncalibrated_best_head").metrics.distance_rel_error);
   CHECK(ab.at("bucketed_stacking").metrics.distance_rel_error <
         ab.at("global_convex_stacking").metrics.distance_rel_error);
-  // The protocol heading transform helps the angle error.
-  CHECK(ab.at("full_rasr").metrics.angle_rel_error < ab.at("bucketed_stacking").metrics.angle_rel_error);
+  // The heading transform helps the angle error.
+  CHECK(ab.at("full_rasr").metrics.angle_rel_error < ab.at("raw_heading_predictor").metrics.angle_rel_error);
   // The full_rasr row is the fitted Calibration's output.
   std::vector<double> d, h;
   apply_calibration(b.fit.calibration(), b.holdout, d, h);
@@ -160,4 +162,64 @@ TEST_CASE("distance-bin comparison") {
     if (bins.counts[j]) CHECK(bins.reduction[j] == Approx(1 - bins.method_error[j] / bins.baseline_error[j]));
   }
   REQUIRE(total == b.holdout.rows());  // every |d| <= 132 falls in a bin
+}
+
+TEST_CASE("the ablation rows are Table 2's, defined as in the paper, then rasr's additions") {
+  const Benchmark& b = benchmark();
+  const Ablation ab = evaluate_ablation(b.fit, b.holdout);
+  const char* paper[] = {"best_single_head", "global_scale_calibration", "bucketed_stacking", "raw_heading_predictor",
+                         "full_rasr"};
+  for (std::size_t k = 0; k < ab.methods.size(); ++k) {
+    CAPTURE(ab.methods[k].key);
+    CHECK(ab.methods[k].paper_row == (k < 5));
+    if (k < 5) CHECK(ab.methods[k].key == paper[k]);
+    CHECK_FALSE(ab.methods[k].name.empty());
+    CHECK_FALSE(ab.methods[k].description.empty());
+  }
+  const LabelledTable& t = b.holdout;
+  const AblationRow& full = ab.at("full_rasr");
+  const AblationRow& raw_heading = ab.at("raw_heading_predictor");
+  const AblationRow& best = ab.at("best_single_head");
+  const AblationRow& global = ab.at("global_scale_calibration");
+  const AblationRow& uncalibrated = ab.at("uncalibrated_best_head");
+  const std::size_t h = b.fit.baselines.best_head;
+  std::size_t off_grid = 0;
+  for (std::size_t i = 0; i < t.rows(); ++i) {
+    const double transformed = b.fit.heading(t.heading_pred[i]);
+    // The raw heading predictor row is full RASR with phi itself as the heading.
+    REQUIRE(raw_heading.distance[i] == full.distance[i]);
+    REQUIRE(raw_heading.heading[i] == t.heading_pred[i]);
+    // Rows without the protocol-specific calibration still apply the heading transform.
+    REQUIRE(full.heading[i] == transformed);
+    REQUIRE(best.heading[i] == transformed);
+    REQUIRE(global.heading[i] == transformed);
+    REQUIRE(ab.at("bucketed_stacking").heading[i] == transformed);
+    // The best single head is calibrated: a snapped affine of that head's candidate, on the
+    // 2.5 m grid; the global scale calibration is the unsnapped affine of the same head.
+    const auto& snap = b.fit.baselines.global_snapped;
+    const double k = (best.distance[i] - snap.offset) / snap.step;
+    REQUIRE(std::abs(k - std::round(k)) < 1e-9);
+    REQUIRE(best.distance[i] == b.fit.baselines.global_snapped(t.candidate(i, h)));
+    REQUIRE(global.distance[i] == b.fit.baselines.global_affine(t.candidate(i, h)));
+    off_grid += std::abs(global.distance[i] / 2.5 - std::round(global.distance[i] / 2.5)) > 1e-6 ? 1 : 0;
+    // The uncalibrated addition is the raw candidate with the raw heading.
+    REQUIRE(uncalibrated.distance[i] == t.candidate(i, h));
+    REQUIRE(uncalibrated.heading[i] == t.heading_pred[i]);
+  }
+  CHECK(off_grid > t.rows() / 2);
+  // The report says which rows are Table 2's, which gate, cut points and solver were used, and
+  // that the paper fits the stacker with SLSQP.
+  const std::string md = report_markdown(b.fit, &ab, nlohmann::json{{"solver", "exact"}});
+  CHECK_THAT(md, Catch::Contains("| Best single head (calibrated) |"));
+  CHECK_THAT(md, Catch::Contains("| Raw heading predictor |"));
+  CHECK_THAT(md, Catch::Contains("Global convex stacking *(rasr addition)*"));
+  CHECK_THAT(md, Catch::Contains("gate `" + b.fit.config.stacker.gate().name() + "`"));
+  CHECK_THAT(md, Catch::Contains(fmt::format("cut points [{:.4f}", b.fit.config.stacker.boundaries()[0])));
+  CHECK_THAT(md, Catch::Contains("`exact` solver; the paper fits the stacker with SLSQP, which `--solver slsqp` does"));
+  CHECK_THAT(report_markdown(b.fit, &ab, nlohmann::json{{"solver", "slsqp"}}),
+             Catch::Contains("`slsqp` solver (SLSQP, as the paper fits the stacker)"));
+  const nlohmann::json j = report_json(b.fit, &ab, nlohmann::json{{"solver", "exact"}});
+  CHECK(j["ablation"]["methods"][0]["table2"] == true);
+  CHECK(j["ablation"]["methods"][5]["table2"] == false);
+  CHECK(j["fit"]["paper_solver"] == "slsqp");
 }

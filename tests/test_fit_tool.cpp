@@ -50,7 +50,7 @@ TEST_CASE("rasr-fit writes configs that rasr-calibrate applies unchanged") {
     REQUIRE(fs::exists(dir / "fit" / f));
   }
   const auto report = rasr::io::read_json_file(dir / "fit" / "report.json");
-  REQUIRE(report["ablation"]["methods"].size() == 8);  // seven ablation rows + the protocol decoder
+  REQUIRE(report["ablation"]["methods"].size() == 9);  // Table 2's five rows, three additions, the protocol decoder
   REQUIRE(report.contains("protocol_decoder"));
   REQUIRE(fs::exists(dir / "fit" / "lastmeter_config_decoder.json"));
   std::ifstream md(dir / "fit" / "report.md");

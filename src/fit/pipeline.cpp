@@ -245,50 +245,64 @@ Ablation evaluate_ablation(const FitResult& fit, const LabelledTable& table) {
   Ablation out;
   out.rows = n;
   out.scenes = count_scenes(table);
-  auto add = [&](std::string key, std::string description, auto&& distance_of, bool protocol_heading) {
+  auto add = [&](bool paper_row, std::string key, std::string name, std::string description, auto&& distance_of,
+                 bool heading_transform) {
     AblationRow row;
     row.key = std::move(key);
+    row.name = std::move(name);
     row.description = std::move(description);
+    row.paper_row = paper_row;
     row.distance.resize(n);
     row.heading.resize(n);
     for (std::size_t i = 0; i < n; ++i) {
       row.distance[i] = distance_of(i);
-      row.heading[i] = protocol_heading ? fit.heading(table.heading_pred[i]) : table.heading_pred[i];
+      row.heading[i] = heading_transform ? fit.heading(table.heading_pred[i]) : table.heading_pred[i];
     }
     row.metrics = score(table, row.distance, row.heading);
     out.methods.push_back(std::move(row));
   };
   const std::string best_name = table.head_names[base.best_head];
-  add("best_single_head", "best single head (" + best_name + "), raw heading",
-      [&](std::size_t i) { return table.candidate(i, base.best_head); }, false);
-  add("global_calibration", "global scale calibration: one affine map of " + best_name + ", raw heading",
-      [&](std::size_t i) { return base.global_affine(table.candidate(i, base.best_head)); }, false);
-  add("global_calibration_protocol",
-      "global scale calibration + protocol calibration (snapped affine of " + best_name + ", heading transform)",
-      [&](std::size_t i) { return base.global_snapped(table.candidate(i, base.best_head)); }, true);
+  const auto best = [&](std::size_t i) { return table.candidate(i, base.best_head); };
+  const auto bucketed = [&](std::size_t i) { return stacker(table.row_candidates(i)).distance; };
+  const Calibration calibration = fit.calibration();
+  const auto full = [&](std::size_t i) { return calibration.distance(table.row_candidates(i)); };
+  // Table 2 of the RASR paper.
+  add(true, "best_single_head", "Best single head (calibrated)",
+      "best head (" + best_name + ") with the protocol-specific calibration fitted on it alone (one affine, snapped); "
+      "heading transform",
+      [&](std::size_t i) { return base.global_snapped(best(i)); }, true);
+  add(true, "global_scale_calibration", "Global scale calibration (w/o protocol-specific calibration)",
+      "one unsnapped affine map of " + best_name + "; heading transform",
+      [&](std::size_t i) { return base.global_affine(best(i)); }, true);
+  add(true, "bucketed_stacking", "Bucketed convex stacking (w/o protocol-specific calibration)",
+      "range-aware convex mixture r, unsnapped; heading transform", bucketed, true);
+  add(true, "raw_heading_predictor", "Raw heading predictor",
+      "full RASR distance; raw heading phi (no heading transform)", full, false);
+  add(true, "full_rasr", "Full RASR",
+      "bucketed stacking + regime calibrator (bucket x sign x spread, snapped); heading transform", full, true);
+  // rasr's additions.
+  add(false, "uncalibrated_best_head", "Uncalibrated best head",
+      "raw candidate of " + best_name + "; raw heading phi", best, false);
   const auto& gw = base.global_weights;
-  add("global_convex_stacking", "global convex stacking: one mixture for all ranges, raw heading",
+  add(false, "global_convex_stacking", "Global convex stacking",
+      "one convex mixture for all ranges, unsnapped; heading transform",
       [&](std::size_t i) {
         const Span<double> c = table.row_candidates(i);
         double r = c[0] * gw[0];
         for (std::size_t m = 1; m < gw.size(); ++m) r += c[m] * gw[m];
         return r;
       },
-      false);
-  add("bucketed_stacking", "bucketed convex stacking (range-aware mixture), raw heading",
-      [&](std::size_t i) { return stacker(table.row_candidates(i)).distance; }, false);
-  add("bucketed_stacking_protocol",
-      "bucketed stacking + protocol calibration (one snapped affine, heading transform)",
-      [&](std::size_t i) { return base.stacked_snapped(stacker(table.row_candidates(i)).distance); }, true);
-  const Calibration calibration = fit.calibration();
-  add("full_rasr", "full RASR: bucketed stacking + regime calibrator (bucket x sign x spread) + heading transform",
-      [&](std::size_t i) { return calibration.distance(table.row_candidates(i)); }, true);
+      true);
+  add(false, "bucketed_stacking_global_snap", "Bucketed stacking + one snapped affine",
+      "range-aware mixture r with one global affine, snapped; heading transform",
+      [&](std::size_t i) { return base.stacked_snapped(bucketed(i)); }, true);
   if (fit.decoder_fit) {
     // Distance and heading are decoded together, so this row fills both itself.
     const Calibration decoded = fit.decoded_calibration();
     AblationRow row;
     row.key = "full_rasr_protocol_decoder";
-    row.description = "full RASR + protocol decoder (nearest PairUAV label instead of the grid snaps)";
+    row.name = "Full RASR + protocol decoder";
+    row.description = "nearest PairUAV label (heading wrap180(4k), range -k/2) instead of the grid snaps";
     row.distance.resize(n);
     row.heading.resize(n);
     for (std::size_t i = 0; i < n; ++i) {

@@ -90,10 +90,30 @@ struct FitResult {
 
 FitResult fit_calibration(const LabelledTable& calibration_rows, const FitOptions& options = {});
 
-// One ablation method's outputs and scores on a table.
+// One ablation method's outputs and scores on a table. The rows of Table 2 of the RASR paper
+// come first, named and defined as there (paper_row); rasr's own rows follow, marked as
+// additions. Table 2's rows:
+//   best_single_head          Best single head (calibrated): the best head (lowest distance
+//                             error on the fitting rows) with the protocol-specific calibration
+//                             fitted on it alone (one affine, snapped to the 2.5 m grid), heading
+//                             transform.
+//   global_scale_calibration  Global scale calibration, without the protocol-specific
+//                             calibration: one unsnapped affine map of the best head; the heading
+//                             transform still applies.
+//   bucketed_stacking         Bucketed convex stacking, without the protocol-specific
+//                             calibration: the range-aware mixture r, unsnapped; heading transform.
+//   raw_heading_predictor     Full RASR's distance with the raw heading predictor phi (no heading
+//                             transform).
+//   full_rasr                 Full RASR: bucketed stacking, regime calibrator (bucket x sign x
+//                             spread, snapped), heading transform.
+// Additions: uncalibrated_best_head (raw candidate, raw heading), global_convex_stacking (one
+// mixture for all ranges, heading transform), bucketed_stacking_global_snap (r with one snapped
+// affine, heading transform) and full_rasr_protocol_decoder (when the decoder was fitted).
 struct AblationRow {
-  std::string key;          // "full_rasr", "global_calibration_protocol", ...
-  std::string description;
+  std::string key;          // "full_rasr", "best_single_head", ...
+  std::string name;         // as in Table 2, or the addition's name
+  std::string description;  // what the distance and the heading are
+  bool paper_row = false;   // a row of the paper's Table 2 (else a rasr addition)
   Metrics metrics;
   std::vector<double> distance;  // per-row outputs (kept for the plots)
   std::vector<double> heading;
@@ -117,6 +137,10 @@ void apply_calibration(const Calibration& calibration, const LabelledTable& tabl
 // heading transform, timings and the ablation. Markdown: the same as tables.
 nlohmann::json report_json(const FitResult& fit, const Ablation* ablation, const nlohmann::json& run_info);
 std::string report_markdown(const FitResult& fit, const Ablation* ablation, const nlohmann::json& run_info);
+// Parts of report.md: the stacker's gate, cut points and solver (with the paper's SLSQP note), and
+// the ablation table with each row's definition (Table 2 rows first, additions marked).
+std::string stacker_summary(const FitResult& fit, const std::string& solver);
+std::string ablation_markdown(const Ablation& ablation);
 
 // Writes lastmeter_config.json and heading_transform.json (released format) into `dir`.
 void save_fitted_config(const std::filesystem::path& dir, const FitResult& fit, const nlohmann::json& provenance);

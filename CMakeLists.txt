@@ -34,9 +34,10 @@ add_library(rasr::rasr ALIAS rasr)
 target_include_directories(rasr INTERFACE
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-# Public headers use Eigen (heads, estimators), xtensor-blas (ridge heading baseline) and
-# nlohmann-json (config values); consumers get them through rasr::rasr.
-target_link_libraries(rasr INTERFACE Eigen3::Eigen xtensor xtensor-blas nlohmann_json::nlohmann_json)
+# Public headers use Eigen (heads, estimators), xtensor (arrays) and nlohmann-json (config
+# values); consumers get them through rasr::rasr. BLAS/LAPACK (xtensor-blas) only come with
+# rasr::heading, the compiled ridge heading fit.
+target_link_libraries(rasr INTERFACE Eigen3::Eigen xtensor nlohmann_json::nlohmann_json)
 target_compile_features(rasr INTERFACE cxx_std_17)
 
 # Where the bundled released artifacts live, in the tree and once installed.

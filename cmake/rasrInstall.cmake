@@ -2,6 +2,12 @@ include(CMakePackageConfigHelpers)
 
 get_property(rasr_libraries GLOBAL PROPERTY RASR_LIBRARIES)
 get_property(rasr_tools GLOBAL PROPERTY RASR_TOOLS)
+# Component names for rasrConfig.cmake (rasr_io -> io).
+set(RASR_BUILT_COMPONENTS)
+foreach(lib IN LISTS rasr_libraries)
+  string(REGEX REPLACE "^rasr_" "" component ${lib})
+  list(APPEND RASR_BUILT_COMPONENTS ${component})
+endforeach()
 
 install(TARGETS rasr ${rasr_libraries} EXPORT rasrTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
@@ -21,4 +27,5 @@ configure_package_config_file(cmake/rasrConfig.cmake.in
 write_basic_package_version_file(${PROJECT_BINARY_DIR}/rasrConfigVersion.cmake
   COMPATIBILITY SameMinorVersion)
 install(FILES ${PROJECT_BINARY_DIR}/rasrConfig.cmake ${PROJECT_BINARY_DIR}/rasrConfigVersion.cmake
+  ${PROJECT_SOURCE_DIR}/cmake/rasrFindGLPK.cmake
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/rasr)

@@ -5,14 +5,15 @@ project(rasr_examples LANGUAGES CXX)
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 
-find_package(rasr CONFIG REQUIRED)
+# rasr::io is needed; rasr::navigator exists when rasr was built with LibTorch.
+find_package(rasr CONFIG REQUIRED COMPONENTS io OPTIONAL_COMPONENTS navigator)
 
 # Header-only core + released configs: one pair's command from four candidates and a heading.
 add_executable(calibrate_pair calibrate_pair.cpp)
 target_link_libraries(calibrate_pair PRIVATE rasr::io)
 
-# The per-pair navigator (rasr built with LibTorch): one pair, and a simulated closed loop.
-if(TARGET rasr::navigator)
+# The per-pair navigator: one pair, and a simulated closed loop.
+if(rasr_navigator_FOUND)
   add_executable(navigate_pair navigate_pair.cpp)
   target_link_libraries(navigate_pair PRIVATE rasr::navigator)
   add_executable(simulated_flight simulated_flight.cpp)

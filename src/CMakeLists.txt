@@ -1,5 +1,5 @@
 # One folder per compiled component; each declares itself with rasr_add_library().
-foreach(component io image)
+foreach(component io image heading)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${component}/CMakeLists.txt)
     add_subdirectory(${component})
   endif()

@@ -1,8 +1,14 @@
-# ctest script: install the built project into a scratch prefix, configure examples/ against it
-# with find_package(rasr CONFIG REQUIRED), build them and run each one that runs standalone.
+# ctest script: install the built project into a scratch prefix, move the prefix elsewhere (an
+# installed rasr must be relocatable), then build examples/ and tests/package_consumer/ against it
+# with find_package(rasr CONFIG REQUIRED COMPONENTS ...) and run every binary, checking what each
+# prints. No RASR_MODELS_DIR: the consumers find the bundled models from the package alone.
+set(installed ${BINARY_DIR}/test-install-staging)
 set(prefix ${BINARY_DIR}/test-install)
 set(examples_build ${BINARY_DIR}/test-examples)
-file(REMOVE_RECURSE ${prefix} ${examples_build})
+set(consumer_build ${BINARY_DIR}/test-consumer)
+set(data ${SOURCE_DIR}/tests/data)
+file(REMOVE_RECURSE ${installed} ${prefix} ${examples_build} ${consumer_build} ${consumer_build}-missing)
+unset(ENV{RASR_MODELS_DIR})
 
 function(run)
   execute_process(COMMAND ${ARGN} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
@@ -12,11 +18,26 @@ function(run)
   set(last_output "${out}" PARENT_SCOPE)
 endfunction()
 
-run(${CMAKE_COMMAND} --install ${BINARY_DIR} --prefix ${prefix})
-foreach(required include/rasr/calibration.hpp lib/cmake/rasr/rasrConfig.cmake
+function(expect text regex what)
+  if(NOT text MATCHES "${regex}")
+    message(FATAL_ERROR "${what}: expected output matching '${regex}', got:\n${text}")
+  endif()
+endfunction()
+
+run(${CMAKE_COMMAND} --install ${BINARY_DIR} --prefix ${installed})
+file(RENAME ${installed} ${prefix})
+foreach(required include/rasr/calibration.hpp lib/cmake/rasr/rasrConfig.cmake lib/cmake/rasr/rasrFindGLPK.cmake
         share/rasr/models/rasr-pairuav-2026/lastmeter_config.json bin/rasr-calibrate)
   if(NOT EXISTS ${prefix}/${required})
     message(FATAL_ERROR "install is missing ${required}")
+  endif()
+endforeach()
+# No public header pulls in a solver or BLAS.
+file(GLOB_RECURSE headers ${prefix}/include/rasr/*.hpp)
+foreach(header IN LISTS headers)
+  file(STRINGS ${header} bad REGEX "#include *<(glpk\\.h|nlopt\\.hpp|xtensor-blas/)")
+  if(bad)
+    message(FATAL_ERROR "${header} includes a private dependency: ${bad}")
   endif()
 endforeach()
 
@@ -25,16 +46,61 @@ find_program(ninja ninja)
 if(ninja)
   set(generator -G Ninja)
 endif()
+
+# Every exported target, each component asked for by name.
+run(${CMAKE_COMMAND} -S ${SOURCE_DIR}/tests/package_consumer -B ${consumer_build} ${generator}
+    -DCMAKE_BUILD_TYPE=Release -DCMAKE_PREFIX_PATH=${prefix})
+run(${CMAKE_COMMAND} --build ${consumer_build} --parallel 2)
+run(${consumer_build}/consumer)
+expect("${last_output}" "io: -180\\.000000 92\\.500000 from ${prefix}/share/rasr/models" "consumer (io, models)")
+expect("${last_output}" "image: 2x1" "consumer (image)")
+expect("${last_output}" "heading: 1 features" "consumer (heading)")
+expect("${last_output}" "backbone: [1-9][0-9]* GFLOP" "consumer (backbone)")
+expect("${last_output}" "fit: exact w1 1\\.000 slsqp w1 1\\.000" "consumer (fit)")
+expect("${last_output}" "navigator: refused \\(names the file\\)" "consumer (navigator)")
+message(STATUS "package consumer: ${last_output}")
+
+# A component the package does not have is reported missing, by name.
+execute_process(COMMAND ${CMAKE_COMMAND} -S ${SOURCE_DIR}/tests/package_consumer -B ${consumer_build}-missing
+    ${generator} -DCMAKE_PREFIX_PATH=${prefix} "-DRASR_COMPONENTS=io;nonexistent"
+  RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+if(rc EQUAL 0)
+  message(FATAL_ERROR "find_package(rasr COMPONENTS nonexistent) succeeded")
+endif()
+expect("${out}${err}" "rasr component 'nonexistent' is missing" "missing component")
+
+# The examples.
 run(${CMAKE_COMMAND} -S ${SOURCE_DIR}/examples -B ${examples_build} ${generator}
     -DCMAKE_BUILD_TYPE=Release -DCMAKE_PREFIX_PATH=${prefix})
 run(${CMAKE_COMMAND} --build ${examples_build} --parallel 2)
 
-# The installed example finds the installed models next to its prefix only through the
-# library's search path, so point it there explicitly as an embedding application would.
-set(ENV{RASR_MODELS_DIR} ${prefix}/share/rasr/models)
 run(${examples_build}/calibrate_pair)
 # Row 1 of tests/data/calibration/expected/result.txt.
-if(NOT last_output MATCHES "\"heading_deg\": -180.000000, \"distance_m\": 92.500000")
-  message(FATAL_ERROR "calibrate_pair printed an unexpected command: ${last_output}")
+expect("${last_output}" "\"heading_deg\": -180\\.000000, \"distance_m\": 92\\.500000" "calibrate_pair")
+message(STATUS "calibrate_pair: ${last_output}")
+
+if(EXISTS ${examples_build}/navigate_pair)
+  set(heads ${data}/heads/hierarchical.pt ${data}/heads/specialist.pt ${data}/heads/bucket_hybrid.pt
+      ${data}/heads/public_mlp.pt)
+  run(${examples_build}/navigate_pair ${data}/mast3r/image_a.png ${data}/mast3r/image_b.png
+      ${data}/mast3r/model.pth ${heads} 128)
+  set(pair_output "${last_output}")
+  # The installed rasr-run on the same pair is the reference: the same command, to the digit.
+  run(${prefix}/bin/rasr-run --current ${data}/mast3r/image_a.png --goal ${data}/mast3r/image_b.png
+      --backbone ${data}/mast3r/model.pth --heads ${heads} --image-size 128)
+  string(REGEX MATCH "\"heading_deg\": -?[0-9]+\\.[0-9]+" run_heading "${last_output}")
+  string(REGEX MATCH "\"distance_m\": -?[0-9]+\\.[0-9]+" run_distance "${last_output}")
+  if(NOT run_heading OR NOT run_distance)
+    message(FATAL_ERROR "rasr-run printed no command: ${last_output}")
+  endif()
+  expect("${pair_output}" "${run_heading}, ${run_distance}, \"seconds\": [0-9.]+" "navigate_pair vs rasr-run")
+  message(STATUS "navigate_pair: ${pair_output}")
+
+  run(${examples_build}/simulated_flight ${data}/mast3r/model.pth ${heads} 128 3)
+  expect("${last_output}" "goal pose \\(40\\.0, 20\\.0, 90 deg\\); start \\(-40\\.0, -40\\.0, 0 deg\\); 100 synthetic views"
+         "simulated_flight (set-up)")
+  expect("${last_output}" "step 1: command heading [-+][0-9]+\\.[0-9] deg, distance [-+][0-9]+\\.[0-9] m -> pose"
+         "simulated_flight (first command)")
+  expect("${last_output}" "(arrived at|says stay|no arrival within 3 steps)" "simulated_flight (end)")
+  message(STATUS "simulated_flight: ${last_output}")
 endif()
-message(STATUS "installed package works: ${last_output}")

@@ -6,8 +6,10 @@
 //     confidence-weighted Umeyama similarity fit (Eigen), reduced to the yaw about the camera's
 //     vertical axis; the a->b and b->a estimates are combined with the circular ensemble.
 //  2. The public from-scratch baseline of the RASR release: ridge regression of sin and cos of
-//     the heading on the standardised pair descriptor (xtensor-blas), stored in the release's
-//     JSON format (model_type "public_heading_ridge_sincos").
+//     the heading on the standardised pair descriptor, stored in the release's JSON format
+//     (model_type "public_heading_ridge_sincos"). Its fit and batch prediction use BLAS
+//     (xtensor-blas) and are compiled into rasr::heading: link that to call them; the
+//     geometric estimator and the per-row prediction stay header-only.
 //
 // Sign convention of the geometric yaw (OpenCV camera frame: x right, y down, z forward):
 // yaw is the right-handed rotation angle about the vertical axis (+y, pointing down) that turns
@@ -32,7 +34,6 @@
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
 #include <nlohmann/json.hpp>
-#include <xtensor-blas/xlinalg.hpp>
 #include <xtensor/xtensor.hpp>
 #include <xtensor/xview.hpp>
 
@@ -314,72 +315,7 @@ class RidgeHeadingModel {
   // non-finite values.
   static RidgeHeadingModel fit(const xt::xtensor<double, 2>& x, const xt::xtensor<double, 1>& heading_deg,
                                std::vector<std::string> names, double alpha = 1e-2,
-                               std::string target_column = "heading_num") {
-    const std::size_t n = x.shape(0), p = x.shape(1);
-    if (n == 0) throw InvalidArgument("RidgeHeadingModel::fit: no training rows");
-    if (heading_deg.shape(0) != n) {
-      throw InvalidArgument("RidgeHeadingModel::fit: " + std::to_string(n) + " rows but " +
-                            std::to_string(heading_deg.shape(0)) + " headings");
-    }
-    if (names.size() != p) {
-      throw InvalidArgument("RidgeHeadingModel::fit: " + std::to_string(p) + " feature columns but " +
-                            std::to_string(names.size()) + " names");
-    }
-    if (!std::isfinite(alpha) || alpha < 0) throw InvalidArgument("RidgeHeadingModel::fit: ridge alpha must be >= 0");
-    for (std::size_t i = 0; i < n; ++i) {
-      if (!std::isfinite(heading_deg(i))) throw InvalidArgument("RidgeHeadingModel::fit: heading of row " + std::to_string(i) + " is not finite");
-      for (std::size_t j = 0; j < p; ++j) {
-        if (!std::isfinite(x(i, j))) {
-          throw InvalidArgument("RidgeHeadingModel::fit: row " + std::to_string(i) + ", feature '" + names[j] +
-                                "' is not finite");
-        }
-      }
-    }
-    RidgeHeadingModel model;
-    model.feature_names = std::move(names);
-    model.ridge_alpha = alpha;
-    model.target_column = std::move(target_column);
-    model.rows = n;
-    model.mean.assign(p, 0.0);
-    model.stdev.assign(p, 0.0);
-    for (std::size_t j = 0; j < p; ++j) {
-      double s = 0;
-      for (std::size_t i = 0; i < n; ++i) s += x(i, j);
-      const double mu = s / static_cast<double>(n);
-      double v = 0;
-      for (std::size_t i = 0; i < n; ++i) v += (x(i, j) - mu) * (x(i, j) - mu);
-      model.mean[j] = mu;
-      model.stdev[j] = std::sqrt(v / static_cast<double>(n));
-    }
-    xt::xtensor<double, 2> design = xt::ones<double>({n, p + 1});
-    for (std::size_t i = 0; i < n; ++i) {
-      for (std::size_t j = 0; j < p; ++j) design(i, j) = (x(i, j) - model.mean[j]) / model.effective_std(j);
-    }
-    auto targets = xt::xtensor<double, 2>::from_shape({n, 2});
-    constexpr double kRadians = 3.141592653589793238462643383279502884 / 180.0;
-    for (std::size_t i = 0; i < n; ++i) {
-      targets(i, 0) = std::sin(heading_deg(i) * kRadians);
-      targets(i, 1) = std::cos(heading_deg(i) * kRadians);
-    }
-    const auto design_t = xt::transpose(design);
-    xt::xtensor<double, 2> gram = xt::linalg::dot(design_t, design);
-    for (std::size_t j = 0; j < p; ++j) gram(j, j) += alpha;  // the bias (last) is not penalised
-    const xt::xtensor<double, 2> rhs = xt::linalg::dot(design_t, targets);
-    xt::xtensor<double, 2> solution;
-    try {
-      solution = xt::linalg::solve(gram, rhs);
-    } catch (const std::exception& e) {
-      throw InvalidArgument(std::string("RidgeHeadingModel::fit: the normal equations are singular (") + e.what() +
-                            "); use a ridge alpha > 0");
-    }
-    model.sin_weights.resize(p + 1);
-    model.cos_weights.resize(p + 1);
-    for (std::size_t j = 0; j <= p; ++j) {
-      model.sin_weights[j] = solution(j, 0);
-      model.cos_weights[j] = solution(j, 1);
-    }
-    return model;
-  }
+                               std::string target_column = "heading_num");
 
   double effective_std(std::size_t j) const noexcept { return stdev[j] < kMinStd ? 1.0 : stdev[j]; }
 
@@ -409,27 +345,7 @@ class RidgeHeadingModel {
   }
 
   // Rows x features at once (BLAS).
-  xt::xtensor<double, 1> predict(const xt::xtensor<double, 2>& x) const {
-    const std::size_t n = x.shape(0), p = features();
-    if (x.shape(1) != p) {
-      throw InvalidArgument("RidgeHeadingModel::predict: expected " + std::to_string(p) + " feature columns, got " +
-                            std::to_string(x.shape(1)));
-    }
-    xt::xtensor<double, 2> design = xt::ones<double>({n, p + 1});
-    for (std::size_t i = 0; i < n; ++i) {
-      for (std::size_t j = 0; j < p; ++j) design(i, j) = (x(i, j) - mean[j]) / effective_std(j);
-    }
-    auto weights = xt::xtensor<double, 2>::from_shape({p + 1, 2});
-    for (std::size_t j = 0; j <= p; ++j) {
-      weights(j, 0) = sin_weights[j];
-      weights(j, 1) = cos_weights[j];
-    }
-    const xt::xtensor<double, 2> sc = xt::linalg::dot(design, weights);
-    auto out = xt::xtensor<double, 1>::from_shape({n});
-    constexpr double kDegrees = 180.0 / 3.141592653589793238462643383279502884;
-    for (std::size_t i = 0; i < n; ++i) out(i) = wrap360(std::atan2(sc(i, 0), sc(i, 1)) * kDegrees + 360.0);
-    return out;
-  }
+  xt::xtensor<double, 1> predict(const xt::xtensor<double, 2>& x) const;
 
   // Sizes agree, all values finite. `where` names the file in the message.
   void validate(const std::string& where) const {

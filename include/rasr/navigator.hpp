@@ -57,6 +57,7 @@
 #include "rasr/calibration.hpp"
 #include "rasr/command.hpp"
 #include "rasr/heading_estimators.hpp"
+#include "rasr/io/paths.hpp"  // also finds an installed package's bundled models
 
 namespace rasr {
 

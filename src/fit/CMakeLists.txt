@@ -1,10 +1,12 @@
-# Calibration fitting (torch-free) and head training (LibTorch: train_heads.cpp only).
-find_path(GLPK_INCLUDE_DIR glpk.h REQUIRED)
-find_library(GLPK_LIBRARY glpk REQUIRED)
+# Calibration fitting (torch-free) and head training (LibTorch: train_heads.cpp only). The
+# solvers (NLopt, GLPK) stay private: no public header includes them.
+include(${PROJECT_SOURCE_DIR}/cmake/rasrFindGLPK.cmake)
+if(NOT rasr_GLPK_FOUND)
+  message(FATAL_ERROR "rasr::fit needs GLPK (Debian: libglpk-dev, see scripts/install-deps.sh)")
+endif()
 rasr_add_library(fit
-  SOURCES pipeline.cpp report.cpp table_io.cpp plots.cpp train_heads.cpp
-  PUBLIC rasr::io NLopt::nlopt ${GLPK_LIBRARY} fmt::fmt nlohmann_json::nlohmann_json
-  PRIVATE opencv_core opencv_imgproc opencv_imgcodecs ${TORCH_LIBRARIES})
-target_include_directories(rasr_fit PUBLIC $<BUILD_INTERFACE:${GLPK_INCLUDE_DIR}>)
+  SOURCES pipeline.cpp report.cpp table_io.cpp plots.cpp train_heads.cpp convex_weights.cpp
+  PUBLIC rasr::io fmt::fmt nlohmann_json::nlohmann_json
+  PRIVATE NLopt::nlopt rasr::glpk opencv_core opencv_imgproc opencv_imgcodecs ${TORCH_LIBRARIES})
 # rasr-fit offers --train-heads only when this component has the trainer.
 target_compile_definitions(rasr_fit PUBLIC RASR_FIT_WITH_TRAINING)

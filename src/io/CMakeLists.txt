@@ -2,9 +2,14 @@
 file(GLOB rasr_io_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 rasr_add_library(io SOURCES ${rasr_io_sources}
   PUBLIC fmt::fmt nlohmann_json::nlohmann_json Threads::Threads
-  PRIVATE PkgConfig::LIBZIP)
+  PRIVATE PkgConfig::LIBZIP ZLIB::ZLIB)
 target_compile_definitions(rasr_io PRIVATE
   RASR_INSTALLED_MODELS_DIR="${CMAKE_INSTALL_PREFIX}/${RASR_MODELS_INSTALL_DIR}")
+# Relocatable install: consumers of the exported target learn where the package they found keeps
+# its models ($<INSTALL_PREFIX> becomes the prefix computed from rasrTargets.cmake's location);
+# see rasr/io/paths.hpp.
+target_compile_definitions(rasr_io INTERFACE
+  $<INSTALL_INTERFACE:RASR_PACKAGE_MODELS_DIR="$<INSTALL_PREFIX>/${RASR_MODELS_INSTALL_DIR}">)
 
 # The build tree mirrors the install layout so tools find bundled models next to bin/.
 file(COPY ${RASR_MODELS_SOURCE_DIR}/ DESTINATION ${PROJECT_BINARY_DIR}/share/rasr/models)

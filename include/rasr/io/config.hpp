@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "rasr/calibration.hpp"
+#include "rasr/io/paths.hpp"  // also finds an installed package's bundled models
 
 namespace rasr::io {
 

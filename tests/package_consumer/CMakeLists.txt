@@ -1,0 +1,21 @@
+# A consumer of an installed rasr that asks for its components by name and links every exported
+# target (tests/install_and_build_examples.cmake builds and runs it). RASR_COMPONENTS lets the
+# test also ask for a component that does not exist.
+cmake_minimum_required(VERSION 3.20)
+project(rasr_package_consumer LANGUAGES CXX)
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+
+if(NOT RASR_COMPONENTS)
+  set(RASR_COMPONENTS io image heading backbone fit navigator)
+endif()
+find_package(rasr CONFIG REQUIRED COMPONENTS ${RASR_COMPONENTS})
+foreach(component IN LISTS RASR_COMPONENTS)
+  if(NOT rasr_${component}_FOUND)
+    message(FATAL_ERROR "rasr_${component}_FOUND is not set")
+  endif()
+endforeach()
+
+add_executable(consumer consumer.cpp)
+target_link_libraries(consumer PRIVATE rasr::rasr rasr::io rasr::image rasr::heading rasr::backbone rasr::fit
+  rasr::navigator)

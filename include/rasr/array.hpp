@@ -10,6 +10,7 @@
 #include <utility>
 #include <vector>
 
+#include "rasr/checked.hpp"
 #include "rasr/error.hpp"
 
 namespace rasr {
@@ -51,8 +52,12 @@ struct Array {
   // "(2, 96, 128, 3)", for messages.
   std::string shape_string() const { return format_shape(shape); }
 
+  // Throws rasr::InvalidArgument for a negative extent or a product beyond int64.
   static std::int64_t element_count(const std::vector<std::int64_t>& s) {
-    return std::accumulate(s.begin(), s.end(), std::int64_t{1}, std::multiplies<>());
+    const auto n = checked_element_count(s);
+    if (!n) throw InvalidArgument("rasr::Array: shape " + format_shape(s) + " has a negative extent or "
+                                  "more elements than fit in 64 bits");
+    return *n;
   }
   static std::string format_shape(const std::vector<std::int64_t>& s) {
     std::string out = "(";

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "rasr/backbone.hpp"
+#include "rasr/io/literal.hpp"
 
 namespace rasr::backbone::detail {
 
@@ -34,13 +35,9 @@ Checkpoint open_checkpoint(const std::filesystem::path& path);
 // The .pth layout, through the torch.save reader (rasr::io::load_torch_checkpoint).
 Checkpoint open_torch_checkpoint(const std::filesystem::path& path);
 
-// Parses a Python constructor call such as "AsymmetricMASt3R(enc_depth=24, img_size=(512, 512),
-// depth_mode=('exp', -inf, inf))" into {"__class__": "AsymmetricMASt3R", "enc_depth": 24, ...}.
-// Literals: numbers, strings, tuples/lists (as arrays), dicts, True/False/None, inf/nan,
-// float('inf'). Throws rasr::ConfigError quoting `context` and the position on a syntax error.
-nlohmann::json parse_python_call(const std::string& text, const std::string& context);
-// JSON that may hold Infinity, -Infinity and NaN literals (Hugging Face config.json).
-nlohmann::json parse_relaxed_json(const std::string& text, const std::string& context);
+// The .pth model string and relaxed config.json readers live in rasr::io (rasr/io/literal.hpp).
+using io::parse_python_call;
+using io::parse_relaxed_json;
 
 // Combines the keyword arguments (reference defaults where absent) with the sizes found in the
 // weights. Throws rasr::ConfigError naming the key or tensor.

@@ -19,202 +19,6 @@ namespace {
 using nlohmann::json;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
-// Recursive-descent reader for Python literals and JSON with non-finite literals.
-class LiteralParser {
- public:
-  LiteralParser(const std::string& text, const std::string& context) : s_(text), context_(context) {}
-
-  json parse_document(bool call) {
-    json v = call ? parse_call_expression() : parse_value();
-    skip();
-    if (pos_ != s_.size()) fail("unexpected trailing text");
-    return v;
-  }
-
- private:
-  const std::string& s_;
-  const std::string& context_;
-  std::size_t pos_ = 0;
-
-  [[noreturn]] void fail(const std::string& what) const {
-    const std::size_t from = pos_ > 30 ? pos_ - 30 : 0;
-    throw ConfigError(fmt::format("{}: cannot parse model configuration: {} at offset {} (near \"{}\")",
-                                  context_, what, pos_, s_.substr(from, 60)));
-  }
-  void skip() {
-    while (pos_ < s_.size() && std::isspace(static_cast<unsigned char>(s_[pos_]))) ++pos_;
-  }
-  bool accept(char c) {
-    skip();
-    if (pos_ < s_.size() && s_[pos_] == c) { ++pos_; return true; }
-    return false;
-  }
-  void expect(char c) {
-    if (!accept(c)) fail(std::string("expected '") + c + "'");
-  }
-  char peek() {
-    skip();
-    return pos_ < s_.size() ? s_[pos_] : '\0';
-  }
-  std::string identifier() {
-    skip();
-    std::size_t start = pos_;
-    while (pos_ < s_.size() && (std::isalnum(static_cast<unsigned char>(s_[pos_])) || s_[pos_] == '_' ||
-                                s_[pos_] == '.'))
-      ++pos_;
-    return s_.substr(start, pos_ - start);
-  }
-
-  json parse_call_expression() {
-    std::string name = identifier();
-    if (name.empty()) fail("expected a class name");
-    if (peek() != '(') fail("expected '(' after " + name);
-    return parse_call_arguments(name);
-  }
-
-  // After NAME: "(" [value | key=value] {"," ...} ")".
-  json parse_call_arguments(const std::string& name) {
-    expect('(');
-    json kwargs = json::object();
-    json positional = json::array();
-    while (!accept(')')) {
-      std::size_t save = pos_;
-      std::string key = identifier();
-      if (!key.empty() && accept('=')) {
-        kwargs[key] = parse_value();
-      } else {
-        pos_ = save;
-        positional.push_back(parse_value());
-      }
-      if (!accept(',')) { expect(')'); break; }
-    }
-    if (name == "float" && positional.size() == 1 && positional[0].is_string() && kwargs.empty()) {
-      std::string v = positional[0].get<std::string>();
-      for (auto& c : v) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
-      if (v == "inf" || v == "+inf" || v == "infinity") return kInf;
-      if (v == "-inf" || v == "-infinity") return -kInf;
-      if (v == "nan") return std::numeric_limits<double>::quiet_NaN();
-      try { return std::stod(v); } catch (...) { fail("bad float() argument"); }
-    }
-    kwargs["__class__"] = name;
-    if (!positional.empty()) kwargs["__args__"] = positional;
-    return kwargs;
-  }
-
-  json parse_string() {
-    const char quote = s_[pos_++];
-    std::string out;
-    while (true) {
-      if (pos_ >= s_.size()) fail("unterminated string");
-      char c = s_[pos_++];
-      if (c == quote) break;
-      if (c == '\\') {
-        if (pos_ >= s_.size()) fail("unterminated string");
-        char e = s_[pos_++];
-        switch (e) {
-          case 'n': out += '\n'; break;
-          case 't': out += '\t'; break;
-          case 'r': out += '\r'; break;
-          case 'u': {
-            if (pos_ + 4 > s_.size()) fail("bad \\u escape");
-            unsigned code = std::stoul(s_.substr(pos_, 4), nullptr, 16);
-            pos_ += 4;
-            if (code < 0x80) out += static_cast<char>(code);
-            else if (code < 0x800) {
-              out += static_cast<char>(0xc0 | (code >> 6));
-              out += static_cast<char>(0x80 | (code & 0x3f));
-            } else {
-              out += static_cast<char>(0xe0 | (code >> 12));
-              out += static_cast<char>(0x80 | ((code >> 6) & 0x3f));
-              out += static_cast<char>(0x80 | (code & 0x3f));
-            }
-            break;
-          }
-          default: out += e;
-        }
-      } else {
-        out += c;
-      }
-    }
-    return out;
-  }
-
-  json parse_sequence(char close) {
-    json arr = json::array();
-    while (!accept(close)) {
-      arr.push_back(parse_value());
-      if (!accept(',')) { expect(close); break; }
-    }
-    return arr;
-  }
-
-  json parse_dict() {
-    json obj = json::object();
-    while (!accept('}')) {
-      json key = parse_value();
-      expect(':');
-      obj[key.is_string() ? key.get<std::string>() : key.dump()] = parse_value();
-      if (!accept(',')) { expect('}'); break; }
-    }
-    return obj;
-  }
-
-  json parse_number() {
-    std::size_t start = pos_;
-    if (s_[pos_] == '-' || s_[pos_] == '+') ++pos_;
-    bool is_float = false;
-    while (pos_ < s_.size()) {
-      char c = s_[pos_];
-      if (std::isdigit(static_cast<unsigned char>(c))) { ++pos_; continue; }
-      if (c == '.' || c == 'e' || c == 'E') { is_float = true; ++pos_; continue; }
-      if ((c == '-' || c == '+') && (s_[pos_ - 1] == 'e' || s_[pos_ - 1] == 'E')) { ++pos_; continue; }
-      break;
-    }
-    const std::string text = s_.substr(start, pos_ - start);
-    try {
-      if (!is_float) return static_cast<std::int64_t>(std::stoll(text));
-      return std::stod(text);
-    } catch (...) {
-      fail("bad number '" + text + "'");
-    }
-  }
-
-  json parse_value() {
-    const char c = peek();
-    if (c == '\0') fail("unexpected end");
-    if (c == '\'' || c == '"') return parse_string();
-    if (c == '(') { ++pos_; return parse_sequence(')'); }
-    if (c == '[') { ++pos_; return parse_sequence(']'); }
-    if (c == '{') { ++pos_; return parse_dict(); }
-    if (c == '-' || c == '+') {
-      const bool negative = c == '-';
-      std::size_t save = pos_++;
-      std::string word = identifier();
-      if (word == "inf" || word == "Infinity") return negative ? -kInf : kInf;
-      if (word == "nan" || word == "NaN") return std::numeric_limits<double>::quiet_NaN();
-      pos_ = save;
-      if (!word.empty() && !std::isdigit(static_cast<unsigned char>(word[0])) && word[0] != '.') {
-        // e.g. -float('inf')
-        ++pos_;
-        json v = parse_value();
-        if (!v.is_number()) fail("cannot negate a non-number");
-        return negative ? json(-v.get<double>()) : v;
-      }
-      return parse_number();
-    }
-    if (std::isdigit(static_cast<unsigned char>(c)) || c == '.') return parse_number();
-    std::string word = identifier();
-    if (word.empty()) fail(std::string("unexpected character '") + c + "'");
-    if (word == "True" || word == "true") return true;
-    if (word == "False" || word == "false") return false;
-    if (word == "None" || word == "null") return nullptr;
-    if (word == "inf" || word == "Infinity") return kInf;
-    if (word == "nan" || word == "NaN") return std::numeric_limits<double>::quiet_NaN();
-    if (peek() == '(') return parse_call_arguments(word);
-    fail("unknown name '" + word + "'");
-  }
-};
-
 // Typed access to the keyword arguments with the reference defaults and key-naming errors.
 struct Args {
   const json& j;
@@ -227,7 +31,10 @@ struct Args {
   int integer(const std::string& key, int fallback) const {
     if (!has(key)) return fallback;
     const json& v = j[key];
-    if (!v.is_number_integer()) bad(key, "must be an integer, found " + v.dump());
+    if (!v.is_number_integer() || v.get<std::int64_t>() < std::numeric_limits<int>::min() ||
+        v.get<std::int64_t>() > std::numeric_limits<int>::max() ||
+        (v.is_number_unsigned() && v.get<std::uint64_t>() > static_cast<std::uint64_t>(std::numeric_limits<int>::max())))
+      bad(key, "must be an integer that fits in 32 bits, found " + v.dump());
     return v.get<int>();
   }
   std::string string(const std::string& key, const std::string& fallback) const {
@@ -295,14 +102,6 @@ int first_dim(const WeightSource& w, const std::string& name) {
 
 }  // namespace
 
-json parse_python_call(const std::string& text, const std::string& context) {
-  return LiteralParser(text, context).parse_document(true);
-}
-
-json parse_relaxed_json(const std::string& text, const std::string& context) {
-  return LiteralParser(text, context).parse_document(false);
-}
-
 Checkpoint open_checkpoint(const std::filesystem::path& path) {
   namespace fs = std::filesystem;
   if (!fs::exists(path)) throw ConfigError(path.string() + ": no such checkpoint file or directory");
@@ -334,6 +133,7 @@ Checkpoint open_checkpoint(const std::filesystem::path& path) {
 Mast3rConfig resolve_config(const json& j, const WeightSource& w, const std::string& origin) {
   const Args args{j, origin};
   if (j.contains("__class__")) {
+    if (!j["__class__"].is_string()) throw ConfigError(origin + ": model class " + j["__class__"].dump() + " is not a name");
     const std::string cls = j["__class__"].get<std::string>();
     if (cls != "AsymmetricMASt3R")
       throw ConfigError(origin + ": model class '" + cls + "' is not supported (expected AsymmetricMASt3R)");

@@ -10,6 +10,7 @@
 
 #include <fmt/format.h>
 
+#include "rasr/checked.hpp"
 #include "rasr/error.hpp"
 
 namespace rasr::io {
@@ -88,6 +89,9 @@ Tensor::Tensor(DType dtype, std::vector<std::int64_t> shape,
   for (auto d : shape_) {
     if (d < 0) throw InvalidArgument("rasr::io::Tensor: negative extent in " + shape_string());
   }
+  if (!checked_array_bytes(shape_, dtype_size(dtype_)))
+    throw InvalidArgument("rasr::io::Tensor: " + std::string(dtype_name(dtype_)) + " " + shape_string() +
+                          " has more bytes than fit in 64 bits");
   const std::size_t have = buffer_ ? buffer_->size() : 0;
   if (offset_ > have || have - offset_ < nbytes()) {
     throw InvalidArgument(fmt::format("rasr::io::Tensor: {} {} needs {} bytes, buffer has {}",

@@ -1,11 +1,13 @@
 #include "rasr/io/npy.hpp"
 
 #include <algorithm>
+#include <charconv>
 #include <cctype>
 #include <cstring>
 #include <fstream>
 #include <iterator>
 
+#include "rasr/checked.hpp"
 #include "rasr/error.hpp"
 #include "rasr/io/atomic_file.hpp"
 
@@ -80,7 +82,11 @@ struct HeaderParser {
       std::string digits = word();
       if (digits.empty() || !std::all_of(digits.begin(), digits.end(), ::isdigit))
         fail("bad shape entry");
-      dims.push_back(std::stoll(digits));
+      std::int64_t d = 0;
+      const auto [end, ec] = std::from_chars(digits.data(), digits.data() + digits.size(), d);
+      if (ec != std::errc() || end != digits.data() + digits.size())
+        fail("dimension " + digits + " does not fit in 64 bits");
+      dims.push_back(d);
       if (!accept(',')) { expect(')'); break; }
     }
     return dims;
@@ -248,7 +254,11 @@ NpyArray parse_npy(const std::byte* data, std::size_t size, const std::string& n
   out.type = header.type;
   out.shape = header.shape;
   const std::size_t item = type_size(header.type);
-  const std::size_t nbytes = static_cast<std::size_t>(out.element_count()) * item;
+  const auto checked_nbytes = checked_array_bytes(out.shape, item);
+  if (!checked_nbytes)
+    throw FormatError(name + ": .npy shape " + Array<float>::format_shape(out.shape) +
+                      " holds more elements than fit in 64 bits");
+  const std::size_t nbytes = *checked_nbytes;
   const std::size_t body = header_start + header_len;
   if (size - body < nbytes)
     throw FormatError(name + ": truncated .npy data: shape " + Array<float>::format_shape(out.shape) +

@@ -8,6 +8,7 @@
 
 #include <fmt/format.h>
 
+#include "rasr/checked.hpp"
 #include "rasr/error.hpp"
 #include "rasr/io/checkpoint.hpp"
 
@@ -243,6 +244,24 @@ class Unpickler {
  public:
   Unpickler(std::string_view data, const StorageLoader& storage, const std::string& origin)
       : data_(data), storage_(storage), origin_(origin) {}
+  Unpickler(const Unpickler&) = delete;
+  Unpickler& operator=(const Unpickler&) = delete;
+  // A hostile pickle can make a container hold itself (memo + APPEND); shared_ptr alone would
+  // leak such cycles, so every container this run created is emptied here.
+  ~Unpickler() {
+    std::vector<Ref> garbage;
+    for (const auto& weak : containers_) {
+      if (Ref o = weak.lock()) {
+        for (auto& r : o->items) garbage.push_back(std::move(r));
+        o->items.clear();
+        for (auto& [k, v] : o->entries) {
+          garbage.push_back(std::move(k));
+          garbage.push_back(std::move(v));
+        }
+        o->entries.clear();
+      }
+    }
+  }
 
   Ref run() {
     while (true) {
@@ -298,9 +317,9 @@ class Unpickler {
         case 'C': push(text(K::bytes, u8())); break;
         case 'B': push(text(K::bytes, u32())); break;
         case 0x8e: push(text(K::bytes, u64())); break;
-        case ']': push(make(K::list)); break;
+        case ']': push(container(K::list)); break;
         case 'l': {
-          auto o = make(K::list);
+          auto o = container(K::list);
           o->items = pop_mark();
           push(o);
           break;
@@ -316,9 +335,9 @@ class Unpickler {
           dst.insert(dst.end(), items.begin(), items.end());
           break;
         }
-        case ')': push(make(K::tuple)); break;
+        case ')': push(container(K::tuple)); break;
         case 't': {
-          auto o = make(K::tuple);
+          auto o = container(K::tuple);
           o->items = pop_mark();
           push(o);
           break;
@@ -328,16 +347,16 @@ class Unpickler {
         case 0x87: {
           const std::size_t n = op - 0x84u;
           if (stack_.size() < stack_floor() + n) fail("malformed pickle: stack underflow");
-          auto o = make(K::tuple);
+          auto o = container(K::tuple);
           o->items.assign(stack_.end() - static_cast<std::ptrdiff_t>(n), stack_.end());
           stack_.resize(stack_.size() - n);
           push(o);
           break;
         }
-        case '}': push(make(K::dict)); break;
+        case '}': push(container(K::dict)); break;
         case 'd': {
           auto items = pop_mark();
-          auto o = make(K::dict);
+          auto o = container(K::dict);
           set_items(*o, items);
           push(o);
           break;
@@ -457,6 +476,12 @@ class Unpickler {
     return o;
   }
 
+  Ref container(K kind) {
+    Ref o = make(kind);
+    containers_.push_back(o);
+    return o;
+  }
+
   std::size_t stack_floor() const { return marks_.empty() ? 0 : marks_.back(); }
   void push(Ref o) { stack_.push_back(std::move(o)); }
   Ref pop() {
@@ -492,7 +517,8 @@ class Unpickler {
     for (std::size_t k = 0; k < kv.size(); k += 2) dict.entries.emplace_back(kv[k], kv[k + 1]);
   }
   void memo_put(std::uint64_t index) {
-    if (index > (1u << 26)) fail("memo index out of range");
+    // Picklers number memo entries 0, 1, 2...: an index beyond the pickle's size is abuse.
+    if (index > data_.size()) fail(fmt::format("memo index {} out of range", index));
     if (memo_.size() <= index) memo_.resize(static_cast<std::size_t>(index) + 1);
     memo_[static_cast<std::size_t>(index)] = top();
   }
@@ -576,10 +602,11 @@ class Unpickler {
     o->storage_key = key;
     o->buffer = storage_(key);
     if (!o->buffer) fail(fmt::format("storage record '{}' is missing", key));
-    const std::size_t want = static_cast<std::size_t>(numel) * dtype_size(o->dtype);
-    if (numel < 0 || o->buffer->size() < want) {
+    const auto want = checked_byte_count(numel, dtype_size(o->dtype));
+    if (!want || o->buffer->size() < *want) {
       fail(fmt::format("storage record '{}' holds {} bytes, {} {} elements need {}", key,
-                       o->buffer->size(), numel, dtype_name(o->dtype), want));
+                       o->buffer->size(), numel, dtype_name(o->dtype),
+                       want ? std::to_string(*want) : std::string("more than fit in 64 bits")));
     }
     o->i = numel;
     return o;
@@ -593,21 +620,35 @@ class Unpickler {
     const auto size = ints_of(*a[2], "tensor size");
     const auto stride = ints_of(*a[3], "tensor stride");
     if (size.size() != stride.size()) fail("tensor size and stride differ in length");
-    std::int64_t numel = 1, last = offset;
     for (std::size_t d = 0; d < size.size(); ++d) {
       if (size[d] < 0 || stride[d] < 0) fail("negative tensor size or stride");
-      numel *= size[d];
-      last += (size[d] - 1) * stride[d];
     }
-    if (offset < 0 || (numel > 0 && last >= storage.i)) {
+    const auto checked_numel = checked_element_count(size);
+    if (!checked_numel) fail(fmt::format("tensor size {} has more elements than fit in 64 bits", ints_text(size)));
+    const std::int64_t numel = *checked_numel;
+    // The last element's index, offset + sum (size - 1) * stride, checked step by step.
+    std::optional<std::int64_t> last = offset;
+    for (std::size_t d = 0; d < size.size() && numel > 0 && last; ++d) {
+      const auto step = checked_mul(size[d] - 1, stride[d]);
+      last = step ? checked_add(*last, *step) : std::nullopt;
+    }
+    if (offset < 0 || (numel > 0 && (!last || *last >= storage.i))) {
       fail(fmt::format("tensor of size {} (offset {}) reaches beyond its storage '{}' of {} elements",
                        ints_text(size), offset, storage.storage_key, storage.i));
     }
     const std::size_t esize = dtype_size(storage.dtype);
     bool contiguous = true;
-    for (std::int64_t d = static_cast<std::int64_t>(size.size()) - 1, expect = 1; d >= 0; --d) {
-      if (size[d] != 1 && stride[d] != expect) contiguous = false;
-      expect *= size[d];
+    std::optional<std::int64_t> expect = 1;
+    for (std::int64_t d = static_cast<std::int64_t>(size.size()) - 1; d >= 0 && expect; --d) {
+      if (size[d] != 1 && stride[d] != *expect) contiguous = false;
+      expect = checked_mul(*expect, size[d]);
+    }
+    if (!expect) contiguous = false;
+    // A strided view is copied out; one with more elements than its storage (stride 0, an
+    // expanded view) would let a few bytes of file claim any amount of memory.
+    if (!contiguous && numel > storage.i) {
+      fail(fmt::format("tensor of size {} repeats the {} elements of its storage '{}' (expanded views are "
+                       "not supported)", ints_text(size), storage.i, storage.storage_key));
     }
     auto o = make(K::tensor);
     if (contiguous || numel == 0) {
@@ -643,7 +684,7 @@ class Unpickler {
     switch (callable.global) {
       case Global::ordered_dict: {
         const auto& a = tuple_args(args, 0, 1, "OrderedDict");
-        auto o = make(K::dict);
+        auto o = container(K::dict);
         if (!a.empty()) {  // OrderedDict([(k, v), ...])
           if (a[0]->kind != K::list) fail("OrderedDict: argument is not a list of pairs");
           for (const Ref& kv : a[0]->items) {
@@ -714,7 +755,7 @@ class Unpickler {
   Ref new_object(const Obj& cls, const Obj& args) {
     if (is_global(cls, Global::namespace_)) {
       if (args.kind != K::tuple || !args.items.empty()) fail("argparse.Namespace with arguments");
-      auto o = make(K::dict);
+      auto o = container(K::dict);
       o->is_namespace = true;
       return o;
     }
@@ -764,15 +805,16 @@ class Unpickler {
     const Obj& fortran = *state.items[3];
     const Obj& raw = *state.items[4];
     if (raw.kind != K::bytes) fail("numpy object arrays are not supported (data is not raw bytes)");
-    std::int64_t numel = 1;
     for (auto d : shape) {
       if (d < 0) fail("negative numpy array extent");
-      numel *= d;
     }
     const std::size_t esize = dtype_size(dtype.dtype);
-    if (raw.s.size() != static_cast<std::size_t>(numel) * esize) {
+    const auto want = checked_array_bytes(shape, esize);
+    if (!want) fail(fmt::format("numpy array {} has more bytes than fit in 64 bits", ints_text(shape)));
+    const std::int64_t numel = static_cast<std::int64_t>(*want / esize);
+    if (raw.s.size() != *want) {
       fail(fmt::format("numpy array {} of {} needs {} bytes, found {}", ints_text(shape),
-                       dtype_name(dtype.dtype), static_cast<std::size_t>(numel) * esize, raw.s.size()));
+                       dtype_name(dtype.dtype), *want, raw.s.size()));
     }
     auto buf = std::make_shared<std::vector<unsigned char>>(raw.s.begin(), raw.s.end());
     if (fortran.kind == K::boolean && fortran.b && shape.size() > 1) {
@@ -805,10 +847,20 @@ class Unpickler {
   std::vector<Ref> stack_;
   std::vector<std::size_t> marks_;
   std::vector<Ref> memo_;
+  std::vector<std::weak_ptr<Obj>> containers_;
 };
 
-Value convert(const Obj& o, const std::string& origin, const std::string& path, int depth) {
+// `budget` counts the values still allowed: memo references can share one container many times
+// over, so a small hostile pickle could otherwise expand into an exponentially large tree.
+Value convert(const Obj& o, const std::string& origin, const std::string& path, int depth,
+              std::size_t& budget) {
   if (depth > 256) throw FormatError(origin + ": " + path + ": checkpoint nested too deeply");
+  if (budget == 0) {
+    throw FormatError(origin + ": " + (path.empty() ? "<root>" : path) +
+                      ": checkpoint expands to more values than the pickle could hold without "
+                      "repeating shared containers (memo abuse?)");
+  }
+  --budget;
   auto sub = [&](const std::string& key) { return path.empty() ? key : path + "/" + key; };
   switch (o.kind) {
     case K::none: return Value();
@@ -822,7 +874,7 @@ Value convert(const Obj& o, const std::string& origin, const std::string& path, 
       std::vector<Value> items;
       items.reserve(o.items.size());
       for (std::size_t k = 0; k < o.items.size(); ++k) {
-        items.push_back(convert(*o.items[k], origin, sub(std::to_string(k)), depth + 1));
+        items.push_back(convert(*o.items[k], origin, sub(std::to_string(k)), depth + 1, budget));
       }
       return o.kind == K::list ? Value::from_list(std::move(items)) : Value::from_tuple(std::move(items));
     }
@@ -838,7 +890,7 @@ Value convert(const Obj& o, const std::string& origin, const std::string& path, 
           throw FormatError(fmt::format("{}: {}: dict key of type {} is not supported", origin,
                                         path.empty() ? "<root>" : path, kind_text(*k)));
         }
-        d.insert(key, convert(*v, origin, sub(key), depth + 1));
+        d.insert(key, convert(*v, origin, sub(key), depth + 1, budget));
       }
       return Value::from_dict(std::move(d));
     }
@@ -856,7 +908,9 @@ Value parse_torch_pickle(std::string_view pickle, const StorageLoader& storage,
                          const std::string& origin) {
   Unpickler unpickler(pickle, storage, origin);
   Ref root = unpickler.run();
-  Value value = convert(*root, origin, "", 0);
+  // Every value needs at least one opcode byte; a few times that allows honest sharing.
+  std::size_t budget = 8 * pickle.size() + 4096;
+  Value value = convert(*root, origin, "", 0, budget);
   value.set_location("", std::make_shared<const std::string>(origin));
   return value;
 }

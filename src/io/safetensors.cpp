@@ -5,10 +5,13 @@
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cstring>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <unordered_map>
 
+#include "rasr/checked.hpp"
 #include "rasr/error.hpp"
 #include "rasr/io/atomic_file.hpp"
 
@@ -116,6 +119,11 @@ SafetensorsFile::SafetensorsFile(const std::filesystem::path& path) : state_(std
   const std::byte* data = bytes + 8 + header_len;
   const std::size_t data_size = s.map_size - 8 - header_len;
 
+  struct Range {
+    std::uint64_t begin, end;
+    std::string name;
+  };
+  std::vector<Range> ranges;
   for (auto it = header.begin(); it != header.end(); ++it) {
     const std::string& name = it.key();
     const nlohmann::ordered_json& entry = it.value();
@@ -141,8 +149,10 @@ SafetensorsFile::SafetensorsFile(const std::filesystem::path& path) : state_(std
     const auto& offsets = entry["data_offsets"];
     if (!shape.is_array()) s.fail(where + ": shape is not an array");
     for (const auto& d : shape) {
-      if (!d.is_number_unsigned()) s.fail(where + ": bad shape " + shape.dump());
-      t.shape.push_back(d.get<std::int64_t>());
+      if (!d.is_number_unsigned() ||
+          d.get<std::uint64_t>() > static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max()))
+        s.fail(where + ": bad shape " + shape.dump() + " (extents must be integers from 0 to 2^63-1)");
+      t.shape.push_back(static_cast<std::int64_t>(d.get<std::uint64_t>()));
     }
     if (!offsets.is_array() || offsets.size() != 2 || !offsets[0].is_number_unsigned() ||
         !offsets[1].is_number_unsigned())
@@ -152,14 +162,28 @@ SafetensorsFile::SafetensorsFile(const std::filesystem::path& path) : state_(std
       s.fail(where + ": data_offsets " + offsets.dump() + " outside the data section (" +
              std::to_string(data_size) + " bytes)");
     t.nbytes = static_cast<std::size_t>(end - begin);
-    const std::size_t expected = static_cast<std::size_t>(t.element_count()) * safetensors_dtype_size(t.dtype);
-    if (t.nbytes != expected)
+    const auto expected = checked_array_bytes(t.shape, safetensors_dtype_size(t.dtype));
+    if (!expected || t.nbytes != *expected)
       s.fail(where + ": " + std::to_string(t.nbytes) + " bytes but shape " +
              Array<float>::format_shape(t.shape) + " of " + safetensors_dtype_name(t.dtype) + " needs " +
-             std::to_string(expected));
+             (expected ? std::to_string(*expected) : std::string("more than fit in 64 bits")));
+    ranges.push_back({begin, end, name});
     t.data = data + begin;
     s.names.push_back(name);
     s.tensors.emplace(name, std::move(t));
+  }
+  // Two tensors sharing bytes would alias each other's data: the format forbids it.
+  std::sort(ranges.begin(), ranges.end(), [](const Range& a, const Range& b) {
+    return a.begin != b.begin ? a.begin < b.begin : a.end < b.end;
+  });
+  const Range* prev = nullptr;  // the non-empty range reaching furthest so far
+  for (const Range& cur : ranges) {
+    if (cur.begin == cur.end) continue;
+    if (prev && cur.begin < prev->end)
+      s.fail("tensor '" + cur.name + "': data_offsets [" + std::to_string(cur.begin) + ", " +
+             std::to_string(cur.end) + "] overlap tensor '" + prev->name + "' [" + std::to_string(prev->begin) +
+             ", " + std::to_string(prev->end) + "]");
+    if (!prev || cur.end > prev->end) prev = &cur;
   }
 }
 

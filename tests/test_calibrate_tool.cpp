@@ -165,20 +165,62 @@ TEST_CASE("input errors name the file and row, and leave earlier outputs intact"
   auto dir = edited_inputs("short", "distance_head_c.csv", [](std::string t) {
     return t.substr(0, t.rfind('\n', t.size() - 2) + 1);
   });
-  CHECK_THAT(run(dir), Catch::Contains("row count mismatch near row 20117"));
+  CHECK_THAT(run(dir), Catch::Contains("distance_head_c.csv ends after 20117 data rows, but") &&
+                           Catch::Contains("distance_head_a.csv, row 20118 (line 20119) goes on"));
 
   // A heading file that ends early.
   dir = edited_inputs("short_heading", "heading_predictions.csv", [](std::string t) {
     return t.substr(0, t.rfind('\n', t.size() - 2) + 1);
   });
-  CHECK_THAT(run(dir), Catch::Contains("heading_predictions.csv ends after 20117 rows"));
+  CHECK_THAT(run(dir), Catch::Contains("heading_predictions.csv ends after 20117 data rows"));
 
   // Misaligned pair ids.
   dir = edited_inputs("misaligned", "distance_head_b.csv", [](std::string t) {
     const auto pos = t.find(",p5,");
     return t.replace(pos, 4, ",p6,");
   });
-  CHECK_THAT(run(dir), Catch::Contains("metadata mismatch at row 5") && Catch::Contains("pair_id"));
+  CHECK_THAT(run(dir), Catch::Contains("distance_head_b.csv, row 6 (line 7), column 'pair_id': metadata mismatch") &&
+                           Catch::Contains("'p6' here but 'p5'"));
+
+  // The heading file names another pair than the head files.
+  dir = edited_inputs("misaligned_heading", "heading_predictions.csv", [](std::string t) {
+    const auto pos = t.find(",p9,");
+    return t.replace(pos, 4, ",p8,");
+  });
+  CHECK_THAT(run(dir), Catch::Contains("heading_predictions.csv, row 10 (line 11), column 'pair_id': metadata mismatch") &&
+                           Catch::Contains("'p8' here but 'p9' in row 10 of the head CSVs"));
+
+  // The heading file goes on after the head files end.
+  dir = edited_inputs("long_heading", "heading_predictions.csv", [](std::string t) {
+    return t + "20118,scene0,p20118,a.jpeg,b.jpeg,1.0\r\n";
+  });
+  CHECK_THAT(run(dir), Catch::Contains("heading_predictions.csv, row 20119 (line 20120): an extra row"));
+
+  // Non-finite predictions, in a head file and in the heading file.
+  dir = edited_inputs("nan_range", "distance_head_b.csv", [](std::string t) {
+    const auto line = t.find("\n7,");
+    const auto comma = t.rfind(',', t.find('\n', line + 1));
+    return t.replace(comma + 1, t.find('\r', comma) - comma - 1, "nan");
+  });
+  CHECK_THAT(run(dir), Catch::Contains("distance_head_b.csv, row 8 (line 9), column 'range_pred': 'nan' is not finite"));
+  dir = edited_inputs("inf_heading", "heading_predictions.csv", [](std::string t) {
+    const auto line = t.find("\n2,");
+    const auto comma = t.rfind(',', t.find('\n', line + 1));
+    return t.replace(comma + 1, t.find('\r', comma) - comma - 1, "-inf");
+  });
+  CHECK_THAT(run(dir),
+             Catch::Contains("heading_predictions.csv, row 3 (line 4), column 'heading_pred': '-inf' is not finite"));
+
+  // A row with an extra field, and a header naming range_pred twice.
+  dir = edited_inputs("extra_field", "distance_head_a.csv", [](std::string t) {
+    const auto line = t.find("\n4,");
+    return t.insert(t.find('\r', line + 1), ",9.5");
+  });
+  CHECK_THAT(run(dir), Catch::Contains("distance_head_a.csv, row 5 (line 6), column 7: has 7 fields, the header has 6"));
+  dir = edited_inputs("dup_header", "distance_head_d.csv", [](std::string t) {
+    return t.replace(t.find("pair_id"), 7, "range_pred");
+  });
+  CHECK_THAT(run(dir), Catch::Contains("distance_head_d.csv, header (line 1), column 6: duplicate column name 'range_pred'"));
 
   // An unparsable value.
   dir = edited_inputs("nan_text", "distance_head_d.csv", [](std::string t) {

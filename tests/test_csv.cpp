@@ -137,3 +137,99 @@ TEST_CASE("AtomicFile: nothing appears before commit, nothing is left after a fa
   CHECK(content == "new");
   fs::remove_all(dir);
 }
+
+namespace {
+// The message of the InputError that reading all of `text` throws ("" when none is thrown).
+std::string read_all_error(const std::string& name, const std::string& text) {
+  const auto p = write_temp(name, text);
+  try {
+    rasr::io::CsvReader r(p);
+    while (r.next()) {
+    }
+  } catch (const rasr::InputError& e) {
+    fs::remove(p);
+    return e.what();
+  }
+  fs::remove(p);
+  return "";
+}
+}  // namespace
+
+TEST_CASE("CSV: strict tables name file, row, line and column") {
+  using Catch::Contains;
+  // An unterminated quote, found at the end of the file, names the row where the field opens.
+  CHECK_THAT(read_all_error("unterminated.csv", "a,b\n1,2\n3,\"open\n4,5\n"),
+             Contains("rasr_test_csv_unterminated.csv, row 2 (line 3), column 'b'") && Contains("unterminated quote"));
+  // A quote inside an unquoted field.
+  CHECK_THAT(read_all_error("inner_quote.csv", "a,b\n1,2\n3,4\"5\"\n"),
+             Contains("row 2 (line 3), column 'b'") && Contains("quote inside an unquoted field"));
+  // Text after a closing quote.
+  CHECK_THAT(read_all_error("after_quote.csv", "a,b\n\"1\"x,2\n"),
+             Contains("row 1 (line 2), column 'a'") && Contains("after the closing quote"));
+  // Too many and too few fields.
+  CHECK_THAT(read_all_error("extra.csv", "a,b\n1,2\n3,4,5\n"),
+             Contains("row 2 (line 3), column 3") && Contains("has 3 fields, the header has 2"));
+  CHECK_THAT(read_all_error("missing.csv", "a,b,c\n1,2,3\n4,5\n"),
+             Contains("row 2 (line 3), column 'c'") && Contains("has 2 fields, the header has 3"));
+  // Duplicate header names.
+  CHECK_THAT(read_all_error("dup.csv", "id,range_pred,range_pred\n1,2,3\n"),
+             Contains("header (line 1), column 3") && Contains("duplicate column name 'range_pred' (also column 2)"));
+  // Line numbers count physical lines: a quoted field spanning two lines moves the next row's line.
+  CHECK_THAT(read_all_error("multiline.csv", "a,b\n\"x\ny\",1\n2\n"), Contains("row 2 (line 4)"));
+  // A well-formed table reads without error.
+  CHECK(read_all_error("fine.csv", "a,b\n\"x,\"\"y\"\"\",1\n\n2,3\n").empty());
+}
+
+TEST_CASE("csv_field quotes what needs it and the reader reads it back") {
+  CHECK(rasr::io::csv_field("plain") == "plain");
+  CHECK(rasr::io::csv_field("a,b") == "\"a,b\"");
+  CHECK(rasr::io::csv_field("say \"hi\"") == "\"say \"\"hi\"\"\"");
+  const std::string nasty = "x,\"y\"\nz";
+  const auto p = write_temp("roundtrip.csv", "k,v\r\n" + rasr::io::csv_field(nasty) + ",1\r\n");
+  rasr::io::CsvReader r(p);
+  REQUIRE(r.next());
+  CHECK(r.field(0) == nasty);
+  fs::remove(p);
+}
+
+TEST_CASE("AtomicFile: unique temporaries, the final mode, symlinks replaced not followed") {
+  const fs::path dir = fs::temp_directory_path() / "rasr_test_atomic2";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const fs::path target = dir / "out.txt";
+  {
+    // Two writers of one path at once: distinct temporaries in the target's folder.
+    rasr::io::AtomicFile a(target), b(target);
+    CHECK(a.temporary() != b.temporary());
+    CHECK(a.temporary().parent_path() == dir);
+    CHECK_FALSE(fs::is_symlink(a.temporary()));
+    a.write("from a");
+    b.write("from b");
+    a.commit();
+    b.commit();
+  }
+  std::ifstream in(target);
+  std::string content;
+  std::getline(in, content);
+  CHECK(content == "from b");
+  // The target's mode survives a rewrite.
+  fs::permissions(target, fs::perms::owner_read | fs::perms::owner_write | fs::perms::group_read);
+  rasr::io::write_file_atomically(target, "again");
+  CHECK((fs::status(target).permissions() & fs::perms::all) ==
+        (fs::perms::owner_read | fs::perms::owner_write | fs::perms::group_read));
+  // A symlink at the target is replaced by the file; what it pointed to is untouched.
+  const fs::path victim = dir / "victim.txt";
+  rasr::io::write_file_atomically(victim, "keep");
+  fs::remove(target);
+  fs::create_symlink(victim, target);
+  rasr::io::write_file_atomically(target, "new");
+  CHECK_FALSE(fs::is_symlink(target));
+  std::ifstream v(victim);
+  std::getline(v, content);
+  CHECK(content == "keep");
+  // Nothing but the two files is left behind.
+  std::size_t entries = 0;
+  for ([[maybe_unused]] const auto& e : fs::directory_iterator(dir)) ++entries;
+  CHECK(entries == 2);
+  fs::remove_all(dir);
+}

@@ -231,4 +231,18 @@ TEST_CASE("feature table: blocks, torn lines, resume and commit", "[dataset]") {
     w.commit();
   }
   CHECK(read(out) == header);
+
+  // A .partial damaged in the middle (a block of zeros where a row was, or a row cut short) is
+  // refused, named, and left unchanged: extending it would hide the hole.
+  for (const std::string& damage : {std::string(12, '\0') + "\r\n", std::string("1,9,,,,\r\n"),
+                                    std::string("x") + line1}) {
+    INFO(damage);
+    const std::string damaged = header + line0 + damage + line1 + "2,9,00";
+    std::ofstream(t.path / "features.csv.partial", std::ios::binary | std::ios::trunc) << damaged;
+    CHECK_THROWS_AS(FeatureTableWriter(out, names, true), rasr::InputError);
+    CHECK_THROWS_WITH(FeatureTableWriter(out, names, true),
+                      Catch::Contains("features.csv.partial") && Catch::Contains("damaged before its last line") &&
+                          Catch::Contains("row 2 (line 3)"));
+    CHECK(read(t.path / "features.csv.partial") == damaged);
+  }
 }

@@ -91,8 +91,8 @@ void write_synthetic_csv(const std::filesystem::path& path, const SyntheticGener
 void write_labelled_table(const std::filesystem::path& path, const LabelledTable& table) {
   table.validate();
   write_rows(path, table.rows(), calibration_header(table.head_names), [&](std::size_t i, fmt::memory_buffer& buf) {
-    fmt::format_to(std::back_inserter(buf), "{},{},{},{}", i, table.scene_names[table.scene[i]], table.range[i],
-                   table.heading[i]);
+    fmt::format_to(std::back_inserter(buf), "{},{},{},{}", i, io::csv_field(table.scene_names[table.scene[i]]),
+                   table.range[i], table.heading[i]);
     for (std::size_t m = 0; m < table.heads; ++m) fmt::format_to(std::back_inserter(buf), ",{:.6f}", table.candidate(i, m));
     fmt::format_to(std::back_inserter(buf), ",{:.6f}\n", table.heading_pred[i]);
   });

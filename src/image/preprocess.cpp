@@ -113,7 +113,13 @@ Array<float> preprocess(const RgbImage& image, const PreprocessOptions& options)
 }
 
 Array<float> load_image(const fs::path& path, const PreprocessOptions& options) {
-  return preprocess(read_rgb(path), options);
+  const RgbImage image = read_rgb(path);
+  try {
+    return preprocess(image, options);
+  } catch (const InvalidArgument& e) {
+    // e.g. an image smaller than one patch: name the file.
+    throw InputError("rasr::image: " + path.string() + ": " + e.what());
+  }
 }
 
 }  // namespace rasr::image

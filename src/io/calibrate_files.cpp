@@ -12,6 +12,7 @@
 #include <thread>
 #include <unistd.h>
 #include <chrono>
+#include <cmath>
 #include <memory>
 #include <string_view>
 
@@ -52,18 +53,15 @@ struct Input {
   }
 };
 
-// Python's csv module (QUOTE_MINIMAL) quotes fields holding a delimiter, quote or line break.
+// Python's csv module (QUOTE_MINIMAL) quotes fields holding a delimiter, quote or line break;
+// the common unquoted case is appended without a temporary string.
 void append_csv_field(fmt::memory_buffer& out, std::string_view field) {
   if (field.find_first_of(",\"\r\n") == std::string_view::npos) {
     out.append(field.data(), field.data() + field.size());
     return;
   }
-  out.push_back('"');
-  for (char ch : field) {
-    if (ch == '"') out.push_back('"');
-    out.push_back(ch);
-  }
-  out.push_back('"');
+  const std::string quoted = csv_field(field);
+  out.append(quoted.data(), quoted.data() + quoted.size());
 }
 
 void append_header(fmt::memory_buffer& out, const Input& input, std::string_view value_column) {
@@ -276,8 +274,9 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
   AtomicFile distance_file(report.distance_csv);
   AtomicFile heading_file(report.heading_csv);
   AtomicFile result_file(report.result_txt);
-  fs::path zip_temporary = report.result_zip;
-  zip_temporary += fmt::format(".tmp.{}", static_cast<long>(::getpid()));
+  // A hidden name beside the target, as AtomicFile's temporaries.
+  const fs::path zip_temporary =
+      options.out_dir / fmt::format(".{}.tmp.{}", report.result_zip.filename().string(), static_cast<long>(::getpid()));
 
   // Three stages run concurrently: (1) this thread reads the head CSVs, stacks and calibrates the
   // distances and writes distance_col.csv; (2) a writer reads the heading CSV, checks alignment
@@ -318,18 +317,23 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
         for (std::size_t i = 0; i < block.distance.size(); ++i) {
           const std::size_t row = block.first_row + i;
           if (!heading_input.reader.next()) {
-            throw InputError(fmt::format("heading/distance row mismatch: {} ends after {} rows, the head CSVs go on",
-                                         options.heading_csv.string(), row));
+            throw InputError(fmt::format("heading/distance row mismatch: {} ends after {} data rows (line {}), the head "
+                                         "CSVs go on to row {}", options.heading_csv.string(), row,
+                                         heading_input.reader.line_number(), row + 1));
           }
           for (std::size_t k = 0; k < kIdentityColumns; ++k) {
             const std::string_view id = next_id(block.ids, id_pos);
             if (heading_input.has(k) && !id.empty() && id != heading_input.meta_field(k)) {
-              throw InputError(fmt::format("metadata mismatch at row {}: {} = '{}' in the head CSVs but '{}' in {}", row,
-                                           kMetadataColumns[k], id, heading_input.meta_field(k),
-                                           options.heading_csv.string()));
+              throw InputError(fmt::format("{}: metadata mismatch: {} is '{}' here but '{}' in row {} of the head CSVs",
+                                           heading_input.reader.where(heading_input.meta[k]), kMetadataColumns[k],
+                                           heading_input.meta_field(k), id, row + 1));
             }
           }
           const double phi = heading_input.reader.number(heading_input.value);
+          if (!std::isfinite(phi)) {
+            throw InputError(fmt::format("{}: '{}' is not finite", heading_input.reader.where(heading_input.value),
+                                         heading_input.reader.field(heading_input.value)));
+          }
           double heading = calibration.heading(phi);
           if (!std::isfinite(heading)) {
             throw InputError(fmt::format("{}: heading is not finite", heading_input.reader.where(heading_input.value)));
@@ -370,8 +374,8 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
           result_out.clear();
         }
         if (block.last && heading_input.reader.next()) {
-          throw InputError(fmt::format("heading/distance row mismatch: {} has more rows than the {} in the head CSVs",
-                                       options.heading_csv.string(), heading_rows));
+          throw InputError(fmt::format("heading/distance row mismatch: {}: an extra row beyond the {} data rows of the "
+                                       "head CSVs", heading_input.reader.where(), heading_rows));
         }
       }
       heading_file.write(heading_out.data(), heading_out.size());
@@ -413,20 +417,29 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
       for (auto& input : inputs) ended += input->reader.next() ? 0 : 1;
       if (ended == heads) break;
       if (ended != 0) {
-        throw InputError(fmt::format("head CSV row count mismatch near row {}: {} of the {} head files end there (first: {})",
-                                     row, ended, heads, options.head_csvs[0].string()));
+        std::size_t short_file = 0, long_file = 0;
+        for (std::size_t h = 0; h < heads; ++h) (inputs[h]->reader.row_number() > row ? long_file : short_file) = h;
+        throw InputError(fmt::format("head CSV row count mismatch: {} ends after {} data rows, but {} goes on",
+                                     options.head_csvs[short_file].string(), row, inputs[long_file]->reader.where()));
       }
       // Aligned rows must name the same pair.
       for (std::size_t h = 1; h < heads; ++h) {
         for (std::size_t k = 0; k < kIdentityColumns; ++k) {
           if (inputs[h]->meta_field(k) != base.meta_field(k)) {
-            throw InputError(fmt::format("metadata mismatch at row {}: {} = '{}' in {} but '{}' in {}", row,
-                                         kMetadataColumns[k], base.meta_field(k), options.head_csvs[0].string(),
-                                         inputs[h]->meta_field(k), options.head_csvs[h].string()));
+            throw InputError(fmt::format("{}: metadata mismatch: {} is '{}' here but '{}' in {}",
+                                         inputs[h]->reader.where(inputs[h]->has(k) ? inputs[h]->meta[k] : 0),
+                                         kMetadataColumns[k], inputs[h]->meta_field(k), base.meta_field(k),
+                                         base.reader.where(base.has(k) ? base.meta[k] : 0)));
           }
         }
       }
-      for (std::size_t h = 0; h < heads; ++h) candidates[h] = inputs[h]->reader.number(inputs[h]->value);
+      for (std::size_t h = 0; h < heads; ++h) {
+        candidates[h] = inputs[h]->reader.number(inputs[h]->value);
+        if (!std::isfinite(candidates[h])) {
+          throw InputError(fmt::format("{}: '{}' is not finite", inputs[h]->reader.where(inputs[h]->value),
+                                       inputs[h]->reader.field(inputs[h]->value)));
+        }
+      }
       const Span<double> row_candidates(candidates);
       const double distance = calibration.released_distance(row_candidates);
       if (!std::isfinite(distance)) {

@@ -2,8 +2,11 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <fstream>
+#include <initializer_list>
 #include <sstream>
+#include <vector>
 
 #include "rasr/error.hpp"
 #include "rasr/io/atomic_file.hpp"
@@ -13,6 +16,20 @@ namespace rasr::io {
 namespace {
 
 using nlohmann::json;
+
+// Edit distance (insertions, deletions, substitutions, adjacent swaps) of two short keys.
+std::size_t edit_distance(const std::string& a, const std::string& b) {
+  std::vector<std::vector<std::size_t>> d(a.size() + 1, std::vector<std::size_t>(b.size() + 1));
+  for (std::size_t i = 0; i <= a.size(); ++i) d[i][0] = i;
+  for (std::size_t j = 0; j <= b.size(); ++j) d[0][j] = j;
+  for (std::size_t i = 1; i <= a.size(); ++i) {
+    for (std::size_t j = 1; j <= b.size(); ++j) {
+      d[i][j] = std::min({d[i - 1][j] + 1, d[i][j - 1] + 1, d[i - 1][j - 1] + (a[i - 1] == b[j - 1] ? 0 : 1)});
+      if (i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1]) d[i][j] = std::min(d[i][j], d[i - 2][j - 2] + 1);
+    }
+  }
+  return d[a.size()][b.size()];
+}
 
 // A cursor into a JSON document that knows its own path, so every error can say where.
 class Node {
@@ -61,6 +78,31 @@ class Node {
     return value_->get<bool>();
   }
 
+  // Keys of this object must be among `known`. With `others_allowed` (objects that also carry
+  // free-form metadata) other keys pass unless they look like a misspelling of a known one, which
+  // would otherwise silently fall back to its default.
+  void check_keys(std::initializer_list<const char*> known, bool others_allowed) const {
+    if (!value_->is_object()) fail("expected an object");
+    for (const auto& item : value_->items()) {
+      const std::string& key = item.key();
+      bool ok = false;
+      const char* near = nullptr;
+      for (const char* k : known) {
+        if (key == k) ok = true;
+        else if (key.size() > 3 && edit_distance(key, k) <= (key.size() > 6 ? 2u : 1u)) near = k;
+      }
+      if (ok) continue;
+      if (near) {
+        throw ConfigError(fmt::format("{}: {}/{}: unknown key (did you mean '{}'?)", source_, path_, key, near));
+      }
+      if (!others_allowed) {
+        std::string list;
+        for (const char* k : known) list += (list.empty() ? "" : ", ") + std::string(k);
+        throw ConfigError(fmt::format("{}: {}/{}: unknown key (expected {})", source_, path_, key, list));
+      }
+    }
+  }
+
   std::vector<double> numbers() const {
     std::vector<double> out(array_size());
     for (std::size_t i = 0; i < out.size(); ++i) out[i] = at(i).number();
@@ -74,6 +116,7 @@ class Node {
 };
 
 AffineSnap<double> parse_affine(const Node& node) {
+  node.check_keys({"scale", "bias", "step", "offset", "snap_offset"}, false);
   AffineSnap<double> p;
   p.scale = node.at("scale").number();
   p.bias = node.at("bias").number();
@@ -123,7 +166,9 @@ CalibrationConfig parse_calibration_config(const json& document, const std::stri
   if (!document.is_object()) root.fail("expected a JSON object");
   CalibrationConfig config;
 
+  root.check_keys({"stacker_candidate", "params", "segment_params", "head_names", "mode", "decoder"}, true);
   const Node stacker = root.at("stacker_candidate");
+  stacker.check_keys({"name", "gate", "boundaries", "weights"}, false);
   const Gate gate = with_context(stacker.at("gate"), [&] { return Gate::parse(stacker.at("gate").string()); });
   std::vector<double> boundaries = stacker.at("boundaries").numbers();
   const Node weights_node = stacker.at("weights");
@@ -143,6 +188,7 @@ CalibrationConfig parse_calibration_config(const json& document, const std::stri
       const std::string key = fmt::format("{}_{}", b, sign);
       if (has_segments && root.at("segment_params").has(key)) {
         const Node seg = root.at("segment_params").at(key);
+        seg.check_keys({"std_cuts", "params"}, false);
         SpreadSegments<double> segments;
         segments.std_cuts = seg.at("std_cuts").numbers();
         const Node seg_params = seg.at("params");
@@ -180,6 +226,7 @@ CalibrationConfig parse_calibration_config(const json& document, const std::stri
 HeadingTransform<double> parse_heading_transform(const json& document, const std::string& source) {
   const Node root(document, source);
   if (!document.is_object()) root.fail("expected a JSON object");
+  root.check_keys({"scale", "bias", "snap_step", "snap_offset", "wrap"}, true);
   HeadingTransform<double> t;
   // Defaults as in the reference: identity, no snap, wrapped.
   t.scale = root.number_or("scale", 1.0);

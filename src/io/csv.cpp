@@ -40,6 +40,16 @@ bool try_parse_double(std::string_view text, double& out) noexcept {
   return ec == std::errc();
 }
 
+std::string csv_field(std::string_view text) {
+  if (text.find_first_of(",\"\r\n") == std::string_view::npos) return std::string(text);
+  std::string out = "\"";
+  for (char c : text) {
+    if (c == '"') out += '"';
+    out += c;
+  }
+  return out + "\"";
+}
+
 double parse_double(std::string_view text, std::string_view context) {
   double value = 0.0;
   if (!try_parse_double(text, value)) {
@@ -70,8 +80,25 @@ struct CsvReader::State {
   std::vector<std::string_view> fields;
   std::string unquoted;         // storage for fields that needed unquoting
   std::vector<std::pair<std::size_t, std::size_t>> unquoted_spans;
-  std::size_t row = 0, line = 0;
+  std::size_t row = 0, line = 0;  // the current record's data row and its first file line
+  std::size_t lines_done = 0;       // file lines consumed so far (a quoted field may span lines)
   std::uint64_t consumed = 0, size = 0;
+
+  // "FILE, row N (line L)" for the record being read: the header is row 0, data rows count from 1.
+  std::string where_reading(std::size_t field) const {
+    const std::string place = row == 0 && header.empty()
+                                  ? fmt::format("{}, header (line {})", path.string(), line)
+                                  : fmt::format("{}, row {} (line {})", path.string(), row + 1, line);
+    if (field < header.size()) return fmt::format("{}, column '{}'", place, header[field]);
+    return fmt::format("{}, column {}", place, field + 1);
+  }
+  [[noreturn]] void malformed(std::size_t field, const std::string& what) const {
+    throw InputError(fmt::format("{}: {}", where_reading(field), what));
+  }
+  void start_record(std::string_view text) {
+    line = lines_done + 1;
+    lines_done += 1 + static_cast<std::size_t>(std::count(text.begin(), text.end(), '\n'));
+  }
 
   ~State() {
     if (file) std::fclose(file);
@@ -128,7 +155,7 @@ struct CsvReader::State {
       const char* line_end = p;
       if (line_end != line_start && line_end[-1] == '\r') --line_end;
       fields.emplace_back(field_start, static_cast<std::size_t>(std::max(line_end, field_start) - field_start));
-      ++line;
+      line = ++lines_done;
       const std::size_t length = static_cast<std::size_t>(p - line_start) + (p == stop ? 0 : 1);
       consumed += length;
       begin += length;
@@ -147,7 +174,7 @@ struct CsvReader::State {
         const std::size_t pos = static_cast<const char*>(nl) - base;
         const std::string_view candidate(base + begin, pos - begin);
         if (std::count(candidate.begin(), candidate.end(), '"') % 2 == 0) {
-          ++line;
+          start_record(candidate);
           consumed += pos + 1 - begin;
           split(candidate);
           begin = pos + 1;
@@ -160,7 +187,17 @@ struct CsvReader::State {
       if (!fill()) {
         if (begin == end) return false;
         const std::string_view last(buffer.data() + begin, end - begin);
-        ++line;
+        start_record(last);
+        if (std::count(last.begin(), last.end(), '"') % 2 != 0) {
+          // Name the field whose quote opens and never closes.
+          std::size_t field = 0;
+          bool in_quotes = false;
+          for (char ch : last) {
+            if (ch == '"') in_quotes = !in_quotes;
+            else if (ch == ',' && !in_quotes) ++field;
+          }
+          malformed(field, "unterminated quote (the quoted field runs to the end of the file)");
+        }
         consumed += end - begin;
         split(last);
         begin = end;
@@ -193,8 +230,10 @@ struct CsvReader::State {
     std::size_t i = 0;
     for (;;) {
       const std::size_t start = unquoted.size();
+      const std::size_t field = unquoted_spans.size();
       if (i < record.size() && record[i] == '"') {
         ++i;
+        bool closed = false;
         for (; i < record.size(); ++i) {
           if (record[i] == '"') {
             if (i + 1 < record.size() && record[i + 1] == '"') {
@@ -202,15 +241,24 @@ struct CsvReader::State {
               ++i;
             } else {
               ++i;
+              closed = true;
               break;
             }
           } else {
             unquoted.push_back(record[i]);
           }
         }
-        while (i < record.size() && record[i] != ',') unquoted.push_back(record[i++]);
+        if (!closed) malformed(field, "unterminated quote");
+        while (i < record.size() && (record[i] == ' ' || record[i] == '\t')) ++i;
+        if (i < record.size() && record[i] != ',')
+          malformed(field, fmt::format("text after the closing quote (byte {} of the record)", i + 1));
       } else {
-        while (i < record.size() && record[i] != ',') unquoted.push_back(record[i++]);
+        for (; i < record.size() && record[i] != ','; ++i) {
+          if (record[i] == '"')
+            malformed(field, fmt::format("a quote inside an unquoted field (byte {} of the record); "
+                                         "quote the whole field and double the quote", i + 1));
+          unquoted.push_back(record[i]);
+        }
       }
       unquoted_spans.emplace_back(start, unquoted.size() - start);
       if (i >= record.size()) break;
@@ -236,11 +284,23 @@ CsvReader::CsvReader(const std::filesystem::path& path) : state_(std::make_uniqu
   state_->size = std::filesystem::file_size(path, ec);
   if (ec) state_->size = 0;
   if (!state_->read_record()) throw InputError(fmt::format("{}: empty file, expected a CSV header", path.string()));
-  for (auto f : state_->fields) state_->header.emplace_back(trim(f));
+  std::vector<std::string> names;
+  for (auto f : state_->fields) names.emplace_back(trim(f));
   // A UTF-8 byte-order mark is not part of the first column's name.
-  if (!state_->header.empty() && state_->header[0].rfind("\xEF\xBB\xBF", 0) == 0) {
-    state_->header[0].erase(0, 3);
+  if (!names.empty() && names[0].rfind("\xEF\xBB\xBF", 0) == 0) names[0].erase(0, 3);
+  if (names.size() == 1 && names[0].empty()) {
+    throw InputError(fmt::format("{}, header (line {}): blank header line", path.string(), state_->line));
   }
+  // A repeated name would make column lookups silently pick the first copy.
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    for (std::size_t j = 0; j < i; ++j) {
+      if (names[i] == names[j]) {
+        throw InputError(fmt::format("{}, header (line {}), column {}: duplicate column name '{}' (also column {})",
+                                     path.string(), state_->line, i + 1, names[i], j + 1));
+      }
+    }
+  }
+  state_->header = std::move(names);
   state_->fields.clear();
 }
 
@@ -271,6 +331,11 @@ bool CsvReader::next() {
       return false;
     }
     if (state_->fields.size() == 1 && trim(state_->fields[0]).empty()) continue;  // blank line
+    if (state_->fields.size() != state_->header.size()) {
+      const std::size_t n = state_->fields.size();
+      throw InputError(fmt::format("{}: has {} fields, the header has {} ({})", state_->where_reading(std::min(n, state_->header.size())), n,
+                                   state_->header.size(), n > state_->header.size() ? "an extra field" : "a field is missing"));
+    }
     ++state_->row;
     return true;
   }

@@ -10,6 +10,7 @@
 #include <sstream>
 #include <system_error>
 
+#include <fmt/format.h>
 #include <nlohmann/json.hpp>
 
 #include "rasr/error.hpp"
@@ -130,7 +131,12 @@ std::string json_text(const nlohmann::json& v) {
 double json_number(const nlohmann::json& payload, const char* key, const fs::path& path) {
   const auto it = payload.find(key);
   if (it == payload.end() || it->is_null()) return std::numeric_limits<double>::quiet_NaN();
-  if (it->is_number()) return it->get<double>();
+  auto finite = [&](double v) {
+    // A label of inf or nan would pass into the tables as if it were a measurement.
+    if (!std::isfinite(v)) throw InputError(path.string() + ": key '" + key + "' is not finite (" + it->dump() + ")");
+    return v;
+  };
+  if (it->is_number()) return finite(it->get<double>());
   if (it->is_string()) {
     const std::string s = it->get<std::string>();
     const std::size_t a = s.find_first_not_of(" \t\r\n"), b = s.find_last_not_of(" \t\r\n");
@@ -139,7 +145,7 @@ double json_number(const nlohmann::json& payload, const char* key, const fs::pat
       if (!t.empty() && t[0] == '+') t.erase(0, 1);
       char* end = nullptr;
       const double v = std::strtod(t.c_str(), &end);
-      if (!t.empty() && end == t.c_str() + t.size()) return v;
+      if (!t.empty() && end == t.c_str() + t.size()) return finite(v);
     }
   }
   throw InputError(path.string() + ": key '" + key + "' is not a number (" +
@@ -153,9 +159,13 @@ PairLabels read_pair_json(const fs::path& json_path) {
   if (!in) throw InputError("cannot open pair file " + json_path.string());
   std::stringstream text;
   text << in.rdbuf();
+  return parse_pair_json(text.str(), json_path);
+}
+
+PairLabels parse_pair_json(std::string_view text, const fs::path& json_path) {
   nlohmann::json payload;
   try {
-    payload = nlohmann::json::parse(text.str());
+    payload = nlohmann::json::parse(text);
   } catch (const nlohmann::json::exception& e) {
     std::string what = e.what();
     throw InputError(json_path.string() + " is not valid JSON: " + what);
@@ -237,16 +247,6 @@ std::string python_float(double value) {
   return out + digits.substr(0, decpt) + "." + digits.substr(decpt);
 }
 
-std::string csv_field(std::string_view text) {
-  if (text.find_first_of(",\"\r\n") == std::string_view::npos) return std::string(text);
-  std::string out = "\"";
-  for (char c : text) {
-    if (c == '"') out += '"';
-    out += c;
-  }
-  return out + "\"";
-}
-
 std::string feature_table_header(const std::vector<std::string>& feature_names) {
   std::string line;
   for (const std::string& c : feature_table_metadata_columns()) line += c + ",";
@@ -271,6 +271,71 @@ std::string feature_table_line(const FeatureRow& row, std::size_t feature_count)
   return line + "\r\n";
 }
 
+namespace {
+
+// Bytes of `path` up to and including its last '\n': what a killed writer finished. Everything
+// after it is a torn last line.
+std::uint64_t complete_prefix(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError("rasr: cannot read " + path.string() + " to resume it");
+  in.seekg(0, std::ios::end);
+  std::uint64_t end = static_cast<std::uint64_t>(in.tellg());
+  std::vector<char> chunk(1 << 16);
+  while (end > 0) {
+    const std::uint64_t start = end > chunk.size() ? end - chunk.size() : 0;
+    in.seekg(static_cast<std::streamoff>(start));
+    in.read(chunk.data(), static_cast<std::streamsize>(end - start));
+    for (std::uint64_t i = end - start; i-- > 0;)
+      if (chunk[i] == '\n') return start + i + 1;
+    end = start;
+  }
+  return 0;
+}
+
+}  // namespace
+
+std::uint64_t scan_resumable_table(const fs::path& path, const std::string& header, std::size_t feature_count,
+                                   std::vector<std::size_t>& manifest_indices) {
+  const std::uint64_t complete = complete_prefix(path);
+  const std::string refuse = "rasr: cannot resume " + path.string() + ": ";
+  {
+    std::ifstream in(path, std::ios::binary);
+    std::string first(header.size(), '\0');
+    in.read(first.data(), static_cast<std::streamsize>(first.size()));
+    if (static_cast<std::size_t>(in.gcount()) != header.size() || first != header)
+      throw InputError(refuse + "its header is not this run's feature table header");
+  }
+  // Every finished row must read back as this writer wrote it; a table damaged before its last
+  // line (a lost or overwritten block) is refused rather than extended around the hole.
+  try {
+    CsvReader csv(path);
+    const std::size_t metadata = feature_table_metadata_columns().size();
+    auto numeric = [&](std::size_t column) {
+      const std::string_view cell = csv.field(column);
+      double v = 0;
+      if (!cell.empty() && !try_parse_double(cell, v))
+        throw InputError(fmt::format("{}: '{}' is not a number", csv.where(column), cell));
+    };
+    while (csv.bytes_read() < complete && csv.next()) {
+      const std::string_view index_text = csv.field(0);
+      std::size_t index = 0;
+      const auto r = std::from_chars(index_text.data(), index_text.data() + index_text.size(), index);
+      if (index_text.empty() || r.ec != std::errc() || r.ptr != index_text.data() + index_text.size())
+        throw InputError(fmt::format("{}: '{}' is not a manifest index", csv.where(0), index_text));
+      const std::string_view valid = csv.field(8);
+      if (valid != "True" && valid != "False")
+        throw InputError(fmt::format("{}: '{}' is not True or False", csv.where(8), valid));
+      for (std::size_t c : {std::size_t{6}, std::size_t{7}, std::size_t{10}}) numeric(c);
+      for (std::size_t c = 0; c < feature_count; ++c) numeric(metadata + c);
+      manifest_indices.push_back(index);
+    }
+  } catch (const InputError& e) {
+    throw InputError(refuse + "it is damaged before its last line (" + e.what() +
+                     "); it was left as it is: move it away to start over");
+  }
+  return complete;
+}
+
 FeatureTableWriter::FeatureTableWriter(fs::path out, std::vector<std::string> feature_names, bool resume)
     : out_(std::move(out)), names_(std::move(feature_names)) {
   partial_ = out_;
@@ -285,30 +350,7 @@ FeatureTableWriter::FeatureTableWriter(fs::path out, std::vector<std::string> fe
     else if (fs::exists(out_, ec)) source = out_;
   }
   if (!source.empty()) {
-    // Streamed line by line: a table of millions of rows is never held in memory.
-    std::ifstream in(source, std::ios::binary);
-    if (!in) throw InputError("rasr: cannot read " + source.string() + " to resume it");
-    std::string row;
-    std::uint64_t complete = 0;  // bytes up to the end of the last whole line
-    std::size_t line = 0;
-    while (std::getline(in, row)) {
-      if (in.eof()) break;  // no newline: a torn last line
-      ++line;
-      if (line == 1) {
-        if (row + "\n" != header)
-          throw InputError("rasr: cannot resume " + source.string() +
-                           ": its header is not this run's feature table header");
-      } else {
-        std::size_t index = 0;
-        const auto r = std::from_chars(row.data(), row.data() + row.size(), index);
-        if (r.ec != std::errc() || r.ptr == row.data() + row.size() || *r.ptr != ',')
-          throw InputError("rasr: cannot resume " + source.string() + ": line " +
-                           std::to_string(line) + " has no manifest_index");
-        existing_.push_back(index);
-      }
-      complete += row.size() + 1;
-    }
-    in.close();
+    const std::uint64_t complete = scan_resumable_table(source, header, names_.size(), existing_);
     std::sort(existing_.begin(), existing_.end());
     existing_.erase(std::unique(existing_.begin(), existing_.end()), existing_.end());
     const std::uint64_t size = fs::file_size(source, ec);

@@ -23,6 +23,14 @@ double parse_double(std::string_view text, std::string_view context);
 // Parses a whole number (blanks and a leading '+' allowed); throws rasr::InputError with context.
 long long parse_int(std::string_view text, std::string_view context);
 
+// A CSV field, quoted (RFC 4180) when it holds a comma, quote or line break, as Python's csv
+// writer (QUOTE_MINIMAL) does.
+std::string csv_field(std::string_view text);
+
+// Reads RFC 4180 tables strictly: an unterminated quote, a quote inside an unquoted field, text
+// after a closing quote, a row with more or fewer fields than the header, and duplicate header
+// names are rasr::InputErrors naming the file, the data row (1-based; the header is row 0), the
+// file line the record starts on, and the column.
 class CsvReader {
  public:
   // Opens `path` and reads its header line. Throws rasr::InputError naming the file when it

@@ -18,6 +18,8 @@
 #include <string_view>
 #include <vector>
 
+#include "rasr/io/csv.hpp"  // csv_field
+
 namespace rasr::io {
 
 struct DatasetLayout {
@@ -56,7 +58,10 @@ struct PairLabels {
 
 // Parses a pair JSON. Throws rasr::InputError naming the file (and the key) when it cannot be
 // read, is not valid JSON, lacks image_a/image_b, or has a non-numeric heading_num/range_num.
+// Non-finite labels (the strings "inf" or "nan") are errors too.
 PairLabels read_pair_json(const std::filesystem::path& json_path);
+// The same for text already read; `json_path` names it in messages.
+PairLabels parse_pair_json(std::string_view text, const std::filesystem::path& json_path);
 
 // Resolves an image reference as the reference does: <root>/<rel>, then <root>/<name>, then the
 // same stem with .jpeg, .jpg, .png or .webp beside <rel> and directly under <root>. Backslashes
@@ -98,13 +103,20 @@ struct FeatureRow {
 // Python's repr() of a float ("0.1", "1e-05", "3.0", "nan", "-inf"): the shortest text that reads
 // back to the same double, as the reference's csv module writes it.
 std::string python_float(double value);
-// A CSV field, quoted (RFC 4180) when it holds a comma, quote or line break.
-std::string csv_field(std::string_view text);
 
 std::string feature_table_header(const std::vector<std::string>& feature_names);
 // One line with `feature_count` feature cells. Lines end in CRLF, as the reference's csv module
 // writes them, so tables are byte-comparable.
 std::string feature_table_line(const FeatureRow& row, std::size_t feature_count);
+
+// Checks a feature table that a killed run left (or a finished one) before it is extended: the
+// header must be `header`, and every row up to the last newline must have the table's fields,
+// a manifest index, True/False and numbers where numbers belong; the manifest indices are
+// appended to `manifest_indices`. Returns the bytes up to that last newline (a torn last line
+// after it is dropped). Throws rasr::InputError naming the file, row, line and column of a
+// damaged row; the file is not changed.
+std::uint64_t scan_resumable_table(const std::filesystem::path& path, const std::string& header,
+                                   std::size_t feature_count, std::vector<std::size_t>& manifest_indices);
 
 // Appends rows to a feature table in blocks, never leaving a torn file behind.
 //

@@ -20,6 +20,7 @@
 
 #include "rasr/descriptor.hpp"
 #include "rasr/io/csv.hpp"
+#include "kill_schedule.hpp"
 
 namespace fs = std::filesystem;
 
@@ -240,6 +241,32 @@ TEST_CASE("rasr-extract resumes a killed run and splits work into shards", "[e2e
   CHECK(second.front() == joined.front());
   joined.insert(joined.end(), second.begin() + 1, second.end());
   CHECK(joined == reference);
+}
+
+TEST_CASE("rasr-extract killed 10 times at seeded moments resumes to the uninterrupted table", "[e2e][kill]") {
+  const Dataset d;
+  const fs::path work = d.root / "work";
+  fs::create_directories(work);
+  const auto argv = [&](const fs::path& out) {
+    return std::vector<std::string>{tool("rasr-extract"), "--data-root", d.root.string(), "--split", "train",
+                                    "--checkpoint", (kData / "mast3r" / "model.pth").string(), "--image-size", "128",
+                                    "--flush-every", "1", "--threads", "1", "--resume", "--out", out.string()};
+  };
+  double seconds = 0;
+  REQUIRE(rasr::test::run_to_end(argv(work / "full.csv"), &seconds) == 0);
+  const std::vector<std::string> reference = lines_without_timing(work / "full.csv");
+  const fs::path out = work / "killed.csv";
+  std::size_t landed = 0;
+  for (double delay : rasr::test::kill_schedule(20260614, 10, seconds)) {
+    INFO("killed after " << delay << " s of " << seconds);
+    landed += rasr::test::run_and_kill(argv(out), delay) ? 1 : 0;
+    // The table appears only when complete.
+    if (fs::exists(out)) CHECK(lines_without_timing(out) == reference);
+  }
+  CHECK(landed >= 5);
+  REQUIRE(rasr::test::run_to_end(argv(out)) == 0);
+  CHECK(lines_without_timing(out) == reference);
+  CHECK_FALSE(fs::exists(work / "killed.csv.partial"));
 }
 
 TEST_CASE("rasr-extract reports unusable arguments and layouts", "[e2e]") {

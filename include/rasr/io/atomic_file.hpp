@@ -2,6 +2,12 @@
 // Output files that appear complete or not at all: data goes to a temporary name beside the
 // target and is renamed over it by commit(). An AtomicFile destroyed without commit() removes
 // its temporary, so a failed run never leaves a partial result (or clobbers an older one).
+//
+// The temporary is made by mkstemp in the target's folder (".<name>.tmp.XXXXXX"): unique, so two
+// writers to one path (threads or processes) never share it, and created exclusively, so a
+// symlink planted at that name is never followed. It gets the final file's mode (an existing
+// target's, else 0666 less the umask). commit() fsyncs the file before the rename and the folder
+// after it, so after a crash the target holds the old or the new contents, never a mix.
 #include <cstdio>
 #include <filesystem>
 #include <string_view>
@@ -21,7 +27,8 @@ class AtomicFile {
   void write(const char* data, std::size_t size);
   std::FILE* stream() noexcept { return file_; }
 
-  // Flushes, closes and renames onto the target. Throws rasr::Error naming the file on failure.
+  // Flushes, fsyncs, closes and renames onto the target, then fsyncs the folder. Throws
+  // rasr::Error naming the file on failure (the temporary is then removed).
   void commit();
 
   const std::filesystem::path& target() const noexcept { return target_; }
@@ -36,5 +43,8 @@ class AtomicFile {
 
 // Writes `bytes` to `target` atomically.
 void write_file_atomically(const std::filesystem::path& target, std::string_view bytes);
+
+// fsync of a folder, so that a rename or a new entry in it survives a crash. Throws rasr::Error.
+void sync_directory(const std::filesystem::path& dir);
 
 }  // namespace rasr::io

@@ -7,6 +7,7 @@ packages=(
   libtorch-dev libopenblas0-pthread libopenblas-dev
   libfmt-dev catch2 nlohmann-json3-dev libcli11-dev libzip-dev zip unzip
   libnlopt-cxx-dev libglpk-dev ninja-build
+  clang-14 libclang-rt-14-dev
 )
 missing=()
 for p in "${packages[@]}"; do

@@ -1,0 +1,18 @@
+// safetensors: header JSON, offsets and the tensor data.
+#include "fuzz_common.hpp"
+#include "rasr/io/safetensors.hpp"
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  rasr::fuzz::expect_rasr_errors_only([&] {
+    const rasr::io::SafetensorsFile file(rasr::fuzz::scratch_file("fuzz.safetensors", data, size));
+    for (const auto& name : file.names()) {
+      try {
+        const auto values = file.read_float(name);
+        volatile float sink = values.data.empty() ? 0.f : values.data.back();
+        (void)sink;
+      } catch (const rasr::Error&) {
+      }
+    }
+  });
+  return 0;
+}

@@ -5,14 +5,15 @@
 #   scripts/fuzz.sh [--seconds S] [--runs N] [--build-only] [TARGET...]
 #
 # TARGET: pickle safetensors npy csv config literal pair_json (default: all, one after another).
-# --seconds S: time per target (default 60); --runs N: stop a target after N executions instead.
+# --seconds S: time per target (default 60); --runs N: stop a target after N executions (or
+# after S seconds, default 1800, whichever comes first).
 # New interesting inputs go to build-fuzz/corpus/<target> (the committed corpus is only read);
 # a crash leaves crash-* in build-fuzz/findings/<target>: add it to fuzz/corpus/<target> as
 # crash_<what> once fixed, and ctest replays it from then on. The log of each run is
 # build-fuzz/findings/<target>.log (its last "#N DONE" line gives the executions).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
-seconds=60 runs= build_only=0 targets=()
+seconds= runs= build_only=0 targets=()
 while [ $# -gt 0 ]; do
   case "$1" in
     --seconds) seconds=$2; shift 2 ;;
@@ -42,9 +43,10 @@ cmake --build "$build" --parallel "${RASR_JOBS:-2}" --target "${targets[@]/#/fuz
 status=0
 for t in "${targets[@]}"; do
   mkdir -p "$build/corpus/$t" "$build/findings"
-  limit=(-max_total_time="$seconds")
-  [ -n "$runs" ] && limit=(-runs="$runs")
-  echo "fuzz.sh: $t (${runs:+$runs runs}${runs:-$seconds s})" >&2
+  # --runs alone stops at N executions or 30 minutes, whichever comes first.
+  limit=(-max_total_time="${seconds:-60}")
+  [ -n "$runs" ] && limit=(-runs="$runs" -max_total_time="${seconds:-1800}")
+  echo "fuzz.sh: $t (${limit[*]})" >&2
   # -rss_limit_mb: a hostile size must be an error, not a huge allocation.
   if ! (cd "$build/findings" && UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
         "$build/bin/fuzz_$t" "${limit[@]}" -rss_limit_mb=2048 -malloc_limit_mb=1024 -timeout=10 \

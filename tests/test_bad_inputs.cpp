@@ -84,6 +84,12 @@ std::string safetensors(const json& header, const std::string& data) {
   return out + text + data;
 }
 
+std::string from_hex(const std::string& hex) {
+  std::string out;
+  for (std::size_t i = 0; i + 1 < hex.size(); i += 2) out.push_back(static_cast<char>(std::stoi(hex.substr(i, 2), nullptr, 16)));
+  return out;
+}
+
 // A protocol-2 pickle around `body`.
 std::string pickle(const std::string& body) { return "\x80\x02"s + body + "."; }
 
@@ -245,10 +251,8 @@ std::vector<Case> cases() {
                {path("c64.safetensors"), "tensor 'w'", "unsupported dtype"}});
   t.push_back({"wrong dtype or byte order", "big-endian numpy array in a checkpoint", Type::format,
                [] {
-                 run_pickle("cnumpy.core.multiarray\n_reconstruct\ncnumpy\nndarray\nK\x00\x85" "C\x01" "b\x87R"
-                            "(K\x01K\x01\x85cnumpy\ndtype\n(X\x02\x00\x00\x00" "f4\x89\x88\x87R"
-                            "(K\x03X\x01\x00\x00\x00>NNNJ\xff\xff\xff\xffJ\xff\xff\xff\xffK\x00tb\x89"
-                            "C\x04\x00\x00\x80?tb"s);
+                 // _reconstruct(ndarray, (0,), b"b") built with (1, (1,), dtype("f4") with ">" order, False, 4 bytes).
+                 run_pickle(from_hex("636e756d70792e636f72652e6d756c746961727261790a5f7265636f6e7374727563740a636e756d70790a6e6461727261790a4b00854301628752284b014b0185636e756d70790a64747970650a5802000000663489888752284b0358010000003e4e4e4e4affffffff4affffffff4b0074628943040000803f7462"));
                },
                {"hostile.pkl", "big-endian numpy arrays are not supported"}});
 

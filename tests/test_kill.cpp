@@ -13,6 +13,7 @@
 #include "kill_schedule.hpp"
 
 namespace fs = std::filesystem;
+using namespace std::string_literals;
 
 namespace {
 
@@ -118,7 +119,7 @@ TEST_CASE("rasr-calibrate killed at random moments leaves earlier outputs whole"
   const auto calibrate = [&](const fs::path& heading_csv) {
     std::vector<std::string> argv = {(kBin / "rasr-calibrate").string(), "--heads"};
     for (const char* h : {"a", "b", "c", "d"}) argv.push_back((cal / (std::string("distance_head_") + h + ".csv")).string());
-    for (const std::string a : {"--heading", heading_csv.string(), "--quiet", "--out", out.string()}) argv.push_back(a);
+    for (const std::string& a : {"--heading"s, heading_csv.string(), "--quiet"s, "--out"s, out.string()}) argv.push_back(a);
     return argv;
   };
   check_kills(out, calibrate(cal / "heading_predictions.csv"), calibrate(dir / "heading_shifted.csv"), 20260616);

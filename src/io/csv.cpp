@@ -82,7 +82,7 @@ struct CsvReader::State {
   std::vector<std::pair<std::size_t, std::size_t>> unquoted_spans;
   std::size_t row = 0, line = 0;  // the current record's data row and its first file line
   std::size_t lines_done = 0;       // file lines consumed so far (a quoted field may span lines)
-  std::uint64_t consumed = 0, size = 0;
+  std::uint64_t consumed = 0, size = 0, fetched = 0;
 
   // "FILE, row N (line L)" for the record being read: the header is row 0, data rows count from 1.
   std::string where_reading(std::size_t field) const {
@@ -113,8 +113,12 @@ struct CsvReader::State {
       end -= begin;
       begin = 0;
     }
-    if (buffer.size() - end < kChunk) buffer.resize(end + kChunk);
+    // Small files get a small buffer: a 4 MiB one per reader costs more than the file.
+    const std::uint64_t left = size > fetched ? size - fetched : 0;
+    const std::size_t chunk = size == 0 ? kChunk : static_cast<std::size_t>(std::clamp<std::uint64_t>(left + 1, 4096, kChunk));
+    if (buffer.size() - end < chunk) buffer.resize(end + chunk);
     const std::size_t got = std::fread(buffer.data() + end, 1, buffer.size() - end, file);
+    fetched += got;
     if (got == 0) {
       if (std::ferror(file)) throw InputError(fmt::format("{}: read error", path.string()));
       eof = true;

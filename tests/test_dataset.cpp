@@ -245,4 +245,12 @@ TEST_CASE("feature table: blocks, torn lines, resume and commit", "[dataset]") {
                           Catch::Contains("row 2 (line 3)"));
     CHECK(read(t.path / "features.csv.partial") == damaged);
   }
+  // Killed while the header was being written: the table starts over.
+  std::ofstream(t.path / "features.csv.partial", std::ios::binary | std::ios::trunc) << header.substr(0, 20);
+  {
+    FeatureTableWriter w(out, names, true);
+    CHECK(w.existing().empty());
+    w.commit();
+  }
+  CHECK(read(out) == header);
 }

@@ -573,6 +573,15 @@ class Archive {
     if (zip_stat(zip_.get(), entry.c_str(), 0, &st) != 0 || !(st.valid & ZIP_STAT_SIZE)) {
       throw FormatError(fmt::format("{}: missing archive record '{}'", name_, entry));
     }
+    // Deflate expands at most ~1032:1; a record declaring more than that (or more than its
+    // stored bytes when uncompressed) is corrupt or hostile, and must not claim the memory.
+    if (st.valid & ZIP_STAT_COMP_SIZE) {
+      const bool stored = (st.valid & ZIP_STAT_COMP_METHOD) && st.comp_method == ZIP_CM_STORE;
+      if (stored ? st.size != st.comp_size : st.size / 1100 > st.comp_size + 4) {
+        throw FormatError(fmt::format("{}: archive record '{}' declares {} bytes from {} compressed (corrupt?)",
+                                      name_, entry, st.size, st.comp_size));
+      }
+    }
     auto buf = std::make_shared<std::vector<unsigned char>>(static_cast<std::size_t>(st.size));
     zip_file_t* f = zip_fopen(zip_.get(), entry.c_str(), 0);
     if (!f) {

@@ -302,8 +302,10 @@ std::uint64_t scan_resumable_table(const fs::path& path, const std::string& head
     std::ifstream in(path, std::ios::binary);
     std::string first(header.size(), '\0');
     in.read(first.data(), static_cast<std::streamsize>(first.size()));
-    if (static_cast<std::size_t>(in.gcount()) != header.size() || first != header)
-      throw InputError(refuse + "its header is not this run's feature table header");
+    first.resize(static_cast<std::size_t>(in.gcount()));
+    // Killed while writing the header: nothing was finished, the table starts over.
+    if (first.size() < header.size() && header.compare(0, first.size(), first) == 0) return 0;
+    if (first != header) throw InputError(refuse + "its header is not this run's feature table header");
   }
   // Every finished row must read back as this writer wrote it; a table damaged before its last
   // line (a lost or overwritten block) is refused rather than extended around the hole.

@@ -8,6 +8,7 @@ packages=(
   libfmt-dev catch2 nlohmann-json3-dev libcli11-dev libzip-dev zlib1g-dev zip unzip python3
   libnlopt-cxx-dev libglpk-dev ninja-build
   slurm-wlm munge
+  clang-14 libclang-rt-14-dev
 )
 missing=()
 for p in "${packages[@]}"; do

@@ -10,6 +10,7 @@
 
 #include <fmt/format.h>
 
+#include "rasr/checked.hpp"
 #include "rasr/error.hpp"
 
 namespace rasr::io {
@@ -88,6 +89,9 @@ Tensor::Tensor(DType dtype, std::vector<std::int64_t> shape,
   for (auto d : shape_) {
     if (d < 0) throw InvalidArgument("rasr::io::Tensor: negative extent in " + shape_string());
   }
+  if (!checked_array_bytes(shape_, dtype_size(dtype_)))
+    throw InvalidArgument("rasr::io::Tensor: " + std::string(dtype_name(dtype_)) + " " + shape_string() +
+                          " has more bytes than fit in 64 bits");
   const std::size_t have = buffer_ ? buffer_->size() : 0;
   if (offset_ > have || have - offset_ < nbytes()) {
     throw InvalidArgument(fmt::format("rasr::io::Tensor: {} {} needs {} bytes, buffer has {}",
@@ -568,6 +572,15 @@ class Archive {
     zip_stat_init(&st);
     if (zip_stat(zip_.get(), entry.c_str(), 0, &st) != 0 || !(st.valid & ZIP_STAT_SIZE)) {
       throw FormatError(fmt::format("{}: missing archive record '{}'", name_, entry));
+    }
+    // Deflate expands at most ~1032:1; a record declaring more than that (or more than its
+    // stored bytes when uncompressed) is corrupt or hostile, and must not claim the memory.
+    if (st.valid & ZIP_STAT_COMP_SIZE) {
+      const bool stored = (st.valid & ZIP_STAT_COMP_METHOD) && st.comp_method == ZIP_CM_STORE;
+      if (stored ? st.size != st.comp_size : st.size / 1100 > st.comp_size + 4) {
+        throw FormatError(fmt::format("{}: archive record '{}' declares {} bytes from {} compressed (corrupt?)",
+                                      name_, entry, st.size, st.comp_size));
+      }
     }
     auto buf = std::make_shared<std::vector<unsigned char>>(static_cast<std::size_t>(st.size));
     zip_file_t* f = zip_fopen(zip_.get(), entry.c_str(), 0);

@@ -3,7 +3,7 @@ rasr_add_bench(rasr-bench-descriptor SOURCES descriptor.cpp LIBS Threads::Thread
 rasr_add_bench(rasr-bench-calibrate SOURCES calibrate.cpp LIBS rasr::io)
 rasr_add_bench(rasr-bench-heads SOURCES heads.cpp LIBS rasr::io)
 if(TARGET rasr::backbone)
-  rasr_add_bench(rasr-bench-backbone SOURCES ${PROJECT_SOURCE_DIR}/tools/bench_backbone.cpp LIBS rasr::backbone)
+  rasr_add_bench(rasr-bench-backbone SOURCES backbone.cpp LIBS rasr::backbone rasr::image Threads::Threads)
 endif()
 if(TARGET rasr::fit)
   rasr_add_bench(rasr-bench-fit SOURCES fit.cpp LIBS rasr::fit)

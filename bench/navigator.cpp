@@ -1,5 +1,6 @@
 // rasr-bench-navigator: the cost of one rasr::Navigator::navigate() call and the share of each
-// stage (decode, preprocess, backbone, descriptor, heads, heading, calibration).
+// stage (decode, preprocess, backbone, descriptor, heads, heading, calibration), for the
+// two-image call and per frame toward a fixed goal (set_goal + navigate(current)).
 //
 //   rasr-bench-navigator                                   # fixture model, 128 px (tests/data)
 //   rasr-bench-navigator --backbone MASt3R_ViTLarge_BaseDecoder_512_catmlpdpt_metric.pth
@@ -52,11 +53,14 @@ int main(int argc, char** argv) {
       "Default: the fixture model (tests/data/mast3r, 128 px) with the four test heads. With\n"
       "--backbone (a MASt3R checkpoint) or --released-random, the released configuration\n"
       "(512 px, bundled calibration, released head c in every head slot unless --heads).\n"
-      "Prints a table of median seconds and shares per stage, and a JSON summary line."};
+      "Prints a table of median seconds and shares per stage of the two-image call, the per-frame\n"
+      "seconds with a fixed goal (set_goal once, then navigate(current): the goal's encoder is not\n"
+      "run again), and a JSON summary line."};
   std::string backbone, current, goal;
   std::vector<std::string> heads;
   bool released_random = false;
   int repeats = 5, warmup = 1, threads = 0, image_size = 0;
+  std::string precision = "fp32";
   app.add_option("--backbone", backbone, "MASt3R checkpoint for the released configuration");
   app.add_flag("--released-random", released_random,
                "released ViT-L/ViT-B architecture with random weights (no checkpoint needed; ~2.6 GB RAM)");
@@ -67,6 +71,9 @@ int main(int argc, char** argv) {
   app.add_option("--repeats", repeats, "timed calls")->capture_default_str();
   app.add_option("--warmup", warmup, "untimed calls first")->capture_default_str();
   app.add_option("--threads", threads, "LibTorch / descriptor threads (0: all cores)")->capture_default_str();
+  app.add_option("--precision", precision, "backbone arithmetic: fp32 or bf16")
+      ->check(CLI::IsMember({"fp32", "bf16"}))
+      ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
 
   try {
@@ -74,6 +81,7 @@ int main(int argc, char** argv) {
     const bool released = released_random || !backbone.empty();
     rasr::NavigatorConfig config;
     config.threads = threads;
+    config.precision = rasr::backbone::parse_precision(precision);
     config.image_size = image_size > 0 ? image_size : (released ? 512 : 128);
     if (!heads.empty()) {
       config.heads.assign(heads.begin(), heads.end());
@@ -90,7 +98,9 @@ int main(int argc, char** argv) {
     std::optional<rasr::Navigator> nav;
     if (released_random) {
       std::cerr << "rasr-bench-navigator: building the released architecture with random weights...\n";
-      nav.emplace(config, rasr::backbone::Mast3r::random(rasr::backbone::Mast3rConfig::released(), 1));
+      rasr::backbone::Mast3rConfig released_config = rasr::backbone::Mast3rConfig::released();
+      released_config.precision = config.precision;
+      nav.emplace(config, rasr::backbone::Mast3r::random(released_config, 1));
     } else {
       config.backbone = released ? fs::path(backbone) : data / "mast3r" / "model.pth";
       nav.emplace(config);
@@ -110,6 +120,21 @@ int main(int argc, char** argv) {
       for (const auto& [stage, seconds] : trace.timings.stages()) stage_times[stage].push_back(seconds);
       totals.push_back(trace.timings.total);
     }
+    // Per frame toward a fixed goal: the same pair, the goal encoded once.
+    const auto goal0 = std::chrono::steady_clock::now();
+    nav->set_goal(b);
+    const double set_goal_seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - goal0).count();
+    std::vector<double> frame_totals, frame_backbone;
+    rasr::Command frame_cmd;
+    for (int i = 0; i < repeats; ++i) {
+      rasr::NavigationTrace frame;
+      frame_cmd = nav->navigate(a, &frame);
+      frame_totals.push_back(frame.timings.total);
+      frame_backbone.push_back(frame.timings.backbone);
+    }
+    if (frame_cmd.heading_deg != cmd.heading_deg || frame_cmd.distance_m != cmd.distance_m)
+      throw rasr::Error("the fixed-goal command differs from the two-image command");
     const double total = median(totals);
     std::cout << fmt::format("navigate(): {} timed calls after {} warm-up, {} LibTorch threads, input {}x{}\n", repeats,
                              warmup, rasr::backbone::threads(), trace.input_size[0], trace.input_size[1]);
@@ -128,9 +153,17 @@ int main(int argc, char** argv) {
                         "\"heading_deg\": {:.6f}, \"distance_m\": {:.6f}}}",
                         total, median(cpu), load_seconds, rasr::backbone::threads(), trace.input_size[0],
                         trace.input_size[1], cmd.heading_deg, cmd.distance_m);
+    std::cout << fmt::format("fixed goal: set_goal {:.6f} s once, then per frame {:.6f} s (backbone {:.6f} s) vs "
+                             "{:.6f} s for the two-image call ({:.2f}x)\n",
+                             set_goal_seconds, median(frame_totals), median(frame_backbone), total,
+                             median(frame_totals) / total);
+    json.pop_back();
+    json += fmt::format(", \"frame_s\": {:.6f}, \"frame_backbone_s\": {:.6f}, \"set_goal_s\": {:.6f}, \"precision\": \"{}\"}}",
+                        median(frame_totals), median(frame_backbone), set_goal_seconds, precision);
     std::cout << json << "\n";
-    const double gflop = nav->backbone_config().pair_gflop(trace.input_size[0], trace.input_size[1]);
-    std::cout << fmt::format("backbone: {:.1f} GFLOP per pair (both directions), {:.1f} GFLOP/s achieved\n", gflop,
+    const double gflop = nav->backbone_config().pair_gflop(trace.input_size[0], trace.input_size[1], 2);
+    std::cout << fmt::format("backbone: {:.1f} GFLOP per pair (both directions, local features of a->b), "
+                             "{:.1f} GFLOP/s achieved\n", gflop,
                              gflop / std::max(1e-9, median(stage_times["backbone"])));
   } catch (const rasr::Error& e) {
     std::cerr << "rasr-bench-navigator: error: " << e.what() << "\n";

@@ -11,7 +11,8 @@
 //    {-40, -20, 0, 20, 40} m, heading in {0, 90, 180, 270} degrees): 100 images. The fake
 //    camera returns, at each step, the lattice image nearest to the UAV's true pose (position
 //    distance plus 0.2 m per degree of heading difference), as a coarse image database would;
-//  - the goal image is the lattice image of the goal pose;
+//  - the goal image is the lattice image of the goal pose, set once (Navigator::set_goal), so
+//    each step encodes only the current view;
 //  - a command (heading_deg, distance_m) turns the UAV by heading_deg (PairUAV convention:
 //    positive turns right, clockwise seen from above) and then flies distance_m metres along
 //    the new heading (negative: backwards).
@@ -96,7 +97,7 @@ int main(int argc, char** argv) {
     config.heads = {argv[2], argv[3], argv[4], argv[5]};
     if (argc >= 7) config.image_size = std::atoi(argv[6]);
     const int max_steps = argc >= 8 ? std::atoi(argv[7]) : 12;
-    const rasr::Navigator nav(config);
+    rasr::Navigator nav(config);
 
     // The synthetic image set: one rendered view per lattice pose.
     const cv::Mat ground = make_ground();
@@ -120,6 +121,7 @@ int main(int argc, char** argv) {
 
     const Pose goal{40.0, 20.0, 90.0};
     const std::size_t goal_view = camera(goal);
+    nav.set_goal(views[goal_view]);  // encoded once for the whole flight
     Pose uav{-40.0, -40.0, 0.0};
     std::printf("goal pose (%.1f, %.1f, %.0f deg); start (%.1f, %.1f, %.0f deg); %zu synthetic views\n", goal.x,
                 goal.y, goal.heading, uav.x, uav.y, uav.heading, views.size());
@@ -130,7 +132,7 @@ int main(int argc, char** argv) {
         return 0;
       }
       rasr::NavigationTrace trace;
-      const rasr::Command cmd = nav.navigate(views[seen], views[goal_view], &trace);
+      const rasr::Command cmd = nav.navigate(views[seen], &trace);
       uav.heading = std::fmod(uav.heading + cmd.heading_deg + 360.0, 360.0);
       uav.x += cmd.distance_m * std::sin(uav.heading * kPi / 180);
       uav.y += cmd.distance_m * std::cos(uav.heading * kPi / 180);

@@ -1,6 +1,7 @@
 #include <catch2/catch.hpp>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -395,4 +396,80 @@ TEST_CASE("backbone: the .pth model string parser reads the released checkpoints
   CHECK_THROWS_WITH(parse_python_call("AsymmetricMASt3R(enc_depth=24, head_type=catmlp)", "ckpt.pth: args/model"),
                     Catch::Contains("ckpt.pth: args/model") && Catch::Contains("'catmlp'"));
   CHECK_THROWS_WITH(parse_python_call("AsymmetricMASt3R(enc_depth=(1, 2", "ctx"), Catch::Contains("ctx"));
+}
+
+TEST_CASE("backbone: precision names and the bf16 CPU check") {
+  using rasr::backbone::CpuFeatures;
+  using rasr::backbone::Precision;
+  CHECK(rasr::backbone::parse_precision("fp32") == Precision::fp32);
+  CHECK(rasr::backbone::parse_precision("bf16") == Precision::bf16);
+  CHECK(std::string(rasr::backbone::to_string(Precision::bf16)) == "bf16");
+  CHECK_THROWS_WITH(rasr::backbone::parse_precision("fp16"), Catch::Contains("'fp16'") && Catch::Contains("bf16"));
+
+  CpuFeatures cpu;  // nothing
+  CHECK_NOTHROW(rasr::backbone::require_precision(Precision::fp32, cpu));
+  CHECK_THROWS_AS(rasr::backbone::require_precision(Precision::bf16, cpu), rasr::ConfigError);
+  cpu.avx512f = cpu.avx512bw = cpu.avx512vl = cpu.avx512dq = cpu.os_avx512 = true;  // AVX-512, no bf16
+  CHECK_THROWS_WITH(rasr::backbone::require_precision(Precision::bf16, cpu),
+                    Catch::Contains("AVX512-BF16") && Catch::Contains("not emulated") && Catch::Contains("avx512bw"));
+  CpuFeatures with_bf16 = cpu, with_amx = cpu, no_os = cpu;
+  with_bf16.avx512_bf16 = true;
+  with_amx.amx_bf16 = true;
+  no_os.avx512_bf16 = true;
+  no_os.os_avx512 = false;  // registers not saved by the OS: unusable
+  CHECK_NOTHROW(rasr::backbone::require_precision(Precision::bf16, with_bf16));
+  CHECK_NOTHROW(rasr::backbone::require_precision(Precision::bf16, with_amx));
+  CHECK_THROWS_AS(rasr::backbone::require_precision(Precision::bf16, no_os), rasr::ConfigError);
+
+  // cpuid agrees with the kernel's view of this CPU.
+  std::ifstream info("/proc/cpuinfo");
+  std::string line;
+  while (std::getline(info, line) && line.rfind("flags", 0) != 0) {
+  }
+  if (!line.empty()) {
+    line += " ";
+    const CpuFeatures found = CpuFeatures::detect();
+    CHECK(found.avx512f == (line.find(" avx512f ") != std::string::npos));
+    CHECK(found.avx512bw == (line.find(" avx512bw ") != std::string::npos));
+    CHECK(found.avx512_bf16 == (line.find(" avx512_bf16 ") != std::string::npos));
+    CHECK(found.amx_bf16 == (line.find(" amx_bf16 ") != std::string::npos));
+  }
+}
+
+TEST_CASE("backbone: bf16 runs where the CPU has it, close to the fp32 reference; fp32 is the default") {
+  using rasr::backbone::Precision;
+  rasr::backbone::set_threads(2);
+  CHECK(Mast3r::load(kData).config().precision == Precision::fp32);
+  if (!rasr::backbone::CpuFeatures::detect().bf16()) {
+    CHECK_THROWS_AS(Mast3r::load(kData, Precision::bf16), rasr::ConfigError);
+    return;
+  }
+  const Mast3r model = Mast3r::load(kData / "model.pth", Precision::bf16);
+  CHECK(model.config().precision == Precision::bf16);
+  CHECK_THAT(model.config().summary(), Catch::Contains("precision bf16"));
+  const PairOutputs out = model.forward_pair(rasr::io::read_npy_float(kData / "image_a.input.npy"),
+                                             rasr::io::read_npy_float(kData / "image_b.input.npy"));
+  for (const auto& [name, array] : out.named()) {
+    INFO(name);
+    const Array<float> expected = rasr::io::read_npy_float(kData / (name + ".npy"));
+    REQUIRE(array->shape == expected.shape);
+    // Per-pixel relative error of the value (vector for points and descriptors).
+    const std::size_t channels = expected.shape.size() == 4 ? static_cast<std::size_t>(expected.shape[3]) : 1;
+    std::vector<double> rel;
+    double worst_abs = 0;
+    for (std::size_t i = 0; i < expected.data.size(); i += channels) {
+      double num = 0, den = 0;
+      for (std::size_t c = 0; c < channels; ++c) {
+        const double e = expected.data[i + c], d = array->data[i + c] - e;
+        num += d * d;
+        den += e * e;
+        worst_abs = std::max(worst_abs, std::abs(d));
+      }
+      if (std::isfinite(den) && den > 0) rel.push_back(std::sqrt(num / den));
+    }
+    std::sort(rel.begin(), rel.end());
+    REQUIRE(rel.size() > expected.data.size() / channels / 2);
+    CHECK(worst_abs > 1e-5);  // bf16 really ran: fp32 matches the reference to ~1.5e-6
+    CHECK(rel[rel.size() / 2] < 2e-2);
+  }
 }

@@ -247,3 +247,81 @@ TEST_CASE("navigator: concurrent calls agree with sequential ones", "[navigator]
     CHECK(got[static_cast<std::size_t>(i)].phi == e.phi);
   }
 }
+
+namespace {
+
+// Everything of a trace that the backbone's bits reach, compared exactly.
+void require_same_bits(const rasr::NavigationTrace& got, const rasr::NavigationTrace& expected) {
+  REQUIRE(got.candidates.size() == expected.candidates.size());
+  for (std::size_t i = 0; i < got.candidates.size(); ++i) CHECK(got.candidates[i] == expected.candidates[i]);
+  CHECK(got.phi == expected.phi);
+  CHECK(got.geometric.ab.yaw_deg == expected.geometric.ab.yaw_deg);
+  CHECK(got.geometric.ba.yaw_deg == expected.geometric.ba.yaw_deg);
+  CHECK(got.geometric.ab.inliers == expected.geometric.ab.inliers);
+  CHECK(got.geometric.ba.inliers == expected.geometric.ba.inliers);
+  CHECK(got.calibration.stacked == expected.calibration.stacked);
+  CHECK(got.input_size == expected.input_size);
+}
+
+}  // namespace
+
+TEST_CASE("navigator: a fixed goal gives the two-image call's bits, frame after frame", "[navigator][goal]") {
+  rasr::NavigatorConfig config = fixture_config();
+  config.file_pipeline_rounding = false;  // compare the unrounded candidates and phi
+  rasr::Navigator nav(config);
+  const cv::Mat a = fixture_image("image_a.png"), b = fixture_image("image_b.png");
+  cv::Mat mirrored;
+  cv::flip(a, mirrored, 1);  // a third view of the same size
+  const fs::path pa = kData / "mast3r" / "image_a.png", pb = kData / "mast3r" / "image_b.png";
+
+  CHECK_FALSE(nav.has_goal());
+  CHECK_THROWS_WITH(nav.navigate(a), Catch::Contains("no goal is set") && Catch::Contains("set_goal"));
+  CHECK_THROWS_AS(nav.navigate(pa), rasr::InvalidArgument);
+
+  rasr::NavigationTrace expected_a, expected_m;
+  const rasr::Command cmd_a = nav.navigate(a, b, &expected_a);
+  const rasr::Command cmd_m = nav.navigate(mirrored, b, &expected_m);
+  REQUIRE(expected_a.candidates != expected_m.candidates);  // the frames really differ
+
+  nav.set_goal(b);
+  CHECK(nav.has_goal());
+  for (const cv::Mat* frame : std::vector<const cv::Mat*>{&a, &mirrored, &a}) {
+    rasr::NavigationTrace t;
+    const rasr::Command cmd = nav.navigate(*frame, &t);
+    const bool is_a = frame == &a;
+    CHECK(cmd.heading_deg == (is_a ? cmd_a : cmd_m).heading_deg);
+    CHECK(cmd.distance_m == (is_a ? cmd_a : cmd_m).distance_m);
+    require_same_bits(t, is_a ? expected_a : expected_m);
+    CHECK(t.timings.backbone > 0);
+  }
+
+  // Several threads on the const navigator with its goal set.
+  std::vector<rasr::NavigationTrace> got(4);
+  std::vector<std::thread> pool;
+  for (int i = 0; i < 4; ++i)
+    pool.emplace_back([&, i] { nav.navigate(i % 2 ? mirrored : a, &got[static_cast<std::size_t>(i)]); });
+  for (auto& th : pool) th.join();
+  for (int i = 0; i < 4; ++i) require_same_bits(got[static_cast<std::size_t>(i)], i % 2 ? expected_m : expected_a);
+
+  // An unusable new goal is an error and keeps the previous one.
+  CHECK_THROWS_AS(nav.set_goal(cv::Mat()), rasr::InputError);
+  CHECK_THROWS_WITH(nav.set_goal(kData / "mast3r" / "missing.png"), Catch::Contains("missing.png"));
+  rasr::NavigationTrace kept;
+  nav.navigate(a, &kept);
+  require_same_bits(kept, expected_a);
+
+  // The path forms, with the self-pair rule against the goal's file name.
+  nav.set_goal(pb);
+  rasr::NavigationTrace from_file, self;
+  const rasr::Command file_cmd = nav.navigate(pa, &from_file);
+  CHECK(file_cmd.distance_m == cmd_a.distance_m);
+  require_same_bits(from_file, expected_a);
+  const rasr::Command self_cmd = nav.navigate(pb, &self);
+  CHECK(self.calibration.self_pair);
+  CHECK(self_cmd.distance_m == 0.0);
+  CHECK(self.timings.backbone == 0.0);
+
+  nav.clear_goal();
+  CHECK_FALSE(nav.has_goal());
+  CHECK_THROWS_AS(nav.navigate(a), rasr::InvalidArgument);
+}

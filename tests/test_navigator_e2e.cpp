@@ -2,7 +2,12 @@
 // through the separate tools (rasr-extract -> rasr-heads; rasr-backbone -> rasr-heading;
 // rasr-calibrate) and against the reference fixtures of the backbone pair.
 #include <catch2/catch.hpp>
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
+#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -10,6 +15,7 @@
 #include <iterator>
 #include <sstream>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "rasr/descriptor.hpp"
@@ -210,4 +216,100 @@ TEST_CASE("navigator end to end: close to the reference backbone outputs", "[nav
   const auto c2 = rasr::io::read_npy_float(kData / "mast3r" / "pred2_conf.npy");
   const auto geo = rasr::heading::geometric_heading(p1, p2, c1, c2);
   CHECK(std::abs(rasr::wrap180(trace.phi - geo.heading_deg)) < 1e-3);  // observed: 6e-6 degrees
+}
+
+namespace {
+
+std::vector<nlohmann::json> json_lines(const fs::path& file) {
+  std::vector<nlohmann::json> out;
+  for (const auto& line : lines_of(file))
+    if (!line.empty()) out.push_back(nlohmann::json::parse(line));
+  return out;
+}
+
+// Copies `from` into `dir` as `name` the way a camera writer should: a dot-name, then a rename.
+void drop_frame(const fs::path& from, const fs::path& dir, const std::string& name) {
+  fs::copy_file(from, dir / ("." + name), fs::copy_options::overwrite_existing);
+  fs::rename(dir / ("." + name), dir / name);
+}
+
+}  // namespace
+
+TEST_CASE("rasr-run: many frames per goal, in order, and a watched folder until SIGINT", "[navigator][e2e][goal]") {
+  const fs::path work = fs::temp_directory_path() / "rasr_test_navigator_e2e_frames";
+  fs::remove_all(work);
+  fs::create_directories(work / "frames");
+  const fs::path a = kData / "mast3r" / "image_a.png", b = kData / "mast3r" / "image_b.png";
+  const rasr::Navigator nav(fixture_config());
+  const rasr::Command expected = nav.navigate(a, b);
+
+  std::vector<std::string> args = {(kBin / "rasr-run").string(), "--image-size", "128", "--threads", "2",
+                                   "--backbone", (kData / "mast3r" / "model.pth").string(), "--goal", b.string()};
+  args.push_back("--heads");
+  for (const auto& h : fixture_heads()) args.push_back(h.string());
+  auto command_line = [](const std::vector<std::string>& v) {
+    std::string s;
+    for (const auto& x : v) s += q(x) + " ";
+    return s;
+  };
+
+  // A list of frames: one line each, in order; the goal itself is the self-pair (0, 0).
+  run(command_line(args) + "--current " + q(a) + " --current " + q(b) + " --current " + q(a) + " --output " +
+      q(work / "frames.jsonl"));
+  const auto lines = json_lines(work / "frames.jsonl");
+  REQUIRE(lines.size() == 3);
+  for (int i : {0, 2}) {
+    CHECK(lines[i].at("current") == a.string());
+    CHECK(fixed(lines[i].at("heading_deg").get<double>(), 6) == fixed(expected.heading_deg, 6));
+    CHECK(fixed(lines[i].at("distance_m").get<double>(), 6) == fixed(expected.distance_m, 6));
+  }
+  CHECK(lines[1].at("current") == b.string());
+  CHECK(lines[1].at("distance_m").get<double>() == 0.0);
+
+  // A watched folder: one frame there before the start (--existing), one dropped later.
+  const fs::path frames = work / "frames", out = work / "watch.jsonl";
+  drop_frame(a, frames, "f001.png");
+  std::vector<std::string> watch = args;
+  for (const char* x : {"--watch", "", "--existing", "--poll-ms", "50", "--output", ""}) watch.emplace_back(x);
+  watch[watch.size() - 6] = frames.string();
+  watch.back() = out.string();
+  const pid_t pid = fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    std::vector<char*> argv;
+    for (auto& x : watch) argv.push_back(x.data());
+    argv.push_back(nullptr);
+    const int null = ::open("/dev/null", O_WRONLY);
+    dup2(null, STDOUT_FILENO);
+    execv(argv[0], argv.data());
+    _exit(127);
+  }
+  auto wait_for_lines = [&](std::size_t n) {
+    for (int i = 0; i < 1200; ++i) {  // up to 2 minutes on a loaded machine
+      if (fs::exists(out) && json_lines(out).size() >= n) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+    return false;
+  };
+  const bool first = wait_for_lines(1);
+  if (first) {
+    drop_frame(b, frames, "f002.png");  // the goal image under another name: a real pair
+    drop_frame(a, frames, "f003.png");
+  }
+  const bool all = first && wait_for_lines(3);
+  kill(pid, SIGINT);
+  int status = 0;
+  REQUIRE(waitpid(pid, &status, 0) == pid);
+  REQUIRE(first);
+  REQUIRE(all);
+  CHECK(WIFEXITED(status));
+  CHECK(WEXITSTATUS(status) == 0);
+  const auto watched = json_lines(out);
+  REQUIRE(watched.size() == 3);
+  CHECK(watched[0].at("current") == (frames / "f001.png").string());
+  CHECK(fixed(watched[0].at("distance_m").get<double>(), 6) == fixed(expected.distance_m, 6));
+  CHECK(fixed(watched[0].at("heading_deg").get<double>(), 6) == fixed(expected.heading_deg, 6));
+  CHECK(watched[1].at("current") == (frames / "f002.png").string());
+  CHECK(watched[2].at("current") == (frames / "f003.png").string());
+  CHECK(fixed(watched[2].at("distance_m").get<double>(), 6) == fixed(expected.distance_m, 6));
 }

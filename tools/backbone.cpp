@@ -61,7 +61,7 @@ int main(int argc, char** argv) {
       "Example:\n"
       "  rasr-backbone --checkpoint MASt3R.pth --image-a a.jpg --image-b b.jpg --dump out/\n"
       "  rasr-backbone --checkpoint hf_dir/ --image-a a.input.npy --image-b b.input.npy --dump out/\n"};
-  std::string checkpoint, image_a, image_b, dump;
+  std::string checkpoint, image_a, image_b, dump, precision = "fp32";
   int image_size = 512, threads = 0;
   bool quiet = false;
   app.add_option("--checkpoint", checkpoint, "MASt3R checkpoint: .pth, .safetensors or a Hugging Face directory")
@@ -72,6 +72,10 @@ int main(int argc, char** argv) {
   app.add_option("--image-size", image_size, "long side image files are resized to (not used for .npy inputs)")->capture_default_str();
   app.add_option("--dump", dump, "output directory (created if needed)")->required();
   app.add_option("--threads", threads, "LibTorch threads (default: all cores)");
+  app.add_option("--precision", precision,
+                 "encoder/decoder arithmetic: fp32, or bf16 (needs AVX512-BF16 or AMX-BF16; heads stay fp32)")
+      ->check(CLI::IsMember({"fp32", "bf16"}))
+      ->capture_default_str();
   app.add_flag("--quiet", quiet, "no progress messages on stderr");
   CLI11_PARSE(app, argc, argv);
 
@@ -81,7 +85,7 @@ int main(int argc, char** argv) {
       if (!quiet) std::cerr << "rasr-backbone: " << line << "\n";
     };
     auto t0 = Clock::now();
-    const rasr::backbone::Mast3r model = rasr::backbone::Mast3r::load(checkpoint);
+    const rasr::backbone::Mast3r model = rasr::backbone::Mast3r::load(checkpoint, rasr::backbone::parse_precision(precision));
     log(fmt::format("loaded {} in {:.2f} s: {}", model.source(), seconds_since(t0), model.config().summary()));
 
     const int patch = model.config().patch_size;

@@ -1,10 +1,19 @@
-// rasr-run: one image pair in, the navigation command out, as JSON on stdout.
+// rasr-run: navigation commands toward a goal view, one JSON line per current view (a list of
+// files, or a watched folder of incoming frames).
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include <algorithm>
+#include <cctype>
+#include <chrono>
+#include <csignal>
+#include <cstdint>
 #include <filesystem>
 #include <iostream>
+#include <map>
+#include <set>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "rasr/error.hpp"
@@ -28,36 +37,38 @@ std::string quoted(const std::string& s) {
   return out + "\"";
 }
 
-std::string command_json(const rasr::Command& cmd, const rasr::NavigationTrace& t, const rasr::Navigator& nav,
-                         bool verbose) {
-  std::string j = fmt::format("{{\n  \"heading_deg\": {:.6f},\n  \"distance_m\": {:.6f}", cmd.heading_deg, cmd.distance_m);
+// One frame's command as one JSON line.
+std::string command_json(const std::string& current, const rasr::Command& cmd, const rasr::NavigationTrace& t,
+                         const rasr::Navigator& nav, bool verbose) {
+  std::string j = fmt::format("{{\"current\": {}, \"heading_deg\": {:.6f}, \"distance_m\": {:.6f}", quoted(current),
+                              cmd.heading_deg, cmd.distance_m);
   if (verbose) {
-    j += fmt::format(",\n  \"self_pair\": {}", t.calibration.self_pair ? "true" : "false");
+    j += fmt::format(", \"self_pair\": {}", t.calibration.self_pair ? "true" : "false");
     if (!t.calibration.self_pair) {
-      j += ",\n  \"candidates\": {";
+      j += ", \"candidates\": {";
       for (std::size_t i = 0; i < t.candidates.size(); ++i) {
         j += fmt::format("{}{}: {:.6f}", i ? ", " : "", quoted(t.head_names[i]), t.candidates[i]);
       }
       j += "}";
-      j += fmt::format(",\n  \"phi_deg\": {:.6f}", t.phi);
+      j += fmt::format(", \"phi_deg\": {:.6f}", t.phi);
       if (nav.config().heading_model.empty()) {
-        j += fmt::format(",\n  \"geometric\": {{\"yaw_ab_deg\": {:.6f}, \"yaw_ba_deg\": {:.6f}, \"inliers_ab\": {}, "
+        j += fmt::format(", \"geometric\": {{\"yaw_ab_deg\": {:.6f}, \"yaw_ba_deg\": {:.6f}, \"inliers_ab\": {}, "
                          "\"inliers_ba\": {}}}",
                          t.geometric.ab.yaw_deg, t.geometric.ba.yaw_deg, t.geometric.ab.inliers, t.geometric.ba.inliers);
       }
       const auto& c = t.calibration;
-      j += fmt::format(",\n  \"bucket\": {},\n  \"gate\": {:.6f},\n  \"stacked_m\": {:.9f},\n  \"spread_m\": {:.9f}",
-                       c.bucket, c.gate, c.stacked, c.spread);
-      j += fmt::format(",\n  \"regime\": {{\"bucket\": {}, \"sign\": \"{}\", \"segment\": {}}}", c.regime.bucket,
+      j += fmt::format(", \"bucket\": {}, \"gate\": {:.6f}, \"stacked_m\": {:.9f}, \"spread_m\": {:.9f}", c.bucket,
+                       c.gate, c.stacked, c.spread);
+      j += fmt::format(", \"regime\": {{\"bucket\": {}, \"sign\": \"{}\", \"segment\": {}}}", c.regime.bucket,
                        c.regime.positive ? "pos" : "neg",
                        c.regime.segment ? std::to_string(*c.regime.segment) : std::string("null"));
       if (nav.calibration().decoder().enabled()) {
-        j += fmt::format(",\n  \"decoder\": {{\"decoded\": {}, \"label_step\": {}}}", c.decoded ? "true" : "false",
+        j += fmt::format(", \"decoder\": {{\"decoded\": {}, \"label_step\": {}}}", c.decoded ? "true" : "false",
                          c.label_step);
       }
-      j += fmt::format(",\n  \"input_size\": [{}, {}]", t.input_size[0], t.input_size[1]);
+      j += fmt::format(", \"input_size\": [{}, {}]", t.input_size[0], t.input_size[1]);
     }
-    j += ",\n  \"timings_s\": {";
+    j += ", \"timings_s\": {";
     bool first = true;
     for (const auto& [stage, seconds] : t.timings.stages()) {
       j += fmt::format("{}\"{}\": {:.6f}", first ? "" : ", ", stage, seconds);
@@ -65,19 +76,55 @@ std::string command_json(const rasr::Command& cmd, const rasr::NavigationTrace& 
     }
     j += fmt::format(", \"total\": {:.6f}}}", t.timings.total);
   }
-  return j + "\n}\n";
+  return j + "}\n";
+}
+
+volatile std::sig_atomic_t interrupted = 0;
+extern "C" void on_interrupt(int) { interrupted = 1; }
+
+bool is_image_file(const fs::path& p) {
+  std::string ext = p.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  for (const char* e : {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".ppm", ".pgm"})
+    if (ext == e) return true;
+  return false;
+}
+
+// Image files directly in `dir`, by name.
+std::vector<fs::path> image_files(const fs::path& dir) {
+  std::vector<fs::path> out;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    if (e.is_regular_file(ec) && is_image_file(e.path()) && e.path().filename().string()[0] != '.')
+      out.push_back(e.path());
+  }
+  std::sort(out.begin(), out.end());
+  return out;
+}
+
+// Sleeps `ms` milliseconds, waking early on SIGINT/SIGTERM.
+void nap(int ms) {
+  for (int waited = 0; waited < ms && !interrupted; waited += 10) std::this_thread::sleep_for(std::chrono::milliseconds(10));
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{
-      "rasr-run: the navigation command for one image pair (current view -> goal view).\n\n"
+      "rasr-run: navigation commands toward a goal view, one JSON line per current view.\n\n"
       "Runs the whole RASR pipeline (preprocessing, symmetric MASt3R inference, the 422-value\n"
-      "descriptor, the distance heads, stacking, calibration, heading) and prints JSON:\n"
-      "  {\"heading_deg\": ..., \"distance_m\": ...}\n"
-      "heading_deg is in [-180, 180), distance_m is signed metres. --verbose adds the head\n"
-      "candidates, phi, the stacker bucket, the calibration regime and per-stage timings.\n\n"
+      "descriptor, the distance heads, stacking, calibration, heading). The goal is encoded once;\n"
+      "each current view then runs only what depends on it. Each frame prints one line:\n"
+      "  {\"current\": \"a.jpg\", \"heading_deg\": ..., \"distance_m\": ...}\n"
+      "in the order given. heading_deg is in [-180, 180), distance_m is signed metres. --verbose\n"
+      "adds the head candidates, phi, the stacker bucket, the calibration regime and per-stage\n"
+      "timings. A frame that fails prints {\"current\": ..., \"error\": ...} (and the message on\n"
+      "stderr); the others still run, and the exit status is then 1.\n\n"
+      "--watch DIR follows a folder of incoming frames, as a camera feed: each new image file\n"
+      "(png, jpg, jpeg, bmp, tif, tiff, webp, ppm, pgm; not dot-files) is run once, in name order,\n"
+      "when its size has stayed the same for one poll. Files already there at the start are\n"
+      "skipped unless --existing. Stops at SIGINT (Ctrl-C) or SIGTERM after the frame in flight.\n"
+      "Writers should write a frame under a dot-name or another folder and rename it in.\n\n"
       "Models: --models DIR supplies what is not given one by one: its distance_head_*.pt (or\n"
       "*.pt) heads, lastmeter_config.json, heading_transform.json, heading_ridge.json and a\n"
       "backbone (model.safetensors + config.json or one *.pth, in DIR or DIR/mast3r). Without\n"
@@ -86,13 +133,20 @@ int main(int argc, char** argv) {
       "Examples:\n"
       "  rasr-run --current now.jpg --goal target.jpg --backbone MASt3R.pth \\\n"
       "           --heads distance_head_a.pt distance_head_b.pt distance_head_c.pt distance_head_d.pt\n"
-      "  rasr-run --current a.png --goal b.png --models my_models/ --verbose"};
+      "  rasr-run --goal target.jpg --current f001.jpg --current f002.jpg --models my_models/\n"
+      "  rasr-run --goal target.jpg --watch /var/camera/frames --models my_models/ --precision bf16"};
   rasr::NavigatorConfig config;
-  std::string current, goal, output, models, backbone, calibration, heading_transform, heading_model;
-  std::vector<std::string> heads;
-  bool verbose = false;
-  app.add_option("--current", current, "current view (image file)")->required();
-  app.add_option("--goal", goal, "goal view (image file)")->required();
+  std::string goal, output, models, backbone, calibration, heading_transform, heading_model, watch;
+  std::string precision = "fp32";
+  std::vector<std::string> current, heads;
+  bool verbose = false, existing = false;
+  int poll_ms = 200;
+  app.add_option("--current", current, "current view(s), image files, run in this order (repeatable)");
+  app.add_option("--goal", goal, "goal view (image file), encoded once")->required();
+  app.add_option("--watch", watch, "follow this folder: run each new image file as the current view")
+      ->check(CLI::ExistingDirectory);
+  app.add_flag("--existing", existing, "with --watch: also run the files already in the folder, first");
+  app.add_option("--poll-ms", poll_ms, "with --watch: milliseconds between folder scans")->capture_default_str();
   app.add_option("--models", models, "models folder (see above; default: the bundled release folder)");
   app.add_option("--backbone", backbone, "MASt3R checkpoint: .pth, .safetensors or a Hugging Face folder");
   app.add_option("--heads", heads, "distance head checkpoints in the calibration's order (a b c d)");
@@ -102,10 +156,19 @@ int main(int argc, char** argv) {
                  "ridge sin/cos heading model JSON (rasr-heading fit); default: geometric heading from the point maps");
   app.add_option("--image-size", config.image_size, "long side of the network input, pixels")->capture_default_str();
   app.add_option("--threads", config.threads, "CPU threads (0: all cores)")->capture_default_str();
-  app.add_option("--output", output, "also write the JSON to this file (atomically)");
+  app.add_option("--precision", precision,
+                 "backbone arithmetic: fp32, or bf16 (encoder/decoder matmuls; needs AVX512-BF16 or AMX-BF16)")
+      ->check(CLI::IsMember({"fp32", "bf16"}))
+      ->capture_default_str();
+  app.add_option("--output", output, "also write the JSON lines to this file (atomically, after each frame)");
   app.add_flag("--verbose,-v", verbose, "add candidates, bucket, regime and timings; log the models on stderr");
   CLI11_PARSE(app, argc, argv);
+  if (current.empty() && watch.empty()) {
+    std::cerr << "rasr-run: error: give --current (one or more) or --watch DIR\n" << app.help();
+    return 2;
+  }
 
+  bool failed = false;
   try {
     config.models_dir = models;
     config.backbone = backbone;
@@ -113,14 +176,62 @@ int main(int argc, char** argv) {
     config.calibration = calibration;
     config.heading_transform = heading_transform;
     config.heading_model = heading_model;
+    config.precision = rasr::backbone::parse_precision(precision);
     if (verbose) std::cerr << "rasr-run: loading models...\n";
-    const rasr::Navigator nav(config);
+    rasr::Navigator nav(config);
     if (verbose) std::cerr << "rasr-run: " << nav.summary() << "\n";
-    rasr::NavigationTrace trace;
-    const rasr::Command cmd = nav.navigate(fs::path(current), fs::path(goal), &trace);
-    const std::string json = command_json(cmd, trace, nav, verbose);
-    if (!output.empty()) rasr::io::write_file_atomically(output, json);
-    std::cout << json;
+    nav.set_goal(fs::path(goal));
+
+    std::string lines;
+    auto run_frame = [&](const fs::path& frame) {
+      std::string line;
+      try {
+        rasr::NavigationTrace trace;
+        const rasr::Command cmd = nav.navigate(frame, &trace);
+        line = command_json(frame.string(), cmd, trace, nav, verbose);
+      } catch (const rasr::Error& e) {
+        std::cerr << "rasr-run: error: " << e.what() << "\n";
+        line = fmt::format("{{\"current\": {}, \"error\": {}}}\n", quoted(frame.string()), quoted(e.what()));
+        failed = true;
+      }
+      std::cout << line << std::flush;
+      lines += line;
+      if (!output.empty()) rasr::io::write_file_atomically(output, lines);
+    };
+    for (const auto& frame : current) run_frame(frame);
+
+    if (!watch.empty()) {
+      std::signal(SIGINT, on_interrupt);
+      std::signal(SIGTERM, on_interrupt);
+      std::set<fs::path> done;
+      std::map<fs::path, std::uintmax_t> last_size;
+      if (!existing)
+        for (const auto& f : image_files(watch)) done.insert(f);
+      if (verbose) std::cerr << "rasr-run: watching " << watch << " (Ctrl-C stops)\n";
+      std::size_t frames = 0;
+      while (!interrupted) {
+        bool ran = false;
+        for (const auto& f : image_files(watch)) {
+          if (interrupted) break;
+          if (done.count(f)) continue;
+          std::error_code ec;
+          const std::uintmax_t size = fs::file_size(f, ec);
+          if (ec) continue;
+          const auto seen = last_size.find(f);
+          if (size == 0 || seen == last_size.end() || seen->second != size) {
+            last_size[f] = size;  // still being written, or new: run it once it holds still
+            continue;
+          }
+          done.insert(f);
+          last_size.erase(f);
+          run_frame(f);
+          ++frames;
+          ran = true;
+        }
+        if (!ran) nap(poll_ms);
+      }
+      if (verbose) std::cerr << fmt::format("rasr-run: stopped after {} watched frames\n", frames);
+    }
   } catch (const rasr::Error& e) {
     std::cerr << "rasr-run: error: " << e.what() << "\n";
     return 1;
@@ -128,5 +239,5 @@ int main(int argc, char** argv) {
     std::cerr << "rasr-run: error: " << e.what() << "\n";
     return 1;
   }
-  return 0;
+  return failed ? 1 : 0;
 }

@@ -39,6 +39,30 @@ struct RangeMode {
   double vmax = std::numeric_limits<double>::infinity();
 };
 
+// Arithmetic of the encoder and decoder. fp32 (the default, and what every golden is checked
+// in) runs everything in float32. bf16 (opt-in) runs the encoder's and decoders' matmuls and
+// attention products in bfloat16 through oneDNN (products accumulate in fp32, results are rounded
+// to bf16), as the reference's fp16 autocast did on its GPU; LayerNorm, RoPE, softmax, the
+// residual stream, the DPT and local-feature heads and all post-processing stay fp32. bf16 needs
+// a CPU with AVX512-BF16 or AMX-BF16 (require_precision); it is never emulated.
+enum class Precision { fp32, bf16 };
+const char* to_string(Precision precision) noexcept;
+// "fp32" or "bf16"; throws rasr::InvalidArgument naming the text otherwise.
+Precision parse_precision(const std::string& text);
+
+// The x86 features bf16 inference depends on, from cpuid (and xgetbv for the OS's AVX-512 state).
+struct CpuFeatures {
+  bool avx512f = false, avx512bw = false, avx512vl = false, avx512dq = false;
+  bool os_avx512 = false;  // the OS saves the AVX-512 registers
+  bool avx512_bf16 = false, amx_bf16 = false;
+  static CpuFeatures detect();
+  bool bf16() const noexcept;  // native bf16 matmuls: AVX512-BF16 or AMX-BF16, with AVX-512 usable
+  std::string summary() const;  // "avx512f avx512bw ... avx512_bf16" (the ones present)
+};
+// Throws rasr::ConfigError when `precision` cannot run natively on `cpu` (bf16 without
+// AVX512-BF16 or AMX-BF16), saying what is missing.
+void require_precision(Precision precision, const CpuFeatures& cpu = CpuFeatures::detect());
+
 // Every size of the network. load() fills it from the checkpoint's configuration (head counts,
 // depths, modes) and its tensors (widths, MLP and DPT sizes).
 struct Mast3rConfig {
@@ -55,14 +79,16 @@ struct Mast3rConfig {
   RangeMode depth_mode{"exp"};
   RangeMode conf_mode{"exp", 1.0};
   RangeMode desc_conf_mode{"exp", 0.0};
+  Precision precision = Precision::fp32;  // not a property of the checkpoint: chosen at load
 
   // The released ViT-L/16 encoder + ViT-B decoder configuration.
   static Mast3rConfig released();
   // Decoder layers the DPT head reads: 0 (the encoder output), L/2, 3L/4 and L.
   std::array<int, 4> dpt_hooks() const;
   // Multiply-add work of one symmetric pair forward at HxW, counted analytically (2 FLOPs per
-  // multiply-add over every matmul and convolution), in GFLOP.
-  double pair_gflop(int height, int width) const;
+  // multiply-add over every matmul and convolution), in GFLOP. `local_views`: how many of the
+  // four head outputs run the local-feature MLP (4 in forward_pair, 2 on the navigation path).
+  double pair_gflop(int height, int width, int local_views = 4) const;
   std::string summary() const;
 };
 
@@ -115,8 +141,10 @@ class Mast3r {
   //    .safetensors file itself with config.json beside it.
   // Throws rasr::ConfigError naming the file and key for an unusable configuration, and naming
   // the tensor (with expected and found shapes) for a missing or misshaped weight.
-  static Mast3r load(const std::filesystem::path& path);
-  // A model of `config` with random weights (benchmarks); deterministic for a given seed.
+  // `precision` bf16 first checks the CPU (require_precision).
+  static Mast3r load(const std::filesystem::path& path, Precision precision = Precision::fp32);
+  // A model of `config` with random weights (benchmarks); deterministic for a given seed (the
+  // fp32 weights are drawn first, then rounded for config.precision bf16).
   static Mast3r random(const Mast3rConfig& config, std::uint64_t seed = 0);
 
   Mast3r(Mast3r&&) noexcept;
@@ -144,6 +172,23 @@ class Mast3r {
   explicit Mast3r(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
 };
+
+// Opt-in per-stage profile of the backbone (benchmarks). While on, every encode/decode records
+// the wall time of its regions, "encoder", "decoder", "dpt", "local_mlp" and "postprocess", and
+// within them of each kind of op, "<region>.linear", ".attention" (the two attention products),
+// ".softmax", ".conv" and ".upsample", with the FLOPs of the linears, products and convolutions.
+// A region's time includes its ops; what its ops leave is LayerNorm, RoPE, GELU, residual adds
+// and copies. Off (the default), each timer costs one relaxed atomic load. The table is
+// process-wide: profile one caller at a time.
+struct StageTime {
+  std::string stage;  // "decoder" or "decoder.attention"
+  double seconds = 0;
+  double gflop = 0;
+  std::int64_t calls = 0;
+};
+void set_profiling(bool on);
+// The stages recorded since the last call (sorted by name), and a fresh table.
+std::vector<StageTime> take_profile();
 
 // Intra-op threads used by LibTorch; n <= 0 means all cores (the default).
 void set_threads(int n);

@@ -30,10 +30,20 @@
 // rasr-heading geometric and rasr-calibrate produce for the same pair (tests/test_navigator_e2e).
 // Set `file_pipeline_rounding = false` to skip the rounding.
 //
-// Thread-safety: a Navigator is immutable after construction; navigate() is const and may be
-// called from several threads at once (each call takes its own scratch buffers). The backbone
-// already uses all LibTorch intra-op threads for one call, so concurrent calls share the cores
-// rather than run faster.
+// A fixed goal, as a drone flying to an image goal asks: set_goal() preprocesses and encodes the
+// goal once, and each navigate(current) runs only what depends on the current view (its encoder,
+// both decoder directions, the heads). The result is bit-identical to navigate(current, goal):
+//   nav.set_goal(goal_bgr);
+//   for (;;) rasr::Command cmd = nav.navigate(next_frame());
+// Both forms run the backbone as a pair of batch-1 directions and compute the local-feature
+// MLP only for the two views the descriptor reads (a->b's head 1 and head 2 outputs).
+//
+// Thread-safety: navigate() is const and may be called from several threads at once, with or
+// without a goal set (each call takes its own scratch buffers); the goal is read-only while
+// they run. set_goal() and clear_goal() are the only mutating calls: they must not run
+// concurrently with navigate() or with each other (they replace the goal in place). The
+// backbone already uses all LibTorch intra-op threads for one call, so concurrent calls share
+// the cores rather than run faster.
 //
 // Cost of one call: the backbone forward dominates (two decoder passes over both images'
 // tokens; Mast3rConfig::pair_gflop() counts the work: about 1.3 GFLOP for the 128 px test
@@ -43,6 +53,7 @@
 // calibration well under a millisecond. NavigationTrace::timings reports the split of every
 // call; rasr-bench-navigator measures it.
 #include <array>
+#include <chrono>
 #include <cstddef>
 #include <filesystem>
 #include <memory>
@@ -79,6 +90,9 @@ struct NavigatorConfig {
   int image_size = 512;                         // long side after preprocessing (MASt3R 512)
   int threads = 0;                              // LibTorch and descriptor threads; 0: all cores
   bool file_pipeline_rounding = true;           // see the header comment
+  // Backbone arithmetic (rasr/backbone.hpp): fp32 (default) or bf16 on a CPU with AVX512-BF16
+  // or AMX-BF16 (a ConfigError otherwise). With a preloaded backbone, that model's precision.
+  backbone::Precision precision = backbone::Precision::fp32;
 };
 
 // Wall-clock seconds of each stage of one navigate() call.
@@ -133,6 +147,22 @@ class Navigator {
   std::vector<Command> navigate(const std::vector<std::pair<std::filesystem::path, std::filesystem::path>>& pairs,
                                 std::vector<NavigationTrace>* traces = nullptr) const;
 
+  // Fixes the goal for navigate(current): preprocesses and encodes it once, replacing any goal
+  // set before. Same image rules as navigate(current, goal); throws rasr::InputError (naming
+  // the file for the path form) and keeps the previous goal when the new one is unusable. Not
+  // concurrent with navigate() (see Thread-safety).
+  void set_goal(const cv::Mat& goal_bgr);
+  void set_goal(const std::filesystem::path& goal);
+  void clear_goal() noexcept;
+  bool has_goal() const noexcept;
+
+  // One frame toward the goal of set_goal(): bit-identical to navigate(current, goal). The
+  // path form applies the self-pair rule against the goal's file name (a cv::Mat goal has
+  // none). Throws rasr::InvalidArgument when no goal is set, rasr::InputError when the current
+  // view is unusable or preprocesses to another size than the goal.
+  Command navigate(const cv::Mat& current_bgr, NavigationTrace* trace = nullptr) const;
+  Command navigate(const std::filesystem::path& current, NavigationTrace* trace = nullptr) const;
+
   const NavigatorConfig& config() const noexcept;  // with the defaults resolved to paths
   const Calibration& calibration() const noexcept;
   const backbone::Mast3rConfig& backbone_config() const noexcept;
@@ -143,6 +173,10 @@ class Navigator {
  private:
   Navigator(NavigatorConfig resolved, std::optional<backbone::Mast3r> preloaded);
   Command navigate_rgb(const image::RgbImage& current, const image::RgbImage& goal, NavigationTrace& trace) const;
+  Command navigate_to_goal(const image::RgbImage& current, NavigationTrace& trace) const;
+  void set_goal_rgb(const image::RgbImage& goal, std::string name);
+  Command finish(const backbone::EncodedImage& current, const backbone::EncodedImage& goal, NavigationTrace& trace,
+                 std::chrono::steady_clock::time_point start) const;
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

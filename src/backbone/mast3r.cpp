@@ -8,11 +8,14 @@
 #include <dlfcn.h>
 #include <malloc.h>
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <map>
 #include <mutex>
+#include <optional>
 #include <thread>
 #include <tuple>
 
@@ -29,6 +32,73 @@ using at::Tensor;
 constexpr double kNormEps = 1e-6;  // the reference's partial(nn.LayerNorm, eps=1e-6)
 
 std::vector<std::int64_t> dims(const Tensor& t) { return t.sizes().vec(); }
+
+// The opt-in stage profiler (set_profiling): regions (encoder, decoder, dpt, local_mlp,
+// postprocess) time their whole span, ops (linear, attention, softmax, conv, upsample) time
+// themselves and count their FLOPs, both keyed "<region>" and "<region>.<op>". When off, each
+// timer costs one relaxed atomic load.
+namespace profiling {
+using Clock = std::chrono::steady_clock;
+std::atomic<bool> enabled{false};
+std::mutex mutex;
+std::map<std::string, StageTime> table;
+thread_local const char* region = "other";
+
+void add(const std::string& key, double seconds, double flop) {
+  std::lock_guard<std::mutex> lock(mutex);
+  StageTime& e = table[key];
+  e.stage = key;
+  e.seconds += seconds;
+  e.gflop += flop * 1e-9;
+  ++e.calls;
+}
+
+// Sets the region of the ops inside it; regions do not nest.
+class Region {
+ public:
+  explicit Region(const char* name) : on_(enabled.load(std::memory_order_relaxed)) {
+    if (!on_) return;
+    saved_ = region;
+    region = name;
+    t0_ = Clock::now();
+  }
+  ~Region() {
+    if (!on_) return;
+    add(region, std::chrono::duration<double>(Clock::now() - t0_).count(), 0);
+    region = saved_;
+  }
+  Region(const Region&) = delete;
+  Region& operator=(const Region&) = delete;
+
+ private:
+  bool on_;
+  const char* saved_ = nullptr;
+  Clock::time_point t0_;
+};
+
+// One op of `flop` floating-point operations; ops do not nest.
+class Op {
+ public:
+  Op(const char* kind, double flop) : on_(enabled.load(std::memory_order_relaxed)) {
+    if (!on_) return;
+    kind_ = kind;
+    flop_ = flop;
+    t0_ = Clock::now();
+  }
+  ~Op() {
+    if (on_) add(std::string(region) + "." + kind_, std::chrono::duration<double>(Clock::now() - t0_).count(), flop_);
+  }
+  Op(const Op&) = delete;
+  Op& operator=(const Op&) = delete;
+  void set_flop(double flop) { flop_ = flop; }
+
+ private:
+  bool on_;
+  const char* kind_ = nullptr;
+  double flop_ = 0;
+  Clock::time_point t0_;
+};
+}  // namespace profiling
 
 // Where parameters come from: a checkpoint (shape-checked) or a random initialisation.
 class ParameterSource {
@@ -84,6 +154,7 @@ using Init = ParameterSource::Init;
 struct Linear {
   Tensor w, b;  // w: (out, in), or (out, in, 1, 1) channels-last for the oneDNN path
   std::int64_t in = 0, out = 0;
+  bool bf16 = false;  // w, b in bfloat16: inputs are rounded to bf16, outputs are bf16
 
   void load(ParameterSource& p, const std::string& name, std::int64_t out_, std::int64_t in_, bool bias = true) {
     set(p.get(name + ".weight", {out_, in_}, Init::weight), bias ? p.get(name + ".bias", {out_}, Init::bias) : Tensor());
@@ -100,7 +171,20 @@ struct Linear {
     w = at::hasMKLDNN() ? weight.reshape({out, in, 1, 1}).contiguous(at::MemoryFormat::ChannelsLast)
                         : weight.contiguous();
   }
+  // For Precision::bf16: at::linear on bf16 matrices runs oneDNN's bf16 matmul (fp32
+  // accumulation), which beats the 1x1-convolution route in bf16.
+  void to_bf16() {
+    w = w.reshape({out, in}).to(at::kBFloat16).contiguous();
+    if (b.defined()) b = b.to(at::kBFloat16);
+    bf16 = true;
+  }
   Tensor operator()(const Tensor& x) const {
+    profiling::Op op("linear", 2.0 * static_cast<double>(x.numel()) * static_cast<double>(out));
+    if (bf16) {
+      auto shape = x.sizes().vec();
+      shape.back() = out;
+      return at::linear(x.reshape({-1, in}).to(at::kBFloat16), w, b).view(shape);
+    }
     if (w.dim() == 2) return at::linear(x, w, b);
     const Tensor rows = x.reshape({-1, in}).contiguous();
     const std::int64_t m = rows.size(0);
@@ -130,7 +214,12 @@ struct Conv {
     stride = stride_;
     padding = k / 2;
   }
-  Tensor operator()(const Tensor& x) const { return at::conv2d(x, w, b, stride, padding); }
+  Tensor operator()(const Tensor& x) const {
+    profiling::Op op("conv", 0);
+    Tensor y = at::conv2d(x, w, b, stride, padding);
+    op.set_flop(2.0 * static_cast<double>(y.numel()) * static_cast<double>(w.size(1) * w.size(2) * w.size(3)));
+    return y;
+  }
 };
 
 // A stride = kernel transposed convolution (no overlap) as one matmul and a reshuffle.
@@ -150,6 +239,7 @@ struct PatchUpsample {
   Tensor operator()(const Tensor& tokens, std::int64_t nh, std::int64_t nw) const {
     const std::int64_t batch = tokens.size(0);
     const Tensor y = product(tokens).view({batch, nh, nw, out, k, k});
+    profiling::Op op("upsample", 0);
     // (B, nh, k, nw, k, out) in memory is the channels-last layout of (B, out, nh k, nw k).
     return (y.permute({0, 1, 4, 2, 5, 3}).reshape({batch, nh * k, nw * k, out}).permute({0, 3, 1, 2}) + b)
         .contiguous(at::MemoryFormat::ChannelsLast);
@@ -192,12 +282,39 @@ struct Rope {
   }
 };
 
-// softmax(q k^T / sqrt(d)) v over (B, heads, N, d).
-Tensor attention(const Tensor& q, const Tensor& k, const Tensor& v) {
+// softmax(q k^T / sqrt(d)) v over (B, heads, N, d). With `bf16` the two products run on bf16
+// operands (oneDNN, fp32 accumulation) and the softmax in fp32; the result is bf16.
+Tensor attention(const Tensor& q, const Tensor& k, const Tensor& v, bool bf16 = false) {
+  if (bf16) {
+    const double scale = 1.0 / std::sqrt(static_cast<double>(q.size(-1)));
+    const double flop = 2.0 * static_cast<double>(q.numel()) * static_cast<double>(k.size(-2));
+    Tensor scores;
+    {
+      profiling::Op op("attention", flop);
+      scores = at::matmul((q * scale).to(at::kBFloat16), k.to(at::kBFloat16).transpose(-2, -1));
+    }
+    {
+      profiling::Op op("softmax", 0);
+      scores = at::softmax(scores, -1, at::kFloat).to(at::kBFloat16);
+    }
+    profiling::Op op("attention", flop);
+    return at::matmul(scores, v.to(at::kBFloat16));
+  }
   // Scaling q instead of the N x N scores saves a pass over them; for power-of-two head sizes
   // (64 in the released model) the result is bit-identical to the reference's order.
   const double scale = 1.0 / std::sqrt(static_cast<double>(q.size(-1)));
-  return at::matmul(at::softmax(at::matmul(q * scale, k.transpose(-2, -1)), -1), v);
+  const double flop = 2.0 * static_cast<double>(q.numel()) * static_cast<double>(k.size(-2));  // per product
+  Tensor scores;
+  {
+    profiling::Op op("attention", flop);
+    scores = at::matmul(q * scale, k.transpose(-2, -1));
+  }
+  {
+    profiling::Op op("softmax", 0);
+    scores = at::softmax(scores, -1);
+  }
+  profiling::Op op("attention", flop);
+  return at::matmul(scores, v);
 }
 
 // Multi-head self-attention with RoPE on q and k.
@@ -215,9 +332,15 @@ struct SelfAttention {
     Tensor qk = rope.apply(t.narrow(2, 0, 2), 2);  // (B, N, 2, h, hd)
     Tensor q = qk.select(2, 0).transpose(1, 2), k = qk.select(2, 1).transpose(1, 2);
     Tensor v = t.select(2, 2).transpose(1, 2);
-    Tensor out = attention(q, k, v).transpose(1, 2).reshape({b, n, c});
+    Tensor out = attention(q, k, v, bf16).transpose(1, 2).reshape({b, n, c});
     return proj(out);
   }
+  void to_bf16() {
+    qkv.to_bf16();
+    proj.to_bf16();
+    bf16 = true;
+  }
+  bool bf16 = false;
 };
 
 struct CrossAttention {
@@ -235,9 +358,14 @@ struct CrossAttention {
     Tensor q = rope.apply(projq(x).view({b, n, heads, hd}), 1).transpose(1, 2);
     Tensor k = rope.apply(projk(y).view({b, m, heads, hd}), 1).transpose(1, 2);
     Tensor v = projv(y).view({b, m, heads, hd}).transpose(1, 2);
-    Tensor out = attention(q, k, v).transpose(1, 2).reshape({b, n, c});
+    Tensor out = attention(q, k, v, bf16).transpose(1, 2).reshape({b, n, c});
     return proj(out);
   }
+  void to_bf16() {
+    for (Linear* l : {&projq, &projk, &projv, &proj}) l->to_bf16();
+    bf16 = true;
+  }
+  bool bf16 = false;
 };
 
 struct Mlp {
@@ -247,6 +375,10 @@ struct Mlp {
     fc2.load(p, name + ".fc2", out, hidden);
   }
   Tensor operator()(const Tensor& x) const { return fc2(at::gelu(fc1(x))); }
+  void to_bf16() {
+    fc1.to_bf16();
+    fc2.to_bf16();
+  }
 };
 
 struct EncoderBlock {
@@ -262,6 +394,10 @@ struct EncoderBlock {
   Tensor operator()(Tensor x, const Rope& rope) const {
     x = x + attn(norm1(x), rope);
     return x + mlp(norm2(x));
+  }
+  void to_bf16() {
+    attn.to_bf16();
+    mlp.to_bf16();
   }
 };
 
@@ -286,9 +422,15 @@ struct DecoderBlock {
     x = x + cross(norm2(x), norm_y(y), rope);
     return x + mlp(norm3(x));
   }
+  void to_bf16() {
+    attn.to_bf16();
+    cross.to_bf16();
+    mlp.to_bf16();
+  }
 };
 
 Tensor upsample2x(const Tensor& x) {
+  profiling::Op op("upsample", 0);
   return at::upsample_bilinear2d(x, {2 * x.size(2), 2 * x.size(3)}, /*align_corners=*/true);
 }
 
@@ -428,6 +570,13 @@ void tune_allocator() {
   });
 }
 
+// bf16 only where it runs natively: the CPU's instructions and LibTorch's oneDNN.
+void check_precision(Precision precision) {
+  require_precision(precision);
+  if (precision == Precision::bf16 && !at::hasMKLDNN())
+    throw ConfigError("precision bf16 needs LibTorch built with MKL-DNN (oneDNN); this one is not: use fp32");
+}
+
 void prepare_runtime() {
   tune_allocator();
   if (!threads_chosen) set_threads(0);
@@ -464,6 +613,14 @@ struct Mast3r::Impl {
     dec_norm.load(p, "dec_norm", c.dec_embed_dim);
     head1.load(p, "downstream_head1", c);
     head2.load(p, "downstream_head2", c);
+    if (c.precision == Precision::bf16) {
+      // The encoder's and decoders' matmuls; norms, heads and post-processing stay fp32.
+      patch_embed.to_bf16();
+      for (auto& block : encoder) block.to_bf16();
+      decoder_embed.to_bf16();
+      for (auto& block : decoder1) block.to_bf16();
+      for (auto& block : decoder2) block.to_bf16();
+    }
   }
 
   // images (B, 3, H, W) -> normalised tokens (B, N, enc_dim)
@@ -471,7 +628,7 @@ struct Mast3r::Impl {
     const std::int64_t b = images.size(0), ps = config.patch_size;
     const std::int64_t nh = images.size(2) / ps, nw = images.size(3) / ps;
     Tensor patches = images.view({b, 3, nh, ps, nw, ps}).permute({0, 2, 4, 1, 3, 5}).reshape({b, nh * nw, -1});
-    Tensor x = patch_embed(patches);
+    Tensor x = patch_embed(patches).to(at::kFloat);  // the residual stream stays fp32 in bf16
     for (const auto& block : encoder) x = block(x, rope);
     return enc_norm(x);
   }
@@ -482,16 +639,29 @@ struct Mast3r::Impl {
                                  std::int64_t nw, bool local_features) const {
     const Mast3rConfig& c = config;
     const std::int64_t b = tokens[0].size(0), ps = c.patch_size;
-    const Tensor fmap = head.dpt(tokens, nh, nw).permute({0, 2, 3, 1});  // (B, H, W, 4)
-    Tensor pts3d = dense_depth(fmap.narrow(-1, 0, 3), c.depth_mode);
-    Tensor conf = dense_conf(fmap.select(-1, 3), c.conf_mode);
+    Tensor fmap;
+    {
+      profiling::Region region("dpt");
+      fmap = head.dpt(tokens, nh, nw).permute({0, 2, 3, 1});  // (B, H, W, 4)
+    }
+    Tensor pts3d, conf;
+    {
+      profiling::Region region("postprocess");
+      pts3d = dense_depth(fmap.narrow(-1, 0, 3), c.depth_mode);
+      conf = dense_conf(fmap.select(-1, 3), c.conf_mode);
+    }
     if (!local_features) return {pts3d, conf, {}, {}};
     const std::int64_t channels = c.local_feat_dim + (c.two_confs ? 1 : 0);
-    // Local features: the MLP's per-patch outputs pixel-shuffled into (B, H, W, C).
-    Tensor local = head.local(at::cat({tokens[0], tokens[3]}, -1))
-                       .view({b, nh, nw, channels, ps, ps})
-                       .permute({0, 1, 4, 2, 5, 3})
-                       .reshape({b, nh * ps, nw * ps, channels});
+    Tensor local;
+    {
+      profiling::Region region("local_mlp");
+      // Local features: the MLP's per-patch outputs pixel-shuffled into (B, H, W, C).
+      local = head.local(at::cat({tokens[0], tokens[3]}, -1))
+                  .view({b, nh, nw, channels, ps, ps})
+                  .permute({0, 1, 4, 2, 5, 3})
+                  .reshape({b, nh * ps, nw * ps, channels});
+    }
+    profiling::Region region("postprocess");
     Tensor desc = local.narrow(-1, 0, c.local_feat_dim);
     desc = desc / desc.norm(2, {-1}, true);
     Tensor desc_conf = c.two_confs ? dense_conf(local.select(-1, c.local_feat_dim), c.desc_conf_mode) : conf.clone();
@@ -502,9 +672,10 @@ struct Mast3r::Impl {
   std::pair<Tensor, Tensor> encode_one(const Tensor& image) const {
     const Mast3rConfig& c = config;
     const std::int64_t nh = image.size(2) / c.patch_size, nw = image.size(3) / c.patch_size;
+    profiling::Region region("encoder");
     const Rope enc_rope(nh, nw, c.enc_embed_dim / c.enc_num_heads, c.rope_freq);
     Tensor enc = encode(image, enc_rope);
-    Tensor embedded = decoder_embed(enc);
+    Tensor embedded = decoder_embed(enc).to(at::kFloat);
     return {std::move(enc), std::move(embedded)};
   }
 
@@ -514,10 +685,11 @@ struct Mast3r::Impl {
                                     const Tensor& emb_y, std::int64_t nh, std::int64_t nw,
                                     LocalFeatures local) const {
     const Mast3rConfig& c = config;
-    const Rope dec_rope(nh, nw, c.dec_embed_dim / c.dec_num_heads, c.rope_freq);
     Tensor f1 = emb_x, f2 = emb_y;
     const auto hooks = c.dpt_hooks();
     std::array<Tensor, 4> tokens1{enc_x, {}, {}, {}}, tokens2{enc_y, {}, {}, {}};
+    std::optional<profiling::Region> region(std::in_place, "decoder");
+    const Rope dec_rope(nh, nw, c.dec_embed_dim / c.dec_num_heads, c.rope_freq);
     for (int layer = 1; layer <= c.dec_depth; ++layer) {
       Tensor next1 = decoder1[layer - 1](f1, f2, dec_rope);
       Tensor next2 = decoder2[layer - 1](f2, f1, dec_rope);
@@ -538,9 +710,11 @@ struct Mast3r::Impl {
         tokens1[h] = enc_x;
         tokens2[h] = enc_y;
       }
+    region.reset();
     const bool with_local = local == LocalFeatures::compute;
     const auto r1 = run_head(head1, tokens1, nh, nw, with_local);
     const auto r2 = run_head(head2, tokens2, nh, nw, with_local);
+    profiling::Region post("postprocess");
     DirectionOutputs out;
     out.pts3d = to_array(r1[0]);
     out.conf = to_array(r1[1]);
@@ -561,11 +735,13 @@ Mast3r::Mast3r(Mast3r&&) noexcept = default;
 Mast3r& Mast3r::operator=(Mast3r&&) noexcept = default;
 Mast3r::~Mast3r() = default;
 
-Mast3r Mast3r::load(const std::filesystem::path& path) {
+Mast3r Mast3r::load(const std::filesystem::path& path, Precision precision) {
+  check_precision(precision);
   prepare_runtime();
   detail::Checkpoint ckpt = detail::open_checkpoint(path);
   auto impl = std::make_unique<Impl>();
   impl->config = detail::resolve_config(ckpt.args, *ckpt.weights, ckpt.config_origin);
+  impl->config.precision = precision;
   impl->source = ckpt.weights->origin();
   c10::InferenceMode guard;
   ParameterSource params(*ckpt.weights);
@@ -574,6 +750,7 @@ Mast3r Mast3r::load(const std::filesystem::path& path) {
 }
 
 Mast3r Mast3r::random(const Mast3rConfig& config, std::uint64_t seed) {
+  check_precision(config.precision);
   prepare_runtime();
   auto impl = std::make_unique<Impl>();
   impl->config = config;
@@ -651,6 +828,16 @@ void set_threads(int n) {
 }
 
 int threads() { return at::get_num_threads(); }
+
+void set_profiling(bool on) { profiling::enabled.store(on, std::memory_order_relaxed); }
+
+std::vector<StageTime> take_profile() {
+  std::lock_guard<std::mutex> lock(profiling::mutex);
+  std::vector<StageTime> out;
+  for (auto& [key, stage] : profiling::table) out.push_back(stage);
+  profiling::table.clear();
+  return out;
+}
 
 MatmulRates measure_matmul_gflops(int n, int repeats) {
   prepare_runtime();

@@ -438,7 +438,7 @@ std::array<int, 4> Mast3rConfig::dpt_hooks() const {
   return {0, l * 2 / 4, l * 3 / 4, l};
 }
 
-double Mast3rConfig::pair_gflop(int height, int width) const {
+double Mast3rConfig::pair_gflop(int height, int width, int local_views) const {
   const double nh = height / patch_size, nw = width / patch_size, n = nh * nw;
   const double ed = enc_embed_dim, dd = dec_embed_dim, F = dpt_feature_dim;
   const auto& L = dpt_layer_dims;
@@ -465,9 +465,9 @@ double Mast3rConfig::pair_gflop(int height, int width) const {
   const double half = F / 2;
   head += 64 * n * 9 * F * half + 256 * n * (9 * half * dpt_last_dim + dpt_last_dim * 4.0);
   const double idim = ed + dd;
-  head += n * (idim * local_hidden_dim +
-               local_hidden_dim * (local_feat_dim + (two_confs ? 1 : 0)) * patch_size * patch_size);
-  mac += 4 * head;
+  const double local = n * (idim * local_hidden_dim +
+                            local_hidden_dim * (local_feat_dim + (two_confs ? 1 : 0)) * patch_size * patch_size);
+  mac += 4 * head + local_views * local;
   return 2 * mac * 1e-9;
 }
 
@@ -475,12 +475,12 @@ std::string Mast3rConfig::summary() const {
   return fmt::format(
       "MASt3R: patch {}, encoder {}d x {} blocks x {} heads (mlp {}), decoders {}d x {} blocks x {} heads "
       "(mlp {}), RoPE{}, DPT feature {} layers {}/{}/{}/{} last {}, local features {}+{} (hidden {}), "
-      "depth {} conf {}({},{}) desc_conf {}({},{})",
+      "depth {} conf {}({},{}) desc_conf {}({},{}), precision {}",
       patch_size, enc_embed_dim, enc_depth, enc_num_heads, enc_mlp_dim, dec_embed_dim, dec_depth, dec_num_heads,
       dec_mlp_dim, rope_freq, dpt_feature_dim, dpt_layer_dims[0], dpt_layer_dims[1], dpt_layer_dims[2],
       dpt_layer_dims[3], dpt_last_dim, local_feat_dim, two_confs ? 1 : 0, local_hidden_dim, depth_mode.kind,
       conf_mode.kind, conf_mode.vmin, conf_mode.vmax, desc_conf_mode.kind, desc_conf_mode.vmin,
-      desc_conf_mode.vmax);
+      desc_conf_mode.vmax, to_string(precision));
 }
 
 std::vector<std::pair<std::string, const Array<float>*>> PairOutputs::named() const {

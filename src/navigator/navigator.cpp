@@ -93,6 +93,31 @@ image::RgbImage read_image(const fs::path& path, const char* which) {
   }
 }
 
+[[noreturn]] void throw_no_goal() {
+  throw InvalidArgument("Navigator::navigate(current): no goal is set; call set_goal() first, or use "
+                        "navigate(current, goal)");
+}
+
+// Preprocessing of one view; `which` ("current", "goal") names it in the error.
+Array<float> preprocess_view(const image::RgbImage& rgb, int size, const char* which) {
+  image::PreprocessOptions prep;
+  prep.size = size;
+  try {
+    return image::preprocess(rgb, prep);
+  } catch (const Error& e) {
+    throw InputError(fmt::format("{} image ({}x{}) cannot be preprocessed: {}", which, rgb.width, rgb.height, e.what()));
+  }
+}
+
+void require_same_input(const Array<float>& current, int current_w, int current_h,
+                        const std::vector<std::int64_t>& goal_shape, int goal_w, int goal_h) {
+  if (current.shape == goal_shape) return;
+  throw InputError(fmt::format("current image {}x{} and goal image {}x{} preprocess to different sizes ({} vs {}); "
+                               "both views must have the same aspect ratio",
+                               current_w, current_h, goal_w, goal_h, current.shape_string(),
+                               Array<float>::format_shape(goal_shape)));
+}
+
 }  // namespace
 
 std::vector<std::pair<std::string, double>> StageTimings::stages() const {
@@ -101,8 +126,17 @@ std::vector<std::pair<std::string, double>> StageTimings::stages() const {
           {"calibration", calibration}};
 }
 
+// The goal of set_goal(): encoded once, read by every navigate(current).
+struct FixedGoal {
+  backbone::EncodedImage encoded;
+  std::vector<std::int64_t> input_shape;  // preprocessed (1, 3, H, W)
+  int width = 0, height = 0;              // of the decoded image
+  std::string name;                       // file name for the self-pair rule; empty for a cv::Mat
+};
+
 struct Navigator::Impl {
   NavigatorConfig config;
+  std::optional<FixedGoal> goal;
   backbone::Mast3r model;
   std::vector<io::DistanceHead> heads;
   std::vector<std::vector<std::size_t>> head_columns;  // descriptor index per head feature
@@ -216,7 +250,9 @@ Navigator::Navigator(NavigatorConfig config, std::optional<backbone::Mast3r> pre
     ridge = heading::RidgeHeadingModel::from_json(io::read_json_file(config.heading_model), config.heading_model.string());
     ridge_columns = descriptor_columns(ridge->feature_names, config.heading_model.string());
   }
-  backbone::Mast3r model = preloaded ? std::move(*preloaded) : backbone::Mast3r::load(config.backbone);
+  backbone::Mast3r model =
+      preloaded ? std::move(*preloaded) : backbone::Mast3r::load(config.backbone, config.precision);
+  config.precision = model.config().precision;
 
   impl_ = std::make_unique<Impl>(std::move(config), std::move(model));
   impl_->heads = std::move(heads);
@@ -271,31 +307,55 @@ Command Navigator::navigate_rgb(const image::RgbImage& rgb_a, const image::RgbIm
   const auto start = Clock::now();
 
   auto t0 = Clock::now();
-  image::PreprocessOptions prep;
-  prep.size = s.config.image_size;
-  Array<float> input_a, input_b;
-  try {
-    input_a = image::preprocess(rgb_a, prep);
-  } catch (const Error& e) {
-    throw InputError(fmt::format("current image ({}x{}) cannot be preprocessed: {}", rgb_a.width, rgb_a.height, e.what()));
-  }
-  try {
-    input_b = image::preprocess(rgb_b, prep);
-  } catch (const Error& e) {
-    throw InputError(fmt::format("goal image ({}x{}) cannot be preprocessed: {}", rgb_b.width, rgb_b.height, e.what()));
-  }
-  if (input_a.shape != input_b.shape) {
-    throw InputError(fmt::format("current image {}x{} and goal image {}x{} preprocess to different sizes ({} vs {}); "
-                                 "both views must have the same aspect ratio",
-                                 rgb_a.width, rgb_a.height, rgb_b.width, rgb_b.height, input_a.shape_string(),
-                                 input_b.shape_string()));
-  }
+  const Array<float> input_a = preprocess_view(rgb_a, s.config.image_size, "current");
+  const Array<float> input_b = preprocess_view(rgb_b, s.config.image_size, "goal");
+  require_same_input(input_a, rgb_a.width, rgb_a.height, input_b.shape, rgb_b.width, rgb_b.height);
   t.input_size = {static_cast<int>(input_a.dim(input_a.ndim() - 2)), static_cast<int>(input_a.dim(input_a.ndim() - 1))};
   t.timings.preprocess = seconds_since(t0);
 
   t0 = Clock::now();
-  const backbone::PairOutputs out = s.model.forward_pair(input_a, input_b);
+  const backbone::EncodedImage encoded_a = s.model.encode(input_a), encoded_b = s.model.encode(input_b);
   t.timings.backbone = seconds_since(t0);
+  return finish(encoded_a, encoded_b, t, start);
+}
+
+Command Navigator::navigate_to_goal(const image::RgbImage& rgb, NavigationTrace& t) const {
+  const Impl& s = *impl_;
+  if (!s.goal) throw_no_goal();
+  const FixedGoal& goal = *s.goal;
+  const double loading = t.timings.load_images;
+  t = NavigationTrace{};
+  t.timings.load_images = loading;
+  const auto start = Clock::now();
+
+  auto t0 = Clock::now();
+  const Array<float> input = preprocess_view(rgb, s.config.image_size, "current");
+  require_same_input(input, rgb.width, rgb.height, goal.input_shape, goal.width, goal.height);
+  t.input_size = {static_cast<int>(input.dim(input.ndim() - 2)), static_cast<int>(input.dim(input.ndim() - 1))};
+  t.timings.preprocess = seconds_since(t0);
+
+  t0 = Clock::now();
+  const backbone::EncodedImage encoded = s.model.encode(input);
+  t.timings.backbone = seconds_since(t0);
+  return finish(encoded, goal.encoded, t, start);
+}
+
+// Everything after the encoders: both decoder directions, the descriptor, heads, heading and
+// calibration. One code path for the two-image and the fixed-goal calls, so both give the same bits.
+Command Navigator::finish(const backbone::EncodedImage& current, const backbone::EncodedImage& goal,
+                          NavigationTrace& t, std::chrono::steady_clock::time_point start) const {
+  const Impl& s = *impl_;
+  auto t0 = Clock::now();
+  // The descriptor reads the local features of a->b only (pred1[0] and pred2[0]); the geometric
+  // heading reads none, so b->a skips the local-feature MLP.
+  backbone::DirectionOutputs ab = s.model.decode(current, goal, backbone::LocalFeatures::compute);
+  const backbone::DirectionOutputs ba = s.model.decode(goal, current, backbone::LocalFeatures::skip);
+  Array<float> desc_a = std::move(ab.desc), desc_b_in_a = std::move(ab.desc2);
+  ab.desc = ab.desc2 = ab.desc_conf = ab.desc_conf2 = Array<float>{};
+  backbone::PairOutputs out = backbone::PairOutputs::from_directions(ab, ba);
+  out.pred1_desc = std::move(desc_a);  // (1, H, W, D): batch 0 is all the descriptor reads
+  out.pred2_desc = std::move(desc_b_in_a);
+  t.timings.backbone += seconds_since(t0);
 
   t0 = Clock::now();
   const auto maps = descriptor::pair_maps(out.pred1_pts3d, out.pred2_pts3d_in_other_view, out.pred1_conf,
@@ -366,6 +426,66 @@ Command Navigator::navigate(const fs::path& current, const fs::path& goal, Navig
     return navigate_rgb(a, b, t);
   } catch (const InputError& e) {
     throw InputError(fmt::format("{} -> {}: {}", current.string(), goal.string(), e.what()));
+  }
+}
+
+void Navigator::set_goal_rgb(const image::RgbImage& rgb, std::string name) {
+  const Impl& s = *impl_;
+  FixedGoal goal;
+  const Array<float> input = preprocess_view(rgb, s.config.image_size, "goal");
+  goal.encoded = s.model.encode(input);
+  goal.input_shape = input.shape;
+  goal.width = rgb.width;
+  goal.height = rgb.height;
+  goal.name = std::move(name);
+  impl_->goal = std::move(goal);  // only now: a failure above keeps the previous goal
+}
+
+void Navigator::set_goal(const cv::Mat& goal_bgr) { set_goal_rgb(to_rgb(goal_bgr, "goal"), std::string()); }
+
+void Navigator::set_goal(const fs::path& goal) {
+  const image::RgbImage rgb = read_image(goal, "goal");
+  try {
+    set_goal_rgb(rgb, goal.string());
+  } catch (const InputError& e) {
+    throw InputError(fmt::format("{}: {}", goal.string(), e.what()));
+  }
+}
+
+void Navigator::clear_goal() noexcept { impl_->goal.reset(); }
+bool Navigator::has_goal() const noexcept { return impl_->goal.has_value(); }
+
+Command Navigator::navigate(const cv::Mat& current_bgr, NavigationTrace* trace) const {
+  if (!impl_->goal) throw_no_goal();
+  const auto t0 = Clock::now();
+  const image::RgbImage rgb = to_rgb(current_bgr, "current");
+  const double convert = seconds_since(t0);
+  NavigationTrace local;
+  NavigationTrace& t = trace ? *trace : local;
+  t.timings.load_images = 0;
+  const Command cmd = navigate_to_goal(rgb, t);
+  t.timings.preprocess += convert;
+  t.timings.total += convert;
+  return cmd;
+}
+
+Command Navigator::navigate(const fs::path& current, NavigationTrace* trace) const {
+  NavigationTrace local;
+  NavigationTrace& t = trace ? *trace : local;
+  if (!impl_->goal) throw_no_goal();
+  const FixedGoal& goal = *impl_->goal;
+  if (!goal.name.empty() && is_self_pair(current.string(), goal.name)) {
+    t = NavigationTrace{};
+    t.calibration.self_pair = true;
+    return Command{};
+  }
+  const auto t0 = Clock::now();
+  const image::RgbImage rgb = read_image(current, "current");
+  t.timings.load_images = seconds_since(t0);
+  try {
+    return navigate_to_goal(rgb, t);
+  } catch (const InputError& e) {
+    throw InputError(fmt::format("{} -> {}: {}", current.string(), goal.name.empty() ? "goal" : goal.name, e.what()));
   }
 }
 

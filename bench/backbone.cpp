@@ -1,0 +1,300 @@
+// rasr-bench-backbone: times the MASt3R pair forward per stage and precision, and measures what
+// bf16 changes against fp32 (--drift).
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <iostream>
+#include <map>
+#include <optional>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "rasr/array.hpp"
+#include "rasr/backbone.hpp"
+#include "rasr/descriptor.hpp"
+#include "rasr/error.hpp"
+#include "rasr/preprocess.hpp"
+
+namespace fs = std::filesystem;
+namespace bb = rasr::backbone;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+double median(std::vector<double> v) {
+  if (v.empty()) return NAN;
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+rasr::Array<float> random_image(int height, int width, std::uint32_t seed) {
+  rasr::Array<float> image({1, 3, height, width});
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> dist(-1.0f, 1.0f);
+  for (float& v : image.data) v = dist(rng);
+  return image;
+}
+
+struct Setup {
+  std::string checkpoint;
+  std::uint64_t seed = 0;
+};
+
+bb::Mast3r build(const Setup& s, bb::Precision precision) {
+  if (!s.checkpoint.empty()) return bb::Mast3r::load(s.checkpoint, precision);
+  bb::Mast3rConfig config = bb::Mast3rConfig::released();
+  config.precision = precision;
+  return bb::Mast3r::random(config, s.seed);
+}
+
+// What the navigator runs per pair: both encoders, a->b with local features (the descriptor
+// reads pred1[0] and pred2[0]), b->a without.
+void navigation_pair(const bb::Mast3r& model, const rasr::Array<float>& a, const rasr::Array<float>& b) {
+  const bb::EncodedImage ea = model.encode(a), eb = model.encode(b);
+  const bb::DirectionOutputs ab = model.decode(ea, eb, bb::LocalFeatures::compute);
+  const bb::DirectionOutputs ba = model.decode(eb, ea, bb::LocalFeatures::skip);
+  (void)ab;
+  (void)ba;
+}
+
+struct Timing {
+  double navigation = 0, forward = 0;
+  std::vector<bb::StageTime> stages;  // per navigation pair
+};
+
+Timing time_model(const bb::Mast3r& model, const rasr::Array<float>& a, const rasr::Array<float>& b, int runs) {
+  auto t0 = Clock::now();
+  navigation_pair(model, a, b);
+  std::cout << fmt::format("  warm-up: {:.3f} s\n", since(t0));
+  std::vector<double> nav, fwd;
+  bb::take_profile();
+  for (int i = 0; i < runs; ++i) {
+    bb::set_profiling(true);
+    t0 = Clock::now();
+    navigation_pair(model, a, b);
+    nav.push_back(since(t0));
+    bb::set_profiling(false);
+    t0 = Clock::now();
+    (void)model.forward_pair(a, b);
+    fwd.push_back(since(t0));
+    std::cout << fmt::format("  run {}: navigation pair {:.3f} s, forward_pair {:.3f} s\n", i + 1, nav.back(),
+                             fwd.back());
+    std::cout.flush();
+  }
+  Timing t{median(nav), median(fwd), bb::take_profile()};
+  for (auto& s : t.stages) {
+    s.seconds /= runs;
+    s.gflop /= runs;
+    s.calls /= runs;
+  }
+  return t;
+}
+
+// The per-stage table: each region, its ops, and what its ops leave ("other").
+void print_stages(const std::vector<bb::StageTime>& stages, double total) {
+  std::cout << fmt::format("  {:<22} {:>9} {:>7} {:>9} {:>9}\n", "stage", "seconds", "share", "GFLOP", "GFLOP/s");
+  auto row = [&](const std::string& name, double s, double g) {
+    std::cout << fmt::format("  {:<22} {:>9.3f} {:>6.1f}% {:>9.1f} {:>9}\n", name, s, 100 * s / total, g,
+                             g > 0 && s > 0 ? fmt::format("{:.1f}", g / s) : std::string("-"));
+  };
+  double covered = 0;
+  for (const char* region : {"encoder", "decoder", "dpt", "local_mlp", "postprocess"}) {
+    double seconds = 0, ops = 0, flop = 0;
+    std::vector<const bb::StageTime*> parts;
+    for (const auto& s : stages) {
+      if (s.stage == region) seconds = s.seconds;
+      else if (s.stage.rfind(std::string(region) + ".", 0) == 0) parts.push_back(&s);
+    }
+    for (const auto* p : parts) {
+      ops += p->seconds;
+      flop += p->gflop;
+    }
+    row(region, seconds, flop);
+    for (const auto* p : parts) row("  " + p->stage.substr(p->stage.find('.') + 1), p->seconds, p->gflop);
+    if (!parts.empty()) row("  other", seconds - ops, 0);
+    covered += seconds;
+  }
+  row("outside the regions", total - covered, 0);
+}
+
+// Per pixel, ||got - ref|| / ||ref|| over the last axis of width `channels` (1 for scalar maps).
+std::vector<double> pixel_relative_differences(const rasr::Array<float>& ref, const rasr::Array<float>& got,
+                                               std::size_t channels) {
+  std::vector<double> out;
+  for (std::size_t i = 0; i + channels <= ref.data.size(); i += channels) {
+    double num = 0, den = 0;
+    for (std::size_t c = 0; c < channels; ++c) {
+      const double r = ref.data[i + c], d = static_cast<double>(got.data[i + c]) - r;
+      num += d * d;
+      den += r * r;
+    }
+    if (std::isfinite(num) && std::isfinite(den) && den > 0) out.push_back(std::sqrt(num / den));
+  }
+  return out;
+}
+
+int drift(const Setup& setup, const rasr::Array<float>& a, const rasr::Array<float>& b, int threads) {
+  const bb::Mast3r fp32 = build(setup, bb::Precision::fp32);
+  const bb::Mast3r bf16 = build(setup, bb::Precision::bf16);
+  std::cout << fmt::format("drift: {} ({}), pair {}x{}, fp32 vs bf16\n", fp32.source(),
+                           setup.checkpoint.empty() ? "released architecture" : "checkpoint", a.dim(2), a.dim(3));
+  const bb::PairOutputs ref = fp32.forward_pair(a, b), got = bf16.forward_pair(a, b);
+  std::cout << "per output, over pixels of both directions: relative difference ||bf16 - fp32|| / ||fp32|| of each\n"
+               "pixel's value (3-vector for point maps, 24-vector for descriptors, scalar for confidences)\n";
+  std::cout << fmt::format("| {:<26} | {:>12} | {:>12} |\n", "output", "median", "max");
+  std::cout << "|----------------------------|--------------|--------------|\n";
+  const auto ref_named = ref.named(), got_named = got.named();
+  for (std::size_t i = 0; i < ref_named.size(); ++i) {
+    const auto& r = *ref_named[i].second;
+    const std::size_t channels = r.ndim() == 4 ? static_cast<std::size_t>(r.dim(3)) : 1;
+    const auto rel = pixel_relative_differences(r, *got_named[i].second, channels);
+    std::cout << fmt::format("| {:<26} | {:>12.3e} | {:>12.3e} |\n", ref_named[i].first, median(rel),
+                             rel.empty() ? NAN : *std::max_element(rel.begin(), rel.end()));
+  }
+  rasr::descriptor::Options options;
+  options.threads = threads > 0 ? static_cast<unsigned>(threads) : 0u;
+  auto describe = [&](const bb::PairOutputs& o) {
+    return rasr::descriptor::compute(rasr::descriptor::pair_maps(o.pred1_pts3d, o.pred2_pts3d_in_other_view,
+                                                                 o.pred1_conf, o.pred2_conf, o.pred1_desc,
+                                                                 o.pred2_desc),
+                                     options);
+  };
+  const auto dr = describe(ref), dg = describe(got);
+  const auto& names = rasr::descriptor::feature_names();
+  std::cout << "per descriptor column: |bf16 - fp32| / |fp32| (columns whose fp32 value is 0 or not finite: "
+               "absolute difference, marked abs)\n";
+  std::map<std::string, std::vector<double>> groups;
+  for (std::size_t j = 0; j < names.size(); ++j) {
+    const double r = dr[j], g = dg[j];
+    const bool relative = std::isfinite(r) && r != 0;
+    const double d = relative ? std::abs(g - r) / std::abs(r) : std::abs(g - r);
+    std::cout << fmt::format("column {:>3} {:<40} fp32 {:>14.7g} bf16 {:>14.7g} {} {:.3e}\n", j, names[j], r, g,
+                             relative ? "rel" : "abs", d);
+    if (!relative) continue;
+    const std::string group = j < rasr::descriptor::kPointFeatures ? "point-map statistics (144)"
+                              : j < rasr::descriptor::kPointFeatures + rasr::descriptor::kConfidenceFeatures
+                                  ? "confidence statistics (28)"
+                                  : "descriptor statistics (250)";
+    if (std::isfinite(d)) groups[group].push_back(d);
+  }
+  std::cout << fmt::format("| {:<28} | {:>8} | {:>12} | {:>12} |\n", "descriptor columns", "compared", "median rel",
+                           "max rel");
+  std::cout << "|------------------------------|----------|--------------|--------------|\n";
+  for (const auto& [group, values] : groups)
+    std::cout << fmt::format("| {:<28} | {:>8} | {:>12.3e} | {:>12.3e} |\n", group, values.size(), median(values),
+                             *std::max_element(values.begin(), values.end()));
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "rasr-bench-backbone: time the MASt3R pair forward, per stage, after a warm-up run.\n\n"
+      "Without --checkpoint the released configuration (ViT-L/16 encoder 1024/24/16, ViT-B decoder\n"
+      "768/12/12, DPT 256 with layers 96/192/384/768, local features 24 + conf) is built with\n"
+      "random weights. Images are random, --image-size wide and 3/4 of that high (512 -> 512x384).\n\n"
+      "Each run times the navigation pair (both encoders, a->b with local features, b->a without:\n"
+      "what rasr::Navigator runs) and forward_pair (all four local-feature maps). A table gives the\n"
+      "seconds, GFLOP and GFLOP/s of each stage of the navigation pair (encoder and decoder\n"
+      "linears and attention, DPT convolutions and upsampling, local-feature MLP, post-processing).\n"
+      "The last line per precision is `precision=<p> seconds_per_pair=<s> gflops=<GFLOP/s>` (the\n"
+      "navigation pair; FLOPs of every matmul and convolution counted analytically). With\n"
+      "`--precision fp32 bf16` both run in one process and the ratio is printed.\n\n"
+      "--drift builds fp32 and bf16 models from the same weights and prints, for one pair, per\n"
+      "output the median and max per-pixel relative difference, and per descriptor column the\n"
+      "relative difference (the README's drift table).\n\n"
+      "Examples:\n"
+      "  rasr-bench-backbone --threads 2 --runs 1 --precision fp32 bf16\n"
+      "  rasr-bench-backbone --drift --checkpoint tests/data/mast3r/model.pth --image-size 128 \\\n"
+      "      --current tests/data/mast3r/image_a.png --goal tests/data/mast3r/image_b.png\n"};
+  Setup setup;
+  std::string current, goal;
+  std::vector<std::string> precisions{"fp32"};
+  int image_size = 512, threads = 0, runs = 3, matmul_n = 2048;
+  bool drift_mode = false;
+  app.add_option("--checkpoint", setup.checkpoint, "load this checkpoint instead of random weights")
+      ->check(CLI::ExistingPath);
+  app.add_option("--seed", setup.seed, "seed of the random weights")->capture_default_str();
+  app.add_option("--image-size", image_size, "image width; height is 3/4 of it (multiples of 16)")
+      ->capture_default_str();
+  app.add_option("--current,--image-a", current, "image file for view a (preprocessed at --image-size); "
+                                                  "default: random pixels");
+  app.add_option("--goal,--image-b", goal, "image file for view b");
+  app.add_option("--threads", threads, "LibTorch threads (default: all cores)");
+  app.add_option("--runs", runs, "timed runs after the warm-up; the median is reported")->capture_default_str();
+  app.add_option("--precision", precisions, "fp32 and/or bf16, timed in this order")->capture_default_str();
+  app.add_option("--matmul-size", matmul_n, "n of the n x n x n peak-rate matmul (0 skips it)")
+      ->capture_default_str();
+  app.add_flag("--drift", drift_mode, "compare fp32 and bf16 outputs and descriptors instead of timing");
+  CLI11_PARSE(app, argc, argv);
+
+  try {
+    bb::set_threads(threads);
+    const int ps = 16;
+    const int width = std::max(ps, image_size / ps * ps);
+    const int height = std::max(ps, image_size * 3 / 4 / ps * ps);
+    rasr::image::PreprocessOptions prep;
+    prep.size = image_size;
+    const rasr::Array<float> a = current.empty() ? random_image(height, width, 1) : rasr::image::load_image(current, prep);
+    const rasr::Array<float> b = goal.empty() ? random_image(height, width, 2) : rasr::image::load_image(goal, prep);
+    if (drift_mode) return drift(setup, a, b, threads);
+
+    std::vector<bb::Precision> wanted;
+    for (const auto& p : precisions) wanted.push_back(bb::parse_precision(p));
+    for (const auto p : wanted) bb::require_precision(p);
+    std::cout << fmt::format("cpu: {}\n", bb::CpuFeatures::detect().summary());
+    std::cout << fmt::format("threads: {}, image: {}x{} (H x W), runs: {}\n", bb::threads(), a.dim(2), a.dim(3), runs);
+    const std::string config = bb::torch_config();
+    for (const char* key : {"BLAS_INFO", "LAPACK_INFO", "USE_MKLDNN", "USE_OPENMP"}) {
+      const auto at = config.find(key);
+      if (at != std::string::npos)
+        std::cout << "torch: " << config.substr(at, config.find_first_of(",\n", at) - at) << "\n";
+    }
+    double peak = 0;
+    if (matmul_n > 0) {
+      const auto rates = bb::measure_matmul_gflops(matmul_n, 3);
+      peak = rates.best();
+      std::cout << fmt::format("matmul_gflops: torch::mm {:.1f}, oneDNN {:.1f} (fp32, {}^3)\n", rates.blas,
+                               rates.onednn, matmul_n);
+      std::cout << fmt::format("matmul_peak_gflops={:.1f}\n", peak);
+    }
+    std::map<bb::Precision, double> seconds;
+    for (const auto precision : wanted) {
+      const auto t_load = Clock::now();
+      const bb::Mast3r model = build(setup, precision);
+      std::cout << fmt::format("== precision {}: {} (ready in {:.1f} s)\n", bb::to_string(precision), model.source(),
+                               since(t_load));
+      std::cout << model.config().summary() << "\n";
+      const int h = static_cast<int>(a.dim(2)), w = static_cast<int>(a.dim(3));
+      const double nav_gflop = model.config().pair_gflop(h, w, 2), fwd_gflop = model.config().pair_gflop(h, w, 4);
+      std::cout << fmt::format("work: {:.1f} GFLOP per navigation pair, {:.1f} GFLOP per forward_pair (analytic)\n",
+                               nav_gflop, fwd_gflop);
+      const Timing t = time_model(model, a, b, std::max(1, runs));
+      std::cout << "  per stage, navigation pair (mean of the timed runs):\n";
+      print_stages(t.stages, t.navigation);
+      std::cout << fmt::format("  forward_pair: {:.3f} s, {:.1f} GFLOP/s\n", t.forward, fwd_gflop / t.forward);
+      if (peak > 0 && precision == bb::Precision::fp32)
+        std::cout << fmt::format("share_of_matmul_peak={:.2f}\n", nav_gflop / t.navigation / peak);
+      std::cout << fmt::format("precision={} seconds_per_pair={:.4f} gflops={:.1f}\n", bb::to_string(precision),
+                               t.navigation, nav_gflop / t.navigation);
+      std::cout.flush();
+      seconds[precision] = t.navigation;
+    }
+    if (seconds.count(bb::Precision::fp32) && seconds.count(bb::Precision::bf16))
+      std::cout << fmt::format("bf16_over_fp32={:.3f}\n", seconds[bb::Precision::bf16] / seconds[bb::Precision::fp32]);
+  } catch (const rasr::Error& e) {
+    std::cerr << "rasr-bench-backbone: error: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}

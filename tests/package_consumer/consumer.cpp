@@ -23,9 +23,9 @@ int main() {
     std::printf("io: %.6f %.6f from %s\n", cmd.heading_deg, cmd.distance_m, rasr::io::models_dir().string().c_str());
 
     // image: Pillow's bicubic resize of a 4x2 gradient.
-    rasr::RgbImage img(4, 2);
+    rasr::image::RgbImage img(4, 2);
     for (std::size_t i = 0; i < img.pixels.size(); ++i) img.pixels[i] = static_cast<std::uint8_t>(i * 10);
-    const rasr::RgbImage small = rasr::resize(img, 2, 1, rasr::Filter::bicubic);
+    const rasr::image::RgbImage small = rasr::image::resize(img, 2, 1, rasr::image::Filter::bicubic);
     std::printf("image: %dx%d\n", small.width, small.height);
 
     // heading: the ridge fit (BLAS) recovers a heading that is a linear function of one feature.

@@ -50,7 +50,12 @@ TEST_CASE("Slurm: a 3-task extraction array and the merge job equal the single-p
   INFO(read(s.root / "single.log"));
   REQUIRE(rc == 0);
 
-  REQUIRE(::geteuid() == 0);  // the local daemons run as root (scripts/slurm/local-cluster.sh)
+  {
+    INFO("the Slurm recipe cannot be tested: scripts/slurm/local-cluster.sh starts slurmd and slurmctld as root, "
+         "and this test runs as uid "
+         << ::geteuid());
+    REQUIRE(::geteuid() == 0);
+  }
   const LocalCluster cluster(s.root.string() + "_slurm");
   // The jobs run in the submitting folder (their logs land there) and find the tools by path.
   const std::string submit = "cd " + q(s.root) + " && " + cluster.env + "RASR_SLURM_WAIT=1 RASR_BIN_DIR=" + q(kBin) +

@@ -254,6 +254,21 @@ TEST_CASE("extract: a manifest gives the order, shards keep scenes whole, resume
                         [](const std::string& l) { return l.find(",s1,") != std::string::npos; });
   CHECK(joined == expected_order);
 
+  // A partial run (--limit) and a resumed one give the whole table.
+  ExtractOptions part = m;
+  part.out = work / "part.csv";
+  part.heading_out = work / "part_heading.csv";
+  part.limit = 5;
+  CHECK(rasr::pipeline::extract(part, &model()).written == 5);
+  CHECK(without_timing(part.out).size() == 6);
+  part.limit = 0;
+  part.resume = true;
+  const ExtractSummary rest = rasr::pipeline::extract(part, &model());
+  CHECK(rest.already == 5);
+  CHECK(rest.written == s.rows - 5);
+  CHECK(without_timing(part.out) == got);
+  CHECK(read(*part.heading_out) == read(*m.heading_out));
+
   // Resume after a crash: the table has its header, three rows and a torn line; two rows that
   // come later in manifest order wait in .pending (the second one torn).
   const std::string full = read(m.out), full_heading = read(*m.heading_out);

@@ -21,9 +21,10 @@ features=("$out"/shards/features_*.csv)
 headings=("$out"/shards/heading_predictions_*.csv)
 summaries=("$out"/shards/summary_*.json)
 [ ${#features[@]} -gt 0 ] || { echo "merge.sbatch: no shards in $out/shards" >&2; exit 1; }
+[ ${#summaries[@]} -gt 0 ] || { echo "merge.sbatch: no shard summaries in $out/shards" >&2; exit 1; }
 # Every shard summary records the number of pairs of the whole split: all of them must be there.
 total=$(grep -ho '"total_pairs": [0-9]*' "${summaries[@]}" | awk '{print $2}' | sort -u)
-[ "$(echo "$total" | wc -l)" -eq 1 ] || { echo "merge.sbatch: shard summaries disagree on total_pairs: $total" >&2; exit 1; }
+[ -n "$total" ] && [ "$(echo "$total" | wc -l)" -eq 1 ] || { echo "merge.sbatch: shard summaries disagree on total_pairs: $total" >&2; exit 1; }
 "${bin}rasr-merge" --expected-rows "$total" --out "$out/features.csv" "${features[@]}"
 if [ ${#headings[@]} -gt 0 ]; then
   "${bin}rasr-merge" --expected-rows "$total" --out "$out/heading_predictions.csv" "${headings[@]}"

@@ -7,9 +7,10 @@
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   nlohmann::json document;
   try {
-    document = nlohmann::json::parse(data, data + size);
-  } catch (const nlohmann::json::parse_error&) {
-    return 0;  // read_json_file turns these into rasr::ConfigError
+    // What load_calibration_config and load_heading_transform do with the file's text.
+    document = rasr::io::parse_json_text(std::string_view(reinterpret_cast<const char*>(data), size), "fuzz.json");
+  } catch (const rasr::ConfigError&) {
+    return 0;
   }
   rasr::fuzz::expect_rasr_errors_only([&] {
     const auto config = rasr::io::parse_calibration_config(document, "fuzz_config.json");

@@ -5,6 +5,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -252,18 +253,32 @@ TEST_CASE("rasr-extract killed 10 times at seeded moments resumes to the uninter
                                     "--checkpoint", (kData / "mast3r" / "model.pth").string(), "--image-size", "128",
                                     "--flush-every", "1", "--threads", "1", "--resume", "--out", out.string()};
   };
-  double seconds = 0;
-  REQUIRE(rasr::test::run_to_end(argv(work / "full.csv"), &seconds) == 0);
+  double full = 0, idle = 0;
+  REQUIRE(rasr::test::run_to_end(argv(work / "full.csv"), &full) == 0);
+  // A resume with nothing left to do: the fixed cost (model load, scan) of every run.
+  REQUIRE(rasr::test::run_to_end(argv(work / "full.csv"), &idle) == 0);
   const std::vector<std::string> reference = lines_without_timing(work / "full.csv");
-  const fs::path out = work / "killed.csv";
+  const double rows = static_cast<double>(reference.size() - 1);
+  const fs::path out = work / "killed.csv", partial = work / "killed.csv.partial";
   std::size_t landed = 0;
-  for (double delay : rasr::test::kill_schedule(20260614, 10, seconds)) {
-    INFO("killed after " << delay << " s of " << seconds);
+  // Each kill falls at a seeded fraction of the run it interrupts, estimated from the rows the
+  // earlier runs left to do, so that the moments spread over loading and writing alike.
+  for (double fraction : rasr::test::kill_schedule(20260614, 10, 1.0)) {
+    double left = rows;
+    if (fs::exists(out)) left = 0;
+    else if (fs::exists(partial)) {
+      const std::string text = read(partial);
+      left -= static_cast<double>(std::count(text.begin(), text.end(), '\n')) - 1;
+    }
+    // Every run takes at least about `idle` (runs vary on a busy machine: 0.8 of it).
+    const double delay = fraction * (0.8 * idle + std::max(0.0, full - idle) * std::max(0.0, left) / rows);
+    INFO("killed after " << delay << " s with " << left << " rows left (full run " << full << " s, idle " << idle << " s)");
     landed += rasr::test::run_and_kill(argv(out), delay) ? 1 : 0;
     // The table appears only when complete.
     if (fs::exists(out)) CHECK(lines_without_timing(out) == reference);
   }
-  CHECK(landed >= 5);
+  WARN("rasr-extract kill test: " << landed << " of 10 kills landed (full run " << full << " s, idle " << idle << " s)");
+  CHECK(landed >= 8);
   REQUIRE(rasr::test::run_to_end(argv(out)) == 0);
   CHECK(lines_without_timing(out) == reference);
   CHECK_FALSE(fs::exists(work / "killed.csv.partial"));

@@ -23,6 +23,7 @@
 // "kind": "grid_snap" (or no entry) is the released behaviour.
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstddef>
 #include <limits>
 #include <string>
@@ -179,7 +180,10 @@ inline DecoderChoice parse_decoder(const nlohmann::json& j, const std::string& w
       return it->get<double>();
     };
     auto integer = [&]() {
-      if (!it->is_number_integer()) throw ConfigError(at + ": expected an integer");
+      // get<int> would silently truncate a 64-bit value.
+      if (!it->is_number_integer() || (it->is_number_unsigned() && it->get<std::uint64_t>() > 1000000) ||
+          it->get<std::int64_t>() < -1000000 || it->get<std::int64_t>() > 1000000)
+        throw ConfigError(at + ": expected an integer from -1000000 to 1000000");
       return it->get<int>();
     };
     if (key == "kind") continue;

@@ -417,8 +417,9 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
       for (auto& input : inputs) ended += input->reader.next() ? 0 : 1;
       if (ended == heads) break;
       if (ended != 0) {
-        std::size_t short_file = 0, long_file = 0;
-        for (std::size_t h = 0; h < heads; ++h) (inputs[h]->reader.row_number() > row ? long_file : short_file) = h;
+        // Name the first file that ended and the first that goes on.
+        std::size_t short_file = heads, long_file = heads;
+        for (std::size_t h = heads; h-- > 0;) (inputs[h]->reader.row_number() > row ? long_file : short_file) = h;
         throw InputError(fmt::format("head CSV row count mismatch: {} ends after {} data rows, but {} goes on",
                                      options.head_csvs[short_file].string(), row, inputs[long_file]->reader.where()));
       }

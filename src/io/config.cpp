@@ -154,10 +154,17 @@ json read_json_file(const std::filesystem::path& path) {
   if (!in) throw ConfigError(fmt::format("{}: cannot open", path.string()));
   std::stringstream buffer;
   buffer << in.rdbuf();
+  return parse_json_text(buffer.str(), path.string());
+}
+
+json parse_json_text(std::string_view text, const std::string& source) {
   try {
-    return json::parse(buffer.str());
+    return json::parse(text);
   } catch (const json::parse_error& e) {
-    throw ConfigError(fmt::format("{}: invalid JSON at byte {}: {}", path.string(), e.byte, e.what()));
+    throw ConfigError(fmt::format("{}: invalid JSON at byte {}: {}", source, e.byte, e.what()));
+  } catch (const json::exception& e) {
+    // e.g. out_of_range 406: a number beyond double's range (found by fuzz_config).
+    throw ConfigError(fmt::format("{}: invalid JSON: {}", source, e.what()));
   }
 }
 

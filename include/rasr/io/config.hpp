@@ -4,6 +4,7 @@
 // e.g. "lastmeter_config.json: /stacker_candidate/weights/3: sums to 0.9, not 1".
 #include <filesystem>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -43,5 +44,8 @@ void save_heading_transform(const std::filesystem::path& path, const HeadingTran
 
 // Reads a JSON file; a parse error names the file and the byte offset.
 nlohmann::json read_json_file(const std::filesystem::path& path);
+// JSON text already read; `source` names it in the rasr::ConfigError of any parse failure
+// (syntax, or a number too large for a double).
+nlohmann::json parse_json_text(std::string_view text, const std::string& source);
 
 }  // namespace rasr::io

@@ -248,6 +248,10 @@ TEST_CASE("rasr-extract killed 10 times at seeded moments resumes to the uninter
   const Dataset d;
   const fs::path work = d.root / "work";
   fs::create_directories(work);
+  // More valid pairs, so that the rows and not only the model load take time.
+  for (int i = 0; i < 12; ++i)
+    write(d.root / "train" / "s03" / ("k" + std::to_string(100 + i) + ".json"),
+          "{\"image_a\": \"s01/a.png\", \"image_b\": \"s01/b.png\", \"heading_num\": 4, \"range_num\": -0.5}");
   const auto argv = [&](const fs::path& out) {
     return std::vector<std::string>{tool("rasr-extract"), "--data-root", d.root.string(), "--split", "train",
                                     "--checkpoint", (kData / "mast3r" / "model.pth").string(), "--image-size", "128",
@@ -270,8 +274,10 @@ TEST_CASE("rasr-extract killed 10 times at seeded moments resumes to the uninter
       const std::string text = read(partial);
       left -= static_cast<double>(std::count(text.begin(), text.end(), '\n')) - 1;
     }
-    // Every run takes at least about `idle` (runs vary on a busy machine: 0.8 of it).
-    const double delay = fraction * (0.8 * idle + std::max(0.0, full - idle) * std::max(0.0, left) / rows);
+    // Every run takes at least about the fixed cost; run times vary on a busy machine, so the
+    // fixed part counts half.
+    const double fixed = std::min(idle, full);
+    const double delay = fraction * (0.5 * fixed + (full - fixed) * std::max(0.0, left) / rows);
     INFO("killed after " << delay << " s with " << left << " rows left (full run " << full << " s, idle " << idle << " s)");
     landed += rasr::test::run_and_kill(argv(out), delay) ? 1 : 0;
     // The table appears only when complete.

@@ -236,7 +236,7 @@ std::vector<Case> cases() {
                [] { run_pickle(tensor_pickle("K\x10", "K\x02K\x02\x86", long8(1ull << 62) + "K\x01\x86")); },
                {"hostile.pkl", "reaches beyond its storage '0'"}});
   t.push_back({"hostile pickle", "expanded view (stride 0) claiming memory", Type::format,
-               [] { run_pickle(tensor_pickle("K\x10", long8(1ull << 40) + "\x85", "K\x00\x85")); },
+               [] { run_pickle(tensor_pickle("K\x10", long8(1ull << 40) + "\x85", "K\x00\x85"s)); },
                {"hostile.pkl", "expanded views are not supported"}});
 
   // --- wrong dtypes and byte orders
@@ -351,9 +351,10 @@ std::vector<Case> cases() {
   // --- images
   t.push_back({"image", "not an image", Type::input,
                [=] { rasr::image::load_image(file("text.png", "this is not a PNG")); }, {path("text.png"), "cannot decode"}});
+  // Small images are scaled up to the working size; one 1 pixel wide stays narrower than a patch.
   t.push_back({"image", "too small for one patch", Type::input,
-               [=] { rasr::image::load_image(png(cv::Mat(8, 12, CV_8UC3, cv::Scalar(1, 2, 3)), "small.png")); },
-               {path("small.png"), "12x8"}});
+               [=] { rasr::image::load_image(png(cv::Mat(64, 1, CV_8UC3, cv::Scalar(1, 2, 3)), "thin.png")); },
+               {path("thin.png"), "a 1x64 image at working size 512 leaves no whole 16-pixel patch"}});
 
   // --- strict tables
   t.push_back({"malformed table", "unterminated quote", Type::input,

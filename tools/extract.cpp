@@ -79,10 +79,16 @@ int main(int argc, char** argv) {
                  "so the default holds about 390 images, more than a PairUAV scene")
       ->capture_default_str();
   app.add_option("--threads", o.threads, "LibTorch threads (0 = all cores)")->capture_default_str();
+  std::string precision = "fp32";
+  app.add_option("--precision", precision,
+                 "backbone arithmetic: fp32, or bf16 (encoder/decoder matmuls; needs AVX512-BF16 or AMX-BF16)")
+      ->check(CLI::IsMember({"fp32", "bf16"}))
+      ->capture_default_str();
   app.add_option("--descriptor-threads", o.descriptor_threads, "threads of the descriptor reduction")
       ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   o.reuse = !no_reuse;
+  o.precision = rasr::backbone::parse_precision(precision);
   o.progress = true;
 
   try {

@@ -324,7 +324,7 @@ ExtractSummary extract(const ExtractOptions& options, const backbone::Mast3r* mo
   std::optional<backbone::Mast3r> loaded;
   if (!model || options.threads > 0) backbone::set_threads(options.threads);
   if (!model) {
-    loaded.emplace(backbone::Mast3r::load(options.checkpoint));
+    loaded.emplace(backbone::Mast3r::load(options.checkpoint, options.precision));
     model = &*loaded;
   }
   const auto& names = descriptor::feature_names();

@@ -42,6 +42,7 @@
 #include <string>
 #include <vector>
 
+#include "rasr/backbone.hpp"
 #include "rasr/heading_estimators.hpp"
 
 namespace rasr::backbone {
@@ -60,6 +61,7 @@ struct ExtractOptions {
   std::optional<std::filesystem::path> image_root;
 
   std::filesystem::path checkpoint;  // MASt3R weights (ignored when a model is passed in)
+  backbone::Precision precision = backbone::Precision::fp32;  // of the loaded checkpoint
   std::filesystem::path out;         // the feature table (CSV)
   // heading_predictions.csv of the geometric heading, same metadata columns; empty: not written.
   std::optional<std::filesystem::path> heading_out;

@@ -22,7 +22,7 @@ rasr_add_test(config LIBS rasr::io)
 rasr_add_test(calibrate_tool LIBS rasr::io PkgConfig::LIBZIP)
 rasr_add_test(kill)
 add_dependencies(test_kill rasr-heads rasr-calibrate)
-rasr_add_test(bad_inputs LIBS rasr::io rasr::image)
+rasr_add_test(bad_inputs LIBS rasr::io rasr::image opencv_core opencv_imgcodecs)
 rasr_add_test(format LIBS rasr::io)
 # Python's zipfile is the oracle for result.zip: Debian's python3 (3.11.2) writes zip64 local
 # headers as the reference's Python 3.10 does (3.11.4+ changed them, see src/io/zip_writer.cpp).

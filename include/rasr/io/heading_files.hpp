@@ -1,7 +1,7 @@
 #pragma once
 // Feature tables read for the ridge heading baseline, and the baseline run over a table into
 // heading_predictions.csv (rasr/io/heading_predictions.hpp): what rasr-heading fit / predict
-// and the heads stage of rasr-pairuav run.
+// and the heads stage of rasr-pairuav run. Compiled in rasr::heading (it predicts through BLAS).
 #include <cstddef>
 #include <filesystem>
 #include <optional>

@@ -3,6 +3,8 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include <time.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -28,6 +30,13 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// CPU seconds of the whole process: on a shared machine, wall time includes waiting for a core.
+double process_cpu_seconds() {
+  timespec ts{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+}
 
 double median(std::vector<double> v) {
   if (v.empty()) return NAN;
@@ -67,7 +76,7 @@ void navigation_pair(const bb::Mast3r& model, const rasr::Array<float>& a, const
 }
 
 struct Timing {
-  double navigation = 0, forward = 0;
+  double navigation = 0, forward = 0, navigation_cpu = 0;
   std::vector<bb::StageTime> stages;  // per navigation pair
 };
 
@@ -75,22 +84,24 @@ Timing time_model(const bb::Mast3r& model, const rasr::Array<float>& a, const ra
   auto t0 = Clock::now();
   navigation_pair(model, a, b);
   std::cout << fmt::format("  warm-up: {:.3f} s\n", since(t0));
-  std::vector<double> nav, fwd;
+  std::vector<double> nav, fwd, cpu;
   bb::take_profile();
   for (int i = 0; i < runs; ++i) {
     bb::set_profiling(true);
     t0 = Clock::now();
+    const double c0 = process_cpu_seconds();
     navigation_pair(model, a, b);
     nav.push_back(since(t0));
+    cpu.push_back(process_cpu_seconds() - c0);
     bb::set_profiling(false);
     t0 = Clock::now();
     (void)model.forward_pair(a, b);
     fwd.push_back(since(t0));
-    std::cout << fmt::format("  run {}: navigation pair {:.3f} s, forward_pair {:.3f} s\n", i + 1, nav.back(),
-                             fwd.back());
+    std::cout << fmt::format("  run {}: navigation pair {:.3f} s ({:.3f} CPU s), forward_pair {:.3f} s\n", i + 1,
+                             nav.back(), cpu.back(), fwd.back());
     std::cout.flush();
   }
-  Timing t{median(nav), median(fwd), bb::take_profile()};
+  Timing t{median(nav), median(fwd), median(cpu), bb::take_profile()};
   for (auto& s : t.stages) {
     s.seconds /= runs;
     s.gflop /= runs;
@@ -285,8 +296,8 @@ int main(int argc, char** argv) {
       std::cout << fmt::format("  forward_pair: {:.3f} s, {:.1f} GFLOP/s\n", t.forward, fwd_gflop / t.forward);
       if (peak > 0 && precision == bb::Precision::fp32)
         std::cout << fmt::format("share_of_matmul_peak={:.2f}\n", nav_gflop / t.navigation / peak);
-      std::cout << fmt::format("precision={} seconds_per_pair={:.4f} gflops={:.1f}\n", bb::to_string(precision),
-                               t.navigation, nav_gflop / t.navigation);
+      std::cout << fmt::format("precision={} seconds_per_pair={:.4f} gflops={:.1f} cpu_seconds_per_pair={:.4f}\n",
+                               bb::to_string(precision), t.navigation, nav_gflop / t.navigation, t.navigation_cpu);
       std::cout.flush();
       seconds[precision] = t.navigation;
     }

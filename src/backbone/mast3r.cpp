@@ -317,42 +317,6 @@ Tensor attention(const Tensor& q, const Tensor& k, const Tensor& v, bool bf16 = 
   return at::matmul(scores, v);
 }
 
-// Grouped 1x1 convolution of a (rows, groups * in) token matrix with per-group weights
-// (groups * out, in, 1, 1): the (rows, groups * out) token matrix, through oneDNN.
-Tensor grouped_product(const Tensor& rows, const Tensor& weight, std::int64_t groups) {
-  const std::int64_t n = rows.size(0), c = rows.size(1);
-  const Tensor image = rows.as_strided({1, c, n, 1}, {n * c, 1, c, c});
-  const Tensor y = at::conv2d(image, weight, Tensor(), at::IntArrayRef{1}, at::IntArrayRef{0}, at::IntArrayRef{1}, groups);
-  return y.permute({0, 2, 3, 1}).reshape({n, weight.size(0)});
-}
-
-// Attention on token-major tensors, q (B, N, heads, d), k and v (B, M, heads, d) -> (B, N, heads d).
-// In fp32 with oneDNN and batch 1 (the canonical calls), the two products per head run as grouped
-// 1x1 convolutions over the token matrices: no head-major copies of q or of the output, and
-// oneDNN's kernels on the intra-op threads instead of OpenBLAS's batched gemm, which measured
-// 3-8x slower here (its own thread pool competes with the OpenMP one).
-Tensor token_attention(const Tensor& q, const Tensor& k, const Tensor& v, bool bf16) {
-  const std::int64_t b = q.size(0), n = q.size(1), m = k.size(1), h = q.size(2), d = q.size(3);
-  if (bf16 || b != 1 || !at::hasMKLDNN())
-    return attention(q.transpose(1, 2), k.transpose(1, 2), v.transpose(1, 2), bf16).transpose(1, 2).reshape({b, n, h * d});
-  const double scale = 1.0 / std::sqrt(static_cast<double>(d));
-  const double flop = 2.0 * static_cast<double>(n * m * h * d);
-  Tensor scores;
-  {
-    profiling::Op op("attention", flop);
-    const Tensor rows = (q * scale).reshape({n, h * d}).contiguous();
-    const Tensor keys = k.reshape({m, h, d}).permute({1, 0, 2}).contiguous().view({h * m, d, 1, 1});
-    scores = grouped_product(rows, keys, h);  // (N, heads M)
-  }
-  {
-    profiling::Op op("softmax", 0);
-    scores = at::softmax(scores.view({n, h, m}), -1).view({n, h * m});
-  }
-  profiling::Op op("attention", flop);
-  const Tensor values = v.reshape({m, h, d}).permute({1, 2, 0}).contiguous().view({h * d, m, 1, 1});
-  return grouped_product(scores, values, h).view({1, n, h * d});
-}
-
 // Multi-head self-attention with RoPE on q and k.
 struct SelfAttention {
   Linear qkv, proj;
@@ -366,7 +330,10 @@ struct SelfAttention {
     const std::int64_t b = x.size(0), n = x.size(1), c = x.size(2), hd = c / heads;
     Tensor t = qkv(x).view({b, n, 3, heads, hd});
     Tensor qk = rope.apply(t.narrow(2, 0, 2), 2);  // (B, N, 2, h, hd)
-    return proj(token_attention(qk.select(2, 0), qk.select(2, 1), t.select(2, 2), bf16));
+    Tensor q = qk.select(2, 0).transpose(1, 2), k = qk.select(2, 1).transpose(1, 2);
+    Tensor v = t.select(2, 2).transpose(1, 2);
+    Tensor out = attention(q, k, v, bf16).transpose(1, 2).reshape({b, n, c});
+    return proj(out);
   }
   void to_bf16() {
     qkv.to_bf16();
@@ -388,9 +355,11 @@ struct CrossAttention {
   }
   Tensor operator()(const Tensor& x, const Tensor& y, const Rope& rope) const {
     const std::int64_t b = x.size(0), n = x.size(1), m = y.size(1), c = x.size(2), hd = c / heads;
-    const Tensor q = rope.apply(projq(x).view({b, n, heads, hd}), 1);
-    const Tensor k = rope.apply(projk(y).view({b, m, heads, hd}), 1);
-    return proj(token_attention(q, k, projv(y).view({b, m, heads, hd}), bf16));
+    Tensor q = rope.apply(projq(x).view({b, n, heads, hd}), 1).transpose(1, 2);
+    Tensor k = rope.apply(projk(y).view({b, m, heads, hd}), 1).transpose(1, 2);
+    Tensor v = projv(y).view({b, m, heads, hd}).transpose(1, 2);
+    Tensor out = attention(q, k, v, bf16).transpose(1, 2).reshape({b, n, c});
+    return proj(out);
   }
   void to_bf16() {
     for (Linear* l : {&projq, &projk, &projv, &proj}) l->to_bf16();

@@ -2,6 +2,8 @@
 // feature table writer (Python-compatible numbers, block flushing, resume).
 #include <catch2/catch.hpp>
 
+#include "file_helpers.hpp"
+
 #include <unistd.h>
 
 #include <cmath>
@@ -29,15 +31,9 @@ struct TempDir {
   ~TempDir() { fs::remove_all(path); }
 };
 
-void write(const fs::path& p, const std::string& text) {
-  fs::create_directories(p.parent_path());
-  std::ofstream(p, std::ios::binary) << text;
-}
+using rasr_test::write;
 
-std::string read(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
+using rasr_test::read;
 
 }  // namespace
 

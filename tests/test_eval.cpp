@@ -1,5 +1,7 @@
 #include <catch2/catch.hpp>
 
+#include "file_helpers.hpp"
+
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
@@ -18,10 +20,7 @@ fs::path fresh_dir(const std::string& name) {
   fs::create_directories(dir);
   return dir;
 }
-void write(const fs::path& p, const std::string& text) {
-  fs::create_directories(p.parent_path());
-  std::ofstream(p, std::ios::binary) << text;
-}
+using rasr_test::write;
 std::string slurp(const fs::path& p) {
   std::ifstream in(p);
   std::stringstream s;

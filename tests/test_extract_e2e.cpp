@@ -3,6 +3,8 @@
 // plus rasr-extract's failure rows, resume and shards, and rasr-descriptor's golden output.
 #include <catch2/catch.hpp>
 
+#include "file_helpers.hpp"
+
 #include <unistd.h>
 
 #include <algorithm>
@@ -30,15 +32,9 @@ namespace {
 const fs::path kData = RASR_TEST_DATA;
 const fs::path kBin = RASR_BIN_DIR;
 
-std::string read(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
+using rasr_test::read;
 
-void write(const fs::path& p, const std::string& text) {
-  fs::create_directories(p.parent_path());
-  std::ofstream(p, std::ios::binary) << text;
-}
+using rasr_test::write;
 
 // Runs a tool; its stderr lands in `log`. Returns the exit status.
 int run(const std::string& args, const fs::path& log) {

@@ -4,6 +4,8 @@
 // heading against rasr-backbone --dump + rasr-heading geometric.
 #include <catch2/catch.hpp>
 
+#include "file_helpers.hpp"
+
 #include <unistd.h>
 
 #include <algorithm>
@@ -33,15 +35,9 @@ namespace {
 const fs::path kData = RASR_TEST_DATA;
 const fs::path kBin = RASR_BIN_DIR;
 
-std::string read(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
+using rasr_test::read;
 
-void write(const fs::path& p, const std::string& text) {
-  fs::create_directories(p.parent_path());
-  std::ofstream(p, std::ios::binary) << text;
-}
+using rasr_test::write;
 
 std::vector<std::string> lines(const std::string& text) {
   std::vector<std::string> out;

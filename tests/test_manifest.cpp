@@ -2,6 +2,8 @@
 // the heading_predictions.csv row format.
 #include <catch2/catch.hpp>
 
+#include "file_helpers.hpp"
+
 #include <unistd.h>
 
 #include <algorithm>
@@ -28,10 +30,7 @@ fs::path temp(const std::string& name) {
 
 void write(const fs::path& p, const std::string& text) { std::ofstream(p, std::ios::binary) << text; }
 
-std::string read(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
+using rasr_test::read;
 
 std::string error_of(const fs::path& p) {
   try {

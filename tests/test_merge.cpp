@@ -3,6 +3,8 @@
 // refused with the shard file and row named, and nothing is written.
 #include <catch2/catch.hpp>
 
+#include "file_helpers.hpp"
+
 #include <unistd.h>
 
 #include <cstdlib>
@@ -20,15 +22,9 @@ using Catch::Contains;
 
 namespace {
 
-std::string read(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
+using rasr_test::read;
 
-void write(const fs::path& p, const std::string& text) {
-  fs::create_directories(p.parent_path());
-  std::ofstream(p, std::ios::binary) << text;
-}
+using rasr_test::write;
 
 struct Work {
   fs::path dir = fs::temp_directory_path() / ("rasr_test_merge_" + std::to_string(::getpid()));

@@ -1,11 +1,12 @@
 # One folder per compiled component; each declares itself with rasr_add_library().
-foreach(component io image heading)
+# fit builds without LibTorch too (then without head training).
+foreach(component io image heading fit)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${component}/CMakeLists.txt)
     add_subdirectory(${component})
   endif()
 endforeach()
 if(RASR_WITH_TORCH)
-  foreach(component backbone fit navigator pipeline)
+  foreach(component backbone navigator pipeline)
     if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${component}/CMakeLists.txt)
       add_subdirectory(${component})
     endif()

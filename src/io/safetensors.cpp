@@ -214,7 +214,8 @@ Array<float> SafetensorsFile::read_float(const std::string& name) const {
   out.data.resize(n);
   switch (t.dtype) {
     case SafetensorsDtype::F32:
-      std::memcpy(out.data.data(), t.data, n * 4);
+      // An empty tensor has no buffer: memcpy with a null pointer is undefined even for 0 bytes.
+      if (n) std::memcpy(out.data.data(), t.data, n * 4);
       break;
     case SafetensorsDtype::F64:
       for (std::size_t i = 0; i < n; ++i) {

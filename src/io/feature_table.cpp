@@ -36,7 +36,9 @@ bool is_valid_flag(std::string_view text) noexcept {
 float feature_value(std::string_view text) noexcept {
   double v = 0.0;
   if (!try_parse_double(text, v) || !std::isfinite(v)) return 0.0f;
-  return static_cast<float>(v);
+  // A finite double beyond float's range would become inf here: it is not finite either.
+  const float f = static_cast<float>(v);
+  return std::isfinite(f) ? f : 0.0f;
 }
 
 namespace {

@@ -24,7 +24,8 @@ const std::vector<std::string>& head_metadata_columns();
 // "1", "true", "yes" in any case, surrounding blanks ignored.
 bool is_valid_flag(std::string_view text) noexcept;
 
-// Python float() of the text, 0 when it does not parse or is not finite, rounded to float32.
+// Python float() of the text rounded to float32; 0 when it does not parse or is not finite, as a
+// double or once rounded (a value beyond float's range).
 float feature_value(std::string_view text) noexcept;
 
 struct FeatureBlock {

@@ -178,17 +178,252 @@ std::string_view next_id(const std::string& ids, std::size_t& pos) {
   return id;
 }
 
-}  // namespace
 
-CalibrateFilesReport calibrate_files(const Calibration& calibration, const CalibrateFilesOptions& options) {
-  const auto start = std::chrono::steady_clock::now();
+// Stage 1: open every input and check that the calibration can read them.
+struct Inputs {
+  std::vector<std::unique_ptr<Input>> heads;
+  std::unique_ptr<Input> heading;
+};
+
+Inputs open_inputs(const Calibration& calibration, const CalibrateFilesOptions& options) {
   const std::size_t heads = calibration.heads();
   if (options.head_csvs.size() != heads) {
     throw InvalidArgument(fmt::format("the calibration expects {} head CSVs, got {}", heads, options.head_csvs.size()));
   }
-  std::vector<std::unique_ptr<Input>> inputs;
-  for (const auto& path : options.head_csvs) inputs.push_back(std::make_unique<Input>(path, options.value_column));
-  Input heading_input(options.heading_csv, options.heading_column);
+  Inputs inputs;
+  for (const auto& path : options.head_csvs) inputs.heads.push_back(std::make_unique<Input>(path, options.value_column));
+  inputs.heading = std::make_unique<Input>(options.heading_csv, options.heading_column);
+  return inputs;
+}
+
+// Stage 2: reads the aligned head CSVs a block at a time, checks that their rows name the same
+// pair, and stacks and calibrates each row's candidates. Without the decoder it also writes
+// distance_col.csv (the distances do not depend on the heading).
+class BlockCalibrator {
+ public:
+  BlockCalibrator(const Calibration& calibration, const CalibrateFilesOptions& options, Inputs& inputs,
+                  AtomicFile& distance_file)
+      : calibration_(calibration), options_(options), heads_(inputs.heads), distance_file_(distance_file),
+        decoding_(calibration.decoder().enabled()), candidates_(heads_.size()) {
+    if (!decoding_) append_header(distance_out_, *heads_[0], "range_pred");
+  }
+
+  // Fills `block` with up to kBlockRows rows; marks it last when the head CSVs ended.
+  void calibrate_block(Block& block) {
+    block = Block{};
+    block.first_row = row_;
+    while (block.distance.size() < kBlockRows) {
+      if (!next_row()) {
+        block.last = true;
+        break;
+      }
+      calibrate_row(block);
+      ++row_;
+      flush_if_large(distance_out_, distance_file_);
+      if ((row_ & 0xFFFF) == 0 && options_.progress) progress_.update(row_);
+    }
+  }
+
+  // The rest of distance_col.csv, once every block is through.
+  void finish() { distance_file_.write(distance_out_.data(), distance_out_.size()); }
+  std::size_t rows() const { return row_; }
+  Progress& progress() { return progress_; }
+
+ private:
+  // Advances every head CSV; false when all ended together, throws when only some did.
+  bool next_row() {
+    const std::size_t heads = heads_.size();
+    std::size_t ended = 0;
+    for (auto& input : heads_) ended += input->reader.next() ? 0 : 1;
+    if (ended == heads) return false;
+    if (ended != 0) {
+      // Name the first file that ended and the first that goes on.
+      std::size_t short_file = heads, long_file = heads;
+      for (std::size_t h = heads; h-- > 0;) (heads_[h]->reader.row_number() > row_ ? long_file : short_file) = h;
+      throw InputError(fmt::format("head CSV row count mismatch: {} ends after {} data rows, but {} goes on",
+                                   options_.head_csvs[short_file].string(), row_, heads_[long_file]->reader.where()));
+    }
+    // Aligned rows must name the same pair.
+    const Input& base = *heads_[0];
+    for (std::size_t h = 1; h < heads; ++h) {
+      for (std::size_t k = 0; k < kIdentityColumns; ++k) {
+        if (heads_[h]->meta_field(k) != base.meta_field(k)) {
+          throw InputError(fmt::format("{}: metadata mismatch: {} is '{}' here but '{}' in {}",
+                                       heads_[h]->reader.where(heads_[h]->has(k) ? heads_[h]->meta[k] : 0),
+                                       kMetadataColumns[k], heads_[h]->meta_field(k), base.meta_field(k),
+                                       base.reader.where(base.has(k) ? base.meta[k] : 0)));
+        }
+      }
+    }
+    return true;
+  }
+
+  void calibrate_row(Block& block) {
+    const Input& base = *heads_[0];
+    for (std::size_t h = 0; h < heads_.size(); ++h) {
+      candidates_[h] = heads_[h]->reader.number(heads_[h]->value);
+      if (!std::isfinite(candidates_[h])) {
+        throw InputError(fmt::format("{}: '{}' is not finite", heads_[h]->reader.where(heads_[h]->value),
+                                     heads_[h]->reader.field(heads_[h]->value)));
+      }
+    }
+    const Span<double> row_candidates(candidates_);
+    const double distance = calibration_.released_distance(row_candidates);
+    if (!std::isfinite(distance)) {
+      throw InputError(fmt::format("{}: the candidates give a non-finite distance", base.reader.where()));
+    }
+    if (decoding_) {
+      block.distance.push_back(distance);
+      block.continuous.push_back(calibration_.continuous_distance(row_candidates));
+      fmt::memory_buffer meta;
+      append_metadata(meta, base);
+      block.distance_meta.append(meta.data(), meta.size());
+      block.distance_meta.push_back('\0');
+    } else {
+      append_metadata(distance_out_, base);
+      const std::string_view distance_text = fixed9_(distance);
+      append(distance_out_, distance_text);
+      distance_out_.append(std::string_view("\r\n"));
+      block.distance.push_back(reparse(distance_text));
+    }
+    block.self_pair.push_back(base.self_pair() ? 1 : 0);
+    for (std::size_t k = 0; k < kIdentityColumns; ++k) {
+      const std::string_view id = base.meta_field(k);
+      block.ids.append(id.data(), id.size());
+      block.ids.push_back('\0');
+    }
+  }
+
+  const Calibration& calibration_;
+  const CalibrateFilesOptions& options_;
+  std::vector<std::unique_ptr<Input>>& heads_;
+  AtomicFile& distance_file_;
+  const bool decoding_;
+  std::vector<double> candidates_;
+  fmt::memory_buffer distance_out_;
+  CachedFixed fixed9_{9};  // released distances are snapped: their texts repeat
+  Progress progress_{"rasr-calibrate", options_.expected_rows.value_or(0), "rows"};
+  std::size_t row_ = 0;
+};
+
+// Stage 3: reads the heading CSV alongside the blocks, checks its alignment with the head CSVs
+// and writes heading_col.csv and result.txt (and, with the decoder, distance_col.csv). Each
+// finished part of result.txt also goes to `zip_chunks` for stage 4.
+class OutputWriter {
+ public:
+  OutputWriter(const Calibration& calibration, const CalibrateFilesOptions& options, Inputs& inputs,
+               AtomicFile& distance_file, AtomicFile& heading_file, AtomicFile& result_file,
+               Channel<std::string>* zip_chunks)
+      : calibration_(calibration), options_(options), heading_input_(*inputs.heading), distance_file_(distance_file),
+        heading_file_(heading_file), result_file_(result_file), zip_chunks_(zip_chunks),
+        decoding_(calibration.decoder().enabled()) {
+    append_header(heading_out_, heading_input_, options.heading_column);
+    if (decoding_) append_header(decoded_distance_out_, *inputs.heads[0], "range_pred");
+  }
+
+  void write_outputs(Block& block) {
+    std::size_t id_pos = 0, meta_pos = 0;
+    for (std::size_t i = 0; i < block.distance.size(); ++i) write_row(block, i, id_pos, meta_pos);
+    heading_rows_ = block.first_row + block.distance.size();
+    flush_if_large(heading_out_, heading_file_);
+    if (decoding_) flush_if_large(decoded_distance_out_, distance_file_);
+    if (result_out_.size() >= (std::size_t{1} << 20) || block.last) flush_result();
+    if (block.last && heading_input_.reader.next()) {
+      throw InputError(fmt::format("heading/distance row mismatch: {}: an extra row beyond the {} data rows of the "
+                                   "head CSVs", heading_input_.reader.where(), heading_rows_));
+    }
+  }
+
+  void finish() {
+    heading_file_.write(heading_out_.data(), heading_out_.size());
+    if (decoding_) distance_file_.write(decoded_distance_out_.data(), decoded_distance_out_.size());
+    if (result_out_.size()) flush_result();
+  }
+
+  std::size_t self_pairs() const { return self_pairs_; }
+
+ private:
+  void write_row(Block& block, std::size_t i, std::size_t& id_pos, std::size_t& meta_pos) {
+    const std::size_t row = block.first_row + i;
+    if (!heading_input_.reader.next()) {
+      throw InputError(fmt::format("heading/distance row mismatch: {} ends after {} data rows (line {}), the head "
+                                   "CSVs go on to row {}", options_.heading_csv.string(), row,
+                                   heading_input_.reader.line_number(), row + 1));
+    }
+    for (std::size_t k = 0; k < kIdentityColumns; ++k) {
+      const std::string_view id = next_id(block.ids, id_pos);
+      if (heading_input_.has(k) && !id.empty() && id != heading_input_.meta_field(k)) {
+        throw InputError(fmt::format("{}: metadata mismatch: {} is '{}' here but '{}' in row {} of the head CSVs",
+                                     heading_input_.reader.where(heading_input_.meta[k]), kMetadataColumns[k],
+                                     heading_input_.meta_field(k), id, row + 1));
+      }
+    }
+    const double phi = heading_input_.reader.number(heading_input_.value);
+    if (!std::isfinite(phi)) {
+      throw InputError(fmt::format("{}: '{}' is not finite", heading_input_.reader.where(heading_input_.value),
+                                   heading_input_.reader.field(heading_input_.value)));
+    }
+    double heading = calibration_.heading(phi);
+    if (!std::isfinite(heading)) {
+      throw InputError(fmt::format("{}: heading is not finite", heading_input_.reader.where(heading_input_.value)));
+    }
+    if (decoding_) {
+      // The decoder picks the (heading, distance) label jointly; the released snaps are its fallback.
+      const auto decoded = calibration_.decoder().protocol.decode(calibration_.continuous_heading(phi),
+                                                                  block.continuous[i], heading, block.distance[i]);
+      heading = decoded.heading;
+      const std::string_view meta = next_id(block.distance_meta, meta_pos);
+      decoded_distance_out_.append(meta.data(), meta.data() + meta.size());
+      const std::string_view distance_text = fixed9_(decoded.distance);
+      append(decoded_distance_out_, distance_text);
+      decoded_distance_out_.append(std::string_view("\r\n"));
+      block.distance[i] = reparse(distance_text);
+    }
+    append_metadata(heading_out_, heading_input_);
+    const std::string heading_text(fixed6_(heading));
+    append(heading_out_, heading_text);
+    heading_out_.append(std::string_view("\r\n"));
+    if (block.self_pair[i] || heading_input_.self_pair()) {
+      result_out_.append(std::string_view("0.000000 0.000000\n"));
+      ++self_pairs_;
+    } else {
+      // heading_col.csv holds %.6f already, so its text is the result's heading field.
+      append(result_out_, heading_text);
+      result_out_.push_back(' ');
+      append(result_out_, fixed6_(block.distance[i]));
+      result_out_.push_back('\n');
+    }
+  }
+
+  void flush_result() {
+    result_file_.write(result_out_.data(), result_out_.size());
+    if (zip_chunks_) zip_chunks_->push(std::string(result_out_.data(), result_out_.size()));
+    result_out_.clear();
+  }
+
+  const Calibration& calibration_;
+  const CalibrateFilesOptions& options_;
+  Input& heading_input_;
+  AtomicFile &distance_file_, &heading_file_, &result_file_;
+  Channel<std::string>* zip_chunks_;
+  const bool decoding_;
+  fmt::memory_buffer heading_out_, result_out_, decoded_distance_out_;
+  // The outputs are snapped to grids: their texts repeat, and the caches format each once.
+  CachedFixed fixed6_{6}, fixed9_{9};
+  std::size_t heading_rows_ = 0, self_pairs_ = 0;
+};
+
+// Stage 4: deflates result.txt into result.zip as its parts arrive.
+void package_zip(Channel<std::string>& chunks, ZipEntryWriter& zip) {
+  std::string chunk;
+  while (chunks.pop(chunk)) zip.write(chunk);
+}
+
+}  // namespace
+
+CalibrateFilesReport calibrate_files(const Calibration& calibration, const CalibrateFilesOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  Inputs inputs = open_inputs(calibration, options);
 
   CalibrateFilesReport report;
   report.distance_csv = options.out_dir / "distance_col.csv";
@@ -199,9 +434,9 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
   AtomicFile heading_file(report.heading_csv);
   AtomicFile result_file(report.result_txt);
 
-  // Three stages run concurrently: (1) this thread reads the head CSVs, stacks and calibrates the
-  // distances and writes distance_col.csv; (2) a writer reads the heading CSV, checks alignment
-  // and writes heading_col.csv and result.txt; (3) a zip thread deflates result.txt as it grows.
+  // The stages run concurrently: this thread calibrates blocks (stage 2), a writer thread writes
+  // the outputs (stage 3), a zip thread deflates result.txt as it grows (stage 4). The first
+  // error aborts both channels, so every stage stops.
   Channel<Block> blocks(4);
   Channel<std::string> zip_chunks(64);
   std::optional<ZipEntryWriter> zip;
@@ -212,8 +447,7 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
     zip.emplace(report.result_zip, "result.txt");
     zip_thread = std::thread([&] {
       try {
-        std::string chunk;
-        while (zip_chunks.pop(chunk)) zip->write(chunk);
+        package_zip(zip_chunks, *zip);
       } catch (...) {
         zip_error = std::current_exception();
         failed = true;
@@ -223,88 +457,14 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
     });
   }
 
-  // The protocol decoder needs each row's heading, so distance_col.csv is then written by the
-  // writer stage (which reads the headings) instead of this thread.
-  const bool decoding = calibration.decoder().enabled();
-  std::size_t heading_rows = 0;
+  // Built before the writer starts, so the headers go out even when the inputs are empty.
+  OutputWriter output(calibration, options, inputs, distance_file, heading_file, result_file,
+                      zip ? &zip_chunks : nullptr);
   std::thread writer([&] {
     try {
-      fmt::memory_buffer heading_out, result_out, decoded_distance_out;
-      append_header(heading_out, heading_input, options.heading_column);
-      if (decoding) append_header(decoded_distance_out, *inputs[0], "range_pred");
-      // The outputs are snapped to grids: their texts repeat, and the caches format each once.
-      CachedFixed fixed6(6), fixed9(9);
       Block block;
-      while (blocks.pop(block)) {
-        std::size_t id_pos = 0, meta_pos = 0;
-        for (std::size_t i = 0; i < block.distance.size(); ++i) {
-          const std::size_t row = block.first_row + i;
-          if (!heading_input.reader.next()) {
-            throw InputError(fmt::format("heading/distance row mismatch: {} ends after {} data rows (line {}), the head "
-                                         "CSVs go on to row {}", options.heading_csv.string(), row,
-                                         heading_input.reader.line_number(), row + 1));
-          }
-          for (std::size_t k = 0; k < kIdentityColumns; ++k) {
-            const std::string_view id = next_id(block.ids, id_pos);
-            if (heading_input.has(k) && !id.empty() && id != heading_input.meta_field(k)) {
-              throw InputError(fmt::format("{}: metadata mismatch: {} is '{}' here but '{}' in row {} of the head CSVs",
-                                           heading_input.reader.where(heading_input.meta[k]), kMetadataColumns[k],
-                                           heading_input.meta_field(k), id, row + 1));
-            }
-          }
-          const double phi = heading_input.reader.number(heading_input.value);
-          if (!std::isfinite(phi)) {
-            throw InputError(fmt::format("{}: '{}' is not finite", heading_input.reader.where(heading_input.value),
-                                         heading_input.reader.field(heading_input.value)));
-          }
-          double heading = calibration.heading(phi);
-          if (!std::isfinite(heading)) {
-            throw InputError(fmt::format("{}: heading is not finite", heading_input.reader.where(heading_input.value)));
-          }
-          if (decoding) {
-            // The decoder picks the (heading, distance) label jointly; the released snaps are its fallback.
-            const auto decoded = calibration.decoder().protocol.decode(calibration.continuous_heading(phi),
-                                                                       block.continuous[i], heading, block.distance[i]);
-            heading = decoded.heading;
-            const std::string_view meta = next_id(block.distance_meta, meta_pos);
-            decoded_distance_out.append(meta.data(), meta.data() + meta.size());
-            const std::string_view distance_text = fixed9(decoded.distance);
-            append(decoded_distance_out, distance_text);
-            decoded_distance_out.append(std::string_view("\r\n"));
-            block.distance[i] = reparse(distance_text);
-          }
-          append_metadata(heading_out, heading_input);
-          const std::string heading_text(fixed6(heading));
-          append(heading_out, heading_text);
-          heading_out.append(std::string_view("\r\n"));
-          if (block.self_pair[i] || heading_input.self_pair()) {
-            result_out.append(std::string_view("0.000000 0.000000\n"));
-            ++report.self_pairs;
-          } else {
-            // heading_col.csv holds %.6f already, so its text is the result's heading field.
-            append(result_out, heading_text);
-            result_out.push_back(' ');
-            append(result_out, fixed6(block.distance[i]));
-            result_out.push_back('\n');
-          }
-        }
-        heading_rows = block.first_row + block.distance.size();
-        flush_if_large(heading_out, heading_file);
-        if (decoding) flush_if_large(decoded_distance_out, distance_file);
-        if (result_out.size() >= (std::size_t{1} << 20) || block.last) {
-          result_file.write(result_out.data(), result_out.size());
-          if (zip) zip_chunks.push(std::string(result_out.data(), result_out.size()));
-          result_out.clear();
-        }
-        if (block.last && heading_input.reader.next()) {
-          throw InputError(fmt::format("heading/distance row mismatch: {}: an extra row beyond the {} data rows of the "
-                                       "head CSVs", heading_input.reader.where(), heading_rows));
-        }
-      }
-      heading_file.write(heading_out.data(), heading_out.size());
-      if (decoding) distance_file.write(decoded_distance_out.data(), decoded_distance_out.size());
-      result_file.write(result_out.data(), result_out.size());
-      if (zip && result_out.size()) zip_chunks.push(std::string(result_out.data(), result_out.size()));
+      while (blocks.pop(block)) output.write_outputs(block);
+      output.finish();
     } catch (...) {
       writer_error = std::current_exception();
       failed = true;
@@ -323,99 +483,31 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
   };
 
   try {
-    const Input& base = *inputs[0];
-    fmt::memory_buffer distance_out;
-    if (!decoding) append_header(distance_out, base, "range_pred");
-    Progress progress("rasr-calibrate", options.expected_rows.value_or(0), "rows");
-    std::vector<double> candidates(heads);
-    std::size_t row = 0;
-    CachedFixed fixed9(9);  // released distances are snapped: their texts repeat
-    Block block;
-    block.first_row = 0;
+    BlockCalibrator calibrator(calibration, options, inputs, distance_file);
     for (;;) {
       if (failed) break;
-      std::size_t ended = 0;
-      for (auto& input : inputs) ended += input->reader.next() ? 0 : 1;
-      if (ended == heads) break;
-      if (ended != 0) {
-        // Name the first file that ended and the first that goes on.
-        std::size_t short_file = heads, long_file = heads;
-        for (std::size_t h = heads; h-- > 0;) (inputs[h]->reader.row_number() > row ? long_file : short_file) = h;
-        throw InputError(fmt::format("head CSV row count mismatch: {} ends after {} data rows, but {} goes on",
-                                     options.head_csvs[short_file].string(), row, inputs[long_file]->reader.where()));
-      }
-      // Aligned rows must name the same pair.
-      for (std::size_t h = 1; h < heads; ++h) {
-        for (std::size_t k = 0; k < kIdentityColumns; ++k) {
-          if (inputs[h]->meta_field(k) != base.meta_field(k)) {
-            throw InputError(fmt::format("{}: metadata mismatch: {} is '{}' here but '{}' in {}",
-                                         inputs[h]->reader.where(inputs[h]->has(k) ? inputs[h]->meta[k] : 0),
-                                         kMetadataColumns[k], inputs[h]->meta_field(k), base.meta_field(k),
-                                         base.reader.where(base.has(k) ? base.meta[k] : 0)));
-          }
-        }
-      }
-      for (std::size_t h = 0; h < heads; ++h) {
-        candidates[h] = inputs[h]->reader.number(inputs[h]->value);
-        if (!std::isfinite(candidates[h])) {
-          throw InputError(fmt::format("{}: '{}' is not finite", inputs[h]->reader.where(inputs[h]->value),
-                                       inputs[h]->reader.field(inputs[h]->value)));
-        }
-      }
-      const Span<double> row_candidates(candidates);
-      const double distance = calibration.released_distance(row_candidates);
-      if (!std::isfinite(distance)) {
-        throw InputError(fmt::format("{}: the candidates give a non-finite distance", base.reader.where()));
-      }
-      if (decoding) {
-        block.distance.push_back(distance);
-        block.continuous.push_back(calibration.continuous_distance(row_candidates));
-        fmt::memory_buffer meta;
-        append_metadata(meta, base);
-        block.distance_meta.append(meta.data(), meta.size());
-        block.distance_meta.push_back('\0');
-      } else {
-        append_metadata(distance_out, base);
-        const std::string_view distance_text = fixed9(distance);
-        append(distance_out, distance_text);
-        distance_out.append(std::string_view("\r\n"));
-        block.distance.push_back(reparse(distance_text));
-      }
-      block.self_pair.push_back(base.self_pair() ? 1 : 0);
-      for (std::size_t k = 0; k < kIdentityColumns; ++k) {
-        const std::string_view id = base.meta_field(k);
-        block.ids.append(id.data(), id.size());
-        block.ids.push_back('\0');
-      }
-      ++row;
-      if (block.distance.size() == kBlockRows) {
-        const std::size_t next_first = row;
-        if (!blocks.push(std::move(block))) break;
-        block = Block{};
-        block.first_row = next_first;
-      }
-      flush_if_large(distance_out, distance_file);
-      if ((row & 0xFFFF) == 0 && options.progress) progress.update(row);
-    }
-    if (!failed) {
-      block.last = true;
-      blocks.push(std::move(block));
+      Block block;
+      calibrator.calibrate_block(block);
+      const bool last = block.last;
+      if (!blocks.push(std::move(block)) || last) break;
     }
     blocks.finish();
     writer.join();
     if (zip_thread.joinable()) zip_thread.join();
     if (writer_error) std::rethrow_exception(writer_error);
     if (zip_error) std::rethrow_exception(zip_error);
-    if (options.expected_rows && row != *options.expected_rows) {
-      throw InputError(fmt::format("row count mismatch: {} has {} rows, expected {}", options.head_csvs[0].string(), row,
+    const std::size_t rows = calibrator.rows();
+    report.self_pairs = output.self_pairs();
+    if (options.expected_rows && rows != *options.expected_rows) {
+      throw InputError(fmt::format("row count mismatch: {} has {} rows, expected {}", options.head_csvs[0].string(), rows,
                                    *options.expected_rows));
     }
     if (options.expected_self_pairs && report.self_pairs != *options.expected_self_pairs) {
       throw InputError(fmt::format("self-pair count mismatch: {} rows have the same image twice, expected {}",
                                    report.self_pairs, *options.expected_self_pairs));
     }
-    distance_file.write(distance_out.data(), distance_out.size());
-    report.rows = row;
+    calibrator.finish();
+    report.rows = rows;
     // Everything is complete under temporary names; only now do the outputs appear.
     // The archive first: its commit still deflates the last bytes, the likeliest step to fail.
     if (zip) zip->commit();
@@ -423,8 +515,8 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
     heading_file.commit();
     result_file.commit();
     if (options.progress) {
-      progress.update(row);
-      progress.finish();
+      calibrator.progress().update(rows);
+      calibrator.progress().finish();
     }
   } catch (...) {
     stop_pipeline();

@@ -13,10 +13,13 @@
 #include <vector>
 
 #include "rasr/array.hpp"
+#include "rasr/heading/tables.hpp"
 #include "rasr/heading_estimators.hpp"
 #include "rasr/io/csv.hpp"
+#include "rasr/io/heading_files.hpp"
 #include "rasr/io/format.hpp"
 #include "rasr/io/npy.hpp"
+#include "rasr/io/point_map_dump.hpp"
 
 using rasr::Array;
 namespace rh = rasr::heading;
@@ -430,26 +433,60 @@ std::string fixed6(double v) {
   return std::string(buf, rasr::io::format_fixed(buf, v, 6));
 }
 
-}  // namespace
-
-TEST_CASE("rasr-heading fit and predict reproduce the library model", "[heading][tool]") {
-  const fs::path dir = fs::temp_directory_path() / "rasr_test_heading_tool";
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  const Table t = make_table(80, 12);
-  // A labelled feature table as rasr-extract writes it: metadata, labels, then features; row 5
-  // has a non-finite feature and is skipped by fit (as the reference does).
+// A labelled feature table as rasr-extract writes it: metadata, labels, then features; row 5
+// has a non-finite feature and is skipped by fit (as the reference does).
+void write_labelled_csv(const fs::path& path, const Table& t, std::size_t rows) {
   std::string csv = "manifest_index,scene_id,pair_id,json_rel_path,image_a,image_b,heading_num,range_num,is_valid,"
                     "failure_reason,pair_wall_seconds";
   for (const auto& n : t.names) csv += "," + n;
   csv += "\r\n";
-  for (std::size_t i = 0; i < 80; ++i) {
+  for (std::size_t i = 0; i < rows; ++i) {
     csv += std::to_string(i) + ",s,p" + std::to_string(i) + ",s/p.json,a" + std::to_string(i) + ".jpg,b.jpg," +
            fmt::format("{}", t.heading(i)) + ",0,True,,0.5";
     for (std::size_t j = 0; j < 5; ++j) csv += "," + (i == 5 && j == 2 ? std::string("nan") : fmt::format("{}", t.x(i, j)));
     csv += "\r\n";
   }
-  std::ofstream(dir / "train.csv", std::ios::binary) << csv;
+  std::ofstream(path, std::ios::binary) << csv;
+}
+
+// A fresh temporary folder holding train.csv: the first 80 rows of `t` (row 5 non-finite).
+fs::path labelled_table_folder(const std::string& name, const Table& t) {
+  const fs::path dir = fs::temp_directory_path() / name;
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  write_labelled_csv(dir / "train.csv", t, 80);
+  return dir;
+}
+
+// `model` equals the in-memory fit on the first 80 rows of `t` without row 5.
+void check_fit_without_row5(const rh::RidgeHeadingModel& model, const Table& t, double alpha) {
+  auto x = xt::xtensor<double, 2>::from_shape({79, 5});
+  auto y = xt::xtensor<double, 1>::from_shape({79});
+  for (std::size_t i = 0, k = 0; i < 80; ++i) {
+    if (i == 5) continue;
+    for (std::size_t j = 0; j < 5; ++j) x(k, j) = t.x(i, j);
+    y(k++) = t.heading(i);
+  }
+  const auto direct = rh::RidgeHeadingModel::fit(x, y, t.names, alpha);
+  REQUIRE(model.sin_weights.size() == 6);
+  for (std::size_t j = 0; j < 6; ++j) {
+    CHECK(model.sin_weights[j] == Approx(direct.sin_weights[j]).margin(1e-12));
+    CHECK(model.cos_weights[j] == Approx(direct.cos_weights[j]).margin(1e-12));
+  }
+}
+
+void write_dump(const fs::path& source, const SyntheticPair& pair) {
+  rasr::io::write_npy(rasr::io::point_map_file(source, "pred1_pts3d"), pair.pred1_pts3d);
+  rasr::io::write_npy(rasr::io::point_map_file(source, "pred2_pts3d_in_other_view"), pair.pred2_pts3d_in_other_view);
+  rasr::io::write_npy(rasr::io::point_map_file(source, "pred1_conf"), pair.pred1_conf);
+  rasr::io::write_npy(rasr::io::point_map_file(source, "pred2_conf"), pair.pred2_conf);
+}
+
+}  // namespace
+
+TEST_CASE("rasr-heading fit and predict reproduce the library model", "[heading][tool]") {
+  const Table t = make_table(80, 12);
+  const fs::path dir = labelled_table_folder("rasr_test_heading_tool", t);
 
   auto fit = heading_tool("fit --features '" + (dir / "train.csv").string() + "' --output '" + (dir / "m.json").string() +
                           "' --ridge-alpha 0.5");
@@ -460,19 +497,7 @@ TEST_CASE("rasr-heading fit and predict reproduce the library model", "[heading]
   const auto model = rh::RidgeHeadingModel::from_json(nlohmann::json::parse(in), "m.json");
   CHECK(model.feature_names == t.names);  // metadata and label columns are not features
   CHECK(model.rows == 79);
-  // The same fit in-process, without row 5.
-  auto x = xt::xtensor<double, 2>::from_shape({79, 5});
-  auto y = xt::xtensor<double, 1>::from_shape({79});
-  for (std::size_t i = 0, k = 0; i < 80; ++i) {
-    if (i == 5) continue;
-    for (std::size_t j = 0; j < 5; ++j) x(k, j) = t.x(i, j);
-    y(k++) = t.heading(i);
-  }
-  const auto direct = rh::RidgeHeadingModel::fit(x, y, t.names, 0.5);
-  for (std::size_t j = 0; j < 6; ++j) {
-    CHECK(model.sin_weights[j] == Approx(direct.sin_weights[j]).margin(1e-12));
-    CHECK(model.cos_weights[j] == Approx(direct.cos_weights[j]).margin(1e-12));
-  }
+  check_fit_without_row5(model, t, 0.5);
 
   // predict: heading_pred = %.6f of the model's prediction, metadata carried over.
   const std::string features = "'" + (dir / "train.csv").string() + "'";
@@ -526,10 +551,7 @@ TEST_CASE("rasr-heading geometric reads rasr-backbone dumps", "[heading][tool]")
   fs::remove_all(dir);
   const auto pair = make_pair(-75.0, 12, 16, 31, 0.0, 0.1);
   fs::create_directories(dir / "dump");
-  rasr::io::write_npy(dir / "dump" / "pred1_pts3d.npy", pair.pred1_pts3d);
-  rasr::io::write_npy(dir / "dump" / "pred2_pts3d_in_other_view.npy", pair.pred2_pts3d_in_other_view);
-  rasr::io::write_npy(dir / "dump" / "pred1_conf.npy", pair.pred1_conf);
-  rasr::io::write_npy(dir / "dump" / "pred2_conf.npy", pair.pred2_conf);
+  write_dump(dir / "dump", pair);
   const auto r = heading_tool("geometric --pointmaps '" + (dir / "dump").string() + "' --diagnostics --output '" +
                               (dir / "h.csv").string() + "'");
   INFO(r.output);
@@ -544,4 +566,87 @@ TEST_CASE("rasr-heading geometric reads rasr-backbone dumps", "[heading][tool]")
                                     (dir / "h2.csv").string() + "'");
   CHECK(missing.rc != 0);
   CHECK_THAT(missing.output, Catch::Contains("nowhere") && Catch::Contains("pred1_pts3d.npy"));
+}
+
+// ----- rasr::heading's file runs (rasr/heading/tables.hpp), the library under the tool -------
+
+TEST_CASE("fit_ridge_heading_table fits the table's usable rows", "[heading][tables]") {
+  const Table t = make_table(80, 12);
+  const fs::path dir = labelled_table_folder("rasr_test_heading_tables_fit", t);
+  rh::RidgeTableOptions o;
+  o.alpha = 0.5;
+  o.progress = false;
+  const auto fit = rh::fit_ridge_heading_table(dir / "train.csv", o);
+  CHECK(fit.rows == 79);
+  CHECK(fit.skipped == 1);
+  CHECK(fit.model.feature_names == t.names);
+  check_fit_without_row5(fit.model, t, 0.5);
+
+  // Given metadata columns replace the defaults: noise_b is then not a feature.
+  auto metadata = rasr::io::non_feature_columns();
+  metadata.push_back("noise_b");
+  o.metadata_columns = metadata;
+  CHECK(rh::fit_ridge_heading_table(dir / "train.csv", o).model.feature_names ==
+        std::vector<std::string>{"f_sin", "f_cos", "noise_a", "constant"});
+
+  // No usable row: every label is missing.
+  o.metadata_columns.reset();
+  o.target_column = "failure_reason";
+  CHECK_THROWS_AS(rh::fit_ridge_heading_table(dir / "train.csv", o), rasr::InputError);
+  CHECK_THROWS_WITH(rh::fit_ridge_heading_table(dir / "train.csv", o),
+                    Catch::Contains("train.csv") && Catch::Contains("no usable rows"));
+}
+
+TEST_CASE("write_geometric_headings: a manifest's dumps to heading_predictions.csv", "[heading][tables]") {
+  const fs::path dir = fs::temp_directory_path() / "rasr_test_heading_tables_geometric";
+  fs::remove_all(dir);
+  fs::create_directories(dir / "dumps" / "one");
+  write_dump(dir / "dumps" / "one", make_pair(-75.0, 12, 16, 31));
+  fs::create_directories(dir / "prefixed");
+  write_dump(dir / "prefixed" / "two", make_pair(40.0, 12, 16, 7));  // files two.pred1_pts3d.npy ...
+  fs::create_directories(dir / "lists");
+  // One source relative to the manifest's folder, one absolute; an unknown column is not carried.
+  std::ofstream(dir / "lists" / "pairs.csv", std::ios::binary)
+      << "other,pair_id,maps,scene_id\r\nx,p1,../dumps/one,s1\r\ny,\"p,2\"," << (dir / "prefixed" / "two").string()
+      << ",s2\r\n";
+  const auto sources = rh::point_map_manifest(dir / "lists" / "pairs.csv", "maps");
+  REQUIRE(sources.sources.size() == 2);
+  CHECK(sources.sources[0] == dir / "lists" / "../dumps/one");
+  CHECK(sources.sources[1] == dir / "prefixed" / "two");
+  CHECK(sources.metadata_names == std::vector<std::string>{"scene_id", "pair_id"});  // the file's order is not kept
+  CHECK(sources.metadata[1] == std::vector<std::string>{"s2", "p,2"});
+
+  rh::GeometricTableOptions o;
+  o.diagnostics = true;
+  o.progress = false;
+  CHECK(rh::write_geometric_headings(sources, dir / "h.csv", o) == 2);
+  // Yaw -75 gives phi 285 and yaw 40 gives 40 (the synthetic pairs are exact); quoting and CRLF
+  // as Python's csv module writes them.
+  const std::string text = [&] {
+    std::ifstream in(dir / "h.csv", std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }();
+  CHECK_THAT(text, Catch::StartsWith("scene_id,pair_id,heading_pred,yaw_ab_deg,yaw_ba_deg,scale_ab,scale_ba,"
+                                     "inliers_ab,inliers_ba\r\ns1,p1,285.000000,-75.000000,"));
+  CHECK_THAT(text, Catch::Contains("\r\ns2,\"p,2\",40.000000,40.000000,"));
+
+  // Sources given one by one carry themselves in a pointmaps column.
+  const auto given = rh::point_map_sources({(dir / "dumps" / "one").string()});
+  CHECK(given.metadata_names == std::vector<std::string>{"pointmaps"});
+  CHECK(given.metadata[0] == std::vector<std::string>{(dir / "dumps" / "one").string()});
+  CHECK(rh::geometric_heading_of_dump(given.sources[0], {}).heading_deg == Approx(285.0).margin(1e-6));
+
+  // A missing dump names the source and the file; nothing is written.
+  const auto missing = rh::point_map_sources({(dir / "nowhere").string()});
+  CHECK_THROWS_WITH(rh::write_geometric_headings(missing, dir / "h2.csv", o),
+                    Catch::Contains("nowhere") && Catch::Contains("pred1_pts3d.npy") && Catch::Contains("not found"));
+  CHECK_FALSE(fs::exists(dir / "h2.csv"));
+}
+
+TEST_CASE("point_map_file: a dump folder or a file prefix", "[heading][tables]") {
+  const fs::path dir = fs::temp_directory_path() / "rasr_test_point_map_file";
+  fs::create_directories(dir);
+  CHECK(rasr::io::point_map_file(dir, "pred1_conf") == dir / "pred1_conf.npy");
+  CHECK(rasr::io::point_map_file(dir / "pair_96x128", "pred1_conf") == dir / "pair_96x128.pred1_conf.npy");
+  CHECK(rasr::io::point_map_file(fs::path(dir.string() + "/p."), "pred1_conf") == dir / "p.pred1_conf.npy");
 }

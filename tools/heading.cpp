@@ -6,59 +6,17 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
-#include <cmath>
-#include <filesystem>
 #include <iostream>
-#include <optional>
-#include <set>
 #include <string>
 #include <vector>
 
 #include "rasr/error.hpp"
-#include "rasr/heading_estimators.hpp"
+#include "rasr/heading/tables.hpp"
 #include "rasr/io/atomic_file.hpp"
 #include "rasr/io/config.hpp"
-#include "rasr/io/csv.hpp"
 #include "rasr/io/heading_files.hpp"
-#include "rasr/io/heading_predictions.hpp"
-#include "rasr/io/npy.hpp"
-#include "rasr/io/progress.hpp"
 
-namespace fs = std::filesystem;
 namespace rh = rasr::heading;
-
-namespace {
-
-std::string fixed6(double v) { return rasr::io::heading_value(v); }
-
-// The four arrays of a rasr-backbone dump: DIR/name.npy, or PREFIX.name.npy for a file prefix
-// such as tests/data/descriptor/pair_96x128.
-fs::path point_map_file(const fs::path& source, const std::string& name) {
-  if (fs::is_directory(source)) return source / (name + ".npy");
-  std::string prefix = source.string();
-  if (!prefix.empty() && prefix.back() != '.') prefix += '.';
-  return fs::path(prefix + name + ".npy");
-}
-
-rh::GeometricHeading geometric_from(const fs::path& source, const rh::GeometricOptions& options) {
-  const char* names[] = {"pred1_pts3d", "pred2_pts3d_in_other_view", "pred1_conf", "pred2_conf"};
-  rasr::Array<float> arrays[4];
-  for (int i = 0; i < 4; ++i) {
-    const fs::path file = point_map_file(source, names[i]);
-    if (!fs::exists(file)) {
-      throw rasr::InputError(source.string() + ": " + file.string() +
-                             " not found (expected a rasr-backbone --dump folder or a PREFIX of PREFIX.pred1_pts3d.npy)");
-    }
-    arrays[i] = rasr::io::read_npy_float(file);
-  }
-  try {
-    return rh::geometric_heading(arrays[0], arrays[1], arrays[2], arrays[3], options);
-  } catch (const rasr::Error& e) {
-    throw rasr::InputError(source.string() + ": " + e.what());
-  }
-}
-
-}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{
@@ -85,19 +43,18 @@ int main(int argc, char** argv) {
 
   // fit
   auto* fit = app.add_subcommand("fit", "fit the ridge sin/cos baseline; writes the model JSON");
-  std::string fit_features, fit_output, target_column = "heading_num";
+  std::string fit_features, fit_output;
+  rh::RidgeTableOptions fit_options;
   std::vector<std::string> metadata_columns;
-  double alpha = 1e-2;
-  std::size_t fit_limit = 0;
   fit->add_option("--features", fit_features, "labelled feature table (CSV)")->required()->check(CLI::ExistingFile);
   fit->add_option("--output", fit_output, "model JSON to write (model_type public_heading_ridge_sincos)")->required();
-  fit->add_option("--target-column", target_column, "heading label column, degrees")->capture_default_str();
+  fit->add_option("--target-column", fit_options.target_column, "heading label column, degrees")->capture_default_str();
   fit->add_option("--metadata-column", metadata_columns,
                   "a column that is not a feature (repeatable; default: manifest_index, scene_id, pair_id, "
                   "json_rel_path, image_a, image_b, heading_num, range_num, range_true, heading_true, is_valid, "
                   "failure_reason, pair_wall_seconds)");
-  fit->add_option("--ridge-alpha", alpha, "ridge penalty on the weights (not the bias)")->capture_default_str();
-  fit->add_option("--limit", fit_limit, "read at most this many rows (0: all)");
+  fit->add_option("--ridge-alpha", fit_options.alpha, "ridge penalty on the weights (not the bias)")->capture_default_str();
+  fit->add_option("--limit", fit_options.limit, "read at most this many rows (0: all)");
 
   // predict
   auto* predict = app.add_subcommand("predict", "run a fitted baseline; writes heading_predictions.csv");
@@ -122,8 +79,8 @@ int main(int argc, char** argv) {
   std::vector<std::string> pointmaps;
   std::string manifest, geo_output = "heading_predictions.csv", manifest_column = "pointmaps";
   std::vector<double> axis;
-  bool diagnostics = false, rigid = false;
-  rh::GeometricOptions options;
+  bool rigid = false;
+  rh::GeometricTableOptions options;
   auto* pm = geometric->add_option("--pointmaps", pointmaps,
                                    "rasr-backbone --dump folder, or a file prefix P of P.pred1_pts3d.npy, "
                                    "P.pred2_pts3d_in_other_view.npy, P.pred1_conf.npy, P.pred2_conf.npy (repeatable)");
@@ -136,38 +93,26 @@ int main(int argc, char** argv) {
   geometric->add_option("--output", geo_output, "output CSV")->capture_default_str();
   geometric->add_option("--vertical-axis", axis, "camera vertical axis x y z (default 0 1 0: OpenCV +y, down)")
       ->expected(3);
-  geometric->add_option("--min-confidence", options.min_confidence, "drop points below this confidence")
+  geometric->add_option("--min-confidence", options.geometric.min_confidence, "drop points below this confidence")
       ->capture_default_str();
-  geometric->add_option("--robust-iterations", options.robust_iterations, "outlier-rejection refits (0: plain fit)")
+  geometric->add_option("--robust-iterations", options.geometric.robust_iterations, "outlier-rejection refits (0: plain fit)")
       ->capture_default_str();
-  geometric->add_option("--outlier-sigmas", options.outlier_sigmas, "outlier threshold in robust sigmas")
+  geometric->add_option("--outlier-sigmas", options.geometric.outlier_sigmas, "outlier threshold in robust sigmas")
       ->capture_default_str();
   geometric->add_flag("--rigid", rigid, "fit a rigid motion (no scale) instead of a similarity");
-  geometric->add_flag("--diagnostics", diagnostics,
+  geometric->add_flag("--diagnostics", options.diagnostics,
                       "also write yaw_ab_deg, yaw_ba_deg, scale_ab, scale_ba, inliers_ab, inliers_ba");
 
   CLI11_PARSE(app, argc, argv);
 
   try {
     if (*fit) {
-      rasr::io::HeadingReadOptions read;
-      const auto& defaults = rasr::io::non_feature_columns();
-      read.excluded = std::set<std::string>(defaults.begin(), defaults.end());
-      if (!metadata_columns.empty()) read.excluded = std::set<std::string>(metadata_columns.begin(), metadata_columns.end());
-      read.target_column = target_column;
-      read.limit = fit_limit;
-      read.progress = !quiet;
-      const rasr::io::HeadingFeatures t = rasr::io::read_heading_features(fit_features, read);
-      if (t.rows.empty()) {
-        throw rasr::InputError(fit_features + ": no usable rows (every row has a non-finite feature or label)");
-      }
-      const auto x = t.matrix();
-      auto y = xt::xtensor<double, 1>::from_shape({t.targets.size()});
-      std::copy(t.targets.begin(), t.targets.end(), y.begin());
-      auto model = rh::RidgeHeadingModel::fit(x, y, t.names, alpha, target_column);
-      rasr::io::write_file_atomically(fit_output, model.to_json().dump(2) + "\n");
+      if (!metadata_columns.empty()) fit_options.metadata_columns = metadata_columns;
+      fit_options.progress = !quiet;
+      const auto t = rh::fit_ridge_heading_table(fit_features, fit_options);
+      rasr::io::write_file_atomically(fit_output, t.model.to_json().dump(2) + "\n");
       std::cout << fmt::format("{{\n  \"model\": \"{}\",\n  \"rows\": {},\n  \"skipped_rows\": {},\n  \"features\": {}\n}}\n",
-                               fit_output, t.rows.size(), t.skipped, t.names.size());
+                               fit_output, t.rows, t.skipped, t.model.feature_names.size());
     } else if (*predict) {
       const auto model = rh::RidgeHeadingModel::from_json(rasr::io::read_json_file(pred_model), pred_model);
       const auto t = rasr::io::predict_ridge_headings(model, pred_features, pred_output,
@@ -184,59 +129,15 @@ int main(int argc, char** argv) {
       if (pointmaps.empty() && manifest.empty()) {
         throw rasr::InvalidArgument("geometric: give --pointmaps DIR... or --manifest pairs.csv");
       }
-      if (!axis.empty()) options.vertical_axis = Eigen::Vector3d(axis[0], axis[1], axis[2]);
-      if (!(options.vertical_axis.norm() > 0)) throw rasr::InvalidArgument("--vertical-axis must not be zero");
-      options.with_scale = !rigid;
-      std::vector<fs::path> sources;
-      std::vector<std::string> metadata_names;
-      std::vector<std::vector<std::string>> metadata;
-      if (!manifest.empty()) {
-        rasr::io::CsvReader csv(manifest);
-        const std::size_t column = csv.require_column(manifest_column);
-        std::vector<std::size_t> meta_columns;
-        for (const auto& name : rasr::io::heading_metadata_columns()) {
-          if (auto c = csv.column(name)) {
-            meta_columns.push_back(*c);
-            metadata_names.push_back(name);
-          }
-        }
-        const fs::path base = fs::path(manifest).parent_path();
-        while (csv.next()) {
-          const fs::path p(std::string(csv.field(column)));
-          sources.push_back(p.is_absolute() ? p : base / p);
-          std::vector<std::string> meta;
-          for (std::size_t c : meta_columns) meta.emplace_back(csv.field(c));
-          metadata.push_back(std::move(meta));
-        }
-      } else {
-        metadata_names = {"pointmaps"};
-        for (const auto& p : pointmaps) {
-          sources.emplace_back(p);
-          metadata.push_back({p});
-        }
-      }
-      std::vector<double> headings;
-      std::vector<std::vector<std::string>> extra;
-      rasr::io::Progress progress("rasr-heading geometric", sources.size(), "pairs");
-      for (std::size_t i = 0; i < sources.size(); ++i) {
-        const auto geo = geometric_from(sources[i], options);
-        headings.push_back(geo.heading_deg);
-        if (diagnostics) {
-          extra.push_back({fixed6(geo.ab.yaw_deg), fixed6(geo.ba.yaw_deg), fixed6(geo.ab.fit.scale),
-                           fixed6(geo.ba.fit.scale), std::to_string(geo.ab.inliers), std::to_string(geo.ba.inliers)});
-        }
-        if (!quiet) progress.update(i + 1);
-      }
-      if (!quiet) progress.finish();
-      std::vector<std::string> extra_names;
-      if (diagnostics) extra_names = {"yaw_ab_deg", "yaw_ba_deg", "scale_ab", "scale_ba", "inliers_ab", "inliers_ba"};
-      rasr::io::write_heading_predictions(geo_output, metadata_names, metadata, headings, extra_names, extra);
-      std::cout << fmt::format("{{\n  \"heading_csv\": \"{}\",\n  \"rows\": {}\n}}\n", geo_output, headings.size());
+      if (!axis.empty()) options.geometric.vertical_axis = Eigen::Vector3d(axis[0], axis[1], axis[2]);
+      if (!(options.geometric.vertical_axis.norm() > 0)) throw rasr::InvalidArgument("--vertical-axis must not be zero");
+      options.geometric.with_scale = !rigid;
+      options.progress = !quiet;
+      const auto sources = manifest.empty() ? rh::point_map_sources(pointmaps) : rh::point_map_manifest(manifest, manifest_column);
+      const std::size_t rows = rh::write_geometric_headings(sources, geo_output, options);
+      std::cout << fmt::format("{{\n  \"heading_csv\": \"{}\",\n  \"rows\": {}\n}}\n", geo_output, rows);
     }
-  } catch (const rasr::Error& e) {
-    std::cerr << "rasr-heading: error: " << e.what() << "\n";
-    return 1;
-  } catch (const std::exception& e) {
+  } catch (const std::exception& e) {  // rasr::Error included
     std::cerr << "rasr-heading: error: " << e.what() << "\n";
     return 1;
   }

@@ -1,0 +1,95 @@
+#include "rasr/heading/tables.hpp"
+
+#include <algorithm>
+
+#include "rasr/error.hpp"
+#include "rasr/io/csv.hpp"
+#include "rasr/io/heading_files.hpp"
+#include "rasr/io/heading_predictions.hpp"
+#include "rasr/io/point_map_dump.hpp"
+#include "rasr/io/progress.hpp"
+
+namespace rasr::heading {
+namespace fs = std::filesystem;
+
+RidgeTableFit fit_ridge_heading_table(const fs::path& features, const RidgeTableOptions& options) {
+  io::HeadingReadOptions read;
+  const auto& excluded = options.metadata_columns ? *options.metadata_columns : io::non_feature_columns();
+  read.excluded = std::set<std::string>(excluded.begin(), excluded.end());
+  read.target_column = options.target_column;
+  read.limit = options.limit;
+  read.progress = options.progress;
+  const io::HeadingFeatures t = io::read_heading_features(features, read);
+  if (t.rows.empty()) {
+    throw InputError(features.string() + ": no usable rows (every row has a non-finite feature or label)");
+  }
+  auto y = xt::xtensor<double, 1>::from_shape({t.targets.size()});
+  std::copy(t.targets.begin(), t.targets.end(), y.begin());
+  return {RidgeHeadingModel::fit(t.matrix(), y, t.names, options.alpha, options.target_column), t.rows.size(),
+          t.skipped};
+}
+
+PointMapSources point_map_sources(const std::vector<std::string>& sources) {
+  PointMapSources out;
+  out.metadata_names = {"pointmaps"};
+  for (const auto& p : sources) {
+    out.sources.emplace_back(p);
+    out.metadata.push_back({p});
+  }
+  return out;
+}
+
+PointMapSources point_map_manifest(const fs::path& manifest, const std::string& column) {
+  io::CsvReader csv(manifest);
+  const std::size_t source_column = csv.require_column(column);
+  PointMapSources out;
+  std::vector<std::size_t> meta_columns;
+  for (const auto& name : io::heading_metadata_columns()) {
+    if (auto c = csv.column(name)) {
+      meta_columns.push_back(*c);
+      out.metadata_names.push_back(name);
+    }
+  }
+  const fs::path base = manifest.parent_path();
+  while (csv.next()) {
+    const fs::path p(std::string(csv.field(source_column)));
+    out.sources.push_back(p.is_absolute() ? p : base / p);
+    std::vector<std::string> meta;
+    for (std::size_t c : meta_columns) meta.emplace_back(csv.field(c));
+    out.metadata.push_back(std::move(meta));
+  }
+  return out;
+}
+
+GeometricHeading geometric_heading_of_dump(const fs::path& source, const GeometricOptions& options) {
+  const io::PointMapDump d = io::read_point_map_dump(source);
+  try {
+    return geometric_heading(d.pred1_pts3d, d.pred2_pts3d_in_other_view, d.pred1_conf, d.pred2_conf, options);
+  } catch (const Error& e) {
+    throw InputError(source.string() + ": " + e.what());
+  }
+}
+
+std::size_t write_geometric_headings(const PointMapSources& sources, const fs::path& out,
+                                     const GeometricTableOptions& options) {
+  std::vector<double> headings;
+  std::vector<std::vector<std::string>> extra;
+  io::Progress progress("rasr-heading geometric", sources.sources.size(), "pairs");
+  for (std::size_t i = 0; i < sources.sources.size(); ++i) {
+    const auto geo = geometric_heading_of_dump(sources.sources[i], options.geometric);
+    headings.push_back(geo.heading_deg);
+    if (options.diagnostics) {
+      extra.push_back({io::heading_value(geo.ab.yaw_deg), io::heading_value(geo.ba.yaw_deg),
+                       io::heading_value(geo.ab.fit.scale), io::heading_value(geo.ba.fit.scale),
+                       std::to_string(geo.ab.inliers), std::to_string(geo.ba.inliers)});
+    }
+    if (options.progress) progress.update(i + 1);
+  }
+  if (options.progress) progress.finish();
+  std::vector<std::string> extra_names;
+  if (options.diagnostics) extra_names = {"yaw_ab_deg", "yaw_ba_deg", "scale_ab", "scale_ba", "inliers_ab", "inliers_ba"};
+  io::write_heading_predictions(out, sources.metadata_names, sources.metadata, headings, extra_names, extra);
+  return headings.size();
+}
+
+}  // namespace rasr::heading

@@ -1,0 +1,32 @@
+#include "rasr/io/point_map_dump.hpp"
+
+#include "rasr/error.hpp"
+
+namespace rasr::io {
+namespace fs = std::filesystem;
+
+fs::path point_map_file(const fs::path& source, const std::string& name) {
+  if (fs::is_directory(source)) return source / (name + ".npy");
+  std::string prefix = source.string();
+  if (!prefix.empty() && prefix.back() != '.') prefix += '.';
+  return fs::path(prefix + name + ".npy");
+}
+
+PointMapDump read_point_map_dump(const fs::path& source) {
+  auto read = [&](const char* name) {
+    const fs::path file = point_map_file(source, name);
+    if (!fs::exists(file)) {
+      throw InputError(source.string() + ": " + file.string() +
+                       " not found (expected a rasr-backbone --dump folder or a PREFIX of PREFIX.pred1_pts3d.npy)");
+    }
+    return read_npy_float(file);
+  };
+  PointMapDump dump;
+  dump.pred1_pts3d = read("pred1_pts3d");
+  dump.pred2_pts3d_in_other_view = read("pred2_pts3d_in_other_view");
+  dump.pred1_conf = read("pred1_conf");
+  dump.pred2_conf = read("pred2_conf");
+  return dump;
+}
+
+}  // namespace rasr::io

@@ -1,0 +1,36 @@
+#pragma once
+// The whole rasr-fit run as one call: read the labelled table, hold out a seeded share of its
+// scenes, fit, and write the configs, the report, the plots and the held-out rows as
+// rasr-calibrate inputs. Compiled in rasr::fit (src/fit/driver.cpp).
+#include <cstdint>
+#include <filesystem>
+
+#include <nlohmann/json.hpp>
+
+#include "rasr/fit/pipeline.hpp"
+#include "rasr/fit/table.hpp"
+
+namespace rasr::fit {
+
+struct FitRun {
+  std::filesystem::path calib;  // labelled calibration CSV (rasr/fit/table_io.hpp's layout)
+  std::filesystem::path out;    // output folder
+  FitOptions options;
+  double holdout_fraction = 0;  // share of scenes held out for the ablation (0: none)
+  std::uint64_t seed = 0;       // of the scene split
+  bool synthetic = false;       // label the report synthetic (automatic for rasr-synth scenes)
+  bool plots = true;            // plots/*.png
+  bool export_holdout = true;   // holdout/ (with a hold-out)
+};
+
+// Writes OUT/lastmeter_config.json, heading_transform.json, report.json, report.md, plots/ and
+// holdout/; returns the summary rasr-fit prints (paths, fit rows, timings and, with a hold-out,
+// each method's held-out relative distance error). Progress on stderr.
+nlohmann::json run_fit(const FitRun& run);
+
+// The rows of `t` in rasr-calibrate's input layout: one <head name>.csv (range_pred) per head
+// and heading_predictions.csv (heading_pred), both %.6f, plus labels.csv (range_num,
+// heading_num); pair i is named p<i>. Returns {"heads": [...], "heading": ..., "labels": ...}.
+nlohmann::json export_holdout(const std::filesystem::path& dir, const LabelledTable& t);
+
+}  // namespace rasr::fit

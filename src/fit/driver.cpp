@@ -1,0 +1,133 @@
+#include "rasr/fit/driver.hpp"
+
+#include <fmt/format.h>
+
+#include <chrono>
+#include <ctime>
+#include <functional>
+#include <iostream>
+#include <optional>
+
+#include "rasr/fit/split.hpp"
+#include "rasr/fit/table_io.hpp"
+#include "rasr/io/atomic_file.hpp"
+#include "rasr/io/format.hpp"
+
+namespace rasr::fit {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+json export_holdout(const fs::path& dir, const LabelledTable& t) {
+  auto write = [&](const std::string& name, const std::string& header,
+                   const std::function<std::string(std::size_t)>& value) {
+    io::AtomicFile f(dir / name);
+    std::string buf = "manifest_index,scene_id,pair_id," + header + "\n";
+    for (std::size_t i = 0; i < t.rows(); ++i) {
+      buf += fmt::format("{},{},p{},{}\n", i, t.scene_names[t.scene[i]], i, value(i));
+      if (buf.size() > (1u << 20)) {
+        f.write(buf);
+        buf.clear();
+      }
+    }
+    f.write(buf);
+    f.commit();
+    return (dir / name).string();
+  };
+  json files = json::object();
+  json heads = json::array();
+  for (std::size_t m = 0; m < t.heads; ++m) {
+    heads.push_back(write(t.head_names[m] + ".csv", "range_pred",
+                          [&](std::size_t i) { return io::fixed_string(t.candidate(i, m), 6); }));
+  }
+  files["heads"] = heads;
+  files["heading"] = write("heading_predictions.csv", "heading_pred",
+                           [&](std::size_t i) { return io::fixed_string(t.heading_pred[i], 6); });
+  files["labels"] = write("labels.csv", "range_num,heading_num",
+                          [&](std::size_t i) { return fmt::format("{},{}", t.range[i], t.heading[i]); });
+  return files;
+}
+
+namespace {
+
+// The distance-binned comparison of full RASR with global stacking: its plot, and its rows for
+// the report.
+json distance_bins_report(const fs::path& out, const LabelledTable& holdout, const Ablation& ablation) {
+  const auto bins = compare_by_distance(holdout, ablation.at("full_rasr").distance,
+                                        ablation.at("global_convex_stacking").distance);
+  plot_distance_bins(out / "plots" / "distance_error_by_range.png", bins, "full RASR", "global convex stacking");
+  json rows = json::array();
+  for (std::size_t j = 0; j < bins.counts.size(); ++j) {
+    rows.push_back({{"from", bins.edges[j]}, {"to", bins.edges[j + 1]}, {"rows", bins.counts[j]},
+                    {"full_rasr", bins.method_error[j]}, {"global_convex_stacking", bins.baseline_error[j]},
+                    {"relative_reduction", bins.reduction[j]}});
+  }
+  return rows;
+}
+
+}  // namespace
+
+json run_fit(const FitRun& r) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::clock_t c0 = std::clock();
+  const LabelledTable table = read_labelled_table(r.calib);
+  const double load_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double load_cpu = static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
+  const bool synthetic =
+      r.synthetic || (!table.scene_names.empty() && table.scene_names[0].rfind("synthetic_scene_", 0) == 0);
+
+  LabelledTable fit_rows, holdout_rows;
+  const bool has_holdout = r.holdout_fraction > 0;
+  if (has_holdout) {
+    const auto split = split_by_scene(table.scene, r.holdout_fraction, r.seed);
+    fit_rows = table.subset(split.first);
+    holdout_rows = table.subset(split.second);
+  } else {
+    fit_rows = table;
+  }
+  std::cerr << fmt::format("rasr-fit: fitting on {} rows{}\n", fit_rows.rows(),
+                           has_holdout ? fmt::format(", holding out {} rows", holdout_rows.rows()) : "");
+  FitResult fit = fit_calibration(fit_rows, r.options);
+  fit.timings.insert(fit.timings.begin(), {"load_csv", load_seconds, load_cpu});
+
+  json summary = json::object();
+  json run = {{"calib", r.calib.string()},
+              {"solver", solver_name(r.options.solver)},
+              {"holdout_fraction", r.holdout_fraction},
+              {"seed", r.seed},
+              {"synthetic", synthetic},
+              {"input_rows", table.rows()},
+              {"input_scenes", table.scene_names.size()}};
+  save_fitted_config(r.out, fit, run);
+  summary["config"] = (r.out / "lastmeter_config.json").string();
+  summary["heading_transform"] = (r.out / "heading_transform.json").string();
+
+  std::optional<Ablation> ablation;
+  if (has_holdout) {
+    ablation = evaluate_ablation(fit, holdout_rows);
+    if (r.plots) run["distance_bins"] = distance_bins_report(r.out, holdout_rows, *ablation);
+    if (r.export_holdout) summary["holdout"] = export_holdout(r.out / "holdout", holdout_rows);
+  }
+  if (r.plots) {
+    plot_weight_heatmap(r.out / "plots" / "mixture_weights.png", fit.config.stacker, fit.config.head_names);
+    run["plots"] = has_holdout ? json::array({"plots/distance_error_by_range.png", "plots/mixture_weights.png"})
+                               : json::array({"plots/mixture_weights.png"});
+  }
+  const Ablation* scored = ablation ? &*ablation : nullptr;
+  const json report = report_json(fit, scored, run);
+  io::write_file_atomically(r.out / "report.json", report.dump(2) + "\n");
+  io::write_file_atomically(r.out / "report.md", report_markdown(fit, scored, run));
+  summary["report_md"] = (r.out / "report.md").string();
+  summary["report_json"] = (r.out / "report.json").string();
+  if (r.plots) summary["plots"] = (r.out / "plots").string();
+  summary["fit_rows"] = fit.rows;
+  summary["timings_seconds"] = report["timings_seconds"];
+  summary["cpu_seconds"] = report["cpu_seconds"];
+  if (ablation) {
+    json methods = json::object();
+    for (const auto& m : ablation->methods) methods[m.key] = m.metrics.distance_rel_error;
+    summary["holdout_distance_rel_error"] = methods;
+  }
+  return summary;
+}
+
+}  // namespace rasr::fit

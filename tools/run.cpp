@@ -3,110 +3,21 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
-#include <algorithm>
-#include <cctype>
-#include <chrono>
 #include <csignal>
-#include <cstdint>
 #include <filesystem>
 #include <iostream>
-#include <map>
-#include <set>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "rasr/error.hpp"
 #include "rasr/io/atomic_file.hpp"
-#include "rasr/navigator.hpp"
+#include "rasr/navigator_frames.hpp"
 
 namespace fs = std::filesystem;
 
 namespace {
-
-std::string quoted(const std::string& s) {
-  std::string out = "\"";
-  for (char c : s) {
-    if (c == '"' || c == '\\') out += '\\';
-    if (static_cast<unsigned char>(c) < 0x20) {
-      out += fmt::format("\\u{:04x}", static_cast<int>(static_cast<unsigned char>(c)));
-      continue;
-    }
-    out += c;
-  }
-  return out + "\"";
-}
-
-// One frame's command as one JSON line.
-std::string command_json(const std::string& current, const rasr::Command& cmd, const rasr::NavigationTrace& t,
-                         const rasr::Navigator& nav, bool verbose) {
-  std::string j = fmt::format("{{\"current\": {}, \"heading_deg\": {:.6f}, \"distance_m\": {:.6f}", quoted(current),
-                              cmd.heading_deg, cmd.distance_m);
-  if (verbose) {
-    j += fmt::format(", \"self_pair\": {}", t.calibration.self_pair ? "true" : "false");
-    if (!t.calibration.self_pair) {
-      j += ", \"candidates\": {";
-      for (std::size_t i = 0; i < t.candidates.size(); ++i) {
-        j += fmt::format("{}{}: {:.6f}", i ? ", " : "", quoted(t.head_names[i]), t.candidates[i]);
-      }
-      j += "}";
-      j += fmt::format(", \"phi_deg\": {:.6f}", t.phi);
-      if (nav.config().heading_model.empty()) {
-        j += fmt::format(", \"geometric\": {{\"yaw_ab_deg\": {:.6f}, \"yaw_ba_deg\": {:.6f}, \"inliers_ab\": {}, "
-                         "\"inliers_ba\": {}}}",
-                         t.geometric.ab.yaw_deg, t.geometric.ba.yaw_deg, t.geometric.ab.inliers, t.geometric.ba.inliers);
-      }
-      const auto& c = t.calibration;
-      j += fmt::format(", \"bucket\": {}, \"gate\": {:.6f}, \"stacked_m\": {:.9f}, \"spread_m\": {:.9f}", c.bucket,
-                       c.gate, c.stacked, c.spread);
-      j += fmt::format(", \"regime\": {{\"bucket\": {}, \"sign\": \"{}\", \"segment\": {}}}", c.regime.bucket,
-                       c.regime.positive ? "pos" : "neg",
-                       c.regime.segment ? std::to_string(*c.regime.segment) : std::string("null"));
-      if (nav.calibration().decoder().enabled()) {
-        j += fmt::format(", \"decoder\": {{\"decoded\": {}, \"label_step\": {}}}", c.decoded ? "true" : "false",
-                         c.label_step);
-      }
-      j += fmt::format(", \"input_size\": [{}, {}]", t.input_size[0], t.input_size[1]);
-    }
-    j += ", \"timings_s\": {";
-    bool first = true;
-    for (const auto& [stage, seconds] : t.timings.stages()) {
-      j += fmt::format("{}\"{}\": {:.6f}", first ? "" : ", ", stage, seconds);
-      first = false;
-    }
-    j += fmt::format(", \"total\": {:.6f}}}", t.timings.total);
-  }
-  return j + "}\n";
-}
-
 volatile std::sig_atomic_t interrupted = 0;
 extern "C" void on_interrupt(int) { interrupted = 1; }
-
-bool is_image_file(const fs::path& p) {
-  std::string ext = p.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  for (const char* e : {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".ppm", ".pgm"})
-    if (ext == e) return true;
-  return false;
-}
-
-// Image files directly in `dir`, by name.
-std::vector<fs::path> image_files(const fs::path& dir) {
-  std::vector<fs::path> out;
-  std::error_code ec;
-  for (const auto& e : fs::directory_iterator(dir, ec)) {
-    if (e.is_regular_file(ec) && is_image_file(e.path()) && e.path().filename().string()[0] != '.')
-      out.push_back(e.path());
-  }
-  std::sort(out.begin(), out.end());
-  return out;
-}
-
-// Sleeps `ms` milliseconds, waking early on SIGINT/SIGTERM.
-void nap(int ms) {
-  for (int waited = 0; waited < ms && !interrupted; waited += 10) std::this_thread::sleep_for(std::chrono::milliseconds(10));
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -195,18 +106,13 @@ int main(int argc, char** argv) {
 
     std::string lines;
     auto run_frame = [&](const fs::path& frame) {
-      std::string line;
-      try {
-        rasr::NavigationTrace trace;
-        const rasr::Command cmd = nav.navigate(frame, &trace);
-        line = command_json(frame.string(), cmd, trace, nav, verbose);
-      } catch (const rasr::Error& e) {
-        std::cerr << "rasr-run: error: " << e.what() << "\n";
-        line = fmt::format("{{\"current\": {}, \"error\": {}}}\n", quoted(frame.string()), quoted(e.what()));
+      const rasr::FrameLine line = rasr::navigate_frame(nav, frame, verbose);
+      if (!line.ok()) {
+        std::cerr << "rasr-run: error: " << line.error << "\n";
         failed = true;
       }
-      std::cout << line << std::flush;
-      lines += line;
+      std::cout << line.json << std::flush;
+      lines += line.json;
       if (!output.empty()) rasr::io::write_file_atomically(output, lines);
     };
     for (const auto& frame : current) run_frame(frame);
@@ -214,39 +120,12 @@ int main(int argc, char** argv) {
     if (!watch.empty()) {
       std::signal(SIGINT, on_interrupt);
       std::signal(SIGTERM, on_interrupt);
-      std::set<fs::path> done;
-      std::map<fs::path, std::uintmax_t> last_size;
-      if (!existing)
-        for (const auto& f : image_files(watch)) done.insert(f);
       if (verbose) std::cerr << "rasr-run: watching " << watch << " (Ctrl-C stops)\n";
-      std::size_t frames = 0;
-      while (!interrupted) {
-        bool ran = false;
-        for (const auto& f : image_files(watch)) {
-          if (interrupted) break;
-          if (done.count(f)) continue;
-          std::error_code ec;
-          const std::uintmax_t size = fs::file_size(f, ec);
-          if (ec) continue;
-          const auto seen = last_size.find(f);
-          if (size == 0 || seen == last_size.end() || seen->second != size) {
-            last_size[f] = size;  // still being written, or new: run it once it holds still
-            continue;
-          }
-          done.insert(f);
-          last_size.erase(f);
-          run_frame(f);
-          ++frames;
-          ran = true;
-        }
-        if (!ran) nap(poll_ms);
-      }
+      const std::size_t frames =
+          rasr::watch_folder(watch, {existing, poll_ms}, run_frame, [] { return interrupted != 0; });
       if (verbose) std::cerr << fmt::format("rasr-run: stopped after {} watched frames\n", frames);
     }
-  } catch (const rasr::Error& e) {
-    std::cerr << "rasr-run: error: " << e.what() << "\n";
-    return 1;
-  } catch (const std::exception& e) {
+  } catch (const std::exception& e) {  // rasr::Error included
     std::cerr << "rasr-run: error: " << e.what() << "\n";
     return 1;
   }

@@ -1,0 +1,136 @@
+// rasr/navigator_frames.hpp without a model: the JSON line of a trace (parsed back by
+// nlohmann::json and compared with the trace's fields), and the folder watch of rasr-run.
+#include <catch2/catch.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "rasr/navigator_frames.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+rasr::NavigationTrace sample_trace() {
+  rasr::NavigationTrace t;
+  t.candidates = {12.25, -3.5, 7.0, 0.125};
+  t.head_names = {"distance_head_a", "b\"quoted\"", "c", "d"};
+  t.phi = 123.4567891;
+  t.geometric.ab.yaw_deg = -75.25;
+  t.geometric.ba.yaw_deg = 74.75;
+  t.geometric.ab.inliers = 150;
+  t.geometric.ba.inliers = 149;
+  t.calibration.bucket = 3;
+  t.calibration.gate = 12.25;
+  t.calibration.stacked = 9.123456789;
+  t.calibration.spread = 5.5;
+  t.calibration.regime.bucket = 3;
+  t.calibration.regime.positive = false;
+  t.calibration.regime.segment = 2;
+  t.calibration.decoded = true;
+  t.calibration.label_step = -18;
+  t.input_size = {96, 128};
+  t.timings.backbone = 1.5;
+  t.timings.descriptor = 0.025;
+  t.timings.total = 1.6;
+  return t;
+}
+
+void touch(const fs::path& p, const std::string& bytes) { std::ofstream(p, std::ios::binary) << bytes; }
+
+}  // namespace
+
+TEST_CASE("command_json: one JSON object per line with the command, and the trace when verbose") {
+  const rasr::Command cmd{-40.0, 17.5};
+  const rasr::NavigationTrace t = sample_trace();
+  const std::string file = "frames/a \"b\"\\c\t.jpg";  // quotes, a backslash and a control character
+
+  const std::string plain = rasr::command_json(file, cmd, t, {});
+  REQUIRE(plain.back() == '\n');
+  CHECK(plain.find('\n') == plain.size() - 1);
+  const auto j = nlohmann::json::parse(plain);
+  CHECK(j.size() == 3);
+  CHECK(j["current"] == file);
+  CHECK(j["heading_deg"].get<double>() == cmd.heading_deg);
+  CHECK(j["distance_m"].get<double>() == cmd.distance_m);
+
+  rasr::CommandJsonOptions o;
+  o.verbose = true;
+  o.decoder = true;
+  const auto v = nlohmann::json::parse(rasr::command_json(file, cmd, t, o));
+  CHECK(v["self_pair"] == false);
+  for (std::size_t i = 0; i < t.candidates.size(); ++i) CHECK(v["candidates"][t.head_names[i]] == t.candidates[i]);
+  CHECK(v["phi_deg"].get<double>() == Approx(t.phi).margin(5e-7));
+  CHECK(v["geometric"]["yaw_ab_deg"] == t.geometric.ab.yaw_deg);
+  CHECK(v["geometric"]["inliers_ba"] == t.geometric.ba.inliers);
+  CHECK(v["bucket"] == t.calibration.bucket);
+  CHECK(v["stacked_m"].get<double>() == Approx(t.calibration.stacked).margin(5e-10));
+  CHECK(v["regime"] == nlohmann::json({{"bucket", 3}, {"sign", "neg"}, {"segment", 2}}));
+  CHECK(v["decoder"] == nlohmann::json({{"decoded", true}, {"label_step", -18}}));
+  CHECK(v["input_size"] == nlohmann::json({96, 128}));
+  for (const auto& [stage, seconds] : t.timings.stages()) CHECK(v["timings_s"][stage].get<double>() == Approx(seconds).margin(5e-7));
+  CHECK(v["timings_s"]["total"].get<double>() == Approx(1.6));
+
+  // A ridge heading has no geometric block; without the decoder there is no decoder block; a
+  // self-pair shows only its flag and the timings.
+  o.geometric = false;
+  o.decoder = false;
+  const auto ridge = nlohmann::json::parse(rasr::command_json(file, cmd, t, o));
+  CHECK_FALSE(ridge.contains("geometric"));
+  CHECK_FALSE(ridge.contains("decoder"));
+  rasr::NavigationTrace self = t;
+  self.calibration.self_pair = true;
+  const auto s = nlohmann::json::parse(rasr::command_json(file, {0, 0}, self, o));
+  CHECK(s["self_pair"] == true);
+  CHECK_FALSE(s.contains("candidates"));
+  CHECK(s.contains("timings_s"));
+
+  const auto e = nlohmann::json::parse(rasr::frame_error_json(file, "bad\nimage"));
+  CHECK(e == nlohmann::json({{"current", file}, {"error", "bad\nimage"}}));
+}
+
+TEST_CASE("image_files: image extensions in any case, no dot-files, no folders, by name") {
+  const fs::path dir = fs::temp_directory_path() / "rasr_test_navigator_frames_list";
+  fs::remove_all(dir);
+  fs::create_directories(dir / "sub.png");
+  for (const char* f : {"b.JPG", "a.png", ".hidden.png", "notes.txt", "c.tiff", "d.webp", "e.jpeg.bak"}) touch(dir / f, "x");
+  CHECK(rasr::image_files(dir) == std::vector<fs::path>{dir / "a.png", dir / "b.JPG", dir / "c.tiff", dir / "d.webp"});
+  CHECK(rasr::is_image_file("x.PgM"));
+  CHECK_FALSE(rasr::is_image_file("png"));
+  CHECK(rasr::image_files(dir / "missing").empty());
+}
+
+TEST_CASE("watch_folder runs each new file once, when its size holds still, until asked to stop") {
+  const fs::path dir = fs::temp_directory_path() / "rasr_test_navigator_frames_watch";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  touch(dir / "old.png", "old");
+  std::vector<fs::path> ran;
+  int asks = 0;
+  // The script runs in should_stop, which the watch asks between files and while idle.
+  auto script = [&] {
+    ++asks;
+    if (asks == 3) {
+      touch(dir / "b.png", "bb");
+      touch(dir / "a.png", "");  // empty: not ready
+    }
+    if (asks == 400) touch(dir / "a.png", "now written");
+    return ran.size() == 2 || asks > 5000;
+  };
+  const std::size_t frames =
+      rasr::watch_folder(dir, {false, 1}, [&](const fs::path& f) { ran.push_back(f); }, script);
+  CHECK(frames == 2);
+  CHECK(ran == std::vector<fs::path>{dir / "b.png", dir / "a.png"});  // old.png was there before
+
+  // existing = true: what is there runs first, in name order.
+  ran.clear();
+  asks = 1000;
+  const std::size_t again = rasr::watch_folder(dir, {true, 1}, [&](const fs::path& f) { ran.push_back(f); },
+                                               [&] { return ran.size() == 3 || ++asks > 5000; });
+  CHECK(again == 3);
+  CHECK(ran == std::vector<fs::path>{dir / "a.png", dir / "b.png", dir / "old.png"});
+}

@@ -72,6 +72,15 @@ __attribute__((target("avx2,fma"))) inline void store_tile_row(float* y, __m256 
   }
 }
 
+// One row of a tile, one k: (lo | hi) += *x * (w0 | w1). Always inlined, so that the
+// accumulators passed by reference stay in registers.
+__attribute__((target("avx2,fma"), always_inline)) inline void fma_tile_row(const float* x, __m256 w0, __m256 w1,
+                                                                            __m256& lo, __m256& hi) {
+  const __m256 xb = _mm256_broadcast_ss(x);
+  lo = _mm256_fmadd_ps(xb, w0, lo);
+  hi = _mm256_fmadd_ps(xb, w1, hi);
+}
+
 // y[r, 0..cols) = bias + sum_k x[r, k] * panel[k, 0..16) for R rows (R < 6: the block's tail).
 template <int R>
 __attribute__((target("avx2,fma"))) inline void fma_tile(const float* x, Index ldx, const float* panel,
@@ -107,24 +116,12 @@ __attribute__((target("avx2,fma"))) inline void fma_tile<6>(const float* x, Inde
               *x5 = x + 5 * ldx;
   for (Index k = 0; k < in; ++k) {
     const __m256 w0 = _mm256_loadu_ps(panel + kPanel * k), w1 = _mm256_loadu_ps(panel + kPanel * k + 8);
-    __m256 xb = _mm256_broadcast_ss(x0 + k);
-    a00 = _mm256_fmadd_ps(xb, w0, a00);
-    a01 = _mm256_fmadd_ps(xb, w1, a01);
-    xb = _mm256_broadcast_ss(x1 + k);
-    a10 = _mm256_fmadd_ps(xb, w0, a10);
-    a11 = _mm256_fmadd_ps(xb, w1, a11);
-    xb = _mm256_broadcast_ss(x2 + k);
-    a20 = _mm256_fmadd_ps(xb, w0, a20);
-    a21 = _mm256_fmadd_ps(xb, w1, a21);
-    xb = _mm256_broadcast_ss(x3 + k);
-    a30 = _mm256_fmadd_ps(xb, w0, a30);
-    a31 = _mm256_fmadd_ps(xb, w1, a31);
-    xb = _mm256_broadcast_ss(x4 + k);
-    a40 = _mm256_fmadd_ps(xb, w0, a40);
-    a41 = _mm256_fmadd_ps(xb, w1, a41);
-    xb = _mm256_broadcast_ss(x5 + k);
-    a50 = _mm256_fmadd_ps(xb, w0, a50);
-    a51 = _mm256_fmadd_ps(xb, w1, a51);
+    fma_tile_row(x0 + k, w0, w1, a00, a01);
+    fma_tile_row(x1 + k, w0, w1, a10, a11);
+    fma_tile_row(x2 + k, w0, w1, a20, a21);
+    fma_tile_row(x3 + k, w0, w1, a30, a31);
+    fma_tile_row(x4 + k, w0, w1, a40, a41);
+    fma_tile_row(x5 + k, w0, w1, a50, a51);
   }
   store_tile_row(y, a00, a01, cols);
   store_tile_row(y + ldy, a10, a11, cols);

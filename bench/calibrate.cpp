@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "rasr/calibration.hpp"
-#include "rasr/io/atomic_file.hpp"
+#include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/calibrate_files.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/io/paths.hpp"
@@ -40,7 +40,7 @@ void write_inputs(const fs::path& dir, const std::vector<double>& c, std::size_t
   const char* names[] = {"distance_head_a.csv", "distance_head_b.csv", "distance_head_c.csv", "distance_head_d.csv",
                          "heading_predictions.csv"};
   for (int f = 0; f < 5; ++f) {
-    rasr::io::AtomicFile out(dir / names[f]);
+    rasr::formats::AtomicFile out(dir / names[f]);
     fmt::memory_buffer buf;
     fmt::format_to(std::back_inserter(buf), "manifest_index,scene_id,pair_id,image_a,image_b,{}\r\n",
                    f < 4 ? "range_pred" : "heading_pred");

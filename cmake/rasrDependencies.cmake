@@ -8,7 +8,7 @@ find_package(Threads REQUIRED)
 find_package(PkgConfig REQUIRED)
 # libzip's own CMake file needs the zip command-line tools; pkg-config does not.
 pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
-# zlib writes result.zip exactly as Python's zipfile does (src/io/zip_writer.cpp).
+# zlib writes result.zip exactly as Python's zipfile does (src/formats/zip_writer.cpp).
 find_package(ZLIB REQUIRED)
 find_package(NLopt REQUIRED)
 if(RASR_BUILD_TOOLS OR RASR_BUILD_BENCH)

@@ -53,6 +53,7 @@ run(${CMAKE_COMMAND} -S ${SOURCE_DIR}/tests/package_consumer -B ${consumer_build
 run(${CMAKE_COMMAND} --build ${consumer_build} --parallel 2)
 run(${consumer_build}/consumer)
 expect("${last_output}" "io: -180\\.000000 92\\.500000 from ${prefix}/share/rasr/models" "consumer (io, models)")
+expect("${last_output}" "formats: [1-9][0-9]* arrays in distance_head_c\\.pt" "consumer (formats)")
 expect("${last_output}" "image: 2x1" "consumer (image)")
 expect("${last_output}" "heading: 1 features" "consumer (heading)")
 expect("${last_output}" "backbone: [1-9][0-9]* GFLOP" "consumer (backbone)")

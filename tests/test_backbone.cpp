@@ -13,8 +13,8 @@
 #include "../src/backbone/checkpoint_source.hpp"  // white-box: the checkpoint argument parser
 #include "rasr/backbone.hpp"
 #include "rasr/error.hpp"
-#include "rasr/io/npy.hpp"
-#include "rasr/io/safetensors.hpp"
+#include "rasr/formats/npy.hpp"
+#include "rasr/formats/safetensors.hpp"
 
 namespace fs = std::filesystem;
 using rasr::Array;
@@ -61,7 +61,7 @@ double max_abs_error(const Array<float>& got, const Array<float>& expected, std:
 void require_matches_reference(const PairOutputs& out) {
   for (const auto& [name, array] : out.named()) {
     INFO(name);
-    const Array<float> expected = rasr::io::read_npy_float(kData / (name + ".npy"));
+    const Array<float> expected = rasr::formats::read_npy_float(kData / (name + ".npy"));
     std::size_t compared = 0;
     const double err = max_abs_error(*array, expected, &compared);
     CHECK(compared > expected.data.size() / 2);
@@ -76,14 +76,14 @@ void require_matches_reference(const PairOutputs& out) {
 template <class Edit>
 fs::path edited_checkpoint(const std::string& name, Edit edit) {
   const fs::path dir = temp_dir(name);
-  const rasr::io::SafetensorsFile source(kData / "model.safetensors");
-  std::vector<rasr::io::SafetensorsEntry> tensors;
+  const rasr::formats::SafetensorsFile source(kData / "model.safetensors");
+  std::vector<rasr::formats::SafetensorsEntry> tensors;
   for (const std::string& tensor : source.names()) {
     const auto& t = source.tensor(tensor);
-    rasr::io::SafetensorsEntry e{tensor, t.dtype, t.shape, std::vector<std::byte>(t.data, t.data + t.nbytes)};
+    rasr::formats::SafetensorsEntry e{tensor, t.dtype, t.shape, std::vector<std::byte>(t.data, t.data + t.nbytes)};
     if (edit(e)) tensors.push_back(std::move(e));
   }
-  rasr::io::write_safetensors(dir / "model.safetensors", tensors);
+  rasr::formats::write_safetensors(dir / "model.safetensors", tensors);
   fs::copy_file(kData / "config.json", dir / "config.json");
   return dir;
 }
@@ -133,8 +133,8 @@ TEST_CASE("backbone: both checkpoint layouts load, every size read from the chec
 
 TEST_CASE("backbone: the symmetric forward reproduces the reference outputs") {
   rasr::backbone::set_threads(2);
-  const Array<float> a = rasr::io::read_npy_float(kData / "image_a.input.npy");
-  const Array<float> b = rasr::io::read_npy_float(kData / "image_b.input.npy");
+  const Array<float> a = rasr::formats::read_npy_float(kData / "image_a.input.npy");
+  const Array<float> b = rasr::formats::read_npy_float(kData / "image_b.input.npy");
   for (const fs::path& path : {kData / "model.pth", kData / "model.safetensors"}) {
     INFO(path.string());
     const Mast3r model = Mast3r::load(path);
@@ -159,8 +159,8 @@ Array<float> batch(const Array<float>& x, int k) {
 TEST_CASE("backbone: swapping the images swaps the two directions, bit for bit") {
   rasr::backbone::set_threads(2);
   const Mast3r model = Mast3r::load(kData);
-  const Array<float> a = rasr::io::read_npy_float(kData / "image_a.input.npy");
-  const Array<float> b = rasr::io::read_npy_float(kData / "image_b.input.npy");
+  const Array<float> a = rasr::formats::read_npy_float(kData / "image_a.input.npy");
+  const Array<float> b = rasr::formats::read_npy_float(kData / "image_b.input.npy");
   const PairOutputs ab = model.forward_pair(a, b), ba = model.forward_pair(b, a);
   const auto named_ab = ab.named(), named_ba = ba.named();
   for (std::size_t k = 0; k < named_ab.size(); ++k) {
@@ -176,8 +176,8 @@ TEST_CASE("backbone: swapping the images swaps the two directions, bit for bit")
 TEST_CASE("backbone: the pair forward is its batch-1 pieces, bit for bit, however they are reused") {
   rasr::backbone::set_threads(2);
   const Mast3r model = Mast3r::load(kData);
-  const Array<float> a = rasr::io::read_npy_float(kData / "image_a.input.npy");
-  const Array<float> b = rasr::io::read_npy_float(kData / "image_b.input.npy");
+  const Array<float> a = rasr::formats::read_npy_float(kData / "image_a.input.npy");
+  const Array<float> b = rasr::formats::read_npy_float(kData / "image_b.input.npy");
   // Encode in another order and decode an unrelated direction in between, as a cache would.
   const rasr::backbone::EncodedImage eb = model.encode(b);
   const rasr::backbone::DirectionOutputs bb = model.decode(eb, eb);
@@ -287,7 +287,7 @@ TEST_CASE("backbone: configuration errors name the file and key") {
 
 TEST_CASE("backbone: unusable images are rejected with their shapes") {
   const Mast3r model = Mast3r::load(kData);
-  const Array<float> a = rasr::io::read_npy_float(kData / "image_a.input.npy");
+  const Array<float> a = rasr::formats::read_npy_float(kData / "image_a.input.npy");
   CHECK_THROWS_WITH(model.forward_pair(a, Array<float>({1, 3, 90, 128})), Catch::Contains("multiples"));
   CHECK_THROWS_WITH(model.forward_pair(a, Array<float>({1, 3, 128, 96})), Catch::Contains("differ"));
   CHECK_THROWS_WITH(model.forward_pair(Array<float>({1, 1, 96, 128}), a), Catch::Contains("(1, 1, 96, 128)"));
@@ -301,19 +301,19 @@ TEST_CASE("rasr-backbone: dumps every output, the inputs and the descriptor") {
                           " --image-b " + (kData / "image_b.input.npy").string() + " --dump " + out.string();
   REQUIRE(std::system(cmd.c_str()) == 0);
   PairOutputs dumped;
-  dumped.pred1_pts3d = rasr::io::read_npy_float(out / "pred1_pts3d.npy");
-  dumped.pred1_conf = rasr::io::read_npy_float(out / "pred1_conf.npy");
-  dumped.pred1_desc = rasr::io::read_npy_float(out / "pred1_desc.npy");
-  dumped.pred1_desc_conf = rasr::io::read_npy_float(out / "pred1_desc_conf.npy");
-  dumped.pred2_pts3d_in_other_view = rasr::io::read_npy_float(out / "pred2_pts3d_in_other_view.npy");
-  dumped.pred2_conf = rasr::io::read_npy_float(out / "pred2_conf.npy");
-  dumped.pred2_desc = rasr::io::read_npy_float(out / "pred2_desc.npy");
-  dumped.pred2_desc_conf = rasr::io::read_npy_float(out / "pred2_desc_conf.npy");
+  dumped.pred1_pts3d = rasr::formats::read_npy_float(out / "pred1_pts3d.npy");
+  dumped.pred1_conf = rasr::formats::read_npy_float(out / "pred1_conf.npy");
+  dumped.pred1_desc = rasr::formats::read_npy_float(out / "pred1_desc.npy");
+  dumped.pred1_desc_conf = rasr::formats::read_npy_float(out / "pred1_desc_conf.npy");
+  dumped.pred2_pts3d_in_other_view = rasr::formats::read_npy_float(out / "pred2_pts3d_in_other_view.npy");
+  dumped.pred2_conf = rasr::formats::read_npy_float(out / "pred2_conf.npy");
+  dumped.pred2_desc = rasr::formats::read_npy_float(out / "pred2_desc.npy");
+  dumped.pred2_desc_conf = rasr::formats::read_npy_float(out / "pred2_desc_conf.npy");
   require_matches_reference(dumped);
-  CHECK(rasr::io::read_npy_float(out / "input_a.npy").data ==
-        rasr::io::read_npy_float(kData / "image_a.input.npy").data);
-  CHECK(rasr::io::read_npy_float(out / "input_b.npy").data ==
-        rasr::io::read_npy_float(kData / "image_b.input.npy").data);
+  CHECK(rasr::formats::read_npy_float(out / "input_a.npy").data ==
+        rasr::formats::read_npy_float(kData / "image_a.input.npy").data);
+  CHECK(rasr::formats::read_npy_float(out / "input_b.npy").data ==
+        rasr::formats::read_npy_float(kData / "image_b.input.npy").data);
 
   // descriptor.csv: the reference's 422 names in order, values within the fixture tolerance.
   std::ifstream got(out / "descriptor.csv"), want(kData / "descriptor.expected.csv");
@@ -352,15 +352,15 @@ TEST_CASE("rasr-backbone: preprocesses image files as the reference does") {
   REQUIRE(std::system(cmd.c_str()) == 0);
   for (const char* view : {"a", "b"}) {
     INFO(view);
-    const Array<float> got = rasr::io::read_npy_float(out / (std::string("input_") + view + ".npy"));
-    const Array<float> want = rasr::io::read_npy_float(kData / (std::string("image_") + view + ".input.npy"));
+    const Array<float> got = rasr::formats::read_npy_float(out / (std::string("input_") + view + ".npy"));
+    const Array<float> want = rasr::formats::read_npy_float(kData / (std::string("image_") + view + ".input.npy"));
     REQUIRE(got.shape == want.shape);
     double worst = 0;
     for (std::size_t i = 0; i < want.data.size(); ++i)
       worst = std::max(worst, std::abs(double(got.data[i]) - want.data[i]));
     CHECK(worst <= 1.0 / 127.5 + 1e-6);  // within one 8-bit level
   }
-  CHECK(rasr::io::read_npy_float(out / "pred2_desc.npy").shape == std::vector<std::int64_t>{2, 96, 128, 24});
+  CHECK(rasr::formats::read_npy_float(out / "pred2_desc.npy").shape == std::vector<std::int64_t>{2, 96, 128, 24});
 }
 
 TEST_CASE("backbone: the .pth model string parser reads the released checkpoints' arguments") {
@@ -447,11 +447,11 @@ TEST_CASE("backbone: bf16 runs where the CPU has it, close to the fp32 reference
   const Mast3r model = Mast3r::load(kData / "model.pth", Precision::bf16);
   CHECK(model.config().precision == Precision::bf16);
   CHECK_THAT(model.config().summary(), Catch::Contains("precision bf16"));
-  const PairOutputs out = model.forward_pair(rasr::io::read_npy_float(kData / "image_a.input.npy"),
-                                             rasr::io::read_npy_float(kData / "image_b.input.npy"));
+  const PairOutputs out = model.forward_pair(rasr::formats::read_npy_float(kData / "image_a.input.npy"),
+                                             rasr::formats::read_npy_float(kData / "image_b.input.npy"));
   for (const auto& [name, array] : out.named()) {
     INFO(name);
-    const Array<float> expected = rasr::io::read_npy_float(kData / (name + ".npy"));
+    const Array<float> expected = rasr::formats::read_npy_float(kData / (name + ".npy"));
     REQUIRE(array->shape == expected.shape);
     // Per-pixel relative error of the value (vector for points and descriptors).
     const std::size_t channels = expected.shape.size() == 4 ? static_cast<std::size_t>(expected.shape[3]) : 1;

@@ -24,13 +24,13 @@
 
 #include "rasr/error.hpp"
 #include "rasr/io/calibrate_files.hpp"
-#include "rasr/io/checkpoint.hpp"
+#include "rasr/formats/checkpoint.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/dataset.hpp"
-#include "rasr/io/literal.hpp"
-#include "rasr/io/npy.hpp"
-#include "rasr/io/safetensors.hpp"
+#include "rasr/formats/literal.hpp"
+#include "rasr/formats/npy.hpp"
+#include "rasr/formats/safetensors.hpp"
 #include "rasr/preprocess.hpp"
 
 namespace fs = std::filesystem;
@@ -93,9 +93,9 @@ std::string from_hex(const std::string& hex) {
 // A protocol-2 pickle around `body`.
 std::string pickle(const std::string& body) { return "\x80\x02"s + body + "."; }
 
-rasr::io::Value run_pickle(const std::string& body) {
+rasr::formats::Value run_pickle(const std::string& body) {
   auto storage = std::make_shared<std::vector<unsigned char>>(64);
-  return rasr::io::parse_torch_pickle(
+  return rasr::formats::parse_torch_pickle(
       pickle(body), [&](const std::string&) { return std::shared_ptr<const std::vector<unsigned char>>(storage); },
       "hostile.pkl");
 }
@@ -162,20 +162,20 @@ std::vector<Case> cases() {
 
   // --- truncated, empty or zero-length files of every format
   t.push_back({"truncated, empty or zero-length", "empty .pt", Type::format,
-               [=] { rasr::io::load_torch_checkpoint(file("empty.pt", "")); }, {path("empty.pt"), "bad magic"}});
+               [=] { rasr::formats::load_torch_checkpoint(file("empty.pt", "")); }, {path("empty.pt"), "bad magic"}});
   t.push_back({"truncated, empty or zero-length", "truncated .pt", Type::format,
-               [=] { rasr::io::load_torch_checkpoint(file("cut.pt", tiny_pt.substr(0, tiny_pt.size() / 2))); },
+               [=] { rasr::formats::load_torch_checkpoint(file("cut.pt", tiny_pt.substr(0, tiny_pt.size() / 2))); },
                {path("cut.pt"), "zip"}});
   t.push_back({"truncated, empty or zero-length", "empty safetensors", Type::format,
-               [=] { rasr::io::SafetensorsFile(file("empty.safetensors", "")); },
+               [=] { rasr::formats::SafetensorsFile(file("empty.safetensors", "")); },
                {path("empty.safetensors"), "shorter than its 8-byte header length"}});
   t.push_back({"truncated, empty or zero-length", "truncated safetensors header", Type::format,
-               [=] { rasr::io::SafetensorsFile(file("cut.safetensors", safetensors({{"a", 1}}, "").substr(0, 12))); },
+               [=] { rasr::formats::SafetensorsFile(file("cut.safetensors", safetensors({{"a", 1}}, "").substr(0, 12))); },
                {path("cut.safetensors"), "header length 7 exceeds the file size"}});
   t.push_back({"truncated, empty or zero-length", "empty .npy", Type::format,
-               [=] { rasr::io::read_npy(file("empty.npy", "")); }, {path("empty.npy"), "bad magic"}});
+               [=] { rasr::formats::read_npy(file("empty.npy", "")); }, {path("empty.npy"), "bad magic"}});
   t.push_back({"truncated, empty or zero-length", "truncated .npy data", Type::format,
-               [=] { rasr::io::read_npy(file("cut.npy", npy("{'descr': '<f4', 'fortran_order': False, 'shape': (4,), }", "abcd"))); },
+               [=] { rasr::formats::read_npy(file("cut.npy", npy("{'descr': '<f4', 'fortran_order': False, 'shape': (4,), }", "abcd"))); },
                {path("cut.npy"), "needs 16 bytes, file has 4"}});
   t.push_back({"truncated, empty or zero-length", "empty CSV", Type::input,
                [=] { rasr::io::CsvReader(file("empty.csv", "")); }, {path("empty.csv"), "empty file"}});
@@ -186,17 +186,17 @@ std::vector<Case> cases() {
                [=] { rasr::io::read_pair_json(file("s/0001.json", "{\"image_a\": \"a.png\", \"ima")); },
                {path("s/0001.json"), "not valid JSON"}});
   t.push_back({"truncated, empty or zero-length", "truncated model string", Type::config,
-               [] { rasr::io::parse_python_call("AsymmetricMASt3R(enc_depth=(1, 2", "ckpt.pth: args/model"); },
+               [] { rasr::formats::parse_python_call("AsymmetricMASt3R(enc_depth=(1, 2", "ckpt.pth: args/model"); },
                {"ckpt.pth: args/model", "offset 32"}});
   t.push_back({"truncated, empty or zero-length", "zero-byte image", Type::input,
                [=] { rasr::image::load_image(file("zero.png", "")); }, {path("zero.png"), "cannot decode"}});
 
   // --- a wrong magic
   t.push_back({"wrong magic", ".pt that is not a zip", Type::format,
-               [=] { rasr::io::load_torch_checkpoint(file("magic.pt", "PX" + tiny_pt.substr(2))); },
+               [=] { rasr::formats::load_torch_checkpoint(file("magic.pt", "PX" + tiny_pt.substr(2))); },
                {path("magic.pt"), "bad magic"}});
   t.push_back({"wrong magic", ".npy", Type::format,
-               [=] { rasr::io::read_npy(file("magic.npy", "\x93NUMPX\x01\x00\x10\x00{}")); }, {path("magic.npy"), "bad magic"}});
+               [=] { rasr::formats::read_npy(file("magic.npy", "\x93NUMPX\x01\x00\x10\x00{}")); }, {path("magic.npy"), "bad magic"}});
 
   // --- a CRC error
   t.push_back({"CRC error", "a flipped byte in a stored .pt record", Type::format,
@@ -206,7 +206,7 @@ std::vector<Case> cases() {
                  const auto at = bad.find(std::string(reinterpret_cast<const char*>(&six), 4));
                  REQUIRE(at != std::string::npos);
                  bad[at] ^= 0x40;
-                 rasr::io::load_torch_checkpoint(file("crc.pt", bad));
+                 rasr::formats::load_torch_checkpoint(file("crc.pt", bad));
                },
                {path("crc.pt"), "tiny/data/0", "CRC"}});
 
@@ -241,13 +241,13 @@ std::vector<Case> cases() {
 
   // --- wrong dtypes and byte orders
   t.push_back({"wrong dtype or byte order", ".npy complex dtype", Type::format,
-               [=] { rasr::io::read_npy(file("c16.npy", npy("{'descr': '<c16', 'fortran_order': False, 'shape': (1,), }", std::string(16, '\0')))); },
+               [=] { rasr::formats::read_npy(file("c16.npy", npy("{'descr': '<c16', 'fortran_order': False, 'shape': (1,), }", std::string(16, '\0')))); },
                {path("c16.npy"), "unsupported .npy element type '<c16'"}});
   t.push_back({"wrong dtype or byte order", ".npy of int64 where floats are needed", Type::format,
-               [=] { rasr::io::read_npy_float(file("i8.npy", npy("{'descr': '<i8', 'fortran_order': False, 'shape': (1,), }", std::string(8, '\0')))); },
+               [=] { rasr::formats::read_npy_float(file("i8.npy", npy("{'descr': '<i8', 'fortran_order': False, 'shape': (1,), }", std::string(8, '\0')))); },
                {path("i8.npy"), "holds int64, expected float32 or float64"}});
   t.push_back({"wrong dtype or byte order", "safetensors dtype", Type::format,
-               [=] { rasr::io::SafetensorsFile(file("c64.safetensors", safetensors({{"w", {{"dtype", "C64"}, {"shape", {1}}, {"data_offsets", {0, 8}}}}}, std::string(8, '\0')))); },
+               [=] { rasr::formats::SafetensorsFile(file("c64.safetensors", safetensors({{"w", {{"dtype", "C64"}, {"shape", {1}}, {"data_offsets", {0, 8}}}}}, std::string(8, '\0')))); },
                {path("c64.safetensors"), "tensor 'w'", "unsupported dtype"}});
   t.push_back({"wrong dtype or byte order", "big-endian numpy array in a checkpoint", Type::format,
                [] {
@@ -259,30 +259,30 @@ std::vector<Case> cases() {
   // --- overlapping safetensors offsets and negative dims
   t.push_back({"overlapping offsets or negative dims", "safetensors overlap", Type::format,
                [=] {
-                 rasr::io::SafetensorsFile(file("overlap.safetensors",
+                 rasr::formats::SafetensorsFile(file("overlap.safetensors",
                      safetensors({{"a", {{"dtype", "F32"}, {"shape", {2}}, {"data_offsets", {0, 8}}}},
                                   {"b", {{"dtype", "F32"}, {"shape", {2}}, {"data_offsets", {4, 12}}}}}, std::string(12, '\0'))));
                },
                {path("overlap.safetensors"), "tensor 'b'", "overlap tensor 'a'"}});
   t.push_back({"overlapping offsets or negative dims", "safetensors negative dim", Type::format,
-               [=] { rasr::io::SafetensorsFile(file("neg.safetensors", safetensors({{"a", {{"dtype", "F32"}, {"shape", {-1}}, {"data_offsets", {0, 4}}}}}, std::string(4, '\0')))); },
+               [=] { rasr::formats::SafetensorsFile(file("neg.safetensors", safetensors({{"a", {{"dtype", "F32"}, {"shape", {-1}}, {"data_offsets", {0, 4}}}}}, std::string(4, '\0')))); },
                {path("neg.safetensors"), "tensor 'a'", "bad shape [-1]"}});
   t.push_back({"overlapping offsets or negative dims", ".npy negative dim", Type::format,
-               [=] { rasr::io::read_npy(file("neg.npy", npy("{'descr': '<f4', 'fortran_order': False, 'shape': (-1,), }", ""))); },
+               [=] { rasr::formats::read_npy(file("neg.npy", npy("{'descr': '<f4', 'fortran_order': False, 'shape': (-1,), }", ""))); },
                {path("neg.npy"), "bad shape entry"}});
 
   // --- a shape whose product overflows
   t.push_back({"shape product overflows", ".npy", Type::format,
-               [=] { rasr::io::read_npy(file("ovf.npy", npy("{'descr': '<f4', 'fortran_order': False, 'shape': (4294967296, 4294967296), }", ""))); },
+               [=] { rasr::formats::read_npy(file("ovf.npy", npy("{'descr': '<f4', 'fortran_order': False, 'shape': (4294967296, 4294967296), }", ""))); },
                {path("ovf.npy"), "more elements than fit in 64 bits"}});
   t.push_back({"shape product overflows", ".npy dimension beyond 64 bits", Type::format,
-               [=] { rasr::io::read_npy(file("huge.npy", npy("{'descr': '<f4', 'fortran_order': False, 'shape': (99999999999999999999,), }", ""))); },
+               [=] { rasr::formats::read_npy(file("huge.npy", npy("{'descr': '<f4', 'fortran_order': False, 'shape': (99999999999999999999,), }", ""))); },
                {path("huge.npy"), "dimension 99999999999999999999 does not fit in 64 bits"}});
   t.push_back({"shape product overflows", "safetensors", Type::format,
-               [=] { rasr::io::SafetensorsFile(file("ovf.safetensors", safetensors({{"a", {{"dtype", "F32"}, {"shape", {1ull << 62, 4}}, {"data_offsets", {0, 0}}}}}, ""))); },
+               [=] { rasr::formats::SafetensorsFile(file("ovf.safetensors", safetensors({{"a", {{"dtype", "F32"}, {"shape", {1ull << 62, 4}}, {"data_offsets", {0, 0}}}}}, ""))); },
                {path("ovf.safetensors"), "tensor 'a'", "more than fit in 64 bits"}});
   t.push_back({"shape product overflows", "safetensors extent above 2^63", Type::format,
-               [=] { rasr::io::SafetensorsFile(file("u64.safetensors", safetensors({{"a", {{"dtype", "F32"}, {"shape", {std::uint64_t{1} << 63}}, {"data_offsets", {0, 0}}}}}, ""))); },
+               [=] { rasr::formats::SafetensorsFile(file("u64.safetensors", safetensors({{"a", {{"dtype", "F32"}, {"shape", {std::uint64_t{1} << 63}}, {"data_offsets", {0, 0}}}}}, ""))); },
                {path("u64.safetensors"), "tensor 'a'", "bad shape"}});
 
   // --- NaN / inf in numeric inputs
@@ -322,7 +322,7 @@ std::vector<Case> cases() {
                },
                {"lastmeter_config.json", "/stacker_candidate/weights", "missing key"}});
   t.push_back({"config key misspelled, unknown or missing", "model string key of the wrong type", Type::config,
-               [] { rasr::io::parse_python_call("AsymmetricMASt3R(enc_depth=99999999999999999999)", "ckpt.pth: args/model"); },
+               [] { rasr::formats::parse_python_call("AsymmetricMASt3R(enc_depth=99999999999999999999)", "ckpt.pth: args/model"); },
                {"ckpt.pth: args/model", "offset", "integers must fit in 64 bits"}});
 
   // --- unsorted cuts or cut points
@@ -460,14 +460,14 @@ TEST_CASE("images the reference converts are decoded, not rejected", "[bad_input
 }
 
 TEST_CASE("model strings: escapes decode as Python's, nesting is bounded", "[bad_inputs][literal]") {
-  const auto v = rasr::io::parse_python_call("M(a='x\\by\\fz', b='\\u00e9\\ud83d\\ude00', c=\"q\\\"\")", "ctx");
+  const auto v = rasr::formats::parse_python_call("M(a='x\\by\\fz', b='\\u00e9\\ud83d\\ude00', c=\"q\\\"\")", "ctx");
   CHECK(v["a"] == "x\by\fz");
   CHECK(v["b"] == "\xc3\xa9\xf0\x9f\x98\x80");
   CHECK(v["c"] == "q\"");
   // 256 levels are fine, 257 are not.
-  CHECK_NOTHROW(rasr::io::parse_relaxed_json(std::string(255, '[') + std::string(255, ']'), "ctx"));
-  CHECK_THROWS_WITH(rasr::io::parse_relaxed_json(std::string(100000, '['), "deep.json"),
+  CHECK_NOTHROW(rasr::formats::parse_relaxed_json(std::string(255, '[') + std::string(255, ']'), "ctx"));
+  CHECK_THROWS_WITH(rasr::formats::parse_relaxed_json(std::string(100000, '['), "deep.json"),
                     Catch::Contains("deep.json") && Catch::Contains("nesting deeper than 256"));
-  CHECK_THROWS_WITH(rasr::io::parse_python_call("M(a='\\ud83d')", "ctx"), Catch::Contains("unpaired"));
-  CHECK_THROWS_WITH(rasr::io::parse_python_call("M(a=1.2.3)", "ctx"), Catch::Contains("bad number '1.2.3'"));
+  CHECK_THROWS_WITH(rasr::formats::parse_python_call("M(a='\\ud83d')", "ctx"), Catch::Contains("unpaired"));
+  CHECK_THROWS_WITH(rasr::formats::parse_python_call("M(a=1.2.3)", "ctx"), Catch::Contains("bad number '1.2.3'"));
 }

@@ -13,12 +13,12 @@
 #include <unistd.h>
 
 #include "rasr/error.hpp"
-#include "rasr/io/checkpoint.hpp"
+#include "rasr/formats/checkpoint.hpp"
 
 namespace fs = std::filesystem;
-using rasr::io::DType;
-using rasr::io::Tensor;
-using rasr::io::Value;
+using rasr::formats::DType;
+using rasr::formats::Tensor;
+using rasr::formats::Value;
 using namespace std::string_literals;
 
 namespace {
@@ -110,7 +110,7 @@ std::string patch_pickle(std::string zip, const std::string& from, const std::st
 }
 
 Value parse(const std::string& pkl) {
-  return rasr::io::parse_torch_pickle(
+  return rasr::formats::parse_torch_pickle(
       pkl, [](const std::string&) { return std::shared_ptr<const std::vector<unsigned char>>(); },
       "crafted.pkl");
 }
@@ -118,7 +118,7 @@ Value parse(const std::string& pkl) {
 }  // namespace
 
 TEST_CASE("MASt3R .pth loads with every tensor of the safetensors file beside it", "[checkpoint]") {
-  const Value ckpt = rasr::io::load_torch_checkpoint(kData / "mast3r" / "model.pth");
+  const Value ckpt = rasr::formats::load_torch_checkpoint(kData / "mast3r" / "model.pth");
   // argparse.Namespace becomes a dict.
   const std::string model = ckpt.at("args").at("model").as_string();
   CHECK(model.rfind("AsymmetricMASt3R(", 0) == 0);
@@ -143,7 +143,7 @@ TEST_CASE("MASt3R .pth loads with every tensor of the safetensors file beside it
 }
 
 TEST_CASE("Head checkpoints: tensors, numpy arrays and scalars, namespaces", "[checkpoint]") {
-  const Value c = rasr::io::load_torch_checkpoint(kRelease / "distance_head_c.pt");
+  const Value c = rasr::formats::load_torch_checkpoint(kRelease / "distance_head_c.pt");
   const Tensor& w = c.at("model_state_dict").at("backbone.0.weight").tensor();
   CHECK(w.shape() == std::vector<std::int64_t>{256, 422});
   CHECK(c.at("feature_names").to_strings().size() == 422);
@@ -163,7 +163,7 @@ TEST_CASE("Head checkpoints: tensors, numpy arrays and scalars, namespaces", "[c
   CHECK(cv == expect_centers);
   CHECK(c.at("bucket_edges").array({16}).to_float32().front() == -132.0f);
 
-  const Value mlp = rasr::io::load_torch_checkpoint(kData / "heads" / "public_mlp.pt");
+  const Value mlp = rasr::formats::load_torch_checkpoint(kData / "heads" / "public_mlp.pt");
   CHECK(mlp.at("target_scale").as_double() == 132.0);
   CHECK(mlp.at("feature_mean").to_floats().size() == 422);
   CHECK(mlp.at("model_state_dict").at("network.1.weight").array({32, 422}).numel() == 32 * 422);
@@ -171,7 +171,7 @@ TEST_CASE("Head checkpoints: tensors, numpy arrays and scalars, namespaces", "[c
 
 TEST_CASE("Accessor errors name the file and the key path", "[checkpoint][errors]") {
   const fs::path file = kData / "heads" / "hierarchical.pt";
-  const Value ckpt = rasr::io::load_torch_checkpoint(file);
+  const Value ckpt = rasr::formats::load_torch_checkpoint(file);
   const Value& state = ckpt.at("model_state_dict");
   try {
     (void)state.at("no_such.weight");
@@ -201,15 +201,15 @@ TEST_CASE("Truncated archive and wrong magic are FormatErrors naming the file", 
   for (std::size_t keep : {good.size() / 2, good.size() - 10, std::size_t{100}}) {
     INFO(keep);
     const fs::path p = write_temp("truncated.pt", good.substr(0, keep));
-    CHECK_THROWS_AS(rasr::io::load_torch_checkpoint(p), rasr::FormatError);
-    CHECK_THROWS_WITH(rasr::io::load_torch_checkpoint(p), Catch::Contains(p.string()));
+    CHECK_THROWS_AS(rasr::formats::load_torch_checkpoint(p), rasr::FormatError);
+    CHECK_THROWS_WITH(rasr::formats::load_torch_checkpoint(p), Catch::Contains(p.string()));
   }
   std::string bad = good;
   bad[0] = 'X';
   const fs::path p = write_temp("bad_magic.pt", bad);
-  CHECK_THROWS_WITH(rasr::io::load_torch_checkpoint(p),
+  CHECK_THROWS_WITH(rasr::formats::load_torch_checkpoint(p),
                     Catch::Contains(p.string()) && Catch::Contains("bad magic"));
-  CHECK_THROWS_WITH(rasr::io::load_torch_checkpoint(kData / "heads" / "missing.pt"),
+  CHECK_THROWS_WITH(rasr::formats::load_torch_checkpoint(kData / "heads" / "missing.pt"),
                     Catch::Contains("missing.pt"));
   // A storage record whose bytes were damaged fails its CRC check.
   std::string flipped = good;
@@ -217,22 +217,22 @@ TEST_CASE("Truncated archive and wrong magic are FormatErrors naming the file", 
   REQUIRE(at != std::string::npos);
   flipped[at + 6 + 30 + 100] ^= 0x55;  // inside data/0's payload (after its local header)
   const fs::path pf = write_temp("crc.pt", flipped);
-  CHECK_THROWS_AS(rasr::io::load_torch_checkpoint(pf), rasr::FormatError);
+  CHECK_THROWS_AS(rasr::formats::load_torch_checkpoint(pf), rasr::FormatError);
 }
 
 TEST_CASE("An archive whose pickle names an unsupported global", "[checkpoint][errors]") {
   const std::string good = read_file(kData / "heads" / "specialist.pt");
   // Same-length patch: the archive stays intact, the tensor rebuild function is unknown.
   const fs::path p = write_temp("bad_global.pt", patch_pickle(good, "_rebuild_tensor_v2", "_rebuild_tensor_v9"));
-  CHECK_THROWS_WITH(rasr::io::load_torch_checkpoint(p),
+  CHECK_THROWS_WITH(rasr::formats::load_torch_checkpoint(p),
                     Catch::Contains(p.string()) &&
                         Catch::Contains("unsupported global 'torch._utils._rebuild_tensor_v9'"));
   // The unpatched bytes through the same patcher load fine (the patcher itself is sound).
   const fs::path same = write_temp("same.pt", patch_pickle(good, "_rebuild_tensor_v2", "_rebuild_tensor_v2"));
-  CHECK(rasr::io::load_torch_checkpoint(same).at("model_state_dict").size() == 24);
+  CHECK(rasr::formats::load_torch_checkpoint(same).at("model_state_dict").size() == 24);
   // An unknown storage type in the persistent id.
   const fs::path st = write_temp("bad_storage.pt", patch_pickle(good, "FloatStorage", "FloatStorag3"));
-  CHECK_THROWS_WITH(rasr::io::load_torch_checkpoint(st), Catch::Contains("'torch.FloatStorag3'"));
+  CHECK_THROWS_WITH(rasr::formats::load_torch_checkpoint(st), Catch::Contains("'torch.FloatStorag3'"));
 }
 
 TEST_CASE("Pickle interpreter: containers and strictness", "[checkpoint][pickle]") {
@@ -280,7 +280,7 @@ TEST_CASE("Tensor rebuild honours strides and offsets", "[checkpoint][pickle]") 
       "(X\x07\x00\x00\x00storagectorch\nFloatStorage\nX\x01\x00\x00\x00"s + "0X\x03\x00\x00\x00"s +
       "cpuK\x0c"s + "tQ"s + "K\x01K\x03K\x02\x86K\x01K\x03\x86\x89"s +
       "ccollections\nOrderedDict\n)RtR"s;
-  const Value v = rasr::io::parse_torch_pickle(
+  const Value v = rasr::formats::parse_torch_pickle(
       pickle(body), [&](const std::string& key) {
         REQUIRE(key == "0");
         return std::shared_ptr<const std::vector<unsigned char>>(storage);
@@ -292,7 +292,7 @@ TEST_CASE("Tensor rebuild honours strides and offsets", "[checkpoint][pickle]") 
   // The same view reaching past the storage end is rejected.
   std::string too_far = body;
   too_far.replace(too_far.find(std::string("K\x01K\x03K\x02", 6)), 6, std::string("K\x07K\x03K\x02", 6));
-  CHECK_THROWS_WITH(rasr::io::parse_torch_pickle(
+  CHECK_THROWS_WITH(rasr::formats::parse_torch_pickle(
                         pickle(too_far), [&](const std::string&) {
                           return std::shared_ptr<const std::vector<unsigned char>>(storage);
                         },

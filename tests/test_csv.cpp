@@ -6,7 +6,7 @@
 #include <string>
 
 #include "rasr/error.hpp"
-#include "rasr/io/atomic_file.hpp"
+#include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/csv.hpp"
 
 namespace fs = std::filesystem;
@@ -116,22 +116,22 @@ TEST_CASE("AtomicFile: nothing appears before commit, nothing is left after a fa
   const fs::path dir = fs::temp_directory_path() / "rasr_test_atomic";
   fs::remove_all(dir);
   {
-    rasr::io::AtomicFile f(dir / "out.txt");
+    rasr::formats::AtomicFile f(dir / "out.txt");
     f.write("partial");
     CHECK_FALSE(fs::exists(dir / "out.txt"));
   }  // destroyed without commit
   CHECK_FALSE(fs::exists(dir / "out.txt"));
   CHECK(fs::is_empty(dir));
-  rasr::io::write_file_atomically(dir / "out.txt", "old");
+  rasr::formats::write_file_atomically(dir / "out.txt", "old");
   {
-    rasr::io::AtomicFile f(dir / "out.txt");
+    rasr::formats::AtomicFile f(dir / "out.txt");
     f.write("new content");
   }
   std::ifstream in(dir / "out.txt");
   std::string content;
   std::getline(in, content);
   CHECK(content == "old");
-  rasr::io::write_file_atomically(dir / "out.txt", "new");
+  rasr::formats::write_file_atomically(dir / "out.txt", "new");
   std::ifstream in2(dir / "out.txt");
   std::getline(in2, content);
   CHECK(content == "new");
@@ -199,7 +199,7 @@ TEST_CASE("AtomicFile: unique temporaries, the final mode, symlinks replaced not
   const fs::path target = dir / "out.txt";
   {
     // Two writers of one path at once: distinct temporaries in the target's folder.
-    rasr::io::AtomicFile a(target), b(target);
+    rasr::formats::AtomicFile a(target), b(target);
     CHECK(a.temporary() != b.temporary());
     CHECK(a.temporary().parent_path() == dir);
     CHECK_FALSE(fs::is_symlink(a.temporary()));
@@ -214,15 +214,15 @@ TEST_CASE("AtomicFile: unique temporaries, the final mode, symlinks replaced not
   CHECK(content == "from b");
   // The target's mode survives a rewrite.
   fs::permissions(target, fs::perms::owner_read | fs::perms::owner_write | fs::perms::group_read);
-  rasr::io::write_file_atomically(target, "again");
+  rasr::formats::write_file_atomically(target, "again");
   CHECK((fs::status(target).permissions() & fs::perms::all) ==
         (fs::perms::owner_read | fs::perms::owner_write | fs::perms::group_read));
   // A symlink at the target is replaced by the file; what it pointed to is untouched.
   const fs::path victim = dir / "victim.txt";
-  rasr::io::write_file_atomically(victim, "keep");
+  rasr::formats::write_file_atomically(victim, "keep");
   fs::remove(target);
   fs::create_symlink(victim, target);
-  rasr::io::write_file_atomically(target, "new");
+  rasr::formats::write_file_atomically(target, "new");
   CHECK_FALSE(fs::is_symlink(target));
   std::ifstream v(victim);
   std::getline(v, content);

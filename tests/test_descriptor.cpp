@@ -13,7 +13,7 @@
 
 #include "rasr/descriptor.hpp"
 #include "rasr/io/csv.hpp"
-#include "rasr/io/npy.hpp"
+#include "rasr/formats/npy.hpp"
 
 namespace fs = std::filesystem;
 namespace rd = rasr::descriptor;
@@ -43,7 +43,7 @@ struct Outputs {
 };
 
 Outputs read_outputs(const fs::path& dir, const std::string& prefix) {
-  auto load = [&](const char* name) { return rasr::io::read_npy_float(dir / (prefix + name + ".npy")); };
+  auto load = [&](const char* name) { return rasr::formats::read_npy_float(dir / (prefix + name + ".npy")); };
   return {load("pred1_pts3d"), load("pred2_pts3d_in_other_view"), load("pred1_conf"),
           load("pred2_conf"),  load("pred1_desc"),                load("pred2_desc")};
 }

@@ -5,10 +5,10 @@
 #include <fstream>
 
 #include "rasr/error.hpp"
-#include "rasr/io/checkpoint.hpp"
-#include "rasr/io/checkpoint_writer.hpp"
+#include "rasr/formats/checkpoint.hpp"
+#include "rasr/formats/checkpoint_writer.hpp"
 
-using rasr::io::CheckpointValue;
+using rasr::formats::CheckpointValue;
 namespace fs = std::filesystem;
 
 TEST_CASE("checkpoints written by rasr load through the torch.save reader") {
@@ -36,17 +36,17 @@ TEST_CASE("checkpoints written by rasr load through the torch.save reader") {
 
   const fs::path path = fs::temp_directory_path() / "rasr_test_writer" / "my_head.pt";
   fs::remove_all(path.parent_path());
-  rasr::io::save_torch_checkpoint(path, root);
+  rasr::formats::save_torch_checkpoint(path, root);
   REQUIRE(fs::exists(path));
   REQUIRE_FALSE(fs::exists(path.string() + ".zip-partial"));
 
-  const rasr::io::Value ckpt = rasr::io::load_torch_checkpoint(path);
+  const rasr::formats::Value ckpt = rasr::formats::load_torch_checkpoint(path);
   REQUIRE(ckpt.dict().keys() == std::vector<std::string>{"model_state_dict", "feature_names", "mean", "args",
                                                          "bucket_centers"});
   const auto& sd = ckpt.at("model_state_dict");
   REQUIRE(sd.dict().keys() == std::vector<std::string>{"proj.weight", "proj.bias", "blocks.0.net.0.weight"});
-  const rasr::io::Tensor& t = sd.at("proj.weight").array({2, 3});
-  REQUIRE(t.dtype() == rasr::io::DType::float32);
+  const rasr::formats::Tensor& t = sd.at("proj.weight").array({2, 3});
+  REQUIRE(t.dtype() == rasr::formats::DType::float32);
   REQUIRE(t.to_float32() == w);
   REQUIRE(sd.at("proj.bias").to_floats() == std::vector<float>{1.5f, -2.5f});
   REQUIRE(sd.at("blocks.0.net.0.weight").array({4, 1, 1, 1}).to_float32() == std::vector<float>{1, 2, 3, 4});
@@ -59,7 +59,7 @@ TEST_CASE("checkpoints written by rasr load through the torch.save reader") {
   REQUIRE(ckpt.at("args").at("flag").as_bool());
   REQUIRE(ckpt.at("args").at("nothing").is_none());
   const auto& centers = ckpt.at("bucket_centers");
-  REQUIRE(centers.kind() == rasr::io::Value::Kind::ndarray);
+  REQUIRE(centers.kind() == rasr::formats::Value::Kind::ndarray);
   REQUIRE(centers.to_doubles() == std::vector<double>{-121.0, 0.0, 1e-300});
 
   // The archive is store-only with the file's stem as record prefix, like torch.save's.
@@ -78,5 +78,5 @@ TEST_CASE("checkpoint writer rejects inconsistent values") {
   REQUIRE_THROWS_AS(list.set("k", CheckpointValue()), rasr::InvalidArgument);
   CheckpointValue d = CheckpointValue::dict();
   REQUIRE_THROWS_AS(d.push_back(CheckpointValue()), rasr::InvalidArgument);
-  REQUIRE_THROWS_WITH(rasr::io::save_torch_checkpoint("/proc/definitely/not/here.pt", d), Catch::Contains("here.pt"));
+  REQUIRE_THROWS_WITH(rasr::formats::save_torch_checkpoint("/proc/definitely/not/here.pt", d), Catch::Contains("here.pt"));
 }

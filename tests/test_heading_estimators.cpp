@@ -16,7 +16,7 @@
 #include "rasr/heading_estimators.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/format.hpp"
-#include "rasr/io/npy.hpp"
+#include "rasr/formats/npy.hpp"
 
 using rasr::Array;
 namespace rh = rasr::heading;
@@ -526,10 +526,10 @@ TEST_CASE("rasr-heading geometric reads rasr-backbone dumps", "[heading][tool]")
   fs::remove_all(dir);
   const auto pair = make_pair(-75.0, 12, 16, 31, 0.0, 0.1);
   fs::create_directories(dir / "dump");
-  rasr::io::write_npy(dir / "dump" / "pred1_pts3d.npy", pair.pred1_pts3d);
-  rasr::io::write_npy(dir / "dump" / "pred2_pts3d_in_other_view.npy", pair.pred2_pts3d_in_other_view);
-  rasr::io::write_npy(dir / "dump" / "pred1_conf.npy", pair.pred1_conf);
-  rasr::io::write_npy(dir / "dump" / "pred2_conf.npy", pair.pred2_conf);
+  rasr::formats::write_npy(dir / "dump" / "pred1_pts3d.npy", pair.pred1_pts3d);
+  rasr::formats::write_npy(dir / "dump" / "pred2_pts3d_in_other_view.npy", pair.pred2_pts3d_in_other_view);
+  rasr::formats::write_npy(dir / "dump" / "pred1_conf.npy", pair.pred1_conf);
+  rasr::formats::write_npy(dir / "dump" / "pred2_conf.npy", pair.pred2_conf);
   const auto r = heading_tool("geometric --pointmaps '" + (dir / "dump").string() + "' --diagnostics --output '" +
                               (dir / "h.csv").string() + "'");
   INFO(r.output);

@@ -12,7 +12,7 @@
 
 #include "rasr/error.hpp"
 #include "rasr/heads.hpp"
-#include "rasr/io/checkpoint.hpp"
+#include "rasr/formats/checkpoint.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/feature_table.hpp"
 #include "rasr/io/head_files.hpp"
@@ -243,11 +243,11 @@ TEST_CASE("A feature file missing columns names the file and the first missing c
 
 TEST_CASE("Broken head checkpoints give ConfigErrors naming the key", "[heads][errors]") {
   const fs::path file = kHeads / "hierarchical.pt";
-  const rasr::io::Value good = rasr::io::load_torch_checkpoint(file);
+  const rasr::formats::Value good = rasr::formats::load_torch_checkpoint(file);
 
   SECTION("a state dict missing a layer") {
-    rasr::io::Value ckpt = good;
-    rasr::io::Value state = ckpt.at("model_state_dict");
+    rasr::formats::Value ckpt = good;
+    rasr::formats::Value state = ckpt.at("model_state_dict");
     REQUIRE(state.dict().erase("blocks.1.net.4.weight"));
     ckpt.dict().insert("model_state_dict", state);
     ckpt.set_location("", std::make_shared<const std::string>(file.string()));
@@ -257,8 +257,8 @@ TEST_CASE("Broken head checkpoints give ConfigErrors naming the key", "[heads][e
                           Catch::Contains("missing key 'blocks.1.net.4.weight'"));
   }
   SECTION("a whole residual block missing disagrees with args/depth") {
-    rasr::io::Value ckpt = good;
-    rasr::io::Value state = ckpt.at("model_state_dict");
+    rasr::formats::Value ckpt = good;
+    rasr::formats::Value state = ckpt.at("model_state_dict");
     for (const char* k : {"net.0.weight", "net.0.bias", "net.1.weight", "net.1.bias", "net.4.weight", "net.4.bias"}) {
       REQUIRE(state.dict().erase(std::string("blocks.1.") + k));
     }
@@ -268,9 +268,9 @@ TEST_CASE("Broken head checkpoints give ConfigErrors naming the key", "[heads][e
                       Catch::Contains("args/depth") && Catch::Contains("says 2"));
   }
   SECTION("a misshapen tensor") {
-    rasr::io::Value ckpt = good;
-    rasr::io::Value state = ckpt.at("model_state_dict");
-    const rasr::io::Value bias = state.at("proj.bias");
+    rasr::formats::Value ckpt = good;
+    rasr::formats::Value state = ckpt.at("model_state_dict");
+    const rasr::formats::Value bias = state.at("proj.bias");
     state.dict().insert("norm.bias", bias);  // 64 -> still 64: fine; break the width instead
     state.dict().insert("proj.bias", state.at("distance_bucket.bias"));
     ckpt.dict().insert("model_state_dict", state);
@@ -279,8 +279,8 @@ TEST_CASE("Broken head checkpoints give ConfigErrors naming the key", "[heads][e
                       Catch::Contains("model_state_dict/proj.bias") && Catch::Contains("expected shape [64]"));
   }
   SECTION("an unknown extra layer") {
-    rasr::io::Value ckpt = good;
-    rasr::io::Value state = ckpt.at("model_state_dict");
+    rasr::formats::Value ckpt = good;
+    rasr::formats::Value state = ckpt.at("model_state_dict");
     state.dict().insert("extra.weight", state.at("proj.bias"));
     ckpt.dict().insert("model_state_dict", state);
     ckpt.set_location("", std::make_shared<const std::string>(file.string()));
@@ -288,15 +288,15 @@ TEST_CASE("Broken head checkpoints give ConfigErrors naming the key", "[heads][e
                       Catch::Contains("unexpected key") && Catch::Contains("extra.weight"));
   }
   SECTION("mean of the wrong length") {
-    rasr::io::Value ckpt = good;
-    ckpt.dict().insert("mean", rasr::io::Value::from_list({rasr::io::Value::from_float(1.0)}));
+    rasr::formats::Value ckpt = good;
+    ckpt.dict().insert("mean", rasr::formats::Value::from_list({rasr::formats::Value::from_float(1.0)}));
     ckpt.set_location("", std::make_shared<const std::string>(file.string()));
     CHECK_THROWS_WITH(rasr::io::distance_head_from_checkpoint(ckpt, "h"),
                       Catch::Contains(file.string() + ": mean") && Catch::Contains("422"));
   }
   SECTION("no known family") {
-    rasr::io::Value ckpt = rasr::io::load_torch_checkpoint(kHeads / "specialist.pt");
-    rasr::io::Value state = ckpt.at("model_state_dict");
+    rasr::formats::Value ckpt = rasr::formats::load_torch_checkpoint(kHeads / "specialist.pt");
+    rasr::formats::Value state = ckpt.at("model_state_dict");
     REQUIRE(state.dict().erase("head.weight"));
     ckpt.dict().insert("model_state_dict", state);
     ckpt.set_location("", std::make_shared<const std::string>("specialist.pt"));

@@ -24,7 +24,7 @@
 #include "rasr/io/csv.hpp"
 #include "rasr/io/format.hpp"
 #include "rasr/io/head_files.hpp"
-#include "rasr/io/npy.hpp"
+#include "rasr/formats/npy.hpp"
 #include "rasr/navigator.hpp"
 
 namespace fs = std::filesystem;
@@ -210,10 +210,10 @@ TEST_CASE("navigator end to end: close to the reference backbone outputs", "[nav
     INFO("head " << head.name());
     CHECK(trace.candidates[h] == Approx(reference).margin(1e-3));  // observed: <= 1.1e-5 m
   }
-  const auto p1 = rasr::io::read_npy_float(kData / "mast3r" / "pred1_pts3d.npy");
-  const auto p2 = rasr::io::read_npy_float(kData / "mast3r" / "pred2_pts3d_in_other_view.npy");
-  const auto c1 = rasr::io::read_npy_float(kData / "mast3r" / "pred1_conf.npy");
-  const auto c2 = rasr::io::read_npy_float(kData / "mast3r" / "pred2_conf.npy");
+  const auto p1 = rasr::formats::read_npy_float(kData / "mast3r" / "pred1_pts3d.npy");
+  const auto p2 = rasr::formats::read_npy_float(kData / "mast3r" / "pred2_pts3d_in_other_view.npy");
+  const auto c1 = rasr::formats::read_npy_float(kData / "mast3r" / "pred1_conf.npy");
+  const auto c2 = rasr::formats::read_npy_float(kData / "mast3r" / "pred2_conf.npy");
   const auto geo = rasr::heading::geometric_heading(p1, p2, c1, c2);
   CHECK(std::abs(rasr::wrap180(trace.phi - geo.heading_deg)) < 1e-3);  // observed: 6e-6 degrees
 }

@@ -9,7 +9,7 @@
 #include <string>
 
 #include "rasr/error.hpp"
-#include "rasr/io/npy.hpp"
+#include "rasr/formats/npy.hpp"
 
 namespace fs = std::filesystem;
 
@@ -56,7 +56,7 @@ std::string bytes_of(std::initializer_list<T> values) {
 
 TEST_CASE("npy: reads the reference fixtures") {
   const fs::path dir = fs::path(RASR_TEST_DATA) / "mast3r";
-  const rasr::Array<float> input = rasr::io::read_npy_float(dir / "image_a.input.npy");
+  const rasr::Array<float> input = rasr::formats::read_npy_float(dir / "image_a.input.npy");
   REQUIRE(input.shape == std::vector<std::int64_t>{1, 3, 96, 128});
   // Preprocessed pixels lie in [-1, 1] and are multiples of 1/127.5 offsets from -1.
   for (float v : input.data) {
@@ -65,7 +65,7 @@ TEST_CASE("npy: reads the reference fixtures") {
     const double level = (static_cast<double>(v) + 1.0) * 127.5;
     REQUIRE(std::abs(level - std::round(level)) < 1e-3);
   }
-  const rasr::Array<float> desc = rasr::io::read_npy_float(dir / "pred1_desc.npy");
+  const rasr::Array<float> desc = rasr::formats::read_npy_float(dir / "pred1_desc.npy");
   REQUIRE(desc.shape == std::vector<std::int64_t>{2, 96, 128, 24});
   // Descriptors are L2-normalised per pixel.
   for (std::size_t p = 0; p < 10; ++p) {
@@ -78,42 +78,42 @@ TEST_CASE("npy: reads the reference fixtures") {
 TEST_CASE("npy: write and read back every supported type") {
   const fs::path dir = temp_dir();
   rasr::Array<float> f({2, 3}, std::vector<float>{1.5f, -2.0f, NAN, INFINITY, 0.0f, 1e-30f});
-  rasr::io::write_npy(dir / "f.npy", f);
-  const auto f2 = rasr::io::read_npy_float(dir / "f.npy");
+  rasr::formats::write_npy(dir / "f.npy", f);
+  const auto f2 = rasr::formats::read_npy_float(dir / "f.npy");
   REQUIRE(f2.shape == f.shape);
   REQUIRE(std::memcmp(f2.data.data(), f.data.data(), f.data.size() * 4) == 0);
   // float32 widens exactly to double.
-  const auto fd = rasr::io::read_npy_double(dir / "f.npy");
+  const auto fd = rasr::formats::read_npy_double(dir / "f.npy");
   REQUIRE(fd.data[0] == 1.5);
   REQUIRE(std::isnan(fd.data[2]));
 
   rasr::Array<double> d({3}, std::vector<double>{0.1, -1e300, 3.0});
-  rasr::io::write_npy(dir / "d.npy", d);
-  const auto d2 = rasr::io::read_npy_double(dir / "d.npy");
+  rasr::formats::write_npy(dir / "d.npy", d);
+  const auto d2 = rasr::formats::read_npy_double(dir / "d.npy");
   REQUIRE(d2.shape == std::vector<std::int64_t>{3});
   REQUIRE(d2.data == d.data);
-  REQUIRE(rasr::io::read_npy_float(dir / "d.npy").data[0] == 0.1f);
+  REQUIRE(rasr::formats::read_npy_float(dir / "d.npy").data[0] == 0.1f);
 
   rasr::Array<std::int64_t> i({2, 2}, std::vector<std::int64_t>{1, -2, 1LL << 40, 0});
-  rasr::io::write_npy(dir / "i.npy", i);
-  REQUIRE(rasr::io::read_npy_int64(dir / "i.npy").data == i.data);
+  rasr::formats::write_npy(dir / "i.npy", i);
+  REQUIRE(rasr::formats::read_npy_int64(dir / "i.npy").data == i.data);
 
   rasr::Array<std::uint8_t> b({4}, std::vector<std::uint8_t>{1, 0, 7, 0});
-  rasr::io::write_npy_bool(dir / "b.npy", b);
-  REQUIRE(rasr::io::read_npy_bool(dir / "b.npy").data == std::vector<std::uint8_t>{1, 0, 1, 0});
+  rasr::formats::write_npy_bool(dir / "b.npy", b);
+  REQUIRE(rasr::formats::read_npy_bool(dir / "b.npy").data == std::vector<std::uint8_t>{1, 0, 1, 0});
 
   // 0-d and empty arrays.
   rasr::Array<float> scalar({}, std::vector<float>{4.0f});
-  rasr::io::write_npy(dir / "s.npy", scalar);
-  const auto s2 = rasr::io::read_npy_float(dir / "s.npy");
+  rasr::formats::write_npy(dir / "s.npy", scalar);
+  const auto s2 = rasr::formats::read_npy_float(dir / "s.npy");
   REQUIRE(s2.shape.empty());
   REQUIRE(s2.data == std::vector<float>{4.0f});
   rasr::Array<float> empty({0, 5});
-  rasr::io::write_npy(dir / "e.npy", empty);
-  REQUIRE(rasr::io::read_npy_float(dir / "e.npy").shape == std::vector<std::int64_t>{0, 5});
+  rasr::formats::write_npy(dir / "e.npy", empty);
+  REQUIRE(rasr::formats::read_npy_float(dir / "e.npy").shape == std::vector<std::int64_t>{0, 5});
 
   // The header is NumPy's: 64-byte aligned, version 1.0, C order.
-  const std::string bytes = rasr::io::npy_bytes(f);
+  const std::string bytes = rasr::formats::npy_bytes(f);
   REQUIRE(bytes.substr(0, 8) == std::string("\x93NUMPY\x01\x00", 8));
   const std::size_t header_len = static_cast<unsigned char>(bytes[8]) | (static_cast<unsigned char>(bytes[9]) << 8);
   REQUIRE((10 + header_len) % 64 == 0);
@@ -126,16 +126,16 @@ TEST_CASE("npy: converts Fortran order, big-endian and version 2 files") {
   // [[1, 2, 3], [4, 5, 6]] stored column-major.
   write_raw(dir / "fortran.npy", npy_file("{'descr': '<f4', 'fortran_order': True, 'shape': (2, 3), }",
                                           bytes_of<float>({1, 4, 2, 5, 3, 6})));
-  REQUIRE(rasr::io::read_npy_float(dir / "fortran.npy").data == std::vector<float>{1, 2, 3, 4, 5, 6});
+  REQUIRE(rasr::formats::read_npy_float(dir / "fortran.npy").data == std::vector<float>{1, 2, 3, 4, 5, 6});
 
   std::string be = bytes_of<double>({1.25, -3.0});
   for (std::size_t k = 0; k < be.size(); k += 8) std::reverse(be.begin() + k, be.begin() + k + 8);
   write_raw(dir / "be.npy", npy_file("{'descr': '>f8', 'fortran_order': False, 'shape': (2,), }", be));
-  REQUIRE(rasr::io::read_npy_double(dir / "be.npy").data == std::vector<double>{1.25, -3.0});
+  REQUIRE(rasr::formats::read_npy_double(dir / "be.npy").data == std::vector<double>{1.25, -3.0});
 
   write_raw(dir / "v2.npy", npy_file("{'descr': '<i4', 'fortran_order': False, 'shape': (3,), }",
                                      bytes_of<std::int32_t>({7, -8, 9}), 2));
-  REQUIRE(rasr::io::read_npy_int64(dir / "v2.npy").data == std::vector<std::int64_t>{7, -8, 9});
+  REQUIRE(rasr::formats::read_npy_int64(dir / "v2.npy").data == std::vector<std::int64_t>{7, -8, 9});
   fs::remove_all(dir);
 }
 
@@ -143,7 +143,7 @@ TEST_CASE("npy: errors name the file and the problem") {
   const fs::path dir = temp_dir();
   const auto message_of = [](const fs::path& path) {
     try {
-      rasr::io::read_npy_float(path);
+      rasr::formats::read_npy_float(path);
     } catch (const rasr::Error& e) {
       return std::string(e.what());
     }
@@ -169,8 +169,8 @@ TEST_CASE("npy: errors name the file and the problem") {
   CHECK_THAT(message_of(dir / "header.npy"), Catch::Contains("header.npy") && Catch::Contains("fortran_order"));
 
   CHECK_THAT(message_of(dir / "absent.npy"), Catch::Contains("absent.npy") && Catch::Contains("cannot open"));
-  CHECK_THROWS_AS(rasr::io::read_npy_float(dir / "absent.npy"), rasr::InputError);
-  CHECK_THROWS_AS(rasr::io::read_npy_float(dir / "magic.npy"), rasr::FormatError);
+  CHECK_THROWS_AS(rasr::formats::read_npy_float(dir / "absent.npy"), rasr::InputError);
+  CHECK_THROWS_AS(rasr::formats::read_npy_float(dir / "magic.npy"), rasr::FormatError);
   fs::remove_all(dir);
 }
 
@@ -179,7 +179,7 @@ TEST_CASE("npy: a failed write leaves no file behind") {
   rasr::Array<float> bad;
   bad.shape = {3};
   bad.data = {1.0f};  // shape and data disagree
-  CHECK_THROWS_AS(rasr::io::write_npy(dir / "bad.npy", bad), rasr::InvalidArgument);
+  CHECK_THROWS_AS(rasr::formats::write_npy(dir / "bad.npy", bad), rasr::InvalidArgument);
   CHECK_FALSE(fs::exists(dir / "bad.npy"));
   fs::remove_all(dir);
 }

@@ -13,7 +13,7 @@
 #include <vector>
 
 #include "rasr/error.hpp"
-#include "rasr/io/npy.hpp"
+#include "rasr/formats/npy.hpp"
 #include "rasr/preprocess.hpp"
 
 namespace fs = std::filesystem;
@@ -96,7 +96,7 @@ fs::path temp_dir() {
 TEST_CASE("preprocessing reproduces the reference inputs of the fixture images", "[preprocess]") {
   for (const std::string name : {"image_a", "image_b"}) {
     const rasr::Array<float> got = rasr::image::load_image(kData / "mast3r" / (name + ".png"), {128});
-    const rasr::Array<float> expected = rasr::io::read_npy_float(kData / "mast3r" / (name + ".input.npy"));
+    const rasr::Array<float> expected = rasr::formats::read_npy_float(kData / "mast3r" / (name + ".input.npy"));
     INFO(name);
     REQUIRE(got.shape == expected.shape);
     double worst = 0, total = 0;

@@ -8,11 +8,11 @@
 #include <string>
 
 #include "rasr/error.hpp"
-#include "rasr/io/checkpoint.hpp"
-#include "rasr/io/safetensors.hpp"
+#include "rasr/formats/checkpoint.hpp"
+#include "rasr/formats/safetensors.hpp"
 
 namespace fs = std::filesystem;
-using rasr::io::SafetensorsDtype;
+using rasr::formats::SafetensorsDtype;
 
 namespace {
 
@@ -32,7 +32,7 @@ void write_raw(const fs::path& path, const std::string& header, const std::strin
 
 std::string error_of(const fs::path& path) {
   try {
-    rasr::io::SafetensorsFile file(path);
+    rasr::formats::SafetensorsFile file(path);
   } catch (const rasr::Error& e) {
     return e.what();
   }
@@ -50,20 +50,20 @@ std::vector<std::byte> bytes_of(std::initializer_list<T> values) {
 
 TEST_CASE("safetensors: the fixture holds the same tensors as the .pth checkpoint") {
   const fs::path dir = fs::path(RASR_TEST_DATA) / "mast3r";
-  const rasr::io::SafetensorsFile file(dir / "model.safetensors");
+  const rasr::formats::SafetensorsFile file(dir / "model.safetensors");
   REQUIRE(file.metadata().at("format") == "pt");
   const auto& patch = file.tensor("patch_embed.proj.weight");
   REQUIRE(patch.dtype == SafetensorsDtype::F32);
   REQUIRE(patch.shape == std::vector<std::int64_t>{32, 3, 16, 16});
 
-  const rasr::io::Value pth = rasr::io::load_torch_checkpoint(dir / "model.pth");
-  const rasr::io::Value& state = pth.at("model");
+  const rasr::formats::Value pth = rasr::formats::load_torch_checkpoint(dir / "model.pth");
+  const rasr::formats::Value& state = pth.at("model");
   std::size_t compared = 0;
   for (const std::string& name : file.names()) {
     INFO(name);
-    const rasr::io::Value* v = state.find(name);
+    const rasr::formats::Value* v = state.find(name);
     REQUIRE(v != nullptr);
-    const rasr::io::Tensor& expected = v->array();
+    const rasr::formats::Tensor& expected = v->array();
     const rasr::Array<float> got = file.read_float(name);
     REQUIRE(got.shape == expected.shape());
     REQUIRE(got.data == expected.to_float32());
@@ -75,7 +75,7 @@ TEST_CASE("safetensors: the fixture holds the same tensors as the .pth checkpoin
 
 TEST_CASE("safetensors: write, read back and convert half precision") {
   const fs::path dir = temp_dir();
-  std::vector<rasr::io::SafetensorsEntry> tensors;
+  std::vector<rasr::formats::SafetensorsEntry> tensors;
   tensors.push_back({"a.weight", SafetensorsDtype::F32, {2, 2}, bytes_of<float>({1.0f, -2.5f, 3.0f, 0.0f})});
   tensors.push_back({"b", SafetensorsDtype::F64, {3}, bytes_of<double>({0.5, 1e10, -0.25})});
   // F16: 1.0 = 0x3c00, -2.0 = 0xc000, 65504 = 0x7bff, smallest subnormal 2^-24 = 0x0001.
@@ -83,9 +83,9 @@ TEST_CASE("safetensors: write, read back and convert half precision") {
   // BF16: 1.0 = 0x3f80, -inf = 0xff80.
   tensors.push_back({"bf", SafetensorsDtype::BF16, {2}, bytes_of<std::uint16_t>({0x3f80, 0xff80})});
   tensors.push_back({"ids", SafetensorsDtype::I64, {1}, bytes_of<std::int64_t>({42})});
-  rasr::io::write_safetensors(dir / "t.safetensors", tensors, {{"format", "pt"}});
+  rasr::formats::write_safetensors(dir / "t.safetensors", tensors, {{"format", "pt"}});
 
-  const rasr::io::SafetensorsFile file(dir / "t.safetensors");
+  const rasr::formats::SafetensorsFile file(dir / "t.safetensors");
   REQUIRE(file.names() == std::vector<std::string>{"a.weight", "b", "h", "bf", "ids"});
   REQUIRE(file.read_float("a.weight").data == std::vector<float>{1.0f, -2.5f, 3.0f, 0.0f});
   REQUIRE(file.read_float("b").data == std::vector<float>{0.5f, 1e10f, -0.25f});
@@ -134,7 +134,7 @@ TEST_CASE("safetensors: malformed files give errors naming the file and tensor")
   write_raw(dir / "tiny.safetensors", "", "");
   std::filesystem::resize_file(dir / "tiny.safetensors", 3);
   CHECK_THAT(error_of(dir / "tiny.safetensors"), Catch::Contains("tiny.safetensors"));
-  CHECK_THROWS_AS(rasr::io::SafetensorsFile(dir / "absent.safetensors"), rasr::InputError);
-  CHECK_THROWS_AS(rasr::io::SafetensorsFile(dir / "json.safetensors"), rasr::FormatError);
+  CHECK_THROWS_AS(rasr::formats::SafetensorsFile(dir / "absent.safetensors"), rasr::InputError);
+  CHECK_THROWS_AS(rasr::formats::SafetensorsFile(dir / "json.safetensors"), rasr::FormatError);
   fs::remove_all(dir);
 }

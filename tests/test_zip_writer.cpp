@@ -11,7 +11,7 @@
 #include <sstream>
 #include <string>
 
-#include "rasr/io/zip_writer.hpp"
+#include "rasr/formats/zip_writer.hpp"
 
 namespace fs = std::filesystem;
 
@@ -43,8 +43,8 @@ std::string first_difference(const std::string& a, const std::string& b) {
 
 // Writes `text` through ZipEntryWriter in pieces of `piece` bytes (0: random sizes).
 void write_zip(const fs::path& zip, const std::string& text, std::size_t piece,
-               std::uint64_t limit = rasr::io::kZipfileZip64Limit) {
-  rasr::io::ZipEntryWriter writer(zip, "result.txt", limit);
+               std::uint64_t limit = rasr::formats::kZipfileZip64Limit) {
+  rasr::formats::ZipEntryWriter writer(zip, "result.txt", limit);
   std::mt19937 rng(7);
   for (std::size_t at = 0; at < text.size();) {
     const std::size_t n = std::min(text.size() - at, piece ? piece : std::size_t{1} + rng() % 100000);
@@ -100,7 +100,7 @@ TEST_CASE("zip writer: the fixture's result.txt gives the reference packager's r
   const std::string text = slurp(kExpected / "result.txt");
   const std::string expected = slurp(kExpected / "result.zip");
   REQUIRE(text.size() == 430315);
-  rasr::io::write_single_file_zip(dir / "from_file.zip", kExpected / "result.txt", "result.txt");
+  rasr::formats::write_single_file_zip(dir / "from_file.zip", kExpected / "result.txt", "result.txt");
   CHECK(first_difference(slurp(dir / "from_file.zip"), expected) == "equal");
   // Streaming in any pieces gives the same bytes (Z_NO_FLUSH throughout, Z_FINISH at the end).
   for (std::size_t piece : {std::size_t{1}, std::size_t{7}, std::size_t{4096}, std::size_t{0}}) {
@@ -118,7 +118,7 @@ TEST_CASE("zip writer: a test-set-sized result.txt matches Python's zipfile byte
   const std::string text = synthetic_result(2773116);
   std::ofstream(dir / "result.txt", std::ios::binary) << text;
   write_zip(dir / "rasr.zip", text, std::size_t{1} << 20);
-  const std::string expected = python_zip(dir / "result.txt", dir / "python.zip", rasr::io::kZipfileZip64Limit);
+  const std::string expected = python_zip(dir / "result.txt", dir / "python.zip", rasr::formats::kZipfileZip64Limit);
   CHECK(first_difference(slurp(dir / "rasr.zip"), expected) == "equal");
   // An independent reader (Info-ZIP unzip) checks the archive and its CRC.
   CHECK(std::system(("unzip -tq " + (dir / "rasr.zip").string() + " > /dev/null").c_str()) == 0);
@@ -140,7 +140,7 @@ TEST_CASE("zip writer: zip64 records where zipfile writes them") {
   // The real limit leaves a small archive without any zip64 record.
   write_zip(dir / "rasr.zip", text, 0);
   const std::string plain = slurp(dir / "rasr.zip");
-  CHECK(first_difference(plain, python_zip(dir / "result.txt", dir / "python.zip", rasr::io::kZipfileZip64Limit)) == "equal");
+  CHECK(first_difference(plain, python_zip(dir / "result.txt", dir / "python.zip", rasr::formats::kZipfileZip64Limit)) == "equal");
   CHECK(plain.find("PK\x06\x06") == std::string::npos);
   fs::remove_all(dir);
 }
@@ -148,7 +148,7 @@ TEST_CASE("zip writer: zip64 records where zipfile writes them") {
 TEST_CASE("zip writer: an abandoned archive leaves nothing behind") {
   const fs::path dir = fresh_dir("abandon");
   {
-    rasr::io::ZipEntryWriter writer(dir / "result.zip", "result.txt");
+    rasr::formats::ZipEntryWriter writer(dir / "result.zip", "result.txt");
     writer.write("1.000000 2.500000\n");
   }
   CHECK(fs::is_empty(dir));

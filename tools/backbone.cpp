@@ -11,8 +11,8 @@
 #include "rasr/backbone.hpp"
 #include "rasr/descriptor.hpp"
 #include "rasr/error.hpp"
-#include "rasr/io/atomic_file.hpp"
-#include "rasr/io/npy.hpp"
+#include "rasr/formats/atomic_file.hpp"
+#include "rasr/formats/npy.hpp"
 #include "rasr/preprocess.hpp"
 
 namespace {
@@ -28,7 +28,7 @@ double seconds_since(Clock::time_point start) {
 // as the reference does (long side to `image_size`, centre crop to multiples of the patch).
 rasr::Array<float> load_input(const fs::path& path, int image_size, int patch_size) {
   if (path.extension() == ".npy") {
-    rasr::Array<float> image = rasr::io::read_npy_float(path);
+    rasr::Array<float> image = rasr::formats::read_npy_float(path);
     if (image.ndim() == 3) image.shape.insert(image.shape.begin(), 1);
     if (image.ndim() != 4 || image.dim(0) != 1 || image.dim(1) != 3)
       throw rasr::InputError(path.string() + ": expected a preprocessed image of shape (1, 3, H, W), found " +
@@ -97,9 +97,9 @@ int main(int argc, char** argv) {
     log(fmt::format("forward done in {:.2f} s", seconds_since(t0)));
 
     const fs::path dir(dump);
-    for (const auto& [name, array] : out.named()) rasr::io::write_npy(dir / (name + ".npy"), *array);
-    rasr::io::write_npy(dir / "input_a.npy", a);
-    rasr::io::write_npy(dir / "input_b.npy", b);
+    for (const auto& [name, array] : out.named()) rasr::formats::write_npy(dir / (name + ".npy"), *array);
+    rasr::formats::write_npy(dir / "input_a.npy", a);
+    rasr::formats::write_npy(dir / "input_b.npy", b);
 
     const auto maps = rasr::descriptor::pair_maps(out.pred1_pts3d, out.pred2_pts3d_in_other_view, out.pred1_conf,
                                                   out.pred2_conf, out.pred1_desc, out.pred2_desc);
@@ -107,7 +107,7 @@ int main(int argc, char** argv) {
     const auto& names = rasr::descriptor::feature_names();
     std::string csv = "name,value\n";
     for (std::size_t i = 0; i < values.size(); ++i) csv += fmt::format("{},{}\n", names[i], values[i]);
-    rasr::io::write_file_atomically(dir / "descriptor.csv", csv);
+    rasr::formats::write_file_atomically(dir / "descriptor.csv", csv);
     log("wrote " + dir.string());
   } catch (const rasr::Error& e) {
     std::cerr << "rasr-backbone: error: " << e.what() << "\n";

@@ -7,9 +7,9 @@
 
 #include "rasr/descriptor.hpp"
 #include "rasr/error.hpp"
-#include "rasr/io/atomic_file.hpp"
+#include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/dataset.hpp"
-#include "rasr/io/npy.hpp"
+#include "rasr/formats/npy.hpp"
 
 namespace fs = std::filesystem;
 
@@ -37,7 +37,7 @@ int main(int argc, char** argv) {
     auto load = [&](const char* name, bool optional) {
       const fs::path path = outputs / (prefix + name + ".npy");
       if (optional && !fs::exists(path)) return rasr::Array<float>();
-      return rasr::io::read_npy_float(path);
+      return rasr::formats::read_npy_float(path);
     };
     const rasr::Array<float> pts1 = load("pred1_pts3d", false), pts2 = load("pred2_pts3d_in_other_view", false),
                              conf1 = load("pred1_conf", false), conf2 = load("pred2_conf", false),
@@ -47,7 +47,7 @@ int main(int argc, char** argv) {
     std::string csv = "name,value\r\n";  // CRLF, byte-identical to the reference's csv module
     const auto& names = rasr::descriptor::feature_names();
     for (std::size_t i = 0; i < d.size(); ++i) csv += names[i] + "," + rasr::io::python_float(d[i]) + "\r\n";
-    rasr::io::write_file_atomically(out, csv);
+    rasr::formats::write_file_atomically(out, csv);
     std::fprintf(stderr, "rasr-descriptor: wrote %zu values to %s\n", d.size(), out.c_str());
     return 0;
   } catch (const std::exception& e) {

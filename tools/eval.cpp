@@ -5,7 +5,7 @@
 #include <iostream>
 
 #include "rasr/error.hpp"
-#include "rasr/io/atomic_file.hpp"
+#include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/evaluation.hpp"
 
 int main(int argc, char** argv) {
@@ -42,7 +42,7 @@ int main(int argc, char** argv) {
         m.count, m.distance_rel_error, m.angle_rel_error, m.final_score, m.distance_mae_m, m.heading_mae_deg,
         options.distance_floor, options.angle_floor);
     std::cout << json;
-    if (!out.empty()) rasr::io::write_file_atomically(out, json);
+    if (!out.empty()) rasr::formats::write_file_atomically(out, json);
   } catch (const rasr::Error& e) {
     std::cerr << "rasr-eval: error: " << e.what() << "\n";
     return 1;

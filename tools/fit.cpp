@@ -13,7 +13,7 @@
 #include "rasr/fit/pipeline.hpp"
 #include "rasr/fit/split.hpp"
 #include "rasr/fit/table_io.hpp"
-#include "rasr/io/atomic_file.hpp"
+#include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/io/format.hpp"
 #ifdef RASR_FIT_WITH_TRAINING
@@ -30,7 +30,7 @@ json export_holdout(const fs::path& dir, const rasr::fit::LabelledTable& t) {
   json files = json::object();
   auto write = [&](const std::string& name, const std::string& header,
                    const std::function<std::string(std::size_t)>& value) {
-    rasr::io::AtomicFile f(dir / name);
+    rasr::formats::AtomicFile f(dir / name);
     std::string buf = "manifest_index,scene_id,pair_id," + header + "\n";
     for (std::size_t i = 0; i < t.rows(); ++i) {
       buf += fmt::format("{},{},p{},{}\n", i, t.scene_names[t.scene[i]], i, value(i));
@@ -140,7 +140,7 @@ int main(int argc, char** argv) {
       train.holdout_fraction = holdout_fraction;
       train.split_seed = seed;
       const auto heads = rasr::fit::train_heads_from_csv(features, out / "heads", train);
-      rasr::io::write_file_atomically(out / "heads" / "training_summary.json", heads.dump(2) + "\n");
+      rasr::formats::write_file_atomically(out / "heads" / "training_summary.json", heads.dump(2) + "\n");
       summary["heads"] = heads;
       if (calib.empty()) {
         std::cout << summary.dump(2) << "\n";
@@ -209,8 +209,8 @@ int main(int argc, char** argv) {
                                  : json::array({"plots/mixture_weights.png"});
     }
     const json report = rasr::fit::report_json(fit, ablation ? &*ablation : nullptr, run);
-    rasr::io::write_file_atomically(out / "report.json", report.dump(2) + "\n");
-    rasr::io::write_file_atomically(out / "report.md",
+    rasr::formats::write_file_atomically(out / "report.json", report.dump(2) + "\n");
+    rasr::formats::write_file_atomically(out / "report.md",
                                     rasr::fit::report_markdown(fit, ablation ? &*ablation : nullptr, run));
     summary["report_md"] = (out / "report.md").string();
     summary["report_json"] = (out / "report.json").string();

@@ -16,12 +16,12 @@
 
 #include "rasr/error.hpp"
 #include "rasr/heading_estimators.hpp"
-#include "rasr/io/atomic_file.hpp"
+#include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/heading_files.hpp"
 #include "rasr/io/heading_predictions.hpp"
-#include "rasr/io/npy.hpp"
+#include "rasr/formats/npy.hpp"
 #include "rasr/io/progress.hpp"
 
 namespace fs = std::filesystem;
@@ -49,7 +49,7 @@ rh::GeometricHeading geometric_from(const fs::path& source, const rh::GeometricO
       throw rasr::InputError(source.string() + ": " + file.string() +
                              " not found (expected a rasr-backbone --dump folder or a PREFIX of PREFIX.pred1_pts3d.npy)");
     }
-    arrays[i] = rasr::io::read_npy_float(file);
+    arrays[i] = rasr::formats::read_npy_float(file);
   }
   try {
     return rh::geometric_heading(arrays[0], arrays[1], arrays[2], arrays[3], options);
@@ -165,7 +165,7 @@ int main(int argc, char** argv) {
       auto y = xt::xtensor<double, 1>::from_shape({t.targets.size()});
       std::copy(t.targets.begin(), t.targets.end(), y.begin());
       auto model = rh::RidgeHeadingModel::fit(x, y, t.names, alpha, target_column);
-      rasr::io::write_file_atomically(fit_output, model.to_json().dump(2) + "\n");
+      rasr::formats::write_file_atomically(fit_output, model.to_json().dump(2) + "\n");
       std::cout << fmt::format("{{\n  \"model\": \"{}\",\n  \"rows\": {},\n  \"skipped_rows\": {},\n  \"features\": {}\n}}\n",
                                fit_output, t.rows.size(), t.skipped, t.names.size());
     } else if (*predict) {

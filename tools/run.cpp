@@ -17,7 +17,7 @@
 #include <vector>
 
 #include "rasr/error.hpp"
-#include "rasr/io/atomic_file.hpp"
+#include "rasr/formats/atomic_file.hpp"
 #include "rasr/navigator.hpp"
 
 namespace fs = std::filesystem;
@@ -207,7 +207,7 @@ int main(int argc, char** argv) {
       }
       std::cout << line << std::flush;
       lines += line;
-      if (!output.empty()) rasr::io::write_file_atomically(output, lines);
+      if (!output.empty()) rasr::formats::write_file_atomically(output, lines);
     };
     for (const auto& frame : current) run_frame(frame);
 

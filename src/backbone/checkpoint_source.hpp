@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "rasr/backbone.hpp"
-#include "rasr/io/literal.hpp"
+#include "rasr/formats/literal.hpp"
 
 namespace rasr::backbone::detail {
 
@@ -32,12 +32,12 @@ struct Checkpoint {
 
 // Detects the layout (see Mast3r::load) and opens it.
 Checkpoint open_checkpoint(const std::filesystem::path& path);
-// The .pth layout, through the torch.save reader (rasr::io::load_torch_checkpoint).
+// The .pth layout, through the torch.save reader (rasr::formats::load_torch_checkpoint).
 Checkpoint open_torch_checkpoint(const std::filesystem::path& path);
 
-// The .pth model string and relaxed config.json readers live in rasr::io (rasr/io/literal.hpp).
-using io::parse_python_call;
-using io::parse_relaxed_json;
+// The .pth model string and relaxed config.json readers live in rasr::io (rasr/formats/literal.hpp).
+using formats::parse_python_call;
+using formats::parse_relaxed_json;
 
 // Combines the keyword arguments (reference defaults where absent) with the sizes found in the
 // weights. Throws rasr::ConfigError naming the key or tensor.

@@ -10,7 +10,7 @@
 
 #include "checkpoint_source.hpp"
 #include "rasr/error.hpp"
-#include "rasr/io/safetensors.hpp"
+#include "rasr/formats/safetensors.hpp"
 
 namespace rasr::backbone {
 namespace detail {
@@ -83,7 +83,7 @@ class SafetensorsSource final : public WeightSource {
   }
 
  private:
-  io::SafetensorsFile file_;
+  formats::SafetensorsFile file_;
   std::string origin_;
 };
 

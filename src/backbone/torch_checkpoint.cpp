@@ -4,26 +4,26 @@
 
 #include "checkpoint_source.hpp"
 #include "rasr/error.hpp"
-#include "rasr/io/checkpoint.hpp"
+#include "rasr/formats/checkpoint.hpp"
 
 namespace rasr::backbone::detail {
 namespace {
 
 class TorchSource final : public WeightSource {
  public:
-  TorchSource(io::Value root, std::string origin) : root_(std::move(root)), origin_(std::move(origin)) {
+  TorchSource(formats::Value root, std::string origin) : root_(std::move(root)), origin_(std::move(origin)) {
     state_ = &root_.at("model");
     state_->dict();  // a dict, or a ConfigError naming the key
   }
   const std::string& origin() const override { return origin_; }
   bool contains(const std::string& name) const override {
-    const io::Value* v = state_->find(name);
+    const formats::Value* v = state_->find(name);
     return v && v->is_array();
   }
   std::vector<std::int64_t> shape(const std::string& name) const override { return tensor(name).shape(); }
   void read(const std::string& name, float* out) const override {
-    const io::Tensor& t = tensor(name);
-    if (t.dtype() == io::DType::float32) {
+    const formats::Tensor& t = tensor(name);
+    if (t.dtype() == formats::DType::float32) {
       std::memcpy(out, t.data<float>(), t.nbytes());
     } else {
       const std::vector<float> values = t.to_float32();
@@ -32,24 +32,24 @@ class TorchSource final : public WeightSource {
   }
 
  private:
-  const io::Tensor& tensor(const std::string& name) const {
-    const io::Value* v = state_->find(name);
+  const formats::Tensor& tensor(const std::string& name) const {
+    const formats::Value* v = state_->find(name);
     if (!v) throw ConfigError(origin_ + ": missing tensor '" + name + "' in 'model'");
     return v->array();
   }
 
-  io::Value root_;
-  const io::Value* state_ = nullptr;
+  formats::Value root_;
+  const formats::Value* state_ = nullptr;
   std::string origin_;
 };
 
 }  // namespace
 
 Checkpoint open_torch_checkpoint(const std::filesystem::path& path) {
-  io::Value root = io::load_torch_checkpoint(path);
-  const io::Value& args = root.at("args");
+  formats::Value root = formats::load_torch_checkpoint(path);
+  const formats::Value& args = root.at("args");
   // argparse.Namespace(model="AsymmetricMASt3R(...)", ...); some exports store the string itself.
-  const io::Value& model = args.is_dict() ? args.at("model") : args;
+  const formats::Value& model = args.is_dict() ? args.at("model") : args;
   Checkpoint ckpt;
   ckpt.config_origin = model.where();
   ckpt.args = parse_python_call(model.as_string(), ckpt.config_origin);

@@ -12,7 +12,7 @@ if(RASR_WITH_TORCH)
 endif()
 rasr_add_library(fit
   SOURCES ${rasr_fit_sources}
-  PUBLIC rasr::io fmt::fmt nlohmann_json::nlohmann_json
+  PUBLIC rasr::formats rasr::io fmt::fmt nlohmann_json::nlohmann_json
   PRIVATE NLopt::nlopt rasr::glpk opencv_core opencv_imgproc opencv_imgcodecs)
 if(RASR_WITH_TORCH)
   target_link_libraries(rasr_fit PRIVATE ${TORCH_LIBRARIES})

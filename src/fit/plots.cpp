@@ -10,7 +10,7 @@
 
 #include "rasr/error.hpp"
 #include "rasr/fit/pipeline.hpp"
-#include "rasr/io/atomic_file.hpp"
+#include "rasr/formats/atomic_file.hpp"
 
 namespace rasr::fit {
 namespace {
@@ -33,7 +33,7 @@ void text(cv::Mat& img, const std::string& s, cv::Point at, double scale, const 
 void save_png(const std::filesystem::path& png, const cv::Mat& img) {
   std::vector<unsigned char> bytes;
   if (!cv::imencode(".png", img, bytes)) throw Error(png.string() + ": PNG encoding failed");
-  io::write_file_atomically(png, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
+  formats::write_file_atomically(png, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
 }
 
 double nice_ceiling(double v) {

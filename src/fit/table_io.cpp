@@ -7,7 +7,7 @@
 #include <unordered_map>
 
 #include "rasr/error.hpp"
-#include "rasr/io/atomic_file.hpp"
+#include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/format.hpp"
 #include "rasr/io/progress.hpp"
@@ -54,7 +54,7 @@ namespace {
 // Writes `header` then `rows` lines made by `row`, atomically, with progress.
 void write_rows(const std::filesystem::path& path, std::size_t rows, const std::string& header,
                 const std::function<void(std::size_t, fmt::memory_buffer&)>& row) {
-  io::AtomicFile file(path);
+  formats::AtomicFile file(path);
   fmt::memory_buffer buf;
   buf.append(header.data(), header.data() + header.size());
   io::Progress progress("writing " + path.filename().string(), rows, "rows");

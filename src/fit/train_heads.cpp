@@ -12,8 +12,8 @@
 #include "rasr/fit/split.hpp"
 #include "rasr/fit/table.hpp"
 #include "rasr/heads.hpp"
-#include "rasr/io/atomic_file.hpp"
-#include "rasr/io/checkpoint_writer.hpp"
+#include "rasr/formats/atomic_file.hpp"
+#include "rasr/formats/checkpoint_writer.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/format.hpp"
 #include "rasr/io/progress.hpp"
@@ -22,7 +22,7 @@ namespace rasr::fit {
 namespace {
 
 namespace nn = torch::nn;
-using io::CheckpointValue;
+using formats::CheckpointValue;
 
 constexpr double kRangeScale = 132.0;
 
@@ -418,7 +418,7 @@ nlohmann::json train_heads_from_csv(const std::filesystem::path& features_csv, c
       }
     }
     const std::filesystem::path file = out_dir / (spec.name + ".pt");
-    io::save_torch_checkpoint(file, ckpt);
+    formats::save_torch_checkpoint(file, ckpt);
     if (options.write_predictions) {
       std::string csv = "row,range_pred\n";
       for (std::size_t i = 0; i < n; ++i) {
@@ -426,7 +426,7 @@ nlohmann::json train_heads_from_csv(const std::filesystem::path& features_csv, c
         io::append_fixed(csv, p[i], 6);
         csv += '\n';
       }
-      io::write_file_atomically(out_dir / ("predictions_" + spec.name + ".csv"), csv);
+      formats::write_file_atomically(out_dir / ("predictions_" + spec.name + ".csv"), csv);
     }
     summary.push_back({{"head", spec.name},
                        {"family", spec.family},

@@ -3,7 +3,7 @@
 #include <cmath>
 
 #include "rasr/error.hpp"
-#include "rasr/io/atomic_file.hpp"
+#include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/heading_predictions.hpp"
 #include "rasr/io/progress.hpp"
@@ -143,7 +143,7 @@ RidgePredictReport predict_ridge_headings(const heading::RidgeHeadingModel& mode
   options.means = &model.mean;
   CsvReader csv(features);
   RowParser parser(csv, options);
-  AtomicFile file(out);
+  formats::AtomicFile file(out);
   file.write(heading_predictions_header(parser.metadata_names));
   Progress bar("rasr-heading: " + features.filename().string(), csv.file_size(), "bytes");
   RidgePredictReport report;

@@ -1,8 +1,8 @@
-# File formats and plumbing without LibTorch: configs, CSV, zip, checkpoints, arrays.
+# Tables and the dataset pipeline without LibTorch: configs, CSV, feature tables, head files,
+# the dataset walk, calibrate_files, progress (model formats: rasr::formats).
 file(GLOB rasr_io_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 rasr_add_library(io SOURCES ${rasr_io_sources}
-  PUBLIC fmt::fmt nlohmann_json::nlohmann_json Threads::Threads
-  PRIVATE PkgConfig::LIBZIP ZLIB::ZLIB)
+  PUBLIC rasr::formats fmt::fmt nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_definitions(rasr_io PRIVATE
   RASR_INSTALLED_MODELS_DIR="${CMAKE_INSTALL_PREFIX}/${RASR_MODELS_INSTALL_DIR}")
 # Relocatable install: consumers of the exported target learn where the package they found keeps

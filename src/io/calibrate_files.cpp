@@ -16,11 +16,11 @@
 #include <string_view>
 
 #include "rasr/error.hpp"
-#include "rasr/io/atomic_file.hpp"
+#include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/format.hpp"
 #include "rasr/io/progress.hpp"
-#include "rasr/io/zip_writer.hpp"
+#include "rasr/formats/zip_writer.hpp"
 
 namespace rasr::io {
 namespace fs = std::filesystem;
@@ -89,7 +89,7 @@ double reparse(const char* begin, const char* end) { return reparse(std::string_
 
 void append(fmt::memory_buffer& out, std::string_view text) { out.append(text.data(), text.data() + text.size()); }
 
-void flush_if_large(fmt::memory_buffer& buffer, AtomicFile& file) {
+void flush_if_large(fmt::memory_buffer& buffer, formats::AtomicFile& file) {
   if (buffer.size() >= (std::size_t{1} << 20)) {
     file.write(buffer.data(), buffer.size());
     buffer.clear();
@@ -195,16 +195,16 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
   report.heading_csv = options.out_dir / "heading_col.csv";
   report.result_txt = options.out_dir / "result.txt";
   report.result_zip = options.out_dir / "result.zip";
-  AtomicFile distance_file(report.distance_csv);
-  AtomicFile heading_file(report.heading_csv);
-  AtomicFile result_file(report.result_txt);
+  formats::AtomicFile distance_file(report.distance_csv);
+  formats::AtomicFile heading_file(report.heading_csv);
+  formats::AtomicFile result_file(report.result_txt);
 
   // Three stages run concurrently: (1) this thread reads the head CSVs, stacks and calibrates the
   // distances and writes distance_col.csv; (2) a writer reads the heading CSV, checks alignment
   // and writes heading_col.csv and result.txt; (3) a zip thread deflates result.txt as it grows.
   Channel<Block> blocks(4);
   Channel<std::string> zip_chunks(64);
-  std::optional<ZipEntryWriter> zip;
+  std::optional<formats::ZipEntryWriter> zip;
   std::exception_ptr writer_error, zip_error;
   std::atomic<bool> failed{false};
   std::thread zip_thread;

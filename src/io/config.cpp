@@ -9,7 +9,7 @@
 #include <vector>
 
 #include "rasr/error.hpp"
-#include "rasr/io/atomic_file.hpp"
+#include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/paths.hpp"
 
 namespace rasr::io {
@@ -308,14 +308,14 @@ json to_json(const HeadingTransform<double>& t) {
 }
 
 void save_calibration_config(const std::filesystem::path& path, const CalibrationConfig& config) {
-  write_file_atomically(path, to_json(config).dump(2) + "\n");
+  formats::write_file_atomically(path, to_json(config).dump(2) + "\n");
 }
 
 void save_heading_transform(const std::filesystem::path& path, const HeadingTransform<double>& transform,
                             const json& metadata) {
   json j = metadata.is_object() ? metadata : json::object();
   j.update(to_json(transform));
-  write_file_atomically(path, j.dump(2) + "\n");
+  formats::write_file_atomically(path, j.dump(2) + "\n");
 }
 
 }  // namespace rasr::io

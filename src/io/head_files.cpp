@@ -13,7 +13,7 @@
 #include <fmt/format.h>
 
 #include "rasr/error.hpp"
-#include "rasr/io/atomic_file.hpp"
+#include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/dataset.hpp"  // csv_field: quoting as Python's csv writer
 #include "rasr/io/feature_table.hpp"
 #include "rasr/io/format.hpp"
@@ -29,11 +29,11 @@ namespace {
 // layer this code does not know) are reported instead of silently ignored.
 class StateReader {
  public:
-  explicit StateReader(const Value& state) : state_(state) { state.dict(); }
+  explicit StateReader(const formats::Value& state) : state_(state) { state.dict(); }
 
   bool has(const std::string& key) const { return state_.contains(key); }
 
-  const Value& get(const std::string& key) {
+  const formats::Value& get(const std::string& key) {
     used_.insert(key);
     return state_.at(key);
   }
@@ -43,7 +43,7 @@ class StateReader {
   }
 
   Linear<float> linear(const std::string& prefix) {
-    const Tensor& w = get(prefix + ".weight").array({-1, -1});
+    const formats::Tensor& w = get(prefix + ".weight").array({-1, -1});
     const std::int64_t out = w.shape()[0], in = w.shape()[1];
     const std::vector<float> wv = w.to_float32();
     const std::vector<float> bv = tensor(prefix + ".bias", {out});
@@ -51,7 +51,7 @@ class StateReader {
   }
 
   LayerNorm<float> layer_norm(const std::string& prefix, std::int64_t dim = -1) {
-    const Tensor& w = get(prefix + ".weight").array({dim});
+    const formats::Tensor& w = get(prefix + ".weight").array({dim});
     LayerNorm<float> ln;
     const std::vector<float> wv = w.to_float32();
     const std::vector<float> bv = tensor(prefix + ".bias", {w.shape()[0]});
@@ -98,20 +98,20 @@ class StateReader {
     }
   }
 
-  const Value& value() const { return state_; }
+  const formats::Value& value() const { return state_; }
 
  private:
-  const Value& state_;
+  const formats::Value& state_;
   std::set<std::string> used_;
 };
 
 // A size recorded in the checkpoint ("args" or, for the from-scratch layout, the top level) must
 // agree with the weights; `at_least_one` mirrors the reference's max(depth, 1).
-void check_arg(const Value& checkpoint, const char* key, std::int64_t from_weights,
+void check_arg(const formats::Value& checkpoint, const char* key, std::int64_t from_weights,
                bool top_level = false, bool at_least_one = false) {
-  const Value* args = top_level ? &checkpoint : checkpoint.find("args");
+  const formats::Value* args = top_level ? &checkpoint : checkpoint.find("args");
   if (!args || !args->is_dict()) return;
-  const Value* v = args->find(key);
+  const formats::Value* v = args->find(key);
   if (!v || v->is_none()) return;
   const std::int64_t said = at_least_one ? std::max<std::int64_t>(v->as_int(), 1) : v->as_int();
   if (said != from_weights) {
@@ -137,7 +137,7 @@ RowVector<float> row_vector(const std::vector<float>& v) {
   return Eigen::Map<const RowVector<float>>(v.data(), static_cast<Index>(v.size()));
 }
 
-std::vector<float> float_list(const Value& v, std::size_t expected) {
+std::vector<float> float_list(const formats::Value& v, std::size_t expected) {
   std::vector<float> out = v.to_floats();
   if (out.size() != expected) {
     throw ConfigError(fmt::format("{}: has {} values, the checkpoint lists {} features", v.where(),
@@ -148,7 +148,7 @@ std::vector<float> float_list(const Value& v, std::size_t expected) {
 
 // Wraps layer-chaining failures of the evaluator types into errors about the file.
 template <class Head>
-Head validated(Head head, const Value& state) {
+Head validated(Head head, const formats::Value& state) {
   try {
     head.validate();
   } catch (const InvalidArgument& e) {
@@ -160,7 +160,7 @@ Head validated(Head head, const Value& state) {
 // The proj -> residual blocks -> LayerNorm trunk of both residual families; `depth_arg` is the
 // args key that records the block count.
 template <class Head>
-void read_residual_trunk(StateReader& s, const Value& ckpt, const char* depth_arg, Head& h) {
+void read_residual_trunk(StateReader& s, const formats::Value& ckpt, const char* depth_arg, Head& h) {
   h.proj = s.linear("proj");
   const std::int64_t w = h.proj.out();
   const int depth = s.count_blocks("blocks", "net.0.weight");
@@ -170,7 +170,7 @@ void read_residual_trunk(StateReader& s, const Value& ckpt, const char* depth_ar
   h.norm = s.layer_norm("norm", w);
 }
 
-HeadModel<float> hierarchical(StateReader& s, const Value& ckpt) {
+HeadModel<float> hierarchical(StateReader& s, const formats::Value& ckpt) {
   HierarchicalBucketResidualHead<float> h;
   read_residual_trunk(s, ckpt, "depth", h);
   h.distance_bucket = s.linear("distance_bucket");
@@ -193,7 +193,7 @@ HeadModel<float> hierarchical(StateReader& s, const Value& ckpt) {
   return validated(std::move(h), s.value());
 }
 
-HeadModel<float> direct(StateReader& s, const Value& ckpt) {
+HeadModel<float> direct(StateReader& s, const formats::Value& ckpt) {
   DirectResidualRegressionHead<float> h;
   if (!s.has("head.weight")) {
     throw ConfigError(fmt::format(
@@ -206,7 +206,7 @@ HeadModel<float> direct(StateReader& s, const Value& ckpt) {
   return validated(std::move(h), s.value());
 }
 
-HeadModel<float> bucket_hybrid(StateReader& s, const Value& ckpt) {
+HeadModel<float> bucket_hybrid(StateReader& s, const formats::Value& ckpt) {
   BucketHybridHead<float> h;
   // backbone = [Linear, LayerNorm, SiLU, (Dropout)] x depth: Sequential indices depend on
   // whether dropout modules exist, so pair each 2-D weight with the 1-D weight after it.
@@ -225,7 +225,7 @@ HeadModel<float> bucket_hybrid(StateReader& s, const Value& ckpt) {
   check_arg(ckpt, "depth", static_cast<std::int64_t>(h.stages.size()), false, true);
   if (!h.stages.empty()) check_arg(ckpt, "hidden_dim", h.stages.front().linear.out());
   h.out = s.linear("out");
-  const Value& centers = ckpt.at("bucket_centers");
+  const formats::Value& centers = ckpt.at("bucket_centers");
   h.centers = row_vector(centers.to_floats());
   if (h.out.out() != 3 + h.centers.size()) {
     throw ConfigError(fmt::format("{}: {} centres, but out.weight gives {} outputs (needs 3 + K)",
@@ -234,7 +234,7 @@ HeadModel<float> bucket_hybrid(StateReader& s, const Value& ckpt) {
   return validated(std::move(h), s.value());
 }
 
-HeadModel<float> public_mlp(StateReader& s, const Value& ckpt) {
+HeadModel<float> public_mlp(StateReader& s, const formats::Value& ckpt) {
   PublicMlpHead<float> h;
   const std::vector<int> idx = s.module_indices("network");
   if (idx.empty() || s.dim_of(fmt::format("network.{}.weight", idx[0])) != 1) {
@@ -255,8 +255,8 @@ HeadModel<float> public_mlp(StateReader& s, const Value& ckpt) {
 
 }  // namespace
 
-DistanceHead distance_head_from_checkpoint(const Value& ckpt, const std::string& name) {
-  const Value& state_value = ckpt.at("model_state_dict");
+DistanceHead distance_head_from_checkpoint(const formats::Value& ckpt, const std::string& name) {
+  const formats::Value& state_value = ckpt.at("model_state_dict");
   StateReader state(state_value);
   const bool from_scratch = ckpt.contains("feature_mean") || state.has("network.0.weight");
   HeadModel<float> model = [&]() -> HeadModel<float> {
@@ -268,15 +268,15 @@ DistanceHead distance_head_from_checkpoint(const Value& ckpt, const std::string&
   state.require_all_used();
 
   std::vector<std::string> names = ckpt.at("feature_names").to_strings();
-  const Value& mean = ckpt.at(from_scratch ? "feature_mean" : "mean");
-  const Value& stddev = ckpt.at(from_scratch ? "feature_std" : "std");
+  const formats::Value& mean = ckpt.at(from_scratch ? "feature_mean" : "mean");
+  const formats::Value& stddev = ckpt.at(from_scratch ? "feature_std" : "std");
   const std::size_t n = names.size();
   const Index inputs = std::visit([](const auto& m) { return m.input_dim(); }, model);
   if (static_cast<Index>(n) != inputs) {
     throw ConfigError(fmt::format("{}: lists {} features, but the first layer takes {} inputs",
                                   ckpt.at("feature_names").where(), n, inputs));
   }
-  if (const Value* dim = ckpt.find("feature_dim"); dim && !dim->is_none() &&
+  if (const formats::Value* dim = ckpt.find("feature_dim"); dim && !dim->is_none() &&
                                                     dim->as_int() != static_cast<std::int64_t>(n)) {
     throw ConfigError(fmt::format("{}: says {}, the checkpoint lists {} features", dim->where(),
                                   dim->as_int(), n));
@@ -286,7 +286,7 @@ DistanceHead distance_head_from_checkpoint(const Value& ckpt, const std::string&
 }
 
 DistanceHead load_distance_head(const fs::path& path) {
-  return distance_head_from_checkpoint(load_torch_checkpoint(path), head_name(path));
+  return distance_head_from_checkpoint(formats::load_torch_checkpoint(path), head_name(path));
 }
 
 std::string head_name(const fs::path& checkpoint) {
@@ -356,12 +356,12 @@ HeadRunReport run_heads(const std::vector<DistanceHead>& heads, const std::vecto
   FeatureTableReader reader(features, table_names);
   const auto& meta = reader.metadata_columns();
 
-  std::vector<std::unique_ptr<AtomicFile>> outputs;
+  std::vector<std::unique_ptr<formats::AtomicFile>> outputs;
   std::string header;
   for (const auto& m : meta) header += csv_field(m) + ",";
   header += "range_pred\r\n";
   for (const auto& head : heads) {
-    outputs.push_back(std::make_unique<AtomicFile>(out_dir / head_output_file(head.name())));
+    outputs.push_back(std::make_unique<formats::AtomicFile>(out_dir / head_output_file(head.name())));
     outputs.back()->write(header);
   }
 

@@ -1,6 +1,6 @@
 #include "rasr/io/heading_predictions.hpp"
 
-#include "rasr/io/atomic_file.hpp"
+#include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/dataset.hpp"
 #include "rasr/io/format.hpp"
 
@@ -39,7 +39,7 @@ void write_heading_predictions(const std::filesystem::path& out, const std::vect
                                const std::vector<std::vector<std::string>>& metadata,
                                const std::vector<double>& heading, const std::vector<std::string>& extra_names,
                                const std::vector<std::vector<std::string>>& extra) {
-  AtomicFile file(out);
+  formats::AtomicFile file(out);
   file.write(heading_predictions_header(metadata_names, extra_names));
   static const std::vector<std::string> none;
   for (std::size_t i = 0; i < heading.size(); ++i)

@@ -4,7 +4,7 @@
 #include <unordered_map>
 
 #include "rasr/error.hpp"
-#include "rasr/io/atomic_file.hpp"
+#include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/dataset.hpp"
 
@@ -49,7 +49,7 @@ std::vector<PairRecord> read_manifest(const std::filesystem::path& path) {
 }
 
 void write_manifest(const std::filesystem::path& path, const std::vector<PairRecord>& records) {
-  AtomicFile file(path);
+  formats::AtomicFile file(path);
   std::string line;
   for (const std::string& c : manifest_columns()) line += c + ",";
   line.back() = '\r';

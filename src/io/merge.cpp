@@ -13,7 +13,7 @@
 #include <string_view>
 
 #include "rasr/error.hpp"
-#include "rasr/io/atomic_file.hpp"
+#include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/feature_table.hpp"
 #include "rasr/io/progress.hpp"
 
@@ -219,7 +219,7 @@ MergeReport merge_shards(const std::vector<fs::path>& paths, const fs::path& out
 
   MergeReport report;
   report.shards = shards.size();
-  AtomicFile file(out);
+  formats::AtomicFile file(out);
   file.write(shards.front().header);
   Progress progress("rasr-merge", total_bytes, "bytes");
   std::uint64_t done_bytes = 0;

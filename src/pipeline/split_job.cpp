@@ -13,7 +13,7 @@
 
 #include "rasr/error.hpp"
 #include "rasr/heading_estimators.hpp"
-#include "rasr/io/atomic_file.hpp"
+#include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/calibrate_files.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/io/csv.hpp"
@@ -105,7 +105,7 @@ std::vector<InvalidRow> rows_without_heading(const fs::path& heading) {
 void write_packaged_heading(const fs::path& heading, const fs::path& out) {
   io::CsvReader csv(heading);
   const std::size_t value = csv.require_column("heading_pred");
-  io::AtomicFile file(out);
+  formats::AtomicFile file(out);
   auto line_of = [](const std::vector<std::string>& fields) {
     std::string line;
     for (std::size_t i = 0; i < fields.size(); ++i) line += (i ? "," : "") + io::csv_field(fields[i]);
@@ -128,7 +128,7 @@ void write_invalid_rows(const fs::path& path, const std::vector<InvalidRow>& row
   for (const auto& r : rows) {
     text += fmt::format("{},{},{}\r\n", r.manifest_index, io::csv_field(r.json_rel_path), io::csv_field(r.failure_reason));
   }
-  io::write_file_atomically(path, text);
+  formats::write_file_atomically(path, text);
 }
 
 nlohmann::json stage_json(const StageReport& s) {
@@ -282,7 +282,7 @@ SplitJobSummary run_split_job(const SplitJobOptions& o, const backbone::Mast3r* 
   }
   auto write_summary = [&] {
     summary.seconds = seconds_since(job_start);
-    io::write_file_atomically(summary_path, summary.to_json());
+    formats::write_file_atomically(summary_path, summary.to_json());
   };
 
   // 1. Extraction (resumes its .partial files).

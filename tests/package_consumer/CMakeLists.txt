@@ -7,7 +7,7 @@ set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 
 if(NOT RASR_COMPONENTS)
-  set(RASR_COMPONENTS io image heading backbone fit navigator)
+  set(RASR_COMPONENTS formats io image heading backbone fit navigator)
 endif()
 find_package(rasr CONFIG REQUIRED COMPONENTS ${RASR_COMPONENTS})
 foreach(component IN LISTS RASR_COMPONENTS)
@@ -17,5 +17,5 @@ foreach(component IN LISTS RASR_COMPONENTS)
 endforeach()
 
 add_executable(consumer consumer.cpp)
-target_link_libraries(consumer PRIVATE rasr::rasr rasr::io rasr::image rasr::heading rasr::backbone rasr::fit
+target_link_libraries(consumer PRIVATE rasr::rasr rasr::formats rasr::io rasr::image rasr::heading rasr::backbone rasr::fit
   rasr::navigator)

@@ -8,6 +8,7 @@
 #include "rasr/calibration.hpp"
 #include "rasr/error.hpp"
 #include "rasr/fit/convex_weights.hpp"
+#include "rasr/formats/checkpoint.hpp"
 #include "rasr/heading_estimators.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/io/paths.hpp"
@@ -21,6 +22,11 @@ int main() {
     double c[4] = {93.292949, 92.855721, 93.686470, 92.996151};
     const rasr::Command cmd = calibration.command(rasr::Span<double>(c), 172.049531);
     std::printf("io: %.6f %.6f from %s\n", cmd.heading_deg, cmd.distance_m, rasr::io::models_dir().string().c_str());
+
+    // formats: the bundled release head's torch.save checkpoint, read without LibTorch.
+    const rasr::formats::Value head_c =
+        rasr::formats::load_torch_checkpoint(rasr::io::release_dir() / "distance_head_c.pt");
+    std::printf("formats: %zu arrays in distance_head_c.pt\n", rasr::formats::list_arrays(head_c).size());
 
     // image: Pillow's bicubic resize of a 4x2 gradient.
     rasr::image::RgbImage img(4, 2);

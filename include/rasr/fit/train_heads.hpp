@@ -1,6 +1,6 @@
 #pragma once
 // Training the distance heads on feature rows with LibTorch (CPU), saved in the released
-// checkpoint layout (torch.load-able dicts written by rasr::io::save_torch_checkpoint, read by
+// checkpoint layout (torch.load-able dicts written by rasr::formats::save_torch_checkpoint, read by
 // rasr::io::load_distance_head / rasr-heads). Compiled in rasr::fit (src/fit/train_heads.cpp,
 // the component's only LibTorch translation unit).
 //

@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "rasr/calibration.hpp"
-#include "rasr/io/zip_writer.hpp"  // write_single_file_zip
+#include "rasr/formats/zip_writer.hpp"  // write_single_file_zip
 
 namespace rasr::io {
 

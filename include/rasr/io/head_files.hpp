@@ -10,7 +10,7 @@
 #include <vector>
 
 #include "rasr/heads.hpp"
-#include "rasr/io/checkpoint.hpp"
+#include "rasr/formats/checkpoint.hpp"
 
 namespace rasr::io {
 
@@ -23,7 +23,7 @@ using DistanceHead = rasr::heads::DistanceHead<float>;
 //  - otherwise: DirectResidualRegressionHead (head.weight)
 // Every state-dict key must be used (the reference loads strictly), and sizes given in "args"
 // must agree with the weights.
-DistanceHead distance_head_from_checkpoint(const Value& checkpoint, const std::string& name);
+DistanceHead distance_head_from_checkpoint(const formats::Value& checkpoint, const std::string& name);
 
 // load_torch_checkpoint + distance_head_from_checkpoint, named head_name(path).
 DistanceHead load_distance_head(const std::filesystem::path& path);

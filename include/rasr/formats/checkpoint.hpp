@@ -5,8 +5,8 @@
 // tuples, str, bytes, int, float, bool, None, torch tensors and numpy arrays/scalars. Anything
 // else is a rasr::FormatError naming the opcode or global; nothing is ever executed.
 //
-//   const auto ckpt = rasr::io::load_torch_checkpoint("head.pt");
-//   const rasr::io::Tensor& w = ckpt.at("model_state_dict").at("proj.weight").tensor();
+//   const auto ckpt = rasr::formats::load_torch_checkpoint("head.pt");
+//   const rasr::formats::Tensor& w = ckpt.at("model_state_dict").at("proj.weight").tensor();
 //   std::vector<float> mean = ckpt.at("mean").to_floats();
 //
 // Every Value knows its key path ("model_state_dict/proj.weight") and its file, and accessor
@@ -25,7 +25,7 @@
 #include <utility>
 #include <vector>
 
-namespace rasr::io {
+namespace rasr::formats {
 
 enum class DType : std::uint8_t {
   float16,
@@ -218,4 +218,4 @@ const std::int8_t* Tensor::data<std::int8_t>() const;
 template <>
 const std::int16_t* Tensor::data<std::int16_t>() const;
 
-}  // namespace rasr::io
+}  // namespace rasr::formats

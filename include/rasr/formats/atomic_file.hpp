@@ -12,7 +12,7 @@
 #include <filesystem>
 #include <string_view>
 
-namespace rasr::io {
+namespace rasr::formats {
 
 class AtomicFile {
  public:
@@ -47,4 +47,4 @@ void write_file_atomically(const std::filesystem::path& target, std::string_view
 // fsync of a folder, so that a rename or a new entry in it survives a crash. Throws rasr::Error.
 void sync_directory(const std::filesystem::path& dir);
 
-}  // namespace rasr::io
+}  // namespace rasr::formats

@@ -6,7 +6,7 @@
 
 #include <nlohmann/json.hpp>
 
-namespace rasr::io {
+namespace rasr::formats {
 
 // Parses a Python constructor call such as "AsymmetricMASt3R(enc_depth=24, img_size=(512, 512),
 // depth_mode=('exp', -inf, inf))" into {"__class__": "AsymmetricMASt3R", "enc_depth": 24, ...}.
@@ -17,4 +17,4 @@ nlohmann::json parse_python_call(const std::string& text, const std::string& con
 // JSON that may hold Infinity, -Infinity and NaN literals (Hugging Face config.json).
 nlohmann::json parse_relaxed_json(const std::string& text, const std::string& context);
 
-}  // namespace rasr::io
+}  // namespace rasr::formats

@@ -1,6 +1,6 @@
 // A strict pickle interpreter for torch.save checkpoints. It builds a small object graph (pickle
 // memo entries are shared and mutated by later opcodes), then converts it into the immutable
-// rasr::io::Value tree. Only the globals listed in resolve_global() are known; they are
+// rasr::formats::Value tree. Only the globals listed in resolve_global() are known; they are
 // interpreted, never executed, so a hostile file can at worst produce an error.
 #include <cmath>
 #include <cstring>
@@ -10,9 +10,9 @@
 
 #include "rasr/checked.hpp"
 #include "rasr/error.hpp"
-#include "rasr/io/checkpoint.hpp"
+#include "rasr/formats/checkpoint.hpp"
 
-namespace rasr::io {
+namespace rasr::formats {
 namespace {
 
 enum class Global {
@@ -915,4 +915,4 @@ Value parse_torch_pickle(std::string_view pickle, const StorageLoader& storage,
   return value;
 }
 
-}  // namespace rasr::io
+}  // namespace rasr::formats

@@ -1,4 +1,4 @@
-#include "rasr/io/atomic_file.hpp"
+#include "rasr/formats/atomic_file.hpp"
 
 #include <fcntl.h>
 #include <fmt/format.h>
@@ -15,7 +15,7 @@
 
 #include "rasr/error.hpp"
 
-namespace rasr::io {
+namespace rasr::formats {
 namespace fs = std::filesystem;
 namespace {
 
@@ -108,4 +108,4 @@ void write_file_atomically(const fs::path& target, std::string_view bytes) {
   file.commit();
 }
 
-}  // namespace rasr::io
+}  // namespace rasr::formats

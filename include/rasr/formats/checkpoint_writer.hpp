@@ -3,16 +3,16 @@
 // zip archive <name>/data.pkl + <name>/data/<n> + <name>/version, where data.pkl is a protocol-2
 // pickle of a dict and each tensor is rebuilt by torch._utils._rebuild_tensor_v2 from a
 // persistent-id storage record (raw little-endian float32). torch.load() and
-// rasr::io::load_torch_checkpoint() both read it. (LibTorch's torch::save writes a TorchScript
+// rasr::formats::load_torch_checkpoint() both read it. (LibTorch's torch::save writes a TorchScript
 // archive instead, which torch.load does not return as a dict.)
 //
-//   using rasr::io::CheckpointValue;
+//   using rasr::formats::CheckpointValue;
 //   CheckpointValue state = CheckpointValue::ordered_dict();
 //   state.set("proj.weight", CheckpointValue::tensor({256, 422}, weights));
 //   CheckpointValue root = CheckpointValue::dict();
 //   root.set("model_state_dict", state);
 //   root.set("feature_names", CheckpointValue::strings(names));
-//   rasr::io::save_torch_checkpoint("head.pt", root);
+//   rasr::formats::save_torch_checkpoint("head.pt", root);
 #include <cstdint>
 #include <filesystem>
 #include <memory>
@@ -20,7 +20,7 @@
 #include <utility>
 #include <vector>
 
-namespace rasr::io {
+namespace rasr::formats {
 
 class CheckpointValue {
  public:
@@ -79,4 +79,4 @@ std::string pickle_checkpoint(const CheckpointValue& root, std::vector<std::stri
 void save_torch_checkpoint(const std::filesystem::path& path, const CheckpointValue& root,
                            const std::string& archive_name = "");
 
-}  // namespace rasr::io
+}  // namespace rasr::formats

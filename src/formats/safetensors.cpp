@@ -1,4 +1,4 @@
-#include "rasr/io/safetensors.hpp"
+#include "rasr/formats/safetensors.hpp"
 
 #include <fcntl.h>
 #include <sys/mman.h>
@@ -13,9 +13,9 @@
 
 #include "rasr/checked.hpp"
 #include "rasr/error.hpp"
-#include "rasr/io/atomic_file.hpp"
+#include "rasr/formats/atomic_file.hpp"
 
-namespace rasr::io {
+namespace rasr::formats {
 namespace {
 
 struct DtypeInfo {
@@ -274,4 +274,4 @@ void write_safetensors(const std::filesystem::path& path, const std::vector<Safe
   out.commit();
 }
 
-}  // namespace rasr::io
+}  // namespace rasr::formats

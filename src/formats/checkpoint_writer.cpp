@@ -1,4 +1,4 @@
-#include "rasr/io/checkpoint_writer.hpp"
+#include "rasr/formats/checkpoint_writer.hpp"
 
 #include <zip.h>
 
@@ -6,9 +6,9 @@
 #include <fstream>
 
 #include "rasr/error.hpp"
-#include "rasr/io/atomic_file.hpp"
+#include "rasr/formats/atomic_file.hpp"
 
-namespace rasr::io {
+namespace rasr::formats {
 
 CheckpointValue CheckpointValue::boolean(bool v) {
   CheckpointValue c;
@@ -364,4 +364,4 @@ void save_torch_checkpoint(const std::filesystem::path& path, const CheckpointVa
   }
 }
 
-}  // namespace rasr::io
+}  // namespace rasr::formats

@@ -1,5 +1,5 @@
 // The checkpoint value tree and the torch.save zip container (pickle: see pickle.cpp).
-#include "rasr/io/checkpoint.hpp"
+#include "rasr/formats/checkpoint.hpp"
 
 #include <zip.h>
 
@@ -13,7 +13,7 @@
 #include "rasr/checked.hpp"
 #include "rasr/error.hpp"
 
-namespace rasr::io {
+namespace rasr::formats {
 namespace {
 
 float half_to_float(std::uint16_t h) {
@@ -87,14 +87,14 @@ Tensor::Tensor(DType dtype, std::vector<std::int64_t> shape,
                std::shared_ptr<const std::vector<unsigned char>> buffer, std::size_t byte_offset)
     : dtype_(dtype), shape_(std::move(shape)), buffer_(std::move(buffer)), offset_(byte_offset) {
   for (auto d : shape_) {
-    if (d < 0) throw InvalidArgument("rasr::io::Tensor: negative extent in " + shape_string());
+    if (d < 0) throw InvalidArgument("rasr::formats::Tensor: negative extent in " + shape_string());
   }
   if (!checked_array_bytes(shape_, dtype_size(dtype_)))
-    throw InvalidArgument("rasr::io::Tensor: " + std::string(dtype_name(dtype_)) + " " + shape_string() +
+    throw InvalidArgument("rasr::formats::Tensor: " + std::string(dtype_name(dtype_)) + " " + shape_string() +
                           " has more bytes than fit in 64 bits");
   const std::size_t have = buffer_ ? buffer_->size() : 0;
   if (offset_ > have || have - offset_ < nbytes()) {
-    throw InvalidArgument(fmt::format("rasr::io::Tensor: {} {} needs {} bytes, buffer has {}",
+    throw InvalidArgument(fmt::format("rasr::formats::Tensor: {} {} needs {} bytes, buffer has {}",
                                       dtype_name(dtype_), shape_string(), nbytes(),
                                       have > offset_ ? have - offset_ : 0));
   }
@@ -154,7 +154,7 @@ std::vector<double> Tensor::to_float64() const {
   template <>                                                                               \
   const T* Tensor::data<T>() const {                                                        \
     if (dtype_ != DType::D) {                                                               \
-      throw InvalidArgument(fmt::format("rasr::io::Tensor: requested " #D " data of a {} tensor", \
+      throw InvalidArgument(fmt::format("rasr::formats::Tensor: requested " #D " data of a {} tensor", \
                                         dtype_name(dtype_)));                               \
     }                                                                                       \
     return reinterpret_cast<const T*>(raw());                                               \
@@ -641,4 +641,4 @@ Value load_torch_checkpoint(const std::filesystem::path& path) {
       archive.name());
 }
 
-}  // namespace rasr::io
+}  // namespace rasr::formats

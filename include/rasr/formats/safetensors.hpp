@@ -12,7 +12,7 @@
 
 #include "rasr/array.hpp"
 
-namespace rasr::io {
+namespace rasr::formats {
 
 enum class SafetensorsDtype { F64, F32, F16, BF16, I64, I32, I16, I8, U8, BOOL };
 
@@ -68,4 +68,4 @@ struct SafetensorsEntry {
 void write_safetensors(const std::filesystem::path& path, const std::vector<SafetensorsEntry>& tensors,
                        const std::map<std::string, std::string>& metadata = {});
 
-}  // namespace rasr::io
+}  // namespace rasr::formats

@@ -13,7 +13,7 @@
 #include <string>
 #include <string_view>
 
-namespace rasr::io {
+namespace rasr::formats {
 
 // Python's zipfile.ZIP64_LIMIT, (1 << 31) - 1; zip64 records start above it.
 constexpr std::uint64_t kZipfileZip64Limit = (std::uint64_t{1} << 31) - 1;
@@ -44,4 +44,4 @@ class ZipEntryWriter {
 void write_single_file_zip(const std::filesystem::path& zip_path, const std::filesystem::path& file,
                            const std::string& entry_name);
 
-}  // namespace rasr::io
+}  // namespace rasr::formats

@@ -1,4 +1,4 @@
-#include "rasr/io/npy.hpp"
+#include "rasr/formats/npy.hpp"
 
 #include <algorithm>
 #include <charconv>
@@ -9,9 +9,9 @@
 
 #include "rasr/checked.hpp"
 #include "rasr/error.hpp"
-#include "rasr/io/atomic_file.hpp"
+#include "rasr/formats/atomic_file.hpp"
 
-namespace rasr::io {
+namespace rasr::formats {
 namespace {
 
 constexpr char kMagic[] = "\x93NUMPY";
@@ -345,4 +345,4 @@ void write_npy_bool(const std::filesystem::path& path, const Array<std::uint8_t>
   write_file_atomically(path, npy_bytes_bool(a));
 }
 
-}  // namespace rasr::io
+}  // namespace rasr::formats

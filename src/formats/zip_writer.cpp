@@ -1,4 +1,4 @@
-#include "rasr/io/zip_writer.hpp"
+#include "rasr/formats/zip_writer.hpp"
 
 #include <fmt/format.h>
 #include <zlib.h>
@@ -10,9 +10,9 @@
 #include <vector>
 
 #include "rasr/error.hpp"
-#include "rasr/io/atomic_file.hpp"
+#include "rasr/formats/atomic_file.hpp"
 
-namespace rasr::io {
+namespace rasr::formats {
 namespace fs = std::filesystem;
 namespace {
 
@@ -228,4 +228,4 @@ void write_single_file_zip(const fs::path& zip_path, const fs::path& file, const
   std::fclose(in);
 }
 
-}  // namespace rasr::io
+}  // namespace rasr::formats

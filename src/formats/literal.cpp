@@ -1,5 +1,5 @@
 // Recursive-descent reader for Python literals and JSON with non-finite literals.
-#include "rasr/io/literal.hpp"
+#include "rasr/formats/literal.hpp"
 
 #include <cctype>
 #include <cmath>
@@ -9,7 +9,7 @@
 
 #include "rasr/error.hpp"
 
-namespace rasr::io {
+namespace rasr::formats {
 namespace {
 
 using nlohmann::json;
@@ -310,4 +310,4 @@ json parse_relaxed_json(const std::string& text, const std::string& context) {
   return LiteralParser(text, context).parse_document(false);
 }
 
-}  // namespace rasr::io
+}  // namespace rasr::formats

@@ -1,7 +1,7 @@
 #pragma once
 // NumPy .npy files (format versions 1-3): read and write float32, float64, int64 and bool arrays
 // in C order. Fortran-ordered and big-endian files are converted on reading. Writes go through
-// rasr::io::AtomicFile, so a failed write never leaves a partial file.
+// rasr::formats::AtomicFile, so a failed write never leaves a partial file.
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
@@ -10,7 +10,7 @@
 
 #include "rasr/array.hpp"
 
-namespace rasr::io {
+namespace rasr::formats {
 
 enum class NpyType { float32, float64, int32, int64, boolean, uint8 };
 
@@ -54,4 +54,4 @@ void write_npy(const std::filesystem::path& path, const Array<double>& array);
 void write_npy(const std::filesystem::path& path, const Array<std::int64_t>& array);
 void write_npy_bool(const std::filesystem::path& path, const Array<std::uint8_t>& array);
 
-}  // namespace rasr::io
+}  // namespace rasr::formats

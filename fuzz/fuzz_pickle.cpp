@@ -1,4 +1,7 @@
 // torch.save reader: the pickle VM alone, or (input starting with "PK") the whole zip archive.
+// Every tree the VM accepts must also survive the writer: written and read again, it is the same.
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <memory>
 #include <string_view>
@@ -6,6 +9,7 @@
 
 #include "fuzz_common.hpp"
 #include "rasr/formats/checkpoint.hpp"
+#include "rasr/formats/checkpoint_writer.hpp"
 
 namespace {
 
@@ -17,6 +21,21 @@ void consume(const rasr::formats::Value& root) {
     for (float v : tensor->to_float32()) sum += v;
   }
   (void)sum;
+}
+
+void check_round_trip(const rasr::formats::Value& root) {
+  std::vector<std::string> storages;
+  const std::string pickle = rasr::formats::pickle_checkpoint(root, storages);
+  const rasr::formats::StorageLoader loader = [&](const std::string& key) {
+    const std::size_t i = std::stoul(key);
+    return std::make_shared<const std::vector<unsigned char>>(storages.at(i).begin(), storages.at(i).end());
+  };
+  const auto again = rasr::formats::parse_torch_pickle(pickle, loader, "rewritten.pkl");
+  const std::string difference = rasr::formats::first_difference(root, again);
+  if (!difference.empty()) {
+    std::fprintf(stderr, "fuzz_pickle: written and read again, the tree differs at %s\n", difference.c_str());
+    std::abort();
+  }
 }
 
 }  // namespace
@@ -33,8 +52,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     const rasr::formats::StorageLoader loader = [&](const std::string&) {
       return std::shared_ptr<const std::vector<unsigned char>>(storage);
     };
-    consume(rasr::formats::parse_torch_pickle(std::string_view(reinterpret_cast<const char*>(data), size), loader,
-                                         "fuzz.pkl"));
+    const auto root =
+        rasr::formats::parse_torch_pickle(std::string_view(reinterpret_cast<const char*>(data), size), loader, "fuzz.pkl");
+    consume(root);
+    check_round_trip(root);
   });
   return 0;
 }

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Set up, build and run every test (ctest). This is what CI runs.
 #
-# Then the torch-free part (rasr::rasr, rasr::io, rasr::image, rasr::heading, rasr::fit without head
+# Then the torch-free part (rasr::rasr, rasr::formats, rasr::io, rasr::image, rasr::heading, rasr::fit without head
 # training, the torch-free tools and tests,
 # and the fuzz corpus replay) is built again with clang and -fsanitize=address,undefined
 # -fno-sanitize-recover=all in build-asan/ and its tests run there; any sanitizer report fails

@@ -119,11 +119,14 @@ Value parse(const std::string& pkl) {
 
 TEST_CASE("MASt3R .pth loads with every tensor of the safetensors file beside it", "[checkpoint]") {
   const Value ckpt = rasr::formats::load_torch_checkpoint(kData / "mast3r" / "model.pth");
-  // argparse.Namespace becomes a dict.
+  // argparse.Namespace keeps its class and answers the dict accessors.
+  CHECK(ckpt.kind() == Value::Kind::dict);
+  CHECK(ckpt.at("args").kind() == Value::Kind::argparse_namespace);
   const std::string model = ckpt.at("args").at("model").as_string();
   CHECK(model.rfind("AsymmetricMASt3R(", 0) == 0);
   const Value& state = ckpt.at("model");
   REQUIRE(state.is_dict());
+  CHECK(state.kind() == Value::Kind::dict);
 
   const auto reference = read_safetensors(kData / "mast3r" / "model.safetensors");
   REQUIRE(reference.size() > 100);
@@ -150,10 +153,14 @@ TEST_CASE("Head checkpoints: tensors, numpy arrays and scalars, namespaces", "[c
   CHECK(c.at("feature_names").at(0).as_string() == "pts3d_a_c0_mean");
   CHECK(c.at("args").at("architecture").as_string() == "bucket_hybrid_head");
   CHECK(c.at("args").at("depth").as_int() == 4);
+  CHECK(c.at("model_state_dict").kind() == Value::Kind::ordered_dict);
+  CHECK(c.at("args").kind() == Value::Kind::dict);
   // mean/std are lists of numpy float32 scalars here.
   const auto mean = c.at("mean").to_floats();
   REQUIRE(mean.size() == 422);
-  CHECK(c.at("mean").at(0).kind() == Value::Kind::ndarray);
+  CHECK(c.at("mean").at(0).kind() == Value::Kind::numpy_scalar);
+  CHECK(c.at("mean").at(0).array().dtype() == DType::float32);
+  CHECK(c.at("mean").at(0).array().dim() == 0);
   // bucket_centers: a numpy array rebuilt from latin-1 encoded bytes.
   const Value& centers = c.at("bucket_centers");
   CHECK(centers.kind() == Value::Kind::ndarray);

@@ -22,7 +22,7 @@ namespace rasr::fit {
 namespace {
 
 namespace nn = torch::nn;
-using formats::CheckpointValue;
+using formats::Value;
 
 constexpr double kRangeScale = 132.0;
 
@@ -255,13 +255,13 @@ struct PublicMlpNet : HeadNet {
   }
 };
 
-CheckpointValue state_dict(nn::Module& m) {
-  CheckpointValue state = CheckpointValue::ordered_dict();
+Value state_dict(nn::Module& m) {
+  Value state = Value::from_dict({}, Value::Kind::ordered_dict);
   for (const auto& p : m.named_parameters(true)) {
     const torch::Tensor t = p.value().detach().to(torch::kFloat32).contiguous();
     std::vector<std::int64_t> shape(t.sizes().begin(), t.sizes().end());
     std::vector<float> data(t.data_ptr<float>(), t.data_ptr<float>() + t.numel());
-    state.set(p.key(), CheckpointValue::tensor(std::move(shape), std::move(data)));
+    state.set(p.key(), Value::from_tensor(formats::Tensor::from_values(std::move(shape), data)));
   }
   return state;
 }
@@ -380,41 +380,43 @@ nlohmann::json train_heads_from_csv(const std::filesystem::path& features_csv, c
     for (std::int64_t i : holdout_rows) holdout_err += relative_distance_error(p[i], table.range[i]);
 
     // The released layout.
-    CheckpointValue ckpt = CheckpointValue::dict();
+    Value ckpt = Value::from_dict();
     ckpt.set("model_state_dict", state_dict(*net));
-    ckpt.set("feature_names", CheckpointValue::strings(table.names));
+    ckpt.set("feature_names", Value::from_strings(table.names));
     const std::vector<double> mean_list(mean32.begin(), mean32.end()), std_list(std32.begin(), std32.end());
     if (spec.family == "public_mlp") {
-      ckpt.set("head_name", CheckpointValue::string(spec.name));
-      ckpt.set("feature_dim", CheckpointValue::integer(static_cast<std::int64_t>(f)));
-      ckpt.set("hidden_dim", CheckpointValue::integer(spec.hidden));
-      ckpt.set("dropout", CheckpointValue::floating(options.dropout));
-      ckpt.set("target_column", CheckpointValue::string("range_num"));
-      ckpt.set("feature_mean", CheckpointValue::floats(mean_list));
-      ckpt.set("feature_std", CheckpointValue::floats(std_list));
-      ckpt.set("target_scale", CheckpointValue::floating(max_abs));
-      ckpt.set("losses", CheckpointValue::floats(epoch_loss));
+      ckpt.set("head_name", Value::from_string(spec.name));
+      ckpt.set("feature_dim", Value::from_int(static_cast<std::int64_t>(f)));
+      ckpt.set("hidden_dim", Value::from_int(spec.hidden));
+      ckpt.set("dropout", Value::from_float(options.dropout));
+      ckpt.set("target_column", Value::from_string("range_num"));
+      ckpt.set("feature_mean", Value::from_floats(mean_list));
+      ckpt.set("feature_std", Value::from_floats(std_list));
+      ckpt.set("target_scale", Value::from_float(max_abs));
+      ckpt.set("losses", Value::from_floats(epoch_loss));
     } else {
-      ckpt.set("mean", CheckpointValue::floats(mean_list));
-      ckpt.set("std", CheckpointValue::floats(std_list));
-      CheckpointValue args = CheckpointValue::dict();
-      args.set("hidden_dim", CheckpointValue::integer(spec.hidden));
-      args.set(spec.family == "specialist" ? "n_blocks" : "depth", CheckpointValue::integer(spec.depth));
-      args.set("dropout", CheckpointValue::floating(options.dropout));
+      ckpt.set("mean", Value::from_floats(mean_list));
+      ckpt.set("std", Value::from_floats(std_list));
+      Value args = Value::from_dict();
+      args.set("hidden_dim", Value::from_int(spec.hidden));
+      args.set(spec.family == "specialist" ? "n_blocks" : "depth", Value::from_int(spec.depth));
+      args.set("dropout", Value::from_float(options.dropout));
       const char* architecture = spec.family == "specialist"      ? "distance_specialist"
                                  : spec.family == "bucket_hybrid" ? "bucket_hybrid_head"
                                                                   : "hierarchical_distance_head";
-      args.set("architecture", CheckpointValue::string(architecture));
-      args.set("epochs", CheckpointValue::integer(options.epochs));
-      args.set("seed", CheckpointValue::integer(static_cast<std::int64_t>(options.seed + spec.seed_offset)));
+      args.set("architecture", Value::from_string(architecture));
+      args.set("epochs", Value::from_int(options.epochs));
+      args.set("seed", Value::from_int(static_cast<std::int64_t>(options.seed + spec.seed_offset)));
       ckpt.set("args", args);
       if (spec.family == "bucket_hybrid") {
         const auto& net_c = static_cast<BucketHybridNet&>(*net);
         std::vector<double> centers;
         for (std::int64_t i = 0; i < net_c.centers.size(0); ++i) centers.push_back(net_c.centers[i].item<float>());
-        ckpt.set("bucket_centers", CheckpointValue::ndarray({static_cast<std::int64_t>(centers.size())}, centers));
-        ckpt.set("bucket_edges",
-                 CheckpointValue::ndarray({static_cast<std::int64_t>(net_c.edges.size())}, net_c.edges));
+        auto vector_1d = [](const std::vector<double>& v) {
+          return Value::from_ndarray(formats::Tensor::from_values({static_cast<std::int64_t>(v.size())}, v));
+        };
+        ckpt.set("bucket_centers", vector_1d(centers));
+        ckpt.set("bucket_edges", vector_1d(net_c.edges));
       }
     }
     const std::filesystem::path file = out_dir / (spec.name + ".pt");

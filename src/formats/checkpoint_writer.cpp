@@ -2,114 +2,15 @@
 
 #include <zip.h>
 
+#include <algorithm>
 #include <cstring>
 #include <fstream>
 
 #include "rasr/error.hpp"
 #include "rasr/formats/atomic_file.hpp"
+#include "pickle_names.hpp"
 
 namespace rasr::formats {
-
-CheckpointValue CheckpointValue::boolean(bool v) {
-  CheckpointValue c;
-  c.kind_ = Kind::boolean;
-  c.bool_ = v;
-  return c;
-}
-CheckpointValue CheckpointValue::integer(std::int64_t v) {
-  CheckpointValue c;
-  c.kind_ = Kind::integer;
-  c.int_ = v;
-  return c;
-}
-CheckpointValue CheckpointValue::floating(double v) {
-  CheckpointValue c;
-  c.kind_ = Kind::floating;
-  c.float_ = v;
-  return c;
-}
-CheckpointValue CheckpointValue::string(std::string v) {
-  CheckpointValue c;
-  c.kind_ = Kind::string;
-  c.text_ = std::move(v);
-  return c;
-}
-CheckpointValue CheckpointValue::list(std::vector<CheckpointValue> items) {
-  CheckpointValue c;
-  c.kind_ = Kind::list;
-  c.items_ = std::move(items);
-  return c;
-}
-CheckpointValue CheckpointValue::strings(const std::vector<std::string>& items) {
-  CheckpointValue c = list();
-  for (const auto& s : items) c.items_.push_back(string(s));
-  return c;
-}
-CheckpointValue CheckpointValue::floats(const std::vector<double>& items) {
-  CheckpointValue c = list();
-  for (double v : items) c.items_.push_back(floating(v));
-  return c;
-}
-CheckpointValue CheckpointValue::dict() {
-  CheckpointValue c;
-  c.kind_ = Kind::dict;
-  return c;
-}
-CheckpointValue CheckpointValue::ordered_dict() {
-  CheckpointValue c;
-  c.kind_ = Kind::ordered_dict;
-  return c;
-}
-
-namespace {
-std::int64_t numel_of(const std::vector<std::int64_t>& shape) {
-  std::int64_t n = 1;
-  for (std::int64_t d : shape) {
-    if (d < 0) throw InvalidArgument("checkpoint array: negative extent");
-    n *= d;
-  }
-  return n;
-}
-}  // namespace
-
-CheckpointValue CheckpointValue::tensor(std::vector<std::int64_t> shape, std::vector<float> data) {
-  if (numel_of(shape) != static_cast<std::int64_t>(data.size())) {
-    throw InvalidArgument("checkpoint tensor: " + std::to_string(data.size()) + " values do not fill its shape");
-  }
-  CheckpointValue c;
-  c.kind_ = Kind::tensor;
-  c.shape_ = std::move(shape);
-  c.tensor_ = std::make_shared<const std::vector<float>>(std::move(data));
-  return c;
-}
-
-CheckpointValue CheckpointValue::ndarray(std::vector<std::int64_t> shape, std::vector<double> data) {
-  if (numel_of(shape) != static_cast<std::int64_t>(data.size())) {
-    throw InvalidArgument("checkpoint ndarray: " + std::to_string(data.size()) + " values do not fill its shape");
-  }
-  CheckpointValue c;
-  c.kind_ = Kind::ndarray;
-  c.shape_ = std::move(shape);
-  c.ndarray_ = std::make_shared<const std::vector<double>>(std::move(data));
-  return c;
-}
-
-CheckpointValue& CheckpointValue::set(const std::string& key, CheckpointValue value) {
-  if (kind_ != Kind::dict && kind_ != Kind::ordered_dict) throw InvalidArgument("CheckpointValue::set on a non-dict");
-  for (auto& e : entries_) {
-    if (e.first == key) {
-      e.second = std::move(value);
-      return e.second;
-    }
-  }
-  entries_.emplace_back(key, std::move(value));
-  return entries_.back().second;
-}
-
-void CheckpointValue::push_back(CheckpointValue v) {
-  if (kind_ != Kind::list) throw InvalidArgument("CheckpointValue::push_back on a non-list");
-  items_.push_back(std::move(v));
-}
 
 namespace {
 
@@ -117,14 +18,14 @@ namespace {
 constexpr char MARK = '(', STOP = '.', BINPERSID = 'Q', REDUCE = 'R', BUILD = 'b', GLOBAL = 'c', NONE = 'N',
                BININT = 'J', BINFLOAT = 'G', BINUNICODE = 'X', EMPTY_LIST = ']', APPENDS = 'e', EMPTY_DICT = '}',
                SETITEMS = 'u', EMPTY_TUPLE = ')', TUPLE = 't';
-constexpr unsigned char PROTO = 0x80, NEWTRUE = 0x88, NEWFALSE = 0x89, LONG1 = 0x8a, TUPLE1 = 0x85, TUPLE2 = 0x86,
-                        TUPLE3 = 0x87;
+constexpr unsigned char PROTO = 0x80, NEWOBJ = 0x81, NEWTRUE = 0x88, NEWFALSE = 0x89, LONG1 = 0x8a, TUPLE1 = 0x85,
+                        TUPLE2 = 0x86, TUPLE3 = 0x87;
 
 class Pickler {
  public:
   explicit Pickler(std::vector<std::string>& storages) : storages_(storages) {}
 
-  std::string run(const CheckpointValue& root) {
+  std::string run(const Value& root) {
     op(PROTO);
     out_.push_back(2);
     value(root);
@@ -165,17 +66,33 @@ class Pickler {
     out_.push_back(BINFLOAT);
     for (int i = 7; i >= 0; --i) out_.push_back(static_cast<char>((bits >> (8 * i)) & 0xff));
   }
-  void tuple_of(const std::vector<std::int64_t>& v) {
-    if (v.empty()) {
+  // A tuple of n items, as Python pickles one: TUPLE1..3 after the items, else MARK ... TUPLE.
+  template <class Items, class Write>
+  void tuple_of(const Items& items, Write write) {
+    if (items.empty()) {
       out_.push_back(EMPTY_TUPLE);
       return;
     }
-    if (v.size() > 3) out_.push_back(MARK);
-    for (std::int64_t x : v) integer(x);
-    if (v.size() == 1) op(TUPLE1);
-    else if (v.size() == 2) op(TUPLE2);
-    else if (v.size() == 3) op(TUPLE3);
+    if (items.size() > 3) out_.push_back(MARK);
+    for (const auto& x : items) write(x);
+    if (items.size() == 1) op(TUPLE1);
+    else if (items.size() == 2) op(TUPLE2);
+    else if (items.size() == 3) op(TUPLE3);
     else out_.push_back(TUPLE);
+  }
+  void tuple_of(const std::vector<std::int64_t>& v) {
+    tuple_of(v, [this](std::int64_t x) { integer(x); });
+  }
+  // MARK key value ... SETITEMS in batches of 1000, as Python does.
+  void set_items(const Dict& d) {
+    for (std::size_t i = 0; i < d.size(); i += 1000) {
+      out_.push_back(MARK);
+      for (auto e = d.begin() + i; e != d.begin() + std::min(d.size(), i + 1000); ++e) {
+        str(e->first);
+        value(e->second);
+      }
+      out_.push_back(SETITEMS);
+    }
   }
   void empty_ordered_dict() {
     global("collections", "OrderedDict");
@@ -202,24 +119,18 @@ class Pickler {
     out_.push_back(REDUCE);
   }
 
-  void tensor(const CheckpointValue& t) {
+  void tensor(const Tensor& t) {
     const std::string key = std::to_string(storages_.size());
-    const auto& data = t.tensor_data();
-    std::string bytes(data.size() * 4, '\0');
-    for (std::size_t i = 0; i < data.size(); ++i) {
-      std::uint32_t bits;
-      std::memcpy(&bits, &data[i], 4);
-      for (int b = 0; b < 4; ++b) bytes[i * 4 + b] = static_cast<char>((bits >> (8 * b)) & 0xff);
-    }
-    storages_.push_back(std::move(bytes));
+    // The buffer holds little-endian bytes (the reader refuses big-endian files).
+    storages_.emplace_back(reinterpret_cast<const char*>(t.raw()), t.nbytes());
     global("torch._utils", "_rebuild_tensor_v2");
     out_.push_back(MARK);
     out_.push_back(MARK);
     str("storage");
-    global("torch", "FloatStorage");
+    global("torch", pickle_names::name_of(pickle_names::kStorages, t.dtype()));
     str(key);
     str("cpu");
-    integer(static_cast<std::int64_t>(data.size()));
+    integer(t.numel());
     out_.push_back(TUPLE);
     out_.push_back(BINPERSID);
     integer(0);  // storage offset
@@ -233,7 +144,31 @@ class Pickler {
     out_.push_back(REDUCE);
   }
 
-  void ndarray(const CheckpointValue& a) {
+  // numpy.dtype(descr, False, True) with its state (3, byte order, None, None, None, -1, -1, 0),
+  // as numpy pickles it; one-byte types have no byte order ('|').
+  void numpy_dtype(DType dtype) {
+    const char* descr = pickle_names::name_of(pickle_names::kNumpyDescrs, dtype);
+    if (!descr) throw InvalidArgument(std::string("checkpoint writer: numpy has no ") + dtype_name(dtype) + " arrays");
+    global("numpy", "dtype");
+    str(descr);
+    op(NEWFALSE);
+    op(NEWTRUE);
+    op(TUPLE3);
+    out_.push_back(REDUCE);
+    out_.push_back(MARK);
+    integer(3);
+    str(dtype_size(dtype) == 1 ? "|" : "<");
+    out_.push_back(NONE);
+    out_.push_back(NONE);
+    out_.push_back(NONE);
+    integer(-1);
+    integer(-1);
+    integer(0);
+    out_.push_back(TUPLE);
+    out_.push_back(BUILD);
+  }
+
+  void ndarray(const Tensor& a) {
     global("numpy.core.multiarray", "_reconstruct");
     global("numpy", "ndarray");
     tuple_of({0});
@@ -243,70 +178,65 @@ class Pickler {
     out_.push_back(MARK);
     integer(1);
     tuple_of(a.shape());
-    global("numpy", "dtype");
-    str("f8");
-    op(NEWFALSE);
-    op(NEWTRUE);
-    op(TUPLE3);
-    out_.push_back(REDUCE);
-    out_.push_back(MARK);
-    integer(3);
-    str("<");
-    out_.push_back(NONE);
-    out_.push_back(NONE);
-    out_.push_back(NONE);
-    integer(-1);
-    integer(-1);
-    integer(0);
-    out_.push_back(TUPLE);
-    out_.push_back(BUILD);
+    numpy_dtype(a.dtype());
     op(NEWFALSE);  // not Fortran order
-    const auto& data = a.ndarray_data();
-    std::vector<unsigned char> bytes(data.size() * 8);
-    for (std::size_t i = 0; i < data.size(); ++i) {
-      std::uint64_t bits;
-      std::memcpy(&bits, &data[i], 8);
-      for (int b = 0; b < 8; ++b) bytes[i * 8 + b] = static_cast<unsigned char>((bits >> (8 * b)) & 0xff);
-    }
-    latin1_bytes(bytes.data(), bytes.size());
+    latin1_bytes(a.raw(), a.nbytes());
     out_.push_back(TUPLE);
     out_.push_back(BUILD);
   }
 
-  void value(const CheckpointValue& v) {
-    using K = CheckpointValue::Kind;
+  // numpy.core.multiarray.scalar(dtype, bytes), as numpy pickles numpy.float32(...).
+  void numpy_scalar(const Tensor& a) {
+    global("numpy.core.multiarray", "scalar");
+    numpy_dtype(a.dtype());
+    latin1_bytes(a.raw(), a.nbytes());
+    op(TUPLE2);
+    out_.push_back(REDUCE);
+  }
+
+  void value(const Value& v) {
+    using K = Value::Kind;
     switch (v.kind()) {
       case K::none: out_.push_back(NONE); break;
-      case K::boolean: op(v.bool_value() ? NEWTRUE : NEWFALSE); break;
-      case K::integer: integer(v.int_value()); break;
-      case K::floating: floating(v.float_value()); break;
-      case K::string: str(v.string_value()); break;
+      case K::boolean: op(v.as_bool() ? NEWTRUE : NEWFALSE); break;
+      case K::integer: integer(v.as_int()); break;
+      case K::floating: floating(v.as_double()); break;
+      case K::string: str(v.as_string()); break;
+      case K::bytes: {
+        const std::string& b = v.as_bytes();
+        latin1_bytes(reinterpret_cast<const unsigned char*>(b.data()), b.size());
+        break;
+      }
       case K::list: {
         out_.push_back(EMPTY_LIST);
-        for (std::size_t i = 0; i < v.items().size(); i += 1000) {
+        const auto& items = v.items();
+        for (std::size_t i = 0; i < items.size(); i += 1000) {
           out_.push_back(MARK);
-          for (std::size_t j = i; j < std::min(v.items().size(), i + 1000); ++j) value(v.items()[j]);
+          for (std::size_t j = i; j < std::min(items.size(), i + 1000); ++j) value(items[j]);
           out_.push_back(APPENDS);
         }
         break;
       }
+      case K::tuple: tuple_of(v.items(), [this](const Value& x) { value(x); }); break;
       case K::dict:
-      case K::ordered_dict: {
-        if (v.kind() == K::dict) out_.push_back(EMPTY_DICT);
-        else empty_ordered_dict();
-        const auto& e = v.entries();
-        for (std::size_t i = 0; i < e.size(); i += 1000) {
-          out_.push_back(MARK);
-          for (std::size_t j = i; j < std::min(e.size(), i + 1000); ++j) {
-            str(e[j].first);
-            value(e[j].second);
-          }
-          out_.push_back(SETITEMS);
-        }
+        out_.push_back(EMPTY_DICT);
+        set_items(v.dict());
         break;
-      }
-      case K::tensor: tensor(v); break;
-      case K::ndarray: ndarray(v); break;
+      case K::ordered_dict:
+        empty_ordered_dict();
+        set_items(v.dict());
+        break;
+      case K::argparse_namespace:  // copyreg.__newobj__: Namespace() then its __dict__ as state
+        global("argparse", "Namespace");
+        out_.push_back(EMPTY_TUPLE);
+        op(NEWOBJ);
+        out_.push_back(EMPTY_DICT);
+        set_items(v.dict());
+        out_.push_back(BUILD);
+        break;
+      case K::tensor: tensor(v.array()); break;
+      case K::ndarray: ndarray(v.array()); break;
+      case K::numpy_scalar: numpy_scalar(v.array()); break;
     }
   }
 
@@ -316,11 +246,11 @@ class Pickler {
 
 }  // namespace
 
-std::string pickle_checkpoint(const CheckpointValue& root, std::vector<std::string>& storages) {
+std::string pickle_checkpoint(const Value& root, std::vector<std::string>& storages) {
   return Pickler(storages).run(root);
 }
 
-void save_torch_checkpoint(const std::filesystem::path& path, const CheckpointValue& root,
+void save_torch_checkpoint(const std::filesystem::path& path, const Value& root,
                            const std::string& archive_name) {
   std::vector<std::string> storages;
   const std::string pickle = pickle_checkpoint(root, storages);

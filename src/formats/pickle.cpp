@@ -4,13 +4,13 @@
 // interpreted, never executed, so a hostile file can at worst produce an error.
 #include <cmath>
 #include <cstring>
-#include <map>
 
 #include <fmt/format.h>
 
 #include "rasr/checked.hpp"
 #include "rasr/error.hpp"
 #include "rasr/formats/checkpoint.hpp"
+#include "pickle_names.hpp"
 
 namespace rasr::formats {
 namespace {
@@ -40,6 +40,7 @@ enum class K {
   dict,
   tensor,
   ndarray,
+  numpy_scalar,
   global,
   storage,
   dtype,
@@ -57,7 +58,7 @@ struct Obj {
   std::string s;  // str / bytes contents; "module.name" of a global
   std::vector<Ref> items;
   std::vector<std::pair<Ref, Ref>> entries;
-  bool is_namespace = false;  // a dict that came from argparse.Namespace
+  Value::Kind mapping = Value::Kind::dict;  // a dict's class: dict, OrderedDict or Namespace
   Global global{};
   DType dtype = DType::float32;  // storage type, numpy dtype
   std::shared_ptr<const std::vector<unsigned char>> buffer;  // storage bytes
@@ -186,6 +187,7 @@ const char* kind_text(const Obj& o) {
     case K::dict: return "dict";
     case K::tensor: return "tensor";
     case K::ndarray: return "ndarray";
+    case K::numpy_scalar: return "numpy scalar";
     case K::global: return "global";
     case K::storage: return "storage";
     case K::dtype: return "numpy dtype";
@@ -195,28 +197,11 @@ const char* kind_text(const Obj& o) {
 }
 
 bool storage_dtype(const std::string& name, DType& out) {
-  static const std::map<std::string, DType> table = {
-      {"FloatStorage", DType::float32},   {"DoubleStorage", DType::float64},
-      {"HalfStorage", DType::float16},    {"BFloat16Storage", DType::bfloat16},
-      {"LongStorage", DType::int64},      {"IntStorage", DType::int32},
-      {"ShortStorage", DType::int16},     {"CharStorage", DType::int8},
-      {"ByteStorage", DType::uint8},      {"BoolStorage", DType::boolean}};
-  auto it = table.find(name);
-  if (it == table.end()) return false;
-  out = it->second;
-  return true;
+  return pickle_names::dtype_of(pickle_names::kStorages, name.c_str(), out);
 }
 
 bool numpy_descr_dtype(const std::string& descr, DType& out) {
-  static const std::map<std::string, DType> table = {
-      {"f2", DType::float16}, {"f4", DType::float32}, {"f8", DType::float64},
-      {"i1", DType::int8},    {"i2", DType::int16},   {"i4", DType::int32},
-      {"i8", DType::int64},   {"u1", DType::uint8},   {"b1", DType::boolean},
-      {"?", DType::boolean}};
-  auto it = table.find(descr);
-  if (it == table.end()) return false;
-  out = it->second;
-  return true;
+  return pickle_names::dtype_of(pickle_names::kNumpyDescrs, descr.c_str(), out);
 }
 
 // UTF-8 -> code points -> latin-1 bytes (what _codecs.encode(s, "latin1") does for numpy data).
@@ -685,6 +670,7 @@ class Unpickler {
       case Global::ordered_dict: {
         const auto& a = tuple_args(args, 0, 1, "OrderedDict");
         auto o = container(K::dict);
+        o->mapping = Value::Kind::ordered_dict;
         if (!a.empty()) {  // OrderedDict([(k, v), ...])
           if (a[0]->kind != K::list) fail("OrderedDict: argument is not a list of pairs");
           for (const Ref& kv : a[0]->items) {
@@ -727,7 +713,7 @@ class Unpickler {
         check_byteorder(*a[0]);
         if (a[1]->s.size() != dtype_size(a[0]->dtype)) fail("numpy scalar: wrong number of bytes");
         auto buf = std::make_shared<std::vector<unsigned char>>(a[1]->s.begin(), a[1]->s.end());
-        auto o = make(K::ndarray);
+        auto o = make(K::numpy_scalar);
         o->tensor = std::make_shared<Tensor>(a[0]->dtype, std::vector<std::int64_t>{}, buf, 0);
         return o;
       }
@@ -756,7 +742,7 @@ class Unpickler {
     if (is_global(cls, Global::namespace_)) {
       if (args.kind != K::tuple || !args.items.empty()) fail("argparse.Namespace with arguments");
       auto o = container(K::dict);
-      o->is_namespace = true;
+      o->mapping = Value::Kind::argparse_namespace;
       return o;
     }
     if (is_global(cls, Global::ordered_dict)) return reduce(cls, args);
@@ -770,7 +756,7 @@ class Unpickler {
   void build(Obj& target, const Obj& state) {
     switch (target.kind) {
       case K::dict:
-        if (target.is_namespace) {  // Namespace attributes are its content
+        if (target.mapping == Value::Kind::argparse_namespace) {  // Namespace attributes are its content
           if (state.kind != K::dict) fail("argparse.Namespace state is not a dict");
           target.entries.insert(target.entries.end(), state.entries.begin(), state.entries.end());
         } else if (state.kind != K::dict && state.kind != K::none) {
@@ -892,10 +878,11 @@ Value convert(const Obj& o, const std::string& origin, const std::string& path, 
         }
         d.insert(key, convert(*v, origin, sub(key), depth + 1, budget));
       }
-      return Value::from_dict(std::move(d));
+      return Value::from_dict(std::move(d), o.mapping);
     }
     case K::tensor: return Value::from_tensor(*o.tensor);
     case K::ndarray: return Value::from_ndarray(*o.tensor);
+    case K::numpy_scalar: return Value::from_numpy_scalar(*o.tensor);
     default:
       throw FormatError(fmt::format("{}: {}: a {} cannot appear in a checkpoint value", origin,
                                     path.empty() ? "<root>" : path, kind_text(o)));

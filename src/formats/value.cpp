@@ -1,0 +1,640 @@
+// The checkpoint value tree: tensors, dicts and Python values, shared by the torch.save reader
+// (checkpoint.cpp, pickle.cpp) and writer (checkpoint_writer.cpp).
+#include "rasr/formats/value.hpp"
+
+#include <cmath>
+#include <cstring>
+#include <functional>
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include "rasr/checked.hpp"
+#include "rasr/error.hpp"
+
+namespace rasr::formats {
+namespace {
+
+float half_to_float(std::uint16_t h) {
+  const std::uint32_t sign = (h >> 15) & 1u, exp = (h >> 10) & 0x1fu, mant = h & 0x3ffu;
+  float v;
+  if (exp == 0) {
+    v = std::ldexp(static_cast<float>(mant), -24);
+  } else if (exp == 31) {
+    v = mant ? std::nanf("") : INFINITY;
+  } else {
+    v = std::ldexp(static_cast<float>(mant | 0x400u), static_cast<int>(exp) - 25);
+  }
+  return sign ? -v : v;
+}
+
+float bfloat16_to_float(std::uint16_t b) {
+  const std::uint32_t bits = static_cast<std::uint32_t>(b) << 16;
+  float v;
+  std::memcpy(&v, &bits, sizeof v);
+  return v;
+}
+
+template <class T>
+T load(const unsigned char* p) {
+  T v;
+  std::memcpy(&v, p, sizeof v);
+  return v;
+}
+
+}  // namespace
+
+std::size_t dtype_size(DType dtype) {
+  switch (dtype) {
+    case DType::float16:
+    case DType::bfloat16:
+    case DType::int16:
+      return 2;
+    case DType::float32:
+    case DType::int32:
+      return 4;
+    case DType::float64:
+    case DType::int64:
+      return 8;
+    case DType::int8:
+    case DType::uint8:
+    case DType::boolean:
+      return 1;
+  }
+  return 1;
+}
+
+const char* dtype_name(DType dtype) {
+  switch (dtype) {
+    case DType::float16: return "float16";
+    case DType::bfloat16: return "bfloat16";
+    case DType::float32: return "float32";
+    case DType::float64: return "float64";
+    case DType::int8: return "int8";
+    case DType::uint8: return "uint8";
+    case DType::int16: return "int16";
+    case DType::int32: return "int32";
+    case DType::int64: return "int64";
+    case DType::boolean: return "bool";
+  }
+  return "?";
+}
+
+// ---------------------------------------------------------------------------------- Tensor
+
+Tensor::Tensor(DType dtype, std::vector<std::int64_t> shape,
+               std::shared_ptr<const std::vector<unsigned char>> buffer, std::size_t byte_offset)
+    : dtype_(dtype), shape_(std::move(shape)), buffer_(std::move(buffer)), offset_(byte_offset) {
+  for (auto d : shape_) {
+    if (d < 0) throw InvalidArgument("rasr::formats::Tensor: negative extent in " + shape_string());
+  }
+  if (!checked_array_bytes(shape_, dtype_size(dtype_)))
+    throw InvalidArgument("rasr::formats::Tensor: " + std::string(dtype_name(dtype_)) + " " + shape_string() +
+                          " has more bytes than fit in 64 bits");
+  const std::size_t have = buffer_ ? buffer_->size() : 0;
+  if (offset_ > have || have - offset_ < nbytes()) {
+    throw InvalidArgument(fmt::format("rasr::formats::Tensor: {} {} needs {} bytes, buffer has {}",
+                                      dtype_name(dtype_), shape_string(), nbytes(),
+                                      have > offset_ ? have - offset_ : 0));
+  }
+}
+
+std::int64_t Tensor::numel() const {
+  std::int64_t n = 1;
+  for (auto d : shape_) n *= d;
+  return n;
+}
+
+std::string Tensor::shape_string() const {
+  std::string s = "[";
+  for (std::size_t i = 0; i < shape_.size(); ++i) {
+    if (i) s += ", ";
+    s += std::to_string(shape_[i]);
+  }
+  return s + "]";
+}
+
+double Tensor::element(std::int64_t i) const {
+  const unsigned char* p = raw() + static_cast<std::size_t>(i) * dtype_size(dtype_);
+  switch (dtype_) {
+    case DType::float16: return half_to_float(load<std::uint16_t>(p));
+    case DType::bfloat16: return bfloat16_to_float(load<std::uint16_t>(p));
+    case DType::float32: return load<float>(p);
+    case DType::float64: return load<double>(p);
+    case DType::int8: return load<std::int8_t>(p);
+    case DType::uint8: return load<std::uint8_t>(p);
+    case DType::int16: return load<std::int16_t>(p);
+    case DType::int32: return load<std::int32_t>(p);
+    case DType::int64: return static_cast<double>(load<std::int64_t>(p));
+    case DType::boolean: return *p ? 1.0 : 0.0;
+  }
+  return 0.0;
+}
+
+std::vector<float> Tensor::to_float32() const {
+  const std::int64_t n = numel();
+  std::vector<float> out(static_cast<std::size_t>(n));
+  if (dtype_ == DType::float32) {
+    if (n) std::memcpy(out.data(), raw(), nbytes());
+    return out;
+  }
+  for (std::int64_t i = 0; i < n; ++i) out[i] = static_cast<float>(element(i));
+  return out;
+}
+
+std::vector<double> Tensor::to_float64() const {
+  const std::int64_t n = numel();
+  std::vector<double> out(static_cast<std::size_t>(n));
+  for (std::int64_t i = 0; i < n; ++i) out[i] = element(i);
+  return out;
+}
+
+#define RASR_TENSOR_DATA(T, D)                                                              \
+  template <>                                                                               \
+  const T* Tensor::data<T>() const {                                                        \
+    if (dtype_ != DType::D) {                                                               \
+      throw InvalidArgument(fmt::format("rasr::formats::Tensor: requested " #D " data of a {} tensor", \
+                                        dtype_name(dtype_)));                               \
+    }                                                                                       \
+    return reinterpret_cast<const T*>(raw());                                               \
+  }
+RASR_TENSOR_DATA(float, float32)
+RASR_TENSOR_DATA(double, float64)
+RASR_TENSOR_DATA(std::int64_t, int64)
+RASR_TENSOR_DATA(std::int32_t, int32)
+RASR_TENSOR_DATA(std::uint8_t, uint8)
+RASR_TENSOR_DATA(std::int8_t, int8)
+RASR_TENSOR_DATA(std::int16_t, int16)
+#undef RASR_TENSOR_DATA
+
+// ------------------------------------------------------------------------------------ Dict
+
+Dict::Dict() = default;
+Dict::Dict(const Dict&) = default;
+Dict::Dict(Dict&&) noexcept = default;
+Dict& Dict::operator=(const Dict&) = default;
+Dict& Dict::operator=(Dict&&) noexcept = default;
+Dict::~Dict() = default;
+
+const Value* Dict::find(std::string_view key) const {
+  auto it = index_.find(std::string(key));
+  return it == index_.end() ? nullptr : &entries_[it->second].second;
+}
+
+Value* Dict::find(std::string_view key) {
+  auto it = index_.find(std::string(key));
+  return it == index_.end() ? nullptr : &entries_[it->second].second;
+}
+
+Value& Dict::insert(std::string key, Value value) {
+  if (auto it = index_.find(key); it != index_.end()) {
+    entries_[it->second].second = std::move(value);
+    return entries_[it->second].second;
+  }
+  index_.emplace(key, entries_.size());
+  entries_.emplace_back(std::move(key), std::move(value));
+  return entries_.back().second;
+}
+
+bool Dict::erase(std::string_view key) {
+  auto it = index_.find(std::string(key));
+  if (it == index_.end()) return false;
+  entries_.erase(entries_.begin() + static_cast<std::ptrdiff_t>(it->second));
+  reindex();
+  return true;
+}
+
+void Dict::reindex() {
+  index_.clear();
+  for (std::size_t i = 0; i < entries_.size(); ++i) index_.emplace(entries_[i].first, i);
+}
+
+std::vector<std::string> Dict::keys() const {
+  std::vector<std::string> out;
+  out.reserve(entries_.size());
+  for (const auto& e : entries_) out.push_back(e.first);
+  return out;
+}
+
+// ----------------------------------------------------------------------------------- Value
+
+Value Value::from_bool(bool v) {
+  Value x;
+  x.kind_ = Kind::boolean;
+  x.bool_ = v;
+  return x;
+}
+Value Value::from_int(std::int64_t v) {
+  Value x;
+  x.kind_ = Kind::integer;
+  x.int_ = v;
+  return x;
+}
+Value Value::from_float(double v) {
+  Value x;
+  x.kind_ = Kind::floating;
+  x.float_ = v;
+  return x;
+}
+Value Value::from_string(std::string v) {
+  Value x;
+  x.kind_ = Kind::string;
+  x.text_ = std::make_shared<const std::string>(std::move(v));
+  return x;
+}
+Value Value::from_bytes(std::string v) {
+  Value x = from_string(std::move(v));
+  x.kind_ = Kind::bytes;
+  return x;
+}
+Value Value::from_list(std::vector<Value> items) {
+  Value x;
+  x.kind_ = Kind::list;
+  x.items_ = std::make_shared<std::vector<Value>>(std::move(items));
+  return x;
+}
+Value Value::from_tuple(std::vector<Value> items) {
+  Value x = from_list(std::move(items));
+  x.kind_ = Kind::tuple;
+  return x;
+}
+Value Value::from_dict(Dict dict, Kind mapping) {
+  if (mapping != Kind::dict && mapping != Kind::ordered_dict && mapping != Kind::argparse_namespace) {
+    throw InvalidArgument(std::string("Value::from_dict: ") + kind_name(mapping) + " is not a mapping");
+  }
+  Value x;
+  x.kind_ = mapping;
+  x.dict_ = std::make_shared<Dict>(std::move(dict));
+  return x;
+}
+Value Value::from_tensor(Tensor t) {
+  Value x;
+  x.kind_ = Kind::tensor;
+  x.tensor_ = std::make_shared<const Tensor>(std::move(t));
+  return x;
+}
+Value Value::from_ndarray(Tensor t) {
+  Value x = from_tensor(std::move(t));
+  x.kind_ = Kind::ndarray;
+  return x;
+}
+Value Value::from_numpy_scalar(Tensor t) {
+  if (t.dim() != 0) throw InvalidArgument("Value::from_numpy_scalar: shape " + t.shape_string() + " is not []");
+  Value x = from_tensor(std::move(t));
+  x.kind_ = Kind::numpy_scalar;
+  return x;
+}
+Value Value::from_strings(const std::vector<std::string>& items) {
+  std::vector<Value> out;
+  out.reserve(items.size());
+  for (const auto& s : items) out.push_back(from_string(s));
+  return from_list(std::move(out));
+}
+Value Value::from_floats(const std::vector<double>& items) {
+  std::vector<Value> out;
+  out.reserve(items.size());
+  for (double v : items) out.push_back(from_float(v));
+  return from_list(std::move(out));
+}
+
+const char* Value::kind_name(Kind kind) {
+  switch (kind) {
+    case Kind::none: return "None";
+    case Kind::boolean: return "bool";
+    case Kind::integer: return "int";
+    case Kind::floating: return "float";
+    case Kind::string: return "str";
+    case Kind::bytes: return "bytes";
+    case Kind::list: return "list";
+    case Kind::tuple: return "tuple";
+    case Kind::dict: return "dict";
+    case Kind::ordered_dict: return "OrderedDict";
+    case Kind::argparse_namespace: return "argparse.Namespace";
+    case Kind::tensor: return "tensor";
+    case Kind::ndarray: return "ndarray";
+    case Kind::numpy_scalar: return "numpy scalar";
+  }
+  return "?";
+}
+
+const std::string& Value::origin() const {
+  static const std::string unknown = "<checkpoint>";
+  return origin_ ? *origin_ : unknown;
+}
+
+std::string Value::where() const {
+  return origin() + ": " + (path_.empty() ? std::string("<root>") : path_);
+}
+
+void Value::kind_error(const char* expected) const {
+  std::string found = kind_name(kind_);
+  if (is_array()) found += " " + std::string(dtype_name(tensor_->dtype())) + tensor_->shape_string();
+  throw ConfigError(fmt::format("{}: expected {}, found {}", where(), expected, found));
+}
+
+bool Value::is_dict() const {
+  return kind_ == Kind::dict || kind_ == Kind::ordered_dict || kind_ == Kind::argparse_namespace;
+}
+
+bool Value::is_array() const {
+  return kind_ == Kind::tensor || kind_ == Kind::ndarray || kind_ == Kind::numpy_scalar;
+}
+
+bool Value::is_number() const {
+  switch (kind_) {
+    case Kind::boolean:
+    case Kind::integer:
+    case Kind::floating:
+      return true;
+    default:
+      return is_array() && tensor_->numel() == 1;
+  }
+}
+
+bool Value::as_bool() const {
+  if (kind_ == Kind::boolean) return bool_;
+  if (kind_ == Kind::integer && (int_ == 0 || int_ == 1)) return int_ == 1;
+  kind_error("bool");
+}
+
+std::int64_t Value::as_int() const {
+  if (kind_ == Kind::integer) return int_;
+  if (kind_ == Kind::boolean) return bool_ ? 1 : 0;
+  if (kind_ == Kind::floating && std::nearbyint(float_) == float_ && std::fabs(float_) < 9.0e15) {
+    return static_cast<std::int64_t>(float_);
+  }
+  if (is_array() && tensor_->numel() == 1) {
+    const double v = tensor_->element(0);
+    if (std::nearbyint(v) == v) return static_cast<std::int64_t>(v);
+  }
+  kind_error("int");
+}
+
+double Value::as_double() const {
+  switch (kind_) {
+    case Kind::floating: return float_;
+    case Kind::integer: return static_cast<double>(int_);
+    case Kind::boolean: return bool_ ? 1.0 : 0.0;
+    default:
+      if (is_array() && tensor_->numel() == 1) return tensor_->element(0);
+      break;
+  }
+  kind_error("a number");
+}
+
+const std::string& Value::as_string() const {
+  if (kind_ != Kind::string) kind_error("str");
+  return *text_;
+}
+
+const std::string& Value::as_bytes() const {
+  if (kind_ != Kind::bytes) kind_error("bytes");
+  return *text_;
+}
+
+const std::vector<Value>& Value::items() const {
+  if (kind_ != Kind::list && kind_ != Kind::tuple) kind_error("list or tuple");
+  return *items_;
+}
+
+const Dict& Value::dict() const {
+  if (!is_dict()) kind_error("dict");
+  return *dict_;
+}
+
+Dict& Value::dict() {
+  if (!is_dict()) kind_error("dict");
+  // Copy on write: a Value copied from another must not change the original.
+  if (dict_.use_count() > 1) dict_ = std::make_shared<Dict>(*dict_);
+  return *dict_;
+}
+
+const Tensor& Value::tensor() const {
+  if (kind_ != Kind::tensor) kind_error("tensor");
+  return *tensor_;
+}
+
+const Tensor& Value::array() const {
+  if (!is_array()) kind_error("tensor or ndarray");
+  return *tensor_;
+}
+
+const Tensor& Value::array(std::initializer_list<std::int64_t> expected_shape) const {
+  const Tensor& t = array();
+  bool ok = t.dim() == expected_shape.size();
+  std::string want = "[";
+  std::size_t i = 0;
+  for (auto d : expected_shape) {
+    if (i) want += ", ";
+    want += d < 0 ? std::string("*") : std::to_string(d);
+    if (ok && d >= 0 && t.shape()[i] != d) ok = false;
+    ++i;
+  }
+  want += "]";
+  if (!ok) {
+    throw ConfigError(
+        fmt::format("{}: expected shape {}, found {}", where(), want, t.shape_string()));
+  }
+  return t;
+}
+
+const Value* Value::find(std::string_view key) const {
+  if (!is_dict()) kind_error("dict");
+  return dict_->find(key);
+}
+
+const Value& Value::at(std::string_view key) const {
+  if (const Value* v = find(key)) return *v;
+  throw ConfigError(fmt::format("{}: missing key '{}'", where(), key));
+}
+
+const Value& Value::at(std::size_t index) const {
+  const auto& v = items();
+  if (index >= v.size()) {
+    throw ConfigError(fmt::format("{}: index {} out of range (size {})", where(), index, v.size()));
+  }
+  return v[index];
+}
+
+std::size_t Value::size() const {
+  if (is_dict()) return dict_->size();
+  return items().size();
+}
+
+Value& Value::set(std::string key, Value value) {
+  if (!is_dict()) throw InvalidArgument(fmt::format("{}: set('{}') on a {}, not a mapping", where(), key, kind_name(kind_)));
+  return dict().insert(std::move(key), std::move(value));
+}
+
+void Value::push_back(Value value) {
+  if (kind_ != Kind::list && kind_ != Kind::tuple) {
+    throw InvalidArgument(fmt::format("{}: push_back on a {}, not a list or tuple", where(), kind_name(kind_)));
+  }
+  // Copy on write, as dict(): a Value copied from another must not change the original.
+  if (items_.use_count() > 1) items_ = std::make_shared<std::vector<Value>>(*items_);
+  items_->push_back(std::move(value));
+}
+
+std::vector<double> Value::to_doubles() const {
+  if (is_array()) return tensor_->to_float64();
+  if (kind_ != Kind::list && kind_ != Kind::tuple) kind_error("a list of numbers or an array");
+  std::vector<double> out;
+  out.reserve(items_->size());
+  for (const Value& v : *items_) {
+    if (!v.is_number()) v.kind_error("a number");
+    out.push_back(v.as_double());
+  }
+  return out;
+}
+
+std::vector<float> Value::to_floats() const {
+  if (is_array()) return tensor_->to_float32();
+  std::vector<double> d = to_doubles();
+  return std::vector<float>(d.begin(), d.end());
+}
+
+std::vector<std::string> Value::to_strings() const {
+  std::vector<std::string> out;
+  out.reserve(items().size());
+  for (const Value& v : *items_) out.push_back(v.as_string());
+  return out;
+}
+
+void Value::set_location(const std::string& path, const std::shared_ptr<const std::string>& origin) {
+  path_ = path;
+  origin_ = origin;
+  const std::string prefix = path.empty() ? std::string() : path + "/";
+  if (kind_ == Kind::list || kind_ == Kind::tuple) {
+    if (items_.use_count() > 1) items_ = std::make_shared<std::vector<Value>>(*items_);
+    for (std::size_t i = 0; i < items_->size(); ++i) {
+      (*items_)[i].set_location(prefix + std::to_string(i), origin);
+    }
+  } else if (is_dict()) {
+    if (dict_.use_count() > 1) dict_ = std::make_shared<Dict>(*dict_);
+    for (const std::string& key : dict_->keys()) dict_->find(key)->set_location(prefix + key, origin);
+  }
+}
+
+std::vector<std::pair<std::string, const Tensor*>> list_arrays(const Value& root) {
+  std::vector<std::pair<std::string, const Tensor*>> out;
+  std::function<void(const Value&)> walk = [&](const Value& v) {
+    if (v.is_array()) {
+      out.emplace_back(v.path(), &v.array());
+    } else if (v.kind() == Value::Kind::list || v.kind() == Value::Kind::tuple) {
+      for (const Value& item : v.items()) walk(item);
+    } else if (v.is_dict()) {
+      for (const auto& entry : v.dict()) walk(entry.second);
+    }
+  };
+  walk(root);
+  return out;
+}
+
+// ------------------------------------------------------------------------- Tensor::from_values
+
+namespace {
+template <class T>
+struct DTypeOf;
+template <> struct DTypeOf<float> { static constexpr DType value = DType::float32; };
+template <> struct DTypeOf<double> { static constexpr DType value = DType::float64; };
+template <> struct DTypeOf<std::int64_t> { static constexpr DType value = DType::int64; };
+template <> struct DTypeOf<std::int32_t> { static constexpr DType value = DType::int32; };
+template <> struct DTypeOf<std::int16_t> { static constexpr DType value = DType::int16; };
+template <> struct DTypeOf<std::int8_t> { static constexpr DType value = DType::int8; };
+template <> struct DTypeOf<std::uint8_t> { static constexpr DType value = DType::uint8; };
+}  // namespace
+
+template <class T>
+Tensor Tensor::from_values(std::vector<std::int64_t> shape, const std::vector<T>& values) {
+  for (std::int64_t d : shape) {
+    if (d < 0) throw InvalidArgument(fmt::format("rasr::formats::Tensor: negative extent in [{}]", fmt::join(shape, ", ")));
+  }
+  const auto n = checked_element_count(shape);
+  if (!n || *n != static_cast<std::int64_t>(values.size())) {
+    throw InvalidArgument(fmt::format("rasr::formats::Tensor: {} values do not fill shape [{}]", values.size(),
+                                      fmt::join(shape, ", ")));
+  }
+  auto bytes = std::make_shared<std::vector<unsigned char>>(values.size() * sizeof(T));
+  if (!values.empty()) std::memcpy(bytes->data(), values.data(), bytes->size());
+  return Tensor(DTypeOf<T>::value, std::move(shape), std::move(bytes), 0);
+}
+
+template Tensor Tensor::from_values(std::vector<std::int64_t>, const std::vector<float>&);
+template Tensor Tensor::from_values(std::vector<std::int64_t>, const std::vector<double>&);
+template Tensor Tensor::from_values(std::vector<std::int64_t>, const std::vector<std::int64_t>&);
+template Tensor Tensor::from_values(std::vector<std::int64_t>, const std::vector<std::int32_t>&);
+template Tensor Tensor::from_values(std::vector<std::int64_t>, const std::vector<std::int16_t>&);
+template Tensor Tensor::from_values(std::vector<std::int64_t>, const std::vector<std::int8_t>&);
+template Tensor Tensor::from_values(std::vector<std::int64_t>, const std::vector<std::uint8_t>&);
+
+// -------------------------------------------------------------------------- first_difference
+
+namespace {
+
+std::string child(const std::string& path, const std::string& key) {
+  return path.empty() ? key : path + "/" + key;
+}
+
+std::string difference(const Value& a, const Value& b, const std::string& path) {
+  const std::string here = path.empty() ? "<root>" : path;
+  if (a.kind() != b.kind()) {
+    return fmt::format("{}: {} vs {}", here, Value::kind_name(a.kind()), Value::kind_name(b.kind()));
+  }
+  switch (a.kind()) {
+    case Value::Kind::none:
+      return {};
+    case Value::Kind::boolean:
+      return a.as_bool() == b.as_bool() ? std::string() : fmt::format("{}: {} vs {}", here, a.as_bool(), b.as_bool());
+    case Value::Kind::integer:
+      return a.as_int() == b.as_int() ? std::string() : fmt::format("{}: {} vs {}", here, a.as_int(), b.as_int());
+    case Value::Kind::floating: {
+      const double x = a.as_double(), y = b.as_double();
+      return std::memcmp(&x, &y, sizeof x) == 0 ? std::string() : fmt::format("{}: {} vs {}", here, x, y);
+    }
+    case Value::Kind::string:
+      return a.as_string() == b.as_string() ? std::string()
+                                             : fmt::format("{}: '{}' vs '{}'", here, a.as_string(), b.as_string());
+    case Value::Kind::bytes:
+      return a.as_bytes() == b.as_bytes() ? std::string() : here + ": bytes differ";
+    case Value::Kind::list:
+    case Value::Kind::tuple: {
+      if (a.size() != b.size()) return fmt::format("{}: {} vs {} items", here, a.size(), b.size());
+      for (std::size_t i = 0; i < a.size(); ++i) {
+        std::string d = difference(a.at(i), b.at(i), child(path, std::to_string(i)));
+        if (!d.empty()) return d;
+      }
+      return {};
+    }
+    case Value::Kind::dict:
+    case Value::Kind::ordered_dict:
+    case Value::Kind::argparse_namespace: {
+      if (a.size() != b.size()) return fmt::format("{}: {} vs {} keys", here, a.size(), b.size());
+      auto x = a.dict().begin();
+      for (auto y = b.dict().begin(); y != b.dict().end(); ++x, ++y) {
+        if (x->first != y->first) return fmt::format("{}: key '{}' vs '{}'", here, x->first, y->first);
+        std::string d = difference(x->second, y->second, child(path, x->first));
+        if (!d.empty()) return d;
+      }
+      return {};
+    }
+    case Value::Kind::tensor:
+    case Value::Kind::ndarray:
+    case Value::Kind::numpy_scalar: {
+      const Tensor& x = a.array();
+      const Tensor& y = b.array();
+      if (x.dtype() != y.dtype() || x.shape() != y.shape()) {
+        return fmt::format("{}: {} {} vs {} {}", here, dtype_name(x.dtype()), x.shape_string(),
+                           dtype_name(y.dtype()), y.shape_string());
+      }
+      return x.nbytes() == 0 || std::memcmp(x.raw(), y.raw(), x.nbytes()) == 0 ? std::string()
+                                                                                 : here + ": array values differ";
+    }
+  }
+  return {};
+}
+
+}  // namespace
+
+std::string first_difference(const Value& a, const Value& b) { return difference(a, b, ""); }
+
+}  // namespace rasr::formats

@@ -1,5 +1,8 @@
 #pragma once
-// Whole-file reads and writes for the tests (byte-exact: binary mode, no line-end translation).
+// Whole-file reads and writes for the tests (byte-exact: binary mode, no line-end translation),
+// and a scratch folder per test process.
+#include <unistd.h>
+
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -16,6 +19,13 @@ inline std::string read(const std::filesystem::path& p) {
 inline void write(const std::filesystem::path& p, const std::string& text) {
   if (p.has_parent_path()) std::filesystem::create_directories(p.parent_path());
   std::ofstream(p, std::ios::binary) << text;
+}
+
+// <tmp>/rasr_test_<tag>_<pid>, created; one per process, so parallel tests never share it.
+inline std::filesystem::path scratch_dir(const std::string& tag) {
+  const auto dir = std::filesystem::temp_directory_path() / ("rasr_test_" + tag + "_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  return dir;
 }
 
 }  // namespace rasr_test

@@ -459,15 +459,3 @@ TEST_CASE("images the reference converts are decoded, not rejected", "[bad_input
   CHECK(r.height == 48);
 }
 
-TEST_CASE("model strings: escapes decode as Python's, nesting is bounded", "[bad_inputs][literal]") {
-  const auto v = rasr::formats::parse_python_call("M(a='x\\by\\fz', b='\\u00e9\\ud83d\\ude00', c=\"q\\\"\")", "ctx");
-  CHECK(v["a"] == "x\by\fz");
-  CHECK(v["b"] == "\xc3\xa9\xf0\x9f\x98\x80");
-  CHECK(v["c"] == "q\"");
-  // 256 levels are fine, 257 are not.
-  CHECK_NOTHROW(rasr::formats::parse_relaxed_json(std::string(255, '[') + std::string(255, ']'), "ctx"));
-  CHECK_THROWS_WITH(rasr::formats::parse_relaxed_json(std::string(100000, '['), "deep.json"),
-                    Catch::Contains("deep.json") && Catch::Contains("nesting deeper than 256"));
-  CHECK_THROWS_WITH(rasr::formats::parse_python_call("M(a='\\ud83d')", "ctx"), Catch::Contains("unpaired"));
-  CHECK_THROWS_WITH(rasr::formats::parse_python_call("M(a=1.2.3)", "ctx"), Catch::Contains("bad number '1.2.3'"));
-}

@@ -3,8 +3,6 @@
 // unpickler (the oracle for the classes it names).
 #include <catch2/catch.hpp>
 
-#include <unistd.h>
-
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
@@ -13,6 +11,7 @@
 #include <string>
 #include <vector>
 
+#include "file_helpers.hpp"
 #include "rasr/error.hpp"
 #include "rasr/formats/checkpoint.hpp"
 #include "rasr/formats/checkpoint_writer.hpp"
@@ -22,12 +21,6 @@ using rasr::formats::Value;
 namespace fs = std::filesystem;
 
 namespace {
-
-fs::path scratch_dir() {
-  const fs::path dir = fs::temp_directory_path() / ("rasr_test_checkpoint_writer_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
-  return dir;
-}
 
 // Every torch.save checkpoint among the fixtures: tests/data (heads, MASt3R) and the bundled
 // release (head c).
@@ -67,7 +60,7 @@ TEST_CASE("checkpoints written by rasr load through the torch.save reader") {
   root.set("bucket_centers", Value::from_ndarray(Tensor::from_values({3}, std::vector<double>{-121.0, 0.0, 1e-300})));
   root.set("mean", Value::from_floats({0.1, -2.0, 3.25}));  // replaces in place
 
-  const fs::path path = scratch_dir() / "my_head.pt";
+  const fs::path path = rasr_test::scratch_dir("checkpoint_writer") / "my_head.pt";
   rasr::formats::save_torch_checkpoint(path, root);
   REQUIRE(fs::exists(path));
   REQUIRE_FALSE(fs::exists(path.string() + ".zip-partial"));
@@ -98,8 +91,7 @@ TEST_CASE("checkpoints written by rasr load through the torch.save reader") {
   REQUIRE(rasr::formats::first_difference(root, ckpt).empty());
 
   // The archive is store-only with the file's stem as record prefix, like torch.save's.
-  std::ifstream in(path, std::ios::binary);
-  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const std::string bytes = rasr_test::read(path);
   REQUIRE(bytes.find("my_head/data.pkl") != std::string::npos);
   REQUIRE(bytes.find("my_head/data/2") != std::string::npos);
   REQUIRE(bytes.find("my_head/version") != std::string::npos);
@@ -125,7 +117,7 @@ TEST_CASE("every Python class a checkpoint holds is written as itself") {
   for (int i = 0; i < 2500; ++i) many.push_back(Value::from_int(i));  // more than one APPENDS batch
   root.set("many", Value::from_list(many));
 
-  const fs::path path = scratch_dir() / "classes.pt";
+  const fs::path path = rasr_test::scratch_dir("checkpoint_writer") / "classes.pt";
   rasr::formats::save_torch_checkpoint(path, root);
   const Value back = rasr::formats::load_torch_checkpoint(path);
   CHECK(rasr::formats::first_difference(root, back).empty());
@@ -139,7 +131,7 @@ TEST_CASE("every Python class a checkpoint holds is written as itself") {
   // Python's own unpickler runs data.pkl (torch and numpy stubbed: neither is installed here) and
   // names the class of each value; OrderedDict and Namespace are the real ones.
   const fs::path py = path.parent_path() / "classes.py";
-  std::ofstream(py) << R"(import argparse, collections, pickle, sys, zipfile
+  rasr_test::write(py, R"(import argparse, collections, pickle, sys, zipfile
 class U(pickle.Unpickler):
     def find_class(self, module, name):
         if (module, name) in (('collections', 'OrderedDict'), ('argparse', 'Namespace'), ('_codecs', 'encode')):
@@ -157,12 +149,11 @@ root = U(z.open('classes/data.pkl')).load()
 print(type(root).__name__, type(root['args']).__name__, root['args'].model, repr(root['args'].lr))
 print(root['tuple'][1] == b'\x00\xff\x80', root['tuple'][2], len(root['tuple'][3]), root['scalar'])
 print(root['ints'].st[1], root['ints'].st[2].d, root['bytes'].st[2].d, root['long'], root['double'], len(root['many']))
-)";
+)");
   const fs::path out = path.parent_path() / "classes.txt";
   const std::string cmd = std::string(RASR_PYTHON3) + " " + py.string() + " " + path.string() + " > " + out.string();
   REQUIRE(std::system(cmd.c_str()) == 0);
-  std::ifstream txt(out);
-  const std::string printed((std::istreambuf_iterator<char>(txt)), std::istreambuf_iterator<char>());
+  const std::string printed = rasr_test::read(out);
   CHECK(printed ==
         "dict Namespace AsymmetricMASt3R(enc_depth=24) -0.0\n"
         "True () 4 ('scalar', 'f4', 4)\n"
@@ -175,7 +166,7 @@ TEST_CASE("every fixture checkpoint reads, writes and reads back as the same tre
   const auto files = fixture_checkpoints();
   // The four trained heads, head c of the release and the MASt3R fixture model.
   REQUIRE(files.size() >= 6);
-  const fs::path dir = scratch_dir();
+  const fs::path dir = rasr_test::scratch_dir("checkpoint_writer");
   for (const fs::path& file : files) {
     INFO(file.string());
     const Value original = rasr::formats::load_torch_checkpoint(file);

@@ -1,22 +1,41 @@
 // torch.save reader: the pickle VM alone, or (input starting with "PK") the whole zip archive.
+// Every tree the VM accepts must also survive the writer: written and read again, it is the same.
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <memory>
 #include <string_view>
 #include <vector>
 
 #include "fuzz_common.hpp"
-#include "rasr/io/checkpoint.hpp"
+#include "rasr/formats/checkpoint.hpp"
+#include "rasr/formats/checkpoint_writer.hpp"
 
 namespace {
 
 // Touches every array a load produced, so reading past a buffer shows up under ASan.
-void consume(const rasr::io::Value& root) {
+void consume(const rasr::formats::Value& root) {
   double sum = 0;
-  for (const auto& [name, tensor] : rasr::io::list_arrays(root)) {
-    if (tensor->dtype() == rasr::io::DType::boolean || tensor->numel() > (1 << 16)) continue;
+  for (const auto& [name, tensor] : rasr::formats::list_arrays(root)) {
+    if (tensor->dtype() == rasr::formats::DType::boolean || tensor->numel() > (1 << 16)) continue;
     for (float v : tensor->to_float32()) sum += v;
   }
   (void)sum;
+}
+
+void check_round_trip(const rasr::formats::Value& root) {
+  std::vector<std::string> storages;
+  const std::string pickle = rasr::formats::pickle_checkpoint(root, storages);
+  const rasr::formats::StorageLoader loader = [&](const std::string& key) {
+    const std::size_t i = std::stoul(key);
+    return std::make_shared<const std::vector<unsigned char>>(storages.at(i).begin(), storages.at(i).end());
+  };
+  const auto again = rasr::formats::parse_torch_pickle(pickle, loader, "rewritten.pkl");
+  const std::string difference = rasr::formats::first_difference(root, again);
+  if (!difference.empty()) {
+    std::fprintf(stderr, "fuzz_pickle: written and read again, the tree differs at %s\n", difference.c_str());
+    std::abort();
+  }
 }
 
 }  // namespace
@@ -24,17 +43,19 @@ void consume(const rasr::io::Value& root) {
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   rasr::fuzz::expect_rasr_errors_only([&] {
     if (size >= 2 && data[0] == 'P' && data[1] == 'K') {
-      consume(rasr::io::load_torch_checkpoint(rasr::fuzz::scratch_file("fuzz.pt", data, size)));
+      consume(rasr::formats::load_torch_checkpoint(rasr::fuzz::scratch_file("fuzz.pt", data, size)));
       return;
     }
     // Storage records: 4 KiB of a fixed pattern for any key, enough for small tensors.
     auto storage = std::make_shared<std::vector<unsigned char>>(4096);
     for (std::size_t i = 0; i < storage->size(); ++i) (*storage)[i] = static_cast<unsigned char>(i * 37);
-    const rasr::io::StorageLoader loader = [&](const std::string&) {
+    const rasr::formats::StorageLoader loader = [&](const std::string&) {
       return std::shared_ptr<const std::vector<unsigned char>>(storage);
     };
-    consume(rasr::io::parse_torch_pickle(std::string_view(reinterpret_cast<const char*>(data), size), loader,
-                                         "fuzz.pkl"));
+    const auto root =
+        rasr::formats::parse_torch_pickle(std::string_view(reinterpret_cast<const char*>(data), size), loader, "fuzz.pkl");
+    consume(root);
+    check_round_trip(root);
   });
   return 0;
 }

@@ -18,7 +18,7 @@
 #include "rasr/io/csv.hpp"
 #include "rasr/io/heading_files.hpp"
 #include "rasr/io/format.hpp"
-#include "rasr/io/npy.hpp"
+#include "rasr/formats/npy.hpp"
 #include "rasr/io/point_map_dump.hpp"
 
 using rasr::Array;
@@ -476,10 +476,10 @@ void check_fit_without_row5(const rh::RidgeHeadingModel& model, const Table& t, 
 }
 
 void write_dump(const fs::path& source, const SyntheticPair& pair) {
-  rasr::io::write_npy(rasr::io::point_map_file(source, "pred1_pts3d"), pair.pred1_pts3d);
-  rasr::io::write_npy(rasr::io::point_map_file(source, "pred2_pts3d_in_other_view"), pair.pred2_pts3d_in_other_view);
-  rasr::io::write_npy(rasr::io::point_map_file(source, "pred1_conf"), pair.pred1_conf);
-  rasr::io::write_npy(rasr::io::point_map_file(source, "pred2_conf"), pair.pred2_conf);
+  rasr::formats::write_npy(rasr::io::point_map_file(source, "pred1_pts3d"), pair.pred1_pts3d);
+  rasr::formats::write_npy(rasr::io::point_map_file(source, "pred2_pts3d_in_other_view"), pair.pred2_pts3d_in_other_view);
+  rasr::formats::write_npy(rasr::io::point_map_file(source, "pred1_conf"), pair.pred1_conf);
+  rasr::formats::write_npy(rasr::io::point_map_file(source, "pred2_conf"), pair.pred2_conf);
 }
 
 }  // namespace

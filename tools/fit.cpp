@@ -8,7 +8,7 @@
 
 #include "rasr/error.hpp"
 #include "rasr/fit/driver.hpp"
-#include "rasr/io/atomic_file.hpp"
+#include "rasr/formats/atomic_file.hpp"
 #ifdef RASR_FIT_WITH_TRAINING
 #include "rasr/fit/train_heads.hpp"
 #endif
@@ -98,7 +98,7 @@ int main(int argc, char** argv) {
       train.holdout_fraction = holdout_fraction;
       train.split_seed = fit.seed;
       const auto heads = rasr::fit::train_heads_from_csv(features, out / "heads", train);
-      rasr::io::write_file_atomically(out / "heads" / "training_summary.json", heads.dump(2) + "\n");
+      rasr::formats::write_file_atomically(out / "heads" / "training_summary.json", heads.dump(2) + "\n");
       summary["heads"] = heads;
       if (calib.empty()) {
         std::cout << summary.dump(2) << "\n";

@@ -12,7 +12,7 @@
 
 #include "rasr/error.hpp"
 #include "rasr/heading/tables.hpp"
-#include "rasr/io/atomic_file.hpp"
+#include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/io/heading_files.hpp"
 
@@ -110,7 +110,7 @@ int main(int argc, char** argv) {
       if (!metadata_columns.empty()) fit_options.metadata_columns = metadata_columns;
       fit_options.progress = !quiet;
       const auto t = rh::fit_ridge_heading_table(fit_features, fit_options);
-      rasr::io::write_file_atomically(fit_output, t.model.to_json().dump(2) + "\n");
+      rasr::formats::write_file_atomically(fit_output, t.model.to_json().dump(2) + "\n");
       std::cout << fmt::format("{{\n  \"model\": \"{}\",\n  \"rows\": {},\n  \"skipped_rows\": {},\n  \"features\": {}\n}}\n",
                                fit_output, t.rows, t.skipped, t.model.feature_names.size());
     } else if (*predict) {

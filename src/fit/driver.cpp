@@ -10,7 +10,7 @@
 
 #include "rasr/fit/split.hpp"
 #include "rasr/fit/table_io.hpp"
-#include "rasr/io/atomic_file.hpp"
+#include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/format.hpp"
 
 namespace rasr::fit {
@@ -20,7 +20,7 @@ using nlohmann::json;
 json export_holdout(const fs::path& dir, const LabelledTable& t) {
   auto write = [&](const std::string& name, const std::string& header,
                    const std::function<std::string(std::size_t)>& value) {
-    io::AtomicFile f(dir / name);
+    formats::AtomicFile f(dir / name);
     std::string buf = "manifest_index,scene_id,pair_id," + header + "\n";
     for (std::size_t i = 0; i < t.rows(); ++i) {
       buf += fmt::format("{},{},p{},{}\n", i, t.scene_names[t.scene[i]], i, value(i));
@@ -114,8 +114,8 @@ json run_fit(const FitRun& r) {
   }
   const Ablation* scored = ablation ? &*ablation : nullptr;
   const json report = report_json(fit, scored, run);
-  io::write_file_atomically(r.out / "report.json", report.dump(2) + "\n");
-  io::write_file_atomically(r.out / "report.md", report_markdown(fit, scored, run));
+  formats::write_file_atomically(r.out / "report.json", report.dump(2) + "\n");
+  formats::write_file_atomically(r.out / "report.md", report_markdown(fit, scored, run));
   summary["report_md"] = (r.out / "report.md").string();
   summary["report_json"] = (r.out / "report.json").string();
   if (r.plots) summary["plots"] = (r.out / "plots").string();

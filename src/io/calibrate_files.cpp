@@ -16,11 +16,11 @@
 #include <string_view>
 
 #include "rasr/error.hpp"
-#include "rasr/io/atomic_file.hpp"
+#include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/format.hpp"
 #include "rasr/io/progress.hpp"
-#include "rasr/io/zip_writer.hpp"
+#include "rasr/formats/zip_writer.hpp"
 
 namespace rasr::io {
 namespace fs = std::filesystem;
@@ -89,7 +89,7 @@ double reparse(const char* begin, const char* end) { return reparse(std::string_
 
 void append(fmt::memory_buffer& out, std::string_view text) { out.append(text.data(), text.data() + text.size()); }
 
-void flush_if_large(fmt::memory_buffer& buffer, AtomicFile& file) {
+void flush_if_large(fmt::memory_buffer& buffer, formats::AtomicFile& file) {
   if (buffer.size() >= (std::size_t{1} << 20)) {
     file.write(buffer.data(), buffer.size());
     buffer.clear();
@@ -202,7 +202,7 @@ Inputs open_inputs(const Calibration& calibration, const CalibrateFilesOptions& 
 class BlockCalibrator {
  public:
   BlockCalibrator(const Calibration& calibration, const CalibrateFilesOptions& options, Inputs& inputs,
-                  AtomicFile& distance_file)
+                  formats::AtomicFile& distance_file)
       : calibration_(calibration), options_(options), heads_(inputs.heads), distance_file_(distance_file),
         decoding_(calibration.decoder().enabled()), candidates_(heads_.size()) {
     if (!decoding_) append_header(distance_out_, *heads_[0], "range_pred");
@@ -297,7 +297,7 @@ class BlockCalibrator {
   const Calibration& calibration_;
   const CalibrateFilesOptions& options_;
   std::vector<std::unique_ptr<Input>>& heads_;
-  AtomicFile& distance_file_;
+  formats::AtomicFile& distance_file_;
   const bool decoding_;
   std::vector<double> candidates_;
   fmt::memory_buffer distance_out_;
@@ -312,7 +312,7 @@ class BlockCalibrator {
 class OutputWriter {
  public:
   OutputWriter(const Calibration& calibration, const CalibrateFilesOptions& options, Inputs& inputs,
-               AtomicFile& distance_file, AtomicFile& heading_file, AtomicFile& result_file,
+               formats::AtomicFile& distance_file, formats::AtomicFile& heading_file, formats::AtomicFile& result_file,
                Channel<std::string>* zip_chunks)
       : calibration_(calibration), options_(options), heading_input_(*inputs.heading), distance_file_(distance_file),
         heading_file_(heading_file), result_file_(result_file), zip_chunks_(zip_chunks),
@@ -404,7 +404,7 @@ class OutputWriter {
   const Calibration& calibration_;
   const CalibrateFilesOptions& options_;
   Input& heading_input_;
-  AtomicFile &distance_file_, &heading_file_, &result_file_;
+  formats::AtomicFile &distance_file_, &heading_file_, &result_file_;
   Channel<std::string>* zip_chunks_;
   const bool decoding_;
   fmt::memory_buffer heading_out_, result_out_, decoded_distance_out_;
@@ -414,7 +414,7 @@ class OutputWriter {
 };
 
 // Stage 4: deflates result.txt into result.zip as its parts arrive.
-void package_zip(Channel<std::string>& chunks, ZipEntryWriter& zip) {
+void package_zip(Channel<std::string>& chunks, formats::ZipEntryWriter& zip) {
   std::string chunk;
   while (chunks.pop(chunk)) zip.write(chunk);
 }
@@ -430,16 +430,16 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
   report.heading_csv = options.out_dir / "heading_col.csv";
   report.result_txt = options.out_dir / "result.txt";
   report.result_zip = options.out_dir / "result.zip";
-  AtomicFile distance_file(report.distance_csv);
-  AtomicFile heading_file(report.heading_csv);
-  AtomicFile result_file(report.result_txt);
+  formats::AtomicFile distance_file(report.distance_csv);
+  formats::AtomicFile heading_file(report.heading_csv);
+  formats::AtomicFile result_file(report.result_txt);
 
   // The stages run concurrently: this thread calibrates blocks (stage 2), a writer thread writes
   // the outputs (stage 3), a zip thread deflates result.txt as it grows (stage 4). The first
   // error aborts both channels, so every stage stops.
   Channel<Block> blocks(4);
   Channel<std::string> zip_chunks(64);
-  std::optional<ZipEntryWriter> zip;
+  std::optional<formats::ZipEntryWriter> zip;
   std::exception_ptr writer_error, zip_error;
   std::atomic<bool> failed{false};
   std::thread zip_thread;

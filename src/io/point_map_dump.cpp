@@ -19,7 +19,7 @@ PointMapDump read_point_map_dump(const fs::path& source) {
       throw InputError(source.string() + ": " + file.string() +
                        " not found (expected a rasr-backbone --dump folder or a PREFIX of PREFIX.pred1_pts3d.npy)");
     }
-    return read_npy_float(file);
+    return formats::read_npy_float(file);
   };
   PointMapDump dump;
   dump.pred1_pts3d = read("pred1_pts3d");

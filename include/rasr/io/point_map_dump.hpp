@@ -5,12 +5,12 @@
 #include <filesystem>
 #include <string>
 
-#include "rasr/io/npy.hpp"
+#include "rasr/formats/npy.hpp"
 
 namespace rasr::io {
 
 // The array type read_npy_float gives.
-using DumpArray = decltype(read_npy_float(std::filesystem::path()));
+using DumpArray = decltype(formats::read_npy_float(std::filesystem::path()));
 
 // The point maps and confidences the descriptor and the geometric heading read.
 struct PointMapDump {

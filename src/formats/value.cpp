@@ -1,19 +1,18 @@
-// The checkpoint value tree and the torch.save zip container (pickle: see pickle.cpp).
-#include "rasr/io/checkpoint.hpp"
-
-#include <zip.h>
+// The checkpoint value tree: tensors, dicts and Python values, shared by the torch.save reader
+// (checkpoint.cpp, pickle.cpp) and writer (checkpoint_writer.cpp).
+#include "rasr/formats/value.hpp"
 
 #include <cmath>
 #include <cstring>
-#include <fstream>
-#include <map>
+#include <functional>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include "rasr/checked.hpp"
 #include "rasr/error.hpp"
 
-namespace rasr::io {
+namespace rasr::formats {
 namespace {
 
 float half_to_float(std::uint16_t h) {
@@ -87,14 +86,14 @@ Tensor::Tensor(DType dtype, std::vector<std::int64_t> shape,
                std::shared_ptr<const std::vector<unsigned char>> buffer, std::size_t byte_offset)
     : dtype_(dtype), shape_(std::move(shape)), buffer_(std::move(buffer)), offset_(byte_offset) {
   for (auto d : shape_) {
-    if (d < 0) throw InvalidArgument("rasr::io::Tensor: negative extent in " + shape_string());
+    if (d < 0) throw InvalidArgument("rasr::formats::Tensor: negative extent in " + shape_string());
   }
   if (!checked_array_bytes(shape_, dtype_size(dtype_)))
-    throw InvalidArgument("rasr::io::Tensor: " + std::string(dtype_name(dtype_)) + " " + shape_string() +
+    throw InvalidArgument("rasr::formats::Tensor: " + std::string(dtype_name(dtype_)) + " " + shape_string() +
                           " has more bytes than fit in 64 bits");
   const std::size_t have = buffer_ ? buffer_->size() : 0;
   if (offset_ > have || have - offset_ < nbytes()) {
-    throw InvalidArgument(fmt::format("rasr::io::Tensor: {} {} needs {} bytes, buffer has {}",
+    throw InvalidArgument(fmt::format("rasr::formats::Tensor: {} {} needs {} bytes, buffer has {}",
                                       dtype_name(dtype_), shape_string(), nbytes(),
                                       have > offset_ ? have - offset_ : 0));
   }
@@ -154,7 +153,7 @@ std::vector<double> Tensor::to_float64() const {
   template <>                                                                               \
   const T* Tensor::data<T>() const {                                                        \
     if (dtype_ != DType::D) {                                                               \
-      throw InvalidArgument(fmt::format("rasr::io::Tensor: requested " #D " data of a {} tensor", \
+      throw InvalidArgument(fmt::format("rasr::formats::Tensor: requested " #D " data of a {} tensor", \
                                         dtype_name(dtype_)));                               \
     }                                                                                       \
     return reinterpret_cast<const T*>(raw());                                               \
@@ -187,13 +186,14 @@ Value* Dict::find(std::string_view key) {
   return it == index_.end() ? nullptr : &entries_[it->second].second;
 }
 
-void Dict::insert(std::string key, Value value) {
+Value& Dict::insert(std::string key, Value value) {
   if (auto it = index_.find(key); it != index_.end()) {
     entries_[it->second].second = std::move(value);
-    return;
+    return entries_[it->second].second;
   }
   index_.emplace(key, entries_.size());
   entries_.emplace_back(std::move(key), std::move(value));
+  return entries_.back().second;
 }
 
 bool Dict::erase(std::string_view key) {
@@ -258,9 +258,12 @@ Value Value::from_tuple(std::vector<Value> items) {
   x.kind_ = Kind::tuple;
   return x;
 }
-Value Value::from_dict(Dict dict) {
+Value Value::from_dict(Dict dict, Kind mapping) {
+  if (mapping != Kind::dict && mapping != Kind::ordered_dict && mapping != Kind::argparse_namespace) {
+    throw InvalidArgument(std::string("Value::from_dict: ") + kind_name(mapping) + " is not a mapping");
+  }
   Value x;
-  x.kind_ = Kind::dict;
+  x.kind_ = mapping;
   x.dict_ = std::make_shared<Dict>(std::move(dict));
   return x;
 }
@@ -275,6 +278,24 @@ Value Value::from_ndarray(Tensor t) {
   x.kind_ = Kind::ndarray;
   return x;
 }
+Value Value::from_numpy_scalar(Tensor t) {
+  if (t.dim() != 0) throw InvalidArgument("Value::from_numpy_scalar: shape " + t.shape_string() + " is not []");
+  Value x = from_tensor(std::move(t));
+  x.kind_ = Kind::numpy_scalar;
+  return x;
+}
+Value Value::from_strings(const std::vector<std::string>& items) {
+  std::vector<Value> out;
+  out.reserve(items.size());
+  for (const auto& s : items) out.push_back(from_string(s));
+  return from_list(std::move(out));
+}
+Value Value::from_floats(const std::vector<double>& items) {
+  std::vector<Value> out;
+  out.reserve(items.size());
+  for (double v : items) out.push_back(from_float(v));
+  return from_list(std::move(out));
+}
 
 const char* Value::kind_name(Kind kind) {
   switch (kind) {
@@ -287,8 +308,11 @@ const char* Value::kind_name(Kind kind) {
     case Kind::list: return "list";
     case Kind::tuple: return "tuple";
     case Kind::dict: return "dict";
+    case Kind::ordered_dict: return "OrderedDict";
+    case Kind::argparse_namespace: return "argparse.Namespace";
     case Kind::tensor: return "tensor";
     case Kind::ndarray: return "ndarray";
+    case Kind::numpy_scalar: return "numpy scalar";
   }
   return "?";
 }
@@ -308,17 +332,22 @@ void Value::kind_error(const char* expected) const {
   throw ConfigError(fmt::format("{}: expected {}, found {}", where(), expected, found));
 }
 
+bool Value::is_dict() const {
+  return kind_ == Kind::dict || kind_ == Kind::ordered_dict || kind_ == Kind::argparse_namespace;
+}
+
+bool Value::is_array() const {
+  return kind_ == Kind::tensor || kind_ == Kind::ndarray || kind_ == Kind::numpy_scalar;
+}
+
 bool Value::is_number() const {
   switch (kind_) {
     case Kind::boolean:
     case Kind::integer:
     case Kind::floating:
       return true;
-    case Kind::tensor:
-    case Kind::ndarray:
-      return tensor_->numel() == 1;
     default:
-      return false;
+      return is_array() && tensor_->numel() == 1;
   }
 }
 
@@ -346,11 +375,8 @@ double Value::as_double() const {
     case Kind::floating: return float_;
     case Kind::integer: return static_cast<double>(int_);
     case Kind::boolean: return bool_ ? 1.0 : 0.0;
-    case Kind::tensor:
-    case Kind::ndarray:
-      if (tensor_->numel() == 1) return tensor_->element(0);
-      break;
     default:
+      if (is_array() && tensor_->numel() == 1) return tensor_->element(0);
       break;
   }
   kind_error("a number");
@@ -372,12 +398,12 @@ const std::vector<Value>& Value::items() const {
 }
 
 const Dict& Value::dict() const {
-  if (kind_ != Kind::dict) kind_error("dict");
+  if (!is_dict()) kind_error("dict");
   return *dict_;
 }
 
 Dict& Value::dict() {
-  if (kind_ != Kind::dict) kind_error("dict");
+  if (!is_dict()) kind_error("dict");
   // Copy on write: a Value copied from another must not change the original.
   if (dict_.use_count() > 1) dict_ = std::make_shared<Dict>(*dict_);
   return *dict_;
@@ -413,7 +439,7 @@ const Tensor& Value::array(std::initializer_list<std::int64_t> expected_shape) c
 }
 
 const Value* Value::find(std::string_view key) const {
-  if (kind_ != Kind::dict) kind_error("dict");
+  if (!is_dict()) kind_error("dict");
   return dict_->find(key);
 }
 
@@ -431,8 +457,22 @@ const Value& Value::at(std::size_t index) const {
 }
 
 std::size_t Value::size() const {
-  if (kind_ == Kind::dict) return dict_->size();
+  if (is_dict()) return dict_->size();
   return items().size();
+}
+
+Value& Value::set(std::string key, Value value) {
+  if (!is_dict()) throw InvalidArgument(fmt::format("{}: set('{}') on a {}, not a mapping", where(), key, kind_name(kind_)));
+  return dict().insert(std::move(key), std::move(value));
+}
+
+void Value::push_back(Value value) {
+  if (kind_ != Kind::list && kind_ != Kind::tuple) {
+    throw InvalidArgument(fmt::format("{}: push_back on a {}, not a list or tuple", where(), kind_name(kind_)));
+  }
+  // Copy on write, as dict(): a Value copied from another must not change the original.
+  if (items_.use_count() > 1) items_ = std::make_shared<std::vector<Value>>(*items_);
+  items_->push_back(std::move(value));
 }
 
 std::vector<double> Value::to_doubles() const {
@@ -469,7 +509,7 @@ void Value::set_location(const std::string& path, const std::shared_ptr<const st
     for (std::size_t i = 0; i < items_->size(); ++i) {
       (*items_)[i].set_location(prefix + std::to_string(i), origin);
     }
-  } else if (kind_ == Kind::dict) {
+  } else if (is_dict()) {
     if (dict_.use_count() > 1) dict_ = std::make_shared<Dict>(*dict_);
     for (const std::string& key : dict_->keys()) dict_->find(key)->set_location(prefix + key, origin);
   }
@@ -478,167 +518,123 @@ void Value::set_location(const std::string& path, const std::shared_ptr<const st
 std::vector<std::pair<std::string, const Tensor*>> list_arrays(const Value& root) {
   std::vector<std::pair<std::string, const Tensor*>> out;
   std::function<void(const Value&)> walk = [&](const Value& v) {
-    switch (v.kind()) {
-      case Value::Kind::tensor:
-      case Value::Kind::ndarray:
-        out.emplace_back(v.path(), &v.array());
-        break;
-      case Value::Kind::list:
-      case Value::Kind::tuple:
-        for (const Value& item : v.items()) walk(item);
-        break;
-      case Value::Kind::dict:
-        for (const auto& entry : v.dict()) walk(entry.second);
-        break;
-      default:
-        break;
+    if (v.is_array()) {
+      out.emplace_back(v.path(), &v.array());
+    } else if (v.kind() == Value::Kind::list || v.kind() == Value::Kind::tuple) {
+      for (const Value& item : v.items()) walk(item);
+    } else if (v.is_dict()) {
+      for (const auto& entry : v.dict()) walk(entry.second);
     }
   };
   walk(root);
   return out;
 }
 
-// ---------------------------------------------------------------------------- zip container
+// ------------------------------------------------------------------------- Tensor::from_values
+
+namespace {
+template <class T>
+struct DTypeOf;
+template <> struct DTypeOf<float> { static constexpr DType value = DType::float32; };
+template <> struct DTypeOf<double> { static constexpr DType value = DType::float64; };
+template <> struct DTypeOf<std::int64_t> { static constexpr DType value = DType::int64; };
+template <> struct DTypeOf<std::int32_t> { static constexpr DType value = DType::int32; };
+template <> struct DTypeOf<std::int16_t> { static constexpr DType value = DType::int16; };
+template <> struct DTypeOf<std::int8_t> { static constexpr DType value = DType::int8; };
+template <> struct DTypeOf<std::uint8_t> { static constexpr DType value = DType::uint8; };
+}  // namespace
+
+template <class T>
+Tensor Tensor::from_values(std::vector<std::int64_t> shape, const std::vector<T>& values) {
+  for (std::int64_t d : shape) {
+    if (d < 0) throw InvalidArgument(fmt::format("rasr::formats::Tensor: negative extent in [{}]", fmt::join(shape, ", ")));
+  }
+  const auto n = checked_element_count(shape);
+  if (!n || *n != static_cast<std::int64_t>(values.size())) {
+    throw InvalidArgument(fmt::format("rasr::formats::Tensor: {} values do not fill shape [{}]", values.size(),
+                                      fmt::join(shape, ", ")));
+  }
+  auto bytes = std::make_shared<std::vector<unsigned char>>(values.size() * sizeof(T));
+  if (!values.empty()) std::memcpy(bytes->data(), values.data(), bytes->size());
+  return Tensor(DTypeOf<T>::value, std::move(shape), std::move(bytes), 0);
+}
+
+template Tensor Tensor::from_values(std::vector<std::int64_t>, const std::vector<float>&);
+template Tensor Tensor::from_values(std::vector<std::int64_t>, const std::vector<double>&);
+template Tensor Tensor::from_values(std::vector<std::int64_t>, const std::vector<std::int64_t>&);
+template Tensor Tensor::from_values(std::vector<std::int64_t>, const std::vector<std::int32_t>&);
+template Tensor Tensor::from_values(std::vector<std::int64_t>, const std::vector<std::int16_t>&);
+template Tensor Tensor::from_values(std::vector<std::int64_t>, const std::vector<std::int8_t>&);
+template Tensor Tensor::from_values(std::vector<std::int64_t>, const std::vector<std::uint8_t>&);
+
+// -------------------------------------------------------------------------- first_difference
 
 namespace {
 
-struct ZipCloser {
-  void operator()(zip_t* z) const { zip_discard(z); }
-};
-
-std::string zip_error_text(int code) {
-  zip_error_t err;
-  zip_error_init_with_code(&err, code);
-  std::string text = zip_error_strerror(&err);
-  zip_error_fini(&err);
-  return text;
+std::string child(const std::string& path, const std::string& key) {
+  return path.empty() ? key : path + "/" + key;
 }
 
-class Archive {
- public:
-  explicit Archive(const std::filesystem::path& path) : name_(path.string()) {
-    std::ifstream probe(path, std::ios::binary);
-    if (!probe) throw FormatError(name_ + ": cannot open checkpoint file");
-    char magic[4] = {0, 0, 0, 0};
-    probe.read(magic, 4);
-    if (probe.gcount() < 4 || std::memcmp(magic, "PK\x03\x04", 4) != 0) {
-      const bool legacy = probe.gcount() >= 2 && static_cast<unsigned char>(magic[0]) == 0x80;
-      throw FormatError(name_ + ": not a torch.save zip archive (bad magic" +
-                        std::string(legacy ? "; a legacy pre-1.6 torch.save pickle is not supported"
-                                           : "") +
-                        ")");
-    }
-    int code = 0;
-    zip_t* z = zip_open(name_.c_str(), ZIP_RDONLY | ZIP_CHECKCONS, &code);
-    if (!z) {
-      throw FormatError(fmt::format("{}: cannot read zip archive: {} (truncated or corrupt?)",
-                                    name_, zip_error_text(code)));
-    }
-    zip_.reset(z);
+std::string difference(const Value& a, const Value& b, const std::string& path) {
+  const std::string here = path.empty() ? "<root>" : path;
+  if (a.kind() != b.kind()) {
+    return fmt::format("{}: {} vs {}", here, Value::kind_name(a.kind()), Value::kind_name(b.kind()));
   }
-
-  const std::string& name() const { return name_; }
-
-  // Finds <prefix>data.pkl; torch writes one top-level folder named after the file stem.
-  std::string find_pickle() {
-    const zip_int64_t n = zip_get_num_entries(zip_.get(), 0);
-    std::string found;
-    for (zip_int64_t i = 0; i < n; ++i) {
-      const char* entry = zip_get_name(zip_.get(), static_cast<zip_uint64_t>(i), 0);
-      if (!entry) continue;
-      std::string_view e(entry);
-      if (e == "data.pkl" || (e.size() > 9 && e.substr(e.size() - 9) == "/data.pkl" &&
-                              e.find('/') == e.size() - 9)) {
-        if (!found.empty()) {
-          throw FormatError(fmt::format("{}: two pickles in one archive ({} and {})", name_,
-                                        found, e));
-        }
-        found = std::string(e);
+  switch (a.kind()) {
+    case Value::Kind::none:
+      return {};
+    case Value::Kind::boolean:
+      return a.as_bool() == b.as_bool() ? std::string() : fmt::format("{}: {} vs {}", here, a.as_bool(), b.as_bool());
+    case Value::Kind::integer:
+      return a.as_int() == b.as_int() ? std::string() : fmt::format("{}: {} vs {}", here, a.as_int(), b.as_int());
+    case Value::Kind::floating: {
+      const double x = a.as_double(), y = b.as_double();
+      return std::memcmp(&x, &y, sizeof x) == 0 ? std::string() : fmt::format("{}: {} vs {}", here, x, y);
+    }
+    case Value::Kind::string:
+      return a.as_string() == b.as_string() ? std::string()
+                                             : fmt::format("{}: '{}' vs '{}'", here, a.as_string(), b.as_string());
+    case Value::Kind::bytes:
+      return a.as_bytes() == b.as_bytes() ? std::string() : here + ": bytes differ";
+    case Value::Kind::list:
+    case Value::Kind::tuple: {
+      if (a.size() != b.size()) return fmt::format("{}: {} vs {} items", here, a.size(), b.size());
+      for (std::size_t i = 0; i < a.size(); ++i) {
+        std::string d = difference(a.at(i), b.at(i), child(path, std::to_string(i)));
+        if (!d.empty()) return d;
       }
+      return {};
     }
-    if (found.empty()) throw FormatError(name_ + ": zip archive has no data.pkl (not a torch.save file)");
-    prefix_ = found.substr(0, found.size() - 8);
-    return found;
-  }
-
-  const std::string& prefix() const { return prefix_; }
-
-  bool has(const std::string& entry) {
-    return zip_name_locate(zip_.get(), entry.c_str(), 0) >= 0;
-  }
-
-  std::shared_ptr<std::vector<unsigned char>> read(const std::string& entry) {
-    zip_stat_t st;
-    zip_stat_init(&st);
-    if (zip_stat(zip_.get(), entry.c_str(), 0, &st) != 0 || !(st.valid & ZIP_STAT_SIZE)) {
-      throw FormatError(fmt::format("{}: missing archive record '{}'", name_, entry));
-    }
-    // Deflate expands at most ~1032:1; a record declaring more than that (or more than its
-    // stored bytes when uncompressed) is corrupt or hostile, and must not claim the memory.
-    if (st.valid & ZIP_STAT_COMP_SIZE) {
-      const bool stored = (st.valid & ZIP_STAT_COMP_METHOD) && st.comp_method == ZIP_CM_STORE;
-      if (stored ? st.size != st.comp_size : st.size / 1100 > st.comp_size + 4) {
-        throw FormatError(fmt::format("{}: archive record '{}' declares {} bytes from {} compressed (corrupt?)",
-                                      name_, entry, st.size, st.comp_size));
+    case Value::Kind::dict:
+    case Value::Kind::ordered_dict:
+    case Value::Kind::argparse_namespace: {
+      if (a.size() != b.size()) return fmt::format("{}: {} vs {} keys", here, a.size(), b.size());
+      auto x = a.dict().begin();
+      for (auto y = b.dict().begin(); y != b.dict().end(); ++x, ++y) {
+        if (x->first != y->first) return fmt::format("{}: key '{}' vs '{}'", here, x->first, y->first);
+        std::string d = difference(x->second, y->second, child(path, x->first));
+        if (!d.empty()) return d;
       }
+      return {};
     }
-    auto buf = std::make_shared<std::vector<unsigned char>>(static_cast<std::size_t>(st.size));
-    zip_file_t* f = zip_fopen(zip_.get(), entry.c_str(), 0);
-    if (!f) {
-      throw FormatError(fmt::format("{}: cannot open archive record '{}': {}", name_, entry,
-                                    zip_strerror(zip_.get())));
+    case Value::Kind::tensor:
+    case Value::Kind::ndarray:
+    case Value::Kind::numpy_scalar: {
+      const Tensor& x = a.array();
+      const Tensor& y = b.array();
+      if (x.dtype() != y.dtype() || x.shape() != y.shape()) {
+        return fmt::format("{}: {} {} vs {} {}", here, dtype_name(x.dtype()), x.shape_string(),
+                           dtype_name(y.dtype()), y.shape_string());
+      }
+      return x.nbytes() == 0 || std::memcmp(x.raw(), y.raw(), x.nbytes()) == 0 ? std::string()
+                                                                                 : here + ": array values differ";
     }
-    zip_int64_t got = st.size ? zip_fread(f, buf->data(), st.size) : 0;
-    // One more read reaches the end of the record, where libzip verifies its CRC.
-    unsigned char probe = 0;
-    if (got >= 0 && static_cast<zip_uint64_t>(got) == st.size && zip_fread(f, &probe, 1) != 0) got = -1;
-    std::string err = got < 0 ? zip_file_strerror(f) : "";
-    // zip_fclose reports CRC mismatches found at the end of the record.
-    const int close_rc = zip_fclose(f);
-    if (got < 0 || static_cast<zip_uint64_t>(got) != st.size || close_rc != 0) {
-      if (err.empty()) err = close_rc != 0 ? zip_error_text(close_rc) : "short read";
-      throw FormatError(fmt::format("{}: cannot read archive record '{}': {} (truncated or corrupt?)",
-                                    name_, entry, err));
-    }
-    return buf;
   }
-
- private:
-  std::string name_;
-  std::string prefix_;
-  std::unique_ptr<zip_t, ZipCloser> zip_;
-};
+  return {};
+}
 
 }  // namespace
 
-Value load_torch_checkpoint(const std::filesystem::path& path) {
-  Archive archive(path);
-  const std::string pickle_entry = archive.find_pickle();
-  const std::string byteorder_entry = archive.prefix() + "byteorder";
-  if (archive.has(byteorder_entry)) {
-    auto order = archive.read(byteorder_entry);
-    const std::string text(order->begin(), order->end());
-    if (text != "little") {
-      throw FormatError(fmt::format("{}: byteorder '{}' is not supported (little-endian only)",
-                                    archive.name(), text));
-    }
-  }
-  const auto pickle = archive.read(pickle_entry);
-  std::map<std::string, std::shared_ptr<const std::vector<unsigned char>>> cache;
-  StorageLoader storage = [&](const std::string& key) {
-    auto it = cache.find(key);
-    if (it != cache.end()) return it->second;
-    const std::string entry = archive.prefix() + "data/" + key;
-    if (!archive.has(entry)) {
-      throw FormatError(fmt::format("{}: tensor storage record '{}' is missing", archive.name(), entry));
-    }
-    std::shared_ptr<const std::vector<unsigned char>> bytes = archive.read(entry);
-    cache.emplace(key, bytes);
-    return bytes;
-  };
-  return parse_torch_pickle(
-      std::string_view(reinterpret_cast<const char*>(pickle->data()), pickle->size()), storage,
-      archive.name());
-}
+std::string first_difference(const Value& a, const Value& b) { return difference(a, b, ""); }
 
-}  // namespace rasr::io
+}  // namespace rasr::formats

@@ -1,22 +1,25 @@
 #pragma once
-// Reading PyTorch `torch.save` checkpoints (zip archives: <prefix>/data.pkl + <prefix>/data/<n>)
-// without Python or LibTorch. The pickle is run by a small, strict interpreter that knows only
-// what model checkpoints contain: dicts (OrderedDict and argparse.Namespace become dicts), lists,
-// tuples, str, bytes, int, float, bool, None, torch tensors and numpy arrays/scalars. Anything
-// else is a rasr::FormatError naming the opcode or global; nothing is ever executed.
+// The value tree of a torch.save checkpoint: what rasr::formats::load_torch_checkpoint returns and
+// what rasr::formats::save_torch_checkpoint writes. Each node records its Python class (dict,
+// collections.OrderedDict, argparse.Namespace, list, tuple, str, bytes, int, float, bool, None,
+// torch tensor, numpy array, numpy scalar), so a file read and written again keeps its classes.
 //
-//   const auto ckpt = rasr::io::load_torch_checkpoint("head.pt");
-//   const rasr::io::Tensor& w = ckpt.at("model_state_dict").at("proj.weight").tensor();
+//   const auto ckpt = rasr::formats::load_torch_checkpoint("head.pt");
+//   const rasr::formats::Tensor& w = ckpt.at("model_state_dict").at("proj.weight").tensor();
 //   std::vector<float> mean = ckpt.at("mean").to_floats();
 //
-// Every Value knows its key path ("model_state_dict/proj.weight") and its file, and accessor
-// failures (missing key, wrong kind, wrong shape) throw rasr::ConfigError naming both.
-// Dict keys are str; int keys (optimizer state {0: ...}) become their decimal text. An
-// OrderedDict's attributes (state_dict()._metadata) are not items and are dropped.
+//   using rasr::formats::Value;
+//   Value state = Value::from_dict({}, Value::Kind::ordered_dict);
+//   state.set("proj.weight", Value::from_tensor(rasr::formats::Tensor::from_values({256, 422}, w)));
+//   Value root = Value::from_dict();
+//   root.set("model_state_dict", state);
+//   root.set("feature_names", Value::from_strings(names));
+//
+// A loaded Value knows its key path ("model_state_dict/proj.weight") and its file, and accessor
+// failures (missing key, wrong kind, wrong shape) throw rasr::ConfigError naming both. Dict keys
+// are str; int keys (optimizer state {0: ...}) become their decimal text.
 #include <cstddef>
 #include <cstdint>
-#include <filesystem>
-#include <functional>
 #include <initializer_list>
 #include <memory>
 #include <string>
@@ -25,7 +28,7 @@
 #include <utility>
 #include <vector>
 
-namespace rasr::io {
+namespace rasr::formats {
 
 enum class DType : std::uint8_t {
   float16,
@@ -52,6 +55,10 @@ class Tensor {
   // `bytes` must hold exactly numel(shape) * dtype_size(dtype) bytes from `byte_offset` on.
   Tensor(DType dtype, std::vector<std::int64_t> shape,
          std::shared_ptr<const std::vector<unsigned char>> buffer, std::size_t byte_offset = 0);
+  // A copy of `values` (C order; float, double, int64, int32, uint8, int8 or int16): their count
+  // must equal the product of `shape` (rasr::InvalidArgument otherwise).
+  template <class T>
+  static Tensor from_values(std::vector<std::int64_t> shape, const std::vector<T>& values);
 
   DType dtype() const { return dtype_; }
   const std::vector<std::int64_t>& shape() const { return shape_; }
@@ -99,7 +106,8 @@ class Dict {
   const Value* find(std::string_view key) const;
   Value* find(std::string_view key);
   bool contains(std::string_view key) const { return find(key) != nullptr; }
-  void insert(std::string key, Value value);
+  // Returns the stored value.
+  Value& insert(std::string key, Value value);
   bool erase(std::string_view key);
   std::vector<std::string> keys() const;
   std::vector<Entry>::const_iterator begin() const { return entries_.begin(); }
@@ -111,10 +119,27 @@ class Dict {
   std::unordered_map<std::string, std::size_t> index_;
 };
 
-// One node of a loaded checkpoint.
+// One node of a checkpoint.
 class Value {
  public:
-  enum class Kind { none, boolean, integer, floating, string, bytes, list, tuple, dict, tensor, ndarray };
+  // The node's Python class. The three mappings answer the dict accessors alike, the three
+  // arrays the array accessors; the class decides only what the writer emits.
+  enum class Kind {
+    none,
+    boolean,
+    integer,
+    floating,
+    string,
+    bytes,
+    list,
+    tuple,
+    dict,
+    ordered_dict,        // collections.OrderedDict (state dicts)
+    argparse_namespace,  // argparse.Namespace (training arguments)
+    tensor,              // torch.Tensor (or nn.Parameter)
+    ndarray,             // numpy.ndarray
+    numpy_scalar,        // numpy.float32(...) and friends: shape []
+  };
 
   Value() = default;  // None
   static Value from_bool(bool v);
@@ -122,30 +147,36 @@ class Value {
   static Value from_float(double v);
   static Value from_string(std::string v);
   static Value from_bytes(std::string v);
-  static Value from_list(std::vector<Value> items);
-  static Value from_tuple(std::vector<Value> items);
-  static Value from_dict(Dict dict);
-  static Value from_tensor(Tensor t);   // torch tensor
-  static Value from_ndarray(Tensor t);  // numpy array or numpy scalar (shape [])
+  static Value from_list(std::vector<Value> items = {});
+  static Value from_tuple(std::vector<Value> items = {});
+  // `mapping` is Kind::dict, Kind::ordered_dict or Kind::argparse_namespace.
+  static Value from_dict(Dict dict = {}, Kind mapping = Kind::dict);
+  static Value from_tensor(Tensor t);
+  static Value from_ndarray(Tensor t);
+  static Value from_numpy_scalar(Tensor t);  // shape [] only
+  // Lists of str / of Python floats.
+  static Value from_strings(const std::vector<std::string>& items);
+  static Value from_floats(const std::vector<double>& items);
 
   Kind kind() const { return kind_; }
+  // "dict", "OrderedDict", "argparse.Namespace", "tensor", "numpy scalar", ...
   static const char* kind_name(Kind kind);
   bool is_none() const { return kind_ == Kind::none; }
-  bool is_dict() const { return kind_ == Kind::dict; }
-  bool is_array() const { return kind_ == Kind::tensor || kind_ == Kind::ndarray; }
+  bool is_dict() const;    // dict, OrderedDict or argparse.Namespace
+  bool is_array() const;   // tensor, ndarray or numpy scalar
   bool is_number() const;  // bool, int, float, or a one-element numeric array
 
   // Typed access; each throws rasr::ConfigError "<file>: <path>: expected ..., found ...".
   bool as_bool() const;
   std::int64_t as_int() const;     // int or bool (a float with an integral value too)
-  double as_double() const;        // bool, int, float, one-element tensor/ndarray
+  double as_double() const;        // bool, int, float, one-element array
   const std::string& as_string() const;
   const std::string& as_bytes() const;
   const std::vector<Value>& items() const;  // list or tuple
-  const Dict& dict() const;
+  const Dict& dict() const;                 // any mapping
   Dict& dict();
   const Tensor& tensor() const;   // torch tensor only
-  const Tensor& array() const;    // torch tensor or numpy array
+  const Tensor& array() const;    // tensor, ndarray or numpy scalar
   // array() checked against an expected shape; -1 matches any extent.
   const Tensor& array(std::initializer_list<std::int64_t> expected_shape) const;
 
@@ -155,9 +186,15 @@ class Value {
   bool contains(std::string_view key) const { return find(key) != nullptr; }
   // List/tuple element.
   const Value& at(std::size_t index) const;
-  std::size_t size() const;  // elements of a list/tuple/dict
+  std::size_t size() const;  // elements of a list/tuple/mapping
 
-  // Numbers in a list/tuple, a 1-D (or any) tensor/ndarray: flattened, converted.
+  // Building: set() inserts into a mapping (a repeated key replaces the value in place) and
+  // returns the stored value; push_back() appends to a list or tuple. Both throw
+  // rasr::InvalidArgument on another kind.
+  Value& set(std::string key, Value value);
+  void push_back(Value value);
+
+  // Numbers in a list/tuple, a 1-D (or any) array: flattened, converted.
   std::vector<float> to_floats() const;
   std::vector<double> to_doubles() const;
   std::vector<std::string> to_strings() const;  // list/tuple of str
@@ -187,20 +224,14 @@ class Value {
   std::shared_ptr<const std::string> origin_;
 };
 
-// Reads one torch.save zip archive (any prefix directory). Throws rasr::FormatError naming the
-// file for a missing file, a non-zip or truncated archive, a missing data.pkl or storage record,
-// big-endian data, and any pickle content outside the supported set.
-Value load_torch_checkpoint(const std::filesystem::path& path);
+// The first place where two trees differ, as "<path>: <what differs>" ("" when they are the
+// same): class, keys and their order, list lengths, scalars, and arrays' dtype, shape and bytes.
+// Floats compare by their bits (NaN equals itself, 0.0 differs from -0.0); path and origin are
+// not compared.
+std::string first_difference(const Value& a, const Value& b);
 
-// Lower level: runs a checkpoint pickle. `storage` returns the bytes of storage record <key>
-// (data/<key> in the archive). `origin` names the source in error messages.
-using StorageLoader =
-    std::function<std::shared_ptr<const std::vector<unsigned char>>(const std::string& key)>;
-Value parse_torch_pickle(std::string_view pickle, const StorageLoader& storage,
-                         const std::string& origin);
-
-// Flattens every tensor/ndarray below `root` into ("a/b/c", tensor) pairs in tree order; a
-// state-dict listing for comparisons and reports.
+// Flattens every array below `root` into ("a/b/c", tensor) pairs in tree order; a state-dict
+// listing for comparisons and reports.
 std::vector<std::pair<std::string, const Tensor*>> list_arrays(const Value& root);
 
 template <>
@@ -218,4 +249,4 @@ const std::int8_t* Tensor::data<std::int8_t>() const;
 template <>
 const std::int16_t* Tensor::data<std::int16_t>() const;
 
-}  // namespace rasr::io
+}  // namespace rasr::formats

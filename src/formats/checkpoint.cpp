@@ -1,0 +1,158 @@
+// The torch.save zip container: finds data.pkl, checks the byte order, serves the storage records
+// to the pickle VM (pickle.cpp).
+#include "rasr/formats/checkpoint.hpp"
+
+#include <zip.h>
+
+#include <cstring>
+#include <fstream>
+#include <map>
+
+#include <fmt/format.h>
+
+#include "rasr/error.hpp"
+
+namespace rasr::formats {
+
+namespace {
+
+struct ZipCloser {
+  void operator()(zip_t* z) const { zip_discard(z); }
+};
+
+std::string zip_error_text(int code) {
+  zip_error_t err;
+  zip_error_init_with_code(&err, code);
+  std::string text = zip_error_strerror(&err);
+  zip_error_fini(&err);
+  return text;
+}
+
+class Archive {
+ public:
+  explicit Archive(const std::filesystem::path& path) : name_(path.string()) {
+    std::ifstream probe(path, std::ios::binary);
+    if (!probe) throw FormatError(name_ + ": cannot open checkpoint file");
+    char magic[4] = {0, 0, 0, 0};
+    probe.read(magic, 4);
+    if (probe.gcount() < 4 || std::memcmp(magic, "PK\x03\x04", 4) != 0) {
+      const bool legacy = probe.gcount() >= 2 && static_cast<unsigned char>(magic[0]) == 0x80;
+      throw FormatError(name_ + ": not a torch.save zip archive (bad magic" +
+                        std::string(legacy ? "; a legacy pre-1.6 torch.save pickle is not supported"
+                                           : "") +
+                        ")");
+    }
+    int code = 0;
+    zip_t* z = zip_open(name_.c_str(), ZIP_RDONLY | ZIP_CHECKCONS, &code);
+    if (!z) {
+      throw FormatError(fmt::format("{}: cannot read zip archive: {} (truncated or corrupt?)",
+                                    name_, zip_error_text(code)));
+    }
+    zip_.reset(z);
+  }
+
+  const std::string& name() const { return name_; }
+
+  // Finds <prefix>data.pkl; torch writes one top-level folder named after the file stem.
+  std::string find_pickle() {
+    const zip_int64_t n = zip_get_num_entries(zip_.get(), 0);
+    std::string found;
+    for (zip_int64_t i = 0; i < n; ++i) {
+      const char* entry = zip_get_name(zip_.get(), static_cast<zip_uint64_t>(i), 0);
+      if (!entry) continue;
+      std::string_view e(entry);
+      if (e == "data.pkl" || (e.size() > 9 && e.substr(e.size() - 9) == "/data.pkl" &&
+                              e.find('/') == e.size() - 9)) {
+        if (!found.empty()) {
+          throw FormatError(fmt::format("{}: two pickles in one archive ({} and {})", name_,
+                                        found, e));
+        }
+        found = std::string(e);
+      }
+    }
+    if (found.empty()) throw FormatError(name_ + ": zip archive has no data.pkl (not a torch.save file)");
+    prefix_ = found.substr(0, found.size() - 8);
+    return found;
+  }
+
+  const std::string& prefix() const { return prefix_; }
+
+  bool has(const std::string& entry) {
+    return zip_name_locate(zip_.get(), entry.c_str(), 0) >= 0;
+  }
+
+  std::shared_ptr<std::vector<unsigned char>> read(const std::string& entry) {
+    zip_stat_t st;
+    zip_stat_init(&st);
+    if (zip_stat(zip_.get(), entry.c_str(), 0, &st) != 0 || !(st.valid & ZIP_STAT_SIZE)) {
+      throw FormatError(fmt::format("{}: missing archive record '{}'", name_, entry));
+    }
+    // Deflate expands at most ~1032:1; a record declaring more than that (or more than its
+    // stored bytes when uncompressed) is corrupt or hostile, and must not claim the memory.
+    if (st.valid & ZIP_STAT_COMP_SIZE) {
+      const bool stored = (st.valid & ZIP_STAT_COMP_METHOD) && st.comp_method == ZIP_CM_STORE;
+      if (stored ? st.size != st.comp_size : st.size / 1100 > st.comp_size + 4) {
+        throw FormatError(fmt::format("{}: archive record '{}' declares {} bytes from {} compressed (corrupt?)",
+                                      name_, entry, st.size, st.comp_size));
+      }
+    }
+    auto buf = std::make_shared<std::vector<unsigned char>>(static_cast<std::size_t>(st.size));
+    zip_file_t* f = zip_fopen(zip_.get(), entry.c_str(), 0);
+    if (!f) {
+      throw FormatError(fmt::format("{}: cannot open archive record '{}': {}", name_, entry,
+                                    zip_strerror(zip_.get())));
+    }
+    zip_int64_t got = st.size ? zip_fread(f, buf->data(), st.size) : 0;
+    // One more read reaches the end of the record, where libzip verifies its CRC.
+    unsigned char probe = 0;
+    if (got >= 0 && static_cast<zip_uint64_t>(got) == st.size && zip_fread(f, &probe, 1) != 0) got = -1;
+    std::string err = got < 0 ? zip_file_strerror(f) : "";
+    // zip_fclose reports CRC mismatches found at the end of the record.
+    const int close_rc = zip_fclose(f);
+    if (got < 0 || static_cast<zip_uint64_t>(got) != st.size || close_rc != 0) {
+      if (err.empty()) err = close_rc != 0 ? zip_error_text(close_rc) : "short read";
+      throw FormatError(fmt::format("{}: cannot read archive record '{}': {} (truncated or corrupt?)",
+                                    name_, entry, err));
+    }
+    return buf;
+  }
+
+ private:
+  std::string name_;
+  std::string prefix_;
+  std::unique_ptr<zip_t, ZipCloser> zip_;
+};
+
+}  // namespace
+
+Value load_torch_checkpoint(const std::filesystem::path& path) {
+  Archive archive(path);
+  const std::string pickle_entry = archive.find_pickle();
+  const std::string byteorder_entry = archive.prefix() + "byteorder";
+  if (archive.has(byteorder_entry)) {
+    auto order = archive.read(byteorder_entry);
+    const std::string text(order->begin(), order->end());
+    if (text != "little") {
+      throw FormatError(fmt::format("{}: byteorder '{}' is not supported (little-endian only)",
+                                    archive.name(), text));
+    }
+  }
+  const auto pickle = archive.read(pickle_entry);
+  std::map<std::string, std::shared_ptr<const std::vector<unsigned char>>> cache;
+  StorageLoader storage = [&](const std::string& key) {
+    auto it = cache.find(key);
+    if (it != cache.end()) return it->second;
+    const std::string entry = archive.prefix() + "data/" + key;
+    if (!archive.has(entry)) {
+      throw FormatError(fmt::format("{}: tensor storage record '{}' is missing", archive.name(), entry));
+    }
+    std::shared_ptr<const std::vector<unsigned char>> bytes = archive.read(entry);
+    cache.emplace(key, bytes);
+    return bytes;
+  };
+  return parse_torch_pickle(
+      std::string_view(reinterpret_cast<const char*>(pickle->data()), pickle->size()), storage,
+      archive.name());
+}
+
+}  // namespace rasr::formats

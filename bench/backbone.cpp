@@ -45,11 +45,11 @@ double median(std::vector<double> v) {
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
-rasr::Array<float> random_image(int height, int width, std::uint32_t seed) {
-  rasr::Array<float> image({1, 3, height, width});
+xt::xtensor<float, 4> random_image(int height, int width, std::uint32_t seed) {
+  auto image = xt::xtensor<float, 4>::from_shape({1, 3, static_cast<std::size_t>(height), static_cast<std::size_t>(width)});
   std::mt19937 rng(seed);
   std::uniform_real_distribution<float> dist(-1.0f, 1.0f);
-  for (float& v : image.data) v = dist(rng);
+  for (float& v : image) v = dist(rng);
   return image;
 }
 
@@ -67,7 +67,7 @@ bb::Mast3r build(const Setup& s, bb::Precision precision) {
 
 // What the navigator runs per pair: both encoders, a->b with local features (the descriptor
 // reads pred1[0] and pred2[0]), b->a without.
-void navigation_pair(const bb::Mast3r& model, const rasr::Array<float>& a, const rasr::Array<float>& b) {
+void navigation_pair(const bb::Mast3r& model, const xt::xtensor<float, 4>& a, const xt::xtensor<float, 4>& b) {
   const bb::EncodedImage ea = model.encode(a), eb = model.encode(b);
   const bb::DirectionOutputs ab = model.decode(ea, eb, bb::LocalFeatures::compute);
   const bb::DirectionOutputs ba = model.decode(eb, ea, bb::LocalFeatures::skip);
@@ -80,7 +80,7 @@ struct Timing {
   std::vector<bb::StageTime> stages;  // per navigation pair
 };
 
-Timing time_model(const bb::Mast3r& model, const rasr::Array<float>& a, const rasr::Array<float>& b, int runs) {
+Timing time_model(const bb::Mast3r& model, const xt::xtensor<float, 4>& a, const xt::xtensor<float, 4>& b, int runs) {
   auto t0 = Clock::now();
   navigation_pair(model, a, b);
   std::cout << fmt::format("  warm-up: {:.3f} s\n", since(t0));
@@ -138,13 +138,14 @@ void print_stages(const std::vector<bb::StageTime>& stages, double total) {
 }
 
 // Per pixel, ||got - ref|| / ||ref|| over the last axis of width `channels` (1 for scalar maps).
-std::vector<double> pixel_relative_differences(const rasr::Array<float>& ref, const rasr::Array<float>& got,
-                                               std::size_t channels) {
+template <class View>
+std::vector<double> pixel_relative_differences(const View& ref, const View& got, std::size_t channels) {
   std::vector<double> out;
-  for (std::size_t i = 0; i + channels <= ref.data.size(); i += channels) {
+  const float *rp = ref.data(), *gp = got.data();
+  for (std::size_t i = 0; i + channels <= ref.size(); i += channels) {
     double num = 0, den = 0;
     for (std::size_t c = 0; c < channels; ++c) {
-      const double r = ref.data[i + c], d = static_cast<double>(got.data[i + c]) - r;
+      const double r = rp[i + c], d = static_cast<double>(gp[i + c]) - r;
       num += d * d;
       den += r * r;
     }
@@ -153,11 +154,11 @@ std::vector<double> pixel_relative_differences(const rasr::Array<float>& ref, co
   return out;
 }
 
-int drift(const Setup& setup, const rasr::Array<float>& a, const rasr::Array<float>& b, int threads) {
+int drift(const Setup& setup, const xt::xtensor<float, 4>& a, const xt::xtensor<float, 4>& b, int threads) {
   const bb::Mast3r fp32 = build(setup, bb::Precision::fp32);
   const bb::Mast3r bf16 = build(setup, bb::Precision::bf16);
   std::cout << fmt::format("drift: {} ({}), pair {}x{}, fp32 vs bf16\n", fp32.source(),
-                           setup.checkpoint.empty() ? "released architecture" : "checkpoint", a.dim(2), a.dim(3));
+                           setup.checkpoint.empty() ? "released architecture" : "checkpoint", a.shape()[2], a.shape()[3]);
   const bb::PairOutputs ref = fp32.forward_pair(a, b), got = bf16.forward_pair(a, b);
   std::cout << "per output, over pixels of both directions: relative difference ||bf16 - fp32|| / ||fp32|| of each\n"
                "pixel's value (3-vector for point maps, 24-vector for descriptors, scalar for confidences)\n";
@@ -165,9 +166,9 @@ int drift(const Setup& setup, const rasr::Array<float>& a, const rasr::Array<flo
   std::cout << "|----------------------------|--------------|--------------|\n";
   const auto ref_named = ref.named(), got_named = got.named();
   for (std::size_t i = 0; i < ref_named.size(); ++i) {
-    const auto& r = *ref_named[i].second;
-    const std::size_t channels = r.ndim() == 4 ? static_cast<std::size_t>(r.dim(3)) : 1;
-    const auto rel = pixel_relative_differences(r, *got_named[i].second, channels);
+    const auto& r = ref_named[i].second;
+    const std::size_t channels = r.dimension() == 4 ? r.shape()[3] : 1;
+    const auto rel = pixel_relative_differences(r, got_named[i].second, channels);
     std::cout << fmt::format("| {:<26} | {:>12.3e} | {:>12.3e} |\n", ref_named[i].first, median(rel),
                              rel.empty() ? NAN : *std::max_element(rel.begin(), rel.end()));
   }
@@ -256,15 +257,15 @@ int main(int argc, char** argv) {
     const int height = std::max(ps, image_size * 3 / 4 / ps * ps);
     rasr::image::PreprocessOptions prep;
     prep.size = image_size;
-    const rasr::Array<float> a = current.empty() ? random_image(height, width, 1) : rasr::image::load_image(current, prep);
-    const rasr::Array<float> b = goal.empty() ? random_image(height, width, 2) : rasr::image::load_image(goal, prep);
+    const xt::xtensor<float, 4> a = current.empty() ? random_image(height, width, 1) : rasr::image::load_image(current, prep);
+    const xt::xtensor<float, 4> b = goal.empty() ? random_image(height, width, 2) : rasr::image::load_image(goal, prep);
     if (drift_mode) return drift(setup, a, b, threads);
 
     std::vector<bb::Precision> wanted;
     for (const auto& p : precisions) wanted.push_back(bb::parse_precision(p));
     for (const auto p : wanted) bb::require_precision(p);
     std::cout << fmt::format("cpu: {}\n", bb::CpuFeatures::detect().summary());
-    std::cout << fmt::format("threads: {}, image: {}x{} (H x W), runs: {}\n", bb::threads(), a.dim(2), a.dim(3), runs);
+    std::cout << fmt::format("threads: {}, image: {}x{} (H x W), runs: {}\n", bb::threads(), a.shape()[2], a.shape()[3], runs);
     const std::string config = bb::torch_config();
     for (const char* key : {"BLAS_INFO", "LAPACK_INFO", "USE_MKLDNN", "USE_OPENMP"}) {
       const auto at = config.find(key);
@@ -286,7 +287,7 @@ int main(int argc, char** argv) {
       std::cout << fmt::format("== precision {}: {} (ready in {:.1f} s)\n", bb::to_string(precision), model.source(),
                                since(t_load));
       std::cout << model.config().summary() << "\n";
-      const int h = static_cast<int>(a.dim(2)), w = static_cast<int>(a.dim(3));
+      const int h = static_cast<int>(a.shape()[2]), w = static_cast<int>(a.shape()[3]);
       const double nav_gflop = model.config().pair_gflop(h, w, 2), fwd_gflop = model.config().pair_gflop(h, w, 4);
       std::cout << fmt::format("work: {:.1f} GFLOP per navigation pair, {:.1f} GFLOP per forward_pair (analytic)\n",
                                nav_gflop, fwd_gflop);

@@ -60,14 +60,14 @@ int main(int argc, char** argv) {
   pts_a[7] = std::nanf("");
   conf_b[11] = INFINITY;
 
-  rd::PairMaps<float> maps;
-  maps.pts3d_a = {pts_a.data(), height, width, 3};
-  maps.pts3d_b = {pts_b.data(), height, width, 3};
-  maps.pts3d_b_in_a = {pts_b_in_a.data(), height, width, 3};
-  maps.conf_a = {conf_a.data(), height, width, 1};
-  maps.conf_b = {conf_b.data(), height, width, 1};
-  maps.desc_a = {desc_a.data(), height, width, 24};
-  maps.desc_b = {desc_b.data(), height, width, 24};
+  // The buffers are handed over as views (xt::adapt), as a caller holding its own would.
+  const rd::PairMaps<float> maps{rd::map_view(pts_a.data(), height, width, 3),
+                                 rd::map_view(pts_b.data(), height, width, 3),
+                                 rd::map_view(pts_b_in_a.data(), height, width, 3),
+                                 rd::map_view(conf_a.data(), height, width, 1),
+                                 rd::map_view(conf_b.data(), height, width, 1),
+                                 rd::map_view(desc_a.data(), height, width, 24),
+                                 rd::map_view(desc_b.data(), height, width, 24)};
 
   std::printf("descriptor of a %zux%zu pair (%zu values per map), %d runs each\n", width, height, n,
               repeats);

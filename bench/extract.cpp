@@ -69,7 +69,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "rasr-bench-extract: %d views, %zu ordered pairs at %dx%d, %d threads\n", images, pairs,
                  image_size, height, rasr::backbone::threads());
     {
-      const rasr::Array<float> warm({1, 3, height, image_size});
+      const xt::xtensor<float, 4> warm = xt::zeros<float>({1, 3, height, image_size});
       model.forward_pair(warm, warm);
     }
 

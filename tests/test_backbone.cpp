@@ -9,6 +9,11 @@
 #include <map>
 #include <sstream>
 #include <string>
+#include <vector>
+
+#include <xtensor/xbuilder.hpp>
+#include <xtensor/xmath.hpp>
+#include <xtensor/xreducer.hpp>
 
 #include "../src/backbone/checkpoint_source.hpp"  // white-box: the checkpoint argument parser
 #include "rasr/backbone.hpp"
@@ -17,13 +22,24 @@
 #include "rasr/io/safetensors.hpp"
 
 namespace fs = std::filesystem;
-using rasr::Array;
 using rasr::backbone::Mast3r;
 using rasr::backbone::PairOutputs;
 
 namespace {
 
 const fs::path kData = fs::path(RASR_TEST_DATA) / "mast3r";
+
+using Shape = std::vector<std::size_t>;
+template <class A>
+Shape shape_of(const A& a) {
+  return Shape(a.shape().begin(), a.shape().end());
+}
+template <class A>
+std::vector<float> values(const A& a) {
+  return std::vector<float>(a.data(), a.data() + a.size());
+}
+// A zero image of `shape`.
+xt::xtensor<float, 4> image(const std::array<std::size_t, 4>& shape) { return xt::zeros<float>(shape); }
 
 fs::path temp_dir(const std::string& name) {
   const fs::path dir = fs::temp_directory_path() / ("rasr_test_backbone_" + std::to_string(::getpid())) / name;
@@ -45,14 +61,16 @@ void write_text(const fs::path& path, const std::string& text) {
 }
 
 // Largest |got - expected| over the elements whose expected value is finite.
-double max_abs_error(const Array<float>& got, const Array<float>& expected, std::size_t* compared) {
-  REQUIRE(got.shape == expected.shape);
+template <class A, class B>
+double max_abs_error(const A& got, const B& expected, std::size_t* compared) {
+  REQUIRE(shape_of(got) == shape_of(expected));
   double worst = 0;
   *compared = 0;
-  for (std::size_t i = 0; i < expected.data.size(); ++i) {
-    if (!std::isfinite(expected.data[i])) continue;
+  const float *g = got.data(), *x = expected.data();
+  for (std::size_t i = 0; i < expected.size(); ++i) {
+    if (!std::isfinite(x[i])) continue;
     ++*compared;
-    const double e = std::abs(static_cast<double>(got.data[i]) - expected.data[i]);
+    const double e = std::abs(static_cast<double>(g[i]) - x[i]);
     if (!(e <= worst)) worst = std::isnan(e) ? INFINITY : e;
   }
   return worst;
@@ -61,10 +79,10 @@ double max_abs_error(const Array<float>& got, const Array<float>& expected, std:
 void require_matches_reference(const PairOutputs& out) {
   for (const auto& [name, array] : out.named()) {
     INFO(name);
-    const Array<float> expected = rasr::io::read_npy_float(kData / (name + ".npy"));
+    const auto expected = rasr::io::read_npy_float(kData / (name + ".npy"));
     std::size_t compared = 0;
-    const double err = max_abs_error(*array, expected, &compared);
-    CHECK(compared > expected.data.size() / 2);
+    const double err = max_abs_error(array, expected, &compared);
+    CHECK(compared > expected.size() / 2);
     CHECK(err <= 1e-4);  // the issue's bound
     // This build agrees to ~1.5e-6; the tighter bound catches subtle slips (a LayerNorm eps of
     // 1e-5 instead of the reference's 1e-6 moves outputs by ~2e-5).
@@ -133,51 +151,48 @@ TEST_CASE("backbone: both checkpoint layouts load, every size read from the chec
 
 TEST_CASE("backbone: the symmetric forward reproduces the reference outputs") {
   rasr::backbone::set_threads(2);
-  const Array<float> a = rasr::io::read_npy_float(kData / "image_a.input.npy");
-  const Array<float> b = rasr::io::read_npy_float(kData / "image_b.input.npy");
+  const xt::xtensor<float, 4> a = rasr::io::read_npy_float(kData / "image_a.input.npy");
+  const xt::xtensor<float, 4> b = rasr::io::read_npy_float(kData / "image_b.input.npy");
   for (const fs::path& path : {kData / "model.pth", kData / "model.safetensors"}) {
     INFO(path.string());
     const Mast3r model = Mast3r::load(path);
     const PairOutputs out = model.forward_pair(a, b);
-    CHECK(out.pred1_pts3d.shape == std::vector<std::int64_t>{2, 96, 128, 3});
-    CHECK(out.pred1_desc.shape == std::vector<std::int64_t>{2, 96, 128, 24});
-    CHECK(out.pred2_desc_conf.shape == std::vector<std::int64_t>{2, 96, 128});
+    CHECK(shape_of(out.pred1_pts3d) == Shape{2, 96, 128, 3});
+    CHECK(shape_of(out.pred1_desc) == Shape{2, 96, 128, 24});
+    CHECK(shape_of(out.pred2_desc_conf) == Shape{2, 96, 128});
     require_matches_reference(out);
   }
 }
 
-// Batch k (of a batch-2 array) as its own batch-1 array.
-Array<float> batch(const Array<float>& x, int k) {
-  Array<float> out;
-  out.shape = x.shape;
-  out.shape[0] = 1;
-  const std::size_t n = x.data.size() / 2;
-  out.data.assign(x.data.begin() + k * n, x.data.begin() + (k + 1) * n);
-  return out;
+// The elements of batch k of a batch-2 array.
+template <class A>
+std::vector<float> batch(const A& x, int k) {
+  const std::size_t n = x.size() / 2;
+  return std::vector<float>(x.data() + k * n, x.data() + (k + 1) * n);
 }
 
 TEST_CASE("backbone: swapping the images swaps the two directions, bit for bit") {
   rasr::backbone::set_threads(2);
   const Mast3r model = Mast3r::load(kData);
-  const Array<float> a = rasr::io::read_npy_float(kData / "image_a.input.npy");
-  const Array<float> b = rasr::io::read_npy_float(kData / "image_b.input.npy");
+  const xt::xtensor<float, 4> a = rasr::io::read_npy_float(kData / "image_a.input.npy");
+  const xt::xtensor<float, 4> b = rasr::io::read_npy_float(kData / "image_b.input.npy");
   const PairOutputs ab = model.forward_pair(a, b), ba = model.forward_pair(b, a);
   const auto named_ab = ab.named(), named_ba = ba.named();
   for (std::size_t k = 0; k < named_ab.size(); ++k) {
     INFO(named_ab[k].first);
-    const Array<float>& x = *named_ab[k].second;
-    const Array<float>& y = *named_ba[k].second;
-    REQUIRE(x.shape == y.shape);
-    CHECK(batch(x, 0).data == batch(y, 1).data);
-    CHECK(batch(x, 1).data == batch(y, 0).data);
+    const auto& x = named_ab[k].second;
+    const auto& y = named_ba[k].second;
+    REQUIRE(shape_of(x) == shape_of(y));
+    CHECK(batch(x, 0) == batch(y, 1));
+    CHECK(batch(x, 1) == batch(y, 0));
   }
 }
 
 TEST_CASE("backbone: the pair forward is its batch-1 pieces, bit for bit, however they are reused") {
   rasr::backbone::set_threads(2);
   const Mast3r model = Mast3r::load(kData);
-  const Array<float> a = rasr::io::read_npy_float(kData / "image_a.input.npy");
-  const Array<float> b = rasr::io::read_npy_float(kData / "image_b.input.npy");
+  const xt::xtensor<float, 4> a = rasr::io::read_npy_float(kData / "image_a.input.npy");
+  const xt::xtensor<float, 4> b = rasr::io::read_npy_float(kData / "image_b.input.npy");
   // Encode in another order and decode an unrelated direction in between, as a cache would.
   const rasr::backbone::EncodedImage eb = model.encode(b);
   const rasr::backbone::DirectionOutputs bb = model.decode(eb, eb);
@@ -191,37 +206,37 @@ TEST_CASE("backbone: the pair forward is its batch-1 pieces, bit for bit, howeve
   const auto named_whole = whole.named(), named_pieces = pieces.named();
   for (std::size_t k = 0; k < named_whole.size(); ++k) {
     INFO(named_whole[k].first);
-    CHECK(named_whole[k].second->shape == named_pieces[k].second->shape);
-    CHECK(named_whole[k].second->data == named_pieces[k].second->data);
+    CHECK(shape_of(named_whole[k].second) == shape_of(named_pieces[k].second));
+    CHECK(values(named_whole[k].second) == values(named_pieces[k].second));
   }
   require_matches_reference(pieces);
   // A self-pair's two directions are the same direction.
   const PairOutputs self = model.forward_pair(b, b);
-  CHECK(batch(self.pred1_pts3d, 0).data == bb.pts3d.data);
-  CHECK(batch(self.pred1_pts3d, 1).data == bb.pts3d.data);
-  CHECK(batch(self.pred2_desc, 1).data == bb.desc2.data);
+  CHECK(batch(self.pred1_pts3d, 0) == values(bb.pts3d));
+  CHECK(batch(self.pred1_pts3d, 1) == values(bb.pts3d));
+  CHECK(batch(self.pred2_desc, 1) == values(bb.desc2));
 
   // Skipping the local features leaves the point maps and confidences bit-identical.
   const rasr::backbone::DirectionOutputs quick = model.decode(ea, eb, rasr::backbone::LocalFeatures::skip);
-  CHECK(quick.pts3d.data == ab.pts3d.data);
-  CHECK(quick.conf.data == ab.conf.data);
-  CHECK(quick.pts3d_in_other_view.data == ab.pts3d_in_other_view.data);
-  CHECK(quick.conf2.data == ab.conf2.data);
-  CHECK(quick.pts3d.shape == std::vector<std::int64_t>{1, 96, 128, 3});
-  CHECK(quick.desc.empty());
-  CHECK(quick.desc_conf2.empty());
+  CHECK((quick.pts3d == ab.pts3d));
+  CHECK((quick.conf == ab.conf));
+  CHECK((quick.pts3d_in_other_view == ab.pts3d_in_other_view));
+  CHECK((quick.conf2 == ab.conf2));
+  CHECK(shape_of(quick.pts3d) == Shape{1, 96, 128, 3});
+  CHECK(quick.desc.size() == 0);
+  CHECK(quick.desc_conf2.size() == 0);
   const PairOutputs no_desc = PairOutputs::from_directions(quick, quick);
-  CHECK(no_desc.pred1_desc.empty());
-  CHECK(no_desc.pred2_conf.shape == std::vector<std::int64_t>{2, 96, 128});
+  CHECK(no_desc.pred1_desc.size() == 0);
+  CHECK(shape_of(no_desc.pred2_conf) == Shape{2, 96, 128});
   CHECK_THROWS_AS(PairOutputs::from_directions(ab, quick), rasr::InvalidArgument);
 
   // Unusable pieces are rejected.
   CHECK_THROWS_WITH(model.decode(rasr::backbone::EncodedImage(), ea), Catch::Contains("empty"));
-  const rasr::backbone::EncodedImage small = model.encode(Array<float>({1, 3, 64, 128}));
+  const rasr::backbone::EncodedImage small = model.encode(image({1, 3, 64, 128}));
   CHECK_THROWS_WITH(model.decode(ea, small), Catch::Contains("96x128") && Catch::Contains("64x128"));
   const Mast3r other = Mast3r::load(kData / "model.pth");
   CHECK_THROWS_WITH(other.decode(ea, eb), Catch::Contains("another model"));
-  CHECK_THROWS_WITH(model.encode(Array<float>({1, 3, 90, 128})), Catch::Contains("Mast3r::encode") &&
+  CHECK_THROWS_WITH(model.encode(image({1, 3, 90, 128})), Catch::Contains("Mast3r::encode") &&
                                                                      Catch::Contains("multiples"));
 }
 
@@ -287,11 +302,11 @@ TEST_CASE("backbone: configuration errors name the file and key") {
 
 TEST_CASE("backbone: unusable images are rejected with their shapes") {
   const Mast3r model = Mast3r::load(kData);
-  const Array<float> a = rasr::io::read_npy_float(kData / "image_a.input.npy");
-  CHECK_THROWS_WITH(model.forward_pair(a, Array<float>({1, 3, 90, 128})), Catch::Contains("multiples"));
-  CHECK_THROWS_WITH(model.forward_pair(a, Array<float>({1, 3, 128, 96})), Catch::Contains("differ"));
-  CHECK_THROWS_WITH(model.forward_pair(Array<float>({1, 1, 96, 128}), a), Catch::Contains("(1, 1, 96, 128)"));
-  CHECK_THROWS_AS(model.forward_pair(a, Array<float>({1, 3, 90, 128})), rasr::InvalidArgument);
+  const xt::xtensor<float, 4> a = rasr::io::read_npy_float(kData / "image_a.input.npy");
+  CHECK_THROWS_WITH(model.forward_pair(a, image({1, 3, 90, 128})), Catch::Contains("multiples"));
+  CHECK_THROWS_WITH(model.forward_pair(a, image({1, 3, 128, 96})), Catch::Contains("differ"));
+  CHECK_THROWS_WITH(model.forward_pair(image({1, 1, 96, 128}), a), Catch::Contains("(1, 1, 96, 128)"));
+  CHECK_THROWS_AS(model.forward_pair(a, image({1, 3, 90, 128})), rasr::InvalidArgument);
 }
 
 TEST_CASE("rasr-backbone: dumps every output, the inputs and the descriptor") {
@@ -310,10 +325,8 @@ TEST_CASE("rasr-backbone: dumps every output, the inputs and the descriptor") {
   dumped.pred2_desc = rasr::io::read_npy_float(out / "pred2_desc.npy");
   dumped.pred2_desc_conf = rasr::io::read_npy_float(out / "pred2_desc_conf.npy");
   require_matches_reference(dumped);
-  CHECK(rasr::io::read_npy_float(out / "input_a.npy").data ==
-        rasr::io::read_npy_float(kData / "image_a.input.npy").data);
-  CHECK(rasr::io::read_npy_float(out / "input_b.npy").data ==
-        rasr::io::read_npy_float(kData / "image_b.input.npy").data);
+  CHECK((rasr::io::read_npy_float(out / "input_a.npy") == rasr::io::read_npy_float(kData / "image_a.input.npy")));
+  CHECK((rasr::io::read_npy_float(out / "input_b.npy") == rasr::io::read_npy_float(kData / "image_b.input.npy")));
 
   // descriptor.csv: the reference's 422 names in order, values within the fixture tolerance.
   std::ifstream got(out / "descriptor.csv"), want(kData / "descriptor.expected.csv");
@@ -352,15 +365,13 @@ TEST_CASE("rasr-backbone: preprocesses image files as the reference does") {
   REQUIRE(std::system(cmd.c_str()) == 0);
   for (const char* view : {"a", "b"}) {
     INFO(view);
-    const Array<float> got = rasr::io::read_npy_float(out / (std::string("input_") + view + ".npy"));
-    const Array<float> want = rasr::io::read_npy_float(kData / (std::string("image_") + view + ".input.npy"));
-    REQUIRE(got.shape == want.shape);
-    double worst = 0;
-    for (std::size_t i = 0; i < want.data.size(); ++i)
-      worst = std::max(worst, std::abs(double(got.data[i]) - want.data[i]));
+    const auto got = rasr::io::read_npy_float(out / (std::string("input_") + view + ".npy"));
+    const auto want = rasr::io::read_npy_float(kData / (std::string("image_") + view + ".input.npy"));
+    REQUIRE(shape_of(got) == shape_of(want));
+    const double worst = xt::amax(xt::abs(xt::cast<double>(got) - xt::cast<double>(want)))();
     CHECK(worst <= 1.0 / 127.5 + 1e-6);  // within one 8-bit level
   }
-  CHECK(rasr::io::read_npy_float(out / "pred2_desc.npy").shape == std::vector<std::int64_t>{2, 96, 128, 24});
+  CHECK(shape_of(rasr::io::read_npy_float(out / "pred2_desc.npy")) == Shape{2, 96, 128, 24});
 }
 
 TEST_CASE("backbone: the .pth model string parser reads the released checkpoints' arguments") {
@@ -451,16 +462,16 @@ TEST_CASE("backbone: bf16 runs where the CPU has it, close to the fp32 reference
                                              rasr::io::read_npy_float(kData / "image_b.input.npy"));
   for (const auto& [name, array] : out.named()) {
     INFO(name);
-    const Array<float> expected = rasr::io::read_npy_float(kData / (name + ".npy"));
-    REQUIRE(array->shape == expected.shape);
+    const auto expected = rasr::io::read_npy_float(kData / (name + ".npy"));
+    REQUIRE(shape_of(array) == shape_of(expected));
     // Per-pixel relative error of the value (vector for points and descriptors).
-    const std::size_t channels = expected.shape.size() == 4 ? static_cast<std::size_t>(expected.shape[3]) : 1;
+    const std::size_t channels = expected.dimension() == 4 ? expected.shape()[3] : 1;
     std::vector<double> rel;
     double worst_abs = 0;
-    for (std::size_t i = 0; i < expected.data.size(); i += channels) {
+    for (std::size_t i = 0; i < expected.size(); i += channels) {
       double num = 0, den = 0;
       for (std::size_t c = 0; c < channels; ++c) {
-        const double e = expected.data[i + c], d = array->data[i + c] - e;
+        const double e = expected.data()[i + c], d = array.data()[i + c] - e;
         num += d * d;
         den += e * e;
         worst_abs = std::max(worst_abs, std::abs(d));
@@ -468,7 +479,7 @@ TEST_CASE("backbone: bf16 runs where the CPU has it, close to the fp32 reference
       if (std::isfinite(den) && den > 0) rel.push_back(std::sqrt(num / den));
     }
     std::sort(rel.begin(), rel.end());
-    REQUIRE(rel.size() > expected.data.size() / channels / 2);
+    REQUIRE(rel.size() > expected.size() / channels / 2);
     CHECK(worst_abs > 1e-5);  // bf16 really ran: fp32 matches the reference to ~1.5e-6
     CHECK(rel[rel.size() / 2] < 2e-2);
   }

@@ -6,10 +6,13 @@
 #include <cmath>
 #include <filesystem>
 #include <limits>
+#include <optional>
 #include <random>
 #include <set>
 #include <string>
 #include <vector>
+
+#include <xtensor/xbuilder.hpp>
 
 #include "rasr/descriptor.hpp"
 #include "rasr/io/csv.hpp"
@@ -39,7 +42,7 @@ Expected read_expected(const fs::path& path) {
 }
 
 struct Outputs {
-  rasr::Array<float> pts1, pts2, conf1, conf2, desc1, desc2;
+  xt::xarray<float> pts1, pts2, conf1, conf2, desc1, desc2;
 };
 
 Outputs read_outputs(const fs::path& dir, const std::string& prefix) {
@@ -122,6 +125,34 @@ TEST_CASE("descriptor of the fixture model's outputs matches descriptor.expected
   const Outputs o = read_outputs(kData / "mast3r", "");
   check_against(rd::compute(maps_of(o), {2}), read_expected(kData / "mast3r" / "descriptor.expected.csv"),
                 "mast3r");
+}
+
+TEST_CASE("descriptor blocks: each gives its columns of the reference descriptor", "[descriptor]") {
+  for (const auto& [dir, prefix] : {std::pair<std::string, std::string>{"descriptor", "pair_96x128."}, {"mast3r", ""}}) {
+    const Outputs o = read_outputs(kData / dir, prefix);
+    const auto maps = maps_of(o);
+    rd::Workspace workspace;
+    const auto points = rd::point_statistics(maps, {2}, workspace);
+    const auto confidences = rd::confidence_statistics(maps, {1}, workspace);
+    const auto descriptors = rd::descriptor_statistics(maps, {3}, workspace);
+    rd::Descriptor joined;
+    std::copy(descriptors.begin(), descriptors.end(),
+              std::copy(confidences.begin(), confidences.end(), std::copy(points.begin(), points.end(), joined.begin())));
+    const std::string expected = prefix.empty() ? "descriptor.expected.csv" : prefix + "expected.csv";
+    check_against(joined, read_expected(kData / dir / expected), dir + "/" + prefix + " by blocks");
+  }
+  // Without descriptor maps the descriptor block is all NaN; the other blocks do not read them.
+  const Outputs o = read_outputs(kData / "descriptor", "pair_48x64.");
+  rd::PairMaps<float> maps = maps_of(o);
+  rd::Workspace workspace;
+  const auto with = rd::point_statistics(maps, {1}, workspace);
+  maps.desc_a.reset();
+  maps.desc_b.reset();
+  const auto none = rd::descriptor_statistics(maps, {2}, workspace);
+  CHECK(std::all_of(none.begin(), none.end(), [](double v) { return std::isnan(v); }));
+  const auto without = rd::point_statistics(maps, {1}, workspace);
+  for (std::size_t i = 0; i < with.size(); ++i)
+    CHECK((std::isnan(with[i]) ? std::isnan(without[i]) : with[i] == without[i]));
 }
 
 TEST_CASE("mean and std are NumPy's float32 pairwise results", "[descriptor]") {
@@ -231,13 +262,10 @@ TEST_CASE("non-finite values are left out; empty series give NaN", "[descriptor]
   for (std::size_t i = 0; i < n; ++i) conf_b[i] = 1.0f + static_cast<float>(i % 10);
   pts[0] = std::numeric_limits<float>::infinity();          // c0 of pixel 0
   pts[4] = std::numeric_limits<float>::quiet_NaN();          // c1 of pixel 1
-  rd::PairMaps<float> m;
-  m.pts3d_a = {pts.data(), h, w, 3};
-  m.pts3d_b = {pts_b.data(), h, w, 3};
-  m.pts3d_b_in_a = {pts_b.data(), h, w, 3};
-  m.conf_a = {conf.data(), h, w, 1};
-  m.conf_b = {conf_b.data(), h, w, 1};
-  m.desc_a = {desc.data(), h, w, 24};  // desc_b absent
+  const rd::PairMaps<float> m{rd::map_view(pts.data(), h, w, 3),    rd::map_view(pts_b.data(), h, w, 3),
+                              rd::map_view(pts_b.data(), h, w, 3),  rd::map_view(conf.data(), h, w, 1),
+                              rd::map_view(conf_b.data(), h, w, 1), rd::map_view(desc.data(), h, w, 24),
+                              std::nullopt};  // desc_b absent
   const rd::Descriptor d = rd::compute(m);
   const auto& names = rd::feature_names();
   auto at = [&](const std::string& name) {
@@ -271,17 +299,21 @@ TEST_CASE("non-finite values are left out; empty series give NaN", "[descriptor]
 
 TEST_CASE("descriptor rejects maps of mismatched size, naming them", "[descriptor]") {
   std::vector<float> p(12 * 3), c(12), small(6);
-  rd::PairMaps<float> m;
-  m.pts3d_a = m.pts3d_b = m.pts3d_b_in_a = {p.data(), 3, 4, 3};
-  m.conf_a = {c.data(), 3, 4, 1};
-  m.conf_b = {small.data(), 2, 3, 1};
-  CHECK_THROWS_WITH(rd::compute(m), Catch::Contains("conf_b") && Catch::Contains("3x4"));
-  m.conf_b = {c.data(), 3, 4, 1};
-  m.desc_b = {small.data(), 3, 2, 1};
-  CHECK_THROWS_AS(rd::compute(m), rasr::InvalidArgument);
-  rasr::Array<float> flat({2, 12});
+  const auto pts = rd::map_view(p.data(), 3, 4, 3), conf = rd::map_view(c.data(), 3, 4, 1);
+  const rd::PairMaps<float> bad_conf{pts, pts, pts, conf, rd::map_view(small.data(), 2, 3, 1)};
+  CHECK_THROWS_WITH(rd::compute(bad_conf), Catch::Contains("conf_b") && Catch::Contains("3x4"));
+  const rd::PairMaps<float> bad_desc{pts, pts, pts, conf, conf, std::nullopt, rd::map_view(small.data(), 3, 2, 1)};
+  CHECK_THROWS_WITH(rd::compute(bad_desc), Catch::Contains("desc_b"));
+  rasr::descriptor::Workspace ws;
+  CHECK_THROWS_AS(rd::point_statistics(bad_conf, {}, ws), rasr::InvalidArgument);  // each block checks too
+  CHECK_THROWS_AS(rd::descriptor_statistics(bad_desc, {}, ws), rasr::InvalidArgument);
+  const xt::xarray<float> flat = xt::zeros<float>({2, 12});
   CHECK_THROWS_WITH(rd::batch_view(flat, 0, true, "pred1_pts3d"),
                     Catch::Contains("pred1_pts3d") && Catch::Contains("(2, 12)"));
+  // Only contiguous row-major arrays are viewed in place: anything else is refused, not misread.
+  const xt::xarray<float, xt::layout_type::column_major> column_major = xt::zeros<float>({2, 3, 4, 3});
+  CHECK_THROWS_WITH(rd::batch_view(column_major, 0, true, "pred1_pts3d"),
+                    Catch::Contains("pred1_pts3d") && Catch::Contains("row-major"));
 }
 
 TEST_CASE("descriptor channels: the first 24 are used, missing ones are NaN", "[descriptor]") {
@@ -289,11 +321,8 @@ TEST_CASE("descriptor channels: the first 24 are used, missing ones are NaN", "[
   std::vector<float> pts(n * 3, 1.0f), conf(n, 2.0f), wide(n * 30), narrow(n * 2);
   for (std::size_t i = 0; i < wide.size(); ++i) wide[i] = (i % 30) < 24 ? 0.5f : 100.0f;
   for (std::size_t i = 0; i < narrow.size(); ++i) narrow[i] = i % 2 ? 3.0f : 4.0f;
-  rd::PairMaps<float> m;
-  m.pts3d_a = m.pts3d_b = m.pts3d_b_in_a = {pts.data(), h, w, 3};
-  m.conf_a = m.conf_b = {conf.data(), h, w, 1};
-  m.desc_a = {wide.data(), h, w, 30};
-  m.desc_b = {narrow.data(), h, w, 2};
+  const auto p = rd::map_view(pts.data(), h, w, 3), c = rd::map_view(conf.data(), h, w, 1);
+  const rd::PairMaps<float> m{p, p, p, c, c, rd::map_view(wide.data(), h, w, 30), rd::map_view(narrow.data(), h, w, 2)};
   const rd::Descriptor d = rd::compute(m, {2});
   const auto& names = rd::feature_names();
   auto at = [&](const std::string& name) {
@@ -312,9 +341,7 @@ TEST_CASE("descriptor channels: the first 24 are used, missing ones are NaN", "[
 
 TEST_CASE("descriptor of float64 maps is that of their float32 values", "[descriptor]") {
   const Outputs o = read_outputs(kData / "descriptor", "pair_48x64.");
-  auto widen = [](const rasr::Array<float>& a) {
-    return rasr::Array<double>(a.shape, std::vector<double>(a.data.begin(), a.data.end()));
-  };
+  auto widen = [](const xt::xarray<float>& a) { return xt::xarray<double>(xt::cast<double>(a)); };
   const rd::Descriptor from_double = rd::compute(rd::pair_maps(widen(o.pts1), widen(o.pts2), widen(o.conf1),
                                                                widen(o.conf2), widen(o.desc1), widen(o.desc2)));
   const rd::Descriptor from_float = rd::compute(maps_of(o));

@@ -12,13 +12,14 @@
 #include <string>
 #include <vector>
 
-#include "rasr/array.hpp"
+#include <xtensor/xarray.hpp>
+#include <xtensor/xbuilder.hpp>
+
 #include "rasr/heading_estimators.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/format.hpp"
 #include "rasr/io/npy.hpp"
 
-using rasr::Array;
 namespace rh = rasr::heading;
 
 namespace {
@@ -34,7 +35,7 @@ double angle_gap(double a, double b) { return std::abs(rasr::wrap180(a - b)); }
 // A symmetric backbone output for cameras a and b where b's frame maps to a's by
 // x_a = R x_b + t (R a yaw of `yaw_deg`), with per-direction scales like MASt3R's two passes.
 struct SyntheticPair {
-  Array<float> pred1_pts3d, pred2_pts3d_in_other_view, pred1_conf, pred2_conf;
+  xt::xarray<float> pred1_pts3d, pred2_pts3d_in_other_view, pred1_conf, pred2_conf;
 };
 
 SyntheticPair make_pair(double yaw_deg, int h, int w, unsigned seed, double noise = 0.0, double outlier_share = 0.0) {
@@ -46,10 +47,11 @@ SyntheticPair make_pair(double yaw_deg, int h, int w, unsigned seed, double nois
   const double scale_ab = 0.8, scale_ba = 1.3;  // each pass has its own metric scale
   const std::int64_t n = static_cast<std::int64_t>(h) * w;
   SyntheticPair p;
-  p.pred1_pts3d = Array<float>({2, h, w, 3});
-  p.pred2_pts3d_in_other_view = Array<float>({2, h, w, 3});
-  p.pred1_conf = Array<float>({2, h, w});
-  p.pred2_conf = Array<float>({2, h, w});
+  const std::size_t hs = static_cast<std::size_t>(h), ws = static_cast<std::size_t>(w);
+  p.pred1_pts3d = xt::zeros<float>({std::size_t{2}, hs, ws, std::size_t{3}});
+  p.pred2_pts3d_in_other_view = xt::zeros<float>({std::size_t{2}, hs, ws, std::size_t{3}});
+  p.pred1_conf = xt::zeros<float>({std::size_t{2}, hs, ws});
+  p.pred2_conf = xt::zeros<float>({std::size_t{2}, hs, ws});
   for (std::int64_t i = 0; i < n; ++i) {
     for (int direction = 0; direction < 2; ++direction) {
       // direction 0: pixels of b (src in b's frame, dst in a's); direction 1: pixels of a.
@@ -62,11 +64,11 @@ SyntheticPair make_pair(double yaw_deg, int h, int w, unsigned seed, double nois
       // pred1_pts3d[0] is a in a's frame, pred2_pts3d_in_other_view[1] is a in b's frame.
       const std::int64_t src_batch = direction == 0 ? 1 : 0, dst_batch = direction == 0 ? 0 : 1;
       for (int c = 0; c < 3; ++c) {
-        p.pred1_pts3d.data[static_cast<std::size_t>((src_batch * n + i) * 3 + c)] = static_cast<float>(src[c]);
-        p.pred2_pts3d_in_other_view.data[static_cast<std::size_t>((dst_batch * n + i) * 3 + c)] = static_cast<float>(dst[c]);
+        p.pred1_pts3d.data()[static_cast<std::size_t>((src_batch * n + i) * 3 + c)] = static_cast<float>(src[c]);
+        p.pred2_pts3d_in_other_view.data()[static_cast<std::size_t>((dst_batch * n + i) * 3 + c)] = static_cast<float>(dst[c]);
       }
-      p.pred1_conf.data[static_cast<std::size_t>(src_batch * n + i)] = static_cast<float>(conf(rng));
-      p.pred2_conf.data[static_cast<std::size_t>(dst_batch * n + i)] = static_cast<float>(conf(rng));
+      p.pred1_conf.data()[static_cast<std::size_t>(src_batch * n + i)] = static_cast<float>(conf(rng));
+      p.pred2_conf.data()[static_cast<std::size_t>(dst_batch * n + i)] = static_cast<float>(conf(rng));
     }
   }
   return p;
@@ -85,21 +87,21 @@ SyntheticPair make_antithetic_pair(double yaw_deg, int h, int w, unsigned seed, 
     const std::int64_t src_batch = direction == 0 ? 1 : 0, dst_batch = direction == 0 ? 0 : 1;
     for (std::int64_t i = 0; i < n; i += 2) {
       Eigen::Vector3d src;
-      for (int c = 0; c < 3; ++c) src[c] = p.pred1_pts3d.data[static_cast<std::size_t>((src_batch * n + i) * 3 + c)];
+      for (int c = 0; c < 3; ++c) src[c] = p.pred1_pts3d.data()[static_cast<std::size_t>((src_batch * n + i) * 3 + c)];
       const Eigen::Vector3d dst = direction == 0 ? Eigen::Vector3d(0.8 * (r * src + t))
                                                  : Eigen::Vector3d(1.3 * (r.transpose() * (src - t)));
       const Eigen::Vector3d e = Eigen::Vector3d(unit(rng), unit(rng), unit(rng)) * noise;
       for (int k = 0; k < 2; ++k) {
         const std::int64_t j = i + k;
         for (int c = 0; c < 3; ++c) {
-          p.pred1_pts3d.data[static_cast<std::size_t>((src_batch * n + j) * 3 + c)] = static_cast<float>(src[c]);
+          p.pred1_pts3d.data()[static_cast<std::size_t>((src_batch * n + j) * 3 + c)] = static_cast<float>(src[c]);
           // Stored in double precision would be needed for exact cancellation; float rounding of
           // dst +- e is the only residual error left.
-          p.pred2_pts3d_in_other_view.data[static_cast<std::size_t>((dst_batch * n + j) * 3 + c)] =
+          p.pred2_pts3d_in_other_view.data()[static_cast<std::size_t>((dst_batch * n + j) * 3 + c)] =
               static_cast<float>(k == 0 ? dst[c] + e[c] : dst[c] - e[c]);
         }
-        p.pred1_conf.data[static_cast<std::size_t>(src_batch * n + j)] = p.pred1_conf.data[static_cast<std::size_t>(src_batch * n + i)];
-        p.pred2_conf.data[static_cast<std::size_t>(dst_batch * n + j)] = p.pred2_conf.data[static_cast<std::size_t>(dst_batch * n + i)];
+        p.pred1_conf.data()[static_cast<std::size_t>(src_batch * n + j)] = p.pred1_conf.data()[static_cast<std::size_t>(src_batch * n + i)];
+        p.pred2_conf.data()[static_cast<std::size_t>(dst_batch * n + j)] = p.pred2_conf.data()[static_cast<std::size_t>(dst_batch * n + i)];
       }
     }
   }
@@ -220,13 +222,13 @@ TEST_CASE("geometric heading skips non-finite and unconfident points", "[heading
   auto pair = make_pair(65.0, 16, 16, 17);
   const float nan = std::numeric_limits<float>::quiet_NaN(), inf = std::numeric_limits<float>::infinity();
   // Corrupt some b-pixels of the a->b direction in different ways.
-  pair.pred2_pts3d_in_other_view.data[0] = nan;
-  pair.pred2_pts3d_in_other_view.data[4] = inf;
-  pair.pred1_conf.data[256 + 7] = nan;  // conf of b (batch 1), pixel 7
+  pair.pred2_pts3d_in_other_view.data()[0] = nan;
+  pair.pred2_pts3d_in_other_view.data()[4] = inf;
+  pair.pred1_conf.data()[256 + 7] = nan;  // conf of b (batch 1), pixel 7
   // Low-confidence garbage is removed by min_confidence.
   for (std::size_t i = 20; i < 60; ++i) {
-    pair.pred2_conf.data[i] = 0.5f;
-    for (int c = 0; c < 3; ++c) pair.pred2_pts3d_in_other_view.data[i * 3 + c] = 100.0f + static_cast<float>(i);
+    pair.pred2_conf.data()[i] = 0.5f;
+    for (int c = 0; c < 3; ++c) pair.pred2_pts3d_in_other_view.data()[i * 3 + c] = 100.0f + static_cast<float>(i);
   }
   rh::GeometricOptions options;
   options.min_confidence = 1.0;
@@ -239,13 +241,13 @@ TEST_CASE("geometric heading skips non-finite and unconfident points", "[heading
 
 TEST_CASE("geometric heading: unusable inputs are clear errors", "[heading][geometric]") {
   auto pair = make_pair(10.0, 4, 4, 1);
-  Array<float> bad({2, 4, 4});
+  const xt::xarray<float> bad = xt::zeros<float>({2, 4, 4});
   CHECK_THROWS_WITH(rh::geometric_heading(bad, pair.pred2_pts3d_in_other_view, pair.pred1_conf, pair.pred2_conf),
                     Catch::Contains("pred1_pts3d") && Catch::Contains("(2, H, W, 3)"));
-  Array<float> small({2, 2, 2});
+  const xt::xarray<float> small = xt::zeros<float>({2, 2, 2});
   CHECK_THROWS_AS(rh::geometric_heading(pair.pred1_pts3d, pair.pred2_pts3d_in_other_view, small, pair.pred2_conf),
                   rasr::InvalidArgument);
-  for (auto& v : pair.pred1_pts3d.data) v = std::numeric_limits<float>::quiet_NaN();
+  pair.pred1_pts3d.fill(std::numeric_limits<float>::quiet_NaN());
   CHECK_THROWS_WITH(run(pair), Catch::Contains("a->b") && Catch::Contains("only 0 of 16 points"));
   CHECK_THROWS_AS(run(pair), rasr::InputError);
 }

@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -95,14 +96,14 @@ fs::path temp_dir() {
 
 TEST_CASE("preprocessing reproduces the reference inputs of the fixture images", "[preprocess]") {
   for (const std::string name : {"image_a", "image_b"}) {
-    const rasr::Array<float> got = rasr::image::load_image(kData / "mast3r" / (name + ".png"), {128});
-    const rasr::Array<float> expected = rasr::io::read_npy_float(kData / "mast3r" / (name + ".input.npy"));
+    const xt::xtensor<float, 4> got = rasr::image::load_image(kData / "mast3r" / (name + ".png"), {128});
+    const xt::xtensor<float, 4> expected = rasr::io::read_npy_float(kData / "mast3r" / (name + ".input.npy"));
     INFO(name);
-    REQUIRE(got.shape == expected.shape);
+    REQUIRE(got.shape() == expected.shape());
     double worst = 0, total = 0;
     std::size_t exact = 0;
     for (std::size_t i = 0; i < got.size(); ++i) {
-      const double d = std::abs(static_cast<double>(got.data[i]) - expected.data[i]);
+      const double d = std::abs(static_cast<double>(got.data()[i]) - expected.data()[i]);
       worst = std::max(worst, d);
       total += d;
       exact += d == 0 ? 1 : 0;
@@ -173,8 +174,8 @@ TEST_CASE("geometry follows the reference: long side, patch-multiple centre crop
 TEST_CASE("normalisation maps 0..255 to [-1, 1] in float32, channels first", "[preprocess]") {
   RgbImage im(2, 1);
   im.pixels = {0, 128, 255, 10, 20, 30};
-  const rasr::Array<float> x = rasr::image::normalize(im);
-  REQUIRE(x.shape == std::vector<std::int64_t>{1, 3, 1, 2});
+  const xt::xtensor<float, 4> x = rasr::image::normalize(im);
+  REQUIRE(x.shape() == std::array<std::size_t, 4>{1, 3, 1, 2});
   CHECK(x(0, 0, 0, 0) == -1.0f);
   CHECK(x(0, 2, 0, 0) == 1.0f);
   CHECK(x(0, 1, 0, 0) == (128.0f / 255.0f - 0.5f) / 0.5f);

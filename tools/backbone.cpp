@@ -26,13 +26,13 @@ double seconds_since(Clock::time_point start) {
 
 // A .npy is taken as already preprocessed (1,3,H,W); anything else is decoded and preprocessed
 // as the reference does (long side to `image_size`, centre crop to multiples of the patch).
-rasr::Array<float> load_input(const fs::path& path, int image_size, int patch_size) {
+xt::xtensor<float, 4> load_input(const fs::path& path, int image_size, int patch_size) {
   if (path.extension() == ".npy") {
-    rasr::Array<float> image = rasr::io::read_npy_float(path);
-    if (image.ndim() == 3) image.shape.insert(image.shape.begin(), 1);
-    if (image.ndim() != 4 || image.dim(0) != 1 || image.dim(1) != 3)
+    xt::xarray<float> image = rasr::io::read_npy_float(path);
+    if (image.dimension() == 3) image.reshape({1, image.shape()[0], image.shape()[1], image.shape()[2]});
+    if (image.dimension() != 4 || image.shape()[0] != 1 || image.shape()[1] != 3)
       throw rasr::InputError(path.string() + ": expected a preprocessed image of shape (1, 3, H, W), found " +
-                             image.shape_string());
+                             rasr::format_shape(image.shape()));
     return image;
   }
   rasr::image::PreprocessOptions options;
@@ -89,15 +89,15 @@ int main(int argc, char** argv) {
     log(fmt::format("loaded {} in {:.2f} s: {}", model.source(), seconds_since(t0), model.config().summary()));
 
     const int patch = model.config().patch_size;
-    const rasr::Array<float> a = load_input(image_a, image_size, patch);
-    const rasr::Array<float> b = load_input(image_b, image_size, patch);
-    log(fmt::format("forward on {}x{} pair, {} threads ...", a.dim(2), a.dim(3), rasr::backbone::threads()));
+    const xt::xtensor<float, 4> a = load_input(image_a, image_size, patch);
+    const xt::xtensor<float, 4> b = load_input(image_b, image_size, patch);
+    log(fmt::format("forward on {}x{} pair, {} threads ...", a.shape()[2], a.shape()[3], rasr::backbone::threads()));
     t0 = Clock::now();
     const rasr::backbone::PairOutputs out = model.forward_pair(a, b);
     log(fmt::format("forward done in {:.2f} s", seconds_since(t0)));
 
     const fs::path dir(dump);
-    for (const auto& [name, array] : out.named()) rasr::io::write_npy(dir / (name + ".npy"), *array);
+    for (const auto& [name, array] : out.named()) rasr::io::write_npy(dir / (name + ".npy"), array);
     rasr::io::write_npy(dir / "input_a.npy", a);
     rasr::io::write_npy(dir / "input_b.npy", b);
 

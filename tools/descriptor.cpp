@@ -36,12 +36,12 @@ int main(int argc, char** argv) {
   try {
     auto load = [&](const char* name, bool optional) {
       const fs::path path = outputs / (prefix + name + ".npy");
-      if (optional && !fs::exists(path)) return rasr::Array<float>();
+      if (optional && !fs::exists(path)) return xt::xarray<float>::from_shape({0});  // absent: NaN columns
       return rasr::io::read_npy_float(path);
     };
-    const rasr::Array<float> pts1 = load("pred1_pts3d", false), pts2 = load("pred2_pts3d_in_other_view", false),
-                             conf1 = load("pred1_conf", false), conf2 = load("pred2_conf", false),
-                             desc1 = load("pred1_desc", true), desc2 = load("pred2_desc", true);
+    const xt::xarray<float> pts1 = load("pred1_pts3d", false), pts2 = load("pred2_pts3d_in_other_view", false),
+                            conf1 = load("pred1_conf", false), conf2 = load("pred2_conf", false),
+                            desc1 = load("pred1_desc", true), desc2 = load("pred2_desc", true);
     const rasr::descriptor::Descriptor d = rasr::descriptor::compute(
         rasr::descriptor::pair_maps(pts1, pts2, conf1, conf2, desc1, desc2), {threads});
     std::string csv = "name,value\r\n";  // CRLF, byte-identical to the reference's csv module

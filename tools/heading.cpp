@@ -42,7 +42,7 @@ fs::path point_map_file(const fs::path& source, const std::string& name) {
 
 rh::GeometricHeading geometric_from(const fs::path& source, const rh::GeometricOptions& options) {
   const char* names[] = {"pred1_pts3d", "pred2_pts3d_in_other_view", "pred1_conf", "pred2_conf"};
-  rasr::Array<float> arrays[4];
+  xt::xarray<float> arrays[4];
   for (int i = 0; i < 4; ++i) {
     const fs::path file = point_map_file(source, names[i]);
     if (!fs::exists(file)) {

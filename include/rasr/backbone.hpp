@@ -4,7 +4,7 @@
 //
 //   auto model = rasr::backbone::Mast3r::load("MASt3R_ViTLarge_BaseDecoder_512_catmlpdpt_metric.pth");
 //   rasr::backbone::PairOutputs out = model.forward_pair(image_a, image_b);  // (1,3,H,W) each
-//   out.pred1_pts3d  // (2,H,W,3): batch 0 is direction a->b, batch 1 is b->a
+//   out.pred1_pts3d  // xt::xtensor<float, 4> (2,H,W,3): batch 0 is direction a->b, 1 is b->a
 //
 // The same computation in reusable pieces, for a split where images recur across pairs:
 //   rasr::backbone::EncodedImage ea = model.encode(image_a), eb = model.encode(image_b);
@@ -93,13 +93,16 @@ struct Mast3rConfig {
 };
 
 // Direction x->y of the symmetric forward: view1 = x through decoder 1 and head 1, view2 = y
-// through decoder 2 and head 2. Shapes (1,H,W[,C]).
+// through decoder 2 and head 2. Shapes (1,H,W,3) for points, (1,H,W) for confidences, (1,H,W,D)
+// for descriptors.
 struct DirectionOutputs {
-  Array<float> pts3d, conf, desc, desc_conf;                   // head 1: x in its own frame
-  Array<float> pts3d_in_other_view, conf2, desc2, desc_conf2;  // head 2: y in x's frame
+  xt::xtensor<float, 4> pts3d, desc;                 // head 1: x in its own frame
+  xt::xtensor<float, 3> conf, desc_conf;
+  xt::xtensor<float, 4> pts3d_in_other_view, desc2;  // head 2: y in x's frame
+  xt::xtensor<float, 3> conf2, desc_conf2;
 };
 
-// skip: the local-feature MLP is not run and the desc/desc_conf arrays stay empty (pts3d and conf
+// skip: the local-feature MLP is not run and the desc/desc_conf arrays stay empty (size 0) (pts3d and conf
 // are bit-identical to compute; the geometric heading needs only those).
 enum class LocalFeatures { compute, skip };
 
@@ -122,11 +125,14 @@ class EncodedImage {
 // Outputs of the symmetrised batch view1 = [a, b], view2 = [b, a]: batch 0 is direction a->b,
 // batch 1 is b->a. Shapes: pts3d (2,H,W,3), conf and desc_conf (2,H,W), desc (2,H,W,D).
 struct PairOutputs {
-  Array<float> pred1_pts3d, pred1_conf, pred1_desc, pred1_desc_conf;
-  Array<float> pred2_pts3d_in_other_view, pred2_conf, pred2_desc, pred2_desc_conf;
+  xt::xtensor<float, 4> pred1_pts3d, pred1_desc;
+  xt::xtensor<float, 3> pred1_conf, pred1_desc_conf;
+  xt::xtensor<float, 4> pred2_pts3d_in_other_view, pred2_desc;
+  xt::xtensor<float, 3> pred2_conf, pred2_desc_conf;
 
-  // (fixture name, array) for each output, in a fixed order.
-  std::vector<std::pair<std::string, const Array<float>*>> named() const;
+  // (fixture name, read-only view of the array) for each output, in a fixed order; the views
+  // point into this object.
+  std::vector<std::pair<std::string, ConstArrayView<float>>> named() const;
 
   // Batch 0 = ab, batch 1 = ba (both of one shape). Throws rasr::InvalidArgument when they differ.
   static PairOutputs from_directions(const DirectionOutputs& ab, const DirectionOutputs& ba);
@@ -156,12 +162,13 @@ class Mast3r {
   const std::string& source() const noexcept;
 
   // Symmetric pair inference: from_directions(decode(encode(a), encode(b)),
-  // decode(encode(b), encode(a))), each image encoded once. Images are (1,3,H,W) or (3,H,W), of
-  // the same size. No autograd. Throws rasr::InvalidArgument for unusable shapes.
-  PairOutputs forward_pair(const Array<float>& image_a, const Array<float>& image_b) const;
+  // decode(encode(b), encode(a))), each image encoded once. Images are (1,3,H,W), of the same
+  // size. No autograd. Throws rasr::InvalidArgument for unusable shapes.
+  PairOutputs forward_pair(const xt::xtensor<float, 4>& image_a, const xt::xtensor<float, 4>& image_b) const;
 
-  // The encoder on one image, (1,3,H,W) or (3,H,W). Throws rasr::InvalidArgument for bad shapes.
-  EncodedImage encode(const Array<float>& image) const;
+  // The encoder on one image, (1,3,H,W), read in place. Throws rasr::InvalidArgument for bad
+  // shapes.
+  EncodedImage encode(const xt::xtensor<float, 4>& image) const;
   // Direction x->y (decoders and heads, batch 1). Throws rasr::InvalidArgument when x and y are
   // empty, of different sizes, or were encoded by another model.
   DirectionOutputs decode(const EncodedImage& x, const EncodedImage& y,

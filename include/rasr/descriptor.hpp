@@ -2,11 +2,16 @@
 // The 422-value pair descriptor: summary statistics of the backbone's point maps, confidences and
 // local descriptors for one ordered pair (a = current view, b = goal view).
 //
+//   // The backbone's outputs (xtensor containers), viewed in place: nothing is copied.
 //   rasr::descriptor::PairMaps<float> maps = rasr::descriptor::pair_maps(
 //       out.pred1_pts3d, out.pred2_pts3d_in_other_view, out.pred1_conf, out.pred2_conf,
 //       out.pred1_desc, out.pred2_desc);
 //   rasr::descriptor::Descriptor d = rasr::descriptor::compute(maps, {/*threads=*/2});
 //   // d[i] is the value of feature_names()[i]
+//
+// Maps held elsewhere enter as views too: map_view(pointer, H, W, C) (an xt::adapt). compute()
+// is three blocks, also callable one by one: point_statistics (values 0..143),
+// confidence_statistics (144..171) and descriptor_statistics (172..421).
 //
 // Semantics reproduce the reference feature extractor (NumPy on float32 inputs) exactly:
 //  - every statistic uses the finite values of its series only; a series without any is NaN,
@@ -31,8 +36,10 @@
 #include <exception>
 #include <limits>
 #include <mutex>
+#include <optional>
 #include <string>
 #include <thread>
+#include <type_traits>
 #include <vector>
 
 #include "rasr/array.hpp"
@@ -93,66 +100,72 @@ inline const std::array<std::string, kFeatureCount>& feature_names() {
   return names;
 }
 
-// A row-major H x W x C map (C = 1 for confidences). `data == nullptr` means "not available":
-// its statistics are NaN, as the reference leaves them empty.
+// A read-only H x W x C map (C = 1 for confidences): an xtensor view of row-major elements that
+// live elsewhere (the backbone's outputs, a .npy, any buffer), so nothing is copied.
 template <class T>
-struct MapView {
-  const T* data = nullptr;
-  std::size_t height = 0, width = 0, channels = 0;
+using MapView = ConstView<T, 3>;
 
-  std::size_t pixels() const noexcept { return height * width; }
-  bool available() const noexcept { return data != nullptr; }
-};
+// The map at `data`, e.g. one's own buffer: xt::adapt without ownership.
+template <class T>
+MapView<T> map_view(const T* data, std::size_t height, std::size_t width, std::size_t channels) {
+  return const_view(data, std::array<std::size_t, 3>{height, width, channels});
+}
 
-// The seven maps of one ordered pair (direction a->b of the backbone's symmetric batch).
+// The seven maps of one ordered pair (direction a->b of the backbone's symmetric batch). The
+// descriptor maps may be absent (std::nullopt): their statistics are NaN, as the reference leaves
+// them empty.
 template <class T>
 struct PairMaps {
   MapView<T> pts3d_a;       // pred1_pts3d[0], (H, W, 3)
   MapView<T> pts3d_b;       // pred1_pts3d[1], (H, W, 3)
   MapView<T> pts3d_b_in_a;  // pred2_pts3d_in_other_view[0], (H, W, 3)
-  MapView<T> conf_a;        // pred1_conf[0], (H, W)
-  MapView<T> conf_b;        // pred2_conf[0], (H, W)
-  MapView<T> desc_a;        // pred1_desc[0], (H, W, D); the first min(D, 24) channels are used
-  MapView<T> desc_b;        // pred2_desc[0]
+  MapView<T> conf_a;        // pred1_conf[0], (H, W, 1)
+  MapView<T> conf_b;        // pred2_conf[0], (H, W, 1)
+  std::optional<MapView<T>> desc_a;  // pred1_desc[0], (H, W, D); the first min(D, 24) channels are used
+  std::optional<MapView<T>> desc_b;  // pred2_desc[0]
 };
 
 struct Options {
   unsigned threads = 1;  // worker threads (0 = hardware concurrency)
 };
 
-// Batch item `index` of an array shaped (B, H, W, C) (channels_last) or (B, H, W).
-// Throws rasr::InvalidArgument naming `name` when the shape does not fit.
-template <class T>
-MapView<T> batch_view(const Array<T>& array, std::int64_t index, bool has_channels,
-                      const std::string& name) {
+// Batch item `index` of an array shaped (B, H, W, C) (channels_last) or (B, H, W), viewed in
+// place: any row-major xtensor container or adaptor (xt::xtensor, xt::xarray, xt::adapt).
+// Throws rasr::InvalidArgument naming `name` when the shape or layout does not fit.
+template <class E>
+MapView<typename E::value_type> batch_view(const E& array, std::size_t index, bool has_channels,
+                                           const std::string& name) {
   const std::size_t want = has_channels ? 4 : 3;
-  if (array.ndim() != want || array.dim(0) <= index)
+  const auto& shape = array.shape();
+  if (array.dimension() != want || static_cast<std::size_t>(shape[0]) <= index)
     throw InvalidArgument("rasr::descriptor: " + name + " must be shaped " +
                           (has_channels ? "(B, H, W, C)" : "(B, H, W)") + " with B > " +
-                          std::to_string(index) + ", got " + array.shape_string());
-  MapView<T> v;
-  v.height = static_cast<std::size_t>(array.dim(1));
-  v.width = static_cast<std::size_t>(array.dim(2));
-  v.channels = has_channels ? static_cast<std::size_t>(array.dim(3)) : 1;
-  v.data = array.data.data() + static_cast<std::size_t>(index) * v.pixels() * v.channels;
-  return v;
+                          std::to_string(index) + ", got " + format_shape(shape));
+  const std::size_t h = shape[1], w = shape[2], c = has_channels ? shape[3] : 1;
+  return map_view(contiguous_data(array, "rasr::descriptor: " + name) + index * h * w * c, h, w, c);
 }
 
 // The reference's mapping from the symmetric batch outputs (batch 0 = a->b, 1 = b->a) to the
-// pair's maps. Descriptor arrays may be empty (no local-feature head): their columns are NaN.
-template <class T>
-PairMaps<T> pair_maps(const Array<T>& pred1_pts3d, const Array<T>& pred2_pts3d_in_other_view,
-                      const Array<T>& pred1_conf, const Array<T>& pred2_conf,
-                      const Array<T>& pred1_desc, const Array<T>& pred2_desc) {
-  PairMaps<T> m;
-  m.pts3d_a = batch_view(pred1_pts3d, 0, true, "pred1_pts3d");
-  m.pts3d_b = batch_view(pred1_pts3d, 1, true, "pred1_pts3d");
-  m.pts3d_b_in_a = batch_view(pred2_pts3d_in_other_view, 0, true, "pred2_pts3d_in_other_view");
-  m.conf_a = batch_view(pred1_conf, 0, false, "pred1_conf");
-  m.conf_b = batch_view(pred2_conf, 0, false, "pred2_conf");
-  if (!pred1_desc.empty()) m.desc_a = batch_view(pred1_desc, 0, true, "pred1_desc");
-  if (!pred2_desc.empty()) m.desc_b = batch_view(pred2_desc, 0, true, "pred2_desc");
-  return m;
+// pair's maps, viewed in place. Descriptor arrays may be empty (size 0, e.g. a default
+// xt::xtensor<float, 4>: no local-feature head): their columns are NaN.
+template <class Points, class Confidences, class Descriptors>
+PairMaps<typename Points::value_type> pair_maps(const Points& pred1_pts3d, const Points& pred2_pts3d_in_other_view,
+                                                const Confidences& pred1_conf, const Confidences& pred2_conf,
+                                                const Descriptors& pred1_desc, const Descriptors& pred2_desc) {
+  static_assert(std::is_same<typename Points::value_type, typename Confidences::value_type>::value &&
+                    std::is_same<typename Points::value_type, typename Descriptors::value_type>::value,
+                "rasr::descriptor::pair_maps: all maps must have one element type");
+  using T = typename Points::value_type;
+  auto desc = [](const Descriptors& d, const char* name) {
+    return d.size() == 0 ? std::optional<MapView<T>>() : std::optional<MapView<T>>(batch_view(d, 0, true, name));
+  };
+  return {batch_view(pred1_pts3d, 0, true, "pred1_pts3d"),
+          batch_view(pred1_pts3d, 1, true, "pred1_pts3d"),
+          batch_view(pred2_pts3d_in_other_view, 0, true, "pred2_pts3d_in_other_view"),
+          batch_view(pred1_conf, 0, false, "pred1_conf"),
+          batch_view(pred2_conf, 0, false, "pred2_conf"),
+          desc(pred1_desc, "pred1_desc"),
+          desc(pred2_desc, "pred2_desc")};
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -494,23 +507,157 @@ void parallel_for(std::size_t count, unsigned threads, const F& task) {
   if (failure) std::rethrow_exception(failure);
 }
 
+// The maps' sizes: every point and confidence map has pts3d_a's H x W and the channels it needs;
+// present descriptor maps the same H x W. rasr::InvalidArgument names the first that does not.
 template <class T>
-void check_map(const MapView<T>& m, std::size_t h, std::size_t w, std::size_t channels,
-               const char* name) {
-  if (!m.available())
-    throw InvalidArgument(std::string("rasr::descriptor: ") + name + " is missing");
-  if (m.height != h || m.width != w || (channels && m.channels != channels))
-    throw InvalidArgument(std::string("rasr::descriptor: ") + name + " is " +
-                          std::to_string(m.height) + "x" + std::to_string(m.width) + "x" +
-                          std::to_string(m.channels) + ", expected " + std::to_string(h) + "x" +
-                          std::to_string(w) + (channels ? "x" + std::to_string(channels) : ""));
+void check_maps(const PairMaps<T>& maps) {
+  const auto& shape = maps.pts3d_a.shape();
+  const std::size_t h = shape[0], w = shape[1];
+  auto check = [&](const MapView<T>& m, std::size_t channels, const char* name) {
+    const auto& s = m.shape();
+    if (s[0] != h || s[1] != w || (channels && s[2] != channels))
+      throw InvalidArgument(std::string("rasr::descriptor: ") + name + " is " + std::to_string(s[0]) + "x" +
+                            std::to_string(s[1]) + "x" + std::to_string(s[2]) + ", expected " +
+                            std::to_string(h) + "x" + std::to_string(w) +
+                            (channels ? "x" + std::to_string(channels) : ""));
+  };
+  check(maps.pts3d_a, 3, "pts3d_a");
+  check(maps.pts3d_b, 3, "pts3d_b");
+  check(maps.pts3d_b_in_a, 3, "pts3d_b_in_a");
+  check(maps.conf_a, 1, "conf_a");
+  check(maps.conf_b, 1, "conf_b");
+  if (maps.desc_a) check(*maps.desc_a, 0, "desc_a");
+  if (maps.desc_b) check(*maps.desc_b, 0, "desc_b");
 }
+
+// The kernels read the maps through raw pointers: the loops below are the hot path, and the
+// views are contiguous by construction.
+template <class T>
+inline float f32(const T* p, std::size_t i) {
+  return static_cast<float>(p[i]);
+}
+
+// Point series `series` (0..15): map series / 4 (pts3d_a, pts3d_b, pts3d_b_in_a, then
+// delta_pts3d_ba = pts3d_b_in_a - pts3d_a in float32), component series % 4 (c0, c1, c2, then the
+// L2 norm). Its 9 statistics go to out[0..9).
+template <class T>
+void point_series(const PairMaps<T>& maps, std::size_t series, SeriesScratch& ws, double* out) {
+  const std::size_t n = maps.pts3d_a.shape()[0] * maps.pts3d_a.shape()[1];
+  const std::size_t array = series / 4, c = series % 4;
+  std::size_t m;
+  if (array < 3) {
+    const MapView<T>* points[3] = {&maps.pts3d_a, &maps.pts3d_b, &maps.pts3d_b_in_a};
+    const T* p = points[array]->data();
+    if (c < 3) {
+      m = gather_finite(ws, n, [&](std::size_t i) { return f32(p, 3 * i + c); });
+    } else {
+      m = gather_finite(ws, n, [&](std::size_t i) {
+        const float x[3] = {f32(p, 3 * i), f32(p, 3 * i + 1), f32(p, 3 * i + 2)};
+        return l2_norm(x, 3);
+      });
+    }
+  } else {
+    const T* a = maps.pts3d_a.data();
+    const T* b = maps.pts3d_b_in_a.data();
+    if (c < 3) {
+      m = gather_finite(ws, n, [&](std::size_t i) { return f32(b, 3 * i + c) - f32(a, 3 * i + c); });
+    } else {
+      m = gather_finite(ws, n, [&](std::size_t i) {
+        const float x[3] = {f32(b, 3 * i) - f32(a, 3 * i), f32(b, 3 * i + 1) - f32(a, 3 * i + 1),
+                            f32(b, 3 * i + 2) - f32(a, 3 * i + 2)};
+        return l2_norm(x, 3);
+      });
+    }
+  }
+  series_stats(ws, m, kPointPercentiles, 5, true, out);
+}
+
+// The 14 confidence statistics of one (H, W, 1) map: 9 order statistics, then the shares of its
+// finite values at or above each threshold (0 for an empty series).
+template <class View>
+void confidence_series(const View& conf, SeriesScratch& ws, double* out) {
+  const auto* p = conf.data();
+  const std::size_t m = gather_finite(ws, conf.size(), [&](std::size_t i) { return f32(p, i); });
+  series_stats(ws, m, kConfPercentiles, 5, true, out);
+  const float* v = ws.values.data();
+  for (int t = 0; t < 5; ++t) {
+    const float threshold = static_cast<float>(kConfThresholds[t]);
+    std::size_t above = 0;
+    for (std::size_t i = 0; i < m; ++i) above += v[i] >= threshold ? 1 : 0;
+    out[9 + t] = static_cast<double>(above) / static_cast<double>(std::max<std::size_t>(m, 1));
+  }
+}
+
+// The first `channels` channels of a descriptor map and their per-pixel L2 norm, transposed into
+// planes[0..channels] holding only the finite values: 24 strided passes over a 19 MB map would
+// cost far more than this one.
+template <class View>
+void descriptor_planes(const View& desc, std::size_t channels, std::vector<std::vector<float>>& planes) {
+  using T = typename View::value_type;
+  const std::size_t n = desc.shape()[0] * desc.shape()[1], stride = desc.shape()[2];
+  const T* p = desc.data();
+  if (planes.size() < channels + 1) planes.resize(channels + 1);
+  std::vector<float*> dst(channels + 1);
+  std::vector<std::size_t> fill(channels + 1, 0);
+  for (std::size_t c = 0; c <= channels; ++c) {
+    planes[c].resize(n);
+    dst[c] = planes[c].data();
+  }
+  // Blocks of pixels that are all finite (the usual case) are copied without compaction.
+  constexpr std::size_t kBlock = 64;
+  float norms[kBlock];
+  float pixel[kDescriptorChannels];
+  for (std::size_t start = 0; start < n; start += kBlock) {
+    const std::size_t m = std::min(kBlock, n - start);
+    const T* block = p + start * stride;
+    bool finite = true;
+    for (std::size_t i = 0; i < m; ++i) {
+      for (std::size_t c = 0; c < channels; ++c) pixel[c] = static_cast<float>(block[i * stride + c]);
+      norms[i] = l2_norm(pixel, channels);
+      finite &= std::isfinite(norms[i]);  // a non-finite channel makes the norm non-finite
+    }
+    if (finite) {
+      for (std::size_t c = 0; c < channels; ++c) {
+        float* d = dst[c] + fill[c];
+        for (std::size_t i = 0; i < m; ++i) d[i] = static_cast<float>(block[i * stride + c]);
+        fill[c] += m;
+      }
+      std::copy(norms, norms + m, dst[channels] + fill[channels]);
+      fill[channels] += m;
+      continue;
+    }
+    for (std::size_t i = 0; i < m; ++i) {
+      for (std::size_t c = 0; c < channels; ++c) {
+        const float x = static_cast<float>(block[i * stride + c]);
+        dst[c][fill[c]] = x;
+        fill[c] += std::isfinite(x) ? 1 : 0;
+      }
+      dst[channels][fill[channels]] = norms[i];
+      fill[channels] += std::isfinite(norms[i]) ? 1 : 0;
+    }
+  }
+  for (std::size_t c = 0; c <= channels; ++c) planes[c].resize(fill[c]);
+}
+
+// The 5 statistics of descriptor series `series` (0..23 a channel, 24 the norm) from the planes of
+// a map with `channels` used channels; channels beyond those have no column in the reference and
+// stay NaN, as does everything of an absent map (channels 0).
+inline void descriptor_series(std::vector<std::vector<float>>& planes, std::size_t channels, std::size_t series,
+                              SeriesScratch& ws, double* out) {
+  if (!channels || (series != kDescriptorChannels && series >= channels)) return;
+  std::vector<float>& plane = planes[series == kDescriptorChannels ? channels : series];
+  std::swap(ws.values, plane);  // series_stats reads ws.values; the plane is lent, not copied
+  series_stats(ws, ws.values.size(), kDescPercentiles, 3, false, out);
+  std::swap(ws.values, plane);
+}
+
+struct WorkspaceAccess;
 
 }  // namespace detail
 
-// Reusable buffers of compute(): per-thread selection scratch and the transposed descriptor
-// planes (about 40 MB at 512x384). Keep one per concurrent caller to avoid reallocating and
-// page-faulting them for every pair; it holds no results between calls.
+// Reusable buffers of compute() and the block functions: per-thread selection scratch and the
+// transposed descriptor planes (about 40 MB at 512x384). Keep one per concurrent caller to avoid
+// reallocating and page-faulting them for every pair; it holds no results between calls.
 class Workspace {
  public:
   Workspace() = default;
@@ -520,171 +667,141 @@ class Workspace {
   Workspace& operator=(Workspace&&) = default;
 
  private:
-  template <class T>
-  friend Descriptor compute(const PairMaps<T>&, const Options&, Workspace&);
+  friend struct detail::WorkspaceAccess;
   std::vector<detail::SeriesScratch> scratch_;
   std::vector<std::vector<float>> planes_[2];
 };
 
-// Computes the descriptor of one pair. All point and confidence maps must share pts3d_a's H x W
-// (rasr::InvalidArgument names the one that does not); descriptor maps may be absent (NaN
-// columns) and must otherwise have the same H x W.
-template <class T>
-Descriptor compute(const PairMaps<T>& maps, const Options& options, Workspace& workspace) {
-  const std::size_t h = maps.pts3d_a.height, w = maps.pts3d_a.width, n = h * w;
-  detail::check_map(maps.pts3d_a, h, w, 3, "pts3d_a");
-  detail::check_map(maps.pts3d_b, h, w, 3, "pts3d_b");
-  detail::check_map(maps.pts3d_b_in_a, h, w, 3, "pts3d_b_in_a");
-  detail::check_map(maps.conf_a, h, w, 1, "conf_a");
-  detail::check_map(maps.conf_b, h, w, 1, "conf_b");
-  if (maps.desc_a.available()) detail::check_map(maps.desc_a, h, w, 0, "desc_a");
-  if (maps.desc_b.available()) detail::check_map(maps.desc_b, h, w, 0, "desc_b");
+namespace detail {
 
-  Descriptor out;
-  out.fill(std::numeric_limits<double>::quiet_NaN());
-  const MapView<T>* points[3] = {&maps.pts3d_a, &maps.pts3d_b, &maps.pts3d_b_in_a};
-  const MapView<T>* confs[2] = {&maps.conf_a, &maps.conf_b};
-  const MapView<T>* descs[2] = {&maps.desc_a, &maps.desc_b};
-  auto f32 = [](const T* p, std::size_t i) { return static_cast<float>(p[i]); };
-
-  // Descriptor channels are transposed once into contiguous finite-only planes (24 strided
-  // passes over a 19 MB map would cost far more); every other series is gathered on the fly.
-  std::vector<std::vector<float>>* desc_planes = workspace.planes_;
-  std::size_t desc_channels[2] = {0, 0};
-  for (int d = 0; d < 2; ++d) {
-    if (descs[d]->available()) desc_channels[d] = std::min(descs[d]->channels, kDescriptorChannels);
-    if (desc_planes[d].size() < desc_channels[d] + 1) desc_planes[d].resize(desc_channels[d] + 1);
+struct WorkspaceAccess {
+  static unsigned threads(const Options& options) {
+    return options.threads ? options.threads : std::max(1u, std::thread::hardware_concurrency());
   }
+  // Scratch for `threads` workers.
+  static std::vector<SeriesScratch>& scratch(Workspace& w, unsigned threads) {
+    if (w.scratch_.size() < threads) w.scratch_.resize(threads);
+    return w.scratch_;
+  }
+  static std::vector<std::vector<float>>& planes(Workspace& w, int which) { return w.planes_[which]; }
+};
 
-  // Tasks, in order: 16 point series, 2 confidences, 2 descriptor transposes; then the
-  // descriptor series, which need the transposes.
-  const unsigned threads =
-      options.threads ? options.threads : std::max(1u, std::thread::hardware_concurrency());
-  if (workspace.scratch_.size() < threads) workspace.scratch_.resize(threads);
-  std::vector<detail::SeriesScratch>& workspaces = workspace.scratch_;
+// Channels of descriptor map `which` (0 = desc_a, 1 = desc_b) that have columns; 0 when absent.
+template <class T>
+std::size_t descriptor_channels(const PairMaps<T>& maps, int which) {
+  const auto& desc = which ? maps.desc_b : maps.desc_a;
+  return desc ? std::min<std::size_t>(desc->shape()[2], kDescriptorChannels) : 0;
+}
 
-  auto point_task = [&](std::size_t task, detail::SeriesScratch& ws) {
-    const std::size_t array = task / 4, series = task % 4;
-    double* dst = out.data() + (array * 4 + series) * 9;
-    std::size_t m;
-    if (array < 3) {
-      const T* p = points[array]->data;
-      if (series < 3) {
-        m = detail::gather_finite(ws, n, [&](std::size_t i) { return f32(p, 3 * i + series); });
-      } else {
-        m = detail::gather_finite(ws, n, [&](std::size_t i) {
-          const float x[3] = {f32(p, 3 * i), f32(p, 3 * i + 1), f32(p, 3 * i + 2)};
-          return detail::l2_norm(x, 3);
-        });
-      }
-    } else {  // delta_pts3d_ba = pts3d_b_in_a - pts3d_a, in float32
-      const T* a = maps.pts3d_a.data;
-      const T* b = maps.pts3d_b_in_a.data;
-      if (series < 3) {
-        m = detail::gather_finite(ws, n, [&](std::size_t i) {
-          return f32(b, 3 * i + series) - f32(a, 3 * i + series);
-        });
-      } else {
-        m = detail::gather_finite(ws, n, [&](std::size_t i) {
-          const float x[3] = {f32(b, 3 * i) - f32(a, 3 * i), f32(b, 3 * i + 1) - f32(a, 3 * i + 1),
-                              f32(b, 3 * i + 2) - f32(a, 3 * i + 2)};
-          return detail::l2_norm(x, 3);
-        });
-      }
-    }
-    detail::series_stats(ws, m, detail::kPointPercentiles, 5, true, dst);
-  };
+// The planes of descriptor map `which` (0 = desc_a, 1 = desc_b), when it is present.
+template <class T>
+void planes_task(const PairMaps<T>& maps, int which, Workspace& workspace) {
+  const auto& desc = which ? maps.desc_b : maps.desc_a;
+  if (desc) descriptor_planes(*desc, descriptor_channels(maps, which), WorkspaceAccess::planes(workspace, which));
+}
 
-  auto conf_task = [&](std::size_t which, detail::SeriesScratch& ws) {
-    double* dst = out.data() + kPointFeatures + which * 14;
-    const T* p = confs[which]->data;
-    const std::size_t m = detail::gather_finite(ws, n, [&](std::size_t i) { return f32(p, i); });
-    detail::series_stats(ws, m, detail::kConfPercentiles, 5, true, dst);
-    const float* v = ws.values.data();
-    for (int t = 0; t < 5; ++t) {
-      const float threshold = static_cast<float>(detail::kConfThresholds[t]);
-      std::size_t above = 0;
-      for (std::size_t i = 0; i < m; ++i) above += v[i] >= threshold ? 1 : 0;
-      dst[9 + t] = static_cast<double>(above) / static_cast<double>(std::max<std::size_t>(m, 1));
-    }
-  };
+// Descriptor series `task` of the 2 x 25 (map, then channel), from the planes, into its 5 values
+// of the block's out[0..250).
+template <class T>
+void descriptor_task(const PairMaps<T>& maps, std::size_t task, Workspace& workspace, SeriesScratch& ws,
+                     double* out) {
+  const int which = static_cast<int>(task / (kDescriptorChannels + 1));
+  const std::size_t series = task % (kDescriptorChannels + 1);
+  descriptor_series(WorkspaceAccess::planes(workspace, which), descriptor_channels(maps, which), series, ws,
+                    out + task * 5);
+}
 
-  auto transpose_task = [&](std::size_t which) {
-    const std::size_t channels = desc_channels[which];
-    if (!channels) return;
-    const T* p = descs[which]->data;
-    const std::size_t stride = descs[which]->channels;
-    std::vector<std::vector<float>>& planes = desc_planes[which];
-    std::vector<float*> dst(channels + 1);
-    std::vector<std::size_t> fill(channels + 1, 0);
-    for (std::size_t c = 0; c <= channels; ++c) {
-      planes[c].resize(n);
-      dst[c] = planes[c].data();
-    }
-    // Blocks of pixels that are all finite (the usual case) are copied without compaction.
-    constexpr std::size_t kBlock = 64;
-    float norms[kBlock];
-    float pixel[kDescriptorChannels];
-    for (std::size_t start = 0; start < n; start += kBlock) {
-      const std::size_t m = std::min(kBlock, n - start);
-      const T* block = p + start * stride;
-      bool finite = true;
-      for (std::size_t i = 0; i < m; ++i) {
-        for (std::size_t c = 0; c < channels; ++c) pixel[c] = static_cast<float>(block[i * stride + c]);
-        norms[i] = detail::l2_norm(pixel, channels);
-        finite &= std::isfinite(norms[i]);  // a non-finite channel makes the norm non-finite
-      }
-      if (finite) {
-        for (std::size_t c = 0; c < channels; ++c) {
-          float* d = dst[c] + fill[c];
-          for (std::size_t i = 0; i < m; ++i) d[i] = static_cast<float>(block[i * stride + c]);
-          fill[c] += m;
-        }
-        std::copy(norms, norms + m, dst[channels] + fill[channels]);
-        fill[channels] += m;
-        continue;
-      }
-      for (std::size_t i = 0; i < m; ++i) {
-        for (std::size_t c = 0; c < channels; ++c) {
-          const float x = static_cast<float>(block[i * stride + c]);
-          dst[c][fill[c]] = x;
-          fill[c] += std::isfinite(x) ? 1 : 0;
-        }
-        dst[channels][fill[channels]] = norms[i];
-        fill[channels] += std::isfinite(norms[i]) ? 1 : 0;
-      }
-    }
-    for (std::size_t c = 0; c <= channels; ++c) planes[c].resize(fill[c]);
-  };
+// Runs task(i, scratch) for i in [0, count) on the options' threads, each worker with its own
+// scratch from the workspace.
+template <class F>
+void for_each_series(const Options& options, Workspace& workspace, std::size_t count, const F& task) {
+  const unsigned threads = WorkspaceAccess::threads(options);
+  std::vector<SeriesScratch>& scratch = WorkspaceAccess::scratch(workspace, threads);
+  parallel_for(count, threads, [&](std::size_t i, unsigned worker) { task(i, scratch[worker]); });
+}
 
-  auto desc_task = [&](std::size_t task, detail::SeriesScratch& ws) {
-    const std::size_t which = task / (kDescriptorChannels + 1);
-    const std::size_t series = task % (kDescriptorChannels + 1);
-    double* dst = out.data() + kPointFeatures + kConfidenceFeatures +
-                  which * (kDescriptorChannels + 1) * 5 + series * 5;
-    const std::size_t channels = desc_channels[which];
-    if (!channels) return;  // no descriptors: NaN
-    // Beyond the available channels the reference has no columns: NaN. The norm is last.
-    const std::size_t plane = series == kDescriptorChannels ? channels : series;
-    if (series != kDescriptorChannels && series >= channels) return;
-    std::swap(ws.values, desc_planes[which][plane]);
-    detail::series_stats(ws, ws.values.size(), detail::kDescPercentiles, 3, false, dst);
-    std::swap(ws.values, desc_planes[which][plane]);
-  };
+inline constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-  constexpr std::size_t kFirstPhase = 16 + 2 + 2;
-  detail::parallel_for(kFirstPhase, threads, [&](std::size_t task, unsigned worker) {
-    // Transposes first: the second phase waits on them.
-    if (task < 2) transpose_task(task);
-    else if (task < 18) point_task(task - 2, workspaces[worker]);
-    else conf_task(task - 18, workspaces[worker]);
-  });
-  detail::parallel_for(2 * (kDescriptorChannels + 1), threads,
-                       [&](std::size_t task, unsigned worker) { desc_task(task, workspaces[worker]); });
+// One block on its own: the maps checked, then task(i, scratch, out) for i in [0, count) into N
+// values that start as NaN.
+template <std::size_t N, class T, class F>
+std::array<double, N> run_block(const PairMaps<T>& maps, const Options& options, Workspace& workspace,
+                                std::size_t count, const F& task) {
+  check_maps(maps);
+  std::array<double, N> out;
+  out.fill(kNaN);
+  for_each_series(options, workspace, count, [&](std::size_t i, SeriesScratch& ws) { task(i, ws, out.data()); });
   return out;
 }
 
-// As above with buffers of its own (allocated for this call).
+}  // namespace detail
+
+// The descriptor's three blocks, each on its own (they are also what compute() runs). The maps
+// are checked as compute() checks them.
+
+// Block 1, the 144 point-map statistics (descriptor values [0, 144)): for pts3d_a, pts3d_b,
+// pts3d_b_in_a and delta_pts3d_ba, for c0, c1, c2 and the L2 norm, the 9 statistics.
+template <class T>
+std::array<double, kPointFeatures> point_statistics(const PairMaps<T>& maps, const Options& options,
+                                                    Workspace& workspace) {
+  return detail::run_block<kPointFeatures>(maps, options, workspace, 16,
+                                           [&](std::size_t series, detail::SeriesScratch& ws, double* out) {
+                                             detail::point_series(maps, series, ws, out + series * 9);
+                                           });
+}
+
+// Block 2, the 28 confidence statistics (values [144, 172)): for conf_a and conf_b, 9 statistics
+// and the 5 threshold shares.
+template <class T>
+std::array<double, kConfidenceFeatures> confidence_statistics(const PairMaps<T>& maps, const Options& options,
+                                                              Workspace& workspace) {
+  return detail::run_block<kConfidenceFeatures>(maps, options, workspace, 2,
+                                                [&](std::size_t which, detail::SeriesScratch& ws, double* out) {
+                                                  detail::confidence_series(which ? maps.conf_b : maps.conf_a, ws,
+                                                                            out + which * 14);
+                                                });
+}
+
+// Block 3, the 250 local-descriptor statistics (values [172, 422)): for desc_a and desc_b, for
+// channels c0..c23 and the norm, 5 statistics; NaN for an absent map or a missing channel.
+template <class T>
+std::array<double, kDescriptorFeatures> descriptor_statistics(const PairMaps<T>& maps, const Options& options,
+                                                              Workspace& workspace) {
+  detail::check_maps(maps);
+  detail::for_each_series(options, workspace, 2, [&](std::size_t which, detail::SeriesScratch&) {
+    detail::planes_task(maps, static_cast<int>(which), workspace);
+  });
+  return detail::run_block<kDescriptorFeatures>(maps, options, workspace, 2 * (kDescriptorChannels + 1),
+                                                [&](std::size_t task, detail::SeriesScratch& ws, double* out) {
+                                                  detail::descriptor_task(maps, task, workspace, ws, out);
+                                                });
+}
+
+// Computes the descriptor of one pair: the three blocks above, scheduled together. All point and
+// confidence maps must share pts3d_a's H x W (rasr::InvalidArgument names the one that does not);
+// descriptor maps may be absent (NaN columns) and must otherwise have the same H x W.
+template <class T>
+Descriptor compute(const PairMaps<T>& maps, const Options& options, Workspace& workspace) {
+  detail::check_maps(maps);
+  Descriptor out;
+  out.fill(detail::kNaN);
+  double* conf_out = out.data() + kPointFeatures;
+  double* desc_out = conf_out + kConfidenceFeatures;
+  // The descriptor transposes run first, beside the point and confidence series, so that the
+  // second phase (the descriptor series, which need them) finds them done.
+  detail::for_each_series(options, workspace, 2 + 16 + 2, [&](std::size_t task, detail::SeriesScratch& ws) {
+    if (task < 2) detail::planes_task(maps, static_cast<int>(task), workspace);
+    else if (task < 18) detail::point_series(maps, task - 2, ws, out.data() + (task - 2) * 9);
+    else detail::confidence_series(task == 18 ? maps.conf_a : maps.conf_b, ws, conf_out + (task - 18) * 14);
+  });
+  detail::for_each_series(options, workspace, 2 * (kDescriptorChannels + 1),
+                          [&](std::size_t task, detail::SeriesScratch& ws) {
+                            detail::descriptor_task(maps, task, workspace, ws, desc_out);
+                          });
+  return out;
+}
+
+// As above with buffers of their own (allocated for this call).
 template <class T>
 Descriptor compute(const PairMaps<T>& maps, const Options& options = {}) {
   Workspace workspace;

@@ -28,6 +28,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include <Eigen/Core>
@@ -37,6 +38,7 @@
 #include <xtensor/xtensor.hpp>
 #include <xtensor/xview.hpp>
 
+#include "rasr/array.hpp"
 #include "rasr/error.hpp"
 #include "rasr/heading.hpp"
 #include "rasr/span.hpp"
@@ -238,42 +240,41 @@ SimilarityFit<double> fit_point_maps(const T* src_xyz, const T* dst_xyz, const T
 }
 
 namespace detail {
-template <class ArrayT>
-void check_pair_array(const ArrayT& a, std::size_t rank, const char* name) {
-  if (a.shape.size() != rank || a.shape[0] != 2 || (rank == 4 && a.shape[3] != 3)) {
-    std::string s = "(";
-    for (std::size_t i = 0; i < a.shape.size(); ++i) s += (i ? ", " : "") + std::to_string(a.shape[i]);
-    throw InvalidArgument(std::string("geometric_heading: ") + name + " has shape " + s + "), expected " +
-                          (rank == 4 ? "(2, H, W, 3)" : "(2, H, W)"));
-  }
+// The elements of a (2, H, W, 3) (rank 4) or (2, H, W) (rank 3) array, checked.
+template <class E>
+const float* pair_array_data(const E& a, std::size_t rank, const char* name) {
+  static_assert(std::is_same<typename E::value_type, float>::value, "geometric_heading: float32 arrays");
+  const auto& s = a.shape();
+  if (a.dimension() != rank || s[0] != 2 || (rank == 4 && s[3] != 3))
+    throw InvalidArgument(std::string("geometric_heading: ") + name + " has shape " + format_shape(s) +
+                          ", expected " + (rank == 4 ? "(2, H, W, 3)" : "(2, H, W)"));
+  return contiguous_data(a, std::string("geometric_heading: ") + name);
 }
 }  // namespace detail
 
 // The geometric heading of one pair from the symmetric backbone outputs (batch 0 = a->b,
-// batch 1 = b->a; any type with `shape` and contiguous `data`, e.g. rasr::Array<float>):
-// pred1_pts3d and pred2_pts3d_in_other_view (2,H,W,3), pred1_conf and pred2_conf (2,H,W).
+// batch 1 = b->a; row-major xtensor containers or adaptors, e.g. rasr::backbone::PairOutputs'
+// or a .npy's xt::xarray<float>): pred1_pts3d and pred2_pts3d_in_other_view (2,H,W,3),
+// pred1_conf and pred2_conf (2,H,W).
 //   a->b estimate: pts3d_b = pred1_pts3d[1] -> pts3d_b_in_a = pred2_pts3d_in_other_view[0],
 //                  weights from pred1_conf[1] and pred2_conf[0]; yaw = twist(R).
 //   b->a estimate: pts3d_a = pred1_pts3d[0] -> pts3d_a_in_b = pred2_pts3d_in_other_view[1],
 //                  weights from pred1_conf[0] and pred2_conf[1]; yaw = -twist(R).
-template <class ArrayT>
-GeometricHeading geometric_heading(const ArrayT& pred1_pts3d, const ArrayT& pred2_pts3d_in_other_view,
-                                   const ArrayT& pred1_conf, const ArrayT& pred2_conf,
+template <class Points, class Confidences>
+GeometricHeading geometric_heading(const Points& pred1_pts3d, const Points& pred2_pts3d_in_other_view,
+                                   const Confidences& pred1_conf, const Confidences& pred2_conf,
                                    const GeometricOptions& options = {}) {
-  detail::check_pair_array(pred1_pts3d, 4, "pred1_pts3d");
-  detail::check_pair_array(pred2_pts3d_in_other_view, 4, "pred2_pts3d_in_other_view");
-  detail::check_pair_array(pred1_conf, 3, "pred1_conf");
-  detail::check_pair_array(pred2_conf, 3, "pred2_conf");
-  const auto h = pred1_pts3d.shape[1], w = pred1_pts3d.shape[2];
-  if (pred2_pts3d_in_other_view.shape[1] != h || pred2_pts3d_in_other_view.shape[2] != w ||
-      pred1_conf.shape[1] != h || pred1_conf.shape[2] != w || pred2_conf.shape[1] != h || pred2_conf.shape[2] != w) {
+  const float* p1 = detail::pair_array_data(pred1_pts3d, 4, "pred1_pts3d");
+  const float* p2 = detail::pair_array_data(pred2_pts3d_in_other_view, 4, "pred2_pts3d_in_other_view");
+  const float* c1 = detail::pair_array_data(pred1_conf, 3, "pred1_conf");
+  const float* c2 = detail::pair_array_data(pred2_conf, 3, "pred2_conf");
+  const std::size_t h = pred1_pts3d.shape()[1], w = pred1_pts3d.shape()[2];
+  auto same_size = [&](const auto& a) {
+    return static_cast<std::size_t>(a.shape()[1]) == h && static_cast<std::size_t>(a.shape()[2]) == w;
+  };
+  if (!same_size(pred2_pts3d_in_other_view) || !same_size(pred1_conf) || !same_size(pred2_conf))
     throw InvalidArgument("geometric_heading: point maps and confidences differ in height/width");
-  }
-  const std::size_t n = static_cast<std::size_t>(h * w);
-  const auto* p1 = pred1_pts3d.data.data();
-  const auto* p2 = pred2_pts3d_in_other_view.data.data();
-  const auto* c1 = pred1_conf.data.data();
-  const auto* c2 = pred2_conf.data.data();
+  const std::size_t n = h * w;
   const Eigen::Vector3d axis = options.vertical_axis.normalized();
 
   GeometricHeading out;

@@ -4,7 +4,7 @@
 // otherwise), the centre is cropped to multiples of the patch size, a square image is cropped to
 // 4:3, and RGB values become (x/255 - 0.5)/0.5 in a (1, 3, H, W) float32 array.
 //
-//   rasr::Array<float> input = rasr::image::load_image("view.jpg", {/*size=*/512});
+//   xt::xtensor<float, 4> input = rasr::image::load_image("view.jpg", {/*size=*/512});
 //
 // Images are decoded by OpenCV (EXIF orientation applied, alpha dropped, grey expanded to RGB);
 // the resampler is a re-implementation of Pillow's (separable convolution, support scaled by the
@@ -74,12 +74,12 @@ Geometry plan(int width, int height, const PreprocessOptions& options = {});
 RgbImage prepare_rgb(const RgbImage& image, const PreprocessOptions& options = {});
 
 // (x/255 - 0.5)/0.5 in float32, shaped (1, 3, H, W).
-Array<float> normalize(const RgbImage& image);
+xt::xtensor<float, 4> normalize(const RgbImage& image);
 
 // prepare_rgb + normalize.
-Array<float> preprocess(const RgbImage& image, const PreprocessOptions& options = {});
+xt::xtensor<float, 4> preprocess(const RgbImage& image, const PreprocessOptions& options = {});
 
 // read_rgb + preprocess.
-Array<float> load_image(const std::filesystem::path& path, const PreprocessOptions& options = {});
+xt::xtensor<float, 4> load_image(const std::filesystem::path& path, const PreprocessOptions& options = {});
 
 }  // namespace rasr::image

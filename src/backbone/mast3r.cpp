@@ -117,11 +117,11 @@ class ParameterSource {
     if (alias_second_decoder_ && name.rfind("dec_blocks2.", 0) == 0) stored = "dec_blocks." + name.substr(12);
     if (!weights_->contains(stored))
       throw ConfigError(fmt::format("{}: missing tensor '{}' (shape {})", weights_->origin(), stored,
-                                    Array<float>::format_shape(shape)));
+                                    format_shape(shape)));
     const auto found = weights_->shape(stored);
     if (found != shape)
       throw ConfigError(fmt::format("{}: tensor '{}' has shape {}, expected {}", weights_->origin(), stored,
-                                    Array<float>::format_shape(found), Array<float>::format_shape(shape)));
+                                    format_shape(found), format_shape(shape)));
     Tensor t = at::empty(shape, at::kFloat);
     weights_->read(stored, t.data_ptr<float>());
     return t;
@@ -529,28 +529,31 @@ Tensor dense_conf(const Tensor& x, const RangeMode& mode) {
   return mode.vmin + e;
 }
 
-Array<float> to_array(const Tensor& t) {
-  const Tensor c = t.contiguous();
-  Array<float> out;
-  out.shape = dims(c);
-  out.data.resize(static_cast<std::size_t>(c.numel()));
-  std::memcpy(out.data.data(), c.data_ptr<float>(), out.data.size() * sizeof(float));
+// A head output copied into an xtensor container: LibTorch owns the tensor's memory, and the
+// public outputs must outlive it without LibTorch. copy_ writes the (often permuted) tensor
+// straight into the container, one pass instead of contiguous() and a memcpy.
+template <std::size_t N>
+xt::xtensor<float, N> to_xtensor(const Tensor& t) {
+  if (t.dim() != static_cast<std::int64_t>(N))
+    throw Error(fmt::format("Mast3r: a head output has {} dimensions, expected {}", t.dim(), N));
+  std::array<std::size_t, N> shape;
+  for (std::size_t i = 0; i < N; ++i) shape[i] = static_cast<std::size_t>(t.size(static_cast<std::int64_t>(i)));
+  auto out = xt::xtensor<float, N>::from_shape(shape);
+  if (out.size()) at::from_blob(out.data(), t.sizes(), at::kFloat).copy_(t);
   return out;
 }
 
-// `what` names the image in messages, e.g. "Mast3r::forward_pair: image a".
-Tensor from_image(const Array<float>& image, const std::string& what, int patch) {
-  std::vector<std::int64_t> shape = image.shape;
-  if (shape.size() == 3) shape.insert(shape.begin(), 1);
-  if (shape.size() != 4 || shape[0] != 1 || shape[1] != 3)
-    throw InvalidArgument(fmt::format("{} has shape {}, expected (1, 3, H, W)", what, image.shape_string()));
-  if (shape[2] % patch || shape[3] % patch || shape[2] == 0 || shape[3] == 0)
+// The image's own buffer as a tensor (no copy). `what` names the image in messages, e.g.
+// "Mast3r::forward_pair: image a".
+Tensor from_image(const xt::xtensor<float, 4>& image, const std::string& what, int patch) {
+  const auto& s = image.shape();
+  if (s[0] != 1 || s[1] != 3)
+    throw InvalidArgument(fmt::format("{} has shape {}, expected (1, 3, H, W)", what, format_shape(s)));
+  if (s[2] % patch || s[3] % patch || s[2] == 0 || s[3] == 0)
     throw InvalidArgument(fmt::format("{} is {}x{}, H and W must be positive multiples of the patch size {}", what,
-                                      shape[2], shape[3], patch));
-  if (image.data.size() != static_cast<std::size_t>(Array<float>::element_count(shape)))
-    throw InvalidArgument(fmt::format("{} holds {} values for shape {}", what, image.data.size(),
-                                      image.shape_string()));
-  return at::from_blob(const_cast<float*>(image.data.data()), shape, at::kFloat);
+                                      s[2], s[3], patch));
+  const std::vector<std::int64_t> shape(s.begin(), s.end());
+  return at::from_blob(const_cast<float*>(image.data()), shape, at::kFloat);
 }
 
 bool threads_chosen = false;
@@ -716,15 +719,15 @@ struct Mast3r::Impl {
     const auto r2 = run_head(head2, tokens2, nh, nw, with_local);
     profiling::Region post("postprocess");
     DirectionOutputs out;
-    out.pts3d = to_array(r1[0]);
-    out.conf = to_array(r1[1]);
-    out.pts3d_in_other_view = to_array(r2[0]);
-    out.conf2 = to_array(r2[1]);
+    out.pts3d = to_xtensor<4>(r1[0]);
+    out.conf = to_xtensor<3>(r1[1]);
+    out.pts3d_in_other_view = to_xtensor<4>(r2[0]);
+    out.conf2 = to_xtensor<3>(r2[1]);
     if (with_local) {
-      out.desc = to_array(r1[2]);
-      out.desc_conf = to_array(r1[3]);
-      out.desc2 = to_array(r2[2]);
-      out.desc_conf2 = to_array(r2[3]);
+      out.desc = to_xtensor<4>(r1[2]);
+      out.desc_conf = to_xtensor<3>(r1[3]);
+      out.desc2 = to_xtensor<4>(r2[2]);
+      out.desc_conf2 = to_xtensor<3>(r2[3]);
     }
     return out;
   }
@@ -779,7 +782,7 @@ std::size_t EncodedImage::bytes() const noexcept {
   return static_cast<std::size_t>(impl_->tokens.nbytes() + impl_->embedded.nbytes());
 }
 
-EncodedImage Mast3r::encode(const Array<float>& image) const {
+EncodedImage Mast3r::encode(const xt::xtensor<float, 4>& image) const {
   c10::InferenceMode guard;
   const Tensor input = from_image(image, "Mast3r::encode: image", impl_->config.patch_size);
   auto impl = std::make_shared<EncodedImage::Impl>();
@@ -805,14 +808,15 @@ DirectionOutputs Mast3r::decode(const EncodedImage& x, const EncodedImage& y, Lo
                                  x.height() / ps, x.width() / ps, local);
 }
 
-PairOutputs Mast3r::forward_pair(const Array<float>& image_a, const Array<float>& image_b) const {
+PairOutputs Mast3r::forward_pair(const xt::xtensor<float, 4>& image_a,
+                                 const xt::xtensor<float, 4>& image_b) const {
   {
     const int ps = impl_->config.patch_size;
     const Tensor a = from_image(image_a, "Mast3r::forward_pair: image a", ps),
                  b = from_image(image_b, "Mast3r::forward_pair: image b", ps);
     if (a.sizes() != b.sizes())
       throw InvalidArgument(fmt::format("Mast3r::forward_pair: images a {} and b {} differ in size; the symmetric "
-                                        "batch needs equal sizes", image_a.shape_string(), image_b.shape_string()));
+                                        "batch needs equal sizes", format_shape(image_a.shape()), format_shape(image_b.shape())));
   }
   const EncodedImage a = encode(image_a), b = encode(image_b);
   return PairOutputs::from_directions(decode(a, b), decode(b, a));

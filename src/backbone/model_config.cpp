@@ -1,5 +1,6 @@
 // Configuration of the MASt3R backbone: the reference's constructor arguments (from a .pth
 // Namespace string or a Hugging Face config.json) plus the sizes its tensors imply. No LibTorch.
+#include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <fstream>
@@ -78,8 +79,7 @@ class SafetensorsSource final : public WeightSource {
     return file_.tensor(name).shape;
   }
   void read(const std::string& name, float* out) const override {
-    const Array<float> values = file_.read_float(name);
-    std::copy(values.data.begin(), values.data.end(), out);
+    file_.read_float(name, out);  // straight into the parameter's storage
   }
 
  private:
@@ -198,7 +198,7 @@ Mast3rConfig resolve_config(const json& j, const WeightSource& w, const std::str
   const auto patch_shape = w.shape("patch_embed.proj.weight");
   if (patch_shape.size() != 4 || patch_shape[1] != 3 || patch_shape[2] != patch_shape[3])
     throw ConfigError(fmt::format("{}: tensor 'patch_embed.proj.weight' has shape {}, expected (dim, 3, p, p)",
-                                  w.origin(), Array<float>::format_shape(patch_shape)));
+                                  w.origin(), format_shape(patch_shape)));
   c.enc_embed_dim = static_cast<int>(patch_shape[0]);
   c.patch_size = static_cast<int>(patch_shape[2]);
   c.dec_embed_dim = first_dim(w, "decoder_embed.weight");
@@ -283,30 +283,32 @@ std::string Mast3rConfig::summary() const {
       desc_conf_mode.vmax, to_string(precision));
 }
 
-std::vector<std::pair<std::string, const Array<float>*>> PairOutputs::named() const {
-  return {{"pred1_pts3d", &pred1_pts3d},
-          {"pred1_conf", &pred1_conf},
-          {"pred1_desc", &pred1_desc},
-          {"pred1_desc_conf", &pred1_desc_conf},
-          {"pred2_pts3d_in_other_view", &pred2_pts3d_in_other_view},
-          {"pred2_conf", &pred2_conf},
-          {"pred2_desc", &pred2_desc},
-          {"pred2_desc_conf", &pred2_desc_conf}};
+std::vector<std::pair<std::string, ConstArrayView<float>>> PairOutputs::named() const {
+  auto view = [](const auto& array) { return const_view(array, "PairOutputs"); };
+  return {{"pred1_pts3d", view(pred1_pts3d)},
+          {"pred1_conf", view(pred1_conf)},
+          {"pred1_desc", view(pred1_desc)},
+          {"pred1_desc_conf", view(pred1_desc_conf)},
+          {"pred2_pts3d_in_other_view", view(pred2_pts3d_in_other_view)},
+          {"pred2_conf", view(pred2_conf)},
+          {"pred2_desc", view(pred2_desc)},
+          {"pred2_desc_conf", view(pred2_desc_conf)}};
 }
 
 namespace {
 
-// Stacks two batch-1 arrays of one shape into a batch of 2.
-Array<float> stack_batches(const Array<float>& first, const Array<float>& second, const char* name) {
-  if (first.shape != second.shape || first.shape.empty() || first.shape[0] != 1)
+// Stacks two batch-1 arrays of one shape into a batch of 2. A copy: the pair's outputs are one
+// contiguous (2, ...) array each, as the reference's are.
+template <std::size_t N>
+xt::xtensor<float, N> stack_batches(const xt::xtensor<float, N>& first, const xt::xtensor<float, N>& second,
+                                    const char* name) {
+  if (first.shape() != second.shape() || first.shape()[0] != 1)
     throw InvalidArgument(fmt::format("PairOutputs::from_directions: {} has shapes {} and {}, expected one "
-                                      "batch-1 shape", name, first.shape_string(), second.shape_string()));
-  Array<float> out;
-  out.shape = first.shape;
-  out.shape[0] = 2;
-  out.data.reserve(first.data.size() + second.data.size());
-  out.data.insert(out.data.end(), first.data.begin(), first.data.end());
-  out.data.insert(out.data.end(), second.data.begin(), second.data.end());
+                                      "batch-1 shape", name, format_shape(first.shape()), format_shape(second.shape())));
+  auto shape = first.shape();
+  shape[0] = 2;
+  auto out = xt::xtensor<float, N>::from_shape(shape);
+  std::copy_n(second.data(), second.size(), std::copy_n(first.data(), first.size(), out.data()));
   return out;
 }
 
@@ -320,7 +322,7 @@ PairOutputs PairOutputs::from_directions(const DirectionOutputs& ab, const Direc
                                                 "pts3d_in_other_view");
   out.pred2_conf = stack_batches(ab.conf2, ba.conf2, "conf2");
   // Directions decoded with LocalFeatures::skip carry no descriptors; neither does the pair.
-  if (!ab.desc.empty() || !ba.desc.empty()) {
+  if (ab.desc.size() || ba.desc.size()) {
     out.pred1_desc = stack_batches(ab.desc, ba.desc, "desc");
     out.pred1_desc_conf = stack_batches(ab.desc_conf, ba.desc_conf, "desc_conf");
     out.pred2_desc = stack_batches(ab.desc2, ba.desc2, "desc2");

@@ -94,10 +94,11 @@ RgbImage prepare_rgb(const RgbImage& image, const PreprocessOptions& options) {
   return crop(resized, g.left, g.top, g.right, g.bottom);
 }
 
-Array<float> normalize(const RgbImage& image) {
+xt::xtensor<float, 4> normalize(const RgbImage& image) {
   const std::size_t plane = static_cast<std::size_t>(image.width) * image.height;
-  Array<float> out({1, 3, image.height, image.width});
-  float* dst = out.data.data();
+  auto out = xt::xtensor<float, 4>::from_shape(
+      {1, 3, static_cast<std::size_t>(image.height), static_cast<std::size_t>(image.width)});
+  float* dst = out.data();
   for (std::size_t i = 0; i < plane; ++i) {
     for (std::size_t c = 0; c < 3; ++c) {
       // ToTensor then Normalize(0.5, 0.5), both in float32.
@@ -108,11 +109,11 @@ Array<float> normalize(const RgbImage& image) {
   return out;
 }
 
-Array<float> preprocess(const RgbImage& image, const PreprocessOptions& options) {
+xt::xtensor<float, 4> preprocess(const RgbImage& image, const PreprocessOptions& options) {
   return normalize(prepare_rgb(image, options));
 }
 
-Array<float> load_image(const fs::path& path, const PreprocessOptions& options) {
+xt::xtensor<float, 4> load_image(const fs::path& path, const PreprocessOptions& options) {
   const RgbImage image = read_rgb(path);
   try {
     return preprocess(image, options);

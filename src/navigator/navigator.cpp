@@ -99,7 +99,7 @@ image::RgbImage read_image(const fs::path& path, const char* which) {
 }
 
 // Preprocessing of one view; `which` ("current", "goal") names it in the error.
-Array<float> preprocess_view(const image::RgbImage& rgb, int size, const char* which) {
+xt::xtensor<float, 4> preprocess_view(const image::RgbImage& rgb, int size, const char* which) {
   image::PreprocessOptions prep;
   prep.size = size;
   try {
@@ -109,13 +109,13 @@ Array<float> preprocess_view(const image::RgbImage& rgb, int size, const char* w
   }
 }
 
-void require_same_input(const Array<float>& current, int current_w, int current_h,
-                        const std::vector<std::int64_t>& goal_shape, int goal_w, int goal_h) {
-  if (current.shape == goal_shape) return;
+void require_same_input(const xt::xtensor<float, 4>& current, int current_w, int current_h,
+                        const std::array<std::size_t, 4>& goal_shape, int goal_w, int goal_h) {
+  if (current.shape() == goal_shape) return;
   throw InputError(fmt::format("current image {}x{} and goal image {}x{} preprocess to different sizes ({} vs {}); "
                                "both views must have the same aspect ratio",
-                               current_w, current_h, goal_w, goal_h, current.shape_string(),
-                               Array<float>::format_shape(goal_shape)));
+                               current_w, current_h, goal_w, goal_h, format_shape(current.shape()),
+                               format_shape(goal_shape)));
 }
 
 }  // namespace
@@ -129,7 +129,7 @@ std::vector<std::pair<std::string, double>> StageTimings::stages() const {
 // The goal of set_goal(): encoded once, read by every navigate(current).
 struct FixedGoal {
   backbone::EncodedImage encoded;
-  std::vector<std::int64_t> input_shape;  // preprocessed (1, 3, H, W)
+  std::array<std::size_t, 4> input_shape{};  // preprocessed (1, 3, H, W)
   int width = 0, height = 0;              // of the decoded image
   std::string name;                       // file name for the self-pair rule; empty for a cv::Mat
 };
@@ -307,10 +307,10 @@ Command Navigator::navigate_rgb(const image::RgbImage& rgb_a, const image::RgbIm
   const auto start = Clock::now();
 
   auto t0 = Clock::now();
-  const Array<float> input_a = preprocess_view(rgb_a, s.config.image_size, "current");
-  const Array<float> input_b = preprocess_view(rgb_b, s.config.image_size, "goal");
-  require_same_input(input_a, rgb_a.width, rgb_a.height, input_b.shape, rgb_b.width, rgb_b.height);
-  t.input_size = {static_cast<int>(input_a.dim(input_a.ndim() - 2)), static_cast<int>(input_a.dim(input_a.ndim() - 1))};
+  const xt::xtensor<float, 4> input_a = preprocess_view(rgb_a, s.config.image_size, "current");
+  const xt::xtensor<float, 4> input_b = preprocess_view(rgb_b, s.config.image_size, "goal");
+  require_same_input(input_a, rgb_a.width, rgb_a.height, input_b.shape(), rgb_b.width, rgb_b.height);
+  t.input_size = {static_cast<int>(input_a.shape()[2]), static_cast<int>(input_a.shape()[3])};
   t.timings.preprocess = seconds_since(t0);
 
   t0 = Clock::now();
@@ -329,9 +329,9 @@ Command Navigator::navigate_to_goal(const image::RgbImage& rgb, NavigationTrace&
   const auto start = Clock::now();
 
   auto t0 = Clock::now();
-  const Array<float> input = preprocess_view(rgb, s.config.image_size, "current");
+  const xt::xtensor<float, 4> input = preprocess_view(rgb, s.config.image_size, "current");
   require_same_input(input, rgb.width, rgb.height, goal.input_shape, goal.width, goal.height);
-  t.input_size = {static_cast<int>(input.dim(input.ndim() - 2)), static_cast<int>(input.dim(input.ndim() - 1))};
+  t.input_size = {static_cast<int>(input.shape()[2]), static_cast<int>(input.shape()[3])};
   t.timings.preprocess = seconds_since(t0);
 
   t0 = Clock::now();
@@ -350,8 +350,9 @@ Command Navigator::finish(const backbone::EncodedImage& current, const backbone:
   // heading reads none, so b->a skips the local-feature MLP.
   backbone::DirectionOutputs ab = s.model.decode(current, goal, backbone::LocalFeatures::compute);
   const backbone::DirectionOutputs ba = s.model.decode(goal, current, backbone::LocalFeatures::skip);
-  Array<float> desc_a = std::move(ab.desc), desc_b_in_a = std::move(ab.desc2);
-  ab.desc = ab.desc2 = ab.desc_conf = ab.desc_conf2 = Array<float>{};
+  xt::xtensor<float, 4> desc_a = std::move(ab.desc), desc_b_in_a = std::move(ab.desc2);
+  ab.desc = ab.desc2 = xt::xtensor<float, 4>{};
+  ab.desc_conf = ab.desc_conf2 = xt::xtensor<float, 3>{};
   backbone::PairOutputs out = backbone::PairOutputs::from_directions(ab, ba);
   out.pred1_desc = std::move(desc_a);  // (1, H, W, D): batch 0 is all the descriptor reads
   out.pred2_desc = std::move(desc_b_in_a);
@@ -432,9 +433,9 @@ Command Navigator::navigate(const fs::path& current, const fs::path& goal, Navig
 void Navigator::set_goal_rgb(const image::RgbImage& rgb, std::string name) {
   const Impl& s = *impl_;
   FixedGoal goal;
-  const Array<float> input = preprocess_view(rgb, s.config.image_size, "goal");
+  const xt::xtensor<float, 4> input = preprocess_view(rgb, s.config.image_size, "goal");
   goal.encoded = s.model.encode(input);
-  goal.input_shape = input.shape;
+  goal.input_shape = input.shape();
   goal.width = rgb.width;
   goal.height = rgb.height;
   goal.name = std::move(name);

@@ -150,8 +150,8 @@ void run_plain(Run& run, Job& job) {
   if (!job.failure.empty()) return finish(run, job, nullptr);
   const char* stage = "prepare";
   try {
-    const Array<float> input_a = image::load_image(job.path_a, run.prep);
-    const Array<float> input_b = image::load_image(job.path_b, run.prep);
+    const xt::xtensor<float, 4> input_a = image::load_image(job.path_a, run.prep);
+    const xt::xtensor<float, 4> input_b = image::load_image(job.path_b, run.prep);
     stage = "forward";
     const auto start = Clock::now();
     const backbone::PairOutputs outputs = run.model.forward_pair(input_a, input_b);
@@ -175,7 +175,7 @@ backbone::EncodedImage encoded(Run& run, const fs::path& path, double& seconds) 
     return hit;
   }
   if (run.unreadable.count(key)) return {};
-  Array<float> input;
+  xt::xtensor<float, 4> input;
   try {
     input = image::load_image(path, run.prep);
   } catch (const std::exception&) {

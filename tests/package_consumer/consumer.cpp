@@ -3,9 +3,11 @@
 #include <cmath>
 #include <cstdio>
 #include <string>
+#include <vector>
 
 #include "rasr/backbone.hpp"
 #include "rasr/calibration.hpp"
+#include "rasr/descriptor.hpp"
 #include "rasr/error.hpp"
 #include "rasr/fit/convex_weights.hpp"
 #include "rasr/heading_estimators.hpp"
@@ -26,7 +28,15 @@ int main() {
     rasr::image::RgbImage img(4, 2);
     for (std::size_t i = 0; i < img.pixels.size(); ++i) img.pixels[i] = static_cast<std::uint8_t>(i * 10);
     const rasr::image::RgbImage small = rasr::image::resize(img, 2, 1, rasr::image::Filter::bicubic);
-    std::printf("image: %dx%d\n", small.width, small.height);
+    const xt::xtensor<float, 4> input = rasr::image::normalize(small);  // xtensor at the boundary
+    std::printf("image: %dx%d, normalized %s\n", small.width, small.height, rasr::format_shape(input.shape()).c_str());
+
+    // descriptor (header-only): maps of one's own, handed over as xt::adapt views.
+    std::vector<float> points(4 * 4 * 3, 2.0f), conf(4 * 4, 3.0f);
+    const auto p3 = rasr::descriptor::map_view(points.data(), 4, 4, 3);
+    const auto c1 = rasr::descriptor::map_view(conf.data(), 4, 4, 1);
+    const rasr::descriptor::Descriptor d = rasr::descriptor::compute(rasr::descriptor::PairMaps<float>{p3, p3, p3, c1, c1});
+    std::printf("descriptor: %s %g\n", rasr::descriptor::feature_names()[18].c_str(), d[18]);
 
     // heading: the ridge fit (BLAS) recovers a heading that is a linear function of one feature.
     auto x = xt::xtensor<double, 2>::from_shape({8, 1});

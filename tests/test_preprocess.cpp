@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "rasr/error.hpp"
-#include "rasr/io/npy.hpp"
+#include "rasr/formats/npy.hpp"
 #include "rasr/preprocess.hpp"
 
 namespace fs = std::filesystem;
@@ -97,7 +97,7 @@ fs::path temp_dir() {
 TEST_CASE("preprocessing reproduces the reference inputs of the fixture images", "[preprocess]") {
   for (const std::string name : {"image_a", "image_b"}) {
     const xt::xtensor<float, 4> got = rasr::image::load_image(kData / "mast3r" / (name + ".png"), {128});
-    const xt::xtensor<float, 4> expected = rasr::io::read_npy_float(kData / "mast3r" / (name + ".input.npy"));
+    const xt::xtensor<float, 4> expected = rasr::formats::read_npy_float(kData / "mast3r" / (name + ".input.npy"));
     INFO(name);
     REQUIRE(got.shape() == expected.shape());
     double worst = 0, total = 0;

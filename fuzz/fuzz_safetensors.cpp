@@ -8,7 +8,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     for (const auto& name : file.names()) {
       try {
         const auto values = file.read_float(name);
-        volatile float sink = values.data.empty() ? 0.f : values.data.back();
+        volatile float sink = values.size() ? values.data()[values.size() - 1] : 0.f;
         (void)sink;
       } catch (const rasr::Error&) {
       }

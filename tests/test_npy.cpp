@@ -7,6 +7,12 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <vector>
+
+#include <xtensor/xadapt.hpp>
+#include <xtensor/xarray.hpp>
+#include <xtensor/xmanipulation.hpp>
+#include <xtensor/xtensor.hpp>
 
 #include "rasr/error.hpp"
 #include "rasr/formats/npy.hpp"
@@ -14,6 +20,12 @@
 namespace fs = std::filesystem;
 
 namespace {
+
+using Shape = std::vector<std::size_t>;
+template <class A>
+Shape shape_of(const A& a) {
+  return Shape(a.shape().begin(), a.shape().end());
+}
 
 fs::path temp_dir() {
   const fs::path dir = fs::temp_directory_path() / ("rasr_test_npy_" + std::to_string(::getpid()));
@@ -56,61 +68,64 @@ std::string bytes_of(std::initializer_list<T> values) {
 
 TEST_CASE("npy: reads the reference fixtures") {
   const fs::path dir = fs::path(RASR_TEST_DATA) / "mast3r";
-  const rasr::Array<float> input = rasr::formats::read_npy_float(dir / "image_a.input.npy");
-  REQUIRE(input.shape == std::vector<std::int64_t>{1, 3, 96, 128});
+  const xt::xarray<float> input = rasr::formats::read_npy_float(dir / "image_a.input.npy");
+  REQUIRE(shape_of(input) == Shape{1, 3, 96, 128});
   // Preprocessed pixels lie in [-1, 1] and are multiples of 1/127.5 offsets from -1.
-  for (float v : input.data) {
+  for (float v : input) {
     REQUIRE(v >= -1.0f);
     REQUIRE(v <= 1.0f);
     const double level = (static_cast<double>(v) + 1.0) * 127.5;
     REQUIRE(std::abs(level - std::round(level)) < 1e-3);
   }
-  const rasr::Array<float> desc = rasr::formats::read_npy_float(dir / "pred1_desc.npy");
-  REQUIRE(desc.shape == std::vector<std::int64_t>{2, 96, 128, 24});
+  const xt::xarray<float> desc = rasr::formats::read_npy_float(dir / "pred1_desc.npy");
+  REQUIRE(shape_of(desc) == Shape{2, 96, 128, 24});
   // Descriptors are L2-normalised per pixel.
   for (std::size_t p = 0; p < 10; ++p) {
     double sq = 0;
-    for (std::size_t c = 0; c < 24; ++c) sq += double(desc.data[p * 24 + c]) * desc.data[p * 24 + c];
+    for (std::size_t c = 0; c < 24; ++c) sq += double(desc.data()[p * 24 + c]) * desc.data()[p * 24 + c];
     REQUIRE(std::sqrt(sq) == Approx(1.0).epsilon(1e-5));
   }
 }
 
 TEST_CASE("npy: write and read back every supported type") {
   const fs::path dir = temp_dir();
-  rasr::Array<float> f({2, 3}, std::vector<float>{1.5f, -2.0f, NAN, INFINITY, 0.0f, 1e-30f});
+  const xt::xtensor<float, 2> f = {{1.5f, -2.0f, NAN}, {INFINITY, 0.0f, 1e-30f}};
   rasr::formats::write_npy(dir / "f.npy", f);
   const auto f2 = rasr::formats::read_npy_float(dir / "f.npy");
-  REQUIRE(f2.shape == f.shape);
-  REQUIRE(std::memcmp(f2.data.data(), f.data.data(), f.data.size() * 4) == 0);
+  REQUIRE(shape_of(f2) == shape_of(f));
+  REQUIRE(std::memcmp(f2.data(), f.data(), f.size() * 4) == 0);
   // float32 widens exactly to double.
   const auto fd = rasr::formats::read_npy_double(dir / "f.npy");
-  REQUIRE(fd.data[0] == 1.5);
-  REQUIRE(std::isnan(fd.data[2]));
+  REQUIRE(fd(0, 0) == 1.5);
+  REQUIRE(std::isnan(fd(0, 2)));
 
-  rasr::Array<double> d({3}, std::vector<double>{0.1, -1e300, 3.0});
+  const xt::xarray<double> d = {0.1, -1e300, 3.0};
   rasr::formats::write_npy(dir / "d.npy", d);
   const auto d2 = rasr::formats::read_npy_double(dir / "d.npy");
-  REQUIRE(d2.shape == std::vector<std::int64_t>{3});
-  REQUIRE(d2.data == d.data);
-  REQUIRE(rasr::formats::read_npy_float(dir / "d.npy").data[0] == 0.1f);
+  REQUIRE(shape_of(d2) == Shape{3});
+  REQUIRE((d2 == d));
+  REQUIRE((rasr::formats::read_npy_float(dir / "d.npy")(0) == 0.1f));
 
-  rasr::Array<std::int64_t> i({2, 2}, std::vector<std::int64_t>{1, -2, 1LL << 40, 0});
+  const xt::xarray<std::int64_t> i = {{1, -2}, {1LL << 40, 0}};
   rasr::formats::write_npy(dir / "i.npy", i);
-  REQUIRE(rasr::formats::read_npy_int64(dir / "i.npy").data == i.data);
+  REQUIRE((rasr::formats::read_npy_int64(dir / "i.npy") == i));
 
-  rasr::Array<std::uint8_t> b({4}, std::vector<std::uint8_t>{1, 0, 7, 0});
+  const xt::xarray<std::uint8_t> b = {1, 0, 7, 0};
   rasr::formats::write_npy_bool(dir / "b.npy", b);
-  REQUIRE(rasr::formats::read_npy_bool(dir / "b.npy").data == std::vector<std::uint8_t>{1, 0, 1, 0});
+  REQUIRE((rasr::formats::read_npy_bool(dir / "b.npy") == xt::xarray<std::uint8_t>{1, 0, 1, 0}));
+  REQUIRE(rasr::formats::read_npy(dir / "b.npy").type == rasr::formats::NpyType::boolean);
+  rasr::formats::write_npy(dir / "u8.npy", b);  // uint8 stays uint8
+  REQUIRE(rasr::formats::read_npy(dir / "u8.npy").type == rasr::formats::NpyType::uint8);
 
   // 0-d and empty arrays.
-  rasr::Array<float> scalar({}, std::vector<float>{4.0f});
+  const xt::xarray<float> scalar = 4.0f;
   rasr::formats::write_npy(dir / "s.npy", scalar);
   const auto s2 = rasr::formats::read_npy_float(dir / "s.npy");
-  REQUIRE(s2.shape.empty());
-  REQUIRE(s2.data == std::vector<float>{4.0f});
-  rasr::Array<float> empty({0, 5});
+  REQUIRE(s2.dimension() == 0);
+  REQUIRE(s2() == 4.0f);
+  const auto empty = xt::xarray<float>::from_shape({0, 5});
   rasr::formats::write_npy(dir / "e.npy", empty);
-  REQUIRE(rasr::formats::read_npy_float(dir / "e.npy").shape == std::vector<std::int64_t>{0, 5});
+  REQUIRE(shape_of(rasr::formats::read_npy_float(dir / "e.npy")) == Shape{0, 5});
 
   // The header is NumPy's: 64-byte aligned, version 1.0, C order.
   const std::string bytes = rasr::formats::npy_bytes(f);
@@ -126,16 +141,16 @@ TEST_CASE("npy: converts Fortran order, big-endian and version 2 files") {
   // [[1, 2, 3], [4, 5, 6]] stored column-major.
   write_raw(dir / "fortran.npy", npy_file("{'descr': '<f4', 'fortran_order': True, 'shape': (2, 3), }",
                                           bytes_of<float>({1, 4, 2, 5, 3, 6})));
-  REQUIRE(rasr::formats::read_npy_float(dir / "fortran.npy").data == std::vector<float>{1, 2, 3, 4, 5, 6});
+  REQUIRE((rasr::formats::read_npy_float(dir / "fortran.npy") == xt::xarray<float>{{1, 2, 3}, {4, 5, 6}}));
 
   std::string be = bytes_of<double>({1.25, -3.0});
   for (std::size_t k = 0; k < be.size(); k += 8) std::reverse(be.begin() + k, be.begin() + k + 8);
   write_raw(dir / "be.npy", npy_file("{'descr': '>f8', 'fortran_order': False, 'shape': (2,), }", be));
-  REQUIRE(rasr::formats::read_npy_double(dir / "be.npy").data == std::vector<double>{1.25, -3.0});
+  REQUIRE((rasr::formats::read_npy_double(dir / "be.npy") == xt::xarray<double>{1.25, -3.0}));
 
   write_raw(dir / "v2.npy", npy_file("{'descr': '<i4', 'fortran_order': False, 'shape': (3,), }",
                                      bytes_of<std::int32_t>({7, -8, 9}), 2));
-  REQUIRE(rasr::formats::read_npy_int64(dir / "v2.npy").data == std::vector<std::int64_t>{7, -8, 9});
+  REQUIRE((rasr::formats::read_npy_int64(dir / "v2.npy") == xt::xarray<std::int64_t>{7, -8, 9}));
   fs::remove_all(dir);
 }
 
@@ -174,12 +189,27 @@ TEST_CASE("npy: errors name the file and the problem") {
   fs::remove_all(dir);
 }
 
+TEST_CASE("npy: any expression is written in C order; buffers are written in place") {
+  const fs::path dir = temp_dir();
+  // A transposed view and a column-major container: their values, not their memory, in C order.
+  const xt::xarray<float> m = {{1, 2, 3}, {4, 5, 6}};
+  rasr::formats::write_npy(dir / "t.npy", xt::transpose(m));
+  REQUIRE((rasr::formats::read_npy_float(dir / "t.npy") == xt::xarray<float>{{1, 4}, {2, 5}, {3, 6}}));
+  const xt::xarray<float, xt::layout_type::column_major> cm = m;
+  rasr::formats::write_npy(dir / "cm.npy", cm);
+  REQUIRE(rasr::formats::npy_bytes(cm) == rasr::formats::npy_bytes(m));
+  // A buffer of one's own, adapted without a copy, gives the same file as a container.
+  const std::vector<float> buffer = {1, 2, 3, 4, 5, 6};
+  REQUIRE(rasr::formats::npy_bytes(xt::adapt(buffer, std::vector<std::size_t>{2, 3})) == rasr::formats::npy_bytes(m));
+  fs::remove_all(dir);
+}
+
 TEST_CASE("npy: a failed write leaves no file behind") {
   const fs::path dir = temp_dir();
-  rasr::Array<float> bad;
-  bad.shape = {3};
-  bad.data = {1.0f};  // shape and data disagree
-  CHECK_THROWS_AS(rasr::formats::write_npy(dir / "bad.npy", bad), rasr::InvalidArgument);
-  CHECK_FALSE(fs::exists(dir / "bad.npy"));
+  const xt::xarray<float> a = {1.0f, 2.0f};
+  write_raw(dir / "plain", "a file where a folder should be");
+  CHECK_THROWS_WITH(rasr::formats::write_npy(dir / "plain" / "a.npy", a), Catch::Contains("plain"));
+  CHECK_FALSE(fs::exists(dir / "plain" / "a.npy"));
+  CHECK(fs::is_regular_file(dir / "plain"));
   fs::remove_all(dir);
 }

@@ -64,9 +64,9 @@ TEST_CASE("safetensors: the fixture holds the same tensors as the .pth checkpoin
     const rasr::formats::Value* v = state.find(name);
     REQUIRE(v != nullptr);
     const rasr::formats::Tensor& expected = v->array();
-    const rasr::Array<float> got = file.read_float(name);
-    REQUIRE(got.shape == expected.shape());
-    REQUIRE(got.data == expected.to_float32());
+    const xt::xarray<float> got = file.read_float(name);
+    REQUIRE(std::vector<std::int64_t>(got.shape().begin(), got.shape().end()) == expected.shape());
+    REQUIRE(std::vector<float>(got.begin(), got.end()) == expected.to_float32());
     ++compared;
   }
   REQUIRE(compared > 600);
@@ -87,10 +87,13 @@ TEST_CASE("safetensors: write, read back and convert half precision") {
 
   const rasr::formats::SafetensorsFile file(dir / "t.safetensors");
   REQUIRE(file.names() == std::vector<std::string>{"a.weight", "b", "h", "bf", "ids"});
-  REQUIRE(file.read_float("a.weight").data == std::vector<float>{1.0f, -2.5f, 3.0f, 0.0f});
-  REQUIRE(file.read_float("b").data == std::vector<float>{0.5f, 1e10f, -0.25f});
-  REQUIRE(file.read_float("h").data == std::vector<float>{1.0f, -2.0f, 65504.0f, std::ldexp(1.0f, -24)});
-  const auto bf = file.read_float("bf").data;
+  REQUIRE((file.read_float("a.weight") == xt::xarray<float>{{1.0f, -2.5f}, {3.0f, 0.0f}}));
+  REQUIRE((file.read_float("b") == xt::xarray<float>{0.5f, 1e10f, -0.25f}));
+  REQUIRE((file.read_float("h") == xt::xarray<float>{1.0f, -2.0f, 65504.0f, std::ldexp(1.0f, -24)}));
+  float into[3] = {0, 0, 7.0f};  // straight into a buffer of one's own: exactly its elements
+  file.read_float("b", into);
+  REQUIRE(std::vector<float>(into, into + 3) == std::vector<float>{0.5f, 1e10f, -0.25f});
+  const auto bf = file.read_float("bf");
   REQUIRE(bf[0] == 1.0f);
   REQUIRE(std::isinf(bf[1]));
   REQUIRE(bf[1] < 0);

@@ -163,31 +163,16 @@ std::vector<std::byte> fortran_to_c(const std::vector<std::byte>& in,
   return out;
 }
 
-template <class To, class From>
-void convert(const NpyArray& in, std::vector<To>& out) {
-  const std::size_t n = in.bytes.size() / sizeof(From);
-  out.resize(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    From v;
-    std::memcpy(&v, in.bytes.data() + i * sizeof(From), sizeof(From));
-    out[i] = static_cast<To>(v);
-  }
-}
-
 [[noreturn]] void wrong_type(const std::filesystem::path& path, NpyType stored, const char* want) {
   throw FormatError(path.string() + ": .npy holds " + npy_type_name(stored) + ", expected " +
                     want);
 }
 
-template <class T>
-std::string serialise(const std::vector<std::int64_t>& shape, const T* data, std::size_t count,
-                      NpyType type) {
-  if (static_cast<std::size_t>(Array<float>::element_count(shape)) != count)
-    throw InvalidArgument("write_npy: shape " + Array<float>::format_shape(shape) +
-                          " does not match " + std::to_string(count) + " elements");
+std::string serialise(NpyType type, const std::vector<std::size_t>& shape, const void* data) {
+  std::size_t count = 1;
+  for (const std::size_t d : shape) count *= d;  // the shape of an array in memory: it fits
   std::string dict = std::string("{'descr': '") + type_descr(type) +
-                     "', 'fortran_order': False, 'shape': " + Array<float>::format_shape(shape) +
-                     ", }";
+                     "', 'fortran_order': False, 'shape': " + format_shape(shape) + ", }";
   // Pad so that magic + version + length + dict + '\n' is a multiple of 64 bytes.
   std::size_t prefix = kMagicSize + 2 + 2;
   bool v2 = false;
@@ -212,7 +197,7 @@ std::string serialise(const std::vector<std::int64_t>& shape, const T* data, std
     out.push_back(static_cast<char>((len >> 24) & 0xff));
   }
   out += dict;
-  out.append(reinterpret_cast<const char*>(data), count * sizeof(T));
+  out.append(static_cast<const char*>(data), count * type_size(type));
   return out;
 }
 
@@ -230,7 +215,16 @@ const char* npy_type_name(NpyType type) noexcept {
   return "?";
 }
 
-NpyArray parse_npy(const std::byte* data, std::size_t size, const std::string& name) {
+namespace {
+
+// Where a .npy's elements lie in its bytes, checked: the header is parsed and the body holds all
+// the elements the shape needs.
+struct Located {
+  Header header;
+  std::size_t body = 0, nbytes = 0;
+};
+
+Located locate(const std::byte* data, std::size_t size, const std::string& name) {
   if (size < kMagicSize + 4 || std::memcmp(data, kMagic, kMagicSize) != 0)
     throw FormatError(name + ": not a .npy file (bad magic)");
   const auto u8 = [&](std::size_t i) { return static_cast<std::uint32_t>(data[i]); };
@@ -248,101 +242,135 @@ NpyArray parse_npy(const std::byte* data, std::size_t size, const std::string& n
   }
   if (header_start + header_len > size) throw FormatError(name + ": truncated .npy header");
   const std::string text(reinterpret_cast<const char*>(data) + header_start, header_len);
-  Header header = parse_header(text, name);
-
-  NpyArray out;
-  out.type = header.type;
-  out.shape = header.shape;
-  const std::size_t item = type_size(header.type);
-  const auto checked_nbytes = checked_array_bytes(out.shape, item);
+  Located out{parse_header(text, name)};
+  const auto checked_nbytes = checked_array_bytes(out.header.shape, type_size(out.header.type));
   if (!checked_nbytes)
-    throw FormatError(name + ": .npy shape " + Array<float>::format_shape(out.shape) +
+    throw FormatError(name + ": .npy shape " + format_shape(out.header.shape) +
                       " holds more elements than fit in 64 bits");
-  const std::size_t nbytes = *checked_nbytes;
-  const std::size_t body = header_start + header_len;
-  if (size - body < nbytes)
-    throw FormatError(name + ": truncated .npy data: shape " + Array<float>::format_shape(out.shape) +
-                      " needs " + std::to_string(nbytes) + " bytes, file has " +
-                      std::to_string(size - body));
-  out.bytes.assign(data + body, data + body + nbytes);
-  if (header.big_endian && item > 1)
-    for (std::size_t i = 0; i < nbytes; i += item) std::reverse(&out.bytes[i], &out.bytes[i] + item);
-  if (header.fortran_order && out.shape.size() > 1) out.bytes = fortran_to_c(out.bytes, out.shape, item);
+  out.nbytes = *checked_nbytes;
+  out.body = header_start + header_len;
+  if (size - out.body < out.nbytes)
+    throw FormatError(name + ": truncated .npy data: shape " + format_shape(out.header.shape) +
+                      " needs " + std::to_string(out.nbytes) + " bytes, file has " +
+                      std::to_string(size - out.body));
   return out;
 }
 
-NpyArray read_npy(const std::filesystem::path& path) {
+// Whether the stored bytes already are little-endian C order (no reordering needed).
+bool stored_as_read(const Header& h) {
+  return !(h.big_endian && type_size(h.type) > 1) && !(h.fortran_order && h.shape.size() > 1);
+}
+
+// The elements as little-endian C-order bytes.
+std::vector<std::byte> normalised_bytes(const std::byte* data, const Located& at) {
+  std::vector<std::byte> bytes(data + at.body, data + at.body + at.nbytes);
+  const std::size_t item = type_size(at.header.type);
+  if (at.header.big_endian && item > 1)
+    for (std::size_t i = 0; i < at.nbytes; i += item) std::reverse(&bytes[i], &bytes[i] + item);
+  if (at.header.fortran_order && at.header.shape.size() > 1) bytes = fortran_to_c(bytes, at.header.shape, item);
+  return bytes;
+}
+
+std::vector<char> read_file(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw InputError(path.string() + ": cannot open .npy file");
   std::vector<char> raw((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   if (in.bad()) throw InputError(path.string() + ": read error");
+  return raw;
+}
+
+}  // namespace
+
+NpyArray parse_npy(const std::byte* data, std::size_t size, const std::string& name) {
+  const Located at = locate(data, size, name);
+  NpyArray out;
+  out.type = at.header.type;
+  out.shape = at.header.shape;
+  out.bytes = normalised_bytes(data, at);
+  return out;
+}
+
+NpyArray read_npy(const std::filesystem::path& path) {
+  const std::vector<char> raw = read_file(path);
   return parse_npy(reinterpret_cast<const std::byte*>(raw.data()), raw.size(), path.string());
 }
 
 namespace {
-// A float32 or float64 .npy file as an array of T.
+
+// Converts `bytes` (little-endian C-order elements of From) into `out`, already shaped. memcpy:
+// the elements of a file need not be aligned.
+template <class To, class From>
+void convert(const std::byte* bytes, To* out, std::size_t n) {
+  for (std::size_t i = 0; i < n; ++i) {
+    From v;
+    std::memcpy(&v, bytes + i * sizeof(From), sizeof(From));
+    out[i] = static_cast<To>(v);
+  }
+}
+
+// A typed reader: `pick` maps the stored type to a converter (nullptr: not accepted, `want`
+// names the accepted types). Elements already stored little-endian in C order convert straight
+// from the file's bytes; others are reordered first.
 template <class T>
-Array<T> read_npy_floating(const std::filesystem::path& path) {
-  NpyArray raw = read_npy(path);
-  Array<T> out;
-  out.shape = raw.shape;
-  if (raw.type == NpyType::float32) convert<T, float>(raw, out.data);
-  else if (raw.type == NpyType::float64) convert<T, double>(raw, out.data);
-  else wrong_type(path, raw.type, "float32 or float64");
+using Converter = void (*)(const std::byte*, T*, std::size_t);
+
+template <class T, class Pick>
+xt::xarray<T> read_typed(const std::filesystem::path& path, Pick pick, const char* want) {
+  const std::vector<char> raw = read_file(path);
+  const auto* data = reinterpret_cast<const std::byte*>(raw.data());
+  const Located at = locate(data, raw.size(), path.string());
+  const Converter<T> converter = pick(at.header.type);
+  if (!converter) wrong_type(path, at.header.type, want);
+  auto out = xt::xarray<T>::from_shape(std::vector<std::size_t>(at.header.shape.begin(), at.header.shape.end()));
+  if (stored_as_read(at.header)) {
+    converter(data + at.body, out.data(), out.size());
+  } else {
+    const std::vector<std::byte> bytes = normalised_bytes(data, at);
+    converter(bytes.data(), out.data(), out.size());
+  }
   return out;
 }
+
+template <class T>
+xt::xarray<T> read_floating(const std::filesystem::path& path) {
+  return read_typed<T>(path, [](NpyType type) -> Converter<T> {
+    if (type == NpyType::float32) return convert<T, float>;
+    if (type == NpyType::float64) return convert<T, double>;
+    return nullptr;
+  }, "float32 or float64");
+}
+
+void to_bool(const std::byte* bytes, std::uint8_t* out, std::size_t n) {
+  for (std::size_t i = 0; i < n; ++i) out[i] = bytes[i] != std::byte{0};
+}
+
 }  // namespace
 
-Array<float> read_npy_float(const std::filesystem::path& path) { return read_npy_floating<float>(path); }
+xt::xarray<float> read_npy_float(const std::filesystem::path& path) { return read_floating<float>(path); }
 
-Array<double> read_npy_double(const std::filesystem::path& path) { return read_npy_floating<double>(path); }
+xt::xarray<double> read_npy_double(const std::filesystem::path& path) { return read_floating<double>(path); }
 
-Array<std::int64_t> read_npy_int64(const std::filesystem::path& path) {
-  NpyArray raw = read_npy(path);
-  Array<std::int64_t> out;
-  out.shape = raw.shape;
-  if (raw.type == NpyType::int64) convert<std::int64_t, std::int64_t>(raw, out.data);
-  else if (raw.type == NpyType::int32) convert<std::int64_t, std::int32_t>(raw, out.data);
-  else wrong_type(path, raw.type, "int32 or int64");
-  return out;
+xt::xarray<std::int64_t> read_npy_int64(const std::filesystem::path& path) {
+  return read_typed<std::int64_t>(path, [](NpyType type) -> Converter<std::int64_t> {
+    if (type == NpyType::int64) return convert<std::int64_t, std::int64_t>;
+    if (type == NpyType::int32) return convert<std::int64_t, std::int32_t>;
+    return nullptr;
+  }, "int32 or int64");
 }
 
-Array<std::uint8_t> read_npy_bool(const std::filesystem::path& path) {
-  NpyArray raw = read_npy(path);
-  if (raw.type != NpyType::boolean) wrong_type(path, raw.type, "bool");
-  Array<std::uint8_t> out;
-  out.shape = raw.shape;
-  out.data.resize(raw.bytes.size());
-  for (std::size_t i = 0; i < raw.bytes.size(); ++i) out.data[i] = raw.bytes[i] != std::byte{0};
-  return out;
+xt::xarray<std::uint8_t> read_npy_bool(const std::filesystem::path& path) {
+  return read_typed<std::uint8_t>(path, [](NpyType type) -> Converter<std::uint8_t> {
+    return type == NpyType::boolean ? to_bool : nullptr;
+  }, "bool");
 }
 
-std::string npy_bytes(const Array<float>& a) {
-  return serialise(a.shape, a.data.data(), a.data.size(), NpyType::float32);
-}
-std::string npy_bytes(const Array<double>& a) {
-  return serialise(a.shape, a.data.data(), a.data.size(), NpyType::float64);
-}
-std::string npy_bytes(const Array<std::int64_t>& a) {
-  return serialise(a.shape, a.data.data(), a.data.size(), NpyType::int64);
-}
-std::string npy_bytes_bool(const Array<std::uint8_t>& a) {
-  std::vector<std::uint8_t> normalised(a.data.size());
-  for (std::size_t i = 0; i < a.data.size(); ++i) normalised[i] = a.data[i] ? 1 : 0;
-  return serialise(a.shape, normalised.data(), normalised.size(), NpyType::boolean);
+std::string npy_bytes(NpyType type, const std::vector<std::size_t>& shape, const void* data) {
+  return serialise(type, shape, data);
 }
 
-void write_npy(const std::filesystem::path& path, const Array<float>& a) {
-  write_file_atomically(path, npy_bytes(a));
-}
-void write_npy(const std::filesystem::path& path, const Array<double>& a) {
-  write_file_atomically(path, npy_bytes(a));
-}
-void write_npy(const std::filesystem::path& path, const Array<std::int64_t>& a) {
-  write_file_atomically(path, npy_bytes(a));
-}
-void write_npy_bool(const std::filesystem::path& path, const Array<std::uint8_t>& a) {
-  write_file_atomically(path, npy_bytes_bool(a));
+void write_npy(const std::filesystem::path& path, NpyType type, const std::vector<std::size_t>& shape,
+               const void* data) {
+  write_file_atomically(path, serialise(type, shape, data));
 }
 
 }  // namespace rasr::formats

@@ -165,7 +165,7 @@ SafetensorsFile::SafetensorsFile(const std::filesystem::path& path) : state_(std
     const auto expected = checked_array_bytes(t.shape, safetensors_dtype_size(t.dtype));
     if (!expected || t.nbytes != *expected)
       s.fail(where + ": " + std::to_string(t.nbytes) + " bytes but shape " +
-             Array<float>::format_shape(t.shape) + " of " + safetensors_dtype_name(t.dtype) + " needs " +
+             format_shape(t.shape) + " of " + safetensors_dtype_name(t.dtype) + " needs " +
              (expected ? std::to_string(*expected) : std::string("more than fit in 64 bits")));
     ranges.push_back({begin, end, name});
     t.data = data + begin;
@@ -206,22 +206,26 @@ const SafetensorsTensor& SafetensorsFile::tensor(const std::string& name) const 
   return it->second;
 }
 
-Array<float> SafetensorsFile::read_float(const std::string& name) const {
+xt::xarray<float> SafetensorsFile::read_float(const std::string& name) const {
   const SafetensorsTensor& t = tensor(name);
-  Array<float> out;
-  out.shape = t.shape;
+  auto out = xt::xarray<float>::from_shape(std::vector<std::size_t>(t.shape.begin(), t.shape.end()));
+  read_float(name, out.data());
+  return out;
+}
+
+void SafetensorsFile::read_float(const std::string& name, float* out) const {
+  const SafetensorsTensor& t = tensor(name);
   const std::size_t n = static_cast<std::size_t>(t.element_count());
-  out.data.resize(n);
   switch (t.dtype) {
     case SafetensorsDtype::F32:
       // An empty tensor has no buffer: memcpy with a null pointer is undefined even for 0 bytes.
-      if (n) std::memcpy(out.data.data(), t.data, n * 4);
+      if (n) std::memcpy(out, t.data, n * 4);
       break;
     case SafetensorsDtype::F64:
       for (std::size_t i = 0; i < n; ++i) {
         double v;
         std::memcpy(&v, t.data + 8 * i, 8);
-        out.data[i] = static_cast<float>(v);
+        out[i] = static_cast<float>(v);
       }
       break;
     case SafetensorsDtype::F16:
@@ -230,10 +234,10 @@ Array<float> SafetensorsFile::read_float(const std::string& name) const {
         std::uint16_t h;
         std::memcpy(&h, t.data + 2 * i, 2);
         if (t.dtype == SafetensorsDtype::F16) {
-          out.data[i] = half_to_float(h);
+          out[i] = half_to_float(h);
         } else {
           const std::uint32_t bits = static_cast<std::uint32_t>(h) << 16;
-          std::memcpy(&out.data[i], &bits, 4);
+          std::memcpy(&out[i], &bits, 4);
         }
       }
       break;
@@ -241,7 +245,6 @@ Array<float> SafetensorsFile::read_float(const std::string& name) const {
       state_->fail("tensor '" + name + "' has dtype " + safetensors_dtype_name(t.dtype) +
                    ", expected a floating-point type");
   }
-  return out;
 }
 
 void write_safetensors(const std::filesystem::path& path, const std::vector<SafetensorsEntry>& tensors,
@@ -251,7 +254,7 @@ void write_safetensors(const std::filesystem::path& path, const std::vector<Safe
   if (!metadata.empty()) header["__metadata__"] = metadata;
   std::uint64_t offset = 0;
   for (const auto& t : tensors) {
-    const std::size_t expected = static_cast<std::size_t>(Array<float>::element_count(t.shape)) *
+    const std::size_t expected = static_cast<std::size_t>(element_count(t.shape, "write_safetensors: tensor '" + t.name + "'")) *
                                  safetensors_dtype_size(t.dtype);
     if (t.bytes.size() != expected)
       throw InvalidArgument("write_safetensors: tensor '" + t.name + "' has " +

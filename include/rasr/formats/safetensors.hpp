@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include <xtensor/xarray.hpp>
+
 #include "rasr/array.hpp"
 
 namespace rasr::formats {
@@ -27,7 +29,7 @@ struct SafetensorsTensor {
   const std::byte* data = nullptr;  // valid while the SafetensorsFile lives
   std::size_t nbytes = 0;
 
-  std::int64_t element_count() const { return Array<float>::element_count(shape); }
+  std::int64_t element_count() const { return rasr::element_count(shape, "safetensors tensor '" + name + "'"); }
 };
 
 class SafetensorsFile {
@@ -47,7 +49,10 @@ class SafetensorsFile {
   // Throws rasr::FormatError naming the file and the tensor when absent.
   const SafetensorsTensor& tensor(const std::string& name) const;
   // Elements converted to float32 (from F32, F64, F16 or BF16); other dtypes are a FormatError.
-  Array<float> read_float(const std::string& name) const;
+  xt::xarray<float> read_float(const std::string& name) const;
+  // The same into `out`, which holds tensor(name).element_count() floats (e.g. a buffer of one's
+  // own, or an xtensor container's data()): no intermediate copy.
+  void read_float(const std::string& name, float* out) const;
   // The optional "__metadata__" string map.
   const std::map<std::string, std::string>& metadata() const noexcept;
 

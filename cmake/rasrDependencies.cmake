@@ -17,4 +17,6 @@ endif()
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 if(RASR_WITH_TORCH)
   find_package(Torch REQUIRED)
+  # The oneDNN that LibTorch links: the backbone calls its matmul and softmax directly.
+  find_package(dnnl CONFIG REQUIRED)
 endif()

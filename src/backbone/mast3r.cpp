@@ -22,6 +22,7 @@
 #include <fmt/format.h>
 
 #include "checkpoint_source.hpp"
+#include "onednn.hpp"
 #include "rasr/backbone.hpp"
 #include "rasr/error.hpp"
 
@@ -148,13 +149,13 @@ class ParameterSource {
 };
 using Init = ParameterSource::Init;
 
-// y = x W^T + b over the last dimension. With MKL-DNN the product runs as a 1x1 convolution on
-// the (rows, in) matrix viewed as a channels-last image: no copies, and oneDNN's kernels run about
-// twice as fast as the generic BLAS that Debian's LibTorch calls for at::linear.
+// y = x W^T + b over the last dimension, on oneDNN's matmul with the weights packed once
+// (onednn::PackedLinear): about 20% faster than LibTorch's 1x1-convolution route, which
+// re-orders the weights on every call, and twice the generic BLAS behind at::linear.
 struct Linear {
-  Tensor w, b;  // w: (out, in), or (out, in, 1, 1) channels-last for the oneDNN path
+  onednn::PackedLinear product;
   std::int64_t in = 0, out = 0;
-  bool bf16 = false;  // w, b in bfloat16: inputs are rounded to bf16, outputs are bf16
+  bool bf16 = false;  // inputs are rounded to bf16, outputs are bf16
 
   void load(ParameterSource& p, const std::string& name, std::int64_t out_, std::int64_t in_, bool bias = true) {
     set(p.get(name + ".weight", {out_, in_}, Init::weight), bias ? p.get(name + ".bias", {out_}, Init::bias) : Tensor());
@@ -164,34 +165,27 @@ struct Linear {
     set(p.get(name + ".weight", {out_, in_, 1, 1}, Init::weight).view({out_, in_}),
         p.get(name + ".bias", {out_}, Init::bias));
   }
-  void set(const Tensor& weight, Tensor bias) {
+  void set(const Tensor& weight, const Tensor& bias) {
     out = weight.size(0);
     in = weight.size(1);
-    b = std::move(bias);
-    w = at::hasMKLDNN() ? weight.reshape({out, in, 1, 1}).contiguous(at::MemoryFormat::ChannelsLast)
-                        : weight.contiguous();
+    const Tensor w = weight.contiguous();
+    const Tensor b = bias.defined() ? bias.contiguous() : Tensor();
+    product = onednn::PackedLinear(w.data_ptr<float>(), b.defined() ? b.data_ptr<float>() : nullptr, out, in);
   }
-  // For Precision::bf16: at::linear on bf16 matrices runs oneDNN's bf16 matmul (fp32
-  // accumulation), which beats the 1x1-convolution route in bf16.
+  // For Precision::bf16: bf16 operands, fp32 accumulation and bias.
   void to_bf16() {
-    w = w.reshape({out, in}).to(at::kBFloat16).contiguous();
-    if (b.defined()) b = b.to(at::kBFloat16);
+    product.to_bf16();
     bf16 = true;
   }
   Tensor operator()(const Tensor& x) const {
     profiling::Op op("linear", 2.0 * static_cast<double>(x.numel()) * static_cast<double>(out));
-    if (bf16) {
-      auto shape = x.sizes().vec();
-      shape.back() = out;
-      return at::linear(x.reshape({-1, in}).to(at::kBFloat16), w, b).view(shape);
-    }
-    if (w.dim() == 2) return at::linear(x, w, b);
-    const Tensor rows = x.reshape({-1, in}).contiguous();
-    const std::int64_t m = rows.size(0);
-    const Tensor image = rows.as_strided({1, in, m, 1}, {m * in, 1, in, in});
+    const auto type = bf16 ? at::kBFloat16 : at::kFloat;
+    const Tensor rows = x.reshape({-1, in}).to(type).contiguous();
+    Tensor y = at::empty({rows.size(0), out}, type);
+    product(rows.data_ptr(), rows.size(0), y.data_ptr());
     auto shape = x.sizes().vec();
     shape.back() = out;
-    return at::conv2d(image, w, b).permute({0, 2, 3, 1}).reshape(shape);
+    return y.view(shape);
   }
 };
 
@@ -282,39 +276,34 @@ struct Rope {
   }
 };
 
-// softmax(q k^T / sqrt(d)) v over (B, heads, N, d). With `bf16` the two products run on bf16
-// operands (oneDNN, fp32 accumulation) and the softmax in fp32; the result is bf16.
+onednn::Operand operand(const Tensor& t) {
+  return {t.data_ptr(), t.scalar_type() == at::kBFloat16 ? onednn::Type::bf16 : onednn::Type::f32, t.sizes().vec(),
+          t.strides().vec()};
+}
+
+// softmax((q k^T) / sqrt(d)) v for q, k, v (B, heads, tokens, d), any strides; returns the heads
+// side by side, (B, N, heads * d), written in place by the second product so no transpose copy
+// follows. Both products run on oneDNN (fp32 accumulation), the softmax in fp32. With `bf16` the
+// products take bf16 operands and the result is bf16, as in the reference's autocast regions.
 Tensor attention(const Tensor& q, const Tensor& k, const Tensor& v, bool bf16 = false) {
-  if (bf16) {
-    const double scale = 1.0 / std::sqrt(static_cast<double>(q.size(-1)));
-    const double flop = 2.0 * static_cast<double>(q.numel()) * static_cast<double>(k.size(-2));
-    Tensor scores;
-    {
-      profiling::Op op("attention", flop);
-      scores = at::matmul((q * scale).to(at::kBFloat16), k.to(at::kBFloat16).transpose(-2, -1));
-    }
-    {
-      profiling::Op op("softmax", 0);
-      scores = at::softmax(scores, -1, at::kFloat).to(at::kBFloat16);
-    }
-    profiling::Op op("attention", flop);
-    return at::matmul(scores, v.to(at::kBFloat16));
-  }
-  // Scaling q instead of the N x N scores saves a pass over them; for power-of-two head sizes
-  // (64 in the released model) the result is bit-identical to the reference's order.
-  const double scale = 1.0 / std::sqrt(static_cast<double>(q.size(-1)));
-  const double flop = 2.0 * static_cast<double>(q.numel()) * static_cast<double>(k.size(-2));  // per product
-  Tensor scores;
+  const std::int64_t b = q.size(0), heads = q.size(1), n = q.size(2), d = q.size(3), m = k.size(2);
+  const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(d)));
+  const double flop = 2.0 * static_cast<double>(q.numel()) * static_cast<double>(m);  // per product
+  const auto type = bf16 ? at::kBFloat16 : at::kFloat;
+  Tensor scores = at::empty({b, heads, n, m}, at::kFloat);
   {
     profiling::Op op("attention", flop);
-    scores = at::matmul(q * scale, k.transpose(-2, -1));
+    onednn::matmul(operand(q.to(type)), operand(k.to(type).transpose(-2, -1)), operand(scores), scale);
   }
+  Tensor weights = bf16 ? at::empty({b, heads, n, m}, at::kBFloat16) : scores;
   {
     profiling::Op op("softmax", 0);
-    scores = at::softmax(scores, -1);
+    onednn::softmax_last(operand(scores), operand(weights));
   }
   profiling::Op op("attention", flop);
-  return at::matmul(scores, v);
+  Tensor out = at::empty({b, n, heads, d}, type);
+  onednn::matmul(operand(weights), operand(v.to(type)), operand(out.transpose(1, 2)));
+  return out.view({b, n, heads * d});
 }
 
 // Multi-head self-attention with RoPE on q and k.
@@ -332,7 +321,7 @@ struct SelfAttention {
     Tensor qk = rope.apply(t.narrow(2, 0, 2), 2);  // (B, N, 2, h, hd)
     Tensor q = qk.select(2, 0).transpose(1, 2), k = qk.select(2, 1).transpose(1, 2);
     Tensor v = t.select(2, 2).transpose(1, 2);
-    Tensor out = attention(q, k, v, bf16).transpose(1, 2).reshape({b, n, c});
+    Tensor out = attention(q, k, v, bf16);
     return proj(out);
   }
   void to_bf16() {
@@ -358,7 +347,7 @@ struct CrossAttention {
     Tensor q = rope.apply(projq(x).view({b, n, heads, hd}), 1).transpose(1, 2);
     Tensor k = rope.apply(projk(y).view({b, m, heads, hd}), 1).transpose(1, 2);
     Tensor v = projv(y).view({b, m, heads, hd}).transpose(1, 2);
-    Tensor out = attention(q, k, v, bf16).transpose(1, 2).reshape({b, n, c});
+    Tensor out = attention(q, k, v, bf16);
     return proj(out);
   }
   void to_bf16() {

@@ -1,0 +1,182 @@
+// oneDNN (the libdnnl that LibTorch itself links) for attention's products and softmax.
+#include "onednn.hpp"
+
+#include <oneapi/dnnl/dnnl.hpp>
+
+#include <cstring>
+#include <map>
+#include <unordered_map>
+#include <mutex>
+#include <utility>
+
+#include <fmt/format.h>
+
+#include "rasr/error.hpp"
+
+namespace rasr::backbone::onednn {
+namespace {
+
+dnnl::engine& cpu_engine() {
+  static dnnl::engine engine(dnnl::engine::kind::cpu, 0);
+  return engine;
+}
+
+// Streams are not meant to be shared between threads; a const model may serve several.
+dnnl::stream& thread_stream() {
+  thread_local dnnl::stream stream(cpu_engine());
+  return stream;
+}
+
+dnnl::memory::desc describe(const Operand& op) {
+  const auto type = op.type == Type::bf16 ? dnnl::memory::data_type::bf16 : dnnl::memory::data_type::f32;
+  return dnnl::memory::desc(dnnl::memory::dims(op.dims.begin(), op.dims.end()), type,
+                            dnnl::memory::dims(op.strides.begin(), op.strides.end()));
+}
+
+dnnl::memory bind(const Operand& op, const dnnl::memory::desc& desc) {
+  return dnnl::memory(desc, cpu_engine(), const_cast<void*>(op.data));
+}
+
+// Each call brings its own scratchpad: the library's shared one is not safe when a const model
+// serves several threads at once.
+dnnl::primitive_attr user_scratchpad() {
+  dnnl::primitive_attr attr;
+  attr.set_scratchpad_mode(dnnl::scratchpad_mode::user);
+  return attr;
+}
+
+void execute(const dnnl::primitive& primitive, const dnnl::memory::desc& scratchpad,
+             std::unordered_map<int, dnnl::memory> args) {
+  args.emplace(DNNL_ARG_SCRATCHPAD, dnnl::memory(scratchpad, cpu_engine()));
+  primitive.execute(thread_stream(), args);
+  thread_stream().wait();
+}
+
+template <class F>
+void guarded(const char* what, F&& f) {
+  try {
+    f();
+  } catch (const dnnl::error& e) {
+    throw Error(fmt::format("oneDNN {}: {} (status {})", what, e.what(), static_cast<int>(e.status)));
+  }
+}
+
+}  // namespace
+
+void matmul(const Operand& a, const Operand& b, const Operand& dst, float scale) {
+  guarded("matmul", [&] {
+    const auto da = describe(a), db = describe(b), dd = describe(dst);
+    dnnl::primitive_attr attr = user_scratchpad();
+    if (scale != 1.0f) attr.set_output_scales(0, {scale});
+    // oneDNN's primitive cache makes re-creating the same product cheap.
+    const dnnl::matmul::primitive_desc pd(dnnl::matmul::desc(da, db, dd), attr, cpu_engine());
+    execute(dnnl::matmul(pd), pd.scratchpad_desc(),
+            {{DNNL_ARG_SRC, bind(a, da)}, {DNNL_ARG_WEIGHTS, bind(b, db)}, {DNNL_ARG_DST, bind(dst, dd)}});
+  });
+}
+
+void softmax_last(const Operand& src, const Operand& dst) {
+  guarded("softmax", [&] {
+    const auto ds = describe(src), dd = describe(dst);
+    const int axis = static_cast<int>(src.dims.size()) - 1;
+    const dnnl::softmax_v2_forward::primitive_desc pd(
+        dnnl::softmax_v2_forward::desc(dnnl::prop_kind::forward_inference, dnnl::algorithm::softmax_accurate, ds,
+                                       dd, axis),
+        user_scratchpad(), cpu_engine());
+    execute(dnnl::softmax_v2_forward(pd), pd.scratchpad_desc(),
+            {{DNNL_ARG_SRC, bind(src, ds)}, {DNNL_ARG_DST, bind(dst, dd)}});
+  });
+}
+
+struct PackedLinear::State {
+  std::int64_t out = 0, in = 0;
+  Type type = Type::f32;
+  std::mutex mutex;
+  dnnl::memory plain;  // (in, out) view of the (out, in) weights; released once packed
+  dnnl::memory bias;   // (1, out) f32, or empty
+  std::vector<dnnl::memory> packed;  // one per blocked layout asked for so far
+  struct Prepared {
+    dnnl::matmul primitive;
+    dnnl::memory::desc src, dst, scratchpad;
+    dnnl::memory weights;
+  };
+  std::map<std::int64_t, std::shared_ptr<const Prepared>> by_rows;
+
+  dnnl::memory::data_type data_type() const {
+    return type == Type::bf16 ? dnnl::memory::data_type::bf16 : dnnl::memory::data_type::f32;
+  }
+
+  // The weights in `layout`: re-used, or re-ordered from the plain or an earlier packed copy.
+  dnnl::memory weights_in(const dnnl::memory::desc& layout) {
+    for (const auto& m : packed)
+      if (m.get_desc() == layout) return m;
+    dnnl::memory from = plain ? plain : packed.front();
+    dnnl::memory to(layout, cpu_engine());
+    dnnl::reorder(from, to).execute(thread_stream(), from, to);
+    thread_stream().wait();
+    packed.push_back(to);
+    plain = dnnl::memory();
+    return to;
+  }
+
+  std::shared_ptr<const Prepared> prepare(std::int64_t rows) {
+    std::lock_guard<std::mutex> lock(mutex);
+    if (auto it = by_rows.find(rows); it != by_rows.end()) return it->second;
+    using tag = dnnl::memory::format_tag;
+    auto p = std::make_shared<Prepared>();
+    p->src = dnnl::memory::desc({rows, in}, data_type(), tag::ab);
+    p->dst = dnnl::memory::desc({rows, out}, data_type(), tag::ab);
+    const dnnl::memory::desc any_weights({in, out}, data_type(), tag::any);
+    const dnnl::matmul::desc desc = bias ? dnnl::matmul::desc(p->src, any_weights, bias.get_desc(), p->dst)
+                                         : dnnl::matmul::desc(p->src, any_weights, p->dst);
+    const dnnl::matmul::primitive_desc pd(desc, user_scratchpad(), cpu_engine());
+    p->scratchpad = pd.scratchpad_desc();
+    p->weights = weights_in(pd.weights_desc());
+    p->primitive = dnnl::matmul(pd);
+    by_rows.emplace(rows, p);
+    return p;
+  }
+};
+
+PackedLinear::PackedLinear(const float* weight, const float* bias, std::int64_t out, std::int64_t in)
+    : state_(std::make_shared<State>()) {
+  guarded("linear weights", [&] {
+    using dt = dnnl::memory::data_type;
+    state_->out = out;
+    state_->in = in;
+    // W^T (in, out) is W (out, in) read with strides (1, in).
+    state_->plain = dnnl::memory(dnnl::memory::desc({in, out}, dt::f32, {1, in}), cpu_engine());
+    std::memcpy(state_->plain.get_data_handle(), weight, sizeof(float) * static_cast<std::size_t>(out * in));
+    if (bias) {
+      state_->bias = dnnl::memory(dnnl::memory::desc({1, out}, dt::f32, dnnl::memory::format_tag::ab), cpu_engine());
+      std::memcpy(state_->bias.get_data_handle(), bias, sizeof(float) * static_cast<std::size_t>(out));
+    }
+  });
+}
+
+void PackedLinear::to_bf16() {
+  guarded("linear weights to bf16", [&] {
+    State& s = *state_;
+    if (!s.plain || s.type == Type::bf16) throw InvalidArgument("PackedLinear::to_bf16 after first use");
+    dnnl::memory rounded(dnnl::memory::desc({s.in, s.out}, dnnl::memory::data_type::bf16, {1, s.in}), cpu_engine());
+    dnnl::reorder(s.plain, rounded).execute(thread_stream(), s.plain, rounded);
+    thread_stream().wait();
+    s.plain = rounded;
+    s.type = Type::bf16;
+  });
+}
+
+Type PackedLinear::type() const { return state_->type; }
+
+void PackedLinear::operator()(const void* x, std::int64_t rows, void* y) const {
+  guarded("linear", [&] {
+    const auto p = state_->prepare(rows);
+    std::unordered_map<int, dnnl::memory> args{{DNNL_ARG_SRC, dnnl::memory(p->src, cpu_engine(), const_cast<void*>(x))},
+                                               {DNNL_ARG_WEIGHTS, p->weights},
+                                               {DNNL_ARG_DST, dnnl::memory(p->dst, cpu_engine(), y)}};
+    if (state_->bias) args.emplace(DNNL_ARG_BIAS, state_->bias);
+    execute(p->primitive, p->scratchpad, std::move(args));
+  });
+}
+
+}  // namespace rasr::backbone::onednn

@@ -134,10 +134,13 @@ TEST_CASE("Every fixture head reproduces its expected CSV", "[heads][golden]") {
     // Batched over two threads in small blocks (a partial last block included).
     const auto batch = head.predict(table.values, 2, 48);
     double worst = 0, worst_one = 0;
+    int differing_bits = 0;
     for (Eigen::Index r = 0; r < table.rows(); ++r) {
       worst = std::max(worst, std::fabs(static_cast<double>(batch[r]) - expected.range[r]));
-      // The single-row path gives the same numbers.
+      // The single-row path gives the same numbers: the same bits with the AVX2/FMA kernel,
+      // whatever the row's place in its block (the navigator predicts one row, the tools blocks).
       const float one = head.predict_one(table.values.row(r).data());
+      if (one != batch[r]) ++differing_bits;
       worst_one = std::max(worst_one, std::fabs(static_cast<double>(one) - expected.range[r]));
       // Metadata columns carried through as text.
       for (std::size_t m = 0; m < table.metadata_width && m < expected.metadata[r].size(); ++m) {
@@ -147,6 +150,7 @@ TEST_CASE("Every fixture head reproduces its expected CSV", "[heads][golden]") {
     INFO("max |d| batch " << worst << ", single row " << worst_one);
     CHECK(worst <= kTolerance);
     CHECK(worst_one <= kTolerance);
+    if (rasr::heads::active_kernel() == rasr::heads::Kernel::avx2_fma) CHECK(differing_bits == 0);
   }
   rasr::heads::set_kernel(rasr::heads::Kernel::automatic);
 }

@@ -342,16 +342,20 @@ struct LayerNorm {
 
   Index dim() const { return weight.size(); }
 
-  // Normalises every row of x in place over its last dimension (biased variance).
+  // Normalises every row of x in place over its last dimension (biased variance). Each row is
+  // reduced in an aligned copy: Eigen vectorises a reduction from the first aligned address, so
+  // reducing the row where it sits would make its sums depend on its place in the block, and a
+  // row predicted alone would differ in the last bits from the same row in a batch.
   void apply(Matrix<S>& x) const {
     const S n = static_cast<S>(x.cols());
+    RowVector<S> row;
     for (Index r = 0; r < x.rows(); ++r) {
-      auto row = x.row(r);
+      row = x.row(r);
       const S mean = row.sum() / n;
       row.array() -= mean;
       const S var = row.squaredNorm() / n;
       const S inv = S(1) / std::sqrt(var + eps);
-      row = (row.array() * inv * weight.array() + bias.array()).matrix();
+      x.row(r) = (row.array() * inv * weight.array() + bias.array()).matrix();
     }
   }
 };
@@ -445,12 +449,15 @@ class HierarchicalBucketResidualHead {
     norm.apply(ws.h);
     distance_bucket.forward(ws.h, ws.t);    // logits
     distance_residual.forward(ws.h, ws.u);  // residuals
+    // Per row in aligned copies, as in LayerNorm::apply: the same bits alone or in a block.
+    RowVector<S> probs, residual;
     for (Index r = 0; r < ws.t.rows(); ++r) {
-      auto probs = ws.t.row(r).array();  // softmax, normalised before the weighted sum
+      probs = ws.t.row(r);  // softmax, normalised before the weighted sum
+      residual = ws.u.row(r);
       const S m = probs.maxCoeff();
-      probs = (probs - m).exp();
+      probs = (probs.array() - m).exp().matrix();
       probs /= probs.sum();
-      out[r] = (probs * (centers.array() + ws.u.row(r).array())).sum();
+      out[r] = (probs.array() * (centers.array() + residual.array())).sum();
     }
   }
 };

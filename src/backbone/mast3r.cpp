@@ -157,20 +157,23 @@ struct Linear {
   std::int64_t in = 0, out = 0;
   bool bf16 = false;  // inputs are rounded to bf16, outputs are bf16
 
-  void load(ParameterSource& p, const std::string& name, std::int64_t out_, std::int64_t in_, bool bias = true) {
-    set(p.get(name + ".weight", {out_, in_}, Init::weight), bias ? p.get(name + ".bias", {out_}, Init::bias) : Tensor());
+  void load(ParameterSource& p, const std::string& name, std::int64_t out_, std::int64_t in_, bool bias = true,
+            bool gelu = false) {
+    set(p.get(name + ".weight", {out_, in_}, Init::weight), bias ? p.get(name + ".bias", {out_}, Init::bias) : Tensor(),
+        gelu);
   }
   // A 1x1 convolution, used on tokens before they are laid out spatially.
   void load_conv1x1(ParameterSource& p, const std::string& name, std::int64_t out_, std::int64_t in_) {
     set(p.get(name + ".weight", {out_, in_, 1, 1}, Init::weight).view({out_, in_}),
         p.get(name + ".bias", {out_}, Init::bias));
   }
-  void set(const Tensor& weight, const Tensor& bias) {
+  // `gelu`: the exact GELU follows the product, fused into it.
+  void set(const Tensor& weight, const Tensor& bias, bool gelu = false) {
     out = weight.size(0);
     in = weight.size(1);
     const Tensor w = weight.contiguous();
     const Tensor b = bias.defined() ? bias.contiguous() : Tensor();
-    product = onednn::PackedLinear(w.data_ptr<float>(), b.defined() ? b.data_ptr<float>() : nullptr, out, in);
+    product = onednn::PackedLinear(w.data_ptr<float>(), b.defined() ? b.data_ptr<float>() : nullptr, out, in, gelu);
   }
   // For Precision::bf16: bf16 operands, fp32 accumulation and bias.
   void to_bf16() {
@@ -261,8 +264,47 @@ struct Rope {
     sin_signed = (at::cat({s.index_select(0, row), s.index_select(0, col)}, -1) * sign).contiguous();
   }
 
-  // x: (..., N, G, head_dim) with G groups (heads, or q/k x heads) between tokens and channels.
+  // x: (B, N, G.., head_dim) with G groups (heads, or q/k x heads) between tokens and channels.
+  // fp32 inputs take one fused pass (the same products and sum, so the same bits as the
+  // expression below); others go through ATen.
   Tensor apply(const Tensor& x, int groups_dims) const {
+    if (x.scalar_type() == at::kFloat && x.stride(-1) == 1) {
+      // The group dims must merge into one with a single stride.
+      bool mergeable = true;
+      for (int d = 2; d + 2 < x.dim(); ++d) mergeable = mergeable && x.stride(d) == x.stride(d + 1) * x.size(d + 1);
+      if (mergeable && x.dim() >= 4) return apply_fused(x);
+    }
+    return apply_aten(x, groups_dims);
+  }
+
+  Tensor apply_fused(const Tensor& x) const {
+    const std::int64_t batch = x.size(0), n = x.size(1), hd = x.size(-1), groups = x.numel() / (batch * n * hd);
+    const std::int64_t sb = x.stride(0), sn = x.stride(1), sg = x.stride(x.dim() - 2), q = hd / 4;
+    Tensor out = at::empty(x.sizes(), at::kFloat);
+    const float* px = x.data_ptr<float>();
+    const float* pc = cos.data_ptr<float>();
+    const float* ps = sin_signed.data_ptr<float>();
+    float* po = out.data_ptr<float>();
+    at::parallel_for(0, batch * n, 8, [&](std::int64_t begin, std::int64_t end) {
+      for (std::int64_t i = begin; i < end; ++i) {
+        const std::int64_t b = i / n, t = i % n;
+        const float* c = pc + t * hd;
+        const float* s = ps + t * hd;
+        for (std::int64_t g = 0; g < groups; ++g) {
+          const float* xr = px + b * sb + t * sn + g * sg;
+          float* o = po + (i * groups + g) * hd;
+          // Quarters 0,1 of each half swap places: swapped(x)[j] = x[j +- q].
+          for (std::int64_t half = 0; half < hd; half += 2 * q) {
+            for (std::int64_t k = half; k < half + q; ++k) o[k] = xr[k] * c[k] + xr[k + q] * s[k];
+            for (std::int64_t k = half + q; k < half + 2 * q; ++k) o[k] = xr[k] * c[k] + xr[k - q] * s[k];
+          }
+        }
+      }
+    });
+    return out;
+  }
+
+  Tensor apply_aten(const Tensor& x, int groups_dims) const {
     std::vector<std::int64_t> shape(cos.sizes().begin(), cos.sizes().end());
     shape.insert(shape.begin() + 1, groups_dims, 1);  // (N, 1.., hd)
     const Tensor c = cos.view(shape), s = sin_signed.view(shape);
@@ -360,10 +402,10 @@ struct CrossAttention {
 struct Mlp {
   Linear fc1, fc2;
   void load(ParameterSource& p, const std::string& name, std::int64_t dim, std::int64_t hidden, std::int64_t out) {
-    fc1.load(p, name + ".fc1", hidden, dim);
+    fc1.load(p, name + ".fc1", hidden, dim, true, /*gelu=*/true);
     fc2.load(p, name + ".fc2", out, hidden);
   }
-  Tensor operator()(const Tensor& x) const { return fc2(at::gelu(fc1(x))); }
+  Tensor operator()(const Tensor& x) const { return fc2(fc1(x)); }  // fc1 applies the GELU
   void to_bf16() {
     fc1.to_bf16();
     fc2.to_bf16();

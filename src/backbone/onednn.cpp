@@ -91,6 +91,7 @@ void softmax_last(const Operand& src, const Operand& dst) {
 struct PackedLinear::State {
   std::int64_t out = 0, in = 0;
   Type type = Type::f32;
+  bool gelu = false;
   std::mutex mutex;
   dnnl::memory plain;  // (in, out) view of the (out, in) weights; released once packed
   dnnl::memory bias;   // (1, out) f32, or empty
@@ -129,7 +130,13 @@ struct PackedLinear::State {
     const dnnl::memory::desc any_weights({in, out}, data_type(), tag::any);
     const dnnl::matmul::desc desc = bias ? dnnl::matmul::desc(p->src, any_weights, bias.get_desc(), p->dst)
                                          : dnnl::matmul::desc(p->src, any_weights, p->dst);
-    const dnnl::matmul::primitive_desc pd(desc, user_scratchpad(), cpu_engine());
+    dnnl::primitive_attr attr = user_scratchpad();
+    if (gelu) {
+      dnnl::post_ops ops;
+      ops.append_eltwise(1.0f, dnnl::algorithm::eltwise_gelu_erf, 0.0f, 0.0f);
+      attr.set_post_ops(ops);
+    }
+    const dnnl::matmul::primitive_desc pd(desc, attr, cpu_engine());
     p->scratchpad = pd.scratchpad_desc();
     p->weights = weights_in(pd.weights_desc());
     p->primitive = dnnl::matmul(pd);
@@ -138,12 +145,13 @@ struct PackedLinear::State {
   }
 };
 
-PackedLinear::PackedLinear(const float* weight, const float* bias, std::int64_t out, std::int64_t in)
+PackedLinear::PackedLinear(const float* weight, const float* bias, std::int64_t out, std::int64_t in, bool gelu)
     : state_(std::make_shared<State>()) {
   guarded("linear weights", [&] {
     using dt = dnnl::memory::data_type;
     state_->out = out;
     state_->in = in;
+    state_->gelu = gelu;
     // W^T (in, out) is W (out, in) read with strides (1, in).
     state_->plain = dnnl::memory(dnnl::memory::desc({in, out}, dt::f32, {1, in}), cpu_engine());
     std::memcpy(state_->plain.get_data_handle(), weight, sizeof(float) * static_cast<std::size_t>(out * in));

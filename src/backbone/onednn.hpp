@@ -33,8 +33,9 @@ void softmax_last(const Operand& src, const Operand& dst);
 class PackedLinear {
  public:
   PackedLinear() = default;
-  // weight: (out, in) row-major fp32, copied; bias: `out` values or nullptr.
-  PackedLinear(const float* weight, const float* bias, std::int64_t out, std::int64_t in);
+  // weight: (out, in) row-major fp32, copied; bias: `out` values or nullptr. With `gelu` the
+  // exact (erf) GELU is applied to the fp32 result inside the product, saving a pass over it.
+  PackedLinear(const float* weight, const float* bias, std::int64_t out, std::int64_t in, bool gelu = false);
   // Rounds the weights to bf16 (nearest even); inputs and outputs are then bf16, the bias and the
   // accumulation stay fp32. Only before the first call.
   void to_bf16();

@@ -22,6 +22,7 @@
 #include <fmt/format.h>
 
 #include "checkpoint_source.hpp"
+#include "onednn.hpp"
 #include "rasr/backbone.hpp"
 #include "rasr/error.hpp"
 
@@ -148,50 +149,46 @@ class ParameterSource {
 };
 using Init = ParameterSource::Init;
 
-// y = x W^T + b over the last dimension. With MKL-DNN the product runs as a 1x1 convolution on
-// the (rows, in) matrix viewed as a channels-last image: no copies, and oneDNN's kernels run about
-// twice as fast as the generic BLAS that Debian's LibTorch calls for at::linear.
+// y = x W^T + b over the last dimension, on oneDNN's matmul with the weights packed once
+// (onednn::PackedLinear): about 20% faster than LibTorch's 1x1-convolution route, which
+// re-orders the weights on every call, and twice the generic BLAS behind at::linear.
 struct Linear {
-  Tensor w, b;  // w: (out, in), or (out, in, 1, 1) channels-last for the oneDNN path
+  onednn::PackedLinear product;
   std::int64_t in = 0, out = 0;
-  bool bf16 = false;  // w, b in bfloat16: inputs are rounded to bf16, outputs are bf16
+  bool bf16 = false;  // inputs are rounded to bf16, outputs are bf16
 
-  void load(ParameterSource& p, const std::string& name, std::int64_t out_, std::int64_t in_, bool bias = true) {
-    set(p.get(name + ".weight", {out_, in_}, Init::weight), bias ? p.get(name + ".bias", {out_}, Init::bias) : Tensor());
+  void load(ParameterSource& p, const std::string& name, std::int64_t out_, std::int64_t in_, bool bias = true,
+            bool gelu = false) {
+    set(p.get(name + ".weight", {out_, in_}, Init::weight), bias ? p.get(name + ".bias", {out_}, Init::bias) : Tensor(),
+        gelu);
   }
   // A 1x1 convolution, used on tokens before they are laid out spatially.
   void load_conv1x1(ParameterSource& p, const std::string& name, std::int64_t out_, std::int64_t in_) {
     set(p.get(name + ".weight", {out_, in_, 1, 1}, Init::weight).view({out_, in_}),
         p.get(name + ".bias", {out_}, Init::bias));
   }
-  void set(const Tensor& weight, Tensor bias) {
+  // `gelu`: the exact GELU follows the product, fused into it.
+  void set(const Tensor& weight, const Tensor& bias, bool gelu = false) {
     out = weight.size(0);
     in = weight.size(1);
-    b = std::move(bias);
-    w = at::hasMKLDNN() ? weight.reshape({out, in, 1, 1}).contiguous(at::MemoryFormat::ChannelsLast)
-                        : weight.contiguous();
+    const Tensor w = weight.contiguous();
+    const Tensor b = bias.defined() ? bias.contiguous() : Tensor();
+    product = onednn::PackedLinear(w.data_ptr<float>(), b.defined() ? b.data_ptr<float>() : nullptr, out, in, gelu);
   }
-  // For Precision::bf16: at::linear on bf16 matrices runs oneDNN's bf16 matmul (fp32
-  // accumulation), which beats the 1x1-convolution route in bf16.
+  // For Precision::bf16: bf16 operands, fp32 accumulation and bias.
   void to_bf16() {
-    w = w.reshape({out, in}).to(at::kBFloat16).contiguous();
-    if (b.defined()) b = b.to(at::kBFloat16);
+    product.to_bf16();
     bf16 = true;
   }
   Tensor operator()(const Tensor& x) const {
     profiling::Op op("linear", 2.0 * static_cast<double>(x.numel()) * static_cast<double>(out));
-    if (bf16) {
-      auto shape = x.sizes().vec();
-      shape.back() = out;
-      return at::linear(x.reshape({-1, in}).to(at::kBFloat16), w, b).view(shape);
-    }
-    if (w.dim() == 2) return at::linear(x, w, b);
-    const Tensor rows = x.reshape({-1, in}).contiguous();
-    const std::int64_t m = rows.size(0);
-    const Tensor image = rows.as_strided({1, in, m, 1}, {m * in, 1, in, in});
+    const auto type = bf16 ? at::kBFloat16 : at::kFloat;
+    const Tensor rows = x.reshape({-1, in}).to(type).contiguous();
+    Tensor y = at::empty({rows.size(0), out}, type);
+    product(rows.data_ptr(), rows.size(0), y.data_ptr());
     auto shape = x.sizes().vec();
     shape.back() = out;
-    return at::conv2d(image, w, b).permute({0, 2, 3, 1}).reshape(shape);
+    return y.view(shape);
   }
 };
 
@@ -267,8 +264,47 @@ struct Rope {
     sin_signed = (at::cat({s.index_select(0, row), s.index_select(0, col)}, -1) * sign).contiguous();
   }
 
-  // x: (..., N, G, head_dim) with G groups (heads, or q/k x heads) between tokens and channels.
+  // x: (B, N, G.., head_dim) with G groups (heads, or q/k x heads) between tokens and channels.
+  // fp32 inputs take one fused pass (the same products and sum, so the same bits as the
+  // expression below); others go through ATen.
   Tensor apply(const Tensor& x, int groups_dims) const {
+    if (x.scalar_type() == at::kFloat && x.stride(-1) == 1) {
+      // The group dims must merge into one with a single stride.
+      bool mergeable = true;
+      for (int d = 2; d + 2 < x.dim(); ++d) mergeable = mergeable && x.stride(d) == x.stride(d + 1) * x.size(d + 1);
+      if (mergeable && x.dim() >= 4) return apply_fused(x);
+    }
+    return apply_aten(x, groups_dims);
+  }
+
+  Tensor apply_fused(const Tensor& x) const {
+    const std::int64_t batch = x.size(0), n = x.size(1), hd = x.size(-1), groups = x.numel() / (batch * n * hd);
+    const std::int64_t sb = x.stride(0), sn = x.stride(1), sg = x.stride(x.dim() - 2), q = hd / 4;
+    Tensor out = at::empty(x.sizes(), at::kFloat);
+    const float* px = x.data_ptr<float>();
+    const float* pc = cos.data_ptr<float>();
+    const float* ps = sin_signed.data_ptr<float>();
+    float* po = out.data_ptr<float>();
+    at::parallel_for(0, batch * n, 8, [&](std::int64_t begin, std::int64_t end) {
+      for (std::int64_t i = begin; i < end; ++i) {
+        const std::int64_t b = i / n, t = i % n;
+        const float* c = pc + t * hd;
+        const float* s = ps + t * hd;
+        for (std::int64_t g = 0; g < groups; ++g) {
+          const float* xr = px + b * sb + t * sn + g * sg;
+          float* o = po + (i * groups + g) * hd;
+          // Quarters 0,1 of each half swap places: swapped(x)[j] = x[j +- q].
+          for (std::int64_t half = 0; half < hd; half += 2 * q) {
+            for (std::int64_t k = half; k < half + q; ++k) o[k] = xr[k] * c[k] + xr[k + q] * s[k];
+            for (std::int64_t k = half + q; k < half + 2 * q; ++k) o[k] = xr[k] * c[k] + xr[k - q] * s[k];
+          }
+        }
+      }
+    });
+    return out;
+  }
+
+  Tensor apply_aten(const Tensor& x, int groups_dims) const {
     std::vector<std::int64_t> shape(cos.sizes().begin(), cos.sizes().end());
     shape.insert(shape.begin() + 1, groups_dims, 1);  // (N, 1.., hd)
     const Tensor c = cos.view(shape), s = sin_signed.view(shape);
@@ -282,39 +318,34 @@ struct Rope {
   }
 };
 
-// softmax(q k^T / sqrt(d)) v over (B, heads, N, d). With `bf16` the two products run on bf16
-// operands (oneDNN, fp32 accumulation) and the softmax in fp32; the result is bf16.
+onednn::Operand operand(const Tensor& t) {
+  return {t.data_ptr(), t.scalar_type() == at::kBFloat16 ? onednn::Type::bf16 : onednn::Type::f32, t.sizes().vec(),
+          t.strides().vec()};
+}
+
+// softmax((q k^T) / sqrt(d)) v for q, k, v (B, heads, tokens, d), any strides; returns the heads
+// side by side, (B, N, heads * d), written in place by the second product so no transpose copy
+// follows. Both products run on oneDNN (fp32 accumulation), the softmax in fp32. With `bf16` the
+// products take bf16 operands and the result is bf16, as in the reference's autocast regions.
 Tensor attention(const Tensor& q, const Tensor& k, const Tensor& v, bool bf16 = false) {
-  if (bf16) {
-    const double scale = 1.0 / std::sqrt(static_cast<double>(q.size(-1)));
-    const double flop = 2.0 * static_cast<double>(q.numel()) * static_cast<double>(k.size(-2));
-    Tensor scores;
-    {
-      profiling::Op op("attention", flop);
-      scores = at::matmul((q * scale).to(at::kBFloat16), k.to(at::kBFloat16).transpose(-2, -1));
-    }
-    {
-      profiling::Op op("softmax", 0);
-      scores = at::softmax(scores, -1, at::kFloat).to(at::kBFloat16);
-    }
-    profiling::Op op("attention", flop);
-    return at::matmul(scores, v.to(at::kBFloat16));
-  }
-  // Scaling q instead of the N x N scores saves a pass over them; for power-of-two head sizes
-  // (64 in the released model) the result is bit-identical to the reference's order.
-  const double scale = 1.0 / std::sqrt(static_cast<double>(q.size(-1)));
-  const double flop = 2.0 * static_cast<double>(q.numel()) * static_cast<double>(k.size(-2));  // per product
-  Tensor scores;
+  const std::int64_t b = q.size(0), heads = q.size(1), n = q.size(2), d = q.size(3), m = k.size(2);
+  const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(d)));
+  const double flop = 2.0 * static_cast<double>(q.numel()) * static_cast<double>(m);  // per product
+  const auto type = bf16 ? at::kBFloat16 : at::kFloat;
+  Tensor scores = at::empty({b, heads, n, m}, at::kFloat);
   {
     profiling::Op op("attention", flop);
-    scores = at::matmul(q * scale, k.transpose(-2, -1));
+    onednn::matmul(operand(q.to(type)), operand(k.to(type).transpose(-2, -1)), operand(scores), scale);
   }
+  Tensor weights = bf16 ? at::empty({b, heads, n, m}, at::kBFloat16) : scores;
   {
     profiling::Op op("softmax", 0);
-    scores = at::softmax(scores, -1);
+    onednn::softmax_last(operand(scores), operand(weights));
   }
   profiling::Op op("attention", flop);
-  return at::matmul(scores, v);
+  Tensor out = at::empty({b, n, heads, d}, type);
+  onednn::matmul(operand(weights), operand(v.to(type)), operand(out.transpose(1, 2)));
+  return out.view({b, n, heads * d});
 }
 
 // Multi-head self-attention with RoPE on q and k.
@@ -332,7 +363,7 @@ struct SelfAttention {
     Tensor qk = rope.apply(t.narrow(2, 0, 2), 2);  // (B, N, 2, h, hd)
     Tensor q = qk.select(2, 0).transpose(1, 2), k = qk.select(2, 1).transpose(1, 2);
     Tensor v = t.select(2, 2).transpose(1, 2);
-    Tensor out = attention(q, k, v, bf16).transpose(1, 2).reshape({b, n, c});
+    Tensor out = attention(q, k, v, bf16);
     return proj(out);
   }
   void to_bf16() {
@@ -358,7 +389,7 @@ struct CrossAttention {
     Tensor q = rope.apply(projq(x).view({b, n, heads, hd}), 1).transpose(1, 2);
     Tensor k = rope.apply(projk(y).view({b, m, heads, hd}), 1).transpose(1, 2);
     Tensor v = projv(y).view({b, m, heads, hd}).transpose(1, 2);
-    Tensor out = attention(q, k, v, bf16).transpose(1, 2).reshape({b, n, c});
+    Tensor out = attention(q, k, v, bf16);
     return proj(out);
   }
   void to_bf16() {
@@ -371,10 +402,10 @@ struct CrossAttention {
 struct Mlp {
   Linear fc1, fc2;
   void load(ParameterSource& p, const std::string& name, std::int64_t dim, std::int64_t hidden, std::int64_t out) {
-    fc1.load(p, name + ".fc1", hidden, dim);
+    fc1.load(p, name + ".fc1", hidden, dim, true, /*gelu=*/true);
     fc2.load(p, name + ".fc2", out, hidden);
   }
-  Tensor operator()(const Tensor& x) const { return fc2(at::gelu(fc1(x))); }
+  Tensor operator()(const Tensor& x) const { return fc2(fc1(x)); }  // fc1 applies the GELU
   void to_bf16() {
     fc1.to_bf16();
     fc2.to_bf16();

@@ -218,27 +218,17 @@ std::vector<std::string> Dict::keys() const {
 
 // ----------------------------------------------------------------------------------- Value
 
-Value Value::from_bool(bool v) {
+// Every factory starts from an empty value of its class; only the payload differs.
+Value Value::of_kind(Kind kind) {
   Value x;
-  x.kind_ = Kind::boolean;
-  x.bool_ = v;
+  x.kind_ = kind;
   return x;
 }
-Value Value::from_int(std::int64_t v) {
-  Value x;
-  x.kind_ = Kind::integer;
-  x.int_ = v;
-  return x;
-}
-Value Value::from_float(double v) {
-  Value x;
-  x.kind_ = Kind::floating;
-  x.float_ = v;
-  return x;
-}
+Value Value::from_bool(bool v) { Value x = of_kind(Kind::boolean); x.bool_ = v; return x; }
+Value Value::from_int(std::int64_t v) { Value x = of_kind(Kind::integer); x.int_ = v; return x; }
+Value Value::from_float(double v) { Value x = of_kind(Kind::floating); x.float_ = v; return x; }
 Value Value::from_string(std::string v) {
-  Value x;
-  x.kind_ = Kind::string;
+  Value x = of_kind(Kind::string);
   x.text_ = std::make_shared<const std::string>(std::move(v));
   return x;
 }
@@ -248,8 +238,7 @@ Value Value::from_bytes(std::string v) {
   return x;
 }
 Value Value::from_list(std::vector<Value> items) {
-  Value x;
-  x.kind_ = Kind::list;
+  Value x = of_kind(Kind::list);
   x.items_ = std::make_shared<std::vector<Value>>(std::move(items));
   return x;
 }
@@ -262,14 +251,12 @@ Value Value::from_dict(Dict dict, Kind mapping) {
   if (mapping != Kind::dict && mapping != Kind::ordered_dict && mapping != Kind::argparse_namespace) {
     throw InvalidArgument(std::string("Value::from_dict: ") + kind_name(mapping) + " is not a mapping");
   }
-  Value x;
-  x.kind_ = mapping;
+  Value x = of_kind(mapping);
   x.dict_ = std::make_shared<Dict>(std::move(dict));
   return x;
 }
 Value Value::from_tensor(Tensor t) {
-  Value x;
-  x.kind_ = Kind::tensor;
+  Value x = of_kind(Kind::tensor);
   x.tensor_ = std::make_shared<const Tensor>(std::move(t));
   return x;
 }
@@ -284,17 +271,20 @@ Value Value::from_numpy_scalar(Tensor t) {
   x.kind_ = Kind::numpy_scalar;
   return x;
 }
-Value Value::from_strings(const std::vector<std::string>& items) {
+namespace {
+template <class T, class Make>
+Value list_of(const std::vector<T>& items, Make make) {
   std::vector<Value> out;
   out.reserve(items.size());
-  for (const auto& s : items) out.push_back(from_string(s));
-  return from_list(std::move(out));
+  for (const auto& item : items) out.push_back(make(item));
+  return Value::from_list(std::move(out));
+}
+}  // namespace
+Value Value::from_strings(const std::vector<std::string>& items) {
+  return list_of(items, [](const std::string& s) { return from_string(s); });
 }
 Value Value::from_floats(const std::vector<double>& items) {
-  std::vector<Value> out;
-  out.reserve(items.size());
-  for (double v : items) out.push_back(from_float(v));
-  return from_list(std::move(out));
+  return list_of(items, [](double v) { return from_float(v); });
 }
 
 const char* Value::kind_name(Kind kind) {

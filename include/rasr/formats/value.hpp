@@ -211,6 +211,7 @@ class Value {
 
  private:
   [[noreturn]] void kind_error(const char* expected) const;
+  static Value of_kind(Kind kind);
 
   Kind kind_ = Kind::none;
   bool bool_ = false;

@@ -183,6 +183,13 @@ TEST_CASE("npy: errors name the file and the problem") {
   write_raw(dir / "header.npy", npy_file("{'descr': '<f4', 'shape': (1,), }", bytes_of<float>({1})));
   CHECK_THAT(message_of(dir / "header.npy"), Catch::Contains("header.npy") && Catch::Contains("fortran_order"));
 
+  // Empty, but its strides overflow (a fuzz finding: xtensor computed them from this shape).
+  write_raw(dir / "strides.npy", npy_file("{'descr': '<f4', 'fortran_order': True, 'shape': (0, 4294967296, "
+                                          "4294967296), }", ""));
+  CHECK_THAT(message_of(dir / "strides.npy"), Catch::Contains("strides.npy") && Catch::Contains("64 bits"));
+  write_raw(dir / "empty.npy", npy_file("{'descr': '<f4', 'fortran_order': False, 'shape': (0, 3), }", ""));
+  CHECK(rasr::formats::read_npy_float(dir / "empty.npy").shape()[1] == 3);
+
   CHECK_THAT(message_of(dir / "absent.npy"), Catch::Contains("absent.npy") && Catch::Contains("cannot open"));
   CHECK_THROWS_AS(rasr::formats::read_npy_float(dir / "absent.npy"), rasr::InputError);
   CHECK_THROWS_AS(rasr::formats::read_npy_float(dir / "magic.npy"), rasr::FormatError);

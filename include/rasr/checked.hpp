@@ -23,16 +23,23 @@ inline std::optional<std::int64_t> checked_add(std::int64_t a, std::int64_t b) n
   return out;
 }
 
-// Product of non-negative extents; nullopt for a negative extent or an overflowing product.
+// Product of non-negative extents; nullopt for a negative extent or when the extents, zeros left
+// out, multiply beyond int64: an empty array of shape (0, 2^40, 2^40) has no elements, but its
+// row strides still overflow (xtensor computes them), so such a shape is refused too.
 inline std::optional<std::int64_t> checked_element_count(const std::vector<std::int64_t>& shape) noexcept {
-  std::int64_t n = 1;
+  std::int64_t nonzero = 1;
+  bool empty = false;
   for (std::int64_t d : shape) {
     if (d < 0) return std::nullopt;
-    const auto next = checked_mul(n, d);
+    if (d == 0) {
+      empty = true;
+      continue;
+    }
+    const auto next = checked_mul(nonzero, d);
     if (!next) return std::nullopt;
-    n = *next;
+    nonzero = *next;
   }
-  return n;
+  return empty ? 0 : nonzero;
 }
 
 // count elements of `item` bytes each, as a byte count; nullopt when negative or when it

@@ -299,12 +299,20 @@ Command Navigator::navigate(const cv::Mat& current_bgr, const cv::Mat& goal_bgr,
   return cmd;
 }
 
-Command Navigator::navigate_rgb(const image::RgbImage& rgb_a, const image::RgbImage& rgb_b, NavigationTrace& t) const {
-  const Impl& s = *impl_;
+// A fresh trace for one call, keeping the image-loading time the caller already measured;
+// returns the call's start time.
+namespace {
+Clock::time_point restart_trace(NavigationTrace& t) {
   const double loading = t.timings.load_images;
   t = NavigationTrace{};
   t.timings.load_images = loading;
-  const auto start = Clock::now();
+  return Clock::now();
+}
+}  // namespace
+
+Command Navigator::navigate_rgb(const image::RgbImage& rgb_a, const image::RgbImage& rgb_b, NavigationTrace& t) const {
+  const Impl& s = *impl_;
+  const auto start = restart_trace(t);
 
   auto t0 = Clock::now();
   const xt::xtensor<float, 4> input_a = preprocess_view(rgb_a, s.config.image_size, "current");
@@ -323,10 +331,7 @@ Command Navigator::navigate_to_goal(const image::RgbImage& rgb, NavigationTrace&
   const Impl& s = *impl_;
   if (!s.goal) throw_no_goal();
   const FixedGoal& goal = *s.goal;
-  const double loading = t.timings.load_images;
-  t = NavigationTrace{};
-  t.timings.load_images = loading;
-  const auto start = Clock::now();
+  const auto start = restart_trace(t);
 
   auto t0 = Clock::now();
   const xt::xtensor<float, 4> input = preprocess_view(rgb, s.config.image_size, "current");

@@ -174,8 +174,6 @@ void PackedLinear::to_bf16() {
   });
 }
 
-Type PackedLinear::type() const { return state_->type; }
-
 void PackedLinear::operator()(const void* x, std::int64_t rows, void* y) const {
   guarded("linear", [&] {
     const auto p = state_->prepare(rows);

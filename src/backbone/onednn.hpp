@@ -40,7 +40,6 @@ class PackedLinear {
   // accumulation stay fp32. Only before the first call.
   void to_bf16();
   void operator()(const void* x, std::int64_t rows, void* y) const;
-  Type type() const;
 
  private:
   struct State;

@@ -4,7 +4,7 @@ set -euo pipefail
 packages=(
   build-essential cmake pkg-config ccache
   libeigen3-dev libxtensor-dev libxtensor-blas-dev libopencv-dev
-  libtorch-dev libdnnl-dev libopenblas0-pthread libopenblas-dev
+  libtorch-dev libdnnl-dev ocl-icd-opencl-dev libopenblas0-pthread libopenblas-dev
   libfmt-dev catch2 nlohmann-json3-dev libcli11-dev libzip-dev zlib1g-dev zip unzip python3
   libnlopt-cxx-dev libglpk-dev ninja-build
   slurm-wlm munge

@@ -1,8 +1,10 @@
 // rasr-bench-heads: rows/s of a distance head (default: the released distance_head_c.pt) on one
 // and on two threads, evaluation alone (features already parsed) and end to end (CSV parse,
-// evaluation, output formatting and writing, as rasr-heads runs it).
+// evaluation, output formatting and writing, as rasr-heads runs it), with the table reader's
+// own share (splitting rows, no number conversion) and the page faults of each run.
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -34,18 +36,27 @@ double process_cpu_seconds() {
   return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
 }
 
+// Minor page faults of the process so far: buffers that are re-allocated show up here.
+long minor_faults() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return usage.ru_minflt;
+}
+
 struct Timing {
   double wall = 1e30, cpu = 1e30;
-  void keep_best(double w, double c) {
+  long faults = 0;
+  void keep_best(double w, double c, long f = 0) {
+    if (w < wall) faults = f;
     wall = std::min(wall, w);
     cpu = std::min(cpu, c);
   }
 };
 
 // A feature CSV of `rows` rows: metadata columns, is_valid, then the head's features. Values are
-// drawn around the head's training mean/std and printed with 9 significant digits (real files
-// average ~8-18 characters per value).
-void write_synthetic_csv(const fs::path& path, const rasr::io::DistanceHead& head, std::size_t rows) {
+// drawn around the head's training mean/std and printed with `digits` significant digits (real
+// files average ~8-18 characters per value; Python's repr of a double writes up to 17).
+void write_synthetic_csv(const fs::path& path, const rasr::io::DistanceHead& head, std::size_t rows, int digits) {
   std::ofstream out(path);
   out << "manifest_index,scene_id,pair_id,json_rel_path,image_a,image_b,is_valid";
   for (const auto& n : head.feature_names()) out << ',' << n;
@@ -56,7 +67,7 @@ void write_synthetic_csv(const fs::path& path, const rasr::io::DistanceHead& hea
   for (std::size_t r = 0; r < rows; ++r) {
     line = fmt::format("{0},{1},{0:04d},{1}/{0:04d}.json,a{0}.jpeg,b{0}.jpeg,True", r, r % 97);
     for (Eigen::Index j = 0; j < head.input_dim(); ++j) {
-      fmt::format_to(std::back_inserter(line), ",{:.9g}", head.mean()[j] + head.stddev()[j] * normal(rng));
+      fmt::format_to(std::back_inserter(line), ",{:.{}g}", head.mean()[j] + head.stddev()[j] * normal(rng), digits);
     }
     out << line << '\n';
   }
@@ -72,12 +83,14 @@ int main(int argc, char** argv) {
       "Both on 1 and 2 threads. Timings are the best of --repeats runs.\n"};
   std::string model, features;
   std::size_t eval_rows = 200000, csv_rows = 50000;
-  int repeats = 3;
+  int repeats = 3, digits = 9;
   app.add_option("--model", model, "head checkpoint (default: bundled release distance_head_c.pt)");
   app.add_option("--features", features,
                  "feature CSV for the end-to-end run (default: a synthetic file of --csv-rows rows)");
   app.add_option("--eval-rows", eval_rows, "rows for the evaluation-only timing (default 200000)");
   app.add_option("--csv-rows", csv_rows, "rows of the synthetic CSV (default 50000)");
+  app.add_option("--digits", digits, "significant digits of the synthetic values (default 9; 17 as Python's repr)")
+      ->check(CLI::Range(1, 17));
   app.add_option("--repeats", repeats, "runs per measurement, best kept (default 3)");
   CLI11_PARSE(app, argc, argv);
 
@@ -96,7 +109,7 @@ int main(int argc, char** argv) {
     if (csv.empty()) {
       csv = dir / "features.csv";
       t0 = Clock::now();
-      write_synthetic_csv(csv, head, csv_rows);
+      write_synthetic_csv(csv, head, csv_rows, digits);
       std::cout << fmt::format("synthetic CSV: {} rows, {:.1f} MB ({:.1f} s to write)\n", csv_rows,
                                static_cast<double>(fs::file_size(csv)) / 1e6, since(t0));
     }
@@ -140,6 +153,24 @@ int main(int argc, char** argv) {
       for (int k = 0; k < repeats; ++k) {
         t0 = Clock::now();
         const double c0 = process_cpu_seconds();
+        const long f0 = minor_faults();
+        rasr::io::FeatureTableReader reader({csv}, head.feature_names());
+        rasr::io::RawFeatureBlock raw;
+        rows = 0;
+        while (reader.read_raw(2048, raw)) rows += raw.rows();
+        t.keep_best(since(t0), process_cpu_seconds() - c0, minor_faults() - f0);
+      }
+      const double r = static_cast<double>(rows);
+      std::cout << fmt::format("  read only (rows split, cells not converted), 1 thread: {:9.0f} rows/s wall, {:9.0f} "
+                               "rows/CPU-s, {:.1f} MB/CPU-s, {} page faults\n",
+                               r / t.wall, r / t.cpu, static_cast<double>(fs::file_size(csv)) / 1e6 / t.cpu, t.faults);
+    }
+    {
+      Timing t;
+      std::size_t rows = 0;
+      for (int k = 0; k < repeats; ++k) {
+        t0 = Clock::now();
+        const double c0 = process_cpu_seconds();
         rasr::io::FeatureTableReader reader({csv}, head.feature_names());
         rasr::io::FeatureBlock block;
         rows = 0;
@@ -160,15 +191,17 @@ int main(int argc, char** argv) {
         options.progress = false;
         t0 = Clock::now();
         const double c0 = process_cpu_seconds();
+        const long f0 = minor_faults();
         report = rasr::io::run_heads({head}, {csv}, dir / "out", options);
-        t.keep_best(since(t0), process_cpu_seconds() - c0);
+        t.keep_best(since(t0), process_cpu_seconds() - c0, minor_faults() - f0);
         rows = report.rows;
       }
       const double r = static_cast<double>(rows);
       std::cout << fmt::format(
-          "  threads {}: {:9.0f} rows/s wall, {:9.0f} rows/CPU-s ({} rows; last run: read {:.3f} s, parse {:.3f} s, "
-          "eval+write {:.3f} s)\n",
-          threads, r / t.wall, r / t.cpu, rows, report.read_seconds, report.parse_seconds, report.eval_seconds);
+          "  threads {}: {:9.0f} rows/s wall, {:9.0f} rows/CPU-s ({} rows, {} page faults; last run: read {:.3f} s, "
+          "parse {:.3f} s, eval+write {:.3f} s)\n",
+          threads, r / t.wall, r / t.cpu, rows, t.faults, report.read_seconds, report.parse_seconds,
+          report.eval_seconds);
     }
     fs::remove_all(dir);
   } catch (const rasr::Error& e) {

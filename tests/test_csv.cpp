@@ -1,5 +1,6 @@
 #include <catch2/catch.hpp>
 
+#include <array>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -162,5 +163,65 @@ TEST_CASE("csv_field quotes what needs it and the reader reads it back") {
   rasr::io::CsvReader r(p);
   REQUIRE(r.next());
   CHECK(r.field(0) == nasty);
+  fs::remove(p);
+}
+
+namespace {
+// Every field view of the current row lies inside row_text().
+bool fields_inside_row_text(const rasr::io::CsvReader& r) {
+  const std::string_view row = r.row_text();
+  for (std::size_t i = 0; i < r.fields(); ++i) {
+    const std::string_view f = r.field(i);
+    if (f.data() < row.data() || f.data() + f.size() > row.data() + row.size()) return false;
+  }
+  return true;
+}
+}  // namespace
+
+TEST_CASE("CSV: fields lie in row_text, quoted or not, across read chunks") {
+  // Rows of varying width past several 4 MiB reads, with CRLF, empty, quoted and blank lines
+  // mixed in, so records straddle chunk boundaries at every kind of byte.
+  std::string text = "id,a,b,c\r\n";
+  std::vector<std::array<std::string, 4>> expected;
+  for (int i = 0; text.size() < (std::size_t{9} << 20); ++i) {
+    std::array<std::string, 4> row = {std::to_string(i), std::string(static_cast<std::size_t>(i % 53), 'v'),
+                                      i % 7 == 0 ? "" : std::to_string(i * 0.25), std::to_string(i % 11)};
+    if (i % 101 == 0) row[1] = "x,\"y\"";
+    expected.push_back(row);
+    text += row[0] + "," + (i % 101 == 0 ? rasr::io::csv_field(row[1]) : row[1]) + "," + row[2] + "," + row[3];
+    text += i % 3 == 0 ? "\r\n" : "\n";
+    if (i % 997 == 0) text += "\n";
+  }
+  const auto p = write_temp("chunks.csv", text);
+  rasr::io::CsvReader r(p);
+  std::size_t n = 0, bad = 0, outside = 0;
+  while (r.next()) {
+    REQUIRE(n < expected.size());
+    for (std::size_t j = 0; j < 4; ++j) bad += r.field(j) != expected[n][j];
+    outside += !fields_inside_row_text(r);
+    ++n;
+  }
+  CHECK(n == expected.size());
+  CHECK(bad == 0);
+  CHECK(outside == 0);
+  CHECK(r.bytes_read() == r.file_size());
+  CHECK(r.row_text().empty());  // after the end
+  fs::remove(p);
+}
+
+TEST_CASE("CSV: a header longer than the first read") {
+  std::string header, row;
+  for (int j = 0; j < 20000; ++j) {  // ~170 KB of header, more than the reader's first read
+    header += (j ? "," : "") + ("column_" + std::to_string(j));
+    row += (j ? "," : "") + std::to_string(j);
+  }
+  const auto p = write_temp("wide.csv", header + "\n" + row + "\n");
+  rasr::io::CsvReader r(p);
+  REQUIRE(r.header().size() == 20000);
+  CHECK(r.header().back() == "column_19999");
+  REQUIRE(r.next());
+  CHECK(r.number(19999) == 19999.0);
+  CHECK(r.row_text() == row);
+  CHECK_FALSE(r.next());
   fs::remove(p);
 }

@@ -7,6 +7,10 @@
 #include <charconv>
 #include <cstring>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include "rasr/error.hpp"
 
 namespace rasr::io {
@@ -19,6 +23,9 @@ std::string_view trim(std::string_view s) noexcept {
 }
 
 constexpr std::size_t kChunk = std::size_t{1} << 22;  // 4 MiB reads keep syscalls rare
+// The first read: enough for a header, without reading (and allocating) 4 MiB of a file whose
+// header is all that is wanted (FeatureTableReader checks every file's header up front).
+constexpr std::size_t kFirstChunk = std::size_t{1} << 16;
 
 }  // namespace
 
@@ -74,10 +81,15 @@ struct CsvReader::State {
   std::filesystem::path path;
   std::FILE* file = nullptr;
   std::vector<std::string> header;
-  std::vector<char> buffer;     // holds [begin, end) of unread bytes
+  // Unread bytes are [begin, end) of buffer: allocated without zero-filling (a vector's resize
+  // zeroed every byte before fread overwrote it) and grown only for a record longer than what
+  // is free.
+  std::unique_ptr<char[]> buffer;
+  std::size_t capacity = 0;
   std::size_t begin = 0, end = 0;
   bool eof = false;
   std::vector<std::string_view> fields;
+  std::string_view row_text;    // the bytes every field of the current record views into
   std::string unquoted;         // storage for fields that needed unquoting
   std::vector<std::pair<std::size_t, std::size_t>> unquoted_spans;
   std::size_t row = 0, line = 0;  // the current record's data row and its first file line
@@ -104,20 +116,29 @@ struct CsvReader::State {
     if (file) std::fclose(file);
   }
 
-  // Makes sure a whole line (up to '\n' outside quotes) is buffered; returns its length
-  // (without the newline) or npos at the end of the file.
+  void grow(std::size_t wanted) {
+    std::unique_ptr<char[]> bigger(new char[wanted]);
+    if (end > begin) std::memcpy(bigger.get(), buffer.get() + begin, end - begin);
+    buffer = std::move(bigger);
+    capacity = wanted;
+    end -= begin;
+    begin = 0;
+  }
+
+  // Moves the unread bytes to the front and reads more behind them; false at the end of the file.
   bool fill() {
     if (eof) return false;
     if (begin > 0) {
-      std::memmove(buffer.data(), buffer.data() + begin, end - begin);
+      std::memmove(buffer.get(), buffer.get() + begin, end - begin);
       end -= begin;
       begin = 0;
     }
     // Small files get a small buffer: a 4 MiB one per reader costs more than the file.
     const std::uint64_t left = size > fetched ? size - fetched : 0;
-    const std::size_t chunk = size == 0 ? kChunk : static_cast<std::size_t>(std::clamp<std::uint64_t>(left + 1, 4096, kChunk));
-    if (buffer.size() - end < chunk) buffer.resize(end + chunk);
-    const std::size_t got = std::fread(buffer.data() + end, 1, buffer.size() - end, file);
+    const std::size_t most = fetched == 0 ? kFirstChunk : kChunk;
+    const std::size_t chunk = size == 0 ? most : static_cast<std::size_t>(std::clamp<std::uint64_t>(left + 1, 4096, most));
+    if (capacity - end < chunk / 2 + 1) grow(std::max(2 * capacity, end + chunk));
+    const std::size_t got = std::fread(buffer.get() + end, 1, capacity - end, file);
     fetched += got;
     if (got == 0) {
       if (std::ferror(file)) throw InputError(fmt::format("{}: read error", path.string()));
@@ -128,29 +149,46 @@ struct CsvReader::State {
     return true;
   }
 
+  // Splits [p, stop) at commas into `fields`, the current field starting at `field_start`;
+  // returns where it stopped: the first '\n' or '"', or `stop`. Sixteen bytes per step: rows of
+  // hundreds of numbers are mostly bytes that are none of the three.
+  const char* split_unquoted(const char* p, const char* const stop, const char*& field_start) {
+#if defined(__SSE2__)
+    const __m128i comma = _mm_set1_epi8(','), newline = _mm_set1_epi8('\n'), quote = _mm_set1_epi8('"');
+    for (; stop - p >= 16; p += 16) {
+      const __m128i bytes = _mm_loadu_si128(reinterpret_cast<const __m128i*>(p));
+      const __m128i hits = _mm_or_si128(_mm_or_si128(_mm_cmpeq_epi8(bytes, comma), _mm_cmpeq_epi8(bytes, newline)),
+                                        _mm_cmpeq_epi8(bytes, quote));
+      for (unsigned mask = static_cast<unsigned>(_mm_movemask_epi8(hits)); mask != 0; mask &= mask - 1) {
+        const char* const at = p + __builtin_ctz(mask);
+        if (*at != ',') return at;
+        fields.emplace_back(field_start, static_cast<std::size_t>(at - field_start));
+        field_start = at + 1;
+      }
+    }
+#endif
+    for (; p != stop; ++p) {
+      const char ch = *p;
+      if (ch == ',') {
+        fields.emplace_back(field_start, static_cast<std::size_t>(p - field_start));
+        field_start = p + 1;
+      } else if (ch == '\n' || ch == '"') {
+        return p;
+      }
+    }
+    return stop;
+  }
+
   // Reads the next physical record into `fields`; false at end of file.
   bool read_record() {
     // Fast path: one pass over an unquoted line splits it at commas and finds its end.
     for (;;) {
-      const char* const line_start = buffer.data() + begin;
-      const char* const stop = buffer.data() + end;
+      const char* const line_start = buffer.get() + begin;
+      const char* const stop = buffer.get() + end;
       const char* field_start = line_start;
       fields.clear();
-      const char* p = line_start;
-      bool quoted = false;
-      for (; p != stop; ++p) {
-        const char ch = *p;
-        if (ch == ',') {
-          fields.emplace_back(field_start, static_cast<std::size_t>(p - field_start));
-          field_start = p + 1;
-        } else if (ch == '\n') {
-          break;
-        } else if (ch == '"') {
-          quoted = true;
-          break;
-        }
-      }
-      if (quoted) break;
+      const char* const p = split_unquoted(line_start, stop, field_start);
+      if (p != stop && *p == '"') break;
       if (p == stop && !eof) {
         fill();  // the line goes on in the next chunk (or the file ends): rescan with fresh pointers
         continue;
@@ -158,7 +196,9 @@ struct CsvReader::State {
       if (p == stop && begin == end) return false;
       const char* line_end = p;
       if (line_end != line_start && line_end[-1] == '\r') --line_end;
-      fields.emplace_back(field_start, static_cast<std::size_t>(std::max(line_end, field_start) - field_start));
+      line_end = std::max(line_end, field_start);
+      fields.emplace_back(field_start, static_cast<std::size_t>(line_end - field_start));
+      row_text = std::string_view(line_start, static_cast<std::size_t>(line_end - line_start));
       line = ++lines_done;
       const std::size_t length = static_cast<std::size_t>(p - line_start) + (p == stop ? 0 : 1);
       consumed += length;
@@ -172,7 +212,7 @@ struct CsvReader::State {
   bool read_quoted_record() {
     std::size_t scan = begin;
     for (;;) {
-      const char* base = buffer.data();
+      const char* base = buffer.get();
       const void* nl = scan < end ? std::memchr(base + scan, '\n', end - scan) : nullptr;
       if (nl) {
         const std::size_t pos = static_cast<const char*>(nl) - base;
@@ -190,7 +230,7 @@ struct CsvReader::State {
       const std::size_t offset = scan - begin;
       if (!fill()) {
         if (begin == end) return false;
-        const std::string_view last(buffer.data() + begin, end - begin);
+        const std::string_view last(buffer.get() + begin, end - begin);
         start_record(last);
         if (std::count(last.begin(), last.end(), '"') % 2 != 0) {
           // Name the field whose quote opens and never closes.
@@ -226,6 +266,7 @@ struct CsvReader::State {
         }
       }
       fields.emplace_back(field_start, static_cast<std::size_t>(stop - field_start));
+      row_text = record;
       return;
     }
     // Quoted fields: unquote into `unquoted`, then point views at it.
@@ -275,6 +316,7 @@ struct CsvReader::State {
     for (const auto& [offset, length] : unquoted_spans) {
       fields.emplace_back(unquoted.data() + offset, length);
     }
+    row_text = unquoted;
   }
 };
 
@@ -306,6 +348,7 @@ CsvReader::CsvReader(const std::filesystem::path& path) : state_(std::make_uniqu
   }
   state_->header = std::move(names);
   state_->fields.clear();
+  state_->row_text = {};
 }
 
 CsvReader::~CsvReader() = default;
@@ -332,6 +375,7 @@ bool CsvReader::next() {
   for (;;) {
     if (!state_->read_record()) {
       state_->fields.clear();
+      state_->row_text = {};
       return false;
     }
     if (state_->fields.size() == 1 && trim(state_->fields[0]).empty()) continue;  // blank line
@@ -346,6 +390,7 @@ bool CsvReader::next() {
 }
 
 std::size_t CsvReader::fields() const noexcept { return state_->fields.size(); }
+std::string_view CsvReader::row_text() const noexcept { return state_->row_text; }
 
 std::string_view CsvReader::field(std::size_t i) const {
   if (i >= state_->fields.size()) {

@@ -58,6 +58,18 @@ Columns columns_of(const CsvReader& csv, const std::vector<std::string>& feature
   return c;
 }
 
+// Sizes a block's buffers once from its first row, so that they are not grown (re-allocated,
+// copied and page-faulted again) row by row: that was a third of rasr-heads' time on a 20k-row
+// table. Capped, since a long first row need not mean long rows, and the buffers keep their
+// capacity for the next blocks.
+void reserve_block(RawFeatureBlock& raw, std::size_t row_bytes, std::size_t max_rows) {
+  constexpr std::size_t kMaxBytes = std::size_t{64} << 20;
+  const std::size_t rows = std::min(max_rows, kMaxBytes / std::max<std::size_t>(1, row_bytes + 1));
+  // With room to spare: a block whose first row is a little longer must not re-allocate.
+  if (raw.text.capacity() < row_bytes * rows) raw.text.reserve((row_bytes + row_bytes / 8) * rows);
+  raw.cells.reserve(std::min(max_rows * 2 * raw.features, kMaxBytes / sizeof(std::uint32_t)));
+}
+
 }  // namespace
 
 struct FeatureTableReader::State {
@@ -116,7 +128,6 @@ bool FeatureTableReader::read_raw(std::size_t max_rows, RawFeatureBlock& raw) {
   const std::size_t nf = s.features.size();
   const std::size_t nm = s.metadata.size();
   raw.text.clear();
-  raw.ends.clear();
   raw.valid.clear();
   raw.metadata.resize(max_rows * nm);
   raw.metadata_width = nm;
@@ -133,14 +144,24 @@ bool FeatureTableReader::read_raw(std::size_t max_rows, RawFeatureBlock& raw) {
     const Columns& c = s.columns;
     const bool valid = !c.is_valid || is_valid_flag(csv.field(*c.is_valid));
     raw.valid.push_back(valid ? 1 : 0);
+    // The row's bytes are copied at once and its cells kept as offsets into them: one copy per
+    // row instead of one per cell.
+    const std::string_view row = csv.row_text();
+    if (r == 0) reserve_block(raw, row.size(), max_rows);
+    const std::size_t base = raw.text.size();
+    if (valid) raw.text.append(row.data(), row.size());
+    if (raw.text.size() > 0xffffffffu) {
+      throw InvalidArgument("rasr::io::FeatureTableReader: block text over 4 GiB; read fewer rows at once");
+    }
+    // Sized up only past the previous block's rows: resize() zero-fills what it adds.
+    const std::size_t at = r * 2 * nf;
+    if (raw.cells.size() < at + 2 * nf) raw.cells.resize(at + 2 * nf);
+    std::uint32_t* cell = raw.cells.data() + at;
     for (std::size_t j = 0; j < nf; ++j) {
       // Short rows fail here, naming file, row and column, even when the row is invalid.
       const std::string_view v = csv.field(static_cast<std::size_t>(c.features[j]));
-      if (valid) raw.text.append(v.data(), v.size());
-      if (raw.text.size() > 0xffffffffu) {
-        throw InvalidArgument("rasr::io::FeatureTableReader: block text over 4 GiB; read fewer rows at once");
-      }
-      raw.ends.push_back(static_cast<std::uint32_t>(raw.text.size()));
+      cell[2 * j] = valid ? static_cast<std::uint32_t>(base + static_cast<std::size_t>(v.data() - row.data())) : 0;
+      cell[2 * j + 1] = valid ? static_cast<std::uint32_t>(v.size()) : 0;
     }
     for (std::size_t m = 0; m < nm; ++m) {
       std::string& dst = raw.metadata[r * nm + m];
@@ -154,6 +175,7 @@ bool FeatureTableReader::read_raw(std::size_t max_rows, RawFeatureBlock& raw) {
     ++r;
   }
   raw.metadata.resize(r * nm);
+  raw.cells.resize(r * 2 * nf);
   s.rows += r;
   return r > 0;
 }
@@ -173,12 +195,8 @@ void RawFeatureBlock::convert(std::size_t r0, std::size_t r1, FeatureBlock& out)
       std::fill(row, row + nf, 0.0f);
       continue;
     }
-    const std::uint32_t* e = ends.data() + r * nf;
-    std::uint32_t start = r == 0 ? 0 : ends[r * nf - 1];
-    for (std::size_t j = 0; j < nf; ++j) {
-      row[j] = feature_value(std::string_view(text.data() + start, e[j] - start));
-      start = e[j];
-    }
+    const std::uint32_t* cell = cells.data() + 2 * r * nf;
+    for (std::size_t j = 0; j < nf; ++j) row[j] = feature_value(std::string_view(text.data() + cell[2 * j], cell[2 * j + 1]));
   }
 }
 

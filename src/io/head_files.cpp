@@ -383,29 +383,61 @@ HeadRunReport run_heads(const std::vector<DistanceHead>& heads, const std::vecto
     read_seconds += seconds_since(t0);
     return got;
   };
-  auto convert = [&](RawFeatureBlock& raw, FeatureBlock& block) {
+  // Each thread converts a block of rows and evaluates every head on it while the numbers are
+  // in cache. The blocks are predict()'s (eval_block rows from the chunk's start), so the
+  // results are the same bits. Workspaces outlive the chunks: fresh ones per call re-faulted
+  // their pages every chunk.
+  std::vector<rasr::heads::Workspace<float>> workspaces(threads);
+  std::vector<Matrix<float>> gathered(threads);
+  std::vector<Vector<float>> preds(heads.size());
+  std::vector<double> thread_parse(threads), thread_eval(threads);
+  auto process = [&](RawFeatureBlock& raw, FeatureBlock& block) {
     raw.prepare(block);
     const std::size_t rows = raw.rows();
-    const std::size_t parts = std::min<std::size_t>(threads, (rows + 63) / 64);
-    if (parts <= 1) {
-      raw.convert(0, rows, block);
-      return;
-    }
+    for (auto& p : preds) p.resize(static_cast<Index>(rows));
+    const std::size_t blocks = (rows + eval_block - 1) / eval_block;
+    const unsigned parts = static_cast<unsigned>(std::min<std::size_t>(threads, blocks));
+    auto work = [&](unsigned t) {
+      for (std::size_t b = t; b < blocks; b += parts) {
+        const std::size_t r0 = b * eval_block, n = std::min(eval_block, rows - r0);
+        const auto t0 = std::chrono::steady_clock::now();
+        raw.convert(r0, r0 + n, block);
+        const auto t1 = std::chrono::steady_clock::now();
+        const auto values = block.values.middleRows(static_cast<Index>(r0), static_cast<Index>(n));
+        for (std::size_t h = 0; h < heads.size(); ++h) {
+          float* out = preds[h].data() + r0;
+          if (inputs[h].leading) {
+            heads[h].predict_block(values.leftCols(heads[h].input_dim()), out, workspaces[t]);
+          } else {
+            gathered[t] = values(Eigen::all, inputs[h].columns);
+            heads[h].predict_block(gathered[t], out, workspaces[t]);
+          }
+        }
+        thread_parse[t] += std::chrono::duration<double>(t1 - t0).count();
+        thread_eval[t] += seconds_since(t1);
+      }
+    };
     std::vector<std::future<void>> done;
-    for (std::size_t p = 1; p < parts; ++p) {
-      done.push_back(std::async(std::launch::async, [&, p] {
-        raw.convert(rows * p / parts, rows * (p + 1) / parts, block);
-      }));
+    for (unsigned t = 1; t < parts; ++t) done.push_back(std::async(std::launch::async, work, t));
+    std::exception_ptr error;
+    try {
+      work(0);
+    } catch (...) {
+      error = std::current_exception();
     }
-    raw.convert(0, rows / parts, block);
-    for (auto& d : done) d.get();
+    for (auto& d : done) {
+      try {
+        d.get();
+      } catch (...) {
+        if (!error) error = std::current_exception();
+      }
+    }
+    if (error) std::rethrow_exception(error);
   };
 
   std::unique_ptr<Progress> progress;
   RawFeatureBlock raw_current, raw_next;
   FeatureBlock current;
-  Matrix<float> gathered;
-  Vector<float> pred;
   std::string text;
   bool have = read_next(raw_current);
   while (have) {
@@ -416,31 +448,22 @@ HeadRunReport run_heads(const std::vector<DistanceHead>& heads, const std::vecto
       if (options.limit) total = std::min(total, options.limit);
       progress = std::make_unique<Progress>("rasr-heads", total, "rows");
     }
-    const auto t_parse = std::chrono::steady_clock::now();
-    convert(raw_current, current);
-    report.parse_seconds += seconds_since(t_parse);
-    // Read the next block while this one is evaluated.
+    // Read the next chunk while this one is converted and evaluated: reading is sequential, so
+    // it overlaps both.
     std::future<bool> ahead;
     if (threads >= 2) ahead = std::async(std::launch::async, [&] { return read_next(raw_next); });
+    process(raw_current, current);
 
     const auto t0 = std::chrono::steady_clock::now();
     const Index rows = current.rows();
-    pred.resize(rows);
     for (std::size_t h = 0; h < heads.size(); ++h) {
-      const Index n = heads[h].input_dim();
-      if (inputs[h].leading) {
-        heads[h].predict(current.values.leftCols(n), pred.data(), threads, static_cast<Index>(eval_block));
-      } else {
-        gathered = current.values(Eigen::all, inputs[h].columns);
-        heads[h].predict(gathered, pred.data(), threads, static_cast<Index>(eval_block));
-      }
       text.clear();
       for (Index r = 0; r < rows; ++r) {
         for (std::size_t m = 0; m < meta.size(); ++m) {
           text += csv_field(current.meta(r, m));
           text += ',';
         }
-        append_fixed(text, static_cast<double>(pred[r]), 6);
+        append_fixed(text, static_cast<double>(preds[h][r]), 6);
         text += "\r\n";
       }
       outputs[h]->write(text);
@@ -458,6 +481,8 @@ HeadRunReport run_heads(const std::vector<DistanceHead>& heads, const std::vecto
   }
   if (progress) progress->finish();
   report.read_seconds = read_seconds;
+  report.parse_seconds = thread_parse[0];
+  report.eval_seconds += thread_eval[0];
   report.seconds = seconds_since(start);
   return report;
 }

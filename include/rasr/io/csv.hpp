@@ -54,6 +54,9 @@ class CsvReader {
   // Field i of the current row; throws rasr::InputError naming file, row and column when the row
   // is shorter. The view stays valid until the next call to next().
   std::string_view field(std::size_t i) const;
+  // The bytes that every field view of the current row lies in (the record itself, or its
+  // unquoted copy), so a reader can copy a row at once and keep its fields as offsets.
+  std::string_view row_text() const noexcept;
   // Field i parsed as a number; the error names file, row and column.
   double number(std::size_t i) const;
 

@@ -44,8 +44,8 @@ struct FeatureBlock {
 // thread, sequential) and converting (any number of threads over disjoint rows) are separate so
 // that a pipeline can spread the conversion, the costly part, over cores.
 struct RawFeatureBlock {
-  std::string text;                  // every feature cell of the block, concatenated
-  std::vector<std::uint32_t> ends;   // rows x features end offsets into text (row-major)
+  std::string text;                  // the valid rows' bytes, concatenated
+  std::vector<std::uint32_t> cells;  // rows x features x (offset into text, length), row-major
   std::vector<unsigned char> valid;  // per row: is_valid flag
   std::vector<std::string> metadata; // rows x metadata columns, row-major
   std::size_t metadata_width = 0;

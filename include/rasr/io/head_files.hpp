@@ -50,8 +50,8 @@ struct HeadRunReport {
   std::uint64_t rows = 0;
   double seconds = 0;       // wall time, reading to committed outputs
   double read_seconds = 0;   // reading and splitting CSV rows (ahead, overlapping the rest, when threads >= 2)
-  double parse_seconds = 0;  // converting cells to numbers (spread over the threads)
-  double eval_seconds = 0;   // evaluating heads, formatting and writing their rows
+  double parse_seconds = 0;  // converting cells to numbers (spread over the threads; the first thread's share)
+  double eval_seconds = 0;   // evaluating heads (the first thread's share), formatting and writing their rows
   std::vector<std::filesystem::path> outputs;
 };
 

@@ -1,0 +1,137 @@
+#include <catch2/catch.hpp>
+
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "rasr/io/csv.hpp"
+#include "rasr/io/feature_table.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+fs::path write_temp(const std::string& name, const std::string& text) {
+  const fs::path p = fs::temp_directory_path() / ("rasr_test_feature_table_" + name);
+  std::ofstream(p, std::ios::binary) << text;
+  return p;
+}
+
+// A table past one 4 MiB read whose rows vary in length: numbers in several spellings, empty and
+// junk cells, quoted cells (feature and metadata), invalid rows and CRLF line ends.
+std::string messy_table(std::size_t rows, std::size_t features) {
+  std::mt19937 rng(11);
+  std::uniform_int_distribution<int> pick(0, 19);
+  std::normal_distribution<double> value(0.0, 3.0);
+  std::string text = "scene_id,is_valid,image_a";
+  for (std::size_t j = 0; j < features; ++j) text += ",f" + std::to_string(j);
+  text += "\r\n";
+  for (std::size_t r = 0; r < rows; ++r) {
+    text += std::to_string(r % 13) + (r % 17 == 5 ? ",False," : ",True,");
+    text += r % 29 == 0 ? rasr::io::csv_field("a,\"" + std::to_string(r) + "\".jpeg") : "a" + std::to_string(r) + ".jpeg";
+    for (std::size_t j = 0; j < features; ++j) {
+      text += ',';
+      switch (pick(rng)) {
+        case 0: break;                               // empty: 0
+        case 1: text += "nan"; break;                // not finite: 0
+        case 2: text += "junk"; break;               // unparsable: 0
+        case 3: text += "\"" + std::to_string(value(rng)) + "\""; break;  // quoted number
+        case 4: text += " +" + std::to_string(std::abs(value(rng))) + " "; break;
+        case 5: text += "1e39"; break;               // finite double, float overflow: 0
+        default: {
+          char buf[32];
+          std::snprintf(buf, sizeof buf, "%.17g", value(rng));
+          text += buf;
+        }
+      }
+    }
+    text += r % 4 == 0 ? "\r\n" : "\n";
+  }
+  return text;
+}
+
+// The same table the slow way: CsvReader field by field and feature_value per cell.
+rasr::io::FeatureBlock reference(const fs::path& file, const std::vector<std::string>& names) {
+  rasr::io::CsvReader csv(file);
+  std::vector<std::size_t> columns;
+  for (const auto& n : names) columns.push_back(csv.require_column(n));
+  const std::size_t valid_col = csv.require_column("is_valid"), scene = csv.require_column("scene_id"),
+                    image = csv.require_column("image_a");
+  std::vector<std::vector<float>> rows;
+  rasr::io::FeatureBlock out;
+  while (csv.next()) {
+    const bool valid = rasr::io::is_valid_flag(csv.field(valid_col));
+    rows.emplace_back();
+    for (const auto c : columns) rows.back().push_back(valid ? rasr::io::feature_value(csv.field(c)) : 0.0f);
+    out.metadata.emplace_back(csv.field(scene));
+    out.metadata.emplace_back(csv.field(image));
+  }
+  out.metadata_width = 2;
+  out.values.resize(static_cast<Eigen::Index>(rows.size()), static_cast<Eigen::Index>(names.size()));
+  for (std::size_t r = 0; r < rows.size(); ++r)
+    for (std::size_t j = 0; j < names.size(); ++j)
+      out.values(static_cast<Eigen::Index>(r), static_cast<Eigen::Index>(j)) = rows[r][j];
+  return out;
+}
+
+}  // namespace
+
+TEST_CASE("Feature blocks hold the same values and metadata as reading cell by cell", "[features]") {
+  const std::size_t features = 40;
+  const auto p = write_temp("messy.csv", messy_table(12000, features));
+  REQUIRE(fs::file_size(p) > (std::size_t{4} << 20));
+  // Some features in another order than the file's, so cells are picked, not copied in a run.
+  std::vector<std::string> names;
+  for (std::size_t j = 0; j < features; j += 3) names.push_back("f" + std::to_string(features - 1 - j));
+  for (std::size_t j = 1; j < features; j += 3) names.push_back("f" + std::to_string(j));
+  const auto expected = reference(p, names);
+  REQUIRE(expected.rows() == 12000);
+
+  for (const std::size_t block_rows : {std::size_t{1}, std::size_t{7}, std::size_t{4096}}) {
+    INFO("block rows " << block_rows);
+    rasr::io::FeatureTableReader reader({p}, names);
+    REQUIRE(reader.metadata_columns() == std::vector<std::string>{"scene_id", "image_a"});
+    rasr::io::FeatureBlock block;
+    Eigen::Index row = 0;
+    std::size_t value_mismatches = 0, meta_mismatches = 0;
+    while (reader.read(block_rows, block)) {
+      CHECK(block.first_row == static_cast<std::uint64_t>(row));
+      for (Eigen::Index r = 0; r < block.rows(); ++r, ++row) {
+        for (Eigen::Index j = 0; j < block.values.cols(); ++j) {
+          // Bit equality, NaN excluded by the reader's contract (values are finite).
+          value_mismatches += block.values(r, j) != expected.values(row, j);
+        }
+        for (std::size_t m = 0; m < 2; ++m) meta_mismatches += block.meta(r, m) != expected.meta(row, m);
+      }
+    }
+    CHECK(row == expected.rows());
+    CHECK(value_mismatches == 0);
+    CHECK(meta_mismatches == 0);
+    CHECK(reader.bytes_read() == reader.total_bytes());
+  }
+  fs::remove(p);
+}
+
+TEST_CASE("Raw blocks convert the same in any split of their rows", "[features]") {
+  const auto p = write_temp("split.csv", messy_table(500, 12));
+  const std::vector<std::string> names = {"f3", "f0", "f11", "f7"};
+  const auto whole = rasr::io::read_feature_table(p, names);
+  rasr::io::FeatureTableReader reader({p, p}, names);  // the file twice reads as one table
+  rasr::io::RawFeatureBlock raw;
+  rasr::io::FeatureBlock block;
+  Eigen::Index row = 0;
+  std::size_t mismatches = 0;
+  while (reader.read_raw(333, raw)) {
+    raw.prepare(block);
+    const std::size_t n = raw.rows();
+    raw.convert(n / 2, n, block);  // the second half first, as another thread might
+    raw.convert(0, n / 2, block);
+    for (Eigen::Index r = 0; r < block.rows(); ++r, ++row)
+      for (Eigen::Index j = 0; j < 4; ++j) mismatches += block.values(r, j) != whole.values(row % whole.rows(), j);
+  }
+  CHECK(row == 2 * whole.rows());
+  CHECK(mismatches == 0);
+  fs::remove(p);
+}

@@ -220,7 +220,9 @@ int main(int argc, char** argv) {
       "seconds, GFLOP and GFLOP/s of each stage of the navigation pair (encoder and decoder\n"
       "linears and attention, DPT convolutions and upsampling, local-feature MLP, post-processing).\n"
       "The last line per precision is `precision=<p> seconds_per_pair=<s> gflops=<GFLOP/s>` (the\n"
-      "navigation pair; FLOPs of every matmul and convolution counted analytically). With\n"
+      "navigation pair; FLOPs of every matmul and convolution counted analytically). Before it,\n"
+      "`roofline_ratio=<r>`: seconds_per_pair x the fp32 matmul peak measured in the same run /\n"
+      "the pair's GFLOP (1.0 = the pair's nominal FLOPs at the peak; below 1.0 is faster). With\n"
       "`--precision fp32 bf16` both run in one process and the ratio is printed.\n\n"
       "--drift builds fp32 and bf16 models from the same weights and prints, for one pair, per\n"
       "output the median and max per-pixel relative difference, and per descriptor column the\n"
@@ -297,6 +299,11 @@ int main(int argc, char** argv) {
       std::cout << fmt::format("  forward_pair: {:.3f} s, {:.1f} GFLOP/s\n", t.forward, fwd_gflop / t.forward);
       if (peak > 0 && precision == bb::Precision::fp32)
         std::cout << fmt::format("share_of_matmul_peak={:.2f}\n", nav_gflop / t.navigation / peak);
+      // The pair's time over what its nominal FLOPs take at the fp32 matmul peak of this run:
+      // below 1 is faster than the roofline (fewer FLOPs than counted, or bf16 above the peak).
+      if (peak > 0)
+        std::cout << fmt::format("roofline_ratio={:.3f} (precision {}, fp32 matmul peak {:.1f} GFLOP/s, {:.1f} GFLOP)\n",
+                                 t.navigation * peak / nav_gflop, bb::to_string(precision), peak, nav_gflop);
       std::cout << fmt::format("precision={} seconds_per_pair={:.4f} gflops={:.1f} cpu_seconds_per_pair={:.4f}\n",
                                bb::to_string(precision), t.navigation, nav_gflop / t.navigation, t.navigation_cpu);
       std::cout.flush();

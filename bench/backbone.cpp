@@ -282,6 +282,19 @@ int main(int argc, char** argv) {
                                rates.onednn, matmul_n);
       std::cout << fmt::format("matmul_peak_gflops={:.1f}\n", peak);
     }
+    {
+      // Whether oneDNN's Winograd algorithm applies to the DPT 3x3 convolutions on this CPU.
+      std::size_t offered = 0;
+      const auto probes = bb::probe_dpt_convolutions(bb::Mast3rConfig::released(), static_cast<int>(a.shape()[2]),
+                                                     static_cast<int>(a.shape()[3]));
+      for (const auto& c : probes) {
+        offered += !c.winograd.empty();
+        std::cout << fmt::format("dpt_conv3x3 {} ({} x {}->{} on {}x{}): winograd {}, direct {}\n", c.layer, c.count,
+                                 c.in, c.out, c.height, c.width, c.winograd.empty() ? "not offered" : c.winograd,
+                                 c.direct.empty() ? "not offered" : c.direct);
+      }
+      std::cout << fmt::format("winograd_layers={}/{}\n", offered, probes.size());
+    }
     std::map<bb::Precision, double> seconds;
     for (const auto precision : wanted) {
       const auto t_load = Clock::now();

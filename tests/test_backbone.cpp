@@ -412,6 +412,34 @@ TEST_CASE("backbone: precision names and the bf16 CPU check") {
   }
 }
 
+TEST_CASE("backbone: the DPT 3x3 convolutions and whether oneDNN offers Winograd for them") {
+  const auto config = rasr::backbone::Mast3rConfig::released();
+  const auto probes = rasr::backbone::probe_dpt_convolutions(config, 384, 512);
+  REQUIRE(probes.size() == 10);
+  CHECK(probes[0].layer == "layer_rn.0");
+  CHECK((probes[0].in == 96 && probes[0].out == 256 && probes[0].height == 96 && probes[0].width == 128));
+  CHECK((probes[3].in == 768 && probes[3].height == 12 && probes[3].width == 16));
+  CHECK((probes[4].layer == "refinenet4 residual units" && probes[4].count == 2 && probes[4].height == 12));
+  CHECK((probes[7].layer == "refinenet1 residual units" && probes[7].count == 4 && probes[7].height == 96));
+  CHECK((probes[8].layer == "head.0" && probes[8].out == 128 && probes[8].height == 192 && probes[8].width == 256));
+  CHECK((probes[9].layer == "head.2" && probes[9].in == 128 && probes[9].out == 128 && probes[9].height == 384));
+  // Per navigation pair the DPT runs four times (two heads, two directions); its 3x3 stride-1
+  // convolutions are 694.9 of the pair's DPT convolution GFLOP (the 1x1 and stride-2 ones are
+  // the rest), all that Winograd could cut.
+  double gflop = 0;
+  for (const auto& c : probes) gflop += 4 * 2.0 * 9 * c.in * c.out * c.height * c.width * c.count * 1e-9;
+  CHECK(gflop == Approx(694.879).epsilon(1e-5));
+  // Debian's oneDNN 2.6 has f32 Winograd kernels for AVX-512 only.
+  const auto cpu = rasr::backbone::CpuFeatures::detect();
+  for (const auto& c : probes) {
+    INFO(c.layer);
+    CHECK_FALSE(c.direct.empty());
+    if (!cpu.avx512f) CHECK(c.winograd.empty());
+    if (!c.winograd.empty()) CHECK(c.winograd.find("wino") != std::string::npos);
+  }
+  CHECK_THROWS_AS(rasr::backbone::probe_dpt_convolutions(config, 380, 512), rasr::InvalidArgument);
+}
+
 TEST_CASE("backbone: bf16 runs where the CPU has it, close to the fp32 reference; fp32 is the default") {
   using rasr::backbone::Precision;
   rasr::backbone::set_threads(2);

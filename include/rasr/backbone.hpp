@@ -209,6 +209,15 @@ struct MatmulRates {
   double best() const { return blas > onednn ? blas : onednn; }
 };
 MatmulRates measure_matmul_gflops(int n = 2048, int repeats = 3);
+// The DPT heads' 3x3 stride-1 convolutions for a height x width image, each with the oneDNN
+// implementation it would get with the Winograd algorithm ("" where oneDNN offers none on this
+// CPU: Debian's oneDNN 2.6 has f32 Winograd kernels for AVX-512 only) and with the direct one.
+struct ConvProbe {
+  std::string layer;  // e.g. "layer_rn.0", "refinenet2 residual units (4 convs)"
+  int in = 0, out = 0, height = 0, width = 0, count = 1;
+  std::string winograd, direct;
+};
+std::vector<ConvProbe> probe_dpt_convolutions(const Mast3rConfig& config, int height, int width);
 // The LibTorch build configuration (BLAS, MKL-DNN, OpenMP), for benchmark reports.
 std::string torch_config();
 

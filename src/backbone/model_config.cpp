@@ -10,6 +10,7 @@
 #include <fmt/format.h>
 
 #include "checkpoint_source.hpp"
+#include "onednn.hpp"
 #include "rasr/error.hpp"
 #include "rasr/formats/safetensors.hpp"
 
@@ -327,6 +328,31 @@ PairOutputs PairOutputs::from_directions(const DirectionOutputs& ab, const Direc
     out.pred1_desc_conf = stack_batches(ab.desc_conf, ba.desc_conf, "desc_conf");
     out.pred2_desc = stack_batches(ab.desc2, ba.desc2, "desc2");
     out.pred2_desc_conf = stack_batches(ab.desc_conf2, ba.desc_conf2, "desc_conf2");
+  }
+  return out;
+}
+
+std::vector<ConvProbe> probe_dpt_convolutions(const Mast3rConfig& config, int height, int width) {
+  const int ps = config.patch_size;
+  if (height <= 0 || width <= 0 || height % ps || width % ps)
+    throw InvalidArgument(fmt::format("probe_dpt_convolutions: {}x{} is not a positive multiple of the patch size {}",
+                                      height, width, ps));
+  const int nh = height / ps, nw = width / ps, F = config.dpt_feature_dim;
+  const auto& L = config.dpt_layer_dims;
+  // The maps Dpt::operator() convolves: act 1-4 at 4x, 2x, 1x and half the token grid (a
+  // stride-2 3x3 with padding 1 rounds up), the fusion path up to 8x, head.2 at the image size.
+  const int hs[4] = {4 * nh, 2 * nh, nh, (nh + 1) / 2}, ws[4] = {4 * nw, 2 * nw, nw, (nw + 1) / 2};
+  std::vector<ConvProbe> out;
+  for (int i = 0; i < 4; ++i) out.push_back({fmt::format("layer_rn.{}", i), L[i], F, hs[i], ws[i], 1, "", ""});
+  for (int i = 3; i >= 0; --i) {
+    const int convs = i == 3 ? 2 : 4;  // refinenet4 has no skip input, so one residual unit
+    out.push_back({fmt::format("refinenet{} residual units", i + 1), F, F, hs[i], ws[i], convs, "", ""});
+  }
+  out.push_back({"head.0", F, F / 2, 8 * nh, 8 * nw, 1, "", ""});
+  out.push_back({"head.2", F / 2, config.dpt_last_dim, height, width, 1, "", ""});
+  for (auto& c : out) {
+    c.winograd = onednn::conv3x3_implementation(c.in, c.out, c.height, c.width, true);
+    c.direct = onednn::conv3x3_implementation(c.in, c.out, c.height, c.width, false);
   }
   return out;
 }

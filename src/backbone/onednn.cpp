@@ -88,6 +88,24 @@ void softmax_last(const Operand& src, const Operand& dst) {
   });
 }
 
+std::string conv3x3_implementation(std::int64_t in, std::int64_t out, std::int64_t height, std::int64_t width,
+                                   bool winograd) {
+  using dt = dnnl::memory::data_type;
+  using tag = dnnl::memory::format_tag;
+  const dnnl::memory::desc src({1, in, height, width}, dt::f32, tag::any), weights({out, in, 3, 3}, dt::f32, tag::any),
+      bias({out}, dt::f32, tag::any), dst({1, out, height, width}, dt::f32, tag::any);
+  try {
+    const dnnl::convolution_forward::desc desc(
+        dnnl::prop_kind::forward_inference,
+        winograd ? dnnl::algorithm::convolution_winograd : dnnl::algorithm::convolution_direct, src, weights, bias,
+        dst, {1, 1}, {1, 1}, {1, 1});
+    return dnnl::convolution_forward::primitive_desc(desc, cpu_engine()).impl_info_str();
+  } catch (const dnnl::error& e) {
+    if (e.status == dnnl_unimplemented) return "";  // no implementation of that algorithm here
+    throw Error(fmt::format("oneDNN convolution query: {} (status {})", e.what(), static_cast<int>(e.status)));
+  }
+}
+
 struct PackedLinear::State {
   std::int64_t out = 0, in = 0;
   Type type = Type::f32;

@@ -6,6 +6,7 @@
 // token-major layout the next projection reads. No LibTorch here.
 #include <cstdint>
 #include <memory>
+#include <string>
 #include <vector>
 
 namespace rasr::backbone::onednn {
@@ -25,6 +26,12 @@ void matmul(const Operand& a, const Operand& b, const Operand& dst, float scale 
 
 // Softmax over the last dim; src f32, dst f32 (may alias src) or bf16.
 void softmax_last(const Operand& src, const Operand& dst);
+
+// The implementation oneDNN picks for a batch-1, 3x3, stride-1, padding-1 f32 convolution of
+// `in` -> `out` channels on height x width, with the Winograd or the direct algorithm: its name
+// ("jit:avx2", "jit_wino_4x3:avx512_core"), or "" when oneDNN offers none for that algorithm.
+std::string conv3x3_implementation(std::int64_t in, std::int64_t out, std::int64_t height, std::int64_t width,
+                                   bool winograd);
 
 // y = x W^T + b for row-major x (rows, in) and y (rows, out) of one type. W is packed on first use
 // into the blocked layout oneDNN's matmul picks for that row count and kept packed, so calls do

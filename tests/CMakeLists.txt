@@ -38,6 +38,7 @@ target_compile_definitions(test_zip_writer PRIVATE RASR_PYTHON3="${RASR_PYTHON3}
 rasr_add_test(value LIBS rasr::formats)
 rasr_add_test(literal LIBS rasr::formats)
 rasr_add_test(atomic_file LIBS rasr::formats)
+rasr_add_test(sha256 LIBS rasr::formats)
 # Python's unpickler is the oracle for the classes the writer names.
 rasr_add_test(checkpoint_writer LIBS rasr::formats)
 target_compile_definitions(test_checkpoint_writer PRIVATE RASR_PYTHON3="${RASR_PYTHON3}")

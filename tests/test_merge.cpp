@@ -16,6 +16,7 @@
 
 #include "rasr/error.hpp"
 #include "rasr/io/merge.hpp"
+#include "rasr/io/shard_identity.hpp"
 
 namespace fs = std::filesystem;
 using Catch::Contains;
@@ -71,10 +72,34 @@ std::string merge_error(const std::vector<fs::path>& shards, const fs::path& out
   return "";
 }
 
-rasr::io::MergeOptions quiet() {
+// Shards without identities merge only with a row count given; the refusals below all come
+// before that count is compared.
+rasr::io::MergeOptions quiet(std::size_t expected_rows = 1000) {
+  rasr::io::MergeOptions o;
+  o.progress = false;
+  o.expected_rows = expected_rows;
+  return o;
+}
+
+rasr::io::MergeOptions no_flags() {
   rasr::io::MergeOptions o;
   o.progress = false;
   return o;
+}
+
+const std::string kDigest = rasr::formats::sha256_hex("the pair list of the split");
+
+// Shards 0..K-1 of a 12-row split (rows cut as given), each with its identity beside it.
+std::vector<fs::path> identified_shards(const fs::path& dir, const std::vector<std::pair<std::size_t, std::size_t>>& ranges,
+                                        const std::string& digest = kDigest) {
+  std::vector<fs::path> out;
+  for (std::size_t k = 0; k < ranges.size(); ++k) {
+    out.push_back(dir / ("features_" + std::to_string(k) + ".csv"));
+    write(out.back(), kHeader + rows(ranges[k].first, ranges[k].second));
+    rasr::io::write_shard_identity(out.back(), {static_cast<long long>(ranges.size()), static_cast<long long>(k), 12,
+                                                ranges[k].second - ranges[k].first, digest});
+  }
+  return out;
 }
 
 }  // namespace
@@ -103,7 +128,7 @@ TEST_CASE("merge: shards in glob order give the single table byte for byte", "[m
   // A heading_predictions.csv (no is_valid column, LF line ends) merges the same way.
   write(w.dir / "h1.csv", "manifest_index,scene_id,heading_pred\n2,s,3.000000\n");
   write(w.dir / "h0.csv", "manifest_index,scene_id,heading_pred\n0,s,1.000000\n1,s,359.500000\n");
-  const auto h = rasr::io::merge_shards({w.dir / "h1.csv", w.dir / "h0.csv"}, w.dir / "heading.csv", quiet());
+  const auto h = rasr::io::merge_shards({w.dir / "h1.csv", w.dir / "h0.csv"}, w.dir / "heading.csv", quiet(3));
   CHECK(read(w.dir / "heading.csv") == "manifest_index,scene_id,heading_pred\n0,s,1.000000\n1,s,359.500000\n2,s,3.000000\n");
   CHECK(h.invalid_rows == 0);
 }
@@ -182,9 +207,81 @@ TEST_CASE("rasr-merge: the tool merges, reports and fails with the shard named",
               shards[1].string()) == 0);
   CHECK(read(w.dir / "m.csv") == kHeader + rows(0, 8));
   CHECK_THAT(read(log), Contains("\"rows\": 8") && Contains("\"invalid_rows\": 1"));
-  CHECK(run("--quiet --out " + (w.dir / "n.csv").string() + " " + shards[0].string()) == 1);
+  CHECK(run("--quiet --expected-rows 8 --out " + (w.dir / "n.csv").string() + " " + shards[0].string()) == 1);
   CHECK_THAT(read(log), Contains("s_10.csv, row 1") && Contains("rows 0..3 are"));
   CHECK_FALSE(fs::exists(w.dir / "n.csv"));
+  // Without identities and without a row count, a set cannot be proven complete: refused.
+  CHECK(run("--quiet --out " + (w.dir / "n.csv").string() + " " + shards[1].string()) == 1);
+  CHECK_THAT(read(log), Contains("s_2.csv") && Contains("no shard identity") && Contains("--expected-rows"));
+  CHECK_FALSE(fs::exists(w.dir / "n.csv"));
+
+  // With identities (as sharded extraction writes them) no flag is needed, and a missing last
+  // shard is named.
+  const auto id = identified_shards(w.dir, {{0, 5}, {5, 9}, {9, 12}});
+  REQUIRE(run("--quiet --out " + (w.dir / "i.csv").string() + " " + id[2].string() + " " + id[0].string() + " " +
+              id[1].string()) == 0);
+  CHECK(read(w.dir / "i.csv") == kHeader + rows(0, 12));
+  CHECK_THAT(read(log), Contains("\"num_shards\": 3") && Contains(kDigest));
+  CHECK(run("--quiet --out " + (w.dir / "j.csv").string() + " " + id[0].string() + " " + id[1].string()) == 1);
+  CHECK_THAT(read(log), Contains("1 of the 3 shards missing: shard 2"));
+  CHECK_FALSE(fs::exists(w.dir / "j.csv"));
   CHECK(run("--help") == 0);
   CHECK_THAT(read(log), Contains("--expected-rows"));
+}
+
+TEST_CASE("merge: shard identities prove the set complete without --expected-rows", "[merge]") {
+  const Work w;
+  const fs::path out = w.dir / "merged.csv";
+  const auto shards = identified_shards(w.dir, {{0, 4}, {4, 4}, {4, 9}, {9, 12}});  // shard 1 is empty
+
+  const auto report = rasr::io::merge_shards({shards[3], shards[1], shards[0], shards[2]}, out, no_flags());
+  CHECK(read(out) == kHeader + rows(0, 12));
+  CHECK(report.rows == 12);
+  CHECK(report.num_shards == 4);
+  CHECK(report.pair_list_sha256 == kDigest);
+  // A row count that disagrees with the identities is refused too.
+  CHECK_THAT(merge_error(shards, w.dir / "x.csv", quiet(13)), Contains("split of 12 pairs, --expected-rows says 13"));
+
+  write(out, "an older merge\n");  // must survive every refusal below
+  SECTION("missing last shard") {
+    CHECK_THAT(merge_error({shards[0], shards[1], shards[2]}, out, no_flags()),
+               Contains("1 of the 4 shards missing: shard 3") && Contains("split of 12 pairs"));
+  }
+  SECTION("missing inner shards") {
+    CHECK_THAT(merge_error({shards[0], shards[3]}, out, no_flags()), Contains("2 of the 4 shards missing: shards 1, 2"));
+  }
+  SECTION("duplicate shard") {
+    fs::copy_file(shards[2], w.dir / "copy.csv");
+    fs::copy_file(rasr::io::shard_identity_path(shards[2]), rasr::io::shard_identity_path(w.dir / "copy.csv"));
+    CHECK_THAT(merge_error({shards[0], shards[1], shards[2], w.dir / "copy.csv", shards[3]}, out, no_flags()),
+               Contains("shard 2 of 4 given twice") && Contains("copy.csv") && Contains("features_2.csv"));
+  }
+  SECTION("foreign shard: another pair list") {
+    const fs::path other = w.dir / "other";
+    fs::create_directories(other);
+    const auto foreign = identified_shards(other, {{0, 4}, {4, 4}, {4, 9}, {9, 12}}, rasr::formats::sha256_hex("x"));
+    CHECK_THAT(merge_error({shards[0], shards[1], foreign[2], shards[3]}, out, no_flags()),
+               Contains("other/features_2.csv: a foreign shard"));
+  }
+  SECTION("foreign shard: another shard count") {
+    const fs::path other = w.dir / "other";
+    fs::create_directories(other);
+    const auto foreign = identified_shards(other, {{0, 6}, {6, 12}});
+    CHECK_THAT(merge_error({shards[0], shards[1], shards[2], foreign[1]}, out, no_flags()),
+               Contains("a foreign shard") && Contains("shard 1 of 2"));
+  }
+  SECTION("a shard without identity among identified ones") {
+    fs::remove(rasr::io::shard_identity_path(shards[1]));
+    CHECK_THAT(merge_error(shards, out, no_flags()), Contains("features_1.csv: no shard identity"));
+  }
+  SECTION("a shard cut short") {
+    write(shards[2], kHeader + rows(4, 8));
+    CHECK_THAT(merge_error(shards, out, no_flags()),
+               Contains("features_2.csv: 4 rows where its identity") && Contains("says 5"));
+  }
+  SECTION("malformed identity") {
+    write(rasr::io::shard_identity_path(shards[0]), "{\"num_shards\": 4}");
+    CHECK_THAT(merge_error(shards, out, no_flags()), Contains("features_0.csv.shard.json") && Contains("shard_id"));
+  }
+  CHECK(read(out) == "an older merge\n");
 }

@@ -16,8 +16,12 @@ int main(int argc, char** argv) {
       "written by `rasr-pairuav --stage extract --num-shards K --shard-id I` or `rasr-extract\n"
       "--num-shards K --shard-id I`) into the table a single process would have written.\n\n"
       "Shards may come in any order (a shell glob puts shard_10 before shard_2): they are ordered by\n"
-      "their first manifest_index. Checks: every shard has the same header line; manifest_index runs\n"
-      "0..N-1 over all rows with no gap and no duplicate (and N equals --expected-rows when given);\n"
+      "their first manifest_index. Checks: the set is complete, by each shard's identity (SHARD.shard.json,\n"
+      "written beside it by the sharded extraction: shard count, shard id, the split's pair count, a\n"
+      "digest of its pair list): every shard 0..K-1 of one split once, each with all its rows, so a\n"
+      "missing, duplicate or foreign shard is refused and named; every shard has the same header line;\n"
+      "manifest_index runs 0..N-1 over all rows with no gap and no duplicate (and N equals\n"
+      "--expected-rows when given, which also lets shards without identities merge);\n"
       "no shard is unfinished (.partial) or torn (last line cut off). A problem is reported with the\n"
       "shard file, row and line, and nothing is written. Rows are copied byte for byte; the output is\n"
       "written to a temporary name and renamed.\n\n"
@@ -30,7 +34,8 @@ int main(int argc, char** argv) {
   bool quiet = false;
   app.add_option("shards", shards, "shard files, any order")->required()->expected(1, -1)->check(CLI::ExistingFile);
   app.add_option("--out", out, "merged table to write")->required();
-  app.add_option("--expected-rows", expected_rows, "fail unless the shards hold exactly this many rows");
+  app.add_option("--expected-rows", expected_rows,
+                 "fail unless the shards hold exactly this many rows (needed for shards without identities)");
   app.add_flag("--quiet", quiet, "no progress on stderr");
   CLI11_PARSE(app, argc, argv);
   try {
@@ -40,9 +45,10 @@ int main(int argc, char** argv) {
     const std::vector<fs::path> paths(shards.begin(), shards.end());
     const auto report = rasr::io::merge_shards(paths, out, options);
     std::cout << fmt::format(
-        "{{\n  \"out\": \"{}\",\n  \"rows\": {},\n  \"shards\": {},\n  \"invalid_rows\": {},\n  \"bytes\": {},\n"
-        "  \"seconds\": {:.3f}\n}}\n",
-        out, report.rows, report.shards, report.invalid_rows, report.bytes, report.seconds);
+        "{{\n  \"out\": \"{}\",\n  \"rows\": {},\n  \"shards\": {},\n  \"num_shards\": {},\n"
+        "  \"pair_list_sha256\": \"{}\",\n  \"invalid_rows\": {},\n  \"bytes\": {},\n  \"seconds\": {:.3f}\n}}\n",
+        out, report.rows, report.shards, report.num_shards, report.pair_list_sha256, report.invalid_rows, report.bytes,
+        report.seconds);
   } catch (const rasr::Error& e) {
     std::cerr << "rasr-merge: error: " << e.what() << "\n";
     return 1;

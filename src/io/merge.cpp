@@ -16,6 +16,7 @@
 #include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/feature_table.hpp"
 #include "rasr/io/progress.hpp"
+#include "rasr/io/shard_identity.hpp"
 
 namespace rasr::io {
 namespace fs = std::filesystem;
@@ -124,6 +125,7 @@ struct Shard {
   std::optional<std::size_t> valid_column;
   std::optional<std::size_t> first;  // first manifest_index; none for a shard without rows
   std::size_t rows = 0;              // filled while merging
+  std::optional<ShardIdentity> identity;
 };
 
 std::string where(const RecordReader& r, std::size_t row) {
@@ -161,6 +163,7 @@ Shard open_shard(const fs::path& path) {
   }
   Shard s;
   s.path = path;
+  s.identity = read_shard_identity(path);
   RecordReader r(path);
   if (!r.next()) throw InputError(path.string() + ": empty file (no header line)");
   if (r.torn()) throw InputError(path.string() + ": torn header (no line end): the shard was cut off while being written");
@@ -197,6 +200,66 @@ void check_same_header(const Shard& reference, const Shard& s) {
                                reference.path.string()));
 }
 
+
+std::string identity_text(const Shard& s) {
+  const ShardIdentity& i = *s.identity;
+  return fmt::format("shard {} of {} of a split of {} pairs (pair list {})", i.shard_id, i.num_shards, i.total_pairs,
+                     i.pair_list_sha256.substr(0, 12));
+}
+
+// The set is one split's shards 0..K-1, each once; returns the split's pair count. Without
+// identities (shards not written by a sharded extraction) only `expected_rows` can tell.
+std::optional<std::size_t> check_shard_set(const std::vector<Shard>& shards, std::optional<std::size_t> expected_rows) {
+  const Shard* with = nullptr;
+  const Shard* without = nullptr;
+  for (const Shard& s : shards) (s.identity ? with : without) = &s;
+  if (!with) {
+    if (expected_rows) return expected_rows;
+    throw InputError(fmt::format(
+        "{}: no shard identity ({}): rasr-extract and rasr-pairuav --num-shards write one beside every shard; "
+        "without it a missing shard cannot be told from a complete set, so pass --expected-rows N (the split's "
+        "pair count) to merge these anyway",
+        without->path.string(), shard_identity_path(without->path).string()));
+  }
+  if (without) {
+    throw InputError(fmt::format("{}: no shard identity ({}), while {} is {}: a foreign shard?", without->path.string(),
+                                 shard_identity_path(without->path).filename().string(), with->path.string(),
+                                 identity_text(*with)));
+  }
+  const ShardIdentity& ref = *with->identity;
+  std::vector<const Shard*> by_id(static_cast<std::size_t>(ref.num_shards), nullptr);
+  for (const Shard& s : shards) {
+    const ShardIdentity& i = *s.identity;
+    if (i.num_shards != ref.num_shards || i.total_pairs != ref.total_pairs || i.pair_list_sha256 != ref.pair_list_sha256) {
+      throw InputError(fmt::format("{}: a foreign shard: it is {}, {} is {}", s.path.string(), identity_text(s),
+                                   with->path.string(), identity_text(*with)));
+    }
+    const Shard*& slot = by_id[static_cast<std::size_t>(i.shard_id)];
+    if (slot) {
+      throw InputError(fmt::format("{}: shard {} of {} given twice (also {})", s.path.string(), i.shard_id, i.num_shards,
+                                   slot->path.string()));
+    }
+    slot = &s;
+  }
+  std::string missing;
+  std::size_t count = 0;
+  for (std::size_t k = 0; k < by_id.size(); ++k) {
+    if (by_id[k]) continue;
+    missing += (missing.empty() ? "" : ", ") + std::to_string(k);
+    ++count;
+  }
+  if (count > 0) {
+    throw InputError(fmt::format("{} of the {} shards missing: shard{} {} (of the split of {} pairs that {} belongs to)",
+                                 count, ref.num_shards, count == 1 ? "" : "s", missing, ref.total_pairs,
+                                 with->path.string()));
+  }
+  if (expected_rows && *expected_rows != ref.total_pairs) {
+    throw InputError(fmt::format("rasr-merge: the shards are of a split of {} pairs, --expected-rows says {}",
+                                 ref.total_pairs, *expected_rows));
+  }
+  return ref.total_pairs;
+}
+
 }  // namespace
 
 MergeReport merge_shards(const std::vector<fs::path>& paths, const fs::path& out, const MergeOptions& options) {
@@ -211,6 +274,7 @@ MergeReport merge_shards(const std::vector<fs::path>& paths, const fs::path& out
     check_same_header(shards.front(), shards.back());
     total_bytes += fs::file_size(p, ec);
   }
+  const std::optional<std::size_t> expected_rows = check_shard_set(shards, options.expected_rows);
   // By content: the first manifest_index (shards without rows last, they add nothing).
   std::stable_sort(shards.begin(), shards.end(), [](const Shard& a, const Shard& b) {
     if (!a.first || !b.first) return a.first.has_value() && !b.first.has_value();
@@ -260,17 +324,26 @@ MergeReport merge_shards(const std::vector<fs::path>& paths, const fs::path& out
       progress.update(done_bytes + r.bytes_read());
     }
     s.rows = row;
+    if (s.identity && row != s.identity->shard_rows) {
+      throw InputError(fmt::format("{}: {} rows where its identity ({}) says {}: an extraction cut short (--limit?)",
+                                   s.path.string(), row, shard_identity_path(s.path).filename().string(),
+                                   s.identity->shard_rows));
+    }
     done_bytes += r.bytes_read();
   }
-  if (options.expected_rows && expected != *options.expected_rows) {
+  if (expected_rows && expected != *expected_rows) {
     throw InputError(fmt::format("rasr-merge: the shards hold manifest_index 0..{} ({} rows), expected {} rows: {}",
                                  expected == 0 ? std::string("(none)") : std::to_string(expected - 1), expected,
-                                 *options.expected_rows,
-                                 expected < *options.expected_rows ? "shards are missing at the end" : "too many rows"));
+                                 *expected_rows,
+                                 expected < *expected_rows ? "shards are missing at the end" : "too many rows"));
   }
   file.commit();
   if (options.progress) progress.finish();
   report.rows = expected;
+  if (shards.front().identity) {
+    report.num_shards = static_cast<std::size_t>(shards.front().identity->num_shards);
+    report.pair_list_sha256 = shards.front().identity->pair_list_sha256;
+  }
   std::error_code ec;
   report.bytes = fs::file_size(out, ec);
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -26,6 +26,7 @@
 #include "rasr/io/heading_predictions.hpp"
 #include "rasr/io/manifest.hpp"
 #include "rasr/io/progress.hpp"
+#include "rasr/io/shard_identity.hpp"
 #include "rasr/preprocess.hpp"
 
 namespace rasr::pipeline {
@@ -312,12 +313,20 @@ ExtractSummary extract(const ExtractOptions& options, const backbone::Mast3r* mo
     }
   }
   summary.total_pairs = all.size();
+  // The shard's identity, so that rasr-merge can prove the set of shards complete.
+  std::optional<io::ShardIdentity> identity;
+  if (options.num_shards > 1) {
+    io::PairListDigest digest;
+    for (const Job& job : all) digest.add(job.row.manifest_index, job.row.scene_id, job.row.pair_id, job.row.json_rel_path);
+    identity = io::ShardIdentity{options.num_shards, options.shard_id, all.size(), 0, digest.hex()};
+  }
   std::vector<std::string> scenes;
   scenes.reserve(all.size());
   for (const Job& job : all) scenes.push_back(job.row.scene_id);
   std::vector<std::size_t> rows = io::scene_shard_rows(scenes, options.shard_id, options.num_shards);
   scenes = {};
   summary.shard_rows = rows.size();
+  if (identity) identity->shard_rows = rows.size();
   if (options.limit && rows.size() > options.limit) rows.resize(options.limit);
 
   // The model first: a bad checkpoint fails before any output is touched.
@@ -394,6 +403,10 @@ ExtractSummary extract(const ExtractOptions& options, const backbone::Mast3r* mo
   sync();
   features.commit();
   if (heading) heading->commit();
+  if (identity) {
+    io::write_shard_identity(options.out, *identity);
+    if (options.heading_out) io::write_shard_identity(*options.heading_out, *identity);
+  }
   if (progress) progress->finish();
   std::sort(summary.failed_indices.begin(), summary.failed_indices.end());
   summary.cache_peak_bytes = run.cache.peak_bytes();

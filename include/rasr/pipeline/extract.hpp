@@ -30,7 +30,9 @@
 // Shards keep each scene whole: scenes in order of first appearance; a scene with n rows, c
 // rows before it, of T in all, goes to shard floor((c + n/2) * num_shards / T)
 // (rasr::io::scene_shard_rows): contiguous runs of scenes balanced by pair count, a pure
-// function of the pair list. With more shards than scenes some shards are empty.
+// function of the pair list. With more shards than scenes some shards are empty. With
+// num_shards > 1 each table written gets its identity beside it ("<table>.shard.json":
+// rasr/io/shard_identity.hpp), by which rasr-merge refuses a missing, duplicate or foreign shard.
 //
 // heading_out: heading_predictions.csv with the metadata columns manifest_index, scene_id,
 // pair_id, json_rel_path, image_a, image_b and heading_pred, the value rasr-heading geometric

@@ -299,3 +299,25 @@ TEST_CASE("with the protocol decoder selected, the file path gives the per-pair 
   CHECK(off_manifold == 0);
   fs::remove_all(dir);
 }
+
+TEST_CASE("official test split counts: by default for submission-sized inputs, overridden by explicit counts") {
+  using rasr::io::expected_counts;
+  rasr::io::CalibrateFilesOptions o;
+  // Below the recognition size nothing is assumed (fixtures, hold-outs, the diagnostic set).
+  CHECK_FALSE(expected_counts(o, rasr::io::kOfficialRecognitionRows - 1).rows);
+  CHECK_FALSE(expected_counts(o, 20118).self_pairs);
+  // A table of the test split's size, or one that lost shards, is held to the official counts.
+  for (std::size_t rows : {rasr::io::kOfficialTestRows, std::size_t{2'079'837}, rasr::io::kOfficialRecognitionRows}) {
+    const auto c = expected_counts(o, rows);
+    CHECK(c.official);
+    CHECK(c.rows == std::optional<std::size_t>(2'773'116));
+    CHECK(c.self_pairs == std::optional<std::size_t>(51'354));
+  }
+  o.expected_rows = 1'500'000;  // --expected-rows: another split, its own count and no self-pair default
+  CHECK(expected_counts(o, 1'500'000).rows == std::optional<std::size_t>(1'500'000));
+  CHECK_FALSE(expected_counts(o, 1'500'000).self_pairs);
+  CHECK_FALSE(expected_counts(o, 1'500'000).official);
+  o.expected_rows.reset();
+  o.official_counts = false;  // --no-expected-counts
+  CHECK_FALSE(expected_counts(o, rasr::io::kOfficialTestRows).rows);
+}

@@ -9,6 +9,7 @@
 #include "rasr/error.hpp"
 #include "rasr/io/calibrate_files.hpp"
 #include "rasr/io/config.hpp"
+#include "rasr/io/frozen_manifest.hpp"
 #include "rasr/io/paths.hpp"
 
 int main(int argc, char** argv) {
@@ -20,13 +21,23 @@ int main(int argc, char** argv) {
       "manifest_index/scene_id/pair_id where present. Each head CSV needs a range_pred column,\n"
       "the heading CSV a heading_pred column (degrees). Outputs in --out: distance_col.csv,\n"
       "heading_col.csv, result.txt (\"heading distance\" per line) and result.zip.\n\n"
-      "Example:\n"
-      "  rasr-calibrate --heads a.csv b.csv c.csv d.csv --heading heading_predictions.csv --out out/\n"};
+      "Counts: inputs of 1,000,000 rows or more are taken as PairUAV's official test split and must\n"
+      "hold its 2,773,116 rows and 51,354 self-pairs (as the release's packager checks by default);\n"
+      "--expected-rows / --expected-self-pairs set other counts, --no-expected-counts none.\n\n"
+      "--verify MANIFEST proves a reproduction: MANIFEST is the release's frozen_artifacts_manifest.json\n"
+      "(bundled: models/rasr-pairuav-2026/frozen_artifacts_manifest.json). Inputs are matched to its\n"
+      "entries by file name; their sizes and SHA-256 are checked before calibrating, result.txt's and\n"
+      "result.zip's SHA-256 and the row and self-pair counts after. One line per check on stdout, then\n"
+      "\"reproduced the official submission\"; exit status 0 only when every check passed.\n\n"
+      "Examples:\n"
+      "  rasr-calibrate --heads a.csv b.csv c.csv d.csv --heading heading_predictions.csv --out out/\n"
+      "  rasr-calibrate --heads frozen/distance_head_{a,b,c,d}.csv --heading frozen/heading_predictions.csv \\\n"
+      "      --out exact/ --verify models/rasr-pairuav-2026/frozen_artifacts_manifest.json\n"};
   std::vector<std::string> heads;
-  std::string heading_csv, config, heading_transform, out_dir;
+  std::string heading_csv, config, heading_transform, out_dir, verify;
   std::size_t expected_rows = 0;
   std::optional<std::size_t> expected_self_pairs;
-  bool quiet = false;
+  bool quiet = false, no_expected_counts = false;
   app.add_option("--heads", heads, "distance head CSVs, in the config's head order (distance_head_a..d)")
       ->required()
       ->expected(1, -1)
@@ -39,6 +50,9 @@ int main(int argc, char** argv) {
   app.add_option("--expected-rows", expected_rows, "fail unless the inputs have exactly this many rows");
   app.add_option("--expected-self-pairs", expected_self_pairs,
                  "fail unless exactly this many rows are self-pairs (the official test set: 51354)");
+  app.add_flag("--no-expected-counts", no_expected_counts, "no default counts for the official test split");
+  app.add_option("--verify", verify, "frozen_artifacts_manifest.json to prove the reproduction against (see above)")
+      ->check(CLI::ExistingFile);
   app.add_flag("--quiet", quiet, "no progress on stderr");
   CLI11_PARSE(app, argc, argv);
 
@@ -54,7 +68,17 @@ int main(int argc, char** argv) {
     options.out_dir = out_dir;
     if (expected_rows > 0) options.expected_rows = expected_rows;
     options.expected_self_pairs = expected_self_pairs;
+    options.official_counts = !no_expected_counts;
     options.progress = !quiet;
+    if (!verify.empty()) {
+      const auto manifest = rasr::io::read_frozen_manifest(verify);
+      const bool ok = rasr::io::calibrate_verified(calibration, options, manifest, [](const rasr::io::VerifyCheck& c) {
+        std::cout << c.line << std::endl;
+      });
+      std::cout << (ok ? "reproduced the official submission" : "NOT reproduced: see the FAIL lines above")
+                << (manifest.name.empty() ? "" : " (" + manifest.name + ")") << "\n";
+      return ok ? 0 : 1;
+    }
     const auto report = rasr::io::calibrate_files(calibration, options);
 
     std::cout << fmt::format(

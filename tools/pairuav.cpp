@@ -55,7 +55,8 @@ int main(int argc, char** argv) {
   std::vector<std::string> heads;
   std::string models_dir, backbone, config, heading_transform, heading_model, out;
   bool no_reuse = false, quiet = false;
-  std::optional<std::size_t> expected_self_pairs;
+  std::optional<std::size_t> expected_rows, expected_self_pairs;
+  bool no_expected_counts = false;
   auto* root_opt = app.add_option("--data-root", data_root, "folder holding the PairUAV split folders")
                        ->check(CLI::ExistingDirectory);
   app.add_option("--split", o.split, "which split to walk under --data-root")
@@ -91,8 +92,12 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   app.add_flag("--allow-invalid", o.allow_invalid, "package a submission even with failed pairs (they are counted)");
+  app.add_option("--expected-rows", expected_rows, "fail unless the split has exactly this many rows");
   app.add_option("--expected-self-pairs", expected_self_pairs,
                  "fail unless exactly this many rows are self-pairs (the official test split: 51354)");
+  app.add_flag("--no-expected-counts", no_expected_counts,
+               "no default counts (tables of 1,000,000 rows or more are otherwise taken as the official test split: "
+               "2773116 rows, 51354 self-pairs)");
   app.add_flag("--quiet", quiet, "no progress on stderr");
   CLI11_PARSE(app, argc, argv);
 
@@ -112,7 +117,9 @@ int main(int argc, char** argv) {
     o.models.heading_model = heading_model;
     o.out = out;
     o.reuse = !no_reuse;
+    o.expected_rows = expected_rows;
     o.expected_self_pairs = expected_self_pairs;
+    o.official_counts = !no_expected_counts;
     o.progress = !quiet;
     const auto summary = rasr::pipeline::run_split_job(o);
     std::cout << summary.to_json();

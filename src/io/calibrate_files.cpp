@@ -421,6 +421,14 @@ void package_zip(Channel<std::string>& chunks, formats::ZipEntryWriter& zip) {
 
 }  // namespace
 
+ExpectedCounts expected_counts(const CalibrateFilesOptions& options, std::size_t rows) {
+  ExpectedCounts c{options.expected_rows, options.expected_self_pairs, false};
+  if (!c.rows && !c.self_pairs && options.official_counts && rows >= kOfficialRecognitionRows) {
+    c = {kOfficialTestRows, kOfficialTestSelfPairs, true};
+  }
+  return c;
+}
+
 CalibrateFilesReport calibrate_files(const Calibration& calibration, const CalibrateFilesOptions& options) {
   const auto start = std::chrono::steady_clock::now();
   Inputs inputs = open_inputs(calibration, options);
@@ -498,13 +506,19 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
     if (zip_error) std::rethrow_exception(zip_error);
     const std::size_t rows = calibrator.rows();
     report.self_pairs = output.self_pairs();
-    if (options.expected_rows && rows != *options.expected_rows) {
-      throw InputError(fmt::format("row count mismatch: {} has {} rows, expected {}", options.head_csvs[0].string(), rows,
-                                   *options.expected_rows));
+    const ExpectedCounts expected = expected_counts(options, rows);
+    const std::string why =
+        expected.official ? fmt::format(" (inputs of {} rows or more are taken as PairUAV's official test split: pass "
+                                        "--expected-rows for another split, or --no-expected-counts)",
+                                        kOfficialRecognitionRows)
+                          : std::string();
+    if (expected.rows && rows != *expected.rows) {
+      throw InputError(fmt::format("row count mismatch: {} has {} rows, expected {}{}", options.head_csvs[0].string(),
+                                   rows, *expected.rows, why));
     }
-    if (options.expected_self_pairs && report.self_pairs != *options.expected_self_pairs) {
-      throw InputError(fmt::format("self-pair count mismatch: {} rows have the same image twice, expected {}",
-                                   report.self_pairs, *options.expected_self_pairs));
+    if (expected.self_pairs && report.self_pairs != *expected.self_pairs) {
+      throw InputError(fmt::format("self-pair count mismatch: {} rows have the same image twice, expected {}{}",
+                                   report.self_pairs, *expected.self_pairs, why));
     }
     calibrator.finish();
     report.rows = rows;

@@ -455,8 +455,15 @@ SplitJobSummary run_split_job(const SplitJobOptions& o, const backbone::Mast3r* 
         write_packaged_heading(files.heading, c.heading_csv);
       }
       c.out_dir = o.out;
-      c.expected_rows = rows;
+      // The head files must match the table; a table of the official test split's size must also
+      // hold its counts (io::expected_counts), unless other counts are given.
+      c.expected_rows = o.expected_rows;
       c.expected_self_pairs = o.expected_self_pairs;
+      c.official_counts = o.official_counts;
+      if (!io::expected_counts(c, rows).rows) c.expected_rows = rows;
+      else if (c.expected_rows && rows != *c.expected_rows) {
+        throw InputError(fmt::format("{} has {} rows, expected {}", files.features.string(), rows, *c.expected_rows));
+      }
       c.progress = o.progress;
       const auto report = io::calibrate_files(*calibration, c);
       summary.self_pairs = report.self_pairs;

@@ -14,6 +14,14 @@
 
 namespace rasr::io {
 
+// PairUAV's official test split, as the release's packager checks it by default.
+inline constexpr std::size_t kOfficialTestRows = 2'773'116;
+inline constexpr std::size_t kOfficialTestSelfPairs = 51'354;
+// The official test split is recognised by its size: inputs of at least this many rows are taken
+// for it (no other set that gets packaged is near it: PairUAV's calibration set has 367,416 pairs,
+// the diagnostic set 14,856), so a test submission that lost shards or rows is still caught.
+inline constexpr std::size_t kOfficialRecognitionRows = 1'000'000;
+
 struct CalibrateFilesOptions {
   std::vector<std::filesystem::path> head_csvs;  // one per head, in the config's head order
   std::filesystem::path heading_csv;
@@ -22,6 +30,10 @@ struct CalibrateFilesOptions {
   std::string heading_column = "heading_pred";
   std::optional<std::size_t> expected_rows;        // checked when set
   std::optional<std::size_t> expected_self_pairs;  // checked when set (the test set has 51,354)
+  // With neither count set: inputs recognised as the official test split (kOfficialRecognitionRows)
+  // must hold its 2,773,116 rows and 51,354 self-pairs. false: no default counts
+  // (--no-expected-counts).
+  bool official_counts = true;
   bool write_zip = true;
   bool progress = true;  // rate on stderr (see rasr::io::Progress)
 };
@@ -32,6 +44,13 @@ struct CalibrateFilesReport {
   std::filesystem::path distance_csv, heading_csv, result_txt, result_zip;
   double seconds = 0;
 };
+
+// The counts a run of `rows` rows is held to (see CalibrateFilesOptions::official_counts).
+struct ExpectedCounts {
+  std::optional<std::size_t> rows, self_pairs;
+  bool official = false;  // the official test split's, by recognition
+};
+ExpectedCounts expected_counts(const CalibrateFilesOptions& options, std::size_t rows);
 
 // Throws rasr::InputError naming the file and row on misaligned or unparsable input; on any error
 // no output file is created or replaced.

@@ -67,7 +67,11 @@ struct SplitJobOptions {
   bool reuse = true;             // encoder cache + symmetric reuse (bit-identical either way)
   std::size_t flush_every = 100; // rows per block written (a kill loses at most one block)
   bool allow_invalid = false;    // package failed pairs anyway (reported in the summary)
+  std::optional<std::size_t> expected_rows;        // checked by the calibration when set
   std::optional<std::size_t> expected_self_pairs;  // checked by the calibration when set
+  // With neither set, a table recognised as the official test split (1,000,000 rows or more:
+  // rasr::io::kOfficialRecognitionRows) must hold its 2,773,116 rows and 51,354 self-pairs.
+  bool official_counts = true;
   bool progress = true;
 };
 

@@ -24,6 +24,7 @@
 
 #include "rasr/backbone.hpp"
 #include "rasr/io/manifest.hpp"
+#include "rasr/io/shard_identity.hpp"
 #include "rasr/pipeline/extract.hpp"
 
 namespace fs = std::filesystem;
@@ -244,6 +245,21 @@ TEST_CASE("extract: a manifest gives the order, shards keep scenes whole, resume
   }
   CHECK(scenes[0] == std::set<std::string>{"s1"});
   CHECK(scenes[1] == std::set<std::string>{"s2"});
+  // Each shard's identity: the same split (shard count, pair count, pair-list digest: that of the
+  // manifest's pairs in its order), its own id and row count; an unsharded table has none.
+  rasr::io::PairListDigest digest;
+  for (const auto& r : shuffled) digest.add(r.manifest_index, r.scene_id, r.pair_id, r.json_rel_path);
+  const std::string pair_list = digest.hex();
+  for (long long k = 0; k < 2; ++k) {
+    const auto id = rasr::io::read_shard_identity(work / ("shard_" + std::to_string(k) + ".csv"));
+    REQUIRE(id);
+    CHECK(id->num_shards == 2);
+    CHECK(id->shard_id == k);
+    CHECK(id->total_pairs == s.rows);
+    CHECK(id->shard_rows == (k == 0 ? 9u : 12u));
+    CHECK(id->pair_list_sha256 == pair_list);
+  }
+  CHECK_FALSE(rasr::io::read_shard_identity(m.out));
   std::vector<std::string> expected_order = got;
   // Shard 0's rows, then shard 1's, each in manifest order.
   std::stable_partition(expected_order.begin() + 1, expected_order.end(),

@@ -156,6 +156,14 @@ TEST_CASE("rasr-pairuav: the ridge heading and the post-merge stages", "[pairuav
   CHECK(summary["stages"]["extract"]["selected"] == false);
   CHECK_THAT(summary["heading"].get<std::string>(), Contains("ridge"));
   CHECK(summary["self_pairs"] == s.self_pairs);
+  // Counts the table does not hold stop the calibration (which reruns: the counts are among its
+  // settings) and leave the submission as it was.
+  const auto zip_before = read(job / "result.zip");
+  CHECK(run(post + " --stage calibrate --expected-rows 99", s.root / "count.log") == 1);
+  CHECK_THAT(read(s.root / "count.log"), Contains("features.csv has " + std::to_string(s.pairs) + " rows, expected 99"));
+  CHECK(run(post + " --stage calibrate --expected-self-pairs 99", s.root / "count.log") == 1);
+  CHECK_THAT(read(s.root / "count.log"), Contains("self-pair count mismatch") && Contains("expected 99"));
+  CHECK(read(job / "result.zip") == zip_before);
 
   // Shards cannot run the later stages; the extract stage needs its inputs.
   CHECK(run(s.pairuav(s.root / "x", "--num-shards 3 --shard-id 0"), s.root / "err.log") == 1);

@@ -439,7 +439,10 @@ SplitJobSummary run_split_job(const SplitJobOptions& o, const backbone::Mast3r* 
     inputs.insert(inputs.end(), {files.heading, models.calibration, models.heading_transform});
     st.settings = {"calibration=" + absolute_text(models.calibration),
                    "heading_transform=" + absolute_text(models.heading_transform),
-                   "allow_invalid=" + std::string(o.allow_invalid ? "yes" : "no")};
+                   "allow_invalid=" + std::string(o.allow_invalid ? "yes" : "no"),
+                   fmt::format("expected_counts={},{},{}", o.expected_rows ? std::to_string(*o.expected_rows) : "-",
+                               o.expected_self_pairs ? std::to_string(*o.expected_self_pairs) : "-",
+                               o.official_counts ? "official" : "none")};
     if (previous_settings(previous, "calibrate") == st.settings && up_to_date({files.result_txt, files.result_zip}, inputs)) {
       st.note = "complete, skipped";
       say(o, files.result_zip.string() + " is up to date, skipped");

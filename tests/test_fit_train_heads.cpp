@@ -2,14 +2,19 @@
 // through rasr-heads exactly as LibTorch evaluated them after training.
 #include <catch2/catch.hpp>
 
+#include <unistd.h>
+
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
 
+#include "rasr/descriptor.hpp"
+#include "rasr/fit/train_heads.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/io/head_files.hpp"
+#include "rasr/io/pair_table.hpp"
 
 namespace fs = std::filesystem;
 
@@ -43,6 +48,29 @@ std::vector<double> last_column(const fs::path& csv) {
 }
 
 const std::string bin = RASR_BIN_DIR;
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// Splits a line without quoted fields (CRLF dropped).
+std::vector<std::string> fields_of(std::string line) {
+  while (!line.empty() && (line.back() == '\n' || line.back() == '\r')) line.pop_back();
+  std::vector<std::string> out;
+  std::size_t start = 0;
+  for (std::size_t at; (at = line.find(',', start)) != std::string::npos; start = at + 1) out.push_back(line.substr(start, at - start));
+  out.push_back(line.substr(start));
+  return out;
+}
+
+std::string joined(const std::vector<std::string>& fields) {
+  std::string out;
+  for (const auto& f : fields) out += (out.empty() ? "" : ",") + f;
+  return out + "\r\n";
+}
 
 }  // namespace
 
@@ -103,4 +131,78 @@ TEST_CASE("rasr-fit --train-heads needs a feature file") {
   std::string log;
   REQUIRE(run(bin + "/rasr-fit --train-heads --out " + (fs::temp_directory_path() / "rasr_x").string(), &log) != 0);
   CHECK(log.find("--features") != std::string::npos);
+}
+
+TEST_CASE("heads trained from a rasr-extract table take the descriptor's 422 inputs; status columns change no bit") {
+  const fs::path dir = fs::temp_directory_path() / ("rasr_test_fit_train_heads_422_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const auto& descriptor = rasr::descriptor::feature_names();
+  const std::vector<std::string> names(descriptor.begin(), descriptor.end());
+  // The table as rasr-extract writes it (pair_table's header and line writer): failed rows, a
+  // failure reason and a per-pair wall-clock timing that differs on every row.
+  std::string extract_table = rasr::io::feature_table_header(names);
+  // The same pairs with the status columns failure_reason and pair_wall_seconds removed and
+  // another timing column appended.
+  std::vector<std::string> header = fields_of(extract_table);
+  header.erase(header.begin() + 9, header.begin() + 11);
+  header.push_back("gpu_seconds");
+  std::string other_table = joined(header);
+  for (std::size_t i = 0; i < 240; ++i) {
+    rasr::io::PairRow r;
+    r.manifest_index = i;
+    r.scene_id = "s" + std::to_string(i % 6);
+    r.pair_id = std::to_string(i);
+    r.json_rel_path = r.scene_id + "/" + r.pair_id + ".json";
+    r.image_a = r.scene_id + "/a.jpeg";
+    r.image_b = r.scene_id + "/b" + std::to_string(i % 9) + ".jpeg";
+    const int step = static_cast<int>((i * 37) % 121) - 60;
+    r.heading_num = 4.0 * step;
+    r.range_num = -step / 2.0;
+    r.is_valid = i % 17 != 5;
+    r.failure_reason = r.is_valid ? "" : "image:InputError:missing";
+    r.pair_wall_seconds = 1.5 + 0.013 * static_cast<double>(i);
+    if (r.is_valid) {
+      for (std::size_t j = 0; j < names.size(); ++j)
+        r.features.push_back(std::sin(0.01 * static_cast<double>(j + 1) * r.range_num) + 0.1 * static_cast<double>((i * j) % 7));
+    }
+    const std::string line = rasr::io::feature_table_line(r, names.size());
+    extract_table += line;
+    std::vector<std::string> f = fields_of(line);
+    f.erase(f.begin() + 9, f.begin() + 11);
+    f.push_back(std::to_string(0.2 + 0.07 * static_cast<double>(i % 11)));
+    other_table += joined(f);
+  }
+  {
+    std::ofstream(dir / "extract.csv", std::ios::binary) << extract_table;
+    std::ofstream(dir / "other.csv", std::ios::binary) << other_table;
+  }
+  rasr::fit::HeadTrainingOptions o;
+  o.epochs = 2;
+  o.batch_size = 64;
+  o.hidden_dim = 8;
+  o.depth = 1;
+  o.write_predictions = false;
+  o.progress = false;
+  rasr::fit::train_heads_from_csv(dir / "extract.csv", dir / "a", o);
+  rasr::fit::train_heads_from_csv(dir / "other.csv", dir / "b", o);
+  for (const char* name : {"distance_head_a", "distance_head_b", "distance_head_c", "distance_head_d", "public_mlp"}) {
+    INFO(name);
+    const fs::path a = dir / "a" / (std::string(name) + ".pt"), b = dir / "b" / (std::string(name) + ".pt");
+    const auto head = rasr::io::load_distance_head(a);
+    CHECK(head.feature_names() == names);  // 422, in descriptor order: what a Navigator feeds
+    CHECK(slurp(a) == slurp(b));           // not one trained bit depends on the status columns
+  }
+  // The columns a checkpoint names can be given instead: a table lacking one of them is refused.
+  o.feature_names = std::vector<std::string>{names[0], names[1], "pair_wall_seconds"};
+  CHECK_THROWS_WITH(rasr::fit::train_heads_from_csv(dir / "other.csv", dir / "c", o), Catch::Contains("pair_wall_seconds"));
+  o.feature_names.reset();
+  // A descriptor table missing a descriptor column is refused, naming it.
+  std::string cut = extract_table;
+  cut.replace(cut.find("," + names[7] + ","), names[7].size() + 2, ",renamed,");
+  { std::ofstream(dir / "cut.csv", std::ios::binary) << cut; }
+  CHECK_THROWS_WITH(rasr::fit::train_heads_from_csv(dir / "cut.csv", dir / "d", o),
+                    Catch::Contains("cut.csv") && Catch::Contains("1 of the 422 descriptor columns") &&
+                        Catch::Contains(names[7]));
+  fs::remove_all(dir);
 }

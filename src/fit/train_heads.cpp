@@ -5,7 +5,6 @@
 #include <torch/torch.h>
 
 #include <cmath>
-#include <set>
 #include <unordered_map>
 
 #include "rasr/error.hpp"
@@ -16,6 +15,7 @@
 #include "rasr/formats/checkpoint_writer.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/format.hpp"
+#include "rasr/io/pair_table.hpp"
 #include "rasr/io/progress.hpp"
 
 namespace rasr::fit {
@@ -37,31 +37,15 @@ struct FeatureTable {
   std::size_t rows() const { return range.size(); }
 };
 
-bool is_metadata(const std::string& c) {
-  static const std::set<std::string> meta = {"manifest_index", "scene_id",   "pair_id",   "json_rel_path", "image_a",
-                                             "image_b",        "range_num",  "heading_num", "is_valid",    "left_image_id",
-                                             "right_image_id", "range_pred", "heading_pred"};
-  return meta.count(c) > 0;
-}
-
-bool truthy(std::string_view v) {
-  std::string s;
-  for (char c : v)
-    if (c != ' ' && c != '\t' && c != '\r') s.push_back(static_cast<char>(std::tolower(static_cast<unsigned char>(c))));
-  return s == "1" || s == "true" || s == "yes";
-}
-
-FeatureTable read_features(const std::filesystem::path& path, bool progress) {
+// The rows of the columns `names` (none: io::training_feature_columns of the header), the labels,
+// the is_valid flags and scene ids.
+FeatureTable read_features(const std::filesystem::path& path, const std::optional<std::vector<std::string>>& names,
+                           bool progress) {
   io::CsvReader csv(path);
   FeatureTable t;
+  t.names = names ? *names : io::training_feature_columns(csv.header(), path.string());
   std::vector<std::size_t> cols;
-  for (std::size_t i = 0; i < csv.header().size(); ++i) {
-    if (!is_metadata(csv.header()[i])) {
-      t.names.push_back(csv.header()[i]);
-      cols.push_back(i);
-    }
-  }
-  if (cols.empty()) throw InputError(path.string() + ": no feature columns (only metadata columns found)");
+  for (const auto& name : t.names) cols.push_back(csv.require_column(name));
   const std::size_t range_col = csv.require_column("range_num");
   const std::size_t heading_col = csv.require_column("heading_num");
   const auto valid_col = csv.column("is_valid");
@@ -73,7 +57,7 @@ FeatureTable read_features(const std::filesystem::path& path, bool progress) {
     if (!std::isfinite(d) || !std::isfinite(h)) throw InputError(csv.where(range_col) + ": labels must be finite");
     t.range.push_back(static_cast<float>(d));
     t.heading.push_back(static_cast<float>(h));
-    t.valid.push_back(valid_col ? truthy(csv.field(*valid_col)) : 1);
+    t.valid.push_back(valid_col ? io::is_valid_flag(csv.field(*valid_col)) : 1);
     std::uint32_t s = 0;
     if (scene_col) s = scenes.emplace(std::string(csv.field(*scene_col)), static_cast<std::uint32_t>(scenes.size())).first->second;
     t.scene.push_back(s);
@@ -277,7 +261,7 @@ struct HeadSpec {
 nlohmann::json train_heads_from_csv(const std::filesystem::path& features_csv, const std::filesystem::path& out_dir,
                                     const HeadTrainingOptions& options) {
   if (options.epochs < 1 || options.batch_size < 1) throw InvalidArgument("head training: epochs and batch size must be >= 1");
-  const FeatureTable table = read_features(features_csv, options.progress);
+  const FeatureTable table = read_features(features_csv, options.feature_names, options.progress);
   const std::size_t n = table.rows(), f = table.names.size();
 
   // Scene-disjoint validation split (optional); invalid rows never train.

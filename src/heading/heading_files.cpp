@@ -97,13 +97,6 @@ NonFinite parse_non_finite(const std::string& text) {
   throw InvalidArgument("non-finite rule must be skip, mean or fail, got \"" + text + "\"");
 }
 
-const std::vector<std::string>& non_feature_columns() {
-  static const std::vector<std::string> columns = {
-      "manifest_index", "scene_id",   "pair_id",      "json_rel_path", "image_a",        "image_b",          "heading_num",
-      "range_num",      "range_true", "heading_true", "is_valid",      "failure_reason", "pair_wall_seconds"};
-  return columns;
-}
-
 xt::xtensor<double, 2> HeadingFeatures::matrix() const {
   auto x = xt::xtensor<double, 2>::from_shape({rows.size(), names.size()});
   for (std::size_t i = 0; i < rows.size(); ++i) {

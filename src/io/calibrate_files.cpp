@@ -19,6 +19,7 @@
 #include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/format.hpp"
+#include "rasr/io/pair_table.hpp"
 #include "rasr/io/progress.hpp"
 #include "rasr/formats/zip_writer.hpp"
 
@@ -26,16 +27,17 @@ namespace rasr::io {
 namespace fs = std::filesystem;
 namespace {
 
-// Columns the reference copies from the inputs into distance_col.csv / heading_col.csv.
-constexpr std::array<std::string_view, 6> kMetadataColumns = {"manifest_index", "scene_id", "pair_id",
-                                                              "json_rel_path",  "image_a",  "image_b"};
-// Columns that identify a row; aligned files must agree on them.
+// Columns the reference copies from the inputs into distance_col.csv / heading_col.csv: the
+// pair table's metadata.
+const std::vector<std::string>& kMetadataColumns = pair_metadata_columns();
+constexpr std::size_t kMetadataCount = 6;
+// Columns that identify a row (the first three); aligned files must agree on them.
 constexpr std::size_t kIdentityColumns = 3;
 constexpr std::size_t kAbsent = static_cast<std::size_t>(-1);
 
 struct Input {
   CsvReader reader;
-  std::array<std::size_t, kMetadataColumns.size()> meta{};
+  std::array<std::size_t, kMetadataCount> meta{};
   std::size_t value = 0;
 
   Input(const fs::path& path, const std::string& value_column) : reader(path) {

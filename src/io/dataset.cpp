@@ -275,30 +275,6 @@ std::string python_float(double value) {
   return out + digits.substr(0, decpt) + "." + digits.substr(decpt);
 }
 
-std::string feature_table_header(const std::vector<std::string>& feature_names) {
-  std::string line;
-  for (const std::string& c : feature_table_metadata_columns()) line += c + ",";
-  for (const std::string& n : feature_names) line += csv_field(n) + ",";
-  line.pop_back();
-  return line + "\r\n";
-}
-
-std::string feature_table_line(const FeatureRow& row, std::size_t feature_count) {
-  std::string line;
-  line.reserve(64 + 22 * feature_count);
-  line += std::to_string(row.manifest_index) + ",";
-  for (const std::string* s : {&row.scene_id, &row.pair_id, &row.json_rel_path, &row.image_a, &row.image_b})
-    line += csv_field(*s) + ",";
-  line += python_float(row.heading_num) + "," + python_float(row.range_num) + ",";
-  line += row.is_valid ? "True," : "False,";
-  line += csv_field(row.failure_reason) + "," + python_float(row.pair_wall_seconds);
-  for (std::size_t i = 0; i < feature_count; ++i) {
-    line += ',';
-    if (i < row.features.size()) line += python_float(row.features[i]);
-  }
-  return line + "\r\n";
-}
-
 namespace {
 
 // Bytes of `path` up to and including its last '\n': what a killed writer finished. Everything
@@ -339,7 +315,7 @@ std::uint64_t scan_resumable_table(const fs::path& path, const std::string& head
   // line (a lost or overwritten block) is refused rather than extended around the hole.
   try {
     CsvReader csv(path);
-    const std::size_t metadata = feature_table_metadata_columns().size();
+    const std::size_t metadata = pair_leading_columns().size();
     auto numeric = [&](std::size_t column) {
       const std::string_view cell = csv.field(column);
       double v = 0;

@@ -14,25 +14,6 @@ namespace rasr::io {
 namespace fs = std::filesystem;
 using rasr::heads::Index;
 
-const std::vector<std::string>& head_metadata_columns() {
-  static const std::vector<std::string> columns = {"manifest_index", "scene_id", "pair_id",
-                                                   "json_rel_path",  "image_a",  "image_b"};
-  return columns;
-}
-
-bool is_valid_flag(std::string_view text) noexcept {
-  // str.strip() removes all ASCII whitespace.
-  while (!text.empty() && std::isspace(static_cast<unsigned char>(text.front()))) text.remove_prefix(1);
-  while (!text.empty() && std::isspace(static_cast<unsigned char>(text.back()))) text.remove_suffix(1);
-  if (text.size() > 4) return false;
-  char lower[4];
-  for (std::size_t i = 0; i < text.size(); ++i) {
-    lower[i] = static_cast<char>(std::tolower(static_cast<unsigned char>(text[i])));
-  }
-  const std::string_view t(lower, text.size());
-  return t == "1" || t == "true" || t == "yes";
-}
-
 float feature_value(std::string_view text) noexcept {
   double v = 0.0;
   if (!try_parse_double(text, v) || !std::isfinite(v)) return 0.0f;

@@ -6,12 +6,6 @@
 
 namespace rasr::io {
 
-const std::vector<std::string>& heading_metadata_columns() {
-  static const std::vector<std::string> columns = {"manifest_index", "scene_id", "pair_id",
-                                                   "json_rel_path",  "image_a",  "image_b"};
-  return columns;
-}
-
 std::string heading_value(double phi) {
   char buf[80];
   return std::string(buf, format_fixed(buf, phi, 6));

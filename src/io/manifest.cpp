@@ -7,12 +7,19 @@
 #include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/dataset.hpp"
+#include "rasr/io/pair_table.hpp"
 
 namespace rasr::io {
 
 const std::array<std::string, 8>& manifest_columns() {
-  static const std::array<std::string, 8> columns = {"manifest_index", "scene_id", "pair_id",     "json_rel_path",
-                                                     "image_a",        "image_b",  "heading_num", "range_num"};
+  // The pair table's metadata, then its labels.
+  static const std::array<std::string, 8> columns = [] {
+    std::array<std::string, 8> c;
+    std::size_t k = 0;
+    for (const auto* part : {&pair_metadata_columns(), &pair_label_columns()})
+      for (const auto& name : *part) c.at(k++) = name;
+    return c;
+  }();
   return columns;
 }
 

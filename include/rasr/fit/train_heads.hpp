@@ -12,10 +12,14 @@
 //                    within-bucket offset (output[2] * 132); outputs 0/1 learn sin/cos(heading)
 //   distance_head_d  direct residual regression, narrower and deeper, another seed
 //   public_mlp       the from-scratch public MLP layout (feature_mean/feature_std/target_scale)
-// Features are standardised with training-set mean and population std (std < 1e-6 -> 1);
-// rows with is_valid false are left out of training.
+// Features: exactly the descriptor's 422 columns of a rasr-extract table, in descriptor order
+// (io::training_feature_columns: never a status column such as pair_wall_seconds or
+// failure_reason, whatever else the table holds), or the columns given in feature_names (those a
+// head checkpoint names). They are standardised with training-set mean and population std
+// (std < 1e-6 -> 1); rows with is_valid false are left out of training.
 #include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -36,6 +40,8 @@ struct HeadTrainingOptions {
   std::uint64_t split_seed = 0;
   bool write_predictions = true; // heads/predictions_<head>.csv: LibTorch's own outputs (eval mode)
   bool progress = true;
+  // The feature columns to train on, in this order; none: io::training_feature_columns.
+  std::optional<std::vector<std::string>> feature_names;
 };
 
 // Trains every head on `features_csv`, writes out_dir/<head>.pt (and predictions), and returns

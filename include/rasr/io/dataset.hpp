@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "rasr/io/csv.hpp"  // csv_field
+#include "rasr/io/pair_table.hpp"
 
 namespace rasr::io {
 
@@ -91,34 +92,14 @@ std::vector<std::size_t> scene_shard_rows(const std::vector<std::string>& scene_
                                           long long num_shards);
 
 // ---------------------------------------------------------------------------------------------
-// The feature table: the metadata columns below, then one column per feature.
+// The feature table: the pair table (rasr/io/pair_table.hpp: its columns, row and line writer)
+// as rasr-extract writes it, resumable.
 
-inline const std::array<std::string, 11>& feature_table_metadata_columns() {
-  static const std::array<std::string, 11> columns = {
-      "manifest_index", "scene_id",  "pair_id",  "json_rel_path", "image_a",          "image_b",
-      "heading_num",    "range_num", "is_valid", "failure_reason", "pair_wall_seconds"};
-  return columns;
-}
-
-struct FeatureRow {
-  std::size_t manifest_index = 0;
-  std::string scene_id, pair_id, json_rel_path, image_a, image_b;
-  double heading_num = std::numeric_limits<double>::quiet_NaN();
-  double range_num = std::numeric_limits<double>::quiet_NaN();
-  bool is_valid = false;
-  std::string failure_reason;
-  double pair_wall_seconds = 0.0;
-  std::vector<double> features;  // empty for a failed pair: its feature cells stay empty
-};
+using FeatureRow = PairRow;
 
 // Python's repr() of a float ("0.1", "1e-05", "3.0", "nan", "-inf"): the shortest text that reads
 // back to the same double, as the reference's csv module writes it.
 std::string python_float(double value);
-
-std::string feature_table_header(const std::vector<std::string>& feature_names);
-// One line with `feature_count` feature cells. Lines end in CRLF, as the reference's csv module
-// writes them, so tables are byte-comparable.
-std::string feature_table_line(const FeatureRow& row, std::size_t feature_count);
 
 // Checks a table that a killed run left (or a finished one) before it is extended: the header
 // must be `header`, and every row up to the last newline must have the table's fields and a

@@ -14,15 +14,13 @@
 #include <vector>
 
 #include "rasr/heads.hpp"
+#include "rasr/io/pair_table.hpp"  // is_valid_flag
 
 namespace rasr::io {
 
-// The metadata columns carried into head outputs when present, in output order:
-// manifest_index, scene_id, pair_id, json_rel_path, image_a, image_b.
-const std::vector<std::string>& head_metadata_columns();
-
-// "1", "true", "yes" in any case, surrounding blanks ignored.
-bool is_valid_flag(std::string_view text) noexcept;
+// The metadata columns carried into head outputs when present, in output order: the pair
+// table's metadata (pair_metadata_columns()).
+inline const std::vector<std::string>& head_metadata_columns() { return pair_metadata_columns(); }
 
 // Python float() of the text rounded to float32; 0 when it does not parse or is not finite, as a
 // double or once rounded (a value beyond float's range).

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "rasr/heading_estimators.hpp"
+#include "rasr/io/pair_table.hpp"  // non_feature_columns
 
 namespace rasr::io {
 
@@ -19,8 +20,10 @@ enum class NonFinite { skip, mean, fail };
 // "skip", "mean" or "fail"; throws rasr::InvalidArgument otherwise.
 NonFinite parse_non_finite(const std::string& text);
 
-// Identifiers, labels and bookkeeping of the feature tables: never features by default.
-const std::vector<std::string>& non_feature_columns();
+// The ridge baseline's features are, as the release's heading_baseline.py takes them, every
+// column of the table that is not excluded (by default non_feature_columns(): the pair table's
+// metadata, labels and status), not only the descriptor's 422: a table with extra feature
+// columns fits and predicts with them too.
 
 // The rows of a feature table, in memory (for fitting).
 struct HeadingFeatures {

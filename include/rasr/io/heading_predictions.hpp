@@ -7,10 +7,13 @@
 #include <string>
 #include <vector>
 
+#include "rasr/io/pair_table.hpp"
+
 namespace rasr::io {
 
-// The metadata columns carried into heading_predictions.csv when present, in this order.
-const std::vector<std::string>& heading_metadata_columns();
+// The metadata columns carried into heading_predictions.csv when present, in this order: the
+// pair table's metadata (pair_metadata_columns()).
+inline const std::vector<std::string>& heading_metadata_columns() { return pair_metadata_columns(); }
 
 // heading_pred as written: %.6f ("nan" for a pair without an estimate).
 std::string heading_value(double phi);

@@ -1,6 +1,6 @@
 #pragma once
 // The pair manifest: the pair table of a split as CSV, one row per pair in the order the job
-// takes them, with the columns
+// takes them, with the pair table's metadata and label columns (rasr/io/pair_table.hpp)
 //   manifest_index, scene_id, pair_id, json_rel_path, image_a, image_b, heading_num, range_num
 // (any column order; other columns are ignored). rasr-extract --manifest reads the pair order and
 // the image references from it instead of walking the JSON tree, as the reference's production

@@ -42,21 +42,53 @@ const Benchmark& benchmark() {
 TEST_CASE("on the synthetic benchmark full RASR beats global calibration on held-out scenes") {
   const Benchmark& b = benchmark();
   const Ablation ab = evaluate_ablation(b.fit, b.holdout);
-  REQUIRE(ab.methods.size() == 9);  // five Table 2 rows, three additions, the protocol decoder
+  // Two Table 1 rows, six Table 2 rows, six additions, the protocol decoder.
+  REQUIRE(ab.methods.size() == 15);
   const double full = ab.at("full_rasr").metrics.distance_rel_error;
-  CHECK(full < ab.at("best_single_head").metrics.distance_rel_error);
-  CHECK(full < ab.at("global_scale_calibration").metrics.distance_rel_error);
+  // The demo's ordering (fixed seed): full RASR has the lowest distance error of the paper's rows
+  // (the raw heading predictor shares its distance), and the raw heading predictor is worse in
+  // angle only.
+  for (const auto& m : ab.methods) {
+    if (!m.paper_row || m.key == "full_rasr" || m.key == "raw_heading_predictor") continue;
+    CAPTURE(m.key);
+    CHECK(full < m.metrics.distance_rel_error);
+  }
+  CHECK(ab.at("raw_heading_predictor").metrics.distance_rel_error == full);
+  CHECK(ab.at("full_rasr").metrics.angle_rel_error < ab.at("raw_heading_predictor").metrics.angle_rel_error);
+  // Raw MASt3R geometry is far off; one affine recovers most of its metric scale (Table 1).
+  CHECK(ab.at("raw_mast3r").metrics.distance_rel_error > 2 * ab.at("global_scale_calibration_t1").metrics.distance_rel_error);
+  // The protocol-specific calibration helps the estimate it is fitted on.
+  CHECK(ab.at("global_scale_calibration_calibrated").metrics.distance_rel_error <
+        ab.at("global_scale_calibration").metrics.distance_rel_error);
+  CHECK(full < ab.at("bucketed_stacking").metrics.distance_rel_error);
   CHECK(full < ab.at("uncalibrated_best_head").metrics.distance_rel_error);
   CHECK(ab.at("bucketed_stacking").metrics.distance_rel_error <
         ab.at("global_convex_stacking").metrics.distance_rel_error);
-  // The heading transform helps the angle error.
-  CHECK(ab.at("full_rasr").metrics.angle_rel_error < ab.at("raw_heading_predictor").metrics.angle_rel_error);
   // The full_rasr row is the fitted Calibration's output.
   std::vector<double> d, h;
   apply_calibration(b.fit.calibration(), b.holdout, d, h);
   REQUIRE(d == ab.at("full_rasr").distance);
   REQUIRE(h == ab.at("full_rasr").heading);
   REQUIRE_THROWS_AS(ab.at("nope"), rasr::InvalidArgument);
+}
+
+TEST_CASE("self-pairs score (0, 0) in every row, as the runtime returns them") {
+  const Benchmark& b = benchmark();
+  LabelledTable t = b.holdout;
+  t.self_pair.assign(t.rows(), 0);
+  for (std::size_t i = 0; i < t.rows(); i += 50) t.self_pair[i] = 1;
+  const Ablation ab = evaluate_ablation(b.fit, t);
+  CHECK(ab.self_pairs == (t.rows() + 49) / 50);
+  for (const auto& m : ab.methods) {
+    CAPTURE(m.key);
+    for (std::size_t i = 0; i < t.rows(); i += 50) {
+      REQUIRE(m.distance[i] == 0.0);
+      REQUIRE(m.heading[i] == 0.0);
+    }
+  }
+  std::vector<double> d, h;
+  apply_calibration(b.fit.calibration(), t, d, h);
+  CHECK(d == ab.at("full_rasr").distance);
 }
 
 TEST_CASE("the protocol decoder is fitted, reported as an ablation row and saved as a config") {
@@ -164,54 +196,99 @@ TEST_CASE("distance-bin comparison") {
   REQUIRE(total == b.holdout.rows());  // every |d| <= 132 falls in a bin
 }
 
-TEST_CASE("the ablation rows are Table 2's, defined as in the paper, then rasr's additions") {
+TEST_CASE("the ablation rows are Tables 1 and 2's, defined as in the paper, then rasr's additions") {
   const Benchmark& b = benchmark();
   const Ablation ab = evaluate_ablation(b.fit, b.holdout);
-  const char* paper[] = {"best_single_head", "global_scale_calibration", "bucketed_stacking", "raw_heading_predictor",
-                         "full_rasr"};
+  struct Paper {
+    const char* key;
+    int table;
+    const char* row;
+    bool calibrated;
+  };
+  const Paper paper[] = {{"raw_mast3r", 1, "Raw MASt3R, no calibration", false},
+                         {"global_scale_calibration_t1", 1, "Global scale calibration", false},
+                         {"global_scale_calibration", 2, "Global scale calibration", false},
+                         {"global_scale_calibration_calibrated", 2, "Global scale calibration", true},
+                         {"bucketed_stacking", 2, "Bucketed convex stacking", false},
+                         {"full_rasr", 2, "Full RASR", true},
+                         {"best_single_head", 2, "Best single head", true},
+                         {"raw_heading_predictor", 2, "Raw heading predictor", true}};
   for (std::size_t k = 0; k < ab.methods.size(); ++k) {
-    CAPTURE(ab.methods[k].key);
-    CHECK(ab.methods[k].paper_row == (k < 5));
-    if (k < 5) CHECK(ab.methods[k].key == paper[k]);
-    CHECK_FALSE(ab.methods[k].name.empty());
-    CHECK_FALSE(ab.methods[k].description.empty());
+    const AblationRow& m = ab.methods[k];
+    CAPTURE(m.key);
+    CHECK(m.paper_row == (k < 8));
+    if (k < 8) {
+      CHECK(m.key == paper[k].key);
+      CHECK(m.paper_table == paper[k].table);
+      CHECK(m.paper_name == paper[k].row);
+      CHECK(m.calibrated == paper[k].calibrated);
+    } else {
+      CHECK(m.paper_table == 0);
+    }
+    CHECK_FALSE(m.name.empty());
+    CHECK_FALSE(m.description.empty());
+    CHECK_FALSE(m.proxy.empty());
   }
   const LabelledTable& t = b.holdout;
+  const Baselines& base = b.fit.baselines;
+  const rasr::ConvexStacker<double>& stacker = b.fit.config.stacker;
   const AblationRow& full = ab.at("full_rasr");
   const AblationRow& raw_heading = ab.at("raw_heading_predictor");
   const AblationRow& best = ab.at("best_single_head");
   const AblationRow& global = ab.at("global_scale_calibration");
-  const AblationRow& uncalibrated = ab.at("uncalibrated_best_head");
-  const std::size_t h = b.fit.baselines.best_head;
+  const AblationRow& global_cal = ab.at("global_scale_calibration_calibrated");
+  const AblationRow& raw = ab.at("raw_mast3r");
+  // u of the global rows is the geometric distance (the table has one); the best head beside it.
+  CHECK(global.proxy == "distance_geo");
+  CHECK(ab.at("global_scale_calibration_best_head").proxy == t.head_names[base.best_head]);
+  REQUIRE(base.geo_affine);
+  const std::size_t h = base.best_head;
   std::size_t off_grid = 0;
   for (std::size_t i = 0; i < t.rows(); ++i) {
     const double transformed = b.fit.heading(t.heading_pred[i]);
+    const auto c = t.row_candidates(i);
+    // Raw MASt3R: the geometric distance and phi as they are; Table 1's global row one affine of it.
+    REQUIRE(raw.distance[i] == t.distance_geo[i]);
+    REQUIRE(raw.heading[i] == t.heading_pred[i]);
+    REQUIRE(ab.at("global_scale_calibration_t1").distance[i] == (*base.geo_affine)(t.distance_geo[i]));
+    REQUIRE(global.distance[i] == (*base.geo_affine)(t.distance_geo[i]));
+    off_grid += std::abs(global.distance[i] / 2.5 - std::round(global.distance[i] / 2.5)) > 1e-6 ? 1 : 0;
+    // With the protocol-specific calibration: the regimes fitted on that estimate, snapped.
+    REQUIRE(global_cal.distance[i] ==
+            (*base.geo_regimes)(stacker.bucket(c), global.distance[i], rasr::candidate_spread(c)).distance);
+    REQUIRE(std::abs(global_cal.distance[i] / 2.5 - std::round(global_cal.distance[i] / 2.5)) < 1e-9);
+    // The best single head in place of the four-head pool, with the full protocol calibration.
+    REQUIRE(best.distance[i] ==
+            (*base.best_head_regimes)(stacker.bucket(c), t.candidate(i, h), rasr::candidate_spread(c)).distance);
+    REQUIRE(ab.at("best_head_global_snap").distance[i] == base.global_snapped(t.candidate(i, h)));
     // The raw heading predictor row is full RASR with phi itself as the heading.
     REQUIRE(raw_heading.distance[i] == full.distance[i]);
     REQUIRE(raw_heading.heading[i] == t.heading_pred[i]);
     // Rows without the protocol-specific calibration still apply the heading transform.
-    REQUIRE(full.heading[i] == transformed);
-    REQUIRE(best.heading[i] == transformed);
-    REQUIRE(global.heading[i] == transformed);
-    REQUIRE(ab.at("bucketed_stacking").heading[i] == transformed);
-    // The best single head is calibrated: a snapped affine of that head's candidate, on the
-    // 2.5 m grid; the global scale calibration is the unsnapped affine of the same head.
-    const auto& snap = b.fit.baselines.global_snapped;
-    const double k = (best.distance[i] - snap.offset) / snap.step;
-    REQUIRE(std::abs(k - std::round(k)) < 1e-9);
-    REQUIRE(best.distance[i] == b.fit.baselines.global_snapped(t.candidate(i, h)));
-    REQUIRE(global.distance[i] == b.fit.baselines.global_affine(t.candidate(i, h)));
-    off_grid += std::abs(global.distance[i] / 2.5 - std::round(global.distance[i] / 2.5)) > 1e-6 ? 1 : 0;
-    // The uncalibrated addition is the raw candidate with the raw heading.
-    REQUIRE(uncalibrated.distance[i] == t.candidate(i, h));
-    REQUIRE(uncalibrated.heading[i] == t.heading_pred[i]);
+    for (const char* k : {"full_rasr", "best_single_head", "global_scale_calibration", "bucketed_stacking"}) {
+      REQUIRE(ab.at(k).heading[i] == transformed);
+    }
+    REQUIRE(ab.at("uncalibrated_best_head").distance[i] == t.candidate(i, h));
+    REQUIRE(ab.at("uncalibrated_best_head").heading[i] == t.heading_pred[i]);
   }
   CHECK(off_grid > t.rows() / 2);
-  // The report says which rows are Table 2's, which gate, cut points and solver were used, and
-  // that the paper fits the stacker with SLSQP.
+  // Without a geometric distance, Table 1's rows are absent and u is the best head.
+  LabelledTable no_geo = b.fit_rows;
+  no_geo.distance_geo.clear();
+  FitOptions quick;
+  quick.fit_decoder = false;
+  quick.compare_solvers = false;
+  const FitResult fit2 = fit_calibration(no_geo, quick);
+  LabelledTable holdout2 = t;
+  holdout2.distance_geo.clear();
+  const Ablation ab2 = evaluate_ablation(fit2, holdout2);
+  CHECK(ab2.methods.front().key == "global_scale_calibration");
+  CHECK(ab2.at("global_scale_calibration").proxy == t.head_names[fit2.baselines.best_head]);
+  CHECK_THROWS(ab2.at("raw_mast3r"));
+  // The report: each paper row with its table, row text and check mark; solver and cut points.
   const std::string md = report_markdown(b.fit, &ab, nlohmann::json{{"solver", "exact"}});
-  CHECK_THAT(md, Catch::Contains("| Best single head (calibrated) |"));
-  CHECK_THAT(md, Catch::Contains("| Raw heading predictor |"));
+  CHECK_THAT(md, Catch::Contains("| 1 | Raw MASt3R, no calibration | no | distance_geo |"));
+  CHECK_THAT(md, Catch::Contains("| 2 | Best single head (calibrated) | yes |"));
   CHECK_THAT(md, Catch::Contains("Global convex stacking *(rasr addition)*"));
   CHECK_THAT(md, Catch::Contains("gate `" + b.fit.config.stacker.gate().name() + "`"));
   CHECK_THAT(md, Catch::Contains(fmt::format("cut points [{:.4f}", b.fit.config.stacker.boundaries()[0])));
@@ -219,7 +296,29 @@ TEST_CASE("the ablation rows are Table 2's, defined as in the paper, then rasr's
   CHECK_THAT(report_markdown(b.fit, &ab, nlohmann::json{{"solver", "slsqp"}}),
              Catch::Contains("`slsqp` solver (SLSQP, as the paper fits the stacker)"));
   const nlohmann::json j = report_json(b.fit, &ab, nlohmann::json{{"solver", "exact"}});
-  CHECK(j["ablation"]["methods"][0]["table2"] == true);
-  CHECK(j["ablation"]["methods"][5]["table2"] == false);
+  const auto& methods = j["ablation"]["methods"];
+  CHECK(methods[0]["paper"] == nlohmann::json{{"table", 1}, {"row", "Raw MASt3R, no calibration"}, {"calibrated", false}});
+  CHECK(methods[3]["paper"] == nlohmann::json{{"table", 2}, {"row", "Global scale calibration"}, {"calibrated", true}});
+  CHECK(methods[8]["paper"].is_null());
+  CHECK(methods[8]["addition"] == true);
+  CHECK(methods[6]["proxy"] == t.head_names[h]);
   CHECK(j["fit"]["paper_solver"] == "slsqp");
+}
+
+TEST_CASE("the paper protocol preset") {
+  FitOptions o;
+  apply_protocol(o, "paper");
+  CHECK(o.solver == WeightSolver::slsqp);
+  CHECK_FALSE(o.compare_solvers);
+  CHECK(o.slsqp_max_evaluations == 300);
+  CHECK(o.slsqp_ftol_abs == 1e-6);
+  CHECK(o.gate.name() == "head0");
+  const auto j = protocol_json(o, "paper");
+  CHECK(j["solver"] == "slsqp");
+  CHECK_THAT(j["slsqp_tolerance"].get<std::string>(), Catch::Contains("1e-06"));
+  CHECK_THAT(j["cut_points"].get<std::string>(), Catch::Contains("6 quantile cut points of |head0|"));
+  FitOptions r;
+  apply_protocol(r, "rasr");
+  CHECK(r.solver == WeightSolver::exact);
+  CHECK_THROWS_WITH(apply_protocol(r, "scipy"), Catch::Contains("scipy"));
 }

@@ -50,7 +50,8 @@ TEST_CASE("rasr-fit writes configs that rasr-calibrate applies unchanged") {
     REQUIRE(fs::exists(dir / "fit" / f));
   }
   const auto report = rasr::io::read_json_file(dir / "fit" / "report.json");
-  REQUIRE(report["ablation"]["methods"].size() == 9);  // Table 2's five rows, three additions, the protocol decoder
+  // Table 1's two rows, Table 2's six, six additions, the protocol decoder.
+  REQUIRE(report["ablation"]["methods"].size() == 15);
   REQUIRE(report.contains("protocol_decoder"));
   REQUIRE(fs::exists(dir / "fit" / "lastmeter_config_decoder.json"));
   std::ifstream md(dir / "fit" / "report.md");
@@ -99,5 +100,51 @@ TEST_CASE("rasr-fit reports bad input with the file and column") {
   REQUIRE_FALSE(fs::exists(dir / "o" / "lastmeter_config.json"));
   REQUIRE(run(bin + "/rasr-fit --help", &log) == 0);
   CHECK(log.find("--holdout-fraction") != std::string::npos);
+  fs::remove_all(dir);
+}
+
+TEST_CASE("rasr-fit --diag fits on one table and scores another; invalid rows are left out and counted") {
+  const fs::path dir = fs::temp_directory_path() / "rasr_test_fit_tool_diag";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  REQUIRE(run(bin + "/rasr-synth --out " + (dir / "cal.csv").string() + " --rows 8000 --scenes 30 --seed 3") == 0);
+  REQUIRE(run(bin + "/rasr-synth --out " + (dir / "d.csv").string() + " --rows 3000 --scenes 12 --seed 5") == 0);
+  // The diagnostic table with an is_valid column: every tenth pair failed.
+  {
+    std::ifstream in(dir / "d.csv");
+    std::ofstream out(dir / "diag.csv");
+    std::string line;
+    std::getline(in, line);
+    out << line << ",is_valid\n";
+    for (std::size_t i = 0; std::getline(in, line); ++i) out << line << (i % 10 == 0 ? ",False\n" : ",True\n");
+  }
+  std::string log;
+  const int rc = run(bin + "/rasr-fit --calib " + (dir / "cal.csv").string() + " --diag " + (dir / "diag.csv").string() +
+                         " --protocol paper --no-plots --out " + (dir / "fit").string(),
+                     &log);
+  INFO(log);
+  REQUIRE(rc == 0);
+  const auto report = rasr::io::read_json_file(dir / "fit" / "report.json");
+  CHECK(report["run"]["calibration_rows"] == 8000);
+  CHECK(report["run"]["scored_rows"] == 2700);
+  CHECK(report["run"]["scored_invalid_excluded"] == 300);
+  CHECK(report["ablation"]["rows"] == 2700);
+  CHECK(report["ablation"]["invalid_excluded"] == 300);
+  CHECK(report["run"]["protocol"]["solver"] == "slsqp");
+  CHECK(report["run"]["protocol"]["gate"] == "head0");
+  CHECK(report["fit"]["solver"] == "slsqp");
+  for (const auto& b : report["convex_weights"]) CHECK(b["exact_objective"].is_null());  // no comparison solver
+  CHECK(report["ablation"]["methods"][0]["paper"]["row"] == "Raw MASt3R, no calibration");
+  std::ifstream md(dir / "fit" / "report.md");
+  std::stringstream mds;
+  mds << md.rdbuf();
+  CHECK(mds.str().find("scored on 2700 rows") != std::string::npos);
+  CHECK(mds.str().find("300 invalid rows left out") != std::string::npos);
+  CHECK(mds.str().find("protocol `paper`: solver slsqp") != std::string::npos);
+  // A diagnostic table and a hold-out at once is refused.
+  CHECK(run(bin + "/rasr-fit --calib " + (dir / "cal.csv").string() + " --diag " + (dir / "diag.csv").string() +
+                " --holdout-fraction 0.2 --out " + (dir / "x").string(),
+            &log) != 0);
+  CHECK(log.find("--diag") != std::string::npos);
   fs::remove_all(dir);
 }

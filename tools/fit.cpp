@@ -25,13 +25,18 @@ int main(int argc, char** argv) {
       "(extra columns ignored; rasr-synth writes this format). With --holdout-fraction F, a seeded\n"
       "share F of the scenes is held out: the fit uses the other scenes only, and the report scores\n"
       "the ablation (best single head, global calibration with/without protocol calibration, global\n"
-      "and bucketed convex stacking, full RASR) on the held-out scenes.\n\n"
+      "and bucketed convex stacking, full RASR) on the held-out scenes. With --diag DIAG.csv (the paper's\n"
+      "protocol: a separate scene-disjoint diagnostic set) it fits on all of --calib and scores DIAG.\n"
+      "Rows whose is_valid is false are left out of both and counted; a distance_geo column (the pose\n"
+      "fit's geometric distance) adds Table 1's rows; image_a/image_b make self-pairs score (0, 0).\n"
+      "--protocol paper fits as the paper states: SLSQP, scipy's default tolerance, 300 iterations, gate head0.\n\n"
       "Outputs in --out: lastmeter_config.json and heading_transform.json (use them with\n"
       "rasr-calibrate --config ... --heading-transform ...), report.md, report.json, plots/*.png and,\n"
       "with a hold-out, holdout/ (the held-out rows as rasr-calibrate inputs plus labels.csv).\n\n"
       "Examples:\n"
       "  rasr-synth --out synth.csv\n"
       "  rasr-fit --calib synth.csv --out fit/ --holdout-fraction 0.3 --seed 7\n"
+      "  rasr-fit --calib cal.csv --diag diag.csv --protocol paper --out fit/\n"
       "  rasr-fit --calib calib.csv --out fit/ --solver slsqp --boundaries 5.6,14.2,33.7,53.75,77.4,114.8\n"};
   std::string calib, out_dir, solver = "exact", gate = "head0";
   rasr::fit::FitRun fit;
@@ -41,6 +46,11 @@ int main(int argc, char** argv) {
   std::vector<double> scale_range = {options.regimes.affine.scales.min, options.regimes.affine.scales.max};
   bool no_compare = false, no_plots = false, no_export = false;
   app.add_option("--calib", calib, "labelled calibration CSV")->check(CLI::ExistingFile);
+  app.add_option("--diag", fit.diag, "labelled diagnostic CSV to score on (instead of a hold-out)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--protocol", fit.protocol, "paper (the paper's SLSQP preset) or rasr (the flags as given)")
+      ->check(CLI::IsMember({"paper", "rasr"}))
+      ->capture_default_str();
   app.add_option("--out", out_dir, "output directory (created if needed)")->required();
   app.add_option("--solver", solver, "convex-weight solver: exact (LP, GLPK) or slsqp (NLopt, as the paper)")
       ->check(CLI::IsMember({"exact", "slsqp"}))

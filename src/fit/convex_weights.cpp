@@ -8,7 +8,7 @@
 
 namespace rasr::fit {
 
-WeightFit fit_weights_slsqp(const WeightProblem& p, int max_evaluations) {
+WeightFit fit_weights_slsqp(const WeightProblem& p, int max_evaluations, double ftol_abs) {
   p.check();
   WeightFit fit;
   fit.weights = uniform_weights(p.heads);
@@ -50,8 +50,12 @@ WeightFit fit_weights_slsqp(const WeightProblem& p, int max_evaluations) {
       },
       nullptr, 1e-12);
   opt.set_maxeval(max_evaluations);
-  opt.set_ftol_rel(1e-12);
-  opt.set_xtol_rel(1e-10);
+  if (ftol_abs > 0) {
+    opt.set_ftol_abs(ftol_abs);
+  } else {
+    opt.set_ftol_rel(1e-12);
+    opt.set_xtol_rel(1e-10);
+  }
   std::vector<double> w = fit.weights;
   double value = 0;
   try {

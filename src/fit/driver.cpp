@@ -70,14 +70,23 @@ json run_fit(const FitRun& r) {
   const auto t0 = std::chrono::steady_clock::now();
   const std::clock_t c0 = std::clock();
   const LabelledTable table = read_labelled_table(r.calib);
+  const bool has_diag = !r.diag.empty();
+  if (has_diag && r.holdout_fraction > 0) {
+    throw InvalidArgument("rasr-fit: --diag scores a separate table; a --holdout-fraction as well would score neither");
+  }
+  FitOptions options = r.options;
+  apply_protocol(options, r.protocol);
   const double load_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const double load_cpu = static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
   const bool synthetic =
       r.synthetic || (!table.scene_names.empty() && table.scene_names[0].rfind("synthetic_scene_", 0) == 0);
 
   LabelledTable fit_rows, holdout_rows;
-  const bool has_holdout = r.holdout_fraction > 0;
-  if (has_holdout) {
+  const bool has_holdout = r.holdout_fraction > 0 || has_diag;
+  if (has_diag) {
+    fit_rows = table;
+    holdout_rows = read_labelled_table(r.diag, table.head_names);
+  } else if (has_holdout) {
     const auto split = split_by_scene(table.scene, r.holdout_fraction, r.seed);
     fit_rows = table.subset(split.first);
     holdout_rows = table.subset(split.second);
@@ -85,13 +94,19 @@ json run_fit(const FitRun& r) {
     fit_rows = table;
   }
   std::cerr << fmt::format("rasr-fit: fitting on {} rows{}\n", fit_rows.rows(),
-                           has_holdout ? fmt::format(", holding out {} rows", holdout_rows.rows()) : "");
-  FitResult fit = fit_calibration(fit_rows, r.options);
+                           has_holdout ? fmt::format(", scoring {} {} rows", holdout_rows.rows(),
+                                                     has_diag ? "diagnostic" : "held-out")
+                                       : "");
+  FitResult fit = fit_calibration(fit_rows, options);
   fit.timings.insert(fit.timings.begin(), {"load_csv", load_seconds, load_cpu});
 
   json summary = json::object();
   json run = {{"calib", r.calib.string()},
-              {"solver", solver_name(r.options.solver)},
+              {"solver", solver_name(options.solver)},
+              {"protocol", protocol_json(options, r.protocol)},
+              {"calibration_rows", fit_rows.rows()},
+              {"calibration_invalid_excluded", table.invalid_excluded},
+              {"scored_set", has_diag ? "diagnostic table (--diag)" : has_holdout ? "held-out scenes of --calib" : "none"},
               {"holdout_fraction", r.holdout_fraction},
               {"seed", r.seed},
               {"synthetic", synthetic},
@@ -102,7 +117,10 @@ json run_fit(const FitRun& r) {
   summary["heading_transform"] = (r.out / "heading_transform.json").string();
 
   std::optional<Ablation> ablation;
+  if (has_diag) run["diag"] = r.diag.string();
   if (has_holdout) {
+    run["scored_rows"] = holdout_rows.rows();
+    run["scored_invalid_excluded"] = holdout_rows.invalid_excluded;
     ablation = evaluate_ablation(fit, holdout_rows);
     if (r.plots) run["distance_bins"] = distance_bins_report(r.out, holdout_rows, *ablation);
     if (r.export_holdout) summary["holdout"] = export_holdout(r.out / "holdout", holdout_rows);

@@ -53,7 +53,7 @@ BucketWeights fit_bucket(const WeightProblem& problem, const FitOptions& options
   const bool run_exact = options.solver == WeightSolver::exact || options.compare_solvers;
   WeightFit slsqp, exact;
   if (run_slsqp) {
-    slsqp = fit_weights_slsqp(problem, options.slsqp_max_evaluations);
+    slsqp = fit_weights_slsqp(problem, options.slsqp_max_evaluations, options.slsqp_ftol_abs);
     out.slsqp_objective = slsqp.objective;
     out.slsqp_evaluations = slsqp.evaluations;
   }
@@ -64,6 +64,10 @@ BucketWeights fit_bucket(const WeightProblem& problem, const FitOptions& options
   }
   out.weights = options.solver == WeightSolver::exact ? exact.weights : slsqp.weights;
   return out;
+}
+
+nlohmann::json json_other_solver(WeightSolver s) {
+  return solver_name(s == WeightSolver::exact ? WeightSolver::slsqp : WeightSolver::exact);
 }
 
 std::size_t count_scenes(const LabelledTable& table) {
@@ -182,6 +186,21 @@ FitResult fit_calibration(const LabelledTable& table, const FitOptions& options)
     base.global_snapped = fit_affine_snap(proxy, table.range, options.regimes.affine).rule;
     base.global_weights = fit.global_weights.weights;
     base.stacked_snapped = fit_affine_snap(regime_rows.stacked, table.range, options.regimes.affine).rule;
+    // The protocol-specific calibration fitted on another estimate in place of r.
+    auto regimes_on = [&](std::vector<double> estimate) {
+      RegimeRows rows = regime_rows;
+      rows.stacked = std::move(estimate);
+      return fit_regimes(buckets, rows, options.regimes);
+    };
+    base.best_head_regimes = regimes_on(proxy);
+    std::vector<double> mapped(n);
+    for (std::size_t i = 0; i < n; ++i) mapped[i] = base.global_affine(proxy[i]);
+    base.global_regimes = regimes_on(mapped);
+    if (table.has_geo()) {
+      base.geo_affine = fit_global_affine(table.distance_geo, table.range).map;
+      for (std::size_t i = 0; i < n; ++i) mapped[i] = (*base.geo_affine)(table.distance_geo[i]);
+      base.geo_regimes = regimes_on(mapped);
+    }
     watch.lap("baselines");
   }
   // 5. Heading transform (joined here when it ran on its own thread).
@@ -215,13 +234,38 @@ FitResult fit_calibration(const LabelledTable& table, const FitOptions& options)
   return fit;
 }
 
+void apply_protocol(FitOptions& options, const std::string& protocol) {
+  if (protocol == "rasr") return;
+  if (protocol != "paper") throw InvalidArgument("unknown protocol \"" + protocol + "\": use paper or rasr");
+  options.solver = WeightSolver::slsqp;
+  options.compare_solvers = false;
+  options.slsqp_max_evaluations = 300;
+  options.slsqp_ftol_abs = 1e-6;
+  options.gate = Gate::parse("head0");
+  options.buckets = 7;
+}
+
+nlohmann::json protocol_json(const FitOptions& options, const std::string& protocol) {
+  return {{"protocol", protocol},
+          {"solver", solver_name(options.solver)},
+          {"slsqp_tolerance", options.slsqp_ftol_abs > 0 ? fmt::format("ftol_abs {:g} (scipy's default)", options.slsqp_ftol_abs)
+                                                         : std::string("ftol_rel 1e-12, xtol_rel 1e-10")},
+          {"slsqp_max_evaluations", options.slsqp_max_evaluations},
+          {"compared_with", options.compare_solvers ? json_other_solver(options.solver) : nlohmann::json()},
+          {"gate", options.gate.name()},
+          {"cut_points", options.boundaries.empty()
+                             ? fmt::format("{} quantile cut points of |{}| on the calibration rows", options.buckets - 1,
+                                           options.gate.name())
+                             : std::string("explicit (--boundaries)")}};
+}
+
 void apply_calibration(const Calibration& calibration, const LabelledTable& table, std::vector<double>& distance,
                        std::vector<double>& heading) {
   const std::size_t n = table.rows();
   distance.resize(n);
   heading.resize(n);
   for (std::size_t i = 0; i < n; ++i) {
-    const Command c = calibration.command(table.row_candidates(i), table.heading_pred[i]);
+    const Command c = table.is_self_pair(i) ? Command{} : calibration.command(table.row_candidates(i), table.heading_pred[i]);
     distance[i] = c.distance_m;
     heading[i] = c.heading_deg;
   }
@@ -245,18 +289,26 @@ Ablation evaluate_ablation(const FitResult& fit, const LabelledTable& table) {
   Ablation out;
   out.rows = n;
   out.scenes = count_scenes(table);
-  auto add = [&](bool paper_row, std::string key, std::string name, std::string description, auto&& distance_of,
-                 bool heading_transform) {
+  out.invalid_excluded = table.invalid_excluded;
+  for (std::size_t i = 0; i < n; ++i) out.self_pairs += table.is_self_pair(i) ? 1 : 0;
+  // A row: paper_table 0 for rasr's additions. Self-pairs answer (0, 0), as the runtime does.
+  auto add = [&](int paper_table, bool calibrated, std::string key, std::string name, std::string paper_name,
+                 std::string proxy, std::string description, auto&& distance_of, bool heading_transform) {
     AblationRow row;
     row.key = std::move(key);
     row.name = std::move(name);
     row.description = std::move(description);
-    row.paper_row = paper_row;
+    row.paper_row = paper_table > 0;
+    row.paper_table = paper_table;
+    row.paper_name = std::move(paper_name);
+    row.calibrated = calibrated;
+    row.proxy = std::move(proxy);
     row.distance.resize(n);
     row.heading.resize(n);
     for (std::size_t i = 0; i < n; ++i) {
-      row.distance[i] = distance_of(i);
-      row.heading[i] = heading_transform ? fit.heading(table.heading_pred[i]) : table.heading_pred[i];
+      const bool self = table.is_self_pair(i);
+      row.distance[i] = self ? 0.0 : distance_of(i);
+      row.heading[i] = self ? 0.0 : heading_transform ? fit.heading(table.heading_pred[i]) : table.heading_pred[i];
     }
     row.metrics = score(table, row.distance, row.heading);
     out.methods.push_back(std::move(row));
@@ -266,25 +318,61 @@ Ablation evaluate_ablation(const FitResult& fit, const LabelledTable& table) {
   const auto bucketed = [&](std::size_t i) { return stacker(table.row_candidates(i)).distance; };
   const Calibration calibration = fit.calibration();
   const auto full = [&](std::size_t i) { return calibration.distance(table.row_candidates(i)); };
-  // Table 2 of the RASR paper.
-  add(true, "best_single_head", "Best single head (calibrated)",
-      "best head (" + best_name + ") with the protocol-specific calibration fitted on it alone (one affine, snapped); "
-      "heading transform",
-      [&](std::size_t i) { return base.global_snapped(best(i)); }, true);
-  add(true, "global_scale_calibration", "Global scale calibration (w/o protocol-specific calibration)",
-      "one unsnapped affine map of " + best_name + "; heading transform",
-      [&](std::size_t i) { return base.global_affine(best(i)); }, true);
-  add(true, "bucketed_stacking", "Bucketed convex stacking (w/o protocol-specific calibration)",
+  // The regimes fitted on an estimate, applied as the calibrator applies them to r.
+  const auto regimes = [&](const RegimeCalibrator<double>& rc, double estimate, std::size_t i) {
+    const Span<double> c = table.row_candidates(i);
+    return rc(stacker.bucket(c), estimate, candidate_spread(c)).distance;
+  };
+  const bool geo = table.has_geo() && base.geo_affine && base.geo_regimes;
+  const auto geo_map = [&](std::size_t i) { return (*base.geo_affine)(table.distance_geo[i]); };
+  const auto best_map = [&](std::size_t i) { return base.global_affine(best(i)); };
+  const std::string u = geo ? std::string("distance_geo") : best_name;
+  const std::string proxy_note = geo ? "distance_geo (the pose fit's geometric distance)"
+                                     : best_name + " (best head: the table has no distance_geo)";
+  const std::string snapped = "protocol-specific calibration (bucket x sign x spread regimes, snapped) fitted on it";
+  // Table 1 of the RASR paper (needs the geometric distance).
+  if (geo) {
+    add(1, false, "raw_mast3r", "Raw MASt3R, no calibration", "Raw MASt3R, no calibration", "distance_geo",
+        "the pose fit's geometric distance as it is; raw heading phi",
+        [&](std::size_t i) { return table.distance_geo[i]; }, false);
+    add(1, false, "global_scale_calibration_t1", "Global scale calibration", "Global scale calibration",
+        "distance_geo", "one affine of the geometric distance, unsnapped; heading transform", geo_map, true);
+  }
+  // Table 2.
+  const auto global = [&](std::size_t i) { return geo ? geo_map(i) : best_map(i); };
+  const RegimeCalibrator<double>& global_regimes = geo ? *base.geo_regimes : *base.global_regimes;
+  add(2, false, "global_scale_calibration", "Global scale calibration (w/o protocol-specific calibration)",
+      "Global scale calibration", u, "one unsnapped affine of u = " + proxy_note + "; heading transform", global, true);
+  add(2, true, "global_scale_calibration_calibrated", "Global scale calibration (with protocol-specific calibration)",
+      "Global scale calibration", u, "the affine of u = " + proxy_note + ", then the " + snapped + "; heading transform",
+      [&](std::size_t i) { return regimes(global_regimes, global(i), i); }, true);
+  add(2, false, "bucketed_stacking", "Bucketed convex stacking (w/o protocol-specific calibration)",
+      "Bucketed convex stacking", "r (bucketed convex stack of the four heads)",
       "range-aware convex mixture r, unsnapped; heading transform", bucketed, true);
-  add(true, "raw_heading_predictor", "Raw heading predictor",
-      "full RASR distance; raw heading phi (no heading transform)", full, false);
-  add(true, "full_rasr", "Full RASR",
+  add(2, true, "full_rasr", "Full RASR", "Full RASR", "r (bucketed convex stack of the four heads)",
       "bucketed stacking + regime calibrator (bucket x sign x spread, snapped); heading transform", full, true);
+  add(2, true, "best_single_head", "Best single head (calibrated)", "Best single head", best_name,
+      "the best head (" + best_name + ") in place of the four-head pool, with the " + snapped + "; heading transform",
+      [&](std::size_t i) { return regimes(*base.best_head_regimes, best(i), i); }, true);
+  add(2, true, "raw_heading_predictor", "Raw heading predictor", "Raw heading predictor",
+      "r (bucketed convex stack of the four heads)", "full RASR distance; raw heading phi (no heading transform)", full,
+      false);
   // rasr's additions.
-  add(false, "uncalibrated_best_head", "Uncalibrated best head",
+  if (geo) {
+    add(0, false, "global_scale_calibration_best_head", "Global scale calibration on the best head", "", best_name,
+        "one unsnapped affine of " + best_name + "; heading transform", best_map, true);
+    add(0, true, "global_scale_calibration_best_head_calibrated",
+        "Global scale calibration on the best head (with protocol-specific calibration)", "", best_name,
+        "the affine of " + best_name + ", then the " + snapped + "; heading transform",
+        [&](std::size_t i) { return regimes(*base.global_regimes, best_map(i), i); }, true);
+  }
+  add(0, false, "uncalibrated_best_head", "Uncalibrated best head", "", best_name,
       "raw candidate of " + best_name + "; raw heading phi", best, false);
+  add(0, true, "best_head_global_snap", "Best head + one snapped affine", "", best_name,
+      "one global affine of " + best_name + ", snapped to the 2.5 m grid; heading transform",
+      [&](std::size_t i) { return base.global_snapped(best(i)); }, true);
   const auto& gw = base.global_weights;
-  add(false, "global_convex_stacking", "Global convex stacking",
+  add(0, false, "global_convex_stacking", "Global convex stacking", "", "one convex mixture of the four heads",
       "one convex mixture for all ranges, unsnapped; heading transform",
       [&](std::size_t i) {
         const Span<double> c = table.row_candidates(i);
@@ -293,7 +381,8 @@ Ablation evaluate_ablation(const FitResult& fit, const LabelledTable& table) {
         return r;
       },
       true);
-  add(false, "bucketed_stacking_global_snap", "Bucketed stacking + one snapped affine",
+  add(0, true, "bucketed_stacking_global_snap", "Bucketed stacking + one snapped affine", "",
+      "r (bucketed convex stack of the four heads)",
       "range-aware mixture r with one global affine, snapped; heading transform",
       [&](std::size_t i) { return base.stacked_snapped(bucketed(i)); }, true);
   if (fit.decoder_fit) {
@@ -303,12 +392,15 @@ Ablation evaluate_ablation(const FitResult& fit, const LabelledTable& table) {
     row.key = "full_rasr_protocol_decoder";
     row.name = "Full RASR + protocol decoder";
     row.description = "nearest PairUAV label (heading wrap180(4k), range -k/2) instead of the grid snaps";
+    row.calibrated = true;
+    row.proxy = "r (bucketed convex stack of the four heads)";
     row.distance.resize(n);
     row.heading.resize(n);
     for (std::size_t i = 0; i < n; ++i) {
       const Command cmd = decoded.command(table.row_candidates(i), table.heading_pred[i]);
-      row.distance[i] = cmd.distance_m;
-      row.heading[i] = cmd.heading_deg;
+      const bool self = table.is_self_pair(i);
+      row.distance[i] = self ? 0.0 : cmd.distance_m;
+      row.heading[i] = self ? 0.0 : cmd.heading_deg;
     }
     row.metrics = score(table, row.distance, row.heading);
     out.methods.push_back(std::move(row));

@@ -8,7 +8,9 @@
 
 #include "rasr/error.hpp"
 #include "rasr/formats/atomic_file.hpp"
+#include "rasr/calibration.hpp"  // is_self_pair
 #include "rasr/io/csv.hpp"
+#include "rasr/io/pair_table.hpp"  // is_valid_flag
 #include "rasr/io/format.hpp"
 #include "rasr/io/progress.hpp"
 
@@ -22,6 +24,9 @@ LabelledTable read_labelled_table(const std::filesystem::path& path, const std::
   const std::size_t phi_col = csv.require_column("heading_pred");
   std::vector<std::size_t> head_cols;
   for (const auto& name : head_columns) head_cols.push_back(csv.require_column(name));
+  // Optional: the geometric distance, the validity flag, the image ids (self-pairs).
+  const auto geo_col = csv.column("distance_geo"), valid_col = csv.column("is_valid");
+  const auto image_a = csv.column("image_a"), image_b = csv.column("image_b");
   LabelledTable table;
   table.heads = head_cols.size();
   table.head_names = head_columns;
@@ -33,6 +38,11 @@ LabelledTable read_labelled_table(const std::filesystem::path& path, const std::
     return v;
   };
   while (csv.next()) {
+    // Invalid rows (failed pairs) are neither fitted nor scored; they are counted.
+    if (valid_col && !io::is_valid_flag(csv.field(*valid_col))) {
+      ++table.invalid_excluded;
+      continue;
+    }
     const std::string scene(csv.field(scene_col));
     auto [it, inserted] = scenes.emplace(scene, static_cast<std::uint32_t>(table.scene_names.size()));
     if (inserted) table.scene_names.push_back(scene);
@@ -41,6 +51,8 @@ LabelledTable read_labelled_table(const std::filesystem::path& path, const std::
     table.heading.push_back(finite(heading_col));
     table.heading_pred.push_back(finite(phi_col));
     for (std::size_t c : head_cols) table.candidates.push_back(finite(c));
+    if (geo_col) table.distance_geo.push_back(finite(*geo_col));
+    if (image_a && image_b) table.self_pair.push_back(is_self_pair(csv.field(*image_a), csv.field(*image_b)) ? 1 : 0);
     if ((table.rows() & 0xffff) == 0) progress.update(csv.bytes_read());
   }
   progress.update(csv.file_size());
@@ -72,16 +84,16 @@ void write_rows(const std::filesystem::path& path, std::size_t rows, const std::
   file.commit();
 }
 
-std::string calibration_header(const std::vector<std::string>& heads) {
+std::string calibration_header(const std::vector<std::string>& heads, bool geo) {
   std::string header = "pair_id,scene_id,range_num,heading_num";
   for (const auto& h : heads) header += "," + h;
-  return header + ",heading_pred\n";
+  return header + ",heading_pred" + (geo ? ",distance_geo\n" : "\n");
 }
 
 }  // namespace
 
 void write_synthetic_csv(const std::filesystem::path& path, const SyntheticGenerator& generator) {
-  write_rows(path, generator.config().rows, calibration_header(default_head_names()), [&](std::size_t i, fmt::memory_buffer& buf) {
+  write_rows(path, generator.config().rows, calibration_header(default_head_names(), true), [&](std::size_t i, fmt::memory_buffer& buf) {
     const SyntheticRow r = generator.row(i);
     fmt::format_to(std::back_inserter(buf), "{},{},{},{}", i, SyntheticGenerator::scene_name(r.scene), r.range, r.heading);
     for (double c : r.candidates) {
@@ -90,13 +102,15 @@ void write_synthetic_csv(const std::filesystem::path& path, const SyntheticGener
     }
     buf.push_back(',');
     io::append_fixed(buf, r.heading_pred, 6);
+    buf.push_back(',');
+    io::append_fixed(buf, r.distance_geo, 6);
     buf.push_back('\n');
   });
 }
 
 void write_labelled_table(const std::filesystem::path& path, const LabelledTable& table) {
   table.validate();
-  write_rows(path, table.rows(), calibration_header(table.head_names), [&](std::size_t i, fmt::memory_buffer& buf) {
+  write_rows(path, table.rows(), calibration_header(table.head_names, table.has_geo()), [&](std::size_t i, fmt::memory_buffer& buf) {
     fmt::format_to(std::back_inserter(buf), "{},{},{},{}", i, io::csv_field(table.scene_names[table.scene[i]]),
                    table.range[i], table.heading[i]);
     for (std::size_t m = 0; m < table.heads; ++m) {
@@ -105,6 +119,10 @@ void write_labelled_table(const std::filesystem::path& path, const LabelledTable
     }
     buf.push_back(',');
     io::append_fixed(buf, table.heading_pred[i], 6);
+    if (table.has_geo()) {
+      buf.push_back(',');
+      io::append_fixed(buf, table.distance_geo[i], 6);
+    }
     buf.push_back('\n');
   });
 }

@@ -93,8 +93,10 @@ inline std::vector<double> uniform_weights(std::size_t heads) {
 }
 
 // SLSQP (NLopt) from the uniform start, at most `max_evaluations` objective evaluations; keeps
-// the best feasible point seen (converged = false when NLopt stops on roundoff).
-WeightFit fit_weights_slsqp(const WeightProblem& p, int max_evaluations = 300);
+// the best feasible point seen (converged = false when NLopt stops on roundoff). ftol_abs > 0
+// stops when an iteration changes the objective by less than it (scipy's SLSQP default, the
+// paper's: 1e-6); 0: rasr's tight tolerances (relative 1e-12 on f, 1e-10 on w).
+WeightFit fit_weights_slsqp(const WeightProblem& p, int max_evaluations = 300, double ftol_abs = 0);
 
 // The exact minimum via the dual LP above (GLPK). Throws rasr::Error when GLPK fails.
 WeightFit fit_weights_exact(const WeightProblem& p);

@@ -14,6 +14,10 @@ namespace rasr::fit {
 
 struct FitRun {
   std::filesystem::path calib;  // labelled calibration CSV (rasr/fit/table_io.hpp's layout)
+  // A separate diagnostic table (the paper's scene-disjoint 14,856 pairs): fit on all of calib,
+  // score the ablation on it. Empty: the seeded scene hold-out of calib (holdout_fraction).
+  std::filesystem::path diag;
+  std::string protocol = "rasr";  // apply_protocol: "paper" or "rasr"
   std::filesystem::path out;    // output folder
   FitOptions options;
   double holdout_fraction = 0;  // share of scenes held out for the ablation (0: none)
@@ -24,8 +28,9 @@ struct FitRun {
 };
 
 // Writes OUT/lastmeter_config.json, heading_transform.json, report.json, report.md, plots/ and
-// holdout/; returns the summary rasr-fit prints (paths, fit rows, timings and, with a hold-out,
-// each method's held-out relative distance error). Progress on stderr.
+// holdout/; returns the summary rasr-fit prints (paths, fit rows, timings and, with a hold-out
+// or a diagnostic table, each method's relative distance error on it). Invalid rows of either
+// table are left out and counted; the report states both sets' row counts. Progress on stderr.
 nlohmann::json run_fit(const FitRun& run);
 
 // The rows of `t` in rasr-calibrate's input layout: one <head name>.csv (range_pred) per head

@@ -7,6 +7,8 @@
 #include <filesystem>
 #include <optional>
 #include <string>
+
+#include "rasr/calibrator.hpp"
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -28,6 +30,7 @@ struct FitOptions {
   std::vector<double> boundaries;     // explicit stacker boundaries (strictly increasing)
   std::size_t min_bucket_rows = 100;  // below: the bucket takes the global weights
   int slsqp_max_evaluations = 300;
+  double slsqp_ftol_abs = 0;          // 0: rasr's tight tolerances; the paper preset: scipy's 1e-6
   RegimeFitOptions regimes;
   HeadingFitOptions heading;
   bool fit_baselines = true;          // the ablation's comparison methods
@@ -56,13 +59,20 @@ struct StageTiming {
   bool concurrent = false; // ran beside the other stages (its wall time is not added to the total)
 };
 
-// Methods the ablation compares, all fitted on the calibration rows.
+// Methods the ablation compares, all fitted on the calibration rows. "Regimes fitted on an
+// estimate" is the protocol-specific calibration (bucket of the range proxy x sign x spread
+// segment, snapped affine rules) fitted with that estimate in place of the stacked r.
 struct Baselines {
   std::size_t best_head = 0;          // lowest raw calibration distance error
   LinearMap global_affine;            // on the best head, unsnapped
   AffineSnap<double> global_snapped;  // on the best head, snapped to the grid
   std::vector<double> global_weights; // one convex mixture for all rows
   AffineSnap<double> stacked_snapped; // one snapped affine on the bucketed stack r
+  std::optional<RegimeCalibrator<double>> best_head_regimes;  // fitted on the best head's candidate
+  std::optional<RegimeCalibrator<double>> global_regimes;     // fitted on global_affine(best head)
+  // With a distance_geo column: the global calibration's proxy u is the geometric distance.
+  std::optional<LinearMap> geo_affine;
+  std::optional<RegimeCalibrator<double>> geo_regimes;        // fitted on geo_affine(distance_geo)
 };
 
 struct FitResult {
@@ -90,30 +100,46 @@ struct FitResult {
 
 FitResult fit_calibration(const LabelledTable& calibration_rows, const FitOptions& options = {});
 
-// One ablation method's outputs and scores on a table. The rows of Table 2 of the RASR paper
-// come first, named and defined as there (paper_row); rasr's own rows follow, marked as
-// additions. Table 2's rows:
-//   best_single_head          Best single head (calibrated): the best head (lowest distance
-//                             error on the fitting rows) with the protocol-specific calibration
-//                             fitted on it alone (one affine, snapped to the 2.5 m grid), heading
-//                             transform.
-//   global_scale_calibration  Global scale calibration, without the protocol-specific
-//                             calibration: one unsnapped affine map of the best head; the heading
-//                             transform still applies.
-//   bucketed_stacking         Bucketed convex stacking, without the protocol-specific
-//                             calibration: the range-aware mixture r, unsnapped; heading transform.
-//   raw_heading_predictor     Full RASR's distance with the raw heading predictor phi (no heading
-//                             transform).
-//   full_rasr                 Full RASR: bucketed stacking, regime calibrator (bucket x sign x
-//                             spread, snapped), heading transform.
-// Additions: uncalibrated_best_head (raw candidate, raw heading), global_convex_stacking (one
-// mixture for all ranges, heading transform), bucketed_stacking_global_snap (r with one snapped
-// affine, heading transform) and full_rasr_protocol_decoder (when the decoder was fitted).
+// A named protocol preset over `options`: "paper" is the release's procedure as the paper states
+// it (SLSQP with scipy's default tolerance, ftol 1e-6, at most 300 iterations counted as NLopt
+// evaluations; gate head0; six quantile cut points, i.e. seven buckets, unless boundaries are
+// given; no comparison solver); "rasr" leaves the options as they are. Throws
+// rasr::InvalidArgument naming an unknown preset.
+void apply_protocol(FitOptions& options, const std::string& protocol);
+// What produced the numbers: solver (and its tolerance), gate, cut-point rule.
+nlohmann::json protocol_json(const FitOptions& options, const std::string& protocol);
+
+// One ablation method's outputs and scores on a table. The rows of Tables 1 and 2 of the RASR
+// paper come first, named and defined as there (paper_table, paper_name, calibrated: the paper's
+// check mark = the protocol-specific calibration, i.e. the regime calibrator fitted on that row's
+// own estimate); rasr's own rows follow, marked as additions. Each names its proxy u_i. With a
+// distance_geo column (the pose fit's geometric distance), u_i of the global rows is it; without
+// one, Table 1's rows are absent and u_i is the best head. Rows:
+//   raw_mast3r (T1)                     Raw MASt3R, no calibration: distance_geo itself, raw phi.
+//   global_scale_calibration_t1 (T1)    Global scale calibration: one affine of distance_geo,
+//                                       heading transform.
+//   global_scale_calibration (T2, no)   one unsnapped affine of u_i, heading transform.
+//   global_scale_calibration_calibrated (T2, yes)  that affine estimate through regimes fitted on it.
+//   bucketed_stacking (T2, no)          the range-aware convex mixture r, unsnapped.
+//   full_rasr (T2, yes)                 r through the regime calibrator; heading transform.
+//   best_single_head (T2, yes)          the best head (lowest fitting-row distance error) in place
+//                                       of the four-head pool: regimes fitted on its candidate.
+//   raw_heading_predictor (T2, yes)     full RASR's distance, raw phi (no heading transform).
+// Additions: with distance_geo the two global rows on the best head (global_scale_calibration_
+// best_head[_calibrated]); uncalibrated_best_head (raw candidate, raw phi); best_head_global_snap
+// (one snapped affine of the best head); global_convex_stacking (one mixture for all ranges);
+// bucketed_stacking_global_snap (r with one snapped affine); full_rasr_protocol_decoder (when the
+// decoder was fitted). Self-pairs (table.self_pair) score (0, 0) in every row, as the runtime
+// returns them.
 struct AblationRow {
   std::string key;          // "full_rasr", "best_single_head", ...
   std::string name;         // as in Table 2, or the addition's name
   std::string description;  // what the distance and the heading are
-  bool paper_row = false;   // a row of the paper's Table 2 (else a rasr addition)
+  bool paper_row = false;   // a row of the paper's Table 1 or 2 (else a rasr addition)
+  int paper_table = 0;      // 1 or 2 (0: a rasr addition)
+  std::string paper_name;   // the paper's row text, e.g. "Global scale calibration"
+  bool calibrated = false;  // the paper's check mark: protocol-specific calibration
+  std::string proxy;        // the distance estimate u_i the row is built on
   Metrics metrics;
   std::vector<double> distance;  // per-row outputs (kept for the plots)
   std::vector<double> heading;
@@ -122,6 +148,8 @@ struct AblationRow {
 struct Ablation {
   std::size_t rows = 0;
   std::size_t scenes = 0;
+  std::size_t invalid_excluded = 0;  // of the scored table, left out when read
+  std::size_t self_pairs = 0;        // scored as (0, 0)
   std::vector<AblationRow> methods;
   const AblationRow& at(const std::string& key) const;
 };

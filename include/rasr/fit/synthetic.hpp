@@ -107,6 +107,9 @@ struct SyntheticRow {
   double heading = 0;
   std::array<double, 4> candidates{};
   double heading_pred = 0;
+  // The pose fit's geometric distance: metric but biased (short by about 40%, compressed at range,
+  // a per-scene scale) and noisy, the way frozen geometry's scale is (the paper's "Raw MASt3R").
+  double distance_geo = 0;
 };
 
 class SyntheticGenerator {
@@ -174,6 +177,12 @@ class SyntheticGenerator {
     } else {
       r.heading_pred = wrap180((r.heading + 1.0) / 1.012 + scene_heading + heading_noise);
     }
+    // Its own streams, so the other columns are those of tables made before it existed.
+    SplitMix geo_scene = SplitMix::stream(config_.seed, 6, r.scene);
+    SplitMix geo = SplitMix::stream(config_.seed, 7, i);
+    const double geo_scale = 0.6 * std::exp(0.12 * geo_scene.normal());
+    const double magnitude = geo_scale * std::pow(std::abs(r.range), 0.95) * (1.0 + 0.15 * geo.normal());
+    r.distance_geo = (r.range < 0 ? -1.0 : 1.0) * std::abs(magnitude) + 0.3 * geo.normal();
     return r;
   }
 
@@ -225,6 +234,7 @@ class SyntheticGenerator {
       t.heading.push_back(r.heading);
       t.heading_pred.push_back(r.heading_pred);
       t.candidates.insert(t.candidates.end(), r.candidates.begin(), r.candidates.end());
+      t.distance_geo.push_back(r.distance_geo);
     }
     return t;
   }

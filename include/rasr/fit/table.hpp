@@ -43,6 +43,12 @@ struct LabelledTable {
   std::vector<double> heading;            // true heading (deg)
   std::vector<double> heading_pred;       // frozen heading estimate (deg)
   std::vector<double> candidates;         // rows x heads, row-major
+  // Optional columns (empty when the table has none): the geometric distance of the pose fit
+  // (distance_geo, rasr/heading_estimators.hpp), and which rows are self-pairs (image_a ==
+  // image_b: the runtime answers (0, 0) there, and so does every scored method).
+  std::vector<double> distance_geo;
+  std::vector<char> self_pair;
+  std::size_t invalid_excluded = 0;       // rows left out when read (is_valid false)
 
   std::size_t rows() const noexcept { return range.size(); }
   Span<double> row_candidates(std::size_t i) const noexcept { return {candidates.data() + i * heads, heads}; }
@@ -55,6 +61,8 @@ struct LabelledTable {
     heading_pred.reserve(n);
     candidates.reserve(n * heads);
   }
+  bool has_geo() const noexcept { return !distance_geo.empty(); }
+  bool is_self_pair(std::size_t i) const noexcept { return !self_pair.empty() && self_pair[i]; }
 
   // Checks that every column has one entry per row.
   void validate() const {
@@ -63,6 +71,9 @@ struct LabelledTable {
       throw InvalidArgument("labelled table columns disagree on the row count");
     }
     if (head_names.size() != heads) throw InvalidArgument("labelled table: head_names does not match heads");
+    if ((!distance_geo.empty() && distance_geo.size() != n) || (!self_pair.empty() && self_pair.size() != n)) {
+      throw InvalidArgument("labelled table: distance_geo or self_pair does not have one entry per row");
+    }
   }
 
   // The rows listed in `indices`, in that order (scene names kept as they are).
@@ -79,6 +90,8 @@ struct LabelledTable {
       out.heading_pred.push_back(heading_pred[i]);
       out.candidates.insert(out.candidates.end(), candidates.begin() + static_cast<std::ptrdiff_t>(i * heads),
                             candidates.begin() + static_cast<std::ptrdiff_t>((i + 1) * heads));
+      if (has_geo()) out.distance_geo.push_back(distance_geo[i]);
+      if (!self_pair.empty()) out.self_pair.push_back(self_pair[i]);
     }
     return out;
   }

@@ -5,6 +5,8 @@
 // Calibration CSV columns (any order, extra columns ignored):
 //   scene_id, range_num, heading_num, distance_head_a, distance_head_b, distance_head_c,
 //   distance_head_d, heading_pred
+// and optionally distance_geo (the pose fit's geometric distance: Table 1's rows), is_valid (rows
+// not valid are left out and counted in invalid_excluded) and image_a, image_b (self-pairs).
 // Feature CSV (head training): pair_id, scene_id, range_num, heading_num, is_valid, then the
 // feature columns.
 #include <filesystem>

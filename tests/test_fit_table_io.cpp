@@ -1,6 +1,7 @@
 #include <catch2/catch.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 
@@ -31,7 +32,22 @@ TEST_CASE("synthetic CSV round-trips through the calibration reader") {
     REQUIRE(t.heading[i] == r.heading);
     for (std::size_t m = 0; m < 4; ++m) REQUIRE(t.candidate(i, m) == Approx(r.candidates[m]).margin(5e-7));
     REQUIRE(t.heading_pred[i] == Approx(r.heading_pred).margin(5e-7));
+    REQUIRE(t.distance_geo[i] == Approx(r.distance_geo).margin(5e-7));
   }
+  // The geometric distance: metric but biased short and noisy, with the label's sign mostly.
+  double ratio = 0;
+  std::size_t same_sign = 0, far = 0;
+  for (std::size_t i = 0; i < t.rows(); ++i) {
+    if (std::abs(t.range[i]) < 20) continue;
+    ++far;
+    ratio += t.distance_geo[i] / t.range[i];
+    same_sign += (t.distance_geo[i] > 0) == (t.range[i] > 0) ? 1 : 0;
+  }
+  REQUIRE(far > 100);
+  CHECK(ratio / static_cast<double>(far) == Approx(0.5).margin(0.15));
+  CHECK(same_sign == far);
+  CHECK_FALSE(t.self_pair.size());  // no image ids: no self-pair column
+  CHECK(t.invalid_excluded == 0);
   // Subset written and read back keeps the values.
   const fs::path q = temp("subset.csv");
   write_labelled_table(q, t.subset({3, 1}));
@@ -39,8 +55,29 @@ TEST_CASE("synthetic CSV round-trips through the calibration reader") {
   REQUIRE(s.rows() == 2);
   REQUIRE(s.range[0] == t.range[3]);
   REQUIRE(s.candidate(1, 2) == t.candidate(1, 2));
+  REQUIRE(s.distance_geo[0] == Approx(t.distance_geo[3]).margin(5e-7));
   fs::remove(p);
   fs::remove(q);
+}
+
+TEST_CASE("labelled tables: invalid rows are left out and counted; image ids mark self-pairs") {
+  const fs::path p = temp("valid.csv");
+  write(p,
+        "scene_id,range_num,heading_num,distance_head_a,distance_head_b,distance_head_c,distance_head_d,heading_pred,"
+        "is_valid,image_a,image_b\n"
+        "s,1,4,1,1,1,1,4,True,s/a.jpeg,s/b.jpeg\n"
+        "s,2,8,2,2,2,2,8,False,s/a.jpeg,s/c.jpeg\n"
+        "s,0,0,0,0,0,0,0, yes ,s/a.jpeg,s\\a.jpeg\n");
+  const LabelledTable t = read_labelled_table(p);
+  REQUIRE(t.rows() == 2);
+  CHECK(t.invalid_excluded == 1);
+  CHECK(t.range == std::vector<double>{1, 0});
+  REQUIRE(t.self_pair.size() == 2);
+  CHECK_FALSE(t.is_self_pair(0));
+  CHECK(t.is_self_pair(1));  // the same image (backslashes count as '/')
+  CHECK(t.subset({1}).is_self_pair(0));
+  CHECK_FALSE(t.has_geo());
+  fs::remove(p);
 }
 
 TEST_CASE("feature CSV has the documented layout") {

@@ -1,6 +1,7 @@
 // Heads trained by rasr-fit --train-heads load through rasr's checkpoint reader and evaluate
 // through rasr-heads exactly as LibTorch evaluated them after training.
 #include <catch2/catch.hpp>
+#include <zip.h>
 
 #include <unistd.h>
 
@@ -8,6 +9,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <sstream>
 
 #include "rasr/descriptor.hpp"
@@ -49,11 +51,24 @@ std::vector<double> last_column(const fs::path& csv) {
 
 const std::string bin = RASR_BIN_DIR;
 
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
+// Every entry of a checkpoint's zip, by name (the archive's timestamps aside, its content).
+std::map<std::string, std::string> zip_entries(const fs::path& p) {
+  int err = 0;
+  zip_t* z = zip_open(p.c_str(), ZIP_RDONLY, &err);
+  REQUIRE(z != nullptr);
+  std::map<std::string, std::string> out;
+  for (zip_int64_t i = 0; i < zip_get_num_entries(z, 0); ++i) {
+    zip_stat_t st;
+    REQUIRE(zip_stat_index(z, static_cast<zip_uint64_t>(i), 0, &st) == 0);
+    std::string data(st.size, '\0');
+    zip_file_t* f = zip_fopen_index(z, static_cast<zip_uint64_t>(i), 0);
+    REQUIRE(f != nullptr);
+    REQUIRE(zip_fread(f, data.data(), st.size) == static_cast<zip_int64_t>(st.size));
+    zip_fclose(f);
+    out[st.name] = std::move(data);
+  }
+  zip_close(z);
+  return out;
 }
 
 // Splits a line without quoted fields (CRLF dropped).
@@ -191,7 +206,9 @@ TEST_CASE("heads trained from a rasr-extract table take the descriptor's 422 inp
     const fs::path a = dir / "a" / (std::string(name) + ".pt"), b = dir / "b" / (std::string(name) + ".pt");
     const auto head = rasr::io::load_distance_head(a);
     CHECK(head.feature_names() == names);  // 422, in descriptor order: what a Navigator feeds
-    CHECK(slurp(a) == slurp(b));           // not one trained bit depends on the status columns
+    const auto ea = zip_entries(a), eb = zip_entries(b);
+    CHECK(ea.size() > 3);
+    CHECK(ea == eb);  // not one trained bit depends on the status columns
   }
   // The columns a checkpoint names can be given instead: a table lacking one of them is refused.
   o.feature_names = std::vector<std::string>{names[0], names[1], "pair_wall_seconds"};

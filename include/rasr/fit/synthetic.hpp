@@ -180,8 +180,8 @@ class SyntheticGenerator {
     // Its own streams, so the other columns are those of tables made before it existed.
     SplitMix geo_scene = SplitMix::stream(config_.seed, 6, r.scene);
     SplitMix geo = SplitMix::stream(config_.seed, 7, i);
-    const double geo_scale = 0.6 * std::exp(0.12 * geo_scene.normal());
-    const double magnitude = geo_scale * std::pow(std::abs(r.range), 0.95) * (1.0 + 0.15 * geo.normal());
+    const double geo_scale = 0.6 * std::exp(0.05 * geo_scene.normal());
+    const double magnitude = geo_scale * std::pow(std::abs(r.range), 0.95) * (1.0 + 0.08 * geo.normal());
     r.distance_geo = (r.range < 0 ? -1.0 : 1.0) * std::abs(magnitude) + 0.3 * geo.normal();
     return r;
   }

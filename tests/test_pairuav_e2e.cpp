@@ -159,9 +159,11 @@ TEST_CASE("rasr-pairuav: the ridge heading and the post-merge stages", "[pairuav
   // Counts the table does not hold stop the calibration (which reruns: the counts are among its
   // settings) and leave the submission as it was.
   const auto zip_before = read(job / "result.zip");
-  CHECK(run(post + " --stage calibrate --expected-rows 99", s.root / "count.log") == 1);
+  const std::string calibrate = tool("rasr-pairuav") + " --stage calibrate --models " + q(s.models) +
+                                " --heading-model " + q(s.root / "ridge.json") + " --threads 2 --out " + q(job);
+  CHECK(run(calibrate + " --expected-rows 99", s.root / "count.log") == 1);
   CHECK_THAT(read(s.root / "count.log"), Contains("features.csv has " + std::to_string(s.pairs) + " rows, expected 99"));
-  CHECK(run(post + " --stage calibrate --expected-self-pairs 99", s.root / "count.log") == 1);
+  CHECK(run(calibrate + " --expected-self-pairs 99", s.root / "count.log") == 1);
   CHECK_THAT(read(s.root / "count.log"), Contains("self-pair count mismatch") && Contains("expected 99"));
   CHECK(read(job / "result.zip") == zip_before);
 

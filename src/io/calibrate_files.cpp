@@ -19,6 +19,7 @@
 #include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/format.hpp"
+#include "rasr/io/pair_table.hpp"
 #include "rasr/io/progress.hpp"
 #include "rasr/formats/zip_writer.hpp"
 
@@ -26,16 +27,17 @@ namespace rasr::io {
 namespace fs = std::filesystem;
 namespace {
 
-// Columns the reference copies from the inputs into distance_col.csv / heading_col.csv.
-constexpr std::array<std::string_view, 6> kMetadataColumns = {"manifest_index", "scene_id", "pair_id",
-                                                              "json_rel_path",  "image_a",  "image_b"};
-// Columns that identify a row; aligned files must agree on them.
+// Columns the reference copies from the inputs into distance_col.csv / heading_col.csv: the
+// pair table's metadata.
+const std::vector<std::string>& kMetadataColumns = pair_metadata_columns();
+constexpr std::size_t kMetadataCount = 6;
+// Columns that identify a row (the first three); aligned files must agree on them.
 constexpr std::size_t kIdentityColumns = 3;
 constexpr std::size_t kAbsent = static_cast<std::size_t>(-1);
 
 struct Input {
   CsvReader reader;
-  std::array<std::size_t, kMetadataColumns.size()> meta{};
+  std::array<std::size_t, kMetadataCount> meta{};
   std::size_t value = 0;
 
   Input(const fs::path& path, const std::string& value_column) : reader(path) {
@@ -421,6 +423,14 @@ void package_zip(Channel<std::string>& chunks, formats::ZipEntryWriter& zip) {
 
 }  // namespace
 
+ExpectedCounts expected_counts(const CalibrateFilesOptions& options, std::size_t rows) {
+  ExpectedCounts c{options.expected_rows, options.expected_self_pairs, false};
+  if (!c.rows && !c.self_pairs && options.official_counts && rows >= kOfficialRecognitionRows) {
+    c = {kOfficialTestRows, kOfficialTestSelfPairs, true};
+  }
+  return c;
+}
+
 CalibrateFilesReport calibrate_files(const Calibration& calibration, const CalibrateFilesOptions& options) {
   const auto start = std::chrono::steady_clock::now();
   Inputs inputs = open_inputs(calibration, options);
@@ -498,13 +508,19 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
     if (zip_error) std::rethrow_exception(zip_error);
     const std::size_t rows = calibrator.rows();
     report.self_pairs = output.self_pairs();
-    if (options.expected_rows && rows != *options.expected_rows) {
-      throw InputError(fmt::format("row count mismatch: {} has {} rows, expected {}", options.head_csvs[0].string(), rows,
-                                   *options.expected_rows));
+    const ExpectedCounts expected = expected_counts(options, rows);
+    const std::string why =
+        expected.official ? fmt::format(" (inputs of {} rows or more are taken as PairUAV's official test split: pass "
+                                        "--expected-rows for another split, or --no-expected-counts)",
+                                        kOfficialRecognitionRows)
+                          : std::string();
+    if (expected.rows && rows != *expected.rows) {
+      throw InputError(fmt::format("row count mismatch: {} has {} rows, expected {}{}", options.head_csvs[0].string(),
+                                   rows, *expected.rows, why));
     }
-    if (options.expected_self_pairs && report.self_pairs != *options.expected_self_pairs) {
-      throw InputError(fmt::format("self-pair count mismatch: {} rows have the same image twice, expected {}",
-                                   report.self_pairs, *options.expected_self_pairs));
+    if (expected.self_pairs && report.self_pairs != *expected.self_pairs) {
+      throw InputError(fmt::format("self-pair count mismatch: {} rows have the same image twice, expected {}{}",
+                                   report.self_pairs, *expected.self_pairs, why));
     }
     calibrator.finish();
     report.rows = rows;

@@ -173,6 +173,9 @@ class Navigator {
   const NavigatorConfig& config() const noexcept;  // with the defaults resolved to paths
   const Calibration& calibration() const noexcept;
   const backbone::Mast3rConfig& backbone_config() const noexcept;
+  // The loaded backbone, for callers that want its raw outputs (the Python module's
+  // Navigator.backbone_outputs); const calls are thread-safe.
+  const backbone::Mast3r& backbone() const noexcept;
   const std::vector<std::string>& head_names() const noexcept;
   // "backbone: ...; heads: ...; calibration: ...; heading: ..." for logs and --verbose.
   std::string summary() const;

@@ -270,6 +270,7 @@ Navigator::~Navigator() = default;
 const NavigatorConfig& Navigator::config() const noexcept { return impl_->config; }
 const Calibration& Navigator::calibration() const noexcept { return impl_->calibration; }
 const backbone::Mast3rConfig& Navigator::backbone_config() const noexcept { return impl_->model.config(); }
+const backbone::Mast3r& Navigator::backbone() const noexcept { return impl_->model; }
 const std::vector<std::string>& Navigator::head_names() const noexcept { return impl_->head_names; }
 
 std::string Navigator::summary() const {

@@ -1,0 +1,325 @@
+// rasr.Navigator: the per-pair API from Python. Images are HxWx3 uint8 NumPy arrays (RGB, or
+// BGR with order="bgr") or file paths; every call releases the GIL. The whole binding of
+// rasr::Navigator lives in this file, so that a change of its C++ API touches only this file.
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <memory>
+#include <shared_mutex>
+
+#include "common.hpp"
+#include "rasr/navigator.hpp"
+#include "rasr/preprocess.hpp"
+
+namespace rasr::python {
+
+namespace {
+
+// The Navigator with the lock that keeps set_goal() (exclusive) apart from navigate() (shared),
+// as rasr::Navigator requires; Python threads may call both at any time.
+struct PyNavigator {
+  explicit PyNavigator(NavigatorConfig config) : nav(std::move(config)) {}
+  Navigator nav;
+  mutable std::shared_mutex goal_mutex;
+};
+
+struct NavigationResult {
+  Command command;
+  NavigationTrace trace;
+};
+
+bool is_path(const py::handle& obj) {
+  return py::isinstance<py::str>(obj) || py::hasattr(obj, "__fspath__");
+}
+
+std::filesystem::path as_path(const py::handle& obj, const char* which) {
+  const std::filesystem::path p = py::module_::import("os").attr("fspath")(obj).cast<std::string>();
+  require_file(p, std::string(which) + " image");
+  return p;
+}
+
+bool parse_order(const std::string& order) {
+  if (order == "rgb") return false;
+  if (order == "bgr") return true;
+  throw InputError("order must be \"rgb\" or \"bgr\", got \"" + order + "\"");
+}
+
+// An image array: (H, W) grey, (H, W, 3) RGB/BGR or (H, W, 4) RGBA/BGRA, uint8, C-contiguous.
+py::array_t<std::uint8_t, py::array::c_style> image_array(const py::handle& obj, const char* which) {
+  if (!py::isinstance<py::array>(obj)) {
+    throw InputError(std::string(which) + ": expected an image path or an HxWx3 uint8 array, got " +
+                     py::str(obj.get_type().attr("__name__")).cast<std::string>());
+  }
+  const auto a = checked_array<std::uint8_t>(obj, which, -1);
+  const bool ok = a.ndim() == 2 || (a.ndim() == 3 && (a.shape(2) == 3 || a.shape(2) == 4));
+  if (!ok) throw InputError(std::string(which) + ": expected an (H, W, 3) uint8 image (or (H, W) grey, (H, W, 4)), got shape " + shape_text(a));
+  return a;
+}
+
+// The array as the 8-bit BGR(A) cv::Mat rasr::Navigator takes: BGR input is viewed in place,
+// RGB input is reordered into `storage`.
+cv::Mat to_bgr(const py::array_t<std::uint8_t, py::array::c_style>& a, bool bgr, cv::Mat& storage) {
+  const int h = static_cast<int>(a.shape(0)), w = static_cast<int>(a.shape(1));
+  const int channels = a.ndim() == 2 ? 1 : static_cast<int>(a.shape(2));
+  cv::Mat view(h, w, CV_8UC(channels), const_cast<std::uint8_t*>(a.data()));
+  if (bgr || channels == 1) return view;
+  cv::cvtColor(view, storage, channels == 3 ? cv::COLOR_RGB2BGR : cv::COLOR_RGBA2BGRA);
+  return storage;
+}
+
+// The array or file as rasr::image's RGB image (for backbone_outputs).
+image::RgbImage to_rgb(const py::handle& obj, bool bgr, const char* which) {
+  if (is_path(obj)) return image::read_rgb(as_path(obj, which));
+  const auto a = image_array(obj, which);
+  const int h = static_cast<int>(a.shape(0)), w = static_cast<int>(a.shape(1));
+  const int channels = a.ndim() == 2 ? 1 : static_cast<int>(a.shape(2));
+  image::RgbImage out(w, h);
+  const cv::Mat view(h, w, CV_8UC(channels), const_cast<std::uint8_t*>(a.data()));
+  cv::Mat rgb(h, w, CV_8UC3, out.pixels.data());
+  const int code = channels == 1 ? cv::COLOR_GRAY2RGB
+                   : channels == 3 ? (bgr ? cv::COLOR_BGR2RGB : -1)
+                                   : (bgr ? cv::COLOR_BGRA2RGB : cv::COLOR_RGBA2RGB);
+  if (code < 0) view.copyTo(rgb);
+  else cv::cvtColor(view, rgb, code);
+  return out;
+}
+
+NavigationResult navigate(const PyNavigator& self, const py::object& current, const py::object& goal,
+                          const std::string& order) {
+  const bool bgr = parse_order(order);
+  NavigationResult r;
+  if (goal.is_none()) {
+    if (is_path(current)) {
+      const auto p = as_path(current, "current");
+      py::gil_scoped_release release;
+      std::shared_lock<std::shared_mutex> lock(self.goal_mutex);
+      r.command = self.nav.navigate(p, &r.trace);
+    } else {
+      const auto a = image_array(current, "current");
+      cv::Mat storage;
+      py::gil_scoped_release release;
+      const cv::Mat mat = to_bgr(a, bgr, storage);
+      std::shared_lock<std::shared_mutex> lock(self.goal_mutex);
+      r.command = self.nav.navigate(mat, &r.trace);
+    }
+    return r;
+  }
+  if (is_path(current) != is_path(goal)) {
+    throw InputError("current and goal must both be paths or both be arrays");
+  }
+  if (is_path(current)) {
+    const auto a = as_path(current, "current"), b = as_path(goal, "goal");
+    py::gil_scoped_release release;
+    std::shared_lock<std::shared_mutex> lock(self.goal_mutex);
+    r.command = self.nav.navigate(a, b, &r.trace);
+    return r;
+  }
+  const auto a = image_array(current, "current"), b = image_array(goal, "goal");
+  cv::Mat storage_a, storage_b;
+  py::gil_scoped_release release;
+  const cv::Mat mat_a = to_bgr(a, bgr, storage_a), mat_b = to_bgr(b, bgr, storage_b);
+  std::shared_lock<std::shared_mutex> lock(self.goal_mutex);
+  r.command = self.nav.navigate(mat_a, mat_b, &r.trace);
+  return r;
+}
+
+void set_goal(PyNavigator& self, const py::object& goal, const std::string& order) {
+  const bool bgr = parse_order(order);
+  if (is_path(goal)) {
+    const auto p = as_path(goal, "goal");
+    py::gil_scoped_release release;
+    std::unique_lock<std::shared_mutex> lock(self.goal_mutex);
+    return self.nav.set_goal(p);
+  }
+  const auto a = image_array(goal, "goal");
+  cv::Mat storage;
+  py::gil_scoped_release release;
+  const cv::Mat mat = to_bgr(a, bgr, storage);
+  std::unique_lock<std::shared_mutex> lock(self.goal_mutex);
+  self.nav.set_goal(mat);
+}
+
+// The symmetric forward's outputs under the reference's names, as arrays viewing the C++ result.
+py::dict backbone_outputs(const PyNavigator& self, const py::object& current, const py::object& goal,
+                          const std::string& order) {
+  const bool bgr = parse_order(order);
+  const image::RgbImage a = to_rgb(current, bgr, "current"), b = to_rgb(goal, bgr, "goal");
+  auto out = std::make_shared<backbone::PairOutputs>();
+  {
+    py::gil_scoped_release release;
+    image::PreprocessOptions prep;
+    prep.size = self.nav.config().image_size;
+    const auto input_a = image::preprocess(a, prep), input_b = image::preprocess(b, prep);
+    if (input_a.shape() != input_b.shape()) {
+      throw InputError("current and goal preprocess to different sizes (" + format_shape(input_a.shape()) + " vs " +
+                       format_shape(input_b.shape()) + "); both views must have the same aspect ratio");
+    }
+    *out = self.nav.backbone().forward_pair(input_a, input_b);
+  }
+  py::dict d;
+  const py::capsule owner(new std::shared_ptr<backbone::PairOutputs>(out),
+                          [](void* p) { delete static_cast<std::shared_ptr<backbone::PairOutputs>*>(p); });
+  for (const auto& [name, view] : out->named()) {
+    std::vector<py::ssize_t> shape(view.shape().begin(), view.shape().end());
+    py::array a(py::dtype::of<float>(), shape, std::vector<py::ssize_t>{}, view.data(), owner);
+    a.attr("setflags")(py::arg("write") = false);
+    d[py::str(name)] = a;
+  }
+  return d;
+}
+
+py::dict timings(const StageTimings& t) {
+  py::dict d;
+  for (const auto& [stage, seconds] : t.stages()) d[py::str(stage)] = seconds;
+  d["total"] = t.total;
+  return d;
+}
+
+NavigatorConfig make_config(const py::object& backbone, const std::vector<std::filesystem::path>& heads,
+                            const py::object& calibration, const py::object& heading_transform,
+                            const py::object& heading_model, const py::object& models_dir, int image_size,
+                            int threads, const std::string& precision, bool file_pipeline_rounding) {
+  auto path = [](const py::object& o) {
+    return o.is_none() ? std::filesystem::path() : std::filesystem::path(py::module_::import("os").attr("fspath")(o).cast<std::string>());
+  };
+  NavigatorConfig c;
+  c.backbone = path(backbone);
+  c.heads = heads;
+  c.calibration = path(calibration);
+  c.heading_transform = path(heading_transform);
+  c.heading_model = path(heading_model);
+  c.models_dir = path(models_dir);
+  c.image_size = image_size;
+  c.threads = threads;
+  c.precision = backbone::parse_precision(precision);
+  c.file_pipeline_rounding = file_pipeline_rounding;
+  for (const auto& h : c.heads) require_file(h, "head checkpoint");
+  if (!c.backbone.empty()) require_file(c.backbone, "backbone checkpoint");
+  for (const auto* p : {&c.calibration, &c.heading_transform, &c.heading_model}) {
+    if (!p->empty()) require_file(*p, "model file");
+  }
+  return c;
+}
+
+}  // namespace
+
+void bind_navigator(py::module_& m) {
+  m.def(
+      "read_image",
+      [](const py::object& path) {
+        const image::RgbImage rgb = image::read_rgb(as_path(path, "image"));
+        py::array_t<std::uint8_t> out({static_cast<py::ssize_t>(rgb.height), static_cast<py::ssize_t>(rgb.width),
+                                       static_cast<py::ssize_t>(3)});
+        std::copy(rgb.pixels.begin(), rgb.pixels.end(), out.mutable_data());
+        return out;
+      },
+      py::arg("path"),
+      "An image file as an (H, W, 3) uint8 RGB array, decoded as rasr's tools and Navigator decode it "
+      "(EXIF orientation applied, alpha dropped, grey expanded).");
+  py::class_<NavigationResult>(m, "NavigationResult", R"doc(
+The command of one pair and everything it went through (rasr::NavigationTrace).
+
+heading_deg, distance_m: the command (degrees in [-180, 180), signed metres).
+candidates: (heads,) float64 distance candidates; head_names; phi: the heading estimate;
+bucket, stacked, spread, regime: the calibration's choices; self_pair; input_size: the
+preprocessed (height, width); timings: seconds per stage.
+)doc")
+      .def_property_readonly("heading_deg", [](const NavigationResult& r) { return r.command.heading_deg; })
+      .def_property_readonly("distance_m", [](const NavigationResult& r) { return r.command.distance_m; })
+      .def_property_readonly("candidates", [](const NavigationResult& r) {
+        return py::array_t<double>(static_cast<py::ssize_t>(r.trace.candidates.size()), r.trace.candidates.data());
+      })
+      .def_property_readonly("head_names", [](const NavigationResult& r) { return r.trace.head_names; })
+      .def_property_readonly("phi", [](const NavigationResult& r) { return r.trace.phi; })
+      .def_property_readonly("bucket", [](const NavigationResult& r) { return r.trace.calibration.bucket; })
+      .def_property_readonly("stacked", [](const NavigationResult& r) { return r.trace.calibration.stacked; },
+                             "The stacked distance r before the regime calibrator.")
+      .def_property_readonly("spread", [](const NavigationResult& r) { return r.trace.calibration.spread; },
+                             "Population std of the candidates.")
+      .def_property_readonly("regime", [](const NavigationResult& r) {
+        const auto& g = r.trace.calibration.regime;
+        py::dict d;
+        d["bucket"] = g.bucket;
+        d["positive"] = g.positive;
+        d["segment"] = g.segment ? py::cast(*g.segment) : py::none();
+        return d;
+      }, "The regime cell: {'bucket', 'positive', 'segment'}.")
+      .def_property_readonly("self_pair", [](const NavigationResult& r) { return r.trace.calibration.self_pair; })
+      .def_property_readonly("input_size", [](const NavigationResult& r) {
+        return py::make_tuple(r.trace.input_size[0], r.trace.input_size[1]);
+      })
+      .def_property_readonly("timings", [](const NavigationResult& r) { return timings(r.trace.timings); })
+      .def("__repr__", [](const NavigationResult& r) {
+        return "<rasr.NavigationResult heading_deg=" + std::to_string(r.command.heading_deg) +
+               " distance_m=" + std::to_string(r.command.distance_m) + ">";
+      });
+
+  py::class_<PyNavigator>(m, "Navigator", R"doc(
+The per-pair API: the current and the goal image in, the command (heading, signed distance) out.
+
+    nav = rasr.Navigator(backbone="MASt3R_ViTLarge_BaseDecoder_512_catmlpdpt_metric.pth",
+                         heads=["distance_head_a.pt", "distance_head_b.pt",
+                                "distance_head_c.pt", "distance_head_d.pt"])
+    r = nav.navigate(current, goal)      # HxWx3 uint8 RGB arrays, or image paths
+    r.heading_deg, r.distance_m          # the command; r.candidates, r.phi, r.timings: the trace
+    nav.set_goal(goal)                   # a fixed goal, encoded once
+    r = nav.navigate(frame)              # bit-identical to navigate(frame, goal)
+
+backbone: MASt3R checkpoint (.pth, .safetensors or a Hugging Face folder; None: looked up in
+    models_dir). heads: head checkpoints in the calibration's order (None: models_dir's
+    distance_head_*.pt). calibration, heading_transform: lastmeter_config.json and
+    heading_transform.json (None: the bundled release). heading_model: ridge heading JSON
+    (None: geometric heading). image_size: long side of the network input. threads: CPU threads
+    (0: all). precision: "fp32" or "bf16". file_pipeline_rounding: round candidates and phi to
+    the tools' six decimals, so the command equals the file pipeline's (rasr-run's).
+Arrays are RGB unless order="bgr" (OpenCV's cv2.imread order); (H, W) grey and (H, W, 4) are
+taken too. navigate() releases the GIL, and several Python threads may call it at once;
+set_goal() waits for running navigate() calls. Errors: rasr.InputError (a ValueError) for
+unusable images, rasr.ConfigError for models that do not fit together, rasr.FileNotFoundError.
+)doc")
+      .def(py::init([](const py::object& backbone, const std::optional<std::vector<std::filesystem::path>>& heads,
+                       const py::object& calibration, const py::object& heading_transform,
+                       const py::object& heading_model, const py::object& models_dir, int image_size, int threads,
+                       const std::string& precision, bool file_pipeline_rounding) {
+             NavigatorConfig c = make_config(backbone, heads.value_or(std::vector<std::filesystem::path>{}), calibration,
+                                             heading_transform, heading_model, models_dir, image_size, threads,
+                                             precision, file_pipeline_rounding);
+             py::gil_scoped_release release;
+             return std::make_unique<PyNavigator>(std::move(c));
+           }),
+           py::arg("backbone") = py::none(), py::arg("heads") = py::none(), py::arg("calibration") = py::none(),
+           py::arg("heading_transform") = py::none(), py::kw_only(), py::arg("heading_model") = py::none(),
+           py::arg("models_dir") = py::none(), py::arg("image_size") = 512, py::arg("threads") = 0,
+           py::arg("precision") = "fp32", py::arg("file_pipeline_rounding") = true)
+      .def("navigate", &navigate, py::arg("current"), py::arg("goal") = py::none(), py::kw_only(),
+           py::arg("order") = "rgb", R"doc(
+The command from current to goal (both arrays or both paths). With goal None, toward the goal
+of set_goal(). Paths apply the self-pair rule (same file name: (0, 0), nothing run).
+Returns a rasr.NavigationResult. Releases the GIL.
+)doc")
+      .def("set_goal", &set_goal, py::arg("goal"), py::kw_only(), py::arg("order") = "rgb",
+           "Fixes the goal (array or path), encoded once; navigate(current) then runs only what depends on "
+           "the current view. A failure keeps the previous goal.")
+      .def("clear_goal", [](PyNavigator& self) {
+        py::gil_scoped_release release;
+        std::unique_lock<std::shared_mutex> lock(self.goal_mutex);
+        self.nav.clear_goal();
+      }, "Forgets the goal of set_goal().")
+      .def_property_readonly("has_goal", [](const PyNavigator& self) { return self.nav.has_goal(); })
+      .def("backbone_outputs", &backbone_outputs, py::arg("current"), py::arg("goal"), py::kw_only(),
+           py::arg("order") = "rgb", R"doc(
+The MASt3R outputs of the pair (preprocessed as navigate() does) as a dict of read-only float32
+arrays under the reference's names, batch 0 = current->goal, 1 = goal->current: pred1_pts3d,
+pred1_conf, pred1_desc, pred1_desc_conf, pred2_pts3d_in_other_view, pred2_conf, pred2_desc,
+pred2_desc_conf. rasr.descriptor(outputs) gives the descriptor navigate() uses. Releases the GIL.
+)doc")
+      .def_property_readonly("head_names", [](const PyNavigator& self) { return self.nav.head_names(); })
+      .def_property_readonly("calibration", [](const PyNavigator& self) { return self.nav.calibration(); },
+                             "A copy of the rasr.Calibration in use.")
+      .def_property_readonly("image_size", [](const PyNavigator& self) { return self.nav.config().image_size; })
+      .def("summary", [](const PyNavigator& self) { return self.nav.summary(); },
+           "'backbone: ...; heads: ...; calibration: ...; heading: ...' for logs.")
+      .def("__repr__", [](const PyNavigator& self) { return "<rasr.Navigator " + self.nav.summary() + ">"; });
+}
+
+}  // namespace rasr::python

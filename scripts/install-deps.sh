@@ -9,6 +9,7 @@ packages=(
   libnlopt-cxx-dev libglpk-dev ninja-build
   slurm-wlm munge
   clang-14 libclang-rt-14-dev
+  pybind11-dev python3-dev python3-numpy python3-pytest  # the Python module (python/) and its pytest suite
 )
 missing=()
 for p in "${packages[@]}"; do

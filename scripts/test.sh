@@ -27,7 +27,7 @@ if [ ! -f "$asan/CMakeCache.txt" ]; then
     -DCMAKE_CXX_FLAGS_RELEASE="-O1 -DNDEBUG" \
     -DCMAKE_CXX_FLAGS="-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer" \
     -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" \
-    -DRASR_WITH_TORCH=OFF -DRASR_BUILD_BENCH=OFF
+    -DRASR_WITH_TORCH=OFF -DRASR_BUILD_BENCH=OFF -DRASR_BUILD_PYTHON=OFF
 fi
 cmake --build "$asan" --parallel "$jobs"
 # The install test builds the examples against an installed tree: covered by the main pass.

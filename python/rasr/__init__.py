@@ -95,6 +95,10 @@ has_navigator = _rasr.has_navigator
 if has_navigator:
     from ._rasr import NavigationResult, Navigator, read_image  # noqa: E402,F401
 
+# help() and repr() name the classes as users import them.
+for _cls in (Calibration, FitResult, Head) + ((Navigator, NavigationResult) if has_navigator else ()):
+    _cls.__module__ = __name__
+
 __all__ = [
     "Error", "InputError", "ConfigError", "InvalidArgument", "FormatError", "FileNotFoundError",
     "Tensor", "BFloat16Tensor", "Calibration", "FitResult", "Head", "descriptor", "descriptor_names",

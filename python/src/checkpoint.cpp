@@ -105,11 +105,17 @@ DType dtype_of(const py::array& a, const std::string& path) {
                    " cannot be written (float16/32/64, int8/16/32/64, uint8 or bool, little-endian)");
 }
 
+// The elements of `in` in C order (a copy; 0-d arrays stay 0-d, unlike np.ascontiguousarray).
+std::vector<unsigned char> c_order_bytes(const py::array& in) {
+  const py::array a = py::module_::import("numpy").attr("asarray")(in, py::arg("order") = "C");
+  std::vector<unsigned char> bytes(static_cast<std::size_t>(a.nbytes()));
+  if (!bytes.empty()) std::memcpy(bytes.data(), a.data(), bytes.size());
+  return bytes;
+}
+
 // A C-ordered little-endian copy of `a`'s elements as a Tensor of `dtype`.
-fmt_::Tensor tensor_from_array(const py::array& in, DType dtype) {
-  const py::array a = py::module_::import("numpy").attr("ascontiguousarray")(in);
-  auto bytes = std::make_shared<std::vector<unsigned char>>(static_cast<std::size_t>(a.nbytes()));
-  if (!bytes->empty()) std::memcpy(bytes->data(), a.data(), bytes->size());
+fmt_::Tensor tensor_from_array(const py::array& a, DType dtype) {
+  auto bytes = std::make_shared<std::vector<unsigned char>>(c_order_bytes(a));
   std::vector<std::int64_t> shape(a.shape(), a.shape() + a.ndim());
   return fmt_::Tensor(dtype, std::move(shape), std::move(bytes));
 }
@@ -233,10 +239,10 @@ void write_safetensors(const std::filesystem::path& path, const py::handle& tree
       }
     }
     if (!known) throw InputError(path.string() + ": '" + name + "': dtype " + dtype_text(a) + " cannot be written");
-    const fmt_::Tensor t = tensor_from_array(a, DType::uint8);  // raw bytes
+    const std::vector<unsigned char> bytes = c_order_bytes(a);
     e.shape.assign(a.shape(), a.shape() + a.ndim());
-    e.bytes.resize(t.nbytes());
-    if (!e.bytes.empty()) std::memcpy(e.bytes.data(), t.raw(), e.bytes.size());
+    e.bytes.resize(bytes.size());
+    if (!bytes.empty()) std::memcpy(e.bytes.data(), bytes.data(), bytes.size());
     entries.push_back(std::move(e));
   }
   py::gil_scoped_release release;

@@ -2,7 +2,9 @@
 import numpy as np
 import pytest
 
-from conftest import RELEASE_DIR, TEST_DATA, read_calibration_inputs
+from conftest import RELEASE_DIR, TEST_DATA, read_calibration_inputs, read_columns
+
+EXPECTED = TEST_DATA / "calibration" / "expected"
 
 
 def result_lines(heading, distance):
@@ -16,16 +18,18 @@ def test_fixture_gives_result_txt_bit_for_bit(rasr, threads):
     cal = rasr.Calibration.release()
     heading, distance = cal.command(candidates, phi, self_pair=rasr.self_pairs(image_a, image_b), threads=threads)
     assert heading.dtype == np.float64 and distance.dtype == np.float64 and heading.shape == (len(phi),)
-    expected = (TEST_DATA / "calibration" / "expected" / "result.txt").read_text().splitlines()
+    expected = (EXPECTED / "result.txt").read_text().splitlines()
     got = result_lines(heading, distance)
     assert len(got) == len(expected) == 20118
     mismatches = [i for i, (g, e) in enumerate(zip(got, expected)) if g != e]
     assert not mismatches, f"{len(mismatches)} rows differ, first {mismatches[0]}: {got[mismatches[0]]!r} vs {expected[mismatches[0]]!r}"
-    # The distance column too (%.9f, the reference's distance_col.csv).
-    import csv
-    with open(TEST_DATA / "calibration" / "expected" / "distance_col.csv", newline="") as f:
-        expected_d = [r["range_pred"] for r in csv.DictReader(f)]
-    assert ["%.9f" % d for d in distance] == expected_d
+    # The reference's columns (distance_col.csv %.9f, heading_col.csv %.6f) hold every row's
+    # command before the self-pair rule.
+    raw_heading, raw_distance = cal.command(candidates, phi, threads=threads)
+    keep = ~rasr.self_pairs(image_a, image_b)
+    assert np.array_equal(raw_heading[keep], heading[keep]) and np.array_equal(raw_distance[keep], distance[keep])
+    assert ["%.9f" % d for d in raw_distance] == read_columns(EXPECTED / "distance_col.csv", "range_pred")[0]
+    assert ["%.6f" % h for h in raw_heading] == read_columns(EXPECTED / "heading_col.csv", "heading_pred")[0]
 
 
 def test_explicit_files_and_one_pair(rasr):

@@ -3,6 +3,7 @@ import json
 import subprocess
 import sys
 import threading
+import time
 
 import numpy as np
 import pytest
@@ -82,7 +83,7 @@ def test_two_threads_at_once_and_the_gil_is_released(nav, reference):
         def counter():
             while not stop.is_set():
                 count[0] += 1
-                stop.wait(0)  # a blocking call: lets a waiting thread take the GIL
+                time.sleep(1e-6)  # releases the GIL: lets a waiting thread take it
 
         results, advanced = [None, None], [0, 0]
 

@@ -16,6 +16,14 @@ RELEASE_DIR = SOURCE_DIR / "models" / "rasr-pairuav-2026"
 FIXTURE_HEADS = [TEST_DATA / "heads" / n for n in ("hierarchical.pt", "specialist.pt", "bucket_hybrid.pt", "public_mlp.pt")]
 
 
+def tool(name):
+    """The path of a rasr tool of this build; skips the test when it was not built."""
+    path = BIN_DIR / name
+    if not path.exists():
+        pytest.skip(f"{name} not built (RASR_BUILD_TOOLS=OFF?)")
+    return str(path)
+
+
 def read_columns(path, *columns):
     """The named columns of a CSV as lists of strings."""
     with open(path, newline="") as f:

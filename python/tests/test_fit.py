@@ -6,7 +6,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from conftest import BIN_DIR
+from conftest import tool
 
 HEADS = ["distance_head_a", "distance_head_b", "distance_head_c", "distance_head_d"]
 
@@ -14,9 +14,9 @@ HEADS = ["distance_head_a", "distance_head_b", "distance_head_c", "distance_head
 @pytest.fixture(scope="module")
 def table(tmp_path_factory):
     d = tmp_path_factory.mktemp("fit")
-    subprocess.run([str(BIN_DIR / "rasr-synth"), "--out", str(d / "synth.csv"), "--rows", "12000", "--scenes", "30",
+    subprocess.run([tool("rasr-synth"), "--out", str(d / "synth.csv"), "--rows", "12000", "--scenes", "30",
                     "--seed", "5"], check=True, capture_output=True)
-    subprocess.run([str(BIN_DIR / "rasr-fit"), "--calib", str(d / "synth.csv"), "--out", str(d / "out"),
+    subprocess.run([tool("rasr-fit"), "--calib", str(d / "synth.csv"), "--out", str(d / "out"),
                     "--no-plots"], check=True, capture_output=True)
     with open(d / "synth.csv", newline="") as f:
         rows = list(csv.DictReader(f))
@@ -60,9 +60,9 @@ def test_same_configs_as_rasr_fit(rasr, table, tmp_path):
 def test_single_fits(rasr, table):
     t = table
     transform, objective = rasr.fit_heading_transform(t["heading_pred"], t["heading"])
-    tool = json.loads((t["dir"] / "out" / "heading_transform.json").read_text())
-    assert transform["scale"] == tool["scale"] and transform["bias"] == tool["bias"]
-    assert objective == pytest.approx(tool["fit_metrics"]["angle_rel_error"], rel=0, abs=0)
+    written = json.loads((t["dir"] / "out" / "heading_transform.json").read_text())
+    assert transform["scale"] == written["scale"] and transform["bias"] == written["bias"]
+    assert objective == written["fit_metrics"]["angle_rel_error"]
     w, obj = rasr.fit_weights(t["candidates"], t["range"])
     assert w.shape == (4,) and abs(w.sum() - 1) < 1e-9 and (w >= 0).all() and obj > 0
     w2, obj2 = rasr.fit_weights(t["candidates"], t["range"], solver="slsqp")

@@ -5,7 +5,7 @@ import subprocess
 import numpy as np
 import pytest
 
-from conftest import BIN_DIR, RELEASE_DIR, TEST_DATA
+from conftest import RELEASE_DIR, TEST_DATA, tool
 
 CASES = [
     (TEST_DATA / "heads" / "hierarchical.pt", "expected_hierarchical.csv", "hierarchical_bucket_residual"),
@@ -37,7 +37,7 @@ def test_golden_outputs(rasr, checkpoint, expected, family):
 
 
 def test_same_numbers_as_rasr_heads(rasr, tmp_path):
-    cmd = [str(BIN_DIR / "rasr-heads"), "--threads", "1", "--features", str(FEATURES), "--out", str(tmp_path)]
+    cmd = [tool("rasr-heads"), "--threads", "1", "--features", str(FEATURES), "--out", str(tmp_path)]
     for checkpoint, _, _ in CASES:
         cmd += ["--model", str(checkpoint)]
     subprocess.run(cmd, check=True, capture_output=True)
@@ -45,8 +45,8 @@ def test_same_numbers_as_rasr_heads(rasr, tmp_path):
         head = rasr.load_head(checkpoint)
         got = head.predict(rasr.read_feature_table(FEATURES, head.feature_names))
         with open(tmp_path / f"distance_head_{head.name}.csv", newline="") as f:
-            tool = [r["range_pred"] for r in csv.DictReader(f)]
-        assert ["%.6f" % v for v in got] == tool, head.name
+            written = [r["range_pred"] for r in csv.DictReader(f)]
+        assert ["%.6f" % v for v in got] == written, head.name
 
 
 def test_non_finite_features_count_as_zero(rasr):

@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from conftest import BIN_DIR, FIXTURE_HEADS, TEST_DATA
+from conftest import FIXTURE_HEADS, TEST_DATA, tool
 
 rasr_module = pytest.importorskip("rasr")
 pytestmark = pytest.mark.skipif(not rasr_module.has_navigator, reason="built without LibTorch (no Navigator)")
@@ -28,7 +28,7 @@ def reference(nav):
 
 
 def test_same_command_as_rasr_run(rasr, nav, reference):
-    cmd = [str(BIN_DIR / "rasr-run"), "--image-size", "128", "--threads", "2", "--backbone", str(MAST3R / "model.pth"),
+    cmd = [tool("rasr-run"), "--image-size", "128", "--threads", "2", "--backbone", str(MAST3R / "model.pth"),
            "--current", str(A), "--goal", str(B), "--verbose", "--heads"] + [str(h) for h in FIXTURE_HEADS]
     line = json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.splitlines()[0])
     # rasr-run prints %.6f; the command lies on its grids, so the printed values are exact.

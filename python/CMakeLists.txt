@@ -52,7 +52,7 @@ install(FILES ${rasr_python_files} ${PROJECT_BINARY_DIR}/python-install/_layout.
 if(RASR_BUILD_TESTS)
   add_test(NAME python_pytest
     COMMAND ${CMAKE_COMMAND} -E env
-      PYTHONPATH=${PROJECT_BINARY_DIR}/python
+      PYTHONPATH=${PROJECT_BINARY_DIR}/python PYTHONDONTWRITEBYTECODE=1
       RASR_TEST_DATA=${PROJECT_SOURCE_DIR}/tests/data
       RASR_SOURCE_DIR=${PROJECT_SOURCE_DIR}
       RASR_BUILD_DIR=${PROJECT_BINARY_DIR}

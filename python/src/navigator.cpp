@@ -224,14 +224,19 @@ candidates: (heads,) float64 distance candidates; head_names; phi: the heading e
 bucket, stacked, spread, regime: the calibration's choices; self_pair; input_size: the
 preprocessed (height, width); timings: seconds per stage.
 )doc")
-      .def_property_readonly("heading_deg", [](const NavigationResult& r) { return r.command.heading_deg; })
-      .def_property_readonly("distance_m", [](const NavigationResult& r) { return r.command.distance_m; })
+      .def_property_readonly("heading_deg", [](const NavigationResult& r) { return r.command.heading_deg; },
+                             "Heading to fly, degrees in [-180, 180).")
+      .def_property_readonly("distance_m", [](const NavigationResult& r) { return r.command.distance_m; },
+                             "Signed distance to fly along the heading, metres.")
       .def_property_readonly("candidates", [](const NavigationResult& r) {
         return py::array_t<double>(static_cast<py::ssize_t>(r.trace.candidates.size()), r.trace.candidates.data());
-      })
-      .def_property_readonly("head_names", [](const NavigationResult& r) { return r.trace.head_names; })
-      .def_property_readonly("phi", [](const NavigationResult& r) { return r.trace.phi; })
-      .def_property_readonly("bucket", [](const NavigationResult& r) { return r.trace.calibration.bucket; })
+      }, "(heads,) float64: the distance candidates c1..c4 as the calibration saw them.")
+      .def_property_readonly("head_names", [](const NavigationResult& r) { return r.trace.head_names; },
+                             "Names of the heads that gave candidates, in order.")
+      .def_property_readonly("phi", [](const NavigationResult& r) { return r.trace.phi; },
+                             "The heading estimate (degrees) before the heading transform.")
+      .def_property_readonly("bucket", [](const NavigationResult& r) { return r.trace.calibration.bucket; },
+                             "The stacker's range bucket.")
       .def_property_readonly("stacked", [](const NavigationResult& r) { return r.trace.calibration.stacked; },
                              "The stacked distance r before the regime calibrator.")
       .def_property_readonly("spread", [](const NavigationResult& r) { return r.trace.calibration.spread; },
@@ -244,11 +249,13 @@ preprocessed (height, width); timings: seconds per stage.
         d["segment"] = g.segment ? py::cast(*g.segment) : py::none();
         return d;
       }, "The regime cell: {'bucket', 'positive', 'segment'}.")
-      .def_property_readonly("self_pair", [](const NavigationResult& r) { return r.trace.calibration.self_pair; })
+      .def_property_readonly("self_pair", [](const NavigationResult& r) { return r.trace.calibration.self_pair; },
+                             "True when the self-pair rule gave (0, 0) without running the model.")
       .def_property_readonly("input_size", [](const NavigationResult& r) {
         return py::make_tuple(r.trace.input_size[0], r.trace.input_size[1]);
-      })
-      .def_property_readonly("timings", [](const NavigationResult& r) { return timings(r.trace.timings); })
+      }, "(height, width) of the preprocessed views.")
+      .def_property_readonly("timings", [](const NavigationResult& r) { return timings(r.trace.timings); },
+                             "Seconds per stage (load_images, preprocess, backbone, ...) and the total.")
       .def("__repr__", [](const NavigationResult& r) {
         return "<rasr.NavigationResult heading_deg=" + std::to_string(r.command.heading_deg) +
                " distance_m=" + std::to_string(r.command.distance_m) + ">";
@@ -305,7 +312,8 @@ Returns a rasr.NavigationResult. Releases the GIL.
         std::unique_lock<std::shared_mutex> lock(self.goal_mutex);
         self.nav.clear_goal();
       }, "Forgets the goal of set_goal().")
-      .def_property_readonly("has_goal", [](const PyNavigator& self) { return self.nav.has_goal(); })
+      .def_property_readonly("has_goal", [](const PyNavigator& self) { return self.nav.has_goal(); },
+                             "Whether set_goal() fixed a goal.")
       .def("backbone_outputs", &backbone_outputs, py::arg("current"), py::arg("goal"), py::kw_only(),
            py::arg("order") = "rgb", R"doc(
 The MASt3R outputs of the pair (preprocessed as navigate() does) as a dict of read-only float32
@@ -313,10 +321,12 @@ arrays under the reference's names, batch 0 = current->goal, 1 = goal->current: 
 pred1_conf, pred1_desc, pred1_desc_conf, pred2_pts3d_in_other_view, pred2_conf, pred2_desc,
 pred2_desc_conf. rasr.descriptor(outputs) gives the descriptor navigate() uses. Releases the GIL.
 )doc")
-      .def_property_readonly("head_names", [](const PyNavigator& self) { return self.nav.head_names(); })
+      .def_property_readonly("head_names", [](const PyNavigator& self) { return self.nav.head_names(); },
+                             "Names of the loaded heads, in the calibration's order.")
       .def_property_readonly("calibration", [](const PyNavigator& self) { return self.nav.calibration(); },
                              "A copy of the rasr.Calibration in use.")
-      .def_property_readonly("image_size", [](const PyNavigator& self) { return self.nav.config().image_size; })
+      .def_property_readonly("image_size", [](const PyNavigator& self) { return self.nav.config().image_size; },
+                             "Long side of the network input, pixels.")
       .def("summary", [](const PyNavigator& self) { return self.nav.summary(); },
            "'backbone: ...; heads: ...; calibration: ...; heading: ...' for logs.")
       .def("__repr__", [](const PyNavigator& self) { return "<rasr.Navigator " + self.nav.summary() + ">"; });

@@ -15,6 +15,9 @@ option(RASR_BUILD_TESTS "Build the Catch2 tests" ON)
 option(RASR_BUILD_BENCH "Build the benchmarks" ON)
 option(RASR_WITH_TORCH "Build the LibTorch backbone, head training and navigator" ON)
 option(RASR_FUZZ_ENGINE "Build the libFuzzer targets in fuzz/ (clang; see scripts/fuzz.sh)" OFF)
+# The `rasr` Python module (python/): on by default when Python 3 with NumPy and pybind11 are found.
+include(cmake/rasrPython.cmake)
+option(RASR_BUILD_PYTHON "Build the rasr Python module (pybind11, NumPy)" ${RASR_PYTHON_AVAILABLE})
 
 find_program(RASR_CCACHE ccache)
 if(RASR_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
@@ -58,6 +61,10 @@ if(RASR_BUILD_TESTS)
 endif()
 if(RASR_BUILD_TESTS OR RASR_FUZZ_ENGINE)
   add_subdirectory(fuzz)
+endif()
+# After enable_testing(): the module registers its pytest suite.
+if(RASR_BUILD_PYTHON)
+  add_subdirectory(python)
 endif()
 
 include(cmake/rasrInstall.cmake)

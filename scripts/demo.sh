@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The RASR calibration demo on SYNTHETIC PairUAV-like data, end to end:
-#   install deps + build (scripts/build.sh) -> generate (rasr-synth) -> scene split + fit +
+#   install deps + build the four tools (scripts/build.sh) -> generate (rasr-synth) -> scene split + fit +
 #   ablation report + plots (rasr-fit) -> calibrate the held-out scenes with the fitted files
 #   (rasr-calibrate) -> score result.txt against the labels (rasr-eval).
 # Environment: RASR_BUILD_DIR (default ./build), RASR_DEMO_OUT (default $RASR_BUILD_DIR/demo),
@@ -8,7 +8,10 @@
 # RASR_DEMO_TRAIN_HEADS=1 (also train the heads with LibTorch on synthetic feature rows).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
-bash "$root/scripts/build.sh"
+# Only the tools run below, and only the library's packages: scripts/test.sh continues this build.
+targets="rasr-synth rasr-fit rasr-calibrate rasr-eval"
+[ "${RASR_DEMO_TRAIN_HEADS:-0}" = 1 ] && targets+=" rasr-heads"
+RASR_TARGETS=$targets bash "$root/scripts/build.sh"
 build=${RASR_BUILD_DIR:-$root/build}
 bin=$build/bin
 out=${RASR_DEMO_OUT:-$build/demo}

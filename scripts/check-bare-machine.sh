@@ -1,0 +1,104 @@
+#!/usr/bin/env bash
+# Proves the README's two commands on a bare Debian 12 machine: builds a minbase bookworm root with
+# mmdebstrap from this machine's Debian apt sources, puts a clean clone of HEAD in it, and runs, as
+# root inside, `bash scripts/demo.sh` then `bash scripts/test.sh`. Prints each command's wall time
+# and the test summary; exits non-zero if either fails. Needs root and mmdebstrap.
+#
+# Kept between runs, outside the root (RASR_BARE_CACHE, default /var/cache/rasr-bare-machine):
+# the downloaded .debs and a ccache, so that a rerun neither downloads nor compiles everything
+# again. Nothing installed on the host is used: the root installs its own packages.
+# RASR_BARE_SOURCES=FILE uses that apt sources file instead of the host's Debian entries;
+# RASR_BARE_KEEP=1 keeps the root (its path is printed); RASR_JOBS (default 2) as in the scripts.
+set -euo pipefail
+repo=$(cd "$(dirname "$0")/.." && pwd)
+die() { echo "check-bare-machine: $*" >&2; exit 1; }
+[ "$(id -u)" -eq 0 ] || die "needs root (mmdebstrap --mode=root, chroot, mounts)"
+command -v mmdebstrap >/dev/null || die "needs mmdebstrap (apt-get install mmdebstrap)"
+head=$(git -C "$repo" rev-parse HEAD)
+git -C "$repo" diff --quiet HEAD || echo "check-bare-machine: uncommitted changes are NOT tested (clone of $head)" >&2
+
+# The host's Debian bookworm entries, read at run time (other vendors' lists are left out).
+sources=()
+if [ -n "${RASR_BARE_SOURCES:-}" ]; then
+  sources=("$RASR_BARE_SOURCES")
+else
+  for f in /etc/apt/sources.list /etc/apt/sources.list.d/*.list /etc/apt/sources.list.d/*.sources; do
+    [ -f "$f" ] && grep -qE '^[^#]*debian[^#]*bookworm|^Suites:.*bookworm' "$f" && sources+=("$f")
+  done
+fi
+[ ${#sources[@]} -gt 0 ] || die "no Debian bookworm apt source configured (set RASR_BARE_SOURCES)"
+
+cache=${RASR_BARE_CACHE:-/var/cache/rasr-bare-machine}
+mkdir -p "$cache/apt" "$cache/ccache"
+work=$(mktemp -d "${TMPDIR:-/var/tmp}/rasr-bare.XXXXXX")
+rootfs=$work/root
+inside=/opt/rasr  # fixed, so that ccache hits across runs
+
+# Stops what still runs in the root (daemons a test left behind), then unmounts, deepest first.
+cleanup() {
+  local rc=$? p m
+  trap - EXIT INT TERM
+  for p in /proc/[0-9]*; do
+    [ "$(readlink "$p/root" 2>/dev/null)" = "$rootfs" ] && kill -KILL "${p#/proc/}" 2>/dev/null
+  done
+  sleep 0.5
+  for m in $(findmnt -rn -o TARGET | grep -E "^$rootfs(/|$)" | sort -r); do
+    umount "$m" 2>/dev/null || umount -l "$m" || true
+  done
+  if findmnt -rn -o TARGET | grep -qE "^$rootfs(/|$)"; then
+    echo "check-bare-machine: mounts remain under $rootfs; not removing it" >&2
+  elif [ "${RASR_BARE_KEEP:-0}" = 1 ]; then
+    echo "check-bare-machine: root kept in $rootfs" >&2
+  else
+    rm -rf --one-file-system "$work"
+  fi
+  exit "$rc"
+}
+trap cleanup EXIT
+trap 'exit 130' INT
+trap 'exit 143' TERM
+
+echo "== bare Debian 12 root (mmdebstrap, minbase) from ${sources[*]}"
+t0=$(date +%s)
+mmdebstrap --variant=minbase --mode=root --quiet bookworm "$rootfs" "${sources[@]}"
+# What a fresh install has and a minbase root lacks: names for this host (slurmd resolves it).
+printf '127.0.0.1\tlocalhost\n127.0.1.1\t%s\n::1\tlocalhost ip6-localhost\n' "$(hostname)" > "$rootfs/etc/hosts"
+echo "   $(( $(date +%s) - t0 )) s"
+
+mkdir -p "$rootfs$inside"
+git clone --quiet --no-checkout "$repo" "$rootfs$inside"
+git -C "$rootfs$inside" checkout --quiet --detach "$head"
+
+mount -t proc proc "$rootfs/proc"
+mount --rbind /dev "$rootfs/dev" && mount --make-rslave "$rootfs/dev"
+# The host's /sys, recursively: slurmd needs the cgroup file system under /sys/fs/cgroup.
+mount --rbind /sys "$rootfs/sys" && mount --make-rslave "$rootfs/sys"
+mkdir -p "$work/tmp" && chmod 1777 "$work/tmp" && mount --bind "$work/tmp" "$rootfs/tmp"
+mount --bind "$cache/apt" "$rootfs/var/cache/apt/archives"
+mkdir -p "$rootfs/var/cache/ccache" && mount --bind "$cache/ccache" "$rootfs/var/cache/ccache"
+
+# Runs one README command as root inside, with a clean environment; logs to $work/NAME.log.
+run_inside() {
+  local name=$1 command=$2 start rc=0
+  start=$(date +%s)
+  echo "== $command  (inside the root, in $inside)"
+  env -i HOME=/root PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin LANG=C.UTF-8 \
+    TERM="${TERM:-dumb}" RASR_JOBS="${RASR_JOBS:-2}" CCACHE_DIR=/var/cache/ccache \
+    nice -n 10 chroot "$rootfs" /bin/bash -c "cd $inside && $command" 2>&1 | tee "$work/$name.log" || rc=$?
+  eval "${name}_seconds=$(( $(date +%s) - start ))"
+  return "$rc"
+}
+demo_rc=0 test_rc=0
+run_inside demo "bash scripts/demo.sh" || demo_rc=$?
+[ "$demo_rc" -eq 0 ] && { run_inside test "bash scripts/test.sh" || test_rc=$?; }
+
+echo
+echo "== bare-machine summary (clone of $head, RASR_JOBS=${RASR_JOBS:-2})"
+echo "   bash scripts/demo.sh: rc $demo_rc, ${demo_seconds} s (installs included)"
+if [ "$demo_rc" -eq 0 ]; then
+  echo "   bash scripts/test.sh: rc $test_rc, ${test_seconds} s"
+  grep -E 'tests passed|tests failed out of' "$work/test.log" | sed 's/^/   /' || true
+else
+  echo "   bash scripts/test.sh: not run (the demo failed)"
+fi
+[ "$demo_rc" -eq 0 ] && [ "$test_rc" -eq 0 ]

@@ -3,7 +3,9 @@
 #   install-deps.sh          the library, the tools and the demo (scripts/demo.sh); configuring
 #                            the build also needs catch2 and python3, as the tests are configured
 #   install-deps.sh --tests  also what only the tests use (scripts/test.sh): Slurm + munge for
-#                            the cluster test, clang for the sanitizer pass, the Python bindings
+#                            the cluster test, clang for the sanitizer pass, the Python bindings,
+#                            and the --models set (the fetch-models test)
+#   install-deps.sh --models just curl and CA certificates (scripts/fetch-models.sh)
 # scripts/check-bare-machine.sh proves these lists on a bare Debian 12 root.
 set -euo pipefail
 packages=(
@@ -13,7 +15,9 @@ packages=(
   libfmt-dev catch2 nlohmann-json3-dev libcli11-dev libzip-dev zlib1g-dev zip unzip python3
   libnlopt-cxx-dev libglpk-dev
 )
+model_packages=(curl ca-certificates)
 test_packages=(
+  "${model_packages[@]}"
   slurm-wlm munge
   clang-14 libclang-rt-14-dev
   pybind11-dev python3-dev python3-numpy python3-pytest
@@ -21,7 +25,8 @@ test_packages=(
 case "${1:-}" in
   "") ;;
   --tests) packages+=("${test_packages[@]}") ;;
-  *) echo "usage: install-deps.sh [--tests]" >&2; exit 2 ;;
+  --models) packages=("${model_packages[@]}") ;;
+  *) echo "usage: install-deps.sh [--tests | --models]" >&2; exit 2 ;;
 esac
 missing=()
 for p in "${packages[@]}"; do

@@ -89,3 +89,11 @@ if(TARGET rasr-pairuav)
   rasr_add_test(pairuav_slurm LIBS opencv_core opencv_imgcodecs nlohmann_json::nlohmann_json)
   add_dependencies(test_pairuav_slurm rasr-pairuav rasr-merge rasr-extract)
 endif()
+
+# scripts/fetch-models.sh against a local server on 127.0.0.1 (no network); needs curl.
+if(TARGET rasr-backbone)
+  add_test(NAME fetch_models
+    COMMAND bash ${PROJECT_SOURCE_DIR}/tests/fetch_models_test.sh ${PROJECT_SOURCE_DIR} $<TARGET_FILE:rasr-backbone>
+      ${RASR_PYTHON3})
+  set_tests_properties(fetch_models PROPERTIES TIMEOUT 300)
+endif()

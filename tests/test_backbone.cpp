@@ -20,6 +20,7 @@
 #include "rasr/error.hpp"
 #include "rasr/formats/npy.hpp"
 #include "rasr/formats/safetensors.hpp"
+#include "rasr/io/config.hpp"
 
 namespace fs = std::filesystem;
 using rasr::backbone::Mast3r;
@@ -147,6 +148,32 @@ TEST_CASE("backbone: both checkpoint layouts load, every size read from the chec
     CHECK(c.desc_conf_mode.vmin == 0.0);
     CHECK(c.dpt_hooks() == std::array<int, 4>{0, 5, 7, 10});
   }
+}
+
+TEST_CASE("backbone: the architecture check names every difference, and passes the same model") {
+  const auto fixture = Mast3r::load(kData / "model.pth").config();
+  const auto released = rasr::backbone::Mast3rConfig::released();
+  const nlohmann::json expected = rasr::backbone::architecture_json(released);
+  CHECK(rasr::backbone::architecture_differences(expected, released).empty());
+  CHECK(expected["conf_mode"] == "exp(1,inf)");
+  CHECK(expected["dpt_layer_dims"] == nlohmann::json::array({96, 192, 384, 768}));
+  // The fixture differs from the released model in 12 of its 19 keys, each named with both values.
+  const auto differences = rasr::backbone::architecture_differences(expected, fixture);
+  CHECK(differences.size() == 12);
+  CHECK(std::count(differences.begin(), differences.end(), "enc_embed_dim: expected 1024, found 32") == 1);
+  CHECK(std::count(differences.begin(), differences.end(), "dec_depth: expected 12, found 10") == 1);
+  CHECK_THROWS_WITH(rasr::backbone::require_architecture(expected, fixture, "f.pth"),
+                    Catch::Contains("f.pth: not the expected MASt3R architecture: ") &&
+                        Catch::Contains("enc_depth: expected 24, found 2"));
+  // The fixture's own architecture file accepts it; a key short or extra is named.
+  const nlohmann::json own = rasr::io::read_json_file(kData / "architecture.json");
+  CHECK_NOTHROW(rasr::backbone::require_architecture(own, fixture, "f.pth"));
+  nlohmann::json edited = own;
+  edited.erase("two_confs");
+  edited["img_size"] = 512;
+  CHECK(rasr::backbone::architecture_differences(edited, fixture) ==
+        std::vector<std::string>{"two_confs: missing from the expected architecture (found true)",
+                                 "img_size: not an architecture key (expected 512)"});
 }
 
 TEST_CASE("backbone: the symmetric forward reproduces the reference outputs") {

@@ -13,6 +13,7 @@
 #include "rasr/error.hpp"
 #include "rasr/formats/atomic_file.hpp"
 #include "rasr/formats/npy.hpp"
+#include "rasr/io/config.hpp"
 #include "rasr/preprocess.hpp"
 
 namespace {
@@ -60,17 +61,25 @@ int main(int argc, char** argv) {
       "descriptor, name,value).\n\n"
       "Example:\n"
       "  rasr-backbone --checkpoint MASt3R.pth --image-a a.jpg --image-b b.jpg --dump out/\n"
-      "  rasr-backbone --checkpoint hf_dir/ --image-a a.input.npy --image-b b.input.npy --dump out/\n"};
-  std::string checkpoint, image_a, image_b, dump, precision = "fp32";
+      "  rasr-backbone --checkpoint hf_dir/ --image-a a.input.npy --image-b b.input.npy --dump out/\n\n"
+      "--check instead loads the whole checkpoint (a truncated or corrupt file fails), prints its\n"
+      "architecture as JSON and fails unless it is the released MASt3R's (or --expect-config's):\n"
+      "  rasr-backbone --check --checkpoint MASt3R_ViTLarge_BaseDecoder_512_catmlpdpt_metric.pth\n"};
+  std::string checkpoint, image_a, image_b, dump, precision = "fp32", expect_config;
   int image_size = 512, threads = 0;
-  bool quiet = false;
+  bool quiet = false, check = false;
   app.add_option("--checkpoint", checkpoint, "MASt3R checkpoint: .pth, .safetensors or a Hugging Face directory")
       ->required()
       ->check(CLI::ExistingPath);
-  app.add_option("--image-a", image_a, "current view: an image file, or a preprocessed .npy (1,3,H,W)")->required()->check(CLI::ExistingFile);
-  app.add_option("--image-b", image_b, "goal view: an image file, or a preprocessed .npy (1,3,H,W)")->required()->check(CLI::ExistingFile);
+  auto* check_flag = app.add_flag("--check", check, "only load and verify the checkpoint (see above)");
+  app.add_option("--expect-config", expect_config, "with --check: the expected architecture, a JSON file as --check prints")
+      ->needs(check_flag)
+      ->check(CLI::ExistingFile);
+  auto* a_opt = app.add_option("--image-a", image_a, "current view: an image file, or a preprocessed .npy (1,3,H,W)")->check(CLI::ExistingFile);
+  auto* b_opt = app.add_option("--image-b", image_b, "goal view: an image file, or a preprocessed .npy (1,3,H,W)")->check(CLI::ExistingFile);
   app.add_option("--image-size", image_size, "long side image files are resized to (not used for .npy inputs)")->capture_default_str();
-  app.add_option("--dump", dump, "output directory (created if needed)")->required();
+  auto* dump_opt = app.add_option("--dump", dump, "output directory (created if needed)");
+  for (auto* opt : {a_opt, b_opt, dump_opt}) opt->excludes(check_flag);
   app.add_option("--threads", threads, "LibTorch threads (default: all cores)");
   app.add_option("--precision", precision,
                  "encoder/decoder arithmetic: fp32, or bf16 (needs AVX512-BF16 or AMX-BF16; heads stay fp32)")
@@ -78,8 +87,21 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_flag("--quiet", quiet, "no progress messages on stderr");
   CLI11_PARSE(app, argc, argv);
+  if (!check && (image_a.empty() || image_b.empty() || dump.empty())) {
+    std::cerr << "rasr-backbone: --image-a, --image-b and --dump are required (or --check)\n";
+    return 2;
+  }
 
   try {
+    if (check) {
+      const nlohmann::json expected = expect_config.empty()
+          ? rasr::backbone::architecture_json(rasr::backbone::Mast3rConfig::released())
+          : rasr::io::read_json_file(expect_config);
+      const auto found = rasr::backbone::Mast3r::load(checkpoint).config();
+      std::cout << rasr::backbone::architecture_json(found).dump(2) << "\n";
+      rasr::backbone::require_architecture(expected, found, checkpoint);
+      return 0;
+    }
     rasr::backbone::set_threads(threads);
     auto log = [&](const std::string& line) {
       if (!quiet) std::cerr << "rasr-backbone: " << line << "\n";

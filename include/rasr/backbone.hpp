@@ -28,6 +28,8 @@
 #include <utility>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "rasr/array.hpp"
 
 namespace rasr::backbone {
@@ -91,6 +93,13 @@ struct Mast3rConfig {
   double pair_gflop(int height, int width, int local_views = 4) const;
   std::string summary() const;
 };
+
+// The architecture as a flat JSON object, one key per Mast3rConfig field but precision (range
+// modes as text, "exp(1,inf)"): what `rasr-backbone --check` prints and compares.
+nlohmann::json architecture_json(const Mast3rConfig& config);
+// "key: expected X, found Y" for each key of `expected` (an architecture_json object, e.g. read
+// from a file) that `found` does not match, plus the keys either side lacks; empty when equal.
+std::vector<std::string> architecture_differences(const nlohmann::json& expected, const Mast3rConfig& found);
 
 // Direction x->y of the symmetric forward: view1 = x through decoder 1 and head 1, view2 = y
 // through decoder 2 and head 2. Shapes (1,H,W,3) for points, (1,H,W) for confidences, (1,H,W,D)
@@ -179,6 +188,13 @@ class Mast3r {
   explicit Mast3r(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
 };
+
+// Throws rasr::ConfigError naming `origin` and every difference (architecture_differences) when
+// `found` is not the `expected` architecture (architecture_json(Mast3rConfig::released()) for the
+// released MASt3R). With Mast3r::load, which reads every tensor (CRC-checked in a .pth, so a
+// truncated or corrupt file throws), this is what `rasr-backbone --check` and
+// scripts/fetch-models.sh verify a download with.
+void require_architecture(const nlohmann::json& expected, const Mast3rConfig& found, const std::string& origin);
 
 // Opt-in per-stage profile of the backbone (benchmarks). While on, every encode/decode records
 // the wall time of its regions, "encoder", "decoder", "dpt", "local_mlp" and "postprocess", and

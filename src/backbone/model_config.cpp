@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include "checkpoint_source.hpp"
 #include "rasr/error.hpp"
@@ -281,6 +282,50 @@ std::string Mast3rConfig::summary() const {
       dpt_layer_dims[3], dpt_last_dim, local_feat_dim, two_confs ? 1 : 0, local_hidden_dim, depth_mode.kind,
       conf_mode.kind, conf_mode.vmin, conf_mode.vmax, desc_conf_mode.kind, desc_conf_mode.vmin,
       desc_conf_mode.vmax, to_string(precision));
+}
+
+nlohmann::json architecture_json(const Mast3rConfig& c) {
+  auto mode = [](const RangeMode& m) { return fmt::format("{}({},{})", m.kind, m.vmin, m.vmax); };
+  return {{"patch_size", c.patch_size},
+          {"enc_embed_dim", c.enc_embed_dim},
+          {"enc_depth", c.enc_depth},
+          {"enc_num_heads", c.enc_num_heads},
+          {"enc_mlp_dim", c.enc_mlp_dim},
+          {"dec_embed_dim", c.dec_embed_dim},
+          {"dec_depth", c.dec_depth},
+          {"dec_num_heads", c.dec_num_heads},
+          {"dec_mlp_dim", c.dec_mlp_dim},
+          {"rope_freq", c.rope_freq},
+          {"dpt_feature_dim", c.dpt_feature_dim},
+          {"dpt_layer_dims", c.dpt_layer_dims},
+          {"dpt_last_dim", c.dpt_last_dim},
+          {"local_feat_dim", c.local_feat_dim},
+          {"local_hidden_dim", c.local_hidden_dim},
+          {"two_confs", c.two_confs},
+          {"depth_mode", mode(c.depth_mode)},
+          {"conf_mode", mode(c.conf_mode)},
+          {"desc_conf_mode", mode(c.desc_conf_mode)}};
+}
+
+std::vector<std::string> architecture_differences(const nlohmann::json& expected, const Mast3rConfig& found) {
+  if (!expected.is_object()) return {"expected architecture is not a JSON object: " + expected.dump()};
+  const nlohmann::json actual = architecture_json(found);
+  std::vector<std::string> out;
+  for (const auto& [key, value] : actual.items()) {
+    if (!expected.contains(key))
+      out.push_back(fmt::format("{}: missing from the expected architecture (found {})", key, value.dump()));
+    else if (expected[key] != value)
+      out.push_back(fmt::format("{}: expected {}, found {}", key, expected[key].dump(), value.dump()));
+  }
+  for (const auto& [key, value] : expected.items())
+    if (!actual.contains(key)) out.push_back(fmt::format("{}: not an architecture key (expected {})", key, value.dump()));
+  return out;
+}
+
+void require_architecture(const nlohmann::json& expected, const Mast3rConfig& found, const std::string& origin) {
+  const std::vector<std::string> differences = architecture_differences(expected, found);
+  if (!differences.empty())
+    throw ConfigError(fmt::format("{}: not the expected MASt3R architecture: {}", origin, fmt::join(differences, "; ")));
 }
 
 std::vector<std::pair<std::string, ConstArrayView<float>>> PairOutputs::named() const {

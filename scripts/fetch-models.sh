@@ -29,7 +29,8 @@ while [ $# -gt 0 ]; do
 done
 
 bash "$root/scripts/install-deps.sh" --models
-backbone=${RASR_BACKBONE:-${RASR_BUILD_DIR:-$root/build}/bin/rasr-backbone}
+build=${RASR_BUILD_DIR:-$root/build}
+backbone=${RASR_BACKBONE:-$build/bin/rasr-backbone}
 if [ ! -x "$backbone" ]; then
   [ -n "${RASR_BACKBONE:-}" ] && die "RASR_BACKBONE=$backbone is not an executable"
   RASR_TARGETS=rasr-backbone bash "$root/scripts/build.sh"
@@ -57,7 +58,9 @@ if [ -f "$final" ]; then
 else
   echo "fetch-models: $url -> $final"
   [ -f "$part" ] && echo "fetch-models: resuming after $(stat -c %s "$part") bytes of $part"
-  if ! curl --fail --location --continue-at - --output "$part" --retry 3 --connect-timeout 30 "$url"; then
+  progress=(--silent --show-error)
+  [ -t 2 ] && progress=(--progress-bar)
+  if ! curl "${progress[@]}" --fail --location --continue-at - --output "$part" --retry 3 --connect-timeout 30 "$url"; then
     # A refused address leaves nothing; a cut transfer keeps its bytes for the next run.
     [ -s "$part" ] || rm -f "$part"
     [ -f "$part" ] && die "download of $url cut after $(stat -c %s "$part") bytes; run again to resume"
@@ -68,5 +71,5 @@ else
 fi
 echo "fetch-models: verified $final (architecture as expected, every tensor read)"
 echo "Run the navigator on it (head c is bundled; heads a, b, d: README \"Getting the models\"):"
-echo "  build/bin/rasr-run --current A.jpg --goal B.jpg --backbone $final \\"
-echo "    --heads distance_head_a.pt distance_head_b.pt models/rasr-pairuav-2026/distance_head_c.pt distance_head_d.pt"
+echo "  $build/bin/rasr-run --current A.jpg --goal B.jpg --backbone $final \\"
+echo "    --heads distance_head_a.pt distance_head_b.pt $root/models/rasr-pairuav-2026/distance_head_c.pt distance_head_d.pt"

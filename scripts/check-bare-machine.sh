@@ -82,9 +82,12 @@ run_inside() {
   local name=$1 command=$2 start rc=0
   start=$(date +%s)
   echo "== $command  (inside the root, in $inside)"
-  env -i HOME=/root PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin LANG=C.UTF-8 \
+  # In the background and waited for: a Ctrl-C then reaches the trap at once (the command itself
+  # ignores it), and cleanup stops what runs in the root.
+  (env -i HOME=/root PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin LANG=C.UTF-8 \
     TERM="${TERM:-dumb}" RASR_JOBS="${RASR_JOBS:-2}" CCACHE_DIR=/var/cache/ccache \
-    nice -n 10 chroot "$rootfs" /bin/bash -c "cd $inside && $command" 2>&1 | tee "$work/$name.log" || rc=$?
+    nice -n 10 chroot "$rootfs" /bin/bash -c "cd $inside && $command" 2>&1 | tee "$work/$name.log") &
+  wait $! || rc=$?
   eval "${name}_seconds=$(( $(date +%s) - start ))"
   return "$rc"
 }

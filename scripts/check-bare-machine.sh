@@ -8,7 +8,8 @@
 # the downloaded .debs and a ccache, so that a rerun neither downloads nor compiles everything
 # again. Nothing installed on the host is used: the root installs its own packages.
 # RASR_BARE_SOURCES=FILE uses that apt sources file instead of the host's Debian entries;
-# RASR_BARE_KEEP=1 keeps the root (its path is printed); RASR_JOBS (default 2) as in the scripts.
+# RASR_BARE_KEEP=1 keeps the root (its path is printed); RASR_BARE_DEMO_ONLY=1 stops after the
+# demo (to time it); RASR_JOBS (default 2) as in the scripts.
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 die() { echo "check-bare-machine: $*" >&2; exit 1; }
@@ -93,12 +94,15 @@ run_inside() {
 }
 demo_rc=0 test_rc=0
 run_inside demo "bash scripts/demo.sh" || demo_rc=$?
-[ "$demo_rc" -eq 0 ] && { run_inside test "bash scripts/test.sh" || test_rc=$?; }
+demo_only=${RASR_BARE_DEMO_ONLY:-0}
+[ "$demo_rc" -eq 0 ] && [ "$demo_only" != 1 ] && { run_inside test "bash scripts/test.sh" || test_rc=$?; }
 
 echo
 echo "== bare-machine summary (clone of $head, RASR_JOBS=${RASR_JOBS:-2})"
 echo "   bash scripts/demo.sh: rc $demo_rc, ${demo_seconds} s (installs included)"
-if [ "$demo_rc" -eq 0 ]; then
+if [ "$demo_only" = 1 ]; then
+  echo "   bash scripts/test.sh: not run (RASR_BARE_DEMO_ONLY=1)"
+elif [ "$demo_rc" -eq 0 ]; then
   echo "   bash scripts/test.sh: rc $test_rc, ${test_seconds} s"
   grep -E 'tests passed|tests failed out of' "$work/test.log" | sed 's/^/   /' || true
 else

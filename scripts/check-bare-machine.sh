@@ -10,6 +10,9 @@
 # RASR_BARE_SOURCES=FILE uses that apt sources file instead of the host's Debian entries;
 # RASR_BARE_KEEP=1 keeps the root (its path is printed); RASR_BARE_DEMO_ONLY=1 stops after the
 # demo (to time it); RASR_JOBS (default 2) as in the scripts.
+# The whole script is one block, read before it runs: editing the file during a run (it takes
+# long) cannot change what the run does.
+{
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 die() { echo "check-bare-machine: $*" >&2; exit 1; }
@@ -109,3 +112,5 @@ else
   echo "   bash scripts/test.sh: not run (the demo failed)"
 fi
 [ "$demo_rc" -eq 0 ] && [ "$test_rc" -eq 0 ]
+exit
+}

@@ -28,9 +28,10 @@ int main(int argc, char** argv) {
 
     rasr::NavigationTrace trace;
     const rasr::Command cmd = nav.navigate(std::filesystem::path(argv[1]), std::filesystem::path(argv[2]), &trace);
-    std::printf("{\"heading_deg\": %.6f, \"distance_m\": %.6f, \"seconds\": %.3f}\n", cmd.heading_deg, cmd.distance_m,
-                trace.timings.total);
-  } catch (const rasr::Error& e) {  // every rasr failure, with the file/key it concerns
+    // status: ok, same_view or degraded (rasr/command.hpp); a navigation stack should act on ok only.
+    std::printf("{\"heading_deg\": %.6f, \"distance_m\": %.6f, \"seconds\": %.3f, \"status\": \"%s\"}\n",
+                cmd.heading_deg, cmd.distance_m, trace.timings.total, rasr::status_name(cmd.status));
+  } catch (const std::exception& e) {  // every rasr failure (rasr::Error), with the file/key it concerns
     std::fprintf(stderr, "navigate_pair: %s\n", e.what());
     return 1;
   }

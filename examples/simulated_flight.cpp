@@ -13,9 +13,9 @@
 //    distance plus 0.2 m per degree of heading difference), as a coarse image database would;
 //  - the goal image is the lattice image of the goal pose, set once (Navigator::set_goal), so
 //    each step encodes only the current view;
-//  - a command (heading_deg, distance_m) turns the UAV by heading_deg (PairUAV convention:
-//    positive turns right, clockwise seen from above) and then flies distance_m metres along
-//    the new heading (negative: backwards).
+//  - a command (heading_deg, distance_m) turns the UAV by heading_deg and then flies
+//    distance_m metres along the new heading (rasr/command.hpp states the convention: positive
+//    heading turns right, negative distance flies backwards).
 // The loop stops when the camera returns the goal image (arrived), when a command says "stay"
 // (distance 0), or after MAX_STEPS steps. With the random-weight test model the commands are
 // meaningless, so the flight shows the mechanics, not the accuracy; with the released model
@@ -29,7 +29,7 @@
 #include <vector>
 
 #include "rasr/error.hpp"
-#include "rasr/navigator.hpp"
+#include "rasr/navigator_opencv.hpp"
 
 namespace {
 
@@ -96,6 +96,7 @@ int main(int argc, char** argv) {
     config.backbone = argv[1];
     config.heads = {argv[2], argv[3], argv[4], argv[5]};
     if (argc >= 7) config.image_size = std::atoi(argv[6]);
+    config.geometric.vertical_axis = Eigen::Vector3d(0.0, 0.0, 1.0);  // a nadir camera: yaw about the optical axis
     const int max_steps = argc >= 8 ? std::atoi(argv[7]) : 12;
     rasr::Navigator nav(config);
 
@@ -121,7 +122,7 @@ int main(int argc, char** argv) {
 
     const Pose goal{40.0, 20.0, 90.0};
     const std::size_t goal_view = camera(goal);
-    nav.set_goal(views[goal_view]);  // encoded once for the whole flight
+    rasr::set_goal(nav, views[goal_view]);  // encoded once for the whole flight
     Pose uav{-40.0, -40.0, 0.0};
     std::printf("goal pose (%.1f, %.1f, %.0f deg); start (%.1f, %.1f, %.0f deg); %zu synthetic views\n", goal.x,
                 goal.y, goal.heading, uav.x, uav.y, uav.heading, views.size());
@@ -132,12 +133,13 @@ int main(int argc, char** argv) {
         return 0;
       }
       rasr::NavigationTrace trace;
-      const rasr::Command cmd = nav.navigate(views[seen], &trace);
+      const rasr::Command cmd = rasr::navigate(nav, views[seen], &trace);
       uav.heading = std::fmod(uav.heading + cmd.heading_deg + 360.0, 360.0);
       uav.x += cmd.distance_m * std::sin(uav.heading * kPi / 180);
       uav.y += cmd.distance_m * std::cos(uav.heading * kPi / 180);
-      std::printf("step %d: command heading %+.1f deg, distance %+.1f m -> pose (%.1f, %.1f, %.0f deg), %.2f s\n",
-                  step, cmd.heading_deg, cmd.distance_m, uav.x, uav.y, uav.heading, trace.timings.total);
+      std::printf("step %d: command heading %+.1f deg, distance %+.1f m (%s) -> pose (%.1f, %.1f, %.0f deg), %.2f s\n",
+                  step, cmd.heading_deg, cmd.distance_m, rasr::status_name(cmd.status), uav.x, uav.y, uav.heading,
+                  trace.timings.total);
       if (cmd.distance_m == 0.0 && cmd.heading_deg == 0.0) {
         std::printf("the navigator says stay: stopping %.1f m from the goal\n", std::hypot(uav.x - goal.x, uav.y - goal.y));
         return 0;
@@ -145,7 +147,7 @@ int main(int argc, char** argv) {
     }
     std::printf("no arrival within %d steps; %.1f m from the goal\n", max_steps,
                 std::hypot(uav.x - goal.x, uav.y - goal.y));
-  } catch (const rasr::Error& e) {
+  } catch (const std::exception& e) {  // rasr::Error (every library failure) included
     std::fprintf(stderr, "simulated_flight: %s\n", e.what());
     return 1;
   }

@@ -39,6 +39,12 @@ foreach(header IN LISTS headers)
   if(bad)
     message(FATAL_ERROR "${header} includes a private dependency: ${bad}")
   endif()
+  # OpenCV only in the opt-in adaptor: navigator.hpp and the rest build without it.
+  get_filename_component(header_name ${header} NAME)
+  file(STRINGS ${header} opencv REGEX "#include *<opencv2/")
+  if(opencv AND NOT header_name STREQUAL "navigator_opencv.hpp")
+    message(FATAL_ERROR "${header} includes OpenCV (only rasr/navigator_opencv.hpp may): ${opencv}")
+  endif()
 endforeach()
 
 set(generator)
@@ -80,6 +86,16 @@ run(${examples_build}/calibrate_pair)
 # Row 1 of tests/data/calibration/expected/result.txt.
 expect("${last_output}" "\"heading_deg\": -180\\.000000, \"distance_m\": 92\\.500000" "calibrate_pair")
 message(STATUS "calibrate_pair: ${last_output}")
+# Bad input gives no command and a non-zero exit: a NaN candidate (1), a malformed number (2).
+foreach(bad_input "nan;1" "x;2")
+  list(GET bad_input 0 value)
+  list(GET bad_input 1 want)
+  execute_process(COMMAND ${examples_build}/calibrate_pair 1 2 ${value} 4 10 RESULT_VARIABLE rc OUTPUT_VARIABLE out
+                  ERROR_VARIABLE err)
+  if(NOT rc EQUAL want OR out MATCHES "nan")
+    message(FATAL_ERROR "calibrate_pair with candidate '${value}': exit ${rc} (want ${want}), printed '${out}' '${err}'")
+  endif()
+endforeach()
 
 if(EXISTS ${examples_build}/navigate_pair)
   set(heads ${data}/heads/hierarchical.pt ${data}/heads/specialist.pt ${data}/heads/bucket_hybrid.pt
@@ -101,8 +117,14 @@ if(EXISTS ${examples_build}/navigate_pair)
   run(${examples_build}/simulated_flight ${data}/mast3r/model.pth ${heads} 128 3)
   expect("${last_output}" "goal pose \\(40\\.0, 20\\.0, 90 deg\\); start \\(-40\\.0, -40\\.0, 0 deg\\); 100 synthetic views"
          "simulated_flight (set-up)")
-  expect("${last_output}" "step 1: command heading [-+][0-9]+\\.[0-9] deg, distance [-+][0-9]+\\.[0-9] m -> pose"
+  expect("${last_output}" "step 1: command heading [-+][0-9]+\\.[0-9] deg, distance [-+][0-9]+\\.[0-9] m \\((ok|degraded)\\) -> pose"
          "simulated_flight (first command)")
   expect("${last_output}" "(arrived at|says stay|no arrival within 3 steps)" "simulated_flight (end)")
   message(STATUS "simulated_flight: ${last_output}")
+
+  run(${examples_build}/ros2_style_node ${data}/mast3r/model.pth ${heads} 128 3)
+  expect("${last_output}" "published 1: {\"heading_deg\": -?[0-9]+\\.[0-9], \"distance_m\": -?[0-9]+\\.[0-9], \"status\": \"(ok|degraded|same_view)\""
+         "ros2_style_node (first command)")
+  expect("${last_output}" "published 3: .*\"dropped\": [0-9]+" "ros2_style_node (third command)")
+  message(STATUS "ros2_style_node: ${last_output}")
 endif()

@@ -1,6 +1,8 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <limits>
+#include <string>
 
 #include "rasr/calibration.hpp"
 #include "rasr/calibrator.hpp"
@@ -104,6 +106,8 @@ TEST_CASE("Calibration::command combines stacker, regimes and heading; self-pair
   const rasr::Command self = cal.command(rasr::Span<double>(c), 190.0, "scene/img_1.jpeg", "other\\img_1.jpeg");
   CHECK(self.distance_m == 0.0);
   CHECK(self.heading_deg == 0.0);
+  CHECK(self.status == rasr::CommandStatus::same_view);
+  CHECK(std::string(rasr::status_name(self.status)) == "same_view");
   CHECK_THROWS_WITH(rasr::Calibration(stacker, two_bucket(), {}, {"a", "b", "c"}), Catch::Contains("head_names lists 3"));
 }
 
@@ -113,4 +117,32 @@ TEST_CASE("self-pair rule compares basenames, backslashes count as '/'") {
   CHECK(rasr::is_self_pair(" x.png ", "dir\\x.png"));
   CHECK_FALSE(rasr::is_self_pair("scene0/img_1.jpeg", "scene0/img_2.jpeg"));
   CHECK_FALSE(rasr::is_self_pair("a/img.jpeg", "a/img.png"));
+}
+
+TEST_CASE("Calibration::command carries the continuous values, the spread and status ok; never NaN") {
+  const rasr::ConvexStacker<double> stacker(rasr::Gate::parse("head0"), {10.0}, {{0.5, 0.5}, {0.0, 1.0}});
+  rasr::HeadingTransform<double> transform;
+  transform.scale = 1.014;
+  transform.bias = 1.2;
+  transform.snap_step = 20.0;
+  const rasr::Calibration cal(stacker, two_bucket(), transform, {"a", "b"});
+  const double c[] = {3.0, 4.0};
+  rasr::Calibration::Trace trace;
+  const rasr::Command cmd = cal.command(rasr::Span<double>(c), 31.0, &trace);
+  CHECK(cmd.status == rasr::CommandStatus::ok);
+  CHECK(cmd.ok());
+  CHECK(cmd.candidate_spread_m == 0.5);  // population std of {3, 4}
+  CHECK(cmd.candidate_spread_m == trace.spread);
+  CHECK(cmd.heading_continuous_deg == Approx(1.014 * 31.0 + 1.2));
+  CHECK(cmd.heading_deg == 40.0);  // 32.634 snaps to the 20-degree grid
+  CHECK(cmd.distance_continuous_m == cal.continuous_distance(rasr::Span<double>(c)));
+  CHECK(std::abs(cmd.distance_m - cmd.distance_continuous_m) <= 1.25);  // the 2.5 m grid
+  CHECK(std::string(rasr::status_name(rasr::CommandStatus::degraded)) == "degraded");
+  CHECK(std::string(rasr::status_name(rasr::CommandStatus::ok)) == "ok");
+
+  const double bad[] = {3.0, std::nan("")};
+  CHECK_THROWS_AS(cal.command(rasr::Span<double>(bad), 31.0), rasr::InputError);
+  CHECK_THROWS_WITH(cal.command(rasr::Span<double>(bad), 31.0), Catch::Contains("candidate c2 is not finite"));
+  CHECK_THROWS_WITH(cal.command(rasr::Span<double>(c), std::numeric_limits<double>::infinity()),
+                    Catch::Contains("phi is not finite"));
 }

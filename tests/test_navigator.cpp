@@ -1,6 +1,8 @@
 // rasr::Navigator: configuration checks, input errors, trace contents, thread-safety.
 #include <catch2/catch.hpp>
 
+#include <fcntl.h>
+#include <unistd.h>
 #include <zip.h>
 
 #include <opencv2/imgcodecs.hpp>
@@ -16,7 +18,7 @@
 #include <thread>
 #include <vector>
 
-#include "rasr/navigator.hpp"
+#include "rasr/navigator_opencv.hpp"
 
 namespace fs = std::filesystem;
 
@@ -162,23 +164,23 @@ TEST_CASE("navigator: unusable images are input errors, not crashes", "[navigato
   const cv::Mat a = fixture_image("image_a.png"), b = fixture_image("image_b.png");
   cv::Mat float_image;
   a.convertTo(float_image, CV_32FC3, 1.0 / 255);
-  CHECK_THROWS_AS(nav.navigate(float_image, b), rasr::InputError);
-  CHECK_THROWS_WITH(nav.navigate(float_image, b), Catch::Contains("current image") && Catch::Contains("pixel type"));
+  CHECK_THROWS_AS(rasr::navigate(nav, float_image, b), rasr::InputError);
+  CHECK_THROWS_WITH(rasr::navigate(nav, float_image, b), Catch::Contains("current image") && Catch::Contains("pixel type"));
   cv::Mat two_channels(240, 320, CV_8UC2, cv::Scalar(1, 2));
-  CHECK_THROWS_WITH(nav.navigate(a, two_channels), Catch::Contains("goal image has 2 channels"));
-  CHECK_THROWS_WITH(nav.navigate(cv::Mat(), b), Catch::Contains("current image is empty"));
+  CHECK_THROWS_WITH(rasr::navigate(nav, a, two_channels), Catch::Contains("goal image has 2 channels"));
+  CHECK_THROWS_WITH(rasr::navigate(nav, cv::Mat(), b), Catch::Contains("current image is empty"));
   // Different aspect ratios give different network inputs: the pair cannot be batched.
   cv::Mat portrait;
   cv::rotate(b, portrait, cv::ROTATE_90_CLOCKWISE);
-  CHECK_THROWS_WITH(nav.navigate(a, portrait), Catch::Contains("different sizes") && Catch::Contains("320x240"));
+  CHECK_THROWS_WITH(rasr::navigate(nav, a, portrait), Catch::Contains("different sizes") && Catch::Contains("320x240"));
   // So elongated that the 128-pixel long side leaves less than one 16-pixel patch across.
   cv::Mat strip(4, 400, CV_8UC3, cv::Scalar(10, 20, 30));
-  CHECK_THROWS_AS(nav.navigate(strip, strip), rasr::InputError);
-  CHECK_THROWS_WITH(nav.navigate(a, strip), Catch::Contains("goal image (400x4) cannot be preprocessed"));
+  CHECK_THROWS_AS(rasr::navigate(nav, strip, strip), rasr::InputError);
+  CHECK_THROWS_WITH(rasr::navigate(nav, a, strip), Catch::Contains("goal image (400x4) cannot be preprocessed"));
   // Small images are enlarged as the reference does (BICUBIC), not rejected.
   cv::Mat small;
   cv::resize(a, small, cv::Size(32, 24), 0, 0, cv::INTER_AREA);
-  CHECK_NOTHROW(nav.navigate(small, small));
+  CHECK_NOTHROW(rasr::navigate(nav, small, small));
 
   // Files: missing, and not an image.
   const fs::path dir = scratch_dir("images");
@@ -196,7 +198,7 @@ TEST_CASE("navigator: a command, its trace and the self-pair rule", "[navigator]
 
   const cv::Mat a = fixture_image("image_a.png"), b = fixture_image("image_b.png");
   rasr::NavigationTrace t;
-  const rasr::Command cmd = nav.navigate(a, b, &t);
+  const rasr::Command cmd = rasr::navigate(nav, a, b, &t);
   REQUIRE(t.candidates.size() == 4);
   CHECK(t.input_size == std::array<int, 2>{96, 128});
   for (double c : t.candidates) CHECK(std::isfinite(c));
@@ -233,12 +235,12 @@ TEST_CASE("navigator: concurrent calls agree with sequential ones", "[navigator]
   const auto& nav = fixture_navigator();
   const cv::Mat a = fixture_image("image_a.png"), b = fixture_image("image_b.png");
   rasr::NavigationTrace expected_ab, expected_ba;
-  nav.navigate(a, b, &expected_ab);
-  nav.navigate(b, a, &expected_ba);
+  rasr::navigate(nav, a, b, &expected_ab);
+  rasr::navigate(nav, b, a, &expected_ba);
   std::vector<rasr::NavigationTrace> got(4);
   std::vector<std::thread> pool;
   for (int i = 0; i < 4; ++i) {
-    pool.emplace_back([&, i] { nav.navigate(i % 2 ? b : a, i % 2 ? a : b, &got[static_cast<std::size_t>(i)]); });
+    pool.emplace_back([&, i] { rasr::navigate(nav, i % 2 ? b : a, i % 2 ? a : b, &got[static_cast<std::size_t>(i)]); });
   }
   for (auto& th : pool) th.join();
   for (int i = 0; i < 4; ++i) {
@@ -275,19 +277,19 @@ TEST_CASE("navigator: a fixed goal gives the two-image call's bits, frame after 
   const fs::path pa = kData / "mast3r" / "image_a.png", pb = kData / "mast3r" / "image_b.png";
 
   CHECK_FALSE(nav.has_goal());
-  CHECK_THROWS_WITH(nav.navigate(a), Catch::Contains("no goal is set") && Catch::Contains("set_goal"));
+  CHECK_THROWS_WITH(rasr::navigate(nav, a), Catch::Contains("no goal is set") && Catch::Contains("set_goal"));
   CHECK_THROWS_AS(nav.navigate(pa), rasr::InvalidArgument);
 
   rasr::NavigationTrace expected_a, expected_m;
-  const rasr::Command cmd_a = nav.navigate(a, b, &expected_a);
-  const rasr::Command cmd_m = nav.navigate(mirrored, b, &expected_m);
+  const rasr::Command cmd_a = rasr::navigate(nav, a, b, &expected_a);
+  const rasr::Command cmd_m = rasr::navigate(nav, mirrored, b, &expected_m);
   REQUIRE(expected_a.candidates != expected_m.candidates);  // the frames really differ
 
-  nav.set_goal(b);
+  rasr::set_goal(nav, b);
   CHECK(nav.has_goal());
   for (const cv::Mat* frame : std::vector<const cv::Mat*>{&a, &mirrored, &a}) {
     rasr::NavigationTrace t;
-    const rasr::Command cmd = nav.navigate(*frame, &t);
+    const rasr::Command cmd = rasr::navigate(nav, *frame, &t);
     const bool is_a = frame == &a;
     CHECK(cmd.heading_deg == (is_a ? cmd_a : cmd_m).heading_deg);
     CHECK(cmd.distance_m == (is_a ? cmd_a : cmd_m).distance_m);
@@ -299,15 +301,15 @@ TEST_CASE("navigator: a fixed goal gives the two-image call's bits, frame after 
   std::vector<rasr::NavigationTrace> got(4);
   std::vector<std::thread> pool;
   for (int i = 0; i < 4; ++i)
-    pool.emplace_back([&, i] { nav.navigate(i % 2 ? mirrored : a, &got[static_cast<std::size_t>(i)]); });
+    pool.emplace_back([&, i] { rasr::navigate(nav, i % 2 ? mirrored : a, &got[static_cast<std::size_t>(i)]); });
   for (auto& th : pool) th.join();
   for (int i = 0; i < 4; ++i) require_same_bits(got[static_cast<std::size_t>(i)], i % 2 ? expected_m : expected_a);
 
   // An unusable new goal is an error and keeps the previous one.
-  CHECK_THROWS_AS(nav.set_goal(cv::Mat()), rasr::InputError);
+  CHECK_THROWS_AS(rasr::set_goal(nav, cv::Mat()), rasr::InputError);
   CHECK_THROWS_WITH(nav.set_goal(kData / "mast3r" / "missing.png"), Catch::Contains("missing.png"));
   rasr::NavigationTrace kept;
-  nav.navigate(a, &kept);
+  rasr::navigate(nav, a, &kept);
   require_same_bits(kept, expected_a);
 
   // The path forms, with the self-pair rule against the goal's file name.
@@ -323,5 +325,234 @@ TEST_CASE("navigator: a fixed goal gives the two-image call's bits, frame after 
 
   nav.clear_goal();
   CHECK_FALSE(nav.has_goal());
-  CHECK_THROWS_AS(nav.navigate(a), rasr::InvalidArgument);
+  CHECK_THROWS_AS(rasr::navigate(nav, a), rasr::InvalidArgument);
+}
+
+namespace {
+
+// The pixels of `bgr` (cv::imread's order) in `format`, rows `stride` bytes apart (0: packed),
+// with junk in the padding so a reader that ignores the stride sees it.
+std::vector<std::uint8_t> pack(const cv::Mat& bgr, rasr::PixelFormat format, std::ptrdiff_t stride = 0) {
+  const int ch = rasr::channel_count(format);
+  if (stride == 0) stride = static_cast<std::ptrdiff_t>(bgr.cols) * ch;
+  std::vector<std::uint8_t> out(static_cast<std::size_t>(stride) * bgr.rows, 0xA5);
+  for (int y = 0; y < bgr.rows; ++y) {
+    for (int x = 0; x < bgr.cols; ++x) {
+      const cv::Vec3b p = bgr.at<cv::Vec3b>(y, x);  // B, G, R
+      std::uint8_t* q = out.data() + y * stride + x * ch;
+      switch (format) {
+        case rasr::PixelFormat::rgb8: q[0] = p[2], q[1] = p[1], q[2] = p[0]; break;
+        case rasr::PixelFormat::rgba8: q[0] = p[2], q[1] = p[1], q[2] = p[0], q[3] = 7; break;
+        case rasr::PixelFormat::bgr8: q[0] = p[0], q[1] = p[1], q[2] = p[2]; break;
+        case rasr::PixelFormat::bgra8: q[0] = p[0], q[1] = p[1], q[2] = p[2], q[3] = 200; break;
+        case rasr::PixelFormat::mono8: q[0] = p[1]; break;
+      }
+    }
+  }
+  return out;
+}
+
+rasr::ImageView view_of(const std::vector<std::uint8_t>& buffer, const cv::Mat& like, rasr::PixelFormat format,
+                        std::ptrdiff_t stride = 0) {
+  return rasr::ImageView{buffer.data(), like.cols, like.rows, stride, format};
+}
+
+void require_same_command(const rasr::Command& got, const rasr::Command& expected) {
+  CHECK(got.heading_deg == expected.heading_deg);
+  CHECK(got.distance_m == expected.distance_m);
+  CHECK(got.heading_continuous_deg == expected.heading_continuous_deg);
+  CHECK(got.distance_continuous_m == expected.distance_continuous_m);
+  CHECK(got.candidate_spread_m == expected.candidate_spread_m);
+  CHECK(got.inlier_fraction == expected.inlier_fraction);
+  CHECK(got.status == expected.status);
+}
+
+}  // namespace
+
+TEST_CASE("navigator: ImageView rgb8, padded stride, rgba8, bgra8 and a BGR cv::Mat give the same bits",
+          "[navigator][image_view]") {
+  rasr::NavigatorConfig config = fixture_config();
+  config.file_pipeline_rounding = false;
+  rasr::Navigator nav(config);
+  const cv::Mat a = fixture_image("image_a.png"), b = fixture_image("image_b.png");
+  rasr::NavigationTrace expected;
+  const rasr::Command from_mat = rasr::navigate(nav, a, b, &expected);
+  const auto b_rgb = pack(b, rasr::PixelFormat::rgb8);
+  const rasr::ImageView goal = view_of(b_rgb, b, rasr::PixelFormat::rgb8);
+  const std::ptrdiff_t padded = a.cols * 3 + 13;  // not a multiple of anything the pixels are
+  for (auto [format, stride] : std::vector<std::pair<rasr::PixelFormat, std::ptrdiff_t>>{
+           {rasr::PixelFormat::rgb8, 0},
+           {rasr::PixelFormat::rgb8, padded},
+           {rasr::PixelFormat::bgr8, 0},
+           {rasr::PixelFormat::rgba8, a.cols * 4 + 8},
+           {rasr::PixelFormat::bgra8, 0}}) {
+    INFO(rasr::pixel_format_name(format) << ", stride " << stride);
+    const auto buffer = pack(a, format, stride);
+    rasr::NavigationTrace t;
+    const rasr::Command cmd = nav.navigate(view_of(buffer, a, format, stride), goal, &t);
+    require_same_command(cmd, from_mat);
+    require_same_bits(t, expected);
+  }
+  // set_goal(view) + navigate(view) equals the two-image call.
+  nav.set_goal(goal);
+  const auto a_padded = pack(a, rasr::PixelFormat::rgb8, padded);
+  rasr::NavigationTrace fixed;
+  require_same_command(nav.navigate(view_of(a_padded, a, rasr::PixelFormat::rgb8, padded), &fixed), from_mat);
+  require_same_bits(fixed, expected);
+
+  // mono8 equals the grey cv::Mat.
+  cv::Mat grey(a.rows, a.cols, CV_8UC1);
+  for (int y = 0; y < a.rows; ++y)
+    for (int x = 0; x < a.cols; ++x) grey.at<std::uint8_t>(y, x) = a.at<cv::Vec3b>(y, x)[1];
+  rasr::NavigationTrace grey_mat, grey_view;
+  const rasr::Command g1 = rasr::navigate(nav, grey, b, &grey_mat);
+  const auto mono = pack(a, rasr::PixelFormat::mono8);
+  const rasr::Command g2 = nav.navigate(view_of(mono, a, rasr::PixelFormat::mono8), goal, &grey_view);
+  require_same_command(g2, g1);
+  require_same_bits(grey_view, grey_mat);
+
+  // Bad views are input errors.
+  CHECK_THROWS_WITH(nav.navigate(rasr::ImageView{}, goal), Catch::Contains("current image is empty"));
+  CHECK_THROWS_WITH(nav.navigate(view_of(b_rgb, b, rasr::PixelFormat::rgb8, b.cols * 3 - 1), goal),
+                    Catch::Contains("stride") && Catch::Contains("shorter than a row"));
+  CHECK(rasr::parse_pixel_format("bgra8") == rasr::PixelFormat::bgra8);
+  CHECK_FALSE(rasr::parse_pixel_format("yuv422").has_value());
+}
+
+TEST_CASE("navigator: same view by content, by name, or off", "[navigator][same_view]") {
+  const fs::path dir = scratch_dir("same_view");
+  fs::create_directories(dir / "flight");
+  fs::create_directories(dir / "goal");
+  const fs::path pa = kData / "mast3r" / "image_a.png", pb = kData / "mast3r" / "image_b.png";
+  // A camera that restarted its numbering: two different pictures under one file name.
+  fs::copy_file(pa, dir / "flight" / "frame_0001.png");
+  fs::copy_file(pb, dir / "goal" / "frame_0001.png");
+  // The goal's picture under another name.
+  fs::copy_file(pb, dir / "flight" / "frame_0002.png");
+  const fs::path same_name = dir / "flight" / "frame_0001.png", same_pixels = dir / "flight" / "frame_0002.png";
+  const fs::path goal = dir / "goal" / "frame_0001.png";
+
+  rasr::NavigationTrace reference;
+  const rasr::Command expected = fixture_navigator().navigate(pa, pb, &reference);
+  REQUIRE(expected.status != rasr::CommandStatus::same_view);
+
+  SECTION("by_content, the default: pixels decide, names do not") {
+    rasr::Navigator nav(fixture_config());
+    CHECK(nav.config().same_view == rasr::SameView::by_content);
+    rasr::NavigationTrace t;
+    const rasr::Command cmd = nav.navigate(same_name, goal, &t);
+    CHECK(cmd.status != rasr::CommandStatus::same_view);
+    CHECK_FALSE(t.calibration.self_pair);
+    CHECK(t.candidates == reference.candidates);
+    require_same_command(cmd, expected);
+    const rasr::Command same = nav.navigate(same_pixels, goal, &t);
+    CHECK(same.status == rasr::CommandStatus::same_view);
+    CHECK(same.heading_deg == 0.0);
+    CHECK(same.distance_m == 0.0);
+    CHECK(t.timings.backbone == 0.0);
+    // The fixed goal: the same answers.
+    nav.set_goal(goal);
+    CHECK(nav.navigate(same_name).status != rasr::CommandStatus::same_view);
+    CHECK(nav.navigate(same_name).distance_m == expected.distance_m);
+    CHECK(nav.navigate(same_pixels).status == rasr::CommandStatus::same_view);
+  }
+  SECTION("by_name: the dataset's rule") {
+    auto c = fixture_config();
+    c.same_view = rasr::SameView::by_name;
+    rasr::Navigator nav(c);
+    CHECK(nav.navigate(same_name, goal).status == rasr::CommandStatus::same_view);
+    const rasr::Command runs = nav.navigate(same_pixels, goal);
+    CHECK(runs.status != rasr::CommandStatus::same_view);
+    CHECK(runs.candidate_spread_m > 0.0);
+    nav.set_goal(goal);
+    CHECK(nav.navigate(same_name).status == rasr::CommandStatus::same_view);
+    CHECK(nav.navigate(same_pixels).status != rasr::CommandStatus::same_view);
+  }
+  SECTION("off: always runs") {
+    auto c = fixture_config();
+    c.same_view = rasr::SameView::off;
+    rasr::Navigator nav(c);
+    rasr::NavigationTrace t;
+    const rasr::Command cmd = nav.navigate(pb, pb, &t);
+    CHECK(cmd.status != rasr::CommandStatus::same_view);
+    CHECK(t.timings.backbone > 0.0);
+  }
+}
+
+TEST_CASE("navigator: the command's status, continuous values, spread and inlier fraction", "[navigator][status]") {
+  const fs::path pa = kData / "mast3r" / "image_a.png", pb = kData / "mast3r" / "image_b.png";
+  rasr::NavigationTrace t;
+  const rasr::Command cmd = fixture_navigator().navigate(pa, pb, &t);
+  CHECK(cmd.replaced_values == 0);  // the fixture pair's descriptor is finite
+  CHECK(cmd.candidate_spread_m == t.calibration.spread);
+  CHECK(cmd.candidate_spread_m > 0.0);
+  REQUIRE(cmd.inlier_fraction.has_value());
+  const double fraction = *cmd.inlier_fraction;
+  CHECK(fraction == static_cast<double>(t.geometric.ab.inliers + t.geometric.ba.inliers) /
+                        static_cast<double>(t.geometric.ab.valid_points + t.geometric.ba.valid_points));
+  CHECK(fraction > 0.0);
+  CHECK(fraction <= 1.0);
+  CHECK(cmd.status == (fraction < 0.5 ? rasr::CommandStatus::degraded : rasr::CommandStatus::ok));
+  CHECK(std::isfinite(cmd.heading_continuous_deg));
+  CHECK(std::abs(rasr::wrap180(cmd.heading_deg - cmd.heading_continuous_deg)) <= 10.0);  // 20-degree snap
+  CHECK(std::abs(cmd.distance_m - cmd.distance_continuous_m) <= 1.25);                    // 2.5 m snap
+  // Too few inliers for this navigator: degraded, with the same numbers.
+  auto strict = fixture_config();
+  strict.min_inlier_fraction = std::nextafter(fraction, 2.0);
+  const rasr::Command degraded = rasr::Navigator(strict).navigate(pa, pb);
+  CHECK(degraded.status == rasr::CommandStatus::degraded);
+  CHECK(degraded.distance_m == cmd.distance_m);
+  strict.min_inlier_fraction = 1.5;
+  CHECK_THROWS_WITH(rasr::Navigator(strict), Catch::Contains("min_inlier_fraction"));
+}
+
+TEST_CASE("navigator: the thread count is the navigator's, per call, not the process's", "[navigator][threads]") {
+  const int before = rasr::backbone::threads();
+  const int other = static_cast<int>(std::thread::hardware_concurrency()) + 1;  // differs from any default
+  auto c = fixture_config();
+  c.threads = 1;
+  const rasr::Navigator one(c);
+  CHECK(rasr::backbone::threads() == before);  // constructing it changed nothing
+  one.navigate(kData / "mast3r" / "image_a.png", kData / "mast3r" / "image_b.png");
+  CHECK(rasr::backbone::threads() == before);  // nor did a call
+  {
+    const rasr::backbone::ThreadScope scope(other);
+    CHECK(rasr::backbone::threads() == other);
+    int seen_elsewhere = 0;
+    std::thread([&] { seen_elsewhere = rasr::backbone::threads(); }).join();
+    CHECK(seen_elsewhere != other);  // another thread keeps its own count
+  }
+  CHECK(rasr::backbone::threads() == before);
+  c.threads = -1;
+  CHECK_THROWS_WITH(rasr::Navigator(c), Catch::Contains("threads must be >= 0"));
+}
+
+TEST_CASE("navigator: the library writes nothing to stdout or stderr", "[navigator][log]") {
+  const fs::path capture = scratch_dir("quiet") / "stderr.txt";
+  std::fflush(stdout);
+  std::fflush(stderr);
+  const int saved_err = ::dup(2), saved_out = ::dup(1);
+  const int fd = ::open(capture.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  REQUIRE(fd >= 0);
+  ::dup2(fd, 2);
+  ::dup2(fd, 1);
+  {
+    rasr::Navigator nav(fixture_config());
+    nav.set_goal(kData / "mast3r" / "image_b.png");
+    nav.navigate(kData / "mast3r" / "image_a.png");
+    try {
+      nav.navigate(kData / "mast3r" / "missing.png");
+    } catch (const rasr::Error&) {
+    }
+  }
+  std::fflush(stdout);
+  std::fflush(stderr);
+  ::dup2(saved_err, 2);
+  ::dup2(saved_out, 1);
+  ::close(fd);
+  ::close(saved_err);
+  ::close(saved_out);
+  std::ifstream in(capture);
+  const std::string written{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
+  CHECK(written.empty());
 }

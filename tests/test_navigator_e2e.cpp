@@ -110,7 +110,7 @@ TEST_CASE("navigator end to end: identical to the separate tools", "[navigator][
                                .dump();
   }
   run((kBin / "rasr-extract").string() + " --data-root " + q(work / "data") + " --split train --image-root " +
-      q(images) + " --checkpoint " + q(kData / "mast3r" / "model.pth") + " --image-size 128 --threads 2 --out " +
+      q(images) + " --backbone " + q(kData / "mast3r" / "model.pth") + " --image-size 128 --threads 2 --out " +
       q(work / "features.csv") + " 2>&1");
   REQUIRE(column(work / "features.csv", "image_a") == std::vector<std::string>{"image_a.png", "image_b.png", "image_a.png"});
   REQUIRE(column(work / "features.csv", "is_valid") == std::vector<std::string>(3, "True"));
@@ -125,9 +125,9 @@ TEST_CASE("navigator end to end: identical to the separate tools", "[navigator][
   manifest += "pointmaps\r\n";
   for (std::size_t i = 0; i < pairs.size(); ++i) {
     const std::string dump = "dump" + std::to_string(i);
-    run((kBin / "rasr-backbone").string() + " --quiet --threads 2 --image-size 128 --checkpoint " +
-        q(kData / "mast3r" / "model.pth") + " --image-a " + q(images / pairs[i].a) + " --image-b " +
-        q(images / pairs[i].b) + " --dump " + q(work / dump));
+    run((kBin / "rasr-backbone").string() + " --quiet --threads 2 --image-size 128 --backbone " +
+        q(kData / "mast3r" / "model.pth") + " --current " + q(images / pairs[i].a) + " --goal " +
+        q(images / pairs[i].b) + " --out " + q(work / dump));
     for (std::size_t m = 0; m < meta.size(); ++m) manifest += meta_values[m][i] + ",";
     manifest += dump + "\r\n";
   }
@@ -136,7 +136,7 @@ TEST_CASE("navigator end to end: identical to the separate tools", "[navigator][
   std::string heads_cmd = (kBin / "rasr-heads").string() + " --threads 1 --features " + q(work / "features.csv");
   for (const auto& h : fixture_heads()) heads_cmd += " --model " + q(h);
   run(heads_cmd + " --out " + q(work / "heads"));
-  run((kBin / "rasr-heading").string() + " --quiet geometric --manifest " + q(work / "pairs.csv") + " --output " +
+  run((kBin / "rasr-heading").string() + " --quiet geometric --manifest " + q(work / "pairs.csv") + " --out " +
       q(work / "heading_predictions.csv"));
   std::string cal_cmd = (kBin / "rasr-calibrate").string() + " --quiet --heads";
   std::vector<fs::path> head_csvs;
@@ -173,7 +173,7 @@ TEST_CASE("navigator end to end: identical to the separate tools", "[navigator][
   // 3. rasr-run prints the same command.
   std::string run_cmd = (kBin / "rasr-run").string() + " --image-size 128 --threads 2 --backbone " +
                         q(kData / "mast3r" / "model.pth") + " --current " + q(images / pairs[0].a) + " --goal " +
-                        q(images / pairs[0].b) + " --output " + q(work / "run.json") + " --heads";
+                        q(images / pairs[0].b) + " --out " + q(work / "run.json") + " --heads";
   for (const auto& h : fixture_heads()) run_cmd += " " + q(h);
   run(run_cmd);
   std::ifstream in(work / "run.json");

@@ -45,7 +45,13 @@ void touch(const fs::path& p, const std::string& bytes) { std::ofstream(p, std::
 }  // namespace
 
 TEST_CASE("command_json: one JSON object per line with the command, and the trace when verbose") {
-  const rasr::Command cmd{-40.0, 17.5};
+  rasr::Command cmd{-40.0, 17.5};
+  cmd.heading_continuous_deg = -36.5;
+  cmd.distance_continuous_m = 18.25;
+  cmd.candidate_spread_m = 5.5;
+  cmd.inlier_fraction = 0.875;
+  cmd.status = rasr::CommandStatus::degraded;
+  cmd.replaced_values = 3;
   const rasr::NavigationTrace t = sample_trace();
   const std::string file = "frames/a \"b\"\\c\t.jpg";  // quotes, a backslash and a control character
 
@@ -53,10 +59,20 @@ TEST_CASE("command_json: one JSON object per line with the command, and the trac
   REQUIRE(plain.back() == '\n');
   CHECK(plain.find('\n') == plain.size() - 1);
   const auto j = nlohmann::json::parse(plain);
-  CHECK(j.size() == 3);
+  CHECK(j.size() == 9);
   CHECK(j["current"] == file);
   CHECK(j["heading_deg"].get<double>() == cmd.heading_deg);
   CHECK(j["distance_m"].get<double>() == cmd.distance_m);
+  // The status fields are always there, not only with --verbose.
+  CHECK(j["status"] == "degraded");
+  CHECK(j["heading_continuous_deg"].get<double>() == cmd.heading_continuous_deg);
+  CHECK(j["distance_continuous_m"].get<double>() == cmd.distance_continuous_m);
+  CHECK(j["candidate_spread_m"].get<double>() == cmd.candidate_spread_m);
+  CHECK(j["inlier_fraction"].get<double>() == 0.875);
+  CHECK(j["replaced_values"] == 3);
+  const auto same = nlohmann::json::parse(rasr::command_json(file, rasr::Command::same_view(), t, {}));
+  CHECK(same["status"] == "same_view");
+  CHECK(same["inlier_fraction"].is_null());
 
   rasr::CommandJsonOptions o;
   o.verbose = true;
@@ -122,15 +138,61 @@ TEST_CASE("watch_folder runs each new file once, when its size holds still, unti
     return ran.size() == 2 || asks > 5000;
   };
   const std::size_t frames =
-      rasr::watch_folder(dir, {false, 1}, [&](const fs::path& f) { ran.push_back(f); }, script);
+      rasr::watch_folder(dir, {false, 1}, [&](const rasr::WatchedFrame& f) { ran.push_back(f.path); }, script);
   CHECK(frames == 2);
   CHECK(ran == std::vector<fs::path>{dir / "b.png", dir / "a.png"});  // old.png was there before
 
   // existing = true: what is there runs first, in name order.
   ran.clear();
   asks = 1000;
-  const std::size_t again = rasr::watch_folder(dir, {true, 1}, [&](const fs::path& f) { ran.push_back(f); },
+  const std::size_t again = rasr::watch_folder(dir, {true, 1}, [&](const rasr::WatchedFrame& f) { ran.push_back(f.path); },
                                                [&] { return ran.size() == 3 || ++asks > 5000; });
   CHECK(again == 3);
   CHECK(ran == std::vector<fs::path>{dir / "a.png", dir / "b.png", dir / "old.png"});
+}
+
+TEST_CASE("watch_folder latest: the newest complete frame, the older ones skipped and counted") {
+  const fs::path dir = fs::temp_directory_path() / "rasr_test_navigator_frames_latest";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  touch(dir / "f0000.png", "there before");
+  std::vector<rasr::WatchedFrame> ran;
+  int asks = 0;
+  auto script = [&] {
+    ++asks;
+    if (asks == 2)
+      for (const char* f : {"f0001.png", "f0002.png", "f0003.png"}) touch(dir / f, "frame");
+    if (asks == 200) {
+      touch(dir / "f0004.png", "frame");
+      touch(dir / "f0005.png", "frame");
+      touch(dir / "f0000b.png", "older than the last frame taken: never taken");
+    }
+    return ran.size() == 2 || asks > 5000;
+  };
+  rasr::WatchOptions o;
+  o.latest = true;
+  o.poll_ms = 1;
+  const double before = rasr::unix_now_seconds();
+  CHECK(rasr::watch_folder(dir, o, [&](const rasr::WatchedFrame& f) { ran.push_back(f); }, script) == 2);
+  REQUIRE(ran.size() == 2);
+  CHECK(ran[0].path == dir / "f0003.png");
+  CHECK(ran[0].skipped == 2);  // f0001 and f0002
+  CHECK(ran[1].path == dir / "f0005.png");
+  CHECK(ran[1].skipped == 1);  // f0004
+  CHECK(ran[0].captured_unix_s >= before - 2.0);  // the files' mtimes, on the Unix clock
+  CHECK(ran[0].captured_unix_s <= rasr::unix_now_seconds() + 1.0);
+
+  // Without existing, nothing newer than what is there: nothing runs.
+  asks = 4900;
+  CHECK(rasr::watch_folder(dir, o, [&](const rasr::WatchedFrame& f) { ran.push_back(f); },
+                           [&] { return ++asks > 5000; }) == 0);
+  // existing: what is there counts too; the newest is taken once it holds still, the rest skipped.
+  o.existing = true;
+  ran.clear();
+  asks = 1000;
+  rasr::watch_folder(dir, o, [&](const rasr::WatchedFrame& f) { ran.push_back(f); },
+                     [&] { return ran.size() == 1 || ++asks > 5000; });
+  REQUIRE(ran.size() == 1);
+  CHECK(ran[0].path == dir / "f0005.png");
+  CHECK(ran[0].skipped == 6);
 }

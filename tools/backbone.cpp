@@ -10,6 +10,7 @@
 #include "rasr/array.hpp"
 #include "rasr/backbone.hpp"
 #include "rasr/descriptor.hpp"
+#include "cli/tool.hpp"
 #include "rasr/error.hpp"
 #include "rasr/formats/atomic_file.hpp"
 #include "rasr/formats/npy.hpp"
@@ -54,32 +55,32 @@ int main(int argc, char** argv) {
       "multiples of 16, square images cropped to 4:3, (x/255 - 0.5)/0.5. An image ending in .npy\n"
       "is an already preprocessed (1,3,H,W) float tensor, so outputs can be compared with the\n"
       "reference on identical inputs. Both images must end up the same size.\n\n"
-      "Writes to --dump: pred1_pts3d, pred1_conf, pred1_desc, pred1_desc_conf,\n"
+      "Writes to --out: pred1_pts3d, pred1_conf, pred1_desc, pred1_desc_conf,\n"
       "pred2_pts3d_in_other_view, pred2_conf, pred2_desc, pred2_desc_conf (.npy, batch 0 = a->b,\n"
       "batch 1 = b->a), input_a.npy, input_b.npy and descriptor.csv (the 422-value pair\n"
       "descriptor, name,value).\n\n"
       "Example:\n"
-      "  rasr-backbone --checkpoint MASt3R.pth --image-a a.jpg --image-b b.jpg --dump out/\n"
-      "  rasr-backbone --checkpoint hf_dir/ --image-a a.input.npy --image-b b.input.npy --dump out/\n"};
+      "  rasr-backbone --backbone MASt3R.pth --current a.jpg --goal b.jpg --out out/\n"
+      "  rasr-backbone --backbone hf_dir/ --current a.input.npy --goal b.input.npy --out out/\n"};
   std::string checkpoint, image_a, image_b, dump, precision = "fp32";
   int image_size = 512, threads = 0;
   bool quiet = false;
-  app.add_option("--checkpoint", checkpoint, "MASt3R checkpoint: .pth, .safetensors or a Hugging Face directory")
+  app.add_option("--backbone", checkpoint, "MASt3R checkpoint: .pth, .safetensors or a Hugging Face directory")
       ->required()
       ->check(CLI::ExistingPath);
-  app.add_option("--image-a", image_a, "current view: an image file, or a preprocessed .npy (1,3,H,W)")->required()->check(CLI::ExistingFile);
-  app.add_option("--image-b", image_b, "goal view: an image file, or a preprocessed .npy (1,3,H,W)")->required()->check(CLI::ExistingFile);
+  app.add_option("--current", image_a, "current view: an image file, or a preprocessed .npy (1,3,H,W)")->required()->check(CLI::ExistingFile);
+  app.add_option("--goal", image_b, "goal view: an image file, or a preprocessed .npy (1,3,H,W)")->required()->check(CLI::ExistingFile);
   app.add_option("--image-size", image_size, "long side image files are resized to (not used for .npy inputs)")->capture_default_str();
-  app.add_option("--dump", dump, "output directory (created if needed)")->required();
+  app.add_option("--out", dump, "output directory (created if needed)")->required();
   app.add_option("--threads", threads, "LibTorch threads (default: all cores)");
   app.add_option("--precision", precision,
                  "encoder/decoder arithmetic: fp32, or bf16 (needs AVX512-BF16 or AMX-BF16; heads stay fp32)")
       ->check(CLI::IsMember({"fp32", "bf16"}))
       ->capture_default_str();
   app.add_flag("--quiet", quiet, "no progress messages on stderr");
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = rasr::cli::parse(app, "rasr-backbone", argc, argv, {{"--checkpoint", "--backbone"}, {"--image-a", "--current"}, {"--image-b", "--goal"}, {"--dump", "--out"}})) return *rc;
 
-  try {
+  return rasr::cli::guarded("rasr-backbone", [&] {
     rasr::backbone::set_threads(threads);
     auto log = [&](const std::string& line) {
       if (!quiet) std::cerr << "rasr-backbone: " << line << "\n";
@@ -109,9 +110,6 @@ int main(int argc, char** argv) {
     for (std::size_t i = 0; i < values.size(); ++i) csv += fmt::format("{},{}\n", names[i], values[i]);
     rasr::formats::write_file_atomically(dir / "descriptor.csv", csv);
     log("wrote " + dir.string());
-  } catch (const rasr::Error& e) {
-    std::cerr << "rasr-backbone: error: " << e.what() << "\n";
-    return 1;
-  }
-  return 0;
+    return 0;
+  });
 }

@@ -6,6 +6,7 @@
 #include <iostream>
 #include <optional>
 
+#include "cli/tool.hpp"
 #include "rasr/error.hpp"
 #include "rasr/io/calibrate_files.hpp"
 #include "rasr/io/config.hpp"
@@ -32,7 +33,7 @@ int main(int argc, char** argv) {
       ->expected(1, -1)
       ->check(CLI::ExistingFile);
   app.add_option("--heading", heading_csv, "heading CSV with a heading_pred column")->required()->check(CLI::ExistingFile);
-  app.add_option("--config", config, "calibration config (default: bundled release lastmeter_config.json)");
+  app.add_option("--calibration", config, "calibration config (default: bundled release lastmeter_config.json)");
   app.add_option("--heading-transform", heading_transform,
                  "heading transform (default: bundled release heading_transform.json)");
   app.add_option("--out", out_dir, "output directory (created if needed)")->required();
@@ -40,9 +41,9 @@ int main(int argc, char** argv) {
   app.add_option("--expected-self-pairs", expected_self_pairs,
                  "fail unless exactly this many rows are self-pairs (the official test set: 51354)");
   app.add_flag("--quiet", quiet, "no progress on stderr");
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = rasr::cli::parse(app, "rasr-calibrate", argc, argv, {{"--config", "--calibration"}})) return *rc;
 
-  try {
+  return rasr::cli::guarded("rasr-calibrate", [&] {
     const fs::path config_path = config.empty() ? rasr::io::release_dir() / "lastmeter_config.json" : fs::path(config);
     const fs::path heading_path =
         heading_transform.empty() ? rasr::io::release_dir() / "heading_transform.json" : fs::path(heading_transform);
@@ -65,9 +66,6 @@ int main(int argc, char** argv) {
         report.distance_csv.string(), report.heading_csv.string(), report.result_txt.string(),
         report.result_zip.string());
     std::cerr << "rasr-calibrate: wrote " << report.result_txt.string() << "\n";
-  } catch (const rasr::Error& e) {
-    std::cerr << "rasr-calibrate: error: " << e.what() << "\n";
-    return 1;
-  }
-  return 0;
+    return 0;
+  });
 }

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "rasr/descriptor.hpp"
+#include "cli/tool.hpp"
 #include "rasr/error.hpp"
 #include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/dataset.hpp"
@@ -30,10 +31,10 @@ int main(int argc, char** argv) {
   app.add_option("--out", out, "CSV to write (default: <outputs>/descriptor.csv)");
   app.add_option("--prefix", prefix, "file name prefix, e.g. pair_48x64.");
   app.add_option("--threads", threads, "worker threads")->capture_default_str();
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = rasr::cli::parse(app, "rasr-descriptor", argc, argv)) return *rc;
   if (out.empty()) out = outputs / "descriptor.csv";
 
-  try {
+  return rasr::cli::guarded("rasr-descriptor", [&] {
     auto load = [&](const char* name, bool optional) {
       const fs::path path = outputs / (prefix + name + ".npy");
       if (optional && !fs::exists(path)) return xt::xarray<float>::from_shape({0});  // absent: NaN columns
@@ -50,8 +51,5 @@ int main(int argc, char** argv) {
     rasr::formats::write_file_atomically(out, csv);
     std::fprintf(stderr, "rasr-descriptor: wrote %zu values to %s\n", d.size(), out.c_str());
     return 0;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "rasr-descriptor: error: %s\n", e.what());
-    return 1;
-  }
+  });
 }

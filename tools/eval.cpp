@@ -4,6 +4,7 @@
 
 #include <iostream>
 
+#include "cli/tool.hpp"
 #include "rasr/error.hpp"
 #include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/evaluation.hpp"
@@ -30,8 +31,8 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
   app.add_option("--out", out, "also write the JSON report to this file");
-  CLI11_PARSE(app, argc, argv);
-  try {
+  if (auto rc = rasr::cli::parse(app, "rasr-eval", argc, argv)) return *rc;
+  return rasr::cli::guarded("rasr-eval", [&] {
     const auto predictions = rasr::io::load_result_txt(result);
     const auto labels = rasr::io::load_ground_truth(truth);
     const rasr::Metrics m = rasr::io::evaluate(predictions, labels, options);
@@ -43,9 +44,6 @@ int main(int argc, char** argv) {
         options.distance_floor, options.angle_floor);
     std::cout << json;
     if (!out.empty()) rasr::formats::write_file_atomically(out, json);
-  } catch (const rasr::Error& e) {
-    std::cerr << "rasr-eval: error: " << e.what() << "\n";
-    return 1;
-  }
-  return 0;
+    return 0;
+  });
 }

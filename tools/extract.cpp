@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <string>
 
+#include "cli/tool.hpp"
 #include "rasr/pipeline/extract.hpp"
 
 int main(int argc, char** argv) {
@@ -46,7 +47,7 @@ int main(int argc, char** argv) {
       "Progress (rate, ETA) goes to stderr when it is a terminal, or always with RASR_PROGRESS=1.\n\n"
       "Example:\n"
       "  rasr-extract --data-root /data/uavm --split test \\\n"
-      "      --checkpoint MASt3R_ViTLarge_BaseDecoder_512_catmlpdpt_metric.pth --out test_features.csv \\\n"
+      "      --backbone MASt3R_ViTLarge_BaseDecoder_512_catmlpdpt_metric.pth --out test_features.csv \\\n"
       "      --heading-out heading_predictions.csv"};
   rasr::pipeline::ExtractOptions o;
   bool no_reuse = false;
@@ -55,12 +56,13 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"train", "test"}))
       ->capture_default_str();
   app.add_option("--manifest", o.manifest, "pair manifest CSV, instead of walking the JSON files");
-  app.add_option("--checkpoint", o.checkpoint,
+  app.add_option("--backbone", o.checkpoint,
                  "MASt3R weights: the original .pth, or a Hugging Face folder / .safetensors")
       ->required();
   app.add_option("--out", o.out, "feature table to write (CSV)")->required();
   app.add_option("--heading-out", o.heading_out, "also write the geometric heading here (heading_predictions.csv)");
   app.add_option("--image-root", o.image_root, "image folder, instead of <split>_tour beside the split");
+  rasr::cli::add_geometric_options(app, o.geometric);  // the camera mount of the geometric heading
   app.add_option("--image-size", o.image_size, "working size: the long side after resizing")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
@@ -86,12 +88,12 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--descriptor-threads", o.descriptor_threads, "threads of the descriptor reduction")
       ->capture_default_str();
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = rasr::cli::parse(app, "rasr-extract", argc, argv, {{"--checkpoint", "--backbone"}})) return *rc;
   o.reuse = !no_reuse;
   o.precision = rasr::backbone::parse_precision(precision);
   o.progress = true;
 
-  try {
+  return rasr::cli::guarded("rasr-extract", [&] {
     if (!o.manifest && o.data_root.empty()) throw CLI::RequiredError("--data-root (or --manifest)");
     const rasr::pipeline::ExtractSummary s = rasr::pipeline::extract(o);
     std::fprintf(stderr,
@@ -100,8 +102,5 @@ int main(int argc, char** argv) {
                  o.out.c_str(), s.valid, s.failed, s.self_pairs, s.already, s.encoder_runs, s.encoder_cache_hits,
                  s.direction_runs, s.cache_peak_bytes / 1048576.0, s.seconds);
     return 0;
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "rasr-extract: error: %s\n", e.what());
-    return 1;
-  }
+  });
 }

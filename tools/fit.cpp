@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <iostream>
 
+#include "cli/tool.hpp"
 #include "rasr/error.hpp"
 #include "rasr/fit/driver.hpp"
 #include "rasr/formats/atomic_file.hpp"
@@ -87,9 +88,9 @@ int main(int argc, char** argv) {
   app.add_option("--epochs", train.epochs, "training epochs per head")->capture_default_str();
   app.add_option("--train-seed", train.seed, "LibTorch seed")->capture_default_str();
 #endif
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = rasr::cli::parse(app, "rasr-fit", argc, argv)) return *rc;
 
-  try {
+  return rasr::cli::guarded("rasr-fit", [&] {
     const fs::path out(out_dir);
     json summary = json::object();
 #ifdef RASR_FIT_WITH_TRAINING
@@ -121,9 +122,6 @@ int main(int argc, char** argv) {
     fit.export_holdout = !no_export;
     summary.update(rasr::fit::run_fit(fit));
     std::cout << summary.dump(2) << "\n";
-  } catch (const rasr::Error& e) {
-    std::cerr << "rasr-fit: error: " << e.what() << "\n";
-    return 1;
-  }
-  return 0;
+    return 0;
+  });
 }

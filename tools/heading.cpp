@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "cli/tool.hpp"
 #include "rasr/error.hpp"
 #include "rasr/heading/tables.hpp"
 #include "rasr/formats/atomic_file.hpp"
@@ -32,10 +33,10 @@ int main(int argc, char** argv) {
       "heading_pred (%.6f, degrees in [0, 360)). Outputs are written to a temporary name and\n"
       "renamed, so a failed run leaves nothing half-written.\n\n"
       "Examples:\n"
-      "  rasr-heading fit --features train_features.csv --output heading_ridge.json\n"
-      "  rasr-heading predict --features features.csv --model heading_ridge.json --output heading_predictions.csv\n"
-      "  rasr-heading geometric --pointmaps dump/ --output heading_predictions.csv\n"
-      "  rasr-heading geometric --manifest pairs.csv --output heading_predictions.csv"};
+      "  rasr-heading fit --features train_features.csv --out heading_ridge.json\n"
+      "  rasr-heading predict --features features.csv --model heading_ridge.json --out heading_predictions.csv\n"
+      "  rasr-heading geometric --pointmaps dump/ --out heading_predictions.csv\n"
+      "  rasr-heading geometric --manifest pairs.csv --out heading_predictions.csv"};
   app.require_subcommand(1);
   app.fallthrough();  // --quiet may follow the subcommand
   bool quiet = false;
@@ -47,7 +48,7 @@ int main(int argc, char** argv) {
   rh::RidgeTableOptions fit_options;
   std::vector<std::string> metadata_columns;
   fit->add_option("--features", fit_features, "labelled feature table (CSV)")->required()->check(CLI::ExistingFile);
-  fit->add_option("--output", fit_output, "model JSON to write (model_type public_heading_ridge_sincos)")->required();
+  fit->add_option("--out", fit_output, "model JSON to write (model_type public_heading_ridge_sincos)")->required();
   fit->add_option("--target-column", fit_options.target_column, "heading label column, degrees")->capture_default_str();
   fit->add_option("--metadata-column", metadata_columns,
                   "a column that is not a feature (repeatable; default: manifest_index, scene_id, pair_id, "
@@ -66,7 +67,7 @@ int main(int argc, char** argv) {
   predict->add_option("--model", pred_model, "model JSON from 'rasr-heading fit' (or the release's)")
       ->required()
       ->check(CLI::ExistingFile);
-  predict->add_option("--output", pred_output, "output CSV")->capture_default_str();
+  predict->add_option("--out", pred_output, "output CSV")->capture_default_str();
   predict->add_option("--non-finite", non_finite,
                       "rows with a non-finite feature: skip (the reference; rows are dropped), mean (use the "
                       "training mean; keeps rows aligned with the distance heads) or fail")
@@ -78,8 +79,6 @@ int main(int argc, char** argv) {
   auto* geometric = app.add_subcommand("geometric", "heading from point maps; writes heading_predictions.csv");
   std::vector<std::string> pointmaps;
   std::string manifest, geo_output = "heading_predictions.csv", manifest_column = "pointmaps";
-  std::vector<double> axis;
-  bool rigid = false;
   rh::GeometricTableOptions options;
   auto* pm = geometric->add_option("--pointmaps", pointmaps,
                                    "rasr-backbone --dump folder, or a file prefix P of P.pred1_pts3d.npy, "
@@ -90,22 +89,14 @@ int main(int argc, char** argv) {
                  ->check(CLI::ExistingFile);
   pm->excludes(mf);
   geometric->add_option("--manifest-column", manifest_column, "the manifest's point-map column")->capture_default_str();
-  geometric->add_option("--output", geo_output, "output CSV")->capture_default_str();
-  geometric->add_option("--vertical-axis", axis, "camera vertical axis x y z (default 0 1 0: OpenCV +y, down)")
-      ->expected(3);
-  geometric->add_option("--min-confidence", options.geometric.min_confidence, "drop points below this confidence")
-      ->capture_default_str();
-  geometric->add_option("--robust-iterations", options.geometric.robust_iterations, "outlier-rejection refits (0: plain fit)")
-      ->capture_default_str();
-  geometric->add_option("--outlier-sigmas", options.geometric.outlier_sigmas, "outlier threshold in robust sigmas")
-      ->capture_default_str();
-  geometric->add_flag("--rigid", rigid, "fit a rigid motion (no scale) instead of a similarity");
+  geometric->add_option("--out", geo_output, "output CSV")->capture_default_str();
+  rasr::cli::add_geometric_options(*geometric, options.geometric);
   geometric->add_flag("--diagnostics", options.diagnostics,
                       "also write yaw_ab_deg, yaw_ba_deg, scale_ab, scale_ba, inliers_ab, inliers_ba");
 
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = rasr::cli::parse(app, "rasr-heading", argc, argv, {{"--output", "--out"}})) return *rc;
 
-  try {
+  return rasr::cli::guarded("rasr-heading", [&] {
     if (*fit) {
       if (!metadata_columns.empty()) fit_options.metadata_columns = metadata_columns;
       fit_options.progress = !quiet;
@@ -129,17 +120,11 @@ int main(int argc, char** argv) {
       if (pointmaps.empty() && manifest.empty()) {
         throw rasr::InvalidArgument("geometric: give --pointmaps DIR... or --manifest pairs.csv");
       }
-      if (!axis.empty()) options.geometric.vertical_axis = Eigen::Vector3d(axis[0], axis[1], axis[2]);
-      if (!(options.geometric.vertical_axis.norm() > 0)) throw rasr::InvalidArgument("--vertical-axis must not be zero");
-      options.geometric.with_scale = !rigid;
       options.progress = !quiet;
       const auto sources = manifest.empty() ? rh::point_map_sources(pointmaps) : rh::point_map_manifest(manifest, manifest_column);
       const std::size_t rows = rh::write_geometric_headings(sources, geo_output, options);
       std::cout << fmt::format("{{\n  \"heading_csv\": \"{}\",\n  \"rows\": {}\n}}\n", geo_output, rows);
     }
-  } catch (const std::exception& e) {  // rasr::Error included
-    std::cerr << "rasr-heading: error: " << e.what() << "\n";
-    return 1;
-  }
-  return 0;
+    return 0;
+  });
 }

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <iostream>
 
+#include "cli/tool.hpp"
 #include "rasr/error.hpp"
 #include "rasr/io/head_files.hpp"
 #include "rasr/io/paths.hpp"
@@ -51,13 +52,13 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1, 1 << 20));
   app.add_option("--limit", limit, "stop after this many rows");
   app.add_flag("--quiet", quiet, "no progress on stderr");
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = rasr::cli::parse(app, "rasr-heads", argc, argv)) return *rc;
   if (dir_opt->count() + model_opt->count() + release_opt->count() == 0) {
     std::cerr << "rasr-heads: error: give --models DIR, --model FILE or --release (see --help)\n";
     return 2;
   }
 
-  try {
+  return rasr::cli::guarded("rasr-heads", [&] {
     std::vector<fs::path> checkpoints;
     if (!models_dir.empty()) {
       for (const auto& p : rasr::io::resolve_head_files(models_dir)) checkpoints.push_back(p);
@@ -94,9 +95,6 @@ int main(int argc, char** argv) {
         report.rows, heads.size(), report.seconds, report.read_seconds, report.parse_seconds, report.eval_seconds,
         report.seconds > 0 ? static_cast<double>(report.rows) / report.seconds : 0.0,
         rasr::heads::kernel_name(rasr::heads::active_kernel()), outputs);
-  } catch (const rasr::Error& e) {
-    std::cerr << "rasr-heads: error: " << e.what() << "\n";
-    return 1;
-  }
-  return 0;
+    return 0;
+  });
 }

@@ -6,6 +6,7 @@
 #include <iostream>
 #include <optional>
 
+#include "cli/tool.hpp"
 #include "rasr/error.hpp"
 #include "rasr/io/merge.hpp"
 
@@ -32,8 +33,8 @@ int main(int argc, char** argv) {
   app.add_option("--out", out, "merged table to write")->required();
   app.add_option("--expected-rows", expected_rows, "fail unless the shards hold exactly this many rows");
   app.add_flag("--quiet", quiet, "no progress on stderr");
-  CLI11_PARSE(app, argc, argv);
-  try {
+  if (auto rc = rasr::cli::parse(app, "rasr-merge", argc, argv)) return *rc;
+  return rasr::cli::guarded("rasr-merge", [&] {
     rasr::io::MergeOptions options;
     options.expected_rows = expected_rows;
     options.progress = !quiet;
@@ -43,9 +44,6 @@ int main(int argc, char** argv) {
         "{{\n  \"out\": \"{}\",\n  \"rows\": {},\n  \"shards\": {},\n  \"invalid_rows\": {},\n  \"bytes\": {},\n"
         "  \"seconds\": {:.3f}\n}}\n",
         out, report.rows, report.shards, report.invalid_rows, report.bytes, report.seconds);
-  } catch (const rasr::Error& e) {
-    std::cerr << "rasr-merge: error: " << e.what() << "\n";
-    return 1;
-  }
-  return 0;
+    return 0;
+  });
 }

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "cli/tool.hpp"
 #include "rasr/error.hpp"
 #include "rasr/pipeline/split_job.hpp"
 
@@ -38,7 +39,7 @@ int main(int argc, char** argv) {
       "config.json, or a single *.pth, in DIR or DIR/mast3r), the heads distance_head_*.pt (else all\n"
       "*.pt) in the calibration's order, lastmeter_config.json and heading_transform.json (default:\n"
       "the bundled release), and heading_ridge.json if present (else the geometric heading). Each\n"
-      "can also be given on its own (--backbone, --heads, --config, --heading-transform,\n"
+      "can also be given on its own (--backbone, --heads, --calibration, --heading-transform,\n"
       "--heading-model).\n\n"
       "On a Slurm cluster (scripts/slurm/): one array task per shard runs\n"
       "  rasr-pairuav --stage extract --num-shards K --shard-id I ... --out OUT\n"
@@ -71,7 +72,7 @@ int main(int argc, char** argv) {
       ->check(CLI::ExistingDirectory);
   app.add_option("--backbone", backbone, "MASt3R checkpoint: .pth, .safetensors or a Hugging Face folder");
   app.add_option("--heads", heads, "distance head checkpoints, in the calibration's order (a b c d)")->expected(1, -1);
-  app.add_option("--config", config, "calibration config (default: DIR's or the release lastmeter_config.json)");
+  app.add_option("--calibration", config, "calibration config (default: DIR's or the release lastmeter_config.json)");
   app.add_option("--heading-transform", heading_transform, "heading transform (default: DIR's or the release's)");
   app.add_option("--heading-model", heading_model, "ridge heading baseline JSON instead of the geometric heading");
   app.add_option("--out", out, "job folder: every output and the resumable state")->required();
@@ -81,6 +82,7 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   app.add_option("--shard-id", o.shard_id, "the shard to extract, 0-based")->capture_default_str();
+  rasr::cli::add_geometric_options(app, o.models.geometric);  // the camera mount of the geometric heading
   app.add_option("--image-size", o.models.image_size, "working size: the long side after resizing")
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
@@ -94,9 +96,9 @@ int main(int argc, char** argv) {
   app.add_option("--expected-self-pairs", expected_self_pairs,
                  "fail unless exactly this many rows are self-pairs (the official test split: 51354)");
   app.add_flag("--quiet", quiet, "no progress on stderr");
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = rasr::cli::parse(app, "rasr-pairuav", argc, argv, {{"--config", "--calibration"}})) return *rc;
 
-  try {
+  return rasr::cli::guarded("rasr-pairuav", [&] {
     o.stages = rasr::pipeline::SplitStages::parse(stages);
     if (o.stages.extract && root_opt->count() + manifest_opt->count() == 0) {
       throw rasr::InvalidArgument("the extract stage needs --data-root (with --split) or --manifest (see --help)");
@@ -117,12 +119,6 @@ int main(int argc, char** argv) {
     const auto summary = rasr::pipeline::run_split_job(o);
     std::cout << summary.to_json();
     if (!quiet && summary.stages.back().ran) std::cerr << "rasr-pairuav: wrote " << summary.files.result_zip.string() << "\n";
-  } catch (const rasr::Error& e) {
-    std::cerr << "rasr-pairuav: error: " << e.what() << "\n";
-    return 1;
-  } catch (const std::exception& e) {
-    std::cerr << "rasr-pairuav: error: " << e.what() << "\n";
-    return 1;
-  }
-  return 0;
+    return 0;
+  });
 }

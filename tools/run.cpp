@@ -6,11 +6,11 @@
 #include <csignal>
 #include <filesystem>
 #include <iostream>
+#include <optional>
 #include <string>
 #include <vector>
 
-#include "rasr/error.hpp"
-#include "rasr/formats/atomic_file.hpp"
+#include "cli/tool.hpp"
 #include "rasr/navigator_frames.hpp"
 
 namespace fs = std::filesystem;
@@ -27,14 +27,21 @@ int main(int argc, char** argv) {
       "descriptor, the distance heads, stacking, calibration, heading). The goal is encoded once;\n"
       "each current view then runs only what depends on it. Each frame prints one line:\n"
       "  {\"current\": \"a.jpg\", \"heading_deg\": ..., \"distance_m\": ...}\n"
-      "in the order given. heading_deg is in [-180, 180), distance_m is signed metres. --verbose\n"
-      "adds the head candidates, phi, the stacker bucket, the calibration regime and per-stage\n"
-      "timings. A frame that fails prints {\"current\": ..., \"error\": ...} (and the message on\n"
+      "in the order given, with its status (ok, same_view or degraded), the continuous values\n"
+      "before the snap, the candidates' spread and the geometric inlier fraction. heading_deg is\n"
+      "in [-180, 180), positive turns right; distance_m is signed metres, negative flies backwards\n"
+      "(README, \"The command\"). --verbose adds the head candidates, phi, the stacker bucket, the\n"
+      "calibration regime and per-stage timings. Two identical pictures (decoded pixels) give\n"
+      "(0, 0) with status same_view; --same-view name applies the dataset's file-name rule instead.\n"
+      "A frame that fails prints {\"current\": ..., \"error\": ...} (and the message on\n"
       "stderr); the others still run, and the exit status is then 1.\n\n"
       "--watch DIR follows a folder of incoming frames, as a camera feed: each new image file\n"
       "(png, jpg, jpeg, bmp, tif, tiff, webp, ppm, pgm; not dot-files) is run once, in name order,\n"
       "when its size has stayed the same for one poll. Files already there at the start are\n"
-      "skipped unless --existing. Stops at SIGINT (Ctrl-C) or SIGTERM after the frame in flight.\n"
+      "skipped unless --existing. With --latest it keeps up with a live camera instead: each time\n"
+      "it takes the newest complete frame and skips the older ones; each line then also carries\n"
+      "captured_unix_s (the file's mtime), latency_s (capture to output) and skipped (frames passed\n"
+      "over since the last line). Stops at SIGINT (Ctrl-C) or SIGTERM after the frame in flight.\n"
       "Writers should write a frame under a dot-name or another folder and rename it in.\n\n"
       "Models: --models DIR supplies what is not given one by one: its distance_head_*.pt (or\n"
       "*.pt) heads, lastmeter_config.json, heading_transform.json, heading_ridge.json and a\n"
@@ -56,18 +63,19 @@ int main(int argc, char** argv) {
       "  rasr-run --current now.jpg --goal target.jpg --backbone MASt3R.pth \\\n"
       "           --heads distance_head_a.pt distance_head_b.pt distance_head_c.pt distance_head_d.pt\n"
       "  rasr-run --goal target.jpg --current f001.jpg --current f002.jpg --models my_models/\n"
-      "  rasr-run --goal target.jpg --watch /var/camera/frames --models my_models/ --precision bf16"};
+      "  rasr-run --goal target.jpg --watch /var/camera/frames --latest --vertical-axis 0,0,1 --models my_models/"};
   rasr::NavigatorConfig config;
-  std::string goal, output, models, backbone, calibration, heading_transform, heading_model, watch;
+  std::string goal, output, same_view = "content", models, backbone, calibration, heading_transform, heading_model, watch;
   std::string precision = "fp32";
   std::vector<std::string> current, heads;
-  bool verbose = false, existing = false;
+  bool verbose = false, existing = false, latest = false;
   int poll_ms = 200;
   app.add_option("--current", current, "current view(s), image files, run in this order (repeatable)");
   app.add_option("--goal", goal, "goal view (image file), encoded once")->required();
   app.add_option("--watch", watch, "follow this folder: run each new image file as the current view")
       ->check(CLI::ExistingDirectory);
   app.add_flag("--existing", existing, "with --watch: also run the files already in the folder, first");
+  app.add_flag("--latest", latest, "with --watch: always the newest complete frame, skipping older ones");
   app.add_option("--poll-ms", poll_ms, "with --watch: milliseconds between folder scans")->capture_default_str();
   app.add_option("--models", models, "models folder (see above; default: the bundled release folder)");
   app.add_option("--backbone", backbone, "MASt3R checkpoint: .pth, .safetensors or a Hugging Face folder");
@@ -76,22 +84,28 @@ int main(int argc, char** argv) {
   app.add_option("--heading-transform", heading_transform, "heading_transform.json (default: bundled release)");
   app.add_option("--heading-model", heading_model,
                  "ridge sin/cos heading model JSON (rasr-heading fit); default: geometric heading from the point maps");
+  app.add_option("--same-view", same_view,
+                 "when a frame is the goal's image: content (identical pixels), name (same file name, the dataset "
+                 "rule) or off")
+      ->check(CLI::IsMember({"content", "name", "off"}))
+      ->capture_default_str();
+  rasr::cli::add_geometric_options(app, config.geometric);
   app.add_option("--image-size", config.image_size, "long side of the network input, pixels")->capture_default_str();
   app.add_option("--threads", config.threads, "CPU threads (0: all cores)")->capture_default_str();
   app.add_option("--precision", precision,
                  "backbone arithmetic: fp32, or bf16 (encoder/decoder matmuls; needs AVX512-BF16 or AMX-BF16)")
       ->check(CLI::IsMember({"fp32", "bf16"}))
       ->capture_default_str();
-  app.add_option("--output", output, "also write the JSON lines to this file (atomically, after each frame)");
+  app.add_option("--out", output, "also write the JSON lines to this file (each line appended whole)");
   app.add_flag("--verbose,-v", verbose, "add candidates, bucket, regime and timings; log the models on stderr");
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = rasr::cli::parse(app, "rasr-run", argc, argv, {{"--output", "--out"}})) return *rc;
   if (current.empty() && watch.empty()) {
-    std::cerr << "rasr-run: error: give --current (one or more) or --watch DIR\n" << app.help();
+    std::cerr << "rasr-run: usage error: give --current (one or more) or --watch DIR\n";
     return 2;
   }
 
-  bool failed = false;
-  try {
+  return rasr::cli::guarded("rasr-run", [&] {
+    bool failed = false;
     config.models_dir = models;
     config.backbone = backbone;
     config.heads.assign(heads.begin(), heads.end());
@@ -99,35 +113,35 @@ int main(int argc, char** argv) {
     config.heading_transform = heading_transform;
     config.heading_model = heading_model;
     config.precision = rasr::backbone::parse_precision(precision);
+    config.same_view = same_view == "name" ? rasr::SameView::by_name
+                       : same_view == "off" ? rasr::SameView::off : rasr::SameView::by_content;
     if (verbose) std::cerr << "rasr-run: loading models...\n";
     rasr::Navigator nav(config);
     if (verbose) std::cerr << "rasr-run: " << nav.summary() << "\n";
     nav.set_goal(fs::path(goal));
 
-    std::string lines;
-    auto run_frame = [&](const fs::path& frame) {
-      const rasr::FrameLine line = rasr::navigate_frame(nav, frame, verbose);
+    std::optional<rasr::LineFile> out;
+    if (!output.empty()) out.emplace(output);
+    auto run_frame = [&](const fs::path& frame, const rasr::WatchedFrame* watched) {
+      const rasr::FrameLine line = rasr::navigate_frame(nav, frame, verbose, watched);
       if (!line.ok()) {
         std::cerr << "rasr-run: error: " << line.error << "\n";
         failed = true;
       }
       std::cout << line.json << std::flush;
-      lines += line.json;
-      if (!output.empty()) rasr::formats::write_file_atomically(output, lines);
+      if (out) out->append(line.json);
     };
-    for (const auto& frame : current) run_frame(frame);
+    for (const auto& frame : current) run_frame(frame, nullptr);
 
     if (!watch.empty()) {
       std::signal(SIGINT, on_interrupt);
       std::signal(SIGTERM, on_interrupt);
       if (verbose) std::cerr << "rasr-run: watching " << watch << " (Ctrl-C stops)\n";
-      const std::size_t frames =
-          rasr::watch_folder(watch, {existing, poll_ms}, run_frame, [] { return interrupted != 0; });
+      const std::size_t frames = rasr::watch_folder(
+          watch, {existing, poll_ms, latest}, [&](const rasr::WatchedFrame& f) { run_frame(f.path, &f); },
+          [] { return interrupted != 0; });
       if (verbose) std::cerr << fmt::format("rasr-run: stopped after {} watched frames\n", frames);
     }
-  } catch (const std::exception& e) {  // rasr::Error included
-    std::cerr << "rasr-run: error: " << e.what() << "\n";
-    return 1;
-  }
-  return failed ? 1 : 0;
+    return failed ? 1 : 0;
+  });
 }

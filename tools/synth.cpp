@@ -4,6 +4,7 @@
 
 #include <iostream>
 
+#include "cli/tool.hpp"
 #include "rasr/error.hpp"
 #include "rasr/fit/synthetic.hpp"
 #include "rasr/fit/table_io.hpp"
@@ -33,8 +34,8 @@ int main(int argc, char** argv) {
   app.add_option("--features", features, "also write a feature table (head training) to this CSV");
   std::size_t feature_count = 422;
   app.add_option("--feature-count", feature_count, "feature columns of --features")->capture_default_str();
-  CLI11_PARSE(app, argc, argv);
-  try {
+  if (auto rc = rasr::cli::parse(app, "rasr-synth", argc, argv)) return *rc;
+  return rasr::cli::guarded("rasr-synth", [&] {
     if (!features.empty()) config.feature_count = feature_count;
     const rasr::fit::SyntheticGenerator generator(config);
     rasr::fit::write_synthetic_csv(out, generator);
@@ -42,9 +43,6 @@ int main(int argc, char** argv) {
     std::cout << fmt::format("{{\"rows\": {}, \"scenes\": {}, \"seed\": {}, \"calib_csv\": \"{}\"{}}}\n", config.rows,
                              config.scenes, config.seed, out,
                              features.empty() ? std::string() : fmt::format(", \"features_csv\": \"{}\"", features));
-  } catch (const rasr::Error& e) {
-    std::cerr << "rasr-synth: error: " << e.what() << "\n";
-    return 1;
-  }
-  return 0;
+    return 0;
+  });
 }

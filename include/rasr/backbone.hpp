@@ -15,8 +15,7 @@
 //
 // Inputs are preprocessed images, (x/255 - 0.5)/0.5 in RGB, H and W multiples of the patch size.
 //
-// Process-wide effects, on the first model created: LibTorch (and OpenBLAS) use all cores unless
-// set_threads() was called, and glibc malloc is told to keep freed memory (mallopt M_MMAP_MAX 0,
+// Process-wide effects, on the first model created: glibc malloc is told to keep freed memory (mallopt M_MMAP_MAX 0,
 // M_TRIM_THRESHOLD 1 GiB) so that large activation buffers are reused instead of being mapped and
 // page-faulted in again by every op; set RASR_KEEP_MALLOC=1 in the environment to skip that.
 #include <array>
@@ -197,9 +196,25 @@ void set_profiling(bool on);
 // The stages recorded since the last call (sorted by name), and a fresh table.
 std::vector<StageTime> take_profile();
 
-// Intra-op threads used by LibTorch; n <= 0 means all cores (the default).
+// Intra-op threads used by LibTorch; n <= 0 means all cores (the default). Process-wide: for a
+// tool's main(); a library caller scopes its count with ThreadScope instead.
 void set_threads(int n);
 int threads();
+
+// While alive, the calling thread's LibTorch and oneDNN work runs on n intra-op threads (n <= 0:
+// all cores); the destructor restores the thread's previous count. Both run on OpenMP, whose
+// thread count is per calling thread, so other threads (another Navigator's calls) are not
+// affected and no process-wide setting changes.
+class ThreadScope {
+ public:
+  explicit ThreadScope(int n);
+  ~ThreadScope();
+  ThreadScope(const ThreadScope&) = delete;
+  ThreadScope& operator=(const ThreadScope&) = delete;
+
+ private:
+  int previous_ = 0;
+};
 
 // Achieved fp32 GFLOP/s of an n x n x n matmul on the current threads (best of `repeats`): through
 // torch::mm (LibTorch's BLAS) and through the oneDNN path the backbone's linears use (0 when

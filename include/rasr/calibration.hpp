@@ -7,6 +7,7 @@
 //   double c[4] = {c1, c2, c3, c4};
 //   rasr::Command cmd = cal.command(c, phi);               // heading_deg, distance_m
 //   rasr::Command cmd2 = cal.command(c, phi, "a.jpg", "b.jpg");  // with the self-pair rule
+#include <cmath>
 #include <cstddef>
 #include <string>
 #include <string_view>
@@ -131,38 +132,62 @@ class BasicCalibration {
   // Transformed heading (degrees) from the frozen heading estimate phi.
   Scalar heading(Scalar phi) const noexcept { return heading_(phi); }
 
+  // The command with its continuous values and candidate spread (status ok). Throws
+  // rasr::InputError when a candidate or phi is not finite: no NaN leaves as a command.
   Command command(Span<Scalar> candidates, Scalar phi, Trace* trace = nullptr) const {
+    require_finite(candidates, phi);
     Command cmd;
     Trace local;
-    Trace* t = trace ? trace : (decoder_.enabled() ? &local : nullptr);
+    Trace* t = trace ? trace : &local;
     cmd.distance_m = static_cast<double>(released_distance(candidates, t));
     cmd.heading_deg = static_cast<double>(heading(phi));
+    const Scalar d = regimes_.rule(t->bucket, t->stacked, t->spread).affine(t->stacked);
+    cmd.heading_continuous_deg = static_cast<double>(continuous_heading(phi));
+    cmd.distance_continuous_m = static_cast<double>(d);
+    cmd.candidate_spread_m = static_cast<double>(t->spread);
     if (decoder_.enabled()) {
-      const Scalar d = regimes_.rule(t->bucket, t->stacked, t->spread).affine(t->stacked);
-      const auto r = decoder_.protocol.decode(static_cast<double>(continuous_heading(phi)), static_cast<double>(d),
-                                              cmd.heading_deg, cmd.distance_m);
+      const auto r = decoder_.protocol.decode(cmd.heading_continuous_deg, cmd.distance_continuous_m, cmd.heading_deg,
+                                              cmd.distance_m);
       cmd.heading_deg = r.heading;
       cmd.distance_m = r.distance;
       t->decoded = r.decoded;
       t->label_step = r.k;
       t->distance = static_cast<Scalar>(cmd.distance_m);
     }
-    if (trace) trace->heading = static_cast<Scalar>(cmd.heading_deg);
-    return cmd;
-  }
-
-  // As above, with the self-pair rule: identical image ids give (0, 0).
-  Command command(Span<Scalar> candidates, Scalar phi, std::string_view image_a, std::string_view image_b,
-                  Trace* trace = nullptr) const {
-    Command cmd = command(candidates, phi, trace);
-    if (is_self_pair(image_a, image_b)) {
-      cmd = Command{};
-      if (trace) trace->self_pair = true;
+    t->heading = static_cast<Scalar>(cmd.heading_deg);
+    if (!std::isfinite(cmd.heading_deg) || !std::isfinite(cmd.distance_m) || !std::isfinite(cmd.distance_continuous_m)) {
+      throw InputError("the calibration gave a non-finite command (heading " + std::to_string(cmd.heading_deg) +
+                       ", distance " + std::to_string(cmd.distance_m) + ") from finite inputs");
     }
     return cmd;
   }
 
+  // As above, with the dataset's self-pair rule: identical image ids give (0, 0), status
+  // same_view, without reading the candidates.
+  Command command(Span<Scalar> candidates, Scalar phi, std::string_view image_a, std::string_view image_b,
+                  Trace* trace = nullptr) const {
+    if (!is_self_pair(image_a, image_b)) return command(candidates, phi, trace);
+    if (trace) {
+      *trace = Trace{};
+      trace->self_pair = true;
+    }
+    return Command::same_view();
+  }
+
  private:
+  static void require_finite(Span<Scalar> candidates, Scalar phi) {
+    for (std::size_t i = 0; i < candidates.size(); ++i) {
+      if (!std::isfinite(static_cast<double>(candidates[i]))) {
+        throw InputError("distance candidate c" + std::to_string(i + 1) + " is not finite (" +
+                         std::to_string(static_cast<double>(candidates[i])) + "): no command");
+      }
+    }
+    if (!std::isfinite(static_cast<double>(phi))) {
+      throw InputError("heading estimate phi is not finite (" + std::to_string(static_cast<double>(phi)) +
+                       "): no command");
+    }
+  }
+
   ConvexStacker<Scalar> stacker_;
   RegimeCalibrator<Scalar> regimes_;
   HeadingTransform<Scalar> heading_;

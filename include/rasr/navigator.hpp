@@ -5,8 +5,9 @@
 //   config.backbone = "MASt3R_ViTLarge_BaseDecoder_512_catmlpdpt_metric.pth";
 //   config.heads = {"distance_head_a.pt", "distance_head_b.pt", "distance_head_c.pt", "distance_head_d.pt"};
 //   rasr::Navigator nav(config);                       // loads and cross-checks everything
-//   rasr::Command cmd = nav.navigate(current_bgr, goal_bgr);  // cv::Mat, 8-bit BGR
-//   // cmd.heading_deg in [-180, 180), cmd.distance_m signed metres
+//   rasr::Command cmd = nav.navigate(current_view, goal_view);  // rasr::ImageView (rgb8, bgr8, ...)
+//   // cmd.heading_deg in [-180, 180), cmd.distance_m signed metres, cmd.status: ok/same_view/degraded
+//   // (rasr/command.hpp says what they mean); cv::Mat: rasr/navigator_opencv.hpp
 //
 // One call runs: preprocessing (resize, centre crop, normalise), the symmetric MASt3R forward
 // (both directions in one batch), the 422-value descriptor, the distance heads, the bucketed
@@ -33,10 +34,23 @@
 // A fixed goal, as a drone flying to an image goal asks: set_goal() preprocesses and encodes the
 // goal once, and each navigate(current) runs only what depends on the current view (its encoder,
 // both decoder directions, the heads). The result is bit-identical to navigate(current, goal):
-//   nav.set_goal(goal_bgr);
+//   nav.set_goal(goal_view);
 //   for (;;) rasr::Command cmd = nav.navigate(next_frame());
 // Both forms run the backbone as a pair of batch-1 directions and compute the local-feature
 // MLP only for the two views the descriptor reads (a->b's head 1 and head 2 outputs).
+//
+// Same view: NavigatorConfig::same_view decides when the two views are "the same image", which
+// gives (0, 0) with status same_view without running the model. by_content (the default, for
+// live use) compares the decoded pixels: identical pixels are the same view whatever the file
+// names, and different pixels always run the model. by_name is the PairUAV dataset's rule
+// (equal basenames, rasr::is_self_pair), for dataset splits; it applies only to the path forms.
+// off never short-cuts.
+//
+// Threads: `threads` is this navigator's own: each call runs with that many intra-op threads
+// on the calling thread (LibTorch's OpenMP pool and oneDNN follow the calling thread's setting)
+// and restores the caller's setting on return; nothing process-wide is changed, so two
+// navigators with different counts do not disturb each other. threads = 0 means all cores,
+// everywhere in rasr.
 //
 // Thread-safety: navigate() is const and may be called from several threads at once, with or
 // without a goal set (each call takes its own scratch buffers); the goal is read-only while
@@ -62,12 +76,11 @@
 #include <utility>
 #include <vector>
 
-#include <opencv2/core.hpp>
-
 #include "rasr/backbone.hpp"
 #include "rasr/calibration.hpp"
 #include "rasr/command.hpp"
 #include "rasr/heading_estimators.hpp"
+#include "rasr/image_view.hpp"
 #include "rasr/io/paths.hpp"  // also finds an installed package's bundled models
 
 namespace rasr {
@@ -75,6 +88,9 @@ namespace rasr {
 namespace image {
 struct RgbImage;
 }
+
+// When two views count as the same image (see the header comment).
+enum class SameView { by_content, by_name, off };
 
 struct NavigatorConfig {
   // Folder searched for what is not given explicitly: head checkpoints (distance_head_*.pt,
@@ -89,7 +105,10 @@ struct NavigatorConfig {
   std::filesystem::path heading_model;          // ridge sin/cos JSON; empty: geometric heading
   heading::GeometricOptions geometric;          // options of the geometric heading
   int image_size = 512;                         // long side after preprocessing (MASt3R 512)
-  int threads = 0;                              // LibTorch and descriptor threads; 0: all cores
+  int threads = 0;                              // this navigator's threads per call; 0: all cores
+  SameView same_view = SameView::by_content;    // see the header comment
+  // The geometric heading counts as degraded below this inlier fraction (Command::status).
+  double min_inlier_fraction = 0.5;
   bool file_pipeline_rounding = true;           // see the header comment
   // Backbone arithmetic (rasr/backbone.hpp): fp32 (default) or bf16 on a CPU with AVX512-BF16
   // or AMX-BF16 (a ConfigError otherwise). With a preloaded backbone, that model's precision.
@@ -139,13 +158,12 @@ class Navigator {
   Navigator& operator=(Navigator&&) noexcept;
   ~Navigator();
 
-  // One pair of decoded images: 8-bit, 1 (grey), 3 (BGR, OpenCV's order) or 4 (BGRA)
-  // channels. Throws rasr::InputError for other types, empty images, or images too small to
-  // give one 16-pixel patch, and when the two preprocess to different sizes.
-  Command navigate(const cv::Mat& current_bgr, const cv::Mat& goal_bgr, NavigationTrace* trace = nullptr) const;
+  // One pair of decoded images (rasr/image_view.hpp). Throws rasr::InputError for an empty or
+  // null view, a stride shorter than a row, images too small to give one 16-pixel patch, and
+  // when the two preprocess to different sizes.
+  Command navigate(const ImageView& current, const ImageView& goal, NavigationTrace* trace = nullptr) const;
 
-  // Image files (anything OpenCV decodes). Applies the self-pair rule: the same file name
-  // (basename) for both gives (0, 0) without running the model.
+  // Image files (anything OpenCV decodes), with the same_view rule of the config.
   Command navigate(const std::filesystem::path& current, const std::filesystem::path& goal,
                    NavigationTrace* trace = nullptr) const;
 
@@ -158,16 +176,16 @@ class Navigator {
   // set before. Same image rules as navigate(current, goal); throws rasr::InputError (naming
   // the file for the path form) and keeps the previous goal when the new one is unusable. Not
   // concurrent with navigate() (see Thread-safety).
-  void set_goal(const cv::Mat& goal_bgr);
+  void set_goal(const ImageView& goal);
   void set_goal(const std::filesystem::path& goal);
   void clear_goal() noexcept;
   bool has_goal() const noexcept;
 
   // One frame toward the goal of set_goal(): bit-identical to navigate(current, goal). The
-  // path form applies the self-pair rule against the goal's file name (a cv::Mat goal has
-  // none). Throws rasr::InvalidArgument when no goal is set, rasr::InputError when the current
+  // same_view rule compares with the goal's pixels (by_content) or its file name (by_name; only
+  // the path form, and only against a goal set from a file). Throws rasr::InvalidArgument when no goal is set, rasr::InputError when the current
   // view is unusable or preprocesses to another size than the goal.
-  Command navigate(const cv::Mat& current_bgr, NavigationTrace* trace = nullptr) const;
+  Command navigate(const ImageView& current, NavigationTrace* trace = nullptr) const;
   Command navigate(const std::filesystem::path& current, NavigationTrace* trace = nullptr) const;
 
   const NavigatorConfig& config() const noexcept;  // with the defaults resolved to paths

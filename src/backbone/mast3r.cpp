@@ -587,8 +587,6 @@ Tensor from_image(const xt::xtensor<float, 4>& image, const std::string& what, i
   return at::from_blob(const_cast<float*>(image.data()), shape, at::kFloat);
 }
 
-bool threads_chosen = false;
-
 // Once per process, before the first model: keep freed memory in the heap instead of returning
 // each large activation buffer to the kernel. Otherwise every op maps fresh pages and pays a
 // page fault per 4 KiB on first touch, which costs more than the arithmetic in softmax,
@@ -613,7 +611,8 @@ void check_precision(Precision precision) {
 
 void prepare_runtime() {
   tune_allocator();
-  if (!threads_chosen) set_threads(0);
+  // No thread count is set here: the calls' own ThreadScope decides (rasr::Navigator, extract),
+  // and a process's global setting stays its owner's (set_threads, OMP_NUM_THREADS).
 }
 
 }  // namespace
@@ -854,7 +853,6 @@ PairOutputs Mast3r::forward_pair(const xt::xtensor<float, 4>& image_a,
 }
 
 void set_threads(int n) {
-  threads_chosen = true;
   if (n <= 0) n = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   at::set_num_threads(n);
   // OpenBLAS (attention's batched matmuls) keeps its own pool; give it the same count.
@@ -863,6 +861,28 @@ void set_threads(int n) {
 }
 
 int threads() { return at::get_num_threads(); }
+
+namespace {
+// libgomp's per-thread setter, found in the process (LibTorch and oneDNN link libgomp); absent in
+// a non-OpenMP LibTorch, where ThreadScope does nothing.
+using OmpSet = void (*)(int);
+OmpSet omp_set() {
+  static const OmpSet set = reinterpret_cast<OmpSet>(dlsym(RTLD_DEFAULT, "omp_set_num_threads"));
+  return set;
+}
+}  // namespace
+
+ThreadScope::ThreadScope(int n) {
+  if (!omp_set()) return;
+  // First: at::get_num_threads() runs LibTorch's once-per-thread set-up, which would otherwise
+  // reset this thread's count at its first parallel op, after ours.
+  previous_ = at::get_num_threads();
+  omp_set()(n > 0 ? n : static_cast<int>(std::max(1u, std::thread::hardware_concurrency())));
+}
+
+ThreadScope::~ThreadScope() {
+  if (omp_set() && previous_ > 0) omp_set()(previous_);
+}
 
 void set_profiling(bool on) { profiling::enabled.store(on, std::memory_order_relaxed); }
 

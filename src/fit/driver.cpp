@@ -1,3 +1,4 @@
+#include "rasr/io/progress.hpp"
 #include "rasr/fit/driver.hpp"
 
 #include <fmt/format.h>
@@ -84,8 +85,8 @@ json run_fit(const FitRun& r) {
   } else {
     fit_rows = table;
   }
-  std::cerr << fmt::format("rasr-fit: fitting on {} rows{}\n", fit_rows.rows(),
-                           has_holdout ? fmt::format(", holding out {} rows", holdout_rows.rows()) : "");
+  io::log(LogLevel::info, fmt::format("rasr-fit: fitting on {} rows{}", fit_rows.rows(),
+                                      has_holdout ? fmt::format(", holding out {} rows", holdout_rows.rows()) : ""));
   FitResult fit = fit_calibration(fit_rows, r.options);
   fit.timings.insert(fit.timings.begin(), {"load_csv", load_seconds, load_cpu});
 

@@ -2,8 +2,6 @@
 
 #include <fmt/format.h>
 
-#include <opencv2/imgproc.hpp>
-
 #include <algorithm>
 #include <chrono>
 #include <cstdlib>
@@ -12,6 +10,7 @@
 
 #include "rasr/backbone.hpp"
 #include "rasr/descriptor.hpp"
+#include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 #include "rasr/heads.hpp"
 #include "rasr/io/config.hpp"
@@ -61,25 +60,46 @@ std::optional<fs::path> find_backbone(const fs::path& dir) {
   return std::nullopt;
 }
 
-// A cv::Mat as the 8-bit RGB image the reference's PIL convert('RGB') gives.
-image::RgbImage to_rgb(const cv::Mat& mat, const char* which) {
-  if (mat.empty()) throw InputError(std::string(which) + " image is empty");
-  if (mat.depth() != CV_8U) {
-    throw InputError(fmt::format("{} image has an unsupported pixel type (OpenCV depth {}, {} channels): use 8-bit "
-                                 "grey, BGR or BGRA (what cv::imread gives)",
-                                 which, mat.depth(), mat.channels()));
+// A view as the 8-bit RGB image the reference's PIL convert('RGB') gives: channel copies (grey
+// replicated, alpha dropped), the same bytes OpenCV's cvtColor gives for these conversions.
+image::RgbImage to_rgb(const ImageView& view, const char* which) {
+  if (view.data == nullptr || view.width <= 0 || view.height <= 0) {
+    throw InputError(fmt::format("{} image is empty ({}x{}{})", which, view.width, view.height,
+                                 view.data ? "" : ", no data"));
   }
-  image::RgbImage out(mat.cols, mat.rows);
-  cv::Mat rgb(mat.rows, mat.cols, CV_8UC3, out.pixels.data());
-  switch (mat.channels()) {
-    case 1: cv::cvtColor(mat, rgb, cv::COLOR_GRAY2RGB); break;
-    case 3: cv::cvtColor(mat, rgb, cv::COLOR_BGR2RGB); break;
-    case 4: cv::cvtColor(mat, rgb, cv::COLOR_BGRA2RGB); break;
-    default:
-      throw InputError(fmt::format("{} image has {} channels: use 1 (grey), 3 (BGR) or 4 (BGRA)", which,
-                                   mat.channels()));
+  const int channels = channel_count(view.format);
+  const std::ptrdiff_t stride = view.row_bytes();
+  if (stride < static_cast<std::ptrdiff_t>(view.width) * channels) {
+    throw InputError(fmt::format("{} image: stride {} bytes is shorter than a row of {} {} pixels ({} bytes)", which,
+                                 stride, view.width, pixel_format_name(view.format), view.width * channels));
+  }
+  // Where R, G and B sit within a pixel.
+  const bool bgr = view.format == PixelFormat::bgr8 || view.format == PixelFormat::bgra8;
+  const int r = channels == 1 ? 0 : (bgr ? 2 : 0), g = channels == 1 ? 0 : 1, b = channels == 1 ? 0 : (bgr ? 0 : 2);
+  image::RgbImage out(view.width, view.height);
+  std::uint8_t* dst = out.pixels.data();
+  for (int y = 0; y < view.height; ++y) {
+    const std::uint8_t* src = view.data + static_cast<std::ptrdiff_t>(y) * stride;
+    for (int x = 0; x < view.width; ++x, src += channels, dst += 3) {
+      dst[0] = src[r];
+      dst[1] = src[g];
+      dst[2] = src[b];
+    }
   }
   return out;
+}
+
+bool same_pixels(const image::RgbImage& a, const image::RgbImage& b) {
+  return a.width == b.width && a.height == b.height && a.pixels == b.pixels;
+}
+
+// The trace and command of a same-view pair; keeps the loading time already measured.
+Command same_view_command(NavigationTrace& t) {
+  const double loading = t.timings.load_images;
+  t = NavigationTrace{};
+  t.calibration.self_pair = true;
+  t.timings.load_images = t.timings.total = loading;
+  return Command::same_view();
 }
 
 // Decoded exactly as the tools decode it (rasr::image::read_rgb), so both agree.
@@ -90,6 +110,18 @@ image::RgbImage read_image(const fs::path& path, const char* which) {
     return image::read_rgb(path);
   } catch (const Error& e) {
     throw InputError(fmt::format("{} image {} could not be decoded: {}", which, path.string(), e.what()));
+  }
+}
+
+// Runs `body` with the navigator's thread count on the calling thread (restored after), and
+// turns whatever a dependency throws into a rasr::Error naming `where`.
+template <class F>
+decltype(auto) at_boundary(const char* where, int threads, F&& body) {
+  try {
+    const backbone::ThreadScope scope(threads);
+    return body();
+  } catch (...) {
+    rethrow_as_error(where);
   }
 }
 
@@ -131,7 +163,8 @@ struct FixedGoal {
   backbone::EncodedImage encoded;
   std::array<std::size_t, 4> input_shape{};  // preprocessed (1, 3, H, W)
   int width = 0, height = 0;              // of the decoded image
-  std::string name;                       // file name for the self-pair rule; empty for a cv::Mat
+  std::string name;                       // file name for the by_name rule; empty for a view
+  image::RgbImage pixels;                   // decoded pixels for the by_content rule
 };
 
 struct Navigator::Impl {
@@ -144,6 +177,7 @@ struct Navigator::Impl {
   Calibration calibration;
   std::optional<heading::RidgeHeadingModel> ridge;
   std::vector<std::size_t> ridge_columns;
+  std::vector<char> read_by_heads;  // per descriptor value: some head reads it
 
   // Descriptor scratch buffers, one per concurrent call.
   mutable std::mutex pool_mutex;
@@ -220,14 +254,24 @@ std::vector<std::size_t> descriptor_columns(const std::vector<std::string>& want
 
 }  // namespace
 
-Navigator::Navigator(NavigatorConfig config) : Navigator(resolve_navigator_config(std::move(config)), std::nullopt) {}
+Navigator::Navigator(NavigatorConfig config) try
+    : Navigator(resolve_navigator_config(std::move(config)), std::nullopt) {
+} catch (...) {
+  rethrow_as_error("rasr::Navigator");
+}
 
-Navigator::Navigator(NavigatorConfig config, backbone::Mast3r backbone)
-    : Navigator(resolve_navigator_config(std::move(config), false), std::optional<backbone::Mast3r>(std::move(backbone))) {}
+Navigator::Navigator(NavigatorConfig config, backbone::Mast3r backbone) try
+    : Navigator(resolve_navigator_config(std::move(config), false), std::optional<backbone::Mast3r>(std::move(backbone))) {
+} catch (...) {
+  rethrow_as_error("rasr::Navigator");
+}
 
 Navigator::Navigator(NavigatorConfig config, std::optional<backbone::Mast3r> preloaded) {
-  if (config.threads > 0) backbone::set_threads(config.threads);
-
+  const backbone::ThreadScope scope(config.threads);
+  if (config.threads < 0) throw ConfigError("threads must be >= 0 (0: all cores), got " + std::to_string(config.threads));
+  if (!(config.min_inlier_fraction >= 0.0 && config.min_inlier_fraction <= 1.0)) {
+    throw ConfigError(fmt::format("min_inlier_fraction must be in [0, 1], got {}", config.min_inlier_fraction));
+  }
   Calibration calibration = io::load_calibration(config.calibration, config.heading_transform);
   if (config.heads.size() != calibration.heads()) {
     std::string list;
@@ -261,6 +305,9 @@ Navigator::Navigator(NavigatorConfig config, std::optional<backbone::Mast3r> pre
   impl_->calibration = std::move(calibration);
   impl_->ridge = std::move(ridge);
   impl_->ridge_columns = std::move(ridge_columns);
+  impl_->read_by_heads.assign(descriptor::feature_names().size(), 0);
+  for (const auto& cols : impl_->head_columns)
+    for (std::size_t c : cols) impl_->read_by_heads[c] = 1;
 }
 
 Navigator::Navigator(Navigator&&) noexcept = default;
@@ -285,18 +332,21 @@ std::string Navigator::summary() const {
                      c.image_size);
 }
 
-Command Navigator::navigate(const cv::Mat& current_bgr, const cv::Mat& goal_bgr, NavigationTrace* trace) const {
-  const auto t0 = Clock::now();
-  const image::RgbImage a = to_rgb(current_bgr, "current");
-  const image::RgbImage b = to_rgb(goal_bgr, "goal");
-  const double convert = seconds_since(t0);
-  NavigationTrace local;
-  NavigationTrace& t = trace ? *trace : local;
-  t.timings.load_images = 0;
-  const Command cmd = navigate_rgb(a, b, t);
-  t.timings.preprocess += convert;
-  t.timings.total += convert;
-  return cmd;
+Command Navigator::navigate(const ImageView& current, const ImageView& goal, NavigationTrace* trace) const {
+  return at_boundary("rasr::Navigator::navigate", impl_->config.threads, [&]() -> Command {
+    const auto t0 = Clock::now();
+    const image::RgbImage a = to_rgb(current, "current");
+    const image::RgbImage b = to_rgb(goal, "goal");
+    const double convert = seconds_since(t0);
+    NavigationTrace local;
+    NavigationTrace& t = trace ? *trace : local;
+    t.timings.load_images = 0;
+    if (impl_->config.same_view == SameView::by_content && same_pixels(a, b)) return same_view_command(t);
+    const Command cmd = navigate_rgb(a, b, t);
+    t.timings.preprocess += convert;
+    t.timings.total += convert;
+    return cmd;
+  });
 }
 
 // A fresh trace for one call, keeping the image-loading time the caller already measured;
@@ -376,15 +426,19 @@ Command Navigator::finish(const backbone::EncodedImage& current, const backbone:
   t0 = Clock::now();
   t.candidates.resize(s.heads.size());
   t.head_names = s.head_names;
+  // The reference's feature reading: a value that is not finite (in float32) counts as 0. The
+  // command then equals the file pipeline's, and its status says degraded.
+  std::size_t replaced = 0;
+  for (std::size_t i = 0; i < values.size(); ++i) {
+    if (s.read_by_heads[i] && !std::isfinite(static_cast<float>(values[i]))) ++replaced;
+  }
   std::vector<float> row;
   for (std::size_t h = 0; h < s.heads.size(); ++h) {
     const auto& cols = s.head_columns[h];
     row.resize(cols.size());
-    // The reference's feature reading: a value that is not finite counts as 0, in float32.
     for (std::size_t j = 0; j < cols.size(); ++j) {
-      const double v = values[cols[j]];
-      row[j] = std::isfinite(v) ? static_cast<float>(v) : 0.0f;
-      if (!std::isfinite(row[j])) row[j] = 0.0f;
+      const float v = static_cast<float>(values[cols[j]]);
+      row[j] = std::isfinite(v) ? v : 0.0f;
     }
     const double c = static_cast<double>(s.heads[h].predict_one(row));
     t.candidates[h] = s.config.file_pipeline_rounding ? like_file(c) : c;
@@ -398,6 +452,7 @@ Command Navigator::finish(const backbone::EncodedImage& current, const backbone:
     for (std::size_t j = 0; j < x.size(); ++j) {
       const double v = values[s.ridge_columns[j]];
       x[j] = std::isfinite(v) ? v : s.ridge->mean[j];  // rasr-heading predict --non-finite mean
+      if (!std::isfinite(v) && !s.read_by_heads[s.ridge_columns[j]]) ++replaced;
     }
     phi = s.ridge->predict(Span<double>(x));
   } else {
@@ -409,30 +464,40 @@ Command Navigator::finish(const backbone::EncodedImage& current, const backbone:
   t.timings.heading = seconds_since(t0);
 
   t0 = Clock::now();
-  const Command cmd = s.calibration.command(Span<double>(t.candidates), t.phi, &t.calibration);
+  Command cmd = s.calibration.command(Span<double>(t.candidates), t.phi, &t.calibration);
+  cmd.replaced_values = replaced;
+  if (!s.ridge) {
+    const std::size_t valid = t.geometric.ab.valid_points + t.geometric.ba.valid_points;
+    cmd.inlier_fraction = valid ? static_cast<double>(t.geometric.ab.inliers + t.geometric.ba.inliers) / valid : 0.0;
+  }
+  if (replaced > 0 || (cmd.inlier_fraction && *cmd.inlier_fraction < s.config.min_inlier_fraction))
+    cmd.status = CommandStatus::degraded;
   t.timings.calibration = seconds_since(t0);
   t.timings.total = seconds_since(start) + t.timings.load_images;
   return cmd;
 }
 
 Command Navigator::navigate(const fs::path& current, const fs::path& goal, NavigationTrace* trace) const {
-  NavigationTrace local;
-  NavigationTrace& t = trace ? *trace : local;
-  if (is_self_pair(current.string(), goal.string())) {
-    // Same image id: (0, 0), as the release's self-pair rule; nothing is run.
-    t = NavigationTrace{};
-    t.calibration.self_pair = true;
-    return Command{};
-  }
-  const auto t0 = Clock::now();
-  const image::RgbImage a = read_image(current, "current");
-  const image::RgbImage b = read_image(goal, "goal");
-  t.timings.load_images = seconds_since(t0);
-  try {
-    return navigate_rgb(a, b, t);
-  } catch (const InputError& e) {
-    throw InputError(fmt::format("{} -> {}: {}", current.string(), goal.string(), e.what()));
-  }
+  return at_boundary("rasr::Navigator::navigate", impl_->config.threads, [&]() -> Command {
+    NavigationTrace local;
+    NavigationTrace& t = trace ? *trace : local;
+    const SameView rule = impl_->config.same_view;
+    if (rule == SameView::by_name && is_self_pair(current.string(), goal.string())) {
+      // Same image id: (0, 0), as the release's self-pair rule; nothing is run.
+      t.timings.load_images = 0;
+      return same_view_command(t);
+    }
+    const auto t0 = Clock::now();
+    const image::RgbImage a = read_image(current, "current");
+    const image::RgbImage b = read_image(goal, "goal");
+    t.timings.load_images = seconds_since(t0);
+    if (rule == SameView::by_content && same_pixels(a, b)) return same_view_command(t);
+    try {
+      return navigate_rgb(a, b, t);
+    } catch (const InputError& e) {
+      throw InputError(fmt::format("{} -> {}: {}", current.string(), goal.string(), e.what()));
+    }
+  });
 }
 
 void Navigator::set_goal_rgb(const image::RgbImage& rgb, std::string name) {
@@ -444,55 +509,68 @@ void Navigator::set_goal_rgb(const image::RgbImage& rgb, std::string name) {
   goal.width = rgb.width;
   goal.height = rgb.height;
   goal.name = std::move(name);
+  if (s.config.same_view == SameView::by_content) goal.pixels = rgb;
   impl_->goal = std::move(goal);  // only now: a failure above keeps the previous goal
 }
 
-void Navigator::set_goal(const cv::Mat& goal_bgr) { set_goal_rgb(to_rgb(goal_bgr, "goal"), std::string()); }
+void Navigator::set_goal(const ImageView& goal) {
+  at_boundary("rasr::Navigator::set_goal", impl_->config.threads,
+              [&] { set_goal_rgb(to_rgb(goal, "goal"), std::string()); });
+}
 
 void Navigator::set_goal(const fs::path& goal) {
-  const image::RgbImage rgb = read_image(goal, "goal");
-  try {
-    set_goal_rgb(rgb, goal.string());
-  } catch (const InputError& e) {
-    throw InputError(fmt::format("{}: {}", goal.string(), e.what()));
-  }
+  return at_boundary("rasr::Navigator::set_goal", impl_->config.threads, [&]() -> void {
+    const image::RgbImage rgb = read_image(goal, "goal");
+    try {
+      set_goal_rgb(rgb, goal.string());
+    } catch (const InputError& e) {
+      throw InputError(fmt::format("{}: {}", goal.string(), e.what()));
+    }
+  });
 }
 
 void Navigator::clear_goal() noexcept { impl_->goal.reset(); }
 bool Navigator::has_goal() const noexcept { return impl_->goal.has_value(); }
 
-Command Navigator::navigate(const cv::Mat& current_bgr, NavigationTrace* trace) const {
-  if (!impl_->goal) throw_no_goal();
-  const auto t0 = Clock::now();
-  const image::RgbImage rgb = to_rgb(current_bgr, "current");
-  const double convert = seconds_since(t0);
-  NavigationTrace local;
-  NavigationTrace& t = trace ? *trace : local;
-  t.timings.load_images = 0;
-  const Command cmd = navigate_to_goal(rgb, t);
-  t.timings.preprocess += convert;
-  t.timings.total += convert;
-  return cmd;
+Command Navigator::navigate(const ImageView& current, NavigationTrace* trace) const {
+  return at_boundary("rasr::Navigator::navigate", impl_->config.threads, [&]() -> Command {
+    if (!impl_->goal) throw_no_goal();
+    const auto t0 = Clock::now();
+    const image::RgbImage rgb = to_rgb(current, "current");
+    const double convert = seconds_since(t0);
+    NavigationTrace local;
+    NavigationTrace& t = trace ? *trace : local;
+    t.timings.load_images = 0;
+    if (impl_->config.same_view == SameView::by_content && same_pixels(rgb, impl_->goal->pixels))
+      return same_view_command(t);
+    const Command cmd = navigate_to_goal(rgb, t);
+    t.timings.preprocess += convert;
+    t.timings.total += convert;
+    return cmd;
+  });
 }
 
 Command Navigator::navigate(const fs::path& current, NavigationTrace* trace) const {
-  NavigationTrace local;
-  NavigationTrace& t = trace ? *trace : local;
-  if (!impl_->goal) throw_no_goal();
-  const FixedGoal& goal = *impl_->goal;
-  if (!goal.name.empty() && is_self_pair(current.string(), goal.name)) {
-    t = NavigationTrace{};
-    t.calibration.self_pair = true;
-    return Command{};
-  }
-  const auto t0 = Clock::now();
-  const image::RgbImage rgb = read_image(current, "current");
-  t.timings.load_images = seconds_since(t0);
-  try {
-    return navigate_to_goal(rgb, t);
-  } catch (const InputError& e) {
-    throw InputError(fmt::format("{} -> {}: {}", current.string(), goal.name.empty() ? "goal" : goal.name, e.what()));
-  }
+  return at_boundary("rasr::Navigator::navigate", impl_->config.threads, [&]() -> Command {
+    NavigationTrace local;
+    NavigationTrace& t = trace ? *trace : local;
+    if (!impl_->goal) throw_no_goal();
+    const FixedGoal& goal = *impl_->goal;
+    const SameView rule = impl_->config.same_view;
+    if (rule == SameView::by_name && !goal.name.empty() && is_self_pair(current.string(), goal.name)) {
+      t.timings.load_images = 0;
+      return same_view_command(t);
+    }
+    const auto t0 = Clock::now();
+    const image::RgbImage rgb = read_image(current, "current");
+    t.timings.load_images = seconds_since(t0);
+    if (rule == SameView::by_content && same_pixels(rgb, goal.pixels)) return same_view_command(t);
+    try {
+      return navigate_to_goal(rgb, t);
+    } catch (const InputError& e) {
+      throw InputError(fmt::format("{} -> {}: {}", current.string(), goal.name.empty() ? "goal" : goal.name, e.what()));
+    }
+  });
 }
 
 std::vector<Command> Navigator::navigate(const std::vector<std::pair<fs::path, fs::path>>& pairs,

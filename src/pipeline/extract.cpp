@@ -121,8 +121,9 @@ void finish(Run& run, Job& job, const backbone::PairOutputs* outputs, const char
                   .heading_deg;
       } catch (const std::exception& e) {
         ++run.summary.heading_failed;
-        std::fprintf(stderr, "%s: manifest_index %zu: no geometric heading: %s\n",
-                     run.options.progress_label.c_str(), row.manifest_index, e.what());
+        io::log(run.options.log, LogLevel::warning,
+                fmt::format("{}: manifest_index {}: no geometric heading: {}", run.options.progress_label,
+                            row.manifest_index, e.what()));
       }
     }
   } else {
@@ -135,8 +136,9 @@ void finish(Run& run, Job& job, const backbone::PairOutputs* outputs, const char
   } else {
     ++run.summary.failed;
     run.summary.failed_indices.push_back(row.manifest_index);
-    std::fprintf(stderr, "%s: manifest_index %zu (%s): %s\n", run.options.progress_label.c_str(),
-                 row.manifest_index, row.json_rel_path.c_str(), row.failure_reason.c_str());
+    io::log(run.options.log, LogLevel::warning,
+            fmt::format("{}: manifest_index {} ({}): {}", run.options.progress_label, row.manifest_index,
+                        row.json_rel_path, row.failure_reason));
   }
   if (is_self_pair(row.image_a, row.image_b)) ++run.summary.self_pairs;
   run.features.put(row.manifest_index, io::feature_table_line(row, run.feature_table.feature_count()));
@@ -322,7 +324,8 @@ ExtractSummary extract(const ExtractOptions& options, const backbone::Mast3r* mo
 
   // The model first: a bad checkpoint fails before any output is touched.
   std::optional<backbone::Mast3r> loaded;
-  if (!model || options.threads > 0) backbone::set_threads(options.threads);
+  // This call's threads, on this thread only (the process-wide count stays the caller's).
+  const backbone::ThreadScope threads(options.threads);
   if (!model) {
     loaded.emplace(backbone::Mast3r::load(options.checkpoint, options.precision));
     model = &*loaded;
@@ -351,10 +354,10 @@ ExtractSummary extract(const ExtractOptions& options, const backbone::Mast3r* mo
   }
   features.expect(std::move(feature_order));
   if (heading) heading->expect(std::move(heading_order));
-  std::fprintf(stderr, "%s: %zu pairs, shard %lld/%lld = %zu rows (scenes kept whole), %zu to do, %s\n",
-               options.progress_label.c_str(), all.size(), options.shard_id, options.num_shards,
-               summary.shard_rows, todo.size(), options.reuse ? fmt::format("encoder cache {} MiB", options.cache_mb).c_str()
-                                                                : "no reuse");
+  io::log(options.log, LogLevel::info,
+          fmt::format("{}: {} pairs, shard {}/{} = {} rows (scenes kept whole), {} to do, {}", options.progress_label,
+                      all.size(), options.shard_id, options.num_shards, summary.shard_rows, todo.size(),
+                      options.reuse ? fmt::format("encoder cache {} MiB", options.cache_mb) : std::string("no reuse")));
 
   Run run{options, *model, {}, features, feature_table, heading.get(),
           detail::EncoderCache(options.cache_mb << 20), {}, summary, nullptr, {}};
@@ -362,7 +365,7 @@ ExtractSummary extract(const ExtractOptions& options, const backbone::Mast3r* mo
   run.prep.patch_size = model->config().patch_size;
 
   std::optional<io::Progress> progress;
-  if (options.progress) progress.emplace(options.progress_label, todo.size(), "pairs");
+  if (options.progress) progress.emplace(options.progress_label, todo.size(), "pairs", options.log);
   run.progress = progress ? &*progress : nullptr;
   const auto sync = [&] {
     features.flush();

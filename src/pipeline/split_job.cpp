@@ -1,3 +1,4 @@
+#include "rasr/io/progress.hpp"
 #include "rasr/pipeline/split_job.hpp"
 
 #include <fmt/format.h>
@@ -59,7 +60,7 @@ void require_input(const fs::path& p, const std::string& how) {
 }
 
 void say(const SplitJobOptions& o, const std::string& text) {
-  if (o.progress) std::fprintf(stderr, "rasr-pairuav: %s\n", text.c_str());
+  if (o.progress) io::log(o.log, LogLevel::info, "rasr-pairuav: " + text);
 }
 
 // Every row whose is_valid is not true, and the number of rows.
@@ -306,7 +307,8 @@ SplitJobSummary run_split_job(const SplitJobOptions& o, const backbone::Mast3r* 
     e.reuse = o.reuse;
     e.cache_mb = o.cache_mb;
     e.threads = models.threads;
-    e.descriptor_threads = models.threads > 0 ? static_cast<unsigned>(models.threads) : 1u;
+    e.descriptor_threads = models.threads > 0 ? static_cast<unsigned>(models.threads) : 0u;  // 0: all cores
+    e.log = o.log;
     e.progress = o.progress;
     e.progress_label = "rasr-pairuav extract";
     std::vector<fs::path> outputs = {e.out};

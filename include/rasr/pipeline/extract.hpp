@@ -44,6 +44,7 @@
 
 #include "rasr/backbone.hpp"
 #include "rasr/heading_estimators.hpp"
+#include "rasr/log.hpp"
 
 namespace rasr::backbone {
 class Mast3r;
@@ -77,8 +78,9 @@ struct ExtractOptions {
   std::size_t cache_mb = 2048;   // bound of the encoder cache (LRU)
   int threads = 0;               // LibTorch threads, 0: all cores
   unsigned descriptor_threads = 1;
-  bool progress = true;          // rate and ETA on stderr
+  bool progress = true;          // rate and ETA lines to `log`
   std::string progress_label = "rasr-extract";
+  LogSink log;                   // progress, failed pairs; empty: rasr::io::log_sink()
 };
 
 struct ExtractSummary {

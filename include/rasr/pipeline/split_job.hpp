@@ -35,6 +35,7 @@
 #include <string>
 #include <vector>
 
+#include "rasr/log.hpp"
 #include "rasr/navigator.hpp"
 
 namespace rasr::backbone {
@@ -69,6 +70,7 @@ struct SplitJobOptions {
   bool allow_invalid = false;    // package failed pairs anyway (reported in the summary)
   std::optional<std::size_t> expected_self_pairs;  // checked by the calibration when set
   bool progress = true;
+  LogSink log;                   // stage lines and progress; empty: rasr::io::log_sink()
 };
 
 // The files of a job folder.

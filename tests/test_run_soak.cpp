@@ -1,0 +1,134 @@
+// Soak test of rasr-run --watch on the fixture model: 2,000 frames through the folder watch.
+// After warm-up the resident memory grows by at most 5 MB and no file descriptor leaks; SIGINT
+// ends the run within one frame, with every finished line written (stdout and --out agree).
+// The frames are hard links of one picture, so the folder costs no disk; the network input is
+// small (--image-size 32) to keep the run short on CI's two cores.
+#include <catch2/catch.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "file_helpers.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+
+const fs::path kData = RASR_TEST_DATA;
+
+long resident_kib(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/status");
+  std::string key;
+  long value = -1;
+  while (in >> key) {
+    if (key == "VmRSS:") {
+      in >> value;
+      return value;
+    }
+    in.ignore(1 << 20, '\n');
+  }
+  return value;
+}
+
+std::size_t open_fds(pid_t pid) {
+  std::size_t n = 0;
+  for ([[maybe_unused]] const auto& e : fs::directory_iterator("/proc/" + std::to_string(pid) + "/fd")) ++n;
+  return n;
+}
+
+}  // namespace
+
+TEST_CASE("rasr-run --watch soak: 2,000 frames, bounded memory, no fd leak, clean SIGINT", "[soak]") {
+  constexpr int kFrames = 2000, kExtra = 40, kWarmup = 200;
+  const fs::path dir = rasr_test::scratch_dir("run_soak");
+  const fs::path frames = dir / "frames", out = dir / "out.jsonl";
+  fs::remove_all(frames);
+  fs::create_directories(frames);
+  for (int i = 0; i < kFrames + kExtra; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof name, "f%05d.png", i);
+    fs::create_hard_link(kData / "mast3r" / "image_a.png", frames / name);
+  }
+  const std::string model = (kData / "mast3r" / "model.pth").string();
+  std::vector<std::string> args = {std::string(RASR_BIN_DIR) + "/rasr-run", "--goal", (kData / "mast3r" / "image_b.png").string(),
+                                   "--watch", frames.string(), "--existing", "--poll-ms", "20", "--image-size", "32",
+                                   "--threads", "1", "--backbone", model, "--out", out.string(), "--heads"};
+  for (const char* h : {"hierarchical.pt", "specialist.pt", "bucket_hybrid.pt", "public_mlp.pt"})
+    args.push_back((kData / "heads" / h).string());
+
+  int pipe_fd[2];
+  REQUIRE(::pipe(pipe_fd) == 0);
+  const pid_t pid = ::fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    ::dup2(pipe_fd[1], 1);
+    ::close(pipe_fd[0]);
+    ::close(pipe_fd[1]);
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    ::execv(argv[0], argv.data());
+    ::_exit(127);
+  }
+  ::close(pipe_fd[1]);
+  FILE* lines_in = ::fdopen(pipe_fd[0], "r");
+  REQUIRE(lines_in != nullptr);
+
+  std::vector<std::string> lines;
+  long rss_warm = 0, rss_end = 0;
+  std::size_t fds_warm = 0, fds_end = 0;
+  std::chrono::steady_clock::time_point interrupted;
+  std::size_t lines_at_interrupt = 0;
+  char buf[1 << 14];
+  while (std::fgets(buf, sizeof buf, lines_in)) {
+    lines.emplace_back(buf);
+    if (lines.size() == kWarmup) {
+      rss_warm = resident_kib(pid);
+      fds_warm = open_fds(pid);
+    }
+    if (lines.size() == kFrames) {
+      rss_end = resident_kib(pid);
+      fds_end = open_fds(pid);
+      lines_at_interrupt = lines.size();
+      interrupted = std::chrono::steady_clock::now();
+      ::kill(pid, SIGINT);
+    }
+  }
+  std::fclose(lines_in);
+  int status = 0;
+  REQUIRE(::waitpid(pid, &status, 0) == pid);
+  const double stop_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - interrupted).count();
+
+  REQUIRE(lines.size() >= static_cast<std::size_t>(kFrames));
+  CHECK(WIFEXITED(status));
+  CHECK(WEXITSTATUS(status) == 0);
+  // Within one frame: at most the frame in flight finished after the signal.
+  CHECK(lines.size() - lines_at_interrupt <= 1);
+  INFO("resident KiB after warm-up " << rss_warm << ", at frame " << kFrames << " " << rss_end << "; stopped in "
+                                     << stop_seconds << " s");
+  CHECK(rss_warm > 0);
+  CHECK(rss_end - rss_warm <= 5 * 1024);
+  CHECK(fds_end == fds_warm);
+  // Every finished line is whole, on stdout and in --out alike.
+  const std::string written = rasr_test::read(out);
+  std::string printed;
+  for (const auto& l : lines) printed += l;
+  CHECK(written == printed);
+  for (std::size_t i = 0; i < lines.size(); i += 97) {
+    const auto j = nlohmann::json::parse(lines[i]);
+    CHECK(j.at("status") != "same_view");
+    CHECK(j.contains("captured_unix_s"));
+  }
+  CHECK(nlohmann::json::parse(lines.back()).contains("heading_deg"));
+}

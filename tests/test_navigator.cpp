@@ -175,12 +175,15 @@ TEST_CASE("navigator: unusable images are input errors, not crashes", "[navigato
   CHECK_THROWS_WITH(rasr::navigate(nav, a, portrait), Catch::Contains("different sizes") && Catch::Contains("320x240"));
   // So elongated that the 128-pixel long side leaves less than one 16-pixel patch across.
   cv::Mat strip(4, 400, CV_8UC3, cv::Scalar(10, 20, 30));
-  CHECK_THROWS_AS(rasr::navigate(nav, strip, strip), rasr::InputError);
+  const cv::Mat other_strip(4, 400, CV_8UC3, cv::Scalar(30, 20, 10));  // identical pixels would be same_view
+  CHECK_THROWS_AS(rasr::navigate(nav, strip, other_strip), rasr::InputError);
   CHECK_THROWS_WITH(rasr::navigate(nav, a, strip), Catch::Contains("goal image (400x4) cannot be preprocessed"));
   // Small images are enlarged as the reference does (BICUBIC), not rejected.
   cv::Mat small;
   cv::resize(a, small, cv::Size(32, 24), 0, 0, cv::INTER_AREA);
-  CHECK_NOTHROW(rasr::navigate(nav, small, small));
+  cv::Mat small_flipped;
+  cv::flip(small, small_flipped, 1);
+  CHECK(rasr::navigate(nav, small, small_flipped).status != rasr::CommandStatus::same_view);
 
   // Files: missing, and not an image.
   const fs::path dir = scratch_dir("images");

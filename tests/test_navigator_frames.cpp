@@ -45,7 +45,9 @@ void touch(const fs::path& p, const std::string& bytes) { std::ofstream(p, std::
 }  // namespace
 
 TEST_CASE("command_json: one JSON object per line with the command, and the trace when verbose") {
-  rasr::Command cmd{-40.0, 17.5};
+  rasr::Command cmd;
+  cmd.heading_deg = -40.0;
+  cmd.distance_m = 17.5;
   cmd.heading_continuous_deg = -36.5;
   cmd.distance_continuous_m = 18.25;
   cmd.candidate_spread_m = 5.5;
@@ -100,7 +102,7 @@ TEST_CASE("command_json: one JSON object per line with the command, and the trac
   CHECK_FALSE(ridge.contains("decoder"));
   rasr::NavigationTrace self = t;
   self.calibration.self_pair = true;
-  const auto s = nlohmann::json::parse(rasr::command_json(file, {0, 0}, self, o));
+  const auto s = nlohmann::json::parse(rasr::command_json(file, rasr::Command::same_view(), self, o));
   CHECK(s["self_pair"] == true);
   CHECK_FALSE(s.contains("candidates"));
   CHECK(s.contains("timings_s"));

@@ -17,9 +17,7 @@
 #ifndef RASR_VERSION
 #define RASR_VERSION "unknown"
 #endif
-#ifndef RASR_GIT_COMMIT
-#define RASR_GIT_COMMIT "unknown"
-#endif
+#include "rasr_git_commit.h"  // generated at build time (git_commit.cmake)
 
 namespace rasr::cli {
 

@@ -76,6 +76,7 @@ int main(int argc, char** argv) {
     rasr::pipeline::ExtractOptions o;
     o.data_root = root;
     o.image_size = image_size;
+    o.threads = threads;  // the call's own count (0: all cores)
     o.cache_mb = cache_mb;
     o.progress_label = "rasr-bench-extract";
     o.out = root / "plain.csv";

@@ -132,6 +132,7 @@ ExtractOptions options(const Split& s, const fs::path& out) {
   o.split = "train";
   o.out = out;
   o.image_size = 128;
+  o.threads = 1;  // one thread, as model() chose: the call's own count (0 would be all cores)
   o.flush_every = 3;
   o.progress = false;
   return o;

@@ -265,6 +265,20 @@ TEST_CASE("rasr-run: many frames per goal, in order, and a watched folder until 
   }
   CHECK(lines[1].at("current") == b.string());
   CHECK(lines[1].at("distance_m").get<double>() == 0.0);
+  CHECK(lines[1].at("status") == "same_view");
+
+  // A different picture under the goal's file name (a camera that restarted its numbering) runs
+  // the model; the dataset's name rule (--same-view name) would call it the goal.
+  fs::create_directories(work / "renamed");
+  fs::copy_file(a, work / "renamed" / b.filename(), fs::copy_options::overwrite_existing);
+  run(command_line(args) + "--current " + q(work / "renamed" / b.filename()) + " --out " + q(work / "renamed.jsonl"));
+  const auto renamed = json_lines(work / "renamed.jsonl");
+  REQUIRE(renamed.size() == 1);
+  CHECK(renamed[0].at("status") != "same_view");
+  CHECK(fixed(renamed[0].at("distance_m").get<double>(), 6) == fixed(expected.distance_m, 6));
+  run(command_line(args) + "--same-view name --current " + q(work / "renamed" / b.filename()) + " --out " +
+      q(work / "by_name.jsonl"));
+  CHECK(json_lines(work / "by_name.jsonl").at(0).at("status") == "same_view");
 
   // A watched folder: one frame there before the start (--existing), one dropped later.
   const fs::path frames = work / "frames", out = work / "watch.jsonl";
@@ -293,7 +307,7 @@ TEST_CASE("rasr-run: many frames per goal, in order, and a watched folder until 
   };
   const bool first = wait_for_lines(1);
   if (first) {
-    drop_frame(b, frames, "f002.png");  // the goal image under another name: a real pair
+    drop_frame(b, frames, "f002.png");  // the goal's pixels under another name: same_view
     drop_frame(a, frames, "f003.png");
   }
   const bool all = first && wait_for_lines(3);
@@ -310,6 +324,7 @@ TEST_CASE("rasr-run: many frames per goal, in order, and a watched folder until 
   CHECK(fixed(watched[0].at("distance_m").get<double>(), 6) == fixed(expected.distance_m, 6));
   CHECK(fixed(watched[0].at("heading_deg").get<double>(), 6) == fixed(expected.heading_deg, 6));
   CHECK(watched[1].at("current") == (frames / "f002.png").string());
+  CHECK(watched[1].at("status") == "same_view");
   CHECK(watched[2].at("current") == (frames / "f003.png").string());
   CHECK(fixed(watched[2].at("distance_m").get<double>(), 6) == fixed(expected.distance_m, 6));
 }

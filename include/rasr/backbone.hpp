@@ -202,9 +202,11 @@ void set_threads(int n);
 int threads();
 
 // While alive, the calling thread's LibTorch and oneDNN work runs on n intra-op threads (n <= 0:
-// all cores); the destructor restores the thread's previous count. Both run on OpenMP, whose
-// thread count is per calling thread, so other threads (another Navigator's calls) are not
-// affected and no process-wide setting changes.
+// all cores); the destructor restores the previous counts. LibTorch and oneDNN run on OpenMP,
+// whose count is per calling thread: other threads (another Navigator's calls) are not affected.
+// OpenBLAS, which a few LibTorch ops still reach, has one process-wide count: it is set for the
+// scope and restored after, so concurrent scopes with different counts share it (their results
+// may then differ in the last bits from a lone call).
 class ThreadScope {
  public:
   explicit ThreadScope(int n);
@@ -214,6 +216,7 @@ class ThreadScope {
 
  private:
   int previous_ = 0;
+  int previous_blas_ = 0;
 };
 
 // Achieved fp32 GFLOP/s of an n x n x n matmul on the current threads (best of `repeats`): through

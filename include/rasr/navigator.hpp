@@ -48,9 +48,9 @@
 //
 // Threads: `threads` is this navigator's own: each call runs with that many intra-op threads
 // on the calling thread (LibTorch's OpenMP pool and oneDNN follow the calling thread's setting)
-// and restores the caller's setting on return; nothing process-wide is changed, so two
-// navigators with different counts do not disturb each other. threads = 0 means all cores,
-// everywhere in rasr.
+// and restores the caller's setting on return, so two navigators with different counts do not
+// disturb each other (except through OpenBLAS's single process-wide count, set for the call and
+// restored: see backbone::ThreadScope). threads = 0 means all cores, everywhere in rasr.
 //
 // Thread-safety: navigate() is const and may be called from several threads at once, with or
 // without a goal set (each call takes its own scratch buffers); the goal is read-only while

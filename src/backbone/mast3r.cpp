@@ -872,16 +872,34 @@ OmpSet omp_set() {
 }
 }  // namespace
 
+// OpenBLAS (the few LibTorch ops that still reach BLAS, e.g. convolutions) has one count per
+// process: no per-thread setting exists in OpenBLAS 0.3.21.
+using BlasGet = int (*)();
+BlasGet blas_get() {
+  static const BlasGet get = reinterpret_cast<BlasGet>(dlsym(RTLD_DEFAULT, "openblas_get_num_threads"));
+  return get;
+}
+OmpSet blas_set() {
+  static const OmpSet set = reinterpret_cast<OmpSet>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"));
+  return set;
+}
+
 ThreadScope::ThreadScope(int n) {
+  const int count = n > 0 ? n : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  if (blas_get() && blas_set()) {
+    previous_blas_ = blas_get()();
+    if (previous_blas_ != count) blas_set()(count);
+  }
   if (!omp_set()) return;
   // First: at::get_num_threads() runs LibTorch's once-per-thread set-up, which would otherwise
   // reset this thread's count at its first parallel op, after ours.
   previous_ = at::get_num_threads();
-  omp_set()(n > 0 ? n : static_cast<int>(std::max(1u, std::thread::hardware_concurrency())));
+  omp_set()(count);
 }
 
 ThreadScope::~ThreadScope() {
   if (omp_set() && previous_ > 0) omp_set()(previous_);
+  if (blas_set() && previous_blas_ > 0 && blas_get()() != previous_blas_) blas_set()(previous_blas_);
 }
 
 void set_profiling(bool on) { profiling::enabled.store(on, std::memory_order_relaxed); }

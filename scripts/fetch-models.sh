@@ -47,7 +47,7 @@ part=$final.part
 # Verifies $1 with rasr; on failure removes it, so no bad file stays behind under any name.
 verify() {
   local log
-  log=$("$backbone" --check --checkpoint "$1" "${expect[@]}" 2>&1 >/dev/null) && return 0
+  log=$("$backbone" --check --backbone "$1" "${expect[@]}" 2>&1 >/dev/null) && return 0
   rm -f "$1"
   die "refused $url (removed $1): ${log#rasr-backbone: error: }"
 }

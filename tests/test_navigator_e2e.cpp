@@ -110,7 +110,7 @@ TEST_CASE("navigator end to end: identical to the separate tools", "[navigator][
                                .dump();
   }
   run((kBin / "rasr-extract").string() + " --data-root " + q(work / "data") + " --split train --image-root " +
-      q(images) + " --checkpoint " + q(kData / "mast3r" / "model.pth") + " --image-size 128 --threads 2 --out " +
+      q(images) + " --backbone " + q(kData / "mast3r" / "model.pth") + " --image-size 128 --threads 2 --out " +
       q(work / "features.csv") + " 2>&1");
   REQUIRE(column(work / "features.csv", "image_a") == std::vector<std::string>{"image_a.png", "image_b.png", "image_a.png"});
   REQUIRE(column(work / "features.csv", "is_valid") == std::vector<std::string>(3, "True"));
@@ -125,9 +125,9 @@ TEST_CASE("navigator end to end: identical to the separate tools", "[navigator][
   manifest += "pointmaps\r\n";
   for (std::size_t i = 0; i < pairs.size(); ++i) {
     const std::string dump = "dump" + std::to_string(i);
-    run((kBin / "rasr-backbone").string() + " --quiet --threads 2 --image-size 128 --checkpoint " +
-        q(kData / "mast3r" / "model.pth") + " --image-a " + q(images / pairs[i].a) + " --image-b " +
-        q(images / pairs[i].b) + " --dump " + q(work / dump));
+    run((kBin / "rasr-backbone").string() + " --quiet --threads 2 --image-size 128 --backbone " +
+        q(kData / "mast3r" / "model.pth") + " --current " + q(images / pairs[i].a) + " --goal " +
+        q(images / pairs[i].b) + " --out " + q(work / dump));
     for (std::size_t m = 0; m < meta.size(); ++m) manifest += meta_values[m][i] + ",";
     manifest += dump + "\r\n";
   }
@@ -136,7 +136,7 @@ TEST_CASE("navigator end to end: identical to the separate tools", "[navigator][
   std::string heads_cmd = (kBin / "rasr-heads").string() + " --threads 1 --features " + q(work / "features.csv");
   for (const auto& h : fixture_heads()) heads_cmd += " --model " + q(h);
   run(heads_cmd + " --out " + q(work / "heads"));
-  run((kBin / "rasr-heading").string() + " --quiet geometric --manifest " + q(work / "pairs.csv") + " --output " +
+  run((kBin / "rasr-heading").string() + " --quiet geometric --manifest " + q(work / "pairs.csv") + " --out " +
       q(work / "heading_predictions.csv"));
   std::string cal_cmd = (kBin / "rasr-calibrate").string() + " --quiet --heads";
   std::vector<fs::path> head_csvs;
@@ -173,7 +173,7 @@ TEST_CASE("navigator end to end: identical to the separate tools", "[navigator][
   // 3. rasr-run prints the same command.
   std::string run_cmd = (kBin / "rasr-run").string() + " --image-size 128 --threads 2 --backbone " +
                         q(kData / "mast3r" / "model.pth") + " --current " + q(images / pairs[0].a) + " --goal " +
-                        q(images / pairs[0].b) + " --output " + q(work / "run.json") + " --heads";
+                        q(images / pairs[0].b) + " --out " + q(work / "run.json") + " --heads";
   for (const auto& h : fixture_heads()) run_cmd += " " + q(h);
   run(run_cmd);
   std::ifstream in(work / "run.json");
@@ -265,6 +265,20 @@ TEST_CASE("rasr-run: many frames per goal, in order, and a watched folder until 
   }
   CHECK(lines[1].at("current") == b.string());
   CHECK(lines[1].at("distance_m").get<double>() == 0.0);
+  CHECK(lines[1].at("status") == "same_view");
+
+  // A different picture under the goal's file name (a camera that restarted its numbering) runs
+  // the model; the dataset's name rule (--same-view name) would call it the goal.
+  fs::create_directories(work / "renamed");
+  fs::copy_file(a, work / "renamed" / b.filename(), fs::copy_options::overwrite_existing);
+  run(command_line(args) + "--current " + q(work / "renamed" / b.filename()) + " --out " + q(work / "renamed.jsonl"));
+  const auto renamed = json_lines(work / "renamed.jsonl");
+  REQUIRE(renamed.size() == 1);
+  CHECK(renamed[0].at("status") != "same_view");
+  CHECK(fixed(renamed[0].at("distance_m").get<double>(), 6) == fixed(expected.distance_m, 6));
+  run(command_line(args) + "--same-view name --current " + q(work / "renamed" / b.filename()) + " --out " +
+      q(work / "by_name.jsonl"));
+  CHECK(json_lines(work / "by_name.jsonl").at(0).at("status") == "same_view");
 
   // A watched folder: one frame there before the start (--existing), one dropped later.
   const fs::path frames = work / "frames", out = work / "watch.jsonl";
@@ -293,7 +307,7 @@ TEST_CASE("rasr-run: many frames per goal, in order, and a watched folder until 
   };
   const bool first = wait_for_lines(1);
   if (first) {
-    drop_frame(b, frames, "f002.png");  // the goal image under another name: a real pair
+    drop_frame(b, frames, "f002.png");  // the goal's pixels under another name: same_view
     drop_frame(a, frames, "f003.png");
   }
   const bool all = first && wait_for_lines(3);
@@ -310,6 +324,7 @@ TEST_CASE("rasr-run: many frames per goal, in order, and a watched folder until 
   CHECK(fixed(watched[0].at("distance_m").get<double>(), 6) == fixed(expected.distance_m, 6));
   CHECK(fixed(watched[0].at("heading_deg").get<double>(), 6) == fixed(expected.heading_deg, 6));
   CHECK(watched[1].at("current") == (frames / "f002.png").string());
+  CHECK(watched[1].at("status") == "same_view");
   CHECK(watched[2].at("current") == (frames / "f003.png").string());
   CHECK(fixed(watched[2].at("distance_m").get<double>(), 6) == fixed(expected.distance_m, 6));
 }

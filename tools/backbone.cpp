@@ -10,6 +10,7 @@
 #include "rasr/array.hpp"
 #include "rasr/backbone.hpp"
 #include "rasr/descriptor.hpp"
+#include "cli/tool.hpp"
 #include "rasr/error.hpp"
 #include "rasr/formats/atomic_file.hpp"
 #include "rasr/formats/npy.hpp"
@@ -55,44 +56,44 @@ int main(int argc, char** argv) {
       "multiples of 16, square images cropped to 4:3, (x/255 - 0.5)/0.5. An image ending in .npy\n"
       "is an already preprocessed (1,3,H,W) float tensor, so outputs can be compared with the\n"
       "reference on identical inputs. Both images must end up the same size.\n\n"
-      "Writes to --dump: pred1_pts3d, pred1_conf, pred1_desc, pred1_desc_conf,\n"
+      "Writes to --out: pred1_pts3d, pred1_conf, pred1_desc, pred1_desc_conf,\n"
       "pred2_pts3d_in_other_view, pred2_conf, pred2_desc, pred2_desc_conf (.npy, batch 0 = a->b,\n"
       "batch 1 = b->a), input_a.npy, input_b.npy and descriptor.csv (the 422-value pair\n"
       "descriptor, name,value).\n\n"
       "Example:\n"
-      "  rasr-backbone --checkpoint MASt3R.pth --image-a a.jpg --image-b b.jpg --dump out/\n"
-      "  rasr-backbone --checkpoint hf_dir/ --image-a a.input.npy --image-b b.input.npy --dump out/\n\n"
+      "  rasr-backbone --backbone MASt3R.pth --current a.jpg --goal b.jpg --out out/\n"
+      "  rasr-backbone --backbone hf_dir/ --current a.input.npy --goal b.input.npy --out out/\n\n"
       "--check instead loads the whole checkpoint (a truncated or corrupt file fails), prints its\n"
       "architecture as JSON and fails unless it is the released MASt3R's (or --expect-config's):\n"
-      "  rasr-backbone --check --checkpoint MASt3R_ViTLarge_BaseDecoder_512_catmlpdpt_metric.pth\n"};
+      "  rasr-backbone --check --backbone MASt3R_ViTLarge_BaseDecoder_512_catmlpdpt_metric.pth\n"};
   std::string checkpoint, image_a, image_b, dump, precision = "fp32", expect_config;
   int image_size = 512, threads = 0;
   bool quiet = false, check = false;
-  app.add_option("--checkpoint", checkpoint, "MASt3R checkpoint: .pth, .safetensors or a Hugging Face directory")
+  app.add_option("--backbone", checkpoint, "MASt3R checkpoint: .pth, .safetensors or a Hugging Face directory")
       ->required()
       ->check(CLI::ExistingPath);
   auto* check_flag = app.add_flag("--check", check, "only load and verify the checkpoint (see above)");
   app.add_option("--expect-config", expect_config, "with --check: the expected architecture, a JSON file as --check prints")
       ->needs(check_flag)
       ->check(CLI::ExistingFile);
-  auto* a_opt = app.add_option("--image-a", image_a, "current view: an image file, or a preprocessed .npy (1,3,H,W)")->check(CLI::ExistingFile);
-  auto* b_opt = app.add_option("--image-b", image_b, "goal view: an image file, or a preprocessed .npy (1,3,H,W)")->check(CLI::ExistingFile);
+  auto* a_opt = app.add_option("--current", image_a, "current view: an image file, or a preprocessed .npy (1,3,H,W)")->check(CLI::ExistingFile);
+  auto* b_opt = app.add_option("--goal", image_b, "goal view: an image file, or a preprocessed .npy (1,3,H,W)")->check(CLI::ExistingFile);
   app.add_option("--image-size", image_size, "long side image files are resized to (not used for .npy inputs)")->capture_default_str();
-  auto* dump_opt = app.add_option("--dump", dump, "output directory (created if needed)");
-  for (auto* opt : {a_opt, b_opt, dump_opt}) opt->excludes(check_flag);
+  auto* out_opt = app.add_option("--out", dump, "output directory (created if needed)");
+  for (auto* opt : {a_opt, b_opt, out_opt}) opt->excludes(check_flag);
   app.add_option("--threads", threads, "LibTorch threads (default: all cores)");
   app.add_option("--precision", precision,
                  "encoder/decoder arithmetic: fp32, or bf16 (needs AVX512-BF16 or AMX-BF16; heads stay fp32)")
       ->check(CLI::IsMember({"fp32", "bf16"}))
       ->capture_default_str();
   app.add_flag("--quiet", quiet, "no progress messages on stderr");
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = rasr::cli::parse(app, "rasr-backbone", argc, argv, {{"--checkpoint", "--backbone"}, {"--image-a", "--current"}, {"--image-b", "--goal"}, {"--dump", "--out"}})) return *rc;
   if (!check && (image_a.empty() || image_b.empty() || dump.empty())) {
-    std::cerr << "rasr-backbone: --image-a, --image-b and --dump are required (or --check)\n";
+    std::cerr << "rasr-backbone: --current, --goal and --out are required (or --check)\n";
     return 2;
   }
 
-  try {
+  return rasr::cli::guarded("rasr-backbone", [&] {
     if (check) {
       const nlohmann::json expected = expect_config.empty()
           ? rasr::backbone::architecture_json(rasr::backbone::Mast3rConfig::released())
@@ -131,9 +132,6 @@ int main(int argc, char** argv) {
     for (std::size_t i = 0; i < values.size(); ++i) csv += fmt::format("{},{}\n", names[i], values[i]);
     rasr::formats::write_file_atomically(dir / "descriptor.csv", csv);
     log("wrote " + dir.string());
-  } catch (const rasr::Error& e) {
-    std::cerr << "rasr-backbone: error: " << e.what() << "\n";
-    return 1;
-  }
-  return 0;
+    return 0;
+  });
 }

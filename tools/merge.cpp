@@ -6,6 +6,7 @@
 #include <iostream>
 #include <optional>
 
+#include "cli/tool.hpp"
 #include "rasr/error.hpp"
 #include "rasr/io/merge.hpp"
 
@@ -37,8 +38,8 @@ int main(int argc, char** argv) {
   app.add_option("--expected-rows", expected_rows,
                  "fail unless the shards hold exactly this many rows (needed for shards without identities)");
   app.add_flag("--quiet", quiet, "no progress on stderr");
-  CLI11_PARSE(app, argc, argv);
-  try {
+  if (auto rc = rasr::cli::parse(app, "rasr-merge", argc, argv)) return *rc;
+  return rasr::cli::guarded("rasr-merge", [&] {
     rasr::io::MergeOptions options;
     options.expected_rows = expected_rows;
     options.progress = !quiet;
@@ -49,9 +50,6 @@ int main(int argc, char** argv) {
         "  \"pair_list_sha256\": \"{}\",\n  \"invalid_rows\": {},\n  \"bytes\": {},\n  \"seconds\": {:.3f}\n}}\n",
         out, report.rows, report.shards, report.num_shards, report.pair_list_sha256, report.invalid_rows, report.bytes,
         report.seconds);
-  } catch (const rasr::Error& e) {
-    std::cerr << "rasr-merge: error: " << e.what() << "\n";
-    return 1;
-  }
-  return 0;
+    return 0;
+  });
 }

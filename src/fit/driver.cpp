@@ -1,3 +1,4 @@
+#include "rasr/io/progress.hpp"
 #include "rasr/fit/driver.hpp"
 
 #include <fmt/format.h>
@@ -93,10 +94,11 @@ json run_fit(const FitRun& r) {
   } else {
     fit_rows = table;
   }
-  std::cerr << fmt::format("rasr-fit: fitting on {} rows{}\n", fit_rows.rows(),
-                           has_holdout ? fmt::format(", scoring {} {} rows", holdout_rows.rows(),
-                                                     has_diag ? "diagnostic" : "held-out")
-                                       : "");
+  io::log(LogLevel::info,
+          fmt::format("rasr-fit: fitting on {} rows{}", fit_rows.rows(),
+                      has_holdout ? fmt::format(", scoring {} {} rows", holdout_rows.rows(),
+                                                has_diag ? "diagnostic" : "held-out")
+                                  : ""));
   FitResult fit = fit_calibration(fit_rows, options);
   fit.timings.insert(fit.timings.begin(), {"load_csv", load_seconds, load_cpu});
 

@@ -35,6 +35,7 @@
 #include <string>
 #include <vector>
 
+#include "rasr/log.hpp"
 #include "rasr/navigator.hpp"
 
 namespace rasr::backbone {
@@ -73,6 +74,7 @@ struct SplitJobOptions {
   // rasr::io::kOfficialRecognitionRows) must hold its 2,773,116 rows and 51,354 self-pairs.
   bool official_counts = true;
   bool progress = true;
+  LogSink log;                   // stage lines and progress; empty: rasr::io::log_sink()
 };
 
 // The files of a job folder.

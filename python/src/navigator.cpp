@@ -56,15 +56,13 @@ py::array_t<std::uint8_t, py::array::c_style> image_array(const py::handle& obj,
   return a;
 }
 
-// The array as the 8-bit BGR(A) cv::Mat rasr::Navigator takes: BGR input is viewed in place,
-// RGB input is reordered into `storage`.
-cv::Mat to_bgr(const py::array_t<std::uint8_t, py::array::c_style>& a, bool bgr, cv::Mat& storage) {
-  const int h = static_cast<int>(a.shape(0)), w = static_cast<int>(a.shape(1));
+// The array as a borrowed rasr::ImageView (no copy): RGB(A) or BGR(A) by `order`, grey as mono8.
+ImageView to_view(const py::array_t<std::uint8_t, py::array::c_style>& a, bool bgr) {
   const int channels = a.ndim() == 2 ? 1 : static_cast<int>(a.shape(2));
-  cv::Mat view(h, w, CV_8UC(channels), const_cast<std::uint8_t*>(a.data()));
-  if (bgr || channels == 1) return view;
-  cv::cvtColor(view, storage, channels == 3 ? cv::COLOR_RGB2BGR : cv::COLOR_RGBA2BGRA);
-  return storage;
+  const PixelFormat format = channels == 1 ? PixelFormat::mono8
+                             : channels == 3 ? (bgr ? PixelFormat::bgr8 : PixelFormat::rgb8)
+                                             : (bgr ? PixelFormat::bgra8 : PixelFormat::rgba8);
+  return ImageView{a.data(), static_cast<int>(a.shape(1)), static_cast<int>(a.shape(0)), 0, format};
 }
 
 // The array or file as rasr::image's RGB image (for backbone_outputs).
@@ -96,11 +94,9 @@ NavigationResult navigate(const PyNavigator& self, const py::object& current, co
       r.command = self.nav.navigate(p, &r.trace);
     } else {
       const auto a = image_array(current, "current");
-      cv::Mat storage;
       py::gil_scoped_release release;
-      const cv::Mat mat = to_bgr(a, bgr, storage);
       std::shared_lock<std::shared_mutex> lock(self.goal_mutex);
-      r.command = self.nav.navigate(mat, &r.trace);
+      r.command = self.nav.navigate(to_view(a, bgr), &r.trace);
     }
     return r;
   }
@@ -115,11 +111,9 @@ NavigationResult navigate(const PyNavigator& self, const py::object& current, co
     return r;
   }
   const auto a = image_array(current, "current"), b = image_array(goal, "goal");
-  cv::Mat storage_a, storage_b;
   py::gil_scoped_release release;
-  const cv::Mat mat_a = to_bgr(a, bgr, storage_a), mat_b = to_bgr(b, bgr, storage_b);
   std::shared_lock<std::shared_mutex> lock(self.goal_mutex);
-  r.command = self.nav.navigate(mat_a, mat_b, &r.trace);
+  r.command = self.nav.navigate(to_view(a, bgr), to_view(b, bgr), &r.trace);
   return r;
 }
 
@@ -132,11 +126,9 @@ void set_goal(PyNavigator& self, const py::object& goal, const std::string& orde
     return self.nav.set_goal(p);
   }
   const auto a = image_array(goal, "goal");
-  cv::Mat storage;
   py::gil_scoped_release release;
-  const cv::Mat mat = to_bgr(a, bgr, storage);
   std::unique_lock<std::shared_mutex> lock(self.goal_mutex);
-  self.nav.set_goal(mat);
+  self.nav.set_goal(to_view(a, bgr));
 }
 
 // The symmetric forward's outputs under the reference's names, as arrays viewing the C++ result.
@@ -178,7 +170,8 @@ py::dict timings(const StageTimings& t) {
 NavigatorConfig make_config(const py::object& backbone, const std::vector<std::filesystem::path>& heads,
                             const py::object& calibration, const py::object& heading_transform,
                             const py::object& heading_model, const py::object& models_dir, int image_size,
-                            int threads, const std::string& precision, bool file_pipeline_rounding) {
+                            int threads, const std::string& precision, bool file_pipeline_rounding,
+                            const std::string& same_view) {
   auto path = [](const py::object& o) {
     return o.is_none() ? std::filesystem::path() : std::filesystem::path(py::module_::import("os").attr("fspath")(o).cast<std::string>());
   };
@@ -193,6 +186,10 @@ NavigatorConfig make_config(const py::object& backbone, const std::vector<std::f
   c.threads = threads;
   c.precision = backbone::parse_precision(precision);
   c.file_pipeline_rounding = file_pipeline_rounding;
+  if (same_view == "content") c.same_view = SameView::by_content;
+  else if (same_view == "name") c.same_view = SameView::by_name;
+  else if (same_view == "off") c.same_view = SameView::off;
+  else throw InputError("same_view must be \"content\", \"name\" or \"off\", got \"" + same_view + "\"");
   for (const auto& h : c.heads) require_file(h, "head checkpoint");
   if (!c.backbone.empty()) require_file(c.backbone, "backbone checkpoint");
   for (const auto* p : {&c.calibration, &c.heading_transform, &c.heading_model}) {
@@ -228,6 +225,17 @@ preprocessed (height, width); timings: seconds per stage.
                              "Heading to fly, degrees in [-180, 180).")
       .def_property_readonly("distance_m", [](const NavigationResult& r) { return r.command.distance_m; },
                              "Signed distance to fly along the heading, metres.")
+      .def_property_readonly("status", [](const NavigationResult& r) { return std::string(status_name(r.command.status)); },
+                             "\"ok\", \"same_view\" (the same image: (0, 0), nothing run) or \"degraded\" "
+                             "(non-finite features replaced, or too few geometric inliers).")
+      .def_property_readonly("heading_continuous_deg", [](const NavigationResult& r) { return r.command.heading_continuous_deg; },
+                             "The heading before the 20-degree snap.")
+      .def_property_readonly("distance_continuous_m", [](const NavigationResult& r) { return r.command.distance_continuous_m; },
+                             "The distance before the 2.5 m snap.")
+      .def_property_readonly("candidate_spread_m", [](const NavigationResult& r) { return r.command.candidate_spread_m; },
+                             "Population standard deviation of the distance candidates (metres).")
+      .def_property_readonly("inlier_fraction", [](const NavigationResult& r) { return r.command.inlier_fraction; },
+                             "The geometric heading's inlier fraction (None for a ridge heading).")
       .def_property_readonly("candidates", [](const NavigationResult& r) {
         return py::array_t<double>(static_cast<py::ssize_t>(r.trace.candidates.size()), r.trace.candidates.data());
       }, "(heads,) float64: the distance candidates c1..c4 as the calibration saw them.")
@@ -279,6 +287,9 @@ backbone: MASt3R checkpoint (.pth, .safetensors or a Hugging Face folder; None: 
     (None: geometric heading). image_size: long side of the network input. threads: CPU threads
     (0: all). precision: "fp32" or "bf16". file_pipeline_rounding: round candidates and phi to
     the tools' six decimals, so the command equals the file pipeline's (rasr-run's).
+    same_view: when the two views count as the same image, giving (0, 0) with status
+    "same_view" and nothing run: "content" (identical decoded pixels; the default), "name"
+    (the same file name, the PairUAV dataset rule) or "off".
 Arrays are RGB unless order="bgr" (OpenCV's cv2.imread order); (H, W) grey and (H, W, 4) are
 taken too. navigate() releases the GIL, and several Python threads may call it at once;
 set_goal() waits for running navigate() calls. Errors: rasr.InputError (a ValueError) for
@@ -287,21 +298,21 @@ unusable images, rasr.ConfigError for models that do not fit together, rasr.File
       .def(py::init([](const py::object& backbone, const std::optional<std::vector<std::filesystem::path>>& heads,
                        const py::object& calibration, const py::object& heading_transform,
                        const py::object& heading_model, const py::object& models_dir, int image_size, int threads,
-                       const std::string& precision, bool file_pipeline_rounding) {
+                       const std::string& precision, bool file_pipeline_rounding, const std::string& same_view) {
              NavigatorConfig c = make_config(backbone, heads.value_or(std::vector<std::filesystem::path>{}), calibration,
                                              heading_transform, heading_model, models_dir, image_size, threads,
-                                             precision, file_pipeline_rounding);
+                                             precision, file_pipeline_rounding, same_view);
              py::gil_scoped_release release;
              return std::make_unique<PyNavigator>(std::move(c));
            }),
            py::arg("backbone") = py::none(), py::arg("heads") = py::none(), py::arg("calibration") = py::none(),
            py::arg("heading_transform") = py::none(), py::kw_only(), py::arg("heading_model") = py::none(),
            py::arg("models_dir") = py::none(), py::arg("image_size") = 512, py::arg("threads") = 0,
-           py::arg("precision") = "fp32", py::arg("file_pipeline_rounding") = true)
+           py::arg("precision") = "fp32", py::arg("file_pipeline_rounding") = true, py::arg("same_view") = "content")
       .def("navigate", &navigate, py::arg("current"), py::arg("goal") = py::none(), py::kw_only(),
            py::arg("order") = "rgb", R"doc(
 The command from current to goal (both arrays or both paths). With goal None, toward the goal
-of set_goal(). Paths apply the self-pair rule (same file name: (0, 0), nothing run).
+of set_goal(). The same_view rule of the constructor gives (0, 0) for the same image.
 Returns a rasr.NavigationResult. Releases the GIL.
 )doc")
       .def("set_goal", &set_goal, py::arg("goal"), py::kw_only(), py::arg("order") = "rgb",

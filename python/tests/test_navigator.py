@@ -53,8 +53,15 @@ def test_bgr_order_and_fixed_goal(rasr, nav, reference):
     r = goal_nav.navigate(a)
     assert (r.heading_deg, r.distance_m, r.phi) == (reference.heading_deg, reference.distance_m, reference.phi)
     assert np.array_equal(r.candidates, reference.candidates)
+    assert r.status == reference.status == "ok" and r.candidate_spread_m == reference.candidate_spread_m
     goal_nav.set_goal(B)
-    assert goal_nav.navigate(B).self_pair  # same file name: (0, 0), nothing run
+    same = goal_nav.navigate(b)  # the goal's pixels (by content, the default): (0, 0), nothing run
+    assert same.status == "same_view" and (same.heading_deg, same.distance_m) == (0.0, 0.0)
+    by_name = rasr.Navigator(backbone=MAST3R / "model.pth", heads=FIXTURE_HEADS, image_size=128, threads=2,
+                             same_view="name")
+    assert by_name.navigate(B, B).status == "same_view"
+    with pytest.raises(ValueError, match="same_view"):
+        rasr.Navigator(backbone=MAST3R / "model.pth", heads=FIXTURE_HEADS, same_view="pixels")
 
 
 def test_backbone_outputs_give_the_navigators_candidates(rasr, nav, reference):

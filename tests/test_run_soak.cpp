@@ -12,7 +12,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -41,10 +43,26 @@ long resident_kib(pid_t pid) {
   return value;
 }
 
-std::size_t open_fds(pid_t pid) {
-  std::size_t n = 0;
-  for ([[maybe_unused]] const auto& e : fs::directory_iterator("/proc/" + std::to_string(pid) + "/fd")) ++n;
+// Open descriptors of pid, less those on the frames folder, which are counted in *on_frames:
+// the frame being decoded is open for a moment (at most one may be), which is no leak.
+std::size_t open_fds(pid_t pid, const fs::path& frames, std::size_t* on_frames) {
+  std::size_t n = 0, frame_fds = 0;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator("/proc/" + std::to_string(pid) + "/fd")) {
+    const std::string target = fs::read_symlink(e.path(), ec).string();
+    ++(target.rfind(frames.string(), 0) == 0 ? frame_fds : n);
+  }
+  *on_frames = std::max(*on_frames, frame_fds);
   return n;
+}
+
+// What each open descriptor is, for the failure message.
+std::string fd_targets(pid_t pid) {
+  std::string out;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator("/proc/" + std::to_string(pid) + "/fd", ec))
+    out += e.path().filename().string() + "->" + fs::read_symlink(e.path(), ec).string() + " ";
+  return out;
 }
 
 }  // namespace
@@ -87,19 +105,28 @@ TEST_CASE("rasr-run --watch soak: 2,000 frames, bounded memory, no fd leak, clea
 
   std::vector<std::string> lines;
   long rss_warm = 0, rss_end = 0;
-  std::size_t fds_warm = 0, fds_end = 0;
+  std::size_t fds_warm = SIZE_MAX, fds_end = SIZE_MAX;
+  constexpr std::size_t kFdSamples = 20;
+  std::string fds_warm_text, fds_end_text;
+  std::size_t frame_fds_max = 0;
   std::chrono::steady_clock::time_point interrupted;
   std::size_t lines_at_interrupt = 0;
   char buf[1 << 14];
   while (std::fgets(buf, sizeof buf, lines_in)) {
     lines.emplace_back(buf);
+    // A frame in flight holds its image or a directory open for a moment: the fewest
+    // descriptors over 20 frames is what stays open, and a leak raises that.
+    if (lines.size() >= kWarmup - kFdSamples && lines.size() < kWarmup)
+      fds_warm = std::min(fds_warm, open_fds(pid, frames, &frame_fds_max));
+    if (lines.size() >= kFrames - kFdSamples && lines.size() < kFrames)
+      fds_end = std::min(fds_end, open_fds(pid, frames, &frame_fds_max));
     if (lines.size() == kWarmup) {
       rss_warm = resident_kib(pid);
-      fds_warm = open_fds(pid);
+      fds_warm_text = fd_targets(pid);
     }
     if (lines.size() == kFrames) {
       rss_end = resident_kib(pid);
-      fds_end = open_fds(pid);
+      fds_end_text = fd_targets(pid);
       lines_at_interrupt = lines.size();
       interrupted = std::chrono::steady_clock::now();
       ::kill(pid, SIGINT);
@@ -119,7 +146,10 @@ TEST_CASE("rasr-run --watch soak: 2,000 frames, bounded memory, no fd leak, clea
                                      << stop_seconds << " s");
   CHECK(rss_warm > 0);
   CHECK(rss_end - rss_warm <= 5 * 1024);
+  CHECK(fds_warm < SIZE_MAX);
+  INFO("descriptors after warm-up: " << fds_warm_text << "; at the end: " << fds_end_text);
   CHECK(fds_end == fds_warm);
+  CHECK(frame_fds_max <= 1);
   // Every finished line is whole, on stdout and in --out alike.
   const std::string written = rasr_test::read(out);
   std::string printed;

@@ -146,6 +146,9 @@ py::dict backbone_outputs(const PyNavigator& self, const py::object& current, co
       throw InputError("current and goal preprocess to different sizes (" + format_shape(input_a.shape()) + " vs " +
                        format_shape(input_b.shape()) + "); both views must have the same aspect ratio");
     }
+    // The navigator's own thread count, as its navigate() runs: the DPT convolutions' bits
+    // depend on it.
+    const backbone::ThreadScope threads(self.nav.config().threads);
     *out = self.nav.backbone().forward_pair(input_a, input_b);
   }
   py::dict d;

@@ -1,7 +1,10 @@
 // rasr.Head (rasr.load_head): the released distance-head evaluators on (N, features) NumPy
 // arrays, read in place (float32) and evaluated on all cores without the GIL; and
 // rasr.read_feature_table, the feature-CSV reader the tools use.
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <memory>
 
 #include "common.hpp"
@@ -14,6 +17,24 @@ namespace {
 
 using Head = io::DistanceHead;
 using RowMap = Eigen::Map<const heads::Matrix<float>, 0, Eigen::OuterStride<>>;
+
+// Whether no value is inf or NaN (exponent bits all ones), on the bits: an integer OR over a
+// chunk vectorises, where std::isfinite in a loop that may stop early does not.
+bool all_finite(const float* data, std::size_t n) {
+  constexpr std::uint32_t kExponent = 0x7f800000u;
+  constexpr std::size_t kChunk = 4096;
+  for (std::size_t start = 0; start < n; start += kChunk) {
+    const std::size_t end = std::min(n, start + kChunk);
+    std::uint32_t non_finite = 0;
+    for (std::size_t i = start; i < end; ++i) {
+      std::uint32_t bits;
+      std::memcpy(&bits, data + i, sizeof bits);
+      non_finite |= static_cast<std::uint32_t>((bits & kExponent) == kExponent);
+    }
+    if (non_finite) return false;
+  }
+  return true;
+}
 
 // (N,) float64 of the head's outputs (float32 values, as the reference computes them).
 py::array_t<double> predict(const Head& head, const py::object& features, int threads, int block_rows) {
@@ -34,8 +55,7 @@ py::array_t<double> predict(const Head& head, const py::object& features, int th
     heads::Matrix<float> copy;
     const float* data = is_float ? static_cast<const float*>(a.data()) : nullptr;
     const std::size_t n = static_cast<std::size_t>(rows * cols);
-    bool clean = is_float;
-    for (std::size_t i = 0; clean && i < n; ++i) clean = std::isfinite(data[i]);
+    const bool clean = is_float && all_finite(data, n);
     if (!clean) {
       copy.resize(rows, cols);
       float* dst = copy.data();

@@ -12,6 +12,7 @@
 #include "rasr/error.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/progress.hpp"
+#include <cpuid.h>
 #include <unistd.h>
 
 #ifndef RASR_VERSION
@@ -26,7 +27,10 @@ std::vector<std::string> cpu_precisions() {
   __builtin_cpu_init();
   const bool avx512 = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
                       __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512dq");
-  if (avx512 && (__builtin_cpu_supports("avx512bf16") || __builtin_cpu_supports("amx-bf16"))) out.push_back("bf16");
+  // AMX-BF16 from cpuid leaf 7 (EDX bit 22): clang 14's __builtin_cpu_supports has no name for it.
+  unsigned a = 0, b = 0, c = 0, d = 0;
+  const bool amx_bf16 = __get_cpuid_count(7, 0, &a, &b, &c, &d) && ((d >> 22) & 1u);
+  if (avx512 && (__builtin_cpu_supports("avx512bf16") || amx_bf16)) out.push_back("bf16");
   return out;
 }
 

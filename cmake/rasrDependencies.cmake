@@ -14,7 +14,11 @@ find_package(NLopt REQUIRED)
 if(RASR_BUILD_TOOLS OR RASR_BUILD_BENCH)
   find_package(CLI11 REQUIRED)
 endif()
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+include(${CMAKE_CURRENT_LIST_DIR}/rasrFindOpenCV.cmake)
+if(NOT rasr_OpenCV_FOUND)
+  message(FATAL_ERROR "OpenCV core, imgproc and imgcodecs not found (Debian: libopencv-dev, or just "
+    "libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev; scripts/install-deps.sh)")
+endif()
 if(RASR_WITH_TORCH)
   find_package(Torch REQUIRED)
   # The oneDNN that LibTorch links: the backbone calls its matmul and softmax directly.

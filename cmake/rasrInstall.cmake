@@ -27,5 +27,5 @@ configure_package_config_file(cmake/rasrConfig.cmake.in
 write_basic_package_version_file(${PROJECT_BINARY_DIR}/rasrConfigVersion.cmake
   COMPATIBILITY SameMinorVersion)
 install(FILES ${PROJECT_BINARY_DIR}/rasrConfig.cmake ${PROJECT_BINARY_DIR}/rasrConfigVersion.cmake
-  ${PROJECT_SOURCE_DIR}/cmake/rasrFindGLPK.cmake
+  ${PROJECT_SOURCE_DIR}/cmake/rasrFindGLPK.cmake ${PROJECT_SOURCE_DIR}/cmake/rasrFindOpenCV.cmake
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/rasr)

@@ -7,6 +7,11 @@
 # Kept between runs, outside the root (RASR_BARE_CACHE, default /var/cache/rasr-bare-machine):
 # the downloaded .debs and a ccache, so that a rerun neither downloads nor compiles everything
 # again. Nothing installed on the host is used: the root installs its own packages.
+# RASR_BARE_CCACHE=DIR uses that ccache directory instead (.ci/run passes the host's, so that the
+# root's compiles of the same sources hit what the host's build just compiled: a hit still needs
+# every header the compile reads, and configure and link run for real, so a missing package fails
+# as it would without the cache). Paths are made relative to the clone (CCACHE_BASEDIR), which is
+# what lets a clone elsewhere on the host share the entries.
 # RASR_BARE_SOURCES=FILE uses that apt sources file instead of the host's Debian entries;
 # RASR_BARE_KEEP=1 keeps the root (its path is printed); RASR_BARE_DEMO_ONLY=1 stops after the
 # demo (to time it); RASR_JOBS (default 2) as in the scripts.
@@ -33,7 +38,8 @@ fi
 [ ${#sources[@]} -gt 0 ] || die "no Debian bookworm apt source configured (set RASR_BARE_SOURCES)"
 
 cache=${RASR_BARE_CACHE:-/var/cache/rasr-bare-machine}
-mkdir -p "$cache/apt" "$cache/ccache"
+ccache_dir=${RASR_BARE_CCACHE:-$cache/ccache}
+mkdir -p "$cache/apt" "$ccache_dir"
 work=$(mktemp -d "${TMPDIR:-/var/tmp}/rasr-bare.XXXXXX")
 rootfs=$work/root
 inside=/opt/rasr  # fixed, so that ccache hits across runs
@@ -79,7 +85,7 @@ mount --rbind /dev "$rootfs/dev" && mount --make-rslave "$rootfs/dev"
 mount --rbind /sys "$rootfs/sys" && mount --make-rslave "$rootfs/sys"
 mkdir -p "$work/tmp" && chmod 1777 "$work/tmp" && mount --bind "$work/tmp" "$rootfs/tmp"
 mount --bind "$cache/apt" "$rootfs/var/cache/apt/archives"
-mkdir -p "$rootfs/var/cache/ccache" && mount --bind "$cache/ccache" "$rootfs/var/cache/ccache"
+mkdir -p "$rootfs/var/cache/ccache" && mount --bind "$ccache_dir" "$rootfs/var/cache/ccache"
 
 # Runs one README command as root inside, with a clean environment; logs to $work/NAME.log.
 run_inside() {
@@ -89,7 +95,7 @@ run_inside() {
   # In the background and waited for: a Ctrl-C then reaches the trap at once (the command itself
   # ignores it), and cleanup stops what runs in the root.
   (env -i HOME=/root PATH=/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin LANG=C.UTF-8 \
-    TERM="${TERM:-dumb}" RASR_JOBS="${RASR_JOBS:-2}" CCACHE_DIR=/var/cache/ccache \
+    TERM="${TERM:-dumb}" RASR_JOBS="${RASR_JOBS:-2}" CCACHE_DIR=/var/cache/ccache CCACHE_BASEDIR="$inside" \
     nice -n 10 chroot "$rootfs" /bin/bash -c "cd $inside && $command" 2>&1 | tee "$work/$name.log") &
   wait $! || rc=$?
   eval "${name}_seconds=$(( $(date +%s) - start ))"

@@ -8,10 +8,12 @@
 # RASR_DEMO_TRAIN_HEADS=1 (also train the heads with LibTorch on synthetic feature rows).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
-# Only the tools run below, and only the library's packages: scripts/test.sh continues this build.
+# Only the tools run below, without LibTorch (unless heads are trained), and only the torch-free
+# library's packages: scripts/test.sh continues this build.
 targets="rasr-synth rasr-fit rasr-calibrate rasr-eval"
-[ "${RASR_DEMO_TRAIN_HEADS:-0}" = 1 ] && targets+=" rasr-heads"
-RASR_TARGETS=$targets bash "$root/scripts/build.sh"
+torch=OFF
+[ "${RASR_DEMO_TRAIN_HEADS:-0}" = 1 ] && { targets+=" rasr-heads"; torch=ON; }
+RASR_TARGETS=$targets RASR_WITH_TORCH=$torch bash "$root/scripts/build.sh"
 build=${RASR_BUILD_DIR:-$root/build}
 bin=$build/bin
 out=${RASR_DEMO_OUT:-$build/demo}

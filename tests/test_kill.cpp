@@ -4,6 +4,7 @@
 // test, which needs the backbone, is in test_extract_e2e.cpp.)
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -50,9 +51,16 @@ void check_kills(const fs::path& dir, const std::vector<std::string>& old_run, c
   const fs::path fresh_new = dir.parent_path() / (dir.filename().string() + "_new");
   std::vector<std::string> to_fresh = new_run;
   for (auto& a : to_fresh) if (a == dir.string()) a = fresh_new.string();
+  // The kill moments are spread over the fastest of three uninterrupted runs: on a loaded machine
+  // one run's time can be several times another's, and a moment past the run's end checks nothing.
   double seconds = 0;
   REQUIRE(rasr::test::run_to_end(to_fresh, &seconds) == 0);
   const auto new_version = outputs(fresh_new);
+  for (int i = 0; i < 2; ++i) {
+    double again = 0;
+    REQUIRE(rasr::test::run_to_end(to_fresh, &again) == 0);
+    seconds = std::min(seconds, again);
+  }
   REQUIRE(rasr::test::run_to_end(old_run) == 0);
   const auto old_version = outputs(dir);
   REQUIRE(!old_version.empty());
@@ -61,8 +69,11 @@ void check_kills(const fs::path& dir, const std::vector<std::string>& old_run, c
   for (const auto& [name, bytes] : old_version) differ += bytes != new_version.at(name) ? 1 : 0;
   REQUIRE(differ > 0);
 
+  // Ten kills must land during a run; moments that miss (the run ended first) are drawn again,
+  // up to 40 in all.
   std::size_t landed = 0;
-  for (double delay : rasr::test::kill_schedule(seed, 10, 1.2 * seconds)) {
+  for (double delay : rasr::test::kill_schedule(seed, 40, 0.9 * seconds)) {
+    if (landed == 10) break;
     INFO("killed after " << delay << " s (an uninterrupted run takes " << seconds << " s)");
     landed += rasr::test::run_and_kill(new_run, delay) ? 1 : 0;
     for (const auto& [name, bytes] : outputs(dir)) {
@@ -73,8 +84,7 @@ void check_kills(const fs::path& dir, const std::vector<std::string>& old_run, c
     // Put the old version back, so that the next kill again interrupts a real rewrite.
     REQUIRE(rasr::test::run_to_end(old_run) == 0);
   }
-  // Most kills must land during the run, or the test would check little.
-  CHECK(landed >= 5);
+  CHECK(landed == 10);
   fs::remove_all(fresh_new);
 }
 

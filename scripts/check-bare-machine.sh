@@ -2,7 +2,7 @@
 # Proves the README's two commands on a bare Debian 12 machine: builds a minbase bookworm root with
 # mmdebstrap from this machine's Debian apt sources, puts a clean clone of HEAD in it, and runs, as
 # root inside, `bash scripts/demo.sh` then `bash scripts/test.sh`. Prints each command's wall time
-# and the test summary; exits non-zero if either fails. Needs root and mmdebstrap.
+# and the test summary; exits non-zero if either fails. Needs root; installs mmdebstrap if missing.
 #
 # Kept between runs, outside the root (RASR_BARE_CACHE, default /var/cache/rasr-bare-machine):
 # the downloaded .debs and a ccache, so that a rerun neither downloads nor compiles everything
@@ -22,7 +22,11 @@ set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 die() { echo "check-bare-machine: $*" >&2; exit 1; }
 [ "$(id -u)" -eq 0 ] || die "needs root (mmdebstrap --mode=root, chroot, mounts)"
-command -v mmdebstrap >/dev/null || die "needs mmdebstrap (apt-get install mmdebstrap)"
+if ! command -v mmdebstrap >/dev/null; then
+  echo "check-bare-machine: installing mmdebstrap (Debian package)" >&2
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends mmdebstrap >/dev/null ||
+    die "cannot install mmdebstrap (apt-get install mmdebstrap)"
+fi
 head=$(git -C "$repo" rev-parse HEAD)
 git -C "$repo" diff --quiet HEAD || echo "check-bare-machine: uncommitted changes are NOT tested (clone of $head)" >&2
 

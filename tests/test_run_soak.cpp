@@ -73,10 +73,14 @@ TEST_CASE("rasr-run --watch soak: 2,000 frames, bounded memory, no fd leak, clea
   const fs::path frames = dir / "frames", out = dir / "out.jsonl";
   fs::remove_all(frames);
   fs::create_directories(frames);
+  // The frames are hard links to one copy inside the scratch folder: the test data may be on
+  // another file system than the temporary folder (a bind-mounted /tmp, a tmpfs).
+  const fs::path original = dir / "frame.png";
+  fs::copy_file(kData / "mast3r" / "image_a.png", original, fs::copy_options::overwrite_existing);
   for (int i = 0; i < kFrames + kExtra; ++i) {
     char name[32];
     std::snprintf(name, sizeof name, "f%05d.png", i);
-    fs::create_hard_link(kData / "mast3r" / "image_a.png", frames / name);
+    fs::create_hard_link(original, frames / name);
   }
   const std::string model = (kData / "mast3r" / "model.pth").string();
   std::vector<std::string> args = {std::string(RASR_BIN_DIR) + "/rasr-run", "--goal", (kData / "mast3r" / "image_b.png").string(),

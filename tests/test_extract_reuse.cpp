@@ -4,6 +4,8 @@
 // heading against rasr-backbone --dump + rasr-heading geometric.
 #include <catch2/catch.hpp>
 
+#include <cmath>
+
 #include "file_helpers.hpp"
 
 #include <unistd.h>
@@ -323,6 +325,12 @@ TEST_CASE("rasr-extract --heading-out equals rasr-backbone --dump + rasr-heading
   CHECK_THAT(read(work / "extract.log"), Catch::Contains("cache peak"));
   const std::vector<std::string> heading = lines(read(work / "h.csv"));
   REQUIRE(heading.size() == s.rows + 1);
+  // heading_pred, then the pose fit's signed distance (a real number on this pair: v0 -> v1).
+  CHECK_THAT(heading[0], Catch::EndsWith(",heading_pred,distance_geo\r") || Catch::EndsWith(",heading_pred,distance_geo"));
+  const std::string row1 = heading[2];
+  const double distance_geo = std::stod(row1.substr(row1.rfind(',') + 1));
+  CHECK(std::isfinite(distance_geo));
+  CHECK(distance_geo != 0.0);
 
   // Rows 0 (v0 -> v0, a self-pair), 1 (v0 -> v1) and 3 (v1 -> v0) through the dump path.
   std::string manifest = "manifest_index,scene_id,pair_id,json_rel_path,image_a,image_b,pointmaps\n";

@@ -116,3 +116,49 @@ TEST_CASE("bad calibration CSVs name the file, row and column") {
   REQUIRE_THROWS_WITH(read_labelled_table(p), Catch::Contains("no data rows"));
   fs::remove(p);
 }
+
+TEST_CASE("a split job's folder reads as one labelled table, joined on manifest_index") {
+  const fs::path dir = temp("job");
+  fs::remove_all(dir);
+  fs::create_directories(dir / "heads");
+  // Four pairs: a valid one, a failed one (left out), a self-pair, one more valid row.
+  write(dir / "features.csv",
+        "manifest_index,scene_id,pair_id,json_rel_path,image_a,image_b,heading_num,range_num,is_valid,failure_reason,"
+        "pair_wall_seconds,f0\n"
+        "0,s1,p0,s1/p0.json,s1/a.png,s1/b.png,-40.0,5.0,True,,0.1,1\n"
+        "1,s1,p1,s1/p1.json,s1/a.png,s1/x.png,nan,nan,False,record:InputError:missing,0.0,\n"
+        "2,s2,p2,s2/p2.json,s2/c.png,s2/c.png,0.0,0.0,True,,0.1,2\n"
+        "3,s2,p3,s2/p3.json,s2/c.png,s2/d.png,40.0,-5.0,True,,0.1,3\n");
+  write(dir / "heading_predictions.csv",
+        "manifest_index,scene_id,pair_id,json_rel_path,image_a,image_b,heading_pred,distance_geo\n"
+        "0,s1,p0,s1/p0.json,s1/a.png,s1/b.png,321.5,4.25\n"
+        "1,s1,p1,s1/p1.json,s1/a.png,s1/x.png,nan,nan\n"
+        "2,s2,p2,s2/p2.json,s2/c.png,s2/c.png,0.5,0.01\n"
+        "3,s2,p3,s2/p3.json,s2/c.png,s2/d.png,38.0,-6.5\n");
+  const char* heads[] = {"a", "b", "c", "d"};
+  for (int h = 0; h < 4; ++h) {
+    std::string text = "manifest_index,scene_id,range_pred\n";
+    for (int i = 0; i < 4; ++i) text += std::to_string(i) + ",s," + std::to_string(10 * h + i) + ".5\n";
+    write(dir / "heads" / ("distance_head_" + std::string(heads[h]) + ".csv"), text);
+  }
+  const LabelledTable t = read_labelled_table(dir);
+  REQUIRE(t.rows() == 3);
+  CHECK(t.invalid_excluded == 1);
+  CHECK(t.scene_names == std::vector<std::string>{"s1", "s2"});
+  CHECK(t.range == std::vector<double>{5.0, 0.0, -5.0});
+  CHECK(t.heading_pred == std::vector<double>{321.5, 0.5, 38.0});
+  CHECK(t.distance_geo == std::vector<double>{4.25, 0.01, -6.5});
+  CHECK(t.self_pair == std::vector<char>{0, 1, 0});
+  CHECK(t.candidate(0, 0) == 0.5);
+  CHECK(t.candidate(2, 3) == 33.5);
+  CHECK(t.candidate(1, 1) == 12.5);
+
+  // Files that disagree are named.
+  write(dir / "heads" / "distance_head_c.csv", "manifest_index,range_pred\n0,1\n1,1\n3,1\n2,1\n");
+  CHECK_THROWS_WITH(read_labelled_table(dir), Catch::Contains("distance_head_c.csv") && Catch::Contains("manifest_index 3"));
+  write(dir / "heads" / "distance_head_c.csv", "manifest_index,range_pred\n0,1\n1,1\n2,1\n");
+  CHECK_THROWS_WITH(read_labelled_table(dir), Catch::Contains("distance_head_c.csv ends before"));
+  fs::remove(dir / "heads" / "distance_head_c.csv");
+  CHECK_THROWS_WITH(read_labelled_table(dir), Catch::Contains("distance_head_c.csv"));
+  fs::remove_all(dir);
+}

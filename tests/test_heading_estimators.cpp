@@ -20,6 +20,7 @@
 #include "rasr/heading_estimators.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/heading_files.hpp"
+#include "rasr/io/heading_predictions.hpp"
 #include "rasr/io/format.hpp"
 #include "rasr/formats/npy.hpp"
 #include "rasr/io/point_map_dump.hpp"
@@ -190,6 +191,104 @@ TEST_CASE("the yaw sign: a goal camera turned right is positive", "[heading][geo
   CHECK(geo.heading_deg == Approx(30.0).margin(1e-6));
   const auto left = run(make_pair(-30.0, 8, 8, 3));
   CHECK(left.heading_deg == Approx(330.0).margin(1e-6));  // the ensemble is in [0, 360)
+}
+
+// A symmetric output as MASt3R's two passes give it for cameras a and b with x_a = R x_b + t
+// (metric): the a->b pass holds a's pixels in a's frame and b's in a's frame at scale s_ab, the
+// b->a pass b's pixels in b's frame and a's in b's frame at scale s_ba. `t_ba` (default t) lets
+// the b->a pass see another translation, so the two directions disagree.
+SyntheticPair make_posed_pair(const Eigen::Matrix3d& r, const Eigen::Vector3d& t, double s_ab, double s_ba,
+                              unsigned seed, const Eigen::Vector3d* t_ba = nullptr) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> lateral(-4.0, 4.0), depth(3.0, 12.0), conf(1.0, 8.0);
+  const std::size_t h = 12, w = 16, n = h * w;
+  SyntheticPair p;
+  p.pred1_pts3d = xt::zeros<float>({std::size_t{2}, h, w, std::size_t{3}});
+  p.pred2_pts3d_in_other_view = xt::zeros<float>({std::size_t{2}, h, w, std::size_t{3}});
+  p.pred1_conf = xt::zeros<float>({std::size_t{2}, h, w});
+  p.pred2_conf = xt::zeros<float>({std::size_t{2}, h, w});
+  const Eigen::Vector3d t2 = t_ba ? *t_ba : t;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Eigen::Vector3d xa(lateral(rng), lateral(rng), depth(rng)), xb(lateral(rng), lateral(rng), depth(rng));
+    const Eigen::Vector3d rows[4] = {s_ab * xa, s_ba * xb, s_ab * (r * xb + t), s_ba * (r.transpose() * (xa - t2))};
+    for (int c = 0; c < 3; ++c) {
+      p.pred1_pts3d.data()[i * 3 + c] = static_cast<float>(rows[0][c]);
+      p.pred1_pts3d.data()[(n + i) * 3 + c] = static_cast<float>(rows[1][c]);
+      p.pred2_pts3d_in_other_view.data()[i * 3 + c] = static_cast<float>(rows[2][c]);
+      p.pred2_pts3d_in_other_view.data()[(n + i) * 3 + c] = static_cast<float>(rows[3][c]);
+    }
+    for (auto* conf_map : {&p.pred1_conf, &p.pred2_conf})
+      for (std::size_t b = 0; b < 2; ++b) conf_map->data()[b * n + i] = static_cast<float>(conf(rng));
+  }
+  return p;
+}
+
+TEST_CASE("geometric distance: the sign rule follows PairUAV's label manifold", "[heading][geometric][distance]") {
+  // heading = wrap180(4k), range = -k/2: the sign is recovered for every k except where the two
+  // candidates' label headings coincide (4k = 0 mod 180), which resolve to +.
+  for (int k = -264; k <= 264; ++k) {
+    const double range = -k / 2.0, phi = rasr::wrap360(4.0 * k + 360.0);
+    INFO("k " << k);
+    CHECK(rh::pairuav_label_heading(range) == Approx(rasr::wrap180(4.0 * k)).margin(1e-12));
+    const double d = rh::geometric_signed_distance(std::abs(range), phi);
+    if (k % 45 == 0) CHECK(d == std::abs(range));
+    else CHECK(d == range);
+  }
+  CHECK(rh::geometric_signed_distance(10.0, 280.0) == 10.0);   // -80 degrees goes with +10 m
+  CHECK(rh::geometric_signed_distance(10.0, 80.0) == -10.0);
+  CHECK(rh::geometric_signed_distance(10.0, 77.0) == -10.0);   // the nearer of the two
+  CHECK(rh::geometric_signed_distance(0.0, 123.0) == 0.0);
+  CHECK(std::isnan(rh::geometric_signed_distance(std::nan(""), 10.0)));
+}
+
+TEST_CASE("geometric distance: a known pose gives its distance and sign, both directions", "[heading][geometric][distance]") {
+  const Eigen::Vector3d up = Eigen::Vector3d::UnitY();
+  for (double range : {3.5, -3.5, 12.0, -27.5, 0.5}) {
+    // The label pair: k = -2 range, heading 4k; the goal camera sits |range| away horizontally,
+    // 1.25 m lower (down is +y), and looks along the label heading.
+    const double k = -2.0 * range, yaw = rasr::wrap180(4.0 * k);
+    const double bearing = 0.6;  // direction of the offset in the horizontal plane (radians)
+    const Eigen::Vector3d t(std::abs(range) * std::sin(bearing), 1.25, std::abs(range) * std::cos(bearing));
+    const double s_ab = 1.0, s_ba = 1.7;  // a->b is metric; the other pass has its own scale
+    const auto pair = make_posed_pair(yaw_rotation(yaw), t, s_ab, s_ba, 21u);
+    INFO("range " << range);
+    for (const auto& w : {std::pair<double, double>{0.5, 0.5}, {1.0, 0.0}, {0.0, 1.0}}) {
+      rh::GeometricOptions options;
+      options.weight_ab = w.first;
+      options.weight_ba = w.second;
+      const auto geo = run(pair, options);
+      INFO("weights " << w.first << " " << w.second);
+      CHECK((geo.ab.goal_centre - s_ab * t).norm() < 1e-4);
+      CHECK((geo.ba.goal_centre - s_ab * t).norm() < 1e-4);
+      CHECK(geo.ab.horizontal_distance == Approx(std::abs(range)).margin(1e-4));
+      CHECK(geo.ba.horizontal_distance == Approx(std::abs(range)).margin(1e-4));
+      CHECK(geo.distance_geo == Approx(range).margin(1e-4));
+    }
+    // A pitched camera frame with the vertical axis given explicitly gives the same length.
+    const Eigen::Matrix3d tilt = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitX()).toRotationMatrix();
+    CHECK(rh::horizontal_length<double>(tilt * t, tilt * up) == Approx(std::abs(range)).epsilon(1e-12));
+  }
+}
+
+TEST_CASE("geometric distance: directions combine with the heading's weights; a self-pair gives 0",
+          "[heading][geometric][distance]") {
+  // The b->a pass sees the goal 8 m away, the a->b pass 4 m: the weighted mean, signed once.
+  const Eigen::Vector3d t_ab(0.0, 0.5, 4.0), t_ba(0.0, 0.5, 8.0);
+  const double yaw = rasr::wrap180(-8.0 * 5.0);  // the label heading of +5 m (k = -10)
+  const auto pair = make_posed_pair(yaw_rotation(yaw), t_ab, 1.0, 0.9, 33u, &t_ba);
+  rh::GeometricOptions options;
+  options.weight_ab = 0.75;
+  options.weight_ba = 0.25;
+  const auto geo = run(pair, options);
+  CHECK(geo.ab.horizontal_distance == Approx(4.0).margin(1e-4));
+  CHECK(geo.ba.horizontal_distance == Approx(8.0).margin(1e-4));
+  CHECK(geo.distance_geo == Approx(0.75 * 4.0 + 0.25 * 8.0).margin(1e-4));
+
+  // Same view: identity pose, both passes on one scale.
+  const auto self = run(make_posed_pair(Eigen::Matrix3d::Identity(), Eigen::Vector3d::Zero(), 1.0, 1.0, 5u));
+  CHECK(std::abs(self.distance_geo) < 1e-5);
+  CHECK(self.ab.goal_centre.norm() < 1e-5);
+  CHECK(self.ba.goal_centre.norm() < 1e-5);
 }
 
 TEST_CASE("geometric heading ignores confident gross outliers", "[heading][geometric]") {
@@ -629,9 +728,14 @@ TEST_CASE("write_geometric_headings: a manifest's dumps to heading_predictions.c
     std::ifstream in(dir / "h.csv", std::ios::binary);
     return std::string(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
   }();
-  CHECK_THAT(text, Catch::StartsWith("scene_id,pair_id,heading_pred,yaw_ab_deg,yaw_ba_deg,scale_ab,scale_ba,"
-                                     "inliers_ab,inliers_ba\r\ns1,p1,285.000000,-75.000000,"));
-  CHECK_THAT(text, Catch::Contains("\r\ns2,\"p,2\",40.000000,40.000000,"));
+  // distance_geo follows heading_pred (the pose fit's signed distance, checked in its own tests).
+  const auto one = rh::geometric_heading_of_dump(dir / "dumps" / "one", {});
+  CHECK_THAT(text, Catch::StartsWith("scene_id,pair_id,heading_pred,distance_geo,yaw_ab_deg,yaw_ba_deg,scale_ab,"
+                                     "scale_ba,inliers_ab,inliers_ba\r\ns1,p1,285.000000," +
+                                     rasr::io::heading_value(one.distance_geo) + ",-75.000000,"));
+  CHECK(one.distance_geo != 0.0);
+  CHECK_THAT(text, Catch::Contains("\r\ns2,\"p,2\",40.000000,"));
+  CHECK_THAT(text, Catch::Contains(",40.000000,40.000000,"));
 
   // Sources given one by one carry themselves in a pointmaps column.
   const auto given = rh::point_map_sources({(dir / "dumps" / "one").string()});

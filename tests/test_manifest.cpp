@@ -125,4 +125,8 @@ TEST_CASE("heading_predictions.csv rows: metadata quoted as Python's csv does, h
   CHECK(rasr::io::heading_predictions_line({"3", "s,1", "p"}, 12.3456789) == "3,\"s,1\",p,12.345679\r\n");
   CHECK(rasr::io::heading_predictions_line({"4"}, 359.9999999, {"x"}) == "4,360.000000,x\r\n");
   CHECK(rasr::io::heading_value(std::nan("")) == "nan");
+  // The geometric heading's table: distance_geo after heading_pred, before any extra column.
+  CHECK(rasr::io::geometric_headings_header({"manifest_index"}, {"x"}) == "manifest_index,heading_pred,distance_geo,x\r\n");
+  CHECK(rasr::io::geometric_headings_line({"5"}, 40.0, -12.5000004) == "5,40.000000,-12.500000\r\n");
+  CHECK(rasr::io::geometric_headings_line({"6"}, std::nan(""), std::nan(""), {"y"}) == "6,nan,nan,y\r\n");
 }

@@ -151,6 +151,7 @@ TEST_CASE("navigator end to end: identical to the separate tools", "[navigator][
   // 2. The Navigator on the same files.
   const rasr::Navigator nav(fixture_config());
   const auto headings = column(work / "heading_predictions.csv", "heading_pred");
+  const auto distances = column(work / "heading_predictions.csv", "distance_geo");
   std::vector<std::vector<std::string>> candidates;
   for (const auto& f : head_csvs) candidates.push_back(column(f, "range_pred"));
   for (std::size_t i = 0; i < pairs.size(); ++i) {
@@ -168,6 +169,9 @@ TEST_CASE("navigator end to end: identical to the separate tools", "[navigator][
     REQUIRE(trace.candidates.size() == 4);
     for (std::size_t h = 0; h < 4; ++h) CHECK(fixed(trace.candidates[h], 6) == candidates[h][i]);
     CHECK(fixed(trace.phi, 6) == headings[i]);
+    // The geometric distance of the same fits (rasr::pair_features on both paths).
+    CHECK(fixed(trace.geometric.distance_geo, 6) == distances[i]);
+    CHECK(trace.geometric.distance_geo != 0.0);
   }
 
   // 3. rasr-run prints the same command.

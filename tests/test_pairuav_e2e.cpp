@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 
 #include "pairuav_split.hpp"
+#include "rasr/io/csv.hpp"
 
 using namespace pairuav_test;
 using Catch::Contains;
@@ -76,6 +77,45 @@ TEST_CASE("rasr-pairuav: one command equals the hand-chained tools, and resumes 
   }
   CHECK(lines(job / "result.txt") == 14);
   CHECK_FALSE(fs::exists(job / "invalid_rows.csv"));
+
+  // Table 1's geometric rows from the extract-produced tables: rasr-fit fitted on a synthetic
+  // calibration set scores the job folder, whose distance_geo the pose fit wrote.
+  REQUIRE(run(tool("rasr-synth") + " --out " + q(s.root / "cal.csv") + " --rows 3000 --scenes 12 --seed 4",
+              s.root / "synth.log") == 0);
+  rc = run(tool("rasr-fit") + " --calib " + q(s.root / "cal.csv") + " --diag " + q(job) + " --no-plots --no-compare --out " +
+               q(s.root / "fit"),
+           s.root / "fit.log");
+  INFO(read(s.root / "fit.log"));
+  REQUIRE(rc == 0);
+  {
+    const auto report = json_of(s.root / "fit" / "report.json");
+    REQUIRE(report["ablation"]["rows"] == 14);
+    CHECK(report["ablation"]["self_pairs"] == s.self_pairs);
+    // The raw row is distance_geo itself: its error from the files, self-pairs scored (0, 0).
+    rasr::io::CsvReader features(job / "features.csv"), heading(job / "heading_predictions.csv");
+    const std::size_t range = features.require_column("range_num"), a = features.require_column("image_a"),
+                      b = features.require_column("image_b"), geo = heading.require_column("distance_geo");
+    double error = 0;
+    std::size_t rows = 0, nonzero = 0;
+    while (features.next() && heading.next()) {
+      const double d = features.number(range), g = heading.number(geo);
+      nonzero += g != 0.0 ? 1 : 0;
+      const double estimate = features.field(a) == features.field(b) ? 0.0 : g;
+      error += std::abs(estimate - d) / std::max(std::abs(d), 0.5);
+      ++rows;
+    }
+    REQUIRE(rows == 14);
+    CHECK(nonzero == rows);
+    std::size_t table1 = 0;
+    for (const auto& m : report["ablation"]["methods"]) {
+      if (m["paper"].is_null() || m["paper"]["table"] != 1) continue;
+      ++table1;
+      CHECK(m["proxy"] == "distance_geo");
+      if (m["method"] == "raw_mast3r") CHECK(m["distance_rel_error"].get<double>() == Approx(error / rows).epsilon(1e-9));
+    }
+    CHECK(table1 == 2);
+    CHECK_THAT(read(s.root / "fit" / "report.md"), Contains("| 1 | Raw MASt3R, no calibration | no | distance_geo |"));
+  }
 
   // 2. The tools chained by hand give the same bytes at every step.
   REQUIRE(run(tool("rasr-extract") + " --data-root " + q(s.root) + " --split test --checkpoint " +

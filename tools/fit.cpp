@@ -23,7 +23,9 @@ int main(int argc, char** argv) {
       "calibrator, heading transform) from labelled pairs, in the released config format.\n\n"
       "Input (--calib): a CSV with the columns\n"
       "  scene_id,range_num,heading_num,distance_head_a,distance_head_b,distance_head_c,distance_head_d,heading_pred\n"
-      "(extra columns ignored; rasr-synth writes this format). With --holdout-fraction F, a seeded\n"
+      "(extra columns ignored; rasr-synth writes this format), or a rasr-pairuav --out folder of a\n"
+      "labelled split (features.csv, heading_predictions.csv, heads/distance_head_*.csv joined by\n"
+      "manifest_index; its distance_geo adds Table 1's rows). With --holdout-fraction F, a seeded\n"
       "share F of the scenes is held out: the fit uses the other scenes only, and the report scores\n"
       "the ablation (best single head, global calibration with/without protocol calibration, global\n"
       "and bucketed convex stacking, full RASR) on the held-out scenes. With --diag DIAG.csv (the paper's\n"
@@ -46,9 +48,9 @@ int main(int argc, char** argv) {
   std::vector<double> bias_range = {options.regimes.affine.bias_min, options.regimes.affine.bias_max};
   std::vector<double> scale_range = {options.regimes.affine.scales.min, options.regimes.affine.scales.max};
   bool no_compare = false, no_plots = false, no_export = false;
-  app.add_option("--calib", calib, "labelled calibration CSV")->check(CLI::ExistingFile);
-  app.add_option("--diag", fit.diag, "labelled diagnostic CSV to score on (instead of a hold-out)")
-      ->check(CLI::ExistingFile);
+  app.add_option("--calib", calib, "labelled calibration CSV or job folder")->check(CLI::ExistingPath);
+  app.add_option("--diag", fit.diag, "labelled diagnostic CSV or job folder to score on (not a hold-out)")
+      ->check(CLI::ExistingPath);
   app.add_option("--protocol", fit.protocol, "paper (the paper's SLSQP preset) or rasr (the flags as given)")
       ->check(CLI::IsMember({"paper", "rasr"}))
       ->capture_default_str();

@@ -4,7 +4,8 @@
 //
 //  1. Geometric: the relative rotation of the two cameras from the backbone's point maps, by a
 //     confidence-weighted Umeyama similarity fit (Eigen), reduced to the yaw about the camera's
-//     vertical axis; the a->b and b->a estimates are combined with the circular ensemble.
+//     vertical axis; the a->b and b->a estimates are combined with the circular ensemble. The
+//     same fits give the geometric distance distance_geo (below geometric_heading's options).
 //  2. The public from-scratch baseline of the RASR release: ridge regression of sin and cos of
 //     the heading on the standardised pair descriptor, stored in the release's JSON format
 //     (model_type "public_heading_ridge_sincos"). Its fit and batch prediction use BLAS
@@ -20,6 +21,7 @@
 //   rasr::heading::GeometricHeading geo = rasr::heading::geometric_heading(
 //       out.pred1_pts3d, out.pred2_pts3d_in_other_view, out.pred1_conf, out.pred2_conf);
 //   double phi = geo.heading_deg;
+//   double d = geo.distance_geo;   // signed metres, MASt3R's metric, uncalibrated
 //
 //   auto model = rasr::heading::RidgeHeadingModel::fit(x, heading_deg, names);  // x: rows x features
 //   double phi2 = model.predict(descriptor_values);                            // [0, 360)
@@ -153,13 +155,66 @@ struct DirectionalYaw {
   SimilarityFit<double> fit;      // src -> dst of that direction
   std::size_t valid_points = 0;   // finite, above min_confidence
   std::size_t inliers = 0;        // after robust refinement
+  // The goal camera's centre in the current view's frame (pts3d_a's units: the a->b pass's
+  // metric), by this direction's fit, and its length across the vertical axis.
+  Eigen::Vector3d goal_centre = Eigen::Vector3d::Zero();
+  double horizontal_distance = 0;
 };
 
 struct GeometricHeading {
   double heading_deg = 0;  // circular ensemble of the two directions, [0, 360)
+  // Signed geometric distance (MASt3R's metric, uncalibrated): the ensemble of the directions'
+  // horizontal distances, signed by PairUAV's label manifold (geometric_signed_distance).
+  double distance_geo = 0;
   DirectionalYaw ab;       // from b's pixels: pts3d_b (b frame) -> pts3d_b_in_a (a frame)
   DirectionalYaw ba;       // from a's pixels: pts3d_a (a frame) -> pts3d_a_in_b (b frame)
 };
+
+// ---------------------------------------------------------------------------------------------
+// Geometric distance (distance_geo: the proxy of the paper's Table 1 "Raw MASt3R, no
+// calibration" and "Global scale calibration" rows)
+// ---------------------------------------------------------------------------------------------
+//
+// The goal camera's centre c in the current view's frame comes from either direction's fit
+// (dst ~= s R src + t):
+//   a->b (src in b's frame, dst in a's): c = t, the image of b's origin;
+//   b->a (src in a's frame, dst in b's): c = -R^T t / s, the preimage of b's origin.
+// Both are in the units of pts3d_a and pts3d_b_in_a (the a->b pass: MASt3R's metric). The drone
+// flies horizontally, so the distance is |c| across the vertical axis: |c - (c.v) v|. The two
+// directions' lengths are combined with the heading ensemble's weights (weight_ab, weight_ba),
+// as a weighted mean, and the sign is then chosen once, against the ensemble heading.
+//
+// The sign: PairUAV's labels lie on heading = wrap180(4k), range = -k/2, i.e. a signed range d
+// goes with the heading wrap180(-8 d) (pairuav_label_heading). Of +m and -m, distance_geo is the
+// one whose label heading lies nearer (circularly) the estimated phi; a tie (wrap180(8 m) is 0
+// or 180, or phi is equally far from both) gives +m, and m = 0 gives 0.
+
+// The length of `c` across the unit axis `axis`.
+template <class Scalar>
+Scalar horizontal_length(const Eigen::Matrix<Scalar, 3, 1>& c, const Eigen::Matrix<Scalar, 3, 1>& axis) {
+  return (c - c.dot(axis) * axis).norm();
+}
+
+// Camera b's centre in a's frame from the a->b fit (b's frame -> a's) and the b->a fit (a's -> b's).
+template <class Scalar>
+Eigen::Matrix<Scalar, 3, 1> goal_centre_from_ab(const SimilarityFit<Scalar>& ab) {
+  return ab.translation;
+}
+template <class Scalar>
+Eigen::Matrix<Scalar, 3, 1> goal_centre_from_ba(const SimilarityFit<Scalar>& ba) {
+  return -(ba.rotation.transpose() * ba.translation) / ba.scale;
+}
+
+// The heading PairUAV's labels pair with the signed range `distance` (k = -2 d, heading 4k).
+inline double pairuav_label_heading(double distance) noexcept { return wrap180(-8.0 * distance); }
+
+// +magnitude or -magnitude, whichever's label heading lies nearer phi (degrees); ties give +.
+inline double geometric_signed_distance(double magnitude, double phi_deg) noexcept {
+  if (!(magnitude > 0)) return magnitude == 0 ? 0.0 : magnitude;  // 0 stays 0, NaN stays NaN
+  const double gap_plus = std::abs(wrap180(pairuav_label_heading(magnitude) - phi_deg));
+  const double gap_minus = std::abs(wrap180(pairuav_label_heading(-magnitude) - phi_deg));
+  return gap_minus < gap_plus ? -magnitude : magnitude;
+}
 
 // Robust weighted similarity between matched float point maps (n points, xyz interleaved) with
 // per-point confidences of the source and the target. The weight is sqrt(conf_src * conf_dst)
@@ -287,6 +342,13 @@ GeometricHeading geometric_heading(const Points& pred1_pts3d, const Points& pred
   const double yaws[2] = {out.ab.yaw_deg, out.ba.yaw_deg};
   const double weights[2] = {options.weight_ab, options.weight_ba};
   out.heading_deg = circular_mean_deg<double>(Span<double>(yaws), Span<double>(weights));
+  out.ab.goal_centre = goal_centre_from_ab(out.ab.fit);
+  out.ba.goal_centre = goal_centre_from_ba(out.ba.fit);
+  out.ab.horizontal_distance = horizontal_length<double>(out.ab.goal_centre, axis);
+  out.ba.horizontal_distance = horizontal_length<double>(out.ba.goal_centre, axis);
+  out.distance_geo = geometric_signed_distance(
+      options.weight_ab * out.ab.horizontal_distance + options.weight_ba * out.ba.horizontal_distance,
+      out.heading_deg);
   return out;
 }
 

@@ -4,6 +4,8 @@
 
 #include <cmath>
 #include <functional>
+#include <memory>
+#include <optional>
 #include <unordered_map>
 
 #include "rasr/error.hpp"
@@ -16,49 +18,131 @@
 
 namespace rasr::fit {
 
-LabelledTable read_labelled_table(const std::filesystem::path& path, const std::vector<std::string>& head_columns) {
-  io::CsvReader csv(path);
-  const std::size_t scene_col = csv.require_column("scene_id");
-  const std::size_t range_col = csv.require_column("range_num");
-  const std::size_t heading_col = csv.require_column("heading_num");
-  const std::size_t phi_col = csv.require_column("heading_pred");
-  std::vector<std::size_t> head_cols;
-  for (const auto& name : head_columns) head_cols.push_back(csv.require_column(name));
-  // Optional: the geometric distance, the validity flag, the image ids (self-pairs).
-  const auto geo_col = csv.column("distance_geo"), valid_col = csv.column("is_valid");
-  const auto image_a = csv.column("image_a"), image_b = csv.column("image_b");
+namespace {
+
+namespace fs = std::filesystem;
+
+// One cell of a row: a column of one of the readers advanced together.
+struct Cell {
+  io::CsvReader* csv = nullptr;
+  std::size_t column = 0;
+};
+
+// Where each field of a labelled row comes from: one calibration CSV, or the files of a split
+// job joined row by row (their manifest_index cells must agree).
+struct RowSources {
+  std::vector<io::CsvReader*> readers;  // advanced together; the first one drives the progress
+  std::vector<Cell> manifest_index;     // one per reader when joining
+  Cell scene, range, heading, phi;
+  std::vector<Cell> heads;
+  std::optional<Cell> geo, valid, image_a, image_b;
+};
+
+std::optional<Cell> optional_cell(io::CsvReader& csv, const std::string& name) {
+  if (auto c = csv.column(name)) return Cell{&csv, *c};
+  return std::nullopt;
+}
+
+// Advances every reader; false at the end of all. Readers that end early or rows whose
+// manifest_index differ are errors naming the files and the row.
+bool next_row(RowSources& s) {
+  io::CsvReader *ended = nullptr, *going = nullptr;
+  for (io::CsvReader* r : s.readers) (r->next() ? going : ended) = r;
+  if (!going) return false;
+  if (ended)
+    throw InputError(fmt::format("{} ends before {}: the files of a job folder must list the same pairs",
+                                 ended->path().string(), going->where()));
+  for (const Cell& c : s.manifest_index) {
+    const Cell& first = s.manifest_index.front();
+    if (c.csv->field(c.column) != first.csv->field(first.column))
+      throw InputError(fmt::format("{}: manifest_index {} where {} has {}: the files of a job folder must list the "
+                                   "same pairs in the same order",
+                                   c.csv->where(c.column), c.csv->field(c.column), first.csv->path().string(),
+                                   first.csv->field(first.column)));
+  }
+  return true;
+}
+
+LabelledTable read_rows(RowSources& s, const std::vector<std::string>& head_columns, const fs::path& path) {
   LabelledTable table;
-  table.heads = head_cols.size();
+  table.heads = s.heads.size();
   table.head_names = head_columns;
   std::unordered_map<std::string, std::uint32_t> scenes;
-  io::Progress progress("reading " + path.filename().string(), csv.file_size(), "bytes");
-  auto finite = [&](std::size_t col) {
-    const double v = csv.number(col);
-    if (!std::isfinite(v)) throw InputError(csv.where(col) + ": value must be finite");
+  io::CsvReader& lead = *s.readers.front();
+  io::Progress progress("reading " + path.filename().string(), lead.file_size(), "bytes");
+  auto finite = [](const Cell& c) {
+    const double v = c.csv->number(c.column);
+    if (!std::isfinite(v)) throw InputError(c.csv->where(c.column) + ": value must be finite");
     return v;
   };
-  while (csv.next()) {
+  auto field = [](const Cell& c) { return c.csv->field(c.column); };
+  while (next_row(s)) {
     // Invalid rows (failed pairs) are neither fitted nor scored; they are counted.
-    if (valid_col && !io::is_valid_flag(csv.field(*valid_col))) {
+    if (s.valid && !io::is_valid_flag(field(*s.valid))) {
       ++table.invalid_excluded;
       continue;
     }
-    const std::string scene(csv.field(scene_col));
+    const std::string scene(field(s.scene));
     auto [it, inserted] = scenes.emplace(scene, static_cast<std::uint32_t>(table.scene_names.size()));
     if (inserted) table.scene_names.push_back(scene);
     table.scene.push_back(it->second);
-    table.range.push_back(finite(range_col));
-    table.heading.push_back(finite(heading_col));
-    table.heading_pred.push_back(finite(phi_col));
-    for (std::size_t c : head_cols) table.candidates.push_back(finite(c));
-    if (geo_col) table.distance_geo.push_back(finite(*geo_col));
-    if (image_a && image_b) table.self_pair.push_back(is_self_pair(csv.field(*image_a), csv.field(*image_b)) ? 1 : 0);
-    if ((table.rows() & 0xffff) == 0) progress.update(csv.bytes_read());
+    table.range.push_back(finite(s.range));
+    table.heading.push_back(finite(s.heading));
+    table.heading_pred.push_back(finite(s.phi));
+    for (const Cell& c : s.heads) table.candidates.push_back(finite(c));
+    if (s.geo) table.distance_geo.push_back(finite(*s.geo));
+    if (s.image_a && s.image_b) table.self_pair.push_back(is_self_pair(field(*s.image_a), field(*s.image_b)) ? 1 : 0);
+    if ((table.rows() & 0xffff) == 0) progress.update(lead.bytes_read());
   }
-  progress.update(csv.file_size());
+  progress.update(lead.file_size());
   progress.finish();
   if (table.rows() == 0) throw InputError(path.string() + ": no data rows");
   return table;
+}
+
+// rasr-pairuav's (or rasr-extract + rasr-heads') output folder: features.csv (labels, scenes,
+// validity, image ids), heading_predictions.csv (heading_pred, distance_geo) and
+// heads/<head column>.csv (range_pred).
+LabelledTable read_job_folder(const fs::path& dir, const std::vector<std::string>& head_columns) {
+  io::CsvReader features(dir / "features.csv");
+  io::CsvReader heading(dir / "heading_predictions.csv");
+  std::vector<std::unique_ptr<io::CsvReader>> heads;
+  for (const auto& name : head_columns) heads.push_back(std::make_unique<io::CsvReader>(dir / "heads" / (name + ".csv")));
+  RowSources s;
+  s.readers = {&features, &heading};
+  for (auto& h : heads) s.readers.push_back(h.get());
+  for (io::CsvReader* r : s.readers) s.manifest_index.push_back({r, r->require_column("manifest_index")});
+  s.scene = {&features, features.require_column("scene_id")};
+  s.range = {&features, features.require_column("range_num")};
+  s.heading = {&features, features.require_column("heading_num")};
+  s.phi = {&heading, heading.require_column(io::heading_column())};
+  for (auto& h : heads) s.heads.push_back({h.get(), h->require_column("range_pred")});
+  s.geo = optional_cell(heading, io::distance_geo_column());
+  s.valid = optional_cell(features, "is_valid");
+  s.image_a = optional_cell(features, "image_a");
+  s.image_b = optional_cell(features, "image_b");
+  return read_rows(s, head_columns, dir);
+}
+
+}  // namespace
+
+LabelledTable read_labelled_table(const std::filesystem::path& path, const std::vector<std::string>& head_columns) {
+  std::error_code ec;
+  if (fs::is_directory(path, ec)) return read_job_folder(path, head_columns);
+  io::CsvReader csv(path);
+  RowSources s;
+  s.readers = {&csv};
+  s.scene = {&csv, csv.require_column("scene_id")};
+  s.range = {&csv, csv.require_column("range_num")};
+  s.heading = {&csv, csv.require_column("heading_num")};
+  s.phi = {&csv, csv.require_column(io::heading_column())};
+  for (const auto& name : head_columns) s.heads.push_back({&csv, csv.require_column(name)});
+  // Optional: the geometric distance, the validity flag, the image ids (self-pairs).
+  s.geo = optional_cell(csv, io::distance_geo_column());
+  s.valid = optional_cell(csv, "is_valid");
+  s.image_a = optional_cell(csv, "image_a");
+  s.image_b = optional_cell(csv, "image_b");
+  return read_rows(s, head_columns, path);
 }
 
 namespace {
@@ -87,7 +171,7 @@ void write_rows(const std::filesystem::path& path, std::size_t rows, const std::
 std::string calibration_header(const std::vector<std::string>& heads, bool geo) {
   std::string header = "pair_id,scene_id,range_num,heading_num";
   for (const auto& h : heads) header += "," + h;
-  return header + ",heading_pred" + (geo ? ",distance_geo\n" : "\n");
+  return header + "," + io::heading_column() + (geo ? "," + io::distance_geo_column() + "\n" : "\n");
 }
 
 }  // namespace

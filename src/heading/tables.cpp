@@ -3,6 +3,7 @@
 #include <algorithm>
 
 #include "rasr/error.hpp"
+#include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/heading_files.hpp"
 #include "rasr/io/heading_predictions.hpp"
@@ -72,24 +73,25 @@ GeometricHeading geometric_heading_of_dump(const fs::path& source, const Geometr
 
 std::size_t write_geometric_headings(const PointMapSources& sources, const fs::path& out,
                                      const GeometricTableOptions& options) {
-  std::vector<double> headings;
-  std::vector<std::vector<std::string>> extra;
+  std::vector<std::string> extra_names;
+  if (options.diagnostics) extra_names = {"yaw_ab_deg", "yaw_ba_deg", "scale_ab", "scale_ba", "inliers_ab", "inliers_ba"};
+  formats::AtomicFile file(out);
+  file.write(io::geometric_headings_header(sources.metadata_names, extra_names));
   io::Progress progress("rasr-heading geometric", sources.sources.size(), "pairs");
   for (std::size_t i = 0; i < sources.sources.size(); ++i) {
     const auto geo = geometric_heading_of_dump(sources.sources[i], options.geometric);
-    headings.push_back(geo.heading_deg);
+    std::vector<std::string> extra;
     if (options.diagnostics) {
-      extra.push_back({io::heading_value(geo.ab.yaw_deg), io::heading_value(geo.ba.yaw_deg),
-                       io::heading_value(geo.ab.fit.scale), io::heading_value(geo.ba.fit.scale),
-                       std::to_string(geo.ab.inliers), std::to_string(geo.ba.inliers)});
+      extra = {io::heading_value(geo.ab.yaw_deg), io::heading_value(geo.ba.yaw_deg),
+               io::heading_value(geo.ab.fit.scale), io::heading_value(geo.ba.fit.scale),
+               std::to_string(geo.ab.inliers), std::to_string(geo.ba.inliers)};
     }
+    file.write(io::geometric_headings_line(sources.metadata[i], geo.heading_deg, geo.distance_geo, extra));
     if (options.progress) progress.update(i + 1);
   }
   if (options.progress) progress.finish();
-  std::vector<std::string> extra_names;
-  if (options.diagnostics) extra_names = {"yaw_ab_deg", "yaw_ba_deg", "scale_ab", "scale_ba", "inliers_ab", "inliers_ba"};
-  io::write_heading_predictions(out, sources.metadata_names, sources.metadata, headings, extra_names, extra);
-  return headings.size();
+  file.commit();
+  return sources.sources.size();
 }
 
 }  // namespace rasr::heading

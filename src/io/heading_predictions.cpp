@@ -1,6 +1,5 @@
 #include "rasr/io/heading_predictions.hpp"
 
-#include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/dataset.hpp"
 #include "rasr/io/format.hpp"
 
@@ -15,7 +14,7 @@ std::string heading_predictions_header(const std::vector<std::string>& metadata_
                                        const std::vector<std::string>& extra_names) {
   std::string line;
   for (const auto& name : metadata_names) line += name + ",";
-  line += "heading_pred";
+  line += heading_column();
   for (const auto& name : extra_names) line += "," + name;
   return line + "\r\n";
 }
@@ -29,16 +28,22 @@ std::string heading_predictions_line(const std::vector<std::string>& metadata, d
   return line + "\r\n";
 }
 
-void write_heading_predictions(const std::filesystem::path& out, const std::vector<std::string>& metadata_names,
-                               const std::vector<std::vector<std::string>>& metadata,
-                               const std::vector<double>& heading, const std::vector<std::string>& extra_names,
-                               const std::vector<std::vector<std::string>>& extra) {
-  formats::AtomicFile file(out);
-  file.write(heading_predictions_header(metadata_names, extra_names));
-  static const std::vector<std::string> none;
-  for (std::size_t i = 0; i < heading.size(); ++i)
-    file.write(heading_predictions_line(metadata[i], heading[i], extra.empty() ? none : extra[i]));
-  file.commit();
+namespace {
+std::vector<std::string> with_first(std::string first, const std::vector<std::string>& rest) {
+  std::vector<std::string> out{std::move(first)};
+  out.insert(out.end(), rest.begin(), rest.end());
+  return out;
+}
+}  // namespace
+
+std::string geometric_headings_header(const std::vector<std::string>& metadata_names,
+                                      const std::vector<std::string>& extra_names) {
+  return heading_predictions_header(metadata_names, with_first(distance_geo_column(), extra_names));
+}
+
+std::string geometric_headings_line(const std::vector<std::string>& metadata, double phi, double distance_geo,
+                                    const std::vector<std::string>& extra) {
+  return heading_predictions_line(metadata, phi, with_first(heading_value(distance_geo), extra));
 }
 
 }  // namespace rasr::io

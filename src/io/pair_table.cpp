@@ -49,6 +49,16 @@ const std::vector<std::string>& non_feature_columns() {
   return c;
 }
 
+const std::string& heading_column() {
+  static const std::string c = "heading_pred";
+  return c;
+}
+
+const std::string& distance_geo_column() {
+  static const std::string c = "distance_geo";
+  return c;
+}
+
 bool is_valid_flag(std::string_view text) noexcept {
   while (!text.empty() && std::isspace(static_cast<unsigned char>(text.front()))) text.remove_prefix(1);
   while (!text.empty() && std::isspace(static_cast<unsigned char>(text.back()))) text.remove_suffix(1);

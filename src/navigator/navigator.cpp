@@ -10,6 +10,7 @@
 
 #include "rasr/backbone.hpp"
 #include "rasr/descriptor.hpp"
+#include "rasr/pair_features.hpp"
 #include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 #include "rasr/heads.hpp"
@@ -414,15 +415,16 @@ Command Navigator::finish(const backbone::EncodedImage& current, const backbone:
   out.pred2_desc = std::move(desc_b_in_a);
   t.timings.backbone += seconds_since(t0);
 
-  t0 = Clock::now();
-  const auto maps = descriptor::pair_maps(out.pred1_pts3d, out.pred2_pts3d_in_other_view, out.pred1_conf,
-                                          out.pred2_conf, out.pred1_desc, out.pred2_desc);
-  descriptor::Options options;
-  options.threads = s.config.threads > 0 ? static_cast<unsigned>(s.config.threads) : 0u;
+  // The descriptor, and the geometric heading unless the ridge model gives phi: the features
+  // the split job computes for its tables (rasr/pair_features.hpp).
+  PairFeatureOptions features;
+  features.descriptor.threads = s.config.threads > 0 ? static_cast<unsigned>(s.config.threads) : 0u;
+  if (!s.ridge) features.geometric = s.config.geometric;
   auto workspace = s.acquire();
-  const descriptor::Descriptor values = descriptor::compute(maps, options, *workspace);
+  const PairFeatures f = pair_features(out, features, *workspace);
   s.release(std::move(workspace));
-  t.timings.descriptor = seconds_since(t0);
+  const descriptor::Descriptor& values = f.descriptor;
+  t.timings.descriptor = f.descriptor_seconds;
 
   t0 = Clock::now();
   t.candidates.resize(s.heads.size());
@@ -457,12 +459,12 @@ Command Navigator::finish(const backbone::EncodedImage& current, const backbone:
     }
     phi = s.ridge->predict(Span<double>(x));
   } else {
-    t.geometric = heading::geometric_heading(out.pred1_pts3d, out.pred2_pts3d_in_other_view, out.pred1_conf,
-                                             out.pred2_conf, s.config.geometric);
+    if (f.geometric_error) std::rethrow_exception(f.geometric_error);
+    t.geometric = *f.geometric;
     phi = t.geometric.heading_deg;
   }
   t.phi = s.config.file_pipeline_rounding ? like_file(phi) : phi;
-  t.timings.heading = seconds_since(t0);
+  t.timings.heading = seconds_since(t0) + f.geometric_seconds;
 
   t0 = Clock::now();
   Command cmd = s.calibration.command(Span<double>(t.candidates), t.phi, &t.calibration);

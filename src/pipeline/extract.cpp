@@ -21,6 +21,7 @@
 #include "rasr/backbone.hpp"
 #include "rasr/calibration.hpp"
 #include "rasr/descriptor.hpp"
+#include "rasr/pair_features.hpp"
 #include "rasr/error.hpp"
 #include "rasr/io/dataset.hpp"
 #include "rasr/io/heading_predictions.hpp"
@@ -61,18 +62,33 @@ struct Job {
   std::string failure;       // set when the record stage failed
 };
 
-// Everything the loop needs, shared by its helpers.
+// The one context of an extraction, filled stage by stage (extract() below lists the stages).
 struct Run {
+  explicit Run(const ExtractOptions& o) : options(o), cache(o.cache_mb << 20) {}
+  Run(const Run&) = delete;
+  Run& operator=(const Run&) = delete;
+
   const ExtractOptions& options;
-  const backbone::Mast3r& model;
+  ExtractSummary summary;
+  // list_pairs, select_shard: the split's pairs, the rows of this shard, its identity.
+  fs::path image_root;
+  std::vector<Job> all;
+  std::vector<std::size_t> rows;  // indices into `all`
+  std::optional<io::ShardIdentity> identity;
+  // load_model
+  std::optional<backbone::Mast3r> loaded;
+  const backbone::Mast3r* model = nullptr;
   image::PreprocessOptions prep;
-  detail::OrderedTable& features;
-  io::FeatureTableWriter& feature_table;
-  detail::OrderedTable* heading = nullptr;
+  // open_tables (the writers before the ordered tables that refer to them), plan
+  std::unique_ptr<io::FeatureTableWriter> feature_table;
+  std::unique_ptr<detail::OrderedTable> features;
+  std::unique_ptr<io::TableWriter> heading_table;
+  std::unique_ptr<detail::OrderedTable> heading;  // null: no heading table
+  std::vector<std::size_t> todo;                  // indices into `all`, manifest order
+  // compute_rows
   detail::EncoderCache cache;
   descriptor::Workspace workspace;
-  ExtractSummary& summary;
-  io::Progress* progress = nullptr;
+  std::optional<io::Progress> progress;
   std::unordered_set<std::string> unreadable;  // cache keys of images that failed to load
 };
 
@@ -97,35 +113,33 @@ std::vector<std::string> heading_metadata(const io::FeatureRow& row) {
   return {std::to_string(row.manifest_index), row.scene_id, row.pair_id, row.json_rel_path, row.image_a, row.image_b};
 }
 
-// The descriptor (and heading) of one ordered pair's outputs, written to both tables.
+// The features of one ordered pair's outputs (rasr::pair_features, as the navigator computes
+// them), written to both tables.
 void finish(Run& run, Job& job, const backbone::PairOutputs* outputs, const char* failed_stage = nullptr,
             const std::exception* error = nullptr) {
   io::FeatureRow& row = job.row;
-  double phi = std::numeric_limits<double>::quiet_NaN();
+  double phi = std::numeric_limits<double>::quiet_NaN(), distance_geo = phi;
   if (outputs) {
+    PairFeatureOptions options;
+    options.descriptor.threads = run.options.descriptor_threads;
+    if (run.heading) options.geometric = run.options.geometric;
     try {
-      const descriptor::Descriptor d = descriptor::compute(
-          descriptor::pair_maps(outputs->pred1_pts3d, outputs->pred2_pts3d_in_other_view, outputs->pred1_conf,
-                                outputs->pred2_conf, outputs->pred1_desc, outputs->pred2_desc),
-          {run.options.descriptor_threads}, run.workspace);
-      row.features.assign(d.begin(), d.end());
+      const PairFeatures f = pair_features(*outputs, options, run.workspace);
+      row.features.assign(f.descriptor.begin(), f.descriptor.end());
       row.is_valid = true;
+      if (f.geometric) {
+        phi = f.geometric->heading_deg;
+        distance_geo = f.geometric->distance_geo;
+      } else if (f.geometric_error) {
+        ++run.summary.heading_failed;
+        io::log(run.options.log, LogLevel::warning,
+                fmt::format("{}: manifest_index {}: no geometric heading: {}", run.options.progress_label,
+                            row.manifest_index, f.geometric_failure()));
+      }
     } catch (const std::exception& e) {
       row.is_valid = false;
       row.features.clear();
       row.failure_reason = failure_reason("stats", e);
-    }
-    if (run.heading) {
-      try {
-        phi = heading::geometric_heading(outputs->pred1_pts3d, outputs->pred2_pts3d_in_other_view,
-                                         outputs->pred1_conf, outputs->pred2_conf, run.options.geometric)
-                  .heading_deg;
-      } catch (const std::exception& e) {
-        ++run.summary.heading_failed;
-        io::log(run.options.log, LogLevel::warning,
-                fmt::format("{}: manifest_index {}: no geometric heading: {}", run.options.progress_label,
-                            row.manifest_index, e.what()));
-      }
     }
   } else {
     row.is_valid = false;
@@ -142,10 +156,16 @@ void finish(Run& run, Job& job, const backbone::PairOutputs* outputs, const char
                         row.json_rel_path, row.failure_reason));
   }
   if (is_self_pair(row.image_a, row.image_b)) ++run.summary.self_pairs;
-  run.features.put(row.manifest_index, io::feature_table_line(row, run.feature_table.feature_count()));
+  run.features->put(row.manifest_index, io::feature_table_line(row, run.feature_table->feature_count()));
   if (run.heading)
-    run.heading->put(row.manifest_index, io::heading_predictions_line(heading_metadata(row), phi));
+    run.heading->put(row.manifest_index, io::geometric_headings_line(heading_metadata(row), phi, distance_geo));
   ++run.summary.written;
+}
+
+// Every row finished so far to disk (a block of the table, or its .pending file).
+void sync(Run& run) {
+  run.features->flush();
+  if (run.heading) run.heading->flush();
 }
 
 // The per-pair path: forward_pair on the two images, as rasr-extract always did.
@@ -157,7 +177,7 @@ void run_plain(Run& run, Job& job) {
     const xt::xtensor<float, 4> input_b = image::load_image(job.path_b, run.prep);
     stage = "forward";
     const auto start = Clock::now();
-    const backbone::PairOutputs outputs = run.model.forward_pair(input_a, input_b);
+    const backbone::PairOutputs outputs = run.model->forward_pair(input_a, input_b);
     job.row.pair_wall_seconds = seconds_since(start);
     run.summary.encoder_runs += 2;
     run.summary.direction_runs += 2;
@@ -186,7 +206,7 @@ backbone::EncodedImage encoded(Run& run, const fs::path& path, double& seconds) 
     return {};
   }
   const auto start = Clock::now();
-  backbone::EncodedImage out = run.model.encode(input);
+  backbone::EncodedImage out = run.model->encode(input);
   seconds += seconds_since(start);
   ++run.summary.encoder_runs;
   run.cache.insert(key, out);
@@ -208,8 +228,8 @@ void run_group(Run& run, const fs::path& x, const fs::path& y, const std::vector
   const char* stage = "forward";
   try {
     const auto start = Clock::now();
-    const backbone::DirectionOutputs dxy = run.model.decode(ex, ey);
-    const backbone::DirectionOutputs dyx = x == y ? dxy : run.model.decode(ey, ex);
+    const backbone::DirectionOutputs dxy = run.model->decode(ex, ey);
+    const backbone::DirectionOutputs dyx = x == y ? dxy : run.model->decode(ey, ex);
     seconds += seconds_since(start);
     run.summary.direction_runs += x == y ? 1 : 2;
     bool want_xy = false, want_yx = false;
@@ -247,7 +267,7 @@ void run_scene(Run& run, std::vector<Job*>& jobs) {
     groups[{std::min(a, b), std::max(a, b)}].push_back(job);
   }
   // Bytes of one entry: the largest seen, else the analytic bound of a square working size.
-  const backbone::Mast3rConfig& c = run.model.config();
+  const backbone::Mast3rConfig& c = run.model->config();
   const std::size_t side = static_cast<std::size_t>(run.options.image_size / c.patch_size);
   const std::size_t bound = side * side * static_cast<std::size_t>(c.enc_embed_dim + c.dec_embed_dim) * sizeof(float);
   const std::size_t entry = std::max<std::size_t>(1, run.cache.largest_entry() ? run.cache.largest_entry() : bound);
@@ -262,31 +282,22 @@ void run_scene(Run& run, std::vector<Job*>& jobs) {
     const Job& first = *group.front();
     const bool forward = number(first.path_a) == key.first;
     run_group(run, forward ? first.path_a : first.path_b, forward ? first.path_b : first.path_a, group);
-    if (run.features.unsynced() >= run.options.flush_every) {
-      run.features.flush();
-      if (run.heading) run.heading->flush();
-    }
+    if (run.features->unsynced() >= run.options.flush_every) sync(run);
     if (run.progress) run.progress->update(run.summary.written);
   }
 }
 
-}  // namespace
-
-ExtractSummary extract(const ExtractOptions& options, const backbone::Mast3r* model) {
-  const auto start = Clock::now();
-  ExtractSummary summary;
-  if (options.flush_every == 0) throw InvalidArgument("rasr::pipeline::extract: flush_every must be positive");
-
-  // The pairs: the manifest, or the JSON walk (whose JSONs are read when their scene comes up).
-  fs::path image_root;
-  std::vector<Job> all;
+// Stage 1: the pairs, from the manifest or the JSON walk (whose JSONs are read when their
+// scene comes up), and where their images resolve.
+void list_pairs(Run& run) {
+  const ExtractOptions& options = run.options;
   if (options.manifest) {
     if (options.image_root) {
-      image_root = *options.image_root;
+      run.image_root = *options.image_root;
     } else {
       if (options.data_root.empty())
         throw InvalidArgument("rasr::pipeline::extract: a manifest needs the data root or the image root");
-      image_root = io::find_layout(options.data_root, options.split).image_root;
+      run.image_root = io::find_layout(options.data_root, options.split).image_root;
     }
     for (io::PairRecord& r : io::read_manifest(*options.manifest)) {
       Job job;
@@ -298,11 +309,11 @@ ExtractSummary extract(const ExtractOptions& options, const backbone::Mast3r* mo
       job.row.image_b = std::move(r.image_b);
       job.row.heading_num = r.heading_num;
       job.row.range_num = r.range_num;
-      all.push_back(std::move(job));
+      run.all.push_back(std::move(job));
     }
   } else {
     const io::DatasetLayout layout = io::find_layout(options.data_root, options.split, options.image_root);
-    image_root = layout.image_root;
+    run.image_root = layout.image_root;
     for (io::PairFile& pair : io::list_pairs(layout.split_root)) {
       Job job;
       job.from_json = true;
@@ -311,110 +322,136 @@ ExtractSummary extract(const ExtractOptions& options, const backbone::Mast3r* mo
       job.row.scene_id = std::move(pair.scene_id);
       job.row.pair_id = std::move(pair.pair_id);
       job.row.json_rel_path = std::move(pair.json_rel_path);
-      all.push_back(std::move(job));
+      run.all.push_back(std::move(job));
     }
   }
-  summary.total_pairs = all.size();
-  // The shard's identity, so that rasr-merge can prove the set of shards complete.
-  std::optional<io::ShardIdentity> identity;
+  run.summary.total_pairs = run.all.size();
+}
+
+// Stage 2: this shard's rows (whole scenes), cut to the limit, and the shard's identity, so that
+// rasr-merge can prove the set of shards complete.
+void select_shard(Run& run) {
+  const ExtractOptions& options = run.options;
   if (options.num_shards > 1) {
     io::PairListDigest digest;
-    for (const Job& job : all) digest.add(job.row.manifest_index, job.row.scene_id, job.row.pair_id, job.row.json_rel_path);
-    identity = io::ShardIdentity{options.num_shards, options.shard_id, all.size(), 0, digest.hex()};
+    for (const Job& job : run.all)
+      digest.add(job.row.manifest_index, job.row.scene_id, job.row.pair_id, job.row.json_rel_path);
+    run.identity = io::ShardIdentity{options.num_shards, options.shard_id, run.all.size(), 0, digest.hex()};
   }
   std::vector<std::string> scenes;
-  scenes.reserve(all.size());
-  for (const Job& job : all) scenes.push_back(job.row.scene_id);
-  std::vector<std::size_t> rows = io::scene_shard_rows(scenes, options.shard_id, options.num_shards);
-  scenes = {};
-  summary.shard_rows = rows.size();
-  if (identity) identity->shard_rows = rows.size();
-  if (options.limit && rows.size() > options.limit) rows.resize(options.limit);
+  scenes.reserve(run.all.size());
+  for (const Job& job : run.all) scenes.push_back(job.row.scene_id);
+  run.rows = io::scene_shard_rows(scenes, options.shard_id, options.num_shards);
+  run.summary.shard_rows = run.rows.size();
+  if (run.identity) run.identity->shard_rows = run.rows.size();
+  if (options.limit && run.rows.size() > options.limit) run.rows.resize(options.limit);
+}
 
-  // The model first: a bad checkpoint fails before any output is touched.
-  std::optional<backbone::Mast3r> loaded;
-  // This call's threads, on this thread only (the process-wide count stays the caller's).
-  const backbone::ThreadScope threads(options.threads);
+// Stage 3: the model, before any output is touched, so that a bad checkpoint fails first.
+void load_model(Run& run, const backbone::Mast3r* model) {
   if (!model) {
-    loaded.emplace(backbone::Mast3r::load(options.checkpoint, options.precision));
-    model = &*loaded;
+    run.loaded.emplace(backbone::Mast3r::load(run.options.checkpoint, run.options.precision));
+    model = &*run.loaded;
   }
-  const auto& names = descriptor::feature_names();
-  io::FeatureTableWriter feature_table(options.out, std::vector<std::string>(names.begin(), names.end()),
-                                       options.resume);
-  detail::OrderedTable features(feature_table, options.resume);
-  std::unique_ptr<io::TableWriter> heading_table;
-  std::unique_ptr<detail::OrderedTable> heading;
-  if (options.heading_out) {
-    heading_table = std::make_unique<io::TableWriter>(
-        *options.heading_out, io::heading_predictions_header(io::heading_metadata_columns()), options.resume);
-    heading = std::make_unique<detail::OrderedTable>(*heading_table, options.resume);
-  }
-  summary.already = feature_table.existing().size();
+  run.model = model;
+  run.prep.size = run.options.image_size;
+  run.prep.patch_size = model->config().patch_size;
+}
 
-  // This run's rows: those missing from either table, in manifest order.
-  std::vector<std::size_t> todo, feature_order, heading_order;
-  for (std::size_t r : rows) {
-    const std::size_t index = all[r].row.manifest_index;
-    if (!features.has(index) || (heading && !heading->has(index))) todo.push_back(r);
-    // Rows waiting in a .pending file are not computed again but still go into the table.
-    if (!feature_table.has(index)) feature_order.push_back(index);
-    if (heading && !heading_table->has(index)) heading_order.push_back(index);
+// Stage 4: the feature table and the heading table, new or resumed.
+void open_tables(Run& run) {
+  const ExtractOptions& options = run.options;
+  const auto& names = descriptor::feature_names();
+  run.feature_table = std::make_unique<io::FeatureTableWriter>(
+      options.out, std::vector<std::string>(names.begin(), names.end()), options.resume);
+  run.features = std::make_unique<detail::OrderedTable>(*run.feature_table, options.resume);
+  if (options.heading_out) {
+    run.heading_table = std::make_unique<io::TableWriter>(
+        *options.heading_out, io::geometric_headings_header(io::heading_metadata_columns()), options.resume);
+    run.heading = std::make_unique<detail::OrderedTable>(*run.heading_table, options.resume);
   }
-  features.expect(std::move(feature_order));
-  if (heading) heading->expect(std::move(heading_order));
+  run.summary.already = run.feature_table->existing().size();
+}
+
+// Stage 5: this run's rows, those missing from either table, in manifest order; and the order in
+// which each table expects its rows.
+void plan(Run& run) {
+  std::vector<std::size_t> feature_order, heading_order;
+  for (std::size_t r : run.rows) {
+    const std::size_t index = run.all[r].row.manifest_index;
+    if (!run.features->has(index) || (run.heading && !run.heading->has(index))) run.todo.push_back(r);
+    // Rows waiting in a .pending file are not computed again but still go into the table.
+    if (!run.feature_table->has(index)) feature_order.push_back(index);
+    if (run.heading && !run.heading_table->has(index)) heading_order.push_back(index);
+  }
+  run.features->expect(std::move(feature_order));
+  if (run.heading) run.heading->expect(std::move(heading_order));
+  const ExtractOptions& options = run.options;
   io::log(options.log, LogLevel::info,
           fmt::format("{}: {} pairs, shard {}/{} = {} rows (scenes kept whole), {} to do, {}", options.progress_label,
-                      all.size(), options.shard_id, options.num_shards, summary.shard_rows, todo.size(),
+                      run.all.size(), options.shard_id, options.num_shards, run.summary.shard_rows, run.todo.size(),
                       options.reuse ? fmt::format("encoder cache {} MiB", options.cache_mb) : std::string("no reuse")));
+}
 
-  Run run{options, *model, {}, features, feature_table, heading.get(),
-          detail::EncoderCache(options.cache_mb << 20), {}, summary, nullptr, {}};
-  run.prep.size = options.image_size;
-  run.prep.patch_size = model->config().patch_size;
-
-  std::optional<io::Progress> progress;
-  if (options.progress) progress.emplace(options.progress_label, todo.size(), "pairs", options.log);
-  run.progress = progress ? &*progress : nullptr;
-  const auto sync = [&] {
-    features.flush();
-    if (heading) heading->flush();
-  };
-  // Scene by scene, in order of first appearance among the rows to do.
+// Stage 6: the rows to do, scene by scene in order of first appearance.
+void compute_rows(Run& run) {
+  const ExtractOptions& options = run.options;
+  if (options.progress) run.progress.emplace(options.progress_label, run.todo.size(), "pairs", options.log);
   std::unordered_map<std::string, std::vector<Job*>> by_scene;
   std::vector<std::string> scene_order;
-  for (std::size_t r : todo) {
-    auto [it, fresh] = by_scene.try_emplace(all[r].row.scene_id);
+  for (std::size_t r : run.todo) {
+    auto [it, fresh] = by_scene.try_emplace(run.all[r].row.scene_id);
     if (fresh) scene_order.push_back(it->first);
-    it->second.push_back(&all[r]);
+    it->second.push_back(&run.all[r]);
   }
   for (const std::string& scene : scene_order) {
     std::vector<Job*>& jobs = by_scene[scene];
-    for (Job* job : jobs) prepare(*job, image_root);
+    for (Job* job : jobs) prepare(*job, run.image_root);
     if (options.reuse) {
       run_scene(run, jobs);
     } else {
       for (Job* job : jobs) {
         run_plain(run, *job);
-        if (features.unsynced() >= options.flush_every) sync();
-        if (progress) progress->update(summary.written);
+        if (run.features->unsynced() >= options.flush_every) sync(run);
+        if (run.progress) run.progress->update(run.summary.written);
       }
     }
-    if (progress) progress->update(summary.written);
+    if (run.progress) run.progress->update(run.summary.written);
     for (Job* job : jobs) *job = Job{};  // the scene's rows are written or waiting on disk
   }
-  sync();
-  features.commit();
-  if (heading) heading->commit();
-  if (identity) {
-    io::write_shard_identity(options.out, *identity);
-    if (options.heading_out) io::write_shard_identity(*options.heading_out, *identity);
+}
+
+// Stage 7: the tables renamed into place, the shard identities beside them, the summary.
+void commit(Run& run) {
+  sync(run);
+  run.features->commit();
+  if (run.heading) run.heading->commit();
+  if (run.identity) {
+    io::write_shard_identity(run.options.out, *run.identity);
+    if (run.options.heading_out) io::write_shard_identity(*run.options.heading_out, *run.identity);
   }
-  if (progress) progress->finish();
-  std::sort(summary.failed_indices.begin(), summary.failed_indices.end());
-  summary.cache_peak_bytes = run.cache.peak_bytes();
-  summary.seconds = seconds_since(start);
-  return summary;
+  if (run.progress) run.progress->finish();
+  std::sort(run.summary.failed_indices.begin(), run.summary.failed_indices.end());
+  run.summary.cache_peak_bytes = run.cache.peak_bytes();
+}
+
+}  // namespace
+
+ExtractSummary extract(const ExtractOptions& options, const backbone::Mast3r* model) {
+  const auto start = Clock::now();
+  if (options.flush_every == 0) throw InvalidArgument("rasr::pipeline::extract: flush_every must be positive");
+  Run run(options);
+  list_pairs(run);
+  select_shard(run);
+  // This call's threads, on this thread only (the process-wide count stays the caller's).
+  const backbone::ThreadScope threads(options.threads);
+  load_model(run, model);
+  open_tables(run);
+  plan(run);
+  compute_rows(run);
+  commit(run);
+  run.summary.seconds = seconds_since(start);
+  return std::move(run.summary);
 }
 
 }  // namespace rasr::pipeline

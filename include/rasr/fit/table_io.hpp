@@ -7,6 +7,11 @@
 //   distance_head_d, heading_pred
 // and optionally distance_geo (the pose fit's geometric distance: Table 1's rows), is_valid (rows
 // not valid are left out and counted in invalid_excluded) and image_a, image_b (self-pairs).
+// Or a split job's folder (rasr-pairuav --out of a labelled split, or rasr-extract --heading-out
+// and rasr-heads writing the same names), joined row by row on manifest_index:
+//   features.csv             scene_id, range_num, heading_num, is_valid, image_a, image_b
+//   heading_predictions.csv  heading_pred, distance_geo (the geometric heading's table)
+//   heads/<head>.csv         range_pred, one file per head column (distance_head_a.csv ...)
 // Feature CSV (head training): pair_id, scene_id, range_num, heading_num, is_valid, then the
 // feature columns.
 #include <filesystem>
@@ -18,7 +23,8 @@
 
 namespace rasr::fit {
 
-// Throws rasr::InputError naming the file, and the row and column of a bad value.
+// Throws rasr::InputError naming the file, and the row and column of a bad value (in a job folder
+// also files whose rows disagree).
 LabelledTable read_labelled_table(const std::filesystem::path& path,
                                   const std::vector<std::string>& head_columns = default_head_names());
 

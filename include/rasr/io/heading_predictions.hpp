@@ -1,9 +1,9 @@
 #pragma once
 // heading_predictions.csv, the heading estimates (phi, degrees) that rasr-calibrate reads: the
 // metadata columns of the input (manifest_index, scene_id, pair_id, json_rel_path, image_a,
-// image_b, those present), heading_pred with 6 decimals, optional extra columns; CRLF line ends
+// image_b, those present), heading_pred with 6 decimals, optional extra columns (distance_geo
+// first in the geometric heading's tables); CRLF line ends
 // and quoting as Python's csv module writes them (the reference files).
-#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -24,11 +24,11 @@ std::string heading_predictions_header(const std::vector<std::string>& metadata_
 std::string heading_predictions_line(const std::vector<std::string>& metadata, double phi,
                                      const std::vector<std::string>& extra = {});
 
-// Writes a whole table atomically; metadata[i] and extra[i] (when given) belong to heading[i].
-void write_heading_predictions(const std::filesystem::path& out, const std::vector<std::string>& metadata_names,
-                               const std::vector<std::vector<std::string>>& metadata,
-                               const std::vector<double>& heading,
-                               const std::vector<std::string>& extra_names = {},
-                               const std::vector<std::vector<std::string>>& extra = {});
+// The geometric heading's table (pair_table.hpp): heading_pred, then distance_geo (metres, as
+// heading_value writes it), then `extra`.
+std::string geometric_headings_header(const std::vector<std::string>& metadata_names,
+                                      const std::vector<std::string>& extra_names = {});
+std::string geometric_headings_line(const std::vector<std::string>& metadata, double phi, double distance_geo,
+                                    const std::vector<std::string>& extra = {});
 
 }  // namespace rasr::io

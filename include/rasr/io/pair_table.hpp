@@ -14,6 +14,11 @@
 //
 // non_feature_columns() is the release's configs/heads.yaml metadata_columns: the eleven above
 // plus range_true and heading_true (label names of some tables).
+//
+// heading_predictions.csv (rasr/io/heading_predictions.hpp) carries the metadata columns, then
+// heading_column(); the geometric heading's tables (rasr-extract --heading-out, rasr-pairuav
+// without --heading-model, rasr-heading geometric) then distance_geo_column(), the pose fit's
+// signed geometric distance (rasr/heading_estimators.hpp), which rasr-fit's Table 1 rows read.
 #include <cstddef>
 #include <limits>
 #include <string>
@@ -29,6 +34,8 @@ const std::vector<std::string>& pair_status_columns();    // 3
 const std::vector<std::string>& pair_leading_columns();
 // Never features: pair_leading_columns() + range_true, heading_true (13).
 const std::vector<std::string>& non_feature_columns();
+const std::string& heading_column();       // "heading_pred": phi, degrees
+const std::string& distance_geo_column();  // "distance_geo": metres, signed, uncalibrated
 
 // The is_valid flag as the reference reads it: "1", "true", "yes" in any case, surrounding ASCII
 // whitespace ignored (str.strip().lower()). Everything that reads is_valid uses this.

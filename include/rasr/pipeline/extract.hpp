@@ -35,9 +35,13 @@
 // rasr/io/shard_identity.hpp), by which rasr-merge refuses a missing, duplicate or foreign shard.
 //
 // heading_out: heading_predictions.csv with the metadata columns manifest_index, scene_id,
-// pair_id, json_rel_path, image_a, image_b and heading_pred, the value rasr-heading geometric
+// pair_id, json_rel_path, image_a, image_b, then heading_pred and distance_geo (the pose fit's
+// signed geometric distance, rasr/heading_estimators.hpp), the values rasr-heading geometric
 // computes from rasr-backbone --dump output of the pair; "nan" for a failed pair or a failed
 // fit (counted in heading_failed). It resumes and stays in manifest order like the table.
+//
+// A pair's features are rasr::pair_features of its outputs (rasr/pair_features.hpp), the
+// function rasr::Navigator calls too.
 #include <cstddef>
 #include <filesystem>
 #include <optional>
@@ -66,7 +70,7 @@ struct ExtractOptions {
   std::filesystem::path checkpoint;  // MASt3R weights (ignored when a model is passed in)
   backbone::Precision precision = backbone::Precision::fp32;  // of the loaded checkpoint
   std::filesystem::path out;         // the feature table (CSV)
-  // heading_predictions.csv of the geometric heading, same metadata columns; empty: not written.
+  // heading_predictions.csv of the geometric heading (with distance_geo); empty: not written.
   std::optional<std::filesystem::path> heading_out;
   heading::GeometricOptions geometric;
 

@@ -326,7 +326,7 @@ TEST_CASE("rasr-extract --heading-out equals rasr-backbone --dump + rasr-heading
   const std::vector<std::string> heading = lines(read(work / "h.csv"));
   REQUIRE(heading.size() == s.rows + 1);
   // heading_pred, then the pose fit's signed distance (a real number on this pair: v0 -> v1).
-  CHECK_THAT(heading[0], Catch::EndsWith(",heading_pred,distance_geo\r") || Catch::EndsWith(",heading_pred,distance_geo"));
+  CHECK_THAT(heading[0], Catch::EndsWith(",heading_pred,distance_geo\r\n"));
   const std::string row1 = heading[2];
   const double distance_geo = std::stod(row1.substr(row1.rfind(',') + 1));
   CHECK(std::isfinite(distance_geo));

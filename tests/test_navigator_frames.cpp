@@ -24,6 +24,7 @@ rasr::NavigationTrace sample_trace() {
   t.geometric.ba.yaw_deg = 74.75;
   t.geometric.ab.inliers = 150;
   t.geometric.ba.inliers = 149;
+  t.geometric.distance_geo = -12.375;
   t.calibration.bucket = 3;
   t.calibration.gate = 12.25;
   t.calibration.stacked = 9.123456789;
@@ -85,6 +86,7 @@ TEST_CASE("command_json: one JSON object per line with the command, and the trac
   CHECK(v["phi_deg"].get<double>() == Approx(t.phi).margin(5e-7));
   CHECK(v["geometric"]["yaw_ab_deg"] == t.geometric.ab.yaw_deg);
   CHECK(v["geometric"]["inliers_ba"] == t.geometric.ba.inliers);
+  CHECK(v["geometric"]["distance_geo_m"] == -12.375);
   CHECK(v["bucket"] == t.calibration.bucket);
   CHECK(v["stacked_m"].get<double>() == Approx(t.calibration.stacked).margin(5e-10));
   CHECK(v["regime"] == nlohmann::json({{"bucket", 3}, {"sign", "neg"}, {"segment", 2}}));

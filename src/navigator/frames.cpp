@@ -55,8 +55,9 @@ std::string command_json(const std::string& current, const Command& cmd, const N
       j += fmt::format(", \"phi_deg\": {:.6f}", t.phi);
       if (options.geometric) {
         j += fmt::format(", \"geometric\": {{\"yaw_ab_deg\": {:.6f}, \"yaw_ba_deg\": {:.6f}, \"inliers_ab\": {}, "
-                         "\"inliers_ba\": {}}}",
-                         t.geometric.ab.yaw_deg, t.geometric.ba.yaw_deg, t.geometric.ab.inliers, t.geometric.ba.inliers);
+                         "\"inliers_ba\": {}, \"distance_geo_m\": {:.6f}}}",
+                         t.geometric.ab.yaw_deg, t.geometric.ba.yaw_deg, t.geometric.ab.inliers, t.geometric.ba.inliers,
+                         t.geometric.distance_geo);
       }
       const auto& c = t.calibration;
       j += fmt::format(", \"bucket\": {}, \"gate\": {:.6f}, \"stacked_m\": {:.9f}, \"spread_m\": {:.9f}", c.bucket,

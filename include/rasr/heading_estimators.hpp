@@ -5,7 +5,7 @@
 //  1. Geometric: the relative rotation of the two cameras from the backbone's point maps, by a
 //     confidence-weighted Umeyama similarity fit (Eigen), reduced to the yaw about the camera's
 //     vertical axis; the a->b and b->a estimates are combined with the circular ensemble. The
-//     same fits give the geometric distance distance_geo (below geometric_heading's options).
+//     same fits give the signed geometric distance distance_geo ("Geometric distance" below).
 //  2. The public from-scratch baseline of the RASR release: ridge regression of sin and cos of
 //     the heading on the standardised pair descriptor, stored in the release's JSON format
 //     (model_type "public_heading_ridge_sincos"). Its fit and batch prediction use BLAS

@@ -10,7 +10,6 @@
 
 #include "rasr/backbone.hpp"
 #include "rasr/descriptor.hpp"
-#include "rasr/pair_features.hpp"
 #include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 #include "rasr/heads.hpp"
@@ -18,6 +17,7 @@
 #include "rasr/io/format.hpp"
 #include "rasr/io/head_files.hpp"
 #include "rasr/io/paths.hpp"
+#include "rasr/pair_features.hpp"
 #include "rasr/preprocess.hpp"
 
 namespace rasr {

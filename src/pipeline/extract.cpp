@@ -21,13 +21,13 @@
 #include "rasr/backbone.hpp"
 #include "rasr/calibration.hpp"
 #include "rasr/descriptor.hpp"
-#include "rasr/pair_features.hpp"
 #include "rasr/error.hpp"
 #include "rasr/io/dataset.hpp"
 #include "rasr/io/heading_predictions.hpp"
 #include "rasr/io/manifest.hpp"
 #include "rasr/io/progress.hpp"
 #include "rasr/io/shard_identity.hpp"
+#include "rasr/pair_features.hpp"
 #include "rasr/preprocess.hpp"
 
 namespace rasr::pipeline {

@@ -20,6 +20,7 @@
 #include "rasr/backbone.hpp"
 #include "rasr/descriptor.hpp"
 #include "rasr/error.hpp"
+#include "rasr/io/progress.hpp"
 #include "rasr/preprocess.hpp"
 
 namespace fs = std::filesystem;
@@ -29,7 +30,7 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+using rasr::io::seconds_since;
 
 // CPU seconds of the whole process: on a shared machine, wall time includes waiting for a core.
 double process_cpu_seconds() {
@@ -83,7 +84,7 @@ struct Timing {
 Timing time_model(const bb::Mast3r& model, const xt::xtensor<float, 4>& a, const xt::xtensor<float, 4>& b, int runs) {
   auto t0 = Clock::now();
   navigation_pair(model, a, b);
-  std::cout << fmt::format("  warm-up: {:.3f} s\n", since(t0));
+  std::cout << fmt::format("  warm-up: {:.3f} s\n", seconds_since(t0));
   std::vector<double> nav, fwd, cpu;
   bb::take_profile();
   for (int i = 0; i < runs; ++i) {
@@ -91,12 +92,12 @@ Timing time_model(const bb::Mast3r& model, const xt::xtensor<float, 4>& a, const
     t0 = Clock::now();
     const double c0 = process_cpu_seconds();
     navigation_pair(model, a, b);
-    nav.push_back(since(t0));
+    nav.push_back(seconds_since(t0));
     cpu.push_back(process_cpu_seconds() - c0);
     bb::set_profiling(false);
     t0 = Clock::now();
     (void)model.forward_pair(a, b);
-    fwd.push_back(since(t0));
+    fwd.push_back(seconds_since(t0));
     std::cout << fmt::format("  run {}: navigation pair {:.3f} s ({:.3f} CPU s), forward_pair {:.3f} s\n", i + 1,
                              nav.back(), cpu.back(), fwd.back());
     std::cout.flush();
@@ -300,7 +301,7 @@ int main(int argc, char** argv) {
       const auto t_load = Clock::now();
       const bb::Mast3r model = build(setup, precision);
       std::cout << fmt::format("== precision {}: {} (ready in {:.1f} s)\n", bb::to_string(precision), model.source(),
-                               since(t_load));
+                               seconds_since(t_load));
       std::cout << model.config().summary() << "\n";
       const int h = static_cast<int>(a.shape()[2]), w = static_cast<int>(a.shape()[3]);
       const double nav_gflop = model.config().pair_gflop(h, w, 2), fwd_gflop = model.config().pair_gflop(h, w, 4);

@@ -14,13 +14,12 @@
 #include "rasr/io/calibrate_files.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/io/paths.hpp"
+#include "rasr/io/progress.hpp"
 
 namespace fs = std::filesystem;
 
 namespace {
-double seconds_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
+using rasr::io::seconds_since;
 
 // Candidates spread over every bucket and sign, like real head outputs.
 std::vector<double> make_candidates(std::size_t rows, std::uint32_t seed) {

@@ -20,13 +20,14 @@
 #include "rasr/io/feature_table.hpp"
 #include "rasr/io/head_files.hpp"
 #include "rasr/io/paths.hpp"
+#include "rasr/io/progress.hpp"
 
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
 namespace {
 
-double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+using rasr::io::seconds_since;
 
 // CPU seconds used by the whole process: on a shared, loaded machine rows per CPU-second is the
 // per-core rate that wall time hides.
@@ -98,7 +99,7 @@ int main(int argc, char** argv) {
     const fs::path model_path = model.empty() ? rasr::io::release_dir() / "distance_head_c.pt" : fs::path(model);
     auto t0 = Clock::now();
     const auto head = rasr::io::load_distance_head(model_path);
-    const double load_s = since(t0);
+    const double load_s = seconds_since(t0);
     std::cout << fmt::format("head {} ({}, {} features), loaded in {:.3f} s\n", model_path.string(),
                              head.family(), head.input_dim(), load_s);
     std::cout << fmt::format("hardware threads: {}\n", std::thread::hardware_concurrency());
@@ -111,7 +112,7 @@ int main(int argc, char** argv) {
       t0 = Clock::now();
       write_synthetic_csv(csv, head, csv_rows, digits);
       std::cout << fmt::format("synthetic CSV: {} rows, {:.1f} MB ({:.1f} s to write)\n", csv_rows,
-                               static_cast<double>(fs::file_size(csv)) / 1e6, since(t0));
+                               static_cast<double>(fs::file_size(csv)) / 1e6, seconds_since(t0));
     }
 
     // Evaluation alone: the CSV's rows tiled to eval_rows.
@@ -136,7 +137,7 @@ int main(int argc, char** argv) {
             t0 = Clock::now();
             const double c0 = process_cpu_seconds();
             head.predict(x, out.data(), threads, block);
-            t.keep_best(since(t0), process_cpu_seconds() - c0);
+            t.keep_best(seconds_since(t0), process_cpu_seconds() - c0);
           }
           std::cout << fmt::format("  kernel {:8s} threads {} block {:4d}: {:9.0f} rows/s wall, {:9.0f} rows/CPU-s\n",
                                    rasr::heads::kernel_name(kernel), threads, block, n / t.wall, n / t.cpu);
@@ -158,7 +159,7 @@ int main(int argc, char** argv) {
         rasr::io::RawFeatureBlock raw;
         rows = 0;
         while (reader.read_raw(2048, raw)) rows += raw.rows();
-        t.keep_best(since(t0), process_cpu_seconds() - c0, minor_faults() - f0);
+        t.keep_best(seconds_since(t0), process_cpu_seconds() - c0, minor_faults() - f0);
       }
       const double r = static_cast<double>(rows);
       std::cout << fmt::format("  read only (rows split, cells not converted), 1 thread: {:9.0f} rows/s wall, {:9.0f} "
@@ -175,7 +176,7 @@ int main(int argc, char** argv) {
         rasr::io::FeatureBlock block;
         rows = 0;
         while (reader.read(4096, block)) rows += static_cast<std::size_t>(block.rows());
-        t.keep_best(since(t0), process_cpu_seconds() - c0);
+        t.keep_best(seconds_since(t0), process_cpu_seconds() - c0);
       }
       const double r = static_cast<double>(rows);
       std::cout << fmt::format("  parse only, 1 thread: {:9.0f} rows/s wall, {:9.0f} rows/CPU-s ({} rows, {:.1f} MB/CPU-s)\n",
@@ -193,7 +194,7 @@ int main(int argc, char** argv) {
         const double c0 = process_cpu_seconds();
         const long f0 = minor_faults();
         report = rasr::io::run_heads({head}, {csv}, dir / "out", options);
-        t.keep_best(since(t0), process_cpu_seconds() - c0, minor_faults() - f0);
+        t.keep_best(seconds_since(t0), process_cpu_seconds() - c0, minor_faults() - f0);
         rows = report.rows;
       }
       const double r = static_cast<double>(rows);

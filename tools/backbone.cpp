@@ -15,6 +15,7 @@
 #include "rasr/formats/atomic_file.hpp"
 #include "rasr/formats/npy.hpp"
 #include "rasr/io/config.hpp"
+#include "rasr/io/progress.hpp"
 #include "rasr/preprocess.hpp"
 
 namespace {
@@ -22,9 +23,7 @@ namespace {
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
-double seconds_since(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
+using rasr::io::seconds_since;
 
 // A .npy is taken as already preprocessed (1,3,H,W); anything else is decoded and preprocessed
 // as the reference does (long side to `image_size`, centre crop to multiples of the patch).

@@ -21,17 +21,23 @@
 
 namespace rasr {
 
-// "(2, 96, 128, 3)"; a 1-d shape "(5,)", as NumPy prints it.
+// How a shape is written: as NumPy prints an array's (tuple), or as PyTorch prints a tensor's
+// and a checkpoint stores it (list).
+enum class ShapeNotation { tuple, list };
+
+// The one shape printer of messages: "(2, 96, 128, 3)", a 1-d shape "(5,)", as NumPy prints it;
+// ShapeNotation::list: "[2, 96, 128, 3]", "[5]".
 template <class Shape>
-std::string format_shape(const Shape& shape) {
-  std::string out = "(";
+std::string format_shape(const Shape& shape, ShapeNotation notation = ShapeNotation::tuple) {
+  const bool list = notation == ShapeNotation::list;
+  std::string out = list ? "[" : "(";
   std::size_t i = 0;
   for (const auto extent : shape) {
     if (i++) out += ", ";
     out += std::to_string(extent);
   }
-  if (i == 1) out += ",";
-  return out + ")";
+  if (i == 1 && !list) out += ",";
+  return out + (list ? "]" : ")");
 }
 
 // The element count of a shape read from a file (int64 extents). Throws rasr::InvalidArgument,

@@ -21,10 +21,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
-#include <exception>
 #include <iterator>
 #include <string>
-#include <thread>
 #include <type_traits>
 #include <utility>
 #include <variant>
@@ -35,6 +33,7 @@
 
 #include "rasr/error.hpp"
 #include "rasr/heads_kernel.hpp"  // Kernel, set_kernel, the AVX2/FMA GEMM and activations
+#include "rasr/parallel.hpp"
 
 namespace rasr::heads {
 
@@ -467,40 +466,19 @@ class DistanceHead {
   }
 
   // All rows of `raw`, in blocks of `block_rows`, spread over `threads` threads (0: one per
-  // hardware core). Each thread runs single-threaded Eigen products on its own blocks.
+  // hardware core). Each thread runs single-threaded Eigen products on its own blocks, so the
+  // bits do not depend on the thread count.
   void predict(const ConstRowsRef<S>& raw, S* out, unsigned threads = 0, Index block_rows = 512) const {
     const Index rows = raw.rows();
     if (rows == 0) return;
     block_rows = std::max<Index>(1, block_rows);
     const Index blocks = (rows + block_rows - 1) / block_rows;
-    if (threads == 0) threads = std::max(1u, std::thread::hardware_concurrency());
-    threads = static_cast<unsigned>(std::min<Index>(threads, blocks));
-    auto work = [&](unsigned t) {
-      Workspace<S> ws;
-      for (Index b = t; b < blocks; b += threads) {
-        const Index r0 = b * block_rows, n = std::min(block_rows, rows - r0);
-        predict_block(raw.middleRows(r0, n), out + r0, ws);
-      }
-    };
-    if (threads == 1) {
-      work(0);
-      return;
-    }
-    std::vector<std::thread> pool;
-    std::vector<std::exception_ptr> errors(threads);
-    for (unsigned t = 0; t < threads; ++t) {
-      pool.emplace_back([&, t] {
-        try {
-          work(t);
-        } catch (...) {
-          errors[t] = std::current_exception();
-        }
-      });
-    }
-    for (auto& th : pool) th.join();
-    for (auto& e : errors) {
-      if (e) std::rethrow_exception(e);
-    }
+    threads = static_cast<unsigned>(std::min<Index>(thread_count(threads), blocks));
+    std::vector<Workspace<S>> ws(threads);
+    parallel_for(static_cast<std::size_t>(blocks), threads, [&](std::size_t b, unsigned worker) {
+      const Index r0 = static_cast<Index>(b) * block_rows, n = std::min(block_rows, rows - r0);
+      predict_block(raw.middleRows(r0, n), out + r0, ws[worker]);
+    });
   }
   Vector<S> predict(const Matrix<S>& raw, unsigned threads = 0, Index block_rows = 512) const {
     Vector<S> out(raw.rows());

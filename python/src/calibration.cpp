@@ -4,14 +4,13 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <exception>
 #include <limits>
-#include <thread>
 #include <vector>
 
 #include "common.hpp"
 #include "rasr/calibration.hpp"
 #include "rasr/io/config.hpp"
+#include "rasr/parallel.hpp"
 
 namespace rasr::python {
 
@@ -20,8 +19,8 @@ namespace {
 // Rows per thread below which one thread is faster than starting another.
 constexpr std::size_t kRowsPerThread = 1 << 16;
 
-unsigned thread_count(int threads, std::size_t rows) {
-  unsigned t = threads > 0 ? static_cast<unsigned>(threads) : std::max(1u, std::thread::hardware_concurrency());
+unsigned threads_for(int threads, std::size_t rows) {
+  const unsigned t = rasr::thread_count(threads > 0 ? static_cast<unsigned>(threads) : 0u);
   return static_cast<unsigned>(std::max<std::size_t>(1, std::min<std::size_t>(t, rows / kRowsPerThread + 1)));
 }
 
@@ -29,24 +28,11 @@ unsigned thread_count(int threads, std::size_t rows) {
 // (by row order) is rethrown.
 template <class Body>
 void parallel_rows(std::size_t rows, unsigned threads, const Body& body) {
-  if (threads <= 1) return body(std::size_t{0}, rows);
-  std::vector<std::thread> pool;
-  std::vector<std::exception_ptr> errors(threads);
-  const std::size_t chunk = (rows + threads - 1) / threads;
-  for (unsigned t = 0; t < threads; ++t) {
-    const std::size_t begin = std::min(rows, t * chunk), end = std::min(rows, begin + chunk);
-    pool.emplace_back([&, t, begin, end] {
-      try {
-        body(begin, end);
-      } catch (...) {
-        errors[t] = std::current_exception();
-      }
-    });
-  }
-  for (auto& th : pool) th.join();
-  for (auto& e : errors) {
-    if (e) std::rethrow_exception(e);
-  }
+  const std::size_t chunk = (rows + threads - 1) / std::max(1u, threads);
+  rasr::parallel_for(threads, threads, [&](std::size_t t, unsigned) {
+    const std::size_t begin = std::min(rows, t * chunk);
+    body(begin, std::min(rows, begin + chunk));
+  });
 }
 
 std::string value_text(double v) { return std::isnan(v) ? "nan" : (v > 0 ? "inf" : "-inf"); }
@@ -70,7 +56,7 @@ py::tuple command_rows(const Calibration& cal, const py::object& candidates_obj,
   double* d = distance.mutable_data();
   {
     py::gil_scoped_release release;
-    parallel_rows(rows, thread_count(threads, rows), [&](std::size_t begin, std::size_t end) {
+    parallel_rows(rows, threads_for(threads, rows), [&](std::size_t begin, std::size_t end) {
       for (std::size_t i = begin; i < end; ++i) {
         const double* row = c + i * heads;
         for (std::size_t m = 0; m < heads; ++m) {

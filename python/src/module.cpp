@@ -5,6 +5,7 @@
 #include <system_error>
 
 #include "common.hpp"
+#include "rasr/array.hpp"
 #include "rasr/io/paths.hpp"
 
 namespace rasr::python {
@@ -44,9 +45,7 @@ void require_file(const std::filesystem::path& path, const std::string& what) {
 }
 
 std::string shape_text(const py::array& a) {
-  std::string s = "(";
-  for (py::ssize_t i = 0; i < a.ndim(); ++i) s += (i ? ", " : "") + std::to_string(a.shape(i));
-  return s + (a.ndim() == 1 ? ",)" : ")");
+  return format_shape(std::vector<py::ssize_t>(a.shape(), a.shape() + a.ndim()));
 }
 
 std::string dtype_text(const py::array& a) { return py::str(a.dtype()).cast<std::string>(); }

@@ -77,7 +77,7 @@ json run_fit(const FitRun& r) {
   }
   FitOptions options = r.options;
   apply_protocol(options, r.protocol);
-  const double load_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double load_seconds = io::seconds_since(t0);
   const double load_cpu = static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
   const bool synthetic =
       r.synthetic || (!table.scene_names.empty() && table.scene_names[0].rfind("synthetic_scene_", 0) == 0);

@@ -7,6 +7,7 @@
 
 #include <fmt/format.h>
 
+#include "rasr/array.hpp"
 #include "rasr/checked.hpp"
 #include "rasr/error.hpp"
 #include "rasr/formats/checkpoint.hpp"
@@ -609,7 +610,9 @@ class Unpickler {
       if (size[d] < 0 || stride[d] < 0) fail("negative tensor size or stride");
     }
     const auto checked_numel = checked_element_count(size);
-    if (!checked_numel) fail(fmt::format("tensor size {} has more elements than fit in 64 bits", ints_text(size)));
+    if (!checked_numel) {
+      fail(fmt::format("tensor size {} has more elements than fit in 64 bits", format_shape(size, ShapeNotation::list)));
+    }
     const std::int64_t numel = *checked_numel;
     // The last element's index, offset + sum (size - 1) * stride, checked step by step.
     std::optional<std::int64_t> last = offset;
@@ -619,7 +622,7 @@ class Unpickler {
     }
     if (offset < 0 || (numel > 0 && (!last || *last >= storage.i))) {
       fail(fmt::format("tensor of size {} (offset {}) reaches beyond its storage '{}' of {} elements",
-                       ints_text(size), offset, storage.storage_key, storage.i));
+                       format_shape(size, ShapeNotation::list), offset, storage.storage_key, storage.i));
     }
     const std::size_t esize = dtype_size(storage.dtype);
     bool contiguous = true;
@@ -633,7 +636,7 @@ class Unpickler {
     // expanded view) would let a few bytes of file claim any amount of memory.
     if (!contiguous && numel > storage.i) {
       fail(fmt::format("tensor of size {} repeats the {} elements of its storage '{}' (expanded views are "
-                       "not supported)", ints_text(size), storage.i, storage.storage_key));
+                       "not supported)", format_shape(size, ShapeNotation::list), storage.i, storage.storage_key));
     }
     auto o = make(K::tensor);
     if (contiguous || numel == 0) {
@@ -656,12 +659,6 @@ class Unpickler {
       o->tensor = std::make_shared<Tensor>(storage.dtype, size, out, 0);
     }
     return o;
-  }
-
-  static std::string ints_text(const std::vector<std::int64_t>& v) {
-    std::string s = "[";
-    for (std::size_t k = 0; k < v.size(); ++k) s += (k ? ", " : "") + std::to_string(v[k]);
-    return s + "]";
   }
 
   Ref reduce(const Obj& callable, const Obj& args) {
@@ -796,10 +793,12 @@ class Unpickler {
     }
     const std::size_t esize = dtype_size(dtype.dtype);
     const auto want = checked_array_bytes(shape, esize);
-    if (!want) fail(fmt::format("numpy array {} has more bytes than fit in 64 bits", ints_text(shape)));
+    if (!want) {
+      fail(fmt::format("numpy array {} has more bytes than fit in 64 bits", format_shape(shape, ShapeNotation::list)));
+    }
     const std::int64_t numel = static_cast<std::int64_t>(*want / esize);
     if (raw.s.size() != *want) {
-      fail(fmt::format("numpy array {} of {} needs {} bytes, found {}", ints_text(shape),
+      fail(fmt::format("numpy array {} of {} needs {} bytes, found {}", format_shape(shape, ShapeNotation::list),
                        dtype_name(dtype.dtype), *want, raw.s.size()));
     }
     auto buf = std::make_shared<std::vector<unsigned char>>(raw.s.begin(), raw.s.end());

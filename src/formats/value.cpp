@@ -7,8 +7,8 @@
 #include <functional>
 
 #include <fmt/format.h>
-#include <fmt/ranges.h>
 
+#include "rasr/array.hpp"
 #include "rasr/checked.hpp"
 #include "rasr/error.hpp"
 
@@ -105,14 +105,7 @@ std::int64_t Tensor::numel() const {
   return n;
 }
 
-std::string Tensor::shape_string() const {
-  std::string s = "[";
-  for (std::size_t i = 0; i < shape_.size(); ++i) {
-    if (i) s += ", ";
-    s += std::to_string(shape_[i]);
-  }
-  return s + "]";
-}
+std::string Tensor::shape_string() const { return format_shape(shape_, ShapeNotation::list); }
 
 double Tensor::element(std::int64_t i) const {
   const unsigned char* p = raw() + static_cast<std::size_t>(i) * dtype_size(dtype_);
@@ -537,12 +530,12 @@ template <> struct DTypeOf<std::uint8_t> { static constexpr DType value = DType:
 template <class T>
 Tensor Tensor::from_values(std::vector<std::int64_t> shape, const std::vector<T>& values) {
   for (std::int64_t d : shape) {
-    if (d < 0) throw InvalidArgument(fmt::format("rasr::formats::Tensor: negative extent in [{}]", fmt::join(shape, ", ")));
+    if (d < 0) throw InvalidArgument("rasr::formats::Tensor: negative extent in " + format_shape(shape, ShapeNotation::list));
   }
   const auto n = checked_element_count(shape);
   if (!n || *n != static_cast<std::int64_t>(values.size())) {
-    throw InvalidArgument(fmt::format("rasr::formats::Tensor: {} values do not fill shape [{}]", values.size(),
-                                      fmt::join(shape, ", ")));
+    throw InvalidArgument(fmt::format("rasr::formats::Tensor: {} values do not fill shape {}", values.size(),
+                                      format_shape(shape, ShapeNotation::list)));
   }
   auto bytes = std::make_shared<std::vector<unsigned char>>(values.size() * sizeof(T));
   if (!values.empty()) std::memcpy(bytes->data(), values.data(), bytes->size());

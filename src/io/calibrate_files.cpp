@@ -4,11 +4,9 @@
 
 #include <algorithm>
 #include <array>
-#include <atomic>
 #include <condition_variable>
 #include <deque>
 #include <mutex>
-#include <thread>
 #include <chrono>
 #include <cmath>
 #include <memory>
@@ -22,6 +20,7 @@
 #include "rasr/io/pair_table.hpp"
 #include "rasr/io/progress.hpp"
 #include "rasr/formats/zip_writer.hpp"
+#include "rasr/parallel.hpp"
 
 namespace rasr::io {
 namespace fs = std::filesystem;
@@ -151,7 +150,6 @@ class Channel {
   // No more items; pops drain what is queued, then fail.
   void finish() {
     std::lock_guard<std::mutex> lock(mutex_);
-    finished_ = true;
     closed_ = true;
     not_empty_.notify_all();
     not_full_.notify_all();
@@ -170,7 +168,7 @@ class Channel {
   std::condition_variable not_empty_, not_full_;
   std::deque<T> items_;
   std::size_t capacity_;
-  bool closed_ = false, finished_ = false;
+  bool closed_ = false;
 };
 
 std::string_view next_id(const std::string& ids, std::size_t& pos) {
@@ -444,68 +442,44 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
   formats::AtomicFile heading_file(report.heading_csv);
   formats::AtomicFile result_file(report.result_txt);
 
-  // The stages run concurrently: this thread calibrates blocks (stage 2), a writer thread writes
-  // the outputs (stage 3), a zip thread deflates result.txt as it grows (stage 4). The first
-  // error aborts both channels, so every stage stops.
+  // The stages run concurrently (parallel_for, one thread each): the writer writes the outputs
+  // (stage 3), the calibrator calibrates blocks (stage 2), the zip stage deflates result.txt as
+  // it grows (stage 4). A failing stage aborts both channels, so every stage stops; the error
+  // rethrown is the first by that order (the writer's row mismatch explains the others').
   Channel<Block> blocks(4);
   Channel<std::string> zip_chunks(64);
   std::optional<formats::ZipEntryWriter> zip;
-  std::exception_ptr writer_error, zip_error;
-  std::atomic<bool> failed{false};
-  std::thread zip_thread;
-  if (options.write_zip) {
-    zip.emplace(report.result_zip, "result.txt");
-    zip_thread = std::thread([&] {
-      try {
-        package_zip(zip_chunks, *zip);
-      } catch (...) {
-        zip_error = std::current_exception();
-        failed = true;
-        zip_chunks.abort();
-        blocks.abort();
-      }
-    });
-  }
-
-  // Built before the writer starts, so the headers go out even when the inputs are empty.
-  OutputWriter output(calibration, options, inputs, distance_file, heading_file, result_file,
-                      zip ? &zip_chunks : nullptr);
-  std::thread writer([&] {
-    try {
+  if (options.write_zip) zip.emplace(report.result_zip, "result.txt");
+  try {
+    // Built before the stages start, so the headers go out even when the inputs are empty.
+    OutputWriter output(calibration, options, inputs, distance_file, heading_file, result_file,
+                        zip ? &zip_chunks : nullptr);
+    BlockCalibrator calibrator(calibration, options, inputs, distance_file);
+    const auto writer = [&] {
       Block block;
       while (blocks.pop(block)) output.write_outputs(block);
       output.finish();
-    } catch (...) {
-      writer_error = std::current_exception();
-      failed = true;
-      blocks.abort();
-      zip_chunks.abort();
-    }
-    zip_chunks.finish();
-  });
-
-  auto stop_pipeline = [&] {
-    blocks.abort();
-    zip_chunks.abort();
-    if (writer.joinable()) writer.join();
-    if (zip_thread.joinable()) zip_thread.join();
-    zip.reset();  // removes the archive's temporary
-  };
-
-  try {
-    BlockCalibrator calibrator(calibration, options, inputs, distance_file);
-    for (;;) {
-      if (failed) break;
-      Block block;
-      calibrator.calibrate_block(block);
-      const bool last = block.last;
-      if (!blocks.push(std::move(block)) || last) break;
-    }
-    blocks.finish();
-    writer.join();
-    if (zip_thread.joinable()) zip_thread.join();
-    if (writer_error) std::rethrow_exception(writer_error);
-    if (zip_error) std::rethrow_exception(zip_error);
+      zip_chunks.finish();
+    };
+    const auto calibrate = [&] {
+      for (bool more = true; more;) {
+        Block block;
+        calibrator.calibrate_block(block);
+        const bool last = block.last;
+        more = blocks.push(std::move(block)) && !last;  // false once aborted
+      }
+      blocks.finish();
+    };
+    const auto packager = [&] { package_zip(zip_chunks, *zip); };
+    parallel_for(zip ? 3 : 2, 3, [&](std::size_t stage, unsigned) {
+      try {
+        stage == 0 ? writer() : stage == 1 ? calibrate() : packager();
+      } catch (...) {
+        blocks.abort();
+        zip_chunks.abort();
+        throw;
+      }
+    });
     const std::size_t rows = calibrator.rows();
     report.self_pairs = output.self_pairs();
     const ExpectedCounts expected = expected_counts(options, rows);
@@ -535,11 +509,10 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
       calibrator.progress().finish();
     }
   } catch (...) {
-    stop_pipeline();
-    if (writer_error) std::rethrow_exception(writer_error);
+    zip.reset();  // removes the archive's temporary
     throw;
   }
-  report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  report.seconds = seconds_since(start);
   return report;
 }
 

@@ -2,12 +2,10 @@
 
 #include <algorithm>
 #include <chrono>
-#include <future>
 #include <iterator>
 #include <map>
 #include <memory>
 #include <set>
-#include <thread>
 #include <unordered_map>
 
 #include <fmt/format.h>
@@ -18,6 +16,7 @@
 #include "rasr/io/feature_table.hpp"
 #include "rasr/io/format.hpp"
 #include "rasr/io/progress.hpp"
+#include "rasr/parallel.hpp"
 
 namespace rasr::io {
 namespace fs = std::filesystem;
@@ -315,9 +314,7 @@ std::vector<fs::path> resolve_head_files(const fs::path& dir) {
 
 namespace {
 
-double seconds_since(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
+using Clock = std::chrono::steady_clock;
 
 // How one head takes its inputs from the shared table columns.
 struct HeadInput {
@@ -325,18 +322,11 @@ struct HeadInput {
   bool leading = false;        // columns are 0..n-1: use the table's left block directly
 };
 
-}  // namespace
-
-HeadRunReport run_heads(const std::vector<DistanceHead>& heads, const std::vector<fs::path>& features,
-                        const fs::path& out_dir, const HeadRunOptions& options) {
-  const auto start = std::chrono::steady_clock::now();
-  if (heads.empty()) throw InvalidArgument("rasr::io::run_heads: no heads given");
-  if (features.empty()) throw InvalidArgument("rasr::io::run_heads: no feature files given");
-
-  // One table holding every head's features: the first head's order, then any others' extras.
+// One table holding every head's features: the first head's order, then any others' extras.
+std::vector<std::string> shared_columns(const std::vector<DistanceHead>& heads, std::vector<HeadInput>& inputs) {
   std::vector<std::string> table_names;
   std::unordered_map<std::string, Index> table_index;
-  std::vector<HeadInput> inputs(heads.size());
+  inputs.assign(heads.size(), HeadInput{});
   std::set<std::string> names;
   for (std::size_t h = 0; h < heads.size(); ++h) {
     if (!names.insert(heads[h].name()).second) {
@@ -353,136 +343,156 @@ HeadRunReport run_heads(const std::vector<DistanceHead>& heads, const std::vecto
       if (inputs[h].columns[j] != static_cast<Index>(j)) inputs[h].leading = false;
     }
   }
-  FeatureTableReader reader(features, table_names);
-  const auto& meta = reader.metadata_columns();
+  return table_names;
+}
 
-  std::vector<std::unique_ptr<formats::AtomicFile>> outputs;
-  std::string header;
-  for (const auto& m : meta) header += csv_field(m) + ",";
-  header += "range_pred\r\n";
-  for (const auto& head : heads) {
-    outputs.push_back(std::make_unique<formats::AtomicFile>(out_dir / head_output_file(head.name())));
-    outputs.back()->write(header);
+// What the stages of one run share: the heads and their columns, the reader, the outputs, and
+// each worker's scratch. Workspaces outlive the chunks: fresh ones per call re-faulted their
+// pages every chunk.
+struct HeadRun {
+  HeadRun(const std::vector<DistanceHead>& heads_, const std::vector<fs::path>& features, const fs::path& out_dir,
+          const HeadRunOptions& options_)
+      : heads(heads_),
+        options(options_),
+        reader(features, shared_columns(heads_, inputs)),
+        threads(thread_count(options_.threads)),
+        eval_block(std::max<std::size_t>(1, options_.block_rows)),
+        chunk(eval_block * threads),
+        workspaces(threads),
+        gathered(threads),
+        preds(heads_.size()),
+        thread_parse(threads),
+        thread_eval(threads) {
+    std::string header;
+    for (const auto& m : reader.metadata_columns()) header += csv_field(m) + ",";
+    header += "range_pred\r\n";
+    for (const auto& head : heads) {
+      outputs.push_back(std::make_unique<formats::AtomicFile>(out_dir / head_output_file(head.name())));
+      outputs.back()->write(header);
+    }
   }
 
-  const unsigned threads = options.threads ? options.threads : std::max(1u, std::thread::hardware_concurrency());
-  const std::size_t eval_block = std::max<std::size_t>(1, options.block_rows);
-  const std::size_t chunk = eval_block * threads;
-  HeadRunReport report;
+  const std::vector<DistanceHead>& heads;
+  const HeadRunOptions& options;
+  std::vector<HeadInput> inputs;  // before reader: shared_columns() fills it
+  FeatureTableReader reader;
+  const unsigned threads;
+  const std::size_t eval_block, chunk;
+  std::vector<std::unique_ptr<formats::AtomicFile>> outputs;
+  std::vector<rasr::heads::Workspace<float>> workspaces;
+  std::vector<Matrix<float>> gathered;
+  std::vector<Vector<float>> preds;  // per head, the chunk's predictions
+  std::vector<double> thread_parse, thread_eval;
   double read_seconds = 0;
-  // Reading and splitting the CSV is sequential (one thread, ahead of the others); converting
-  // the cells to numbers is spread over all threads together with the evaluation.
-  auto read_next = [&](RawFeatureBlock& raw) {
-    const auto t0 = std::chrono::steady_clock::now();
-    std::size_t want = chunk;
-    if (options.limit) {
-      const std::uint64_t left = options.limit - std::min(options.limit, reader.rows_read());
-      want = static_cast<std::size_t>(std::min<std::uint64_t>(want, left));
-    }
-    const bool got = want > 0 && reader.read_raw(want, raw);
-    read_seconds += seconds_since(t0);
-    return got;
-  };
-  // Each thread converts a block of rows and evaluates every head on it while the numbers are
-  // in cache. The blocks are predict()'s (eval_block rows from the chunk's start), so the
-  // results are the same bits. Workspaces outlive the chunks: fresh ones per call re-faulted
-  // their pages every chunk.
-  std::vector<rasr::heads::Workspace<float>> workspaces(threads);
-  std::vector<Matrix<float>> gathered(threads);
-  std::vector<Vector<float>> preds(heads.size());
-  std::vector<double> thread_parse(threads), thread_eval(threads);
-  auto process = [&](RawFeatureBlock& raw, FeatureBlock& block) {
-    raw.prepare(block);
-    const std::size_t rows = raw.rows();
-    for (auto& p : preds) p.resize(static_cast<Index>(rows));
-    const std::size_t blocks = (rows + eval_block - 1) / eval_block;
-    const unsigned parts = static_cast<unsigned>(std::min<std::size_t>(threads, blocks));
-    auto work = [&](unsigned t) {
-      for (std::size_t b = t; b < blocks; b += parts) {
-        const std::size_t r0 = b * eval_block, n = std::min(eval_block, rows - r0);
-        const auto t0 = std::chrono::steady_clock::now();
-        raw.convert(r0, r0 + n, block);
-        const auto t1 = std::chrono::steady_clock::now();
-        const auto values = block.values.middleRows(static_cast<Index>(r0), static_cast<Index>(n));
-        for (std::size_t h = 0; h < heads.size(); ++h) {
-          float* out = preds[h].data() + r0;
-          if (inputs[h].leading) {
-            heads[h].predict_block(values.leftCols(heads[h].input_dim()), out, workspaces[t]);
-          } else {
-            gathered[t] = values(Eigen::all, inputs[h].columns);
-            heads[h].predict_block(gathered[t], out, workspaces[t]);
-          }
-        }
-        thread_parse[t] += std::chrono::duration<double>(t1 - t0).count();
-        thread_eval[t] += seconds_since(t1);
-      }
-    };
-    std::vector<std::future<void>> done;
-    for (unsigned t = 1; t < parts; ++t) done.push_back(std::async(std::launch::async, work, t));
-    std::exception_ptr error;
-    try {
-      work(0);
-    } catch (...) {
-      error = std::current_exception();
-    }
-    for (auto& d : done) {
-      try {
-        d.get();
-      } catch (...) {
-        if (!error) error = std::current_exception();
-      }
-    }
-    if (error) std::rethrow_exception(error);
-  };
+  std::string text;
+  HeadRunReport report;
+};
 
+// Stage 1: the next chunk as text. Reading and splitting the CSV is sequential (one thread,
+// ahead of the others).
+bool read_chunk(HeadRun& run, RawFeatureBlock& raw) {
+  const auto t0 = Clock::now();
+  std::size_t want = run.chunk;
+  if (run.options.limit) {
+    const std::uint64_t left = run.options.limit - std::min(run.options.limit, run.reader.rows_read());
+    want = static_cast<std::size_t>(std::min<std::uint64_t>(want, left));
+  }
+  const bool got = want > 0 && run.reader.read_raw(want, raw);
+  run.read_seconds += seconds_since(t0);
+  return got;
+}
+
+// Stage 2: each worker converts a block of rows to numbers and evaluates every head on it while
+// the numbers are in cache. The blocks are predict()'s (eval_block rows from the chunk's
+// start), so the results are the same bits.
+void evaluate_chunk(HeadRun& run, RawFeatureBlock& raw, FeatureBlock& block) {
+  raw.prepare(block);
+  const std::size_t rows = raw.rows();
+  for (auto& p : run.preds) p.resize(static_cast<Index>(rows));
+  const std::size_t blocks = (rows + run.eval_block - 1) / run.eval_block;
+  parallel_for(blocks, run.threads, [&](std::size_t b, unsigned t) {
+    const std::size_t r0 = b * run.eval_block, n = std::min(run.eval_block, rows - r0);
+    const auto t0 = Clock::now();
+    raw.convert(r0, r0 + n, block);
+    const auto t1 = Clock::now();
+    const auto values = block.values.middleRows(static_cast<Index>(r0), static_cast<Index>(n));
+    for (std::size_t h = 0; h < run.heads.size(); ++h) {
+      float* out = run.preds[h].data() + r0;
+      if (run.inputs[h].leading) {
+        run.heads[h].predict_block(values.leftCols(run.heads[h].input_dim()), out, run.workspaces[t]);
+      } else {
+        run.gathered[t] = values(Eigen::all, run.inputs[h].columns);
+        run.heads[h].predict_block(run.gathered[t], out, run.workspaces[t]);
+      }
+    }
+    run.thread_parse[t] += std::chrono::duration<double>(t1 - t0).count();
+    run.thread_eval[t] += seconds_since(t1);
+  });
+}
+
+// Stage 3: the chunk's rows appended to every head's file.
+void write_chunk(HeadRun& run, const FeatureBlock& block) {
+  const auto t0 = Clock::now();
+  const auto& meta = run.reader.metadata_columns();
+  const Index rows = block.rows();
+  for (std::size_t h = 0; h < run.heads.size(); ++h) {
+    run.text.clear();
+    for (Index r = 0; r < rows; ++r) {
+      for (std::size_t m = 0; m < meta.size(); ++m) {
+        run.text += csv_field(block.meta(r, m));
+        run.text += ',';
+      }
+      append_fixed(run.text, static_cast<double>(run.preds[h][r]), 6);
+      run.text += "\r\n";
+    }
+    run.outputs[h]->write(run.text);
+  }
+  run.report.eval_seconds += seconds_since(t0);
+  run.report.rows += static_cast<std::uint64_t>(rows);
+}
+
+// Rows are estimated from the bytes the first chunk took.
+std::unique_ptr<Progress> start_progress(const HeadRun& run) {
+  const double per_row =
+      static_cast<double>(run.reader.bytes_read()) / std::max<double>(1, static_cast<double>(run.reader.rows_read()));
+  std::uint64_t total = static_cast<std::uint64_t>(static_cast<double>(run.reader.total_bytes()) / per_row + 0.5);
+  if (run.options.limit) total = std::min(total, run.options.limit);
+  return std::make_unique<Progress>("rasr-heads", total, "rows");
+}
+
+}  // namespace
+
+HeadRunReport run_heads(const std::vector<DistanceHead>& heads, const std::vector<fs::path>& features,
+                        const fs::path& out_dir, const HeadRunOptions& options) {
+  const auto start = Clock::now();
+  if (heads.empty()) throw InvalidArgument("rasr::io::run_heads: no heads given");
+  if (features.empty()) throw InvalidArgument("rasr::io::run_heads: no feature files given");
+  HeadRun run(heads, features, out_dir, options);
   std::unique_ptr<Progress> progress;
   RawFeatureBlock raw_current, raw_next;
   FeatureBlock current;
-  std::string text;
-  bool have = read_next(raw_current);
+  bool have = read_chunk(run, raw_current);
   while (have) {
-    if (!progress && options.progress) {
-      // Rows are estimated from the bytes the first block took.
-      const double per_row = static_cast<double>(reader.bytes_read()) / std::max<double>(1, static_cast<double>(reader.rows_read()));
-      std::uint64_t total = static_cast<std::uint64_t>(static_cast<double>(reader.total_bytes()) / per_row + 0.5);
-      if (options.limit) total = std::min(total, options.limit);
-      progress = std::make_unique<Progress>("rasr-heads", total, "rows");
-    }
-    // Read the next chunk while this one is converted and evaluated: reading is sequential, so
-    // it overlaps both.
-    std::future<bool> ahead;
-    if (threads >= 2) ahead = std::async(std::launch::async, [&] { return read_next(raw_next); });
-    process(raw_current, current);
-
-    const auto t0 = std::chrono::steady_clock::now();
-    const Index rows = current.rows();
-    for (std::size_t h = 0; h < heads.size(); ++h) {
-      text.clear();
-      for (Index r = 0; r < rows; ++r) {
-        for (std::size_t m = 0; m < meta.size(); ++m) {
-          text += csv_field(current.meta(r, m));
-          text += ',';
-        }
-        append_fixed(text, static_cast<double>(preds[h][r]), 6);
-        text += "\r\n";
-      }
-      outputs[h]->write(text);
-    }
-    report.eval_seconds += seconds_since(t0);
-    report.rows += static_cast<std::uint64_t>(rows);
-    if (progress) progress->update(report.rows);
-
-    have = threads >= 2 ? ahead.get() : read_next(raw_next);
+    if (!progress && options.progress) progress = start_progress(run);
+    // The next chunk is read while this one is converted and evaluated: reading is sequential,
+    // so it overlaps both (on one thread, one after the other).
+    parallel_for(2, run.threads >= 2 ? 2 : 1, [&](std::size_t task, unsigned) {
+      if (task == 0) evaluate_chunk(run, raw_current, current);
+      else have = read_chunk(run, raw_next);
+    });
+    write_chunk(run, current);
+    if (progress) progress->update(run.report.rows);
     std::swap(raw_current, raw_next);
   }
-  for (auto& out : outputs) {
+  for (auto& out : run.outputs) {
     out->commit();
-    report.outputs.push_back(out->target());
+    run.report.outputs.push_back(out->target());
   }
   if (progress) progress->finish();
-  report.read_seconds = read_seconds;
-  report.parse_seconds = thread_parse[0];
-  report.eval_seconds += thread_eval[0];
+  HeadRunReport report = std::move(run.report);
+  report.read_seconds = run.read_seconds;
+  report.parse_seconds = run.thread_parse[0];
+  report.eval_seconds += run.thread_eval[0];
   report.seconds = seconds_since(start);
   return report;
 }

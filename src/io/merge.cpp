@@ -346,7 +346,7 @@ MergeReport merge_shards(const std::vector<fs::path>& paths, const fs::path& out
   }
   std::error_code ec;
   report.bytes = fs::file_size(out, ec);
-  report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  report.seconds = seconds_since(start);
   return report;
 }
 

@@ -59,9 +59,7 @@ Progress::Progress(std::string label, std::uint64_t total, std::string unit, Log
       last_line_(start_),
       interval_(interval_seconds()) {}
 
-double Progress::elapsed_seconds() const {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
-}
+double Progress::elapsed_seconds() const { return seconds_since(start_); }
 
 std::string Progress::line(std::uint64_t done, double seconds, bool final_line) const {
   const double rate = seconds > 0 ? static_cast<double>(done) / seconds : 0.0;

@@ -17,6 +17,7 @@
 #include "rasr/io/format.hpp"
 #include "rasr/io/head_files.hpp"
 #include "rasr/io/paths.hpp"
+#include "rasr/io/progress.hpp"
 #include "rasr/preprocess.hpp"
 
 namespace rasr {
@@ -26,9 +27,7 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-double seconds_since(Clock::time_point t0) {
-  return std::chrono::duration<double>(Clock::now() - t0).count();
-}
+using io::seconds_since;
 
 // What the tools write and read back: "%.6f" parsed as a double.
 double like_file(double value) {

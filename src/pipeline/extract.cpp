@@ -35,9 +35,7 @@ namespace {
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
-double seconds_since(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
+using io::seconds_since;
 
 // "<stage>:<error kind>:<first line of the message>", the reference's failure_reason form.
 std::string failure_reason(const char* stage, const std::exception& e) {

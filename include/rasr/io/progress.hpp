@@ -4,6 +4,7 @@
 // On a terminal a line goes out at most every 0.25 s (the tools' sink redraws it in place);
 // otherwise one plain line per interval, 30 s by default (RASR_PROGRESS_INTERVAL=seconds), so
 // Slurm logs stay short and free of carriage returns. RASR_PROGRESS=0 silences progress lines.
+// seconds_since is the one stage timer of the library, the tools and the benchmarks.
 #include <chrono>
 #include <cstdint>
 #include <string>
@@ -24,6 +25,10 @@ inline void log(LogLevel level, std::string_view text) { log(LogSink{}, level, t
 std::string three_significant(double value);
 // "0:00:07", "1:02:03", "27:46:40".
 std::string hours_minutes_seconds(double seconds);
+// Seconds on the steady clock since `start`: every stage timing and report's `seconds`.
+inline double seconds_since(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
 
 class Progress {
  public:

@@ -74,6 +74,155 @@ std::size_t count_scenes(const LabelledTable& table) {
   return std::set<std::uint32_t>(table.scene.begin(), table.scene.end()).size();
 }
 
+// What the six steps of one fit share: the table, the options, each row's bucket, the
+// regime rows (stacked distances) and the result being built, with the wall clock of its steps.
+struct CalibrationFit {
+  CalibrationFit(const LabelledTable& table_, const FitOptions& options_)
+      : table(table_), options(options_), n(table_.rows()), h(table_.heads), watch(result.timings) {}
+  const LabelledTable& table;
+  const FitOptions& options;
+  const std::size_t n, h;
+  FitResult result;
+  Stopwatch watch;
+  std::vector<double> boundaries;
+  std::size_t buckets = 0;
+  std::vector<std::size_t> bucket;  // each row's
+  RegimeRows regime_rows;
+};
+
+// 1. Range-proxy cut points, and each row's bucket.
+void fit_cut_points(CalibrationFit& c) {
+  const std::size_t n = c.n;
+  std::vector<double> gate(n);
+  for (std::size_t i = 0; i < n; ++i) gate[i] = c.options.gate.value(c.table.row_candidates(i));
+  c.boundaries = c.options.boundaries;
+  if (c.boundaries.empty()) {
+    if (c.options.buckets < 1) throw InvalidArgument("fit: buckets must be >= 1");
+    c.boundaries = range_cut_points(gate, c.options.buckets);
+  } else {
+    check_cut_points(c.boundaries, "boundaries");
+  }
+  c.buckets = c.boundaries.size() + 1;
+  c.bucket.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    c.bucket[i] = static_cast<std::size_t>(
+        std::upper_bound(c.boundaries.begin(), c.boundaries.end(), std::abs(gate[i])) - c.boundaries.begin());
+  }
+  c.watch.lap("cut_points");
+}
+
+// 2. Convex weights: all rows, then per bucket (global weights below the minimum count).
+void fit_convex_weights(CalibrationFit& c) {
+  FitResult& fit = c.result;
+  const LabelledTable& table = c.table;
+  WeightProblem all{c.h, table.candidates, table.range};
+  fit.global_weights = fit_bucket(all, c.options);
+  std::vector<WeightProblem> problems(c.buckets, WeightProblem{c.h, {}, {}});
+  for (std::size_t i = 0; i < c.n; ++i) problems[c.bucket[i]].add(table.row_candidates(i), table.range[i]);
+  std::vector<std::vector<double>> weights(c.buckets);
+  for (std::size_t b = 0; b < c.buckets; ++b) {
+    BucketWeights bw;
+    if (problems[b].rows() < c.options.min_bucket_rows) {
+      bw = fit.global_weights;
+      bw.rows = problems[b].rows();
+      bw.fallback = true;
+    } else {
+      bw = fit_bucket(problems[b], c.options);
+    }
+    bw.bucket = b;
+    weights[b] = bw.weights;
+    fit.bucket_weights.push_back(std::move(bw));
+  }
+  fit.config.stacker = ConvexStacker<double>(c.options.gate, c.boundaries, weights);
+  fit.config.head_names = table.head_names;
+  fit.config.mode = "bucket_sign_stdseg_snap";
+  fit.config.stacker_name = fmt::format("rasr_fit_{}_{}buckets", solver_name(c.options.solver), c.buckets);
+  c.watch.lap("convex_weights");
+}
+
+// 3. Regime calibrator on the stacked distances.
+void fit_regime_calibrator(CalibrationFit& c) {
+  const LabelledTable& table = c.table;
+  RegimeRows& rows = c.regime_rows;
+  rows.bucket = c.bucket;
+  rows.stacked.resize(c.n);
+  rows.spread.resize(c.n);
+  rows.truth = table.range;
+  for (std::size_t i = 0; i < c.n; ++i) {
+    rows.stacked[i] = c.result.config.stacker.combine(table.row_candidates(i), c.bucket[i]);
+    rows.spread[i] = candidate_spread(table.row_candidates(i));
+  }
+  c.result.config.regimes = fit_regimes(c.buckets, rows, c.options.regimes, &c.result.regime_entries);
+  c.watch.lap("regime_calibrator");
+}
+
+// 4. Ablation baselines.
+void fit_ablation_baselines(CalibrationFit& c) {
+  const LabelledTable& table = c.table;
+  const std::size_t n = c.n;
+  Baselines& base = c.result.baselines;
+  double best = std::numeric_limits<double>::infinity();
+  for (std::size_t m = 0; m < c.h; ++m) {
+    double total = 0;
+    for (std::size_t i = 0; i < n; ++i) total += relative_distance_error(table.candidate(i, m), table.range[i]);
+    if (total < best) {
+      best = total;
+      base.best_head = m;
+    }
+  }
+  std::vector<double> proxy(n);
+  for (std::size_t i = 0; i < n; ++i) proxy[i] = table.candidate(i, base.best_head);
+  base.global_affine = fit_global_affine(proxy, table.range).map;
+  base.global_snapped = fit_affine_snap(proxy, table.range, c.options.regimes.affine).rule;
+  base.global_weights = c.result.global_weights.weights;
+  base.stacked_snapped = fit_affine_snap(c.regime_rows.stacked, table.range, c.options.regimes.affine).rule;
+  // The protocol-specific calibration fitted on another estimate in place of r.
+  auto regimes_on = [&](std::vector<double> estimate) {
+    RegimeRows rows = c.regime_rows;
+    rows.stacked = std::move(estimate);
+    return fit_regimes(c.buckets, rows, c.options.regimes);
+  };
+  base.best_head_regimes = regimes_on(proxy);
+  std::vector<double> mapped(n);
+  for (std::size_t i = 0; i < n; ++i) mapped[i] = base.global_affine(proxy[i]);
+  base.global_regimes = regimes_on(mapped);
+  if (table.has_geo()) {
+    base.geo_affine = fit_global_affine(table.distance_geo, table.range).map;
+    for (std::size_t i = 0; i < n; ++i) mapped[i] = (*base.geo_affine)(table.distance_geo[i]);
+    base.geo_regimes = regimes_on(mapped);
+  }
+  c.watch.lap("baselines");
+}
+
+// 5. The heading transform, with its own wall clock (it may run on its own thread).
+HeadingFit fit_heading(const CalibrationFit& c, std::vector<StageTiming>& timing) {
+  Stopwatch heading_watch(timing);
+  HeadingFit result = fit_heading_transform(c.table.heading_pred, c.table.heading, c.options.heading);
+  heading_watch.lap("heading_transform", c.options.parallel);
+  return result;
+}
+
+// 6. Protocol decoder (beyond the released method): decodes the continuous estimate of the
+//    fitted calibration to the nearest PairUAV label; weights by grid search on the final score.
+void fit_decoder(CalibrationFit& c) {
+  const LabelledTable& table = c.table;
+  const std::size_t n = c.n;
+  c.watch.reset();
+  const Calibration calibration = c.result.calibration();
+  const std::size_t stride = std::max<std::size_t>(
+      1, (n + c.options.decoder_max_rows - 1) / std::max<std::size_t>(1, c.options.decoder_max_rows));
+  std::vector<DecoderSample<double>> samples;
+  samples.reserve(n / stride + 1);
+  for (std::size_t i = 0; i < n; i += stride) {
+    const Span<double> candidates = table.row_candidates(i);
+    const Command released = calibration.command(candidates, table.heading_pred[i]);
+    const auto [heading, distance] = calibration.continuous_estimate(candidates, table.heading_pred[i]);
+    samples.push_back({heading, distance, released.heading_deg, released.distance_m, table.heading[i], table.range[i]});
+  }
+  c.result.decoder_fit = fit_protocol_decoder(samples);
+  c.watch.lap("protocol_decoder");
+}
+
 }  // namespace
 
 double FitResult::total_seconds() const {
@@ -91,147 +240,36 @@ double FitResult::total_cpu_seconds() const {
 
 FitResult fit_calibration(const LabelledTable& table, const FitOptions& options) {
   table.validate();
-  const std::size_t n = table.rows(), h = table.heads;
-  if (n == 0) throw InvalidArgument("fit_calibration: the calibration table has no rows");
-  if (options.gate.kind == Gate::Kind::head && options.gate.head >= h) {
-    throw InvalidArgument("gate " + options.gate.name() + " names a head beyond the " + std::to_string(h) + " heads");
+  if (table.rows() == 0) throw InvalidArgument("fit_calibration: the calibration table has no rows");
+  if (options.gate.kind == Gate::Kind::head && options.gate.head >= table.heads) {
+    throw InvalidArgument("gate " + options.gate.name() + " names a head beyond the " + std::to_string(table.heads) +
+                          " heads");
   }
-  FitResult fit;
-  fit.rows = n;
+  CalibrationFit c(table, options);
+  FitResult& fit = c.result;
+  fit.rows = c.n;
   fit.scenes = count_scenes(table);
-  Stopwatch watch(fit.timings);
-
-  // 1. Range-proxy cut points.
-  std::vector<double> gate(n);
-  for (std::size_t i = 0; i < n; ++i) gate[i] = options.gate.value(table.row_candidates(i));
-  std::vector<double> boundaries = options.boundaries;
-  if (boundaries.empty()) {
-    if (options.buckets < 1) throw InvalidArgument("fit: buckets must be >= 1");
-    boundaries = range_cut_points(gate, options.buckets);
-  } else {
-    check_cut_points(boundaries, "boundaries");
-  }
-  const std::size_t buckets = boundaries.size() + 1;
-  std::vector<std::size_t> bucket(n);
-  for (std::size_t i = 0; i < n; ++i) {
-    bucket[i] = static_cast<std::size_t>(std::upper_bound(boundaries.begin(), boundaries.end(), std::abs(gate[i])) -
-                                         boundaries.begin());
-  }
-  watch.lap("cut_points");
-
-  // The heading transform depends on nothing else: fit it beside the distance stages.
+  c.watch.reset();
+  fit_cut_points(c);
+  // The heading transform depends on nothing else: fit it beside the distance steps.
   std::vector<StageTiming> heading_timing;
-  auto fit_heading = [&] {
-    Stopwatch heading_watch(heading_timing);
-    HeadingFit result = fit_heading_transform(table.heading_pred, table.heading, options.heading);
-    heading_watch.lap("heading_transform", options.parallel);
-    return result;
-  };
   std::future<HeadingFit> heading_future;
-  if (options.parallel) heading_future = std::async(std::launch::async, fit_heading);
-
-  // 2. Convex weights: all rows, then per bucket (global weights below the minimum count).
-  WeightProblem all{h, table.candidates, table.range};
-  fit.global_weights = fit_bucket(all, options);
-  std::vector<WeightProblem> problems(buckets, WeightProblem{h, {}, {}});
-  for (std::size_t i = 0; i < n; ++i) problems[bucket[i]].add(table.row_candidates(i), table.range[i]);
-  std::vector<std::vector<double>> weights(buckets);
-  for (std::size_t b = 0; b < buckets; ++b) {
-    BucketWeights bw;
-    if (problems[b].rows() < options.min_bucket_rows) {
-      bw = fit.global_weights;
-      bw.rows = problems[b].rows();
-      bw.fallback = true;
-    } else {
-      bw = fit_bucket(problems[b], options);
-    }
-    bw.bucket = b;
-    weights[b] = bw.weights;
-    fit.bucket_weights.push_back(std::move(bw));
-  }
-  fit.config.stacker = ConvexStacker<double>(options.gate, boundaries, weights);
-  fit.config.head_names = table.head_names;
-  fit.config.mode = "bucket_sign_stdseg_snap";
-  fit.config.stacker_name = fmt::format("rasr_fit_{}_{}buckets", solver_name(options.solver), buckets);
-  watch.lap("convex_weights");
-
-  // 3. Regime calibrator on the stacked distances.
-  RegimeRows regime_rows;
-  regime_rows.bucket = bucket;
-  regime_rows.stacked.resize(n);
-  regime_rows.spread.resize(n);
-  regime_rows.truth = table.range;
-  for (std::size_t i = 0; i < n; ++i) {
-    regime_rows.stacked[i] = fit.config.stacker.combine(table.row_candidates(i), bucket[i]);
-    regime_rows.spread[i] = candidate_spread(table.row_candidates(i));
-  }
-  fit.config.regimes = fit_regimes(buckets, regime_rows, options.regimes, &fit.regime_entries);
-  watch.lap("regime_calibrator");
-
-  // 4. Ablation baselines.
-  if (options.fit_baselines) {
-    Baselines& base = fit.baselines;
-    double best = std::numeric_limits<double>::infinity();
-    for (std::size_t m = 0; m < h; ++m) {
-      double total = 0;
-      for (std::size_t i = 0; i < n; ++i) total += relative_distance_error(table.candidate(i, m), table.range[i]);
-      if (total < best) {
-        best = total;
-        base.best_head = m;
-      }
-    }
-    std::vector<double> proxy(n);
-    for (std::size_t i = 0; i < n; ++i) proxy[i] = table.candidate(i, base.best_head);
-    base.global_affine = fit_global_affine(proxy, table.range).map;
-    base.global_snapped = fit_affine_snap(proxy, table.range, options.regimes.affine).rule;
-    base.global_weights = fit.global_weights.weights;
-    base.stacked_snapped = fit_affine_snap(regime_rows.stacked, table.range, options.regimes.affine).rule;
-    // The protocol-specific calibration fitted on another estimate in place of r.
-    auto regimes_on = [&](std::vector<double> estimate) {
-      RegimeRows rows = regime_rows;
-      rows.stacked = std::move(estimate);
-      return fit_regimes(buckets, rows, options.regimes);
-    };
-    base.best_head_regimes = regimes_on(proxy);
-    std::vector<double> mapped(n);
-    for (std::size_t i = 0; i < n; ++i) mapped[i] = base.global_affine(proxy[i]);
-    base.global_regimes = regimes_on(mapped);
-    if (table.has_geo()) {
-      base.geo_affine = fit_global_affine(table.distance_geo, table.range).map;
-      for (std::size_t i = 0; i < n; ++i) mapped[i] = (*base.geo_affine)(table.distance_geo[i]);
-      base.geo_regimes = regimes_on(mapped);
-    }
-    watch.lap("baselines");
-  }
+  if (options.parallel) heading_future = std::async(std::launch::async, [&] { return fit_heading(c, heading_timing); });
+  fit_convex_weights(c);
+  fit_regime_calibrator(c);
+  if (options.fit_baselines) fit_ablation_baselines(c);
   // 5. Heading transform (joined here when it ran on its own thread).
   if (options.parallel) {
     fit.heading_fit = heading_future.get();
-    watch.lap("wait_for_heading_transform");
+    c.watch.lap("wait_for_heading_transform");
   } else {
-    fit.heading_fit = fit_heading();
-    watch.reset();
+    fit.heading_fit = fit_heading(c, heading_timing);
+    c.watch.reset();
   }
   fit.timings.insert(fit.timings.end(), heading_timing.begin(), heading_timing.end());
   fit.heading = fit.heading_fit.transform;
-
-  // 6. Protocol decoder (beyond the released method): decodes the continuous estimate of the
-  //    fitted calibration to the nearest PairUAV label; weights by grid search on the final score.
-  if (options.fit_decoder) {
-    watch.reset();
-    const Calibration calibration = fit.calibration();
-    const std::size_t stride = std::max<std::size_t>(1, (n + options.decoder_max_rows - 1) / std::max<std::size_t>(1, options.decoder_max_rows));
-    std::vector<DecoderSample<double>> samples;
-    samples.reserve(n / stride + 1);
-    for (std::size_t i = 0; i < n; i += stride) {
-      const Span<double> c = table.row_candidates(i);
-      const Command released = calibration.command(c, table.heading_pred[i]);
-      const auto [heading, distance] = calibration.continuous_estimate(c, table.heading_pred[i]);
-      samples.push_back({heading, distance, released.heading_deg, released.distance_m, table.heading[i], table.range[i]});
-    }
-    fit.decoder_fit = fit_protocol_decoder(samples);
-    watch.lap("protocol_decoder");
-  }
-  return fit;
+  if (options.fit_decoder) fit_decoder(c);
+  return std::move(fit);
 }
 
 void apply_protocol(FitOptions& options, const std::string& protocol) {

@@ -256,61 +256,208 @@ struct HeadSpec {
   std::uint64_t seed_offset;
 };
 
+// What every head's training shares: the table, its scene-disjoint split, the training rows'
+// standardisation and the tensors built from them.
+struct TrainingSet {
+  FeatureTable table;
+  std::size_t n = 0, f = 0;
+  std::vector<std::int64_t> train_rows, holdout_rows;
+  std::vector<float> mean32, std32;  // float32, so training sees exactly what the evaluators compute
+  torch::Tensor x, d, h, train_index;
+  double max_abs = 1.0;  // the public MLP's target scale
+};
+
+// Scene-disjoint validation split (optional); invalid rows never train.
+void split_rows(TrainingSet& t, const std::filesystem::path& features_csv, const HeadTrainingOptions& options) {
+  std::vector<char> is_holdout(t.n, 0);
+  if (options.holdout_fraction > 0) {
+    const SceneSplit split = split_by_scene(t.table.scene, options.holdout_fraction, options.split_seed);
+    for (std::size_t i : split.second) is_holdout[i] = 1;
+  }
+  for (std::size_t i = 0; i < t.n; ++i) {
+    if (is_holdout[i]) t.holdout_rows.push_back(static_cast<std::int64_t>(i));
+    else if (t.table.valid[i]) t.train_rows.push_back(static_cast<std::int64_t>(i));
+  }
+  if (t.train_rows.size() < 2) throw InputError(features_csv.string() + ": fewer than two valid training rows");
+}
+
+// Standardisation from the training rows (float64 accumulation, population std).
+void standardise(TrainingSet& t) {
+  const std::size_t f = t.f;
+  const auto& x = t.table.x;
+  std::vector<double> mean(f, 0.0), stddev(f, 0.0);
+  for (std::int64_t i : t.train_rows)
+    for (std::size_t j = 0; j < f; ++j) mean[j] += x[static_cast<std::size_t>(i) * f + j];
+  for (double& m : mean) m /= static_cast<double>(t.train_rows.size());
+  for (std::int64_t i : t.train_rows)
+    for (std::size_t j = 0; j < f; ++j) {
+      const double e = x[static_cast<std::size_t>(i) * f + j] - mean[j];
+      stddev[j] += e * e;
+    }
+  for (double& s : stddev) {
+    s = std::sqrt(s / static_cast<double>(t.train_rows.size()));
+    if (s < 1e-6) s = 1.0;
+  }
+  t.mean32.assign(mean.begin(), mean.end());
+  t.std32.assign(stddev.begin(), stddev.end());
+}
+
+// The standardised inputs, labels and training index as tensors.
+void build_tensors(TrainingSet& t) {
+  const auto rows = static_cast<std::int64_t>(t.n), cols = static_cast<std::int64_t>(t.f);
+  FeatureTable& table = t.table;
+  const torch::Tensor raw = torch::from_blob(table.x.data(), {rows, cols}, torch::kFloat32);
+  t.x = (raw - torch::tensor(t.mean32).unsqueeze(0)) / torch::tensor(t.std32).unsqueeze(0);
+  // Invalid rows evaluate as all-zero raw features, as the reference does.
+  torch::Tensor valid_mask = torch::from_blob(table.valid.data(), {rows}, torch::kInt8).to(torch::kBool);
+  t.x = torch::where(valid_mask.unsqueeze(1), t.x,
+                     ((torch::zeros({1, cols}) - torch::tensor(t.mean32).unsqueeze(0)) /
+                      torch::tensor(t.std32).unsqueeze(0)).expand_as(t.x));
+  t.d = torch::from_blob(table.range.data(), {rows}, torch::kFloat32).clone();
+  t.h = torch::from_blob(table.heading.data(), {rows}, torch::kFloat32).clone();
+  t.train_index = torch::tensor(t.train_rows, torch::kLong);
+  for (std::int64_t i : t.train_rows) t.max_abs = std::max(t.max_abs, std::abs(static_cast<double>(table.range[i])));
+}
+
+TrainingSet training_set(const std::filesystem::path& features_csv, const HeadTrainingOptions& options) {
+  TrainingSet t;
+  t.table = read_features(features_csv, options.feature_names, options.progress);
+  t.n = t.table.rows();
+  t.f = t.table.names.size();
+  split_rows(t, features_csv, options);
+  standardise(t);
+  build_tensors(t);
+  return t;
+}
+
+std::shared_ptr<HeadNet> make_net(const HeadSpec& spec, const TrainingSet& t, const HeadTrainingOptions& options) {
+  const int f = static_cast<int>(t.f);
+  if (spec.family == "hierarchical") return std::make_shared<HierarchicalNet>(f, spec.hidden, spec.depth, options.dropout);
+  if (spec.family == "specialist") return std::make_shared<SpecialistNet>(f, spec.hidden, spec.depth, options.dropout);
+  if (spec.family == "bucket_hybrid") {
+    return std::make_shared<BucketHybridNet>(f, spec.hidden, spec.depth, options.dropout, 15);
+  }
+  return std::make_shared<PublicMlpNet>(f, spec.hidden, options.dropout, t.max_abs);
+}
+
+// AdamW over shuffled batches of the training rows; the mean loss of each epoch.
+std::vector<double> train_net(HeadNet& net, const HeadSpec& spec, const TrainingSet& t,
+                              const HeadTrainingOptions& options) {
+  torch::optim::AdamW optimizer(net.parameters(), torch::optim::AdamWOptions(options.learning_rate)
+                                                      .weight_decay(options.weight_decay));
+  const std::int64_t rows = t.train_index.size(0);
+  const std::int64_t batches = (rows + options.batch_size - 1) / options.batch_size;
+  io::Progress bar("training " + spec.name, static_cast<std::uint64_t>(options.epochs * batches), "batches");
+  std::vector<double> epoch_loss;
+  net.train();
+  for (int epoch = 0; epoch < options.epochs; ++epoch) {
+    const torch::Tensor order = t.train_index.index_select(0, torch::randperm(rows, torch::kLong));
+    double total = 0;
+    for (std::int64_t b = 0; b < batches; ++b) {
+      const torch::Tensor idx = order.slice(0, b * options.batch_size, std::min(rows, (b + 1) * options.batch_size));
+      optimizer.zero_grad();
+      const torch::Tensor loss = net.loss(t.x.index_select(0, idx), t.d.index_select(0, idx), t.h.index_select(0, idx));
+      loss.backward();
+      optimizer.step();
+      total += loss.item<double>();
+      if (options.progress) bar.update(static_cast<std::uint64_t>(epoch * batches + b + 1));
+    }
+    epoch_loss.push_back(total / static_cast<double>(batches));
+  }
+  if (options.progress) bar.finish();
+  return epoch_loss;
+}
+
+// The released layout of a head's checkpoint.
+Value released_checkpoint(HeadNet& net, const HeadSpec& spec, const TrainingSet& t, const HeadTrainingOptions& options,
+                          const std::vector<double>& epoch_loss) {
+  Value ckpt = Value::from_dict();
+  ckpt.set("model_state_dict", state_dict(net));
+  ckpt.set("feature_names", Value::from_strings(t.table.names));
+  const std::vector<double> mean_list(t.mean32.begin(), t.mean32.end()), std_list(t.std32.begin(), t.std32.end());
+  if (spec.family == "public_mlp") {
+    ckpt.set("head_name", Value::from_string(spec.name));
+    ckpt.set("feature_dim", Value::from_int(static_cast<std::int64_t>(t.f)));
+    ckpt.set("hidden_dim", Value::from_int(spec.hidden));
+    ckpt.set("dropout", Value::from_float(options.dropout));
+    ckpt.set("target_column", Value::from_string("range_num"));
+    ckpt.set("feature_mean", Value::from_floats(mean_list));
+    ckpt.set("feature_std", Value::from_floats(std_list));
+    ckpt.set("target_scale", Value::from_float(t.max_abs));
+    ckpt.set("losses", Value::from_floats(epoch_loss));
+    return ckpt;
+  }
+  ckpt.set("mean", Value::from_floats(mean_list));
+  ckpt.set("std", Value::from_floats(std_list));
+  Value args = Value::from_dict();
+  args.set("hidden_dim", Value::from_int(spec.hidden));
+  args.set(spec.family == "specialist" ? "n_blocks" : "depth", Value::from_int(spec.depth));
+  args.set("dropout", Value::from_float(options.dropout));
+  const char* architecture = spec.family == "specialist"      ? "distance_specialist"
+                             : spec.family == "bucket_hybrid" ? "bucket_hybrid_head"
+                                                              : "hierarchical_distance_head";
+  args.set("architecture", Value::from_string(architecture));
+  args.set("epochs", Value::from_int(options.epochs));
+  args.set("seed", Value::from_int(static_cast<std::int64_t>(options.seed + spec.seed_offset)));
+  ckpt.set("args", args);
+  if (spec.family == "bucket_hybrid") {
+    const auto& net_c = static_cast<BucketHybridNet&>(net);
+    std::vector<double> centers;
+    for (std::int64_t i = 0; i < net_c.centers.size(0); ++i) centers.push_back(net_c.centers[i].item<float>());
+    auto vector_1d = [](const std::vector<double>& v) {
+      return Value::from_ndarray(formats::Tensor::from_values({static_cast<std::int64_t>(v.size())}, v));
+    };
+    ckpt.set("bucket_centers", vector_1d(centers));
+    ckpt.set("bucket_edges", vector_1d(net_c.edges));
+  }
+  return ckpt;
+}
+
+// One head trained, scored, saved (with its predictions) and summarised.
+nlohmann::json train_head(const HeadSpec& spec, const TrainingSet& t, const std::filesystem::path& out_dir,
+                          const HeadTrainingOptions& options) {
+  torch::manual_seed(options.seed + spec.seed_offset);
+  const std::shared_ptr<HeadNet> net = make_net(spec, t, options);
+  const std::vector<double> epoch_loss = train_net(*net, spec, t, options);
+  net->eval();
+  net->finalize();
+  torch::NoGradGuard no_grad;
+  const torch::Tensor pred = net->predict(t.x).contiguous();
+  const float* p = pred.data_ptr<float>();
+  double train_err = 0, holdout_err = 0;
+  for (std::int64_t i : t.train_rows) train_err += relative_distance_error(p[i], t.table.range[i]);
+  for (std::int64_t i : t.holdout_rows) holdout_err += relative_distance_error(p[i], t.table.range[i]);
+
+  const std::filesystem::path file = out_dir / (spec.name + ".pt");
+  formats::save_torch_checkpoint(file, released_checkpoint(*net, spec, t, options, epoch_loss));
+  if (options.write_predictions) {
+    std::string csv = "row,range_pred\n";
+    for (std::size_t i = 0; i < t.n; ++i) {
+      csv += std::to_string(i) + ",";
+      io::append_fixed(csv, p[i], 6);
+      csv += '\n';
+    }
+    formats::write_file_atomically(out_dir / ("predictions_" + spec.name + ".csv"), csv);
+  }
+  return {{"head", spec.name},
+          {"family", spec.family},
+          {"checkpoint", file.string()},
+          {"train_rows", t.train_rows.size()},
+          {"holdout_rows", t.holdout_rows.size()},
+          {"epochs", options.epochs},
+          {"first_epoch_loss", epoch_loss.front()},
+          {"last_epoch_loss", epoch_loss.back()},
+          {"train_distance_rel_error", train_err / static_cast<double>(t.train_rows.size())},
+          {"holdout_distance_rel_error",
+           t.holdout_rows.empty() ? nlohmann::json() : nlohmann::json(holdout_err / t.holdout_rows.size())}};
+}
+
 }  // namespace
 
 nlohmann::json train_heads_from_csv(const std::filesystem::path& features_csv, const std::filesystem::path& out_dir,
                                     const HeadTrainingOptions& options) {
   if (options.epochs < 1 || options.batch_size < 1) throw InvalidArgument("head training: epochs and batch size must be >= 1");
-  const FeatureTable table = read_features(features_csv, options.feature_names, options.progress);
-  const std::size_t n = table.rows(), f = table.names.size();
-
-  // Scene-disjoint validation split (optional); invalid rows never train.
-  std::vector<char> is_holdout(n, 0);
-  if (options.holdout_fraction > 0) {
-    const SceneSplit split = split_by_scene(table.scene, options.holdout_fraction, options.split_seed);
-    for (std::size_t i : split.second) is_holdout[i] = 1;
-  }
-  std::vector<std::int64_t> train_rows, holdout_rows;
-  for (std::size_t i = 0; i < n; ++i) {
-    if (is_holdout[i]) holdout_rows.push_back(static_cast<std::int64_t>(i));
-    else if (table.valid[i]) train_rows.push_back(static_cast<std::int64_t>(i));
-  }
-  if (train_rows.size() < 2) throw InputError(features_csv.string() + ": fewer than two valid training rows");
-
-  // Standardisation from the training rows (float64 accumulation, population std).
-  std::vector<double> mean(f, 0.0), stddev(f, 0.0);
-  for (std::int64_t i : train_rows)
-    for (std::size_t j = 0; j < f; ++j) mean[j] += table.x[static_cast<std::size_t>(i) * f + j];
-  for (double& m : mean) m /= static_cast<double>(train_rows.size());
-  for (std::int64_t i : train_rows)
-    for (std::size_t j = 0; j < f; ++j) {
-      const double e = table.x[static_cast<std::size_t>(i) * f + j] - mean[j];
-      stddev[j] += e * e;
-    }
-  for (double& s : stddev) {
-    s = std::sqrt(s / static_cast<double>(train_rows.size()));
-    if (s < 1e-6) s = 1.0;
-  }
-  // Stored as float32 values, so training sees exactly what the evaluators will compute.
-  std::vector<float> mean32(mean.begin(), mean.end()), std32(stddev.begin(), stddev.end());
-  const torch::Tensor raw = torch::from_blob(const_cast<float*>(table.x.data()), {static_cast<std::int64_t>(n),
-                                                                                  static_cast<std::int64_t>(f)},
-                                             torch::kFloat32);
-  torch::Tensor x = (raw - torch::tensor(mean32).unsqueeze(0)) / torch::tensor(std32).unsqueeze(0);
-  // Invalid rows evaluate as all-zero raw features, as the reference does.
-  torch::Tensor valid_mask = torch::from_blob(const_cast<char*>(table.valid.data()), {static_cast<std::int64_t>(n)},
-                                              torch::kInt8).to(torch::kBool);
-  x = torch::where(valid_mask.unsqueeze(1), x,
-                   ((torch::zeros({1, static_cast<std::int64_t>(f)}) - torch::tensor(mean32).unsqueeze(0)) /
-                    torch::tensor(std32).unsqueeze(0)).expand_as(x));
-  const torch::Tensor d = torch::from_blob(const_cast<float*>(table.range.data()), {static_cast<std::int64_t>(n)},
-                                           torch::kFloat32).clone();
-  const torch::Tensor h = torch::from_blob(const_cast<float*>(table.heading.data()), {static_cast<std::int64_t>(n)},
-                                           torch::kFloat32).clone();
-  const torch::Tensor train_index = torch::tensor(train_rows, torch::kLong);
-  double max_abs = 1.0;
-  for (std::int64_t i : train_rows) max_abs = std::max(max_abs, std::abs(static_cast<double>(table.range[i])));
-
+  const TrainingSet t = training_set(features_csv, options);
   const std::vector<HeadSpec> specs = {
       {"distance_head_a", "hierarchical", options.hidden_dim, options.depth, 1},
       {"distance_head_b", "specialist", options.hidden_dim, options.depth, 2},
@@ -320,112 +467,7 @@ nlohmann::json train_heads_from_csv(const std::filesystem::path& features_csv, c
   };
   nlohmann::json summary = nlohmann::json::array();
   std::filesystem::create_directories(out_dir);
-  for (const auto& spec : specs) {
-    torch::manual_seed(options.seed + spec.seed_offset);
-    std::shared_ptr<HeadNet> net;
-    if (spec.family == "hierarchical") {
-      net = std::make_shared<HierarchicalNet>(static_cast<int>(f), spec.hidden, spec.depth, options.dropout);
-    } else if (spec.family == "specialist") {
-      net = std::make_shared<SpecialistNet>(static_cast<int>(f), spec.hidden, spec.depth, options.dropout);
-    } else if (spec.family == "bucket_hybrid") {
-      net = std::make_shared<BucketHybridNet>(static_cast<int>(f), spec.hidden, spec.depth, options.dropout, 15);
-    } else {
-      net = std::make_shared<PublicMlpNet>(static_cast<int>(f), spec.hidden, options.dropout, max_abs);
-    }
-    torch::optim::AdamW optimizer(net->parameters(), torch::optim::AdamWOptions(options.learning_rate)
-                                                         .weight_decay(options.weight_decay));
-    const std::int64_t rows = train_index.size(0);
-    const std::int64_t batches = (rows + options.batch_size - 1) / options.batch_size;
-    io::Progress bar("training " + spec.name, static_cast<std::uint64_t>(options.epochs * batches), "batches");
-    std::vector<double> epoch_loss;
-    net->train();
-    for (int epoch = 0; epoch < options.epochs; ++epoch) {
-      const torch::Tensor order = train_index.index_select(0, torch::randperm(rows, torch::kLong));
-      double total = 0;
-      for (std::int64_t b = 0; b < batches; ++b) {
-        const torch::Tensor idx = order.slice(0, b * options.batch_size, std::min(rows, (b + 1) * options.batch_size));
-        optimizer.zero_grad();
-        const torch::Tensor loss = net->loss(x.index_select(0, idx), d.index_select(0, idx), h.index_select(0, idx));
-        loss.backward();
-        optimizer.step();
-        total += loss.item<double>();
-        if (options.progress) bar.update(static_cast<std::uint64_t>(epoch * batches + b + 1));
-      }
-      epoch_loss.push_back(total / static_cast<double>(batches));
-    }
-    if (options.progress) bar.finish();
-    net->eval();
-    net->finalize();
-    torch::NoGradGuard no_grad;
-    const torch::Tensor pred = net->predict(x).contiguous();
-    const float* p = pred.data_ptr<float>();
-    double train_err = 0, holdout_err = 0;
-    for (std::int64_t i : train_rows) train_err += relative_distance_error(p[i], table.range[i]);
-    for (std::int64_t i : holdout_rows) holdout_err += relative_distance_error(p[i], table.range[i]);
-
-    // The released layout.
-    Value ckpt = Value::from_dict();
-    ckpt.set("model_state_dict", state_dict(*net));
-    ckpt.set("feature_names", Value::from_strings(table.names));
-    const std::vector<double> mean_list(mean32.begin(), mean32.end()), std_list(std32.begin(), std32.end());
-    if (spec.family == "public_mlp") {
-      ckpt.set("head_name", Value::from_string(spec.name));
-      ckpt.set("feature_dim", Value::from_int(static_cast<std::int64_t>(f)));
-      ckpt.set("hidden_dim", Value::from_int(spec.hidden));
-      ckpt.set("dropout", Value::from_float(options.dropout));
-      ckpt.set("target_column", Value::from_string("range_num"));
-      ckpt.set("feature_mean", Value::from_floats(mean_list));
-      ckpt.set("feature_std", Value::from_floats(std_list));
-      ckpt.set("target_scale", Value::from_float(max_abs));
-      ckpt.set("losses", Value::from_floats(epoch_loss));
-    } else {
-      ckpt.set("mean", Value::from_floats(mean_list));
-      ckpt.set("std", Value::from_floats(std_list));
-      Value args = Value::from_dict();
-      args.set("hidden_dim", Value::from_int(spec.hidden));
-      args.set(spec.family == "specialist" ? "n_blocks" : "depth", Value::from_int(spec.depth));
-      args.set("dropout", Value::from_float(options.dropout));
-      const char* architecture = spec.family == "specialist"      ? "distance_specialist"
-                                 : spec.family == "bucket_hybrid" ? "bucket_hybrid_head"
-                                                                  : "hierarchical_distance_head";
-      args.set("architecture", Value::from_string(architecture));
-      args.set("epochs", Value::from_int(options.epochs));
-      args.set("seed", Value::from_int(static_cast<std::int64_t>(options.seed + spec.seed_offset)));
-      ckpt.set("args", args);
-      if (spec.family == "bucket_hybrid") {
-        const auto& net_c = static_cast<BucketHybridNet&>(*net);
-        std::vector<double> centers;
-        for (std::int64_t i = 0; i < net_c.centers.size(0); ++i) centers.push_back(net_c.centers[i].item<float>());
-        auto vector_1d = [](const std::vector<double>& v) {
-          return Value::from_ndarray(formats::Tensor::from_values({static_cast<std::int64_t>(v.size())}, v));
-        };
-        ckpt.set("bucket_centers", vector_1d(centers));
-        ckpt.set("bucket_edges", vector_1d(net_c.edges));
-      }
-    }
-    const std::filesystem::path file = out_dir / (spec.name + ".pt");
-    formats::save_torch_checkpoint(file, ckpt);
-    if (options.write_predictions) {
-      std::string csv = "row,range_pred\n";
-      for (std::size_t i = 0; i < n; ++i) {
-        csv += std::to_string(i) + ",";
-        io::append_fixed(csv, p[i], 6);
-        csv += '\n';
-      }
-      formats::write_file_atomically(out_dir / ("predictions_" + spec.name + ".csv"), csv);
-    }
-    summary.push_back({{"head", spec.name},
-                       {"family", spec.family},
-                       {"checkpoint", file.string()},
-                       {"train_rows", train_rows.size()},
-                       {"holdout_rows", holdout_rows.size()},
-                       {"epochs", options.epochs},
-                       {"first_epoch_loss", epoch_loss.front()},
-                       {"last_epoch_loss", epoch_loss.back()},
-                       {"train_distance_rel_error", train_err / static_cast<double>(train_rows.size())},
-                       {"holdout_distance_rel_error",
-                        holdout_rows.empty() ? nlohmann::json() : nlohmann::json(holdout_err / holdout_rows.size())}});
-  }
+  for (const auto& spec : specs) summary.push_back(train_head(spec, t, out_dir, options));
   return summary;
 }
 

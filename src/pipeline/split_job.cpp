@@ -32,7 +32,7 @@ namespace {
 using Clock = std::chrono::steady_clock;
 constexpr std::size_t kInvalidShown = 10;
 
-double seconds_since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+using io::seconds_since;
 
 bool file_exists(const fs::path& p) {
   std::error_code ec;
@@ -235,8 +235,43 @@ std::string SplitJobSummary::to_json() const {
   return j.dump(2) + "\n";
 }
 
-SplitJobSummary run_split_job(const SplitJobOptions& o, const backbone::Mast3r* model) {
-  const auto job_start = Clock::now();
+namespace {
+
+// What the stages of one run share: the options, the models and files resolved once, what an
+// earlier run recorded (summary.json) and the summary this run builds.
+struct SplitJob {
+  SplitJob(const SplitJobOptions& options, const backbone::Mast3r* in_memory, Clock::time_point t0)
+      : o(options),
+        model(in_memory),
+        start(t0),
+        sharded(options.num_shards > 1),
+        models(resolve_navigator_config(options.models, options.stages.extract && !in_memory)),
+        ridge(!models.heading_model.empty()),
+        files(split_job_files(options.out, options.num_shards, options.shard_id)) {}
+
+  const SplitJobOptions& o;
+  const backbone::Mast3r* model;  // in memory, or null: loaded from models.backbone
+  Clock::time_point start;
+  bool sharded;
+  NavigatorConfig models;
+  bool ridge;  // the heading from the ridge model (heads stage), else geometric (extract stage)
+  SplitJobFiles files;
+  std::vector<fs::path> head_csvs;
+  std::optional<Calibration> calibration;
+  fs::path summary_path;
+  nlohmann::json previous;
+  SplitJobSummary summary;
+
+  void write_summary() {
+    summary.seconds = seconds_since(start);
+    formats::write_file_atomically(summary_path, summary.to_json());
+  }
+};
+
+// The options checked, the models resolved (a missing head or checkpoint fails before hours of
+// extraction) and what an earlier run found, for the stages this one skips.
+SplitJob open_job(const SplitJobOptions& o, const backbone::Mast3r* model) {
+  const auto start = Clock::now();
   if (o.out.empty()) throw InvalidArgument("split job: no output folder given (--out)");
   const bool sharded = o.num_shards > 1;
   if (sharded && (o.stages.heads || o.stages.calibrate)) {
@@ -246,242 +281,278 @@ SplitJobSummary run_split_job(const SplitJobOptions& o, const backbone::Mast3r* 
         o.num_shards, o.stages.to_string()));
   }
   if (!o.stages.extract && !o.stages.heads && !o.stages.calibrate) throw InvalidArgument("no stage selected");
-
-  // Models first: a missing head or checkpoint fails before hours of extraction.
-  const NavigatorConfig models = resolve_navigator_config(o.models, o.stages.extract && !model);
-  const bool ridge = !models.heading_model.empty();
-  const SplitJobFiles files = split_job_files(o.out, o.num_shards, o.shard_id);
-  std::vector<fs::path> head_csvs;
-  for (const auto& h : models.heads) head_csvs.push_back(files.heads_dir / io::head_output_file(io::head_name(h)));
-  std::optional<Calibration> calibration;
+  SplitJob job(o, model, start);
+  for (const auto& h : job.models.heads) job.head_csvs.push_back(job.files.heads_dir / io::head_output_file(io::head_name(h)));
   if (o.stages.calibrate || o.stages.heads) {
-    calibration = io::load_calibration(models.calibration, models.heading_transform);
-    if (models.heads.size() != calibration->heads()) {
-      throw ConfigError(fmt::format("{} expects {} distance heads, the models give {}", models.calibration.string(),
-                                    calibration->heads(), models.heads.size()));
+    job.calibration = io::load_calibration(job.models.calibration, job.models.heading_transform);
+    if (job.models.heads.size() != job.calibration->heads()) {
+      throw ConfigError(fmt::format("{} expects {} distance heads, the models give {}", job.models.calibration.string(),
+                                    job.calibration->heads(), job.models.heads.size()));
     }
   }
 
-  SplitJobSummary summary;
-  summary.files = files;
-  summary.heading = ridge ? "ridge " + models.heading_model.string() : std::string("geometric");
+  SplitJobSummary& summary = job.summary;
+  summary.files = job.files;
+  summary.heading = job.ridge ? "ridge " + job.models.heading_model.string() : std::string("geometric");
   for (const char* name : {"extract", "heads", "calibrate"}) stage(summary, name);
   stage(summary, "extract").selected = o.stages.extract;
   stage(summary, "heads").selected = o.stages.heads;
   stage(summary, "calibrate").selected = o.stages.calibrate;
-  const fs::path summary_path = sharded ? files.shard_summary : files.summary;
-  // What an earlier run found, for the stages this one skips.
-  nlohmann::json previous = nlohmann::json::object();
-  if (file_exists(summary_path)) {
-    std::ifstream in(summary_path);
-    previous = nlohmann::json::parse(in, nullptr, false);
-    if (!previous.is_object()) previous = nlohmann::json::object();
+  job.summary_path = sharded ? job.files.shard_summary : job.files.summary;
+  job.previous = nlohmann::json::object();
+  if (file_exists(job.summary_path)) {
+    std::ifstream in(job.summary_path);
+    job.previous = nlohmann::json::parse(in, nullptr, false);
+    if (!job.previous.is_object()) job.previous = nlohmann::json::object();
   }
-  summary.total_pairs = previous.value("total_pairs", std::size_t{0});
+  summary.total_pairs = job.previous.value("total_pairs", std::size_t{0});
   for (auto& st : summary.stages) {
-    if (!st.selected) st.settings = previous_settings(previous, st.name);  // kept for later runs
+    if (!st.selected) st.settings = previous_settings(job.previous, st.name);  // kept for later runs
   }
-  auto write_summary = [&] {
-    summary.seconds = seconds_since(job_start);
-    formats::write_file_atomically(summary_path, summary.to_json());
-  };
+  return job;
+}
 
-  // 1. Extraction (resumes its .partial files).
+ExtractOptions extract_options(const SplitJob& job) {
+  const SplitJobOptions& o = job.o;
+  ExtractOptions e;
+  e.data_root = o.data_root;
+  e.split = o.split;
+  e.manifest = o.manifest;
+  e.image_root = o.image_root;
+  e.checkpoint = job.models.backbone;
+  e.out = job.sharded ? job.files.shard_features : job.files.features;
+  if (!job.ridge) e.heading_out = job.sharded ? job.files.shard_heading : job.files.heading;
+  e.geometric = job.models.geometric;
+  e.image_size = job.models.image_size;
+  e.num_shards = o.num_shards;
+  e.shard_id = o.shard_id;
+  e.flush_every = o.flush_every;
+  e.resume = true;
+  e.reuse = o.reuse;
+  e.cache_mb = o.cache_mb;
+  e.threads = job.models.threads;
+  e.descriptor_threads = job.models.threads > 0 ? static_cast<unsigned>(job.models.threads) : 0u;  // 0: all cores
+  e.log = o.log;
+  e.progress = o.progress;
+  e.progress_label = "rasr-pairuav extract";
+  return e;
+}
+
+// An extraction resumes only with the settings it was started with.
+void require_same_extraction(const SplitJob& job, const std::vector<std::string>& now) {
+  const auto before = previous_settings(job.previous, "extract");
+  if (before.empty() || before == now) return;
+  std::string diff;
+  for (std::size_t i = 0; i < now.size(); ++i) {
+    if (i >= before.size() || before[i] != now[i]) {
+      diff = fmt::format("{} before, {} now", i < before.size() ? before[i] : "(none)", now[i]);
+      break;
+    }
+  }
+  throw ConfigError(fmt::format("{} holds an extraction made with other settings ({}): use another --out, or "
+                                "remove its features and heading files to start again",
+                                job.o.out.string(), diff));
+}
+
+// 1. Extraction (resumes its .partial files).
+void extract_stage(SplitJob& job, StageReport& st) {
+  const SplitJobOptions& o = job.o;
+  const ExtractOptions e = extract_options(job);
+  std::vector<fs::path> outputs = {e.out};
+  if (e.heading_out) outputs.push_back(*e.heading_out);
+  st.settings = {"pairs=" + (o.manifest ? absolute_text(*o.manifest) : absolute_text(o.data_root) + " split " + o.split),
+                 "backbone=" + (job.model ? std::string("(in memory)") : absolute_text(job.models.backbone)),
+                 "image_size=" + std::to_string(job.models.image_size), "heading=" + job.summary.heading,
+                 fmt::format("shard={}/{}", o.shard_id, o.num_shards)};
+  require_same_extraction(job, st.settings);
+  if (up_to_date(outputs, {})) {
+    st.note = "complete, skipped";
+    say(o, "extract: " + e.out.string() + " is complete, skipped");
+    return;
+  }
+  say(o, fmt::format("extract: {} -> {}{}", o.manifest ? o.manifest->string() : (o.data_root / o.split).string(),
+                     e.out.string(), job.sharded ? fmt::format(" (shard {} of {})", o.shard_id, o.num_shards) : ""));
+  const ExtractSummary x = extract(e, job.model);
+  st.ran = true;
+  job.summary.total_pairs = x.total_pairs;
+  st.note = fmt::format("{} rows in the shard, {} already there, {} written ({} failed), {} encoder runs, {} cache "
+                        "hits, {} direction passes",
+                        x.shard_rows, x.already, x.written, x.failed, x.encoder_runs, x.encoder_cache_hits,
+                        x.direction_runs);
+  for (std::size_t i = 0; i < x.failed_indices.size() && i < kInvalidShown; ++i) {
+    say(o, fmt::format("extract: pair manifest_index {} failed", x.failed_indices[i]));
+  }
+  if (x.failed_indices.size() > kInvalidShown) {
+    say(o, fmt::format("extract: ... {} failed pairs in all", x.failed_indices.size()));
+  }
+}
+
+// A shard's run ends with its extraction: its rows and failed pairs go to its summary.
+void record_shard(SplitJob& job) {
+  std::size_t rows = 0;
+  const auto invalid = invalid_rows_of(job.files.shard_features, rows);
+  job.summary.rows = rows;
+  job.summary.invalid_rows = invalid.size();
+  job.summary.invalid.assign(invalid.begin(), invalid.begin() + std::min(invalid.size(), kInvalidShown));
+}
+
+// 2. The distance heads (and the ridge heading) over the feature table.
+void heads_stage(SplitJob& job, StageReport& st) {
+  const SplitJobOptions& o = job.o;
+  const NavigatorConfig& models = job.models;
+  const SplitJobFiles& files = job.files;
+  require_input(files.features, "run the extract stage first (or rasr-merge the extraction shards into it)");
+  std::vector<fs::path> outputs = job.head_csvs;
+  if (job.ridge) outputs.push_back(files.heading);
+  std::vector<fs::path> inputs = models.heads;
+  inputs.push_back(files.features);
+  if (job.ridge) inputs.push_back(models.heading_model);
+  for (const auto& h : models.heads) st.settings.push_back("head=" + absolute_text(h));
+  st.settings.push_back("heading=" + job.summary.heading);
+  if (previous_settings(job.previous, "heads") == st.settings && up_to_date(outputs, inputs)) {
+    st.note = "complete, skipped";
+    say(o, "heads: " + files.heads_dir.string() + " is up to date, skipped");
+    return;
+  }
+  say(o, fmt::format("heads: {} heads over {}", models.heads.size(), files.features.string()));
+  std::vector<io::DistanceHead> heads;
+  for (const auto& h : models.heads) heads.push_back(io::load_distance_head(h));
+  io::HeadRunOptions h;
+  h.threads = models.threads > 0 ? static_cast<unsigned>(models.threads) : 0u;
+  h.progress = o.progress;
+  const auto report = io::run_heads(heads, {files.features}, files.heads_dir, h);
+  st.note = fmt::format("{} rows", report.rows);
+  if (job.ridge) {
+    say(o, "heads: ridge heading " + models.heading_model.string());
+    const auto m =
+        heading::RidgeHeadingModel::from_json(io::read_json_file(models.heading_model), models.heading_model.string());
+    // Failed rows keep their place (training means), so the files stay aligned.
+    io::predict_ridge_headings(m, files.features, files.heading, io::NonFinite::mean, 0, o.progress);
+  }
+  st.ran = true;
+}
+
+// The rows that cannot be packaged as they are: `invalid` (the table's failed pairs) with the
+// valid rows that still lack a heading, by manifest_index. They are listed in invalid_rows.csv
+// (removed when there are none) and in the summary.
+void record_invalid(SplitJob& job, std::vector<InvalidRow>& invalid, const std::vector<InvalidRow>& no_heading) {
+  for (const auto& r : no_heading) {
+    const bool listed = std::any_of(invalid.begin(), invalid.end(),
+                                    [&](const InvalidRow& i) { return i.manifest_index == r.manifest_index; });
+    if (!listed) invalid.push_back(r);
+  }
+  std::sort(invalid.begin(), invalid.end(),
+            [](const InvalidRow& a, const InvalidRow& b) { return a.manifest_index < b.manifest_index; });
+  job.summary.invalid_rows = invalid.size();
+  job.summary.invalid.assign(invalid.begin(), invalid.begin() + std::min(invalid.size(), kInvalidShown));
+  std::error_code ec;
+  if (invalid.empty()) fs::remove(job.files.invalid_rows, ec);
+  else write_invalid_rows(job.files.invalid_rows, invalid);
+  for (std::size_t i = 0; i < invalid.size() && i < kInvalidShown; ++i) {
+    say(job.o, fmt::format("invalid row: manifest_index {} ({}): {}", invalid[i].manifest_index,
+                           invalid[i].json_rel_path, invalid[i].failure_reason));
+  }
+}
+
+// rasr-calibrate's options for the job's files. The head files must match the table; a table
+// of the official test split's size must also hold its counts (io::expected_counts), unless
+// other counts are given.
+io::CalibrateFilesOptions calibrate_options(const SplitJob& job, bool packaged_heading, std::size_t rows) {
+  const SplitJobOptions& o = job.o;
+  io::CalibrateFilesOptions c;
+  c.head_csvs = job.head_csvs;
+  c.heading_csv = job.files.heading;
+  if (packaged_heading) {
+    // Pairs without a heading estimate are packaged with phi = 0 (--allow-invalid).
+    c.heading_csv = o.out / "heading_packaged.csv";
+    write_packaged_heading(job.files.heading, c.heading_csv);
+  }
+  c.out_dir = o.out;
+  c.expected_rows = o.expected_rows;
+  c.expected_self_pairs = o.expected_self_pairs;
+  c.official_counts = o.official_counts;
+  if (!io::expected_counts(c, rows).rows) c.expected_rows = rows;
+  else if (c.expected_rows && rows != *c.expected_rows) {
+    throw InputError(fmt::format("{} has {} rows, expected {}", job.files.features.string(), rows, *c.expected_rows));
+  }
+  c.progress = o.progress;
+  return c;
+}
+
+// 3. Calibration, refused while the table holds failed pairs (unless allowed).
+void calibrate_stage(SplitJob& job, StageReport& st) {
+  const SplitJobOptions& o = job.o;
+  const NavigatorConfig& models = job.models;
+  const SplitJobFiles& files = job.files;
+  require_input(files.features, "run the extract stage first (or rasr-merge the extraction shards into it)");
+  require_input(files.heading, job.ridge ? "run the heads stage first"
+                                         : "the extract stage writes it (or rasr-merge its shards into it)");
+  for (const auto& h : job.head_csvs) require_input(h, "run the heads stage first");
+  std::size_t rows = 0;
+  auto invalid = invalid_rows_of(files.features, rows);
+  const auto no_heading = rows_without_heading(files.heading);
+  job.summary.rows = rows;
+  record_invalid(job, invalid, no_heading);
+  if (!invalid.empty() && !o.allow_invalid) {
+    st.note = fmt::format("refused: {} invalid rows", invalid.size());
+    job.write_summary();
+    throw InputError(fmt::format(
+        "{} of {} pairs failed (first: manifest_index {}, {}: {}); all are listed in {}. A submission with "
+        "guesses from zero features for them is worse than none: fix their images and extract again, or pass "
+        "--allow-invalid to package them anyway",
+        invalid.size(), rows, invalid.front().manifest_index, invalid.front().json_rel_path,
+        invalid.front().failure_reason, files.invalid_rows.string()));
+  }
+  std::vector<fs::path> inputs = job.head_csvs;
+  inputs.insert(inputs.end(), {files.heading, models.calibration, models.heading_transform});
+  st.settings = {"calibration=" + absolute_text(models.calibration),
+                 "heading_transform=" + absolute_text(models.heading_transform),
+                 "allow_invalid=" + std::string(o.allow_invalid ? "yes" : "no"),
+                 fmt::format("expected_counts={},{},{}", o.expected_rows ? std::to_string(*o.expected_rows) : "-",
+                             o.expected_self_pairs ? std::to_string(*o.expected_self_pairs) : "-",
+                             o.official_counts ? "official" : "none")};
+  if (previous_settings(job.previous, "calibrate") == st.settings &&
+      up_to_date({files.result_txt, files.result_zip}, inputs)) {
+    st.note = "complete, skipped";
+    say(o, files.result_zip.string() + " is up to date, skipped");
+    job.summary.self_pairs = job.previous.value("self_pairs", std::size_t{0});  // of the run that wrote it
+  } else {
+    say(o, "calibrate: " + files.result_zip.string());
+    const auto report = io::calibrate_files(*job.calibration, calibrate_options(job, !no_heading.empty(), rows));
+    job.summary.self_pairs = report.self_pairs;
+    st.ran = true;
+    st.note = fmt::format("{} rows, {} self-pairs{}", report.rows, report.self_pairs,
+                          invalid.empty() ? "" : fmt::format(", {} invalid rows packaged (--allow-invalid)",
+                                                             invalid.size()));
+  }
+  if (!invalid.empty()) say(o, fmt::format("warning: {} invalid rows were packaged (--allow-invalid)", invalid.size()));
+}
+
+// Runs one stage and records its wall time in its report.
+template <class Stage>
+void run_stage(SplitJob& job, const char* name, const Stage& body) {
+  StageReport& st = stage(job.summary, name);
+  const auto t0 = Clock::now();
+  body(job, st);
+  st.seconds = seconds_since(t0);
+}
+
+}  // namespace
+
+SplitJobSummary run_split_job(const SplitJobOptions& o, const backbone::Mast3r* model) {
+  SplitJob job = open_job(o, model);
   if (o.stages.extract) {
-    StageReport& st = stage(summary, "extract");
-    const auto t0 = Clock::now();
-    ExtractOptions e;
-    e.data_root = o.data_root;
-    e.split = o.split;
-    e.manifest = o.manifest;
-    e.image_root = o.image_root;
-    e.checkpoint = models.backbone;
-    e.out = sharded ? files.shard_features : files.features;
-    if (!ridge) e.heading_out = sharded ? files.shard_heading : files.heading;
-    e.geometric = models.geometric;
-    e.image_size = models.image_size;
-    e.num_shards = o.num_shards;
-    e.shard_id = o.shard_id;
-    e.flush_every = o.flush_every;
-    e.resume = true;
-    e.reuse = o.reuse;
-    e.cache_mb = o.cache_mb;
-    e.threads = models.threads;
-    e.descriptor_threads = models.threads > 0 ? static_cast<unsigned>(models.threads) : 0u;  // 0: all cores
-    e.log = o.log;
-    e.progress = o.progress;
-    e.progress_label = "rasr-pairuav extract";
-    std::vector<fs::path> outputs = {e.out};
-    if (e.heading_out) outputs.push_back(*e.heading_out);
-    st.settings = {"pairs=" + (o.manifest ? absolute_text(*o.manifest) : absolute_text(o.data_root) + " split " + o.split),
-                   "backbone=" + (model ? std::string("(in memory)") : absolute_text(models.backbone)),
-                   "image_size=" + std::to_string(models.image_size), "heading=" + summary.heading,
-                   fmt::format("shard={}/{}", o.shard_id, o.num_shards)};
-    const auto before = previous_settings(previous, "extract");
-    if (!before.empty() && before != st.settings) {
-      std::string diff;
-      for (std::size_t i = 0; i < st.settings.size(); ++i) {
-        if (i >= before.size() || before[i] != st.settings[i]) {
-          diff = fmt::format("{} before, {} now", i < before.size() ? before[i] : "(none)", st.settings[i]);
-          break;
-        }
-      }
-      throw ConfigError(fmt::format("{} holds an extraction made with other settings ({}): use another --out, or "
-                                    "remove its features and heading files to start again",
-                                    o.out.string(), diff));
-    }
-    if (up_to_date(outputs, {})) {
-      st.note = "complete, skipped";
-      say(o, "extract: " + e.out.string() + " is complete, skipped");
-    } else {
-      say(o, fmt::format("extract: {} -> {}{}", o.manifest ? o.manifest->string() : (o.data_root / o.split).string(),
-                         e.out.string(), sharded ? fmt::format(" (shard {} of {})", o.shard_id, o.num_shards) : ""));
-      const ExtractSummary x = extract(e, model);
-      st.ran = true;
-      summary.total_pairs = x.total_pairs;
-      st.note = fmt::format("{} rows in the shard, {} already there, {} written ({} failed), {} encoder runs, {} cache "
-                            "hits, {} direction passes",
-                            x.shard_rows, x.already, x.written, x.failed, x.encoder_runs, x.encoder_cache_hits,
-                            x.direction_runs);
-      for (std::size_t i = 0; i < x.failed_indices.size() && i < kInvalidShown; ++i) {
-        say(o, fmt::format("extract: pair manifest_index {} failed", x.failed_indices[i]));
-      }
-      if (x.failed_indices.size() > kInvalidShown) {
-        say(o, fmt::format("extract: ... {} failed pairs in all", x.failed_indices.size()));
-      }
-    }
-    st.seconds = seconds_since(t0);
-    if (sharded) {
-      std::size_t rows = 0;
-      const auto invalid = invalid_rows_of(files.shard_features, rows);
-      summary.rows = rows;
-      summary.invalid_rows = invalid.size();
-      summary.invalid.assign(invalid.begin(), invalid.begin() + std::min(invalid.size(), kInvalidShown));
-      write_summary();
-      return summary;
+    run_stage(job, "extract", extract_stage);
+    if (job.sharded) {
+      record_shard(job);
+      job.write_summary();
+      return job.summary;
     }
   }
-
-  // 2. The distance heads (and the ridge heading) over the feature table.
-  if (o.stages.heads) {
-    StageReport& st = stage(summary, "heads");
-    const auto t0 = Clock::now();
-    require_input(files.features, "run the extract stage first (or rasr-merge the extraction shards into it)");
-    std::vector<fs::path> outputs = head_csvs;
-    if (ridge) outputs.push_back(files.heading);
-    std::vector<fs::path> inputs = models.heads;
-    inputs.push_back(files.features);
-    if (ridge) inputs.push_back(models.heading_model);
-    for (const auto& h : models.heads) st.settings.push_back("head=" + absolute_text(h));
-    st.settings.push_back("heading=" + summary.heading);
-    if (previous_settings(previous, "heads") == st.settings && up_to_date(outputs, inputs)) {
-      st.note = "complete, skipped";
-      say(o, "heads: " + files.heads_dir.string() + " is up to date, skipped");
-    } else {
-      say(o, fmt::format("heads: {} heads over {}", models.heads.size(), files.features.string()));
-      std::vector<io::DistanceHead> heads;
-      for (const auto& h : models.heads) heads.push_back(io::load_distance_head(h));
-      io::HeadRunOptions h;
-      h.threads = models.threads > 0 ? static_cast<unsigned>(models.threads) : 0u;
-      h.progress = o.progress;
-      const auto report = io::run_heads(heads, {files.features}, files.heads_dir, h);
-      st.note = fmt::format("{} rows", report.rows);
-      if (ridge) {
-        say(o, "heads: ridge heading " + models.heading_model.string());
-        const auto m = heading::RidgeHeadingModel::from_json(io::read_json_file(models.heading_model),
-                                                             models.heading_model.string());
-        // Failed rows keep their place (training means), so the files stay aligned.
-        io::predict_ridge_headings(m, files.features, files.heading, io::NonFinite::mean, 0, o.progress);
-      }
-      st.ran = true;
-    }
-    st.seconds = seconds_since(t0);
-  }
-
-  // 3. Calibration, refused while the table holds failed pairs (unless allowed).
-  if (o.stages.calibrate) {
-    StageReport& st = stage(summary, "calibrate");
-    const auto t0 = Clock::now();
-    require_input(files.features, "run the extract stage first (or rasr-merge the extraction shards into it)");
-    require_input(files.heading, ridge ? "run the heads stage first"
-                                       : "the extract stage writes it (or rasr-merge its shards into it)");
-    for (const auto& h : head_csvs) require_input(h, "run the heads stage first");
-    std::size_t rows = 0;
-    auto invalid = invalid_rows_of(files.features, rows);
-    // Valid rows can still lack a heading; they cannot be packaged as they are either.
-    const auto no_heading = rows_without_heading(files.heading);
-    for (const auto& r : no_heading) {
-      const bool listed = std::any_of(invalid.begin(), invalid.end(),
-                                      [&](const InvalidRow& i) { return i.manifest_index == r.manifest_index; });
-      if (!listed) invalid.push_back(r);
-    }
-    std::sort(invalid.begin(), invalid.end(),
-              [](const InvalidRow& a, const InvalidRow& b) { return a.manifest_index < b.manifest_index; });
-    summary.rows = rows;
-    summary.invalid_rows = invalid.size();
-    summary.invalid.assign(invalid.begin(), invalid.begin() + std::min(invalid.size(), kInvalidShown));
-    std::error_code ec;
-    if (invalid.empty()) fs::remove(files.invalid_rows, ec);
-    else write_invalid_rows(files.invalid_rows, invalid);
-    for (std::size_t i = 0; i < invalid.size() && i < kInvalidShown; ++i) {
-      say(o, fmt::format("invalid row: manifest_index {} ({}): {}", invalid[i].manifest_index, invalid[i].json_rel_path,
-                         invalid[i].failure_reason));
-    }
-    if (!invalid.empty() && !o.allow_invalid) {
-      st.note = fmt::format("refused: {} invalid rows", invalid.size());
-      write_summary();
-      throw InputError(fmt::format(
-          "{} of {} pairs failed (first: manifest_index {}, {}: {}); all are listed in {}. A submission with "
-          "guesses from zero features for them is worse than none: fix their images and extract again, or pass "
-          "--allow-invalid to package them anyway",
-          invalid.size(), rows, invalid.front().manifest_index, invalid.front().json_rel_path,
-          invalid.front().failure_reason, files.invalid_rows.string()));
-    }
-    std::vector<fs::path> inputs = head_csvs;
-    inputs.insert(inputs.end(), {files.heading, models.calibration, models.heading_transform});
-    st.settings = {"calibration=" + absolute_text(models.calibration),
-                   "heading_transform=" + absolute_text(models.heading_transform),
-                   "allow_invalid=" + std::string(o.allow_invalid ? "yes" : "no"),
-                   fmt::format("expected_counts={},{},{}", o.expected_rows ? std::to_string(*o.expected_rows) : "-",
-                               o.expected_self_pairs ? std::to_string(*o.expected_self_pairs) : "-",
-                               o.official_counts ? "official" : "none")};
-    if (previous_settings(previous, "calibrate") == st.settings && up_to_date({files.result_txt, files.result_zip}, inputs)) {
-      st.note = "complete, skipped";
-      say(o, files.result_zip.string() + " is up to date, skipped");
-      summary.self_pairs = previous.value("self_pairs", std::size_t{0});  // of the run that wrote it
-    } else {
-      say(o, "calibrate: " + files.result_zip.string());
-      io::CalibrateFilesOptions c;
-      c.head_csvs = head_csvs;
-      c.heading_csv = files.heading;
-      if (!no_heading.empty()) {
-        // Pairs without a heading estimate are packaged with phi = 0 (--allow-invalid).
-        c.heading_csv = o.out / "heading_packaged.csv";
-        write_packaged_heading(files.heading, c.heading_csv);
-      }
-      c.out_dir = o.out;
-      // The head files must match the table; a table of the official test split's size must also
-      // hold its counts (io::expected_counts), unless other counts are given.
-      c.expected_rows = o.expected_rows;
-      c.expected_self_pairs = o.expected_self_pairs;
-      c.official_counts = o.official_counts;
-      if (!io::expected_counts(c, rows).rows) c.expected_rows = rows;
-      else if (c.expected_rows && rows != *c.expected_rows) {
-        throw InputError(fmt::format("{} has {} rows, expected {}", files.features.string(), rows, *c.expected_rows));
-      }
-      c.progress = o.progress;
-      const auto report = io::calibrate_files(*calibration, c);
-      summary.self_pairs = report.self_pairs;
-      st.ran = true;
-      st.note = fmt::format("{} rows, {} self-pairs{}", report.rows, report.self_pairs,
-                            invalid.empty() ? "" : fmt::format(", {} invalid rows packaged (--allow-invalid)",
-                                                               invalid.size()));
-    }
-    st.seconds = seconds_since(t0);
-    if (!invalid.empty()) say(o, fmt::format("warning: {} invalid rows were packaged (--allow-invalid)", invalid.size()));
-  }
-  write_summary();
-  return summary;
+  if (o.stages.heads) run_stage(job, "heads", heads_stage);
+  if (o.stages.calibrate) run_stage(job, "calibrate", calibrate_stage);
+  job.write_summary();
+  return job.summary;
 }
 
 }  // namespace rasr::pipeline

@@ -28,22 +28,19 @@
 // Workspace to compute() to reuse its ~40 MB of buffers across pairs.
 #include <algorithm>
 #include <array>
-#include <atomic>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <cstring>
-#include <exception>
 #include <limits>
-#include <mutex>
 #include <optional>
 #include <string>
-#include <thread>
 #include <type_traits>
 #include <vector>
 
 #include "rasr/array.hpp"
 #include "rasr/error.hpp"
+#include "rasr/parallel.hpp"
 
 namespace rasr::descriptor {
 
@@ -478,35 +475,6 @@ inline float l2_norm(const float* x, std::size_t channels) {
   return std::sqrt(pairwise_sum(x, channels, [](float a) { return a * a; }));
 }
 
-// Runs task(i, worker) for i in [0, count) on `threads` workers; rethrows the first failure.
-template <class F>
-void parallel_for(std::size_t count, unsigned threads, const F& task) {
-  threads = std::max(1u, std::min<unsigned>(threads, static_cast<unsigned>(count)));
-  if (threads == 1) {
-    for (std::size_t i = 0; i < count; ++i) task(i, 0u);
-    return;
-  }
-  std::atomic<std::size_t> next{0};
-  std::exception_ptr failure;
-  std::mutex failure_mutex;
-  auto work = [&](unsigned worker) {
-    for (std::size_t i; (i = next.fetch_add(1)) < count;) {
-      try {
-        task(i, worker);
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(failure_mutex);
-        if (!failure) failure = std::current_exception();
-        next = count;
-      }
-    }
-  };
-  std::vector<std::thread> pool;
-  for (unsigned w = 1; w < threads; ++w) pool.emplace_back(work, w);
-  work(0);
-  for (auto& t : pool) t.join();
-  if (failure) std::rethrow_exception(failure);
-}
-
 // The maps' sizes: every point and confidence map has pts3d_a's H x W and the channels it needs;
 // present descriptor maps the same H x W. rasr::InvalidArgument names the first that does not.
 template <class T>
@@ -676,7 +644,7 @@ namespace detail {
 
 struct WorkspaceAccess {
   static unsigned threads(const Options& options) {
-    return options.threads ? options.threads : std::max(1u, std::thread::hardware_concurrency());
+    return thread_count(options.threads);
   }
   // Scratch for `threads` workers.
   static std::vector<SeriesScratch>& scratch(Workspace& w, unsigned threads) {

@@ -261,10 +261,15 @@ TEST_CASE("rasr-extract killed 10 times at seeded moments resumes to the uninter
   const std::vector<std::string> reference = lines_without_timing(work / "full.csv");
   const double rows = static_cast<double>(reference.size() - 1);
   const fs::path out = work / "killed.csv", partial = work / "killed.csv.partial";
-  std::size_t landed = 0;
+  std::size_t landed = 0, tries = 0;
   // Each kill falls at a seeded fraction of the run it interrupts, estimated from the rows the
-  // earlier runs left to do, so that the moments spread over loading and writing alike.
-  for (double fraction : rasr::test::kill_schedule(20260614, 10, 1.0)) {
+  // earlier runs left to do, so that the moments spread over loading and writing alike. On a
+  // loaded machine a run can take a fraction of the time measured above: a kill that misses (the
+  // run ended first) halves the estimate for the next, until ten have landed.
+  double scale = 1.0;
+  for (double fraction : rasr::test::kill_schedule(20260614, 30, 1.0)) {
+    if (landed == 10) break;
+    ++tries;
     double left = rows;
     if (fs::exists(out)) left = 0;
     else if (fs::exists(partial)) {
@@ -274,14 +279,16 @@ TEST_CASE("rasr-extract killed 10 times at seeded moments resumes to the uninter
     // Every run takes at least about the fixed cost; run times vary on a busy machine, so the
     // fixed part counts half.
     const double fixed = std::min(idle, full);
-    const double delay = fraction * (0.5 * fixed + (full - fixed) * std::max(0.0, left) / rows);
+    const double delay = scale * fraction * (0.5 * fixed + (full - fixed) * std::max(0.0, left) / rows);
     INFO("killed after " << delay << " s with " << left << " rows left (full run " << full << " s, idle " << idle << " s)");
-    landed += rasr::test::run_and_kill(argv(out), delay) ? 1 : 0;
+    if (rasr::test::run_and_kill(argv(out), delay)) ++landed;
+    else scale *= 0.5;
     // The table appears only when complete.
     if (fs::exists(out)) CHECK(lines_without_timing(out) == reference);
   }
-  WARN("rasr-extract kill test: " << landed << " of 10 kills landed (full run " << full << " s, idle " << idle << " s)");
-  CHECK(landed >= 8);
+  WARN("rasr-extract kill test: " << landed << " kills landed in " << tries << " tries (full run " << full << " s, idle "
+                                    << idle << " s)");
+  CHECK(landed == 10);
   REQUIRE(rasr::test::run_to_end(argv(out)) == 0);
   CHECK(lines_without_timing(out) == reference);
   CHECK_FALSE(fs::exists(work / "killed.csv.partial"));

@@ -69,13 +69,16 @@ void check_kills(const fs::path& dir, const std::vector<std::string>& old_run, c
   for (const auto& [name, bytes] : old_version) differ += bytes != new_version.at(name) ? 1 : 0;
   REQUIRE(differ > 0);
 
-  // Ten kills must land during a run; moments that miss (the run ended first) are drawn again,
-  // up to 40 in all.
+  // Ten kills must land during a run. A moment that misses (the run ended first) halves the span
+  // for the next: up to 40 moments in all.
   std::size_t landed = 0;
-  for (double delay : rasr::test::kill_schedule(seed, 40, 0.9 * seconds)) {
+  double scale = 1.0;
+  for (double fraction : rasr::test::kill_schedule(seed, 40, 0.9)) {
     if (landed == 10) break;
+    const double delay = scale * fraction * seconds;
     INFO("killed after " << delay << " s (an uninterrupted run takes " << seconds << " s)");
-    landed += rasr::test::run_and_kill(new_run, delay) ? 1 : 0;
+    if (rasr::test::run_and_kill(new_run, delay)) ++landed;
+    else scale *= 0.5;
     for (const auto& [name, bytes] : outputs(dir)) {
       INFO(name);
       REQUIRE(old_version.count(name));

@@ -9,76 +9,72 @@
 #include "rasr/error.hpp"
 #include "rasr/formats/atomic_file.hpp"
 #include "pickle_names.hpp"
+#include "pickle_ops.hpp"
 
 namespace rasr::formats {
 
 namespace {
 
-// Pickle protocol 2 opcodes used here.
-constexpr char MARK = '(', STOP = '.', BINPERSID = 'Q', REDUCE = 'R', BUILD = 'b', GLOBAL = 'c', NONE = 'N',
-               BININT = 'J', BINFLOAT = 'G', BINUNICODE = 'X', EMPTY_LIST = ']', APPENDS = 'e', EMPTY_DICT = '}',
-               SETITEMS = 'u', EMPTY_TUPLE = ')', TUPLE = 't';
-constexpr unsigned char PROTO = 0x80, NEWOBJ = 0x81, NEWTRUE = 0x88, NEWFALSE = 0x89, LONG1 = 0x8a, TUPLE1 = 0x85,
-                        TUPLE2 = 0x86, TUPLE3 = 0x87;
+using pickle_ops::Op;
 
 class Pickler {
  public:
   explicit Pickler(std::vector<std::string>& storages) : storages_(storages) {}
 
   std::string run(const Value& root) {
-    op(PROTO);
-    out_.push_back(2);
+    op(Op::PROTO);
+    out_.push_back(2);  // protocol 2
     value(root);
-    out_.push_back(STOP);
+    op(Op::STOP);
     return std::move(out_);
   }
 
  private:
-  void op(unsigned char c) { out_.push_back(static_cast<char>(c)); }
+  void op(Op o) { out_.push_back(static_cast<char>(o)); }
   void u32(std::uint32_t v) {
     for (int i = 0; i < 4; ++i) out_.push_back(static_cast<char>((v >> (8 * i)) & 0xff));
   }
   void global(const char* module, const char* name) {
-    out_.push_back(GLOBAL);
+    op(Op::GLOBAL);
     out_ += module;
     out_.push_back('\n');
     out_ += name;
     out_.push_back('\n');
   }
   void str(const std::string& s) {
-    out_.push_back(BINUNICODE);
+    op(Op::BINUNICODE);
     u32(static_cast<std::uint32_t>(s.size()));
     out_ += s;
   }
   void integer(std::int64_t v) {
     if (v >= INT32_MIN && v <= INT32_MAX) {
-      out_.push_back(BININT);
+      op(Op::BININT);
       u32(static_cast<std::uint32_t>(static_cast<std::int32_t>(v)));
       return;
     }
-    op(LONG1);  // two's complement little-endian, 8 bytes
+    op(Op::LONG1);  // two's complement little-endian, 8 bytes
     out_.push_back(8);
     for (int i = 0; i < 8; ++i) out_.push_back(static_cast<char>((static_cast<std::uint64_t>(v) >> (8 * i)) & 0xff));
   }
   void floating(double v) {
     std::uint64_t bits;
     std::memcpy(&bits, &v, 8);
-    out_.push_back(BINFLOAT);
+    op(Op::BINFLOAT);
     for (int i = 7; i >= 0; --i) out_.push_back(static_cast<char>((bits >> (8 * i)) & 0xff));
   }
   // A tuple of n items, as Python pickles one: TUPLE1..3 after the items, else MARK ... TUPLE.
   template <class Items, class Write>
   void tuple_of(const Items& items, Write write) {
     if (items.empty()) {
-      out_.push_back(EMPTY_TUPLE);
+      op(Op::EMPTY_TUPLE);
       return;
     }
-    if (items.size() > 3) out_.push_back(MARK);
+    if (items.size() > 3) op(Op::MARK);
     for (const auto& x : items) write(x);
-    if (items.size() == 1) op(TUPLE1);
-    else if (items.size() == 2) op(TUPLE2);
-    else if (items.size() == 3) op(TUPLE3);
-    else out_.push_back(TUPLE);
+    if (items.size() == 1) op(Op::TUPLE1);
+    else if (items.size() == 2) op(Op::TUPLE2);
+    else if (items.size() == 3) op(Op::TUPLE3);
+    else op(Op::TUPLE);
   }
   void tuple_of(const std::vector<std::int64_t>& v) {
     tuple_of(v, [this](std::int64_t x) { integer(x); });
@@ -86,18 +82,18 @@ class Pickler {
   // MARK key value ... SETITEMS in batches of 1000, as Python does.
   void set_items(const Dict& d) {
     for (std::size_t i = 0; i < d.size(); i += 1000) {
-      out_.push_back(MARK);
+      op(Op::MARK);
       for (auto e = d.begin() + i; e != d.begin() + std::min(d.size(), i + 1000); ++e) {
         str(e->first);
         value(e->second);
       }
-      out_.push_back(SETITEMS);
+      op(Op::SETITEMS);
     }
   }
   void empty_ordered_dict() {
     global("collections", "OrderedDict");
-    out_.push_back(EMPTY_TUPLE);
-    out_.push_back(REDUCE);
+    op(Op::EMPTY_TUPLE);
+    op(Op::REDUCE);
   }
   // bytes in protocol 2, as numpy writes them: _codecs.encode(<latin-1 text>, 'latin1').
   void latin1_bytes(const unsigned char* data, std::size_t n) {
@@ -115,8 +111,8 @@ class Pickler {
     }
     str(text);
     str("latin1");
-    op(TUPLE2);
-    out_.push_back(REDUCE);
+    op(Op::TUPLE2);
+    op(Op::REDUCE);
   }
 
   void tensor(const Tensor& t) {
@@ -124,48 +120,48 @@ class Pickler {
     // The buffer holds little-endian bytes (the reader refuses big-endian files).
     storages_.emplace_back(reinterpret_cast<const char*>(t.raw()), t.nbytes());
     global("torch._utils", "_rebuild_tensor_v2");
-    out_.push_back(MARK);
-    out_.push_back(MARK);
+    op(Op::MARK);
+    op(Op::MARK);
     str("storage");
     global("torch", pickle_names::name_of(pickle_names::kStorages, t.dtype()));
     str(key);
     str("cpu");
     integer(t.numel());
-    out_.push_back(TUPLE);
-    out_.push_back(BINPERSID);
+    op(Op::TUPLE);
+    op(Op::BINPERSID);
     integer(0);  // storage offset
     tuple_of(t.shape());
     std::vector<std::int64_t> stride(t.shape().size(), 1);
     for (std::size_t i = stride.size(); i-- > 1;) stride[i - 1] = stride[i] * t.shape()[i];
     tuple_of(stride);
-    op(NEWFALSE);  // requires_grad
+    op(Op::NEWFALSE);  // requires_grad
     empty_ordered_dict();  // backward hooks
-    out_.push_back(TUPLE);
-    out_.push_back(REDUCE);
+    op(Op::TUPLE);
+    op(Op::REDUCE);
   }
 
   // numpy.dtype(descr, False, True) with its state (3, byte order, None, None, None, -1, -1, 0),
   // as numpy pickles it; one-byte types have no byte order ('|').
   void numpy_dtype(DType dtype) {
-    const char* descr = pickle_names::name_of(pickle_names::kNumpyDescrs, dtype);
+    const char* descr = pickle_names::numpy_name_of(dtype);
     if (!descr) throw InvalidArgument(std::string("checkpoint writer: numpy has no ") + dtype_name(dtype) + " arrays");
     global("numpy", "dtype");
     str(descr);
-    op(NEWFALSE);
-    op(NEWTRUE);
-    op(TUPLE3);
-    out_.push_back(REDUCE);
-    out_.push_back(MARK);
+    op(Op::NEWFALSE);
+    op(Op::NEWTRUE);
+    op(Op::TUPLE3);
+    op(Op::REDUCE);
+    op(Op::MARK);
     integer(3);
     str(dtype_size(dtype) == 1 ? "|" : "<");
-    out_.push_back(NONE);
-    out_.push_back(NONE);
-    out_.push_back(NONE);
+    op(Op::NONE);
+    op(Op::NONE);
+    op(Op::NONE);
     integer(-1);
     integer(-1);
     integer(0);
-    out_.push_back(TUPLE);
-    out_.push_back(BUILD);
+    op(Op::TUPLE);
+    op(Op::BUILD);
   }
 
   void ndarray(const Tensor& a) {
@@ -173,16 +169,16 @@ class Pickler {
     global("numpy", "ndarray");
     tuple_of({0});
     latin1_bytes(reinterpret_cast<const unsigned char*>("b"), 1);
-    op(TUPLE3);
-    out_.push_back(REDUCE);
-    out_.push_back(MARK);
+    op(Op::TUPLE3);
+    op(Op::REDUCE);
+    op(Op::MARK);
     integer(1);
     tuple_of(a.shape());
     numpy_dtype(a.dtype());
-    op(NEWFALSE);  // not Fortran order
+    op(Op::NEWFALSE);  // not Fortran order
     latin1_bytes(a.raw(), a.nbytes());
-    out_.push_back(TUPLE);
-    out_.push_back(BUILD);
+    op(Op::TUPLE);
+    op(Op::BUILD);
   }
 
   // numpy.core.multiarray.scalar(dtype, bytes), as numpy pickles numpy.float32(...).
@@ -190,15 +186,15 @@ class Pickler {
     global("numpy.core.multiarray", "scalar");
     numpy_dtype(a.dtype());
     latin1_bytes(a.raw(), a.nbytes());
-    op(TUPLE2);
-    out_.push_back(REDUCE);
+    op(Op::TUPLE2);
+    op(Op::REDUCE);
   }
 
   void value(const Value& v) {
     using K = Value::Kind;
     switch (v.kind()) {
-      case K::none: out_.push_back(NONE); break;
-      case K::boolean: op(v.as_bool() ? NEWTRUE : NEWFALSE); break;
+      case K::none: op(Op::NONE); break;
+      case K::boolean: op(v.as_bool() ? Op::NEWTRUE : Op::NEWFALSE); break;
       case K::integer: integer(v.as_int()); break;
       case K::floating: floating(v.as_double()); break;
       case K::string: str(v.as_string()); break;
@@ -208,18 +204,18 @@ class Pickler {
         break;
       }
       case K::list: {
-        out_.push_back(EMPTY_LIST);
+        op(Op::EMPTY_LIST);
         const auto& items = v.items();
         for (std::size_t i = 0; i < items.size(); i += 1000) {
-          out_.push_back(MARK);
+          op(Op::MARK);
           for (std::size_t j = i; j < std::min(items.size(), i + 1000); ++j) value(items[j]);
-          out_.push_back(APPENDS);
+          op(Op::APPENDS);
         }
         break;
       }
       case K::tuple: tuple_of(v.items(), [this](const Value& x) { value(x); }); break;
       case K::dict:
-        out_.push_back(EMPTY_DICT);
+        op(Op::EMPTY_DICT);
         set_items(v.dict());
         break;
       case K::ordered_dict:
@@ -228,11 +224,11 @@ class Pickler {
         break;
       case K::argparse_namespace:  // copyreg.__newobj__: Namespace() then its __dict__ as state
         global("argparse", "Namespace");
-        out_.push_back(EMPTY_TUPLE);
-        op(NEWOBJ);
-        out_.push_back(EMPTY_DICT);
+        op(Op::EMPTY_TUPLE);
+        op(Op::NEWOBJ);
+        op(Op::EMPTY_DICT);
         set_items(v.dict());
-        out_.push_back(BUILD);
+        op(Op::BUILD);
         break;
       case K::tensor: tensor(v.array()); break;
       case K::ndarray: ndarray(v.array()); break;

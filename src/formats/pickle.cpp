@@ -11,9 +11,12 @@
 #include "rasr/error.hpp"
 #include "rasr/formats/checkpoint.hpp"
 #include "pickle_names.hpp"
+#include "pickle_ops.hpp"
 
 namespace rasr::formats {
 namespace {
+
+using pickle_ops::Op;
 
 enum class Global {
   ordered_dict,
@@ -100,80 +103,6 @@ Ref make(K kind) {
   return o;
 }
 
-const char* opcode_name(unsigned char op) {
-  switch (op) {
-    case '(': return "MARK";
-    case '.': return "STOP";
-    case '0': return "POP";
-    case '1': return "POP_MARK";
-    case '2': return "DUP";
-    case 'F': return "FLOAT";
-    case 'I': return "INT";
-    case 'J': return "BININT";
-    case 'K': return "BININT1";
-    case 'L': return "LONG";
-    case 'M': return "BININT2";
-    case 'N': return "NONE";
-    case 'P': return "PERSID";
-    case 'Q': return "BINPERSID";
-    case 'R': return "REDUCE";
-    case 'S': return "STRING";
-    case 'T': return "BINSTRING";
-    case 'U': return "SHORT_BINSTRING";
-    case 'V': return "UNICODE";
-    case 'X': return "BINUNICODE";
-    case 'a': return "APPEND";
-    case 'b': return "BUILD";
-    case 'c': return "GLOBAL";
-    case 'd': return "DICT";
-    case '}': return "EMPTY_DICT";
-    case 'e': return "APPENDS";
-    case 'g': return "GET";
-    case 'h': return "BINGET";
-    case 'i': return "INST";
-    case 'j': return "LONG_BINGET";
-    case 'l': return "LIST";
-    case ']': return "EMPTY_LIST";
-    case 'o': return "OBJ";
-    case 'p': return "PUT";
-    case 'q': return "BINPUT";
-    case 'r': return "LONG_BINPUT";
-    case 's': return "SETITEM";
-    case 't': return "TUPLE";
-    case ')': return "EMPTY_TUPLE";
-    case 'u': return "SETITEMS";
-    case 'G': return "BINFLOAT";
-    case 'B': return "BINBYTES";
-    case 'C': return "SHORT_BINBYTES";
-    case 0x80: return "PROTO";
-    case 0x81: return "NEWOBJ";
-    case 0x82: return "EXT1";
-    case 0x83: return "EXT2";
-    case 0x84: return "EXT4";
-    case 0x85: return "TUPLE1";
-    case 0x86: return "TUPLE2";
-    case 0x87: return "TUPLE3";
-    case 0x88: return "NEWTRUE";
-    case 0x89: return "NEWFALSE";
-    case 0x8a: return "LONG1";
-    case 0x8b: return "LONG4";
-    case 0x8c: return "SHORT_BINUNICODE";
-    case 0x8d: return "BINUNICODE8";
-    case 0x8e: return "BINBYTES8";
-    case 0x8f: return "EMPTY_SET";
-    case 0x90: return "ADDITEMS";
-    case 0x91: return "FROZENSET";
-    case 0x92: return "NEWOBJ_EX";
-    case 0x93: return "STACK_GLOBAL";
-    case 0x94: return "MEMOIZE";
-    case 0x95: return "FRAME";
-    case 0x96: return "BYTEARRAY8";
-    case 0x97: return "NEXT_BUFFER";
-    case 0x98: return "READONLY_BUFFER";
-    default: return nullptr;
-  }
-}
-
 const char* kind_text(const Obj& o) {
   switch (o.kind) {
     case K::none: return "None";
@@ -201,7 +130,7 @@ bool storage_dtype(const std::string& name, DType& out) {
 }
 
 bool numpy_descr_dtype(const std::string& descr, DType& out) {
-  return pickle_names::dtype_of(pickle_names::kNumpyDescrs, descr.c_str(), out);
+  return pickle_names::numpy_dtype_of(descr, out);
 }
 
 // UTF-8 -> code points -> latin-1 bytes (what _codecs.encode(s, "latin1") does for numpy data).
@@ -252,40 +181,41 @@ class Unpickler {
     while (true) {
       if (pos_ >= data_.size()) fail("pickle ends without STOP (truncated?)");
       op_pos_ = pos_;
-      const auto op = static_cast<unsigned char>(data_[pos_++]);
+      const auto byte = static_cast<unsigned char>(data_[pos_++]);
+      const auto op = static_cast<Op>(byte);
       switch (op) {
-        case 0x80: {  // PROTO
+        case Op::PROTO: {
           const unsigned proto = u8();
           if (proto > 5) fail(fmt::format("pickle protocol {} is not supported", proto));
           break;
         }
-        case 0x95: take(8); break;  // FRAME: framing is transparent to us
-        case '.': {                 // STOP
+        case Op::FRAME: take(8); break;  // framing is transparent to us
+        case Op::STOP: {
           if (stack_.size() != 1 || !marks_.empty()) fail("malformed pickle: stack not empty at STOP");
           return stack_.back();
         }
-        case '(': marks_.push_back(stack_.size()); break;
-        case '0': pop(); break;
-        case '1': pop_mark(); break;
-        case '2': push(top()); break;
-        case 'N': push(make(K::none)); break;
-        case 0x88: push(boolean(true)); break;
-        case 0x89: push(boolean(false)); break;
-        case 'J': {
+        case Op::MARK: marks_.push_back(stack_.size()); break;
+        case Op::POP: pop(); break;
+        case Op::POP_MARK: pop_mark(); break;
+        case Op::DUP: push(top()); break;
+        case Op::NONE: push(make(K::none)); break;
+        case Op::NEWTRUE: push(boolean(true)); break;
+        case Op::NEWFALSE: push(boolean(false)); break;
+        case Op::BININT: {
           std::int32_t v;
           std::memcpy(&v, take(4), 4);
           push(integer(v));
           break;
         }
-        case 'K': push(integer(u8())); break;
-        case 'M': {
+        case Op::BININT1: push(integer(u8())); break;
+        case Op::BININT2: {
           const auto* p = reinterpret_cast<const unsigned char*>(take(2));
           push(integer(p[0] | (p[1] << 8)));
           break;
         }
-        case 0x8a: push(long_int(u8())); break;
-        case 0x8b: push(long_int(u32())); break;
-        case 'G': {  // BINFLOAT: big-endian double
+        case Op::LONG1: push(long_int(u8())); break;
+        case Op::LONG4: push(long_int(u32())); break;
+        case Op::BINFLOAT: {  // big-endian double
           const auto* p = reinterpret_cast<const unsigned char*>(take(8));
           std::uint64_t bits = 0;
           for (int k = 0; k < 8; ++k) bits = (bits << 8) | p[k];
@@ -296,41 +226,41 @@ class Unpickler {
           push(o);
           break;
         }
-        case 0x8c: push(text(K::str, u8())); break;
-        case 'X': push(text(K::str, u32())); break;
-        case 0x8d: push(text(K::str, u64())); break;
-        case 'C': push(text(K::bytes, u8())); break;
-        case 'B': push(text(K::bytes, u32())); break;
-        case 0x8e: push(text(K::bytes, u64())); break;
-        case ']': push(container(K::list)); break;
-        case 'l': {
+        case Op::SHORT_BINUNICODE: push(text(K::str, u8())); break;
+        case Op::BINUNICODE: push(text(K::str, u32())); break;
+        case Op::BINUNICODE8: push(text(K::str, u64())); break;
+        case Op::SHORT_BINBYTES: push(text(K::bytes, u8())); break;
+        case Op::BINBYTES: push(text(K::bytes, u32())); break;
+        case Op::BINBYTES8: push(text(K::bytes, u64())); break;
+        case Op::EMPTY_LIST: push(container(K::list)); break;
+        case Op::LIST: {
           auto o = container(K::list);
           o->items = pop_mark();
           push(o);
           break;
         }
-        case 'a': {
+        case Op::APPEND: {
           Ref v = pop();
           list_target()->items.push_back(std::move(v));
           break;
         }
-        case 'e': {
+        case Op::APPENDS: {
           auto items = pop_mark();
           auto& dst = list_target()->items;
           dst.insert(dst.end(), items.begin(), items.end());
           break;
         }
-        case ')': push(container(K::tuple)); break;
-        case 't': {
+        case Op::EMPTY_TUPLE: push(container(K::tuple)); break;
+        case Op::TUPLE: {
           auto o = container(K::tuple);
           o->items = pop_mark();
           push(o);
           break;
         }
-        case 0x85:
-        case 0x86:
-        case 0x87: {
-          const std::size_t n = op - 0x84u;
+        case Op::TUPLE1:
+        case Op::TUPLE2:
+        case Op::TUPLE3: {
+          const std::size_t n = byte - static_cast<unsigned char>(Op::TUPLE1) + 1;
           if (stack_.size() < stack_floor() + n) fail("malformed pickle: stack underflow");
           auto o = container(K::tuple);
           o->items.assign(stack_.end() - static_cast<std::ptrdiff_t>(n), stack_.end());
@@ -338,69 +268,69 @@ class Unpickler {
           push(o);
           break;
         }
-        case '}': push(container(K::dict)); break;
-        case 'd': {
+        case Op::EMPTY_DICT: push(container(K::dict)); break;
+        case Op::DICT: {
           auto items = pop_mark();
           auto o = container(K::dict);
           set_items(*o, items);
           push(o);
           break;
         }
-        case 's': {
+        case Op::SETITEM: {
           Ref v = pop();
           Ref k = pop();
           set_items(*dict_target(), {k, v});
           break;
         }
-        case 'u': {
+        case Op::SETITEMS: {
           auto items = pop_mark();
           set_items(*dict_target(), items);
           break;
         }
-        case 'q': memo_put(u8()); break;
-        case 'r': memo_put(u32()); break;
-        case 0x94: memo_put(memo_.size()); break;
-        case 'h': push(memo_get(u8())); break;
-        case 'j': push(memo_get(u32())); break;
-        case 'c': {
+        case Op::BINPUT: memo_put(u8()); break;
+        case Op::LONG_BINPUT: memo_put(u32()); break;
+        case Op::MEMOIZE: memo_put(memo_.size()); break;
+        case Op::BINGET: push(memo_get(u8())); break;
+        case Op::LONG_BINGET: push(memo_get(u32())); break;
+        case Op::GLOBAL: {
           const std::string module = line();
           const std::string name = line();
           push(resolve_global(module, name));
           break;
         }
-        case 0x93: {  // STACK_GLOBAL
+        case Op::STACK_GLOBAL: {
           Ref name = pop();
           Ref module = pop();
           if (module->kind != K::str || name->kind != K::str) fail("STACK_GLOBAL needs two str");
           push(resolve_global(module->s, name->s));
           break;
         }
-        case 'Q': {
+        case Op::BINPERSID: {
           Ref pid = pop();
           push(persistent_load(*pid));
           break;
         }
-        case 'R': {
+        case Op::REDUCE: {
           Ref args = pop();
           Ref callable = pop();
           push(reduce(*callable, *args));
           break;
         }
-        case 0x81: {  // NEWOBJ
+        case Op::NEWOBJ: {
           Ref args = pop();
           Ref cls = pop();
           push(new_object(*cls, *args));
           break;
         }
-        case 'b': {
+        case Op::BUILD: {
           Ref state = pop();
           build(*top(), *state);
           break;
         }
         default: {
-          const char* name = opcode_name(op);
+          const char* name = op_name(op);
           fail(fmt::format("unsupported pickle opcode {} (0x{:02x})",
-                           name ? std::string(name) : std::string("<unknown>"), op));
+                           name ? std::string(name) : std::string("<unknown>"), byte));
         }
       }
     }

@@ -53,7 +53,7 @@ TEST_CASE("safetensors: the fixture holds the same tensors as the .pth checkpoin
   const rasr::formats::SafetensorsFile file(dir / "model.safetensors");
   REQUIRE(file.metadata().at("format") == "pt");
   const auto& patch = file.tensor("patch_embed.proj.weight");
-  REQUIRE(patch.dtype == SafetensorsDtype::F32);
+  REQUIRE(patch.dtype == DType::float32);
   REQUIRE(patch.shape == std::vector<std::int64_t>{32, 3, 16, 16});
 
   const rasr::formats::Value pth = rasr::formats::load_torch_checkpoint(dir / "model.pth");
@@ -76,13 +76,13 @@ TEST_CASE("safetensors: the fixture holds the same tensors as the .pth checkpoin
 TEST_CASE("safetensors: write, read back and convert half precision") {
   const fs::path dir = temp_dir();
   std::vector<rasr::formats::SafetensorsEntry> tensors;
-  tensors.push_back({"a.weight", SafetensorsDtype::F32, {2, 2}, bytes_of<float>({1.0f, -2.5f, 3.0f, 0.0f})});
-  tensors.push_back({"b", SafetensorsDtype::F64, {3}, bytes_of<double>({0.5, 1e10, -0.25})});
+  tensors.push_back({"a.weight", DType::float32, {2, 2}, bytes_of<float>({1.0f, -2.5f, 3.0f, 0.0f})});
+  tensors.push_back({"b", DType::float64, {3}, bytes_of<double>({0.5, 1e10, -0.25})});
   // F16: 1.0 = 0x3c00, -2.0 = 0xc000, 65504 = 0x7bff, smallest subnormal 2^-24 = 0x0001.
-  tensors.push_back({"h", SafetensorsDtype::F16, {4}, bytes_of<std::uint16_t>({0x3c00, 0xc000, 0x7bff, 0x0001})});
+  tensors.push_back({"h", DType::float16, {4}, bytes_of<std::uint16_t>({0x3c00, 0xc000, 0x7bff, 0x0001})});
   // BF16: 1.0 = 0x3f80, -inf = 0xff80.
-  tensors.push_back({"bf", SafetensorsDtype::BF16, {2}, bytes_of<std::uint16_t>({0x3f80, 0xff80})});
-  tensors.push_back({"ids", SafetensorsDtype::I64, {1}, bytes_of<std::int64_t>({42})});
+  tensors.push_back({"bf", DType::bfloat16, {2}, bytes_of<std::uint16_t>({0x3f80, 0xff80})});
+  tensors.push_back({"ids", DType::int64, {1}, bytes_of<std::int64_t>({42})});
   rasr::formats::write_safetensors(dir / "t.safetensors", tensors, {{"format", "pt"}});
 
   const rasr::formats::SafetensorsFile file(dir / "t.safetensors");
@@ -97,7 +97,7 @@ TEST_CASE("safetensors: write, read back and convert half precision") {
   REQUIRE(bf[0] == 1.0f);
   REQUIRE(std::isinf(bf[1]));
   REQUIRE(bf[1] < 0);
-  REQUIRE(file.tensor("ids").dtype == SafetensorsDtype::I64);
+  REQUIRE(file.tensor("ids").dtype == DType::int64);
   REQUIRE(file.metadata().at("format") == "pt");
   // Tensor data is 8-byte aligned in the file.
   REQUIRE(reinterpret_cast<std::uintptr_t>(file.tensor("a.weight").data) % 8 == 0);

@@ -19,21 +19,10 @@ using fmt_::DType;
 using fmt_::Value;
 using Kind = Value::Kind;
 
-struct DTypeName {
-  DType dtype;
-  const char* numpy;  // NumPy's dtype string (bfloat16: its bits as uint16)
-};
-constexpr DTypeName kDTypes[] = {
-    {DType::float16, "<f2"}, {DType::bfloat16, "<u2"}, {DType::float32, "<f4"}, {DType::float64, "<f8"},
-    {DType::int8, "|i1"},    {DType::uint8, "|u1"},     {DType::int16, "<i2"},  {DType::int32, "<i4"},
-    {DType::int64, "<i8"},   {DType::boolean, "|b1"},
-};
-
+// NumPy's dtype string of `d` (dtype.hpp's descr; bfloat16, which NumPy lacks, as its bits: uint16).
 const char* numpy_dtype(DType d) {
-  for (const auto& e : kDTypes) {
-    if (e.dtype == d) return e.numpy;
-  }
-  throw FormatError("unknown dtype");
+  const char* descr = fmt_::npy_descr(d);
+  return descr ? descr : "<u2";
 }
 
 // The rasr package's Python-side classes (rasr/__init__.py).
@@ -98,9 +87,8 @@ py::object to_python(const Value& v) {
 
 DType dtype_of(const py::array& a, const std::string& path) {
   const std::string s = py::str(a.dtype().attr("str")).cast<std::string>();
-  for (const auto& e : kDTypes) {
-    if (s == e.numpy && e.dtype != DType::bfloat16) return e.dtype;
-  }
+  DType dtype;
+  if (fmt_::dtype_from_npy_descr(s, dtype)) return dtype;
   throw InputError(path + ": dtype " + dtype_text(a) +
                    " cannot be written (float16/32/64, int8/16/32/64, uint8 or bool, little-endian)");
 }
@@ -183,17 +171,6 @@ Value from_python(const py::handle& obj, const std::string& path, int depth) {
 
 bool is_safetensors(const std::filesystem::path& path) { return path.extension() == ".safetensors"; }
 
-struct SafetensorsDtypeName {
-  fmt_::SafetensorsDtype dtype;
-  const char* numpy;
-};
-constexpr SafetensorsDtypeName kSafetensorsDTypes[] = {
-    {fmt_::SafetensorsDtype::F64, "<f8"}, {fmt_::SafetensorsDtype::F32, "<f4"}, {fmt_::SafetensorsDtype::F16, "<f2"},
-    {fmt_::SafetensorsDtype::BF16, "<u2"}, {fmt_::SafetensorsDtype::I64, "<i8"}, {fmt_::SafetensorsDtype::I32, "<i4"},
-    {fmt_::SafetensorsDtype::I16, "<i2"}, {fmt_::SafetensorsDtype::I8, "|i1"},  {fmt_::SafetensorsDtype::U8, "|u1"},
-    {fmt_::SafetensorsDtype::BOOL, "|b1"},
-};
-
 py::dict read_safetensors(const std::filesystem::path& path) {
   std::shared_ptr<const fmt_::SafetensorsFile> file;
   {
@@ -203,12 +180,8 @@ py::dict read_safetensors(const std::filesystem::path& path) {
   py::dict out;
   for (const auto& name : file->names()) {
     const auto& t = file->tensor(name);
-    const char* dtype = nullptr;
-    for (const auto& e : kSafetensorsDTypes) {
-      if (e.dtype == t.dtype) dtype = e.numpy;
-    }
-    const bool bf16 = t.dtype == fmt_::SafetensorsDtype::BF16;
-    py::array a = view_array(dtype, t.shape, t.element_count() ? t.data : nullptr, file);
+    const bool bf16 = t.dtype == fmt_::DType::bfloat16;
+    py::array a = view_array(numpy_dtype(t.dtype), t.shape, t.element_count() ? t.data : nullptr, file);
     out[py::str(name)] = a.attr("view")(package_attr(bf16 ? "BFloat16Tensor" : "Tensor"));
   }
   if (!file->metadata().empty()) out["__metadata__"] = file->metadata();
@@ -230,14 +203,9 @@ void write_safetensors(const std::filesystem::path& path, const py::handle& tree
     fmt_::SafetensorsEntry e;
     e.name = name;
     const bool bf16 = py::isinstance(value, package_attr("BFloat16Tensor"));
-    const std::string s = bf16 ? "<u2" : py::str(a.dtype().attr("str")).cast<std::string>();
-    bool known = false;
-    for (const auto& d : kSafetensorsDTypes) {
-      if (s == d.numpy && (d.dtype == fmt_::SafetensorsDtype::BF16) == bf16) {
-        e.dtype = d.dtype;
-        known = true;
-      }
-    }
+    // A rasr.BFloat16Tensor holds bfloat16 bits; any other array is named by its NumPy dtype.
+    e.dtype = fmt_::DType::bfloat16;
+    const bool known = bf16 || fmt_::dtype_from_npy_descr(py::str(a.dtype().attr("str")).cast<std::string>(), e.dtype);
     if (!known) throw InputError(path.string() + ": '" + name + "': dtype " + dtype_text(a) + " cannot be written");
     const std::vector<unsigned char> bytes = c_order_bytes(a);
     e.shape.assign(a.shape(), a.shape() + a.ndim());

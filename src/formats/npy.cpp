@@ -17,25 +17,15 @@ namespace {
 constexpr char kMagic[] = "\x93NUMPY";
 constexpr std::size_t kMagicSize = 6;
 
-std::size_t type_size(NpyType type) {
-  switch (type) {
-    case NpyType::float32: case NpyType::int32: return 4;
-    case NpyType::float64: case NpyType::int64: return 8;
-    case NpyType::boolean: case NpyType::uint8: return 1;
+// The element types a .npy can hold, for messages.
+std::string supported_types() {
+  std::string names;
+  for (const auto& d : detail::kDTypes) {
+    if (!d.npy) continue;
+    if (!names.empty()) names += ", ";
+    names += d.name;
   }
-  return 1;
-}
-
-const char* type_descr(NpyType type) {
-  switch (type) {
-    case NpyType::float32: return "<f4";
-    case NpyType::float64: return "<f8";
-    case NpyType::int32: return "<i4";
-    case NpyType::int64: return "<i8";
-    case NpyType::boolean: return "|b1";
-    case NpyType::uint8: return "|u1";
-  }
-  return "";
+  return names;
 }
 
 // Minimal reader for the header's Python dict literal: {'descr': '<f4', 'fortran_order': False,
@@ -114,15 +104,16 @@ Header parse_header(const std::string& text, const std::string& name) {
       char order = descr[0];
       std::string kind = descr.substr(1);
       header.big_endian = order == '>';
-      if (kind == "f4") header.type = NpyType::float32;
-      else if (kind == "f8") header.type = NpyType::float64;
-      else if (kind == "i4") header.type = NpyType::int32;
-      else if (kind == "i8") header.type = NpyType::int64;
-      else if (kind == "b1") header.type = NpyType::boolean;
-      else if (kind == "u1") header.type = NpyType::uint8;
-      else
-        throw FormatError(name + ": unsupported .npy element type '" + descr +
-                          "' (supported: float32, float64, int32, int64, bool, uint8)");
+      bool known = false;
+      for (const auto& d : detail::kDTypes) {
+        if (d.npy && kind == d.npy + 1) {
+          header.type = d.dtype;
+          known = true;
+        }
+      }
+      if (!known)
+        throw FormatError(name + ": unsupported .npy element type '" + descr + "' (supported: " +
+                          supported_types() + ")");
       have_descr = true;
     } else if (key == "fortran_order") {
       std::string value = p.word();
@@ -171,7 +162,9 @@ std::vector<std::byte> fortran_to_c(const std::vector<std::byte>& in,
 std::string serialise(NpyType type, const std::vector<std::size_t>& shape, const void* data) {
   std::size_t count = 1;
   for (const std::size_t d : shape) count *= d;  // the shape of an array in memory: it fits
-  std::string dict = std::string("{'descr': '") + type_descr(type) +
+  const char* descr = npy_descr(type);
+  if (!descr) throw InvalidArgument(std::string(".npy has no element type ") + dtype_name(type));
+  std::string dict = std::string("{'descr': '") + descr +
                      "', 'fortran_order': False, 'shape': " + format_shape(shape) + ", }";
   // Pad so that magic + version + length + dict + '\n' is a multiple of 64 bytes.
   std::size_t prefix = kMagicSize + 2 + 2;
@@ -197,23 +190,11 @@ std::string serialise(NpyType type, const std::vector<std::size_t>& shape, const
     out.push_back(static_cast<char>((len >> 24) & 0xff));
   }
   out += dict;
-  out.append(static_cast<const char*>(data), count * type_size(type));
+  out.append(static_cast<const char*>(data), count * dtype_size(type));
   return out;
 }
 
 }  // namespace
-
-const char* npy_type_name(NpyType type) noexcept {
-  switch (type) {
-    case NpyType::float32: return "float32";
-    case NpyType::float64: return "float64";
-    case NpyType::int32: return "int32";
-    case NpyType::int64: return "int64";
-    case NpyType::boolean: return "bool";
-    case NpyType::uint8: return "uint8";
-  }
-  return "?";
-}
 
 namespace {
 
@@ -243,7 +224,7 @@ Located locate(const std::byte* data, std::size_t size, const std::string& name)
   if (header_start + header_len > size) throw FormatError(name + ": truncated .npy header");
   const std::string text(reinterpret_cast<const char*>(data) + header_start, header_len);
   Located out{parse_header(text, name)};
-  const auto checked_nbytes = checked_array_bytes(out.header.shape, type_size(out.header.type));
+  const auto checked_nbytes = checked_array_bytes(out.header.shape, dtype_size(out.header.type));
   if (!checked_nbytes)
     throw FormatError(name + ": .npy shape " + format_shape(out.header.shape) +
                       " holds more elements than fit in 64 bits");
@@ -258,13 +239,13 @@ Located locate(const std::byte* data, std::size_t size, const std::string& name)
 
 // Whether the stored bytes already are little-endian C order (no reordering needed).
 bool stored_as_read(const Header& h) {
-  return !(h.big_endian && type_size(h.type) > 1) && !(h.fortran_order && h.shape.size() > 1);
+  return !(h.big_endian && dtype_size(h.type) > 1) && !(h.fortran_order && h.shape.size() > 1);
 }
 
 // The elements as little-endian C-order bytes.
 std::vector<std::byte> normalised_bytes(const std::byte* data, const Located& at) {
   std::vector<std::byte> bytes(data + at.body, data + at.body + at.nbytes);
-  const std::size_t item = type_size(at.header.type);
+  const std::size_t item = dtype_size(at.header.type);
   if (at.header.big_endian && item > 1)
     for (std::size_t i = 0; i < at.nbytes; i += item) std::reverse(&bytes[i], &bytes[i] + item);
   if (at.header.fortran_order && at.header.shape.size() > 1) bytes = fortran_to_c(bytes, at.header.shape, item);

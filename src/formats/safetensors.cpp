@@ -16,55 +16,6 @@
 #include "rasr/formats/atomic_file.hpp"
 
 namespace rasr::formats {
-namespace {
-
-struct DtypeInfo {
-  SafetensorsDtype dtype;
-  const char* name;
-  std::size_t size;
-};
-constexpr DtypeInfo kDtypes[] = {
-    {SafetensorsDtype::F64, "F64", 8},  {SafetensorsDtype::F32, "F32", 4},
-    {SafetensorsDtype::F16, "F16", 2},  {SafetensorsDtype::BF16, "BF16", 2},
-    {SafetensorsDtype::I64, "I64", 8},  {SafetensorsDtype::I32, "I32", 4},
-    {SafetensorsDtype::I16, "I16", 2},  {SafetensorsDtype::I8, "I8", 1},
-    {SafetensorsDtype::U8, "U8", 1},    {SafetensorsDtype::BOOL, "BOOL", 1},
-};
-
-float half_to_float(std::uint16_t h) {
-  const std::uint32_t sign = (h & 0x8000u) << 16;
-  std::uint32_t exponent = (h >> 10) & 0x1f, mantissa = h & 0x3ff, bits;
-  if (exponent == 0) {
-    if (mantissa == 0) {
-      bits = sign;
-    } else {  // subnormal: normalise
-      exponent = 127 - 15 + 1;
-      while (!(mantissa & 0x400)) { mantissa <<= 1; --exponent; }
-      bits = sign | (exponent << 23) | ((mantissa & 0x3ff) << 13);
-    }
-  } else if (exponent == 31) {
-    bits = sign | 0x7f800000u | (mantissa << 13);
-  } else {
-    bits = sign | ((exponent + 127 - 15) << 23) | (mantissa << 13);
-  }
-  float f;
-  std::memcpy(&f, &bits, 4);
-  return f;
-}
-
-}  // namespace
-
-const char* safetensors_dtype_name(SafetensorsDtype dtype) noexcept {
-  for (const auto& d : kDtypes)
-    if (d.dtype == dtype) return d.name;
-  return "?";
-}
-
-std::size_t safetensors_dtype_size(SafetensorsDtype dtype) noexcept {
-  for (const auto& d : kDtypes)
-    if (d.dtype == dtype) return d.size;
-  return 1;
-}
 
 struct SafetensorsFile::State {
   std::filesystem::path path;
@@ -142,8 +93,7 @@ SafetensorsFile::SafetensorsFile(const std::filesystem::path& path) : state_(std
     const auto& dtype = entry["dtype"];
     bool known = false;
     if (dtype.is_string())
-      for (const auto& d : kDtypes)
-        if (dtype.get<std::string>() == d.name) { t.dtype = d.dtype; known = true; }
+      known = dtype_from_safetensors(dtype.get<std::string>(), t.dtype);
     if (!known) s.fail(where + ": unsupported dtype " + dtype.dump());
     const auto& shape = entry["shape"];
     const auto& offsets = entry["data_offsets"];
@@ -162,7 +112,7 @@ SafetensorsFile::SafetensorsFile(const std::filesystem::path& path) : state_(std
       s.fail(where + ": data_offsets " + offsets.dump() + " outside the data section (" +
              std::to_string(data_size) + " bytes)");
     t.nbytes = static_cast<std::size_t>(end - begin);
-    const auto expected = checked_array_bytes(t.shape, safetensors_dtype_size(t.dtype));
+    const auto expected = checked_array_bytes(t.shape, dtype_size(t.dtype));
     if (!expected || t.nbytes != *expected)
       s.fail(where + ": " + std::to_string(t.nbytes) + " bytes but shape " +
              format_shape(t.shape) + " of " + safetensors_dtype_name(t.dtype) + " needs " +
@@ -217,27 +167,26 @@ void SafetensorsFile::read_float(const std::string& name, float* out) const {
   const SafetensorsTensor& t = tensor(name);
   const std::size_t n = static_cast<std::size_t>(t.element_count());
   switch (t.dtype) {
-    case SafetensorsDtype::F32:
+    case DType::float32:
       // An empty tensor has no buffer: memcpy with a null pointer is undefined even for 0 bytes.
       if (n) std::memcpy(out, t.data, n * 4);
       break;
-    case SafetensorsDtype::F64:
+    case DType::float64:
       for (std::size_t i = 0; i < n; ++i) {
         double v;
         std::memcpy(&v, t.data + 8 * i, 8);
         out[i] = static_cast<float>(v);
       }
       break;
-    case SafetensorsDtype::F16:
-    case SafetensorsDtype::BF16:
+    case DType::float16:
+    case DType::bfloat16:
       for (std::size_t i = 0; i < n; ++i) {
         std::uint16_t h;
         std::memcpy(&h, t.data + 2 * i, 2);
-        if (t.dtype == SafetensorsDtype::F16) {
+        if (t.dtype == DType::float16) {
           out[i] = half_to_float(h);
         } else {
-          const std::uint32_t bits = static_cast<std::uint32_t>(h) << 16;
-          std::memcpy(&out[i], &bits, 4);
+          out[i] = bfloat16_to_float(h);
         }
       }
       break;
@@ -255,7 +204,7 @@ void write_safetensors(const std::filesystem::path& path, const std::vector<Safe
   std::uint64_t offset = 0;
   for (const auto& t : tensors) {
     const std::size_t expected = static_cast<std::size_t>(element_count(t.shape, "write_safetensors: tensor '" + t.name + "'")) *
-                                 safetensors_dtype_size(t.dtype);
+                                 dtype_size(t.dtype);
     if (t.bytes.size() != expected)
       throw InvalidArgument("write_safetensors: tensor '" + t.name + "' has " +
                             std::to_string(t.bytes.size()) + " bytes, shape needs " +

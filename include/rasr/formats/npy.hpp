@@ -17,13 +17,14 @@
 #include <xtensor/xexpression.hpp>
 
 #include "rasr/array.hpp"
+#include "rasr/formats/dtype.hpp"
 
 namespace rasr::formats {
 
-enum class NpyType { float32, float64, int32, int64, boolean, uint8 };
-
-// "float32", "int64", ... for messages.
-const char* npy_type_name(NpyType type) noexcept;
+// .npy element types are the formats' one vocabulary (dtype.hpp); every DType but bfloat16 has a
+// NumPy descr. The old names stay for callers.
+using NpyType = DType;
+inline const char* npy_type_name(NpyType type) noexcept { return dtype_name(type); }
 
 // A file's contents as stored: element type, shape, and the elements as little-endian C-order
 // bytes.

@@ -13,18 +13,19 @@
 #include <xtensor/xarray.hpp>
 
 #include "rasr/array.hpp"
+#include "rasr/formats/dtype.hpp"
 
 namespace rasr::formats {
 
-enum class SafetensorsDtype { F64, F32, F16, BF16, I64, I32, I16, I8, U8, BOOL };
+// Element types are the formats' one vocabulary (dtype.hpp: DType::float32 is "F32");
+// safetensors_dtype_name gives the header's spelling.
+using SafetensorsDtype = DType;
 
-// "F32", "BF16", ... as spelled in the header.
-const char* safetensors_dtype_name(SafetensorsDtype dtype) noexcept;
-std::size_t safetensors_dtype_size(SafetensorsDtype dtype) noexcept;
+inline std::size_t safetensors_dtype_size(SafetensorsDtype dtype) noexcept { return dtype_size(dtype); }
 
 struct SafetensorsTensor {
   std::string name;
-  SafetensorsDtype dtype = SafetensorsDtype::F32;
+  SafetensorsDtype dtype = DType::float32;
   std::vector<std::int64_t> shape;
   const std::byte* data = nullptr;  // valid while the SafetensorsFile lives
   std::size_t nbytes = 0;
@@ -64,7 +65,7 @@ class SafetensorsFile {
 // A tensor to write: bytes are little-endian, C order, shape x dtype in size.
 struct SafetensorsEntry {
   std::string name;
-  SafetensorsDtype dtype = SafetensorsDtype::F32;
+  SafetensorsDtype dtype = DType::float32;
   std::vector<std::int64_t> shape;
   std::vector<std::byte> bytes;
 };

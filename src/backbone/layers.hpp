@@ -1,0 +1,516 @@
+#pragma once
+// The MASt3R layers on ATen, for the model (mast3r.cpp) and the runtime's matmul measurement
+// (runtime.cpp): parameter loading (checkpoint or random), Linear on oneDNN with packed weights,
+// norms, convolutions, 2D RoPE, attention, the encoder and decoder blocks, the DPT and
+// local-feature heads, and the conversions between tensors and xtensor arrays. Internal to
+// rasr::backbone: this header includes LibTorch.
+#include <ATen/ATen.h>
+#include <ATen/CPUGeneratorImpl.h>
+#include <ATen/Parallel.h>
+
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include <fmt/format.h>
+
+#include "checkpoint_source.hpp"
+#include "onednn.hpp"
+#include "profile.hpp"
+#include "rasr/backbone.hpp"
+#include "rasr/error.hpp"
+
+namespace rasr::backbone::layers {
+
+using at::Tensor;
+constexpr double kNormEps = 1e-6;  // the reference's partial(nn.LayerNorm, eps=1e-6)
+
+// Where parameters come from: a checkpoint (shape-checked) or a random initialisation.
+class ParameterSource {
+ public:
+  enum class Init { weight, bias, norm_weight, norm_bias };
+
+  explicit ParameterSource(const detail::WeightSource& weights) : weights_(&weights) {
+    // Like the reference's load_state_dict: a checkpoint without a second decoder reuses the first.
+    alias_second_decoder_ = !weights.contains("dec_blocks2.0.norm1.weight");
+  }
+  explicit ParameterSource(std::uint64_t seed) : generator_(at::detail::createCPUGenerator(seed)) {}
+
+  Tensor get(const std::string& name, std::vector<std::int64_t> shape, Init init) {
+    if (!weights_) return random(shape, init);
+    std::string stored = name;
+    if (alias_second_decoder_ && name.rfind("dec_blocks2.", 0) == 0) stored = "dec_blocks." + name.substr(12);
+    if (!weights_->contains(stored))
+      throw ConfigError(fmt::format("{}: missing tensor '{}' (shape {})", weights_->origin(), stored,
+                                    format_shape(shape)));
+    const auto found = weights_->shape(stored);
+    if (found != shape)
+      throw ConfigError(fmt::format("{}: tensor '{}' has shape {}, expected {}", weights_->origin(), stored,
+                                    format_shape(found), format_shape(shape)));
+    Tensor t = at::empty(shape, at::kFloat);
+    weights_->read(stored, t.data_ptr<float>());
+    return t;
+  }
+
+ private:
+  Tensor random(const std::vector<std::int64_t>& shape, Init init) {
+    switch (init) {
+      case Init::bias: return at::zeros(shape, at::kFloat);
+      case Init::norm_weight: return at::ones(shape, at::kFloat);
+      case Init::norm_bias: return at::zeros(shape, at::kFloat);
+      case Init::weight: break;
+    }
+    // Variance-preserving scale over the input fan so activations stay finite through depth.
+    std::int64_t fan_in = 1;
+    for (std::size_t i = 1; i < shape.size(); ++i) fan_in *= shape[i];
+    const double bound = 1.0 / std::sqrt(static_cast<double>(fan_in));
+    return at::empty(shape, at::kFloat).uniform_(-bound, bound, generator_);
+  }
+
+  const detail::WeightSource* weights_ = nullptr;
+  bool alias_second_decoder_ = false;
+  at::Generator generator_;
+};
+using Init = ParameterSource::Init;
+
+// y = x W^T + b over the last dimension, on oneDNN's matmul with the weights packed once
+// (onednn::PackedLinear): about 20% faster than LibTorch's 1x1-convolution route, which
+// re-orders the weights on every call, and twice the generic BLAS behind at::linear.
+struct Linear {
+  onednn::PackedLinear product;
+  std::int64_t in = 0, out = 0;
+  bool bf16 = false;  // inputs are rounded to bf16, outputs are bf16
+
+  void load(ParameterSource& p, const std::string& name, std::int64_t out_, std::int64_t in_, bool bias = true,
+            bool gelu = false) {
+    set(p.get(name + ".weight", {out_, in_}, Init::weight), bias ? p.get(name + ".bias", {out_}, Init::bias) : Tensor(),
+        gelu);
+  }
+  // A 1x1 convolution, used on tokens before they are laid out spatially.
+  void load_conv1x1(ParameterSource& p, const std::string& name, std::int64_t out_, std::int64_t in_) {
+    set(p.get(name + ".weight", {out_, in_, 1, 1}, Init::weight).view({out_, in_}),
+        p.get(name + ".bias", {out_}, Init::bias));
+  }
+  // `gelu`: the exact GELU follows the product, fused into it.
+  void set(const Tensor& weight, const Tensor& bias, bool gelu = false) {
+    out = weight.size(0);
+    in = weight.size(1);
+    const Tensor w = weight.contiguous();
+    const Tensor b = bias.defined() ? bias.contiguous() : Tensor();
+    product = onednn::PackedLinear(w.data_ptr<float>(), b.defined() ? b.data_ptr<float>() : nullptr, out, in, gelu);
+  }
+  // For Precision::bf16: bf16 operands, fp32 accumulation and bias.
+  void to_bf16() {
+    product.to_bf16();
+    bf16 = true;
+  }
+  Tensor operator()(const Tensor& x) const {
+    profiling::Op op("linear", 2.0 * static_cast<double>(x.numel()) * static_cast<double>(out));
+    const auto type = bf16 ? at::kBFloat16 : at::kFloat;
+    const Tensor rows = x.reshape({-1, in}).to(type).contiguous();
+    Tensor y = at::empty({rows.size(0), out}, type);
+    product(rows.data_ptr(), rows.size(0), y.data_ptr());
+    auto shape = x.sizes().vec();
+    shape.back() = out;
+    return y.view(shape);
+  }
+};
+
+struct Norm {
+  Tensor w, b;
+  void load(ParameterSource& p, const std::string& name, std::int64_t dim) {
+    w = p.get(name + ".weight", {dim}, Init::norm_weight);
+    b = p.get(name + ".bias", {dim}, Init::norm_bias);
+  }
+  Tensor operator()(const Tensor& x) const { return at::layer_norm(x, {w.size(0)}, w, b, kNormEps); }
+};
+
+struct Conv {
+  Tensor w, b;
+  std::int64_t stride = 1, padding = 0;
+  void load(ParameterSource& p, const std::string& name, std::int64_t out, std::int64_t in, std::int64_t k,
+            bool bias = true, std::int64_t stride_ = 1) {
+    w = p.get(name + ".weight", {out, in, k, k}, Init::weight);
+    if (bias) b = p.get(name + ".bias", {out}, Init::bias);
+    stride = stride_;
+    padding = k / 2;
+  }
+  Tensor operator()(const Tensor& x) const {
+    profiling::Op op("conv", 0);
+    Tensor y = at::conv2d(x, w, b, stride, padding);
+    op.set_flop(2.0 * static_cast<double>(y.numel()) * static_cast<double>(w.size(1) * w.size(2) * w.size(3)));
+    return y;
+  }
+};
+
+// A stride = kernel transposed convolution (no overlap) as one matmul and a reshuffle.
+struct PatchUpsample {
+  Linear product;  // (out * k * k, in)
+  Tensor b;
+  std::int64_t out = 0, k = 1;
+  void load(ParameterSource& p, const std::string& name, std::int64_t channels, std::int64_t kernel) {
+    out = channels;
+    k = kernel;
+    // ConvTranspose2d weights are (in, out, k, k): out[o, i*k+p, j*k+q] = sum_c x[c, i, j] w[c, o, p, q].
+    const Tensor w = p.get(name + ".weight", {channels, channels, kernel, kernel}, Init::weight);
+    product.set(w.view({channels, -1}).t().contiguous(), Tensor());
+    b = p.get(name + ".bias", {channels}, Init::bias).view({1, channels, 1, 1});
+  }
+  // tokens (B, nh*nw, in) -> (B, out, nh*k, nw*k), channels-last
+  Tensor operator()(const Tensor& tokens, std::int64_t nh, std::int64_t nw) const {
+    const std::int64_t batch = tokens.size(0);
+    const Tensor y = product(tokens).view({batch, nh, nw, out, k, k});
+    profiling::Op op("upsample", 0);
+    // (B, nh, k, nw, k, out) in memory is the channels-last layout of (B, out, nh k, nw k).
+    return (y.permute({0, 1, 4, 2, 5, 3}).reshape({batch, nh * k, nw * k, out}).permute({0, 3, 1, 2}) + b)
+        .contiguous(at::MemoryFormat::ChannelsLast);
+  }
+};
+
+// 2D rotary embedding tables for one token grid: the first half of each head's channels rotates
+// with the row, the second half with the column (RoPE2D of CroCo).
+struct Rope {
+  Tensor cos, sin_signed;  // (N, head_dim), broadcast over batch and heads
+
+  Rope(std::int64_t nh, std::int64_t nw, std::int64_t head_dim, double base) {
+    const std::int64_t d = head_dim / 2;
+    const Tensor inv_freq =
+        1.0 / at::pow(base, at::arange(0, d, 2, at::kLong).to(at::kFloat) / static_cast<double>(d));
+    const Tensor t = at::arange(std::max(nh, nw), at::kFloat);
+    Tensor freqs = at::outer(t, inv_freq);  // (S, d/2)
+    freqs = at::cat({freqs, freqs}, -1);    // (S, d)
+    const Tensor c = freqs.cos(), s = freqs.sin();
+    const Tensor token = at::arange(nh * nw, at::kLong);
+    const Tensor row = at::floor_divide(token, nw), col = token.remainder(nw);
+    cos = at::cat({c.index_select(0, row), c.index_select(0, col)}, -1).contiguous();
+    // rotate_half(x) * sin == swap_quarters(x) * (-sin, +sin) per half.
+    const Tensor sign = at::cat({-at::ones({d / 2}), at::ones({d / 2})}).repeat({2});
+    sin_signed = (at::cat({s.index_select(0, row), s.index_select(0, col)}, -1) * sign).contiguous();
+  }
+
+  // x: (B, N, G.., head_dim) with G groups (heads, or q/k x heads) between tokens and channels.
+  // fp32 inputs take one fused pass (the same products and sum, so the same bits as the
+  // expression below); others go through ATen.
+  Tensor apply(const Tensor& x, int groups_dims) const {
+    if (x.scalar_type() == at::kFloat && x.stride(-1) == 1) {
+      // The group dims must merge into one with a single stride.
+      bool mergeable = true;
+      for (int d = 2; d + 2 < x.dim(); ++d) mergeable = mergeable && x.stride(d) == x.stride(d + 1) * x.size(d + 1);
+      if (mergeable && x.dim() >= 4) return apply_fused(x);
+    }
+    return apply_aten(x, groups_dims);
+  }
+
+  Tensor apply_fused(const Tensor& x) const {
+    const std::int64_t batch = x.size(0), n = x.size(1), hd = x.size(-1), groups = x.numel() / (batch * n * hd);
+    const std::int64_t sb = x.stride(0), sn = x.stride(1), sg = x.stride(x.dim() - 2), q = hd / 4;
+    Tensor out = at::empty(x.sizes(), at::kFloat);
+    const float* px = x.data_ptr<float>();
+    const float* pc = cos.data_ptr<float>();
+    const float* ps = sin_signed.data_ptr<float>();
+    float* po = out.data_ptr<float>();
+    at::parallel_for(0, batch * n, 8, [&](std::int64_t begin, std::int64_t end) {
+      for (std::int64_t i = begin; i < end; ++i) {
+        const std::int64_t b = i / n, t = i % n;
+        const float* c = pc + t * hd;
+        const float* s = ps + t * hd;
+        for (std::int64_t g = 0; g < groups; ++g) {
+          const float* xr = px + b * sb + t * sn + g * sg;
+          float* o = po + (i * groups + g) * hd;
+          // Quarters 0,1 of each half swap places: swapped(x)[j] = x[j +- q].
+          for (std::int64_t half = 0; half < hd; half += 2 * q) {
+            for (std::int64_t k = half; k < half + q; ++k) o[k] = xr[k] * c[k] + xr[k + q] * s[k];
+            for (std::int64_t k = half + q; k < half + 2 * q; ++k) o[k] = xr[k] * c[k] + xr[k - q] * s[k];
+          }
+        }
+      }
+    });
+    return out;
+  }
+
+  Tensor apply_aten(const Tensor& x, int groups_dims) const {
+    std::vector<std::int64_t> shape(cos.sizes().begin(), cos.sizes().end());
+    shape.insert(shape.begin() + 1, groups_dims, 1);  // (N, 1.., hd)
+    const Tensor c = cos.view(shape), s = sin_signed.view(shape);
+    auto quarters = x.sizes().vec();
+    const std::int64_t hd = quarters.back();
+    quarters.back() = 2;
+    quarters.push_back(2);
+    quarters.push_back(hd / 4);
+    const Tensor swapped = x.reshape(quarters).flip({-2}).reshape(x.sizes());
+    return x * c + swapped * s;
+  }
+};
+
+inline onednn::Operand operand(const Tensor& t) {
+  return {t.data_ptr(), t.scalar_type() == at::kBFloat16 ? onednn::Type::bf16 : onednn::Type::f32, t.sizes().vec(),
+          t.strides().vec()};
+}
+
+// softmax((q k^T) / sqrt(d)) v for q, k, v (B, heads, tokens, d), any strides; returns the heads
+// side by side, (B, N, heads * d), written in place by the second product so no transpose copy
+// follows. Both products run on oneDNN (fp32 accumulation), the softmax in fp32. With `bf16` the
+// products take bf16 operands and the result is bf16, as in the reference's autocast regions.
+inline Tensor attention(const Tensor& q, const Tensor& k, const Tensor& v, bool bf16 = false) {
+  const std::int64_t b = q.size(0), heads = q.size(1), n = q.size(2), d = q.size(3), m = k.size(2);
+  const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(d)));
+  const double flop = 2.0 * static_cast<double>(q.numel()) * static_cast<double>(m);  // per product
+  const auto type = bf16 ? at::kBFloat16 : at::kFloat;
+  Tensor scores = at::empty({b, heads, n, m}, at::kFloat);
+  {
+    profiling::Op op("attention", flop);
+    onednn::matmul(operand(q.to(type)), operand(k.to(type).transpose(-2, -1)), operand(scores), scale);
+  }
+  Tensor weights = bf16 ? at::empty({b, heads, n, m}, at::kBFloat16) : scores;
+  {
+    profiling::Op op("softmax", 0);
+    onednn::softmax_last(operand(scores), operand(weights));
+  }
+  profiling::Op op("attention", flop);
+  Tensor out = at::empty({b, n, heads, d}, type);
+  onednn::matmul(operand(weights), operand(v.to(type)), operand(out.transpose(1, 2)));
+  return out.view({b, n, heads * d});
+}
+
+// Multi-head self-attention with RoPE on q and k.
+struct SelfAttention {
+  Linear qkv, proj;
+  std::int64_t heads = 1;
+  void load(ParameterSource& p, const std::string& name, std::int64_t dim, std::int64_t heads_) {
+    heads = heads_;
+    qkv.load(p, name + ".qkv", 3 * dim, dim);
+    proj.load(p, name + ".proj", dim, dim);
+  }
+  Tensor operator()(const Tensor& x, const Rope& rope) const {
+    const std::int64_t b = x.size(0), n = x.size(1), c = x.size(2), hd = c / heads;
+    Tensor t = qkv(x).view({b, n, 3, heads, hd});
+    Tensor qk = rope.apply(t.narrow(2, 0, 2), 2);  // (B, N, 2, h, hd)
+    Tensor q = qk.select(2, 0).transpose(1, 2), k = qk.select(2, 1).transpose(1, 2);
+    Tensor v = t.select(2, 2).transpose(1, 2);
+    Tensor out = attention(q, k, v, bf16);
+    return proj(out);
+  }
+  void to_bf16() {
+    qkv.to_bf16();
+    proj.to_bf16();
+    bf16 = true;
+  }
+  bool bf16 = false;
+};
+
+struct CrossAttention {
+  Linear projq, projk, projv, proj;
+  std::int64_t heads = 1;
+  void load(ParameterSource& p, const std::string& name, std::int64_t dim, std::int64_t heads_) {
+    heads = heads_;
+    projq.load(p, name + ".projq", dim, dim);
+    projk.load(p, name + ".projk", dim, dim);
+    projv.load(p, name + ".projv", dim, dim);
+    proj.load(p, name + ".proj", dim, dim);
+  }
+  Tensor operator()(const Tensor& x, const Tensor& y, const Rope& rope) const {
+    const std::int64_t b = x.size(0), n = x.size(1), m = y.size(1), c = x.size(2), hd = c / heads;
+    Tensor q = rope.apply(projq(x).view({b, n, heads, hd}), 1).transpose(1, 2);
+    Tensor k = rope.apply(projk(y).view({b, m, heads, hd}), 1).transpose(1, 2);
+    Tensor v = projv(y).view({b, m, heads, hd}).transpose(1, 2);
+    Tensor out = attention(q, k, v, bf16);
+    return proj(out);
+  }
+  void to_bf16() {
+    for (Linear* l : {&projq, &projk, &projv, &proj}) l->to_bf16();
+    bf16 = true;
+  }
+  bool bf16 = false;
+};
+
+struct Mlp {
+  Linear fc1, fc2;
+  void load(ParameterSource& p, const std::string& name, std::int64_t dim, std::int64_t hidden, std::int64_t out) {
+    fc1.load(p, name + ".fc1", hidden, dim, true, /*gelu=*/true);
+    fc2.load(p, name + ".fc2", out, hidden);
+  }
+  Tensor operator()(const Tensor& x) const { return fc2(fc1(x)); }  // fc1 applies the GELU
+  void to_bf16() {
+    fc1.to_bf16();
+    fc2.to_bf16();
+  }
+};
+
+struct EncoderBlock {
+  Norm norm1, norm2;
+  SelfAttention attn;
+  Mlp mlp;
+  void load(ParameterSource& p, const std::string& name, const Mast3rConfig& c) {
+    norm1.load(p, name + ".norm1", c.enc_embed_dim);
+    attn.load(p, name + ".attn", c.enc_embed_dim, c.enc_num_heads);
+    norm2.load(p, name + ".norm2", c.enc_embed_dim);
+    mlp.load(p, name + ".mlp", c.enc_embed_dim, c.enc_mlp_dim, c.enc_embed_dim);
+  }
+  Tensor operator()(Tensor x, const Rope& rope) const {
+    x = x + attn(norm1(x), rope);
+    return x + mlp(norm2(x));
+  }
+  void to_bf16() {
+    attn.to_bf16();
+    mlp.to_bf16();
+  }
+};
+
+struct DecoderBlock {
+  Norm norm1, norm2, norm3, norm_y;
+  SelfAttention attn;
+  CrossAttention cross;
+  Mlp mlp;
+  void load(ParameterSource& p, const std::string& name, const Mast3rConfig& c) {
+    const std::int64_t d = c.dec_embed_dim;
+    norm1.load(p, name + ".norm1", d);
+    attn.load(p, name + ".attn", d, c.dec_num_heads);
+    cross.load(p, name + ".cross_attn", d, c.dec_num_heads);
+    norm2.load(p, name + ".norm2", d);
+    norm3.load(p, name + ".norm3", d);
+    norm_y.load(p, name + ".norm_y", d);
+    mlp.load(p, name + ".mlp", d, c.dec_mlp_dim, d);
+  }
+  // x attends to itself, then to the other view's previous-layer tokens y.
+  Tensor operator()(Tensor x, const Tensor& y, const Rope& rope) const {
+    x = x + attn(norm1(x), rope);
+    x = x + cross(norm2(x), norm_y(y), rope);
+    return x + mlp(norm3(x));
+  }
+  void to_bf16() {
+    attn.to_bf16();
+    cross.to_bf16();
+    mlp.to_bf16();
+  }
+};
+
+inline Tensor upsample2x(const Tensor& x) {
+  profiling::Op op("upsample", 0);
+  return at::upsample_bilinear2d(x, {2 * x.size(2), 2 * x.size(3)}, /*align_corners=*/true);
+}
+
+struct ResidualConvUnit {
+  Conv conv1, conv2;
+  void load(ParameterSource& p, const std::string& name, std::int64_t f) {
+    conv1.load(p, name + ".conv1", f, f, 3);
+    conv2.load(p, name + ".conv2", f, f, 3);
+  }
+  Tensor operator()(const Tensor& x) const { return conv2(at::relu(conv1(at::relu(x)))) + x; }
+};
+
+struct FusionBlock {
+  ResidualConvUnit unit1, unit2;
+  Conv out_conv;
+  void load(ParameterSource& p, const std::string& name, std::int64_t f) {
+    out_conv.load(p, name + ".out_conv", f, f, 1);
+    unit1.load(p, name + ".resConfUnit1", f);
+    unit2.load(p, name + ".resConfUnit2", f);
+  }
+  Tensor operator()(Tensor x, const Tensor* skip = nullptr) const {
+    if (skip) x = x + unit1(*skip);
+    return out_conv(upsample2x(unit2(x)));
+  }
+};
+
+// DPT adapter of one head: four token maps -> (B, 3 + conf, H, W).
+struct Dpt {
+  Linear act_in[4];  // the 1x1 convolutions of act_postprocess
+  PatchUpsample up1, up2;
+  Conv down4;
+  Conv layer_rn[4];
+  FusionBlock refine[4];
+  Conv head0, head2, head4;
+
+  void load(ParameterSource& p, const std::string& name, const Mast3rConfig& c) {
+    const auto& L = c.dpt_layer_dims;
+    const std::int64_t in_dims[4] = {c.enc_embed_dim, c.dec_embed_dim, c.dec_embed_dim, c.dec_embed_dim};
+    for (int i = 0; i < 4; ++i)
+      act_in[i].load_conv1x1(p, fmt::format("{}.act_postprocess.{}.0", name, i), L[i], in_dims[i]);
+    up1.load(p, name + ".act_postprocess.0.1", L[0], 4);
+    up2.load(p, name + ".act_postprocess.1.1", L[1], 2);
+    down4.load(p, name + ".act_postprocess.3.1", L[3], L[3], 3, true, 2);
+    const std::int64_t f = c.dpt_feature_dim;
+    for (int i = 0; i < 4; ++i) {
+      layer_rn[i].load(p, fmt::format("{}.scratch.layer_rn.{}", name, i), f, L[i], 3, false);
+      refine[i].load(p, fmt::format("{}.scratch.refinenet{}", name, i + 1), f);
+    }
+    head0.load(p, name + ".head.0", f / 2, f, 3);
+    head2.load(p, name + ".head.2", c.dpt_last_dim, f / 2, 3);
+    head4.load(p, name + ".head.4", 4, c.dpt_last_dim, 1);
+  }
+
+  Tensor operator()(const std::array<Tensor, 4>& tokens, std::int64_t nh, std::int64_t nw) const {
+    const std::int64_t b = tokens[0].size(0);
+    // Token maps are channels-last images already: (B, N, C) is (B, nh, nw, C) in memory.
+    auto spatial = [&](const Tensor& t) { return t.reshape({b, nh, nw, t.size(2)}).permute({0, 3, 1, 2}); };
+    std::array<Tensor, 4> maps;
+    maps[0] = up1(act_in[0](tokens[0]), nh, nw);
+    maps[1] = up2(act_in[1](tokens[1]), nh, nw);
+    maps[2] = spatial(act_in[2](tokens[2]));
+    maps[3] = down4(spatial(act_in[3](tokens[3])));
+    for (int i = 0; i < 4; ++i) maps[i] = layer_rn[i](maps[i]);
+    Tensor path = refine[3](maps[3]);
+    path = path.narrow(2, 0, maps[2].size(2)).narrow(3, 0, maps[2].size(3));
+    path = refine[2](path, &maps[2]);
+    path = refine[1](path, &maps[1]);
+    path = refine[0](path, &maps[0]);
+    return head4(at::relu(head2(upsample2x(head0(path)))));
+  }
+};
+
+struct Head {
+  Dpt dpt;
+  Mlp local;
+  void load(ParameterSource& p, const std::string& name, const Mast3rConfig& c) {
+    dpt.load(p, name + ".dpt", c);
+    const std::int64_t idim = c.enc_embed_dim + c.dec_embed_dim;
+    const std::int64_t out = (c.local_feat_dim + (c.two_confs ? 1 : 0)) * c.patch_size * c.patch_size;
+    local.load(p, name + ".head_local_features", idim, c.local_hidden_dim, out);
+  }
+};
+
+inline Tensor dense_depth(const Tensor& xyz, const RangeMode& mode) {
+  if (mode.kind == "linear") return xyz;
+  const Tensor d = xyz.norm(2, {-1}, /*keepdim=*/true);
+  const Tensor unit = xyz / d.clamp_min(1e-8);
+  if (mode.kind == "square") return unit * d.square();
+  return unit * at::expm1(d);
+}
+
+inline Tensor dense_conf(const Tensor& x, const RangeMode& mode) {
+  if (mode.kind == "sigmoid") return (mode.vmax - mode.vmin) * at::sigmoid(x) + mode.vmin;
+  Tensor e = x.exp();
+  if (std::isfinite(mode.vmax - mode.vmin)) e = e.clamp_max(mode.vmax - mode.vmin);
+  return mode.vmin + e;
+}
+
+// A head output copied into an xtensor container: LibTorch owns the tensor's memory, and the
+// public outputs must outlive it without LibTorch. copy_ writes the (often permuted) tensor
+// straight into the container, one pass instead of contiguous() and a memcpy.
+template <std::size_t N>
+xt::xtensor<float, N> to_xtensor(const Tensor& t) {
+  if (t.dim() != static_cast<std::int64_t>(N))
+    throw Error(fmt::format("Mast3r: a head output has {} dimensions, expected {}", t.dim(), N));
+  std::array<std::size_t, N> shape;
+  for (std::size_t i = 0; i < N; ++i) shape[i] = static_cast<std::size_t>(t.size(static_cast<std::int64_t>(i)));
+  auto out = xt::xtensor<float, N>::from_shape(shape);
+  if (out.size()) at::from_blob(out.data(), t.sizes(), at::kFloat).copy_(t);
+  return out;
+}
+
+// The image's own buffer as a tensor (no copy). `what` names the image in messages, e.g.
+// "Mast3r::forward_pair: image a".
+inline Tensor from_image(const xt::xtensor<float, 4>& image, const std::string& what, int patch) {
+  const auto& s = image.shape();
+  if (s[0] != 1 || s[1] != 3)
+    throw InvalidArgument(fmt::format("{} has shape {}, expected (1, 3, H, W)", what, format_shape(s)));
+  if (s[2] % patch || s[3] % patch || s[2] == 0 || s[3] == 0)
+    throw InvalidArgument(fmt::format("{} is {}x{}, H and W must be positive multiples of the patch size {}", what,
+                                      s[2], s[3], patch));
+  const std::vector<std::int64_t> shape(s.begin(), s.end());
+  return at::from_blob(const_cast<float*>(image.data()), shape, at::kFloat);
+}
+
+}  // namespace rasr::backbone::layers

@@ -1,0 +1,137 @@
+// The backbone's process-wide runtime: the allocator's tuning, the precision check, LibTorch's,
+// OpenMP's and OpenBLAS's thread counts (set_threads, ThreadScope), and the matmul rates and
+// build configuration a benchmark reports. The layers themselves: layers.hpp; the model: mast3r.cpp.
+#include "runtime.hpp"
+
+#include <ATen/Parallel.h>
+#include <c10/core/InferenceMode.h>
+#include <dlfcn.h>
+#include <malloc.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cstdlib>
+#include <mutex>
+#include <string>
+#include <thread>
+
+#include "layers.hpp"
+#include "rasr/error.hpp"
+
+namespace rasr::backbone {
+namespace {
+
+using at::Tensor;
+
+// Once per process, before the first model: keep freed memory in the heap instead of returning
+// each large activation buffer to the kernel. Otherwise every op maps fresh pages and pays a
+// page fault per 4 KiB on first touch, which costs more than the arithmetic in softmax,
+// upsampling and elementwise ops (measured 5-10x on those). RASR_KEEP_MALLOC=1 opts out.
+void tune_allocator() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    const char* keep = std::getenv("RASR_KEEP_MALLOC");
+    if (keep && *keep && std::string(keep) != "0") return;
+    mallopt(M_MMAP_MAX, 0);
+    mallopt(M_TRIM_THRESHOLD, 1 << 30);
+    mallopt(M_TOP_PAD, 64 << 20);
+  });
+}
+
+}  // namespace
+
+namespace detail {
+
+// bf16 only where it runs natively: the CPU's instructions and LibTorch's oneDNN.
+void check_precision(Precision precision) {
+  require_precision(precision);
+  if (precision == Precision::bf16 && !at::hasMKLDNN())
+    throw ConfigError("precision bf16 needs LibTorch built with MKL-DNN (oneDNN); this one is not: use fp32");
+}
+
+void prepare_runtime() {
+  tune_allocator();
+  // No thread count is set here: the calls' own ThreadScope decides (rasr::Navigator, extract),
+  // and a process's global setting stays its owner's (set_threads, OMP_NUM_THREADS).
+}
+
+}  // namespace detail
+
+void set_threads(int n) {
+  if (n <= 0) n = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  at::set_num_threads(n);
+  // OpenBLAS (attention's batched matmuls) keeps its own pool; give it the same count.
+  using SetThreads = void (*)(int);
+  if (auto set_blas = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) set_blas(n);
+}
+
+int threads() { return at::get_num_threads(); }
+
+namespace {
+// libgomp's per-thread setter, found in the process (LibTorch and oneDNN link libgomp); absent in
+// a non-OpenMP LibTorch, where ThreadScope does nothing.
+using OmpSet = void (*)(int);
+OmpSet omp_set() {
+  static const OmpSet set = reinterpret_cast<OmpSet>(dlsym(RTLD_DEFAULT, "omp_set_num_threads"));
+  return set;
+}
+
+// OpenBLAS (the few LibTorch ops that still reach BLAS, e.g. convolutions) has one count per
+// process: no per-thread setting exists in OpenBLAS 0.3.21.
+using BlasGet = int (*)();
+BlasGet blas_get() {
+  static const BlasGet get = reinterpret_cast<BlasGet>(dlsym(RTLD_DEFAULT, "openblas_get_num_threads"));
+  return get;
+}
+OmpSet blas_set() {
+  static const OmpSet set = reinterpret_cast<OmpSet>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"));
+  return set;
+}
+}  // namespace
+
+ThreadScope::ThreadScope(int n) {
+  const int count = n > 0 ? n : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  if (blas_get() && blas_set()) {
+    previous_blas_ = blas_get()();
+    if (previous_blas_ != count) blas_set()(count);
+  }
+  if (!omp_set()) return;
+  // First: at::get_num_threads() runs LibTorch's once-per-thread set-up, which would otherwise
+  // reset this thread's count at its first parallel op, after ours.
+  previous_ = at::get_num_threads();
+  omp_set()(count);
+}
+
+ThreadScope::~ThreadScope() {
+  if (omp_set() && previous_ > 0) omp_set()(previous_);
+  if (blas_set() && previous_blas_ > 0 && blas_get()() != previous_blas_) blas_set()(previous_blas_);
+}
+
+MatmulRates measure_matmul_gflops(int n, int repeats) {
+  detail::prepare_runtime();
+  c10::InferenceMode guard;
+  const Tensor a = at::randn({n, n}), b = at::randn({n, n});
+  const auto best_rate = [&](const auto& op) {
+    op();  // warm-up
+    double best = 1e30;
+    for (int i = 0; i < std::max(1, repeats); ++i) {
+      const auto t0 = std::chrono::steady_clock::now();
+      op();
+      best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    }
+    return 2.0 * n * static_cast<double>(n) * n / best * 1e-9;
+  };
+  MatmulRates rates;
+  Tensor c = at::mm(a, b);
+  rates.blas = best_rate([&] { at::mm_out(c, a, b); });
+  if (at::hasMKLDNN()) {
+    layers::Linear product;
+    product.set(b.t(), Tensor());
+    rates.onednn = best_rate([&] { product(a); });
+  }
+  return rates;
+}
+
+std::string torch_config() { return at::show_config(); }
+
+}  // namespace rasr::backbone

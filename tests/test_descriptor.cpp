@@ -80,8 +80,8 @@ void check_against(const rd::Descriptor& got, const Expected& expected, const st
 // Python's sorted() then NumPy's linear interpolation, written out directly.
 double reference_percentile(std::vector<float> v, double q) {
   std::sort(v.begin(), v.end());
-  const auto p = rd::percentile_position(v.size(), q);
-  return rd::numpy_lerp(v[p.lo], v[p.hi], p.t);
+  const auto p = rd::detail::percentile_position(v.size(), q);
+  return rd::detail::numpy_lerp(v[p.lo], v[p.hi], p.t);
 }
 
 }  // namespace
@@ -159,7 +159,7 @@ TEST_CASE("mean and std are NumPy's float32 pairwise results", "[descriptor]") {
   // 1e8 + 1 + ... in float32: a sequential sum loses every small term, pairwise keeps them.
   std::vector<float> v(1000, 1.0f);
   v[0] = 1e8f;
-  const float pairwise = rd::pairwise_sum(v.data(), v.size());
+  const float pairwise = rd::detail::pairwise_sum(v.data(), v.size());
   float sequential = 0.0f;
   for (float x : v) sequential += x;
   CHECK(sequential == 1e8f);
@@ -180,19 +180,19 @@ TEST_CASE("mean and std are NumPy's float32 pairwise results", "[descriptor]") {
     return s;
   };
   // 200 -> 96 + 104 (both leaves).
-  CHECK(rd::pairwise_sum(r.data(), 200) == block(r.data(), 96) + block(r.data() + 96, 104));
-  CHECK(rd::pairwise_sum(r.data(), 5) == (((r[0] + r[1]) + r[2]) + r[3]) + r[4]);
-  const float mean = rd::numpy_mean(r.data(), r.size());
-  CHECK(mean == static_cast<float>(static_cast<double>(rd::pairwise_sum(r.data(), r.size())) / 2000.0));
+  CHECK(rd::detail::pairwise_sum(r.data(), 200) == block(r.data(), 96) + block(r.data() + 96, 104));
+  CHECK(rd::detail::pairwise_sum(r.data(), 5) == (((r[0] + r[1]) + r[2]) + r[3]) + r[4]);
+  const float mean = rd::detail::numpy_mean(r.data(), r.size());
+  CHECK(mean == static_cast<float>(static_cast<double>(rd::detail::pairwise_sum(r.data(), r.size())) / 2000.0));
   // Past NumPy's 8192-element buffer the blocks' pairwise sums accumulate in order.
   std::vector<float> big(10000);
   for (auto& x : big) x = normal(rng);
-  const float blocked = rd::pairwise_sum(big.data(), 8192) + rd::pairwise_sum(big.data() + 8192, 1808);
-  CHECK(rd::numpy_mean(big.data(), big.size()) == static_cast<float>(static_cast<double>(blocked) / 10000.0));
-  CHECK(blocked != rd::pairwise_sum(big.data(), big.size()));
+  const float blocked = rd::detail::pairwise_sum(big.data(), 8192) + rd::detail::pairwise_sum(big.data() + 8192, 1808);
+  CHECK(rd::detail::numpy_mean(big.data(), big.size()) == static_cast<float>(static_cast<double>(blocked) / 10000.0));
+  CHECK(blocked != rd::detail::pairwise_sum(big.data(), big.size()));
   double var = 0;
   for (float x : r) var += (static_cast<double>(x) - mean) * (static_cast<double>(x) - mean);
-  CHECK(rd::numpy_std(r.data(), r.size(), mean) == Approx(std::sqrt(var / 2000.0)).epsilon(1e-6));
+  CHECK(rd::detail::numpy_std(r.data(), r.size(), mean) == Approx(std::sqrt(var / 2000.0)).epsilon(1e-6));
 }
 
 TEST_CASE("percentiles use NumPy's linear method", "[descriptor]") {
@@ -205,13 +205,13 @@ TEST_CASE("percentiles use NumPy's linear method", "[descriptor]") {
   CHECK(reference_percentile(v, 95) == Approx(9.55).margin(1e-12));
   // The float32 difference of _lerp: b - a rounds before the float64 blend.
   const float a = -1e-8f, b = 1.0f;
-  CHECK(rd::numpy_lerp(a, b, 0.25) == static_cast<double>(a) + 0.25);
-  CHECK(rd::numpy_lerp(a, b, 0.25) != static_cast<double>(a) + (1.0 - static_cast<double>(a)) * 0.25);
-  CHECK(rd::numpy_lerp(a, b, 0.75) == 1.0 - 0.25);  // from the upper end when t >= 0.5
-  auto p = rd::percentile_position(1, 50);
+  CHECK(rd::detail::numpy_lerp(a, b, 0.25) == static_cast<double>(a) + 0.25);
+  CHECK(rd::detail::numpy_lerp(a, b, 0.25) != static_cast<double>(a) + (1.0 - static_cast<double>(a)) * 0.25);
+  CHECK(rd::detail::numpy_lerp(a, b, 0.75) == 1.0 - 0.25);  // from the upper end when t >= 0.5
+  auto p = rd::detail::percentile_position(1, 50);
   CHECK(p.lo == 0);
   CHECK(p.hi == 0);
-  p = rd::percentile_position(21, 95);
+  p = rd::detail::percentile_position(21, 95);
   CHECK(p.lo == 19);
   CHECK(p.hi == 20);
 }
@@ -278,7 +278,7 @@ TEST_CASE("non-finite values are left out; empty series give NaN", "[descriptor]
     norm.push_back(std::sqrt((pts[3 * i] * pts[3 * i] + pts[3 * i + 1] * pts[3 * i + 1]) +
                              pts[3 * i + 2] * pts[3 * i + 2]));
   CHECK(at("pts3d_a_c0_min") == *std::min_element(c0.begin(), c0.end()));
-  CHECK(at("pts3d_a_c0_mean") == rd::numpy_mean(c0.data(), c0.size()));
+  CHECK(at("pts3d_a_c0_mean") == rd::detail::numpy_mean(c0.data(), c0.size()));
   CHECK(at("pts3d_a_c0_p25") == reference_percentile(c0, 25));
   CHECK(at("pts3d_a_norm_p95") == reference_percentile(norm, 95));
   CHECK(at("pts3d_a_norm_max") == *std::max_element(norm.begin(), norm.end()));
@@ -289,7 +289,7 @@ TEST_CASE("non-finite values are left out; empty series give NaN", "[descriptor]
   CHECK(at("conf_b_ge_10p0_ratio") == 0.1);
   CHECK(at("conf_b_p50") == 5.5);
   CHECK(at("desc_a_c7_p90") == 0.5);
-  CHECK(at("desc_a_norm_mean") == rd::numpy_mean(std::vector<float>(1, std::sqrt(24 * 0.25f)).data(), 1));
+  CHECK(at("desc_a_norm_mean") == rd::detail::numpy_mean(std::vector<float>(1, std::sqrt(24 * 0.25f)).data(), 1));
   CHECK(std::isnan(at("desc_b_c0_mean")));
   CHECK(std::isnan(at("desc_b_norm_p90")));
   float delta_max = -std::numeric_limits<float>::infinity();

@@ -20,7 +20,7 @@
 #include "rasr/backbone.hpp"
 #include "rasr/descriptor.hpp"
 #include "rasr/error.hpp"
-#include "rasr/preprocess.hpp"
+#include "rasr/image/preprocess.hpp"
 
 namespace fs = std::filesystem;
 namespace bb = rasr::backbone;

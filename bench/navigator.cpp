@@ -26,7 +26,7 @@
 #include "rasr/backbone.hpp"
 #include "rasr/error.hpp"
 #include "rasr/io/paths.hpp"
-#include "rasr/navigator.hpp"
+#include "rasr/navigator/navigator.hpp"
 
 namespace fs = std::filesystem;
 

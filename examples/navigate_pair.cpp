@@ -12,7 +12,7 @@
 #include <cstdlib>
 
 #include "rasr/error.hpp"
-#include "rasr/navigator.hpp"
+#include "rasr/navigator/navigator.hpp"
 
 int main(int argc, char** argv) {
   if (argc != 8 && argc != 9) {

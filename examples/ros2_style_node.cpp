@@ -23,7 +23,7 @@
 
 #include "rasr/error.hpp"
 #include "rasr/image_view.hpp"
-#include "rasr/navigator.hpp"
+#include "rasr/navigator/navigator.hpp"
 
 namespace {
 

@@ -29,7 +29,7 @@
 #include <vector>
 
 #include "rasr/error.hpp"
-#include "rasr/navigator_opencv.hpp"
+#include "rasr/navigator/opencv.hpp"
 
 namespace {
 

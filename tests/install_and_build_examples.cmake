@@ -40,10 +40,10 @@ foreach(header IN LISTS headers)
     message(FATAL_ERROR "${header} includes a private dependency: ${bad}")
   endif()
   # OpenCV only in the opt-in adaptor: navigator.hpp and the rest build without it.
-  get_filename_component(header_name ${header} NAME)
+  file(RELATIVE_PATH header_name ${prefix}/include/rasr ${header})
   file(STRINGS ${header} opencv REGEX "#include *<opencv2/")
-  if(opencv AND NOT header_name STREQUAL "navigator_opencv.hpp")
-    message(FATAL_ERROR "${header} includes OpenCV (only rasr/navigator_opencv.hpp may): ${opencv}")
+  if(opencv AND NOT header_name STREQUAL "navigator/opencv.hpp")
+    message(FATAL_ERROR "${header} includes OpenCV (only rasr/navigator/opencv.hpp may): ${opencv}")
   endif()
 endforeach()
 

@@ -31,7 +31,7 @@
 #include "rasr/formats/literal.hpp"
 #include "rasr/formats/npy.hpp"
 #include "rasr/formats/safetensors.hpp"
-#include "rasr/preprocess.hpp"
+#include "rasr/image/preprocess.hpp"
 
 namespace fs = std::filesystem;
 using namespace std::string_literals;

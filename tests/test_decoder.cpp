@@ -100,31 +100,31 @@ TEST_CASE("max_cost keeps the released command for implausible pairs", "[decoder
 
 TEST_CASE("the decoder entry of the calibration config", "[decoder][config]") {
   using nlohmann::json;
-  CHECK_FALSE(rasr::parse_decoder(json{{"kind", "grid_snap"}}, "c.json: /decoder").enabled());
+  CHECK_FALSE(rasr::io::parse_decoder(json{{"kind", "grid_snap"}}, "c.json: /decoder").enabled());
   const json j = {{"kind", "protocol_manifold"}, {"heading_weight", 2.5}, {"distance_weight", 0.5},
                   {"max_cost", nullptr},         {"relative", false},    {"k_min", -10},
                   {"k_max", 10}};
-  const auto choice = rasr::parse_decoder(j, "c.json: /decoder");
+  const auto choice = rasr::io::parse_decoder(j, "c.json: /decoder");
   REQUIRE(choice.enabled());
   CHECK(choice.protocol.heading_weight == 2.5);
   CHECK(choice.protocol.distance_weight == 0.5);
   CHECK(std::isinf(choice.protocol.max_cost));
   CHECK_FALSE(choice.protocol.relative);
   CHECK(choice.protocol.manifold.size() == 21);
-  const auto again = rasr::parse_decoder(rasr::to_json(choice), "x");
+  const auto again = rasr::io::parse_decoder(rasr::io::to_json(choice), "x");
   CHECK(again.protocol.heading_weight == 2.5);
   CHECK(again.protocol.manifold.k_max == 10);
 
-  CHECK_THROWS_WITH(rasr::parse_decoder(json{{"kind", "nearest"}}, "c.json: /decoder"),
+  CHECK_THROWS_WITH(rasr::io::parse_decoder(json{{"kind", "nearest"}}, "c.json: /decoder"),
                     Catch::Contains("c.json: /decoder/kind") && Catch::Contains("nearest"));
-  CHECK_THROWS_WITH(rasr::parse_decoder(json{{"kind", "protocol_manifold"}, {"heading_wieght", 1}}, "c.json: /decoder"),
+  CHECK_THROWS_WITH(rasr::io::parse_decoder(json{{"kind", "protocol_manifold"}, {"heading_wieght", 1}}, "c.json: /decoder"),
                     Catch::Contains("/decoder/heading_wieght: unknown key"));
-  CHECK_THROWS_WITH(rasr::parse_decoder(json{{"kind", "protocol_manifold"}, {"heading_weight", -1}}, "c.json: /decoder"),
+  CHECK_THROWS_WITH(rasr::io::parse_decoder(json{{"kind", "protocol_manifold"}, {"heading_weight", -1}}, "c.json: /decoder"),
                     Catch::Contains("heading_weight"));
-  CHECK_THROWS_WITH(rasr::parse_decoder(json{{"kind", "protocol_manifold"}, {"k_min", 5}, {"k_max", 1}}, "c.json: /decoder"),
+  CHECK_THROWS_WITH(rasr::io::parse_decoder(json{{"kind", "protocol_manifold"}, {"k_min", 5}, {"k_max", 1}}, "c.json: /decoder"),
                     Catch::Contains("k_min"));
-  CHECK_THROWS_AS(rasr::parse_decoder(json{{"kind", "protocol_manifold"}, {"relative", 1}}, "c"), rasr::ConfigError);
-  CHECK_THROWS_AS(rasr::parse_decoder(json::array(), "c"), rasr::ConfigError);
+  CHECK_THROWS_AS(rasr::io::parse_decoder(json{{"kind", "protocol_manifold"}, {"relative", 1}}, "c"), rasr::ConfigError);
+  CHECK_THROWS_AS(rasr::io::parse_decoder(json::array(), "c"), rasr::ConfigError);
 }
 
 namespace {

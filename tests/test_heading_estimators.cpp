@@ -18,8 +18,10 @@
 #include "rasr/array.hpp"
 #include "rasr/heading/tables.hpp"
 #include "rasr/heading_estimators.hpp"
+#include "rasr/heading/ridge.hpp"
+#include "rasr/io/config.hpp"
 #include "rasr/io/csv.hpp"
-#include "rasr/io/heading_files.hpp"
+#include "rasr/heading/files.hpp"
 #include "rasr/io/format.hpp"
 #include "rasr/formats/npy.hpp"
 #include "rasr/io/point_map_dump.hpp"
@@ -292,9 +294,9 @@ Table make_table(std::size_t n, unsigned seed) {
 TEST_CASE("ridge baseline: an exactly linear problem is solved exactly", "[heading][ridge]") {
   const Table t = make_table(300, 3);
   // A tiny penalty: the constant column standardises to zeros, which alpha = 0 cannot solve.
-  const auto model = rh::RidgeHeadingModel::fit(t.x, t.heading, t.names, 1e-10);
+  const auto model = rh::fit_ridge_heading(t.x, t.heading, t.names, 1e-10);
   REQUIRE(model.sin_weights.size() == 6);
-  CHECK_THROWS_WITH(rh::RidgeHeadingModel::fit(t.x, t.heading, t.names, 0.0), Catch::Contains("singular"));
+  CHECK_THROWS_WITH(rh::fit_ridge_heading(t.x, t.heading, t.names, 0.0), Catch::Contains("singular"));
   CHECK(model.stdev[3] == 0.0);  // the constant column is kept; its scale counts as 1
   CHECK(model.effective_std(3) == 1.0);
   CHECK(model.mean[3] == Approx(7.5));
@@ -306,7 +308,7 @@ TEST_CASE("ridge baseline: an exactly linear problem is solved exactly", "[headi
     CHECK(pred < 360.0);
     CHECK(angle_gap(pred, t.heading(i)) < 1e-8);
   }
-  const auto batch = model.predict(t.x);
+  const auto batch = rh::predict_ridge_heading(model, t.x);
   for (std::size_t i = 0; i < 300; ++i) {
     for (std::size_t j = 0; j < 5; ++j) row[j] = t.x(i, j);
     CHECK(batch(i) == Approx(model.predict(rasr::Span<double>(row))).margin(1e-9));
@@ -316,7 +318,7 @@ TEST_CASE("ridge baseline: an exactly linear problem is solved exactly", "[headi
 TEST_CASE("ridge baseline solves the penalised normal equations, bias unpenalised", "[heading][ridge]") {
   const Table t = make_table(120, 8);
   const double alpha = 25.0;
-  const auto model = rh::RidgeHeadingModel::fit(t.x, t.heading, t.names, alpha);
+  const auto model = rh::fit_ridge_heading(t.x, t.heading, t.names, alpha);
   // Independent check: the gradient of |X w - y|^2 + alpha |w[:-1]|^2 vanishes, with X the
   // standardised design (population std, constant columns unscaled) and a ones column last.
   const std::size_t n = 120, p = 5;
@@ -345,7 +347,7 @@ TEST_CASE("ridge baseline solves the penalised normal equations, bias unpenalise
   CHECK(model.mean[0] == Approx(mean0 / n).epsilon(1e-14));
 
   // A huge penalty leaves only the (unpenalised) bias: the mean of sin and cos.
-  const auto flat = rh::RidgeHeadingModel::fit(t.x, t.heading, t.names, 1e12);
+  const auto flat = rh::fit_ridge_heading(t.x, t.heading, t.names, 1e12);
   double ms = 0, mc = 0;
   for (std::size_t i = 0; i < n; ++i) {
     ms += std::sin(t.heading(i) * kPi / 180.0) / n;
@@ -378,37 +380,42 @@ TEST_CASE("ridge baseline: predictions wrap into [0, 360)", "[heading][ridge]") 
 
 TEST_CASE("ridge baseline: the release's JSON format round-trips and is validated", "[heading][ridge]") {
   const Table t = make_table(50, 4);
-  auto model = rh::RidgeHeadingModel::fit(t.x, t.heading, t.names, 0.01);
-  const auto j = model.to_json();
+  auto model = rh::fit_ridge_heading(t.x, t.heading, t.names, 0.01);
+  const auto j = rasr::io::to_json(model);
   CHECK(j.at("model_type") == "public_heading_ridge_sincos");
   CHECK(j.at("feature_names").size() == 5);
   CHECK(j.at("sin_weights").size() == 6);
   CHECK(j.at("rows") == 50);
   CHECK(j.at("ridge_alpha") == 0.01);
   CHECK(j.at("target_column") == "heading_num");
-  const auto back = rh::RidgeHeadingModel::from_json(nlohmann::json::parse(j.dump()), "m.json");
+  const auto back = rasr::io::parse_ridge_heading_model(nlohmann::json::parse(j.dump()), "m.json");
   CHECK(back.sin_weights == model.sin_weights);
   CHECK(back.cos_weights == model.cos_weights);
   CHECK(back.stdev == model.stdev);
   CHECK(back.feature_names == model.feature_names);
+  // Keys the model does not know are kept and written back.
+  auto with_extra = j;
+  with_extra["provenance"] = {{"script", "heading_baseline.py"}, {"seed", 7}};
+  const auto kept = rasr::io::to_json(rasr::io::parse_ridge_heading_model(with_extra, "m.json"));
+  CHECK(kept == with_extra);
 
   auto broken = j;
   broken["sin_weights"].erase(broken["sin_weights"].size() - 1);
-  CHECK_THROWS_WITH(rh::RidgeHeadingModel::from_json(broken, "m.json"),
+  CHECK_THROWS_WITH(rasr::io::parse_ridge_heading_model(broken, "m.json"),
                     Catch::Contains("m.json") && Catch::Contains("sin_weights has 5 values, expected 6"));
   broken = j;
   broken["model_type"] = "something_else";
-  CHECK_THROWS_WITH(rh::RidgeHeadingModel::from_json(broken, "m.json"), Catch::Contains("/model_type"));
+  CHECK_THROWS_WITH(rasr::io::parse_ridge_heading_model(broken, "m.json"), Catch::Contains("/model_type"));
   broken = j;
   broken.erase("cos_weights");
-  CHECK_THROWS_WITH(rh::RidgeHeadingModel::from_json(broken, "m.json"), Catch::Contains("/cos_weights is missing"));
+  CHECK_THROWS_WITH(rasr::io::parse_ridge_heading_model(broken, "m.json"), Catch::Contains("/cos_weights is missing"));
   broken = j;
   broken["mean"][2] = "x";
-  CHECK_THROWS_WITH(rh::RidgeHeadingModel::from_json(broken, "m.json"), Catch::Contains("/mean/2"));
+  CHECK_THROWS_WITH(rasr::io::parse_ridge_heading_model(broken, "m.json"), Catch::Contains("/mean/2"));
 
   auto bad_x = t.x;
   bad_x(3, 2) = std::nan("");
-  CHECK_THROWS_WITH(rh::RidgeHeadingModel::fit(bad_x, t.heading, t.names), Catch::Contains("row 3") && Catch::Contains("noise_a"));
+  CHECK_THROWS_WITH(rh::fit_ridge_heading(bad_x, t.heading, t.names), Catch::Contains("row 3") && Catch::Contains("noise_a"));
 }
 
 // ----- rasr-heading, the tool ---------------------------------------------------------------
@@ -470,7 +477,7 @@ void check_fit_without_row5(const rh::RidgeHeadingModel& model, const Table& t, 
     for (std::size_t j = 0; j < 5; ++j) x(k, j) = t.x(i, j);
     y(k++) = t.heading(i);
   }
-  const auto direct = rh::RidgeHeadingModel::fit(x, y, t.names, alpha);
+  const auto direct = rh::fit_ridge_heading(x, y, t.names, alpha);
   REQUIRE(model.sin_weights.size() == 6);
   for (std::size_t j = 0; j < 6; ++j) {
     CHECK(model.sin_weights[j] == Approx(direct.sin_weights[j]).margin(1e-12));
@@ -497,7 +504,7 @@ TEST_CASE("rasr-heading fit and predict reproduce the library model", "[heading]
   REQUIRE(fit.rc == 0);
   CHECK_THAT(fit.output, Catch::Contains("\"rows\": 79") && Catch::Contains("\"skipped_rows\": 1"));
   std::ifstream in(dir / "m.json");
-  const auto model = rh::RidgeHeadingModel::from_json(nlohmann::json::parse(in), "m.json");
+  const auto model = rasr::io::parse_ridge_heading_model(nlohmann::json::parse(in), "m.json");
   CHECK(model.feature_names == t.names);  // metadata and label columns are not features
   CHECK(model.rows == 79);
   check_fit_without_row5(model, t, 0.5);
@@ -539,7 +546,7 @@ TEST_CASE("rasr-heading fit and predict reproduce the library model", "[heading]
   CHECK(kept == 79);
 
   // A model whose features the table lacks.
-  auto j = model.to_json();
+  auto j = rasr::io::to_json(model);
   j["feature_names"][1] = "f_missing";
   std::ofstream(dir / "bad.json") << j.dump();
   const auto missing = heading_tool("predict --features " + features + " --model '" + (dir / "bad.json").string() +

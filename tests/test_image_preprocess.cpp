@@ -15,7 +15,7 @@
 
 #include "rasr/error.hpp"
 #include "rasr/formats/npy.hpp"
-#include "rasr/preprocess.hpp"
+#include "rasr/image/preprocess.hpp"
 
 namespace fs = std::filesystem;
 using rasr::image::Filter;
@@ -87,7 +87,7 @@ std::vector<std::uint8_t> from_hex(const std::string& hex) {
 }
 
 fs::path temp_dir() {
-  fs::path dir = fs::temp_directory_path() / ("rasr_test_preprocess_" + std::to_string(::getpid()));
+  fs::path dir = fs::temp_directory_path() / ("rasr_test_image_preprocess_" + std::to_string(::getpid()));
   fs::create_directories(dir);
   return dir;
 }

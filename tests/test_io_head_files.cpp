@@ -26,7 +26,7 @@ const fs::path kRelease = fs::path(RASR_SOURCE_DIR) / "models" / "rasr-pairuav-2
 
 fs::path scratch() {
   static const fs::path d = [] {
-    const fs::path p = fs::temp_directory_path() / ("rasr_test_heads_tool_" + std::to_string(::getpid()));
+    const fs::path p = fs::temp_directory_path() / ("rasr_test_io_head_files_" + std::to_string(::getpid()));
     fs::remove_all(p);
     fs::create_directories(p);
     return p;
@@ -88,7 +88,7 @@ void compare(const fs::path& got_path, const fs::path& expected_path) {
 
 }  // namespace
 
-TEST_CASE("rasr-heads --help explains the inputs", "[heads_tool]") {
+TEST_CASE("rasr-heads --help explains the inputs", "[io_head_files]") {
   REQUIRE(fs::exists(kTool));
   const Run r = run("--help");
   CHECK(r.rc == 0);
@@ -100,7 +100,7 @@ TEST_CASE("rasr-heads --help explains the inputs", "[heads_tool]") {
   CHECK(none.err.find("--models") != std::string::npos);
 }
 
-TEST_CASE("rasr-heads reproduces every reference head output", "[heads_tool][golden]") {
+TEST_CASE("rasr-heads reproduces every reference head output", "[io_head_files][golden]") {
   const fs::path out = scratch() / "golden";
   const Run r = run("--features " + q(kHeads / "features.csv") + " --models " + q(kHeads) + " --model " +
                     q(kRelease / "distance_head_c.pt") + " --out " + q(out) +
@@ -125,7 +125,7 @@ TEST_CASE("rasr-heads reproduces every reference head output", "[heads_tool][gol
   CHECK(files == 5);
 }
 
-TEST_CASE("Several feature files read as one table", "[heads_tool]") {
+TEST_CASE("Several feature files read as one table", "[io_head_files]") {
   const auto all = lines(slurp(kHeads / "features.csv"));
   REQUIRE(all.size() == 401);
   const fs::path a = scratch() / "part_a.csv", b = scratch() / "part_b.csv";
@@ -144,7 +144,7 @@ TEST_CASE("Several feature files read as one table", "[heads_tool]") {
   compare(out / "distance_head_c.csv", kHeads / "expected_release_head_c.csv");
 }
 
-TEST_CASE("rasr-heads errors name the file and keep earlier outputs", "[heads_tool][errors]") {
+TEST_CASE("rasr-heads errors name the file and keep earlier outputs", "[io_head_files][errors]") {
   const fs::path out = scratch() / "keep";
   fs::create_directories(out);
   const fs::path existing = out / "distance_head_c.csv";

@@ -18,7 +18,7 @@
 #include <thread>
 #include <vector>
 
-#include "rasr/navigator_opencv.hpp"
+#include "rasr/navigator/opencv.hpp"
 
 namespace fs = std::filesystem;
 

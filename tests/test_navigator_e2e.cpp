@@ -25,7 +25,7 @@
 #include "rasr/io/format.hpp"
 #include "rasr/io/head_files.hpp"
 #include "rasr/formats/npy.hpp"
-#include "rasr/navigator.hpp"
+#include "rasr/navigator/navigator.hpp"
 
 namespace fs = std::filesystem;
 

@@ -1,4 +1,4 @@
-// rasr/navigator_frames.hpp without a model: the JSON line of a trace (parsed back by
+// rasr/navigator/frames.hpp without a model: the JSON line of a trace (parsed back by
 // nlohmann::json and compared with the trace's fields), and the folder watch of rasr-run.
 #include <catch2/catch.hpp>
 
@@ -9,7 +9,7 @@
 #include <string>
 #include <vector>
 
-#include "rasr/navigator_frames.hpp"
+#include "rasr/navigator/frames.hpp"
 
 namespace fs = std::filesystem;
 

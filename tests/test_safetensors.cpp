@@ -12,7 +12,7 @@
 #include "rasr/formats/safetensors.hpp"
 
 namespace fs = std::filesystem;
-using rasr::formats::SafetensorsDtype;
+using rasr::formats::DType;
 
 namespace {
 

@@ -15,7 +15,7 @@
 #include "rasr/formats/atomic_file.hpp"
 #include "rasr/formats/npy.hpp"
 #include "rasr/io/config.hpp"
-#include "rasr/preprocess.hpp"
+#include "rasr/image/preprocess.hpp"
 
 namespace {
 

@@ -13,9 +13,8 @@
 #include "cli/tool.hpp"
 #include "rasr/error.hpp"
 #include "rasr/heading/tables.hpp"
-#include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/config.hpp"
-#include "rasr/io/heading_files.hpp"
+#include "rasr/heading/files.hpp"
 
 namespace rh = rasr::heading;
 
@@ -101,13 +100,13 @@ int main(int argc, char** argv) {
       if (!metadata_columns.empty()) fit_options.metadata_columns = metadata_columns;
       fit_options.progress = !quiet;
       const auto t = rh::fit_ridge_heading_table(fit_features, fit_options);
-      rasr::formats::write_file_atomically(fit_output, t.model.to_json().dump(2) + "\n");
+      rasr::io::save_ridge_heading_model(fit_output, t.model);
       std::cout << fmt::format("{{\n  \"model\": \"{}\",\n  \"rows\": {},\n  \"skipped_rows\": {},\n  \"features\": {}\n}}\n",
                                fit_output, t.rows, t.skipped, t.model.feature_names.size());
     } else if (*predict) {
-      const auto model = rh::RidgeHeadingModel::from_json(rasr::io::read_json_file(pred_model), pred_model);
-      const auto t = rasr::io::predict_ridge_headings(model, pred_features, pred_output,
-                                                      rasr::io::parse_non_finite(non_finite), pred_limit, !quiet);
+      const auto model = rasr::io::load_ridge_heading_model(pred_model);
+      const auto t = rh::predict_ridge_headings(model, pred_features, pred_output,
+                                                      rh::parse_non_finite(non_finite), pred_limit, !quiet);
       if (t.skipped > 0) {
         std::cerr << fmt::format(
             "rasr-heading: warning: {} rows with non-finite features were skipped (as the reference does); the "

@@ -11,7 +11,7 @@
 #include <vector>
 
 #include "cli/tool.hpp"
-#include "rasr/navigator_frames.hpp"
+#include "rasr/navigator/frames.hpp"
 
 namespace fs = std::filesystem;
 

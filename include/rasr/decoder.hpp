@@ -20,7 +20,8 @@
 // In lastmeter_config.json the optional "decoder" entry selects it:
 //   "decoder": {"kind": "protocol_manifold", "heading_weight": 2.0, "distance_weight": 1.0,
 //               "max_cost": 0.5, "relative": true}
-// "kind": "grid_snap" (or no entry) is the released behaviour.
+// "kind": "grid_snap" (or no entry) is the released behaviour. rasr::io reads and writes that
+// entry (io/config.hpp: parse_decoder, to_json).
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -28,8 +29,6 @@
 #include <limits>
 #include <string>
 #include <vector>
-
-#include <nlohmann/json.hpp>
 
 #include "rasr/error.hpp"
 #include "rasr/heading.hpp"
@@ -135,76 +134,6 @@ struct DecoderChoice {
 
   bool enabled() const noexcept { return kind == Kind::protocol_manifold; }
 };
-
-inline nlohmann::json to_json(const ProtocolDecoder<double>& d) {
-  nlohmann::json j;
-  j["kind"] = "protocol_manifold";
-  j["heading_weight"] = d.heading_weight;
-  j["distance_weight"] = d.distance_weight;
-  j["max_cost"] = std::isfinite(d.max_cost) ? nlohmann::json(d.max_cost) : nlohmann::json(nullptr);
-  j["relative"] = d.relative;
-  j["angle_floor"] = d.angle_floor;
-  j["distance_floor"] = d.distance_floor;
-  j["k_min"] = d.manifold.k_min;
-  j["k_max"] = d.manifold.k_max;
-  j["heading_step_deg"] = d.manifold.heading_step;
-  j["range_step_m"] = d.manifold.range_step;
-  return j;
-}
-
-inline nlohmann::json to_json(const DecoderChoice& choice) {
-  if (!choice.enabled()) return nlohmann::json{{"kind", "grid_snap"}};
-  return to_json(choice.protocol);
-}
-
-// Parses a "decoder" entry; `where` is e.g. "lastmeter_config.json: /decoder". Unknown keys
-// are errors (a typo must not silently give the released behaviour).
-inline DecoderChoice parse_decoder(const nlohmann::json& j, const std::string& where) {
-  if (!j.is_object()) throw ConfigError(where + ": expected an object with a \"kind\"");
-  DecoderChoice choice;
-  auto kind = j.find("kind");
-  if (kind == j.end() || !kind->is_string()) throw ConfigError(where + "/kind: missing (grid_snap or protocol_manifold)");
-  const std::string k = kind->get<std::string>();
-  if (k == "grid_snap") {
-    if (j.size() != 1) throw ConfigError(where + ": grid_snap takes no other keys");
-    return choice;
-  }
-  if (k != "protocol_manifold") throw ConfigError(where + "/kind: unknown decoder '" + k + "' (grid_snap or protocol_manifold)");
-  choice.kind = DecoderChoice::Kind::protocol_manifold;
-  auto& d = choice.protocol;
-  for (auto it = j.begin(); it != j.end(); ++it) {
-    const std::string& key = it.key();
-    const std::string at = where + "/" + key;
-    auto number = [&]() {
-      if (!it->is_number()) throw ConfigError(at + ": expected a number");
-      return it->get<double>();
-    };
-    auto integer = [&]() {
-      // get<int> would silently truncate a 64-bit value.
-      if (!it->is_number_integer() || (it->is_number_unsigned() && it->get<std::uint64_t>() > 1000000) ||
-          it->get<std::int64_t>() < -1000000 || it->get<std::int64_t>() > 1000000)
-        throw ConfigError(at + ": expected an integer from -1000000 to 1000000");
-      return it->get<int>();
-    };
-    if (key == "kind") continue;
-    if (key == "heading_weight") d.heading_weight = number();
-    else if (key == "distance_weight") d.distance_weight = number();
-    else if (key == "max_cost") d.max_cost = it->is_null() ? std::numeric_limits<double>::infinity() : number();
-    else if (key == "relative") {
-      if (!it->is_boolean()) throw ConfigError(at + ": expected true or false");
-      d.relative = it->get<bool>();
-    } else if (key == "angle_floor") d.angle_floor = number();
-    else if (key == "distance_floor") d.distance_floor = number();
-    else if (key == "k_min") d.manifold.k_min = integer();
-    else if (key == "k_max") d.manifold.k_max = integer();
-    else if (key == "heading_step_deg") d.manifold.heading_step = number();
-    else if (key == "range_step_m") d.manifold.range_step = number();
-    else if (key == "fit_metrics" || key == "name") continue;  // provenance, informational
-    else throw ConfigError(at + ": unknown key");
-  }
-  d.validate(where);
-  return choice;
-}
 
 // ----- fitting on a labelled calibration set -------------------------------------------------
 

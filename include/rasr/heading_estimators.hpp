@@ -7,9 +7,9 @@
 //     vertical axis; the a->b and b->a estimates are combined with the circular ensemble.
 //  2. The public from-scratch baseline of the RASR release: ridge regression of sin and cos of
 //     the heading on the standardised pair descriptor, stored in the release's JSON format
-//     (model_type "public_heading_ridge_sincos"). Its fit and batch prediction use BLAS
-//     (xtensor-blas) and are compiled into rasr::heading: link that to call them; the
-//     geometric estimator and the per-row prediction stay header-only.
+//     (model_type "public_heading_ridge_sincos"). The model and its per-row prediction are
+//     here; its fit and batch prediction use BLAS and are compiled into rasr::heading
+//     (rasr/heading/ridge.hpp), its JSON file is read and written by rasr::io (io/config.hpp).
 //
 // Sign convention of the geometric yaw (OpenCV camera frame: x right, y down, z forward):
 // yaw is the right-handed rotation angle about the vertical axis (+y, pointing down) that turns
@@ -21,8 +21,8 @@
 //       out.pred1_pts3d, out.pred2_pts3d_in_other_view, out.pred1_conf, out.pred2_conf);
 //   double phi = geo.heading_deg;
 //
-//   auto model = rasr::heading::RidgeHeadingModel::fit(x, heading_deg, names);  // x: rows x features
-//   double phi2 = model.predict(descriptor_values);                            // [0, 360)
+//   auto model = rasr::heading::fit_ridge_heading(x, heading_deg, names);  // heading/ridge.hpp
+//   double phi2 = model.predict(descriptor_values);                       // [0, 360)
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
@@ -34,7 +34,6 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <Eigen/SVD>
-#include <nlohmann/json.hpp>
 #include <xtensor/xtensor.hpp>
 #include <xtensor/xview.hpp>
 
@@ -306,17 +305,9 @@ class RidgeHeadingModel {
   double ridge_alpha = 1e-2;
   std::string target_column = "heading_num";
   std::size_t rows = 0;  // training rows
-  nlohmann::json metadata = nlohmann::json::object();  // other keys of the file, kept on save
+  std::string metadata_json;  // the file's other keys, as one JSON object's text (empty: none), kept on save
 
   std::size_t features() const noexcept { return feature_names.size(); }
-
-  // Fits on raw (unstandardised) rows x features and headings in degrees: mean and population
-  // std per feature, then ridge (alpha on the weights, not on the bias) for sin and cos, solved
-  // from the normal equations. Throws rasr::InvalidArgument on mismatched sizes, no rows or
-  // non-finite values.
-  static RidgeHeadingModel fit(const xt::xtensor<double, 2>& x, const xt::xtensor<double, 1>& heading_deg,
-                               std::vector<std::string> names, double alpha = 1e-2,
-                               std::string target_column = "heading_num");
 
   double effective_std(std::size_t j) const noexcept { return stdev[j] < kMinStd ? 1.0 : stdev[j]; }
 
@@ -345,9 +336,6 @@ class RidgeHeadingModel {
     return wrap360(std::atan2(s, c) * kDegrees + 360.0);
   }
 
-  // Rows x features at once (BLAS).
-  xt::xtensor<double, 1> predict(const xt::xtensor<double, 2>& x) const;
-
   // Sizes agree, all values finite. `where` names the file in the message.
   void validate(const std::string& where) const {
     const std::size_t p = features();
@@ -365,66 +353,6 @@ class RidgeHeadingModel {
     check(stdev, "std", p);
     check(sin_weights, "sin_weights", p + 1);
     check(cos_weights, "cos_weights", p + 1);
-  }
-
-  // The release's JSON layout.
-  nlohmann::json to_json() const {
-    nlohmann::json j = metadata.is_object() ? metadata : nlohmann::json::object();
-    j["model_type"] = kModelType;
-    j["target_column"] = target_column;
-    j["feature_names"] = feature_names;
-    j["mean"] = mean;
-    j["std"] = stdev;
-    j["sin_weights"] = sin_weights;
-    j["cos_weights"] = cos_weights;
-    j["ridge_alpha"] = ridge_alpha;
-    j["rows"] = rows;
-    return j;
-  }
-
-  static RidgeHeadingModel from_json(const nlohmann::json& j, const std::string& source) {
-    if (!j.is_object()) throw ConfigError(source + ": expected a JSON object");
-    auto type = j.find("model_type");
-    if (type == j.end() || !type->is_string() || type->get<std::string>() != kModelType) {
-      throw ConfigError(source + ": /model_type must be \"" + std::string(kModelType) + "\"" +
-                        (type != j.end() ? ", found " + type->dump() : ", missing"));
-    }
-    RidgeHeadingModel m;
-    auto numbers = [&](const char* key) {
-      auto it = j.find(key);
-      if (it == j.end()) throw ConfigError(source + ": /" + key + " is missing");
-      if (!it->is_array()) throw ConfigError(source + ": /" + key + " must be an array of numbers");
-      std::vector<double> out;
-      out.reserve(it->size());
-      for (std::size_t i = 0; i < it->size(); ++i) {
-        if (!(*it)[i].is_number()) throw ConfigError(source + ": /" + key + "/" + std::to_string(i) + " is not a number");
-        out.push_back((*it)[i].get<double>());
-      }
-      return out;
-    };
-    auto names = j.find("feature_names");
-    if (names == j.end() || !names->is_array()) throw ConfigError(source + ": /feature_names must be an array of strings");
-    for (std::size_t i = 0; i < names->size(); ++i) {
-      if (!(*names)[i].is_string()) throw ConfigError(source + ": /feature_names/" + std::to_string(i) + " is not a string");
-      m.feature_names.push_back((*names)[i].get<std::string>());
-    }
-    m.mean = numbers("mean");
-    m.stdev = numbers("std");
-    m.sin_weights = numbers("sin_weights");
-    m.cos_weights = numbers("cos_weights");
-    if (auto it = j.find("ridge_alpha"); it != j.end() && it->is_number()) m.ridge_alpha = it->get<double>();
-    if (auto it = j.find("target_column"); it != j.end() && it->is_string()) m.target_column = it->get<std::string>();
-    if (auto it = j.find("rows"); it != j.end() && it->is_number_integer()) m.rows = it->get<std::size_t>();
-    for (auto it = j.begin(); it != j.end(); ++it) {
-      static const char* known[] = {"model_type", "feature_names", "mean", "std", "sin_weights",
-                                    "cos_weights", "ridge_alpha", "target_column", "rows"};
-      if (std::find_if(std::begin(known), std::end(known), [&](const char* k) { return it.key() == k; }) ==
-          std::end(known)) {
-        m.metadata[it.key()] = it.value();
-      }
-    }
-    m.validate(source);
-    return m;
   }
 };
 

@@ -8,8 +8,8 @@
 #include <shared_mutex>
 
 #include "common.hpp"
-#include "rasr/navigator.hpp"
-#include "rasr/preprocess.hpp"
+#include "rasr/navigator/navigator.hpp"
+#include "rasr/image/preprocess.hpp"
 
 namespace rasr::python {
 

@@ -35,7 +35,7 @@ Checkpoint open_checkpoint(const std::filesystem::path& path);
 // The .pth layout, through the torch.save reader (rasr::formats::load_torch_checkpoint).
 Checkpoint open_torch_checkpoint(const std::filesystem::path& path);
 
-// The .pth model string and relaxed config.json readers live in rasr::io (rasr/formats/literal.hpp).
+// The .pth model string and relaxed config.json readers live in rasr::formats (rasr/formats/literal.hpp).
 using formats::parse_python_call;
 using formats::parse_relaxed_json;
 

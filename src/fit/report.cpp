@@ -91,7 +91,7 @@ json report_json(const FitResult& fit, const Ablation* ablation, const json& run
                             {"per_snap_step", steps}};
   if (fit.decoder_fit) {
     const auto& d = *fit.decoder_fit;
-    j["protocol_decoder"] = {{"decoder", rasr::to_json(d.decoder)},
+    j["protocol_decoder"] = {{"decoder", io::to_json(d.decoder)},
                              {"calibration_final_decoded", d.decoded.final_score},
                              {"calibration_final_released", d.released.final_score},
                              {"calibration_rows_decoded", d.decoded_rows}};

@@ -1,4 +1,4 @@
-#include "rasr/io/heading_files.hpp"
+#include "rasr/heading/files.hpp"
 
 #include <cmath>
 
@@ -8,7 +8,9 @@
 #include "rasr/io/heading_predictions.hpp"
 #include "rasr/io/progress.hpp"
 
-namespace rasr::io {
+namespace rasr::heading {
+using io::CsvReader;
+using io::Progress;
 namespace fs = std::filesystem;
 
 namespace {
@@ -126,7 +128,7 @@ HeadingFeatures read_heading_features(const fs::path& path, const HeadingReadOpt
   return t;
 }
 
-RidgePredictReport predict_ridge_headings(const heading::RidgeHeadingModel& model, const fs::path& features,
+RidgePredictReport predict_ridge_headings(const RidgeHeadingModel& model, const fs::path& features,
                                           const fs::path& out, NonFinite non_finite, std::size_t limit, bool progress) {
   // Blocks keep memory bounded on multi-million-row tables; each row's prediction is its own.
   constexpr std::size_t kBlockRows = 8192;
@@ -148,7 +150,7 @@ RidgePredictReport predict_ridge_headings(const heading::RidgeHeadingModel& mode
     if (metadata.empty()) return;
     auto x = xt::xtensor<double, 2>::from_shape({metadata.size(), p});
     std::copy(block.begin(), block.end(), x.begin());
-    const auto headings = model.predict(x);
+    const auto headings = predict_ridge_heading(model, x);
     text.clear();
     for (std::size_t i = 0; i < metadata.size(); ++i) text += heading_predictions_line(metadata[i], headings(i));
     file.write(text);
@@ -172,4 +174,4 @@ RidgePredictReport predict_ridge_headings(const heading::RidgeHeadingModel& mode
   return report;
 }
 
-}  // namespace rasr::io
+}  // namespace rasr::heading

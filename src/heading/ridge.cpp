@@ -1,28 +1,28 @@
-// The ridge sin/cos heading baseline's BLAS parts (see rasr/heading_estimators.hpp).
+// The ridge sin/cos heading baseline's BLAS parts (rasr/heading/ridge.hpp).
 #include <xtensor-blas/xlinalg.hpp>
 
-#include "rasr/heading_estimators.hpp"
+#include "rasr/heading/ridge.hpp"
 
 namespace rasr::heading {
 
-RidgeHeadingModel RidgeHeadingModel::fit(const xt::xtensor<double, 2>& x, const xt::xtensor<double, 1>& heading_deg,
-                                         std::vector<std::string> names, double alpha, std::string target_column) {
+RidgeHeadingModel fit_ridge_heading(const xt::xtensor<double, 2>& x, const xt::xtensor<double, 1>& heading_deg,
+                                    std::vector<std::string> names, double alpha, std::string target_column) {
   const std::size_t n = x.shape(0), p = x.shape(1);
-  if (n == 0) throw InvalidArgument("RidgeHeadingModel::fit: no training rows");
+  if (n == 0) throw InvalidArgument("fit_ridge_heading: no training rows");
   if (heading_deg.shape(0) != n) {
-    throw InvalidArgument("RidgeHeadingModel::fit: " + std::to_string(n) + " rows but " +
+    throw InvalidArgument("fit_ridge_heading: " + std::to_string(n) + " rows but " +
                           std::to_string(heading_deg.shape(0)) + " headings");
   }
   if (names.size() != p) {
-    throw InvalidArgument("RidgeHeadingModel::fit: " + std::to_string(p) + " feature columns but " +
+    throw InvalidArgument("fit_ridge_heading: " + std::to_string(p) + " feature columns but " +
                           std::to_string(names.size()) + " names");
   }
-  if (!std::isfinite(alpha) || alpha < 0) throw InvalidArgument("RidgeHeadingModel::fit: ridge alpha must be >= 0");
+  if (!std::isfinite(alpha) || alpha < 0) throw InvalidArgument("fit_ridge_heading: ridge alpha must be >= 0");
   for (std::size_t i = 0; i < n; ++i) {
-    if (!std::isfinite(heading_deg(i))) throw InvalidArgument("RidgeHeadingModel::fit: heading of row " + std::to_string(i) + " is not finite");
+    if (!std::isfinite(heading_deg(i))) throw InvalidArgument("fit_ridge_heading: heading of row " + std::to_string(i) + " is not finite");
     for (std::size_t j = 0; j < p; ++j) {
       if (!std::isfinite(x(i, j))) {
-        throw InvalidArgument("RidgeHeadingModel::fit: row " + std::to_string(i) + ", feature '" + names[j] +
+        throw InvalidArgument("fit_ridge_heading: row " + std::to_string(i) + ", feature '" + names[j] +
                               "' is not finite");
       }
     }
@@ -61,7 +61,7 @@ RidgeHeadingModel RidgeHeadingModel::fit(const xt::xtensor<double, 2>& x, const 
   try {
     solution = xt::linalg::solve(gram, rhs);
   } catch (const std::exception& e) {
-    throw InvalidArgument(std::string("RidgeHeadingModel::fit: the normal equations are singular (") + e.what() +
+    throw InvalidArgument(std::string("fit_ridge_heading: the normal equations are singular (") + e.what() +
                           "); use a ridge alpha > 0");
   }
   model.sin_weights.resize(p + 1);
@@ -73,20 +73,20 @@ RidgeHeadingModel RidgeHeadingModel::fit(const xt::xtensor<double, 2>& x, const 
   return model;
 }
 
-xt::xtensor<double, 1> RidgeHeadingModel::predict(const xt::xtensor<double, 2>& x) const {
-  const std::size_t n = x.shape(0), p = features();
+xt::xtensor<double, 1> predict_ridge_heading(const RidgeHeadingModel& model, const xt::xtensor<double, 2>& x) {
+  const std::size_t n = x.shape(0), p = model.features();
   if (x.shape(1) != p) {
-    throw InvalidArgument("RidgeHeadingModel::predict: expected " + std::to_string(p) + " feature columns, got " +
+    throw InvalidArgument("predict_ridge_heading: expected " + std::to_string(p) + " feature columns, got " +
                           std::to_string(x.shape(1)));
   }
   xt::xtensor<double, 2> design = xt::ones<double>({n, p + 1});
   for (std::size_t i = 0; i < n; ++i) {
-    for (std::size_t j = 0; j < p; ++j) design(i, j) = (x(i, j) - mean[j]) / effective_std(j);
+    for (std::size_t j = 0; j < p; ++j) design(i, j) = (x(i, j) - model.mean[j]) / model.effective_std(j);
   }
   auto weights = xt::xtensor<double, 2>::from_shape({p + 1, 2});
   for (std::size_t j = 0; j <= p; ++j) {
-    weights(j, 0) = sin_weights[j];
-    weights(j, 1) = cos_weights[j];
+    weights(j, 0) = model.sin_weights[j];
+    weights(j, 1) = model.cos_weights[j];
   }
   const xt::xtensor<double, 2> sc = xt::linalg::dot(design, weights);
   auto out = xt::xtensor<double, 1>::from_shape({n});

@@ -4,7 +4,7 @@
 
 #include "rasr/error.hpp"
 #include "rasr/io/csv.hpp"
-#include "rasr/io/heading_files.hpp"
+#include "rasr/heading/files.hpp"
 #include "rasr/io/heading_predictions.hpp"
 #include "rasr/io/point_map_dump.hpp"
 #include "rasr/io/progress.hpp"
@@ -13,19 +13,19 @@ namespace rasr::heading {
 namespace fs = std::filesystem;
 
 RidgeTableFit fit_ridge_heading_table(const fs::path& features, const RidgeTableOptions& options) {
-  io::HeadingReadOptions read;
+  HeadingReadOptions read;
   const auto& excluded = options.metadata_columns ? *options.metadata_columns : io::non_feature_columns();
   read.excluded = std::set<std::string>(excluded.begin(), excluded.end());
   read.target_column = options.target_column;
   read.limit = options.limit;
   read.progress = options.progress;
-  const io::HeadingFeatures t = io::read_heading_features(features, read);
+  const HeadingFeatures t = read_heading_features(features, read);
   if (t.rows.empty()) {
     throw InputError(features.string() + ": no usable rows (every row has a non-finite feature or label)");
   }
   auto y = xt::xtensor<double, 1>::from_shape({t.targets.size()});
   std::copy(t.targets.begin(), t.targets.end(), y.begin());
-  return {RidgeHeadingModel::fit(t.matrix(), y, t.names, options.alpha, options.target_column), t.rows.size(),
+  return {fit_ridge_heading(t.matrix(), y, t.names, options.alpha, options.target_column), t.rows.size(),
           t.skipped};
 }
 

@@ -9,7 +9,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "rasr/error.hpp"
-#include "rasr/preprocess.hpp"
+#include "rasr/image/preprocess.hpp"
 
 namespace rasr::image {
 namespace fs = std::filesystem;

@@ -11,7 +11,7 @@
 #include <vector>
 
 #include "rasr/error.hpp"
-#include "rasr/preprocess.hpp"
+#include "rasr/image/preprocess.hpp"
 
 namespace rasr::image {
 namespace {

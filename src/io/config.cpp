@@ -294,7 +294,7 @@ json to_json(const CalibrationConfig& config) {
   }
   j["params"] = params;
   if (!segments.empty()) j["segment_params"] = segments;
-  if (config.decoder.enabled()) j["decoder"] = rasr::to_json(config.decoder);
+  if (config.decoder.enabled()) j["decoder"] = to_json(config.decoder);
   return j;
 }
 
@@ -316,6 +316,150 @@ void save_heading_transform(const std::filesystem::path& path, const HeadingTran
   json j = metadata.is_object() ? metadata : json::object();
   j.update(to_json(transform));
   formats::write_file_atomically(path, j.dump(2) + "\n");
+}
+
+// ------------------------------------------------------------------- the "decoder" entry
+
+json to_json(const ProtocolDecoder<double>& d) {
+  json j;
+  j["kind"] = "protocol_manifold";
+  j["heading_weight"] = d.heading_weight;
+  j["distance_weight"] = d.distance_weight;
+  j["max_cost"] = std::isfinite(d.max_cost) ? json(d.max_cost) : json(nullptr);
+  j["relative"] = d.relative;
+  j["angle_floor"] = d.angle_floor;
+  j["distance_floor"] = d.distance_floor;
+  j["k_min"] = d.manifold.k_min;
+  j["k_max"] = d.manifold.k_max;
+  j["heading_step_deg"] = d.manifold.heading_step;
+  j["range_step_m"] = d.manifold.range_step;
+  return j;
+}
+
+json to_json(const DecoderChoice& choice) {
+  if (!choice.enabled()) return json{{"kind", "grid_snap"}};
+  return to_json(choice.protocol);
+}
+
+DecoderChoice parse_decoder(const json& j, const std::string& where) {
+  if (!j.is_object()) throw ConfigError(where + ": expected an object with a \"kind\"");
+  DecoderChoice choice;
+  auto kind = j.find("kind");
+  if (kind == j.end() || !kind->is_string()) throw ConfigError(where + "/kind: missing (grid_snap or protocol_manifold)");
+  const std::string k = kind->get<std::string>();
+  if (k == "grid_snap") {
+    if (j.size() != 1) throw ConfigError(where + ": grid_snap takes no other keys");
+    return choice;
+  }
+  if (k != "protocol_manifold") throw ConfigError(where + "/kind: unknown decoder '" + k + "' (grid_snap or protocol_manifold)");
+  choice.kind = DecoderChoice::Kind::protocol_manifold;
+  auto& d = choice.protocol;
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    const std::string& key = it.key();
+    const std::string at = where + "/" + key;
+    auto number = [&]() {
+      if (!it->is_number()) throw ConfigError(at + ": expected a number");
+      return it->get<double>();
+    };
+    auto integer = [&]() {
+      // get<int> would silently truncate a 64-bit value.
+      if (!it->is_number_integer() || (it->is_number_unsigned() && it->get<std::uint64_t>() > 1000000) ||
+          it->get<std::int64_t>() < -1000000 || it->get<std::int64_t>() > 1000000)
+        throw ConfigError(at + ": expected an integer from -1000000 to 1000000");
+      return it->get<int>();
+    };
+    if (key == "kind") continue;
+    if (key == "heading_weight") d.heading_weight = number();
+    else if (key == "distance_weight") d.distance_weight = number();
+    else if (key == "max_cost") d.max_cost = it->is_null() ? std::numeric_limits<double>::infinity() : number();
+    else if (key == "relative") {
+      if (!it->is_boolean()) throw ConfigError(at + ": expected true or false");
+      d.relative = it->get<bool>();
+    } else if (key == "angle_floor") d.angle_floor = number();
+    else if (key == "distance_floor") d.distance_floor = number();
+    else if (key == "k_min") d.manifold.k_min = integer();
+    else if (key == "k_max") d.manifold.k_max = integer();
+    else if (key == "heading_step_deg") d.manifold.heading_step = number();
+    else if (key == "range_step_m") d.manifold.range_step = number();
+    else if (key == "fit_metrics" || key == "name") continue;  // provenance, informational
+    else throw ConfigError(at + ": unknown key");
+  }
+  d.validate(where);
+  return choice;
+}
+
+// ------------------------------------------------------------ the ridge heading baseline
+
+json to_json(const heading::RidgeHeadingModel& m) {
+  json j = m.metadata_json.empty() ? json::object() : json::parse(m.metadata_json);
+  if (!j.is_object()) j = json::object();
+  j["model_type"] = heading::RidgeHeadingModel::kModelType;
+  j["target_column"] = m.target_column;
+  j["feature_names"] = m.feature_names;
+  j["mean"] = m.mean;
+  j["std"] = m.stdev;
+  j["sin_weights"] = m.sin_weights;
+  j["cos_weights"] = m.cos_weights;
+  j["ridge_alpha"] = m.ridge_alpha;
+  j["rows"] = m.rows;
+  return j;
+}
+
+heading::RidgeHeadingModel parse_ridge_heading_model(const json& j, const std::string& source) {
+  using heading::RidgeHeadingModel;
+  constexpr const char* kModelType = RidgeHeadingModel::kModelType;
+  if (!j.is_object()) throw ConfigError(source + ": expected a JSON object");
+  auto type = j.find("model_type");
+  if (type == j.end() || !type->is_string() || type->get<std::string>() != kModelType) {
+    throw ConfigError(source + ": /model_type must be \"" + std::string(kModelType) + "\"" +
+                      (type != j.end() ? ", found " + type->dump() : ", missing"));
+  }
+  RidgeHeadingModel m;
+  auto numbers = [&](const char* key) {
+    auto it = j.find(key);
+    if (it == j.end()) throw ConfigError(source + ": /" + key + " is missing");
+    if (!it->is_array()) throw ConfigError(source + ": /" + key + " must be an array of numbers");
+    std::vector<double> out;
+    out.reserve(it->size());
+    for (std::size_t i = 0; i < it->size(); ++i) {
+      if (!(*it)[i].is_number()) throw ConfigError(source + ": /" + key + "/" + std::to_string(i) + " is not a number");
+      out.push_back((*it)[i].get<double>());
+    }
+    return out;
+  };
+  auto names = j.find("feature_names");
+  if (names == j.end() || !names->is_array()) throw ConfigError(source + ": /feature_names must be an array of strings");
+  for (std::size_t i = 0; i < names->size(); ++i) {
+    if (!(*names)[i].is_string()) throw ConfigError(source + ": /feature_names/" + std::to_string(i) + " is not a string");
+    m.feature_names.push_back((*names)[i].get<std::string>());
+  }
+  m.mean = numbers("mean");
+  m.stdev = numbers("std");
+  m.sin_weights = numbers("sin_weights");
+  m.cos_weights = numbers("cos_weights");
+  if (auto it = j.find("ridge_alpha"); it != j.end() && it->is_number()) m.ridge_alpha = it->get<double>();
+  if (auto it = j.find("target_column"); it != j.end() && it->is_string()) m.target_column = it->get<std::string>();
+  if (auto it = j.find("rows"); it != j.end() && it->is_number_integer()) m.rows = it->get<std::size_t>();
+  json metadata = json::object();
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    static const char* known[] = {"model_type", "feature_names", "mean", "std", "sin_weights",
+                                  "cos_weights", "ridge_alpha", "target_column", "rows"};
+    if (std::find_if(std::begin(known), std::end(known), [&](const char* k) { return it.key() == k; }) ==
+        std::end(known)) {
+      metadata[it.key()] = it.value();
+    }
+  }
+  if (!metadata.empty()) m.metadata_json = metadata.dump();
+  m.validate(source);
+  return m;
+}
+
+heading::RidgeHeadingModel load_ridge_heading_model(const std::filesystem::path& path) {
+  return parse_ridge_heading_model(read_json_file(path), path.string());
+}
+
+void save_ridge_heading_model(const std::filesystem::path& path, const heading::RidgeHeadingModel& model) {
+  formats::write_file_atomically(path, to_json(model).dump(2) + "\n");
 }
 
 }  // namespace rasr::io

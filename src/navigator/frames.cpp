@@ -1,4 +1,4 @@
-#include "rasr/navigator_frames.hpp"
+#include "rasr/navigator/frames.hpp"
 
 #include <fmt/format.h>
 

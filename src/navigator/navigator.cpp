@@ -1,4 +1,4 @@
-#include "rasr/navigator.hpp"
+#include "rasr/navigator/navigator.hpp"
 
 #include <fmt/format.h>
 
@@ -17,7 +17,7 @@
 #include "rasr/io/format.hpp"
 #include "rasr/io/head_files.hpp"
 #include "rasr/io/paths.hpp"
-#include "rasr/preprocess.hpp"
+#include "rasr/image/preprocess.hpp"
 
 namespace rasr {
 namespace fs = std::filesystem;
@@ -291,7 +291,7 @@ Navigator::Navigator(NavigatorConfig config, std::optional<backbone::Mast3r> pre
   std::optional<heading::RidgeHeadingModel> ridge;
   std::vector<std::size_t> ridge_columns;
   if (!config.heading_model.empty()) {
-    ridge = heading::RidgeHeadingModel::from_json(io::read_json_file(config.heading_model), config.heading_model.string());
+    ridge = io::load_ridge_heading_model(config.heading_model);
     ridge_columns = descriptor_columns(ridge->feature_names, config.heading_model.string());
   }
   backbone::Mast3r model =

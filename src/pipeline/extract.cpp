@@ -27,7 +27,7 @@
 #include "rasr/io/manifest.hpp"
 #include "rasr/io/progress.hpp"
 #include "rasr/io/shard_identity.hpp"
-#include "rasr/preprocess.hpp"
+#include "rasr/image/preprocess.hpp"
 
 namespace rasr::pipeline {
 namespace {

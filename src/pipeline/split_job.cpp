@@ -21,7 +21,7 @@
 #include "rasr/io/dataset.hpp"
 #include "rasr/io/feature_table.hpp"
 #include "rasr/io/head_files.hpp"
-#include "rasr/io/heading_files.hpp"
+#include "rasr/heading/files.hpp"
 #include "rasr/pipeline/extract.hpp"
 
 namespace rasr::pipeline {
@@ -388,10 +388,9 @@ SplitJobSummary run_split_job(const SplitJobOptions& o, const backbone::Mast3r* 
       st.note = fmt::format("{} rows", report.rows);
       if (ridge) {
         say(o, "heads: ridge heading " + models.heading_model.string());
-        const auto m = heading::RidgeHeadingModel::from_json(io::read_json_file(models.heading_model),
-                                                             models.heading_model.string());
+        const auto m = io::load_ridge_heading_model(models.heading_model);
         // Failed rows keep their place (training means), so the files stay aligned.
-        io::predict_ridge_headings(m, files.features, files.heading, io::NonFinite::mean, 0, o.progress);
+        heading::predict_ridge_headings(m, files.features, files.heading, heading::NonFinite::mean, 0, o.progress);
       }
       st.ran = true;
     }

@@ -11,11 +11,11 @@
 #include "rasr/error.hpp"
 #include "rasr/fit/convex_weights.hpp"
 #include "rasr/formats/checkpoint.hpp"
-#include "rasr/heading_estimators.hpp"
+#include "rasr/heading/ridge.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/io/paths.hpp"
-#include "rasr/navigator.hpp"
-#include "rasr/preprocess.hpp"
+#include "rasr/navigator/navigator.hpp"
+#include "rasr/image/preprocess.hpp"
 
 int main() {
   try {
@@ -51,7 +51,7 @@ int main() {
       x(i, 0) = static_cast<double>(i);
       y(i) = 10.0 * static_cast<double>(i);
     }
-    const auto ridge = rasr::heading::RidgeHeadingModel::fit(x, y, {"f"}, 1e-9);
+    const auto ridge = rasr::heading::fit_ridge_heading(x, y, {"f"}, 1e-9);
     std::printf("heading: %zu features\n", ridge.features());
 
     // backbone: the released network's analytic size.

@@ -9,10 +9,10 @@
 #include <string>
 #include <vector>
 
-#include "rasr/heading_estimators.hpp"
+#include "rasr/heading/ridge.hpp"
 #include "rasr/io/pair_table.hpp"  // non_feature_columns
 
-namespace rasr::io {
+namespace rasr::heading {
 
 // What to do with a row holding a non-finite feature (or target): drop it (the reference),
 // use the model's training mean (keeps rows aligned with the distance heads), or fail.
@@ -56,8 +56,8 @@ struct RidgePredictReport {
 
 // The ridge baseline over a feature table, streamed in blocks of rows, into
 // heading_predictions.csv (written atomically).
-RidgePredictReport predict_ridge_headings(const heading::RidgeHeadingModel& model, const std::filesystem::path& features,
+RidgePredictReport predict_ridge_headings(const RidgeHeadingModel& model, const std::filesystem::path& features,
                                           const std::filesystem::path& out, NonFinite non_finite = NonFinite::skip,
                                           std::size_t limit = 0, bool progress = true);
 
-}  // namespace rasr::io
+}  // namespace rasr::heading

@@ -3,7 +3,7 @@
 // the ridge baseline fitted on a labelled feature table, and the geometric heading of
 // rasr-backbone point-map dumps written as heading_predictions.csv. The row-level pieces
 // (feature-table reading, ridge prediction over a table, the CSV's format) are in
-// rasr/io/heading_files.hpp and rasr/io/heading_predictions.hpp.
+// rasr/heading/files.hpp and rasr/io/heading_predictions.hpp.
 #include <cstddef>
 #include <filesystem>
 #include <optional>

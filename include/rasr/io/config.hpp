@@ -1,7 +1,9 @@
 #pragma once
-// The released RASR configuration files: lastmeter_config.json (stacker + regime calibrator) and
-// heading_transform.json. Loading validates everything; errors name the file and the JSON path,
-// e.g. "lastmeter_config.json: /stacker_candidate/weights/3: sums to 0.9, not 1".
+// The released RASR configuration files: lastmeter_config.json (stacker + regime calibrator, and
+// its optional "decoder" entry), heading_transform.json and the ridge heading baseline's model.
+// All of the method's JSON is read and written here; the core's types hold no JSON. Loading
+// validates everything; errors name the file and the JSON path, e.g.
+// "lastmeter_config.json: /stacker_candidate/weights/3: sums to 0.9, not 1".
 #include <filesystem>
 #include <string>
 #include <string_view>
@@ -10,6 +12,8 @@
 #include <nlohmann/json.hpp>
 
 #include "rasr/calibration.hpp"
+#include "rasr/decoder.hpp"
+#include "rasr/heading_estimators.hpp"
 #include "rasr/io/paths.hpp"  // also finds an installed package's bundled models
 
 namespace rasr::io {
@@ -42,6 +46,20 @@ nlohmann::json to_json(const HeadingTransform<double>& transform);
 void save_calibration_config(const std::filesystem::path& path, const CalibrationConfig& config);
 void save_heading_transform(const std::filesystem::path& path, const HeadingTransform<double>& transform,
                             const nlohmann::json& metadata = nlohmann::json::object());
+
+// The "decoder" entry of lastmeter_config.json. `where` is e.g. "lastmeter_config.json: /decoder".
+// Unknown keys are errors (a typo must not silently give the released behaviour).
+DecoderChoice parse_decoder(const nlohmann::json& json, const std::string& where);
+nlohmann::json to_json(const DecoderChoice& choice);
+nlohmann::json to_json(const ProtocolDecoder<double>& decoder);
+
+// The ridge heading baseline's file, in the release's JSON layout (model_type
+// "public_heading_ridge_sincos"); keys it does not know are kept in metadata_json and written
+// back. Throws rasr::ConfigError naming `source` and the key.
+heading::RidgeHeadingModel parse_ridge_heading_model(const nlohmann::json& json, const std::string& source);
+heading::RidgeHeadingModel load_ridge_heading_model(const std::filesystem::path& path);
+nlohmann::json to_json(const heading::RidgeHeadingModel& model);
+void save_ridge_heading_model(const std::filesystem::path& path, const heading::RidgeHeadingModel& model);
 
 // Reads a JSON file; a parse error names the file and the byte offset.
 nlohmann::json read_json_file(const std::filesystem::path& path);

@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "rasr/navigator.hpp"
+#include "rasr/navigator/navigator.hpp"
 
 namespace rasr {
 

@@ -7,7 +7,7 @@
 //   rasr::Navigator nav(config);                       // loads and cross-checks everything
 //   rasr::Command cmd = nav.navigate(current_view, goal_view);  // rasr::ImageView (rgb8, bgr8, ...)
 //   // cmd.heading_deg in [-180, 180), cmd.distance_m signed metres, cmd.status: ok/same_view/degraded
-//   // (rasr/command.hpp says what they mean); cv::Mat: rasr/navigator_opencv.hpp
+//   // (rasr/command.hpp says what they mean); cv::Mat: rasr/navigator/opencv.hpp
 //
 // One call runs: preprocessing (resize, centre crop, normalise), the symmetric MASt3R forward
 // (both directions in one batch), the 422-value descriptor, the distance heads, the bucketed

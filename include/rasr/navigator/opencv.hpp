@@ -2,7 +2,7 @@
 // Opt-in OpenCV adaptor for rasr::Navigator: cv::Mat images as rasr::ImageView. navigator.hpp
 // itself has no OpenCV; include this header where the images already are cv::Mat.
 //
-//   #include "rasr/navigator_opencv.hpp"
+//   #include "rasr/navigator/opencv.hpp"
 //   rasr::Command cmd = rasr::navigate(nav, current_bgr, goal_bgr);   // cv::imread's order
 //   nav.set_goal(rasr::image_view(goal_bgr, "goal"));
 //
@@ -14,7 +14,7 @@
 
 #include "rasr/error.hpp"
 #include "rasr/image_view.hpp"
-#include "rasr/navigator.hpp"
+#include "rasr/navigator/navigator.hpp"
 
 namespace rasr {
 

@@ -48,10 +48,6 @@
 #include "rasr/heading_estimators.hpp"
 #include "rasr/log.hpp"
 
-namespace rasr::backbone {
-class Mast3r;
-}
-
 namespace rasr::pipeline {
 
 struct ExtractOptions {

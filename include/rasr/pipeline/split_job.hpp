@@ -36,7 +36,7 @@
 #include <vector>
 
 #include "rasr/log.hpp"
-#include "rasr/navigator.hpp"
+#include "rasr/navigator/navigator.hpp"
 
 namespace rasr::backbone {
 class Mast3r;

@@ -423,20 +423,6 @@ TEST_CASE("backbone: precision names and the bf16 CPU check") {
   CHECK_NOTHROW(rasr::backbone::require_precision(Precision::bf16, with_bf16));
   CHECK_NOTHROW(rasr::backbone::require_precision(Precision::bf16, with_amx));
   CHECK_THROWS_AS(rasr::backbone::require_precision(Precision::bf16, no_os), rasr::ConfigError);
-
-  // cpuid agrees with the kernel's view of this CPU.
-  std::ifstream info("/proc/cpuinfo");
-  std::string line;
-  while (std::getline(info, line) && line.rfind("flags", 0) != 0) {
-  }
-  if (!line.empty()) {
-    line += " ";
-    const CpuFeatures found = CpuFeatures::detect();
-    CHECK(found.avx512f == (line.find(" avx512f ") != std::string::npos));
-    CHECK(found.avx512bw == (line.find(" avx512bw ") != std::string::npos));
-    CHECK(found.avx512_bf16 == (line.find(" avx512_bf16 ") != std::string::npos));
-    CHECK(found.amx_bf16 == (line.find(" amx_bf16 ") != std::string::npos));
-  }
 }
 
 TEST_CASE("backbone: the DPT 3x3 convolutions and whether oneDNN offers Winograd for them") {

@@ -13,6 +13,7 @@
 #include <vector>
 
 #include "cli/tool.hpp"
+#include "rasr/cpu_features.hpp"
 #include "file_helpers.hpp"
 #include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
@@ -87,6 +88,8 @@ TEST_CASE("cli: version text, guarded main, vectors, geometric flags") {
   const std::string v = rasr::cli::version_text("rasr-x");
   CHECK_THAT(v, Catch::StartsWith("rasr-x ") && Catch::Contains("(git ") && Catch::Contains("precisions on this CPU: fp32"));
   CHECK(rasr::cli::cpu_precisions().front() == "fp32");
+  // bf16 is offered exactly where the backbone accepts it (the same CpuFeatures).
+  CHECK(rasr::cli::cpu_precisions().size() == (rasr::CpuFeatures::detect().bf16() ? 2u : 1u));
   CHECK(rasr::cli::guarded("rasr-x", [] { return 0; }) == 0);
   CHECK(rasr::cli::guarded("rasr-x", []() -> int { throw std::runtime_error("boom"); }) == 1);
   CHECK(rasr::cli::guarded("rasr-x", []() -> int { throw std::bad_alloc(); }) == 1);

@@ -1,11 +1,17 @@
 #include <catch2/catch.hpp>
 
+#include "file_helpers.hpp"
+
+#include <unistd.h>
+
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <random>
 #include <string>
 #include <vector>
 
+#include "rasr/error.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/feature_table.hpp"
 
@@ -134,4 +140,113 @@ TEST_CASE("Raw blocks convert the same in any split of their rows", "[features]"
   CHECK(row == 2 * whole.rows());
   CHECK(mismatches == 0);
   fs::remove(p);
+}
+
+namespace {
+
+struct TempDir {
+  fs::path path;
+  explicit TempDir(const std::string& name)
+      : path(fs::temp_directory_path() / ("rasr_test_feature_table_" + name + "_" + std::to_string(::getpid()))) {
+    fs::remove_all(path);
+    fs::create_directories(path);
+  }
+  ~TempDir() { fs::remove_all(path); }
+};
+
+}  // namespace
+
+TEST_CASE("feature table: blocks, torn lines, resume and commit", "[feature_table]") {
+  using namespace rasr::io;
+  using rasr_test::read;
+  TempDir t("table");
+  const fs::path out = t.path / "features.csv";
+  const std::vector<std::string> names = {"f0", "f1"};
+  FeatureRow ok;
+  ok.manifest_index = 0;
+  ok.scene_id = "9";
+  ok.pair_id = "0002";
+  ok.json_rel_path = "9/0002.json";
+  ok.image_a = "a.jpeg";
+  ok.image_b = "b,c.jpeg";
+  ok.heading_num = 8;
+  ok.range_num = -0.5;
+  ok.is_valid = true;
+  ok.pair_wall_seconds = 0.25;
+  ok.features = {0.1, std::numeric_limits<double>::quiet_NaN()};
+  FeatureRow failed;
+  failed.manifest_index = 1;
+  failed.scene_id = "9";
+  failed.failure_reason = "record:InputError:could not resolve image x";
+  {
+    FeatureTableWriter w(out, names, false);
+    w.add(ok);
+    w.flush();
+    w.add(failed);
+    // Destroyed without commit (a crash after the block): the flushed rows stay in .partial.
+  }
+  CHECK_FALSE(fs::exists(out));
+  const std::string partial = read(t.path / "features.csv.partial");
+  const std::string header =
+      "manifest_index,scene_id,pair_id,json_rel_path,image_a,image_b,heading_num,range_num,"
+      "is_valid,failure_reason,pair_wall_seconds,f0,f1\r\n";
+  const std::string line0 = "0,9,0002,9/0002.json,a.jpeg,\"b,c.jpeg\",8.0,-0.5,True,,0.25,0.1,nan\r\n";
+  const std::string line1 = "1,9,,,,,nan,nan,False,record:InputError:could not resolve image x,0.0,,\r\n";
+  CHECK(partial == header + line0 + line1);
+
+  // A torn last line (killed mid-write) is dropped on resume.
+  std::ofstream(t.path / "features.csv.partial", std::ios::app) << "2,9,0003,9/00";
+  {
+    FeatureTableWriter w(out, names, true);
+    CHECK(w.existing() == std::vector<std::size_t>{0, 1});
+    CHECK(w.has(1));
+    CHECK_FALSE(w.has(2));
+    FeatureRow next = ok;
+    next.manifest_index = 2;
+    w.add(next);
+    w.commit();
+  }
+  CHECK_FALSE(fs::exists(t.path / "features.csv.partial"));
+  const std::string line2 = "2" + line0.substr(1);
+  CHECK(read(out) == header + line0 + line1 + line2);
+
+  // Resuming a finished table continues it; another header is refused, naming the file.
+  {
+    FeatureTableWriter w(out, names, true);
+    CHECK(w.existing().size() == 3);
+    w.commit();
+  }
+  CHECK(read(out) == header + line0 + line1 + line2);
+  CHECK_THROWS_WITH(FeatureTableWriter(out, {"other"}, true),
+                    Catch::Contains("features.csv") && Catch::Contains("header"));
+  // Without --resume a new table replaces the old one only at commit.
+  {
+    FeatureTableWriter w(out, names, false);
+    CHECK(w.existing().empty());
+    CHECK(read(out).size() > header.size());
+    w.commit();
+  }
+  CHECK(read(out) == header);
+
+  // A .partial damaged in the middle (a block of zeros where a row was, or a row cut short) is
+  // refused, named, and left unchanged: extending it would hide the hole.
+  for (const std::string& damage : {std::string(12, '\0') + "\r\n", std::string("1,9,,,,\r\n"),
+                                    std::string("x") + line1}) {
+    INFO(damage);
+    const std::string damaged = header + line0 + damage + line1 + "2,9,00";
+    std::ofstream(t.path / "features.csv.partial", std::ios::binary | std::ios::trunc) << damaged;
+    CHECK_THROWS_AS(FeatureTableWriter(out, names, true), rasr::InputError);
+    CHECK_THROWS_WITH(FeatureTableWriter(out, names, true),
+                      Catch::Contains("features.csv.partial") && Catch::Contains("damaged before its last line") &&
+                          Catch::Contains("row 2 (line 3)"));
+    CHECK(read(t.path / "features.csv.partial") == damaged);
+  }
+  // Killed while the header was being written: the table starts over.
+  std::ofstream(t.path / "features.csv.partial", std::ios::binary | std::ios::trunc) << header.substr(0, 20);
+  {
+    FeatureTableWriter w(out, names, true);
+    CHECK(w.existing().empty());
+    w.commit();
+  }
+  CHECK(read(out) == header);
 }

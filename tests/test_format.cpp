@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <limits>
 #include <random>
 #include <string>
 
@@ -62,4 +63,25 @@ TEST_CASE("format_fixed agrees with printf on random doubles") {
     if (fixed(v, p) != printf_fixed(v, p) && mismatches++ < 5) FAIL_CHECK(v << " p=" << p << ": " << fixed(v, p));
   }
   CHECK(mismatches == 0);
+}
+
+TEST_CASE("numbers are written as Python's repr()", "[format]") {
+  CHECK(rasr::io::python_float(0.1) == "0.1");
+  CHECK(rasr::io::python_float(1e-05) == "1e-05");
+  CHECK(rasr::io::python_float(3.0) == "3.0");
+  CHECK(rasr::io::python_float(1e16) == "1e+16");
+  CHECK(rasr::io::python_float(1e15) == "1000000000000000.0");
+  CHECK(rasr::io::python_float(123456789.125) == "123456789.125");
+  CHECK(rasr::io::python_float(-0.0) == "-0.0");
+  CHECK(rasr::io::python_float(0.0001) == "0.0001");
+  CHECK(rasr::io::python_float(2.5e-7) == "2.5e-07");
+  CHECK(rasr::io::python_float(1.5e300) == "1.5e+300");
+  CHECK(rasr::io::python_float(0.04979900270700455) == "0.04979900270700455");
+  CHECK(rasr::io::python_float(100.0) == "100.0");
+  CHECK(rasr::io::python_float(5e-324) == "5e-324");
+  CHECK(rasr::io::python_float(std::numeric_limits<double>::quiet_NaN()) == "nan");
+  CHECK(rasr::io::python_float(-std::numeric_limits<double>::infinity()) == "-inf");
+  CHECK(csv_field("plain") == "plain");
+  CHECK(csv_field("a,b") == "\"a,b\"");
+  CHECK(csv_field("say \"hi\"") == "\"say \"\"hi\"\"\"");
 }

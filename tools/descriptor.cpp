@@ -9,7 +9,7 @@
 #include "cli/tool.hpp"
 #include "rasr/error.hpp"
 #include "rasr/formats/atomic_file.hpp"
-#include "rasr/io/dataset.hpp"
+#include "rasr/io/format.hpp"
 #include "rasr/formats/npy.hpp"
 
 namespace fs = std::filesystem;

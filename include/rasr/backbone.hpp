@@ -30,6 +30,7 @@
 #include <nlohmann/json.hpp>
 
 #include "rasr/array.hpp"
+#include "rasr/cpu_features.hpp"
 
 namespace rasr::backbone {
 
@@ -51,15 +52,8 @@ const char* to_string(Precision precision) noexcept;
 // "fp32" or "bf16"; throws rasr::InvalidArgument naming the text otherwise.
 Precision parse_precision(const std::string& text);
 
-// The x86 features bf16 inference depends on, from cpuid (and xgetbv for the OS's AVX-512 state).
-struct CpuFeatures {
-  bool avx512f = false, avx512bw = false, avx512vl = false, avx512dq = false;
-  bool os_avx512 = false;  // the OS saves the AVX-512 registers
-  bool avx512_bf16 = false, amx_bf16 = false;
-  static CpuFeatures detect();
-  bool bf16() const noexcept;  // native bf16 matmuls: AVX512-BF16 or AMX-BF16, with AVX-512 usable
-  std::string summary() const;  // "avx512f avx512bw ... avx512_bf16" (the ones present)
-};
+// The x86 features bf16 inference depends on (rasr/cpu_features.hpp, shared with the tools).
+using rasr::CpuFeatures;
 // Throws rasr::ConfigError when `precision` cannot run natively on `cpu` (bf16 without
 // AVX512-BF16 or AMX-BF16), saying what is missing.
 void require_precision(Precision precision, const CpuFeatures& cpu = CpuFeatures::detect());

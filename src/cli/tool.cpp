@@ -9,11 +9,12 @@
 #include <exception>
 #include <new>
 
+#include <unistd.h>
+
+#include "rasr/cpu_features.hpp"
 #include "rasr/error.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/progress.hpp"
-#include <cpuid.h>
-#include <unistd.h>
 
 #ifndef RASR_VERSION
 #define RASR_VERSION "unknown"
@@ -24,13 +25,7 @@ namespace rasr::cli {
 
 std::vector<std::string> cpu_precisions() {
   std::vector<std::string> out{"fp32"};
-  __builtin_cpu_init();
-  const bool avx512 = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512bw") &&
-                      __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512dq");
-  // AMX-BF16 from cpuid leaf 7 (EDX bit 22): clang 14's __builtin_cpu_supports has no name for it.
-  unsigned a = 0, b = 0, c = 0, d = 0;
-  const bool amx_bf16 = __get_cpuid_count(7, 0, &a, &b, &c, &d) && ((d >> 22) & 1u);
-  if (avx512 && (__builtin_cpu_supports("avx512bf16") || amx_bf16)) out.push_back("bf16");
+  if (CpuFeatures::detect().bf16()) out.push_back("bf16");  // what backbone::require_precision accepts
   return out;
 }
 

@@ -10,6 +10,10 @@
 
 namespace rasr::heading {
 using io::CsvReader;
+using io::heading_metadata_columns;
+using io::heading_predictions_header;
+using io::heading_predictions_line;
+using io::try_parse_double;
 using io::Progress;
 namespace fs = std::filesystem;
 

@@ -1,9 +1,16 @@
 #include "rasr/io/feature_table.hpp"
 
+#include <unistd.h>
+
 #include <algorithm>
+#include <cerrno>
+#include <charconv>
 #include <cctype>
 #include <cmath>
+#include <cstring>
+#include <fstream>
 #include <optional>
+#include <system_error>
 
 #include <fmt/format.h>
 
@@ -206,5 +213,161 @@ FeatureBlock read_feature_table(const fs::path& file, const std::vector<std::str
   }
   return all;
 }
+
+// ------------------------------------------------------------------- the resumable writer
+
+namespace {
+
+// Bytes of `path` up to and including its last '\n': what a killed writer finished. Everything
+// after it is a torn last line.
+std::uint64_t complete_prefix(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw InputError("rasr: cannot read " + path.string() + " to resume it");
+  in.seekg(0, std::ios::end);
+  std::uint64_t end = static_cast<std::uint64_t>(in.tellg());
+  std::vector<char> chunk(1 << 16);
+  while (end > 0) {
+    const std::uint64_t start = end > chunk.size() ? end - chunk.size() : 0;
+    in.seekg(static_cast<std::streamoff>(start));
+    in.read(chunk.data(), static_cast<std::streamsize>(end - start));
+    for (std::uint64_t i = end - start; i-- > 0;)
+      if (chunk[i] == '\n') return start + i + 1;
+    end = start;
+  }
+  return 0;
+}
+
+}  // namespace
+
+std::uint64_t scan_resumable_table(const fs::path& path, const std::string& header,
+                                   std::optional<std::size_t> feature_count, std::vector<std::size_t>& manifest_indices) {
+  const std::uint64_t complete = complete_prefix(path);
+  const std::string refuse = "rasr: cannot resume " + path.string() + ": ";
+  {
+    std::ifstream in(path, std::ios::binary);
+    std::string first(header.size(), '\0');
+    in.read(first.data(), static_cast<std::streamsize>(first.size()));
+    first.resize(static_cast<std::size_t>(in.gcount()));
+    // Killed while writing the header: nothing was finished, the table starts over.
+    if (first.size() < header.size() && header.compare(0, first.size(), first) == 0) return 0;
+    if (first != header) throw InputError(refuse + "its header is not this run's table header");
+  }
+  // Every finished row must read back as this writer wrote it; a table damaged before its last
+  // line (a lost or overwritten block) is refused rather than extended around the hole.
+  try {
+    CsvReader csv(path);
+    const std::size_t metadata = pair_leading_columns().size();
+    auto numeric = [&](std::size_t column) {
+      const std::string_view cell = csv.field(column);
+      double v = 0;
+      if (!cell.empty() && !try_parse_double(cell, v))
+        throw InputError(fmt::format("{}: '{}' is not a number", csv.where(column), cell));
+    };
+    while (csv.bytes_read() < complete && csv.next()) {
+      const std::string_view index_text = csv.field(0);
+      std::size_t index = 0;
+      const auto r = std::from_chars(index_text.data(), index_text.data() + index_text.size(), index);
+      if (index_text.empty() || r.ec != std::errc() || r.ptr != index_text.data() + index_text.size())
+        throw InputError(fmt::format("{}: '{}' is not a manifest index", csv.where(0), index_text));
+      if (feature_count) {
+        const std::string_view valid = csv.field(8);
+        if (valid != "True" && valid != "False")
+          throw InputError(fmt::format("{}: '{}' is not True or False", csv.where(8), valid));
+        for (std::size_t c : {std::size_t{6}, std::size_t{7}, std::size_t{10}}) numeric(c);
+        for (std::size_t c = 0; c < *feature_count; ++c) numeric(metadata + c);
+      }
+      manifest_indices.push_back(index);
+    }
+  } catch (const InputError& e) {
+    throw InputError(refuse + "it is damaged before its last line (" + e.what() +
+                     "); it was left as it is: move it away to start over");
+  }
+  return complete;
+}
+
+TableWriter::TableWriter(fs::path out, std::string header, bool resume)
+    : TableWriter(std::move(out), std::move(header), resume, std::nullopt) {}
+
+TableWriter::TableWriter(fs::path out, std::string header, bool resume, std::optional<std::size_t> feature_count)
+    : out_(std::move(out)) {
+  partial_ = out_;
+  partial_ += ".partial";
+  std::error_code ec;
+  if (out_.has_parent_path()) fs::create_directories(out_.parent_path(), ec);
+  // Resume from the .partial of a killed run, else from a finished table.
+  fs::path source;
+  if (resume) {
+    if (fs::exists(partial_, ec)) source = partial_;
+    else if (fs::exists(out_, ec)) source = out_;
+  }
+  if (!source.empty()) {
+    const std::uint64_t complete = scan_resumable_table(source, header, feature_count, existing_);
+    std::sort(existing_.begin(), existing_.end());
+    existing_.erase(std::unique(existing_.begin(), existing_.end()), existing_.end());
+    const std::uint64_t size = fs::file_size(source, ec);
+    if (source == out_) {
+      fs::rename(out_, partial_, ec);  // appended to under the temporary name, renamed back at commit
+      if (ec) throw Error("rasr: cannot reopen " + out_.string() + ": " + ec.message());
+    }
+    if (complete != size) fs::resize_file(partial_, complete, ec);  // drop a torn line
+    if (ec) throw Error("rasr: cannot truncate " + partial_.string() + ": " + ec.message());
+  } else {
+    fs::remove(partial_, ec);
+  }
+  file_ = std::fopen(partial_.c_str(), "ab");
+  if (!file_) throw Error("rasr: cannot write " + partial_.string() + ": " + std::strerror(errno));
+  std::fseek(file_, 0, SEEK_END);
+  if (std::ftell(file_) == 0) {
+    buffer_ = header;
+    flush();
+  }
+}
+
+bool TableWriter::has(std::size_t manifest_index) const {
+  return std::binary_search(existing_.begin(), existing_.end(), manifest_index);
+}
+
+TableWriter::~TableWriter() {
+  if (file_) {
+    try {
+      flush();  // complete rows only: the .partial stays resumable
+    } catch (...) {
+    }
+    std::fclose(file_);
+  }
+}
+
+void TableWriter::add_line(std::string_view line) {
+  buffer_ += line;
+  ++pending_rows_;
+}
+
+void TableWriter::flush() {
+  if (!file_) throw Error("rasr: " + partial_.string() + " is already closed");
+  if (!buffer_.empty()) {
+    if (std::fwrite(buffer_.data(), 1, buffer_.size(), file_) != buffer_.size() || std::fflush(file_) != 0)
+      throw Error("rasr: writing " + partial_.string() + " failed: " + std::strerror(errno));
+    ::fsync(fileno(file_));
+  }
+  buffer_.clear();
+  pending_rows_ = 0;
+}
+
+void TableWriter::commit() {
+  flush();
+  if (std::fclose(file_) != 0) {
+    file_ = nullptr;
+    throw Error("rasr: closing " + partial_.string() + " failed: " + std::strerror(errno));
+  }
+  file_ = nullptr;
+  std::error_code ec;
+  fs::rename(partial_, out_, ec);
+  if (ec) throw Error("rasr: cannot rename " + partial_.string() + " to " + out_.string() + ": " + ec.message());
+  committed_ = true;
+}
+
+FeatureTableWriter::FeatureTableWriter(fs::path out, std::vector<std::string> feature_names, bool resume)
+    : TableWriter(std::move(out), feature_table_header(feature_names), resume, feature_names.size()),
+      names_(std::move(feature_names)) {}
 
 }  // namespace rasr::io

@@ -7,6 +7,7 @@
 #include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/dataset.hpp"
+#include "rasr/io/format.hpp"
 #include "rasr/io/pair_table.hpp"
 
 namespace rasr::io {

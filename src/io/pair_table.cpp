@@ -7,7 +7,7 @@
 #include "rasr/descriptor.hpp"
 #include "rasr/error.hpp"
 #include "rasr/io/csv.hpp"
-#include "rasr/io/dataset.hpp"  // python_float
+#include "rasr/io/format.hpp"  // python_float
 
 namespace rasr::io {
 namespace {

@@ -11,7 +11,7 @@
 #include <unordered_map>
 #include <vector>
 
-#include "rasr/io/dataset.hpp"
+#include "rasr/io/feature_table.hpp"
 
 namespace rasr::pipeline::detail {
 

@@ -1,5 +1,6 @@
 #pragma once
-// The PairUAV dataset layout and the per-pair feature table that rasr-extract writes.
+// The PairUAV dataset layout: the pair walk, labels, images and shards. (The feature table that
+// rasr-extract writes: io/feature_table.hpp; Python float text: io/format.hpp.)
 //
 // Layout: <data-root>/<split>/<scene>/<pair>.json (also under PairUAV/ or pairUAV/), each JSON
 // holding image_a, image_b, heading_num, range_num; images under <split>_tour/ beside the split
@@ -92,75 +93,4 @@ std::vector<std::size_t> scene_shard_rows(const std::vector<std::string>& scene_
                                           long long num_shards);
 
 // ---------------------------------------------------------------------------------------------
-// The feature table: the pair table (rasr/io/pair_table.hpp: its columns, row and line writer)
-// as rasr-extract writes it, resumable.
-
-using FeatureRow = PairRow;
-
-// Python's repr() of a float ("0.1", "1e-05", "3.0", "nan", "-inf"): the shortest text that reads
-// back to the same double, as the reference's csv module writes it.
-std::string python_float(double value);
-
-// Checks a table that a killed run left (or a finished one) before it is extended: the header
-// must be `header`, and every row up to the last newline must have the table's fields and a
-// manifest index; for a feature table (`feature_count` given) also True/False and numbers where
-// numbers belong; the manifest indices are
-// appended to `manifest_indices`. Returns the bytes up to that last newline (a torn last line
-// after it is dropped). Throws rasr::InputError naming the file, row, line and column of a
-// damaged row; the file is not changed.
-std::uint64_t scan_resumable_table(const std::filesystem::path& path, const std::string& header,
-                                   std::optional<std::size_t> feature_count,
-                                   std::vector<std::size_t>& manifest_indices);
-
-// Appends rows to a CSV table keyed by its first column (manifest_index) in blocks, never
-// leaving a torn file behind.
-//
-// Rows go to "<out>.partial"; flush() appends the pending block and syncs it to disk; commit()
-// renames the finished table onto <out>. A run that is killed leaves the .partial file holding
-// every flushed block; reopening with `resume` continues it (or a finished <out>), dropping a
-// torn last line, and reports the manifest indices already there.
-class TableWriter {
- public:
-  // `header` is the first line, line end included. Throws rasr::InputError naming the file when
-  // a table to resume has another header.
-  TableWriter(std::filesystem::path out, std::string header, bool resume);
-  virtual ~TableWriter();
-  TableWriter(const TableWriter&) = delete;
-  TableWriter& operator=(const TableWriter&) = delete;
-
-  // Manifest indices already in the table (resume only), ascending and unique.
-  const std::vector<std::size_t>& existing() const noexcept { return existing_; }
-  bool has(std::size_t manifest_index) const;
-  // One whole line, line end included, starting with the manifest_index.
-  void add_line(std::string_view line);
-  std::size_t pending() const noexcept { return pending_rows_; }
-  void flush();
-  void commit();
-  const std::filesystem::path& out_path() const noexcept { return out_; }
-  const std::filesystem::path& partial_path() const noexcept { return partial_; }
-
- protected:
-  // A feature table: resuming checks its rows' cells as well (scan_resumable_table).
-  TableWriter(std::filesystem::path out, std::string header, bool resume, std::optional<std::size_t> feature_count);
-
- private:
-  std::filesystem::path out_, partial_;
-  std::vector<std::size_t> existing_;  // 8 bytes a row: millions of rows stay cheap
-  std::string buffer_;
-  std::size_t pending_rows_ = 0;
-  std::FILE* file_ = nullptr;
-  bool committed_ = false;
-};
-
-// The feature table of rasr-extract on a TableWriter.
-class FeatureTableWriter : public TableWriter {
- public:
-  FeatureTableWriter(std::filesystem::path out, std::vector<std::string> feature_names, bool resume);
-  void add(const FeatureRow& row) { add_line(feature_table_line(row, names_.size())); }
-  std::size_t feature_count() const noexcept { return names_.size(); }
-
- private:
-  std::vector<std::string> names_;
-};
-
 }  // namespace rasr::io

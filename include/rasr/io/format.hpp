@@ -77,4 +77,8 @@ class CachedFixed {
   char scratch_[kFixedChars];
 };
 
+// Python's repr() of a float ("0.1", "1e-05", "3.0", "nan", "-inf"): the shortest text that reads
+// back to the same double, as the reference's csv module writes it.
+std::string python_float(double value);
+
 }  // namespace rasr::io

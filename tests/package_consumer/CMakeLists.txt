@@ -19,3 +19,7 @@ endforeach()
 add_executable(consumer consumer.cpp)
 target_link_libraries(consumer PRIVATE rasr::rasr rasr::formats rasr::io rasr::image rasr::heading rasr::backbone rasr::fit
   rasr::navigator)
+
+# The moved headers' old paths still compile (compiled only: their forwards are what is tested).
+add_library(consumer_old_paths OBJECT old_paths.cpp)
+target_link_libraries(consumer_old_paths PRIVATE rasr::heading rasr::navigator rasr::image)

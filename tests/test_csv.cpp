@@ -225,3 +225,9 @@ TEST_CASE("CSV: a header longer than the first read") {
   CHECK_FALSE(r.next());
   fs::remove(p);
 }
+
+TEST_CASE("csv_field quotes what the reference's csv module quotes", "[csv]") {
+  CHECK(rasr::io::csv_field("plain") == "plain");
+  CHECK(rasr::io::csv_field("a,b") == "\"a,b\"");
+  CHECK(rasr::io::csv_field("say \"hi\"") == "\"say \"\"hi\"\"\"");
+}

@@ -81,7 +81,4 @@ TEST_CASE("numbers are written as Python's repr()", "[format]") {
   CHECK(rasr::io::python_float(5e-324) == "5e-324");
   CHECK(rasr::io::python_float(std::numeric_limits<double>::quiet_NaN()) == "nan");
   CHECK(rasr::io::python_float(-std::numeric_limits<double>::infinity()) == "-inf");
-  CHECK(csv_field("plain") == "plain");
-  CHECK(csv_field("a,b") == "\"a,b\"");
-  CHECK(csv_field("say \"hi\"") == "\"say \"\"hi\"\"\"");
 }

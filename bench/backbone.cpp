@@ -20,8 +20,8 @@
 #include "rasr/backbone.hpp"
 #include "rasr/descriptor.hpp"
 #include "rasr/error.hpp"
+#include "rasr/image/preprocess.hpp"
 #include "rasr/io/progress.hpp"
-#include "rasr/preprocess.hpp"
 
 namespace fs = std::filesystem;
 namespace bb = rasr::backbone;

@@ -15,8 +15,8 @@
 #include "rasr/formats/atomic_file.hpp"
 #include "rasr/formats/npy.hpp"
 #include "rasr/io/config.hpp"
+#include "rasr/image/preprocess.hpp"
 #include "rasr/io/progress.hpp"
-#include "rasr/preprocess.hpp"
 
 namespace {
 

@@ -27,8 +27,8 @@
 #include "rasr/io/manifest.hpp"
 #include "rasr/io/progress.hpp"
 #include "rasr/io/shard_identity.hpp"
+#include "rasr/image/preprocess.hpp"
 #include "rasr/pair_features.hpp"
-#include "rasr/preprocess.hpp"
 
 namespace rasr::pipeline {
 namespace {

@@ -1,4 +1,3 @@
-#include "rasr/io/progress.hpp"
 #include "rasr/pipeline/split_job.hpp"
 
 #include <fmt/format.h>
@@ -13,15 +12,16 @@
 #include <system_error>
 
 #include "rasr/error.hpp"
-#include "rasr/heading_estimators.hpp"
 #include "rasr/formats/atomic_file.hpp"
+#include "rasr/heading/files.hpp"
+#include "rasr/heading_estimators.hpp"
 #include "rasr/io/calibrate_files.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/dataset.hpp"
 #include "rasr/io/feature_table.hpp"
 #include "rasr/io/head_files.hpp"
-#include "rasr/io/heading_files.hpp"
+#include "rasr/io/progress.hpp"
 #include "rasr/pipeline/extract.hpp"
 
 namespace rasr::pipeline {
@@ -424,10 +424,9 @@ void heads_stage(SplitJob& job, StageReport& st) {
   st.note = fmt::format("{} rows", report.rows);
   if (job.ridge) {
     say(o, "heads: ridge heading " + models.heading_model.string());
-    const auto m =
-        heading::RidgeHeadingModel::from_json(io::read_json_file(models.heading_model), models.heading_model.string());
+    const auto m = io::load_ridge_heading_model(models.heading_model);
     // Failed rows keep their place (training means), so the files stay aligned.
-    io::predict_ridge_headings(m, files.features, files.heading, io::NonFinite::mean, 0, o.progress);
+    heading::predict_ridge_headings(m, files.features, files.heading, heading::NonFinite::mean, 0, o.progress);
   }
   st.ran = true;
 }

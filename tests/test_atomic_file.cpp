@@ -1,5 +1,6 @@
 // Output files that appear complete or not at all (rasr/formats/atomic_file.hpp).
 #include <catch2/catch.hpp>
+#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
@@ -10,7 +11,7 @@
 namespace fs = std::filesystem;
 
 TEST_CASE("AtomicFile: nothing appears before commit, nothing is left after a failure") {
-  const fs::path dir = fs::temp_directory_path() / "rasr_test_atomic";
+  const fs::path dir = fs::temp_directory_path() / ("rasr_test_atomic_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   {
     rasr::formats::AtomicFile f(dir / "out.txt");
@@ -36,7 +37,7 @@ TEST_CASE("AtomicFile: nothing appears before commit, nothing is left after a fa
 }
 
 TEST_CASE("AtomicFile: unique temporaries, the final mode, symlinks replaced not followed") {
-  const fs::path dir = fs::temp_directory_path() / "rasr_test_atomic2";
+  const fs::path dir = fs::temp_directory_path() / ("rasr_test_atomic2_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   fs::create_directories(dir);
   const fs::path target = dir / "out.txt";

@@ -1,4 +1,5 @@
 #include <catch2/catch.hpp>
+#include <unistd.h>
 
 #include <filesystem>
 #include <fstream>
@@ -53,7 +54,7 @@ TEST_CASE("config round-trips through the released JSON format") {
   CHECK(again["segment_params"] == released()["segment_params"]);
   CHECK(again["stacker_candidate"] == released()["stacker_candidate"]);
   CHECK(again["metrics"] == released()["metrics"]);
-  const fs::path dir = fs::temp_directory_path() / "rasr_test_config";
+  const fs::path dir = fs::temp_directory_path() / ("rasr_test_config_" + std::to_string(::getpid()));
   fs::create_directories(dir);
   rasr::io::save_calibration_config(dir / "c.json", config);
   CHECK(rasr::io::read_json_file(dir / "c.json") == again);
@@ -138,7 +139,7 @@ TEST_CASE("heading transform errors and file errors") {
                     Catch::Contains("h.json") && Catch::Contains("snap_step must be finite and > 0"));
   CHECK_THROWS_WITH(rasr::io::parse_heading_transform(json{{"wrap", 1}}, "h.json"), Catch::Contains("/wrap: expected true or false"));
   CHECK_THROWS_WITH(rasr::io::load_calibration_config("/nonexistent/cfg.json"), Catch::Contains("/nonexistent/cfg.json: cannot open"));
-  const fs::path bad = fs::temp_directory_path() / "rasr_bad_config.json";
+  const fs::path bad = fs::temp_directory_path() / ("rasr_bad_config_" + std::to_string(::getpid()) + ".json");
   std::ofstream(bad) << "{\"params\": [1, 2,";
   CHECK_THROWS_WITH(rasr::io::load_calibration_config(bad), Catch::Contains("rasr_bad_config.json: invalid JSON at byte"));
   fs::remove(bad);

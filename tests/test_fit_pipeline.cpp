@@ -1,4 +1,5 @@
 #include <catch2/catch.hpp>
+#include <unistd.h>
 
 #include <fmt/format.h>
 
@@ -104,7 +105,7 @@ TEST_CASE("the protocol decoder is fitted, reported as an ablation row and saved
     CHECK(row.distance[i] == cmd.distance_m);
     CHECK(row.heading[i] == cmd.heading_deg);
   }
-  const fs::path dir = fs::temp_directory_path() / "rasr_test_fit_decoder";
+  const fs::path dir = fs::temp_directory_path() / ("rasr_test_fit_decoder_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   save_fitted_config(dir, b.fit, nlohmann::json::object());
   const auto reloaded = rasr::io::load_calibration(dir / "lastmeter_config_decoder.json", dir / "heading_transform.json");
@@ -134,7 +135,7 @@ TEST_CASE("per bucket the exact objective is never worse than SLSQP's") {
 
 TEST_CASE("fitted configs round-trip through the released JSON format") {
   const Benchmark& b = benchmark();
-  const fs::path dir = fs::temp_directory_path() / "rasr_test_fit_pipeline";
+  const fs::path dir = fs::temp_directory_path() / ("rasr_test_fit_pipeline_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   save_fitted_config(dir, b.fit, {{"test", true}});
   const rasr::Calibration loaded =

@@ -1,6 +1,7 @@
 // End to end through the tools: rasr-synth -> rasr-fit (hold-out) -> rasr-calibrate with the
 // fitted files reproduces the fitted calibration on the held-out rows.
 #include <catch2/catch.hpp>
+#include <unistd.h>
 
 #include <cstdio>
 #include <cstdlib>
@@ -17,10 +18,10 @@ namespace fs = std::filesystem;
 namespace {
 
 int run(const std::string& command, std::string* output = nullptr) {
-  const std::string full = command + " > " + (fs::temp_directory_path() / "rasr_test_fit_tool.log").string() + " 2>&1";
+  const std::string full = command + " > " + (fs::temp_directory_path() / ("rasr_test_fit_tool_" + std::to_string(::getpid()) + ".log")).string() + " 2>&1";
   const int rc = std::system(full.c_str());
   if (output) {
-    std::ifstream in(fs::temp_directory_path() / "rasr_test_fit_tool.log");
+    std::ifstream in(fs::temp_directory_path() / ("rasr_test_fit_tool_" + std::to_string(::getpid()) + ".log"));
     std::stringstream ss;
     ss << in.rdbuf();
     *output = ss.str();
@@ -33,7 +34,7 @@ const std::string bin = RASR_BIN_DIR;
 }  // namespace
 
 TEST_CASE("rasr-fit writes configs that rasr-calibrate applies unchanged") {
-  const fs::path dir = fs::temp_directory_path() / "rasr_test_fit_tool";
+  const fs::path dir = fs::temp_directory_path() / ("rasr_test_fit_tool_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   fs::create_directories(dir);
   const fs::path csv = dir / "synth.csv";
@@ -89,7 +90,7 @@ TEST_CASE("rasr-fit writes configs that rasr-calibrate applies unchanged") {
 }
 
 TEST_CASE("rasr-fit reports bad input with the file and column") {
-  const fs::path dir = fs::temp_directory_path() / "rasr_test_fit_tool_bad";
+  const fs::path dir = fs::temp_directory_path() / ("rasr_test_fit_tool_bad_" + std::to_string(::getpid()));
   fs::create_directories(dir);
   const fs::path csv = dir / "bad.csv";
   std::ofstream(csv) << "scene_id,range_num,heading_num,distance_head_a,heading_pred\ns,1,2,3,4\n";
@@ -104,7 +105,7 @@ TEST_CASE("rasr-fit reports bad input with the file and column") {
 }
 
 TEST_CASE("rasr-fit --diag fits on one table and scores another; invalid rows are left out and counted") {
-  const fs::path dir = fs::temp_directory_path() / "rasr_test_fit_tool_diag";
+  const fs::path dir = fs::temp_directory_path() / ("rasr_test_fit_tool_diag_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   fs::create_directories(dir);
   REQUIRE(run(bin + "/rasr-synth --out " + (dir / "cal.csv").string() + " --rows 8000 --scenes 30 --seed 3") == 0);

@@ -23,7 +23,7 @@ namespace fs = std::filesystem;
 namespace {
 
 int run(const std::string& command, std::string* output = nullptr) {
-  const fs::path log = fs::temp_directory_path() / "rasr_test_fit_train_heads.log";
+  const fs::path log = fs::temp_directory_path() / ("rasr_test_fit_train_heads_" + std::to_string(::getpid()) + ".log");
   const int rc = std::system((command + " > " + log.string() + " 2>&1").c_str());
   if (output) {
     std::ifstream in(log);
@@ -90,7 +90,7 @@ std::string joined(const std::vector<std::string>& fields) {
 }  // namespace
 
 TEST_CASE("trained checkpoints evaluate identically through rasr-heads") {
-  const fs::path dir = fs::temp_directory_path() / "rasr_test_fit_train_heads";
+  const fs::path dir = fs::temp_directory_path() / ("rasr_test_fit_train_heads_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   fs::create_directories(dir);
   const fs::path features = dir / "features.csv";
@@ -144,7 +144,7 @@ TEST_CASE("trained checkpoints evaluate identically through rasr-heads") {
 
 TEST_CASE("rasr-fit --train-heads needs a feature file") {
   std::string log;
-  REQUIRE(run(bin + "/rasr-fit --train-heads --out " + (fs::temp_directory_path() / "rasr_x").string(), &log) != 0);
+  REQUIRE(run(bin + "/rasr-fit --train-heads --out " + (fs::temp_directory_path() / ("rasr_x_" + std::to_string(::getpid()))).string(), &log) != 0);
   CHECK(log.find("--features") != std::string::npos);
 }
 

@@ -1,5 +1,6 @@
 // Geometric (Umeyama yaw) and ridge sin/cos heading estimators.
 #include <catch2/catch.hpp>
+#include <unistd.h>
 
 #include <fmt/format.h>
 
@@ -529,7 +530,7 @@ struct ToolRun {
 };
 
 ToolRun heading_tool(const std::string& args) {
-  const fs::path log = fs::temp_directory_path() / "rasr_test_heading_tool.log";
+  const fs::path log = fs::temp_directory_path() / ("rasr_test_heading_tool_" + std::to_string(::getpid()) + ".log");
   ToolRun r;
   r.rc = std::system((std::string(RASR_BIN_DIR) + "/rasr-heading --quiet " + args + " > '" + log.string() + "' 2>&1").c_str());
   std::ifstream in(log);
@@ -656,7 +657,7 @@ TEST_CASE("rasr-heading fit and predict reproduce the library model", "[heading]
 }
 
 TEST_CASE("rasr-heading geometric reads rasr-backbone dumps", "[heading][tool]") {
-  const fs::path dir = fs::temp_directory_path() / "rasr_test_heading_geometric";
+  const fs::path dir = fs::temp_directory_path() / ("rasr_test_heading_geometric_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   const auto pair = make_pair(-75.0, 12, 16, 31, 0.0, 0.1);
   fs::create_directories(dir / "dump");
@@ -707,7 +708,7 @@ TEST_CASE("fit_ridge_heading_table fits the table's usable rows", "[heading][tab
 }
 
 TEST_CASE("write_geometric_headings: a manifest's dumps to heading_predictions.csv", "[heading][tables]") {
-  const fs::path dir = fs::temp_directory_path() / "rasr_test_heading_tables_geometric";
+  const fs::path dir = fs::temp_directory_path() / ("rasr_test_heading_tables_geometric_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   fs::create_directories(dir / "dumps" / "one");
   write_dump(dir / "dumps" / "one", make_pair(-75.0, 12, 16, 31));
@@ -758,7 +759,7 @@ TEST_CASE("write_geometric_headings: a manifest's dumps to heading_predictions.c
 }
 
 TEST_CASE("point_map_file: a dump folder or a file prefix", "[heading][tables]") {
-  const fs::path dir = fs::temp_directory_path() / "rasr_test_point_map_file";
+  const fs::path dir = fs::temp_directory_path() / ("rasr_test_point_map_file_" + std::to_string(::getpid()));
   fs::create_directories(dir);
   CHECK(rasr::io::point_map_file(dir, "pred1_conf") == dir / "pred1_conf.npy");
   CHECK(rasr::io::point_map_file(dir / "pair_96x128", "pred1_conf") == dir / "pair_96x128.pred1_conf.npy");

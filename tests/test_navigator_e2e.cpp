@@ -56,7 +56,7 @@ std::string fixed(double v, int precision) {
 
 // Runs a tool; its output goes to a log that is shown when it fails.
 void run(const std::string& command) {
-  const fs::path log = fs::temp_directory_path() / "rasr_test_navigator_e2e.log";
+  const fs::path log = fs::temp_directory_path() / ("rasr_test_navigator_e2e_" + std::to_string(::getpid()) + ".log");
   const int rc = std::system((command + " > '" + log.string() + "' 2>&1").c_str());
   std::ifstream in(log);
   const std::string output((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
@@ -92,7 +92,7 @@ struct Pair {
 }  // namespace
 
 TEST_CASE("navigator end to end: identical to the separate tools", "[navigator][e2e]") {
-  const fs::path work = fs::temp_directory_path() / "rasr_test_navigator_e2e";
+  const fs::path work = fs::temp_directory_path() / ("rasr_test_navigator_e2e_" + std::to_string(::getpid()));
   fs::remove_all(work);
   fs::create_directories(work);
   const fs::path images = kData / "mast3r";
@@ -240,7 +240,7 @@ void drop_frame(const fs::path& from, const fs::path& dir, const std::string& na
 }  // namespace
 
 TEST_CASE("rasr-run: many frames per goal, in order, and a watched folder until SIGINT", "[navigator][e2e][goal]") {
-  const fs::path work = fs::temp_directory_path() / "rasr_test_navigator_e2e_frames";
+  const fs::path work = fs::temp_directory_path() / ("rasr_test_navigator_e2e_frames_" + std::to_string(::getpid()));
   fs::remove_all(work);
   fs::create_directories(work / "frames");
   const fs::path a = kData / "mast3r" / "image_a.png", b = kData / "mast3r" / "image_b.png";

@@ -1,6 +1,7 @@
 // rasr/navigator/frames.hpp without a model: the JSON line of a trace (parsed back by
 // nlohmann::json and compared with the trace's fields), and the folder watch of rasr-run.
 #include <catch2/catch.hpp>
+#include <unistd.h>
 
 #include <nlohmann/json.hpp>
 
@@ -114,7 +115,7 @@ TEST_CASE("command_json: one JSON object per line with the command, and the trac
 }
 
 TEST_CASE("image_files: image extensions in any case, no dot-files, no folders, by name") {
-  const fs::path dir = fs::temp_directory_path() / "rasr_test_navigator_frames_list";
+  const fs::path dir = fs::temp_directory_path() / ("rasr_test_navigator_frames_list_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   fs::create_directories(dir / "sub.png");
   for (const char* f : {"b.JPG", "a.png", ".hidden.png", "notes.txt", "c.tiff", "d.webp", "e.jpeg.bak"}) touch(dir / f, "x");
@@ -125,7 +126,7 @@ TEST_CASE("image_files: image extensions in any case, no dot-files, no folders, 
 }
 
 TEST_CASE("watch_folder runs each new file once, when its size holds still, until asked to stop") {
-  const fs::path dir = fs::temp_directory_path() / "rasr_test_navigator_frames_watch";
+  const fs::path dir = fs::temp_directory_path() / ("rasr_test_navigator_frames_watch_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   fs::create_directories(dir);
   touch(dir / "old.png", "old");
@@ -156,7 +157,7 @@ TEST_CASE("watch_folder runs each new file once, when its size holds still, unti
 }
 
 TEST_CASE("watch_folder latest: the newest complete frame, the older ones skipped and counted") {
-  const fs::path dir = fs::temp_directory_path() / "rasr_test_navigator_frames_latest";
+  const fs::path dir = fs::temp_directory_path() / ("rasr_test_navigator_frames_latest_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   fs::create_directories(dir);
   touch(dir / "f0000.png", "there before");

@@ -504,3 +504,49 @@ TEST_CASE("backbone: bf16 runs where the CPU has it, close to the fp32 reference
     CHECK(rel[rel.size() / 2] < 2e-2);
   }
 }
+
+namespace {
+// "<class>: <message>" of the rasr::Error `call` throws; "no error" when it returns.
+template <class F>
+std::string error_of(F&& call) {
+  try {
+    call();
+  } catch (const rasr::Error& e) {
+    return std::string(rasr::class_name(e.kind())) + ": " + e.what();
+  }
+  return "no error";
+}
+}  // namespace
+
+TEST_CASE("backbone: LibTorch's errors leave each member as DependencyError, naming the member and its input") {
+  const auto fixture = Mast3r::load(kData / "model.pth").config();
+  // 32 encoder channels do not split into 3 heads: LibTorch's view() refuses them (a c10::Error).
+  auto bad_encoder = fixture;
+  bad_encoder.enc_num_heads = 3;
+  const Mast3r enc = Mast3r::random(bad_encoder);
+  const auto x = image({1, 3, 32, 48});
+  const std::string encode = error_of([&] { enc.encode(x); });
+  CHECK_THAT(encode, Catch::StartsWith("DependencyError: backbone::Mast3r::encode: image (1, 3, 32, 48): "
+                                       "LibTorch (c10::Error): ") &&
+                         Catch::Contains("is invalid for input of size"));
+  // forward_pair encodes first: the member that failed is named, the original text kept.
+  CHECK(error_of([&] { enc.forward_pair(x, x); }) == encode);
+
+  auto bad_decoder = fixture;
+  bad_decoder.dec_num_heads = 3;  // 16 decoder channels
+  const Mast3r dec = Mast3r::random(bad_decoder);
+  const rasr::backbone::EncodedImage e = dec.encode(x);
+  CHECK_THAT(error_of([&] { dec.decode(e, e); }),
+             Catch::StartsWith("DependencyError: backbone::Mast3r::decode: images 32x48 and 32x48: LibTorch (c10::Error): ") &&
+                 Catch::Contains("is invalid for input of size"));
+
+  // A negative size: LibTorch refuses to create the weight while the model is built.
+  auto negative = fixture;
+  negative.enc_mlp_dim = -1;
+  CHECK_THAT(error_of([&] { Mast3r::random(negative, 7); }),
+             Catch::StartsWith("DependencyError: backbone::Mast3r::random(seed 7): LibTorch (c10::Error): ") &&
+                 Catch::Contains("negative dimension"));
+  // rasr's own errors pass unchanged.
+  CHECK_THAT(error_of([&] { enc.encode(image({1, 3, 30, 48})); }),
+             Catch::StartsWith("InvalidArgument: backbone::Mast3r::encode: image is 30x48"));
+}

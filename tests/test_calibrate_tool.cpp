@@ -8,6 +8,7 @@
 #include <sstream>
 #include <string>
 
+#include "log_capture.hpp"
 #include "rasr/io/calibrate_files.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/io/csv.hpp"
@@ -320,4 +321,17 @@ TEST_CASE("official test split counts: by default for submission-sized inputs, o
   o.expected_rows.reset();
   o.official_counts = false;  // --no-expected-counts
   CHECK_FALSE(expected_counts(o, rasr::io::kOfficialTestRows).rows);
+}
+
+TEST_CASE("calibrate_files sends its progress to the options' log sink, nothing to stderr") {
+  const fs::path out = fresh_dir("calibrate_log");
+  rasr::io::CalibrateFilesOptions options = options_for(out);
+  options.progress = true;
+  rasr_test::LogCapture log;
+  options.log = log.sink();
+  log.run([&] { rasr::io::calibrate_files(release(), options); });
+  CHECK(rasr_test::LogCapture::any_starts_with(log.given, "rasr-calibrate: "));
+  CHECK(log.defaults.empty());
+  CHECK(log.stderr_text.empty());
+  fs::remove_all(out);
 }

@@ -173,7 +173,7 @@ TEST_CASE("rethrow_as_error: dependency failures become rasr::DependencyError, k
       try {
         throw thrown;
       } catch (...) {
-        rasr::rethrow_as_error("rasr::Navigator::navigate");
+        rasr::rethrow_as_error("Navigator::navigate");
       }
     } catch (const rasr::DependencyError& e) {
       return std::string("dependency: ") + e.what();

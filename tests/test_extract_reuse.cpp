@@ -359,3 +359,27 @@ TEST_CASE("rasr-extract --heading-out equals rasr-backbone --dump + rasr-heading
   CHECK_THAT(read(work / "help.log"), Catch::Contains("--cache-mb") && Catch::Contains("--no-reuse") &&
                                           Catch::Contains("--heading-out") && Catch::Contains("whole"));
 }
+
+TEST_CASE("extract: a backbone LibTorch rejects fails each pair with the translated error, in both paths",
+          "[extract]") {
+  const Split s;
+  auto config = model().config();
+  config.enc_num_heads = 3;  // 32 channels in 3 heads: LibTorch's view() throws a c10::Error
+  const rasr::backbone::Mast3r broken = rasr::backbone::Mast3r::random(config);
+  std::vector<std::vector<std::string>> tables;
+  for (const bool reuse : {false, true}) {
+    ExtractOptions o = options(s, s.root / "work" / (reuse ? "reuse.csv" : "plain.csv"));
+    o.reuse = reuse;
+    const ExtractSummary r = rasr::pipeline::extract(o, &broken);
+    CHECK(r.written == 21);
+    CHECK(r.valid == 0);
+    const std::string table = read(o.out);
+    // Each decodable pair names the member, the image's shape and LibTorch's own text.
+    CHECK_THAT(table, Catch::Contains("forward:DependencyError:backbone::Mast3r::encode: image (1, 3, 96, 128): "
+                                      "LibTorch (c10::Error): ") &&
+                          Catch::Contains("is invalid for input of size"));
+    CHECK_THAT(table, Catch::Contains("prepare:InputError:") && Catch::Contains("broken.png"));
+    tables.push_back(without_timing(o.out));
+  }
+  CHECK(tables[0] == tables[1]);
+}

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <iterator>
 
+#include "log_capture.hpp"
 #include "rasr/fit/driver.hpp"
 #include "rasr/fit/split.hpp"
 #include "rasr/fit/synthetic.hpp"
@@ -110,4 +111,23 @@ TEST_CASE("run_fit without a hold-out fits every row and exports nothing") {
   CHECK_FALSE(fs::exists(dir / "fit" / "holdout"));
   CHECK(fs::exists(summary["config"].get<std::string>()));
   CHECK(fs::exists(summary["report_json"].get<std::string>()));
+}
+
+TEST_CASE("run_fit and the table writers send their progress to the given log sink, nothing to stderr") {
+  FitRun run = synthetic_run("rasr_test_fit_driver_log", 2000, 10, 5);
+  const fs::path dir = run.out.parent_path();
+  rasr_test::LogCapture log;
+  run.log = log.sink();
+  log.run([&] {
+    SyntheticConfig synth;
+    synth.rows = 500;
+    write_synthetic_csv(dir / "again.csv", SyntheticGenerator(synth), log.sink());
+    run_fit(run);
+  });
+  CHECK(rasr_test::LogCapture::any_starts_with(log.given, "writing again.csv: "));
+  CHECK(rasr_test::LogCapture::any_starts_with(log.given, "reading synth.csv: "));
+  CHECK(rasr_test::LogCapture::any_starts_with(log.given, "rasr-fit: fitting on 2000 rows"));
+  CHECK(log.defaults.empty());
+  CHECK(log.stderr_text.empty());
+  fs::remove_all(dir);
 }

@@ -1,10 +1,13 @@
 #include <catch2/catch.hpp>
 
+#include "address_space_cap.hpp"
+
 #include <fmt/format.h>
 
 #include <cmath>
 #include <filesystem>
 
+#include "rasr/dependency_error.hpp"
 #include "rasr/fit/pipeline.hpp"
 #include "rasr/fit/split.hpp"
 #include "rasr/fit/synthetic.hpp"
@@ -322,3 +325,29 @@ TEST_CASE("the paper protocol preset") {
   CHECK(r.solver == WeightSolver::exact);
   CHECK_THROWS_WITH(apply_protocol(r, "scipy"), Catch::Contains("scipy"));
 }
+
+#ifndef RASR_TEST_ASAN
+TEST_CASE("plots: OpenCV's own failure leaves as a DependencyError naming the file") {
+  // 200,000 buckets make a 970x11,200,150 canvas (33 GB): OpenCV's allocator refuses it with a
+  // cv::Exception (insufficient memory) under the cap, whatever the heap holds.
+  std::vector<double> cuts;
+  for (int i = 0; i < 199999; ++i) cuts.push_back(i);
+  const rasr::ConvexStacker<double> tall(rasr::Gate::parse("head0"), cuts,
+                                         std::vector<std::vector<double>>(200000, {0.25, 0.25, 0.25, 0.25}));
+  const fs::path png = fs::temp_directory_path() / ("rasr_test_fit_plot_" + std::to_string(::getpid()) + ".png");
+  std::string error = "no error";
+  {
+    const rasr_test::AddressSpaceCap cap(64u << 20);
+    REQUIRE(cap.ok());
+    try {
+      plot_weight_heatmap(png, tall, {"a", "b", "c", "d"});
+    } catch (const rasr::Error& e) {
+      error = std::string(rasr::class_name(e.kind())) + ": " + e.what();
+    }
+  }
+  CHECK_THAT(error, Catch::StartsWith("DependencyError: " + png.string() +
+                                      ": fit::plot_weight_heatmap: OpenCV (cv::Exception): ") &&
+                        Catch::Contains("Insufficient memory"));
+  CHECK_FALSE(fs::exists(png));
+}
+#endif

@@ -3,6 +3,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -15,6 +16,7 @@
 #include <xtensor/xarray.hpp>
 #include <xtensor/xbuilder.hpp>
 
+#include "log_capture.hpp"
 #include "rasr/array.hpp"
 #include "rasr/heading/tables.hpp"
 #include "rasr/heading_estimators.hpp"
@@ -652,4 +654,29 @@ TEST_CASE("point_map_file: a dump folder or a file prefix", "[heading][tables]")
   CHECK(rasr::io::point_map_file(dir, "pred1_conf") == dir / "pred1_conf.npy");
   CHECK(rasr::io::point_map_file(dir / "pair_96x128", "pred1_conf") == dir / "pair_96x128.pred1_conf.npy");
   CHECK(rasr::io::point_map_file(fs::path(dir.string() + "/p."), "pred1_conf") == dir / "p.pred1_conf.npy");
+}
+
+TEST_CASE("the heading file runs send their progress to the given log sink, nothing to stderr", "[heading][tables]") {
+  const Table t = make_table(80, 12);
+  const fs::path dir = labelled_table_folder("rasr_test_heading_tables_log", t);
+  fs::create_directories(dir / "one");
+  write_dump(dir / "one", make_pair(-75.0, 12, 16, 31));
+  rasr_test::LogCapture log;
+  log.run([&] {
+    rh::RidgeTableOptions fit;
+    fit.log = log.sink();
+    const auto model = rh::fit_ridge_heading_table(dir / "train.csv", fit).model;
+    rasr::io::predict_ridge_headings(model, dir / "train.csv", dir / "pred.csv", rasr::io::NonFinite::skip, 0, true,
+                                     log.sink());
+    rh::GeometricTableOptions geometric;
+    geometric.log = log.sink();
+    rh::write_geometric_headings(rh::point_map_sources({(dir / "one").string()}), dir / "geo.csv", geometric);
+  });
+  // The fit's read and the prediction each name the table; the geometric run counts pairs.
+  CHECK(std::count_if(log.given.begin(), log.given.end(),
+                      [](const std::string& l) { return l.rfind("rasr-heading: train.csv: ", 0) == 0; }) >= 2);
+  CHECK(rasr_test::LogCapture::any_starts_with(log.given, "rasr-heading geometric: 1 pairs"));
+  CHECK(log.defaults.empty());
+  CHECK(log.stderr_text.empty());
+  fs::remove_all(dir);
 }

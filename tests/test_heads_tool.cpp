@@ -13,7 +13,9 @@
 #include <string>
 #include <vector>
 
+#include "log_capture.hpp"
 #include "rasr/io/csv.hpp"
+#include "rasr/io/head_files.hpp"
 
 namespace fs = std::filesystem;
 
@@ -189,4 +191,20 @@ TEST_CASE("rasr-heads errors name the file and keep earlier outputs", "[heads_to
     ++files;
   }
   CHECK(files == 1);
+}
+
+TEST_CASE("run_heads sends its progress to the options' log sink, nothing to stderr", "[heads_tool]") {
+  rasr::io::HeadRunOptions options;
+  options.threads = 1;
+  rasr_test::LogCapture log;
+  options.log = log.sink();
+  const fs::path out = scratch() / "logged";
+  log.run([&] {
+    rasr::io::run_heads({rasr::io::load_distance_head(kRelease / "distance_head_c.pt")}, {kHeads / "features.csv"}, out,
+                        options);
+  });
+  CHECK(rasr_test::LogCapture::any_starts_with(log.given, "rasr-heads: "));
+  CHECK(log.defaults.empty());
+  CHECK(log.stderr_text.empty());
+  compare(out / "distance_head_c.csv", kHeads / "expected_release_head_c.csv");
 }

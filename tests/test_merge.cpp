@@ -4,6 +4,7 @@
 #include <catch2/catch.hpp>
 
 #include "file_helpers.hpp"
+#include "log_capture.hpp"
 
 #include <unistd.h>
 
@@ -284,4 +285,23 @@ TEST_CASE("merge: shard identities prove the set complete without --expected-row
     CHECK_THAT(merge_error(shards, out, no_flags()), Contains("features_0.csv.shard.json") && Contains("shard_id"));
   }
   CHECK(read(out) == "an older merge\n");
+}
+
+TEST_CASE("merge: progress goes to the options' log sink, not to stderr or the default sink", "[merge]") {
+  const Work w;
+  const auto shards = shards_of(w.dir, {{0, 5}, {5, 12}}, {"a.csv", "b.csv"});
+  rasr_test::LogCapture given;
+  rasr::io::MergeOptions options;
+  options.expected_rows = 12;
+  options.log = given.sink();
+  given.run([&] { rasr::io::merge_shards(shards, w.dir / "merged.csv", options); });
+  CHECK(rasr_test::LogCapture::any_starts_with(given.given, "rasr-merge: "));
+  CHECK(given.defaults.empty());
+  CHECK(given.stderr_text.empty());
+  // Without a sink the process default receives the same lines (the tools install a printing one).
+  rasr_test::LogCapture fallback;
+  options.log = {};
+  fallback.run([&] { rasr::io::merge_shards(shards, w.dir / "merged2.csv", options); });
+  CHECK(rasr_test::LogCapture::any_starts_with(fallback.defaults, "rasr-merge: "));
+  CHECK(fallback.stderr_text.empty());
 }

@@ -2,6 +2,8 @@
 // the resampler reproduces Pillow's output, the geometry follows DUSt3R's load_images.
 #include <catch2/catch.hpp>
 
+#include "address_space_cap.hpp"
+
 #include <unistd.h>
 
 #include <algorithm>
@@ -13,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 #include "rasr/formats/npy.hpp"
 #include "rasr/preprocess.hpp"
@@ -197,3 +200,33 @@ TEST_CASE("unreadable images fail with the file's name", "[preprocess]") {
   CHECK((a.width == 320 && a.height == 240));
   fs::remove_all(dir);
 }
+
+#ifndef RASR_TEST_ASAN
+TEST_CASE("an allocation failure leaves as a rasr::DependencyError naming the function and the file",
+          "[preprocess]") {
+  const RgbImage small = pattern();
+  const fs::path png = kData / "mast3r" / "image_a.png";
+  rasr::image::PreprocessOptions huge;
+  huge.size = 40000;  // a 40000-pixel long side: gigabytes
+  std::string resized, loaded;
+  {
+    const rasr_test::AddressSpaceCap cap(256u << 20);
+    REQUIRE(cap.ok());
+    try {
+      rasr::image::resize(small, 30000, 20000, Filter::bicubic);
+    } catch (const rasr::Error& e) {
+      resized = std::string(rasr::class_name(e.kind())) + ": " + e.what();
+    }
+    try {
+      rasr::image::load_image(png, huge);
+    } catch (const rasr::Error& e) {
+      loaded = std::string(rasr::class_name(e.kind())) + ": " + e.what();
+    }
+  }
+  CHECK(resized == "DependencyError: image::resize: 13x7 to 30000x20000: out of memory (std::bad_alloc)");
+  CHECK_THAT(loaded, Catch::StartsWith("DependencyError: " + png.string() + ": image::resize: ") &&
+                         Catch::EndsWith(": out of memory (std::bad_alloc)"));
+  // Uncapped, resizing works: the failure was the allocation's.
+  CHECK(rasr::image::resize(small, 300, 200, Filter::bicubic).width == 300);
+}
+#endif

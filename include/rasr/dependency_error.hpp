@@ -20,7 +20,7 @@ namespace rasr {
 // message names that function and the origin and keeps the original text.
 class DependencyError : public Error {
  public:
-  using Error::Error;
+  explicit DependencyError(const std::string& what) : Error(ErrorKind::dependency, what) {}
 };
 
 // The exception being handled as a rasr::Error: itself when it is one, else a DependencyError

@@ -138,11 +138,11 @@ MapView<typename E::value_type> batch_view(const E& array, std::size_t index, bo
   const std::size_t want = has_channels ? 4 : 3;
   const auto& shape = array.shape();
   if (array.dimension() != want || static_cast<std::size_t>(shape[0]) <= index)
-    throw InvalidArgument("rasr::descriptor: " + name + " must be shaped " +
+    throw InvalidArgument("descriptor: " + name + " must be shaped " +
                           (has_channels ? "(B, H, W, C)" : "(B, H, W)") + " with B > " +
                           std::to_string(index) + ", got " + format_shape(shape));
   const std::size_t h = shape[1], w = shape[2], c = has_channels ? shape[3] : 1;
-  return map_view(contiguous_data(array, "rasr::descriptor: " + name) + index * h * w * c, h, w, c);
+  return map_view(contiguous_data(array, "descriptor: " + name) + index * h * w * c, h, w, c);
 }
 
 // The reference's mapping from the symmetric batch outputs (batch 0 = a->b, 1 = b->a) to the
@@ -294,7 +294,7 @@ inline void select_ranks(const float* v, std::size_t n, const std::size_t* ranks
     return;
   }
   constexpr std::size_t kMaxTargets = 32;
-  if (count > kMaxTargets) throw InvalidArgument("rasr::descriptor: too many order statistics");
+  if (count > kMaxTargets) throw InvalidArgument("descriptor: too many order statistics");
   std::uint32_t* hist = ws.counts.data();
   ws.bins.resize(n);
   std::uint16_t* bins = ws.bins.data();
@@ -516,7 +516,7 @@ void check_maps(const PairMaps<T>& maps) {
   auto check = [&](const MapView<T>& m, std::size_t channels, const char* name) {
     const auto& s = m.shape();
     if (s[0] != h || s[1] != w || (channels && s[2] != channels))
-      throw InvalidArgument(std::string("rasr::descriptor: ") + name + " is " + std::to_string(s[0]) + "x" +
+      throw InvalidArgument(std::string("descriptor: ") + name + " is " + std::to_string(s[0]) + "x" +
                             std::to_string(s[1]) + "x" + std::to_string(s[2]) + ", expected " +
                             std::to_string(h) + "x" + std::to_string(w) +
                             (channels ? "x" + std::to_string(channels) : ""));

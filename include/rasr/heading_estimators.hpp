@@ -323,7 +323,7 @@ class RidgeHeadingModel {
   // Predicted sin and cos for one row ordered as feature_names.
   void predict_sincos(Span<double> row, double& sin_out, double& cos_out) const {
     if (row.size() != features()) {
-      throw InvalidArgument("RidgeHeadingModel::predict: expected " + std::to_string(features()) + " features, got " +
+      throw InvalidArgument("heading::RidgeHeadingModel::predict: expected " + std::to_string(features()) + " features, got " +
                             std::to_string(row.size()));
     }
     const std::size_t p = features();

@@ -180,7 +180,7 @@ struct ResidualBlock {
 
 namespace detail {
 inline void require(bool ok, const std::string& what) {
-  if (!ok) throw InvalidArgument("rasr::heads: " + what);
+  if (!ok) throw InvalidArgument("heads: " + what);
 }
 template <class S>
 void check_chain(const std::vector<ResidualBlock<S>>& blocks, Index dim) {

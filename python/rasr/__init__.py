@@ -15,9 +15,11 @@ Also: rasr.load_head (distance heads), rasr.descriptor (the 422-value descriptor
 rasr.read_checkpoint / rasr.write_checkpoint (torch .pt/.pth and safetensors as NumPy),
 rasr.fit (the calibration fit of rasr-fit), rasr.read_feature_table.
 
-Errors are rasr.Error; each subclass is also the matching built-in exception: InputError,
-ConfigError and InvalidArgument are ValueErrors, FormatError (a file that cannot be read) and
-FileNotFoundError are OSErrors.
+Errors are rasr.Error, one subclass per kind of the C++ rasr::Error (ErrorKind); each is also the
+matching built-in exception: InputError, ConfigError and InvalidArgument are ValueErrors,
+FormatError (a file that cannot be read), IoError (the operating system refused a file operation:
+.errno and .filename set) and FileNotFoundError (IoError's ENOENT) are OSErrors, and
+DependencyError (LibTorch, OpenCV or the allocator failed) is a RuntimeError.
 """
 
 import builtins as _builtins
@@ -47,8 +49,16 @@ class FormatError(Error, OSError):
     """A file whose container or serialisation (zip, pickle, npy, safetensors) cannot be read."""
 
 
-class FileNotFoundError(Error, _builtins.FileNotFoundError):
+class IoError(Error, OSError):
+    """The operating system refused an operation on a file (.errno and .filename set)."""
+
+
+class FileNotFoundError(IoError, _builtins.FileNotFoundError):
     """A file that does not exist (errno ENOENT, .filename set)."""
+
+
+class DependencyError(Error, RuntimeError):
+    """A failure inside a dependency (LibTorch, OpenCV, the allocator), with its original text."""
 
 
 class Tensor(_np.ndarray):
@@ -68,7 +78,8 @@ class BFloat16Tensor(Tensor):
 from . import _layout  # noqa: E402
 from . import _rasr  # noqa: E402
 
-_rasr._set_error_classes(Error, ConfigError, InputError, FormatError, InvalidArgument, FileNotFoundError)
+_rasr._set_error_classes(Error, ConfigError, InputError, FormatError, InvalidArgument, FileNotFoundError, IoError,
+                         DependencyError)
 # The bundled models lie at a fixed place relative to this package, in the build tree and in an
 # install (<prefix>/share/rasr/models): found from here, so an install can be moved.
 _rasr._register_models_dir(_os.path.normpath(_os.path.join(_os.path.dirname(__file__), _layout.MODELS_DIR)))
@@ -100,7 +111,8 @@ for _cls in (Calibration, FitResult, Head) + ((Navigator, NavigationResult) if h
     _cls.__module__ = __name__
 
 __all__ = [
-    "Error", "InputError", "ConfigError", "InvalidArgument", "FormatError", "FileNotFoundError",
+    "Error", "InputError", "ConfigError", "InvalidArgument", "FormatError", "FileNotFoundError", "IoError",
+    "DependencyError",
     "Tensor", "BFloat16Tensor", "Calibration", "FitResult", "Head", "descriptor", "descriptor_names",
     "fit", "fit_heading_transform", "fit_weights", "load_head", "models_dir", "read_checkpoint",
     "read_feature_table", "release_dir", "self_pairs", "write_checkpoint", "has_navigator",

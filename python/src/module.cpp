@@ -14,7 +14,7 @@ namespace {
 // The Python classes of rasr's errors, defined in rasr/__init__.py and handed over at import.
 // Held for the life of the process (never released: the interpreter may be gone at exit).
 struct ErrorClasses {
-  py::handle error, config, input, format, invalid_argument, not_found;
+  py::handle error, config, input, format, invalid_argument, not_found, io, dependency;
 };
 ErrorClasses& classes() {
   static ErrorClasses c;
@@ -26,16 +26,20 @@ ErrorClasses& classes() {
   throw py::error_already_set();
 }
 
+// OSError(errno, message, filename) fills e.errno and e.filename; str(e) keeps rasr's message.
+[[noreturn]] void raise_os_error(py::handle cls, int error_number, const std::string& message,
+                                 const std::filesystem::path& path) {
+  py::object type = py::reinterpret_borrow<py::object>(cls);
+  py::object e = type(error_number, message, path.string());
+  PyErr_SetObject(type.ptr(), e.ptr());
+  throw py::error_already_set();
+}
+
 }  // namespace
 
 void throw_file_not_found(const std::filesystem::path& path, const std::string& what) {
-  const std::string message = what + " not found: " + path.string();
-  // OSError(errno, strerror, filename) fills e.errno and e.filename; str(e) keeps rasr's message.
-  py::object cls = py::reinterpret_borrow<py::object>(classes().not_found ? classes().not_found
-                                                                           : py::handle(PyExc_FileNotFoundError));
-  py::object e = cls(ENOENT, message, path.string());
-  PyErr_SetObject(cls.ptr(), e.ptr());
-  throw py::error_already_set();
+  raise_os_error(classes().not_found ? classes().not_found : py::handle(PyExc_FileNotFoundError), ENOENT,
+                 what + " not found: " + path.string(), path);
 }
 
 void require_file(const std::filesystem::path& path, const std::string& what) {
@@ -126,26 +130,30 @@ void bind_errors(py::module_& m) {
   m.def(
       "_set_error_classes",
       [](py::handle error, py::handle config, py::handle input, py::handle format, py::handle invalid,
-         py::handle not_found) {
-        for (py::handle h : {error, config, input, format, invalid, not_found}) h.inc_ref();
-        classes() = {error, config, input, format, invalid, not_found};
+         py::handle not_found, py::handle io, py::handle dependency) {
+        for (py::handle h : {error, config, input, format, invalid, not_found, io, dependency}) h.inc_ref();
+        classes() = {error, config, input, format, invalid, not_found, io, dependency};
       },
       "Internal: the exception classes of rasr/__init__.py.");
-  // Most derived first: each rasr exception becomes its Python class with rasr's message.
+  // Each rasr exception becomes the Python class of its kind, with rasr's message.
   py::register_exception_translator([](std::exception_ptr p) {
     const ErrorClasses& c = classes();
     if (!c.error) return;  // not set up: pybind11's default translation
     try {
       if (p) std::rethrow_exception(p);
-    } catch (const ConfigError& e) {
-      raise(c.config, e.what());
-    } catch (const InputError& e) {
-      raise(c.input, e.what());
-    } catch (const FormatError& e) {
-      raise(c.format, e.what());
-    } catch (const InvalidArgument& e) {
-      raise(c.invalid_argument, e.what());
     } catch (const Error& e) {
+      switch (e.kind()) {
+        case ErrorKind::config: raise(c.config, e.what());
+        case ErrorKind::invalid_input: raise(c.input, e.what());
+        case ErrorKind::format: raise(c.format, e.what());
+        case ErrorKind::invalid_argument: raise(c.invalid_argument, e.what());
+        case ErrorKind::dependency: raise(c.dependency, e.what());
+        case ErrorKind::io: {
+          const auto& io = static_cast<const IoError&>(e);
+          raise_os_error(io.error_number() == ENOENT ? c.not_found : c.io, io.error_number(), e.what(), io.path());
+        }
+        case ErrorKind::internal: break;
+      }
       raise(c.error, e.what());
     }
   });

@@ -11,6 +11,10 @@ def test_exception_classes(rasr):
     assert issubclass(rasr.InputError, rasr.Error) and issubclass(rasr.InputError, ValueError)
     assert issubclass(rasr.ConfigError, ValueError) and issubclass(rasr.FormatError, OSError)
     assert issubclass(rasr.FileNotFoundError, OSError) and issubclass(rasr.FileNotFoundError, FileNotFoundError)
+    # One class per rasr::ErrorKind: io (with errno and filename) and dependency too.
+    assert issubclass(rasr.IoError, rasr.Error) and issubclass(rasr.IoError, OSError)
+    assert issubclass(rasr.FileNotFoundError, rasr.IoError)
+    assert issubclass(rasr.DependencyError, rasr.Error) and issubclass(rasr.DependencyError, RuntimeError)
 
 
 @pytest.fixture(scope="module")

@@ -24,6 +24,7 @@
 #include "checkpoint_source.hpp"
 #include "onednn.hpp"
 #include "rasr/backbone.hpp"
+#include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 
 namespace rasr::backbone {
@@ -575,7 +576,7 @@ xt::xtensor<float, N> to_xtensor(const Tensor& t) {
 }
 
 // The image's own buffer as a tensor (no copy). `what` names the image in messages, e.g.
-// "Mast3r::forward_pair: image a".
+// "backbone::Mast3r::forward_pair: image a".
 Tensor from_image(const xt::xtensor<float, 4>& image, const std::string& what, int patch) {
   const auto& s = image.shape();
   if (s[0] != 1 || s[1] != 3)
@@ -768,7 +769,9 @@ Mast3r::Mast3r(Mast3r&&) noexcept = default;
 Mast3r& Mast3r::operator=(Mast3r&&) noexcept = default;
 Mast3r::~Mast3r() = default;
 
-Mast3r Mast3r::load(const std::filesystem::path& path, Precision precision) {
+// Each public member below turns a dependency's exception (c10::Error, std::bad_alloc) into a
+// rasr::DependencyError that names the member and its input (rasr/dependency_error.hpp).
+Mast3r Mast3r::load(const std::filesystem::path& path, Precision precision) try {
   check_precision(precision);
   prepare_runtime();
   detail::Checkpoint ckpt = detail::open_checkpoint(path);
@@ -780,9 +783,11 @@ Mast3r Mast3r::load(const std::filesystem::path& path, Precision precision) {
   ParameterSource params(*ckpt.weights);
   impl->load(params);
   return Mast3r(std::move(impl));
+} catch (...) {
+  rethrow_as_error(path.string() + ": backbone::Mast3r::load");
 }
 
-Mast3r Mast3r::random(const Mast3rConfig& config, std::uint64_t seed) {
+Mast3r Mast3r::random(const Mast3rConfig& config, std::uint64_t seed) try {
   check_precision(config.precision);
   prepare_runtime();
   auto impl = std::make_unique<Impl>();
@@ -792,6 +797,8 @@ Mast3r Mast3r::random(const Mast3rConfig& config, std::uint64_t seed) {
   ParameterSource params(seed);
   impl->load(params);
   return Mast3r(std::move(impl));
+} catch (...) {
+  rethrow_as_error(fmt::format("backbone::Mast3r::random(seed {})", seed));
 }
 
 const Mast3rConfig& Mast3r::config() const noexcept { return impl_->config; }
@@ -812,9 +819,9 @@ std::size_t EncodedImage::bytes() const noexcept {
   return static_cast<std::size_t>(impl_->tokens.nbytes() + impl_->embedded.nbytes());
 }
 
-EncodedImage Mast3r::encode(const xt::xtensor<float, 4>& image) const {
+EncodedImage Mast3r::encode(const xt::xtensor<float, 4>& image) const try {
   c10::InferenceMode guard;
-  const Tensor input = from_image(image, "Mast3r::encode: image", impl_->config.patch_size);
+  const Tensor input = from_image(image, "backbone::Mast3r::encode: image", impl_->config.patch_size);
   auto impl = std::make_shared<EncodedImage::Impl>();
   impl->model = impl_.get();
   std::tie(impl->tokens, impl->embedded) = impl_->encode_one(input);
@@ -823,33 +830,41 @@ EncodedImage Mast3r::encode(const xt::xtensor<float, 4>& image) const {
   EncodedImage out;
   out.impl_ = std::move(impl);
   return out;
+} catch (...) {
+  rethrow_as_error(fmt::format("backbone::Mast3r::encode: image {}", format_shape(image.shape())));
 }
 
-DirectionOutputs Mast3r::decode(const EncodedImage& x, const EncodedImage& y, LocalFeatures local) const {
-  if (x.empty() || y.empty()) throw InvalidArgument("Mast3r::decode: an encoded image is empty");
+DirectionOutputs Mast3r::decode(const EncodedImage& x, const EncodedImage& y, LocalFeatures local) const try {
+  if (x.empty() || y.empty()) throw InvalidArgument("backbone::Mast3r::decode: an encoded image is empty");
   if (x.impl_->model != impl_.get() || y.impl_->model != impl_.get())
-    throw InvalidArgument("Mast3r::decode: an image was encoded by another model");
+    throw InvalidArgument("backbone::Mast3r::decode: an image was encoded by another model");
   if (x.height() != y.height() || x.width() != y.width())
-    throw InvalidArgument(fmt::format("Mast3r::decode: images {}x{} and {}x{} differ in size; the decoders need "
+    throw InvalidArgument(fmt::format("backbone::Mast3r::decode: images {}x{} and {}x{} differ in size; the decoders need "
                                       "equal sizes", x.height(), x.width(), y.height(), y.width()));
   c10::InferenceMode guard;
   const int ps = impl_->config.patch_size;
   return impl_->decode_direction(x.impl_->tokens, x.impl_->embedded, y.impl_->tokens, y.impl_->embedded,
                                  x.height() / ps, x.width() / ps, local);
+} catch (...) {
+  rethrow_as_error(fmt::format("backbone::Mast3r::decode: images {}x{} and {}x{}", x.height(), x.width(), y.height(),
+                               y.width()));
 }
 
 PairOutputs Mast3r::forward_pair(const xt::xtensor<float, 4>& image_a,
-                                 const xt::xtensor<float, 4>& image_b) const {
+                                 const xt::xtensor<float, 4>& image_b) const try {
   {
     const int ps = impl_->config.patch_size;
-    const Tensor a = from_image(image_a, "Mast3r::forward_pair: image a", ps),
-                 b = from_image(image_b, "Mast3r::forward_pair: image b", ps);
+    const Tensor a = from_image(image_a, "backbone::Mast3r::forward_pair: image a", ps),
+                 b = from_image(image_b, "backbone::Mast3r::forward_pair: image b", ps);
     if (a.sizes() != b.sizes())
-      throw InvalidArgument(fmt::format("Mast3r::forward_pair: images a {} and b {} differ in size; the symmetric "
+      throw InvalidArgument(fmt::format("backbone::Mast3r::forward_pair: images a {} and b {} differ in size; the symmetric "
                                         "batch needs equal sizes", format_shape(image_a.shape()), format_shape(image_b.shape())));
   }
   const EncodedImage a = encode(image_a), b = encode(image_b);
   return PairOutputs::from_directions(decode(a, b), decode(b, a));
+} catch (...) {
+  rethrow_as_error(fmt::format("backbone::Mast3r::forward_pair: images {} and {}", format_shape(image_a.shape()),
+                               format_shape(image_b.shape())));
 }
 
 void set_threads(int n) {
@@ -912,7 +927,7 @@ std::vector<StageTime> take_profile() {
   return out;
 }
 
-MatmulRates measure_matmul_gflops(int n, int repeats) {
+MatmulRates measure_matmul_gflops(int n, int repeats) try {
   prepare_runtime();
   c10::InferenceMode guard;
   const Tensor a = at::randn({n, n}), b = at::randn({n, n});
@@ -935,6 +950,8 @@ MatmulRates measure_matmul_gflops(int n, int repeats) {
     rates.onednn = best_rate([&] { product(a); });
   }
   return rates;
+} catch (...) {
+  rethrow_as_error(fmt::format("backbone::measure_matmul_gflops({})", n));
 }
 
 std::string torch_config() { return at::show_config(); }

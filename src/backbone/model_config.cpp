@@ -12,6 +12,7 @@
 
 #include "checkpoint_source.hpp"
 #include "onednn.hpp"
+#include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 #include "rasr/formats/safetensors.hpp"
 
@@ -349,7 +350,7 @@ template <std::size_t N>
 xt::xtensor<float, N> stack_batches(const xt::xtensor<float, N>& first, const xt::xtensor<float, N>& second,
                                     const char* name) {
   if (first.shape() != second.shape() || first.shape()[0] != 1)
-    throw InvalidArgument(fmt::format("PairOutputs::from_directions: {} has shapes {} and {}, expected one "
+    throw InvalidArgument(fmt::format("backbone::PairOutputs::from_directions: {} has shapes {} and {}, expected one "
                                       "batch-1 shape", name, format_shape(first.shape()), format_shape(second.shape())));
   auto shape = first.shape();
   shape[0] = 2;
@@ -377,10 +378,10 @@ PairOutputs PairOutputs::from_directions(const DirectionOutputs& ab, const Direc
   return out;
 }
 
-std::vector<ConvProbe> probe_dpt_convolutions(const Mast3rConfig& config, int height, int width) {
+std::vector<ConvProbe> probe_dpt_convolutions(const Mast3rConfig& config, int height, int width) try {
   const int ps = config.patch_size;
   if (height <= 0 || width <= 0 || height % ps || width % ps)
-    throw InvalidArgument(fmt::format("probe_dpt_convolutions: {}x{} is not a positive multiple of the patch size {}",
+    throw InvalidArgument(fmt::format("backbone::probe_dpt_convolutions: {}x{} is not a positive multiple of the patch size {}",
                                       height, width, ps));
   const int nh = height / ps, nw = width / ps, F = config.dpt_feature_dim;
   const auto& L = config.dpt_layer_dims;
@@ -400,6 +401,8 @@ std::vector<ConvProbe> probe_dpt_convolutions(const Mast3rConfig& config, int he
     c.direct = onednn::conv3x3_implementation(c.in, c.out, c.height, c.width, false);
   }
   return out;
+} catch (...) {  // oneDNN's dnnl::error, std::bad_alloc
+  rethrow_as_error(fmt::format("backbone::probe_dpt_convolutions: {}x{}", height, width));
 }
 
 }  // namespace rasr::backbone

@@ -70,7 +70,7 @@ json distance_bins_report(const fs::path& out, const LabelledTable& holdout, con
 json run_fit(const FitRun& r) {
   const auto t0 = std::chrono::steady_clock::now();
   const std::clock_t c0 = std::clock();
-  const LabelledTable table = read_labelled_table(r.calib);
+  const LabelledTable table = read_labelled_table(r.calib, default_head_names(), r.log);
   const bool has_diag = !r.diag.empty();
   if (has_diag && r.holdout_fraction > 0) {
     throw InvalidArgument("rasr-fit: --diag scores a separate table; a --holdout-fraction as well would score neither");
@@ -86,7 +86,7 @@ json run_fit(const FitRun& r) {
   const bool has_holdout = r.holdout_fraction > 0 || has_diag;
   if (has_diag) {
     fit_rows = table;
-    holdout_rows = read_labelled_table(r.diag, table.head_names);
+    holdout_rows = read_labelled_table(r.diag, table.head_names, r.log);
   } else if (has_holdout) {
     const auto split = split_by_scene(table.scene, r.holdout_fraction, r.seed);
     fit_rows = table.subset(split.first);
@@ -94,7 +94,7 @@ json run_fit(const FitRun& r) {
   } else {
     fit_rows = table;
   }
-  io::log(LogLevel::info,
+  io::log(r.log, LogLevel::info,
           fmt::format("rasr-fit: fitting on {} rows{}", fit_rows.rows(),
                       has_holdout ? fmt::format(", scoring {} {} rows", holdout_rows.rows(),
                                                 has_diag ? "diagnostic" : "held-out")

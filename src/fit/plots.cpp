@@ -8,6 +8,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 #include "rasr/fit/pipeline.hpp"
 #include "rasr/formats/atomic_file.hpp"
@@ -46,10 +47,11 @@ double nice_ceiling(double v) {
 
 }  // namespace
 
+// Both plots turn OpenCV's cv::Exception into a rasr::DependencyError naming the file.
 void plot_distance_bins(const std::filesystem::path& png, const BinComparison& bins, const std::string& method_label,
-                        const std::string& baseline_label) {
+                        const std::string& baseline_label) try {
   const std::size_t n = bins.counts.size();
-  if (n == 0) throw InvalidArgument("plot_distance_bins: no bins");
+  if (n == 0) throw InvalidArgument("fit::plot_distance_bins: no bins");
   const int width = 1100, height = 640, left = 95, right = 95, top = 80, bottom = 110;
   cv::Mat img(height, width, CV_8UC3, kWhite);
   const int pw = width - left - right, ph = height - top - bottom;
@@ -106,12 +108,14 @@ void plot_distance_bins(const std::filesystem::path& png, const BinComparison& b
   cv::line(img, {left + 640, ly - 6}, {left + 665, ly - 6}, kReduction, 2);
   text(img, "reduction 1 - RASR/baseline (right)", {left + 672, ly}, 0.45, kBlack);
   save_png(png, img);
+} catch (...) {
+  rethrow_as_error(png.string() + ": fit::plot_distance_bins");
 }
 
 void plot_weight_heatmap(const std::filesystem::path& png, const ConvexStacker<double>& stacker,
-                         const std::vector<std::string>& head_names) {
+                         const std::vector<std::string>& head_names) try {
   const std::size_t rows = stacker.buckets(), cols = stacker.heads();
-  if (rows == 0 || cols == 0) throw InvalidArgument("plot_weight_heatmap: empty stacker");
+  if (rows == 0 || cols == 0) throw InvalidArgument("fit::plot_weight_heatmap: empty stacker");
   const int cell_w = 150, cell_h = 56, left = 230, top = 90, bar_w = 24;
   const int width = left + static_cast<int>(cols) * cell_w + 140;
   const int height = top + static_cast<int>(rows) * cell_h + 60;
@@ -158,6 +162,8 @@ void plot_weight_heatmap(const std::filesystem::path& png, const ConvexStacker<d
   }
   text(img, "weight", {bx + bar_w / 2, by + bh + 24}, 0.45, kBlack, 1);
   save_png(png, img);
+} catch (...) {
+  rethrow_as_error(png.string() + ": fit::plot_weight_heatmap");
 }
 
 }  // namespace rasr::fit

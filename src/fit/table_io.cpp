@@ -16,7 +16,8 @@
 
 namespace rasr::fit {
 
-LabelledTable read_labelled_table(const std::filesystem::path& path, const std::vector<std::string>& head_columns) {
+LabelledTable read_labelled_table(const std::filesystem::path& path, const std::vector<std::string>& head_columns,
+                                  const LogSink& log) {
   io::CsvReader csv(path);
   const std::size_t scene_col = csv.require_column("scene_id");
   const std::size_t range_col = csv.require_column("range_num");
@@ -31,7 +32,7 @@ LabelledTable read_labelled_table(const std::filesystem::path& path, const std::
   table.heads = head_cols.size();
   table.head_names = head_columns;
   std::unordered_map<std::string, std::uint32_t> scenes;
-  io::Progress progress("reading " + path.filename().string(), csv.file_size(), "bytes");
+  io::Progress progress("reading " + path.filename().string(), csv.file_size(), "bytes", log);
   auto finite = [&](std::size_t col) {
     const double v = csv.number(col);
     if (!std::isfinite(v)) throw InputError(csv.where(col) + ": value must be finite");
@@ -65,11 +66,11 @@ namespace {
 
 // Writes `header` then `rows` lines made by `row`, atomically, with progress.
 void write_rows(const std::filesystem::path& path, std::size_t rows, const std::string& header,
-                const std::function<void(std::size_t, fmt::memory_buffer&)>& row) {
+                const std::function<void(std::size_t, fmt::memory_buffer&)>& row, const LogSink& log) {
   formats::AtomicFile file(path);
   fmt::memory_buffer buf;
   buf.append(header.data(), header.data() + header.size());
-  io::Progress progress("writing " + path.filename().string(), rows, "rows");
+  io::Progress progress("writing " + path.filename().string(), rows, "rows", log);
   for (std::size_t i = 0; i < rows; ++i) {
     row(i, buf);
     if (buf.size() > (1u << 20)) {
@@ -92,7 +93,7 @@ std::string calibration_header(const std::vector<std::string>& heads, bool geo) 
 
 }  // namespace
 
-void write_synthetic_csv(const std::filesystem::path& path, const SyntheticGenerator& generator) {
+void write_synthetic_csv(const std::filesystem::path& path, const SyntheticGenerator& generator, const LogSink& log) {
   write_rows(path, generator.config().rows, calibration_header(default_head_names(), true), [&](std::size_t i, fmt::memory_buffer& buf) {
     const SyntheticRow r = generator.row(i);
     fmt::format_to(std::back_inserter(buf), "{},{},{},{}", i, SyntheticGenerator::scene_name(r.scene), r.range, r.heading);
@@ -105,10 +106,10 @@ void write_synthetic_csv(const std::filesystem::path& path, const SyntheticGener
     buf.push_back(',');
     io::append_fixed(buf, r.distance_geo, 6);
     buf.push_back('\n');
-  });
+  }, log);
 }
 
-void write_labelled_table(const std::filesystem::path& path, const LabelledTable& table) {
+void write_labelled_table(const std::filesystem::path& path, const LabelledTable& table, const LogSink& log) {
   table.validate();
   write_rows(path, table.rows(), calibration_header(table.head_names, table.has_geo()), [&](std::size_t i, fmt::memory_buffer& buf) {
     fmt::format_to(std::back_inserter(buf), "{},{},{},{}", i, io::csv_field(table.scene_names[table.scene[i]]),
@@ -124,10 +125,10 @@ void write_labelled_table(const std::filesystem::path& path, const LabelledTable
       io::append_fixed(buf, table.distance_geo[i], 6);
     }
     buf.push_back('\n');
-  });
+  }, log);
 }
 
-void write_feature_csv(const std::filesystem::path& path, const SyntheticGenerator& generator) {
+void write_feature_csv(const std::filesystem::path& path, const SyntheticGenerator& generator, const LogSink& log) {
   const std::size_t features = generator.config().feature_count;
   if (features == 0) throw InvalidArgument("write_feature_csv: the generator has feature_count = 0");
   std::string header = "pair_id,scene_id,range_num,heading_num,is_valid";
@@ -142,7 +143,7 @@ void write_feature_csv(const std::filesystem::path& path, const SyntheticGenerat
     generator.features(i, r, values.data());
     for (float v : values) fmt::format_to(std::back_inserter(buf), ",{:.6g}", v);
     buf.push_back('\n');
-  });
+  }, log);
 }
 
 }  // namespace rasr::fit

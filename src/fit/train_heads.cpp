@@ -7,6 +7,7 @@
 #include <cmath>
 #include <unordered_map>
 
+#include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 #include "rasr/fit/split.hpp"
 #include "rasr/fit/table.hpp"
@@ -40,7 +41,7 @@ struct FeatureTable {
 // The rows of the columns `names` (none: io::training_feature_columns of the header), the labels,
 // the is_valid flags and scene ids.
 FeatureTable read_features(const std::filesystem::path& path, const std::optional<std::vector<std::string>>& names,
-                           bool progress) {
+                           bool progress, const LogSink& log) {
   io::CsvReader csv(path);
   FeatureTable t;
   t.names = names ? *names : io::training_feature_columns(csv.header(), path.string());
@@ -51,7 +52,7 @@ FeatureTable read_features(const std::filesystem::path& path, const std::optiona
   const auto valid_col = csv.column("is_valid");
   const auto scene_col = csv.column("scene_id");
   std::unordered_map<std::string, std::uint32_t> scenes;
-  io::Progress bar("reading " + path.filename().string(), csv.file_size(), "bytes");
+  io::Progress bar("reading " + path.filename().string(), csv.file_size(), "bytes", log);
   while (csv.next()) {
     const double d = csv.number(range_col), h = csv.number(heading_col);
     if (!std::isfinite(d) || !std::isfinite(h)) throw InputError(csv.where(range_col) + ": labels must be finite");
@@ -258,10 +259,11 @@ struct HeadSpec {
 
 }  // namespace
 
+// LibTorch's errors (c10::Error) and allocation failures leave as rasr::DependencyError naming the table.
 nlohmann::json train_heads_from_csv(const std::filesystem::path& features_csv, const std::filesystem::path& out_dir,
-                                    const HeadTrainingOptions& options) {
+                                    const HeadTrainingOptions& options) try {
   if (options.epochs < 1 || options.batch_size < 1) throw InvalidArgument("head training: epochs and batch size must be >= 1");
-  const FeatureTable table = read_features(features_csv, options.feature_names, options.progress);
+  const FeatureTable table = read_features(features_csv, options.feature_names, options.progress, options.log);
   const std::size_t n = table.rows(), f = table.names.size();
 
   // Scene-disjoint validation split (optional); invalid rows never train.
@@ -336,7 +338,8 @@ nlohmann::json train_heads_from_csv(const std::filesystem::path& features_csv, c
                                                          .weight_decay(options.weight_decay));
     const std::int64_t rows = train_index.size(0);
     const std::int64_t batches = (rows + options.batch_size - 1) / options.batch_size;
-    io::Progress bar("training " + spec.name, static_cast<std::uint64_t>(options.epochs * batches), "batches");
+    io::Progress bar("training " + spec.name, static_cast<std::uint64_t>(options.epochs * batches), "batches",
+                     options.log);
     std::vector<double> epoch_loss;
     net->train();
     for (int epoch = 0; epoch < options.epochs; ++epoch) {
@@ -427,6 +430,8 @@ nlohmann::json train_heads_from_csv(const std::filesystem::path& features_csv, c
                         holdout_rows.empty() ? nlohmann::json() : nlohmann::json(holdout_err / holdout_rows.size())}});
   }
   return summary;
+} catch (...) {
+  rethrow_as_error(features_csv.string() + ": fit::train_heads_from_csv");
 }
 
 }  // namespace rasr::fit

@@ -86,14 +86,14 @@ Tensor::Tensor(DType dtype, std::vector<std::int64_t> shape,
                std::shared_ptr<const std::vector<unsigned char>> buffer, std::size_t byte_offset)
     : dtype_(dtype), shape_(std::move(shape)), buffer_(std::move(buffer)), offset_(byte_offset) {
   for (auto d : shape_) {
-    if (d < 0) throw InvalidArgument("rasr::formats::Tensor: negative extent in " + shape_string());
+    if (d < 0) throw InvalidArgument("formats::Tensor: negative extent in " + shape_string());
   }
   if (!checked_array_bytes(shape_, dtype_size(dtype_)))
-    throw InvalidArgument("rasr::formats::Tensor: " + std::string(dtype_name(dtype_)) + " " + shape_string() +
+    throw InvalidArgument("formats::Tensor: " + std::string(dtype_name(dtype_)) + " " + shape_string() +
                           " has more bytes than fit in 64 bits");
   const std::size_t have = buffer_ ? buffer_->size() : 0;
   if (offset_ > have || have - offset_ < nbytes()) {
-    throw InvalidArgument(fmt::format("rasr::formats::Tensor: {} {} needs {} bytes, buffer has {}",
+    throw InvalidArgument(fmt::format("formats::Tensor: {} {} needs {} bytes, buffer has {}",
                                       dtype_name(dtype_), shape_string(), nbytes(),
                                       have > offset_ ? have - offset_ : 0));
   }
@@ -153,7 +153,7 @@ std::vector<double> Tensor::to_float64() const {
   template <>                                                                               \
   const T* Tensor::data<T>() const {                                                        \
     if (dtype_ != DType::D) {                                                               \
-      throw InvalidArgument(fmt::format("rasr::formats::Tensor: requested " #D " data of a {} tensor", \
+      throw InvalidArgument(fmt::format("formats::Tensor: requested " #D " data of a {} tensor", \
                                         dtype_name(dtype_)));                               \
     }                                                                                       \
     return reinterpret_cast<const T*>(raw());                                               \
@@ -249,7 +249,7 @@ Value Value::from_tuple(std::vector<Value> items) {
 }
 Value Value::from_dict(Dict dict, Kind mapping) {
   if (mapping != Kind::dict && mapping != Kind::ordered_dict && mapping != Kind::argparse_namespace) {
-    throw InvalidArgument(std::string("Value::from_dict: ") + kind_name(mapping) + " is not a mapping");
+    throw InvalidArgument(std::string("formats::Value::from_dict: ") + kind_name(mapping) + " is not a mapping");
   }
   Value x = of_kind(mapping);
   x.dict_ = std::make_shared<Dict>(std::move(dict));
@@ -266,7 +266,7 @@ Value Value::from_ndarray(Tensor t) {
   return x;
 }
 Value Value::from_numpy_scalar(Tensor t) {
-  if (t.dim() != 0) throw InvalidArgument("Value::from_numpy_scalar: shape " + t.shape_string() + " is not []");
+  if (t.dim() != 0) throw InvalidArgument("formats::Value::from_numpy_scalar: shape " + t.shape_string() + " is not []");
   Value x = from_tensor(std::move(t));
   x.kind_ = Kind::numpy_scalar;
   return x;
@@ -537,11 +537,11 @@ template <> struct DTypeOf<std::uint8_t> { static constexpr DType value = DType:
 template <class T>
 Tensor Tensor::from_values(std::vector<std::int64_t> shape, const std::vector<T>& values) {
   for (std::int64_t d : shape) {
-    if (d < 0) throw InvalidArgument(fmt::format("rasr::formats::Tensor: negative extent in [{}]", fmt::join(shape, ", ")));
+    if (d < 0) throw InvalidArgument(fmt::format("formats::Tensor: negative extent in [{}]", fmt::join(shape, ", ")));
   }
   const auto n = checked_element_count(shape);
   if (!n || *n != static_cast<std::int64_t>(values.size())) {
-    throw InvalidArgument(fmt::format("rasr::formats::Tensor: {} values do not fill shape [{}]", values.size(),
+    throw InvalidArgument(fmt::format("formats::Tensor: {} values do not fill shape [{}]", values.size(),
                                       fmt::join(shape, ", ")));
   }
   auto bytes = std::make_shared<std::vector<unsigned char>>(values.size() * sizeof(T));

@@ -111,7 +111,7 @@ HeadingFeatures read_heading_features(const fs::path& path, const HeadingReadOpt
   HeadingFeatures t;
   t.names = parser.names;
   t.metadata_names = parser.metadata_names;
-  Progress progress("rasr-heading: " + path.filename().string(), csv.file_size(), "bytes");
+  Progress progress("rasr-heading: " + path.filename().string(), csv.file_size(), "bytes", options.log);
   while ((options.limit == 0 || t.rows.size() + t.skipped < options.limit) && csv.next()) {
     if (!parser.parse()) {
       ++t.skipped;
@@ -127,7 +127,8 @@ HeadingFeatures read_heading_features(const fs::path& path, const HeadingReadOpt
 }
 
 RidgePredictReport predict_ridge_headings(const heading::RidgeHeadingModel& model, const fs::path& features,
-                                          const fs::path& out, NonFinite non_finite, std::size_t limit, bool progress) {
+                                          const fs::path& out, NonFinite non_finite, std::size_t limit, bool progress,
+                                          const LogSink& log) {
   // Blocks keep memory bounded on multi-million-row tables; each row's prediction is its own.
   constexpr std::size_t kBlockRows = 8192;
   HeadingReadOptions options;
@@ -138,7 +139,7 @@ RidgePredictReport predict_ridge_headings(const heading::RidgeHeadingModel& mode
   RowParser parser(csv, options);
   formats::AtomicFile file(out);
   file.write(heading_predictions_header(parser.metadata_names));
-  Progress bar("rasr-heading: " + features.filename().string(), csv.file_size(), "bytes");
+  Progress bar("rasr-heading: " + features.filename().string(), csv.file_size(), "bytes", log);
   RidgePredictReport report;
   std::vector<std::vector<std::string>> metadata;
   std::vector<double> block;

@@ -8,21 +8,21 @@ namespace rasr::heading {
 RidgeHeadingModel RidgeHeadingModel::fit(const xt::xtensor<double, 2>& x, const xt::xtensor<double, 1>& heading_deg,
                                          std::vector<std::string> names, double alpha, std::string target_column) {
   const std::size_t n = x.shape(0), p = x.shape(1);
-  if (n == 0) throw InvalidArgument("RidgeHeadingModel::fit: no training rows");
+  if (n == 0) throw InvalidArgument("heading::RidgeHeadingModel::fit: no training rows");
   if (heading_deg.shape(0) != n) {
-    throw InvalidArgument("RidgeHeadingModel::fit: " + std::to_string(n) + " rows but " +
+    throw InvalidArgument("heading::RidgeHeadingModel::fit: " + std::to_string(n) + " rows but " +
                           std::to_string(heading_deg.shape(0)) + " headings");
   }
   if (names.size() != p) {
-    throw InvalidArgument("RidgeHeadingModel::fit: " + std::to_string(p) + " feature columns but " +
+    throw InvalidArgument("heading::RidgeHeadingModel::fit: " + std::to_string(p) + " feature columns but " +
                           std::to_string(names.size()) + " names");
   }
-  if (!std::isfinite(alpha) || alpha < 0) throw InvalidArgument("RidgeHeadingModel::fit: ridge alpha must be >= 0");
+  if (!std::isfinite(alpha) || alpha < 0) throw InvalidArgument("heading::RidgeHeadingModel::fit: ridge alpha must be >= 0");
   for (std::size_t i = 0; i < n; ++i) {
-    if (!std::isfinite(heading_deg(i))) throw InvalidArgument("RidgeHeadingModel::fit: heading of row " + std::to_string(i) + " is not finite");
+    if (!std::isfinite(heading_deg(i))) throw InvalidArgument("heading::RidgeHeadingModel::fit: heading of row " + std::to_string(i) + " is not finite");
     for (std::size_t j = 0; j < p; ++j) {
       if (!std::isfinite(x(i, j))) {
-        throw InvalidArgument("RidgeHeadingModel::fit: row " + std::to_string(i) + ", feature '" + names[j] +
+        throw InvalidArgument("heading::RidgeHeadingModel::fit: row " + std::to_string(i) + ", feature '" + names[j] +
                               "' is not finite");
       }
     }
@@ -61,7 +61,7 @@ RidgeHeadingModel RidgeHeadingModel::fit(const xt::xtensor<double, 2>& x, const 
   try {
     solution = xt::linalg::solve(gram, rhs);
   } catch (const std::exception& e) {
-    throw InvalidArgument(std::string("RidgeHeadingModel::fit: the normal equations are singular (") + e.what() +
+    throw InvalidArgument(std::string("heading::RidgeHeadingModel::fit: the normal equations are singular (") + e.what() +
                           "); use a ridge alpha > 0");
   }
   model.sin_weights.resize(p + 1);
@@ -76,7 +76,7 @@ RidgeHeadingModel RidgeHeadingModel::fit(const xt::xtensor<double, 2>& x, const 
 xt::xtensor<double, 1> RidgeHeadingModel::predict(const xt::xtensor<double, 2>& x) const {
   const std::size_t n = x.shape(0), p = features();
   if (x.shape(1) != p) {
-    throw InvalidArgument("RidgeHeadingModel::predict: expected " + std::to_string(p) + " feature columns, got " +
+    throw InvalidArgument("heading::RidgeHeadingModel::predict: expected " + std::to_string(p) + " feature columns, got " +
                           std::to_string(x.shape(1)));
   }
   xt::xtensor<double, 2> design = xt::ones<double>({n, p + 1});

@@ -19,6 +19,7 @@ RidgeTableFit fit_ridge_heading_table(const fs::path& features, const RidgeTable
   read.target_column = options.target_column;
   read.limit = options.limit;
   read.progress = options.progress;
+  read.log = options.log;
   const io::HeadingFeatures t = io::read_heading_features(features, read);
   if (t.rows.empty()) {
     throw InputError(features.string() + ": no usable rows (every row has a non-finite feature or label)");
@@ -74,7 +75,7 @@ std::size_t write_geometric_headings(const PointMapSources& sources, const fs::p
                                      const GeometricTableOptions& options) {
   std::vector<double> headings;
   std::vector<std::vector<std::string>> extra;
-  io::Progress progress("rasr-heading geometric", sources.sources.size(), "pairs");
+  io::Progress progress("rasr-heading geometric", sources.sources.size(), "pairs", options.log);
   for (std::size_t i = 0; i < sources.sources.size(); ++i) {
     const auto geo = geometric_heading_of_dump(sources.sources[i], options.geometric);
     headings.push_back(geo.heading_deg);

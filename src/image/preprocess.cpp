@@ -4,10 +4,12 @@
 #include <string>
 #include <system_error>
 
+#include <fmt/format.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 #include "rasr/preprocess.hpp"
 
@@ -21,30 +23,33 @@ int round_half_even(double v) { return static_cast<int>(std::nearbyint(v)); }
 
 }  // namespace
 
-RgbImage read_rgb(const fs::path& path) {
+// The public functions here and in resample.cpp turn what OpenCV or the allocator throws into a
+// rasr::DependencyError naming the function and its image (rasr/dependency_error.hpp).
+RgbImage read_rgb(const fs::path& path) try {
   std::error_code ec;
   if (!fs::is_regular_file(path, ec))
-    throw InputError("rasr::image: image file " + path.string() + " does not exist");
+    throw InputError(path.string() + ": image file does not exist");
   cv::Mat bgr;
   try {
     bgr = cv::imread(path.string(), cv::IMREAD_COLOR);
   } catch (const cv::Exception& e) {
-    throw InputError("rasr::image: cannot decode image " + path.string() + ": " + e.what());
+    throw InputError(path.string() + ": cannot decode image: " + e.what());
   }
   if (bgr.empty())
-    throw InputError("rasr::image: cannot decode image " + path.string() +
-                     " (unsupported format or corrupt file)");
+    throw InputError(path.string() + ": cannot decode image (unsupported format or corrupt file)");
   if (bgr.depth() != CV_8U) bgr.convertTo(bgr, CV_8U);
   RgbImage out(bgr.cols, bgr.rows);
   cv::Mat rgb(bgr.rows, bgr.cols, CV_8UC3, out.pixels.data());
   cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
   return out;
+} catch (...) {
+  rethrow_as_error(path.string() + ": image::read_rgb");
 }
 
-RgbImage crop(const RgbImage& image, int left, int top, int right, int bottom) {
+RgbImage crop(const RgbImage& image, int left, int top, int right, int bottom) try {
   if (left < 0 || top < 0 || right > image.width || bottom > image.height || left >= right ||
       top >= bottom)
-    throw InvalidArgument("rasr::image::crop: box (" + std::to_string(left) + ", " +
+    throw InvalidArgument("image::crop: box (" + std::to_string(left) + ", " +
                           std::to_string(top) + ", " + std::to_string(right) + ", " +
                           std::to_string(bottom) + ") is empty or outside the " +
                           std::to_string(image.width) + "x" + std::to_string(image.height) +
@@ -53,11 +58,13 @@ RgbImage crop(const RgbImage& image, int left, int top, int right, int bottom) {
   for (int y = 0; y < out.height; ++y)
     std::copy_n(image.row(top + y) + left * 3, out.width * 3, out.row(y));
   return out;
+} catch (...) {
+  rethrow_as_error(fmt::format("image::crop: a {}x{} image", image.width, image.height));
 }
 
 Geometry plan(int width, int height, const PreprocessOptions& options) {
   if (width <= 0 || height <= 0 || options.size <= 0 || options.patch_size <= 0)
-    throw InvalidArgument("rasr::image::plan: image " + std::to_string(width) + "x" +
+    throw InvalidArgument("image::plan: image " + std::to_string(width) + "x" +
                           std::to_string(height) + ", size " + std::to_string(options.size) +
                           " and patch size " + std::to_string(options.patch_size) +
                           " must all be positive");
@@ -80,7 +87,7 @@ Geometry plan(int width, int height, const PreprocessOptions& options) {
   g.right = round_half_even(cx + half_w);
   g.bottom = round_half_even(cy + half_h);
   if (g.width() <= 0 || g.height() <= 0)
-    throw InvalidArgument("rasr::image::plan: a " + std::to_string(width) + "x" +
+    throw InvalidArgument("image::plan: a " + std::to_string(width) + "x" +
                           std::to_string(height) + " image at working size " +
                           std::to_string(options.size) + " leaves no whole " +
                           std::to_string(options.patch_size) + "-pixel patch");
@@ -94,7 +101,7 @@ RgbImage prepare_rgb(const RgbImage& image, const PreprocessOptions& options) {
   return crop(resized, g.left, g.top, g.right, g.bottom);
 }
 
-xt::xtensor<float, 4> normalize(const RgbImage& image) {
+xt::xtensor<float, 4> normalize(const RgbImage& image) try {
   const std::size_t plane = static_cast<std::size_t>(image.width) * image.height;
   auto out = xt::xtensor<float, 4>::from_shape(
       {1, 3, static_cast<std::size_t>(image.height), static_cast<std::size_t>(image.width)});
@@ -107,6 +114,8 @@ xt::xtensor<float, 4> normalize(const RgbImage& image) {
     }
   }
   return out;
+} catch (...) {
+  rethrow_as_error(fmt::format("image::normalize: a {}x{} image", image.width, image.height));
 }
 
 xt::xtensor<float, 4> preprocess(const RgbImage& image, const PreprocessOptions& options) {
@@ -119,7 +128,9 @@ xt::xtensor<float, 4> load_image(const fs::path& path, const PreprocessOptions& 
     return preprocess(image, options);
   } catch (const InvalidArgument& e) {
     // e.g. an image smaller than one patch: name the file.
-    throw InputError("rasr::image: " + path.string() + ": " + e.what());
+    throw InputError(path.string() + ": " + e.what());
+  } catch (const DependencyError& e) {
+    throw DependencyError(path.string() + ": " + e.what());
   }
 }
 

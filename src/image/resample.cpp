@@ -10,6 +10,9 @@
 #include <string>
 #include <vector>
 
+#include <fmt/format.h>
+
+#include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 #include "rasr/preprocess.hpp"
 
@@ -127,13 +130,13 @@ void vertical(const RgbImage& in, int row0, const Taps& t, RgbImage& out) {
 
 }  // namespace
 
-RgbImage resize(const RgbImage& image, int width, int height, Filter filter) {
+RgbImage resize(const RgbImage& image, int width, int height, Filter filter) try {
   if (width <= 0 || height <= 0)
-    throw InvalidArgument("rasr::image::resize: target size " + std::to_string(width) + "x" +
+    throw InvalidArgument("image::resize: target size " + std::to_string(width) + "x" +
                           std::to_string(height) + " is not positive");
   if (image.width <= 0 || image.height <= 0 ||
       image.pixels.size() != static_cast<std::size_t>(image.width) * image.height * 3)
-    throw InvalidArgument("rasr::image::resize: empty or inconsistent source image");
+    throw InvalidArgument("image::resize: empty or inconsistent source image");
   if (width == image.width && height == image.height) return image;
 
   const bool need_horizontal = width != image.width;
@@ -154,6 +157,8 @@ RgbImage resize(const RgbImage& image, int width, int height, Filter filter) {
   RgbImage out(width, height);
   vertical(temp, row0, vt, out);
   return out;
+} catch (...) {
+  rethrow_as_error(fmt::format("image::resize: {}x{} to {}x{}", image.width, image.height, width, height));
 }
 
 }  // namespace rasr::image

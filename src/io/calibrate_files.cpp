@@ -304,7 +304,7 @@ class BlockCalibrator {
   std::vector<double> candidates_;
   fmt::memory_buffer distance_out_;
   CachedFixed fixed9_{9};  // released distances are snapped: their texts repeat
-  Progress progress_{"rasr-calibrate", options_.expected_rows.value_or(0), "rows"};
+  Progress progress_{"rasr-calibrate", options_.expected_rows.value_or(0), "rows", options_.log};
   std::size_t row_ = 0;
 };
 

@@ -30,13 +30,13 @@ DatasetLayout find_layout(const fs::path& data_root, const std::string& split,
     layout.split_root = c;
     layout.image_root = image_root ? *image_root : c.parent_path() / (split + "_tour");
     if (!fs::is_directory(layout.image_root, ec))
-      throw InputError("rasr: image folder " + layout.image_root.string() + " for split '" +
+      throw InputError("image folder " + layout.image_root.string() + " for split '" +
                        split + "' does not exist (pass --image-root)");
     return layout;
   }
   std::string tried;
   for (const fs::path& c : candidates) tried += " " + c.string();
-  throw InputError("rasr: no '" + split + "' folder of pair JSONs under " + data_root.string() +
+  throw InputError("no '" + split + "' folder of pair JSONs under " + data_root.string() +
                    "; tried:" + tried);
 }
 
@@ -91,9 +91,9 @@ std::vector<PairFile> list_pairs(const fs::path& split_root) {
   std::error_code ec;
   // Like the reference's rglob, symlinked folders are not entered.
   fs::recursive_directory_iterator it(split_root, ec);
-  if (ec) throw InputError("rasr: cannot list " + split_root.string() + ": " + ec.message());
+  if (ec) throw InputError("cannot list " + split_root.string() + ": " + ec.message());
   for (const fs::recursive_directory_iterator end; it != end; it.increment(ec)) {
-    if (ec) throw InputError("rasr: cannot list " + split_root.string() + ": " + ec.message());
+    if (ec) throw InputError("cannot list " + split_root.string() + ": " + ec.message());
     const fs::path& p = it->path();
     if (p.extension() == ".json" && !it->is_directory(ec)) rel.push_back(p.lexically_relative(split_root));
   }
@@ -208,9 +208,9 @@ fs::path require_image(const fs::path& image_root, const std::string& reference)
 
 ShardRange shard_range(std::size_t total, long long shard_id, long long num_shards) {
   if (num_shards <= 0)
-    throw InvalidArgument("rasr: --num-shards must be positive, got " + std::to_string(num_shards));
+    throw InvalidArgument("--num-shards must be positive, got " + std::to_string(num_shards));
   if (shard_id < 0 || shard_id >= num_shards)
-    throw InvalidArgument("rasr: --shard-id must be in [0, " + std::to_string(num_shards) +
+    throw InvalidArgument("--shard-id must be in [0, " + std::to_string(num_shards) +
                           "), got " + std::to_string(shard_id));
   const auto n = static_cast<unsigned long long>(num_shards);
   const auto id = static_cast<unsigned long long>(shard_id);
@@ -281,7 +281,7 @@ namespace {
 // after it is a torn last line.
 std::uint64_t complete_prefix(const fs::path& path) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError("rasr: cannot read " + path.string() + " to resume it");
+  if (!in) throw InputError("cannot read " + path.string() + " to resume it");
   in.seekg(0, std::ios::end);
   std::uint64_t end = static_cast<std::uint64_t>(in.tellg());
   std::vector<char> chunk(1 << 16);
@@ -301,7 +301,7 @@ std::uint64_t complete_prefix(const fs::path& path) {
 std::uint64_t scan_resumable_table(const fs::path& path, const std::string& header,
                                    std::optional<std::size_t> feature_count, std::vector<std::size_t>& manifest_indices) {
   const std::uint64_t complete = complete_prefix(path);
-  const std::string refuse = "rasr: cannot resume " + path.string() + ": ";
+  const std::string refuse = "cannot resume " + path.string() + ": ";
   {
     std::ifstream in(path, std::ios::binary);
     std::string first(header.size(), '\0');
@@ -366,15 +366,15 @@ TableWriter::TableWriter(fs::path out, std::string header, bool resume, std::opt
     const std::uint64_t size = fs::file_size(source, ec);
     if (source == out_) {
       fs::rename(out_, partial_, ec);  // appended to under the temporary name, renamed back at commit
-      if (ec) throw Error("rasr: cannot reopen " + out_.string() + ": " + ec.message());
+      if (ec) throw Error("cannot reopen " + out_.string() + ": " + ec.message());
     }
     if (complete != size) fs::resize_file(partial_, complete, ec);  // drop a torn line
-    if (ec) throw Error("rasr: cannot truncate " + partial_.string() + ": " + ec.message());
+    if (ec) throw Error("cannot truncate " + partial_.string() + ": " + ec.message());
   } else {
     fs::remove(partial_, ec);
   }
   file_ = std::fopen(partial_.c_str(), "ab");
-  if (!file_) throw Error("rasr: cannot write " + partial_.string() + ": " + std::strerror(errno));
+  if (!file_) throw Error("cannot write " + partial_.string() + ": " + std::strerror(errno));
   std::fseek(file_, 0, SEEK_END);
   if (std::ftell(file_) == 0) {
     buffer_ = header;
@@ -402,10 +402,10 @@ void TableWriter::add_line(std::string_view line) {
 }
 
 void TableWriter::flush() {
-  if (!file_) throw Error("rasr: " + partial_.string() + " is already closed");
+  if (!file_) throw Error("" + partial_.string() + " is already closed");
   if (!buffer_.empty()) {
     if (std::fwrite(buffer_.data(), 1, buffer_.size(), file_) != buffer_.size() || std::fflush(file_) != 0)
-      throw Error("rasr: writing " + partial_.string() + " failed: " + std::strerror(errno));
+      throw Error("writing " + partial_.string() + " failed: " + std::strerror(errno));
     ::fsync(fileno(file_));
   }
   buffer_.clear();
@@ -416,12 +416,12 @@ void TableWriter::commit() {
   flush();
   if (std::fclose(file_) != 0) {
     file_ = nullptr;
-    throw Error("rasr: closing " + partial_.string() + " failed: " + std::strerror(errno));
+    throw Error("closing " + partial_.string() + " failed: " + std::strerror(errno));
   }
   file_ = nullptr;
   std::error_code ec;
   fs::rename(partial_, out_, ec);
-  if (ec) throw Error("rasr: cannot rename " + partial_.string() + " to " + out_.string() + ": " + ec.message());
+  if (ec) throw Error("cannot rename " + partial_.string() + " to " + out_.string() + ": " + ec.message());
   committed_ = true;
 }
 

@@ -77,7 +77,7 @@ struct FeatureTableReader::State {
 
 FeatureTableReader::FeatureTableReader(std::vector<fs::path> files, std::vector<std::string> feature_names)
     : state_(std::make_unique<State>()) {
-  if (files.empty()) throw InvalidArgument("rasr::io::FeatureTableReader: no feature files given");
+  if (files.empty()) throw InvalidArgument("io::FeatureTableReader: no feature files given");
   state_->files = std::move(files);
   state_->features = std::move(feature_names);
   for (std::size_t i = 0; i < state_->files.size(); ++i) {
@@ -132,7 +132,7 @@ bool FeatureTableReader::read_raw(std::size_t max_rows, RawFeatureBlock& raw) {
     const std::size_t base = raw.text.size();
     if (valid) raw.text.append(row.data(), row.size());
     if (raw.text.size() > 0xffffffffu) {
-      throw InvalidArgument("rasr::io::FeatureTableReader: block text over 4 GiB; read fewer rows at once");
+      throw InvalidArgument("io::FeatureTableReader: block text over 4 GiB; read fewer rows at once");
     }
     // Sized up only past the previous block's rows: resize() zero-fills what it adds.
     const std::size_t at = r * 2 * nf;

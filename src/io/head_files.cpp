@@ -330,8 +330,8 @@ struct HeadInput {
 HeadRunReport run_heads(const std::vector<DistanceHead>& heads, const std::vector<fs::path>& features,
                         const fs::path& out_dir, const HeadRunOptions& options) {
   const auto start = std::chrono::steady_clock::now();
-  if (heads.empty()) throw InvalidArgument("rasr::io::run_heads: no heads given");
-  if (features.empty()) throw InvalidArgument("rasr::io::run_heads: no feature files given");
+  if (heads.empty()) throw InvalidArgument("io::run_heads: no heads given");
+  if (features.empty()) throw InvalidArgument("io::run_heads: no feature files given");
 
   // One table holding every head's features: the first head's order, then any others' extras.
   std::vector<std::string> table_names;
@@ -446,7 +446,7 @@ HeadRunReport run_heads(const std::vector<DistanceHead>& heads, const std::vecto
       const double per_row = static_cast<double>(reader.bytes_read()) / std::max<double>(1, static_cast<double>(reader.rows_read()));
       std::uint64_t total = static_cast<std::uint64_t>(static_cast<double>(reader.total_bytes()) / per_row + 0.5);
       if (options.limit) total = std::min(total, options.limit);
-      progress = std::make_unique<Progress>("rasr-heads", total, "rows");
+      progress = std::make_unique<Progress>("rasr-heads", total, "rows", options.log);
     }
     // Read the next chunk while this one is converted and evaluated: reading is sequential, so
     // it overlaps both.

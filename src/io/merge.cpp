@@ -285,7 +285,7 @@ MergeReport merge_shards(const std::vector<fs::path>& paths, const fs::path& out
   report.shards = shards.size();
   formats::AtomicFile file(out);
   file.write(shards.front().header);
-  Progress progress("rasr-merge", total_bytes, "bytes");
+  Progress progress("rasr-merge", total_bytes, "bytes", options.log);
   std::uint64_t done_bytes = 0;
   std::size_t expected = 0;
   std::vector<std::string_view> fields;

@@ -51,7 +51,7 @@ fs::path models_dir() {
   for (const auto& dir : tried) {
     if (fs::is_directory(dir, ec)) return dir;
   }
-  std::string msg = "rasr: bundled models directory not found; tried:";
+  std::string msg = "bundled models directory not found; tried:";
   for (const auto& dir : tried) msg += " " + dir.string();
   throw ConfigError(msg + " (set RASR_MODELS_DIR)");
 }

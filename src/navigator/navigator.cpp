@@ -257,13 +257,13 @@ std::vector<std::size_t> descriptor_columns(const std::vector<std::string>& want
 Navigator::Navigator(NavigatorConfig config) try
     : Navigator(resolve_navigator_config(std::move(config)), std::nullopt) {
 } catch (...) {
-  rethrow_as_error("rasr::Navigator");
+  rethrow_as_error("Navigator");
 }
 
 Navigator::Navigator(NavigatorConfig config, backbone::Mast3r backbone) try
     : Navigator(resolve_navigator_config(std::move(config), false), std::optional<backbone::Mast3r>(std::move(backbone))) {
 } catch (...) {
-  rethrow_as_error("rasr::Navigator");
+  rethrow_as_error("Navigator");
 }
 
 Navigator::Navigator(NavigatorConfig config, std::optional<backbone::Mast3r> preloaded) {
@@ -334,7 +334,7 @@ std::string Navigator::summary() const {
 }
 
 Command Navigator::navigate(const ImageView& current, const ImageView& goal, NavigationTrace* trace) const {
-  return at_boundary("rasr::Navigator::navigate", impl_->config.threads, [&]() -> Command {
+  return at_boundary("Navigator::navigate", impl_->config.threads, [&]() -> Command {
     const auto t0 = Clock::now();
     const image::RgbImage a = to_rgb(current, "current");
     const image::RgbImage b = to_rgb(goal, "goal");
@@ -479,7 +479,7 @@ Command Navigator::finish(const backbone::EncodedImage& current, const backbone:
 }
 
 Command Navigator::navigate(const fs::path& current, const fs::path& goal, NavigationTrace* trace) const {
-  return at_boundary("rasr::Navigator::navigate", impl_->config.threads, [&]() -> Command {
+  return at_boundary("Navigator::navigate", impl_->config.threads, [&]() -> Command {
     NavigationTrace local;
     NavigationTrace& t = trace ? *trace : local;
     const SameView rule = impl_->config.same_view;
@@ -515,12 +515,12 @@ void Navigator::set_goal_rgb(const image::RgbImage& rgb, std::string name) {
 }
 
 void Navigator::set_goal(const ImageView& goal) {
-  at_boundary("rasr::Navigator::set_goal", impl_->config.threads,
+  at_boundary("Navigator::set_goal", impl_->config.threads,
               [&] { set_goal_rgb(to_rgb(goal, "goal"), std::string()); });
 }
 
 void Navigator::set_goal(const fs::path& goal) {
-  return at_boundary("rasr::Navigator::set_goal", impl_->config.threads, [&]() -> void {
+  return at_boundary("Navigator::set_goal", impl_->config.threads, [&]() -> void {
     const image::RgbImage rgb = read_image(goal, "goal");
     try {
       set_goal_rgb(rgb, goal.string());
@@ -534,7 +534,7 @@ void Navigator::clear_goal() noexcept { impl_->goal.reset(); }
 bool Navigator::has_goal() const noexcept { return impl_->goal.has_value(); }
 
 Command Navigator::navigate(const ImageView& current, NavigationTrace* trace) const {
-  return at_boundary("rasr::Navigator::navigate", impl_->config.threads, [&]() -> Command {
+  return at_boundary("Navigator::navigate", impl_->config.threads, [&]() -> Command {
     if (!impl_->goal) throw_no_goal();
     const auto t0 = Clock::now();
     const image::RgbImage rgb = to_rgb(current, "current");
@@ -552,7 +552,7 @@ Command Navigator::navigate(const ImageView& current, NavigationTrace* trace) co
 }
 
 Command Navigator::navigate(const fs::path& current, NavigationTrace* trace) const {
-  return at_boundary("rasr::Navigator::navigate", impl_->config.threads, [&]() -> Command {
+  return at_boundary("Navigator::navigate", impl_->config.threads, [&]() -> Command {
     NavigationTrace local;
     NavigationTrace& t = trace ? *trace : local;
     if (!impl_->goal) throw_no_goal();

@@ -21,6 +21,7 @@
 #include "rasr/backbone.hpp"
 #include "rasr/calibration.hpp"
 #include "rasr/descriptor.hpp"
+#include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 #include "rasr/io/dataset.hpp"
 #include "rasr/io/heading_predictions.hpp"
@@ -41,12 +42,8 @@ double seconds_since(Clock::time_point start) {
 
 // "<stage>:<error kind>:<first line of the message>", the reference's failure_reason form.
 std::string failure_reason(const char* stage, const std::exception& e) {
-  const char* kind = "Error";
-  if (dynamic_cast<const InputError*>(&e)) kind = "InputError";
-  else if (dynamic_cast<const FormatError*>(&e)) kind = "FormatError";
-  else if (dynamic_cast<const ConfigError*>(&e)) kind = "ConfigError";
-  else if (dynamic_cast<const InvalidArgument*>(&e)) kind = "InvalidArgument";
-  else if (!dynamic_cast<const Error*>(&e)) kind = "RuntimeError";
+  const auto* error = dynamic_cast<const Error*>(&e);
+  const char* kind = error ? class_name(error->kind()) : "RuntimeError";
   std::string message = e.what();
   message = message.substr(0, message.find('\n'));
   return fmt::format("{}:{}:{}", stage, kind, message);
@@ -170,7 +167,8 @@ void run_plain(Run& run, Job& job) {
 std::string cache_key(const fs::path& path, int image_size) { return fmt::format("{}@{}", path.string(), image_size); }
 
 // Encoded image of `path`, from the cache or computed (and cached). Empty when the image cannot
-// be loaded: the caller then takes the per-pair path, which reports the error as it always did.
+// be loaded or encoded: the caller then takes the per-pair path, which reports the error as it
+// always did.
 backbone::EncodedImage encoded(Run& run, const fs::path& path, double& seconds) {
   const std::string key = cache_key(path, run.options.image_size);
   if (backbone::EncodedImage hit = run.cache.find(key); !hit.empty()) {
@@ -186,7 +184,13 @@ backbone::EncodedImage encoded(Run& run, const fs::path& path, double& seconds) 
     return {};
   }
   const auto start = Clock::now();
-  backbone::EncodedImage out = run.model.encode(input);
+  backbone::EncodedImage out;
+  try {
+    out = run.model.encode(input);
+  } catch (const std::exception&) {  // e.g. a DependencyError: the per-pair path records it on each row
+    run.unreadable.insert(key);
+    return {};
+  }
   seconds += seconds_since(start);
   ++run.summary.encoder_runs;
   run.cache.insert(key, out);
@@ -272,10 +276,12 @@ void run_scene(Run& run, std::vector<Job*>& jobs) {
 
 }  // namespace
 
-ExtractSummary extract(const ExtractOptions& options, const backbone::Mast3r* model) {
+// A dependency's exception that escapes the per-pair handling (the tables, the cache) leaves as a
+// rasr::DependencyError naming the output (rasr/dependency_error.hpp).
+ExtractSummary extract(const ExtractOptions& options, const backbone::Mast3r* model) try {
   const auto start = Clock::now();
   ExtractSummary summary;
-  if (options.flush_every == 0) throw InvalidArgument("rasr::pipeline::extract: flush_every must be positive");
+  if (options.flush_every == 0) throw InvalidArgument("pipeline::extract: flush_every must be positive");
 
   // The pairs: the manifest, or the JSON walk (whose JSONs are read when their scene comes up).
   fs::path image_root;
@@ -285,7 +291,7 @@ ExtractSummary extract(const ExtractOptions& options, const backbone::Mast3r* mo
       image_root = *options.image_root;
     } else {
       if (options.data_root.empty())
-        throw InvalidArgument("rasr::pipeline::extract: a manifest needs the data root or the image root");
+        throw InvalidArgument("pipeline::extract: a manifest needs the data root or the image root");
       image_root = io::find_layout(options.data_root, options.split).image_root;
     }
     for (io::PairRecord& r : io::read_manifest(*options.manifest)) {
@@ -415,6 +421,8 @@ ExtractSummary extract(const ExtractOptions& options, const backbone::Mast3r* mo
   summary.cache_peak_bytes = run.cache.peak_bytes();
   summary.seconds = seconds_since(start);
   return summary;
+} catch (...) {
+  rethrow_as_error("pipeline::extract: " + options.out.string());
 }
 
 }  // namespace rasr::pipeline

@@ -17,7 +17,7 @@ namespace fs = std::filesystem;
 namespace {
 
 [[noreturn]] void fail(const std::string& what, const fs::path& path) {
-  throw Error("rasr: " + what + " " + path.string() + ": " + std::strerror(errno));
+  throw Error("" + what + " " + path.string() + ": " + std::strerror(errno));
 }
 
 }  // namespace
@@ -40,14 +40,14 @@ OrderedTable::OrderedTable(io::TableWriter& table, bool resume) : table_(table) 
       std::size_t index = 0;
       const auto r = std::from_chars(line.data(), line.data() + line.size(), index);
       if (r.ec != std::errc() || r.ptr == line.data() + line.size() || *r.ptr != ',')
-        throw InputError("rasr: cannot resume " + pending_path_.string() + ": line " + std::to_string(number) +
+        throw InputError("cannot resume " + pending_path_.string() + ": line " + std::to_string(number) +
                          " has no manifest_index");
       if (!table_.has(index)) pending_[index] = {offset, static_cast<std::uint32_t>(line.size() + 1)};
       offset += line.size() + 1;
     }
     in.close();
     fs::resize_file(pending_path_, offset, ec);
-    if (ec) throw Error("rasr: cannot truncate " + pending_path_.string() + ": " + ec.message());
+    if (ec) throw Error("cannot truncate " + pending_path_.string() + ": " + ec.message());
     pending_size_ = offset;
   }
   fd_ = ::open(pending_path_.c_str(), O_RDWR | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
@@ -121,7 +121,7 @@ void OrderedTable::flush() {
 
 void OrderedTable::commit() {
   if (next_ != order_.size())
-    throw Error("rasr: " + table_.out_path().string() + ": " + std::to_string(order_.size() - next_) +
+    throw Error("" + table_.out_path().string() + ": " + std::to_string(order_.size() - next_) +
                 " rows were never computed");
   table_.commit();
   ::close(fd_);

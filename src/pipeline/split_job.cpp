@@ -12,6 +12,7 @@
 #include <fstream>
 #include <system_error>
 
+#include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 #include "rasr/heading_estimators.hpp"
 #include "rasr/formats/atomic_file.hpp"
@@ -235,9 +236,10 @@ std::string SplitJobSummary::to_json() const {
   return j.dump(2) + "\n";
 }
 
-SplitJobSummary run_split_job(const SplitJobOptions& o, const backbone::Mast3r* model) {
+// A dependency's exception leaves as a rasr::DependencyError naming the job folder.
+SplitJobSummary run_split_job(const SplitJobOptions& o, const backbone::Mast3r* model) try {
   const auto job_start = Clock::now();
-  if (o.out.empty()) throw InvalidArgument("split job: no output folder given (--out)");
+  if (o.out.empty()) throw InvalidArgument("pipeline::run_split_job: no output folder given (--out)");
   const bool sharded = o.num_shards > 1;
   if (sharded && (o.stages.heads || o.stages.calibrate)) {
     throw InvalidArgument(fmt::format(
@@ -384,6 +386,7 @@ SplitJobSummary run_split_job(const SplitJobOptions& o, const backbone::Mast3r* 
       io::HeadRunOptions h;
       h.threads = models.threads > 0 ? static_cast<unsigned>(models.threads) : 0u;
       h.progress = o.progress;
+      h.log = o.log;
       const auto report = io::run_heads(heads, {files.features}, files.heads_dir, h);
       st.note = fmt::format("{} rows", report.rows);
       if (ridge) {
@@ -391,7 +394,7 @@ SplitJobSummary run_split_job(const SplitJobOptions& o, const backbone::Mast3r* 
         const auto m = heading::RidgeHeadingModel::from_json(io::read_json_file(models.heading_model),
                                                              models.heading_model.string());
         // Failed rows keep their place (training means), so the files stay aligned.
-        io::predict_ridge_headings(m, files.features, files.heading, io::NonFinite::mean, 0, o.progress);
+        io::predict_ridge_headings(m, files.features, files.heading, io::NonFinite::mean, 0, o.progress, o.log);
       }
       st.ran = true;
     }
@@ -470,6 +473,7 @@ SplitJobSummary run_split_job(const SplitJobOptions& o, const backbone::Mast3r* 
         throw InputError(fmt::format("{} has {} rows, expected {}", files.features.string(), rows, *c.expected_rows));
       }
       c.progress = o.progress;
+      c.log = o.log;
       const auto report = io::calibrate_files(*calibration, c);
       summary.self_pairs = report.self_pairs;
       st.ran = true;
@@ -482,6 +486,8 @@ SplitJobSummary run_split_job(const SplitJobOptions& o, const backbone::Mast3r* 
   }
   write_summary();
   return summary;
+} catch (...) {
+  rethrow_as_error("pipeline::run_split_job: " + o.out.string());
 }
 
 }  // namespace rasr::pipeline

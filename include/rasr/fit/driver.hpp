@@ -9,6 +9,7 @@
 
 #include "rasr/fit/pipeline.hpp"
 #include "rasr/fit/table.hpp"
+#include "rasr/log.hpp"
 
 namespace rasr::fit {
 
@@ -25,12 +26,13 @@ struct FitRun {
   bool synthetic = false;       // label the report synthetic (automatic for rasr-synth scenes)
   bool plots = true;            // plots/*.png
   bool export_holdout = true;   // holdout/ (with a hold-out)
+  LogSink log;                  // stage lines and progress; empty: rasr::io::log_sink()
 };
 
 // Writes OUT/lastmeter_config.json, heading_transform.json, report.json, report.md, plots/ and
 // holdout/; returns the summary rasr-fit prints (paths, fit rows, timings and, with a hold-out
 // or a diagnostic table, each method's relative distance error on it). Invalid rows of either
-// table are left out and counted; the report states both sets' row counts. Progress on stderr.
+// table are left out and counted; the report states both sets' row counts. Progress to run.log.
 nlohmann::json run_fit(const FitRun& run);
 
 // The rows of `t` in rasr-calibrate's input layout: one <head name>.csv (range_pred) per head

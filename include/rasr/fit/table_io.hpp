@@ -15,18 +15,23 @@
 
 #include "rasr/fit/synthetic.hpp"
 #include "rasr/fit/table.hpp"
+#include "rasr/log.hpp"
 
 namespace rasr::fit {
 
-// Throws rasr::InputError naming the file, and the row and column of a bad value.
+// Throws rasr::InputError naming the file, and the row and column of a bad value. Each function
+// here sends its progress lines to `log` (empty: rasr::io::log_sink(), the process default).
 LabelledTable read_labelled_table(const std::filesystem::path& path,
-                                  const std::vector<std::string>& head_columns = default_head_names());
+                                  const std::vector<std::string>& head_columns = default_head_names(),
+                                  const LogSink& log = {});
 
-// Writes the generator's rows as a calibration CSV (atomically; progress on stderr).
-void write_synthetic_csv(const std::filesystem::path& path, const SyntheticGenerator& generator);
+// Writes the generator's rows as a calibration CSV (atomically, with progress).
+void write_synthetic_csv(const std::filesystem::path& path, const SyntheticGenerator& generator,
+                         const LogSink& log = {});
 // Writes the generator's feature rows (needs config().feature_count > 0).
-void write_feature_csv(const std::filesystem::path& path, const SyntheticGenerator& generator);
+void write_feature_csv(const std::filesystem::path& path, const SyntheticGenerator& generator,
+                       const LogSink& log = {});
 // Writes a table (e.g. a split part) as a calibration CSV.
-void write_labelled_table(const std::filesystem::path& path, const LabelledTable& table);
+void write_labelled_table(const std::filesystem::path& path, const LabelledTable& table, const LogSink& log = {});
 
 }  // namespace rasr::fit

@@ -25,6 +25,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "rasr/log.hpp"
+
 namespace rasr::fit {
 
 struct HeadTrainingOptions {
@@ -40,6 +42,7 @@ struct HeadTrainingOptions {
   std::uint64_t split_seed = 0;
   bool write_predictions = true; // heads/predictions_<head>.csv: LibTorch's own outputs (eval mode)
   bool progress = true;
+  LogSink log;  // progress lines; empty: rasr::io::log_sink(), the process default
   // The feature columns to train on, in this order; none: io::training_feature_columns.
   std::optional<std::vector<std::string>> feature_names;
 };

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "rasr/heading_estimators.hpp"
+#include "rasr/log.hpp"
 
 namespace rasr::heading {
 
@@ -20,6 +21,7 @@ struct RidgeTableOptions {
   double alpha = 1e-2;                                       // ridge penalty (not on the bias)
   std::size_t limit = 0;                                     // rows read at most (0: all)
   bool progress = true;
+  LogSink log;  // progress lines; empty: rasr::io::log_sink(), the process default
 };
 
 struct RidgeTableFit {
@@ -53,6 +55,7 @@ struct GeometricTableOptions {
   GeometricOptions geometric;
   bool diagnostics = false;  // also yaw_ab_deg, yaw_ba_deg, scale_ab, scale_ba, inliers_ab, inliers_ba
   bool progress = true;
+  LogSink log;  // progress lines; empty: rasr::io::log_sink(), the process default
 };
 
 // The geometric heading of every source, written as heading_predictions.csv (atomically);

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "rasr/calibration.hpp"
+#include "rasr/log.hpp"
 #include "rasr/formats/zip_writer.hpp"  // write_single_file_zip
 
 namespace rasr::io {
@@ -35,7 +36,8 @@ struct CalibrateFilesOptions {
   // (--no-expected-counts).
   bool official_counts = true;
   bool write_zip = true;
-  bool progress = true;  // rate on stderr (see rasr::io::Progress)
+  bool progress = true;  // rate lines to `log` (see rasr::io::Progress)
+  LogSink log;           // empty: rasr::io::log_sink(), the process default
 };
 
 struct CalibrateFilesReport {

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "rasr/heads.hpp"
+#include "rasr/log.hpp"
 #include "rasr/formats/checkpoint.hpp"
 
 namespace rasr::io {
@@ -43,7 +44,8 @@ struct HeadRunOptions {
   unsigned threads = 0;          // evaluation threads (0: one per core); >= 2 also parses ahead
   std::size_t block_rows = 1024; // rows per block (one block per thread at a time)
   std::uint64_t limit = 0;       // stop after this many rows (0: all)
-  bool progress = true;          // rate/ETA on stderr
+  bool progress = true;          // rate/ETA lines to `log`
+  LogSink log;                   // empty: rasr::io::log_sink(), the process default
 };
 
 struct HeadRunReport {

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "rasr/heading_estimators.hpp"
+#include "rasr/log.hpp"
 #include "rasr/io/pair_table.hpp"  // non_feature_columns
 
 namespace rasr::io {
@@ -45,6 +46,7 @@ struct HeadingReadOptions {
   NonFinite non_finite = NonFinite::skip;
   const std::vector<double>* means = nullptr;             // for NonFinite::mean
   bool progress = true;
+  LogSink log;  // progress lines; empty: rasr::io::log_sink(), the process default
 };
 
 // Throws rasr::InputError naming the file (and the missing columns, or the row and column).
@@ -58,6 +60,6 @@ struct RidgePredictReport {
 // heading_predictions.csv (written atomically).
 RidgePredictReport predict_ridge_headings(const heading::RidgeHeadingModel& model, const std::filesystem::path& features,
                                           const std::filesystem::path& out, NonFinite non_finite = NonFinite::skip,
-                                          std::size_t limit = 0, bool progress = true);
+                                          std::size_t limit = 0, bool progress = true, const LogSink& log = {});
 
 }  // namespace rasr::io

@@ -24,12 +24,15 @@
 #include <string>
 #include <vector>
 
+#include "rasr/log.hpp"
+
 namespace rasr::io {
 
 struct MergeOptions {
   // When set, N must equal it; needed for shards without identities (else their count is the check).
   std::optional<std::size_t> expected_rows;
-  bool progress = true;                      // bytes and rate on stderr (rasr::io::Progress)
+  bool progress = true;                      // bytes and rate lines to `log` (rasr::io::Progress)
+  LogSink log;                               // empty: rasr::io::log_sink(), the process default
 };
 
 struct MergeReport {

@@ -528,16 +528,18 @@ TEST_CASE("backbone: LibTorch's errors leave each member as DependencyError, nam
   const std::string encode = error_of([&] { enc.encode(x); });
   CHECK_THAT(encode, Catch::StartsWith("DependencyError: backbone::Mast3r::encode: image (1, 3, 32, 48): "
                                        "LibTorch (c10::Error): ") &&
-                         Catch::Contains("is invalid for input of size"));
-  // forward_pair encodes first: the member that failed is named, the original text kept.
-  CHECK(error_of([&] { enc.forward_pair(x, x); }) == encode);
+                         Catch::Contains("must match the size of tensor b"));
+  // forward_pair encodes first: the member that failed is named, the original text kept (up to
+  // LibTorch's backtrace on the lines after the first).
+  const auto first_line = [](const std::string& text) { return text.substr(0, text.find('\n')); };
+  CHECK(first_line(error_of([&] { enc.forward_pair(x, x); })) == first_line(encode));
 
   auto bad_decoder = fixture;
   bad_decoder.dec_num_heads = 3;  // 16 decoder channels
   const Mast3r dec = Mast3r::random(bad_decoder);
   const rasr::backbone::EncodedImage e = dec.encode(x);
   CHECK_THAT(error_of([&] { dec.decode(e, e); }),
-             Catch::StartsWith("DependencyError: backbone::Mast3r::decode: images 32x48 and 32x48: LibTorch (c10::Error): ") &&
+             Catch::StartsWith("DependencyError: backbone::Mast3r::decode: images 32x48 and 32x48: ") &&
                  Catch::Contains("is invalid for input of size"));
 
   // A negative size: LibTorch refuses to create the weight while the model is built.

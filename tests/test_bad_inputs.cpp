@@ -144,7 +144,8 @@ std::string png(const cv::Mat& image, const std::string& name) {
   return p.string();
 }
 
-enum class Type { format, input, config };
+// The kind of rasr::Error a case must throw (its class: FormatError, InputError, ConfigError).
+using Type = rasr::ErrorKind;
 
 struct Case {
   std::string klass;                  // the class of bad input (README's table)
@@ -177,18 +178,18 @@ std::vector<Case> cases() {
   t.push_back({"truncated, empty or zero-length", "truncated .npy data", Type::format,
                [=] { rasr::formats::read_npy(file("cut.npy", npy("{'descr': '<f4', 'fortran_order': False, 'shape': (4,), }", "abcd"))); },
                {path("cut.npy"), "needs 16 bytes, file has 4"}});
-  t.push_back({"truncated, empty or zero-length", "empty CSV", Type::input,
+  t.push_back({"truncated, empty or zero-length", "empty CSV", Type::invalid_input,
                [=] { rasr::io::CsvReader(file("empty.csv", "")); }, {path("empty.csv"), "empty file"}});
   t.push_back({"truncated, empty or zero-length", "empty JSON config", Type::config,
                [=] { rasr::io::load_calibration_config(file("empty.json", "")); },
                {path("empty.json"), "invalid JSON at byte"}});
-  t.push_back({"truncated, empty or zero-length", "truncated pair JSON", Type::input,
+  t.push_back({"truncated, empty or zero-length", "truncated pair JSON", Type::invalid_input,
                [=] { rasr::io::read_pair_json(file("s/0001.json", "{\"image_a\": \"a.png\", \"ima")); },
                {path("s/0001.json"), "not valid JSON"}});
   t.push_back({"truncated, empty or zero-length", "truncated model string", Type::config,
                [] { rasr::formats::parse_python_call("AsymmetricMASt3R(enc_depth=(1, 2", "ckpt.pth: args/model"); },
                {"ckpt.pth: args/model", "offset 32"}});
-  t.push_back({"truncated, empty or zero-length", "zero-byte image", Type::input,
+  t.push_back({"truncated, empty or zero-length", "zero-byte image", Type::invalid_input,
                [=] { rasr::image::load_image(file("zero.png", "")); }, {path("zero.png"), "cannot decode"}});
 
   // --- a wrong magic
@@ -286,13 +287,13 @@ std::vector<Case> cases() {
                {path("u64.safetensors"), "tensor 'a'", "bad shape"}});
 
   // --- NaN / inf in numeric inputs
-  t.push_back({"NaN or inf", "range_pred in a head CSV", Type::input,
+  t.push_back({"NaN or inf", "range_pred in a head CSV", Type::invalid_input,
                [=] { calibrate(calibrate_inputs("nan_range", "nan", "5")); },
                {path("nan_range/distance_head_a.csv"), "row 2 (line 3), column 'range_pred'", "not finite"}});
-  t.push_back({"NaN or inf", "heading_pred in the heading CSV", Type::input,
+  t.push_back({"NaN or inf", "heading_pred in the heading CSV", Type::invalid_input,
                [=] { calibrate(calibrate_inputs("inf_heading", "2.5", "inf")); },
                {path("inf_heading/heading.csv"), "row 2 (line 3), column 'heading_pred'", "not finite"}});
-  t.push_back({"NaN or inf", "a pair JSON label", Type::input,
+  t.push_back({"NaN or inf", "a pair JSON label", Type::invalid_input,
                [=] { rasr::io::read_pair_json(file("s/0002.json", R"({"image_a": "a", "image_b": "b", "range_num": "-inf"})")); },
                {path("s/0002.json"), "key 'range_num' is not finite"}});
   t.push_back({"NaN or inf", "a calibration config number", Type::config,
@@ -349,34 +350,34 @@ std::vector<Case> cases() {
                {"lastmeter_config.json", "/segment_params/", "std_cuts must be non-decreasing"}});
 
   // --- images
-  t.push_back({"image", "not an image", Type::input,
+  t.push_back({"image", "not an image", Type::invalid_input,
                [=] { rasr::image::load_image(file("text.png", "this is not a PNG")); }, {path("text.png"), "cannot decode"}});
   // Small images are scaled up to the working size; one 1 pixel wide stays narrower than a patch.
-  t.push_back({"image", "too small for one patch", Type::input,
+  t.push_back({"image", "too small for one patch", Type::invalid_input,
                [=] { rasr::image::load_image(png(cv::Mat(64, 1, CV_8UC3, cv::Scalar(1, 2, 3)), "thin.png")); },
                {path("thin.png"), "a 1x64 image at working size 512 leaves no whole 16-pixel patch"}});
 
   // --- strict tables
-  t.push_back({"malformed table", "unterminated quote", Type::input,
+  t.push_back({"malformed table", "unterminated quote", Type::invalid_input,
                [=] { rasr::io::CsvReader r(file("q.csv", "a,b\n1,\"2\n")); while (r.next()) {} },
                {path("q.csv"), "row 1 (line 2), column 'b'", "unterminated quote"}});
-  t.push_back({"malformed table", "a quote inside an unquoted field", Type::input,
+  t.push_back({"malformed table", "a quote inside an unquoted field", Type::invalid_input,
                [=] { rasr::io::CsvReader r(file("q2.csv", "a,b\n1,2\"x\"\n")); while (r.next()) {} },
                {path("q2.csv"), "row 1 (line 2), column 'b'", "quote inside an unquoted field"}});
-  t.push_back({"malformed table", "a row with an extra field", Type::input,
+  t.push_back({"malformed table", "a row with an extra field", Type::invalid_input,
                [=] { rasr::io::CsvReader r(file("x.csv", "a,b\n1,2\n1,2,3\n")); while (r.next()) {} },
                {path("x.csv"), "row 2 (line 3), column 3", "has 3 fields, the header has 2"}});
-  t.push_back({"malformed table", "duplicate header names", Type::input,
+  t.push_back({"malformed table", "duplicate header names", Type::invalid_input,
                [=] { rasr::io::CsvReader(file("d.csv", "range_pred,range_pred\n1,2\n")); },
                {path("d.csv"), "header (line 1), column 2", "duplicate column name 'range_pred'"}});
-  t.push_back({"malformed table", "heading file with fewer rows than the head files", Type::input,
+  t.push_back({"malformed table", "heading file with fewer rows than the head files", Type::invalid_input,
                [=] {
                  auto o = calibrate_inputs("short_heading", "2.5", "5");
                  file("short_heading/heading.csv", "manifest_index,scene_id,pair_id,image_a,image_b,heading_pred\r\n0,s,p0,x.jpg,y.jpg,10\r\n");
                  calibrate(o);
                },
                {path("short_heading/heading.csv"), "ends after 1 data rows (line 2)"}});
-  t.push_back({"malformed table", "metadata mismatch between heading and head files", Type::input,
+  t.push_back({"malformed table", "metadata mismatch between heading and head files", Type::invalid_input,
                [=] {
                  auto o = calibrate_inputs("mismatch", "2.5", "5");
                  file("mismatch/heading.csv", "manifest_index,scene_id,pair_id,image_a,image_b,heading_pred\r\n0,s,p0,x.jpg,y.jpg,10\r\n1,s,p9,x.jpg,z.jpg,5\r\n");
@@ -384,15 +385,6 @@ std::vector<Case> cases() {
                },
                {path("mismatch/heading.csv"), "row 2 (line 3), column 'pair_id'", "'p9' here but 'p1'"}});
   return t;
-}
-
-bool has_type(const rasr::Error& e, Type type) {
-  switch (type) {
-    case Type::format: return dynamic_cast<const rasr::FormatError*>(&e) != nullptr;
-    case Type::input: return dynamic_cast<const rasr::InputError*>(&e) != nullptr;
-    case Type::config: return dynamic_cast<const rasr::ConfigError*>(&e) != nullptr;
-  }
-  return false;
 }
 
 }  // namespace
@@ -410,7 +402,7 @@ TEST_CASE("every bad input is a rasr::Error of its type that names the file and 
     } catch (const rasr::Error& e) {
       thrown = true;
       INFO("message: " << e.what() << " (" << typeid(e).name() << ")");
-      CHECK(has_type(e, c.type));
+      CHECK(rasr::to_string(e.kind()) == std::string(rasr::to_string(c.type)));
       for (const auto& part : c.message) {
         INFO("expected in the message: " << part);
         CHECK(std::string(e.what()).find(part) != std::string::npos);

@@ -183,8 +183,8 @@ TEST_CASE("rethrow_as_error: dependency failures become rasr::DependencyError, k
     return "nothing";
   };
   CHECK(translated(c10::Error("shape mismatch")) ==
-        "dependency: rasr::Navigator::navigate: LibTorch (c10::Error): shape mismatch");
-  CHECK(translated(std::bad_alloc()) == "dependency: rasr::Navigator::navigate: out of memory (std::bad_alloc)");
+        "dependency: Navigator::navigate: LibTorch (c10::Error): shape mismatch");
+  CHECK(translated(std::bad_alloc()) == "dependency: Navigator::navigate: out of memory (std::bad_alloc)");
   CHECK(translated(rasr::InputError("a.png: bad")) == "input: a.png: bad");  // rasr errors pass unchanged
-  CHECK(translated(7) == "dependency: rasr::Navigator::navigate: int (not a std::exception)");
+  CHECK(translated(7) == "dependency: Navigator::navigate: int (not a std::exception)");
 }

@@ -377,7 +377,7 @@ TEST_CASE("extract: a backbone LibTorch rejects fails each pair with the transla
     // Each decodable pair names the member, the image's shape and LibTorch's own text.
     CHECK_THAT(table, Catch::Contains("forward:DependencyError:backbone::Mast3r::encode: image (1, 3, 96, 128): "
                                       "LibTorch (c10::Error): ") &&
-                          Catch::Contains("is invalid for input of size"));
+                          Catch::Contains("must match the size of tensor b"));
     CHECK_THAT(table, Catch::Contains("prepare:InputError:") && Catch::Contains("broken.png"));
     tables.push_back(without_timing(o.out));
   }

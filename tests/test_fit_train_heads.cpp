@@ -1,6 +1,9 @@
 // Heads trained by rasr-fit --train-heads load through rasr's checkpoint reader and evaluate
 // through rasr-heads exactly as LibTorch evaluated them after training.
 #include <catch2/catch.hpp>
+
+#include "log_capture.hpp"
+
 #include <zip.h>
 
 #include <unistd.h>
@@ -13,6 +16,7 @@
 #include <sstream>
 
 #include "rasr/descriptor.hpp"
+#include "rasr/error.hpp"
 #include "rasr/fit/train_heads.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/io/head_files.hpp"
@@ -209,6 +213,26 @@ TEST_CASE("heads trained from a rasr-extract table take the descriptor's 422 inp
     const auto ea = zip_entries(a), eb = zip_entries(b);
     CHECK(ea.size() > 3);
     CHECK(ea == eb);  // not one trained bit depends on the status columns
+  }
+  // Progress goes to the options' sink, nothing to stderr.
+  rasr_test::LogCapture log;
+  rasr::fit::HeadTrainingOptions logged = o;
+  logged.progress = true;
+  logged.log = log.sink();
+  log.run([&] { rasr::fit::train_heads_from_csv(dir / "other.csv", dir / "logged", logged); });
+  CHECK(rasr_test::LogCapture::any_starts_with(log.given, "reading other.csv: "));
+  CHECK(rasr_test::LogCapture::any_starts_with(log.given, "training distance_head_a: "));
+  CHECK(log.defaults.empty());
+  CHECK(log.stderr_text.empty());
+  // LibTorch's own refusal (a negative layer width) leaves as a DependencyError naming the table.
+  rasr::fit::HeadTrainingOptions negative = o;
+  negative.hidden_dim = -1;
+  try {
+    rasr::fit::train_heads_from_csv(dir / "other.csv", dir / "negative", negative);
+    FAIL("no error");
+  } catch (const rasr::Error& e) {
+    CHECK(e.kind() == rasr::ErrorKind::dependency);
+    CHECK_THAT(e.what(), Catch::StartsWith((dir / "other.csv").string() + ": fit::train_heads_from_csv: LibTorch (c10::Error): "));
   }
   // The columns a checkpoint names can be given instead: a table lacking one of them is refused.
   o.feature_names = std::vector<std::string>{names[0], names[1], "pair_wall_seconds"};

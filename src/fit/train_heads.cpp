@@ -262,7 +262,8 @@ struct HeadSpec {
 // LibTorch's errors (c10::Error) and allocation failures leave as rasr::DependencyError naming the table.
 nlohmann::json train_heads_from_csv(const std::filesystem::path& features_csv, const std::filesystem::path& out_dir,
                                     const HeadTrainingOptions& options) try {
-  if (options.epochs < 1 || options.batch_size < 1) throw InvalidArgument("head training: epochs and batch size must be >= 1");
+  if (options.epochs < 1 || options.batch_size < 1)
+    throw InvalidArgument("fit::train_heads_from_csv: epochs and batch size must be >= 1");
   const FeatureTable table = read_features(features_csv, options.feature_names, options.progress, options.log);
   const std::size_t n = table.rows(), f = table.names.size();
 

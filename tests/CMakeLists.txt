@@ -2,7 +2,7 @@ find_package(Catch2 2 REQUIRED)
 add_library(rasr_catch_main STATIC catch_main.cpp)
 target_link_libraries(rasr_catch_main PUBLIC Catch2::Catch2)
 
-rasr_add_test(error)
+rasr_add_test(error LIBS rasr::io)
 rasr_add_test(checkpoint LIBS rasr::formats)
 rasr_add_test(heads LIBS rasr::io Threads::Threads)
 rasr_add_test(heads_kernel)

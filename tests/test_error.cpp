@@ -2,6 +2,8 @@
 // message rule (no "rasr" prefix in library messages).
 #include <catch2/catch.hpp>
 
+#include <unistd.h>
+
 #include <cerrno>
 #include <filesystem>
 #include <fstream>
@@ -13,6 +15,8 @@
 
 #include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
+#include "rasr/formats/atomic_file.hpp"
+#include "rasr/io/csv.hpp"
 
 namespace fs = std::filesystem;
 using rasr::ErrorKind;
@@ -74,6 +78,33 @@ TEST_CASE("error: IoError carries the path and errno, and its message names both
   const rasr::IoError copy = e;  // exceptions are copied when thrown and caught: the parts stay
   CHECK(copy.path() == e.path());
   CHECK(copy.error_number() == EACCES);
+}
+
+TEST_CASE("error: the library's file failures are IoErrors with the path and errno") {
+  const fs::path dir = fs::temp_directory_path() / ("rasr_test_error_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  auto io_error = [](auto&& call) -> rasr::IoError {
+    try {
+      call();
+    } catch (const rasr::IoError& e) {
+      return e;
+    }
+    FAIL("no IoError");
+    throw;
+  };
+  const fs::path absent = dir / "absent.csv";
+  const rasr::IoError open = io_error([&] { rasr::io::CsvReader reader(absent); });
+  CHECK(open.path() == absent);
+  CHECK(open.error_number() == ENOENT);
+  CHECK(open.kind() == ErrorKind::io);
+  CHECK(std::string(open.what()) == absent.string() + ": cannot open for reading: " + std::generic_category().message(ENOENT));
+  // A folder where the output's folder should be: the temporary beside it cannot be created.
+  std::ofstream(dir / "file") << "x";
+  const rasr::IoError write = io_error([&] { rasr::formats::AtomicFile out(dir / "file" / "out.csv"); });
+  CHECK(write.path() == dir / "file");
+  CHECK(write.error_number() != 0);
+  CHECK_THAT(write.what(), Catch::StartsWith((dir / "file").string() + ": cannot create directory: "));
+  fs::remove_all(dir);
 }
 
 TEST_CASE("error: the boundary translation gives rasr errors their own kind and the rest dependency") {

@@ -137,7 +137,7 @@ TEST_CASE("safetensors: malformed files give errors naming the file and tensor")
   write_raw(dir / "tiny.safetensors", "", "");
   std::filesystem::resize_file(dir / "tiny.safetensors", 3);
   CHECK_THAT(error_of(dir / "tiny.safetensors"), Catch::Contains("tiny.safetensors"));
-  CHECK_THROWS_AS(rasr::formats::SafetensorsFile(dir / "absent.safetensors"), rasr::InputError);
+  CHECK_THROWS_AS(rasr::formats::SafetensorsFile(dir / "absent.safetensors"), rasr::IoError);
   CHECK_THROWS_AS(rasr::formats::SafetensorsFile(dir / "json.safetensors"), rasr::FormatError);
   fs::remove_all(dir);
 }

@@ -32,6 +32,6 @@ TEST_CASE("sha256: streamed in pieces equals whole; files", "[sha256]") {
   const auto dir = rasr_test::scratch_dir("sha256");
   rasr_test::write(dir / "bytes.bin", text);
   CHECK(rasr::formats::sha256_file(dir / "bytes.bin") == whole);
-  CHECK_THROWS_AS(rasr::formats::sha256_file(dir / "absent.bin"), rasr::InputError);
+  CHECK_THROWS_AS(rasr::formats::sha256_file(dir / "absent.bin"), rasr::IoError);
   std::filesystem::remove_all(dir);
 }

@@ -42,30 +42,30 @@ mode_t final_mode(const fs::path& target) {
 void sync_directory(const fs::path& dir) {
   const fs::path d = dir.empty() ? fs::path(".") : dir;
   const int fd = ::open(d.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (fd < 0) throw Error(fmt::format("{}: cannot open folder to sync it: {}", d.string(), std::strerror(errno)));
+  if (fd < 0) throw IoError(d, errno, "cannot open folder to sync it");
   const int rc = ::fsync(fd);
   const int err = errno;
   ::close(fd);
   // Some file systems cannot sync folders (EINVAL); the rename itself has still happened.
-  if (rc != 0 && err != EINVAL) throw Error(fmt::format("{}: cannot sync folder: {}", d.string(), std::strerror(err)));
+  if (rc != 0 && err != EINVAL) throw IoError(d, err, "cannot sync folder");
 }
 
 AtomicFile::AtomicFile(fs::path target) : target_(std::move(target)) {
   std::error_code ec;
   if (target_.has_parent_path()) fs::create_directories(target_.parent_path(), ec);
-  if (ec) throw Error(fmt::format("{}: cannot create directory: {}", target_.parent_path().string(), ec.message()));
+  if (ec) throw IoError(target_.parent_path(), ec.value(), "cannot create directory");
   // The temporary lives beside the target so that rename() stays on one file system.
   temporary_ = target_.parent_path() / ("." + target_.filename().string() + ".tmp.XXXXXX");
   std::vector<char> name(temporary_.native().begin(), temporary_.native().end());
   name.push_back('\0');
   const int fd = ::mkostemp(name.data(), O_CLOEXEC);
-  if (fd < 0) throw Error(fmt::format("{}: cannot create a temporary file beside it: {}", target_.string(), std::strerror(errno)));
+  if (fd < 0) throw IoError(target_, errno, "cannot create a temporary file beside it");
   temporary_ = name.data();
   if (::fchmod(fd, final_mode(target_)) != 0 || !(file_ = ::fdopen(fd, "wb"))) {
     const int err = errno;
     ::close(fd);
     fs::remove(temporary_, ec);
-    throw Error(fmt::format("{}: cannot open for writing: {}", temporary_.string(), std::strerror(err)));
+    throw IoError(temporary_, err, "cannot open for writing");
   }
   std::setvbuf(file_, nullptr, _IOFBF, std::size_t{1} << 20);
 }
@@ -81,7 +81,7 @@ AtomicFile::~AtomicFile() {
 void AtomicFile::write(const char* data, std::size_t size) {
   if (!file_) throw Error(fmt::format("{}: write after commit", target_.string()));
   if (size && std::fwrite(data, 1, size, file_) != size) {
-    throw Error(fmt::format("{}: write failed: {}", temporary_.string(), std::strerror(errno)));
+    throw IoError(temporary_, errno, "write failed");
   }
 }
 
@@ -94,10 +94,10 @@ void AtomicFile::commit() {
   const int err = errno;
   const bool closed = std::fclose(file_) == 0;
   file_ = nullptr;
-  if (!flushed || !closed) throw Error(fmt::format("{}: write failed: {}", temporary_.string(), std::strerror(err)));
+  if (!flushed || !closed) throw IoError(temporary_, err, "write failed");
   std::error_code ec;
   fs::rename(temporary_, target_, ec);
-  if (ec) throw Error(fmt::format("{}: cannot rename from {}: {}", target_.string(), temporary_.string(), ec.message()));
+  if (ec) throw IoError(target_, ec.value(), "cannot rename from " + temporary_.string());
   committed_ = true;
   sync_directory(target_.parent_path());
 }

@@ -289,8 +289,9 @@ void save_torch_checkpoint(const std::filesystem::path& path, const Value& root,
   if (zip_close(zip) != 0) fail("cannot write the checkpoint archive");
   std::filesystem::rename(temporary, path, ec);
   if (ec) {
+    const int err = ec.value();
     std::filesystem::remove(temporary, ec);
-    throw Error(path.string() + ": cannot move the checkpoint into place: " + ec.message());
+    throw IoError(path, err, "cannot move the checkpoint into place");
   }
 }
 

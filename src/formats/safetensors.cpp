@@ -86,7 +86,7 @@ SafetensorsFile::SafetensorsFile(const std::filesystem::path& path) : state_(std
   State& s = *state_;
   s.path = path;
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) throw InputError(path.string() + ": cannot open safetensors file: " + std::strerror(errno));
+  if (fd < 0) throw IoError(path, errno, "cannot open safetensors file");
   struct stat st {};
   if (::fstat(fd, &st) != 0) {
     ::close(fd);

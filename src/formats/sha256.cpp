@@ -98,11 +98,11 @@ std::string sha256_hex(std::string_view bytes) {
 
 std::string sha256_file(const std::filesystem::path& path) {
   std::unique_ptr<std::FILE, int (*)(std::FILE*)> file(std::fopen(path.c_str(), "rb"), &std::fclose);
-  if (!file) throw InputError(path.string() + ": cannot open: " + std::strerror(errno));
+  if (!file) throw IoError(path, errno, "cannot open");
   Sha256 h;
   std::vector<char> buffer(std::size_t{1} << 20);
   while (const std::size_t n = std::fread(buffer.data(), 1, buffer.size(), file.get())) h.update(buffer.data(), n);
-  if (std::ferror(file.get())) throw InputError(path.string() + ": read failed: " + std::strerror(errno));
+  if (std::ferror(file.get())) throw IoError(path, errno, "read failed");
   return h.hex();
 }
 

@@ -68,6 +68,7 @@ struct ZipEntryWriter::State {
   State(fs::path p, std::string n, std::uint64_t l) : path(std::move(p)), name(std::move(n)), limit(l), file(path) {}
 
   [[noreturn]] void fail(const std::string& what) const { throw Error(fmt::format("{}: {}", path.string(), what)); }
+  [[noreturn]] void fail_io(const std::string& what) const { throw IoError(path, errno, what); }
 
   void put(const void* data, std::size_t size) { file.write(static_cast<const char*>(data), size); }
 
@@ -133,9 +134,9 @@ struct ZipEntryWriter::State {
   // final size asks for it, move the data up by the extra's 20 bytes, last chunk first.
   void make_room_for_zip64_extra() {
     std::FILE* w = file.stream();
-    if (std::fflush(w) != 0) fail(fmt::format("write failed: {}", std::strerror(errno)));
+    if (std::fflush(w) != 0) fail_io("write failed");
     std::FILE* r = std::fopen(file.temporary().c_str(), "rb");
-    if (!r) fail(fmt::format("cannot reopen {}: {}", file.temporary().string(), std::strerror(errno)));
+    if (!r) fail_io("cannot reopen " + file.temporary().string());
     const std::uint64_t begin = kLocalHeaderSize + name.size();
     std::vector<char> chunk(kOutChunk);
     bool ok = true;
@@ -147,7 +148,7 @@ struct ZipEntryWriter::State {
            std::fwrite(chunk.data(), 1, n, w) == n && std::fflush(w) == 0;
     }
     std::fclose(r);
-    if (!ok) fail(fmt::format("cannot move the deflated data: {}", std::strerror(errno)));
+    if (!ok) fail_io("cannot move the deflated data");
   }
 };
 
@@ -203,9 +204,9 @@ void ZipEntryWriter::commit() {
   const std::string header = s.local_header();
   const std::uint64_t start_dir = header.size() + s.compress_size;
   std::FILE* w = s.file.stream();
-  if (std::fflush(w) != 0 || fseeko(w, 0, SEEK_SET) != 0) s.fail(fmt::format("seek failed: {}", std::strerror(errno)));
+  if (std::fflush(w) != 0 || fseeko(w, 0, SEEK_SET) != 0) s.fail_io("seek failed");
   s.put(header.data(), header.size());
-  if (fseeko(w, static_cast<off_t>(start_dir), SEEK_SET) != 0) s.fail(fmt::format("seek failed: {}", std::strerror(errno)));
+  if (fseeko(w, static_cast<off_t>(start_dir), SEEK_SET) != 0) s.fail_io("seek failed");
   const std::string directory = s.directory(start_dir);
   s.put(directory.data(), directory.size());
   s.file.commit();
@@ -213,13 +214,13 @@ void ZipEntryWriter::commit() {
 
 void write_single_file_zip(const fs::path& zip_path, const fs::path& file, const std::string& entry_name) {
   std::FILE* in = std::fopen(file.c_str(), "rb");
-  if (!in) throw Error(fmt::format("{}: cannot read {}: {}", zip_path.string(), file.string(), std::strerror(errno)));
+  if (!in) throw IoError(file, errno, "cannot read it into " + zip_path.string());
   try {
     ZipEntryWriter zip(zip_path, entry_name);
     std::vector<char> chunk(std::size_t{1} << 20);
     std::size_t n;
     while ((n = std::fread(chunk.data(), 1, chunk.size(), in)) > 0) zip.write(std::string_view(chunk.data(), n));
-    if (std::ferror(in)) throw Error(fmt::format("{}: cannot read {}: {}", zip_path.string(), file.string(), std::strerror(errno)));
+    if (std::ferror(in)) throw IoError(file, errno, "cannot read it into " + zip_path.string());
     zip.commit();
   } catch (...) {
     std::fclose(in);

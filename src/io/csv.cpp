@@ -324,7 +324,7 @@ CsvReader::CsvReader(const std::filesystem::path& path) : state_(std::make_uniqu
   state_->path = path;
   state_->file = std::fopen(path.c_str(), "rb");
   if (!state_->file) {
-    throw InputError(fmt::format("{}: cannot open for reading: {}", path.string(), std::strerror(errno)));
+    throw IoError(path, errno, "cannot open for reading");
   }
   std::error_code ec;
   state_->size = std::filesystem::file_size(path, ec);

@@ -91,9 +91,9 @@ std::vector<PairFile> list_pairs(const fs::path& split_root) {
   std::error_code ec;
   // Like the reference's rglob, symlinked folders are not entered.
   fs::recursive_directory_iterator it(split_root, ec);
-  if (ec) throw InputError("cannot list " + split_root.string() + ": " + ec.message());
+  if (ec) throw IoError(split_root, ec.value(), "cannot list");
   for (const fs::recursive_directory_iterator end; it != end; it.increment(ec)) {
-    if (ec) throw InputError("cannot list " + split_root.string() + ": " + ec.message());
+    if (ec) throw IoError(split_root, ec.value(), "cannot list");
     const fs::path& p = it->path();
     if (p.extension() == ".json" && !it->is_directory(ec)) rel.push_back(p.lexically_relative(split_root));
   }
@@ -366,15 +366,15 @@ TableWriter::TableWriter(fs::path out, std::string header, bool resume, std::opt
     const std::uint64_t size = fs::file_size(source, ec);
     if (source == out_) {
       fs::rename(out_, partial_, ec);  // appended to under the temporary name, renamed back at commit
-      if (ec) throw Error("cannot reopen " + out_.string() + ": " + ec.message());
+      if (ec) throw IoError(out_, ec.value(), "cannot reopen");
     }
     if (complete != size) fs::resize_file(partial_, complete, ec);  // drop a torn line
-    if (ec) throw Error("cannot truncate " + partial_.string() + ": " + ec.message());
+    if (ec) throw IoError(partial_, ec.value(), "cannot truncate");
   } else {
     fs::remove(partial_, ec);
   }
   file_ = std::fopen(partial_.c_str(), "ab");
-  if (!file_) throw Error("cannot write " + partial_.string() + ": " + std::strerror(errno));
+  if (!file_) throw IoError(partial_, errno, "cannot write");
   std::fseek(file_, 0, SEEK_END);
   if (std::ftell(file_) == 0) {
     buffer_ = header;
@@ -402,10 +402,10 @@ void TableWriter::add_line(std::string_view line) {
 }
 
 void TableWriter::flush() {
-  if (!file_) throw Error("" + partial_.string() + " is already closed");
+  if (!file_) throw Error(partial_.string() + " is already closed");
   if (!buffer_.empty()) {
     if (std::fwrite(buffer_.data(), 1, buffer_.size(), file_) != buffer_.size() || std::fflush(file_) != 0)
-      throw Error("writing " + partial_.string() + " failed: " + std::strerror(errno));
+      throw IoError(partial_, errno, "write failed");
     ::fsync(fileno(file_));
   }
   buffer_.clear();
@@ -416,12 +416,12 @@ void TableWriter::commit() {
   flush();
   if (std::fclose(file_) != 0) {
     file_ = nullptr;
-    throw Error("closing " + partial_.string() + " failed: " + std::strerror(errno));
+    throw IoError(partial_, errno, "close failed");
   }
   file_ = nullptr;
   std::error_code ec;
   fs::rename(partial_, out_, ec);
-  if (ec) throw Error("cannot rename " + partial_.string() + " to " + out_.string() + ": " + ec.message());
+  if (ec) throw IoError(partial_, ec.value(), "cannot rename to " + out_.string());
   committed_ = true;
 }
 

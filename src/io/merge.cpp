@@ -29,7 +29,7 @@ class RecordReader {
  public:
   explicit RecordReader(fs::path path) : path_(std::move(path)), buffer_(std::size_t{1} << 22) {
     file_ = std::fopen(path_.c_str(), "rb");
-    if (!file_) throw InputError(fmt::format("{}: cannot open shard: {}", path_.string(), std::strerror(errno)));
+    if (!file_) throw IoError(path_, errno, "cannot open shard");
   }
   ~RecordReader() {
     if (file_) std::fclose(file_);
@@ -74,7 +74,7 @@ class RecordReader {
     len_ = std::fread(buffer_.data(), 1, buffer_.size(), file_);
     pos_ = 0;
     if (len_ == 0 && std::ferror(file_)) {
-      throw InputError(fmt::format("{}: read failed: {}", path_.string(), std::strerror(errno)));
+      throw IoError(path_, errno, "read failed");
     }
     bytes_ += len_;
     return len_ > 0;

@@ -110,7 +110,7 @@ FrameLine navigate_frame(const Navigator& nav, const fs::path& frame, bool verbo
 
 LineFile::LineFile(const fs::path& path) : path_(path) {
   fd_ = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_APPEND | O_CLOEXEC, 0644);
-  if (fd_ < 0) throw InputError(fmt::format("{}: cannot open for writing: {}", path.string(), std::strerror(errno)));
+  if (fd_ < 0) throw IoError(path, errno, "cannot open for writing");
 }
 
 LineFile::~LineFile() {
@@ -122,7 +122,7 @@ void LineFile::append(const std::string& line) {
   while (done < line.size()) {
     const ssize_t n = ::write(fd_, line.data() + done, line.size() - done);
     if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) throw InputError(fmt::format("{}: write failed: {}", path_.string(), std::strerror(errno)));
+    if (n <= 0) throw IoError(path_, errno, "write failed");
     done += static_cast<std::size_t>(n);
   }
 }

@@ -17,7 +17,7 @@ namespace fs = std::filesystem;
 namespace {
 
 [[noreturn]] void fail(const std::string& what, const fs::path& path) {
-  throw Error("" + what + " " + path.string() + ": " + std::strerror(errno));
+  throw IoError(path, errno, what);
 }
 
 }  // namespace
@@ -47,7 +47,7 @@ OrderedTable::OrderedTable(io::TableWriter& table, bool resume) : table_(table) 
     }
     in.close();
     fs::resize_file(pending_path_, offset, ec);
-    if (ec) throw Error("cannot truncate " + pending_path_.string() + ": " + ec.message());
+    if (ec) throw IoError(pending_path_, ec.value(), "cannot truncate");
     pending_size_ = offset;
   }
   fd_ = ::open(pending_path_.c_str(), O_RDWR | O_CREAT | O_APPEND | O_CLOEXEC, 0644);

@@ -35,7 +35,7 @@ using rasr_test::read;
 std::string error_of(const fs::path& p) {
   try {
     rasr::io::read_manifest(p);
-  } catch (const rasr::InputError& e) {
+  } catch (const rasr::Error& e) {  // InputError for bad rows, IoError for a file that cannot be opened
     return e.what();
   }
   return "no error";

@@ -115,11 +115,11 @@ MapView<typename E::value_type> batch_view(const E& array, std::size_t index, bo
   const std::size_t want = has_channels ? 4 : 3;
   const auto& shape = array.shape();
   if (array.dimension() != want || static_cast<std::size_t>(shape[0]) <= index)
-    throw InvalidArgument("rasr::descriptor: " + name + " must be shaped " +
+    throw InvalidArgument("descriptor: " + name + " must be shaped " +
                           (has_channels ? "(B, H, W, C)" : "(B, H, W)") + " with B > " +
                           std::to_string(index) + ", got " + format_shape(shape));
   const std::size_t h = shape[1], w = shape[2], c = has_channels ? shape[3] : 1;
-  return map_view(contiguous_data(array, "rasr::descriptor: " + name) + index * h * w * c, h, w, c);
+  return map_view(contiguous_data(array, "descriptor: " + name) + index * h * w * c, h, w, c);
 }
 
 // The reference's mapping from the symmetric batch outputs (batch 0 = a->b, 1 = b->a) to the

@@ -501,7 +501,7 @@ xt::xtensor<float, N> to_xtensor(const Tensor& t) {
 }
 
 // The image's own buffer as a tensor (no copy). `what` names the image in messages, e.g.
-// "Mast3r::forward_pair: image a".
+// "backbone::Mast3r::forward_pair: image a".
 inline Tensor from_image(const xt::xtensor<float, 4>& image, const std::string& what, int patch) {
   const auto& s = image.shape();
   if (s[0] != 1 || s[1] != 3)

@@ -15,7 +15,9 @@
 #include "layers.hpp"
 #include "profile.hpp"
 #include "runtime.hpp"
+#include "rasr/array.hpp"
 #include "rasr/backbone.hpp"
+#include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 
 namespace rasr::backbone {
@@ -173,7 +175,9 @@ Mast3r::Mast3r(Mast3r&&) noexcept = default;
 Mast3r& Mast3r::operator=(Mast3r&&) noexcept = default;
 Mast3r::~Mast3r() = default;
 
-Mast3r Mast3r::load(const std::filesystem::path& path, Precision precision) {
+// Each public member below turns a dependency's exception (c10::Error, std::bad_alloc) into a
+// rasr::DependencyError that names the member and its input (rasr/dependency_error.hpp).
+Mast3r Mast3r::load(const std::filesystem::path& path, Precision precision) try {
   detail::check_precision(precision);
   detail::prepare_runtime();
   detail::Checkpoint ckpt = detail::open_checkpoint(path);
@@ -185,9 +189,11 @@ Mast3r Mast3r::load(const std::filesystem::path& path, Precision precision) {
   ParameterSource params(*ckpt.weights);
   impl->load(params);
   return Mast3r(std::move(impl));
+} catch (...) {
+  rethrow_as_error(path.string() + ": backbone::Mast3r::load");
 }
 
-Mast3r Mast3r::random(const Mast3rConfig& config, std::uint64_t seed) {
+Mast3r Mast3r::random(const Mast3rConfig& config, std::uint64_t seed) try {
   detail::check_precision(config.precision);
   detail::prepare_runtime();
   auto impl = std::make_unique<Impl>();
@@ -197,6 +203,8 @@ Mast3r Mast3r::random(const Mast3rConfig& config, std::uint64_t seed) {
   ParameterSource params(seed);
   impl->load(params);
   return Mast3r(std::move(impl));
+} catch (...) {
+  rethrow_as_error(fmt::format("backbone::Mast3r::random(seed {})", seed));
 }
 
 const Mast3rConfig& Mast3r::config() const noexcept { return impl_->config; }
@@ -217,9 +225,9 @@ std::size_t EncodedImage::bytes() const noexcept {
   return static_cast<std::size_t>(impl_->tokens.nbytes() + impl_->embedded.nbytes());
 }
 
-EncodedImage Mast3r::encode(const xt::xtensor<float, 4>& image) const {
+EncodedImage Mast3r::encode(const xt::xtensor<float, 4>& image) const try {
   c10::InferenceMode guard;
-  const Tensor input = from_image(image, "Mast3r::encode: image", impl_->config.patch_size);
+  const Tensor input = from_image(image, "backbone::Mast3r::encode: image", impl_->config.patch_size);
   auto impl = std::make_shared<EncodedImage::Impl>();
   impl->model = impl_.get();
   std::tie(impl->tokens, impl->embedded) = impl_->encode_one(input);
@@ -228,33 +236,41 @@ EncodedImage Mast3r::encode(const xt::xtensor<float, 4>& image) const {
   EncodedImage out;
   out.impl_ = std::move(impl);
   return out;
+} catch (...) {
+  rethrow_as_error(fmt::format("backbone::Mast3r::encode: image {}", format_shape(image.shape())));
 }
 
-DirectionOutputs Mast3r::decode(const EncodedImage& x, const EncodedImage& y, LocalFeatures local) const {
-  if (x.empty() || y.empty()) throw InvalidArgument("Mast3r::decode: an encoded image is empty");
+DirectionOutputs Mast3r::decode(const EncodedImage& x, const EncodedImage& y, LocalFeatures local) const try {
+  if (x.empty() || y.empty()) throw InvalidArgument("backbone::Mast3r::decode: an encoded image is empty");
   if (x.impl_->model != impl_.get() || y.impl_->model != impl_.get())
-    throw InvalidArgument("Mast3r::decode: an image was encoded by another model");
+    throw InvalidArgument("backbone::Mast3r::decode: an image was encoded by another model");
   if (x.height() != y.height() || x.width() != y.width())
-    throw InvalidArgument(fmt::format("Mast3r::decode: images {}x{} and {}x{} differ in size; the decoders need "
+    throw InvalidArgument(fmt::format("backbone::Mast3r::decode: images {}x{} and {}x{} differ in size; the decoders need "
                                       "equal sizes", x.height(), x.width(), y.height(), y.width()));
   c10::InferenceMode guard;
   const int ps = impl_->config.patch_size;
   return impl_->decode_direction(x.impl_->tokens, x.impl_->embedded, y.impl_->tokens, y.impl_->embedded,
                                  x.height() / ps, x.width() / ps, local);
+} catch (...) {
+  rethrow_as_error(fmt::format("backbone::Mast3r::decode: images {}x{} and {}x{}", x.height(), x.width(), y.height(),
+                               y.width()));
 }
 
 PairOutputs Mast3r::forward_pair(const xt::xtensor<float, 4>& image_a,
-                                 const xt::xtensor<float, 4>& image_b) const {
+                                 const xt::xtensor<float, 4>& image_b) const try {
   {
     const int ps = impl_->config.patch_size;
-    const Tensor a = from_image(image_a, "Mast3r::forward_pair: image a", ps),
-                 b = from_image(image_b, "Mast3r::forward_pair: image b", ps);
+    const Tensor a = from_image(image_a, "backbone::Mast3r::forward_pair: image a", ps),
+                 b = from_image(image_b, "backbone::Mast3r::forward_pair: image b", ps);
     if (a.sizes() != b.sizes())
-      throw InvalidArgument(fmt::format("Mast3r::forward_pair: images a {} and b {} differ in size; the symmetric "
+      throw InvalidArgument(fmt::format("backbone::Mast3r::forward_pair: images a {} and b {} differ in size; the symmetric "
                                         "batch needs equal sizes", format_shape(image_a.shape()), format_shape(image_b.shape())));
   }
   const EncodedImage a = encode(image_a), b = encode(image_b);
   return PairOutputs::from_directions(decode(a, b), decode(b, a));
+} catch (...) {
+  rethrow_as_error(fmt::format("backbone::Mast3r::forward_pair: images {} and {}", format_shape(image_a.shape()),
+                               format_shape(image_b.shape())));
 }
 
 }  // namespace rasr::backbone

@@ -15,7 +15,10 @@
 #include <string>
 #include <thread>
 
+#include <fmt/format.h>
+
 #include "layers.hpp"
+#include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 
 namespace rasr::backbone {
@@ -107,7 +110,7 @@ ThreadScope::~ThreadScope() {
   if (blas_set() && previous_blas_ > 0 && blas_get()() != previous_blas_) blas_set()(previous_blas_);
 }
 
-MatmulRates measure_matmul_gflops(int n, int repeats) {
+MatmulRates measure_matmul_gflops(int n, int repeats) try {
   detail::prepare_runtime();
   c10::InferenceMode guard;
   const Tensor a = at::randn({n, n}), b = at::randn({n, n});
@@ -130,6 +133,8 @@ MatmulRates measure_matmul_gflops(int n, int repeats) {
     rates.onednn = best_rate([&] { product(a); });
   }
   return rates;
+} catch (...) {
+  rethrow_as_error(fmt::format("backbone::measure_matmul_gflops({})", n));
 }
 
 std::string torch_config() { return at::show_config(); }

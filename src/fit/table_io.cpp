@@ -63,13 +63,14 @@ bool next_row(RowSources& s) {
   return true;
 }
 
-LabelledTable read_rows(RowSources& s, const std::vector<std::string>& head_columns, const fs::path& path) {
+LabelledTable read_rows(RowSources& s, const std::vector<std::string>& head_columns, const fs::path& path,
+                        const LogSink& log) {
   LabelledTable table;
   table.heads = s.heads.size();
   table.head_names = head_columns;
   std::unordered_map<std::string, std::uint32_t> scenes;
   io::CsvReader& lead = *s.readers.front();
-  io::Progress progress("reading " + path.filename().string(), lead.file_size(), "bytes");
+  io::Progress progress("reading " + path.filename().string(), lead.file_size(), "bytes", log);
   auto finite = [](const Cell& c) {
     const double v = c.csv->number(c.column);
     if (!std::isfinite(v)) throw InputError(c.csv->where(c.column) + ": value must be finite");
@@ -103,7 +104,7 @@ LabelledTable read_rows(RowSources& s, const std::vector<std::string>& head_colu
 // rasr-pairuav's (or rasr-extract + rasr-heads') output folder: features.csv (labels, scenes,
 // validity, image ids), heading_predictions.csv (heading_pred, distance_geo) and
 // heads/<head column>.csv (range_pred).
-LabelledTable read_job_folder(const fs::path& dir, const std::vector<std::string>& head_columns) {
+LabelledTable read_job_folder(const fs::path& dir, const std::vector<std::string>& head_columns, const LogSink& log) {
   io::CsvReader features(dir / "features.csv");
   io::CsvReader heading(dir / "heading_predictions.csv");
   std::vector<std::unique_ptr<io::CsvReader>> heads;
@@ -121,14 +122,15 @@ LabelledTable read_job_folder(const fs::path& dir, const std::vector<std::string
   s.valid = optional_cell(features, "is_valid");
   s.image_a = optional_cell(features, "image_a");
   s.image_b = optional_cell(features, "image_b");
-  return read_rows(s, head_columns, dir);
+  return read_rows(s, head_columns, dir, log);
 }
 
 }  // namespace
 
-LabelledTable read_labelled_table(const std::filesystem::path& path, const std::vector<std::string>& head_columns) {
+LabelledTable read_labelled_table(const std::filesystem::path& path, const std::vector<std::string>& head_columns,
+                                  const LogSink& log) {
   std::error_code ec;
-  if (fs::is_directory(path, ec)) return read_job_folder(path, head_columns);
+  if (fs::is_directory(path, ec)) return read_job_folder(path, head_columns, log);
   io::CsvReader csv(path);
   RowSources s;
   s.readers = {&csv};
@@ -142,18 +144,18 @@ LabelledTable read_labelled_table(const std::filesystem::path& path, const std::
   s.valid = optional_cell(csv, "is_valid");
   s.image_a = optional_cell(csv, "image_a");
   s.image_b = optional_cell(csv, "image_b");
-  return read_rows(s, head_columns, path);
+  return read_rows(s, head_columns, path, log);
 }
 
 namespace {
 
 // Writes `header` then `rows` lines made by `row`, atomically, with progress.
 void write_rows(const std::filesystem::path& path, std::size_t rows, const std::string& header,
-                const std::function<void(std::size_t, fmt::memory_buffer&)>& row) {
+                const std::function<void(std::size_t, fmt::memory_buffer&)>& row, const LogSink& log) {
   formats::AtomicFile file(path);
   fmt::memory_buffer buf;
   buf.append(header.data(), header.data() + header.size());
-  io::Progress progress("writing " + path.filename().string(), rows, "rows");
+  io::Progress progress("writing " + path.filename().string(), rows, "rows", log);
   for (std::size_t i = 0; i < rows; ++i) {
     row(i, buf);
     if (buf.size() > (1u << 20)) {
@@ -176,7 +178,7 @@ std::string calibration_header(const std::vector<std::string>& heads, bool geo) 
 
 }  // namespace
 
-void write_synthetic_csv(const std::filesystem::path& path, const SyntheticGenerator& generator) {
+void write_synthetic_csv(const std::filesystem::path& path, const SyntheticGenerator& generator, const LogSink& log) {
   write_rows(path, generator.config().rows, calibration_header(default_head_names(), true), [&](std::size_t i, fmt::memory_buffer& buf) {
     const SyntheticRow r = generator.row(i);
     fmt::format_to(std::back_inserter(buf), "{},{},{},{}", i, SyntheticGenerator::scene_name(r.scene), r.range, r.heading);
@@ -189,10 +191,10 @@ void write_synthetic_csv(const std::filesystem::path& path, const SyntheticGener
     buf.push_back(',');
     io::append_fixed(buf, r.distance_geo, 6);
     buf.push_back('\n');
-  });
+  }, log);
 }
 
-void write_labelled_table(const std::filesystem::path& path, const LabelledTable& table) {
+void write_labelled_table(const std::filesystem::path& path, const LabelledTable& table, const LogSink& log) {
   table.validate();
   write_rows(path, table.rows(), calibration_header(table.head_names, table.has_geo()), [&](std::size_t i, fmt::memory_buffer& buf) {
     fmt::format_to(std::back_inserter(buf), "{},{},{},{}", i, io::csv_field(table.scene_names[table.scene[i]]),
@@ -208,10 +210,10 @@ void write_labelled_table(const std::filesystem::path& path, const LabelledTable
       io::append_fixed(buf, table.distance_geo[i], 6);
     }
     buf.push_back('\n');
-  });
+  }, log);
 }
 
-void write_feature_csv(const std::filesystem::path& path, const SyntheticGenerator& generator) {
+void write_feature_csv(const std::filesystem::path& path, const SyntheticGenerator& generator, const LogSink& log) {
   const std::size_t features = generator.config().feature_count;
   if (features == 0) throw InvalidArgument("write_feature_csv: the generator has feature_count = 0");
   std::string header = "pair_id,scene_id,range_num,heading_num,is_valid";
@@ -226,7 +228,7 @@ void write_feature_csv(const std::filesystem::path& path, const SyntheticGenerat
     generator.features(i, r, values.data());
     for (float v : values) fmt::format_to(std::back_inserter(buf), ",{:.6g}", v);
     buf.push_back('\n');
-  });
+  }, log);
 }
 
 }  // namespace rasr::fit

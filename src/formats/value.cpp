@@ -95,7 +95,7 @@ Value Value::from_tuple(std::vector<Value> items) {
 }
 Value Value::from_dict(Dict dict, Kind mapping) {
   if (mapping != Kind::dict && mapping != Kind::ordered_dict && mapping != Kind::argparse_namespace) {
-    throw InvalidArgument(std::string("Value::from_dict: ") + kind_name(mapping) + " is not a mapping");
+    throw InvalidArgument(std::string("formats::Value::from_dict: ") + kind_name(mapping) + " is not a mapping");
   }
   Value x = of_kind(mapping);
   x.dict_ = std::make_shared<Dict>(std::move(dict));
@@ -112,7 +112,7 @@ Value Value::from_ndarray(Tensor t) {
   return x;
 }
 Value Value::from_numpy_scalar(Tensor t) {
-  if (t.dim() != 0) throw InvalidArgument("Value::from_numpy_scalar: shape " + t.shape_string() + " is not []");
+  if (t.dim() != 0) throw InvalidArgument("formats::Value::from_numpy_scalar: shape " + t.shape_string() + " is not []");
   Value x = from_tensor(std::move(t));
   x.kind_ = Kind::numpy_scalar;
   return x;

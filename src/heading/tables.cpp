@@ -20,6 +20,7 @@ RidgeTableFit fit_ridge_heading_table(const fs::path& features, const RidgeTable
   read.target_column = options.target_column;
   read.limit = options.limit;
   read.progress = options.progress;
+  read.log = options.log;
   const HeadingFeatures t = read_heading_features(features, read);
   if (t.rows.empty()) {
     throw InputError(features.string() + ": no usable rows (every row has a non-finite feature or label)");
@@ -77,7 +78,7 @@ std::size_t write_geometric_headings(const PointMapSources& sources, const fs::p
   if (options.diagnostics) extra_names = {"yaw_ab_deg", "yaw_ba_deg", "scale_ab", "scale_ba", "inliers_ab", "inliers_ba"};
   formats::AtomicFile file(out);
   file.write(io::geometric_headings_header(sources.metadata_names, extra_names));
-  io::Progress progress("rasr-heading geometric", sources.sources.size(), "pairs");
+  io::Progress progress("rasr-heading geometric", sources.sources.size(), "pairs", options.log);
   for (std::size_t i = 0; i < sources.sources.size(); ++i) {
     const auto geo = geometric_heading_of_dump(sources.sources[i], options.geometric);
     std::vector<std::string> extra;

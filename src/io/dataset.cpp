@@ -30,13 +30,13 @@ DatasetLayout find_layout(const fs::path& data_root, const std::string& split,
     layout.split_root = c;
     layout.image_root = image_root ? *image_root : c.parent_path() / (split + "_tour");
     if (!fs::is_directory(layout.image_root, ec))
-      throw InputError("rasr: image folder " + layout.image_root.string() + " for split '" +
+      throw InputError("image folder " + layout.image_root.string() + " for split '" +
                        split + "' does not exist (pass --image-root)");
     return layout;
   }
   std::string tried;
   for (const fs::path& c : candidates) tried += " " + c.string();
-  throw InputError("rasr: no '" + split + "' folder of pair JSONs under " + data_root.string() +
+  throw InputError("no '" + split + "' folder of pair JSONs under " + data_root.string() +
                    "; tried:" + tried);
 }
 
@@ -93,7 +93,7 @@ std::vector<PairFile> list_pairs(const fs::path& split_root) {
   fs::recursive_directory_iterator it(split_root, ec);
   if (ec) throw InputError("rasr: cannot list " + split_root.string() + ": " + ec.message());
   for (const fs::recursive_directory_iterator end; it != end; it.increment(ec)) {
-    if (ec) throw InputError("rasr: cannot list " + split_root.string() + ": " + ec.message());
+    if (ec) throw IoError(split_root, ec.value(), "cannot list");
     const fs::path& p = it->path();
     if (p.extension() == ".json" && !it->is_directory(ec)) rel.push_back(p.lexically_relative(split_root));
   }
@@ -208,9 +208,9 @@ fs::path require_image(const fs::path& image_root, const std::string& reference)
 
 ShardRange shard_range(std::size_t total, long long shard_id, long long num_shards) {
   if (num_shards <= 0)
-    throw InvalidArgument("rasr: --num-shards must be positive, got " + std::to_string(num_shards));
+    throw InvalidArgument("--num-shards must be positive, got " + std::to_string(num_shards));
   if (shard_id < 0 || shard_id >= num_shards)
-    throw InvalidArgument("rasr: --shard-id must be in [0, " + std::to_string(num_shards) +
+    throw InvalidArgument("--shard-id must be in [0, " + std::to_string(num_shards) +
                           "), got " + std::to_string(shard_id));
   const auto n = static_cast<unsigned long long>(num_shards);
   const auto id = static_cast<unsigned long long>(shard_id);

@@ -84,7 +84,7 @@ struct FeatureTableReader::State {
 
 FeatureTableReader::FeatureTableReader(std::vector<fs::path> files, std::vector<std::string> feature_names)
     : state_(std::make_unique<State>()) {
-  if (files.empty()) throw InvalidArgument("rasr::io::FeatureTableReader: no feature files given");
+  if (files.empty()) throw InvalidArgument("io::FeatureTableReader: no feature files given");
   state_->files = std::move(files);
   state_->features = std::move(feature_names);
   for (std::size_t i = 0; i < state_->files.size(); ++i) {
@@ -139,7 +139,7 @@ bool FeatureTableReader::read_raw(std::size_t max_rows, RawFeatureBlock& raw) {
     const std::size_t base = raw.text.size();
     if (valid) raw.text.append(row.data(), row.size());
     if (raw.text.size() > 0xffffffffu) {
-      throw InvalidArgument("rasr::io::FeatureTableReader: block text over 4 GiB; read fewer rows at once");
+      throw InvalidArgument("io::FeatureTableReader: block text over 4 GiB; read fewer rows at once");
     }
     // Sized up only past the previous block's rows: resize() zero-fills what it adds.
     const std::size_t at = r * 2 * nf;
@@ -222,7 +222,7 @@ namespace {
 // after it is a torn last line.
 std::uint64_t complete_prefix(const fs::path& path) {
   std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError("rasr: cannot read " + path.string() + " to resume it");
+  if (!in) throw InputError("cannot read " + path.string() + " to resume it");
   in.seekg(0, std::ios::end);
   std::uint64_t end = static_cast<std::uint64_t>(in.tellg());
   std::vector<char> chunk(1 << 16);
@@ -242,7 +242,7 @@ std::uint64_t complete_prefix(const fs::path& path) {
 std::uint64_t scan_resumable_table(const fs::path& path, const std::string& header,
                                    std::optional<std::size_t> feature_count, std::vector<std::size_t>& manifest_indices) {
   const std::uint64_t complete = complete_prefix(path);
-  const std::string refuse = "rasr: cannot resume " + path.string() + ": ";
+  const std::string refuse = "cannot resume " + path.string() + ": ";
   {
     std::ifstream in(path, std::ios::binary);
     std::string first(header.size(), '\0');
@@ -307,15 +307,15 @@ TableWriter::TableWriter(fs::path out, std::string header, bool resume, std::opt
     const std::uint64_t size = fs::file_size(source, ec);
     if (source == out_) {
       fs::rename(out_, partial_, ec);  // appended to under the temporary name, renamed back at commit
-      if (ec) throw Error("rasr: cannot reopen " + out_.string() + ": " + ec.message());
+      if (ec) throw IoError(out_, ec.value(), "cannot reopen");
     }
     if (complete != size) fs::resize_file(partial_, complete, ec);  // drop a torn line
-    if (ec) throw Error("rasr: cannot truncate " + partial_.string() + ": " + ec.message());
+    if (ec) throw IoError(partial_, ec.value(), "cannot truncate");
   } else {
     fs::remove(partial_, ec);
   }
   file_ = std::fopen(partial_.c_str(), "ab");
-  if (!file_) throw Error("rasr: cannot write " + partial_.string() + ": " + std::strerror(errno));
+  if (!file_) throw IoError(partial_, errno, "cannot write");
   std::fseek(file_, 0, SEEK_END);
   if (std::ftell(file_) == 0) {
     buffer_ = header;
@@ -343,10 +343,10 @@ void TableWriter::add_line(std::string_view line) {
 }
 
 void TableWriter::flush() {
-  if (!file_) throw Error("rasr: " + partial_.string() + " is already closed");
+  if (!file_) throw Error(partial_.string() + " is already closed");
   if (!buffer_.empty()) {
     if (std::fwrite(buffer_.data(), 1, buffer_.size(), file_) != buffer_.size() || std::fflush(file_) != 0)
-      throw Error("rasr: writing " + partial_.string() + " failed: " + std::strerror(errno));
+      throw IoError(partial_, errno, "write failed");
     ::fsync(fileno(file_));
   }
   buffer_.clear();
@@ -357,12 +357,12 @@ void TableWriter::commit() {
   flush();
   if (std::fclose(file_) != 0) {
     file_ = nullptr;
-    throw Error("rasr: closing " + partial_.string() + " failed: " + std::strerror(errno));
+    throw IoError(partial_, errno, "close failed");
   }
   file_ = nullptr;
   std::error_code ec;
   fs::rename(partial_, out_, ec);
-  if (ec) throw Error("rasr: cannot rename " + partial_.string() + " to " + out_.string() + ": " + ec.message());
+  if (ec) throw IoError(partial_, ec.value(), "cannot rename to " + out_.string());
   committed_ = true;
 }
 

@@ -457,7 +457,7 @@ std::unique_ptr<Progress> start_progress(const HeadRun& run) {
       static_cast<double>(run.reader.bytes_read()) / std::max<double>(1, static_cast<double>(run.reader.rows_read()));
   std::uint64_t total = static_cast<std::uint64_t>(static_cast<double>(run.reader.total_bytes()) / per_row + 0.5);
   if (run.options.limit) total = std::min(total, run.options.limit);
-  return std::make_unique<Progress>("rasr-heads", total, "rows");
+  return std::make_unique<Progress>("rasr-heads", total, "rows", run.options.log);
 }
 
 }  // namespace
@@ -465,8 +465,8 @@ std::unique_ptr<Progress> start_progress(const HeadRun& run) {
 HeadRunReport run_heads(const std::vector<DistanceHead>& heads, const std::vector<fs::path>& features,
                         const fs::path& out_dir, const HeadRunOptions& options) {
   const auto start = Clock::now();
-  if (heads.empty()) throw InvalidArgument("rasr::io::run_heads: no heads given");
-  if (features.empty()) throw InvalidArgument("rasr::io::run_heads: no feature files given");
+  if (heads.empty()) throw InvalidArgument("io::run_heads: no heads given");
+  if (features.empty()) throw InvalidArgument("io::run_heads: no feature files given");
   HeadRun run(heads, features, out_dir, options);
   std::unique_ptr<Progress> progress;
   RawFeatureBlock raw_current, raw_next;

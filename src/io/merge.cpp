@@ -29,7 +29,7 @@ class RecordReader {
  public:
   explicit RecordReader(fs::path path) : path_(std::move(path)), buffer_(std::size_t{1} << 22) {
     file_ = std::fopen(path_.c_str(), "rb");
-    if (!file_) throw InputError(fmt::format("{}: cannot open shard: {}", path_.string(), std::strerror(errno)));
+    if (!file_) throw IoError(path_, errno, "cannot open shard");
   }
   ~RecordReader() {
     if (file_) std::fclose(file_);
@@ -74,7 +74,7 @@ class RecordReader {
     len_ = std::fread(buffer_.data(), 1, buffer_.size(), file_);
     pos_ = 0;
     if (len_ == 0 && std::ferror(file_)) {
-      throw InputError(fmt::format("{}: read failed: {}", path_.string(), std::strerror(errno)));
+      throw IoError(path_, errno, "read failed");
     }
     bytes_ += len_;
     return len_ > 0;
@@ -285,7 +285,7 @@ MergeReport merge_shards(const std::vector<fs::path>& paths, const fs::path& out
   report.shards = shards.size();
   formats::AtomicFile file(out);
   file.write(shards.front().header);
-  Progress progress("rasr-merge", total_bytes, "bytes");
+  Progress progress("rasr-merge", total_bytes, "bytes", options.log);
   std::uint64_t done_bytes = 0;
   std::size_t expected = 0;
   std::vector<std::string_view> fields;

@@ -20,6 +20,7 @@
 #include "ordered_table.hpp"
 #include "rasr/backbone.hpp"
 #include "rasr/calibration.hpp"
+#include "rasr/dependency_error.hpp"
 #include "rasr/descriptor.hpp"
 #include "rasr/error.hpp"
 #include "rasr/io/dataset.hpp"
@@ -40,12 +41,8 @@ using io::seconds_since;
 
 // "<stage>:<error kind>:<first line of the message>", the reference's failure_reason form.
 std::string failure_reason(const char* stage, const std::exception& e) {
-  const char* kind = "Error";
-  if (dynamic_cast<const InputError*>(&e)) kind = "InputError";
-  else if (dynamic_cast<const FormatError*>(&e)) kind = "FormatError";
-  else if (dynamic_cast<const ConfigError*>(&e)) kind = "ConfigError";
-  else if (dynamic_cast<const InvalidArgument*>(&e)) kind = "InvalidArgument";
-  else if (!dynamic_cast<const Error*>(&e)) kind = "RuntimeError";
+  const auto* error = dynamic_cast<const Error*>(&e);
+  const char* kind = error ? class_name(error->kind()) : "RuntimeError";
   std::string message = e.what();
   message = message.substr(0, message.find('\n'));
   return fmt::format("{}:{}:{}", stage, kind, message);
@@ -188,7 +185,8 @@ void run_plain(Run& run, Job& job) {
 std::string cache_key(const fs::path& path, int image_size) { return fmt::format("{}@{}", path.string(), image_size); }
 
 // Encoded image of `path`, from the cache or computed (and cached). Empty when the image cannot
-// be loaded: the caller then takes the per-pair path, which reports the error as it always did.
+// be loaded or encoded: the caller then takes the per-pair path, which reports the error as it
+// always did.
 backbone::EncodedImage encoded(Run& run, const fs::path& path, double& seconds) {
   const std::string key = cache_key(path, run.options.image_size);
   if (backbone::EncodedImage hit = run.cache.find(key); !hit.empty()) {
@@ -204,7 +202,13 @@ backbone::EncodedImage encoded(Run& run, const fs::path& path, double& seconds) 
     return {};
   }
   const auto start = Clock::now();
-  backbone::EncodedImage out = run.model->encode(input);
+  backbone::EncodedImage out;
+  try {
+    out = run.model->encode(input);
+  } catch (const std::exception&) {  // e.g. a DependencyError: the per-pair path records it on each row
+    run.unreadable.insert(key);
+    return {};
+  }
   seconds += seconds_since(start);
   ++run.summary.encoder_runs;
   run.cache.insert(key, out);
@@ -294,7 +298,7 @@ void list_pairs(Run& run) {
       run.image_root = *options.image_root;
     } else {
       if (options.data_root.empty())
-        throw InvalidArgument("rasr::pipeline::extract: a manifest needs the data root or the image root");
+        throw InvalidArgument("pipeline::extract: a manifest needs the data root or the image root");
       run.image_root = io::find_layout(options.data_root, options.split).image_root;
     }
     for (io::PairRecord& r : io::read_manifest(*options.manifest)) {
@@ -435,9 +439,11 @@ void commit(Run& run) {
 
 }  // namespace
 
-ExtractSummary extract(const ExtractOptions& options, const backbone::Mast3r* model) {
+// A dependency's exception that escapes the per-pair handling (the tables, the cache) leaves as a
+// rasr::DependencyError naming the output (rasr/dependency_error.hpp).
+ExtractSummary extract(const ExtractOptions& options, const backbone::Mast3r* model) try {
   const auto start = Clock::now();
-  if (options.flush_every == 0) throw InvalidArgument("rasr::pipeline::extract: flush_every must be positive");
+  if (options.flush_every == 0) throw InvalidArgument("pipeline::extract: flush_every must be positive");
   Run run(options);
   list_pairs(run);
   select_shard(run);
@@ -450,6 +456,8 @@ ExtractSummary extract(const ExtractOptions& options, const backbone::Mast3r* mo
   commit(run);
   run.summary.seconds = seconds_since(start);
   return std::move(run.summary);
+} catch (...) {
+  rethrow_as_error("pipeline::extract: " + options.out.string());
 }
 
 }  // namespace rasr::pipeline

@@ -11,6 +11,7 @@
 #include <fstream>
 #include <system_error>
 
+#include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 #include "rasr/formats/atomic_file.hpp"
 #include "rasr/heading/files.hpp"
@@ -272,7 +273,7 @@ struct SplitJob {
 // extraction) and what an earlier run found, for the stages this one skips.
 SplitJob open_job(const SplitJobOptions& o, const backbone::Mast3r* model) {
   const auto start = Clock::now();
-  if (o.out.empty()) throw InvalidArgument("split job: no output folder given (--out)");
+  if (o.out.empty()) throw InvalidArgument("pipeline::run_split_job: no output folder given (--out)");
   const bool sharded = o.num_shards > 1;
   if (sharded && (o.stages.heads || o.stages.calibrate)) {
     throw InvalidArgument(fmt::format(
@@ -419,6 +420,7 @@ void heads_stage(SplitJob& job, StageReport& st) {
   for (const auto& h : models.heads) heads.push_back(io::load_distance_head(h));
   io::HeadRunOptions h;
   h.threads = models.threads > 0 ? static_cast<unsigned>(models.threads) : 0u;
+  h.log = o.log;
   h.progress = o.progress;
   const auto report = io::run_heads(heads, {files.features}, files.heads_dir, h);
   st.note = fmt::format("{} rows", report.rows);
@@ -426,7 +428,7 @@ void heads_stage(SplitJob& job, StageReport& st) {
     say(o, "heads: ridge heading " + models.heading_model.string());
     const auto m = io::load_ridge_heading_model(models.heading_model);
     // Failed rows keep their place (training means), so the files stay aligned.
-    heading::predict_ridge_headings(m, files.features, files.heading, heading::NonFinite::mean, 0, o.progress);
+    heading::predict_ridge_headings(m, files.features, files.heading, heading::NonFinite::mean, 0, o.progress, o.log);
   }
   st.ran = true;
 }
@@ -475,6 +477,7 @@ io::CalibrateFilesOptions calibrate_options(const SplitJob& job, bool packaged_h
     throw InputError(fmt::format("{} has {} rows, expected {}", job.files.features.string(), rows, *c.expected_rows));
   }
   c.progress = o.progress;
+  c.log = o.log;
   return c;
 }
 
@@ -538,7 +541,8 @@ void run_stage(SplitJob& job, const char* name, const Stage& body) {
 
 }  // namespace
 
-SplitJobSummary run_split_job(const SplitJobOptions& o, const backbone::Mast3r* model) {
+// A dependency's exception leaves as a rasr::DependencyError naming the job folder.
+SplitJobSummary run_split_job(const SplitJobOptions& o, const backbone::Mast3r* model) try {
   SplitJob job = open_job(o, model);
   if (o.stages.extract) {
     run_stage(job, "extract", extract_stage);
@@ -552,6 +556,8 @@ SplitJobSummary run_split_job(const SplitJobOptions& o, const backbone::Mast3r* 
   if (o.stages.calibrate) run_stage(job, "calibrate", calibrate_stage);
   job.write_summary();
   return job.summary;
+} catch (...) {
+  rethrow_as_error("pipeline::run_split_job: " + o.out.string());
 }
 
 }  // namespace rasr::pipeline

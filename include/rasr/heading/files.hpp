@@ -58,6 +58,6 @@ struct RidgePredictReport {
 // heading_predictions.csv (written atomically).
 RidgePredictReport predict_ridge_headings(const RidgeHeadingModel& model, const std::filesystem::path& features,
                                           const std::filesystem::path& out, NonFinite non_finite = NonFinite::skip,
-                                          std::size_t limit = 0, bool progress = true);
+                                          std::size_t limit = 0, bool progress = true, const LogSink& log = {});
 
 }  // namespace rasr::heading

@@ -86,7 +86,7 @@ void check_maps(const PairMaps<T>& maps) {
   auto check = [&](const MapView<T>& m, std::size_t channels, const char* name) {
     const auto& s = m.shape();
     if (s[0] != h || s[1] != w || (channels && s[2] != channels))
-      throw InvalidArgument(std::string("rasr::descriptor: ") + name + " is " + std::to_string(s[0]) + "x" +
+      throw InvalidArgument(std::string("descriptor: ") + name + " is " + std::to_string(s[0]) + "x" +
                             std::to_string(s[1]) + "x" + std::to_string(s[2]) + ", expected " +
                             std::to_string(h) + "x" + std::to_string(w) +
                             (channels ? "x" + std::to_string(channels) : ""));

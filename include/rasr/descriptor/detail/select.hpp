@@ -179,7 +179,7 @@ inline void select_ranks(const float* v, std::size_t n, const std::size_t* ranks
     for (std::size_t i = 0; i < count; ++i) out[i] = sorted[ranks[i]];
     return;
   }
-  if (count > RankTargets::kMax) throw InvalidArgument("rasr::descriptor: too many order statistics");
+  if (count > RankTargets::kMax) throw InvalidArgument("descriptor: too many order statistics");
   RankTargets targets;
   histogram_high(v, n, ws);
   locate_ranks(n, ranks, count, ws, targets);

@@ -141,6 +141,6 @@ TEST_CASE("heading transform errors and file errors") {
   CHECK_THROWS_WITH(rasr::io::load_calibration_config("/nonexistent/cfg.json"), Catch::Contains("/nonexistent/cfg.json: cannot open"));
   const fs::path bad = fs::temp_directory_path() / ("rasr_bad_config_" + std::to_string(::getpid()) + ".json");
   std::ofstream(bad) << "{\"params\": [1, 2,";
-  CHECK_THROWS_WITH(rasr::io::load_calibration_config(bad), Catch::Contains("rasr_bad_config.json: invalid JSON at byte"));
+  CHECK_THROWS_WITH(rasr::io::load_calibration_config(bad), Catch::Contains(bad.filename().string() + ": invalid JSON at byte"));
   fs::remove(bad);
 }

@@ -91,7 +91,7 @@ std::vector<PairFile> list_pairs(const fs::path& split_root) {
   std::error_code ec;
   // Like the reference's rglob, symlinked folders are not entered.
   fs::recursive_directory_iterator it(split_root, ec);
-  if (ec) throw InputError("rasr: cannot list " + split_root.string() + ": " + ec.message());
+  if (ec) throw IoError(split_root, ec.value(), "cannot list");
   for (const fs::recursive_directory_iterator end; it != end; it.increment(ec)) {
     if (ec) throw IoError(split_root, ec.value(), "cannot list");
     const fs::path& p = it->path();

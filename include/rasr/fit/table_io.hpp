@@ -20,6 +20,7 @@
 
 #include "rasr/fit/synthetic.hpp"
 #include "rasr/fit/table.hpp"
+#include "rasr/log.hpp"
 
 namespace rasr::fit {
 

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "rasr/heading/ridge.hpp"
+#include "rasr/log.hpp"
 #include "rasr/io/pair_table.hpp"  // non_feature_columns
 
 namespace rasr::heading {
@@ -45,6 +46,7 @@ struct HeadingReadOptions {
   NonFinite non_finite = NonFinite::skip;
   const std::vector<double>* means = nullptr;             // for NonFinite::mean
   bool progress = true;
+  LogSink log;  // progress lines; empty: rasr::io::log_sink(), the process default
 };
 
 // Throws rasr::InputError naming the file (and the missing columns, or the row and column).

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <iterator>
 #include <fstream>
 #include <sstream>
 #include <string>
@@ -20,6 +21,11 @@
 namespace fs = std::filesystem;
 
 namespace {
+
+// How many entries a folder holds (outputs plus any temporary a writer left).
+std::size_t entries(const fs::path& dir) {
+  return static_cast<std::size_t>(std::distance(fs::directory_iterator(dir), fs::directory_iterator()));
+}
 
 const fs::path kData = RASR_TEST_DATA;
 const fs::path kHeads = kData / "heads";
@@ -119,12 +125,7 @@ TEST_CASE("rasr-heads reproduces every reference head output", "[io_head_files][
   CHECK(c.rfind("manifest_index,scene_id,pair_id,json_rel_path,image_a,image_b,range_pred\r\n", 0) == 0);
   CHECK(lines(c).size() == 401);
   // No temporaries left behind.
-  std::size_t files = 0;
-  for (const auto& e : fs::directory_iterator(out)) {
-    (void)e;
-    ++files;
-  }
-  CHECK(files == 5);
+  CHECK(entries(out) == 5);
 }
 
 TEST_CASE("Several feature files read as one table", "[io_head_files]") {
@@ -185,12 +186,7 @@ TEST_CASE("rasr-heads errors name the file and keep earlier outputs", "[io_head_
   }
   // The earlier output is untouched and no temporary is left.
   CHECK(slurp(existing) == "earlier result\n");
-  std::size_t files = 0;
-  for (const auto& e : fs::directory_iterator(out)) {
-    (void)e;
-    ++files;
-  }
-  CHECK(files == 1);
+  CHECK(entries(out) == 1);
 }
 
 TEST_CASE("run_heads sends its progress to the options' log sink, nothing to stderr", "[heads_tool]") {

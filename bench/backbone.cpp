@@ -1,5 +1,6 @@
-// rasr-bench-backbone: times the MASt3R pair forward per stage and precision, and measures what
-// bf16 changes against fp32 (--drift).
+// rasr-bench-backbone: times the MASt3R pair forward per stage, precision and DPT convolution
+// algorithm, each DPT 3x3 layer directly and by Winograd, and measures what bf16 changes against
+// fp32 (--drift) or Winograd against the direct convolution (--drift-dpt).
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
@@ -59,12 +60,15 @@ struct Setup {
   std::uint64_t seed = 0;
 };
 
-bb::Mast3r build(const Setup& s, bb::Precision precision) {
-  if (!s.checkpoint.empty()) return bb::Mast3r::load(s.checkpoint, precision);
+bb::Mast3r build(const Setup& s, bb::Precision precision, int dpt_winograd_tile) {
+  if (!s.checkpoint.empty()) return bb::Mast3r::load(s.checkpoint, precision, dpt_winograd_tile);
   bb::Mast3rConfig config = bb::Mast3rConfig::released();
   config.precision = precision;
+  config.dpt_winograd_tile = dpt_winograd_tile;
   return bb::Mast3r::random(config, s.seed);
 }
+
+std::string dpt_conv_name(int tile) { return tile ? fmt::format("winograd{}", tile) : std::string("direct"); }
 
 // What the navigator runs per pair: both encoders, a->b with local features (the descriptor
 // reads pred1[0] and pred2[0]), b->a without.
@@ -155,14 +159,19 @@ std::vector<double> pixel_relative_differences(const View& ref, const View& got,
   return out;
 }
 
-int drift(const Setup& setup, const xt::xtensor<float, 4>& a, const xt::xtensor<float, 4>& b, int threads) {
-  const bb::Mast3r fp32 = build(setup, bb::Precision::fp32);
-  const bb::Mast3r bf16 = build(setup, bb::Precision::bf16);
-  std::cout << fmt::format("drift: {} ({}), pair {}x{}, fp32 vs bf16\n", fp32.source(),
-                           setup.checkpoint.empty() ? "released architecture" : "checkpoint", a.shape()[2], a.shape()[3]);
-  const bb::PairOutputs ref = fp32.forward_pair(a, b), got = bf16.forward_pair(a, b);
-  std::cout << "per output, over pixels of both directions: relative difference ||bf16 - fp32|| / ||fp32|| of each\n"
-               "pixel's value (3-vector for point maps, 24-vector for descriptors, scalar for confidences)\n";
+// What `got` changes against `ref` (the same weights), for one pair: per output and per descriptor
+// column. ref_name and got_name label them ("fp32" and "bf16", "direct" and "winograd4").
+int drift(const bb::Mast3r& reference, const std::string& ref_name, const bb::Mast3r& changed,
+          const std::string& got_name, bool checkpoint, const xt::xtensor<float, 4>& a,
+          const xt::xtensor<float, 4>& b, int threads) {
+  std::cout << fmt::format("drift: {} ({}), pair {}x{}, {} vs {}\n", reference.source(),
+                           checkpoint ? "checkpoint" : "released architecture", a.shape()[2], a.shape()[3], ref_name,
+                           got_name);
+  const bb::PairOutputs ref = reference.forward_pair(a, b), got = changed.forward_pair(a, b);
+  std::cout << fmt::format("per output, over pixels of both directions: relative difference ||{1} - {0}|| / ||{0}|| "
+                           "of each\npixel's value (3-vector for point maps, 24-vector for descriptors, scalar for "
+                           "confidences)\n",
+                           ref_name, got_name);
   std::cout << fmt::format("| {:<26} | {:>12} | {:>12} |\n", "output", "median", "max");
   std::cout << "|----------------------------|--------------|--------------|\n";
   const auto ref_named = ref.named(), got_named = got.named();
@@ -183,15 +192,16 @@ int drift(const Setup& setup, const xt::xtensor<float, 4>& a, const xt::xtensor<
   };
   const auto dr = describe(ref), dg = describe(got);
   const auto& names = rasr::descriptor::feature_names();
-  std::cout << "per descriptor column: |bf16 - fp32| / |fp32| (columns whose fp32 value is 0 or not finite: "
-               "absolute difference, marked abs)\n";
+  std::cout << fmt::format("per descriptor column: |{1} - {0}| / |{0}| (columns whose {0} value is 0 or not finite: "
+                           "absolute difference, marked abs)\n",
+                           ref_name, got_name);
   std::map<std::string, std::vector<double>> groups;
   for (std::size_t j = 0; j < names.size(); ++j) {
     const double r = dr[j], g = dg[j];
     const bool relative = std::isfinite(r) && r != 0;
     const double d = relative ? std::abs(g - r) / std::abs(r) : std::abs(g - r);
-    std::cout << fmt::format("column {:>3} {:<40} fp32 {:>14.7g} bf16 {:>14.7g} {} {:.3e}\n", j, names[j], r, g,
-                             relative ? "rel" : "abs", d);
+    std::cout << fmt::format("column {:>3} {:<40} {} {:>14.7g} {} {:>14.7g} {} {:.3e}\n", j, names[j], ref_name, r,
+                             got_name, g, relative ? "rel" : "abs", d);
     if (!relative) continue;
     const std::string group = j < rasr::descriptor::kPointFeatures ? "point-map statistics (144)"
                               : j < rasr::descriptor::kPointFeatures + rasr::descriptor::kConfidenceFeatures
@@ -225,18 +235,27 @@ int main(int argc, char** argv) {
       "`roofline_ratio=<r>`: seconds_per_pair x the fp32 matmul peak measured in the same run /\n"
       "the pair's GFLOP (1.0 = the pair's nominal FLOPs at the peak; below 1.0 is faster). With\n"
       "`--precision fp32 bf16` both run in one process and the ratio is printed.\n\n"
+      "--dpt-conv picks how the DPT heads' 3x3 convolutions run: winograd4 (the default, F(4x4,3x3)\n"
+      "on oneDNN matmuls), winograd2 (F(2x2,3x3)) or direct (LibTorch's convolution); several are\n"
+      "timed in one process, each precision with each. Before the pairs, every such layer is timed\n"
+      "once directly and once by each Winograd asked for (`dpt_conv3x3 ...` lines: seconds per\n"
+      "convolution, the seconds the layer's convolutions save per DPT head, and the largest\n"
+      "difference from the direct result over the largest output).\n\n"
       "--drift builds fp32 and bf16 models from the same weights and prints, for one pair, per\n"
       "output the median and max per-pixel relative difference, and per descriptor column the\n"
-      "relative difference (the README's drift table).\n\n"
+      "relative difference (the README's drift table). --drift-dpt does the same for the direct\n"
+      "DPT convolution against the first --dpt-conv Winograd, in fp32.\n\n"
       "Examples:\n"
       "  rasr-bench-backbone --threads 2 --runs 1 --precision fp32 bf16\n"
+      "  rasr-bench-backbone --threads 2 --runs 2 --dpt-conv direct winograd4\n"
       "  rasr-bench-backbone --drift --checkpoint tests/data/mast3r/model.pth --image-size 128 \\\n"
       "      --current tests/data/mast3r/image_a.png --goal tests/data/mast3r/image_b.png\n"};
   Setup setup;
   std::string current, goal;
   std::vector<std::string> precisions{"fp32"};
   int image_size = 512, threads = 0, runs = 3, matmul_n = 2048;
-  bool drift_mode = false;
+  std::vector<std::string> dpt_convs{"winograd4"};
+  bool drift_mode = false, drift_dpt = false;
   app.add_option("--checkpoint", setup.checkpoint, "load this checkpoint instead of random weights")
       ->check(CLI::ExistingPath);
   app.add_option("--seed", setup.seed, "seed of the random weights")->capture_default_str();
@@ -250,7 +269,12 @@ int main(int argc, char** argv) {
   app.add_option("--precision", precisions, "fp32 and/or bf16, timed in this order")->capture_default_str();
   app.add_option("--matmul-size", matmul_n, "n of the n x n x n peak-rate matmul (0 skips it)")
       ->capture_default_str();
+  app.add_option("--dpt-conv", dpt_convs, "direct, winograd2 and/or winograd4, timed in this order")
+      ->check(CLI::IsMember({"direct", "winograd2", "winograd4"}))
+      ->capture_default_str();
   app.add_flag("--drift", drift_mode, "compare fp32 and bf16 outputs and descriptors instead of timing");
+  app.add_flag("--drift-dpt", drift_dpt,
+               "compare the direct DPT convolution's outputs and descriptors with Winograd's instead of timing");
   CLI11_PARSE(app, argc, argv);
 
   try {
@@ -262,7 +286,20 @@ int main(int argc, char** argv) {
     prep.size = image_size;
     const xt::xtensor<float, 4> a = current.empty() ? random_image(height, width, 1) : rasr::image::load_image(current, prep);
     const xt::xtensor<float, 4> b = goal.empty() ? random_image(height, width, 2) : rasr::image::load_image(goal, prep);
-    if (drift_mode) return drift(setup, a, b, threads);
+    std::vector<int> tiles;
+    for (const auto& c : dpt_convs) tiles.push_back(c == "direct" ? 0 : c == "winograd2" ? 2 : 4);
+    const bool checkpoint = !setup.checkpoint.empty();
+    if (drift_mode) {
+      const int tile = tiles.front();
+      return drift(build(setup, bb::Precision::fp32, tile), "fp32", build(setup, bb::Precision::bf16, tile), "bf16",
+                   checkpoint, a, b, threads);
+    }
+    if (drift_dpt) {
+      const auto it = std::find_if(tiles.begin(), tiles.end(), [](int t) { return t != 0; });
+      const int tile = it == tiles.end() ? 4 : *it;
+      return drift(build(setup, bb::Precision::fp32, 0), "direct", build(setup, bb::Precision::fp32, tile),
+                   dpt_conv_name(tile), checkpoint, a, b, threads);
+    }
 
     std::vector<bb::Precision> wanted;
     for (const auto& p : precisions) wanted.push_back(bb::parse_precision(p));
@@ -284,47 +321,74 @@ int main(int argc, char** argv) {
       std::cout << fmt::format("matmul_peak_gflops={:.1f}\n", peak);
     }
     {
-      // Whether oneDNN's Winograd algorithm applies to the DPT 3x3 convolutions on this CPU.
-      std::size_t offered = 0;
-      const auto probes = bb::probe_dpt_convolutions(bb::Mast3rConfig::released(), static_cast<int>(a.shape()[2]),
-                                                     static_cast<int>(a.shape()[3]));
-      for (const auto& c : probes) {
-        offered += !c.winograd.empty();
-        std::cout << fmt::format("dpt_conv3x3 {} ({} x {}->{} on {}x{}): winograd {}, direct {}\n", c.layer, c.count,
-                                 c.in, c.out, c.height, c.width, c.winograd.empty() ? "not offered" : c.winograd,
-                                 c.direct.empty() ? "not offered" : c.direct);
-      }
-      std::cout << fmt::format("winograd_layers={}/{}\n", offered, probes.size());
-    }
-    std::map<bb::Precision, double> seconds;
-    for (const auto precision : wanted) {
-      const auto t_load = Clock::now();
-      const bb::Mast3r model = build(setup, precision);
-      std::cout << fmt::format("== precision {}: {} (ready in {:.1f} s)\n", bb::to_string(precision), model.source(),
-                               seconds_since(t_load));
-      std::cout << model.config().summary() << "\n";
+      // Whether oneDNN's own Winograd would apply to the DPT 3x3 convolutions on this CPU, and what
+      // rasr's saves on each: per convolution, and per DPT head (count convolutions).
       const int h = static_cast<int>(a.shape()[2]), w = static_cast<int>(a.shape()[3]);
-      const double nav_gflop = model.config().pair_gflop(h, w, 2), fwd_gflop = model.config().pair_gflop(h, w, 4);
-      std::cout << fmt::format("work: {:.1f} GFLOP per navigation pair, {:.1f} GFLOP per forward_pair (analytic)\n",
-                               nav_gflop, fwd_gflop);
-      const Timing t = time_model(model, a, b, std::max(1, runs));
-      std::cout << "  per stage, navigation pair (mean of the timed runs):\n";
-      print_stages(t.stages, t.navigation);
-      std::cout << fmt::format("  forward_pair: {:.3f} s, {:.1f} GFLOP/s\n", t.forward, fwd_gflop / t.forward);
-      if (peak > 0 && precision == bb::Precision::fp32)
-        std::cout << fmt::format("share_of_matmul_peak={:.2f}\n", nav_gflop / t.navigation / peak);
-      // The pair's time over what its nominal FLOPs take at the fp32 matmul peak of this run:
-      // below 1 is faster than the roofline (fewer FLOPs than counted, or bf16 above the peak).
-      if (peak > 0)
-        std::cout << fmt::format("roofline_ratio={:.3f} (precision {}, fp32 matmul peak {:.1f} GFLOP/s, {:.1f} GFLOP)\n",
-                                 t.navigation * peak / nav_gflop, bb::to_string(precision), peak, nav_gflop);
-      std::cout << fmt::format("precision={} seconds_per_pair={:.4f} gflops={:.1f} cpu_seconds_per_pair={:.4f}\n",
-                               bb::to_string(precision), t.navigation, nav_gflop / t.navigation, t.navigation_cpu);
-      std::cout.flush();
-      seconds[precision] = t.navigation;
+      std::size_t offered = 0;
+      for (const auto& c : bb::probe_dpt_convolutions(bb::Mast3rConfig::released(), h, w)) offered += !c.winograd.empty();
+      for (const int tile : tiles) {
+        if (!tile) continue;
+        double direct_total = 0, winograd_total = 0;
+        for (const auto& c : bb::measure_dpt_convolutions(bb::Mast3rConfig::released(), h, w, tile)) {
+          std::cout << fmt::format(
+              "dpt_conv3x3 {} ({} x {}->{} on {}x{}): direct {:.4f} s ({}), {} {:.4f} s, saves {:.4f} s per head, "
+              "max_rel_diff {:.2e}; oneDNN winograd: {}\n",
+              c.layer, c.count, c.in, c.out, c.height, c.width, c.direct_seconds, c.direct, dpt_conv_name(tile),
+              c.winograd_seconds, c.count * (c.direct_seconds - c.winograd_seconds), c.max_relative_difference,
+              c.winograd.empty() ? "not offered" : c.winograd);
+          direct_total += c.count * c.direct_seconds;
+          winograd_total += c.count * c.winograd_seconds;
+        }
+        std::cout << fmt::format("dpt_conv3x3_per_head: direct {:.3f} s, {} {:.3f} s ({:.2f}x)\n", direct_total,
+                                 dpt_conv_name(tile), winograd_total, direct_total / winograd_total);
+      }
+      std::cout << fmt::format("onednn_winograd_layers={}/10\n", offered);
     }
-    if (seconds.count(bb::Precision::fp32) && seconds.count(bb::Precision::bf16))
-      std::cout << fmt::format("bf16_over_fp32={:.3f}\n", seconds[bb::Precision::bf16] / seconds[bb::Precision::fp32]);
+    std::map<std::pair<bb::Precision, int>, double> seconds;
+    for (const auto precision : wanted)
+      for (const int tile : tiles) {
+        const auto t_load = Clock::now();
+        const bb::Mast3r model = build(setup, precision, tile);
+        std::cout << fmt::format("== precision {}, DPT convolutions {}: {} (ready in {:.1f} s)\n",
+                                 bb::to_string(precision), dpt_conv_name(tile), model.source(), seconds_since(t_load));
+        std::cout << model.config().summary() << "\n";
+        const int h = static_cast<int>(a.shape()[2]), w = static_cast<int>(a.shape()[3]);
+        const double nav_gflop = model.config().pair_gflop(h, w, 2), fwd_gflop = model.config().pair_gflop(h, w, 4);
+        std::cout << fmt::format("work: {:.1f} GFLOP per navigation pair, {:.1f} GFLOP per forward_pair (analytic, "
+                                 "convolutions counted as direct)\n",
+                                 nav_gflop, fwd_gflop);
+        const Timing t = time_model(model, a, b, std::max(1, runs));
+        std::cout << "  per stage, navigation pair (mean of the timed runs):\n";
+        print_stages(t.stages, t.navigation);
+        std::cout << fmt::format("  forward_pair: {:.3f} s, {:.1f} GFLOP/s\n", t.forward, fwd_gflop / t.forward);
+        if (peak > 0 && precision == bb::Precision::fp32)
+          std::cout << fmt::format("share_of_matmul_peak={:.2f}\n", nav_gflop / t.navigation / peak);
+        // The pair's time over what its nominal FLOPs take at the fp32 matmul peak of this run:
+        // below 1 is faster than the roofline (fewer FLOPs than counted, or bf16 above the peak).
+        if (peak > 0)
+          std::cout << fmt::format(
+              "roofline_ratio={:.3f} (precision {}, dpt_conv {}, fp32 matmul peak {:.1f} GFLOP/s, {:.1f} GFLOP)\n",
+              t.navigation * peak / nav_gflop, bb::to_string(precision), dpt_conv_name(tile), peak, nav_gflop);
+        std::cout << fmt::format(
+            "precision={} seconds_per_pair={:.4f} gflops={:.1f} cpu_seconds_per_pair={:.4f} dpt_conv={}\n",
+            bb::to_string(precision), t.navigation, nav_gflop / t.navigation, t.navigation_cpu, dpt_conv_name(tile));
+        std::cout.flush();
+        seconds[{precision, tile}] = t.navigation;
+      }
+    for (const int tile : tiles) {
+      const auto fp32 = seconds.find({bb::Precision::fp32, tile}), bf16 = seconds.find({bb::Precision::bf16, tile});
+      if (fp32 != seconds.end() && bf16 != seconds.end())
+        std::cout << fmt::format("bf16_over_fp32={:.3f} (dpt_conv {})\n", bf16->second / fp32->second,
+                                 dpt_conv_name(tile));
+    }
+    for (const auto precision : wanted) {
+      const auto direct = seconds.find({precision, 0});
+      if (direct == seconds.end()) continue;
+      for (const int tile : tiles)
+        if (tile)
+          std::cout << fmt::format("{}_over_direct={:.3f} (precision {})\n", dpt_conv_name(tile),
+                                   seconds[{precision, tile}] / direct->second, bb::to_string(precision));
+    }
   } catch (const rasr::Error& e) {
     std::cerr << "rasr-bench-backbone: error: " << e.what() << "\n";
     return 1;

@@ -27,4 +27,7 @@ if(RASR_WITH_TORCH)
   find_package(Torch REQUIRED)
   # The oneDNN that LibTorch links: the backbone calls its matmul and softmax directly.
   find_package(dnnl CONFIG REQUIRED)
+  # The backbone's Winograd convolutions run their chunks on OpenMP threads, the runtime LibTorch
+  # and oneDNN already use (GCC's libgomp).
+  find_package(OpenMP REQUIRED COMPONENTS CXX)
 endif()

@@ -12,6 +12,12 @@
 # every header the compile reads, and configure and link run for real, so a missing package fails
 # as it would without the cache). Paths are made relative to the clone (CCACHE_BASEDIR), which is
 # what lets a clone elsewhere on the host share the entries.
+# `check-bare-machine.sh --align-host` (root) only brings this host's header packages (every
+# installed package with files under /usr/include) to the archive's current versions, the ones a
+# fresh root installs: a host made from an older image than the archive compiles against other
+# headers (libc6-dev's pthread.h, read by every translation unit), so none of the root's compiles
+# could hit the host's ccache. .ci/run runs it before its own build. It upgrades packages the host
+# has; it installs none.
 # RASR_BARE_SOURCES=FILE uses that apt sources file instead of the host's Debian entries;
 # RASR_BARE_KEEP=1 keeps the root (its path is printed); RASR_BARE_DEMO_ONLY=1 stops after the
 # demo (to time it); RASR_JOBS (default 2) as in the scripts.
@@ -22,6 +28,20 @@ set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 die() { echo "check-bare-machine: $*" >&2; exit 1; }
 [ "$(id -u)" -eq 0 ] || die "needs root (mmdebstrap --mode=root, chroot, mounts)"
+if [ "${1:-}" = --align-host ]; then
+  mapfile -t header_packages < <(dpkg-query -S '/usr/include/*' 2>/dev/null | cut -d: -f1 | tr ',' '\n' |
+                                 sed 's/ //g; s/:.*//' | sort -u)
+  export DEBIAN_FRONTEND=noninteractive
+  apt-get update -qq
+  before=$(dpkg-query -W -f='${Package}=${Version}\n' "${header_packages[@]}" 2>/dev/null | sort)
+  apt-get install -y -qq --only-upgrade --no-install-recommends "${header_packages[@]}" >/dev/null ||
+    die "cannot upgrade the host's header packages"
+  changed=$(comm -13 <(echo "$before") <(dpkg-query -W -f='${Package}=${Version}\n' "${header_packages[@]}" 2>/dev/null | sort))
+  echo "check-bare-machine: ${#header_packages[@]} header packages; upgraded: ${changed:-none}" | tr '\n' ' ' >&2
+  echo >&2
+  exit 0
+fi
+[ $# -eq 0 ] || die "usage: check-bare-machine.sh [--align-host]"
 if ! command -v mmdebstrap >/dev/null; then
   echo "check-bare-machine: installing mmdebstrap (Debian package)" >&2
   DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends mmdebstrap >/dev/null ||

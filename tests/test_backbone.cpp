@@ -191,6 +191,48 @@ TEST_CASE("backbone: the symmetric forward reproduces the reference outputs") {
   }
 }
 
+TEST_CASE("backbone: the DPT's convolutions by Winograd F(4x4), F(2x2) or directly all give the reference outputs") {
+  rasr::backbone::set_threads(2);
+  const xt::xtensor<float, 4> a = rasr::formats::read_npy_float(kData / "image_a.input.npy");
+  const xt::xtensor<float, 4> b = rasr::formats::read_npy_float(kData / "image_b.input.npy");
+  CHECK(rasr::backbone::Mast3rConfig().dpt_winograd_tile == 4);  // the default
+  const std::map<int, std::string> names{{0, "direct"}, {2, "Winograd F(2x2,3x3)"}, {4, "Winograd F(4x4,3x3)"}};
+  std::map<int, PairOutputs> outputs;
+  for (const auto& [tile, name] : names) {
+    INFO("dpt_winograd_tile " << tile);
+    const Mast3r model = Mast3r::load(kData / "model.pth", rasr::backbone::Precision::fp32, tile);
+    CHECK_THAT(model.config().summary(), Catch::EndsWith("DPT 3x3 convolutions " + name));
+    outputs[tile] = model.forward_pair(a, b);
+    require_matches_reference(outputs[tile]);
+  }
+  // Winograd really ran: its rounding differs from the direct convolution's.
+  std::size_t compared = 0;
+  CHECK(max_abs_error(outputs[4].pred1_pts3d, outputs[0].pred1_pts3d, &compared) > 0);
+  CHECK_THROWS_AS(Mast3r::load(kData / "model.pth", rasr::backbone::Precision::fp32, 3), rasr::InvalidArgument);
+  auto config = rasr::backbone::Mast3rConfig::released();
+  config.dpt_winograd_tile = -1;
+  CHECK_THROWS_AS(Mast3r::random(config), rasr::InvalidArgument);
+}
+
+TEST_CASE("backbone: each DPT 3x3 layer by Winograd against LibTorch's direct convolution") {
+  rasr::backbone::set_threads(2);
+  // The released layer shapes at a 96x128 image (a quarter of the navigation size in each axis).
+  const auto config = rasr::backbone::Mast3rConfig::released();
+  for (int tile : {2, 4}) {
+    const auto layers = rasr::backbone::measure_dpt_convolutions(config, 96, 128, tile, 1);
+    REQUIRE(layers.size() == 10);
+    for (const auto& c : layers) {
+      INFO("tile " << tile << ", " << c.layer);
+      CHECK(c.direct_seconds > 0);
+      CHECK(c.winograd_seconds > 0);
+      // As tests/test_winograd.cpp bounds it against a double-precision convolution.
+      CHECK(c.max_relative_difference <= (tile == 2 ? 5e-6 : 2e-5));
+      CHECK(c.max_relative_difference > 0);
+    }
+  }
+  CHECK_THROWS_AS(rasr::backbone::measure_dpt_convolutions(config, 96, 128, 0), rasr::InvalidArgument);
+}
+
 // The elements of batch k of a batch-2 array.
 template <class A>
 std::vector<float> batch(const A& x, int k) {

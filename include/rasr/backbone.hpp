@@ -75,6 +75,11 @@ struct Mast3rConfig {
   RangeMode conf_mode{"exp", 1.0};
   RangeMode desc_conf_mode{"exp", 0.0};
   Precision precision = Precision::fp32;  // not a property of the checkpoint: chosen at load
+  // How the DPT heads' 3x3 stride-1 convolutions run (in fp32 either way): Winograd F(4x4, 3x3)
+  // on oneDNN matmuls (4, the default: 4x fewer multiplications), F(2x2, 3x3) (2: 2.25x), or
+  // LibTorch's direct convolution (0). Not a property of the checkpoint; outputs differ from the
+  // direct convolution's by float rounding only (tests/test_backbone.cpp bounds it).
+  int dpt_winograd_tile = 4;
 
   // The released ViT-L/16 encoder + ViT-B decoder configuration.
   static Mast3rConfig released();
@@ -149,8 +154,10 @@ class Mast3r {
   //    .safetensors file itself with config.json beside it.
   // Throws rasr::ConfigError naming the file and key for an unusable configuration, and naming
   // the tensor (with expected and found shapes) for a missing or misshaped weight.
-  // `precision` bf16 first checks the CPU (require_precision).
-  static Mast3r load(const std::filesystem::path& path, Precision precision = Precision::fp32);
+  // `precision` bf16 first checks the CPU (require_precision). dpt_winograd_tile: as in
+  // Mast3rConfig (0, 2 or 4; otherwise rasr::InvalidArgument).
+  static Mast3r load(const std::filesystem::path& path, Precision precision = Precision::fp32,
+                     int dpt_winograd_tile = 4);
   // A model of `config` with random weights (benchmarks); deterministic for a given seed (the
   // fp32 weights are drawn first, then rounded for config.precision bf16).
   static Mast3r random(const Mast3rConfig& config, std::uint64_t seed = 0);
@@ -240,12 +247,21 @@ MatmulRates measure_matmul_gflops(int n = 2048, int repeats = 3);
 // The DPT heads' 3x3 stride-1 convolutions for a height x width image, each with the oneDNN
 // implementation it would get with the Winograd algorithm ("" where oneDNN offers none on this
 // CPU: Debian's oneDNN 2.6 has f32 Winograd kernels for AVX-512 only) and with the direct one.
+// rasr runs these layers as its own Winograd F(m x m, 3 x 3) on oneDNN matmuls
+// (Mast3rConfig::dpt_winograd_tile) wherever oneDNN's matmul runs.
 struct ConvProbe {
   std::string layer;  // e.g. "layer_rn.0", "refinenet2 residual units (4 convs)"
   int in = 0, out = 0, height = 0, width = 0, count = 1;
   std::string winograd, direct;
+  // Filled by measure_dpt_convolutions: best seconds of one convolution through LibTorch's direct
+  // convolution and through rasr's Winograd, and max |winograd - direct| / max |direct|.
+  double direct_seconds = 0, winograd_seconds = 0, max_relative_difference = 0;
 };
 std::vector<ConvProbe> probe_dpt_convolutions(const Mast3rConfig& config, int height, int width);
+// The probes, each layer also run once per repeat (after a warm-up) with random weights and input
+// on the current threads, directly and by Winograd F(tile x tile, 3 x 3) (tile 2 or 4).
+std::vector<ConvProbe> measure_dpt_convolutions(const Mast3rConfig& config, int height, int width, int tile = 4,
+                                                int repeats = 3);
 // The LibTorch build configuration (BLAS, MKL-DNN, OpenMP), for benchmark reports.
 std::string torch_config();
 

@@ -19,6 +19,7 @@
 #include "checkpoint_source.hpp"
 #include "onednn.hpp"
 #include "profile.hpp"
+#include "winograd.hpp"
 #include "rasr/backbone.hpp"
 #include "rasr/error.hpp"
 
@@ -130,6 +131,8 @@ struct Norm {
 struct Conv {
   Tensor w, b;
   std::int64_t stride = 1, padding = 0;
+  winograd::Conv3x3 fast;  // for a 3x3 stride-1 layer, when the configuration asks for Winograd
+
   void load(ParameterSource& p, const std::string& name, std::int64_t out, std::int64_t in, std::int64_t k,
             bool bias = true, std::int64_t stride_ = 1) {
     w = p.get(name + ".weight", {out, in, k, k}, Init::weight);
@@ -137,9 +140,31 @@ struct Conv {
     stride = stride_;
     padding = k / 2;
   }
-  Tensor operator()(const Tensor& x) const {
+  // tile: Mast3rConfig::dpt_winograd_tile (0 keeps LibTorch's direct convolution).
+  void use_winograd(int tile) {
+    if (!tile || w.size(2) != 3 || stride != 1) return;
+    const Tensor weight = w.contiguous();
+    fast = winograd::Conv3x3(weight.data_ptr<float>(), b.defined() ? b.data_ptr<float>() : nullptr, w.size(0),
+                             w.size(1), tile);
+  }
+  // conv(relu_input ? relu(x) : x) [+ residual] [then ReLU]: the extra elementwise work rides in
+  // the Winograd transforms when the layer has them, and is separate passes otherwise.
+  Tensor operator()(const Tensor& x, bool relu_input = false, const Tensor* residual = nullptr,
+                    bool relu_output = false) const {
     profiling::Op op("conv", 0);
-    Tensor y = at::conv2d(x, w, b, stride, padding);
+    Tensor y;
+    if (!fast.empty()) {
+      constexpr auto last = at::MemoryFormat::ChannelsLast;
+      const Tensor in = x.contiguous(last);
+      const Tensor skip = residual ? residual->contiguous(last) : Tensor();
+      y = at::empty({x.size(0), w.size(0), x.size(2), x.size(3)}, x.options().memory_format(last));
+      fast(in.data_ptr<float>(), x.size(0), x.size(2), x.size(3), y.data_ptr<float>(), relu_input,
+           {skip.defined() ? skip.data_ptr<float>() : nullptr, relu_output});
+    } else {
+      y = at::conv2d(relu_input ? at::relu(x) : x, w, b, stride, padding);
+      if (residual) y = y + *residual;
+      if (relu_output) y = at::relu(y);
+    }
     op.set_flop(2.0 * static_cast<double>(y.numel()) * static_cast<double>(w.size(1) * w.size(2) * w.size(3)));
     return y;
   }
@@ -397,7 +422,12 @@ struct ResidualConvUnit {
     conv1.load(p, name + ".conv1", f, f, 3);
     conv2.load(p, name + ".conv2", f, f, 3);
   }
-  Tensor operator()(const Tensor& x) const { return conv2(at::relu(conv1(at::relu(x)))) + x; }
+  void use_winograd(int tile) {
+    conv1.use_winograd(tile);
+    conv2.use_winograd(tile);
+  }
+  // conv2(relu(conv1(relu(x)))) + x
+  Tensor operator()(const Tensor& x) const { return conv2(conv1(x, true, nullptr, true), false, &x); }
 };
 
 struct FusionBlock {
@@ -407,6 +437,10 @@ struct FusionBlock {
     out_conv.load(p, name + ".out_conv", f, f, 1);
     unit1.load(p, name + ".resConfUnit1", f);
     unit2.load(p, name + ".resConfUnit2", f);
+  }
+  void use_winograd(int tile) {
+    unit1.use_winograd(tile);
+    unit2.use_winograd(tile);
   }
   Tensor operator()(Tensor x, const Tensor* skip = nullptr) const {
     if (skip) x = x + unit1(*skip);
@@ -439,6 +473,12 @@ struct Dpt {
     head0.load(p, name + ".head.0", f / 2, f, 3);
     head2.load(p, name + ".head.2", c.dpt_last_dim, f / 2, 3);
     head4.load(p, name + ".head.4", 4, c.dpt_last_dim, 1);
+    for (int i = 0; i < 4; ++i) {
+      layer_rn[i].use_winograd(c.dpt_winograd_tile);
+      refine[i].use_winograd(c.dpt_winograd_tile);
+    }
+    head0.use_winograd(c.dpt_winograd_tile);
+    head2.use_winograd(c.dpt_winograd_tile);
   }
 
   Tensor operator()(const std::array<Tensor, 4>& tokens, std::int64_t nh, std::int64_t nw) const {
@@ -456,7 +496,7 @@ struct Dpt {
     path = refine[2](path, &maps[2]);
     path = refine[1](path, &maps[1]);
     path = refine[0](path, &maps[0]);
-    return head4(at::relu(head2(upsample2x(head0(path)))));
+    return head4(head2(upsample2x(head0(path)), false, nullptr, true));
   }
 };
 

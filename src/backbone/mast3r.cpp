@@ -177,13 +177,15 @@ Mast3r::~Mast3r() = default;
 
 // Each public member below turns a dependency's exception (c10::Error, std::bad_alloc) into a
 // rasr::DependencyError that names the member and its input (rasr/dependency_error.hpp).
-Mast3r Mast3r::load(const std::filesystem::path& path, Precision precision) try {
+Mast3r Mast3r::load(const std::filesystem::path& path, Precision precision, int dpt_winograd_tile) try {
   detail::check_precision(precision);
+  detail::check_dpt_winograd_tile(dpt_winograd_tile);
   detail::prepare_runtime();
   detail::Checkpoint ckpt = detail::open_checkpoint(path);
   auto impl = std::make_unique<Impl>();
   impl->config = detail::resolve_config(ckpt.args, *ckpt.weights, ckpt.config_origin);
   impl->config.precision = precision;
+  impl->config.dpt_winograd_tile = dpt_winograd_tile;
   impl->source = ckpt.weights->origin();
   c10::InferenceMode guard;
   ParameterSource params(*ckpt.weights);
@@ -195,6 +197,7 @@ Mast3r Mast3r::load(const std::filesystem::path& path, Precision precision) try 
 
 Mast3r Mast3r::random(const Mast3rConfig& config, std::uint64_t seed) try {
   detail::check_precision(config.precision);
+  detail::check_dpt_winograd_tile(config.dpt_winograd_tile);
   detail::prepare_runtime();
   auto impl = std::make_unique<Impl>();
   impl->config = config;

@@ -278,12 +278,13 @@ std::string Mast3rConfig::summary() const {
   return fmt::format(
       "MASt3R: patch {}, encoder {}d x {} blocks x {} heads (mlp {}), decoders {}d x {} blocks x {} heads "
       "(mlp {}), RoPE{}, DPT feature {} layers {}/{}/{}/{} last {}, local features {}+{} (hidden {}), "
-      "depth {} conf {}({},{}) desc_conf {}({},{}), precision {}",
+      "depth {} conf {}({},{}) desc_conf {}({},{}), precision {}, DPT 3x3 convolutions {}",
       patch_size, enc_embed_dim, enc_depth, enc_num_heads, enc_mlp_dim, dec_embed_dim, dec_depth, dec_num_heads,
       dec_mlp_dim, rope_freq, dpt_feature_dim, dpt_layer_dims[0], dpt_layer_dims[1], dpt_layer_dims[2],
       dpt_layer_dims[3], dpt_last_dim, local_feat_dim, two_confs ? 1 : 0, local_hidden_dim, depth_mode.kind,
       conf_mode.kind, conf_mode.vmin, conf_mode.vmax, desc_conf_mode.kind, desc_conf_mode.vmin,
-      desc_conf_mode.vmax, to_string(precision));
+      desc_conf_mode.vmax, to_string(precision),
+      dpt_winograd_tile ? fmt::format("Winograd F({0}x{0},3x3)", dpt_winograd_tile) : std::string("direct"));
 }
 
 nlohmann::json architecture_json(const Mast3rConfig& c) {

@@ -1,7 +1,6 @@
 // oneDNN (the libdnnl that LibTorch itself links) for attention's products and softmax.
 #include "onednn.hpp"
-
-#include <oneapi/dnnl/dnnl.hpp>
+#include "onednn_internal.hpp"
 
 #include <cstring>
 #include <map>
@@ -14,31 +13,18 @@
 #include "rasr/error.hpp"
 
 namespace rasr::backbone::onednn {
-namespace {
+namespace detail {
 
 dnnl::engine& cpu_engine() {
   static dnnl::engine engine(dnnl::engine::kind::cpu, 0);
   return engine;
 }
 
-// Streams are not meant to be shared between threads; a const model may serve several.
 dnnl::stream& thread_stream() {
   thread_local dnnl::stream stream(cpu_engine());
   return stream;
 }
 
-dnnl::memory::desc describe(const Operand& op) {
-  const auto type = op.type == Type::bf16 ? dnnl::memory::data_type::bf16 : dnnl::memory::data_type::f32;
-  return dnnl::memory::desc(dnnl::memory::dims(op.dims.begin(), op.dims.end()), type,
-                            dnnl::memory::dims(op.strides.begin(), op.strides.end()));
-}
-
-dnnl::memory bind(const Operand& op, const dnnl::memory::desc& desc) {
-  return dnnl::memory(desc, cpu_engine(), const_cast<void*>(op.data));
-}
-
-// Each call brings its own scratchpad: the library's shared one is not safe when a const model
-// serves several threads at once.
 dnnl::primitive_attr user_scratchpad() {
   dnnl::primitive_attr attr;
   attr.set_scratchpad_mode(dnnl::scratchpad_mode::user);
@@ -52,13 +38,24 @@ void execute(const dnnl::primitive& primitive, const dnnl::memory::desc& scratch
   thread_stream().wait();
 }
 
-template <class F>
-void guarded(const char* what, F&& f) {
-  try {
-    f();
-  } catch (const dnnl::error& e) {
-    throw Error(fmt::format("oneDNN {}: {} (status {})", what, e.what(), static_cast<int>(e.status)));
-  }
+}  // namespace detail
+
+namespace {
+
+using detail::cpu_engine;
+using detail::execute;
+using detail::guarded;
+using detail::thread_stream;
+using detail::user_scratchpad;
+
+dnnl::memory::desc describe(const Operand& op) {
+  const auto type = op.type == Type::bf16 ? dnnl::memory::data_type::bf16 : dnnl::memory::data_type::f32;
+  return dnnl::memory::desc(dnnl::memory::dims(op.dims.begin(), op.dims.end()), type,
+                            dnnl::memory::dims(op.strides.begin(), op.strides.end()));
+}
+
+dnnl::memory bind(const Operand& op, const dnnl::memory::desc& desc) {
+  return dnnl::memory(desc, cpu_engine(), const_cast<void*>(op.data));
 }
 
 }  // namespace
@@ -111,9 +108,8 @@ struct PackedLinear::State {
   Type type = Type::f32;
   bool gelu = false;
   std::mutex mutex;
-  dnnl::memory plain;  // (in, out) view of the (out, in) weights; released once packed
-  dnnl::memory bias;   // (1, out) f32, or empty
-  std::vector<dnnl::memory> packed;  // one per blocked layout asked for so far
+  detail::LayoutCache weights;  // from the (in, out) view of the (out, in) weights
+  dnnl::memory bias;            // (1, out) f32, or empty
   struct Prepared {
     dnnl::matmul primitive;
     dnnl::memory::desc src, dst, scratchpad;
@@ -123,19 +119,6 @@ struct PackedLinear::State {
 
   dnnl::memory::data_type data_type() const {
     return type == Type::bf16 ? dnnl::memory::data_type::bf16 : dnnl::memory::data_type::f32;
-  }
-
-  // The weights in `layout`: re-used, or re-ordered from the plain or an earlier packed copy.
-  dnnl::memory weights_in(const dnnl::memory::desc& layout) {
-    for (const auto& m : packed)
-      if (m.get_desc() == layout) return m;
-    dnnl::memory from = plain ? plain : packed.front();
-    dnnl::memory to(layout, cpu_engine());
-    dnnl::reorder(from, to).execute(thread_stream(), from, to);
-    thread_stream().wait();
-    packed.push_back(to);
-    plain = dnnl::memory();
-    return to;
   }
 
   std::shared_ptr<const Prepared> prepare(std::int64_t rows) {
@@ -156,7 +139,7 @@ struct PackedLinear::State {
     }
     const dnnl::matmul::primitive_desc pd(desc, attr, cpu_engine());
     p->scratchpad = pd.scratchpad_desc();
-    p->weights = weights_in(pd.weights_desc());
+    p->weights = weights.in(pd.weights_desc());
     p->primitive = dnnl::matmul(pd);
     by_rows.emplace(rows, p);
     return p;
@@ -171,8 +154,9 @@ PackedLinear::PackedLinear(const float* weight, const float* bias, std::int64_t 
     state_->in = in;
     state_->gelu = gelu;
     // W^T (in, out) is W (out, in) read with strides (1, in).
-    state_->plain = dnnl::memory(dnnl::memory::desc({in, out}, dt::f32, {1, in}), cpu_engine());
-    std::memcpy(state_->plain.get_data_handle(), weight, sizeof(float) * static_cast<std::size_t>(out * in));
+    dnnl::memory plain(dnnl::memory::desc({in, out}, dt::f32, {1, in}), cpu_engine());
+    std::memcpy(plain.get_data_handle(), weight, sizeof(float) * static_cast<std::size_t>(out * in));
+    state_->weights = detail::LayoutCache(plain);
     if (bias) {
       state_->bias = dnnl::memory(dnnl::memory::desc({1, out}, dt::f32, dnnl::memory::format_tag::ab), cpu_engine());
       std::memcpy(state_->bias.get_data_handle(), bias, sizeof(float) * static_cast<std::size_t>(out));
@@ -183,11 +167,12 @@ PackedLinear::PackedLinear(const float* weight, const float* bias, std::int64_t 
 void PackedLinear::to_bf16() {
   guarded("linear weights to bf16", [&] {
     State& s = *state_;
-    if (!s.plain || s.type == Type::bf16) throw InvalidArgument("PackedLinear::to_bf16 after first use");
+    dnnl::memory& plain = s.weights.plain();
+    if (s.weights.used() || s.type == Type::bf16) throw InvalidArgument("PackedLinear::to_bf16 after first use");
     dnnl::memory rounded(dnnl::memory::desc({s.in, s.out}, dnnl::memory::data_type::bf16, {1, s.in}), cpu_engine());
-    dnnl::reorder(s.plain, rounded).execute(thread_stream(), s.plain, rounded);
+    dnnl::reorder(plain, rounded).execute(thread_stream(), plain, rounded);
     thread_stream().wait();
-    s.plain = rounded;
+    plain = rounded;
     s.type = Type::bf16;
   });
 }

@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <cstdlib>
 #include <mutex>
 #include <string>
@@ -18,6 +19,7 @@
 #include <fmt/format.h>
 
 #include "layers.hpp"
+#include "winograd.hpp"
 #include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 
@@ -46,6 +48,11 @@ void tune_allocator() {
 namespace detail {
 
 // bf16 only where it runs natively: the CPU's instructions and LibTorch's oneDNN.
+void check_dpt_winograd_tile(int tile) {
+  if (tile != 0 && tile != 2 && tile != 4)
+    throw InvalidArgument(fmt::format("backbone: dpt_winograd_tile {} (expected 0 for the direct convolution, 2 or 4)", tile));
+}
+
 void check_precision(Precision precision) {
   require_precision(precision);
   if (precision == Precision::bf16 && !at::hasMKLDNN())
@@ -110,20 +117,28 @@ ThreadScope::~ThreadScope() {
   if (blas_set() && previous_blas_ > 0 && blas_get()() != previous_blas_) blas_set()(previous_blas_);
 }
 
+namespace {
+
+// The best wall time of `repeats` calls of op, after one warm-up call.
+template <class Op>
+double best_seconds(const Op& op, int repeats) {
+  op();
+  double best = 1e30;
+  for (int i = 0; i < std::max(1, repeats); ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    op();
+    best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+  }
+  return best;
+}
+
+}  // namespace
+
 MatmulRates measure_matmul_gflops(int n, int repeats) try {
   detail::prepare_runtime();
   c10::InferenceMode guard;
   const Tensor a = at::randn({n, n}), b = at::randn({n, n});
-  const auto best_rate = [&](const auto& op) {
-    op();  // warm-up
-    double best = 1e30;
-    for (int i = 0; i < std::max(1, repeats); ++i) {
-      const auto t0 = std::chrono::steady_clock::now();
-      op();
-      best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
-    }
-    return 2.0 * n * static_cast<double>(n) * n / best * 1e-9;
-  };
+  const auto best_rate = [&](const auto& op) { return 2.0 * n * static_cast<double>(n) * n / best_seconds(op, repeats) * 1e-9; };
   MatmulRates rates;
   Tensor c = at::mm(a, b);
   rates.blas = best_rate([&] { at::mm_out(c, a, b); });
@@ -135,6 +150,32 @@ MatmulRates measure_matmul_gflops(int n, int repeats) try {
   return rates;
 } catch (...) {
   rethrow_as_error(fmt::format("backbone::measure_matmul_gflops({})", n));
+}
+
+std::vector<ConvProbe> measure_dpt_convolutions(const Mast3rConfig& config, int height, int width, int tile,
+                                                int repeats) try {
+  detail::check_dpt_winograd_tile(tile);
+  if (tile == 0) throw InvalidArgument("backbone::measure_dpt_convolutions: tile 0 (no Winograd to compare)");
+  detail::prepare_runtime();
+  c10::InferenceMode guard;
+  std::vector<ConvProbe> probes = probe_dpt_convolutions(config, height, width);
+  at::Generator generator = at::detail::createCPUGenerator(0);
+  for (ConvProbe& c : probes) {
+    // The layout the model convolves in: channels-last, as the DPT's maps are.
+    const Tensor x = at::empty({1, c.in, c.height, c.width}).uniform_(-1, 1, generator).contiguous(at::MemoryFormat::ChannelsLast);
+    const Tensor w = at::empty({c.out, c.in, 3, 3}).uniform_(-1, 1, generator) / std::sqrt(9.0 * c.in);
+    const Tensor b = at::empty({c.out}).uniform_(-1, 1, generator);
+    Tensor direct;
+    c.direct_seconds = best_seconds([&] { direct = at::conv2d(x, w, b, 1, 1); }, repeats);
+    const winograd::Conv3x3 fast(w.data_ptr<float>(), b.data_ptr<float>(), c.out, c.in, tile);
+    const Tensor y = at::empty_like(direct, direct.options().memory_format(at::MemoryFormat::ChannelsLast));
+    c.winograd_seconds =
+        best_seconds([&] { fast(x.data_ptr<float>(), 1, c.height, c.width, y.data_ptr<float>()); }, repeats);
+    c.max_relative_difference = ((y - direct).abs().max() / direct.abs().max()).item<double>();
+  }
+  return probes;
+} catch (...) {
+  rethrow_as_error(fmt::format("backbone::measure_dpt_convolutions: {}x{}, tile {}", height, width, tile));
 }
 
 std::string torch_config() { return at::show_config(); }

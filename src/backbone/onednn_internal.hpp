@@ -1,0 +1,61 @@
+#pragma once
+// What onednn.cpp and winograd.cpp share: the engine, the per-thread stream, execution with a
+// caller-owned scratchpad, oneDNN errors as rasr::Error, and weights kept in every layout a
+// primitive asked for. Includes oneDNN; internal to rasr::backbone.
+#include <oneapi/dnnl/dnnl.hpp>
+
+#include <unordered_map>
+#include <utility>
+#include <vector>
+
+#include <fmt/format.h>
+
+#include "rasr/error.hpp"
+
+namespace rasr::backbone::onednn::detail {
+
+dnnl::engine& cpu_engine();
+// Streams are not meant to be shared between threads; a const model may serve several.
+dnnl::stream& thread_stream();
+// Each call brings its own scratchpad: the library's shared one is not safe when a const model
+// serves several threads at once.
+dnnl::primitive_attr user_scratchpad();
+void execute(const dnnl::primitive& primitive, const dnnl::memory::desc& scratchpad,
+             std::unordered_map<int, dnnl::memory> args);
+
+template <class F>
+void guarded(const char* what, F&& f) {
+  try {
+    f();
+  } catch (const dnnl::error& e) {
+    throw Error(fmt::format("oneDNN {}: {} (status {})", what, e.what(), static_cast<int>(e.status)));
+  }
+}
+
+// Weights in their plain layout until a primitive asks for a blocked one; each layout asked for
+// is re-ordered once (from the plain copy, released then, or an earlier blocked one) and kept.
+// Not thread-safe: callers hold their own lock.
+class LayoutCache {
+ public:
+  LayoutCache() = default;
+  explicit LayoutCache(dnnl::memory plain) : plain_(std::move(plain)) {}
+  bool used() const { return !packed_.empty(); }
+  dnnl::memory& plain() { return plain_; }
+  dnnl::memory in(const dnnl::memory::desc& layout) {
+    for (const auto& m : packed_)
+      if (m.get_desc() == layout) return m;
+    dnnl::memory from = plain_ ? plain_ : packed_.front();
+    dnnl::memory to(layout, cpu_engine());
+    dnnl::reorder(from, to).execute(thread_stream(), from, to);
+    thread_stream().wait();
+    packed_.push_back(to);
+    plain_ = dnnl::memory();
+    return to;
+  }
+
+ private:
+  dnnl::memory plain_;
+  std::vector<dnnl::memory> packed_;
+};
+
+}  // namespace rasr::backbone::onednn::detail

@@ -1,0 +1,187 @@
+// The DPT heads' Winograd 3x3 convolutions (src/backbone/winograd.hpp) against a direct
+// convolution computed here in double: every shape class (channels that are and are not
+// multiples of the vector block, images that are not multiples of the tile, one pixel, a batch),
+// the fused input ReLU, residual and output ReLU, the released DPT's layer shapes, and the bits'
+// independence from the thread count and from the batch an image is in.
+#include <catch2/catch.hpp>
+
+#include <omp.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <random>
+#include <vector>
+
+#include "../src/backbone/winograd.hpp"  // white-box: internal to rasr::backbone
+#include "rasr/error.hpp"
+
+namespace {
+
+using rasr::backbone::winograd::Conv3x3;
+using rasr::backbone::winograd::Epilogue;
+
+struct Layer {
+  int batch, height, width, in, out;
+};
+
+struct Data {
+  std::vector<float> x, weight, bias, residual;
+};
+
+Data make_data(const Layer& l, std::uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> unit(-1.0f, 1.0f);
+  Data d;
+  d.x.resize(static_cast<std::size_t>(l.batch) * l.height * l.width * l.in);
+  d.weight.resize(static_cast<std::size_t>(l.out) * l.in * 9);
+  d.bias.resize(static_cast<std::size_t>(l.out));
+  d.residual.resize(static_cast<std::size_t>(l.batch) * l.height * l.width * l.out);
+  for (float& v : d.x) v = unit(rng);
+  // Variance-preserving weights, as the model's initialisation: outputs of order 1.
+  const float scale = 1.0f / std::sqrt(9.0f * static_cast<float>(l.in));
+  for (float& v : d.weight) v = unit(rng) * scale;
+  for (float& v : d.bias) v = unit(rng);
+  for (float& v : d.residual) v = unit(rng);
+  return d;
+}
+
+// y = relu?(conv(relu?(x)) + bias + residual?) in double, channels-last, zero padding 1.
+std::vector<double> direct(const Layer& l, const Data& d, bool relu_input, bool residual, bool relu_output) {
+  std::vector<double> y(static_cast<std::size_t>(l.batch) * l.height * l.width * l.out);
+  for (int n = 0; n < l.batch; ++n)
+    for (int i = 0; i < l.height; ++i)
+      for (int j = 0; j < l.width; ++j)
+        for (int o = 0; o < l.out; ++o) {
+          double s = d.bias[o];
+          for (int a = 0; a < 3; ++a)
+            for (int b = 0; b < 3; ++b) {
+              const int py = i - 1 + a, px = j - 1 + b;
+              if (py < 0 || py >= l.height || px < 0 || px >= l.width) continue;
+              const float* xp = &d.x[((static_cast<std::size_t>(n) * l.height + py) * l.width + px) * l.in];
+              for (int c = 0; c < l.in; ++c) {
+                const double v = relu_input ? std::max(xp[c], 0.0f) : xp[c];
+                s += v * d.weight[((static_cast<std::size_t>(o) * l.in + c) * 3 + a) * 3 + b];
+              }
+            }
+          const std::size_t at = ((static_cast<std::size_t>(n) * l.height + i) * l.width + j) * l.out + o;
+          if (residual) s += d.residual[at];
+          y[at] = relu_output ? std::max(s, 0.0) : s;
+        }
+  return y;
+}
+
+std::vector<float> winograd(const Layer& l, const Data& d, int tile, bool relu_input = false, bool residual = false,
+                            bool relu_output = false) {
+  const Conv3x3 conv(d.weight.data(), d.bias.data(), l.out, l.in, tile);
+  std::vector<float> y(static_cast<std::size_t>(l.batch) * l.height * l.width * l.out, NAN);
+  conv(d.x.data(), l.batch, l.height, l.width, y.data(), relu_input,
+       Epilogue{residual ? d.residual.data() : nullptr, relu_output});
+  return y;
+}
+
+// Largest |got - expected| over the largest |expected|: the error in units of the output's size.
+double relative_error(const std::vector<float>& got, const std::vector<double>& expected) {
+  REQUIRE(got.size() == expected.size());
+  double worst = 0, size = 0;
+  for (std::size_t i = 0; i < got.size(); ++i) {
+    const double e = std::abs(got[i] - expected[i]);
+    worst = std::isnan(e) ? INFINITY : std::max(worst, e);
+    size = std::max(size, std::abs(expected[i]));
+  }
+  return worst / size;
+}
+
+// Measured bounds (the largest seen over these shapes, about 2x): F(2x2) rounds like the direct
+// convolution, F(4x4) about 10x more, growing with the input channels as any dot product's does.
+double bound(int tile, int in) { return (tile == 2 ? 2e-7 : 2.5e-6) * std::sqrt(std::max(in, 16) / 16.0); }
+
+}  // namespace
+
+TEST_CASE("winograd: F(2x2) and F(4x4) match the direct convolution on every shape class") {
+  const std::vector<Layer> layers = {
+      {1, 7, 9, 5, 11},    // channels below and not multiples of the vector block; 7x9 is no multiple of a tile
+      {2, 13, 30, 16, 24},  // a batch of two
+      {1, 1, 1, 8, 8},      // one pixel: every neighbour is padding
+      {1, 2, 3, 9, 17},     // smaller than one 4x4 tile
+      {1, 40, 36, 12, 8},   // enough tiles for several chunks
+  };
+  for (const Layer& l : layers)
+    for (int tile : {2, 4}) {
+      INFO("tile " << tile << ", batch " << l.batch << ", " << l.height << "x" << l.width << ", " << l.in << " -> "
+                   << l.out);
+      const Data d = make_data(l, 7);
+      const double error = relative_error(winograd(l, d, tile), direct(l, d, false, false, false));
+      CHECK(error <= bound(tile, l.in));
+      // A wrong transform is off by the output's size, not by rounding.
+      CHECK(error < 1e-4);
+    }
+}
+
+TEST_CASE("winograd: the input ReLU, the residual and the output ReLU ride in the transforms") {
+  const Layer l{2, 11, 14, 24, 16};
+  const Data d = make_data(l, 11);
+  for (int tile : {2, 4})
+    for (int mask = 0; mask < 8; ++mask) {
+      const bool relu_in = mask & 1, residual = mask & 2, relu_out = mask & 4;
+      INFO("tile " << tile << " relu_input " << relu_in << " residual " << residual << " relu_output " << relu_out);
+      const auto got = winograd(l, d, tile, relu_in, residual, relu_out);
+      CHECK(relative_error(got, direct(l, d, relu_in, residual, relu_out)) <= bound(tile, l.in));
+      if (relu_out) CHECK(*std::min_element(got.begin(), got.end()) >= 0.0f);
+    }
+}
+
+TEST_CASE("winograd: the released DPT's layer shapes, at a quarter of their size") {
+  // (in -> out) of layer_rn.0-3, the refinenet residual units, head.0 and head.2 (dpt_feature_dim
+  // 256, layer dims 96/192/384/768, last dim 128).
+  const std::vector<Layer> layers = {{1, 24, 32, 96, 256},  {1, 12, 16, 192, 256}, {1, 6, 8, 384, 256},
+                                     {1, 3, 4, 768, 256},   {1, 24, 32, 256, 256}, {1, 48, 64, 256, 128},
+                                     {1, 96, 128, 128, 128}};
+  for (const Layer& l : layers)
+    for (int tile : {2, 4}) {
+      INFO("tile " << tile << ", " << l.height << "x" << l.width << ", " << l.in << " -> " << l.out);
+      const Data d = make_data(l, 3);
+      CHECK(relative_error(winograd(l, d, tile), direct(l, d, false, false, false)) <= bound(tile, l.in));
+    }
+}
+
+TEST_CASE("winograd: the same bits on 1 or 2 threads, and alone or in a batch") {
+  const Layer pair{2, 64, 96, 32, 24};  // 384 4x4 tiles per image: two chunks each
+  const Data d = make_data(pair, 5);
+  const int before = omp_get_max_threads();
+  for (int tile : {2, 4}) {
+    INFO("tile " << tile);
+    omp_set_num_threads(1);
+    const auto one = winograd(pair, d, tile, true, true, false);
+    omp_set_num_threads(2);
+    const auto two = winograd(pair, d, tile, true, true, false);
+    CHECK(std::memcmp(one.data(), two.data(), sizeof(float) * one.size()) == 0);
+    // The second image alone: the same bits as in the batch.
+    const Layer single{1, pair.height, pair.width, pair.in, pair.out};
+    Data second = d;
+    const std::size_t in_image = static_cast<std::size_t>(pair.height) * pair.width * pair.in;
+    const std::size_t out_image = static_cast<std::size_t>(pair.height) * pair.width * pair.out;
+    second.x.erase(second.x.begin(), second.x.begin() + static_cast<std::ptrdiff_t>(in_image));
+    second.residual.erase(second.residual.begin(), second.residual.begin() + static_cast<std::ptrdiff_t>(out_image));
+    const auto alone = winograd(single, second, tile, true, true, false);
+    CHECK(std::memcmp(alone.data(), two.data() + out_image, sizeof(float) * out_image) == 0);
+  }
+  // The products' one-thread setting stays inside the convolution's parallel region.
+  CHECK(omp_get_max_threads() == 2);
+  omp_set_num_threads(before);
+}
+
+TEST_CASE("winograd: unusable tiles, channel counts and images are errors") {
+  const std::vector<float> w(9 * 4, 0.1f);
+  CHECK_THROWS_AS(Conv3x3(w.data(), nullptr, 2, 2, 3), rasr::InvalidArgument);
+  CHECK_THROWS_AS(Conv3x3(w.data(), nullptr, 0, 2, 4), rasr::InvalidArgument);
+  const Conv3x3 conv(w.data(), nullptr, 2, 2, 4);
+  std::vector<float> x(8, 1.0f), y(8);
+  CHECK_THROWS_AS(conv(x.data(), 1, 0, 2, y.data()), rasr::InvalidArgument);
+  CHECK_THROWS_AS(Conv3x3()(x.data(), 1, 2, 2, y.data()), rasr::InvalidArgument);
+  CHECK(Conv3x3().empty());
+  CHECK(conv.in() == 2);
+  CHECK(conv.out() == 2);
+  CHECK(conv.tile() == 4);
+}

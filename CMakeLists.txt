@@ -15,9 +15,19 @@ option(RASR_BUILD_TESTS "Build the Catch2 tests" ON)
 option(RASR_BUILD_BENCH "Build the benchmarks" ON)
 option(RASR_WITH_TORCH "Build the LibTorch backbone, head training and navigator" ON)
 option(RASR_FUZZ_ENGINE "Build the libFuzzer targets in fuzz/ (clang; see scripts/fuzz.sh)" OFF)
-# The `rasr` Python module (python/): on by default when Python 3 with NumPy and pybind11 are found.
+# The `rasr` Python module (python/). AUTO (the default) builds it whenever Python 3 with NumPy and
+# pybind11 are found, checked again at every configure: the demo's first configure runs before
+# test.sh installs them, and an option would keep that first answer cached.
+set(RASR_BUILD_PYTHON AUTO CACHE STRING "Build the rasr Python module (pybind11, NumPy): AUTO, ON or OFF")
+set_property(CACHE RASR_BUILD_PYTHON PROPERTY STRINGS AUTO ON OFF)
 include(cmake/rasrPython.cmake)
-option(RASR_BUILD_PYTHON "Build the rasr Python module (pybind11, NumPy)" ${RASR_PYTHON_AVAILABLE})
+if(RASR_BUILD_PYTHON STREQUAL "AUTO")
+  set(RASR_WITH_PYTHON ${RASR_PYTHON_AVAILABLE})
+elseif(RASR_BUILD_PYTHON)
+  set(RASR_WITH_PYTHON ON)
+else()
+  set(RASR_WITH_PYTHON OFF)
+endif()
 
 find_program(RASR_CCACHE ccache)
 if(RASR_CCACHE AND NOT CMAKE_CXX_COMPILER_LAUNCHER)
@@ -63,7 +73,7 @@ if(RASR_BUILD_TESTS OR RASR_FUZZ_ENGINE)
   add_subdirectory(fuzz)
 endif()
 # After enable_testing(): the module registers its pytest suite.
-if(RASR_BUILD_PYTHON)
+if(RASR_WITH_PYTHON)
   add_subdirectory(python)
 endif()
 

@@ -68,7 +68,7 @@ bb::Mast3r build(const Setup& s, bb::Precision precision, int dpt_winograd_tile)
   return bb::Mast3r::random(config, s.seed);
 }
 
-std::string dpt_conv_name(int tile) { return tile ? fmt::format("winograd{}", tile) : std::string("direct"); }
+using bb::dpt_conv_name;
 
 // What the navigator runs per pair: both encoders, a->b with local features (the descriptor
 // reads pred1[0] and pred2[0]), b->a without.
@@ -287,7 +287,7 @@ int main(int argc, char** argv) {
     const xt::xtensor<float, 4> a = current.empty() ? random_image(height, width, 1) : rasr::image::load_image(current, prep);
     const xt::xtensor<float, 4> b = goal.empty() ? random_image(height, width, 2) : rasr::image::load_image(goal, prep);
     std::vector<int> tiles;
-    for (const auto& c : dpt_convs) tiles.push_back(c == "direct" ? 0 : c == "winograd2" ? 2 : 4);
+    for (const auto& c : dpt_convs) tiles.push_back(bb::parse_dpt_conv(c));
     const bool checkpoint = !setup.checkpoint.empty();
     if (drift_mode) {
       const int tile = tiles.front();
@@ -325,7 +325,8 @@ int main(int argc, char** argv) {
       // rasr's saves on each: per convolution, and per DPT head (count convolutions).
       const int h = static_cast<int>(a.shape()[2]), w = static_cast<int>(a.shape()[3]);
       std::size_t offered = 0;
-      for (const auto& c : bb::probe_dpt_convolutions(bb::Mast3rConfig::released(), h, w)) offered += !c.winograd.empty();
+      for (const auto& c : bb::probe_dpt_convolutions(bb::Mast3rConfig::released(), h, w))
+        offered += !c.winograd.empty();
       for (const int tile : tiles) {
         if (!tile) continue;
         double direct_total = 0, winograd_total = 0;

@@ -29,8 +29,10 @@ int main(int argc, char** argv) {
       "line is `per_pair_seconds_plain=<s> per_pair_seconds_reuse=<s> reuse_ratio=<r>\n"
       "cache_peak_mib=<MiB>`. The analytic ideal at N = 8 is about 0.36 (the encoder is a third of\n"
       "a pair's FLOPs, and is paid once per image; the decoders once per unordered pair).\n\n"
+      "--dpt-conv picks the DPT heads' 3x3 convolutions (winograd4, the default; winograd2; direct).\n\n"
       "Example:\n"
-      "  rasr-bench-extract --images 8 --threads 2\n"};
+      "  rasr-bench-extract --images 8 --threads 2\n"
+      "  rasr-bench-extract --images 8 --threads 2 --dpt-conv direct\n"};
   int images = 8, threads = 0, image_size = 512;
   std::size_t plain_pairs = 2, cache_mb = 2048;
   app.add_option("--images", images, "views in the scene")->check(CLI::Range(2, 64))->capture_default_str();
@@ -41,6 +43,10 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--cache-mb", cache_mb, "encoder cache bound")->capture_default_str();
   app.add_option("--threads", threads, "LibTorch threads (default: all cores)");
+  std::string dpt_conv = "winograd4";
+  app.add_option("--dpt-conv", dpt_conv, "winograd4, winograd2 or direct")
+      ->check(CLI::IsMember({"winograd4", "winograd2", "direct"}))
+      ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
 
   const fs::path root = fs::temp_directory_path() / ("rasr_bench_extract_" + std::to_string(::getpid()));
@@ -64,10 +70,11 @@ int main(int argc, char** argv) {
       }
 
     rasr::backbone::set_threads(threads);
-    const rasr::backbone::Mast3r model =
-        rasr::backbone::Mast3r::random(rasr::backbone::Mast3rConfig::released());
-    std::fprintf(stderr, "rasr-bench-extract: %d views, %zu ordered pairs at %dx%d, %d threads\n", images, pairs,
-                 image_size, height, rasr::backbone::threads());
+    rasr::backbone::Mast3rConfig config = rasr::backbone::Mast3rConfig::released();
+    config.dpt_winograd_tile = rasr::backbone::parse_dpt_conv(dpt_conv);
+    const rasr::backbone::Mast3r model = rasr::backbone::Mast3r::random(config);
+    std::fprintf(stderr, "rasr-bench-extract: %d views, %zu ordered pairs at %dx%d, %d threads, DPT convolutions %s\n",
+                 images, pairs, image_size, height, rasr::backbone::threads(), dpt_conv.c_str());
     {
       const xt::xtensor<float, 4> warm = xt::zeros<float>({1, 3, height, image_size});
       model.forward_pair(warm, warm);

@@ -23,7 +23,8 @@ function(rasr_add_tool name)
 endfunction()
 
 # rasr_add_test(stacker LIBS ...) builds tests/test_stacker.cpp as test_stacker, registered
-# with ctest; RASR_TEST_DATA points at tests/data and RASR_BIN_DIR at the tools.
+# with ctest; tests/test_paths.hpp's RASR_TEST_DATA points at tests/data, RASR_BIN_DIR at the
+# tools and RASR_SOURCE_DIR at the source tree.
 function(rasr_add_test name)
   cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;LIBS" ${ARGN})
   if(NOT ARG_SOURCES)
@@ -32,10 +33,6 @@ function(rasr_add_test name)
   add_executable(test_${name} ${ARG_SOURCES})
   target_link_libraries(test_${name} PRIVATE rasr_catch_main rasr::rasr ${ARG_LIBS})
   target_compile_options(test_${name} PRIVATE -Wall -Wextra)
-  target_compile_definitions(test_${name} PRIVATE
-    RASR_TEST_DATA="${PROJECT_SOURCE_DIR}/tests/data"
-    RASR_BIN_DIR="${CMAKE_RUNTIME_OUTPUT_DIRECTORY}"
-    RASR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   add_test(NAME ${name} COMMAND test_${name})
   if(NOT ARG_TIMEOUT)
     set(ARG_TIMEOUT 600)

@@ -1,6 +1,9 @@
 find_package(Catch2 2 REQUIRED)
-add_library(rasr_catch_main STATIC catch_main.cpp)
+add_library(rasr_catch_main STATIC catch_main.cpp test_paths.cpp)
 target_link_libraries(rasr_catch_main PUBLIC Catch2::Catch2)
+# The one file that holds this build's absolute paths (test_paths.hpp says why).
+set_source_files_properties(test_paths.cpp PROPERTIES COMPILE_DEFINITIONS
+  "RASR_PATH_TEST_DATA=\"${PROJECT_SOURCE_DIR}/tests/data\";RASR_PATH_BIN_DIR=\"${CMAKE_RUNTIME_OUTPUT_DIRECTORY}\";RASR_PATH_SOURCE_DIR=\"${PROJECT_SOURCE_DIR}\"")
 
 rasr_add_test(error LIBS rasr::io)
 rasr_add_test(checkpoint LIBS rasr::formats)

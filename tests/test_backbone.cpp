@@ -1,4 +1,5 @@
 #include <catch2/catch.hpp>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -21,6 +22,7 @@
 #include "rasr/formats/npy.hpp"
 #include "rasr/formats/safetensors.hpp"
 #include "rasr/io/config.hpp"
+#include "test_paths.hpp"
 
 namespace fs = std::filesystem;
 using rasr::backbone::Mast3r;
@@ -424,6 +426,20 @@ TEST_CASE("rasr-backbone: dumps every output, the inputs and the descriptor") {
                           (out / "bad").string() + " 2>/dev/null";
   CHECK(std::system(bad.c_str()) != 0);
   CHECK_FALSE(fs::exists(out / "bad" / "pred1_pts3d.npy"));
+
+  // --dpt-conv direct: LibTorch's direct convolution in the DPT heads, the same reference outputs
+  // with other rounding; an unknown algorithm is a usage error.
+  const std::string direct = std::string(RASR_BIN_DIR) + "/rasr-backbone --quiet --threads 2 --dpt-conv direct" +
+                             " --backbone " + (kData / "model.pth").string() + " --current " +
+                             (kData / "image_a.input.npy").string() + " --goal " +
+                             (kData / "image_b.input.npy").string() + " --out " + (out / "direct").string();
+  REQUIRE(std::system(direct.c_str()) == 0);
+  const auto direct_pts = rasr::formats::read_npy_float(out / "direct" / "pred1_pts3d.npy");
+  std::size_t compared = 0;
+  CHECK(max_abs_error(direct_pts, rasr::formats::read_npy_float(kData / "pred1_pts3d.npy"), &compared) <= 1e-5);
+  CHECK(max_abs_error(direct_pts, dumped.pred1_pts3d, &compared) > 0);
+  const int usage = std::system((direct + " --dpt-conv winograd3 2>/dev/null").c_str());
+  CHECK((WIFEXITED(usage) && WEXITSTATUS(usage) == 2));
 }
 
 TEST_CASE("rasr-backbone: preprocesses image files as the reference does") {

@@ -32,6 +32,7 @@
 #include "rasr/formats/npy.hpp"
 #include "rasr/formats/safetensors.hpp"
 #include "rasr/image/preprocess.hpp"
+#include "test_paths.hpp"
 
 namespace fs = std::filesystem;
 using namespace std::string_literals;

@@ -14,6 +14,7 @@
 
 #include "rasr/error.hpp"
 #include "rasr/formats/checkpoint.hpp"
+#include "test_paths.hpp"
 
 namespace fs = std::filesystem;
 using rasr::formats::DType;

@@ -18,6 +18,7 @@
 #include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 #include "rasr/io/progress.hpp"
+#include "test_paths.hpp"
 
 namespace fs = std::filesystem;
 

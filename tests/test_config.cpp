@@ -5,6 +5,7 @@
 #include <fstream>
 
 #include "rasr/io/config.hpp"
+#include "test_paths.hpp"
 
 namespace fs = std::filesystem;
 using nlohmann::json;

@@ -10,6 +10,7 @@
 #include "rasr/error.hpp"
 #include "rasr/io/evaluation.hpp"
 #include "rasr/metrics.hpp"
+#include "test_paths.hpp"
 
 namespace fs = std::filesystem;
 

@@ -12,6 +12,7 @@
 #include "rasr/io/calibrate_files.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/io/csv.hpp"
+#include "test_paths.hpp"
 
 namespace fs = std::filesystem;
 

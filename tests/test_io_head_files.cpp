@@ -17,6 +17,7 @@
 #include "log_capture.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/head_files.hpp"
+#include "test_paths.hpp"
 
 namespace fs = std::filesystem;
 

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "kill_schedule.hpp"
+#include "test_paths.hpp"
 
 namespace fs = std::filesystem;
 using namespace std::string_literals;

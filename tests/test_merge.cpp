@@ -18,6 +18,7 @@
 #include "rasr/error.hpp"
 #include "rasr/io/merge.hpp"
 #include "rasr/io/shard_identity.hpp"
+#include "test_paths.hpp"
 
 namespace fs = std::filesystem;
 using Catch::Contains;

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "rasr/navigator/opencv.hpp"
+#include "test_paths.hpp"
 
 namespace fs = std::filesystem;
 

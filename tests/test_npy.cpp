@@ -16,6 +16,7 @@
 
 #include "rasr/error.hpp"
 #include "rasr/formats/npy.hpp"
+#include "test_paths.hpp"
 
 namespace fs = std::filesystem;
 

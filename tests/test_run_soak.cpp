@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "file_helpers.hpp"
+#include "test_paths.hpp"
 
 namespace fs = std::filesystem;
 

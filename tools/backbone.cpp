@@ -65,7 +65,7 @@ int main(int argc, char** argv) {
       "--check instead loads the whole checkpoint (a truncated or corrupt file fails), prints its\n"
       "architecture as JSON and fails unless it is the released MASt3R's (or --expect-config's):\n"
       "  rasr-backbone --check --backbone MASt3R_ViTLarge_BaseDecoder_512_catmlpdpt_metric.pth\n"};
-  std::string checkpoint, image_a, image_b, dump, precision = "fp32", expect_config;
+  std::string checkpoint, image_a, image_b, dump, expect_config;
   int image_size = 512, threads = 0;
   bool quiet = false, check = false;
   app.add_option("--backbone", checkpoint, "MASt3R checkpoint: .pth, .safetensors or a Hugging Face directory")
@@ -81,10 +81,8 @@ int main(int argc, char** argv) {
   auto* out_opt = app.add_option("--out", dump, "output directory (created if needed)");
   for (auto* opt : {a_opt, b_opt, out_opt}) opt->excludes(check_flag);
   app.add_option("--threads", threads, "LibTorch threads (default: all cores)");
-  app.add_option("--precision", precision,
-                 "encoder/decoder arithmetic: fp32, or bf16 (needs AVX512-BF16 or AMX-BF16; heads stay fp32)")
-      ->check(CLI::IsMember({"fp32", "bf16"}))
-      ->capture_default_str();
+  rasr::cli::BackboneFlags backbone_flags;
+  rasr::cli::add_backbone_options(app, backbone_flags);
   app.add_flag("--quiet", quiet, "no progress messages on stderr");
   if (auto rc = rasr::cli::parse(app, "rasr-backbone", argc, argv, {{"--checkpoint", "--backbone"}, {"--image-a", "--current"}, {"--image-b", "--goal"}, {"--dump", "--out"}})) return *rc;
   if (!check && (image_a.empty() || image_b.empty() || dump.empty())) {
@@ -107,7 +105,9 @@ int main(int argc, char** argv) {
       if (!quiet) std::cerr << "rasr-backbone: " << line << "\n";
     };
     auto t0 = Clock::now();
-    const rasr::backbone::Mast3r model = rasr::backbone::Mast3r::load(checkpoint, rasr::backbone::parse_precision(precision));
+    const rasr::backbone::Mast3r model = rasr::backbone::Mast3r::load(
+        checkpoint, rasr::backbone::parse_precision(backbone_flags.precision),
+        rasr::backbone::parse_dpt_conv(backbone_flags.dpt_conv));
     log(fmt::format("loaded {} in {:.2f} s: {}", model.source(), seconds_since(t0), model.config().summary()));
 
     const int patch = model.config().patch_size;

@@ -82,16 +82,14 @@ int main(int argc, char** argv) {
                  "so the default holds about 390 images, more than a PairUAV scene")
       ->capture_default_str();
   app.add_option("--threads", o.threads, "LibTorch threads (0 = all cores)")->capture_default_str();
-  std::string precision = "fp32";
-  app.add_option("--precision", precision,
-                 "backbone arithmetic: fp32, or bf16 (encoder/decoder matmuls; needs AVX512-BF16 or AMX-BF16)")
-      ->check(CLI::IsMember({"fp32", "bf16"}))
-      ->capture_default_str();
+  rasr::cli::BackboneFlags backbone_flags;
+  rasr::cli::add_backbone_options(app, backbone_flags);
   app.add_option("--descriptor-threads", o.descriptor_threads, "threads of the descriptor reduction")
       ->capture_default_str();
   if (auto rc = rasr::cli::parse(app, "rasr-extract", argc, argv, {{"--checkpoint", "--backbone"}})) return *rc;
   o.reuse = !no_reuse;
-  o.precision = rasr::backbone::parse_precision(precision);
+  o.precision = rasr::backbone::parse_precision(backbone_flags.precision);
+  o.dpt_winograd_tile = rasr::backbone::parse_dpt_conv(backbone_flags.dpt_conv);
   o.progress = true;
 
   return rasr::cli::guarded("rasr-extract", [&] {

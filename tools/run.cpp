@@ -66,7 +66,7 @@ int main(int argc, char** argv) {
       "  rasr-run --goal target.jpg --watch /var/camera/frames --latest --vertical-axis 0,0,1 --models my_models/"};
   rasr::NavigatorConfig config;
   std::string goal, output, same_view = "content", models, backbone, calibration, heading_transform, heading_model, watch;
-  std::string precision = "fp32";
+  rasr::cli::BackboneFlags backbone_flags;
   std::vector<std::string> current, heads;
   bool verbose = false, existing = false, latest = false;
   int poll_ms = 200;
@@ -92,10 +92,7 @@ int main(int argc, char** argv) {
   rasr::cli::add_geometric_options(app, config.geometric);
   app.add_option("--image-size", config.image_size, "long side of the network input, pixels")->capture_default_str();
   app.add_option("--threads", config.threads, "CPU threads (0: all cores)")->capture_default_str();
-  app.add_option("--precision", precision,
-                 "backbone arithmetic: fp32, or bf16 (encoder/decoder matmuls; needs AVX512-BF16 or AMX-BF16)")
-      ->check(CLI::IsMember({"fp32", "bf16"}))
-      ->capture_default_str();
+  rasr::cli::add_backbone_options(app, backbone_flags);
   app.add_option("--out", output, "also write the JSON lines to this file (each line appended whole)");
   app.add_flag("--verbose,-v", verbose, "add candidates, bucket, regime and timings; log the models on stderr");
   if (auto rc = rasr::cli::parse(app, "rasr-run", argc, argv, {{"--output", "--out"}})) return *rc;
@@ -112,7 +109,8 @@ int main(int argc, char** argv) {
     config.calibration = calibration;
     config.heading_transform = heading_transform;
     config.heading_model = heading_model;
-    config.precision = rasr::backbone::parse_precision(precision);
+    config.precision = rasr::backbone::parse_precision(backbone_flags.precision);
+    config.dpt_winograd_tile = rasr::backbone::parse_dpt_conv(backbone_flags.dpt_conv);
     config.same_view = same_view == "name" ? rasr::SameView::by_name
                        : same_view == "off" ? rasr::SameView::off : rasr::SameView::by_content;
     if (verbose) std::cerr << "rasr-run: loading models...\n";

@@ -51,6 +51,11 @@ enum class Precision { fp32, bf16 };
 const char* to_string(Precision precision) noexcept;
 // "fp32" or "bf16"; throws rasr::InvalidArgument naming the text otherwise.
 Precision parse_precision(const std::string& text);
+// The names of Mast3rConfig::dpt_winograd_tile's values, as the tools' --dpt-conv spells them:
+// "direct" (0), "winograd2" (2), "winograd4" (4). Both throw rasr::InvalidArgument otherwise,
+// naming the value.
+std::string dpt_conv_name(int tile);
+int parse_dpt_conv(const std::string& text);
 
 // The x86 features bf16 inference depends on (rasr/cpu_features.hpp, shared with the tools).
 using rasr::CpuFeatures;

@@ -131,7 +131,9 @@ struct Norm {
 struct Conv {
   Tensor w, b;
   std::int64_t stride = 1, padding = 0;
-  winograd::Conv3x3 fast;  // for a 3x3 stride-1 layer, when the configuration asks for Winograd
+  winograd::Conv3x3 winograd_conv;   // a 3x3 stride-1 layer, when the configuration asks for Winograd
+  onednn::PackedLinear pointwise;    // a 1x1 stride-1 layer: one product over the channels-last pixels
+  bool has_pointwise = false;
 
   void load(ParameterSource& p, const std::string& name, std::int64_t out, std::int64_t in, std::int64_t k,
             bool bias = true, std::int64_t stride_ = 1) {
@@ -140,28 +142,41 @@ struct Conv {
     stride = stride_;
     padding = k / 2;
   }
-  // tile: Mast3rConfig::dpt_winograd_tile (0 keeps LibTorch's direct convolution).
-  void use_winograd(int tile) {
-    if (!tile || w.size(2) != 3 || stride != 1) return;
+  // Packs the weights for the faster routes once: Winograd F(tile x tile, 3x3) for a 3x3 stride-1
+  // layer (tile: Mast3rConfig::dpt_winograd_tile; 0 keeps LibTorch's direct convolution), oneDNN's
+  // matmul for a 1x1 one (LibTorch's convolution re-orders the weights on every call).
+  void pack(int tile) {
+    if (stride != 1) return;
     const Tensor weight = w.contiguous();
-    fast = winograd::Conv3x3(weight.data_ptr<float>(), b.defined() ? b.data_ptr<float>() : nullptr, w.size(0),
-                             w.size(1), tile);
+    const float* bias = b.defined() ? b.data_ptr<float>() : nullptr;
+    if (w.size(2) == 3 && tile)
+      winograd_conv = winograd::Conv3x3(weight.data_ptr<float>(), bias, w.size(0), w.size(1), tile);
+    if (w.size(2) == 1) {
+      pointwise = onednn::PackedLinear(weight.data_ptr<float>(), bias, w.size(0), w.size(1));
+      has_pointwise = true;
+    }
   }
   // conv(relu_input ? relu(x) : x) [+ residual] [then ReLU]: the extra elementwise work rides in
   // the Winograd transforms when the layer has them, and is separate passes otherwise.
   Tensor operator()(const Tensor& x, bool relu_input = false, const Tensor* residual = nullptr,
                     bool relu_output = false) const {
     profiling::Op op("conv", 0);
+    constexpr auto last = at::MemoryFormat::ChannelsLast;
     Tensor y;
-    if (!fast.empty()) {
-      constexpr auto last = at::MemoryFormat::ChannelsLast;
+    if (!winograd_conv.empty()) {
       const Tensor in = x.contiguous(last);
       const Tensor skip = residual ? residual->contiguous(last) : Tensor();
       y = at::empty({x.size(0), w.size(0), x.size(2), x.size(3)}, x.options().memory_format(last));
-      fast(in.data_ptr<float>(), x.size(0), x.size(2), x.size(3), y.data_ptr<float>(), relu_input,
-           {skip.defined() ? skip.data_ptr<float>() : nullptr, relu_output});
+      winograd_conv(in.data_ptr<float>(), x.size(0), x.size(2), x.size(3), y.data_ptr<float>(), relu_input,
+               {skip.defined() ? skip.data_ptr<float>() : nullptr, relu_output});
     } else {
-      y = at::conv2d(relu_input ? at::relu(x) : x, w, b, stride, padding);
+      if (has_pointwise) {
+        const Tensor in = (relu_input ? at::relu(x) : x).contiguous(last);
+        y = at::empty({x.size(0), w.size(0), x.size(2), x.size(3)}, x.options().memory_format(last));
+        pointwise(in.data_ptr(), x.size(0) * x.size(2) * x.size(3), y.data_ptr());
+      } else {
+        y = at::conv2d(relu_input ? at::relu(x) : x, w, b, stride, padding);
+      }
       if (residual) y = y + *residual;
       if (relu_output) y = at::relu(y);
     }
@@ -422,9 +437,9 @@ struct ResidualConvUnit {
     conv1.load(p, name + ".conv1", f, f, 3);
     conv2.load(p, name + ".conv2", f, f, 3);
   }
-  void use_winograd(int tile) {
-    conv1.use_winograd(tile);
-    conv2.use_winograd(tile);
+  void pack(int tile) {
+    conv1.pack(tile);
+    conv2.pack(tile);
   }
   // conv2(relu(conv1(relu(x)))) + x
   Tensor operator()(const Tensor& x) const { return conv2(conv1(x, true, nullptr, true), false, &x); }
@@ -438,9 +453,10 @@ struct FusionBlock {
     unit1.load(p, name + ".resConfUnit1", f);
     unit2.load(p, name + ".resConfUnit2", f);
   }
-  void use_winograd(int tile) {
-    unit1.use_winograd(tile);
-    unit2.use_winograd(tile);
+  void pack(int tile) {
+    out_conv.pack(tile);
+    unit1.pack(tile);
+    unit2.pack(tile);
   }
   Tensor operator()(Tensor x, const Tensor* skip = nullptr) const {
     if (skip) x = x + unit1(*skip);
@@ -474,11 +490,10 @@ struct Dpt {
     head2.load(p, name + ".head.2", c.dpt_last_dim, f / 2, 3);
     head4.load(p, name + ".head.4", 4, c.dpt_last_dim, 1);
     for (int i = 0; i < 4; ++i) {
-      layer_rn[i].use_winograd(c.dpt_winograd_tile);
-      refine[i].use_winograd(c.dpt_winograd_tile);
+      layer_rn[i].pack(c.dpt_winograd_tile);
+      refine[i].pack(c.dpt_winograd_tile);
     }
-    head0.use_winograd(c.dpt_winograd_tile);
-    head2.use_winograd(c.dpt_winograd_tile);
+    for (Conv* conv : {&head0, &head2, &head4}) conv->pack(c.dpt_winograd_tile);
   }
 
   Tensor operator()(const std::array<Tensor, 4>& tokens, std::int64_t nh, std::int64_t nw) const {

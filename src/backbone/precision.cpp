@@ -1,4 +1,5 @@
-// Precision names and the CPU check for bf16 (rasr/cpu_features.hpp; no LibTorch here).
+// Precision and DPT convolution names, and the CPU check for bf16 (rasr/cpu_features.hpp; no
+// LibTorch here).
 #include <string>
 
 #include <fmt/format.h>
@@ -14,6 +15,21 @@ Precision parse_precision(const std::string& text) {
   if (text == "fp32") return Precision::fp32;
   if (text == "bf16") return Precision::bf16;
   throw InvalidArgument(fmt::format("precision '{}' is not one of fp32, bf16", text));
+}
+
+std::string dpt_conv_name(int tile) {
+  switch (tile) {
+    case 0: return "direct";
+    case 2: return "winograd2";
+    case 4: return "winograd4";
+    default: throw InvalidArgument(fmt::format("dpt_winograd_tile {} is not one of 0, 2, 4", tile));
+  }
+}
+
+int parse_dpt_conv(const std::string& text) {
+  for (int tile : {0, 2, 4})
+    if (text == dpt_conv_name(tile)) return tile;
+  throw InvalidArgument(fmt::format("DPT convolution '{}' is not one of direct, winograd2, winograd4", text));
 }
 
 void require_precision(Precision precision, const CpuFeatures& cpu) {

@@ -48,10 +48,7 @@ void tune_allocator() {
 namespace detail {
 
 // bf16 only where it runs natively: the CPU's instructions and LibTorch's oneDNN.
-void check_dpt_winograd_tile(int tile) {
-  if (tile != 0 && tile != 2 && tile != 4)
-    throw InvalidArgument(fmt::format("backbone: dpt_winograd_tile {} (expected 0 for the direct convolution, 2 or 4)", tile));
-}
+void check_dpt_winograd_tile(int tile) { (void)dpt_conv_name(tile); }
 
 void check_precision(Precision precision) {
   require_precision(precision);
@@ -138,7 +135,9 @@ MatmulRates measure_matmul_gflops(int n, int repeats) try {
   detail::prepare_runtime();
   c10::InferenceMode guard;
   const Tensor a = at::randn({n, n}), b = at::randn({n, n});
-  const auto best_rate = [&](const auto& op) { return 2.0 * n * static_cast<double>(n) * n / best_seconds(op, repeats) * 1e-9; };
+  const auto best_rate = [&](const auto& op) {
+    return 2.0 * n * static_cast<double>(n) * n / best_seconds(op, repeats) * 1e-9;
+  };
   MatmulRates rates;
   Tensor c = at::mm(a, b);
   rates.blas = best_rate([&] { at::mm_out(c, a, b); });
@@ -162,7 +161,9 @@ std::vector<ConvProbe> measure_dpt_convolutions(const Mast3rConfig& config, int 
   at::Generator generator = at::detail::createCPUGenerator(0);
   for (ConvProbe& c : probes) {
     // The layout the model convolves in: channels-last, as the DPT's maps are.
-    const Tensor x = at::empty({1, c.in, c.height, c.width}).uniform_(-1, 1, generator).contiguous(at::MemoryFormat::ChannelsLast);
+    const Tensor x = at::empty({1, c.in, c.height, c.width})
+                         .uniform_(-1, 1, generator)
+                         .contiguous(at::MemoryFormat::ChannelsLast);
     const Tensor w = at::empty({c.out, c.in, 3, 3}).uniform_(-1, 1, generator) / std::sqrt(9.0 * c.in);
     const Tensor b = at::empty({c.out}).uniform_(-1, 1, generator);
     Tensor direct;

@@ -201,7 +201,8 @@ void run_chunk(const Conv3x3& conv, const float* x, std::int64_t height, std::in
   const std::int64_t in = conv.in(), out = conv.out(), T = plan.chunk_tiles;
   const std::int64_t first = chunk * T, count = std::min(T, plan.tiles - first);
   Scratch& s = thread_scratch();
-  const std::size_t in_size = static_cast<std::size_t>(A * A * T * in), out_size = static_cast<std::size_t>(A * A * T * out);
+  const auto in_size = static_cast<std::size_t>(A * A * T * in);
+  const auto out_size = static_cast<std::size_t>(A * A * T * out);
   if (s.input.size() < in_size) s.input.resize(in_size);
   if (s.products.size() < out_size) s.products.resize(out_size);
   float* V = s.input.data();

@@ -133,6 +133,18 @@ void add_geometric_options(CLI::App& app, heading::GeometricOptions& options) {
                         "geometric heading: fit a rigid motion (no scale) instead of a similarity");
 }
 
+void add_backbone_options(CLI::App& app, BackboneFlags& flags) {
+  app.add_option("--precision", flags.precision,
+                 "backbone arithmetic: fp32, or bf16 (encoder/decoder matmuls; needs AVX512-BF16 or AMX-BF16)")
+      ->check(CLI::IsMember({"fp32", "bf16"}))
+      ->capture_default_str();
+  app.add_option("--dpt-conv", flags.dpt_conv,
+                 "the DPT heads' 3x3 convolutions: winograd4 (Winograd F(4x4,3x3), 4x fewer multiplications), "
+                 "winograd2 (F(2x2,3x3)) or direct (LibTorch's convolution); all fp32, equal to float rounding")
+      ->check(CLI::IsMember({"winograd4", "winograd2", "direct"}))
+      ->capture_default_str();
+}
+
 Eigen::Vector3d parse_vector3(const std::string& text, const std::string& flag) {
   Eigen::Vector3d v;
   std::size_t start = 0;

@@ -59,6 +59,15 @@ int guarded(const std::string& tool, const std::function<int()>& body);
 // --rigid. A bad axis is a usage error.
 void add_geometric_options(CLI::App& app, heading::GeometricOptions& options);
 
+// The backbone's arithmetic flags, the same on every tool that runs MASt3R: --precision (fp32 or
+// bf16) and --dpt-conv (winograd4, winograd2 or direct), into the given strings (defaults kept),
+// for rasr::backbone::parse_precision and parse_dpt_conv.
+struct BackboneFlags {
+  std::string precision = "fp32";
+  std::string dpt_conv = "winograd4";
+};
+void add_backbone_options(CLI::App& app, BackboneFlags& flags);
+
 // "X,Y,Z" as a vector (--vertical-axis); throws rasr::InvalidArgument naming `flag`.
 Eigen::Vector3d parse_vector3(const std::string& text, const std::string& flag);
 

@@ -295,8 +295,10 @@ Navigator::Navigator(NavigatorConfig config, std::optional<backbone::Mast3r> pre
     ridge_columns = descriptor_columns(ridge->feature_names, config.heading_model.string());
   }
   backbone::Mast3r model =
-      preloaded ? std::move(*preloaded) : backbone::Mast3r::load(config.backbone, config.precision);
+      preloaded ? std::move(*preloaded)
+                : backbone::Mast3r::load(config.backbone, config.precision, config.dpt_winograd_tile);
   config.precision = model.config().precision;
+  config.dpt_winograd_tile = model.config().dpt_winograd_tile;
 
   impl_ = std::make_unique<Impl>(std::move(config), std::move(model));
   impl_->heads = std::move(heads);

@@ -352,7 +352,8 @@ void select_shard(Run& run) {
 // Stage 3: the model, before any output is touched, so that a bad checkpoint fails first.
 void load_model(Run& run, const backbone::Mast3r* model) {
   if (!model) {
-    run.loaded.emplace(backbone::Mast3r::load(run.options.checkpoint, run.options.precision));
+    run.loaded.emplace(
+        backbone::Mast3r::load(run.options.checkpoint, run.options.precision, run.options.dpt_winograd_tile));
     model = &*run.loaded;
   }
   run.model = model;

@@ -113,6 +113,9 @@ struct NavigatorConfig {
   // Backbone arithmetic (rasr/backbone.hpp): fp32 (default) or bf16 on a CPU with AVX512-BF16
   // or AMX-BF16 (a ConfigError otherwise). With a preloaded backbone, that model's precision.
   backbone::Precision precision = backbone::Precision::fp32;
+  // The DPT heads' 3x3 convolutions (backbone::Mast3rConfig::dpt_winograd_tile): 4 (Winograd
+  // F(4x4,3x3), the default), 2 or 0 (direct). With a preloaded backbone, that model's.
+  int dpt_winograd_tile = 4;
 };
 
 // `config` with every default resolved to a concrete, existing file, exactly as the Navigator

@@ -110,37 +110,25 @@ struct PackedLinear::State {
   std::mutex mutex;
   detail::LayoutCache weights;  // from the (in, out) view of the (out, in) weights
   dnnl::memory bias;            // (1, out) f32, or empty
-  struct Prepared {
-    dnnl::matmul primitive;
-    dnnl::memory::desc src, dst, scratchpad;
-    dnnl::memory weights;
-  };
-  std::map<std::int64_t, std::shared_ptr<const Prepared>> by_rows;
+  std::map<std::int64_t, std::shared_ptr<const detail::PreparedMatmul>> by_rows;
 
   dnnl::memory::data_type data_type() const {
     return type == Type::bf16 ? dnnl::memory::data_type::bf16 : dnnl::memory::data_type::f32;
   }
 
-  std::shared_ptr<const Prepared> prepare(std::int64_t rows) {
+  std::shared_ptr<const detail::PreparedMatmul> prepare(std::int64_t rows) {
     std::lock_guard<std::mutex> lock(mutex);
     if (auto it = by_rows.find(rows); it != by_rows.end()) return it->second;
     using tag = dnnl::memory::format_tag;
-    auto p = std::make_shared<Prepared>();
-    p->src = dnnl::memory::desc({rows, in}, data_type(), tag::ab);
-    p->dst = dnnl::memory::desc({rows, out}, data_type(), tag::ab);
-    const dnnl::memory::desc any_weights({in, out}, data_type(), tag::any);
-    const dnnl::matmul::desc desc = bias ? dnnl::matmul::desc(p->src, any_weights, bias.get_desc(), p->dst)
-                                         : dnnl::matmul::desc(p->src, any_weights, p->dst);
     dnnl::primitive_attr attr = user_scratchpad();
     if (gelu) {
       dnnl::post_ops ops;
       ops.append_eltwise(1.0f, dnnl::algorithm::eltwise_gelu_erf, 0.0f, 0.0f);
       attr.set_post_ops(ops);
     }
-    const dnnl::matmul::primitive_desc pd(desc, attr, cpu_engine());
-    p->scratchpad = pd.scratchpad_desc();
-    p->weights = weights.in(pd.weights_desc());
-    p->primitive = dnnl::matmul(pd);
+    auto p = std::make_shared<const detail::PreparedMatmul>(
+        dnnl::memory::desc({rows, in}, data_type(), tag::ab), dnnl::memory::desc({in, out}, data_type(), tag::any),
+        bias, dnnl::memory::desc({rows, out}, data_type(), tag::ab), attr, weights);
     by_rows.emplace(rows, p);
     return p;
   }
@@ -178,14 +166,7 @@ void PackedLinear::to_bf16() {
 }
 
 void PackedLinear::operator()(const void* x, std::int64_t rows, void* y) const {
-  guarded("linear", [&] {
-    const auto p = state_->prepare(rows);
-    std::unordered_map<int, dnnl::memory> args{{DNNL_ARG_SRC, dnnl::memory(p->src, cpu_engine(), const_cast<void*>(x))},
-                                               {DNNL_ARG_WEIGHTS, p->weights},
-                                               {DNNL_ARG_DST, dnnl::memory(p->dst, cpu_engine(), y)}};
-    if (state_->bias) args.emplace(DNNL_ARG_BIAS, state_->bias);
-    execute(p->primitive, p->scratchpad, std::move(args));
-  });
+  guarded("linear", [&] { (*state_->prepare(rows))(x, y); });
 }
 
 }  // namespace rasr::backbone::onednn

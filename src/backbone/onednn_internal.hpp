@@ -58,4 +58,36 @@ class LayoutCache {
   std::vector<dnnl::memory> packed_;
 };
 
+// A matmul primitive with its operand layouts and the weights in the layout it asked for: what a
+// layer keeps per shape it has been called with.
+struct PreparedMatmul {
+  dnnl::matmul primitive;
+  dnnl::memory::desc src, dst, scratchpad;
+  dnnl::memory weights;
+  dnnl::memory bias;  // empty without one
+
+  // src (weights in `weights`' layout, format any) [+ bias] -> dst, with `attr` (user scratchpad).
+  PreparedMatmul(const dnnl::memory::desc& src_desc, const dnnl::memory::desc& any_weights,
+                 const dnnl::memory& bias_memory, const dnnl::memory::desc& dst_desc, const dnnl::primitive_attr& attr,
+                 LayoutCache& weights_cache)
+      : src(src_desc), dst(dst_desc), bias(bias_memory) {
+    const dnnl::matmul::desc desc = bias ? dnnl::matmul::desc(src, any_weights, bias.get_desc(), dst)
+                                         : dnnl::matmul::desc(src, any_weights, dst);
+    const dnnl::matmul::primitive_desc pd(desc, attr, cpu_engine());
+    scratchpad = pd.scratchpad_desc();
+    weights = weights_cache.in(pd.weights_desc());
+    primitive = dnnl::matmul(pd);
+  }
+
+  // dst = src x weights [+ bias], on the calling thread's stream.
+  void operator()(const void* src_data, void* dst_data) const {
+    std::unordered_map<int, dnnl::memory> args{
+        {DNNL_ARG_SRC, dnnl::memory(src, cpu_engine(), const_cast<void*>(src_data))},
+        {DNNL_ARG_WEIGHTS, weights},
+        {DNNL_ARG_DST, dnnl::memory(dst, cpu_engine(), dst_data)}};
+    if (bias) args.emplace(DNNL_ARG_BIAS, bias);
+    execute(primitive, scratchpad, std::move(args));
+  }
+};
+
 }  // namespace rasr::backbone::onednn::detail

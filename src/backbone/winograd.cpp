@@ -120,32 +120,22 @@ struct Conv3x3::State {
   std::vector<float> bias;  // `out` values, zeros without a bias
   std::mutex mutex;
   onednn::detail::LayoutCache weights;  // (alpha^2, in, out)
-  struct Prepared {
-    dnnl::matmul primitive;
-    dnnl::memory::desc src, dst, scratchpad;
-    dnnl::memory weights;
-  };
-  std::map<std::int64_t, std::shared_ptr<const Prepared>> by_chunk;
+  std::map<std::int64_t, std::shared_ptr<const onednn::detail::PreparedMatmul>> by_chunk;
 
   int alpha() const { return m + 2; }
 
   // The batched product for chunks of `tiles` tiles, created on the calling thread (whose
   // OpenMP count is then 1, so oneDNN blocks it for one thread whatever the caller's count).
-  std::shared_ptr<const Prepared> prepare(std::int64_t tiles) {
+  std::shared_ptr<const onednn::detail::PreparedMatmul> prepare(std::int64_t tiles) {
     std::lock_guard<std::mutex> lock(mutex);
     if (auto it = by_chunk.find(tiles); it != by_chunk.end()) return it->second;
     using dt = dnnl::memory::data_type;
     using tag = dnnl::memory::format_tag;
     const std::int64_t planes = alpha() * alpha();
-    auto p = std::make_shared<Prepared>();
-    p->src = dnnl::memory::desc({planes, tiles, in}, dt::f32, tag::abc);
-    p->dst = dnnl::memory::desc({planes, tiles, out}, dt::f32, tag::abc);
-    const dnnl::memory::desc any_weights({planes, in, out}, dt::f32, tag::any);
-    const dnnl::matmul::primitive_desc pd(dnnl::matmul::desc(p->src, any_weights, p->dst),
-                                          onednn::detail::user_scratchpad(), cpu_engine());
-    p->scratchpad = pd.scratchpad_desc();
-    p->weights = weights.in(pd.weights_desc());
-    p->primitive = dnnl::matmul(pd);
+    auto p = std::make_shared<const onednn::detail::PreparedMatmul>(
+        dnnl::memory::desc({planes, tiles, in}, dt::f32, tag::abc),
+        dnnl::memory::desc({planes, in, out}, dt::f32, tag::any), dnnl::memory(),
+        dnnl::memory::desc({planes, tiles, out}, dt::f32, tag::abc), onednn::detail::user_scratchpad(), weights);
     by_chunk.emplace(tiles, p);
     return p;
   }
@@ -194,9 +184,7 @@ namespace {
 template <int M>
 void run_chunk(const Conv3x3& conv, const float* x, std::int64_t height, std::int64_t width, float* y,
                bool relu_input, const Epilogue& epilogue, const Plan& plan, std::int64_t chunk,
-               const float* bias, const dnnl::matmul& primitive, const dnnl::memory::desc& src_desc,
-               const dnnl::memory::desc& dst_desc, const dnnl::memory::desc& scratchpad,
-               const dnnl::memory& weights) {
+               const float* bias, const onednn::detail::PreparedMatmul& product) {
   constexpr int A = M + 2;
   const std::int64_t in = conv.in(), out = conv.out(), T = plan.chunk_tiles;
   const std::int64_t first = chunk * T, count = std::min(T, plan.tiles - first);
@@ -242,10 +230,7 @@ void run_chunk(const Conv3x3& conv, const float* x, std::int64_t height, std::in
   for (int plane = 0; plane < A * A; ++plane)
     std::memset(V + plane * in_plane + count * in, 0, sizeof(float) * static_cast<std::size_t>((T - count) * in));
 
-  onednn::detail::execute(primitive, scratchpad,
-                          {{DNNL_ARG_SRC, dnnl::memory(src_desc, cpu_engine(), V)},
-                           {DNNL_ARG_WEIGHTS, weights},
-                           {DNNL_ARG_DST, dnnl::memory(dst_desc, cpu_engine(), P)}});
+  product(V, P);
 
   auto transform_out = [&](auto lanes, std::int64_t t, std::int64_t o0) {
     constexpr int L = decltype(lanes)::value;
@@ -302,7 +287,7 @@ void Conv3x3::operator()(const float* x, std::int64_t batch, std::int64_t height
     // This thread's products run alone and are blocked for one thread: the bits then do not
     // depend on how many threads share the layer. (Scoped to this parallel region.)
     omp_set_num_threads(1);
-    std::shared_ptr<const State::Prepared> p;
+    std::shared_ptr<const onednn::detail::PreparedMatmul> p;
     try {
       guarded("Winograd product", [&] { p = s.prepare(plan.chunk_tiles); });
     } catch (...) {
@@ -317,8 +302,7 @@ void Conv3x3::operator()(const float* x, std::int64_t batch, std::int64_t height
         if (e.residual) e.residual += b * out_image;
         guarded("Winograd convolution", [&] {
           auto run = s.m == 4 ? run_chunk<4> : run_chunk<2>;
-          run(*this, x + b * in_image, height, width, y + b * out_image, relu_input, e, plan, chunk, s.bias.data(),
-              p->primitive, p->src, p->dst, p->scratchpad, p->weights);
+          run(*this, x + b * in_image, height, width, y + b * out_image, relu_input, e, plan, chunk, s.bias.data(), *p);
         });
       } catch (...) {
         record();

@@ -168,7 +168,7 @@ struct Conv {
       const Tensor skip = residual ? residual->contiguous(last) : Tensor();
       y = at::empty({x.size(0), w.size(0), x.size(2), x.size(3)}, x.options().memory_format(last));
       winograd_conv(in.data_ptr<float>(), x.size(0), x.size(2), x.size(3), y.data_ptr<float>(), relu_input,
-               {skip.defined() ? skip.data_ptr<float>() : nullptr, relu_output});
+                    {skip.defined() ? skip.data_ptr<float>() : nullptr, relu_output});
     } else {
       if (has_pointwise) {
         const Tensor in = (relu_input ? at::relu(x) : x).contiguous(last);

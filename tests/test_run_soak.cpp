@@ -13,6 +13,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cstdint>
 #include <cstdio>
@@ -66,6 +67,64 @@ std::string fd_targets(pid_t pid) {
   return out;
 }
 
+// Whole lines from a pipe by read(2), so that a test can also take, without blocking, what
+// is already in the pipe (drain) while the writer is stopped.
+class LineReader {
+ public:
+  explicit LineReader(int fd) : fd_(fd) {}
+
+  // The next whole line, newline included; false at end of input. A last line without its
+  // newline is returned as it is.
+  bool next(std::string& line) {
+    for (;;) {
+      if (take_line(line)) return true;
+      char buf[1 << 14];
+      const ssize_t n = ::read(fd_, buf, sizeof buf);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) {
+        if (pending_.empty()) return false;
+        line.swap(pending_);
+        pending_.clear();
+        return true;
+      }
+      pending_.append(buf, static_cast<std::size_t>(n));
+    }
+  }
+
+  // Every whole line already written to the pipe, without waiting for more.
+  std::vector<std::string> drain() {
+    const int flags = ::fcntl(fd_, F_GETFL);
+    ::fcntl(fd_, F_SETFL, flags | O_NONBLOCK);
+    char buf[1 << 14];
+    for (;;) {
+      const ssize_t n = ::read(fd_, buf, sizeof buf);
+      if (n < 0 && errno == EINTR) continue;
+      if (n <= 0) break;
+      pending_.append(buf, static_cast<std::size_t>(n));
+    }
+    ::fcntl(fd_, F_SETFL, flags);
+    std::vector<std::string> out;
+    std::string line;
+    while (take_line(line)) out.push_back(line);
+    return out;
+  }
+
+  // Part of a line was written and the rest not yet.
+  bool has_partial() const { return !pending_.empty(); }
+
+ private:
+  bool take_line(std::string& line) {
+    const std::size_t nl = pending_.find('\n');
+    if (nl == std::string::npos) return false;
+    line.assign(pending_, 0, nl + 1);
+    pending_.erase(0, nl + 1);
+    return true;
+  }
+
+  int fd_;
+  std::string pending_;
+};
+
 }  // namespace
 
 TEST_CASE("rasr-run --watch soak: 2,000 frames, bounded memory, no fd leak, clean SIGINT", "[soak]") {
@@ -105,8 +164,7 @@ TEST_CASE("rasr-run --watch soak: 2,000 frames, bounded memory, no fd leak, clea
     ::_exit(127);
   }
   ::close(pipe_fd[1]);
-  FILE* lines_in = ::fdopen(pipe_fd[0], "r");
-  REQUIRE(lines_in != nullptr);
+  LineReader reader{pipe_fd[0]};
 
   std::vector<std::string> lines;
   long rss_warm = 0, rss_end = 0;
@@ -116,9 +174,10 @@ TEST_CASE("rasr-run --watch soak: 2,000 frames, bounded memory, no fd leak, clea
   std::size_t frame_fds_max = 0;
   std::chrono::steady_clock::time_point interrupted;
   std::size_t lines_at_interrupt = 0;
-  char buf[1 << 14];
-  while (std::fgets(buf, sizeof buf, lines_in)) {
-    lines.emplace_back(buf);
+  bool signalled = false;
+  std::string line;
+  while (reader.next(line)) {
+    lines.push_back(line);
     // A frame in flight holds its image or a directory open for a moment: the fewest
     // descriptors over 20 frames is what stays open, and a leak raises that.
     if (lines.size() >= kWarmup - kFdSamples && lines.size() < kWarmup)
@@ -129,15 +188,25 @@ TEST_CASE("rasr-run --watch soak: 2,000 frames, bounded memory, no fd leak, clea
       rss_warm = resident_kib(pid);
       fds_warm_text = fd_targets(pid);
     }
-    if (lines.size() == kFrames) {
+    if (lines.size() == kFrames && !signalled) {
       rss_end = resident_kib(pid);
       fds_end_text = fd_targets(pid);
-      lines_at_interrupt = lines.size();
+      // The writer runs ahead of this reader: lines it wrote before the signal may still wait in
+      // the pipe. Stop it, take what it already wrote, then interrupt it and let it go on: what
+      // comes after that is what it wrote after SIGINT.
+      signalled = true;
+      REQUIRE(::kill(pid, SIGSTOP) == 0);
+      int stop_status = 0;
+      REQUIRE(::waitpid(pid, &stop_status, WUNTRACED) == pid);
+      REQUIRE(WIFSTOPPED(stop_status));
+      for (std::string& pending : reader.drain()) lines.push_back(std::move(pending));
+      lines_at_interrupt = lines.size() + (reader.has_partial() ? 1 : 0);
       interrupted = std::chrono::steady_clock::now();
-      ::kill(pid, SIGINT);
+      REQUIRE(::kill(pid, SIGINT) == 0);
+      REQUIRE(::kill(pid, SIGCONT) == 0);
     }
   }
-  std::fclose(lines_in);
+  ::close(pipe_fd[0]);
   int status = 0;
   REQUIRE(::waitpid(pid, &status, 0) == pid);
   const double stop_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - interrupted).count();

@@ -235,12 +235,14 @@ int main(int argc, char** argv) {
       "`roofline_ratio=<r>`: seconds_per_pair x the fp32 matmul peak measured in the same run /\n"
       "the pair's GFLOP (1.0 = the pair's nominal FLOPs at the peak; below 1.0 is faster). With\n"
       "`--precision fp32 bf16` both run in one process and the ratio is printed.\n\n"
-      "--dpt-conv picks how the DPT heads' 3x3 convolutions run: winograd4 (the default, F(4x4,3x3)\n"
-      "on oneDNN matmuls), winograd2 (F(2x2,3x3)) or direct (LibTorch's convolution); several are\n"
+      "--dpt-conv picks how the DPT heads' 3x3 convolutions run: winograd4 (the default, F(4x4,3x3):\n"
+      "oneDNN's own kernel where it has one for the layer, as on AVX-512, else rasr's on oneDNN\n"
+      "matmuls), winograd2 (F(2x2,3x3), rasr's) or direct (LibTorch's convolution); several are\n"
       "timed in one process, each precision with each. Before the pairs, every such layer is timed\n"
-      "once directly and once by each Winograd asked for (`dpt_conv3x3 ...` lines: seconds per\n"
-      "convolution, the seconds the layer's convolutions save per DPT head, and the largest\n"
-      "difference from the direct result over the largest output).\n\n"
+      "once directly and once by each Winograd asked for, oneDNN's too for winograd4 (`dpt_conv3x3\n"
+      "...` lines: seconds per convolution, the largest difference from the direct result over the\n"
+      "largest output, and the seconds the layer's convolutions save per DPT head as the model runs\n"
+      "them).\n\n"
       "--drift builds fp32 and bf16 models from the same weights and prints, for one pair, per\n"
       "output the median and max per-pixel relative difference, and per descriptor column the\n"
       "relative difference (the README's drift table). --drift-dpt does the same for the direct\n"
@@ -329,19 +331,28 @@ int main(int argc, char** argv) {
         offered += !c.winograd.empty();
       for (const int tile : tiles) {
         if (!tile) continue;
-        double direct_total = 0, winograd_total = 0;
+        double direct_total = 0, winograd_total = 0, model_total = 0;
         for (const auto& c : bb::measure_dpt_convolutions(bb::Mast3rConfig::released(), h, w, tile)) {
+          // The model runs oneDNN's own F(4x4) kernel where it has one, rasr's elsewhere.
+          const bool theirs = c.onednn_seconds > 0;
+          const double used = theirs ? c.onednn_seconds : c.winograd_seconds;
           std::cout << fmt::format(
-              "dpt_conv3x3 {} ({} x {}->{} on {}x{}): direct {:.4f} s ({}), {} {:.4f} s, saves {:.4f} s per head, "
-              "max_rel_diff {:.2e}; oneDNN winograd: {}\n",
+              "dpt_conv3x3 {} ({} x {}->{} on {}x{}): direct {:.4f} s ({}), {} {:.4f} s, max_rel_diff {:.2e}; "
+              "oneDNN winograd: {}{}; saves {:.4f} s per head\n",
               c.layer, c.count, c.in, c.out, c.height, c.width, c.direct_seconds, c.direct, dpt_conv_name(tile),
-              c.winograd_seconds, c.count * (c.direct_seconds - c.winograd_seconds), c.max_relative_difference,
-              c.winograd.empty() ? "not offered" : c.winograd);
+              c.winograd_seconds, c.max_relative_difference, c.winograd.empty() ? "not offered" : c.winograd,
+              theirs ? fmt::format(" {:.4f} s, max_rel_diff {:.2e} (used)", c.onednn_seconds,
+                                   c.onednn_max_relative_difference)
+                     : std::string(),
+              c.count * (c.direct_seconds - used));
           direct_total += c.count * c.direct_seconds;
           winograd_total += c.count * c.winograd_seconds;
+          model_total += c.count * used;
         }
-        std::cout << fmt::format("dpt_conv3x3_per_head: direct {:.3f} s, {} {:.3f} s ({:.2f}x)\n", direct_total,
-                                 dpt_conv_name(tile), winograd_total, direct_total / winograd_total);
+        std::cout << fmt::format("dpt_conv3x3_per_head: direct {:.3f} s, {} {:.3f} s ({:.2f}x), as the model runs them "
+                                 "{:.3f} s ({:.2f}x)\n",
+                                 direct_total, dpt_conv_name(tile), winograd_total, direct_total / winograd_total,
+                                 model_total, direct_total / model_total);
       }
       std::cout << fmt::format("onednn_winograd_layers={}/10\n", offered);
     }

@@ -70,6 +70,7 @@ rasr_add_test(safetensors LIBS rasr::formats)
 if(TARGET rasr_backbone)
   rasr_add_test(backbone LIBS rasr::backbone)
   rasr_add_test(winograd LIBS rasr::backbone OpenMP::OpenMP_CXX)
+  rasr_add_test(attention LIBS rasr::backbone OpenMP::OpenMP_CXX)
   add_dependencies(test_backbone rasr-backbone)
 endif()
 

@@ -1,5 +1,6 @@
-// The DPT heads' Winograd 3x3 convolutions (src/backbone/winograd.hpp) against a direct
-// convolution computed here in double: every shape class (channels that are and are not
+// The DPT heads' Winograd 3x3 convolutions (rasr's own, src/backbone/winograd.hpp, and oneDNN's
+// F(4x4) kernel where it has one, onednn::WinogradConv3x3) against a direct convolution computed
+// here in double: every shape class (channels that are and are not
 // multiples of the vector block, images that are not multiples of the tile, one pixel, a batch),
 // the fused input ReLU, residual and output ReLU, the released DPT's layer shapes, and the bits'
 // independence from the thread count and from the batch an image is in.
@@ -14,7 +15,9 @@
 #include <random>
 #include <vector>
 
-#include "../src/backbone/winograd.hpp"  // white-box: internal to rasr::backbone
+#include "../src/backbone/onednn.hpp"    // white-box: internal to rasr::backbone
+#include "../src/backbone/winograd.hpp"
+#include "rasr/cpu_features.hpp"
 #include "rasr/error.hpp"
 
 namespace {
@@ -184,4 +187,40 @@ TEST_CASE("winograd: unusable tiles, channel counts and images are errors") {
   CHECK(conv.in() == 2);
   CHECK(conv.out() == 2);
   CHECK(conv.tile() == 4);
+}
+
+TEST_CASE("winograd: oneDNN's own F(4x4) kernel, where it has one, with the residual and the ReLU") {
+  using rasr::backbone::onednn::WinogradConv3x3;
+  // The released DPT's channel counts at reduced maps, a batch of two, and channels oneDNN's
+  // kernel does not block (5 -> 11).
+  const std::vector<Layer> layers = {{1, 24, 32, 96, 256}, {2, 16, 20, 256, 256}, {1, 48, 64, 128, 128},
+                                     {1, 9, 13, 5, 11}};
+  std::size_t used = 0;
+  for (const Layer& l : layers) {
+    INFO(l.batch << " x " << l.height << "x" << l.width << ", " << l.in << " -> " << l.out);
+    const Data d = make_data(l, 13);
+    const WinogradConv3x3 conv(d.weight.data(), d.bias.data(), l.out, l.in);
+    std::vector<float> y(static_cast<std::size_t>(l.batch) * l.height * l.width * l.out, NAN);
+    if (!conv.available(l.batch, l.height, l.width)) {
+      CHECK(conv.implementation(l.batch, l.height, l.width).find("wino_4x3") == std::string::npos);
+      CHECK_THROWS_AS(conv(d.x.data(), l.batch, l.height, l.width, y.data(), nullptr, false), rasr::InvalidArgument);
+      continue;
+    }
+    ++used;
+    CHECK(conv.implementation(l.batch, l.height, l.width).find("wino_4x3") != std::string::npos);
+    for (int mask = 0; mask < 4; ++mask) {
+      const bool residual = mask & 1, relu = mask & 2;
+      INFO("residual " << residual << " relu " << relu);
+      conv(d.x.data(), l.batch, l.height, l.width, y.data(), residual ? d.residual.data() : nullptr, relu);
+      // Measured at 1.4-2.0e-6 of the output's size on the released layers: as accurate as rasr's.
+      CHECK(relative_error(y, direct(l, d, false, residual, relu)) <= bound(4, l.in));
+    }
+  }
+  // oneDNN 2.6 has the kernel for AVX-512: where rasr runs there, the model must be using it.
+  const auto cpu = rasr::CpuFeatures::detect();
+  if (cpu.os_avx512 && cpu.avx512f && cpu.avx512bw && cpu.avx512vl && cpu.avx512dq)
+    CHECK(used == 3);
+  else
+    CHECK(used == 0);
+  CHECK(WinogradConv3x3().empty());
 }

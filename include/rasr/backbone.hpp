@@ -44,8 +44,9 @@ struct RangeMode {
 // Arithmetic of the encoder and decoder. fp32 (the default, and what every golden is checked
 // in) runs everything in float32. bf16 (opt-in) runs the encoder's and decoders' matmuls and
 // attention products in bfloat16 through oneDNN (products accumulate in fp32, results are rounded
-// to bf16), as the reference's fp16 autocast did on its GPU; LayerNorm, RoPE, softmax, the
-// residual stream, the DPT and local-feature heads and all post-processing stay fp32. bf16 needs
+// to bf16), as the reference's fp16 autocast did on its GPU; LayerNorm, RoPE (rounded to bf16
+// once, for the product), softmax, the residual stream, the DPT and local-feature heads and all
+// post-processing stay fp32. bf16 needs
 // a CPU with AVX512-BF16 or AMX-BF16 (require_precision); it is never emulated.
 enum class Precision { fp32, bf16 };
 const char* to_string(Precision precision) noexcept;
@@ -81,7 +82,8 @@ struct Mast3rConfig {
   RangeMode desc_conf_mode{"exp", 0.0};
   Precision precision = Precision::fp32;  // not a property of the checkpoint: chosen at load
   // How the DPT heads' 3x3 stride-1 convolutions run (in fp32 either way): Winograd F(4x4, 3x3)
-  // on oneDNN matmuls (4, the default: 4x fewer multiplications), F(2x2, 3x3) (2: 2.25x), or
+  // (4, the default: 4x fewer multiplications; oneDNN's own kernel for the layers and map sizes
+  // where it has one, as on AVX-512, rasr's on oneDNN matmuls elsewhere), F(2x2, 3x3) (2: 2.25x), or
   // LibTorch's direct convolution (0). Not a property of the checkpoint; outputs differ from the
   // direct convolution's by float rounding only (tests/test_backbone.cpp bounds it).
   int dpt_winograd_tile = 4;
@@ -203,10 +205,10 @@ void require_architecture(const nlohmann::json& expected, const Mast3rConfig& fo
 
 // Opt-in per-stage profile of the backbone (benchmarks). While on, every encode/decode records
 // the wall time of its regions, "encoder", "decoder", "dpt", "local_mlp" and "postprocess", and
-// within them of each kind of op, "<region>.linear", ".attention" (the two attention products),
-// ".softmax", ".conv" and ".upsample", with the FLOPs of the linears, products and convolutions.
-// A region's time includes its ops; what its ops leave is LayerNorm, RoPE, GELU, residual adds
-// and copies. Off (the default), each timer costs one relaxed atomic load. The table is
+// within them of each kind of op, "<region>.linear", ".attention" (the fused kernel: RoPE on q
+// and k, both products and the softmax), ".conv" and ".upsample", with the FLOPs of the linears,
+// products and convolutions. A region's time includes its ops; what its ops leave is LayerNorm,
+// the first residual add of each block (the others ride in the products) and copies. Off (the default), each timer costs one relaxed atomic load. The table is
 // process-wide: profile one caller at a time.
 struct StageTime {
   std::string stage;  // "decoder" or "decoder.attention"
@@ -259,8 +261,11 @@ struct ConvProbe {
   int in = 0, out = 0, height = 0, width = 0, count = 1;
   std::string winograd, direct;
   // Filled by measure_dpt_convolutions: best seconds of one convolution through LibTorch's direct
-  // convolution and through rasr's Winograd, and max |winograd - direct| / max |direct|.
+  // convolution and through rasr's Winograd, and max |winograd - direct| / max |direct|; the
+  // same for oneDNN's own F(4x4) kernel where it has one for the layer (tile 4; else 0), which
+  // the model then uses.
   double direct_seconds = 0, winograd_seconds = 0, max_relative_difference = 0;
+  double onednn_seconds = 0, onednn_max_relative_difference = 0;
 };
 std::vector<ConvProbe> probe_dpt_convolutions(const Mast3rConfig& config, int height, int width);
 // The probes, each layer also run once per repeat (after a warm-up) with random weights and input

@@ -6,7 +6,6 @@
 // rasr::backbone: this header includes LibTorch.
 #include <ATen/ATen.h>
 #include <ATen/CPUGeneratorImpl.h>
-#include <ATen/Parallel.h>
 
 #include <array>
 #include <cmath>
@@ -16,6 +15,7 @@
 
 #include <fmt/format.h>
 
+#include "attention.hpp"
 #include "checkpoint_source.hpp"
 #include "onednn.hpp"
 #include "profile.hpp"
@@ -117,6 +117,16 @@ struct Linear {
     shape.back() = out;
     return y.view(shape);
   }
+  // acc += this(x) in place, acc an fp32 contiguous (.., out) tensor: the residual add rides in
+  // the product instead of a pass of its own.
+  void add_to(const Tensor& x, Tensor& acc) const {
+    profiling::Op op("linear", 2.0 * static_cast<double>(x.numel()) * static_cast<double>(out));
+    if (acc.scalar_type() != at::kFloat || !acc.is_contiguous() || acc.numel() != x.numel() / in * out)
+      throw Error(fmt::format("backbone Linear::add_to: accumulator {} for input {}", format_shape(acc.sizes().vec()),
+                              format_shape(x.sizes().vec())));
+    const Tensor rows = x.reshape({-1, in}).to(bf16 ? at::kBFloat16 : at::kFloat).contiguous();
+    product.accumulate(rows.data_ptr(), rows.size(0), acc.data_ptr<float>());
+  }
 };
 
 struct Norm {
@@ -132,6 +142,7 @@ struct Conv {
   Tensor w, b;
   std::int64_t stride = 1, padding = 0;
   winograd::Conv3x3 winograd_conv;   // a 3x3 stride-1 layer, when the configuration asks for Winograd
+  onednn::WinogradConv3x3 onednn_winograd;  // F(4x4) by oneDNN's own kernel, where it has one (AVX-512)
   onednn::PackedLinear pointwise;    // a 1x1 stride-1 layer: one product over the channels-last pixels
   bool has_pointwise = false;
 
@@ -143,14 +154,17 @@ struct Conv {
     padding = k / 2;
   }
   // Packs the weights for the faster routes once: Winograd F(tile x tile, 3x3) for a 3x3 stride-1
-  // layer (tile: Mast3rConfig::dpt_winograd_tile; 0 keeps LibTorch's direct convolution), oneDNN's
-  // matmul for a 1x1 one (LibTorch's convolution re-orders the weights on every call).
+  // layer (tile: Mast3rConfig::dpt_winograd_tile; 0 keeps LibTorch's direct convolution), by
+  // oneDNN's own F(4x4) kernel where it has one for the map's size and by rasr's elsewhere;
+  // oneDNN's matmul for a 1x1 one (LibTorch's convolution re-orders the weights on every call).
   void pack(int tile) {
     if (stride != 1) return;
     const Tensor weight = w.contiguous();
     const float* bias = b.defined() ? b.data_ptr<float>() : nullptr;
     if (w.size(2) == 3 && tile)
       winograd_conv = winograd::Conv3x3(weight.data_ptr<float>(), bias, w.size(0), w.size(1), tile);
+    if (w.size(2) == 3 && tile == 4)
+      onednn_winograd = onednn::WinogradConv3x3(weight.data_ptr<float>(), bias, w.size(0), w.size(1));
     if (w.size(2) == 1) {
       pointwise = onednn::PackedLinear(weight.data_ptr<float>(), bias, w.size(0), w.size(1));
       has_pointwise = true;
@@ -163,7 +177,14 @@ struct Conv {
     profiling::Op op("conv", 0);
     constexpr auto last = at::MemoryFormat::ChannelsLast;
     Tensor y;
-    if (!winograd_conv.empty()) {
+    if (!onednn_winograd.empty() && onednn_winograd.available(x.size(0), x.size(2), x.size(3))) {
+      // oneDNN's kernel takes no input ReLU: that is one pass here, on the smaller side.
+      const Tensor in = (relu_input ? at::relu(x) : x).contiguous(last);
+      const Tensor skip = residual ? residual->contiguous(last) : Tensor();
+      y = at::empty({x.size(0), w.size(0), x.size(2), x.size(3)}, x.options().memory_format(last));
+      onednn_winograd(in.data_ptr<float>(), x.size(0), x.size(2), x.size(3), y.data_ptr<float>(),
+                      skip.defined() ? skip.data_ptr<float>() : nullptr, relu_output);
+    } else if (!winograd_conv.empty()) {
       const Tensor in = x.contiguous(last);
       const Tensor skip = residual ? residual->contiguous(last) : Tensor();
       y = at::empty({x.size(0), w.size(0), x.size(2), x.size(3)}, x.options().memory_format(last));
@@ -230,88 +251,29 @@ struct Rope {
     sin_signed = (at::cat({s.index_select(0, row), s.index_select(0, col)}, -1) * sign).contiguous();
   }
 
-  // x: (B, N, G.., head_dim) with G groups (heads, or q/k x heads) between tokens and channels.
-  // fp32 inputs take one fused pass (the same products and sum, so the same bits as the
-  // expression below); others go through ATen.
-  Tensor apply(const Tensor& x, int groups_dims) const {
-    if (x.scalar_type() == at::kFloat && x.stride(-1) == 1) {
-      // The group dims must merge into one with a single stride.
-      bool mergeable = true;
-      for (int d = 2; d + 2 < x.dim(); ++d) mergeable = mergeable && x.stride(d) == x.stride(d + 1) * x.size(d + 1);
-      if (mergeable && x.dim() >= 4) return apply_fused(x);
-    }
-    return apply_aten(x, groups_dims);
-  }
-
-  Tensor apply_fused(const Tensor& x) const {
-    const std::int64_t batch = x.size(0), n = x.size(1), hd = x.size(-1), groups = x.numel() / (batch * n * hd);
-    const std::int64_t sb = x.stride(0), sn = x.stride(1), sg = x.stride(x.dim() - 2), q = hd / 4;
-    Tensor out = at::empty(x.sizes(), at::kFloat);
-    const float* px = x.data_ptr<float>();
-    const float* pc = cos.data_ptr<float>();
-    const float* ps = sin_signed.data_ptr<float>();
-    float* po = out.data_ptr<float>();
-    at::parallel_for(0, batch * n, 8, [&](std::int64_t begin, std::int64_t end) {
-      for (std::int64_t i = begin; i < end; ++i) {
-        const std::int64_t b = i / n, t = i % n;
-        const float* c = pc + t * hd;
-        const float* s = ps + t * hd;
-        for (std::int64_t g = 0; g < groups; ++g) {
-          const float* xr = px + b * sb + t * sn + g * sg;
-          float* o = po + (i * groups + g) * hd;
-          // Quarters 0,1 of each half swap places: swapped(x)[j] = x[j +- q].
-          for (std::int64_t half = 0; half < hd; half += 2 * q) {
-            for (std::int64_t k = half; k < half + q; ++k) o[k] = xr[k] * c[k] + xr[k + q] * s[k];
-            for (std::int64_t k = half + q; k < half + 2 * q; ++k) o[k] = xr[k] * c[k] + xr[k - q] * s[k];
-          }
-        }
-      }
-    });
-    return out;
-  }
-
-  Tensor apply_aten(const Tensor& x, int groups_dims) const {
-    std::vector<std::int64_t> shape(cos.sizes().begin(), cos.sizes().end());
-    shape.insert(shape.begin() + 1, groups_dims, 1);  // (N, 1.., hd)
-    const Tensor c = cos.view(shape), s = sin_signed.view(shape);
-    auto quarters = x.sizes().vec();
-    const std::int64_t hd = quarters.back();
-    quarters.back() = 2;
-    quarters.push_back(2);
-    quarters.push_back(hd / 4);
-    const Tensor swapped = x.reshape(quarters).flip({-2}).reshape(x.sizes());
-    return x * c + swapped * s;
-  }
+  // The tables as the fused attention kernel reads them.
+  attention::Rotary tables() const { return {cos.data_ptr<float>(), sin_signed.data_ptr<float>(), cos.size(0)}; }
 };
 
-inline onednn::Operand operand(const Tensor& t) {
-  return {t.data_ptr(), t.scalar_type() == at::kBFloat16 ? onednn::Type::bf16 : onednn::Type::f32, t.sizes().vec(),
-          t.strides().vec()};
-}
-
-// softmax((q k^T) / sqrt(d)) v for q, k, v (B, heads, tokens, d), any strides; returns the heads
-// side by side, (B, N, heads * d), written in place by the second product so no transpose copy
-// follows. Both products run on oneDNN (fp32 accumulation), the softmax in fp32. With `bf16` the
-// products take bf16 operands and the result is bf16, as in the reference's autocast regions.
-inline Tensor attention(const Tensor& q, const Tensor& k, const Tensor& v, bool bf16 = false) {
-  const std::int64_t b = q.size(0), heads = q.size(1), n = q.size(2), d = q.size(3), m = k.size(2);
-  const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(d)));
-  const double flop = 2.0 * static_cast<double>(q.numel()) * static_cast<double>(m);  // per product
-  const auto type = bf16 ? at::kBFloat16 : at::kFloat;
-  Tensor scores = at::empty({b, heads, n, m}, at::kFloat);
-  {
-    profiling::Op op("attention", flop);
-    onednn::matmul(operand(q.to(type)), operand(k.to(type).transpose(-2, -1)), operand(scores), scale);
-  }
-  Tensor weights = bf16 ? at::empty({b, heads, n, m}, at::kBFloat16) : scores;
-  {
-    profiling::Op op("softmax", 0);
-    onednn::softmax_last(operand(scores), operand(weights));
-  }
-  profiling::Op op("attention", flop);
-  Tensor out = at::empty({b, n, heads, d}, type);
-  onednn::matmul(operand(weights), operand(v.to(type)), operand(out.transpose(1, 2)));
-  return out.view({b, n, heads * d});
+// softmax(rope(q) rope(k)^T / sqrt(d)) v per image and head, fused (attention.hpp): q, k, v are
+// (B, tokens, heads, d) views with contiguous channels, as the projections leave them; the result
+// is (B, N, heads * d), the layout the output projection reads. With `bf16` the products take
+// bf16 operands and the result is bf16, as in the reference's autocast regions.
+inline Tensor attend(const Tensor& q, const Tensor& k, const Tensor& v, std::int64_t heads, const Rope& rope,
+                     bool bf16) {
+  const std::int64_t b = q.size(0), n = q.size(1), m = k.size(1), d = q.size(-1) / heads;
+  // The heads split by view(): LibTorch refuses channels that do not divide into them.
+  auto view = [&](const Tensor& t) {
+    if (t.stride(-1) != 1 || t.scalar_type() != (bf16 ? at::kBFloat16 : at::kFloat))
+      throw Error("backbone attention: an operand of the wrong type or layout");
+    const Tensor split = t.view({t.size(0), t.size(1), heads, d});
+    return attention::Heads{split.data_ptr(), split.stride(0), split.stride(1), split.stride(2)};
+  };
+  profiling::Op op("attention", 4.0 * static_cast<double>(b * n * m) * static_cast<double>(heads * d));
+  Tensor out = at::empty({b, n, heads * d}, q.options());
+  attention::attend(view(q), view(k), view(v), {b, heads, n, m, d}, rope.tables(),
+                    bf16 ? onednn::Type::bf16 : onednn::Type::f32, out.data_ptr());
+  return out;
 }
 
 // Multi-head self-attention with RoPE on q and k.
@@ -323,14 +285,14 @@ struct SelfAttention {
     qkv.load(p, name + ".qkv", 3 * dim, dim);
     proj.load(p, name + ".proj", dim, dim);
   }
-  Tensor operator()(const Tensor& x, const Rope& rope) const {
-    const std::int64_t b = x.size(0), n = x.size(1), c = x.size(2), hd = c / heads;
-    Tensor t = qkv(x).view({b, n, 3, heads, hd});
-    Tensor qk = rope.apply(t.narrow(2, 0, 2), 2);  // (B, N, 2, h, hd)
-    Tensor q = qk.select(2, 0).transpose(1, 2), k = qk.select(2, 1).transpose(1, 2);
-    Tensor v = t.select(2, 2).transpose(1, 2);
-    Tensor out = attention(q, k, v, bf16);
-    return proj(out);
+  Tensor operator()(const Tensor& x, const Rope& rope) const { return proj(heads_of(x, rope)); }
+  // acc += this(x)
+  void add_to(const Tensor& x, const Rope& rope, Tensor& acc) const { proj.add_to(heads_of(x, rope), acc); }
+  // The attended heads before the output projection.
+  Tensor heads_of(const Tensor& x, const Rope& rope) const {
+    const std::int64_t c = x.size(2);
+    const Tensor t = qkv(x);  // (B, N, 3 C): q, k, v side by side per token
+    return attend(t.narrow(2, 0, c), t.narrow(2, c, c), t.narrow(2, 2 * c, c), heads, rope, bf16);
   }
   void to_bf16() {
     qkv.to_bf16();
@@ -350,13 +312,9 @@ struct CrossAttention {
     projv.load(p, name + ".projv", dim, dim);
     proj.load(p, name + ".proj", dim, dim);
   }
-  Tensor operator()(const Tensor& x, const Tensor& y, const Rope& rope) const {
-    const std::int64_t b = x.size(0), n = x.size(1), m = y.size(1), c = x.size(2), hd = c / heads;
-    Tensor q = rope.apply(projq(x).view({b, n, heads, hd}), 1).transpose(1, 2);
-    Tensor k = rope.apply(projk(y).view({b, m, heads, hd}), 1).transpose(1, 2);
-    Tensor v = projv(y).view({b, m, heads, hd}).transpose(1, 2);
-    Tensor out = attention(q, k, v, bf16);
-    return proj(out);
+  // acc += the attention of x to y, projected
+  void add_to(const Tensor& x, const Tensor& y, const Rope& rope, Tensor& acc) const {
+    proj.add_to(attend(projq(x), projk(y), projv(y), heads, rope, bf16), acc);
   }
   void to_bf16() {
     for (Linear* l : {&projq, &projk, &projv, &proj}) l->to_bf16();
@@ -372,6 +330,7 @@ struct Mlp {
     fc2.load(p, name + ".fc2", out, hidden);
   }
   Tensor operator()(const Tensor& x) const { return fc2(fc1(x)); }  // fc1 applies the GELU
+  void add_to(const Tensor& x, Tensor& acc) const { fc2.add_to(fc1(x), acc); }  // acc += this(x)
   void to_bf16() {
     fc1.to_bf16();
     fc2.to_bf16();
@@ -388,9 +347,12 @@ struct EncoderBlock {
     norm2.load(p, name + ".norm2", c.enc_embed_dim);
     mlp.load(p, name + ".mlp", c.enc_embed_dim, c.enc_mlp_dim, c.enc_embed_dim);
   }
-  Tensor operator()(Tensor x, const Rope& rope) const {
-    x = x + attn(norm1(x), rope);
-    return x + mlp(norm2(x));
+  // The first residual add makes the block's own stream (the caller's x is kept intact); the
+  // second rides in fc2.
+  Tensor operator()(const Tensor& x0, const Rope& rope) const {
+    Tensor x = x0 + attn(norm1(x0), rope);
+    mlp.add_to(norm2(x), x);
+    return x;
   }
   void to_bf16() {
     attn.to_bf16();
@@ -414,10 +376,13 @@ struct DecoderBlock {
     mlp.load(p, name + ".mlp", d, c.dec_mlp_dim, d);
   }
   // x attends to itself, then to the other view's previous-layer tokens y.
-  Tensor operator()(Tensor x, const Tensor& y, const Rope& rope) const {
-    x = x + attn(norm1(x), rope);
-    x = x + cross(norm2(x), norm_y(y), rope);
-    return x + mlp(norm3(x));
+  // The other decoder still reads x0 as its y: the first residual add makes this block's own
+  // stream, and the cross-attention's and the MLP's adds ride in their last products.
+  Tensor operator()(const Tensor& x0, const Tensor& y, const Rope& rope) const {
+    Tensor x = x0 + attn(norm1(x0), rope);
+    cross.add_to(norm2(x), norm_y(y), rope, x);
+    mlp.add_to(norm3(x), x);
+    return x;
   }
   void to_bf16() {
     attn.to_bf16();

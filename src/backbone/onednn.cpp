@@ -1,9 +1,11 @@
-// oneDNN (the libdnnl that LibTorch itself links) for attention's products and softmax.
+// oneDNN (the libdnnl that LibTorch itself links): the engine, streams and packed linears.
 #include "onednn.hpp"
 #include "onednn_internal.hpp"
 
 #include <cstring>
 #include <map>
+#include <string>
+#include <tuple>
 #include <unordered_map>
 #include <mutex>
 #include <utility>
@@ -40,50 +42,10 @@ void execute(const dnnl::primitive& primitive, const dnnl::memory::desc& scratch
 
 }  // namespace detail
 
-namespace {
-
 using detail::cpu_engine;
-using detail::execute;
 using detail::guarded;
 using detail::thread_stream;
 using detail::user_scratchpad;
-
-dnnl::memory::desc describe(const Operand& op) {
-  const auto type = op.type == Type::bf16 ? dnnl::memory::data_type::bf16 : dnnl::memory::data_type::f32;
-  return dnnl::memory::desc(dnnl::memory::dims(op.dims.begin(), op.dims.end()), type,
-                            dnnl::memory::dims(op.strides.begin(), op.strides.end()));
-}
-
-dnnl::memory bind(const Operand& op, const dnnl::memory::desc& desc) {
-  return dnnl::memory(desc, cpu_engine(), const_cast<void*>(op.data));
-}
-
-}  // namespace
-
-void matmul(const Operand& a, const Operand& b, const Operand& dst, float scale) {
-  guarded("matmul", [&] {
-    const auto da = describe(a), db = describe(b), dd = describe(dst);
-    dnnl::primitive_attr attr = user_scratchpad();
-    if (scale != 1.0f) attr.set_output_scales(0, {scale});
-    // oneDNN's primitive cache makes re-creating the same product cheap.
-    const dnnl::matmul::primitive_desc pd(dnnl::matmul::desc(da, db, dd), attr, cpu_engine());
-    execute(dnnl::matmul(pd), pd.scratchpad_desc(),
-            {{DNNL_ARG_SRC, bind(a, da)}, {DNNL_ARG_WEIGHTS, bind(b, db)}, {DNNL_ARG_DST, bind(dst, dd)}});
-  });
-}
-
-void softmax_last(const Operand& src, const Operand& dst) {
-  guarded("softmax", [&] {
-    const auto ds = describe(src), dd = describe(dst);
-    const int axis = static_cast<int>(src.dims.size()) - 1;
-    const dnnl::softmax_v2_forward::primitive_desc pd(
-        dnnl::softmax_v2_forward::desc(dnnl::prop_kind::forward_inference, dnnl::algorithm::softmax_accurate, ds,
-                                       dd, axis),
-        user_scratchpad(), cpu_engine());
-    execute(dnnl::softmax_v2_forward(pd), pd.scratchpad_desc(),
-            {{DNNL_ARG_SRC, bind(src, ds)}, {DNNL_ARG_DST, bind(dst, dd)}});
-  });
-}
 
 std::string conv3x3_implementation(std::int64_t in, std::int64_t out, std::int64_t height, std::int64_t width,
                                    bool winograd) {
@@ -103,6 +65,135 @@ std::string conv3x3_implementation(std::int64_t in, std::int64_t out, std::int64
   }
 }
 
+struct WinogradConv3x3::State {
+  std::int64_t out = 0, in = 0;
+  std::mutex mutex;
+  detail::LayoutCache weights;  // from (out, in, 3, 3) oihw
+  dnnl::memory bias;            // (out) f32, or empty
+
+  // One shape's primitives: the convolution with and without a residual (sum post-op) and
+  // with and without a ReLU, and the re-orders between NHWC and the layouts it picked.
+  struct Prepared {
+    bool ok = false;
+    std::string implementation;
+    dnnl::memory::desc nhwc_in, nhwc_out, src, dst;
+    dnnl::convolution_forward primitive[2][2];  // [residual][relu]
+    dnnl::memory::desc scratchpad[2][2];
+    dnnl::memory weights;
+  };
+  std::map<std::tuple<std::int64_t, std::int64_t, std::int64_t>, std::shared_ptr<const Prepared>> by_shape;
+
+  std::shared_ptr<const Prepared> prepare(std::int64_t batch, std::int64_t height, std::int64_t width) {
+    std::lock_guard<std::mutex> lock(mutex);
+    const auto key = std::make_tuple(batch, height, width);
+    if (auto it = by_shape.find(key); it != by_shape.end()) return it->second;
+    using dt = dnnl::memory::data_type;
+    using tag = dnnl::memory::format_tag;
+    auto p = std::make_shared<Prepared>();
+    p->nhwc_in = dnnl::memory::desc({batch, in, height, width}, dt::f32, tag::nhwc);
+    p->nhwc_out = dnnl::memory::desc({batch, out, height, width}, dt::f32, tag::nhwc);
+    const dnnl::memory::desc src_any({batch, in, height, width}, dt::f32, tag::any),
+        weights_any({out, in, 3, 3}, dt::f32, tag::any), dst_any({batch, out, height, width}, dt::f32, tag::any);
+    try {
+      for (int residual = 0; residual < 2; ++residual)
+        for (int relu = 0; relu < 2; ++relu) {
+          dnnl::primitive_attr attr = user_scratchpad();
+          dnnl::post_ops ops;
+          if (residual) ops.append_sum(1.0f);
+          if (relu) ops.append_eltwise(1.0f, dnnl::algorithm::eltwise_relu, 0.0f, 0.0f);
+          attr.set_post_ops(ops);
+          const dnnl::convolution_forward::desc desc =
+              bias ? dnnl::convolution_forward::desc(dnnl::prop_kind::forward_inference,
+                                                     dnnl::algorithm::convolution_winograd, src_any, weights_any,
+                                                     bias.get_desc(), dst_any, {1, 1}, {1, 1}, {1, 1})
+                   : dnnl::convolution_forward::desc(dnnl::prop_kind::forward_inference,
+                                                     dnnl::algorithm::convolution_winograd, src_any, weights_any,
+                                                     dst_any, {1, 1}, {1, 1}, {1, 1});
+          const dnnl::convolution_forward::primitive_desc pd(desc, attr, cpu_engine());
+          const std::string impl = pd.impl_info_str();
+          // Only the F(4x4) kernel: oneDNN's F(2x2) one (for small maps) was not faster here.
+          if (impl.find("wino_4x3") == std::string::npos) {
+            by_shape.emplace(key, p);
+            p->implementation = impl;
+            return p;
+          }
+          if (residual == 0 && relu == 0) {
+            p->implementation = impl;
+            p->src = pd.src_desc();
+            p->dst = pd.dst_desc();
+            p->weights = weights.in(pd.weights_desc());
+          } else if (pd.src_desc() != p->src || pd.dst_desc() != p->dst || pd.weights_desc() != p->weights.get_desc()) {
+            by_shape.emplace(key, p);  // layouts that differ by epilogue: not worth a second copy
+            return p;
+          }
+          p->primitive[residual][relu] = dnnl::convolution_forward(pd);
+          p->scratchpad[residual][relu] = pd.scratchpad_desc();
+        }
+      p->ok = true;
+    } catch (const dnnl::error& e) {
+      if (e.status != dnnl_unimplemented) throw;
+    }
+    by_shape.emplace(key, p);
+    return p;
+  }
+};
+
+WinogradConv3x3::WinogradConv3x3(const float* weight, const float* bias, std::int64_t out, std::int64_t in)
+    : state_(std::make_shared<State>()) {
+  guarded("Winograd convolution weights", [&] {
+    using dt = dnnl::memory::data_type;
+    using tag = dnnl::memory::format_tag;
+    state_->out = out;
+    state_->in = in;
+    dnnl::memory plain(dnnl::memory::desc({out, in, 3, 3}, dt::f32, tag::oihw), cpu_engine());
+    std::memcpy(plain.get_data_handle(), weight, sizeof(float) * static_cast<std::size_t>(out * in * 9));
+    state_->weights = detail::LayoutCache(plain);
+    if (bias) {
+      state_->bias = dnnl::memory(dnnl::memory::desc({out}, dt::f32, tag::x), cpu_engine());
+      std::memcpy(state_->bias.get_data_handle(), bias, sizeof(float) * static_cast<std::size_t>(out));
+    }
+  });
+}
+
+bool WinogradConv3x3::available(std::int64_t batch, std::int64_t height, std::int64_t width) const {
+  bool ok = false;
+  guarded("Winograd convolution", [&] { ok = state_ && state_->prepare(batch, height, width)->ok; });
+  return ok;
+}
+
+std::string WinogradConv3x3::implementation(std::int64_t batch, std::int64_t height, std::int64_t width) const {
+  std::string impl;
+  guarded("Winograd convolution", [&] { impl = state_ ? state_->prepare(batch, height, width)->implementation : ""; });
+  return impl;
+}
+
+void WinogradConv3x3::operator()(const float* x, std::int64_t batch, std::int64_t height, std::int64_t width,
+                                 float* y, const float* residual, bool relu) const {
+  guarded("Winograd convolution", [&] {
+    const auto p = state_ ? state_->prepare(batch, height, width) : nullptr;
+    if (!p || !p->ok) throw InvalidArgument("onednn::WinogradConv3x3: oneDNN has no Winograd kernel for this shape");
+    const auto& engine = cpu_engine();
+    auto& stream = thread_stream();
+    dnnl::memory in_nhwc(p->nhwc_in, engine, const_cast<float*>(x)), out_nhwc(p->nhwc_out, engine, y);
+    dnnl::memory src = in_nhwc, dst = out_nhwc;
+    if (p->src != p->nhwc_in) {
+      src = dnnl::memory(p->src, engine);
+      dnnl::reorder(in_nhwc, src).execute(stream, in_nhwc, src);
+    }
+    if (p->dst != p->nhwc_out) dst = dnnl::memory(p->dst, engine);
+    if (residual) {
+      dnnl::memory skip(p->nhwc_out, engine, const_cast<float*>(residual));
+      dnnl::reorder(skip, dst).execute(stream, skip, dst);  // the sum post-op adds to what dst holds
+    }
+    const int r = residual ? 1 : 0, u = relu ? 1 : 0;
+    std::unordered_map<int, dnnl::memory> args{{DNNL_ARG_SRC, src}, {DNNL_ARG_WEIGHTS, p->weights}, {DNNL_ARG_DST, dst}};
+    if (state_->bias) args.emplace(DNNL_ARG_BIAS, state_->bias);
+    detail::execute(p->primitive[r][u], p->scratchpad[r][u], std::move(args));
+    if (dst.get_data_handle() != out_nhwc.get_data_handle()) dnnl::reorder(dst, out_nhwc).execute(stream, dst, out_nhwc);
+    stream.wait();
+  });
+}
+
 struct PackedLinear::State {
   std::int64_t out = 0, in = 0;
   Type type = Type::f32;
@@ -110,26 +201,27 @@ struct PackedLinear::State {
   std::mutex mutex;
   detail::LayoutCache weights;  // from the (in, out) view of the (out, in) weights
   dnnl::memory bias;            // (1, out) f32, or empty
-  std::map<std::int64_t, std::shared_ptr<const detail::PreparedMatmul>> by_rows;
+  // Per row count, the plain product and the accumulating one.
+  std::map<std::pair<std::int64_t, bool>, std::shared_ptr<const detail::PreparedMatmul>> by_rows;
 
   dnnl::memory::data_type data_type() const {
     return type == Type::bf16 ? dnnl::memory::data_type::bf16 : dnnl::memory::data_type::f32;
   }
 
-  std::shared_ptr<const detail::PreparedMatmul> prepare(std::int64_t rows) {
+  std::shared_ptr<const detail::PreparedMatmul> prepare(std::int64_t rows, bool accumulate) {
     std::lock_guard<std::mutex> lock(mutex);
-    if (auto it = by_rows.find(rows); it != by_rows.end()) return it->second;
+    if (auto it = by_rows.find({rows, accumulate}); it != by_rows.end()) return it->second;
     using tag = dnnl::memory::format_tag;
     dnnl::primitive_attr attr = user_scratchpad();
-    if (gelu) {
-      dnnl::post_ops ops;
-      ops.append_eltwise(1.0f, dnnl::algorithm::eltwise_gelu_erf, 0.0f, 0.0f);
-      attr.set_post_ops(ops);
-    }
+    dnnl::post_ops ops;
+    if (gelu) ops.append_eltwise(1.0f, dnnl::algorithm::eltwise_gelu_erf, 0.0f, 0.0f);
+    if (accumulate) ops.append_sum(1.0f);
+    attr.set_post_ops(ops);
+    const auto dst_type = accumulate ? dnnl::memory::data_type::f32 : data_type();
     auto p = std::make_shared<const detail::PreparedMatmul>(
         dnnl::memory::desc({rows, in}, data_type(), tag::ab), dnnl::memory::desc({in, out}, data_type(), tag::any),
-        bias, dnnl::memory::desc({rows, out}, data_type(), tag::ab), attr, weights);
-    by_rows.emplace(rows, p);
+        bias, dnnl::memory::desc({rows, out}, dst_type, tag::ab), attr, weights);
+    by_rows.emplace(std::make_pair(rows, accumulate), p);
     return p;
   }
 };
@@ -166,7 +258,12 @@ void PackedLinear::to_bf16() {
 }
 
 void PackedLinear::operator()(const void* x, std::int64_t rows, void* y) const {
-  guarded("linear", [&] { (*state_->prepare(rows))(x, y); });
+  guarded("linear", [&] { (*state_->prepare(rows, false))(x, y); });
+}
+
+void PackedLinear::accumulate(const void* x, std::int64_t rows, float* y) const {
+  if (state_->gelu) throw InvalidArgument("PackedLinear::accumulate on a product with GELU");
+  guarded("linear (accumulating)", [&] { (*state_->prepare(rows, true))(x, y); });
 }
 
 }  // namespace rasr::backbone::onednn

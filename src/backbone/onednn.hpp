@@ -1,9 +1,8 @@
 #pragma once
-// Direct oneDNN primitives for the products that LibTorch 1.13 would send to generic BLAS: fp32
-// batched attention products (at::matmul loops OpenBLAS over heads at ~65 GFLOP/s on 2 cores)
-// and the softmax between them. Operands are strided views of existing buffers, so attention
-// reads q, k and v where the projections left them and writes its output straight in the
-// token-major layout the next projection reads. No LibTorch here.
+// Direct oneDNN primitives for the products that LibTorch 1.13 would send to generic BLAS or
+// re-order on every call: the linears with weights packed once, and the convolution query the
+// bench reports. Attention's products are in attention.hpp, the Winograd ones in winograd.hpp.
+// No LibTorch here.
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -13,25 +12,37 @@ namespace rasr::backbone::onednn {
 
 enum class Type { f32, bf16 };
 
-// A strided view of a plain buffer (dims and strides in elements, outermost first).
-struct Operand {
-  const void* data = nullptr;
-  Type type = Type::f32;
-  std::vector<std::int64_t> dims, strides;
-};
-
-// dst = scale * (a @ b) over the last two dims, batched over the leading ones; accumulation in
-// fp32 for either type. The scale multiplies the fp32 product, as (q @ k^T) * scale does.
-void matmul(const Operand& a, const Operand& b, const Operand& dst, float scale = 1.0f);
-
-// Softmax over the last dim; src f32, dst f32 (may alias src) or bf16.
-void softmax_last(const Operand& src, const Operand& dst);
-
 // The implementation oneDNN picks for a batch-1, 3x3, stride-1, padding-1 f32 convolution of
 // `in` -> `out` channels on height x width, with the Winograd or the direct algorithm: its name
 // ("jit:avx2", "jit_wino_4x3:avx512_core"), or "" when oneDNN offers none for that algorithm.
 std::string conv3x3_implementation(std::int64_t in, std::int64_t out, std::int64_t height, std::int64_t width,
                                    bool winograd);
+
+// A 3x3, stride-1, padding-1 fp32 convolution by oneDNN's own Winograd F(4x4, 3x3) kernel, on
+// channels-last (NHWC) input and output: Debian's oneDNN 2.6 has it for AVX-512
+// (jit_wino_4x3:avx512_core) and measured 1.3-1.7x faster there than rasr's Winograd on
+// oneDNN matmuls, its own blocked-layout re-orders included. Where oneDNN has no Winograd for a
+// layer and image size, available() is false and the caller convolves otherwise. The weights are
+// re-ordered once per layout a shape asks for. A const object may be called from several threads.
+class WinogradConv3x3 {
+ public:
+  WinogradConv3x3() = default;
+  // weight: (out, in, 3, 3) row-major fp32 (PyTorch's layout); bias: `out` values or nullptr.
+  WinogradConv3x3(const float* weight, const float* bias, std::int64_t out, std::int64_t in);
+  bool empty() const noexcept { return !state_; }
+  // Whether oneDNN offers its Winograd F(4x4) kernel for this layer on batch x height x width.
+  bool available(std::int64_t batch, std::int64_t height, std::int64_t width) const;
+  // y = conv(x) + bias [+ residual] [then ReLU], x (batch, height, width, in), y and residual
+  // (batch, height, width, out); residual may be nullptr. Only where available().
+  void operator()(const float* x, std::int64_t batch, std::int64_t height, std::int64_t width, float* y,
+                  const float* residual, bool relu) const;
+  // The implementation oneDNN picked for that shape ("jit_wino_4x3:avx512_core"), or "".
+  std::string implementation(std::int64_t batch, std::int64_t height, std::int64_t width) const;
+
+ private:
+  struct State;
+  std::shared_ptr<State> state_;
+};
 
 // y = x W^T + b for row-major x (rows, in) and y (rows, out) of one type. W is packed on first use
 // into the blocked layout oneDNN's matmul picks for that row count and kept packed, so calls do
@@ -47,6 +58,9 @@ class PackedLinear {
   // accumulation stay fp32. Only before the first call.
   void to_bf16();
   void operator()(const void* x, std::int64_t rows, void* y) const;
+  // y += x W^T + b, y (rows, out) fp32 whatever the operands' type: a residual add inside the
+  // product (oneDNN's sum post-op) instead of a pass of its own. Not with `gelu`.
+  void accumulate(const void* x, std::int64_t rows, float* y) const;
 
  private:
   struct State;

@@ -173,6 +173,14 @@ std::vector<ConvProbe> measure_dpt_convolutions(const Mast3rConfig& config, int 
     c.winograd_seconds =
         best_seconds([&] { fast(x.data_ptr<float>(), 1, c.height, c.width, y.data_ptr<float>()); }, repeats);
     c.max_relative_difference = ((y - direct).abs().max() / direct.abs().max()).item<double>();
+    if (tile == 4) {
+      const onednn::WinogradConv3x3 theirs(w.data_ptr<float>(), b.data_ptr<float>(), c.out, c.in);
+      if (theirs.available(1, c.height, c.width)) {
+        c.onednn_seconds = best_seconds(
+            [&] { theirs(x.data_ptr<float>(), 1, c.height, c.width, y.data_ptr<float>(), nullptr, false); }, repeats);
+        c.onednn_max_relative_difference = ((y - direct).abs().max() / direct.abs().max()).item<double>();
+      }
+    }
   }
   return probes;
 } catch (...) {

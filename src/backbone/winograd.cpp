@@ -1,17 +1,14 @@
 // Winograd F(m x m, 3 x 3) convolutions on oneDNN matmuls (winograd.hpp).
 #include "winograd.hpp"
 
-#include <omp.h>
-
 #include <algorithm>
-#include <atomic>
 #include <cstring>
-#include <exception>
 #include <map>
 #include <mutex>
 #include <type_traits>
 #include <vector>
 
+#include "item_threads.hpp"
 #include "onednn_internal.hpp"
 #include "rasr/error.hpp"
 
@@ -271,32 +268,17 @@ void Conv3x3::operator()(const float* x, std::int64_t batch, std::int64_t height
     throw InvalidArgument(fmt::format("winograd::Conv3x3: batch {}, {}x{} image", batch, height, width));
   State& s = *state_;
   const Plan plan = plan_for(height, width, s.m);
-  const std::int64_t items = batch * plan.chunks;
-  const int threads = static_cast<int>(std::min<std::int64_t>(omp_get_max_threads(), items));
-  std::exception_ptr failure;
-  std::atomic<bool> failed{false};
-  std::mutex failure_mutex;
-  auto record = [&] {
-    std::lock_guard<std::mutex> lock(failure_mutex);
-    if (!failure) failure = std::current_exception();
-    failed = true;
-  };
   const std::int64_t in_image = height * width * s.in, out_image = height * width * s.out;
-#pragma omp parallel num_threads(threads)
-  {
-    // This thread's products run alone and are blocked for one thread: the bits then do not
-    // depend on how many threads share the layer. (Scoped to this parallel region.)
-    omp_set_num_threads(1);
-    std::shared_ptr<const onednn::detail::PreparedMatmul> p;
-    try {
-      guarded("Winograd product", [&] { p = s.prepare(plan.chunk_tiles); });
-    } catch (...) {
-      record();
-    }
-#pragma omp for schedule(dynamic, 1)
-    for (std::int64_t item = 0; item < items; ++item) {
-      if (!p || failed) continue;
-      try {
+  // Each chunk and its products on one thread, blocked for one thread: the bits then do not
+  // depend on how many threads share the layer.
+  ::rasr::backbone::detail::for_each_item_alone(
+      batch * plan.chunks,
+      [&] {
+        std::shared_ptr<const onednn::detail::PreparedMatmul> p;
+        guarded("Winograd product", [&] { p = s.prepare(plan.chunk_tiles); });
+        return p;
+      },
+      [&](const std::shared_ptr<const onednn::detail::PreparedMatmul>& p, std::int64_t item) {
         const std::int64_t b = item / plan.chunks, chunk = item % plan.chunks;
         Epilogue e = epilogue;
         if (e.residual) e.residual += b * out_image;
@@ -304,12 +286,7 @@ void Conv3x3::operator()(const float* x, std::int64_t batch, std::int64_t height
           auto run = s.m == 4 ? run_chunk<4> : run_chunk<2>;
           run(*this, x + b * in_image, height, width, y + b * out_image, relu_input, e, plan, chunk, s.bias.data(), *p);
         });
-      } catch (...) {
-        record();
-      }
-    }
-  }
-  if (failure) std::rethrow_exception(failure);
+      });
 }
 
 }  // namespace rasr::backbone::winograd

@@ -139,7 +139,8 @@ void add_backbone_options(CLI::App& app, BackboneFlags& flags) {
       ->check(CLI::IsMember({"fp32", "bf16"}))
       ->capture_default_str();
   app.add_option("--dpt-conv", flags.dpt_conv,
-                 "the DPT heads' 3x3 convolutions: winograd4 (Winograd F(4x4,3x3), 4x fewer multiplications), "
+                 "the DPT heads' 3x3 convolutions: winograd4 (Winograd F(4x4,3x3), 4x fewer multiplications; "
+                 "oneDNN's own kernel where it has one, as on AVX-512), "
                  "winograd2 (F(2x2,3x3)) or direct (LibTorch's convolution); all fp32, equal to float rounding")
       ->check(CLI::IsMember({"winograd4", "winograd2", "direct"}))
       ->capture_default_str();

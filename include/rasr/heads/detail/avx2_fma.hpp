@@ -15,6 +15,8 @@
 
 #include <Eigen/Core>
 
+#include "rasr/detail/avx2_exp.hpp"
+
 namespace rasr::heads {
 
 using Index = Eigen::Index;
@@ -156,24 +158,8 @@ __attribute__((target("avx2,fma"))) inline void fma_gemm_bias(const float* x, In
   }
 }
 
-// exp(x) for 8 floats: Cephes-style range reduction x = n ln2 + r, degree-5 polynomial for
-// e^r, n added to the exponent bits (about 1 ulp, the accuracy of Eigen's and Sleef's expf).
-__attribute__((target("avx2,fma"))) inline __m256 exp8(__m256 x) {
-  x = _mm256_min_ps(_mm256_max_ps(x, _mm256_set1_ps(-87.33654475f)), _mm256_set1_ps(88.0f));  // e^88 < FLT_MAX
-  const __m256 n = _mm256_round_ps(_mm256_mul_ps(x, _mm256_set1_ps(1.44269504088896341f)),
-                                   _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
-  __m256 r = _mm256_fnmadd_ps(n, _mm256_set1_ps(0.693359375f), x);
-  r = _mm256_fnmadd_ps(n, _mm256_set1_ps(-2.12194440e-4f), r);
-  __m256 p = _mm256_set1_ps(1.9875691500e-4f);
-  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(1.3981999507e-3f));
-  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(8.3334519073e-3f));
-  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(4.1665795894e-2f));
-  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(1.6666665459e-1f));
-  p = _mm256_fmadd_ps(p, r, _mm256_set1_ps(5.0000001201e-1f));
-  p = _mm256_fmadd_ps(p, _mm256_mul_ps(r, r), _mm256_add_ps(r, _mm256_set1_ps(1.0f)));
-  const __m256i e = _mm256_slli_epi32(_mm256_add_epi32(_mm256_cvtps_epi32(n), _mm256_set1_epi32(127)), 23);
-  return _mm256_mul_ps(p, _mm256_castsi256_ps(e));
-}
+// exp8: shared with the backbone's attention softmax (rasr/detail/avx2_exp.hpp).
+using ::rasr::detail::exp8;
 
 // erf(x) for 8 floats: the same 13/8-degree rational interpolant as Eigen's float erf.
 __attribute__((target("avx2,fma"))) inline __m256 erf8(__m256 x) {

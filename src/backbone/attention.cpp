@@ -3,7 +3,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
 #include <cstring>
 #include <type_traits>
 #include <unordered_map>
@@ -213,20 +212,11 @@ bool has_avx512_bf16() {
   return cpu.os_avx512 && cpu.avx512f && cpu.avx512bw && cpu.avx512vl && cpu.avx512_bf16;
 }
 
-bool has_avx2_fma() {
-#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-  __builtin_cpu_init();
-  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-#else
-  return false;
-#endif
-}
-
 using ExpRow = float (*)(float*, std::int64_t);
 ExpRow exp_row_kernel() {
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
   if (__builtin_cpu_supports("avx512f")) return exp_row_avx512;
-  if (has_avx2_fma()) return exp_row_avx2;
+  if (::rasr::detail::cpu_has_avx2_fma()) return exp_row_avx2;
 #endif
   return exp_row_scalar;
 }
@@ -235,7 +225,7 @@ template <class T>
 void rotate(const T* x, std::int64_t stride, std::int64_t tokens, std::int64_t hd, const Rotary& rope, T* out) {
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
   if constexpr (std::is_same<T, float>::value) {
-    static const bool avx2 = has_avx2_fma();
+    static const bool avx2 = ::rasr::detail::cpu_has_avx2_fma();
     if (avx2 && rope.cos && hd % 32 == 0) return rotate_rows_avx2(x, stride, tokens, hd, rope, out);
   } else {
     static const bool bf16 = has_avx512_bf16();
@@ -262,7 +252,7 @@ struct Step {
   void run() { primitive.execute(thread_stream(), args); }
 };
 
-// The three steps for blocks of `rows` query rows.
+// The two products for blocks of `rows` query rows (the softmax between them is rasr's).
 struct BlockSteps {
   std::int64_t rows = 0;
   Step scores, mix;

@@ -108,10 +108,9 @@ struct Linear {
     bf16 = true;
   }
   Tensor operator()(const Tensor& x) const {
-    profiling::Op op("linear", 2.0 * static_cast<double>(x.numel()) * static_cast<double>(out));
-    const auto type = bf16 ? at::kBFloat16 : at::kFloat;
-    const Tensor rows = x.reshape({-1, in}).to(type).contiguous();
-    Tensor y = at::empty({rows.size(0), out}, type);
+    profiling::Op op("linear", flop(x));
+    const Tensor rows = rows_of(x);
+    Tensor y = at::empty({rows.size(0), out}, rows.scalar_type());
     product(rows.data_ptr(), rows.size(0), y.data_ptr());
     auto shape = x.sizes().vec();
     shape.back() = out;
@@ -120,12 +119,19 @@ struct Linear {
   // acc += this(x) in place, acc an fp32 contiguous (.., out) tensor: the residual add rides in
   // the product instead of a pass of its own.
   void add_to(const Tensor& x, Tensor& acc) const {
-    profiling::Op op("linear", 2.0 * static_cast<double>(x.numel()) * static_cast<double>(out));
+    profiling::Op op("linear", flop(x));
     if (acc.scalar_type() != at::kFloat || !acc.is_contiguous() || acc.numel() != x.numel() / in * out)
       throw Error(fmt::format("backbone Linear::add_to: accumulator {} for input {}", format_shape(acc.sizes().vec()),
                               format_shape(x.sizes().vec())));
-    const Tensor rows = x.reshape({-1, in}).to(bf16 ? at::kBFloat16 : at::kFloat).contiguous();
+    const Tensor rows = rows_of(x);
     product.accumulate(rows.data_ptr(), rows.size(0), acc.data_ptr<float>());
+  }
+
+ private:
+  double flop(const Tensor& x) const { return 2.0 * static_cast<double>(x.numel()) * static_cast<double>(out); }
+  // x as the contiguous (rows, in) matrix of the product's operand type.
+  Tensor rows_of(const Tensor& x) const {
+    return x.reshape({-1, in}).to(bf16 ? at::kBFloat16 : at::kFloat).contiguous();
   }
 };
 
@@ -177,19 +183,21 @@ struct Conv {
     profiling::Op op("conv", 0);
     constexpr auto last = at::MemoryFormat::ChannelsLast;
     Tensor y;
-    if (!onednn_winograd.empty() && onednn_winograd.available(x.size(0), x.size(2), x.size(3))) {
-      // oneDNN's kernel takes no input ReLU: that is one pass here, on the smaller side.
-      const Tensor in = (relu_input ? at::relu(x) : x).contiguous(last);
+    const bool by_onednn = !onednn_winograd.empty() && onednn_winograd.available(x.size(0), x.size(2), x.size(3));
+    if (by_onednn || !winograd_conv.empty()) {
       const Tensor skip = residual ? residual->contiguous(last) : Tensor();
+      const float* skip_data = skip.defined() ? skip.data_ptr<float>() : nullptr;
       y = at::empty({x.size(0), w.size(0), x.size(2), x.size(3)}, x.options().memory_format(last));
-      onednn_winograd(in.data_ptr<float>(), x.size(0), x.size(2), x.size(3), y.data_ptr<float>(),
-                      skip.defined() ? skip.data_ptr<float>() : nullptr, relu_output);
-    } else if (!winograd_conv.empty()) {
-      const Tensor in = x.contiguous(last);
-      const Tensor skip = residual ? residual->contiguous(last) : Tensor();
-      y = at::empty({x.size(0), w.size(0), x.size(2), x.size(3)}, x.options().memory_format(last));
-      winograd_conv(in.data_ptr<float>(), x.size(0), x.size(2), x.size(3), y.data_ptr<float>(), relu_input,
-                    {skip.defined() ? skip.data_ptr<float>() : nullptr, relu_output});
+      if (by_onednn) {
+        // oneDNN's kernel takes no input ReLU: that is one pass here, on the smaller side.
+        const Tensor in = (relu_input ? at::relu(x) : x).contiguous(last);
+        onednn_winograd(in.data_ptr<float>(), x.size(0), x.size(2), x.size(3), y.data_ptr<float>(), skip_data,
+                        relu_output);
+      } else {
+        const Tensor in = x.contiguous(last);
+        winograd_conv(in.data_ptr<float>(), x.size(0), x.size(2), x.size(3), y.data_ptr<float>(), relu_input,
+                      {skip_data, relu_output});
+      }
     } else {
       if (has_pointwise) {
         const Tensor in = (relu_input ? at::relu(x) : x).contiguous(last);

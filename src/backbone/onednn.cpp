@@ -86,7 +86,14 @@ struct WinogradConv3x3::State {
   std::shared_ptr<const Prepared> prepare(std::int64_t batch, std::int64_t height, std::int64_t width) {
     std::lock_guard<std::mutex> lock(mutex);
     const auto key = std::make_tuple(batch, height, width);
-    if (auto it = by_shape.find(key); it != by_shape.end()) return it->second;
+    auto it = by_shape.find(key);
+    if (it == by_shape.end()) it = by_shape.emplace(key, build(batch, height, width)).first;
+    return it->second;
+  }
+
+  // ok stays false where oneDNN has no F(4x4) Winograd for the shape, or its kernel or layouts
+  // differ by epilogue (not worth a second copy of the weights).
+  std::shared_ptr<const Prepared> build(std::int64_t batch, std::int64_t height, std::int64_t width) {
     using dt = dnnl::memory::data_type;
     using tag = dnnl::memory::format_tag;
     auto p = std::make_shared<Prepared>();
@@ -110,20 +117,15 @@ struct WinogradConv3x3::State {
                                                      dnnl::algorithm::convolution_winograd, src_any, weights_any,
                                                      dst_any, {1, 1}, {1, 1}, {1, 1});
           const dnnl::convolution_forward::primitive_desc pd(desc, attr, cpu_engine());
-          const std::string impl = pd.impl_info_str();
-          // Only the F(4x4) kernel: oneDNN's F(2x2) one (for small maps) was not faster here.
-          if (impl.find("wino_4x3") == std::string::npos) {
-            by_shape.emplace(key, p);
-            p->implementation = impl;
-            return p;
-          }
           if (residual == 0 && relu == 0) {
-            p->implementation = impl;
+            p->implementation = pd.impl_info_str();
+            // Only the F(4x4) kernel: oneDNN's F(2x2) one (for small maps) was not faster here.
+            if (p->implementation.find("wino_4x3") == std::string::npos) return p;
             p->src = pd.src_desc();
             p->dst = pd.dst_desc();
             p->weights = weights.in(pd.weights_desc());
-          } else if (pd.src_desc() != p->src || pd.dst_desc() != p->dst || pd.weights_desc() != p->weights.get_desc()) {
-            by_shape.emplace(key, p);  // layouts that differ by epilogue: not worth a second copy
+          } else if (pd.impl_info_str() != p->implementation || pd.src_desc() != p->src || pd.dst_desc() != p->dst ||
+                     pd.weights_desc() != p->weights.get_desc()) {
             return p;
           }
           p->primitive[residual][relu] = dnnl::convolution_forward(pd);
@@ -133,7 +135,6 @@ struct WinogradConv3x3::State {
     } catch (const dnnl::error& e) {
       if (e.status != dnnl_unimplemented) throw;
     }
-    by_shape.emplace(key, p);
     return p;
   }
 };

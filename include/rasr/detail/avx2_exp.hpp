@@ -1,11 +1,21 @@
 #pragma once
 // exp for 8 floats in AVX2/FMA and 16 in AVX-512F (each compiled for those alone by target
-// attributes; call them only after a run-time check), shared by the distance heads' SiLU
-// (rasr/heads_kernel.hpp) and the backbone's attention softmax.
+// attributes; call them only after a run-time check), and the AVX2/FMA check itself, shared by
+// the distance heads' kernels (rasr/heads_kernel.hpp) and the backbone's attention softmax.
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #include <immintrin.h>
+#endif
 
 namespace rasr::detail {
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+inline bool cpu_has_avx2_fma() {
+  static const bool has = [] {
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  }();
+  return has;
+}
 
 // exp(x) for 8 floats: Cephes-style range reduction x = n ln2 + r, degree-5 polynomial for
 // e^r, n added to the exponent bits (about 1 ulp, the accuracy of Eigen's and Sleef's expf).
@@ -53,5 +63,8 @@ __attribute__((target("avx512f"))) inline __m512 exp16(__m512 x) {
 #pragma GCC diagnostic pop
 #endif
 
-}  // namespace rasr::detail
+#else
+inline bool cpu_has_avx2_fma() { return false; }
 #endif
+
+}  // namespace rasr::detail

@@ -24,6 +24,8 @@ enum class Kernel;
 
 namespace detail {
 
+using ::rasr::detail::cpu_has_avx2_fma;  // shared with the backbone (rasr/detail/avx2_exp.hpp)
+
 inline std::atomic<Kernel>& kernel_setting() {
   static std::atomic<Kernel> setting{Kernel::automatic};
   return setting;
@@ -31,13 +33,6 @@ inline std::atomic<Kernel>& kernel_setting() {
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #define RASR_HEADS_FMA_KERNEL 1
-inline bool cpu_has_avx2_fma() {
-  static const bool has = [] {
-    __builtin_cpu_init();
-    return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  }();
-  return has;
-}
 
 constexpr Index kPanel = 16;  // outputs per packed weight panel (two 8-float registers)
 
@@ -206,8 +201,6 @@ struct Gelu8 {
 };
 __attribute__((target("avx2,fma"))) inline void silu8(float* v, Index n) { map8(v, n, Silu8{}); }
 __attribute__((target("avx2,fma"))) inline void gelu8(float* v, Index n) { map8(v, n, Gelu8{}); }
-#else
-inline bool cpu_has_avx2_fma() { return false; }
 #endif
 
 }  // namespace detail

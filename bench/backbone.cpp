@@ -356,6 +356,20 @@ int main(int argc, char** argv) {
       }
       std::cout << fmt::format("onednn_winograd_layers={}/10\n", offered);
     }
+    {
+      // Attention's two products per shape by the kernels the model runs and by oneDNN's matmul
+      // (one image, all heads, RoPE and softmax included).
+      const int h = static_cast<int>(a.shape()[2]), w = static_cast<int>(a.shape()[3]);
+      for (const auto precision : wanted)
+        for (const auto& p : bb::measure_attention(bb::Mast3rConfig::released(), h, w, precision)) {
+          const std::string share = peak > 0 ? fmt::format(", {:.2f} of the fp32 peak", p.gflop / p.seconds / peak) : "";
+          std::cout << fmt::format(
+              "attention {} ({} heads x {} queries x {} keys x {}, {}): {} {:.4f} s ({:.1f} GFLOP/s{}), "
+              "oneDNN matmul {:.4f} s ({:.1f} GFLOP/s), max_abs_diff {:.2e}\n",
+              p.what, p.heads, p.queries, p.keys, p.head_dim, bb::to_string(precision), p.kernel, p.seconds,
+              p.gflop / p.seconds, share, p.onednn_seconds, p.gflop / p.onednn_seconds, p.max_abs_difference);
+        }
+    }
     std::map<std::pair<bb::Precision, int>, double> seconds;
     for (const auto precision : wanted)
       for (const int tile : tiles) {

@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <cstring>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "../src/backbone/attention.hpp"  // white-box: internal to rasr::backbone
@@ -117,12 +118,21 @@ std::vector<double> reference(const Case& c, const Data& d, const Tables* rope) 
   return out;
 }
 
-std::vector<float> fused(const Case& c, const Data& d, const Tables* rope) {
+std::vector<float> fused(const Case& c, const Data& d, const Tables* rope,
+                         attention::Products products = attention::Products::fastest) {
   std::vector<float> out(static_cast<std::size_t>(c.batch * c.queries * c.heads * c.hd), NAN);
   attention::attend(view(d.q, c, c.queries), view(d.k, c, c.keys), view(d.v, c, c.keys),
                     {c.batch, c.heads, c.queries, c.keys, c.hd}, rope ? rope->rotary() : attention::Rotary{},
-                    Type::f32, out.data());
+                    Type::f32, out.data(), products);
   return out;
+}
+
+// Both routes: rasr's AVX-512 products (where the CPU has them and head_dim % 16 == 0) and oneDNN's.
+constexpr attention::Products kRoutes[] = {attention::Products::fastest, attention::Products::onednn};
+
+bool has_avx512() {
+  const rasr::CpuFeatures cpu = rasr::CpuFeatures::detect();
+  return cpu.os_avx512 && cpu.avx512f;
 }
 
 double max_error(const std::vector<float>& got, const std::vector<double>& want) {
@@ -144,14 +154,43 @@ TEST_CASE("attention: fused kernel matches double-precision attention with RoPE"
       {1, 2, 300, 300, 64},  // several blocks and a tail at the released head size
       {2, 2, 40, 130, 64},   // cross-attention: more keys than queries
       {1, 4, 130, 20, 16},   // fewer keys than queries
+      {1, 2, 77, 77, 16},    // an odd key count: a part-filled last key panel, 5 rows after the 8-row steps
+      {1, 1, 9, 33, 64},     // one key past two whole panels
+      {1, 2, 20, 300, 48},   // channels in one 32-wide and one 16-wide step
   };
-  for (const Case& c : cases) {
-    CAPTURE(c.batch, c.heads, c.queries, c.keys, c.hd, attention::query_block(c.keys));
-    const Data d = make_data(c, 11u + static_cast<std::uint32_t>(c.queries));
-    const Tables rope = make_tables(std::max(c.queries, c.keys) + 3, c.hd);
-    // Outputs are convex mixes of v (|v| <= 1): an absolute bound is a relative one.
-    CHECK(max_error(fused(c, d, &rope), reference(c, d, &rope)) < 2e-6);
-    CHECK(max_error(fused(c, d, nullptr), reference(c, d, nullptr)) < 2e-6);
+  for (const auto products : kRoutes)
+    for (const Case& c : cases) {
+      CAPTURE(products == attention::Products::fastest, c.batch, c.heads, c.queries, c.keys, c.hd,
+              attention::query_block(c.keys));
+      const Data d = make_data(c, 11u + static_cast<std::uint32_t>(c.queries));
+      const Tables rope = make_tables(std::max(c.queries, c.keys) + 3, c.hd);
+      // Outputs are convex mixes of v (|v| <= 1): an absolute bound is a relative one.
+      CHECK(max_error(fused(c, d, &rope, products), reference(c, d, &rope)) < 2e-6);
+      CHECK(max_error(fused(c, d, nullptr, products), reference(c, d, nullptr)) < 2e-6);
+    }
+}
+
+TEST_CASE("attention: the kernels each route runs") {
+  const char* fast = attention::products_kernel(Type::f32, 64);
+  CHECK(std::string(fast) == (has_avx512() ? "rasr avx512" : "oneDNN matmul"));
+  CHECK(std::string(attention::products_kernel(Type::f32, 8)) == "oneDNN matmul");  // not whole registers
+  CHECK(std::string(attention::products_kernel(Type::bf16, 64)) ==
+        (rasr::CpuFeatures::detect().bf16() && rasr::CpuFeatures::detect().avx512_bf16 ? "rasr avx512-bf16"
+                                                                                         : "oneDNN matmul"));
+}
+
+TEST_CASE("attention: rows whose scores all lie far below zero (padding keys must not set the maximum)") {
+  // Scores near -128 everywhere: a maximum taken over the zero scores of a panel's padding lanes
+  // would clamp every exp to the same value and give uniform weights instead of the softmax.
+  const Case c{1, 2, 19, 20, 64};
+  Data d = make_data(c, 21, 0.3f);
+  for (float& x : d.q) x -= 4.0f;
+  for (float& x : d.k) x += 4.0f;
+  for (const auto products : kRoutes) {
+    CAPTURE(products == attention::Products::fastest);
+    // Scores of magnitude ~128 carry float rounding of ~1e-5 into the weights; uniform weights
+    // would be off by ~0.1.
+    CHECK(max_error(fused(c, d, nullptr, products), reference(c, d, nullptr)) < 3e-5);
   }
 }
 
@@ -204,7 +243,7 @@ TEST_CASE("attention: bf16 operands where the CPU has bf16, within bf16 rounding
     return;
   }
   // head_dim 64 takes the AVX-512 RoPE, 16 the portable one.
-  for (const Case& c : {Case{1, 2, 100, 100, 64}, Case{1, 3, 50, 70, 16}}) {
+  for (const Case& c : {Case{1, 2, 100, 100, 64}, Case{1, 3, 50, 70, 16}, Case{1, 2, 31, 45, 32}}) {
     CAPTURE(c.hd, c.keys);
     const Data d = make_data(c, 9);
     const Tables rope = make_tables(std::max(c.queries, c.keys), c.hd);
@@ -219,16 +258,19 @@ TEST_CASE("attention: bf16 operands where the CPU has bf16, within bf16 rounding
     };
     const auto q = to_bf16(d.q), k = to_bf16(d.k), v = to_bf16(d.v);
     const std::int64_t width = c.heads * c.hd;
-    std::vector<std::uint16_t> out(static_cast<std::size_t>(c.queries * width));
-    attention::attend({q.data(), c.queries * width, width, c.hd}, {k.data(), c.keys * width, width, c.hd},
-                      {v.data(), c.keys * width, width, c.hd}, {1, c.heads, c.queries, c.keys, c.hd}, rope.rotary(),
-                      Type::bf16, out.data());
-    std::vector<float> widened(out.size());
-    for (std::size_t i = 0; i < out.size(); ++i) {
-      const std::uint32_t bits = static_cast<std::uint32_t>(out[i]) << 16;
-      std::memcpy(&widened[i], &bits, 4);
+    for (const auto products : kRoutes) {
+      CAPTURE(products == attention::Products::fastest);
+      std::vector<std::uint16_t> out(static_cast<std::size_t>(c.queries * width));
+      attention::attend({q.data(), c.queries * width, width, c.hd}, {k.data(), c.keys * width, width, c.hd},
+                        {v.data(), c.keys * width, width, c.hd}, {1, c.heads, c.queries, c.keys, c.hd},
+                        rope.rotary(), Type::bf16, out.data(), products);
+      std::vector<float> widened(out.size());
+      for (std::size_t i = 0; i < out.size(); ++i) {
+        const std::uint32_t bits = static_cast<std::uint32_t>(out[i]) << 16;
+        std::memcpy(&widened[i], &bits, 4);
+      }
+      CHECK(max_error(widened, reference(c, d, &rope)) < 0.02);
     }
-    CHECK(max_error(widened, reference(c, d, &rope)) < 0.02);
   }
 }
 

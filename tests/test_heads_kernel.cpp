@@ -108,6 +108,34 @@ TEST_CASE("heads kernel: exp8 is within 2 ulp of std::exp over the unclamped ran
   CHECK(one == 1.0f);
 }
 
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#endif
+// The attention softmax's AVX-512 exp (rasr/detail/avx2_exp.hpp), 16 lanes per call.
+__attribute__((target("avx512f"))) void exp16_all(float* v, std::size_t n) {
+  for (std::size_t i = 0; i + 16 <= n; i += 16) _mm512_storeu_ps(v + i, rasr::detail::exp16(_mm512_loadu_ps(v + i)));
+}
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic pop
+#endif
+
+TEST_CASE("heads kernel: exp16 (AVX-512) gives exp8's values, clamped range included") {
+  __builtin_cpu_init();
+  if (!kernel_available() || !__builtin_cpu_supports("avx512f")) {
+    WARN("no AVX-512F on this CPU: exp16 is not run here");
+    return;
+  }
+  std::vector<float> x;
+  for (float v = -100.0f; v <= 100.0f; v += 0.00731f) x.push_back(v);
+  x.resize(x.size() / 16 * 16);
+  auto by8 = x, by16 = x;
+  exp_all(by8.data(), static_cast<Index>(by8.size()));
+  exp16_all(by16.data(), by16.size());
+  CHECK(by16 == by8);  // VSCALEFPS applies 2^n exactly, as exp8's exponent bits do
+}
+
 TEST_CASE("heads kernel: erf8 is within 4e-7 of std::erf, and saturates beyond |x| = 4") {
   if (!kernel_available()) return;
   std::vector<float> x;

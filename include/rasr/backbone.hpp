@@ -272,6 +272,20 @@ std::vector<ConvProbe> probe_dpt_convolutions(const Mast3rConfig& config, int he
 // on the current threads, directly and by Winograd F(tile x tile, 3 x 3) (tile 2 or 4).
 std::vector<ConvProbe> measure_dpt_convolutions(const Mast3rConfig& config, int height, int width, int tile = 4,
                                                 int repeats = 3);
+// The attention of the model's three shapes for a height x width image (encoder self-attention,
+// decoder self- and cross-attention: one image, all heads, RoPE), timed on the current threads
+// with random operands by the kernels the model runs (`kernel`: rasr's AVX-512 products where the
+// CPU has them, else oneDNN's matmul) and by oneDNN's matmul, with the largest output difference
+// between the two. seconds are the best of `repeats` after a warm-up; GFLOP counts both products.
+struct AttentionProbe {
+  std::string what;  // "encoder self", "decoder self", "decoder cross"
+  int heads = 0, queries = 0, keys = 0, head_dim = 0;
+  double gflop = 0;
+  std::string kernel;
+  double seconds = 0, onednn_seconds = 0, max_abs_difference = 0;
+};
+std::vector<AttentionProbe> measure_attention(const Mast3rConfig& config, int height, int width,
+                                              Precision precision = Precision::fp32, int repeats = 5);
 // The LibTorch build configuration (BLAS, MKL-DNN, OpenMP), for benchmark reports.
 std::string torch_config();
 

@@ -3,7 +3,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <cstring>
+#include <memory>
+#include <new>
 #include <type_traits>
 #include <unordered_map>
 #include <vector>
@@ -207,6 +210,244 @@ __attribute__((target("avx512f,avx512bw,avx512vl,avx512bf16"))) void rotate_rows
 #endif
 #endif
 
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmaybe-uninitialized"
+#pragma GCC diagnostic ignored "-Wuninitialized"
+#endif
+// rasr's own products for AVX-512 (fp32 FMA; bf16 by VDPBF16PS). oneDNN's matmul ran attention's
+// two products at about 70% of its 2048^3 peak: the scores have K = head_dim = 64, and the product
+// with v has N = 64, where oneDNN leaves brgemm for gemm:jit. These kernels hold a tile of
+// kRows query rows by up to 48 keys (or 32 channels) in registers, and run each group of kRows
+// rows through scores, softmax and the product with v while the rows are still in L1.
+// Each output is one chain of multiply-adds in a fixed order: the bits depend on the shapes alone.
+constexpr int kRows = 8;        // query rows per step
+constexpr std::int64_t kLanes = 16;  // fp32 lanes of a register: keys per panel, channels per column
+
+std::int64_t panels_of(std::int64_t keys) { return (keys + kLanes - 1) / kLanes; }
+
+// k (keys, hd) dense, as panels of 16 keys: panel p holds k[16p + l][e] at (p hd + e) 16 + l, so
+// one load gives one channel of 16 keys; keys past the end are zero. fp32.
+void pack_key_panels(const float* k, std::int64_t keys, std::int64_t hd, float* panels) {
+  for (std::int64_t p = 0; p < panels_of(keys); ++p)
+    for (std::int64_t l = 0; l < kLanes; ++l) {
+      const std::int64_t key = p * kLanes + l;
+      for (std::int64_t e = 0; e < hd; ++e) panels[(p * hd + e) * kLanes + l] = key < keys ? k[key * hd + e] : 0.0f;
+    }
+}
+// bf16: channel pairs (2i, 2i+1) of 16 keys per 32-bit lane, the operand order of VDPBF16PS:
+// panel p holds k[16p + l][2i + h] at ((p hd/2 + i) 16 + l) 2 + h. hd is even.
+void pack_key_panels(const std::uint16_t* k, std::int64_t keys, std::int64_t hd, std::uint16_t* panels) {
+  for (std::int64_t p = 0; p < panels_of(keys); ++p)
+    for (std::int64_t l = 0; l < kLanes; ++l) {
+      const std::int64_t key = p * kLanes + l;
+      for (std::int64_t e = 0; e < hd; ++e)
+        panels[((p * hd / 2 + e / 2) * kLanes + l) * 2 + e % 2] = key < keys ? k[key * hd + e] : std::uint16_t{0};
+    }
+}
+// v (keys, hd), rows `stride` apart, as key pairs per 32-bit lane for the bf16 product with the
+// weights: v[2i + h][e] at (i hd + e) 2 + h; a missing last key of an odd count is zero.
+void pack_value_pairs(const std::uint16_t* v, std::int64_t stride, std::int64_t keys, std::int64_t hd,
+                      std::uint16_t* pairs) {
+  for (std::int64_t i = 0; i < (keys + 1) / 2; ++i)
+    for (std::int64_t e = 0; e < hd; ++e)
+      for (std::int64_t h = 0; h < 2; ++h) {
+        const std::int64_t key = 2 * i + h;
+        pairs[(i * hd + e) * 2 + h] = key < keys ? v[key * stride + e] : std::uint16_t{0};
+      }
+}
+
+// One score tile's operands: R query rows (q rows hd apart) by C panels of keys.
+template <class T>
+struct ScoreTile {
+  const T* q;
+  std::int64_t hd;
+  const T* panels;          // the tile's first panel
+  std::int64_t panel_size;  // elements per panel (16 hd)
+  float scale;
+  float* scores;            // the tile's first score; rows `stride` apart
+  std::int64_t stride;
+  float* row_max;           // per row, 16 running lane maxima of the scores
+  std::uint16_t last_valid; // lanes of the tile's last panel that are keys (not padding)
+};
+
+// Scales and stores a tile's scores, and folds them into the rows' running maxima: the softmax
+// then needs one pass (exp and sum), not a second one for the maximum.
+template <int R, int C, class T>
+__attribute__((target("avx512f"))) inline void store_scores(__m512 (&acc)[R][C], const ScoreTile<T>& t) {
+  const __m512 s = _mm512_set1_ps(t.scale);
+#pragma GCC unroll 8
+  for (int r = 0; r < R; ++r) {
+    __m512 top = _mm512_load_ps(t.row_max + r * kLanes);
+#pragma GCC unroll 4
+    for (int c = 0; c < C; ++c) {
+      const __m512 v = _mm512_mul_ps(acc[r][c], s);
+      _mm512_store_ps(t.scores + r * t.stride + c * kLanes, v);
+      top = c == C - 1 ? _mm512_mask_max_ps(top, t.last_valid, top, v) : _mm512_max_ps(top, v);
+    }
+    _mm512_store_ps(t.row_max + r * kLanes, top);
+  }
+}
+
+// scores[r][16c + l] = scale * sum_e q[r][e] k[16c + l][e] (fp32).
+template <int R, int C>
+__attribute__((target("avx512f"))) void score_tile(const ScoreTile<float>& t) {
+  __m512 acc[R][C];
+#pragma GCC unroll 8
+  for (int r = 0; r < R; ++r)
+#pragma GCC unroll 4
+    for (int c = 0; c < C; ++c) acc[r][c] = _mm512_setzero_ps();
+  for (std::int64_t e = 0; e < t.hd; ++e) {
+    __m512 b[C];
+#pragma GCC unroll 4
+    for (int c = 0; c < C; ++c) b[c] = _mm512_load_ps(t.panels + c * t.panel_size + e * kLanes);
+#pragma GCC unroll 8
+    for (int r = 0; r < R; ++r) {
+      const __m512 a = _mm512_set1_ps(t.q[r * t.hd + e]);
+#pragma GCC unroll 4
+      for (int c = 0; c < C; ++c) acc[r][c] = _mm512_fmadd_ps(a, b[c], acc[r][c]);
+    }
+  }
+  store_scores(acc, t);
+}
+
+// The same from bf16 q and pair panels: hd/2 VDPBF16PS steps.
+template <int R, int C>
+__attribute__((target("avx512f,avx512bw,avx512vl,avx512bf16"))) void score_tile(const ScoreTile<std::uint16_t>& t) {
+  __m512 acc[R][C];
+#pragma GCC unroll 8
+  for (int r = 0; r < R; ++r)
+#pragma GCC unroll 4
+    for (int c = 0; c < C; ++c) acc[r][c] = _mm512_setzero_ps();
+  for (std::int64_t i = 0; i < t.hd / 2; ++i) {
+    __m512bh b[C];
+#pragma GCC unroll 4
+    for (int c = 0; c < C; ++c)
+      b[c] = reinterpret_cast<__m512bh>(_mm512_load_si512(t.panels + c * t.panel_size + i * 2 * kLanes));
+#pragma GCC unroll 8
+    for (int r = 0; r < R; ++r) {
+      std::uint32_t pair;
+      std::memcpy(&pair, t.q + r * t.hd + 2 * i, sizeof pair);
+      const __m512bh a = reinterpret_cast<__m512bh>(_mm512_set1_epi32(static_cast<int>(pair)));
+#pragma GCC unroll 4
+      for (int c = 0; c < C; ++c) acc[r][c] = _mm512_dpbf16_ps(acc[r][c], a, b[c]);
+    }
+  }
+  store_scores(acc, t);
+}
+
+// One product tile's operands: R rows of weights by 16 C channels of v.
+template <class T>
+struct MixTile {
+  const T* weights;     // rows `stride` apart
+  std::int64_t stride, keys;
+  const T* v;           // fp32: rows v_stride apart; bf16: key pairs, pair rows v_stride apart
+  std::int64_t v_stride;
+  const float* inverse; // fp32: per row, 1 / the softmax's sum (bf16 weights are normalised)
+  T* out;               // rows out_stride apart
+  std::int64_t out_stride;
+};
+
+// out[r][16c + l] = inverse[r] * sum_j weights[r][j] v[j][16c + l] (fp32: the weights are the
+// softmax's numerators, the division rides on the output).
+template <int R, int C>
+__attribute__((target("avx512f"))) void mix_tile(const MixTile<float>& t) {
+  __m512 acc[R][C];
+#pragma GCC unroll 8
+  for (int r = 0; r < R; ++r)
+#pragma GCC unroll 4
+    for (int c = 0; c < C; ++c) acc[r][c] = _mm512_setzero_ps();
+  for (std::int64_t j = 0; j < t.keys; ++j) {
+    __m512 b[C];
+#pragma GCC unroll 4
+    for (int c = 0; c < C; ++c) b[c] = _mm512_loadu_ps(t.v + j * t.v_stride + c * kLanes);
+#pragma GCC unroll 8
+    for (int r = 0; r < R; ++r) {
+      const __m512 a = _mm512_set1_ps(t.weights[r * t.stride + j]);
+#pragma GCC unroll 4
+      for (int c = 0; c < C; ++c) acc[r][c] = _mm512_fmadd_ps(a, b[c], acc[r][c]);
+    }
+  }
+#pragma GCC unroll 8
+  for (int r = 0; r < R; ++r) {
+    const __m512 f = _mm512_set1_ps(t.inverse[r]);
+#pragma GCC unroll 4
+    for (int c = 0; c < C; ++c) _mm512_storeu_ps(t.out + r * t.out_stride + c * kLanes, _mm512_mul_ps(acc[r][c], f));
+  }
+}
+
+// bf16: normalised bf16 weights (rows completed by a zero to an even count) and key-pair v; the
+// fp32 sums are rounded once to the bf16 output.
+template <int R, int C>
+__attribute__((target("avx512f,avx512bw,avx512vl,avx512bf16"))) void mix_tile(const MixTile<std::uint16_t>& t) {
+  __m512 acc[R][C];
+#pragma GCC unroll 8
+  for (int r = 0; r < R; ++r)
+#pragma GCC unroll 4
+    for (int c = 0; c < C; ++c) acc[r][c] = _mm512_setzero_ps();
+  for (std::int64_t i = 0; i < (t.keys + 1) / 2; ++i) {
+    __m512bh b[C];
+#pragma GCC unroll 4
+    for (int c = 0; c < C; ++c)
+      b[c] = reinterpret_cast<__m512bh>(_mm512_loadu_si512(t.v + i * t.v_stride + c * 2 * kLanes));
+#pragma GCC unroll 8
+    for (int r = 0; r < R; ++r) {
+      std::uint32_t pair;
+      std::memcpy(&pair, t.weights + r * t.stride + 2 * i, sizeof pair);
+      const __m512bh a = reinterpret_cast<__m512bh>(_mm512_set1_epi32(static_cast<int>(pair)));
+#pragma GCC unroll 4
+      for (int c = 0; c < C; ++c) acc[r][c] = _mm512_dpbf16_ps(acc[r][c], a, b[c]);
+    }
+  }
+#pragma GCC unroll 8
+  for (int r = 0; r < R; ++r)
+#pragma GCC unroll 4
+    for (int c = 0; c < C; ++c) store16(t.out + r * t.out_stride + c * kLanes, acc[r][c]);
+}
+
+// The tile for `rows` <= R rows: one instantiation per row count, for the last rows of a head.
+template <int C, int R = kRows, class T>
+void score_rows(int rows, const ScoreTile<T>& t) {
+  if constexpr (R > 1)
+    if (rows < R) return score_rows<C, R - 1>(rows, t);
+  score_tile<R, C>(t);
+}
+template <int C, int R = kRows, class T>
+void mix_rows(int rows, const MixTile<T>& t) {
+  if constexpr (R > 1)
+    if (rows < R) return mix_rows<C, R - 1>(rows, t);
+  mix_tile<R, C>(t);
+}
+
+// row[j] = exp(row[j] - top) for the m scores of a row whose maximum is `top`; returns their sum
+// (exp_row_avx512 without its maximum pass).
+__attribute__((target("avx512f"))) float exp_shifted_avx512(float* row, std::int64_t m, float top) {
+  const __m512 shift = _mm512_set1_ps(top);
+  __m512 acc = _mm512_setzero_ps();
+  std::int64_t j = 0;
+  for (; j + 16 <= m; j += 16) {
+    const __m512 e = ::rasr::detail::exp16(_mm512_sub_ps(_mm512_load_ps(row + j), shift));
+    _mm512_store_ps(row + j, e);
+    acc = _mm512_add_ps(acc, e);
+  }
+  if (j < m) {  // the same exp on the last lanes, masked
+    const __mmask16 tail = static_cast<__mmask16>((1u << (m - j)) - 1u);
+    const __m512 e = ::rasr::detail::exp16(_mm512_sub_ps(_mm512_maskz_loadu_ps(tail, row + j), shift));
+    _mm512_mask_storeu_ps(row + j, tail, e);
+    acc = _mm512_mask_add_ps(acc, tail, acc, e);
+  }
+  alignas(64) float lanes[16];
+  _mm512_store_ps(lanes, acc);
+  float sum = 0;
+  for (int l = 0; l < 16; ++l) sum += lanes[l];
+  return sum;
+}
+#if defined(__GNUC__) && !defined(__clang__)
+#pragma GCC diagnostic pop
+#endif
+#endif
+
 bool has_avx512_bf16() {
   const CpuFeatures cpu = CpuFeatures::detect();
   return cpu.os_avx512 && cpu.avx512f && cpu.avx512bw && cpu.avx512vl && cpu.avx512_bf16;
@@ -276,32 +517,149 @@ struct BlockSteps {
   }
 };
 
-// One thread's buffers and primitives for one call.
+// Zeroed 64-byte-aligned storage: the AVX-512 kernels load whole cache lines.
+template <class T>
+class Aligned {
+ public:
+  Aligned() = default;
+  explicit Aligned(std::size_t n) : size_(n) {
+    if (!n) return;
+    const std::size_t bytes = (n * sizeof(T) + 63) / 64 * 64;
+    data_.reset(static_cast<T*>(std::aligned_alloc(64, bytes)));
+    if (!data_) throw std::bad_alloc();
+    std::memset(data_.get(), 0, bytes);
+  }
+  T* data() const { return data_.get(); }
+  bool empty() const { return size_ == 0; }
+
+ private:
+  struct Free {
+    void operator()(T* p) const { std::free(p); }
+  };
+  std::unique_ptr<T, Free> data_;
+  std::size_t size_ = 0;
+};
+
+// One thread's buffers (and, on the oneDNN route, primitives) for one call.
 template <class T>
 struct Workspace {
-  std::vector<T> q, k, v;    // the head's rotated q and k, and its v, dense
-  std::vector<float> logits; // one block's scaled scores
-  std::vector<T> weights;    // its softmax, for bf16 (fp32 reuses logits, unnormalised)
-  std::vector<float> inverse_sums;  // per row of the block
+  Aligned<T> q, k, v;        // the head's rotated q and k, and its v, dense
+  Aligned<float> logits;     // one block's scaled scores
+  Aligned<T> weights;        // its softmax, for bf16 (fp32 reuses logits, unnormalised)
+  Aligned<float> inverse_sums;  // per row of the block
+  Aligned<T> key_panels, value_pairs;  // rasr's kernels: k as panels, bf16 v as key pairs
+  Aligned<float> row_max;              // and the block's running score maxima
   BlockSteps full, tail;
 };
 
+bool rasr_products_for(onednn::Type type, std::int64_t head_dim) {
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+  if (head_dim % kLanes) return false;
+  if (type == onednn::Type::bf16) {
+    static const bool bf16 = has_avx512_bf16();
+    return bf16;
+  }
+  static const bool avx512 = [] {
+    const CpuFeatures cpu = CpuFeatures::detect();
+    return cpu.os_avx512 && cpu.avx512f;
+  }();
+  return avx512;
+#else
+  (void)type;
+  (void)head_dim;
+  return false;
+#endif
+}
+
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+// One (image, head) on rasr's kernels: q (n, hd) rotated and dense, k as panels, v rows
+// `v_stride` apart (fp32: dense; bf16: packed key pairs); out rows `out_stride` apart.
+// kRows query rows at a time: their scores (kRows x the keys rounded up to 16, in L1) with their
+// maxima, the softmax in one pass, then the product with v.
 template <class T>
-void attend_typed(const Heads& q, const Heads& k, const Heads& v, const Shape& s, const Rotary& rope, T* out) {
-  const dt type = std::is_same<T, float>::value ? dt::f32 : dt::bf16;
+void attend_head(const Workspace<T>& w, std::int64_t n, std::int64_t m, std::int64_t hd, const T* v,
+                 std::int64_t v_stride, T* out, std::int64_t out_stride) {
+  constexpr bool bf16 = !std::is_same<T, float>::value;
+  const std::int64_t panel_count = panels_of(m), stride = panel_count * kLanes;
+  const std::uint16_t last_valid = static_cast<std::uint16_t>((1u << (m - (panel_count - 1) * kLanes)) - 1u);
+  ScoreTile<T> tile{nullptr, hd, nullptr, hd * kLanes,
+                    static_cast<float>(1.0 / std::sqrt(static_cast<double>(hd))), nullptr, stride,
+                    w.row_max.data(), 0xffff};
+  float* scores = w.logits.data();
+  float* inverse = w.inverse_sums.data();
+  for (std::int64_t r0 = 0; r0 < n; r0 += kRows) {
+    const int rows = static_cast<int>(std::min<std::int64_t>(kRows, n - r0));
+    tile.q = w.q.data() + r0 * hd;
+    std::fill(w.row_max.data(), w.row_max.data() + kRows * kLanes, -INFINITY);
+    for (std::int64_t p = 0; p < panel_count;) {
+      const std::int64_t count = std::min<std::int64_t>(3, panel_count - p);
+      tile.panels = w.key_panels.data() + p * tile.panel_size;
+      tile.scores = scores + p * kLanes;
+      tile.last_valid = p + count == panel_count ? last_valid : std::uint16_t{0xffff};
+      if (count == 3) score_rows<3>(rows, tile);
+      if (count == 2) score_rows<2>(rows, tile);
+      if (count == 1) score_rows<1>(rows, tile);
+      p += count;
+    }
+    for (int r = 0; r < rows; ++r) {
+      const float* lanes = w.row_max.data() + r * kLanes;
+      inverse[r] = 1.0f / exp_shifted_avx512(scores + r * stride, m, *std::max_element(lanes, lanes + kLanes));
+    }
+    MixTile<T> mix{nullptr, stride, m, v, v_stride, inverse, out + r0 * out_stride, out_stride};
+    if constexpr (!bf16) {
+      mix.weights = scores;
+    } else {
+      // Normalised before rounding, as the reference's softmax output is; an odd key count's
+      // pair is completed by a zero weight.
+      for (int r = 0; r < rows; ++r) {
+        std::uint16_t* row = w.weights.data() + r * stride;
+        scale_to_bf16_avx512(scores + r * stride, inverse[r], m, row);
+        if (m % 2) row[m] = 0;
+      }
+      mix.weights = w.weights.data();
+    }
+    const std::int64_t pair = bf16 ? 2 : 1;  // v elements per channel
+    for (std::int64_t c = 0; c < hd;) {
+      const std::int64_t width = std::min<std::int64_t>(2 * kLanes, hd - c);
+      mix.v = v + c * pair;
+      mix.out = out + r0 * out_stride + c;
+      if (width == 2 * kLanes) mix_rows<2>(rows, mix);
+      else mix_rows<1>(rows, mix);
+      c += width;
+    }
+  }
+}
+#endif
+
+template <class T>
+void attend_typed(const Heads& q, const Heads& k, const Heads& v, const Shape& s, const Rotary& rope, T* out,
+                  bool rasr_products) {
+  constexpr bool bf16 = !std::is_same<T, float>::value;
+  const dt type = bf16 ? dt::bf16 : dt::f32;
   const std::int64_t n = s.queries, m = s.keys, hd = s.head_dim;
-  const std::int64_t block = std::min(query_block(m), n), tail_rows = n % block;
+  const std::int64_t block = rasr_products ? kRows : std::min(query_block(m), n), tail_rows = n % block;
+  const std::int64_t padded_keys = panels_of(m) * kLanes;
   static const ExpRow exp_row = exp_row_kernel();
   ::rasr::backbone::detail::for_each_item_alone(
       s.batch * s.heads,
       [&] {
         Workspace<T> w;
-        w.q.resize(static_cast<std::size_t>(n * hd));
-        w.k.resize(static_cast<std::size_t>(m * hd));
-        w.v.resize(static_cast<std::size_t>(m * hd));
-        w.logits.resize(static_cast<std::size_t>(block * m));
-        if (!std::is_same<T, float>::value) w.weights.resize(static_cast<std::size_t>(block * m));
-        w.inverse_sums.resize(static_cast<std::size_t>(block));
+        w.q = Aligned<T>(static_cast<std::size_t>(n * hd));
+        w.k = Aligned<T>(static_cast<std::size_t>(m * hd));
+        if (!rasr_products || !bf16) w.v = Aligned<T>(static_cast<std::size_t>(m * hd));
+        w.inverse_sums = Aligned<float>(static_cast<std::size_t>(block));
+        if (rasr_products) {
+          w.logits = Aligned<float>(static_cast<std::size_t>(block * padded_keys));
+          if (bf16) {
+            w.weights = Aligned<T>(static_cast<std::size_t>(block * padded_keys));
+            w.value_pairs = Aligned<T>(static_cast<std::size_t>((m + 1) / 2 * 2 * hd));
+          }
+          w.key_panels = Aligned<T>(static_cast<std::size_t>(padded_keys * hd));
+          w.row_max = Aligned<float>(static_cast<std::size_t>(kRows * kLanes));
+          return w;
+        }
+        w.logits = Aligned<float>(static_cast<std::size_t>(block * m));
+        if (bf16) w.weights = Aligned<T>(static_cast<std::size_t>(block * m));
         guarded("attention primitives", [&] {
           w.full = BlockSteps(block, s, type);
           if (tail_rows) w.tail = BlockSteps(tail_rows, s, type);
@@ -315,6 +673,22 @@ void attend_typed(const Heads& q, const Heads& k, const Heads& v, const Shape& s
         const T* vh = static_cast<const T*>(v.data) + b * v.batch_stride + h * v.head_stride;
         rotate(qh, q.token_stride, n, hd, rope, w.q.data());
         rotate(kh, k.token_stride, m, hd, rope, w.k.data());
+#if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
+        if (rasr_products) {
+          pack_key_panels(w.k.data(), m, hd, w.key_panels.data());
+          T* out_head = out + b * n * s.heads * hd + h * hd;
+          if constexpr (bf16) {
+            pack_value_pairs(vh, v.token_stride, m, hd, w.value_pairs.data());
+            attend_head(w, n, m, hd, w.value_pairs.data(), 2 * hd, out_head, s.heads * hd);
+          } else {
+            // v copied dense: read in place, its rows lie a qkv row apart (12 KB in the encoder),
+            // and the product's loads then miss the TLB (measured 7% slower per head).
+            rotate(vh, v.token_stride, m, hd, Rotary{}, w.v.data());
+            attend_head(w, n, m, hd, w.v.data(), hd, out_head, s.heads * hd);
+          }
+          return;
+        }
+#endif
         // A dense v lets oneDNN pick its brgemm kernel for the second product (not for strided v).
         rotate(vh, v.token_stride, m, hd, Rotary{}, w.v.data());
         void* weights = w.weights.empty() ? static_cast<void*>(w.logits.data()) : w.weights.data();
@@ -327,20 +701,21 @@ void attend_typed(const Heads& q, const Heads& k, const Heads& v, const Shape& s
             steps.scores.run();
             thread_stream().wait();
             const std::int64_t rows = steps.rows;
-            for (std::int64_t r = 0; r < rows; ++r) w.inverse_sums[r] = 1.0f / exp_row(w.logits.data() + r * m, m);
-            if constexpr (!std::is_same<T, float>::value) {
+            float* inverse_sums = w.inverse_sums.data();
+            for (std::int64_t r = 0; r < rows; ++r) inverse_sums[r] = 1.0f / exp_row(w.logits.data() + r * m, m);
+            if constexpr (bf16) {
               // bf16 weights are normalised before rounding, as the reference's softmax output is.
-              static const bool bf16 = has_avx512_bf16();
+              static const bool has_bf16 = has_avx512_bf16();
               for (std::int64_t r = 0; r < rows; ++r) {
                 const float* e = w.logits.data() + r * m;
                 std::uint16_t* p = w.weights.data() + r * m;
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-                if (bf16) {
-                  scale_to_bf16_avx512(e, w.inverse_sums[r], m, p);
+                if (has_bf16) {
+                  scale_to_bf16_avx512(e, inverse_sums[r], m, p);
                   continue;
                 }
 #endif
-                for (std::int64_t j = 0; j < m; ++j) store(p + j, e[j] * w.inverse_sums[r]);
+                for (std::int64_t j = 0; j < m; ++j) store(p + j, e[j] * inverse_sums[r]);
               }
             }
             T* out_block = out + (b * n + r0) * s.heads * hd + h * hd;
@@ -349,11 +724,11 @@ void attend_typed(const Heads& q, const Heads& k, const Heads& v, const Shape& s
             steps.mix.bind(DNNL_ARG_DST, out_block);
             steps.mix.run();
             thread_stream().wait();
-            if constexpr (std::is_same<T, float>::value) {
+            if constexpr (!bf16) {
               // fp32: the softmax's division, on the head_dim outputs instead of the keys' weights.
               for (std::int64_t r = 0; r < rows; ++r) {
                 float* o = out_block + r * s.heads * hd;
-                for (std::int64_t e = 0; e < hd; ++e) o[e] *= w.inverse_sums[r];
+                for (std::int64_t e = 0; e < hd; ++e) o[e] *= inverse_sums[r];
               }
             }
           }
@@ -371,8 +746,13 @@ std::int64_t query_block(std::int64_t keys) {
   return std::clamp<std::int64_t>(rows / 16 * 16, 32, 256);
 }
 
+const char* products_kernel(onednn::Type type, std::int64_t head_dim) {
+  if (!rasr_products_for(type, head_dim)) return "oneDNN matmul";
+  return type == onednn::Type::bf16 ? "rasr avx512-bf16" : "rasr avx512";
+}
+
 void attend(const Heads& q, const Heads& k, const Heads& v, const Shape& s, const Rotary& rope, onednn::Type type,
-            void* out) {
+            void* out, Products products) {
   if (s.batch <= 0 || s.heads <= 0 || s.queries <= 0 || s.keys <= 0 || s.head_dim <= 0)
     throw InvalidArgument(fmt::format("attention::attend: batch {}, heads {}, queries {}, keys {}, head_dim {}",
                                       s.batch, s.heads, s.queries, s.keys, s.head_dim));
@@ -385,10 +765,11 @@ void attend(const Heads& q, const Heads& k, const Heads& v, const Shape& s, cons
       throw InvalidArgument(fmt::format("attention::attend: RoPE tables for {} tokens, {} queries and {} keys",
                                         rope.tokens, s.queries, s.keys));
   }
+  const bool rasr_products = products == Products::fastest && rasr_products_for(type, s.head_dim);
   if (type == onednn::Type::f32)
-    attend_typed(q, k, v, s, rope, static_cast<float*>(out));
+    attend_typed(q, k, v, s, rope, static_cast<float*>(out), rasr_products);
   else
-    attend_typed(q, k, v, s, rope, static_cast<std::uint16_t*>(out));
+    attend_typed(q, k, v, s, rope, static_cast<std::uint16_t*>(out), rasr_products);
 }
 
 }  // namespace rasr::backbone::attention

@@ -187,6 +187,53 @@ std::vector<ConvProbe> measure_dpt_convolutions(const Mast3rConfig& config, int 
   rethrow_as_error(fmt::format("backbone::measure_dpt_convolutions: {}x{}, tile {}", height, width, tile));
 }
 
+std::vector<AttentionProbe> measure_attention(const Mast3rConfig& config, int height, int width,
+                                              Precision precision, int repeats) try {
+  require_precision(precision);
+  const std::int64_t nh = height / config.patch_size, nw = width / config.patch_size, tokens = nh * nw;
+  const bool bf16 = precision == Precision::bf16;
+  const onednn::Type type = bf16 ? onednn::Type::bf16 : onednn::Type::f32;
+  struct Shape {
+    const char* what;
+    std::int64_t dim, heads;
+  };
+  std::vector<AttentionProbe> probes;
+  at::Generator generator = at::detail::createCPUGenerator(0);
+  for (const Shape& s : {Shape{"encoder self", config.enc_embed_dim, config.enc_num_heads},
+                         Shape{"decoder self", config.dec_embed_dim, config.dec_num_heads},
+                         Shape{"decoder cross", config.dec_embed_dim, config.dec_num_heads}}) {
+    const std::int64_t hd = s.dim / s.heads;
+    const layers::Rope rope(nh, nw, hd, config.rope_freq);
+    // Self-attention reads q, k, v side by side from the qkv product, cross-attention separate ones.
+    const bool self = std::string(s.what).find("self") != std::string::npos;
+    const Tensor qkv = at::empty({1, tokens, 3 * s.dim}).uniform_(-2, 2, generator).to(bf16 ? at::kBFloat16 : at::kFloat);
+    const Tensor q = qkv.narrow(2, 0, s.dim), k = qkv.narrow(2, s.dim, s.dim), v = qkv.narrow(2, 2 * s.dim, s.dim);
+    const Tensor kc = self ? k : k.contiguous(), vc = self ? v : v.contiguous();
+    auto heads = [&](const Tensor& t) {
+      return attention::Heads{t.data_ptr(), t.stride(0), t.stride(1), hd};
+    };
+    Tensor ours = at::empty({1, tokens, s.dim}, q.options()), theirs = at::empty_like(ours);
+    auto run = [&](Tensor& out, attention::Products products) {
+      attention::attend(heads(q), heads(kc), heads(vc), {1, s.heads, tokens, tokens, hd}, rope.tables(), type,
+                        out.data_ptr(), products);
+    };
+    AttentionProbe p;
+    p.what = s.what;
+    p.heads = static_cast<int>(s.heads);
+    p.queries = p.keys = static_cast<int>(tokens);
+    p.head_dim = static_cast<int>(hd);
+    p.gflop = 4.0 * static_cast<double>(tokens * tokens) * static_cast<double>(s.dim) * 1e-9;
+    p.kernel = attention::products_kernel(type, hd);
+    p.seconds = best_seconds([&] { run(ours, attention::Products::fastest); }, repeats);
+    p.onednn_seconds = best_seconds([&] { run(theirs, attention::Products::onednn); }, repeats);
+    p.max_abs_difference = (ours.to(at::kFloat) - theirs.to(at::kFloat)).abs().max().item<double>();
+    probes.push_back(p);
+  }
+  return probes;
+} catch (...) {
+  rethrow_as_error(fmt::format("backbone::measure_attention: {}x{}, {}", height, width, to_string(precision)));
+}
+
 std::string torch_config() { return at::show_config(); }
 
 }  // namespace rasr::backbone

@@ -256,6 +256,7 @@ int main(int argc, char** argv) {
   std::string current, goal;
   std::vector<std::string> precisions{"fp32"};
   int image_size = 512, threads = 0, runs = 3, matmul_n = 2048;
+  double linear_floor_mb = 0;
   std::vector<std::string> dpt_convs{"winograd4"};
   bool drift_mode = false, drift_dpt = false;
   app.add_option("--checkpoint", setup.checkpoint, "load this checkpoint instead of random weights")
@@ -269,6 +270,10 @@ int main(int argc, char** argv) {
   app.add_option("--threads", threads, "LibTorch threads (default: all cores)");
   app.add_option("--runs", runs, "timed runs after the warm-up; the median is reported")->capture_default_str();
   app.add_option("--precision", precisions, "fp32 and/or bf16, timed in this order")->capture_default_str();
+  app.add_option("--linear-floor", linear_floor_mb,
+                 "before the pairs, time each linear shape of the model hot (one layer repeated) and cold (layers "
+                 "with their own weights, this many MB in all, run in turn); 0 skips it")
+      ->check(CLI::NonNegativeNumber);
   app.add_option("--matmul-size", matmul_n, "n of the n x n x n peak-rate matmul (0 skips it)")
       ->capture_default_str();
   app.add_option("--dpt-conv", dpt_convs, "direct, winograd2 and/or winograd4, timed in this order")
@@ -369,6 +374,18 @@ int main(int argc, char** argv) {
               p.what, p.heads, p.queries, p.keys, p.head_dim, bb::to_string(precision), p.kernel, p.seconds,
               p.gflop / p.seconds, share, p.onednn_seconds, p.gflop / p.onednn_seconds, p.max_abs_difference);
         }
+    }
+    if (linear_floor_mb > 0) {
+      // The linears against the peak: in the cache, and with a model-sized set of weights.
+      const int h = static_cast<int>(a.shape()[2]), w = static_cast<int>(a.shape()[3]);
+      for (const auto& p : bb::measure_linears(bb::Mast3rConfig::released(), h, w, linear_floor_mb * 1e6)) {
+        const std::string share = peak > 0 ? fmt::format(" ({:.2f} / {:.2f} of the peak)", p.hot_gflops / peak,
+                                                         p.cold_gflops / peak)
+                                            : "";
+        std::cout << fmt::format("linear {} ({}x{}:{}x{}{}): hot {:.1f} GFLOP/s, {} layers cold {:.1f} GFLOP/s{}\n",
+                                 p.what, p.rows, p.in, p.in, p.out, p.post.empty() ? "" : ", " + p.post,
+                                 p.hot_gflops, p.cold_layers, p.cold_gflops, share);
+      }
     }
     std::map<std::pair<bb::Precision, int>, double> seconds;
     for (const auto precision : wanted)

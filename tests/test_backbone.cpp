@@ -235,6 +235,44 @@ TEST_CASE("backbone: each DPT 3x3 layer by Winograd against LibTorch's direct co
   CHECK_THROWS_AS(rasr::backbone::measure_dpt_convolutions(config, 96, 128, 0), rasr::InvalidArgument);
 }
 
+TEST_CASE("backbone: the attention probe compares rasr's kernels with oneDNN's, the linear probe hot with cold") {
+  rasr::backbone::set_threads(2);
+  auto config = rasr::backbone::Mast3rConfig::released();
+  const auto attention = rasr::backbone::measure_attention(config, 96, 128, rasr::backbone::Precision::fp32, 1);
+  REQUIRE(attention.size() == 3);
+  for (const auto& p : attention) {
+    INFO(p.what << ": " << p.kernel);
+    CHECK(p.queries == 48);
+    CHECK(p.keys == 48);
+    CHECK(p.head_dim == 64);
+    CHECK(p.gflop == Approx(4.0 * 48 * 48 * p.heads * 64 * 1e-9));
+    CHECK(p.seconds > 0);
+    CHECK(p.onednn_seconds > 0);
+    CHECK(p.max_abs_difference < 1e-5);  // both are fp32 attention of the same operands
+  }
+  // Small layers: the probe's shapes follow the configuration.
+  config.enc_embed_dim = 64;
+  config.enc_mlp_dim = 128;
+  config.dec_embed_dim = 32;
+  config.dec_mlp_dim = 96;
+  config.local_hidden_dim = 160;
+  const auto linears = rasr::backbone::measure_linears(config, 96, 128, 1e5, 1);
+  REQUIRE(linears.size() == 10);
+  CHECK(linears[2].what == "encoder fc1");
+  CHECK(linears[2].in == 64);
+  CHECK(linears[2].out == 128);
+  CHECK(linears[2].post == "gelu");
+  CHECK(linears[3].post == "sum");
+  CHECK(linears[9].out == (24 + 1) * 16 * 16);
+  for (const auto& p : linears) {
+    INFO(p.what);
+    CHECK(p.rows == 48);
+    CHECK(p.cold_layers >= 2);
+    CHECK(p.hot_gflops > 0);
+    CHECK(p.cold_gflops > 0);
+  }
+}
+
 // The elements of batch k of a batch-2 array.
 template <class A>
 std::vector<float> batch(const A& x, int k) {

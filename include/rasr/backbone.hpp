@@ -286,6 +286,20 @@ struct AttentionProbe {
 };
 std::vector<AttentionProbe> measure_attention(const Mast3rConfig& config, int height, int width,
                                               Precision precision = Precision::fp32, int repeats = 5);
+// The model's linear shapes for a height x width image (rows = its tokens), each timed on the
+// current threads as the model runs it (packed fp32 weights, fused GELU or residual sum):
+// `hot_gflops` repeats one layer, so its weights stay in the cache; `cold_gflops` runs
+// `cold_layers` layers with weights of their own (about `cold_bytes` in all, as a model's 2.4 GB
+// are) once each in turn, with the same activations: what the weights' coming from memory costs.
+struct LinearProbe {
+  std::string what;  // e.g. "encoder fc1"
+  int rows = 0, in = 0, out = 0;
+  std::string post;  // "", "gelu" or "sum"
+  int cold_layers = 0;
+  double hot_gflops = 0, cold_gflops = 0;
+};
+std::vector<LinearProbe> measure_linears(const Mast3rConfig& config, int height, int width,
+                                         double cold_bytes = 1e9, int repeats = 3);
 // The LibTorch build configuration (BLAS, MKL-DNN, OpenMP), for benchmark reports.
 std::string torch_config();
 

@@ -290,50 +290,69 @@ __attribute__((target("avx512f"))) inline void store_scores(__m512 (&acc)[R][C],
   }
 }
 
-// scores[r][16c + l] = scale * sum_e q[r][e] k[16c + l][e] (fp32).
 template <int R, int C>
-__attribute__((target("avx512f"))) void score_tile(const ScoreTile<float>& t) {
-  __m512 acc[R][C];
+__attribute__((target("avx512f"))) inline void zero_tile(__m512 (&acc)[R][C]) {
 #pragma GCC unroll 8
   for (int r = 0; r < R; ++r)
 #pragma GCC unroll 4
     for (int c = 0; c < C; ++c) acc[r][c] = _mm512_setzero_ps();
-  for (std::int64_t e = 0; e < t.hd; ++e) {
-    __m512 b[C];
-#pragma GCC unroll 4
-    for (int c = 0; c < C; ++c) b[c] = _mm512_load_ps(t.panels + c * t.panel_size + e * kLanes);
-#pragma GCC unroll 8
-    for (int r = 0; r < R; ++r) {
-      const __m512 a = _mm512_set1_ps(t.q[r * t.hd + e]);
-#pragma GCC unroll 4
-      for (int c = 0; c < C; ++c) acc[r][c] = _mm512_fmadd_ps(a, b[c], acc[r][c]);
-    }
-  }
-  store_scores(acc, t);
 }
 
-// The same from bf16 q and pair panels: hd/2 VDPBF16PS steps.
+// The register-blocked loop both products share: acc[r][c] = sum over `steps` s of
+// a[r a_stride + s] (broadcast) times the 16 values at b + c b_block + s b_stride. fp32.
 template <int R, int C>
-__attribute__((target("avx512f,avx512bw,avx512vl,avx512bf16"))) void score_tile(const ScoreTile<std::uint16_t>& t) {
-  __m512 acc[R][C];
+__attribute__((target("avx512f"))) inline void accumulate_tile(__m512 (&acc)[R][C], const float* a,
+                                                               std::int64_t a_stride, const float* b,
+                                                               std::int64_t b_block, std::int64_t b_stride,
+                                                               std::int64_t steps) {
+  zero_tile(acc);
+  for (std::int64_t s = 0; s < steps; ++s) {
+    __m512 bv[C];
+#pragma GCC unroll 4
+    for (int c = 0; c < C; ++c) bv[c] = _mm512_loadu_ps(b + c * b_block + s * b_stride);
 #pragma GCC unroll 8
-  for (int r = 0; r < R; ++r)
+    for (int r = 0; r < R; ++r) {
+      const __m512 av = _mm512_set1_ps(a[r * a_stride + s]);
 #pragma GCC unroll 4
-    for (int c = 0; c < C; ++c) acc[r][c] = _mm512_setzero_ps();
-  for (std::int64_t i = 0; i < t.hd / 2; ++i) {
-    __m512bh b[C];
+      for (int c = 0; c < C; ++c) acc[r][c] = _mm512_fmadd_ps(av, bv[c], acc[r][c]);
+    }
+  }
+}
+
+// The same in bf16 by VDPBF16PS: step s takes the pair a[r a_stride + 2s, + 1] and the 16 lane
+// pairs (32 values) at b + c b_block + s b_stride.
+template <int R, int C>
+__attribute__((target("avx512f,avx512bw,avx512vl,avx512bf16"))) inline void accumulate_tile(
+    __m512 (&acc)[R][C], const std::uint16_t* a, std::int64_t a_stride, const std::uint16_t* b, std::int64_t b_block,
+    std::int64_t b_stride, std::int64_t steps) {
+  zero_tile(acc);
+  for (std::int64_t s = 0; s < steps; ++s) {
+    __m512bh bv[C];
 #pragma GCC unroll 4
-    for (int c = 0; c < C; ++c)
-      b[c] = reinterpret_cast<__m512bh>(_mm512_load_si512(t.panels + c * t.panel_size + i * 2 * kLanes));
+    for (int c = 0; c < C; ++c) bv[c] = reinterpret_cast<__m512bh>(_mm512_loadu_si512(b + c * b_block + s * b_stride));
 #pragma GCC unroll 8
     for (int r = 0; r < R; ++r) {
       std::uint32_t pair;
-      std::memcpy(&pair, t.q + r * t.hd + 2 * i, sizeof pair);
-      const __m512bh a = reinterpret_cast<__m512bh>(_mm512_set1_epi32(static_cast<int>(pair)));
+      std::memcpy(&pair, a + r * a_stride + 2 * s, sizeof pair);
+      const __m512bh av = reinterpret_cast<__m512bh>(_mm512_set1_epi32(static_cast<int>(pair)));
 #pragma GCC unroll 4
-      for (int c = 0; c < C; ++c) acc[r][c] = _mm512_dpbf16_ps(acc[r][c], a, b[c]);
+      for (int c = 0; c < C; ++c) acc[r][c] = _mm512_dpbf16_ps(acc[r][c], av, bv[c]);
     }
   }
+}
+
+// scores[r][16c + l] = scale * sum_e q[r][e] k[16c + l][e]: fp32 over the hd channels, bf16 over
+// their hd/2 pairs.
+template <int R, int C>
+__attribute__((target("avx512f"))) void score_tile(const ScoreTile<float>& t) {
+  __m512 acc[R][C];
+  accumulate_tile(acc, t.q, t.hd, t.panels, t.panel_size, kLanes, t.hd);
+  store_scores(acc, t);
+}
+template <int R, int C>
+__attribute__((target("avx512f,avx512bw,avx512vl,avx512bf16"))) void score_tile(const ScoreTile<std::uint16_t>& t) {
+  __m512 acc[R][C];
+  accumulate_tile(acc, t.q, t.hd, t.panels, t.panel_size, 2 * kLanes, t.hd / 2);
   store_scores(acc, t);
 }
 
@@ -354,21 +373,7 @@ struct MixTile {
 template <int R, int C>
 __attribute__((target("avx512f"))) void mix_tile(const MixTile<float>& t) {
   __m512 acc[R][C];
-#pragma GCC unroll 8
-  for (int r = 0; r < R; ++r)
-#pragma GCC unroll 4
-    for (int c = 0; c < C; ++c) acc[r][c] = _mm512_setzero_ps();
-  for (std::int64_t j = 0; j < t.keys; ++j) {
-    __m512 b[C];
-#pragma GCC unroll 4
-    for (int c = 0; c < C; ++c) b[c] = _mm512_loadu_ps(t.v + j * t.v_stride + c * kLanes);
-#pragma GCC unroll 8
-    for (int r = 0; r < R; ++r) {
-      const __m512 a = _mm512_set1_ps(t.weights[r * t.stride + j]);
-#pragma GCC unroll 4
-      for (int c = 0; c < C; ++c) acc[r][c] = _mm512_fmadd_ps(a, b[c], acc[r][c]);
-    }
-  }
+  accumulate_tile(acc, t.weights, t.stride, t.v, kLanes, t.v_stride, t.keys);
 #pragma GCC unroll 8
   for (int r = 0; r < R; ++r) {
     const __m512 f = _mm512_set1_ps(t.inverse[r]);
@@ -382,24 +387,7 @@ __attribute__((target("avx512f"))) void mix_tile(const MixTile<float>& t) {
 template <int R, int C>
 __attribute__((target("avx512f,avx512bw,avx512vl,avx512bf16"))) void mix_tile(const MixTile<std::uint16_t>& t) {
   __m512 acc[R][C];
-#pragma GCC unroll 8
-  for (int r = 0; r < R; ++r)
-#pragma GCC unroll 4
-    for (int c = 0; c < C; ++c) acc[r][c] = _mm512_setzero_ps();
-  for (std::int64_t i = 0; i < (t.keys + 1) / 2; ++i) {
-    __m512bh b[C];
-#pragma GCC unroll 4
-    for (int c = 0; c < C; ++c)
-      b[c] = reinterpret_cast<__m512bh>(_mm512_loadu_si512(t.v + i * t.v_stride + c * 2 * kLanes));
-#pragma GCC unroll 8
-    for (int r = 0; r < R; ++r) {
-      std::uint32_t pair;
-      std::memcpy(&pair, t.weights + r * t.stride + 2 * i, sizeof pair);
-      const __m512bh a = reinterpret_cast<__m512bh>(_mm512_set1_epi32(static_cast<int>(pair)));
-#pragma GCC unroll 4
-      for (int c = 0; c < C; ++c) acc[r][c] = _mm512_dpbf16_ps(acc[r][c], a, b[c]);
-    }
-  }
+  accumulate_tile(acc, t.weights, t.stride, t.v, 2 * kLanes, t.v_stride, (t.keys + 1) / 2);
 #pragma GCC unroll 8
   for (int r = 0; r < R; ++r)
 #pragma GCC unroll 4

@@ -234,6 +234,59 @@ std::vector<AttentionProbe> measure_attention(const Mast3rConfig& config, int he
   rethrow_as_error(fmt::format("backbone::measure_attention: {}x{}, {}", height, width, to_string(precision)));
 }
 
+std::vector<LinearProbe> measure_linears(const Mast3rConfig& c, int height, int width, double cold_bytes,
+                                         int repeats) try {
+  const std::int64_t rows = static_cast<std::int64_t>(height / c.patch_size) * (width / c.patch_size);
+  const int local_out = (c.local_feat_dim + (c.two_confs ? 1 : 0)) * c.patch_size * c.patch_size;
+  struct Shape {
+    const char* what;
+    int in, out;
+    const char* post;
+  };
+  const int e = c.enc_embed_dim, d = c.dec_embed_dim;
+  const Shape shapes[] = {
+      {"encoder qkv", e, 3 * e, ""},          {"encoder proj", e, e, ""},
+      {"encoder fc1", e, c.enc_mlp_dim, "gelu"}, {"encoder fc2", c.enc_mlp_dim, e, "sum"},
+      {"decoder qkv", d, 3 * d, ""},          {"decoder proj", d, d, ""},
+      {"decoder fc1", d, c.dec_mlp_dim, "gelu"}, {"decoder fc2", c.dec_mlp_dim, d, "sum"},
+      {"local fc1", e + d, c.local_hidden_dim, "gelu"}, {"local fc2", c.local_hidden_dim, local_out, ""},
+  };
+  at::Generator generator = at::detail::createCPUGenerator(0);
+  std::vector<LinearProbe> probes;
+  for (const Shape& s : shapes) {
+    const bool gelu = std::string(s.post) == "gelu", sum = std::string(s.post) == "sum";
+    const Tensor w = at::empty({s.out, s.in}).uniform_(-1, 1, generator) / std::sqrt(static_cast<double>(s.in));
+    const Tensor b = at::zeros({s.out});
+    const Tensor x = at::empty({rows, s.in}).uniform_(-1, 1, generator);
+    Tensor acc = at::zeros({rows, s.out});
+    const double bytes = 4.0 * s.in * s.out;
+    const int count = static_cast<int>(std::clamp(cold_bytes / bytes, 2.0, 4096.0));
+    // Each layer packs the same values into memory of its own.
+    std::vector<layers::Linear> set(static_cast<std::size_t>(count));
+    for (auto& layer : set) layer.set(w, b, gelu);
+    const auto run = [&](const layers::Linear& layer) {
+      if (sum)
+        layer.add_to(x, acc);
+      else
+        (void)layer(x);
+    };
+    const double flop = 2.0 * static_cast<double>(rows) * s.in * s.out;
+    LinearProbe p;
+    p.what = s.what;
+    p.rows = static_cast<int>(rows);
+    p.in = s.in;
+    p.out = s.out;
+    p.post = s.post;
+    p.cold_layers = count;
+    p.hot_gflops = flop / best_seconds([&] { run(set.front()); }, std::max(repeats, 5)) * 1e-9;
+    p.cold_gflops = count * flop / best_seconds([&] { for (const auto& layer : set) run(layer); }, repeats) * 1e-9;
+    probes.push_back(p);
+  }
+  return probes;
+} catch (...) {
+  rethrow_as_error(fmt::format("backbone::measure_linears: {}x{}", height, width));
+}
+
 std::string torch_config() { return at::show_config(); }
 
 }  // namespace rasr::backbone

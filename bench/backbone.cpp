@@ -242,7 +242,13 @@ int main(int argc, char** argv) {
       "once directly and once by each Winograd asked for, oneDNN's too for winograd4 (`dpt_conv3x3\n"
       "...` lines: seconds per convolution, the largest difference from the direct result over the\n"
       "largest output, and the seconds the layer's convolutions save per DPT head as the model runs\n"
-      "them).\n\n"
+      "them). Then, per precision, the attention of the model's three shapes (encoder self,\n"
+      "decoder self and cross) by the kernels the model runs and by oneDNN's matmul (`attention\n"
+      "...` lines: seconds, GFLOP/s, share of the fp32 peak, largest difference between the two).\n\n"
+      "--linear-floor MB times each linear shape of the model (fp32, with its fused GELU or\n"
+      "residual sum) hot, one layer repeated, and cold, layers with weights of their own (MB in\n"
+      "all; the model's are about 2,400 MB) run in turn: what the weights' coming from memory costs\n"
+      "against the peak (`linear ...` lines).\n\n"
       "--drift builds fp32 and bf16 models from the same weights and prints, for one pair, per\n"
       "output the median and max per-pixel relative difference, and per descriptor column the\n"
       "relative difference (the README's drift table). --drift-dpt does the same for the direct\n"
@@ -250,6 +256,7 @@ int main(int argc, char** argv) {
       "Examples:\n"
       "  rasr-bench-backbone --threads 2 --runs 1 --precision fp32 bf16\n"
       "  rasr-bench-backbone --threads 2 --runs 2 --dpt-conv direct winograd4\n"
+      "  rasr-bench-backbone --threads 2 --runs 0 --linear-floor 2400\n"
       "  rasr-bench-backbone --drift --checkpoint tests/data/mast3r/model.pth --image-size 128 \\\n"
       "      --current tests/data/mast3r/image_a.png --goal tests/data/mast3r/image_b.png\n"};
   Setup setup;

@@ -322,7 +322,9 @@ struct CrossAttention {
   }
   // acc += the attention of x to y, projected
   void add_to(const Tensor& x, const Tensor& y, const Rope& rope, Tensor& acc) const {
-    proj.add_to(attend(projq(x), projk(y), projv(y), heads, rope, bf16), acc);
+    // k and v read the same y: in bf16 it is rounded once for both, not once per product.
+    const Tensor operand = bf16 ? y.to(at::kBFloat16) : y;
+    proj.add_to(attend(projq(x), projk(operand), projv(operand), heads, rope, bf16), acc);
   }
   void to_bf16() {
     for (Linear* l : {&projq, &projk, &projv, &proj}) l->to_bf16();

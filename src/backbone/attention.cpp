@@ -1,4 +1,4 @@
-// Fused multi-head attention on oneDNN (attention.hpp).
+// Fused multi-head attention: rasr's AVX-512 products, or oneDNN's matmul elsewhere (attention.hpp).
 #include "attention.hpp"
 
 #include <algorithm>
@@ -436,15 +436,28 @@ __attribute__((target("avx512f"))) float exp_shifted_avx512(float* row, std::int
 #endif
 #endif
 
+bool has_avx512f() {
+  static const bool has = [] {
+    const CpuFeatures cpu = CpuFeatures::detect();
+    return cpu.os_avx512 && cpu.avx512f;
+  }();
+  return has;
+}
+
 bool has_avx512_bf16() {
   const CpuFeatures cpu = CpuFeatures::detect();
-  return cpu.os_avx512 && cpu.avx512f && cpu.avx512bw && cpu.avx512vl && cpu.avx512_bf16;
+  return has_avx512f() && cpu.avx512bw && cpu.avx512vl && cpu.avx512_bf16;
+}
+
+// The softmax's scale on the scores, in both routes.
+float score_scale(std::int64_t head_dim) {
+  return static_cast<float>(1.0 / std::sqrt(static_cast<double>(head_dim)));
 }
 
 using ExpRow = float (*)(float*, std::int64_t);
 ExpRow exp_row_kernel() {
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-  if (__builtin_cpu_supports("avx512f")) return exp_row_avx512;
+  if (has_avx512f()) return exp_row_avx512;
   if (::rasr::detail::cpu_has_avx2_fma()) return exp_row_avx2;
 #endif
   return exp_row_scalar;
@@ -489,7 +502,7 @@ struct BlockSteps {
   BlockSteps() = default;
   BlockSteps(std::int64_t rows_, const Shape& s, dt type) : rows(rows_) {
     const std::int64_t m = s.keys, hd = s.head_dim;
-    const float scale = static_cast<float>(1.0 / std::sqrt(static_cast<double>(hd)));
+    const float scale = score_scale(hd);
     const desc q_block({rows, hd}, type, {hd, 1}), k_t({hd, m}, type, {1, hd}), logits({rows, m}, dt::f32, {m, 1}),
         weights({rows, m}, type, {m, 1}), values({m, hd}, type, {hd, 1}),
         out_block({rows, hd}, type, {s.heads * hd, 1});
@@ -547,11 +560,7 @@ bool rasr_products_for(onednn::Type type, std::int64_t head_dim) {
     static const bool bf16 = has_avx512_bf16();
     return bf16;
   }
-  static const bool avx512 = [] {
-    const CpuFeatures cpu = CpuFeatures::detect();
-    return cpu.os_avx512 && cpu.avx512f;
-  }();
-  return avx512;
+  return has_avx512f();
 #else
   (void)type;
   (void)head_dim;
@@ -571,7 +580,7 @@ void attend_head(const Workspace<T>& w, std::int64_t n, std::int64_t m, std::int
   const std::int64_t panel_count = panels_of(m), stride = panel_count * kLanes;
   const std::uint16_t last_valid = static_cast<std::uint16_t>((1u << (m - (panel_count - 1) * kLanes)) - 1u);
   ScoreTile<T> tile{nullptr, hd, nullptr, hd * kLanes,
-                    static_cast<float>(1.0 / std::sqrt(static_cast<double>(hd))), nullptr, stride,
+                    score_scale(hd), nullptr, stride,
                     w.row_max.data(), 0xffff};
   float* scores = w.logits.data();
   float* inverse = w.inverse_sums.data();

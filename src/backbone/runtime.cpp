@@ -196,16 +196,16 @@ std::vector<AttentionProbe> measure_attention(const Mast3rConfig& config, int he
   struct Shape {
     const char* what;
     std::int64_t dim, heads;
+    bool self;  // q, k, v side by side from the qkv product; cross-attention has its own k and v
   };
   std::vector<AttentionProbe> probes;
   at::Generator generator = at::detail::createCPUGenerator(0);
-  for (const Shape& s : {Shape{"encoder self", config.enc_embed_dim, config.enc_num_heads},
-                         Shape{"decoder self", config.dec_embed_dim, config.dec_num_heads},
-                         Shape{"decoder cross", config.dec_embed_dim, config.dec_num_heads}}) {
+  for (const Shape& s : {Shape{"encoder self", config.enc_embed_dim, config.enc_num_heads, true},
+                         Shape{"decoder self", config.dec_embed_dim, config.dec_num_heads, true},
+                         Shape{"decoder cross", config.dec_embed_dim, config.dec_num_heads, false}}) {
     const std::int64_t hd = s.dim / s.heads;
     const layers::Rope rope(nh, nw, hd, config.rope_freq);
-    // Self-attention reads q, k, v side by side from the qkv product, cross-attention separate ones.
-    const bool self = std::string(s.what).find("self") != std::string::npos;
+    const bool self = s.self;
     const Tensor qkv = at::empty({1, tokens, 3 * s.dim}).uniform_(-2, 2, generator).to(bf16 ? at::kBFloat16 : at::kFloat);
     const Tensor q = qkv.narrow(2, 0, s.dim), k = qkv.narrow(2, s.dim, s.dim), v = qkv.narrow(2, 2 * s.dim, s.dim);
     const Tensor kc = self ? k : k.contiguous(), vc = self ? v : v.contiguous();

@@ -77,9 +77,26 @@ TEST_CASE("fit_affine_snap recovers a known scale and bias") {
   AffineFitOptions options;
   const AffineFit fit = fit_affine_snap(r, d, options);
   REQUIRE(fit.objective == 0.0);
-  REQUIRE(fit.rule.scale == Approx(1.02).margin(0.01));
+  // Every scale within about 1% of 1.02 snaps all rows exactly: the fit may return any of them.
+  REQUIRE(fit.rule.scale == Approx(1.02).epsilon(0.02));
   REQUIRE(fit.rule.step == 2.5);
   REQUIRE(snapped_objective(fit.rule, r, d) == 0.0);
+}
+
+TEST_CASE("fit_affine_snap follows the estimate's scale and bias beyond any fixed window") {
+  // d on the grid, r = k (d - 7.5) / 1.02: the rule is scale 1.02 / k and bias 7.5, far outside
+  // [0.90, 1.10] x [-5, 5] m for most k.
+  for (double k : {0.2, 0.5, 1.0, 3.0, 5.0, 40.0}) {
+    std::vector<double> r, d;
+    for (int j = -40; j <= 40; ++j) {
+      d.push_back(2.5 * j);
+      r.push_back(k * (2.5 * j - 7.5) / 1.02);
+    }
+    CAPTURE(k);
+    const AffineFit fit = fit_affine_snap(r, d);
+    CHECK(fit.objective == 0.0);
+    CHECK(fit.rule.scale * k == Approx(1.02).epsilon(0.02));
+  }
 }
 
 TEST_CASE("sweep arguments are checked") {

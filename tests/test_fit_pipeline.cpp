@@ -46,8 +46,8 @@ const Benchmark& benchmark() {
 TEST_CASE("on the synthetic benchmark full RASR beats global calibration on held-out scenes") {
   const Benchmark& b = benchmark();
   const Ablation ab = evaluate_ablation(b.fit, b.holdout);
-  // Two Table 1 rows, six Table 2 rows, six additions, the protocol decoder.
-  REQUIRE(ab.methods.size() == 15);
+  // Two Table 1 rows, six Table 2 rows, eight additions, the protocol decoder.
+  REQUIRE(ab.methods.size() == 17);
   const double full = ab.at("full_rasr").metrics.distance_rel_error;
   // The demo's ordering (fixed seed): full RASR has the lowest distance error of the paper's rows
   // (the raw heading predictor shares its distance), and the raw heading predictor is worse in
@@ -74,6 +74,37 @@ TEST_CASE("on the synthetic benchmark full RASR beats global calibration on held
   REQUIRE(d == ab.at("full_rasr").distance);
   REQUIRE(h == ab.at("full_rasr").heading);
   REQUIRE_THROWS_AS(ab.at("nope"), rasr::InvalidArgument);
+}
+
+TEST_CASE("every calibrated and global row follows the candidates' scale (factors 0.2 to 5)") {
+  // Heads trained elsewhere (another backbone, other units) differ by a common factor; every fit
+  // that calibrates must find it. Multiplying all four candidates by k leaves the held-out error
+  // of each calibrated row and each global row within 2%; the uncalibrated rows move with k.
+  const Benchmark& b = benchmark();
+  FitOptions options;
+  options.compare_solvers = false;
+  options.decoder_max_rows = 4000;
+  auto scaled = [](LabelledTable t, double k) {
+    for (double& c : t.candidates) c *= k;
+    return t;
+  };
+  const Ablation reference = evaluate_ablation(fit_calibration(b.fit_rows, options), b.holdout);
+  for (double k : {0.2, 0.45, 2.3, 5.0}) {
+    const Ablation ab = evaluate_ablation(fit_calibration(scaled(b.fit_rows, k), options), scaled(b.holdout, k));
+    REQUIRE(ab.methods.size() == reference.methods.size());
+    for (std::size_t j = 0; j < ab.methods.size(); ++j) {
+      const AblationRow& m = ab.methods[j];
+      const double before = reference.methods[j].metrics.distance_rel_error;
+      const double after = m.metrics.distance_rel_error;
+      CAPTURE(k, m.key, before, after);
+      REQUIRE(m.key == reference.methods[j].key);
+      if (m.calibrated || m.key.rfind("global_scale_calibration", 0) == 0) {
+        CHECK(std::abs(after - before) <= 0.02 * before);
+      } else if (m.key != "raw_mast3r") {
+        CHECK(std::abs(after - before) > 0.2 * before);  // the test sees a scale it should not undo
+      }
+    }
+  }
 }
 
 TEST_CASE("self-pairs score (0, 0) in every row, as the runtime returns them") {
@@ -210,7 +241,7 @@ TEST_CASE("the ablation rows are Tables 1 and 2's, defined as in the paper, then
     bool calibrated;
   };
   const Paper paper[] = {{"raw_mast3r", 1, "Raw MASt3R, no calibration", false},
-                         {"global_scale_calibration_t1", 1, "Global scale calibration", false},
+                         {"global_scale_calibration_t1", 1, "Global scale calibration", true},
                          {"global_scale_calibration", 2, "Global scale calibration", false},
                          {"global_scale_calibration_calibrated", 2, "Global scale calibration", true},
                          {"bucketed_stacking", 2, "Bucketed convex stacking", false},
@@ -226,6 +257,8 @@ TEST_CASE("the ablation rows are Tables 1 and 2's, defined as in the paper, then
       CHECK(m.paper_table == paper[k].table);
       CHECK(m.paper_name == paper[k].row);
       CHECK(m.calibrated == paper[k].calibrated);
+      CHECK_FALSE(m.paper_states.empty());
+      CHECK_FALSE(m.rasr_choice.empty());
     } else {
       CHECK(m.paper_table == 0);
     }
@@ -242,29 +275,40 @@ TEST_CASE("the ablation rows are Tables 1 and 2's, defined as in the paper, then
   const AblationRow& global = ab.at("global_scale_calibration");
   const AblationRow& global_cal = ab.at("global_scale_calibration_calibrated");
   const AblationRow& raw = ab.at("raw_mast3r");
-  // u of the global rows is the geometric distance (the table has one); the best head beside it.
-  CHECK(global.proxy == "distance_geo");
+  // u of the global rows is the global convex combination g; distance_geo and the best head beside it.
+  CHECK(global.proxy.rfind("g (one convex mixture", 0) == 0);
   CHECK(ab.at("global_scale_calibration_best_head").proxy == t.head_names[base.best_head]);
+  CHECK(ab.at("global_scale_calibration_geo").proxy == "distance_geo");
   REQUIRE(base.geo_affine);
+  REQUIRE(base.global_weights == b.fit.global_weights.weights);
   const std::size_t h = base.best_head;
+  const auto& cuts = base.best_head_boundaries;
+  REQUIRE(cuts.size() == stacker.boundaries().size());
   std::size_t off_grid = 0;
   for (std::size_t i = 0; i < t.rows(); ++i) {
     const double transformed = b.fit.heading(t.heading_pred[i]);
     const auto c = t.row_candidates(i);
-    // Raw MASt3R: the geometric distance and phi as they are; Table 1's global row one affine of it.
+    double g = 0;
+    for (std::size_t m = 0; m < c.size(); ++m) g += c[m] * base.global_weights[m];
+    // Raw MASt3R: the geometric distance and phi as they are.
     REQUIRE(raw.distance[i] == t.distance_geo[i]);
     REQUIRE(raw.heading[i] == t.heading_pred[i]);
-    REQUIRE(ab.at("global_scale_calibration_t1").distance[i] == (*base.geo_affine)(t.distance_geo[i]));
-    REQUIRE(global.distance[i] == (*base.geo_affine)(t.distance_geo[i]));
+    REQUIRE(ab.at("global_convex_stacking").distance[i] == g);
+    REQUIRE(global.distance[i] == base.global_affine(g));
+    REQUIRE(ab.at("global_scale_calibration_geo").distance[i] == (*base.geo_affine)(t.distance_geo[i]));
     off_grid += std::abs(global.distance[i] / 2.5 - std::round(global.distance[i] / 2.5)) > 1e-6 ? 1 : 0;
-    // With the protocol-specific calibration: the regimes fitted on that estimate, snapped.
+    // With the protocol-specific calibration: the regimes fitted on that estimate, snapped;
+    // Table 1's global row is the same estimate.
     REQUIRE(global_cal.distance[i] ==
-            (*base.geo_regimes)(stacker.bucket(c), global.distance[i], rasr::candidate_spread(c)).distance);
+            (*base.global_regimes)(stacker.bucket(c), global.distance[i], rasr::candidate_spread(c)).distance);
+    REQUIRE(ab.at("global_scale_calibration_t1").distance[i] == global_cal.distance[i]);
     REQUIRE(std::abs(global_cal.distance[i] / 2.5 - std::round(global_cal.distance[i] / 2.5)) < 1e-9);
-    // The best single head in place of the four-head pool, with the full protocol calibration.
-    REQUIRE(best.distance[i] ==
-            (*base.best_head_regimes)(stacker.bucket(c), t.candidate(i, h), rasr::candidate_spread(c)).distance);
-    REQUIRE(ab.at("best_head_global_snap").distance[i] == base.global_snapped(t.candidate(i, h)));
+    // The best single head replaces the pool: its own gate's bucket, its value, one segment.
+    const double v = t.candidate(i, h);
+    const auto bucket = static_cast<std::size_t>(std::upper_bound(cuts.begin(), cuts.end(), std::abs(v)) - cuts.begin());
+    REQUIRE(best.distance[i] == (*base.best_head_regimes)(bucket, v, 0.0).distance);
+    REQUIRE(best.distance[i] == (*base.best_head_regimes)(bucket, v, 1e6).distance);  // spread plays no part
+    REQUIRE(ab.at("best_head_global_snap").distance[i] == base.best_head_snapped(v));
     // The raw heading predictor row is full RASR with phi itself as the heading.
     REQUIRE(raw_heading.distance[i] == full.distance[i]);
     REQUIRE(raw_heading.heading[i] == t.heading_pred[i]);
@@ -276,7 +320,10 @@ TEST_CASE("the ablation rows are Tables 1 and 2's, defined as in the paper, then
     REQUIRE(ab.at("uncalibrated_best_head").heading[i] == t.heading_pred[i]);
   }
   CHECK(off_grid > t.rows() / 2);
-  // Without a geometric distance, Table 1's rows are absent and u is the best head.
+  // One spread segment per cell of the best head's regimes.
+  for (std::size_t bk = 0; bk < base.best_head_regimes->buckets(); ++bk)
+    for (const auto& cell : base.best_head_regimes->cells()[bk]) CHECK_FALSE(cell.segments);
+  // Without a geometric distance, Raw MASt3R and the distance_geo additions are absent.
   LabelledTable no_geo = b.fit_rows;
   no_geo.distance_geo.clear();
   FitOptions quick;
@@ -286,9 +333,10 @@ TEST_CASE("the ablation rows are Tables 1 and 2's, defined as in the paper, then
   LabelledTable holdout2 = t;
   holdout2.distance_geo.clear();
   const Ablation ab2 = evaluate_ablation(fit2, holdout2);
-  CHECK(ab2.methods.front().key == "global_scale_calibration");
-  CHECK(ab2.at("global_scale_calibration").proxy == t.head_names[fit2.baselines.best_head]);
+  CHECK(ab2.methods.front().key == "global_scale_calibration_t1");
+  CHECK(ab2.at("global_scale_calibration").proxy == global.proxy);
   CHECK_THROWS(ab2.at("raw_mast3r"));
+  CHECK_THROWS(ab2.at("global_scale_calibration_geo"));
   // The report: each paper row with its table, row text and check mark; solver and cut points.
   const std::string md = report_markdown(b.fit, &ab, nlohmann::json{{"solver", "exact"}});
   CHECK_THAT(md, Catch::Contains("| 1 | Raw MASt3R, no calibration | no | distance_geo |"));
@@ -301,8 +349,16 @@ TEST_CASE("the ablation rows are Tables 1 and 2's, defined as in the paper, then
              Catch::Contains("`slsqp` solver (SLSQP, as the paper fits the stacker)"));
   const nlohmann::json j = report_json(b.fit, &ab, nlohmann::json{{"solver", "exact"}});
   const auto& methods = j["ablation"]["methods"];
-  CHECK(methods[0]["paper"] == nlohmann::json{{"table", 1}, {"row", "Raw MASt3R, no calibration"}, {"calibrated", false}});
-  CHECK(methods[3]["paper"] == nlohmann::json{{"table", 2}, {"row", "Global scale calibration"}, {"calibrated", true}});
+  for (int k : {0, 3}) {
+    const auto& paper_row = methods[k]["paper"];
+    CHECK(paper_row["table"] == (k == 0 ? 1 : 2));
+    CHECK(paper_row["row"] == (k == 0 ? "Raw MASt3R, no calibration" : "Global scale calibration"));
+    CHECK(paper_row["calibrated"] == (k == 3));
+    CHECK(paper_row["states"] == ab.methods[k].paper_states);
+    CHECK(paper_row["rasr_choice"] == ab.methods[k].rasr_choice);
+  }
+  CHECK_THAT(methods[2]["paper"]["rasr_choice"].get<std::string>(), Catch::Contains("u = g"));
+  CHECK_THAT(md, Catch::Contains("| method | paper states | rasr chose |"));
   CHECK(methods[8]["paper"].is_null());
   CHECK(methods[8]["addition"] == true);
   CHECK(methods[6]["proxy"] == t.head_names[h]);
@@ -317,7 +373,19 @@ TEST_CASE("the paper protocol preset") {
   CHECK(o.slsqp_max_evaluations == 300);
   CHECK(o.slsqp_ftol_abs == 1e-6);
   CHECK(o.gate.name() == "head0");
+  CHECK(o.heading.snap_steps == std::vector<double>{20.0});
+  CHECK_FALSE(o.normalise_candidate_scale);
   const auto j = protocol_json(o, "paper");
+  // Every remaining choice is listed as rasr's, the angle floor among them.
+  const auto& choices = j["rasr_choices"];
+  REQUIRE(choices.size() >= 8);
+  bool floor = false;
+  for (const auto& c : choices) floor = floor || c.get<std::string>().find("angle metric's floor") != std::string::npos;
+  CHECK(floor);
+  CHECK_THAT(choices[0].get<std::string>(), Catch::Contains("{20} degrees"));
+  FitOptions given = o;
+  given.boundaries = paper_cut_points();
+  CHECK(protocol_json(given, "paper")["cut_points"] == "explicit (the paper's)");
   CHECK(j["solver"] == "slsqp");
   CHECK_THAT(j["slsqp_tolerance"].get<std::string>(), Catch::Contains("1e-06"));
   CHECK_THAT(j["cut_points"].get<std::string>(), Catch::Contains("6 quantile cut points of |head0|"));

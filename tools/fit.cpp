@@ -32,7 +32,9 @@ int main(int argc, char** argv) {
       "protocol: a separate scene-disjoint diagnostic set) it fits on all of --calib and scores DIAG.\n"
       "Rows whose is_valid is false are left out of both and counted; a distance_geo column (the pose\n"
       "fit's geometric distance) adds Table 1's rows; image_a/image_b make self-pairs score (0, 0).\n"
-      "--protocol paper fits as the paper states: SLSQP, scipy's default tolerance, 300 iterations, gate head0.\n\n"
+      "--protocol paper fits as the paper states: SLSQP, scipy's default tolerance, 300 iterations, gate head0,\n"
+      "the 20-degree heading grid, weights on the candidates as they are; --cut-points paper takes its six cut\n"
+      "points. Every affine fit follows the data's scale (no fixed window); the report lists rasr's choices.\n\n"
       "Outputs in --out: lastmeter_config.json and heading_transform.json (use them with\n"
       "rasr-calibrate --config ... --heading-transform ...), report.md, report.json, plots/*.png and,\n"
       "with a hold-out, holdout/ (the held-out rows as rasr-calibrate inputs plus labels.csv).\n\n"
@@ -40,8 +42,8 @@ int main(int argc, char** argv) {
       "  rasr-synth --out synth.csv\n"
       "  rasr-fit --calib synth.csv --out fit/ --holdout-fraction 0.3 --seed 7\n"
       "  rasr-fit --calib cal.csv --diag diag.csv --protocol paper --out fit/\n"
-      "  rasr-fit --calib calib.csv --out fit/ --solver slsqp --boundaries 5.6,14.2,33.7,53.75,77.4,114.8\n"};
-  std::string calib, out_dir, solver = "exact", gate = "head0";
+      "  rasr-fit --calib calib.csv --out fit/ --protocol paper --cut-points paper\n"};
+  std::string calib, out_dir, solver = "exact", gate = "head0", cut_points;
   rasr::fit::FitRun fit;
   rasr::fit::FitOptions& options = fit.options;
   double& holdout_fraction = fit.holdout_fraction;
@@ -65,8 +67,8 @@ int main(int argc, char** argv) {
   app.add_option("--seed", fit.seed, "seed of the scene split")->capture_default_str();
   app.add_option("--gate", gate, "range proxy: head<k>, median or mean")->capture_default_str();
   app.add_option("--buckets", options.buckets, "buckets from quantile cut points of |gate|")->capture_default_str();
-  app.add_option("--boundaries", options.boundaries, "explicit stacker boundaries (comma separated, increasing)")
-      ->delimiter(',');
+  app.add_option("--cut-points,--boundaries", cut_points,
+                 "stacker cut points: paper (5.6,14.2,33.7,53.8,77.4,114.8 m), quantile (default) or values");
   app.add_option("--min-bucket-rows", options.min_bucket_rows, "below: the bucket uses the global weights")
       ->capture_default_str();
   app.add_option("--segments", options.regimes.segments, "spread segments per (bucket, sign) cell")
@@ -75,13 +77,13 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--min-segment-rows", options.regimes.min_segment_rows, "below: a segment takes its cell's rule")
       ->capture_default_str();
-  app.add_option("--scale-range", scale_range, "scale grid range of the snapped affine fits (MIN,MAX)")
+  app.add_option("--scale-range", scale_range, "snapped affine fits' scale window, times each fit's free scale")
       ->delimiter(',')
       ->expected(2);
   app.add_option("--scale-step", options.regimes.affine.scales.coarse, "coarse scale grid step")->capture_default_str();
   app.add_option("--scale-fine-step", options.regimes.affine.scales.fine, "fine scale step around the best")
       ->capture_default_str();
-  app.add_option("--bias-range", bias_range, "bias window of the exact bias sweep (MIN,MAX, metres)")
+  app.add_option("--bias-range", bias_range, "bias window (MIN,MAX m) around each fit's free bias")
       ->delimiter(',')
       ->expected(2);
   app.add_option("--grid-step", options.regimes.affine.step, "command grid step (m)")->capture_default_str();
@@ -123,6 +125,7 @@ int main(int argc, char** argv) {
     options.solver = rasr::fit::parse_weight_solver(solver);
     options.compare_solvers = !no_compare;
     options.gate = rasr::Gate::parse(gate);
+    options.boundaries = rasr::fit::parse_cut_points(cut_points, "--cut-points");
     options.regimes.affine.bias_min = bias_range[0];
     options.regimes.affine.bias_max = bias_range[1];
     options.regimes.affine.scales.min = scale_range[0];

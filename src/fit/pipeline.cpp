@@ -111,14 +111,35 @@ void fit_cut_points(CalibrationFit& c) {
   c.watch.lap("cut_points");
 }
 
-// 2. Convex weights: all rows, then per bucket (global weights below the minimum count).
+// 2. Convex weights: all rows, then per bucket (global weights below the minimum count), on the
+//    candidates times s0 when normalise_candidate_scale is on.
 void fit_convex_weights(CalibrationFit& c) {
   FitResult& fit = c.result;
   const LabelledTable& table = c.table;
-  WeightProblem all{c.h, table.candidates, table.range};
+  double s0 = 1;
+  if (c.options.normalise_candidate_scale) {
+    std::vector<double> mean(c.n);
+    for (std::size_t i = 0; i < c.n; ++i) {
+      const Span<double> row = table.row_candidates(i);
+      double total = 0;
+      for (double v : row) total += v;
+      mean[i] = total / static_cast<double>(row.size());
+    }
+    const double s = best_pure_scale(mean, table.range);
+    if (s > 0 && std::isfinite(s)) s0 = s;  // a sign flip or no signal: the candidates as they are
+  }
+  fit.candidate_scale = s0;
+  std::vector<double> scaled(c.h);
+  auto row = [&](std::size_t i) {
+    const Span<double> v = table.row_candidates(i);
+    for (std::size_t m = 0; m < c.h; ++m) scaled[m] = v[m] * s0;
+    return Span<double>(scaled.data(), scaled.size());
+  };
+  WeightProblem all{c.h, {}, {}};
+  for (std::size_t i = 0; i < c.n; ++i) all.add(row(i), table.range[i]);
   fit.global_weights = fit_bucket(all, c.options);
   std::vector<WeightProblem> problems(c.buckets, WeightProblem{c.h, {}, {}});
-  for (std::size_t i = 0; i < c.n; ++i) problems[c.bucket[i]].add(table.row_candidates(i), table.range[i]);
+  for (std::size_t i = 0; i < c.n; ++i) problems[c.bucket[i]].add(row(i), table.range[i]);
   std::vector<std::vector<double>> weights(c.buckets);
   for (std::size_t b = 0; b < c.buckets; ++b) {
     BucketWeights bw;
@@ -161,31 +182,56 @@ void fit_ablation_baselines(CalibrationFit& c) {
   const LabelledTable& table = c.table;
   const std::size_t n = c.n;
   Baselines& base = c.result.baselines;
-  double best = std::numeric_limits<double>::infinity();
-  for (std::size_t m = 0; m < c.h; ++m) {
-    double total = 0;
-    for (std::size_t i = 0; i < n; ++i) total += relative_distance_error(table.candidate(i, m), table.range[i]);
-    if (total < best) {
-      best = total;
-      base.best_head = m;
-    }
-  }
-  std::vector<double> proxy(n);
-  for (std::size_t i = 0; i < n; ++i) proxy[i] = table.candidate(i, base.best_head);
-  base.global_affine = fit_global_affine(proxy, table.range).map;
-  base.global_snapped = fit_affine_snap(proxy, table.range, c.options.regimes.affine).rule;
-  base.global_weights = c.result.global_weights.weights;
-  base.stacked_snapped = fit_affine_snap(c.regime_rows.stacked, table.range, c.options.regimes.affine).rule;
-  // The protocol-specific calibration fitted on another estimate in place of r.
+  std::vector<double> proxy(n), mapped(n);
   auto regimes_on = [&](std::vector<double> estimate) {
     RegimeRows rows = c.regime_rows;
     rows.stacked = std::move(estimate);
     return fit_regimes(c.buckets, rows, c.options.regimes);
   };
-  base.best_head_regimes = regimes_on(proxy);
-  std::vector<double> mapped(n);
+  // The global convex combination g (one set of weights, the stacker's objective) and one affine
+  // of it: Table 2's global rows.
+  base.global_weights = c.result.global_weights.weights;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Span<double> v = table.row_candidates(i);
+    double g = 0;
+    for (std::size_t m = 0; m < c.h; ++m) g += v[m] * base.global_weights[m];
+    proxy[i] = g;
+  }
+  base.global_affine = fit_global_affine(proxy, table.range).map;
   for (std::size_t i = 0; i < n; ++i) mapped[i] = base.global_affine(proxy[i]);
   base.global_regimes = regimes_on(mapped);
+
+  // The best head: the lowest error after its own global affine.
+  double best = std::numeric_limits<double>::infinity();
+  for (std::size_t m = 0; m < c.h; ++m) {
+    for (std::size_t i = 0; i < n; ++i) proxy[i] = table.candidate(i, m);
+    const GlobalAffineFit f = fit_global_affine(proxy, table.range);
+    if (f.objective < best) {
+      best = f.objective;
+      base.best_head = m;
+      base.best_head_affine = f.map;
+    }
+  }
+  for (std::size_t i = 0; i < n; ++i) proxy[i] = table.candidate(i, base.best_head);
+  // It replaces the pool: its gate's cut points, its value as the stack, one spread segment.
+  base.best_head_boundaries = c.options.boundaries.empty() ? range_cut_points(proxy, c.buckets) : c.boundaries;
+  RegimeRows single;
+  single.bucket.resize(n);
+  for (std::size_t i = 0; i < n; ++i) {
+    single.bucket[i] = static_cast<std::size_t>(std::upper_bound(base.best_head_boundaries.begin(),
+                                                                 base.best_head_boundaries.end(), std::abs(proxy[i])) -
+                                                base.best_head_boundaries.begin());
+  }
+  single.stacked = proxy;
+  single.spread.assign(n, 0.0);
+  single.truth = table.range;
+  RegimeFitOptions one_segment = c.options.regimes;
+  one_segment.segments = 1;
+  base.best_head_regimes = fit_regimes(base.best_head_boundaries.size() + 1, single, one_segment);
+  base.best_head_snapped = fit_affine_snap(proxy, table.range, c.options.regimes.affine).rule;
+  for (std::size_t i = 0; i < n; ++i) mapped[i] = base.best_head_affine(proxy[i]);
+  base.best_head_affine_regimes = regimes_on(mapped);
+  base.stacked_snapped = fit_affine_snap(c.regime_rows.stacked, table.range, c.options.regimes.affine).rule;
   if (table.has_geo()) {
     base.geo_affine = fit_global_affine(table.distance_geo, table.range).map;
     for (std::size_t i = 0; i < n; ++i) mapped[i] = (*base.geo_affine)(table.distance_geo[i]);
@@ -281,9 +327,42 @@ void apply_protocol(FitOptions& options, const std::string& protocol) {
   options.slsqp_ftol_abs = 1e-6;
   options.gate = Gate::parse("head0");
   options.buckets = 7;
+  options.normalise_candidate_scale = false;
+  options.heading.snap_steps = {20.0};  // Eq. heading fixes the 20-degree grid
 }
 
 nlohmann::json protocol_json(const FitOptions& options, const std::string& protocol) {
+  std::string steps;
+  for (double s : options.heading.snap_steps) steps += fmt::format("{}{:g}", steps.empty() ? "" : ", ", s);
+  const auto& affine = options.regimes.affine;
+  // What the paper leaves open and rasr decides, whatever the preset.
+  const std::vector<std::string> choices = {
+      fmt::format("heading snap step searched among {{{}}} degrees (0: none){}", steps,
+                  options.heading.snap_steps == std::vector<double>{20.0} ? " (the paper's Eq. heading: 20)" : ""),
+      fmt::format("heading transform's scale and bias fitted on the calibration rows (scale grid [{:g}, {:g}], bias "
+                  "[{:g}, {:g}] degrees); the paper states 1.014 and 1.2",
+                  options.heading.scales.min, options.heading.scales.max, options.heading.bias_min, options.heading.bias_max),
+      options.boundaries.empty() ? fmt::format("cut points: {} calibration quantiles of |{}| (the paper states its "
+                                               "six values: --cut-points paper)",
+                                               options.buckets - 1, options.gate.name())
+                                 : std::string("cut points given explicitly"),
+      fmt::format("regime rules: snapped affine per (bucket, sign, spread segment), scale searched over the "
+                  "unconstrained fit's scale times [{:g}, {:g}] (steps {:g}, {:g}), bias over its bias + [{:g}, {:g}] m",
+                  affine.scales.min, affine.scales.max, affine.scales.coarse, affine.scales.fine, affine.bias_min,
+                  affine.bias_max),
+      fmt::format("spread segments: {} calibration quantiles of the four heads' population std per (bucket, sign) "
+                  "cell; a cell or segment under {} / {} rows takes its parent's rule; a bucket under {} rows takes "
+                  "the global weights",
+                  options.regimes.segments, options.regimes.min_cell_rows, options.regimes.min_segment_rows,
+                  options.min_bucket_rows),
+      options.normalise_candidate_scale
+          ? std::string("convex weights fitted on the candidates times their best pure scale s0 (scale-free)")
+          : std::string("convex weights fitted on the candidates as they are (the paper's objective)"),
+      "sign of r for the regime: r >= 0 is positive",
+      "the angle metric's floor max(|h|, 0.5) degrees: rasr's assumption (the paper defines the 0.5 floor for the "
+      "distance only; the release's code has no angle metric, its one floor is RANGE_CLIP = 0.5 for the distance)",
+      "best single head: the lowest calibration error after one global affine of each head",
+      "global scale calibration's proxy u: the global convex combination of the four heads"};
   return {{"protocol", protocol},
           {"solver", solver_name(options.solver)},
           {"slsqp_tolerance", options.slsqp_ftol_abs > 0 ? fmt::format("ftol_abs {:g} (scipy's default)", options.slsqp_ftol_abs)
@@ -291,10 +370,13 @@ nlohmann::json protocol_json(const FitOptions& options, const std::string& proto
           {"slsqp_max_evaluations", options.slsqp_max_evaluations},
           {"compared_with", options.compare_solvers ? json_other_solver(options.solver) : nlohmann::json()},
           {"gate", options.gate.name()},
+          {"heading_snap_steps", options.heading.snap_steps},
+          {"normalise_candidate_scale", options.normalise_candidate_scale},
           {"cut_points", options.boundaries.empty()
                              ? fmt::format("{} quantile cut points of |{}| on the calibration rows", options.buckets - 1,
                                            options.gate.name())
-                             : std::string("explicit (--boundaries)")}};
+                             : fmt::format("explicit{}", options.boundaries == paper_cut_points() ? " (the paper's)" : "")},
+          {"rasr_choices", choices}};
 }
 
 void apply_calibration(const Calibration& calibration, const LabelledTable& table, std::vector<double>& distance,
@@ -330,15 +412,21 @@ Ablation evaluate_ablation(const FitResult& fit, const LabelledTable& table) {
   out.invalid_excluded = table.invalid_excluded;
   for (std::size_t i = 0; i < n; ++i) out.self_pairs += table.is_self_pair(i) ? 1 : 0;
   // A row: paper_table 0 for rasr's additions. Self-pairs answer (0, 0), as the runtime does.
-  auto add = [&](int paper_table, bool calibrated, std::string key, std::string name, std::string paper_name,
-                 std::string proxy, std::string description, auto&& distance_of, bool heading_transform) {
+  struct Paper {
+    int table = 0;  // 0: a rasr addition
+    std::string name, states, choice;
+  };
+  auto add = [&](const Paper& paper, bool calibrated, std::string key, std::string name, std::string proxy,
+                 std::string description, auto&& distance_of, bool heading_transform) {
     AblationRow row;
     row.key = std::move(key);
     row.name = std::move(name);
     row.description = std::move(description);
-    row.paper_row = paper_table > 0;
-    row.paper_table = paper_table;
-    row.paper_name = std::move(paper_name);
+    row.paper_row = paper.table > 0;
+    row.paper_table = paper.table;
+    row.paper_name = paper.name;
+    row.paper_states = paper.states;
+    row.rasr_choice = paper.choice;
     row.calibrated = calibrated;
     row.proxy = std::move(proxy);
     row.distance.resize(n);
@@ -351,6 +439,7 @@ Ablation evaluate_ablation(const FitResult& fit, const LabelledTable& table) {
     row.metrics = score(table, row.distance, row.heading);
     out.methods.push_back(std::move(row));
   };
+  const Paper addition{};
   const std::string best_name = table.head_names[base.best_head];
   const auto best = [&](std::size_t i) { return table.candidate(i, base.best_head); };
   const auto bucketed = [&](std::size_t i) { return stacker(table.row_candidates(i)).distance; };
@@ -361,65 +450,104 @@ Ablation evaluate_ablation(const FitResult& fit, const LabelledTable& table) {
     const Span<double> c = table.row_candidates(i);
     return rc(stacker.bucket(c), estimate, candidate_spread(c)).distance;
   };
+  const auto& gw = base.global_weights;
+  const auto mixture = [&](std::size_t i) {
+    const Span<double> c = table.row_candidates(i);
+    double r = c[0] * gw[0];
+    for (std::size_t m = 1; m < gw.size(); ++m) r += c[m] * gw[m];
+    return r;
+  };
+  const auto global = [&](std::size_t i) { return base.global_affine(mixture(i)); };
+  const auto global_calibrated = [&](std::size_t i) { return regimes(*base.global_regimes, global(i), i); };
+  const auto& cuts = base.best_head_boundaries;
+  const auto single = [&](std::size_t i) {
+    const double v = best(i);
+    const auto b = static_cast<std::size_t>(std::upper_bound(cuts.begin(), cuts.end(), std::abs(v)) - cuts.begin());
+    return (*base.best_head_regimes)(b, v, 0.0).distance;
+  };
   const bool geo = table.has_geo() && base.geo_affine && base.geo_regimes;
-  const auto geo_map = [&](std::size_t i) { return (*base.geo_affine)(table.distance_geo[i]); };
-  const auto best_map = [&](std::size_t i) { return base.global_affine(best(i)); };
-  const std::string u = geo ? std::string("distance_geo") : best_name;
-  const std::string proxy_note = geo ? "distance_geo (the pose fit's geometric distance)"
-                                     : best_name + " (best head: the table has no distance_geo)";
+  const std::string mix = "g (one convex mixture of the four heads for all rows)";
   const std::string snapped = "protocol-specific calibration (bucket x sign x spread regimes, snapped) fitted on it";
-  // Table 1 of the RASR paper (needs the geometric distance).
+  const std::string unbounded = "every affine fitted without bounds on scale or bias (baseline.hpp)";
+  const std::string global_choice =
+      "g's weights fitted by the stacker's objective on all calibration rows; the affine minimises the mean relative "
+      "error (weighted-median bias, bracketed scale), " + unbounded;
+  // Table 1 of the RASR paper.
   if (geo) {
-    add(1, false, "raw_mast3r", "Raw MASt3R, no calibration", "Raw MASt3R, no calibration", "distance_geo",
-        "the pose fit's geometric distance as it is; raw heading phi",
-        [&](std::size_t i) { return table.distance_geo[i]; }, false);
-    add(1, false, "global_scale_calibration_t1", "Global scale calibration", "Global scale calibration",
-        "distance_geo", "one affine of the geometric distance, unsnapped; heading transform", geo_map, true);
+    add({1, "Raw MASt3R, no calibration", "the frozen geometry's distance without calibration",
+         "u = distance_geo: the pose fit's horizontal goal distance, signed by the goal's side of the current view "
+         "(ahead +, behind -); raw heading phi"},
+        false, "raw_mast3r", "Raw MASt3R, no calibration", "distance_geo",
+        "the pose fit's geometric distance as it is; raw heading phi", [&](std::size_t i) { return table.distance_geo[i]; },
+        false);
   }
+  add({1, "Global scale calibration",
+       "a reference comparison on the official evaluation; its method is the global scale calibration of Table 2",
+       "the estimate of Table 2's calibrated global row (its angle equals RASR's, so the heading transform); "
+       "Table 1's other numbers are the hidden test set's, which rasr cannot score"},
+      true, "global_scale_calibration_t1", "Global scale calibration", mix,
+      "one affine of g, then the " + snapped + "; heading transform", global_calibrated, true);
   // Table 2.
-  const auto global = [&](std::size_t i) { return geo ? geo_map(i) : best_map(i); };
-  const RegimeCalibrator<double>& global_regimes = geo ? *base.geo_regimes : *base.global_regimes;
-  add(2, false, "global_scale_calibration", "Global scale calibration (w/o protocol-specific calibration)",
-      "Global scale calibration", u, "one unsnapped affine of u = " + proxy_note + "; heading transform", global, true);
-  add(2, true, "global_scale_calibration_calibrated", "Global scale calibration (with protocol-specific calibration)",
-      "Global scale calibration", u, "the affine of u = " + proxy_note + ", then the " + snapped + "; heading transform",
-      [&](std::size_t i) { return regimes(global_regimes, global(i), i); }, true);
-  add(2, false, "bucketed_stacking", "Bucketed convex stacking (w/o protocol-specific calibration)",
-      "Bucketed convex stacking", "r (bucketed convex stack of the four heads)",
-      "range-aware convex mixture r, unsnapped; heading transform", bucketed, true);
-  add(2, true, "full_rasr", "Full RASR", "Full RASR", "r (bucketed convex stack of the four heads)",
+  const std::string global_states =
+      "one affine d = alpha u + beta across the full range; Figure 4's baseline is a global convex combination of the "
+      "four candidate heads";
+  add({2, "Global scale calibration", global_states, "u = g; " + global_choice + "; heading transform"}, false,
+      "global_scale_calibration", "Global scale calibration (w/o protocol-specific calibration)", mix,
+      "one unsnapped affine of g; heading transform", global, true);
+  add({2, "Global scale calibration", global_states + ", with the protocol-specific calibration",
+       "u = g; " + global_choice + "; the regimes (the full method's buckets of |gate|, sign, spread of the four "
+       "heads) fitted on the affine's output"},
+      true, "global_scale_calibration_calibrated", "Global scale calibration (with protocol-specific calibration)", mix,
+      "the affine of g, then the " + snapped + "; heading transform", global_calibrated, true);
+  add({2, "Bucketed convex stacking", "Eq. stack: per-bucket convex weights by SLSQP on the relative error, no "
+       "protocol-specific calibration",
+       fit.candidate_scale != 1 ? fmt::format("weights fitted on the candidates times s0 = {:.6g} (their best pure "
+                                              "scale), r = the stack of the candidates themselves", fit.candidate_scale)
+                                : std::string("r unsnapped, as the stacker outputs it")},
+      false, "bucketed_stacking", "Bucketed convex stacking (w/o protocol-specific calibration)",
+      "r (bucketed convex stack of the four heads)", "range-aware convex mixture r, unsnapped; heading transform",
+      bucketed, true);
+  add({2, "Full RASR", "stacking + regime calibrator (bucket x sign x three spread intervals, Eq. snap) + Eq. heading",
+       "each regime's snapped affine searched around its own unconstrained fit (scale times --scale-range, bias "
+       "plus --bias-range); the minimum rows per cell and segment (their parent's rule below)"},
+      true, "full_rasr", "Full RASR", "r (bucketed convex stack of the four heads)",
       "bucketed stacking + regime calibrator (bucket x sign x spread, snapped); heading transform", full, true);
-  add(2, true, "best_single_head", "Best single head (calibrated)", "Best single head", best_name,
-      "the best head (" + best_name + ") in place of the four-head pool, with the " + snapped + "; heading transform",
-      [&](std::size_t i) { return regimes(*base.best_head_regimes, best(i), i); }, true);
-  add(2, true, "raw_heading_predictor", "Raw heading predictor", "Raw heading predictor",
-      "r (bucketed convex stack of the four heads)", "full RASR distance; raw heading phi (no heading transform)", full,
-      false);
+  add({2, "Best single head", "the best single head replaces the four-head pool",
+       "best = lowest calibration error after one global affine of each head; its own gate (cut points of |" +
+           best_name + "|), its candidate as the stacked value, one spread segment; regimes fitted on it"},
+      true, "best_single_head", "Best single head (calibrated)", best_name,
+      "the best head (" + best_name + ") in place of the four-head pool: its gate, its value, one spread segment, "
+      "then the " + snapped + "; heading transform",
+      single, true);
+  add({2, "Raw heading predictor", "full RASR's distance; the heading predictor's phi without Eq. heading",
+       "phi as the table's heading_pred"},
+      true, "raw_heading_predictor", "Raw heading predictor", "r (bucketed convex stack of the four heads)",
+      "full RASR distance; raw heading phi (no heading transform)", full, false);
   // rasr's additions.
   if (geo) {
-    add(0, false, "global_scale_calibration_best_head", "Global scale calibration on the best head", "", best_name,
-        "one unsnapped affine of " + best_name + "; heading transform", best_map, true);
-    add(0, true, "global_scale_calibration_best_head_calibrated",
-        "Global scale calibration on the best head (with protocol-specific calibration)", "", best_name,
-        "the affine of " + best_name + ", then the " + snapped + "; heading transform",
-        [&](std::size_t i) { return regimes(*base.global_regimes, best_map(i), i); }, true);
+    const auto geo_map = [&](std::size_t i) { return (*base.geo_affine)(table.distance_geo[i]); };
+    add(addition, false, "global_scale_calibration_geo", "Global scale calibration on distance_geo", "distance_geo",
+        "one unsnapped affine of the pose fit's geometric distance; heading transform", geo_map, true);
+    add(addition, true, "global_scale_calibration_geo_calibrated",
+        "Global scale calibration on distance_geo (with protocol-specific calibration)", "distance_geo",
+        "the affine of distance_geo, then the " + snapped + "; heading transform",
+        [&](std::size_t i) { return regimes(*base.geo_regimes, geo_map(i), i); }, true);
   }
-  add(0, false, "uncalibrated_best_head", "Uncalibrated best head", "", best_name,
+  const auto best_map = [&](std::size_t i) { return base.best_head_affine(best(i)); };
+  add(addition, false, "global_scale_calibration_best_head", "Global scale calibration on the best head", best_name,
+      "one unsnapped affine of " + best_name + "; heading transform", best_map, true);
+  add(addition, true, "global_scale_calibration_best_head_calibrated",
+      "Global scale calibration on the best head (with protocol-specific calibration)", best_name,
+      "the affine of " + best_name + ", then the " + snapped + "; heading transform",
+      [&](std::size_t i) { return regimes(*base.best_head_affine_regimes, best_map(i), i); }, true);
+  add(addition, false, "uncalibrated_best_head", "Uncalibrated best head", best_name,
       "raw candidate of " + best_name + "; raw heading phi", best, false);
-  add(0, true, "best_head_global_snap", "Best head + one snapped affine", "", best_name,
+  add(addition, true, "best_head_global_snap", "Best head + one snapped affine", best_name,
       "one global affine of " + best_name + ", snapped to the 2.5 m grid; heading transform",
-      [&](std::size_t i) { return base.global_snapped(best(i)); }, true);
-  const auto& gw = base.global_weights;
-  add(0, false, "global_convex_stacking", "Global convex stacking", "", "one convex mixture of the four heads",
-      "one convex mixture for all ranges, unsnapped; heading transform",
-      [&](std::size_t i) {
-        const Span<double> c = table.row_candidates(i);
-        double r = c[0] * gw[0];
-        for (std::size_t m = 1; m < gw.size(); ++m) r += c[m] * gw[m];
-        return r;
-      },
-      true);
-  add(0, true, "bucketed_stacking_global_snap", "Bucketed stacking + one snapped affine", "",
+      [&](std::size_t i) { return base.best_head_snapped(best(i)); }, true);
+  add(addition, false, "global_convex_stacking", "Global convex stacking", mix,
+      "g itself (Figure 4's baseline), unsnapped; heading transform", mixture, true);
+  add(addition, true, "bucketed_stacking_global_snap", "Bucketed stacking + one snapped affine",
       "r (bucketed convex stack of the four heads)",
       "range-aware mixture r with one global affine, snapped; heading transform",
       [&](std::size_t i) { return base.stacked_snapped(bucketed(i)); }, true);

@@ -33,10 +33,10 @@ std::string stacker_summary(const FitResult& fit, const std::string& solver) {
 
 std::string ablation_markdown(const Ablation& ablation) {
   std::string md = "## Ablation (scored set)\n\n";
-  md += "Rows of Tables 1 and 2 of the RASR paper first, named and defined as there (Calib.: the paper's check mark, "
-        "the protocol-specific calibration fitted on that row's own estimate); rows marked *(rasr addition)* are not "
-        "in the paper. Where the paper leaves the global calibration's proxy u open, rasr takes the geometric distance "
-        "when the table has one and reports the best-head variant beside it as an addition.\n\n";
+  md += "Rows of Tables 1 and 2 of the RASR paper first, named as there (Calib.: the paper's check mark, the "
+        "protocol-specific calibration fitted on that row's own estimate); rows marked *(rasr addition)* are not in "
+        "the paper. The global rows are one affine of the global convex combination of the four heads, the baseline "
+        "Figure 4 names; the same calibration on distance_geo and on the best head are additions.\n\n";
   md += "| table | method | Calib. | proxy u | distance_rel_error | angle_rel_error | final |\n"
         "|---|---|---|---|---:|---:|---:|\n";
   for (const auto& m : ablation.methods) {
@@ -47,8 +47,13 @@ std::string ablation_markdown(const Ablation& ablation) {
   }
   md += "\nDefinitions (distance; heading):\n\n";
   for (const auto& m : ablation.methods) md += fmt::format("- **{}** (`{}`): {}.\n", m.name, m.key, m.description);
-  md += "\nMetrics: distance_rel_error = mean |d^-d| / max(|d|, 0.5); angle_rel_error = mean |wrap180(h^-h)| / "
-        "max(|h|, 0.5); final = their mean.\n\n";
+  md += "\nEach paper row: what the paper states, and what rasr chose where it is silent:\n\n"
+        "| method | paper states | rasr chose |\n|---|---|---|\n";
+  for (const auto& m : ablation.methods)
+    if (m.paper_row) md += fmt::format("| `{}` | {} | {} |\n", m.key, m.paper_states, m.rasr_choice);
+  md += "\nMetrics: distance_rel_error = mean |d^-d| / max(|d|, 0.5) (the paper's Eq. rel); angle_rel_error = mean "
+        "|wrap180(h^-h)| / max(|h|, 0.5), whose 0.5-degree floor is rasr's assumption (neither the paper nor the "
+        "release's code defines the angle metric's floor); final = their mean.\n\n";
   return md;
 }
 
@@ -63,7 +68,10 @@ json report_json(const FitResult& fit, const Ablation* ablation, const json& run
               {"gate", fit.config.stacker.gate().name()},
               {"boundaries", fit.config.stacker.boundaries()},
               {"solver", run_info.value("solver", std::string("exact"))},
-              {"paper_solver", "slsqp"}};
+              {"paper_solver", "slsqp"},
+              {"candidate_scale", fit.candidate_scale},
+              {"best_head", fit.config.head_names.empty() ? json() : json(fit.config.head_names[fit.baselines.best_head])},
+              {"best_head_boundaries", fit.baselines.best_head_boundaries}};
   json buckets = json::array();
   for (const auto& b : fit.bucket_weights) {
     buckets.push_back({{"bucket", b.bucket},
@@ -110,7 +118,11 @@ json report_json(const FitResult& fit, const Ablation* ablation, const json& run
     for (const auto& m : ablation->methods) {
       rows.push_back({{"method", m.key},
                       {"name", m.name},
-                      {"paper", m.paper_row ? json{{"table", m.paper_table}, {"row", m.paper_name}, {"calibrated", m.calibrated}}
+                      {"paper", m.paper_row ? json{{"table", m.paper_table},
+                                                   {"row", m.paper_name},
+                                                   {"calibrated", m.calibrated},
+                                                   {"states", m.paper_states},
+                                                   {"rasr_choice", m.rasr_choice}}
                                             : json()},
                       {"addition", !m.paper_row},
                       {"calibrated", m.calibrated},
@@ -141,6 +153,10 @@ std::string report_markdown(const FitResult& fit, const Ablation* ablation, cons
     md += fmt::format("- protocol `{}`: solver {} ({}), gate {}, cut points: {}\n", p.value("protocol", ""),
                       p.value("solver", ""), p.value("slsqp_tolerance", ""), p.value("gate", ""),
                       p.value("cut_points", ""));
+    if (p.contains("rasr_choices")) {
+      md += "- rasr's choices (what the paper does not fix):\n";
+      for (const auto& c : p["rasr_choices"]) md += "  - " + c.get<std::string>() + "\n";
+    }
   }
   if (ablation) {
     md += fmt::format("- scored on {} rows from {} scenes never used for fitting ({}; {} invalid rows left out, {} "

@@ -20,6 +20,7 @@
 
 #include "rasr/calibrator.hpp"
 #include "rasr/error.hpp"
+#include "rasr/fit/baseline.hpp"
 #include "rasr/fit/table.hpp"
 
 namespace rasr::fit {
@@ -117,8 +118,9 @@ struct SnappedDistanceError {
   }
 };
 
-// Grid of scales searched by the affine fits: every `coarse` step in [min, max], then every
-// `fine` step within one coarse step of the best.
+// Grid of scales searched by the snapped fits: every `coarse` step in [min, max], then every
+// `fine` step within one coarse step of the best. The distance fits read it as multipliers of
+// their unconstrained scale (AffineFitOptions), the heading fit as the scale itself.
 struct ScaleGrid {
   double min = 0.90;
   double max = 1.10;
@@ -155,9 +157,14 @@ struct ScaleGrid {
   }
 };
 
+// The snapped affine fits search around their data's own unconstrained fit, never a fixed
+// window: fit_global_affine (unsnapped, no scale bounds) gives (a0, b0), then the scale runs over
+// a0 * [scales.min, scales.max] and the bias over b0 + [bias_min, bias_max]. Multiplying r by a
+// factor k divides a0 and every trial scale by k and leaves b0 and the bias window (metres of
+// the truth) as they are, so the fit follows the estimate's scale.
 struct AffineFitOptions {
-  ScaleGrid scales;
-  double bias_min = -5.0;
+  ScaleGrid scales;          // multipliers of the unconstrained scale a0
+  double bias_min = -5.0;    // metres, added to the unconstrained bias b0
   double bias_max = 5.0;
   double step = 2.5;
   double offset = 0.0;
@@ -179,7 +186,7 @@ inline double snapped_objective(const AffineSnap<double>& rule, const std::vecto
 }
 
 // The (scale, bias) of snap(scale * r + bias) minimising the mean relative error on (r, d):
-// scale on the grid, bias exactly by sweep_bias.
+// scale on the grid relative to the unconstrained fit, bias exactly by sweep_bias.
 inline AffineFit fit_affine_snap(const std::vector<double>& r, const std::vector<double>& d,
                                  const AffineFitOptions& options = {}) {
   if (r.size() != d.size()) throw InvalidArgument("fit_affine_snap: r and d differ in size");
@@ -188,13 +195,15 @@ inline AffineFit fit_affine_snap(const std::vector<double>& r, const std::vector
   fit.rule.step = options.step;
   fit.rule.offset = options.offset;
   if (r.empty()) return fit;
+  const LinearMap first = fit_global_affine(r, d).map;
   const SnappedDistanceError err(d, options.step, options.offset);
   std::vector<double> shifted(r.size());
-  const auto [scale, result] = options.scales.search([&](double s) {
-    for (std::size_t i = 0; i < r.size(); ++i) shifted[i] = r[i] * s;
-    return sweep_bias(shifted, options.step, options.offset, options.bias_min, options.bias_max, err);
+  const auto [multiplier, result] = options.scales.search([&](double m) {
+    for (std::size_t i = 0; i < r.size(); ++i) shifted[i] = r[i] * (first.scale * m);
+    return sweep_bias(shifted, options.step, options.offset, first.bias + options.bias_min,
+                      first.bias + options.bias_max, err);
   });
-  fit.rule.scale = scale;
+  fit.rule.scale = first.scale * multiplier;
   fit.rule.bias = result.bias;
   fit.objective = snapped_objective(fit.rule, r, d);
   return fit;

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <cstdlib>
 #include <string>
 #include <vector>
 
@@ -55,6 +56,31 @@ inline void check_cut_points(const std::vector<double>& cuts, const std::string&
                             std::to_string(cuts[i]) + " after " + std::to_string(cuts[i - 1]));
     }
   }
+}
+
+// The six cut points the paper states (metres): --cut-points paper.
+inline std::vector<double> paper_cut_points() { return {5.6, 14.2, 33.7, 53.8, 77.4, 114.8}; }
+
+// Cut points from text: "paper" (paper_cut_points), "quantile" (none: quantiles of the
+// calibration rows) or comma-separated increasing values. Throws InvalidArgument naming `what`.
+inline std::vector<double> parse_cut_points(const std::string& text, const std::string& what) {
+  if (text == "paper") return paper_cut_points();
+  if (text == "quantile" || text.empty()) return {};
+  std::vector<double> cuts;
+  std::size_t start = 0;
+  while (start <= text.size()) {
+    const std::size_t end = std::min(text.find(',', start), text.size());
+    const std::string item = text.substr(start, end - start);
+    char* stop = nullptr;
+    const double v = std::strtod(item.c_str(), &stop);
+    if (item.empty() || stop != item.c_str() + item.size() || !std::isfinite(v)) {
+      throw InvalidArgument(what + ": \"" + item + "\" is not a number (use paper, quantile or values like 5.6,14.2)");
+    }
+    cuts.push_back(v);
+    start = end + 1;
+  }
+  check_cut_points(cuts, what);
+  return cuts;
 }
 
 }  // namespace rasr::fit

@@ -31,6 +31,11 @@ struct FitOptions {
   std::size_t min_bucket_rows = 100;  // below: the bucket takes the global weights
   int slsqp_max_evaluations = 300;
   double slsqp_ftol_abs = 0;          // 0: rasr's tight tolerances; the paper preset: scipy's 1e-6
+  // Fit the convex weights on s0 * candidates, s0 the best pure scale of the candidates' mean
+  // (best_pure_scale), so heads of any common scale get the same weights; the stored weights
+  // stay convex and r stays on the candidates' scale (the regime calibrator maps it). Off (the
+  // paper preset): the relative error of r itself, as the paper states it.
+  bool normalise_candidate_scale = true;
   RegimeFitOptions regimes;
   HeadingFitOptions heading;
   bool fit_baselines = true;          // the ablation's comparison methods
@@ -61,18 +66,28 @@ struct StageTiming {
 
 // Methods the ablation compares, all fitted on the calibration rows. "Regimes fitted on an
 // estimate" is the protocol-specific calibration (bucket of the range proxy x sign x spread
-// segment, snapped affine rules) fitted with that estimate in place of the stacked r.
+// segment, snapped affine rules) fitted with that estimate in place of the stacked r. Every
+// affine here is fitted without bounds (fit_global_affine, fit_affine_snap), so each follows
+// its estimate's scale.
 struct Baselines {
-  std::size_t best_head = 0;          // lowest raw calibration distance error
-  LinearMap global_affine;            // on the best head, unsnapped
-  AffineSnap<double> global_snapped;  // on the best head, snapped to the grid
-  std::vector<double> global_weights; // one convex mixture for all rows
+  // Best single head: the lowest calibration error after one unsnapped global affine of the
+  // head (a choice that does not depend on the heads' common scale).
+  std::size_t best_head = 0;
+  std::vector<double> global_weights; // one convex mixture g for all rows (the stacker's objective)
+  LinearMap global_affine;            // Table 2's global rows: one unsnapped affine of g
+  std::optional<RegimeCalibrator<double>> global_regimes;     // fitted on global_affine(g)
+  // The best head replacing the pool: its own gate (cut points of |best head|, or the explicit
+  // boundaries), its candidate as the stacked value, one spread segment.
+  std::vector<double> best_head_boundaries;
+  std::optional<RegimeCalibrator<double>> best_head_regimes;
+  LinearMap best_head_affine;         // rasr additions: one affine of the best head ...
+  std::optional<RegimeCalibrator<double>> best_head_affine_regimes;  // ... and regimes on it
+  AffineSnap<double> best_head_snapped;  // one snapped affine of the best head
   AffineSnap<double> stacked_snapped; // one snapped affine on the bucketed stack r
-  std::optional<RegimeCalibrator<double>> best_head_regimes;  // fitted on the best head's candidate
-  std::optional<RegimeCalibrator<double>> global_regimes;     // fitted on global_affine(best head)
-  // With a distance_geo column: the global calibration's proxy u is the geometric distance.
+  // With a distance_geo column (rasr additions): one affine of the geometric distance, and
+  // regimes fitted on it.
   std::optional<LinearMap> geo_affine;
-  std::optional<RegimeCalibrator<double>> geo_regimes;        // fitted on geo_affine(distance_geo)
+  std::optional<RegimeCalibrator<double>> geo_regimes;
 };
 
 struct FitResult {
@@ -81,6 +96,7 @@ struct FitResult {
   HeadingFit heading_fit;
   std::vector<BucketWeights> bucket_weights;
   BucketWeights global_weights;       // the all-rows fit (fallback and ablation)
+  double candidate_scale = 1;         // s0 the weights were fitted at (1: not normalised)
   std::vector<RegimeFitEntry> regime_entries;
   Baselines baselines;
   std::optional<DecoderFit> decoder_fit;  // when options.fit_decoder
@@ -110,27 +126,27 @@ void apply_protocol(FitOptions& options, const std::string& protocol);
 nlohmann::json protocol_json(const FitOptions& options, const std::string& protocol);
 
 // One ablation method's outputs and scores on a table. The rows of Tables 1 and 2 of the RASR
-// paper come first, named and defined as there (paper_table, paper_name, calibrated: the paper's
-// check mark = the protocol-specific calibration, i.e. the regime calibrator fitted on that row's
-// own estimate); rasr's own rows follow, marked as additions. Each names its proxy u_i. With a
-// distance_geo column (the pose fit's geometric distance), u_i of the global rows is it; without
-// one, Table 1's rows are absent and u_i is the best head. Rows:
-//   raw_mast3r (T1)                     Raw MASt3R, no calibration: distance_geo itself, raw phi.
-//   global_scale_calibration_t1 (T1)    Global scale calibration: one affine of distance_geo,
-//                                       heading transform.
-//   global_scale_calibration (T2, no)   one unsnapped affine of u_i, heading transform.
-//   global_scale_calibration_calibrated (T2, yes)  that affine estimate through regimes fitted on it.
+// paper come first, named as there (paper_table, paper_name, calibrated: the paper's check mark
+// = the protocol-specific calibration, i.e. the regime calibrator fitted on that row's own
+// estimate), each with what the paper states of it and what rasr chose where the paper is
+// silent (paper_states, rasr_choice); rasr's own rows follow, marked as additions. Rows:
+//   raw_mast3r (T1, with distance_geo)  Raw MASt3R, no calibration: distance_geo itself, raw phi.
+//   global_scale_calibration_t1 (T1)    Global scale calibration: the estimate of Table 2's
+//                                       calibrated global row.
+//   global_scale_calibration (T2, no)   one unsnapped affine of the global convex combination g
+//                                       of the four heads; heading transform.
+//   global_scale_calibration_calibrated (T2, yes)  that estimate through regimes fitted on it.
 //   bucketed_stacking (T2, no)          the range-aware convex mixture r, unsnapped.
 //   full_rasr (T2, yes)                 r through the regime calibrator; heading transform.
-//   best_single_head (T2, yes)          the best head (lowest fitting-row distance error) in place
-//                                       of the four-head pool: regimes fitted on its candidate.
+//   best_single_head (T2, yes)          the best head in place of the pool: its gate, its value,
+//                                       one spread segment, regimes fitted on it.
 //   raw_heading_predictor (T2, yes)     full RASR's distance, raw phi (no heading transform).
-// Additions: with distance_geo the two global rows on the best head (global_scale_calibration_
-// best_head[_calibrated]); uncalibrated_best_head (raw candidate, raw phi); best_head_global_snap
-// (one snapped affine of the best head); global_convex_stacking (one mixture for all ranges);
-// bucketed_stacking_global_snap (r with one snapped affine); full_rasr_protocol_decoder (when the
-// decoder was fitted). Self-pairs (table.self_pair) score (0, 0) in every row, as the runtime
-// returns them.
+// Additions: with distance_geo the global rows on it (global_scale_calibration_geo[_calibrated]);
+// the global rows on the best head (global_scale_calibration_best_head[_calibrated]);
+// uncalibrated_best_head (raw candidate, raw phi); best_head_global_snap (one snapped affine of
+// the best head); global_convex_stacking (g itself, Figure 4's baseline); bucketed_stacking_
+// global_snap (r with one snapped affine); full_rasr_protocol_decoder (when the decoder was
+// fitted). Self-pairs (table.self_pair) score (0, 0) in every row, as the runtime returns them.
 struct AblationRow {
   std::string key;          // "full_rasr", "best_single_head", ...
   std::string name;         // as in Table 2, or the addition's name
@@ -140,6 +156,8 @@ struct AblationRow {
   std::string paper_name;   // the paper's row text, e.g. "Global scale calibration"
   bool calibrated = false;  // the paper's check mark: protocol-specific calibration
   std::string proxy;        // the distance estimate u_i the row is built on
+  std::string paper_states; // paper rows: what the paper says of the row
+  std::string rasr_choice;  // paper rows: what rasr chose where the paper is silent
   Metrics metrics;
   std::vector<double> distance;  // per-row outputs (kept for the plots)
   std::vector<double> heading;

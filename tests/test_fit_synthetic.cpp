@@ -103,3 +103,35 @@ TEST_CASE("invalid generator settings are rejected") {
   config.rows = 5;
   REQUIRE_THROWS_WITH(SyntheticGenerator(config), Catch::Contains("scenes"));
 }
+
+TEST_CASE("distance_geo's sign is the synthetic pose fit's, not the label's") {
+  // Far goals lie clearly ahead or behind: the pose gives the label's sign. Near ones are moved
+  // across the view by the fit's position noise now and then, as a real pose fit's would be.
+  SyntheticConfig config;
+  config.rows = 20000;
+  config.scenes = 40;
+  const SyntheticGenerator gen(config);
+  std::size_t near = 0, near_flipped = 0, far = 0, far_flipped = 0;
+  for (std::size_t i = 0; i < config.rows; ++i) {
+    const SyntheticRow r = gen.row(i);
+    if (r.range == 0) continue;
+    const bool flipped = (r.distance_geo < 0) != (r.range < 0);
+    if (std::abs(r.range) <= 2.5) near += 1, near_flipped += flipped ? 1 : 0;
+    if (std::abs(r.range) >= 20.0) far += 1, far_flipped += flipped ? 1 : 0;
+  }
+  REQUIRE(near > 200);
+  CHECK(near_flipped > 0);  // a copy of the label would flip none
+  CHECK(near_flipped < near / 10);
+  CHECK(far_flipped == 0);
+  // Each row's value is the rule applied to the row's pose: rebuild it from the row's stream.
+  for (std::size_t i = 0; i < config.rows; i += 997) {
+    const SyntheticRow r = gen.row(i);
+    SplitMix geo_scene = SplitMix::stream(config.seed, 6, r.scene);
+    SplitMix geo = SplitMix::stream(config.seed, 7, i);
+    const double scale = 0.6 * std::exp(0.05 * geo_scene.normal());
+    const double length = scale * std::pow(std::abs(r.range), 0.95) * (1.0 + 0.08 * geo.normal());
+    const Eigen::Vector3d c = SyntheticGenerator::pose_fit_goal_centre(r.range, length, geo);
+    CHECK(r.distance_geo == rasr::heading::geometric_signed_distance(c, Eigen::Vector3d::UnitY()));
+    CHECK(std::abs(r.distance_geo) == Approx(std::hypot(c.x(), c.z())).epsilon(1e-12));
+  }
+}

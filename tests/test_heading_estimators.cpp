@@ -229,32 +229,58 @@ SyntheticPair make_posed_pair(const Eigen::Matrix3d& r, const Eigen::Vector3d& t
   return p;
 }
 
-TEST_CASE("geometric distance: the sign rule follows PairUAV's label manifold", "[heading][geometric][distance]") {
-  // heading = wrap180(4k), range = -k/2: the sign is recovered for every k except where the two
-  // candidates' label headings coincide (4k = 0 mod 180), which resolve to +.
-  for (int k = -264; k <= 264; ++k) {
-    const double range = -k / 2.0, phi = rasr::wrap360(4.0 * k + 360.0);
-    INFO("k " << k);
-    CHECK(rh::pairuav_label_heading(range) == Approx(rasr::wrap180(4.0 * k)).margin(1e-12));
-    const double d = rh::geometric_signed_distance(std::abs(range), phi);
-    if (k % 45 == 0) CHECK(d == std::abs(range));
-    else CHECK(d == range);
+TEST_CASE("geometric distance: the sign is the goal's side of the current view", "[heading][geometric][distance]") {
+  const Eigen::Vector3d up = Eigen::Vector3d::UnitY();
+  // Forward-looking camera: forward is +z; the goal ahead is +, behind -, beside (z = 0) +.
+  CHECK(rh::forward_axis(up).isApprox(Eigen::Vector3d::UnitZ()));
+  CHECK(rh::geometric_signed_distance(Eigen::Vector3d(3.0, 1.0, 4.0), up) == Approx(5.0));
+  CHECK(rh::geometric_signed_distance(Eigen::Vector3d(3.0, 1.0, -4.0), up) == Approx(-5.0));
+  CHECK(rh::geometric_signed_distance(Eigen::Vector3d(-2.0, 0.0, 0.0), up) == Approx(2.0));
+  // Nadir camera (vertical = optical axis): forward is the image's up, -y.
+  const Eigen::Vector3d nadir = Eigen::Vector3d::UnitZ();
+  CHECK(rh::forward_axis(nadir).isApprox(-Eigen::Vector3d::UnitY()));
+  CHECK(rh::geometric_signed_distance(Eigen::Vector3d(0.0, 6.0, 30.0), nadir) == Approx(-6.0));
+  CHECK(rh::geometric_signed_distance(Eigen::Vector3d(0.0, -6.0, 30.0), nadir) == Approx(6.0));
+  // A pitched forward camera still looks ahead along its horizontal forward axis.
+  const Eigen::Vector3d pitched = Eigen::Vector3d(0.0, 1.0, 0.3).normalized();
+  CHECK(rh::forward_axis(pitched).dot(pitched) == Approx(0.0).margin(1e-12));
+  CHECK(rh::forward_axis(pitched).z() > 0.9);
+  CHECK(rh::sign_by_goal_side(0.0, -3.0) == 0.0);
+  CHECK(std::isnan(rh::sign_by_goal_side(std::nan(""), 1.0)));
+}
+
+TEST_CASE("geometric distance: the same sign at every scale from 0.2 to 5", "[heading][geometric][distance]") {
+  // Poses all around the current view, goal ahead or behind; MASt3R's metric scaled by s (both
+  // passes, or one pass only): the sign never changes, the magnitude scales with the a->b pass.
+  std::mt19937_64 rng(91);
+  std::uniform_real_distribution<double> bearing(-3.0, 3.0), range(0.5, 130.0), yaw(-180.0, 180.0);
+  const std::vector<double> scales = {0.2, 0.35, 0.5, 0.75, 1.0, 1.4, 2.0, 3.0, 4.2, 5.0};
+  for (int pose = 0; pose < 24; ++pose) {
+    const double beta = bearing(rng), m = range(rng), turn = yaw(rng);
+    if (std::abs(std::cos(beta)) < 0.05) continue;  // within a few degrees of beside: noise-free but ill-posed
+    const Eigen::Vector3d t(m * std::sin(beta), 1.5, m * std::cos(beta));
+    const double expected = std::cos(beta) < 0 ? -m : m;
+    for (double s : scales) {
+      CAPTURE(pose, beta, m, turn, s);
+      const auto both = run(make_posed_pair(yaw_rotation(turn), t, s, s, 7u + static_cast<unsigned>(pose)));
+      CHECK(both.distance_geo == Approx(s * expected).epsilon(1e-4));
+      const auto one = run(make_posed_pair(yaw_rotation(turn), t, s, 1.0 / s, 8u + static_cast<unsigned>(pose)));
+      CHECK((one.distance_geo < 0) == (expected < 0));
+      CHECK(std::abs(one.distance_geo) == Approx(s * m).epsilon(1e-4));
+    }
   }
-  CHECK(rh::geometric_signed_distance(10.0, 280.0) == 10.0);   // -80 degrees goes with +10 m
-  CHECK(rh::geometric_signed_distance(10.0, 80.0) == -10.0);
-  CHECK(rh::geometric_signed_distance(10.0, 77.0) == -10.0);   // the nearer of the two
-  CHECK(rh::geometric_signed_distance(0.0, 123.0) == 0.0);
-  CHECK(std::isnan(rh::geometric_signed_distance(std::nan(""), 10.0)));
 }
 
 TEST_CASE("geometric distance: a known pose gives its distance and sign, both directions", "[heading][geometric][distance]") {
   const Eigen::Vector3d up = Eigen::Vector3d::UnitY();
   for (double range : {3.5, -3.5, 12.0, -27.5, 0.5}) {
     // The label pair: k = -2 range, heading 4k; the goal camera sits |range| away horizontally,
-    // 1.25 m lower (down is +y), and looks along the label heading.
+    // 1.25 m lower (down is +y), ahead of the current view for a positive range and behind it
+    // for a negative one, and looks along the label heading.
     const double k = -2.0 * range, yaw = rasr::wrap180(4.0 * k);
     const double bearing = 0.6;  // direction of the offset in the horizontal plane (radians)
-    const Eigen::Vector3d t(std::abs(range) * std::sin(bearing), 1.25, std::abs(range) * std::cos(bearing));
+    const double side = range < 0 ? -1.0 : 1.0;
+    const Eigen::Vector3d t(std::abs(range) * std::sin(bearing), 1.25, side * std::abs(range) * std::cos(bearing));
     const double s_ab = 1.0, s_ba = 1.7;  // a->b is metric; the other pass has its own scale
     const auto pair = make_posed_pair(yaw_rotation(yaw), t, s_ab, s_ba, 21u);
     INFO("range " << range);
@@ -280,7 +306,7 @@ TEST_CASE("geometric distance: directions combine with the heading's weights; a 
           "[heading][geometric][distance]") {
   // The b->a pass sees the goal 8 m away, the a->b pass 4 m: the weighted mean, signed once.
   const Eigen::Vector3d t_ab(0.0, 0.5, 4.0), t_ba(0.0, 0.5, 8.0);
-  const double yaw = rasr::wrap180(-8.0 * 5.0);  // the label heading of +5 m (k = -10)
+  const double yaw = rasr::wrap180(-8.0 * 5.0);  // the label heading of +5 m (k = -10); the goal ahead
   const auto pair = make_posed_pair(yaw_rotation(yaw), t_ab, 1.0, 0.9, 33u, &t_ba);
   rh::GeometricOptions options;
   options.weight_ab = 0.75;

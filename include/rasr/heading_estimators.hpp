@@ -163,7 +163,8 @@ struct DirectionalYaw {
 struct GeometricHeading {
   double heading_deg = 0;  // circular ensemble of the two directions, [0, 360)
   // Signed geometric distance (MASt3R's metric, uncalibrated): the ensemble of the directions'
-  // horizontal distances, signed by PairUAV's label manifold (geometric_signed_distance).
+  // horizontal distances, + when the goal camera lies ahead of the current view, - behind
+  // (sign_by_goal_side).
   double distance_geo = 0;
   DirectionalYaw ab;       // from b's pixels: pts3d_b (b frame) -> pts3d_b_in_a (a frame)
   DirectionalYaw ba;       // from a's pixels: pts3d_a (a frame) -> pts3d_a_in_b (b frame)
@@ -181,12 +182,33 @@ struct GeometricHeading {
 // Both are in the units of pts3d_a and pts3d_b_in_a (the a->b pass: MASt3R's metric). The drone
 // flies horizontally, so the distance is |c| across the vertical axis: |c - (c.v) v|. The two
 // directions' lengths are combined with the heading ensemble's weights (weight_ab, weight_ba),
-// as a weighted mean, and the sign is then chosen once, against the ensemble heading.
-//
-// The sign: PairUAV's labels lie on heading = wrap180(4k), range = -k/2, i.e. a signed range d
-// goes with the heading wrap180(-8 d) (pairuav_label_heading). Of +m and -m, distance_geo is the
-// one whose label heading lies nearer (circularly) the estimated phi; a tie (wrap180(8 m) is 0
-// or 180, or phi is equally far from both) gives +m, and m = 0 gives 0.
+// as a weighted mean. The sign comes from the geometry alone: + when the goal camera lies ahead of
+// the current view, - when it lies behind, judged by the same weighted mean of the two centres'
+// components along the current view's horizontal forward axis (forward_axis: the optical axis
+// +z without its vertical part; for a camera looking along the vertical, a nadir mount, the
+// image's up -y). A component of exactly 0 counts as ahead, and a length of 0 gives 0. Neither
+// phi nor the label manifold enters, and scaling the point maps by any factor scales both the
+// length and the component, so the sign does not depend on MASt3R's scale.
+
+// The current view's horizontal forward axis, for the unit vertical axis `vertical`.
+inline Eigen::Vector3d forward_axis(const Eigen::Vector3d& vertical) {
+  Eigen::Vector3d f = Eigen::Vector3d::UnitZ() - vertical.z() * vertical;
+  if (f.norm() < 0.1) f = -Eigen::Vector3d::UnitY() + vertical.y() * vertical;  // nadir: image up
+  return f.normalized();
+}
+
+// `magnitude` signed by the goal's side: - when `forward_offset` (the goal centre's component
+// along forward_axis) is negative, else +; 0 stays 0 and NaN stays NaN.
+inline double sign_by_goal_side(double magnitude, double forward_offset) noexcept {
+  if (!(magnitude > 0)) return magnitude == 0 ? 0.0 : magnitude;
+  return forward_offset < 0 ? -magnitude : magnitude;
+}
+
+// The signed geometric distance of one goal-camera centre `c` in the current view's frame.
+inline double geometric_signed_distance(const Eigen::Vector3d& c, const Eigen::Vector3d& vertical) {
+  const Eigen::Vector3d v = vertical.normalized();
+  return sign_by_goal_side((c - c.dot(v) * v).norm(), c.dot(forward_axis(v)));
+}
 
 // The length of `c` across the unit axis `axis`.
 template <class Scalar>
@@ -202,17 +224,6 @@ Eigen::Matrix<Scalar, 3, 1> goal_centre_from_ab(const SimilarityFit<Scalar>& ab)
 template <class Scalar>
 Eigen::Matrix<Scalar, 3, 1> goal_centre_from_ba(const SimilarityFit<Scalar>& ba) {
   return -(ba.rotation.transpose() * ba.translation) / ba.scale;
-}
-
-// The heading PairUAV's labels pair with the signed range `distance` (k = -2 d, heading 4k).
-inline double pairuav_label_heading(double distance) noexcept { return wrap180(-8.0 * distance); }
-
-// +magnitude or -magnitude, whichever's label heading lies nearer phi (degrees); ties give +.
-inline double geometric_signed_distance(double magnitude, double phi_deg) noexcept {
-  if (!(magnitude > 0)) return magnitude == 0 ? 0.0 : magnitude;  // 0 stays 0, NaN stays NaN
-  const double gap_plus = std::abs(wrap180(pairuav_label_heading(magnitude) - phi_deg));
-  const double gap_minus = std::abs(wrap180(pairuav_label_heading(-magnitude) - phi_deg));
-  return gap_minus < gap_plus ? -magnitude : magnitude;
 }
 
 // Robust weighted similarity between matched float point maps (n points, xyz interleaved) with
@@ -345,9 +356,10 @@ GeometricHeading geometric_heading(const Points& pred1_pts3d, const Points& pred
   out.ba.goal_centre = goal_centre_from_ba(out.ba.fit);
   out.ab.horizontal_distance = horizontal_length<double>(out.ab.goal_centre, axis);
   out.ba.horizontal_distance = horizontal_length<double>(out.ba.goal_centre, axis);
-  out.distance_geo = geometric_signed_distance(
+  const Eigen::Vector3d forward = forward_axis(axis);
+  out.distance_geo = sign_by_goal_side(
       options.weight_ab * out.ab.horizontal_distance + options.weight_ba * out.ba.horizontal_distance,
-      out.heading_deg);
+      options.weight_ab * out.ab.goal_centre.dot(forward) + options.weight_ba * out.ba.goal_centre.dot(forward));
   return out;
 }
 

@@ -28,8 +28,11 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Core>
+
 #include "rasr/fit/table.hpp"
 #include "rasr/heading.hpp"
+#include "rasr/heading_estimators.hpp"
 
 namespace rasr::fit {
 
@@ -108,7 +111,8 @@ struct SyntheticRow {
   std::array<double, 4> candidates{};
   double heading_pred = 0;
   // The pose fit's geometric distance: metric but biased (short by about 40%, compressed at range,
-  // a per-scene scale) and noisy, the way frozen geometry's scale is (the paper's "Raw MASt3R").
+  // a per-scene scale) and noisy, the way frozen geometry's scale is (the paper's "Raw MASt3R"),
+  // through the pose fit's own rule from a synthetic estimate of the goal camera's centre.
   double distance_geo = 0;
 };
 
@@ -181,9 +185,23 @@ class SyntheticGenerator {
     SplitMix geo_scene = SplitMix::stream(config_.seed, 6, r.scene);
     SplitMix geo = SplitMix::stream(config_.seed, 7, i);
     const double geo_scale = 0.6 * std::exp(0.05 * geo_scene.normal());
-    const double magnitude = geo_scale * std::pow(std::abs(r.range), 0.95) * (1.0 + 0.08 * geo.normal());
-    r.distance_geo = (r.range < 0 ? -1.0 : 1.0) * std::abs(magnitude) + 0.3 * geo.normal();
+    const double length = geo_scale * std::pow(std::abs(r.range), 0.95) * (1.0 + 0.08 * geo.normal());
+    r.distance_geo = heading::geometric_signed_distance(pose_fit_goal_centre(r.range, length, geo),
+                                                        Eigen::Vector3d::UnitY());
     return r;
+  }
+
+  // The pose fit's estimate of the goal camera's centre in the current view's frame (x right, y
+  // down, z forward): the true offset lies within 75 degrees of straight ahead for a positive
+  // range and of straight behind for a negative one (the side the label's sign stands for), at
+  // the estimated `length`, plus the fit's own position noise. distance_geo is this centre through
+  // heading::geometric_signed_distance, so its sign is the estimated side: wrong where the noise
+  // carries a near goal across the view, as a real pose fit's would be.
+  static Eigen::Vector3d pose_fit_goal_centre(double range, double length, SplitMix& rng) {
+    const double bearing = (2.0 * rng.uniform() - 1.0) * 1.309;  // radians, +-75 degrees
+    const double side = range < 0 ? -1.0 : 1.0;
+    return {length * std::sin(bearing) + 0.3 * rng.normal(), 1.2 + 0.1 * rng.normal(),
+            side * length * std::cos(bearing) + 0.3 * rng.normal()};
   }
 
   // Whether row i's feature row is marked valid.

@@ -36,3 +36,14 @@ TEST_CASE("explicit boundaries are checked") {
   REQUIRE_THROWS_WITH(check_cut_points({1, 3, 3}, "boundaries"), Catch::Contains("boundaries must be strictly increasing: [2]"));
   REQUIRE_THROWS_WITH(check_cut_points({1, INFINITY}, "boundaries"), Catch::Contains("boundaries[1] is not finite"));
 }
+
+TEST_CASE("cut points from text: the paper's six, quantiles, or values") {
+  CHECK(parse_cut_points("paper", "--cut-points") == std::vector<double>{5.6, 14.2, 33.7, 53.8, 77.4, 114.8});
+  CHECK(parse_cut_points("quantile", "--cut-points").empty());
+  CHECK(parse_cut_points("", "--cut-points").empty());
+  CHECK(parse_cut_points("1.5,3,7e1", "--cut-points") == std::vector<double>{1.5, 3.0, 70.0});
+  CHECK_THROWS_WITH(parse_cut_points("1,,3", "--cut-points"), Catch::Contains("--cut-points: \"\" is not a number"));
+  CHECK_THROWS_WITH(parse_cut_points("1,2x", "--cut-points"), Catch::Contains("\"2x\""));
+  CHECK_THROWS_WITH(parse_cut_points("3,1", "--cut-points"), Catch::Contains("strictly increasing"));
+  CHECK_THROWS_AS(parse_cut_points("inf", "--cut-points"), rasr::InvalidArgument);
+}

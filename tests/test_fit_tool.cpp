@@ -53,7 +53,7 @@ TEST_CASE("rasr-fit writes configs that rasr-calibrate applies unchanged") {
   }
   const auto report = rasr::io::read_json_file(dir / "fit" / "report.json");
   // Table 1's two rows, Table 2's six, six additions, the protocol decoder.
-  REQUIRE(report["ablation"]["methods"].size() == 15);
+  REQUIRE(report["ablation"]["methods"].size() == 17);
   REQUIRE(report.contains("protocol_decoder"));
   REQUIRE(fs::exists(dir / "fit" / "lastmeter_config_decoder.json"));
   std::ifstream md(dir / "fit" / "report.md");
@@ -122,7 +122,7 @@ TEST_CASE("rasr-fit --diag fits on one table and scores another; invalid rows ar
   }
   std::string log;
   const int rc = run(bin + "/rasr-fit --calib " + (dir / "cal.csv").string() + " --diag " + (dir / "diag.csv").string() +
-                         " --protocol paper --no-plots --out " + (dir / "fit").string(),
+                         " --protocol paper --cut-points paper --no-plots --out " + (dir / "fit").string(),
                      &log);
   INFO(log);
   REQUIRE(rc == 0);
@@ -135,6 +135,12 @@ TEST_CASE("rasr-fit --diag fits on one table and scores another; invalid rows ar
   CHECK(report["run"]["protocol"]["solver"] == "slsqp");
   CHECK(report["run"]["protocol"]["gate"] == "head0");
   CHECK(report["fit"]["solver"] == "slsqp");
+  // The paper fixes the 20-degree heading grid and states six cut points.
+  CHECK(report["heading_transform"]["transform"]["snap_step"] == 20.0);
+  CHECK(report["heading_transform"]["per_snap_step"].size() == 1);
+  CHECK(report["fit"]["boundaries"] == nlohmann::json({5.6, 14.2, 33.7, 53.8, 77.4, 114.8}));
+  CHECK(report["run"]["protocol"]["cut_points"] == "explicit (the paper's)");
+  CHECK(report["run"]["protocol"]["rasr_choices"].size() >= 8);
   for (const auto& b : report["convex_weights"]) CHECK(b["exact_objective"].is_null());  // no comparison solver
   CHECK(report["ablation"]["methods"][0]["paper"]["row"] == "Raw MASt3R, no calibration");
   std::ifstream md(dir / "fit" / "report.md");
@@ -148,5 +154,9 @@ TEST_CASE("rasr-fit --diag fits on one table and scores another; invalid rows ar
                 " --holdout-fraction 0.2 --out " + (dir / "x").string(),
             &log) != 0);
   CHECK(log.find("--diag") != std::string::npos);
+  // Cut points that are not numbers are refused, naming the flag.
+  CHECK(run(bin + "/rasr-fit --calib " + (dir / "cal.csv").string() + " --cut-points 5,x --out " + (dir / "x").string(),
+            &log) != 0);
+  CHECK(log.find("--cut-points: \"x\" is not a number") != std::string::npos);
   fs::remove_all(dir);
 }

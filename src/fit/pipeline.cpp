@@ -345,7 +345,9 @@ nlohmann::json protocol_json(const FitOptions& options, const std::string& proto
       options.boundaries.empty() ? fmt::format("cut points: {} calibration quantiles of |{}| (the paper states its "
                                                "six values: --cut-points paper)",
                                                options.buckets - 1, options.gate.name())
-                                 : std::string("cut points given explicitly"),
+                                 : options.boundaries == paper_cut_points()
+                                       ? std::string("cut points: the paper's six stated values (--cut-points paper)")
+                                       : std::string("cut points given explicitly"),
       fmt::format("regime rules: snapped affine per (bucket, sign, spread segment), scale searched over the "
                   "unconstrained fit's scale times [{:g}, {:g}] (steps {:g}, {:g}), bias over its bias + [{:g}, {:g}] m",
                   affine.scales.min, affine.scales.max, affine.scales.coarse, affine.scales.fine, affine.bias_min,

@@ -119,10 +119,12 @@ FitResult fit_calibration(const LabelledTable& calibration_rows, const FitOption
 // A named protocol preset over `options`: "paper" is the release's procedure as the paper states
 // it (SLSQP with scipy's default tolerance, ftol 1e-6, at most 300 iterations counted as NLopt
 // evaluations; gate head0; six quantile cut points, i.e. seven buckets, unless boundaries are
-// given; no comparison solver); "rasr" leaves the options as they are. Throws
+// given, e.g. paper_cut_points(); the 20-degree heading grid of Eq. heading; convex weights on
+// the candidates as they are; no comparison solver); "rasr" leaves the options as they are. Throws
 // rasr::InvalidArgument naming an unknown preset.
 void apply_protocol(FitOptions& options, const std::string& protocol);
-// What produced the numbers: solver (and its tolerance), gate, cut-point rule.
+// What produced the numbers: solver (and its tolerance), gate, cut-point rule, heading grid, and
+// `rasr_choices`: every choice the paper leaves open, as rasr made it.
 nlohmann::json protocol_json(const FitOptions& options, const std::string& protocol);
 
 // One ablation method's outputs and scores on a table. The rows of Tables 1 and 2 of the RASR

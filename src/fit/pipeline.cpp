@@ -515,8 +515,8 @@ Ablation evaluate_ablation(const FitResult& fit, const LabelledTable& table) {
       true, "full_rasr", "Full RASR", "r (bucketed convex stack of the four heads)",
       "bucketed stacking + regime calibrator (bucket x sign x spread, snapped); heading transform", full, true);
   add({2, "Best single head", "the best single head replaces the four-head pool",
-       "best = lowest calibration error after one global affine of each head; its own gate (cut points of |" +
-           best_name + "|), its candidate as the stacked value, one spread segment; regimes fitted on it"},
+       "best = lowest calibration error after one global affine of each head; its own gate (quantile cut points "
+       "of abs(" + best_name + ") or the given ones), its candidate as the stacked value, one spread segment; regimes fitted on it"},
       true, "best_single_head", "Best single head (calibrated)", best_name,
       "the best head (" + best_name + ") in place of the four-head pool: its gate, its value, one spread segment, "
       "then the " + snapped + "; heading transform",

@@ -106,14 +106,20 @@ TEST_CASE("rasr-pairuav: one command equals the hand-chained tools, and resumes 
     }
     REQUIRE(rows == 14);
     CHECK(nonzero == rows);
-    std::size_t table1 = 0;
+    // Table 1: Raw MASt3R on distance_geo and the global calibration (on the heads' global convex
+    // combination); the global calibration on distance_geo beside them as two additions.
+    std::size_t table1 = 0, on_geo = 0;
     for (const auto& m : report["ablation"]["methods"]) {
+      if (m["proxy"] == "distance_geo") ++on_geo;
       if (m["paper"].is_null() || m["paper"]["table"] != 1) continue;
       ++table1;
-      CHECK(m["proxy"] == "distance_geo");
-      if (m["method"] == "raw_mast3r") CHECK(m["distance_rel_error"].get<double>() == Approx(error / rows).epsilon(1e-9));
+      if (m["method"] == "raw_mast3r") {
+        CHECK(m["proxy"] == "distance_geo");
+        CHECK(m["distance_rel_error"].get<double>() == Approx(error / rows).epsilon(1e-9));
+      }
     }
     CHECK(table1 == 2);
+    CHECK(on_geo == 3);
     CHECK_THAT(read(s.root / "fit" / "report.md"), Contains("| 1 | Raw MASt3R, no calibration | no | distance_geo |"));
   }
 

@@ -80,7 +80,8 @@ int main(int argc, char** argv) {
   app.add_option("--scale-range", scale_range, "snapped affine fits' scale window, times each fit's free scale")
       ->delimiter(',')
       ->expected(2);
-  app.add_option("--scale-step", options.regimes.affine.scales.coarse, "coarse step of that window (a multiplier)")->capture_default_str();
+  app.add_option("--scale-step", options.regimes.affine.scales.coarse, "coarse step of that window (a multiplier)")
+      ->capture_default_str();
   app.add_option("--scale-fine-step", options.regimes.affine.scales.fine, "fine step around the best (a multiplier)")
       ->capture_default_str();
   app.add_option("--bias-range", bias_range, "bias window (MIN,MAX m) around each fit's free bias")

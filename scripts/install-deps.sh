@@ -8,7 +8,8 @@
 #   install-deps.sh --tests  --torch plus what only the tests use (scripts/test.sh): Slurm + munge
 #                            for the cluster test, clang for the sanitizer pass, the Python
 #                            bindings, and the --models set (the fetch-models test)
-#   install-deps.sh --models just curl and CA certificates (scripts/fetch-models.sh)
+#   install-deps.sh --models just curl, CA certificates and git (scripts/fetch-models.sh:
+#                            downloads, and the heads' git blob ids)
 # scripts/check-bare-machine.sh proves these lists on a bare Debian 12 root.
 set -euo pipefail
 packages=(
@@ -20,7 +21,7 @@ packages=(
 )
 # Debian's dnnl CMake config asks for OpenCL, which libdnnl-dev only recommends.
 torch_packages=(libtorch-dev libdnnl-dev ocl-icd-opencl-dev)
-model_packages=(curl ca-certificates)
+model_packages=(curl ca-certificates git)
 test_packages=(
   "${torch_packages[@]}" "${model_packages[@]}"
   slurm-wlm munge

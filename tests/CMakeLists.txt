@@ -113,10 +113,14 @@ if(TARGET rasr-pairuav)
   add_dependencies(test_pairuav_slurm rasr-pairuav rasr-merge rasr-extract)
 endif()
 
-# scripts/fetch-models.sh against a local server on 127.0.0.1 (no network); needs curl.
+# scripts/fetch-models.sh against a local server on 127.0.0.1 (no network); needs curl and git.
+# Without LibTorch (no rasr-backbone) only its head cases run.
 if(TARGET rasr-backbone)
   add_test(NAME fetch_models
     COMMAND bash ${PROJECT_SOURCE_DIR}/tests/fetch_models_test.sh ${PROJECT_SOURCE_DIR} $<TARGET_FILE:rasr-backbone>
       ${RASR_PYTHON3})
-  set_tests_properties(fetch_models PROPERTIES TIMEOUT 300)
+else()
+  add_test(NAME fetch_models
+    COMMAND bash ${PROJECT_SOURCE_DIR}/tests/fetch_models_test.sh ${PROJECT_SOURCE_DIR} "" ${RASR_PYTHON3})
 endif()
+set_tests_properties(fetch_models PROPERTIES TIMEOUT 300)

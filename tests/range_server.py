@@ -1,6 +1,7 @@
 """A bounded HTTP server for tests: serves --root on 127.0.0.1 (a free port, written to
 --port-file), honours single Range requests (bytes=N-) as curl's resume sends them, logs each
 request ("path range") to --log, and can cut the first transfer after --cut-after bytes.
+--ignore-range answers every request with the whole file (200), as servers without Range do.
 Exits by itself after --lifetime seconds, so no test leaves it behind."""
 import argparse
 import http.server
@@ -14,6 +15,7 @@ def main():
     ap.add_argument("--port-file", required=True)
     ap.add_argument("--log", required=True)
     ap.add_argument("--cut-after", type=int, default=-1)
+    ap.add_argument("--ignore-range", action="store_true")
     ap.add_argument("--lifetime", type=float, default=300)
     args = ap.parse_args()
     state = {"cut": args.cut_after}
@@ -32,7 +34,7 @@ def main():
                 return
             size = os.path.getsize(path)
             start = 0
-            if wanted.startswith("bytes=") and wanted.endswith("-"):
+            if wanted.startswith("bytes=") and wanted.endswith("-") and not args.ignore_range:
                 start = int(wanted[6:-1])
                 if start >= size:
                     self.send_error(416)

@@ -1,9 +1,12 @@
 #pragma once
 // Shared by the binding files of the rasr Python module: the per-concern bind functions and the
-// NumPy argument checks. Arrays are checked, never silently converted: a NumPy array must have
-// the documented dtype, shape and C-contiguous layout (else rasr.InputError, a ValueError, naming
-// the argument), and is then read in place. Python sequences that are not arrays are converted
-// once (np.asarray) to the documented dtype.
+// NumPy argument checks, one rule for every array argument. An ndarray (or subclass) is read in
+// place, never silently converted: it must have the documented dtype, shape and a C-contiguous,
+// aligned layout, else rasr.InputError (a ValueError) naming the argument; a reversed, strided or
+// Fortran-ordered view is refused. Anything else array-like (lists, tuples, objects with
+// __array__ or the buffer protocol) is converted explicitly, once, into a new C-ordered array of
+// the documented dtype, and only where that loses nothing (numbers of the same kind into float
+// arguments; safe casts into integer and bool ones), else rasr.InputError naming the argument.
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
@@ -39,10 +42,10 @@ std::string shape_text(const py::array& a);
 // "float64", "int32", ... for messages.
 std::string dtype_text(const py::array& a);
 
-// `obj` as a C-contiguous NumPy array of T. An ndarray must already have T's dtype and be
-// C-contiguous; anything else (a list, a scalar) goes through np.asarray(obj, dtype=T). `rank` is
-// checked when >= 0, and each extent of `shape` that is >= 0. Raises rasr::InputError naming
-// `name` otherwise.
+// `obj` as a C-contiguous NumPy array of T, by the rule above: an ndarray must already have T's
+// dtype and be C-contiguous and aligned; any other array-like becomes a new C-ordered copy (a
+// list, a scalar, an object with __array__ whatever layout its array has). `rank` is checked when
+// >= 0, and each extent of `shape` that is >= 0. Raises rasr::InputError naming `name` otherwise.
 template <class T>
 py::array_t<T, py::array::c_style> checked_array(const py::handle& obj, const std::string& name, int rank,
                                                  const std::vector<py::ssize_t>& shape = {},

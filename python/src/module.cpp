@@ -74,9 +74,39 @@ void check_shape(const py::array& a, const std::string& name, int rank, const st
 
 void check_contiguous(const py::array& a, const std::string& name) {
   if (!(a.flags() & py::array::c_style)) {
-    throw InputError(name + ": the array is not C-contiguous (a strided view?); rasr reads arrays in place, "
-                            "pass np.ascontiguousarray(" + name + ")");
+    throw InputError(name + ": the array is not C-contiguous (a reversed, strided or Fortran-ordered view?); rasr "
+                            "reads arrays in place, pass np.ascontiguousarray(" + name + ")");
   }
+  // A C-contiguous array over an offset bytes buffer can still be misaligned for its type.
+  if (!py::bool_(a.attr("flags").attr("aligned"))) {
+    throw InputError(name + ": the array's buffer is not aligned for its dtype; rasr reads arrays in place, "
+                            "pass " + name + ".copy()");
+  }
+}
+
+std::string type_name(const py::handle& obj) { return py::str(obj.get_type().attr("__name__")).cast<std::string>(); }
+
+// An array-like that is not an ndarray (a list, a tuple, an object with __array__ or the buffer
+// protocol) as a new array of `dtype` in C order: always a copy, so the buffer read is one rasr
+// owns whatever layout the object's own array has. Only lossless conversions: numbers of the
+// same kind into floats (ints and floats; float64 rounds to float32), and for integer and bool
+// dtypes only what casts safely; strings, objects and ragged nesting are refused.
+py::array converted(const py::handle& obj, const py::dtype& dtype, const std::string& name, const std::string& want) {
+  const py::module_ np = py::module_::import("numpy");
+  py::array a;
+  try {
+    a = np.attr("asarray")(obj);
+  } catch (const py::error_already_set& e) {
+    throw InputError(name + ": a " + type_name(obj) + " that cannot be read as an array of " + want + " (" +
+                     std::string(py::str(e.value())) + ")");
+  }
+  const bool to_float = dtype.kind() == 'f';
+  const char* casting = to_float ? "same_kind" : "safe";
+  if (!np.attr("can_cast")(a.dtype(), dtype, py::arg("casting") = casting).cast<bool>()) {
+    throw InputError(name + ": a " + type_name(obj) + " of " + dtype_text(a) + " cannot be read as " + want +
+                     " without loss (pass an ndarray of " + want + ")");
+  }
+  return a.attr("astype")(dtype, py::arg("order") = "C", py::arg("casting") = casting);
 }
 
 }  // namespace
@@ -96,11 +126,8 @@ py::array_t<T, py::array::c_style> checked_array(const py::handle& obj, const st
   } else if (obj.is_none()) {
     throw InputError(name + ": expected an array of " + want + ", got None");
   } else {
-    try {
-      a = py::module_::import("numpy").attr("asarray")(obj, py::dtype::of<T>());
-    } catch (const py::error_already_set& e) {
-      throw InputError(name + ": cannot be read as an array of " + want + " (" + std::string(py::str(e.value())) + ")");
-    }
+    a = converted(obj, py::dtype::of<T>(), name, want);
+    check_contiguous(a, name);
   }
   check_shape(a, name, rank, shape, want);
   return py::reinterpret_borrow<py::array_t<T, py::array::c_style>>(a);

@@ -44,12 +44,10 @@ bool parse_order(const std::string& order) {
   throw InputError("order must be \"rgb\" or \"bgr\", got \"" + order + "\"");
 }
 
-// An image array: (H, W) grey, (H, W, 3) RGB/BGR or (H, W, 4) RGBA/BGRA, uint8, C-contiguous.
+// An image array: (H, W) grey, (H, W, 3) RGB/BGR or (H, W, 4) RGBA/BGRA, uint8, C-contiguous;
+// array-likes (a PIL image, an object with __array__) by common.hpp's rule.
 py::array_t<std::uint8_t, py::array::c_style> image_array(const py::handle& obj, const char* which) {
-  if (!py::isinstance<py::array>(obj)) {
-    throw InputError(std::string(which) + ": expected an image path or an HxWx3 uint8 array, got " +
-                     py::str(obj.get_type().attr("__name__")).cast<std::string>());
-  }
+  if (obj.is_none()) throw InputError(std::string(which) + ": expected an image path or an HxWx3 uint8 array, got None");
   const auto a = checked_array<std::uint8_t>(obj, which, -1);
   const bool ok = a.ndim() == 2 || (a.ndim() == 3 && (a.shape(2) == 3 || a.shape(2) == 4));
   if (!ok) throw InputError(std::string(which) + ": expected an (H, W, 3) uint8 image (or (H, W) grey, (H, W, 4)), got shape " + shape_text(a));

@@ -18,6 +18,9 @@
 #include <thread>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
+#include "rasr/navigator/frames.hpp"
 #include "rasr/navigator/opencv.hpp"
 #include "test_paths.hpp"
 
@@ -559,4 +562,34 @@ TEST_CASE("navigator: the library writes nothing to stdout or stderr", "[navigat
   std::ifstream in(capture);
   const std::string written{std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
   CHECK(written.empty());
+}
+
+TEST_CASE("navigate_frame: a watched frame gone before it is read is skipped with its reason, not failed",
+          "[navigator][watch]") {
+  rasr::Navigator nav(fixture_config());
+  nav.set_goal(kData / "mast3r" / "image_b.png");
+  const fs::path gone = scratch_dir("vanished") / "f0001.png";
+  const rasr::WatchedFrame watched{gone, rasr::unix_now_seconds() - 0.25, 3};
+  const rasr::FrameLine line = rasr::navigate_frame(nav, gone, false, &watched);
+  CHECK(line.ok());
+  CHECK(line.vanished);
+  const auto j = nlohmann::json::parse(line.json);
+  CHECK(j["current"] == gone.string());
+  CHECK(j["vanished"] == "the file was removed before it could be read");
+  CHECK_FALSE(j.contains("error"));
+  CHECK(j["captured_unix_s"].get<double>() == Approx(watched.captured_unix_s).margin(1e-6));
+  CHECK(j["latency_s"].get<double>() >= 0.25);
+  CHECK(j["latency_s"].get<double>() < 60.0);  // from the capture the watch saw, not from time zero
+  CHECK(j["skipped"] == 3);
+
+  // A file given by name (not watched) that is missing, or a watched one that does not decode:
+  // failures, with the error.
+  const rasr::FrameLine plain = rasr::navigate_frame(nav, gone);
+  CHECK_FALSE(plain.ok());
+  CHECK_FALSE(plain.vanished);
+  std::ofstream(gone, std::ios::binary) << "not an image";
+  const rasr::FrameLine broken = rasr::navigate_frame(nav, gone, false, &watched);
+  CHECK_FALSE(broken.ok());
+  CHECK_FALSE(broken.vanished);
+  CHECK(nlohmann::json::parse(broken.json).contains("error"));
 }

@@ -5,11 +5,13 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cstdint>
 #include <filesystem>
 #include <fstream>
 #include <string>
 #include <vector>
 
+#include "rasr/error.hpp"
 #include "rasr/navigator/frames.hpp"
 
 namespace fs = std::filesystem;
@@ -125,7 +127,7 @@ TEST_CASE("image_files: image extensions in any case, no dot-files, no folders, 
   CHECK(rasr::image_files(dir / "missing").empty());
 }
 
-TEST_CASE("watch_folder runs each new file once, when its size holds still, until asked to stop") {
+TEST_CASE("watch_folder runs each new file once, when it holds still, until asked to stop") {
   const fs::path dir = fs::temp_directory_path() / ("rasr_test_navigator_frames_watch_" + std::to_string(::getpid()));
   fs::remove_all(dir);
   fs::create_directories(dir);
@@ -143,14 +145,14 @@ TEST_CASE("watch_folder runs each new file once, when its size holds still, unti
     return ran.size() == 2 || asks > 5000;
   };
   const std::size_t frames =
-      rasr::watch_folder(dir, {false, 1}, [&](const rasr::WatchedFrame& f) { ran.push_back(f.path); }, script);
+      rasr::watch_folder(dir, {false, 10}, [&](const rasr::WatchedFrame& f) { ran.push_back(f.path); }, script);
   CHECK(frames == 2);
   CHECK(ran == std::vector<fs::path>{dir / "b.png", dir / "a.png"});  // old.png was there before
 
   // existing = true: what is there runs first, in name order.
   ran.clear();
   asks = 1000;
-  const std::size_t again = rasr::watch_folder(dir, {true, 1}, [&](const rasr::WatchedFrame& f) { ran.push_back(f.path); },
+  const std::size_t again = rasr::watch_folder(dir, {true, 10}, [&](const rasr::WatchedFrame& f) { ran.push_back(f.path); },
                                                [&] { return ran.size() == 3 || ++asks > 5000; });
   CHECK(again == 3);
   CHECK(ran == std::vector<fs::path>{dir / "a.png", dir / "b.png", dir / "old.png"});
@@ -176,7 +178,7 @@ TEST_CASE("watch_folder latest: the newest complete frame, the older ones skippe
   };
   rasr::WatchOptions o;
   o.latest = true;
-  o.poll_ms = 1;
+  o.poll_ms = 10;
   const double before = rasr::unix_now_seconds();
   CHECK(rasr::watch_folder(dir, o, [&](const rasr::WatchedFrame& f) { ran.push_back(f); }, script) == 2);
   REQUIRE(ran.size() == 2);
@@ -200,4 +202,47 @@ TEST_CASE("watch_folder latest: the newest complete frame, the older ones skippe
   REQUIRE(ran.size() == 1);
   CHECK(ran[0].path == dir / "f0005.png");
   CHECK(ran[0].skipped == 6);
+}
+
+TEST_CASE("watch_folder: a frame that failed runs again once it changes; a vanished folder ends the watch") {
+  const fs::path dir = fs::temp_directory_path() / ("rasr_test_navigator_frames_retry_" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  std::vector<std::uintmax_t> sizes;  // the size each run saw
+  int asks = 0;
+  auto script = [&] {
+    ++asks;
+    if (asks == 2) touch(dir / "a.png", "half");
+    // Long after the failed run: the writer finishes the frame.
+    if (asks == 150) std::ofstream(dir / "a.png", std::ios::binary | std::ios::app) << " and the rest";
+    return sizes.size() == 2 || asks > 3000;
+  };
+  const std::size_t frames = rasr::watch_folder(
+      dir, {false, 10, false},
+      [&](const rasr::WatchedFrame& f) {
+        sizes.push_back(fs::file_size(f.path));
+        return sizes.size() > 1;  // the first run fails (a half-written frame that does not decode)
+      },
+      script);
+  CHECK(frames == 2);
+  CHECK(sizes == std::vector<std::uintmax_t>{4, 17});
+  CHECK(asks < 3000);
+
+  // The folder goes away while watched: an IoError naming it, not a silent endless watch.
+  asks = 0;
+  try {
+    rasr::watch_folder(dir, {false, 10, false}, [](const rasr::WatchedFrame&) {}, [&] {
+      if (++asks == 5) fs::remove_all(dir);
+      return asks > 3000;
+    });
+    FAIL("the watch went on without its folder");
+  } catch (const rasr::IoError& e) {
+    CHECK(e.path() == dir);
+    CHECK_THAT(e.what(), Catch::Contains("the watched folder is gone"));
+  }
+  CHECK(asks < 3000);
+  // A poll interval that would spin a core is refused before anything runs.
+  CHECK_THROWS_AS(rasr::watch_folder(fs::temp_directory_path(), {false, 0, false}, [](const rasr::WatchedFrame&) {},
+                                     [] { return false; }),
+                  rasr::InvalidArgument);
 }

@@ -17,6 +17,7 @@
 #include <chrono>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -235,4 +236,64 @@ TEST_CASE("rasr-run --watch soak: 2,000 frames, bounded memory, no fd leak, clea
     CHECK(j.contains("captured_unix_s"));
   }
   CHECK(nlohmann::json::parse(lines.back()).contains("heading_deg"));
+}
+
+TEST_CASE("rasr-run --watch: its flags are checked, a folder that goes ends the run with an error") {
+  const std::string run = std::string(RASR_BIN_DIR) + "/rasr-run";
+  const fs::path dir = rasr_test::scratch_dir("run_watch_flags");
+  const fs::path frames = dir / "frames", err = dir / "stderr.txt";
+  fs::remove_all(frames);
+  fs::create_directories(frames);
+  const std::string goal = (kData / "mast3r" / "image_b.png").string();
+  auto status_of = [&](const std::string& flags) {
+    const int rc = std::system((run + " --goal " + goal + " " + flags + " 2> " + err.string()).c_str());
+    return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+  };
+  // A poll interval that would spin a core, and watch flags without --watch: usage errors.
+  CHECK(status_of("--watch " + frames.string() + " --poll-ms 0") == 2);
+  CHECK_THAT(rasr_test::read(err), Catch::Contains("--poll-ms: Value 0 not in range 10 to 3600000"));
+  CHECK(status_of("--current " + goal + " --latest") == 2);
+  CHECK_THAT(rasr_test::read(err), Catch::Contains("--latest requires --watch"));
+
+  // A frame runs (--existing: it may be there before the watch starts); then the folder is
+  // removed: the run ends, exit 1, naming it.
+  std::vector<std::string> args = {run, "--goal", goal, "--watch", frames.string(), "--existing", "--poll-ms", "20", "--image-size",
+                                   "32", "--threads", "1", "--backbone", (kData / "mast3r" / "model.pth").string(),
+                                   "--heads"};
+  for (const char* h : {"hierarchical.pt", "specialist.pt", "bucket_hybrid.pt", "public_mlp.pt"})
+    args.push_back((kData / "heads" / h).string());
+  int pipe_fd[2];
+  REQUIRE(::pipe(pipe_fd) == 0);
+  const pid_t pid = ::fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    ::dup2(pipe_fd[1], 1);
+    const int err_fd = ::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    ::dup2(err_fd, 2);
+    ::close(pipe_fd[0]);
+    ::close(pipe_fd[1]);
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    ::execv(argv[0], argv.data());
+    ::_exit(127);
+  }
+  ::close(pipe_fd[1]);
+  LineReader reader{pipe_fd[0]};
+  fs::copy_file(kData / "mast3r" / "image_a.png", frames / ".f0001.png.tmp");
+  fs::rename(frames / ".f0001.png.tmp", frames / "f0001.png");
+  std::string line;
+  REQUIRE(reader.next(line));
+  const auto j = nlohmann::json::parse(line);
+  CHECK(j["current"] == (frames / "f0001.png").string());
+  CHECK(j.contains("status"));
+  CHECK(j["latency_s"].get<double>() < 600.0);
+  fs::remove_all(frames);
+  CHECK_FALSE(reader.next(line));  // the run ends by itself
+  int status = 0;
+  REQUIRE(::waitpid(pid, &status, 0) == pid);
+  ::close(pipe_fd[0]);
+  REQUIRE(WIFEXITED(status));
+  CHECK(WEXITSTATUS(status) == 1);
+  CHECK_THAT(rasr_test::read(err), Catch::Contains("rasr-run: error: " + frames.string() + ": the watched folder is gone"));
 }

@@ -36,13 +36,15 @@ int main(int argc, char** argv) {
       "A frame that fails prints {\"current\": ..., \"error\": ...} (and the message on\n"
       "stderr); the others still run, and the exit status is then 1.\n\n"
       "--watch DIR follows a folder of incoming frames, as a camera feed: each new image file\n"
-      "(png, jpg, jpeg, bmp, tif, tiff, webp, ppm, pgm; not dot-files) is run once, in name order,\n"
-      "when its size has stayed the same for one poll. Files already there at the start are\n"
-      "skipped unless --existing. With --latest it keeps up with a live camera instead: each time\n"
-      "it takes the newest complete frame and skips the older ones; each line then also carries\n"
-      "captured_unix_s (the file's mtime), latency_s (capture to output) and skipped (frames passed\n"
-      "over since the last line). Stops at SIGINT (Ctrl-C) or SIGTERM after the frame in flight.\n"
-      "Writers should write a frame under a dot-name or another folder and rename it in.\n\n"
+      "(png, jpg, jpeg, bmp, tif, tiff, webp, ppm, pgm; not dot-files) runs once, in name order,\n"
+      "when its size and mtime have held for two polls (--poll-ms, at least 10), at once when it\n"
+      "was renamed in (writers should write under a dot-name and rename), again when it failed and\n"
+      "then changed; one removed before it is read prints {\"current\": ..., \"vanished\": ...}; a\n"
+      "folder that goes ends the run with an error. Files there at the start are skipped unless\n"
+      "--existing. With --latest it keeps up with a live camera instead: each time it takes the\n"
+      "newest complete frame, skipping older ones. Watched lines also carry captured_unix_s (mtime),\n"
+      "latency_s (capture to output) and skipped (frames passed over since the last line). Stops\n"
+      "at SIGINT (Ctrl-C) or SIGTERM after the frame in flight.\n\n"
       "Models: --models DIR supplies what is not given one by one: its distance_head_*.pt (or\n"
       "*.pt) heads, lastmeter_config.json, heading_transform.json, heading_ridge.json and a\n"
       "backbone (model.safetensors + config.json or one *.pth, in DIR or DIR/mast3r). Without\n"
@@ -62,8 +64,7 @@ int main(int argc, char** argv) {
       "    (--precision bf16 against fp32).\n\n"
       "Examples:\n"
       "  rasr-run --current now.jpg --goal target.jpg --models models/mast3r   (after fetch-models.sh)\n"
-      "  rasr-run --current now.jpg --goal target.jpg --backbone MASt3R.pth \\\n"
-      "           --heads distance_head_a.pt distance_head_b.pt distance_head_c.pt distance_head_d.pt\n"
+      "  rasr-run --current now.jpg --goal target.jpg --backbone MASt3R.pth --heads a.pt b.pt c.pt d.pt\n"
       "  rasr-run --goal target.jpg --current f001.jpg --current f002.jpg --models my_models/\n"
       "  rasr-run --goal target.jpg --watch /var/camera/frames --latest --vertical-axis 0,0,1 --models my_models/"};
   rasr::NavigatorConfig config;
@@ -74,11 +75,12 @@ int main(int argc, char** argv) {
   int poll_ms = 200;
   app.add_option("--current", current, "current view(s), image files, run in this order (repeatable)");
   app.add_option("--goal", goal, "goal view (image file), encoded once")->required();
-  app.add_option("--watch", watch, "follow this folder: run each new image file as the current view")
-      ->check(CLI::ExistingDirectory);
-  app.add_flag("--existing", existing, "with --watch: also run the files already in the folder, first");
-  app.add_flag("--latest", latest, "with --watch: always the newest complete frame, skipping older ones");
-  app.add_option("--poll-ms", poll_ms, "with --watch: milliseconds between folder scans")->capture_default_str();
+  auto* watch_flag = app.add_option("--watch", watch, "follow this folder: run each new image file as the current view")
+                         ->check(CLI::ExistingDirectory);
+  app.add_flag("--existing", existing, "with --watch: also run the files already in the folder, first")->needs(watch_flag);
+  app.add_flag("--latest", latest, "with --watch: always the newest complete frame, skipping older ones")->needs(watch_flag);
+  app.add_option("--poll-ms", poll_ms, "with --watch: milliseconds between folder scans (10 to 3600000)")
+      ->check(CLI::Range(rasr::io::min_poll_ms, rasr::io::max_poll_ms))->needs(watch_flag)->capture_default_str();
   app.add_option("--models", models, "models folder (see above; default: the bundled release folder)");
   app.add_option("--backbone", backbone, "MASt3R checkpoint: .pth, .safetensors or a Hugging Face folder");
   app.add_option("--heads", heads, "distance head checkpoints in the calibration's order (a b c d)");
@@ -124,12 +126,12 @@ int main(int argc, char** argv) {
     if (!output.empty()) out.emplace(output);
     auto run_frame = [&](const fs::path& frame, const rasr::WatchedFrame* watched) {
       const rasr::FrameLine line = rasr::navigate_frame(nav, frame, verbose, watched);
-      if (!line.ok()) {
-        std::cerr << "rasr-run: error: " << line.error << "\n";
-        failed = true;
-      }
+      if (!line.ok()) std::cerr << "rasr-run: error: " << line.error << "\n";
+      if (line.vanished) std::cerr << "rasr-run: skipped " << frame.string() << ": removed before it could be read\n";
+      failed = failed || !line.ok();
       std::cout << line.json << std::flush;
       if (out) out->append(line.json);
+      return line.ok();
     };
     for (const auto& frame : current) run_frame(frame, nullptr);
 
@@ -138,7 +140,7 @@ int main(int argc, char** argv) {
       std::signal(SIGTERM, on_interrupt);
       if (verbose) std::cerr << "rasr-run: watching " << watch << " (Ctrl-C stops)\n";
       const std::size_t frames = rasr::watch_folder(
-          watch, {existing, poll_ms, latest}, [&](const rasr::WatchedFrame& f) { run_frame(f.path, &f); },
+          watch, {existing, poll_ms, latest}, [&](const rasr::WatchedFrame& f) { return run_frame(f.path, &f); },
           [] { return interrupted != 0; });
       if (verbose) std::cerr << fmt::format("rasr-run: stopped after {} watched frames\n", frames);
     }

@@ -3,19 +3,12 @@
 #include <fmt/format.h>
 
 #include <algorithm>
-#include <cctype>
+#include <cerrno>
 #include <chrono>
-#include <cstdint>
-#include <map>
-#include <set>
 #include <thread>
 
 #include <fcntl.h>
-#include <sys/stat.h>
 #include <unistd.h>
-
-#include <cerrno>
-#include <cstring>
 
 #include "rasr/error.hpp"
 
@@ -97,8 +90,16 @@ FrameLine navigate_frame(const Navigator& nav, const fs::path& frame, bool verbo
     options.decoder = nav.calibration().decoder().enabled();
     line.json = command_json(frame.string(), cmd, trace, options);
   } catch (const Error& e) {
-    line.error = e.what();
-    line.json = frame_error_json(frame.string(), line.error);
+    io::FileStamp stamp;
+    if (watched && !io::stat_file(frame, stamp)) {
+      // Gone between the scan and the read: skipped with the reason, not a failed frame.
+      line.vanished = true;
+      line.json = fmt::format("{{\"current\": {}, \"vanished\": \"the file was removed before it could be read\"}}\n",
+                              json_quoted(frame.string()));
+    } else {
+      line.error = e.what();
+      line.json = frame_error_json(frame.string(), line.error);
+    }
   }
   if (watched) {
     line.json.pop_back();  // '}' and '\n' make room for the capture fields
@@ -128,102 +129,30 @@ void LineFile::append(const std::string& line) {
   }
 }
 
-bool is_image_file(const fs::path& p) {
-  std::string ext = p.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  for (const char* e : {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".ppm", ".pgm"})
-    if (ext == e) return true;
-  return false;
-}
+bool is_image_file(const fs::path& p) { return io::is_frame_file(p); }
 
-std::vector<fs::path> image_files(const fs::path& dir) {
-  std::vector<fs::path> out;
-  std::error_code ec;
-  for (const auto& e : fs::directory_iterator(dir, ec)) {
-    if (e.is_regular_file(ec) && is_image_file(e.path()) && e.path().filename().string()[0] != '.')
-      out.push_back(e.path());
-  }
-  std::sort(out.begin(), out.end());
-  return out;
-}
-
-namespace {
-
-// The file's modification time in seconds since the Unix epoch; 0 when it cannot be read.
-double mtime_unix_seconds(const fs::path& p) {
-  struct stat st {};
-  if (::stat(p.c_str(), &st) != 0) return 0;
-  return static_cast<double>(st.st_mtim.tv_sec) + 1e-9 * static_cast<double>(st.st_mtim.tv_nsec);
-}
-
-// Size now, and whether it equals the size seen at the previous scan (a writer is done with it).
-bool holds_still(const fs::path& f, std::map<fs::path, std::uintmax_t>& pending) {
-  std::error_code ec;
-  const std::uintmax_t size = fs::file_size(f, ec);
-  if (ec) return false;
-  const auto seen = pending.find(f);
-  const bool still = size > 0 && seen != pending.end() && seen->second == size;
-  pending[f] = size;
-  return still;
-}
-
-}  // namespace
+std::vector<fs::path> image_files(const fs::path& dir) { return io::frame_files(dir); }
 
 double unix_now_seconds() {
   return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
 }
 
 std::size_t watch_folder(const fs::path& dir, const WatchOptions& options,
-                         const std::function<void(const WatchedFrame&)>& on_frame,
+                         const std::function<bool(const WatchedFrame&)>& on_frame,
                          const std::function<bool()>& should_stop) {
-  // All state is about files still in the folder (or one name, for --latest), so memory stays
-  // bounded however many frames pass.
-  std::set<fs::path> done;                      // replay: run, or there at the start
-  std::map<fs::path, std::uintmax_t> pending;   // size at the last scan of files not yet run
-  fs::path mark;                                // latest: the newest frame taken (or there at the start)
-  const auto initial = image_files(dir);
-  if (!options.existing) {
-    if (options.latest && !initial.empty()) mark = initial.back();
-    if (!options.latest) done.insert(initial.begin(), initial.end());
-  }
-  auto run = [&](const fs::path& f, std::size_t skipped) {
-    on_frame(WatchedFrame{f, mtime_unix_seconds(f), skipped});
-  };
+  io::FrameWatch watch(dir, options);
   std::size_t frames = 0;
   while (!should_stop()) {
-    const auto files = image_files(dir);
-    const std::set<fs::path> present(files.begin(), files.end());
-    for (auto it = done.begin(); it != done.end();) it = present.count(*it) ? std::next(it) : done.erase(it);
-    for (auto it = pending.begin(); it != pending.end();) it = present.count(it->first) ? std::next(it) : pending.erase(it);
-    bool ran = false;
-    if (options.latest) {
-      // The newest file that holds still; the older ones after the last frame are skipped.
-      const auto first = mark.empty() ? files.begin() : std::upper_bound(files.begin(), files.end(), mark);
-      auto pick = files.end();
-      for (auto f = first; f != files.end(); ++f)
-        if (holds_still(*f, pending)) pick = f;
-      if (pick != files.end()) {
-        mark = *pick;
-        pending.erase(pending.begin(), pending.upper_bound(mark));
-        run(mark, static_cast<std::size_t>(pick - first));
-        ++frames;
-        ran = true;
-      }
-    } else {
-      for (const auto& f : files) {
-        if (should_stop()) break;
-        if (done.count(f) || !holds_still(f, pending)) continue;
-        done.insert(f);
-        pending.erase(f);
-        run(f, 0);
-        ++frames;
-        ran = true;
-      }
+    const io::FrameScan scan = watch.scan();
+    for (const io::ReadyFrame& f : scan.ready) {
+      if (should_stop()) return frames;
+      if (!on_frame(WatchedFrame{f.path, f.captured_unix_s, f.skipped})) watch.failed(f);
+      ++frames;
     }
-    if (!ran) {
+    if (scan.ready.empty()) {
       // Sleeps the poll interval, waking early when asked to stop.
       for (int waited = 0; waited < options.poll_ms && !should_stop(); waited += 10)
-        std::this_thread::sleep_for(std::chrono::milliseconds(std::min(10, std::max(1, options.poll_ms))));
+        std::this_thread::sleep_for(std::chrono::milliseconds(std::min(10, options.poll_ms - waited)));
     }
   }
   return frames;

@@ -3,14 +3,19 @@
 // frame's command as one JSON line, and a folder followed as a camera feed.
 //
 //   nav.set_goal(goal);
-//   rasr::watch_folder("frames/", {}, [&](const rasr::WatchedFrame& f) { std::cout << rasr::navigate_frame(nav, f.path).json; },
-//                      [] { return stop_requested; });
+//   rasr::watch_folder("frames/", {}, [&](const rasr::WatchedFrame& f) {
+//     const rasr::FrameLine line = rasr::navigate_frame(nav, f.path, false, &f);
+//     std::cout << line.json;
+//     return line.ok();  // false: run it again once the file changes
+//   }, [] { return stop_requested; });
 #include <cstddef>
 #include <filesystem>
 #include <functional>
 #include <string>
+#include <type_traits>
 #include <vector>
 
+#include "rasr/io/frame_watch.hpp"
 #include "rasr/navigator/navigator.hpp"
 
 namespace rasr {
@@ -34,8 +39,9 @@ std::string frame_error_json(const std::string& current, const std::string& mess
 std::string json_quoted(const std::string& text);
 
 struct FrameLine {
-  std::string json;   // command_json or frame_error_json
-  std::string error;  // the failure's message; empty when the frame ran
+  std::string json;   // command_json, frame_error_json or the vanished frame's line
+  std::string error;  // the failure's message; empty when the frame ran (or vanished)
+  bool vanished = false;  // the file was gone before it could be read: skipped, not a failure
   bool ok() const { return error.empty(); }
 };
 
@@ -49,9 +55,11 @@ struct WatchedFrame {
 // Seconds since the Unix epoch, now (the clock captured_unix_s is on).
 double unix_now_seconds();
 
-// navigate(frame) toward the goal set on `nav`; a rasr::Error becomes the error line. With
-// `watched`, the line also carries "captured_unix_s", "latency_s" (capture to this line) and
-// "skipped".
+// navigate(frame) toward the goal set on `nav`; a rasr::Error becomes the error line, except
+// when the file is gone by then: {"current": ..., "vanished": "<reason>"}, `vanished` set and no
+// error (a camera's ring buffer removing old frames is no failure). With `watched`, the line
+// also carries "captured_unix_s" (the mtime the watch saw), "latency_s" (capture to this line)
+// and "skipped".
 FrameLine navigate_frame(const Navigator& nav, const std::filesystem::path& frame, bool verbose = false,
                          const WatchedFrame* watched = nullptr);
 
@@ -76,22 +84,28 @@ bool is_image_file(const std::filesystem::path& path);
 // The image files directly in `dir`, dot-files excepted, in name order.
 std::vector<std::filesystem::path> image_files(const std::filesystem::path& dir);
 
-struct WatchOptions {
-  bool existing = false;  // also take the files already there at the start
-  int poll_ms = 200;      // between scans when nothing ran
-  bool latest = false;    // take only the newest complete frame, skip the older ones
-};
+// existing, poll_ms (at least io::min_poll_ms = 10), latest: rasr/io/frame_watch.hpp.
+using WatchOptions = io::FrameWatchOptions;
 
-// Follows `dir`. A file is complete when its size (not zero) has stayed the same for one scan,
-// i.e. its writer is done (writers should still write under a dot-name and rename it in).
-//  - Replay (default): on_frame runs once for each new image file, in name order per scan.
-//  - latest: each time, on_frame gets the newest complete file (by name, as cameras number
-//    frames) after the last one taken; the files before it are skipped (WatchedFrame::skipped)
-//    and files whose names sort before the last frame taken are never taken.
-// Memory is bounded: the watch keeps state only for files still in the folder. should_stop is
-// asked between files and every 10 ms while idle; returns the number of frames run when it says yes.
+// Follows `dir` with an io::FrameWatch (when a frame is complete, replay and latest, the
+// bounded state: rasr/io/frame_watch.hpp) and runs on_frame on each frame due. on_frame returns
+// true when the frame is done, false when it failed (it did not decode, say): it then runs again
+// once the file changes. should_stop is asked between frames and every 10 ms while idle; returns
+// the number of frames run when it says yes. Throws rasr::InvalidArgument for a poll_ms out of
+// bounds and rasr::IoError naming the folder when it is not there at the start or vanishes.
 std::size_t watch_folder(const std::filesystem::path& dir, const WatchOptions& options,
-                         const std::function<void(const WatchedFrame&)>& on_frame,
+                         const std::function<bool(const WatchedFrame&)>& on_frame,
                          const std::function<bool()>& should_stop);
+// The same with an on_frame that returns nothing: every frame counts as done.
+template <class OnFrame,
+          std::enable_if_t<std::is_void_v<std::invoke_result_t<OnFrame&, const WatchedFrame&>>, int> = 0>
+std::size_t watch_folder(const std::filesystem::path& dir, const WatchOptions& options, OnFrame&& on_frame,
+                         const std::function<bool()>& should_stop) {
+  const std::function<bool(const WatchedFrame&)> done = [&](const WatchedFrame& f) {
+    on_frame(f);
+    return true;
+  };
+  return watch_folder(dir, options, done, should_stop);
+}
 
 }  // namespace rasr

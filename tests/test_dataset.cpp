@@ -122,7 +122,7 @@ TEST_CASE("pair JSONs: labels, missing values and errors that name the file and 
   write(t.path / "badnum.json", R"({"image_a": "a", "image_b": "b", "range_num": "far"})");
   CHECK_THROWS_WITH(read_pair_json(t.path / "badnum.json"),
                     Catch::Contains("badnum.json") && Catch::Contains("range_num"));
-  CHECK_THROWS_AS(read_pair_json(t.path / "absent.json"), rasr::InputError);
+  CHECK_THROWS_AS(read_pair_json(t.path / "absent.json"), rasr::IoError);  // the OS refused the open
 }
 
 TEST_CASE("shards split the rows contiguously like the reference", "[dataset]") {

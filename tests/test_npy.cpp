@@ -192,7 +192,7 @@ TEST_CASE("npy: errors name the file and the problem") {
   CHECK(rasr::formats::read_npy_float(dir / "empty.npy").shape()[1] == 3);
 
   CHECK_THAT(message_of(dir / "absent.npy"), Catch::Contains("absent.npy") && Catch::Contains("cannot open"));
-  CHECK_THROWS_AS(rasr::formats::read_npy_float(dir / "absent.npy"), rasr::InputError);
+  CHECK_THROWS_AS(rasr::formats::read_npy_float(dir / "absent.npy"), rasr::IoError);  // the OS refused the open
   CHECK_THROWS_AS(rasr::formats::read_npy_float(dir / "magic.npy"), rasr::FormatError);
   fs::remove_all(dir);
 }

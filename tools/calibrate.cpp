@@ -72,13 +72,11 @@ int main(int argc, char** argv) {
     options.official_counts = !no_expected_counts;
     options.progress = !quiet;
     if (!verify.empty()) {
-      const auto manifest = rasr::io::read_frozen_manifest(verify);
-      const bool ok = rasr::io::calibrate_verified(calibration, options, manifest, [](const rasr::io::VerifyCheck& c) {
-        std::cout << c.line << std::endl;
-      });
-      std::cout << (ok ? "reproduced the official submission" : "NOT reproduced: see the FAIL lines above")
-                << (manifest.name.empty() ? "" : " (" + manifest.name + ")") << "\n";
-      return ok ? 0 : 1;
+      const auto outcome = rasr::io::calibrate_verified(calibration, options, fs::path(verify),
+                                                        [](const rasr::io::VerifyCheck& c) { std::cout << c.line << std::endl; });
+      std::cout << (outcome.reproduced ? "reproduced the official submission" : "NOT reproduced: see the FAIL lines above")
+                << (outcome.manifest_name.empty() ? "" : " (" + outcome.manifest_name + ")") << "\n";
+      return outcome.reproduced ? 0 : 1;
     }
     const auto report = rasr::io::calibrate_files(calibration, options);
 

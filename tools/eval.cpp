@@ -36,12 +36,7 @@ int main(int argc, char** argv) {
     const auto predictions = rasr::io::load_result_txt(result);
     const auto labels = rasr::io::load_ground_truth(truth);
     const rasr::Metrics m = rasr::io::evaluate(predictions, labels, options);
-    const std::string json = fmt::format(
-        "{{\n  \"count\": {},\n  \"distance_rel_error\": {:.9g},\n  \"angle_rel_error\": {:.9g},\n"
-        "  \"final_score\": {:.9g},\n  \"distance_mae_m\": {:.9g},\n  \"heading_mae_deg\": {:.9g},\n"
-        "  \"distance_floor\": {},\n  \"angle_floor\": {}\n}}\n",
-        m.count, m.distance_rel_error, m.angle_rel_error, m.final_score, m.distance_mae_m, m.heading_mae_deg,
-        options.distance_floor, options.angle_floor);
+    const std::string json = rasr::io::metrics_json(m, options);
     std::cout << json;
     if (!out.empty()) rasr::formats::write_file_atomically(out, json);
     return 0;

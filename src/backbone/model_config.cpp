@@ -14,6 +14,9 @@
 #include "onednn.hpp"
 #include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
+#include "rasr/formats/input_file.hpp"
+#include "rasr/formats/json.hpp"
+#include "rasr/formats/limits.hpp"
 #include "rasr/formats/safetensors.hpp"
 
 namespace rasr::backbone {
@@ -38,19 +41,19 @@ struct Args {
     if (!v.is_number_integer() || v.get<std::int64_t>() < std::numeric_limits<int>::min() ||
         v.get<std::int64_t>() > std::numeric_limits<int>::max() ||
         (v.is_number_unsigned() && v.get<std::uint64_t>() > static_cast<std::uint64_t>(std::numeric_limits<int>::max())))
-      bad(key, "must be an integer that fits in 32 bits, found " + v.dump());
+      bad(key, "must be an integer that fits in 32 bits, found " + formats::json_excerpt(v));
     return v.get<int>();
   }
   std::string string(const std::string& key, const std::string& fallback) const {
     if (!has(key)) return fallback;
     const json& v = j[key];
-    if (!v.is_string()) bad(key, "must be a string, found " + v.dump());
+    if (!v.is_string()) bad(key, "must be a string, found " + formats::json_excerpt(v));
     return v.get<std::string>();
   }
   bool boolean(const std::string& key, bool fallback) const {
     if (!has(key)) return fallback;
     const json& v = j[key];
-    if (!v.is_boolean()) bad(key, "must be True or False, found " + v.dump());
+    if (!v.is_boolean()) bad(key, "must be True or False, found " + formats::json_excerpt(v));
     return v.get<bool>();
   }
   // ('exp', vmin, vmax); `present` says whether the key was given (None counts as absent).
@@ -59,17 +62,13 @@ struct Args {
     if (!has(key)) return fallback;
     const json& v = j[key];
     if (!v.is_array() || v.size() != 3 || !v[0].is_string() || !v[1].is_number() || !v[2].is_number())
-      bad(key, "must be (mode, min, max), found " + v.dump());
+      bad(key, "must be (mode, min, max), found " + formats::json_excerpt(v));
     return RangeMode{v[0].get<std::string>(), v[1].get<double>(), v[2].get<double>()};
   }
 };
 
 std::string read_text(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw ConfigError(path.string() + ": cannot open");
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
+  return formats::read_input_file(path, formats::kMaxJsonBytes, ErrorKind::config);
 }
 
 class SafetensorsSource final : public WeightSource {
@@ -91,6 +90,7 @@ class SafetensorsSource final : public WeightSource {
 };
 
 bool starts_with_zip_magic(const std::filesystem::path& path) {
+  formats::require_regular_file(path, ErrorKind::config);
   std::ifstream in(path, std::ios::binary);
   char magic[4] = {};
   in.read(magic, 4);
@@ -136,7 +136,7 @@ Checkpoint open_checkpoint(const std::filesystem::path& path) {
 Mast3rConfig resolve_config(const json& j, const WeightSource& w, const std::string& origin) {
   const Args args{j, origin};
   if (j.contains("__class__")) {
-    if (!j["__class__"].is_string()) throw ConfigError(origin + ": model class " + j["__class__"].dump() + " is not a name");
+    if (!j["__class__"].is_string()) throw ConfigError(origin + ": model class " + formats::json_excerpt(j["__class__"]) + " is not a name");
     const std::string cls = j["__class__"].get<std::string>();
     if (cls != "AsymmetricMASt3R")
       throw ConfigError(origin + ": model class '" + cls + "' is not supported (expected AsymmetricMASt3R)");
@@ -174,8 +174,8 @@ Mast3rConfig resolve_config(const json& j, const WeightSource& w, const std::str
   }
   if (args.has("desc_mode")) {
     const json& dm = j["desc_mode"];
-    const std::string mode = dm.is_string() ? dm.get<std::string>() : dm.dump();
-    if (mode.find("norm") == std::string::npos) args.bad("desc_mode", "is " + dm.dump() + "; only 'norm' is supported");
+    const std::string mode = dm.is_string() ? dm.get<std::string>() : formats::json_excerpt(dm);
+    if (mode.find("norm") == std::string::npos) args.bad("desc_mode", "is " + formats::json_excerpt(dm) + "; only 'norm' is supported");
   }
   if (args.boolean("norm_im2_in_dec", true) == false)
     args.bad("norm_im2_in_dec", "is False; only the normalised memory variant is supported");
@@ -311,17 +311,17 @@ nlohmann::json architecture_json(const Mast3rConfig& c) {
 }
 
 std::vector<std::string> architecture_differences(const nlohmann::json& expected, const Mast3rConfig& found) {
-  if (!expected.is_object()) return {"expected architecture is not a JSON object: " + expected.dump()};
+  if (!expected.is_object()) return {"expected architecture is not a JSON object: " + formats::json_excerpt(expected)};
   const nlohmann::json actual = architecture_json(found);
   std::vector<std::string> out;
   for (const auto& [key, value] : actual.items()) {
     if (!expected.contains(key))
-      out.push_back(fmt::format("{}: missing from the expected architecture (found {})", key, value.dump()));
+      out.push_back(fmt::format("{}: missing from the expected architecture (found {})", key, formats::json_excerpt(value)));
     else if (expected[key] != value)
-      out.push_back(fmt::format("{}: expected {}, found {}", key, expected[key].dump(), value.dump()));
+      out.push_back(fmt::format("{}: expected {}, found {}", key, formats::json_excerpt(expected[key]), formats::json_excerpt(value)));
   }
   for (const auto& [key, value] : expected.items())
-    if (!actual.contains(key)) out.push_back(fmt::format("{}: not an architecture key (expected {})", key, value.dump()));
+    if (!actual.contains(key)) out.push_back(fmt::format("{}: not an architecture key (expected {})", key, formats::json_excerpt(value)));
   return out;
 }
 

@@ -11,6 +11,7 @@
 #include <fmt/format.h>
 
 #include "rasr/error.hpp"
+#include "rasr/formats/input_file.hpp"
 
 namespace rasr::formats {
 
@@ -31,6 +32,7 @@ std::string zip_error_text(int code) {
 class Archive {
  public:
   explicit Archive(const std::filesystem::path& path) : name_(path.string()) {
+    require_regular_file(path, ErrorKind::format);  // libzip's open would block on a FIFO too
     std::ifstream probe(path, std::ios::binary);
     if (!probe) throw FormatError(name_ + ": cannot open checkpoint file");
     char magic[4] = {0, 0, 0, 0};

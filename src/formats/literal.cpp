@@ -8,14 +8,15 @@
 #include <fmt/format.h>
 
 #include "rasr/error.hpp"
+#include "rasr/formats/limits.hpp"
 
 namespace rasr::formats {
 namespace {
 
 using nlohmann::json;
 constexpr double kInf = std::numeric_limits<double>::infinity();
-// Deeper nesting than any model description needs; the bound keeps hostile input off the stack.
-constexpr int kMaxDepth = 256;
+// The one nesting limit (rasr/formats/limits.hpp) keeps hostile input off the stack.
+constexpr int kMaxDepth = static_cast<int>(kMaxNestingDepth);
 
 // Appends code point `cp` as UTF-8.
 void append_utf8(std::string& out, unsigned cp) {

@@ -9,6 +9,7 @@
 
 #include "rasr/checked.hpp"
 #include "rasr/error.hpp"
+#include "rasr/formats/input_file.hpp"
 #include "rasr/formats/atomic_file.hpp"
 
 namespace rasr::formats {
@@ -252,12 +253,9 @@ std::vector<std::byte> normalised_bytes(const std::byte* data, const Located& at
   return bytes;
 }
 
-std::vector<char> read_file(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw InputError(path.string() + ": cannot open .npy file");
-  std::vector<char> raw((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (in.bad()) throw InputError(path.string() + ": read error");
-  return raw;
+std::string read_file(const std::filesystem::path& path) {
+  // No limit of its own: the header's shape is checked against the bytes actually read.
+  return read_input_file(path, std::numeric_limits<std::uint64_t>::max());
 }
 
 }  // namespace
@@ -272,7 +270,7 @@ NpyArray parse_npy(const std::byte* data, std::size_t size, const std::string& n
 }
 
 NpyArray read_npy(const std::filesystem::path& path) {
-  const std::vector<char> raw = read_file(path);
+  const std::string raw = read_file(path);
   return parse_npy(reinterpret_cast<const std::byte*>(raw.data()), raw.size(), path.string());
 }
 
@@ -297,7 +295,7 @@ using Converter = void (*)(const std::byte*, T*, std::size_t);
 
 template <class T, class Pick>
 xt::xarray<T> read_typed(const std::filesystem::path& path, Pick pick, const char* want) {
-  const std::vector<char> raw = read_file(path);
+  const std::string raw = read_file(path);
   const auto* data = reinterpret_cast<const std::byte*>(raw.data());
   const Located at = locate(data, raw.size(), path.string());
   const Converter<T> converter = pick(at.header.type);

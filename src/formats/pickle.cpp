@@ -11,6 +11,7 @@
 #include "rasr/checked.hpp"
 #include "rasr/error.hpp"
 #include "rasr/formats/checkpoint.hpp"
+#include "rasr/formats/limits.hpp"
 #include "pickle_names.hpp"
 #include "pickle_ops.hpp"
 
@@ -769,7 +770,9 @@ class Unpickler {
 // over, so a small hostile pickle could otherwise expand into an exponentially large tree.
 Value convert(const Obj& o, const std::string& origin, const std::string& path, int depth,
               std::size_t& budget) {
-  if (depth > 256) throw FormatError(origin + ": " + path + ": checkpoint nested too deeply");
+  if (depth > static_cast<int>(kMaxNestingDepth)) {
+    throw FormatError(fmt::format("{}: {}: checkpoint nested too deeply (more than {} levels)", origin, path, kMaxNestingDepth));
+  }
   if (budget == 0) {
     throw FormatError(origin + ": " + (path.empty() ? "<root>" : path) +
                       ": checkpoint expands to more values than the pickle could hold without "

@@ -1,11 +1,9 @@
 #include "rasr/formats/safetensors.hpp"
 
-#include <fcntl.h>
 #include <sys/mman.h>
-#include <sys/stat.h>
-#include <unistd.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <cstring>
 #include <limits>
 #include <nlohmann/json.hpp>
@@ -14,8 +12,30 @@
 #include "rasr/checked.hpp"
 #include "rasr/error.hpp"
 #include "rasr/formats/atomic_file.hpp"
+#include "rasr/formats/input_file.hpp"
+#include "rasr/formats/json.hpp"
+#include "rasr/formats/limits.hpp"
 
 namespace rasr::formats {
+
+namespace {
+
+// "[a, b, ...]" of a header array's first eight values, each as json_excerpt quotes it.
+std::string list_excerpt(const nlohmann::ordered_json& list) {
+  if (!list.is_array()) return json_excerpt(list);
+  std::string out = "[";
+  std::size_t i = 0;
+  for (const auto& v : list) {
+    if (i == 8) {
+      out += ", ...";
+      break;
+    }
+    out += (i++ ? ", " : "") + json_excerpt(v);
+  }
+  return out + "]";
+}
+
+}  // namespace
 
 struct SafetensorsFile::State {
   std::filesystem::path path;
@@ -36,20 +56,15 @@ struct SafetensorsFile::State {
 SafetensorsFile::SafetensorsFile(const std::filesystem::path& path) : state_(std::make_unique<State>()) {
   State& s = *state_;
   s.path = path;
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) throw IoError(path, errno, "cannot open safetensors file");
-  struct stat st {};
-  if (::fstat(fd, &st) != 0) {
-    ::close(fd);
-    throw InputError(path.string() + ": cannot stat safetensors file");
-  }
-  s.map_size = static_cast<std::size_t>(st.st_size);
+  std::uint64_t size = 0;
+  std::FILE* file = open_input_file(path, ErrorKind::format, &size);
+  s.map_size = static_cast<std::size_t>(size);
   if (s.map_size < 8) {
-    ::close(fd);
+    std::fclose(file);
     s.fail("not a safetensors file (shorter than its 8-byte header length)");
   }
-  s.map = ::mmap(nullptr, s.map_size, PROT_READ, MAP_PRIVATE, fd, 0);
-  ::close(fd);
+  s.map = ::mmap(nullptr, s.map_size, PROT_READ, MAP_PRIVATE, ::fileno(file), 0);
+  std::fclose(file);
   if (s.map == MAP_FAILED) {
     s.map = nullptr;
     throw InputError(path.string() + ": cannot map safetensors file");
@@ -59,13 +74,13 @@ SafetensorsFile::SafetensorsFile(const std::filesystem::path& path) : state_(std
   for (int i = 7; i >= 0; --i) header_len = (header_len << 8) | static_cast<std::uint8_t>(bytes[i]);
   if (header_len > s.map_size - 8)
     s.fail("header length " + std::to_string(header_len) + " exceeds the file size");
-  nlohmann::ordered_json header;  // keeps the file's tensor order
-  try {
-    header = nlohmann::ordered_json::parse(reinterpret_cast<const char*>(bytes) + 8,
-                                   reinterpret_cast<const char*>(bytes) + 8 + header_len);
-  } catch (const nlohmann::ordered_json::exception& e) {
-    s.fail(std::string("header is not valid JSON: ") + e.what());
-  }
+  if (header_len > kMaxSafetensorsHeaderBytes)
+    s.fail("header length " + std::to_string(header_len) + " exceeds the limit of " +
+           std::to_string(kMaxSafetensorsHeaderBytes) + " bytes");
+  // ordered_json keeps the file's tensor order.
+  const auto header = parse_json<FormatError, nlohmann::ordered_json>(
+      std::string_view(reinterpret_cast<const char*>(bytes) + 8, static_cast<std::size_t>(header_len)),
+      path.string() + ": header");
   if (!header.is_object()) s.fail("header is not a JSON object");
   const std::byte* data = bytes + 8 + header_len;
   const std::size_t data_size = s.map_size - 8 - header_len;
@@ -80,8 +95,12 @@ SafetensorsFile::SafetensorsFile(const std::filesystem::path& path) : state_(std
     const nlohmann::ordered_json& entry = it.value();
     if (name == "__metadata__") {
       if (!entry.is_object()) s.fail("__metadata__ is not an object");
-      for (auto m = entry.begin(); m != entry.end(); ++m)
-        s.metadata[m.key()] = m.value().is_string() ? m.value().get<std::string>() : m.value().dump();
+      // The format's metadata is a string-to-string map, as its reference implementation reads it.
+      for (auto m = entry.begin(); m != entry.end(); ++m) {
+        if (!m.value().is_string())
+          s.fail("__metadata__ key '" + m.key() + "' is " + json_excerpt(m.value()) + ", not a string");
+        s.metadata[m.key()] = m.value().get<std::string>();
+      }
       continue;
     }
     const std::string where = "tensor '" + name + "'";
@@ -94,22 +113,22 @@ SafetensorsFile::SafetensorsFile(const std::filesystem::path& path) : state_(std
     bool known = false;
     if (dtype.is_string())
       known = dtype_from_safetensors(dtype.get<std::string>(), t.dtype);
-    if (!known) s.fail(where + ": unsupported dtype " + dtype.dump());
+    if (!known) s.fail(where + ": unsupported dtype " + json_excerpt(dtype));
     const auto& shape = entry["shape"];
     const auto& offsets = entry["data_offsets"];
     if (!shape.is_array()) s.fail(where + ": shape is not an array");
     for (const auto& d : shape) {
       if (!d.is_number_unsigned() ||
           d.get<std::uint64_t>() > static_cast<std::uint64_t>(std::numeric_limits<std::int64_t>::max()))
-        s.fail(where + ": bad shape " + shape.dump() + " (extents must be integers from 0 to 2^63-1)");
+        s.fail(where + ": bad shape " + list_excerpt(shape) + " (extents must be integers from 0 to 2^63-1)");
       t.shape.push_back(static_cast<std::int64_t>(d.get<std::uint64_t>()));
     }
     if (!offsets.is_array() || offsets.size() != 2 || !offsets[0].is_number_unsigned() ||
         !offsets[1].is_number_unsigned())
-      s.fail(where + ": bad data_offsets " + offsets.dump());
+      s.fail(where + ": bad data_offsets " + list_excerpt(offsets));
     const auto begin = offsets[0].get<std::uint64_t>(), end = offsets[1].get<std::uint64_t>();
     if (begin > end || end > data_size)
-      s.fail(where + ": data_offsets " + offsets.dump() + " outside the data section (" +
+      s.fail(where + ": data_offsets [" + std::to_string(begin) + ", " + std::to_string(end) + "] outside the data section (" +
              std::to_string(data_size) + " bytes)");
     t.nbytes = static_cast<std::size_t>(end - begin);
     const auto expected = checked_array_bytes(t.shape, dtype_size(t.dtype));

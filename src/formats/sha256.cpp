@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "rasr/error.hpp"
+#include "rasr/formats/input_file.hpp"
 
 namespace rasr::formats {
 namespace {
@@ -96,9 +97,16 @@ std::string sha256_hex(std::string_view bytes) {
   return h.hex();
 }
 
+bool is_sha256_hex(std::string_view text) noexcept {
+  if (text.size() != 64) return false;
+  for (const char c : text) {
+    if (!((c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'))) return false;
+  }
+  return true;
+}
+
 std::string sha256_file(const std::filesystem::path& path) {
-  std::unique_ptr<std::FILE, int (*)(std::FILE*)> file(std::fopen(path.c_str(), "rb"), &std::fclose);
-  if (!file) throw IoError(path, errno, "cannot open");
+  std::unique_ptr<std::FILE, int (*)(std::FILE*)> file(open_input_file(path), &std::fclose);
   Sha256 h;
   std::vector<char> buffer(std::size_t{1} << 20);
   while (const std::size_t n = std::fread(buffer.data(), 1, buffer.size(), file.get())) h.update(buffer.data(), n);

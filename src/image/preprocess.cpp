@@ -27,8 +27,14 @@ int round_half_even(double v) { return static_cast<int>(std::nearbyint(v)); }
 // rasr::DependencyError naming the function and its image (rasr/dependency_error.hpp).
 RgbImage read_rgb(const fs::path& path) try {
   std::error_code ec;
-  if (!fs::is_regular_file(path, ec))
-    throw InputError(path.string() + ": image file does not exist");
+  // stat before open, as formats::require_regular_file does for the other readers (image may not
+  // use formats): OpenCV's open would block on a FIFO.
+  const fs::file_status status = fs::status(path, ec);
+  if (!fs::exists(status)) throw InputError(path.string() + ": image file does not exist");
+  if (!fs::is_regular_file(status)) {
+    throw InputError(path.string() + (fs::is_directory(status) ? ": a directory" : ": a special file (FIFO, device)") +
+                     ", not a regular file");
+  }
   cv::Mat bgr;
   try {
     bgr = cv::imread(path.string(), cv::IMREAD_COLOR);

@@ -10,6 +10,8 @@
 
 #include "rasr/error.hpp"
 #include "rasr/formats/atomic_file.hpp"
+#include "rasr/formats/input_file.hpp"
+#include "rasr/formats/json.hpp"
 #include "rasr/io/paths.hpp"
 
 namespace rasr::io {
@@ -62,19 +64,19 @@ class Node {
   }
 
   double number() const {
-    if (!value_->is_number()) fail(fmt::format("expected a number, got {}", value_->dump()));
+    if (!value_->is_number()) fail(fmt::format("expected a number, got {}", formats::json_excerpt(*value_)));
     return value_->get<double>();
   }
 
   double number_or(const std::string& key, double fallback) const { return has(key) ? at(key).number() : fallback; }
 
   std::string string() const {
-    if (!value_->is_string()) fail(fmt::format("expected a string, got {}", value_->dump()));
+    if (!value_->is_string()) fail(fmt::format("expected a string, got {}", formats::json_excerpt(*value_)));
     return value_->get<std::string>();
   }
 
   bool boolean() const {
-    if (!value_->is_boolean()) fail(fmt::format("expected true or false, got {}", value_->dump()));
+    if (!value_->is_boolean()) fail(fmt::format("expected true or false, got {}", formats::json_excerpt(*value_)));
     return value_->get<bool>();
   }
 
@@ -150,22 +152,11 @@ json affine_to_json(const AffineSnap<double>& p) {
 }  // namespace
 
 json read_json_file(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) throw ConfigError(fmt::format("{}: cannot open", path.string()));
-  std::stringstream buffer;
-  buffer << in.rdbuf();
-  return parse_json_text(buffer.str(), path.string());
+  return parse_json_text(formats::read_input_file(path, formats::kMaxJsonBytes, ErrorKind::config), path.string());
 }
 
 json parse_json_text(std::string_view text, const std::string& source) {
-  try {
-    return json::parse(text);
-  } catch (const json::parse_error& e) {
-    throw ConfigError(fmt::format("{}: invalid JSON at byte {}: {}", source, e.byte, e.what()));
-  } catch (const json::exception& e) {
-    // e.g. out_of_range 406: a number beyond double's range (found by fuzz_config).
-    throw ConfigError(fmt::format("{}: invalid JSON: {}", source, e.what()));
-  }
+  return formats::parse_json<ConfigError>(text, source);
 }
 
 CalibrationConfig parse_calibration_config(const json& document, const std::string& source) {
@@ -412,7 +403,7 @@ heading::RidgeHeadingModel parse_ridge_heading_model(const json& j, const std::s
   auto type = j.find("model_type");
   if (type == j.end() || !type->is_string() || type->get<std::string>() != kModelType) {
     throw ConfigError(source + ": /model_type must be \"" + std::string(kModelType) + "\"" +
-                      (type != j.end() ? ", found " + type->dump() : ", missing"));
+                      (type != j.end() ? ", found " + formats::json_excerpt(*type) : ", missing"));
   }
   RidgeHeadingModel m;
   auto numbers = [&](const char* key) {

@@ -12,6 +12,8 @@
 #endif
 
 #include "rasr/error.hpp"
+#include "rasr/formats/input_file.hpp"
+#include "rasr/formats/limits.hpp"
 
 namespace rasr::io {
 namespace {
@@ -107,6 +109,22 @@ struct CsvReader::State {
   [[noreturn]] void malformed(std::size_t field, const std::string& what) const {
     throw InputError(fmt::format("{}: {}", where_reading(field), what));
   }
+  // The one rule of every table reader: a last record without a line end was cut off mid-write
+  // (possibly mid-number), so it is refused rather than read as a shorter value.
+  [[noreturn]] void torn() const {
+    throw InputError(fmt::format("{}: torn last line (no line end): the file was cut off while being written",
+                                 row == 0 && header.empty() ? fmt::format("{}, header (line {})", path.string(), line)
+                                                            : fmt::format("{}, row {} (line {})", path.string(), row + 1, line)));
+  }
+  void check_record_length(std::size_t bytes) const {
+    if (bytes > formats::kMaxCsvRecordBytes) {
+      throw InputError(fmt::format("{}, line {}: a record of more than {} bytes without a line end", path.string(),
+                                   lines_done + 1, formats::kMaxCsvRecordBytes));
+    }
+  }
+  static bool blank(std::string_view text) noexcept {
+    return text.find_first_not_of(" \t\r") == std::string_view::npos;
+  }
   void start_record(std::string_view text) {
     line = lines_done + 1;
     lines_done += 1 + static_cast<std::size_t>(std::count(text.begin(), text.end(), '\n'));
@@ -190,10 +208,20 @@ struct CsvReader::State {
       const char* const p = split_unquoted(line_start, stop, field_start);
       if (p != stop && *p == '"') break;
       if (p == stop && !eof) {
+        check_record_length(static_cast<std::size_t>(stop - line_start));
         fill();  // the line goes on in the next chunk (or the file ends): rescan with fresh pointers
         continue;
       }
       if (p == stop && begin == end) return false;
+      if (p == stop) {
+        const std::string_view rest(line_start, static_cast<std::size_t>(stop - line_start));
+        if (blank(rest)) {
+          begin = end;
+          return false;
+        }
+        line = lines_done + 1;
+        torn();
+      }
       const char* line_end = p;
       if (line_end != line_start && line_end[-1] == '\r') --line_end;
       line_end = std::max(line_end, field_start);
@@ -228,6 +256,7 @@ struct CsvReader::State {
         continue;
       }
       const std::size_t offset = scan - begin;
+      check_record_length(end - begin);
       if (!fill()) {
         if (begin == end) return false;
         const std::string_view last(buffer.get() + begin, end - begin);
@@ -242,10 +271,7 @@ struct CsvReader::State {
           }
           malformed(field, "unterminated quote (the quoted field runs to the end of the file)");
         }
-        consumed += end - begin;
-        split(last);
-        begin = end;
-        return true;
+        torn();
       }
       scan = begin + offset;
     }
@@ -322,13 +348,7 @@ struct CsvReader::State {
 
 CsvReader::CsvReader(const std::filesystem::path& path) : state_(std::make_unique<State>()) {
   state_->path = path;
-  state_->file = std::fopen(path.c_str(), "rb");
-  if (!state_->file) {
-    throw IoError(path, errno, "cannot open for reading");
-  }
-  std::error_code ec;
-  state_->size = std::filesystem::file_size(path, ec);
-  if (ec) state_->size = 0;
+  state_->file = formats::open_input_file(path, ErrorKind::invalid_input, &state_->size);
   if (!state_->read_record()) throw InputError(fmt::format("{}: empty file, expected a CSV header", path.string()));
   std::vector<std::string> names;
   for (auto f : state_->fields) names.emplace_back(trim(f));

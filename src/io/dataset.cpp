@@ -15,6 +15,8 @@
 #include <nlohmann/json.hpp>
 
 #include "rasr/error.hpp"
+#include "rasr/formats/input_file.hpp"
+#include "rasr/formats/json.hpp"
 
 namespace rasr::io {
 namespace fs = std::filesystem;
@@ -149,28 +151,17 @@ double json_number(const nlohmann::json& payload, const char* key, const fs::pat
       if (!t.empty() && end == t.c_str() + t.size()) return finite(v);
     }
   }
-  throw InputError(path.string() + ": key '" + key + "' is not a number (" +
-                   it->dump() + ")");
+  throw InputError(path.string() + ": key '" + key + "' is not a number (" + formats::json_excerpt(*it) + ")");
 }
 
 }  // namespace
 
 PairLabels read_pair_json(const fs::path& json_path) {
-  std::ifstream in(json_path, std::ios::binary);
-  if (!in) throw InputError("cannot open pair file " + json_path.string());
-  std::stringstream text;
-  text << in.rdbuf();
-  return parse_pair_json(text.str(), json_path);
+  return parse_pair_json(formats::read_input_file(json_path, formats::kMaxJsonBytes), json_path);
 }
 
 PairLabels parse_pair_json(std::string_view text, const fs::path& json_path) {
-  nlohmann::json payload;
-  try {
-    payload = nlohmann::json::parse(text);
-  } catch (const nlohmann::json::exception& e) {
-    std::string what = e.what();
-    throw InputError(json_path.string() + " is not valid JSON: " + what);
-  }
+  const nlohmann::json payload = formats::parse_json<InputError>(text, json_path.string() + ": not valid JSON");
   if (!payload.is_object()) throw InputError(json_path.string() + " is not a JSON object");
   PairLabels labels;
   for (const char* key : {"image_a", "image_b"}) {

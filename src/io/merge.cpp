@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -14,6 +15,8 @@
 
 #include "rasr/error.hpp"
 #include "rasr/formats/atomic_file.hpp"
+#include "rasr/formats/input_file.hpp"
+#include "rasr/formats/limits.hpp"
 #include "rasr/io/feature_table.hpp"
 #include "rasr/io/progress.hpp"
 #include "rasr/io/shard_identity.hpp"
@@ -28,8 +31,7 @@ namespace {
 class RecordReader {
  public:
   explicit RecordReader(fs::path path) : path_(std::move(path)), buffer_(std::size_t{1} << 22) {
-    file_ = std::fopen(path_.c_str(), "rb");
-    if (!file_) throw IoError(path_, errno, "cannot open shard");
+    file_ = formats::open_input_file(path_);
   }
   ~RecordReader() {
     if (file_) std::fclose(file_);
@@ -55,6 +57,10 @@ class RecordReader {
       const char* stop = nl ? nl + 1 : end;
       quotes += static_cast<std::size_t>(std::count(begin, stop, '"'));
       record_.append(begin, stop);
+      if (record_.size() > formats::kMaxCsvRecordBytes) {
+        throw InputError(fmt::format("{}, line {}: a record of more than {} bytes without a line end", path_.string(),
+                                     line_, formats::kMaxCsvRecordBytes));
+      }
       pos_ = static_cast<std::size_t>(stop - buffer_.data());
       if (nl) {
         ++next_line_;
@@ -227,31 +233,29 @@ std::optional<std::size_t> check_shard_set(const std::vector<Shard>& shards, std
                                  identity_text(*with)));
   }
   const ShardIdentity& ref = *with->identity;
-  std::vector<const Shard*> by_id(static_cast<std::size_t>(ref.num_shards), nullptr);
+  // By shard id, sized by the shards given, never by the count a file claims.
+  std::map<long long, const Shard*> by_id;
   for (const Shard& s : shards) {
     const ShardIdentity& i = *s.identity;
     if (i.num_shards != ref.num_shards || i.total_pairs != ref.total_pairs || i.pair_list_sha256 != ref.pair_list_sha256) {
       throw InputError(fmt::format("{}: a foreign shard: it is {}, {} is {}", s.path.string(), identity_text(s),
                                    with->path.string(), identity_text(*with)));
     }
-    const Shard*& slot = by_id[static_cast<std::size_t>(i.shard_id)];
-    if (slot) {
+    const auto [slot, fresh] = by_id.emplace(i.shard_id, &s);
+    if (!fresh) {
       throw InputError(fmt::format("{}: shard {} of {} given twice (also {})", s.path.string(), i.shard_id, i.num_shards,
-                                   slot->path.string()));
+                                   slot->second->path.string()));
     }
-    slot = &s;
   }
-  std::string missing;
-  std::size_t count = 0;
-  for (std::size_t k = 0; k < by_id.size(); ++k) {
-    if (by_id[k]) continue;
-    missing += (missing.empty() ? "" : ", ") + std::to_string(k);
-    ++count;
-  }
+  const std::size_t count = static_cast<std::size_t>(ref.num_shards) - by_id.size();
   if (count > 0) {
+    std::vector<std::string> missing;
+    for (long long k = 0; k < ref.num_shards && missing.size() < formats::kMaxListedErrors; ++k) {
+      if (!by_id.count(k)) missing.push_back(std::to_string(k));
+    }
     throw InputError(fmt::format("{} of the {} shards missing: shard{} {} (of the split of {} pairs that {} belongs to)",
-                                 count, ref.num_shards, count == 1 ? "" : "s", missing, ref.total_pairs,
-                                 with->path.string()));
+                                 count, ref.num_shards, count == 1 ? "" : "s", formats::capped_list(missing, count),
+                                 ref.total_pairs, with->path.string()));
   }
   if (expected_rows && *expected_rows != ref.total_pairs) {
     throw InputError(fmt::format("rasr-merge: the shards are of a split of {} pairs, --expected-rows says {}",

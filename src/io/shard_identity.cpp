@@ -2,11 +2,13 @@
 
 #include <fmt/format.h>
 
-#include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "rasr/error.hpp"
 #include "rasr/formats/atomic_file.hpp"
+#include "rasr/formats/input_file.hpp"
+#include "rasr/formats/json.hpp"
+#include "rasr/formats/limits.hpp"
 
 namespace rasr::io {
 namespace fs = std::filesystem;
@@ -36,8 +38,8 @@ std::optional<ShardIdentity> read_shard_identity(const fs::path& table) {
   const fs::path path = shard_identity_path(table);
   std::error_code ec;
   if (!fs::exists(path, ec)) return std::nullopt;
-  std::ifstream in(path);
-  const nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
+  const nlohmann::json j =
+      formats::parse_json<InputError>(formats::read_input_file(path, formats::kMaxJsonBytes), path.string());
   if (!j.is_object()) throw InputError(path.string() + ": not a JSON object (a shard identity)");
   auto number = [&](const char* key) {
     const auto it = j.find(key);
@@ -52,13 +54,21 @@ std::optional<ShardIdentity> read_shard_identity(const fs::path& table) {
   id.total_pairs = static_cast<std::size_t>(number("total_pairs"));
   id.shard_rows = static_cast<std::size_t>(number("shard_rows"));
   const auto digest = j.find("pair_list_sha256");
-  if (digest == j.end() || !digest->is_string() || digest->get<std::string>().size() != 64) {
+  if (digest == j.end() || !digest->is_string() || !formats::is_sha256_hex(digest->get<std::string>())) {
     throw InputError(path.string() + ": key \"pair_list_sha256\" missing or not 64 hex digits");
   }
   id.pair_list_sha256 = digest->get<std::string>();
-  if (id.num_shards < 1 || id.shard_id >= id.num_shards) {
+  if (id.num_shards < 1 || id.num_shards > formats::kMaxShards) {
+    throw InputError(fmt::format("{}: num_shards {} is not from 1 to {}", path.string(), id.num_shards,
+                                 formats::kMaxShards));
+  }
+  if (id.shard_id >= id.num_shards) {
     throw InputError(fmt::format("{}: shard_id {} is not below num_shards {}", path.string(), id.shard_id,
                                  id.num_shards));
+  }
+  if (id.shard_rows > id.total_pairs) {
+    throw InputError(fmt::format("{}: shard_rows {} is more than total_pairs {}", path.string(), id.shard_rows,
+                                 id.total_pairs));
   }
   return id;
 }

@@ -9,6 +9,7 @@
 #include <fstream>
 
 #include "rasr/error.hpp"
+#include "rasr/formats/input_file.hpp"
 
 namespace rasr::pipeline::detail {
 
@@ -29,6 +30,7 @@ OrderedTable::OrderedTable(io::TableWriter& table, bool resume) : table_(table) 
   if (!resume) fs::remove(pending_path_, ec);
   if (resume && fs::exists(pending_path_, ec)) {
     // Index the whole lines; a torn last line (a crash mid-append) is cut off.
+    formats::require_regular_file(pending_path_);
     std::ifstream in(pending_path_, std::ios::binary);
     if (!in) fail("cannot read", pending_path_);
     std::string line;

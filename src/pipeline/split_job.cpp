@@ -14,6 +14,9 @@
 #include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 #include "rasr/formats/atomic_file.hpp"
+#include "rasr/formats/input_file.hpp"
+#include "rasr/formats/json.hpp"
+#include "rasr/formats/limits.hpp"
 #include "rasr/heading/files.hpp"
 #include "rasr/heading_estimators.hpp"
 #include "rasr/io/calibrate_files.hpp"
@@ -302,8 +305,13 @@ SplitJob open_job(const SplitJobOptions& o, const backbone::Mast3r* model) {
   job.summary_path = sharded ? job.files.shard_summary : job.files.summary;
   job.previous = nlohmann::json::object();
   if (file_exists(job.summary_path)) {
-    std::ifstream in(job.summary_path);
-    job.previous = nlohmann::json::parse(in, nullptr, false);
+    // The last run's own record: unreadable or damaged, it is started afresh (it is rewritten).
+    try {
+      job.previous = formats::parse_json<InputError>(
+          formats::read_input_file(job.summary_path, formats::kMaxJsonBytes), job.summary_path.string());
+    } catch (const Error&) {
+      job.previous = nlohmann::json::object();
+    }
     if (!job.previous.is_object()) job.previous = nlohmann::json::object();
   }
   summary.total_pairs = job.previous.value("total_pairs", std::size_t{0});

@@ -30,7 +30,12 @@ class Sha256 {
 
 std::string sha256_hex(std::string_view bytes);
 
-// Throws rasr::InputError naming the file when it cannot be opened or read.
+// Whether `text` is a digest as hex() writes it: 64 lower-case hex digits. What a file claims to
+// be a SHA-256 is checked with this before it is compared to anything.
+bool is_sha256_hex(std::string_view text) noexcept;
+
+// Throws rasr::IoError naming the file when it cannot be opened or read, rasr::InputError when it
+// is not a regular file (rasr/formats/input_file.hpp).
 std::string sha256_file(const std::filesystem::path& path);
 
 }  // namespace rasr::formats

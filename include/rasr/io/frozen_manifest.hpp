@@ -34,7 +34,9 @@ struct FrozenManifest {
   std::optional<std::size_t> rows, self_pairs;
 };
 
-// Throws rasr::InputError naming the file and the key that is missing or of the wrong type.
+// Throws rasr::InputError naming the file and the key that is missing or of the wrong type (a
+// digest that is not 64 lower-case hex digits, two entries of one file name), or the nesting or
+// size limit it breaks (rasr/formats/limits.hpp).
 FrozenManifest read_frozen_manifest(const std::filesystem::path& path);
 
 // One check: "ok" or "FAIL", what was checked, and what was found.
@@ -44,9 +46,10 @@ struct VerifyCheck {
 };
 using CheckSink = std::function<void(const VerifyCheck&)>;
 
-// The inputs against the manifest: one check per manifest entry (a missing file, a size or
-// SHA-256 that differs, a missing column, an entry no input matches) and one per input the
-// manifest does not list. Returns whether all passed.
+// The inputs against the manifest: one check per manifest entry (a missing, unreadable, empty or
+// special file, a size or SHA-256 that differs, a missing column, an entry no input or two
+// inputs match) and one per input the manifest does not list. A file of the wrong size is not
+// hashed. Returns whether all passed; never throws for a bad input, which is a failed check.
 bool verify_inputs(const FrozenManifest& manifest, const std::vector<std::filesystem::path>& inputs,
                    const CheckSink& sink);
 
@@ -56,8 +59,20 @@ bool verify_outputs(const FrozenManifest& manifest, const CalibrateFilesReport& 
 
 // The whole --verify run: inputs checked, calibrated (with the manifest's counts checked as
 // checks, not by calibrate_files) only when they all passed, outputs checked. Returns whether
-// every check passed: the official submission (or the manifest's) was reproduced.
+// every check passed: the official submission (or the manifest's) was reproduced. The outputs
+// are written beside options.out_dir first and moved into it only then: after a failed
+// verification --out holds no new result (what was there before is left as it was). Input errors
+// of the calibration itself are a failed check; an output that cannot be written throws.
 bool calibrate_verified(const Calibration& calibration, CalibrateFilesOptions options, const FrozenManifest& manifest,
                         const CheckSink& sink);
+
+struct VerifyOutcome {
+  bool reproduced = false;
+  std::string manifest_name;  // the manifest's "name", when it could be read
+};
+// As above with the manifest read from `manifest_path`: a manifest that cannot be read or is
+// malformed is one FAIL line naming the file and the key, and nothing is calibrated.
+VerifyOutcome calibrate_verified(const Calibration& calibration, const CalibrateFilesOptions& options,
+                                 const std::filesystem::path& manifest_path, const CheckSink& sink);
 
 }  // namespace rasr::io

@@ -5,6 +5,8 @@
 // same classes.
 #include <catch2/catch.hpp>
 
+#include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cstdint>
@@ -28,6 +30,11 @@
 #include "rasr/io/config.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/dataset.hpp"
+#include "rasr/io/evaluation.hpp"
+#include "rasr/io/frozen_manifest.hpp"
+#include "rasr/io/merge.hpp"
+#include "rasr/io/shard_identity.hpp"
+#include "rasr/formats/limits.hpp"
 #include "rasr/formats/literal.hpp"
 #include "rasr/formats/npy.hpp"
 #include "rasr/formats/safetensors.hpp"
@@ -144,6 +151,37 @@ std::string png(const cv::Mat& image, const std::string& name) {
   REQUIRE(cv::imwrite(p.string(), image));
   return p.string();
 }
+
+// JSON text nested `depth` arrays deep around a 0.
+std::string nested(std::size_t depth) { return std::string(depth, '[') + "0" + std::string(depth, ']'); }
+
+// A named pipe with no writer: a blocking open of it for reading never returns.
+fs::path fifo(const std::string& name) {
+  const fs::path p = scratch() / name;
+  fs::create_directories(p.parent_path());
+  fs::remove(p);
+  REQUIRE(::mkfifo(p.c_str(), 0600) == 0);
+  return p;
+}
+
+fs::path folder(const std::string& name) {
+  const fs::path p = scratch() / name;
+  fs::create_directories(p);
+  return p;
+}
+
+// A file of `size` bytes that takes no disk space (all zero bytes), after `prefix`.
+fs::path sparse(const std::string& name, const std::string& prefix, std::uint64_t size) {
+  const fs::path p = file(name, prefix);
+  fs::resize_file(p, size);
+  return p;
+}
+
+std::string identity_json(const std::string& num_shards, const std::string& digest) {
+  return R"({"num_shards": )" + num_shards + R"(, "shard_id": 0, "total_pairs": 4, "shard_rows": 2, "pair_list_sha256": ")" +
+         digest + "\"}\n";
+}
+const std::string kDigest(64, 'a');
 
 // The kind of rasr::Error a case must throw (its class: FormatError, InputError, ConfigError).
 using Type = rasr::ErrorKind;
@@ -385,6 +423,179 @@ std::vector<Case> cases() {
                  calibrate(o);
                },
                {path("mismatch/heading.csv"), "row 2 (line 3), column 'pair_id'", "'p9' here but 'p1'"}});
+
+  // --- nesting deeper than the limit (formats/limits.hpp), refused while parsing: recursing over
+  // the value afterwards (a copy of an unknown key, a dump into a message) would overflow the stack
+  const std::string deep = nested(1000000);
+  t.push_back({"nesting deeper than the limit", "heading_transform.json, an unknown key", Type::config,
+               [=] { rasr::io::load_heading_transform(file("deep/heading_transform.json", R"({"scale": 1.0, "note": )" + deep + "}")); },
+               {path("deep/heading_transform.json"), "nested deeper than 256 levels"}});
+  t.push_back({"nesting deeper than the limit", "lastmeter_config.json, an unknown top-level key", Type::config,
+               [=] {
+                 std::string text = slurp(kRelease / "lastmeter_config.json");
+                 text.insert(text.find('{') + 1, R"("provenance": )" + deep + ",");
+                 rasr::io::load_calibration_config(file("deep/lastmeter_config.json", text));
+               },
+               {path("deep/lastmeter_config.json"), "nested deeper than 256 levels"}});
+  t.push_back({"nesting deeper than the limit", "safetensors header metadata", Type::format,
+               [=] {
+                 const std::string header = R"({"__metadata__": {"m": )" + deep + "}}";
+                 std::string bytes(8, '\0');
+                 for (int i = 0; i < 8; ++i) bytes[i] = static_cast<char>((header.size() >> (8 * i)) & 0xff);
+                 rasr::formats::SafetensorsFile(file("deep.safetensors", bytes + header));
+               },
+               {path("deep.safetensors"), "header", "nested deeper than 256 levels"}});
+  t.push_back({"nesting deeper than the limit", "shard identity", Type::invalid_input,
+               [=] {
+                 file("deep/shard.csv.shard.json", R"({"num_shards": )" + deep + "}");
+                 rasr::io::read_shard_identity(scratch() / "deep" / "shard.csv");
+               },
+               {path("deep/shard.csv.shard.json"), "nested deeper than 256 levels"}});
+  t.push_back({"nesting deeper than the limit", "frozen manifest", Type::invalid_input,
+               [=] { rasr::io::read_frozen_manifest(file("deep/manifest.json", R"({"files": )" + deep + "}")); },
+               {path("deep/manifest.json"), "nested deeper than 256 levels"}});
+  t.push_back({"nesting deeper than the limit", "pair JSON", Type::invalid_input,
+               [=] { rasr::io::read_pair_json(file("deep/s/0001.json", R"({"image_a": )" + deep + "}")); },
+               {path("deep/s/0001.json"), "nested deeper than 256 levels"}});
+  t.push_back({"nesting deeper than the limit", "one level past the limit", Type::config,
+               [=] { rasr::io::parse_json_text(nested(rasr::formats::kMaxNestingDepth + 1), "limit.json"); },
+               {"limit.json", "nested deeper than 256 levels"}});
+
+  // --- special files where a file is expected: never a blocking open, an error naming the file
+  t.push_back({"not a regular file", "shard identity that is a FIFO (rasr-merge)", Type::invalid_input,
+               [=] {
+                 fifo("special/t.csv.shard.json");
+                 rasr::io::read_shard_identity(scratch() / "special" / "t.csv");
+               },
+               {path("special/t.csv.shard.json"), "a named pipe (FIFO), not a regular file"}});
+  t.push_back({"not a regular file", "frozen manifest that is a FIFO", Type::invalid_input,
+               [=] { rasr::io::read_frozen_manifest(fifo("special/manifest.json")); },
+               {path("special/manifest.json"), "a named pipe (FIFO), not a regular file"}});
+  t.push_back({"not a regular file", "CSV that is a FIFO", Type::invalid_input,
+               [=] { rasr::io::CsvReader(fifo("special/table.csv")); },
+               {path("special/table.csv"), "a named pipe (FIFO), not a regular file"}});
+  t.push_back({"not a regular file", "config that is a FIFO", Type::config,
+               [=] { rasr::io::load_calibration_config(fifo("special/lastmeter_config.json")); },
+               {path("special/lastmeter_config.json"), "a named pipe (FIFO), not a regular file"}});
+  t.push_back({"not a regular file", "safetensors that is a FIFO", Type::format,
+               [=] { rasr::formats::SafetensorsFile(fifo("special/w.safetensors")); },
+               {path("special/w.safetensors"), "a named pipe (FIFO), not a regular file"}});
+  t.push_back({"not a regular file", ".npy that is a FIFO", Type::invalid_input,
+               [=] { rasr::formats::read_npy(fifo("special/a.npy")); },
+               {path("special/a.npy"), "a named pipe (FIFO), not a regular file"}});
+  t.push_back({"not a regular file", "result.txt that is a FIFO (rasr-eval)", Type::invalid_input,
+               [=] { rasr::io::load_result_txt(fifo("special/result.txt")); },
+               {path("special/result.txt"), "a named pipe (FIFO), not a regular file"}});
+  t.push_back({"not a regular file", "image that is a FIFO", Type::invalid_input,
+               [=] { rasr::image::load_image(fifo("special/frame.png")); },
+               {path("special/frame.png"), "not a regular file"}});
+  t.push_back({"not a regular file", "config that is a directory", Type::config,
+               [=] { rasr::io::load_heading_transform(folder("special/heading_transform.json")); },
+               {path("special/heading_transform.json"), "a directory, not a regular file"}});
+  t.push_back({"not a regular file", "CSV that is a directory", Type::invalid_input,
+               [=] { rasr::io::CsvReader(folder("special/dir.csv")); },
+               {path("special/dir.csv"), "a directory, not a regular file"}});
+  t.push_back({"not a regular file", ".pt that is a directory", Type::format,
+               [=] { rasr::formats::load_torch_checkpoint(folder("special/model.pt")); },
+               {path("special/model.pt"), "a directory, not a regular file"}});
+  t.push_back({"not a regular file", "shard identity that is a directory", Type::invalid_input,
+               [=] {
+                 folder("special/d.csv.shard.json");
+                 rasr::io::read_shard_identity(scratch() / "special" / "d.csv");
+               },
+               {path("special/d.csv.shard.json"), "a directory, not a regular file"}});
+
+  // --- sizes and counts a file claims, checked against the limits and the file's real size
+  t.push_back({"size or count beyond the limit", "shard count from shard.json", Type::invalid_input,
+               [=] {
+                 file("counts/t.csv.shard.json", identity_json("1000000000000", kDigest));
+                 rasr::io::read_shard_identity(scratch() / "counts" / "t.csv");
+               },
+               {path("counts/t.csv.shard.json"), "num_shards 1000000000000 is not from 1 to 10000000"}});
+  t.push_back({"size or count beyond the limit", "two million missing shards: a capped list", Type::invalid_input,
+               [=] {
+                 const fs::path table = file("counts/s0.csv", "manifest_index,x\n0,1\n1,2\n");
+                 rasr::io::ShardIdentity id;
+                 id.num_shards = 2'000'000;
+                 id.total_pairs = 4'000'000;
+                 id.shard_rows = 2;
+                 id.pair_list_sha256 = kDigest;
+                 rasr::io::write_shard_identity(table, id);
+                 try {
+                   rasr::io::merge_shards({table}, scratch() / "counts" / "merged.csv", {});
+                 } catch (const rasr::Error& e) {
+                   CHECK(std::string(e.what()).size() < 400);
+                   throw;
+                 }
+               },
+               {"1999999 of the 2000000 shards missing", "shards 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, and 1999989 more"}});
+  t.push_back({"size or count beyond the limit", "safetensors header length", Type::format,
+               [=] {
+                 std::string prefix(8, '\0');
+                 const std::uint64_t n = rasr::formats::kMaxSafetensorsHeaderBytes + 1;
+                 for (int i = 0; i < 8; ++i) prefix[i] = static_cast<char>((n >> (8 * i)) & 0xff);
+                 rasr::formats::SafetensorsFile(sparse("big.safetensors", prefix, n + 64));
+               },
+               {path("big.safetensors"), "header length 100000001 exceeds the limit of 100000000 bytes"}});
+  t.push_back({"size or count beyond the limit", "a JSON config larger than the limit", Type::config,
+               [=] { rasr::io::load_calibration_config(sparse("big.json", "{", rasr::formats::kMaxJsonBytes + 1)); },
+               {path("big.json"), "67108865 bytes, more than the 67108864 this file may hold"}});
+  t.push_back({"size or count beyond the limit", "a CSV header without a line end", Type::invalid_input,
+               [=] { rasr::io::CsvReader(sparse("noend.csv", "a,b", rasr::formats::kMaxCsvRecordBytes + (1 << 20))); },
+               {path("noend.csv"), "line 1", "a record of more than 16777216 bytes without a line end"}});
+
+  // --- torn and empty inputs: one rule for every table reader, no score of nothing
+  t.push_back({"torn or empty input", "a calibrate input cut mid-number", Type::invalid_input,
+               [=] {
+                 auto o = calibrate_inputs("torn", "2.5", "5");
+                 const std::string text = slurp(o.head_csvs[1]);
+                 file("torn/distance_head_b.csv", text.substr(0, text.size() - 3));  // "3.5\r\n" -> "3."
+                 calibrate(o);
+               },
+               {path("torn/distance_head_b.csv"), "row 2 (line 3)", "torn last line (no line end)"}});
+  t.push_back({"torn or empty input", "a torn header", Type::invalid_input,
+               [=] { rasr::io::CsvReader(file("torn_header.csv", "manifest_index,ran")); },
+               {path("torn_header.csv"), "header (line 1)", "torn last line"}});
+  t.push_back({"torn or empty input", "a torn result.txt", Type::invalid_input,
+               [=] { rasr::io::load_result_txt(file("torn/result.txt", "20.000000 -2.500000\n-40.000000 5.0")); },
+               {path("torn/result.txt"), "line 2", "torn last line"}});
+  t.push_back({"torn or empty input", "an empty result.txt", Type::invalid_input,
+               [=] { rasr::io::load_result_txt(file("empty/result.txt", "")); },
+               {path("empty/result.txt"), "empty (no predictions)"}});
+  t.push_back({"torn or empty input", "a header-only truth CSV", Type::invalid_input,
+               [=] { rasr::io::load_ground_truth(file("empty/truth.csv", "heading_num,range_num\n")); },
+               {path("empty/truth.csv"), "no rows"}});
+  t.push_back({"torn or empty input", "nan in result.txt", Type::invalid_input,
+               [=] { rasr::io::load_result_txt(file("nan/result.txt", "20.0 -2.5\nnan 5.0\n")); },
+               {path("nan/result.txt"), "line 2", "finite"}});
+  t.push_back({"torn or empty input", "nothing to score", Type::invalid_input,
+               [] { rasr::io::evaluate({}, {}); }, {"io::evaluate", "no pairs"}});
+  t.push_back({"torn or empty input", "a metric that is not finite in the JSON report", Type::invalid_input,
+               [] {
+                 rasr::Metrics m;
+                 m.count = 1;
+                 m.final_score = std::numeric_limits<double>::infinity();
+                 rasr::io::metrics_json(m, {});
+               },
+               {"io::metrics_json", "not finite"}});
+  t.push_back({"torn or empty input", "a shard identity digest that is not hex", Type::invalid_input,
+               [=] {
+                 file("hex/t.csv.shard.json", identity_json("2", std::string(64, 'z')));
+                 rasr::io::read_shard_identity(scratch() / "hex" / "t.csv");
+               },
+               {path("hex/t.csv.shard.json"), "pair_list_sha256"}});
+  t.push_back({"torn or empty input", "a frozen manifest digest that is not hex", Type::invalid_input,
+               [=] {
+                 rasr::io::read_frozen_manifest(file("hex/manifest.json", R"({"files": [{"path": "a.csv", "bytes": 1, "sha256": ")" +
+                                                                             std::string(64, 'G') + R"("}]})"));
+               },
+               {path("hex/manifest.json"), "files[0].sha256", "64 lower-case hex digits"}});
+  t.push_back({"torn or empty input", "a frozen manifest name of the wrong type", Type::invalid_input,
+               [=] {
+                 rasr::io::read_frozen_manifest(file("hex/name.json", R"({"name": 5, "files": [{"path": "a.csv", "bytes": 1, "sha256": ")" +
+                                                                         kDigest + R"("}]})"));
+               },
+               {path("hex/name.json"), "key \"name\" missing or not a string"}});
   return t;
 }
 
@@ -393,7 +604,9 @@ std::vector<Case> cases() {
 TEST_CASE("every bad input is a rasr::Error of its type that names the file and the place", "[bad_inputs]") {
   const auto table = cases();
   // The table itself is checked: shrinking it is a failure too.
-  REQUIRE(table.size() >= 50);
+  REQUIRE(table.size() >= 87);
+  // A reader that opens a FIFO blocking would hang here: the alarm ends the run as a failure.
+  ::alarm(300);
   std::size_t threw = 0;
   for (const Case& c : table) {
     INFO(c.klass << ": " << c.what);
@@ -416,6 +629,7 @@ TEST_CASE("every bad input is a rasr::Error of its type that names the file and 
     threw += thrown ? 1 : 0;
   }
   CHECK(threw == table.size());
+  ::alarm(0);
 }
 
 TEST_CASE("images the reference converts are decoded, not rejected", "[bad_inputs][image]") {

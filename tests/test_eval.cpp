@@ -113,3 +113,34 @@ TEST_CASE("rasr-eval prints the metrics as JSON and honours the floors") {
   CHECK_THAT(slurp(dir / "floor.json"), Catch::Contains("\"distance_rel_error\": 0.5,") && Catch::Contains("\"angle_rel_error\": 0.25,"));
   fs::remove_all(dir);
 }
+
+TEST_CASE("rasr-eval refuses what cannot be scored, and never writes nan into its report") {
+  const fs::path dir = fresh_dir("refused");
+  const std::string tool = std::string(RASR_BIN_DIR) + "/rasr-eval";
+  auto run = [&](const std::string& result, const std::string& truth) {
+    write(dir / "result.txt", result);
+    write(dir / "truth.csv", truth);
+    fs::remove(dir / "m.json");
+    const int status = std::system((tool + " --result " + (dir / "result.txt").string() + " --truth " +
+                                    (dir / "truth.csv").string() + " --out " + (dir / "m.json").string() + " > " +
+                                    (dir / "stdout.txt").string() + " 2> " + (dir / "stderr.txt").string())
+                                       .c_str());
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  };
+  // An empty result against a header-only truth: no pairs, no score (a mean of nothing read 0).
+  CHECK(run("", "heading_num,range_num\n") == 1);
+  CHECK_THAT(slurp(dir / "stderr.txt"), Catch::Contains("rasr-eval: error: ") && Catch::Contains("result.txt: empty"));
+  CHECK_FALSE(fs::exists(dir / "m.json"));
+  CHECK(run("1.0 2.0\n", "heading_num,range_num\n") == 1);
+  CHECK_THAT(slurp(dir / "stderr.txt"), Catch::Contains("truth.csv: no rows"));
+  // A prediction of nan made every metric nan, written as such with exit status 0.
+  CHECK(run("nan 1.0\n", "heading_num,range_num\n0,0\n") == 1);
+  CHECK_THAT(slurp(dir / "stderr.txt"), Catch::Contains("result.txt, line 1") && Catch::Contains("finite"));
+  CHECK_THAT(slurp(dir / "stdout.txt"), !Catch::Contains("nan"));
+  CHECK_FALSE(fs::exists(dir / "m.json"));
+  // Overflowing finite values: the metrics are inf, which the report refuses too.
+  CHECK(run("1e308 1e308\n", "heading_num,range_num\n-1e308,-1e308\n") == 1);
+  CHECK_THAT(slurp(dir / "stderr.txt"), Catch::Contains("not finite"));
+  CHECK_FALSE(fs::exists(dir / "m.json"));
+  fs::remove_all(dir);
+}

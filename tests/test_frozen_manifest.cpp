@@ -5,6 +5,9 @@
 
 #include "file_helpers.hpp"
 
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include <cstdlib>
 #include <filesystem>
 #include <string>
@@ -28,11 +31,12 @@ const std::vector<std::string> kInputs = {"distance_head_a.csv", "distance_head_
 
 // rasr-calibrate --verify over the five inputs in `dir` (the heading file under `heading`);
 // returns the exit status, the output in `log`.
-int verify(const fs::path& dir, const fs::path& out, std::string& log, const std::string& heading = kInputs[4]) {
+int verify(const fs::path& dir, const fs::path& out, std::string& log, const std::string& heading = kInputs[4],
+           const fs::path& manifest = kData / "frozen_artifacts_manifest.json") {
   std::string cmd = std::string(RASR_BIN_DIR) + "/rasr-calibrate --quiet --heads";
   for (std::size_t i = 0; i < 4; ++i) cmd += " " + (dir / kInputs[i]).string();
   cmd += " --heading " + (dir / heading).string() + " --out " + out.string() + " --verify " +
-         (kData / "frozen_artifacts_manifest.json").string() + " > " + (out.string() + ".log") + " 2>&1";
+         manifest.string() + " > " + (out.string() + ".log") + " 2>&1";
   const int status = std::system(cmd.c_str());
   log = read(out.string() + ".log");
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
@@ -123,5 +127,83 @@ TEST_CASE("rasr-calibrate --verify: a missing file fails and names it", "[verify
   REQUIRE(lines.size() == 5);
   CHECK_THAT(lines[4], Contains("FAIL  heading_predictions.csv: missing file " + (dir / "heading_predictions.csv").string()));
   CHECK_THAT(lines[0], Contains("ok    distance_head_a.csv: 1496228 bytes"));
+  fs::remove_all(work);
+}
+
+TEST_CASE("--verify: empty, wrong-sized, special and doubly given inputs are FAIL lines naming the file", "[verify]") {
+  const fs::path work = rasr_test::scratch_dir("verify_inputs");
+  const fs::path dir = copy_inputs(work / "in");
+  const auto m = rasr::io::read_frozen_manifest(kData / "frozen_artifacts_manifest.json");
+  auto lines_for = [&](const std::vector<fs::path>& inputs) {
+    std::vector<std::string> lines;
+    CHECK_FALSE(rasr::io::verify_inputs(m, inputs, [&](const rasr::io::VerifyCheck& c) { lines.push_back(c.line); }));
+    return lines;
+  };
+  std::vector<fs::path> inputs;
+  for (const auto& name : kInputs) inputs.push_back(dir / name);
+
+  rasr_test::write(dir / "distance_head_a.csv", "");
+  rasr_test::write(dir / "distance_head_b.csv", read(kData / "distance_head_b.csv") + "0");
+  fs::remove(dir / "distance_head_c.csv");
+  REQUIRE(::mkfifo((dir / "distance_head_c.csv").c_str(), 0600) == 0);  // a blocking open would hang
+  fs::remove(dir / "distance_head_d.csv");
+  fs::create_directory(dir / "distance_head_d.csv");
+  ::alarm(60);
+  std::vector<std::string> lines = lines_for(inputs);
+  ::alarm(0);
+  REQUIRE(lines.size() == 5);
+  CHECK_THAT(lines[0], Contains("FAIL  distance_head_a.csv (" + (dir / "distance_head_a.csv").string() + "): empty file"));
+  CHECK_THAT(lines[1], Contains("FAIL  distance_head_b.csv") && Contains(std::to_string(m.files[1].bytes + 1) + " bytes, expected") &&
+                           Contains("(not hashed)") && !Contains("sha256"));
+  CHECK_THAT(lines[2], Contains("FAIL  distance_head_c.csv") && Contains("a named pipe (FIFO), not a regular file"));
+  CHECK_THAT(lines[3], Contains("FAIL  distance_head_d.csv") && Contains("a directory, not a regular file"));
+  CHECK_THAT(lines[4], Contains("ok    heading_predictions.csv"));
+
+  // Two inputs of one file name: which is the artifact cannot be told, so neither is checked.
+  fs::create_directories(work / "other");
+  fs::copy_file(kData / "heading_predictions.csv", work / "other" / "heading_predictions.csv");
+  inputs.push_back(work / "other" / "heading_predictions.csv");
+  lines = lines_for(inputs);
+  REQUIRE(lines.size() == 5);
+  CHECK_THAT(lines[4], Contains("FAIL  heading_predictions.csv: 2 inputs of that name") &&
+                           Contains((work / "other" / "heading_predictions.csv").string()));
+  fs::remove_all(work);
+}
+
+TEST_CASE("--verify: a malformed manifest is a FAIL line naming the file and the key", "[verify]") {
+  const fs::path work = rasr_test::scratch_dir("verify_manifest");
+  std::string text = read(kData / "frozen_artifacts_manifest.json");
+  const std::size_t at = text.find("\"bytes\": ");
+  REQUIRE(at != std::string::npos);
+  text.replace(at, 9, "\"bytes\": \"many\", \"was\": ");
+  rasr_test::write(work / "manifest.json", text);
+  std::string log;
+  CHECK(verify(kData, work / "out", log, kInputs[4], work / "manifest.json") == 1);
+  CHECK_THAT(log, Contains("FAIL  " + (work / "manifest.json").string() + ": key \"files[0].bytes\" missing or not") &&
+                      Contains("NOT reproduced"));
+  CHECK_THAT(log, !Contains("rasr-calibrate: error"));
+  CHECK_FALSE(fs::exists(work / "out" / "result.zip"));
+  fs::remove_all(work);
+}
+
+TEST_CASE("--verify: a failed output check leaves no result in --out", "[verify]") {
+  const fs::path work = rasr_test::scratch_dir("verify_outputs");
+  std::string text = read(kData / "frozen_artifacts_manifest.json");
+  const auto m = rasr::io::read_frozen_manifest(kData / "frozen_artifacts_manifest.json");
+  REQUIRE(m.result_txt_sha256.size() == 64);
+  const std::size_t at = text.find(m.result_txt_sha256);
+  REQUIRE(at != std::string::npos);
+  text.replace(at, 64, std::string(64, '0'));
+  rasr_test::write(work / "manifest.json", text);
+  std::string log;
+  CHECK(verify(kData, work / "out", log, kInputs[4], work / "manifest.json") == 1);
+  CHECK(count_of(log, "ok    ") == 8);
+  CHECK_THAT(log, Contains("FAIL  result.txt: sha256 d81df3af") && Contains("NOT reproduced"));
+  // The inputs passed and were calibrated, but nothing of that result is left where a verified
+  // one would be, nor its staging folder.
+  for (const char* name : {"result.zip", "result.txt", "distance_col.csv", "heading_col.csv"}) {
+    CHECK_FALSE(fs::exists(work / "out" / name));
+  }
+  for (const auto& entry : fs::directory_iterator(work / "out")) FAIL_CHECK("left in --out: " << entry.path());
   fs::remove_all(work);
 }

@@ -2,7 +2,7 @@
 # RASR_FUZZ_ENGINE (clang; scripts/fuzz.sh) each becomes a libFuzzer binary fuzz_<name>; with the
 # tests, each is also linked to replay_main.cpp as replay_<name>, and ctest replays its corpus
 # (fuzz/corpus/<name>, crashers included) through it on every run.
-set(RASR_FUZZ_TARGETS pickle safetensors npy csv config literal pair_json)
+set(RASR_FUZZ_TARGETS pickle safetensors npy csv config literal pair_json config_depth shard_identity frozen_manifest)
 # The model-format parsers need rasr::formats alone; the table parsers rasr::io.
 set(RASR_FUZZ_FORMATS pickle safetensors npy literal)
 foreach(target ${RASR_FUZZ_TARGETS})

@@ -142,3 +142,24 @@ with open(os.path.join(root, "tests/data/mast3r/config.json"), "rb") as f:
 put("pair_json", "labelled.json", json.dumps({"image_a": "scene0/img_00000.jpeg", "image_b": "scene0/img_00003.jpeg",
                                               "heading_num": -12.0, "range_num": "6.5"}))
 put("pair_json", "unlabelled.json", json.dumps({"image_a": "a.jpg", "image_b": 17, "heading_num": None}))
+
+# --- JSON configs at depth: two bytes of depth, then the value that sits that deep
+put("config_depth", "shallow.bin", b"\x00\x02" + b'{"note": "fitted 2026", "k": [1, 2.5]}')
+put("config_depth", "at_limit.bin", b"\x00\xfe" + b"0")
+put("config_depth", "past_limit.bin", b"\x01\x00" + b"[]")
+put("config_depth", "deep.bin", b"\xff\xff" + b"{}")
+
+# --- shard identities: one of a real split's shards, and files beside the bounds
+identity = {"num_shards": 4, "shard_id": 1, "total_pairs": 20118, "shard_rows": 5030,
+            "pair_list_sha256": "9f2c6c1f5b1e4f0e8a3b7d2c4e6f8a0b1c3d5e7f9a1b3c5d7e9f0a2b4c6d8e0f"}
+put("shard_identity", "shard.json", json.dumps(identity, indent=2) + "\n")
+put("shard_identity", "many_shards.json", json.dumps(dict(identity, num_shards=10**12)) + "\n")
+put("shard_identity", "not_hex.json", json.dumps(dict(identity, pair_list_sha256="z" * 64)) + "\n")
+put("shard_identity", "deep.json", '{"num_shards": ' + "[" * 5000 + "]" * 5000 + "}\n")
+
+# --- frozen artifact manifests: the fixture's, and one nested past the limit
+with open(os.path.join(root, "tests/data/calibration/frozen_artifacts_manifest.json"), "rb") as f:
+    put("frozen_manifest", "fixture.json", f.read())
+put("frozen_manifest", "input_named.json", json.dumps({"name": "one entry", "files": [
+    {"path": "dir/input.csv", "bytes": 31, "sha256": "0" * 64, "required_columns": ["range_pred"]}]}))
+put("frozen_manifest", "deep.json", '{"files": ' + "[" * 5000 + "]" * 5000 + "}")

@@ -4,7 +4,8 @@
 #
 #   scripts/fuzz.sh [--seconds S] [--runs N] [--build-only] [TARGET...]
 #
-# TARGET: pickle safetensors npy csv config literal pair_json (default: all, one after another).
+# TARGET: pickle safetensors npy csv config literal pair_json config_depth shard_identity
+# frozen_manifest (default: all, one after another).
 # --seconds S: time per target (default 60); --runs N: stop a target after N executions (or
 # after S seconds, default 1800, whichever comes first).
 # New interesting inputs go to build-fuzz/corpus/<target> (the committed corpus is only read);
@@ -19,12 +20,12 @@ while [ $# -gt 0 ]; do
     --seconds) seconds=$2; shift 2 ;;
     --runs) runs=$2; shift 2 ;;
     --build-only) build_only=1; shift ;;
-    -h|--help) sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     -*) echo "fuzz.sh: unknown option $1" >&2; exit 2 ;;
     *) targets+=("$1"); shift ;;
   esac
 done
-[ ${#targets[@]} -eq 0 ] && targets=(pickle safetensors npy csv config literal pair_json)
+[ ${#targets[@]} -eq 0 ] && targets=(pickle safetensors npy csv config literal pair_json config_depth shard_identity frozen_manifest)
 cc=${RASR_FUZZ_CC:-clang-14} cxx=${RASR_FUZZ_CXX:-clang++-14}
 command -v "$cxx" >/dev/null || { echo "fuzz.sh: $cxx not found (scripts/install-deps.sh installs clang-14)" >&2; exit 1; }
 build=${RASR_FUZZ_BUILD_DIR:-$root/build-fuzz}

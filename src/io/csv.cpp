@@ -216,6 +216,7 @@ struct CsvReader::State {
       if (p == stop) {
         const std::string_view rest(line_start, static_cast<std::size_t>(stop - line_start));
         if (blank(rest)) {
+          consumed += rest.size();
           begin = end;
           return false;
         }

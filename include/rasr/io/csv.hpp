@@ -28,9 +28,11 @@ long long parse_int(std::string_view text, std::string_view context);
 std::string csv_field(std::string_view text);
 
 // Reads RFC 4180 tables strictly: an unterminated quote, a quote inside an unquoted field, text
-// after a closing quote, a row with more or fewer fields than the header, and duplicate header
-// names are rasr::InputErrors naming the file, the data row (1-based; the header is row 0), the
-// file line the record starts on, and the column.
+// after a closing quote, a row with more or fewer fields than the header, duplicate header
+// names, a torn last line (a last record without a line end: the file was cut off while being
+// written) and a record longer than formats::kMaxCsvRecordBytes are rasr::InputErrors naming the
+// file, the data row (1-based; the header is row 0), the file line the record starts on, and the
+// column. Only a regular file is opened (formats/input_file.hpp).
 class CsvReader {
  public:
   // Opens `path` and reads its header line. Throws rasr::InputError naming the file when it

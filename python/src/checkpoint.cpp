@@ -8,6 +8,7 @@
 #include "common.hpp"
 #include "rasr/formats/checkpoint.hpp"
 #include "rasr/formats/checkpoint_writer.hpp"
+#include "rasr/formats/limits.hpp"
 #include "rasr/formats/safetensors.hpp"
 
 namespace rasr::python {
@@ -112,7 +113,10 @@ std::string child(const std::string& path, const std::string& key) { return path
 
 Value from_python(const py::handle& obj, const std::string& path, int depth) {
   const std::string where = path.empty() ? "<root>" : path;
-  if (depth > 200) throw InputError(where + ": nested too deeply (a self-containing value?)");
+  if (static_cast<std::size_t>(depth) > fmt_::kMaxNestingDepth) {
+    throw InputError(where + ": nested deeper than " + std::to_string(fmt_::kMaxNestingDepth) +
+                     " levels (a self-containing value?)");
+  }
   if (obj.is_none()) return Value();
   // First: np.float64 is also a Python float, and must stay a NumPy scalar.
   if (py::isinstance(obj, py::module_::import("numpy").attr("generic"))) {

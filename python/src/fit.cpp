@@ -8,6 +8,7 @@
 #include "rasr/fit/convex_weights.hpp"
 #include "rasr/fit/heading_fit.hpp"
 #include "rasr/fit/pipeline.hpp"
+#include "rasr/formats/json.hpp"
 #include "rasr/io/config.hpp"
 
 namespace rasr::python {
@@ -16,7 +17,9 @@ namespace {
 
 py::object to_python(const nlohmann::json& j) { return py::module_::import("json").attr("loads")(j.dump()); }
 nlohmann::json to_json(const py::handle& obj) {
-  return nlohmann::json::parse(py::module_::import("json").attr("dumps")(obj).cast<std::string>());
+  // Under the one nesting limit of every JSON rasr reads (rasr/formats/limits.hpp).
+  return formats::parse_json<InputError>(py::module_::import("json").attr("dumps")(obj).cast<std::string>(),
+                                         "fit options");
 }
 
 std::vector<double> column(const py::object& obj, const std::string& name, std::size_t rows) {

@@ -50,6 +50,17 @@ def test_same_configs_as_rasr_fit(rasr, table, tmp_path):
         saved_decoder = json.loads((tmp_path / "lastmeter_config_decoder.json").read_text())
         assert without_provenance(saved_decoder) == without_provenance(tool_decoder)
 
+    # Provenance is held to the nesting limit of every JSON rasr reads (256 levels), and a refused
+    # one writes nothing.
+    deep = {}
+    for _ in range(300):
+        deep = {"k": deep}
+    with pytest.raises(rasr.InputError, match="nested deeper than 256 levels"):
+        result.save(tmp_path / "deep", provenance=deep)
+    assert not (tmp_path / "deep" / "lastmeter_config.json").exists()
+    result.save(tmp_path / "shallow", provenance={"k": {"note": "ok"}})
+    assert json.loads((tmp_path / "shallow" / "lastmeter_config.json").read_text())["provenance"]["k"] == {"note": "ok"}
+
     # The fitted calibration is the one rasr-calibrate would load from those files.
     cal = rasr.Calibration.load(t["dir"] / "out" / "lastmeter_config.json", t["dir"] / "out" / "heading_transform.json")
     a = result.calibration.command(t["candidates"], t["heading_pred"])

@@ -17,10 +17,13 @@
 #include "rasr/calibrator.hpp"
 #include "rasr/command.hpp"
 #include "rasr/decoder.hpp"
+#include "rasr/detail/exact.hpp"
 #include "rasr/error.hpp"
 #include "rasr/heading.hpp"
 #include "rasr/span.hpp"
 #include "rasr/stacker.hpp"
+
+RASR_EXACT_BEGIN
 
 namespace rasr {
 
@@ -198,3 +201,5 @@ class BasicCalibration {
 using Calibration = BasicCalibration<double>;
 
 }  // namespace rasr
+
+RASR_EXACT_END

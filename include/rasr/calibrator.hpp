@@ -14,8 +14,11 @@
 #include <string>
 #include <vector>
 
+#include "rasr/detail/exact.hpp"
 #include "rasr/error.hpp"
 #include "rasr/stacker.hpp"
+
+RASR_EXACT_BEGIN
 
 namespace rasr {
 
@@ -142,3 +145,5 @@ class RegimeCalibrator {
 };
 
 }  // namespace rasr
+
+RASR_EXACT_END

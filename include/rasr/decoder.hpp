@@ -30,9 +30,12 @@
 #include <string>
 #include <vector>
 
+#include "rasr/detail/exact.hpp"
 #include "rasr/error.hpp"
 #include "rasr/heading.hpp"
 #include "rasr/metrics.hpp"
+
+RASR_EXACT_BEGIN
 
 namespace rasr {
 
@@ -224,3 +227,5 @@ DecoderFit fit_protocol_decoder(const std::vector<DecoderSample<Scalar>>& sample
 }
 
 }  // namespace rasr
+
+RASR_EXACT_END

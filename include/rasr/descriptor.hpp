@@ -35,7 +35,10 @@
 #include "rasr/array.hpp"
 #include "rasr/descriptor/detail/columns.hpp"
 #include "rasr/descriptor/detail/select.hpp"
+#include "rasr/detail/exact.hpp"
 #include "rasr/error.hpp"
+
+RASR_EXACT_BEGIN
 
 namespace rasr::descriptor {
 
@@ -168,8 +171,12 @@ class Workspace {
 
 }  // namespace rasr::descriptor
 
+RASR_EXACT_END
+
 // The kernels behind the functions below (they see PairMaps, Options and Workspace).
 #include "rasr/descriptor/detail/kernels.hpp"
+
+RASR_EXACT_BEGIN
 
 namespace rasr::descriptor {
 
@@ -246,3 +253,5 @@ Descriptor compute(const PairMaps<T>& maps, const Options& options = {}) {
 }
 
 }  // namespace rasr::descriptor
+
+RASR_EXACT_END

@@ -10,8 +10,11 @@
 #include <string>
 
 #include "rasr/calibrator.hpp"
+#include "rasr/detail/exact.hpp"
 #include "rasr/error.hpp"
 #include "rasr/span.hpp"
+
+RASR_EXACT_BEGIN
 
 namespace rasr {
 
@@ -96,3 +99,5 @@ Scalar circular_mean_deg(Span<Scalar> headings_deg, Span<Scalar> weights) {
 }
 
 }  // namespace rasr
+
+RASR_EXACT_END

@@ -40,9 +40,12 @@
 #include <xtensor/xview.hpp>
 
 #include "rasr/array.hpp"
+#include "rasr/detail/exact.hpp"
 #include "rasr/error.hpp"
 #include "rasr/heading.hpp"
 #include "rasr/span.hpp"
+
+RASR_EXACT_BEGIN
 
 namespace rasr::heading {
 
@@ -419,3 +422,5 @@ class RidgeHeadingModel {
 };
 
 }  // namespace rasr::heading
+
+RASR_EXACT_END

@@ -31,9 +31,12 @@
 #include <Eigen/Core>
 #include <unsupported/Eigen/SpecialFunctions>
 
+#include "rasr/detail/exact.hpp"
 #include "rasr/error.hpp"
 #include "rasr/heads_kernel.hpp"  // Kernel, set_kernel, the AVX2/FMA GEMM and activations
 #include "rasr/parallel.hpp"
+
+RASR_EXACT_BEGIN
 
 namespace rasr::heads {
 
@@ -494,3 +497,5 @@ class DistanceHead {
 };
 
 }  // namespace rasr::heads
+
+RASR_EXACT_END

@@ -7,7 +7,10 @@
 #include <cmath>
 #include <cstddef>
 
+#include "rasr/detail/exact.hpp"
 #include "rasr/heading.hpp"
+
+RASR_EXACT_BEGIN
 
 namespace rasr {
 
@@ -72,3 +75,5 @@ class MetricsAccumulator {
 };
 
 }  // namespace rasr
+
+RASR_EXACT_END

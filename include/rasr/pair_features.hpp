@@ -20,8 +20,11 @@
 #include <string>
 
 #include "rasr/descriptor.hpp"
+#include "rasr/detail/exact.hpp"
 #include "rasr/error.hpp"
 #include "rasr/heading_estimators.hpp"
+
+RASR_EXACT_BEGIN
 
 namespace rasr {
 
@@ -76,3 +79,5 @@ PairFeatures pair_features(const Outputs& outputs, const PairFeatureOptions& opt
 }
 
 }  // namespace rasr
+
+RASR_EXACT_END

@@ -13,8 +13,11 @@
 #include <string_view>
 #include <vector>
 
+#include "rasr/detail/exact.hpp"
 #include "rasr/error.hpp"
 #include "rasr/span.hpp"
+
+RASR_EXACT_BEGIN
 
 namespace rasr {
 
@@ -195,3 +198,5 @@ class ConvexStacker {
 };
 
 }  // namespace rasr
+
+RASR_EXACT_END

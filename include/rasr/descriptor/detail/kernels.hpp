@@ -14,8 +14,11 @@
 #include "rasr/descriptor/detail/columns.hpp"
 #include "rasr/descriptor/detail/numpy.hpp"
 #include "rasr/descriptor/detail/select.hpp"
+#include "rasr/detail/exact.hpp"
 #include "rasr/error.hpp"
 #include "rasr/parallel.hpp"
+
+RASR_EXACT_BEGIN
 
 namespace rasr::descriptor::detail {
 
@@ -282,3 +285,5 @@ std::array<double, N> run_block(const PairMaps<T>& maps, const Options& options,
 }
 
 }  // namespace rasr::descriptor::detail
+
+RASR_EXACT_END

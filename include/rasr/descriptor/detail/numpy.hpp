@@ -5,6 +5,10 @@
 #include <cmath>
 #include <cstddef>
 
+#include "rasr/detail/exact.hpp"
+
+RASR_EXACT_BEGIN
+
 namespace rasr::descriptor::detail {
 
 // np.add.reduce over a contiguous float32 vector: pairwise summation with 8 partial sums in
@@ -106,3 +110,5 @@ inline float l2_norm(const float* x, std::size_t channels) {
 }
 
 }  // namespace rasr::descriptor::detail
+
+RASR_EXACT_END

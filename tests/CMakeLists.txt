@@ -120,3 +120,14 @@ if(TARGET rasr-backbone)
       ${RASR_PYTHON3})
   set_tests_properties(fetch_models PROPERTIES TIMEOUT 300)
 endif()
+
+# Labels for emulated runs (scripts/check-aarch64.sh): `threads` start threads (parallel_for, the
+# heads' row blocks, the descriptor's series, rasr-calibrate's stages), `spawns` run rasr-*
+# programs as child processes.
+set(rasr_threaded_tests parallel heads descriptor pair_features io_calibrate_files bad_inputs io_head_files)
+set(rasr_spawning_tests cli eval frozen_manifest heading_estimators io_calibrate_files io_head_files kill merge)
+if(TARGET rasr::fit)
+  list(APPEND rasr_spawning_tests fit_tool)
+endif()
+set_property(TEST ${rasr_threaded_tests} APPEND PROPERTY LABELS threads)
+set_property(TEST ${rasr_spawning_tests} APPEND PROPERTY LABELS spawns)

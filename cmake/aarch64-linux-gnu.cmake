@@ -13,3 +13,12 @@ set(CMAKE_FIND_ROOT_PATH_MODE_PROGRAM NEVER)
 set(ENV{PKG_CONFIG_LIBDIR} "/usr/lib/aarch64-linux-gnu/pkgconfig:/usr/share/pkgconfig")
 find_program(RASR_QEMU_AARCH64 NAMES qemu-aarch64-static qemu-aarch64 REQUIRED)
 set(CMAKE_CROSSCOMPILING_EMULATOR "${RASR_QEMU_AARCH64}")
+# Debian's xtensor and xtensor-blas are Architecture: all (headers) but install their CMake
+# packages under the build machine's triplet, where an arm64 search does not look.
+foreach(rasr_pkg xtensor xtensor-blas)
+  file(GLOB rasr_pkg_dir LIST_DIRECTORIES true "/usr/lib/*-linux-gnu/cmake/${rasr_pkg}")
+  if(rasr_pkg_dir AND NOT ${rasr_pkg}_DIR)
+    list(GET rasr_pkg_dir 0 rasr_pkg_dir)
+    set(${rasr_pkg}_DIR "${rasr_pkg_dir}" CACHE PATH "")
+  endif()
+endforeach()

@@ -6,6 +6,11 @@
 # and the fuzz corpus replay) is built again with clang and -fsanitize=address,undefined
 # -fno-sanitize-recover=all in build-asan/ and its tests run there; any sanitizer report fails
 # CI. RASR_SKIP_ASAN=1 skips that pass (e.g. on a machine without clang).
+#
+# Last, the exactness pass: the golden tests (ctest label `golden`, the target golden_tests) are
+# built torch-free twice more, with GCC at -O3 -march=native (build-native/) and with clang at
+# -O3 -march=native (build-clang/), and run there: the exact paths must give the reference's bits
+# whatever the consumer compiles with (rasr/detail/exact.hpp). RASR_SKIP_EXACT=1 skips it.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 jobs=${RASR_JOBS:-$(nproc)}
@@ -15,11 +20,25 @@ build=${RASR_BUILD_DIR:-$root/build}
 (cd "$build" && ctest --output-on-failure --parallel "$jobs")
 echo "rasr: main build and tests took $(( $(date +%s) - start )) s" >&2
 
-[ "${RASR_SKIP_ASAN:-0}" = 1 ] && exit 0
-asan_start=$(date +%s)
-asan=${RASR_ASAN_BUILD_DIR:-$root/build-asan}
+# Builds the golden tests in $1 with the given CMake arguments and runs them.
+exact_pass() {
+  local dir=$1 pass_start
+  shift
+  pass_start=$(date +%s)
+  if [ ! -f "$dir/CMakeCache.txt" ]; then
+    cmake -S "$root" -B "$dir" "${generator[@]}" -DCMAKE_BUILD_TYPE=Release -DCMAKE_CXX_FLAGS_RELEASE="-O3 -DNDEBUG" \
+      -DRASR_WITH_TORCH=OFF -DRASR_BUILD_BENCH=OFF -DRASR_BUILD_PYTHON=OFF "$@" > /dev/null
+  fi
+  cmake --build "$dir" --parallel "$jobs" --target golden_tests
+  (cd "$dir" && ctest --output-on-failure --parallel "$jobs" -L golden)
+  echo "rasr: golden tests in $(basename "$dir") ($*) took $(( $(date +%s) - pass_start )) s" >&2
+}
 generator=()
 command -v ninja >/dev/null 2>&1 && generator=(-G Ninja)
+
+if [ "${RASR_SKIP_ASAN:-0}" != 1 ]; then
+asan_start=$(date +%s)
+asan=${RASR_ASAN_BUILD_DIR:-$root/build-asan}
 if [ ! -f "$asan/CMakeCache.txt" ]; then
   # Only what needs no LibTorch; no benchmarks. -O1 keeps sanitized compiles quick.
   cmake -S "$root" -B "$asan" "${generator[@]}" -DCMAKE_BUILD_TYPE=Release \
@@ -34,3 +53,9 @@ cmake --build "$asan" --parallel "$jobs"
 (cd "$asan" && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
    ctest --output-on-failure --parallel "$jobs" -E '^install_and_build_examples$')
 echo "rasr: sanitizer build and tests took $(( $(date +%s) - asan_start )) s" >&2
+fi
+
+[ "${RASR_SKIP_EXACT:-0}" = 1 ] && exit 0
+exact_pass "${RASR_NATIVE_BUILD_DIR:-$root/build-native}" -DCMAKE_CXX_FLAGS=-march=native
+exact_pass "${RASR_CLANG_BUILD_DIR:-$root/build-clang}" -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 \
+  -DCMAKE_CXX_FLAGS=-march=native

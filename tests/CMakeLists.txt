@@ -130,4 +130,15 @@ if(TARGET rasr::fit)
   list(APPEND rasr_spawning_tests fit_tool)
 endif()
 set_property(TEST ${rasr_threaded_tests} APPEND PROPERTY LABELS threads)
+# `golden`: the tests that hold results to the reference fixtures' values or bits; scripts/test.sh
+# runs them again in builds with other flags and compilers (-O3 -march=native, clang).
+set(rasr_golden_tests descriptor heads heads_kernel io_head_files stacker calibrator heading heading_estimators
+    decoder pair_features io_calibrate_files frozen_manifest image_preprocess eval)
+if(TARGET rasr::fit)
+  list(APPEND rasr_golden_tests fit_driver fit_tool)
+endif()
+set_property(TEST ${rasr_golden_tests} APPEND PROPERTY LABELS golden)
+# One target that builds them and the tools they run.
+list(TRANSFORM rasr_golden_tests PREPEND test_ OUTPUT_VARIABLE rasr_golden_targets)
+add_custom_target(golden_tests DEPENDS ${rasr_golden_targets})
 set_property(TEST ${rasr_spawning_tests} APPEND PROPERTY LABELS spawns)

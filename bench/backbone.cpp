@@ -320,6 +320,12 @@ int main(int argc, char** argv) {
     for (const auto p : wanted) bb::require_precision(p);
     std::cout << fmt::format("cpu: {}\n", bb::CpuFeatures::detect().summary());
     std::cout << fmt::format("threads: {}, image: {}x{} (H x W), runs: {}\n", bb::threads(), a.shape()[2], a.shape()[3], runs);
+    // Which code each figure below comes from on this CPU.
+    for (const auto p : wanted) {
+      bb::Mast3rConfig released = bb::Mast3rConfig::released();
+      released.precision = p;
+      std::cout << fmt::format("kernels ({}): attention {}\n", bb::to_string(p), bb::attention_kernel(released));
+    }
     const std::string config = bb::torch_config();
     for (const char* key : {"BLAS_INFO", "LAPACK_INFO", "USE_MKLDNN", "USE_OPENMP"}) {
       const auto at = config.find(key);

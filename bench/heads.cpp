@@ -103,6 +103,7 @@ int main(int argc, char** argv) {
     std::cout << fmt::format("head {} ({}, {} features), loaded in {:.3f} s\n", model_path.string(),
                              head.family(), head.input_dim(), load_s);
     std::cout << fmt::format("hardware threads: {}\n", std::thread::hardware_concurrency());
+    std::cout << fmt::format("heads kernel on this CPU: {}\n", rasr::heads::kernel_report());
 
     const fs::path dir = fs::temp_directory_path() / ("rasr_bench_heads_" + std::to_string(::getpid()));
     fs::create_directories(dir);
@@ -145,7 +146,7 @@ int main(int argc, char** argv) {
       }
     }
     rasr::heads::set_kernel(rasr::heads::Kernel::automatic);
-    std::cout << "  (automatic kernel: " << rasr::heads::kernel_name(rasr::heads::active_kernel()) << ")\n";
+    std::cout << "  (automatic kernel: " << rasr::heads::kernel_report() << ")\n";
 
     std::cout << fmt::format("\nend to end (parse + evaluate + write), {}:\n", csv.string());
     {

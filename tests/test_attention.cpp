@@ -16,7 +16,9 @@
 #include <vector>
 
 #include "../src/backbone/attention.hpp"  // white-box: internal to rasr::backbone
+#include "rasr/backbone.hpp"
 #include "rasr/cpu_features.hpp"
+#include "rasr/detail/avx2_exp.hpp"
 #include "rasr/error.hpp"
 
 namespace {
@@ -177,6 +179,23 @@ TEST_CASE("attention: the kernels each route runs") {
   CHECK(std::string(attention::products_kernel(Type::bf16, 64)) ==
         (rasr::CpuFeatures::detect().bf16() && rasr::CpuFeatures::detect().avx512_bf16 ? "rasr avx512-bf16"
                                                                                          : "oneDNN matmul"));
+}
+
+TEST_CASE("attention: the report names the products' and the softmax's kernels per stack") {
+  rasr::backbone::Mast3rConfig c = rasr::backbone::Mast3rConfig::released();  // head_dim 64 in both stacks
+  const std::string softmax = has_avx512() ? "avx512" : rasr::detail::cpu_has_avx2_fma() ? "avx2" : "portable";
+  CHECK(rasr::backbone::attention_kernel(c) ==
+        std::string(attention::products_kernel(Type::f32, 64)) + " products, " + softmax + " softmax");
+  c.precision = rasr::backbone::Precision::bf16;
+  CHECK(rasr::backbone::attention_kernel(c) ==
+        std::string(attention::products_kernel(Type::bf16, 64)) + " products, " + softmax + " softmax");
+  // A decoder of head_dim 8 runs oneDNN's products wherever the encoder runs rasr's.
+  c.precision = rasr::backbone::Precision::fp32;
+  c.dec_embed_dim = 96;
+  const std::string encoder = attention::products_kernel(Type::f32, 64);
+  CHECK(rasr::backbone::attention_kernel(c) ==
+        (encoder == "oneDNN matmul" ? encoder : "encoder " + encoder + ", decoder oneDNN matmul") + " products, " +
+            softmax + " softmax");
 }
 
 TEST_CASE("attention: rows whose scores all lie far below zero (padding keys must not set the maximum)") {

@@ -22,6 +22,16 @@ TEST_CASE("heads kernel: forcing Eigen is honoured, automatic follows the CPU") 
   CHECK(std::string(rasr::heads::kernel_name(rasr::heads::Kernel::avx2_fma)) == "avx2_fma");
 }
 
+TEST_CASE("heads kernel: the report names the code that runs, and why Eigen's") {
+  rasr::heads::set_kernel(rasr::heads::Kernel::automatic);
+  CHECK(rasr::heads::kernel_report() ==
+        (detail::cpu_has_avx2_fma() ? "avx2_fma" : "eigen (portable: no AVX2/FMA on this CPU)"));
+  rasr::heads::set_kernel(rasr::heads::Kernel::eigen);
+  CHECK(rasr::heads::kernel_report() ==
+        (detail::cpu_has_avx2_fma() ? "eigen (set_kernel)" : "eigen (portable: no AVX2/FMA on this CPU)"));
+  rasr::heads::set_kernel(rasr::heads::Kernel::automatic);
+}
+
 #ifdef RASR_HEADS_FMA_KERNEL
 
 namespace {

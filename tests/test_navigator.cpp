@@ -18,6 +18,7 @@
 #include <thread>
 #include <vector>
 
+#include "rasr/heads_kernel.hpp"
 #include "rasr/navigator/opencv.hpp"
 #include "test_paths.hpp"
 
@@ -205,6 +206,10 @@ TEST_CASE("navigator: a command, its trace and the self-pair rule", "[navigator]
   const rasr::Command cmd = rasr::navigate(nav, a, b, &t);
   REQUIRE(t.candidates.size() == 4);
   CHECK(t.input_size == std::array<int, 2>{96, 128});
+  // The kernels that produced the figures, as the heads and the backbone name them.
+  CHECK(t.heads_kernel == rasr::heads::kernel_report());
+  CHECK(t.attention_kernel == rasr::backbone::attention_kernel(nav.backbone().config()));
+  CHECK_FALSE(t.attention_kernel.empty());
   for (double c : t.candidates) CHECK(std::isfinite(c));
   // The command is what the calibration makes of the traced candidates and phi.
   const rasr::Command again = nav.calibration().command(rasr::Span<double>(t.candidates), t.phi);

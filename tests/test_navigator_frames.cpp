@@ -36,6 +36,8 @@ rasr::NavigationTrace sample_trace() {
   t.calibration.decoded = true;
   t.calibration.label_step = -18;
   t.input_size = {96, 128};
+  t.heads_kernel = "avx2_fma";
+  t.attention_kernel = "oneDNN matmul products, avx2 softmax";
   t.timings.backbone = 1.5;
   t.timings.descriptor = 0.025;
   t.timings.total = 1.6;
@@ -93,6 +95,7 @@ TEST_CASE("command_json: one JSON object per line with the command, and the trac
   CHECK(v["regime"] == nlohmann::json({{"bucket", 3}, {"sign", "neg"}, {"segment", 2}}));
   CHECK(v["decoder"] == nlohmann::json({{"decoded", true}, {"label_step", -18}}));
   CHECK(v["input_size"] == nlohmann::json({96, 128}));
+  CHECK(v["kernels"] == nlohmann::json({{"heads", "avx2_fma"}, {"attention", "oneDNN matmul products, avx2 softmax"}}));
   for (const auto& [stage, seconds] : t.timings.stages()) CHECK(v["timings_s"][stage].get<double>() == Approx(seconds).margin(5e-7));
   CHECK(v["timings_s"]["total"].get<double>() == Approx(1.6));
 

@@ -277,6 +277,10 @@ std::vector<ConvProbe> measure_dpt_convolutions(const Mast3rConfig& config, int 
 // with random operands by the kernels the model runs (`kernel`: rasr's AVX-512 products where the
 // CPU has them, else oneDNN's matmul) and by oneDNN's matmul, with the largest output difference
 // between the two. seconds are the best of `repeats` after a warm-up; GFLOP counts both products.
+// The code attention runs on this CPU for `config` (its head sizes and precision), for reports:
+// the two products' kernels ("rasr avx512", "rasr avx512-bf16" or "oneDNN matmul"; per stack when
+// the encoder's and the decoder's differ) and the softmax's exp ("avx512", "avx2" or "portable").
+std::string attention_kernel(const Mast3rConfig& config);
 struct AttentionProbe {
   std::string what;  // "encoder self", "decoder self", "decoder cross"
   int heads = 0, queries = 0, keys = 0, head_dim = 0;

@@ -5,6 +5,8 @@
 // GELU, and the process-wide switch) are in rasr/heads/detail/avx2_fma.hpp, the only header
 // with intrinsics; they are tested on their own (tests/test_heads_kernel.cpp: GEMM against a
 // scalar oracle, exp8/erf8 against std::exp/erf).
+#include <string>
+
 #include <Eigen/Core>
 
 namespace rasr::heads {
@@ -30,6 +32,12 @@ inline Kernel active_kernel() {
   const bool fma = detail::cpu_has_avx2_fma();
   if (k == Kernel::eigen || !fma) return Kernel::eigen;
   return Kernel::avx2_fma;
+}
+// What active_kernel() runs on this CPU, for reports (benchmarks, the navigator's trace):
+// "avx2_fma", or "eigen" with why (portable: the CPU has no AVX2/FMA, or forced by set_kernel).
+inline std::string kernel_report() {
+  if (active_kernel() == Kernel::avx2_fma) return "avx2_fma";
+  return detail::cpu_has_avx2_fma() ? "eigen (set_kernel)" : "eigen (portable: no AVX2/FMA on this CPU)";
 }
 inline const char* kernel_name(Kernel k) {
   switch (k) {

@@ -14,6 +14,7 @@
 #include <fmt/format.h>
 
 #include "item_threads.hpp"
+#include "rasr/backbone.hpp"
 #include "rasr/cpu_features.hpp"
 #include "rasr/detail/avx2_exp.hpp"
 #include "onednn_internal.hpp"
@@ -455,12 +456,16 @@ float score_scale(std::int64_t head_dim) {
 }
 
 using ExpRow = float (*)(float*, std::int64_t);
-ExpRow exp_row_kernel() {
+struct ExpRowKernel {
+  ExpRow run;
+  const char* name;  // for reports (backbone::attention_kernel)
+};
+ExpRowKernel exp_row_kernel() {
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
-  if (has_avx512f()) return exp_row_avx512;
-  if (::rasr::detail::cpu_has_avx2_fma()) return exp_row_avx2;
+  if (has_avx512f()) return {exp_row_avx512, "avx512"};
+  if (::rasr::detail::cpu_has_avx2_fma()) return {exp_row_avx2, "avx2"};
 #endif
-  return exp_row_scalar;
+  return {exp_row_scalar, "portable"};
 }
 
 template <class T>
@@ -636,7 +641,7 @@ void attend_typed(const Heads& q, const Heads& k, const Heads& v, const Shape& s
   const std::int64_t n = s.queries, m = s.keys, hd = s.head_dim;
   const std::int64_t block = rasr_products ? kRows : std::min(query_block(m), n), tail_rows = n % block;
   const std::int64_t padded_keys = panels_of(m) * kLanes;
-  static const ExpRow exp_row = exp_row_kernel();
+  static const ExpRow exp_row = exp_row_kernel().run;
   ::rasr::backbone::detail::for_each_item_alone(
       s.batch * s.heads,
       [&] {
@@ -770,3 +775,15 @@ void attend(const Heads& q, const Heads& k, const Heads& v, const Shape& s, cons
 }
 
 }  // namespace rasr::backbone::attention
+
+namespace rasr::backbone {
+
+std::string attention_kernel(const Mast3rConfig& c) {
+  const auto type = c.precision == Precision::bf16 ? onednn::Type::bf16 : onednn::Type::f32;
+  const std::string enc = attention::products_kernel(type, c.enc_num_heads ? c.enc_embed_dim / c.enc_num_heads : 0);
+  const std::string dec = attention::products_kernel(type, c.dec_num_heads ? c.dec_embed_dim / c.dec_num_heads : 0);
+  const std::string products = enc == dec ? enc : fmt::format("encoder {}, decoder {}", enc, dec);
+  return fmt::format("{} products, {} softmax", products, attention::exp_row_kernel().name);
+}
+
+}  // namespace rasr::backbone

@@ -70,6 +70,8 @@ std::string command_json(const std::string& current, const Command& cmd, const N
                          c.label_step);
       }
       j += fmt::format(", \"input_size\": [{}, {}]", t.input_size[0], t.input_size[1]);
+      j += fmt::format(", \"kernels\": {{\"heads\": {}, \"attention\": {}}}", json_quoted(t.heads_kernel),
+                       json_quoted(t.attention_kernel));
     }
     j += ", \"timings_s\": {";
     bool first = true;

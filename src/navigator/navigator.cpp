@@ -183,7 +183,10 @@ struct Navigator::Impl {
   mutable std::mutex pool_mutex;
   mutable std::vector<std::unique_ptr<descriptor::Workspace>> pool;
 
-  Impl(NavigatorConfig c, backbone::Mast3r m) : config(std::move(c)), model(std::move(m)) {}
+  std::string attention_kernel;  // backbone::attention_kernel of the model, fixed per process
+
+  Impl(NavigatorConfig c, backbone::Mast3r m)
+      : config(std::move(c)), model(std::move(m)), attention_kernel(backbone::attention_kernel(model.config())) {}
 
   std::unique_ptr<descriptor::Workspace> acquire() const {
     std::lock_guard<std::mutex> lock(pool_mutex);
@@ -430,6 +433,8 @@ Command Navigator::finish(const backbone::EncodedImage& current, const backbone:
   t0 = Clock::now();
   t.candidates.resize(s.heads.size());
   t.head_names = s.head_names;
+  t.heads_kernel = heads::kernel_report();
+  t.attention_kernel = s.attention_kernel;
   // The reference's feature reading: a value that is not finite (in float32) counts as 0. The
   // command then equals the file pipeline's, and its status says degraded.
   std::size_t replaced = 0;

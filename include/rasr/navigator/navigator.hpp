@@ -147,6 +147,9 @@ struct NavigationTrace {
   heading::GeometricHeading geometric;           // when the heading is geometric
   Calibration::Trace calibration;                // bucket, stacked r, spread, regime
   std::array<int, 2> input_size{0, 0};           // preprocessed height, width
+  // The code that ran on this CPU: heads::kernel_report() and backbone::attention_kernel(), so
+  // that a figure can be traced to its kernels (empty for a same-view pair: nothing ran).
+  std::string heads_kernel, attention_kernel;
   StageTimings timings;
 };
 

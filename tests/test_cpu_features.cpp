@@ -30,6 +30,10 @@ TEST_CASE("cpu features: bf16 needs usable AVX-512 and AVX512-BF16 or AMX-BF16")
 }
 
 TEST_CASE("cpu features: cpuid agrees with /proc/cpuinfo") {
+#if !defined(__x86_64__) && !defined(__i386__)
+  // No cpuid: nothing x86 is detected (/proc/cpuinfo may still be an x86 host's, under qemu-user).
+  CHECK(CpuFeatures::detect().summary() == CpuFeatures{}.summary());
+#else
   std::ifstream info("/proc/cpuinfo");
   std::string line;
   while (std::getline(info, line) && line.rfind("flags", 0) != 0) {
@@ -43,4 +47,5 @@ TEST_CASE("cpu features: cpuid agrees with /proc/cpuinfo") {
   CHECK(found.avx512dq == (line.find(" avx512dq ") != std::string::npos));
   CHECK(found.avx512_bf16 == (line.find(" avx512_bf16 ") != std::string::npos));
   CHECK(found.amx_bf16 == (line.find(" amx_bf16 ") != std::string::npos));
+#endif
 }

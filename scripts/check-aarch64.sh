@@ -13,6 +13,8 @@
 # Tests labelled `spawns` run rasr-* programs as child processes: an emulated process cannot exec
 # another aarch64 program without binfmt_misc, which is a setting of the host's kernel, so they
 # are skipped here (their logic is the tools' library calls, which the other tests cover).
+# ctest runs with RASR_TEST_EMULATOR set: qemu-user accepts and ignores RLIMIT_AS, so the test of
+# an allocation failure under an address-space cap skips that case with a warning.
 #
 # Needs root (mmdebstrap --mode=root, chroot, mounts); installs mmdebstrap if missing. Kept
 # between runs in RASR_AARCH64_CACHE (default /var/cache/rasr-aarch64): the .debs, the root
@@ -144,7 +146,7 @@ else
   echo "   $threads_note"
 fi
 test_rc=0
-run_inside "cd build-aarch64 && ctest --output-on-failure --parallel $jobs -LE '$exclude' \
+run_inside "cd build-aarch64 && RASR_TEST_EMULATOR=qemu-aarch64 ctest --output-on-failure --parallel $jobs -LE '$exclude' \
               -E '^install_and_build_examples\$'" || test_rc=$?
 
 echo "== rasr-calibrate on tests/data/calibration under qemu-user"

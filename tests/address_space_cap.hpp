@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include <cstddef>
+#include <cstdlib>
 #include <fstream>
 
 #if defined(__SANITIZE_ADDRESS__)
@@ -28,12 +29,17 @@ class AddressSpaceCap {
     std::ifstream("/proc/self/statm") >> pages;
     rlimit cap = saved_;
     cap.rlim_cur = pages * static_cast<std::size_t>(::sysconf(_SC_PAGESIZE)) + headroom;
-    ok_ = ::setrlimit(RLIMIT_AS, &cap) == 0;
+    // Read back: qemu-user accepts RLIMIT_AS and does not apply it (it would cap the emulator).
+    rlimit now{};
+    ok_ = ::setrlimit(RLIMIT_AS, &cap) == 0 && ::getrlimit(RLIMIT_AS, &now) == 0 && now.rlim_cur == cap.rlim_cur;
   }
   ~AddressSpaceCap() { ::setrlimit(RLIMIT_AS, &saved_); }
   AddressSpaceCap(const AddressSpaceCap&) = delete;
   AddressSpaceCap& operator=(const AddressSpaceCap&) = delete;
   bool ok() const { return ok_; }  // the cap is in force
+  // Under an emulator (scripts/check-aarch64.sh sets RASR_TEST_EMULATOR), where a cap can fail to
+  // take effect and its test is then skipped with a warning; natively a cap that fails is an error.
+  static bool emulated() { return std::getenv("RASR_TEST_EMULATOR") != nullptr; }
 
  private:
   rlimit saved_{};

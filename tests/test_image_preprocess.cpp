@@ -212,6 +212,10 @@ TEST_CASE("an allocation failure leaves as a rasr::DependencyError naming the fu
   std::string resized, loaded;
   {
     const rasr_test::AddressSpaceCap cap(256u << 20);
+    if (!cap.ok() && rasr_test::AddressSpaceCap::emulated()) {
+      WARN("the address-space cap is not in force under this emulator: no allocation failure to test");
+      return;
+    }
     REQUIRE(cap.ok());
     try {
       rasr::image::resize(small, 30000, 20000, Filter::bicubic);

@@ -57,5 +57,4 @@ fi
 
 [ "${RASR_SKIP_EXACT:-0}" = 1 ] && exit 0
 exact_pass "${RASR_NATIVE_BUILD_DIR:-$root/build-native}" -DCMAKE_CXX_FLAGS=-march=native
-exact_pass "${RASR_CLANG_BUILD_DIR:-$root/build-clang}" -DCMAKE_C_COMPILER=clang-14 -DCMAKE_CXX_COMPILER=clang++-14 \
-  -DCMAKE_CXX_FLAGS=-march=native
+exact_pass "${RASR_CLANG_BUILD_DIR:-$root/build-clang}" -DCMAKE_CXX_COMPILER=clang++-14 -DCMAKE_CXX_FLAGS=-march=native

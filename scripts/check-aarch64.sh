@@ -13,8 +13,8 @@
 # Tests labelled `spawns` run rasr-* programs as child processes: an emulated process cannot exec
 # another aarch64 program without binfmt_misc, which is a setting of the host's kernel, so they
 # are skipped here (their logic is the tools' library calls, which the other tests cover).
-# ctest runs with RASR_TEST_EMULATOR set: qemu-user accepts and ignores RLIMIT_AS, so the test of
-# an allocation failure under an address-space cap skips that case with a warning.
+# ctest runs with RASR_TEST_EMULATOR set: qemu-user accepts and ignores RLIMIT_AS, so the tests of
+# an allocation failure under an address-space cap skip that case with a warning.
 #
 # Needs root (mmdebstrap --mode=root, chroot, mounts); installs mmdebstrap if missing. Kept
 # between runs in RASR_AARCH64_CACHE (default /var/cache/rasr-aarch64): the .debs, the root

@@ -339,6 +339,10 @@ TEST_CASE("plots: OpenCV's own failure leaves as a DependencyError naming the fi
   std::string error = "no error";
   {
     const rasr_test::AddressSpaceCap cap(64u << 20);
+    if (!cap.ok() && rasr_test::AddressSpaceCap::emulated()) {
+      WARN("the address-space cap is not in force under this emulator: no allocation failure to test");
+      return;
+    }
     REQUIRE(cap.ok());
     try {
       plot_weight_heatmap(png, tall, {"a", "b", "c", "d"});

@@ -21,6 +21,7 @@
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "file_helpers.hpp"
@@ -126,6 +127,28 @@ class LineReader {
   std::string pending_;
 };
 
+// Starts `args` (args[0] the program) with its stdout on a pipe, and its stderr in `err` when
+// given; returns the child's pid and the pipe's read end.
+std::pair<pid_t, int> spawn_reading_stdout(std::vector<std::string>& args, const fs::path& err = {}) {
+  int pipe_fd[2];
+  REQUIRE(::pipe(pipe_fd) == 0);
+  const pid_t pid = ::fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    ::dup2(pipe_fd[1], 1);
+    if (!err.empty()) ::dup2(::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644), 2);
+    ::close(pipe_fd[0]);
+    ::close(pipe_fd[1]);
+    std::vector<char*> argv;
+    for (auto& a : args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    ::execv(argv[0], argv.data());
+    ::_exit(127);
+  }
+  ::close(pipe_fd[1]);
+  return {pid, pipe_fd[0]};
+}
+
 }  // namespace
 
 TEST_CASE("rasr-run --watch soak: 2,000 frames, bounded memory, no fd leak, clean SIGINT", "[soak]") {
@@ -150,22 +173,8 @@ TEST_CASE("rasr-run --watch soak: 2,000 frames, bounded memory, no fd leak, clea
   for (const char* h : {"hierarchical.pt", "specialist.pt", "bucket_hybrid.pt", "public_mlp.pt"})
     args.push_back((kData / "heads" / h).string());
 
-  int pipe_fd[2];
-  REQUIRE(::pipe(pipe_fd) == 0);
-  const pid_t pid = ::fork();
-  REQUIRE(pid >= 0);
-  if (pid == 0) {
-    ::dup2(pipe_fd[1], 1);
-    ::close(pipe_fd[0]);
-    ::close(pipe_fd[1]);
-    std::vector<char*> argv;
-    for (auto& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    ::execv(argv[0], argv.data());
-    ::_exit(127);
-  }
-  ::close(pipe_fd[1]);
-  LineReader reader{pipe_fd[0]};
+  const auto [pid, out_fd] = spawn_reading_stdout(args);
+  LineReader reader{out_fd};
 
   std::vector<std::string> lines;
   long rss_warm = 0, rss_end = 0;
@@ -207,7 +216,7 @@ TEST_CASE("rasr-run --watch soak: 2,000 frames, bounded memory, no fd leak, clea
       REQUIRE(::kill(pid, SIGCONT) == 0);
     }
   }
-  ::close(pipe_fd[0]);
+  ::close(out_fd);
   int status = 0;
   REQUIRE(::waitpid(pid, &status, 0) == pid);
   const double stop_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - interrupted).count();
@@ -262,24 +271,8 @@ TEST_CASE("rasr-run --watch: its flags are checked, a folder that goes ends the 
                                    "--heads"};
   for (const char* h : {"hierarchical.pt", "specialist.pt", "bucket_hybrid.pt", "public_mlp.pt"})
     args.push_back((kData / "heads" / h).string());
-  int pipe_fd[2];
-  REQUIRE(::pipe(pipe_fd) == 0);
-  const pid_t pid = ::fork();
-  REQUIRE(pid >= 0);
-  if (pid == 0) {
-    ::dup2(pipe_fd[1], 1);
-    const int err_fd = ::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    ::dup2(err_fd, 2);
-    ::close(pipe_fd[0]);
-    ::close(pipe_fd[1]);
-    std::vector<char*> argv;
-    for (auto& a : args) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    ::execv(argv[0], argv.data());
-    ::_exit(127);
-  }
-  ::close(pipe_fd[1]);
-  LineReader reader{pipe_fd[0]};
+  const auto [pid, out_fd] = spawn_reading_stdout(args, err);
+  LineReader reader{out_fd};
   fs::copy_file(kData / "mast3r" / "image_a.png", frames / ".f0001.png.tmp");
   fs::rename(frames / ".f0001.png.tmp", frames / "f0001.png");
   std::string line;
@@ -292,7 +285,7 @@ TEST_CASE("rasr-run --watch: its flags are checked, a folder that goes ends the 
   CHECK_FALSE(reader.next(line));  // the run ends by itself
   int status = 0;
   REQUIRE(::waitpid(pid, &status, 0) == pid);
-  ::close(pipe_fd[0]);
+  ::close(out_fd);
   REQUIRE(WIFEXITED(status));
   CHECK(WEXITSTATUS(status) == 1);
   CHECK_THAT(rasr_test::read(err), Catch::Contains("rasr-run: error: " + frames.string() + ": the watched folder is gone"));

@@ -26,26 +26,15 @@
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 die() { echo "check-aarch64: $*" >&2; exit 1; }
+. "$repo/scripts/lib/debian-root.sh"
 [ "$(id -u)" -eq 0 ] || die "needs root (mmdebstrap --mode=root, chroot, mounts)"
 [ $# -eq 0 ] || die "usage: check-aarch64.sh (no arguments; see the header for the variables)"
-if ! command -v mmdebstrap >/dev/null; then
-  echo "check-aarch64: installing mmdebstrap (Debian package)" >&2
-  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends mmdebstrap >/dev/null ||
-    die "cannot install mmdebstrap (apt-get install mmdebstrap)"
-fi
+rasr_need_mmdebstrap check-aarch64
 start=$(date +%s)
 head=$(git -C "$repo" rev-parse HEAD)
 git -C "$repo" diff --quiet HEAD || echo "check-aarch64: uncommitted changes are NOT tested (clone of $head)" >&2
 
-sources=()
-if [ -n "${RASR_BARE_SOURCES:-}" ]; then
-  sources=("$RASR_BARE_SOURCES")
-else
-  for f in /etc/apt/sources.list /etc/apt/sources.list.d/*.list /etc/apt/sources.list.d/*.sources; do
-    [ -f "$f" ] && grep -qE '^[^#]*debian[^#]*bookworm|^Suites:.*bookworm' "$f" && sources+=("$f")
-  done
-fi
-[ ${#sources[@]} -gt 0 ] || die "no Debian bookworm apt source configured (set RASR_BARE_SOURCES)"
+rasr_bookworm_sources
 
 # Build machine's tools (amd64), then the torch-free library's packages for the target: the
 # arch-specific ones as :arm64, the header-only ones (Architecture: all) once.
@@ -64,15 +53,9 @@ inside=/opt/rasr  # fixed, so that ccache hits across runs
 
 # Stops what still runs in the root, then unmounts, deepest first.
 cleanup() {
-  local rc=$? p m
+  local rc=$?
   trap - EXIT INT TERM
-  for p in /proc/[0-9]*; do
-    [ "$(readlink "$p/root" 2>/dev/null)" = "$rootfs" ] && kill -KILL "${p#/proc/}" 2>/dev/null
-  done
-  sleep 0.5
-  for m in $(findmnt -rn -o TARGET | grep -E "^$rootfs(/|$)" | sort -r); do
-    umount "$m" 2>/dev/null || umount -l "$m" || true
-  done
+  rasr_release_root "$rootfs"
   exit "$rc"
 }
 trap cleanup EXIT

@@ -27,6 +27,7 @@
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 die() { echo "check-bare-machine: $*" >&2; exit 1; }
+. "$repo/scripts/lib/debian-root.sh"
 [ "$(id -u)" -eq 0 ] || die "needs root (mmdebstrap --mode=root, chroot, mounts)"
 if [ "${1:-}" = --align-host ]; then
   mapfile -t header_packages < <(dpkg-query -S '/usr/include/*' 2>/dev/null | cut -d: -f1 | tr ',' '\n' |
@@ -42,24 +43,11 @@ if [ "${1:-}" = --align-host ]; then
   exit 0
 fi
 [ $# -eq 0 ] || die "usage: check-bare-machine.sh [--align-host]"
-if ! command -v mmdebstrap >/dev/null; then
-  echo "check-bare-machine: installing mmdebstrap (Debian package)" >&2
-  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends mmdebstrap >/dev/null ||
-    die "cannot install mmdebstrap (apt-get install mmdebstrap)"
-fi
+rasr_need_mmdebstrap check-bare-machine
 head=$(git -C "$repo" rev-parse HEAD)
 git -C "$repo" diff --quiet HEAD || echo "check-bare-machine: uncommitted changes are NOT tested (clone of $head)" >&2
 
-# The host's Debian bookworm entries, read at run time (other vendors' lists are left out).
-sources=()
-if [ -n "${RASR_BARE_SOURCES:-}" ]; then
-  sources=("$RASR_BARE_SOURCES")
-else
-  for f in /etc/apt/sources.list /etc/apt/sources.list.d/*.list /etc/apt/sources.list.d/*.sources; do
-    [ -f "$f" ] && grep -qE '^[^#]*debian[^#]*bookworm|^Suites:.*bookworm' "$f" && sources+=("$f")
-  done
-fi
-[ ${#sources[@]} -gt 0 ] || die "no Debian bookworm apt source configured (set RASR_BARE_SOURCES)"
+rasr_bookworm_sources
 
 cache=${RASR_BARE_CACHE:-/var/cache/rasr-bare-machine}
 ccache_dir=${RASR_BARE_CCACHE:-$cache/ccache}
@@ -70,15 +58,9 @@ inside=/opt/rasr  # fixed, so that ccache hits across runs
 
 # Stops what still runs in the root (daemons a test left behind), then unmounts, deepest first.
 cleanup() {
-  local rc=$? p m
+  local rc=$?
   trap - EXIT INT TERM
-  for p in /proc/[0-9]*; do
-    [ "$(readlink "$p/root" 2>/dev/null)" = "$rootfs" ] && kill -KILL "${p#/proc/}" 2>/dev/null
-  done
-  sleep 0.5
-  for m in $(findmnt -rn -o TARGET | grep -E "^$rootfs(/|$)" | sort -r); do
-    umount "$m" 2>/dev/null || umount -l "$m" || true
-  done
+  rasr_release_root "$rootfs"
   if findmnt -rn -o TARGET | grep -qE "^$rootfs(/|$)"; then
     echo "check-bare-machine: mounts remain under $rootfs; not removing it" >&2
   elif [ "${RASR_BARE_KEEP:-0}" = 1 ]; then

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <iterator>
 #include <string>
+#include <system_error>
 
 namespace rasr_test {
 
@@ -27,5 +28,21 @@ inline std::filesystem::path scratch_dir(const std::string& tag) {
   std::filesystem::create_directories(dir);
   return dir;
 }
+
+// <tmp>/rasr_test_<tag>_<pid>, emptied when made and removed with the object.
+struct ScratchFolder {
+  std::filesystem::path path;
+  explicit ScratchFolder(const std::string& tag)
+      : path(std::filesystem::temp_directory_path() / ("rasr_test_" + tag + "_" + std::to_string(::getpid()))) {
+    std::filesystem::remove_all(path);
+    std::filesystem::create_directories(path);
+  }
+  ~ScratchFolder() {
+    std::error_code ec;
+    std::filesystem::remove_all(path, ec);
+  }
+  ScratchFolder(const ScratchFolder&) = delete;
+  ScratchFolder& operator=(const ScratchFolder&) = delete;
+};
 
 }  // namespace rasr_test

@@ -21,14 +21,9 @@ using namespace rasr::io;
 
 namespace {
 
-struct TempDir {
-  fs::path path;
-  explicit TempDir(const std::string& name)
-      : path(fs::temp_directory_path() / ("rasr_test_dataset_" + name + "_" + std::to_string(::getpid()))) {
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() { fs::remove_all(path); }
+// Named after the test file, as before: rasr_test_dataset_<name>_<pid>.
+struct TempDir : rasr_test::ScratchFolder {
+  explicit TempDir(const std::string& name) : ScratchFolder("dataset_" + name) {}
 };
 
 using rasr_test::write;

@@ -144,14 +144,9 @@ TEST_CASE("Raw blocks convert the same in any split of their rows", "[features]"
 
 namespace {
 
-struct TempDir {
-  fs::path path;
-  explicit TempDir(const std::string& name)
-      : path(fs::temp_directory_path() / ("rasr_test_feature_table_" + name + "_" + std::to_string(::getpid()))) {
-    fs::remove_all(path);
-    fs::create_directories(path);
-  }
-  ~TempDir() { fs::remove_all(path); }
+// Named after the test file, as before: rasr_test_feature_table_<name>_<pid>.
+struct TempDir : rasr_test::ScratchFolder {
+  explicit TempDir(const std::string& name) : ScratchFolder("feature_table_" + name) {}
 };
 
 }  // namespace

@@ -11,6 +11,7 @@
 #include <thread>
 #include <vector>
 
+#include "file_helpers.hpp"
 #include "rasr/error.hpp"
 #include "rasr/io/frame_watch.hpp"
 
@@ -22,17 +23,8 @@ namespace {
 
 constexpr int kPoll = rasr::io::min_poll_ms;
 
-struct Folder {
-  fs::path dir;
-  explicit Folder(const std::string& name)
-      : dir(fs::temp_directory_path() / ("rasr_test_io_frame_watch_" + name + "_" + std::to_string(::getpid()))) {
-    fs::remove_all(dir);
-    fs::create_directories(dir);
-  }
-  ~Folder() {
-    std::error_code ec;
-    fs::remove_all(dir, ec);
-  }
+struct Folder : rasr_test::ScratchFolder {
+  explicit Folder(const std::string& name) : ScratchFolder("io_frame_watch_" + name) {}
 };
 
 // Writes in place, as a writer without a temporary name does.
@@ -75,24 +67,24 @@ TEST_CASE("FrameWatch refuses a poll interval that would spin or stall, and a fo
     FrameWatchOptions o;
     o.poll_ms = ms;
     try {
-      FrameWatch(f.dir, o);
+      FrameWatch(f.path, o);
       FAIL("poll_ms " << ms << " accepted");
     } catch (const rasr::Error& e) {
       CHECK(e.kind() == rasr::ErrorKind::invalid_argument);
       CHECK_THAT(e.what(), Catch::Contains("io::FrameWatch: poll_ms must be in [10, 3600000] ms, got " + std::to_string(ms)));
     }
   }
-  CHECK_NOTHROW(FrameWatch(f.dir, options(false, false)));
+  CHECK_NOTHROW(FrameWatch(f.path, options(false, false)));
   try {
-    FrameWatch(f.dir / "missing", options(false, false));
+    FrameWatch(f.path / "missing", options(false, false));
     FAIL("a missing folder accepted");
   } catch (const rasr::IoError& e) {
     CHECK(e.error_number() == ENOENT);
-    CHECK(e.path() == f.dir / "missing");
+    CHECK(e.path() == f.path / "missing");
   }
-  write(f.dir / "file.png", "x");
+  write(f.path / "file.png", "x");
   try {
-    FrameWatch(f.dir / "file.png", options(false, false));
+    FrameWatch(f.path / "file.png", options(false, false));
     FAIL("a file accepted as the folder");
   } catch (const rasr::IoError& e) {
     CHECK(e.error_number() == ENOTDIR);
@@ -101,14 +93,14 @@ TEST_CASE("FrameWatch refuses a poll interval that would spin or stall, and a fo
 
 TEST_CASE("FrameWatch: a frame written in place is due once its size and mtime held for two polls") {
   Folder f("hold");
-  write(f.dir / "old.png", "there at the start");
-  FrameWatch w(f.dir, options(false, false));
-  write(f.dir / "a.png", "first half");
+  write(f.path / "old.png", "there at the start");
+  FrameWatch w(f.path, options(false, false));
+  write(f.path / "a.png", "first half");
   CHECK(w.scan().ready.empty());  // first seen
   pause_one_poll();
   CHECK(w.scan().ready.empty());  // held one poll
   // The writer resumes before the second poll ends: the hold starts again, at the new size.
-  write(f.dir / "a.png", " and the rest", std::ios::app);
+  write(f.path / "a.png", " and the rest", std::ios::app);
   pause_one_poll();
   CHECK(w.scan().ready.empty());
   pause_one_poll();
@@ -119,7 +111,7 @@ TEST_CASE("FrameWatch: a frame written in place is due once its size and mtime h
   CHECK(s.ready[0].stamp.size == std::string("first half and the rest").size());
   {
     rasr::io::FileStamp now;
-    REQUIRE(rasr::io::stat_file(f.dir / "a.png", now));
+    REQUIRE(rasr::io::stat_file(f.path / "a.png", now));
     CHECK(s.ready[0].captured_unix_s == Approx(1e-9 * static_cast<double>(now.mtime_ns)).margin(1e-6));
     const double unix_now =
         std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
@@ -137,13 +129,13 @@ TEST_CASE("FrameWatch: scans a poll apart count, scans in a burst do not shorten
   Folder f("burst");
   FrameWatchOptions o = options(false, false);
   o.poll_ms = 200;
-  FrameWatch w(f.dir, o);
-  write(f.dir / "a.png", "frame");
+  FrameWatch w(f.path, o);
+  write(f.path / "a.png", "frame");
   for (int i = 0; i < 20; ++i) CHECK(w.scan().ready.empty());  // far less than 2 x 200 ms apart
 
   // Nor does one long gap count as two polls: three scans it takes.
-  FrameWatch quick(f.dir, options(false, false));
-  write(f.dir / "b.png", "frame");
+  FrameWatch quick(f.path, options(false, false));
+  write(f.path / "b.png", "frame");
   CHECK(quick.scan().ready.empty());
   std::this_thread::sleep_for(std::chrono::milliseconds(6 * kPoll));
   CHECK(quick.scan().ready.empty());
@@ -152,13 +144,13 @@ TEST_CASE("FrameWatch: scans a poll apart count, scans in a burst do not shorten
 
 TEST_CASE("FrameWatch: a frame renamed in is due at the first scan; empty files and dot-files never") {
   Folder f("rename");
-  FrameWatch w(f.dir, options(false, false));
-  write(f.dir / ".incoming.png", "whole frame");
-  write(f.dir / "empty.png", "");
+  FrameWatch w(f.path, options(false, false));
+  write(f.path / ".incoming.png", "whole frame");
+  write(f.path / "empty.png", "");
   std::this_thread::sleep_for(std::chrono::milliseconds(30));  // the rename's ctime after the last write
-  fs::rename(f.dir / ".incoming.png", f.dir / "b.png");
+  fs::rename(f.path / ".incoming.png", f.path / "b.png");
   rasr::io::FileStamp st;
-  REQUIRE(rasr::io::stat_file(f.dir / "b.png", st));
+  REQUIRE(rasr::io::stat_file(f.path / "b.png", st));
   REQUIRE(st.ctime_ns > st.mtime_ns);
   CHECK(names(w.scan()) == std::vector<fs::path>{"b.png"});
   for (int i = 0; i < 5; ++i) {
@@ -169,15 +161,15 @@ TEST_CASE("FrameWatch: a frame renamed in is due at the first scan; empty files 
 
 TEST_CASE("FrameWatch: existing files run first, in name order, once complete") {
   Folder f("existing");
-  for (const char* n : {"c.png", "a.png", "b.jpg", "notes.txt", ".hidden.png"}) write(f.dir / n, "frame");
-  FrameWatch w(f.dir, options(true, false));
+  for (const char* n : {"c.png", "a.png", "b.jpg", "notes.txt", ".hidden.png"}) write(f.path / n, "frame");
+  FrameWatch w(f.path, options(true, false));
   CHECK(next_ready(w) == std::vector<fs::path>{"a.png", "b.jpg", "c.png"});
 }
 
 TEST_CASE("FrameWatch: a failed frame is offered again once it changes, not before") {
   Folder f("retry");
-  FrameWatch w(f.dir, options(false, false));
-  write(f.dir / "a.png", "half");
+  FrameWatch w(f.path, options(false, false));
+  write(f.path / "a.png", "half");
   const auto s = next_scan(w);
   REQUIRE(names(s) == std::vector<fs::path>{"a.png"});
   w.failed(s.ready[0]);  // it did not decode
@@ -185,7 +177,7 @@ TEST_CASE("FrameWatch: a failed frame is offered again once it changes, not befo
     pause_one_poll();
     CHECK(w.scan().ready.empty());  // unchanged: the same failure again would be pointless
   }
-  write(f.dir / "a.png", " and now whole", std::ios::app);
+  write(f.path / "a.png", " and now whole", std::ios::app);
   const auto again = next_ready(w);
   CHECK(again == std::vector<fs::path>{"a.png"});
   // Taken successfully this time: done.
@@ -197,15 +189,15 @@ TEST_CASE("FrameWatch: a failed frame is offered again once it changes, not befo
 
 TEST_CASE("FrameWatch latest: the newest complete frame, the older ones skipped and counted") {
   Folder f("latest");
-  write(f.dir / "f0000.png", "there before");
-  FrameWatch w(f.dir, options(false, true));
-  for (const char* n : {"f0001.png", "f0002.png", "f0003.png"}) write(f.dir / n, "frame");
+  write(f.path / "f0000.png", "there before");
+  FrameWatch w(f.path, options(false, true));
+  for (const char* n : {"f0001.png", "f0002.png", "f0003.png"}) write(f.path / n, "frame");
   auto s = next_scan(w);
   REQUIRE(names(s) == std::vector<fs::path>{"f0003.png"});
   CHECK(s.ready[0].skipped == 2);  // f0001 and f0002
-  write(f.dir / "f0004.png", "frame");
-  write(f.dir / "f0005.png", "frame");
-  write(f.dir / "f0000b.png", "sorts before the last frame taken: never taken");
+  write(f.path / "f0004.png", "frame");
+  write(f.path / "f0005.png", "frame");
+  write(f.path / "f0000b.png", "sorts before the last frame taken: never taken");
   s = next_scan(w);
   REQUIRE(names(s) == std::vector<fs::path>{"f0005.png"});
   CHECK(s.ready[0].skipped == 1);  // f0004
@@ -214,19 +206,19 @@ TEST_CASE("FrameWatch latest: the newest complete frame, the older ones skipped 
   // The newest failed: retried once it changes, unless a newer frame came in the meantime.
   w.failed(s.ready[0]);
   CHECK(next_ready(w, 4).empty());
-  write(f.dir / "f0005.png", " rewritten", std::ios::app);
+  write(f.path / "f0005.png", " rewritten", std::ios::app);
   s = next_scan(w);
   REQUIRE(names(s) == std::vector<fs::path>{"f0005.png"});
   CHECK(s.ready[0].skipped == 0);
   w.failed(s.ready[0]);
-  write(f.dir / "f0005.png", " again", std::ios::app);
-  write(f.dir / "f0006.png", "newer");
+  write(f.path / "f0005.png", " again", std::ios::app);
+  write(f.path / "f0006.png", "newer");
   const auto newer = next_ready(w);
   CHECK(newer == std::vector<fs::path>{"f0006.png"});
   CHECK(next_ready(w, 4).empty());
 
   // existing: what is there counts too; the newest is taken, the rest skipped.
-  FrameWatch all(f.dir, options(true, true));
+  FrameWatch all(f.path, options(true, true));
   s = next_scan(all);
   REQUIRE(names(s) == std::vector<fs::path>{"f0006.png"});
   CHECK(s.ready[0].skipped == 7);
@@ -234,22 +226,22 @@ TEST_CASE("FrameWatch latest: the newest complete frame, the older ones skipped 
 
 TEST_CASE("FrameWatch forgets files that left the folder, and a folder that vanished ends the watch") {
   Folder f("vanish");
-  FrameWatch w(f.dir, options(false, false));
-  for (int i = 0; i < 50; ++i) write(f.dir / ("f" + std::to_string(100 + i) + ".png"), "frame");
+  FrameWatch w(f.path, options(false, false));
+  for (int i = 0; i < 50; ++i) write(f.path / ("f" + std::to_string(100 + i) + ".png"), "frame");
   w.scan();
   CHECK(w.tracked() == 50);
-  for (int i = 0; i < 50; ++i) fs::remove(f.dir / ("f" + std::to_string(100 + i) + ".png"));
+  for (int i = 0; i < 50; ++i) fs::remove(f.path / ("f" + std::to_string(100 + i) + ".png"));
   CHECK(w.scan().ready.empty());
   CHECK(w.tracked() == 0);
 
-  fs::remove_all(f.dir);
+  fs::remove_all(f.path);
   try {
     w.scan();
     FAIL("a vanished folder was scanned");
   } catch (const rasr::IoError& e) {
     CHECK(e.error_number() == ENOENT);
-    CHECK_THAT(e.what(), Catch::StartsWith(f.dir.string() + ": the watched folder is gone"));
+    CHECK_THAT(e.what(), Catch::StartsWith(f.path.string() + ": the watched folder is gone"));
   }
-  write(f.dir, "a file where the folder was");
+  write(f.path, "a file where the folder was");
   CHECK_THROWS_AS(w.scan(), rasr::IoError);
 }

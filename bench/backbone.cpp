@@ -221,6 +221,7 @@ int drift(const bb::Mast3r& reference, const std::string& ref_name, const bb::Ma
 }  // namespace
 
 int main(int argc, char** argv) {
+  rasr::backbone::keep_freed_memory();  // the tool owns its process: freed activations stay in the heap
   CLI::App app{
       "rasr-bench-backbone: time the MASt3R pair forward, per stage, after a warm-up run.\n\n"
       "Without --checkpoint the released configuration (ViT-L/16 encoder 1024/24/16, ViT-B decoder\n"

@@ -20,6 +20,7 @@
 namespace fs = std::filesystem;
 
 int main(int argc, char** argv) {
+  rasr::backbone::keep_freed_memory();  // the tool owns its process: freed activations stay in the heap
   CLI::App app{
       "rasr-bench-extract: seconds per pair of rasr-extract's loop on a synthetic scene of --images\n"
       "views (random 512x384 images) and all N(N-1) ordered pairs between them, with the released\n"

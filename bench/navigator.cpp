@@ -47,6 +47,7 @@ double median(std::vector<double> v) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  rasr::backbone::keep_freed_memory();  // the tool owns its process: freed activations stay in the heap
   const fs::path source_dir = RASR_SOURCE_DIR;
   CLI::App app{
       "rasr-bench-navigator: time rasr::Navigator::navigate() on one image pair, per stage.\n\n"

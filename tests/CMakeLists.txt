@@ -26,6 +26,12 @@ if(TARGET rasr::navigator)
   rasr_add_test(navigator LIBS rasr::navigator PkgConfig::LIBZIP)
   rasr_add_test(navigator_e2e LIBS rasr::navigator)
   rasr_add_test(navigator_frames LIBS rasr::navigator nlohmann_json::nlohmann_json)
+  rasr_add_test(navigator_guest LIBS rasr::navigator ${CMAKE_DL_LIBS})
+  # Its own pthread_create and mallopt count every caller's: libstdc++, libgomp and LibTorch
+  # must resolve them to the executable's definitions.
+  target_link_options(test_navigator_guest PRIVATE -Wl,--export-dynamic-symbol=pthread_create
+                      -Wl,--export-dynamic-symbol=mallopt)
+  set_tests_properties(navigator_guest PROPERTIES LABELS threads)
   add_dependencies(test_navigator_e2e rasr-extract rasr-backbone rasr-heads rasr-heading rasr-calibrate rasr-run)
   rasr_add_test(run_soak LIBS nlohmann_json::nlohmann_json)
   add_dependencies(test_run_soak rasr-run)

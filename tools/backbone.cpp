@@ -45,6 +45,7 @@ xt::xtensor<float, 4> load_input(const fs::path& path, int image_size, int patch
 }  // namespace
 
 int main(int argc, char** argv) {
+  rasr::backbone::keep_freed_memory();  // the tool owns its process: freed activations stay in the heap
   CLI::App app{
       "rasr-backbone: run the frozen MASt3R backbone on one ordered image pair (a = current view,\n"
       "b = goal view) in both directions and dump every output as .npy.\n\n"

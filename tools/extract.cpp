@@ -8,9 +8,11 @@
 #include <string>
 
 #include "cli/tool.hpp"
+#include "rasr/backbone.hpp"
 #include "rasr/pipeline/extract.hpp"
 
 int main(int argc, char** argv) {
+  rasr::backbone::keep_freed_memory();  // the tool owns its process: freed activations stay in the heap
   CLI::App app{
       "rasr-extract: the feature table of a PairUAV split, one row per pair.\n\n"
       "The pairs come from --manifest (a CSV with the pair-table columns manifest_index, scene_id,\n"

@@ -10,10 +10,12 @@
 #include <vector>
 
 #include "cli/tool.hpp"
+#include "rasr/backbone.hpp"
 #include "rasr/error.hpp"
 #include "rasr/pipeline/split_job.hpp"
 
 int main(int argc, char** argv) {
+  rasr::backbone::keep_freed_memory();  // the tool owns its process: freed activations stay in the heap
   namespace fs = std::filesystem;
   CLI::App app{
       "rasr-pairuav: a PairUAV split (or a manifest CSV of pairs) to the challenge submission,\n"

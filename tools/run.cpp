@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "cli/tool.hpp"
+#include "rasr/backbone.hpp"
 #include "rasr/navigator/frames.hpp"
 
 namespace fs = std::filesystem;
@@ -21,6 +22,7 @@ extern "C" void on_interrupt(int) { interrupted = 1; }
 }  // namespace
 
 int main(int argc, char** argv) {
+  rasr::backbone::keep_freed_memory();  // the tool owns its process: freed activations stay in the heap
   CLI::App app{
       "rasr-run: navigation commands toward a goal view, one JSON line per current view.\n\n"
       "Runs the whole RASR pipeline (preprocessing, symmetric MASt3R inference, the 422-value\n"

@@ -15,9 +15,9 @@
 //
 // Inputs are preprocessed images, (x/255 - 0.5)/0.5 in RGB, H and W multiples of the patch size.
 //
-// Process-wide effects, on the first model created: glibc malloc is told to keep freed memory (mallopt M_MMAP_MAX 0,
-// M_TRIM_THRESHOLD 1 GiB) so that large activation buffers are reused instead of being mapped and
-// page-faulted in again by every op; set RASR_KEEP_MALLOC=1 in the environment to skip that.
+// Process-wide state: none is changed by loading or running a model. keep_freed_memory() (below)
+// is the opt-in allocator tuning the tools turn on; LibTorch's own intra-op pool (OpenMP) is
+// per process, and only ThreadScope's per-thread count is set for a call (see ThreadScope).
 #include <array>
 #include <cstdint>
 #include <filesystem>
@@ -220,13 +220,23 @@ void set_profiling(bool on);
 // The stages recorded since the last call (sorted by name), and a fresh table.
 std::vector<StageTime> take_profile();
 
-// Intra-op threads used by LibTorch; n <= 0 means all cores (the default). Process-wide: for a
-// tool's main(); a library caller scopes its count with ThreadScope instead.
+// Opt-in, process-wide, once: tells glibc malloc to keep freed memory (mallopt M_MMAP_MAX 0,
+// M_TRIM_THRESHOLD 1 GiB, M_TOP_PAD 64 MiB) so that the backbone's large activation buffers are
+// reused instead of being mapped and page-faulted in again by every op (5-10x on softmax,
+// upsampling and elementwise ops). The rasr-* tools and benchmarks call it first; a host
+// program decides for itself, since it changes the whole process's allocator. Does nothing when
+// RASR_KEEP_MALLOC is set to anything but 0 (the environment's veto of the tools' choice).
+// Returns true when the tuning is in effect.
+bool keep_freed_memory();
+
+// Intra-op threads used by LibTorch; n <= 0 means all CPUs this process may run on
+// (rasr::available_cpus()). Process-wide: for a tool's main(); a library caller scopes its count
+// with ThreadScope instead.
 void set_threads(int n);
 int threads();
 
 // While alive, the calling thread's LibTorch and oneDNN work runs on n intra-op threads (n <= 0:
-// all cores); the destructor restores the previous counts. LibTorch and oneDNN run on OpenMP,
+// rasr::available_cpus()); the destructor restores the previous counts. LibTorch and oneDNN run on OpenMP,
 // whose count is per calling thread: other threads (another Navigator's calls) are not affected.
 // OpenBLAS, which a few LibTorch ops still reach, has one process-wide count: it is set for the
 // scope and restored after, so concurrent scopes with different counts share it (their results

@@ -2,8 +2,9 @@
 // rasr::ImageView: a borrowed 8-bit image buffer, as a camera driver or a ROS
 // sensor_msgs/Image hands it over, without OpenCV.
 //
-//   rasr::ImageView view{msg.data.data(), int(msg.width), int(msg.height), std::ptrdiff_t(msg.step),
-//                        *rasr::parse_pixel_format(msg.encoding)};
+//   const std::optional<rasr::PixelFormat> format = rasr::parse_pixel_format(msg.encoding);
+//   if (!format) return;  // an encoding rasr does not read (e.g. 16UC1, yuv422): skip or convert
+//   rasr::ImageView view{msg.data.data(), int(msg.width), int(msg.height), std::ptrdiff_t(msg.step), *format};
 //   rasr::Command cmd = nav.navigate(view);
 //
 // The formats are ROS's encodings of the same names; the channel order is the name's

@@ -1,4 +1,4 @@
-// The backbone's process-wide runtime: the allocator's tuning, the precision check, LibTorch's,
+// The backbone's process-wide runtime: the opt-in allocator tuning, the precision check, LibTorch's,
 // OpenMP's and OpenBLAS's thread counts (set_threads, ThreadScope), and the matmul rates and
 // build configuration a benchmark reports. The layers themselves: layers.hpp; the model: mast3r.cpp.
 #include "runtime.hpp"
@@ -22,28 +22,28 @@
 #include "winograd.hpp"
 #include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
+#include "rasr/parallel.hpp"
 
 namespace rasr::backbone {
 namespace {
 
 using at::Tensor;
 
-// Once per process, before the first model: keep freed memory in the heap instead of returning
-// each large activation buffer to the kernel. Otherwise every op maps fresh pages and pays a
-// page fault per 4 KiB on first touch, which costs more than the arithmetic in softmax,
-// upsampling and elementwise ops (measured 5-10x on those). RASR_KEEP_MALLOC=1 opts out.
-void tune_allocator() {
-  static std::once_flag once;
-  std::call_once(once, [] {
+}  // namespace
+
+// Freed large buffers stay in the heap: otherwise every op maps fresh pages and pays a page
+// fault per 4 KiB on first touch, which costs more than the arithmetic of the cheap ops.
+bool keep_freed_memory() {
+  static const bool tuned = [] {
     const char* keep = std::getenv("RASR_KEEP_MALLOC");
-    if (keep && *keep && std::string(keep) != "0") return;
+    if (keep && *keep && std::string(keep) != "0") return false;
     mallopt(M_MMAP_MAX, 0);
     mallopt(M_TRIM_THRESHOLD, 1 << 30);
     mallopt(M_TOP_PAD, 64 << 20);
-  });
+    return true;
+  }();
+  return tuned;
 }
-
-}  // namespace
 
 namespace detail {
 
@@ -57,15 +57,15 @@ void check_precision(Precision precision) {
 }
 
 void prepare_runtime() {
-  tune_allocator();
-  // No thread count is set here: the calls' own ThreadScope decides (rasr::Navigator, extract),
+  // No allocator tuning here (keep_freed_memory() is the caller's choice), and no thread count:
+  // the calls' own ThreadScope decides (rasr::Navigator, extract),
   // and a process's global setting stays its owner's (set_threads, OMP_NUM_THREADS).
 }
 
 }  // namespace detail
 
 void set_threads(int n) {
-  if (n <= 0) n = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  if (n <= 0) n = static_cast<int>(rasr::available_cpus());
   at::set_num_threads(n);
   // OpenBLAS (attention's batched matmuls) keeps its own pool; give it the same count.
   using SetThreads = void (*)(int);
@@ -97,7 +97,7 @@ OmpSet blas_set() {
 }  // namespace
 
 ThreadScope::ThreadScope(int n) {
-  const int count = n > 0 ? n : static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int count = n > 0 ? n : static_cast<int>(rasr::available_cpus());
   if (blas_get() && blas_set()) {
     previous_blas_ = blas_get()();
     if (previous_blas_ != count) blas_set()(count);

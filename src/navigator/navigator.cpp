@@ -20,6 +20,7 @@
 #include "rasr/image/preprocess.hpp"
 #include "rasr/io/progress.hpp"
 #include "rasr/pair_features.hpp"
+#include "rasr/parallel.hpp"
 
 namespace rasr {
 namespace fs = std::filesystem;
@@ -113,12 +114,14 @@ image::RgbImage read_image(const fs::path& path, const char* which) {
   }
 }
 
-// Runs `body` with the navigator's thread count on the calling thread (restored after), and
-// turns whatever a dependency throws into a rasr::Error naming `where`.
+// Runs `body` with the navigator's thread count on the calling thread (restored after) and its
+// workers serving parallel_for, and turns whatever a dependency throws into a rasr::Error
+// naming `where`.
 template <class F>
-decltype(auto) at_boundary(const char* where, int threads, F&& body) {
+decltype(auto) at_boundary(const char* where, unsigned threads, WorkerPool* workers, F&& body) {
   try {
-    const backbone::ThreadScope scope(threads);
+    const backbone::ThreadScope scope(static_cast<int>(threads));
+    const WorkerPool::Use use(workers);
     return body();
   } catch (...) {
     rethrow_as_error(where);
@@ -185,8 +188,15 @@ struct Navigator::Impl {
 
   std::string attention_kernel;  // backbone::attention_kernel of the model, fixed per process
 
+  // Every call's thread count (config.threads, or the CPUs available at construction) and the
+  // threads besides the caller's that serve its parallel_for for the navigator's lifetime.
+  unsigned threads;
+  std::unique_ptr<WorkerPool> workers;
+
   Impl(NavigatorConfig c, backbone::Mast3r m)
-      : config(std::move(c)), model(std::move(m)), attention_kernel(backbone::attention_kernel(model.config())) {}
+      : config(std::move(c)), model(std::move(m)), attention_kernel(backbone::attention_kernel(model.config())),
+        threads(thread_count(static_cast<unsigned>(config.threads))),
+        workers(threads > 1 ? std::make_unique<WorkerPool>(threads - 1) : nullptr) {}
 
   std::unique_ptr<descriptor::Workspace> acquire() const {
     std::lock_guard<std::mutex> lock(pool_mutex);
@@ -270,11 +280,11 @@ Navigator::Navigator(NavigatorConfig config, backbone::Mast3r backbone) try
 }
 
 Navigator::Navigator(NavigatorConfig config, std::optional<backbone::Mast3r> preloaded) {
-  const backbone::ThreadScope scope(config.threads);
   if (config.threads < 0) throw ConfigError("threads must be >= 0 (0: all cores), got " + std::to_string(config.threads));
   if (!(config.min_inlier_fraction >= 0.0 && config.min_inlier_fraction <= 1.0)) {
     throw ConfigError(fmt::format("min_inlier_fraction must be in [0, 1], got {}", config.min_inlier_fraction));
   }
+  const backbone::ThreadScope scope(config.threads);
   Calibration calibration = io::load_calibration(config.calibration, config.heading_transform);
   if (config.heads.size() != calibration.heads()) {
     std::string list;
@@ -324,6 +334,7 @@ const Calibration& Navigator::calibration() const noexcept { return impl_->calib
 const backbone::Mast3rConfig& Navigator::backbone_config() const noexcept { return impl_->model.config(); }
 const backbone::Mast3r& Navigator::backbone() const noexcept { return impl_->model; }
 const std::vector<std::string>& Navigator::head_names() const noexcept { return impl_->head_names; }
+unsigned Navigator::threads() const noexcept { return impl_->threads; }
 
 std::string Navigator::summary() const {
   const auto& c = impl_->config;
@@ -339,7 +350,7 @@ std::string Navigator::summary() const {
 }
 
 Command Navigator::navigate(const ImageView& current, const ImageView& goal, NavigationTrace* trace) const {
-  return at_boundary("Navigator::navigate", impl_->config.threads, [&]() -> Command {
+  return at_boundary("Navigator::navigate", impl_->threads, impl_->workers.get(), [&]() -> Command {
     const auto t0 = Clock::now();
     const image::RgbImage a = to_rgb(current, "current");
     const image::RgbImage b = to_rgb(goal, "goal");
@@ -422,7 +433,7 @@ Command Navigator::finish(const backbone::EncodedImage& current, const backbone:
   // The descriptor, and the geometric heading unless the ridge model gives phi: the features
   // the split job computes for its tables (rasr/pair_features.hpp).
   PairFeatureOptions features;
-  features.descriptor.threads = s.config.threads > 0 ? static_cast<unsigned>(s.config.threads) : 0u;
+  features.descriptor.threads = s.threads;
   if (!s.ridge) features.geometric = s.config.geometric;
   auto workspace = s.acquire();
   const PairFeatures f = pair_features(out, features, *workspace);
@@ -487,7 +498,7 @@ Command Navigator::finish(const backbone::EncodedImage& current, const backbone:
 }
 
 Command Navigator::navigate(const fs::path& current, const fs::path& goal, NavigationTrace* trace) const {
-  return at_boundary("Navigator::navigate", impl_->config.threads, [&]() -> Command {
+  return at_boundary("Navigator::navigate", impl_->threads, impl_->workers.get(), [&]() -> Command {
     NavigationTrace local;
     NavigationTrace& t = trace ? *trace : local;
     const SameView rule = impl_->config.same_view;
@@ -523,12 +534,12 @@ void Navigator::set_goal_rgb(const image::RgbImage& rgb, std::string name) {
 }
 
 void Navigator::set_goal(const ImageView& goal) {
-  at_boundary("Navigator::set_goal", impl_->config.threads,
+  at_boundary("Navigator::set_goal", impl_->threads, impl_->workers.get(),
               [&] { set_goal_rgb(to_rgb(goal, "goal"), std::string()); });
 }
 
 void Navigator::set_goal(const fs::path& goal) {
-  return at_boundary("Navigator::set_goal", impl_->config.threads, [&]() -> void {
+  return at_boundary("Navigator::set_goal", impl_->threads, impl_->workers.get(), [&]() -> void {
     const image::RgbImage rgb = read_image(goal, "goal");
     try {
       set_goal_rgb(rgb, goal.string());
@@ -542,7 +553,7 @@ void Navigator::clear_goal() noexcept { impl_->goal.reset(); }
 bool Navigator::has_goal() const noexcept { return impl_->goal.has_value(); }
 
 Command Navigator::navigate(const ImageView& current, NavigationTrace* trace) const {
-  return at_boundary("Navigator::navigate", impl_->config.threads, [&]() -> Command {
+  return at_boundary("Navigator::navigate", impl_->threads, impl_->workers.get(), [&]() -> Command {
     if (!impl_->goal) throw_no_goal();
     const auto t0 = Clock::now();
     const image::RgbImage rgb = to_rgb(current, "current");
@@ -560,7 +571,7 @@ Command Navigator::navigate(const ImageView& current, NavigationTrace* trace) co
 }
 
 Command Navigator::navigate(const fs::path& current, NavigationTrace* trace) const {
-  return at_boundary("Navigator::navigate", impl_->config.threads, [&]() -> Command {
+  return at_boundary("Navigator::navigate", impl_->threads, impl_->workers.get(), [&]() -> Command {
     NavigationTrace local;
     NavigationTrace& t = trace ? *trace : local;
     if (!impl_->goal) throw_no_goal();

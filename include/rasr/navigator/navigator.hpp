@@ -50,7 +50,13 @@
 // on the calling thread (LibTorch's OpenMP pool and oneDNN follow the calling thread's setting)
 // and restores the caller's setting on return, so two navigators with different counts do not
 // disturb each other (except through OpenBLAS's single process-wide count, set for the call and
-// restored: see backbone::ThreadScope). threads = 0 means all cores, everywhere in rasr.
+// restored: see backbone::ThreadScope). threads = 0 means the CPUs this process may run on
+// (rasr::available_cpus(): affinity mask and cgroup quota, read at construction), everywhere in
+// rasr. The navigator's own threads (descriptor) start with it and live as long as it: a call
+// starts none. LibTorch's OpenMP pool is the process's, not rasr's: libgomp keeps one team of
+// threads per calling thread and reuses it, so calls from one thread start none either, but a
+// caller that calls from a new thread each time gets new OpenMP threads each time; at::
+// set_num_threads, OMP_NUM_THREADS and other users of LibTorch in the process share that pool.
 //
 // Thread-safety: navigate() is const and may be called from several threads at once, with or
 // without a goal set (each call takes its own scratch buffers); the goal is read-only while
@@ -105,7 +111,7 @@ struct NavigatorConfig {
   std::filesystem::path heading_model;          // ridge sin/cos JSON; empty: geometric heading
   heading::GeometricOptions geometric;          // options of the geometric heading
   int image_size = 512;                         // long side after preprocessing (MASt3R 512)
-  int threads = 0;                              // this navigator's threads per call; 0: all cores
+  int threads = 0;                              // this navigator's threads per call; 0: available CPUs
   SameView same_view = SameView::by_content;    // see the header comment
   // The geometric heading counts as degraded below this inlier fraction (Command::status).
   double min_inlier_fraction = 0.5;
@@ -201,6 +207,9 @@ class Navigator {
   // Navigator.backbone_outputs); const calls are thread-safe.
   const backbone::Mast3r& backbone() const noexcept;
   const std::vector<std::string>& head_names() const noexcept;
+  // The threads every call runs on: config().threads, or rasr::available_cpus() at construction
+  // when that is 0.
+  unsigned threads() const noexcept;
   // "backbone: ...; heads: ...; calibration: ...; heading: ..." for logs and --verbose.
   std::string summary() const;
 

@@ -1,10 +1,11 @@
 // The smallest program that embeds rasr: load the models once, navigate one image pair.
 //
-//   navigate_pair CURRENT.jpg GOAL.jpg BACKBONE HEAD_A HEAD_B HEAD_C HEAD_D [IMAGE_SIZE]
+//   navigate_pair CURRENT.jpg GOAL.jpg BACKBONE HEAD_A HEAD_B HEAD_C HEAD_D [IMAGE_SIZE [CALIBRATION HEADING_TRANSFORM]]
 //
 // BACKBONE is a MASt3R checkpoint (.pth, .safetensors or a Hugging Face folder); the heads are
 // the four distance-head checkpoints in the calibration's order. The calibration and heading
-// transform are the released artifacts installed with rasr. With the small test model of the
+// transform are the released artifacts installed with rasr unless given (lastmeter_config.json,
+// heading_transform.json): with every path given, no models folder is needed. With the small test model of the
 // source tree:
 //   navigate_pair tests/data/mast3r/image_a.png tests/data/mast3r/image_b.png  (continued:)
 //       tests/data/mast3r/model.pth tests/data/heads/{hierarchical,specialist,bucket_hybrid,public_mlp}.pt 128
@@ -15,15 +16,21 @@
 #include "rasr/navigator/navigator.hpp"
 
 int main(int argc, char** argv) {
-  if (argc != 8 && argc != 9) {
-    std::fprintf(stderr, "usage: %s CURRENT GOAL BACKBONE HEAD_A HEAD_B HEAD_C HEAD_D [IMAGE_SIZE]\n", argv[0]);
+  if (argc != 8 && argc != 9 && argc != 11) {
+    std::fprintf(stderr,
+                 "usage: %s CURRENT GOAL BACKBONE HEAD_A HEAD_B HEAD_C HEAD_D [IMAGE_SIZE [CALIBRATION HEADING_TRANSFORM]]\n",
+                 argv[0]);
     return 2;
   }
   try {
     rasr::NavigatorConfig config;
     config.backbone = argv[3];
     config.heads = {argv[4], argv[5], argv[6], argv[7]};
-    if (argc == 9) config.image_size = std::atoi(argv[8]);
+    if (argc >= 9) config.image_size = std::atoi(argv[8]);
+    if (argc == 11) {
+      config.calibration = argv[9];
+      config.heading_transform = argv[10];
+    }
     const rasr::Navigator nav(config);  // loads and validates everything, once
 
     rasr::NavigationTrace trace;

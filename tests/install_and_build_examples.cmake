@@ -113,6 +113,13 @@ if(EXISTS ${examples_build}/navigate_pair)
   endif()
   expect("${pair_output}" "${run_heading}, ${run_distance}, \"seconds\": [0-9.]+" "navigate_pair vs rasr-run")
   message(STATUS "navigate_pair: ${pair_output}")
+  # Every path given: no models folder is consulted, so the tree runs without its bundled models.
+  file(RENAME ${prefix}/share/rasr/models ${prefix}/share/rasr/models-away)
+  run(${examples_build}/navigate_pair ${data}/mast3r/image_a.png ${data}/mast3r/image_b.png
+      ${data}/mast3r/model.pth ${heads} 128 ${SOURCE_DIR}/models/rasr-pairuav-2026/lastmeter_config.json
+      ${SOURCE_DIR}/models/rasr-pairuav-2026/heading_transform.json)
+  file(RENAME ${prefix}/share/rasr/models-away ${prefix}/share/rasr/models)
+  expect("${last_output}" "${run_heading}, ${run_distance}, \"seconds\": [0-9.]+" "navigate_pair with explicit paths")
 
   run(${examples_build}/simulated_flight ${data}/mast3r/model.pth ${heads} 128 3)
   expect("${last_output}" "goal pose \\(40\\.0, 20\\.0, 90 deg\\); start \\(-40\\.0, -40\\.0, 0 deg\\); 100 synthetic views"

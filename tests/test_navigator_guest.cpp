@@ -11,6 +11,7 @@
 #include <atomic>
 #include <cstdint>
 #include <filesystem>
+#include <fstream>
 #include <thread>
 #include <vector>
 
@@ -129,4 +130,25 @@ TEST_CASE("navigator: threads = 0 uses the CPUs of the affinity mask") {
     const rasr::Navigator nav(fixture_config(0));
     CHECK(nav.threads() == static_cast<unsigned>(cpus));
   }
+}
+
+TEST_CASE("navigator: the heading estimator is the configuration's, never a file's presence") {
+  const fs::path dir = fs::temp_directory_path() / "rasr_test_navigator_guest_models";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  // A usable ridge model where the old rule looked for one: it must not switch the heading.
+  std::ofstream(dir / "heading_ridge.json")
+      << R"({"model_type": "public_heading_ridge_sincos", "feature_names": ["pts3d_a_c0_mean"],)"
+      << R"( "mean": [0.0], "std": [1.0], "sin_weights": [0.0, 0.0], "cos_weights": [0.0, 1.0]})";
+  auto c = fixture_config(1);
+  c.models_dir = dir;
+  {
+    const rasr::Navigator nav(c);
+    CHECK(nav.config().heading_model.empty());
+    CHECK_THAT(nav.summary(), Catch::Contains("heading: geometric"));
+  }
+  c.heading_model = dir / "heading_ridge.json";
+  const rasr::Navigator ridge(c);
+  CHECK_THAT(ridge.summary(), Catch::Contains("heading: ridge"));
+  fs::remove_all(dir);
 }

@@ -40,7 +40,7 @@ int main(int argc, char** argv) {
       "Models (--models DIR, found as rasr-run finds them): a MASt3R checkpoint (model.safetensors +\n"
       "config.json, or a single *.pth, in DIR or DIR/mast3r), the heads distance_head_*.pt (else all\n"
       "*.pt) in the calibration's order, lastmeter_config.json and heading_transform.json (default:\n"
-      "the bundled release), and heading_ridge.json if present (else the geometric heading). Each\n"
+      "the bundled release); the heading is geometric unless --heading-model is given. Each\n"
       "can also be given on its own (--backbone, --heads, --calibration, --heading-transform,\n"
       "--heading-model).\n\n"
       "On a Slurm cluster (scripts/slurm/): one array task per shard runs\n"

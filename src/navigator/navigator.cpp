@@ -214,30 +214,33 @@ struct Navigator::Impl {
 // Every default resolved to a concrete path, every file checked to exist.
 NavigatorConfig resolve_navigator_config(NavigatorConfig c, bool need_backbone) {
   const bool explicit_dir = !c.models_dir.empty();
-  if (!explicit_dir) c.models_dir = io::release_dir();
   std::error_code ec;
   if (explicit_dir && !fs::is_directory(c.models_dir, ec)) {
     throw ConfigError("models directory not found: " + c.models_dir.string());
   }
+  // The bundled release folder is looked up only for what is still missing: with every path
+  // given, no models folder is consulted (an install tree moved elsewhere still runs).
+  auto defaults_dir = [&]() -> const fs::path& {
+    if (c.models_dir.empty()) c.models_dir = io::release_dir();
+    return c.models_dir;
+  };
   auto from_dir_or_release = [&](fs::path& p, const char* file) {
     if (!p.empty()) return;
-    if (fs::exists(c.models_dir / file, ec)) p = c.models_dir / file;
+    if (explicit_dir && fs::exists(c.models_dir / file, ec)) p = c.models_dir / file;
     else p = io::release_dir() / file;
   };
   from_dir_or_release(c.calibration, "lastmeter_config.json");
   from_dir_or_release(c.heading_transform, "heading_transform.json");
   require_file(c.calibration, "calibration config");
   require_file(c.heading_transform, "heading transform");
-  if (c.heading_model.empty() && fs::exists(c.models_dir / "heading_ridge.json", ec)) {
-    c.heading_model = c.models_dir / "heading_ridge.json";
-  }
+  // The heading estimator is the configuration's choice (heading_model), never a file's presence.
   if (!c.heading_model.empty()) require_file(c.heading_model, "heading model");
-  if (c.heads.empty()) c.heads = io::resolve_head_files(c.models_dir);
+  if (c.heads.empty()) c.heads = io::resolve_head_files(defaults_dir());
   for (const auto& h : c.heads) require_file(h, "head checkpoint");
   if (!need_backbone) {
     // the caller supplies the model
   } else if (c.backbone.empty()) {
-    if (auto found = find_backbone(c.models_dir)) {
+    if (auto found = find_backbone(defaults_dir())) {
       c.backbone = *found;
     } else {
       throw ConfigError("no backbone checkpoint: none given and none found in " + c.models_dir.string() +

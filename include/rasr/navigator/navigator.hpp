@@ -100,9 +100,10 @@ enum class SameView { by_content, by_name, off };
 
 struct NavigatorConfig {
   // Folder searched for what is not given explicitly: head checkpoints (distance_head_*.pt,
-  // else *.pt), lastmeter_config.json, heading_transform.json, heading model
-  // (heading_ridge.json) and a backbone (model.safetensors + config.json, or a single *.pth
-  // under it or its mast3r/ subfolder). Empty: the bundled release folder.
+  // else *.pt), lastmeter_config.json, heading_transform.json and a backbone
+  // (model.safetensors + config.json, or a single *.pth under it or its mast3r/ subfolder).
+  // Empty: the bundled release folder, looked up only when something is not given (every path
+  // given: no models folder is consulted). The heading model is never found here: set it.
   std::filesystem::path models_dir;
   std::filesystem::path backbone;               // MASt3R: .pth, .safetensors or a HF folder
   std::vector<std::filesystem::path> heads;     // in the calibration's head order (a, b, c, d)

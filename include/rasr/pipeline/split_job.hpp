@@ -27,7 +27,7 @@
 //
 // Models are found as rasr::Navigator finds them (rasr::resolve_navigator_config): the
 // MASt3R checkpoint and the heads in models_dir, the calibration and heading transform there
-// or the bundled release defaults; heading_ridge.json there (or heading_model) selects the ridge
+// or the bundled release defaults; heading_model (never a file's presence) selects the ridge
 // heading, else the heading is geometric.
 #include <cstddef>
 #include <filesystem>

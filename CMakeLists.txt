@@ -1,5 +1,14 @@
 cmake_minimum_required(VERSION 3.20)
-project(rasr VERSION 0.1.0 DESCRIPTION "Range-Aware Scale Recovery for metric UAV navigation" LANGUAGES CXX)
+# One version, kept in include/rasr/version.hpp.
+file(STRINGS ${CMAKE_CURRENT_SOURCE_DIR}/include/rasr/version.hpp rasr_version_lines
+     REGEX "^#define RASR_VERSION_(MAJOR|MINOR|PATCH) [0-9]+$")
+foreach(line IN LISTS rasr_version_lines)
+  string(REGEX REPLACE "^#define RASR_VERSION_([A-Z]+) ([0-9]+)$" "\\1;\\2" pair "${line}")
+  list(GET pair 0 part)
+  list(GET pair 1 number)
+  set(rasr_version_${part} ${number})
+endforeach()
+project(rasr VERSION ${rasr_version_MAJOR}.${rasr_version_MINOR}.${rasr_version_PATCH} DESCRIPTION "Range-Aware Scale Recovery for metric UAV navigation" LANGUAGES CXX)
 
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)

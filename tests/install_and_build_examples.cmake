@@ -58,6 +58,7 @@ run(${CMAKE_COMMAND} -S ${SOURCE_DIR}/tests/package_consumer -B ${consumer_build
     -DCMAKE_BUILD_TYPE=Release -DCMAKE_PREFIX_PATH=${prefix})
 run(${CMAKE_COMMAND} --build ${consumer_build} --parallel 2)
 run(${consumer_build}/consumer)
+expect("${last_output}" "version: [0-9]+\\.[0-9]+\\.[0-9]+ \\(git ([0-9a-f]+|unknown)\\) \\(header [0-9]+\\.[0-9]+\\.[0-9]+\\)" "consumer (version)")
 expect("${last_output}" "io: -180\\.000000 92\\.500000 from ${prefix}/share/rasr/models" "consumer (io, models)")
 expect("${last_output}" "formats: [1-9][0-9]* arrays in distance_head_c\\.pt" "consumer (formats)")
 expect("${last_output}" "image: 2x1, normalized \\(1, 3, 1, 2\\)" "consumer (image)")

@@ -78,6 +78,15 @@ class BFloat16Tensor(Tensor):
 from . import _layout  # noqa: E402
 from . import _rasr  # noqa: E402
 
+# The C++ library's RASR_VERSION_STRING (rasr/version.hpp); rasr.version() adds the git commit.
+__version__ = _rasr.__version__
+
+
+def version():
+    """"MAJOR.MINOR.PATCH (git <commit>)" of the compiled library, as rasr::version()."""
+    return _rasr._version_full
+
+
 _rasr._set_error_classes(Error, ConfigError, InputError, FormatError, InvalidArgument, FileNotFoundError, IoError,
                          DependencyError)
 # The bundled models lie at a fixed place relative to this package, in the build tree and in an

@@ -7,6 +7,7 @@
 #include "common.hpp"
 #include "rasr/array.hpp"
 #include "rasr/io/paths.hpp"
+#include "rasr/version.hpp"
 
 namespace rasr::python {
 
@@ -191,6 +192,8 @@ PYBIND11_MODULE(_rasr, m) {
   namespace rp = rasr::python;
   m.doc() = "rasr's C++ library (the compiled part of the rasr package; import rasr, not this).";
   rp::bind_errors(m);
+  m.attr("__version__") = RASR_VERSION_STRING;
+  m.attr("_version_full") = rasr::version();
   m.def(
       "_register_models_dir", [](const std::string& dir) { rasr::io::register_package_models_dir(dir.c_str()); },
       "Internal: the bundled models folder of this package (found from its own location).");

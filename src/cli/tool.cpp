@@ -15,11 +15,7 @@
 #include "rasr/error.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/progress.hpp"
-
-#ifndef RASR_VERSION
-#define RASR_VERSION "unknown"
-#endif
-#include "rasr_git_commit.h"  // generated at build time (git_commit.cmake)
+#include "rasr/version.hpp"
 
 namespace rasr::cli {
 
@@ -32,7 +28,7 @@ std::vector<std::string> cpu_precisions() {
 std::string version_text(const std::string& tool) {
   std::string precisions;
   for (const auto& p : cpu_precisions()) precisions += (precisions.empty() ? "" : ", ") + p;
-  return fmt::format("{} {} (git {})\nprecisions on this CPU: {}", tool, RASR_VERSION, RASR_GIT_COMMIT, precisions);
+  return fmt::format("{} {}\nprecisions on this CPU: {}", tool, rasr::version(), precisions);
 }
 
 std::vector<std::string> rename_flags(const std::string& tool, int argc, const char* const* argv,

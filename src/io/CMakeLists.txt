@@ -3,6 +3,8 @@
 file(GLOB rasr_io_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 rasr_add_library(io SOURCES ${rasr_io_sources}
   PUBLIC rasr::formats fmt::fmt nlohmann_json::nlohmann_json Threads::Threads)
+add_dependencies(rasr_io rasr_git_commit)
+target_include_directories(rasr_io PRIVATE ${RASR_GIT_HEADER_DIR})
 target_compile_definitions(rasr_io PRIVATE
   RASR_INSTALLED_MODELS_DIR="${CMAKE_INSTALL_PREFIX}/${RASR_MODELS_INSTALL_DIR}")
 # Relocatable install: consumers of the exported target learn where the package they found keeps

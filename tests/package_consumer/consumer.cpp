@@ -16,8 +16,12 @@
 #include "rasr/io/paths.hpp"
 #include "rasr/navigator/navigator.hpp"
 #include "rasr/image/preprocess.hpp"
+#include "rasr/version.hpp"
+
+static_assert(RASR_VERSION_NUMBER >= 100, "rasr/version.hpp's macros are usable in #if and constants");
 
 int main() {
+  std::printf("version: %s (header %s)\n", rasr::version(), RASR_VERSION_STRING);
   try {
     // io (and the header-only core): the bundled release calibration, row 1 of the fixture.
     const rasr::Calibration calibration = rasr::io::load_release_calibration();

@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "cli/tool.hpp"
 #include "rasr/array.hpp"
 #include "rasr/backbone.hpp"
 #include "rasr/descriptor.hpp"
@@ -290,7 +291,7 @@ int main(int argc, char** argv) {
   app.add_flag("--drift", drift_mode, "compare fp32 and bf16 outputs and descriptors instead of timing");
   app.add_flag("--drift-dpt", drift_dpt,
                "compare the direct DPT convolution's outputs and descriptors with Winograd's instead of timing");
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = rasr::cli::parse(app, "rasr-bench-backbone", argc, argv)) return *rc;
 
   try {
     bb::set_threads(threads);

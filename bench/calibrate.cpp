@@ -9,6 +9,7 @@
 #include <random>
 #include <vector>
 
+#include "cli/tool.hpp"
 #include "rasr/calibration.hpp"
 #include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/calibrate_files.hpp"
@@ -67,7 +68,7 @@ int main(int argc, char** argv) {
   app.add_option("--rows", rows, "rows to generate (default: the official test set size)");
   app.add_option("--work-dir", work, "scratch directory for the generated CSVs and outputs");
   app.add_flag("--keep", keep, "keep the generated files");
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = rasr::cli::parse(app, "rasr-bench-calibrate", argc, argv)) return *rc;
 
   try {
     const rasr::Calibration cal = rasr::io::load_release_calibration();

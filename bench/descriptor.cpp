@@ -10,6 +10,7 @@
 #include <random>
 #include <vector>
 
+#include "cli/tool.hpp"
 #include "rasr/descriptor.hpp"
 
 namespace rd = rasr::descriptor;
@@ -34,7 +35,7 @@ int main(int argc, char** argv) {
   app.add_option("--height", height, "map height in pixels")->capture_default_str();
   app.add_option("--repeats", repeats, "timed runs per thread count")->capture_default_str();
   app.add_option("--threads", threads, "thread counts to time")->capture_default_str();
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = rasr::cli::parse(app, "rasr-bench-descriptor", argc, argv)) return *rc;
 
   const std::size_t n = width * height;
   std::mt19937 rng(2026);

@@ -14,6 +14,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "cli/tool.hpp"
 #include "rasr/backbone.hpp"
 #include "rasr/pipeline/extract.hpp"
 
@@ -48,7 +49,7 @@ int main(int argc, char** argv) {
   app.add_option("--dpt-conv", dpt_conv, "winograd4, winograd2 or direct")
       ->check(CLI::IsMember({"winograd4", "winograd2", "direct"}))
       ->capture_default_str();
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = rasr::cli::parse(app, "rasr-bench-extract", argc, argv)) return *rc;
 
   const fs::path root = fs::temp_directory_path() / ("rasr_bench_extract_" + std::to_string(::getpid()));
   try {

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <iostream>
 
+#include "cli/tool.hpp"
 #include "rasr/error.hpp"
 #include "rasr/fit/pipeline.hpp"
 #include "rasr/fit/synthetic.hpp"
@@ -33,7 +34,7 @@ int main(int argc, char** argv) {
   app.add_flag("--no-compare", no_compare, "run only the chosen weight solver");
   app.add_flag("--no-baselines", no_baselines, "skip the ablation baselines stage");
   app.add_option("--repeat", repeat, "repetitions (each reported)")->capture_default_str();
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = rasr::cli::parse(app, "rasr-bench-fit", argc, argv)) return *rc;
   try {
     using clock = std::chrono::steady_clock;
     const auto t0 = clock::now();

@@ -16,6 +16,7 @@
 #include <thread>
 #include <time.h>
 
+#include "cli/tool.hpp"
 #include "rasr/error.hpp"
 #include "rasr/io/feature_table.hpp"
 #include "rasr/io/head_files.hpp"
@@ -93,7 +94,7 @@ int main(int argc, char** argv) {
   app.add_option("--digits", digits, "significant digits of the synthetic values (default 9; 17 as Python's repr)")
       ->check(CLI::Range(1, 17));
   app.add_option("--repeats", repeats, "runs per measurement, best kept (default 3)");
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = rasr::cli::parse(app, "rasr-bench-heads", argc, argv)) return *rc;
 
   try {
     const fs::path model_path = model.empty() ? rasr::io::release_dir() / "distance_head_c.pt" : fs::path(model);

@@ -23,6 +23,7 @@
 #include <string>
 #include <vector>
 
+#include "cli/tool.hpp"
 #include "rasr/backbone.hpp"
 #include "rasr/error.hpp"
 #include "rasr/io/paths.hpp"
@@ -75,7 +76,7 @@ int main(int argc, char** argv) {
   app.add_option("--precision", precision, "backbone arithmetic: fp32 or bf16")
       ->check(CLI::IsMember({"fp32", "bf16"}))
       ->capture_default_str();
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = rasr::cli::parse(app, "rasr-bench-navigator", argc, argv)) return *rc;
 
   try {
     const fs::path data = source_dir / "tests" / "data";

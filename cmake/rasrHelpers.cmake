@@ -44,6 +44,7 @@ endfunction()
 function(rasr_add_bench name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
-  target_link_libraries(${name} PRIVATE rasr::rasr ${ARG_LIBS} CLI11::CLI11)
+  # rasr_cli: the tools' --version, exit codes and usage errors (the CLI rule covers these too).
+  target_link_libraries(${name} PRIVATE rasr::rasr ${ARG_LIBS} rasr_cli CLI11::CLI11)
   set_property(GLOBAL APPEND PROPERTY RASR_TOOLS ${name})
 endfunction()

@@ -6,6 +6,7 @@
 
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <array>
 #include <cstdio>
 #include <filesystem>
@@ -40,12 +41,22 @@ Ran run(const std::string& command) {
   return r;
 }
 
+// Every tool and benchmark the build made ("rasr-calibrate", "rasr-bench-heads", ...).
+std::vector<std::string> all_tools() {
+  std::vector<std::string> out;
+  std::string list = RASR_ALL_TOOLS;
+  for (std::size_t start = 0; start < list.size();) {
+    const std::size_t end = std::min(list.find(',', start), list.size());
+    out.push_back(list.substr(start, end - start));
+    start = end + 1;
+  }
+  return out;
+}
+
 std::vector<std::string> tools() {
   std::vector<std::string> out;
-  for (const char* t : {"backbone", "calibrate", "descriptor", "eval", "extract", "fit", "heading", "heads", "merge",
-                        "pairuav", "run", "synth"}) {
-    if (fs::exists(fs::path(RASR_BIN_DIR) / ("rasr-" + std::string(t)))) out.push_back(t);
-  }
+  for (const auto& t : all_tools())
+    if (t.rfind("rasr-bench-", 0) != 0) out.push_back(t.substr(5));
   return out;
 }
 
@@ -133,6 +144,34 @@ TEST_CASE("progress: three significant figures, h:mm:ss, lines through the sink"
   REQUIRE(lines.size() == 1);  // stderr is not a terminal here: only the final line so soon
   CHECK(lines[0].first == rasr::LogLevel::info);
   CHECK_THAT(lines[0].second, Catch::StartsWith("job: 0 pairs of 1000"));
+}
+
+// The CLI rule (README, "Exit codes"): over every tool and benchmark, --version exits 0 naming
+// the tool, an unknown flag and a stray argument exit 2 with "usage error", and every tool that
+// prints progress takes --quiet.
+TEST_CASE("the CLI rule, over every tool and benchmark") {
+  const auto all = all_tools();
+  REQUIRE(all.size() >= 15);
+  // The tools that print progress on stderr (the others print only their report and errors).
+  const std::vector<std::string> progress = {"rasr-backbone", "rasr-calibrate", "rasr-extract", "rasr-fit",
+                                             "rasr-heading",  "rasr-heads",     "rasr-merge",   "rasr-pairuav",
+                                             "rasr-run"};
+  for (const auto& t : all) {
+    const std::string exe = (fs::path(RASR_BIN_DIR) / t).string();
+    INFO(exe);
+    REQUIRE(fs::exists(exe));
+    const Ran version = run(exe + " --version");
+    CHECK(version.code == 0);
+    CHECK_THAT(version.out, Catch::StartsWith(t + " ") && Catch::Contains("(git "));
+    for (const char* bad : {" --no-such-flag", " stray-argument"}) {
+      const Ran r = run(exe + bad);
+      CHECK(r.code == 2);
+      CHECK_THAT(r.out, Catch::Contains(t + ": usage error:"));
+    }
+    const Ran help = run(exe + " --help");
+    CHECK(help.code == 0);
+    if (std::find(progress.begin(), progress.end(), t) != progress.end()) CHECK_THAT(help.out, Catch::Contains("--quiet"));
+  }
 }
 
 TEST_CASE("every tool: --version, exit 2 for usage errors, 1 with 'rasr-<tool>: error:' for bad input") {

@@ -88,11 +88,13 @@ int main(int argc, char** argv) {
   rasr::cli::add_backbone_options(app, backbone_flags);
   app.add_option("--descriptor-threads", o.descriptor_threads, "threads of the descriptor reduction")
       ->capture_default_str();
+  bool quiet = false;
+  app.add_flag("--quiet", quiet, "no progress on stderr");
   if (auto rc = rasr::cli::parse(app, "rasr-extract", argc, argv, {{"--checkpoint", "--backbone"}})) return *rc;
   o.reuse = !no_reuse;
   o.precision = rasr::backbone::parse_precision(backbone_flags.precision);
   o.dpt_winograd_tile = rasr::backbone::parse_dpt_conv(backbone_flags.dpt_conv);
-  o.progress = true;
+  o.progress = !quiet;
 
   return rasr::cli::guarded("rasr-extract", [&] {
     if (!o.manifest && o.data_root.empty()) throw CLI::RequiredError("--data-root (or --manifest)");

@@ -10,6 +10,7 @@
 #include "rasr/error.hpp"
 #include "rasr/fit/driver.hpp"
 #include "rasr/formats/atomic_file.hpp"
+#include "rasr/io/progress.hpp"
 #ifdef RASR_FIT_WITH_TRAINING
 #include "rasr/fit/train_heads.hpp"
 #endif
@@ -21,15 +22,15 @@ int main(int argc, char** argv) {
   CLI::App app{
       "rasr-fit: fit the RASR range-aware calibration (stacker cut points and convex weights, regime\n"
       "calibrator, heading transform) from labelled pairs, in the released config format.\n\n"
-      "Input (--calib): a CSV with the columns\n"
+      "Input (--calibration-table): a CSV with the columns\n"
       "  scene_id,range_num,heading_num,distance_head_a,distance_head_b,distance_head_c,distance_head_d,heading_pred\n"
       "(extra columns ignored; rasr-synth writes this format), or a rasr-pairuav --out folder of a\n"
       "labelled split (features.csv, heading_predictions.csv, heads/distance_head_*.csv joined by\n"
       "manifest_index; its distance_geo adds Table 1's rows). With --holdout-fraction F, a seeded\n"
       "share F of the scenes is held out: the fit uses the other scenes only, and the report scores\n"
       "the ablation (best single head, global calibration with/without protocol calibration, global\n"
-      "and bucketed convex stacking, full RASR) on the held-out scenes. With --diag DIAG.csv (the paper's\n"
-      "protocol: a separate scene-disjoint diagnostic set) it fits on all of --calib and scores DIAG.\n"
+      "and bucketed convex stacking, full RASR) on the held-out scenes. With --diagnostic-table DIAG.csv (the paper's\n"
+      "protocol: a separate scene-disjoint diagnostic set) it fits on all of --calibration-table and scores DIAG.\n"
       "Rows whose is_valid is false are left out of both and counted; a distance_geo column (the pose\n"
       "fit's geometric distance) adds Table 1's rows; image_a/image_b make self-pairs score (0, 0).\n"
       "--protocol paper fits as the paper states: SLSQP, scipy's default tolerance, 300 iterations, gate head0,\n"
@@ -40,18 +41,20 @@ int main(int argc, char** argv) {
       "with a hold-out, holdout/ (the held-out rows as rasr-calibrate inputs plus labels.csv).\n\n"
       "Examples:\n"
       "  rasr-synth --out synth.csv\n"
-      "  rasr-fit --calib synth.csv --out fit/ --holdout-fraction 0.3 --seed 7\n"
-      "  rasr-fit --calib cal.csv --diag diag.csv --protocol paper --out fit/\n"
-      "  rasr-fit --calib calib.csv --out fit/ --protocol paper --cut-points paper\n"};
+      "  rasr-fit --calibration-table synth.csv --out fit/ --holdout-fraction 0.3 --seed 7\n"
+      "  rasr-fit --calibration-table cal.csv --diagnostic-table diag.csv --protocol paper --out fit/\n"
+      "  rasr-fit --calibration-table calib.csv --out fit/ --protocol paper --cut-points paper\n"};
   std::string calib, out_dir, solver = "exact", gate = "head0", cut_points;
   rasr::fit::FitRun fit;
   rasr::fit::FitOptions& options = fit.options;
   double& holdout_fraction = fit.holdout_fraction;
   std::vector<double> bias_range = {options.regimes.affine.bias_min, options.regimes.affine.bias_max};
   std::vector<double> scale_range = {options.regimes.affine.scales.min, options.regimes.affine.scales.max};
-  bool no_compare = false, no_plots = false, no_export = false;
-  app.add_option("--calib", calib, "labelled calibration CSV or job folder")->check(CLI::ExistingPath);
-  app.add_option("--diag", fit.diag, "labelled diagnostic CSV or job folder to score on (not a hold-out)")
+  bool no_compare = false, no_plots = false, no_export = false, quiet = false;
+  app.add_flag("--quiet", quiet, "no progress on stderr (warnings still)");
+  app.add_option("--calibration-table", calib, "labelled calibration CSV or job folder (old spelling: --calib)")->check(CLI::ExistingPath);
+  app.add_option("--diagnostic-table", fit.diag,
+                 "labelled diagnostic CSV or job folder to score on, not a hold-out (old spelling: --diag)")
       ->check(CLI::ExistingPath);
   app.add_option("--protocol", fit.protocol, "paper (the paper's SLSQP preset) or rasr (the flags as given)")
       ->check(CLI::IsMember({"paper", "rasr"}))
@@ -103,7 +106,11 @@ int main(int argc, char** argv) {
   app.add_option("--epochs", train.epochs, "training epochs per head")->capture_default_str();
   app.add_option("--train-seed", train.seed, "LibTorch seed")->capture_default_str();
 #endif
-  if (auto rc = rasr::cli::parse(app, "rasr-fit", argc, argv)) return *rc;
+  // --calib / --diag read like rasr-calibrate's --calibration (a config file): renamed, kept one release.
+  if (auto rc = rasr::cli::parse(app, "rasr-fit", argc, argv,
+                                 {{"--calib", "--calibration-table"}, {"--diag", "--diagnostic-table"}}))
+    return *rc;
+  if (quiet) rasr::io::set_log_sink(rasr::cli::quiet_sink());
 
   return rasr::cli::guarded("rasr-fit", [&] {
     const fs::path out(out_dir);
@@ -122,7 +129,7 @@ int main(int argc, char** argv) {
       }
     }
 #endif
-    if (calib.empty()) throw rasr::InvalidArgument("--calib FILE is required");
+    if (calib.empty()) throw rasr::InvalidArgument("--calibration-table FILE is required");
     options.solver = rasr::fit::parse_weight_solver(solver);
     options.compare_solvers = !no_compare;
     options.gate = rasr::Gate::parse(gate);

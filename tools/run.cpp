@@ -12,6 +12,7 @@
 
 #include "cli/tool.hpp"
 #include "rasr/backbone.hpp"
+#include "rasr/io/progress.hpp"
 #include "rasr/navigator/frames.hpp"
 
 namespace fs = std::filesystem;
@@ -101,7 +102,10 @@ int main(int argc, char** argv) {
   rasr::cli::add_backbone_options(app, backbone_flags);
   app.add_option("--out", output, "also write the JSON lines to this file (each line appended whole)");
   app.add_flag("--verbose,-v", verbose, "add candidates, bucket, regime and timings; log the models on stderr");
+  bool quiet = false;
+  app.add_flag("--quiet", quiet, "nothing on stderr but errors and warnings")->excludes("--verbose");
   if (auto rc = rasr::cli::parse(app, "rasr-run", argc, argv, {{"--output", "--out"}})) return *rc;
+  if (quiet) rasr::io::set_log_sink(rasr::cli::quiet_sink());
   if (current.empty() && watch.empty()) {
     std::cerr << "rasr-run: usage error: give --current (one or more) or --watch DIR\n";
     return 2;

@@ -16,7 +16,7 @@ def table(tmp_path_factory):
     d = tmp_path_factory.mktemp("fit")
     subprocess.run([tool("rasr-synth"), "--out", str(d / "synth.csv"), "--rows", "12000", "--scenes", "30",
                     "--seed", "5"], check=True, capture_output=True)
-    subprocess.run([tool("rasr-fit"), "--calib", str(d / "synth.csv"), "--out", str(d / "out"),
+    subprocess.run([tool("rasr-fit"), "--calibration-table", str(d / "synth.csv"), "--out", str(d / "out"),
                     "--no-plots"], check=True, capture_output=True)
     with open(d / "synth.csv", newline="") as f:
         rows = list(csv.DictReader(f))

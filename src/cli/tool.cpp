@@ -74,6 +74,12 @@ LogSink stderr_sink() {
   };
 }
 
+LogSink quiet_sink() {
+  return [sink = stderr_sink()](LogLevel level, std::string_view text) {
+    if (level == LogLevel::warning) sink(level, text);
+  };
+}
+
 std::optional<int> parse(CLI::App& app, const std::string& tool, int argc, const char* const* argv,
                          const std::vector<Renamed>& renamed) {
   io::set_log_sink(stderr_sink());

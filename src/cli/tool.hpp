@@ -50,6 +50,8 @@ std::optional<int> parse(CLI::App& app, const std::string& tool, int argc, const
 // Prints rasr's log lines on stderr: progress redrawn in place on a terminal, plain lines
 // otherwise; warnings prefixed "warning: ". parse() installs it as rasr::io::log_sink().
 LogSink stderr_sink();
+// stderr_sink() for warnings only: what a tool's --quiet installs (progress and info dropped).
+LogSink quiet_sink();
 
 // Runs `body`; any exception is reported as `tool: error: what` on stderr and gives exit code 1.
 int guarded(const std::string& tool, const std::function<int()>& body);

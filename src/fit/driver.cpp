@@ -73,7 +73,7 @@ json run_fit(const FitRun& r) {
   const LabelledTable table = read_labelled_table(r.calib, default_head_names(), r.log);
   const bool has_diag = !r.diag.empty();
   if (has_diag && r.holdout_fraction > 0) {
-    throw InvalidArgument("rasr-fit: --diag scores a separate table; a --holdout-fraction as well would score neither");
+    throw InvalidArgument("rasr-fit: --diagnostic-table scores a separate table; a --holdout-fraction as well would score neither");
   }
   FitOptions options = r.options;
   apply_protocol(options, r.protocol);
@@ -108,7 +108,7 @@ json run_fit(const FitRun& r) {
               {"protocol", protocol_json(options, r.protocol)},
               {"calibration_rows", fit_rows.rows()},
               {"calibration_invalid_excluded", table.invalid_excluded},
-              {"scored_set", has_diag ? "diagnostic table (--diag)" : has_holdout ? "held-out scenes of --calib" : "none"},
+              {"scored_set", has_diag ? "diagnostic table (--diagnostic-table)" : has_holdout ? "held-out scenes of --calibration-table" : "none"},
               {"holdout_fraction", r.holdout_fraction},
               {"seed", r.seed},
               {"synthetic", synthetic},

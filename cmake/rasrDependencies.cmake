@@ -10,7 +10,9 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
 # zlib writes result.zip exactly as Python's zipfile does (src/formats/zip_writer.cpp).
 find_package(ZLIB REQUIRED)
-find_package(NLopt REQUIRED)
+if(RASR_BUILD_FIT)
+  find_package(NLopt REQUIRED)
+endif()
 # src/cli (the tools' command-line plumbing) is built for the tools, the benchmarks and its test.
 if(RASR_BUILD_TOOLS OR RASR_BUILD_BENCH OR RASR_BUILD_TESTS)
   set(RASR_WITH_CLI ON)

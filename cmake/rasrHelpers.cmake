@@ -47,4 +47,5 @@ function(rasr_add_bench name)
   # rasr_cli: the tools' --version, exit codes and usage errors (the CLI rule covers these too).
   target_link_libraries(${name} PRIVATE rasr::rasr ${ARG_LIBS} rasr_cli CLI11::CLI11)
   set_property(GLOBAL APPEND PROPERTY RASR_TOOLS ${name})
+  set_property(GLOBAL APPEND PROPERTY RASR_BENCHES ${name})
 endfunction()

@@ -2,6 +2,13 @@ include(CMakePackageConfigHelpers)
 
 get_property(rasr_libraries GLOBAL PROPERTY RASR_LIBRARIES)
 get_property(rasr_tools GLOBAL PROPERTY RASR_TOOLS)
+# The benchmarks are for developers: installed only with RASR_INSTALL_BENCH.
+if(NOT RASR_INSTALL_BENCH)
+  get_property(rasr_benches GLOBAL PROPERTY RASR_BENCHES)
+  if(rasr_benches)
+    list(REMOVE_ITEM rasr_tools ${rasr_benches})
+  endif()
+endif()
 # Component names for rasrConfig.cmake (rasr_io -> io).
 set(RASR_BUILT_COMPONENTS)
 foreach(lib IN LISTS rasr_libraries)

@@ -7,12 +7,17 @@
 // phi that is not finite); 2 for a malformed argument.
 #include <cstdio>
 #include <cstdlib>
+#include <string_view>
 
 #include "rasr/calibration.hpp"
 #include "rasr/error.hpp"
 #include "rasr/io/config.hpp"
 
 int main(int argc, char** argv) {
+  if (argc == 2 && std::string_view(argv[1]) == "--help") {
+    std::printf("usage: %s [c1 c2 c3 c4 heading_deg]\nOne pair's command from four distance candidates and a heading estimate, through the\nreleased calibration (no model needed); without arguments a worked example.\n", argv[0]);
+    return 0;
+  }
   // Row 1 of the calibration fixture (tests/data/calibration); the reference answers -180, 92.5.
   double candidates[4] = {93.292949, 92.855721, 93.686470, 92.996151};
   double phi = 172.049531;

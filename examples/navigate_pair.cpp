@@ -11,11 +11,16 @@
 //       tests/data/mast3r/model.pth tests/data/heads/{hierarchical,specialist,bucket_hybrid,public_mlp}.pt 128
 #include <cstdio>
 #include <cstdlib>
+#include <string_view>
 
 #include "rasr/error.hpp"
 #include "rasr/navigator/navigator.hpp"
 
 int main(int argc, char** argv) {
+  if (argc == 2 && std::string_view(argv[1]) == "--help") {
+    std::printf("usage: %s CURRENT GOAL BACKBONE HEAD_A HEAD_B HEAD_C HEAD_D [IMAGE_SIZE [CALIBRATION HEADING_TRANSFORM]]\nThe navigation command for one image pair (rasr::Navigator), as one JSON line.\n", argv[0]);
+    return 0;
+  }
   if (argc != 8 && argc != 9 && argc != 11) {
     std::fprintf(stderr,
                  "usage: %s CURRENT GOAL BACKBONE HEAD_A HEAD_B HEAD_C HEAD_D [IMAGE_SIZE [CALIBRATION HEADING_TRANSFORM]]\n",

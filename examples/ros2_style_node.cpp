@@ -20,6 +20,7 @@
 #include <string>
 #include <thread>
 #include <vector>
+#include <string_view>
 
 #include "rasr/error.hpp"
 #include "rasr/image_view.hpp"
@@ -110,6 +111,10 @@ void publish(int seq, const rasr::Command& cmd, std::size_t dropped, double late
 }  // namespace
 
 int main(int argc, char** argv) {
+  if (argc == 2 && std::string_view(argv[1]) == "--help") {
+    std::printf("usage: %s BACKBONE HEAD_A HEAD_B HEAD_C HEAD_D [IMAGE_SIZE] [COMMANDS]\nA camera node without ROS: raw buffers as rasr::ImageView, the newest frame kept, one\ncommand published per frame processed.\n", argv[0]);
+    return 0;
+  }
   if (argc < 6 || argc > 8) {
     std::fprintf(stderr, "usage: %s BACKBONE HEAD_A HEAD_B HEAD_C HEAD_D [IMAGE_SIZE] [COMMANDS]\n", argv[0]);
     return 2;

@@ -27,6 +27,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <vector>
+#include <string_view>
 
 #include "rasr/error.hpp"
 #include "rasr/navigator/opencv.hpp"
@@ -87,6 +88,10 @@ double pose_gap(const Pose& a, const Pose& b) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  if (argc == 2 && std::string_view(argv[1]) == "--help") {
+    std::printf("usage: %s BACKBONE HEAD_A HEAD_B HEAD_C HEAD_D [IMAGE_SIZE] [MAX_STEPS]\nA closed loop on synthetic views: fly by the commands until arrival or MAX_STEPS.\n", argv[0]);
+    return 0;
+  }
   if (argc < 6 || argc > 8) {
     std::fprintf(stderr, "usage: %s BACKBONE HEAD_A HEAD_B HEAD_C HEAD_D [IMAGE_SIZE] [MAX_STEPS]\n", argv[0]);
     return 2;

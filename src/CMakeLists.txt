@@ -9,6 +9,9 @@ add_custom_target(rasr_git_commit
   BYPRODUCTS ${RASR_GIT_HEADER_DIR}/rasr_git_commit.h
   COMMENT "rasr::version(): git commit")
 foreach(component formats io image heading fit)
+  if(component STREQUAL "fit" AND NOT RASR_BUILD_FIT)
+    continue()
+  endif()
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${component}/CMakeLists.txt)
     add_subdirectory(${component})
   endif()

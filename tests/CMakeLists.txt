@@ -90,6 +90,13 @@ add_test(NAME install_and_build_examples
   COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBINARY_DIR=${PROJECT_BINARY_DIR}
     -P ${PROJECT_SOURCE_DIR}/tests/install_and_build_examples.cmake)
 set_tests_properties(install_and_build_examples PROPERTIES TIMEOUT 1500)
+# rasr as a quiet subproject: a host adds it with add_subdirectory and builds against rasr::navigator.
+if(TARGET rasr::navigator)
+  add_test(NAME superbuild
+    COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBINARY_DIR=${PROJECT_BINARY_DIR}
+      -P ${PROJECT_SOURCE_DIR}/tests/superbuild_test.cmake)
+  set_tests_properties(superbuild PROPERTIES TIMEOUT 1500 LABELS spawns)
+endif()
 add_dependencies(test_io_calibrate_files rasr-calibrate)
 if(TARGET rasr::fit)
   set(fit_tests table synthetic split cut_points convex_weights bias_sweep regime_fit heading_fit baseline pipeline driver table_io tool)

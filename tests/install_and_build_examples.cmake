@@ -78,6 +78,18 @@ if(rc EQUAL 0)
 endif()
 expect("${out}${err}" "rasr component 'nonexistent' is missing" "missing component")
 
+# A consumer without CMake: pkg-config's rasr.pc and a Makefile (calibrate_pair, torch-free).
+find_program(make_program make)
+if(make_program)
+  file(MAKE_DIRECTORY ${consumer_build}-pkgconfig)
+  set(ENV{PKG_CONFIG_PATH} ${prefix}/lib/pkgconfig)
+  run(${make_program} -f ${SOURCE_DIR}/tests/pkgconfig_consumer/Makefile SOURCE_DIR=${SOURCE_DIR}
+      OUT=${consumer_build}-pkgconfig)
+  run(${consumer_build}-pkgconfig/calibrate_pair)
+  expect("${last_output}" "\"heading_deg\": -180\\.000000, \"distance_m\": 92\\.500000" "pkg-config consumer")
+  message(STATUS "pkg-config consumer: ${last_output}")
+endif()
+
 # The examples.
 run(${CMAKE_COMMAND} -S ${SOURCE_DIR}/examples -B ${examples_build} ${generator}
     -DCMAKE_BUILD_TYPE=Release -DCMAKE_PREFIX_PATH=${prefix})

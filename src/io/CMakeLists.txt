@@ -4,7 +4,9 @@ file(GLOB rasr_io_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 rasr_add_library(io SOURCES ${rasr_io_sources}
   PUBLIC rasr::formats fmt::fmt nlohmann_json::nlohmann_json Threads::Threads)
 add_dependencies(rasr_io rasr_git_commit)
-target_include_directories(rasr_io PRIVATE ${RASR_GIT_HEADER_DIR})
+# Only version.cpp sees the generated folder: the other sources' command lines stay the same in
+# every build folder (ccache hits across builds and superbuilds).
+set_source_files_properties(${CMAKE_CURRENT_SOURCE_DIR}/version.cpp PROPERTIES INCLUDE_DIRECTORIES ${RASR_GIT_HEADER_DIR})
 target_compile_definitions(rasr_io PRIVATE
   RASR_INSTALLED_MODELS_DIR="${CMAKE_INSTALL_PREFIX}/${RASR_MODELS_INSTALL_DIR}")
 # Relocatable install: consumers of the exported target learn where the package they found keeps

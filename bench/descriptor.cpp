@@ -7,11 +7,13 @@
 #include <cmath>
 #include <cstdio>
 #include <ctime>
+#include <memory>
 #include <random>
 #include <vector>
 
 #include "cli/tool.hpp"
 #include "rasr/descriptor.hpp"
+#include "rasr/parallel.hpp"
 
 namespace rd = rasr::descriptor;
 
@@ -35,6 +37,10 @@ int main(int argc, char** argv) {
   app.add_option("--height", height, "map height in pixels")->capture_default_str();
   app.add_option("--repeats", repeats, "timed runs per thread count")->capture_default_str();
   app.add_option("--threads", threads, "thread counts to time")->capture_default_str();
+  bool pool = false;
+  app.add_flag("--pool", pool,
+               "run on a rasr::WorkerPool kept across calls (as rasr::Navigator does) instead of threads started "
+               "per call");
   if (auto rc = rasr::cli::parse(app, "rasr-bench-descriptor", argc, argv)) return *rc;
 
   const std::size_t n = width * height;
@@ -70,12 +76,15 @@ int main(int argc, char** argv) {
                                  rd::map_view(desc_a.data(), height, width, 24),
                                  rd::map_view(desc_b.data(), height, width, 24)};
 
-  std::printf("descriptor of a %zux%zu pair (%zu values per map), %d runs each\n", width, height, n,
-              repeats);
+  std::printf("descriptor of a %zux%zu pair (%zu values per map), %d runs each, %s\n", width, height, n,
+              repeats, pool ? "on a WorkerPool" : "threads started per call");
   double checksum = 0;
   for (unsigned t : threads) {
     std::vector<double> ms, cpu_ms;
     rd::Workspace workspace;  // reused across pairs, as rasr-extract does
+    std::unique_ptr<rasr::WorkerPool> workers;
+    if (pool && t > 1) workers = std::make_unique<rasr::WorkerPool>(t - 1);
+    const rasr::WorkerPool::Use use(workers.get());
     checksum += rd::compute(maps, {t}, workspace)[0];  // warm-up: first-touch of the buffers
     for (int r = 0; r < repeats; ++r) {
       const auto start = std::chrono::steady_clock::now();

@@ -111,6 +111,9 @@ demo_rc=0 test_rc=0
 run_inside demo "bash scripts/demo.sh" || demo_rc=$?
 demo_only=${RASR_BARE_DEMO_ONLY:-0}
 [ "$demo_rc" -eq 0 ] && [ "$demo_only" != 1 ] && { run_inside test "bash scripts/test.sh" || test_rc=$?; }
+# The Debian packages of that build: cpack, apt-get install, examples/ against /usr.
+deb_rc=skipped
+[ "$demo_rc" -eq 0 ] && [ "$demo_only" != 1 ] && [ "$test_rc" -eq 0 ] && { deb_rc=0; run_inside deb "bash scripts/check-deb.sh" || deb_rc=$?; }
 
 echo
 echo "== bare-machine summary (clone of $head, RASR_JOBS=${RASR_JOBS:-2})"
@@ -120,9 +123,10 @@ if [ "$demo_only" = 1 ]; then
 elif [ "$demo_rc" -eq 0 ]; then
   echo "   bash scripts/test.sh: rc $test_rc, ${test_seconds} s"
   grep -E 'tests passed|tests failed out of' "$work/test.log" | sed 's/^/   /' || true
+  echo "   bash scripts/check-deb.sh: rc $deb_rc${deb_seconds:+, ${deb_seconds} s}"
 else
   echo "   bash scripts/test.sh: not run (the demo failed)"
 fi
-[ "$demo_rc" -eq 0 ] && [ "$test_rc" -eq 0 ]
+[ "$demo_rc" -eq 0 ] && [ "$test_rc" -eq 0 ] && [ "$deb_rc" = 0 -o "$demo_only" = 1 ]
 exit
 }

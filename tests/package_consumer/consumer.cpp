@@ -45,7 +45,7 @@ int main() {
     std::vector<float> points(4 * 4 * 3, 2.0f), conf(4 * 4, 3.0f);
     const auto p3 = rasr::descriptor::map_view(points.data(), 4, 4, 3);
     const auto c1 = rasr::descriptor::map_view(conf.data(), 4, 4, 1);
-    const rasr::descriptor::Descriptor d = rasr::descriptor::compute(rasr::descriptor::PairMaps<float>{p3, p3, p3, c1, c1});
+    const rasr::descriptor::Descriptor d = rasr::descriptor::compute(rasr::descriptor::PairMaps<float>{p3, p3, p3, c1, c1, {}, {}});
     std::printf("descriptor: %s %g\n", rasr::descriptor::feature_names()[18].c_str(), d[18]);
 
     // heading: the ridge fit (BLAS) recovers a heading that is a linear function of one feature.

@@ -819,3 +819,76 @@ TEST_CASE("the heading file runs send their progress to the given log sink, noth
   CHECK(log.stderr_text.empty());
   fs::remove_all(dir);
 }
+
+TEST_CASE("consistent points: the scale-tied rule can reject a majority, so the fraction spans [0, 1]",
+          "[heading][geometric][inliers]") {
+  auto fraction = [](const rh::GeometricHeading& g) {
+    return static_cast<double>(g.ab.consistent + g.ba.consistent) /
+           static_cast<double>(g.ab.valid_points + g.ba.valid_points);
+  };
+  // A clean pair: every point agrees with the fit.
+  CHECK(fraction(run(make_pair(30.0, 32, 32, 3))) == 1.0);
+  // 30 % outliers. Where the robust fit of a direction converged (its yaw exact), exactly the
+  // outliers are rejected (about 30 %); where it did not (the median rule keeps the outliers,
+  // the yaw is off), hardly any point agrees with the fit: the count tells the two apart.
+  bool converged_pair = false;
+  for (unsigned seed : {4u, 11u, 12u, 13u}) {
+    const auto g = run(make_pair(30.0, 32, 32, seed, 0.0, 0.30));
+    for (const rh::DirectionalYaw* d : {&g.ab, &g.ba}) {
+      const double share = static_cast<double>(d->consistent) / static_cast<double>(d->valid_points);
+      INFO("seed " << seed << ": yaw " << d->yaw_deg << ", consistent " << share << ", kept " << d->inliers);
+      if (angle_gap(d->yaw_deg, 30.0) < 1e-6) CHECK(share == Approx(0.70).margin(0.05));
+      else CHECK(share < 0.05);
+    }
+    if (angle_gap(g.ab.yaw_deg, 30.0) < 1e-6 && angle_gap(g.ba.yaw_deg, 30.0) < 1e-6) {
+      converged_pair = true;
+      CHECK(fraction(g) >= 0.5);  // ok at the default min_inlier_fraction
+    }
+  }
+  CHECK(converged_pair);
+  // 70 % outliers and an unrelated goal: a majority rejected (degraded at the default 0.5),
+  // although the robust loop's median rule keeps at least half the points.
+  const auto most = run(make_pair(30.0, 32, 32, 5, 0.0, 0.70));
+  CHECK(fraction(most) < 0.5);
+  CHECK(most.ab.inliers * 2 >= most.ab.valid_points);
+  CHECK(fraction(run(make_pair(30.0, 32, 32, 6, 0.0, 1.0))) < 0.2);
+  // The fit itself does not depend on the tolerance: the same heading, another count.
+  rh::GeometricOptions loose;
+  loose.inlier_tolerance = 1e6;
+  const auto l = run(make_pair(30.0, 32, 32, 5, 0.0, 0.70), loose);
+  CHECK(l.heading_deg == most.heading_deg);
+  CHECK(l.ab.consistent == l.ab.valid_points);
+}
+
+TEST_CASE("REP-103 body axes: the relative pose of synthetic cameras, and the yaw helper", "[heading][geometric][rep103]") {
+  // Forward camera: body x = camera z, body y = -camera x, body z = -camera y. A goal camera
+  // turned by yaw_deg to the right (the geometric yaw's sense) about the camera's down axis is a
+  // REP-103 yaw of -yaw_deg in radians; its centre t maps to (t.z, -t.x, -t.y).
+  for (double yaw : {-120.0, -30.0, 0.0, 45.0, 170.0}) {
+    rh::SimilarityFit<double> ab;
+    ab.rotation = yaw_rotation(yaw);
+    ab.translation = Eigen::Vector3d(1.5, -0.4, 2.0);
+    const rh::BodyPose p = rh::relative_pose_rep103(ab, Eigen::Vector3d(0, 1, 0));
+    INFO("yaw " << yaw);
+    CHECK(p.yaw_rad == Approx(-yaw * kPi / 180.0).margin(1e-12));
+    CHECK(p.yaw_rad == Approx(rh::rep103_yaw_rad(yaw)).margin(1e-12));
+    CHECK(p.translation.x() == Approx(2.0));
+    CHECK(p.translation.y() == Approx(-1.5));
+    CHECK(p.translation.z() == Approx(0.4));
+    CHECK(p.direction.norm() == Approx(1.0));
+  }
+  // The geometric estimate of a synthetic pair carries the same yaw through the fit.
+  const auto geo = run(make_pair(40.0, 32, 32, 8));
+  CHECK(rh::relative_pose_rep103(geo.ab.fit, Eigen::Vector3d(0, 1, 0)).yaw_rad == Approx(-40.0 * kPi / 180.0).margin(1e-6));
+  // Nadir camera (vertical = optical axis): forward is the image's up (-y), left is -x, up is -z.
+  const Eigen::Matrix3d m = rh::camera_to_rep103(Eigen::Vector3d(0, 0, 1));
+  CHECK((m * Eigen::Vector3d(0, -1, 0) - Eigen::Vector3d(1, 0, 0)).norm() < 1e-12);
+  CHECK((m * Eigen::Vector3d(-1, 0, 0) - Eigen::Vector3d(0, 1, 0)).norm() < 1e-12);
+  CHECK((m * Eigen::Vector3d(0, 0, -1) - Eigen::Vector3d(0, 0, 1)).norm() < 1e-12);
+  CHECK(m.determinant() == Approx(1.0));
+  // The helper's range: [-pi, pi), counter-clockwise positive.
+  CHECK(rh::rep103_yaw_rad(90.0) == Approx(-kPi / 2));
+  CHECK(rh::rep103_yaw_rad(-90.0) == Approx(kPi / 2));
+  CHECK(rh::rep103_yaw_rad(-180.0) == Approx(-kPi));
+  CHECK(rh::rep103_yaw_rad(180.0) == Approx(-kPi));
+}

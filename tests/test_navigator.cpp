@@ -15,13 +15,17 @@
 #include <fstream>
 #include <iterator>
 #include <string>
+#include <atomic>
+#include <chrono>
 #include <thread>
 #include <vector>
 
 #include <nlohmann/json.hpp>
 
 #include "rasr/heads_kernel.hpp"
+#include "rasr/io/config.hpp"
 #include "rasr/navigator/frames.hpp"
+#include "rasr/navigator/overlay.hpp"
 #include "rasr/navigator/opencv.hpp"
 #include "test_paths.hpp"
 
@@ -500,11 +504,12 @@ TEST_CASE("navigator: the command's status, continuous values, spread and inlier
   CHECK(cmd.candidate_spread_m > 0.0);
   REQUIRE(cmd.inlier_fraction.has_value());
   const double fraction = *cmd.inlier_fraction;
-  CHECK(fraction == static_cast<double>(t.geometric.ab.inliers + t.geometric.ba.inliers) /
+  CHECK(fraction == static_cast<double>(t.geometric.ab.consistent + t.geometric.ba.consistent) /
                         static_cast<double>(t.geometric.ab.valid_points + t.geometric.ba.valid_points));
   CHECK(fraction > 0.0);
   CHECK(fraction <= 1.0);
   CHECK(cmd.status == (fraction < 0.5 ? rasr::CommandStatus::degraded : rasr::CommandStatus::ok));
+  CHECK(cmd.reasons == (fraction < 0.5 ? std::vector<std::string>{"low_inliers"} : std::vector<std::string>{}));
   CHECK(std::isfinite(cmd.heading_continuous_deg));
   CHECK(std::abs(rasr::wrap180(cmd.heading_deg - cmd.heading_continuous_deg)) <= 10.0);  // 20-degree snap
   CHECK(std::abs(cmd.distance_m - cmd.distance_continuous_m) <= 1.25);                    // 2.5 m snap
@@ -513,6 +518,7 @@ TEST_CASE("navigator: the command's status, continuous values, spread and inlier
   strict.min_inlier_fraction = std::nextafter(fraction, 2.0);
   const rasr::Command degraded = rasr::Navigator(strict).navigate(pa, pb);
   CHECK(degraded.status == rasr::CommandStatus::degraded);
+  CHECK(degraded.reasons == std::vector<std::string>{"low_inliers"});
   CHECK(degraded.distance_m == cmd.distance_m);
   strict.min_inlier_fraction = 1.5;
   CHECK_THROWS_WITH(rasr::Navigator(strict), Catch::Contains("min_inlier_fraction"));
@@ -597,4 +603,223 @@ TEST_CASE("navigate_frame: a watched frame gone before it is read is skipped wit
   CHECK_FALSE(broken.ok());
   CHECK_FALSE(broken.vanished);
   CHECK(nlohmann::json::parse(broken.json).contains("error"));
+}
+
+TEST_CASE("navigator: bad frames are failed statuses in the controller forms, with a reason", "[navigator][failed]") {
+  const auto& nav = fixture_navigator();
+  const fs::path pa = kData / "mast3r" / "image_a.png", pb = kData / "mast3r" / "image_b.png";
+  const fs::path dir = scratch_dir("failed");
+  std::ofstream(dir / "text.png") << "not a png";
+  const rasr::CallOptions call;
+  auto failed = [](const rasr::Command& c, const std::string& reason, const std::string& text) {
+    CHECK(c.status == rasr::CommandStatus::failed);
+    CHECK(c.reasons == std::vector<std::string>{reason});
+    CHECK_THAT(c.message, Catch::Contains(text));
+    CHECK_FALSE(c.arrived);
+    CHECK_FALSE(c.has_motion());
+  };
+  failed(nav.navigate(dir / "missing.png", pb, call), "image_not_found", "missing.png");
+  failed(nav.navigate(pa, dir / "text.png", call), "undecodable_image", "text.png");
+  const cv::Mat a = fixture_image("image_a.png"), b = fixture_image("image_b.png");
+  cv::Mat portrait;
+  cv::rotate(b, portrait, cv::ROTATE_90_CLOCKWISE);
+  const auto pa_view = rasr::image_view(a), portrait_view = rasr::image_view(portrait);
+  failed(nav.navigate(pa_view, portrait_view, call), "aspect_ratio", "different sizes");
+  failed(nav.navigate(rasr::ImageView{}, rasr::image_view(b), call), "bad_image", "current image is empty");
+  // The throwing form still throws, with the same message.
+  CHECK_THROWS_AS(nav.navigate(pa_view, portrait_view), rasr::InputError);
+
+  // A fixed goal: a stream with an undecodable frame in the middle goes on after it.
+  rasr::Navigator stream(fixture_config());
+  stream.set_goal(pb);
+  const rasr::Command before = stream.navigate(pa, call);
+  const rasr::Command bad = stream.navigate(dir / "text.png", call);
+  const rasr::Command after = stream.navigate(pa, call);
+  CHECK(before.has_motion());
+  failed(bad, "undecodable_image", "text.png");
+  require_same_command(after, before);
+  // The same through navigate_frame (rasr-run's lines): every line has a status.
+  const auto ok_line = nlohmann::json::parse(rasr::navigate_frame(stream, pa).json);
+  const rasr::FrameLine bad_line = rasr::navigate_frame(stream, dir / "text.png");
+  CHECK_FALSE(bad_line.ok());
+  const auto bad_json = nlohmann::json::parse(bad_line.json);
+  CHECK(bad_json["status"] == "failed");
+  CHECK(bad_json["reasons"] == nlohmann::json::array({"undecodable_image"}));
+  CHECK(ok_line.contains("status"));
+  CHECK(ok_line["distance_interval_m"].is_null());  // the release calibration has no intervals
+  // A misuse still throws: no goal.
+  rasr::Navigator no_goal(fixture_config());
+  CHECK_THROWS_AS(no_goal.navigate(pa, call), rasr::InvalidArgument);
+}
+
+TEST_CASE("navigator: the aspect policy crops or letterboxes a view of another aspect ratio", "[navigator][aspect]") {
+  const cv::Mat a = fixture_image("image_a.png"), b = fixture_image("image_b.png");
+  cv::Mat wide;
+  cv::resize(a, wide, cv::Size(a.cols * 3 / 2, a.rows), 0, 0, cv::INTER_LINEAR);
+  for (auto policy : {rasr::AspectPolicy::crop, rasr::AspectPolicy::letterbox}) {
+    auto c = fixture_config();
+    c.aspect = policy;
+    rasr::Navigator nav(c);
+    rasr::NavigationTrace t;
+    const rasr::Command cmd = nav.navigate(rasr::image_view(wide), rasr::image_view(b), rasr::CallOptions{}, &t);
+    CHECK(cmd.has_motion());
+    rasr::NavigationTrace same;
+    nav.navigate(rasr::image_view(a), rasr::image_view(b), rasr::CallOptions{}, &same);
+    CHECK(t.input_size == same.input_size);  // adapted to the goal's network input
+    // A view of the goal's aspect ratio is untouched: the policy does not change its bits.
+    require_same_command(nav.navigate(rasr::image_view(a), rasr::image_view(b)),
+                         fixture_navigator().navigate(rasr::image_view(a), rasr::image_view(b)));
+  }
+  auto refuse = fixture_config();
+  rasr::Navigator nav(refuse);
+  CHECK(nav.navigate(rasr::image_view(wide), rasr::image_view(b), rasr::CallOptions{}).reasons ==
+        std::vector<std::string>{"aspect_ratio"});
+}
+
+TEST_CASE("navigator: a stopped call returns cancelled; the backbone checks between blocks", "[navigator][cancel]") {
+  const auto& nav = fixture_navigator();
+  const fs::path pa = kData / "mast3r" / "image_a.png", pb = kData / "mast3r" / "image_b.png";
+  rasr::StopSource source;
+  rasr::CallOptions call;
+  call.stop = source.token();
+  CHECK(nav.navigate(pa, pb, call).status != rasr::CommandStatus::cancelled);
+  CHECK(source.request_stop());
+  CHECK_FALSE(source.request_stop());
+  rasr::NavigationTrace t;
+  const rasr::Command stopped = nav.navigate(pa, pb, call, &t);
+  CHECK(stopped.status == rasr::CommandStatus::cancelled);
+  CHECK_FALSE(stopped.has_motion());
+  CHECK(t.candidates.empty());
+  rasr::CallOptions late;
+  late.deadline = std::chrono::steady_clock::now() - std::chrono::milliseconds(1);
+  CHECK(nav.navigate(pa, pb, late).status == rasr::CommandStatus::cancelled);
+
+  // Between blocks: a check that says stop at its last question stops the encoder before its
+  // last block, after the others ran.
+  const auto& model = nav.backbone();
+  const int depth = model.config().enc_depth;
+  REQUIRE(depth >= 2);
+  xt::xtensor<float, 4> image = xt::zeros<float>({std::size_t{1}, std::size_t{3}, std::size_t{64}, std::size_t{64}});
+  int asked = 0;
+  {
+    const rasr::backbone::StopScope scope([&] { return ++asked >= depth; });
+    CHECK_THROWS_AS(model.encode(image), rasr::backbone::Cancelled);
+  }
+  CHECK(asked == depth);
+  // Without a scope nothing is asked, and the encoder runs.
+  CHECK_FALSE(model.encode(image).empty());
+  CHECK(asked == depth);
+  // The decoder asks too: once per layer and before each head.
+  const auto encoded = model.encode(image);
+  asked = 0;
+  {
+    const rasr::backbone::StopScope scope([&] { return ++asked > model.config().dec_depth; });
+    CHECK_THROWS_AS(model.decode(encoded, encoded), rasr::backbone::Cancelled);
+  }
+  CHECK(asked == model.config().dec_depth + 1);
+}
+
+TEST_CASE("navigator: set_goal racing navigate: each call finishes on the goal it started with", "[navigator][race]") {
+  // Runs under ThreadSanitizer in scripts/test.sh (build-tsan).
+  const fs::path pa = kData / "mast3r" / "image_a.png", pb = kData / "mast3r" / "image_b.png";
+  const cv::Mat a = fixture_image("image_a.png"), b = fixture_image("image_b.png");
+  cv::Mat mirrored;
+  cv::flip(b, mirrored, 1);
+  auto c = fixture_config();
+  c.threads = 1;
+  rasr::Navigator nav(c);
+  const rasr::Command to_b = nav.navigate(rasr::image_view(a), rasr::image_view(b));
+  const rasr::Command to_m = nav.navigate(rasr::image_view(a), rasr::image_view(mirrored));
+  REQUIRE(to_b.distance_continuous_m != to_m.distance_continuous_m);
+  nav.set_goal(rasr::image_view(b));
+  std::atomic<bool> done{false};
+  std::atomic<int> switches{0};
+  std::thread setter([&] {
+    for (int i = 0; !done.load(); ++i) {
+      nav.set_goal(rasr::image_view(i % 2 ? b : mirrored));
+      if (i % 3 == 0) CHECK(nav.has_goal());
+      ++switches;
+    }
+  });
+  std::vector<rasr::Command> got(6);
+  std::vector<std::thread> callers;
+  for (int k = 0; k < 2; ++k) {
+    callers.emplace_back([&, k] {
+      for (int i = 0; i < 3; ++i) got[static_cast<std::size_t>(3 * k + i)] = nav.navigate(rasr::image_view(a), rasr::CallOptions{});
+    });
+  }
+  for (auto& t : callers) t.join();
+  done = true;
+  setter.join();
+  CHECK(switches.load() > 0);
+  for (const rasr::Command& cmd : got) {
+    // One goal or the other, never a mixture.
+    const bool is_b = cmd.distance_continuous_m == to_b.distance_continuous_m;
+    require_same_command(cmd, is_b ? to_b : to_m);
+  }
+  nav.clear_goal();
+  CHECK_FALSE(nav.has_goal());
+}
+
+TEST_CASE("navigator: a calibration with intervals gives both intervals, the same numbers, arrival and wide_interval",
+          "[navigator][intervals]") {
+  const fs::path dir = scratch_dir("intervals");
+  nlohmann::json config = rasr::io::read_json_file(rasr::io::release_dir() / "lastmeter_config.json");
+  config["intervals"] = {{"method", "split_conformal"},
+                         {"coverage", 0.9},
+                         {"min_rows", 50},
+                         {"global", {{"distance_m", {-3.0, 4.0}}, {"heading_deg", {-30.0, 25.0}}, {"rows", 500}}},
+                         {"buckets", nlohmann::json::array()},
+                         {"regimes", nlohmann::json::array()}};
+  std::ofstream(dir / "lastmeter_config.json") << config.dump();
+  auto c = fixture_config();
+  c.calibration = dir / "lastmeter_config.json";
+  rasr::Navigator nav(c);
+  const fs::path pa = kData / "mast3r" / "image_a.png", pb = kData / "mast3r" / "image_b.png";
+  const rasr::Command plain = fixture_navigator().navigate(pa, pb);
+  const rasr::Command cmd = nav.navigate(pa, pb);
+  require_same_command(cmd, plain);  // the intervals change no number
+  CHECK_FALSE(plain.distance_interval_m.has_value());
+  REQUIRE(cmd.distance_interval_m.has_value());
+  REQUIRE(cmd.heading_interval_deg.has_value());
+  CHECK(cmd.distance_interval_m->lo == cmd.distance_continuous_m - 3.0);
+  CHECK(cmd.distance_interval_m->hi == cmd.distance_continuous_m + 4.0);
+  CHECK(cmd.heading_interval_deg->lo == cmd.heading_continuous_deg - 30.0);
+  CHECK(cmd.heading_interval_deg->hi == cmd.heading_continuous_deg + 25.0);
+  // Arrival: the field follows the configured rule.
+  CHECK(cmd.arrived == nav.config().arrival(cmd));
+  auto generous = c;
+  generous.arrival.max_distance_m = 1e6;
+  generous.arrival.require_interval_covers_zero = false;
+  generous.arrival.allow_degraded = true;
+  CHECK(rasr::Navigator(generous).navigate(pa, pb).arrived);
+  // Wider than allowed: degraded, reason wide_interval, same numbers.
+  auto narrow = c;
+  narrow.max_interval_width_m = 6.5;
+  const rasr::Command wide = rasr::Navigator(narrow).navigate(pa, pb);
+  CHECK(wide.status == rasr::CommandStatus::degraded);
+  CHECK(wide.reasons.back() == "wide_interval");
+  CHECK(wide.distance_m == cmd.distance_m);
+  narrow.max_interval_width_m = -1;
+  CHECK_THROWS_AS(rasr::Navigator(narrow), rasr::ConfigError);
+}
+
+TEST_CASE("write_command_overlay: a PNG of the view with the command drawn on it", "[navigator][overlay]") {
+  const fs::path dir = scratch_dir("overlay");
+  const fs::path pa = kData / "mast3r" / "image_a.png";
+  rasr::Command cmd;
+  cmd.heading_deg = 40;
+  cmd.distance_m = -7.5;
+  cmd.distance_interval_m = rasr::Interval{-10.0, -4.0};
+  rasr::write_command_overlay(pa, cmd, dir / "a.png");
+  const cv::Mat drawn = cv::imread((dir / "a.png").string(), cv::IMREAD_COLOR), original = fixture_image("image_a.png");
+  REQUIRE(drawn.size() == original.size());
+  cv::Mat diff;
+  cv::absdiff(drawn, original, diff);
+  CHECK(cv::countNonZero(diff.reshape(1)) > 100);  // something was drawn
+  CHECK(fs::directory_iterator(dir) != fs::directory_iterator());
+  for (const auto& e : fs::directory_iterator(dir)) CHECK(e.path().filename().string()[0] != '.');  // no temporary left
+  std::ofstream(dir / "text.png") << "not a png";
+  CHECK_THROWS_AS(rasr::write_command_overlay(dir / "text.png", cmd, dir / "t.png"), rasr::InputError);
+  CHECK_NOTHROW(rasr::write_command_overlay(pa, rasr::Command::failed("undecodable_image", "x"), dir / "f.png"));
 }

@@ -88,6 +88,10 @@ int main(int argc, char** argv) {
       ->delimiter(',')
       ->expected(2);
   app.add_option("--grid-step", options.regimes.affine.step, "command grid step (m)")->capture_default_str();
+  app.add_option("--coverage", fit.conformal.coverage,
+                 "nominal coverage of the calibrated intervals written into lastmeter_config.json (split conformal "
+                 "on a scene-disjoint quarter of the fit rows; 0: none)")
+      ->check(CLI::Range(0.0, 0.999))->capture_default_str();
   app.add_flag("--synthetic", fit.synthetic, "label the report as synthetic data (automatic for rasr-synth scenes)");
   app.add_flag("--no-plots", no_plots, "skip the PNG plots");
   app.add_flag("--no-export", no_export, "do not write holdout/ (the held-out rows as rasr-calibrate inputs)");

@@ -12,6 +12,7 @@
 
 #include "cli/tool.hpp"
 #include "rasr/navigator/frames.hpp"
+#include "rasr/navigator/overlay.hpp"
 
 namespace fs = std::filesystem;
 
@@ -27,14 +28,19 @@ int main(int argc, char** argv) {
       "descriptor, the distance heads, stacking, calibration, heading). The goal is encoded once;\n"
       "each current view then runs only what depends on it. Each frame prints one line:\n"
       "  {\"current\": \"a.jpg\", \"heading_deg\": ..., \"distance_m\": ...}\n"
-      "in the order given, with its status (ok, same_view or degraded), the continuous values\n"
-      "before the snap, the candidates' spread and the geometric inlier fraction. heading_deg is\n"
+      "in the order given, with its status (ok, same_view, degraded, failed or cancelled) and the\n"
+      "reasons of a degraded one, the continuous values before the snap, the candidates' spread, the\n"
+      "geometric inlier fraction, the calibrated intervals (null without them) and whether the\n"
+      "arrival rule holds (--arrival-distance). heading_deg is\n"
       "in [-180, 180), positive turns right; distance_m is signed metres, negative flies backwards\n"
       "(README, \"The command\"). --verbose adds the head candidates, phi, the stacker bucket, the\n"
       "calibration regime and per-stage timings. Two identical pictures (decoded pixels) give\n"
       "(0, 0) with status same_view; --same-view name applies the dataset's file-name rule instead.\n"
-      "A frame that fails prints {\"current\": ..., \"error\": ...} (and the message on\n"
-      "stderr); the others still run, and the exit status is then 1.\n\n"
+      "A frame that fails (undecodable, another aspect ratio than the goal's with --aspect refuse, a\n"
+      "failed pose fit) prints {\"current\": ..., \"status\": \"failed\", \"reasons\": [...],\n"
+      "\"error\": ...} (and the message on stderr); the others still run, and the exit status is then 1.\n"
+      "--overlay DIR writes each frame's picture, DIR/<frame name>.png: the view with the heading\n"
+      "arrow, distance, interval and status drawn on it.\n\n"
       "--watch DIR follows a folder of incoming frames, as a camera feed: each new image file\n"
       "(png, jpg, jpeg, bmp, tif, tiff, webp, ppm, pgm; not dot-files) runs once, in name order,\n"
       "when its size and mtime have held for two polls (--poll-ms, at least 10), at once when it\n"
@@ -71,6 +77,7 @@ int main(int argc, char** argv) {
   std::string goal, output, same_view = "content", models, backbone, calibration, heading_transform, heading_model, watch;
   rasr::cli::BackboneFlags backbone_flags;
   std::vector<std::string> current, heads;
+  std::string overlay, aspect = "refuse";
   bool verbose = false, existing = false, latest = false;
   int poll_ms = 200;
   app.add_option("--current", current, "current view(s), image files, run in this order (repeatable)");
@@ -97,6 +104,21 @@ int main(int argc, char** argv) {
   app.add_option("--image-size", config.image_size, "long side of the network input, pixels")->capture_default_str();
   app.add_option("--threads", config.threads, "CPU threads (0: all cores)")->capture_default_str();
   rasr::cli::add_backbone_options(app, backbone_flags);
+  app.add_option("--aspect", aspect,
+                 "a frame of another aspect ratio than the goal's: refuse (status failed), crop (centred crop to the "
+                 "goal's) or letterbox (fit inside, black border)")
+      ->check(CLI::IsMember({"refuse", "crop", "letterbox"}))
+      ->capture_default_str();
+  app.add_option("--arrival-distance", config.arrival.max_distance_m,
+                 "arrived when |distance_m| <= this (m) and the distance interval, if any, holds 0")
+      ->check(CLI::NonNegativeNumber)->capture_default_str();
+  app.add_option("--min-inlier-fraction", config.min_inlier_fraction,
+                 "degraded (low_inliers) below this share of points consistent with the pose fit")
+      ->check(CLI::Range(0.0, 1.0))->capture_default_str();
+  app.add_option("--max-interval-width", config.max_interval_width_m,
+                 "degraded (wide_interval) when the distance interval is wider (m); 0: never")
+      ->check(CLI::NonNegativeNumber)->capture_default_str();
+  app.add_option("--overlay", overlay, "write a PNG of each frame's command into this folder (created if needed)");
   app.add_option("--out", output, "also write the JSON lines to this file (each line appended whole)");
   app.add_flag("--verbose,-v", verbose, "add candidates, bucket, regime and timings; log the models on stderr");
   if (auto rc = rasr::cli::parse(app, "rasr-run", argc, argv, {{"--output", "--out"}})) return *rc;
@@ -117,6 +139,9 @@ int main(int argc, char** argv) {
     config.dpt_winograd_tile = rasr::backbone::parse_dpt_conv(backbone_flags.dpt_conv);
     config.same_view = same_view == "name" ? rasr::SameView::by_name
                        : same_view == "off" ? rasr::SameView::off : rasr::SameView::by_content;
+    config.aspect = aspect == "crop" ? rasr::AspectPolicy::crop
+                    : aspect == "letterbox" ? rasr::AspectPolicy::letterbox : rasr::AspectPolicy::refuse;
+    if (!overlay.empty()) fs::create_directories(overlay);
     if (verbose) std::cerr << "rasr-run: loading models...\n";
     rasr::Navigator nav(config);
     if (verbose) std::cerr << "rasr-run: " << nav.summary() << "\n";
@@ -125,7 +150,15 @@ int main(int argc, char** argv) {
     std::optional<rasr::LineFile> out;
     if (!output.empty()) out.emplace(output);
     auto run_frame = [&](const fs::path& frame, const rasr::WatchedFrame* watched) {
-      const rasr::FrameLine line = rasr::navigate_frame(nav, frame, verbose, watched);
+      rasr::Command cmd;
+      const rasr::FrameLine line = rasr::navigate_frame(nav, frame, verbose, watched, {}, &cmd);
+      if (!overlay.empty() && !line.vanished) {
+        try {
+          rasr::write_command_overlay(frame, cmd, fs::path(overlay) / (frame.filename().string() + ".png"));
+        } catch (const rasr::Error& e) {
+          std::cerr << "rasr-run: warning: no overlay for " << frame.string() << ": " << e.what() << "\n";
+        }
+      }
       if (!line.ok()) std::cerr << "rasr-run: error: " << line.error << "\n";
       if (line.vanished) std::cerr << "rasr-run: skipped " << frame.string() << ": removed before it could be read\n";
       failed = failed || !line.ok();

@@ -21,6 +21,7 @@
 #include <array>
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <limits>
 #include <memory>
 #include <string>
@@ -241,6 +242,26 @@ class ThreadScope {
  private:
   int previous_ = 0;
   int previous_blas_ = 0;
+};
+
+// Cooperative stop of a running forward. While a StopScope is alive, encode() and decode() on
+// the same thread ask `should_stop` between transformer blocks (encoder and decoder) and before
+// each head, and throw backbone::Cancelled when it says yes; the latency of a stop is thus one
+// block. Scopes nest (the inner one is asked); an empty function never stops.
+class Cancelled : public Error {
+ public:
+  explicit Cancelled(const std::string& what) : Error(what) {}
+};
+class StopScope {
+ public:
+  explicit StopScope(std::function<bool()> should_stop);
+  ~StopScope();
+  StopScope(const StopScope&) = delete;
+  StopScope& operator=(const StopScope&) = delete;
+
+ private:
+  const std::function<bool()>* previous_;
+  std::function<bool()> should_stop_;
 };
 
 // Achieved fp32 GFLOP/s of an n x n x n matmul on the current threads (best of `repeats`): through

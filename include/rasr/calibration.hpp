@@ -9,6 +9,7 @@
 //   rasr::Command cmd2 = cal.command(c, phi, "a.jpg", "b.jpg");  // with the self-pair rule
 #include <cmath>
 #include <cstddef>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -20,6 +21,7 @@
 #include "rasr/detail/exact.hpp"
 #include "rasr/error.hpp"
 #include "rasr/heading.hpp"
+#include "rasr/intervals.hpp"
 #include "rasr/span.hpp"
 #include "rasr/stacker.hpp"
 
@@ -92,6 +94,12 @@ class BasicCalibration {
   }
   const DecoderChoice& decoder() const noexcept { return decoder_; }
 
+  // The optional calibrated intervals (rasr/intervals.hpp, the "intervals" entry of
+  // lastmeter_config.json): command() then fills distance_interval_m and heading_interval_deg.
+  // They never change the command's numbers.
+  void set_intervals(std::optional<CommandIntervals> intervals) { intervals_ = std::move(intervals); }
+  const std::optional<CommandIntervals>& intervals() const noexcept { return intervals_; }
+
   // Calibrated signed distance (metres, on the command grid) from the candidates. A decoder
   // needs the heading too: with one selected this throws rasr::ConfigError (use command()).
   Scalar distance(Span<Scalar> candidates, Trace* trace = nullptr) const {
@@ -158,6 +166,7 @@ class BasicCalibration {
       t->distance = static_cast<Scalar>(cmd.distance_m);
     }
     t->heading = static_cast<Scalar>(cmd.heading_deg);
+    if (intervals_) intervals_->apply(cmd, t->regime.bucket, t->regime.positive, t->regime.segment);
     if (!std::isfinite(cmd.heading_deg) || !std::isfinite(cmd.distance_m) || !std::isfinite(cmd.distance_continuous_m)) {
       throw InputError("the calibration gave a non-finite command (heading " + std::to_string(cmd.heading_deg) +
                        ", distance " + std::to_string(cmd.distance_m) + ") from finite inputs");
@@ -196,6 +205,7 @@ class BasicCalibration {
   HeadingTransform<Scalar> heading_;
   std::vector<std::string> head_names_;
   DecoderChoice decoder_;
+  std::optional<CommandIntervals> intervals_;
 };
 
 using Calibration = BasicCalibration<double>;

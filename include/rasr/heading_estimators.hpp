@@ -146,6 +146,13 @@ struct GeometricOptions {
   int robust_iterations = 10;
   double outlier_sigmas = 3.0;
   double residual_floor = 1e-9;
+  // The confidence count (DirectionalYaw::consistent), which never changes the fit: a point
+  // agrees with the final fit when its residual is at most inlier_tolerance x the target
+  // cloud's scale (the RMS distance of its points from their centroid). Unlike the robust
+  // loop's median rule, which always keeps at least half the points, this can reject any share,
+  // so consistent / valid_points spans [0, 1]: a clean pair gives about 1, a pair whose maps
+  // disagree (outliers, an unrelated goal) much less.
+  double inlier_tolerance = 0.05;
   // Ensemble weights of the a->b and b->a estimates (circular_mean_deg, must sum to 1).
   double weight_ab = 0.5;
   double weight_ba = 0.5;
@@ -157,6 +164,7 @@ struct DirectionalYaw {
   SimilarityFit<double> fit;      // src -> dst of that direction
   std::size_t valid_points = 0;   // finite, above min_confidence
   std::size_t inliers = 0;        // after robust refinement
+  std::size_t consistent = 0;     // valid points within inlier_tolerance of the final fit
   // The goal camera's centre in the current view's frame (pts3d_a's units: the a->b pass's
   // metric), by this direction's fit, and its length across the vertical axis.
   Eigen::Vector3d goal_centre = Eigen::Vector3d::Zero();
@@ -229,6 +237,54 @@ Eigen::Matrix<Scalar, 3, 1> goal_centre_from_ba(const SimilarityFit<Scalar>& ba)
   return -(ba.rotation.transpose() * ba.translation) / ba.scale;
 }
 
+// ---------------------------------------------------------------------------------------------
+// REP-103 body axes (ROS: x forward, y left, z up; yaw counter-clockwise seen from above, radians)
+// ---------------------------------------------------------------------------------------------
+//
+// The camera frame is OpenCV's (x right, y down, z forward). With the unit vertical axis v
+// (pointing down, GeometricOptions::vertical_axis), body up is -v, body forward is
+// forward_axis(v) and body left is up x forward; for the default forward camera that is
+// x_body = z_cam, y_body = -x_cam, z_body = -y_cam.
+
+// The rotation taking camera-frame vectors to body-frame ones (rows: forward, left, up).
+inline Eigen::Matrix3d camera_to_rep103(const Eigen::Vector3d& vertical_axis) {
+  const Eigen::Vector3d v = vertical_axis.normalized();
+  const Eigen::Vector3d up = -v, forward = forward_axis(v), left = up.cross(forward);
+  Eigen::Matrix3d m;
+  m.row(0) = forward.transpose();
+  m.row(1) = left.transpose();
+  m.row(2) = up.transpose();
+  return m;
+}
+
+// A clockwise-positive angle in degrees (the geometric yaw's and the command heading's sense)
+// as a REP-103 yaw: counter-clockwise positive, radians, in [-pi, pi).
+inline double rep103_yaw_rad(double clockwise_deg) {
+  constexpr double kPi = 3.141592653589793238462643383279502884;
+  const double r = -wrap180(clockwise_deg) * kPi / 180.0;  // in (-pi, pi]
+  return r >= kPi ? r - 2 * kPi : r;
+}
+
+// The goal camera's pose in the current camera's body frame.
+struct BodyPose {
+  double yaw_rad = 0;                                        // goal's yaw, counter-clockwise
+  Eigen::Vector3d translation = Eigen::Vector3d::Zero();    // goal centre (MASt3R's metric)
+  Eigen::Vector3d direction = Eigen::Vector3d::Zero();      // translation / |translation| (0 if 0)
+};
+
+// From the a->b fit (goal frame -> current frame: p_a = s R p_b + t, so R is the goal camera's
+// orientation and t its centre in the current camera's frame).
+inline BodyPose relative_pose_rep103(const SimilarityFit<double>& ab, const Eigen::Vector3d& vertical_axis) {
+  const Eigen::Matrix3d m = camera_to_rep103(vertical_axis);
+  const Eigen::Matrix3d r = m * ab.rotation * m.transpose();
+  BodyPose p;
+  p.yaw_rad = std::atan2(r(1, 0), r(0, 0));
+  p.translation = m * ab.translation;
+  const double n = p.translation.norm();
+  if (n > 0) p.direction = p.translation / n;
+  return p;
+}
+
 // Robust weighted similarity between matched float point maps (n points, xyz interleaved) with
 // per-point confidences of the source and the target. The weight is sqrt(conf_src * conf_dst)
 // (null confidences count as 1); non-finite points or confidences are skipped. `what` names the
@@ -236,7 +292,8 @@ Eigen::Matrix<Scalar, 3, 1> goal_centre_from_ba(const SimilarityFit<Scalar>& ba)
 template <class T>
 SimilarityFit<double> fit_point_maps(const T* src_xyz, const T* dst_xyz, const T* conf_src, const T* conf_dst,
                                      std::size_t n, const GeometricOptions& options, const std::string& what,
-                                     std::size_t* valid_points = nullptr, std::size_t* inliers = nullptr) {
+                                     std::size_t* valid_points = nullptr, std::size_t* inliers = nullptr,
+                                     std::size_t* consistent = nullptr) {
   std::vector<Eigen::Index> keep;
   keep.reserve(n);
   std::vector<double> w;
@@ -304,6 +361,14 @@ SimilarityFit<double> fit_point_maps(const T* src_xyz, const T* dst_xyz, const T
     throw InputError(what + ": " + e.what());
   }
   if (inliers) *inliers = fit.points;
+  if (consistent) {
+    const double tolerance = options.inlier_tolerance * spread;
+    std::size_t count = 0;
+    for (Eigen::Index j = 0; j < m; ++j) {
+      if ((dst.col(j) - (fit.scale * fit.rotation * src.col(j) + fit.translation)).norm() <= tolerance) ++count;
+    }
+    *consistent = count;
+  }
   return fit;
 }
 
@@ -347,10 +412,10 @@ GeometricHeading geometric_heading(const Points& pred1_pts3d, const Points& pred
 
   GeometricHeading out;
   out.ab.fit = fit_point_maps(p1 + 3 * n, p2, c1 + n, c2, n, options, "geometric heading (a->b: pts3d_b -> pts3d_b_in_a)",
-                              &out.ab.valid_points, &out.ab.inliers);
+                              &out.ab.valid_points, &out.ab.inliers, &out.ab.consistent);
   out.ab.yaw_deg = twist_angle_deg<double>(out.ab.fit.rotation, axis);
   out.ba.fit = fit_point_maps(p1, p2 + 3 * n, c1, c2 + n, n, options, "geometric heading (b->a: pts3d_a -> pts3d_a_in_b)",
-                              &out.ba.valid_points, &out.ba.inliers);
+                              &out.ba.valid_points, &out.ba.inliers, &out.ba.consistent);
   out.ba.yaw_deg = wrap180(-twist_angle_deg<double>(out.ba.fit.rotation, axis));
   const double yaws[2] = {out.ab.yaw_deg, out.ba.yaw_deg};
   const double weights[2] = {options.weight_ab, options.weight_ba};

@@ -24,6 +24,20 @@ namespace rasr::backbone {
 
 using namespace layers;
 
+namespace {
+thread_local const std::function<bool()>* stop_check = nullptr;
+
+// Between blocks: the StopScope's check, if any, on this thread.
+void check_stop(const char* where) {
+  if (stop_check && *stop_check && (*stop_check)()) throw Cancelled(std::string("backbone::Mast3r::") + where + ": stopped");
+}
+}  // namespace
+
+StopScope::StopScope(std::function<bool()> should_stop) : previous_(stop_check), should_stop_(std::move(should_stop)) {
+  stop_check = &should_stop_;
+}
+StopScope::~StopScope() { stop_check = previous_; }
+
 struct Mast3r::Impl {
   Mast3rConfig config;
   std::string source;
@@ -69,7 +83,10 @@ struct Mast3r::Impl {
     const std::int64_t nh = images.size(2) / ps, nw = images.size(3) / ps;
     Tensor patches = images.view({b, 3, nh, ps, nw, ps}).permute({0, 2, 4, 1, 3, 5}).reshape({b, nh * nw, -1});
     Tensor x = patch_embed(patches).to(at::kFloat);  // the residual stream stays fp32 in bf16
-    for (const auto& block : encoder) x = block(x, rope);
+    for (const auto& block : encoder) {
+      check_stop("encode");
+      x = block(x, rope);
+    }
     return enc_norm(x);
   }
 
@@ -131,6 +148,7 @@ struct Mast3r::Impl {
     std::optional<profiling::Region> region(std::in_place, "decoder");
     const Rope dec_rope(nh, nw, c.dec_embed_dim / c.dec_num_heads, c.rope_freq);
     for (int layer = 1; layer <= c.dec_depth; ++layer) {
+      check_stop("decode");
       Tensor next1 = decoder1[layer - 1](f1, f2, dec_rope);
       Tensor next2 = decoder2[layer - 1](f2, f1, dec_rope);
       f1 = std::move(next1);
@@ -152,7 +170,9 @@ struct Mast3r::Impl {
       }
     region.reset();
     const bool with_local = local == LocalFeatures::compute;
+    check_stop("decode");
     const auto r1 = run_head(head1, tokens1, nh, nw, with_local);
+    check_stop("decode");
     const auto r2 = run_head(head2, tokens2, nh, nw, with_local);
     profiling::Region post("postprocess");
     DirectionOutputs out;

@@ -101,6 +101,16 @@ json run_fit(const FitRun& r) {
                                   : ""));
   FitResult fit = fit_calibration(fit_rows, options);
   fit.timings.insert(fit.timings.begin(), {"load_csv", load_seconds, load_cpu});
+  if (r.conformal.coverage > 0) {
+    const auto c0 = std::chrono::steady_clock::now();
+    const std::clock_t cpu0 = std::clock();
+    ConformalOptions conformal = r.conformal;
+    conformal.seed = r.seed + 1;
+    io::log(r.log, LogLevel::info, fmt::format("rasr-fit: conformal intervals at coverage {}", conformal.coverage));
+    fit.config.intervals = conformal_intervals(fit_rows, options, conformal);
+    fit.timings.push_back({"conformal_intervals", io::seconds_since(c0),
+                           static_cast<double>(std::clock() - cpu0) / CLOCKS_PER_SEC});
+  }
 
   json summary = json::object();
   json run = {{"calib", r.calib.string()},
@@ -133,9 +143,21 @@ json run_fit(const FitRun& r) {
                                : json::array({"plots/mixture_weights.png"});
   }
   const Ablation* scored = ablation ? &*ablation : nullptr;
-  const json report = report_json(fit, scored, run);
+  json report = report_json(fit, scored, run);
+  std::string markdown = report_markdown(fit, scored, run);
+  if (fit.config.intervals && has_holdout) {
+    Calibration with_intervals = fit.calibration();
+    with_intervals.set_intervals(fit.config.intervals);
+    const CoverageReport coverage = measure_coverage(with_intervals, holdout_rows);
+    report["intervals"] = to_json(coverage, *fit.config.intervals);
+    markdown += coverage_markdown(coverage, *fit.config.intervals,
+                                  has_diag ? "diagnostic table (--diag)" : "held-out scenes of --calib");
+    summary["interval_coverage"] = {{"nominal", coverage.nominal},
+                                    {"distance", coverage.overall.distance_coverage},
+                                    {"heading", coverage.overall.heading_coverage}};
+  }
   formats::write_file_atomically(r.out / "report.json", report.dump(2) + "\n");
-  formats::write_file_atomically(r.out / "report.md", report_markdown(fit, scored, run));
+  formats::write_file_atomically(r.out / "report.md", markdown);
   summary["report_md"] = (r.out / "report.md").string();
   summary["report_json"] = (r.out / "report.json").string();
   if (r.plots) summary["plots"] = (r.out / "plots").string();

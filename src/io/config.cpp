@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <cmath>
 #include <fstream>
 #include <initializer_list>
 #include <sstream>
@@ -164,7 +165,7 @@ CalibrationConfig parse_calibration_config(const json& document, const std::stri
   if (!document.is_object()) root.fail("expected a JSON object");
   CalibrationConfig config;
 
-  root.check_keys({"stacker_candidate", "params", "segment_params", "head_names", "mode", "decoder"}, true);
+  root.check_keys({"stacker_candidate", "params", "segment_params", "head_names", "mode", "decoder", "intervals"}, true);
   const Node stacker = root.at("stacker_candidate");
   stacker.check_keys({"name", "gate", "boundaries", "weights"}, false);
   const Gate gate = with_context(stacker.at("gate"), [&] { return Gate::parse(stacker.at("gate").string()); });
@@ -211,9 +212,10 @@ CalibrationConfig parse_calibration_config(const json& document, const std::stri
   }
   if (root.has("mode")) config.mode = root.at("mode").string();
   if (root.has("decoder")) config.decoder = parse_decoder(document.at("decoder"), source + ": /decoder");
+  if (root.has("intervals")) config.intervals = parse_intervals(document.at("intervals"), source + ": /intervals", buckets);
   for (const auto& [key, value] : document.items()) {
     if (key != "stacker_candidate" && key != "params" && key != "segment_params" && key != "head_names" && key != "mode" &&
-        key != "decoder") {
+        key != "decoder" && key != "intervals") {
       config.metadata[key] = value;
     }
   }
@@ -252,6 +254,7 @@ Calibration load_calibration(const std::filesystem::path& config_path, const std
   HeadingTransform<double> heading = load_heading_transform(heading_path);
   Calibration calibration(std::move(config.stacker), std::move(config.regimes), heading, std::move(config.head_names));
   calibration.set_decoder(std::move(config.decoder));
+  calibration.set_intervals(std::move(config.intervals));
   return calibration;
 }
 
@@ -286,6 +289,7 @@ json to_json(const CalibrationConfig& config) {
   j["params"] = params;
   if (!segments.empty()) j["segment_params"] = segments;
   if (config.decoder.enabled()) j["decoder"] = to_json(config.decoder);
+  if (config.intervals) j["intervals"] = to_json(*config.intervals);
   return j;
 }
 
@@ -307,6 +311,112 @@ void save_heading_transform(const std::filesystem::path& path, const HeadingTran
   json j = metadata.is_object() ? metadata : json::object();
   j.update(to_json(transform));
   formats::write_file_atomically(path, j.dump(2) + "\n");
+}
+
+// ----------------------------------------------------------------- the "intervals" entry
+
+namespace {
+
+Interval parse_interval(const Node& node) {
+  if (node.array_size() != 2) node.fail("expected [lo, hi]");
+  const Interval i{node.at(0).number(), node.at(1).number()};
+  if (!(std::isfinite(i.lo) && std::isfinite(i.hi) && i.lo <= i.hi)) {
+    node.fail(fmt::format("expected finite lo <= hi, got [{}, {}]", i.lo, i.hi));
+  }
+  return i;
+}
+
+ErrorBounds parse_bounds(const Node& node) {
+  ErrorBounds b;
+  b.distance_m = parse_interval(node.at("distance_m"));
+  b.heading_deg = parse_interval(node.at("heading_deg"));
+  const double rows = node.number_or("rows", 0.0);
+  if (!(rows >= 0 && rows == std::floor(rows))) node.fail(fmt::format("rows must be a count, got {}", rows));
+  b.rows = static_cast<std::size_t>(rows);
+  return b;
+}
+
+json bounds_to_json(const ErrorBounds& b) {
+  return {{"distance_m", {b.distance_m.lo, b.distance_m.hi}},
+          {"heading_deg", {b.heading_deg.lo, b.heading_deg.hi}},
+          {"rows", b.rows}};
+}
+
+}  // namespace
+
+CommandIntervals parse_intervals(const json& j, const std::string& where, std::size_t buckets) {
+  const Node root(j, where);
+  if (!j.is_object()) root.fail("expected a JSON object");
+  root.check_keys({"method", "coverage", "min_rows", "global", "buckets", "regimes"}, true);
+  CommandIntervals out;
+  if (root.has("method") && root.at("method").string() != "split_conformal") {
+    root.at("method").fail("unknown method (expected split_conformal)");
+  }
+  out.coverage = root.at("coverage").number();
+  if (!(out.coverage > 0 && out.coverage < 1)) root.at("coverage").fail("must be in (0, 1)");
+  const double min_rows = root.number_or("min_rows", 0.0);
+  if (!(min_rows >= 0 && min_rows == std::floor(min_rows))) root.at("min_rows").fail("must be a count");
+  out.min_rows = static_cast<std::size_t>(min_rows);
+  out.global = parse_bounds(root.at("global"));
+  out.buckets.assign(buckets, std::nullopt);
+  auto bucket_of = [&](const Node& n) {
+    const double b = n.at("bucket").number();
+    if (!(b >= 0 && b == std::floor(b) && b < static_cast<double>(buckets))) {
+      n.at("bucket").fail(fmt::format("must be a bucket index below {}", buckets));
+    }
+    return static_cast<std::size_t>(b);
+  };
+  if (root.has("buckets")) {
+    const Node list = root.at("buckets");
+    for (std::size_t i = 0; i < list.array_size(); ++i) {
+      const Node e = list.at(i);
+      e.check_keys({"bucket", "distance_m", "heading_deg", "rows"}, false);
+      out.buckets[bucket_of(e)] = parse_bounds(e);
+    }
+  }
+  if (root.has("regimes")) {
+    const Node list = root.at("regimes");
+    for (std::size_t i = 0; i < list.array_size(); ++i) {
+      const Node e = list.at(i);
+      e.check_keys({"bucket", "sign", "segment", "distance_m", "heading_deg", "rows"}, false);
+      RegimeBounds r;
+      r.bucket = bucket_of(e);
+      const std::string sign = e.at("sign").string();
+      if (sign != "pos" && sign != "neg") e.at("sign").fail("expected \"pos\" or \"neg\"");
+      r.positive = sign == "pos";
+      if (e.has("segment") && !e.at("segment").raw().is_null()) {
+        const double seg = e.at("segment").number();
+        if (!(seg >= 0 && seg == std::floor(seg))) e.at("segment").fail("must be a segment index or null");
+        r.segment = static_cast<std::size_t>(seg);
+      }
+      r.bounds = parse_bounds(e);
+      out.regimes.push_back(r);
+    }
+  }
+  return out;
+}
+
+json to_json(const CommandIntervals& in) {
+  json j = {{"method", "split_conformal"}, {"coverage", in.coverage}, {"min_rows", in.min_rows},
+            {"global", bounds_to_json(in.global)}};
+  json buckets = json::array();
+  for (std::size_t b = 0; b < in.buckets.size(); ++b) {
+    if (!in.buckets[b]) continue;
+    json e = bounds_to_json(*in.buckets[b]);
+    e["bucket"] = b;
+    buckets.push_back(e);
+  }
+  j["buckets"] = buckets;
+  json regimes = json::array();
+  for (const RegimeBounds& r : in.regimes) {
+    json e = bounds_to_json(r.bounds);
+    e["bucket"] = r.bucket;
+    e["sign"] = r.positive ? "pos" : "neg";
+    e["segment"] = r.segment ? json(*r.segment) : json(nullptr);
+    regimes.push_back(e);
+  }
+  j["regimes"] = regimes;
+  return j;
 }
 
 // ------------------------------------------------------------------- the "decoder" entry

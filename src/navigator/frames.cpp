@@ -28,8 +28,20 @@ std::string json_quoted(const std::string& s) {
   return out + "\"";
 }
 
+namespace {
+std::string interval_json(const std::optional<Interval>& i) {
+  return i ? fmt::format("[{:.6f}, {:.6f}]", i->lo, i->hi) : std::string("null");
+}
+}  // namespace
+
 std::string command_json(const std::string& current, const Command& cmd, const NavigationTrace& t,
                          const CommandJsonOptions& options) {
+  if (cmd.status == CommandStatus::failed) {
+    return frame_error_json(current, cmd.message, cmd.reasons.empty() ? std::string("bad_input") : cmd.reasons.front());
+  }
+  if (cmd.status == CommandStatus::cancelled) {
+    return fmt::format("{{\"current\": {}, \"status\": \"cancelled\"}}\n", json_quoted(current));
+  }
   std::string j = fmt::format("{{\"current\": {}, \"heading_deg\": {:.6f}, \"distance_m\": {:.6f}, \"status\": \"{}\"",
                               json_quoted(current), cmd.heading_deg, cmd.distance_m, status_name(cmd.status));
   j += fmt::format(", \"heading_continuous_deg\": {:.6f}, \"distance_continuous_m\": {:.6f}, \"candidate_spread_m\": "
@@ -37,6 +49,16 @@ std::string command_json(const std::string& current, const Command& cmd, const N
                    cmd.heading_continuous_deg, cmd.distance_continuous_m, cmd.candidate_spread_m,
                    cmd.inlier_fraction ? fmt::format("{:.6f}", *cmd.inlier_fraction) : std::string("null"),
                    cmd.replaced_values);
+  j += fmt::format(", \"distance_interval_m\": {}, \"heading_interval_deg\": {}, \"arrived\": {}, \"reasons\": [",
+                   interval_json(cmd.distance_interval_m), interval_json(cmd.heading_interval_deg),
+                   cmd.arrived ? "true" : "false");
+  for (std::size_t i = 0; i < cmd.reasons.size(); ++i) j += (i ? ", " : "") + json_quoted(cmd.reasons[i]);
+  j += "]";
+  if (options.verbose && t.relative_pose) {
+    const auto& p = *t.relative_pose;
+    j += fmt::format(", \"relative_pose_rep103\": {{\"yaw_rad\": {:.6f}, \"direction\": [{:.6f}, {:.6f}, {:.6f}]}}", p.yaw_rad,
+                     p.direction.x(), p.direction.y(), p.direction.z());
+  }
   if (options.verbose) {
     j += fmt::format(", \"self_pair\": {}", t.calibration.self_pair ? "true" : "false");
     if (!t.calibration.self_pair) {
@@ -77,21 +99,34 @@ std::string command_json(const std::string& current, const Command& cmd, const N
   return j + "}\n";
 }
 
-std::string frame_error_json(const std::string& current, const std::string& message) {
-  return fmt::format("{{\"current\": {}, \"error\": {}}}\n", json_quoted(current), json_quoted(message));
+std::string frame_error_json(const std::string& current, const std::string& message, const std::string& reason) {
+  return fmt::format("{{\"current\": {}, \"status\": \"failed\", \"reasons\": [{}], \"error\": {}}}\n",
+                     json_quoted(current), json_quoted(reason), json_quoted(message));
 }
 
-FrameLine navigate_frame(const Navigator& nav, const fs::path& frame, bool verbose, const WatchedFrame* watched) {
+FrameLine navigate_frame(const Navigator& nav, const fs::path& frame, bool verbose, const WatchedFrame* watched,
+                         const CallOptions& call, Command* command) {
   FrameLine line;
+  Command cmd;
+  std::string error;
   try {
     NavigationTrace trace;
-    const Command cmd = nav.navigate(frame, &trace);
-    CommandJsonOptions options;
-    options.verbose = verbose;
-    options.geometric = nav.config().heading_model.empty();
-    options.decoder = nav.calibration().decoder().enabled();
-    line.json = command_json(frame.string(), cmd, trace, options);
+    cmd = nav.navigate(frame, call, &trace);
+    if (cmd.status == CommandStatus::failed) {
+      error = cmd.message;
+    } else {
+      CommandJsonOptions options;
+      options.verbose = verbose;
+      options.geometric = nav.config().heading_model.empty();
+      options.decoder = nav.calibration().decoder().enabled();
+      line.json = command_json(frame.string(), cmd, trace, options);
+    }
   } catch (const Error& e) {
+    error = e.what();
+    cmd = Command::failed("error", error);
+  }
+  if (command) *command = cmd;
+  if (!error.empty()) {
     io::FileStamp stamp;
     if (watched && !io::stat_file(frame, stamp)) {
       // Gone between the scan and the read: skipped with the reason, not a failed frame.
@@ -99,8 +134,8 @@ FrameLine navigate_frame(const Navigator& nav, const fs::path& frame, bool verbo
       line.json = fmt::format("{{\"current\": {}, \"vanished\": \"the file was removed before it could be read\"}}\n",
                               json_quoted(frame.string()));
     } else {
-      line.error = e.what();
-      line.json = frame_error_json(frame.string(), line.error);
+      line.error = error;
+      line.json = frame_error_json(frame.string(), line.error, cmd.reasons.empty() ? "error" : cmd.reasons.front());
     }
   }
   if (watched) {

@@ -1,6 +1,8 @@
 #include "rasr/navigator/navigator.hpp"
 
 #include <fmt/format.h>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include <algorithm>
 #include <chrono>
@@ -29,6 +31,28 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 using io::seconds_since;
+
+// A bad frame, with the reason code a failed Command carries (rasr/command.hpp). An InputError,
+// so the throwing forms of navigate() keep their error class.
+class FrameError : public InputError {
+ public:
+  FrameError(std::string reason, const std::string& what) : InputError(what), reason_(std::move(reason)) {}
+  const std::string& reason() const noexcept { return reason_; }
+
+ private:
+  std::string reason_;
+};
+
+// Re-throws the InputError in flight with `prefix` before its message, keeping its reason.
+[[noreturn]] void rethrow_with_prefix(const std::string& prefix) {
+  try {
+    throw;
+  } catch (const FrameError& e) {
+    throw FrameError(e.reason(), prefix + e.what());
+  } catch (const InputError& e) {
+    throw InputError(prefix + e.what());
+  }
+}
 
 // What the tools write and read back: "%.6f" parsed as a double.
 double like_file(double value) {
@@ -64,13 +88,13 @@ std::optional<fs::path> find_backbone(const fs::path& dir) {
 // replicated, alpha dropped), the same bytes OpenCV's cvtColor gives for these conversions.
 image::RgbImage to_rgb(const ImageView& view, const char* which) {
   if (view.data == nullptr || view.width <= 0 || view.height <= 0) {
-    throw InputError(fmt::format("{} image is empty ({}x{}{})", which, view.width, view.height,
-                                 view.data ? "" : ", no data"));
+    throw FrameError("bad_image", fmt::format("{} image is empty ({}x{}{})", which, view.width, view.height,
+                                              view.data ? "" : ", no data"));
   }
   const int channels = channel_count(view.format);
   const std::ptrdiff_t stride = view.row_bytes();
   if (stride < static_cast<std::ptrdiff_t>(view.width) * channels) {
-    throw InputError(fmt::format("{} image: stride {} bytes is shorter than a row of {} {} pixels ({} bytes)", which,
+    throw FrameError("bad_image", fmt::format("{} image: stride {} bytes is shorter than a row of {} {} pixels ({} bytes)", which,
                                  stride, view.width, pixel_format_name(view.format), view.width * channels));
   }
   // Where R, G and B sit within a pixel.
@@ -105,11 +129,12 @@ Command same_view_command(NavigationTrace& t) {
 // Decoded exactly as the tools decode it (rasr::image::read_rgb), so both agree.
 image::RgbImage read_image(const fs::path& path, const char* which) {
   std::error_code ec;
-  if (!fs::is_regular_file(path, ec)) throw InputError(fmt::format("{} image not found: {}", which, path.string()));
+  if (!fs::is_regular_file(path, ec))
+    throw FrameError("image_not_found", fmt::format("{} image not found: {}", which, path.string()));
   try {
     return image::read_rgb(path);
   } catch (const Error& e) {
-    throw InputError(fmt::format("{} image {} could not be decoded: {}", which, path.string(), e.what()));
+    throw FrameError("undecodable_image", fmt::format("{} image {} could not be decoded: {}", which, path.string(), e.what()));
   }
 }
 
@@ -137,17 +162,45 @@ xt::xtensor<float, 4> preprocess_view(const image::RgbImage& rgb, int size, cons
   try {
     return image::preprocess(rgb, prep);
   } catch (const Error& e) {
-    throw InputError(fmt::format("{} image ({}x{}) cannot be preprocessed: {}", which, rgb.width, rgb.height, e.what()));
+    throw FrameError("bad_image",
+                     fmt::format("{} image ({}x{}) cannot be preprocessed: {}", which, rgb.width, rgb.height, e.what()));
   }
 }
 
 void require_same_input(const xt::xtensor<float, 4>& current, int current_w, int current_h,
                         const std::array<std::size_t, 4>& goal_shape, int goal_w, int goal_h) {
   if (current.shape() == goal_shape) return;
-  throw InputError(fmt::format("current image {}x{} and goal image {}x{} preprocess to different sizes ({} vs {}); "
-                               "both views must have the same aspect ratio",
+  throw FrameError("aspect_ratio",
+                   fmt::format("current image {}x{} and goal image {}x{} preprocess to different sizes ({} vs {}); "
+                               "both views must have the same aspect ratio (NavigatorConfig::aspect: crop or letterbox "
+                               "adapts the current view)",
                                current_w, current_h, goal_w, goal_h, format_shape(current.shape()),
                                format_shape(goal_shape)));
+}
+
+// The current view adapted to the goal's width x height by the aspect policy (crop or letterbox).
+image::RgbImage fit_to_goal(const image::RgbImage& rgb, int goal_w, int goal_h, AspectPolicy policy) {
+  const cv::Mat src(rgb.height, rgb.width, CV_8UC3, const_cast<std::uint8_t*>(rgb.pixels.data()));
+  image::RgbImage out(goal_w, goal_h);
+  cv::Mat dst(goal_h, goal_w, CV_8UC3, out.pixels.data());
+  if (policy == AspectPolicy::crop) {
+    // The largest centred window of the goal's aspect ratio.
+    int w = rgb.width, h = static_cast<int>(std::lround(static_cast<double>(rgb.width) * goal_h / goal_w));
+    if (h > rgb.height) {
+      h = rgb.height;
+      w = static_cast<int>(std::lround(static_cast<double>(rgb.height) * goal_w / goal_h));
+    }
+    w = std::max(1, std::min(w, rgb.width));
+    h = std::max(1, std::min(h, rgb.height));
+    const cv::Rect window((rgb.width - w) / 2, (rgb.height - h) / 2, w, h);
+    cv::resize(src(window), dst, dst.size(), 0, 0, cv::INTER_LINEAR);
+  } else {
+    const double scale = std::min(static_cast<double>(goal_w) / rgb.width, static_cast<double>(goal_h) / rgb.height);
+    const int w = std::max(1, std::min(goal_w, static_cast<int>(std::lround(rgb.width * scale))));
+    const int h = std::max(1, std::min(goal_h, static_cast<int>(std::lround(rgb.height * scale))));
+    cv::resize(src, dst(cv::Rect((goal_w - w) / 2, (goal_h - h) / 2, w, h)), cv::Size(w, h), 0, 0, cv::INTER_LINEAR);
+  }
+  return out;
 }
 
 }  // namespace
@@ -158,8 +211,8 @@ std::vector<std::pair<std::string, double>> StageTimings::stages() const {
           {"calibration", calibration}};
 }
 
-// The goal of set_goal(): encoded once, read by every navigate(current).
-struct FixedGoal {
+// The goal of set_goal(): encoded once, read by every navigate(current); immutable once made.
+struct Navigator::Goal {
   backbone::EncodedImage encoded;
   std::array<std::size_t, 4> input_shape{};  // preprocessed (1, 3, H, W)
   int width = 0, height = 0;              // of the decoded image
@@ -169,7 +222,10 @@ struct FixedGoal {
 
 struct Navigator::Impl {
   NavigatorConfig config;
-  std::optional<FixedGoal> goal;
+  // The goal handle: swapped under the mutex, never changed in place, so a running call keeps
+  // the goal it started with.
+  mutable std::mutex goal_mutex;
+  std::shared_ptr<const Goal> goal;
   backbone::Mast3r model;
   std::vector<io::DistanceHead> heads;
   std::vector<std::vector<std::size_t>> head_columns;  // descriptor index per head feature
@@ -275,6 +331,17 @@ Navigator::Navigator(NavigatorConfig config, std::optional<backbone::Mast3r> pre
   if (!(config.min_inlier_fraction >= 0.0 && config.min_inlier_fraction <= 1.0)) {
     throw ConfigError(fmt::format("min_inlier_fraction must be in [0, 1], got {}", config.min_inlier_fraction));
   }
+  if (!(config.max_interval_width_m >= 0.0 && std::isfinite(config.max_interval_width_m))) {
+    throw ConfigError(fmt::format("max_interval_width_m must be finite and >= 0 (0: off), got {}",
+                                  config.max_interval_width_m));
+  }
+  if (!(config.geometric.inlier_tolerance > 0.0 && std::isfinite(config.geometric.inlier_tolerance))) {
+    throw ConfigError(fmt::format("geometric.inlier_tolerance must be finite and > 0, got {}",
+                                  config.geometric.inlier_tolerance));
+  }
+  if (!(config.arrival.max_distance_m >= 0.0 && std::isfinite(config.arrival.max_distance_m))) {
+    throw ConfigError(fmt::format("arrival.max_distance_m must be finite and >= 0, got {}", config.arrival.max_distance_m));
+  }
   Calibration calibration = io::load_calibration(config.calibration, config.heading_transform);
   if (config.heads.size() != calibration.heads()) {
     std::string list;
@@ -371,8 +438,12 @@ Command Navigator::navigate_rgb(const image::RgbImage& rgb_a, const image::RgbIm
   const auto start = restart_trace(t);
 
   auto t0 = Clock::now();
-  const xt::xtensor<float, 4> input_a = preprocess_view(rgb_a, s.config.image_size, "current");
+  xt::xtensor<float, 4> input_a = preprocess_view(rgb_a, s.config.image_size, "current");
   const xt::xtensor<float, 4> input_b = preprocess_view(rgb_b, s.config.image_size, "goal");
+  if (input_a.shape() != input_b.shape() && s.config.aspect != AspectPolicy::refuse) {
+    input_a = preprocess_view(fit_to_goal(rgb_a, rgb_b.width, rgb_b.height, s.config.aspect), s.config.image_size,
+                              "current");
+  }
   require_same_input(input_a, rgb_a.width, rgb_a.height, input_b.shape(), rgb_b.width, rgb_b.height);
   t.input_size = {static_cast<int>(input_a.shape()[2]), static_cast<int>(input_a.shape()[3])};
   t.timings.preprocess = seconds_since(t0);
@@ -383,14 +454,15 @@ Command Navigator::navigate_rgb(const image::RgbImage& rgb_a, const image::RgbIm
   return finish(encoded_a, encoded_b, t, start);
 }
 
-Command Navigator::navigate_to_goal(const image::RgbImage& rgb, NavigationTrace& t) const {
+Command Navigator::navigate_to_goal(const image::RgbImage& rgb, const Goal& goal, NavigationTrace& t) const {
   const Impl& s = *impl_;
-  if (!s.goal) throw_no_goal();
-  const FixedGoal& goal = *s.goal;
   const auto start = restart_trace(t);
 
   auto t0 = Clock::now();
-  const xt::xtensor<float, 4> input = preprocess_view(rgb, s.config.image_size, "current");
+  xt::xtensor<float, 4> input = preprocess_view(rgb, s.config.image_size, "current");
+  if (input.shape() != goal.input_shape && s.config.aspect != AspectPolicy::refuse) {
+    input = preprocess_view(fit_to_goal(rgb, goal.width, goal.height, s.config.aspect), s.config.image_size, "current");
+  }
   require_same_input(input, rgb.width, rgb.height, goal.input_shape, goal.width, goal.height);
   t.input_size = {static_cast<int>(input.shape()[2]), static_cast<int>(input.shape()[3])};
   t.timings.preprocess = seconds_since(t0);
@@ -465,7 +537,13 @@ Command Navigator::finish(const backbone::EncodedImage& current, const backbone:
     }
     phi = s.ridge->predict(Span<double>(x));
   } else {
-    if (f.geometric_error) std::rethrow_exception(f.geometric_error);
+    if (f.geometric_error) {
+      try {
+        std::rethrow_exception(f.geometric_error);
+      } catch (const InputError& e) {
+        throw FrameError("fit_failed", e.what());
+      }
+    }
     t.geometric = *f.geometric;
     phi = t.geometric.heading_deg;
   }
@@ -473,14 +551,26 @@ Command Navigator::finish(const backbone::EncodedImage& current, const backbone:
   t.timings.heading = seconds_since(t0) + f.geometric_seconds;
 
   t0 = Clock::now();
-  Command cmd = s.calibration.command(Span<double>(t.candidates), t.phi, &t.calibration);
+  Command cmd;
+  try {
+    cmd = s.calibration.command(Span<double>(t.candidates), t.phi, &t.calibration);
+  } catch (const InputError& e) {
+    throw FrameError("non_finite", e.what());
+  }
   cmd.replaced_values = replaced;
   if (!s.ridge) {
     const std::size_t valid = t.geometric.ab.valid_points + t.geometric.ba.valid_points;
-    cmd.inlier_fraction = valid ? static_cast<double>(t.geometric.ab.inliers + t.geometric.ba.inliers) / valid : 0.0;
+    cmd.inlier_fraction =
+        valid ? static_cast<double>(t.geometric.ab.consistent + t.geometric.ba.consistent) / valid : 0.0;
+    t.relative_pose = heading::relative_pose_rep103(t.geometric.ab.fit, s.config.geometric.vertical_axis);
   }
-  if (replaced > 0 || (cmd.inlier_fraction && *cmd.inlier_fraction < s.config.min_inlier_fraction))
-    cmd.status = CommandStatus::degraded;
+  if (replaced > 0) cmd.reasons.push_back("replaced_values");
+  if (cmd.inlier_fraction && *cmd.inlier_fraction < s.config.min_inlier_fraction) cmd.reasons.push_back("low_inliers");
+  if (s.config.max_interval_width_m > 0 && cmd.distance_interval_m &&
+      cmd.distance_interval_m->width() > s.config.max_interval_width_m)
+    cmd.reasons.push_back("wide_interval");
+  if (!cmd.reasons.empty()) cmd.status = CommandStatus::degraded;
+  cmd.arrived = s.config.arrival(cmd);
   t.timings.calibration = seconds_since(t0);
   t.timings.total = seconds_since(start) + t.timings.load_images;
   return cmd;
@@ -503,23 +593,34 @@ Command Navigator::navigate(const fs::path& current, const fs::path& goal, Navig
     if (rule == SameView::by_content && same_pixels(a, b)) return same_view_command(t);
     try {
       return navigate_rgb(a, b, t);
-    } catch (const InputError& e) {
-      throw InputError(fmt::format("{} -> {}: {}", current.string(), goal.string(), e.what()));
+    } catch (const InputError&) {
+      rethrow_with_prefix(fmt::format("{} -> {}: ", current.string(), goal.string()));
     }
   });
 }
 
 void Navigator::set_goal_rgb(const image::RgbImage& rgb, std::string name) {
   const Impl& s = *impl_;
-  FixedGoal goal;
+  auto goal = std::make_shared<Goal>();
   const xt::xtensor<float, 4> input = preprocess_view(rgb, s.config.image_size, "goal");
-  goal.encoded = s.model.encode(input);
-  goal.input_shape = input.shape();
-  goal.width = rgb.width;
-  goal.height = rgb.height;
-  goal.name = std::move(name);
-  if (s.config.same_view == SameView::by_content) goal.pixels = rgb;
-  impl_->goal = std::move(goal);  // only now: a failure above keeps the previous goal
+  goal->encoded = s.model.encode(input);
+  goal->input_shape = input.shape();
+  goal->width = rgb.width;
+  goal->height = rgb.height;
+  goal->name = std::move(name);
+  if (s.config.same_view == SameView::by_content) goal->pixels = rgb;
+  // Only now, and as a whole: a failure above keeps the previous goal, and running calls keep
+  // theirs (they hold their own reference).
+  std::shared_ptr<const Goal> old;
+  {
+    std::lock_guard<std::mutex> lock(impl_->goal_mutex);
+    old = std::exchange(impl_->goal, std::move(goal));
+  }
+}
+
+std::shared_ptr<const Navigator::Goal> Navigator::current_goal() const {
+  std::lock_guard<std::mutex> lock(impl_->goal_mutex);
+  return impl_->goal;
 }
 
 void Navigator::set_goal(const ImageView& goal) {
@@ -538,33 +639,48 @@ void Navigator::set_goal(const fs::path& goal) {
   });
 }
 
-void Navigator::clear_goal() noexcept { impl_->goal.reset(); }
-bool Navigator::has_goal() const noexcept { return impl_->goal.has_value(); }
+void Navigator::clear_goal() noexcept {
+  std::shared_ptr<const Goal> old;
+  std::lock_guard<std::mutex> lock(impl_->goal_mutex);
+  old.swap(impl_->goal);
+}
+bool Navigator::has_goal() const noexcept {
+  std::lock_guard<std::mutex> lock(impl_->goal_mutex);
+  return impl_->goal != nullptr;
+}
+
+Command Navigator::call_view_goal(const ImageView& current, const Goal& goal, NavigationTrace& t) const {
+  const auto t0 = Clock::now();
+  const image::RgbImage rgb = to_rgb(current, "current");
+  const double convert = seconds_since(t0);
+  t.timings.load_images = 0;
+  if (impl_->config.same_view == SameView::by_content && same_pixels(rgb, goal.pixels)) return same_view_command(t);
+  const Command cmd = navigate_to_goal(rgb, goal, t);
+  t.timings.preprocess += convert;
+  t.timings.total += convert;
+  return cmd;
+}
 
 Command Navigator::navigate(const ImageView& current, NavigationTrace* trace) const {
   return at_boundary("Navigator::navigate", impl_->config.threads, [&]() -> Command {
-    if (!impl_->goal) throw_no_goal();
-    const auto t0 = Clock::now();
-    const image::RgbImage rgb = to_rgb(current, "current");
-    const double convert = seconds_since(t0);
+    const auto goal = current_goal();
+    if (!goal) throw_no_goal();
     NavigationTrace local;
-    NavigationTrace& t = trace ? *trace : local;
-    t.timings.load_images = 0;
-    if (impl_->config.same_view == SameView::by_content && same_pixels(rgb, impl_->goal->pixels))
-      return same_view_command(t);
-    const Command cmd = navigate_to_goal(rgb, t);
-    t.timings.preprocess += convert;
-    t.timings.total += convert;
-    return cmd;
+    return call_view_goal(current, *goal, trace ? *trace : local);
   });
 }
 
 Command Navigator::navigate(const fs::path& current, NavigationTrace* trace) const {
   return at_boundary("Navigator::navigate", impl_->config.threads, [&]() -> Command {
+    const auto goal = current_goal();
+    if (!goal) throw_no_goal();
     NavigationTrace local;
-    NavigationTrace& t = trace ? *trace : local;
-    if (!impl_->goal) throw_no_goal();
-    const FixedGoal& goal = *impl_->goal;
+    return call_path_goal(current, *goal, trace ? *trace : local);
+  });
+}
+
+Command Navigator::call_path_goal(const fs::path& current, const Goal& goal, NavigationTrace& t) const {
+  {
     const SameView rule = impl_->config.same_view;
     if (rule == SameView::by_name && !goal.name.empty() && is_self_pair(current.string(), goal.name)) {
       t.timings.load_images = 0;
@@ -575,11 +691,68 @@ Command Navigator::navigate(const fs::path& current, NavigationTrace* trace) con
     t.timings.load_images = seconds_since(t0);
     if (rule == SameView::by_content && same_pixels(rgb, goal.pixels)) return same_view_command(t);
     try {
-      return navigate_to_goal(rgb, t);
-    } catch (const InputError& e) {
-      throw InputError(fmt::format("{} -> {}: {}", current.string(), goal.name.empty() ? "goal" : goal.name, e.what()));
+      return navigate_to_goal(rgb, goal, t);
+    } catch (const InputError&) {
+      rethrow_with_prefix(fmt::format("{} -> {}: ", current.string(), goal.name.empty() ? "goal" : goal.name));
     }
-  });
+  }
+}
+
+namespace {
+
+// The controller forms: the call under a StopScope of the stop token and deadline, a bad frame
+// as status failed, a stop as status cancelled.
+template <class F>
+Command frame_call(const char* where, int threads, const CallOptions& call, NavigationTrace* trace, F&& body) {
+  NavigationTrace local;
+  NavigationTrace& t = trace ? *trace : local;
+  const auto should_stop = [&call] {
+    return call.stop.stop_requested() || (call.deadline && Clock::now() >= *call.deadline);
+  };
+  try {
+    return at_boundary(where, threads, [&]() -> Command {
+      if (should_stop()) throw backbone::Cancelled(std::string(where) + ": stopped before it started");
+      const backbone::StopScope scope(should_stop);
+      return body(t);
+    });
+  } catch (const backbone::Cancelled&) {
+    const double loading = t.timings.load_images;
+    t = NavigationTrace{};
+    t.timings.load_images = loading;
+    return Command::cancelled();
+  } catch (const FrameError& e) {
+    return Command::failed(e.reason(), e.what());
+  } catch (const InputError& e) {
+    return Command::failed("bad_input", e.what());
+  }
+}
+
+}  // namespace
+
+Command Navigator::navigate(const ImageView& current, const CallOptions& call, NavigationTrace* trace) const {
+  const auto goal = current_goal();
+  if (!goal) throw_no_goal();
+  return frame_call("Navigator::navigate", impl_->config.threads, call, trace,
+                    [&](NavigationTrace& t) { return call_view_goal(current, *goal, t); });
+}
+
+Command Navigator::navigate(const fs::path& current, const CallOptions& call, NavigationTrace* trace) const {
+  const auto goal = current_goal();
+  if (!goal) throw_no_goal();
+  return frame_call("Navigator::navigate", impl_->config.threads, call, trace,
+                    [&](NavigationTrace& t) { return call_path_goal(current, *goal, t); });
+}
+
+Command Navigator::navigate(const ImageView& current, const ImageView& goal, const CallOptions& call,
+                            NavigationTrace* trace) const {
+  return frame_call("Navigator::navigate", impl_->config.threads, call, trace,
+                    [&](NavigationTrace& t) { return navigate(current, goal, &t); });
+}
+
+Command Navigator::navigate(const fs::path& current, const fs::path& goal, const CallOptions& call,
+                            NavigationTrace* trace) const {
+  return frame_call("Navigator::navigate", impl_->config.threads, call, trace,
+                    [&](NavigationTrace& t) { return navigate(current, goal, &t); });
 }
 
 std::vector<Command> Navigator::navigate(const std::vector<std::pair<fs::path, fs::path>>& pairs,

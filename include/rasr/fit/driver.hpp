@@ -7,6 +7,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "rasr/fit/conformal.hpp"
 #include "rasr/fit/pipeline.hpp"
 #include "rasr/fit/table.hpp"
 #include "rasr/log.hpp"
@@ -27,6 +28,10 @@ struct FitRun {
   bool plots = true;            // plots/*.png
   bool export_holdout = true;   // holdout/ (with a hold-out)
   LogSink log;                  // stage lines and progress; empty: rasr::io::log_sink()
+  // Calibrated intervals (rasr/fit/conformal.hpp): written into lastmeter_config.json's
+  // "intervals" and their coverage measured on the scored rows; coverage 0: none. The scene
+  // split of the conformal rows uses seed + 1.
+  ConformalOptions conformal;
 };
 
 // Writes OUT/lastmeter_config.json, heading_transform.json, report.json, report.md, plots/ and

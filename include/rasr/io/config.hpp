@@ -5,6 +5,7 @@
 // validates everything; errors name the file and the JSON path, e.g.
 // "lastmeter_config.json: /stacker_candidate/weights/3: sums to 0.9, not 1".
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -14,6 +15,7 @@
 #include "rasr/calibration.hpp"
 #include "rasr/decoder.hpp"
 #include "rasr/heading_estimators.hpp"
+#include "rasr/intervals.hpp"
 #include "rasr/io/paths.hpp"  // also finds an installed package's bundled models
 
 namespace rasr::io {
@@ -25,6 +27,9 @@ struct CalibrationConfig {
   std::string mode = "bucket_sign_stdseg_snap";
   std::string stacker_name;             // stacker_candidate.name, informational
   DecoderChoice decoder;                // "decoder" (rasr/decoder.hpp); absent: the released snaps
+  // "intervals" (rasr/intervals.hpp), written by rasr-fit --coverage; absent (the release's
+  // file): commands carry no intervals and are otherwise the same.
+  std::optional<CommandIntervals> intervals;
   nlohmann::json metadata = nlohmann::json::object();  // other top-level keys, kept on save
 };
 
@@ -50,6 +55,11 @@ void save_heading_transform(const std::filesystem::path& path, const HeadingTran
 // The "decoder" entry of lastmeter_config.json. `where` is e.g. "lastmeter_config.json: /decoder".
 // Unknown keys are errors (a typo must not silently give the released behaviour).
 DecoderChoice parse_decoder(const nlohmann::json& json, const std::string& where);
+// The "intervals" entry: {"method": "split_conformal", "coverage", "min_rows", "global",
+// "buckets": [{"bucket", <bounds>}...], "regimes": [{"bucket", "sign": "pos"|"neg", "segment":
+// n|null, <bounds>}...]}, <bounds> = "distance_m": [lo, hi], "heading_deg": [lo, hi], "rows".
+CommandIntervals parse_intervals(const nlohmann::json& json, const std::string& where, std::size_t buckets);
+nlohmann::json to_json(const CommandIntervals& intervals);
 nlohmann::json to_json(const DecoderChoice& choice);
 nlohmann::json to_json(const ProtocolDecoder<double>& decoder);
 

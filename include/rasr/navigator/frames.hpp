@@ -29,12 +29,16 @@ struct CommandJsonOptions {
 
 // One frame's command: {"current": ..., "heading_deg": ..., "distance_m": ..., "status": ...,
 // "heading_continuous_deg", "distance_continuous_m", "candidate_spread_m", "inlier_fraction" (null
-// when not geometric), "replaced_values"} (%.6f), and with `verbose` the trace; a JSON object on
-// one line, '\n'-terminated. The fields mean what rasr/command.hpp says.
+// when not geometric), "replaced_values", "distance_interval_m" and "heading_interval_deg" ([lo,
+// hi], null when the calibration has none), "arrived", "reasons" ([] unless degraded)} (%.6f),
+// and with `verbose` the trace (with "relative_pose_rep103" when geometric); a JSON object on
+// one line, '\n'-terminated. The fields mean what rasr/command.hpp says. A failed command gives
+// frame_error_json's line, a cancelled one {"current": ..., "status": "cancelled"}.
 std::string command_json(const std::string& current, const Command& command, const NavigationTrace& trace,
                          const CommandJsonOptions& options);
-// {"current": ..., "error": ...} for a frame that failed.
-std::string frame_error_json(const std::string& current, const std::string& message);
+// {"current": ..., "status": "failed", "reasons": [reason], "error": ...} for a frame that failed.
+std::string frame_error_json(const std::string& current, const std::string& message,
+                             const std::string& reason = "error");
 // A JSON string literal: quotes and backslashes escaped, control characters as \u00XX.
 std::string json_quoted(const std::string& text);
 
@@ -55,13 +59,15 @@ struct WatchedFrame {
 // Seconds since the Unix epoch, now (the clock captured_unix_s is on).
 double unix_now_seconds();
 
-// navigate(frame) toward the goal set on `nav`; a rasr::Error becomes the error line, except
+// navigate(frame, call) toward the goal set on `nav`; a failed frame (or any rasr::Error)
+// becomes the error line with status failed, except
 // when the file is gone by then: {"current": ..., "vanished": "<reason>"}, `vanished` set and no
 // error (a camera's ring buffer removing old frames is no failure). With `watched`, the line
 // also carries "captured_unix_s" (the mtime the watch saw), "latency_s" (capture to this line)
-// and "skipped".
+// and "skipped". `command`, when given, receives the command (failed for an error).
 FrameLine navigate_frame(const Navigator& nav, const std::filesystem::path& frame, bool verbose = false,
-                         const WatchedFrame* watched = nullptr);
+                         const WatchedFrame* watched = nullptr, const CallOptions& call = {},
+                         Command* command = nullptr);
 
 // A file of JSON lines that grows one whole line at a time (one write(2) each, O_APPEND), so a
 // reader never sees half a line and memory does not grow with the run. Replaces any file of that

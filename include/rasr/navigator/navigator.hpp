@@ -52,12 +52,26 @@
 // disturb each other (except through OpenBLAS's single process-wide count, set for the call and
 // restored: see backbone::ThreadScope). threads = 0 means all cores, everywhere in rasr.
 //
-// Thread-safety: navigate() is const and may be called from several threads at once, with or
-// without a goal set (each call takes its own scratch buffers); the goal is read-only while
-// they run. set_goal() and clear_goal() are the only mutating calls: they must not run
-// concurrently with navigate() or with each other (they replace the goal in place). The
-// backbone already uses all LibTorch intra-op threads for one call, so concurrent calls share
-// the cores rather than run faster.
+// Thread-safety: every member may be called from several threads at once. navigate() is const
+// (each call takes its own scratch buffers). The goal is an immutable, shared handle:
+// navigate(current) takes the goal current when it starts and finishes on it, whatever
+// set_goal() or clear_goal() do meanwhile; set_goal() encodes the new goal before it swaps it
+// in, so a call started after set_goal() returns sees the new goal (tests/test_navigator's race
+// test runs under ThreadSanitizer in scripts/test.sh). The backbone already uses all LibTorch
+// intra-op threads for one call, so concurrent calls share the cores rather than run faster.
+//
+// Frames as statuses, for controllers: the forms that take CallOptions never throw for a bad
+// frame. An undecodable or missing image, a view of another aspect ratio than the goal's (with
+// aspect = refuse), an unusable image, or a pose fit that fails give status failed with a reason
+// code and the message (rasr/command.hpp); a stop request or a passed deadline gives status
+// cancelled, checked between the backbone's blocks (latency: one transformer block). They
+// still throw rasr::InvalidArgument for a misuse (no goal set) and a rasr::DependencyError when
+// a dependency fails (out of memory). The forms without CallOptions keep throwing
+// rasr::InputError for a bad frame, for batch tools that stop on the first bad pair.
+//   rasr::CallOptions call;
+//   call.deadline = std::chrono::steady_clock::now() + std::chrono::seconds(2);
+//   rasr::Command cmd = nav.navigate(frame, call);
+//   if (cmd.ok()) fly(cmd); else if (cmd.arrived) land();
 //
 // Cost of one call: the backbone forward dominates (two decoder passes over both images'
 // tokens; Mast3rConfig::pair_gflop() counts the work: about 1.3 GFLOP for the 128 px test
@@ -82,6 +96,7 @@
 #include "rasr/heading_estimators.hpp"
 #include "rasr/image_view.hpp"
 #include "rasr/io/paths.hpp"  // also finds an installed package's bundled models
+#include "rasr/stop_token.hpp"
 
 namespace rasr {
 
@@ -91,6 +106,22 @@ struct RgbImage;
 
 // When two views count as the same image (see the header comment).
 enum class SameView { by_content, by_name, off };
+
+// A current view whose aspect ratio differs from the goal's (the decoders need equal sizes):
+//  - refuse (the default): the frame fails (status failed, reason aspect_ratio; the forms
+//    without CallOptions throw rasr::InputError);
+//  - crop: the largest centred crop of the current view with the goal's aspect ratio, resized
+//    to the goal's size (bilinear);
+//  - letterbox: the whole current view scaled to fit the goal's size, centred, the border black.
+// Views of the same aspect ratio are never touched, so the commands of such pairs do not depend
+// on the policy.
+enum class AspectPolicy { refuse, crop, letterbox };
+
+// Per call: a stop token and a deadline (steady clock), both optional (see the header comment).
+struct CallOptions {
+  StopToken stop;
+  std::optional<std::chrono::steady_clock::time_point> deadline;
+};
 
 struct NavigatorConfig {
   // Folder searched for what is not given explicitly: head checkpoints (distance_head_*.pt,
@@ -107,8 +138,15 @@ struct NavigatorConfig {
   int image_size = 512;                         // long side after preprocessing (MASt3R 512)
   int threads = 0;                              // this navigator's threads per call; 0: all cores
   SameView same_view = SameView::by_content;    // see the header comment
-  // The geometric heading counts as degraded below this inlier fraction (Command::status).
+  // The geometric heading counts as degraded (reason low_inliers) below this fraction of its
+  // points consistent with the pose fit (Command::inlier_fraction, GeometricOptions::
+  // inlier_tolerance says which points are).
   double min_inlier_fraction = 0.5;
+  // A command whose calibrated distance interval is wider than this (metres) counts as
+  // degraded (reason wide_interval); 0: never. Needs a calibration with intervals.
+  double max_interval_width_m = 0.0;
+  AspectPolicy aspect = AspectPolicy::refuse;   // see AspectPolicy
+  ArrivalRule arrival;                          // sets Command::arrived (rasr/command.hpp)
   bool file_pipeline_rounding = true;           // see the header comment
   // Backbone arithmetic (rasr/backbone.hpp): fp32 (default) or bf16 on a CPU with AVX512-BF16
   // or AMX-BF16 (a ConfigError otherwise). With a preloaded backbone, that model's precision.
@@ -145,6 +183,10 @@ struct NavigationTrace {
   std::vector<std::string> head_names;
   double phi = 0;                                // heading estimate before the transform
   heading::GeometricHeading geometric;           // when the heading is geometric
+  // The geometric relative pose of the goal camera in the current one's REP-103 body axes
+  // (x forward, y left, z up; yaw counter-clockwise, radians), from the a->b fit
+  // (heading::relative_pose_rep103); when the heading is geometric.
+  std::optional<heading::BodyPose> relative_pose;
   Calibration::Trace calibration;                // bucket, stacked r, spread, regime
   std::array<int, 2> input_size{0, 0};           // preprocessed height, width
   // The code that ran on this CPU: heads::kernel_report() and backbone::attention_kernel(), so
@@ -180,8 +222,8 @@ class Navigator {
 
   // Fixes the goal for navigate(current): preprocesses and encodes it once, replacing any goal
   // set before. Same image rules as navigate(current, goal); throws rasr::InputError (naming
-  // the file for the path form) and keeps the previous goal when the new one is unusable. Not
-  // concurrent with navigate() (see Thread-safety).
+  // the file for the path form) and keeps the previous goal when the new one is unusable. Safe
+  // beside running navigate() calls, which finish on the goal they started with.
   void set_goal(const ImageView& goal);
   void set_goal(const std::filesystem::path& goal);
   void clear_goal() noexcept;
@@ -193,6 +235,16 @@ class Navigator {
   // view is unusable or preprocesses to another size than the goal.
   Command navigate(const ImageView& current, NavigationTrace* trace = nullptr) const;
   Command navigate(const std::filesystem::path& current, NavigationTrace* trace = nullptr) const;
+
+  // The controller forms (see "Frames as statuses"): never throw for a bad frame, stop on
+  // request. Same numbers as the forms above for a frame that runs.
+  Command navigate(const ImageView& current, const CallOptions& call, NavigationTrace* trace = nullptr) const;
+  Command navigate(const std::filesystem::path& current, const CallOptions& call,
+                   NavigationTrace* trace = nullptr) const;
+  Command navigate(const ImageView& current, const ImageView& goal, const CallOptions& call,
+                   NavigationTrace* trace = nullptr) const;
+  Command navigate(const std::filesystem::path& current, const std::filesystem::path& goal, const CallOptions& call,
+                   NavigationTrace* trace = nullptr) const;
 
   const NavigatorConfig& config() const noexcept;  // with the defaults resolved to paths
   const Calibration& calibration() const noexcept;
@@ -206,8 +258,12 @@ class Navigator {
 
  private:
   Navigator(NavigatorConfig resolved, std::optional<backbone::Mast3r> preloaded);
+  struct Goal;
   Command navigate_rgb(const image::RgbImage& current, const image::RgbImage& goal, NavigationTrace& trace) const;
-  Command navigate_to_goal(const image::RgbImage& current, NavigationTrace& trace) const;
+  Command navigate_to_goal(const image::RgbImage& current, const Goal& goal, NavigationTrace& trace) const;
+  std::shared_ptr<const Goal> current_goal() const;
+  Command call_path_goal(const std::filesystem::path& current, const Goal& goal, NavigationTrace& t) const;
+  Command call_view_goal(const ImageView& current, const Goal& goal, NavigationTrace& t) const;
   void set_goal_rgb(const image::RgbImage& goal, std::string name);
   Command finish(const backbone::EncodedImage& current, const backbone::EncodedImage& goal, NavigationTrace& trace,
                  std::chrono::steady_clock::time_point start) const;

@@ -1,0 +1,20 @@
+#pragma once
+// A picture of one command (rasr-run --overlay DIR): the current view with the heading drawn as
+// an arrow from the bottom centre (straight up: heading 0; leaning right: positive headings), its
+// length growing with |distance| (pointing down the arrow's line, behind, for a negative
+// distance), and the numbers, the interval and the status written on it. Compiled in
+// rasr::navigator (OpenCV).
+#include <filesystem>
+
+#include "rasr/command.hpp"
+
+namespace rasr {
+
+// Draws `command` on the image file `current` and writes the PNG `out` (to a temporary name in
+// its folder, then renamed). Throws rasr::InputError naming `current` when it does not decode
+// and rasr::IoError naming `out` when it cannot be written. A failed or cancelled command gets
+// its status and reason only.
+void write_command_overlay(const std::filesystem::path& current, const Command& command,
+                           const std::filesystem::path& out);
+
+}  // namespace rasr

@@ -21,6 +21,7 @@
 #include <optional>
 #include <chrono>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "rasr/backbone.hpp"
@@ -55,11 +56,15 @@ int main(int argc, char** argv) {
       "(512 px, bundled calibration, released head c in every head slot unless --heads).\n"
       "Prints a table of median seconds and shares per stage of the two-image call, the per-frame\n"
       "seconds with a fixed goal (set_goal once, then navigate(current): the goal's encoder is not\n"
-      "run again), and a JSON summary line."};
+      "run again), and a JSON summary line.\n\n"
+      "--stop-latency N: N more fixed-goal calls, each stopped by a rasr::StopSource from another\n"
+      "thread at an even fraction of the call's median time (1/(N+1), 2/(N+1), ...); prints the\n"
+      "worst and median seconds from request_stop() to the call's return (status cancelled).\n"
+      "The released size: --released-random --stop-latency 10."};
   std::string backbone, current, goal;
   std::vector<std::string> heads;
   bool released_random = false;
-  int repeats = 5, warmup = 1, threads = 0, image_size = 0;
+  int repeats = 5, warmup = 1, threads = 0, image_size = 0, stop_trials = 0;
   std::string precision = "fp32";
   app.add_option("--backbone", backbone, "MASt3R checkpoint for the released configuration");
   app.add_flag("--released-random", released_random,
@@ -70,6 +75,7 @@ int main(int argc, char** argv) {
   app.add_option("--image-size", image_size, "long side (default: 128 fixture, 512 released)");
   app.add_option("--repeats", repeats, "timed calls")->capture_default_str();
   app.add_option("--warmup", warmup, "untimed calls first")->capture_default_str();
+  app.add_option("--stop-latency", stop_trials, "stopped calls to time (0: none)")->capture_default_str();
   app.add_option("--threads", threads, "LibTorch / descriptor threads (0: all cores)")->capture_default_str();
   app.add_option("--precision", precision, "backbone arithmetic: fp32 or bf16")
       ->check(CLI::IsMember({"fp32", "bf16"}))
@@ -161,6 +167,39 @@ int main(int argc, char** argv) {
     json += fmt::format(", \"frame_s\": {:.6f}, \"frame_backbone_s\": {:.6f}, \"set_goal_s\": {:.6f}, \"precision\": \"{}\"}}",
                         median(frame_totals), median(frame_backbone), set_goal_seconds, precision);
     std::cout << json << "\n";
+    if (stop_trials > 0) {
+      // A stop at an even spread of moments through the call; the latency is request to return.
+      const double frame = median(frame_totals);
+      std::vector<double> latencies;
+      int finished = 0;
+      for (int i = 0; i < stop_trials; ++i) {
+        rasr::StopSource source;
+        rasr::CallOptions call;
+        call.stop = source.token();
+        const double at = frame * (i + 1) / (stop_trials + 1);
+        std::chrono::steady_clock::time_point requested;
+        std::thread stopper([&] {
+          std::this_thread::sleep_for(std::chrono::duration<double>(at));
+          requested = std::chrono::steady_clock::now();
+          source.request_stop();
+        });
+        const rasr::Command c = nav->navigate(a, call);
+        const auto returned = std::chrono::steady_clock::now();
+        stopper.join();
+        if (c.status == rasr::CommandStatus::cancelled) {
+          latencies.push_back(std::chrono::duration<double>(returned - requested).count());
+        } else {
+          ++finished;  // the call ended before the request
+        }
+      }
+      const double worst = latencies.empty() ? 0.0 : *std::max_element(latencies.begin(), latencies.end());
+      std::cout << fmt::format("stop latency: {} stopped calls ({} finished first), worst {:.6f} s, median {:.6f} s "
+                               "(per-frame call {:.3f} s)\n",
+                               latencies.size(), finished, worst, latencies.empty() ? 0.0 : median(latencies), frame);
+      std::cout << fmt::format("{{\"stop_latency_worst_s\": {:.6f}, \"stop_latency_median_s\": {:.6f}, \"stopped\": {}, "
+                               "\"finished_first\": {}, \"frame_s\": {:.6f}}}\n",
+                               worst, latencies.empty() ? 0.0 : median(latencies), latencies.size(), finished, frame);
+    }
     const double gflop = nav->backbone_config().pair_gflop(trace.input_size[0], trace.input_size[1], 2);
     std::cout << fmt::format("backbone: {:.1f} GFLOP per pair (both directions, local features of a->b), "
                              "{:.1f} GFLOP/s achieved\n", gflop,

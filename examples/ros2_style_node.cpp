@@ -2,7 +2,11 @@
 // raw image messages (the fields of sensor_msgs/Image) at camera rate, the callback only keeps
 // the newest one, and a worker thread navigates toward a fixed goal and publishes each command
 // with its status. Frames that arrive while the worker is busy are dropped, as rasr-run
-// --watch --latest does, so the commands never fall behind the camera.
+// --watch --latest does, so the commands never fall behind the camera. The node acts only on
+// ok commands, lands when the navigator's arrival rule holds (Command::arrived), and holds for
+// anything else: a degraded, failed or cancelled command. The driver's first frame is corrupt
+// (its row step is shorter than a row): the navigator answers it with status failed, and the
+// node goes on with the next frame. Each call has a deadline, so a stalled call cannot block it.
 //
 //   ros2_style_node BACKBONE HEAD_A HEAD_B HEAD_C HEAD_D [IMAGE_SIZE] [COMMANDS]
 //
@@ -96,14 +100,34 @@ class LatestFrame {
   std::condition_variable ready_;
   std::optional<ImageMsg> frame_;
   std::size_t dropped_ = 0;
+ public:
+  // Waits until the worker took the frame put last (for the corrupt frame the node must see).
+  void wait_taken(const std::atomic<bool>& stop) {
+    while (!stop.load()) {
+      {
+        std::lock_guard<std::mutex> lock(mutex_);
+        if (!frame_) return;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+  }
 };
 
+// What the node does with a command: fly it only when ok, land on arrival, else hold position
+// and wait for the next frame (degraded, failed, cancelled: the numbers are not to be trusted).
+const char* action(const rasr::Command& cmd) {
+  if (cmd.arrived) return "land";
+  if (cmd.ok()) return "fly";
+  return "hold";
+}
+
 void publish(int seq, const rasr::Command& cmd, std::size_t dropped, double latency_s) {
-  // A stack acts on status ok only; same_view means arrived, degraded means hold and re-check.
-  std::printf("published %d: {\"heading_deg\": %.1f, \"distance_m\": %.1f, \"status\": \"%s\", \"spread_m\": %.3f, "
-              "\"dropped\": %zu, \"latency_s\": %.3f}\n",
-              seq, cmd.heading_deg, cmd.distance_m, rasr::status_name(cmd.status), cmd.candidate_spread_m, dropped,
-              latency_s);
+  std::string reasons;
+  for (const auto& r : cmd.reasons) reasons += (reasons.empty() ? "" : ",") + r;
+  std::printf("published %d: {\"heading_deg\": %.1f, \"distance_m\": %.1f, \"status\": \"%s\", \"reasons\": \"%s\", "
+              "\"action\": \"%s\", \"spread_m\": %.3f, \"dropped\": %zu, \"latency_s\": %.3f}\n",
+              seq, cmd.heading_deg, cmd.distance_m, rasr::status_name(cmd.status), reasons.c_str(), action(cmd),
+              cmd.candidate_spread_m, dropped, latency_s);
   std::fflush(stdout);
 }
 
@@ -133,7 +157,11 @@ int main(int argc, char** argv) {
           std::size_t dropped = 0;
           const std::optional<ImageMsg> msg = latest.take(stop, dropped);
           if (!msg) break;
-          const rasr::Command cmd = nav.navigate(view_of(*msg));
+          // The controller form: a bad frame is a failed command, not an exception; the deadline
+          // bounds the call (status cancelled past it).
+          rasr::CallOptions call;
+          call.deadline = Clock::now() + std::chrono::seconds(60);
+          const rasr::Command cmd = nav.navigate(view_of(*msg), call);
           publish(seq, cmd, dropped, std::chrono::duration<double>(Clock::now() - msg->stamp).count());
         }
       } catch (...) {
@@ -141,6 +169,11 @@ int main(int argc, char** argv) {
       }
       stop = true;
     });
+    // A corrupt message first: rows claimed shorter than the pixels they hold.
+    ImageMsg corrupt = render(0);
+    corrupt.step = corrupt.width;
+    latest.put(std::move(corrupt));
+    latest.wait_taken(stop);
     // The camera driver: 30 frames per second, whatever the worker's pace.
     for (int frame = 0; !stop; ++frame) {
       latest.put(render(frame));

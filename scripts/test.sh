@@ -7,6 +7,12 @@
 # -fno-sanitize-recover=all in build-asan/ and its tests run there; any sanitizer report fails
 # CI. RASR_SKIP_ASAN=1 skips that pass (e.g. on a machine without clang).
 #
+# Then the ThreadSanitizer pass: test_navigator_tsan (the navigator's sources and tests built
+# with -fsanitize=thread -O1 in the main build, linked against its uninstrumented components;
+# tests/CMakeLists.txt says why) runs the [race] case, set_goal() racing navigate() on the
+# random-weight fixture model with one intra-op thread; any report fails CI. RASR_SKIP_TSAN=1
+# skips it.
+#
 # Last, the exactness pass: the golden tests (ctest label `golden`, the target golden_tests) are
 # built torch-free twice more, with GCC at -O3 -march=native (build-native/) and with clang at
 # -O3 -march=native (build-clang/), and run there: the exact paths must give the reference's bits
@@ -53,6 +59,15 @@ cmake --build "$asan" --parallel "$jobs"
 (cd "$asan" && ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
    ctest --output-on-failure --parallel "$jobs" -E '^install_and_build_examples$')
 echo "rasr: sanitizer build and tests took $(( $(date +%s) - asan_start )) s" >&2
+fi
+
+if [ "${RASR_SKIP_TSAN:-0}" != 1 ] && [ -f "$build/CMakeCache.txt" ] && grep -q '^RASR_WITH_TORCH:BOOL=ON' "$build/CMakeCache.txt"; then
+  tsan_start=$(date +%s)
+  cmake --build "$build" --parallel "$jobs" --target test_navigator_tsan
+  # Catch's sections and LibTorch's one-time initialisation run before the threads start.
+  (cd "$build" && TSAN_OPTIONS="halt_on_error=1 exitcode=66 second_deadlock_stack=1" \
+     OMP_NUM_THREADS=1 bin/test_navigator_tsan "[race]")
+  echo "rasr: ThreadSanitizer build and race test took $(( $(date +%s) - tsan_start )) s" >&2
 fi
 
 [ "${RASR_SKIP_EXACT:-0}" = 1 ] && exit 0

@@ -26,11 +26,28 @@ if(TARGET rasr::navigator)
   rasr_add_test(navigator LIBS rasr::navigator PkgConfig::LIBZIP)
   rasr_add_test(navigator_e2e LIBS rasr::navigator)
   rasr_add_test(navigator_frames LIBS rasr::navigator nlohmann_json::nlohmann_json)
+  rasr_add_test(navigator_overlay LIBS rasr::navigator opencv_imgcodecs)
   add_dependencies(test_navigator_e2e rasr-extract rasr-backbone rasr-heads rasr-heading rasr-calibrate rasr-run)
+  # ThreadSanitizer build of the navigator and its tests, for scripts/test.sh (not a ctest, not
+  # in `all`): only the navigator's own sources and the test are instrumented, linked against
+  # this build's uninstrumented components, so it costs five compiles and checks what the goal
+  # handle and the scratch pool share between threads (LibTorch's OpenMP pool, which TSan cannot
+  # see into, stays uninstrumented; the race test runs with one intra-op thread).
+  file(GLOB rasr_tsan_navigator_sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/src/navigator/*.cpp)
+  add_executable(test_navigator_tsan EXCLUDE_FROM_ALL test_navigator.cpp catch_main.cpp test_paths.cpp
+                 ${rasr_tsan_navigator_sources})
+  target_include_directories(test_navigator_tsan PRIVATE ${PROJECT_SOURCE_DIR}/include)
+  target_link_libraries(test_navigator_tsan PRIVATE Catch2::Catch2 rasr::rasr rasr::backbone rasr::image rasr::io
+                        rasr::heading opencv_core opencv_imgproc opencv_imgcodecs nlohmann_json::nlohmann_json
+                        PkgConfig::LIBZIP)
+  target_compile_options(test_navigator_tsan PRIVATE -fsanitize=thread -O1 -g)
+  target_link_options(test_navigator_tsan PRIVATE -fsanitize=thread)
   rasr_add_test(run_soak LIBS nlohmann_json::nlohmann_json)
   add_dependencies(test_run_soak rasr-run)
 endif()
 rasr_add_test(config LIBS rasr::io)
+rasr_add_test(intervals LIBS rasr::io)
+rasr_add_test(stop_token LIBS Threads::Threads)
 rasr_add_test(cli LIBS rasr_cli)
 foreach(tool backbone calibrate descriptor eval extract fit heading heads merge pairuav run synth)
   if(TARGET rasr-${tool})
@@ -82,7 +99,8 @@ add_test(NAME install_and_build_examples
 set_tests_properties(install_and_build_examples PROPERTIES TIMEOUT 1500)
 add_dependencies(test_io_calibrate_files rasr-calibrate)
 if(TARGET rasr::fit)
-  set(fit_tests table synthetic split cut_points convex_weights bias_sweep regime_fit heading_fit baseline pipeline driver table_io tool)
+  set(fit_tests table synthetic split cut_points convex_weights bias_sweep regime_fit heading_fit baseline pipeline driver table_io tool
+      conformal)
   if(RASR_WITH_TORCH)
     list(APPEND fit_tests train_heads)  # head training needs LibTorch
   endif()

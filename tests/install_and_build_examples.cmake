@@ -123,8 +123,10 @@ if(EXISTS ${examples_build}/navigate_pair)
   message(STATUS "simulated_flight: ${last_output}")
 
   run(${examples_build}/ros2_style_node ${data}/mast3r/model.pth ${heads} 128 3)
-  expect("${last_output}" "published 1: {\"heading_deg\": -?[0-9]+\\.[0-9], \"distance_m\": -?[0-9]+\\.[0-9], \"status\": \"(ok|degraded|same_view)\""
-         "ros2_style_node (first command)")
+  expect("${last_output}" "published 1: {\"heading_deg\": 0\\.0, \"distance_m\": 0\\.0, \"status\": \"failed\", \"reasons\": \"bad_image\", \"action\": \"hold\""
+         "ros2_style_node (the corrupt frame)")
+  expect("${last_output}" "published 2: {\"heading_deg\": -?[0-9]+\\.[0-9], \"distance_m\": -?[0-9]+\\.[0-9], \"status\": \"(ok|degraded|same_view)\""
+         "ros2_style_node (the next frame goes on)")
   expect("${last_output}" "published 3: .*\"dropped\": [0-9]+" "ros2_style_node (third command)")
   message(STATUS "ros2_style_node: ${last_output}")
 endif()

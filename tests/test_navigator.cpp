@@ -25,7 +25,6 @@
 #include "rasr/heads_kernel.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/navigator/frames.hpp"
-#include "rasr/navigator/overlay.hpp"
 #include "rasr/navigator/opencv.hpp"
 #include "test_paths.hpp"
 
@@ -802,24 +801,4 @@ TEST_CASE("navigator: a calibration with intervals gives both intervals, the sam
   CHECK(wide.distance_m == cmd.distance_m);
   narrow.max_interval_width_m = -1;
   CHECK_THROWS_AS(rasr::Navigator(narrow), rasr::ConfigError);
-}
-
-TEST_CASE("write_command_overlay: a PNG of the view with the command drawn on it", "[navigator][overlay]") {
-  const fs::path dir = scratch_dir("overlay");
-  const fs::path pa = kData / "mast3r" / "image_a.png";
-  rasr::Command cmd;
-  cmd.heading_deg = 40;
-  cmd.distance_m = -7.5;
-  cmd.distance_interval_m = rasr::Interval{-10.0, -4.0};
-  rasr::write_command_overlay(pa, cmd, dir / "a.png");
-  const cv::Mat drawn = cv::imread((dir / "a.png").string(), cv::IMREAD_COLOR), original = fixture_image("image_a.png");
-  REQUIRE(drawn.size() == original.size());
-  cv::Mat diff;
-  cv::absdiff(drawn, original, diff);
-  CHECK(cv::countNonZero(diff.reshape(1)) > 100);  // something was drawn
-  CHECK(fs::directory_iterator(dir) != fs::directory_iterator());
-  for (const auto& e : fs::directory_iterator(dir)) CHECK(e.path().filename().string()[0] != '.');  // no temporary left
-  std::ofstream(dir / "text.png") << "not a png";
-  CHECK_THROWS_AS(rasr::write_command_overlay(dir / "text.png", cmd, dir / "t.png"), rasr::InputError);
-  CHECK_NOTHROW(rasr::write_command_overlay(pa, rasr::Command::failed("undecodable_image", "x"), dir / "f.png"));
 }

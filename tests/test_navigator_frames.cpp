@@ -60,14 +60,18 @@ TEST_CASE("command_json: one JSON object per line with the command, and the trac
   cmd.inlier_fraction = 0.875;
   cmd.status = rasr::CommandStatus::degraded;
   cmd.replaced_values = 3;
-  const rasr::NavigationTrace t = sample_trace();
+  cmd.reasons = {"replaced_values", "wide_interval"};
+  cmd.distance_interval_m = rasr::Interval{12.0, 25.5};
+  cmd.heading_interval_deg = rasr::Interval{-60.0, -15.0};
+  rasr::NavigationTrace t = sample_trace();
+  t.relative_pose = rasr::heading::BodyPose{0.25, Eigen::Vector3d(3, 4, 0), Eigen::Vector3d(0.6, 0.8, 0)};
   const std::string file = "frames/a \"b\"\\c\t.jpg";  // quotes, a backslash and a control character
 
   const std::string plain = rasr::command_json(file, cmd, t, {});
   REQUIRE(plain.back() == '\n');
   CHECK(plain.find('\n') == plain.size() - 1);
   const auto j = nlohmann::json::parse(plain);
-  CHECK(j.size() == 9);
+  CHECK(j.size() == 13);
   CHECK(j["current"] == file);
   CHECK(j["heading_deg"].get<double>() == cmd.heading_deg);
   CHECK(j["distance_m"].get<double>() == cmd.distance_m);
@@ -78,15 +82,31 @@ TEST_CASE("command_json: one JSON object per line with the command, and the trac
   CHECK(j["candidate_spread_m"].get<double>() == cmd.candidate_spread_m);
   CHECK(j["inlier_fraction"].get<double>() == 0.875);
   CHECK(j["replaced_values"] == 3);
+  CHECK(j["reasons"] == nlohmann::json({"replaced_values", "wide_interval"}));
+  CHECK(j["distance_interval_m"] == nlohmann::json({12.0, 25.5}));
+  CHECK(j["heading_interval_deg"] == nlohmann::json({-60.0, -15.0}));
+  CHECK(j["arrived"] == false);
+  CHECK_FALSE(j.contains("relative_pose_rep103"));  // verbose only
   const auto same = nlohmann::json::parse(rasr::command_json(file, rasr::Command::same_view(), t, {}));
   CHECK(same["status"] == "same_view");
   CHECK(same["inlier_fraction"].is_null());
+  CHECK(same["distance_interval_m"].is_null());
+  CHECK(same["reasons"] == nlohmann::json::array());
+  CHECK(same["arrived"] == true);
+  // No command: failed (with its reason) and cancelled lines.
+  const auto failed = nlohmann::json::parse(
+      rasr::command_json(file, rasr::Command::failed("undecodable_image", "f.png: could not be decoded"), t, {}));
+  CHECK(failed == nlohmann::json({{"current", file}, {"status", "failed"}, {"reasons", {"undecodable_image"}},
+                                  {"error", "f.png: could not be decoded"}}));
+  CHECK(nlohmann::json::parse(rasr::command_json(file, rasr::Command::cancelled(), t, {})) ==
+        nlohmann::json({{"current", file}, {"status", "cancelled"}}));
 
   rasr::CommandJsonOptions o;
   o.verbose = true;
   o.decoder = true;
   const auto v = nlohmann::json::parse(rasr::command_json(file, cmd, t, o));
   CHECK(v["self_pair"] == false);
+  CHECK(v["relative_pose_rep103"] == nlohmann::json({{"yaw_rad", 0.25}, {"direction", {0.6, 0.8, 0.0}}}));
   for (std::size_t i = 0; i < t.candidates.size(); ++i) CHECK(v["candidates"][t.head_names[i]] == t.candidates[i]);
   CHECK(v["phi_deg"].get<double>() == Approx(t.phi).margin(5e-7));
   CHECK(v["geometric"]["yaw_ab_deg"] == t.geometric.ab.yaw_deg);
@@ -116,7 +136,7 @@ TEST_CASE("command_json: one JSON object per line with the command, and the trac
   CHECK(s.contains("timings_s"));
 
   const auto e = nlohmann::json::parse(rasr::frame_error_json(file, "bad\nimage"));
-  CHECK(e == nlohmann::json({{"current", file}, {"error", "bad\nimage"}}));
+  CHECK(e == nlohmann::json({{"current", file}, {"status", "failed"}, {"reasons", {"error"}}, {"error", "bad\nimage"}}));
 }
 
 TEST_CASE("image_files: image extensions in any case, no dot-files, no folders, by name") {

@@ -4,8 +4,10 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <chrono>
+#include <cmath>
 #include <memory>
-#include <shared_mutex>
+#include <optional>
 
 #include "common.hpp"
 #include "rasr/navigator/navigator.hpp"
@@ -15,12 +17,11 @@ namespace rasr::python {
 
 namespace {
 
-// The Navigator with the lock that keeps set_goal() (exclusive) apart from navigate() (shared),
-// as rasr::Navigator requires; Python threads may call both at any time.
+// rasr::Navigator is safe for set_goal() beside navigate() (an immutable goal handle), so
+// Python threads may call both at any time without a lock here.
 struct PyNavigator {
   explicit PyNavigator(NavigatorConfig config) : nav(std::move(config)) {}
   Navigator nav;
-  mutable std::shared_mutex goal_mutex;
 };
 
 struct NavigationResult {
@@ -80,39 +81,62 @@ image::RgbImage to_rgb(const py::handle& obj, bool bgr, const char* which) {
   return out;
 }
 
+// stop: a rasr.StopSource (or None); timeout_s: seconds from now (or None).
+CallOptions call_options(const py::object& stop, const std::optional<double>& timeout_s) {
+  CallOptions call;
+  if (!stop.is_none()) {
+    if (!py::isinstance<StopSource>(stop)) throw InputError("stop must be a rasr.StopSource or None");
+    call.stop = stop.cast<const StopSource&>().token();
+  }
+  if (timeout_s) {
+    if (!std::isfinite(*timeout_s)) throw InputError("timeout_s must be a finite number of seconds");
+    call.deadline = std::chrono::steady_clock::now() +
+                    std::chrono::duration_cast<std::chrono::steady_clock::duration>(std::chrono::duration<double>(*timeout_s));
+  }
+  return call;
+}
+
+NavigationResult finish_result(NavigationResult r, const std::string& errors) {
+  if (r.command.status == CommandStatus::failed && errors == "raise") throw InputError(r.command.message);
+  return r;
+}
+
 NavigationResult navigate(const PyNavigator& self, const py::object& current, const py::object& goal,
-                          const std::string& order) {
+                          const std::string& order, const py::object& stop, const std::optional<double>& timeout_s,
+                          const std::string& errors) {
   const bool bgr = parse_order(order);
+  if (errors != "raise" && errors != "status") throw InputError("errors must be \"raise\" or \"status\", got \"" + errors + "\"");
+  const CallOptions call = call_options(stop, timeout_s);
   NavigationResult r;
   if (goal.is_none()) {
     if (is_path(current)) {
       const auto p = as_path(current, "current");
       py::gil_scoped_release release;
-      std::shared_lock<std::shared_mutex> lock(self.goal_mutex);
-      r.command = self.nav.navigate(p, &r.trace);
+      r.command = self.nav.navigate(p, call, &r.trace);
     } else {
       const auto a = image_array(current, "current");
       py::gil_scoped_release release;
-      std::shared_lock<std::shared_mutex> lock(self.goal_mutex);
-      r.command = self.nav.navigate(to_view(a, bgr), &r.trace);
+      r.command = self.nav.navigate(to_view(a, bgr), call, &r.trace);
     }
-    return r;
+    return finish_result(std::move(r), errors);
   }
   if (is_path(current) != is_path(goal)) {
     throw InputError("current and goal must both be paths or both be arrays");
   }
   if (is_path(current)) {
     const auto a = as_path(current, "current"), b = as_path(goal, "goal");
-    py::gil_scoped_release release;
-    std::shared_lock<std::shared_mutex> lock(self.goal_mutex);
-    r.command = self.nav.navigate(a, b, &r.trace);
-    return r;
+    {
+      py::gil_scoped_release release;
+      r.command = self.nav.navigate(a, b, call, &r.trace);
+    }
+    return finish_result(std::move(r), errors);
   }
   const auto a = image_array(current, "current"), b = image_array(goal, "goal");
-  py::gil_scoped_release release;
-  std::shared_lock<std::shared_mutex> lock(self.goal_mutex);
-  r.command = self.nav.navigate(to_view(a, bgr), to_view(b, bgr), &r.trace);
-  return r;
+  {
+    py::gil_scoped_release release;
+    r.command = self.nav.navigate(to_view(a, bgr), to_view(b, bgr), call, &r.trace);
+  }
+  return finish_result(std::move(r), errors);
 }
 
 void set_goal(PyNavigator& self, const py::object& goal, const std::string& order) {
@@ -120,12 +144,10 @@ void set_goal(PyNavigator& self, const py::object& goal, const std::string& orde
   if (is_path(goal)) {
     const auto p = as_path(goal, "goal");
     py::gil_scoped_release release;
-    std::unique_lock<std::shared_mutex> lock(self.goal_mutex);
     return self.nav.set_goal(p);
   }
   const auto a = image_array(goal, "goal");
   py::gil_scoped_release release;
-  std::unique_lock<std::shared_mutex> lock(self.goal_mutex);
   self.nav.set_goal(to_view(a, bgr));
 }
 
@@ -202,6 +224,13 @@ NavigatorConfig make_config(const py::object& backbone, const std::vector<std::f
 }  // namespace
 
 void bind_navigator(py::module_& m) {
+  py::class_<StopSource>(m, "StopSource", R"doc(
+A stop request for Navigator.navigate(stop=...): request_stop() from any thread ends the call
+within one backbone block, with status "cancelled".
+)doc")
+      .def(py::init<>())
+      .def("request_stop", &StopSource::request_stop, "Asks the calls holding it to stop; True the first time.")
+      .def_property_readonly("stop_requested", &StopSource::stop_requested, "Whether request_stop() was called.");
   m.def(
       "read_image",
       [](const py::object& path) {
@@ -227,8 +256,33 @@ preprocessed (height, width); timings: seconds per stage.
       .def_property_readonly("distance_m", [](const NavigationResult& r) { return r.command.distance_m; },
                              "Signed distance to fly along the heading, metres.")
       .def_property_readonly("status", [](const NavigationResult& r) { return std::string(status_name(r.command.status)); },
-                             "\"ok\", \"same_view\" (the same image: (0, 0), nothing run) or \"degraded\" "
-                             "(non-finite features replaced, or too few geometric inliers).")
+                             "\"ok\", \"same_view\" (the same image: (0, 0), nothing run), \"degraded\" (see "
+                             "reasons), \"failed\" (errors=\"status\": no command, see reasons and message) or "
+                             "\"cancelled\" (stopped by stop or timeout_s).")
+      .def_property_readonly("reasons", [](const NavigationResult& r) { return r.command.reasons; },
+                             "Why degraded or failed: e.g. ['low_inliers'], ['undecodable_image'] (rasr/command.hpp).")
+      .def_property_readonly("message", [](const NavigationResult& r) { return r.command.message; },
+                             "The error of a failed frame ('' otherwise).")
+      .def_property_readonly("arrived", [](const NavigationResult& r) { return r.command.arrived; },
+                             "Whether the navigator's arrival rule holds (rasr::ArrivalRule).")
+      .def_property_readonly("distance_interval_m", [](const NavigationResult& r) -> py::object {
+        const auto& i = r.command.distance_interval_m;
+        return i ? py::object(py::make_tuple(i->lo, i->hi)) : py::object(py::none());
+      }, "(lo, hi) calibrated interval of the true distance (metres), None when the calibration has none.")
+      .def_property_readonly("heading_interval_deg", [](const NavigationResult& r) -> py::object {
+        const auto& i = r.command.heading_interval_deg;
+        return i ? py::object(py::make_tuple(i->lo, i->hi)) : py::object(py::none());
+      }, "(lo, hi) calibrated interval of the true heading (degrees, modulo 360), or None.")
+      .def_property_readonly("relative_pose", [](const NavigationResult& r) -> py::object {
+        if (!r.trace.relative_pose) return py::none();
+        const auto& p = *r.trace.relative_pose;
+        py::dict d;
+        d["yaw_rad"] = p.yaw_rad;
+        d["translation"] = py::make_tuple(p.translation.x(), p.translation.y(), p.translation.z());
+        d["direction"] = py::make_tuple(p.direction.x(), p.direction.y(), p.direction.z());
+        return d;
+      }, "The geometric relative pose in REP-103 body axes (x forward, y left, z up; yaw counter-clockwise, "
+         "radians): {'yaw_rad', 'translation', 'direction'}; None for a ridge heading or when nothing ran.")
       .def_property_readonly("heading_continuous_deg", [](const NavigationResult& r) { return r.command.heading_continuous_deg; },
                              "The heading before the 20-degree snap.")
       .def_property_readonly("distance_continuous_m", [](const NavigationResult& r) { return r.command.distance_continuous_m; },
@@ -293,7 +347,7 @@ backbone: MASt3R checkpoint (.pth, .safetensors or a Hugging Face folder; None: 
     (the same file name, the PairUAV dataset rule) or "off".
 Arrays are RGB unless order="bgr" (OpenCV's cv2.imread order); (H, W) grey and (H, W, 4) are
 taken too. navigate() releases the GIL, and several Python threads may call it at once;
-set_goal() waits for running navigate() calls. Errors: rasr.InputError (a ValueError) for
+set_goal() may run beside them (a running call finishes on the goal it started with). Errors: rasr.InputError (a ValueError) for
 unusable images, rasr.ConfigError for models that do not fit together, rasr.FileNotFoundError.
 )doc")
       .def(py::init([](const py::object& backbone, const std::optional<std::vector<std::filesystem::path>>& heads,
@@ -311,9 +365,14 @@ unusable images, rasr.ConfigError for models that do not fit together, rasr.File
            py::arg("models_dir") = py::none(), py::arg("image_size") = 512, py::arg("threads") = 0,
            py::arg("precision") = "fp32", py::arg("file_pipeline_rounding") = true, py::arg("same_view") = "content")
       .def("navigate", &navigate, py::arg("current"), py::arg("goal") = py::none(), py::kw_only(),
-           py::arg("order") = "rgb", R"doc(
+           py::arg("order") = "rgb", py::arg("stop") = py::none(), py::arg("timeout_s") = py::none(),
+           py::arg("errors") = "raise", R"doc(
 The command from current to goal (both arrays or both paths). With goal None, toward the goal
 of set_goal(). The same_view rule of the constructor gives (0, 0) for the same image.
+stop: a rasr.StopSource; its request_stop() (from another thread) ends the call within one
+backbone block with status "cancelled", as does passing timeout_s seconds. errors: "raise"
+(the default: a bad frame raises rasr.InputError) or "status" (it returns status "failed" with
+reasons and message, as rasr::Navigator's controller forms do).
 Returns a rasr.NavigationResult. Releases the GIL.
 )doc")
       .def("set_goal", &set_goal, py::arg("goal"), py::kw_only(), py::arg("order") = "rgb",
@@ -321,7 +380,6 @@ Returns a rasr.NavigationResult. Releases the GIL.
            "the current view. A failure keeps the previous goal.")
       .def("clear_goal", [](PyNavigator& self) {
         py::gil_scoped_release release;
-        std::unique_lock<std::shared_mutex> lock(self.goal_mutex);
         self.nav.clear_goal();
       }, "Forgets the goal of set_goal().")
       .def_property_readonly("has_goal", [](const PyNavigator& self) { return self.nav.has_goal(); },

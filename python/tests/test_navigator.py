@@ -5,6 +5,8 @@ import sys
 import threading
 import time
 
+import math
+
 import numpy as np
 import pytest
 
@@ -53,7 +55,9 @@ def test_bgr_order_and_fixed_goal(rasr, nav, reference):
     r = goal_nav.navigate(a)
     assert (r.heading_deg, r.distance_m, r.phi) == (reference.heading_deg, reference.distance_m, reference.phi)
     assert np.array_equal(r.candidates, reference.candidates)
-    assert r.status == reference.status == "ok" and r.candidate_spread_m == reference.candidate_spread_m
+    # The random-weight fixture model's point maps disagree: degraded for low inliers.
+    assert r.status == reference.status and r.candidate_spread_m == reference.candidate_spread_m
+    assert r.reasons == reference.reasons and r.status == ("degraded" if r.reasons else "ok")
     goal_nav.set_goal(B)
     same = goal_nav.navigate(b)  # the goal's pixels (by content, the default): (0, 0), nothing run
     assert same.status == "same_view" and (same.heading_deg, same.distance_m) == (0.0, 0.0)
@@ -133,3 +137,25 @@ def test_bad_images(rasr, nav, tmp_path):
         rasr.Navigator(backbone=MAST3R / "model.pth", heads=FIXTURE_HEADS, image_size=128).navigate(A)
     with pytest.raises(rasr.ConfigError, match="expects 4 distance heads"):
         rasr.Navigator(backbone=MAST3R / "model.pth", heads=FIXTURE_HEADS[:3], image_size=128)
+
+
+def test_controller_fields_stop_and_failed_status(rasr, nav, reference, tmp_path):
+    assert reference.distance_interval_m is None and reference.heading_interval_deg is None  # release calibration
+    assert 0.0 <= reference.inlier_fraction <= 1.0 and isinstance(reference.arrived, bool)
+    pose = reference.relative_pose
+    assert set(pose) == {"yaw_rad", "translation", "direction"} and -math.pi <= pose["yaw_rad"] < math.pi
+    stop = rasr.StopSource()
+    assert not stop.stop_requested
+    assert nav.navigate(A, B, stop=stop).status != "cancelled"
+    assert stop.request_stop() and not stop.request_stop() and stop.stop_requested
+    cancelled = nav.navigate(A, B, stop=stop)
+    assert cancelled.status == "cancelled" and len(cancelled.candidates) == 0
+    assert nav.navigate(A, B, timeout_s=-1.0).status == "cancelled"
+    bad = tmp_path / "bad.png"
+    bad.write_bytes(b"not a png")
+    failed = nav.navigate(A, bad, errors="status")
+    assert failed.status == "failed" and failed.reasons == ["undecodable_image"] and "bad.png" in failed.message
+    with pytest.raises(rasr.InputError, match="could not be decoded"):
+        nav.navigate(A, bad)
+    with pytest.raises(rasr.InputError, match="errors must be"):
+        nav.navigate(A, B, errors="ignore")

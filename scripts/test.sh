@@ -10,8 +10,8 @@
 # Then the ThreadSanitizer pass: test_navigator_tsan (the navigator's sources and tests built
 # with -fsanitize=thread -O1 in the main build, linked against its uninstrumented components;
 # tests/CMakeLists.txt says why) runs the [race] case, set_goal() racing navigate() on the
-# random-weight fixture model with one intra-op thread; any report fails CI. RASR_SKIP_TSAN=1
-# skips it.
+# random-weight fixture model with one intra-op thread; any report fails CI (tests/tsan.supp
+# holds the one suppression, in libgdal, with its reason). RASR_SKIP_TSAN=1 skips it.
 #
 # Last, the exactness pass: the golden tests (ctest label `golden`, the target golden_tests) are
 # built torch-free twice more, with GCC at -O3 -march=native (build-native/) and with clang at
@@ -65,7 +65,8 @@ if [ "${RASR_SKIP_TSAN:-0}" != 1 ] && [ -f "$build/CMakeCache.txt" ] && grep -q 
   tsan_start=$(date +%s)
   cmake --build "$build" --parallel "$jobs" --target test_navigator_tsan
   # Catch's sections and LibTorch's one-time initialisation run before the threads start.
-  (cd "$build" && TSAN_OPTIONS="halt_on_error=1 exitcode=66 second_deadlock_stack=1" \
+  # tests/tsan.supp: one lock-order report inside libgdal (OpenCV's codec), with its reason.
+  (cd "$build" && TSAN_OPTIONS="halt_on_error=1 exitcode=66 second_deadlock_stack=1 suppressions=$root/tests/tsan.supp" \
      OMP_NUM_THREADS=1 bin/test_navigator_tsan "[race]")
   echo "rasr: ThreadSanitizer build and race test took $(( $(date +%s) - tsan_start )) s" >&2
 fi

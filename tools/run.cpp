@@ -39,7 +39,7 @@ int main(int argc, char** argv) {
       "A frame that fails (undecodable, another aspect ratio than the goal's with --aspect refuse, a\n"
       "failed pose fit) prints {\"current\": ..., \"status\": \"failed\", \"reasons\": [...],\n"
       "\"error\": ...} (and the message on stderr); the others still run, and the exit status is then 1.\n"
-      "--overlay DIR writes each frame's picture, DIR/<frame name>.png: the view with the heading\n"
+      "--overlay DIR writes each frame's picture, DIR/<frame stem>.png: the view with the heading\n"
       "arrow, distance, interval and status drawn on it.\n\n"
       "--watch DIR follows a folder of incoming frames, as a camera feed: each new image file\n"
       "(png, jpg, jpeg, bmp, tif, tiff, webp, ppm, pgm; not dot-files) runs once, in name order,\n"
@@ -152,9 +152,12 @@ int main(int argc, char** argv) {
     auto run_frame = [&](const fs::path& frame, const rasr::WatchedFrame* watched) {
       rasr::Command cmd;
       const rasr::FrameLine line = rasr::navigate_frame(nav, frame, verbose, watched, {}, &cmd);
-      if (!overlay.empty() && !line.vanished) {
+      // A frame that could not be read has no picture to draw on: its line says why.
+      const bool readable = cmd.reasons.empty() || (cmd.reasons.front() != "image_not_found" &&
+                                                    cmd.reasons.front() != "undecodable_image");
+      if (!overlay.empty() && !line.vanished && readable) {
         try {
-          rasr::write_command_overlay(frame, cmd, fs::path(overlay) / (frame.filename().string() + ".png"));
+          rasr::write_command_overlay(frame, cmd, fs::path(overlay) / (frame.stem().string() + ".png"));
         } catch (const rasr::Error& e) {
           std::cerr << "rasr-run: warning: no overlay for " << frame.string() << ": " << e.what() << "\n";
         }

@@ -16,9 +16,13 @@ using nlohmann::json;
 
 namespace {
 
+// The ranks are integers for round coverages (0.9: (n + 1) / 20), which 1 - 0.9 misses by an
+// ulp; this slack keeps floor and ceil on the intended side.
+constexpr double kRankSlack = 1e-9;
+
 // Fewest errors for which both order statistics exist: k_lo >= 1 needs (n + 1) a / 2 >= 1.
 std::size_t fewest_rows(double coverage) {
-  return static_cast<std::size_t>(std::ceil(2.0 / (1.0 - coverage))) - 1;
+  return static_cast<std::size_t>(std::ceil(2.0 / (1.0 - coverage) - kRankSlack)) - 1;
 }
 
 void require_coverage(double coverage) {
@@ -54,8 +58,8 @@ Interval conformal_bounds(std::vector<double> errors, double coverage) {
   require_coverage(coverage);
   const std::size_t n = errors.size();
   const double alpha = 1.0 - coverage;
-  const double lo_rank = std::floor((static_cast<double>(n) + 1.0) * alpha / 2.0);
-  const double hi_rank = std::ceil((static_cast<double>(n) + 1.0) * (1.0 - alpha / 2.0));
+  const double lo_rank = std::floor((static_cast<double>(n) + 1.0) * alpha / 2.0 + kRankSlack);
+  const double hi_rank = std::ceil((static_cast<double>(n) + 1.0) * (1.0 - alpha / 2.0) - kRankSlack);
   if (lo_rank < 1.0 || hi_rank > static_cast<double>(n)) {
     throw InvalidArgument(fmt::format("conformal intervals: {} errors are too few for coverage {} (need {})", n,
                                       coverage, fewest_rows(coverage)));

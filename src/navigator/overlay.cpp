@@ -12,6 +12,7 @@
 
 #include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
+#include "rasr/image/preprocess.hpp"
 
 namespace rasr {
 namespace fs = std::filesystem;
@@ -28,14 +29,16 @@ void label(cv::Mat& img, const std::string& text, int line, double scale) {
 }  // namespace
 
 void write_command_overlay(const fs::path& current, const Command& c, const fs::path& out) {
-  cv::Mat img;
+  // Decoded as the navigator decodes it (and without OpenCV's messages on stderr).
+  image::RgbImage rgb;
   try {
-    img = cv::imread(current.string(), cv::IMREAD_COLOR);
-  } catch (...) {
-    rethrow_as_error("write_command_overlay: " + current.string());
+    rgb = image::read_rgb(current);
+  } catch (const Error& e) {
+    throw InputError(current.string() + ": write_command_overlay: the image could not be decoded: " + e.what());
   }
-  if (img.empty()) throw InputError(current.string() + ": write_command_overlay: the image could not be decoded");
   try {
+    cv::Mat img;
+    cv::cvtColor(cv::Mat(rgb.height, rgb.width, CV_8UC3, rgb.pixels.data()), img, cv::COLOR_RGB2BGR);
     const double scale = std::max(0.6, std::min(img.cols, img.rows) / 360.0);
     const cv::Scalar colour = c.status == CommandStatus::ok          ? cv::Scalar(80, 220, 80)
                               : c.status == CommandStatus::same_view ? cv::Scalar(255, 200, 80)
@@ -48,20 +51,24 @@ void write_command_overlay(const fs::path& current, const Command& c, const fs::
     if (c.has_motion() || c.status == CommandStatus::same_view) {
       const double pi = 3.141592653589793;
       const double rad = c.heading_deg * pi / 180.0;
-      const cv::Point base(img.cols / 2, img.rows - static_cast<int>(12 * scale));
-      // Length: a quarter of the height at 0 m up to most of it at 50 m and beyond.
-      const double len = img.rows * (0.2 + 0.6 * std::min(1.0, std::fabs(c.distance_m) / 50.0));
+      // From the image centre: up is straight ahead, leaning right for positive headings; a
+      // negative distance points the other way (fly backwards along the heading).
+      const cv::Point base(img.cols / 2, img.rows / 2);
+      const double len = 0.5 * img.rows * (0.3 + 0.6 * std::min(1.0, std::fabs(c.distance_m) / 50.0));
       const double dir = c.distance_m < 0 ? -1.0 : 1.0;
       const cv::Point tip(base.x + static_cast<int>(dir * len * std::sin(rad)),
                           base.y - static_cast<int>(dir * len * std::cos(rad)));
-      if (c.status != CommandStatus::same_view)
-        cv::arrowedLine(img, base, tip, colour, std::max(2, static_cast<int>(3 * scale)), cv::LINE_AA, 0, 0.12);
+      if (c.status != CommandStatus::same_view) {
+        const int thick = std::max(2, static_cast<int>(3 * scale));
+        cv::arrowedLine(img, base, tip, cv::Scalar(0, 0, 0), thick + 4, cv::LINE_AA, 0, 0.15);
+        cv::arrowedLine(img, base, tip, colour, thick, cv::LINE_AA, 0, 0.15);
+      }
       lines.push_back(fmt::format("heading {:+.0f} deg  distance {:+.1f} m", c.heading_deg, c.distance_m));
       if (c.distance_interval_m)
         lines.push_back(fmt::format("distance in [{:+.1f}, {:+.1f}] m", c.distance_interval_m->lo,
                                     c.distance_interval_m->hi));
       if (c.heading_interval_deg)
-        lines.push_back(fmt::format("heading in [{:+.0f}, {:+.0f}] deg", c.heading_interval_deg->lo,
+        lines.push_back(fmt::format("heading in [{:+.1f}, {:+.1f}] deg", c.heading_interval_deg->lo,
                                     c.heading_interval_deg->hi));
     }
     lines.push_back(status);

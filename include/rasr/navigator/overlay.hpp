@@ -1,8 +1,9 @@
 #pragma once
 // A picture of one command (rasr-run --overlay DIR): the current view with the heading drawn as
-// an arrow from the bottom centre (straight up: heading 0; leaning right: positive headings), its
-// length growing with |distance| (pointing down the arrow's line, behind, for a negative
-// distance), and the numbers, the interval and the status written on it. Compiled in
+// an arrow from the image centre (straight up: heading 0; leaning right: positive headings), its
+// length growing with |distance| (pointing the opposite way for a negative distance: fly
+// backwards), the numbers, the intervals and the status written on it, and a frame in the
+// status's colour (green ok, amber degraded, blue same_view, red failed or cancelled). Compiled in
 // rasr::navigator (OpenCV).
 #include <filesystem>
 

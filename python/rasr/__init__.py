@@ -104,10 +104,10 @@ from ._rasr import (  # noqa: E402
 
 has_navigator = _rasr.has_navigator
 if has_navigator:
-    from ._rasr import NavigationResult, Navigator, read_image  # noqa: E402,F401
+    from ._rasr import NavigationResult, Navigator, StopSource, read_image  # noqa: E402,F401
 
 # help() and repr() name the classes as users import them.
-for _cls in (Calibration, FitResult, Head) + ((Navigator, NavigationResult) if has_navigator else ()):
+for _cls in (Calibration, FitResult, Head) + ((Navigator, NavigationResult, StopSource) if has_navigator else ()):
     _cls.__module__ = __name__
 
 __all__ = [
@@ -116,4 +116,4 @@ __all__ = [
     "Tensor", "BFloat16Tensor", "Calibration", "FitResult", "Head", "descriptor", "descriptor_names",
     "fit", "fit_heading_transform", "fit_weights", "load_head", "models_dir", "read_checkpoint",
     "read_feature_table", "release_dir", "self_pairs", "write_checkpoint", "has_navigator",
-] + (["Navigator", "NavigationResult", "read_image"] if has_navigator else [])
+] + (["Navigator", "NavigationResult", "StopSource", "read_image"] if has_navigator else [])

@@ -245,9 +245,9 @@ class ThreadScope {
 };
 
 // Cooperative stop of a running forward. While a StopScope is alive, encode() and decode() on
-// the same thread ask `should_stop` between transformer blocks (encoder and decoder) and before
-// each head, and throw backbone::Cancelled when it says yes; the latency of a stop is thus one
-// block. Scopes nest (the inner one is asked); an empty function never stops.
+// the same thread ask `should_stop` between transformer blocks (encoder and decoder), before
+// each head, between a DPT head's fusion stages and before the local-feature MLP, and throw
+// backbone::Cancelled when it says yes; the latency of a stop is thus one such step. Scopes nest (the inner one is asked); an empty function never stops.
 class Cancelled : public Error {
  public:
   explicit Cancelled(const std::string& what) : Error(what) {}

@@ -28,6 +28,9 @@ namespace rasr::backbone::layers {
 using at::Tensor;
 constexpr double kNormEps = 1e-6;  // the reference's partial(nn.LayerNorm, eps=1e-6)
 
+// Throws Cancelled when this thread's StopScope says stop (mast3r.cpp); asked between blocks.
+void check_stop(const char* where);
+
 // Where parameters come from: a checkpoint (shape-checked) or a random initialisation.
 class ParameterSource {
  public:
@@ -481,11 +484,16 @@ struct Dpt {
     maps[2] = spatial(act_in[2](tokens[2]));
     maps[3] = down4(spatial(act_in[3](tokens[3])));
     for (int i = 0; i < 4; ++i) maps[i] = layer_rn[i](maps[i]);
+    // A head is a quarter second at the released size: stop checks between its stages too.
+    check_stop("decode");
     Tensor path = refine[3](maps[3]);
     path = path.narrow(2, 0, maps[2].size(2)).narrow(3, 0, maps[2].size(3));
     path = refine[2](path, &maps[2]);
+    check_stop("decode");
     path = refine[1](path, &maps[1]);
+    check_stop("decode");
     path = refine[0](path, &maps[0]);
+    check_stop("decode");
     return head4(head2(upsample2x(head0(path)), false, nullptr, true));
   }
 };

@@ -26,12 +26,11 @@ using namespace layers;
 
 namespace {
 thread_local const std::function<bool()>* stop_check = nullptr;
+}  // namespace
 
-// Between blocks: the StopScope's check, if any, on this thread.
-void check_stop(const char* where) {
+void layers::check_stop(const char* where) {
   if (stop_check && *stop_check && (*stop_check)()) throw Cancelled(std::string("backbone::Mast3r::") + where + ": stopped");
 }
-}  // namespace
 
 StopScope::StopScope(std::function<bool()> should_stop) : previous_(stop_check), should_stop_(std::move(should_stop)) {
   stop_check = &should_stop_;
@@ -113,6 +112,7 @@ struct Mast3r::Impl {
     {
       profiling::Region region("local_mlp");
       // Local features: the MLP's per-patch outputs pixel-shuffled into (B, H, W, C).
+      check_stop("decode");
       local = head.local(at::cat({tokens[0], tokens[3]}, -1))
                   .view({b, nh, nw, channels, ps, ps})
                   .permute({0, 1, 4, 2, 5, 3})

@@ -586,6 +586,7 @@ TEST_CASE("navigate_frame: a watched frame gone before it is read is skipped wit
   const auto j = nlohmann::json::parse(line.json);
   CHECK(j["current"] == gone.string());
   CHECK(j["vanished"] == "the file was removed before it could be read");
+  CHECK(j["status"] == "skipped");  // every line has a status
   CHECK_FALSE(j.contains("error"));
   CHECK(j["captured_unix_s"].get<double>() == Approx(watched.captured_unix_s).margin(1e-6));
   CHECK(j["latency_s"].get<double>() >= 0.25);

@@ -27,7 +27,7 @@ std::size_t fewest_rows(double coverage) {
 
 void require_coverage(double coverage) {
   if (!(coverage > 0.0 && coverage < 1.0)) {
-    throw InvalidArgument(fmt::format("conformal intervals: coverage must be in (0, 1), got {}", coverage));
+    throw InvalidArgument(fmt::format("fit::conformal_bounds: coverage must be in (0, 1), got {}", coverage));
   }
 }
 
@@ -61,7 +61,7 @@ Interval conformal_bounds(std::vector<double> errors, double coverage) {
   const double lo_rank = std::floor((static_cast<double>(n) + 1.0) * alpha / 2.0 + kRankSlack);
   const double hi_rank = std::ceil((static_cast<double>(n) + 1.0) * (1.0 - alpha / 2.0) - kRankSlack);
   if (lo_rank < 1.0 || hi_rank > static_cast<double>(n)) {
-    throw InvalidArgument(fmt::format("conformal intervals: {} errors are too few for coverage {} (need {})", n,
+    throw InvalidArgument(fmt::format("fit::conformal_bounds: {} errors are too few for coverage {} (need {})", n,
                                       coverage, fewest_rows(coverage)));
   }
   std::sort(errors.begin(), errors.end());
@@ -90,7 +90,7 @@ CommandIntervals fit_intervals(const Calibration& calibration, const LabelledTab
     all.add(ed, eh);
   }
   if (all.distance.size() < fewest_rows(coverage)) {
-    throw InvalidArgument(fmt::format("conformal intervals: {} conformal rows are too few for coverage {} (need {})",
+    throw InvalidArgument(fmt::format("fit::fit_intervals: {} conformal rows are too few for coverage {} (need {})",
                                       all.distance.size(), coverage, fewest_rows(coverage)));
   }
   CommandIntervals out;
@@ -126,7 +126,7 @@ CommandIntervals conformal_intervals(const LabelledTable& fit_rows, const FitOpt
 }
 
 CoverageReport measure_coverage(const Calibration& calibration, const LabelledTable& rows) {
-  if (!calibration.intervals()) throw InvalidArgument("measure_coverage: the calibration has no intervals");
+  if (!calibration.intervals()) throw InvalidArgument("fit::measure_coverage: the calibration has no intervals");
   const CommandIntervals& intervals = *calibration.intervals();
   CoverageReport out;
   out.nominal = intervals.coverage;

@@ -131,7 +131,8 @@ FrameLine navigate_frame(const Navigator& nav, const fs::path& frame, bool verbo
     if (watched && !io::stat_file(frame, stamp)) {
       // Gone between the scan and the read: skipped with the reason, not a failed frame.
       line.vanished = true;
-      line.json = fmt::format("{{\"current\": {}, \"vanished\": \"the file was removed before it could be read\"}}\n",
+      line.json = fmt::format("{{\"current\": {}, \"status\": \"skipped\", \"vanished\": \"the file was removed before it "
+                              "could be read\"}}\n",
                               json_quoted(frame.string()));
     } else {
       line.error = error;

@@ -61,7 +61,8 @@ double unix_now_seconds();
 
 // navigate(frame, call) toward the goal set on `nav`; a failed frame (or any rasr::Error)
 // becomes the error line with status failed, except
-// when the file is gone by then: {"current": ..., "vanished": "<reason>"}, `vanished` set and no
+// when the file is gone by then: {"current": ..., "status": "skipped", "vanished": "<reason>"},
+// `vanished` set and no
 // error (a camera's ring buffer removing old frames is no failure). With `watched`, the line
 // also carries "captured_unix_s" (the mtime the watch saw), "latency_s" (capture to this line)
 // and "skipped". `command`, when given, receives the command (failed for an error).

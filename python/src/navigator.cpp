@@ -290,7 +290,8 @@ preprocessed (height, width); timings: seconds per stage.
       .def_property_readonly("candidate_spread_m", [](const NavigationResult& r) { return r.command.candidate_spread_m; },
                              "Population standard deviation of the distance candidates (metres).")
       .def_property_readonly("inlier_fraction", [](const NavigationResult& r) { return r.command.inlier_fraction; },
-                             "The geometric heading's inlier fraction (None for a ridge heading).")
+                             "Share of the geometric fit's points within 5 % of the cloud's scale of the fit, in [0, 1] "
+                             "(None for a ridge heading); below the navigator's min_inlier_fraction: degraded.")
       .def_property_readonly("candidates", [](const NavigationResult& r) {
         return py::array_t<double>(static_cast<py::ssize_t>(r.trace.candidates.size()), r.trace.candidates.data());
       }, "(heads,) float64: the distance candidates c1..c4 as the calibration saw them.")
@@ -344,7 +345,11 @@ backbone: MASt3R checkpoint (.pth, .safetensors or a Hugging Face folder; None: 
     the tools' six decimals, so the command equals the file pipeline's (rasr-run's).
     same_view: when the two views count as the same image, giving (0, 0) with status
     "same_view" and nothing run: "content" (identical decoded pixels; the default), "name"
-    (the same file name, the PairUAV dataset rule) or "off".
+    (the same file name, the PairUAV dataset rule) or "off". aspect: a view of another aspect
+    ratio than the goal's is "refuse"d (status failed), "crop"ped or "letterbox"ed.
+    min_inlier_fraction, max_interval_width_m (0: off): when a command counts as degraded
+    (reasons low_inliers, wide_interval). arrival_distance_m: the arrival rule's reach
+    (NavigationResult.arrived).
 Arrays are RGB unless order="bgr" (OpenCV's cv2.imread order); (H, W) grey and (H, W, 4) are
 taken too. navigate() releases the GIL, and several Python threads may call it at once;
 set_goal() may run beside them (a running call finishes on the goal it started with). Errors: rasr.InputError (a ValueError) for
@@ -353,17 +358,28 @@ unusable images, rasr.ConfigError for models that do not fit together, rasr.File
       .def(py::init([](const py::object& backbone, const std::optional<std::vector<std::filesystem::path>>& heads,
                        const py::object& calibration, const py::object& heading_transform,
                        const py::object& heading_model, const py::object& models_dir, int image_size, int threads,
-                       const std::string& precision, bool file_pipeline_rounding, const std::string& same_view) {
+                       const std::string& precision, bool file_pipeline_rounding, const std::string& same_view,
+                       const std::string& aspect, double min_inlier_fraction, double max_interval_width_m,
+                       double arrival_distance_m) {
              NavigatorConfig c = make_config(backbone, heads.value_or(std::vector<std::filesystem::path>{}), calibration,
                                              heading_transform, heading_model, models_dir, image_size, threads,
                                              precision, file_pipeline_rounding, same_view);
+             if (aspect == "refuse") c.aspect = AspectPolicy::refuse;
+             else if (aspect == "crop") c.aspect = AspectPolicy::crop;
+             else if (aspect == "letterbox") c.aspect = AspectPolicy::letterbox;
+             else throw InputError("aspect must be \"refuse\", \"crop\" or \"letterbox\", got \"" + aspect + "\"");
+             c.min_inlier_fraction = min_inlier_fraction;
+             c.max_interval_width_m = max_interval_width_m;
+             c.arrival.max_distance_m = arrival_distance_m;
              py::gil_scoped_release release;
              return std::make_unique<PyNavigator>(std::move(c));
            }),
            py::arg("backbone") = py::none(), py::arg("heads") = py::none(), py::arg("calibration") = py::none(),
            py::arg("heading_transform") = py::none(), py::kw_only(), py::arg("heading_model") = py::none(),
            py::arg("models_dir") = py::none(), py::arg("image_size") = 512, py::arg("threads") = 0,
-           py::arg("precision") = "fp32", py::arg("file_pipeline_rounding") = true, py::arg("same_view") = "content")
+           py::arg("precision") = "fp32", py::arg("file_pipeline_rounding") = true, py::arg("same_view") = "content",
+           py::arg("aspect") = "refuse", py::arg("min_inlier_fraction") = 0.5, py::arg("max_interval_width_m") = 0.0,
+           py::arg("arrival_distance_m") = 0.0)
       .def("navigate", &navigate, py::arg("current"), py::arg("goal") = py::none(), py::kw_only(),
            py::arg("order") = "rgb", py::arg("stop") = py::none(), py::arg("timeout_s") = py::none(),
            py::arg("errors") = "raise", R"doc(

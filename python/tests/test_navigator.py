@@ -159,3 +159,17 @@ def test_controller_fields_stop_and_failed_status(rasr, nav, reference, tmp_path
         nav.navigate(A, bad)
     with pytest.raises(rasr.InputError, match="errors must be"):
         nav.navigate(A, B, errors="ignore")
+
+
+def test_aspect_policy_and_degraded_thresholds(rasr):
+    a, b = rasr.read_image(A), rasr.read_image(B)
+    wide = np.ascontiguousarray(np.concatenate([a, a[:, : a.shape[1] // 2]], axis=1))
+    kw = dict(backbone=MAST3R / "model.pth", heads=FIXTURE_HEADS, image_size=128, threads=2)
+    refused = rasr.Navigator(**kw).navigate(wide, b, errors="status")
+    assert refused.status == "failed" and refused.reasons == ["aspect_ratio"]
+    cropped = rasr.Navigator(aspect="crop", **kw).navigate(wide, b)
+    assert cropped.status in ("ok", "degraded") and cropped.input_size == (96, 128)
+    lenient = rasr.Navigator(min_inlier_fraction=0.0, **kw).navigate(A, B)
+    assert "low_inliers" not in lenient.reasons
+    with pytest.raises(rasr.InputError, match="aspect must be"):
+        rasr.Navigator(aspect="stretch", **kw)

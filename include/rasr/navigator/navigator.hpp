@@ -6,7 +6,8 @@
 //   config.heads = {"distance_head_a.pt", "distance_head_b.pt", "distance_head_c.pt", "distance_head_d.pt"};
 //   rasr::Navigator nav(config);                       // loads and cross-checks everything
 //   rasr::Command cmd = nav.navigate(current_view, goal_view);  // rasr::ImageView (rgb8, bgr8, ...)
-//   // cmd.heading_deg in [-180, 180), cmd.distance_m signed metres, cmd.status: ok/same_view/degraded
+//   // cmd.heading_deg in [-180, 180), cmd.distance_m signed metres, cmd.status: ok, same_view,
+//   // degraded (cmd.reasons), failed or cancelled (the CallOptions forms below), cmd.arrived
 //   // (rasr/command.hpp says what they mean); cv::Mat: rasr/navigator/opencv.hpp
 //
 // One call runs: preprocessing (resize, centre crop, normalise), the symmetric MASt3R forward

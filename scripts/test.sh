@@ -64,7 +64,6 @@ fi
 if [ "${RASR_SKIP_TSAN:-0}" != 1 ] && [ -f "$build/CMakeCache.txt" ] && grep -q '^RASR_WITH_TORCH:BOOL=ON' "$build/CMakeCache.txt"; then
   tsan_start=$(date +%s)
   cmake --build "$build" --parallel "$jobs" --target test_navigator_tsan
-  # Catch's sections and LibTorch's one-time initialisation run before the threads start.
   # tests/tsan.supp: one lock-order report inside libgdal (OpenCV's codec), with its reason.
   (cd "$build" && TSAN_OPTIONS="halt_on_error=1 exitcode=66 second_deadlock_stack=1 suppressions=$root/tests/tsan.supp" \
      OMP_NUM_THREADS=1 bin/test_navigator_tsan "[race]")

@@ -7,6 +7,7 @@
 #include "common.hpp"
 #include "rasr/fit/convex_weights.hpp"
 #include "rasr/fit/heading_fit.hpp"
+#include "rasr/fit/conformal.hpp"
 #include "rasr/fit/pipeline.hpp"
 #include "rasr/formats/json.hpp"
 #include "rasr/io/config.hpp"
@@ -117,7 +118,8 @@ calibrator), the heading transform, and the fit's report.
          const py::object& heading_pred, const py::object& scene, const std::string& solver, bool compare_solvers,
          const std::string& gate, std::size_t buckets, const std::vector<double>& boundaries,
          std::size_t min_bucket_rows, std::size_t segments, std::size_t min_cell_rows, std::size_t min_segment_rows,
-         bool baselines, bool decoder, const std::optional<std::vector<std::string>>& head_names) {
+         bool baselines, bool decoder, const std::optional<std::vector<std::string>>& head_names, double coverage,
+         std::uint64_t seed) {
         const fit::LabelledTable table = labelled_table(candidates, range_m, heading_deg, heading_pred, scene, head_names);
         fit::FitOptions options;
         options.solver = fit::parse_weight_solver(solver);
@@ -131,15 +133,28 @@ calibrator), the heading transform, and the fit's report.
         options.regimes.min_segment_rows = min_segment_rows;
         options.fit_baselines = baselines;
         options.fit_decoder = decoder;
+        if (!(coverage >= 0.0 && coverage < 1.0)) throw InputError("coverage must be in [0, 1) (0: no intervals)");
         py::gil_scoped_release release;
-        return std::make_shared<fit::FitResult>(fit::fit_calibration(table, options));
+        auto result = std::make_shared<fit::FitResult>(fit::fit_calibration(table, options));
+        if (coverage > 0) {
+          // rasr-fit's rule (FitRun::conformal): the conformal split's seed is the fit's + 1.
+          fit::ConformalOptions conformal;
+          conformal.coverage = coverage;
+          conformal.seed = seed + 1;
+          try {
+            result->config.intervals = fit::conformal_intervals(table, options, conformal);
+          } catch (const InvalidArgument&) {
+            // too few scenes or rows: no intervals, as rasr-fit
+          }
+        }
+        return result;
       },
       py::arg("candidates"), py::arg("range_m"), py::arg("heading_deg"), py::arg("heading_pred"),
       py::arg("scene") = py::none(), py::kw_only(), py::arg("solver") = "exact", py::arg("compare_solvers") = true,
       py::arg("gate") = "head0", py::arg("buckets") = 7, py::arg("boundaries") = std::vector<double>{},
       py::arg("min_bucket_rows") = 100, py::arg("segments") = 3, py::arg("min_cell_rows") = 200,
       py::arg("min_segment_rows") = 200, py::arg("baselines") = true, py::arg("decoder") = true,
-      py::arg("head_names") = py::none(), R"doc(
+      py::arg("head_names") = py::none(), py::arg("coverage") = 0.9, py::arg("seed") = 0, R"doc(
 Fits every RASR calibration parameter on labelled rows, as rasr-fit does on the same rows (with
 its defaults; rasr-fit --holdout-fraction 0 fits all rows): stacker cut points (quantiles of
 |gate|) and per-bucket convex weights, the regime calibrator (bucket x sign x spread segment,
@@ -150,7 +165,9 @@ candidates: (N, heads) float64 (c1..c4 per row); range_m, heading_deg: (N,) true
     int; None: one scene). Options as rasr-fit's flags: solver "exact" (LP) or "slsqp",
     compare_solvers, gate "head<k>"/"median"/"mean", buckets or explicit boundaries,
     min_bucket_rows, segments, min_cell_rows, min_segment_rows; baselines (the ablation's
-    methods), decoder (the optional protocol decoder). The GIL is released while it runs.
+    methods), decoder (the optional protocol decoder); coverage: the calibrated intervals'
+    nominal coverage (rasr-fit --coverage; 0: none; none either with fewer than two scenes),
+    seed: rasr-fit --seed. The GIL is released while it runs.
 Returns a rasr.FitResult.
 )doc");
 

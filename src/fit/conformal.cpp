@@ -116,7 +116,12 @@ CommandIntervals fit_intervals(const Calibration& calibration, const LabelledTab
 CommandIntervals conformal_intervals(const LabelledTable& fit_rows, const FitOptions& options,
                                      const ConformalOptions& conformal) {
   require_coverage(conformal.coverage);
-  const SceneSplit split = split_by_scene(fit_rows.scene, conformal.conformal_fraction, conformal.seed);
+  SceneSplit split;
+  try {
+    split = split_by_scene(fit_rows.scene, conformal.conformal_fraction, conformal.seed);
+  } catch (const InvalidArgument& e) {
+    throw InvalidArgument(std::string("fit::conformal_intervals: ") + e.what());
+  }
   FitOptions proper_options = options;
   proper_options.fit_baselines = false;
   proper_options.compare_solvers = false;

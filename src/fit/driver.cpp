@@ -107,7 +107,12 @@ json run_fit(const FitRun& r) {
     ConformalOptions conformal = r.conformal;
     conformal.seed = r.seed + 1;
     io::log(r.log, LogLevel::info, fmt::format("rasr-fit: conformal intervals at coverage {}", conformal.coverage));
-    fit.config.intervals = conformal_intervals(fit_rows, options, conformal);
+    try {
+      fit.config.intervals = conformal_intervals(fit_rows, options, conformal);
+    } catch (const InvalidArgument& e) {
+      // Too few scenes or rows for a conformal split: the fit stands, without intervals.
+      io::log(r.log, LogLevel::warning, fmt::format("rasr-fit: no calibrated intervals: {}", e.what()));
+    }
     fit.timings.push_back({"conformal_intervals", io::seconds_since(c0),
                            static_cast<double>(std::clock() - cpu0) / CLOCKS_PER_SEC});
   }
@@ -146,9 +151,7 @@ json run_fit(const FitRun& r) {
   json report = report_json(fit, scored, run);
   std::string markdown = report_markdown(fit, scored, run);
   if (fit.config.intervals && has_holdout) {
-    Calibration with_intervals = fit.calibration();
-    with_intervals.set_intervals(fit.config.intervals);
-    const CoverageReport coverage = measure_coverage(with_intervals, holdout_rows);
+    const CoverageReport coverage = measure_coverage(fit.calibration(), holdout_rows);
     report["intervals"] = to_json(coverage, *fit.config.intervals);
     markdown += coverage_markdown(coverage, *fit.config.intervals,
                                   has_diag ? "diagnostic table (--diag)" : "held-out scenes of --calib");

@@ -45,7 +45,9 @@ CommandIntervals fit_intervals(const Calibration& calibration, const LabelledTab
                                std::size_t min_rows);
 
 // The whole procedure above on the fit rows; `options` the fit's own (the proper-part fit skips
-// the baselines, the second solver and the decoder, which the bounds do not read).
+// the baselines, the second solver and the decoder, which the bounds do not read). Throws
+// rasr::InvalidArgument for fewer than two scenes or too few conformal rows (run_fit then
+// writes no intervals and logs why).
 CommandIntervals conformal_intervals(const LabelledTable& fit_rows, const FitOptions& options,
                                      const ConformalOptions& conformal);
 

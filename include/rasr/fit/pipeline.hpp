@@ -104,9 +104,12 @@ struct FitResult {
   std::size_t rows = 0;
   std::size_t scenes = 0;
 
-  // The fitted calibration with the released grid snaps (the config as written).
+  // The fitted calibration with the released grid snaps (the config as written, with its
+  // intervals when rasr/fit/conformal.hpp added them).
   Calibration calibration() const {
-    return Calibration(config.stacker, config.regimes, heading, config.head_names);
+    Calibration c(config.stacker, config.regimes, heading, config.head_names);
+    c.set_intervals(config.intervals);
+    return c;
   }
   // The same with the fitted protocol decoder selected (requires decoder_fit).
   Calibration decoded_calibration() const;

@@ -7,6 +7,9 @@
 #include <fstream>
 #include <iterator>
 #include <numeric>
+#include <string>
+#include <string_view>
+#include <vector>
 
 #include "rasr/fit/conformal.hpp"
 #include "rasr/fit/driver.hpp"
@@ -131,4 +134,23 @@ TEST_CASE("run_fit --coverage: the intervals go into the config, the coverage in
     REQUIRE(a.heading_interval_deg.has_value());
     CHECK_FALSE(b.distance_interval_m.has_value());
   }
+}
+
+TEST_CASE("run_fit: a table with one scene is fitted without intervals, and the log says why") {
+  const fs::path dir = fs::temp_directory_path() / "rasr_test_fit_conformal_one_scene";
+  synthetic_table(dir, 3000, 1, 6);
+  FitRun run;
+  run.calib = dir / "synth.csv";
+  run.out = dir / "fit";
+  run.plots = false;
+  run.options.compare_solvers = false;
+  std::vector<std::string> warnings;
+  run.log = [&](rasr::LogLevel level, std::string_view line) {
+    if (level == rasr::LogLevel::warning) warnings.emplace_back(line);
+  };
+  run_fit(run);
+  const auto config = rasr::io::load_calibration_config(dir / "fit" / "lastmeter_config.json");
+  CHECK_FALSE(config.intervals.has_value());
+  REQUIRE(warnings.size() == 1);
+  CHECK_THAT(warnings[0], Catch::Contains("no calibrated intervals") && Catch::Contains("two scenes"));
 }

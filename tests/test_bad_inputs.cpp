@@ -1,7 +1,7 @@
 // The table of bad inputs: one case per class of hostile or broken file, each checked for the
 // exception type and for a message that names the file (or source) and the place (row, line,
 // column, key, byte or offset). The runner fails when a case stops throwing, throws something
-// else, or when the table shrinks, so it cannot pass vacuously. README "Reliability" lists the
+// else, or when the table shrinks, so it cannot pass vacuously. docs/reliability.md lists the
 // same classes.
 #include <catch2/catch.hpp>
 
@@ -187,7 +187,7 @@ const std::string kDigest(64, 'a');
 using Type = rasr::ErrorKind;
 
 struct Case {
-  std::string klass;                  // the class of bad input (README's table)
+  std::string klass;                  // the class of bad input (docs/reliability.md's table)
   std::string what;                   // this instance
   Type type;                          // the rasr::Error subclass it must throw
   std::function<void()> run;

@@ -36,7 +36,7 @@ def test_explicit_files_and_one_pair(rasr):
     cal = rasr.Calibration.load(RELEASE_DIR / "lastmeter_config.json", RELEASE_DIR / "heading_transform.json")
     assert cal.heads == 4 and len(cal.boundaries) == 6
     h, d = cal.command_one([93.29, 92.86, 93.69, 93.00], 172.05)
-    assert (h, d) == (-180.0, 92.5)  # the README's example
+    assert (h, d) == (-180.0, 92.5)  # the README's library example
     hh, dd = cal.command(np.array([[93.29, 92.86, 93.69, 93.00]]), np.array([172.05]))
     assert (hh[0], dd[0]) == (h, d)
 

@@ -1,5 +1,5 @@
 #pragma once
-// The bounds every input file is held to, in one place (README, "Reliability"): what a file says
+// The bounds every input file is held to, in one place (docs/reliability.md, "Limits"): what a file says
 // about its own depth, sizes and counts is checked against these before rasr recurses, allocates
 // or reads on its word.
 #include <cstddef>

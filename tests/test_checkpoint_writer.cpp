@@ -193,6 +193,15 @@ TEST_CASE("checkpoint writer rejects inconsistent values") {
   Value d = Value::from_dict();
   REQUIRE_THROWS_AS(d.push_back(Value()), rasr::InvalidArgument);
   REQUIRE_THROWS_WITH(rasr::formats::save_torch_checkpoint("/proc/definitely/not/here.pt", d), Catch::Contains("here.pt"));
+  // libzip refusing the archive is a dependency failure, named as one, with the file first.
+  try {
+    rasr::formats::save_torch_checkpoint("/proc/definitely/not/here.pt", d);
+    FAIL("no error");
+  } catch (const rasr::Error& e) {
+    CHECK(e.kind() == rasr::ErrorKind::dependency);
+    CHECK(std::string(e.what()).rfind("/proc/definitely/not/here.pt: ", 0) == 0);
+    CHECK_THAT(e.what(), Catch::Contains("libzip"));
+  }
   // numpy has no bfloat16.
   auto bf16 = std::make_shared<const std::vector<unsigned char>>(2, 0);
   Value nd = Value::from_dict();

@@ -12,6 +12,7 @@
 
 #include <fmt/format.h>
 
+#include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 
 namespace rasr::backbone::onednn {
@@ -61,7 +62,7 @@ std::string conv3x3_implementation(std::int64_t in, std::int64_t out, std::int64
     return dnnl::convolution_forward::primitive_desc(desc, cpu_engine()).impl_info_str();
   } catch (const dnnl::error& e) {
     if (e.status == dnnl_unimplemented) return "";  // no implementation of that algorithm here
-    throw Error(fmt::format("oneDNN convolution query: {} (status {})", e.what(), static_cast<int>(e.status)));
+    throw DependencyError(fmt::format("onednn::convolution_query: oneDNN (dnnl::error): {} (status {})", e.what(), static_cast<int>(e.status)));
   }
 }
 

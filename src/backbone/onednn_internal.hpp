@@ -10,6 +10,7 @@
 
 #include <fmt/format.h>
 
+#include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 
 namespace rasr::backbone::onednn::detail {
@@ -28,7 +29,7 @@ void guarded(const char* what, F&& f) {
   try {
     f();
   } catch (const dnnl::error& e) {
-    throw Error(fmt::format("oneDNN {}: {} (status {})", what, e.what(), static_cast<int>(e.status)));
+    throw DependencyError(fmt::format("onednn: {}: oneDNN (dnnl::error): {} (status {})", what, e.what(), static_cast<int>(e.status)));
   }
 }
 

@@ -6,6 +6,8 @@
 #include <memory>
 #include <nlopt.hpp>
 
+#include "rasr/dependency_error.hpp"
+
 namespace rasr::fit {
 
 WeightFit fit_weights_slsqp(const WeightProblem& p, int max_evaluations, double ftol_abs) {
@@ -113,8 +115,9 @@ WeightFit fit_weights_exact(const WeightProblem& p) {
   glp_std_basis(lp.get());
   const int status = glp_simplex(lp.get(), &params);
   if (status != 0 || glp_get_status(lp.get()) != GLP_OPT) {
-    throw Error("exact convex-weight LP failed (GLPK status " + std::to_string(status) + ", solution status " +
-                std::to_string(glp_get_status(lp.get())) + ") on " + std::to_string(n) + " rows");
+    throw DependencyError("fit::convex_weights: the exact convex-weight LP on " + std::to_string(n) +
+                          " rows: GLPK (glp_simplex): status " + std::to_string(status) + ", solution status " +
+                          std::to_string(glp_get_status(lp.get())));
   }
   std::vector<double> w(h);
   for (std::size_t m = 0; m < h; ++m) w[m] = glp_get_row_dual(lp.get(), static_cast<int>(m + 1));

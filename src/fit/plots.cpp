@@ -33,7 +33,7 @@ void text(cv::Mat& img, const std::string& s, cv::Point at, double scale, const 
 
 void save_png(const std::filesystem::path& png, const cv::Mat& img) {
   std::vector<unsigned char> bytes;
-  if (!cv::imencode(".png", img, bytes)) throw Error(png.string() + ": PNG encoding failed");
+  if (!cv::imencode(".png", img, bytes)) throw DependencyError(png.string() + ": OpenCV (cv::imencode): PNG encoding failed");
   formats::write_file_atomically(png, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
 }
 

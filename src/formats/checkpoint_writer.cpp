@@ -6,6 +6,7 @@
 #include <cstring>
 #include <fstream>
 
+#include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 #include "rasr/formats/atomic_file.hpp"
 #include "pickle_names.hpp"
@@ -258,12 +259,15 @@ void save_torch_checkpoint(const std::filesystem::path& path, const Value& root,
   std::filesystem::remove(temporary, ec);
   int error = 0;
   zip_t* zip = zip_open(temporary.c_str(), ZIP_CREATE | ZIP_TRUNCATE, &error);
-  if (!zip) throw Error(path.string() + ": cannot create the checkpoint archive (libzip error " + std::to_string(error) + ")");
+  if (!zip) {
+    throw DependencyError(path.string() + ": cannot create the checkpoint archive: libzip (zip_open): error " +
+                          std::to_string(error));
+  }
   auto fail = [&](const std::string& what) {
-    const std::string message = path.string() + ": " + what + ": " + zip_strerror(zip);
+    const std::string message = path.string() + ": " + what + ": libzip: " + zip_strerror(zip);
     zip_discard(zip);
     std::filesystem::remove(temporary, ec);
-    throw Error(message);
+    throw DependencyError(message);
   };
   // The sources reference these strings until zip_close, so keep them alive here.
   std::vector<std::pair<std::string, const std::string*>> records;

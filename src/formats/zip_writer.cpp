@@ -9,6 +9,7 @@
 #include <cstring>
 #include <vector>
 
+#include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 #include "rasr/formats/atomic_file.hpp"
 
@@ -68,6 +69,10 @@ struct ZipEntryWriter::State {
   State(fs::path p, std::string n, std::uint64_t l) : path(std::move(p)), name(std::move(n)), limit(l), file(path) {}
 
   [[noreturn]] void fail(const std::string& what) const { throw Error(fmt::format("{}: {}", path.string(), what)); }
+  [[noreturn]] void fail_zlib(const std::string& call, int rc) const {
+    throw DependencyError(fmt::format("{}: zlib ({}): status {}{}{}", path.string(), call, rc, stream.msg ? ": " : "",
+                                      stream.msg ? stream.msg : ""));
+  }
   [[noreturn]] void fail_io(const std::string& what) const { throw IoError(path, errno, what); }
 
   void put(const void* data, std::size_t size) { file.write(static_cast<const char*>(data), size); }
@@ -78,7 +83,7 @@ struct ZipEntryWriter::State {
       stream.next_out = out.data();
       stream.avail_out = static_cast<uInt>(out.size());
       const int rc = ::deflate(&stream, flush);
-      if (rc == Z_STREAM_ERROR) fail("zlib deflate failed");
+      if (rc == Z_STREAM_ERROR) fail_zlib("deflate", rc);
       const std::size_t produced = out.size() - stream.avail_out;
       put(out.data(), produced);
       compress_size += produced;
@@ -159,8 +164,8 @@ ZipEntryWriter::ZipEntryWriter(fs::path zip_path, std::string entry_name, std::u
   // zipfile's compressor: zlib.compressobj(Z_DEFAULT_COMPRESSION, DEFLATED, -15), i.e. level 6,
   // raw deflate, memLevel 8, default strategy. Feeding it in pieces with Z_NO_FLUSH and ending
   // with Z_FINISH gives the bytes zipfile's single compress() + flush() gives.
-  if (deflateInit2(&s.stream, Z_DEFAULT_COMPRESSION, Z_DEFLATED, -15, 8, Z_DEFAULT_STRATEGY) != Z_OK) {
-    s.fail("zlib deflateInit2 failed");
+  if (const int rc = deflateInit2(&s.stream, Z_DEFAULT_COMPRESSION, Z_DEFLATED, -15, 8, Z_DEFAULT_STRATEGY); rc != Z_OK) {
+    s.fail_zlib("deflateInit2", rc);
   }
   s.stream_open = true;
   s.crc = static_cast<std::uint32_t>(crc32(0L, Z_NULL, 0));

@@ -1,17 +1,18 @@
 #pragma once
 // The kernel choice under the distance heads (rasr/heads.hpp): which matrix-product kernel runs,
-// chosen at run time. The kernels themselves (the register-blocked AVX2/FMA GEMM tile
-// y = x W^T + b over panel-packed weights, the vectorised exp / erf behind SiLU and the exact
-// GELU, and the process-wide switch) are in rasr/heads/detail/avx2_fma.hpp, the only header
-// with intrinsics; they are tested on their own (tests/test_heads_kernel.cpp: GEMM against a
-// scalar oracle, exp8/erf8 against std::exp/erf).
+// chosen at run time, and the process-wide switch that forces one. The kernels themselves (the
+// register-blocked AVX2/FMA GEMM tile y = x W^T + b over panel-packed weights, the vectorised
+// exp / erf behind SiLU and the exact GELU) are in rasr/heads/detail/avx2_fma.hpp; they are
+// tested on their own (tests/test_heads_kernel.cpp: GEMM against a scalar oracle, exp8/erf8
+// against std::exp/erf).
+#include <atomic>
 #include <string>
 
 #include <Eigen/Core>
 
-namespace rasr::heads {
+#include "rasr/heads/detail/avx2_fma.hpp"
 
-using Index = Eigen::Index;
+namespace rasr::heads {
 
 // Matrix-product kernels. Eigen's products are compiled for the build's baseline ISA (SSE2 on
 // x86-64 by default), which caps a core at about half its float throughput; on CPUs with AVX2
@@ -19,11 +20,12 @@ using Index = Eigen::Index;
 // the same binary runs everywhere and uses the wide units where they exist.
 enum class Kernel { automatic, eigen, avx2_fma };
 
-}  // namespace rasr::heads
-
-#include "rasr/heads/detail/avx2_fma.hpp"
-
-namespace rasr::heads {
+namespace detail {
+inline std::atomic<Kernel>& kernel_setting() {
+  static std::atomic<Kernel> setting{Kernel::automatic};
+  return setting;
+}
+}  // namespace detail
 
 // Forces a kernel (benchmarks, tests); automatic picks AVX2/FMA when the CPU has it.
 inline void set_kernel(Kernel k) { detail::kernel_setting().store(k); }

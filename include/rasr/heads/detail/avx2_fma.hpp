@@ -1,11 +1,9 @@
 #pragma once
-// The distance heads' AVX2/FMA kernels (part of rasr/heads_kernel.hpp, which includes this after
-// defining Kernel; the only header with intrinsics): the process-wide kernel switch, the CPU check, the register-blocked GEMM tile
-// y = x W^T + b over panel-packed weights, and the vectorised exp / erf behind SiLU and the
-// exact GELU. Header-only so that the heads' loops inline them; each function is compiled for
-// AVX2/FMA alone (target attributes) and runs only after the run-time check.
+// The distance heads' AVX2/FMA kernels, used through rasr/heads_kernel.hpp: the CPU check, the
+// register-blocked GEMM tile y = x W^T + b over panel-packed weights, and the vectorised exp / erf
+// behind SiLU and the exact GELU. Header-only so that the heads' loops inline them; each function
+// is compiled for AVX2/FMA alone (target attributes) and runs only after the run-time check.
 #include <algorithm>
-#include <atomic>
 #include <cstddef>
 #include <vector>
 
@@ -20,16 +18,10 @@
 namespace rasr::heads {
 
 using Index = Eigen::Index;
-enum class Kernel;
 
 namespace detail {
 
 using ::rasr::detail::cpu_has_avx2_fma;  // shared with the backbone (rasr/detail/avx2_exp.hpp)
-
-inline std::atomic<Kernel>& kernel_setting() {
-  static std::atomic<Kernel> setting{Kernel::automatic};
-  return setting;
-}
 
 #if defined(__x86_64__) && (defined(__GNUC__) || defined(__clang__))
 #define RASR_HEADS_FMA_KERNEL 1

@@ -253,7 +253,7 @@ int main(int argc, char** argv) {
       "against the peak (`linear ...` lines).\n\n"
       "--drift builds fp32 and bf16 models from the same weights and prints, for one pair, per\n"
       "output the median and max per-pixel relative difference, and per descriptor column the\n"
-      "relative difference (the README's drift table). --drift-dpt does the same for the direct\n"
+      "relative difference (docs/performance.md's drift table). --drift-dpt does the same for the direct\n"
       "DPT convolution against the first --dpt-conv Winograd, in fp32.\n\n"
       "Examples:\n"
       "  rasr-bench-backbone --threads 2 --runs 1 --precision fp32 bf16\n"

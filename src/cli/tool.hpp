@@ -10,7 +10,7 @@
 //     return rasr::cli::guarded("rasr-x", [&] { ...; return 0; });
 //   }
 //
-// Exit codes (README, "Exit codes"): 0 success (and --help, --version); 1 an input or runtime
+// Exit codes (docs/tools.md, "Exit codes"): 0 success (and --help, --version); 1 an input or runtime
 // error (`rasr-x: error: ...` on stderr); 2 a usage error: an unknown flag, a missing required
 // flag, a bad value (`rasr-x: usage error: ...`).
 #include <functional>

@@ -81,7 +81,7 @@ int main(int argc, char** argv) {
     const bool released = released_random || !backbone.empty();
     rasr::NavigatorConfig config;
     config.threads = threads;
-    config.precision = rasr::backbone::parse_precision(precision);
+    config.backbone_options.precision = rasr::backbone::parse_precision(precision);
     config.image_size = image_size > 0 ? image_size : (released ? 512 : 128);
     if (!heads.empty()) {
       config.heads.assign(heads.begin(), heads.end());
@@ -99,7 +99,7 @@ int main(int argc, char** argv) {
     if (released_random) {
       std::cerr << "rasr-bench-navigator: building the released architecture with random weights...\n";
       rasr::backbone::Mast3rConfig released_config = rasr::backbone::Mast3rConfig::released();
-      released_config.precision = config.precision;
+      released_config.precision = config.backbone_options.precision;
       nav.emplace(config, rasr::backbone::Mast3r::random(released_config, 1));
     } else {
       config.backbone = released ? fs::path(backbone) : data / "mast3r" / "model.pth";

@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 
 #include "pairuav_split.hpp"
+#include "rasr/cpu_features.hpp"
 #include "rasr/io/csv.hpp"
 
 using namespace pairuav_test;
@@ -249,4 +250,35 @@ TEST_CASE("rasr-pairuav: failed pairs stop the job before calibration unless all
   CHECK(summary["stages"]["extract"]["ran"] == false);
   CHECK(summary["invalid_examples"][0]["manifest_index"] == 4);
   CHECK(lines(job / "result.txt") == 5);
+}
+
+TEST_CASE("rasr-pairuav: --precision bf16 reaches the backbone of the split job", "[pairuav][e2e]") {
+  if (!rasr::CpuFeatures::detect().bf16()) {
+    WARN("no AVX512-BF16 or AMX-BF16 on this CPU: bf16 cannot run here");
+    return;
+  }
+  const SyntheticSplit s("rasr_test_pairuav_bf16");
+  const fs::path job = s.root / "job", chained = s.root / "chained";
+  fs::create_directories(chained);
+  int rc = run(s.pairuav(job, "--stage extract --precision bf16 --dpt-conv winograd2"), s.root / "job.log");
+  INFO(read(s.root / "job.log"));
+  REQUIRE(rc == 0);
+  const auto extract = [&](const std::string& flags, const fs::path& out) {
+    return run(tool("rasr-extract") + " --data-root " + q(s.root) + " --split test --checkpoint " +
+                   q(s.models / "mast3r" / "model.pth") + " --image-size " + kImageSize + " --threads 2 --out " +
+                   q(out) + " " + flags,
+               s.root / "extract.log");
+  };
+  REQUIRE(extract("--precision bf16 --dpt-conv winograd2", chained / "bf16.csv") == 0);
+  REQUIRE(extract("", chained / "fp32.csv") == 0);
+  // The job's table is rasr-extract's at the same precision, bit for bit, and bf16 is not fp32.
+  CHECK(without_timing(job / "features.csv") == without_timing(chained / "bf16.csv"));
+  CHECK(without_timing(chained / "bf16.csv") != without_timing(chained / "fp32.csv"));
+  const auto settings = json_of(job / "summary.json")["stages"]["extract"]["settings"].dump();
+  CHECK_THAT(settings, Contains("precision=bf16 dpt_conv=winograd2"));
+  // The arithmetic is part of what the extraction was made with: continuing it in fp32 is refused.
+  fs::remove(job / "features.csv");
+  rc = run(s.pairuav(job, "--stage extract"), s.root / "again.log");
+  CHECK(rc != 0);
+  CHECK_THAT(read(s.root / "again.log"), Contains("precision=bf16 dpt_conv=winograd2 before, precision=fp32 dpt_conv=winograd4 now"));
 }

@@ -105,9 +105,7 @@ int main(int argc, char** argv) {
       if (!quiet) std::cerr << "rasr-backbone: " << line << "\n";
     };
     auto t0 = Clock::now();
-    const rasr::backbone::Mast3r model = rasr::backbone::Mast3r::load(
-        checkpoint, rasr::backbone::parse_precision(backbone_flags.precision),
-        rasr::backbone::parse_dpt_conv(backbone_flags.dpt_conv));
+    const rasr::backbone::Mast3r model = rasr::backbone::Mast3r::load(checkpoint, backbone_flags.options());
     log(fmt::format("loaded {} in {:.2f} s: {}", model.source(), seconds_since(t0), model.config().summary()));
 
     const int patch = model.config().patch_size;

@@ -88,8 +88,7 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   if (auto rc = rasr::cli::parse(app, "rasr-extract", argc, argv, {{"--checkpoint", "--backbone"}})) return *rc;
   o.reuse = !no_reuse;
-  o.precision = rasr::backbone::parse_precision(backbone_flags.precision);
-  o.dpt_winograd_tile = rasr::backbone::parse_dpt_conv(backbone_flags.dpt_conv);
+  o.backbone = backbone_flags.options();
   o.progress = true;
 
   return rasr::cli::guarded("rasr-extract", [&] {

@@ -83,6 +83,8 @@ int main(int argc, char** argv) {
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   app.add_option("--shard-id", o.shard_id, "the shard to extract, 0-based")->capture_default_str();
+  rasr::cli::BackboneFlags backbone_flags;
+  rasr::cli::add_backbone_options(app, backbone_flags);
   rasr::cli::add_geometric_options(app, o.models.geometric);  // the camera mount of the geometric heading
   app.add_option("--image-size", o.models.image_size, "working size: the long side after resizing")
       ->check(CLI::PositiveNumber)
@@ -113,6 +115,7 @@ int main(int argc, char** argv) {
     if (!image_root.empty()) o.image_root = fs::path(image_root);
     o.models.models_dir = models_dir;
     o.models.backbone = backbone;
+    o.models.backbone_options = backbone_flags.options();
     o.models.heads.assign(heads.begin(), heads.end());
     o.models.calibration = config;
     o.models.heading_transform = heading_transform;

@@ -113,8 +113,7 @@ int main(int argc, char** argv) {
     config.calibration = calibration;
     config.heading_transform = heading_transform;
     config.heading_model = heading_model;
-    config.precision = rasr::backbone::parse_precision(backbone_flags.precision);
-    config.dpt_winograd_tile = rasr::backbone::parse_dpt_conv(backbone_flags.dpt_conv);
+    config.backbone_options = backbone_flags.options();
     config.same_view = same_view == "name" ? rasr::SameView::by_name
                        : same_view == "off" ? rasr::SameView::off : rasr::SameView::by_content;
     if (verbose) std::cerr << "rasr-run: loading models...\n";

@@ -152,6 +152,16 @@ struct PairOutputs {
   static PairOutputs from_directions(const DirectionOutputs& ab, const DirectionOutputs& ba);
 };
 
+// What a caller chooses about the backbone's arithmetic when loading a checkpoint (the rest of
+// Mast3rConfig comes from the checkpoint): one value carried whole from the tools' flags
+// (--precision, --dpt-conv) through the pipeline's options to Mast3r::load.
+struct Options {
+  Precision precision = Precision::fp32;
+  int dpt_winograd_tile = 4;  // Mast3rConfig::dpt_winograd_tile
+  bool operator==(const Options& o) const { return precision == o.precision && dpt_winograd_tile == o.dpt_winograd_tile; }
+  bool operator!=(const Options& o) const { return !(*this == o); }
+};
+
 class Mast3r {
  public:
   // Loads a checkpoint, detecting its layout:
@@ -161,10 +171,10 @@ class Mast3r {
   //    .safetensors file itself with config.json beside it.
   // Throws rasr::ConfigError naming the file and key for an unusable configuration, and naming
   // the tensor (with expected and found shapes) for a missing or misshaped weight.
-  // `precision` bf16 first checks the CPU (require_precision). dpt_winograd_tile: as in
+  // Options::precision bf16 first checks the CPU (require_precision). dpt_winograd_tile: as in
   // Mast3rConfig (0, 2 or 4; otherwise rasr::InvalidArgument).
-  static Mast3r load(const std::filesystem::path& path, Precision precision = Precision::fp32,
-                     int dpt_winograd_tile = 4);
+  static Mast3r load(const std::filesystem::path& path, const Options& options = {});
+  static Mast3r load(const std::filesystem::path& path, Precision precision, int dpt_winograd_tile = 4);
   // A model of `config` with random weights (benchmarks); deterministic for a given seed (the
   // fp32 weights are drawn first, then rounded for config.precision bf16).
   static Mast3r random(const Mast3rConfig& config, std::uint64_t seed = 0);

@@ -185,7 +185,7 @@ NavigatorConfig make_config(const py::object& backbone, const std::vector<std::f
   c.models_dir = path(models_dir);
   c.image_size = image_size;
   c.threads = threads;
-  c.precision = backbone::parse_precision(precision);
+  c.backbone_options.precision = backbone::parse_precision(precision);
   c.file_pipeline_rounding = file_pipeline_rounding;
   if (same_view == "content") c.same_view = SameView::by_content;
   else if (same_view == "name") c.same_view = SameView::by_name;

@@ -177,7 +177,13 @@ Mast3r::~Mast3r() = default;
 
 // Each public member below turns a dependency's exception (c10::Error, std::bad_alloc) into a
 // rasr::DependencyError that names the member and its input (rasr/dependency_error.hpp).
-Mast3r Mast3r::load(const std::filesystem::path& path, Precision precision, int dpt_winograd_tile) try {
+Mast3r Mast3r::load(const std::filesystem::path& path, Precision precision, int dpt_winograd_tile) {
+  return load(path, Options{precision, dpt_winograd_tile});
+}
+
+Mast3r Mast3r::load(const std::filesystem::path& path, const Options& options) try {
+  const Precision precision = options.precision;
+  const int dpt_winograd_tile = options.dpt_winograd_tile;
   detail::check_precision(precision);
   detail::check_dpt_winograd_tile(dpt_winograd_tile);
   detail::prepare_runtime();

@@ -21,6 +21,7 @@
 
 #include <Eigen/Core>
 
+#include "rasr/backbone.hpp"
 #include "rasr/heading_estimators.hpp"
 #include "rasr/log.hpp"
 
@@ -65,6 +66,11 @@ void add_geometric_options(CLI::App& app, heading::GeometricOptions& options);
 struct BackboneFlags {
   std::string precision = "fp32";
   std::string dpt_conv = "winograd4";
+  // Parsed (rasr::InvalidArgument for a bad value): what Mast3r::load takes. Inline, so that
+  // only tools that load a backbone link rasr::backbone.
+  backbone::Options options() const {
+    return {backbone::parse_precision(precision), backbone::parse_dpt_conv(dpt_conv)};
+  }
 };
 void add_backbone_options(CLI::App& app, BackboneFlags& flags);
 

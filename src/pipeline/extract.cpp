@@ -353,7 +353,7 @@ void select_shard(Run& run) {
 void load_model(Run& run, const backbone::Mast3r* model) {
   if (!model) {
     run.loaded.emplace(
-        backbone::Mast3r::load(run.options.checkpoint, run.options.precision, run.options.dpt_winograd_tile));
+        backbone::Mast3r::load(run.options.checkpoint, run.options.backbone));
     model = &*run.loaded;
   }
   run.model = model;

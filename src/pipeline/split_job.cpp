@@ -11,6 +11,7 @@
 #include <fstream>
 #include <system_error>
 
+#include "rasr/backbone.hpp"
 #include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 #include "rasr/formats/atomic_file.hpp"
@@ -329,6 +330,7 @@ ExtractOptions extract_options(const SplitJob& job) {
   e.manifest = o.manifest;
   e.image_root = o.image_root;
   e.checkpoint = job.models.backbone;
+  e.backbone = job.models.backbone_options;
   e.out = job.sharded ? job.files.shard_features : job.files.features;
   if (!job.ridge) e.heading_out = job.sharded ? job.files.shard_heading : job.files.heading;
   e.geometric = job.models.geometric;
@@ -345,6 +347,11 @@ ExtractOptions extract_options(const SplitJob& job) {
   e.progress = o.progress;
   e.progress_label = "rasr-pairuav extract";
   return e;
+}
+
+// Bits differ between precisions and convolution routes: part of what an extraction was made with.
+std::string backbone_setting(const backbone::Options& b) {
+  return fmt::format("precision={} dpt_conv={}", backbone::to_string(b.precision), backbone::dpt_conv_name(b.dpt_winograd_tile));
 }
 
 // An extraction resumes only with the settings it was started with.
@@ -372,6 +379,9 @@ void extract_stage(SplitJob& job, StageReport& st) {
   st.settings = {"pairs=" + (o.manifest ? absolute_text(*o.manifest) : absolute_text(o.data_root) + " split " + o.split),
                  "backbone=" + (job.model ? std::string("(in memory)") : absolute_text(job.models.backbone)),
                  "image_size=" + std::to_string(job.models.image_size), "heading=" + job.summary.heading,
+                 backbone_setting(job.model ? backbone::Options{job.model->config().precision,
+                                                                job.model->config().dpt_winograd_tile}
+                                            : e.backbone),
                  fmt::format("shard={}/{}", o.shard_id, o.num_shards)};
   require_same_extraction(job, st.settings);
   if (up_to_date(outputs, {})) {

@@ -112,10 +112,9 @@ struct NavigatorConfig {
   bool file_pipeline_rounding = true;           // see the header comment
   // Backbone arithmetic (rasr/backbone.hpp): fp32 (default) or bf16 on a CPU with AVX512-BF16
   // or AMX-BF16 (a ConfigError otherwise). With a preloaded backbone, that model's precision.
-  backbone::Precision precision = backbone::Precision::fp32;
-  // The DPT heads' 3x3 convolutions (backbone::Mast3rConfig::dpt_winograd_tile): 4 (Winograd
-  // F(4x4,3x3), the default), 2 or 0 (direct). With a preloaded backbone, that model's.
-  int dpt_winograd_tile = 4;
+  // The DPT heads' 3x3 convolutions (Options::dpt_winograd_tile): 4 (Winograd F(4x4,3x3), the
+  // default), 2 or 0 (direct). With a preloaded backbone, that model's.
+  backbone::Options backbone_options;
 };
 
 // `config` with every default resolved to a concrete, existing file, exactly as the Navigator

@@ -64,8 +64,7 @@ struct ExtractOptions {
   std::optional<std::filesystem::path> image_root;
 
   std::filesystem::path checkpoint;  // MASt3R weights (ignored when a model is passed in)
-  backbone::Precision precision = backbone::Precision::fp32;  // of the loaded checkpoint
-  int dpt_winograd_tile = 4;  // of the loaded checkpoint (backbone::Mast3rConfig::dpt_winograd_tile)
+  backbone::Options backbone;  // precision and DPT convolutions of the loaded checkpoint
   std::filesystem::path out;         // the feature table (CSV)
   // heading_predictions.csv of the geometric heading (with distance_geo); empty: not written.
   std::optional<std::filesystem::path> heading_out;

@@ -47,6 +47,8 @@ int main(int argc, char** argv) {
   app.add_option("--dpt-conv", dpt_conv, "winograd4, winograd2 or direct")
       ->check(CLI::IsMember({"winograd4", "winograd2", "direct"}))
       ->capture_default_str();
+  std::string precision = "fp32";
+  app.add_option("--precision", precision, "fp32 or bf16")->check(CLI::IsMember({"fp32", "bf16"}))->capture_default_str();
   CLI11_PARSE(app, argc, argv);
 
   const fs::path root = fs::temp_directory_path() / ("rasr_bench_extract_" + std::to_string(::getpid()));
@@ -72,9 +74,10 @@ int main(int argc, char** argv) {
     rasr::backbone::set_threads(threads);
     rasr::backbone::Mast3rConfig config = rasr::backbone::Mast3rConfig::released();
     config.dpt_winograd_tile = rasr::backbone::parse_dpt_conv(dpt_conv);
+    config.precision = rasr::backbone::parse_precision(precision);
     const rasr::backbone::Mast3r model = rasr::backbone::Mast3r::random(config);
-    std::fprintf(stderr, "rasr-bench-extract: %d views, %zu ordered pairs at %dx%d, %d threads, DPT convolutions %s\n",
-                 images, pairs, image_size, height, rasr::backbone::threads(), dpt_conv.c_str());
+    std::fprintf(stderr, "rasr-bench-extract: %d views, %zu ordered pairs at %dx%d, %d threads, DPT convolutions %s, %s\n",
+                 images, pairs, image_size, height, rasr::backbone::threads(), dpt_conv.c_str(), precision.c_str());
     {
       const xt::xtensor<float, 4> warm = xt::zeros<float>({1, 3, height, image_size});
       model.forward_pair(warm, warm);

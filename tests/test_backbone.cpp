@@ -11,10 +11,14 @@
 #include <sstream>
 #include <string>
 #include <vector>
+#include <chrono>
+#include <cstring>
+#include <thread>
 
 #include <xtensor/xbuilder.hpp>
 #include <xtensor/xmath.hpp>
 #include <xtensor/xreducer.hpp>
+#include <xtensor/xview.hpp>
 
 #include "../src/backbone/checkpoint_source.hpp"  // white-box: the checkpoint argument parser
 #include "rasr/backbone.hpp"
@@ -633,4 +637,106 @@ TEST_CASE("backbone: LibTorch's errors leave each member as DependencyError, nam
   // rasr's own errors pass unchanged.
   CHECK_THAT(error_of([&] { enc.encode(image({1, 3, 30, 48})); }),
              Catch::StartsWith("InvalidArgument: backbone::Mast3r::encode: image is 30x48"));
+}
+
+namespace {
+bool same_bits(const PairOutputs& x, const PairOutputs& y) {
+  const auto a = x.named(), b = y.named();
+  if (a.size() != b.size()) return false;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    if (a[i].first != b[i].first || shape_of(a[i].second) != shape_of(b[i].second)) return false;
+    if (std::memcmp(a[i].second.data(), b[i].second.data(), a[i].second.size() * sizeof(float)) != 0) return false;
+  }
+  return true;
+}
+}  // namespace
+
+TEST_CASE("backbone: a checkpoint truncated or deleted after the load leaves the model whole") {
+  rasr::backbone::set_threads(2);
+  const xt::xtensor<float, 4> a = rasr::formats::read_npy_float(kData / "image_a.input.npy");
+  const xt::xtensor<float, 4> b = rasr::formats::read_npy_float(kData / "image_b.input.npy");
+  const PairOutputs want = Mast3r::load(kData / "model.pth").forward_pair(a, b);
+  const fs::path copy = temp_dir("rasr_test_backbone_truncated") / "model.pth";
+  fs::copy_file(kData / "model.pth", copy, fs::copy_options::overwrite_existing);
+  const Mast3r model = Mast3r::load(copy);
+  fs::resize_file(copy, 0);  // a mapped page would now raise SIGBUS
+  CHECK(same_bits(model.forward_pair(a, b), want));
+  fs::remove(copy);
+  CHECK(same_bits(model.forward_pair(a, b), want));
+  // The Hugging Face layout: the .safetensors file is mapped for its header only while loading.
+  const fs::path dir = temp_dir("rasr_test_backbone_truncated_hf");
+  fs::copy_file(kData / "model.safetensors", dir / "model.safetensors", fs::copy_options::overwrite_existing);
+  fs::copy_file(kData / "config.json", dir / "config.json", fs::copy_options::overwrite_existing);
+  const Mast3r hf = Mast3r::load(dir);
+  fs::resize_file(dir / "model.safetensors", 0);
+  CHECK(same_bits(hf.forward_pair(a, b), want));
+}
+
+TEST_CASE("backbone: a checkpoint truncated during the load is an error naming it, or loaded whole") {
+  rasr::backbone::set_threads(2);
+  const xt::xtensor<float, 4> a = rasr::formats::read_npy_float(kData / "image_a.input.npy");
+  const xt::xtensor<float, 4> b = rasr::formats::read_npy_float(kData / "image_b.input.npy");
+  const PairOutputs want = Mast3r::load(kData / "model.pth").forward_pair(a, b);
+  const fs::path copy = temp_dir("rasr_test_backbone_truncating") / "model.pth";
+  const auto size = fs::file_size(kData / "model.pth");
+  int refused = 0, loaded = 0;
+  for (int delay_us : {0, 500, 2000, 10000, 50000, 200000, 1000000, 3000000}) {
+    INFO("truncated after " << delay_us << " us");
+    fs::copy_file(kData / "model.pth", copy, fs::copy_options::overwrite_existing);
+    std::thread cut([&] {
+      std::this_thread::sleep_for(std::chrono::microseconds(delay_us));
+      fs::resize_file(copy, size / 3);
+    });
+    try {
+      const Mast3r model = Mast3r::load(copy);
+      cut.join();
+      ++loaded;
+      CHECK(same_bits(model.forward_pair(a, b), want));  // it finished before the cut
+    } catch (const rasr::Error& e) {
+      cut.join();
+      ++refused;
+      CHECK_THAT(e.what(), Catch::Contains(copy.string()));
+    }
+  }
+  CHECK(refused + loaded == 8);
+  WARN(refused << " of 8 loads refused, " << loaded << " finished before the cut");
+}
+
+TEST_CASE("backbone: a size prepared at load makes no preparation on its first forward, and the same bits") {
+  rasr::backbone::set_threads(2);
+  const xt::xtensor<float, 4> a = rasr::formats::read_npy_float(kData / "image_a.input.npy");
+  const xt::xtensor<float, 4> b = rasr::formats::read_npy_float(kData / "image_b.input.npy");
+  const int height = static_cast<int>(a.shape()[2]), width = static_cast<int>(a.shape()[3]);
+  std::vector<rasr::backbone::Precision> precisions{rasr::backbone::Precision::fp32};
+  if (rasr::CpuFeatures::detect().bf16()) precisions.push_back(rasr::backbone::Precision::bf16);
+  for (const auto precision : precisions)
+    for (int tile : {4, 2, 0}) {
+      INFO(rasr::backbone::to_string(precision) << ", dpt_winograd_tile " << tile);
+      const PairOutputs want = Mast3r::load(kData / "model.pth", precision, tile).forward_pair(a, b);
+      rasr::backbone::Options options{precision, tile, height, width};
+      const Mast3r model = Mast3r::load(kData / "model.pth", options);
+      const std::size_t before = rasr::backbone::preparation_count();
+      const PairOutputs got = model.forward_pair(a, b);
+      CHECK(rasr::backbone::preparation_count() == before);
+      CHECK(same_bits(got, want));
+      // Another size still works: its preparations happen on its first call.
+      const auto small = xt::xtensor<float, 4>(xt::view(a, xt::all(), xt::all(), xt::range(0, height / 2), xt::all()));
+      (void)model.encode(small);
+      CHECK(rasr::backbone::preparation_count() > before);
+    }
+  rasr::backbone::Options odd{rasr::backbone::Precision::fp32, 4, height + 1, width};
+  CHECK_THROWS_AS(Mast3r::load(kData / "model.pth", odd), rasr::InvalidArgument);
+}
+
+TEST_CASE("backbone: write_random_checkpoint writes Mast3r::random's weights as a .pth that loads back") {
+  rasr::backbone::set_threads(2);
+  const xt::xtensor<float, 4> a = rasr::formats::read_npy_float(kData / "image_a.input.npy");
+  const xt::xtensor<float, 4> b = rasr::formats::read_npy_float(kData / "image_b.input.npy");
+  const rasr::backbone::Mast3rConfig config = Mast3r::load(kData / "model.pth").config();
+  const fs::path path = temp_dir("rasr_test_backbone_random") / "random.pth";
+  rasr::backbone::write_random_checkpoint(path, config, 7);
+  const Mast3r loaded = Mast3r::load(path);
+  CHECK(rasr::backbone::architecture_differences(rasr::backbone::architecture_json(config), loaded.config()).empty());
+  CHECK(same_bits(loaded.forward_pair(a, b), Mast3r::random(config, 7).forward_pair(a, b)));
+  CHECK_FALSE(same_bits(loaded.forward_pair(a, b), Mast3r::random(config, 8).forward_pair(a, b)));
 }

@@ -8,6 +8,8 @@
 #include <map>
 #include <string>
 #include <vector>
+#include <chrono>
+#include <thread>
 
 #include <nlohmann/json.hpp>
 #include <unistd.h>
@@ -306,4 +308,79 @@ TEST_CASE("Tensor rebuild honours strides and offsets", "[checkpoint][pickle]") 
                         },
                         "strided.pkl"),
                     Catch::Contains("beyond its storage"));
+}
+
+TEST_CASE("TorchArchive: deferred tensors read straight into the caller's memory, equal to the eager reader",
+          "[checkpoint]") {
+  const fs::path source = kData / "mast3r" / "model.pth";
+  const Value eager = rasr::formats::load_torch_checkpoint(source);
+  rasr::formats::TorchArchive archive(source);
+  const Value lazy = archive.index();
+  CHECK(lazy.at("args").at("model").as_string() == eager.at("args").at("model").as_string());
+  const Value& state = lazy.at("model");
+  REQUIRE(state.size() == eager.at("model").size());
+  std::size_t deferred = 0;
+  for (const auto& name : eager.at("model").dict().keys()) {
+    INFO(name);
+    const Tensor& want = eager.at("model").at(name).tensor();
+    const Tensor& t = state.at(name).tensor();
+    CHECK(t.shape() == want.shape());
+    if (t.is_deferred()) {
+      ++deferred;
+      CHECK(t.raw() == nullptr);
+      CHECK_THROWS_AS(t.to_float32(), rasr::InvalidArgument);
+    }
+    std::vector<unsigned char> bytes(t.nbytes());
+    archive.read(t, bytes.data());
+    CHECK(std::memcmp(bytes.data(), want.raw(), bytes.size()) == 0);
+  }
+  CHECK(deferred == state.size());  // a state_dict's tensors are contiguous
+  archive.check_unchanged();
+}
+
+TEST_CASE("TorchArchive: a file truncated or rewritten while open is an error naming it, never a signal",
+          "[checkpoint][errors]") {
+  const std::string bytes = read_file(kData / "mast3r" / "model.pth");
+  const fs::path copy = write_temp("changing.pth", bytes);
+  auto first_tensor = [](const Value& root) -> const Tensor& {
+    const Value& state = root.at("model");
+    return state.at(state.dict().keys().back()).tensor();
+  };
+  {
+    rasr::formats::TorchArchive archive(copy);
+    const Value index = archive.index();
+    fs::resize_file(copy, bytes.size() / 2);  // truncated under the reader
+    const Tensor& t = first_tensor(index);
+    std::vector<unsigned char> out(t.nbytes());
+    try {
+      archive.read(t, out.data());
+      FAIL("read a truncated file");
+    } catch (const rasr::FormatError& e) {
+      CHECK_THAT(e.what(), Catch::Contains(copy.string()));
+      CHECK_THAT(e.what(), Catch::Contains("changed while it was being read"));
+    }
+    CHECK_THROWS_AS(archive.check_unchanged(), rasr::FormatError);
+  }
+  {
+    std::ofstream(copy, std::ios::binary) << bytes;
+    rasr::formats::TorchArchive archive(copy);
+    const Value index = archive.index();
+    // Rewritten in place with the same size: the modification time gives it away.
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    std::ofstream(copy, std::ios::binary | std::ios::in | std::ios::out) << "PK";
+    CHECK_THROWS_WITH(archive.check_unchanged(), Catch::Contains(copy.string()));
+  }
+  {
+    // Replaced by a rename, or deleted: the open file is still the one read, whole.
+    std::ofstream(copy, std::ios::binary) << bytes;
+    rasr::formats::TorchArchive archive(copy);
+    const Value index = archive.index();
+    fs::remove(copy);
+    const Tensor& t = first_tensor(index);
+    std::vector<unsigned char> out(t.nbytes());
+    archive.read(t, out.data());
+    const Value eager = rasr::formats::load_torch_checkpoint(kData / "mast3r" / "model.pth");
+    CHECK(std::memcmp(out.data(), first_tensor(eager).raw(), out.size()) == 0);
+    archive.check_unchanged();
+  }
 }

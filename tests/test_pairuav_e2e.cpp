@@ -276,6 +276,7 @@ TEST_CASE("rasr-pairuav: --precision bf16 reaches the backbone of the split job"
   CHECK(without_timing(chained / "bf16.csv") != without_timing(chained / "fp32.csv"));
   const auto settings = json_of(job / "summary.json")["stages"]["extract"]["settings"].dump();
   CHECK_THAT(settings, Contains("precision=bf16 dpt_conv=winograd2"));
+  CHECK(json_of(job / "summary.json")["peak_rss_mb"].get<double>() > 1.0);
   // The arithmetic is part of what the extraction was made with: continuing it in fp32 is refused.
   fs::remove(job / "features.csv");
   rc = run(s.pairuav(job, "--stage extract"), s.root / "again.log");

@@ -96,9 +96,9 @@ int main(int argc, char** argv) {
     const rasr::pipeline::ExtractSummary s = rasr::pipeline::extract(o);
     std::fprintf(stderr,
                  "rasr-extract: wrote %s: %zu valid, %zu failed, %zu self-pairs, %zu already there; "
-                 "%zu encoder runs, %zu cache hits, %zu decoder passes, cache peak %.1f MiB, %.1f s\n",
+                 "%zu encoder runs, %zu cache hits, %zu decoder passes, cache peak %.1f MiB, peak RSS %.0f MiB, %.1f s\n",
                  o.out.c_str(), s.valid, s.failed, s.self_pairs, s.already, s.encoder_runs, s.encoder_cache_hits,
-                 s.direction_runs, s.cache_peak_bytes / 1048576.0, s.seconds);
+                 s.direction_runs, s.cache_peak_bytes / 1048576.0, s.peak_rss_bytes / 1048576.0, s.seconds);
     return 0;
   });
 }

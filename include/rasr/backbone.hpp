@@ -158,8 +158,11 @@ struct PairOutputs {
 struct Options {
   Precision precision = Precision::fp32;
   int dpt_winograd_tile = 4;  // Mast3rConfig::dpt_winograd_tile
-  bool operator==(const Options& o) const { return precision == o.precision && dpt_winograd_tile == o.dpt_winograd_tile; }
-  bool operator!=(const Options& o) const { return !(*this == o); }
+  // The input size (height, width; multiples of the patch size) to prepare at load: every
+  // product's weights re-ordered into the layout its kernel picks for that size and its
+  // primitives made, so that the first forward of that size costs what later ones do. 0: the
+  // weights are still packed at load, a size's primitives are made on its first forward.
+  int prepare_height = 0, prepare_width = 0;
 };
 
 class Mast3r {
@@ -202,9 +205,19 @@ class Mast3r {
 
  private:
   struct Impl;
+  friend void write_random_checkpoint(const std::filesystem::path&, const Mast3rConfig&, std::uint64_t);
   explicit Mast3r(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
 };
+
+// Process-wide count of the backbone's preparations so far: weight re-orders into a kernel's
+// layout, Winograd weight transforms and oneDNN primitive creations. A forward of a size that
+// Options::prepare_height/width prepared leaves it unchanged (what tests check).
+std::size_t preparation_count() noexcept;
+
+// For benchmarks and tests: writes a torch.save checkpoint (the original .pth layout that load
+// reads) of `config`'s architecture holding Mast3r::random(config, seed)'s fp32 weights.
+void write_random_checkpoint(const std::filesystem::path& path, const Mast3rConfig& config, std::uint64_t seed = 0);
 
 // Throws rasr::ConfigError naming `origin` and every difference (architecture_differences) when
 // `found` is not the `expected` architecture (architecture_json(Mast3rConfig::released()) for the

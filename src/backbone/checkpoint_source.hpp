@@ -22,6 +22,9 @@ class WeightSource {
   virtual std::vector<std::int64_t> shape(const std::string& name) const = 0;
   // Copies the elements, converted to float32, C order, into `out` (shape's element count).
   virtual void read(const std::string& name, float* out) const = 0;
+  // Throws rasr::FormatError naming the file when it changed since it was opened (size,
+  // modification time): called once the weights are all read, so no load mixes two files.
+  virtual void check_unchanged() const {}
 };
 
 struct Checkpoint {

@@ -10,6 +10,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -39,8 +40,15 @@ class ParameterSource {
   }
   explicit ParameterSource(std::uint64_t seed) : generator_(at::detail::createCPUGenerator(seed)) {}
 
+  // Random weights are also handed to `record` (name, tensor) when set: write_random_checkpoint.
+  std::function<void(const std::string&, const Tensor&)> record;
+
   Tensor get(const std::string& name, std::vector<std::int64_t> shape, Init init) {
-    if (!weights_) return random(shape, init);
+    if (!weights_) {
+      Tensor t = random(shape, init);
+      if (record) record(name, t);
+      return t;
+    }
     std::string stored = name;
     if (alias_second_decoder_ && name.rfind("dec_blocks2.", 0) == 0) stored = "dec_blocks." + name.substr(12);
     if (!weights_->contains(stored))
@@ -107,6 +115,8 @@ struct Linear {
     product.to_bf16();
     bf16 = true;
   }
+  // Packs the weights for `rows` and makes that row count's primitives (onednn::PackedLinear).
+  void prepare(std::int64_t rows) const { product.prepare(rows); }
   Tensor operator()(const Tensor& x) const {
     profiling::Op op("linear", flop(x));
     const Tensor rows = rows_of(x);
@@ -176,6 +186,14 @@ struct Conv {
       has_pointwise = true;
     }
   }
+  // What the first batch-1 call on a height x width map would prepare (weights in the kernel's
+  // layout, primitives). The direct route (LibTorch's convolution) has nothing to prepare.
+  void prepare(std::int64_t height, std::int64_t width) const {
+    if (stride != 1) return;
+    if (!onednn_winograd.empty() && onednn_winograd.available(1, height, width)) return;
+    if (!winograd_conv.empty()) winograd_conv.prepare(height, width);
+    if (has_pointwise) pointwise.prepare(height * width);
+  }
   // conv(relu_input ? relu(x) : x) [+ residual] [then ReLU]: the extra elementwise work rides in
   // the Winograd transforms when the layer has them, and is separate passes otherwise.
   Tensor operator()(const Tensor& x, bool relu_input = false, const Tensor* residual = nullptr,
@@ -227,6 +245,7 @@ struct PatchUpsample {
     product.set(w.view({channels, -1}).t().contiguous(), Tensor());
     b = p.get(name + ".bias", {channels}, Init::bias).view({1, channels, 1, 1});
   }
+  void prepare(std::int64_t tokens) const { product.prepare(tokens); }
   // tokens (B, nh*nw, in) -> (B, out, nh*k, nw*k), channels-last
   Tensor operator()(const Tensor& tokens, std::int64_t nh, std::int64_t nw) const {
     const std::int64_t batch = tokens.size(0);
@@ -307,6 +326,10 @@ struct SelfAttention {
     proj.to_bf16();
     bf16 = true;
   }
+  void prepare(std::int64_t tokens) const {
+    qkv.prepare(tokens);
+    proj.prepare(tokens);
+  }
   bool bf16 = false;
 };
 
@@ -330,6 +353,9 @@ struct CrossAttention {
     for (Linear* l : {&projq, &projk, &projv, &proj}) l->to_bf16();
     bf16 = true;
   }
+  void prepare(std::int64_t tokens) const {
+    for (const Linear* l : {&projq, &projk, &projv, &proj}) l->prepare(tokens);
+  }
   bool bf16 = false;
 };
 
@@ -344,6 +370,10 @@ struct Mlp {
   void to_bf16() {
     fc1.to_bf16();
     fc2.to_bf16();
+  }
+  void prepare(std::int64_t tokens) const {
+    fc1.prepare(tokens);
+    fc2.prepare(tokens);
   }
 };
 
@@ -367,6 +397,10 @@ struct EncoderBlock {
   void to_bf16() {
     attn.to_bf16();
     mlp.to_bf16();
+  }
+  void prepare(std::int64_t tokens) const {
+    attn.prepare(tokens);
+    mlp.prepare(tokens);
   }
 };
 
@@ -399,6 +433,11 @@ struct DecoderBlock {
     cross.to_bf16();
     mlp.to_bf16();
   }
+  void prepare(std::int64_t tokens) const {
+    attn.prepare(tokens);
+    cross.prepare(tokens);
+    mlp.prepare(tokens);
+  }
 };
 
 inline Tensor upsample2x(const Tensor& x) {
@@ -416,6 +455,10 @@ struct ResidualConvUnit {
     conv1.pack(tile);
     conv2.pack(tile);
   }
+  void prepare(std::int64_t height, std::int64_t width) const {
+    conv1.prepare(height, width);
+    conv2.prepare(height, width);
+  }
   // conv2(relu(conv1(relu(x)))) + x
   Tensor operator()(const Tensor& x) const { return conv2(conv1(x, true, nullptr, true), false, &x); }
 };
@@ -432,6 +475,12 @@ struct FusionBlock {
     out_conv.pack(tile);
     unit1.pack(tile);
     unit2.pack(tile);
+  }
+  // Its units on height x width maps; the output convolution after the 2x upsampling.
+  void prepare(std::int64_t height, std::int64_t width, bool skip) const {
+    if (skip) unit1.prepare(height, width);
+    unit2.prepare(height, width);
+    out_conv.prepare(2 * height, 2 * width);
   }
   Tensor operator()(Tensor x, const Tensor* skip = nullptr) const {
     if (skip) x = x + unit1(*skip);
@@ -471,6 +520,23 @@ struct Dpt {
     for (Conv* conv : {&head0, &head2, &head4}) conv->pack(c.dpt_winograd_tile);
   }
 
+  // Every product of a batch-1 call on an nh x nw token grid, at the map sizes operator() makes.
+  void prepare(std::int64_t nh, std::int64_t nw) const {
+    const std::int64_t tokens = nh * nw;
+    for (const Linear& l : act_in) l.prepare(tokens);
+    up1.prepare(tokens);
+    up2.prepare(tokens);
+    // maps[0..3]: 4x, 2x, 1x and (stride-2 convolution) half the grid.
+    const std::int64_t h[4] = {4 * nh, 2 * nh, nh, (nh + 1) / 2}, w[4] = {4 * nw, 2 * nw, nw, (nw + 1) / 2};
+    for (int i = 0; i < 4; ++i) {
+      layer_rn[i].prepare(h[i], w[i]);
+      refine[i].prepare(h[i], w[i], i < 3);
+    }
+    head0.prepare(8 * nh, 8 * nw);
+    head2.prepare(16 * nh, 16 * nw);
+    head4.prepare(16 * nh, 16 * nw);
+  }
+
   Tensor operator()(const std::array<Tensor, 4>& tokens, std::int64_t nh, std::int64_t nw) const {
     const std::int64_t b = tokens[0].size(0);
     // Token maps are channels-last images already: (B, N, C) is (B, nh, nw, C) in memory.
@@ -498,6 +564,10 @@ struct Head {
     const std::int64_t idim = c.enc_embed_dim + c.dec_embed_dim;
     const std::int64_t out = (c.local_feat_dim + (c.two_confs ? 1 : 0)) * c.patch_size * c.patch_size;
     local.load(p, name + ".head_local_features", idim, c.local_hidden_dim, out);
+  }
+  void prepare(std::int64_t nh, std::int64_t nw) const {
+    dpt.prepare(nh, nw);
+    local.prepare(nh * nw);
   }
 };
 

@@ -12,7 +12,13 @@
 
 #include <fmt/format.h>
 
+#include <cmath>
+#include <cstring>
+
 #include "layers.hpp"
+#include "onednn.hpp"
+#include "rasr/formats/checkpoint_writer.hpp"
+#include "rasr/formats/value.hpp"
 #include "profile.hpp"
 #include "runtime.hpp"
 #include "rasr/array.hpp"
@@ -35,32 +41,68 @@ struct Mast3r::Impl {
   Norm dec_norm;
   Head head1, head2;
 
+  // In bf16 the encoder's and decoders' matmuls; norms, heads and post-processing stay fp32.
+  // Each layer is rounded as soon as it is read, so the fp32 copies never add up.
   void load(ParameterSource& p) {
     const Mast3rConfig& c = config;
+    const bool bf16 = c.precision == Precision::bf16;
+    auto rounded = [bf16](auto& layer) {
+      if (bf16) layer.to_bf16();
+    };
     const std::int64_t ps = c.patch_size;
     patch_embed.set(p.get("patch_embed.proj.weight", {c.enc_embed_dim, 3, ps, ps}, Init::weight).view({c.enc_embed_dim, -1}),
                     p.get("patch_embed.proj.bias", {c.enc_embed_dim}, Init::bias));
+    rounded(patch_embed);
     encoder.resize(c.enc_depth);
-    for (int i = 0; i < c.enc_depth; ++i) encoder[i].load(p, fmt::format("enc_blocks.{}", i), c);
+    for (int i = 0; i < c.enc_depth; ++i) {
+      encoder[i].load(p, fmt::format("enc_blocks.{}", i), c);
+      rounded(encoder[i]);
+    }
     enc_norm.load(p, "enc_norm", c.enc_embed_dim);
     decoder_embed.load(p, "decoder_embed", c.dec_embed_dim, c.enc_embed_dim);
+    rounded(decoder_embed);
     decoder1.resize(c.dec_depth);
     decoder2.resize(c.dec_depth);
     for (int i = 0; i < c.dec_depth; ++i) {
       decoder1[i].load(p, fmt::format("dec_blocks.{}", i), c);
+      rounded(decoder1[i]);
       decoder2[i].load(p, fmt::format("dec_blocks2.{}", i), c);
+      rounded(decoder2[i]);
     }
     dec_norm.load(p, "dec_norm", c.dec_embed_dim);
     head1.load(p, "downstream_head1", c);
     head2.load(p, "downstream_head2", c);
-    if (c.precision == Precision::bf16) {
-      // The encoder's and decoders' matmuls; norms, heads and post-processing stay fp32.
-      patch_embed.to_bf16();
-      for (auto& block : encoder) block.to_bf16();
-      decoder_embed.to_bf16();
-      for (auto& block : decoder1) block.to_bf16();
-      for (auto& block : decoder2) block.to_bf16();
+  }
+
+  // Packs every product's weights at load (the plain copies released) and, with `full`, makes
+  // the primitives of a batch-1 forward on an nh x nw token grid, the DPT heads' included.
+  void prepare(std::int64_t nh, std::int64_t nw, bool full) const {
+    const std::int64_t tokens = nh * nw;
+    patch_embed.prepare(tokens);
+    for (const auto& block : encoder) block.prepare(tokens);
+    decoder_embed.prepare(tokens);
+    for (const auto& block : decoder1) block.prepare(tokens);
+    for (const auto& block : decoder2) block.prepare(tokens);
+    for (const Head* head : {&head1, &head2}) {
+      if (full) {
+        head->prepare(nh, nw);
+      } else {
+        head->local.prepare(tokens);
+        for (const Linear& l : head->dpt.act_in) l.prepare(tokens);
+        head->dpt.up1.prepare(tokens);
+        head->dpt.up2.prepare(tokens);
+      }
     }
+  }
+  // The size to prepare: Options' (checked), or the released model's usual 512 x 384 grid for
+  // the weights alone.
+  void prepare(const Options& o) const {
+    const int ps = config.patch_size;
+    if (o.prepare_height == 0 && o.prepare_width == 0) return prepare(384 / 16, 512 / 16, false);
+    if (o.prepare_height <= 0 || o.prepare_width <= 0 || o.prepare_height % ps || o.prepare_width % ps)
+      throw InvalidArgument(fmt::format("backbone::Mast3r::load: prepare size {}x{} is not a positive multiple of the "
+                                        "patch size {}", o.prepare_height, o.prepare_width, ps));
+    prepare(o.prepare_height / ps, o.prepare_width / ps, true);
   }
 
   // images (B, 3, H, W) -> normalised tokens (B, N, enc_dim)
@@ -196,9 +238,62 @@ Mast3r Mast3r::load(const std::filesystem::path& path, const Options& options) t
   c10::InferenceMode guard;
   ParameterSource params(*ckpt.weights);
   impl->load(params);
+  ckpt.weights->check_unchanged();
+  ckpt = {};  // the file closed, its index dropped
+  impl->prepare(options);
   return Mast3r(std::move(impl));
 } catch (...) {
   rethrow_as_error(path.string() + ": backbone::Mast3r::load");
+}
+
+std::size_t preparation_count() noexcept { return onednn::preparations(); }
+
+void write_random_checkpoint(const std::filesystem::path& path, const Mast3rConfig& config, std::uint64_t seed) try {
+  formats::Dict state;
+  {
+    Mast3rConfig c = config;
+    c.precision = Precision::fp32;
+    c.dpt_winograd_tile = 0;  // nothing to pack: only the weights are wanted
+    Mast3r::Impl impl;
+    impl.config = c;
+    c10::InferenceMode guard;
+    ParameterSource params(seed);
+    params.record = [&](const std::string& name, const Tensor& t) {
+      auto bytes = std::make_shared<std::vector<unsigned char>>(static_cast<std::size_t>(t.nbytes()));
+      std::memcpy(bytes->data(), t.contiguous().data_ptr<float>(), bytes->size());
+      const formats::Tensor tensor(formats::DType::float32, t.sizes().vec(), bytes);
+      state.insert(name, formats::Value::from_tensor(tensor));
+      // The reference's DPT registers each scratch.layer_rn[i] a second time as layer<i+1>_rn.
+      const std::string scratch = ".scratch.layer_rn.";
+      if (const auto at = name.find(scratch); at != std::string::npos) {
+        const int i = name[at + scratch.size()] - '0';
+        state.insert(fmt::format("{}.scratch.layer{}_rn{}", name.substr(0, at), i + 1, name.substr(at + scratch.size() + 1)),
+                     formats::Value::from_tensor(tensor));
+      }
+    };
+    impl.load(params);
+  }
+  const auto range = [](const RangeMode& m) {
+    auto bound = [](double v) { return std::isinf(v) ? (v > 0 ? std::string("inf") : std::string("-inf")) : fmt::format("{}", v); };
+    return fmt::format("('{}', {}, {})", m.kind, bound(m.vmin), bound(m.vmax));
+  };
+  const Mast3rConfig& c = config;
+  const std::string model = fmt::format(
+      "AsymmetricMASt3R(enc_depth={}, dec_depth={}, enc_embed_dim={}, dec_embed_dim={}, enc_num_heads={}, "
+      "dec_num_heads={}, pos_embed='RoPE{}', patch_embed_cls='ManyAR_PatchEmbed', img_size=(512, 512), "
+      "head_type='catmlp+dpt', output_mode='pts3d+desc{}', depth_mode={}, conf_mode={}, two_confs={}, "
+      "desc_conf_mode={}, patch_size={})",
+      c.enc_depth, c.dec_depth, c.enc_embed_dim, c.dec_embed_dim, c.enc_num_heads, c.dec_num_heads, c.rope_freq,
+      c.local_feat_dim, range(c.depth_mode), range(c.conf_mode), c.two_confs ? "True" : "False",
+      range(c.desc_conf_mode), c.patch_size);
+  formats::Dict args;
+  args.insert("model", formats::Value::from_string(model));
+  formats::Dict root;
+  root.insert("args", formats::Value::from_dict(std::move(args), formats::Value::Kind::argparse_namespace));
+  root.insert("model", formats::Value::from_dict(std::move(state), formats::Value::Kind::ordered_dict));
+  formats::save_torch_checkpoint(path, formats::Value::from_dict(std::move(root)));
+} catch (...) {
+  rethrow_as_error(fmt::format("{}: backbone::write_random_checkpoint", path.string()));
 }
 
 Mast3r Mast3r::random(const Mast3rConfig& config, std::uint64_t seed) try {
@@ -211,6 +306,7 @@ Mast3r Mast3r::random(const Mast3rConfig& config, std::uint64_t seed) try {
   c10::InferenceMode guard;
   ParameterSource params(seed);
   impl->load(params);
+  impl->prepare(Options{});
   return Mast3r(std::move(impl));
 } catch (...) {
   rethrow_as_error(fmt::format("backbone::Mast3r::random(seed {})", seed));

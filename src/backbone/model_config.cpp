@@ -1,7 +1,13 @@
 // Configuration of the MASt3R backbone: the reference's constructor arguments (from a .pth
 // Namespace string or a Hugging Face config.json) plus the sizes its tensors imply. No LibTorch.
+#include <unistd.h>
+
 #include <algorithm>
 #include <cctype>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <memory>
 #include <cmath>
 #include <fstream>
 #include <limits>
@@ -14,10 +20,12 @@
 #include "onednn.hpp"
 #include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
+#include "rasr/formats/file_identity.hpp"
 #include "rasr/formats/input_file.hpp"
 #include "rasr/formats/json.hpp"
 #include "rasr/formats/limits.hpp"
 #include "rasr/formats/safetensors.hpp"
+#include "rasr/formats/tensor.hpp"
 
 namespace rasr::backbone {
 namespace detail {
@@ -71,9 +79,16 @@ std::string read_text(const std::filesystem::path& path) {
   return formats::read_input_file(path, formats::kMaxJsonBytes, ErrorKind::config);
 }
 
+// The header through the file's map; the tensors by positional reads of their own descriptor,
+// straight into the parameters: a page of the map that vanished (a file truncated while it
+// loads) would raise SIGBUS, a short read is an error naming the file.
 class SafetensorsSource final : public WeightSource {
  public:
-  explicit SafetensorsSource(const std::filesystem::path& path) : file_(path), origin_(path.string()) {}
+  explicit SafetensorsSource(const std::filesystem::path& path)
+      : file_(path), origin_(path.string()), in_(formats::open_input_file(path, ErrorKind::config)), identity_(in_, origin_) {}
+  ~SafetensorsSource() override { std::fclose(in_); }
+  SafetensorsSource(const SafetensorsSource&) = delete;
+  SafetensorsSource& operator=(const SafetensorsSource&) = delete;
   const std::string& origin() const override { return origin_; }
   bool contains(const std::string& name) const override { return file_.contains(name); }
   std::vector<std::int64_t> shape(const std::string& name) const override {
@@ -81,12 +96,36 @@ class SafetensorsSource final : public WeightSource {
     return file_.tensor(name).shape;
   }
   void read(const std::string& name, float* out) const override {
-    file_.read_float(name, out);  // straight into the parameter's storage
+    const formats::SafetensorsTensor& t = file_.tensor(name);
+    if (t.dtype == formats::DType::float32) return read_bytes(t, out);  // straight into the parameter
+    if (t.dtype != formats::DType::float64 && t.dtype != formats::DType::float16 && t.dtype != formats::DType::bfloat16)
+      return file_.read_float(name, out);  // its error names the dtype
+    auto bytes = std::make_shared<std::vector<unsigned char>>(t.nbytes);  // one tensor, converted and dropped
+    read_bytes(t, bytes->data());
+    const std::vector<float> values = formats::Tensor(t.dtype, t.shape, std::move(bytes)).to_float32();
+    std::memcpy(out, values.data(), values.size() * sizeof(float));
   }
+  void check_unchanged() const override { identity_.require_unchanged(); }
 
  private:
+  void read_bytes(const formats::SafetensorsTensor& t, void* out) const {
+    identity_.require_unchanged();
+    auto* at = static_cast<unsigned char*>(out);
+    std::size_t done = 0;
+    while (done < t.nbytes) {
+      const ssize_t got = ::pread(fileno(in_), at + done, t.nbytes - done, static_cast<off_t>(t.file_offset + done));
+      if (got < 0 && errno == EINTR) continue;
+      if (got < 0) throw IoError(origin_, errno, "cannot read tensor '" + t.name + "' of");
+      if (got == 0) throw FormatError(fmt::format("{}: tensor '{}' ends early: the file was truncated while it was being read",
+                                                  origin_, t.name));
+      done += static_cast<std::size_t>(got);
+    }
+  }
+
   formats::SafetensorsFile file_;
   std::string origin_;
+  std::FILE* in_;
+  formats::FileIdentity identity_;
 };
 
 bool starts_with_zip_magic(const std::filesystem::path& path) {

@@ -2,6 +2,7 @@
 #include "onednn.hpp"
 #include "onednn_internal.hpp"
 
+#include <atomic>
 #include <cstring>
 #include <map>
 #include <string>
@@ -16,6 +17,12 @@
 
 namespace rasr::backbone::onednn {
 namespace detail {
+
+namespace {
+std::atomic<std::size_t> preparations{0};
+}  // namespace
+
+void count_preparation() noexcept { preparations.fetch_add(1, std::memory_order_relaxed); }
 
 dnnl::engine& cpu_engine() {
   static dnnl::engine engine(dnnl::engine::kind::cpu, 0);
@@ -96,6 +103,7 @@ struct WinogradConv3x3::State {
   std::shared_ptr<const Prepared> build(std::int64_t batch, std::int64_t height, std::int64_t width) {
     using dt = dnnl::memory::data_type;
     using tag = dnnl::memory::format_tag;
+    detail::count_preparation();
     auto p = std::make_shared<Prepared>();
     p->nhwc_in = dnnl::memory::desc({batch, in, height, width}, dt::f32, tag::nhwc);
     p->nhwc_out = dnnl::memory::desc({batch, out, height, width}, dt::f32, tag::nhwc);
@@ -255,6 +263,15 @@ void PackedLinear::to_bf16() {
     thread_stream().wait();
     plain = rounded;
     s.type = Type::bf16;
+  });
+}
+
+std::size_t preparations() noexcept { return detail::preparations.load(std::memory_order_relaxed); }
+
+void PackedLinear::prepare(std::int64_t rows) const {
+  guarded("linear weights (packing)", [&] {
+    state_->prepare(rows, false);
+    if (!state_->gelu) state_->prepare(rows, true);
   });
 }
 

@@ -3,6 +3,7 @@
 // re-order on every call: the linears with weights packed once, and the convolution query the
 // bench reports. Attention's products are in attention.hpp, the Winograd ones in winograd.hpp.
 // No LibTorch here.
+#include <cstddef>
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -11,6 +12,10 @@
 namespace rasr::backbone::onednn {
 
 enum class Type { f32, bf16 };
+
+// Preparations made so far in this process (weight re-orders, primitives; see
+// backbone::preparation_count).
+std::size_t preparations() noexcept;
 
 // The implementation oneDNN picks for a batch-1, 3x3, stride-1, padding-1 f32 convolution of
 // `in` -> `out` channels on height x width, with the Winograd or the direct algorithm: its name
@@ -57,6 +62,9 @@ class PackedLinear {
   // Rounds the weights to bf16 (nearest even); inputs and outputs are then bf16, the bias and the
   // accumulation stay fp32. Only before the first call.
   void to_bf16();
+  // Packs the weights (releasing the plain copy) and makes the primitives for `rows`, the plain
+  // and, without `gelu`, the accumulating product: what the first call of that row count would do.
+  void prepare(std::int64_t rows) const;
   void operator()(const void* x, std::int64_t rows, void* y) const;
   // y += x W^T + b, y (rows, out) fp32 whatever the operands' type: a residual add inside the
   // product (oneDNN's sum post-op) instead of a pass of its own. Not with `gelu`.

@@ -32,6 +32,10 @@ void guarded(const char* what, F&& f) {
   }
 }
 
+// One more preparation (a weight re-order into a kernel's layout, a primitive created): the
+// process-wide count backbone::preparation_count() reports.
+void count_preparation() noexcept;
+
 // Weights in their plain layout until a primitive asks for a blocked one; each layout asked for
 // is re-ordered once (from the plain copy, released then, or an earlier blocked one) and kept.
 // Not thread-safe: callers hold their own lock.
@@ -46,6 +50,7 @@ class LayoutCache {
       if (m.get_desc() == layout) return m;
     dnnl::memory from = plain_ ? plain_ : packed_.front();
     dnnl::memory to(layout, cpu_engine());
+    count_preparation();
     dnnl::reorder(from, to).execute(thread_stream(), from, to);
     thread_stream().wait();
     packed_.push_back(to);
@@ -74,6 +79,7 @@ struct PreparedMatmul {
     const dnnl::matmul::desc desc = bias ? dnnl::matmul::desc(src, any_weights, bias.get_desc(), dst)
                                          : dnnl::matmul::desc(src, any_weights, dst);
     const dnnl::matmul::primitive_desc pd(desc, attr, cpu_engine());
+    count_preparation();
     scratchpad = pd.scratchpad_desc();
     weights = weights_cache.in(pd.weights_desc());
     primitive = dnnl::matmul(pd);

@@ -261,6 +261,12 @@ void run_chunk(const Conv3x3& conv, const float* x, std::int64_t height, std::in
 
 }  // namespace
 
+void Conv3x3::prepare(std::int64_t height, std::int64_t width) const {
+  if (!state_) throw InvalidArgument("winograd::Conv3x3: prepare on an empty convolution");
+  const Plan plan = plan_for(height, width, state_->m);
+  guarded("Winograd product", [&] { state_->prepare(plan.chunk_tiles); });
+}
+
 void Conv3x3::operator()(const float* x, std::int64_t batch, std::int64_t height, std::int64_t width, float* y,
                          bool relu_input, const Epilogue& epilogue) const {
   if (!state_) throw InvalidArgument("winograd::Conv3x3: called on an empty convolution");

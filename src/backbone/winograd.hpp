@@ -41,6 +41,8 @@ class Conv3x3 {
   // the calling thread's OpenMP thread count. A const object may be called from several threads.
   void operator()(const float* x, std::int64_t batch, std::int64_t height, std::int64_t width, float* y,
                   bool relu_input = false, const Epilogue& epilogue = {}) const;
+  // The products' weights and primitives for height x width, as the first call of it makes them.
+  void prepare(std::int64_t height, std::int64_t width) const;
 
  private:
   struct State;

@@ -2,8 +2,11 @@
 // to the pickle VM (pickle.cpp).
 #include "rasr/formats/checkpoint.hpp"
 
+#include <unistd.h>
 #include <zip.h>
 
+#include <cerrno>
+#include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <map>
@@ -11,6 +14,7 @@
 #include <fmt/format.h>
 
 #include "rasr/error.hpp"
+#include "rasr/formats/file_identity.hpp"
 #include "rasr/formats/input_file.hpp"
 
 namespace rasr::formats {
@@ -44,16 +48,35 @@ class Archive {
                                            : "") +
                         ")");
     }
+    probe.close();
+    // One open file for the whole read: libzip reads through a duplicate of its descriptor, and
+    // fstat on it tells whether the file changed under us (check_unchanged).
+    file_ = open_input_file(path, ErrorKind::format);
+    identity_ = FileIdentity(file_, name_);
+    const int fd = dup(fileno(file_));
+    if (fd < 0) throw IoError(path, errno, "cannot duplicate the descriptor of");
     int code = 0;
-    zip_t* z = zip_open(name_.c_str(), ZIP_RDONLY | ZIP_CHECKCONS, &code);
+    zip_t* z = zip_fdopen(fd, ZIP_CHECKCONS, &code);
     if (!z) {
+      close(fd);
       throw FormatError(fmt::format("{}: cannot read zip archive: {} (truncated or corrupt?)",
                                     name_, zip_error_text(code)));
     }
     zip_.reset(z);
   }
 
+  ~Archive() {
+    zip_.reset();
+    if (file_) std::fclose(file_);
+  }
+  Archive(const Archive&) = delete;
+  Archive& operator=(const Archive&) = delete;
+
   const std::string& name() const { return name_; }
+
+  // A file truncated, extended or written to since it was opened: what was read may mix two
+  // versions, so it is refused. (A file replaced by rename or deleted is still the one read.)
+  void check_unchanged() const { identity_.require_unchanged(); }
 
   // Finds <prefix>data.pkl; torch writes one top-level folder named after the file stem.
   std::string find_pickle() {
@@ -84,6 +107,43 @@ class Archive {
   }
 
   std::shared_ptr<std::vector<unsigned char>> read(const std::string& entry) {
+    const zip_stat_t st = stat(entry);
+    auto buf = std::make_shared<std::vector<unsigned char>>(static_cast<std::size_t>(st.size));
+    read_into(entry, st, 0, st.size, buf->data());
+    return buf;
+  }
+
+  // `bytes` bytes from `offset` on of record `entry` into `out`. Reading the whole record
+  // reaches its end, where libzip verifies the CRC.
+  void read_into(const std::string& entry, const zip_stat_t& st, std::uint64_t offset, std::uint64_t bytes, void* out) {
+    if (offset > st.size || st.size - offset < bytes)
+      throw FormatError(fmt::format("{}: archive record '{}' holds {} bytes, {} are needed from byte {}", name_, entry,
+                                    st.size, bytes, offset));
+    zip_file_t* f = zip_fopen(zip_.get(), entry.c_str(), 0);
+    if (!f) {
+      throw FormatError(fmt::format("{}: cannot open archive record '{}': {}", name_, entry,
+                                    zip_strerror(zip_.get())));
+    }
+    if (offset && zip_fseek(f, static_cast<zip_int64_t>(offset), SEEK_SET) != 0) {
+      const std::string err = zip_file_strerror(f);
+      zip_fclose(f);
+      throw FormatError(fmt::format("{}: cannot seek in archive record '{}': {}", name_, entry, err));
+    }
+    zip_int64_t got = bytes ? zip_fread(f, out, bytes) : 0;
+    unsigned char probe = 0;
+    const bool whole = offset == 0 && bytes == st.size;
+    if (whole && got >= 0 && static_cast<zip_uint64_t>(got) == bytes && zip_fread(f, &probe, 1) != 0) got = -1;
+    std::string err = got < 0 ? zip_file_strerror(f) : "";
+    // zip_fclose reports CRC mismatches found at the end of the record.
+    const int close_rc = zip_fclose(f);
+    if (got < 0 || static_cast<zip_uint64_t>(got) != bytes || (whole && close_rc != 0)) {
+      if (err.empty()) err = close_rc != 0 ? zip_error_text(close_rc) : "short read";
+      throw FormatError(fmt::format("{}: cannot read archive record '{}': {} (truncated or corrupt?)",
+                                    name_, entry, err));
+    }
+  }
+
+  zip_stat_t stat(const std::string& entry) {
     zip_stat_t st;
     zip_stat_init(&st);
     if (zip_stat(zip_.get(), entry.c_str(), 0, &st) != 0 || !(st.valid & ZIP_STAT_SIZE)) {
@@ -98,38 +158,18 @@ class Archive {
                                       name_, entry, st.size, st.comp_size));
       }
     }
-    auto buf = std::make_shared<std::vector<unsigned char>>(static_cast<std::size_t>(st.size));
-    zip_file_t* f = zip_fopen(zip_.get(), entry.c_str(), 0);
-    if (!f) {
-      throw FormatError(fmt::format("{}: cannot open archive record '{}': {}", name_, entry,
-                                    zip_strerror(zip_.get())));
-    }
-    zip_int64_t got = st.size ? zip_fread(f, buf->data(), st.size) : 0;
-    // One more read reaches the end of the record, where libzip verifies its CRC.
-    unsigned char probe = 0;
-    if (got >= 0 && static_cast<zip_uint64_t>(got) == st.size && zip_fread(f, &probe, 1) != 0) got = -1;
-    std::string err = got < 0 ? zip_file_strerror(f) : "";
-    // zip_fclose reports CRC mismatches found at the end of the record.
-    const int close_rc = zip_fclose(f);
-    if (got < 0 || static_cast<zip_uint64_t>(got) != st.size || close_rc != 0) {
-      if (err.empty()) err = close_rc != 0 ? zip_error_text(close_rc) : "short read";
-      throw FormatError(fmt::format("{}: cannot read archive record '{}': {} (truncated or corrupt?)",
-                                    name_, entry, err));
-    }
-    return buf;
+    return st;
   }
 
  private:
   std::string name_;
   std::string prefix_;
+  std::FILE* file_ = nullptr;
+  FileIdentity identity_;
   std::unique_ptr<zip_t, ZipCloser> zip_;
 };
 
-}  // namespace
-
-Value load_torch_checkpoint(const std::filesystem::path& path) {
-  Archive archive(path);
-  const std::string pickle_entry = archive.find_pickle();
+void check_byteorder(Archive& archive) {
   const std::string byteorder_entry = archive.prefix() + "byteorder";
   if (archive.has(byteorder_entry)) {
     auto order = archive.read(byteorder_entry);
@@ -139,6 +179,14 @@ Value load_torch_checkpoint(const std::filesystem::path& path) {
                                     archive.name(), text));
     }
   }
+}
+
+}  // namespace
+
+Value load_torch_checkpoint(const std::filesystem::path& path) {
+  Archive archive(path);
+  const std::string pickle_entry = archive.find_pickle();
+  check_byteorder(archive);
   const auto pickle = archive.read(pickle_entry);
   std::map<std::string, std::shared_ptr<const std::vector<unsigned char>>> cache;
   StorageLoader storage = [&](const std::string& key) {
@@ -155,6 +203,50 @@ Value load_torch_checkpoint(const std::filesystem::path& path) {
   return parse_torch_pickle(
       std::string_view(reinterpret_cast<const char*>(pickle->data()), pickle->size()), storage,
       archive.name());
+}
+
+struct TorchArchive::State {
+  explicit State(const std::filesystem::path& path) : archive(path) {}
+  Archive archive;
+};
+
+TorchArchive::TorchArchive(const std::filesystem::path& path) : state_(std::make_unique<State>(path)) {}
+TorchArchive::~TorchArchive() = default;
+
+const std::string& TorchArchive::name() const { return state_->archive.name(); }
+
+void TorchArchive::check_unchanged() const { state_->archive.check_unchanged(); }
+
+Value TorchArchive::index() {
+  Archive& archive = state_->archive;
+  const std::string pickle_entry = archive.find_pickle();
+  check_byteorder(archive);
+  const auto pickle = archive.read(pickle_entry);
+  auto entry_of = [&](const std::string& key) {
+    const std::string entry = archive.prefix() + "data/" + key;
+    if (!archive.has(entry)) {
+      throw FormatError(fmt::format("{}: tensor storage record '{}' is missing", archive.name(), entry));
+    }
+    return entry;
+  };
+  // Strided views are copied out of their storage at once (rare in model files): read here.
+  StorageLoader storage = [&](const std::string& key) -> std::shared_ptr<const std::vector<unsigned char>> {
+    return archive.read(entry_of(key));
+  };
+  StorageSizer sizes = [&](const std::string& key) -> std::uint64_t { return archive.stat(entry_of(key)).size; };
+  return parse_torch_pickle(
+      std::string_view(reinterpret_cast<const char*>(pickle->data()), pickle->size()), storage, archive.name(), sizes);
+}
+
+void TorchArchive::read(const Tensor& t, void* out) {
+  if (!t.is_deferred()) {
+    if (t.nbytes()) std::memcpy(out, t.raw(), t.nbytes());
+    return;
+  }
+  Archive& archive = state_->archive;
+  const std::string entry = archive.prefix() + "data/" + t.storage_key();
+  archive.check_unchanged();
+  archive.read_into(entry, archive.stat(entry), t.byte_offset(), t.nbytes(), out);
 }
 
 }  // namespace rasr::formats

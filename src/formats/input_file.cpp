@@ -1,10 +1,12 @@
 #include "rasr/formats/input_file.hpp"
+#include "rasr/formats/file_identity.hpp"
 
 #include <fcntl.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <utility>
 #include <cerrno>
 #include <fmt/format.h>
 
@@ -107,6 +109,21 @@ std::string read_input_file(const std::filesystem::path& path, std::uint64_t max
   ::close(fd);
   text.resize(done);
   return text;
+}
+
+FileIdentity::FileIdentity(std::FILE* file, std::string name) : file_(file), name_(std::move(name)) {
+  if (fstat(fileno(file_), &opened_) != 0) throw IoError(name_, errno, "cannot stat");
+}
+
+void FileIdentity::require_unchanged() const {
+  struct stat now {};
+  if (fstat(fileno(file_), &now) != 0) throw IoError(name_, errno, "cannot stat");
+  if (now.st_size != opened_.st_size || now.st_mtim.tv_sec != opened_.st_mtim.tv_sec ||
+      now.st_mtim.tv_nsec != opened_.st_mtim.tv_nsec || now.st_ino != opened_.st_ino || now.st_dev != opened_.st_dev) {
+    throw FormatError(fmt::format("{}: the file changed while it was being read ({} bytes when opened, {} now): "
+                                  "load it again once it is complete",
+                                  name_, static_cast<long long>(opened_.st_size), static_cast<long long>(now.st_size)));
+  }
 }
 
 }  // namespace rasr::formats

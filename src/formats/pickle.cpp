@@ -158,8 +158,9 @@ bool utf8_to_latin1(const std::string& in, std::string& out) {
 
 class Unpickler {
  public:
-  Unpickler(std::string_view data, const StorageLoader& storage, const std::string& origin)
-      : data_(data), storage_(storage), origin_(origin) {}
+  Unpickler(std::string_view data, const StorageLoader& storage, const std::string& origin,
+            const StorageSizer* sizes = nullptr)
+      : data_(data), storage_(storage), origin_(origin), sizes_(sizes) {}
   Unpickler(const Unpickler&) = delete;
   Unpickler& operator=(const Unpickler&) = delete;
   // A hostile pickle can make a container hold itself (memo + APPEND); shared_ptr alone would
@@ -517,12 +518,18 @@ class Unpickler {
     auto o = make(K::storage);
     o->dtype = type.dtype;
     o->storage_key = key;
-    o->buffer = storage_(key);
-    if (!o->buffer) fail(fmt::format("storage record '{}' is missing", key));
+    std::uint64_t have = 0;
+    if (sizes_) {
+      have = (*sizes_)(key);
+    } else {
+      o->buffer = storage_(key);
+      if (!o->buffer) fail(fmt::format("storage record '{}' is missing", key));
+      have = o->buffer->size();
+    }
     const auto want = checked_byte_count(numel, dtype_size(o->dtype));
-    if (!want || o->buffer->size() < *want) {
+    if (!want || have < *want) {
       fail(fmt::format("storage record '{}' holds {} bytes, {} {} elements need {}", key,
-                       o->buffer->size(), numel, dtype_name(o->dtype),
+                       have, numel, dtype_name(o->dtype),
                        want ? std::to_string(*want) : std::string("more than fit in 64 bits")));
     }
     o->i = numel;
@@ -570,13 +577,24 @@ class Unpickler {
                        "not supported)", format_shape(size, ShapeNotation::list), storage.i, storage.storage_key));
     }
     auto o = make(K::tensor);
+    if (sizes_ && (contiguous || numel == 0)) {
+      o->tensor = std::make_shared<Tensor>(Tensor::deferred(storage.dtype, size, storage.storage_key,
+                                                            numel ? static_cast<std::size_t>(offset) * esize : 0));
+      return o;
+    }
+    std::shared_ptr<const std::vector<unsigned char>> bytes = storage.buffer;
+    if (!bytes) {
+      bytes = storage_(storage.storage_key);
+      if (!bytes || bytes->size() < static_cast<std::size_t>(storage.i) * esize)
+        fail(fmt::format("storage record '{}' is missing or short", storage.storage_key));
+    }
     if (contiguous || numel == 0) {
-      o->tensor = std::make_shared<Tensor>(storage.dtype, size, storage.buffer,
+      o->tensor = std::make_shared<Tensor>(storage.dtype, size, bytes,
                                            numel ? static_cast<std::size_t>(offset) * esize : 0);
     } else {
       auto out = std::make_shared<std::vector<unsigned char>>(static_cast<std::size_t>(numel) * esize);
       std::vector<std::int64_t> idx(size.size(), 0);
-      const unsigned char* src = storage.buffer->data();
+      const unsigned char* src = bytes->data();
       for (std::int64_t n = 0; n < numel; ++n) {
         std::int64_t at = offset;
         for (std::size_t d = 0; d < size.size(); ++d) at += idx[d] * stride[d];
@@ -759,6 +777,7 @@ class Unpickler {
   std::string_view data_;
   const StorageLoader& storage_;
   const std::string& origin_;
+  const StorageSizer* sizes_;  // lazy: storages are sized, not read
   std::size_t pos_ = 0, op_pos_ = 0;
   std::vector<Ref> stack_;
   std::vector<std::size_t> marks_;
@@ -825,7 +844,12 @@ Value convert(const Obj& o, const std::string& origin, const std::string& path, 
 
 Value parse_torch_pickle(std::string_view pickle, const StorageLoader& storage,
                          const std::string& origin) {
-  Unpickler unpickler(pickle, storage, origin);
+  return parse_torch_pickle(pickle, storage, origin, StorageSizer());
+}
+
+Value parse_torch_pickle(std::string_view pickle, const StorageLoader& storage, const std::string& origin,
+                         const StorageSizer& sizes) {
+  Unpickler unpickler(pickle, storage, origin, sizes ? &sizes : nullptr);
   Ref root = unpickler.run();
   // Every value needs at least one opcode byte; a few times that allows honest sharing.
   std::size_t budget = 8 * pickle.size() + 4096;

@@ -138,6 +138,7 @@ SafetensorsFile::SafetensorsFile(const std::filesystem::path& path) : state_(std
              (expected ? std::to_string(*expected) : std::string("more than fit in 64 bits")));
     ranges.push_back({begin, end, name});
     t.data = data + begin;
+    t.file_offset = 8 + header_len + begin;
     s.names.push_back(name);
     s.tensors.emplace(name, std::move(t));
   }

@@ -40,6 +40,28 @@ Tensor::Tensor(DType dtype, std::vector<std::int64_t> shape,
   }
 }
 
+Tensor Tensor::deferred(DType dtype, std::vector<std::int64_t> shape, std::string storage_key, std::size_t byte_offset) {
+  if (storage_key.empty()) throw InvalidArgument("formats::Tensor::deferred: empty storage key");
+  Tensor t;
+  t.dtype_ = dtype;
+  t.shape_ = std::move(shape);
+  for (auto d : t.shape_) {
+    if (d < 0) throw InvalidArgument("formats::Tensor: negative extent in " + t.shape_string());
+  }
+  if (!checked_array_bytes(t.shape_, dtype_size(dtype)))
+    throw InvalidArgument("formats::Tensor: " + std::string(dtype_name(dtype)) + " " + t.shape_string() +
+                          " has more bytes than fit in 64 bits");
+  t.storage_key_ = std::move(storage_key);
+  t.offset_ = byte_offset;
+  return t;
+}
+
+void Tensor::require_bytes() const {
+  if (is_deferred())
+    throw InvalidArgument(fmt::format("formats::Tensor: the bytes of {} {} (storage record '{}') are still in the file",
+                                      dtype_name(dtype_), shape_string(), storage_key_));
+}
+
 std::int64_t Tensor::numel() const {
   std::int64_t n = 1;
   for (auto d : shape_) n *= d;
@@ -49,6 +71,7 @@ std::int64_t Tensor::numel() const {
 std::string Tensor::shape_string() const { return format_shape(shape_, ShapeNotation::list); }
 
 double Tensor::element(std::int64_t i) const {
+  require_bytes();
   const unsigned char* p = raw() + static_cast<std::size_t>(i) * dtype_size(dtype_);
   switch (dtype_) {
     case DType::float16: return half_to_float(load<std::uint16_t>(p));
@@ -66,6 +89,7 @@ double Tensor::element(std::int64_t i) const {
 }
 
 std::vector<float> Tensor::to_float32() const {
+  require_bytes();
   const std::int64_t n = numel();
   std::vector<float> out(static_cast<std::size_t>(n));
   if (dtype_ == DType::float32) {
@@ -90,6 +114,7 @@ std::vector<double> Tensor::to_float64() const {
       throw InvalidArgument(fmt::format("formats::Tensor: requested " #D " data of a {} tensor", \
                                         dtype_name(dtype_)));                               \
     }                                                                                       \
+    require_bytes();                                                                        \
     return reinterpret_cast<const T*>(raw());                                               \
   }
 RASR_TENSOR_DATA(float, float32)

@@ -456,6 +456,7 @@ ExtractSummary extract(const ExtractOptions& options, const backbone::Mast3r* mo
   compute_rows(run);
   commit(run);
   run.summary.seconds = seconds_since(start);
+  run.summary.peak_rss_bytes = io::peak_rss_bytes();
   return std::move(run.summary);
 } catch (...) {
   rethrow_as_error("pipeline::extract: " + options.out.string());

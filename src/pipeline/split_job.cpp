@@ -232,7 +232,8 @@ std::string SplitJobSummary::to_json() const {
                       {"invalid_examples", invalid_json},
                       {"heading", heading},
                       {"stages", stages_json},
-                      {"seconds", seconds}};
+                      {"seconds", seconds},
+                      {"peak_rss_mb", static_cast<double>(peak_rss_bytes) / 1048576.0}};
   if (!files.result_txt.empty()) {
     j["result_txt"] = files.result_txt.string();
     j["result_zip"] = files.result_zip.string();
@@ -269,6 +270,7 @@ struct SplitJob {
 
   void write_summary() {
     summary.seconds = seconds_since(start);
+    summary.peak_rss_bytes = io::peak_rss_bytes();
     formats::write_file_atomically(summary_path, summary.to_json());
   }
 };

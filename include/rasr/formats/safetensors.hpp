@@ -29,6 +29,7 @@ struct SafetensorsTensor {
   std::vector<std::int64_t> shape;
   const std::byte* data = nullptr;  // valid while the SafetensorsFile lives
   std::size_t nbytes = 0;
+  std::uint64_t file_offset = 0;    // of the first byte in the file (for reading without the map)
 
   std::int64_t element_count() const { return rasr::element_count(shape, "safetensors tensor '" + name + "'"); }
 };

@@ -23,6 +23,12 @@ class Tensor {
   // must equal the product of `shape` (rasr::InvalidArgument otherwise).
   template <class T>
   static Tensor from_values(std::vector<std::int64_t> shape, const std::vector<T>& values);
+  // A tensor whose bytes stay in its file (TorchArchive::index): byte_offset bytes into storage
+  // record `storage_key`. Until read, raw() is null and element access throws rasr::InvalidArgument.
+  static Tensor deferred(DType dtype, std::vector<std::int64_t> shape, std::string storage_key, std::size_t byte_offset);
+  bool is_deferred() const { return !buffer_ && !storage_key_.empty(); }
+  const std::string& storage_key() const { return storage_key_; }
+  std::size_t byte_offset() const { return offset_; }
 
   DType dtype() const { return dtype_; }
   const std::vector<std::int64_t>& shape() const { return shape_; }
@@ -49,6 +55,8 @@ class Tensor {
   std::vector<std::int64_t> shape_;
   std::shared_ptr<const std::vector<unsigned char>> buffer_;
   std::size_t offset_ = 0;
+  std::string storage_key_;  // a deferred tensor's record
+  void require_bytes() const;
 };
 
 }  // namespace rasr::formats

@@ -5,6 +5,8 @@
 // otherwise one plain line per interval, 30 s by default (RASR_PROGRESS_INTERVAL=seconds), so
 // Slurm logs stay short and free of carriage returns. RASR_PROGRESS=0 silences progress lines.
 // seconds_since is the one stage timer of the library, the tools and the benchmarks.
+#include <sys/resource.h>
+
 #include <chrono>
 #include <cstdint>
 #include <string>
@@ -28,6 +30,14 @@ std::string hours_minutes_seconds(double seconds);
 // Seconds on the steady clock since `start`: every stage timing and report's `seconds`.
 inline double seconds_since(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+// The process's peak resident set so far, in bytes (getrusage's ru_maxrss): what summaries
+// report as the memory one worker needs.
+inline std::size_t peak_rss_bytes() {
+  rusage usage{};
+  if (getrusage(RUSAGE_SELF, &usage) != 0) return 0;
+  return static_cast<std::size_t>(usage.ru_maxrss) * 1024;
 }
 
 class Progress {

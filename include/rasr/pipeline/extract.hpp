@@ -97,6 +97,7 @@ struct ExtractSummary {
   std::size_t cache_peak_bytes = 0;
   std::size_t heading_failed = 0;           // valid rows whose geometric fit failed (heading_pred nan)
   double seconds = 0;
+  std::size_t peak_rss_bytes = 0;           // the process's at the end (rasr::io::peak_rss_bytes)
 };
 
 // Runs the extraction. `model`, when given, is used instead of loading options.checkpoint.

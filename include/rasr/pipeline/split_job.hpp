@@ -110,6 +110,7 @@ struct SplitJobSummary {
   std::vector<StageReport> stages;  // extract, heads, calibrate
   SplitJobFiles files;
   double seconds = 0;
+  std::size_t peak_rss_bytes = 0;  // the process's, when the summary was written
 
   std::string to_json() const;
 };

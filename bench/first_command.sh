@@ -1,0 +1,68 @@
+#!/usr/bin/env bash
+# Every figure of the "first command" measurements (issue #32), on the released architecture
+# with random weights: a ~2.75 GB .pth written once under $RASR_BENCH_DIR (default
+# /var/tmp/rasr_bench; never in the repository). Run it on a quiet machine, page cache warm:
+#   bench/first_command.sh                    # this build (build/bin)
+#   MAIN_BIN=/path/to/other/build/bin bench/first_command.sh   # also that build, for comparison
+# Lines, per build and precision:
+#   rasr-bench-load ...      load_seconds, first_pair_seconds, pair_seconds, first_over_steady,
+#                            peak_rss_mb (rasr-bench-load --help)
+#   first_command ...        rasr-run --current A --goal B from process start to its exit, and
+#                            its peak RSS (/usr/bin/time), and with RASR_KEEP_MALLOC=1 (glibc's
+#                            default malloc, no retained free memory)
+#   load_alone ...           rasr-backbone --check (reads and checks every tensor)
+#   torch_load ...           bench/torch_load.py: PyTorch's torch.load of the same file
+#   roofline / bf16 ratio    rasr-bench-backbone's steady state, fp32 and bf16 in one run
+#   extract cost             rasr-bench-extract's per-pair seconds (reuse), fp32 and bf16, and
+#                            the official test split's core-hours from them
+# Steps can be skipped: SKIP="steady extract torch".
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+bin=${RASR_BIN:-$root/build/bin}
+dir=${RASR_BENCH_DIR:-/var/tmp/rasr_bench}
+threads=${THREADS:-2}
+skip=" ${SKIP:-} "
+ckpt=$dir/mast3r_released_random.pth
+a=$root/tests/data/mast3r/image_a.png
+b=$root/tests/data/mast3r/image_b.png
+mkdir -p "$dir"
+[ -f "$ckpt" ] || "$bin/rasr-bench-load" --write-random "$ckpt"
+cat "$ckpt" > /dev/null  # page cache warm
+
+timed() {  # label, command...: wall seconds and peak RSS of one process
+  local label=$1; shift
+  local t; t=$( { /usr/bin/time -f "%e %M" "$@" > /dev/null 2>/dev/null; } 2>&1 | tail -1 )
+  echo "$label wall_seconds=${t% *} peak_rss_mb=$(( ${t#* } / 1024 ))"
+}
+
+builds=("this:$bin")
+[ -n "${MAIN_BIN:-}" ] && builds+=("other:$MAIN_BIN")
+for entry in "${builds[@]}"; do
+  name=${entry%%:*}; b_dir=${entry#*:}
+  echo "== build $name ($b_dir)"
+  for p in fp32 bf16; do
+    if [ -x "$b_dir/rasr-bench-load" ]; then
+      echo "rasr-bench-load $("$b_dir/rasr-bench-load" --checkpoint "$ckpt" --threads "$threads" --precision $p --runs 2)"
+    fi
+    timed "first_command precision=$p" "$b_dir/rasr-run" --backbone "$ckpt" --current "$a" --goal "$b" --threads "$threads" --precision $p
+    RASR_KEEP_MALLOC=1 timed "first_command precision=$p RASR_KEEP_MALLOC=1" \
+      "$b_dir/rasr-run" --backbone "$ckpt" --current "$a" --goal "$b" --threads "$threads" --precision $p
+    timed "load_alone precision=$p" "$b_dir/rasr-backbone" --check --backbone "$ckpt" --threads "$threads" --precision $p
+  done
+  if [[ $skip != *" steady "* ]]; then
+    "$b_dir/rasr-bench-backbone" --threads "$threads" --runs 2 --precision fp32 bf16 --matmul-size 2048 |
+      grep -E "roofline_ratio|bf16_over_fp32|ratio|precision=" || true
+  fi
+  if [[ $skip != *" extract "* ]]; then
+    for p in fp32 bf16; do
+      line=$("$b_dir/rasr-bench-extract" --images 8 --threads "$threads" --precision $p 2>/dev/null | tail -1) || line="(no --precision in this build)"
+      reuse=$(sed -n 's/.*per_pair_seconds_reuse=\([0-9.]*\).*/\1/p' <<<"$line")
+      hours=""
+      [ -n "$reuse" ] && hours=$(python3 -c "print(f'{2773116 * $reuse * $threads / 3600:.0f}')")
+      echo "extract precision=$p $line test_split_core_hours_reuse=$hours"
+    done
+  fi
+done
+if [[ $skip != *" torch "* ]]; then
+  echo "torch_load $(python3 "$root/bench/torch_load.py" "$ckpt" --threads "$threads" 2>&1 | tail -1)"
+fi

@@ -1,0 +1,131 @@
+// rasr-bench-load: what a process pays before its first command: loading a MASt3R checkpoint,
+// the first navigation pair against later ones, and the process's peak memory.
+#include <CLI/CLI.hpp>
+#include <fmt/format.h>
+
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <chrono>
+#include <fstream>
+#include <iostream>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "rasr/backbone.hpp"
+#include "rasr/error.hpp"
+#include "rasr/io/progress.hpp"
+
+namespace bb = rasr::backbone;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using rasr::io::seconds_since;
+
+// The process's peak resident set (VmHWM) and its current one (VmRSS), in MB.
+double status_mb(const std::string& key) {
+  std::ifstream in("/proc/self/status");
+  for (std::string line; std::getline(in, line);)
+    if (line.rfind(key + ":", 0) == 0) return std::stod(line.substr(key.size() + 1)) / 1024.0;
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return static_cast<double>(u.ru_maxrss) / 1024.0;
+}
+
+xt::xtensor<float, 4> random_image(int height, int width, std::uint32_t seed) {
+  auto image = xt::xtensor<float, 4>::from_shape({1, 3, static_cast<std::size_t>(height), static_cast<std::size_t>(width)});
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> dist(-1.0f, 1.0f);
+  for (float& v : image) v = dist(rng);
+  return image;
+}
+
+// What rasr::Navigator runs per command: both encoders, a->b with local features, b->a without.
+void navigation_pair(const bb::Mast3r& model, const xt::xtensor<float, 4>& a, const xt::xtensor<float, 4>& b) {
+  const bb::EncodedImage ea = model.encode(a), eb = model.encode(b);
+  const bb::DirectionOutputs ab = model.decode(ea, eb, bb::LocalFeatures::compute);
+  const bb::DirectionOutputs ba = model.decode(eb, ea, bb::LocalFeatures::skip);
+  (void)ab;
+  (void)ba;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const auto process_start = Clock::now();
+  CLI::App app{
+      "rasr-bench-load: the cost of a process's first command with a MASt3R checkpoint.\n\n"
+      "Loads --checkpoint at --precision, then runs the navigation pair (both encoders, a->b with\n"
+      "local features, b->a without) on random images --image-size wide and 3/4 of that high,\n"
+      "once and then --runs more times, and prints one line:\n"
+      "  precision=<p> load_seconds=<s> first_pair_seconds=<s> pair_seconds=<median of the runs>\n"
+      "  first_over_steady=<ratio> first_command_seconds=<from process start to the first pair's end>\n"
+      "  rss_after_load_mb=<MB> peak_rss_mb=<MB> first_pair_preparations=<n>\n"
+      "first_pair_preparations counts the weight re-orders and primitives the first pair still made\n"
+      "(0: everything was prepared at load for that size). Run one precision per process: the\n"
+      "peak is the process's. The size prepared at load is the images' unless --no-prepare.\n\n"
+      "--write-random PATH writes a checkpoint of the released architecture (ViT-L encoder, ViT-B\n"
+      "decoder, DPT heads; about 2.75 GB) with random weights, for these measurements, and exits.\n\n"
+      "Examples:\n"
+      "  rasr-bench-load --write-random /var/tmp/mast3r_random.pth\n"
+      "  rasr-bench-load --checkpoint /var/tmp/mast3r_random.pth --threads 2 --precision bf16\n"};
+  std::string checkpoint, write_random, precision = "fp32", dpt_conv = "winograd4";
+  int image_size = 512, threads = 0, runs = 2;
+  bool no_prepare = false;
+  app.add_option("--checkpoint", checkpoint, "MASt3R checkpoint (.pth, .safetensors or a folder)");
+  app.add_option("--write-random", write_random, "write a released-size random-weight .pth here and exit");
+  app.add_option("--precision", precision, "fp32 or bf16")->check(CLI::IsMember({"fp32", "bf16"}))->capture_default_str();
+  app.add_option("--dpt-conv", dpt_conv, "winograd4, winograd2 or direct")->capture_default_str();
+  app.add_option("--image-size", image_size, "image width; height is 3/4 of it")->capture_default_str();
+  app.add_option("--threads", threads, "LibTorch threads (default: all cores)");
+  app.add_option("--runs", runs, "pairs timed after the first; the median is reported")->capture_default_str();
+  app.add_flag("--no-prepare", no_prepare, "do not prepare the images' size at load (the first pair does)");
+  CLI11_PARSE(app, argc, argv);
+  try {
+    if (!write_random.empty()) {
+      const auto t0 = Clock::now();
+      bb::write_random_checkpoint(write_random, bb::Mast3rConfig::released(), 1);
+      std::cout << fmt::format("wrote {} in {:.1f} s\n", write_random, seconds_since(t0));
+      return 0;
+    }
+    if (checkpoint.empty()) throw rasr::InvalidArgument("--checkpoint or --write-random is required");
+    bb::set_threads(threads);
+    const int width = std::max(16, image_size / 16 * 16), height = std::max(16, image_size * 3 / 4 / 16 * 16);
+    bb::Options options{bb::parse_precision(precision), bb::parse_dpt_conv(dpt_conv)};
+    if (!no_prepare) {
+      options.prepare_height = height;
+      options.prepare_width = width;
+    }
+    const auto a = random_image(height, width, 1), b = random_image(height, width, 2);
+    const auto t0 = Clock::now();
+    const bb::Mast3r model = bb::Mast3r::load(checkpoint, options);
+    const double load = seconds_since(t0);
+    const double rss_after_load = status_mb("VmRSS");
+    const std::size_t before = bb::preparation_count();
+    const auto t1 = Clock::now();
+    navigation_pair(model, a, b);
+    const double first = seconds_since(t1);
+    const double first_command = seconds_since(process_start);
+    const std::size_t preparations = bb::preparation_count() - before;
+    std::vector<double> steady;
+    for (int i = 0; i < runs; ++i) {
+      const auto t = Clock::now();
+      navigation_pair(model, a, b);
+      steady.push_back(seconds_since(t));
+    }
+    std::sort(steady.begin(), steady.end());
+    const double pair = steady.empty() ? NAN : steady[steady.size() / 2];
+    std::cout << fmt::format(
+        "precision={} load_seconds={:.3f} first_pair_seconds={:.3f} pair_seconds={:.3f} first_over_steady={:.3f} "
+        "first_command_seconds={:.3f} rss_after_load_mb={:.0f} peak_rss_mb={:.0f} first_pair_preparations={} "
+        "image={}x{} threads={}\n",
+        precision, load, first, pair, first / pair, first_command, rss_after_load, status_mb("VmHWM"), preparations,
+        height, width, bb::threads());
+    return 0;
+  } catch (const rasr::Error& e) {
+    std::cerr << "rasr-bench-load: error: " << e.what() << "\n";
+    return 1;
+  }
+}

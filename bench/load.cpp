@@ -34,6 +34,20 @@ double status_mb(const std::string& key) {
   return static_cast<double>(u.ru_maxrss) / 1024.0;
 }
 
+// Minor page faults and system seconds so far: fresh memory the kernel zeroes on first touch.
+struct Usage {
+  long faults = 0;
+  double system = 0;
+  static Usage now() {
+    rusage u{};
+    getrusage(RUSAGE_SELF, &u);
+    return {u.ru_minflt, static_cast<double>(u.ru_stime.tv_sec) + 1e-6 * static_cast<double>(u.ru_stime.tv_usec)};
+  }
+  std::string since(const Usage& before, const char* what) const {
+    return fmt::format("{}_faults={} {}_system_seconds={:.2f}", what, faults - before.faults, what, system - before.system);
+  }
+};
+
 xt::xtensor<float, 4> random_image(int height, int width, std::uint32_t seed) {
   auto image = xt::xtensor<float, 4>::from_shape({1, 3, static_cast<std::size_t>(height), static_cast<std::size_t>(width)});
   std::mt19937 rng(seed);
@@ -99,13 +113,16 @@ int main(int argc, char** argv) {
       options.prepare_width = width;
     }
     const auto a = random_image(height, width, 1), b = random_image(height, width, 2);
+    const Usage u0 = Usage::now();
     const auto t0 = Clock::now();
     const bb::Mast3r model = bb::Mast3r::load(checkpoint, options);
     const double load = seconds_since(t0);
     const double rss_after_load = status_mb("VmRSS");
     const std::size_t before = bb::preparation_count();
+    const Usage u1 = Usage::now();
     const auto t1 = Clock::now();
     navigation_pair(model, a, b);
+    const Usage u2 = Usage::now();
     const double first = seconds_since(t1);
     const double first_command = seconds_since(process_start);
     const std::size_t preparations = bb::preparation_count() - before;
@@ -115,14 +132,15 @@ int main(int argc, char** argv) {
       navigation_pair(model, a, b);
       steady.push_back(seconds_since(t));
     }
+    const Usage u3 = Usage::now();
     std::sort(steady.begin(), steady.end());
     const double pair = steady.empty() ? NAN : steady[steady.size() / 2];
     std::cout << fmt::format(
         "precision={} load_seconds={:.3f} first_pair_seconds={:.3f} pair_seconds={:.3f} first_over_steady={:.3f} "
         "first_command_seconds={:.3f} rss_after_load_mb={:.0f} peak_rss_mb={:.0f} first_pair_preparations={} "
-        "image={}x{} threads={}\n",
+        "image={}x{} threads={} {} {} {}\n",
         precision, load, first, pair, first / pair, first_command, rss_after_load, status_mb("VmHWM"), preparations,
-        height, width, bb::threads());
+        height, width, bb::threads(), u1.since(u0, "load"), u2.since(u1, "first_pair"), u3.since(u2, "later_pairs"));
     return 0;
   } catch (const rasr::Error& e) {
     std::cerr << "rasr-bench-load: error: " << e.what() << "\n";

@@ -11,6 +11,8 @@
 #include <cmath>
 #include <cstdint>
 #include <functional>
+#include <memory>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -157,7 +159,12 @@ struct Norm {
 struct Conv {
   Tensor w, b;
   std::int64_t stride = 1, padding = 0;
-  winograd::Conv3x3 winograd_conv;   // a 3x3 stride-1 layer, when the configuration asks for Winograd
+  // A 3x3 stride-1 layer, when the configuration asks for Winograd: rasr's own, made on the first
+  // call of a map size oneDNN's kernel does not take (with F(4x4) on AVX-512, usually none:
+  // its transformed weights are 4x the layer's).
+  mutable winograd::Conv3x3 winograd_conv;
+  int winograd_tile = 0;
+  std::shared_ptr<std::mutex> winograd_lock = std::make_shared<std::mutex>();
   onednn::WinogradConv3x3 onednn_winograd;  // F(4x4) by oneDNN's own kernel, where it has one (AVX-512)
   onednn::PackedLinear pointwise;    // a 1x1 stride-1 layer: one product over the channels-last pixels
   bool has_pointwise = false;
@@ -177,10 +184,10 @@ struct Conv {
     if (stride != 1) return;
     const Tensor weight = w.contiguous();
     const float* bias = b.defined() ? b.data_ptr<float>() : nullptr;
-    if (w.size(2) == 3 && tile)
-      winograd_conv = winograd::Conv3x3(weight.data_ptr<float>(), bias, w.size(0), w.size(1), tile);
+    if (w.size(2) == 3 && tile) winograd_tile = tile;
     if (w.size(2) == 3 && tile == 4)
       onednn_winograd = onednn::WinogradConv3x3(weight.data_ptr<float>(), bias, w.size(0), w.size(1));
+    if (winograd_tile && onednn_winograd.empty()) (void)rasr_winograd();
     if (w.size(2) == 1) {
       pointwise = onednn::PackedLinear(weight.data_ptr<float>(), bias, w.size(0), w.size(1));
       has_pointwise = true;
@@ -191,8 +198,19 @@ struct Conv {
   void prepare(std::int64_t height, std::int64_t width) const {
     if (stride != 1) return;
     if (!onednn_winograd.empty() && onednn_winograd.available(1, height, width)) return;
-    if (!winograd_conv.empty()) winograd_conv.prepare(height, width);
+    if (winograd_tile) rasr_winograd().prepare(height, width);
     if (has_pointwise) pointwise.prepare(height * width);
+  }
+  // rasr's Winograd of this layer, its weights transformed on first use.
+  winograd::Conv3x3 rasr_winograd() const {
+    std::lock_guard<std::mutex> lock(*winograd_lock);
+    if (winograd_conv.empty()) {
+      const Tensor weight = w.contiguous();
+      onednn::detail::count_preparation();
+      winograd_conv = winograd::Conv3x3(weight.data_ptr<float>(), b.defined() ? b.data_ptr<float>() : nullptr, w.size(0),
+                                        w.size(1), winograd_tile);
+    }
+    return winograd_conv;
   }
   // conv(relu_input ? relu(x) : x) [+ residual] [then ReLU]: the extra elementwise work rides in
   // the Winograd transforms when the layer has them, and is separate passes otherwise.
@@ -202,7 +220,7 @@ struct Conv {
     constexpr auto last = at::MemoryFormat::ChannelsLast;
     Tensor y;
     const bool by_onednn = !onednn_winograd.empty() && onednn_winograd.available(x.size(0), x.size(2), x.size(3));
-    if (by_onednn || !winograd_conv.empty()) {
+    if (by_onednn || winograd_tile) {
       const Tensor skip = residual ? residual->contiguous(last) : Tensor();
       const float* skip_data = skip.defined() ? skip.data_ptr<float>() : nullptr;
       y = at::empty({x.size(0), w.size(0), x.size(2), x.size(3)}, x.options().memory_format(last));
@@ -213,7 +231,7 @@ struct Conv {
                         relu_output);
       } else {
         const Tensor in = x.contiguous(last);
-        winograd_conv(in.data_ptr<float>(), x.size(0), x.size(2), x.size(3), y.data_ptr<float>(), relu_input,
+        rasr_winograd()(in.data_ptr<float>(), x.size(0), x.size(2), x.size(3), y.data_ptr<float>(), relu_input,
                       {skip_data, relu_output});
       }
     } else {

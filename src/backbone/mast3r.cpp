@@ -30,6 +30,23 @@ namespace rasr::backbone {
 
 using namespace layers;
 
+// The token grid (batch 1) the load prepares: its products' weights packed into the layouts that
+// grid's kernels use and, with `full`, every primitive of a forward on it, the DPT heads' too.
+// nh = 0: nothing prepared (write_random_checkpoint wants the weights only).
+struct Prepare {
+  std::int64_t nh = 0, nw = 0;
+  bool full = false;
+
+  // Options' size (checked), or, for the weights alone, the released model's usual 512 x 384.
+  static Prepare of(const Options& o, int patch_size) {
+    if (o.prepare_height == 0 && o.prepare_width == 0) return {384 / 16, 512 / 16, false};
+    if (o.prepare_height <= 0 || o.prepare_width <= 0 || o.prepare_height % patch_size || o.prepare_width % patch_size)
+      throw InvalidArgument(fmt::format("backbone::Mast3r::load: prepare size {}x{} is not a positive multiple of the "
+                                        "patch size {}", o.prepare_height, o.prepare_width, patch_size));
+    return {o.prepare_height / patch_size, o.prepare_width / patch_size, true};
+  }
+};
+
 struct Mast3r::Impl {
   Mast3rConfig config;
   std::string source;
@@ -42,12 +59,15 @@ struct Mast3r::Impl {
   Head head1, head2;
 
   // In bf16 the encoder's and decoders' matmuls; norms, heads and post-processing stay fp32.
-  // Each layer is rounded as soon as it is read, so the fp32 copies never add up.
-  void load(ParameterSource& p) {
+  // Each layer is rounded and packed (`grid`, see Prepare) as soon as it is read, so that the
+  // plain copies never add up: the weights are in memory once, in the kernels' layouts.
+  void load(ParameterSource& p, const Prepare& grid = {}) {
     const Mast3rConfig& c = config;
     const bool bf16 = c.precision == Precision::bf16;
-    auto rounded = [bf16](auto& layer) {
+    const std::int64_t tokens = grid.nh * grid.nw;
+    auto rounded = [bf16, tokens](auto& layer) {
       if (bf16) layer.to_bf16();
+      if (tokens) layer.prepare(tokens);
     };
     const std::int64_t ps = c.patch_size;
     patch_embed.set(p.get("patch_embed.proj.weight", {c.enc_embed_dim, 3, ps, ps}, Init::weight).view({c.enc_embed_dim, -1}),
@@ -70,23 +90,11 @@ struct Mast3r::Impl {
       rounded(decoder2[i]);
     }
     dec_norm.load(p, "dec_norm", c.dec_embed_dim);
-    head1.load(p, "downstream_head1", c);
-    head2.load(p, "downstream_head2", c);
-  }
-
-  // Packs every product's weights at load (the plain copies released) and, with `full`, makes
-  // the primitives of a batch-1 forward on an nh x nw token grid, the DPT heads' included.
-  void prepare(std::int64_t nh, std::int64_t nw, bool full) const {
-    const std::int64_t tokens = nh * nw;
-    patch_embed.prepare(tokens);
-    for (const auto& block : encoder) block.prepare(tokens);
-    decoder_embed.prepare(tokens);
-    for (const auto& block : decoder1) block.prepare(tokens);
-    for (const auto& block : decoder2) block.prepare(tokens);
-    for (const Head* head : {&head1, &head2}) {
-      if (full) {
-        head->prepare(nh, nw);
-      } else {
+    for (const auto& [head, name] : {std::pair<Head*, const char*>{&head1, "downstream_head1"}, {&head2, "downstream_head2"}}) {
+      head->load(p, name, c);
+      if (grid.full) {
+        head->prepare(grid.nh, grid.nw);
+      } else if (tokens) {
         head->local.prepare(tokens);
         for (const Linear& l : head->dpt.act_in) l.prepare(tokens);
         head->dpt.up1.prepare(tokens);
@@ -94,16 +102,7 @@ struct Mast3r::Impl {
       }
     }
   }
-  // The size to prepare: Options' (checked), or the released model's usual 512 x 384 grid for
-  // the weights alone.
-  void prepare(const Options& o) const {
-    const int ps = config.patch_size;
-    if (o.prepare_height == 0 && o.prepare_width == 0) return prepare(384 / 16, 512 / 16, false);
-    if (o.prepare_height <= 0 || o.prepare_width <= 0 || o.prepare_height % ps || o.prepare_width % ps)
-      throw InvalidArgument(fmt::format("backbone::Mast3r::load: prepare size {}x{} is not a positive multiple of the "
-                                        "patch size {}", o.prepare_height, o.prepare_width, ps));
-    prepare(o.prepare_height / ps, o.prepare_width / ps, true);
-  }
+
 
   // images (B, 3, H, W) -> normalised tokens (B, N, enc_dim)
   Tensor encode(const Tensor& images, const Rope& rope) const {
@@ -236,11 +235,10 @@ Mast3r Mast3r::load(const std::filesystem::path& path, const Options& options) t
   impl->config.dpt_winograd_tile = dpt_winograd_tile;
   impl->source = ckpt.weights->origin();
   c10::InferenceMode guard;
+  const Prepare grid = Prepare::of(options, impl->config.patch_size);
   ParameterSource params(*ckpt.weights);
-  impl->load(params);
+  impl->load(params, grid);
   ckpt.weights->check_unchanged();
-  ckpt = {};  // the file closed, its index dropped
-  impl->prepare(options);
   return Mast3r(std::move(impl));
 } catch (...) {
   rethrow_as_error(path.string() + ": backbone::Mast3r::load");
@@ -305,8 +303,7 @@ Mast3r Mast3r::random(const Mast3rConfig& config, std::uint64_t seed) try {
   impl->source = fmt::format("random weights (seed {})", seed);
   c10::InferenceMode guard;
   ParameterSource params(seed);
-  impl->load(params);
-  impl->prepare(Options{});
+  impl->load(params, Prepare::of(Options{}, config.patch_size));
   return Mast3r(std::move(impl));
 } catch (...) {
   rethrow_as_error(fmt::format("backbone::Mast3r::random(seed {})", seed));

@@ -16,6 +16,9 @@ enum class Type { f32, bf16 };
 // Preparations made so far in this process (weight re-orders, primitives; see
 // backbone::preparation_count).
 std::size_t preparations() noexcept;
+namespace detail {
+void count_preparation() noexcept;  // one more of them
+}  // namespace detail
 
 // The implementation oneDNN picks for a batch-1, 3x3, stride-1, padding-1 f32 convolution of
 // `in` -> `out` channels on height x width, with the Winograd or the direct algorithm: its name

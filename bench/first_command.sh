@@ -29,10 +29,12 @@ mkdir -p "$dir"
 [ -f "$ckpt" ] || "$bin/rasr-bench-load" --write-random "$ckpt"
 cat "$ckpt" > /dev/null  # page cache warm
 
-timed() {  # label, command...: wall seconds and peak RSS of one process
+timed() {  # label, command...: wall seconds, peak RSS and system seconds of one process
   local label=$1; shift
-  local t; t=$( { /usr/bin/time -f "%e %M" "$@" > /dev/null 2>/dev/null; } 2>&1 | tail -1 )
-  echo "$label wall_seconds=${t% *} peak_rss_mb=$(( ${t#* } / 1024 ))"
+  local out=$dir/timed.txt
+  /usr/bin/time -o "$out" -f "%e %M %S" "$@" > /dev/null 2> "$dir/timed.err" || { echo "$label failed:"; tail -3 "$dir/timed.err"; return 0; }
+  read -r wall rss sys < <(tail -1 "$out")
+  echo "$label wall_seconds=$wall peak_rss_mb=$(( rss / 1024 )) system_seconds=$sys"
 }
 
 builds=("this:$bin")

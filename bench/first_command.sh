@@ -57,7 +57,8 @@ for entry in "${builds[@]}"; do
   fi
   if [[ $skip != *" extract "* ]]; then
     for p in fp32 bf16; do
-      line=$("$b_dir/rasr-bench-extract" --images 8 --threads "$threads" --precision $p 2>/dev/null | tail -1) || line="(no --precision in this build)"
+      flag=(); [ $p = bf16 ] && flag=(--precision bf16)
+      line=$("$b_dir/rasr-bench-extract" --images 8 --threads "$threads" "${flag[@]}" 2>/dev/null | tail -1) || line="(no --precision in this build)"
       reuse=$(sed -n 's/.*per_pair_seconds_reuse=\([0-9.]*\).*/\1/p' <<<"$line")
       hours=""
       [ -n "$reuse" ] && hours=$(python3 -c "print(f'{2773116 * $reuse * $threads / 3600:.0f}')")

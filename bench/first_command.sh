@@ -25,6 +25,8 @@ skip=" ${SKIP:-} "
 ckpt=$dir/mast3r_released_random.pth
 a=$root/tests/data/mast3r/image_a.png
 b=$root/tests/data/mast3r/image_b.png
+head=$root/models/rasr-pairuav-2026/distance_head_c.pt  # the release calibration wants four heads
+heads=(--heads "$head" "$head" "$head" "$head")
 mkdir -p "$dir"
 [ -f "$ckpt" ] || "$bin/rasr-bench-load" --write-random "$ckpt"
 cat "$ckpt" > /dev/null  # page cache warm
@@ -46,9 +48,9 @@ for entry in "${builds[@]}"; do
     if [ -x "$b_dir/rasr-bench-load" ]; then
       echo "rasr-bench-load $("$b_dir/rasr-bench-load" --checkpoint "$ckpt" --threads "$threads" --precision $p --runs 2)"
     fi
-    timed "first_command precision=$p" "$b_dir/rasr-run" --backbone "$ckpt" --current "$a" --goal "$b" --threads "$threads" --precision $p
+    timed "first_command precision=$p" "$b_dir/rasr-run" --backbone "$ckpt" --current "$a" --goal "$b" --threads "$threads" --precision $p "${heads[@]}"
     RASR_KEEP_MALLOC=1 timed "first_command precision=$p RASR_KEEP_MALLOC=1" \
-      "$b_dir/rasr-run" --backbone "$ckpt" --current "$a" --goal "$b" --threads "$threads" --precision $p
+      "$b_dir/rasr-run" --backbone "$ckpt" --current "$a" --goal "$b" --threads "$threads" --precision $p "${heads[@]}"
     timed "load_alone precision=$p" "$b_dir/rasr-backbone" --check --backbone "$ckpt" --threads "$threads" --precision $p
   done
   if [[ $skip != *" steady "* ]]; then

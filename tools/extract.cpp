@@ -92,8 +92,7 @@ int main(int argc, char** argv) {
   app.add_flag("--quiet", quiet, "no progress on stderr");
   if (auto rc = rasr::cli::parse(app, "rasr-extract", argc, argv, {{"--checkpoint", "--backbone"}})) return *rc;
   o.reuse = !no_reuse;
-  o.precision = rasr::backbone::parse_precision(backbone_flags.precision);
-  o.dpt_winograd_tile = rasr::backbone::parse_dpt_conv(backbone_flags.dpt_conv);
+  o.backbone = backbone_flags.options();
   o.progress = !quiet;
 
   return rasr::cli::guarded("rasr-extract", [&] {
@@ -101,9 +100,9 @@ int main(int argc, char** argv) {
     const rasr::pipeline::ExtractSummary s = rasr::pipeline::extract(o);
     std::fprintf(stderr,
                  "rasr-extract: wrote %s: %zu valid, %zu failed, %zu self-pairs, %zu already there; "
-                 "%zu encoder runs, %zu cache hits, %zu decoder passes, cache peak %.1f MiB, %.1f s\n",
+                 "%zu encoder runs, %zu cache hits, %zu decoder passes, cache peak %.1f MiB, peak RSS %.0f MiB, %.1f s\n",
                  o.out.c_str(), s.valid, s.failed, s.self_pairs, s.already, s.encoder_runs, s.encoder_cache_hits,
-                 s.direction_runs, s.cache_peak_bytes / 1048576.0, s.seconds);
+                 s.direction_runs, s.cache_peak_bytes / 1048576.0, s.peak_rss_bytes / 1048576.0, s.seconds);
     return 0;
   });
 }

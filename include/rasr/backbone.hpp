@@ -153,6 +153,19 @@ struct PairOutputs {
   static PairOutputs from_directions(const DirectionOutputs& ab, const DirectionOutputs& ba);
 };
 
+// What a caller chooses about the backbone's arithmetic when loading a checkpoint (the rest of
+// Mast3rConfig comes from the checkpoint): one value carried whole from the tools' flags
+// (--precision, --dpt-conv) through the pipeline's options to Mast3r::load.
+struct Options {
+  Precision precision = Precision::fp32;
+  int dpt_winograd_tile = 4;  // Mast3rConfig::dpt_winograd_tile
+  // The input size (height, width; multiples of the patch size) to prepare at load: every
+  // product's weights re-ordered into the layout its kernel picks for that size and its
+  // primitives made, so that the first forward of that size costs what later ones do. 0: the
+  // weights are still packed at load, a size's primitives are made on its first forward.
+  int prepare_height = 0, prepare_width = 0;
+};
+
 class Mast3r {
  public:
   // Loads a checkpoint, detecting its layout:
@@ -162,10 +175,10 @@ class Mast3r {
   //    .safetensors file itself with config.json beside it.
   // Throws rasr::ConfigError naming the file and key for an unusable configuration, and naming
   // the tensor (with expected and found shapes) for a missing or misshaped weight.
-  // `precision` bf16 first checks the CPU (require_precision). dpt_winograd_tile: as in
+  // Options::precision bf16 first checks the CPU (require_precision). dpt_winograd_tile: as in
   // Mast3rConfig (0, 2 or 4; otherwise rasr::InvalidArgument).
-  static Mast3r load(const std::filesystem::path& path, Precision precision = Precision::fp32,
-                     int dpt_winograd_tile = 4);
+  static Mast3r load(const std::filesystem::path& path, const Options& options = {});
+  static Mast3r load(const std::filesystem::path& path, Precision precision, int dpt_winograd_tile = 4);
   // A model of `config` with random weights (benchmarks); deterministic for a given seed (the
   // fp32 weights are drawn first, then rounded for config.precision bf16).
   static Mast3r random(const Mast3rConfig& config, std::uint64_t seed = 0);
@@ -193,9 +206,19 @@ class Mast3r {
 
  private:
   struct Impl;
+  friend void write_random_checkpoint(const std::filesystem::path&, const Mast3rConfig&, std::uint64_t);
   explicit Mast3r(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
 };
+
+// Process-wide count of the backbone's preparations so far: weight re-orders into a kernel's
+// layout, Winograd weight transforms and oneDNN primitive creations. A forward of a size that
+// Options::prepare_height/width prepared leaves it unchanged (what tests check).
+std::size_t preparation_count() noexcept;
+
+// For benchmarks and tests: writes a torch.save checkpoint (the original .pth layout that load
+// reads) of `config`'s architecture holding Mast3r::random(config, seed)'s fp32 weights.
+void write_random_checkpoint(const std::filesystem::path& path, const Mast3rConfig& config, std::uint64_t seed = 0);
 
 // Throws rasr::ConfigError naming `origin` and every difference (architecture_differences) when
 // `found` is not the `expected` architecture (architecture_json(Mast3rConfig::released()) for the

@@ -353,7 +353,7 @@ void select_shard(Run& run) {
 void load_model(Run& run, const backbone::Mast3r* model) {
   if (!model) {
     run.loaded.emplace(
-        backbone::Mast3r::load(run.options.checkpoint, run.options.precision, run.options.dpt_winograd_tile));
+        backbone::Mast3r::load(run.options.checkpoint, run.options.backbone));
     model = &*run.loaded;
   }
   run.model = model;
@@ -456,6 +456,7 @@ ExtractSummary extract(const ExtractOptions& options, const backbone::Mast3r* mo
   compute_rows(run);
   commit(run);
   run.summary.seconds = seconds_since(start);
+  run.summary.peak_rss_bytes = io::peak_rss_bytes();
   return std::move(run.summary);
 } catch (...) {
   rethrow_as_error("pipeline::extract: " + options.out.string());

@@ -11,6 +11,7 @@
 #include <fstream>
 #include <system_error>
 
+#include "rasr/backbone.hpp"
 #include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 #include "rasr/formats/atomic_file.hpp"
@@ -231,7 +232,8 @@ std::string SplitJobSummary::to_json() const {
                       {"invalid_examples", invalid_json},
                       {"heading", heading},
                       {"stages", stages_json},
-                      {"seconds", seconds}};
+                      {"seconds", seconds},
+                      {"peak_rss_mb", static_cast<double>(peak_rss_bytes) / 1048576.0}};
   if (!files.result_txt.empty()) {
     j["result_txt"] = files.result_txt.string();
     j["result_zip"] = files.result_zip.string();
@@ -268,6 +270,7 @@ struct SplitJob {
 
   void write_summary() {
     summary.seconds = seconds_since(start);
+    summary.peak_rss_bytes = io::peak_rss_bytes();
     formats::write_file_atomically(summary_path, summary.to_json());
   }
 };
@@ -329,6 +332,7 @@ ExtractOptions extract_options(const SplitJob& job) {
   e.manifest = o.manifest;
   e.image_root = o.image_root;
   e.checkpoint = job.models.backbone;
+  e.backbone = job.models.backbone_options;
   e.out = job.sharded ? job.files.shard_features : job.files.features;
   if (!job.ridge) e.heading_out = job.sharded ? job.files.shard_heading : job.files.heading;
   e.geometric = job.models.geometric;
@@ -345,6 +349,11 @@ ExtractOptions extract_options(const SplitJob& job) {
   e.progress = o.progress;
   e.progress_label = "rasr-pairuav extract";
   return e;
+}
+
+// Bits differ between precisions and convolution routes: part of what an extraction was made with.
+std::string backbone_setting(const backbone::Options& b) {
+  return fmt::format("precision={} dpt_conv={}", backbone::to_string(b.precision), backbone::dpt_conv_name(b.dpt_winograd_tile));
 }
 
 // An extraction resumes only with the settings it was started with.
@@ -372,6 +381,9 @@ void extract_stage(SplitJob& job, StageReport& st) {
   st.settings = {"pairs=" + (o.manifest ? absolute_text(*o.manifest) : absolute_text(o.data_root) + " split " + o.split),
                  "backbone=" + (job.model ? std::string("(in memory)") : absolute_text(job.models.backbone)),
                  "image_size=" + std::to_string(job.models.image_size), "heading=" + job.summary.heading,
+                 backbone_setting(job.model ? backbone::Options{job.model->config().precision,
+                                                                job.model->config().dpt_winograd_tile}
+                                            : e.backbone),
                  fmt::format("shard={}/{}", o.shard_id, o.num_shards)};
   require_same_extraction(job, st.settings);
   if (up_to_date(outputs, {})) {

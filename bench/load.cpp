@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "cli/tool.hpp"
 #include "rasr/backbone.hpp"
 #include "rasr/error.hpp"
 #include "rasr/io/progress.hpp"
@@ -69,6 +70,7 @@ void navigation_pair(const bb::Mast3r& model, const xt::xtensor<float, 4>& a, co
 
 int main(int argc, char** argv) {
   const auto process_start = Clock::now();
+  rasr::backbone::keep_freed_memory();  // as every tool does: freed activations stay in the heap
   CLI::App app{
       "rasr-bench-load: the cost of a process's first command with a MASt3R checkpoint.\n\n"
       "Loads --checkpoint at --precision, then runs the navigation pair (both encoders, a->b with\n"
@@ -96,7 +98,7 @@ int main(int argc, char** argv) {
   app.add_option("--threads", threads, "LibTorch threads (default: all cores)");
   app.add_option("--runs", runs, "pairs timed after the first; the median is reported")->capture_default_str();
   app.add_flag("--no-prepare", no_prepare, "do not prepare the images' size at load (the first pair does)");
-  CLI11_PARSE(app, argc, argv);
+  if (auto rc = rasr::cli::parse(app, "rasr-bench-load", argc, argv)) return *rc;
   try {
     if (!write_random.empty()) {
       const auto t0 = Clock::now();

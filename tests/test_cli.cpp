@@ -153,12 +153,16 @@ TEST_CASE("progress: three significant figures, h:mm:ss, lines through the sink"
   CHECK_THAT(lines[0].second, Catch::StartsWith("job: 0 pairs of 1000"));
 }
 
-// The CLI rule (README, "Exit codes"): over every tool and benchmark, --version exits 0 naming
+// The CLI rule (docs/tools.md, "Exit codes"): over every tool and benchmark, --version exits 0 naming
 // the tool, an unknown flag and a stray argument exit 2 with "usage error", and every tool that
 // prints progress takes --quiet.
 TEST_CASE("the CLI rule, over every tool and benchmark") {
   const auto all = all_tools();
-  REQUIRE(all.size() >= 15);
+  // Every build makes the torch-free tools; LibTorch builds and benchmark builds make more.
+  REQUIRE(all.size() >= 8);
+  for (const char* t : {"rasr-calibrate", "rasr-merge", "rasr-eval", "rasr-heads"}) {
+    CHECK(std::find(all.begin(), all.end(), t) != all.end());
+  }
   // The tools that print progress on stderr (the others print only their report and errors).
   const std::vector<std::string> progress = {"rasr-backbone", "rasr-calibrate", "rasr-extract", "rasr-fit",
                                              "rasr-heading",  "rasr-heads",     "rasr-merge",   "rasr-pairuav",

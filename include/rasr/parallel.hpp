@@ -1,10 +1,11 @@
 #pragma once
-// The one way rasr spreads work over threads: parallel_for(count, threads, task). The
-// descriptor's series, the heads' row blocks, rasr-heads' chunks and rasr-calibrate's pipeline
-// stages all run through it. By default threads start per call and are joined before it returns
-// (a few tens of microseconds per extra thread). A caller that runs many short calls installs a
-// WorkerPool on its thread (WorkerPool::Use): parallel_for then runs on the pool's threads, which
-// live as long as the pool (rasr::Navigator keeps one for its lifetime).
+// How rasr's own code spreads work over threads: parallel_for(count, threads, task) (the backbone's
+// LibTorch and oneDNN ops use OpenMP instead). The descriptor's series, the heads' row blocks,
+// rasr-heads' chunks and rasr-calibrate's pipeline stages run through it. By default threads
+// start per call and are joined before it returns (a few tens of microseconds per extra
+// thread). A caller that runs many short calls installs a WorkerPool on its thread
+// (WorkerPool::Use): parallel_for then runs on the pool's threads, which live as long as the
+// pool (rasr::Navigator keeps one for its lifetime).
 //
 // threads = 0 means available_cpus() everywhere in rasr: the CPUs this process may run on (the
 // calling thread's affinity mask, e.g. taskset), capped by its cgroup's CPU quota (v2 cpu.max,

@@ -67,7 +67,7 @@ void prepare_runtime() {
 void set_threads(int n) {
   if (n <= 0) n = static_cast<int>(rasr::available_cpus());
   at::set_num_threads(n);
-  // OpenBLAS (attention's batched matmuls) keeps its own pool; give it the same count.
+  // OpenBLAS (the few LibTorch ops that still reach BLAS) keeps its own pool; give it the same count.
   using SetThreads = void (*)(int);
   if (auto set_blas = reinterpret_cast<SetThreads>(dlsym(RTLD_DEFAULT, "openblas_set_num_threads"))) set_blas(n);
 }

@@ -311,11 +311,12 @@ TEST_CASE("rasr-run: many frames per goal, in order, and a watched folder until 
     return false;
   };
   const bool first = wait_for_lines(1);
-  if (first) {
-    drop_frame(b, frames, "f002.png");  // the goal's pixels under another name: same_view
-    drop_frame(a, frames, "f003.png");
-  }
-  const bool all = first && wait_for_lines(3);
+  // One frame at a time: a frame renamed in within the clock tick of its last write has
+  // ctime == mtime and waits two polls, so two frames dropped together may finish out of order.
+  if (first) drop_frame(b, frames, "f002.png");  // the goal's pixels under another name: same_view
+  const bool second = first && wait_for_lines(2);
+  if (second) drop_frame(a, frames, "f003.png");
+  const bool all = second && wait_for_lines(3);
   kill(pid, SIGINT);
   int status = 0;
   REQUIRE(waitpid(pid, &status, 0) == pid);

@@ -8,6 +8,8 @@ set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 build=${RASR_BUILD_DIR:-$root/build}
 [ "$(id -u)" -eq 0 ] || { echo "check-deb.sh: needs root (apt-get install)" >&2; exit 1; }
+# cpack's DEB generator needs file(1) and dpkg-shlibdeps (dpkg-dev), which a bare root lacks.
+DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends file dpkg-dev >/dev/null
 packages=$(mktemp -d)
 examples=$(mktemp -d)
 trap 'rm -rf "$packages" "$examples"' EXIT

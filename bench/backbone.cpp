@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "cli/tool.hpp"
+#include "random_image.hpp"
 #include "rasr/array.hpp"
 #include "rasr/backbone.hpp"
 #include "rasr/descriptor.hpp"
@@ -46,14 +47,6 @@ double median(std::vector<double> v) {
   std::sort(v.begin(), v.end());
   const std::size_t n = v.size();
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
-xt::xtensor<float, 4> random_image(int height, int width, std::uint32_t seed) {
-  auto image = xt::xtensor<float, 4>::from_shape({1, 3, static_cast<std::size_t>(height), static_cast<std::size_t>(width)});
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> dist(-1.0f, 1.0f);
-  for (float& v : image) v = dist(rng);
-  return image;
 }
 
 struct Setup {

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "cli/tool.hpp"
+#include "random_image.hpp"
 #include "rasr/backbone.hpp"
 #include "rasr/error.hpp"
 #include "rasr/io/progress.hpp"
@@ -48,14 +49,6 @@ struct Usage {
     return fmt::format("{}_faults={} {}_system_seconds={:.2f}", what, faults - before.faults, what, system - before.system);
   }
 };
-
-xt::xtensor<float, 4> random_image(int height, int width, std::uint32_t seed) {
-  auto image = xt::xtensor<float, 4>::from_shape({1, 3, static_cast<std::size_t>(height), static_cast<std::size_t>(width)});
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> dist(-1.0f, 1.0f);
-  for (float& v : image) v = dist(rng);
-  return image;
-}
 
 // What rasr::Navigator runs per command: both encoders, a->b with local features, b->a without.
 void navigation_pair(const bb::Mast3r& model, const xt::xtensor<float, 4>& a, const xt::xtensor<float, 4>& b) {

@@ -99,6 +99,7 @@ if(TARGET rasr_backbone)
   rasr_add_test(backbone LIBS rasr::backbone)
   rasr_add_test(winograd LIBS rasr::backbone OpenMP::OpenMP_CXX)
   rasr_add_test(attention LIBS rasr::backbone OpenMP::OpenMP_CXX)
+  rasr_add_test(backbone_weight_memory LIBS rasr::backbone)
   add_dependencies(test_backbone rasr-backbone)
 endif()
 

@@ -22,6 +22,7 @@
 #include "checkpoint_source.hpp"
 #include "onednn.hpp"
 #include "profile.hpp"
+#include "weight_memory.hpp"
 #include "winograd.hpp"
 #include "rasr/backbone.hpp"
 #include "rasr/error.hpp"
@@ -39,7 +40,8 @@ class ParameterSource {
  public:
   enum class Init { weight, bias, norm_weight, norm_bias };
 
-  explicit ParameterSource(const detail::WeightSource& weights) : weights_(&weights) {
+  explicit ParameterSource(const detail::WeightSource& weights)
+      : weights_(&weights), scratch_(std::make_shared<memory::Pool>()) {
     // Like the reference's load_state_dict: a checkpoint without a second decoder reuses the first.
     alias_second_decoder_ = !weights.contains("dec_blocks2.0.norm1.weight");
   }
@@ -48,7 +50,16 @@ class ParameterSource {
   // Random weights are also handed to `record` (name, tensor) when set: write_random_checkpoint.
   std::function<void(const std::string&, const Tensor&)> record;
 
-  Tensor get(const std::string& name, std::vector<std::int64_t> shape, Init init) {
+  // A parameter the layer keeps as it is read (norms, biases, convolutions).
+  Tensor get(const std::string& name, std::vector<std::int64_t> shape, Init init) { return fetch(name, shape, init, false); }
+  // A parameter the layer only packs (a product's weights): its plain copy lives in a buffer of
+  // the source's pool, which the next such parameter reuses once this one is packed.
+  Tensor get_packed(const std::string& name, std::vector<std::int64_t> shape, Init init) {
+    return fetch(name, shape, init, true);
+  }
+
+ private:
+  Tensor fetch(const std::string& name, const std::vector<std::int64_t>& shape, Init init, bool scratch) {
     if (!weights_) {
       Tensor t = random(shape, init);
       if (record) record(name, t);
@@ -63,12 +74,19 @@ class ParameterSource {
     if (found != shape)
       throw ConfigError(fmt::format("{}: tensor '{}' has shape {}, expected {}", weights_->origin(), stored,
                                     format_shape(found), format_shape(shape)));
-    Tensor t = at::empty(shape, at::kFloat);
+    Tensor t = scratch ? pooled(shape) : at::empty(shape, at::kFloat);
     weights_->read(stored, t.data_ptr<float>());
     return t;
   }
 
- private:
+  Tensor pooled(const std::vector<std::int64_t>& shape) {
+    std::size_t count = 1;
+    for (const std::int64_t n : shape) count *= static_cast<std::size_t>(n);
+    std::shared_ptr<void> buffer = scratch_->take(count * sizeof(float));
+    void* data = buffer.get();
+    return at::from_blob(data, shape, [buffer](void*) {}, at::kFloat);
+  }
+
   Tensor random(const std::vector<std::int64_t>& shape, Init init) {
     switch (init) {
       case Init::bias: return at::zeros(shape, at::kFloat);
@@ -84,6 +102,7 @@ class ParameterSource {
   }
 
   const detail::WeightSource* weights_ = nullptr;
+  std::shared_ptr<memory::Pool> scratch_;
   bool alias_second_decoder_ = false;
   at::Generator generator_;
 };
@@ -99,12 +118,12 @@ struct Linear {
 
   void load(ParameterSource& p, const std::string& name, std::int64_t out_, std::int64_t in_, bool bias = true,
             bool gelu = false) {
-    set(p.get(name + ".weight", {out_, in_}, Init::weight), bias ? p.get(name + ".bias", {out_}, Init::bias) : Tensor(),
-        gelu);
+    set(p.get_packed(name + ".weight", {out_, in_}, Init::weight),
+        bias ? p.get(name + ".bias", {out_}, Init::bias) : Tensor(), gelu);
   }
   // A 1x1 convolution, used on tokens before they are laid out spatially.
   void load_conv1x1(ParameterSource& p, const std::string& name, std::int64_t out_, std::int64_t in_) {
-    set(p.get(name + ".weight", {out_, in_, 1, 1}, Init::weight).view({out_, in_}),
+    set(p.get_packed(name + ".weight", {out_, in_, 1, 1}, Init::weight).view({out_, in_}),
         p.get(name + ".bias", {out_}, Init::bias));
   }
   // `gelu`: the exact GELU follows the product, fused into it.
@@ -113,7 +132,9 @@ struct Linear {
     in = weight.size(1);
     const Tensor w = weight.contiguous();
     const Tensor b = bias.defined() ? bias.contiguous() : Tensor();
-    product = onednn::PackedLinear(w.data_ptr<float>(), b.defined() ? b.data_ptr<float>() : nullptr, out, in, gelu);
+    // No copy: the product packs from the tensor's memory, which it keeps until then.
+    product = onednn::PackedLinear(w.data_ptr<float>(), std::make_shared<const Tensor>(w),
+                                   b.defined() ? b.data_ptr<float>() : nullptr, out, in, gelu);
   }
   // For Precision::bf16: bf16 operands, fp32 accumulation and bias.
   void to_bf16() {
@@ -192,7 +213,8 @@ struct Conv {
       onednn_winograd = onednn::WinogradConv3x3(weight.data_ptr<float>(), bias, w.size(0), w.size(1));
     if (winograd_tile && onednn_winograd.empty()) (void)rasr_winograd();
     if (w.size(2) == 1) {
-      pointwise = onednn::PackedLinear(weight.data_ptr<float>(), bias, w.size(0), w.size(1));
+      pointwise = onednn::PackedLinear(weight.data_ptr<float>(), std::make_shared<const Tensor>(weight), bias,
+                                       w.size(0), w.size(1));
       has_pointwise = true;
     }
   }
@@ -262,7 +284,7 @@ struct PatchUpsample {
     out = channels;
     k = kernel;
     // ConvTranspose2d weights are (in, out, k, k): out[o, i*k+p, j*k+q] = sum_c x[c, i, j] w[c, o, p, q].
-    const Tensor w = p.get(name + ".weight", {channels, channels, kernel, kernel}, Init::weight);
+    const Tensor w = p.get_packed(name + ".weight", {channels, channels, kernel, kernel}, Init::weight);
     product.set(w.view({channels, -1}).t().contiguous(), Tensor());
     b = p.get(name + ".bias", {channels}, Init::bias).view({1, channels, 1, 1});
   }

@@ -83,7 +83,7 @@ struct Mast3r::Impl {
       if (tokens) layer.prepare(tokens);
     };
     const std::int64_t ps = c.patch_size;
-    patch_embed.set(p.get("patch_embed.proj.weight", {c.enc_embed_dim, 3, ps, ps}, Init::weight).view({c.enc_embed_dim, -1}),
+    patch_embed.set(p.get_packed("patch_embed.proj.weight", {c.enc_embed_dim, 3, ps, ps}, Init::weight).view({c.enc_embed_dim, -1}),
                     p.get("patch_embed.proj.bias", {c.enc_embed_dim}, Init::bias));
     rounded(patch_embed);
     encoder.resize(c.enc_depth);
@@ -256,6 +256,8 @@ Mast3r Mast3r::load(const std::filesystem::path& path, const Options& options) t
   impl->source = ckpt.weights->origin();
   c10::InferenceMode guard;
   const Prepare grid = Prepare::of(options, impl->config.patch_size);
+  // The packed weights go to the model's own arena of huge-page blocks (weight_memory.hpp).
+  memory::ArenaScope arena(std::make_shared<memory::Arena>());
   ParameterSource params(*ckpt.weights);
   impl->load(params, grid);
   ckpt.weights->check_unchanged();
@@ -322,6 +324,7 @@ Mast3r Mast3r::random(const Mast3rConfig& config, std::uint64_t seed) try {
   impl->config = config;
   impl->source = fmt::format("random weights (seed {})", seed);
   c10::InferenceMode guard;
+  memory::ArenaScope arena(std::make_shared<memory::Arena>());
   ParameterSource params(seed);
   impl->load(params, Prepare::of(Options{}, config.patch_size));
   return Mast3r(std::move(impl));

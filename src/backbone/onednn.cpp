@@ -237,6 +237,10 @@ struct PackedLinear::State {
 };
 
 PackedLinear::PackedLinear(const float* weight, const float* bias, std::int64_t out, std::int64_t in, bool gelu)
+    : PackedLinear(weight, nullptr, bias, out, in, gelu) {}
+
+PackedLinear::PackedLinear(const float* weight, std::shared_ptr<const void> owner, const float* bias, std::int64_t out,
+                           std::int64_t in, bool gelu)
     : state_(std::make_shared<State>()) {
   guarded("linear weights", [&] {
     using dt = dnnl::memory::data_type;
@@ -244,9 +248,15 @@ PackedLinear::PackedLinear(const float* weight, const float* bias, std::int64_t 
     state_->in = in;
     state_->gelu = gelu;
     // W^T (in, out) is W (out, in) read with strides (1, in).
-    dnnl::memory plain(dnnl::memory::desc({in, out}, dt::f32, {1, in}), cpu_engine());
-    std::memcpy(plain.get_data_handle(), weight, sizeof(float) * static_cast<std::size_t>(out * in));
-    state_->weights = detail::LayoutCache(plain);
+    const dnnl::memory::desc desc({in, out}, dt::f32, {1, in});
+    dnnl::memory plain;
+    if (owner) {
+      plain = dnnl::memory(desc, cpu_engine(), const_cast<float*>(weight));
+    } else {
+      plain = dnnl::memory(desc, cpu_engine());
+      std::memcpy(plain.get_data_handle(), weight, sizeof(float) * static_cast<std::size_t>(out * in));
+    }
+    state_->weights = detail::LayoutCache(plain, std::move(owner));
     if (bias) {
       state_->bias = dnnl::memory(dnnl::memory::desc({1, out}, dt::f32, dnnl::memory::format_tag::ab), cpu_engine());
       std::memcpy(state_->bias.get_data_handle(), bias, sizeof(float) * static_cast<std::size_t>(out));
@@ -255,16 +265,10 @@ PackedLinear::PackedLinear(const float* weight, const float* bias, std::int64_t 
 }
 
 void PackedLinear::to_bf16() {
-  guarded("linear weights to bf16", [&] {
-    State& s = *state_;
-    dnnl::memory& plain = s.weights.plain();
-    if (s.weights.used() || s.type == Type::bf16) throw InvalidArgument("PackedLinear::to_bf16 after first use");
-    dnnl::memory rounded(dnnl::memory::desc({s.in, s.out}, dnnl::memory::data_type::bf16, {1, s.in}), cpu_engine());
-    dnnl::reorder(plain, rounded).execute(thread_stream(), plain, rounded);
-    thread_stream().wait();
-    plain = rounded;
-    s.type = Type::bf16;
-  });
+  // The plain fp32 weights stay as they are: the re-order into the packed bf16 layout rounds them.
+  State& s = *state_;
+  if (s.weights.used() || s.type == Type::bf16) throw InvalidArgument("PackedLinear::to_bf16 after first use");
+  s.type = Type::bf16;
 }
 
 std::size_t preparations() noexcept { return detail::preparations.load(std::memory_order_relaxed); }

@@ -62,8 +62,12 @@ class PackedLinear {
   // weight: (out, in) row-major fp32, copied; bias: `out` values or nullptr. With `gelu` the
   // exact (erf) GELU is applied to the fp32 result inside the product, saving a pass over it.
   PackedLinear(const float* weight, const float* bias, std::int64_t out, std::int64_t in, bool gelu = false);
-  // Rounds the weights to bf16 (nearest even); inputs and outputs are then bf16, the bias and the
-  // accumulation stay fp32. Only before the first call.
+  // The same without the copy: `weight` is read where it lies, and `owner`, which keeps it
+  // alive, is let go once the weights are packed (prepare or the first call).
+  PackedLinear(const float* weight, std::shared_ptr<const void> owner, const float* bias, std::int64_t out,
+               std::int64_t in, bool gelu = false);
+  // Rounds the weights to bf16 (nearest even) when they are packed; inputs and outputs are then
+  // bf16, the bias and the accumulation stay fp32. Only before the first call.
   void to_bf16();
   // Packs the weights (releasing the plain copy) and makes the primitives for `rows`, the plain
   // and, without `gelu`, the accumulating product: what the first call of that row count would do.

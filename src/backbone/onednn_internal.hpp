@@ -4,6 +4,7 @@
 // primitive asked for. Includes oneDNN; internal to rasr::backbone.
 #include <oneapi/dnnl/dnnl.hpp>
 
+#include <memory>
 #include <unordered_map>
 #include <utility>
 #include <vector>
@@ -12,6 +13,7 @@
 
 #include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
+#include "weight_memory.hpp"
 
 namespace rasr::backbone::onednn::detail {
 
@@ -38,29 +40,38 @@ void guarded(const char* what, F&& f) {
 void count_preparation() noexcept;
 
 // Weights in their plain layout until a primitive asks for a blocked one; each layout asked for
-// is re-ordered once (from the plain copy, released then, or an earlier blocked one) and kept.
-// Not thread-safe: callers hold their own lock.
+// is re-ordered once (from the plain copy, released then, or an earlier blocked one) and kept,
+// in the arena current when the cache was made (memory::ArenaScope; else oneDNN's allocation).
+// The plain memory may be the caller's (`owner` keeps it alive until the first re-order), and
+// of another element type than the layouts: bf16 weights are rounded by that re-order, straight
+// from the checkpoint's fp32, never held as a plain bf16 copy. Not thread-safe: callers hold
+// their own lock.
 class LayoutCache {
  public:
   LayoutCache() = default;
-  explicit LayoutCache(dnnl::memory plain) : plain_(std::move(plain)) {}
+  explicit LayoutCache(dnnl::memory plain, std::shared_ptr<const void> owner = nullptr)
+      : plain_(std::move(plain)), owner_(std::move(owner)), arena_(memory::current_arena()) {}
   bool used() const { return !packed_.empty(); }
   dnnl::memory& plain() { return plain_; }
   dnnl::memory in(const dnnl::memory::desc& layout) {
     for (const auto& m : packed_)
       if (m.get_desc() == layout) return m;
     dnnl::memory from = plain_ ? plain_ : packed_.front();
-    dnnl::memory to(layout, cpu_engine());
+    dnnl::memory to = arena_ ? dnnl::memory(layout, cpu_engine(), arena_->allocate(layout.get_size()))
+                             : dnnl::memory(layout, cpu_engine());
     count_preparation();
     dnnl::reorder(from, to).execute(thread_stream(), from, to);
     thread_stream().wait();
     packed_.push_back(to);
     plain_ = dnnl::memory();
+    owner_.reset();
     return to;
   }
 
  private:
   dnnl::memory plain_;
+  std::shared_ptr<const void> owner_;
+  std::shared_ptr<memory::Arena> arena_;  // holds the packed layouts' memory
   std::vector<dnnl::memory> packed_;
 };
 

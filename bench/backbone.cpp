@@ -21,6 +21,7 @@
 #include "random_image.hpp"
 #include "rasr/array.hpp"
 #include "rasr/backbone.hpp"
+#include "rasr/backbone/probes.hpp"
 #include "rasr/descriptor.hpp"
 #include "rasr/error.hpp"
 #include "rasr/image/preprocess.hpp"

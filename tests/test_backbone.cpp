@@ -22,6 +22,7 @@
 
 #include "../src/backbone/checkpoint_source.hpp"  // white-box: the checkpoint argument parser
 #include "rasr/backbone.hpp"
+#include "rasr/backbone/probes.hpp"
 #include "rasr/error.hpp"
 #include "rasr/formats/npy.hpp"
 #include "rasr/formats/safetensors.hpp"

@@ -13,6 +13,7 @@
 #include <cstdint>
 
 #include "onednn.hpp"
+#include "rasr/backbone/probes.hpp"  // measure_attention
 
 namespace rasr::backbone::attention {
 

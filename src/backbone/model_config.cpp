@@ -18,6 +18,7 @@
 
 #include "checkpoint_source.hpp"
 #include "onednn.hpp"
+#include "rasr/backbone/probes.hpp"
 #include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 #include "rasr/formats/file_identity.hpp"

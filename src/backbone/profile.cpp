@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "rasr/backbone.hpp"
+#include "rasr/backbone/probes.hpp"
 
 namespace rasr::backbone {
 namespace profiling {

@@ -7,11 +7,14 @@
 #include <c10/core/InferenceMode.h>
 #include <dlfcn.h>
 #include <malloc.h>
+#include <sys/mman.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
 #include <cstdlib>
+#include <limits>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -20,6 +23,7 @@
 
 #include "layers.hpp"
 #include "winograd.hpp"
+#include "rasr/backbone/probes.hpp"
 #include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 #include "rasr/parallel.hpp"
@@ -38,8 +42,20 @@ bool keep_freed_memory() {
     const char* keep = std::getenv("RASR_KEEP_MALLOC");
     if (keep && *keep && std::string(keep) != "0") return false;
     mallopt(M_MMAP_MAX, 0);
-    mallopt(M_TRIM_THRESHOLD, 1 << 30);
+    // Above a pair's activations (about 1.1 GB in fp32 at 512 x 384): a pair that frees them all
+    // must not hand them back, or the next one faults them in again.
+    mallopt(M_TRIM_THRESHOLD, std::numeric_limits<int>::max());
     mallopt(M_TOP_PAD, 64 << 20);
+    // The heap's next 1.5 GiB, reserved (not touched: no memory is used until it is) and asked
+    // for huge pages, so that the first pair's activations fault in 2 MiB pages, not 4 KiB ones
+    // (~300k faults, a second and more of system time). Where THP is off, nothing changes.
+    constexpr std::size_t kReserve = std::size_t(3) << 29, kHuge = std::size_t(2) << 20;
+    if (void* block = std::malloc(kReserve)) {
+      const auto begin = (reinterpret_cast<std::uintptr_t>(block) + kHuge - 1) / kHuge * kHuge;
+      const auto end = (reinterpret_cast<std::uintptr_t>(block) + kReserve) / kHuge * kHuge;
+      if (end > begin) (void)madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+      std::free(block);
+    }
     return true;
   }();
   return tuned;

@@ -36,17 +36,21 @@ double status_mb(const std::string& key) {
   return static_cast<double>(u.ru_maxrss) / 1024.0;
 }
 
-// Minor page faults and system seconds so far: fresh memory the kernel zeroes on first touch.
+// Minor page faults and system seconds so far (fresh memory the kernel zeroes on first touch),
+// and user seconds: with system, the CPU a stage cost, which other processes' load changes far
+// less than its wall time.
 struct Usage {
   long faults = 0;
-  double system = 0;
+  double system = 0, user = 0;
   static Usage now() {
     rusage u{};
     getrusage(RUSAGE_SELF, &u);
-    return {u.ru_minflt, static_cast<double>(u.ru_stime.tv_sec) + 1e-6 * static_cast<double>(u.ru_stime.tv_usec)};
+    auto seconds = [](const timeval& t) { return static_cast<double>(t.tv_sec) + 1e-6 * static_cast<double>(t.tv_usec); };
+    return {u.ru_minflt, seconds(u.ru_stime), seconds(u.ru_utime)};
   }
   std::string since(const Usage& before, const char* what) const {
-    return fmt::format("{}_faults={} {}_system_seconds={:.2f}", what, faults - before.faults, what, system - before.system);
+    return fmt::format("{}_faults={} {}_system_seconds={:.2f} {}_user_seconds={:.2f}", what, faults - before.faults, what,
+                       system - before.system, what, user - before.user);
   }
 };
 
@@ -72,6 +76,8 @@ int main(int argc, char** argv) {
       "  precision=<p> load_seconds=<s> first_pair_seconds=<s> pair_seconds=<median of the runs>\n"
       "  first_over_steady=<ratio> first_command_seconds=<from process start to the first pair's end>\n"
       "  rss_after_load_mb=<MB> peak_rss_mb=<MB> first_pair_preparations=<n>\n"
+      "  and per stage (load, first_pair, later_pairs) its minor page faults and system and user\n"
+      "  CPU seconds (what a loaded machine distorts less than the wall times)\n"
       "first_pair_preparations counts the weight re-orders and primitives the first pair still made\n"
       "(0: everything was prepared at load for that size). Run one precision per process: the\n"
       "peak is the process's. The size prepared at load is the images' unless --no-prepare.\n\n"

@@ -165,7 +165,7 @@ set_tests_properties(fetch_models PROPERTIES TIMEOUT 300)
 # Labels for emulated runs (scripts/check-aarch64.sh): `threads` start threads (parallel_for, the
 # heads' row blocks, the descriptor's series, rasr-calibrate's stages), `spawns` run rasr-*
 # programs as child processes.
-set(rasr_threaded_tests parallel heads descriptor pair_features io_calibrate_files bad_inputs io_head_files)
+set(rasr_threaded_tests parallel heads descriptor pair_features io_calibrate_files bad_inputs io_head_files checkpoint)
 set(rasr_spawning_tests cli eval frozen_manifest heading_estimators io_calibrate_files io_head_files kill merge)
 if(TARGET rasr::fit)
   list(APPEND rasr_spawning_tests fit_tool)

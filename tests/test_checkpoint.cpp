@@ -6,16 +6,19 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <memory>
 #include <string>
 #include <vector>
 #include <chrono>
 #include <thread>
 
+#include <fmt/format.h>
 #include <nlohmann/json.hpp>
 #include <unistd.h>
 
 #include "rasr/error.hpp"
 #include "rasr/formats/checkpoint.hpp"
+#include "rasr/formats/checkpoint_writer.hpp"
 #include "test_paths.hpp"
 
 namespace fs = std::filesystem;
@@ -336,6 +339,44 @@ TEST_CASE("TorchArchive: deferred tensors read straight into the caller's memory
   }
   CHECK(deferred == state.size());  // a state_dict's tensors are contiguous
   archive.check_unchanged();
+}
+
+TEST_CASE("TorchArchive: a large stored record is CRC-checked in chunks over the threads, and damage is found",
+          "[checkpoint][errors]") {
+  // 24 MiB of distinct floats: three CRC chunks where the process has the CPUs for them.
+  const std::size_t n = std::size_t(6) << 20;
+  auto bytes = std::make_shared<std::vector<unsigned char>>(n * sizeof(float));
+  for (std::size_t i = 0; i < n; ++i) {
+    const float v = static_cast<float>(i);
+    std::memcpy(bytes->data() + i * sizeof(float), &v, sizeof v);
+  }
+  rasr::formats::Dict state;
+  state.insert("big", Value::from_tensor(Tensor(DType::float32, {static_cast<std::int64_t>(n)}, bytes)));
+  rasr::formats::Dict root;
+  root.insert("model", Value::from_dict(std::move(state), Value::Kind::ordered_dict));
+  const fs::path good = fs::temp_directory_path() / fmt::format("rasr_crc_big_{}.pth", getpid());
+  rasr::formats::save_torch_checkpoint(good, Value::from_dict(std::move(root)));
+  {
+    rasr::formats::TorchArchive archive(good);
+    const Value index = archive.index();
+    std::vector<unsigned char> read(bytes->size());
+    archive.read(index.at("model").at("big").tensor(), read.data());
+    CHECK(read == *bytes);
+  }
+  // One bit flipped in the middle of the payload: both readers refuse the record.
+  std::string damaged = read_file(good);
+  fs::remove(good);
+  float pair[2] = {3000000.0f, 3000001.0f};
+  const std::size_t at = damaged.find(std::string(reinterpret_cast<const char*>(pair), sizeof pair));
+  REQUIRE(at != std::string::npos);
+  damaged[at] ^= 0x01;
+  const fs::path bad = write_temp("crc_big.pth", damaged);
+  rasr::formats::TorchArchive archive(bad);
+  const Value index = archive.index();
+  std::vector<unsigned char> read(bytes->size());
+  CHECK_THROWS_WITH(archive.read(index.at("model").at("big").tensor(), read.data()),
+                    Catch::Contains(bad.string()) && Catch::Contains("CRC error"));
+  CHECK_THROWS_AS(rasr::formats::load_torch_checkpoint(bad), rasr::FormatError);
 }
 
 TEST_CASE("TorchArchive: a file truncated or rewritten while open is an error naming it, never a signal",

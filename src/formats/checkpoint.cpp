@@ -4,18 +4,23 @@
 
 #include <unistd.h>
 #include <zip.h>
+#include <zlib.h>
 
+#include <algorithm>
 #include <cerrno>
+#include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
 #include <map>
+#include <vector>
 
 #include <fmt/format.h>
 
 #include "rasr/error.hpp"
 #include "rasr/formats/file_identity.hpp"
 #include "rasr/formats/input_file.hpp"
+#include "rasr/parallel.hpp"
 
 namespace rasr::formats {
 
@@ -113,12 +118,54 @@ class Archive {
     return buf;
   }
 
-  // `bytes` bytes from `offset` on of record `entry` into `out`. Reading the whole record
-  // reaches its end, where libzip verifies the CRC.
+  // `bytes` bytes from `offset` on of record `entry` into `out`. The whole record is
+  // CRC-checked: a stored one (a checkpoint's tensors) here, over the threads this process may
+  // use, since zlib's CRC on one core (about 1.4 GB/s) was a sixth of a released model's load;
+  // a compressed one by libzip as it reaches the end.
   void read_into(const std::string& entry, const zip_stat_t& st, std::uint64_t offset, std::uint64_t bytes, void* out) {
     if (offset > st.size || st.size - offset < bytes)
       throw FormatError(fmt::format("{}: archive record '{}' holds {} bytes, {} are needed from byte {}", name_, entry,
                                     st.size, bytes, offset));
+    const bool whole = offset == 0 && bytes == st.size;
+    const bool stored = (st.valid & ZIP_STAT_COMP_METHOD) && st.comp_method == ZIP_CM_STORE;
+    if (!whole || !stored || !(st.valid & ZIP_STAT_CRC) || bytes < 2) {
+      read_part(entry, offset, bytes, whole, out);
+      return;
+    }
+    // Two reads that each stop short of a whole-record read, so libzip skips its own CRC: the
+    // first byte, and the rest from byte 1 on, which must end where the record does.
+    auto* data = static_cast<unsigned char*>(out);
+    read_part(entry, 0, 1, false, data);
+    read_part(entry, 1, bytes - 1, true, data + 1);
+    const std::uint32_t crc = parallel_crc32(data, bytes);
+    if (crc != st.crc)
+      throw FormatError(fmt::format("{}: cannot read archive record '{}': CRC error (stored {:08x}, read {:08x}; "
+                                    "truncated or corrupt?)", name_, entry, st.crc, crc));
+  }
+
+  // zlib's CRC-32 of `bytes` bytes, in one chunk per thread, combined.
+  static std::uint32_t parallel_crc32(const unsigned char* data, std::uint64_t bytes) {
+    constexpr std::uint64_t kChunk = std::uint64_t(8) << 20;  // below it a thread costs more than it saves
+    const std::size_t chunks =
+        static_cast<std::size_t>(std::min<std::uint64_t>(rasr::thread_count(0), (bytes + kChunk - 1) / kChunk));
+    if (chunks <= 1) return static_cast<std::uint32_t>(crc32_z(0, data, static_cast<z_size_t>(bytes)));
+    const std::uint64_t step = (bytes + chunks - 1) / chunks;
+    std::vector<uLong> part(chunks);
+    rasr::parallel_for(chunks, static_cast<unsigned>(chunks), [&](std::size_t i, unsigned) {
+      const std::uint64_t begin = i * step, end = std::min(bytes, begin + step);
+      part[i] = crc32_z(0, data + begin, static_cast<z_size_t>(end - begin));
+    });
+    uLong crc = part[0];
+    for (std::size_t i = 1; i < chunks; ++i) {
+      const std::uint64_t begin = i * step, end = std::min(bytes, begin + step);
+      crc = crc32_combine64(crc, part[i], static_cast<z_off64_t>(end - begin));
+    }
+    return static_cast<std::uint32_t>(crc);
+  }
+
+  // `bytes` bytes from `offset` on, through libzip. `to_end`: the record must end there; read
+  // from byte 0, libzip then verifies the CRC (zip_fclose reports a mismatch).
+  void read_part(const std::string& entry, std::uint64_t offset, std::uint64_t bytes, bool to_end, void* out) {
     zip_file_t* f = zip_fopen(zip_.get(), entry.c_str(), 0);
     if (!f) {
       throw FormatError(fmt::format("{}: cannot open archive record '{}': {}", name_, entry,
@@ -131,12 +178,10 @@ class Archive {
     }
     zip_int64_t got = bytes ? zip_fread(f, out, bytes) : 0;
     unsigned char probe = 0;
-    const bool whole = offset == 0 && bytes == st.size;
-    if (whole && got >= 0 && static_cast<zip_uint64_t>(got) == bytes && zip_fread(f, &probe, 1) != 0) got = -1;
+    if (to_end && got >= 0 && static_cast<zip_uint64_t>(got) == bytes && zip_fread(f, &probe, 1) != 0) got = -1;
     std::string err = got < 0 ? zip_file_strerror(f) : "";
-    // zip_fclose reports CRC mismatches found at the end of the record.
     const int close_rc = zip_fclose(f);
-    if (got < 0 || static_cast<zip_uint64_t>(got) != bytes || (whole && close_rc != 0)) {
+    if (got < 0 || static_cast<zip_uint64_t>(got) != bytes || (to_end && offset == 0 && close_rc != 0)) {
       if (err.empty()) err = close_rc != 0 ? zip_error_text(close_rc) : "short read";
       throw FormatError(fmt::format("{}: cannot read archive record '{}': {} (truncated or corrupt?)",
                                     name_, entry, err));

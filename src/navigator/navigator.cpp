@@ -1,10 +1,7 @@
 #include "rasr/navigator/navigator.hpp"
 
 #include <fmt/format.h>
-#include <opencv2/core.hpp>
-#include <opencv2/imgproc.hpp>
 
-#include <algorithm>
 #include <chrono>
 #include <cstdlib>
 #include <mutex>
@@ -18,11 +15,13 @@
 #include "rasr/io/config.hpp"
 #include "rasr/io/format.hpp"
 #include "rasr/io/head_files.hpp"
-#include "rasr/io/paths.hpp"
 #include "rasr/image/preprocess.hpp"
 #include "rasr/io/progress.hpp"
 #include "rasr/pair_features.hpp"
 #include "rasr/parallel.hpp"
+
+#include "frame_images.hpp"
+#include "impl.hpp"
 
 namespace rasr {
 namespace fs = std::filesystem;
@@ -32,28 +31,7 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 using io::seconds_since;
-
-// A bad frame, with the reason code a failed Command carries (rasr/command.hpp). An InputError,
-// so the throwing forms of navigate() keep their error class.
-class FrameError : public InputError {
- public:
-  FrameError(std::string reason, const std::string& what) : InputError(what), reason_(std::move(reason)) {}
-  const std::string& reason() const noexcept { return reason_; }
-
- private:
-  std::string reason_;
-};
-
-// Re-throws the InputError in flight with `prefix` before its message, keeping its reason.
-[[noreturn]] void rethrow_with_prefix(const std::string& prefix) {
-  try {
-    throw;
-  } catch (const FrameError& e) {
-    throw FrameError(e.reason(), prefix + e.what());
-  } catch (const InputError& e) {
-    throw InputError(prefix + e.what());
-  }
-}
+using namespace navigator_detail;
 
 // What the tools write and read back: "%.6f" parsed as a double.
 double like_file(double value) {
@@ -64,60 +42,6 @@ double like_file(double value) {
   return std::strtod(buf, nullptr);
 }
 
-void require_file(const fs::path& path, const std::string& what) {
-  std::error_code ec;
-  if (!fs::exists(path, ec)) throw ConfigError(what + " not found: " + path.string());
-}
-
-// A MASt3R checkpoint under `dir`: model.safetensors (+ config.json), else the only *.pth, in
-// dir or dir/mast3r.
-std::optional<fs::path> find_backbone(const fs::path& dir) {
-  for (const fs::path& d : {dir, dir / "mast3r"}) {
-    std::error_code ec;
-    if (!fs::is_directory(d, ec)) continue;
-    if (fs::exists(d / "model.safetensors") && fs::exists(d / "config.json")) return d;
-    std::vector<fs::path> pth;
-    for (const auto& e : fs::directory_iterator(d, ec)) {
-      if (e.is_regular_file() && e.path().extension() == ".pth") pth.push_back(e.path());
-    }
-    if (pth.size() == 1) return pth.front();
-  }
-  return std::nullopt;
-}
-
-// A view as the 8-bit RGB image the reference's PIL convert('RGB') gives: channel copies (grey
-// replicated, alpha dropped), the same bytes OpenCV's cvtColor gives for these conversions.
-image::RgbImage to_rgb(const ImageView& view, const char* which) {
-  if (view.data == nullptr || view.width <= 0 || view.height <= 0) {
-    throw FrameError("bad_image", fmt::format("{} image is empty ({}x{}{})", which, view.width, view.height,
-                                              view.data ? "" : ", no data"));
-  }
-  const int channels = channel_count(view.format);
-  const std::ptrdiff_t stride = view.row_bytes();
-  if (stride < static_cast<std::ptrdiff_t>(view.width) * channels) {
-    throw FrameError("bad_image", fmt::format("{} image: stride {} bytes is shorter than a row of {} {} pixels ({} bytes)", which,
-                                 stride, view.width, pixel_format_name(view.format), view.width * channels));
-  }
-  // Where R, G and B sit within a pixel.
-  const bool bgr = view.format == PixelFormat::bgr8 || view.format == PixelFormat::bgra8;
-  const int r = channels == 1 ? 0 : (bgr ? 2 : 0), g = channels == 1 ? 0 : 1, b = channels == 1 ? 0 : (bgr ? 0 : 2);
-  image::RgbImage out(view.width, view.height);
-  std::uint8_t* dst = out.pixels.data();
-  for (int y = 0; y < view.height; ++y) {
-    const std::uint8_t* src = view.data + static_cast<std::ptrdiff_t>(y) * stride;
-    for (int x = 0; x < view.width; ++x, src += channels, dst += 3) {
-      dst[0] = src[r];
-      dst[1] = src[g];
-      dst[2] = src[b];
-    }
-  }
-  return out;
-}
-
-bool same_pixels(const image::RgbImage& a, const image::RgbImage& b) {
-  return a.width == b.width && a.height == b.height && a.pixels == b.pixels;
-}
-
 // The trace and command of a same-view pair; keeps the loading time already measured.
 Command same_view_command(NavigationTrace& t) {
   const double loading = t.timings.load_images;
@@ -126,190 +50,6 @@ Command same_view_command(NavigationTrace& t) {
   t.timings.load_images = t.timings.total = loading;
   return Command::same_view();
 }
-
-// Decoded exactly as the tools decode it (rasr::image::read_rgb), so both agree.
-image::RgbImage read_image(const fs::path& path, const char* which) {
-  std::error_code ec;
-  if (!fs::is_regular_file(path, ec))
-    throw FrameError("image_not_found", fmt::format("{} image not found: {}", which, path.string()));
-  try {
-    return image::read_rgb(path);
-  } catch (const Error& e) {
-    throw FrameError("undecodable_image", fmt::format("{} image {} could not be decoded: {}", which, path.string(), e.what()));
-  }
-}
-
-// Runs `body` with the navigator's thread count on the calling thread (restored after) and its
-// workers serving parallel_for, and turns whatever a dependency throws into a rasr::Error
-// naming `where`.
-template <class F>
-decltype(auto) at_boundary(const char* where, unsigned threads, WorkerPool* workers, F&& body) {
-  try {
-    const backbone::ThreadScope scope(static_cast<int>(threads));
-    const WorkerPool::Use use(workers);
-    return body();
-  } catch (...) {
-    rethrow_as_error(where);
-  }
-}
-
-[[noreturn]] void throw_no_goal() {
-  throw InvalidArgument("Navigator::navigate(current): no goal is set; call set_goal() first, or use "
-                        "navigate(current, goal)");
-}
-
-// Preprocessing of one view; `which` ("current", "goal") names it in the error.
-xt::xtensor<float, 4> preprocess_view(const image::RgbImage& rgb, int size, const char* which) {
-  image::PreprocessOptions prep;
-  prep.size = size;
-  try {
-    return image::preprocess(rgb, prep);
-  } catch (const Error& e) {
-    throw FrameError("bad_image",
-                     fmt::format("{} image ({}x{}) cannot be preprocessed: {}", which, rgb.width, rgb.height, e.what()));
-  }
-}
-
-void require_same_input(const xt::xtensor<float, 4>& current, int current_w, int current_h,
-                        const std::array<std::size_t, 4>& goal_shape, int goal_w, int goal_h) {
-  if (current.shape() == goal_shape) return;
-  throw FrameError("aspect_ratio",
-                   fmt::format("current image {}x{} and goal image {}x{} preprocess to different sizes ({} vs {}); "
-                               "both views must have the same aspect ratio (NavigatorConfig::aspect: crop or letterbox "
-                               "adapts the current view)",
-                               current_w, current_h, goal_w, goal_h, format_shape(current.shape()),
-                               format_shape(goal_shape)));
-}
-
-// The current view adapted to the goal's width x height by the aspect policy (crop or letterbox).
-image::RgbImage fit_to_goal(const image::RgbImage& rgb, int goal_w, int goal_h, AspectPolicy policy) {
-  const cv::Mat src(rgb.height, rgb.width, CV_8UC3, const_cast<std::uint8_t*>(rgb.pixels.data()));
-  image::RgbImage out(goal_w, goal_h);
-  cv::Mat dst(goal_h, goal_w, CV_8UC3, out.pixels.data());
-  if (policy == AspectPolicy::crop) {
-    // The largest centred window of the goal's aspect ratio.
-    int w = rgb.width, h = static_cast<int>(std::lround(static_cast<double>(rgb.width) * goal_h / goal_w));
-    if (h > rgb.height) {
-      h = rgb.height;
-      w = static_cast<int>(std::lround(static_cast<double>(rgb.height) * goal_w / goal_h));
-    }
-    w = std::max(1, std::min(w, rgb.width));
-    h = std::max(1, std::min(h, rgb.height));
-    const cv::Rect window((rgb.width - w) / 2, (rgb.height - h) / 2, w, h);
-    cv::resize(src(window), dst, dst.size(), 0, 0, cv::INTER_LINEAR);
-  } else {
-    const double scale = std::min(static_cast<double>(goal_w) / rgb.width, static_cast<double>(goal_h) / rgb.height);
-    const int w = std::max(1, std::min(goal_w, static_cast<int>(std::lround(rgb.width * scale))));
-    const int h = std::max(1, std::min(goal_h, static_cast<int>(std::lround(rgb.height * scale))));
-    cv::resize(src, dst(cv::Rect((goal_w - w) / 2, (goal_h - h) / 2, w, h)), cv::Size(w, h), 0, 0, cv::INTER_LINEAR);
-  }
-  return out;
-}
-
-}  // namespace
-
-std::vector<std::pair<std::string, double>> StageTimings::stages() const {
-  return {{"load_images", load_images}, {"preprocess", preprocess}, {"backbone", backbone},
-          {"descriptor", descriptor},   {"heads", heads},           {"heading", heading},
-          {"calibration", calibration}};
-}
-
-// The goal of set_goal(): encoded once, read by every navigate(current); immutable once made.
-struct Navigator::Goal {
-  backbone::EncodedImage encoded;
-  std::array<std::size_t, 4> input_shape{};  // preprocessed (1, 3, H, W)
-  int width = 0, height = 0;              // of the decoded image
-  std::string name;                       // file name for the by_name rule; empty for a view
-  image::RgbImage pixels;                   // decoded pixels for the by_content rule
-};
-
-struct Navigator::Impl {
-  NavigatorConfig config;
-  // The goal handle: swapped under the mutex, never changed in place, so a running call keeps
-  // the goal it started with.
-  mutable std::mutex goal_mutex;
-  std::shared_ptr<const Goal> goal;
-  backbone::Mast3r model;
-  std::vector<io::DistanceHead> heads;
-  std::vector<std::vector<std::size_t>> head_columns;  // descriptor index per head feature
-  std::vector<std::string> head_names;
-  Calibration calibration;
-  std::optional<heading::RidgeHeadingModel> ridge;
-  std::vector<std::size_t> ridge_columns;
-  std::vector<char> read_by_heads;  // per descriptor value: some head reads it
-
-  // Descriptor scratch buffers, one per concurrent call.
-  mutable std::mutex pool_mutex;
-  mutable std::vector<std::unique_ptr<descriptor::Workspace>> pool;
-
-  std::string attention_kernel;  // backbone::attention_kernel of the model, fixed per process
-
-  // Every call's thread count (config.threads, or the CPUs available at construction) and the
-  // threads besides the caller's that serve its parallel_for for the navigator's lifetime.
-  unsigned threads;
-  std::unique_ptr<WorkerPool> workers;
-
-  Impl(NavigatorConfig c, backbone::Mast3r m)
-      : config(std::move(c)), model(std::move(m)), attention_kernel(backbone::attention_kernel(model.config())),
-        threads(thread_count(static_cast<unsigned>(config.threads))),
-        workers(threads > 1 ? std::make_unique<WorkerPool>(threads - 1) : nullptr) {}
-
-  std::unique_ptr<descriptor::Workspace> acquire() const {
-    std::lock_guard<std::mutex> lock(pool_mutex);
-    if (pool.empty()) return std::make_unique<descriptor::Workspace>();
-    auto w = std::move(pool.back());
-    pool.pop_back();
-    return w;
-  }
-  void release(std::unique_ptr<descriptor::Workspace> w) const {
-    std::lock_guard<std::mutex> lock(pool_mutex);
-    pool.push_back(std::move(w));
-  }
-};
-
-// Every default resolved to a concrete path, every file checked to exist.
-NavigatorConfig resolve_navigator_config(NavigatorConfig c, bool need_backbone) {
-  const bool explicit_dir = !c.models_dir.empty();
-  std::error_code ec;
-  if (explicit_dir && !fs::is_directory(c.models_dir, ec)) {
-    throw ConfigError("models directory not found: " + c.models_dir.string());
-  }
-  // The bundled release folder is looked up only for what is still missing: with every path
-  // given, no models folder is consulted (an install tree moved elsewhere still runs).
-  auto defaults_dir = [&]() -> const fs::path& {
-    if (c.models_dir.empty()) c.models_dir = io::release_dir();
-    return c.models_dir;
-  };
-  auto from_dir_or_release = [&](fs::path& p, const char* file) {
-    if (!p.empty()) return;
-    if (explicit_dir && fs::exists(c.models_dir / file, ec)) p = c.models_dir / file;
-    else p = io::release_dir() / file;
-  };
-  from_dir_or_release(c.calibration, "lastmeter_config.json");
-  from_dir_or_release(c.heading_transform, "heading_transform.json");
-  require_file(c.calibration, "calibration config");
-  require_file(c.heading_transform, "heading transform");
-  // The heading estimator is the configuration's choice (heading_model), never a file's presence.
-  if (!c.heading_model.empty()) require_file(c.heading_model, "heading model");
-  if (c.heads.empty()) c.heads = io::resolve_head_files(defaults_dir());
-  for (const auto& h : c.heads) require_file(h, "head checkpoint");
-  if (!need_backbone) {
-    // the caller supplies the model
-  } else if (c.backbone.empty()) {
-    if (auto found = find_backbone(defaults_dir())) {
-      c.backbone = *found;
-    } else {
-      throw ConfigError("no backbone checkpoint: none given and none found in " + c.models_dir.string() +
-                        " (model.safetensors + config.json, or one *.pth); pass NavigatorConfig::backbone "
-                        "(rasr-run --backbone), e.g. MASt3R_ViTLarge_BaseDecoder_512_catmlpdpt_metric.pth");
-    }
-  }
-  if (need_backbone) require_file(c.backbone, "backbone checkpoint");
-  if (c.image_size < 16) throw ConfigError("image_size must be >= 16, got " + std::to_string(c.image_size));
-  return c;
-}
-
-namespace {
 
 // For each wanted name, its column in the descriptor; a ConfigError names the model file and
 // the first names the descriptor does not produce.
@@ -709,64 +449,6 @@ Command Navigator::call_path_goal(const fs::path& current, const Goal& goal, Nav
       rethrow_with_prefix(fmt::format("{} -> {}: ", current.string(), goal.name.empty() ? "goal" : goal.name));
     }
   }
-}
-
-namespace {
-
-// The controller forms: the call under a StopScope of the stop token and deadline, a bad frame
-// as status failed, a stop as status cancelled.
-template <class F>
-Command frame_call(const char* where, unsigned threads, WorkerPool* workers, const CallOptions& call,
-                   NavigationTrace* trace, F&& body) {
-  NavigationTrace local;
-  NavigationTrace& t = trace ? *trace : local;
-  const auto should_stop = [&call] {
-    return call.stop.stop_requested() || (call.deadline && Clock::now() >= *call.deadline);
-  };
-  try {
-    return at_boundary(where, threads, workers, [&]() -> Command {
-      if (should_stop()) throw backbone::Cancelled(std::string(where) + ": stopped before it started");
-      const backbone::StopScope scope(should_stop);
-      return body(t);
-    });
-  } catch (const backbone::Cancelled&) {
-    const double loading = t.timings.load_images;
-    t = NavigationTrace{};
-    t.timings.load_images = loading;
-    return Command::cancelled();
-  } catch (const FrameError& e) {
-    return Command::failed(e.reason(), e.what());
-  } catch (const InputError& e) {
-    return Command::failed("bad_input", e.what());
-  }
-}
-
-}  // namespace
-
-Command Navigator::navigate(const ImageView& current, const CallOptions& call, NavigationTrace* trace) const {
-  const auto goal = current_goal();
-  if (!goal) throw_no_goal();
-  return frame_call("Navigator::navigate", impl_->threads, impl_->workers.get(), call, trace,
-                    [&](NavigationTrace& t) { return call_view_goal(current, *goal, t); });
-}
-
-Command Navigator::navigate(const fs::path& current, const CallOptions& call, NavigationTrace* trace) const {
-  const auto goal = current_goal();
-  if (!goal) throw_no_goal();
-  return frame_call("Navigator::navigate", impl_->threads, impl_->workers.get(), call, trace,
-                    [&](NavigationTrace& t) { return call_path_goal(current, *goal, t); });
-}
-
-Command Navigator::navigate(const ImageView& current, const ImageView& goal, const CallOptions& call,
-                            NavigationTrace* trace) const {
-  return frame_call("Navigator::navigate", impl_->threads, impl_->workers.get(), call, trace,
-                    [&](NavigationTrace& t) { return navigate(current, goal, &t); });
-}
-
-Command Navigator::navigate(const fs::path& current, const fs::path& goal, const CallOptions& call,
-                            NavigationTrace* trace) const {
-  return frame_call("Navigator::navigate", impl_->threads, impl_->workers.get(), call, trace,
-                    [&](NavigationTrace& t) { return navigate(current, goal, &t); });
 }
 
 std::vector<Command> Navigator::navigate(const std::vector<std::pair<fs::path, fs::path>>& pairs,

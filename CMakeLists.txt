@@ -37,6 +37,10 @@ if(RASR_BUILD_TESTS AND NOT RASR_BUILD_FIT)
   message(FATAL_ERROR "RASR_BUILD_TESTS=ON needs RASR_BUILD_FIT=ON (the tests cover rasr::fit)")
 endif()
 option(RASR_WITH_TORCH "Build the LibTorch backbone, head training and navigator" ON)
+if(RASR_IS_TOP_LEVEL)
+  # CMake's own switch: ON adds librasr_navigator.so (src/navigator/CMakeLists.txt, docs/library.md).
+  option(BUILD_SHARED_LIBS "Build and install rasr::navigator as a shared library" OFF)
+endif()
 option(RASR_FUZZ_ENGINE "Build the libFuzzer targets in fuzz/ (clang; see scripts/fuzz.sh)" OFF)
 # The `rasr` Python module (python/). AUTO (the default) builds it whenever Python 3 with NumPy and
 # pybind11 are found, checked again at every configure: the demo's first configure runs before

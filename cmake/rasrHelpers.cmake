@@ -2,7 +2,8 @@
 # line each, and installation/export picks them up without a central list.
 
 # rasr_add_library(io SOURCES a.cpp b.cpp PUBLIC deps... PRIVATE deps...)
-#   -> target rasr_io, alias rasr::io, exported as rasr::io.
+#   -> target rasr_io, alias rasr::io, exported as rasr::io. Always a static archive, whatever
+#   BUILD_SHARED_LIBS says: the shared library is librasr_navigator.so (src/navigator).
 function(rasr_add_library name)
   cmake_parse_arguments(ARG "" "" "SOURCES;PUBLIC;PRIVATE" ${ARGN})
   add_library(rasr_${name} STATIC ${ARG_SOURCES})
@@ -10,6 +11,10 @@ function(rasr_add_library name)
   set_target_properties(rasr_${name} PROPERTIES EXPORT_NAME ${name} OUTPUT_NAME rasr_${name})
   target_link_libraries(rasr_${name} PUBLIC rasr::rasr ${ARG_PUBLIC} PRIVATE ${ARG_PRIVATE})
   target_compile_options(rasr_${name} PRIVATE -Wall -Wextra)
+  # Hidden symbols in every build, static or shared (rasr/export.hpp): the objects are then the
+  # same in both, so librasr_navigator.so (BUILD_SHARED_LIBS) links the archives' objects and a
+  # second, shared build hits the first one's ccache entries.
+  set_target_properties(rasr_${name} PROPERTIES CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
   set_property(GLOBAL APPEND PROPERTY RASR_LIBRARIES rasr_${name})
 endfunction()
 

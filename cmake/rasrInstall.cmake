@@ -9,10 +9,21 @@ if(NOT RASR_INSTALL_BENCH)
     list(REMOVE_ITEM rasr_tools ${rasr_benches})
   endif()
 endif()
+# BUILD_SHARED_LIBS: librasr_navigator.so is installed as rasr::navigator in place of the archives
+# it holds that have LibTorch in them (backbone, navigator) and of pipeline, which links them; the
+# torch-free components stay installed as archives, each with its own dependencies.
+get_property(rasr_shared_library GLOBAL PROPERTY RASR_SHARED_LIBRARY)
+if(rasr_shared_library)
+  list(REMOVE_ITEM rasr_libraries rasr_backbone rasr_navigator rasr_pipeline)
+  list(APPEND rasr_libraries ${rasr_shared_library})
+  set(RASR_SHARED_NAVIGATOR ON)
+else()
+  set(RASR_SHARED_NAVIGATOR OFF)
+endif()
 # Component names for rasrConfig.cmake (rasr_io -> io).
 set(RASR_BUILT_COMPONENTS)
 foreach(lib IN LISTS rasr_libraries)
-  string(REGEX REPLACE "^rasr_" "" component ${lib})
+  get_target_property(component ${lib} EXPORT_NAME)
   list(APPEND RASR_BUILT_COMPONENTS ${component})
 endforeach()
 
@@ -21,7 +32,7 @@ endforeach()
 # static libraries, the CMake package and rasr.pc).
 install(TARGETS rasr ${rasr_libraries} EXPORT rasrTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT dev
-  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT runtime
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT runtime NAMELINK_COMPONENT dev
   RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT runtime
   INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 if(rasr_tools)
@@ -36,6 +47,11 @@ file(RELATIVE_PATH RASR_PC_PREFIX_FROM_PCDIR ${CMAKE_INSTALL_FULL_LIBDIR}/pkgcon
 string(REGEX REPLACE "/$" "" RASR_PC_PREFIX_FROM_PCDIR "${RASR_PC_PREFIX_FROM_PCDIR}")
 configure_file(cmake/rasr.pc.in ${PROJECT_BINARY_DIR}/rasr.pc @ONLY)
 install(FILES ${PROJECT_BINARY_DIR}/rasr.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig COMPONENT dev)
+if(RASR_SHARED_NAVIGATOR)
+  # The shared navigator for pkg-config: -lrasr_navigator and the core's header packages only.
+  configure_file(cmake/rasr-navigator.pc.in ${PROJECT_BINARY_DIR}/rasr-navigator.pc @ONLY)
+  install(FILES ${PROJECT_BINARY_DIR}/rasr-navigator.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig COMPONENT dev)
+endif()
 configure_package_config_file(cmake/rasrConfig.cmake.in
   ${PROJECT_BINARY_DIR}/rasrConfig.cmake
   INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/rasr)

@@ -12,6 +12,12 @@ elseif(TARGET rasr::navigator)
   set(rasr_navigator_FOUND ON)
 endif()
 find_package(Threads REQUIRED)
+# In rasr's own BUILD_SHARED_LIBS build, the examples link the shared library, as an installed
+# package's consumers do.
+set(navigator rasr::navigator)
+if(TARGET rasr::navigator_shared)
+  set(navigator rasr::navigator_shared)
+endif()
 
 # Header-only core + released configs: one pair's command from four candidates and a heading.
 add_executable(calibrate_pair calibrate_pair.cpp)
@@ -20,12 +26,16 @@ target_link_libraries(calibrate_pair PRIVATE rasr::io)
 # The per-pair navigator: one pair, and a simulated closed loop.
 if(rasr_navigator_FOUND)
   add_executable(navigate_pair navigate_pair.cpp)
-  target_link_libraries(navigate_pair PRIVATE rasr::navigator)
+  target_link_libraries(navigate_pair PRIVATE ${navigator})
+  # simulated_flight draws its views with OpenCV, which the shared navigator does not pass on.
+  if(NOT TARGET opencv_imgproc)
+    include(${rasr_DIR}/rasrFindOpenCV.cmake)
+  endif()
   add_executable(simulated_flight simulated_flight.cpp)
-  target_link_libraries(simulated_flight PRIVATE rasr::navigator)
+  target_link_libraries(simulated_flight PRIVATE ${navigator} opencv_core opencv_imgproc)
   # A camera node (ROS 2 style, no ROS): raw buffers as rasr::ImageView, newest-frame dropping.
   add_executable(ros2_style_node ros2_style_node.cpp)
-  target_link_libraries(ros2_style_node PRIVATE rasr::navigator Threads::Threads)
+  target_link_libraries(ros2_style_node PRIVATE ${navigator} Threads::Threads)
 endif()
 
 # In rasr's own build: each example's --help, and a run on the fixtures (tests/data).

@@ -32,6 +32,7 @@
 
 #include "rasr/array.hpp"
 #include "rasr/cpu_features.hpp"
+#include "rasr/export.hpp"
 
 namespace rasr::backbone {
 
@@ -67,7 +68,7 @@ void require_precision(Precision precision, const CpuFeatures& cpu = CpuFeatures
 
 // Every size of the network. load() fills it from the checkpoint's configuration (head counts,
 // depths, modes) and its tensors (widths, MLP and DPT sizes).
-struct Mast3rConfig {
+struct RASR_API Mast3rConfig {
   int patch_size = 16;
   int enc_embed_dim = 1024, enc_depth = 24, enc_num_heads = 16, enc_mlp_dim = 4096;
   int dec_embed_dim = 768, dec_depth = 12, dec_num_heads = 12, dec_mlp_dim = 3072;
@@ -166,7 +167,7 @@ struct Options {
   int prepare_height = 0, prepare_width = 0;
 };
 
-class Mast3r {
+class RASR_API Mast3r {
  public:
   // Loads a checkpoint, detecting its layout:
   //  - the original torch.save file (.pth): {'args': Namespace(model="AsymmetricMASt3R(...)"),

@@ -13,12 +13,14 @@
 // MAJOR * 10000 + MINOR * 100 + PATCH, for #if comparisons.
 #define RASR_VERSION_NUMBER (RASR_VERSION_MAJOR * 10000 + RASR_VERSION_MINOR * 100 + RASR_VERSION_PATCH)
 
+#include "rasr/export.hpp"
+
 namespace rasr {
 
 // "MAJOR.MINOR.PATCH (git <12-digit commit>)" of the linked library ("unknown" commit outside a
-// git checkout). Defined in rasr::io.
-const char* version() noexcept;
+// git checkout). Defined in rasr::io (and exported by librasr_navigator.so).
+RASR_API const char* version() noexcept;
 // The commit alone, as in version().
-const char* git_commit() noexcept;
+RASR_API const char* git_commit() noexcept;
 
 }  // namespace rasr

@@ -2,6 +2,8 @@
 // Where the bundled model artifacts (released RASR configs and heads) are found.
 #include <filesystem>
 
+#include "rasr/export.hpp"
+
 namespace rasr::io {
 
 // The directory holding the bundled artifacts, e.g. <dir>/rasr-pairuav-2026/lastmeter_config.json.
@@ -9,20 +11,21 @@ namespace rasr::io {
 // compiled against (see below); <executable>/../share/rasr/models (the build tree and installed
 // tools); the install prefix compiled in. Throws rasr::ConfigError naming every place tried when
 // none exists.
-std::filesystem::path models_dir();
+RASR_API std::filesystem::path models_dir();
 
 // models_dir() / "rasr-pairuav-2026": the released RASR artifacts.
-std::filesystem::path release_dir();
+RASR_API std::filesystem::path release_dir();
 
 // Adds `dir` to the places models_dir() looks (after $RASR_MODELS_DIR). Returns true.
-bool register_package_models_dir(const char* dir);
+RASR_API bool register_package_models_dir(const char* dir);
 
 }  // namespace rasr::io
 
 // An installed rasr is relocatable: its exported rasr::io target defines RASR_PACKAGE_MODELS_DIR
 // as <the prefix find_package found it in>/share/rasr/models for the code that uses it, and each
 // such translation unit records that directory at start-up. This works with the static
-// libraries, whose code runs from the consumer's executable, far from rasr's prefix.
+// libraries, whose code runs from the consumer's executable, far from rasr's prefix, and with the
+// shared librasr_navigator.so, which exports these three (rasr/export.hpp).
 #ifdef RASR_PACKAGE_MODELS_DIR
 namespace {
 [[maybe_unused]] const bool rasr_package_models_dir_registered =

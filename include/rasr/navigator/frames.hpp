@@ -15,6 +15,7 @@
 #include <type_traits>
 #include <vector>
 
+#include "rasr/export.hpp"
 #include "rasr/io/frame_watch.hpp"
 #include "rasr/navigator/navigator.hpp"
 
@@ -34,13 +35,13 @@ struct CommandJsonOptions {
 // and with `verbose` the trace (with "relative_pose_rep103" when geometric); a JSON object on
 // one line, '\n'-terminated. The fields mean what rasr/command.hpp says. A failed command gives
 // frame_error_json's line, a cancelled one {"current": ..., "status": "cancelled"}.
-std::string command_json(const std::string& current, const Command& command, const NavigationTrace& trace,
+RASR_API std::string command_json(const std::string& current, const Command& command, const NavigationTrace& trace,
                          const CommandJsonOptions& options);
 // {"current": ..., "status": "failed", "reasons": [reason], "error": ...} for a frame that failed.
-std::string frame_error_json(const std::string& current, const std::string& message,
+RASR_API std::string frame_error_json(const std::string& current, const std::string& message,
                              const std::string& reason = "error");
 // A JSON string literal: quotes and backslashes escaped, control characters as \u00XX.
-std::string json_quoted(const std::string& text);
+RASR_API std::string json_quoted(const std::string& text);
 
 struct FrameLine {
   std::string json;   // command_json, frame_error_json or the vanished frame's line
@@ -57,7 +58,7 @@ struct WatchedFrame {
 };
 
 // Seconds since the Unix epoch, now (the clock captured_unix_s is on).
-double unix_now_seconds();
+RASR_API double unix_now_seconds();
 
 // navigate(frame, call) toward the goal set on `nav`; a failed frame (or any rasr::Error)
 // becomes the error line with status failed, except
@@ -66,14 +67,14 @@ double unix_now_seconds();
 // error (a camera's ring buffer removing old frames is no failure). With `watched`, the line
 // also carries "captured_unix_s" (the mtime the watch saw), "latency_s" (capture to this line)
 // and "skipped". `command`, when given, receives the command (failed for an error).
-FrameLine navigate_frame(const Navigator& nav, const std::filesystem::path& frame, bool verbose = false,
+RASR_API FrameLine navigate_frame(const Navigator& nav, const std::filesystem::path& frame, bool verbose = false,
                          const WatchedFrame* watched = nullptr, const CallOptions& call = {},
                          Command* command = nullptr);
 
 // A file of JSON lines that grows one whole line at a time (one write(2) each, O_APPEND), so a
 // reader never sees half a line and memory does not grow with the run. Replaces any file of that
 // name when opened. Throws rasr::InputError naming the file when it cannot be opened or written.
-class LineFile {
+class RASR_API LineFile {
  public:
   explicit LineFile(const std::filesystem::path& path);
   ~LineFile();
@@ -87,9 +88,9 @@ class LineFile {
 };
 
 // An image file by extension (png, jpg, jpeg, bmp, tif, tiff, webp, ppm, pgm; any case).
-bool is_image_file(const std::filesystem::path& path);
+RASR_API bool is_image_file(const std::filesystem::path& path);
 // The image files directly in `dir`, dot-files excepted, in name order.
-std::vector<std::filesystem::path> image_files(const std::filesystem::path& dir);
+RASR_API std::vector<std::filesystem::path> image_files(const std::filesystem::path& dir);
 
 // existing, poll_ms (at least io::min_poll_ms = 10), latest: rasr/io/frame_watch.hpp.
 using WatchOptions = io::FrameWatchOptions;
@@ -100,9 +101,9 @@ using WatchOptions = io::FrameWatchOptions;
 // once the file changes. should_stop is asked between frames and every 10 ms while idle; returns
 // the number of frames run when it says yes. Throws rasr::InvalidArgument for a poll_ms out of
 // bounds and rasr::IoError naming the folder when it is not there at the start or vanishes.
-std::size_t watch_folder(const std::filesystem::path& dir, const WatchOptions& options,
-                         const std::function<bool(const WatchedFrame&)>& on_frame,
-                         const std::function<bool()>& should_stop);
+RASR_API std::size_t watch_folder(const std::filesystem::path& dir, const WatchOptions& options,
+                                  const std::function<bool(const WatchedFrame&)>& on_frame,
+                                  const std::function<bool()>& should_stop);
 // The same with an on_frame that returns nothing: every frame counts as done.
 template <class OnFrame,
           std::enable_if_t<std::is_void_v<std::invoke_result_t<OnFrame&, const WatchedFrame&>>, int> = 0>

@@ -100,6 +100,7 @@
 #include "rasr/backbone.hpp"
 #include "rasr/calibration.hpp"
 #include "rasr/command.hpp"
+#include "rasr/export.hpp"
 #include "rasr/heading_estimators.hpp"
 #include "rasr/image_view.hpp"
 #include "rasr/io/paths.hpp"  // also finds an installed package's bundled models
@@ -167,10 +168,10 @@ struct NavigatorConfig {
 // constructor resolves it (see NavigatorConfig::models_dir): for tools that need the same models
 // without a Navigator (rasr-pairuav). need_backbone = false skips finding the MASt3R checkpoint.
 // Throws rasr::ConfigError naming what is missing.
-NavigatorConfig resolve_navigator_config(NavigatorConfig config, bool need_backbone = true);
+RASR_API NavigatorConfig resolve_navigator_config(NavigatorConfig config, bool need_backbone = true);
 
 // Wall-clock seconds of each stage of one navigate() call.
-struct StageTimings {
+struct RASR_API StageTimings {
   double load_images = 0;   // decoding files (the path forms only)
   double preprocess = 0;
   double backbone = 0;
@@ -202,7 +203,7 @@ struct NavigationTrace {
   StageTimings timings;
 };
 
-class Navigator {
+class RASR_API Navigator {
  public:
   explicit Navigator(NavigatorConfig config);
   // With a backbone the caller already holds (config.backbone is then only informational),

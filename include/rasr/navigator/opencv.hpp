@@ -1,6 +1,7 @@
 #pragma once
 // Opt-in OpenCV adaptor for rasr::Navigator: cv::Mat images as rasr::ImageView. navigator.hpp
-// itself has no OpenCV; include this header where the images already are cv::Mat.
+// itself has no OpenCV; include this header where the images already are cv::Mat. With the shared
+// librasr_navigator.so (BUILD_SHARED_LIBS), link OpenCV yourself: rasr::navigator passes none on.
 //
 //   #include "rasr/navigator/opencv.hpp"
 //   rasr::Command cmd = rasr::navigate(nav, current_bgr, goal_bgr);   // cv::imread's order

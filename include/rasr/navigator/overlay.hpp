@@ -8,6 +8,7 @@
 #include <filesystem>
 
 #include "rasr/command.hpp"
+#include "rasr/export.hpp"
 
 namespace rasr {
 
@@ -15,7 +16,7 @@ namespace rasr {
 // its folder, then renamed). Throws rasr::InputError naming `current` when it does not decode
 // and rasr::IoError naming `out` when it cannot be written. A failed or cancelled command gets
 // its status and reason only.
-void write_command_overlay(const std::filesystem::path& current, const Command& command,
-                           const std::filesystem::path& out);
+RASR_API void write_command_overlay(const std::filesystem::path& current, const Command& command,
+                                    const std::filesystem::path& out);
 
 }  // namespace rasr

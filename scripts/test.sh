@@ -1,6 +1,14 @@
 #!/usr/bin/env bash
 # Set up, build and run every test (ctest). This is what CI runs.
 #
+# Then the shared-library pass: the same tree configured with BUILD_SHARED_LIBS=ON in
+# build-shared/ (libraries, tools, examples; no tests, benchmarks or Python module), the export
+# check of librasr_navigator.so (tests/check_exports.cmake) and the install test against that
+# shared install tree (tests/install_and_build_examples.cmake: the examples, the package
+# consumer, a navigator-only consumer with rasr's private dependencies unfindable, pkg-config's
+# rasr-navigator.pc). Its compiles are the main build's (same flags), so it costs links and the
+# consumers' builds. RASR_SKIP_SHARED=1 skips it.
+#
 # Then the torch-free part (rasr::rasr, rasr::formats, rasr::io, rasr::image, rasr::heading, rasr::fit without head
 # training, the torch-free tools and tests,
 # and the fuzz corpus replay) is built again with clang and -fsanitize=address,undefined
@@ -25,6 +33,21 @@ bash "$root/scripts/build.sh"
 build=${RASR_BUILD_DIR:-$root/build}
 (cd "$build" && ctest --output-on-failure --parallel "$jobs")
 echo "rasr: main build and tests took $(( $(date +%s) - start )) s" >&2
+generator=()
+command -v ninja >/dev/null 2>&1 && generator=(-G Ninja)
+
+if [ "${RASR_SKIP_SHARED:-0}" != 1 ] && grep -q '^RASR_WITH_TORCH:BOOL=ON' "$build/CMakeCache.txt"; then
+  shared_start=$(date +%s)
+  shared=${RASR_SHARED_BUILD_DIR:-$root/build-shared}
+  if [ ! -f "$shared/CMakeCache.txt" ]; then
+    cmake -S "$root" -B "$shared" "${generator[@]}" -DCMAKE_BUILD_TYPE=Release -DRASR_WITH_TORCH=ON \
+      -DBUILD_SHARED_LIBS=ON -DRASR_BUILD_TESTS=OFF -DRASR_BUILD_BENCH=OFF -DRASR_BUILD_PYTHON=OFF > /dev/null
+  fi
+  cmake --build "$shared" --parallel "$jobs"
+  cmake -DLIBRARY="$shared/lib/librasr_navigator.so" -DNM=nm -DCXXFILT=c++filt -P "$root/tests/check_exports.cmake"
+  cmake -DSOURCE_DIR="$root" -DBINARY_DIR="$shared" -P "$root/tests/install_and_build_examples.cmake"
+  echo "rasr: shared-library build and install test took $(( $(date +%s) - shared_start )) s" >&2
+fi
 
 # Builds the golden tests in $1 with the given CMake arguments and runs them.
 exact_pass() {
@@ -39,9 +62,6 @@ exact_pass() {
   (cd "$dir" && ctest --output-on-failure --parallel "$jobs" -L golden)
   echo "rasr: golden tests in $(basename "$dir") ($*) took $(( $(date +%s) - pass_start )) s" >&2
 }
-generator=()
-command -v ninja >/dev/null 2>&1 && generator=(-G Ninja)
-
 if [ "${RASR_SKIP_ASAN:-0}" != 1 ]; then
 asan_start=$(date +%s)
 asan=${RASR_ASAN_BUILD_DIR:-$root/build-asan}

@@ -107,6 +107,12 @@ add_test(NAME install_and_build_examples
   COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DBINARY_DIR=${PROJECT_BINARY_DIR}
     -P ${PROJECT_SOURCE_DIR}/tests/install_and_build_examples.cmake)
 set_tests_properties(install_and_build_examples PROPERTIES TIMEOUT 1500)
+# BUILD_SHARED_LIBS: librasr_navigator.so exports rasr's API alone (rasr/export.hpp).
+if(TARGET rasr_navigator_shared)
+  add_test(NAME navigator_shared_exports
+    COMMAND ${CMAKE_COMMAND} -DLIBRARY=$<TARGET_FILE:rasr_navigator_shared> -DNM=${CMAKE_NM} -DCXXFILT=c++filt
+      -P ${PROJECT_SOURCE_DIR}/tests/check_exports.cmake)
+endif()
 # rasr as a quiet subproject: a host adds it with add_subdirectory and builds against rasr::navigator.
 if(TARGET rasr::navigator)
   add_test(NAME superbuild

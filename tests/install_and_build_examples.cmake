@@ -2,27 +2,25 @@
 # installed rasr must be relocatable), then build examples/ and tests/package_consumer/ against it
 # with find_package(rasr CONFIG REQUIRED COMPONENTS ...) and run every binary, checking what each
 # prints. No RASR_MODELS_DIR: the consumers find the bundled models from the package alone.
+# Both ways: a static build (the default) and a BUILD_SHARED_LIBS one, whose librasr_navigator.so
+# is rasr::navigator; there a navigator-only consumer (tests/shared_consumer) is also configured
+# with every private dependency made unfindable, and a Makefile one links rasr-navigator.pc.
 set(installed ${BINARY_DIR}/test-install-staging)
 set(prefix ${BINARY_DIR}/test-install)
 set(examples_build ${BINARY_DIR}/test-examples)
 set(consumer_build ${BINARY_DIR}/test-consumer)
 set(data ${SOURCE_DIR}/tests/data)
-file(REMOVE_RECURSE ${installed} ${prefix} ${examples_build} ${consumer_build} ${consumer_build}-missing)
+file(REMOVE_RECURSE ${installed} ${prefix} ${examples_build} ${consumer_build} ${consumer_build}-missing
+     ${consumer_build}-shared ${consumer_build}-pkgconfig)
 unset(ENV{RASR_MODELS_DIR})
 
-function(run)
-  execute_process(COMMAND ${ARGN} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
-  if(NOT rc EQUAL 0)
-    message(FATAL_ERROR "failed (${rc}): ${ARGN}\n${out}\n${err}")
-  endif()
-  set(last_output "${out}" PARENT_SCOPE)
-endfunction()
-
-function(expect text regex what)
-  if(NOT text MATCHES "${regex}")
-    message(FATAL_ERROR "${what}: expected output matching '${regex}', got:\n${text}")
-  endif()
-endfunction()
+include(${CMAKE_CURRENT_LIST_DIR}/consumer_test_helpers.cmake)
+# The build's own setting decides which way this runs.
+file(STRINGS ${BINARY_DIR}/CMakeCache.txt shared REGEX "^BUILD_SHARED_LIBS:BOOL=(ON|TRUE|1)$")
+file(STRINGS ${BINARY_DIR}/CMakeCache.txt torch REGEX "^RASR_WITH_TORCH:BOOL=(ON|TRUE|1)$")
+set(heads ${data}/heads/hierarchical.pt ${data}/heads/specialist.pt ${data}/heads/bucket_hybrid.pt
+    ${data}/heads/public_mlp.pt)
+set(release ${SOURCE_DIR}/models/rasr-pairuav-2026)
 
 run(${CMAKE_COMMAND} --install ${BINARY_DIR} --prefix ${installed})
 file(RENAME ${installed} ${prefix})
@@ -30,6 +28,24 @@ foreach(required include/rasr/calibration.hpp lib/cmake/rasr/rasrConfig.cmake li
         share/rasr/models/rasr-pairuav-2026/lastmeter_config.json bin/rasr-calibrate)
   if(NOT EXISTS ${prefix}/${required})
     message(FATAL_ERROR "install is missing ${required}")
+  endif()
+endforeach()
+# Shared: the navigator is one .so and the archives it holds are not installed beside it.
+if(shared)
+  set(want_present lib/librasr_navigator.so lib/pkgconfig/rasr-navigator.pc)
+  set(want_absent lib/librasr_navigator.a lib/librasr_backbone.a lib/librasr_pipeline.a)
+else()
+  set(want_present lib/librasr_navigator.a lib/librasr_backbone.a)
+  set(want_absent lib/librasr_navigator.so lib/pkgconfig/rasr-navigator.pc)
+endif()
+foreach(file IN LISTS want_present)
+  if(torch AND NOT EXISTS ${prefix}/${file})
+    message(FATAL_ERROR "install is missing ${file}")
+  endif()
+endforeach()
+foreach(file IN LISTS want_absent)
+  if(EXISTS ${prefix}/${file})
+    message(FATAL_ERROR "install has ${file} (BUILD_SHARED_LIBS: '${shared}')")
   endif()
 endforeach()
 # No public header pulls in a solver or BLAS.
@@ -47,15 +63,13 @@ foreach(header IN LISTS headers)
   endif()
 endforeach()
 
-set(generator)
-find_program(ninja ninja)
-if(ninja)
-  set(generator -G Ninja)
+# Every exported target, each component asked for by name (shared: backbone is inside navigator).
+set(components)
+if(shared)
+  set(components -DRASR_COMPONENTS=formats,io,image,heading,fit,navigator)
 endif()
-
-# Every exported target, each component asked for by name.
 run(${CMAKE_COMMAND} -S ${SOURCE_DIR}/tests/package_consumer -B ${consumer_build} ${generator}
-    -DCMAKE_BUILD_TYPE=Release -DCMAKE_PREFIX_PATH=${prefix})
+    -DCMAKE_BUILD_TYPE=Release -DCMAKE_PREFIX_PATH=${prefix} ${components})
 run(${CMAKE_COMMAND} --build ${consumer_build} --parallel 2)
 run(${consumer_build}/consumer)
 expect("${last_output}" "version: [0-9]+\\.[0-9]+\\.[0-9]+ \\(git ([0-9a-f]+|unknown)\\) \\(header [0-9]+\\.[0-9]+\\.[0-9]+\\)" "consumer (version)")
@@ -111,8 +125,6 @@ foreach(bad_input "nan;1" "x;2")
 endforeach()
 
 if(EXISTS ${examples_build}/navigate_pair)
-  set(heads ${data}/heads/hierarchical.pt ${data}/heads/specialist.pt ${data}/heads/bucket_hybrid.pt
-      ${data}/heads/public_mlp.pt)
   run(${examples_build}/navigate_pair ${data}/mast3r/image_a.png ${data}/mast3r/image_b.png
       ${data}/mast3r/model.pth ${heads} 128)
   set(pair_output "${last_output}")
@@ -149,4 +161,29 @@ if(EXISTS ${examples_build}/navigate_pair)
          "ros2_style_node (the next frame goes on)")
   expect("${last_output}" "published 3: .*\"dropped\": [0-9]+" "ros2_style_node (third command)")
   message(STATUS "ros2_style_node: ${last_output}")
+endif()
+
+if(shared AND torch)
+  # The navigator-only consumer finds none of rasr's private dependencies: each is disabled.
+  set(disabled)
+  foreach(package Torch Caffe2 dnnl OpenMP OpenCV PkgConfig ZLIB fmt xtensor-blas NLopt GLPK CLI11)
+    list(APPEND disabled -DCMAKE_DISABLE_FIND_PACKAGE_${package}=ON)
+  endforeach()
+  run(${CMAKE_COMMAND} -S ${SOURCE_DIR}/tests/shared_consumer -B ${consumer_build}-shared ${generator}
+      -DCMAKE_BUILD_TYPE=Release -DCMAKE_PREFIX_PATH=${prefix} ${disabled})
+  run(${CMAKE_COMMAND} --build ${consumer_build}-shared --parallel 2)
+  run(${consumer_build}-shared/host ${data}/mast3r/image_a.png ${data}/mast3r/image_b.png ${data}/mast3r/model.pth
+      ${heads} 128 ${release}/lastmeter_config.json ${release}/heading_transform.json)
+  expect("${last_output}" "${run_heading}, ${run_distance}" "shared navigator-only consumer vs rasr-run")
+  message(STATUS "shared consumer: ${last_output}")
+
+  # pkg-config: rasr-navigator.pc alone builds and links navigate_pair.
+  if(make_program)
+    run(${make_program} -f ${SOURCE_DIR}/tests/pkgconfig_consumer/Makefile SOURCE_DIR=${SOURCE_DIR}
+        OUT=${consumer_build}-pkgconfig ${consumer_build}-pkgconfig/navigate_pair)
+    run(${consumer_build}-pkgconfig/navigate_pair ${data}/mast3r/image_a.png ${data}/mast3r/image_b.png
+        ${data}/mast3r/model.pth ${heads} 128)
+    expect("${last_output}" "${run_heading}, ${run_distance}" "pkg-config navigate_pair (rasr-navigator.pc)")
+    message(STATUS "pkg-config navigate_pair: ${last_output}")
+  endif()
 endif()

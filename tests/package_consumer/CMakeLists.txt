@@ -6,6 +6,8 @@ project(rasr_package_consumer LANGUAGES CXX)
 set(CMAKE_CXX_STANDARD 17)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 
+# Commas allowed (formats,io,...): a ';' does not survive the install test's run().
+string(REPLACE "," ";" RASR_COMPONENTS "${RASR_COMPONENTS}")
 if(NOT RASR_COMPONENTS)
   set(RASR_COMPONENTS formats io image heading backbone fit navigator)
 endif()
@@ -17,12 +19,21 @@ foreach(component IN LISTS RASR_COMPONENTS)
 endforeach()
 
 add_executable(consumer consumer.cpp)
-target_link_libraries(consumer PRIVATE rasr::rasr rasr::formats rasr::io rasr::image rasr::heading rasr::backbone rasr::fit
-  rasr::navigator)
+target_link_libraries(consumer PRIVATE rasr::rasr rasr::formats rasr::io rasr::image rasr::heading rasr::fit rasr::navigator)
+# A BUILD_SHARED_LIBS install has no rasr::backbone: librasr_navigator.so holds and exports it.
+if(NOT rasr_SHARED_NAVIGATOR)
+  target_link_libraries(consumer PRIVATE rasr::backbone)
+endif()
 
 # The moved headers' old paths still compile (compiled only: their forwards are what is tested).
 add_library(consumer_old_paths OBJECT old_paths.cpp)
 target_link_libraries(consumer_old_paths PRIVATE rasr::heading rasr::navigator rasr::image)
+# The shared navigator passes on no OpenCV: a user of the opt-in cv::Mat adaptor
+# (rasr/navigator/opencv.hpp) brings its own, here the way rasr finds it.
+if(rasr_SHARED_NAVIGATOR)
+  include(${rasr_DIR}/rasrFindOpenCV.cmake)
+  target_link_libraries(consumer_old_paths PRIVATE opencv_core)
+endif()
 
 # rasr's headers hold to a strict consumer's flags: warnings are errors, and rasr's include
 # folder is not a system one here (imported targets' folders are, by default, which hides them).

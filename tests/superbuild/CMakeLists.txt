@@ -30,4 +30,9 @@ foreach(option RASR_BUILD_TOOLS RASR_BUILD_TESTS RASR_BUILD_BENCH RASR_BUILD_EXA
 endforeach()
 
 add_executable(host host.cpp)
-target_link_libraries(host PRIVATE rasr::navigator)
+# BUILD_SHARED_LIBS=ON (the host's choice, which rasr follows): the shared librasr_navigator.so.
+if(BUILD_SHARED_LIBS)
+  target_link_libraries(host PRIVATE rasr::navigator_shared)
+else()
+  target_link_libraries(host PRIVATE rasr::navigator)
+endif()

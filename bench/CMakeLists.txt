@@ -1,7 +1,7 @@
 # Benchmarks: timings live here, never in tests.
 rasr_add_bench(rasr-bench-descriptor SOURCES descriptor.cpp LIBS Threads::Threads)
-rasr_add_bench(rasr-bench-calibrate SOURCES calibrate.cpp LIBS rasr::io)
-rasr_add_bench(rasr-bench-heads SOURCES heads.cpp LIBS rasr::io)
+rasr_add_bench(rasr-bench-calibrate SOURCES calibrate.cpp LIBS rasr::batch)
+rasr_add_bench(rasr-bench-heads SOURCES heads.cpp LIBS rasr::batch)
 if(TARGET rasr::backbone)
   rasr_add_bench(rasr-bench-backbone SOURCES backbone.cpp LIBS rasr::backbone rasr::image Threads::Threads)
   rasr_add_bench(rasr-bench-load SOURCES load.cpp LIBS rasr::backbone rasr::io)

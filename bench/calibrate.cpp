@@ -12,7 +12,7 @@
 #include "cli/tool.hpp"
 #include "rasr/calibration.hpp"
 #include "rasr/formats/atomic_file.hpp"
-#include "rasr/io/calibrate_files.hpp"
+#include "rasr/batch/calibrate_files.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/io/paths.hpp"
 #include "rasr/io/progress.hpp"
@@ -90,14 +90,14 @@ int main(int argc, char** argv) {
     write_inputs(dir, c, rows);
     fmt::print("generated_inputs_seconds={:.3f} dir={}\n", seconds_since(t0), dir.string());
 
-    rasr::io::CalibrateFilesOptions options;
+    rasr::batch::CalibrateFilesOptions options;
     for (const char* h : {"a", "b", "c", "d"}) options.head_csvs.push_back(dir / fmt::format("distance_head_{}.csv", h));
     options.heading_csv = dir / "heading_predictions.csv";
     options.out_dir = dir / "out";
     options.expected_rows = rows;
     options.progress = false;
     t0 = std::chrono::steady_clock::now();
-    const auto report = rasr::io::calibrate_files(cal, options);
+    const auto report = rasr::batch::calibrate_files(cal, options);
     const double full = seconds_since(t0);
     fmt::print("file_run_rows_per_second={:.0f} seconds={:.3f} rows={} self_pairs={} (CSV in, result.zip out)\n",
                report.rows / full, full, report.rows, report.self_pairs);

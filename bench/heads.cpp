@@ -19,6 +19,7 @@
 #include "cli/tool.hpp"
 #include "rasr/error.hpp"
 #include "rasr/io/feature_table.hpp"
+#include "rasr/batch/run_heads.hpp"
 #include "rasr/io/head_files.hpp"
 #include "rasr/io/paths.hpp"
 #include "rasr/io/progress.hpp"
@@ -187,15 +188,15 @@ int main(int argc, char** argv) {
     for (unsigned threads : {1u, 2u}) {
       Timing t;
       std::uint64_t rows = 0;
-      rasr::io::HeadRunReport report;
+      rasr::batch::HeadRunReport report;
       for (int k = 0; k < repeats; ++k) {
-        rasr::io::HeadRunOptions options;
+        rasr::batch::HeadRunOptions options;
         options.threads = threads;
         options.progress = false;
         t0 = Clock::now();
         const double c0 = process_cpu_seconds();
         const long f0 = minor_faults();
-        report = rasr::io::run_heads({head}, {csv}, dir / "out", options);
+        report = rasr::batch::run_heads({head}, {csv}, dir / "out", options);
         t.keep_best(seconds_since(t0), process_cpu_seconds() - c0, minor_faults() - f0);
         rows = report.rows;
       }

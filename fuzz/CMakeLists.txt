@@ -9,6 +9,8 @@ foreach(target ${RASR_FUZZ_TARGETS})
   set(library rasr::io)
   if(target IN_LIST RASR_FUZZ_FORMATS)
     set(library rasr::formats)
+  elseif(target STREQUAL "csv")
+    set(library rasr::batch)  # it also runs the file calibration over the tables it parses
   endif()
   if(RASR_FUZZ_ENGINE)
     add_executable(fuzz_${target} fuzz_${target}.cpp)

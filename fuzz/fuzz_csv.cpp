@@ -4,7 +4,7 @@
 
 #include "fuzz_common.hpp"
 #include "rasr/calibration.hpp"
-#include "rasr/io/calibrate_files.hpp"
+#include "rasr/batch/calibrate_files.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/feature_table.hpp"
@@ -39,13 +39,13 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
         if (!std::isfinite(block.values(r, c))) __builtin_trap();  // the reader's contract: finite
   });
   rasr::fuzz::expect_rasr_errors_only([&] {
-    rasr::io::CalibrateFilesOptions options;
+    rasr::batch::CalibrateFilesOptions options;
     options.head_csvs.assign(calibration().heads(), path);
     options.heading_csv = path;
     options.out_dir = rasr::fuzz::scratch_dir();
     options.write_zip = false;
     options.progress = false;
-    rasr::io::calibrate_files(calibration(), options);
+    rasr::batch::calibrate_files(calibration(), options);
   });
   return 0;
 }

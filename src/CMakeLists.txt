@@ -8,7 +8,7 @@ add_custom_target(rasr_git_commit
           -P ${CMAKE_CURRENT_SOURCE_DIR}/cli/git_commit.cmake
   BYPRODUCTS ${RASR_GIT_HEADER_DIR}/rasr_git_commit.h
   COMMENT "rasr::version(): git commit")
-foreach(component formats io image heading fit)
+foreach(component formats io batch image heading fit)
   if(component STREQUAL "fit" AND NOT RASR_BUILD_FIT)
     continue()
   endif()

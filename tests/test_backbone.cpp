@@ -460,6 +460,11 @@ TEST_CASE("rasr-backbone: dumps every output, the inputs and the descriptor") {
   }
   CHECK(rows == 423);
   CHECK_FALSE(std::getline(got, g));
+  // rasr-descriptor on the dump writes the same bytes (both go through io's descriptor.csv writer).
+  const std::string again = std::string(RASR_BIN_DIR) + "/rasr-descriptor --outputs " + out.string() + " --out " +
+                            (out / "again.csv").string() + " 2>/dev/null";
+  REQUIRE(std::system(again.c_str()) == 0);
+  CHECK(read_text(out / "again.csv") == read_text(out / "descriptor.csv"));
 
   // A failing run (bad checkpoint) exits non-zero and names the problem.
   const std::string bad = std::string(RASR_BIN_DIR) + "/rasr-backbone --quiet --checkpoint " +

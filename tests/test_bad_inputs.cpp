@@ -25,14 +25,14 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "rasr/error.hpp"
-#include "rasr/io/calibrate_files.hpp"
+#include "rasr/batch/calibrate_files.hpp"
 #include "rasr/formats/checkpoint.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/dataset.hpp"
-#include "rasr/io/evaluation.hpp"
+#include "rasr/batch/evaluation.hpp"
 #include "rasr/io/frozen_manifest.hpp"
-#include "rasr/io/merge.hpp"
+#include "rasr/batch/merge.hpp"
 #include "rasr/io/shard_identity.hpp"
 #include "rasr/formats/limits.hpp"
 #include "rasr/formats/literal.hpp"
@@ -123,9 +123,9 @@ std::string long8(std::uint64_t v) {
 }
 
 // The release calibration's four head files and a heading file, from CSV rows given as text.
-rasr::io::CalibrateFilesOptions calibrate_inputs(const std::string& name, const std::string& range_a,
+rasr::batch::CalibrateFilesOptions calibrate_inputs(const std::string& name, const std::string& range_a,
                                                  const std::string& heading) {
-  rasr::io::CalibrateFilesOptions o;
+  rasr::batch::CalibrateFilesOptions o;
   const std::string meta = "manifest_index,scene_id,pair_id,image_a,image_b,";
   for (const char* h : {"a", "b", "c", "d"}) {
     const std::string value = std::string(h) == "a" ? range_a : "3.5";
@@ -139,8 +139,8 @@ rasr::io::CalibrateFilesOptions calibrate_inputs(const std::string& name, const 
   return o;
 }
 
-void calibrate(const rasr::io::CalibrateFilesOptions& o) {
-  rasr::io::calibrate_files(
+void calibrate(const rasr::batch::CalibrateFilesOptions& o) {
+  rasr::batch::calibrate_files(
       rasr::io::load_calibration(kRelease / "lastmeter_config.json", kRelease / "heading_transform.json"), o);
 }
 
@@ -484,7 +484,7 @@ std::vector<Case> cases() {
                [=] { rasr::formats::read_npy(fifo("special/a.npy")); },
                {path("special/a.npy"), "a named pipe (FIFO), not a regular file"}});
   t.push_back({"not a regular file", "result.txt that is a FIFO (rasr-eval)", Type::invalid_input,
-               [=] { rasr::io::load_result_txt(fifo("special/result.txt")); },
+               [=] { rasr::batch::load_result_txt(fifo("special/result.txt")); },
                {path("special/result.txt"), "a named pipe (FIFO), not a regular file"}});
   t.push_back({"not a regular file", "image that is a FIFO", Type::invalid_input,
                [=] { rasr::image::load_image(fifo("special/frame.png")); },
@@ -522,7 +522,7 @@ std::vector<Case> cases() {
                  id.pair_list_sha256 = kDigest;
                  rasr::io::write_shard_identity(table, id);
                  try {
-                   rasr::io::merge_shards({table}, scratch() / "counts" / "merged.csv", {});
+                   rasr::batch::merge_shards({table}, scratch() / "counts" / "merged.csv", {});
                  } catch (const rasr::Error& e) {
                    CHECK(std::string(e.what()).size() < 400);
                    throw;
@@ -557,27 +557,27 @@ std::vector<Case> cases() {
                [=] { rasr::io::CsvReader(file("torn_header.csv", "manifest_index,ran")); },
                {path("torn_header.csv"), "header (line 1)", "torn last line"}});
   t.push_back({"torn or empty input", "a torn result.txt", Type::invalid_input,
-               [=] { rasr::io::load_result_txt(file("torn/result.txt", "20.000000 -2.500000\n-40.000000 5.0")); },
+               [=] { rasr::batch::load_result_txt(file("torn/result.txt", "20.000000 -2.500000\n-40.000000 5.0")); },
                {path("torn/result.txt"), "line 2", "torn last line"}});
   t.push_back({"torn or empty input", "an empty result.txt", Type::invalid_input,
-               [=] { rasr::io::load_result_txt(file("empty/result.txt", "")); },
+               [=] { rasr::batch::load_result_txt(file("empty/result.txt", "")); },
                {path("empty/result.txt"), "empty (no predictions)"}});
   t.push_back({"torn or empty input", "a header-only truth CSV", Type::invalid_input,
-               [=] { rasr::io::load_ground_truth(file("empty/truth.csv", "heading_num,range_num\n")); },
+               [=] { rasr::batch::load_ground_truth(file("empty/truth.csv", "heading_num,range_num\n")); },
                {path("empty/truth.csv"), "no rows"}});
   t.push_back({"torn or empty input", "nan in result.txt", Type::invalid_input,
-               [=] { rasr::io::load_result_txt(file("nan/result.txt", "20.0 -2.5\nnan 5.0\n")); },
+               [=] { rasr::batch::load_result_txt(file("nan/result.txt", "20.0 -2.5\nnan 5.0\n")); },
                {path("nan/result.txt"), "line 2", "finite"}});
   t.push_back({"torn or empty input", "nothing to score", Type::invalid_input,
-               [] { rasr::io::evaluate({}, {}); }, {"io::evaluate", "no pairs"}});
+               [] { rasr::batch::evaluate({}, {}); }, {"batch::evaluate", "no pairs"}});
   t.push_back({"torn or empty input", "a metric that is not finite in the JSON report", Type::invalid_input,
                [] {
                  rasr::Metrics m;
                  m.count = 1;
                  m.final_score = std::numeric_limits<double>::infinity();
-                 rasr::io::metrics_json(m, {});
+                 rasr::batch::metrics_json(m, {});
                },
-               {"io::metrics_json", "not finite"}});
+               {"batch::metrics_json", "not finite"}});
   t.push_back({"torn or empty input", "a shard identity digest that is not hex", Type::invalid_input,
                [=] {
                  file("hex/t.csv.shard.json", identity_json("2", std::string(64, 'z')));

@@ -9,7 +9,7 @@
 #include <string>
 
 #include "log_capture.hpp"
-#include "rasr/io/calibrate_files.hpp"
+#include "rasr/batch/calibrate_files.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/io/csv.hpp"
 #include "test_paths.hpp"
@@ -31,8 +31,8 @@ rasr::Calibration release() {
   return rasr::io::load_calibration(kRelease / "lastmeter_config.json", kRelease / "heading_transform.json");
 }
 
-rasr::io::CalibrateFilesOptions options_for(const fs::path& out, const fs::path& data = kData) {
-  rasr::io::CalibrateFilesOptions o;
+rasr::batch::CalibrateFilesOptions options_for(const fs::path& out, const fs::path& data = kData) {
+  rasr::batch::CalibrateFilesOptions o;
   for (const char* h : {"a", "b", "c", "d"}) o.head_csvs.push_back(data / (std::string("distance_head_") + h + ".csv"));
   o.heading_csv = data / "heading_predictions.csv";
   o.out_dir = out;
@@ -77,7 +77,7 @@ fs::path edited_inputs(const std::string& name, const std::string& file, std::st
 
 TEST_CASE("golden: the fixture inputs give the reference's outputs byte for byte") {
   const fs::path out = fresh_dir("golden");
-  const auto report = rasr::io::calibrate_files(release(), options_for(out));
+  const auto report = rasr::batch::calibrate_files(release(), options_for(out));
   CHECK(report.rows == 20118);
   CHECK(slurp(out / "result.txt") == slurp(kData / "expected" / "result.txt"));
   CHECK(slurp(out / "distance_col.csv") == slurp(kData / "expected" / "distance_col.csv"));
@@ -115,7 +115,7 @@ TEST_CASE("golden: the per-pair API gives the same commands as the file path") {
         cal.command(rasr::Span<double>(c), heading.number(hv), heads[0].field(ia), heads[0].field(ib));
     REQUIRE(std::getline(expected, line));
     const bool self = rasr::is_self_pair(heads[0].field(ia), heads[0].field(ib));
-    const std::string got = self ? "0.000000 0.000000" : rasr::io::format_result_line(cmd.heading_deg, cmd.distance_m);
+    const std::string got = self ? "0.000000 0.000000" : rasr::batch::format_result_line(cmd.heading_deg, cmd.distance_m);
     if (got != line && mismatches++ < 5) FAIL_CHECK("row " << rows << ": " << got << " != " << line);
     ++rows;
   }
@@ -146,9 +146,9 @@ TEST_CASE("the rasr-calibrate binary produces the golden result") {
   // The self-pair count check: the fixture has 373 self-pairs.
   auto options = options_for(out / "y");
   options.expected_self_pairs = 373;
-  CHECK(rasr::io::calibrate_files(release(), options).self_pairs == 373);
+  CHECK(rasr::batch::calibrate_files(release(), options).self_pairs == 373);
   options.expected_self_pairs = 51354;
-  CHECK_THROWS_WITH(rasr::io::calibrate_files(release(), options),
+  CHECK_THROWS_WITH(rasr::batch::calibrate_files(release(), options),
                     Catch::Contains("self-pair count mismatch: 373 rows") && Catch::Contains("expected 51354"));
   fs::remove_all(out);
 }
@@ -159,7 +159,7 @@ TEST_CASE("input errors name the file and row, and leave earlier outputs intact"
 
   auto run = [&](const fs::path& data) {
     try {
-      rasr::io::calibrate_files(release(), options_for(out, data));
+      rasr::batch::calibrate_files(release(), options_for(out, data));
     } catch (const rasr::InputError& e) {
       return std::string(e.what());
     }
@@ -250,11 +250,11 @@ TEST_CASE("input errors name the file and row, and leave earlier outputs intact"
 }
 
 TEST_CASE("result lines follow the reference's double formatting") {
-  CHECK(rasr::io::format_result_line(40.0, 0.0) == "40.000000 0.000000");
-  CHECK(rasr::io::format_result_line(-180.0, 92.5) == "-180.000000 92.500000");
+  CHECK(rasr::batch::format_result_line(40.0, 0.0) == "40.000000 0.000000");
+  CHECK(rasr::batch::format_result_line(-180.0, 92.5) == "-180.000000 92.500000");
   // %.9f first, then %.6f: 0.0000004999999 -> "0.000000500" -> 0.0000005 -> "0.000000" (ties to even).
-  CHECK(rasr::io::format_result_line(0.0, 0.0000004999999) == "0.000000 0.000000");
-  CHECK(rasr::io::format_result_line(0.0, 1.0000014999999) == "0.000000 1.000001");
+  CHECK(rasr::batch::format_result_line(0.0, 0.0000004999999) == "0.000000 0.000000");
+  CHECK(rasr::batch::format_result_line(0.0, 1.0000014999999) == "0.000000 1.000001");
 }
 
 TEST_CASE("with the protocol decoder selected, the file path gives the per-pair commands") {
@@ -264,7 +264,7 @@ TEST_CASE("with the protocol decoder selected, the file path gives the per-pair 
   std::ofstream(dir / "lastmeter_config.json") << config.dump(2);
   const auto cal = rasr::io::load_calibration(dir / "lastmeter_config.json", kRelease / "heading_transform.json");
   REQUIRE(cal.decoder().enabled());
-  const auto report = rasr::io::calibrate_files(cal, options_for(dir / "out"));
+  const auto report = rasr::batch::calibrate_files(cal, options_for(dir / "out"));
   CHECK(report.rows == 20118);
 
   std::vector<rasr::io::CsvReader> heads;
@@ -286,7 +286,7 @@ TEST_CASE("with the protocol decoder selected, the file path gives the per-pair 
     REQUIRE(std::getline(result, line));
     const rasr::Command cmd = cal.command(rasr::Span<double>(c), heading.number(heading.require_column("heading_pred")));
     const bool self = rasr::is_self_pair(heads[0].field(ia), heads[0].field(ib));
-    const std::string expected = self ? "0.000000 0.000000" : rasr::io::format_result_line(cmd.heading_deg, cmd.distance_m);
+    const std::string expected = self ? "0.000000 0.000000" : rasr::batch::format_result_line(cmd.heading_deg, cmd.distance_m);
     if (line != expected && mismatches++ < 5) FAIL_CHECK("row " << rows << ": " << line << " != " << expected);
     CHECK(distance_col.number(distance_col.require_column("range_pred")) == Approx(cmd.distance_m).margin(1e-9));
     // Decoded commands lie on the label manifold: distance = -k/2, heading = wrap180(4k).
@@ -303,13 +303,13 @@ TEST_CASE("with the protocol decoder selected, the file path gives the per-pair 
 }
 
 TEST_CASE("official test split counts: by default for submission-sized inputs, overridden by explicit counts") {
-  using rasr::io::expected_counts;
-  rasr::io::CalibrateFilesOptions o;
+  using rasr::batch::expected_counts;
+  rasr::batch::CalibrateFilesOptions o;
   // Below the recognition size nothing is assumed (fixtures, hold-outs, the diagnostic set).
-  CHECK_FALSE(expected_counts(o, rasr::io::kOfficialRecognitionRows - 1).rows);
+  CHECK_FALSE(expected_counts(o, rasr::batch::kOfficialRecognitionRows - 1).rows);
   CHECK_FALSE(expected_counts(o, 20118).self_pairs);
   // A table of the test split's size, or one that lost shards, is held to the official counts.
-  for (std::size_t rows : {rasr::io::kOfficialTestRows, std::size_t{2'079'837}, rasr::io::kOfficialRecognitionRows}) {
+  for (std::size_t rows : {rasr::batch::kOfficialTestRows, std::size_t{2'079'837}, rasr::batch::kOfficialRecognitionRows}) {
     const auto c = expected_counts(o, rows);
     CHECK(c.official);
     CHECK(c.rows == std::optional<std::size_t>(2'773'116));
@@ -321,16 +321,16 @@ TEST_CASE("official test split counts: by default for submission-sized inputs, o
   CHECK_FALSE(expected_counts(o, 1'500'000).official);
   o.expected_rows.reset();
   o.official_counts = false;  // --no-expected-counts
-  CHECK_FALSE(expected_counts(o, rasr::io::kOfficialTestRows).rows);
+  CHECK_FALSE(expected_counts(o, rasr::batch::kOfficialTestRows).rows);
 }
 
 TEST_CASE("calibrate_files sends its progress to the options' log sink, nothing to stderr") {
   const fs::path out = fresh_dir("calibrate_log");
-  rasr::io::CalibrateFilesOptions options = options_for(out);
+  rasr::batch::CalibrateFilesOptions options = options_for(out);
   options.progress = true;
   rasr_test::LogCapture log;
   options.log = log.sink();
-  log.run([&] { rasr::io::calibrate_files(release(), options); });
+  log.run([&] { rasr::batch::calibrate_files(release(), options); });
   CHECK(rasr_test::LogCapture::any_starts_with(log.given, "rasr-calibrate: "));
   CHECK(log.defaults.empty());
   CHECK(log.stderr_text.empty());

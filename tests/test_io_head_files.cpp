@@ -16,6 +16,7 @@
 
 #include "log_capture.hpp"
 #include "rasr/io/csv.hpp"
+#include "rasr/batch/run_heads.hpp"
 #include "rasr/io/head_files.hpp"
 #include "test_paths.hpp"
 
@@ -191,13 +192,13 @@ TEST_CASE("rasr-heads errors name the file and keep earlier outputs", "[io_head_
 }
 
 TEST_CASE("run_heads sends its progress to the options' log sink, nothing to stderr", "[heads_tool]") {
-  rasr::io::HeadRunOptions options;
+  rasr::batch::HeadRunOptions options;
   options.threads = 1;
   rasr_test::LogCapture log;
   options.log = log.sink();
   const fs::path out = scratch() / "logged";
   log.run([&] {
-    rasr::io::run_heads({rasr::io::load_distance_head(kRelease / "distance_head_c.pt")}, {kHeads / "features.csv"}, out,
+    rasr::batch::run_heads({rasr::io::load_distance_head(kRelease / "distance_head_c.pt")}, {kHeads / "features.csv"}, out,
                         options);
   });
   CHECK(rasr_test::LogCapture::any_starts_with(log.given, "rasr-heads: "));

@@ -1,4 +1,4 @@
-// rasr::io::merge_shards and rasr-merge: shards of a table, cut by hand from one table, merge
+// rasr::batch::merge_shards and rasr-merge: shards of a table, cut by hand from one table, merge
 // back to that table byte for byte whatever order they come in; every kind of bad shard set is
 // refused with the shard file and row named, and nothing is written.
 #include <catch2/catch.hpp>
@@ -16,7 +16,7 @@
 #include <vector>
 
 #include "rasr/error.hpp"
-#include "rasr/io/merge.hpp"
+#include "rasr/batch/merge.hpp"
 #include "rasr/io/shard_identity.hpp"
 #include "test_paths.hpp"
 
@@ -65,9 +65,9 @@ std::vector<fs::path> shards_of(const fs::path& dir, const std::vector<std::pair
 }
 
 std::string merge_error(const std::vector<fs::path>& shards, const fs::path& out,
-                        const rasr::io::MergeOptions& options = {}) {
+                        const rasr::batch::MergeOptions& options = {}) {
   try {
-    rasr::io::merge_shards(shards, out, options);
+    rasr::batch::merge_shards(shards, out, options);
   } catch (const rasr::InputError& e) {
     return e.what();
   }
@@ -76,15 +76,15 @@ std::string merge_error(const std::vector<fs::path>& shards, const fs::path& out
 
 // Shards without identities merge only with a row count given; the refusals below all come
 // before that count is compared.
-rasr::io::MergeOptions quiet(std::size_t expected_rows = 1000) {
-  rasr::io::MergeOptions o;
+rasr::batch::MergeOptions quiet(std::size_t expected_rows = 1000) {
+  rasr::batch::MergeOptions o;
   o.progress = false;
   o.expected_rows = expected_rows;
   return o;
 }
 
-rasr::io::MergeOptions no_flags() {
-  rasr::io::MergeOptions o;
+rasr::batch::MergeOptions no_flags() {
+  rasr::batch::MergeOptions o;
   o.progress = false;
   return o;
 }
@@ -114,7 +114,7 @@ TEST_CASE("merge: shards in glob order give the single table byte for byte", "[m
                                 {"shard_1.csv", "shard_10.csv", "shard_2.csv", "shard_20.csv", "shard_3.csv"});
   auto options = quiet();
   options.expected_rows = 12;
-  const auto report = rasr::io::merge_shards(shards, w.dir / "merged.csv", options);
+  const auto report = rasr::batch::merge_shards(shards, w.dir / "merged.csv", options);
   CHECK(read(w.dir / "merged.csv") == whole);
   CHECK(report.rows == 12);
   CHECK(report.shards == 5);
@@ -130,7 +130,7 @@ TEST_CASE("merge: shards in glob order give the single table byte for byte", "[m
   // A heading_predictions.csv (no is_valid column, LF line ends) merges the same way.
   write(w.dir / "h1.csv", "manifest_index,scene_id,heading_pred\n2,s,3.000000\n");
   write(w.dir / "h0.csv", "manifest_index,scene_id,heading_pred\n0,s,1.000000\n1,s,359.500000\n");
-  const auto h = rasr::io::merge_shards({w.dir / "h1.csv", w.dir / "h0.csv"}, w.dir / "heading.csv", quiet(3));
+  const auto h = rasr::batch::merge_shards({w.dir / "h1.csv", w.dir / "h0.csv"}, w.dir / "heading.csv", quiet(3));
   CHECK(read(w.dir / "heading.csv") == "manifest_index,scene_id,heading_pred\n0,s,1.000000\n1,s,359.500000\n2,s,3.000000\n");
   CHECK(h.invalid_rows == 0);
 }
@@ -236,7 +236,7 @@ TEST_CASE("merge: shard identities prove the set complete without --expected-row
   const fs::path out = w.dir / "merged.csv";
   const auto shards = identified_shards(w.dir, {{0, 4}, {4, 4}, {4, 9}, {9, 12}});  // shard 1 is empty
 
-  const auto report = rasr::io::merge_shards({shards[3], shards[1], shards[0], shards[2]}, out, no_flags());
+  const auto report = rasr::batch::merge_shards({shards[3], shards[1], shards[0], shards[2]}, out, no_flags());
   CHECK(read(out) == kHeader + rows(0, 12));
   CHECK(report.rows == 12);
   CHECK(report.num_shards == 4);
@@ -292,17 +292,17 @@ TEST_CASE("merge: progress goes to the options' log sink, not to stderr or the d
   const Work w;
   const auto shards = shards_of(w.dir, {{0, 5}, {5, 12}}, {"a.csv", "b.csv"});
   rasr_test::LogCapture given;
-  rasr::io::MergeOptions options;
+  rasr::batch::MergeOptions options;
   options.expected_rows = 12;
   options.log = given.sink();
-  given.run([&] { rasr::io::merge_shards(shards, w.dir / "merged.csv", options); });
+  given.run([&] { rasr::batch::merge_shards(shards, w.dir / "merged.csv", options); });
   CHECK(rasr_test::LogCapture::any_starts_with(given.given, "rasr-merge: "));
   CHECK(given.defaults.empty());
   CHECK(given.stderr_text.empty());
   // Without a sink the process default receives the same lines (the tools install a printing one).
   rasr_test::LogCapture fallback;
   options.log = {};
-  fallback.run([&] { rasr::io::merge_shards(shards, w.dir / "merged2.csv", options); });
+  fallback.run([&] { rasr::batch::merge_shards(shards, w.dir / "merged2.csv", options); });
   CHECK(rasr_test::LogCapture::any_starts_with(fallback.defaults, "rasr-merge: "));
   CHECK(fallback.stderr_text.empty());
 }

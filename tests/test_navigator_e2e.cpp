@@ -20,7 +20,7 @@
 
 #include "rasr/descriptor.hpp"
 #include "rasr/heading_estimators.hpp"
-#include "rasr/io/calibrate_files.hpp"
+#include "rasr/batch/calibrate_files.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/format.hpp"
 #include "rasr/io/head_files.hpp"
@@ -160,7 +160,7 @@ TEST_CASE("navigator end to end: identical to the separate tools", "[navigator][
     rasr::NavigationTrace trace;
     const rasr::Command cmd = nav.navigate(images / pairs[i].a, images / pairs[i].b, &trace);
     // The command, byte for byte as the packager prints it.
-    CHECK(rasr::io::format_result_line(cmd.heading_deg, cmd.distance_m) == result[i]);
+    CHECK(rasr::batch::format_result_line(cmd.heading_deg, cmd.distance_m) == result[i]);
     if (pairs[i].a == pairs[i].b) {
       CHECK(trace.calibration.self_pair);
       CHECK(result[i] == "0.000000 0.000000");

@@ -9,7 +9,7 @@
 
 #include "rasr/descriptor.hpp"
 #include "rasr/error.hpp"
-#include "rasr/io/calibrate_files.hpp"
+#include "rasr/batch/calibrate_files.hpp"
 #include "rasr/io/feature_table.hpp"
 #include "rasr/io/heading_predictions.hpp"
 #include "rasr/io/manifest.hpp"

@@ -1,8 +1,8 @@
 # Thin command-line tools; each one parses flags with CLI11 and calls the library.
-rasr_add_tool(rasr-calibrate SOURCES calibrate.cpp LIBS rasr::io)
-rasr_add_tool(rasr-eval SOURCES eval.cpp LIBS rasr::io)
-rasr_add_tool(rasr-merge SOURCES merge.cpp LIBS rasr::io)
-rasr_add_tool(rasr-heads SOURCES heads.cpp LIBS rasr::io)
+rasr_add_tool(rasr-calibrate SOURCES calibrate.cpp LIBS rasr::batch)
+rasr_add_tool(rasr-eval SOURCES eval.cpp LIBS rasr::batch)
+rasr_add_tool(rasr-merge SOURCES merge.cpp LIBS rasr::batch)
+rasr_add_tool(rasr-heads SOURCES heads.cpp LIBS rasr::batch)
 if(TARGET rasr::backbone)
   rasr_add_tool(rasr-backbone SOURCES backbone.cpp LIBS rasr::backbone rasr::image)
 endif()

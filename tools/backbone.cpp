@@ -12,9 +12,10 @@
 #include "rasr/descriptor.hpp"
 #include "cli/tool.hpp"
 #include "rasr/error.hpp"
-#include "rasr/formats/atomic_file.hpp"
 #include "rasr/formats/npy.hpp"
 #include "rasr/io/config.hpp"
+#include "rasr/io/descriptor_csv.hpp"
+#include "rasr/io/point_map_dump.hpp"
 #include "rasr/image/preprocess.hpp"
 #include "rasr/io/progress.hpp"
 
@@ -118,17 +119,14 @@ int main(int argc, char** argv) {
     log(fmt::format("forward done in {:.2f} s", seconds_since(t0)));
 
     const fs::path dir(dump);
-    for (const auto& [name, array] : out.named()) rasr::formats::write_npy(dir / (name + ".npy"), array);
-    rasr::formats::write_npy(dir / "input_a.npy", a);
-    rasr::formats::write_npy(dir / "input_b.npy", b);
+    for (const auto& [name, array] : out.named()) rasr::io::write_dump_array(dir, name, array);
+    rasr::io::write_dump_array(dir, "input_a", a);
+    rasr::io::write_dump_array(dir, "input_b", b);
 
     const auto maps = rasr::descriptor::pair_maps(out.pred1_pts3d, out.pred2_pts3d_in_other_view, out.pred1_conf,
                                                   out.pred2_conf, out.pred1_desc, out.pred2_desc);
     const rasr::descriptor::Descriptor values = rasr::descriptor::compute(maps, {0});
-    const auto& names = rasr::descriptor::feature_names();
-    std::string csv = "name,value\n";
-    for (std::size_t i = 0; i < values.size(); ++i) csv += fmt::format("{},{}\n", names[i], values[i]);
-    rasr::formats::write_file_atomically(dir / "descriptor.csv", csv);
+    rasr::io::write_descriptor_csv(dir / "descriptor.csv", values);
     log("wrote " + dir.string());
     return 0;
   });

@@ -8,8 +8,9 @@
 
 #include "cli/tool.hpp"
 #include "rasr/error.hpp"
-#include "rasr/io/calibrate_files.hpp"
+#include "rasr/batch/calibrate_files.hpp"
 #include "rasr/io/config.hpp"
+#include "rasr/batch/verify.hpp"
 #include "rasr/io/frozen_manifest.hpp"
 #include "rasr/io/paths.hpp"
 
@@ -63,7 +64,7 @@ int main(int argc, char** argv) {
         heading_transform.empty() ? rasr::io::release_dir() / "heading_transform.json" : fs::path(heading_transform);
     const rasr::Calibration calibration = rasr::io::load_calibration(config_path, heading_path);
 
-    rasr::io::CalibrateFilesOptions options;
+    rasr::batch::CalibrateFilesOptions options;
     options.head_csvs.assign(heads.begin(), heads.end());
     options.heading_csv = heading_csv;
     options.out_dir = out_dir;
@@ -72,13 +73,13 @@ int main(int argc, char** argv) {
     options.official_counts = !no_expected_counts;
     options.progress = !quiet;
     if (!verify.empty()) {
-      const auto outcome = rasr::io::calibrate_verified(calibration, options, fs::path(verify),
+      const auto outcome = rasr::batch::calibrate_verified(calibration, options, fs::path(verify),
                                                         [](const rasr::io::VerifyCheck& c) { std::cout << c.line << std::endl; });
       std::cout << (outcome.reproduced ? "reproduced the official submission" : "NOT reproduced: see the FAIL lines above")
                 << (outcome.manifest_name.empty() ? "" : " (" + outcome.manifest_name + ")") << "\n";
       return outcome.reproduced ? 0 : 1;
     }
-    const auto report = rasr::io::calibrate_files(calibration, options);
+    const auto report = rasr::batch::calibrate_files(calibration, options);
 
     std::cout << fmt::format(
         "{{\n  \"rows\": {},\n  \"self_pairs\": {},\n  \"seconds\": {:.3f},\n  \"config\": \"{}\",\n"

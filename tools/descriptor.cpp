@@ -8,9 +8,8 @@
 #include "rasr/descriptor.hpp"
 #include "cli/tool.hpp"
 #include "rasr/error.hpp"
-#include "rasr/formats/atomic_file.hpp"
-#include "rasr/io/format.hpp"
-#include "rasr/formats/npy.hpp"
+#include "rasr/io/descriptor_csv.hpp"
+#include "rasr/io/point_map_dump.hpp"
 
 namespace fs = std::filesystem;
 
@@ -20,7 +19,7 @@ int main(int argc, char** argv) {
       "--outputs is a folder with pred1_pts3d.npy (2,H,W,3), pred2_pts3d_in_other_view.npy\n"
       "(2,H,W,3), pred1_conf.npy and pred2_conf.npy (2,H,W), pred1_desc.npy and pred2_desc.npy\n"
       "(2,H,W,D), batch 0 being direction a->b (as rasr-backbone --dump or the reference write\n"
-      "them). --prefix selects files named <prefix><array>.npy. Missing descriptor arrays give NaN\n"
+      "them). --prefix P selects files named P.<array>.npy. Missing descriptor arrays give NaN\n"
       "descriptor columns. Writes name,value rows (CSV) to --out, atomically.\n\n"
       "Example:\n"
       "  rasr-descriptor --outputs dump/ --out dump/descriptor.csv"};
@@ -35,20 +34,13 @@ int main(int argc, char** argv) {
   if (out.empty()) out = outputs / "descriptor.csv";
 
   return rasr::cli::guarded("rasr-descriptor", [&] {
-    auto load = [&](const char* name, bool optional) {
-      const fs::path path = outputs / (prefix + name + ".npy");
-      if (optional && !fs::exists(path)) return xt::xarray<float>::from_shape({0});  // absent: NaN columns
-      return rasr::formats::read_npy_float(path);
-    };
-    const xt::xarray<float> pts1 = load("pred1_pts3d", false), pts2 = load("pred2_pts3d_in_other_view", false),
-                            conf1 = load("pred1_conf", false), conf2 = load("pred2_conf", false),
-                            desc1 = load("pred1_desc", true), desc2 = load("pred2_desc", true);
+    // Missing descriptor arrays come back empty: NaN columns.
+    const rasr::io::BackboneDump dump = rasr::io::read_backbone_dump(prefix.empty() ? outputs : outputs / prefix);
     const rasr::descriptor::Descriptor d = rasr::descriptor::compute(
-        rasr::descriptor::pair_maps(pts1, pts2, conf1, conf2, desc1, desc2), {threads});
-    std::string csv = "name,value\r\n";  // CRLF, byte-identical to the reference's csv module
-    const auto& names = rasr::descriptor::feature_names();
-    for (std::size_t i = 0; i < d.size(); ++i) csv += names[i] + "," + rasr::io::python_float(d[i]) + "\r\n";
-    rasr::formats::write_file_atomically(out, csv);
+        rasr::descriptor::pair_maps(dump.pred1_pts3d, dump.pred2_pts3d_in_other_view, dump.pred1_conf,
+                                    dump.pred2_conf, dump.pred1_desc, dump.pred2_desc),
+        {threads});
+    rasr::io::write_descriptor_csv(out, d);
     std::fprintf(stderr, "rasr-descriptor: wrote %zu values to %s\n", d.size(), out.c_str());
     return 0;
   });

@@ -6,8 +6,8 @@
 
 #include "cli/tool.hpp"
 #include "rasr/error.hpp"
-#include "rasr/formats/atomic_file.hpp"
-#include "rasr/io/evaluation.hpp"
+#include "rasr/io/output_file.hpp"
+#include "rasr/batch/evaluation.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{
@@ -33,12 +33,12 @@ int main(int argc, char** argv) {
   app.add_option("--out", out, "also write the JSON report to this file");
   if (auto rc = rasr::cli::parse(app, "rasr-eval", argc, argv)) return *rc;
   return rasr::cli::guarded("rasr-eval", [&] {
-    const auto predictions = rasr::io::load_result_txt(result);
-    const auto labels = rasr::io::load_ground_truth(truth);
-    const rasr::Metrics m = rasr::io::evaluate(predictions, labels, options);
-    const std::string json = rasr::io::metrics_json(m, options);
+    const auto predictions = rasr::batch::load_result_txt(result);
+    const auto labels = rasr::batch::load_ground_truth(truth);
+    const rasr::Metrics m = rasr::batch::evaluate(predictions, labels, options);
+    const std::string json = rasr::batch::metrics_json(m, options);
     std::cout << json;
-    if (!out.empty()) rasr::formats::write_file_atomically(out, json);
+    if (!out.empty()) rasr::io::write_file(out, json);
     return 0;
   });
 }

@@ -9,7 +9,7 @@
 #include "cli/tool.hpp"
 #include "rasr/error.hpp"
 #include "rasr/fit/driver.hpp"
-#include "rasr/formats/atomic_file.hpp"
+#include "rasr/io/output_file.hpp"
 #include "rasr/io/progress.hpp"
 #ifdef RASR_FIT_WITH_TRAINING
 #include "rasr/fit/train_heads.hpp"
@@ -125,7 +125,7 @@ int main(int argc, char** argv) {
       train.holdout_fraction = holdout_fraction;
       train.split_seed = fit.seed;
       const auto heads = rasr::fit::train_heads_from_csv(features, out / "heads", train);
-      rasr::formats::write_file_atomically(out / "heads" / "training_summary.json", heads.dump(2) + "\n");
+      rasr::io::write_json_file(out / "heads" / "training_summary.json", heads);
       summary["heads"] = heads;
       if (calib.empty()) {
         std::cout << summary.dump(2) << "\n";

@@ -8,6 +8,7 @@
 
 #include "cli/tool.hpp"
 #include "rasr/error.hpp"
+#include "rasr/batch/run_heads.hpp"
 #include "rasr/io/head_files.hpp"
 #include "rasr/io/paths.hpp"
 
@@ -77,12 +78,12 @@ int main(int argc, char** argv) {
     }
     std::vector<fs::path> feature_paths(features.begin(), features.end());
 
-    rasr::io::HeadRunOptions options;
+    rasr::batch::HeadRunOptions options;
     options.threads = threads;
     options.block_rows = block_rows;
     options.limit = limit;
     options.progress = !quiet;
-    const auto report = rasr::io::run_heads(heads, feature_paths, out_dir, options);
+    const auto report = rasr::batch::run_heads(heads, feature_paths, out_dir, options);
 
     std::string outputs;
     for (std::size_t i = 0; i < report.outputs.size(); ++i) {

@@ -8,7 +8,7 @@
 
 #include "cli/tool.hpp"
 #include "rasr/error.hpp"
-#include "rasr/io/merge.hpp"
+#include "rasr/batch/merge.hpp"
 
 int main(int argc, char** argv) {
   namespace fs = std::filesystem;
@@ -40,11 +40,11 @@ int main(int argc, char** argv) {
   app.add_flag("--quiet", quiet, "no progress on stderr");
   if (auto rc = rasr::cli::parse(app, "rasr-merge", argc, argv)) return *rc;
   return rasr::cli::guarded("rasr-merge", [&] {
-    rasr::io::MergeOptions options;
+    rasr::batch::MergeOptions options;
     options.expected_rows = expected_rows;
     options.progress = !quiet;
     const std::vector<fs::path> paths(shards.begin(), shards.end());
-    const auto report = rasr::io::merge_shards(paths, out, options);
+    const auto report = rasr::batch::merge_shards(paths, out, options);
     std::cout << fmt::format(
         "{{\n  \"out\": \"{}\",\n  \"rows\": {},\n  \"shards\": {},\n  \"num_shards\": {},\n"
         "  \"pair_list_sha256\": \"{}\",\n  \"invalid_rows\": {},\n  \"bytes\": {},\n  \"seconds\": {:.3f}\n}}\n",

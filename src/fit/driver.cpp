@@ -11,40 +11,43 @@
 
 #include "rasr/fit/split.hpp"
 #include "rasr/fit/table_io.hpp"
-#include "rasr/formats/atomic_file.hpp"
+#include "rasr/io/csv_writer.hpp"
 #include "rasr/io/format.hpp"
+#include "rasr/io/output_file.hpp"
 
 namespace rasr::fit {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
 json export_holdout(const fs::path& dir, const LabelledTable& t) {
-  auto write = [&](const std::string& name, const std::string& header,
-                   const std::function<std::string(std::size_t)>& value) {
-    formats::AtomicFile f(dir / name);
-    std::string buf = "manifest_index,scene_id,pair_id," + header + "\n";
+  using Line = io::CsvLine<std::string>;
+  auto write = [&](const std::string& name, std::vector<std::string> columns,
+                   const std::function<void(std::size_t, Line&)>& cells) {
+    io::CsvFile f(dir / name);
+    columns.insert(columns.begin(), {"manifest_index", "scene_id", "pair_id"});
+    std::string buf = io::csv_header(columns, io::LineEnd::lf);
     for (std::size_t i = 0; i < t.rows(); ++i) {
-      buf += fmt::format("{},{},p{},{}\n", i, t.scene_names[t.scene[i]], i, value(i));
-      if (buf.size() > (1u << 20)) {
-        f.write(buf);
-        buf.clear();
-      }
+      Line line(buf, io::LineEnd::lf);
+      line.integer(static_cast<long long>(i)).text(t.scene_names[t.scene[i]]).raw("p" + std::to_string(i));
+      cells(i, line);
+      line.end();
+      f.write_if_large(buf);
     }
-    f.write(buf);
+    f.write_all(buf);
     f.commit();
     return (dir / name).string();
   };
   json files = json::object();
   json heads = json::array();
   for (std::size_t m = 0; m < t.heads; ++m) {
-    heads.push_back(write(t.head_names[m] + ".csv", "range_pred",
-                          [&](std::size_t i) { return io::fixed_string(t.candidate(i, m), 6); }));
+    heads.push_back(write(t.head_names[m] + ".csv", {"range_pred"},
+                          [&](std::size_t i, Line& line) { line.fixed(t.candidate(i, m), 6); }));
   }
   files["heads"] = heads;
-  files["heading"] = write("heading_predictions.csv", "heading_pred",
-                           [&](std::size_t i) { return io::fixed_string(t.heading_pred[i], 6); });
-  files["labels"] = write("labels.csv", "range_num,heading_num",
-                          [&](std::size_t i) { return fmt::format("{},{}", t.range[i], t.heading[i]); });
+  files["heading"] = write("heading_predictions.csv", {"heading_pred"},
+                           [&](std::size_t i, Line& line) { line.fixed(t.heading_pred[i], 6); });
+  files["labels"] = write("labels.csv", {"range_num", "heading_num"},
+                          [&](std::size_t i, Line& line) { line.shortest(t.range[i]).shortest(t.heading[i]); });
   return files;
 }
 
@@ -159,8 +162,8 @@ json run_fit(const FitRun& r) {
                                     {"distance", coverage.overall.distance_coverage},
                                     {"heading", coverage.overall.heading_coverage}};
   }
-  formats::write_file_atomically(r.out / "report.json", report.dump(2) + "\n");
-  formats::write_file_atomically(r.out / "report.md", markdown);
+  io::write_json_file(r.out / "report.json", report);
+  io::write_file(r.out / "report.md", markdown);
   summary["report_md"] = (r.out / "report.md").string();
   summary["report_json"] = (r.out / "report.json").string();
   if (r.plots) summary["plots"] = (r.out / "plots").string();

@@ -11,7 +11,7 @@
 #include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 #include "rasr/fit/pipeline.hpp"
-#include "rasr/formats/atomic_file.hpp"
+#include "rasr/io/output_file.hpp"
 
 namespace rasr::fit {
 namespace {
@@ -34,7 +34,7 @@ void text(cv::Mat& img, const std::string& s, cv::Point at, double scale, const 
 void save_png(const std::filesystem::path& png, const cv::Mat& img) {
   std::vector<unsigned char> bytes;
   if (!cv::imencode(".png", img, bytes)) throw DependencyError(png.string() + ": OpenCV (cv::imencode): PNG encoding failed");
-  formats::write_file_atomically(png, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
+  io::write_file(png, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
 }
 
 double nice_ceiling(double v) {

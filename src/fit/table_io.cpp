@@ -9,7 +9,7 @@
 #include <unordered_map>
 
 #include "rasr/error.hpp"
-#include "rasr/formats/atomic_file.hpp"
+#include "rasr/io/csv_writer.hpp"
 #include "rasr/calibration.hpp"  // is_self_pair
 #include "rasr/io/csv.hpp"
 #include "rasr/io/pair_table.hpp"  // is_valid_flag
@@ -149,85 +149,73 @@ LabelledTable read_labelled_table(const std::filesystem::path& path, const std::
 
 namespace {
 
-// Writes `header` then `rows` lines made by `row`, atomically, with progress.
+using Line = io::CsvLine<fmt::memory_buffer>;
+
+// Writes `header` then `rows` lines whose cells `row` adds, atomically, with progress.
 void write_rows(const std::filesystem::path& path, std::size_t rows, const std::string& header,
-                const std::function<void(std::size_t, fmt::memory_buffer&)>& row, const LogSink& log) {
-  formats::AtomicFile file(path);
+                const std::function<void(std::size_t, Line&)>& row, const LogSink& log) {
+  io::CsvFile file(path);
   fmt::memory_buffer buf;
   buf.append(header.data(), header.data() + header.size());
   io::Progress progress("writing " + path.filename().string(), rows, "rows", log);
   for (std::size_t i = 0; i < rows; ++i) {
-    row(i, buf);
+    Line line(buf, io::LineEnd::lf);
+    row(i, line);
+    line.end();
     if (buf.size() > (1u << 20)) {
-      file.write(buf.data(), buf.size());
-      buf.clear();
+      file.write_all(buf);
       progress.update(i + 1);
     }
   }
-  file.write(buf.data(), buf.size());
+  file.write_all(buf);
   progress.update(rows);
   progress.finish();
   file.commit();
 }
 
 std::string calibration_header(const std::vector<std::string>& heads, bool geo) {
-  std::string header = "pair_id,scene_id,range_num,heading_num";
-  for (const auto& h : heads) header += "," + h;
-  return header + "," + io::heading_column() + (geo ? "," + io::distance_geo_column() + "\n" : "\n");
+  std::vector<std::string> columns{"pair_id", "scene_id", "range_num", "heading_num"};
+  columns.insert(columns.end(), heads.begin(), heads.end());
+  columns.push_back(io::heading_column());
+  if (geo) columns.push_back(io::distance_geo_column());
+  return io::csv_header(columns, io::LineEnd::lf);
 }
 
 }  // namespace
 
 void write_synthetic_csv(const std::filesystem::path& path, const SyntheticGenerator& generator, const LogSink& log) {
-  write_rows(path, generator.config().rows, calibration_header(default_head_names(), true), [&](std::size_t i, fmt::memory_buffer& buf) {
+  write_rows(path, generator.config().rows, calibration_header(default_head_names(), true), [&](std::size_t i, Line& line) {
     const SyntheticRow r = generator.row(i);
-    fmt::format_to(std::back_inserter(buf), "{},{},{},{}", i, SyntheticGenerator::scene_name(r.scene), r.range, r.heading);
-    for (double c : r.candidates) {
-      buf.push_back(',');
-      io::append_fixed(buf, c, 6);
-    }
-    buf.push_back(',');
-    io::append_fixed(buf, r.heading_pred, 6);
-    buf.push_back(',');
-    io::append_fixed(buf, r.distance_geo, 6);
-    buf.push_back('\n');
+    line.integer(static_cast<long long>(i)).raw(SyntheticGenerator::scene_name(r.scene)).shortest(r.range).shortest(r.heading);
+    for (double c : r.candidates) line.fixed(c, 6);
+    line.fixed(r.heading_pred, 6).fixed(r.distance_geo, 6);
   }, log);
 }
 
 void write_labelled_table(const std::filesystem::path& path, const LabelledTable& table, const LogSink& log) {
   table.validate();
-  write_rows(path, table.rows(), calibration_header(table.head_names, table.has_geo()), [&](std::size_t i, fmt::memory_buffer& buf) {
-    fmt::format_to(std::back_inserter(buf), "{},{},{},{}", i, io::csv_field(table.scene_names[table.scene[i]]),
-                   table.range[i], table.heading[i]);
-    for (std::size_t m = 0; m < table.heads; ++m) {
-      buf.push_back(',');
-      io::append_fixed(buf, table.candidate(i, m), 6);
-    }
-    buf.push_back(',');
-    io::append_fixed(buf, table.heading_pred[i], 6);
-    if (table.has_geo()) {
-      buf.push_back(',');
-      io::append_fixed(buf, table.distance_geo[i], 6);
-    }
-    buf.push_back('\n');
+  write_rows(path, table.rows(), calibration_header(table.head_names, table.has_geo()), [&](std::size_t i, Line& line) {
+    line.integer(static_cast<long long>(i)).text(table.scene_names[table.scene[i]]);
+    line.shortest(table.range[i]).shortest(table.heading[i]);
+    for (std::size_t m = 0; m < table.heads; ++m) line.fixed(table.candidate(i, m), 6);
+    line.fixed(table.heading_pred[i], 6);
+    if (table.has_geo()) line.fixed(table.distance_geo[i], 6);
   }, log);
 }
 
 void write_feature_csv(const std::filesystem::path& path, const SyntheticGenerator& generator, const LogSink& log) {
   const std::size_t features = generator.config().feature_count;
   if (features == 0) throw InvalidArgument("write_feature_csv: the generator has feature_count = 0");
-  std::string header = "pair_id,scene_id,range_num,heading_num,is_valid";
-  for (std::size_t j = 0; j < features; ++j) header += "," + SyntheticGenerator::feature_name(j);
-  header += "\n";
+  std::vector<std::string> columns{"pair_id", "scene_id", "range_num", "heading_num", "is_valid"};
+  for (std::size_t j = 0; j < features; ++j) columns.push_back(SyntheticGenerator::feature_name(j));
   std::vector<float> values(features);
-  write_rows(path, generator.config().rows, header, [&](std::size_t i, fmt::memory_buffer& buf) {
+  write_rows(path, generator.config().rows, io::csv_header(columns, io::LineEnd::lf), [&](std::size_t i, Line& line) {
     const SyntheticRow r = generator.row(i);
     const bool valid = generator.feature_row_valid(i);
-    fmt::format_to(std::back_inserter(buf), "{},{},{},{},{}", i, SyntheticGenerator::scene_name(r.scene), r.range,
-                   r.heading, valid ? "True" : "False");
+    line.integer(static_cast<long long>(i)).raw(SyntheticGenerator::scene_name(r.scene)).shortest(r.range);
+    line.shortest(r.heading).raw(valid ? "True" : "False");
     generator.features(i, r, values.data());
-    for (float v : values) fmt::format_to(std::back_inserter(buf), ",{:.6g}", v);
-    buf.push_back('\n');
+    for (float v : values) line.general(v, 6);
   }, log);
 }
 

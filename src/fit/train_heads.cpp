@@ -12,11 +12,8 @@
 #include "rasr/fit/split.hpp"
 #include "rasr/fit/table.hpp"
 #include "rasr/heads.hpp"
-#include "rasr/formats/atomic_file.hpp"
 #include "rasr/formats/checkpoint_writer.hpp"
-#include "rasr/io/csv.hpp"
-#include "rasr/io/format.hpp"
-#include "rasr/io/pair_table.hpp"
+#include "rasr/io/feature_table.hpp"
 #include "rasr/io/progress.hpp"
 
 namespace rasr::fit {
@@ -29,54 +26,7 @@ constexpr double kRangeScale = 132.0;
 
 // ---- data -------------------------------------------------------------------------------------
 
-struct FeatureTable {
-  std::vector<std::string> names;
-  std::vector<float> x;  // rows x names
-  std::vector<float> range, heading;
-  std::vector<char> valid;
-  std::vector<std::uint32_t> scene;
-  std::size_t rows() const { return range.size(); }
-};
-
-// The rows of the columns `names` (none: io::training_feature_columns of the header), the labels,
-// the is_valid flags and scene ids.
-FeatureTable read_features(const std::filesystem::path& path, const std::optional<std::vector<std::string>>& names,
-                           bool progress, const LogSink& log) {
-  io::CsvReader csv(path);
-  FeatureTable t;
-  t.names = names ? *names : io::training_feature_columns(csv.header(), path.string());
-  std::vector<std::size_t> cols;
-  for (const auto& name : t.names) cols.push_back(csv.require_column(name));
-  const std::size_t range_col = csv.require_column("range_num");
-  const std::size_t heading_col = csv.require_column("heading_num");
-  const auto valid_col = csv.column("is_valid");
-  const auto scene_col = csv.column("scene_id");
-  std::unordered_map<std::string, std::uint32_t> scenes;
-  io::Progress bar("reading " + path.filename().string(), csv.file_size(), "bytes", log);
-  while (csv.next()) {
-    const double d = csv.number(range_col), h = csv.number(heading_col);
-    if (!std::isfinite(d) || !std::isfinite(h)) throw InputError(csv.where(range_col) + ": labels must be finite");
-    t.range.push_back(static_cast<float>(d));
-    t.heading.push_back(static_cast<float>(h));
-    t.valid.push_back(valid_col ? io::is_valid_flag(csv.field(*valid_col)) : 1);
-    std::uint32_t s = 0;
-    if (scene_col) s = scenes.emplace(std::string(csv.field(*scene_col)), static_cast<std::uint32_t>(scenes.size())).first->second;
-    t.scene.push_back(s);
-    for (std::size_t c : cols) {
-      double v = 0;
-      // As the reference: a cell that does not parse or is not finite counts as 0.
-      if (!io::try_parse_double(csv.field(c), v) || !std::isfinite(v)) v = 0;
-      t.x.push_back(static_cast<float>(v));
-    }
-    if (progress && (t.rows() & 0x3ff) == 0) bar.update(csv.bytes_read());
-  }
-  if (progress) {
-    bar.update(csv.file_size());
-    bar.finish();
-  }
-  if (t.rows() == 0) throw InputError(path.string() + ": no data rows");
-  return t;
-}
+using FeatureTable = io::TrainingTable;
 
 // ---- models (module and parameter names as the released PyTorch modules) ----------------------
 
@@ -322,7 +272,7 @@ void build_tensors(TrainingSet& t) {
 
 TrainingSet training_set(const std::filesystem::path& features_csv, const HeadTrainingOptions& options) {
   TrainingSet t;
-  t.table = read_features(features_csv, options.feature_names, options.progress, options.log);
+  t.table = io::read_training_table(features_csv, options.feature_names, options.progress, options.log);
   t.n = t.table.rows();
   t.f = t.table.names.size();
   split_rows(t, features_csv, options);
@@ -433,13 +383,7 @@ nlohmann::json train_head(const HeadSpec& spec, const TrainingSet& t, const std:
   const std::filesystem::path file = out_dir / (spec.name + ".pt");
   formats::save_torch_checkpoint(file, released_checkpoint(*net, spec, t, options, epoch_loss));
   if (options.write_predictions) {
-    std::string csv = "row,range_pred\n";
-    for (std::size_t i = 0; i < t.n; ++i) {
-      csv += std::to_string(i) + ",";
-      io::append_fixed(csv, p[i], 6);
-      csv += '\n';
-    }
-    formats::write_file_atomically(out_dir / ("predictions_" + spec.name + ".csv"), csv);
+    io::write_head_predictions(out_dir / ("predictions_" + spec.name + ".csv"), p, t.n);
   }
   return {{"head", spec.name},
           {"family", spec.family},

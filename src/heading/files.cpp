@@ -3,7 +3,7 @@
 #include <cmath>
 
 #include "rasr/error.hpp"
-#include "rasr/formats/atomic_file.hpp"
+#include "rasr/io/csv_writer.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/heading_predictions.hpp"
 #include "rasr/io/progress.hpp"
@@ -143,7 +143,7 @@ RidgePredictReport predict_ridge_headings(const RidgeHeadingModel& model, const 
   options.means = &model.mean;
   CsvReader csv(features);
   RowParser parser(csv, options);
-  formats::AtomicFile file(out);
+  io::CsvFile file(out);
   file.write(heading_predictions_header(parser.metadata_names));
   Progress bar("rasr-heading: " + features.filename().string(), csv.file_size(), "bytes", log);
   RidgePredictReport report;

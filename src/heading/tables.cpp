@@ -3,7 +3,7 @@
 #include <algorithm>
 
 #include "rasr/error.hpp"
-#include "rasr/formats/atomic_file.hpp"
+#include "rasr/io/csv_writer.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/heading/files.hpp"
 #include "rasr/io/heading_predictions.hpp"
@@ -76,7 +76,7 @@ std::size_t write_geometric_headings(const PointMapSources& sources, const fs::p
                                      const GeometricTableOptions& options) {
   std::vector<std::string> extra_names;
   if (options.diagnostics) extra_names = {"yaw_ab_deg", "yaw_ba_deg", "scale_ab", "scale_ba", "inliers_ab", "inliers_ba"};
-  formats::AtomicFile file(out);
+  io::CsvFile file(out);
   file.write(io::geometric_headings_header(sources.metadata_names, extra_names));
   io::Progress progress("rasr-heading geometric", sources.sources.size(), "pairs", options.log);
   for (std::size_t i = 0; i < sources.sources.size(); ++i) {

@@ -11,11 +11,14 @@
 #include <fstream>
 #include <optional>
 #include <system_error>
+#include <unordered_map>
 
 #include <fmt/format.h>
 
 #include "rasr/error.hpp"
 #include "rasr/io/csv.hpp"
+#include "rasr/io/csv_writer.hpp"
+#include "rasr/io/progress.hpp"
 
 namespace rasr::io {
 namespace fs = std::filesystem;
@@ -369,5 +372,54 @@ void TableWriter::commit() {
 FeatureTableWriter::FeatureTableWriter(fs::path out, std::vector<std::string> feature_names, bool resume)
     : TableWriter(std::move(out), feature_table_header(feature_names), resume, feature_names.size()),
       names_(std::move(feature_names)) {}
+
+TrainingTable read_training_table(const std::filesystem::path& path, const std::optional<std::vector<std::string>>& names,
+                                  bool progress, const LogSink& log) {
+  CsvReader csv(path);
+  TrainingTable t;
+  t.names = names ? *names : training_feature_columns(csv.header(), path.string());
+  std::vector<std::size_t> cols;
+  for (const auto& name : t.names) cols.push_back(csv.require_column(name));
+  const std::size_t range_col = csv.require_column("range_num");
+  const std::size_t heading_col = csv.require_column("heading_num");
+  const auto valid_col = csv.column("is_valid");
+  const auto scene_col = csv.column("scene_id");
+  std::unordered_map<std::string, std::uint32_t> scenes;
+  Progress bar("reading " + path.filename().string(), csv.file_size(), "bytes", log);
+  while (csv.next()) {
+    const double d = csv.number(range_col), h = csv.number(heading_col);
+    if (!std::isfinite(d) || !std::isfinite(h)) throw InputError(csv.where(range_col) + ": labels must be finite");
+    t.range.push_back(static_cast<float>(d));
+    t.heading.push_back(static_cast<float>(h));
+    t.valid.push_back(valid_col ? is_valid_flag(csv.field(*valid_col)) : 1);
+    std::uint32_t s = 0;
+    if (scene_col) s = scenes.emplace(std::string(csv.field(*scene_col)), static_cast<std::uint32_t>(scenes.size())).first->second;
+    t.scene.push_back(s);
+    for (std::size_t c : cols) {
+      double v = 0;
+      // As the reference: a cell that does not parse or is not finite counts as 0.
+      if (!try_parse_double(csv.field(c), v) || !std::isfinite(v)) v = 0;
+      t.x.push_back(static_cast<float>(v));
+    }
+    if (progress && (t.rows() & 0x3ff) == 0) bar.update(csv.bytes_read());
+  }
+  if (progress) {
+    bar.update(csv.file_size());
+    bar.finish();
+  }
+  if (t.rows() == 0) throw InputError(path.string() + ": no data rows");
+  return t;
+}
+
+void write_head_predictions(const std::filesystem::path& path, const float* range_pred, std::size_t rows) {
+  CsvFile file(path);
+  std::string lines = csv_header({"row", "range_pred"}, LineEnd::lf);
+  for (std::size_t i = 0; i < rows; ++i) {
+    CsvLine<std::string>(lines, LineEnd::lf).integer(static_cast<long long>(i)).fixed(range_pred[i], 6).end();
+    file.write_if_large(lines);
+  }
+  file.write_all(lines);
+  file.commit();
+}
 
 }  // namespace rasr::io

@@ -16,15 +16,16 @@
 #include "rasr/io/csv.hpp"
 
 namespace rasr::io {
+
+VerifyCheck verify_check(bool ok, std::string line) { return {ok, fmt::format("{:<4}  {}", ok ? "ok" : "FAIL", line)}; }
 namespace fs = std::filesystem;
 namespace {
 
 std::string file_name(const std::string& path) { return fs::path(path).filename().string(); }
 
-VerifyCheck check(bool ok, std::string line) { return {ok, fmt::format("{:<4}  {}", ok ? "ok" : "FAIL", line)}; }
 
 VerifyCheck failed(const std::string& name, const fs::path& path, const std::string& what) {
-  return check(false, fmt::format("{} ({}): {}", name, path.string(), what));
+  return verify_check(false, fmt::format("{} ({}): {}", name, path.string(), what));
 }
 
 // Checks in order of cost, each only when the cheaper ones passed: a file of the wrong size is
@@ -32,7 +33,7 @@ VerifyCheck failed(const std::string& name, const fs::path& path, const std::str
 VerifyCheck check_file(const FrozenManifest::File& entry, const fs::path& path) {
   const std::string name = file_name(entry.path);
   std::error_code ec;
-  if (!fs::exists(path, ec)) return check(false, fmt::format("{}: missing file {}", name, path.string()));
+  if (!fs::exists(path, ec)) return verify_check(false, fmt::format("{}: missing file {}", name, path.string()));
   try {
     const std::uint64_t bytes = formats::require_regular_file(path);
     if (bytes != entry.bytes) {
@@ -51,10 +52,10 @@ VerifyCheck check_file(const FrozenManifest::File& entry, const fs::path& path) 
         return failed(name, path, "no column " + formats::capped_list(missing, missing.size()));
       }
     }
-    return check(true, fmt::format("{}: {} bytes, sha256 {}", name, bytes, sha));
+    return verify_check(true, fmt::format("{}: {} bytes, sha256 {}", name, bytes, sha));
   } catch (const Error& e) {
     // Unreadable, not a regular file, a header that cannot be read: a failed check like the others.
-    return check(false, fmt::format("{}: {}", name, e.what()));
+    return verify_check(false, fmt::format("{}: {}", name, e.what()));
   }
 }
 
@@ -136,101 +137,20 @@ bool verify_inputs(const FrozenManifest& manifest, const std::vector<fs::path>& 
       }
     }
     if (matches.empty()) {
-      emit(check(false, fmt::format("{}: missing file (no input of that name)", name)));
+      emit(verify_check(false, fmt::format("{}: missing file (no input of that name)", name)));
     } else if (matches.size() > 1) {
       std::vector<std::string> paths;
       for (std::size_t i : matches) paths.push_back(inputs[i].string());
-      emit(check(false, fmt::format("{}: {} inputs of that name ({}): which one is the artifact is ambiguous", name,
+      emit(verify_check(false, fmt::format("{}: {} inputs of that name ({}): which one is the artifact is ambiguous", name,
                                     matches.size(), formats::capped_list(paths, paths.size()))));
     } else {
       emit(check_file(entry, inputs[matches.front()]));
     }
   }
   for (std::size_t i = 0; i < inputs.size(); ++i) {
-    if (!listed[i]) emit(check(false, fmt::format("{}: an input the manifest does not list", inputs[i].string())));
+    if (!listed[i]) emit(verify_check(false, fmt::format("{}: an input the manifest does not list", inputs[i].string())));
   }
   return all;
-}
-
-bool verify_outputs(const FrozenManifest& manifest, const CalibrateFilesReport& report, const CheckSink& sink) {
-  bool all = true;
-  auto emit = [&](bool ok, const std::string& line) {
-    all = all && ok;
-    sink(check(ok, line));
-  };
-  for (const auto& [path, expected] : {std::pair{report.result_txt, manifest.result_txt_sha256},
-                                       std::pair{report.result_zip, manifest.result_zip_sha256}}) {
-    if (expected.empty()) continue;
-    const std::string sha = formats::sha256_file(path);
-    emit(sha == expected, fmt::format("{}: sha256 {}{}", path.filename().string(), sha,
-                                      sha == expected ? "" : ", expected " + expected));
-  }
-  for (const auto& [what, got, expected] : {std::tuple{"rows", report.rows, manifest.rows},
-                                            std::tuple{"self-pairs", report.self_pairs, manifest.self_pairs}}) {
-    if (!expected) continue;
-    emit(got == *expected,
-         fmt::format("{}: {}{}", what, got, got == *expected ? "" : fmt::format(", expected {}", *expected)));
-  }
-  return all;
-}
-
-bool calibrate_verified(const Calibration& calibration, CalibrateFilesOptions options, const FrozenManifest& manifest,
-                        const CheckSink& sink) {
-  std::vector<fs::path> inputs = options.head_csvs;
-  inputs.push_back(options.heading_csv);
-  if (!verify_inputs(manifest, inputs, sink)) return false;
-  // The manifest's counts are checks of their own, reported as lines.
-  options.expected_rows.reset();
-  options.expected_self_pairs.reset();
-  options.official_counts = false;
-  options.write_zip = true;
-  // The outputs are written to a folder of their own inside --out (one file system, so the
-  // renames below are atomic) and appear in --out only once every check passed: a result that
-  // failed verification is never left where a verified one is expected.
-  const fs::path out_dir = options.out_dir;
-  const fs::path staging = out_dir / fmt::format(".rasr-verify-{}", ::getpid());
-  std::error_code ec;
-  fs::remove_all(staging, ec);
-  options.out_dir = staging;
-  struct Cleanup {
-    fs::path dir;
-    ~Cleanup() {
-      std::error_code e;
-      fs::remove_all(dir, e);
-    }
-  } cleanup{staging};
-  CalibrateFilesReport report;
-  try {
-    report = calibrate_files(calibration, options);
-  } catch (const InputError& e) {
-    sink(check(false, fmt::format("calibration: {}", e.what())));
-    return false;
-  }
-  if (!verify_outputs(manifest, report, sink)) return false;
-  for (fs::path* file : {&report.distance_csv, &report.heading_csv, &report.result_txt, &report.result_zip}) {
-    const fs::path target = out_dir / file->filename();
-    fs::rename(*file, target, ec);
-    if (ec) throw IoError(target, ec.value(), "cannot rename the verified output into place");
-    *file = target;
-  }
-  formats::sync_directory(out_dir);
-  return true;
-}
-
-VerifyOutcome calibrate_verified(const Calibration& calibration, const CalibrateFilesOptions& options,
-                                 const fs::path& manifest_path, const CheckSink& sink) {
-  VerifyOutcome outcome;
-  FrozenManifest manifest;
-  try {
-    manifest = read_frozen_manifest(manifest_path);
-  } catch (const Error& e) {
-    // A malformed manifest proves nothing: a failed check, named like the others.
-    sink(check(false, e.what()));
-    return outcome;
-  }
-  outcome.manifest_name = manifest.name;
-  outcome.reproduced = calibrate_verified(calibration, options, manifest, sink);
-  return outcome;
 }
 
 }  // namespace rasr::io

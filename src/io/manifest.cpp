@@ -4,8 +4,8 @@
 #include <unordered_map>
 
 #include "rasr/error.hpp"
-#include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/csv.hpp"
+#include "rasr/io/csv_writer.hpp"
 #include "rasr/io/dataset.hpp"
 #include "rasr/io/format.hpp"
 #include "rasr/io/pair_table.hpp"
@@ -57,20 +57,18 @@ std::vector<PairRecord> read_manifest(const std::filesystem::path& path) {
 }
 
 void write_manifest(const std::filesystem::path& path, const std::vector<PairRecord>& records) {
-  formats::AtomicFile file(path);
-  std::string line;
-  for (const std::string& c : manifest_columns()) line += c + ",";
-  line.back() = '\r';
-  file.write(line + "\n");
+  CsvFile file(path);
+  std::string lines = csv_header({manifest_columns().begin(), manifest_columns().end()}, LineEnd::crlf);
   for (const PairRecord& r : records) {
-    line = std::to_string(r.manifest_index) + ",";
-    for (const std::string* s : {&r.scene_id, &r.pair_id, &r.json_rel_path, &r.image_a, &r.image_b})
-      line += csv_field(*s) + ",";
+    CsvLine<std::string> line(lines, LineEnd::crlf);
+    line.integer(static_cast<long long>(r.manifest_index));
+    for (const std::string* s : {&r.scene_id, &r.pair_id, &r.json_rel_path, &r.image_a, &r.image_b}) line.text(*s);
     // An unlabelled pair (the test split) is left empty.
-    for (double v : {r.heading_num, r.range_num}) line += (std::isnan(v) ? std::string() : python_float(v)) + ",";
-    line.back() = '\r';
-    file.write(line + "\n");
+    for (double v : {r.heading_num, r.range_num}) std::isnan(v) ? line.empty() : line.python(v);
+    line.end();
+    file.write_if_large(lines);
   }
+  file.write_all(lines);
   file.commit();
 }
 

@@ -7,7 +7,7 @@
 #include "rasr/descriptor.hpp"
 #include "rasr/error.hpp"
 #include "rasr/io/csv.hpp"
-#include "rasr/io/format.hpp"  // python_float
+#include "rasr/io/csv_writer.hpp"
 
 namespace rasr::io {
 namespace {
@@ -73,26 +73,21 @@ bool is_valid_flag(std::string_view text) noexcept {
 
 std::string feature_table_header(const std::vector<std::string>& feature_names) {
   std::string line;
-  for (const std::string& c : pair_leading_columns()) line += c + ",";
-  for (const std::string& n : feature_names) line += csv_field(n) + ",";
-  line.pop_back();
-  return line + "\r\n";
+  CsvLine<std::string>(line, LineEnd::crlf).texts(pair_leading_columns()).texts(feature_names).end();
+  return line;
 }
 
 std::string feature_table_line(const PairRow& row, std::size_t feature_count) {
-  std::string line;
-  line.reserve(64 + 22 * feature_count);
-  line += std::to_string(row.manifest_index) + ",";
-  for (const std::string* s : {&row.scene_id, &row.pair_id, &row.json_rel_path, &row.image_a, &row.image_b})
-    line += csv_field(*s) + ",";
-  line += python_float(row.heading_num) + "," + python_float(row.range_num) + ",";
-  line += row.is_valid ? "True," : "False,";
-  line += csv_field(row.failure_reason) + "," + python_float(row.pair_wall_seconds);
-  for (std::size_t i = 0; i < feature_count; ++i) {
-    line += ',';
-    if (i < row.features.size()) line += python_float(row.features[i]);
-  }
-  return line + "\r\n";
+  std::string text;
+  text.reserve(64 + 22 * feature_count);
+  CsvLine<std::string> line(text, LineEnd::crlf);
+  line.integer(static_cast<long long>(row.manifest_index));
+  for (const std::string* s : {&row.scene_id, &row.pair_id, &row.json_rel_path, &row.image_a, &row.image_b}) line.text(*s);
+  line.python(row.heading_num).python(row.range_num).raw(row.is_valid ? "True" : "False");
+  line.text(row.failure_reason).python(row.pair_wall_seconds);
+  for (std::size_t i = 0; i < feature_count; ++i) i < row.features.size() ? line.python(row.features[i]) : line.empty();
+  line.end();
+  return text;
 }
 
 std::vector<std::string> training_feature_columns(const std::vector<std::string>& header, const std::string& where) {

@@ -3,12 +3,8 @@
 #include <fmt/format.h>
 
 #include <algorithm>
-#include <cerrno>
 #include <chrono>
 #include <thread>
-
-#include <fcntl.h>
-#include <unistd.h>
 
 #include "rasr/error.hpp"
 
@@ -146,25 +142,6 @@ FrameLine navigate_frame(const Navigator& nav, const fs::path& frame, bool verbo
                              watched->captured_unix_s, unix_now_seconds() - watched->captured_unix_s, watched->skipped);
   }
   return line;
-}
-
-LineFile::LineFile(const fs::path& path) : path_(path) {
-  fd_ = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_APPEND | O_CLOEXEC, 0644);
-  if (fd_ < 0) throw IoError(path, errno, "cannot open for writing");
-}
-
-LineFile::~LineFile() {
-  if (fd_ >= 0) ::close(fd_);
-}
-
-void LineFile::append(const std::string& line) {
-  std::size_t done = 0;
-  while (done < line.size()) {
-    const ssize_t n = ::write(fd_, line.data() + done, line.size() - done);
-    if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) throw IoError(path_, errno, "write failed");
-    done += static_cast<std::size_t>(n);
-  }
 }
 
 bool is_image_file(const fs::path& p) { return io::is_frame_file(p); }

@@ -18,6 +18,7 @@
 #include "rasr/io/config.hpp"
 #include "rasr/io/format.hpp"
 #include "rasr/io/head_files.hpp"
+#include "rasr/io/model_bundle.hpp"
 #include "rasr/io/paths.hpp"
 #include "rasr/image/preprocess.hpp"
 #include "rasr/io/progress.hpp"
@@ -62,27 +63,6 @@ double like_file(double value) {
   char* end = io::format_fixed(buf, value, 6);
   *end = '\0';
   return std::strtod(buf, nullptr);
-}
-
-void require_file(const fs::path& path, const std::string& what) {
-  std::error_code ec;
-  if (!fs::exists(path, ec)) throw ConfigError(what + " not found: " + path.string());
-}
-
-// A MASt3R checkpoint under `dir`: model.safetensors (+ config.json), else the only *.pth, in
-// dir or dir/mast3r.
-std::optional<fs::path> find_backbone(const fs::path& dir) {
-  for (const fs::path& d : {dir, dir / "mast3r"}) {
-    std::error_code ec;
-    if (!fs::is_directory(d, ec)) continue;
-    if (fs::exists(d / "model.safetensors") && fs::exists(d / "config.json")) return d;
-    std::vector<fs::path> pth;
-    for (const auto& e : fs::directory_iterator(d, ec)) {
-      if (e.is_regular_file() && e.path().extension() == ".pth") pth.push_back(e.path());
-    }
-    if (pth.size() == 1) return pth.front();
-  }
-  return std::nullopt;
 }
 
 // A view as the 8-bit RGB image the reference's PIL convert('RGB') gives: channel copies (grey
@@ -269,42 +249,14 @@ struct Navigator::Impl {
 
 // Every default resolved to a concrete path, every file checked to exist.
 NavigatorConfig resolve_navigator_config(NavigatorConfig c, bool need_backbone) {
-  const bool explicit_dir = !c.models_dir.empty();
-  std::error_code ec;
-  if (explicit_dir && !fs::is_directory(c.models_dir, ec)) {
-    throw ConfigError("models directory not found: " + c.models_dir.string());
-  }
-  // The bundled release folder is looked up only for what is still missing: with every path
-  // given, no models folder is consulted (an install tree moved elsewhere still runs).
-  auto defaults_dir = [&]() -> const fs::path& {
-    if (c.models_dir.empty()) c.models_dir = io::release_dir();
-    return c.models_dir;
-  };
-  auto from_dir_or_release = [&](fs::path& p, const char* file) {
-    if (!p.empty()) return;
-    if (explicit_dir && fs::exists(c.models_dir / file, ec)) p = c.models_dir / file;
-    else p = io::release_dir() / file;
-  };
-  from_dir_or_release(c.calibration, "lastmeter_config.json");
-  from_dir_or_release(c.heading_transform, "heading_transform.json");
-  require_file(c.calibration, "calibration config");
-  require_file(c.heading_transform, "heading transform");
-  // The heading estimator is the configuration's choice (heading_model), never a file's presence.
-  if (!c.heading_model.empty()) require_file(c.heading_model, "heading model");
-  if (c.heads.empty()) c.heads = io::resolve_head_files(defaults_dir());
-  for (const auto& h : c.heads) require_file(h, "head checkpoint");
-  if (!need_backbone) {
-    // the caller supplies the model
-  } else if (c.backbone.empty()) {
-    if (auto found = find_backbone(defaults_dir())) {
-      c.backbone = *found;
-    } else {
-      throw ConfigError("no backbone checkpoint: none given and none found in " + c.models_dir.string() +
-                        " (model.safetensors + config.json, or one *.pth); pass NavigatorConfig::backbone "
-                        "(rasr-run --backbone), e.g. MASt3R_ViTLarge_BaseDecoder_512_catmlpdpt_metric.pth");
-    }
-  }
-  if (need_backbone) require_file(c.backbone, "backbone checkpoint");
+  io::ModelBundle files{c.models_dir, c.backbone, c.heads, c.calibration, c.heading_transform, c.heading_model};
+  files = io::resolve_model_bundle(std::move(files), need_backbone);
+  c.models_dir = files.models_dir;
+  c.backbone = files.backbone;
+  c.heads = files.heads;
+  c.calibration = files.calibration;
+  c.heading_transform = files.heading_transform;
+  c.heading_model = files.heading_model;
   if (c.image_size < 16) throw ConfigError("image_size must be >= 16, got " + std::to_string(c.image_size));
   return c;
 }

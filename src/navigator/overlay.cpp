@@ -5,7 +5,6 @@
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
-#include <cerrno>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -13,6 +12,7 @@
 #include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 #include "rasr/image/preprocess.hpp"
+#include "rasr/io/output_file.hpp"
 
 namespace rasr {
 namespace fs = std::filesystem;
@@ -77,18 +77,7 @@ void write_command_overlay(const fs::path& current, const Command& c, const fs::
 
     std::vector<unsigned char> png;
     if (!cv::imencode(".png", img, png)) throw InputError(out.string() + ": write_command_overlay: PNG encoding failed");
-    const fs::path tmp = out.parent_path() / ("." + out.filename().string() + ".tmp");
-    std::FILE* f = std::fopen(tmp.c_str(), "wb");
-    if (!f) throw IoError(tmp, errno, "cannot open for writing");
-    const bool written = std::fwrite(png.data(), 1, png.size(), f) == png.size();
-    const int write_errno = errno;
-    if (std::fclose(f) != 0 || !written) {
-      fs::remove(tmp);
-      throw IoError(tmp, written ? errno : write_errno, "write failed");
-    }
-    std::error_code ec;
-    fs::rename(tmp, out, ec);
-    if (ec) throw IoError(out, ec.value(), "cannot rename the overlay into place");
+    io::write_file(out, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
   } catch (...) {
     rethrow_as_error("write_command_overlay: " + out.string());
   }

@@ -17,7 +17,6 @@
 #include <vector>
 
 #include "encoder_cache.hpp"
-#include "ordered_table.hpp"
 #include "rasr/backbone.hpp"
 #include "rasr/calibration.hpp"
 #include "rasr/dependency_error.hpp"
@@ -26,6 +25,7 @@
 #include "rasr/io/dataset.hpp"
 #include "rasr/io/heading_predictions.hpp"
 #include "rasr/io/manifest.hpp"
+#include "rasr/io/ordered_table.hpp"
 #include "rasr/io/progress.hpp"
 #include "rasr/io/shard_identity.hpp"
 #include "rasr/image/preprocess.hpp"
@@ -76,9 +76,9 @@ struct Run {
   image::PreprocessOptions prep;
   // open_tables (the writers before the ordered tables that refer to them), plan
   std::unique_ptr<io::FeatureTableWriter> feature_table;
-  std::unique_ptr<detail::OrderedTable> features;
+  std::unique_ptr<io::OrderedTable> features;
   std::unique_ptr<io::TableWriter> heading_table;
-  std::unique_ptr<detail::OrderedTable> heading;  // null: no heading table
+  std::unique_ptr<io::OrderedTable> heading;  // null: no heading table
   std::vector<std::size_t> todo;                  // indices into `all`, manifest order
   // compute_rows
   detail::EncoderCache cache;
@@ -367,11 +367,11 @@ void open_tables(Run& run) {
   const auto& names = descriptor::feature_names();
   run.feature_table = std::make_unique<io::FeatureTableWriter>(
       options.out, std::vector<std::string>(names.begin(), names.end()), options.resume);
-  run.features = std::make_unique<detail::OrderedTable>(*run.feature_table, options.resume);
+  run.features = std::make_unique<io::OrderedTable>(*run.feature_table, options.resume);
   if (options.heading_out) {
     run.heading_table = std::make_unique<io::TableWriter>(
         *options.heading_out, io::geometric_headings_header(io::heading_metadata_columns()), options.resume);
-    run.heading = std::make_unique<detail::OrderedTable>(*run.heading_table, options.resume);
+    run.heading = std::make_unique<io::OrderedTable>(*run.heading_table, options.resume);
   }
   run.summary.already = run.feature_table->existing().size();
 }

@@ -1,3 +1,4 @@
+// The split job's orchestration: one context, the three stages and what each hands the next.
 #include "rasr/pipeline/split_job.hpp"
 
 #include <fmt/format.h>
@@ -14,20 +15,24 @@
 #include "rasr/backbone.hpp"
 #include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
-#include "rasr/formats/atomic_file.hpp"
 #include "rasr/formats/input_file.hpp"
 #include "rasr/formats/json.hpp"
 #include "rasr/formats/limits.hpp"
 #include "rasr/heading/files.hpp"
 #include "rasr/heading_estimators.hpp"
-#include "rasr/io/calibrate_files.hpp"
+#include "rasr/batch/calibrate_files.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/dataset.hpp"
 #include "rasr/io/feature_table.hpp"
+#include "rasr/batch/run_heads.hpp"
 #include "rasr/io/head_files.hpp"
+#include "rasr/io/heading_predictions.hpp"
+#include "rasr/io/invalid_rows.hpp"
+#include "rasr/io/output_file.hpp"
 #include "rasr/io/progress.hpp"
 #include "rasr/pipeline/extract.hpp"
+#include "split_job_freshness.hpp"
 
 namespace rasr::pipeline {
 namespace fs = std::filesystem;
@@ -38,127 +43,21 @@ using Clock = std::chrono::steady_clock;
 constexpr std::size_t kInvalidShown = 10;
 
 using io::seconds_since;
-
-bool file_exists(const fs::path& p) {
-  std::error_code ec;
-  return fs::exists(p, ec);
-}
-
-// Make's rule: every output exists and none is older than any input.
-bool up_to_date(const std::vector<fs::path>& outputs, const std::vector<fs::path>& inputs) {
-  std::error_code ec;
-  fs::file_time_type oldest_output = fs::file_time_type::max();
-  for (const auto& o : outputs) {
-    const auto t = fs::last_write_time(o, ec);
-    if (ec) return false;
-    oldest_output = std::min(oldest_output, t);
-  }
-  for (const auto& i : inputs) {
-    const auto t = fs::last_write_time(i, ec);
-    if (!ec && t > oldest_output) return false;
-  }
-  return true;
-}
-
-void require_input(const fs::path& p, const std::string& how) {
-  if (!file_exists(p)) throw InputError(p.string() + " not found: " + how);
-}
+using detail::absolute_text;
+using detail::file_exists;
+using detail::previous_settings;
+using detail::require_input;
+using detail::up_to_date;
 
 void say(const SplitJobOptions& o, const std::string& text) {
   if (o.progress) io::log(o.log, LogLevel::info, "rasr-pairuav: " + text);
 }
 
-// Every row whose is_valid is not true, and the number of rows.
-std::vector<InvalidRow> invalid_rows_of(const fs::path& features, std::size_t& rows) {
-  io::CsvReader csv(features);
-  const std::size_t index = csv.require_column("manifest_index"), valid = csv.require_column("is_valid");
-  const auto rel = csv.column("json_rel_path"), reason = csv.column("failure_reason");
-  std::vector<InvalidRow> out;
-  rows = 0;
-  while (csv.next()) {
-    ++rows;
-    if (io::is_valid_flag(csv.field(valid))) continue;
-    InvalidRow r;
-    r.manifest_index = static_cast<std::size_t>(io::parse_int(csv.field(index), csv.where(index)));
-    if (rel) r.json_rel_path = std::string(csv.field(*rel));
-    if (reason) r.failure_reason = std::string(csv.field(*reason));
-    out.push_back(std::move(r));
-  }
-  return out;
-}
-
-// Rows of a heading CSV without a finite heading_pred (a failed pair, or a geometric fit that
-// found no rotation), as InvalidRows.
-std::vector<InvalidRow> rows_without_heading(const fs::path& heading) {
-  io::CsvReader csv(heading);
-  const std::size_t index = csv.require_column("manifest_index"), value = csv.require_column("heading_pred");
-  const auto rel = csv.column("json_rel_path");
-  std::vector<InvalidRow> out;
-  while (csv.next()) {
-    double phi = 0;
-    if (io::try_parse_double(csv.field(value), phi) && std::isfinite(phi)) continue;
-    InvalidRow r;
-    r.manifest_index = static_cast<std::size_t>(io::parse_int(csv.field(index), csv.where(index)));
-    if (rel) r.json_rel_path = std::string(csv.field(*rel));
-    r.failure_reason = "heading:no finite heading estimate (\"" + std::string(csv.field(value)) + "\")";
-    out.push_back(std::move(r));
-  }
-  return out;
-}
-
-// A copy of a heading CSV in which a heading_pred that is not finite becomes 0 (what a submission
-// must hold for a pair without an estimate; only with --allow-invalid).
-void write_packaged_heading(const fs::path& heading, const fs::path& out) {
-  io::CsvReader csv(heading);
-  const std::size_t value = csv.require_column("heading_pred");
-  formats::AtomicFile file(out);
-  auto line_of = [](const std::vector<std::string>& fields) {
-    std::string line;
-    for (std::size_t i = 0; i < fields.size(); ++i) line += (i ? "," : "") + io::csv_field(fields[i]);
-    return line + "\r\n";
-  };
-  file.write(line_of(csv.header()));
-  std::vector<std::string> fields;
-  while (csv.next()) {
-    fields.assign(csv.fields(), std::string());
-    for (std::size_t i = 0; i < fields.size(); ++i) fields[i] = std::string(csv.field(i));
-    double phi = 0;
-    if (!io::try_parse_double(fields[value], phi) || !std::isfinite(phi)) fields[value] = "0.000000";
-    file.write(line_of(fields));
-  }
-  file.commit();
-}
-
-void write_invalid_rows(const fs::path& path, const std::vector<InvalidRow>& rows) {
-  std::string text = "manifest_index,json_rel_path,failure_reason\r\n";
-  for (const auto& r : rows) {
-    text += fmt::format("{},{},{}\r\n", r.manifest_index, io::csv_field(r.json_rel_path), io::csv_field(r.failure_reason));
-  }
-  formats::write_file_atomically(path, text);
-}
-
-nlohmann::json stage_json(const StageReport& s) {
-  return {{"selected", s.selected}, {"ran", s.ran},           {"seconds", s.seconds},
-          {"note", s.note},         {"settings", s.settings}};
-}
-
-// The settings an earlier run recorded for `stage`; empty when none.
-std::vector<std::string> previous_settings(const nlohmann::json& previous, const std::string& stage) {
-  const auto st = previous.find("stages");
-  if (st == previous.end() || !st->is_object() || !st->contains(stage)) return {};
-  const auto& s = (*st)[stage];
-  if (!s.contains("settings") || !s["settings"].is_array()) return {};
-  std::vector<std::string> out;
-  for (const auto& v : s["settings"]) {
-    if (v.is_string()) out.push_back(v.get<std::string>());
-  }
-  return out;
-}
-
-std::string absolute_text(const fs::path& p) {
-  std::error_code ec;
-  const fs::path a = fs::absolute(p, ec);
-  return (ec ? p : a).lexically_normal().string();
+// Every file resolved and checked, as the navigator resolves its models.
+SplitJobModels resolve_models(SplitJobModels m, bool need_backbone) {
+  static_cast<io::ModelBundle&>(m) = io::resolve_model_bundle(m, need_backbone);
+  if (m.image_size < 16) throw ConfigError("image_size must be >= 16, got " + std::to_string(m.image_size));
+  return m;
 }
 
 StageReport& stage(SplitJobSummary& s, const std::string& name) {
@@ -171,78 +70,6 @@ StageReport& stage(SplitJobSummary& s, const std::string& name) {
   return s.stages.back();
 }
 
-}  // namespace
-
-SplitStages SplitStages::parse(const std::string& text) {
-  SplitStages s{false, false, false};
-  std::size_t start = 0;
-  while (start <= text.size()) {
-    const std::size_t comma = std::min(text.find(',', start), text.size());
-    const std::string name = text.substr(start, comma - start);
-    if (name == "all") s = SplitStages{};
-    else if (name == "extract") s.extract = true;
-    else if (name == "heads") s.heads = true;
-    else if (name == "calibrate") s.calibrate = true;
-    else {
-      throw InvalidArgument("unknown stage \"" + name + "\" in \"" + text +
-                            "\": use extract, heads, calibrate (comma-separated) or all");
-    }
-    start = comma + 1;
-  }
-  return s;
-}
-
-std::string SplitStages::to_string() const {
-  std::string out;
-  for (auto [on, name] : {std::pair{extract, "extract"}, {heads, "heads"}, {calibrate, "calibrate"}}) {
-    if (on) out += (out.empty() ? "" : ",") + std::string(name);
-  }
-  return out;
-}
-
-SplitJobFiles split_job_files(const fs::path& out, long long num_shards, long long shard_id) {
-  SplitJobFiles f;
-  f.features = out / "features.csv";
-  f.heading = out / "heading_predictions.csv";
-  f.heads_dir = out / "heads";
-  f.result_txt = out / "result.txt";
-  f.result_zip = out / "result.zip";
-  f.summary = out / "summary.json";
-  f.invalid_rows = out / "invalid_rows.csv";
-  if (num_shards > 1) {
-    f.shard_features = out / "shards" / fmt::format("features_{}.csv", shard_id);
-    f.shard_heading = out / "shards" / fmt::format("heading_predictions_{}.csv", shard_id);
-    f.shard_summary = out / "shards" / fmt::format("summary_{}.json", shard_id);
-  }
-  return f;
-}
-
-std::string SplitJobSummary::to_json() const {
-  nlohmann::json stages_json = nlohmann::json::object();
-  for (const auto& s : stages) stages_json[s.name] = stage_json(s);
-  nlohmann::json invalid_json = nlohmann::json::array();
-  for (const auto& r : invalid) {
-    invalid_json.push_back(
-        {{"manifest_index", r.manifest_index}, {"json_rel_path", r.json_rel_path}, {"failure_reason", r.failure_reason}});
-  }
-  nlohmann::json j = {{"total_pairs", total_pairs},
-                      {"rows", rows},
-                      {"self_pairs", self_pairs},
-                      {"invalid_rows", invalid_rows},
-                      {"invalid_examples", invalid_json},
-                      {"heading", heading},
-                      {"stages", stages_json},
-                      {"seconds", seconds},
-                      {"peak_rss_mb", static_cast<double>(peak_rss_bytes) / 1048576.0}};
-  if (!files.result_txt.empty()) {
-    j["result_txt"] = files.result_txt.string();
-    j["result_zip"] = files.result_zip.string();
-  }
-  return j.dump(2) + "\n";
-}
-
-namespace {
-
 // What the stages of one run share: the options, the models and files resolved once, what an
 // earlier run recorded (summary.json) and the summary this run builds.
 struct SplitJob {
@@ -251,7 +78,7 @@ struct SplitJob {
         model(in_memory),
         start(t0),
         sharded(options.num_shards > 1),
-        models(resolve_navigator_config(options.models, options.stages.extract && !in_memory)),
+        models(resolve_models(options.models, options.stages.extract && !in_memory)),
         ridge(!models.heading_model.empty()),
         files(split_job_files(options.out, options.num_shards, options.shard_id)) {}
 
@@ -259,7 +86,7 @@ struct SplitJob {
   const backbone::Mast3r* model;  // in memory, or null: loaded from models.backbone
   Clock::time_point start;
   bool sharded;
-  NavigatorConfig models;
+  SplitJobModels models;
   bool ridge;  // the heading from the ridge model (heads stage), else geometric (extract stage)
   SplitJobFiles files;
   std::vector<fs::path> head_csvs;
@@ -271,7 +98,7 @@ struct SplitJob {
   void write_summary() {
     summary.seconds = seconds_since(start);
     summary.peak_rss_bytes = io::peak_rss_bytes();
-    formats::write_file_atomically(summary_path, summary.to_json());
+    io::write_file(summary_path, summary.to_json());
   }
 };
 
@@ -411,7 +238,7 @@ void extract_stage(SplitJob& job, StageReport& st) {
 // A shard's run ends with its extraction: its rows and failed pairs go to its summary.
 void record_shard(SplitJob& job) {
   std::size_t rows = 0;
-  const auto invalid = invalid_rows_of(job.files.shard_features, rows);
+  const auto invalid = io::invalid_rows_of(job.files.shard_features, rows);
   job.summary.rows = rows;
   job.summary.invalid_rows = invalid.size();
   job.summary.invalid.assign(invalid.begin(), invalid.begin() + std::min(invalid.size(), kInvalidShown));
@@ -420,7 +247,7 @@ void record_shard(SplitJob& job) {
 // 2. The distance heads (and the ridge heading) over the feature table.
 void heads_stage(SplitJob& job, StageReport& st) {
   const SplitJobOptions& o = job.o;
-  const NavigatorConfig& models = job.models;
+  const SplitJobModels& models = job.models;
   const SplitJobFiles& files = job.files;
   require_input(files.features, "run the extract stage first (or rasr-merge the extraction shards into it)");
   std::vector<fs::path> outputs = job.head_csvs;
@@ -438,11 +265,11 @@ void heads_stage(SplitJob& job, StageReport& st) {
   say(o, fmt::format("heads: {} heads over {}", models.heads.size(), files.features.string()));
   std::vector<io::DistanceHead> heads;
   for (const auto& h : models.heads) heads.push_back(io::load_distance_head(h));
-  io::HeadRunOptions h;
+  batch::HeadRunOptions h;
   h.threads = models.threads > 0 ? static_cast<unsigned>(models.threads) : 0u;
   h.log = o.log;
   h.progress = o.progress;
-  const auto report = io::run_heads(heads, {files.features}, files.heads_dir, h);
+  const auto report = batch::run_heads(heads, {files.features}, files.heads_dir, h);
   st.note = fmt::format("{} rows", report.rows);
   if (job.ridge) {
     say(o, "heads: ridge heading " + models.heading_model.string());
@@ -468,7 +295,7 @@ void record_invalid(SplitJob& job, std::vector<InvalidRow>& invalid, const std::
   job.summary.invalid.assign(invalid.begin(), invalid.begin() + std::min(invalid.size(), kInvalidShown));
   std::error_code ec;
   if (invalid.empty()) fs::remove(job.files.invalid_rows, ec);
-  else write_invalid_rows(job.files.invalid_rows, invalid);
+  else io::write_invalid_rows(job.files.invalid_rows, invalid);
   for (std::size_t i = 0; i < invalid.size() && i < kInvalidShown; ++i) {
     say(job.o, fmt::format("invalid row: manifest_index {} ({}): {}", invalid[i].manifest_index,
                            invalid[i].json_rel_path, invalid[i].failure_reason));
@@ -476,23 +303,23 @@ void record_invalid(SplitJob& job, std::vector<InvalidRow>& invalid, const std::
 }
 
 // rasr-calibrate's options for the job's files. The head files must match the table; a table
-// of the official test split's size must also hold its counts (io::expected_counts), unless
+// of the official test split's size must also hold its counts (batch::expected_counts), unless
 // other counts are given.
-io::CalibrateFilesOptions calibrate_options(const SplitJob& job, bool packaged_heading, std::size_t rows) {
+batch::CalibrateFilesOptions calibrate_options(const SplitJob& job, bool packaged_heading, std::size_t rows) {
   const SplitJobOptions& o = job.o;
-  io::CalibrateFilesOptions c;
+  batch::CalibrateFilesOptions c;
   c.head_csvs = job.head_csvs;
   c.heading_csv = job.files.heading;
   if (packaged_heading) {
     // Pairs without a heading estimate are packaged with phi = 0 (--allow-invalid).
     c.heading_csv = o.out / "heading_packaged.csv";
-    write_packaged_heading(job.files.heading, c.heading_csv);
+    io::write_packaged_heading_predictions(job.files.heading, c.heading_csv);
   }
   c.out_dir = o.out;
   c.expected_rows = o.expected_rows;
   c.expected_self_pairs = o.expected_self_pairs;
   c.official_counts = o.official_counts;
-  if (!io::expected_counts(c, rows).rows) c.expected_rows = rows;
+  if (!batch::expected_counts(c, rows).rows) c.expected_rows = rows;
   else if (c.expected_rows && rows != *c.expected_rows) {
     throw InputError(fmt::format("{} has {} rows, expected {}", job.files.features.string(), rows, *c.expected_rows));
   }
@@ -504,15 +331,15 @@ io::CalibrateFilesOptions calibrate_options(const SplitJob& job, bool packaged_h
 // 3. Calibration, refused while the table holds failed pairs (unless allowed).
 void calibrate_stage(SplitJob& job, StageReport& st) {
   const SplitJobOptions& o = job.o;
-  const NavigatorConfig& models = job.models;
+  const SplitJobModels& models = job.models;
   const SplitJobFiles& files = job.files;
   require_input(files.features, "run the extract stage first (or rasr-merge the extraction shards into it)");
   require_input(files.heading, job.ridge ? "run the heads stage first"
                                          : "the extract stage writes it (or rasr-merge its shards into it)");
   for (const auto& h : job.head_csvs) require_input(h, "run the heads stage first");
   std::size_t rows = 0;
-  auto invalid = invalid_rows_of(files.features, rows);
-  const auto no_heading = rows_without_heading(files.heading);
+  auto invalid = io::invalid_rows_of(files.features, rows);
+  const auto no_heading = io::rows_without_heading(files.heading);
   job.summary.rows = rows;
   record_invalid(job, invalid, no_heading);
   if (!invalid.empty() && !o.allow_invalid) {
@@ -540,7 +367,7 @@ void calibrate_stage(SplitJob& job, StageReport& st) {
     job.summary.self_pairs = job.previous.value("self_pairs", std::size_t{0});  // of the run that wrote it
   } else {
     say(o, "calibrate: " + files.result_zip.string());
-    const auto report = io::calibrate_files(*job.calibration, calibrate_options(job, !no_heading.empty(), rows));
+    const auto report = batch::calibrate_files(*job.calibration, calibrate_options(job, !no_heading.empty(), rows));
     job.summary.self_pairs = report.self_pairs;
     st.ran = true;
     st.note = fmt::format("{} rows, {} self-pairs{}", report.rows, report.self_pairs,

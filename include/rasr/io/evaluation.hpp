@@ -1,36 +1,26 @@
 #pragma once
-// Scoring a PairUAV result.txt against ground truth (what rasr-eval runs).
-#include <filesystem>
-#include <string>
-#include <vector>
-
-#include "rasr/metrics.hpp"
+// Deprecated: this header moved to rasr/batch/evaluation.hpp, and its names from rasr::io to
+// rasr::batch (the batch engines' component, rasr::batch, which the tools link). This forward and
+// the names below stay for one release so that embedding code keeps building; include the new
+// path and link rasr::batch. A note, not a warning (a -Werror build keeps building); renamed
+// names carry [[deprecated]].
+#pragma message("rasr/io/evaluation.hpp is deprecated: include rasr/batch/evaluation.hpp (namespace rasr::batch)")
+#include "rasr/batch/evaluation.hpp"
 
 namespace rasr::io {
+using Label [[deprecated("use rasr::batch::Label")]] = batch::Label;
 
-struct Label {
-  double heading_deg = 0;
-  double distance_m = 0;
-};
-
-// Ground truth in the challenge's order: a CSV with heading_num and range_num columns, or a
-// PairUAV JSON directory (<dir>/<scene>/<pair>.json with heading_num/range_num, ordered by scene
-// then file, numeric-aware). Errors name the file and row or key; a label that is not finite and
-// a truth without rows are refused.
-std::vector<Label> load_ground_truth(const std::filesystem::path& csv_or_json_dir);
-
-// result.txt: one "heading distance" line per pair, each ended by a line end (a torn last line is
-// refused, as by every table reader). Errors name the line; values that are not finite and an
-// empty file are refused.
-std::vector<Label> load_result_txt(const std::filesystem::path& path);
-
-// Throws rasr::InputError when the counts differ (naming the first line without a partner) or
-// there are no pairs (a mean over nothing is no score).
-Metrics evaluate(const std::vector<Label>& predictions, const std::vector<Label>& truth,
-                 const MetricsOptions& options = {});
-
-// rasr-eval's JSON report. Throws rasr::InputError rather than write a metric that is not finite
-// (JSON has no nan or inf).
-std::string metrics_json(const Metrics& metrics, const MetricsOptions& options);
-
+[[deprecated("use rasr::batch::load_ground_truth")]] inline std::vector<batch::Label> load_ground_truth(const std::filesystem::path& csv_or_json_dir) {
+  return batch::load_ground_truth(csv_or_json_dir);
+}
+[[deprecated("use rasr::batch::load_result_txt")]] inline std::vector<batch::Label> load_result_txt(const std::filesystem::path& path) {
+  return batch::load_result_txt(path);
+}
+[[deprecated("use rasr::batch::evaluate")]] inline Metrics evaluate(const std::vector<batch::Label>& predictions, const std::vector<batch::Label>& truth,
+                                                          const MetricsOptions& options = {}) {
+  return batch::evaluate(predictions, truth, options);
+}
+[[deprecated("use rasr::batch::metrics_json")]] inline std::string metrics_json(const Metrics& metrics, const MetricsOptions& options) {
+  return batch::metrics_json(metrics, options);
+}
 }  // namespace rasr::io

@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "rasr/heads.hpp"
+#include "rasr/log.hpp"
 #include "rasr/io/pair_table.hpp"  // is_valid_flag
 
 namespace rasr::io {
@@ -91,6 +92,27 @@ class FeatureTableReader {
 // Reads a whole (small) table at once.
 FeatureBlock read_feature_table(const std::filesystem::path& file,
                                 const std::vector<std::string>& feature_names);
+
+// A labelled feature table read whole for head training: the columns `names` (none:
+// training_feature_columns() of the header), the labels, the is_valid flags and scene ids (0..,
+// in order of first appearance; all 0 without a scene_id column).
+struct TrainingTable {
+  std::vector<std::string> names;
+  std::vector<float> x;  // rows x names; a cell that does not parse or is not finite is 0
+  std::vector<float> range, heading;
+  std::vector<char> valid;
+  std::vector<std::uint32_t> scene;
+  std::size_t rows() const { return range.size(); }
+};
+
+// Throws rasr::InputError naming the file and row of a label that is not finite, and for a table
+// without data rows.
+TrainingTable read_training_table(const std::filesystem::path& path,
+                                  const std::optional<std::vector<std::string>>& names, bool progress,
+                                  const LogSink& log = {});
+
+// A trained head's predictions on its training table: row,range_pred (%.6f), LF lines.
+void write_head_predictions(const std::filesystem::path& path, const float* range_pred, std::size_t rows);
 
 // The feature table: the pair table (rasr/io/pair_table.hpp: its columns, row and line writer)
 // as rasr-extract writes it, resumable.

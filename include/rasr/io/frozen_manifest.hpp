@@ -5,7 +5,7 @@
 //   {"expected_submit_zip_sha256": ..., "expected_result_txt_sha256": ..., "expected_rows": N,
 //    "expected_selfpair_zeroed_rows": M,
 //    "files": [{"path": "distance_head_a.csv", "bytes": B, "sha256": ..., "required_columns": [...]}, ...]}
-// What rasr-calibrate --verify runs: every input is matched to its manifest entry by file name
+// What rasr-calibrate --verify checks (rasr/batch/verify.hpp runs it): every input is matched to its manifest entry by file name
 // (as the release's verify script finds them under its artifact root), checked before
 // calibrating (size, SHA-256, required columns), and the outputs after (result.txt and
 // result.zip SHA-256, rows, self-pairs).
@@ -16,8 +16,6 @@
 #include <optional>
 #include <string>
 #include <vector>
-
-#include "rasr/io/calibrate_files.hpp"
 
 namespace rasr::io {
 
@@ -45,6 +43,8 @@ struct VerifyCheck {
   std::string line;
 };
 using CheckSink = std::function<void(const VerifyCheck&)>;
+// A check's line: "ok  " or "FAIL", two spaces, `line`.
+VerifyCheck verify_check(bool ok, std::string line);
 
 // The inputs against the manifest: one check per manifest entry (a missing, unreadable, empty or
 // special file, a size or SHA-256 that differs, a missing column, an entry no input or two
@@ -52,27 +52,5 @@ using CheckSink = std::function<void(const VerifyCheck&)>;
 // hashed. Returns whether all passed; never throws for a bad input, which is a failed check.
 bool verify_inputs(const FrozenManifest& manifest, const std::vector<std::filesystem::path>& inputs,
                    const CheckSink& sink);
-
-// The outputs of calibrate_files against the manifest: result.txt and result.zip SHA-256, rows,
-// self-pairs (each that the manifest states). Returns whether all passed.
-bool verify_outputs(const FrozenManifest& manifest, const CalibrateFilesReport& report, const CheckSink& sink);
-
-// The whole --verify run: inputs checked, calibrated (with the manifest's counts checked as
-// checks, not by calibrate_files) only when they all passed, outputs checked. Returns whether
-// every check passed: the official submission (or the manifest's) was reproduced. The outputs
-// are written beside options.out_dir first and moved into it only then: after a failed
-// verification --out holds no new result (what was there before is left as it was). Input errors
-// of the calibration itself are a failed check; an output that cannot be written throws.
-bool calibrate_verified(const Calibration& calibration, CalibrateFilesOptions options, const FrozenManifest& manifest,
-                        const CheckSink& sink);
-
-struct VerifyOutcome {
-  bool reproduced = false;
-  std::string manifest_name;  // the manifest's "name", when it could be read
-};
-// As above with the manifest read from `manifest_path`: a manifest that cannot be read or is
-// malformed is one FAIL line naming the file and the key, and nothing is calibrated.
-VerifyOutcome calibrate_verified(const Calibration& calibration, const CalibrateFilesOptions& options,
-                                 const std::filesystem::path& manifest_path, const CheckSink& sink);
 
 }  // namespace rasr::io

@@ -4,6 +4,7 @@
 // image_b, those present), heading_pred with 6 decimals, optional extra columns (distance_geo
 // first in the geometric heading's tables); CRLF line ends
 // and quoting as Python's csv module writes them (the reference files).
+#include <filesystem>
 #include <string>
 #include <vector>
 
@@ -30,5 +31,9 @@ std::string geometric_headings_header(const std::vector<std::string>& metadata_n
                                       const std::vector<std::string>& extra_names = {});
 std::string geometric_headings_line(const std::vector<std::string>& metadata, double phi, double distance_geo,
                                     const std::vector<std::string>& extra = {});
+
+// A copy of the heading table `heading` in which a heading_pred that is not finite becomes 0
+// (what a submission must hold for a pair without an estimate); CRLF, cells as read.
+void write_packaged_heading_predictions(const std::filesystem::path& heading, const std::filesystem::path& out);
 
 }  // namespace rasr::io

@@ -8,18 +8,15 @@
 #include <array>
 #include <cstddef>
 #include <filesystem>
-#include <limits>
 #include <string>
 #include <vector>
 
+#include "rasr/io/pair_table.hpp"
+
 namespace rasr::io {
 
-struct PairRecord {
-  std::size_t manifest_index = 0;
-  std::string scene_id, pair_id, json_rel_path, image_a, image_b;
-  double heading_num = std::numeric_limits<double>::quiet_NaN();
-  double range_num = std::numeric_limits<double>::quiet_NaN();
-};
+// A manifest row is a pair-table row (the status and feature fields stay at their defaults).
+using PairRecord = PairRow;
 
 const std::array<std::string, 8>& manifest_columns();
 

@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "rasr/io/frame_watch.hpp"
+#include "rasr/io/line_file.hpp"
 #include "rasr/navigator/navigator.hpp"
 
 namespace rasr {
@@ -70,21 +71,8 @@ FrameLine navigate_frame(const Navigator& nav, const std::filesystem::path& fram
                          const WatchedFrame* watched = nullptr, const CallOptions& call = {},
                          Command* command = nullptr);
 
-// A file of JSON lines that grows one whole line at a time (one write(2) each, O_APPEND), so a
-// reader never sees half a line and memory does not grow with the run. Replaces any file of that
-// name when opened. Throws rasr::InputError naming the file when it cannot be opened or written.
-class LineFile {
- public:
-  explicit LineFile(const std::filesystem::path& path);
-  ~LineFile();
-  LineFile(const LineFile&) = delete;
-  LineFile& operator=(const LineFile&) = delete;
-  void append(const std::string& line);
-
- private:
-  std::filesystem::path path_;
-  int fd_ = -1;
-};
+// The JSON-lines file of a run of frames (rasr/io/line_file.hpp).
+using LineFile = io::LineFile;
 
 // An image file by extension (png, jpg, jpeg, bmp, tif, tiff, webp, ppm, pgm; any case).
 bool is_image_file(const std::filesystem::path& path);

@@ -17,7 +17,7 @@
 //   heads      the distance heads over features.csv: heads/distance_head_<name>.csv; with a
 //              ridge heading model also heading_predictions.csv (rasr-heading predict
 //              --non-finite mean, so rows stay aligned).
-//   calibrate  rasr::io::calibrate_files: distance_col.csv, heading_col.csv, result.txt,
+//   calibrate  rasr::batch::calibrate_files: distance_col.csv, heading_col.csv, result.txt,
 //              result.zip. Refused while features.csv holds invalid rows (failed pairs: they
 //              would be packaged as guesses from zero features) unless allow_invalid is set;
 //              the rows are listed in invalid_rows.csv either way. Rows without a finite
@@ -25,7 +25,7 @@
 //              phi = 0 (through heading_packaged.csv, a copy with those cells set to 0).
 // Every run writes summary.json (rows, self-pairs, invalid rows, seconds per stage).
 //
-// Models are found as rasr::Navigator finds them (rasr::resolve_navigator_config): the
+// Models are found as rasr::Navigator finds them (rasr::io::resolve_model_bundle): the
 // MASt3R checkpoint and the heads in models_dir, the calibration and heading transform there
 // or the bundled release defaults; heading_model (never a file's presence) selects the ridge
 // heading, else the heading is geometric.
@@ -35,12 +35,11 @@
 #include <string>
 #include <vector>
 
+#include "rasr/backbone.hpp"
+#include "rasr/heading_estimators.hpp"
+#include "rasr/io/invalid_rows.hpp"
+#include "rasr/io/model_bundle.hpp"
 #include "rasr/log.hpp"
-#include "rasr/navigator/navigator.hpp"
-
-namespace rasr::backbone {
-class Mast3r;
-}
 
 namespace rasr::pipeline {
 
@@ -52,6 +51,15 @@ struct SplitStages {
   std::string to_string() const;
 };
 
+// The models of a split job: its files (models_dir, or explicit backbone / heads / calibration /
+// heading_model) and how the extraction runs them.
+struct SplitJobModels : io::ModelBundle {
+  heading::GeometricOptions geometric;  // the geometric heading's options
+  int image_size = 512;                 // long side after preprocessing (MASt3R 512)
+  int threads = 0;                      // 0: available CPUs
+  backbone::Options backbone_options;   // fp32/bf16, the DPT heads' Winograd tile
+};
+
 struct SplitJobOptions {
   // The pairs: <data_root>/<split> walked as rasr-extract does, or a manifest CSV.
   std::filesystem::path data_root;
@@ -59,7 +67,7 @@ struct SplitJobOptions {
   std::optional<std::filesystem::path> manifest;
   std::optional<std::filesystem::path> image_root;
 
-  NavigatorConfig models;  // models_dir, or explicit backbone / heads / calibration / heading_model
+  SplitJobModels models;
   std::filesystem::path out;
   SplitStages stages;
   long long num_shards = 1, shard_id = 0;  // > 1: extraction of one shard only
@@ -71,7 +79,7 @@ struct SplitJobOptions {
   std::optional<std::size_t> expected_rows;        // checked by the calibration when set
   std::optional<std::size_t> expected_self_pairs;  // checked by the calibration when set
   // With neither set, a table recognised as the official test split (1,000,000 rows or more:
-  // rasr::io::kOfficialRecognitionRows) must hold its 2,773,116 rows and 51,354 self-pairs.
+  // rasr::batch::kOfficialRecognitionRows) must hold its 2,773,116 rows and 51,354 self-pairs.
   bool official_counts = true;
   bool progress = true;
   LogSink log;                   // stage lines and progress; empty: rasr::io::log_sink()
@@ -95,10 +103,7 @@ struct StageReport {
   std::vector<std::string> settings;
 };
 
-struct InvalidRow {
-  std::size_t manifest_index = 0;
-  std::string json_rel_path, failure_reason;
-};
+using InvalidRow = io::InvalidRow;
 
 struct SplitJobSummary {
   std::size_t total_pairs = 0;  // in the split or manifest (when extraction ran or was checked)

@@ -1,4 +1,4 @@
-#include "rasr/io/merge.hpp"
+#include "rasr/batch/merge.hpp"
 
 #include <fmt/format.h>
 
@@ -14,14 +14,15 @@
 #include <string_view>
 
 #include "rasr/error.hpp"
-#include "rasr/formats/atomic_file.hpp"
+#include "rasr/io/csv_writer.hpp"
 #include "rasr/formats/input_file.hpp"
 #include "rasr/formats/limits.hpp"
 #include "rasr/io/feature_table.hpp"
 #include "rasr/io/progress.hpp"
 #include "rasr/io/shard_identity.hpp"
 
-namespace rasr::io {
+namespace rasr::batch {
+using namespace rasr::io;  // moved from io: the engine reads and writes through io throughout
 namespace fs = std::filesystem;
 
 namespace {
@@ -287,7 +288,7 @@ MergeReport merge_shards(const std::vector<fs::path>& paths, const fs::path& out
 
   MergeReport report;
   report.shards = shards.size();
-  formats::AtomicFile file(out);
+  CsvFile file(out);
   file.write(shards.front().header);
   Progress progress("rasr-merge", total_bytes, "bytes", options.log);
   std::uint64_t done_bytes = 0;
@@ -354,4 +355,4 @@ MergeReport merge_shards(const std::vector<fs::path>& paths, const fs::path& out
   return report;
 }
 
-}  // namespace rasr::io
+}  // namespace rasr::batch

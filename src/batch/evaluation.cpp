@@ -1,4 +1,4 @@
-#include "rasr/io/evaluation.hpp"
+#include "rasr/batch/evaluation.hpp"
 
 #include <fmt/format.h>
 
@@ -15,7 +15,8 @@
 #include "rasr/io/csv.hpp"
 #include "rasr/io/dataset.hpp"
 
-namespace rasr::io {
+namespace rasr::batch {
+using namespace rasr::io;  // moved from io: the engine reads and writes through io throughout
 namespace fs = std::filesystem;
 
 namespace {
@@ -111,7 +112,7 @@ Metrics evaluate(const std::vector<Label>& predictions, const std::vector<Label>
     throw InputError(fmt::format("line count mismatch: {} predictions but {} labels (line {} has no partner)",
                                  predictions.size(), truth.size(), std::min(predictions.size(), truth.size()) + 1));
   }
-  if (truth.empty()) throw InputError("io::evaluate: no pairs to score (a score of nothing would read as perfect)");
+  if (truth.empty()) throw InputError("batch::evaluate: no pairs to score (a score of nothing would read as perfect)");
   MetricsAccumulator acc(options);
   for (std::size_t i = 0; i < truth.size(); ++i) {
     acc.add(predictions[i].heading_deg, predictions[i].distance_m, truth[i].heading_deg, truth[i].distance_m);
@@ -123,7 +124,7 @@ std::string metrics_json(const Metrics& m, const MetricsOptions& options) {
   for (const double v : {m.distance_rel_error, m.angle_rel_error, m.final_score, m.distance_mae_m, m.heading_mae_deg,
                          options.distance_floor, options.angle_floor}) {
     // JSON has no nan or inf, and a report that held one would mean nothing.
-    if (!std::isfinite(v)) throw InputError("io::metrics_json: a metric is not finite (nan or inf in the inputs?)");
+    if (!std::isfinite(v)) throw InputError("batch::metrics_json: a metric is not finite (nan or inf in the inputs?)");
   }
   return fmt::format(
       "{{\n  \"count\": {},\n  \"distance_rel_error\": {:.9g},\n  \"angle_rel_error\": {:.9g},\n"
@@ -133,4 +134,4 @@ std::string metrics_json(const Metrics& m, const MetricsOptions& options) {
       options.distance_floor, options.angle_floor);
 }
 
-}  // namespace rasr::io
+}  // namespace rasr::batch

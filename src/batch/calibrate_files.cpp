@@ -1,4 +1,4 @@
-#include "rasr/io/calibrate_files.hpp"
+#include "rasr/batch/calibrate_files.hpp"
 
 #include <fmt/format.h>
 
@@ -14,7 +14,7 @@
 #include <string_view>
 
 #include "rasr/error.hpp"
-#include "rasr/formats/atomic_file.hpp"
+#include "rasr/io/csv_writer.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/format.hpp"
 #include "rasr/io/pair_table.hpp"
@@ -22,7 +22,8 @@
 #include "rasr/formats/zip_writer.hpp"
 #include "rasr/parallel.hpp"
 
-namespace rasr::io {
+namespace rasr::batch {
+using namespace rasr::io;  // moved from io: the engine reads and writes through io throughout
 namespace fs = std::filesystem;
 namespace {
 
@@ -90,7 +91,7 @@ double reparse(const char* begin, const char* end) { return reparse(std::string_
 
 void append(fmt::memory_buffer& out, std::string_view text) { out.append(text.data(), text.data() + text.size()); }
 
-void flush_if_large(fmt::memory_buffer& buffer, formats::AtomicFile& file) {
+void flush_if_large(fmt::memory_buffer& buffer, CsvFile& file) {
   if (buffer.size() >= (std::size_t{1} << 20)) {
     file.write(buffer.data(), buffer.size());
     buffer.clear();
@@ -202,7 +203,7 @@ Inputs open_inputs(const Calibration& calibration, const CalibrateFilesOptions& 
 class BlockCalibrator {
  public:
   BlockCalibrator(const Calibration& calibration, const CalibrateFilesOptions& options, Inputs& inputs,
-                  formats::AtomicFile& distance_file)
+                  CsvFile& distance_file)
       : calibration_(calibration), options_(options), heads_(inputs.heads), distance_file_(distance_file),
         decoding_(calibration.decoder().enabled()), candidates_(heads_.size()) {
     if (!decoding_) append_header(distance_out_, *heads_[0], "range_pred");
@@ -297,7 +298,7 @@ class BlockCalibrator {
   const Calibration& calibration_;
   const CalibrateFilesOptions& options_;
   std::vector<std::unique_ptr<Input>>& heads_;
-  formats::AtomicFile& distance_file_;
+  CsvFile& distance_file_;
   const bool decoding_;
   std::vector<double> candidates_;
   fmt::memory_buffer distance_out_;
@@ -312,7 +313,7 @@ class BlockCalibrator {
 class OutputWriter {
  public:
   OutputWriter(const Calibration& calibration, const CalibrateFilesOptions& options, Inputs& inputs,
-               formats::AtomicFile& distance_file, formats::AtomicFile& heading_file, formats::AtomicFile& result_file,
+               CsvFile& distance_file, CsvFile& heading_file, CsvFile& result_file,
                Channel<std::string>* zip_chunks)
       : calibration_(calibration), options_(options), heading_input_(*inputs.heading), distance_file_(distance_file),
         heading_file_(heading_file), result_file_(result_file), zip_chunks_(zip_chunks),
@@ -404,7 +405,7 @@ class OutputWriter {
   const Calibration& calibration_;
   const CalibrateFilesOptions& options_;
   Input& heading_input_;
-  formats::AtomicFile &distance_file_, &heading_file_, &result_file_;
+  CsvFile &distance_file_, &heading_file_, &result_file_;
   Channel<std::string>* zip_chunks_;
   const bool decoding_;
   fmt::memory_buffer heading_out_, result_out_, decoded_distance_out_;
@@ -438,9 +439,9 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
   report.heading_csv = options.out_dir / "heading_col.csv";
   report.result_txt = options.out_dir / "result.txt";
   report.result_zip = options.out_dir / "result.zip";
-  formats::AtomicFile distance_file(report.distance_csv);
-  formats::AtomicFile heading_file(report.heading_csv);
-  formats::AtomicFile result_file(report.result_txt);
+  CsvFile distance_file(report.distance_csv);
+  CsvFile heading_file(report.heading_csv);
+  CsvFile result_file(report.result_txt);
 
   // The stages run concurrently (parallel_for, one thread each): the writer writes the outputs
   // (stage 3), the calibrator calibrates blocks (stage 2), the zip stage deflates result.txt as
@@ -516,4 +517,4 @@ CalibrateFilesReport calibrate_files(const Calibration& calibration, const Calib
   return report;
 }
 
-}  // namespace rasr::io
+}  // namespace rasr::batch

@@ -1,4 +1,4 @@
-#include "ordered_table.hpp"
+#include "rasr/io/ordered_table.hpp"
 
 #include <fcntl.h>
 #include <unistd.h>
@@ -11,7 +11,7 @@
 #include "rasr/error.hpp"
 #include "rasr/formats/input_file.hpp"
 
-namespace rasr::pipeline::detail {
+namespace rasr::io {
 
 namespace fs = std::filesystem;
 
@@ -23,7 +23,7 @@ namespace {
 
 }  // namespace
 
-OrderedTable::OrderedTable(io::TableWriter& table, bool resume) : table_(table) {
+OrderedTable::OrderedTable(TableWriter& table, bool resume) : table_(table) {
   pending_path_ = table.out_path();
   pending_path_ += ".pending";
   std::error_code ec;
@@ -132,4 +132,4 @@ void OrderedTable::commit() {
   fs::remove(pending_path_, ec);
 }
 
-}  // namespace rasr::pipeline::detail
+}  // namespace rasr::io

@@ -2,7 +2,7 @@
 // Rows that are computed in any order but written in manifest order. A row that is ready before
 // the rows ahead of it waits in "<out>.pending" (appended and synced with every block, indexed in
 // memory by offset), so memory stays small and a crash loses at most one block: a resumed run
-// takes the waiting rows back from that file.
+// takes the waiting rows back from that file. rasr-extract's feature and heading tables.
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
@@ -13,13 +13,13 @@
 
 #include "rasr/io/feature_table.hpp"
 
-namespace rasr::pipeline::detail {
+namespace rasr::io {
 
 class OrderedTable {
  public:
   // `table` is the (resumed or new) table; with `resume` the rows waiting in its .pending file
   // are taken back, else that file is removed.
-  OrderedTable(io::TableWriter& table, bool resume);
+  OrderedTable(TableWriter& table, bool resume);
   ~OrderedTable();
   OrderedTable(const OrderedTable&) = delete;
   OrderedTable& operator=(const OrderedTable&) = delete;
@@ -40,7 +40,7 @@ class OrderedTable {
   void drain();
   std::string read_pending(std::uint64_t offset, std::uint32_t length) const;
 
-  io::TableWriter& table_;
+  TableWriter& table_;
   std::filesystem::path pending_path_;
   int fd_ = -1;
   std::uint64_t pending_size_ = 0;
@@ -50,4 +50,4 @@ class OrderedTable {
   std::size_t unsynced_ = 0;
 };
 
-}  // namespace rasr::pipeline::detail
+}  // namespace rasr::io

@@ -6,7 +6,7 @@ if(NOT rasr_GLPK_FOUND)
 endif()
 # Head training is the only LibTorch code: without LibTorch the component is built without it
 # (as the sanitizer pass of scripts/test.sh does), and rasr-fit lacks --train-heads.
-set(rasr_fit_sources pipeline.cpp driver.cpp conformal.cpp report.cpp table_io.cpp plots.cpp convex_weights.cpp)
+set(rasr_fit_sources pipeline.cpp protocol.cpp ablation.cpp driver.cpp conformal.cpp report.cpp table_io.cpp plots.cpp convex_weights.cpp)
 if(RASR_WITH_TORCH)
   list(APPEND rasr_fit_sources train_heads.cpp)
 endif()

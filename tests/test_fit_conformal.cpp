@@ -17,6 +17,7 @@
 #include "rasr/fit/synthetic.hpp"
 #include "rasr/fit/table_io.hpp"
 #include "rasr/io/config.hpp"
+#include "synthetic_fixture.hpp"
 
 using namespace rasr::fit;
 namespace fs = std::filesystem;
@@ -24,14 +25,7 @@ namespace fs = std::filesystem;
 namespace {
 
 LabelledTable synthetic_table(const fs::path& dir, std::size_t rows, std::size_t scenes, std::uint64_t seed) {
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  SyntheticConfig synth;
-  synth.rows = rows;
-  synth.scenes = scenes;
-  synth.seed = seed;
-  write_synthetic_csv(dir / "synth.csv", SyntheticGenerator(synth));
-  return read_labelled_table(dir / "synth.csv");
+  return read_labelled_table(rasr_test::synthetic_csv(dir, rows, scenes, seed));
 }
 
 }  // namespace

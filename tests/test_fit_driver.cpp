@@ -14,6 +14,7 @@
 #include "rasr/fit/table_io.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/io/csv.hpp"
+#include "synthetic_fixture.hpp"
 
 using namespace rasr::fit;
 namespace fs = std::filesystem;
@@ -23,15 +24,8 @@ namespace {
 // A fresh folder with a rasr-synth table, and a run on it (no plots, one solver: lean).
 FitRun synthetic_run(const std::string& name, std::size_t rows, std::size_t scenes, std::uint64_t seed) {
   const fs::path dir = fs::temp_directory_path() / name;
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  SyntheticConfig synth;
-  synth.rows = rows;
-  synth.scenes = scenes;
-  synth.seed = seed;
-  write_synthetic_csv(dir / "synth.csv", SyntheticGenerator(synth));
   FitRun run;
-  run.calib = dir / "synth.csv";
+  run.calib = rasr_test::synthetic_csv(dir, rows, scenes, seed);
   run.out = dir / "fit";
   run.plots = false;
   run.options.compare_solvers = false;

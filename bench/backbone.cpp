@@ -31,9 +31,9 @@ namespace bb = rasr::backbone;
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
+using rasr::Clock;
 
-using rasr::io::seconds_since;
+using rasr::seconds_since;
 
 // CPU seconds of the whole process: on a shared machine, wall time includes waiting for a core.
 double process_cpu_seconds() {
@@ -266,9 +266,9 @@ int main(int argc, char** argv) {
   app.add_option("--seed", setup.seed, "seed of the random weights")->capture_default_str();
   app.add_option("--image-size", image_size, "image width; height is 3/4 of it (multiples of 16)")
       ->capture_default_str();
-  app.add_option("--current,--image-a", current, "image file for view a (preprocessed at --image-size); "
+  app.add_option("--current", current, "image file for view a (preprocessed at --image-size); "
                                                   "default: random pixels");
-  app.add_option("--goal,--image-b", goal, "image file for view b");
+  app.add_option("--goal", goal, "image file for view b");
   app.add_option("--threads", threads, "LibTorch threads (default: all cores)");
   app.add_option("--runs", runs, "timed runs after the warm-up; the median is reported")->capture_default_str();
   app.add_option("--precision", precisions, "fp32 and/or bf16, timed in this order")->capture_default_str();

@@ -20,7 +20,7 @@
 namespace fs = std::filesystem;
 
 namespace {
-using rasr::io::seconds_since;
+using rasr::seconds_since;
 
 // Candidates spread over every bucket and sign, like real head outputs.
 std::vector<double> make_candidates(std::size_t rows, std::uint32_t seed) {

@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "cli/tool.hpp"
+#include "rasr/clock.hpp"
 #include "rasr/descriptor.hpp"
 #include "rasr/parallel.hpp"
 
@@ -87,11 +88,11 @@ int main(int argc, char** argv) {
     const rasr::WorkerPool::Use use(workers.get());
     checksum += rd::compute(maps, {t}, workspace)[0];  // warm-up: first-touch of the buffers
     for (int r = 0; r < repeats; ++r) {
-      const auto start = std::chrono::steady_clock::now();
+      const auto start = rasr::Clock::now();
       const double cpu_start = process_cpu_ms();
       const rd::Descriptor d = rd::compute(maps, {t}, workspace);
       cpu_ms.push_back(process_cpu_ms() - cpu_start);
-      ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+      ms.push_back(1000.0 * rasr::seconds_since(start));
       checksum += d[421];
     }
     std::sort(ms.begin(), ms.end());

@@ -7,6 +7,7 @@
 #include <iostream>
 
 #include "cli/tool.hpp"
+#include "rasr/clock.hpp"
 #include "rasr/error.hpp"
 #include "rasr/fit/pipeline.hpp"
 #include "rasr/fit/synthetic.hpp"
@@ -36,11 +37,10 @@ int main(int argc, char** argv) {
   app.add_option("--repeat", repeat, "repetitions (each reported)")->capture_default_str();
   if (auto rc = rasr::cli::parse(app, "rasr-bench-fit", argc, argv)) return *rc;
   try {
-    using clock = std::chrono::steady_clock;
-    const auto t0 = clock::now();
+    const auto t0 = rasr::Clock::now();
     const rasr::fit::LabelledTable table =
         calib.empty() ? rasr::fit::SyntheticGenerator(config).table() : rasr::fit::read_labelled_table(calib);
-    const double prepare = std::chrono::duration<double>(clock::now() - t0).count();
+    const double prepare = rasr::seconds_since(t0);
     rasr::fit::FitOptions options;
     options.solver = rasr::fit::parse_weight_solver(solver);
     options.compare_solvers = !no_compare;

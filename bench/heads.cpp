@@ -24,11 +24,11 @@
 #include "rasr/io/progress.hpp"
 
 namespace fs = std::filesystem;
-using Clock = std::chrono::steady_clock;
+using rasr::Clock;
 
 namespace {
 
-using rasr::io::seconds_since;
+using rasr::seconds_since;
 
 // CPU seconds used by the whole process: on a shared, loaded machine rows per CPU-second is the
 // per-core rate that wall time hides.

@@ -23,8 +23,8 @@ namespace bb = rasr::backbone;
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
-using rasr::io::seconds_since;
+using rasr::Clock;
+using rasr::seconds_since;
 
 // The process's peak resident set (VmHWM) and its current one (VmRSS), in MB.
 double status_mb(const std::string& key) {

@@ -25,6 +25,7 @@
 #include <vector>
 
 #include "cli/tool.hpp"
+#include "rasr/clock.hpp"
 #include "rasr/backbone.hpp"
 #include "rasr/error.hpp"
 #include "rasr/io/paths.hpp"
@@ -102,7 +103,7 @@ int main(int argc, char** argv) {
     const fs::path a = current.empty() ? data / "mast3r" / "image_a.png" : fs::path(current);
     const fs::path b = goal.empty() ? data / "mast3r" / "image_b.png" : fs::path(goal);
 
-    const auto load0 = std::chrono::steady_clock::now();
+    const auto load0 = rasr::Clock::now();
     std::optional<rasr::Navigator> nav;
     if (released_random) {
       std::cerr << "rasr-bench-navigator: building the released architecture with random weights...\n";
@@ -113,7 +114,7 @@ int main(int argc, char** argv) {
       config.backbone = released ? fs::path(backbone) : data / "mast3r" / "model.pth";
       nav.emplace(config);
     }
-    const double load_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - load0).count();
+    const double load_seconds = rasr::seconds_since(load0);
     std::cerr << "rasr-bench-navigator: " << nav->summary() << "\n";
 
     for (int i = 0; i < warmup; ++i) nav->navigate(a, b);
@@ -129,10 +130,9 @@ int main(int argc, char** argv) {
       totals.push_back(trace.timings.total);
     }
     // Per frame toward a fixed goal: the same pair, the goal encoded once.
-    const auto goal0 = std::chrono::steady_clock::now();
+    const auto goal0 = rasr::Clock::now();
     nav->set_goal(b);
-    const double set_goal_seconds =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - goal0).count();
+    const double set_goal_seconds = rasr::seconds_since(goal0);
     std::vector<double> frame_totals, frame_backbone;
     rasr::Command frame_cmd;
     for (int i = 0; i < repeats; ++i) {

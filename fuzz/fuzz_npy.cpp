@@ -13,17 +13,17 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     // The typed readers convert from the file's own bytes (no normalised copy when the file is
     // little-endian C order): their elements must be parse_npy's, bit for bit.
     const auto path = rasr::fuzz::scratch_file("fuzz.npy", data, size);
-    if (array.type == rasr::formats::NpyType::float32) {
+    if (array.type == rasr::formats::DType::float32) {
       const auto typed = rasr::formats::read_npy_float(path);
       if (typed.size() * 4 != array.bytes.size() ||
           (typed.size() && std::memcmp(typed.data(), array.bytes.data(), array.bytes.size()) != 0))
         std::abort();
-    } else if (array.type == rasr::formats::NpyType::int64) {
+    } else if (array.type == rasr::formats::DType::int64) {
       const auto typed = rasr::formats::read_npy_int64(path);
       if (typed.size() * 8 != array.bytes.size() ||
           (typed.size() && std::memcmp(typed.data(), array.bytes.data(), array.bytes.size()) != 0))
         std::abort();
-    } else if (array.type == rasr::formats::NpyType::boolean) {
+    } else if (array.type == rasr::formats::DType::boolean) {
       const auto typed = rasr::formats::read_npy_bool(path);
       if (typed.size() != array.bytes.size()) std::abort();
       for (std::size_t i = 0; i < typed.size(); ++i)

@@ -34,7 +34,7 @@ echo "== 3/4 calibrating the held-out scenes with the fitted config (rasr-calibr
 h=$out/fit/holdout
 "$bin/rasr-calibrate" --heads "$h/distance_head_a.csv" "$h/distance_head_b.csv" "$h/distance_head_c.csv" \
   "$h/distance_head_d.csv" --heading "$h/heading_predictions.csv" \
-  --config "$out/fit/lastmeter_config.json" --heading-transform "$out/fit/heading_transform.json" \
+  --calibration "$out/fit/lastmeter_config.json" --heading-transform "$out/fit/heading_transform.json" \
   --out "$out/calibrated" > "$out/calibrate_summary.json"
 
 echo "== 4/4 scoring result.txt against the held-out labels (rasr-eval)"

@@ -56,6 +56,7 @@ rasr_add_test(version LIBS rasr::io)
 target_compile_definitions(test_version PRIVATE RASR_PROJECT_VERSION="${PROJECT_VERSION}")
 rasr_add_test(intervals LIBS rasr::io)
 rasr_add_test(stop_token LIBS Threads::Threads)
+rasr_add_test(clock)
 rasr_add_test(cli LIBS rasr_cli)
 # The CLI rule is checked over every tool and benchmark this build makes (the installed set).
 get_property(rasr_all_tools GLOBAL PROPERTY RASR_TOOLS)

@@ -424,9 +424,9 @@ TEST_CASE("backbone: unusable images are rejected with their shapes") {
 
 TEST_CASE("rasr-backbone: dumps every output, the inputs and the descriptor") {
   const fs::path out = temp_dir("tool");
-  const std::string cmd = std::string(RASR_BIN_DIR) + "/rasr-backbone --quiet --threads 2 --checkpoint " +
-                          (kData / "model.pth").string() + " --image-a " + (kData / "image_a.input.npy").string() +
-                          " --image-b " + (kData / "image_b.input.npy").string() + " --dump " + out.string();
+  const std::string cmd = std::string(RASR_BIN_DIR) + "/rasr-backbone --quiet --threads 2 --backbone " +
+                          (kData / "model.pth").string() + " --current " + (kData / "image_a.input.npy").string() +
+                          " --goal " + (kData / "image_b.input.npy").string() + " --out " + out.string();
   REQUIRE(std::system(cmd.c_str()) == 0);
   PairOutputs dumped;
   dumped.pred1_pts3d = rasr::formats::read_npy_float(out / "pred1_pts3d.npy");
@@ -462,9 +462,9 @@ TEST_CASE("rasr-backbone: dumps every output, the inputs and the descriptor") {
   CHECK_FALSE(std::getline(got, g));
 
   // A failing run (bad checkpoint) exits non-zero and names the problem.
-  const std::string bad = std::string(RASR_BIN_DIR) + "/rasr-backbone --quiet --checkpoint " +
-                          (kData / "image_a.png").string() + " --image-a " + (kData / "image_a.input.npy").string() +
-                          " --image-b " + (kData / "image_b.input.npy").string() + " --dump " +
+  const std::string bad = std::string(RASR_BIN_DIR) + "/rasr-backbone --quiet --backbone " +
+                          (kData / "image_a.png").string() + " --current " + (kData / "image_a.input.npy").string() +
+                          " --goal " + (kData / "image_b.input.npy").string() + " --out " +
                           (out / "bad").string() + " 2>/dev/null";
   CHECK(std::system(bad.c_str()) != 0);
   CHECK_FALSE(fs::exists(out / "bad" / "pred1_pts3d.npy"));
@@ -487,8 +487,8 @@ TEST_CASE("rasr-backbone: dumps every output, the inputs and the descriptor") {
 TEST_CASE("rasr-backbone: preprocesses image files as the reference does") {
   const fs::path out = temp_dir("tool_png");
   const std::string cmd = std::string(RASR_BIN_DIR) + "/rasr-backbone --quiet --threads 2 --image-size 128" +
-                          " --checkpoint " + kData.string() + " --image-a " + (kData / "image_a.png").string() +
-                          " --image-b " + (kData / "image_b.png").string() + " --dump " + out.string();
+                          " --backbone " + kData.string() + " --current " + (kData / "image_a.png").string() +
+                          " --goal " + (kData / "image_b.png").string() + " --out " + out.string();
   REQUIRE(std::system(cmd.c_str()) == 0);
   for (const char* view : {"a", "b"}) {
     INFO(view);

@@ -213,12 +213,12 @@ TEST_CASE("every tool: --version, exit 2 for usage errors, 1 with 'rasr-<tool>: 
                       " --out " + (dir / "out").string());
   CHECK(bad.code == 1);
   CHECK_THAT(bad.out, Catch::Contains("rasr-calibrate: error: "));
-  // The old spelling still works, with a note.
+  // 0.1.0's old spellings are gone in 0.2.0: a usage error, not a silent fallback.
   const Ran old = run(calibrate + " --config " + (dir / "missing.json").string() + " --heads " +
                       (dir / "bad.csv").string() + " --heading " + (dir / "bad.csv").string() + " --out " +
                       (dir / "out").string());
-  CHECK_THAT(old.out, Catch::Contains("rasr-calibrate: note: --config is deprecated") && Catch::Contains("--calibration"));
-  CHECK(old.code == 1);
+  CHECK(old.code == 2);
+  CHECK_THAT(old.out, Catch::Contains("rasr-calibrate: usage error:") && Catch::Contains("--config"));
 }
 
 namespace c10 {  // stands in for LibTorch's error type (test_cli does not link LibTorch)

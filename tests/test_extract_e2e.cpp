@@ -109,7 +109,7 @@ struct Dataset {
 };
 
 std::string extract_cmd(const Dataset& d, const fs::path& out, const std::string& extra = "") {
-  return tool("rasr-extract") + " --data-root " + d.root.string() + " --split train --checkpoint " +
+  return tool("rasr-extract") + " --data-root " + d.root.string() + " --split train --backbone " +
          (kData / "mast3r" / "model.pth").string() + " --image-size 128 --flush-every 2 --threads 1 --out " +
          out.string() + " " + extra;
 }
@@ -182,11 +182,11 @@ TEST_CASE("rasr-extract -> rasr-heads -> rasr-heading -> rasr-calibrate on a sma
                   (kData / "heads" / "bucket_hybrid.pt").string() + " --out " + heads.string() + " --quiet",
               work / "heads.log") == 0);
   // Heading: the public ridge baseline fitted on the table's own labels, rows kept aligned.
-  REQUIRE(run(tool("rasr-heading") + " --quiet fit --features " + features.string() + " --output " +
+  REQUIRE(run(tool("rasr-heading") + " --quiet fit --features " + features.string() + " --out " +
                   (work / "ridge.json").string(),
               work / "fit.log") == 0);
   REQUIRE(run(tool("rasr-heading") + " --quiet predict --features " + features.string() + " --model " +
-                  (work / "ridge.json").string() + " --non-finite mean --output " +
+                  (work / "ridge.json").string() + " --non-finite mean --out " +
                   (work / "heading.csv").string(),
               work / "predict.log") == 0);
   const fs::path result = work / "calibrated";
@@ -252,7 +252,7 @@ TEST_CASE("rasr-extract killed 10 times at seeded moments resumes to the uninter
           "{\"image_a\": \"s01/a.png\", \"image_b\": \"s01/b.png\", \"heading_num\": 4, \"range_num\": -0.5}");
   const auto argv = [&](const fs::path& out) {
     return std::vector<std::string>{tool("rasr-extract"), "--data-root", d.root.string(), "--split", "train",
-                                    "--checkpoint", (kData / "mast3r" / "model.pth").string(), "--image-size", "128",
+                                    "--backbone", (kData / "mast3r" / "model.pth").string(), "--image-size", "128",
                                     "--flush-every", "1", "--threads", "1", "--resume", "--out", out.string()};
   };
   double full = 0, idle = 0;
@@ -298,13 +298,13 @@ TEST_CASE("rasr-extract killed 10 times at seeded moments resumes to the uninter
 TEST_CASE("rasr-extract reports unusable arguments and layouts", "[e2e]") {
   const Dataset d;
   const fs::path log = d.root / "err.log";
-  CHECK(run(tool("rasr-extract") + " --data-root " + d.root.string() + " --split test --checkpoint " +
+  CHECK(run(tool("rasr-extract") + " --data-root " + d.root.string() + " --split test --backbone " +
                 (kData / "mast3r" / "model.pth").string() + " --out " + (d.root / "x.csv").string(),
             log) != 0);
   CHECK_THAT(read(log), Catch::Contains("test") && Catch::Contains(d.root.string()));
   CHECK(run(extract_cmd(d, d.root / "y.csv", "--num-shards 2 --shard-id 2"), log) != 0);
   CHECK_THAT(read(log), Catch::Contains("--shard-id"));
-  CHECK(run(tool("rasr-extract") + " --data-root " + d.root.string() + " --checkpoint " +
+  CHECK(run(tool("rasr-extract") + " --data-root " + d.root.string() + " --backbone " +
                 (d.root / "none.pth").string() + " --out " + (d.root / "z.csv").string(),
             log) != 0);
   CHECK_THAT(read(log), Catch::Contains("none.pth"));

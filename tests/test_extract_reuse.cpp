@@ -1,7 +1,7 @@
 // rasr::pipeline::extract with reuse (encoder cache + one symmetric forward per unordered pair)
 // against the per-pair path, on a synthetic split where every view of a scene pairs with every
 // other in both orders, self-pairs included; manifest order, shards, resume, and the geometric
-// heading against rasr-backbone --dump + rasr-heading geometric.
+// heading against rasr-backbone --out + rasr-heading geometric.
 #include <catch2/catch.hpp>
 
 #include <cmath>
@@ -313,13 +313,13 @@ TEST_CASE("extract: a manifest gives the order, shards keep scenes whole, resume
   CHECK(read(resumed) == finished);
 }
 
-TEST_CASE("rasr-extract --heading-out equals rasr-backbone --dump + rasr-heading geometric", "[extract]") {
+TEST_CASE("rasr-extract --heading-out equals rasr-backbone --out + rasr-heading geometric", "[extract]") {
   const Split s;
   const fs::path work = s.root / "work";
   fs::create_directories(work);
   const fs::path model_path = kData / "mast3r" / "model.pth";
   const std::string extract = (kBin / "rasr-extract").string() + " --data-root " + s.root.string() +
-                              " --checkpoint " + model_path.string() + " --image-size 128 --threads 1 --out " +
+                              " --backbone " + model_path.string() + " --image-size 128 --threads 1 --out " +
                               (work / "f.csv").string() + " --heading-out " + (work / "h.csv").string();
   REQUIRE(run(extract, work / "extract.log") == 0);
   INFO(read(work / "extract.log"));
@@ -342,8 +342,8 @@ TEST_CASE("rasr-extract --heading-out equals rasr-backbone --dump + rasr-heading
     const fs::path dump = work / ("dump" + std::to_string(row));
     const fs::path a = s.root / "train_tour" / "s1" / (views.first + ".png");
     const fs::path b = s.root / "train_tour" / "s1" / (views.second + ".png");
-    REQUIRE(run((kBin / "rasr-backbone").string() + " --quiet --threads 1 --image-size 128 --checkpoint " +
-                    model_path.string() + " --image-a " + a.string() + " --image-b " + b.string() + " --dump " +
+    REQUIRE(run((kBin / "rasr-backbone").string() + " --quiet --threads 1 --image-size 128 --backbone " +
+                    model_path.string() + " --current " + a.string() + " --goal " + b.string() + " --out " +
                     dump.string(),
                 work / "backbone.log") == 0);
     const std::string name = Split::fmt_index(row + 1);
@@ -353,14 +353,14 @@ TEST_CASE("rasr-extract --heading-out equals rasr-backbone --dump + rasr-heading
   }
   write(work / "pointmaps.csv", manifest);
   REQUIRE(run((kBin / "rasr-heading").string() + " --quiet geometric --manifest " + (work / "pointmaps.csv").string() +
-                  " --output " + (work / "geometric.csv").string(),
+                  " --out " + (work / "geometric.csv").string(),
               work / "heading.log") == 0);
   CHECK(read(work / "geometric.csv") == expected);
 
   // The flags: --manifest with --no-reuse gives the same rows.
   rasr::io::write_manifest(work / "m.csv", rasr::io::manifest_from_split(s.root / "train"));
   REQUIRE(run((kBin / "rasr-extract").string() + " --manifest " + (work / "m.csv").string() + " --image-root " +
-                  (s.root / "train_tour").string() + " --checkpoint " + model_path.string() +
+                  (s.root / "train_tour").string() + " --backbone " + model_path.string() +
                   " --image-size 128 --threads 1 --no-reuse --cache-mb 16 --out " + (work / "g.csv").string(),
               work / "extract2.log") == 0);
   CHECK(without_timing(work / "g.csv") == without_timing(work / "f.csv"));

@@ -65,7 +65,7 @@ TEST_CASE("rasr-fit writes configs that rasr-calibrate applies unchanged") {
   REQUIRE(run(bin + "/rasr-calibrate --heads " + (h / "distance_head_a.csv").string() + " " +
                   (h / "distance_head_b.csv").string() + " " + (h / "distance_head_c.csv").string() + " " +
                   (h / "distance_head_d.csv").string() + " --heading " + (h / "heading_predictions.csv").string() +
-                  " --config " + (dir / "fit" / "lastmeter_config.json").string() + " --heading-transform " +
+                  " --calibration " + (dir / "fit" / "lastmeter_config.json").string() + " --heading-transform " +
                   (dir / "fit" / "heading_transform.json").string() + " --out " + (dir / "calibrated").string(),
               &log) == 0);
   // The same held-out rows through the fitted calibration in-process.

@@ -627,7 +627,7 @@ TEST_CASE("rasr-heading fit and predict reproduce the library model", "[heading]
   const Table t = make_table(80, 12);
   const fs::path dir = labelled_table_folder("rasr_test_heading_tool", t);
 
-  auto fit = heading_tool("fit --features '" + (dir / "train.csv").string() + "' --output '" + (dir / "m.json").string() +
+  auto fit = heading_tool("fit --features '" + (dir / "train.csv").string() + "' --out '" + (dir / "m.json").string() +
                           "' --ridge-alpha 0.5");
   INFO(fit.output);
   REQUIRE(fit.rc == 0);
@@ -640,7 +640,7 @@ TEST_CASE("rasr-heading fit and predict reproduce the library model", "[heading]
 
   // predict: heading_pred = %.6f of the model's prediction, metadata carried over.
   const std::string features = "'" + (dir / "train.csv").string() + "'";
-  auto pred = heading_tool("predict --features " + features + " --model '" + (dir / "m.json").string() + "' --output '" +
+  auto pred = heading_tool("predict --features " + features + " --model '" + (dir / "m.json").string() + "' --out '" +
                            (dir / "h.csv").string() + "'");
   INFO(pred.output);
   REQUIRE(pred.rc == 0);
@@ -660,13 +660,13 @@ TEST_CASE("rasr-heading fit and predict reproduce the library model", "[heading]
 
   // --non-finite mean keeps every row (aligned with the distance heads); fail names the cell.
   REQUIRE(heading_tool("predict --features " + features + " --model '" + (dir / "m.json").string() +
-                       "' --non-finite mean --output '" + (dir / "h_all.csv").string() + "'")
+                       "' --non-finite mean --out '" + (dir / "h_all.csv").string() + "'")
               .rc == 0);
   std::size_t all = 0;
   for (rasr::io::CsvReader r(dir / "h_all.csv"); r.next();) ++all;
   CHECK(all == 80);
   const auto failed = heading_tool("predict --features " + features + " --model '" + (dir / "m.json").string() +
-                                   "' --non-finite fail --output '" + (dir / "h.csv").string() + "'");
+                                   "' --non-finite fail --out '" + (dir / "h.csv").string() + "'");
   CHECK(failed.rc != 0);
   CHECK_THAT(failed.output, Catch::Contains("train.csv") && Catch::Contains("row 6") && Catch::Contains("noise_a"));
   // The earlier output is untouched by the failed run.
@@ -679,7 +679,7 @@ TEST_CASE("rasr-heading fit and predict reproduce the library model", "[heading]
   j["feature_names"][1] = "f_missing";
   std::ofstream(dir / "bad.json") << j.dump();
   const auto missing = heading_tool("predict --features " + features + " --model '" + (dir / "bad.json").string() +
-                                    "' --output '" + (dir / "x.csv").string() + "'");
+                                    "' --out '" + (dir / "x.csv").string() + "'");
   CHECK(missing.rc != 0);
   CHECK_THAT(missing.output, Catch::Contains("f_missing"));
   CHECK_FALSE(fs::exists(dir / "x.csv"));
@@ -691,7 +691,7 @@ TEST_CASE("rasr-heading geometric reads rasr-backbone dumps", "[heading][tool]")
   const auto pair = make_pair(-75.0, 12, 16, 31, 0.0, 0.1);
   fs::create_directories(dir / "dump");
   write_dump(dir / "dump", pair);
-  const auto r = heading_tool("geometric --pointmaps '" + (dir / "dump").string() + "' --diagnostics --output '" +
+  const auto r = heading_tool("geometric --pointmaps '" + (dir / "dump").string() + "' --diagnostics --out '" +
                               (dir / "h.csv").string() + "'");
   INFO(r.output);
   REQUIRE(r.rc == 0);
@@ -701,7 +701,7 @@ TEST_CASE("rasr-heading geometric reads rasr-backbone dumps", "[heading][tool]")
   CHECK(std::string(out.field(*out.column("heading_pred"))) == "285.000000");
   CHECK(std::string(out.field(*out.column("yaw_ab_deg"))) == "-75.000000");
 
-  const auto missing = heading_tool("geometric --pointmaps '" + (dir / "nowhere").string() + "' --output '" +
+  const auto missing = heading_tool("geometric --pointmaps '" + (dir / "nowhere").string() + "' --out '" +
                                     (dir / "h2.csv").string() + "'");
   CHECK(missing.rc != 0);
   CHECK_THAT(missing.output, Catch::Contains("nowhere") && Catch::Contains("pred1_pts3d.npy"));

@@ -259,7 +259,7 @@ TEST_CASE("rasr-run: many frames per goal, in order, and a watched folder until 
   };
 
   // A list of frames: one line each, in order; the goal itself is the self-pair (0, 0).
-  run(command_line(args) + "--current " + q(a) + " --current " + q(b) + " --current " + q(a) + " --output " +
+  run(command_line(args) + "--current " + q(a) + " --current " + q(b) + " --current " + q(a) + " --out " +
       q(work / "frames.jsonl"));
   const auto lines = json_lines(work / "frames.jsonl");
   REQUIRE(lines.size() == 3);
@@ -289,7 +289,7 @@ TEST_CASE("rasr-run: many frames per goal, in order, and a watched folder until 
   const fs::path frames = work / "frames", out = work / "watch.jsonl";
   drop_frame(a, frames, "f001.png");
   std::vector<std::string> watch = args;
-  for (const char* x : {"--watch", "", "--existing", "--poll-ms", "50", "--output", ""}) watch.emplace_back(x);
+  for (const char* x : {"--watch", "", "--existing", "--poll-ms", "50", "--out", ""}) watch.emplace_back(x);
   watch[watch.size() - 6] = frames.string();
   watch.back() = out.string();
   const pid_t pid = fork();

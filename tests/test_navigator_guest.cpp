@@ -136,7 +136,7 @@ TEST_CASE("navigator: the heading estimator is the configuration's, never a file
   const fs::path dir = fs::temp_directory_path() / "rasr_test_navigator_guest_models";
   fs::remove_all(dir);
   fs::create_directories(dir);
-  // A usable ridge model where the old rule looked for one: it must not switch the heading.
+  // A usable ridge model in the models folder: its presence alone must not switch the heading.
   std::ofstream(dir / "heading_ridge.json")
       << R"({"model_type": "public_heading_ridge_sincos", "feature_names": ["pts3d_a_c0_mean"],)"
       << R"( "mean": [0.0], "std": [1.0], "sin_weights": [0.0, 0.0], "cos_weights": [0.0, 1.0]})";

@@ -114,9 +114,9 @@ TEST_CASE("npy: write and read back every supported type") {
   const xt::xarray<std::uint8_t> b = {1, 0, 7, 0};
   rasr::formats::write_npy_bool(dir / "b.npy", b);
   REQUIRE((rasr::formats::read_npy_bool(dir / "b.npy") == xt::xarray<std::uint8_t>{1, 0, 1, 0}));
-  REQUIRE(rasr::formats::read_npy(dir / "b.npy").type == rasr::formats::NpyType::boolean);
+  REQUIRE(rasr::formats::read_npy(dir / "b.npy").type == rasr::formats::DType::boolean);
   rasr::formats::write_npy(dir / "u8.npy", b);  // uint8 stays uint8
-  REQUIRE(rasr::formats::read_npy(dir / "u8.npy").type == rasr::formats::NpyType::uint8);
+  REQUIRE(rasr::formats::read_npy(dir / "u8.npy").type == rasr::formats::DType::uint8);
 
   // 0-d and empty arrays.
   const xt::xarray<float> scalar = 4.0f;

@@ -125,7 +125,7 @@ TEST_CASE("rasr-pairuav: one command equals the hand-chained tools, and resumes 
   }
 
   // 2. The tools chained by hand give the same bytes at every step.
-  REQUIRE(run(tool("rasr-extract") + " --data-root " + q(s.root) + " --split test --checkpoint " +
+  REQUIRE(run(tool("rasr-extract") + " --data-root " + q(s.root) + " --split test --backbone " +
                   q(s.models / "mast3r" / "model.pth") + " --image-size " + kImageSize + " --threads 2 --out " +
                   q(chained / "features.csv") + " --heading-out " + q(chained / "heading_predictions.csv"),
               chained / "extract.log") == 0);
@@ -179,15 +179,15 @@ TEST_CASE("rasr-pairuav: the ridge heading and the post-merge stages", "[pairuav
   const SyntheticSplit s("rasr_test_pairuav_ridge", SplitSpec{{2, 2}});
   const fs::path job = s.root / "job", chained = s.root / "chained";
   fs::create_directories(chained);
-  REQUIRE(run(tool("rasr-extract") + " --data-root " + q(s.root) + " --split test --checkpoint " +
+  REQUIRE(run(tool("rasr-extract") + " --data-root " + q(s.root) + " --split test --backbone " +
                   q(s.models / "mast3r" / "model.pth") + " --image-size " + kImageSize + " --threads 2 --out " +
                   q(chained / "features.csv"),
               chained / "extract.log") == 0);
-  REQUIRE(run(tool("rasr-heading") + " --quiet fit --features " + q(chained / "features.csv") + " --output " +
+  REQUIRE(run(tool("rasr-heading") + " --quiet fit --features " + q(chained / "features.csv") + " --out " +
                   q(s.root / "ridge.json"),
               chained / "fit.log") == 0);
   REQUIRE(run(tool("rasr-heading") + " --quiet predict --non-finite mean --features " + q(chained / "features.csv") +
-                  " --model " + q(s.root / "ridge.json") + " --output " + q(chained / "heading.csv"),
+                  " --model " + q(s.root / "ridge.json") + " --out " + q(chained / "heading.csv"),
               chained / "predict.log") == 0);
   chain_heads_and_calibrate(s, chained / "features.csv", chained / "heading.csv", chained);
 
@@ -264,7 +264,7 @@ TEST_CASE("rasr-pairuav: --precision bf16 reaches the backbone of the split job"
   INFO(read(s.root / "job.log"));
   REQUIRE(rc == 0);
   const auto extract = [&](const std::string& flags, const fs::path& out) {
-    return run(tool("rasr-extract") + " --data-root " + q(s.root) + " --split test --checkpoint " +
+    return run(tool("rasr-extract") + " --data-root " + q(s.root) + " --split test --backbone " +
                    q(s.models / "mast3r" / "model.pth") + " --image-size " + kImageSize + " --threads 2 --out " +
                    q(out) + " " + flags,
                s.root / "extract.log");

@@ -1,4 +1,4 @@
-// rasr::parallel_for (rasr/parallel.hpp), the one way rasr spreads work over threads: every
+// rasr::parallel_for (rasr/parallel.hpp), how rasr's own code spreads work over threads: every
 // index once, workers in range, the lowest failure rethrown whatever the thread count, and
 // tasks that wait on one another (pipeline stages) all running when threads >= count.
 #include <catch2/catch.hpp>

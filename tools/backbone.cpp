@@ -23,7 +23,7 @@ namespace {
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
-using rasr::io::seconds_since;
+using rasr::seconds_since;
 
 // A .npy is taken as already preprocessed (1,3,H,W); anything else is decoded and preprocessed
 // as the reference does (long side to `image_size`, centre crop to multiples of the patch).
@@ -85,7 +85,7 @@ int main(int argc, char** argv) {
   rasr::cli::BackboneFlags backbone_flags;
   rasr::cli::add_backbone_options(app, backbone_flags);
   app.add_flag("--quiet", quiet, "no progress messages on stderr");
-  if (auto rc = rasr::cli::parse(app, "rasr-backbone", argc, argv, {{"--checkpoint", "--backbone"}, {"--image-a", "--current"}, {"--image-b", "--goal"}, {"--dump", "--out"}})) return *rc;
+  if (auto rc = rasr::cli::parse(app, "rasr-backbone", argc, argv)) return *rc;
   if (!check && (image_a.empty() || image_b.empty() || dump.empty())) {
     std::cerr << "rasr-backbone: --current, --goal and --out are required (or --check)\n";
     return 2;

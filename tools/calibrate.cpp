@@ -55,7 +55,7 @@ int main(int argc, char** argv) {
   app.add_option("--verify", verify, "frozen_artifacts_manifest.json to prove the reproduction against (see above)")
       ->check(CLI::ExistingFile);
   app.add_flag("--quiet", quiet, "no progress on stderr");
-  if (auto rc = rasr::cli::parse(app, "rasr-calibrate", argc, argv, {{"--config", "--calibration"}})) return *rc;
+  if (auto rc = rasr::cli::parse(app, "rasr-calibrate", argc, argv)) return *rc;
 
   return rasr::cli::guarded("rasr-calibrate", [&] {
     const fs::path config_path = config.empty() ? rasr::io::release_dir() / "lastmeter_config.json" : fs::path(config);

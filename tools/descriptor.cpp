@@ -19,7 +19,7 @@ int main(int argc, char** argv) {
       "rasr-descriptor: reduce one pair's backbone outputs to the 422-value descriptor.\n\n"
       "--outputs is a folder with pred1_pts3d.npy (2,H,W,3), pred2_pts3d_in_other_view.npy\n"
       "(2,H,W,3), pred1_conf.npy and pred2_conf.npy (2,H,W), pred1_desc.npy and pred2_desc.npy\n"
-      "(2,H,W,D), batch 0 being direction a->b (as rasr-backbone --dump or the reference write\n"
+      "(2,H,W,D), batch 0 being direction a->b (as rasr-backbone --out or the reference write\n"
       "them). --prefix selects files named <prefix><array>.npy. Missing descriptor arrays give NaN\n"
       "descriptor columns. Writes name,value rows (CSV) to --out, atomically.\n\n"
       "Example:\n"

@@ -37,7 +37,7 @@ int main(int argc, char** argv) {
       "writes heading_predictions.csv (manifest_index, scene_id, pair_id, json_rel_path, image_a,\n"
       "image_b, heading_pred, distance_geo) with the geometric heading and the pose fit's signed\n"
       "distance (metres, uncalibrated) of each pair, the values rasr-heading geometric gives on\n"
-      "rasr-backbone --dump output (nan for a failed pair), without any dump.\n\n"
+      "rasr-backbone --out output (nan for a failed pair), without any dump.\n\n"
       "Rows are written to <out>.partial in blocks of --flush-every pairs and renamed to <out> when\n"
       "the run completes; rows finished ahead of manifest order wait in <out>.pending, synced with\n"
       "each block. After a crash, rerun with --resume to continue where it stopped.\n\n"
@@ -90,7 +90,7 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   bool quiet = false;
   app.add_flag("--quiet", quiet, "no progress on stderr");
-  if (auto rc = rasr::cli::parse(app, "rasr-extract", argc, argv, {{"--checkpoint", "--backbone"}})) return *rc;
+  if (auto rc = rasr::cli::parse(app, "rasr-extract", argc, argv)) return *rc;
   o.reuse = !no_reuse;
   o.backbone = backbone_flags.options();
   o.progress = !quiet;

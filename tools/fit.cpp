@@ -37,7 +37,7 @@ int main(int argc, char** argv) {
       "the 20-degree heading grid, weights on the candidates as they are; --cut-points paper takes its six cut\n"
       "points. Every affine fit follows the data's scale (no fixed window); the report lists rasr's choices.\n\n"
       "Outputs in --out: lastmeter_config.json and heading_transform.json (use them with\n"
-      "rasr-calibrate --config ... --heading-transform ...), report.md, report.json, plots/*.png and,\n"
+      "rasr-calibrate --calibration ... --heading-transform ...), report.md, report.json, plots/*.png and,\n"
       "with a hold-out, holdout/ (the held-out rows as rasr-calibrate inputs plus labels.csv).\n\n"
       "Examples:\n"
       "  rasr-synth --out synth.csv\n"

@@ -2,7 +2,7 @@
 // (column heading_pred) for rasr-calibrate. Three subcommands:
 //   fit        the public ridge sin/cos baseline on a labelled feature table -> model JSON
 //   predict    that baseline on a feature table -> heading_predictions.csv
-//   geometric  the Umeyama yaw of the backbone's point maps (rasr-backbone --dump folders)
+//   geometric  the Umeyama yaw of the backbone's point maps (rasr-backbone --out folders)
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
@@ -81,7 +81,7 @@ int main(int argc, char** argv) {
   std::string manifest, geo_output = "heading_predictions.csv", manifest_column = "pointmaps";
   rh::GeometricTableOptions options;
   auto* pm = geometric->add_option("--pointmaps", pointmaps,
-                                   "rasr-backbone --dump folder, or a file prefix P of P.pred1_pts3d.npy, "
+                                   "rasr-backbone --out folder, or a file prefix P of P.pred1_pts3d.npy, "
                                    "P.pred2_pts3d_in_other_view.npy, P.pred1_conf.npy, P.pred2_conf.npy (repeatable)");
   auto* mf = geometric->add_option("--manifest", manifest,
                                    "CSV with a column of such folders/prefixes (relative to the CSV) and metadata "
@@ -94,7 +94,7 @@ int main(int argc, char** argv) {
   geometric->add_flag("--diagnostics", options.diagnostics,
                       "also write yaw_ab_deg, yaw_ba_deg, scale_ab, scale_ba, inliers_ab, inliers_ba");
 
-  if (auto rc = rasr::cli::parse(app, "rasr-heading", argc, argv, {{"--output", "--out"}})) return *rc;
+  if (auto rc = rasr::cli::parse(app, "rasr-heading", argc, argv)) return *rc;
 
   return rasr::cli::guarded("rasr-heading", [&] {
     if (*fit) {

@@ -105,7 +105,7 @@ int main(int argc, char** argv) {
                "no default counts (tables of 1,000,000 rows or more are otherwise taken as the official test split: "
                "2773116 rows, 51354 self-pairs)");
   app.add_flag("--quiet", quiet, "no progress on stderr");
-  if (auto rc = rasr::cli::parse(app, "rasr-pairuav", argc, argv, {{"--config", "--calibration"}})) return *rc;
+  if (auto rc = rasr::cli::parse(app, "rasr-pairuav", argc, argv)) return *rc;
 
   return rasr::cli::guarded("rasr-pairuav", [&] {
     o.stages = rasr::pipeline::SplitStages::parse(stages);

@@ -126,7 +126,7 @@ int main(int argc, char** argv) {
   app.add_flag("--verbose,-v", verbose, "add candidates, bucket, regime and timings; log the models on stderr");
   bool quiet = false;
   app.add_flag("--quiet", quiet, "nothing on stderr but errors and warnings")->excludes("--verbose");
-  if (auto rc = rasr::cli::parse(app, "rasr-run", argc, argv, {{"--output", "--out"}})) return *rc;
+  if (auto rc = rasr::cli::parse(app, "rasr-run", argc, argv)) return *rc;
   if (quiet) rasr::io::set_log_sink(rasr::cli::quiet_sink());
   if (current.empty() && watch.empty()) {
     std::cerr << "rasr-run: usage error: give --current (one or more) or --watch DIR\n";

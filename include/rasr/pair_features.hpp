@@ -19,6 +19,7 @@
 #include <optional>
 #include <string>
 
+#include "rasr/clock.hpp"
 #include "rasr/descriptor.hpp"
 #include "rasr/detail/exact.hpp"
 #include "rasr/error.hpp"
@@ -56,15 +57,13 @@ struct PairFeatures {
 // geometric fit (a rasr::Error) is kept in geometric_error instead.
 template <class Outputs>
 PairFeatures pair_features(const Outputs& outputs, const PairFeatureOptions& options, descriptor::Workspace& workspace) {
-  using Clock = std::chrono::steady_clock;
-  using Seconds = std::chrono::duration<double>;
   PairFeatures f;
   auto t0 = Clock::now();
   f.descriptor = descriptor::compute(
       descriptor::pair_maps(outputs.pred1_pts3d, outputs.pred2_pts3d_in_other_view, outputs.pred1_conf,
                             outputs.pred2_conf, outputs.pred1_desc, outputs.pred2_desc),
       options.descriptor, workspace);
-  f.descriptor_seconds = Seconds(Clock::now() - t0).count();
+  f.descriptor_seconds = seconds_since(t0);
   if (options.geometric) {
     t0 = Clock::now();
     try {
@@ -73,7 +72,7 @@ PairFeatures pair_features(const Outputs& outputs, const PairFeatureOptions& opt
     } catch (const Error&) {
       f.geometric_error = std::current_exception();
     }
-    f.geometric_seconds = Seconds(Clock::now() - t0).count();
+    f.geometric_seconds = seconds_since(t0);
   }
   return f;
 }

@@ -3,13 +3,13 @@
 // against) and at run time (rasr::version(): the rasr::io library it is linked with).
 //
 //   #if RASR_VERSION_NUMBER < 200  // before 0.2.0
-//   std::printf("rasr %s\n", rasr::version());  // "0.1.0 (git 1d3f8c4a5b6c)"
+//   std::printf("rasr %s\n", rasr::version());  // "0.2.0 (git 1d3f8c4a5b6c)"
 //
 // CMakeLists.txt's project() version is read from here; CHANGELOG.md says what each one changed.
 #define RASR_VERSION_MAJOR 0
-#define RASR_VERSION_MINOR 1
+#define RASR_VERSION_MINOR 2
 #define RASR_VERSION_PATCH 0
-#define RASR_VERSION_STRING "0.1.0"
+#define RASR_VERSION_STRING "0.2.0"
 // MAJOR * 10000 + MINOR * 100 + PATCH, for #if comparisons.
 #define RASR_VERSION_NUMBER (RASR_VERSION_MAJOR * 10000 + RASR_VERSION_MINOR * 100 + RASR_VERSION_PATCH)
 

@@ -7,9 +7,10 @@
 #include <chrono>
 #include <string>
 
+#include "rasr/clock.hpp"
+
 namespace rasr::backbone::profiling {
 
-using Clock = std::chrono::steady_clock;
 inline std::atomic<bool> enabled{false};
 inline thread_local const char* region = "other";
 
@@ -27,7 +28,7 @@ class Region {
   }
   ~Region() {
     if (!on_) return;
-    add(region, std::chrono::duration<double>(Clock::now() - t0_).count(), 0);
+    add(region, seconds_since(t0_), 0);
     region = saved_;
   }
   Region(const Region&) = delete;
@@ -49,7 +50,7 @@ class Op {
     t0_ = Clock::now();
   }
   ~Op() {
-    if (on_) add(std::string(region) + "." + kind_, std::chrono::duration<double>(Clock::now() - t0_).count(), flop_);
+    if (on_) add(std::string(region) + "." + kind_, seconds_since(t0_), flop_);
   }
   Op(const Op&) = delete;
   Op& operator=(const Op&) = delete;

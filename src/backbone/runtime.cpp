@@ -20,6 +20,7 @@
 
 #include "layers.hpp"
 #include "winograd.hpp"
+#include "rasr/clock.hpp"
 #include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 #include "rasr/parallel.hpp"
@@ -122,9 +123,9 @@ double best_seconds(const Op& op, int repeats) {
   op();
   double best = 1e30;
   for (int i = 0; i < std::max(1, repeats); ++i) {
-    const auto t0 = std::chrono::steady_clock::now();
+    const auto t0 = Clock::now();
     op();
-    best = std::min(best, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    best = std::min(best, seconds_since(t0));
   }
   return best;
 }

@@ -6,7 +6,7 @@
 //   int main(int argc, char** argv) {
 //     CLI::App app{"rasr-x: ..."};
 //     ... app.add_option(...) ...
-//     if (auto rc = rasr::cli::parse(app, "rasr-x", argc, argv, {{"--config", "--calibration"}})) return *rc;
+//     if (auto rc = rasr::cli::parse(app, "rasr-x", argc, argv, {{"--calib", "--calibration-table"}})) return *rc;
 //     return rasr::cli::guarded("rasr-x", [&] { ...; return 0; });
 //   }
 //
@@ -37,7 +37,7 @@ struct Renamed {
   std::string new_name;
 };
 
-// "rasr-x 0.1.0 (git abc1234)\nprecisions on this CPU: fp32, bf16\n".
+// "rasr-x 0.2.0 (git abc1234)\nprecisions on this CPU: fp32, bf16\n".
 std::string version_text(const std::string& tool);
 // The backbone precisions this CPU runs natively: "fp32", and "bf16" with AVX512-BF16 or AMX-BF16.
 std::vector<std::string> cpu_precisions();

@@ -68,7 +68,7 @@ json distance_bins_report(const fs::path& out, const LabelledTable& holdout, con
 }  // namespace
 
 json run_fit(const FitRun& r) {
-  const auto t0 = std::chrono::steady_clock::now();
+  const auto t0 = Clock::now();
   const std::clock_t c0 = std::clock();
   const LabelledTable table = read_labelled_table(r.calib, default_head_names(), r.log);
   const bool has_diag = !r.diag.empty();
@@ -77,7 +77,7 @@ json run_fit(const FitRun& r) {
   }
   FitOptions options = r.options;
   apply_protocol(options, r.protocol);
-  const double load_seconds = io::seconds_since(t0);
+  const double load_seconds = seconds_since(t0);
   const double load_cpu = static_cast<double>(std::clock() - c0) / CLOCKS_PER_SEC;
   const bool synthetic =
       r.synthetic || (!table.scene_names.empty() && table.scene_names[0].rfind("synthetic_scene_", 0) == 0);
@@ -102,7 +102,7 @@ json run_fit(const FitRun& r) {
   FitResult fit = fit_calibration(fit_rows, options);
   fit.timings.insert(fit.timings.begin(), {"load_csv", load_seconds, load_cpu});
   if (r.conformal.coverage > 0) {
-    const auto c0 = std::chrono::steady_clock::now();
+    const auto c0 = Clock::now();
     const std::clock_t cpu0 = std::clock();
     ConformalOptions conformal = r.conformal;
     conformal.seed = r.seed + 1;
@@ -113,7 +113,7 @@ json run_fit(const FitRun& r) {
       // Too few scenes or rows for a conformal split: the fit stands, without intervals.
       io::log(r.log, LogLevel::warning, fmt::format("rasr-fit: no calibrated intervals: {}", e.what()));
     }
-    fit.timings.push_back({"conformal_intervals", io::seconds_since(c0),
+    fit.timings.push_back({"conformal_intervals", seconds_since(c0),
                            static_cast<double>(std::clock() - cpu0) / CLOCKS_PER_SEC});
   }
 

@@ -627,7 +627,7 @@ void save_fitted_config(const std::filesystem::path& dir, const FitResult& fit, 
                          {"fit_metrics", {{"angle_rel_error", fit.heading_fit.objective}, {"valid_rows", fit.rows}}}};
   io::save_heading_transform(dir / "heading_transform.json", fit.heading, meta);
   if (fit.decoder_fit) {
-    // The same calibration with the fitted protocol decoder selected, for rasr-calibrate --config.
+    // The same calibration with the fitted protocol decoder selected, for rasr-calibrate --calibration.
     config.decoder.kind = DecoderChoice::Kind::protocol_manifold;
     config.decoder.protocol = fit.decoder_fit->decoder;
     io::save_calibration_config(dir / "lastmeter_config_decoder.json", config);

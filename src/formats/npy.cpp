@@ -85,7 +85,7 @@ struct HeaderParser {
 };
 
 struct Header {
-  NpyType type;
+  DType type;
   bool big_endian = false;
   bool fortran_order = false;
   std::vector<std::int64_t> shape;
@@ -155,12 +155,12 @@ std::vector<std::byte> fortran_to_c(const std::vector<std::byte>& in,
   return out;
 }
 
-[[noreturn]] void wrong_type(const std::filesystem::path& path, NpyType stored, const char* want) {
-  throw FormatError(path.string() + ": .npy holds " + npy_type_name(stored) + ", expected " +
+[[noreturn]] void wrong_type(const std::filesystem::path& path, DType stored, const char* want) {
+  throw FormatError(path.string() + ": .npy holds " + dtype_name(stored) + ", expected " +
                     want);
 }
 
-std::string serialise(NpyType type, const std::vector<std::size_t>& shape, const void* data) {
+std::string serialise(DType type, const std::vector<std::size_t>& shape, const void* data) {
   std::size_t count = 1;
   for (const std::size_t d : shape) count *= d;  // the shape of an array in memory: it fits
   const char* descr = npy_descr(type);
@@ -312,9 +312,9 @@ xt::xarray<T> read_typed(const std::filesystem::path& path, Pick pick, const cha
 
 template <class T>
 xt::xarray<T> read_floating(const std::filesystem::path& path) {
-  return read_typed<T>(path, [](NpyType type) -> Converter<T> {
-    if (type == NpyType::float32) return convert<T, float>;
-    if (type == NpyType::float64) return convert<T, double>;
+  return read_typed<T>(path, [](DType type) -> Converter<T> {
+    if (type == DType::float32) return convert<T, float>;
+    if (type == DType::float64) return convert<T, double>;
     return nullptr;
   }, "float32 or float64");
 }
@@ -330,24 +330,24 @@ xt::xarray<float> read_npy_float(const std::filesystem::path& path) { return rea
 xt::xarray<double> read_npy_double(const std::filesystem::path& path) { return read_floating<double>(path); }
 
 xt::xarray<std::int64_t> read_npy_int64(const std::filesystem::path& path) {
-  return read_typed<std::int64_t>(path, [](NpyType type) -> Converter<std::int64_t> {
-    if (type == NpyType::int64) return convert<std::int64_t, std::int64_t>;
-    if (type == NpyType::int32) return convert<std::int64_t, std::int32_t>;
+  return read_typed<std::int64_t>(path, [](DType type) -> Converter<std::int64_t> {
+    if (type == DType::int64) return convert<std::int64_t, std::int64_t>;
+    if (type == DType::int32) return convert<std::int64_t, std::int32_t>;
     return nullptr;
   }, "int32 or int64");
 }
 
 xt::xarray<std::uint8_t> read_npy_bool(const std::filesystem::path& path) {
-  return read_typed<std::uint8_t>(path, [](NpyType type) -> Converter<std::uint8_t> {
-    return type == NpyType::boolean ? to_bool : nullptr;
+  return read_typed<std::uint8_t>(path, [](DType type) -> Converter<std::uint8_t> {
+    return type == DType::boolean ? to_bool : nullptr;
   }, "bool");
 }
 
-std::string npy_bytes(NpyType type, const std::vector<std::size_t>& shape, const void* data) {
+std::string npy_bytes(DType type, const std::vector<std::size_t>& shape, const void* data) {
   return serialise(type, shape, data);
 }
 
-void write_npy(const std::filesystem::path& path, NpyType type, const std::vector<std::size_t>& shape,
+void write_npy(const std::filesystem::path& path, DType type, const std::vector<std::size_t>& shape,
                const void* data) {
   write_file_atomically(path, serialise(type, shape, data));
 }

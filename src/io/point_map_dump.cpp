@@ -17,7 +17,7 @@ PointMapDump read_point_map_dump(const fs::path& source) {
     const fs::path file = point_map_file(source, name);
     if (!fs::exists(file)) {
       throw InputError(source.string() + ": " + file.string() +
-                       " not found (expected a rasr-backbone --dump folder or a PREFIX of PREFIX.pred1_pts3d.npy)");
+                       " not found (expected a rasr-backbone --out folder or a PREFIX of PREFIX.pred1_pts3d.npy)");
     }
     return formats::read_npy_float(file);
   };

@@ -20,13 +20,7 @@ add_executable(consumer consumer.cpp)
 target_link_libraries(consumer PRIVATE rasr::rasr rasr::formats rasr::io rasr::image rasr::heading rasr::backbone rasr::fit
   rasr::navigator)
 
-# The moved headers' old paths still compile (compiled only: their forwards are what is tested).
-add_library(consumer_old_paths OBJECT old_paths.cpp)
-target_link_libraries(consumer_old_paths PRIVATE rasr::heading rasr::navigator rasr::image)
-
 # rasr's headers hold to a strict consumer's flags: warnings are errors, and rasr's include
 # folder is not a system one here (imported targets' folders are, by default, which hides them).
-# The old names warn (deprecated) without failing.
-set_target_properties(consumer consumer_old_paths PROPERTIES NO_SYSTEM_FROM_IMPORTED ON)
+set_target_properties(consumer PROPERTIES NO_SYSTEM_FROM_IMPORTED ON)
 target_compile_options(consumer PRIVATE -Wall -Wextra -Wpedantic -Werror)
-target_compile_options(consumer_old_paths PRIVATE -Wall -Wextra -Wpedantic -Werror -Wno-error=deprecated-declarations)

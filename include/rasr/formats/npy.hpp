@@ -22,14 +22,12 @@
 namespace rasr::formats {
 
 // .npy element types are the formats' one vocabulary (dtype.hpp); every DType but bfloat16 has a
-// NumPy descr. The old names stay for callers.
-using NpyType = DType;
-inline const char* npy_type_name(NpyType type) noexcept { return dtype_name(type); }
+// NumPy descr.
 
 // A file's contents as stored: element type, shape, and the elements as little-endian C-order
 // bytes.
 struct NpyArray {
-  NpyType type = NpyType::float32;
+  DType type = DType::float32;
   std::vector<std::int64_t> shape;
   std::vector<std::byte> bytes;
 
@@ -53,25 +51,25 @@ xt::xarray<std::uint8_t> read_npy_bool(const std::filesystem::path& path);
 
 // The .npy type of elements of type T (float, double, int32, int64, bool, uint8).
 template <class T>
-constexpr NpyType npy_type_of() {
+constexpr DType npy_type_of() {
   using U = std::remove_cv_t<T>;
   static_assert(std::is_same<U, float>::value || std::is_same<U, double>::value ||
                     std::is_same<U, std::int32_t>::value || std::is_same<U, std::int64_t>::value ||
                     std::is_same<U, bool>::value || std::is_same<U, std::uint8_t>::value,
                 "rasr::formats::npy: float, double, int32, int64, bool or uint8 elements");
-  if (std::is_same<U, float>::value) return NpyType::float32;
-  if (std::is_same<U, double>::value) return NpyType::float64;
-  if (std::is_same<U, std::int32_t>::value) return NpyType::int32;
-  if (std::is_same<U, std::int64_t>::value) return NpyType::int64;
-  if (std::is_same<U, bool>::value) return NpyType::boolean;
-  return NpyType::uint8;
+  if (std::is_same<U, float>::value) return DType::float32;
+  if (std::is_same<U, double>::value) return DType::float64;
+  if (std::is_same<U, std::int32_t>::value) return DType::int32;
+  if (std::is_same<U, std::int64_t>::value) return DType::int64;
+  if (std::is_same<U, bool>::value) return DType::boolean;
+  return DType::uint8;
 }
 
 // .npy version 1.0 bytes (2.0 when the header would not fit) of `shape` C-order elements of
 // `type` at `data`, written as they are (booleans must be 0 or 1).
-std::string npy_bytes(NpyType type, const std::vector<std::size_t>& shape, const void* data);
+std::string npy_bytes(DType type, const std::vector<std::size_t>& shape, const void* data);
 // Writes those bytes atomically (temporary file + rename). Throws rasr::Error naming the file.
-void write_npy(const std::filesystem::path& path, NpyType type, const std::vector<std::size_t>& shape,
+void write_npy(const std::filesystem::path& path, DType type, const std::vector<std::size_t>& shape,
                const void* data);
 
 namespace detail {
@@ -96,7 +94,7 @@ auto with_npy_elements(const xt::xexpression<E>& expr, F&& f) {
 // The .npy bytes of an xtensor expression of float, double, int32, int64, bool or uint8.
 template <class E>
 std::string npy_bytes(const xt::xexpression<E>& array) {
-  return detail::with_npy_elements(array, [](NpyType type, const std::vector<std::size_t>& shape, const void* data) {
+  return detail::with_npy_elements(array, [](DType type, const std::vector<std::size_t>& shape, const void* data) {
     return npy_bytes(type, shape, data);
   });
 }
@@ -105,7 +103,7 @@ std::string npy_bytes(const xt::xexpression<E>& array) {
 // copying it: write_npy(path, xt::adapt(pointer, size, xt::no_ownership(), shape)).
 template <class E>
 void write_npy(const std::filesystem::path& path, const xt::xexpression<E>& array) {
-  detail::with_npy_elements(array, [&](NpyType type, const std::vector<std::size_t>& shape, const void* data) {
+  detail::with_npy_elements(array, [&](DType type, const std::vector<std::size_t>& shape, const void* data) {
     write_npy(path, type, shape, data);
     return 0;
   });

@@ -19,13 +19,10 @@ namespace rasr::formats {
 
 // Element types are the formats' one vocabulary (dtype.hpp: DType::float32 is "F32");
 // safetensors_dtype_name gives the header's spelling.
-using SafetensorsDtype = DType;
-
-inline std::size_t safetensors_dtype_size(SafetensorsDtype dtype) noexcept { return dtype_size(dtype); }
 
 struct SafetensorsTensor {
   std::string name;
-  SafetensorsDtype dtype = DType::float32;
+  DType dtype = DType::float32;
   std::vector<std::int64_t> shape;
   const std::byte* data = nullptr;  // valid while the SafetensorsFile lives
   std::size_t nbytes = 0;
@@ -66,7 +63,7 @@ class SafetensorsFile {
 // A tensor to write: bytes are little-endian, C order, shape x dtype in size.
 struct SafetensorsEntry {
   std::string name;
-  SafetensorsDtype dtype = DType::float32;
+  DType dtype = DType::float32;
   std::vector<std::int64_t> shape;
   std::vector<std::byte> bytes;
 };

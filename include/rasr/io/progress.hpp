@@ -4,16 +4,18 @@
 // On a terminal a line goes out at most every 0.25 s (the tools' sink redraws it in place);
 // otherwise one plain line per interval, 30 s by default (RASR_PROGRESS_INTERVAL=seconds), so
 // Slurm logs stay short and free of carriage returns. RASR_PROGRESS=0 silences progress lines.
-// seconds_since is the one stage timer of the library, the tools and the benchmarks.
 #include <sys/resource.h>
 
 #include <chrono>
 #include <cstdint>
 #include <string>
 
+#include "rasr/clock.hpp"  // seconds_since, for the progress lines
 #include "rasr/log.hpp"
 
 namespace rasr::io {
+
+using rasr::seconds_since;  // the core's clock (rasr/clock.hpp), for the io stages' reports
 
 // The sink used where no config supplies one; empty (silent) until set. A program sets it once,
 // at start-up, before starting threads that log.
@@ -27,11 +29,6 @@ inline void log(LogLevel level, std::string_view text) { log(LogSink{}, level, t
 std::string three_significant(double value);
 // "0:00:07", "1:02:03", "27:46:40".
 std::string hours_minutes_seconds(double seconds);
-// Seconds on the steady clock since `start`: every stage timing and report's `seconds`.
-inline double seconds_since(std::chrono::steady_clock::time_point start) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-}
-
 // The process's peak resident set so far, in bytes (getrusage's ru_maxrss): what summaries
 // report as the memory one worker needs.
 inline std::size_t peak_rss_bytes() {

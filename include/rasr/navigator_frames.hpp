@@ -1,6 +1,0 @@
-#pragma once
-// Deprecated: this header moved to rasr/navigator/frames.hpp (the component's folder). This forward stays for
-// one release so that embedding code keeps building; include the new path.
-// A note, not a warning (a -Werror build keeps building); renamed names carry [[deprecated]].
-#pragma message("rasr/navigator_frames.hpp is deprecated: include rasr/navigator/frames.hpp")
-#include "rasr/navigator/frames.hpp"

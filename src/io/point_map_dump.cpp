@@ -18,7 +18,7 @@ DumpArray read_array(const fs::path& source, const char* name) {
   const fs::path file = point_map_file(source, name);
   if (!fs::exists(file)) {
     throw InputError(source.string() + ": " + file.string() +
-                     " not found (expected a rasr-backbone --dump folder or a PREFIX of PREFIX.pred1_pts3d.npy)");
+                     " not found (expected a rasr-backbone --out folder or a PREFIX of PREFIX.pred1_pts3d.npy)");
   }
   return formats::read_npy_float(file);
 }

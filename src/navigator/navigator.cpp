@@ -30,7 +30,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-using io::seconds_since;
 using namespace navigator_detail;
 
 // What the tools write and read back: "%.6f" parsed as a double.

@@ -37,7 +37,6 @@ namespace {
 namespace fs = std::filesystem;
 using Clock = std::chrono::steady_clock;
 
-using io::seconds_since;
 
 // "<stage>:<error kind>:<first line of the message>", the reference's failure_reason form.
 std::string failure_reason(const char* stage, const std::exception& e) {

@@ -42,7 +42,6 @@ namespace {
 using Clock = std::chrono::steady_clock;
 constexpr std::size_t kInvalidShown = 10;
 
-using io::seconds_since;
 using detail::absolute_text;
 using detail::file_exists;
 using detail::previous_settings;

@@ -25,19 +25,7 @@ if(NOT rasr_SHARED_NAVIGATOR)
   target_link_libraries(consumer PRIVATE rasr::backbone)
 endif()
 
-# The moved headers' old paths still compile (compiled only: their forwards are what is tested).
-add_library(consumer_old_paths OBJECT old_paths.cpp)
-target_link_libraries(consumer_old_paths PRIVATE rasr::heading rasr::navigator rasr::image)
-# The shared navigator passes on no OpenCV: a user of the opt-in cv::Mat adaptor
-# (rasr/navigator/opencv.hpp) brings its own, here the way rasr finds it.
-if(rasr_SHARED_NAVIGATOR)
-  include(${rasr_DIR}/rasrFindOpenCV.cmake)
-  target_link_libraries(consumer_old_paths PRIVATE opencv_core)
-endif()
-
 # rasr's headers hold to a strict consumer's flags: warnings are errors, and rasr's include
 # folder is not a system one here (imported targets' folders are, by default, which hides them).
-# The old names warn (deprecated) without failing.
-set_target_properties(consumer consumer_old_paths PROPERTIES NO_SYSTEM_FROM_IMPORTED ON)
+set_target_properties(consumer PROPERTIES NO_SYSTEM_FROM_IMPORTED ON)
 target_compile_options(consumer PRIVATE -Wall -Wextra -Wpedantic -Werror)
-target_compile_options(consumer_old_paths PRIVATE -Wall -Wextra -Wpedantic -Werror -Wno-error=deprecated-declarations)

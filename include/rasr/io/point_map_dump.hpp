@@ -1,5 +1,5 @@
 #pragma once
-// A pair's backbone outputs as rasr-backbone --dump (and the reference) write them: one .npy per
+// A pair's backbone outputs as rasr-backbone --out (and the reference) write them: one .npy per
 // array, named DIR/<name>.npy for a dump folder or PREFIX.<name>.npy for a file prefix such as
 // tests/data/descriptor/pair_96x128. Batch 0 is direction a->b, batch 1 b->a. The one reader
 // and writer of dumps: rasr-backbone writes them, rasr-descriptor and rasr-heading read them.

@@ -37,7 +37,7 @@
 // heading_out: heading_predictions.csv with the metadata columns manifest_index, scene_id,
 // pair_id, json_rel_path, image_a, image_b, then heading_pred and distance_geo (the pose fit's
 // signed geometric distance, rasr/heading_estimators.hpp), the values rasr-heading geometric
-// computes from rasr-backbone --dump output of the pair; "nan" for a failed pair or a failed
+// computes from rasr-backbone --out output of the pair; "nan" for a failed pair or a failed
 // fit (counted in heading_failed). It resumes and stays in manifest order like the table.
 //
 // A pair's features are rasr::pair_features of its outputs (rasr/pair_features.hpp), the

@@ -50,6 +50,13 @@ TEST_CASE("output_file: bytes and JSON land whole, in place of the old file") {
 TEST_CASE("output_file: no file outside io and formats writes a file itself") {
   const std::regex writes(
       R"re(\bAtomicFile\b|\bofstream\b|\bfopen\s*\(|\bwrite_file_atomically\s*\(|\bformats::write_npy\w*\s*\(|\bimwrite\s*\(|O_WRONLY|O_RDWR|O_CREAT)re");
+  // The regex only where one of its words could be: std::regex is slow over the whole tree.
+  auto forbidden = [&](const std::string& code) {
+    bool candidate = false;
+    for (const char* word : {"File", "file", "stream", "fopen", "npy", "imwrite", "O_"})
+      candidate = candidate || code.find(word) != std::string::npos;
+    return candidate && std::regex_search(code, writes);
+  };
   std::vector<std::string> offenders;
   std::size_t files = 0;
   for (const char* dir : {"src", "tools", "python/src", "include/rasr"}) {
@@ -65,7 +72,8 @@ TEST_CASE("output_file: no file outside io and formats writes a file itself") {
       std::string line;
       for (int number = 1; std::getline(in, line); ++number) {
         const auto comment = line.find("//");
-        if (std::regex_search(comment == std::string::npos ? line : line.substr(0, comment), writes))
+        const std::string code = comment == std::string::npos ? line : line.substr(0, comment);
+        if (forbidden(code))
           offenders.push_back(rel + ":" + std::to_string(number) + ": " + line);
       }
     }
@@ -76,8 +84,8 @@ TEST_CASE("output_file: no file outside io and formats writes a file itself") {
   for (const char* bad : {"formats::AtomicFile file(out);", "std::ofstream out(path);", "std::FILE* f = std::fopen(p, \"wb\");",
                           "rasr::formats::write_file_atomically(out, json);", "rasr::formats::write_npy(dir / n, a);",
                           "cv::imwrite(p, img);", "::open(p, O_WRONLY | O_CREAT, 0644);"})
-    CHECK(std::regex_search(std::string(bad), writes));
+    CHECK(forbidden(bad));
   for (const char* fine : {"io::write_file(out, json);", "io::CsvFile file(out);", "rasr::io::write_dump_array(dir, n, a);",
                            "formats::read_npy_float(path);"})
-    CHECK_FALSE(std::regex_search(std::string(fine), writes));
+    CHECK_FALSE(forbidden(fine));
 }

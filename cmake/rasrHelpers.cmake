@@ -28,7 +28,7 @@ function(rasr_add_tool name)
 endfunction()
 
 # rasr_add_test(stacker LIBS ...) builds tests/test_stacker.cpp as test_stacker, registered
-# with ctest; tests/test_paths.hpp's RASR_TEST_DATA points at tests/data, RASR_BIN_DIR at the
+# with ctest; tests/build_paths.hpp's RASR_TEST_DATA points at tests/data, RASR_BIN_DIR at the
 # tools and RASR_SOURCE_DIR at the source tree.
 function(rasr_add_test name)
   cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;LIBS" ${ARGN})

@@ -19,7 +19,7 @@
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace pairuav_test {
 

@@ -27,7 +27,7 @@
 #include "rasr/formats/npy.hpp"
 #include "rasr/formats/safetensors.hpp"
 #include "rasr/io/config.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 using rasr::backbone::Mast3r;
@@ -232,7 +232,7 @@ TEST_CASE("backbone: each DPT 3x3 layer by Winograd against LibTorch's direct co
       INFO("tile " << tile << ", " << c.layer);
       CHECK(c.direct_seconds > 0);
       CHECK(c.winograd_seconds > 0);
-      // As tests/test_winograd.cpp bounds it against a double-precision convolution.
+      // As tests/test_backbone_winograd.cpp bounds it against a double-precision convolution.
       CHECK(c.max_relative_difference <= (tile == 2 ? 5e-6 : 2e-5));
       CHECK(c.max_relative_difference > 0);
     }

@@ -13,7 +13,7 @@
 #include "rasr/io/config.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/paths.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 using rasr::DecoderSample;
 using rasr::ProtocolDecoder;

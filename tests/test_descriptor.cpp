@@ -17,7 +17,7 @@
 #include "rasr/descriptor.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/formats/npy.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 namespace rd = rasr::descriptor;

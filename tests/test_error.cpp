@@ -17,7 +17,7 @@
 #include "rasr/error.hpp"
 #include "rasr/formats/atomic_file.hpp"
 #include "rasr/io/csv.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 using rasr::ErrorKind;

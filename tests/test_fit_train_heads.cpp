@@ -21,7 +21,7 @@
 #include "rasr/io/config.hpp"
 #include "rasr/io/head_files.hpp"
 #include "rasr/io/pair_table.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 

@@ -29,7 +29,7 @@
 #include "rasr/io/format.hpp"
 #include "rasr/formats/npy.hpp"
 #include "rasr/io/point_map_dump.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace rh = rasr::heading;
 

@@ -16,7 +16,7 @@
 #include "rasr/io/csv.hpp"
 #include "rasr/io/feature_table.hpp"
 #include "rasr/io/head_files.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 using rasr::io::DistanceHead;

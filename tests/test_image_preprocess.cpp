@@ -19,7 +19,7 @@
 #include "rasr/error.hpp"
 #include "rasr/formats/npy.hpp"
 #include "rasr/image/preprocess.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 using rasr::image::Filter;

@@ -18,7 +18,7 @@
 #include "rasr/io/csv.hpp"
 #include "rasr/batch/run_heads.hpp"
 #include "rasr/io/head_files.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 

@@ -26,7 +26,7 @@
 #include "rasr/io/config.hpp"
 #include "rasr/navigator/frames.hpp"
 #include "rasr/navigator/opencv.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 

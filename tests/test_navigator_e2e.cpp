@@ -26,7 +26,7 @@
 #include "rasr/io/head_files.hpp"
 #include "rasr/formats/npy.hpp"
 #include "rasr/navigator/navigator.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 

@@ -19,7 +19,7 @@
 #include "rasr/image_view.hpp"
 #include "rasr/navigator/navigator.hpp"
 #include "rasr/parallel.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace {
 std::atomic<int> threads_created{0};

@@ -9,7 +9,7 @@
 
 #include "rasr/error.hpp"
 #include "rasr/navigator/overlay.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 

@@ -17,7 +17,7 @@ if(DEFINED CACHE{Python3_EXECUTABLE})
 endif()
 # Only the libraries: no tools, tests, benchmarks, examples, Python module or fit, hence none of
 # CLI11, NLopt, GLPK.
-foreach(target rasr-calibrate rasr-bench-heads test_cli calibrate_pair _rasr rasr_fit rasr_cli CLI11::CLI11 NLopt::nlopt
+foreach(target rasr-calibrate rasr-bench-heads test_cli_tool calibrate_pair _rasr rasr_fit rasr_cli CLI11::CLI11 NLopt::nlopt
         rasr::glpk)
   if(TARGET ${target})
     message(FATAL_ERROR "rasr as a subproject defined ${target}")

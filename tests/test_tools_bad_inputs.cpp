@@ -39,7 +39,7 @@
 #include "rasr/formats/npy.hpp"
 #include "rasr/formats/safetensors.hpp"
 #include "rasr/image/preprocess.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 using namespace std::string_literals;

@@ -1,7 +1,7 @@
 // Crash safety of the tools' outputs: rasr-heads and rasr-calibrate are SIGKILLed at seeded
 // moments while they rewrite outputs an earlier run left; every output file must then hold the
 // earlier run's bytes or the new run's, never a part of either. (rasr-extract's kill-and-resume
-// test, which needs the backbone, is in test_extract_e2e.cpp.)
+// test, which needs the backbone, is in test_pipeline_extract_e2e.cpp.)
 #include <catch2/catch.hpp>
 
 #include <algorithm>
@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "kill_schedule.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 using namespace std::string_literals;

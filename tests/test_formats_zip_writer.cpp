@@ -12,7 +12,7 @@
 #include <string>
 
 #include "rasr/formats/zip_writer.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 

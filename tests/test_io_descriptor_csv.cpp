@@ -12,7 +12,7 @@
 #include "rasr/descriptor.hpp"
 #include "rasr/io/descriptor_csv.hpp"
 #include "rasr/io/point_map_dump.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 

@@ -24,7 +24,7 @@
 #include "rasr/descriptor.hpp"
 #include "rasr/io/csv.hpp"
 #include "kill_schedule.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 

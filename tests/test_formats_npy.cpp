@@ -16,7 +16,7 @@
 
 #include "rasr/error.hpp"
 #include "rasr/formats/npy.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 

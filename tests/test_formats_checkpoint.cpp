@@ -19,7 +19,7 @@
 #include "rasr/error.hpp"
 #include "rasr/formats/checkpoint.hpp"
 #include "rasr/formats/checkpoint_writer.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 using rasr::formats::DType;

@@ -10,7 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "pairuav_split.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 using namespace pairuav_test;
 using Catch::Contains;

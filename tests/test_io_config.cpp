@@ -5,7 +5,7 @@
 #include <fstream>
 
 #include "rasr/io/config.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 using nlohmann::json;

@@ -12,7 +12,7 @@
 #include "rasr/batch/calibrate_files.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/io/csv.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 

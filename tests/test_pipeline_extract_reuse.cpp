@@ -28,7 +28,7 @@
 #include "rasr/io/manifest.hpp"
 #include "rasr/io/shard_identity.hpp"
 #include "rasr/pipeline/extract.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 using rasr::pipeline::ExtractOptions;

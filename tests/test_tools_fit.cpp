@@ -12,7 +12,7 @@
 #include "rasr/fit/split.hpp"
 #include "rasr/fit/table_io.hpp"
 #include "rasr/io/config.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 

@@ -17,7 +17,7 @@
 #include "rasr/io/config.hpp"
 #include "rasr/io/frozen_manifest.hpp"
 #include "rasr/io/paths.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 using Catch::Contains;

@@ -12,7 +12,7 @@
 #include <nlohmann/json.hpp>
 
 #include "rasr/io/output_file.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 

@@ -10,7 +10,7 @@
 #include "rasr/error.hpp"
 #include "rasr/formats/checkpoint.hpp"
 #include "rasr/formats/safetensors.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 using rasr::formats::DType;

@@ -10,7 +10,7 @@
 #include "rasr/error.hpp"
 #include "rasr/batch/evaluation.hpp"
 #include "rasr/metrics.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 

@@ -20,7 +20,7 @@
 #include "rasr/dependency_error.hpp"
 #include "rasr/error.hpp"
 #include "rasr/io/progress.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 
@@ -221,7 +221,7 @@ TEST_CASE("every tool: --version, exit 2 for usage errors, 1 with 'rasr-<tool>: 
   CHECK_THAT(old.out, Catch::Contains("rasr-calibrate: usage error:") && Catch::Contains("--config"));
 }
 
-namespace c10 {  // stands in for LibTorch's error type (test_cli does not link LibTorch)
+namespace c10 {  // stands in for LibTorch's error type (test_cli_tool does not link LibTorch)
 struct Error : std::runtime_error {
   using std::runtime_error::runtime_error;
 };

@@ -1,5 +1,5 @@
-// The build's paths behind test_paths.hpp (the only test file compiled with them).
-#include "test_paths.hpp"
+// The build's paths behind build_paths.hpp (the only test file compiled with them).
+#include "build_paths.hpp"
 
 namespace rasr::test {
 

@@ -18,7 +18,7 @@
 #include "rasr/error.hpp"
 #include "rasr/batch/merge.hpp"
 #include "rasr/io/shard_identity.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 using Catch::Contains;

@@ -25,7 +25,7 @@
 #include <vector>
 
 #include "file_helpers.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 namespace fs = std::filesystem;
 

@@ -15,7 +15,7 @@
 #include "rasr/error.hpp"
 #include "rasr/formats/checkpoint.hpp"
 #include "rasr/formats/checkpoint_writer.hpp"
-#include "test_paths.hpp"
+#include "build_paths.hpp"
 
 using rasr::formats::Tensor;
 using rasr::formats::Value;

@@ -31,6 +31,7 @@
 #include <nlohmann/json.hpp>
 
 #include "rasr/array.hpp"
+#include "rasr/backbone/options.hpp"
 #include "rasr/cpu_features.hpp"
 #include "rasr/export.hpp"
 
@@ -43,14 +44,7 @@ struct RangeMode {
   double vmax = std::numeric_limits<double>::infinity();
 };
 
-// Arithmetic of the encoder and decoder. fp32 (the default, and what every golden is checked
-// in) runs everything in float32. bf16 (opt-in) runs the encoder's and decoders' matmuls and
-// attention products in bfloat16 through oneDNN (products accumulate in fp32, results are rounded
-// to bf16), as the reference's fp16 autocast did on its GPU; LayerNorm, RoPE (rounded to bf16
-// once, for the product), softmax, the residual stream, the DPT and local-feature heads and all
-// post-processing stay fp32. bf16 needs
-// a CPU with AVX512-BF16 or AMX-BF16 (require_precision); it is never emulated.
-enum class Precision { fp32, bf16 };
+// Precision (fp32, bf16) and Options, what a caller chooses at load: rasr/backbone/options.hpp.
 const char* to_string(Precision precision) noexcept;
 // "fp32" or "bf16"; throws rasr::InvalidArgument naming the text otherwise.
 Precision parse_precision(const std::string& text);
@@ -152,19 +146,6 @@ struct PairOutputs {
 
   // Batch 0 = ab, batch 1 = ba (both of one shape). Throws rasr::InvalidArgument when they differ.
   static PairOutputs from_directions(const DirectionOutputs& ab, const DirectionOutputs& ba);
-};
-
-// What a caller chooses about the backbone's arithmetic when loading a checkpoint (the rest of
-// Mast3rConfig comes from the checkpoint): one value carried whole from the tools' flags
-// (--precision, --dpt-conv) through the pipeline's options to Mast3r::load.
-struct Options {
-  Precision precision = Precision::fp32;
-  int dpt_winograd_tile = 4;  // Mast3rConfig::dpt_winograd_tile
-  // The input size (height, width; multiples of the patch size) to prepare at load: every
-  // product's weights re-ordered into the layout its kernel picks for that size and its
-  // primitives made, so that the first forward of that size costs what later ones do. 0: the
-  // weights are still packed at load, a size's primitives are made on its first forward.
-  int prepare_height = 0, prepare_width = 0;
 };
 
 class RASR_API Mast3r {

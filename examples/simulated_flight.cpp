@@ -101,7 +101,7 @@ int main(int argc, char** argv) {
     config.backbone = argv[1];
     config.heads = {argv[2], argv[3], argv[4], argv[5]};
     if (argc >= 7) config.image_size = std::atoi(argv[6]);
-    config.geometric.vertical_axis = Eigen::Vector3d(0.0, 0.0, 1.0);  // a nadir camera: yaw about the optical axis
+    config.geometric.vertical_axis = {0.0, 0.0, 1.0};  // a nadir camera: yaw about the optical axis
     const int max_steps = argc >= 8 ? std::atoi(argv[7]) : 12;
     rasr::Navigator nav(config);
 

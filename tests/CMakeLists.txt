@@ -18,6 +18,7 @@ rasr_add_test(descriptor LIBS rasr::io Threads::Threads)
 rasr_add_test(stacker)
 rasr_add_test(calibrator)
 rasr_add_test(heading)
+rasr_add_test(geometric_types)
 rasr_add_test(heading_estimators LIBS rasr::io rasr::heading nlohmann_json::nlohmann_json)
 add_dependencies(test_heading_estimators rasr-heading)
 rasr_add_test(pair_features LIBS Threads::Threads)
@@ -118,6 +119,10 @@ if(TARGET rasr_navigator_shared)
     COMMAND ${CMAKE_COMMAND} -DLIBRARY=$<TARGET_FILE:rasr_navigator_shared> -DNM=${CMAKE_NM} -DCXXFILT=c++filt
       -P ${PROJECT_SOURCE_DIR}/tests/check_exports.cmake)
 endif()
+# The navigator's public headers need no nlohmann-json, xtensor or Eigen (a shared consumer has none).
+add_test(NAME navigator_public_headers
+  COMMAND ${CMAKE_COMMAND} -DCXX=${CMAKE_CXX_COMPILER} -DINCLUDE_DIR=${PROJECT_SOURCE_DIR}/include
+    -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/public_headers -P ${PROJECT_SOURCE_DIR}/tests/check_public_headers.cmake)
 # rasr as a quiet subproject: a host adds it with add_subdirectory and builds against rasr::navigator.
 if(TARGET rasr::navigator)
   add_test(NAME superbuild

@@ -875,7 +875,7 @@ TEST_CASE("REP-103 body axes: the relative pose of synthetic cameras, and the ya
     CHECK(p.translation.x() == Approx(2.0));
     CHECK(p.translation.y() == Approx(-1.5));
     CHECK(p.translation.z() == Approx(0.4));
-    CHECK(p.direction.norm() == Approx(1.0));
+    CHECK(rh::to_eigen(p.direction).norm() == Approx(1.0));
   }
   // The geometric estimate of a synthetic pair carries the same yaw through the fit.
   const auto geo = run(make_pair(40.0, 32, 32, 8));

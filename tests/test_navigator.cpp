@@ -22,6 +22,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "rasr/backbone.hpp"
 #include "rasr/heads_kernel.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/navigator/frames.hpp"

@@ -18,6 +18,8 @@
 #include <thread>
 #include <vector>
 
+#include <nlohmann/json.hpp>
+
 #include "rasr/descriptor.hpp"
 #include "rasr/heading_estimators.hpp"
 #include "rasr/batch/calibrate_files.hpp"

@@ -64,7 +64,7 @@ TEST_CASE("command_json: one JSON object per line with the command, and the trac
   cmd.distance_interval_m = rasr::Interval{12.0, 25.5};
   cmd.heading_interval_deg = rasr::Interval{-60.0, -15.0};
   rasr::NavigationTrace t = sample_trace();
-  t.relative_pose = rasr::heading::BodyPose{0.25, Eigen::Vector3d(3, 4, 0), Eigen::Vector3d(0.6, 0.8, 0)};
+  t.relative_pose = rasr::heading::BodyPose{0.25, {3, 4, 0}, {0.6, 0.8, 0}};
   const std::string file = "frames/a \"b\"\\c\t.jpg";  // quotes, a backslash and a control character
 
   const std::string plain = rasr::command_json(file, cmd, t, {});

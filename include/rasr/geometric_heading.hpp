@@ -33,6 +33,7 @@
 #include "rasr/array.hpp"
 #include "rasr/detail/exact.hpp"
 #include "rasr/error.hpp"
+#include "rasr/geometric_types.hpp"
 #include "rasr/heading.hpp"
 #include "rasr/span.hpp"
 
@@ -125,29 +126,10 @@ Scalar twist_angle_deg(const Eigen::Matrix<Scalar, 3, 3>& rotation, const Eigen:
   return wrap180(Scalar(2) * std::atan2(along, q.w()) * kDegrees);
 }
 
-struct GeometricOptions {
-  // The camera's vertical axis in its own frame: +y (down) in the OpenCV convention MASt3R
-  // uses. For nadir cameras use the optical axis (0, 0, 1).
-  Eigen::Vector3d vertical_axis{0.0, 1.0, 0.0};
-  bool with_scale = true;        // the two passes of MASt3R need not share a scale
-  double min_confidence = 0.0;   // points whose confidence (either map) is below are dropped
-  // Robust refinement: after each fit, points whose residual exceeds
-  // max(outlier_sigmas * 1.4826 * median residual, residual_floor * point spread) get weight 0,
-  // and the fit is repeated until the inlier set is stable (or robust_iterations refits).
-  int robust_iterations = 10;
-  double outlier_sigmas = 3.0;
-  double residual_floor = 1e-9;
-  // The confidence count (DirectionalYaw::consistent), which never changes the fit: a point
-  // agrees with the final fit when its residual is at most inlier_tolerance x the target
-  // cloud's scale (the RMS distance of its points from their centroid). Unlike the robust
-  // loop's median rule, which always keeps at least half the points, this can reject any share,
-  // so consistent / valid_points spans [0, 1]: a clean pair gives about 1, a pair whose maps
-  // disagree (outliers, an unrelated goal) much less.
-  double inlier_tolerance = 0.05;
-  // Ensemble weights of the a->b and b->a estimates (circular_mean_deg, must sum to 1).
-  double weight_ab = 0.5;
-  double weight_ba = 0.5;
-};
+// GeometricOptions: rasr/geometric_types.hpp (Eigen-free, for the navigator's API).
+
+// The Eigen form of a Vector3 (rasr/geometric_types.hpp): the same three doubles.
+inline Eigen::Vector3d to_eigen(const Vector3& v) { return Eigen::Vector3d(v.x(), v.y(), v.z()); }
 
 // One direction's estimate.
 struct DirectionalYaw {
@@ -256,23 +238,19 @@ inline double rep103_yaw_rad(double clockwise_deg) {
   return r >= kPi ? r - 2 * kPi : r;
 }
 
-// The goal camera's pose in the current camera's body frame.
-struct BodyPose {
-  double yaw_rad = 0;                                        // goal's yaw, counter-clockwise
-  Eigen::Vector3d translation = Eigen::Vector3d::Zero();    // goal centre (MASt3R's metric)
-  Eigen::Vector3d direction = Eigen::Vector3d::Zero();      // translation / |translation| (0 if 0)
-};
+// BodyPose, the goal camera's pose in the current camera's body frame: rasr/geometric_types.hpp.
 
 // From the a->b fit (goal frame -> current frame: p_a = s R p_b + t, so R is the goal camera's
 // orientation and t its centre in the current camera's frame).
 inline BodyPose relative_pose_rep103(const SimilarityFit<double>& ab, const Eigen::Vector3d& vertical_axis) {
   const Eigen::Matrix3d m = camera_to_rep103(vertical_axis);
   const Eigen::Matrix3d r = m * ab.rotation * m.transpose();
+  const Eigen::Vector3d translation = m * ab.translation;
   BodyPose p;
   p.yaw_rad = std::atan2(r(1, 0), r(0, 0));
-  p.translation = m * ab.translation;
-  const double n = p.translation.norm();
-  if (n > 0) p.direction = p.translation / n;
+  p.translation = translation;
+  const double n = translation.norm();
+  if (n > 0) p.direction = Eigen::Vector3d(translation / n);
   return p;
 }
 
@@ -399,7 +377,7 @@ GeometricHeading geometric_heading(const Points& pred1_pts3d, const Points& pred
   if (!same_size(pred2_pts3d_in_other_view) || !same_size(pred1_conf) || !same_size(pred2_conf))
     throw InvalidArgument("geometric_heading: point maps and confidences differ in height/width");
   const std::size_t n = h * w;
-  const Eigen::Vector3d axis = options.vertical_axis.normalized();
+  const Eigen::Vector3d axis = to_eigen(options.vertical_axis).normalized();
 
   GeometricHeading out;
   out.ab.fit = fit_point_maps(p1 + 3 * n, p2, c1 + n, c2, n, options, "geometric heading (a->b: pts3d_b -> pts3d_b_in_a)",
@@ -420,6 +398,28 @@ GeometricHeading geometric_heading(const Points& pred1_pts3d, const Points& pred
       options.weight_ab * out.ab.horizontal_distance + options.weight_ba * out.ba.horizontal_distance,
       options.weight_ab * out.ab.goal_centre.dot(forward) + options.weight_ba * out.ba.goal_centre.dot(forward));
   return out;
+}
+
+// The numbers of `g` without its fits' matrices (what rasr::NavigationTrace::geometric holds).
+inline GeometricSummary summary(const GeometricHeading& g) {
+  const auto direction = [](const DirectionalYaw& d) {
+    GeometricSummary::Direction out;
+    out.yaw_deg = d.yaw_deg;
+    out.valid_points = d.valid_points;
+    out.inliers = d.inliers;
+    out.consistent = d.consistent;
+    out.scale = d.fit.scale;
+    out.rms_residual = d.fit.rms_residual;
+    out.goal_centre = d.goal_centre;
+    out.horizontal_distance = d.horizontal_distance;
+    return out;
+  };
+  GeometricSummary s;
+  s.heading_deg = g.heading_deg;
+  s.distance_geo = g.distance_geo;
+  s.ab = direction(g.ab);
+  s.ba = direction(g.ba);
+  return s;
 }
 
 }  // namespace rasr::heading

@@ -10,6 +10,7 @@
 #include <optional>
 
 #include "common.hpp"
+#include "rasr/backbone.hpp"
 #include "rasr/navigator/navigator.hpp"
 #include "rasr/image/preprocess.hpp"
 

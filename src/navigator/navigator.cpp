@@ -296,7 +296,7 @@ Command Navigator::finish(const backbone::EncodedImage& current, const backbone:
         throw FrameError("fit_failed", e.what());
       }
     }
-    t.geometric = *f.geometric;
+    t.geometric = heading::summary(*f.geometric);
     phi = t.geometric.heading_deg;
   }
   t.phi = s.config.file_pipeline_rounding ? like_file(phi) : phi;
@@ -314,7 +314,8 @@ Command Navigator::finish(const backbone::EncodedImage& current, const backbone:
     const std::size_t valid = t.geometric.ab.valid_points + t.geometric.ba.valid_points;
     cmd.inlier_fraction =
         valid ? static_cast<double>(t.geometric.ab.consistent + t.geometric.ba.consistent) / valid : 0.0;
-    t.relative_pose = heading::relative_pose_rep103(t.geometric.ab.fit, s.config.geometric.vertical_axis);
+    t.relative_pose =
+        heading::relative_pose_rep103(f.geometric->ab.fit, heading::to_eigen(s.config.geometric.vertical_axis));
   }
   if (replaced > 0) cmd.reasons.push_back("replaced_values");
   if (cmd.inlier_fraction && *cmd.inlier_fraction < s.config.min_inlier_fraction) cmd.reasons.push_back("low_inliers");

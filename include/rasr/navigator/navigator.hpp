@@ -19,7 +19,7 @@
 // (rasr::io::release_dir(): lastmeter_config.json, heading_transform.json); the heads are the
 // distance_head_*.pt (or all *.pt) files of `models_dir` when `heads` is empty. No backbone
 // checkpoint is bundled: `backbone` (or a MASt3R checkpoint in models_dir, see below) is
-// required. The heading estimate is geometric (rasr/heading_estimators.hpp) unless
+// required. The heading estimate is geometric (rasr/geometric_heading.hpp) unless
 // `heading_model` names a ridge baseline JSON.
 //
 // The constructor validates the parts together and throws rasr::ConfigError naming the file:
@@ -97,11 +97,14 @@
 #include <utility>
 #include <vector>
 
-#include "rasr/backbone.hpp"
+// Only what the API names: no nlohmann-json, xtensor or Eigen (a consumer of the shared library
+// needs none of them; tests/check_public_headers.cmake). The backbone's model API is
+// rasr/backbone.hpp, the geometric estimator rasr/geometric_heading.hpp.
+#include "rasr/backbone/options.hpp"
 #include "rasr/calibration.hpp"
 #include "rasr/command.hpp"
 #include "rasr/export.hpp"
-#include "rasr/heading_estimators.hpp"
+#include "rasr/geometric_types.hpp"
 #include "rasr/image_view.hpp"
 #include "rasr/io/paths.hpp"  // also finds an installed package's bundled models
 #include "rasr/stop_token.hpp"
@@ -111,6 +114,11 @@ namespace rasr {
 namespace image {
 struct RgbImage;
 }
+namespace backbone {  // rasr/backbone.hpp
+class EncodedImage;
+class Mast3r;
+struct Mast3rConfig;
+}  // namespace backbone
 
 // When two views count as the same image (see the header comment).
 enum class SameView { by_content, by_name, off };
@@ -190,7 +198,9 @@ struct NavigationTrace {
   std::vector<double> candidates;                // c1..c4 as the calibration saw them
   std::vector<std::string> head_names;
   double phi = 0;                                // heading estimate before the transform
-  heading::GeometricHeading geometric;           // when the heading is geometric
+  // When the heading is geometric: heading::geometric_heading's estimate without its fits'
+  // matrices (heading::summary).
+  heading::GeometricSummary geometric;
   // The geometric relative pose of the goal camera in the current one's REP-103 body axes
   // (x forward, y left, z up; yaw counter-clockwise, radians), from the a->b fit
   // (heading::relative_pose_rep103); when the heading is geometric.

@@ -164,9 +164,11 @@ if(EXISTS ${examples_build}/navigate_pair)
 endif()
 
 if(shared AND torch)
-  # The navigator-only consumer finds none of rasr's private dependencies: each is disabled.
+  # The navigator-only consumer finds none of rasr's dependencies: each is disabled, the
+  # header-only core's too (the navigator's headers include none of them).
   set(disabled)
-  foreach(package Torch Caffe2 dnnl OpenMP OpenCV PkgConfig ZLIB fmt xtensor-blas NLopt GLPK CLI11)
+  foreach(package Torch Caffe2 dnnl OpenMP OpenCV PkgConfig ZLIB fmt xtensor-blas NLopt GLPK CLI11 Eigen3 xtensor xtl
+          nlohmann_json)
     list(APPEND disabled -DCMAKE_DISABLE_FIND_PACKAGE_${package}=ON)
   endforeach()
   run(${CMAKE_COMMAND} -S ${SOURCE_DIR}/tests/shared_consumer -B ${consumer_build}-shared ${generator}

@@ -14,8 +14,12 @@ rasr_add_library(navigator SOURCES ${rasr_navigator_sources}
 if(BUILD_SHARED_LIBS)
   add_library(rasr_navigator_shared SHARED $<TARGET_OBJECTS:rasr_navigator>)
   add_library(rasr::navigator_shared ALIAS rasr_navigator_shared)
-  # rasr_navigator's own objects are already in; the archive brings its link interface.
-  target_link_libraries(rasr_navigator_shared PUBLIC rasr::rasr PRIVATE rasr_navigator)
+  # rasr_navigator's own objects are already in; the archive brings its link interface. Its public
+  # headers include no Eigen, xtensor or nlohmann-json (ctest navigator_public_headers), so it
+  # passes on rasr's include dir and C++17 only, not rasr::rasr and those packages.
+  target_link_libraries(rasr_navigator_shared PRIVATE rasr::rasr rasr_navigator)
+  target_include_directories(rasr_navigator_shared INTERFACE $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>)
+  target_compile_features(rasr_navigator_shared INTERFACE cxx_std_17)
   # Every symbol resolved at link time (a missing library shows here, not in a consumer), and only
   # rasr's own exported (exports.map).
   target_link_options(rasr_navigator_shared PRIVATE -Wl,--no-undefined

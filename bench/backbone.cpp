@@ -18,7 +18,7 @@
 #include <vector>
 
 #include "cli/tool.hpp"
-#include "random_image.hpp"
+#include "workload.hpp"
 #include "rasr/array.hpp"
 #include "rasr/backbone.hpp"
 #include "rasr/backbone/probes.hpp"
@@ -64,16 +64,6 @@ bb::Mast3r build(const Setup& s, bb::Precision precision, int dpt_winograd_tile)
 }
 
 using bb::dpt_conv_name;
-
-// What the navigator runs per pair: both encoders, a->b with local features (the descriptor
-// reads pred1[0] and pred2[0]), b->a without.
-void navigation_pair(const bb::Mast3r& model, const xt::xtensor<float, 4>& a, const xt::xtensor<float, 4>& b) {
-  const bb::EncodedImage ea = model.encode(a), eb = model.encode(b);
-  const bb::DirectionOutputs ab = model.decode(ea, eb, bb::LocalFeatures::compute);
-  const bb::DirectionOutputs ba = model.decode(eb, ea, bb::LocalFeatures::skip);
-  (void)ab;
-  (void)ba;
-}
 
 struct Timing {
   double navigation = 0, forward = 0, navigation_cpu = 0;

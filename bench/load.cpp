@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "cli/tool.hpp"
-#include "random_image.hpp"
+#include "workload.hpp"
 #include "rasr/backbone.hpp"
 #include "rasr/error.hpp"
 #include "rasr/io/progress.hpp"
@@ -53,15 +53,6 @@ struct Usage {
                        system - before.system, what, user - before.user);
   }
 };
-
-// What rasr::Navigator runs per command: both encoders, a->b with local features, b->a without.
-void navigation_pair(const bb::Mast3r& model, const xt::xtensor<float, 4>& a, const xt::xtensor<float, 4>& b) {
-  const bb::EncodedImage ea = model.encode(a), eb = model.encode(b);
-  const bb::DirectionOutputs ab = model.decode(ea, eb, bb::LocalFeatures::compute);
-  const bb::DirectionOutputs ba = model.decode(eb, ea, bb::LocalFeatures::skip);
-  (void)ab;
-  (void)ba;
-}
 
 }  // namespace
 

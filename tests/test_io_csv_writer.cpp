@@ -13,19 +13,13 @@
 
 #include "rasr/io/csv.hpp"
 #include "rasr/io/csv_writer.hpp"
+#include "file_helpers.hpp"
 
 namespace fs = std::filesystem;
 using rasr::io::CsvLine;
 using rasr::io::LineEnd;
 
-namespace {
-std::string read(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-}  // namespace
+using rasr_test::read;
 
 TEST_CASE("csv_writer: cells, quoting and line ends as Python's csv module writes them") {
   std::string out;

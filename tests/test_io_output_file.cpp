@@ -13,17 +13,11 @@
 
 #include "rasr/io/output_file.hpp"
 #include "build_paths.hpp"
+#include "file_helpers.hpp"
 
 namespace fs = std::filesystem;
 
-namespace {
-std::string read(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  std::ostringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
-}  // namespace
+using rasr_test::read;
 
 TEST_CASE("output_file: bytes and JSON land whole, in place of the old file") {
   const fs::path dir = fs::temp_directory_path() / ("rasr_test_output_file_" + std::to_string(::getpid()));

@@ -19,14 +19,7 @@ std::vector<std::pair<std::string, double>> StageTimings::stages() const {
 
 // Every default resolved to a concrete path, every file checked to exist.
 NavigatorConfig resolve_navigator_config(NavigatorConfig c, bool need_backbone) {
-  io::ModelBundle files{c.models_dir, c.backbone, c.heads, c.calibration, c.heading_transform, c.heading_model};
-  files = io::resolve_model_bundle(std::move(files), need_backbone);
-  c.models_dir = files.models_dir;
-  c.backbone = files.backbone;
-  c.heads = files.heads;
-  c.calibration = files.calibration;
-  c.heading_transform = files.heading_transform;
-  c.heading_model = files.heading_model;
+  static_cast<io::ModelBundle&>(c) = io::resolve_model_bundle(std::move(c), need_backbone);
   if (c.image_size < 16) throw ConfigError("image_size must be >= 16, got " + std::to_string(c.image_size));
   return c;
 }

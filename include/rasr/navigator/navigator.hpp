@@ -106,6 +106,7 @@
 #include "rasr/export.hpp"
 #include "rasr/geometric_types.hpp"
 #include "rasr/image_view.hpp"
+#include "rasr/io/model_bundle.hpp"
 #include "rasr/io/paths.hpp"  // also finds an installed package's bundled models
 #include "rasr/stop_token.hpp"
 
@@ -139,18 +140,9 @@ struct CallOptions {
   std::optional<std::chrono::steady_clock::time_point> deadline;
 };
 
-struct NavigatorConfig {
-  // Folder searched for what is not given explicitly: head checkpoints (distance_head_*.pt,
-  // else *.pt), lastmeter_config.json, heading_transform.json and a backbone
-  // (model.safetensors + config.json, or a single *.pth under it or its mast3r/ subfolder).
-  // Empty: the bundled release folder, looked up only when something is not given (every path
-  // given: no models folder is consulted). The heading model is never found here: set it.
-  std::filesystem::path models_dir;
-  std::filesystem::path backbone;               // MASt3R: .pth, .safetensors or a HF folder
-  std::vector<std::filesystem::path> heads;     // in the calibration's head order (a, b, c, d)
-  std::filesystem::path calibration;            // lastmeter_config.json
-  std::filesystem::path heading_transform;      // heading_transform.json
-  std::filesystem::path heading_model;          // ridge sin/cos JSON; empty: geometric heading
+// The model files (io::ModelBundle: models_dir, backbone, heads, calibration, heading_transform,
+// heading_model, with how a partly given set is completed) and how the navigator runs them.
+struct NavigatorConfig : io::ModelBundle {
   heading::GeometricOptions geometric;          // options of the geometric heading
   int image_size = 512;                         // long side after preprocessing (MASt3R 512)
   int threads = 0;                              // this navigator's threads per call; 0: available CPUs
@@ -173,7 +165,7 @@ struct NavigatorConfig {
 };
 
 // `config` with every default resolved to a concrete, existing file, exactly as the Navigator
-// constructor resolves it (see NavigatorConfig::models_dir): for tools that need the same models
+// constructor resolves it (see io::ModelBundle::models_dir): for tools that need the same models
 // without a Navigator (rasr-pairuav). need_backbone = false skips finding the MASt3R checkpoint.
 // Throws rasr::ConfigError naming what is missing.
 RASR_API NavigatorConfig resolve_navigator_config(NavigatorConfig config, bool need_backbone = true);

@@ -2,7 +2,6 @@
 
 #include <fmt/format.h>
 
-#include <cmath>
 #include <functional>
 #include <memory>
 #include <optional>
@@ -14,6 +13,7 @@
 #include "rasr/io/csv.hpp"
 #include "rasr/io/pair_table.hpp"  // is_valid_flag
 #include "rasr/io/format.hpp"
+#include "rasr/io/named_columns.hpp"
 #include "rasr/io/progress.hpp"
 
 namespace rasr::fit {
@@ -22,77 +22,39 @@ namespace {
 
 namespace fs = std::filesystem;
 
-// One cell of a row: a column of one of the readers advanced together.
-struct Cell {
-  io::CsvReader* csv = nullptr;
-  std::size_t column = 0;
-};
-
 // Where each field of a labelled row comes from: one calibration CSV, or the files of a split
-// job joined row by row (their manifest_index cells must agree).
+// job joined row by row on manifest_index.
 struct RowSources {
-  std::vector<io::CsvReader*> readers;  // advanced together; the first one drives the progress
-  std::vector<Cell> manifest_index;     // one per reader when joining
-  Cell scene, range, heading, phi;
-  std::vector<Cell> heads;
-  std::optional<Cell> geo, valid, image_a, image_b;
+  io::JoinedReaders* rows = nullptr;
+  io::Column scene, range, heading, phi;
+  std::vector<io::Column> heads;
+  std::optional<io::Column> geo, valid, image_a, image_b;
 };
 
-std::optional<Cell> optional_cell(io::CsvReader& csv, const std::string& name) {
-  if (auto c = csv.column(name)) return Cell{&csv, *c};
-  return std::nullopt;
-}
-
-// Advances every reader; false at the end of all. Readers that end early or rows whose
-// manifest_index differ are errors naming the files and the row.
-bool next_row(RowSources& s) {
-  io::CsvReader *ended = nullptr, *going = nullptr;
-  for (io::CsvReader* r : s.readers) (r->next() ? going : ended) = r;
-  if (!going) return false;
-  if (ended)
-    throw InputError(fmt::format("{} ends before {}: the files of a job folder must list the same pairs",
-                                 ended->path().string(), going->where()));
-  for (const Cell& c : s.manifest_index) {
-    const Cell& first = s.manifest_index.front();
-    if (c.csv->field(c.column) != first.csv->field(first.column))
-      throw InputError(fmt::format("{}: manifest_index {} where {} has {}: the files of a job folder must list the "
-                                   "same pairs in the same order",
-                                   c.csv->where(c.column), c.csv->field(c.column), first.csv->path().string(),
-                                   first.csv->field(first.column)));
-  }
-  return true;
-}
-
-LabelledTable read_rows(RowSources& s, const std::vector<std::string>& head_columns, const fs::path& path,
+LabelledTable read_rows(const RowSources& s, const std::vector<std::string>& head_columns, const fs::path& path,
                         const LogSink& log) {
   LabelledTable table;
   table.heads = s.heads.size();
   table.head_names = head_columns;
   std::unordered_map<std::string, std::uint32_t> scenes;
-  io::CsvReader& lead = *s.readers.front();
+  const io::CsvReader& lead = s.rows->lead();
   io::Progress progress("reading " + path.filename().string(), lead.file_size(), "bytes", log);
-  auto finite = [](const Cell& c) {
-    const double v = c.csv->number(c.column);
-    if (!std::isfinite(v)) throw InputError(c.csv->where(c.column) + ": value must be finite");
-    return v;
-  };
-  auto field = [](const Cell& c) { return c.csv->field(c.column); };
-  while (next_row(s)) {
+  while (s.rows->next()) {
     // Invalid rows (failed pairs) are neither fitted nor scored; they are counted.
-    if (s.valid && !io::is_valid_flag(field(*s.valid))) {
+    if (s.valid && !io::is_valid_flag(s.valid->text())) {
       ++table.invalid_excluded;
       continue;
     }
-    const std::string scene(field(s.scene));
+    const std::string scene(s.scene.text());
     auto [it, inserted] = scenes.emplace(scene, static_cast<std::uint32_t>(table.scene_names.size()));
     if (inserted) table.scene_names.push_back(scene);
     table.scene.push_back(it->second);
-    table.range.push_back(finite(s.range));
-    table.heading.push_back(finite(s.heading));
-    table.heading_pred.push_back(finite(s.phi));
-    for (const Cell& c : s.heads) table.candidates.push_back(finite(c));
-    if (s.geo) table.distance_geo.push_back(finite(*s.geo));
-    if (s.image_a && s.image_b) table.self_pair.push_back(is_self_pair(field(*s.image_a), field(*s.image_b)) ? 1 : 0);
+    table.range.push_back(s.range.finite());
+    table.heading.push_back(s.heading.finite());
+    table.heading_pred.push_back(s.phi.finite());
+    for (const io::Column& c : s.heads) table.candidates.push_back(c.finite());
+    if (s.geo) table.distance_geo.push_back(s.geo->finite());
+    if (s.image_a && s.image_b) table.self_pair.push_back(is_self_pair(s.image_a->text(), s.image_b->text()) ? 1 : 0);
     if ((table.rows() & 0xffff) == 0) progress.update(lead.bytes_read());
   }
   progress.update(lead.file_size());
@@ -109,19 +71,20 @@ LabelledTable read_job_folder(const fs::path& dir, const std::vector<std::string
   io::CsvReader heading(dir / "heading_predictions.csv");
   std::vector<std::unique_ptr<io::CsvReader>> heads;
   for (const auto& name : head_columns) heads.push_back(std::make_unique<io::CsvReader>(dir / "heads" / (name + ".csv")));
+  std::vector<io::CsvReader*> readers{&features, &heading};
+  for (auto& h : heads) readers.push_back(h.get());
+  io::JoinedReaders rows(std::move(readers), "manifest_index");
   RowSources s;
-  s.readers = {&features, &heading};
-  for (auto& h : heads) s.readers.push_back(h.get());
-  for (io::CsvReader* r : s.readers) s.manifest_index.push_back({r, r->require_column("manifest_index")});
-  s.scene = {&features, features.require_column("scene_id")};
-  s.range = {&features, features.require_column("range_num")};
-  s.heading = {&features, features.require_column("heading_num")};
-  s.phi = {&heading, heading.require_column(io::heading_column())};
-  for (auto& h : heads) s.heads.push_back({h.get(), h->require_column("range_pred")});
-  s.geo = optional_cell(heading, io::distance_geo_column());
-  s.valid = optional_cell(features, "is_valid");
-  s.image_a = optional_cell(features, "image_a");
-  s.image_b = optional_cell(features, "image_b");
+  s.rows = &rows;
+  s.scene = io::require_column(features, "scene_id");
+  s.range = io::require_column(features, "range_num");
+  s.heading = io::require_column(features, "heading_num");
+  s.phi = io::require_column(heading, io::heading_column());
+  for (auto& h : heads) s.heads.push_back(io::require_column(*h, "range_pred"));
+  s.geo = io::optional_column(heading, io::distance_geo_column());
+  s.valid = io::optional_column(features, "is_valid");
+  s.image_a = io::optional_column(features, "image_a");
+  s.image_b = io::optional_column(features, "image_b");
   return read_rows(s, head_columns, dir, log);
 }
 
@@ -132,18 +95,19 @@ LabelledTable read_labelled_table(const std::filesystem::path& path, const std::
   std::error_code ec;
   if (fs::is_directory(path, ec)) return read_job_folder(path, head_columns, log);
   io::CsvReader csv(path);
+  io::JoinedReaders rows({&csv}, {});
   RowSources s;
-  s.readers = {&csv};
-  s.scene = {&csv, csv.require_column("scene_id")};
-  s.range = {&csv, csv.require_column("range_num")};
-  s.heading = {&csv, csv.require_column("heading_num")};
-  s.phi = {&csv, csv.require_column(io::heading_column())};
-  for (const auto& name : head_columns) s.heads.push_back({&csv, csv.require_column(name)});
+  s.rows = &rows;
+  s.scene = io::require_column(csv, "scene_id");
+  s.range = io::require_column(csv, "range_num");
+  s.heading = io::require_column(csv, "heading_num");
+  s.phi = io::require_column(csv, io::heading_column());
+  for (const auto& name : head_columns) s.heads.push_back(io::require_column(csv, name));
   // Optional: the geometric distance, the validity flag, the image ids (self-pairs).
-  s.geo = optional_cell(csv, io::distance_geo_column());
-  s.valid = optional_cell(csv, "is_valid");
-  s.image_a = optional_cell(csv, "image_a");
-  s.image_b = optional_cell(csv, "image_b");
+  s.geo = io::optional_column(csv, io::distance_geo_column());
+  s.valid = io::optional_column(csv, "is_valid");
+  s.image_a = io::optional_column(csv, "image_a");
+  s.image_b = io::optional_column(csv, "image_b");
   return read_rows(s, head_columns, path, log);
 }
 

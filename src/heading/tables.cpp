@@ -7,6 +7,7 @@
 #include "rasr/io/csv.hpp"
 #include "rasr/heading/files.hpp"
 #include "rasr/io/heading_predictions.hpp"
+#include "rasr/io/named_columns.hpp"
 #include "rasr/io/point_map_dump.hpp"
 #include "rasr/io/progress.hpp"
 
@@ -43,22 +44,15 @@ PointMapSources point_map_sources(const std::vector<std::string>& sources) {
 
 PointMapSources point_map_manifest(const fs::path& manifest, const std::string& column) {
   io::CsvReader csv(manifest);
-  const std::size_t source_column = csv.require_column(column);
+  const io::Column source = io::require_column(csv, column);
+  const io::PresentColumns meta = io::present_columns(csv, io::heading_metadata_columns());
   PointMapSources out;
-  std::vector<std::size_t> meta_columns;
-  for (const auto& name : io::heading_metadata_columns()) {
-    if (auto c = csv.column(name)) {
-      meta_columns.push_back(*c);
-      out.metadata_names.push_back(name);
-    }
-  }
+  out.metadata_names = meta.names;
   const fs::path base = manifest.parent_path();
   while (csv.next()) {
-    const fs::path p(std::string(csv.field(source_column)));
+    const fs::path p(std::string(source.text()));
     out.sources.push_back(p.is_absolute() ? p : base / p);
-    std::vector<std::string> meta;
-    for (std::size_t c : meta_columns) meta.emplace_back(csv.field(c));
-    out.metadata.push_back(std::move(meta));
+    out.metadata.push_back(meta.cells());
   }
   return out;
 }

@@ -11,13 +11,15 @@
 
 #include "rasr/heading/ridge.hpp"
 #include "rasr/log.hpp"
+#include "rasr/io/named_columns.hpp"  // NonFinite
 #include "rasr/io/pair_table.hpp"  // non_feature_columns
 
 namespace rasr::heading {
 
-// What to do with a row holding a non-finite feature (or target): drop it (the reference),
-// use the model's training mean (keeps rows aligned with the distance heads), or fail.
-enum class NonFinite { skip, mean, fail };
+// What to do with a row holding a non-finite feature (a non-finite target always drops it): drop
+// it (the reference), use the model's training mean (keeps rows aligned with the distance heads),
+// or fail. The rule is io's (rasr/io/named_columns.hpp), which reads the tables.
+using NonFinite = io::NonFinite;
 // "skip", "mean" or "fail"; throws rasr::InvalidArgument otherwise.
 NonFinite parse_non_finite(const std::string& text);
 

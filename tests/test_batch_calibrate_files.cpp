@@ -12,6 +12,7 @@
 #include "rasr/batch/calibrate_files.hpp"
 #include "rasr/io/config.hpp"
 #include "rasr/io/csv.hpp"
+#include "rasr/io/result_txt.hpp"
 #include "build_paths.hpp"
 
 namespace fs = std::filesystem;
@@ -115,7 +116,7 @@ TEST_CASE("golden: the per-pair API gives the same commands as the file path") {
         cal.command(rasr::Span<double>(c), heading.number(hv), heads[0].field(ia), heads[0].field(ib));
     REQUIRE(std::getline(expected, line));
     const bool self = rasr::is_self_pair(heads[0].field(ia), heads[0].field(ib));
-    const std::string got = self ? "0.000000 0.000000" : rasr::batch::format_result_line(cmd.heading_deg, cmd.distance_m);
+    const std::string got = self ? "0.000000 0.000000" : rasr::io::format_result_line(cmd.heading_deg, cmd.distance_m);
     if (got != line && mismatches++ < 5) FAIL_CHECK("row " << rows << ": " << got << " != " << line);
     ++rows;
   }
@@ -249,14 +250,6 @@ TEST_CASE("input errors name the file and row, and leave earlier outputs intact"
   fs::remove_all(out);
 }
 
-TEST_CASE("result lines follow the reference's double formatting") {
-  CHECK(rasr::batch::format_result_line(40.0, 0.0) == "40.000000 0.000000");
-  CHECK(rasr::batch::format_result_line(-180.0, 92.5) == "-180.000000 92.500000");
-  // %.9f first, then %.6f: 0.0000004999999 -> "0.000000500" -> 0.0000005 -> "0.000000" (ties to even).
-  CHECK(rasr::batch::format_result_line(0.0, 0.0000004999999) == "0.000000 0.000000");
-  CHECK(rasr::batch::format_result_line(0.0, 1.0000014999999) == "0.000000 1.000001");
-}
-
 TEST_CASE("with the protocol decoder selected, the file path gives the per-pair commands") {
   const fs::path dir = fresh_dir("decoder");
   nlohmann::json config = rasr::io::read_json_file(kRelease / "lastmeter_config.json");
@@ -286,7 +279,7 @@ TEST_CASE("with the protocol decoder selected, the file path gives the per-pair 
     REQUIRE(std::getline(result, line));
     const rasr::Command cmd = cal.command(rasr::Span<double>(c), heading.number(heading.require_column("heading_pred")));
     const bool self = rasr::is_self_pair(heads[0].field(ia), heads[0].field(ib));
-    const std::string expected = self ? "0.000000 0.000000" : rasr::batch::format_result_line(cmd.heading_deg, cmd.distance_m);
+    const std::string expected = self ? "0.000000 0.000000" : rasr::io::format_result_line(cmd.heading_deg, cmd.distance_m);
     if (line != expected && mismatches++ < 5) FAIL_CHECK("row " << rows << ": " << line << " != " << expected);
     CHECK(distance_col.number(distance_col.require_column("range_pred")) == Approx(cmd.distance_m).margin(1e-9));
     // Decoded commands lie on the label manifold: distance = -k/2, heading = wrap180(4k).

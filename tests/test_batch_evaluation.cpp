@@ -10,6 +10,7 @@
 #include "rasr/error.hpp"
 #include "rasr/batch/evaluation.hpp"
 #include "rasr/metrics.hpp"
+#include "rasr/io/result_txt.hpp"
 #include "build_paths.hpp"
 
 namespace fs = std::filesystem;
@@ -80,16 +81,16 @@ TEST_CASE("ground truth from CSV, result.txt parsing and their errors") {
   const fs::path dir = fresh_dir("csv");
   write(dir / "truth.csv", "pair_id,heading_num,range_num\np0,40,-5\np1,-36,4.5\n");
   write(dir / "result.txt", "40.000000 -5.000000\n-20.000000 4.500000\n");
-  const auto m = rasr::batch::evaluate(rasr::batch::load_result_txt(dir / "result.txt"), rasr::batch::load_ground_truth(dir / "truth.csv"));
+  const auto m = rasr::batch::evaluate(rasr::io::load_result_txt(dir / "result.txt"), rasr::batch::load_ground_truth(dir / "truth.csv"));
   CHECK(m.count == 2);
   CHECK(m.distance_rel_error == 0.0);
   CHECK(m.angle_rel_error == Approx((16.0 / 36.0) / 2));
 
   write(dir / "short.txt", "40.000000 -5.000000\n");
-  CHECK_THROWS_WITH(rasr::batch::evaluate(rasr::batch::load_result_txt(dir / "short.txt"), rasr::batch::load_ground_truth(dir / "truth.csv")),
+  CHECK_THROWS_WITH(rasr::batch::evaluate(rasr::io::load_result_txt(dir / "short.txt"), rasr::batch::load_ground_truth(dir / "truth.csv")),
                     Catch::Contains("1 predictions but 2 labels") && Catch::Contains("line 2"));
   write(dir / "bad.txt", "40.000000 -5.000000\n40.0,1.0\n");
-  CHECK_THROWS_WITH(rasr::batch::load_result_txt(dir / "bad.txt"), Catch::Contains("bad.txt, line 2") && Catch::Contains("40.0,1.0"));
+  CHECK_THROWS_WITH(rasr::io::load_result_txt(dir / "bad.txt"), Catch::Contains("bad.txt, line 2") && Catch::Contains("40.0,1.0"));
   write(dir / "nolabel.csv", "pair_id,heading_num\np0,40\n");
   CHECK_THROWS_WITH(rasr::batch::load_ground_truth(dir / "nolabel.csv"), Catch::Contains("missing column 'range_num'"));
   fs::remove_all(dir);

@@ -49,6 +49,17 @@ TEST_CASE("csv_writer: cells, quoting and line ends as Python's csv module write
   CHECK(rasr::io::csv_header({"a", "b,c"}, LineEnd::crlf) == "a,\"b,c\"\r\n");
 }
 
+TEST_CASE("csv_writer: cells() appends cells another line rendered, none when empty") {
+  std::string prefix;
+  CsvLine<std::string>(prefix, LineEnd::crlf).text("s1").text("a,b").text("x");  // no end(): cells only
+  CHECK(prefix == "s1,\"a,b\",x");
+  std::string out;
+  CsvLine<std::string>(out, LineEnd::crlf).cells(prefix).raw("1.5").end();
+  CsvLine<std::string>(out, LineEnd::crlf).cells("").raw("2.5").end();
+  CsvLine<std::string>(out, LineEnd::lf).raw("0").cells(prefix).cells("").end();
+  CHECK(out == "s1,\"a,b\",x,1.5\r\n2.5\r\n0,s1,\"a,b\",x\n");
+}
+
 TEST_CASE("csv_writer: what CsvFile writes reads back cell for cell, and an uncommitted table leaves nothing") {
   const fs::path dir = fs::temp_directory_path() / ("rasr_test_csv_writer_" + std::to_string(::getpid()));
   fs::remove_all(dir);

@@ -28,6 +28,7 @@
 #include "rasr/io/head_files.hpp"
 #include "rasr/formats/npy.hpp"
 #include "rasr/navigator/navigator.hpp"
+#include "rasr/io/result_txt.hpp"
 #include "build_paths.hpp"
 
 namespace fs = std::filesystem;
@@ -162,7 +163,7 @@ TEST_CASE("navigator end to end: identical to the separate tools", "[navigator][
     rasr::NavigationTrace trace;
     const rasr::Command cmd = nav.navigate(images / pairs[i].a, images / pairs[i].b, &trace);
     // The command, byte for byte as the packager prints it.
-    CHECK(rasr::batch::format_result_line(cmd.heading_deg, cmd.distance_m) == result[i]);
+    CHECK(rasr::io::format_result_line(cmd.heading_deg, cmd.distance_m) == result[i]);
     if (pairs[i].a == pairs[i].b) {
       CHECK(trace.calibration.self_pair);
       CHECK(result[i] == "0.000000 0.000000");

@@ -39,6 +39,7 @@
 #include "rasr/formats/npy.hpp"
 #include "rasr/formats/safetensors.hpp"
 #include "rasr/image/preprocess.hpp"
+#include "rasr/io/result_txt.hpp"
 #include "build_paths.hpp"
 
 namespace fs = std::filesystem;
@@ -484,7 +485,7 @@ std::vector<Case> cases() {
                [=] { rasr::formats::read_npy(fifo("special/a.npy")); },
                {path("special/a.npy"), "a named pipe (FIFO), not a regular file"}});
   t.push_back({"not a regular file", "result.txt that is a FIFO (rasr-eval)", Type::invalid_input,
-               [=] { rasr::batch::load_result_txt(fifo("special/result.txt")); },
+               [=] { rasr::io::load_result_txt(fifo("special/result.txt")); },
                {path("special/result.txt"), "a named pipe (FIFO), not a regular file"}});
   t.push_back({"not a regular file", "image that is a FIFO", Type::invalid_input,
                [=] { rasr::image::load_image(fifo("special/frame.png")); },
@@ -557,16 +558,16 @@ std::vector<Case> cases() {
                [=] { rasr::io::CsvReader(file("torn_header.csv", "manifest_index,ran")); },
                {path("torn_header.csv"), "header (line 1)", "torn last line"}});
   t.push_back({"torn or empty input", "a torn result.txt", Type::invalid_input,
-               [=] { rasr::batch::load_result_txt(file("torn/result.txt", "20.000000 -2.500000\n-40.000000 5.0")); },
+               [=] { rasr::io::load_result_txt(file("torn/result.txt", "20.000000 -2.500000\n-40.000000 5.0")); },
                {path("torn/result.txt"), "line 2", "torn last line"}});
   t.push_back({"torn or empty input", "an empty result.txt", Type::invalid_input,
-               [=] { rasr::batch::load_result_txt(file("empty/result.txt", "")); },
+               [=] { rasr::io::load_result_txt(file("empty/result.txt", "")); },
                {path("empty/result.txt"), "empty (no predictions)"}});
   t.push_back({"torn or empty input", "a header-only truth CSV", Type::invalid_input,
                [=] { rasr::batch::load_ground_truth(file("empty/truth.csv", "heading_num,range_num\n")); },
                {path("empty/truth.csv"), "no rows"}});
   t.push_back({"torn or empty input", "nan in result.txt", Type::invalid_input,
-               [=] { rasr::batch::load_result_txt(file("nan/result.txt", "20.0 -2.5\nnan 5.0\n")); },
+               [=] { rasr::io::load_result_txt(file("nan/result.txt", "20.0 -2.5\nnan 5.0\n")); },
                {path("nan/result.txt"), "line 2", "finite"}});
   t.push_back({"torn or empty input", "nothing to score", Type::invalid_input,
                [] { rasr::batch::evaluate({}, {}); }, {"batch::evaluate", "no pairs"}});

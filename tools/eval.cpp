@@ -8,6 +8,7 @@
 #include "rasr/error.hpp"
 #include "rasr/io/output_file.hpp"
 #include "rasr/batch/evaluation.hpp"
+#include "rasr/io/result_txt.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{
@@ -33,7 +34,7 @@ int main(int argc, char** argv) {
   app.add_option("--out", out, "also write the JSON report to this file");
   if (auto rc = rasr::cli::parse(app, "rasr-eval", argc, argv)) return *rc;
   return rasr::cli::guarded("rasr-eval", [&] {
-    const auto predictions = rasr::batch::load_result_txt(result);
+    const auto predictions = rasr::io::load_result_txt(result);
     const auto labels = rasr::batch::load_ground_truth(truth);
     const rasr::Metrics m = rasr::batch::evaluate(predictions, labels, options);
     const std::string json = rasr::batch::metrics_json(m, options);

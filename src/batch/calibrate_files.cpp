@@ -19,6 +19,7 @@
 #include "rasr/io/format.hpp"
 #include "rasr/io/pair_table.hpp"
 #include "rasr/io/progress.hpp"
+#include "rasr/io/result_txt.hpp"
 #include "rasr/formats/zip_writer.hpp"
 #include "rasr/parallel.hpp"
 
@@ -52,32 +53,22 @@ struct Input {
   }
 };
 
-// Python's csv module (QUOTE_MINIMAL) quotes fields holding a delimiter, quote or line break;
-// the common unquoted case is appended without a temporary string.
-void append_csv_field(fmt::memory_buffer& out, std::string_view field) {
-  if (field.find_first_of(",\"\r\n") == std::string_view::npos) {
-    out.append(field.data(), field.data() + field.size());
-    return;
-  }
-  const std::string quoted = csv_field(field);
-  out.append(quoted.data(), quoted.data() + quoted.size());
-}
+using Line = CsvLine<fmt::memory_buffer>;
 
+// distance_col.csv / heading_col.csv: the metadata columns the input has, then the value column,
+// CRLF lines (the reference's csv module).
 void append_header(fmt::memory_buffer& out, const Input& input, std::string_view value_column) {
+  Line line(out, LineEnd::crlf);
   for (std::size_t i = 0; i < kMetadataColumns.size(); ++i) {
-    if (!input.has(i)) continue;
-    out.append(kMetadataColumns[i].data(), kMetadataColumns[i].data() + kMetadataColumns[i].size());
-    out.push_back(',');
+    if (input.has(i)) line.text(kMetadataColumns[i]);
   }
-  out.append(value_column.data(), value_column.data() + value_column.size());
-  out.append(std::string_view("\r\n"));
+  line.text(value_column).end();
 }
 
-void append_metadata(fmt::memory_buffer& out, const Input& input) {
+template <class Buffer>
+void add_metadata(CsvLine<Buffer>& line, const Input& input) {
   for (std::size_t i = 0; i < kMetadataColumns.size(); ++i) {
-    if (!input.has(i)) continue;
-    append_csv_field(out, input.reader.field(input.meta[i]));
-    out.push_back(',');
+    if (input.has(i)) line.text(input.reader.field(input.meta[i]));
   }
 }
 
@@ -87,9 +78,6 @@ double reparse(std::string_view text) {
   try_parse_double(text, value);
   return value;
 }
-double reparse(const char* begin, const char* end) { return reparse(std::string_view(begin, static_cast<std::size_t>(end - begin))); }
-
-void append(fmt::memory_buffer& out, std::string_view text) { out.append(text.data(), text.data() + text.size()); }
 
 void flush_if_large(fmt::memory_buffer& buffer, CsvFile& file) {
   if (buffer.size() >= (std::size_t{1} << 20)) {
@@ -99,16 +87,6 @@ void flush_if_large(fmt::memory_buffer& buffer, CsvFile& file) {
 }
 
 }  // namespace
-
-std::string format_result_line(double heading_deg, double distance_m) {
-  char text[kFixedChars];
-  const double distance = reparse(text, format_fixed(text, distance_m, 9));
-  const double heading = reparse(text, format_fixed(text, heading_deg, 6));
-  std::string line(text, format_fixed(text, heading, 6));
-  line.push_back(' ');
-  line.append(text, format_fixed(text, distance, 6));
-  return line;
-}
 
 namespace {
 
@@ -276,15 +254,14 @@ class BlockCalibrator {
     if (decoding_) {
       block.distance.push_back(distance);
       block.continuous.push_back(calibration_.continuous_distance(row_candidates));
-      fmt::memory_buffer meta;
-      append_metadata(meta, base);
-      block.distance_meta.append(meta.data(), meta.size());
+      CsvLine<std::string> meta(block.distance_meta, LineEnd::crlf);  // the cells only, no line end
+      add_metadata(meta, base);
       block.distance_meta.push_back('\0');
     } else {
-      append_metadata(distance_out_, base);
+      Line line(distance_out_, LineEnd::crlf);
+      add_metadata(line, base);
       const std::string_view distance_text = fixed9_(distance);
-      append(distance_out_, distance_text);
-      distance_out_.append(std::string_view("\r\n"));
+      line.raw(distance_text).end();
       block.distance.push_back(reparse(distance_text));
     }
     block.self_pair.push_back(base.self_pair() ? 1 : 0);
@@ -374,25 +351,20 @@ class OutputWriter {
                                                                   block.continuous[i], heading, block.distance[i]);
       heading = decoded.heading;
       const std::string_view meta = next_id(block.distance_meta, meta_pos);
-      decoded_distance_out_.append(meta.data(), meta.data() + meta.size());
       const std::string_view distance_text = fixed9_(decoded.distance);
-      append(decoded_distance_out_, distance_text);
-      decoded_distance_out_.append(std::string_view("\r\n"));
+      Line(decoded_distance_out_, LineEnd::crlf).cells(meta).raw(distance_text).end();
       block.distance[i] = reparse(distance_text);
     }
-    append_metadata(heading_out_, heading_input_);
+    Line line(heading_out_, LineEnd::crlf);
+    add_metadata(line, heading_input_);
     const std::string heading_text(fixed6_(heading));
-    append(heading_out_, heading_text);
-    heading_out_.append(std::string_view("\r\n"));
+    line.raw(heading_text).end();
     if (block.self_pair[i] || heading_input_.self_pair()) {
-      result_out_.append(std::string_view("0.000000 0.000000\n"));
+      append_result_line(result_out_, "0.000000", "0.000000");  // the same view: the zero command
       ++self_pairs_;
     } else {
       // heading_col.csv holds %.6f already, so its text is the result's heading field.
-      append(result_out_, heading_text);
-      result_out_.push_back(' ');
-      append(result_out_, fixed6_(block.distance[i]));
-      result_out_.push_back('\n');
+      append_result_line(result_out_, heading_text, fixed6_(block.distance[i]));
     }
   }
 

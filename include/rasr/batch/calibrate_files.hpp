@@ -58,8 +58,4 @@ ExpectedCounts expected_counts(const CalibrateFilesOptions& options, std::size_t
 // no output file is created or replaced.
 CalibrateFilesReport calibrate_files(const Calibration& calibration, const CalibrateFilesOptions& options);
 
-// Formats one result line exactly as the reference packager: the distance goes through its %.9f
-// CSV form and the heading through %.6f before both are printed with %.6f.
-std::string format_result_line(double heading_deg, double distance_m);
-
 }  // namespace rasr::batch

@@ -1,28 +1,22 @@
 #pragma once
-// Scoring a PairUAV result.txt against ground truth (what rasr-eval runs).
+// Scoring a PairUAV result.txt (read by rasr/io/result_txt.hpp) against ground truth (what
+// rasr-eval runs).
 #include <filesystem>
 #include <string>
 #include <vector>
 
+#include "rasr/io/result_txt.hpp"  // Label; result.txt is read by io::load_result_txt
 #include "rasr/metrics.hpp"
 
 namespace rasr::batch {
 
-struct Label {
-  double heading_deg = 0;
-  double distance_m = 0;
-};
+using Label = io::Label;  // (heading, distance): a ground-truth label or a result.txt line
 
 // Ground truth in the challenge's order: a CSV with heading_num and range_num columns, or a
 // PairUAV JSON directory (<dir>/<scene>/<pair>.json with heading_num/range_num, ordered by scene
 // then file, numeric-aware). Errors name the file and row or key; a label that is not finite and
 // a truth without rows are refused.
 std::vector<Label> load_ground_truth(const std::filesystem::path& csv_or_json_dir);
-
-// result.txt: one "heading distance" line per pair, each ended by a line end (a torn last line is
-// refused, as by every table reader). Errors name the line; values that are not finite and an
-// empty file are refused.
-std::vector<Label> load_result_txt(const std::filesystem::path& path);
 
 // Throws rasr::InputError when the counts differ (naming the first line without a partner) or
 // there are no pairs (a mean over nothing is no score).

@@ -6,6 +6,7 @@
 // names carry [[deprecated]].
 #pragma message("rasr/io/calibrate_files.hpp is deprecated: include rasr/batch/calibrate_files.hpp (namespace rasr::batch)")
 #include "rasr/batch/calibrate_files.hpp"
+#include "rasr/io/result_txt.hpp"  // format_result_line, io's again
 
 namespace rasr::io {
 using CalibrateFilesOptions [[deprecated("use rasr::batch::CalibrateFilesOptions")]] = batch::CalibrateFilesOptions;
@@ -20,8 +21,5 @@ inline constexpr std::size_t kOfficialRecognitionRows = batch::kOfficialRecognit
 }
 [[deprecated("use rasr::batch::calibrate_files")]] inline batch::CalibrateFilesReport calibrate_files(const Calibration& calibration, const batch::CalibrateFilesOptions& options) {
   return batch::calibrate_files(calibration, options);
-}
-[[deprecated("use rasr::batch::format_result_line")]] inline std::string format_result_line(double heading_deg, double distance_m) {
-  return batch::format_result_line(heading_deg, distance_m);
 }
 }  // namespace rasr::io

@@ -48,6 +48,14 @@ class CsvLine {
     put(s);
     return *this;
   }
+  // Cells that another CsvLine rendered (quoted, joined by ','), as they are; an empty text adds
+  // none. A writer that repeats a row's leading cells renders them once.
+  CsvLine& cells(std::string_view rendered) {
+    if (rendered.empty()) return *this;
+    separate();
+    put(rendered);
+    return *this;
+  }
   // A double as Python's repr (the reference's tables).
   CsvLine& python(double v) { return raw(python_float(v)); }
   // A double as fmt's "{}" (the shortest text that reads back; "3" for 3.0): rasr's own tables.

@@ -8,13 +8,8 @@
 #include "rasr/batch/evaluation.hpp"
 
 namespace rasr::io {
-using Label [[deprecated("use rasr::batch::Label")]] = batch::Label;
-
 [[deprecated("use rasr::batch::load_ground_truth")]] inline std::vector<batch::Label> load_ground_truth(const std::filesystem::path& csv_or_json_dir) {
   return batch::load_ground_truth(csv_or_json_dir);
-}
-[[deprecated("use rasr::batch::load_result_txt")]] inline std::vector<batch::Label> load_result_txt(const std::filesystem::path& path) {
-  return batch::load_result_txt(path);
 }
 [[deprecated("use rasr::batch::evaluate")]] inline Metrics evaluate(const std::vector<batch::Label>& predictions, const std::vector<batch::Label>& truth,
                                                           const MetricsOptions& options = {}) {

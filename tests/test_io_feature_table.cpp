@@ -245,3 +245,56 @@ TEST_CASE("feature table: blocks, torn lines, resume and commit", "[feature_tabl
   }
   CHECK(read(out) == header);
 }
+
+TEST_CASE("Training tables read their cells as the inference reader does: 1e39, nan, empty and junk are 0",
+          "[feature_table]") {
+  using namespace rasr::io;
+  TempDir t("training");
+  const fs::path p = t.path / "train.csv";
+  rasr_test::write(p,
+                   "scene_id,range_num,heading_num,is_valid,f0,f1,f2\n"
+                   "s1,-2.5,20,True,1e39,nan,1.5\n"
+                   "s2,3,-40,False,,junk,-1e39\n"
+                   "s1,0.5,8,true,\" 2.25\",inf,3e38\n");
+  const std::vector<std::string> names{"f2", "f0", "f1"};
+  const TrainingTable table = read_training_table(p, names, false);
+  REQUIRE(table.rows() == 3);
+  CHECK(table.names == names);
+  CHECK(table.x == std::vector<float>{1.5f, 0, 0, 0, 0, 0, 3e38f, 2.25f, 0});
+  CHECK(table.range == std::vector<float>{-2.5f, 3, 0.5f});
+  CHECK(table.heading == std::vector<float>{20, -40, 8});
+  CHECK(table.valid == std::vector<char>{1, 0, 1});
+  CHECK(table.scene == std::vector<std::uint32_t>{0, 1, 0});
+  // The valid rows hold exactly what the heads' reader gives a trained head at inference.
+  const FeatureBlock inference = read_feature_table(p, names);
+  for (Eigen::Index r : {0, 2})
+    for (Eigen::Index j = 0; j < 3; ++j)
+      CHECK(inference.values(r, j) == table.x[static_cast<std::size_t>(r * 3 + j)]);
+
+  // Without names: every column but the pair table's metadata, labels and status, in file order.
+  CHECK(read_training_table(p, std::nullopt, false).names == std::vector<std::string>{"f0", "f1", "f2"});
+
+  auto error_of = [](const fs::path& file, const std::optional<std::vector<std::string>>& n) -> std::string {
+    try {
+      read_training_table(file, n, false);
+    } catch (const rasr::InputError& e) {
+      return e.what();
+    }
+    return "";
+  };
+  CHECK(error_of(p, std::vector<std::string>{"f0", "g", "f1"}) ==
+        p.string() + ": 1 feature columns of the given names are missing: g");
+  const fs::path nan_label = t.path / "nan_label.csv";
+  rasr_test::write(nan_label, "range_num,heading_num,f0\n1,2,3\n4,nan,5\n");
+  CHECK(error_of(nan_label, std::nullopt) == nan_label.string() + ", row 2 (line 3), column 'heading_num': value must be finite");
+  const fs::path junk_label = t.path / "junk_label.csv";
+  rasr_test::write(junk_label, "range_num,heading_num,f0\nfar,2,3\n");
+  CHECK_THAT(error_of(junk_label, std::nullopt),
+             Catch::StartsWith(junk_label.string() + ", row 1 (line 2), column 'range_num'"));
+  const fs::path no_label = t.path / "no_label.csv";
+  rasr_test::write(no_label, "range_num,f0\n1,3\n");
+  CHECK_THAT(error_of(no_label, std::nullopt), Catch::Contains(no_label.string()) && Catch::Contains("heading_num"));
+  const fs::path empty = t.path / "empty.csv";
+  rasr_test::write(empty, "range_num,heading_num,f0\n");
+  CHECK(error_of(empty, std::nullopt) == empty.string() + ": no data rows");
+}

@@ -109,6 +109,63 @@ TEST_CASE("FeatureColumns' non-finite rules: skip, mean, fail; a non-finite targ
                      "skip or mean");
 }
 
+TEST_CASE("FeatureColumns' zero rule keeps every row; float parsing treats a value beyond float's range as non-finite") {
+  const fs::path p = table("zero.csv", "f0,f1,f2\n1e39,2,-1e39\nnan,,junk\n0.1,3e38,-inf\n");
+  CsvReader csv(p);
+  FeatureColumnsOptions o;
+  o.non_finite = NonFinite::zero;
+  const FeatureColumns cols(csv, o);
+  std::vector<std::vector<float>> floats;
+  std::vector<std::vector<double>> doubles;
+  std::vector<double> v;
+  double target = -1;
+  while (csv.next()) {
+    float f[3] = {-1, -1, -1};
+    CHECK(cols.parse(f));
+    floats.push_back({f[0], f[1], f[2]});
+    CHECK(cols.parse(v, target));
+    CHECK(target == 0);  // no target column
+    doubles.push_back(v);
+  }
+  using F = std::vector<std::vector<float>>;
+  // 1e39 is a finite double, but float32 holds at most about 3.4e38: as a float feature it is 0.
+  CHECK(floats == F{{0, 2, 0}, {0, 0, 0}, {static_cast<float>(0.1), 3e38f, 0}});
+  using D = std::vector<std::vector<double>>;
+  CHECK(doubles == D{{1e39, 2, -1e39}, {0, 0, 0}, {0.1, 3e38, 0}});
+
+  // The other rules over floats: skip drops the row, fail names the cell.
+  CsvReader again(p);
+  o.non_finite = NonFinite::fail;
+  const FeatureColumns failing(again, o);
+  REQUIRE(again.next());
+  float f[3];
+  CHECK(error_of([&] { failing.parse(f); }) ==
+        p.string() + ", row 1 (line 2), column 'f0': feature 'f0' is not a finite number (\"1e39\")");
+  CsvReader third(p);
+  o.non_finite = NonFinite::skip;
+  const FeatureColumns skipping(third, o);
+  REQUIRE(third.next());
+  CHECK_FALSE(skipping.parse(f));
+}
+
+TEST_CASE("feature_cell and float_feature_cell: the one cell rule") {
+  using rasr::io::feature_cell;
+  using rasr::io::float_feature_cell;
+  double d = 0;
+  float f = 0;
+  CHECK((feature_cell(" +2.5 ", d) && d == 2.5));
+  CHECK_FALSE(feature_cell("", d));
+  CHECK_FALSE(feature_cell("nan", d));
+  CHECK_FALSE(feature_cell("-Infinity", d));
+  CHECK_FALSE(feature_cell("1e400", d));  // inf as a double
+  CHECK_FALSE(feature_cell("1,5", d));
+  CHECK((feature_cell("1e39", d) && d == 1e39));
+  CHECK_FALSE(float_feature_cell("1e39", f));
+  CHECK_FALSE(float_feature_cell("-1e39", f));
+  CHECK((float_feature_cell("0.1", f) && f == static_cast<float>(0.1)));  // rounded once, from the double
+  CHECK((float_feature_cell("3.4e38", f) && f == 3.4e38f));
+}
+
 TEST_CASE("Column: text, finite numbers, errors naming file, row and column") {
   const fs::path p = table("column.csv", "a,b\nx,1.5\ny,nan\nz,oops\n");
   CsvReader csv(p);

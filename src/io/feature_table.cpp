@@ -18,6 +18,7 @@
 #include "rasr/error.hpp"
 #include "rasr/io/csv.hpp"
 #include "rasr/io/csv_writer.hpp"
+#include "rasr/io/named_columns.hpp"
 #include "rasr/io/progress.hpp"
 
 namespace rasr::io {
@@ -25,11 +26,8 @@ namespace fs = std::filesystem;
 using rasr::heads::Index;
 
 float feature_value(std::string_view text) noexcept {
-  double v = 0.0;
-  if (!try_parse_double(text, v) || !std::isfinite(v)) return 0.0f;
-  // A finite double beyond float's range would become inf here: it is not finite either.
-  const float f = static_cast<float>(v);
-  return std::isfinite(f) ? f : 0.0f;
+  float f = 0.0f;
+  return float_feature_cell(text, f) ? f : 0.0f;
 }
 
 namespace {
@@ -376,31 +374,26 @@ FeatureTableWriter::FeatureTableWriter(fs::path out, std::vector<std::string> fe
 TrainingTable read_training_table(const std::filesystem::path& path, const std::optional<std::vector<std::string>>& names,
                                   bool progress, const LogSink& log) {
   CsvReader csv(path);
+  FeatureColumnsOptions options;
+  options.names = names ? *names : training_feature_columns(csv.header(), path.string());
+  options.non_finite = NonFinite::zero;
+  const FeatureColumns features(csv, std::move(options));
+  const Column range = require_column(csv, "range_num"), heading = require_column(csv, "heading_num");
+  const std::optional<Column> valid = optional_column(csv, "is_valid"), scene = optional_column(csv, "scene_id");
   TrainingTable t;
-  t.names = names ? *names : training_feature_columns(csv.header(), path.string());
-  std::vector<std::size_t> cols;
-  for (const auto& name : t.names) cols.push_back(csv.require_column(name));
-  const std::size_t range_col = csv.require_column("range_num");
-  const std::size_t heading_col = csv.require_column("heading_num");
-  const auto valid_col = csv.column("is_valid");
-  const auto scene_col = csv.column("scene_id");
+  t.names = features.names();
+  const std::size_t f = t.names.size();
   std::unordered_map<std::string, std::uint32_t> scenes;
   Progress bar("reading " + path.filename().string(), csv.file_size(), "bytes", log);
   while (csv.next()) {
-    const double d = csv.number(range_col), h = csv.number(heading_col);
-    if (!std::isfinite(d) || !std::isfinite(h)) throw InputError(csv.where(range_col) + ": labels must be finite");
-    t.range.push_back(static_cast<float>(d));
-    t.heading.push_back(static_cast<float>(h));
-    t.valid.push_back(valid_col ? is_valid_flag(csv.field(*valid_col)) : 1);
+    t.range.push_back(static_cast<float>(range.finite()));
+    t.heading.push_back(static_cast<float>(heading.finite()));
+    t.valid.push_back(valid ? is_valid_flag(valid->text()) : 1);
     std::uint32_t s = 0;
-    if (scene_col) s = scenes.emplace(std::string(csv.field(*scene_col)), static_cast<std::uint32_t>(scenes.size())).first->second;
+    if (scene) s = scenes.emplace(std::string(scene->text()), static_cast<std::uint32_t>(scenes.size())).first->second;
     t.scene.push_back(s);
-    for (std::size_t c : cols) {
-      double v = 0;
-      // As the reference: a cell that does not parse or is not finite counts as 0.
-      if (!try_parse_double(csv.field(c), v) || !std::isfinite(v)) v = 0;
-      t.x.push_back(static_cast<float>(v));
-    }
+    t.x.resize(t.x.size() + f);
+    features.parse(t.x.data() + t.x.size() - f);  // NonFinite::zero keeps every row
     if (progress && (t.rows() & 0x3ff) == 0) bar.update(csv.bytes_read());
   }
   if (progress) {

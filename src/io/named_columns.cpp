@@ -3,6 +3,7 @@
 #include <fmt/format.h>
 
 #include <cmath>
+#include <limits>
 #include <utility>
 
 #include "rasr/error.hpp"
@@ -94,26 +95,46 @@ FeatureColumns::FeatureColumns(const CsvReader& csv, FeatureColumnsOptions optio
   metadata_ = present_columns(csv, options_.metadata);
 }
 
+// What stands in for feature j's non-finite cell under the rule; false when the row is skipped.
+template <typename T>
+bool FeatureColumns::stand_in(std::size_t j, T& v) const {
+  switch (options_.non_finite) {
+    case NonFinite::fail: {
+      const std::string_view cell = csv_->field(columns_[j]);
+      throw InputError(csv_->where(columns_[j]) + ": feature '" + names_[j] + "' is not a finite number (\"" +
+                       std::string(cell) + "\")" + (options_.fail_hint.empty() ? "" : "; " + options_.fail_hint));
+    }
+    case NonFinite::zero:
+      v = 0;
+      return true;
+    case NonFinite::mean:
+      if (!options_.means) break;
+      v = static_cast<T>((*options_.means)[j]);
+      return true;
+    case NonFinite::skip:
+      break;
+  }
+  v = std::numeric_limits<T>::quiet_NaN();
+  return false;
+}
+
 bool FeatureColumns::parse(std::vector<double>& values, double& target) const {
   values.resize(columns_.size());
-  bool finite = true;
+  bool kept = true;
   for (std::size_t j = 0; j < columns_.size(); ++j) {
-    const std::string_view cell = csv_->field(columns_[j]);
-    double v = std::nan("");
-    if (!try_parse_double(cell, v)) v = std::nan("");
-    if (!std::isfinite(v)) {
-      if (options_.non_finite == NonFinite::fail) {
-        throw InputError(csv_->where(columns_[j]) + ": feature '" + names_[j] + "' is not a finite number (\"" +
-                         std::string(cell) + "\")" + (options_.fail_hint.empty() ? "" : "; " + options_.fail_hint));
-      }
-      if (options_.non_finite == NonFinite::mean && options_.means) v = (*options_.means)[j];
-      else finite = false;
-    }
-    values[j] = v;
+    if (!feature_cell(csv_->field(columns_[j]), values[j]) && !stand_in(j, values[j])) kept = false;
   }
   target = 0;
-  if (target_ && (!try_parse_double(csv_->field(*target_), target) || !std::isfinite(target))) finite = false;
-  return finite;
+  if (target_ && !feature_cell(csv_->field(*target_), target)) kept = false;
+  return kept;
+}
+
+bool FeatureColumns::parse(float* values) const {
+  bool kept = true;
+  for (std::size_t j = 0; j < columns_.size(); ++j) {
+    if (!float_feature_cell(csv_->field(columns_[j]), values[j]) && !stand_in(j, values[j])) kept = false;
+  }
+  return kept;
 }
 
 }  // namespace rasr::io

@@ -29,7 +29,8 @@ namespace rasr::io {
 inline const std::vector<std::string>& head_metadata_columns() { return pair_metadata_columns(); }
 
 // Python float() of the text rounded to float32; 0 when it does not parse or is not finite, as a
-// double or once rounded (a value beyond float's range).
+// double or once rounded (a value beyond float's range): io::float_feature_cell, the cell rule
+// the training table (read_training_table) shares.
 float feature_value(std::string_view text) noexcept;
 
 struct FeatureBlock {
@@ -95,18 +96,21 @@ FeatureBlock read_feature_table(const std::filesystem::path& file,
 
 // A labelled feature table read whole for head training: the columns `names` (none:
 // training_feature_columns() of the header), the labels, the is_valid flags and scene ids (0..,
-// in order of first appearance; all 0 without a scene_id column).
+// in order of first appearance; all 0 without a scene_id column). Its columns are found and its
+// cells parsed by io::FeatureColumns under NonFinite::zero: the values FeatureTableReader gives
+// the trained head at inference (feature_value).
 struct TrainingTable {
   std::vector<std::string> names;
-  std::vector<float> x;  // rows x names; a cell that does not parse or is not finite is 0
+  std::vector<float> x;  // rows x names, each cell as feature_value reads it
   std::vector<float> range, heading;
   std::vector<char> valid;
   std::vector<std::uint32_t> scene;
   std::size_t rows() const { return range.size(); }
 };
 
-// Throws rasr::InputError naming the file and row of a label that is not finite, and for a table
-// without data rows.
+// Throws rasr::InputError naming the file, row and column of a label (range_num, heading_num)
+// that is not a finite number, naming the file and the missing names of a table without one of
+// the `names`, and for a table without data rows.
 TrainingTable read_training_table(const std::filesystem::path& path,
                                   const std::optional<std::vector<std::string>>& names, bool progress,
                                   const LogSink& log = {});

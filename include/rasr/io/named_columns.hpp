@@ -8,6 +8,9 @@
 //   (manifest_index) checked to agree row by row.
 // - FeatureColumns: named feature columns (or every column not excluded), an optional target and
 //   the metadata columns present, with a rule for non-finite feature cells.
+// - feature_cell / float_feature_cell: the one parser of a feature cell; the distance heads' table
+//   reader (feature_table.hpp) and the training table go through float_feature_cell too.
+#include <cmath>
 #include <cstddef>
 #include <optional>
 #include <set>
@@ -18,6 +21,22 @@
 #include "rasr/io/csv.hpp"
 
 namespace rasr::io {
+
+// A feature cell as a finite number (Python float()); false when it is empty, not a number, nan
+// or inf.
+inline bool feature_cell(std::string_view text, double& out) noexcept {
+  return try_parse_double(text, out) && std::isfinite(out);
+}
+
+// As feature_cell, rounded to float32 (as numpy assigns a float into a float32 array); false too
+// for a finite double beyond float's range, which the rounding would make inf: a distance head
+// never sees an inf, in training or at inference.
+inline bool float_feature_cell(std::string_view text, float& out) noexcept {
+  double v = 0.0;
+  if (!feature_cell(text, v)) return false;
+  out = static_cast<float>(v);
+  return std::isfinite(out);
+}
 
 class Column {
  public:
@@ -71,7 +90,9 @@ class JoinedReaders {
 enum class NonFinite {
   skip,  // the row is dropped (the reference's heading baseline)
   mean,  // the column's mean (FeatureColumnsOptions::means); without means: skip
-  fail   // rasr::InputError naming file, row, column and feature
+  fail,  // rasr::InputError naming file, row, column and feature
+  zero   // the cell is 0 (the distance heads' inputs, as the reference's safe_float; at inference
+         // FeatureTableReader applies the same rule, so heads train on the values they will see)
 };
 
 struct FeatureColumnsOptions {
@@ -103,10 +124,18 @@ class FeatureColumns {
   // false when the row is to be skipped (a non-finite target, or a non-finite feature without a
   // mean to stand in).
   bool parse(std::vector<double>& values, double& target) const;
+  // The current row's features as float32 into values[0, names().size()), each cell through
+  // float_feature_cell (a value beyond float's range is non-finite too), under the same rule; the
+  // target is not read (a caller that needs its label reads it as a Column). False when the row
+  // is to be skipped.
+  bool parse(float* values) const;
   // The current row's metadata cells, in metadata_names() order.
   std::vector<std::string> metadata() const { return metadata_.cells(); }
 
  private:
+  template <typename T>
+  bool stand_in(std::size_t feature, T& value) const;
+
   const CsvReader* csv_;
   FeatureColumnsOptions options_;
   std::vector<std::string> names_;

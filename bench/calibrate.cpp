@@ -11,9 +11,9 @@
 
 #include "cli/tool.hpp"
 #include "rasr/calibration.hpp"
-#include "rasr/formats/atomic_file.hpp"
 #include "rasr/batch/calibrate_files.hpp"
 #include "rasr/io/config.hpp"
+#include "rasr/io/csv_writer.hpp"
 #include "rasr/io/paths.hpp"
 #include "rasr/io/progress.hpp"
 
@@ -37,25 +37,28 @@ std::vector<double> make_candidates(std::size_t rows, std::uint32_t seed) {
 }
 
 void write_inputs(const fs::path& dir, const std::vector<double>& c, std::size_t rows) {
+  using rasr::io::LineEnd;
   const char* names[] = {"distance_head_a.csv", "distance_head_b.csv", "distance_head_c.csv", "distance_head_d.csv",
                          "heading_predictions.csv"};
   for (int f = 0; f < 5; ++f) {
-    rasr::formats::AtomicFile out(dir / names[f]);
-    fmt::memory_buffer buf;
-    fmt::format_to(std::back_inserter(buf), "manifest_index,scene_id,pair_id,image_a,image_b,{}\r\n",
-                   f < 4 ? "range_pred" : "heading_pred");
+    rasr::io::CsvFile file(dir / names[f]);
+    std::string lines = rasr::io::csv_header(
+        {"manifest_index", "scene_id", "pair_id", "image_a", "image_b", f < 4 ? "range_pred" : "heading_pred"}, LineEnd::crlf);
     for (std::size_t i = 0; i < rows; ++i) {
       const std::size_t scene = i / 10000;
       const std::size_t b = i % 53 == 0 ? i : i + 7;  // about 2% self-pairs
-      fmt::format_to(std::back_inserter(buf), "{},scene{},p{},scene{}/img_{:05d}.jpeg,scene{}/img_{:05d}.jpeg,{:.6f}\r\n", i,
-                     scene, i, scene, i % 100000, scene, b % 100000, c[i * 5 + f]);
-      if (buf.size() > (1u << 20)) {
-        out.write(buf.data(), buf.size());
-        buf.clear();
-      }
+      rasr::io::CsvLine<std::string>(lines, LineEnd::crlf)
+          .integer(static_cast<long long>(i))
+          .text(fmt::format("scene{}", scene))
+          .text(fmt::format("p{}", i))
+          .text(fmt::format("scene{}/img_{:05d}.jpeg", scene, i % 100000))
+          .text(fmt::format("scene{}/img_{:05d}.jpeg", scene, b % 100000))
+          .fixed(c[i * 5 + f], 6)
+          .end();
+      file.write_if_large(lines);
     }
-    out.write(buf.data(), buf.size());
-    out.commit();
+    file.write_all(lines);
+    file.commit();
   }
 }
 }  // namespace

@@ -10,7 +10,6 @@
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
-#include <fstream>
 #include <iostream>
 #include <random>
 #include <thread>
@@ -18,6 +17,7 @@
 
 #include "cli/tool.hpp"
 #include "rasr/error.hpp"
+#include "rasr/io/csv_writer.hpp"
 #include "rasr/io/feature_table.hpp"
 #include "rasr/batch/run_heads.hpp"
 #include "rasr/io/head_files.hpp"
@@ -60,20 +60,24 @@ struct Timing {
 // drawn around the head's training mean/std and printed with `digits` significant digits (real
 // files average ~8-18 characters per value; Python's repr of a double writes up to 17).
 void write_synthetic_csv(const fs::path& path, const rasr::io::DistanceHead& head, std::size_t rows, int digits) {
-  std::ofstream out(path);
-  out << "manifest_index,scene_id,pair_id,json_rel_path,image_a,image_b,is_valid";
-  for (const auto& n : head.feature_names()) out << ',' << n;
-  out << '\n';
+  using rasr::io::LineEnd;
+  std::vector<std::string> columns{"manifest_index", "scene_id", "pair_id", "json_rel_path", "image_a", "image_b", "is_valid"};
+  columns.insert(columns.end(), head.feature_names().begin(), head.feature_names().end());
+  rasr::io::CsvFile file(path);
+  std::string lines = rasr::io::csv_header(columns, LineEnd::lf);
   std::mt19937 rng(7);
   std::normal_distribution<float> normal(0.0f, 1.0f);
-  std::string line;
   for (std::size_t r = 0; r < rows; ++r) {
-    line = fmt::format("{0},{1},{0:04d},{1}/{0:04d}.json,a{0}.jpeg,b{0}.jpeg,True", r, r % 97);
-    for (Eigen::Index j = 0; j < head.input_dim(); ++j) {
-      fmt::format_to(std::back_inserter(line), ",{:.{}g}", head.mean()[j] + head.stddev()[j] * normal(rng), digits);
-    }
-    out << line << '\n';
+    rasr::io::CsvLine<std::string> line(lines, LineEnd::lf);
+    line.integer(static_cast<long long>(r)).integer(static_cast<long long>(r % 97)).text(fmt::format("{:04d}", r));
+    line.text(fmt::format("{}/{:04d}.json", r % 97, r)).text(fmt::format("a{}.jpeg", r)).text(fmt::format("b{}.jpeg", r));
+    line.raw("True");
+    for (Eigen::Index j = 0; j < head.input_dim(); ++j) line.general(head.mean()[j] + head.stddev()[j] * normal(rng), digits);
+    line.end();
+    file.write_if_large(lines);
   }
+  file.write_all(lines);
+  file.commit();
 }
 
 }  // namespace

@@ -8,14 +8,18 @@
 #include <cstdio>
 #include <exception>
 #include <filesystem>
-#include <fstream>
 #include <string>
+#include <string_view>
+#include <vector>
 
+#include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "cli/tool.hpp"
 #include "rasr/backbone.hpp"
+#include "rasr/dependency_error.hpp"
+#include "rasr/io/output_file.hpp"
 #include "rasr/pipeline/extract.hpp"
 
 namespace fs = std::filesystem;
@@ -62,15 +66,18 @@ int main(int argc, char** argv) {
       cv::Mat view(height, image_size, CV_8UC3);
       rng.fill(view, cv::RNG::UNIFORM, 0, 256);
       fs::create_directories(root / "train_tour" / "scene");
-      cv::imwrite((root / "train_tour" / "scene" / fmt::format("v{}.png", i)).string(), view);
+      const fs::path file = root / "train_tour" / "scene" / fmt::format("v{}.png", i);
+      std::vector<unsigned char> png;
+      if (!cv::imencode(".png", view, png)) throw rasr::DependencyError(file.string() + ": OpenCV cannot encode it as PNG");
+      rasr::io::write_file(file, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
     }
     std::size_t pairs = 0;
     fs::create_directories(root / "train" / "scene");
     for (int a = 0; a < images; ++a)
       for (int b = 0; b < images; ++b) {
         if (a == b) continue;
-        std::ofstream(root / "train" / "scene" / fmt::format("{:05d}.json", pairs++))
-            << fmt::format("{{\"image_a\": \"scene/v{}.png\", \"image_b\": \"scene/v{}.png\"}}", a, b);
+        rasr::io::write_json_file(root / "train" / "scene" / fmt::format("{:05d}.json", pairs++),
+                                  {{"image_a", fmt::format("scene/v{}.png", a)}, {"image_b", fmt::format("scene/v{}.png", b)}});
       }
 
     rasr::backbone::set_threads(threads);

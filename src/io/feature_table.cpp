@@ -47,10 +47,10 @@ Columns columns_of(const CsvReader& csv, const std::vector<std::string>& feature
   return c;
 }
 
-// Sizes a block's buffers once from its first row, so that they are not grown (re-allocated,
-// copied and page-faulted again) row by row: that was a third of rasr-heads' time on a 20k-row
-// table. Capped, since a long first row need not mean long rows, and the buffers keep their
-// capacity for the next blocks.
+// Sizes a block's buffers once from its first row, so that they are not grown row by row: each
+// growth re-allocates, copies and page-faults them again, a large share of rasr-heads' time.
+// Capped, since a long first row need not mean long rows, and the buffers keep their capacity
+// for the next blocks.
 void reserve_block(RawFeatureBlock& raw, std::size_t row_bytes, std::size_t max_rows) {
   constexpr std::size_t kMaxBytes = std::size_t{64} << 20;
   const std::size_t rows = std::min(max_rows, kMaxBytes / std::max<std::size_t>(1, row_bytes + 1));

@@ -224,3 +224,52 @@ TEST_CASE("winograd: oneDNN's own F(4x4) kernel, where it has one, with the resi
     CHECK(used == 0);
   CHECK(WinogradConv3x3().empty());
 }
+
+TEST_CASE("winograd: oneDNN's kernel in bands of rows gives the whole map's bits") {
+  using rasr::backbone::onednn::WinogradConv3x3;
+  constexpr std::size_t MiB = std::size_t(1) << 20;
+  // Heights that split into whole and partial bands, odd sizes, and the released DPT's head.0
+  // (192x256, 256 -> 128) and refinenet (96x128, 256 -> 256) layers, each with band limits that
+  // cut it into 2 to 24 bands (oneDNN picks other blockings for some band shapes: those maps
+  // stay whole, and the last check asks for the bands the model's layers get).
+  struct Case {
+    Layer layer;
+    std::vector<std::size_t> limits;
+  };
+  const std::vector<Case> cases = {{{1, 48, 64, 128, 128}, {1 * MiB, 4 * MiB}},
+                                   {{1, 45, 37, 96, 256}, {1 * MiB, 16 * MiB}},
+                                   {{1, 192, 256, 128, 128}, {4 * MiB, 64 * MiB}},
+                                   {{1, 192, 256, 256, 128}, {16 * MiB, WinogradConv3x3::kBandBytes}},
+                                   {{1, 96, 128, 256, 256}, {WinogradConv3x3::kBandBytes}}};
+  const auto cpu = rasr::CpuFeatures::detect();
+  const bool avx512 = cpu.os_avx512 && cpu.avx512f && cpu.avx512bw && cpu.avx512vl && cpu.avx512dq;
+  for (const Case& c : cases) {
+    const Layer& l = c.layer;
+    const Data d = make_data(l, 29);
+    const WinogradConv3x3 whole(d.weight.data(), d.bias.data(), l.out, l.in, 0);
+    if (!whole.available(l.batch, l.height, l.width)) {
+      CHECK_FALSE(avx512);
+      continue;
+    }
+    CHECK(whole.bands(l.batch, l.height, l.width) == 1);
+    for (const std::size_t limit : c.limits) {
+      const WinogradConv3x3 banded(d.weight.data(), d.bias.data(), l.out, l.in, limit);
+      const std::size_t bands = banded.bands(l.batch, l.height, l.width);
+      INFO(l.height << "x" << l.width << ", " << l.in << " -> " << l.out << ", limit " << limit << ": " << bands
+                    << " bands");
+      CHECK(bands > 1);
+      for (int mask = 0; mask < 4; ++mask) {
+        const bool residual = mask & 1, relu = mask & 2;
+        INFO("residual " << residual << " relu " << relu);
+        const std::size_t n = static_cast<std::size_t>(l.height) * l.width * l.out;
+        std::vector<float> a(n, NAN), b(n, -1.0f);
+        whole(d.x.data(), 1, l.height, l.width, a.data(), residual ? d.residual.data() : nullptr, relu);
+        banded(d.x.data(), 1, l.height, l.width, b.data(), residual ? d.residual.data() : nullptr, relu);
+        CHECK(std::memcmp(a.data(), b.data(), n * sizeof(float)) == 0);
+      }
+    }
+    // A batch of two is never banded (its maps are not one stretch of rows).
+    const WinogradConv3x3 batched(d.weight.data(), d.bias.data(), l.out, l.in, MiB);
+    CHECK(batched.bands(2, l.height, l.width) == 1);
+  }
+}

@@ -2,12 +2,14 @@
 #include "onednn.hpp"
 #include "onednn_internal.hpp"
 
+#include <algorithm>
 #include <atomic>
 #include <cstring>
 #include <map>
 #include <string>
 #include <tuple>
 #include <unordered_map>
+#include <vector>
 #include <mutex>
 #include <utility>
 
@@ -75,12 +77,16 @@ std::string conv3x3_implementation(std::int64_t in, std::int64_t out, std::int64
 
 struct WinogradConv3x3::State {
   std::int64_t out = 0, in = 0;
+  std::size_t band_bytes = 0;
   std::mutex mutex;
   detail::LayoutCache weights;  // from (out, in, 3, 3) oihw
   dnnl::memory bias;            // (out) f32, or empty
 
   // One shape's primitives: the convolution with and without a residual (sum post-op) and
-  // with and without a ReLU, and the re-orders between NHWC and the layouts it picked.
+  // with and without a ReLU, and the re-orders between NHWC and the layouts it picked. A map
+  // whose call would need more than band_bytes of blocked copies and scratchpad runs as bands
+  // of output rows instead, each its own shape.
+  struct Band;
   struct Prepared {
     bool ok = false;
     std::string implementation;
@@ -88,28 +94,76 @@ struct WinogradConv3x3::State {
     dnnl::convolution_forward primitive[2][2];  // [residual][relu]
     dnnl::memory::desc scratchpad[2][2];
     dnnl::memory weights;
+    std::vector<Band> bands;  // empty: the whole map at once
   };
-  std::map<std::tuple<std::int64_t, std::int64_t, std::int64_t>, std::shared_ptr<const Prepared>> by_shape;
+  // Output rows [row, row + rows) from input rows [row - (1 - top), ...): a band inside the map
+  // reads its neighbours' edge rows instead of the zero padding, and starts on a multiple of the
+  // tile size, so every tile sees the same inputs as in the whole map.
+  struct Band {
+    std::int64_t row = 0, rows = 0, input_row = 0;
+    std::shared_ptr<const Prepared> prepared;
+  };
+  using Key = std::tuple<std::int64_t, std::int64_t, std::int64_t, int, int>;  // batch, h, w, pad top, bottom
+  std::map<Key, std::shared_ptr<const Prepared>> by_shape;
 
   std::shared_ptr<const Prepared> prepare(std::int64_t batch, std::int64_t height, std::int64_t width) {
     std::lock_guard<std::mutex> lock(mutex);
-    const auto key = std::make_tuple(batch, height, width);
+    auto whole = find_or_build(batch, height, width, 1, 1);
+    if (!whole->ok || batch != 1 || !band_bytes || whole->bands.size() || height < 8) return whole;
+    auto bytes = [](const dnnl::memory::desc& a, const dnnl::memory::desc& b) {
+      return a == b ? std::size_t(0) : a.get_size();
+    };
+    std::size_t scratch = 0;
+    for (const auto& row : whole->scratchpad)
+      for (const auto& pad : row) scratch = std::max(scratch, pad.get_size());
+    const std::size_t working = bytes(whole->src, whole->nhwc_in) + bytes(whole->dst, whole->nhwc_out) + scratch;
+    if (working <= band_bytes) return whole;
+    const std::int64_t count = static_cast<std::int64_t>((working + band_bytes - 1) / band_bytes);
+    const std::int64_t rows = ((height + count - 1) / count + 3) / 4 * 4;  // whole F(4x4) tiles
+    if (rows >= height) return whole;
+    std::vector<Band> bands;
+    for (std::int64_t row = 0; row < height; row += rows) {
+      Band band;
+      band.row = row;
+      band.rows = std::min(rows, height - row);
+      const int top = row == 0, bottom = row + band.rows == height;
+      band.input_row = row - (1 - top);
+      band.prepared = find_or_build(batch, band.rows + 2 - top - bottom, width, top, bottom);
+      // A band's kernel or weight layout that differs from the whole map's would change bits.
+      if (!band.prepared->ok || band.prepared->implementation != whole->implementation ||
+          band.prepared->weights.get_desc() != whole->weights.get_desc())
+        return whole;
+      bands.push_back(std::move(band));
+    }
+    auto banded = std::make_shared<Prepared>(*whole);
+    banded->bands = std::move(bands);
+    by_shape[Key(batch, height, width, 1, 1)] = banded;
+    return banded;
+  }
+
+  std::shared_ptr<const Prepared> find_or_build(std::int64_t batch, std::int64_t height, std::int64_t width, int top,
+                                                int bottom) {
+    const Key key(batch, height, width, top, bottom);
     auto it = by_shape.find(key);
-    if (it == by_shape.end()) it = by_shape.emplace(key, build(batch, height, width)).first;
+    if (it == by_shape.end()) it = by_shape.emplace(key, build(batch, height, width, top, bottom)).first;
     return it->second;
   }
 
   // ok stays false where oneDNN has no F(4x4) Winograd for the shape, or its kernel or layouts
-  // differ by epilogue (not worth a second copy of the weights).
-  std::shared_ptr<const Prepared> build(std::int64_t batch, std::int64_t height, std::int64_t width) {
+  // differ by epilogue (not worth a second copy of the weights). `height` is the input's; the
+  // output has height + top + bottom - 2 rows.
+  std::shared_ptr<const Prepared> build(std::int64_t batch, std::int64_t height, std::int64_t width, int top,
+                                        int bottom) {
     using dt = dnnl::memory::data_type;
     using tag = dnnl::memory::format_tag;
     detail::count_preparation();
     auto p = std::make_shared<Prepared>();
+    const std::int64_t out_height = height + top + bottom - 2;
     p->nhwc_in = dnnl::memory::desc({batch, in, height, width}, dt::f32, tag::nhwc);
-    p->nhwc_out = dnnl::memory::desc({batch, out, height, width}, dt::f32, tag::nhwc);
+    p->nhwc_out = dnnl::memory::desc({batch, out, out_height, width}, dt::f32, tag::nhwc);
     const dnnl::memory::desc src_any({batch, in, height, width}, dt::f32, tag::any),
-        weights_any({out, in, 3, 3}, dt::f32, tag::any), dst_any({batch, out, height, width}, dt::f32, tag::any);
+        weights_any({out, in, 3, 3}, dt::f32, tag::any), dst_any({batch, out, out_height, width}, dt::f32, tag::any);
+    const dnnl::memory::dims pad_l{top, 1}, pad_r{bottom, 1};
     try {
       for (int residual = 0; residual < 2; ++residual)
         for (int relu = 0; relu < 2; ++relu) {
@@ -121,10 +175,10 @@ struct WinogradConv3x3::State {
           const dnnl::convolution_forward::desc desc =
               bias ? dnnl::convolution_forward::desc(dnnl::prop_kind::forward_inference,
                                                      dnnl::algorithm::convolution_winograd, src_any, weights_any,
-                                                     bias.get_desc(), dst_any, {1, 1}, {1, 1}, {1, 1})
+                                                     bias.get_desc(), dst_any, {1, 1}, pad_l, pad_r)
                    : dnnl::convolution_forward::desc(dnnl::prop_kind::forward_inference,
                                                      dnnl::algorithm::convolution_winograd, src_any, weights_any,
-                                                     dst_any, {1, 1}, {1, 1}, {1, 1});
+                                                     dst_any, {1, 1}, pad_l, pad_r);
           const dnnl::convolution_forward::primitive_desc pd(desc, attr, cpu_engine());
           if (residual == 0 && relu == 0) {
             p->implementation = pd.impl_info_str();
@@ -146,15 +200,40 @@ struct WinogradConv3x3::State {
     }
     return p;
   }
+
+  // One shape's convolution: x and residual in the layouts of p's nhwc_in and nhwc_out.
+  void run(const Prepared& p, const float* x, float* y, const float* residual, bool relu) const {
+    const auto& engine = cpu_engine();
+    auto& stream = thread_stream();
+    dnnl::memory in_nhwc(p.nhwc_in, engine, const_cast<float*>(x)), out_nhwc(p.nhwc_out, engine, y);
+    dnnl::memory src = in_nhwc, dst = out_nhwc;
+    if (p.src != p.nhwc_in) {
+      src = dnnl::memory(p.src, engine);
+      dnnl::reorder(in_nhwc, src).execute(stream, in_nhwc, src);
+    }
+    if (p.dst != p.nhwc_out) dst = dnnl::memory(p.dst, engine);
+    if (residual) {
+      dnnl::memory skip(p.nhwc_out, engine, const_cast<float*>(residual));
+      dnnl::reorder(skip, dst).execute(stream, skip, dst);  // the sum post-op adds to what dst holds
+    }
+    const int r = residual ? 1 : 0, u = relu ? 1 : 0;
+    std::unordered_map<int, dnnl::memory> args{{DNNL_ARG_SRC, src}, {DNNL_ARG_WEIGHTS, p.weights}, {DNNL_ARG_DST, dst}};
+    if (bias) args.emplace(DNNL_ARG_BIAS, bias);
+    detail::execute(p.primitive[r][u], p.scratchpad[r][u], std::move(args));
+    if (dst.get_data_handle() != out_nhwc.get_data_handle()) dnnl::reorder(dst, out_nhwc).execute(stream, dst, out_nhwc);
+    stream.wait();
+  }
 };
 
-WinogradConv3x3::WinogradConv3x3(const float* weight, const float* bias, std::int64_t out, std::int64_t in)
+WinogradConv3x3::WinogradConv3x3(const float* weight, const float* bias, std::int64_t out, std::int64_t in,
+                                 std::size_t band_bytes)
     : state_(std::make_shared<State>()) {
   guarded("Winograd convolution weights", [&] {
     using dt = dnnl::memory::data_type;
     using tag = dnnl::memory::format_tag;
     state_->out = out;
     state_->in = in;
+    state_->band_bytes = band_bytes;
     dnnl::memory plain(dnnl::memory::desc({out, in, 3, 3}, dt::f32, tag::oihw), cpu_engine());
     std::memcpy(plain.get_data_handle(), weight, sizeof(float) * static_cast<std::size_t>(out * in * 9));
     state_->weights = detail::LayoutCache(plain);
@@ -177,30 +256,26 @@ std::string WinogradConv3x3::implementation(std::int64_t batch, std::int64_t hei
   return impl;
 }
 
+std::size_t WinogradConv3x3::bands(std::int64_t batch, std::int64_t height, std::int64_t width) const {
+  std::size_t n = 0;
+  guarded("Winograd convolution", [&] {
+    const auto p = state_ ? state_->prepare(batch, height, width) : nullptr;
+    n = p && p->ok ? std::max<std::size_t>(1, p->bands.size()) : 0;
+  });
+  return n;
+}
+
 void WinogradConv3x3::operator()(const float* x, std::int64_t batch, std::int64_t height, std::int64_t width,
                                  float* y, const float* residual, bool relu) const {
   guarded("Winograd convolution", [&] {
     const auto p = state_ ? state_->prepare(batch, height, width) : nullptr;
     if (!p || !p->ok) throw InvalidArgument("onednn::WinogradConv3x3: oneDNN has no Winograd kernel for this shape");
-    const auto& engine = cpu_engine();
-    auto& stream = thread_stream();
-    dnnl::memory in_nhwc(p->nhwc_in, engine, const_cast<float*>(x)), out_nhwc(p->nhwc_out, engine, y);
-    dnnl::memory src = in_nhwc, dst = out_nhwc;
-    if (p->src != p->nhwc_in) {
-      src = dnnl::memory(p->src, engine);
-      dnnl::reorder(in_nhwc, src).execute(stream, in_nhwc, src);
-    }
-    if (p->dst != p->nhwc_out) dst = dnnl::memory(p->dst, engine);
-    if (residual) {
-      dnnl::memory skip(p->nhwc_out, engine, const_cast<float*>(residual));
-      dnnl::reorder(skip, dst).execute(stream, skip, dst);  // the sum post-op adds to what dst holds
-    }
-    const int r = residual ? 1 : 0, u = relu ? 1 : 0;
-    std::unordered_map<int, dnnl::memory> args{{DNNL_ARG_SRC, src}, {DNNL_ARG_WEIGHTS, p->weights}, {DNNL_ARG_DST, dst}};
-    if (state_->bias) args.emplace(DNNL_ARG_BIAS, state_->bias);
-    detail::execute(p->primitive[r][u], p->scratchpad[r][u], std::move(args));
-    if (dst.get_data_handle() != out_nhwc.get_data_handle()) dnnl::reorder(dst, out_nhwc).execute(stream, dst, out_nhwc);
-    stream.wait();
+    if (p->bands.empty()) return state_->run(*p, x, y, residual, relu);
+    // Batch 1, channels-last: a band of rows is a contiguous stretch of each map.
+    const std::int64_t in_row = width * state_->in, out_row = width * state_->out;
+    for (const State::Band& band : p->bands)
+      state_->run(*band.prepared, x + band.input_row * in_row, y + band.row * out_row,
+                  residual ? residual + band.row * out_row : nullptr, relu);
   });
 }
 

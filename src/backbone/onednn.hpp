@@ -32,11 +32,18 @@ std::string conv3x3_implementation(std::int64_t in, std::int64_t out, std::int64
 // oneDNN matmuls, its own blocked-layout re-orders included. Where oneDNN has no Winograd for a
 // layer and image size, available() is false and the caller convolves otherwise. The weights are
 // re-ordered once per layout a shape asks for. A const object may be called from several threads.
+// Memory: oneDNN's kernel transforms a whole map at once (its blocked copies and scratchpad are
+// 6-7x the output: 630 MB for the released DPT's last 384x512 layer), so a batch-1 map whose call
+// would need more than `band_bytes` runs as bands of output rows, each reading its neighbours'
+// edge rows and starting on a whole tile: the same bits, a band's memory.
 class WinogradConv3x3 {
  public:
+  static constexpr std::size_t kBandBytes = std::size_t(64) << 20;
   WinogradConv3x3() = default;
   // weight: (out, in, 3, 3) row-major fp32 (PyTorch's layout); bias: `out` values or nullptr.
-  WinogradConv3x3(const float* weight, const float* bias, std::int64_t out, std::int64_t in);
+  // band_bytes 0: every map at once.
+  WinogradConv3x3(const float* weight, const float* bias, std::int64_t out, std::int64_t in,
+                  std::size_t band_bytes = kBandBytes);
   bool empty() const noexcept { return !state_; }
   // Whether oneDNN offers its Winograd F(4x4) kernel for this layer on batch x height x width.
   bool available(std::int64_t batch, std::int64_t height, std::int64_t width) const;
@@ -46,6 +53,8 @@ class WinogradConv3x3 {
                   const float* residual, bool relu) const;
   // The implementation oneDNN picked for that shape ("jit_wino_4x3:avx512_core"), or "".
   std::string implementation(std::int64_t batch, std::int64_t height, std::int64_t width) const;
+  // How many bands a call on that shape runs as (1: the whole map; 0: not available()).
+  std::size_t bands(std::int64_t batch, std::int64_t height, std::int64_t width) const;
 
  private:
   struct State;

@@ -210,7 +210,9 @@ struct Conv {
     const float* bias = b.defined() ? b.data_ptr<float>() : nullptr;
     if (w.size(2) == 3 && tile) winograd_tile = tile;
     if (w.size(2) == 3 && tile == 4)
-      onednn_winograd = onednn::WinogradConv3x3(weight.data_ptr<float>(), bias, w.size(0), w.size(1));
+      onednn_winograd = onednn::WinogradConv3x3(weight.data_ptr<float>(), bias, w.size(0), w.size(1),
+                                                onednn::WinogradConv3x3::kBandBytes,
+                                                std::make_shared<const Tensor>(weight));
     if (winograd_tile && onednn_winograd.empty()) (void)rasr_winograd();
     if (w.size(2) == 1) {
       pointwise = onednn::PackedLinear(weight.data_ptr<float>(), std::make_shared<const Tensor>(weight), bias,
@@ -600,7 +602,14 @@ struct Dpt {
     check_stop("decode");
     path = refine[0](path, &maps[0]);
     check_stop("decode");
-    return head4(head2(upsample2x(head0(path)), false, nullptr, true));
+    // The head's maps are the largest of the pass (head.2 is full-size, 128 channels): each
+    // intermediate is let go as soon as the next exists, so at most two are alive at once.
+    maps = {};
+    Tensor x = head0(path);
+    path = Tensor();
+    x = upsample2x(x);
+    x = head2(x, false, nullptr, true);
+    return head4(x);
   }
 };
 

@@ -226,7 +226,7 @@ struct WinogradConv3x3::State {
 };
 
 WinogradConv3x3::WinogradConv3x3(const float* weight, const float* bias, std::int64_t out, std::int64_t in,
-                                 std::size_t band_bytes)
+                                 std::size_t band_bytes, std::shared_ptr<const void> owner)
     : state_(std::make_shared<State>()) {
   guarded("Winograd convolution weights", [&] {
     using dt = dnnl::memory::data_type;
@@ -234,9 +234,15 @@ WinogradConv3x3::WinogradConv3x3(const float* weight, const float* bias, std::in
     state_->out = out;
     state_->in = in;
     state_->band_bytes = band_bytes;
-    dnnl::memory plain(dnnl::memory::desc({out, in, 3, 3}, dt::f32, tag::oihw), cpu_engine());
-    std::memcpy(plain.get_data_handle(), weight, sizeof(float) * static_cast<std::size_t>(out * in * 9));
-    state_->weights = detail::LayoutCache(plain);
+    const dnnl::memory::desc desc({out, in, 3, 3}, dt::f32, tag::oihw);
+    dnnl::memory plain;
+    if (owner) {
+      plain = dnnl::memory(desc, cpu_engine(), const_cast<float*>(weight));
+    } else {
+      plain = dnnl::memory(desc, cpu_engine());
+      std::memcpy(plain.get_data_handle(), weight, sizeof(float) * static_cast<std::size_t>(out * in * 9));
+    }
+    state_->weights = detail::LayoutCache(plain, std::move(owner));
     if (bias) {
       state_->bias = dnnl::memory(dnnl::memory::desc({out}, dt::f32, tag::x), cpu_engine());
       std::memcpy(state_->bias.get_data_handle(), bias, sizeof(float) * static_cast<std::size_t>(out));

@@ -41,9 +41,10 @@ class WinogradConv3x3 {
   static constexpr std::size_t kBandBytes = std::size_t(64) << 20;
   WinogradConv3x3() = default;
   // weight: (out, in, 3, 3) row-major fp32 (PyTorch's layout); bias: `out` values or nullptr.
-  // band_bytes 0: every map at once.
+  // band_bytes 0: every map at once. With an `owner`, the weights are read in place (owner keeps
+  // them alive until they are re-ordered) instead of copied.
   WinogradConv3x3(const float* weight, const float* bias, std::int64_t out, std::int64_t in,
-                  std::size_t band_bytes = kBandBytes);
+                  std::size_t band_bytes = kBandBytes, std::shared_ptr<const void> owner = nullptr);
   bool empty() const noexcept { return !state_; }
   // Whether oneDNN offers its Winograd F(4x4) kernel for this layer on batch x height x width.
   bool available(std::int64_t batch, std::int64_t height, std::int64_t width) const;

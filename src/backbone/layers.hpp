@@ -7,6 +7,7 @@
 #include <ATen/ATen.h>
 #include <ATen/CPUGeneratorImpl.h>
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdint>
@@ -14,6 +15,7 @@
 #include <memory>
 #include <mutex>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <fmt/format.h>
@@ -579,7 +581,9 @@ struct Dpt {
     }
     head0.prepare(8 * nh, 8 * nw);
     head2.prepare(16 * nh, 16 * nw);
-    head4.prepare(16 * nh, 16 * nw);
+    const auto bands = tail_bands(1, 16 * nh, 16 * nw);
+    if (bands.empty()) head4.prepare(16 * nh, 16 * nw);
+    for (const auto& band : bands) head4.pointwise.prepare(band.second * 16 * nw);
   }
 
   Tensor operator()(const std::array<Tensor, 4>& tokens, std::int64_t nh, std::int64_t nw) const {
@@ -608,8 +612,37 @@ struct Dpt {
     Tensor x = head0(path);
     path = Tensor();
     x = upsample2x(x);
+    if (const auto bands = tail_bands(x.size(0), x.size(2), x.size(3)); !bands.empty()) return tail(x, bands);
     x = head2(x, false, nullptr, true);
     return head4(x);
+  }
+
+  // head.4 (1x1) after head.2 (3x3, ReLU), band by band where oneDNN's Winograd runs head.2 in
+  // bands: the full-size 128-channel map head.2 would make is never whole. Each output pixel
+  // comes from the same products as in the two whole layers.
+  std::vector<std::pair<std::int64_t, std::int64_t>> tail_bands(std::int64_t batch, std::int64_t height,
+                                                                std::int64_t width) const {
+    if (batch != 1 || head2.onednn_winograd.empty() || !head4.has_pointwise) return {};
+    auto bands = head2.onednn_winograd.band_rows(height, width);
+    if (bands.size() < 2) return {};
+    return bands;
+  }
+  Tensor tail(const Tensor& x, const std::vector<std::pair<std::int64_t, std::int64_t>>& bands) const {
+    profiling::Op op("conv", 0);
+    constexpr auto last = at::MemoryFormat::ChannelsLast;
+    const Tensor in = x.contiguous(last);
+    const std::int64_t height = x.size(2), width = x.size(3), mid = head2.w.size(0), out = head4.w.size(0);
+    Tensor y = at::empty({1, out, height, width}, x.options().memory_format(last));
+    std::int64_t most = 0;
+    for (const auto& band : bands) most = std::max(most, band.second);
+    Tensor rows = at::empty({most * width * mid}, x.options());
+    for (std::size_t i = 0; i < bands.size(); ++i) {
+      const auto [row, count] = bands[i];
+      head2.onednn_winograd.band(in.data_ptr<float>(), height, width, i, rows.data_ptr<float>(), true);
+      head4.pointwise(rows.data_ptr(), count * width, y.data_ptr<float>() + row * width * out);
+    }
+    op.set_flop(2.0 * static_cast<double>(height * width) * static_cast<double>(mid * (head2.w.size(1) * 9 + out)));
+    return y;
   }
 };
 

@@ -271,6 +271,34 @@ std::size_t WinogradConv3x3::bands(std::int64_t batch, std::int64_t height, std:
   return n;
 }
 
+std::vector<std::pair<std::int64_t, std::int64_t>> WinogradConv3x3::band_rows(std::int64_t height,
+                                                                              std::int64_t width) const {
+  std::vector<std::pair<std::int64_t, std::int64_t>> rows;
+  guarded("Winograd convolution", [&] {
+    const auto p = state_ ? state_->prepare(1, height, width) : nullptr;
+    if (!p || !p->ok) return;
+    if (p->bands.empty()) rows.emplace_back(0, height);
+    for (const State::Band& band : p->bands) rows.emplace_back(band.row, band.rows);
+  });
+  return rows;
+}
+
+void WinogradConv3x3::band(const float* x, std::int64_t height, std::int64_t width, std::size_t index, float* y_rows,
+                           bool relu) const {
+  guarded("Winograd convolution", [&] {
+    const auto p = state_ ? state_->prepare(1, height, width) : nullptr;
+    if (!p || !p->ok) throw InvalidArgument("onednn::WinogradConv3x3: oneDNN has no Winograd kernel for this shape");
+    if (p->bands.empty()) {
+      if (index != 0) throw InvalidArgument(fmt::format("onednn::WinogradConv3x3: band {} of 1", index));
+      return state_->run(*p, x, y_rows, nullptr, relu);
+    }
+    if (index >= p->bands.size())
+      throw InvalidArgument(fmt::format("onednn::WinogradConv3x3: band {} of {}", index, p->bands.size()));
+    const State::Band& b = p->bands[index];
+    state_->run(*b.prepared, x + b.input_row * width * state_->in, y_rows, nullptr, relu);
+  });
+}
+
 void WinogradConv3x3::operator()(const float* x, std::int64_t batch, std::int64_t height, std::int64_t width,
                                  float* y, const float* residual, bool relu) const {
   guarded("Winograd convolution", [&] {

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <memory>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace rasr::backbone::onednn {
@@ -56,6 +57,13 @@ class WinogradConv3x3 {
   std::string implementation(std::int64_t batch, std::int64_t height, std::int64_t width) const;
   // How many bands a call on that shape runs as (1: the whole map; 0: not available()).
   std::size_t bands(std::int64_t batch, std::int64_t height, std::int64_t width) const;
+  // The bands of a batch-1 call on height x width, as (first output row, rows); one (0, height)
+  // when the map runs whole, none where not available(). band() computes one of them alone, so
+  // a caller can consume each band before the next exists (the DPT's last two layers).
+  std::vector<std::pair<std::int64_t, std::int64_t>> band_rows(std::int64_t height, std::int64_t width) const;
+  // Output rows of band `index` into y_rows ((rows, width, out)); x is the whole map.
+  void band(const float* x, std::int64_t height, std::int64_t width, std::size_t index, float* y_rows,
+            bool relu) const;
 
  private:
   struct State;

@@ -69,5 +69,8 @@ for entry in "${builds[@]}"; do
   fi
 done
 if [[ $skip != *" torch "* ]]; then
-  echo "torch_load $(python3 "$root/bench/torch_load.py" "$ckpt" --threads "$threads" 2>&1 | tail -1)"
+  # Debian's python3-torch is /usr/bin/python3's; a python3 earlier on PATH may lack it.
+  py=${PYTHON:-python3}
+  "$py" -c "import torch" 2>/dev/null || py=/usr/bin/python3
+  echo "torch_load $(OPENBLAS_CORETYPE=${OPENBLAS_CORETYPE:-SkylakeX} "$py" "$root/bench/torch_load.py" "$ckpt" --threads "$threads" 2>&1 | tail -1)"
 fi

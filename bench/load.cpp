@@ -3,6 +3,7 @@
 #include <CLI/CLI.hpp>
 #include <fmt/format.h>
 
+#include <sys/mman.h>
 #include <sys/resource.h>
 
 #include <algorithm>
@@ -34,6 +35,22 @@ double status_mb(const std::string& key) {
   rusage u{};
   getrusage(RUSAGE_SELF, &u);
   return static_cast<double>(u.ru_maxrss) / 1024.0;
+}
+
+// GB/s at which this machine hands out fresh memory: 512 MiB of huge-page-advised anonymous
+// memory touched once. A load writes about 3 GB of it (fp32), so where a virtual machine's host
+// backs guest pages lazily (0.5-1.5 GB/s here against 10-30 GB/s for memory just freed) this,
+// not the CPU, bounds load_seconds. Measured after the pairs, so it does not warm the load.
+double fresh_memory_gb_per_s() {
+  const std::size_t bytes = std::size_t(512) << 20;
+  void* p = mmap(nullptr, bytes, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+  if (p == MAP_FAILED) return NAN;
+  (void)madvise(p, bytes, MADV_HUGEPAGE);
+  const auto t = Clock::now();
+  for (std::size_t i = 0; i < bytes; i += 4096) static_cast<volatile char*>(p)[i] = 1;
+  const double seconds = seconds_since(t);
+  munmap(p, bytes);
+  return static_cast<double>(bytes) / 1e9 / seconds;
 }
 
 // Minor page faults and system seconds so far (fresh memory the kernel zeroes on first touch),
@@ -68,7 +85,9 @@ int main(int argc, char** argv) {
       "  first_over_steady=<ratio> first_command_seconds=<from process start to the first pair's end>\n"
       "  rss_after_load_mb=<MB> peak_rss_mb=<MB> first_pair_preparations=<n>\n"
       "  and per stage (load, first_pair, later_pairs) its minor page faults and system and user\n"
-      "  CPU seconds (what a loaded machine distorts less than the wall times)\n"
+      "  CPU seconds (what a loaded machine distorts less than the wall times), and\n"
+      "  fresh_memory_gb_per_s: how fast this machine faults in new memory (a virtual machine whose\n"
+      "  host backs pages lazily is slow at it, and a load writes about 3 GB of it)\n"
       "first_pair_preparations counts the weight re-orders and primitives the first pair still made\n"
       "(0: everything was prepared at load for that size). Run one precision per process: the\n"
       "peak is the process's. The size prepared at load is the images' unless --no-prepare.\n\n"
@@ -130,9 +149,10 @@ int main(int argc, char** argv) {
     std::cout << fmt::format(
         "precision={} load_seconds={:.3f} first_pair_seconds={:.3f} pair_seconds={:.3f} first_over_steady={:.3f} "
         "first_command_seconds={:.3f} rss_after_load_mb={:.0f} peak_rss_mb={:.0f} first_pair_preparations={} "
-        "image={}x{} threads={} {} {} {}\n",
+        "image={}x{} threads={} {} {} {} fresh_memory_gb_per_s={:.2f}\n",
         precision, load, first, pair, first / pair, first_command, rss_after_load, status_mb("VmHWM"), preparations,
-        height, width, bb::threads(), u1.since(u0, "load"), u2.since(u1, "first_pair"), u3.since(u2, "later_pairs"));
+        height, width, bb::threads(), u1.since(u0, "load"), u2.since(u1, "first_pair"), u3.since(u2, "later_pairs"),
+        fresh_memory_gb_per_s());
     return 0;
   } catch (const rasr::Error& e) {
     std::cerr << "rasr-bench-load: error: " << e.what() << "\n";

@@ -273,3 +273,40 @@ TEST_CASE("winograd: oneDNN's kernel in bands of rows gives the whole map's bits
     CHECK(batched.bands(2, l.height, l.width) == 1);
   }
 }
+
+TEST_CASE("winograd: a band at a time into a 1x1 product gives the two whole layers' bits (the DPT's last layers)") {
+  using rasr::backbone::onednn::PackedLinear;
+  using rasr::backbone::onednn::WinogradConv3x3;
+  const Layer l{1, 192, 256, 128, 128};
+  const Data d = make_data(l, 31);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> unit(-0.1f, 0.1f);
+  std::vector<float> w4(4 * 128), b4(4);
+  for (float& v : w4) v = unit(rng);
+  for (float& v : b4) v = unit(rng);
+  const PackedLinear head4(w4.data(), b4.data(), 4, 128);
+  const WinogradConv3x3 whole(d.weight.data(), d.bias.data(), l.out, l.in, 0);
+  if (!whole.available(1, l.height, l.width)) return;  // no oneDNN Winograd on this CPU
+  const std::size_t pixels = static_cast<std::size_t>(l.height) * l.width;
+  std::vector<float> mid(pixels * l.out), expected(pixels * 4, NAN), got(pixels * 4, -1.0f);
+  whole(d.x.data(), 1, l.height, l.width, mid.data(), nullptr, true);
+  head4(mid.data(), static_cast<std::int64_t>(pixels), expected.data());
+
+  const WinogradConv3x3 banded(d.weight.data(), d.bias.data(), l.out, l.in, std::size_t(4) << 20);
+  const auto bands = banded.band_rows(l.height, l.width);
+  REQUIRE(bands.size() > 1);
+  std::int64_t next = 0;
+  for (std::size_t i = 0; i < bands.size(); ++i) {
+    const auto [row, rows] = bands[i];
+    CHECK(row == next);  // the bands tile the map in order
+    next = row + rows;
+    std::vector<float> band(static_cast<std::size_t>(rows) * l.width * l.out);
+    banded.band(d.x.data(), l.height, l.width, i, band.data(), true);
+    head4(band.data(), rows * l.width, got.data() + row * l.width * 4);
+  }
+  CHECK(next == l.height);
+  CHECK(std::memcmp(expected.data(), got.data(), got.size() * sizeof(float)) == 0);
+  std::vector<float> scratch(16);
+  CHECK_THROWS_AS(banded.band(d.x.data(), l.height, l.width, bands.size(), scratch.data(), true), rasr::InvalidArgument);
+  CHECK(whole.band_rows(l.height, l.width) == std::vector<std::pair<std::int64_t, std::int64_t>>{{0, l.height}});
+}

@@ -83,7 +83,7 @@ int main(int argc, char** argv) {
       "once and then --runs more times, and prints one line:\n"
       "  precision=<p> load_seconds=<s> first_pair_seconds=<s> pair_seconds=<median of the runs>\n"
       "  first_over_steady=<ratio> first_command_seconds=<from process start to the first pair's end>\n"
-      "  rss_after_load_mb=<MB> peak_rss_mb=<MB> first_pair_preparations=<n>\n"
+      "  rss_after_load_mb=<MB> peak_rss_mb=<MB> first_pair_preparations=<n> packed_weights_mb=<MB>\n"
       "  and per stage (load, first_pair, later_pairs) its minor page faults and system and user\n"
       "  CPU seconds (what a loaded machine distorts less than the wall times), and\n"
       "  fresh_memory_gb_per_s: how fast this machine faults in new memory (a virtual machine whose\n"
@@ -149,9 +149,9 @@ int main(int argc, char** argv) {
     std::cout << fmt::format(
         "precision={} load_seconds={:.3f} first_pair_seconds={:.3f} pair_seconds={:.3f} first_over_steady={:.3f} "
         "first_command_seconds={:.3f} rss_after_load_mb={:.0f} peak_rss_mb={:.0f} first_pair_preparations={} "
-        "image={}x{} threads={} {} {} {} fresh_memory_gb_per_s={:.2f}\n",
+        "packed_weights_mb={:.0f} image={}x{} threads={} {} {} {} fresh_memory_gb_per_s={:.2f}\n",
         precision, load, first, pair, first / pair, first_command, rss_after_load, status_mb("VmHWM"), preparations,
-        height, width, bb::threads(), u1.since(u0, "load"), u2.since(u1, "first_pair"), u3.since(u2, "later_pairs"),
+        static_cast<double>(model.packed_weight_bytes()) / 1048576.0, height, width, bb::threads(), u1.since(u0, "load"), u2.since(u1, "first_pair"), u3.since(u2, "later_pairs"),
         fresh_memory_gb_per_s());
     return 0;
   } catch (const rasr::Error& e) {

@@ -16,6 +16,7 @@
 #include <thread>
 
 #include <xtensor/xbuilder.hpp>
+#include <xtensor/xmanipulation.hpp>
 #include <xtensor/xmath.hpp>
 #include <xtensor/xreducer.hpp>
 #include <xtensor/xview.hpp>
@@ -656,6 +657,46 @@ bool same_bits(const PairOutputs& x, const PairOutputs& y) {
   return true;
 }
 }  // namespace
+
+TEST_CASE("backbone: the DPT's last layers in bands of rows give the whole layers' outputs") {
+  // The released DPT widths (256 features, 128 in the head) on the fixture's small encoder and
+  // decoder, at 192x256: oneDNN's Winograd (AVX-512) runs head.2's full-size map in bands and
+  // head.4 on each band as it is made. Checked against the direct convolutions (no bands) and,
+  // prepared at load, for its preparations and bits.
+  rasr::backbone::set_threads(2);
+  auto config = Mast3r::load(kData / "model.pth").config();
+  config.dpt_feature_dim = 256;
+  config.dpt_last_dim = 128;
+  const xt::xtensor<float, 4> a = 0.5f * xt::ones<float>({1, 3, 192, 256}) +
+                                  0.4f * xt::sin(xt::arange<float>(0, 3 * 192 * 256).reshape({1, 3, 192, 256}) * 0.013f);
+  const xt::xtensor<float, 4> b = xt::flip(a, 3);
+  config.dpt_winograd_tile = 0;
+  const PairOutputs direct = Mast3r::random(config, 11).forward_pair(a, b);
+  config.dpt_winograd_tile = 4;
+  const PairOutputs banded = Mast3r::random(config, 11).forward_pair(a, b);
+  const auto want = direct.named(), got = banded.named();
+  REQUIRE(want.size() == got.size());
+  for (std::size_t k = 0; k < want.size(); ++k) {
+    INFO(want[k].first);
+    REQUIRE(shape_of(got[k].second) == shape_of(want[k].second));
+    double worst = 0, scale = 0;
+    for (std::size_t i = 0; i < want[k].second.size(); ++i) {
+      worst = std::max(worst, std::abs(double(got[k].second.data()[i]) - want[k].second.data()[i]));
+      scale = std::max(scale, std::abs(double(want[k].second.data()[i])));
+    }
+    CHECK(worst <= 1e-4 * scale);  // Winograd's rounding against the direct convolution's
+  }
+  rasr::backbone::Options options{rasr::backbone::Precision::fp32, 4, 192, 256};
+  // Mast3r::random prepares the released grid; a loaded model prepares what it is told.
+  const auto path = std::filesystem::temp_directory_path() / "rasr_test_banded_dpt.pth";
+  rasr::backbone::write_random_checkpoint(path, config, 11);
+  const Mast3r prepared = Mast3r::load(path, options);
+  std::filesystem::remove(path);
+  const std::size_t before = rasr::backbone::preparation_count();
+  const PairOutputs again = prepared.forward_pair(a, b);
+  CHECK(rasr::backbone::preparation_count() == before);
+  CHECK(same_bits(again, banded));
+}
 
 TEST_CASE("backbone: a checkpoint truncated or deleted after the load leaves the model whole") {
   rasr::backbone::set_threads(2);

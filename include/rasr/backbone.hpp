@@ -172,6 +172,9 @@ class RASR_API Mast3r {
   const Mast3rConfig& config() const noexcept;
   // Where the weights came from (path), for messages.
   const std::string& source() const noexcept;
+  // Bytes of the weights held in the layouts the kernels run (the model's arena): with the plain
+  // copies convolutions keep, what the model adds to a process's memory before any input.
+  std::size_t packed_weight_bytes() const noexcept;
 
   // Symmetric pair inference: from_directions(decode(encode(a), encode(b)),
   // decode(encode(b), encode(a))), each image encoded once. Images are (1,3,H,W), of the same

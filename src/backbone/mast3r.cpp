@@ -63,6 +63,7 @@ struct Prepare {
 struct Mast3r::Impl {
   Mast3rConfig config;
   std::string source;
+  std::shared_ptr<const memory::Arena> arena;  // the packed weights' memory (the layers hold it too)
   Linear patch_embed;  // the stride-p convolution as a matmul on flattened patches: (enc_dim, 3 p p)
   std::vector<EncoderBlock> encoder;
   Norm enc_norm;
@@ -257,7 +258,9 @@ Mast3r Mast3r::load(const std::filesystem::path& path, const Options& options) t
   c10::InferenceMode guard;
   const Prepare grid = Prepare::of(options, impl->config.patch_size);
   // The packed weights go to the model's own arena of huge-page blocks (weight_memory.hpp).
-  memory::ArenaScope arena(std::make_shared<memory::Arena>());
+  auto packed = std::make_shared<memory::Arena>();
+  impl->arena = packed;
+  memory::ArenaScope arena(std::move(packed));
   ParameterSource params(*ckpt.weights);
   impl->load(params, grid);
   ckpt.weights->check_unchanged();
@@ -324,7 +327,9 @@ Mast3r Mast3r::random(const Mast3rConfig& config, std::uint64_t seed) try {
   impl->config = config;
   impl->source = fmt::format("random weights (seed {})", seed);
   c10::InferenceMode guard;
-  memory::ArenaScope arena(std::make_shared<memory::Arena>());
+  auto packed = std::make_shared<memory::Arena>();
+  impl->arena = packed;
+  memory::ArenaScope arena(std::move(packed));
   ParameterSource params(seed);
   impl->load(params, Prepare::of(Options{}, config.patch_size));
   return Mast3r(std::move(impl));
@@ -334,6 +339,7 @@ Mast3r Mast3r::random(const Mast3rConfig& config, std::uint64_t seed) try {
 
 const Mast3rConfig& Mast3r::config() const noexcept { return impl_->config; }
 const std::string& Mast3r::source() const noexcept { return impl_->source; }
+std::size_t Mast3r::packed_weight_bytes() const noexcept { return impl_->arena ? impl_->arena->allocated_bytes() : 0; }
 
 struct EncodedImage::Impl {
   const void* model = nullptr;  // the Mast3r::Impl that encoded it

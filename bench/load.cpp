@@ -146,13 +146,14 @@ int main(int argc, char** argv) {
     const Usage u3 = Usage::now();
     std::sort(steady.begin(), steady.end());
     const double pair = steady.empty() ? NAN : steady[steady.size() / 2];
+    const double peak = status_mb("VmHWM");
+    const double fresh = fresh_memory_gb_per_s();  // after the peak is read: it maps 512 MiB
     std::cout << fmt::format(
         "precision={} load_seconds={:.3f} first_pair_seconds={:.3f} pair_seconds={:.3f} first_over_steady={:.3f} "
         "first_command_seconds={:.3f} rss_after_load_mb={:.0f} peak_rss_mb={:.0f} first_pair_preparations={} "
         "packed_weights_mb={:.0f} image={}x{} threads={} {} {} {} fresh_memory_gb_per_s={:.2f}\n",
-        precision, load, first, pair, first / pair, first_command, rss_after_load, status_mb("VmHWM"), preparations,
-        static_cast<double>(model.packed_weight_bytes()) / 1048576.0, height, width, bb::threads(), u1.since(u0, "load"), u2.since(u1, "first_pair"), u3.since(u2, "later_pairs"),
-        fresh_memory_gb_per_s());
+        precision, load, first, pair, first / pair, first_command, rss_after_load, peak, preparations,
+        static_cast<double>(model.packed_weight_bytes()) / 1048576.0, height, width, bb::threads(), u1.since(u0, "load"), u2.since(u1, "first_pair"), u3.since(u2, "later_pairs"), fresh);
     return 0;
   } catch (const rasr::Error& e) {
     std::cerr << "rasr-bench-load: error: " << e.what() << "\n";

@@ -214,9 +214,10 @@ void require_architecture(const nlohmann::json& expected, const Mast3rConfig& fo
 
 // Opt-in, process-wide, once: tells glibc malloc to keep freed memory (mallopt M_MMAP_MAX 0,
 // M_TRIM_THRESHOLD 2 GiB, M_TOP_PAD 64 MiB) so that the backbone's large activation buffers are
-// reused instead of being mapped and page-faulted in again by every op (5-10x on softmax,
-// upsampling and elementwise ops), and reserves the heap's next 1.5 GiB with MADV_HUGEPAGE
-// (address space only: nothing is touched), so that the first pair's activations fault in
+// reused instead of being mapped and page-faulted in again by every op (for softmax,
+// upsampling and elementwise ops the first touch of fresh pages costs more than their
+// arithmetic), and reserves the heap's next 1.5 GiB with MADV_HUGEPAGE (address space only:
+// nothing is touched), so that the first pair's activations fault in
 // 2 MiB pages where transparent huge pages are in `madvise` mode. The rasr-* tools and
 // benchmarks call it first; a host program decides for itself, since it changes the whole
 // process's allocator (without it, each op's buffers are mapped and faulted in on every call,

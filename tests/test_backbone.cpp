@@ -787,3 +787,25 @@ TEST_CASE("backbone: write_random_checkpoint writes Mast3r::random's weights as 
   CHECK(same_bits(loaded.forward_pair(a, b), Mast3r::random(config, 7).forward_pair(a, b)));
   CHECK_FALSE(same_bits(loaded.forward_pair(a, b), Mast3r::random(config, 8).forward_pair(a, b)));
 }
+
+TEST_CASE("backbone: the DPT head's upsampling by bands of rows has LibTorch's bits") {
+  // The head's own shape (128 channels from 192x256 to 384x512, in the model's bands of about
+  // 40 rows) and the classes around it: other widths, odd sizes, one-row bands, one band.
+  rasr::backbone::set_threads(2);
+  struct Shape {
+    int channels, height, width, band;
+  };
+  for (const Shape s : {Shape{128, 192, 256, 41}, Shape{256, 24, 32, 7}, Shape{16, 5, 9, 1}, Shape{32, 7, 3, 14},
+                        Shape{64, 1, 6, 2}}) {
+    INFO(s.channels << " channels, " << s.height << "x" << s.width << ", bands of " << s.band);
+    const bool exact = rasr::backbone::banded_upsample_matches_libtorch(s.channels, s.height, s.width, s.band);
+#if defined(__x86_64__)
+    // Where Debian's LibTorch runs its AVX2 kernels, the arithmetic rasr reproduces: the bands
+    // must agree (elsewhere the model checks at load and upsamples whole where they do not).
+    if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) CHECK(exact);
+#else
+    (void)exact;
+#endif
+  }
+  CHECK_THROWS_AS(rasr::backbone::banded_upsample_matches_libtorch(16, 4, 4, 0), rasr::InvalidArgument);
+}

@@ -297,16 +297,54 @@ TEST_CASE("winograd: a band at a time into a 1x1 product gives the two whole lay
   REQUIRE(bands.size() > 1);
   std::int64_t next = 0;
   for (std::size_t i = 0; i < bands.size(); ++i) {
-    const auto [row, rows] = bands[i];
-    CHECK(row == next);  // the bands tile the map in order
-    next = row + rows;
-    std::vector<float> band(static_cast<std::size_t>(rows) * l.width * l.out);
-    banded.band(d.x.data(), l.height, l.width, i, band.data(), true);
-    head4(band.data(), rows * l.width, got.data() + row * l.width * 4);
+    const auto& b = bands[i];
+    CHECK(b.row == next);  // the bands tile the map in order
+    next = b.row + b.rows;
+    // Each reads its own rows and one more on each side inside the map.
+    CHECK(b.input_row == std::max<std::int64_t>(0, b.row - 1));
+    CHECK(b.input_row + b.input_rows == std::min<std::int64_t>(l.height, b.row + b.rows + 1));
+    // From a copy of its input rows alone: nothing outside them is read.
+    const std::size_t row_floats = static_cast<std::size_t>(l.width) * l.in;
+    const std::vector<float> input(d.x.begin() + b.input_row * row_floats,
+                                   d.x.begin() + (b.input_row + b.input_rows) * row_floats);
+    std::vector<float> band(static_cast<std::size_t>(b.rows) * l.width * l.out);
+    banded.band(input.data(), l.height, l.width, i, band.data(), true);
+    head4(band.data(), b.rows * l.width, got.data() + b.row * l.width * 4);
   }
   CHECK(next == l.height);
   CHECK(std::memcmp(expected.data(), got.data(), got.size() * sizeof(float)) == 0);
   std::vector<float> scratch(16);
   CHECK_THROWS_AS(banded.band(d.x.data(), l.height, l.width, bands.size(), scratch.data(), true), rasr::InvalidArgument);
-  CHECK(whole.band_rows(l.height, l.width) == std::vector<std::pair<std::int64_t, std::int64_t>>{{0, l.height}});
+  const auto one = whole.band_rows(l.height, l.width);
+  REQUIRE(one.size() == 1);
+  CHECK((one[0].row == 0 && one[0].rows == l.height && one[0].input_row == 0 && one[0].input_rows == l.height));
+}
+
+TEST_CASE("winograd: a 1x1 product a band of rows at a time gives the whole map's bits (refinenet1's out_conv)") {
+  // The DPT multiplies refinenet1's upsampled map by its 1x1 out_conv in bands of 8 MiB of rows
+  // (layers.hpp): each band's product must be the whole product's rows. The released shape
+  // (256 channels, 192x256, bands of 32 rows) and the test model's (96x128, 64 and 32 rows).
+  using rasr::backbone::onednn::PackedLinear;
+  struct Shape {
+    std::int64_t channels, height, width, band;
+  };
+  for (const Shape s : {Shape{256, 192, 256, 32}, Shape{256, 96, 128, 64}}) {
+    INFO(s.height << "x" << s.width << ", bands of " << s.band);
+    std::mt19937 rng(static_cast<unsigned>(s.height));
+    std::uniform_real_distribution<float> unit(-1.0f, 1.0f);
+    std::vector<float> w(static_cast<std::size_t>(s.channels * s.channels)), b(static_cast<std::size_t>(s.channels));
+    for (float& v : w) v = unit(rng) / 16.0f;
+    for (float& v : b) v = unit(rng);
+    const std::int64_t pixels = s.height * s.width;
+    std::vector<float> x(static_cast<std::size_t>(pixels * s.channels));
+    for (float& v : x) v = unit(rng);
+    const PackedLinear product(w.data(), b.data(), s.channels, s.channels);
+    std::vector<float> whole(x.size(), NAN), banded(x.size(), -1.0f);
+    product(x.data(), pixels, whole.data());
+    for (std::int64_t row = 0; row < s.height; row += s.band) {
+      const std::int64_t rows = std::min(s.band, s.height - row), at = row * s.width * s.channels;
+      product(x.data() + at, rows * s.width, banded.data() + at);
+    }
+    CHECK(std::memcmp(whole.data(), banded.data(), whole.size() * sizeof(float)) == 0);
+  }
 }

@@ -11,6 +11,7 @@
 #include <array>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <functional>
 #include <memory>
 #include <mutex>
@@ -24,6 +25,7 @@
 #include "checkpoint_source.hpp"
 #include "onednn.hpp"
 #include "profile.hpp"
+#include "upsample.hpp"
 #include "weight_memory.hpp"
 #include "winograd.hpp"
 #include "rasr/backbone.hpp"
@@ -492,6 +494,23 @@ inline Tensor upsample2x(const Tensor& x) {
   return at::upsample_bilinear2d(x, {2 * x.size(2), 2 * x.size(3)}, /*align_corners=*/true);
 }
 
+// Whether upsample::bilinear2x_rows, band by band, gives upsample2x's bits on a random
+// channels-last map of `channels` (the DPT bands its head's upsampling only where it does: a
+// LibTorch built to fuse its products would not).
+inline bool banded_upsample_exact(std::int64_t channels, std::int64_t height = 6, std::int64_t width = 10,
+                                  std::int64_t band = 5) {
+  at::Generator generator = at::detail::createCPUGenerator(7);
+  constexpr auto last = at::MemoryFormat::ChannelsLast;
+  const Tensor x = at::empty({1, channels, height, width}).uniform_(-1, 1, generator).contiguous(last);
+  const Tensor want = upsample2x(x).contiguous(last);
+  const Tensor got = at::empty_like(want);
+  const std::int64_t row = 2 * width * channels;
+  for (std::int64_t r = 0; r < 2 * height; r += band)
+    upsample::bilinear2x_rows(x.data_ptr<float>(), height, width, channels, r, std::min(band, 2 * height - r),
+                              got.data_ptr<float>() + r * row);
+  return std::memcmp(want.data_ptr<float>(), got.data_ptr<float>(), want.nbytes()) == 0;
+}
+
 struct ResidualConvUnit {
   Conv conv1, conv2;
   void load(ParameterSource& p, const std::string& name, std::int64_t f) {
@@ -510,9 +529,17 @@ struct ResidualConvUnit {
   Tensor operator()(const Tensor& x) const { return conv2(conv1(x, true, nullptr, true), false, &x); }
 };
 
+// A 2x upsampling that feeds a 1x1 convolution is made and multiplied a band of this many
+// bytes of upsampled rows at a time.
+constexpr std::int64_t kUpsampleBandBytes = std::int64_t(8) << 20;
+inline std::int64_t upsample_band_rows(std::int64_t out_width, std::int64_t channels) {
+  return std::max<std::int64_t>(1, kUpsampleBandBytes / (out_width * channels * std::int64_t(sizeof(float))));
+}
+
 struct FusionBlock {
   ResidualConvUnit unit1, unit2;
   Conv out_conv;
+  bool banded_upsample = false;  // out_conv on the upsampling band by band (banded_upsample_exact)
   void load(ParameterSource& p, const std::string& name, std::int64_t f) {
     out_conv.load(p, name + ".out_conv", f, f, 1);
     unit1.load(p, name + ".resConfUnit1", f);
@@ -522,16 +549,43 @@ struct FusionBlock {
     out_conv.pack(tile);
     unit1.pack(tile);
     unit2.pack(tile);
+    banded_upsample = out_conv.has_pointwise && banded_upsample_exact(out_conv.w.size(1));
   }
   // Its units on height x width maps; the output convolution after the 2x upsampling.
   void prepare(std::int64_t height, std::int64_t width, bool skip) const {
     if (skip) unit1.prepare(height, width);
     unit2.prepare(height, width);
     out_conv.prepare(2 * height, 2 * width);
+    if (!banded_upsample) return;
+    const std::int64_t band = upsample_band_rows(2 * width, out_conv.w.size(1));
+    out_conv.pointwise.prepare(std::min(band, 2 * height) * 2 * width);
+    if ((2 * height) % band) out_conv.pointwise.prepare((2 * height) % band * 2 * width);
   }
   Tensor operator()(Tensor x, const Tensor* skip = nullptr) const {
     if (skip) x = x + unit1(*skip);
-    return out_conv(upsample2x(unit2(x)));
+    x = unit2(x);
+    if (banded_upsample && x.size(0) == 1) return upsampled_product(x);
+    return out_conv(upsample2x(x));
+  }
+  // out_conv(upsample2x(x)) for batch 1, the upsampled map made and multiplied a band of rows at
+  // a time, so that it is never whole (48 MiB for refinenet1 at the released size). The
+  // product's rows are the whole map's, so each output pixel has the same products.
+  Tensor upsampled_product(const Tensor& x) const {
+    profiling::Op op("conv", 0);  // with its upsampling, as the head's tail
+    constexpr auto last = at::MemoryFormat::ChannelsLast;
+    const Tensor source = x.contiguous(last);
+    const std::int64_t channels = x.size(1), height = 2 * x.size(2), width = 2 * x.size(3);
+    const std::int64_t out = out_conv.w.size(0), band = upsample_band_rows(width, channels);
+    const Tensor rows = at::empty({std::min(band, height) * width * channels}, x.options());
+    Tensor y = at::empty({1, out, height, width}, x.options().memory_format(last));
+    for (std::int64_t row = 0; row < height; row += band) {
+      const std::int64_t count = std::min(band, height - row);
+      upsample::bilinear2x_rows(source.data_ptr<float>(), x.size(2), x.size(3), channels, row, count,
+                                rows.data_ptr<float>());
+      out_conv.pointwise(rows.data_ptr(), count * width, y.data_ptr<float>() + row * width * out);
+    }
+    op.set_flop(2.0 * static_cast<double>(height * width) * static_cast<double>(channels * out));
+    return y;
   }
 };
 
@@ -543,6 +597,7 @@ struct Dpt {
   Conv layer_rn[4];
   FusionBlock refine[4];
   Conv head0, head2, head4;
+  bool banded_upsample = false;  // head.2's input made band by band (banded_upsample_exact)
 
   void load(ParameterSource& p, const std::string& name, const Mast3rConfig& c) {
     const auto& L = c.dpt_layer_dims;
@@ -565,6 +620,7 @@ struct Dpt {
       refine[i].pack(c.dpt_winograd_tile);
     }
     for (Conv* conv : {&head0, &head2, &head4}) conv->pack(c.dpt_winograd_tile);
+    banded_upsample = banded_upsample_exact(f / 2);
   }
 
   // Every product of a batch-1 call on an nh x nw token grid, at the map sizes operator() makes.
@@ -583,7 +639,7 @@ struct Dpt {
     head2.prepare(16 * nh, 16 * nw);
     const auto bands = tail_bands(1, 16 * nh, 16 * nw);
     if (bands.empty()) head4.prepare(16 * nh, 16 * nw);
-    for (const auto& band : bands) head4.pointwise.prepare(band.second * 16 * nw);
+    for (const auto& band : bands) head4.pointwise.prepare(band.rows * 16 * nw);
   }
 
   Tensor operator()(const std::array<Tensor, 4>& tokens, std::int64_t nh, std::int64_t nw) const {
@@ -611,35 +667,50 @@ struct Dpt {
     maps = {};
     Tensor x = head0(path);
     path = Tensor();
+    if (const auto bands = tail_bands(x.size(0), 2 * x.size(2), 2 * x.size(3)); !bands.empty()) return tail(x, bands);
     x = upsample2x(x);
-    if (const auto bands = tail_bands(x.size(0), x.size(2), x.size(3)); !bands.empty()) return tail(x, bands);
     x = head2(x, false, nullptr, true);
     return head4(x);
   }
 
-  // head.4 (1x1) after head.2 (3x3, ReLU), band by band where oneDNN's Winograd runs head.2 in
-  // bands: the full-size 128-channel map head.2 would make is never whole. Each output pixel
-  // comes from the same products as in the two whole layers.
-  std::vector<std::pair<std::int64_t, std::int64_t>> tail_bands(std::int64_t batch, std::int64_t height,
-                                                                std::int64_t width) const {
+  // head.2 (3x3, ReLU) and head.4 (1x1) on the 2x upsampling of head.0's output, band by band
+  // where oneDNN's Winograd runs head.2 in bands: the full-size 128-channel maps, head.2's input
+  // (upsampled per band where banded_upsample) and its output, are never whole. Each output
+  // pixel comes from the same products as in the whole layers.
+  std::vector<onednn::WinogradConv3x3::Band> tail_bands(std::int64_t batch, std::int64_t height,
+                                                        std::int64_t width) const {
     if (batch != 1 || head2.onednn_winograd.empty() || !head4.has_pointwise) return {};
     auto bands = head2.onednn_winograd.band_rows(height, width);
     if (bands.size() < 2) return {};
     return bands;
   }
-  Tensor tail(const Tensor& x, const std::vector<std::pair<std::int64_t, std::int64_t>>& bands) const {
+  Tensor tail(const Tensor& small, const std::vector<onednn::WinogradConv3x3::Band>& bands) const {
     profiling::Op op("conv", 0);
     constexpr auto last = at::MemoryFormat::ChannelsLast;
-    const Tensor in = x.contiguous(last);
-    const std::int64_t height = x.size(2), width = x.size(3), mid = head2.w.size(0), out = head4.w.size(0);
-    Tensor y = at::empty({1, out, height, width}, x.options().memory_format(last));
-    std::int64_t most = 0;
-    for (const auto& band : bands) most = std::max(most, band.second);
-    Tensor rows = at::empty({most * width * mid}, x.options());
+    const Tensor source = small.contiguous(last);
+    const std::int64_t channels = small.size(1), height = 2 * small.size(2), width = 2 * small.size(3);
+    const std::int64_t mid = head2.w.size(0), out = head4.w.size(0);
+    std::int64_t most = 0, most_in = 0;
+    for (const auto& band : bands) {
+      most = std::max(most, band.rows);
+      most_in = std::max(most_in, band.input_rows);
+    }
+    const Tensor whole = banded_upsample ? Tensor() : upsample2x(source).contiguous(last);
+    const Tensor in_rows = banded_upsample ? at::empty({most_in * width * channels}, small.options()) : Tensor();
+    Tensor y = at::empty({1, out, height, width}, small.options().memory_format(last));
+    Tensor rows = at::empty({most * width * mid}, small.options());
     for (std::size_t i = 0; i < bands.size(); ++i) {
-      const auto [row, count] = bands[i];
-      head2.onednn_winograd.band(in.data_ptr<float>(), height, width, i, rows.data_ptr<float>(), true);
-      head4.pointwise(rows.data_ptr(), count * width, y.data_ptr<float>() + row * width * out);
+      const auto& band = bands[i];
+      const float* x_rows = nullptr;
+      if (banded_upsample) {
+        upsample::bilinear2x_rows(source.data_ptr<float>(), small.size(2), small.size(3), channels, band.input_row,
+                                  band.input_rows, in_rows.data_ptr<float>());
+        x_rows = in_rows.data_ptr<float>();
+      } else {
+        x_rows = whole.data_ptr<float>() + band.input_row * width * channels;
+      }
+      head2.onednn_winograd.band(x_rows, height, width, i, rows.data_ptr<float>(), true);
+      head4.pointwise(rows.data_ptr(), band.rows * width, y.data_ptr<float>() + band.row * width * out);
     }
     op.set_flop(2.0 * static_cast<double>(height * width) * static_cast<double>(mid * (head2.w.size(1) * 9 + out)));
     return y;

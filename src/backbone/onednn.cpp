@@ -271,31 +271,30 @@ std::size_t WinogradConv3x3::bands(std::int64_t batch, std::int64_t height, std:
   return n;
 }
 
-std::vector<std::pair<std::int64_t, std::int64_t>> WinogradConv3x3::band_rows(std::int64_t height,
-                                                                              std::int64_t width) const {
-  std::vector<std::pair<std::int64_t, std::int64_t>> rows;
+std::vector<WinogradConv3x3::Band> WinogradConv3x3::band_rows(std::int64_t height, std::int64_t width) const {
+  std::vector<Band> rows;
   guarded("Winograd convolution", [&] {
     const auto p = state_ ? state_->prepare(1, height, width) : nullptr;
     if (!p || !p->ok) return;
-    if (p->bands.empty()) rows.emplace_back(0, height);
-    for (const State::Band& band : p->bands) rows.emplace_back(band.row, band.rows);
+    if (p->bands.empty()) rows.push_back({0, height, 0, height});
+    for (const State::Band& band : p->bands)
+      rows.push_back({band.row, band.rows, band.input_row, band.prepared->nhwc_in.dims()[2]});
   });
   return rows;
 }
 
-void WinogradConv3x3::band(const float* x, std::int64_t height, std::int64_t width, std::size_t index, float* y_rows,
-                           bool relu) const {
+void WinogradConv3x3::band(const float* x_rows, std::int64_t height, std::int64_t width, std::size_t index,
+                           float* y_rows, bool relu) const {
   guarded("Winograd convolution", [&] {
     const auto p = state_ ? state_->prepare(1, height, width) : nullptr;
     if (!p || !p->ok) throw InvalidArgument("onednn::WinogradConv3x3: oneDNN has no Winograd kernel for this shape");
     if (p->bands.empty()) {
       if (index != 0) throw InvalidArgument(fmt::format("onednn::WinogradConv3x3: band {} of 1", index));
-      return state_->run(*p, x, y_rows, nullptr, relu);
+      return state_->run(*p, x_rows, y_rows, nullptr, relu);
     }
     if (index >= p->bands.size())
       throw InvalidArgument(fmt::format("onednn::WinogradConv3x3: band {} of {}", index, p->bands.size()));
-    const State::Band& b = p->bands[index];
-    state_->run(*b.prepared, x + b.input_row * width * state_->in, y_rows, nullptr, relu);
+    state_->run(*p->bands[index].prepared, x_rows, y_rows, nullptr, relu);
   });
 }
 

@@ -55,14 +55,20 @@ class WinogradConv3x3 {
                   const float* residual, bool relu) const;
   // The implementation oneDNN picked for that shape ("jit_wino_4x3:avx512_core"), or "".
   std::string implementation(std::int64_t batch, std::int64_t height, std::int64_t width) const;
-  // How many bands a call on that shape runs as (1: the whole map; 0: not available()).
+  // How many bands a call on that shape runs as (1: the whole map or a batch; 0: not available()).
   std::size_t bands(std::int64_t batch, std::int64_t height, std::int64_t width) const;
-  // The bands of a batch-1 call on height x width, as (first output row, rows); one (0, height)
-  // when the map runs whole, none where not available(). band() computes one of them alone, so
-  // a caller can consume each band before the next exists (the DPT's last two layers).
-  std::vector<std::pair<std::int64_t, std::int64_t>> band_rows(std::int64_t height, std::int64_t width) const;
-  // Output rows of band `index` into y_rows ((rows, width, out)); x is the whole map.
-  void band(const float* x, std::int64_t height, std::int64_t width, std::size_t index, float* y_rows,
+  // A band of a batch-1 call: output rows [row, row + rows), made from input rows
+  // [input_row, input_row + input_rows) (its neighbours' edge rows included).
+  struct Band {
+    std::int64_t row = 0, rows = 0, input_row = 0, input_rows = 0;
+  };
+  // The bands of a batch-1 call on height x width, in order; one {0, height, 0, height} when the
+  // map runs whole, none where not available(). band() computes one of them alone, so a caller
+  // can make each band's input and consume its output before the next (the DPT's last layers).
+  std::vector<Band> band_rows(std::int64_t height, std::int64_t width) const;
+  // Output rows of band `index` into y_rows ((rows, width, out)) from x_rows, that band's input
+  // rows ((input_rows, width, in): the whole map's from input_row on).
+  void band(const float* x_rows, std::int64_t height, std::int64_t width, std::size_t index, float* y_rows,
             bool relu) const;
 
  private:

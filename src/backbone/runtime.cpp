@@ -204,6 +204,16 @@ std::vector<ConvProbe> measure_dpt_convolutions(const Mast3rConfig& config, int 
   rethrow_as_error(fmt::format("backbone::measure_dpt_convolutions: {}x{}, tile {}", height, width, tile));
 }
 
+bool banded_upsample_matches_libtorch(int channels, int height, int width, int band_rows) try {
+  if (channels <= 0 || height <= 0 || width <= 0 || band_rows <= 0)
+    throw InvalidArgument(fmt::format("backbone::banded_upsample_matches_libtorch: {} channels, {}x{}, bands of {} rows",
+                                      channels, height, width, band_rows));
+  c10::InferenceMode guard;
+  return layers::banded_upsample_exact(channels, height, width, band_rows);
+} catch (...) {
+  rethrow_as_error(fmt::format("backbone::banded_upsample_matches_libtorch: {}x{}", height, width));
+}
+
 std::vector<AttentionProbe> measure_attention(const Mast3rConfig& config, int height, int width,
                                               Precision precision, int repeats) try {
   require_precision(precision);

@@ -56,6 +56,12 @@ std::vector<ConvProbe> probe_dpt_convolutions(const Mast3rConfig& config, int he
 // on the current threads, directly and by Winograd F(tile x tile, 3 x 3) (tile 2 or 4).
 std::vector<ConvProbe> measure_dpt_convolutions(const Mast3rConfig& config, int height, int width, int tile = 4,
                                                 int repeats = 3);
+// The DPT head's 2x bilinear upsampling (align_corners), made by rasr a band of `band_rows`
+// output rows at a time so that the full-size map never exists whole, against LibTorch's
+// upsample_bilinear2d of the whole map: whether every bit agrees, on a random channels-last
+// height x width map of `channels`. The model bands its heads' upsampling only where this holds
+// for their channel count (checked at load).
+bool banded_upsample_matches_libtorch(int channels, int height, int width, int band_rows);
 // The attention of the model's three shapes for a height x width image (encoder self-attention,
 // decoder self- and cross-attention: one image, all heads, RoPE), timed on the current threads
 // with random operands by the kernels the model runs (`kernel`: rasr's AVX-512 products where the

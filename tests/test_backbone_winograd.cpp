@@ -348,3 +348,57 @@ TEST_CASE("winograd: a 1x1 product a band of rows at a time gives the whole map'
     CHECK(std::memcmp(whole.data(), banded.data(), whole.size() * sizeof(float)) == 0);
   }
 }
+
+TEST_CASE("winograd: a scratch set serves every call of a thread's scope, with the same bits") {
+  // Inside a ScratchScope the convolution's scratchpad and blocked copies come from the set's
+  // buffers, which grow to the largest call and are then reused (the same memory each call);
+  // outside one each call allocates its own. The outputs are the same either way.
+  using rasr::backbone::onednn::PackedLinear;
+  using rasr::backbone::onednn::Scratch;
+  using rasr::backbone::onednn::ScratchScope;
+  using rasr::backbone::onednn::WinogradConv3x3;
+  const std::vector<Layer> layers = {{1, 48, 64, 128, 128}, {1, 24, 32, 96, 256}};
+  Scratch scratch;
+  CHECK(scratch.bytes() == 0);
+  std::vector<std::vector<float>> alone, scoped, again;
+  std::vector<Data> data;
+  std::vector<WinogradConv3x3> convs;
+  for (const Layer& l : layers) {
+    data.push_back(make_data(l, 17));
+    convs.emplace_back(data.back().weight.data(), data.back().bias.data(), l.out, l.in);
+  }
+  auto run = [&](std::vector<std::vector<float>>& out) {
+    for (std::size_t i = 0; i < layers.size(); ++i) {
+      const Layer& l = layers[i];
+      out.emplace_back(static_cast<std::size_t>(l.height) * l.width * l.out, NAN);
+      if (convs[i].available(1, l.height, l.width))
+        convs[i](data[i].x.data(), 1, l.height, l.width, out.back().data(), data[i].residual.data(), true);
+      // A product's scratchpad comes from the set as well.
+      const PackedLinear product(data[i].weight.data(), data[i].bias.data(), l.out, l.in);
+      std::vector<float> y(static_cast<std::size_t>(l.height) * l.width * l.out);
+      product(data[i].x.data(), static_cast<std::int64_t>(l.height) * l.width, y.data());
+      out.push_back(y);
+    }
+  };
+  run(alone);
+  {
+    const ScratchScope scope(scratch);
+    run(scoped);
+  }
+  const std::size_t grown = scratch.bytes();
+  const void* first = scratch.get(0, 1);
+  {
+    const ScratchScope scope(scratch);
+    const ScratchScope inner(scratch);  // nested: the outer set stays in use
+    run(again);
+  }
+  CHECK(scratch.bytes() == grown);        // nothing larger was needed the second time
+  CHECK(scratch.get(0, 1) == first);      // nor re-mapped
+  const auto cpu = rasr::CpuFeatures::detect();
+  if (cpu.os_avx512 && cpu.avx512f) CHECK(grown > 0);  // oneDNN's Winograd ran and used the set
+  REQUIRE(alone.size() == scoped.size());
+  for (std::size_t i = 0; i < alone.size(); ++i) {
+    CHECK(std::memcmp(alone[i].data(), scoped[i].data(), alone[i].size() * sizeof(float)) == 0);
+    CHECK(std::memcmp(alone[i].data(), again[i].data(), alone[i].size() * sizeof(float)) == 0);
+  }
+}

@@ -5,6 +5,8 @@
 #include <ATen/ATen.h>
 #include <c10/core/InferenceMode.h>
 
+#include <memory>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <utility>
@@ -71,6 +73,36 @@ struct Mast3r::Impl {
   std::vector<DecoderBlock> decoder1, decoder2;
   Norm dec_norm;
   Head head1, head2;
+  // The forwards' scratch (onednn::Scratch), one set per concurrent caller, kept for the model's
+  // life so that no forward maps its scratchpads and blocked copies again.
+  mutable std::mutex scratch_mutex;
+  mutable std::vector<std::unique_ptr<onednn::Scratch>> scratch_sets;
+  class ScratchLease {
+   public:
+    explicit ScratchLease(const Impl& impl) : impl_(impl) {
+      {
+        std::lock_guard<std::mutex> lock(impl_.scratch_mutex);
+        if (!impl_.scratch_sets.empty()) {
+          set_ = std::move(impl_.scratch_sets.back());
+          impl_.scratch_sets.pop_back();
+        }
+      }
+      if (!set_) set_ = std::make_unique<onednn::Scratch>();
+      scope_ = std::make_unique<onednn::ScratchScope>(*set_);
+    }
+    ~ScratchLease() {
+      scope_.reset();
+      std::lock_guard<std::mutex> lock(impl_.scratch_mutex);
+      impl_.scratch_sets.push_back(std::move(set_));
+    }
+    ScratchLease(const ScratchLease&) = delete;
+    ScratchLease& operator=(const ScratchLease&) = delete;
+
+   private:
+    const Impl& impl_;
+    std::unique_ptr<onednn::Scratch> set_;
+    std::unique_ptr<onednn::ScratchScope> scope_;
+  };
 
   // In bf16 the encoder's and decoders' matmuls; norms, heads and post-processing stay fp32.
   // Each layer is rounded and packed (`grid`, see Prepare) as soon as it is read, so that the
@@ -358,6 +390,7 @@ std::size_t EncodedImage::bytes() const noexcept {
 
 EncodedImage Mast3r::encode(const xt::xtensor<float, 4>& image) const try {
   c10::InferenceMode guard;
+  const Impl::ScratchLease scratch(*impl_);
   const Tensor input = from_image(image, "backbone::Mast3r::encode: image", impl_->config.patch_size);
   auto impl = std::make_shared<EncodedImage::Impl>();
   impl->model = impl_.get();
@@ -379,6 +412,7 @@ DirectionOutputs Mast3r::decode(const EncodedImage& x, const EncodedImage& y, Lo
     throw InvalidArgument(fmt::format("backbone::Mast3r::decode: images {}x{} and {}x{} differ in size; the decoders need "
                                       "equal sizes", x.height(), x.width(), y.height(), y.width()));
   c10::InferenceMode guard;
+  const Impl::ScratchLease scratch(*impl_);
   const int ps = impl_->config.patch_size;
   return impl_->decode_direction(x.impl_->tokens, x.impl_->embedded, y.impl_->tokens, y.impl_->embedded,
                                  x.height() / ps, x.width() / ps, local);

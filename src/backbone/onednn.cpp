@@ -43,14 +43,49 @@ dnnl::primitive_attr user_scratchpad() {
   return attr;
 }
 
+namespace {
+thread_local Scratch* thread_scratch = nullptr;
+}  // namespace
+
+dnnl::memory scratch_memory(int slot, const dnnl::memory::desc& desc) {
+  const std::size_t bytes = desc.get_size();
+  if (!thread_scratch || bytes == 0) return dnnl::memory(desc, cpu_engine());
+  return dnnl::memory(desc, cpu_engine(), thread_scratch->get(slot, bytes));
+}
+
 void execute(const dnnl::primitive& primitive, const dnnl::memory::desc& scratchpad,
              std::unordered_map<int, dnnl::memory> args) {
-  args.emplace(DNNL_ARG_SCRATCHPAD, dnnl::memory(scratchpad, cpu_engine()));
+  args.emplace(DNNL_ARG_SCRATCHPAD, scratch_memory(0, scratchpad));
   primitive.execute(thread_stream(), args);
   thread_stream().wait();
 }
 
 }  // namespace detail
+
+void* Scratch::get(int slot, std::size_t bytes) {
+  memory::Block& block = blocks_[slot];
+  if (block.size() < bytes) {
+    block = memory::Block();  // the old one goes before the larger one is mapped
+    block = memory::Block(bytes);
+  }
+  return block.data();
+}
+
+std::size_t Scratch::bytes() const noexcept {
+  std::size_t n = 0;
+  for (const auto& block : blocks_) n += block.size();
+  return n;
+}
+
+ScratchScope::ScratchScope(Scratch& scratch) {
+  if (detail::thread_scratch) return;
+  detail::thread_scratch = &scratch;
+  installed_ = true;
+}
+
+ScratchScope::~ScratchScope() {
+  if (installed_) detail::thread_scratch = nullptr;
+}
 
 using detail::cpu_engine;
 using detail::guarded;
@@ -208,10 +243,10 @@ struct WinogradConv3x3::State {
     dnnl::memory in_nhwc(p.nhwc_in, engine, const_cast<float*>(x)), out_nhwc(p.nhwc_out, engine, y);
     dnnl::memory src = in_nhwc, dst = out_nhwc;
     if (p.src != p.nhwc_in) {
-      src = dnnl::memory(p.src, engine);
+      src = detail::scratch_memory(1, p.src);
       dnnl::reorder(in_nhwc, src).execute(stream, in_nhwc, src);
     }
-    if (p.dst != p.nhwc_out) dst = dnnl::memory(p.dst, engine);
+    if (p.dst != p.nhwc_out) dst = detail::scratch_memory(2, p.dst);
     if (residual) {
       dnnl::memory skip(p.nhwc_out, engine, const_cast<float*>(residual));
       dnnl::reorder(skip, dst).execute(stream, skip, dst);  // the sum post-op adds to what dst holds

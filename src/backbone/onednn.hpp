@@ -10,6 +10,8 @@
 #include <utility>
 #include <vector>
 
+#include "weight_memory.hpp"
+
 namespace rasr::backbone::onednn {
 
 enum class Type { f32, bf16 };
@@ -26,6 +28,36 @@ void count_preparation() noexcept;  // one more of them
 // ("jit:avx2", "jit_wino_4x3:avx512_core"), or "" when oneDNN offers none for that algorithm.
 std::string conv3x3_implementation(std::int64_t in, std::int64_t out, std::int64_t height, std::int64_t width,
                                    bool winograd);
+
+// Buffers for the primitives' scratchpads and the Winograd convolution's blocked copies, reused
+// call after call by the thread that holds them in a ScratchScope, instead of each call
+// allocating its own: with glibc's defaults each call would map and fault its 10-50 MB in
+// again, and with the tools' kept heap (keep_freed_memory) those pieces split the free heap so
+// that later large maps no longer fit (the heap grew 200 MB past its live peak). Each buffer
+// grows to its largest request; its memory is mapped apart from the heap (memory::Block). One
+// thread at a time.
+class Scratch {
+ public:
+  static constexpr int kSlots = 3;  // the scratchpad, a blocked input, a blocked output
+  void* get(int slot, std::size_t bytes);
+  std::size_t bytes() const noexcept;  // mapped now
+
+ private:
+  memory::Block blocks_[kSlots];
+};
+
+// While alive, the calling thread's primitive calls take their scratch from `scratch`; inside
+// another scope (a forward within a forward), the outer one's stays in use.
+class ScratchScope {
+ public:
+  explicit ScratchScope(Scratch& scratch);
+  ~ScratchScope();
+  ScratchScope(const ScratchScope&) = delete;
+  ScratchScope& operator=(const ScratchScope&) = delete;
+
+ private:
+  bool installed_ = false;
+};
 
 // A 3x3, stride-1, padding-1 fp32 convolution by oneDNN's own Winograd F(4x4, 3x3) kernel, on
 // channels-last (NHWC) input and output: Debian's oneDNN 2.6 has it for AVX-512

@@ -25,6 +25,9 @@ dnnl::stream& thread_stream();
 dnnl::primitive_attr user_scratchpad();
 void execute(const dnnl::primitive& primitive, const dnnl::memory::desc& scratchpad,
              std::unordered_map<int, dnnl::memory> args);
+// Memory of `desc` for a call: in the calling thread's Scratch slot where a ScratchScope holds
+// one (valid until that slot's next use), else its own.
+dnnl::memory scratch_memory(int slot, const dnnl::memory::desc& desc);
 
 template <class F>
 void guarded(const char* what, F&& f) {

@@ -809,3 +809,23 @@ TEST_CASE("backbone: the DPT head's upsampling by bands of rows has LibTorch's b
   }
   CHECK_THROWS_AS(rasr::backbone::banded_upsample_matches_libtorch(16, 4, 4, 0), rasr::InvalidArgument);
 }
+
+TEST_CASE("backbone: Mast3r::prepare after the load is the load's preparation") {
+  rasr::backbone::set_threads(2);
+  const xt::xtensor<float, 4> a = rasr::formats::read_npy_float(kData / "image_a.input.npy");
+  const xt::xtensor<float, 4> b = rasr::formats::read_npy_float(kData / "image_b.input.npy");
+  const int height = static_cast<int>(a.shape()[2]), width = static_cast<int>(a.shape()[3]);
+  const rasr::backbone::Options at_load{rasr::backbone::Precision::fp32, 4, height, width};
+  const PairOutputs want = Mast3r::load(kData / "model.pth", at_load).forward_pair(a, b);
+  const Mast3r model = Mast3r::load(kData / "model.pth");
+  std::size_t before = rasr::backbone::preparation_count();
+  model.prepare(height, width);
+  CHECK(rasr::backbone::preparation_count() > before);  // the DPT's layers, at least
+  before = rasr::backbone::preparation_count();
+  model.prepare(height, width);  // prepared already: nothing more
+  const PairOutputs got = model.forward_pair(a, b);
+  CHECK(rasr::backbone::preparation_count() == before);
+  CHECK(same_bits(got, want));
+  CHECK_THROWS_AS(model.prepare(height + 1, width), rasr::InvalidArgument);
+  CHECK_THROWS_AS(model.prepare(0, width), rasr::InvalidArgument);
+}

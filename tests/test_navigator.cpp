@@ -385,6 +385,27 @@ void require_same_command(const rasr::Command& got, const rasr::Command& expecte
 
 }  // namespace
 
+TEST_CASE("navigator: set_goal prepares the goal's size, so the first navigate makes no preparation",
+          "[navigator][goal]") {
+  rasr::Navigator nav(fixture_config());
+  const cv::Mat a = fixture_image("image_a.png"), b = fixture_image("image_b.png");
+  // The fixture's 4:3 views, then a 16:9 crop of them: another network size, prepared by its
+  // own set_goal.
+  const cv::Mat wide_a = a(cv::Rect(0, a.rows / 8, a.cols, a.cols * 9 / 16)).clone(),
+                wide_b = b(cv::Rect(0, b.rows / 8, b.cols, b.cols * 9 / 16)).clone();
+  std::array<int, 2> first_size{};
+  for (const auto& [current, goal] : {std::pair<const cv::Mat*, const cv::Mat*>{&a, &b}, {&wide_a, &wide_b}}) {
+    rasr::set_goal(nav, *goal);
+    const std::size_t before = rasr::backbone::preparation_count();
+    rasr::NavigationTrace t;
+    (void)rasr::navigate(nav, *current, &t);
+    INFO(t.input_size[0] << "x" << t.input_size[1]);
+    CHECK(rasr::backbone::preparation_count() == before);
+    if (current == &a) first_size = t.input_size;
+    else CHECK(t.input_size != first_size);  // the second goal really is another size
+  }
+}
+
 TEST_CASE("navigator: ImageView rgb8, padded stride, rgba8, bgra8 and a BGR cv::Mat give the same bits",
           "[navigator][image_view]") {
   rasr::NavigatorConfig config = fixture_config();

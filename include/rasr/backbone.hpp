@@ -175,6 +175,12 @@ class RASR_API Mast3r {
   // Bytes of the weights held in the layouts the kernels run (the model's arena): with the plain
   // copies convolutions keep, what the model adds to a process's memory before any input.
   std::size_t packed_weight_bytes() const noexcept;
+  // Makes every preparation a forward of a height x width image would make (weights re-ordered
+  // into its kernels' layouts, primitives), as Options::prepare_height/width does at load, so
+  // that the first forward of that size costs what later ones do; a prepared size costs
+  // nothing. The Navigator calls it for each goal's size. Throws rasr::InvalidArgument for a
+  // size that is not a positive multiple of the patch size. Safe beside running forwards.
+  void prepare(int height, int width) const;
 
   // Symmetric pair inference: from_directions(decode(encode(a), encode(b)),
   // decode(encode(b), encode(a))), each image encoded once. Images are (1,3,H,W), of the same

@@ -104,6 +104,20 @@ struct Mast3r::Impl {
     std::unique_ptr<onednn::ScratchScope> scope_;
   };
 
+  // Every preparation of a forward on an nh x nw token grid (Mast3r::prepare).
+  void prepare_grid(std::int64_t nh, std::int64_t nw) const {
+    const std::int64_t tokens = nh * nw;
+    patch_embed.prepare(tokens);
+    for (const auto& block : encoder) block.prepare(tokens);
+    decoder_embed.prepare(tokens);
+    for (std::size_t i = 0; i < decoder1.size(); ++i) {
+      decoder1[i].prepare(tokens);
+      decoder2[i].prepare(tokens);
+    }
+    head1.prepare(nh, nw);
+    head2.prepare(nh, nw);
+  }
+
   // In bf16 the encoder's and decoders' matmuls; norms, heads and post-processing stay fp32.
   // Each layer is rounded and packed (`grid`, see Prepare) as soon as it is read, so that the
   // plain copies never add up: the weights are in memory once, in the kernels' layouts.
@@ -386,6 +400,17 @@ int EncodedImage::width() const noexcept { return impl_ ? impl_->width : 0; }
 std::size_t EncodedImage::bytes() const noexcept {
   if (!impl_) return 0;
   return static_cast<std::size_t>(impl_->tokens.nbytes() + impl_->embedded.nbytes());
+}
+
+void Mast3r::prepare(int height, int width) const try {
+  const int ps = impl_->config.patch_size;
+  if (height <= 0 || width <= 0 || height % ps || width % ps)
+    throw InvalidArgument(fmt::format("backbone::Mast3r::prepare: {}x{} is not a positive multiple of the patch size {}",
+                                      height, width, ps));
+  c10::InferenceMode guard;
+  impl_->prepare_grid(height / ps, width / ps);
+} catch (...) {
+  rethrow_as_error(fmt::format("backbone::Mast3r::prepare: {}x{}", height, width));
 }
 
 EncodedImage Mast3r::encode(const xt::xtensor<float, 4>& image) const try {

@@ -356,6 +356,9 @@ void Navigator::set_goal_rgb(const image::RgbImage& rgb, std::string name) {
   const Impl& s = *impl_;
   auto goal = std::make_shared<Goal>();
   const xt::xtensor<float, 4> input = preprocess_view(rgb, s.config.image_size, "goal");
+  // Every current view is made this size (or refused): its preparations happen here, not in
+  // the first navigate.
+  s.model.prepare(static_cast<int>(input.shape()[2]), static_cast<int>(input.shape()[3]));
   goal->encoded = s.model.encode(input);
   goal->input_shape = input.shape();
   goal->width = rgb.width;

@@ -37,17 +37,29 @@ TEST_CASE("parallel_for: every index exactly once, each worker below the thread 
 TEST_CASE("parallel_for: the lowest failed index is rethrown, as a plain loop throws it") {
   for (unsigned threads : {1u, 2u, 4u}) {
     std::atomic<int> ran{0};
+    std::atomic<bool> first_failed{false};
     try {
       rasr::parallel_for(200, threads, [&](std::size_t i, unsigned) {
         ++ran;
+        if (i == 37) first_failed = true;
         if (i == 37 || i == 38 || i == 150) throw std::runtime_error("task " + std::to_string(i));
+        if (i > 38 && threads > 1) {
+          // Later tasks wait until task 37 is failing, then take a while: the failure is
+          // recorded long before index 199 is handed out however the threads are scheduled
+          // (an emulator runs them slowly), so the check below does not depend on timing.
+          const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(30);
+          while (!first_failed && std::chrono::steady_clock::now() < deadline) std::this_thread::yield();
+          std::this_thread::sleep_for(std::chrono::milliseconds(5));
+        }
       });
       FAIL("no exception");
     } catch (const std::runtime_error& e) {
       CHECK(std::string(e.what()) == "task 37");
     }
-    // Indices after a failure that had not started are skipped: a plain loop stops at 37.
+    // Every index below the failure was handed out before it; those after it that had not
+    // started are skipped. A plain loop stops right at 37.
     CHECK(ran.load() >= 38);
+    if (threads == 1) CHECK(ran.load() == 38);
     CHECK(ran.load() < 200);
   }
 }

@@ -6,8 +6,10 @@
 #   MAIN_BIN=/path/to/other/build/bin bench/first_command.sh   # also that build, for comparison
 # Lines, per build and precision:
 #   rasr-bench-load ...      load_seconds, first_pair_seconds, pair_seconds, first_over_steady,
-#                            peak_rss_mb (rasr-bench-load --help)
-#   first_command ...        rasr-run --current A --goal B from process start to its exit, and
+#                            peak_rss_mb (rasr-bench-load --help); again with --single-size
+#                            (the images' size only, as rasr-run loads), where the build has it
+#   first_command ...        rasr-run --current A --goal B from process start to its exit (a
+#                            single_size model where the build has it), and
 #                            its peak RSS (/usr/bin/time), and with RASR_KEEP_MALLOC=1 (glibc's
 #                            default malloc, no retained free memory)
 #   load_alone ...           rasr-backbone --check (reads and checks every tensor)
@@ -47,6 +49,9 @@ for entry in "${builds[@]}"; do
   for p in fp32 bf16; do
     if [ -x "$b_dir/rasr-bench-load" ]; then
       echo "rasr-bench-load $("$b_dir/rasr-bench-load" --checkpoint "$ckpt" --threads "$threads" --precision $p --runs 2)"
+      if "$b_dir/rasr-bench-load" --help | grep -q -- --single-size; then
+        echo "rasr-bench-load $("$b_dir/rasr-bench-load" --checkpoint "$ckpt" --threads "$threads" --precision $p --runs 2 --single-size)"
+      fi
     fi
     timed "first_command precision=$p" "$b_dir/rasr-run" --backbone "$ckpt" --current "$a" --goal "$b" --threads "$threads" --precision $p "${heads[@]}"
     RASR_KEEP_MALLOC=1 timed "first_command precision=$p RASR_KEEP_MALLOC=1" \

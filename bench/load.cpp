@@ -83,7 +83,9 @@ int main(int argc, char** argv) {
       "once and then --runs more times, and prints one line:\n"
       "  precision=<p> load_seconds=<s> first_pair_seconds=<s> pair_seconds=<median of the runs>\n"
       "  first_over_steady=<ratio> first_command_seconds=<from process start to the first pair's end>\n"
-      "  rss_after_load_mb=<MB> peak_rss_mb=<MB> first_pair_preparations=<n> packed_weights_mb=<MB>\n"
+      "  rss_after_load_mb=<MB> load_peak_rss_mb=<MB, the peak so far> peak_rss_mb=<MB>\n"
+      "  first_pair_preparations=<n> packed_weights_mb=<MB>\n"
+      "  plain_weights_mb=<MB> (the plain copies kept for other sizes) single_size=<0|1>\n"
       "  and per stage (load, first_pair, later_pairs) its minor page faults and system and user\n"
       "  CPU seconds (what a loaded machine distorts less than the wall times), and\n"
       "  fresh_memory_gb_per_s: how fast this machine faults in new memory (a virtual machine whose\n"
@@ -98,7 +100,7 @@ int main(int argc, char** argv) {
       "  rasr-bench-load --checkpoint /var/tmp/mast3r_random.pth --threads 2 --precision bf16\n"};
   std::string checkpoint, write_random, precision = "fp32", dpt_conv = "winograd4";
   int image_size = 512, threads = 0, runs = 2;
-  bool no_prepare = false;
+  bool no_prepare = false, single_size = false;
   app.add_option("--checkpoint", checkpoint, "MASt3R checkpoint (.pth, .safetensors or a folder)");
   app.add_option("--write-random", write_random, "write a released-size random-weight .pth here and exit");
   app.add_option("--precision", precision, "fp32 or bf16")->check(CLI::IsMember({"fp32", "bf16"}))->capture_default_str();
@@ -107,6 +109,9 @@ int main(int argc, char** argv) {
   app.add_option("--threads", threads, "LibTorch threads (default: all cores)");
   app.add_option("--runs", runs, "pairs timed after the first; the median is reported")->capture_default_str();
   app.add_flag("--no-prepare", no_prepare, "do not prepare the images' size at load (the first pair does)");
+  app.add_flag("--single-size", single_size,
+               "load for the images' size only (Options::single_size, as rasr-run does): the plain 3x3 "
+               "weights other sizes need are let go");
   if (auto rc = rasr::cli::parse(app, "rasr-bench-load", argc, argv)) return *rc;
   try {
     if (!write_random.empty()) {
@@ -119,6 +124,7 @@ int main(int argc, char** argv) {
     bb::set_threads(threads);
     const int width = std::max(16, image_size / 16 * 16), height = std::max(16, image_size * 3 / 4 / 16 * 16);
     bb::Options options{bb::parse_precision(precision), bb::parse_dpt_conv(dpt_conv)};
+    options.single_size = single_size;
     if (!no_prepare) {
       options.prepare_height = height;
       options.prepare_width = width;
@@ -128,7 +134,7 @@ int main(int argc, char** argv) {
     const auto t0 = Clock::now();
     const bb::Mast3r model = bb::Mast3r::load(checkpoint, options);
     const double load = seconds_since(t0);
-    const double rss_after_load = status_mb("VmRSS");
+    const double rss_after_load = status_mb("VmRSS"), peak_after_load = status_mb("VmHWM");
     const std::size_t before = bb::preparation_count();
     const Usage u1 = Usage::now();
     const auto t1 = Clock::now();
@@ -150,10 +156,13 @@ int main(int argc, char** argv) {
     const double fresh = fresh_memory_gb_per_s();  // after the peak is read: it maps 512 MiB
     std::cout << fmt::format(
         "precision={} load_seconds={:.3f} first_pair_seconds={:.3f} pair_seconds={:.3f} first_over_steady={:.3f} "
-        "first_command_seconds={:.3f} rss_after_load_mb={:.0f} peak_rss_mb={:.0f} first_pair_preparations={} "
-        "packed_weights_mb={:.0f} image={}x{} threads={} {} {} {} fresh_memory_gb_per_s={:.2f}\n",
-        precision, load, first, pair, first / pair, first_command, rss_after_load, peak, preparations,
-        static_cast<double>(model.packed_weight_bytes()) / 1048576.0, height, width, bb::threads(), u1.since(u0, "load"), u2.since(u1, "first_pair"), u3.since(u2, "later_pairs"), fresh);
+        "first_command_seconds={:.3f} rss_after_load_mb={:.0f} load_peak_rss_mb={:.0f} peak_rss_mb={:.0f} "
+        "first_pair_preparations={} "
+        "packed_weights_mb={:.0f} plain_weights_mb={:.0f} single_size={} image={}x{} threads={} {} {} {} "
+        "fresh_memory_gb_per_s={:.2f}\n",
+        precision, load, first, pair, first / pair, first_command, rss_after_load, peak_after_load, peak, preparations,
+        static_cast<double>(model.packed_weight_bytes()) / 1048576.0,
+        static_cast<double>(model.plain_weight_bytes()) / 1048576.0, single_size ? 1 : 0, height, width, bb::threads(), u1.since(u0, "load"), u2.since(u1, "first_pair"), u3.since(u2, "later_pairs"), fresh);
     return 0;
   } catch (const rasr::Error& e) {
     std::cerr << "rasr-bench-load: error: " << e.what() << "\n";

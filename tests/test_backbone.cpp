@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -828,4 +829,65 @@ TEST_CASE("backbone: Mast3r::prepare after the load is the load's preparation") 
   CHECK(same_bits(got, want));
   CHECK_THROWS_AS(model.prepare(height + 1, width), rasr::InvalidArgument);
   CHECK_THROWS_AS(model.prepare(0, width), rasr::InvalidArgument);
+}
+
+TEST_CASE("backbone: a single_size model lets its 3x3 plain weights go at its size, with the same bits") {
+  rasr::backbone::set_threads(2);
+  const xt::xtensor<float, 4> a = rasr::formats::read_npy_float(kData / "image_a.input.npy");
+  const xt::xtensor<float, 4> b = rasr::formats::read_npy_float(kData / "image_b.input.npy");
+  const int height = static_cast<int>(a.shape()[2]), width = static_cast<int>(a.shape()[3]);
+  const Mast3r flexible = Mast3r::load(kData / "model.pth");
+  const PairOutputs want = flexible.forward_pair(a, b);
+  // Any size's model keeps the 3x3 copies (the 1x1 ones go once packed and re-ordered).
+  const std::size_t kept = flexible.plain_weight_bytes();
+  CHECK(kept > 0);
+
+  rasr::backbone::Options single;
+  single.single_size = true;
+  const Mast3r model = Mast3r::load(kData / "model.pth", single);
+  CHECK(model.plain_weight_bytes() >= kept);  // nothing fixed yet
+  CHECK(model.options().single_size);
+  CHECK(model.options().prepare_height == 0);
+  // Two first decodes at once: one fixes the size, the other waits for it.
+  std::optional<rasr::backbone::DirectionOutputs> ab, ba;
+  {
+    const auto ea = model.encode(a), eb = model.encode(b);
+    std::thread other([&] { ba = model.decode(eb, ea); });
+    ab = model.decode(ea, eb);
+    other.join();
+  }
+  CHECK(same_bits(PairOutputs::from_directions(*ab, *ba), want));
+  CHECK(model.plain_weight_bytes() == 0);
+  CHECK(model.options().prepare_height == height);
+  CHECK(model.options().prepare_width == width);
+  CHECK(same_bits(model.forward_pair(a, b), want));  // and again, from the released state
+
+  // Another size: prepare and decode refuse it, naming both sizes; encode takes it.
+  const int ps = model.config().patch_size;
+  const xt::xtensor<float, 4> taller = xt::zeros<float>({std::size_t(1), std::size_t(3),
+                                                         static_cast<std::size_t>(height + ps), static_cast<std::size_t>(width)});
+  const std::string sizes = std::to_string(height) + "x" + std::to_string(width),
+                    other = std::to_string(height + ps) + "x" + std::to_string(width);
+  CHECK_THROWS_WITH(model.prepare(height + ps, width),
+                    Catch::Contains(sizes) && Catch::Contains(other) && Catch::Contains("single_size"));
+  const auto tall = model.encode(taller);
+  CHECK_THROWS_AS(model.decode(tall, tall), rasr::InvalidArgument);
+  CHECK_NOTHROW(model.prepare(height, width));  // its own size: nothing to do
+
+  // Fixed at load by the prepare size: released before any input.
+  rasr::backbone::Options at_load = single;
+  at_load.prepare_height = height;
+  at_load.prepare_width = width;
+  const Mast3r prepared = Mast3r::load(kData / "model.pth", at_load);
+  CHECK(prepared.plain_weight_bytes() == 0);
+  const std::size_t before = rasr::backbone::preparation_count();
+  CHECK(same_bits(prepared.forward_pair(a, b), want));
+  CHECK(rasr::backbone::preparation_count() == before);
+
+  // The direct convolutions run from the plain weights: those stay.
+  rasr::backbone::Options direct = single;
+  direct.dpt_winograd_tile = 0;
+  const Mast3r by_direct = Mast3r::load(kData / "model.pth", direct);
+  (void)by_direct.forward_pair(a, b);
+  CHECK(by_direct.plain_weight_bytes() > 0);
 }

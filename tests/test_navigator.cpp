@@ -406,6 +406,25 @@ TEST_CASE("navigator: set_goal prepares the goal's size, so the first navigate m
   }
 }
 
+TEST_CASE("navigator: a single_size backbone serves the first goal's size; a goal of another size fails in set_goal",
+          "[navigator][goal]") {
+  rasr::NavigatorConfig config = fixture_config();
+  const cv::Mat a = fixture_image("image_a.png"), b = fixture_image("image_b.png");
+  rasr::NavigationTrace want;
+  const rasr::Command expected = rasr::navigate(*std::make_unique<rasr::Navigator>(config), a, b, &want);
+  config.backbone_options.single_size = true;
+  rasr::Navigator nav(config);
+  CHECK(nav.config().backbone_options.single_size);
+  rasr::set_goal(nav, b);
+  rasr::NavigationTrace t;
+  require_same_command(rasr::navigate(nav, a, &t), expected);
+  require_same_bits(t, want);
+  const cv::Mat wide_b = b(cv::Rect(0, b.rows / 8, b.cols, b.cols * 9 / 16)).clone();
+  CHECK_THROWS_AS(rasr::set_goal(nav, wide_b), rasr::InvalidArgument);
+  rasr::set_goal(nav, b);  // its own size again
+  require_same_command(rasr::navigate(nav, a), expected);
+}
+
 TEST_CASE("navigator: ImageView rgb8, padded stride, rgba8, bgra8 and a BGR cv::Mat give the same bits",
           "[navigator][image_view]") {
   rasr::NavigatorConfig config = fixture_config();

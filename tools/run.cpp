@@ -142,6 +142,8 @@ int main(int argc, char** argv) {
     config.heading_transform = heading_transform;
     config.heading_model = heading_model;
     config.backbone_options = backbone_flags.options();
+    // One goal, so one input size: the plain weights only other sizes need are let go.
+    config.backbone_options.single_size = true;
     config.same_view = same_view == "name" ? rasr::SameView::by_name
                        : same_view == "off" ? rasr::SameView::off : rasr::SameView::by_content;
     config.aspect = aspect == "crop" ? rasr::AspectPolicy::crop

@@ -172,14 +172,21 @@ class RASR_API Mast3r {
   const Mast3rConfig& config() const noexcept;
   // Where the weights came from (path), for messages.
   const std::string& source() const noexcept;
-  // Bytes of the weights held in the layouts the kernels run (the model's arena): with the plain
-  // copies convolutions keep, what the model adds to a process's memory before any input.
+  // Bytes of the weights held in the layouts the kernels run (the model's arena): with
+  // plain_weight_bytes, what the model adds to a process's memory before any input.
   std::size_t packed_weight_bytes() const noexcept;
+  // Bytes of the plain copies the DPT heads' stride-1 convolutions keep for sizes not prepared
+  // yet; a single_size model lets the 3x3 ones go once its size is fixed (Options::single_size).
+  std::size_t plain_weight_bytes() const noexcept;
+  // The options it was loaded with; for a single_size model, prepare_height/width are the size
+  // it serves (0 until the first prepare or decode fixes it).
+  Options options() const;
   // Makes every preparation a forward of a height x width image would make (weights re-ordered
   // into its kernels' layouts, primitives), as Options::prepare_height/width does at load, so
   // that the first forward of that size costs what later ones do; a prepared size costs
   // nothing. The Navigator calls it for each goal's size. Throws rasr::InvalidArgument for a
-  // size that is not a positive multiple of the patch size. Safe beside running forwards.
+  // size that is not a positive multiple of the patch size, or another size than a single_size
+  // model serves. Safe beside running forwards.
   void prepare(int height, int width) const;
 
   // Symmetric pair inference: from_directions(decode(encode(a), encode(b)),
@@ -191,7 +198,8 @@ class RASR_API Mast3r {
   // shapes.
   EncodedImage encode(const xt::xtensor<float, 4>& image) const;
   // Direction x->y (decoders and heads, batch 1). Throws rasr::InvalidArgument when x and y are
-  // empty, of different sizes, or were encoded by another model.
+  // empty, of different sizes, were encoded by another model, or are of another size than a
+  // single_size model serves.
   DirectionOutputs decode(const EncodedImage& x, const EncodedImage& y,
                           LocalFeatures local = LocalFeatures::compute) const;
 

@@ -9,6 +9,7 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
@@ -55,19 +56,38 @@ class ParameterSource {
   std::function<void(const std::string&, const Tensor&)> record;
 
   // A parameter the layer keeps as it is read (norms, biases, convolutions).
-  Tensor get(const std::string& name, std::vector<std::int64_t> shape, Init init) { return fetch(name, shape, init, false); }
+  Tensor get(const std::string& name, std::vector<std::int64_t> shape, Init init) {
+    return fetch(name, shape, init, Place::heap);
+  }
   // A parameter the layer only packs (a product's weights): its plain copy lives in a buffer of
   // the source's pool, which the next such parameter reuses once this one is packed.
   Tensor get_packed(const std::string& name, std::vector<std::int64_t> shape, Init init) {
-    return fetch(name, shape, init, true);
+    return fetch(name, shape, init, Place::pool);
   }
+  // A parameter a layer keeps until it may let it go (a stride-1 convolution's weights, which
+  // only sizes not yet prepared need: Conv::release_plain). With releasable_apart all of them
+  // share one arena, unmapped once the last is gone, so that letting them go returns their
+  // memory to the system instead of leaving holes in the heap that a forward's larger maps
+  // cannot use; without, they are in the heap as get()'s (a model that keeps them: measured,
+  // apart they would cost 50 MB more there).
+  bool releasable_apart = false;
+  // Later releasable tensors go to an arena of their own (one per head: each is unmapped as soon
+  // as its head lets go of its weights).
+  void next_releasable_arena() { releasable_ = std::make_shared<memory::Arena>(kReleasableBlockBytes); }
+  Tensor get_releasable(const std::string& name, std::vector<std::int64_t> shape, Init init) {
+    return fetch(name, shape, init, Place::releasable);
+  }
+  // Bytes of the releasable tensors still alive, as they are let go (Mast3r::plain_weight_bytes).
+  std::shared_ptr<const std::atomic<std::size_t>> releasable_bytes() const { return releasable_bytes_; }
 
  private:
-  Tensor fetch(const std::string& name, const std::vector<std::int64_t>& shape, Init init, bool scratch) {
+  static constexpr std::size_t kReleasableBlockBytes = std::size_t(16) << 20;
+  enum class Place { heap, pool, releasable };
+  Tensor fetch(const std::string& name, const std::vector<std::int64_t>& shape, Init init, Place place) {
     if (!weights_) {
       Tensor t = random(shape, init);
       if (record) record(name, t);
-      return t;
+      return place == Place::releasable ? released_with_arena(shape).copy_(t) : t;
     }
     std::string stored = name;
     if (alias_second_decoder_ && name.rfind("dec_blocks2.", 0) == 0) stored = "dec_blocks." + name.substr(12);
@@ -78,7 +98,8 @@ class ParameterSource {
     if (found != shape)
       throw ConfigError(fmt::format("{}: tensor '{}' has shape {}, expected {}", weights_->origin(), stored,
                                     format_shape(found), format_shape(shape)));
-    Tensor t = scratch ? pooled(shape) : at::empty(shape, at::kFloat);
+    Tensor t = place == Place::pool ? pooled(shape) : place == Place::releasable ? released_with_arena(shape)
+                                                                                 : at::empty(shape, at::kFloat);
     weights_->read(stored, t.data_ptr<float>());
     return t;
   }
@@ -89,6 +110,20 @@ class ParameterSource {
     std::shared_ptr<void> buffer = scratch_->take(count * sizeof(float));
     void* data = buffer.get();
     return at::from_blob(data, shape, [buffer](void*) {}, at::kFloat);
+  }
+
+  Tensor released_with_arena(const std::vector<std::int64_t>& shape) {
+    std::size_t count = 1;
+    for (const std::int64_t n : shape) count *= static_cast<std::size_t>(n);
+    const std::size_t bytes = count * sizeof(float);
+    *releasable_bytes_ += bytes;
+    std::shared_ptr<std::atomic<std::size_t>> live = releasable_bytes_;
+    if (!releasable_apart) {
+      const Tensor heap = at::empty(shape, at::kFloat);
+      return at::from_blob(heap.data_ptr(), shape, [heap, live, bytes](void*) { *live -= bytes; }, at::kFloat);
+    }
+    std::shared_ptr<memory::Arena> arena = releasable_;
+    return at::from_blob(arena->allocate(bytes), shape, [arena, live, bytes](void*) { *live -= bytes; }, at::kFloat);
   }
 
   Tensor random(const std::vector<std::int64_t>& shape, Init init) {
@@ -107,6 +142,8 @@ class ParameterSource {
 
   const detail::WeightSource* weights_ = nullptr;
   std::shared_ptr<memory::Pool> scratch_;
+  std::shared_ptr<memory::Arena> releasable_ = std::make_shared<memory::Arena>(kReleasableBlockBytes);
+  std::shared_ptr<std::atomic<std::size_t>> releasable_bytes_ = std::make_shared<std::atomic<std::size_t>>(0);
   bool alias_second_decoder_ = false;
   at::Generator generator_;
 };
@@ -185,22 +222,28 @@ struct Norm {
 };
 
 struct Conv {
-  Tensor w, b;
-  std::int64_t stride = 1, padding = 0;
+  mutable Tensor w;  // the plain weights: empty once released (release_plain, on a const model)
+  Tensor b;
+  std::int64_t out = 0, in = 0, kernel = 0, stride = 1, padding = 0;
   // A 3x3 stride-1 layer, when the configuration asks for Winograd: rasr's own, made on the first
   // call of a map size oneDNN's kernel does not take (with F(4x4) on AVX-512, usually none:
   // its transformed weights are 4x the layer's).
   mutable winograd::Conv3x3 winograd_conv;
   int winograd_tile = 0;
   std::shared_ptr<std::mutex> winograd_lock = std::make_shared<std::mutex>();
-  onednn::WinogradConv3x3 onednn_winograd;  // F(4x4) by oneDNN's own kernel, where it has one (AVX-512)
+  // F(4x4) by oneDNN's own kernel, where it has one (AVX-512); mutable for release_plain.
+  mutable onednn::WinogradConv3x3 onednn_winograd;
   onednn::PackedLinear pointwise;    // a 1x1 stride-1 layer: one product over the channels-last pixels
   bool has_pointwise = false;
 
-  void load(ParameterSource& p, const std::string& name, std::int64_t out, std::int64_t in, std::int64_t k,
+  void load(ParameterSource& p, const std::string& name, std::int64_t out_, std::int64_t in_, std::int64_t k,
             bool bias = true, std::int64_t stride_ = 1) {
-    w = p.get(name + ".weight", {out, in, k, k}, Init::weight);
-    if (bias) b = p.get(name + ".bias", {out}, Init::bias);
+    w = stride_ == 1 ? p.get_releasable(name + ".weight", {out_, in_, k, k}, Init::weight)
+                     : p.get(name + ".weight", {out_, in_, k, k}, Init::weight);
+    if (bias) b = p.get(name + ".bias", {out_}, Init::bias);
+    out = out_;
+    in = in_;
+    kernel = k;
     stride = stride_;
     padding = k / 2;
   }
@@ -208,20 +251,22 @@ struct Conv {
   // layer (tile: Mast3rConfig::dpt_winograd_tile; 0 keeps LibTorch's direct convolution), by
   // oneDNN's own F(4x4) kernel where it has one for the map's size and by rasr's elsewhere;
   // oneDNN's matmul for a 1x1 one (LibTorch's convolution re-orders the weights on every call).
+  // A 1x1 layer's plain copy goes at once: its product keeps the tensor until the first re-order
+  // and makes later layouts from an earlier one.
   void pack(int tile) {
     if (stride != 1) return;
     const Tensor weight = w.contiguous();
     const float* bias = b.defined() ? b.data_ptr<float>() : nullptr;
-    if (w.size(2) == 3 && tile) winograd_tile = tile;
-    if (w.size(2) == 3 && tile == 4)
-      onednn_winograd = onednn::WinogradConv3x3(weight.data_ptr<float>(), bias, w.size(0), w.size(1),
+    if (kernel == 3 && tile) winograd_tile = tile;
+    if (kernel == 3 && tile == 4)
+      onednn_winograd = onednn::WinogradConv3x3(weight.data_ptr<float>(), bias, out, in,
                                                 onednn::WinogradConv3x3::kBandBytes,
                                                 std::make_shared<const Tensor>(weight));
     if (winograd_tile && onednn_winograd.empty()) (void)rasr_winograd();
-    if (w.size(2) == 1) {
-      pointwise = onednn::PackedLinear(weight.data_ptr<float>(), std::make_shared<const Tensor>(weight), bias,
-                                       w.size(0), w.size(1));
+    if (kernel == 1) {
+      pointwise = onednn::PackedLinear(weight.data_ptr<float>(), std::make_shared<const Tensor>(weight), bias, out, in);
       has_pointwise = true;
+      w = Tensor();
     }
   }
   // What the first batch-1 call on a height x width map would prepare (weights in the kernel's
@@ -232,14 +277,25 @@ struct Conv {
     if (winograd_tile) rasr_winograd().prepare(height, width);
     if (has_pointwise) pointwise.prepare(height * width);
   }
+  // Lets the plain weights go once prepare(height, width) has made what that size runs, for a
+  // model that runs no other (Options::single_size): a 3x3 layer with Winograd, whose oneDNN
+  // kernel goes too where that size runs rasr's (it would keep the plain copy for later). The
+  // direct and strided routes convolve from the plain weights: those keep them. Not beside
+  // forwards of the layer (Mast3r holds its lock).
+  void release_plain(std::int64_t height, std::int64_t width) const {
+    if (stride != 1 || !winograd_tile) return;
+    if (!onednn_winograd.empty() && !onednn_winograd.available(1, height, width)) onednn_winograd = {};
+    w = Tensor();
+  }
   // rasr's Winograd of this layer, its weights transformed on first use.
   winograd::Conv3x3 rasr_winograd() const {
     std::lock_guard<std::mutex> lock(*winograd_lock);
     if (winograd_conv.empty()) {
+      if (!w.defined()) throw Error("backbone: a convolution's plain weights were released before its Winograd was made");
       const Tensor weight = w.contiguous();
       onednn::detail::count_preparation();
-      winograd_conv = winograd::Conv3x3(weight.data_ptr<float>(), b.defined() ? b.data_ptr<float>() : nullptr, w.size(0),
-                                        w.size(1), winograd_tile);
+      winograd_conv = winograd::Conv3x3(weight.data_ptr<float>(), b.defined() ? b.data_ptr<float>() : nullptr, out, in,
+                                        winograd_tile);
     }
     return winograd_conv;
   }
@@ -254,7 +310,7 @@ struct Conv {
     if (by_onednn || winograd_tile) {
       const Tensor skip = residual ? residual->contiguous(last) : Tensor();
       const float* skip_data = skip.defined() ? skip.data_ptr<float>() : nullptr;
-      y = at::empty({x.size(0), w.size(0), x.size(2), x.size(3)}, x.options().memory_format(last));
+      y = at::empty({x.size(0), out, x.size(2), x.size(3)}, x.options().memory_format(last));
       if (by_onednn) {
         // oneDNN's kernel takes no input ReLU: that is one pass here, on the smaller side.
         const Tensor in = (relu_input ? at::relu(x) : x).contiguous(last);
@@ -268,7 +324,7 @@ struct Conv {
     } else {
       if (has_pointwise) {
         const Tensor in = (relu_input ? at::relu(x) : x).contiguous(last);
-        y = at::empty({x.size(0), w.size(0), x.size(2), x.size(3)}, x.options().memory_format(last));
+        y = at::empty({x.size(0), out, x.size(2), x.size(3)}, x.options().memory_format(last));
         pointwise(in.data_ptr(), x.size(0) * x.size(2) * x.size(3), y.data_ptr());
       } else {
         y = at::conv2d(relu_input ? at::relu(x) : x, w, b, stride, padding);
@@ -276,7 +332,7 @@ struct Conv {
       if (residual) y = y + *residual;
       if (relu_output) y = at::relu(y);
     }
-    op.set_flop(2.0 * static_cast<double>(y.numel()) * static_cast<double>(w.size(1) * w.size(2) * w.size(3)));
+    op.set_flop(2.0 * static_cast<double>(y.numel()) * static_cast<double>(in * kernel * kernel));
     return y;
   }
 };
@@ -521,6 +577,10 @@ struct ResidualConvUnit {
     conv1.pack(tile);
     conv2.pack(tile);
   }
+  void release_plain(std::int64_t height, std::int64_t width) const {
+    conv1.release_plain(height, width);
+    conv2.release_plain(height, width);
+  }
   void prepare(std::int64_t height, std::int64_t width) const {
     conv1.prepare(height, width);
     conv2.prepare(height, width);
@@ -549,7 +609,7 @@ struct FusionBlock {
     out_conv.pack(tile);
     unit1.pack(tile);
     unit2.pack(tile);
-    banded_upsample = out_conv.has_pointwise && banded_upsample_exact(out_conv.w.size(1));
+    banded_upsample = out_conv.has_pointwise && banded_upsample_exact(out_conv.in);
   }
   // Its units on height x width maps; the output convolution after the 2x upsampling.
   void prepare(std::int64_t height, std::int64_t width, bool skip) const {
@@ -557,9 +617,13 @@ struct FusionBlock {
     unit2.prepare(height, width);
     out_conv.prepare(2 * height, 2 * width);
     if (!banded_upsample) return;
-    const std::int64_t band = upsample_band_rows(2 * width, out_conv.w.size(1));
+    const std::int64_t band = upsample_band_rows(2 * width, out_conv.in);
     out_conv.pointwise.prepare(std::min(band, 2 * height) * 2 * width);
     if ((2 * height) % band) out_conv.pointwise.prepare((2 * height) % band * 2 * width);
+  }
+  void release_plain(std::int64_t height, std::int64_t width, bool skip) const {
+    if (skip) unit1.release_plain(height, width);
+    unit2.release_plain(height, width);
   }
   Tensor operator()(Tensor x, const Tensor* skip = nullptr) const {
     if (skip) x = x + unit1(*skip);
@@ -575,7 +639,7 @@ struct FusionBlock {
     constexpr auto last = at::MemoryFormat::ChannelsLast;
     const Tensor source = x.contiguous(last);
     const std::int64_t channels = x.size(1), height = 2 * x.size(2), width = 2 * x.size(3);
-    const std::int64_t out = out_conv.w.size(0), band = upsample_band_rows(width, channels);
+    const std::int64_t out = out_conv.out, band = upsample_band_rows(width, channels);
     const Tensor rows = at::empty({std::min(band, height) * width * channels}, x.options());
     Tensor y = at::empty({1, out, height, width}, x.options().memory_format(last));
     for (std::int64_t row = 0; row < height; row += band) {
@@ -620,7 +684,26 @@ struct Dpt {
       refine[i].pack(c.dpt_winograd_tile);
     }
     for (Conv* conv : {&head0, &head2, &head4}) conv->pack(c.dpt_winograd_tile);
+    // refinenet4 has no skip input: its first unit is in the checkpoint (and read, shape-checked)
+    // but never runs.
+    refine[3].unit1 = ResidualConvUnit{};
     banded_upsample = banded_upsample_exact(f / 2);
+  }
+  // After prepare(nh, nw), for a model that runs no other grid (Conv::release_plain).
+  void release_plain(std::int64_t nh, std::int64_t nw) const {
+    const auto [h, w] = map_sizes(nh, nw);
+    for (int i = 0; i < 4; ++i) {
+      layer_rn[i].release_plain(h[i], w[i]);
+      refine[i].release_plain(h[i], w[i], i < 3);
+    }
+    head0.release_plain(8 * nh, 8 * nw);
+    head2.release_plain(16 * nh, 16 * nw);
+  }
+
+  // The heights and widths of maps[0..3] on an nh x nw grid: 4x, 2x, 1x and (the stride-2
+  // convolution) half the grid.
+  static std::pair<std::array<std::int64_t, 4>, std::array<std::int64_t, 4>> map_sizes(std::int64_t nh, std::int64_t nw) {
+    return {{4 * nh, 2 * nh, nh, (nh + 1) / 2}, {4 * nw, 2 * nw, nw, (nw + 1) / 2}};
   }
 
   // Every product of a batch-1 call on an nh x nw token grid, at the map sizes operator() makes.
@@ -629,8 +712,7 @@ struct Dpt {
     for (const Linear& l : act_in) l.prepare(tokens);
     up1.prepare(tokens);
     up2.prepare(tokens);
-    // maps[0..3]: 4x, 2x, 1x and (stride-2 convolution) half the grid.
-    const std::int64_t h[4] = {4 * nh, 2 * nh, nh, (nh + 1) / 2}, w[4] = {4 * nw, 2 * nw, nw, (nw + 1) / 2};
+    const auto [h, w] = map_sizes(nh, nw);
     for (int i = 0; i < 4; ++i) {
       layer_rn[i].prepare(h[i], w[i]);
       refine[i].prepare(h[i], w[i], i < 3);
@@ -689,7 +771,7 @@ struct Dpt {
     constexpr auto last = at::MemoryFormat::ChannelsLast;
     const Tensor source = small.contiguous(last);
     const std::int64_t channels = small.size(1), height = 2 * small.size(2), width = 2 * small.size(3);
-    const std::int64_t mid = head2.w.size(0), out = head4.w.size(0);
+    const std::int64_t mid = head2.out, out = head4.out;
     std::int64_t most = 0, most_in = 0;
     for (const auto& band : bands) {
       most = std::max(most, band.rows);
@@ -712,7 +794,7 @@ struct Dpt {
       head2.onednn_winograd.band(x_rows, height, width, i, rows.data_ptr<float>(), true);
       head4.pointwise(rows.data_ptr(), band.rows * width, y.data_ptr<float>() + band.row * width * out);
     }
-    op.set_flop(2.0 * static_cast<double>(height * width) * static_cast<double>(mid * (head2.w.size(1) * 9 + out)));
+    op.set_flop(2.0 * static_cast<double>(height * width) * static_cast<double>(mid * (head2.in * 9 + out)));
     return y;
   }
 };
@@ -730,6 +812,7 @@ struct Head {
     dpt.prepare(nh, nw);
     local.prepare(nh * nw);
   }
+  void release_plain(std::int64_t nh, std::int64_t nw) const { dpt.release_plain(nh, nw); }
 };
 
 inline Tensor dense_depth(const Tensor& xyz, const RangeMode& mode) {

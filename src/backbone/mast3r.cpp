@@ -104,6 +104,32 @@ struct Mast3r::Impl {
     std::unique_ptr<onednn::ScratchScope> scope_;
   };
 
+  Options options;  // as loaded
+  std::shared_ptr<const std::atomic<std::size_t>> plain_bytes;  // ParameterSource::releasable_bytes
+  // Options::single_size: the one token grid the decoders serve once fixed (0 until then).
+  bool single_size = false;
+  mutable std::mutex grid_mutex;
+  mutable std::int64_t fixed_nh = 0, fixed_nw = 0;
+
+  // A decode or prepare on an nh x nw grid. With single_size the first grid is prepared and
+  // becomes the only one (the plain weights other grids would need go); another throws. Forwards
+  // of that grid wait here until it is prepared, so none runs while weights are let go.
+  void use_grid(std::int64_t nh, std::int64_t nw, bool already_prepared = false) const {
+    if (!single_size) return;
+    std::lock_guard<std::mutex> lock(grid_mutex);
+    if (fixed_nh == 0) {
+      if (!already_prepared) prepare_grid(nh, nw);
+      head1.release_plain(nh, nw);
+      head2.release_plain(nh, nw);
+      fixed_nh = nh;
+      fixed_nw = nw;
+    } else if (nh != fixed_nh || nw != fixed_nw) {
+      const std::int64_t ps = config.patch_size;
+      throw InvalidArgument(fmt::format("backbone::Mast3r: this model serves one input size (Options::single_size), "
+                                        "{}x{}; asked for {}x{}", fixed_nh * ps, fixed_nw * ps, nh * ps, nw * ps));
+    }
+  }
+
   // Every preparation of a forward on an nh x nw token grid (Mast3r::prepare).
   void prepare_grid(std::int64_t nh, std::int64_t nw) const {
     const std::int64_t tokens = nh * nw;
@@ -121,7 +147,9 @@ struct Mast3r::Impl {
   // In bf16 the encoder's and decoders' matmuls; norms, heads and post-processing stay fp32.
   // Each layer is rounded and packed (`grid`, see Prepare) as soon as it is read, so that the
   // plain copies never add up: the weights are in memory once, in the kernels' layouts.
-  void load(ParameterSource& p, const Prepare& grid = {}) {
+  // single_size with a full grid: each head lets its plain weights go once prepared, before the
+  // next is read (each head's are in an arena of their own), so that they never add up.
+  void load(ParameterSource& p, const Prepare& grid = {}, bool single = false) {
     const Mast3rConfig& c = config;
     const bool bf16 = c.precision == Precision::bf16;
     const std::int64_t tokens = grid.nh * grid.nw;
@@ -151,9 +179,11 @@ struct Mast3r::Impl {
     }
     dec_norm.load(p, "dec_norm", c.dec_embed_dim);
     for (const auto& [head, name] : {std::pair<Head*, const char*>{&head1, "downstream_head1"}, {&head2, "downstream_head2"}}) {
+      p.next_releasable_arena();
       head->load(p, name, c);
       if (grid.full) {
         head->prepare(grid.nh, grid.nw);
+        if (single) head->release_plain(grid.nh, grid.nw);
       } else if (tokens) {
         head->local.prepare(tokens);
         for (const Linear& l : head->dpt.act_in) l.prepare(tokens);
@@ -308,8 +338,13 @@ Mast3r Mast3r::load(const std::filesystem::path& path, const Options& options) t
   impl->arena = packed;
   memory::ArenaScope arena(std::move(packed));
   ParameterSource params(*ckpt.weights);
-  impl->load(params, grid);
+  params.releasable_apart = options.single_size;
+  impl->load(params, grid, options.single_size);
+  impl->plain_bytes = params.releasable_bytes();
   ckpt.weights->check_unchanged();
+  impl->options = options;
+  impl->single_size = options.single_size;
+  if (grid.full) impl->use_grid(grid.nh, grid.nw, true);
   return Mast3r(std::move(impl));
 } catch (...) {
   rethrow_as_error(path.string() + ": backbone::Mast3r::load");
@@ -372,12 +407,14 @@ Mast3r Mast3r::random(const Mast3rConfig& config, std::uint64_t seed) try {
   auto impl = std::make_unique<Impl>();
   impl->config = config;
   impl->source = fmt::format("random weights (seed {})", seed);
+  impl->options = Options{config.precision, config.dpt_winograd_tile};
   c10::InferenceMode guard;
   auto packed = std::make_shared<memory::Arena>();
   impl->arena = packed;
   memory::ArenaScope arena(std::move(packed));
   ParameterSource params(seed);
   impl->load(params, Prepare::of(Options{}, config.patch_size));
+  impl->plain_bytes = params.releasable_bytes();
   return Mast3r(std::move(impl));
 } catch (...) {
   rethrow_as_error(fmt::format("backbone::Mast3r::random(seed {})", seed));
@@ -386,6 +423,18 @@ Mast3r Mast3r::random(const Mast3rConfig& config, std::uint64_t seed) try {
 const Mast3rConfig& Mast3r::config() const noexcept { return impl_->config; }
 const std::string& Mast3r::source() const noexcept { return impl_->source; }
 std::size_t Mast3r::packed_weight_bytes() const noexcept { return impl_->arena ? impl_->arena->allocated_bytes() : 0; }
+
+std::size_t Mast3r::plain_weight_bytes() const noexcept { return impl_->plain_bytes ? impl_->plain_bytes->load() : 0; }
+
+Options Mast3r::options() const {
+  Options o = impl_->options;
+  if (impl_->single_size) {
+    std::lock_guard<std::mutex> lock(impl_->grid_mutex);
+    o.prepare_height = static_cast<int>(impl_->fixed_nh * impl_->config.patch_size);
+    o.prepare_width = static_cast<int>(impl_->fixed_nw * impl_->config.patch_size);
+  }
+  return o;
+}
 
 struct EncodedImage::Impl {
   const void* model = nullptr;  // the Mast3r::Impl that encoded it
@@ -408,7 +457,10 @@ void Mast3r::prepare(int height, int width) const try {
     throw InvalidArgument(fmt::format("backbone::Mast3r::prepare: {}x{} is not a positive multiple of the patch size {}",
                                       height, width, ps));
   c10::InferenceMode guard;
-  impl_->prepare_grid(height / ps, width / ps);
+  if (impl_->single_size)
+    impl_->use_grid(height / ps, width / ps);
+  else
+    impl_->prepare_grid(height / ps, width / ps);
 } catch (...) {
   rethrow_as_error(fmt::format("backbone::Mast3r::prepare: {}x{}", height, width));
 }
@@ -437,8 +489,9 @@ DirectionOutputs Mast3r::decode(const EncodedImage& x, const EncodedImage& y, Lo
     throw InvalidArgument(fmt::format("backbone::Mast3r::decode: images {}x{} and {}x{} differ in size; the decoders need "
                                       "equal sizes", x.height(), x.width(), y.height(), y.width()));
   c10::InferenceMode guard;
-  const Impl::ScratchLease scratch(*impl_);
   const int ps = impl_->config.patch_size;
+  impl_->use_grid(x.height() / ps, x.width() / ps);
+  const Impl::ScratchLease scratch(*impl_);
   return impl_->decode_direction(x.impl_->tokens, x.impl_->embedded, y.impl_->tokens, y.impl_->embedded,
                                  x.height() / ps, x.width() / ps, local);
 } catch (...) {

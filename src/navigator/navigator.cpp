@@ -119,7 +119,7 @@ Navigator::Navigator(NavigatorConfig config, std::optional<backbone::Mast3r> pre
   backbone::Mast3r model =
       preloaded ? std::move(*preloaded)
                 : backbone::Mast3r::load(config.backbone, config.backbone_options);
-  config.backbone_options = {model.config().precision, model.config().dpt_winograd_tile};
+  config.backbone_options = model.options();
 
   impl_ = std::make_unique<Impl>(std::move(config), std::move(model));
   impl_->heads = std::move(heads);

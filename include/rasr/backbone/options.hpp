@@ -25,6 +25,13 @@ struct Options {
   // primitives made, so that the first forward of that size costs what later ones do. 0: the
   // weights are still packed at load, a size's primitives are made on its first forward.
   int prepare_height = 0, prepare_width = 0;
+  // true: the model serves one input size, the first it prepares (the prepare size above, else
+  // the first Mast3r::prepare or decode), and then lets go of the DPT heads' plain 3x3
+  // convolution weights, which only another size would need (their Winograd layouts are what
+  // runs: about 100 MB of the released model). A prepare or decode of another size then throws
+  // rasr::InvalidArgument naming both sizes; encode takes any size. For a camera of one
+  // resolution: rasr-run, whose one goal fixes the size. The outputs are the same bits.
+  bool single_size = false;
 };
 
 }  // namespace rasr::backbone

@@ -160,7 +160,9 @@ struct NavigatorConfig : io::ModelBundle {
   // Backbone arithmetic (rasr/backbone.hpp): fp32 (default) or bf16 on a CPU with AVX512-BF16
   // or AMX-BF16 (a ConfigError otherwise). With a preloaded backbone, that model's precision.
   // The DPT heads' 3x3 convolutions (Options::dpt_winograd_tile): 4 (Winograd F(4x4,3x3), the
-  // default), 2 or 0 (direct). With a preloaded backbone, that model's.
+  // default), 2 or 0 (direct). single_size: the first goal's size is the only one (less
+  // memory; a goal of another size then fails in set_goal). With a preloaded backbone, that
+  // model's.
   backbone::Options backbone_options;
 };
 

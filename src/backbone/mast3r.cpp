@@ -118,7 +118,7 @@ struct Mast3r::Impl {
     if (!single_size) return;
     std::lock_guard<std::mutex> lock(grid_mutex);
     if (fixed_nh == 0) {
-      if (!already_prepared) prepare_grid(nh, nw);
+      if (!already_prepared) prepare_grid(nh, nw, true);
       head1.release_plain(nh, nw);
       head2.release_plain(nh, nw);
       fixed_nh = nh;
@@ -130,8 +130,10 @@ struct Mast3r::Impl {
     }
   }
 
-  // Every preparation of a forward on an nh x nw token grid (Mast3r::prepare).
-  void prepare_grid(std::int64_t nh, std::int64_t nw) const {
+  // Every preparation of a forward on an nh x nw token grid (Mast3r::prepare). `release`: each
+  // head lets its plain weights go as soon as it is prepared (single_size), so that one head's
+  // copies and the other's preparation are never in memory together.
+  void prepare_grid(std::int64_t nh, std::int64_t nw, bool release = false) const {
     const std::int64_t tokens = nh * nw;
     patch_embed.prepare(tokens);
     for (const auto& block : encoder) block.prepare(tokens);
@@ -140,8 +142,10 @@ struct Mast3r::Impl {
       decoder1[i].prepare(tokens);
       decoder2[i].prepare(tokens);
     }
-    head1.prepare(nh, nw);
-    head2.prepare(nh, nw);
+    for (const Head* head : {&head1, &head2}) {
+      head->prepare(nh, nw);
+      if (release) head->release_plain(nh, nw);
+    }
   }
 
   // In bf16 the encoder's and decoders' matmuls; norms, heads and post-processing stay fp32.

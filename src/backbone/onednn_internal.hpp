@@ -59,6 +59,13 @@ class LayoutCache {
   dnnl::memory in(const dnnl::memory::desc& layout) {
     for (const auto& m : packed_)
       if (m.get_desc() == layout) return m;
+    if (plain_ && !owner_ && !arena_ && plain_.get_desc() == layout) {
+      // The kernel takes the plain layout and the memory is this cache's own: no copy to make.
+      count_preparation();
+      packed_.push_back(plain_);
+      plain_ = dnnl::memory();
+      return packed_.back();
+    }
     dnnl::memory from = plain_ ? plain_ : packed_.front();
     dnnl::memory to = arena_ ? dnnl::memory(layout, cpu_engine(), arena_->allocate(layout.get_size()))
                              : dnnl::memory(layout, cpu_engine());

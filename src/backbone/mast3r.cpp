@@ -118,9 +118,7 @@ struct Mast3r::Impl {
     if (!single_size) return;
     std::lock_guard<std::mutex> lock(grid_mutex);
     if (fixed_nh == 0) {
-      if (!already_prepared) prepare_grid(nh, nw, true);
-      head1.release_plain(nh, nw);
-      head2.release_plain(nh, nw);
+      if (!already_prepared) prepare_grid(nh, nw, true);  // a prepared load has let them go already
       fixed_nh = nh;
       fixed_nw = nw;
     } else if (nh != fixed_nh || nw != fixed_nw) {

@@ -71,7 +71,7 @@ class ScratchScope {
 // edge rows and starting on a whole tile: the same bits, a band's memory.
 class WinogradConv3x3 {
  public:
-  static constexpr std::size_t kBandBytes = std::size_t(64) << 20;
+  static constexpr std::size_t kBandBytes = std::size_t(40) << 20;
   WinogradConv3x3() = default;
   // weight: (out, in, 3, 3) row-major fp32 (PyTorch's layout); bias: `out` values or nullptr.
   // band_bytes 0: every map at once. With an `owner`, the weights are read in place (owner keeps

@@ -45,6 +45,7 @@ void count_preparation() noexcept;
 // Weights in their plain layout until a primitive asks for a blocked one; each layout asked for
 // is re-ordered once (from the plain copy, released then, or an earlier blocked one) and kept,
 // in the arena current when the cache was made (memory::ArenaScope; else oneDNN's allocation).
+// A layout equal to the plain one, of memory the cache owns outside any arena, is kept as it is.
 // The plain memory may be the caller's (`owner` keeps it alive until the first re-order), and
 // of another element type than the layouts: bf16 weights are rounded by that re-order, straight
 // from the checkpoint's fp32, never held as a plain bf16 copy. Not thread-safe: callers hold

@@ -115,6 +115,32 @@ TEST_CASE("weight memory: the pool reuses a given-back buffer it fits, and grows
   CHECK(static_cast<unsigned char*>(kept.get())[(4 << 20) - 1] == 1);
 }
 
+TEST_CASE("weight memory: trimming the pool unmaps the buffers given back, not those in use") {
+  auto pool = std::make_shared<memory::Pool>();
+  std::shared_ptr<void> in_use = pool->take(6 << 20);
+  void* given_back = nullptr;
+  {
+    std::shared_ptr<void> big = pool->take(40 << 20);
+    given_back = big.get();
+    std::memset(big.get(), 3, 40 << 20);
+  }
+  CHECK(vm_flags(given_back) != "");  // still mapped: the pool keeps it for the next tensor
+  pool->trim();
+  CHECK(vm_flags(given_back) == "");  // gone from the process
+  REQUIRE(vm_flags(in_use.get()) != "");
+  std::memset(in_use.get(), 5, 6 << 20);  // the one in use is untouched and writable
+  CHECK(static_cast<unsigned char*>(in_use.get())[(6 << 20) - 1] == 5);
+  // The pool serves the next request of that size with a new buffer, and in_use's comes back to it.
+  std::shared_ptr<void> again = pool->take(40 << 20);
+  std::memset(again.get(), 1, 40 << 20);
+  CHECK(pool->buffers() == 3);
+  const void* kept = in_use.get();
+  in_use.reset();
+  CHECK(pool->take(6 << 20).get() == kept);
+  pool->trim();  // nothing in use is lost
+  CHECK(static_cast<unsigned char*>(again.get())[0] == 1);
+}
+
 TEST_CASE("weight memory: the arena scope is the loading thread's, and nests") {
   CHECK(memory::current_arena() == nullptr);
   auto outer = std::make_shared<memory::Arena>();

@@ -77,6 +77,10 @@ class ParameterSource {
   Tensor get_releasable(const std::string& name, std::vector<std::int64_t> shape, Init init) {
     return fetch(name, shape, init, Place::releasable);
   }
+  // Unmaps the pool's buffers not in use (memory::Pool::trim): once the largest tensors are packed.
+  void trim_pool() {
+    if (scratch_) scratch_->trim();
+  }
   // Bytes of the releasable tensors still alive, as they are let go (Mast3r::plain_weight_bytes).
   std::shared_ptr<const std::atomic<std::size_t>> releasable_bytes() const { return releasable_bytes_; }
 
@@ -466,9 +470,15 @@ struct CrossAttention {
 
 struct Mlp {
   Linear fc1, fc2;
-  void load(ParameterSource& p, const std::string& name, std::int64_t dim, std::int64_t hidden, std::int64_t out) {
+  // pack_rows > 0 packs fc1 for that many rows before fc2 is read, and fc2 after it, so that
+  // their plain copies are never in memory together (the local-feature MLP's are 51 and 175 MiB
+  // in fp32). Only for fp32 products: to_bf16 must come before any packing.
+  void load(ParameterSource& p, const std::string& name, std::int64_t dim, std::int64_t hidden, std::int64_t out,
+            std::int64_t pack_rows = 0) {
     fc1.load(p, name + ".fc1", hidden, dim, true, /*gelu=*/true);
+    if (pack_rows) fc1.prepare(pack_rows);
     fc2.load(p, name + ".fc2", out, hidden);
+    if (pack_rows) fc2.prepare(pack_rows);
   }
   Tensor operator()(const Tensor& x) const { return fc2(fc1(x)); }  // fc1 applies the GELU
   void add_to(const Tensor& x, Tensor& acc) const { fc2.add_to(fc1(x), acc); }  // acc += this(x)
@@ -802,11 +812,13 @@ struct Dpt {
 struct Head {
   Dpt dpt;
   Mlp local;
-  void load(ParameterSource& p, const std::string& name, const Mast3rConfig& c) {
-    dpt.load(p, name + ".dpt", c);
+  // The head's two parts load apart (Mast3r::Impl::load reads the local-feature MLPs first).
+  void load_dpt(ParameterSource& p, const std::string& name, const Mast3rConfig& c) { dpt.load(p, name + ".dpt", c); }
+  // tokens > 0: packed for that many as it is read (Mlp::load).
+  void load_local(ParameterSource& p, const std::string& name, const Mast3rConfig& c, std::int64_t tokens) {
     const std::int64_t idim = c.enc_embed_dim + c.dec_embed_dim;
     const std::int64_t out = (c.local_feat_dim + (c.two_confs ? 1 : 0)) * c.patch_size * c.patch_size;
-    local.load(p, name + ".head_local_features", idim, c.local_hidden_dim, out);
+    local.load(p, name + ".head_local_features", idim, c.local_hidden_dim, out, tokens);
   }
   void prepare(std::int64_t nh, std::int64_t nw) const {
     dpt.prepare(nh, nw);

@@ -159,6 +159,12 @@ struct Mast3r::Impl {
       if (bf16) layer.to_bf16();
       if (tokens) layer.prepare(tokens);
     };
+    // The heads' local-feature MLPs first: their plain copies (51 and 175 MiB each in fp32) are the
+    // largest a load reads; read while the arena is still small, they never add to a full one.
+    // Their pool buffers go once both are packed.
+    const std::pair<Head*, const char*> heads[] = {{&head1, "downstream_head1"}, {&head2, "downstream_head2"}};
+    for (const auto& [head, name] : heads) head->load_local(p, name, c, tokens);
+    p.trim_pool();
     const std::int64_t ps = c.patch_size;
     patch_embed.set(p.get_packed("patch_embed.proj.weight", {c.enc_embed_dim, 3, ps, ps}, Init::weight).view({c.enc_embed_dim, -1}),
                     p.get("patch_embed.proj.bias", {c.enc_embed_dim}, Init::bias));
@@ -180,17 +186,17 @@ struct Mast3r::Impl {
       rounded(decoder2[i]);
     }
     dec_norm.load(p, "dec_norm", c.dec_embed_dim);
-    for (const auto& [head, name] : {std::pair<Head*, const char*>{&head1, "downstream_head1"}, {&head2, "downstream_head2"}}) {
+    for (const auto& [head, name] : heads) {
       p.next_releasable_arena();
-      head->load(p, name, c);
+      head->load_dpt(p, name, c);
+      const Dpt& dpt = head->dpt;
       if (grid.full) {
-        head->prepare(grid.nh, grid.nw);
-        if (single) head->release_plain(grid.nh, grid.nw);
+        dpt.prepare(grid.nh, grid.nw);
+        if (single) dpt.release_plain(grid.nh, grid.nw);
       } else if (tokens) {
-        head->local.prepare(tokens);
-        for (const Linear& l : head->dpt.act_in) l.prepare(tokens);
-        head->dpt.up1.prepare(tokens);
-        head->dpt.up2.prepare(tokens);
+        for (const Linear& l : dpt.act_in) l.prepare(tokens);
+        dpt.up1.prepare(tokens);
+        dpt.up2.prepare(tokens);
       }
     }
   }

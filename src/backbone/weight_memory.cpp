@@ -117,6 +117,14 @@ std::shared_ptr<void> Pool::take(std::size_t bytes) {
   return std::shared_ptr<void>(std::move(lent), data);
 }
 
+void Pool::trim() {
+  std::vector<Block> unused;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    unused.swap(free_);
+  }
+}  // unmapped here, outside the lock
+
 std::size_t Pool::mapped_bytes() const {
   std::lock_guard<std::mutex> lock(mutex_);
   return mapped_;

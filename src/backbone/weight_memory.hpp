@@ -58,6 +58,9 @@ class Pool : public std::enable_shared_from_this<Pool> {
  public:
   // A buffer of at least `bytes`, given back when the returned pointer is destroyed.
   std::shared_ptr<void> take(std::size_t bytes);
+  // Unmaps the buffers given back and not yet handed out again: once a load is past its largest
+  // tensors, so that their buffers do not stay resident beside the packed weights.
+  void trim();
   std::size_t mapped_bytes() const;  // all buffers made so far, in use or free
   std::size_t buffers() const;
 

@@ -716,12 +716,16 @@ struct Dpt {
     return {{4 * nh, 2 * nh, nh, (nh + 1) / 2}, {4 * nw, 2 * nw, nw, (nw + 1) / 2}};
   }
 
-  // Every product of a batch-1 call on an nh x nw token grid, at the map sizes operator() makes.
-  void prepare(std::int64_t nh, std::int64_t nw) const {
-    const std::int64_t tokens = nh * nw;
+  // The products that work on the tokens themselves (act_postprocess), for `tokens` of them.
+  void prepare_token_products(std::int64_t tokens) const {
     for (const Linear& l : act_in) l.prepare(tokens);
     up1.prepare(tokens);
     up2.prepare(tokens);
+  }
+
+  // Every product of a batch-1 call on an nh x nw token grid, at the map sizes operator() makes.
+  void prepare(std::int64_t nh, std::int64_t nw) const {
+    prepare_token_products(nh * nw);
     const auto [h, w] = map_sizes(nh, nw);
     for (int i = 0; i < 4; ++i) {
       layer_rn[i].prepare(h[i], w[i]);

@@ -194,9 +194,7 @@ struct Mast3r::Impl {
         dpt.prepare(grid.nh, grid.nw);
         if (single) dpt.release_plain(grid.nh, grid.nw);
       } else if (tokens) {
-        for (const Linear& l : dpt.act_in) l.prepare(tokens);
-        dpt.up1.prepare(tokens);
-        dpt.up2.prepare(tokens);
+        dpt.prepare_token_products(tokens);
       }
     }
   }
